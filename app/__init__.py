@@ -1,0 +1,1 @@
+"""The Qt calibration wizard (the only package that imports Qt)."""

@@ -1,0 +1,1 @@
+"""Centres of rotation, reference angles, glove curve fits, validation, the pipeline and the CLI."""

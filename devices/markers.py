@@ -1,0 +1,82 @@
+"""Marker trajectories of one trial: `MarkerData`, time-first `(frames, n, 3)` mm, NaN = missing."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from devices.errors import InputError
+
+SPEC_LABELS = (
+    "CAP", "MCP2", "MCP3", "MCP4", "MCP5", "PIP2", "PIP3", "PIP4", "PIP5", "DIP2", "DIP3", "DIP4", "DIP5",
+    "TIP2", "TIP3", "TIP4", "TIP5", "CMC1", "MCP1", "IP1", "TIP1",
+)
+DORSUM_LABELS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
+
+
+@dataclass(frozen=True)
+class MarkerData:
+    """labels (n,), points (frames, n, 3) mm with NaN for missing, rate_hz, filled (frames, n) bool."""
+
+    labels: tuple[str, ...]
+    points: np.ndarray
+    rate_hz: float
+    filled: np.ndarray | None = None
+    source: str = ""
+    extra: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        pts = np.asarray(self.points, dtype=float)
+        if pts.ndim != 3 or pts.shape[2] != 3 or pts.shape[1] != len(self.labels):
+            raise InputError(self.source or "markers", f"points of shape {pts.shape} do not match "
+                             f"{len(self.labels)} labels (expected (frames, {len(self.labels)}, 3))")
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise InputError(self.source or "markers", f"rate {self.rate_hz!r} Hz (expected a positive number)")
+        object.__setattr__(self, "labels", tuple(self.labels))
+        object.__setattr__(self, "points", pts)
+        filled = np.zeros(pts.shape[:2], bool) if self.filled is None else np.asarray(self.filled, bool)
+        object.__setattr__(self, "filled", filled)
+
+    @property
+    def n_frames(self) -> int:
+        return self.points.shape[0]
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(frames,) seconds from the trial's start: k / rate_hz."""
+        return np.arange(self.n_frames) / self.rate_hz
+
+    def index(self, label: str) -> int:
+        up = label.upper()
+        for i, lab in enumerate(self.labels):
+            if lab.upper() == up:
+                return i
+        raise KeyError(label)
+
+    def has(self, label: str) -> bool:
+        try:
+            self.index(label)
+            return True
+        except KeyError:
+            return False
+
+    def get(self, label: str) -> np.ndarray:
+        """(frames, 3) of one label; all-NaN if the label is absent."""
+        try:
+            return self.points[:, self.index(label)]
+        except KeyError:
+            return np.full((self.n_frames, 3), np.nan)
+
+    def subset(self, labels) -> "MarkerData":
+        idx = [self.index(lab) for lab in labels]
+        return MarkerData(tuple(self.labels[i] for i in idx), self.points[:, idx], self.rate_hz,
+                          self.filled[:, idx], self.source)
+
+    def mirrored(self) -> "MarkerData":
+        """The same data with lab x negated: a left hand becomes a right hand (`angles.md`)."""
+        pts = self.points.copy()
+        pts[..., 0] *= -1.0
+        return MarkerData(self.labels, pts, self.rate_hz, self.filled.copy(), self.source)
+
+    def with_points(self, points, filled=None) -> "MarkerData":
+        return MarkerData(self.labels, points, self.rate_hz, self.filled if filled is None else filled, self.source)

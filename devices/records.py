@@ -1,0 +1,83 @@
+"""Frozen records: subject, glove, tracker, trial, session (`shared/spec/session-format.md`)."""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+from devices.errors import InputError
+
+TRIAL_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
+SIDES = ("right", "left")
+SESSION_FORMAT = "handcal-session"
+SESSION_VERSION = 1
+_SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+def check_subject_id(subject_id: str, where: str = "subject.id") -> str:
+    """Return `subject_id` if it is a safe folder name, else raise InputError."""
+    if not isinstance(subject_id, str) or not _SAFE_ID.match(subject_id) or subject_id in (".", ".."):
+        raise InputError(where, f"{subject_id!r} is not a safe folder name "
+                                "(letters, digits, '_', '-', '.', at most 64, not starting with '.')")
+    return subject_id
+
+
+@dataclass(frozen=True)
+class Subject:
+    id: str
+    side: str
+    hand_length_mm: float
+    palm_width_mm: float
+
+    def __post_init__(self):
+        check_subject_id(self.id)
+        if self.side not in SIDES:
+            raise InputError("subject.side", f"{self.side!r} (expected 'right' or 'left')")
+        for name in ("hand_length_mm", "palm_width_mm"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not (20.0 <= value <= 400.0):
+                raise InputError(f"subject.{name}", f"{value!r} (expected a number of millimetres, 20-400)")
+
+
+@dataclass(frozen=True)
+class GloveInfo:
+    model: str = "5DT Data Glove 14 Ultra"
+    serial: str | None = None
+    sensors: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class TrackerInfo:
+    model: str | None = None
+    rate_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class Trial:
+    name: str
+    kind: str
+    markers: str | None = None
+    glove: str | None = None
+    validation: bool = False
+
+
+@dataclass(frozen=True)
+class Session:
+    subject: Subject
+    glove: GloveInfo
+    tracker: TrackerInfo
+    trials: tuple[Trial, ...]
+    labels: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    extra: Mapping = field(default_factory=lambda: MappingProxyType({}))
+    path: Path | None = None
+
+    def trial(self, name: str) -> Trial:
+        for t in self.trials:
+            if t.name == name:
+                return t
+        raise InputError(f"{self.path or 'session'}: trial {name!r}", "not in session.json")
+
+    def of_kind(self, kind: str, validation: bool | None = None) -> tuple[Trial, ...]:
+        return tuple(t for t in self.trials if t.kind == kind and (validation is None or t.validation == validation))

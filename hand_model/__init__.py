@@ -1,0 +1,1 @@
+"""The scaled kinematic hand model: anthropometry, forward and inverse kinematics. Pure numpy/scipy."""
