@@ -1,0 +1,162 @@
+"""Forward kinematics, vectorised over N frames. Positions mm in the hand frame, angles rad.
+
+Fingers: q = (abad, mcp, pip, dip); thumb: q = (cmc_fe a, cmc_abad b, opposition r, mcp m, ip i).
+For a left hand every position has its hand-frame y negated and every rotation R becomes M R M,
+M = diag(1, -1, 1); offsets are always given in the right-hand (model) convention.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .angles import FINGERS, finger_columns, RELATIVE_ABAD, THUMB_COLUMNS
+from .rotations import apply, axis_angle, cross, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
+
+
+def _q(q, n, name) -> np.ndarray:
+    q = np.asarray(q, float)
+    if q.ndim == 1 and q.shape[0] == n:
+        q = q[None, :]
+    if q.ndim != 2 or q.shape[1] != n:
+        raise ValueError(f"{name}: expected joint angles of shape (N, {n}) rad, got {q.shape}")
+    return q
+
+
+def _finger_frames(g, q):
+    """Right-hand frame segment rotations (N,3,3,3) [proximal, middle, distal]."""
+    a, m, p, d = q.T
+    t = np.stack([m, m + p, m + p + d], axis=1)                 # (N,3)
+    local = zy_frames(a[:, None], t)                            # (N,3,3,3)
+    if np.array_equal(g.base_rotation, np.eye(3)):
+        return local
+    return np.einsum("ij,nkjl->nkil", g.base_rotation, local)
+
+
+def finger_fk(model, finger: str, q):
+    """joints (N,4,3) [MCP, PIP, DIP, TIP] mm and segment rotations (N,3,3,3) [proximal, middle, distal]."""
+    g = model.fingers[finger]
+    q = _q(q, 4, "finger q")
+    R = _finger_frames(g, q)
+    steps = R[:, :, :, 0] * g.lengths[None, :, None]             # (N,3,3) bone vectors
+    joints = np.empty((q.shape[0], 4, 3))
+    joints[:, 0] = g.mcp
+    joints[:, 1:] = g.mcp + np.cumsum(steps, axis=1)
+    return mirror_y(joints, model.mirror), mirror_rot(R, model.mirror)
+
+
+def finger_point(model, finger: str, q, segment: int, offset):
+    """(N,3) mm: the point at `offset` (3,) in the frame of segment 0/1/2 (proximal/middle/distal)."""
+    if segment not in (0, 1, 2):
+        raise ValueError(f"segment: expected 0, 1 or 2, got {segment!r}")
+    g = model.fingers[finger]
+    q = _q(q, 4, "finger q")
+    R = _finger_frames(g, q)
+    origin = g.mcp + np.sum(R[:, :segment, :, 0] * g.lengths[None, :segment, None], axis=1)
+    p = origin + np.einsum("nij,j->ni", R[:, segment], np.asarray(offset, float))
+    return mirror_y(p, model.mirror)
+
+
+def _finger_marker_right(g, a, m, p):
+    """(N,3) DIP marker position, right-hand frame; depends on abad, mcp, pip only."""
+    o = g.dip_marker_offset
+    ca, sa = np.cos(a), np.sin(a)
+    c1, s1, c2, s2 = np.cos(m), np.sin(m), np.cos(m + p), np.sin(m + p)
+    rho = g.lengths[0] * c1 + o[0] * c2 + o[2] * s2             # along the rotated x_f (in-plane)
+    zz = -g.lengths[0] * s1 - o[0] * s2 + o[2] * c2              # along z_f
+    local = np.empty(rho.shape + (3,))
+    local[:, 0], local[:, 1], local[:, 2] = ca * rho - sa * o[1], sa * rho + ca * o[1], zz
+    if not np.array_equal(g.base_rotation, np.eye(3)):
+        local = apply(g.base_rotation, local)
+    return g.mcp + local
+
+
+def finger_marker(model, finger: str, q):
+    """(N,3) mm: position of the DIP marker (fixed to the middle phalanx at dip_marker_offset)."""
+    q = _q(q, 4, "finger q")
+    return mirror_y(_finger_marker_right(model.fingers[finger], q[:, 0], q[:, 1], q[:, 2]), model.mirror)
+
+
+def _thumb_frames_right(model, q):
+    """Right-hand segment frames (N,3,3,3) [metacarpal, proximal, distal] (columns x bone, y hinge, z dorsal)."""
+    th = model.thumb
+    e_fe, e_ab = model.thumb_axes
+    a, b, r, m, i = q.T
+    R_met = matmul(matmul(axis_angle(e_fe, a), axis_angle(e_ab, b)), axis_angle(th.u0, r))
+    F_met = matmul(R_met, th.base_frame)
+    # R(w0, t) B0 = B0 R_y(t) because w0 is the y column of B0
+    F = np.stack([F_met, matmul(F_met, rot_y(m)), matmul(F_met, rot_y(m + i))], axis=1)
+    return F
+
+
+def _thumb_joints_right(model, F):
+    th = model.thumb
+    steps = F[:, :, :, 0] * th.lengths[None, :, None]
+    joints = np.empty((F.shape[0], 4, 3))
+    joints[:, 0] = th.cmc
+    joints[:, 1:] = th.cmc + np.cumsum(steps, axis=1)
+    return joints
+
+
+def thumb_fk(model, q):
+    """joints (N,4,3) [CMC, MCP, IP, TIP] mm and rotations (N,3,3,3) [metacarpal, proximal, distal]."""
+    q = _q(q, 5, "thumb q")
+    F = _thumb_frames_right(model, q)
+    return mirror_y(_thumb_joints_right(model, F), model.mirror), mirror_rot(F, model.mirror)
+
+
+def _thumb_markers_right(model, q):
+    """Marker positions, right-hand frame, from frame vectors only (no 3x3 matrices: faster)."""
+    th = model.thumb
+    e_fe, e_ab = model.thumb_axes
+    a, b, r, m, i = q.T
+    z0 = np.cross(th.u0, th.w0)
+    n = q.shape[0]
+
+    def met(v):   # R(e_fe, a) R(e_ab, b) v
+        return rotate_about(e_fe, rotate_about(e_ab, v, b), a)
+
+    u = met(np.broadcast_to(th.u0, (n, 3)))
+    w = met(th.w0 * np.cos(r)[:, None] + z0 * np.sin(r)[:, None])
+    z = cross(u, w)
+
+    def seg(t):   # (x, z) of the segment turned by t about w: x = u cos t - z sin t, z' = z cos t + u sin t
+        c, s = np.cos(t)[:, None], np.sin(t)[:, None]
+        return u * c - z * s, z * c + u * s
+
+    vx, vz = seg(m)
+    dx, dz = seg(m + i)
+    L = th.lengths
+    mcp = th.cmc + L[0] * u
+    ip = mcp + L[1] * vx
+
+    def at(o, x, zz, origin):
+        return origin + o[0] * x + o[1] * w + o[2] * zz
+
+    return {"MCP1": at(th.mcp1_offset, vx, vz, mcp), "IP1": at(th.ip1_offset, dx, dz, ip),
+            "TIP1": at(th.tip1_offset, dx, dz, ip)}
+
+
+def thumb_markers(model, q) -> dict:
+    """{"MCP1", "IP1", "TIP1"}: (N,3) mm marker positions (MCP1 on the proximal, IP1/TIP1 on the distal phalanx)."""
+    q = _q(q, 5, "thumb q")
+    return {k: mirror_y(v, model.mirror) for k, v in _thumb_markers_right(model, q).items()}
+
+
+def to_spec_columns(finger_q: dict | None, thumb_q=None) -> dict:
+    """Angle columns of angles.md in DEGREES: {column: (N,)} for the fingers given (finger -> (N,4) rad),
+    the thumb ((N,5) rad, opposition dropped) if given, and each relative ab-ad whose two fingers are given."""
+    out = {}
+    finger_q = dict(finger_q or {})
+    for f, q in finger_q.items():
+        if f not in FINGERS:
+            raise ValueError(f"finger: unknown finger {f!r} (expected one of {', '.join(FINGERS)})")
+        q = np.rad2deg(_q(q, 4, f"{f} q"))
+        for j, col in enumerate(finger_columns(f)):
+            out[col] = q[:, j]
+    if thumb_q is not None:
+        q = np.rad2deg(_q(thumb_q, 5, "thumb q"))
+        for j, col in zip((0, 1, 3, 4), THUMB_COLUMNS):
+            out[col] = q[:, j]
+    for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
+        if f1 in finger_q and f2 in finger_q:
+            out[col] = out[f"{f1}_mcp_abad"] - out[f"{f2}_mcp_abad"]
+    return out
