@@ -1,0 +1,47 @@
+"""Shared helpers of the benchmark scripts: run the CLI, read angle CSVs, compare with ground truth."""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+HANDCAL = [sys.executable, "-m", "calibration.cli"]
+
+
+def run(*args, check=True) -> tuple[float, subprocess.CompletedProcess]:
+    t0 = time.perf_counter()
+    proc = subprocess.run([*HANDCAL, *map(str, args)], capture_output=True, text=True, cwd=ROOT)
+    dt = time.perf_counter() - t0
+    if check and proc.returncode != 0:
+        raise RuntimeError(f"handcal {' '.join(map(str, args))} failed ({proc.returncode}): {proc.stderr.strip()}")
+    return dt, proc
+
+
+def read_angle_csv(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
+    return data[:, 0], {name: data[:, i] for i, name in enumerate(header) if i > 0}
+
+
+def errors(est_t, est: dict, truth_t, truth: dict) -> dict[str, np.ndarray]:
+    """Per column: estimate − truth (truth linearly interpolated at the estimate's times)."""
+    out = {}
+    for name, values in est.items():
+        if name not in truth:
+            continue
+        ref = np.interp(est_t, truth_t, truth[name], left=np.nan, right=np.nan)
+        d = values - ref
+        out[name] = d[np.isfinite(d)]
+    return out
+
+
+def stats(d: np.ndarray) -> tuple[float, float, float, int]:
+    if d.size == 0:
+        return (np.nan, np.nan, np.nan, 0)
+    return float(d.mean()), float(d.std()), float(np.sqrt(np.mean(d ** 2))), int(d.size)

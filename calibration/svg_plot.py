@@ -1,0 +1,89 @@
+"""Tiny dependency-free SVG plots for the self-contained report (lines and points, numpy in)."""
+from __future__ import annotations
+
+import html
+
+import numpy as np
+
+_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b")
+
+
+def _nice_ticks(lo: float, hi: float, n: int = 5) -> np.ndarray:
+    if not np.isfinite(lo) or not np.isfinite(hi) or hi <= lo:
+        return np.array([lo]) if np.isfinite(lo) else np.array([0.0])
+    raw = (hi - lo) / n
+    mag = 10 ** np.floor(np.log10(raw))
+    step = min((s * mag for s in (1, 2, 2.5, 5, 10) if s * mag >= raw), default=raw)
+    return np.arange(np.ceil(lo / step) * step, hi + 1e-9 * step, step)
+
+
+def _thin(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    if x.size > max_points:
+        idx = np.linspace(0, x.size - 1, max_points).astype(int)
+        return x[idx], y[idx]
+    return x, y
+
+
+def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width: int = 420, height: int = 260,
+             hlines=(), max_points: int = 1500) -> str:
+    """series: iterable of dicts {x, y, label, kind: 'line'|'points', colour?}. Returns an <svg> string."""
+    left, right, top, bottom = 52, 10, 24, 38
+    pw, ph = width - left - right, height - top - bottom
+    prepared = []
+    for i, s in enumerate(series):
+        x = np.asarray(s["x"], float).ravel()
+        y = np.asarray(s["y"], float).ravel()
+        ok = np.isfinite(x) & np.isfinite(y)
+        prepared.append((x[ok], y[ok], s, s.get("colour", _COLOURS[i % len(_COLOURS)])))
+    xs = np.concatenate([p[0] for p in prepared] or [np.zeros(0)])
+    ys = np.concatenate([p[1] for p in prepared] + [np.asarray(list(hlines), float)] or [np.zeros(0)])
+    if xs.size == 0 or ys.size == 0:
+        return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}">'
+                f'<text x="10" y="20" font-size="12">{html.escape(title)}: no data</text></svg>')
+    x0, x1 = float(xs.min()), float(xs.max())
+    y0, y1 = float(ys.min()), float(ys.max())
+    if x1 <= x0:
+        x0, x1 = x0 - 1, x1 + 1
+    if y1 <= y0:
+        y0, y1 = y0 - 1, y1 + 1
+    pad = 0.05 * (y1 - y0)
+    y0, y1 = y0 - pad, y1 + pad
+
+    def sx(v):
+        return left + (v - x0) / (x1 - x0) * pw
+
+    def sy(v):
+        return top + ph - (v - y0) / (y1 - y0) * ph
+
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" font-size="10">',
+           f'<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="#fff" stroke="#999"/>',
+           f'<text x="{left}" y="15" font-size="12" font-weight="bold">{html.escape(title)}</text>']
+    for t in _nice_ticks(x0, x1):
+        out.append(f'<line x1="{sx(t):.1f}" y1="{top + ph}" x2="{sx(t):.1f}" y2="{top + ph + 4}" stroke="#666"/>'
+                   f'<text x="{sx(t):.1f}" y="{top + ph + 14}" text-anchor="middle">{t:g}</text>')
+    for t in _nice_ticks(y0, y1):
+        out.append(f'<line x1="{left}" y1="{sy(t):.1f}" x2="{left + pw}" y2="{sy(t):.1f}" stroke="#eee"/>'
+                   f'<text x="{left - 4}" y="{sy(t) + 3:.1f}" text-anchor="end">{t:g}</text>')
+    for h in hlines:
+        out.append(f'<line x1="{left}" y1="{sy(h):.1f}" x2="{left + pw}" y2="{sy(h):.1f}" stroke="#888" stroke-dasharray="4 3"/>')
+    legend_y = top + 12
+    for x, y, s, colour in prepared:
+        if x.size == 0:
+            continue
+        if s.get("kind", "line") == "points":
+            x, y = _thin(x, y, max_points)
+            dots = "".join(f'<circle cx="{a:.1f}" cy="{b:.1f}" r="1.3"/>' for a, b in zip(sx(x), sy(y)))
+            out.append(f'<g fill="{colour}" fill-opacity="0.45">{dots}</g>')
+        else:
+            order = np.argsort(x, kind="stable") if s.get("sort") else slice(None)
+            x, y = _thin(x[order], y[order], max_points)
+            pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(sx(x), sy(y)))
+            out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.4" points="{pts}"/>')
+        if s.get("label"):
+            out.append(f'<rect x="{left + pw - 120}" y="{legend_y - 7}" width="8" height="8" fill="{colour}"/>'
+                       f'<text x="{left + pw - 108}" y="{legend_y}">{html.escape(s["label"])}</text>')
+            legend_y += 12
+    out.append(f'<text x="{left + pw / 2}" y="{height - 6}" text-anchor="middle">{html.escape(xlabel)}</text>')
+    out.append(f'<text x="12" y="{top + ph / 2}" text-anchor="middle" transform="rotate(-90 12 {top + ph / 2})">'
+               f'{html.escape(ylabel)}</text></svg>')
+    return "".join(out)
