@@ -1,0 +1,465 @@
+"""Per-sensor glove models: raw counts -> angle in degrees (fit/predict, JSON dicts, never pickle).
+
+Every model: ``fit(raw, angle_deg, weights=None)`` with raw (n,) counts (CrossTalk: (n, 1 + k), own
+sensor first, then its neighbours), angle (n,) degrees, NaN pairs dropped; ``predict(raw) ->
+(angle_deg (n,), out_of_range (n,) bool)`` (out_of_range: outside the raw range seen while fitting;
+such values are still converted). Learned attributes end in ``_``; ``notes_`` says what the fit had
+to give up (fallbacks). ``to_dict()`` -> ``{"type", "params", "raw_range", "notes"}``;
+``model_from_dict(d)`` rebuilds any of them.
+
+Models:
+- ``LogLinear``: the paper's Eq. 10, phi = k1 + k2 R + k3 ln(sign (R - k4)) (sign +1 is the paper's
+  form, k4 strictly below the smallest raw value seen; sign -1 mirrors it for sensors whose counts
+  fall as they bend, k4 above the largest). Robust (soft-L1) fit; linear/constant fallback.
+- ``MonotoneSpline``: monotone PCHIP through isotonic bin medians, linear beyond the end knots.
+- ``CrossTalk``: a LogLinear of the sensor's own counts plus a ridge-regularised linear correction
+  from the neighbouring sensors' counts.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+MIRROR_ADVANTAGE = 0.8       # the mirrored Eq. 10 (sign -1) must cut the robust cost by 20 %
+MIN_DISTINCT_LOGLINEAR = 5      # fewer distinct raw values: Eq. 10 is not identifiable -> linear
+_S_GRID = np.linspace(math.log(1e-3), math.log(1e2), 36)   # d = (Rmin - k4)/span on a log grid
+_S_BOUNDS = (math.log(1e-4), math.log(1e3))
+
+
+def _clean(raw, angle, weights, ncols=None):
+    """Finite pairs: raw (m,) or (m, ncols), angle (m,), weights (m,) > 0."""
+    raw = np.asarray(raw, dtype=float)
+    y = np.asarray(angle, dtype=float).reshape(-1)
+    if ncols is None:
+        raw = raw.reshape(-1)
+        ok = np.isfinite(raw)
+    else:
+        raw = raw.reshape(raw.shape[0], -1) if raw.ndim > 1 else raw.reshape(-1, 1)
+        ok = np.isfinite(raw).all(axis=1)
+    if raw.shape[0] != y.size:
+        raise ValueError(f"raw has {raw.shape[0]} samples but angle has {y.size}")
+    w = np.ones(y.size) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    ok &= np.isfinite(y) & np.isfinite(w) & (w > 0)
+    if not ok.any():
+        raise ValueError("no finite (raw, angle) pairs to fit")
+    return raw[ok], y[ok], w[ok]
+
+
+def _wmedian(x, w):
+    order = np.argsort(x)
+    cw = np.cumsum(w[order])
+    return float(x[order][np.searchsorted(cw, 0.5 * cw[-1])])
+
+
+def _wrms(r, w):
+    return float(np.sqrt(np.sum(w * r * r) / np.sum(w)))
+
+
+def _wlinear(x, y, w):
+    """Weighted straight line y = a + b x; b = 0 when x has one value."""
+    sw = w.sum()
+    xm, ym = (w * x).sum() / sw, (w * y).sum() / sw
+    sxx = (w * (x - xm) ** 2).sum()
+    b = 0.0 if sxx <= 1e-12 * max(1.0, xm * xm) * sw else float((w * (x - xm) * (y - ym)).sum() / sxx)
+    return float(ym - b * xm), b
+
+
+def _range_flags(r, lo, hi):
+    r = np.asarray(r, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(r) & ((r < lo) | (r > hi))
+
+
+class SensorModel:
+    """Base class: shared range bookkeeping and (de)serialisation."""
+
+    type_name = "base"
+    n_inputs = 1
+
+    def __init__(self):
+        self.raw_range_ = None
+        self.notes_ = ()
+
+    def _set_range(self, r):
+        self.raw_range_ = (float(np.min(r)), float(np.max(r)))
+
+    def _check_fitted(self):
+        if self.raw_range_ is None:
+            raise RuntimeError(f"{type(self).__name__} is not fitted")
+
+    def params(self) -> dict:
+        raise NotImplementedError
+
+    def to_dict(self) -> dict:
+        self._check_fitted()
+        return {"type": self.type_name, "params": self.params(), "raw_range": list(self.raw_range_),
+                "notes": list(self.notes_)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SensorModel":
+        if d.get("type") != cls.type_name:
+            raise ValueError(f"model type {d.get('type')!r} is not {cls.type_name!r}")
+        m = cls._from_params(d["params"])
+        m.raw_range_ = (float(d["raw_range"][0]), float(d["raw_range"][1]))
+        m.notes_ = tuple(d.get("notes", ()))
+        return m
+
+
+class LogLinear(SensorModel):
+    """phi = k1 + k2 R + k3 ln(sign (R - k4)) degrees (Eq. 10 of the paper for sign = +1)."""
+
+    type_name = "loglinear"
+
+    def __init__(self, f_scale_deg: float | None = None):
+        super().__init__()
+        self.f_scale_deg = f_scale_deg
+        self.k_ = None          # (k1, k2, k3, k4)
+        self.sign_ = 1
+        self.fallback_ = None   # None | "linear" | "constant"
+
+    # -- fitting -----------------------------------------------------------------------------
+    def fit(self, raw, angle, weights=None) -> "LogLinear":
+        r, y, w = _clean(raw, angle, weights)
+        self._set_range(r)
+        lo, hi = self.raw_range_
+        n_distinct = np.unique(r).size
+        notes = []
+        a, b = _wlinear(r, y, w)
+        if n_distinct == 1:
+            self._set_linear(_wmedian(y, w), 0.0, "constant")
+            notes.append("one distinct raw value: constant angle (weighted median)")
+        elif n_distinct < MIN_DISTINCT_LOGLINEAR or y.size < 8:
+            self._set_linear(a, b, "linear")
+            notes.append(f"only {n_distinct} distinct raw values / {y.size} samples: linear fit")
+        else:
+            try:
+                grids = [self._grid(r, y, w, sign, lo, hi) for sign in (1, -1)]
+                res0 = min(grids, key=lambda g: g[0])[2]
+                f = self.f_scale_deg or max(1.4826 * float(np.median(np.abs(res0 - np.median(res0)))), 0.05)
+                cands = [self._refine(r, y, w, sign, lo, hi, g[1], f) for sign, g in zip((1, -1), grids)]
+                best = cands[0]
+                # the paper's orientation (singularity below the range) unless the mirrored one is
+                # clearly better: a singularity just above the range ruins extrapolation to larger bends
+                if cands[1] is not None and (best is None or cands[1][0] < MIRROR_ADVANTAGE * best[0]):
+                    best = cands[1]
+                if best is None:
+                    raise FloatingPointError("no finite Eq. 10 fit")
+                lin_cost = self._robust_cost(y - (a + b * r), w, f)
+                if not best[0] < lin_cost:
+                    self._set_linear(a, b, "linear")
+                    notes.append("Eq. 10 no better than a straight line: linear fit")
+                else:
+                    _, k, sign = best
+                    self.k_, self.sign_, self.fallback_ = k, sign, None
+            except Exception as exc:   # never fail on real data: say so and fall back
+                self._set_linear(a, b, "linear")
+                notes.append(f"Eq. 10 fit failed ({type(exc).__name__}): linear fit")
+        self.notes_ = tuple(notes)
+        return self
+
+    def _set_linear(self, k1, k2, kind):
+        lo = self.raw_range_[0]
+        span = max(self.raw_range_[1] - lo, 1.0)
+        self.k_ = (float(k1), float(k2), 0.0, float(lo - span))
+        self.sign_ = 1
+        self.fallback_ = kind
+
+    @staticmethod
+    def _robust_cost(res, w, f):
+        z = (res / f) ** 2
+        return float(np.sum(w * 2.0 * (np.sqrt(1.0 + z) - 1.0)))
+
+    @staticmethod
+    def _u(r, sign, lo, hi):
+        return (r - lo) / (hi - lo) if sign > 0 else (hi - r) / (hi - lo)     # in [0, 1]
+
+    def _grid(self, r, y, w, sign, lo, hi):
+        """Least squares over a log grid of d (linear in a, b, c): (cost, x0, residuals)."""
+        u = self._u(r, sign, lo, hi)
+        sw = np.sqrt(w)
+        best = (np.inf, None, None)
+        for s in _S_GRID:
+            A = np.column_stack([np.ones_like(u), u, np.log(u + math.exp(s))])
+            coef, *_ = np.linalg.lstsq(A * sw[:, None], y * sw, rcond=None)
+            res = A @ coef - y
+            cost = float(np.sum(w * res * res))
+            if cost < best[0]:
+                best = (cost, np.r_[coef, s], res)
+        return best
+
+    def _refine(self, r, y, w, sign, lo, hi, x0, f):
+        """Robust (soft-L1, scale f) refinement of phi = a + b u + c ln(u + e^s): (cost, k, sign)."""
+        from scipy.optimize import least_squares
+
+        u = self._u(r, sign, lo, hi)
+        sw = np.sqrt(w)
+
+        def fun(x):
+            return sw * (x[0] + x[1] * u + x[2] * np.log(u + math.exp(x[3])) - y)
+
+        def jac(x):
+            d = math.exp(x[3])
+            return np.column_stack([sw, sw * u, sw * np.log(u + d), sw * x[2] * d / (u + d)])
+
+        x0 = x0.copy()
+        x0[3] = float(np.clip(x0[3], *_S_BOUNDS))
+        sol = least_squares(fun, x0, jac=jac, loss="soft_l1", f_scale=f, method="trf", max_nfev=60,
+                            x_scale="jac", ftol=1e-6, xtol=1e-6, gtol=1e-6,
+                            bounds=([-np.inf, -np.inf, -np.inf, _S_BOUNDS[0]],
+                                    [np.inf, np.inf, np.inf, _S_BOUNDS[1]]))
+        x = sol.x if np.all(np.isfinite(sol.x)) else x0
+        aa, bb, cc, s = (float(v) for v in x)
+        d, span = math.exp(s), hi - lo
+        # back to raw counts: u = sign (R - R0)/span, ln(u + d) = ln(sign (R - k4)) - ln(span)
+        if sign > 0:
+            k4, k2, k1 = lo - d * span, bb / span, aa - bb * lo / span - cc * math.log(span)
+        else:
+            k4, k2, k1 = hi + d * span, -bb / span, aa + bb * hi / span - cc * math.log(span)
+        k = (k1, k2, cc, k4)
+        if not all(math.isfinite(v) for v in k):
+            return None
+        pred = self._eval(r, k, sign)[0]
+        if not np.all(np.isfinite(pred)):
+            return None
+        return self._robust_cost(pred - y, w, f), k, sign
+
+    # -- prediction --------------------------------------------------------------------------
+    @staticmethod
+    def _eval(r, k, sign):
+        k1, k2, k3, k4 = k
+        r = np.asarray(r, dtype=float)
+        arg = sign * (r - k4)
+        eps = 1e-6 * max(abs(k4), 1.0)
+        with np.errstate(invalid="ignore"):
+            clamped = np.isfinite(r) & (arg < eps)
+        arg = np.where(clamped, eps, arg)
+        rr = np.where(clamped, k4 + sign * eps, r)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = k1 + k2 * rr + (k3 * np.log(arg) if k3 != 0.0 else 0.0)
+        return out, clamped
+
+    def predict(self, raw):
+        """raw (n,) counts -> (angle (n,) deg, out_of_range (n,) bool); NaN raw -> NaN, not flagged."""
+        self._check_fitted()
+        r = np.asarray(raw, dtype=float).reshape(-1)
+        out, clamped = self._eval(r, self.k_, self.sign_)
+        return out, _range_flags(r, *self.raw_range_) | clamped
+
+    def params(self):
+        k1, k2, k3, k4 = self.k_
+        return {"k1": k1, "k2": k2, "k3": k3, "k4": k4, "sign": int(self.sign_), "fallback": self.fallback_}
+
+    @classmethod
+    def _from_params(cls, p):
+        m = cls()
+        m.k_ = (float(p["k1"]), float(p["k2"]), float(p["k3"]), float(p["k4"]))
+        m.sign_ = int(p.get("sign", 1))
+        m.fallback_ = p.get("fallback")
+        return m
+
+
+def _pava(y, w):
+    """Weighted isotonic (non-decreasing) regression; returns block (start, stop, value) lists."""
+    starts, stops, vals, wts = [], [], [], []
+    for i in range(y.size):
+        starts.append(i); stops.append(i + 1); vals.append(float(y[i])); wts.append(float(w[i]))
+        while len(vals) > 1 and vals[-2] > vals[-1]:
+            wv = wts[-2] + wts[-1]
+            v = (vals[-2] * wts[-2] + vals[-1] * wts[-1]) / wv
+            stops[-2] = stops[-1]; vals[-2] = v; wts[-2] = wv
+            del starts[-1], stops[-1], vals[-1], wts[-1]
+    return starts, stops, vals
+
+
+class MonotoneSpline(SensorModel):
+    """Monotone PCHIP through isotonic medians of raw-value bins; linear beyond the end knots."""
+
+    type_name = "spline"
+
+    def __init__(self, n_bins: int = 16, min_count: int = 3):
+        super().__init__()
+        self.n_bins = n_bins
+        self.min_count = min_count
+        self.knots_raw_ = None
+        self.knots_angle_ = None
+        self.slopes_ = None      # (below first knot, above last knot), deg/count
+
+    def fit(self, raw, angle, weights=None) -> "MonotoneSpline":
+        r, y, w = _clean(raw, angle, weights)
+        self._set_range(r)
+        lo, hi = self.raw_range_
+        notes = []
+        uniq = np.unique(r)
+        if uniq.size <= self.n_bins:                         # few distinct values: one bin each
+            idx = np.searchsorted(uniq, r)
+            nb = uniq.size
+        else:
+            plo, phi = np.percentile(r, [0.5, 99.5])
+            if not phi > plo:
+                plo, phi = lo, hi
+            edges = np.linspace(plo, phi, self.n_bins + 1)
+            idx = np.clip(np.searchsorted(edges, r, side="right") - 1, 0, self.n_bins - 1)
+            nb = self.n_bins
+        counts = np.bincount(idx, minlength=nb)
+        min_count = min(self.min_count, max(1, r.size // max(nb, 1)))
+        xs, ys, cs = [], [], []
+        for b in np.flatnonzero(counts >= min_count):
+            sel = idx == b
+            xs.append(float(np.median(r[sel]))); ys.append(float(np.median(y[sel]))); cs.append(counts[b])
+        xs, ys, cs = np.array(xs), np.array(ys), np.array(cs, dtype=float)
+        if xs.size == 0:
+            xs, ys, cs = np.array([_wmedian(r, w)]), np.array([_wmedian(y, w)]), np.array([1.0])
+        direction = 1.0
+        if xs.size > 1:
+            _, slope = _wlinear(r, y, w)
+            direction = -1.0 if slope < 0 else 1.0
+        starts, stops, vals = _pava(direction * ys, cs)
+        kx = np.array([np.average(xs[a:b], weights=cs[a:b]) for a, b in zip(starts, stops)])
+        ky = direction * np.array(vals)
+        if kx.size == 1:
+            notes.append("a single knot: constant angle")
+            self.slopes_ = (0.0, 0.0)
+        else:
+            self.slopes_ = (float((ky[1] - ky[0]) / (kx[1] - kx[0])),
+                            float((ky[-1] - ky[-2]) / (kx[-1] - kx[-2])))
+        self.knots_raw_, self.knots_angle_ = kx, ky
+        self.notes_ = tuple(notes)
+        return self
+
+    def predict(self, raw):
+        """raw (n,) counts -> (angle (n,) deg, out_of_range (n,) bool)."""
+        self._check_fitted()
+        r = np.asarray(raw, dtype=float).reshape(-1)
+        kx, ky = self.knots_raw_, self.knots_angle_
+        if kx.size == 1:
+            out = np.where(np.isfinite(r), ky[0], np.nan)
+        else:
+            from scipy.interpolate import PchipInterpolator
+
+            inside = np.clip(r, kx[0], kx[-1])
+            out = PchipInterpolator(kx, ky, extrapolate=True)(np.nan_to_num(inside, nan=kx[0]))
+            out = np.where(r < kx[0], ky[0] + self.slopes_[0] * (r - kx[0]), out)
+            out = np.where(r > kx[-1], ky[-1] + self.slopes_[1] * (r - kx[-1]), out)
+            out = np.where(np.isfinite(r), out, np.nan)
+        return out, _range_flags(r, *self.raw_range_)
+
+    def params(self):
+        return {"knots_raw": [float(v) for v in self.knots_raw_],
+                "knots_angle": [float(v) for v in self.knots_angle_],
+                "slope_low": self.slopes_[0], "slope_high": self.slopes_[1]}
+
+    @classmethod
+    def _from_params(cls, p):
+        m = cls()
+        m.knots_raw_ = np.asarray(p["knots_raw"], dtype=float)
+        m.knots_angle_ = np.asarray(p["knots_angle"], dtype=float)
+        m.slopes_ = (float(p["slope_low"]), float(p["slope_high"]))
+        if m.knots_raw_.size < 1 or m.knots_raw_.size != m.knots_angle_.size or np.any(np.diff(m.knots_raw_) <= 0):
+            raise ValueError("spline knots must be strictly increasing and as many as their angles")
+        return m
+
+
+class CrossTalk(SensorModel):
+    """LogLinear(own counts) + sum_j coef_j (R_j - center_j)/scale_j over the neighbour sensors.
+
+    fit/predict take raw (n, 1 + k): the own sensor, then the neighbours in ``neighbours`` order.
+    ``predict(raw, sensors=names)`` also accepts a full (n, S) glove row with its column names.
+    """
+
+    type_name = "crosstalk"
+
+    def __init__(self, neighbours: tuple[str, ...] = (), ridge: float = 1e-3, iterations: int = 3):
+        super().__init__()
+        self.neighbours = tuple(neighbours)
+        self.ridge = ridge
+        self.iterations = iterations
+        self.base_ = None
+        self.coef_ = None
+        self.center_ = None
+        self.scale_ = None
+        self.neighbour_ranges_ = None
+
+    @property
+    def n_inputs(self):
+        return 1 + len(self.neighbours)
+
+    def _z(self, n):
+        return (n - self.center_) / self.scale_
+
+    def fit(self, raw, angle, weights=None) -> "CrossTalk":
+        k = len(self.neighbours)
+        X, y, w = _clean(raw, angle, weights, ncols=1 + k)
+        if X.shape[1] != 1 + k:
+            raise ValueError(f"CrossTalk needs {1 + k} raw columns, got {X.shape[1]}")
+        own, nb = X[:, 0], X[:, 1:]
+        self._set_range(own)
+        self.neighbour_ranges_ = [(float(c.min()), float(c.max())) for c in nb.T]
+        self.center_ = np.median(nb, axis=0) if k else np.zeros(0)
+        spread = (np.percentile(nb, 95, axis=0) - np.percentile(nb, 5, axis=0)) if k else np.zeros(0)
+        self.scale_ = np.where(spread > 1e-9, spread, 1.0)
+        Z = self._z(nb)
+        coef = np.zeros(k)
+        base = LogLinear()
+        notes = []
+        for _ in range(max(1, self.iterations)):
+            base.fit(own, y - Z @ coef, w)
+            if not k:
+                break
+            res = y - base.predict(own)[0]
+            sigma = max(1.4826 * float(np.median(np.abs(res - Z @ coef))), 0.05)
+            ww = w / np.maximum(1.0, np.abs(res - Z @ coef) / (2.0 * sigma))    # Huber-like IRLS
+            A = Z.T @ (ww[:, None] * Z) + self.ridge * ww.sum() * np.eye(k)
+            coef = np.linalg.solve(A, Z.T @ (ww * res))
+        base.fit(own, y - Z @ coef, w)
+        self.base_, self.coef_ = base, coef
+        if base.notes_:
+            notes.extend(f"base: {n}" for n in base.notes_)
+        self.notes_ = tuple(notes)
+        return self
+
+    def predict(self, raw, sensors=None, own: str | None = None):
+        """raw (n, 1 + k) own-then-neighbours, or (n, S) with ``sensors`` names and ``own`` name."""
+        self._check_fitted()
+        X = np.asarray(raw, dtype=float)
+        if sensors is not None:
+            names = list(sensors)
+            X = X[:, [names.index(own)] + [names.index(s) for s in self.neighbours]]
+        X = X.reshape(X.shape[0], -1) if X.ndim > 1 else X.reshape(-1, 1)
+        ang, flag = self.base_.predict(X[:, 0])
+        if self.coef_.size:
+            corr = np.nan_to_num(self._z(X[:, 1:])) @ self.coef_
+            ang = ang + corr
+            for j, (lo, hi) in enumerate(self.neighbour_ranges_):
+                flag = flag | _range_flags(X[:, 1 + j], lo, hi)
+        return ang, flag
+
+    def params(self):
+        return {"base": self.base_.to_dict(), "neighbours": list(self.neighbours),
+                "coef": [float(v) for v in self.coef_], "center": [float(v) for v in self.center_],
+                "scale": [float(v) for v in self.scale_],
+                "neighbour_ranges": [list(r) for r in self.neighbour_ranges_], "ridge": self.ridge}
+
+    @classmethod
+    def _from_params(cls, p):
+        m = cls(neighbours=tuple(p["neighbours"]), ridge=float(p.get("ridge", 1e-3)))
+        m.base_ = LogLinear.from_dict(p["base"])
+        m.coef_ = np.asarray(p["coef"], dtype=float)
+        m.center_ = np.asarray(p["center"], dtype=float)
+        m.scale_ = np.asarray(p["scale"], dtype=float)
+        m.neighbour_ranges_ = [tuple(map(float, r)) for r in p["neighbour_ranges"]]
+        k = len(m.neighbours)
+        if not (m.coef_.size == m.center_.size == m.scale_.size == len(m.neighbour_ranges_) == k):
+            raise ValueError("crosstalk neighbours, coef, center, scale and ranges differ in length")
+        return m
+
+
+MODEL_TYPES = {cls.type_name: cls for cls in (LogLinear, MonotoneSpline, CrossTalk)}
+
+
+def model_from_dict(d: dict) -> SensorModel:
+    """Rebuild a fitted model from ``to_dict()`` output (ValueError/KeyError on a bad dict)."""
+    cls = MODEL_TYPES.get(d.get("type"))
+    if cls is None:
+        raise ValueError(f"unknown model type {d.get('type')!r} (expected one of {', '.join(MODEL_TYPES)})")
+    return cls.from_dict(d)

@@ -1,0 +1,154 @@
+"""Per-sensor glove models: Eq. 10 recovery, robustness, monotone spline, cross-talk, serialisation."""
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from calibration.glove_models import CrossTalk, LogLinear, MonotoneSpline, model_from_dict
+
+K = (-300.0, 0.05, 40.0, 1200.0)
+
+
+def eq10(R, k=K):
+    return k[0] + k[1] * R + k[2] * np.log(R - k[3])
+
+
+def test_loglinear_recovers_known_parameters():
+    rng = np.random.default_rng(0)
+    R = rng.uniform(1500, 3000, 3000)
+    y = eq10(R) + rng.normal(0, 0.3, R.size)
+    m = LogLinear().fit(R, y)
+    assert m.fallback_ is None and m.sign_ == 1
+    k1, k2, k3, k4 = m.k_
+    assert k3 == pytest.approx(40.0, rel=0.08)
+    assert k4 == pytest.approx(1200.0, abs=30.0)
+    grid = np.linspace(1500, 3000, 50)
+    assert np.max(np.abs(m.predict(grid)[0] - eq10(grid))) < 0.3
+
+
+def test_loglinear_robust_to_outliers_and_mirrored_sensor():
+    rng = np.random.default_rng(1)
+    R = rng.uniform(1500, 3000, 2000)
+    y = eq10(R) + rng.normal(0, 0.3, R.size)
+    y[::40] += 60.0                                        # 2.5 % gross outliers
+    m = LogLinear().fit(R, y)
+    grid = np.linspace(1500, 3000, 50)
+    assert np.max(np.abs(m.predict(grid)[0] - eq10(grid))) < 1.0
+    # counts falling as the sensor bends: the mirrored form (k4 above the range)
+    R2 = 4500 - R
+    m2 = LogLinear().fit(R2, eq10(R))
+    assert m2.sign_ == -1 and m2.k_[3] > R2.max()
+    assert np.sqrt(np.mean((m2.predict(R2)[0] - eq10(R)) ** 2)) < 0.1
+
+
+def test_loglinear_extrapolation_finite_and_flagged():
+    rng = np.random.default_rng(2)
+    R = rng.uniform(1500, 3000, 500)
+    m = LogLinear().fit(R, eq10(R))
+    probe = np.array([-1e6, 0.0, m.k_[3] - 1, m.k_[3], 1499.0, 2000.0, 3001.0, 1e7, np.nan])
+    ang, flag = m.predict(probe)
+    assert np.all(np.isfinite(ang[:-1])) and np.isnan(ang[-1])
+    assert flag.tolist() == [True, True, True, True, True, False, True, True, False]
+
+
+nasty = st.sampled_from(["constant", "three", "nan", "outliers", "tiny", "huge_span", "negative"])
+
+
+@settings(deadline=None, max_examples=40)
+@given(kind=nasty, n=st.integers(min_value=1, max_value=300), seed=st.integers(0, 10_000))
+def test_fits_never_raise_on_nasty_data(kind, n, seed):
+    rng = np.random.default_rng(seed)
+    R = rng.uniform(1500, 3000, n)
+    y = eq10(R) + rng.normal(0, 1, n)
+    if kind == "constant":
+        R[:] = 2048.0
+    elif kind == "three":
+        R = rng.choice([1000.0, 1004.0, 1008.0], n)
+    elif kind == "nan":
+        R[rng.random(n) < 0.3] = np.nan
+        y[rng.random(n) < 0.3] = np.nan
+        R[0], y[0] = 2000.0, 10.0                          # at least one finite pair
+    elif kind == "outliers":
+        y[rng.random(n) < 0.2] = 1e4
+    elif kind == "tiny":
+        R = 2000.0 + rng.integers(0, 2, n)
+    elif kind == "huge_span":
+        R = rng.uniform(0, 1e9, n)
+    elif kind == "negative":
+        R = -R
+    for model in (LogLinear(), MonotoneSpline()):
+        model.fit(R, y)
+        probe = np.array([-1e5, 0.0, 1000.0, 2048.0, 5000.0, 1e8])
+        ang, flag = model.predict(probe)
+        assert ang.shape == (6,) and flag.shape == (6,)
+        assert np.all(np.isfinite(ang)), (kind, type(model).__name__, ang)
+        json.dumps(model.to_dict(), allow_nan=False)
+    X = np.column_stack([R, rng.uniform(0, 100, n)])
+    ct = CrossTalk(neighbours=("other",)).fit(X, y)
+    assert np.all(np.isfinite(ct.predict(np.array([[2000.0, 50.0], [0.0, 1e5]]))[0]))
+
+
+def test_flat_sensor_says_so():
+    m = LogLinear().fit(np.full(100, 2048.0), np.linspace(0, 50, 100))
+    assert m.fallback_ == "constant" and m.notes_
+    assert m.predict(np.array([2048.0]))[0][0] == pytest.approx(25.0, abs=1.0)
+    m3 = LogLinear().fit(np.repeat([1000.0, 1004.0, 1008.0], 20), np.repeat([0.0, 10.0, 20.0], 20))
+    assert m3.fallback_ == "linear"
+    assert m3.predict(np.array([1004.0]))[0][0] == pytest.approx(10.0, abs=0.01)
+    with pytest.raises(ValueError):
+        LogLinear().fit(np.array([np.nan, 1.0]), np.array([1.0, np.nan]))
+
+
+def test_spline_monotone_with_linear_extrapolation():
+    rng = np.random.default_rng(3)
+    R = rng.uniform(1000, 3000, 3000)
+    truth = lambda r: 90 * np.tanh((r - 1500) / 700)            # noqa: E731, S-shaped: not Eq. 10
+    y = truth(R) + rng.normal(0, 0.5, R.size)
+    m = MonotoneSpline().fit(R, y)
+    grid = np.linspace(1000, 3000, 400)
+    ang, flag = m.predict(grid)
+    assert np.all(np.diff(ang) >= -1e-9) and not flag[1:-1].any()
+    assert np.sqrt(np.mean((ang - truth(grid)) ** 2)) < 1.5
+    far, fl = m.predict(np.array([500.0, 400.0, 3500.0, 3600.0]))
+    assert fl.all()
+    assert far[0] - far[1] == pytest.approx(100 * m.slopes_[0])       # linear beyond the range
+    assert far[3] - far[2] == pytest.approx(100 * m.slopes_[1])
+
+
+def test_crosstalk_learns_the_neighbour():
+    rng = np.random.default_rng(4)
+    R = rng.uniform(1500, 3000, 3000)
+    nb = rng.uniform(500, 2500, R.size)
+    y = eq10(R) + 0.01 * (nb - 1500) + rng.normal(0, 0.3, R.size)
+    X = np.column_stack([R, nb])
+    ct = CrossTalk(neighbours=("nb",)).fit(X, y)
+    assert ct.coef_[0] / ct.scale_[0] == pytest.approx(0.01, rel=0.05)
+    plain = LogLinear().fit(R, y)
+    assert np.sqrt(np.mean((ct.predict(X)[0] - y) ** 2)) < 0.5 * np.sqrt(np.mean((plain.predict(R)[0] - y) ** 2))
+    # by name from a full glove row
+    full = np.column_stack([nb, np.zeros(R.size), R])
+    a1 = ct.predict(full, sensors=("nb", "x", "own"), own="own")[0]
+    assert np.allclose(a1, ct.predict(X)[0])
+
+
+@pytest.mark.parametrize("make", [
+    lambda R, y, nb: LogLinear().fit(R, y),
+    lambda R, y, nb: MonotoneSpline().fit(R, y),
+    lambda R, y, nb: CrossTalk(neighbours=("a",)).fit(np.column_stack([R, nb]), y),
+])
+def test_round_trip_through_json(make):
+    rng = np.random.default_rng(5)
+    R = rng.uniform(1500, 3000, 800)
+    nb = rng.uniform(0, 100, R.size)
+    y = eq10(R) + 0.05 * nb
+    m = make(R, y, nb)
+    d = json.loads(json.dumps(m.to_dict(), allow_nan=False))
+    m2 = model_from_dict(d)
+    X = np.column_stack([R, nb]) if m.type_name == "crosstalk" else R
+    a, f = m.predict(X)
+    a2, f2 = m2.predict(X)
+    assert np.array_equal(a, a2) and np.array_equal(f, f2)
+    assert m2.raw_range_ == m.raw_range_
+    with pytest.raises(ValueError):
+        model_from_dict({**d, "type": "polynomial"})

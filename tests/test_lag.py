@@ -1,0 +1,56 @@
+"""Glove-to-tracker lag: recovered within 5 ms on synthetic and simulated trials."""
+import numpy as np
+import pytest
+
+from calibration.lag import average_ranks, estimate_lag
+from test_glove_synthetic import K_TRUE, eq10, make_table, make_trial
+
+CURVES = {
+    "index_near": lambda R: eq10(R, K_TRUE),
+    "index_far": lambda R: 90 * np.tanh((R - 1500) / 1500),
+    "middle_near": lambda R: eq10(R, (-250, 0.04, 35, 1000)),
+}
+
+
+def test_average_ranks_share_ties():
+    assert average_ranks(np.array([3.0, 1.0, 3.0, 2.0])).tolist() == [2.5, 0.0, 2.5, 1.0]
+
+
+@pytest.mark.parametrize("lag", [-0.02, 0.0, 0.023, 0.047, 0.09])
+def test_lag_recovered_on_synthetic_trials(lag):
+    rng = np.random.default_rng(int(lag * 1000) + 100)
+    pairs = [(f"t{i}",) + make_trial(rng, CURVES, lag_s=lag, duration=10) for i in range(2)]
+    found, est = estimate_lag(pairs)
+    assert abs(found - lag) < 0.005, (found, lag)
+    assert est.n_series == 6 and est.peak_correlation > 0.9
+    assert 0 < est.stderr_s < 0.005
+    assert est.score.max() == pytest.approx(1.0, abs=0.05)
+    assert est.to_dict()["method"]
+
+
+def test_lag_needs_movement():
+    rng = np.random.default_rng(5)
+    glove, table = make_trial(rng, {"index_near": lambda R: eq10(R, K_TRUE)}, angle_ranges={"index_near": (10, 12)})
+    with pytest.raises(ValueError, match="moved"):
+        estimate_lag([("still", glove, table)])
+
+
+def test_lag_recovered_on_simulated_session():
+    sim = pytest.importorskip("devices.simulator.session")
+    from devices.simulator.glove_model import GloveModel
+    from devices.simulator.subject import VirtualSubject
+    from hand_model.angles import ANGLE_COLUMNS
+
+    errors = []
+    for seed in (1, 4):
+        subject, glove = VirtualSubject(seed), GloveModel(seed, seed)
+        pairs = []
+        for k, (name, kind, validation, dur) in enumerate(sim.session_plan(0.5)):
+            if validation or kind not in ("flexion", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe"):
+                continue
+            tr = sim.simulate_trial(subject, glove, kind, dur, seed * 1000 + k,
+                                    np.random.default_rng([seed, k, 3301]), 0.02, 0.0, name)
+            pairs.append((name, tr.glove, make_table(tr.markers.time_s, ANGLE_COLUMNS, tr.true_angles_deg)))
+        found, est = estimate_lag(pairs)
+        errors.append(found - glove.lag_s)
+    assert np.max(np.abs(errors)) < 0.005, errors
