@@ -1,0 +1,189 @@
+"""Joint-angle scripts of every trial kind (`session-format.md`) and the hand's pose in the lab.
+
+`Movement(kind, duration_s, seed, subject)` is a deterministic function of trial time:
+`.angles(t)` -> (N, 21) rad in `kinematics.DOF_NAMES` order, `.pose(t)` -> (R (N,3,3), p (N,3)) hand->lab.
+Speeds are uneven (random speed profile) with pauses at random postures, so an estimator that
+weights frames equally is biased toward where the hand lingered. The whole hand moves in space in
+every trial (tens of mm, 10-30 degrees). DIP = c_true * PIP + curvature + noise (not exactly c * PIP).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from devices.records import TRIAL_KINDS
+from devices.simulator.kinematics import N_DOF, THUMB0
+from devices.simulator.rotations import rot_axis, rotvec_to_matrix
+from devices.simulator.signals import SmoothNoise, smoothstep
+from hand_model.angles import FINGERS
+
+DEFAULT_DURATIONS = {"static": 10.0, "mcp_fe": 20.0, "pip_dip_fe": 20.0, "thumb_mcp_ip_fe": 18.0,
+                     "thumb_circumduction": 20.0, "abad": 18.0, "flexion": 20.0}
+VALIDATION_DURATION = 14.0
+GRID_HZ = 100.0
+CYCLE_S = 4.5
+# fingers drift toward the middle finger as they flex (deg of abad at full flexion)
+CONVERGE = {"index": -2.0, "middle": 0.0, "ring": 1.5, "little": 3.0}
+
+
+def _cos_bell(phi, lag=0.0) -> np.ndarray:
+    """(1 - cos 2 pi (phi - lag)) / 2, held at 0 before the movement starts."""
+    return 0.5 * (1.0 - np.cos(2.0 * np.pi * np.clip(phi - lag, 0.0, None)))
+
+
+class Movement:
+    """One trial's movement: `kind` (a TRIAL_KINDS name), `duration_s`, `seed`, the subject's habits."""
+
+    def __init__(self, kind: str, duration_s: float, seed: int = 0, subject=None, *, lab_seed: int | None = None):
+        if kind not in TRIAL_KINDS:
+            raise ValueError(f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        self.kind = kind
+        self.duration_s = float(max(duration_s, 2.0))
+        self.seed = int(seed)
+        rng = np.random.default_rng([self.seed, TRIAL_KINDS.index(kind), 77])
+        self._rng = rng
+        coupling = getattr(subject, "coupling", None) or {"index": 0.32, "middle": 0.36, "ring": 0.16, "little": 0.25}
+        curvature = getattr(subject, "coupling_curvature", None) or {f: 0.0 for f in FINGERS}
+        opposition = getattr(subject, "opposition", None) or {"per_abad": 0.3, "per_fe": 0.2}
+        self.coupling, self.curvature, self.opposition = coupling, curvature, opposition
+        n = int(np.ceil(self.duration_s * GRID_HZ)) + 1
+        self.grid = np.linspace(0.0, self.duration_s, n)
+        deg = np.zeros((n, N_DOF))
+        getattr(self, f"_script_{kind}")(deg, rng)
+        self._grid_rad = np.radians(deg)
+        self.tremor = (SmoothNoise(rng, N_DOF, np.radians(0.12), 1.0, 4.0),
+                       SmoothNoise(rng, N_DOF, np.radians(0.04), 8.0, 11.0))
+        # ---- the hand in the lab: a seeded base placement plus smooth wandering
+        lab_rng = np.random.default_rng([self.seed if lab_seed is None else lab_seed, TRIAL_KINDS.index(kind), 78])
+        yaw, tilt = np.radians(lab_rng.uniform(-20, 20)), np.radians(lab_rng.uniform(-10, 10))
+        # hand x -> lab y, hand z (dorsal) -> lab z (up), then a random yaw and tilt
+        base = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        self._R0 = rot_axis(np.array([0.0, 0.0, 1.0]), yaw) @ rot_axis(np.array([1.0, 0.0, 0.0]), tilt) @ base
+        self._p0 = np.array([250.0, 350.0, 950.0]) + lab_rng.normal(0.0, 30.0, 3)
+        scale = 0.6 if kind == "static" else 1.0
+        self._rot = SmoothNoise(lab_rng, 3, np.radians(8.0) * scale, 0.04, 0.25, n_terms=4)
+        self._trans = SmoothNoise(lab_rng, 3, 14.0 * scale, 0.04, 0.3, n_terms=4)
+
+    # ----------------------------------------------------------------- public
+    def angles(self, t) -> np.ndarray:
+        """t (N,) s from the trial start (clamped to the script) -> q (N, 21) rad."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        q = np.empty((t.size, N_DOF))
+        for j in range(N_DOF):
+            q[:, j] = np.interp(t, self.grid, self._grid_rad[:, j])
+        q += self.tremor[0](t) + self.tremor[1](t)
+        return q
+
+    def pose(self, t):
+        """t (N,) -> R (N, 3, 3), p (N, 3): lab = R @ hand + p."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        R = self._R0 @ rotvec_to_matrix(self._rot(t))
+        return R, self._p0 + self._trans(t)
+
+    # ---------------------------------------------------------------- helpers
+    def _phase(self, rng, cycles: int | None = None, lead_in: float = 0.6, lead_out: float = 0.6) -> np.ndarray:
+        """Monotone movement phase on the grid, 0 -> `cycles`, uneven speed with pauses."""
+        t = self.grid
+        active = max(self.duration_s - lead_in - lead_out, 1.0)
+        if cycles is None:
+            cycles = max(1, int(round(active / CYCLE_S)))
+        speed = 1.0 + SmoothNoise(rng, 1, 0.45, 0.05, 0.35)(t)[:, 0]
+        speed = np.clip(speed, 0.25, None)
+        go = smoothstep((t - lead_in) / 0.3) * smoothstep((self.duration_s - lead_out - t) / 0.3)
+        for _ in range(max(1, int(round(active / 6.0)))):
+            start, length = rng.uniform(lead_in, lead_in + active - 0.5), rng.uniform(0.6, 2.0)
+            go = go * (1.0 - smoothstep((t - start) / 0.1) * smoothstep((start + length - t) / 0.1))
+        rate = speed * go
+        phi = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
+        return phi * (cycles / phi[-1]) if phi[-1] > 0 else phi
+
+    def _envelope(self, ramp_s: float = 0.8, start: float = 0.1) -> np.ndarray:
+        t = self.grid
+        return smoothstep((t - start) / ramp_s) * smoothstep((self.duration_s - start - t) / ramp_s)
+
+    def _dip(self, deg, rng) -> None:
+        """DIP from PIP: c_true * PIP + curvature * PIP^2 / 100 + smooth noise growing with PIP."""
+        noise = SmoothNoise(rng, len(FINGERS), 1.5, 0.2, 1.0)(self.grid)
+        for i, f in enumerate(FINGERS):
+            pip = deg[:, 4 * i + 2]
+            rel = np.clip(pip / 100.0, 0.0, 1.0)
+            deg[:, 4 * i + 3] = self.coupling[f] * pip + self.curvature[f] * pip * rel + noise[:, i] * rel
+
+    def _opposition(self, deg) -> None:
+        a, b = deg[:, THUMB0], deg[:, THUMB0 + 1]
+        deg[:, THUMB0 + 2] = self.opposition["per_abad"] * b + self.opposition["per_fe"] * a
+
+    # ---------------------------------------------------------------- scripts (degrees)
+    def _script_static(self, deg, rng) -> None:
+        pass
+
+    def _script_mcp_fe(self, deg, rng) -> None:
+        phi = self._phase(rng)
+        env = self._envelope()
+        for i, f in enumerate(FINGERS):
+            s = _cos_bell(phi, rng.uniform(0.0, 0.03))
+            deg[:, 4 * i + 1] = rng.uniform(72.0, 85.0) * s
+            deg[:, 4 * i + 0] = CONVERGE[f] * s
+            deg[:, 4 * i + 2] = rng.uniform(0.0, 3.0) * env
+        self._dip(deg, rng)
+
+    def _script_pip_dip_fe(self, deg, rng) -> None:
+        phi = self._phase(rng, lead_in=1.3, lead_out=1.3)
+        env = self._envelope(1.0)
+        wobble = SmoothNoise(rng, len(FINGERS), 1.5, 0.1, 0.5)(self.grid)
+        for i, f in enumerate(FINGERS):
+            s = _cos_bell(phi, rng.uniform(0.0, 0.03))
+            deg[:, 4 * i + 1] = (rng.uniform(25.0, 35.0) + wobble[:, i]) * env
+            deg[:, 4 * i + 2] = rng.uniform(90.0, 105.0) * s
+            deg[:, 4 * i + 0] = 0.5 * CONVERGE[f] * s
+        self._dip(deg, rng)
+
+    def _script_thumb_mcp_ip_fe(self, deg, rng) -> None:
+        phi1 = self._phase(rng)
+        phi2 = self._phase(rng, cycles=max(2, int(round(phi1[-1] * 1.5))))
+        deg[:, THUMB0 + 3] = rng.uniform(45.0, 55.0) * _cos_bell(phi1)
+        deg[:, THUMB0 + 4] = rng.uniform(60.0, 75.0) * _cos_bell(phi2)
+
+    def _script_thumb_circumduction(self, deg, rng) -> None:
+        phi = self._phase(rng, lead_in=1.2, lead_out=1.2)
+        env = self._envelope(1.0)
+        ang = 2.0 * np.pi * phi
+        deg[:, THUMB0] = env * (rng.uniform(10.0, 14.0) + rng.uniform(20.0, 24.0) * np.sin(ang))
+        deg[:, THUMB0 + 1] = env * rng.uniform(18.0, 22.0) * (1.0 - np.cos(ang))
+        deg[:, THUMB0 + 3] = env * rng.uniform(0.0, 5.0)
+        deg[:, THUMB0 + 4] = env * rng.uniform(0.0, 5.0)
+        self._opposition(deg)
+
+    def _script_abad(self, deg, rng) -> None:
+        phi = self._phase(rng)
+        phi_t = self._phase(rng)
+        s = _cos_bell(phi)
+        env = self._envelope()
+        amp = {"index": rng.uniform(13.0, 17.0), "ring": -rng.uniform(8.0, 12.0), "little": -rng.uniform(13.0, 17.0)}
+        for i, f in enumerate(FINGERS):
+            if f == "middle":
+                deg[:, 4 * i] = rng.uniform(2.0, 4.0) * np.sin(2.0 * np.pi * phi)
+            else:
+                deg[:, 4 * i] = amp[f] * s
+            deg[:, 4 * i + 1] = rng.uniform(0.0, 5.0) * env
+            deg[:, 4 * i + 2] = rng.uniform(0.0, 2.0) * env
+        st = _cos_bell(phi_t)
+        deg[:, THUMB0 + 1] = rng.uniform(40.0, 48.0) * st
+        deg[:, THUMB0] = rng.uniform(2.0, 6.0) * st
+        self._dip(deg, rng)
+        self._opposition(deg)
+
+    def _script_flexion(self, deg, rng) -> None:
+        phi = self._phase(rng)
+        for i, f in enumerate(FINGERS):
+            lag = 0.01 * i + rng.uniform(0.0, 0.01)
+            s = _cos_bell(phi, lag)
+            deg[:, 4 * i + 1] = rng.uniform(65.0, 85.0) * s
+            deg[:, 4 * i + 2] = rng.uniform(85.0, 100.0) * _cos_bell(phi, lag + 0.02)
+            deg[:, 4 * i + 0] = CONVERGE[f] * s
+        st = _cos_bell(phi, rng.uniform(0.0, 0.03))
+        deg[:, THUMB0] = rng.uniform(25.0, 40.0) * st
+        deg[:, THUMB0 + 1] = rng.uniform(20.0, 35.0) * st
+        deg[:, THUMB0 + 3] = rng.uniform(30.0, 45.0) * _cos_bell(phi, 0.02)
+        deg[:, THUMB0 + 4] = rng.uniform(40.0, 60.0) * _cos_bell(phi, 0.03)
+        self._dip(deg, rng)
+        self._opposition(deg)

@@ -1,0 +1,176 @@
+"""`simulate_session`: a complete simulated session folder and its ground truth beside it.
+
+    <folder>/session.json, <trial>.c3d, <trial>.glove.csv       (what a real recording gives)
+    <folder>.truth/<trial>.angles.csv, geometry.json            (what only the simulator knows)
+
+The truth is a sibling folder, never inside the session, so nothing that reads a session can see it.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from devices.atomic import atomic_write_text
+from devices.errors import InputError
+from devices.glove import GloveData
+from devices.glove_5dt import MODEL_14, SENSORS_5DT14
+from devices.markers import SPEC_LABELS, MarkerData
+from devices.simulator import kinematics as kin
+from devices.simulator.glove_model import GloveModel
+from devices.simulator.movements import DEFAULT_DURATIONS, VALIDATION_DURATION, Movement
+from devices.simulator.subject import VirtualSubject
+from devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
+from hand_model.angles import ANGLE_COLUMNS
+
+TRUTH_FORMAT = "handcal-simulation-truth"
+TRUTH_VERSION = 1
+TRIAL_GAP_S = 5.0          # time between trials on the session clock (drift continues)
+
+
+def truth_folder(folder) -> Path:
+    """The ground-truth folder of a simulated session: `<folder>.truth` beside it."""
+    p = Path(folder)
+    return p.parent / (p.name + ".truth")
+
+
+def session_plan(duration_scale: float = 1.0, validation_repeats: int = 2):
+    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats."""
+    plan = [(kind, kind, False, d * duration_scale) for kind, d in DEFAULT_DURATIONS.items()]
+    for kind in ("flexion", "abad"):
+        for r in range(1, int(validation_repeats) + 1):
+            plan.append((f"{kind}_v{r}", kind, True, VALIDATION_DURATION * duration_scale))
+    return tuple(plan)
+
+
+@dataclass(frozen=True)
+class SimulatedTrial:
+    """One trial: markers (as recorded), glove (as recorded), true angles (frames, 27) deg, occlusion mask."""
+    markers: MarkerData
+    glove: GloveData
+    true_angles_deg: np.ndarray
+    occluded: np.ndarray
+    movement: Movement
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    session_folder: Path
+    truth_folder: Path
+    trials: tuple
+
+
+def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, duration_s: float, seed: int,
+                   rng: np.random.Generator, occlusion: float = 0.02, t_session: float = 0.0,
+                   name: str = "") -> SimulatedTrial:
+    """Markers at 60 Hz (lab, mirrored for a left hand) and glove counts of one trial."""
+    move = Movement(kind, duration_s, seed, subject)
+    t = frame_times(duration_s)
+    q = move.angles(t)
+    hand = kin.markers_hand(subject, q, t_session + t)
+    R, p = move.pose(t)
+    lab = kin.to_lab(hand, R, p)
+    if subject.side == "left":
+        lab = kin.mirror_lab(lab)
+    measured, mask = sample_markers(lab, rng, occlusion, labels=SPEC_LABELS)
+    markers = MarkerData(SPEC_LABELS, measured, RATE_HZ, source=f"{name or kind}.c3d")
+    tg = glove.sample_times(duration_s, rng)
+    counts, _ = glove.raw(kin.spec_angles(move.angles(tg - glove.lag_s)), rng)
+    gdata = GloveData(tg, SENSORS_5DT14, counts.astype(float), source=f"{name or kind}.glove.csv")
+    return SimulatedTrial(markers, gdata, kin.spec_angles(q), mask, move)
+
+
+def angles_csv_text(time_s, angles_deg) -> str:
+    """`time_s,<ANGLE_COLUMNS>` CSV of true angles (deg)."""
+    lines = [",".join(("time_s",) + ANGLE_COLUMNS)]
+    body = np.column_stack([time_s, angles_deg])
+    fmt = ",".join(["%.4f"] + ["%.3f"] * len(ANGLE_COLUMNS))
+    lines.extend(fmt % tuple(row) for row in body)
+    return "\n".join(lines) + "\n"
+
+
+def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, settings: dict) -> dict:
+    centres = subject.static_centres()
+    lengths = {f: {"proximal": g["lengths"][0], "middle": g["lengths"][1], "distal": g["lengths"][2]}
+               for f, g in subject.fingers.items()}
+    tl = subject.thumb["lengths"]
+    lengths["thumb"] = {"metacarpal": tl[0], "proximal": tl[1], "distal": tl[2]}
+    static = kin.markers_hand(subject, np.zeros((1, kin.N_DOF)))[0]
+    return {
+        "format": TRUTH_FORMAT, "version": TRUTH_VERSION,
+        "hand_frame": "origin W (wrist, bone-centre depth), x distal along metacarpal 3, y radial, "
+                      "z dorsal = normal of the static CAP/MCP2/MCP5 marker plane; right hand (left hands "
+                      "are simulated as right hands with lab x mirrored); mm",
+        "side": subject.side,
+        "joint_centres": centres,
+        "segment_lengths_mm": {d: {k: float(v) for k, v in s.items()} for d, s in lengths.items()},
+        "marker_heights_mm": {lab: subject.markers[lab].height for lab in SPEC_LABELS},
+        "static_markers_hand_frame": {lab: static[i].tolist() for i, lab in enumerate(SPEC_LABELS)},
+        "lag_s": glove.lag_s,
+        "glove_offsets": {s: float(v) for s, v in zip(SENSORS_5DT14, glove.offset)},
+        "glove_raw_at_zero": {s: float(v) for s, v in zip(SENSORS_5DT14, glove.raw_at_zero())},
+        "dip_pip_coupling": dict(subject.coupling),
+        "glove": glove.to_json(),
+        "subject": subject.to_json(),
+        "trials": trials,
+        "settings": settings,
+    }
+
+
+def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
+                     duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
+                     *, overwrite: bool = False) -> SimulationResult:
+    """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
+
+    Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
+    `abad` marked validation. duration_scale 1.0 gives about 3 minutes of recording.
+    Refuses a folder that already holds a session.json unless overwrite=True.
+    """
+    from devices.c3d_io import write_c3d
+    from devices.glove_csv import write_glove_csv
+    from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
+    from devices.session_io import save_session
+
+    folder = Path(folder)
+    truth = truth_folder(folder)
+    if (folder / "session.json").exists() and not overwrite:
+        raise InputError(f"{folder}", "already holds a session (session.json); choose a new folder")
+    if not (0.0 <= occlusion < 0.5):
+        raise InputError("occlusion", f"{occlusion!r} (expected a fraction 0 - 0.5)")
+    if not (duration_scale > 0):
+        raise InputError("duration_scale", f"{duration_scale!r} (expected a positive number)")
+    subject = subject if subject is not None else VirtualSubject(seed)
+    glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    truth.mkdir(parents=True, exist_ok=True)
+    trials, truth_trials = [], {}
+    t_session = 0.0
+    for k, (name, kind, validation, duration) in enumerate(session_plan(duration_scale, validation_repeats)):
+        rng = np.random.default_rng([int(seed), k, 3301])
+        move_seed = int(seed) * 1000 + k
+        tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name)
+        write_c3d(folder / f"{name}.c3d", tr.markers)
+        write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
+        atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
+        trials.append(Trial(name, kind, f"{name}.c3d", f"{name}.glove.csv", validation))
+        truth_trials[name] = {"kind": kind, "validation": validation, "duration_s": duration,
+                              "movement_seed": move_seed, "session_clock_start_s": t_session,
+                              "frames": tr.markers.n_frames, "glove_samples": tr.glove.n_samples,
+                              "occluded_fraction": float(tr.occluded.mean())}
+        t_session += duration + TRIAL_GAP_S
+    session = Session(
+        subject=Subject(id=f"SIM{int(seed):03d}" if seed >= 0 else "SIM", side=subject.side,
+                        hand_length_mm=subject.hand_length_mm, palm_width_mm=subject.palm_width_mm),
+        glove=GloveInfo(model=MODEL_14, serial=f"SIMULATED-{int(seed)}", sensors=SENSORS_5DT14),
+        tracker=TrackerInfo(model="simulated optical tracker", rate_hz=RATE_HZ),
+        trials=tuple(trials),
+        extra={"simulated": {"simulator": "devices.simulator", "truth": truth.name}},
+    )
+    settings = {"seed": int(seed), "donning_seed": glove.donning_seed, "occlusion": occlusion,
+                "duration_scale": duration_scale, "validation_repeats": int(validation_repeats)}
+    atomic_write_text(truth / "geometry.json",
+                       json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
+    save_session(folder, session)
+    return SimulationResult(folder, truth, tuple(trials))
