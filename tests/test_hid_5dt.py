@@ -1,0 +1,265 @@
+"""5DT HID: enumeration, report parser (fixtures, byte order, fuzzing), Glove5DT on the fake device."""
+import sys
+import time
+import types
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from devices.fake_hid import FakeGlove, FakeHidModule
+from devices.glove_5dt import SENSORS_5DT14, VENDOR_ID
+from devices.hid_5dt import (Glove5DT, HidBackendError, ReportParser, encode_report, enumerate_gloves,
+                             import_hidapi)
+
+# ------------------------------------------------------------------ fixtures
+# counts 0, 1, 4095, 256, 2048, 15, 16, 100, 1000, 3000, 4000, 7, 512, 1234 ; values 14, 15 = 0
+COUNTS = np.array([0, 1, 4095, 256, 2048, 15, 16, 100, 1000, 3000, 4000, 7, 512, 1234])
+BIG = bytes.fromhex("0000 0001 0fff 0100 0800 000f 0010 0064 03e8 0bb8 0fa0 0007 0200 04d2 0000 0000"
+                    .replace(" ", "")) + bytes(range(32, 64))
+LITTLE = bytes.fromhex("0000 0100 ff0f 0001 0008 0f00 1000 6400 e803 b80b a00f 0700 0002 d204 0000 0000"
+                       .replace(" ", "")) + bytes(32)
+
+
+def test_fixture_bytes_match_encoder():
+    assert len(BIG) == 64 and len(LITTLE) == 64
+    assert encode_report(COUNTS, "big")[:32] == BIG[:32]
+    assert encode_report(COUNTS, "little") == LITTLE
+
+
+@pytest.mark.parametrize("order,report", [("big", BIG), ("little", LITTLE)])
+def test_parse_known_counts_fixed_order(order, report):
+    p = ReportParser(14, byte_order=order)
+    r = p.parse(report)
+    assert r is not None and r.byte_order == order and r.report_id is None
+    np.testing.assert_array_equal(r.counts, COUNTS)
+    assert r.counts.shape == (14,)
+
+
+@pytest.mark.parametrize("order,report", [("big", BIG), ("little", LITTLE)])
+def test_auto_detects_byte_order(order, report):
+    p = ReportParser(14)
+    assert p.byte_order_ is None and "not decided" in p.describe()
+    for _ in range(3):
+        r = p.parse(report)
+        np.testing.assert_array_equal(r.counts, COUNTS)   # right even before the decision
+    assert p.byte_order_ == order
+    assert f"{order}-endian" in p.describe() and "detected" in p.describe()
+
+
+def test_auto_then_locked_rejects_other_order():
+    p = ReportParser(14)
+    for _ in range(3):
+        p.parse(BIG)
+    assert p.byte_order_ == "big"
+    assert p.parse(LITTLE) is None                        # in range only little-endian: rejected now
+    assert p.rejected_["out_of_range"] == 1 and "big-endian" in p.last_reject_reason_
+
+
+def test_ambiguous_report_does_not_decide():
+    amb = encode_report(np.full(14, 0x0101), "big")       # 257 both ways
+    p = ReportParser(14)
+    for _ in range(5):
+        r = p.parse(amb)
+        np.testing.assert_array_equal(r.counts, np.full(14, 257))
+    assert p.byte_order_ is None and p.ambiguous_ == 5
+
+
+def test_report_id_byte_65():
+    p = ReportParser(14, "big")
+    r = p.parse(b"\x00" + BIG)
+    np.testing.assert_array_equal(r.counts, COUNTS)
+    assert r.report_id == 0
+    r = p.parse(list(b"\x00" + BIG))                      # hidapi returns a list of ints
+    np.testing.assert_array_equal(r.counts, COUNTS)
+
+
+@pytest.mark.parametrize("report,reason", [
+    (BIG[:63], "short"), (b"", "short"), (BIG[:10], "short"), (BIG + b"\x00\x00", "long"),
+    ([0, 1, 300] + [0] * 61, "garbage"), ("hello", "garbage"), (None, "garbage"), (3.5, "garbage"),
+    (encode_report(np.r_[np.zeros(13), 4096], "big"), "out_of_range"),
+    (b"\xff" * 64, "out_of_range"),                         # -1 both ways
+    (bytes([0x80, 0x00] * 32), "out_of_range"),              # -32768 big-endian
+])
+def test_rejects_bad_reports(report, reason):
+    p = ReportParser(14, "big")
+    assert p.parse(report) is None
+    assert p.rejected_[reason] == 1 and p.n_rejected == 1
+    assert p.last_reject_reason_.startswith(reason)
+
+
+def test_out_of_range_in_both_orders_when_auto():
+    p = ReportParser(14)
+    bad = encode_report(np.r_[np.zeros(13), 4096], "big")    # 0x1000 big; little 0x0010 = 16 -> valid little!
+    r = p.parse(bad)
+    assert r is not None and r.byte_order == "little"
+    both = bytes([0x7F, 0x7F] * 32)                          # 32639 both ways
+    assert p.parse(both) is None and p.rejected_["out_of_range"] == 1
+
+
+def test_five_sensor_layout():
+    counts5 = np.array([10, 20, 30, 40, 4095])
+    rep = encode_report(counts5, "big")
+    vals = np.frombuffer(rep[:32], ">i2")
+    np.testing.assert_array_equal(vals[[0, 3, 6, 9, 12]], counts5)
+    p = ReportParser(5)
+    r = p.parse(rep)
+    np.testing.assert_array_equal(r.counts, counts5)
+    junk_elsewhere = bytearray(rep)
+    junk_elsewhere[2:4] = b"\xff\xff"                        # value 1 unused by the 5-sensor glove
+    assert ReportParser(5, "big").parse(bytes(junk_elsewhere)) is not None
+    assert ReportParser(14, "big").parse(bytes(junk_elsewhere)) is None
+
+
+def _check_result(p, r):
+    if r is not None:
+        assert r.counts.shape == (p.n_sensors,)
+        assert r.counts.min() >= 0 and r.counts.max() <= 4095
+        assert r.byte_order in ("big", "little")
+
+
+@settings(max_examples=3000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(st.binary(min_size=0, max_size=80), st.binary(min_size=64, max_size=65)),
+       st.sampled_from(["auto", "big", "little"]), st.sampled_from([14, 5]))
+def test_fuzz_parser_never_raises(data, order, n):
+    p = ReportParser(n, order)
+    _check_result(p, p.parse(data))
+    _check_result(p, p.parse(list(data)))
+    assert p.accepted_ + p.n_rejected == 2
+
+
+def test_fuzz_parser_random_bytes_100k():
+    """100,000 random reads (mostly 64/65 bytes, some other lengths), some near-valid: never raises."""
+    rng = np.random.default_rng(5)
+    parsers = [ReportParser(14), ReportParser(5), ReportParser(14, "big"), ReportParser(14, "little")]
+    n = 100_000
+    lengths = rng.choice([0, 1, 31, 32, 63, 64, 65, 66, 128], size=n, p=[.02, .02, .02, .02, .04, .5, .3, .04, .04])
+    blob = rng.integers(0, 256, size=(n, 128), dtype=np.uint8)
+    blob[::3, 0:32:2] &= 0x0F            # every third read: big-endian-valid high bytes (near-valid)
+    for i in range(n):
+        p = parsers[i % 4]
+        _check_result(p, p.parse(blob[i, :lengths[i]].tobytes()))
+    assert sum(p.accepted_ + p.n_rejected for p in parsers) == n
+    assert sum(p.accepted_ for p in parsers) > 0
+
+
+# ---------------------------------------------------------------- enumeration
+def test_enumerate_decodes_product_id_bits():
+    gloves = [FakeGlove(np.zeros((1, 14)), product_id=pid, path=f"p{pid}".encode(), serial=f"S{pid}")
+              for pid in (0x00, 0x01, 0x10, 0x11, 0x02, 0x07)]
+    other = {"path": b"mouse", "vendor_id": 0x046D, "product_id": 0xC077, "serial_number": "",
+             "product_string": "Mouse"}
+    found = enumerate_gloves(FakeHidModule(gloves, [other]))
+    assert [g.path for g in found] == [b"p0", b"p1", b"p16", b"p17", b"p2", b"p7"]
+    by = {g.product_id: g for g in found}
+    assert (by[0].hand, by[0].sensors, by[0].wireless, by[0].port) == ("right", 14, False, 1)
+    assert (by[1].hand, by[1].sensors) == ("left", 14)
+    assert (by[0x10].hand, by[0x10].sensors) == ("right", 5)
+    assert (by[0x11].hand, by[0x11].sensors) == ("left", 5)
+    assert (by[2].wireless, by[2].port) == (True, 1)
+    assert (by[7].hand, by[7].wireless, by[7].port) == ("left", True, 2)
+    assert by[1].serial == "S1" and all(g.vendor_id == VENDOR_ID for g in found)
+    assert "left" in by[1].label
+
+
+def test_import_hidapi_detects_wrong_package(monkeypatch):
+    real = import_hidapi()                                # the venv has hidapi
+    assert hasattr(real, "device")
+    monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(Device=object, enumerate=lambda *a: []))
+    with pytest.raises(HidBackendError, match="pip install hidapi"):
+        import_hidapi()
+    monkeypatch.setitem(sys.modules, "hid", None)         # import fails
+    with pytest.raises(HidBackendError, match="hidapi"):
+        import_hidapi()
+
+
+def test_enumerate_real_hidapi_does_not_crash():
+    assert isinstance(enumerate_gloves(), list)          # no glove on the CI machine: empty list
+
+
+# ------------------------------------------------------------ Glove5DT on fake
+def _script(n):
+    i = np.arange(n)
+    return (i[:, None] * 7 + np.arange(14)[None, :] * 100) % 4096
+
+
+def _received(src):
+    _, t, d, dropped = src.buffer.read_since(0)
+    assert dropped == 0
+    return t, d
+
+
+def test_glove5dt_streams_from_fake_device():
+    script = _script(200)
+    glove = FakeGlove(script, rate_hz=1000.0, byte_order="little", report_id=True,
+                      inject={50: b"\x01\x02", 51: b"\xff" * 64})
+    src = Glove5DT(hid_module=FakeHidModule([glove]))
+    assert src.kind == "glove" and src.names == SENSORS_5DT14 and not src.simulated
+    src.start()
+    assert src.wait_samples(198, timeout=5)
+    time.sleep(0.05)
+    src.stop()
+    assert src.state == "stopped"
+    t, d = _received(src)
+    expect = np.delete(script, [50, 51], axis=0)
+    np.testing.assert_array_equal(d, expect)
+    assert np.all(np.diff(t) >= 0)
+    assert src.parser.byte_order_ == "little"
+    assert src.parser.rejected_["short"] == 1 and src.parser.rejected_["out_of_range"] == 1
+    assert src.serial == "FAKE0001" and src.descriptor.hand == "right"
+    assert 300 < src.measured_rate_hz < 3000
+
+
+def test_glove5dt_unplug_then_reconnect():
+    script = _script(100_000)
+    glove = FakeGlove(script, rate_hz=500.0)
+    src = Glove5DT(hid_module=FakeHidModule([glove]))
+    src.start()
+    assert src.wait_samples(50, timeout=5)
+    glove.unplug()
+    end = time.monotonic() + 3
+    while src.state != "disconnected" and time.monotonic() < end:
+        time.sleep(0.01)
+    assert src.state == "disconnected"
+    assert "disconnected" in src.status_text and "kept" in src.status_text
+    n_before = src.buffer.seq
+    t_before, d_before = _received(src)
+    assert n_before >= 50
+    np.testing.assert_array_equal(d_before, script[:n_before])   # samples so far kept
+    src.reconnect()                                              # device still gone
+    time.sleep(0.1)
+    assert src.state == "disconnected" and "no 14-sensor 5DT glove found" in src.status_text
+    glove.replug()
+    src.reconnect()
+    assert src.wait_samples(n_before + 50, timeout=5)
+    assert src.state == "running"
+    src.stop()
+    t, d = _received(src)
+    np.testing.assert_array_equal(d, script[:len(d)])            # resumed where the script paused
+    assert np.all(np.diff(t) >= 0)
+
+
+def test_glove5dt_auto_reconnect():
+    glove = FakeGlove(_script(100_000), rate_hz=500.0)
+    src = Glove5DT(hid_module=FakeHidModule([glove]), auto_reconnect=True)
+    src.reconnect_interval_s = 0.05
+    src.start()
+    assert src.wait_samples(20, timeout=5)
+    glove.unplug()
+    time.sleep(0.2)
+    assert src.state == "disconnected"
+    n = src.buffer.seq
+    glove.replug()
+    assert src.wait_samples(n + 20, timeout=5)
+    assert src.state == "running"
+    src.stop()
+    assert src.state == "stopped" and not src.running
+
+
+def test_glove5dt_missing_hidapi_is_error_state(monkeypatch):
+    monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(Device=object, enumerate=lambda *a: []))
+    src = Glove5DT()
+    src.start()
+    src.wait(2)
+    assert src.state == "error" and "hidapi" in src.status_text
