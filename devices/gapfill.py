@@ -1,0 +1,160 @@
+"""Occlusion handling: fill marker gaps where it is safe, report what is missing.
+
+fill_gaps(markers, rigid_groups=(DORSUM_LABELS,), max_gap_s=0.2, min_rigid=3, method="cubic") -> MarkerData
+  1. rigid clusters (default the hand dorsum CAP, MCP2-MCP5): a missing member is placed from the
+     members that are present in that frame (>= min_rigid of them), by the rigid-body transform
+     (weighted Kabsch, vectorised over frames) of the cluster's reference shape. The shape is the
+     median over frames where every member is present, after aligning those frames to each other.
+     Any gap length: the estimate does not degrade with time.
+  2. every other gap (and a cluster member's gap the cluster could not fill) is interpolated
+     (cubic spline through all measured samples of that marker, or linear) if it lasts at most
+     max_gap_s (a gap of k missing frames lasts k / rate_hz s) and has measured samples on both
+     sides; longer gaps and gaps at the start or end of the trial stay NaN.
+  `filled` is True exactly for the samples filled (plus those already filled on input).
+gap_report(markers) -> {label: GapStats(missing_fraction, filled_fraction, longest_gap_s, n_gaps)}
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from devices.markers import DORSUM_LABELS, MarkerData
+
+DEFAULT_MAX_GAP_S = 0.2
+
+
+@dataclass(frozen=True)
+class GapStats:
+    missing_fraction: float  # NaN samples now / frames
+    filled_fraction: float   # samples marked filled / frames
+    longest_gap_s: float     # longest run of NaN samples, seconds (k frames = k / rate_hz)
+    n_gaps: int              # number of NaN runs
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start (inclusive) and end (exclusive) indices of the True runs of a 1-D bool array."""
+    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
+def kabsch(ref: np.ndarray, target: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted rigid fits, one per frame: R (F,3,3), t (F,3) minimising sum_i w_i |R ref_i + t - target_i|^2.
+
+    ref (g,3) or (F,g,3); target (F,g,3) (NaN allowed where the weight is 0); weights (F,g) >= 0.
+    """
+    w = np.asarray(weights, float)
+    tgt = np.where(w[..., None] > 0, target, 0.0)
+    ref = np.broadcast_to(ref, tgt.shape)
+    sw = w.sum(axis=1, keepdims=True)
+    sw = np.where(sw > 0, sw, 1.0)
+    ca = np.einsum("fi,fij->fj", w, ref) / sw
+    cb = np.einsum("fi,fij->fj", w, tgt) / sw
+    h = np.einsum("fi,fij,fik->fjk", w, ref - ca[:, None], tgt - cb[:, None])
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.matmul(vt.transpose(0, 2, 1), u.transpose(0, 2, 1))))
+    d = np.where(d == 0, 1.0, d)
+    dm = np.zeros_like(h)
+    dm[:, 0, 0] = dm[:, 1, 1] = 1.0
+    dm[:, 2, 2] = d
+    r = vt.transpose(0, 2, 1) @ dm @ u.transpose(0, 2, 1)
+    t = cb - np.einsum("fjk,fk->fj", r, ca)
+    return r, t
+
+
+def reference_shape(points: np.ndarray, iterations: int = 3) -> np.ndarray | None:
+    """(g,3) median cluster shape (centred) over frames (F,g,3) where every member is present; None if none are."""
+    complete = np.isfinite(points).all(axis=(1, 2))
+    if not complete.any():
+        return None
+    pts = points[complete]
+    shape = pts[0] - pts[0].mean(axis=0)
+    w = np.ones(pts.shape[:2])
+    for _ in range(iterations):
+        r, t = kabsch(shape, pts, w)  # shape -> frame; bring the frames back: R^T (p - t)
+        aligned = np.einsum("fkj,fik->fij", r, pts - t[:, None])
+        shape = np.median(aligned, axis=0)
+        shape = shape - shape.mean(axis=0)
+    return shape
+
+
+def _fill_rigid(points: np.ndarray, present: np.ndarray, min_rigid: int):
+    """Fill (F,g,3) cluster points in place from the measured ones; returns the (F,g) mask filled."""
+    g = points.shape[1]
+    filled = np.zeros(present.shape, bool)
+    shape = reference_shape(np.where(present[..., None], points, np.nan))
+    if shape is None:
+        return filled
+    measured = np.where(present[..., None], points, np.nan)
+    for j in range(g):
+        w = present.astype(float)
+        w[:, j] = 0.0
+        frames = np.flatnonzero(~present[:, j] & (w.sum(axis=1) >= min_rigid))
+        if frames.size == 0:
+            continue
+        r, t = kabsch(shape, measured[frames], w[frames])
+        points[frames, j] = np.einsum("fjk,k->fj", r, shape[j]) + t
+        filled[frames, j] = True
+    return filled
+
+
+def _fill_interp(y: np.ndarray, missing: np.ndarray, max_frames: int, method: str):
+    """Interpolate the interior gaps of one marker (F,3) no longer than max_frames; returns the mask filled."""
+    n = y.shape[0]
+    starts, ends = _runs(missing)
+    ok = (starts > 0) & (ends < n) & (ends - starts <= max_frames)
+    filled = np.zeros(n, bool)
+    if not ok.any():
+        return filled
+    for s, e in zip(starts[ok], ends[ok]):
+        filled[s:e] = True
+    known = np.flatnonzero(~missing)
+    fk = np.flatnonzero(filled)
+    if method == "cubic" and known.size >= 4:
+        from scipy.interpolate import CubicSpline
+        y[fk] = CubicSpline(known, y[known], axis=0)(fk)
+    else:
+        for c in range(3):
+            y[fk, c] = np.interp(fk, known, y[known, c])
+    return filled
+
+
+def fill_gaps(markers: MarkerData, rigid_groups=(DORSUM_LABELS,), max_gap_s: float = DEFAULT_MAX_GAP_S,
+              min_rigid: int = 3, method: str = "cubic") -> MarkerData:
+    """A copy of `markers` with safe gaps filled and `filled` marking them (see the module docstring)."""
+    if method not in ("cubic", "linear"):
+        raise ValueError(f"method {method!r} (expected 'cubic' or 'linear')")
+    if min_rigid < 3:
+        raise ValueError("min_rigid must be at least 3 (a rigid pose needs three points)")
+    pts = markers.points.copy()
+    filled = markers.filled.copy()
+    present0 = np.isfinite(pts).all(axis=2)
+    for group in rigid_groups:
+        idx = [markers.index(lab) for lab in group if markers.has(lab)]
+        if len(idx) < min_rigid + 1:
+            continue
+        sub = pts[:, idx]
+        got = _fill_rigid(sub, present0[:, idx], min_rigid)
+        pts[:, idx] = sub
+        filled[:, idx] |= got
+    max_frames = int(np.floor(max_gap_s * markers.rate_hz + 1e-9))
+    if max_frames > 0:
+        missing = ~np.isfinite(pts).all(axis=2)
+        for i in np.flatnonzero(missing.any(axis=0) & (~missing).any(axis=0)):
+            y = pts[:, i]
+            y[missing[:, i]] = np.nan
+            filled[:, i] |= _fill_interp(y, missing[:, i], max_frames, method)
+    return MarkerData(markers.labels, pts, markers.rate_hz, filled, markers.source, dict(markers.extra))
+
+
+def gap_report(markers: MarkerData) -> dict[str, GapStats]:
+    """Per label: fraction of frames missing (NaN) and filled, the longest gap in s, the number of gaps."""
+    missing = ~np.isfinite(markers.points).all(axis=2)
+    n = max(markers.n_frames, 1)
+    out = {}
+    for i, lab in enumerate(markers.labels):
+        starts, ends = _runs(missing[:, i])
+        longest = int((ends - starts).max()) if starts.size else 0
+        out[lab] = GapStats(float(missing[:, i].sum() / n), float(markers.filled[:, i].sum() / n),
+                            longest / markers.rate_hz, int(starts.size))
+    return out

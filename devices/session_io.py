@@ -1,0 +1,290 @@
+"""Session folders (`shared/spec/session-format.md`): session.json and the trials' marker and glove files.
+
+load_session(folder) -> Session            validates session.json; InputError names file and field
+save_session(folder, session)               validated, atomic (temp file + os.replace)
+load_trial_markers(session, trial) -> MarkerData   spec labels first (label map, case-insensitive)
+load_trial_glove(session, trial) -> GloveData
+read_markers(path, labels_map=None) -> MarkerData  .c3d / .tsv (Qualisys) / .trc by extension
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+from devices.atomic import atomic_write_text
+from devices.errors import InputError
+from devices.glove import GloveData
+from devices.labels import apply_label_map, check_label_map, check_labels  # noqa: F401  (re-exported)
+from devices.markers import MarkerData
+from devices.records import (SESSION_FORMAT, SESSION_VERSION, TRIAL_KINDS, GloveInfo, Session, Subject,
+                             TrackerInfo, Trial)
+
+SESSION_FILE = "session.json"
+MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc")
+_KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials"}
+_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation"}
+_SAFE_TRIAL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_DRIVE = re.compile(r"^[A-Za-z]:")
+
+
+# ----------------------------------------------------------------------------- validation helpers
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _obj(value, where: str, required: bool = True) -> dict:
+    if value is None and not required:
+        return {}
+    if not isinstance(value, dict):
+        raise InputError(where, f"{_short(value)} (expected an object {{...}})")
+    return value
+
+
+def _short(value) -> str:
+    text = json.dumps(value) if not isinstance(value, str) else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _str(d: dict, key: str, where: str, required: bool = True) -> str | None:
+    if key not in d or d[key] is None:
+        if required:
+            raise InputError(f"{where}.{key}", "missing (expected a text value)")
+        return None
+    v = d[key]
+    if not isinstance(v, str) or (required and not v.strip()):
+        raise InputError(f"{where}.{key}", f"{_short(v)} (expected a non-empty text value)")
+    return v
+
+
+def check_file_name(name, folder: Path | None, where: str) -> str:
+    """A trial file name must stay inside the session folder: no absolute path, no '..' above it."""
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(where, f"{_short(name)} (expected a file name inside the session folder)")
+    norm = name.replace("\\", "/")
+    if norm.startswith("/") or _DRIVE.match(norm):
+        raise InputError(where, f"{name!r} is an absolute path (expected a file name inside the session folder)")
+    depth = 0
+    for part in norm.split("/"):
+        if part == "..":
+            depth -= 1
+            if depth < 0:
+                raise InputError(where, f"{name!r} points outside the session folder")
+        elif part not in ("", "."):
+            depth += 1
+    if depth == 0:
+        raise InputError(where, f"{name!r} (expected a file name inside the session folder)")
+    if folder is not None:
+        root = Path(folder).resolve()
+        target = (root / norm).resolve()
+        if target != root and root not in target.parents:
+            raise InputError(where, f"{name!r} points outside the session folder (through a symbolic link)")
+    return name
+
+
+# ----------------------------------------------------------------------------- dict <-> Session
+def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
+    """Validate a parsed session.json object and build the Session (InputError naming `where` + field)."""
+    w = str(where)
+    folder = Path(folder) if folder is not None else None
+    top = _obj(data, w)
+    if top.get("format") != SESSION_FORMAT:
+        raise InputError(f"{w}: format", f"{_short(top.get('format'))} (expected {SESSION_FORMAT!r})")
+    version = top.get("version")
+    if not (isinstance(version, int) and not isinstance(version, bool) and version == SESSION_VERSION):
+        raise InputError(f"{w}: version", f"{_short(version)} (expected {SESSION_VERSION}; "
+                                          f"this handcal reads session version {SESSION_VERSION})")
+    # subject
+    if "subject" not in top:
+        raise InputError(f"{w}: subject", "missing (expected id, side, hand_length_mm, palm_width_mm)")
+    sub = _obj(top["subject"], f"{w}: subject")
+    for key in ("id", "side", "hand_length_mm", "palm_width_mm"):
+        if key not in sub:
+            raise InputError(f"{w}: subject.{key}", "missing")
+    try:
+        subject = Subject(id=sub["id"], side=sub["side"], hand_length_mm=sub["hand_length_mm"],
+                          palm_width_mm=sub["palm_width_mm"])
+    except InputError as exc:
+        raise InputError(f"{w}: {exc}") from None
+    # glove
+    g = _obj(top.get("glove"), f"{w}: glove", required=False)
+    sensors = g.get("sensors", [])
+    if sensors is None:
+        sensors = []
+    if not isinstance(sensors, list) or not all(isinstance(s, str) and s.strip() for s in sensors):
+        raise InputError(f"{w}: glove.sensors", f"{_short(sensors)} (expected a list of sensor names)")
+    if len({s.lower() for s in sensors}) != len(sensors):
+        raise InputError(f"{w}: glove.sensors", "a sensor name appears twice")
+    glove = GloveInfo(model=_str(g, "model", f"{w}: glove", required=False) or GloveInfo.model,
+                      serial=_str(g, "serial", f"{w}: glove", required=False), sensors=tuple(sensors))
+    # tracker
+    t = _obj(top.get("tracker"), f"{w}: tracker", required=False)
+    rate = t.get("rate_hz")
+    if rate is not None and not (_is_number(rate) and rate > 0):
+        raise InputError(f"{w}: tracker.rate_hz", f"{_short(rate)} (expected a positive number of Hz or null)")
+    tracker = TrackerInfo(model=_str(t, "model", f"{w}: tracker", required=False),
+                          rate_hz=None if rate is None else float(rate))
+    # labels
+    labels = check_label_map(top.get("labels") or {}, f"{w}: labels")
+    # trials
+    if "trials" not in top:
+        raise InputError(f"{w}: trials", "missing (expected a list of trials)")
+    if not isinstance(top["trials"], list):
+        raise InputError(f"{w}: trials", f"{_short(top['trials'])} (expected a list of trials)")
+    trials, seen = [], {}
+    for i, entry in enumerate(top["trials"]):
+        tw = f"{w}: trials[{i}]"
+        e = _obj(entry, tw)
+        name = _str(e, "name", tw)
+        if not _SAFE_TRIAL.match(name):
+            raise InputError(f"{tw}.name", f"{name!r} is not a safe file name (letters, digits, '_', '-', '.', "
+                                           "at most 64, not starting with '.')")
+        if name.lower() in seen:
+            raise InputError(f"{tw}.name", f"{name!r} is already the name of trials[{seen[name.lower()]}]")
+        seen[name.lower()] = i
+        kind = _str(e, "kind", tw)
+        if kind not in TRIAL_KINDS:
+            raise InputError(f"{tw}.kind", f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        files = {}
+        for key in ("markers", "glove"):
+            v = e.get(key)
+            files[key] = None if v is None else check_file_name(v, folder, f"{tw}.{key}")
+        if files["markers"] is not None and Path(files["markers"]).suffix.lower() not in MARKER_EXTENSIONS:
+            raise InputError(f"{tw}.markers", f"{files['markers']!r} (expected a {', '.join(MARKER_EXTENSIONS)} file)")
+        validation = e.get("validation", False)
+        if not isinstance(validation, bool):
+            raise InputError(f"{tw}.validation", f"{_short(validation)} (expected true or false)")
+        extra = {k: v for k, v in e.items() if k not in _KNOWN_TRIAL}
+        trials.append(Trial(name, kind, files["markers"], files["glove"], validation, MappingProxyType(extra)))
+    extra = {k: v for k, v in top.items() if k not in _KNOWN_TOP}
+    return Session(subject=subject, glove=glove, tracker=tracker, trials=tuple(trials),
+                   labels=MappingProxyType(labels), extra=MappingProxyType(extra), path=folder)
+
+
+def _plain(value):
+    """Mappings/tuples (MappingProxyType, frozen records' tuples) -> JSON-ready dicts/lists."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def session_to_dict(session: Session) -> dict:
+    """The session.json object of `session` (unknown keys of the session and its trials included)."""
+    out = {"format": SESSION_FORMAT, "version": SESSION_VERSION}
+    s = session.subject
+    out["subject"] = {"id": s.id, "side": s.side, "hand_length_mm": s.hand_length_mm, "palm_width_mm": s.palm_width_mm}
+    g = session.glove
+    out["glove"] = {"model": g.model, "serial": g.serial, "sensors": list(g.sensors)}
+    out["tracker"] = {"model": session.tracker.model, "rate_hz": session.tracker.rate_hz}
+    out["labels"] = dict(session.labels)
+    trials = []
+    for t in session.trials:
+        d = {"name": t.name, "kind": t.kind}
+        if t.markers is not None:
+            d["markers"] = t.markers
+        if t.glove is not None:
+            d["glove"] = t.glove
+        d["validation"] = bool(t.validation)
+        for k, v in (getattr(t, "extra", None) or {}).items():
+            if k not in d:
+                d[k] = _plain(v)
+        trials.append(d)
+    out["trials"] = trials
+    for k, v in (session.extra or {}).items():
+        if k not in out:
+            out[k] = _plain(v)
+    return out
+
+
+# ----------------------------------------------------------------------------- files
+def load_session(folder) -> Session:
+    """Read and validate `<folder>/session.json`; InputError names the file and the field at fault."""
+    folder = Path(folder)
+    path = folder / SESSION_FILE
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(path, "not found (expected a session folder holding session.json)") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(path, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+    return session_from_dict(data, folder=folder, where=path)
+
+
+def save_session(folder, session: Session) -> Path:
+    """Write `session` as `<folder>/session.json` atomically; it is validated first (InputError)."""
+    folder = Path(folder)
+    path = folder / SESSION_FILE
+    data = session_to_dict(session)
+    try:
+        text = json.dumps(data, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+    except (TypeError, ValueError) as exc:
+        raise InputError(path, f"session cannot be written as JSON ({exc})") from None
+    session_from_dict(json.loads(text), folder=folder, where=path)  # never write what load_session rejects
+    atomic_write_text(path, text)
+    return path
+
+
+def read_markers(path, labels_map: Mapping | None = None) -> MarkerData:
+    """Markers of a .c3d / .tsv (Qualisys) / .trc file, spec labels first (see devices.labels)."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext == ".c3d":
+        from devices.c3d_io import read_c3d
+        markers = read_c3d(path)
+    elif ext == ".tsv":
+        from devices.qualisys_tsv import read_qualisys_tsv
+        markers = read_qualisys_tsv(path)
+    elif ext == ".trc":
+        from devices.trc import read_trc
+        markers = read_trc(path)
+    else:
+        raise InputError(path, f"unknown marker file type {ext or '(none)'!r} (expected {', '.join(MARKER_EXTENSIONS)})")
+    return apply_label_map(markers, labels_map, where=str(path))
+
+
+def _trial(session: Session, trial) -> tuple[int, Trial]:
+    name = trial.name if isinstance(trial, Trial) else trial
+    for i, t in enumerate(session.trials):
+        if t.name == name:
+            return i, t
+    raise InputError(f"{_session_file(session)}: trial {name!r}", "not in session.json")
+
+
+def _session_file(session: Session) -> str:
+    return str(Path(session.path) / SESSION_FILE) if session.path is not None else SESSION_FILE
+
+
+def _trial_file(session: Session, trial, key: str) -> Path:
+    i, t = _trial(session, trial)
+    name = getattr(t, key)
+    where = f"{_session_file(session)}: trials[{i}].{key}"
+    if name is None:
+        raise InputError(where, f"trial {t.name!r} has no {'marker' if key == 'markers' else 'glove'} file")
+    folder = Path(session.path) if session.path is not None else Path(".")
+    check_file_name(name, folder, where)
+    path = folder / name
+    if not path.is_file():
+        raise InputError(path, f"not found (named by {where})")
+    return path
+
+
+def load_trial_markers(session: Session, trial) -> MarkerData:
+    """The markers of `trial` (a Trial or its name): spec labels via session.labels, then the others."""
+    return read_markers(_trial_file(session, trial, "markers"), session.labels)
+
+
+def load_trial_glove(session: Session, trial) -> GloveData:
+    """The glove samples of `trial`; if session.glove.sensors is set, those columns must all be there."""
+    from devices.glove_csv import read_glove_csv
+    return read_glove_csv(_trial_file(session, trial, "glove"), sensors=session.glove.sensors or None)
