@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--occlusion", type=float, default=0.02, help="fraction of marker samples occluded")
     s.add_argument("--duration-scale", type=float, default=1.0, help="scale every trial's duration")
     s.add_argument("--side", choices=("right", "left"), default="right")
+    s.add_argument("--nominal", action="store_true",
+                   help="the nominal subject (moderate deviations from anthropometry), as in the benchmarks")
     return p
 
 
@@ -134,7 +136,7 @@ def _cmd_apply(args, progress) -> int:
 
 def _cmd_simulate(args, progress) -> int:
     from devices.errors import InputError
-    from devices.simulator import simulate_session
+    from devices.simulator import VirtualSubject, simulate_session
 
     if args.folder.exists() and any(args.folder.iterdir()):
         raise InputError(args.folder, "folder exists and is not empty (expected a new or empty folder)")
@@ -142,8 +144,9 @@ def _cmd_simulate(args, progress) -> int:
         raise InputError("--occlusion", f"{args.occlusion} (expected a fraction in [0, 0.5))")
     if not (0.05 <= args.duration_scale <= 20):
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
-    simulate_session(args.folder, seed=args.seed, occlusion=args.occlusion,
-                     duration_scale=args.duration_scale, side=args.side)
+    subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal)
+    simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
+                     duration_scale=args.duration_scale)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
     return EXIT_OK
 

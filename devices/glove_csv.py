@@ -47,13 +47,20 @@ def read_glove_csv(path, sensors=None) -> GloveData:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise InputError(path, "not found") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
     except OSError as exc:
         raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
+    return parse_glove_csv(data, path, sensors)
+
+
+def parse_glove_csv(data: bytes, path, sensors=None) -> GloveData:
+    """The bytes of a glove CSV -> GloveData; `path` only names the source in errors (see read_glove_csv)."""
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines()
     rows = [i for i, line in enumerate(lines) if line.strip()]
     if not rows:

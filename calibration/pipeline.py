@@ -1,0 +1,296 @@
+"""The whole calibration pipeline of one session, headless (the CLI's `process` and the wizard's worker).
+
+process_session(folder) -> ProcessResult: centres of rotation and the personalised model, reference and
+IK angles of every trial, the glove-to-tracker lag, per-sensor glove fits against the chosen angles,
+validation on the trials marked `validation`, the calibration dict and everything the report plots.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Callable, Mapping
+
+import numpy as np
+
+from devices.errors import InputError
+
+GROUPS = ("fingers", "thumb")
+METHODS = ("reference", "ik")
+
+
+class Cancelled(Exception):
+    """Raised by a long step when its `cancel()` callable returns True."""
+
+
+@dataclass(frozen=True)
+class ProcessOptions:
+    """calibrate_against: digit group ('fingers', 'thumb') -> 'reference' | 'ik';
+    lag: 'auto' or seconds (glove time − lag = tracker time)."""
+
+    calibrate_against: Mapping[str, str] = field(
+        default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
+    lag: str | float = "auto"
+
+    def __post_init__(self):
+        for g, m in self.calibrate_against.items():
+            if g not in GROUPS or m not in METHODS:
+                raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = reference or ik)")
+        if self.lag != "auto" and not (isinstance(self.lag, (int, float)) and abs(self.lag) < 1.0):
+            raise InputError("lag", f"{self.lag!r} (expected 'auto' or seconds below 1)")
+
+
+@dataclass
+class ProcessResult:
+    """Everything `process` found; `calibration` is the (schema-valid) calibration-file dict."""
+
+    session_path: Path
+    calibration: dict
+    summary_text: str
+    tables: dict
+    lag_s: float
+    skipped: list
+    sensor_plots: dict
+    angles: dict            # method -> trial -> AngleTable
+    personalised: object
+
+
+class _Steps:
+    """Maps each stage's own 0..1 progress onto its slice of the whole, and checks cancel."""
+
+    def __init__(self, progress, cancel):
+        self.progress, self.cancel = progress, cancel
+        self.lo, self.hi = 0.0, 0.0
+
+    def stage(self, hi: float, message: str):
+        self.check()
+        self.lo, self.hi = self.hi, hi
+        self(0.0, message)
+        return self
+
+    def __call__(self, fraction: float, message: str = "") -> None:
+        if self.progress is not None:
+            self.progress(self.lo + (self.hi - self.lo) * min(max(fraction, 0.0), 1.0), message)
+
+    def check(self) -> None:
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+
+
+def _group_of(column: str) -> str:
+    return "thumb" if column.startswith("thumb") else "fingers"
+
+
+def _target_table(ref, ik, calibrate_against):
+    """One AngleTable whose columns come from the method chosen for their digit group."""
+    from calibration.angle_table import AngleTable
+
+    cols = ref.columns
+    vals = np.empty_like(ref.values)
+    filled = np.empty(len(cols))
+    for j, c in enumerate(cols):
+        src = ik if calibrate_against.get(_group_of(c), "reference") == "ik" and ik is not None and c in ik.columns else ref
+        k = src.columns.index(c)
+        vals[:, j] = src.values[:, k]
+        filled[j] = src.filled_fraction[k]
+    return AngleTable(ref.time_s, cols, vals, filled)
+
+
+def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None) -> dict:
+    """trial name -> AngleTable for one method (see calibration.angles.trial_angles)."""
+    from calibration.angles import trial_angles
+
+    return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel)
+
+
+def write_angle_tables(session_folder, method: str, out_dir, trials=None, progress=None) -> list[Path]:
+    """`handcal angles`: DIR/<trial>.csv for every trial with markers (or the named ones), atomically."""
+    from calibration.personalise import personalise
+    from devices.session_io import load_session
+
+    session = load_session(session_folder)
+    names = [t.name for t in session.trials if t.markers]
+    if trials:
+        for name in trials:
+            session.trial(name)  # InputError for an unknown name
+        names = [n for n in names if n in set(trials)]
+    steps = _Steps(progress, None)
+    pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"))
+    tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"))
+    return _publish_folder(out_dir, {f"{n}.csv": tables[n] for n in names})
+
+
+def _publish_folder(out_dir, tables: Mapping) -> list[Path]:
+    """Write every AngleTable into a temp folder, then move the files into `out_dir` (no partial file)."""
+    import shutil
+    import tempfile
+
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        for name, table in tables.items():
+            table.to_csv(tmp / name)
+        out_dir.mkdir(exist_ok=True)
+        written = []
+        for name in tables:
+            os.replace(tmp / name, out_dir / name)
+            written.append(out_dir / name)
+        return written
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _gap_table(session, angles_ref) -> dict:
+    rows = []
+    for t in session.trials:
+        tab = angles_ref.get(t.name)
+        if tab is None:
+            continue
+        finite = np.isfinite(tab.values)
+        rows.append([t.name, t.kind, "yes" if t.validation else "", tab.n_frames,
+                     f"{100 * (1 - finite.mean()):.1f}", f"{100 * float(np.mean(tab.filled_fraction)):.1f}"])
+    return {"title": "Frames per trial, angles not measurable and angles resting on gap-filled samples",
+            "columns": ["trial", "kind", "validation", "frames", "angles NaN (%)", "gap-filled (%)"], "rows": rows}
+
+
+def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
+    from calibration.apply import glove_angles
+    from calibration.glove_fit import sample_at
+
+    plots = {}
+    for sensor, sc in gcal.sensors.items():
+        angle = sc.angle
+        craw, cang = [], []
+        for _, glove, table in pairs:
+            if angle in table.columns and sensor in glove.sensors:
+                a = sample_at(table.time_s, table.column(angle), glove.time_s - lag_s)
+                craw.append(glove.column(sensor))
+                cang.append(a)
+        lo, hi = sc.raw_range
+        curve_raw = np.linspace(lo, hi, 200)
+        if len(sc.inputs) == 1:
+            curve_angle = sc.model.predict(curve_raw)[0]
+        else:  # cross-talk: neighbours at their median over the calibration data
+            med = [np.nanmedian(np.concatenate([g.column(s) for _, g, _ in pairs if s in g.sensors])) for s in sc.inputs[1:]]
+            X = np.column_stack([curve_raw] + [np.full_like(curve_raw, m) for m in med])
+            curve_angle = sc.model.predict(X)[0]
+        vt, vraw, vref, verr, t0 = [], [], [], [], 0.0
+        for name, glove, ref in val_pairs:
+            if angle not in ref.columns or sensor not in glove.sensors:
+                continue
+            t, ang, _ = glove_angles(cal_dict, glove, source=name)
+            r = sample_at(ref.time_s, ref.column(angle), t)
+            vt.append(t + t0)
+            t0 += float(t[-1]) + 1.0 if t.size else 0.0
+            vraw.append(glove.column(sensor))
+            vref.append(r)
+            verr.append(ang[sensor] - r)
+        cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)
+        plots[sensor] = {"angle": angle, "model": sc.model_type, "calib_raw": cat(craw), "calib_angle": cat(cang),
+                         "curve_raw": curve_raw, "curve_angle": curve_angle, "valid_time": cat(vt),
+                         "valid_raw": cat(vraw), "valid_ref": cat(vref), "valid_error": cat(verr)}
+    return plots
+
+
+def process_session(session_folder, options: ProcessOptions | None = None,
+                    progress: Callable[[float, str], None] | None = None,
+                    cancel: Callable[[], bool] | None = None) -> ProcessResult:
+    """Run the whole pipeline on a session folder (see module docstring). InputError for bad input."""
+    from calibration.calibration_file import build_calibration, validate_calibration
+    from calibration.glove_fit import fit_glove
+    from calibration.lag import estimate_lag
+    from calibration.personalise import personalise
+    from calibration.validation import compare, glove_validation, render_text, table2, table3, table4
+    from devices.session_io import load_session, load_trial_glove
+
+    options = options or ProcessOptions()
+    steps = _Steps(progress, cancel)
+    session = load_session(session_folder)
+    skipped: list[str] = []
+
+    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel)
+    skipped += list(pers.notes)
+    angles = {}
+    angles["reference"] = compute_angles(session, "reference", pers, progress=steps.stage(0.40, "reference angles"),
+                                         cancel=cancel)
+    angles["ik"] = compute_angles(session, "ik", pers, progress=steps.stage(0.50, "inverse kinematics"), cancel=cancel)
+
+    steps.stage(0.55, "reading glove files")
+    gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}
+    if not gloves:
+        skipped.append("glove calibration: no trial has a glove file")
+    calib_trials = [t.name for t in session.trials if t.name in gloves and not t.validation and t.name in angles["reference"]]
+    valid_trials = [t.name for t in session.trials if t.name in gloves and t.validation and t.name in angles["reference"]]
+    if gloves and not calib_trials:
+        raise InputError(Path(session_folder) / "session.json",
+                         "no trial with both markers and glove data outside the validation trials (nothing to calibrate)")
+    if gloves and not valid_trials:
+        skipped.append("validation: no trial is marked validation; the glove's accuracy is not reported")
+    against = dict(options.calibrate_against)
+    pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against)) for n in calib_trials]
+    val_pairs = [(n, gloves[n], angles["reference"][n]) for n in valid_trials]
+
+    steps.stage(0.62, "glove-to-tracker lag")
+    if options.lag == "auto":
+        try:
+            lag_s, lag_est = estimate_lag(pairs)
+            lag_info = lag_est
+        except ValueError as exc:
+            lag_s, lag_info = 0.0, {"method": "none", "note": f"not estimated: {exc}; 0 ms assumed"}
+            skipped.append(f"lag: {exc}; 0 ms assumed")
+    else:
+        lag_s, lag_info = float(options.lag), {"method": "given"}
+
+    gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors"), cancel=cancel)
+    skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
+
+    steps.stage(0.95, "validation")
+    filled = {}
+    for method, tabs in angles.items():
+        for c in angles["reference"][calib_trials[0]].columns if calib_trials else ():
+            fr = [tabs[n].filled_fraction[tabs[n].columns.index(c)] for n in calib_trials if n in tabs]
+            filled.setdefault(method, {})[c] = float(np.mean(fr)) if fr else 0.0
+    common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
+                  hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
+                  calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
+                  lag=lag_info, gap_filled_fraction={k: v for k, v in filled.get("reference", {}).items()})
+    draft = build_calibration(**common)
+    gval = glove_validation(draft, val_pairs) if val_pairs else {}
+    cal_dict = validate_calibration(build_calibration(**common, validation=gval), "calibration")
+
+    tables = {"gaps": _gap_table(session, angles["reference"])}
+    t2 = table2({(d, s): v for d, segs in pers.lengths_table.items() for s, v in segs.items()})
+    ik_vs_ref = compare([(angles["ik"][n], angles["reference"][n]) for n in valid_trials
+                         if n in angles["ik"]]) if valid_trials else {}
+    t3 = table3(ik_vs_ref)
+    by_angle = {gcal.sensors[s].angle: st for s, st in gval.items()}
+    t4 = table4(by_angle, against.get("fingers", "reference"))
+    for key, t in (("table2", t2), ("table3", t3), ("table4", t4)):
+        tables[key] = t.to_dict()
+    lines = [render_text(t2), "", render_text(t3), "", render_text(t4), "",
+             f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
+    if skipped:
+        lines += ["", "skipped:"] + [f"  - {s}" for s in skipped]
+    plots = _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s)
+    steps.stage(1.0, "done")
+    steps(1.0, "done")
+    return ProcessResult(session_path=Path(session_folder), calibration=cal_dict, summary_text="\n".join(lines),
+                         tables=tables, lag_s=lag_s, skipped=skipped, sensor_plots=plots, angles=angles,
+                         personalised=pers)
+
+
+def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:
+    """calibration.json and report.html into out_dir, each atomically; returns their paths."""
+    from calibration.calibration_file import save_calibration
+    from calibration.report import render_report
+    from devices.atomic import atomic_write_text
+
+    out_dir = Path(out_dir)
+    report = render_report(result)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cal_path = save_calibration(out_dir / "calibration.json", result.calibration)
+    report_path = out_dir / "report.html"
+    atomic_write_text(report_path, report)
+    return Path(cal_path), report_path
