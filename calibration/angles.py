@@ -1,0 +1,72 @@
+"""Joint angles of a session's trials by either method, as AngleTables (degrees).
+
+    trial_angles(session, method="reference" | "ik", trials=None, personalised=None, progress=None,
+                 cancel=None) -> {trial name: AngleTable}
+
+Left hands are mirrored into right hands first; gaps are filled (devices.gapfill) and each column's
+filled_fraction says how much of it rests on filled samples. A digit without its markers gets NaN columns.
+"""
+from __future__ import annotations
+
+from devices.errors import InputError
+
+METHODS = ("reference", "ik")
+
+
+def _prepare(markers, side):
+    from devices.gapfill import fill_gaps
+
+    m = markers.mirrored() if side == "left" else markers
+    return fill_gaps(m)
+
+
+def _cancelled():
+    try:
+        from calibration.pipeline import Cancelled
+        return Cancelled()
+    except ImportError:
+        return InterruptedError("cancelled")
+
+
+def trial_angles(session, method: str = "reference", trials=None, personalised=None, progress=None,
+                 cancel=None) -> dict:
+    """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers)."""
+    from devices.session_io import load_trial_markers
+
+    if method not in METHODS:
+        raise ValueError(f"method {method!r} (expected 'reference' or 'ik')")
+    say = progress or (lambda f, m: None)
+    statics = [t for t in session.of_kind("static") if t.markers]
+    if not statics:
+        where = f"{session.path / 'session.json'}" if session.path is not None else "session.json"
+        raise InputError(f"{where}: trials", "no trial of kind 'static' with markers (expected one: it is "
+                                             "the zero pose every angle is measured from)")
+    if personalised is None:
+        from calibration.personalise import personalise
+
+        say(0.0, "personalising the hand model")
+        personalised = personalise(session, cancel=cancel)
+    side = session.subject.side
+    static = _prepare(load_trial_markers(session, statics[0]), side)
+    if method == "reference":
+        from calibration.reference import reference_trial, static_reference
+
+        zero = static_reference(static, personalised)
+        run = lambda m: reference_trial(m, personalised, zero)
+    else:
+        from calibration.ik_angles import ik_static, ik_trial
+
+        zero = ik_static(static, personalised)
+        run = lambda m: ik_trial(m, personalised, zero)
+    chosen = [t for t in session.trials if t.markers] if trials is None else \
+        [session.trial(t) if isinstance(t, str) else t for t in trials]
+    out = {}
+    for i, tr in enumerate(chosen):
+        if cancel is not None and cancel():
+            raise _cancelled()
+        say(0.2 + 0.8 * i / max(len(chosen), 1), f"{method} angles: {tr.name}")
+        if not tr.markers:
+            continue
+        out[tr.name] = run(_prepare(load_trial_markers(session, tr), side))
+    say(1.0, "done")
+    return out

@@ -1,0 +1,660 @@
+"""Centre-of-rotation estimators (the paper's section 2.3, Fig. 3), fit/predict, in the hand frame (mm, rad).
+
+- `PlanarJointFit`: PIP+DIP of a finger / MCP+IP of the thumb, planar, (L_mid, L_dist, D_1, D_2) bounded (Eq. 2).
+- `InvariantPointFit`: finger MCP, a point fixed in the dorsum and in the extended finger (Eq. 3, SCoRE-like).
+- `SphereFit`: thumb CMC, Chang & Pollard constrained least squares (Eq. 4), Gamage-Lasenby as fallback.
+Every fit is weighted by inverse relative frequencies of its movement angle, so pauses do not bias it,
+and reports a `FitQuality`. See docs/reference-method.md.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+FORMAT_VERSION = 1
+BIN_DEG = 5.0
+
+
+# ----------------------------------------------------------------------------- helpers
+def _unit(v):
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / n
+
+
+def inverse_frequency_weights(angle, bin_deg: float = BIN_DEG) -> np.ndarray:
+    """(N,) weights 1/count of the histogram bin of each sample, mean 1 over finite samples, 0 for NaN.
+
+    angle: (N,) rad, or (N, k) rad for a k-D histogram (e.g. two direction angles).
+    """
+    a = np.asarray(angle, float)
+    if a.ndim == 1:
+        a = a[:, None]
+    ok = np.isfinite(a).all(axis=1)
+    w = np.zeros(a.shape[0])
+    if not ok.any():
+        return w
+    idx = np.floor(np.rad2deg(a[ok]) / bin_deg).astype(np.int64)
+    _, inv, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
+    wk = 1.0 / counts[inv.ravel()]
+    w[ok] = wk / wk.mean()
+    return w
+
+
+def _wmean(x, w, axis=0):
+    return np.tensordot(w, x, axes=(0, axis)) / w.sum()
+
+
+def _wvar(x, w):
+    m = (w * x).sum() / w.sum()
+    return (w * (x - m) ** 2).sum() / w.sum()
+
+
+def _rng(seed):
+    return np.random.default_rng(seed)
+
+
+@dataclass(frozen=True)
+class FitQuality:
+    """rms_mm: rms residual; spread_mm: rms spread of the centre over bootstrap resamples; rom_deg: range
+    of the movement angle seen; n_frames used; ok False with a plain-words reason when poor."""
+
+    rms_mm: float
+    spread_mm: float
+    rom_deg: float
+    n_frames: int
+    ok: bool
+    reason: str = ""
+
+    def to_dict(self):
+        return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(float(d["rms_mm"]), float(d["spread_mm"]), float(d["rom_deg"]), int(d["n_frames"]),
+                   bool(d["ok"]), str(d.get("reason", "")))
+
+
+def judge(rms, spread, rom_deg, n, min_rom_deg, min_frames, max_spread_mm=3.0, max_rms_mm=3.0) -> FitQuality:
+    reasons = []
+    if n < min_frames:
+        reasons.append(f"only {n} usable frames (need {min_frames})")
+    if not np.isfinite(rom_deg) or rom_deg < min_rom_deg:
+        reasons.append(f"too little motion: {rom_deg:.0f} deg seen (need {min_rom_deg:.0f})")
+    if np.isfinite(spread) and spread > max_spread_mm:
+        reasons.append(f"unstable centre: it moves {spread:.1f} mm between halves of the data")
+    if np.isfinite(rms) and rms > max_rms_mm:
+        reasons.append(f"markers do not move as a joint would: residual {rms:.1f} mm")
+    if not np.isfinite(rms):
+        reasons.append("no fit")
+    return FitQuality(float(rms), float(spread), float(rom_deg), int(n), not reasons, "; ".join(reasons))
+
+
+def _arr(v):
+    return None if v is None else np.asarray(v, float).tolist()
+
+
+# ----------------------------------------------------------------------------- sphere fit (CMC)
+def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: float = 0.05) -> np.ndarray:
+    """Closed-form sphere centre (3,) of P markers: points (N, P, 3), NaN dropped per marker, weights (N,).
+    prior (3,): decides what the motion leaves undetermined: when the weakest direction of A has less
+    than `weak_ratio` of the strongest (a hinge), the centre's component along it is the prior's; otherwise
+    a small Tikhonov pull (reg x trace) toward it."""
+    pts = np.asarray(points, float)
+    n = pts.shape[0]
+    w = np.ones(n) if w is None else np.asarray(w, float)
+    a = np.zeros((3, 3))
+    b = np.zeros(3)
+    for p in range(pts.shape[1]):
+        v = pts[:, p]
+        ok = np.isfinite(v).all(axis=1) & (w > 0)
+        if ok.sum() < 4:
+            continue
+        vv, ww = v[ok], w[ok]
+        vbar = _wmean(vv, ww)
+        s2 = (vv ** 2).sum(axis=1)
+        a += 2 * (_wmean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
+        b += _wmean(s2[:, None] * vv, ww) - _wmean(s2, ww) * vbar
+    if prior is not None:
+        prior = np.asarray(prior, float)
+        ev, vec = np.linalg.eigh(a)
+        if ev[0] < weak_ratio * ev[-1]:
+            # a hinge: the centre's position along the axis is not observed; keep the prior's there
+            v = vec[:, 1:]
+            beta = np.linalg.solve(v.T @ a @ v, v.T @ (b - a @ prior))
+            return prior + v @ beta
+        lam = reg * np.trace(a)
+        return np.linalg.solve(a + lam * np.eye(3), b + lam * prior)
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+def chang_pollard(points, w=None):
+    """Chang & Pollard (2007) constrained least squares: centre (3,), radii (P,) or None if degenerate.
+
+    Each marker k: a|x|^2 + b.x + c_k = 0, constraint P|b|^2 - 4 a sum c_k = 1, S u = lambda C u,
+    keep real positive lambda with the least cost. Data normalised (mean 0, rms 1) first.
+    """
+    import scipy.linalg
+
+    pts = np.asarray(points, float)
+    n, p_count, _ = pts.shape
+    w = np.ones(n) if w is None else np.asarray(w, float)
+    ok = np.isfinite(pts).all(axis=2) & (w[:, None] > 0)
+    used = [p for p in range(p_count) if ok[:, p].sum() >= 4]
+    if not used:
+        return None, None
+    allp = pts[:, used][ok[:, used]]
+    mu = allp.mean(axis=0)
+    scale = np.sqrt(((allp - mu) ** 2).sum(axis=1).mean()) or 1.0
+    rows, rw = [], []
+    m = len(used)
+    for j, p in enumerate(used):
+        x = (pts[ok[:, p], p] - mu) / scale
+        r = np.zeros((x.shape[0], 4 + m))
+        r[:, 0] = (x ** 2).sum(axis=1)
+        r[:, 1:4] = x
+        r[:, 4 + j] = 1.0
+        rows.append(r)
+        rw.append(w[ok[:, p]])
+    d = np.concatenate(rows)
+    ww = np.concatenate(rw)
+    s = d.T @ (d * ww[:, None]) / ww.sum()
+    c = np.zeros((4 + m, 4 + m))
+    c[1:4, 1:4] = m * np.eye(3)
+    c[0, 4:] = c[4:, 0] = -2.0
+    lam, vec = scipy.linalg.eig(s, c)
+    best, best_cost = None, np.inf
+    for k in range(lam.size):
+        lk = lam[k]
+        if not np.isfinite(lk) or abs(lk.imag) > 1e-9 * max(1.0, abs(lk.real)) or lk.real <= 0:
+            continue
+        u = np.real(vec[:, k])
+        norm = u @ c @ u
+        if norm <= 0:
+            continue
+        u = u / np.sqrt(norm)
+        cost = u @ s @ u
+        if abs(u[0]) > 1e-12 and cost < best_cost:
+            best, best_cost = u, cost
+    if best is None:
+        return None, None
+    a, b, ck = best[0], best[1:4], best[4:]
+    centre_n = -b / (2 * a)
+    r2 = (centre_n ** 2).sum() - ck / a
+    radii = np.full(p_count, np.nan)
+    radii[used] = np.sqrt(np.maximum(r2, 0)) * scale
+    return centre_n * scale + mu, radii
+
+
+def direction_angles(points, centre) -> np.ndarray:
+    """(N, 2) rad: azimuth/elevation of the mean-marker direction from `centre` about its mean direction."""
+    v = _unit(np.nanmean(points, axis=1) - centre)
+    mean = _unit(np.nanmean(v, axis=0))
+    a = _unit(np.cross(mean, [0.0, 0.0, 1.0] if abs(mean[2]) < 0.9 else [1.0, 0.0, 0.0]))
+    b = np.cross(mean, a)
+    return np.stack([np.arctan2(v @ a, v @ mean), np.arctan2(v @ b, v @ mean)], axis=1)
+
+
+class SphereFit:
+    """Thumb CMC centre from markers on the thumb (points (N, P, 3) in the hand frame) during circumduction.
+
+    Learned: centre_ (3,) mm, radii_ (P,) mm, method_ ("chang_pollard" | "gamage_lasenby"), quality_.
+    Cross-check: if Chang & Pollard fails or lies > `max_disagreement_mm` from Gamage-Lasenby while having
+    the larger residual, the closed form is kept.
+    """
+
+    def __init__(self, weighted: bool = True, min_rom_deg: float = 20.0, min_frames: int = 30,
+                 n_boot: int = 8, max_disagreement_mm: float = 5.0, seed: int = 0):
+        self.weighted, self.min_rom_deg, self.min_frames = weighted, min_rom_deg, min_frames
+        self.n_boot, self.max_disagreement_mm, self.seed = n_boot, max_disagreement_mm, seed
+
+    @staticmethod
+    def _residual(points, centre, radii, w):
+        d = np.linalg.norm(points - centre, axis=2) - radii[None]
+        ok = np.isfinite(d)
+        wm = (w[:, None] * ok)
+        return float(np.sqrt((wm * np.where(ok, d, 0) ** 2).sum() / max(wm.sum(), 1e-12)))
+
+    def _solve(self, pts, w):
+        c_cp, r_cp = chang_pollard(pts, w)
+        c_gl = gamage_lasenby(pts, w)
+        r_gl = np.array([np.sqrt(_wmean(((pts[:, p] - c_gl) ** 2).sum(1)[np.isfinite(pts[:, p, 0])],
+                                        w[np.isfinite(pts[:, p, 0])])) if np.isfinite(pts[:, p, 0]).sum() else np.nan
+                         for p in range(pts.shape[1])])
+        if c_cp is None:
+            return c_gl, r_gl, "gamage_lasenby"
+        if np.linalg.norm(c_cp - c_gl) > self.max_disagreement_mm:
+            if self._residual(pts, c_cp, r_cp, w) > self._residual(pts, c_gl, r_gl, w):
+                return c_gl, r_gl, "gamage_lasenby"
+        return c_cp, r_cp, "chang_pollard"
+
+    def fit(self, points, weights=None) -> "SphereFit":
+        pts = np.asarray(points, float)
+        good = np.isfinite(pts).all(axis=2).sum(axis=1) >= 1
+        pts = pts[good]
+        n = pts.shape[0]
+        if n < 5:
+            self.centre_, self.radii_, self.method_ = np.full(3, np.nan), np.full(pts.shape[1], np.nan), "none"
+            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
+            return self
+        c0 = gamage_lasenby(pts)
+        ang = direction_angles(pts, c0)
+        if weights is not None:
+            w = np.asarray(weights, float)[good]
+        elif self.weighted:
+            w = inverse_frequency_weights(ang)
+        else:
+            w = np.ones(n)
+        self.centre_, self.radii_, self.method_ = self._solve(pts, w)
+        rms = self._residual(pts, self.centre_, self.radii_, w)
+        rom = float(np.rad2deg(np.linalg.norm(np.nanmax(ang, 0) - np.nanmin(ang, 0))))
+        rng = _rng(self.seed)
+        boots = []
+        for _ in range(self.n_boot):
+            k = rng.integers(0, n, n)
+            boots.append(self._solve(pts[k], w[k])[0])
+        spread = float(np.sqrt(((np.array(boots) - self.centre_) ** 2).sum(1).mean())) if boots else np.nan
+        self.quality_ = judge(rms, spread, rom, n, self.min_rom_deg, self.min_frames)
+        return self
+
+    def predict(self, n_frames: int) -> np.ndarray:
+        """(n_frames, 3) the (fixed) centre in the hand frame."""
+        return np.broadcast_to(self.centre_, (n_frames, 3)).copy()
+
+    def to_dict(self):
+        return {"type": "SphereFit", "version": FORMAT_VERSION, "centre_mm": _arr(self.centre_),
+                "radii_mm": _arr(self.radii_), "method": self.method_, "quality": self.quality_.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d):
+        obj = cls()
+        obj.centre_ = np.array(d["centre_mm"], float)
+        obj.radii_ = np.array(d["radii_mm"], float)
+        obj.method_ = d["method"]
+        obj.quality_ = FitQuality.from_dict(d["quality"])
+        return obj
+
+
+# ----------------------------------------------------------------------------- invariant point (finger MCP)
+def finger_frames(pip, dip, tip, normal=(0.0, 0.0, 1.0)):
+    """Frames of the extended finger from its markers (each (N,3), hand frame): R (N,3,3) columns
+    (x distal, y lateral in the palm plane, z), origin (N,3) = mean of the markers. NaN if one is missing.
+    The roll about the finger is taken from the palm normal (the model's fingers do not roll)."""
+    x = _unit(tip - pip)
+    y = _unit(np.cross(np.asarray(normal, float), x))
+    z = np.cross(x, y)
+    r = np.stack([x, y, z], axis=2)
+    origin = (pip + dip + tip) / 3.0
+    return r, origin
+
+
+class InvariantPointFit:
+    """Finger MCP centre: the point invariant to the extended finger's motion in the hand frame (Eq. 3).
+
+    fit(pip, dip, tip (N,3) hand frame, prior (3,) hand frame), weighted by the inverse frequency of the
+    finger's elevation angle. method "sphere" (default): the point keeping each finger marker at a constant
+    distance (Gamage-Lasenby closed form, only distances, so insensitive to how the finger frame's roll is
+    guessed); method "score": a point fixed in the hand frame and in the finger's frame (SCoRE),
+    min sum_k w_k |R_k c_f + t_k - c_d|^2. Both add a small pull toward `prior` (the static MCP marker
+    11 mm deep), which only decides the position along a pure hinge axis.
+    Learned: centre_ (3,) hand frame, centre_finger_ (3,) finger frame (score only), quality_.
+    """
+
+    def __init__(self, weighted: bool = True, min_rom_deg: float = 30.0, min_frames: int = 30,
+                 reg: float = 1e-3, n_boot: int = 10, seed: int = 0, method: str = "sphere"):
+        self.weighted, self.min_rom_deg, self.min_frames = weighted, min_rom_deg, min_frames
+        self.reg, self.n_boot, self.seed, self.method = reg, n_boot, seed, method
+
+    @staticmethod
+    def _solve(r, t, w, prior, reg):
+        sw = w.sum()
+        lam = reg * sw
+        a = np.zeros((6, 6))
+        b = np.zeros(6)
+        a[:3, :3] = (sw + lam) * np.eye(3)
+        a[3:, 3:] = (sw + lam) * np.eye(3)
+        rt_sum = np.einsum("n,nji->ij", w, r)          # sum w R^T
+        a[:3, 3:] = -rt_sum
+        a[3:, :3] = -rt_sum.T
+        cf0 = np.einsum("nji,nj->i", r * w[:, None, None], prior - t) / sw
+        b[:3] = -np.einsum("nji,nj->i", r * w[:, None, None], t) + lam * cf0
+        b[3:] = (w[:, None] * t).sum(0) + lam * prior
+        u = np.linalg.solve(a, b)
+        return u[:3], u[3:]
+
+    def fit(self, pip, dip, tip, prior, weights=None) -> "InvariantPointFit":
+        r, t = finger_frames(pip, dip, tip)
+        good = np.isfinite(r).all(axis=(1, 2)) & np.isfinite(t).all(axis=1)
+        r, t = r[good], t[good]
+        n = int(good.sum())
+        prior = np.asarray(prior, float)
+        elev = np.arctan2(-r[:, 2, 0], r[:, 0, 0])       # flexion of the finger's long axis
+        if weights is not None:
+            w = np.asarray(weights, float)[good]
+        else:
+            w = inverse_frequency_weights(elev) if self.weighted else np.ones(n)
+        if n < 3:
+            self.centre_, self.centre_finger_ = np.full(3, np.nan), np.full(3, np.nan)
+            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
+            return self
+        rng = _rng(self.seed)
+        if self.method == "score":
+            self.centre_finger_, self.centre_ = self._solve(r, t, w, prior, self.reg)
+            res = np.einsum("nij,j->ni", r, self.centre_finger_) + t - self.centre_
+            rms = float(np.sqrt((w * (res ** 2).sum(1)).sum() / w.sum()))
+            boots = [self._solve(r[k], t[k], w[k], prior, self.reg)[1]
+                     for k in (rng.integers(0, n, n) for _ in range(self.n_boot))]
+        else:
+            pts = np.stack([pip, dip, tip], axis=1)[good]
+            self.centre_ = gamage_lasenby(pts, w, prior, self.reg)
+            self.centre_finger_ = np.full(3, np.nan)
+            dist = np.linalg.norm(pts - self.centre_, axis=2)
+            dev = dist - _wmean(dist, w)[None]
+            rms = float(np.sqrt((w[:, None] * dev ** 2).sum() / (3 * w.sum())))
+            boots = [gamage_lasenby(pts[k], w[k], prior, self.reg)
+                     for k in (rng.integers(0, n, n) for _ in range(self.n_boot))]
+        spread = float(np.sqrt(((np.array(boots) - self.centre_) ** 2).sum(1).mean()))
+        rom = float(np.rad2deg(np.ptp(elev)))
+        self.quality_ = judge(rms, spread, rom, n, self.min_rom_deg, self.min_frames)
+        return self
+
+    def predict(self, n_frames: int) -> np.ndarray:
+        return np.broadcast_to(self.centre_, (n_frames, 3)).copy()
+
+    def to_dict(self):
+        return {"type": "InvariantPointFit", "version": FORMAT_VERSION, "method": self.method,
+                "centre_mm": _arr(self.centre_),
+                "centre_finger_mm": _arr(self.centre_finger_), "quality": self.quality_.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d):
+        obj = cls(method=d.get("method", "sphere"))
+        obj.centre_ = np.array(d["centre_mm"], float)
+        obj.centre_finger_ = np.array(d["centre_finger_mm"], float)
+        obj.quality_ = FitQuality.from_dict(d["quality"])
+        return obj
+
+
+# ----------------------------------------------------------------------------- planar (PIP/DIP, thumb MCP/IP)
+def _u(phi):
+    return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+
+
+def _n(phi):
+    """Dorsal normal (2-D) of a segment at angle phi; +e2 is palmar, flexion turns toward +e2."""
+    return np.stack([np.sin(phi), -np.cos(phi)], axis=-1)
+
+
+def chain_points(g, phi):
+    """Planar digit chain. g (12,) = L1, L2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2; phi (N,3) = absolute angle of
+    the proximal segment, joint-1 and joint-2 flexion (rad). Returns (j1, j2, m1, m2, m3) each (N,2) mm,
+    relative to the base centre. A marker over a joint sits at (a, h) from the joint centre in the proximal
+    segment's frame turned by b x the joint angle (b = 0 rides on the proximal, 1 on the distal segment)
+    and slides s mm per rad of the joint angle along the bone (skin pulled over a bending joint)."""
+    l1, l2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2 = g
+    p0, t1, t2 = phi[:, 0], phi[:, 1], phi[:, 2]
+    j1 = l1 * _u(p0)
+    j2 = j1 + l2 * _u(p0 + t1)
+    r1 = p0 + b1 * t1
+    m1 = j1 + (a1 + s1 * t1)[..., None] * _u(r1) + h1 * _n(r1)
+    r2 = p0 + t1 + b2 * t2
+    m2 = j2 + (a2 + s2 * t2)[..., None] * _u(r2) + h2 * _n(r2)
+    r3 = p0 + t1 + t2
+    m3 = j2 + a3 * _u(r3) + h3 * _n(r3)
+    return j1, j2, m1, m2, m3
+
+
+def _initial_phi(x):
+    """(N,3) rough angles from the markers x (N,3,2) (m1, m2, m3 relative to the base)."""
+    ang = lambda v: np.arctan2(v[:, 1], v[:, 0])
+    p0 = ang(x[:, 0])
+    p1 = ang(x[:, 1] - x[:, 0])
+    p2 = ang(x[:, 2] - x[:, 1])
+    wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi
+    return np.stack([p0, wrap(p1 - p0), wrap(p2 - p1)], axis=1)
+
+
+def solve_angles(g, x, vis=None, phi0=None, iters: int = 12):
+    """Per frame (vectorised) Gauss-Newton for the chain angles phi (N,3) given params g and markers
+    x (N,3,2) (NaN = missing). Frames with fewer than 2 visible markers give NaN."""
+    x = np.asarray(x, float)
+    vis = np.isfinite(x).all(-1) if vis is None else vis
+    ok = vis.sum(1) >= 2
+    xf = np.where(vis[..., None], x, 0.0)
+    phi = _initial_phi(np.where(vis[..., None], x, np.nan)) if phi0 is None else np.array(phi0, float)
+    bad0 = ~np.isfinite(phi)
+    phi[bad0] = 0.0
+    wv = vis[..., None].astype(float)
+
+    def res(ph):
+        _, _, m1, m2, m3 = chain_points(g, ph)
+        return ((np.stack([m1, m2, m3], 1) - xf) * wv).reshape(-1, 6)
+
+    eps = 1e-6
+    for _ in range(iters):
+        r = res(phi)
+        jac = np.empty((phi.shape[0], 6, 3))
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = eps
+            jac[:, :, k] = (res(phi + d) - r) / eps
+        jtj = np.einsum("nri,nrj->nij", jac, jac) + 1e-9 * np.eye(3)
+        jtr = np.einsum("nri,nr->ni", jac, r)
+        step = np.linalg.solve(jtj, jtr[..., None])[..., 0]
+        step = np.clip(step, -0.5, 0.5)
+        phi = phi - step
+        if np.abs(step).max() < 1e-9:
+            break
+    phi[~ok] = np.nan
+    return phi
+
+
+class PlanarJointFit:
+    """Two joint centres of a digit in its flexion plane (the paper's planar method, Eq. 2, Fig. 3a): the
+    fingers' PIP and DIP (markers PIPk, DIPk, TIPk, base = MCP centre) or the thumb's MCP and IP (MCP1,
+    IP1, TIP1, base = CMC centre).
+
+    The centres lie at depths D below the markers over the joints and the segments are L_prox, L_mid long;
+    unlike the paper's model a marker over a joint may turn by a fraction b of the joint angle (skin rolls
+    over a bending joint) and sit a little off the joint (a, along the bone). The ten parameters
+    (L_prox, L_mid, a1, D_1, b1, a2, D_2, b2, a3, h3) and the per-frame angles are fitted together,
+    weighted least squares of the marker positions, weights = inverse relative frequency of the joint-1 +
+    joint-2 angle (so pauses do not bias it), bounded: depths 2-20 mm, lengths 50-150 % of anthropometric,
+    b in [0, 1]. Learned: params_ (12,), axis_ (3,) flexion axis, ref_ (3,) in-plane reference direction,
+    lengths_ dict, quality_.
+    """
+
+    PARAMS = ("L_prox", "L_mid", "a_1", "D_1", "b_1", "a_2", "D_2", "b_2", "a_3", "h_3", "s_1", "s_2")
+
+    def __init__(self, l_init=(45.0, 26.0, 22.0), d_init=(9.0, 7.0, 6.0), weighted: bool = True,
+                 depth_bounds=(2.0, 20.0), length_bounds=(0.5, 1.5), min_rom_deg: float = 30.0,
+                 min_frames: int = 30, max_frames: int = 250, n_boot: int = 1, seed: int = 0,
+                 roll: float | None = 0.5, along: float | None = 0.0):
+        self.roll, self.along = roll, along
+        self.l_init, self.d_init, self.weighted = tuple(map(float, l_init)), tuple(map(float, d_init)), weighted
+        self.depth_bounds, self.length_bounds = depth_bounds, length_bounds
+        self.min_rom_deg, self.min_frames, self.max_frames = min_rom_deg, min_frames, max_frames
+        self.n_boot, self.seed = n_boot, seed
+
+    # -- plane
+    @staticmethod
+    def fit_axis(base, m1, m2, m3, hint=None):
+        """Flexion axis (3,): normal of the plane of all points (positive rotation = flexion), oriented along
+        `hint`, else so that m1 lies dorsal (right) of base->m3 in the most extended frame."""
+        pts = np.concatenate([m1, m2, m3])
+        pts = pts[np.isfinite(pts).all(1)]
+        allp = np.vstack([pts, base[None]])
+        _, _, vt = np.linalg.svd(allp - allp.mean(0))
+        a = vt[2]
+        if hint is not None:
+            return a if a @ np.asarray(hint, float) >= 0 else -a
+        ext = np.nanargmax(np.linalg.norm(m3 - base, axis=1))
+        s = np.cross(m3[ext] - base, m1[ext] - base) @ a
+        return a if s < 0 else -a
+
+    @staticmethod
+    def basis(axis, ref):
+        """Plane basis per frame: e1 (N,3) = ref projected normal to axis, e2 = axis x e1 (palmar)."""
+        a = _unit(np.asarray(axis, float))
+        ref = np.asarray(ref, float)
+        e1 = _unit(ref - a * (ref * a).sum(-1, keepdims=True))
+        return e1, np.cross(a, e1)
+
+    @classmethod
+    def to_plane(cls, base, markers, axis, ref):
+        """markers (N,3,3) hand frame -> (N,3,2) plane coordinates relative to base."""
+        e1, e2 = cls.basis(axis, ref)
+        e1 = np.broadcast_to(e1, markers.shape[:1] + (3,))[:, None]
+        e2 = np.broadcast_to(e2, markers.shape[:1] + (3,))[:, None]
+        d = markers - base
+        return np.stack([(d * e1).sum(-1), (d * e2).sum(-1)], -1)
+
+    def _bounds(self):
+        lb, (dl, dh) = self.length_bounds, self.depth_bounds
+        l1, l2, l3 = self.l_init
+        lo = np.array([lb[0] * l1, lb[0] * l2, -8.0, dl, 0.0, -8.0, dl, 0.0, 0.2 * l3, dl, -4.0, -4.0])
+        hi = np.array([lb[1] * l1, lb[1] * l2, 8.0, dh, 1.0, 8.0, dh, 1.0, 1.5 * l3, dh, 4.0, 4.0])
+        for fixed, idx in ((self.roll, (4, 7)), (self.along, (2, 5))):
+            if fixed is not None:
+                lo[list(idx)] = fixed - 1e-4
+                hi[list(idx)] = fixed + 1e-4
+        return lo, hi
+
+    def _fit_bundle(self, x, w, g0, phi0, xs=None, static_weight=0.2):
+        """Bundle fit of the 12 parameters and the frames' angles. xs (3,2): the static markers, whose chain
+        is straight (joint angles 0), which fixes where on each segment a marker sits (the angle gauge)."""
+        from scipy.optimize import least_squares
+        from scipy.sparse import lil_matrix
+
+        n = x.shape[0]
+        vis = np.isfinite(x).all(-1)
+        xf = np.where(vis[..., None], x, 0.0)
+        sw = np.sqrt(w / w.mean())[:, None] * vis.astype(float)
+        has_s = xs is not None and np.isfinite(xs).all()
+        ss = np.sqrt(static_weight * n) if has_s else 0.0
+        xs = np.nan_to_num(np.zeros((3, 2)) if xs is None else xs)
+        lo, hi = self._bounds()
+        g0 = np.clip(g0, lo + 1e-6, hi - 1e-6)
+        ps0 = float(np.arctan2(xs[0, 1], xs[0, 0])) if has_s else 0.0
+
+        def fun(z):
+            g, ps, phi = z[:12], z[12], z[13:].reshape(n, 3)
+            _, _, m1, m2, m3 = chain_points(g, phi)
+            r = (np.stack([m1, m2, m3], 1) - xf) * sw[..., None]
+            _, _, s1, s2, s3 = chain_points(g, np.array([[ps, 0.0, 0.0]]))
+            rs = (np.concatenate([s1, s2, s3]) - xs) * ss
+            return np.concatenate([r.ravel(), rs.ravel()])
+
+        sp = lil_matrix((n * 6 + 6, 13 + 3 * n), dtype=int)
+        sp[:, :12] = 1
+        sp[n * 6:, 12] = 1
+        rows = np.arange(n * 6).reshape(n, 6)
+        for k in range(3):
+            sp[rows.ravel(), (13 + 3 * np.arange(n)[:, None] + k + np.zeros((1, 6), int)).ravel()] = 1
+        z0 = np.concatenate([g0, [ps0], phi0.ravel()])
+        big = np.full(3 * n + 1, np.inf)
+        res = least_squares(fun, z0, jac_sparsity=sp, bounds=(np.concatenate([lo, -big]), np.concatenate([hi, big])),
+                            method="trf", x_scale="jac", max_nfev=200)
+        g, phi = res.x[:12], res.x[13:].reshape(n, 3)
+        return g, phi, res.fun[: n * 6].reshape(n, 3, 2)
+
+    def fit(self, base, m1, m2, m3, axis=None, axis_hint=None, ref=None, weights=None,
+            static=None) -> "PlanarJointFit":
+        """base (3,) hand frame; m1, m2, m3 (N,3) hand frame (NaN = missing); axis (3,) or None (fitted);
+        static: (3,3) the three markers in the static trial (hand frame), the straight digit."""
+        base = np.asarray(base, float)
+        mk = np.stack([np.asarray(m, float) for m in (m1, m2, m3)], axis=1)
+        vis = np.isfinite(mk).all(-1)
+        good = vis.sum(1) == 3
+        lo, hi = self._bounds()
+        self.params_ = np.clip(np.array([self.l_init[0], self.l_init[1], 0.0, self.d_init[0], 0.5, 0.0,
+                                         self.d_init[1], 0.5, self.l_init[2] - 6.0, self.d_init[2], 0.0, 0.0]),
+                               lo + 1e-6, hi - 1e-6)
+        self.axis_ = np.full(3, np.nan)
+        self.ref_ = np.full(3, np.nan)
+        self.lengths_ = {}
+        n = int(good.sum())
+        if n < 10 or not np.isfinite(base).all():
+            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
+            return self
+        mk = mk[good]
+        if axis is None:
+            self.axis_ = self.fit_axis(base, mk[:, 0], mk[:, 1], mk[:, 2], axis_hint)
+            ax = self.axis_
+        else:
+            ax = np.asarray(axis, float)
+            if ax.ndim == 2:
+                ax = ax[good]
+                self.axis_ = _unit(np.nanmean(ax, axis=0))
+            else:
+                self.axis_ = _unit(ax)
+        self.ref_ = _unit(np.nanmedian(mk[:, 0], 0) - base) if ref is None else _unit(np.asarray(ref, float))
+        x = self.to_plane(base, mk, ax, self.ref_)
+        phi0 = _initial_phi(x)
+        ang = phi0[:, 1] + phi0[:, 2]
+        w = (np.asarray(weights, float)[good] if weights is not None else
+             inverse_frequency_weights(ang) if self.weighted else np.ones(n))
+        # a subset of frames spread over the movement keeps the bundle small; weights keep it unbiased
+        rng = _rng(self.seed)
+        sel = np.sort(rng.choice(n, self.max_frames, replace=False)) if n > self.max_frames else np.arange(n)
+        xs = None if static is None else self.to_plane(base, np.asarray(static, float)[None], self.axis_, self.ref_)[0]
+        if xs is not None and not np.isfinite(xs).all():
+            xs = None
+        self.static_plane_ = xs
+        g, _, r = self._fit_bundle(x[sel], w[sel], self.params_, phi0[sel], xs)
+        # refine the frame angles of every frame with the final parameters
+        phi = solve_angles(g, x, phi0=phi0)
+        _, _, p1, p2, p3 = chain_points(g, phi)
+        res = np.linalg.norm(np.stack([p1, p2, p3], 1) - x, axis=-1)
+        rms = float(np.sqrt((w[:, None] * res ** 2).sum() / (3 * w.sum())))
+        j1, j2, *_ = chain_points(g, phi)
+        boots, gboots = [], []
+        for _ in range(self.n_boot):
+            k = np.sort(rng.choice(n, min(n, self.max_frames), replace=True))
+            gb, _, _ = self._fit_bundle(x[k], w[k], g, phi0[k], xs)
+            b1, b2, *_ = chain_points(gb, solve_angles(gb, x, phi0=phi))
+            boots.append(((b1 - j1) ** 2).sum(1).mean() + ((b2 - j2) ** 2).sum(1).mean())
+            gboots.append(gb)
+        spread = float(np.sqrt(np.mean(boots))) if boots else np.nan
+        self.params_sd_ = (np.sqrt(((np.array(gboots) - g) ** 2).mean(0)) if gboots else np.full(g.size, np.nan))
+        self.params_ = g
+        self.lengths_ = {"proximal_mm": float(g[0]), "proximal_sd_mm": float(self.params_sd_[0]),
+                         "middle_mm": float(g[1]), "middle_sd_mm": float(self.params_sd_[1]),
+                         "tip_marker_along_mm": float(g[8]), "tip_marker_along_sd_mm": float(self.params_sd_[8])}
+        rom = float(np.rad2deg(np.nanmax(phi[:, 1] + phi[:, 2]) - np.nanmin(phi[:, 1] + phi[:, 2])))
+        self.quality_ = judge(rms, spread, rom, n, self.min_rom_deg, self.min_frames)
+        return self
+
+    def predict(self, base, m1, m2, m3, axis=None, ref=None):
+        """Per frame: joint centres j1, j2 (N,3) hand frame and angles phi (N,3) rad (proximal segment angle
+        in the plane, joint-1 and joint-2 flexion). axis (3,) or (N,3), default the fitted one."""
+        axis = self.axis_ if axis is None else axis
+        ref = self.ref_ if ref is None else ref
+        base = np.asarray(base, float)
+        mk = np.stack([np.asarray(m, float) for m in (m1, m2, m3)], axis=1)
+        x = self.to_plane(base, mk, axis, ref)
+        phi = solve_angles(self.params_, x)
+        j1, j2, *_ = chain_points(self.params_, np.nan_to_num(phi))
+        e1, e2 = self.basis(axis, ref)
+        up = lambda j: base + j[:, :1] * e1 + j[:, 1:] * e2
+        bad = ~np.isfinite(phi).all(1)
+        c1, c2 = up(j1), up(j2)
+        c1[bad] = np.nan
+        c2[bad] = np.nan
+        return c1, c2, phi
+
+    def to_dict(self):
+        return {"type": "PlanarJointFit", "version": FORMAT_VERSION,
+                "params_mm": dict(zip(self.PARAMS, map(float, self.params_))), "axis": _arr(self.axis_),
+                "ref": _arr(self.ref_), "lengths": self.lengths_, "quality": self.quality_.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d):
+        obj = cls()
+        obj.params_ = np.array([d["params_mm"][k] for k in cls.PARAMS], float)
+        obj.axis_ = np.array(d["axis"], float)
+        obj.ref_ = np.array(d["ref"], float)
+        obj.lengths_ = dict(d.get("lengths", {}))
+        obj.quality_ = FitQuality.from_dict(d["quality"])
+        return obj

@@ -1,0 +1,101 @@
+"""Joint angles by inverse kinematics of the personalised model (the paper's section 2.4): the DIP markers
+(and MCP1, IP1, TIP1 for the thumb) in the hand frame -> hand_model.finger_ik / thumb_ik, relative to static.
+
+    ik_static(static_markers, personalised) -> {"finger": {f: (4,)}, "thumb": (5,)} rad
+    ik_trial(markers, personalised, static) -> AngleTable
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from calibration.angle_table import AngleTable
+from calibration.reference import filled_fractions, hand_points
+from hand_model.angles import ANGLE_COLUMNS, FINGERS
+
+DIP_LABELS = {"index": "DIP2", "middle": "DIP3", "ring": "DIP4", "little": "DIP5"}
+THUMB_IK_LABELS = ("MCP1", "IP1", "TIP1")
+
+
+def _right(model):
+    """Markers are mirrored into a right hand before any of this: solve with a right-hand model."""
+    return model if model.side == "right" else model.with_side("right")
+
+
+def ik_raw(markers, personalised) -> dict:
+    """{"finger": {f: (N,4)}, "thumb": (N,5)} rad, absolute model angles (NaN where markers are missing)."""
+    from hand_model import finger_ik, thumb_ik
+
+    model = _right(personalised.model)
+    pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_IK_LABELS)
+    fq = {f: _finger_q(finger_ik, model, f, pts[DIP_LABELS[f]]) for f in FINGERS}
+    tq = thumb_ik(model, *(pts[lab] for lab in THUMB_IK_LABELS)).q
+    return {"finger": fq, "thumb": tq}
+
+
+def _nearest_decided(decided: np.ndarray) -> np.ndarray:
+    """(N,) index of the nearest frame (in time) where `decided` is True; -1 if there is none."""
+    n = decided.size
+    idx = np.arange(n)
+    prev = np.where(decided, idx, -1)
+    prev = np.maximum.accumulate(prev)
+    nxt = np.where(decided, idx, n)
+    nxt = np.minimum.accumulate(nxt[::-1])[::-1]
+    d_prev = np.where(prev >= 0, idx - prev, np.iinfo(np.int64).max)
+    d_next = np.where(nxt < n, nxt - idx, np.iinfo(np.int64).max)
+    out = np.where(d_prev <= d_next, prev, nxt)
+    out[(prev < 0) & (nxt >= n)] = -1
+    return out
+
+
+def _finger_q(finger_ik, model, finger, marker, tol_mm: float = 0.5):
+    """Finger IK with the elbow branch chosen here. One DIP marker cannot tell PIP = p from PIP = 2 delta - p
+    (delta: the marker's elevation above the middle phalanx) unless a joint limit rules one out: then the
+    branch that reaches the marker (residual smaller by > tol_mm) is taken; in the ambiguous frames the
+    branch of the nearest decided frame in time, and the lower (less flexed) one when none is decided."""
+    up = finger_ik(model, finger, marker, branch="upper")
+    lo = finger_ik(model, finger, marker, branch="lower")
+    ru, rl = (np.nan_to_num(r.residual_mm, nan=np.inf) for r in (up, lo))
+    dec_up = ru + tol_mm < rl
+    dec_lo = rl + tol_mm < ru
+    near = _nearest_decided(dec_up | dec_lo)
+    use_up = np.where(dec_up | dec_lo, dec_up, np.where(near >= 0, dec_up[np.maximum(near, 0)], False))
+    return np.where(use_up[:, None], up.q, lo.q)
+
+
+def ik_static(static_markers, personalised) -> dict:
+    """The zero of every IK angle. Where the personalised model took its marker offsets from the static
+    trial, its q = 0 IS the static pose (the offsets are measured so), and the zero is 0: the IK of a
+    straight finger is ambiguous (PIP p or 2 delta - p) and would only add noise. Elsewhere (anthropometric
+    offsets) the zero is the median IK angle over the static trial."""
+    raw = ik_raw(static_markers, personalised)
+    med = lambda q: np.array([np.nanmedian(c) if np.isfinite(c).any() else 0.0 for c in q.T])
+    prov = personalised.provenance
+    finger = {f: (np.zeros(4) if prov.get(f"{f}.dip_marker_offset") == "static markers" else med(q))
+              for f, q in raw["finger"].items()}
+    thumb_static = all(prov.get(f"thumb.{k}") == "static markers" for k in ("mcp1_offset", "ip1_offset", "tip1_offset"))
+    return {"finger": finger, "thumb": np.zeros(5) if thumb_static else med(raw["thumb"])}
+
+
+def ik_trial(markers, personalised, static: dict) -> AngleTable:
+    """AngleTable (degrees) of one trial by IK, relative to the static angles `static` (from ik_static)."""
+    from hand_model import to_spec_columns
+
+    raw = ik_raw(markers, personalised)
+    fq = {f: q - static["finger"][f] for f, q in raw["finger"].items()}
+    tq = raw["thumb"] - static["thumb"]
+    cols = to_spec_columns(fq, tq)
+    n = markers.n_frames
+    values = np.stack([np.asarray(cols.get(c, np.full(n, np.nan)), float) for c in ANGLE_COLUMNS], 1)
+    ff = filled_fractions(_ik_inputs_view(markers), ANGLE_COLUMNS, np.isfinite(values))
+    return AngleTable(markers.time_s, ANGLE_COLUMNS, values, ff)
+
+
+def _ik_inputs_view(markers):
+    """The filled fraction of an IK column rests on its DIP marker (thumb: MCP1, IP1, TIP1): keep only those."""
+    from devices.markers import MarkerData
+
+    keep = [lab for lab in tuple(DIP_LABELS.values()) + THUMB_IK_LABELS if markers.has(lab)]
+    return markers.subset(keep) if keep else MarkerData((), np.zeros((markers.n_frames, 0, 3)), markers.rate_hz)
+
+
+__all__ = ["ik_raw", "ik_static", "ik_trial"]

@@ -1,0 +1,370 @@
+"""The personalised hand model: centres of rotation from the calibration trials, marker offsets from the
+static trial, anthropometry for whatever could not be measured (each quantity says where it came from).
+
+    personalise(source, hand_length_mm=None, palm_width_mm=None, side=None) -> PersonalisedModel
+
+`source`: a `Session` (its non-validation trials are loaded) or {kind: MarkerData | [MarkerData, ...]}.
+Kinds used: static (required), mcp_fe (MCP centres), pip_dip_fe (PIP/DIP centres, phalanx lengths),
+thumb_circumduction (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calibration.cor import FitQuality, InvariantPointFit, PlanarJointFit, SphereFit, _unit
+from calibration.hand_frame import DorsumFrame, to_hand
+from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, digit_tracks, finger_axis,
+                                      lateral_offsets)
+from devices.errors import InputError
+from devices.markers import MarkerData
+from hand_model.angles import FINGERS
+
+FORMAT_VERSION = 1
+FINGER_DEPTHS = (9.0, 7.0, 6.0)        # design.md default marker heights PIP, DIP, TIP
+THUMB_DEPTHS = (10.0, 8.0, 7.0)        # MCP1, IP1, TIP1
+MCP_MARKER_DEPTH = 11.0
+NAIL_MARGIN_MM = {"finger": 6.0, "thumb": 7.0}   # nail marker to fingertip along the bone (assumed)
+IK_FINGER_LIMITS_DEG = {"mcp": (-20.0, 95.0), "pip": (-15.0, 110.0), "dip": (-15.0, 90.0)}
+FIT_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction")
+
+
+def _concat(items) -> MarkerData | None:
+    items = [m for m in (items if isinstance(items, (list, tuple)) else [items]) if m is not None]
+    if not items:
+        return None
+    if len(items) == 1:
+        return items[0]
+    labels = items[0].labels
+    pts = np.concatenate([np.stack([m.get(lab) for lab in labels], 1) for m in items])
+    return MarkerData(labels, pts, items[0].rate_hz, source="+".join(m.source for m in items))
+
+
+def _names(items) -> str:
+    items = items if isinstance(items, (list, tuple)) else [items]
+    return ", ".join(m.source or "?" for m in items if m is not None)
+
+
+def _load(source, hand_length_mm, palm_width_mm, side):
+    """-> ({kind: MarkerData}, {kind: 'trial names'}, hl, pw, side)."""
+    from devices.records import Session
+
+    if isinstance(source, Session):
+        from devices.session_io import load_trial_markers
+
+        sub = source.subject
+        hl = sub.hand_length_mm if hand_length_mm is None else hand_length_mm
+        pw = sub.palm_width_mm if palm_width_mm is None else palm_width_mm
+        side = sub.side if side is None else side
+        data, names = {}, {}
+        for kind in FIT_KINDS:
+            trials = [t for t in source.of_kind(kind, validation=False) if t.markers]
+            if not trials:
+                continue
+            data[kind] = [load_trial_markers(source, t) for t in trials]
+            names[kind] = ", ".join(t.name for t in trials)
+        if "static" not in data:
+            raise InputError(f"{source.path / 'session.json' if source.path else 'session.json'}: trials",
+                             "no trial of kind 'static' with markers (expected one, for the hand frame and the zero pose)")
+    else:
+        data = {k: v for k, v in dict(source).items()}
+        names = {k: _names(v) for k, v in data.items()}
+        hl, pw, side = hand_length_mm, palm_width_mm, side or "right"
+        if hl is None or pw is None:
+            raise ValueError("personalise: hand_length_mm and palm_width_mm are needed without a Session")
+        if data.get("static") is None:
+            raise InputError("session.json: trials", "no trial of kind 'static' (expected one, for the hand frame)")
+    merged = {k: _concat(v) for k, v in data.items()}
+    if side == "left":
+        merged = {k: (m.mirrored() if m is not None else None) for k, m in merged.items()}
+    return merged, names, float(hl), float(pw), side
+
+
+def _hand_points(frame: DorsumFrame, markers: MarkerData, labels) -> dict:
+    r, t = frame.poses(markers)
+    pts = to_hand(np.stack([markers.get(lab) for lab in labels], 1), r, t)
+    return {lab: pts[:, i] for i, lab in enumerate(labels)}
+
+
+@dataclass
+class PersonalisedModel:
+    """model: hand_model.HandModel; centres: CentreSet (hand frame); frame: DorsumFrame of the static trial;
+    quality {quantity: FitQuality}; provenance {quantity: str}; notes (skipped steps, plain words);
+    lengths_table {digit: {segment: {"cor": (mean, sd) | None, "markers": mm | None, "anthropometric": mm}}}
+    (the paper's Table 2 columns I, II, III)."""
+
+    model: object
+    centres: CentreSet
+    frame: DorsumFrame
+    quality: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+    notes: tuple = ()
+    lengths_table: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"format": "handcal-personalised-model", "version": FORMAT_VERSION,
+                "model": self.model.to_dict(), "centres": self.centres.to_dict(), "frame": self.frame.to_dict(),
+                "quality": {k: q.to_dict() for k, q in self.quality.items()},
+                "provenance": dict(self.provenance), "notes": list(self.notes), "lengths_table": self.lengths_table}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PersonalisedModel":
+        from hand_model import HandModel
+
+        if d.get("version") != FORMAT_VERSION:
+            raise InputError("personalised model", f"version {d.get('version')!r} (expected {FORMAT_VERSION})")
+        return cls(HandModel.from_dict(d["model"]), CentreSet.from_dict(d["centres"]),
+                   DorsumFrame.from_dict(d["frame"]),
+                   {k: FitQuality.from_dict(q) for k, q in d.get("quality", {}).items()},
+                   dict(d.get("provenance", {})), tuple(d.get("notes", ())), d.get("lengths_table", {}))
+
+
+def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, progress=None,
+                cancel=None) -> PersonalisedModel:
+    """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc)."""
+    from hand_model import HandModel
+
+    say = progress or (lambda f, m: None)
+    data, names, hl, pw, side = _load(source, hand_length_mm, palm_width_mm, side)
+    model = HandModel.anthropometric(hl, pw, "right")
+    static = data["static"]
+    frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)
+    all_labels = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
+    st_hand = dict(zip(all_labels, frame.static_points(static, all_labels)))
+    quality, prov, notes = {}, {}, []
+    centres = CentreSet(mcp={f: model.fingers[f].mcp.copy() for f in FINGERS})
+    for f in FINGERS:
+        prov[f"{f}.mcp"] = "anthropometric"
+    src = lambda kind: f"centre-of-rotation ({names.get(kind, kind)})"
+
+    def stop():
+        if cancel is not None and cancel():
+            raise _cancelled()
+
+    # ---- MCP centres (mcp_fe)
+    say(0.05, "MCP centres")
+    mcp_trial = data.get("mcp_fe")
+    if mcp_trial is None:
+        notes.append("skipped MCP centres: no mcp_fe trial; anthropometric MCP centres used")
+    else:
+        pts = _hand_points(frame, mcp_trial, all_labels)
+        for f in FINGERS:
+            mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
+            prior = st_hand[mcp_l] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
+            if not np.isfinite(prior).all():
+                prior = model.fingers[f].mcp
+            fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior)
+            quality[f"{f}.mcp"] = fit.quality_
+            if np.isfinite(fit.centre_).all() and fit.quality_.n_frames >= 10:
+                centres.mcp[f] = fit.centre_
+                prov[f"{f}.mcp"] = src("mcp_fe")
+                if not fit.quality_.ok:
+                    notes.append(f"{f} MCP centre is uncertain: {fit.quality_.reason}")
+            else:
+                notes.append(f"skipped {f} MCP centre: its markers were not seen in mcp_fe; anthropometric used")
+    stop()
+    for f in FINGERS:
+        st3 = np.stack([st_hand[lab] for lab in FINGER_LABELS[f][1:]])
+        centres.lateral[f] = lateral_offsets(centres.mcp[f], st3) if np.isfinite(st3).all() else np.zeros(3)
+    # ---- PIP / DIP (pip_dip_fe)
+    say(0.3, "PIP and DIP centres")
+    pd_trial = data.get("pip_dip_fe")
+    pd_pts = _hand_points(frame, pd_trial, all_labels) if pd_trial is not None else None
+    if pd_trial is None:
+        notes.append("skipped PIP/DIP centres: no pip_dip_fe trial; anthropometric phalanx lengths used")
+    for f in FINGERS:
+        if pd_pts is None:
+            break
+        _, pip_l, dip_l, tip_l = FINGER_LABELS[f]
+        base = centres.mcp[f]
+        m1, m2, m3 = pd_pts[pip_l], pd_pts[dip_l], pd_pts[tip_l]
+        g = model.fingers[f]
+        fit = PlanarJointFit(l_init=g.lengths, d_init=FINGER_DEPTHS)
+        st3 = np.stack([st_hand[pip_l], st_hand[dip_l], st_hand[tip_l]])
+        lat = centres.lateral.get(f)
+        fit.fit(base, m1, m2, m3, axis=finger_axis(base, m1, m2, m3, lat), ref=np.array([1.0, 0.0, 0.0]),
+                static=st3 if np.isfinite(st3).all() else None)
+        quality[f"{f}.pip_dip"] = fit.quality_
+        if fit.quality_.n_frames >= 10 and np.isfinite(fit.params_).all():
+            centres.finger_fits[f] = fit
+            prov[f"{f}.pip_dip"] = src("pip_dip_fe")
+            if not fit.quality_.ok:
+                notes.append(f"{f} PIP/DIP centres are uncertain: {fit.quality_.reason}")
+        else:
+            notes.append(f"skipped {f} PIP/DIP centres: its markers were not seen in pip_dip_fe")
+        stop()
+    # fingers without a fit still get a default planar model (anthropometric lengths, default depths)
+    for f in FINGERS:
+        if f not in centres.finger_fits:
+            centres.finger_fits[f] = _default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+            prov.setdefault(f"{f}.pip_dip", "anthropometric")
+    # ---- CMC (thumb_circumduction)
+    say(0.6, "thumb CMC centre")
+    centres.cmc = model.thumb.cmc.copy()
+    prov["thumb.cmc"] = "anthropometric"
+    circ = data.get("thumb_circumduction")
+    if circ is None:
+        notes.append("skipped thumb CMC centre: no thumb_circumduction trial; anthropometric CMC used")
+    else:
+        pts = _hand_points(frame, circ, THUMB_LABELS)
+        sf = SphereFit().fit(np.stack([pts[lab] for lab in THUMB_LABELS], 1))
+        quality["thumb.cmc"] = sf.quality_
+        if np.isfinite(sf.centre_).all():
+            centres.cmc = sf.centre_
+            prov["thumb.cmc"] = src("thumb_circumduction")
+            if not sf.quality_.ok:
+                notes.append(f"thumb CMC centre is uncertain: {sf.quality_.reason}")
+        else:
+            notes.append("skipped thumb CMC centre: thumb markers not seen in thumb_circumduction")
+    stop()
+    # ---- thumb MCP / IP (thumb_mcp_ip_fe)
+    say(0.75, "thumb MCP and IP centres")
+    tl = model.thumb.lengths
+    st_t = np.stack([st_hand[lab] for lab in THUMB_LABELS[1:]])
+    if np.isfinite(st_t[0]).all():
+        centres.thumb_dir_static = _unit(st_t[0] - centres.cmc)
+    else:
+        centres.thumb_dir_static = model.thumb.u0.copy()
+    tfe = data.get("thumb_mcp_ip_fe")
+    tfit = None
+    if tfe is None:
+        notes.append("skipped thumb MCP/IP centres: no thumb_mcp_ip_fe trial; anthropometric thumb lengths used")
+    else:
+        pts = _hand_points(frame, tfe, THUMB_LABELS)
+        tfit = PlanarJointFit(l_init=tl, d_init=THUMB_DEPTHS).fit(
+            centres.cmc, pts["MCP1"], pts["IP1"], pts["TIP1"], static=st_t if np.isfinite(st_t).all() else None)
+        quality["thumb.mcp_ip"] = tfit.quality_
+        if tfit.quality_.n_frames >= 10 and np.isfinite(tfit.params_).all() and np.isfinite(tfit.axis_).all():
+            prov["thumb.mcp_ip"] = src("thumb_mcp_ip_fe")
+            if not tfit.quality_.ok:
+                notes.append(f"thumb MCP/IP centres are uncertain: {tfit.quality_.reason}")
+        else:
+            notes.append("skipped thumb MCP/IP centres: thumb markers not seen in thumb_mcp_ip_fe")
+            tfit = None
+    if tfit is None:
+        w_guess = _unit(np.cross(centres.thumb_dir_static, -np.array([0.0, 0.0, 1.0])))
+        tfit = _default_planar(tl, THUMB_DEPTHS, w_guess)
+        prov.setdefault("thumb.mcp_ip", "anthropometric")
+    centres.thumb_fit = tfit
+    stop()
+    # ---- the model: centres, lengths, static marker offsets
+    say(0.9, "personalised model")
+    model, mprov, lengths_table = _build_model(model, centres, st_hand, frame, prov)
+    # angles are relative to the static pose, which may itself be slightly flexed: let the IK reach a little
+    # hyperextension instead of clamping at 0 and jumping to the other elbow branch
+    from hand_model import JointLimits
+
+    model = model.with_limits(JointLimits.from_degrees(finger=IK_FINGER_LIMITS_DEG))
+    prov.update(mprov)
+    say(1.0, "done")
+    if side == "left":
+        model = model.with_side("left")
+    return PersonalisedModel(model, centres, frame, quality, prov, tuple(notes), lengths_table)
+
+
+def _cancelled() -> Exception:
+    """The pipeline's Cancelled exception (calibration.pipeline owns it), else InterruptedError."""
+    try:
+        from calibration.pipeline import Cancelled
+        return Cancelled()
+    except ImportError:
+        return InterruptedError("cancelled")
+
+
+def _default_planar(lengths, depths, axis) -> PlanarJointFit:
+    fit = PlanarJointFit(l_init=lengths, d_init=depths)
+    fit.params_ = np.array([lengths[0], lengths[1], 0.0, depths[0], 0.5, 0.0, depths[1], 0.5,
+                            lengths[2] - NAIL_MARGIN_MM["finger"], depths[2], 0.0, 0.0])
+    fit.axis_ = _unit(np.asarray(axis, float))
+    fit.ref_ = np.array([1.0, 0.0, 0.0])
+    fit.params_sd_ = np.full(12, np.nan)
+    fit.lengths_ = {}
+    fit.quality_ = FitQuality(np.nan, np.nan, 0.0, 0, False, "not fitted (anthropometric)")
+    return fit
+
+
+def _frame_of(x, lateral):
+    """Segment frame columns (x, y lateral, z = x cross y) from a bone direction and the flexion axis."""
+    x = _unit(x)
+    y = _unit(lateral - x * (lateral @ x))
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+def _build_model(model, centres: CentreSet, st_hand: dict, frame, prov):
+    """Personalised HandModel from the centres and the static markers, and the Table-2 lengths."""
+    mprov, table = {}, {}
+    tracks = digit_tracks(centres, {k: v[None] for k, v in st_hand.items()}, 1)
+    for f in FINGERS:
+        g = model.fingers[f]
+        fit = centres.finger_fits[f]
+        mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
+        fitted = prov.get(f"{f}.pip_dip", "").startswith("centre")
+        L = np.array(g.lengths, float)
+        if fitted:
+            L = np.array([fit.params_[0], fit.params_[1], fit.params_[8] + NAIL_MARGIN_MM["finger"]])
+        fields = {"lengths": L}
+        if prov.get(f"{f}.mcp", "").startswith("centre"):
+            fields["mcp"] = centres.mcp[f]
+        tr = tracks[f]
+        c = tr.centres[0]
+        if np.isfinite(c).all():
+            lateral = tr.axis[0]
+            base_rot = _frame_of(c[1] - c[0], lateral)
+            fields["base_rotation"] = base_rot
+            dm = st_hand[dip_l]
+            if np.isfinite(dm).all():
+                # expressed in the static PROXIMAL frame, so that the model at q = 0 puts the marker exactly
+                # where the static trial saw it: the model's zero pose is the static pose
+                fields["dip_marker_offset"] = base_rot.T @ (dm - c[1])
+                mprov[f"{f}.dip_marker_offset"] = "static markers"
+        model = model.with_finger(f, provenance=prov.get(f"{f}.pip_dip", "anthropometric"), **fields)
+        st = [st_hand[lab] for lab in FINGER_LABELS[f]]
+        seg = lambda a, b: float(np.linalg.norm(b - a)) if np.isfinite(a).all() and np.isfinite(b).all() else None
+        sd = getattr(fit, "params_sd_", np.full(12, np.nan))
+        table[f] = {
+            "proximal": {"cor": [float(L[0]), float(sd[0])] if fitted else None, "markers": seg(st[0], st[1]),
+                         "anthropometric": float(g.lengths[0])},
+            "middle": {"cor": [float(L[1]), float(sd[1])] if fitted else None, "markers": seg(st[1], st[2]),
+                       "anthropometric": float(g.lengths[1])},
+            "distal": {"cor": [float(L[2]), float(sd[8])] if fitted else None, "markers": seg(st[2], st[3]),
+                       "anthropometric": float(g.lengths[2])},
+        }
+    # thumb
+    th = model.thumb
+    tfit = centres.thumb_fit
+    fitted = prov.get("thumb.mcp_ip", "").startswith("centre")
+    L = np.array(th.lengths, float)
+    if fitted:
+        L = np.array([tfit.params_[0], tfit.params_[1], tfit.params_[8] + NAIL_MARGIN_MM["thumb"]])
+    fields = {"lengths": L}
+    if prov.get("thumb.cmc", "").startswith("centre"):
+        fields["cmc"] = centres.cmc
+    tr = tracks["thumb"]
+    c = tr.centres[0]
+    if np.isfinite(c).all():
+        u0 = _unit(c[1] - c[0])
+        w0 = _unit(tr.axis[0] - u0 * (tr.axis[0] @ u0))
+        fields["u0"], fields["w0"] = u0, w0
+        # offsets in the frames the model has at q = 0 (a straight thumb along u0), so that the model's
+        # zero pose puts every thumb marker where the static trial saw it
+        b0 = np.column_stack([u0, w0, np.cross(u0, w0)])
+        ip0 = c[1] + L[1] * u0
+        for lab, key, fr, org in (("MCP1", "mcp1_offset", b0, c[1]), ("IP1", "ip1_offset", b0, ip0),
+                                  ("TIP1", "tip1_offset", b0, ip0)):
+            if np.isfinite(st_hand[lab]).all():
+                fields[key] = fr.T @ (st_hand[lab] - org)
+                mprov[f"thumb.{key}"] = "static markers"
+    model = model.with_thumb(provenance=prov.get("thumb.mcp_ip", "anthropometric"), **fields)
+    st = [st_hand[lab] for lab in THUMB_LABELS]
+    seg = lambda a, b: float(np.linalg.norm(b - a)) if np.isfinite(a).all() and np.isfinite(b).all() else None
+    sd = getattr(tfit, "params_sd_", np.full(12, np.nan))
+    table["thumb"] = {
+        "metacarpal": {"cor": [float(L[0]), float(sd[0])] if fitted else None, "markers": seg(st[0], st[1]),
+                       "anthropometric": float(th.lengths[0])},
+        "proximal": {"cor": [float(L[1]), float(sd[1])] if fitted else None, "markers": seg(st[1], st[2]),
+                     "anthropometric": float(th.lengths[1])},
+        "distal": {"cor": [float(L[2]), float(sd[8])] if fitted else None, "markers": seg(st[2], st[3]),
+                   "anthropometric": float(th.lengths[2])},
+    }
+    return model, mprov, table

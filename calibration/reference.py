@@ -1,0 +1,137 @@
+"""Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `angles.md`
+definitions, relative to the static trial. Radians inside; the AngleTable is in degrees.
+
+    reference_trial(markers, personalised, static_raw=None) -> AngleTable
+    raw_angles(tracks, ring_mcp) -> {column: (N,) rad}   (absolute, before the static is subtracted)
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from calibration.angle_table import AngleTable
+from calibration.cor import _unit
+from calibration.joint_centres import FINGER_LABELS, THUMB_LABELS, digit_tracks
+from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+
+CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (angles.md, after Kramer)
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def thumb_cmc_angles(u, u0, cmc, ring_mcp):
+    """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (angles.md): a flexion, b adduction."""
+    p = np.asarray(ring_mcp, float) - CMC_P_PALMAR_MM * Z
+    e_fe = _unit(np.asarray(cmc, float) - p)
+    u0 = _unit(np.asarray(u0, float))
+    e_ab = _unit(np.cross(e_fe, u0))
+    e3 = np.cross(e_fe, e_ab)
+    u = _unit(u)
+    b = np.arccos(np.clip(u @ e_fe, -1, 1)) - np.arccos(np.clip(u0 @ e_fe, -1, 1))
+    a = np.arctan2(u @ e_ab, -(u @ e3))
+    return a, b
+
+
+def raw_angles(tracks: dict, ring_mcp, cmc=None, u0=None) -> dict:
+    """{column: (N,) rad} absolute angles from the digit tracks; the thumb CMC pair needs u0 (static
+    metacarpal direction; when None it is left NaN and filled by `reference_trial` from the static)."""
+    out = {}
+    for f in FINGERS:
+        tr = tracks[f]
+        u1 = tr.centres[:, 1] - tr.centres[:, 0]
+        cols = finger_columns(f)
+        out[cols[0]] = np.arctan2(u1[:, 1], u1[:, 0])
+        out[cols[1]] = np.arctan2(-u1[:, 2], np.hypot(u1[:, 0], u1[:, 1]))
+        out[cols[2]] = tr.phi[:, 1]
+        out[cols[3]] = tr.phi[:, 2]
+    tr = tracks["thumb"]
+    u = tr.centres[:, 1] - tr.centres[:, 0]
+    out["_thumb_u"] = u
+    if u0 is not None and cmc is not None:
+        out["thumb_cmc_fe"], out["thumb_cmc_abad"] = thumb_cmc_angles(u, u0, cmc, ring_mcp)
+    else:
+        out["thumb_cmc_fe"] = out["thumb_cmc_abad"] = np.full(u.shape[0], np.nan)
+    out["thumb_mcp_fe"] = tr.phi[:, 1]
+    out["thumb_ip_fe"] = tr.phi[:, 2]
+    return out
+
+
+def hand_points(markers, frame, labels) -> dict:
+    """{label: (N,3)} markers in the hand frame via the dorsum pose of every frame."""
+    from calibration.hand_frame import to_hand
+
+    r, t = frame.poses(markers)
+    pts = to_hand(np.stack([markers.get(lab) for lab in labels], 1), r, t)
+    return {lab: pts[:, i] for i, lab in enumerate(labels)}
+
+
+ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
+DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
+
+
+def static_reference(static_markers, personalised) -> dict:
+    """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'."""
+    c = personalised.centres
+    pts = hand_points(static_markers, personalised.frame, ALL_LABELS)
+    tracks = digit_tracks(c, pts, static_markers.n_frames)
+    raw = raw_angles(tracks, c.mcp["ring"])
+    ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
+           for k, v in raw.items() if not k.startswith("_")}
+    u = raw["_thumb_u"]
+    ref["_thumb_u0"] = _unit(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
+    return ref
+
+
+def input_labels(column: str) -> tuple:
+    """Marker labels a column rests on (for the filled fraction)."""
+    for f in FINGERS:
+        if column.startswith(f + "_") and column in finger_columns(f):
+            return FINGER_LABELS[f][1:]
+    if column in THUMB_COLUMNS:
+        return THUMB_LABELS[1:]
+    for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
+        if column == col:
+            return FINGER_LABELS[f1][1:] + FINGER_LABELS[f2][1:]
+    return ()
+
+
+def filled_fractions(markers, columns, valid) -> np.ndarray:
+    """(C,) share of frames whose inputs rest on gap-filled samples (of the frames with a value)."""
+    out = np.zeros(len(columns))
+    for i, col in enumerate(columns):
+        labs = [lab for lab in input_labels(col) if markers.has(lab)]
+        if not labs:
+            continue
+        fl = np.stack([markers.filled[:, markers.index(lab)] for lab in labs], 1).any(1)
+        v = valid[:, i]
+        out[i] = float(fl[v].mean()) if v.any() else 0.0
+    return out
+
+
+def assemble(raw: dict, static: dict, time_s, markers) -> AngleTable:
+    """Relative-to-static AngleTable (degrees) with the relative ab-ad columns."""
+    rel = {}
+    for col in ANGLE_COLUMNS:
+        if col in RELATIVE_ABAD:
+            continue
+        v = raw[col]
+        s = static.get(col, np.nan)
+        if col in ("thumb_cmc_fe", "thumb_cmc_abad"):
+            s = 0.0                    # already relative to the static metacarpal direction
+        with np.errstate(invalid="ignore"):
+            d = v - s
+        if col.endswith("_mcp_abad"):
+            d = (d + np.pi) % (2 * np.pi) - np.pi
+        rel[col] = np.rad2deg(d)
+    for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
+        rel[col] = rel[f"{f1}_mcp_abad"] - rel[f"{f2}_mcp_abad"]
+    values = np.stack([rel[c] for c in ANGLE_COLUMNS], 1)
+    ff = filled_fractions(markers, ANGLE_COLUMNS, np.isfinite(values))
+    return AngleTable(np.asarray(time_s, float), ANGLE_COLUMNS, values, ff)
+
+
+def reference_trial(markers, personalised, static: dict) -> AngleTable:
+    """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
+    c = personalised.centres
+    pts = hand_points(markers, personalised.frame, ALL_LABELS)
+    tracks = digit_tracks(c, pts, markers.n_frames)
+    raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
+    return assemble(raw, static, markers.time_s, markers)

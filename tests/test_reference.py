@@ -1,0 +1,141 @@
+"""Reference angles and the personalised model on a simulated session against the simulator's truth."""
+import json
+
+import numpy as np
+import pytest
+
+from calibration.angle_table import AngleTable
+from calibration.angles import trial_angles
+from calibration.personalise import PersonalisedModel, personalise
+from devices.errors import InputError
+from hand_model.angles import FINGERS
+
+SCALE = 0.5
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    from devices.simulator import simulate_session
+    from devices.session_io import load_session
+
+    folder = tmp_path_factory.mktemp("h3sim") / "S"
+    res = simulate_session(folder, seed=0, duration_scale=SCALE, occlusion=0.02, validation_repeats=1)
+    session = load_session(folder)
+    pm = personalise(session)
+    return session, res.truth_folder, pm
+
+
+def rms_by_column(tab, truth):
+    return {c: float(np.sqrt(np.nanmean((tab.column(c) - truth.column(c)) ** 2))) for c in tab.columns}
+
+
+def test_personalised_lengths_match_geometry(sim):
+    session, truth, pm = sim
+    geo = json.loads((truth / "geometry.json").read_text())["segment_lengths_mm"]
+    for f in FINGERS:
+        # the middle phalanx trades with where the DIP marker sits along it when the DIP moves little
+        for k, (seg, tol) in enumerate((("proximal", 2.5), ("middle", 4.0))):
+            assert abs(pm.model.fingers[f].lengths[k] - geo[f][seg]) < tol, (f, seg)
+        assert pm.lengths_table[f]["proximal"]["cor"] is not None
+    for k, seg in enumerate(("metacarpal", "proximal")):
+        assert abs(pm.model.thumb.lengths[k] - geo["thumb"][seg]) < 5.0, seg
+    assert pm.provenance["index.mcp"].startswith("centre-of-rotation (mcp_fe")
+    assert pm.provenance["index.dip_marker_offset"] == "static markers"
+
+
+def test_personalised_model_roundtrip(sim):
+    _, _, pm = sim
+    back = PersonalisedModel.from_dict(json.loads(json.dumps(pm.to_dict())))
+    assert np.allclose(back.centres.mcp["ring"], pm.centres.mcp["ring"])
+    assert np.allclose(back.centres.finger_fits["little"].params_, pm.centres.finger_fits["little"].params_)
+
+
+def test_reference_angles_against_truth(sim):
+    session, truth, pm = sim
+    tabs = trial_angles(session, "reference", trials=["flexion_v1", "abad_v1"], personalised=pm)
+    worst = {}
+    for name, tab in tabs.items():
+        t = AngleTable.read_csv(truth / f"{name}.angles.csv")
+        assert tab.n_frames == t.n_frames
+        r = rms_by_column(tab, t)
+        for c, v in r.items():
+            worst[c] = max(worst.get(c, 0.0), v)
+    print("reference RMS (deg):", {c: round(v, 1) for c, v in worst.items()})
+    fe = [worst[f"{f}_mcp_fe"] for f in FINGERS]
+    ab = [worst[f"{f}_mcp_abad"] for f in FINGERS]
+    pip = [worst[f"{f}_pip_fe"] for f in FINGERS]
+    dip = [worst[f"{f}_dip_fe"] for f in FINGERS]
+    assert max(fe) < 2.5 and max(ab) < 3.0
+    assert np.median(pip) < 3.0 and max(pip) < 5.0
+    assert np.median(dip) < 5.0                     # the simulator's skin drift limits DIP (see report)
+    assert worst["thumb_cmc_fe"] < 4.0 and worst["thumb_cmc_abad"] < 4.0
+
+
+def test_digit_without_markers_gives_nan(sim, tmp_path):
+    session, _, pm = sim
+    from calibration.reference import reference_trial, static_reference
+    from devices.session_io import load_trial_markers
+
+    st = load_trial_markers(session, session.trial("static"))
+    m = load_trial_markers(session, session.trial("abad_v1"))
+    keep = [lab for lab in m.labels if lab not in ("PIP4", "DIP4", "TIP4")]
+    tab = reference_trial(m.subset(keep), pm, static_reference(st, pm))
+    assert np.isnan(tab.column("ring_pip_fe")).all() and np.isnan(tab.column("ring_little_abad")).all()
+    assert np.isfinite(tab.column("index_pip_fe")).mean() > 0.9
+
+
+def test_missing_static_is_an_input_error(sim):
+    import dataclasses
+
+    session, _, pm = sim
+    no_static = dataclasses.replace(session, trials=tuple(t for t in session.trials if t.kind != "static"))
+    with pytest.raises(InputError, match=r"session\.json.*'static'"):
+        trial_angles(no_static, "reference", personalised=pm)
+
+
+def test_angle_table_csv_roundtrip(tmp_path):
+    tab = AngleTable(np.arange(3) / 60.0, ("index_mcp_fe", "index_pip_fe"),
+                     np.array([[1.0, np.nan], [2.0, 3.0], [4.5, 5.25]]), np.array([0.0, 0.5]))
+    p = tmp_path / "t.csv"
+    tab.to_csv(p)
+    text = p.read_text().splitlines()
+    assert text[0] == "time_s,index_mcp_fe,index_pip_fe" and text[1].endswith(",nan")
+    back = AngleTable.read_csv(p)
+    assert back.columns == tab.columns
+    assert np.allclose(back.values, tab.values, equal_nan=True)
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,a\n0.0,1,2\n")
+    with pytest.raises(InputError, match="bad.csv: row 2"):
+        AngleTable.read_csv(bad)
+
+
+def test_quality_of_simulated_calibration_trials(sim):
+    from calibration.quality import check_trial
+    from devices.session_io import load_trial_markers
+
+    session, _, pm = sim
+    names = ["mcp_fe", "pip_dip_fe", "thumb_circumduction", "flexion_v1"]
+    tabs = trial_angles(session, "reference", trials=names, personalised=pm)
+    good = check_trial("mcp_fe", load_trial_markers(session, session.trial("mcp_fe")), tabs["mcp_fe"])
+    assert good.ok, good.messages
+    assert check_trial("pip_dip_fe", load_trial_markers(session, session.trial("pip_dip_fe")), tabs["pip_dip_fe"]).ok
+    # open-and-close the hand is not an MCP-only movement: the PIP joints did not stay straight
+    bad = check_trial("mcp_fe", load_trial_markers(session, session.trial("flexion_v1")), tabs["flexion_v1"])
+    assert not bad.ok and any("must stay straight" in m for m in bad.messages)
+
+
+def test_left_hand_session(tmp_path):
+    from devices.simulator import VirtualSubject, simulate_session
+    from devices.session_io import load_session
+
+    folder = tmp_path / "L"
+    res = simulate_session(folder, seed=4, subject=VirtualSubject(4, side="left"), duration_scale=0.35,
+                           occlusion=0.0, validation_repeats=1)
+    session = load_session(folder)
+    assert session.subject.side == "left"
+    tab = trial_angles(session, "reference", trials=["flexion_v1"])["flexion_v1"]
+    t = AngleTable.read_csv(res.truth_folder / "flexion_v1.angles.csv")
+    for f in FINGERS:
+        assert np.sqrt(np.nanmean((tab.column(f"{f}_mcp_fe") - t.column(f"{f}_mcp_fe")) ** 2)) < 3.0
+    assert np.sqrt(np.nanmean((tab.column("index_middle_abad") - t.column("index_middle_abad")) ** 2)) < 4.0

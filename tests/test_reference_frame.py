@@ -1,0 +1,69 @@
+"""The hand (dorsum) frame from the static trial and its per-frame pose."""
+import numpy as np
+import pytest
+
+from calibration.hand_frame import DorsumFrame, kabsch, to_hand
+from devices.errors import InputError
+from devices.markers import DORSUM_LABELS, MarkerData
+
+HL = 190.0
+# a right hand's dorsum markers in the hand frame of design.md: CAP, MCP2, MCP5 span the plane z = 11
+DORSUM = np.array([[26.6, 0.0, 11.0], [84.9, 21.3, 11.0], [HL * 0.446, 0.0, 11.0], [77.7, -17.5, 11.0],
+                   [69.9, -34.2, 11.0]])
+
+
+def rotz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def moving_static(n=120, noise=0.1, seed=0):
+    """The static pose held while the whole hand drifts and turns in the lab."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 1, n)
+    r = np.stack([rotz(0.3 * np.sin(2 * np.pi * k)) @ np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]) for k in t])
+    p = np.stack([np.array([400.0, 100.0, 900.0]) + 30 * np.array([np.sin(6 * k), np.cos(4 * k), k]) for k in t])
+    lab = np.einsum("nij,kj->nki", r, DORSUM) + p[:, None]
+    return MarkerData(DORSUM_LABELS, lab + rng.normal(0, noise, lab.shape), 60.0), r, p
+
+
+def test_frame_recovers_hand_axes_while_the_hand_moves():
+    md, r, p = moving_static()
+    f = DorsumFrame.fit(md, HL)
+    assert np.abs(f.template_ - DORSUM).max() < 0.3
+    R, t = f.poses(md)
+    back = to_hand(md.points, R, t)
+    assert np.sqrt(np.mean((back - DORSUM) ** 2)) < 0.2
+    # lab -> hand rotation is the inverse of the simulated hand -> lab rotation
+    assert np.abs(np.einsum("nij,njk->nik", R, r) - np.eye(3)).max() < 0.02
+
+
+def test_poses_nan_with_fewer_than_three_markers():
+    md, _, _ = moving_static(n=10)
+    pts = md.points.copy()
+    pts[3, :3] = np.nan                        # only two dorsum markers left in frame 3
+    pts[5, :2] = np.nan                        # three left in frame 5
+    R, t = DorsumFrame.fit(md, HL).poses(md.with_points(pts))
+    assert np.isnan(R[3]).all() and np.isnan(t[3]).all()
+    assert np.isfinite(R[5]).all()
+
+
+def test_missing_static_markers_is_an_input_error():
+    md, _, _ = moving_static(n=10)
+    pts = md.points.copy()
+    pts[:, 1] = np.nan                          # MCP2 never seen
+    with pytest.raises(InputError, match="MCP2"):
+        DorsumFrame.fit(MarkerData(DORSUM_LABELS, pts, 60.0, source="static.c3d"), HL)
+
+
+def test_kabsch_exact_and_roundtrip():
+    rng = np.random.default_rng(4)
+    tpl = rng.normal(0, 30, (5, 3))
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    lab = (tpl - 7.0) @ q                       # tpl = q lab + 7
+    R, t = kabsch(tpl, lab[None])
+    assert np.allclose(R[0], q, atol=1e-9) and np.allclose(t[0], 7.0)
+    f = DorsumFrame.fit(moving_static(n=10)[0], HL)
+    g = DorsumFrame.from_dict(f.to_dict())
+    assert np.allclose(g.template_, f.template_)
