@@ -23,6 +23,9 @@ METHODS = ("reference", "ik")
 class Cancelled(Exception):
     """Raised by a long step when its `cancel()` callable returns True."""
 
+    def __init__(self, message: str = "cancelled by the operator"):
+        super().__init__(message)
+
 
 @dataclass(frozen=True)
 class ProcessOptions:

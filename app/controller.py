@@ -1,0 +1,468 @@
+"""`WizardController`: the wizard's session state, its two live sources and the recorder.
+
+Pages never touch a device, a file or another page: they call this object. It is plain Python (no
+Qt), so it can be driven from a test or a script. Heavy back-end modules are imported lazily.
+
+State: data folder, subject, marker set, the glove and tracker sources, the session folder (created
+at the first recording, never reused), recorded trials (name -> Trial), quality reports, and the last
+processing result. Every recorded trial is written into session.json at once (nothing is lost).
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from devices.errors import InputError
+from devices.glove_5dt import MODEL_14, SENSORS_5DT14
+from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
+from devices.storage import DataFolder
+
+from app.protocol import MARKER_SETS, Step, make_protocol
+
+log = logging.getLogger(__name__)
+
+GLOVE_CHOICES = ("simulated", "5dt", "replay")
+TRACKER_CHOICES = ("simulated", "replay")
+
+
+@dataclass
+class TrialState:
+    """What the wizard knows about one step: its Trial record (once recorded) and quality report."""
+
+    step: Step
+    trial: Trial | None = None
+    report: object | None = None          # calibration.quality.QualityReport
+    accepted: bool = False                # quality ok, or the operator kept it anyway
+    error: str | None = None
+
+
+@dataclass
+class ProcessState:
+    result: object | None = None          # calibration.pipeline.ProcessResult
+    stale: bool = True                    # a trial changed since the last run
+    exported: tuple = field(default_factory=tuple)   # (calibration_path, report_path)
+
+
+class WizardController:
+    """Session state + sources + recorder. `speed` > 1 runs the simulator (and the protocol) faster."""
+
+    def __init__(self, data_root=None, simulate: bool | None = None, speed: float = 1.0,
+                 validation_repeats: int = 2, glove_enumerator=None, duration_scale: float = 1.0):
+        self.data = DataFolder(data_root)
+        self.speed = float(speed)
+        self.steps = make_protocol(validation_repeats, duration_scale)
+        self.trials: dict[str, TrialState] = {s.name: TrialState(s) for s in self.steps}
+        self.subject: Subject | None = None
+        self.marker_set = "reference"
+        self.session_folder: Path | None = None
+        self.process = ProcessState()
+        self.glove = None
+        self.tracker = None
+        self.glove_choice = None
+        self.tracker_choice = None
+        self.replay_folder: Path | None = None
+        self._simulation = None               # the shared virtual subject of the simulated sources
+        self._replay_session = None
+        self._replay_kind = None
+        self._recorder = None
+        self._recording_step: Step | None = None
+        self._recording_started = 0.0
+        self._enumerate = glove_enumerator
+        self.gloves_found = self._find_gloves()
+        if simulate is None:
+            simulate = not self.gloves_found
+        self.default_glove = "simulated" if simulate else "5dt"
+        self.default_tracker = "simulated" if simulate else "replay"
+
+    # ---------------------------------------------------------------- subject
+    def known_subjects(self) -> list[str]:
+        return self.data.list_subjects()
+
+    def load_subject(self, subject_id: str) -> Subject | None:
+        """The stored details of an existing subject, or None if there is none (InputError if damaged)."""
+        if not self.data.has_subject(subject_id):
+            return None
+        return self.data.load_subject(subject_id)
+
+    def set_subject(self, subject_id, side, hand_length_mm, palm_width_mm) -> Subject:
+        """Validate (InputError naming the field), store subject.json. A new subject starts a new session."""
+        subject = Subject(subject_id, side, float(hand_length_mm), float(palm_width_mm))
+        if self.subject is not None and self.subject.id != subject.id and self.session_folder is not None:
+            self.reset_session()
+        self.subject = subject
+        self.data.save_subject(subject)
+        if self.session_folder is not None:
+            self._save_session()
+        return subject
+
+    def reset_session(self) -> None:
+        """Forget the recorded trials (they stay on disk in the old session folder)."""
+        self.session_folder = None
+        self.trials = {s.name: TrialState(s) for s in self.steps}
+        self.process = ProcessState()
+
+    def previous_calibrations(self) -> list[Path]:
+        return self.data.calibrations(self.subject.id) if self.subject else []
+
+    def unfinished_recordings(self) -> dict:
+        return self.data.unfinished_recordings(self.subject.id if self.subject else None)
+
+    def ensure_session_folder(self) -> Path:
+        if self.subject is None:
+            raise InputError("subject", "enter the subject first")
+        if self.session_folder is None:
+            self.session_folder = self.data.new_session_folder(self.subject.id)
+            self._save_session()
+        return self.session_folder
+
+    # ---------------------------------------------------------------- devices
+    def _find_gloves(self) -> list:
+        try:
+            if self._enumerate is not None:
+                return list(self._enumerate())
+            from devices.hid_5dt import enumerate_gloves
+            return list(enumerate_gloves())
+        except Exception as exc:            # no hidapi, no permission: no glove
+            log.info("no 5DT glove found: %s", exc)
+            return []
+
+    @property
+    def simulated(self) -> bool:
+        """True if either live source is simulated (the window says so)."""
+        return any(s is not None and s.simulated for s in (self.glove, self.tracker))
+
+    def _simulation_pair(self):
+        """The simulated tracker and glove, sharing one virtual subject (created once)."""
+        if self._simulation is None:
+            from devices.simulator.live import simulated_devices
+            from devices.simulator.subject import VirtualSubject
+            virtual = None
+            if self.subject is not None:       # the virtual hand has the entered size and side
+                virtual = VirtualSubject(0, self.subject.hand_length_mm, self.subject.palm_width_mm,
+                                         self.subject.side)
+            self._simulation = simulated_devices(seed=0, speed=self.speed, subject=virtual, occlusion=0.0)
+        return self._simulation
+
+    def set_glove(self, choice: str, replay_folder=None, glove_index: int = 0) -> None:
+        """Choose the glove source: 'simulated', '5dt' (the n-th glove found) or 'replay' (a session).
+
+        Replay drives both streams from one recorded session (one clock), so it sets the tracker too."""
+        if choice not in GLOVE_CHOICES:
+            raise InputError("glove", f"{choice!r} (expected one of {', '.join(GLOVE_CHOICES)})")
+        if choice == "replay":
+            self._start_replay(replay_folder)
+            return
+        if choice == self.glove_choice and self.glove is not None:
+            return
+        if self.tracker_choice == "replay":            # leave replay: the tracker becomes simulated
+            self._stop_replay()
+        old = self.glove
+        if choice == "simulated":
+            src = self._simulation_pair()[1]
+        else:
+            from devices.hid_5dt import Glove5DT
+            path = self.gloves_found[glove_index].path if self.gloves_found else None
+            src = Glove5DT(path, auto_reconnect=True)
+        self.glove, self.glove_choice = src, choice
+        self._stop_source(old)
+        src.start()
+
+    def set_tracker(self, choice: str, replay_folder=None) -> None:
+        """Choose the tracker source: 'simulated' or 'replay' (a recorded session folder, sets the glove too)."""
+        if choice not in TRACKER_CHOICES:
+            raise InputError("tracker", f"{choice!r} (expected one of {', '.join(TRACKER_CHOICES)})")
+        if choice == "replay":
+            self._start_replay(replay_folder)
+            return
+        if choice == self.tracker_choice and self.tracker is not None:
+            return
+        if self.glove_choice == "replay":
+            self._stop_replay()
+        old = self.tracker
+        self.tracker, self.tracker_choice = self._simulation_pair()[0], choice
+        self._stop_source(old)
+        self.tracker.start()
+
+    # replay: both streams from one recorded session, trial by trial -------
+    def _start_replay(self, folder, kind: str = "static") -> None:
+        from devices.session_io import load_session
+        folder = folder if folder is not None else self.replay_folder
+        if folder is None:
+            raise InputError("replay", "choose a recorded session folder to replay")
+        session = load_session(folder)              # InputError names the file and field
+        self.replay_folder = Path(folder)
+        self._replay_session = session
+        self._replay_kind = None
+        self._replay_trial(kind)
+
+    def _replay_trial(self, kind: str) -> None:
+        from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
+        from devices.session_io import load_trial_glove, load_trial_markers
+        session = self._replay_session
+        trials = (session.of_kind(kind, validation=False) or session.of_kind(kind)
+                  or tuple(t for t in session.trials if t.markers and t.glove))
+        if not trials:
+            raise InputError(f"{self.replay_folder}: session.json: trials", "no trial with markers and glove to replay")
+        trial = trials[0]
+        if not (trial.markers and trial.glove):
+            raise InputError(f"{self.replay_folder}: trial {trial.name!r}", "needs both markers and glove to replay")
+        clock = ReplayClock(self.speed)
+        tracker = ReplayMarkers(load_trial_markers(session, trial), loop=True, clock=clock,
+                                description=f"replay of {trial.name}")
+        glove = ReplayGlove(load_trial_glove(session, trial), loop=True, clock=clock,
+                            description=f"replay of {trial.name}")
+        olds = (self.glove, self.tracker)
+        self.tracker, self.glove = tracker, glove
+        self.glove_choice = self.tracker_choice = "replay"
+        self._replay_kind = kind
+        for old in olds:
+            self._stop_source(old)
+        tracker.start()
+        glove.start()
+
+    def _stop_replay(self) -> None:
+        for src in (self.glove, self.tracker):
+            if src is not None and not (self._simulation is not None and src in self._simulation):
+                src.stop()
+        self.glove = self.tracker = None
+        self.glove_choice = self.tracker_choice = None
+        if self._simulation is not None:
+            self.tracker, self.glove = self._simulation
+            self.tracker_choice = self.glove_choice = "simulated"
+            for src in self._simulation:
+                src.start()
+
+    def _stop_source(self, src) -> None:
+        """Stop a source no longer used by either slot (the shared simulated pair stays if one is in use)."""
+        if src is None or src is self.glove or src is self.tracker:
+            return
+        src.stop()
+
+    def reconnect(self, which: str) -> None:
+        src = self.glove if which == "glove" else self.tracker
+        if src is not None:
+            src.reconnect()
+
+    def set_movement(self, kind: str) -> None:
+        """Simulator: the virtual subject performs `kind`; replay: the session's trial of that kind."""
+        if self.glove_choice == "replay" and self._replay_kind != kind and not self.recording:
+            try:
+                self._replay_trial(kind)
+            except InputError as exc:
+                log.warning("replay: %s", exc)
+            return
+        for src in (self.tracker, self.glove):
+            if src is not None and src.simulated and hasattr(src, "set_movement"):
+                src.set_movement(kind)
+                return
+
+    def marker_labels(self) -> tuple[str, ...]:
+        return tuple(self.tracker.names) if self.tracker is not None else ()
+
+    def required_markers(self) -> tuple[str, ...]:
+        return MARKER_SETS[self.marker_set]
+
+    def markers_seen(self, window_s: float = 0.5) -> dict[str, bool]:
+        """{required label: seen in >= 80 % of the last `window_s` of tracker frames}."""
+        need = self.required_markers()
+        if self.tracker is None:
+            return {lab: False for lab in need}
+        n = max(2, int(window_s * self.tracker.rate_hz))
+        _, pts = self.tracker.buffer.latest(n)
+        upper = [lab.upper() for lab in self.tracker.names]
+        if pts.shape[0] == 0:
+            return {lab: False for lab in need}
+        ok = np.isfinite(pts).all(axis=2).mean(axis=0) >= 0.8
+        return {lab: (lab.upper() in upper and bool(ok[upper.index(lab.upper())])) for lab in need}
+
+    def all_markers_seen(self) -> bool:
+        seen = self.markers_seen()
+        return bool(seen) and all(seen.values())
+
+    def live_angle_estimator(self):
+        """A LiveAngleEstimator for the current subject (posed relative to the static trial if recorded)."""
+        from calibration.live_angles import LiveAngleEstimator
+        s = self.subject
+        static = None
+        st = self.trials.get("static")
+        if st is not None and st.trial is not None and self.session_folder is not None:
+            try:
+                static = self.trial_markers("static")
+            except Exception as exc:          # the live view must never stop the wizard
+                log.warning("static trial not usable for live angles: %s", exc)
+        return LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, static=static)
+
+    # -------------------------------------------------------------- recording
+    def step(self, name: str) -> Step:
+        return self.trials[name].step
+
+    @property
+    def recording(self) -> bool:
+        return self._recorder is not None
+
+    def recording_elapsed_s(self) -> float:
+        """Subject-time seconds since the recording started (wall time x speed)."""
+        return (time.monotonic() - self._recording_started) * self.speed if self.recording else 0.0
+
+    def start_recording(self, name: str) -> None:
+        """Start recording step `name` (an earlier take of it is replaced only when this one stops)."""
+        from devices.recorder import TrialRecorder
+        if self.recording:
+            raise RuntimeError("already recording")
+        if self.glove is None or self.tracker is None:
+            raise InputError("devices", "choose a glove and a tracker first")
+        folder = self.ensure_session_folder()
+        step = self.step(name)
+        self._recorder = TrialRecorder(folder, step.name, step.kind, self.tracker, self.glove,
+                                       validation=step.validation)
+        self._recorder.start()
+        self._recording_step = step
+        self._recording_started = time.monotonic()
+
+    def stop_recording(self) -> TrialState:
+        """Stop, write the trial's files and session.json, run the quality gate. Returns its state."""
+        rec, step = self._recorder, self._recording_step
+        if rec is None:
+            raise RuntimeError("not recording")
+        self._recorder = None
+        self._recording_step = None
+        trial = rec.stop()                   # files written, trial appended to session.json
+        state = self.trials[step.name]
+        state.trial, state.report, state.accepted, state.error = trial, None, False, None
+        self.process.stale = True
+        self._save_session()
+        self.check_quality(step.name)
+        return state
+
+    def cancel_recording(self) -> None:
+        """Stop without using the take (its files are still written: nothing recorded is lost)."""
+        if self._recorder is not None:
+            rec, self._recorder, self._recording_step = self._recorder, None, None
+            try:
+                rec.stop()
+            except Exception:
+                log.exception("saving the cancelled take (its journal is kept for recover)")
+                return
+            self._save_session()             # the take stays on disk, listed as discarded
+
+    def check_quality(self, name: str) -> TrialState:
+        """Run calibration.quality.check_trial on the recorded take; sets .report and .accepted."""
+        from calibration.quality import check_trial
+        state = self.trials[name]
+        try:
+            markers = self.trial_markers(name)
+            report = check_trial(state.step.kind, markers, self._trial_angles(name, markers))
+        except InputError as exc:
+            state.report, state.accepted, state.error = None, False, str(exc)
+            return state
+        state.report, state.accepted = report, bool(report.ok)
+        return state
+
+    def _trial_angles(self, name: str, markers):
+        """AngleTable of a take from the live estimator (zeroed on the static take), or None."""
+        from calibration.angle_table import AngleTable
+        try:
+            est = self.live_angle_estimator() if name != "static" else self._estimator_from(markers)
+            values = est.update(markers.points, markers.labels)
+        except Exception as exc:                  # the gap check still runs
+            log.warning("angles of %s not available for the quality check: %s", name, exc)
+            return None
+        return AngleTable(markers.time_s, tuple(est.columns), values)
+
+    def _estimator_from(self, static):
+        from calibration.live_angles import LiveAngleEstimator
+        s = self.subject
+        return LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, static=static)
+
+    def accept_anyway(self, name: str) -> None:
+        """The operator keeps a take the quality gate did not pass."""
+        if self.trials[name].trial is not None:
+            self.trials[name].accepted = True
+
+    def trial_markers(self, name: str):
+        from devices.session_io import load_session, load_trial_markers
+        session = load_session(self.session_folder)
+        return load_trial_markers(session, session.trial(name))
+
+    def recorded(self, name: str) -> bool:
+        return self.trials[name].trial is not None
+
+    def all_recorded(self) -> bool:
+        return all(t.trial is not None for t in self.trials.values())
+
+    def session_record(self, previous: Session | None = None) -> Session:
+        """session.json contents: subject, devices, the CURRENT take of every recorded step.
+
+        Earlier takes of a redone step leave `trials` (their files stay on disk) and are listed in
+        extra.discarded_takes; extra keys written by others (the recorder's `recordings`) are kept."""
+        glove = self.glove
+        sensors = tuple(glove.names) if glove is not None else SENSORS_5DT14
+        serial = getattr(glove, "serial", None)
+        model = MODEL_14 + (" (simulated)" if glove is not None and glove.simulated else "")
+        tracker = self.tracker
+        trials = tuple(t.trial for t in self.trials.values() if t.trial is not None)
+        extra = dict(previous.extra) if previous is not None else {}
+        if previous is not None:
+            current = {t.name for t in trials}
+            discarded = list(extra.get("discarded_takes", []))
+            known = {d["name"] for d in discarded}
+            for t in previous.trials:
+                if t.name not in current and t.name not in known:
+                    discarded.append({"name": t.name, "kind": t.kind, "markers": t.markers, "glove": t.glove,
+                                      "validation": t.validation})
+            if discarded:
+                extra["discarded_takes"] = discarded
+        extra["wizard"] = {"marker_set": self.marker_set, "glove_source": self.glove_choice,
+                           "tracker_source": self.tracker_choice,
+                           "simulated": bool(self.simulated)}
+        labels = previous.labels if previous is not None else {}
+        return Session(subject=self.subject, glove=GloveInfo(model, serial, sensors),
+                       tracker=TrackerInfo(getattr(tracker, "description", None),
+                                           tracker.rate_hz if tracker is not None else None),
+                       trials=trials, labels=labels, extra=extra, path=self.session_folder)
+
+    def _save_session(self) -> None:
+        from devices.session_io import load_session, save_session
+        previous = None
+        if (self.session_folder / "session.json").is_file():
+            previous = load_session(self.session_folder)
+        save_session(self.session_folder, self.session_record(previous))
+
+    # ------------------------------------------------------------- processing
+    def process_options(self):
+        from calibration.pipeline import ProcessOptions
+        method = "reference" if self.marker_set == "reference" else "ik"
+        return ProcessOptions(calibrate_against={"fingers": method, "thumb": method})
+
+    def run_processing(self, progress=None, cancel=None):
+        """The pipeline on the session folder (call from a worker thread). Stores and returns the result."""
+        from calibration.pipeline import process_session
+        result = process_session(self.session_folder, self.process_options(), progress=progress, cancel=cancel)
+        self.process.result, self.process.stale, self.process.exported = result, False, ()
+        return result
+
+    def export(self) -> tuple[Path, Path]:
+        """calibration.json + report.html into the session folder (write_outputs, atomic)."""
+        from calibration.pipeline import write_outputs
+        if self.process.result is None:
+            raise RuntimeError("nothing processed yet")
+        paths = tuple(Path(p) for p in write_outputs(self.process.result, self.session_folder))
+        self.process.exported = paths
+        return paths
+
+    # --------------------------------------------------------------- shutdown
+    def shutdown(self) -> None:
+        """Finish a running recording (files are written), stop both sources."""
+        try:
+            if self._recorder is not None:
+                self.cancel_recording()
+        finally:
+            for src in {id(s): s for s in (self.glove, self.tracker) if s is not None}.values():
+                try:
+                    src.stop()
+                except Exception:
+                    log.exception("stopping %r", src)

@@ -1,0 +1,1 @@
+"""The wizard's pages: thin views that call `app.controller.WizardController` only."""

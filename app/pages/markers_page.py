@@ -1,0 +1,129 @@
+"""Page 3: marker placement: the hand picture with the chosen set beside what the tracker sees."""
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtWidgets
+
+from app.drawings import MISSING, NEUTRAL, SEEN, paint_hand
+from app.pages.base import BasePage
+from app.style import PictureWidget, set_state_label, text_label
+
+
+def project_2d(points: np.ndarray, labels, side: str = "right") -> np.ndarray:
+    """(n, 3) lab mm -> (n, 2): a dorsal view, fingers up, from the dorsum markers (PCA fallback).
+
+    A right hand shows its thumb on the left, a left hand on the right (seen from the back)."""
+    if side == "left":                       # mirror into a right hand, draw, mirror the drawing back
+        mirrored = np.asarray(points, float).copy()
+        mirrored[:, 0] *= -1.0
+        xy = project_2d(mirrored, labels, "right")
+        xy[:, 0] *= -1.0
+        return xy
+    up = [lab.upper() for lab in labels]
+    finite = np.isfinite(points).all(axis=1)
+
+    def get(lab):
+        return points[up.index(lab)] if lab in up and finite[up.index(lab)] else None
+    cap, m2, m3, m5 = get("CAP"), get("MCP2"), get("MCP3"), get("MCP5")
+    if cap is not None and m2 is not None and m5 is not None:
+        x = (m3 if m3 is not None else 0.5 * (m2 + m5)) - cap
+        n = np.cross(m5 - cap, m2 - cap)                       # dorsal for a right hand
+        x, n = x / np.linalg.norm(x), n / np.linalg.norm(n)
+        y = np.cross(n, x)
+        rel = points - cap
+        return np.stack([-(rel @ y), rel @ x], axis=1)        # radial to the left (right-hand dorsal view)
+    pts = points[finite]
+    if pts.shape[0] < 3:
+        return points[:, :2] - np.nanmean(points[:, :2], axis=0)
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
+    rel = points - c
+    return np.stack([rel @ vt[1], rel @ vt[0]], axis=1)
+
+
+class MarkersPage(BasePage):
+    poll_hz = 10.0
+
+    def __init__(self, controller):
+        super().__init__(controller, "Markers",
+                         "Place the markers as in the picture. Next unlocks when the tracker sees every one.")
+        self.full = QtWidgets.QRadioButton("Full set (reference method, 21 markers)")
+        self.reduced = QtWidgets.QRadioButton("Reduced set (inverse kinematics, 12 markers)")
+        self.full.setChecked(True)
+        self.full.toggled.connect(self._set_changed)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(self.full)
+        row.addWidget(self.reduced)
+        row.addStretch(1)
+        self.picture = PictureWidget(paint_hand, min_size=(300, 340), marker_colors={})
+        self.view = pg.PlotWidget(title="What the tracker sees (dorsal view)")
+        self.view.setAspectLocked(True)
+        self.view.hideAxis("left")
+        self.view.hideAxis("bottom")
+        self.view.setMenuEnabled(False)
+        self.view.setMouseEnabled(False, False)
+        self.scatter = pg.ScatterPlotItem(size=14, pen=pg.mkPen("w", width=1.5))
+        self.view.addItem(self.scatter)
+        self.texts: dict[str, pg.TextItem] = {}
+        self.status = text_label("waiting for the tracker", "warn")
+        pics = QtWidgets.QHBoxLayout()
+        pics.addWidget(self.picture, 1)
+        pics.addWidget(self.view, 1)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.addLayout(row)
+        lay.addLayout(pics, 1)
+        lay.addWidget(self.status)
+
+    def _set_changed(self):
+        self.controller.marker_set = "reference" if self.full.isChecked() else "ik"
+        self.poll()
+        self.refresh_complete()
+
+    def on_enter(self):
+        self.full.setChecked(self.controller.marker_set == "reference")
+        self.reduced.setChecked(self.controller.marker_set != "reference")
+        self.controller.set_movement("static")
+        side = self.controller.subject.side if self.controller.subject else "right"
+        self.picture.set_args(side=side)
+        self.poll()
+
+    def poll(self):
+        c = self.controller
+        seen = c.markers_seen()
+        self.picture.set_args(marker_colors={lab: (SEEN if ok else MISSING) for lab, ok in seen.items()})
+        missing = [lab for lab, ok in seen.items() if not ok]
+        if c.tracker is None:
+            set_state_label(self.status, "No tracker: go back and choose one.", "bad")
+        elif missing:
+            set_state_label(self.status, f"Not seen ({len(missing)}): {', '.join(missing)}", "bad")
+        else:
+            set_state_label(self.status, f"All {len(seen)} markers seen.", "ok")
+        if c.tracker is None:
+            return
+        _, pts = c.tracker.buffer.latest(1)
+        if pts.shape[0] == 0:
+            return
+        labels = c.tracker.names
+        xy = project_2d(pts[0], labels, c.subject.side if c.subject else "right")
+        need = set(c.required_markers())
+        ok = np.isfinite(xy).all(axis=1)
+        spots = [{"pos": xy[i], "brush": pg.mkBrush(SEEN if labels[i] in need else NEUTRAL)}
+                 for i in range(len(labels)) if ok[i]]
+        self.scatter.setData(spots)
+        if ok.any():
+            lo, hi = np.nanmin(xy[ok], axis=0), np.nanmax(xy[ok], axis=0)
+            pad = 0.12 * max(float((hi - lo).max()), 50.0)
+            self.view.setRange(xRange=(lo[0] - pad, hi[0] + 2 * pad), yRange=(lo[1] - pad, hi[1] + pad), padding=0)
+        for i, lab in enumerate(labels):
+            item = self.texts.get(lab)
+            if item is None:
+                item = pg.TextItem(lab, color=(40, 40, 40), anchor=(-0.15, 0.5))
+                self.view.addItem(item)
+                self.texts[lab] = item
+            item.setVisible(bool(ok[i]))
+            if ok[i]:
+                item.setPos(float(xy[i, 0]), float(xy[i, 1]))
+
+    def isComplete(self) -> bool:
+        return self.controller.all_markers_seen()

@@ -1,0 +1,103 @@
+"""Processing: the pipeline in a worker thread, with a progress bar and Cancel."""
+from __future__ import annotations
+
+from PySide6 import QtGui, QtWidgets
+
+from app.pages.base import BasePage
+from app.style import set_state_label, text_label
+from app.worker import ProcessWorker
+
+
+class ProcessingPage(BasePage):
+    def __init__(self, controller):
+        super().__init__(controller, "Processing",
+                         "Centres of rotation, personalised hand model, joint angles, glove calibration and "
+                         "validation. The subject may rest; this takes a little while.")
+        self.bar = QtWidgets.QProgressBar()
+        self.bar.setRange(0, 1000)
+        self.message = text_label("")
+        self.cancel_btn = QtWidgets.QPushButton("Cancel")
+        self.rerun_btn = QtWidgets.QPushButton("Run again")
+        self.summary = QtWidgets.QPlainTextEdit()
+        self.summary.setReadOnly(True)
+        font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
+        font.setPointSize(10)
+        self.summary.setFont(font)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(self.bar, 1)
+        row.addWidget(self.cancel_btn)
+        row.addWidget(self.rerun_btn)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.addLayout(row)
+        lay.addWidget(self.message)
+        lay.addWidget(self.summary, 1)
+        self.cancel_btn.clicked.connect(self.cancel)
+        self.rerun_btn.clicked.connect(self.start)
+        self.worker: ProcessWorker | None = None
+        self._update()
+
+    @property
+    def running(self) -> bool:
+        return self.worker is not None and self.worker.isRunning()
+
+    def on_enter(self):
+        if self.controller.process.stale and not self.running:
+            self.start()
+        elif self.controller.process.result is not None:
+            self._show_result(self.controller.process.result)
+
+    def start(self):
+        if self.running:
+            return
+        self.summary.clear()
+        self.bar.setValue(0)
+        set_state_label(self.message, "Starting...", "pageText")
+        c = self.controller
+        self.worker = ProcessWorker(lambda progress, cancel: c.run_processing(progress, cancel), self)
+        self.worker.progressed.connect(self._progress)
+        self.worker.succeeded.connect(self._done)
+        self.worker.failed.connect(self._failed)
+        self.worker.cancelled.connect(self._cancelled)
+        self.worker.finished.connect(self._update)
+        self.worker.start()
+        self._update()
+
+    def cancel(self):
+        if self.running:
+            self.worker.cancel()
+            set_state_label(self.message, "Cancelling...", "warn")
+
+    def _progress(self, fraction, message):
+        self.bar.setValue(int(1000 * max(0.0, min(1.0, fraction))))
+        if message:
+            self.message.setText(message)
+
+    def _done(self, result):
+        self.bar.setValue(1000)
+        self._show_result(result)
+
+    def _show_result(self, result):
+        skipped = list(getattr(result, "skipped", []) or [])
+        text = "Done." + (f" Skipped: {'; '.join(skipped)}" if skipped else "")
+        set_state_label(self.message, text, "warn" if skipped else "ok")
+        self.summary.setPlainText(getattr(result, "summary_text", ""))
+
+    def _failed(self, message):
+        set_state_label(self.message, f"Processing failed: {message}. Redo the trial it names, or run again.", "bad")
+
+    def _cancelled(self):
+        set_state_label(self.message, "Cancelled. Press Run again to start over.", "warn")
+
+    def _update(self):
+        self.cancel_btn.setEnabled(self.running)
+        self.rerun_btn.setEnabled(not self.running)
+        self.refresh_complete()
+
+    def on_leave(self):
+        if self.running:
+            self.worker.cancel()
+            self.worker.wait(10000)
+
+    def isComplete(self) -> bool:
+        p = self.controller.process
+        return not self.running and p.result is not None and not p.stale

@@ -1,0 +1,151 @@
+"""Page 1: the subject: id, side, hand length and palm width (with pictures of how to measure)."""
+from __future__ import annotations
+
+from PySide6 import QtCore, QtWidgets
+
+from app.drawings import paint_measure_length, paint_measure_width
+from app.pages.base import BasePage
+from app.style import PictureWidget, text_label
+from devices.errors import InputError
+from devices.records import check_subject_id
+
+_FIELDS = ("id", "side", "hand_length_mm", "palm_width_mm")
+
+
+class SubjectPage(BasePage):
+    def __init__(self, controller):
+        super().__init__(controller, "Subject",
+                         "Who is calibrating today? An existing subject's details load when you pick the id.")
+        grid = QtWidgets.QGridLayout()
+        grid.setColumnStretch(2, 1)
+        self.id_edit = QtWidgets.QComboBox()
+        self.id_edit.setEditable(True)
+        self.id_edit.setInsertPolicy(QtWidgets.QComboBox.NoInsert)
+        self.id_edit.lineEdit().setPlaceholderText("e.g. S01")
+        self.id_edit.setMinimumWidth(220)
+        self.right = QtWidgets.QRadioButton("Right hand")
+        self.left = QtWidgets.QRadioButton("Left hand")
+        self.right.setChecked(True)
+        side_box = QtWidgets.QHBoxLayout()
+        side_box.addWidget(self.right)
+        side_box.addWidget(self.left)
+        side_box.addStretch(1)
+        self.length_edit = QtWidgets.QLineEdit()
+        self.length_edit.setPlaceholderText("mm, e.g. 190")
+        self.width_edit = QtWidgets.QLineEdit()
+        self.width_edit.setPlaceholderText("mm, e.g. 85")
+        self.errors = {f: text_label("", "fieldError") for f in _FIELDS}
+        rows = [("Subject id", self.id_edit, "id"), ("Hand", side_box, "side"),
+                ("Hand length (mm)", self.length_edit, "hand_length_mm"),
+                ("Palm width (mm)", self.width_edit, "palm_width_mm")]
+        for r, (label, widget, key) in enumerate(rows):
+            grid.addWidget(QtWidgets.QLabel(label), r, 0)
+            if isinstance(widget, QtWidgets.QLayout):
+                grid.addLayout(widget, r, 1)
+            else:
+                grid.addWidget(widget, r, 1)
+            grid.addWidget(self.errors[key], r, 2)
+        self.info = text_label("")
+        pics = QtWidgets.QHBoxLayout()
+        for fn, caption in ((paint_measure_length, "Hand length: from the wrist crease (palm side) to the tip "
+                                                   "of the middle finger."),
+                            (paint_measure_width, "Palm width: across the palm at the knuckles, fingers together.")):
+            col = QtWidgets.QVBoxLayout()
+            pic = PictureWidget(fn, min_size=(200, 230))
+            col.addWidget(pic, 1)
+            col.addWidget(text_label(caption))
+            pics.addLayout(col)
+        self.pictures = pics
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.addLayout(grid)
+        lay.addWidget(self.info)
+        lay.addLayout(pics, 1)
+        self.id_edit.currentTextChanged.connect(self._id_changed)
+        self.right.toggled.connect(self._side_changed)
+
+    def on_enter(self):
+        current = self.id_edit.currentText()
+        self.id_edit.blockSignals(True)
+        self.id_edit.clear()
+        self.id_edit.addItems(self.controller.known_subjects())
+        self.id_edit.setEditText(current)
+        self.id_edit.blockSignals(False)
+
+    def _side_changed(self):
+        side = "right" if self.right.isChecked() else "left"
+        for i in range(self.pictures.count()):
+            pic = self.pictures.itemAt(i).layout().itemAt(0).widget()
+            pic.set_args(side=side)
+
+    def _id_changed(self, text: str):
+        self._set_error("id", "")
+        text = text.strip()
+        try:
+            check_subject_id(text)
+            subject = self.controller.load_subject(text)
+        except InputError as exc:
+            self.info.setText("" if not text else str(exc))
+            return
+        if subject is None:
+            self.info.setText("New subject." if text else "")
+            return
+        self.right.setChecked(subject.side == "right")
+        self.left.setChecked(subject.side == "left")
+        self.length_edit.setText(f"{subject.hand_length_mm:g}")
+        self.width_edit.setText(f"{subject.palm_width_mm:g}")
+        n = len(self.controller.data.calibrations(subject.id))
+        unfinished = self.controller.data.unfinished_recordings(subject.id)
+        extra = f" {n} earlier calibration(s) are kept." if n else ""
+        if unfinished:
+            extra += f" {sum(len(v) for v in unfinished.values())} unfinished recording(s) can be recovered."
+        self.info.setText(f"Existing subject: details loaded.{extra}")
+
+    def _set_error(self, key: str, message: str):
+        self.errors[key].setText(message)
+        widget = {"id": self.id_edit, "hand_length_mm": self.length_edit, "palm_width_mm": self.width_edit}.get(key)
+        if widget is not None:
+            widget.setProperty("invalid", bool(message))
+            widget.style().unpolish(widget)
+            widget.style().polish(widget)
+
+    def _number(self, key: str, edit: QtWidgets.QLineEdit):
+        text = edit.text().strip().replace(",", ".")
+        try:
+            return float(text)
+        except ValueError:
+            self._set_error(key, "Enter a number of millimetres." if text else "Required.")
+            return None
+
+    def validatePage(self) -> bool:
+        for key in _FIELDS:
+            self._set_error(key, "")
+        sid = self.id_edit.currentText().strip()
+        ok = True
+        try:
+            check_subject_id(sid)
+        except InputError:
+            self._set_error("id", "Required: letters, digits, _ - . (no spaces)." if sid else "Required.")
+            ok = False
+        length = self._number("hand_length_mm", self.length_edit)
+        width = self._number("palm_width_mm", self.width_edit)
+        ok = ok and length is not None and width is not None
+        for key, value, lo, hi in (("hand_length_mm", length, 100.0, 300.0), ("palm_width_mm", width, 50.0, 150.0)):
+            if value is not None and not (lo <= value <= hi):
+                self._set_error(key, f"{value:g} mm is outside {lo:g}-{hi:g} mm. Check the measurement.")
+                ok = False
+        if ok and width >= length:
+            self._set_error("palm_width_mm", "Palm width must be smaller than hand length.")
+            ok = False
+        if not ok:
+            return False
+        try:
+            self.controller.set_subject(sid, "right" if self.right.isChecked() else "left", length, width)
+        except InputError as exc:
+            msg = str(exc)
+            key = next((k for k in _FIELDS if f"subject.{k}" in msg), "id")
+            self._set_error(key, msg.split(": ", 1)[-1])
+            return False
+        return True
+
+    def errors_text(self) -> dict:
+        return {k: v.text() for k, v in self.errors.items() if v.text()}

@@ -1,0 +1,219 @@
+"""Pages 4...: one recording (static pose or a predefined movement) with live plots and a quality gate."""
+from __future__ import annotations
+
+import logging
+import time
+
+from PySide6 import QtCore, QtWidgets
+
+from app.drawings import paint_movement
+from app.live_plot import LivePlots
+from app.pages.base import BasePage
+from app.style import PictureWidget, set_state_label, text_label
+
+log = logging.getLogger(__name__)
+COUNTDOWN_S = 3.0
+
+
+class TrialPage(BasePage):
+    poll_hz = 30.0
+
+    def __init__(self, controller, step, index: int, total: int):
+        super().__init__(controller, f"Recording {index} of {total}: {step.title}", "")
+        self.step = step
+        self.picture = PictureWidget(paint_movement, min_size=(240, 250), kind=step.kind)
+        self.instructions = text_label(step.instructions)
+        self.record_btn = QtWidgets.QPushButton("Record")
+        self.record_btn.setObjectName("record")
+        self.stop_btn = QtWidgets.QPushButton("Stop")
+        self.redo_btn = QtWidgets.QPushButton("Redo")
+        self.countdown = text_label("", "countdown", wrap=False)
+        self.countdown.setAlignment(QtCore.Qt.AlignCenter)
+        self.progress = QtWidgets.QProgressBar()
+        self.progress.setRange(0, 1000)
+        self.progress.setTextVisible(False)
+        self.quality = text_label("Press Record when the subject is ready.")
+        self.keep = QtWidgets.QCheckBox("Keep this recording anyway")
+        self.keep.setVisible(False)
+        btns = QtWidgets.QHBoxLayout()
+        for b in (self.record_btn, self.redo_btn, self.stop_btn):
+            btns.addWidget(b)
+        left = QtWidgets.QVBoxLayout()
+        left.addWidget(self.picture, 1)
+        left.addWidget(self.instructions)
+        left.addLayout(btns)
+        left.addWidget(self.countdown)
+        left.addWidget(self.progress)
+        left.addWidget(self.quality)
+        left.addWidget(self.keep)
+        left_w = QtWidgets.QWidget()
+        left_w.setLayout(left)
+        left_w.setMaximumWidth(330)
+        self.plots = None                     # made when the page is first shown (fast start-up)
+        self.tabs = QtWidgets.QTabWidget()
+        self._plot_tab = QtWidgets.QWidget()
+        QtWidgets.QVBoxLayout(self._plot_tab).setContentsMargins(0, 0, 0, 0)
+        self.tabs.addTab(self._plot_tab, "Live signals")
+        self._gl_tab = None
+        from app.gl_view import gl_available
+        if gl_available():
+            self._gl_tab = QtWidgets.QWidget()
+            QtWidgets.QVBoxLayout(self._gl_tab)
+            self.tabs.addTab(self._gl_tab, "3-D hand")
+            self.tabs.currentChanged.connect(self._tab_changed)
+        self.hand3d = None
+        lay = QtWidgets.QHBoxLayout(self)
+        lay.addWidget(left_w)
+        lay.addWidget(self.tabs, 1)
+        self.record_btn.clicked.connect(self.record)
+        self.stop_btn.clicked.connect(self.stop)
+        self.redo_btn.clicked.connect(self.record)
+        self.keep.toggled.connect(self._keep_toggled)
+        self._countdown_end = None
+        self._estimator = None
+        self._sources = None
+        self._update_buttons()
+
+    # ------------------------------------------------------------ lifecycle
+    def on_enter(self):
+        c = self.controller
+        c.set_movement(self.step.kind)
+        self._attach()
+        self._show_state()
+
+    def _attach(self):
+        c = self.controller
+        try:
+            self._estimator = c.live_angle_estimator() if c.subject is not None else None
+        except Exception as exc:                  # live angles are a view; recording works without them
+            log.warning("no live angles: %s", exc)
+            self._estimator = None
+        if self.plots is None:
+            self.plots = LivePlots()
+            self._plot_tab.layout().addWidget(self.plots)
+        self.plots.attach(c.glove, c.tracker, self._estimator)
+        self._sources = (c.glove, c.tracker)
+
+    def on_leave(self):
+        if self._countdown_end is not None:
+            self._countdown_end = None
+        if self.controller.recording:
+            self._finish()
+        if self.hand3d is not None:
+            self.hand3d.pause()
+
+    def _tab_changed(self, index):
+        if self.tabs.widget(index) is self._gl_tab and self.hand3d is None:
+            from app.gl_view import HandView3D
+            self.hand3d = HandView3D(self.controller)
+            self._gl_tab.layout().addWidget(self.hand3d)
+
+    # ------------------------------------------------------------ recording
+    def record(self):
+        if self.controller.recording or self._countdown_end is not None:
+            return
+        self.keep.setVisible(False)
+        self.keep.setChecked(False)
+        self._countdown_end = time.monotonic() + COUNTDOWN_S / self.controller.speed
+        set_state_label(self.quality, "Get ready...", "pageText")
+        self._update_buttons()
+
+    def stop(self):
+        if self._countdown_end is not None:
+            self._countdown_end = None
+            self.countdown.setText("")
+            set_state_label(self.quality, "Cancelled before recording.", "warn")
+        elif self.controller.recording:
+            self._finish()
+        self._update_buttons()
+
+    def _finish(self):
+        self.countdown.setText("Saving...")
+        QtWidgets.QApplication.processEvents(QtCore.QEventLoop.ExcludeUserInputEvents)
+        try:
+            self.controller.stop_recording()
+        except Exception as exc:
+            log.exception("stopping the recording")
+            set_state_label(self.quality, f"Recording failed: {exc}", "bad")
+        self.countdown.setText("")
+        self._show_state()
+
+    def poll(self):
+        c = self.controller
+        if self.plots is None or (c.glove, c.tracker) != self._sources:
+            self._attach()
+        if self.plots is not None:
+            self.plots.poll()
+        if (self.hand3d is not None and self.tabs.currentWidget() is self._gl_tab and self.plots is not None
+                and self.plots.angle_stream is not None and self.plots.angle_stream.rolling.n):
+            a = self.plots.angle_stream
+            self.hand3d.refresh(a.names, a.rolling.y[-1])
+        if self._countdown_end is not None:
+            left = self._countdown_end - time.monotonic()
+            if left > 0:
+                self.countdown.setText(f"{int(left * c.speed) + 1}")
+            else:
+                self._countdown_end = None
+                try:
+                    c.start_recording(self.step.name)
+                    set_state_label(self.quality, "Recording: the subject moves now.", "pageText")
+                except Exception as exc:
+                    log.exception("starting the recording")
+                    set_state_label(self.quality, f"Could not start recording: {exc}", "bad")
+                self._update_buttons()
+        elif c.recording:
+            el = c.recording_elapsed_s()
+            self.countdown.setText(f"REC {el:4.1f} / {self.step.duration_s:g} s")
+            self.progress.setValue(int(1000 * min(1.0, el / self.step.duration_s)))
+            if el >= self.step.duration_s:
+                self._finish()
+                self._update_buttons()
+
+    def _show_state(self):
+        st = self.controller.trials[self.step.name]
+        self._update_buttons()
+        if st.trial is None:
+            self.progress.setValue(0)
+            return
+        self.progress.setValue(1000)
+        if st.error:
+            set_state_label(self.quality, f"Could not check this recording: {st.error}. Redo it.", "bad")
+            self.keep.setVisible(True)
+        elif st.report is None:
+            set_state_label(self.quality, "Recorded.", "ok")
+        elif st.report.ok:
+            msgs = "; ".join(st.report.messages)
+            set_state_label(self.quality, "Recording looks good." + (f" ({msgs})" if msgs else ""), "ok")
+            self.keep.setVisible(False)
+        else:
+            fails = [m[len("Redo: "):] if m.startswith("Redo: ") else m for m in st.report.messages
+                     if m.startswith("Redo")] or list(st.report.messages)
+            why = "\n".join(f"- {m[:1].upper()}{m[1:]}" for m in fails) or "- the quality check failed"
+            set_state_label(self.quality, f"Please redo this recording:\n{why}", "bad")
+            self.keep.setVisible(True)
+            self.keep.setChecked(st.accepted)
+        self.refresh_complete()
+
+    def _keep_toggled(self, checked):
+        st = self.controller.trials[self.step.name]
+        if checked:
+            self.controller.accept_anyway(self.step.name)
+        elif st.report is not None and not st.report.ok:
+            st.accepted = False
+        self.refresh_complete()
+
+    def _update_buttons(self):
+        c = self.controller
+        busy = c.recording or self._countdown_end is not None
+        recorded = c.recorded(self.step.name)
+        self.record_btn.setVisible(not recorded)
+        self.redo_btn.setVisible(recorded)
+        self.record_btn.setEnabled(not busy)
+        self.redo_btn.setEnabled(not busy)
+        self.stop_btn.setEnabled(busy)
+        self.refresh_complete()
+
+    def isComplete(self) -> bool:
+        c = self.controller
+        st = c.trials[self.step.name]
+        return st.trial is not None and st.accepted and not c.recording and self._countdown_end is None

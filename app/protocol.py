@@ -1,0 +1,79 @@
+"""The wizard's recording protocol: the paper's predefined movements (section 2.3 and 3), in order.
+
+Each step is one trial of `session-format.md`. The validation repetitions of `flexion` and `abad`
+are kept out of every fit (`validation: true`) and only used to report accuracy (Tables 3-4,
+Figs. 7-9). Durations are seconds of subject time; the simulator's speed factor shortens them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from devices.markers import SPEC_LABELS
+
+FULL_MARKERS = SPEC_LABELS
+# the paper's reduced set for inverse kinematics (section 2.4 and 4; markers.md): dorsum, one marker
+# above each DIP joint, three on the thumb
+IK_MARKERS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5", "DIP2", "DIP3", "DIP4", "DIP5", "CMC1", "IP1", "TIP1")
+MARKER_SETS = {"reference": FULL_MARKERS, "ik": IK_MARKERS}
+
+
+@dataclass(frozen=True)
+class Step:
+    """One recording page: trial name/kind, whether it is a validation trial, what to tell the subject."""
+
+    name: str
+    kind: str
+    title: str
+    instructions: str
+    duration_s: float
+    validation: bool = False
+    short: str = ""
+
+
+_TEXT = {
+    "static": ("Static pose",
+               "Hand flat on the table, palm down. Fingers straight with their sides touching. "
+               "Thumb spread fully away from the index finger, in the plane of the palm. "
+               "Hold completely still for the whole recording.", 5.0),
+    "mcp_fe": ("Knuckle bending (MCP)",
+               "Keep the fingers straight at the middle and end joints. Bend all four fingers at the "
+               "knuckles, down toward the palm and back up, slowly, several times, pausing now and then.",
+               15.0),
+    "pip_dip_fe": ("Middle and end finger joints (PIP, DIP)",
+                   "Hold the knuckles bent at a fixed angle (about 45 degrees). Curl and uncurl the middle "
+                   "and end joints of the fingers, slowly, several times.", 15.0),
+    "thumb_mcp_ip_fe": ("Thumb: middle and end joints (MCP, IP)",
+                        "Keep the base of the thumb still. Bend and straighten the thumb's middle and "
+                        "end joints, slowly, several times.", 15.0),
+    "thumb_circumduction": ("Thumb: circles at the base (CMC)",
+                            "Keep the thumb straight. Draw wide circles with the whole thumb from its base, "
+                            "in both directions, slowly.", 15.0),
+    "abad": ("Spread the fingers (ab-ad)",
+             "Fingers straight. Spread the fingers and the thumb apart as far as comfortable, then bring "
+             "them together again. Repeat slowly, with pauses.", 15.0),
+    "flexion": ("Open and close the hand",
+                "Make a loose fist with thumb and fingers together, then open the hand fully again. "
+                "Repeat slowly, at uneven speeds, with pauses.", 15.0),
+}
+
+
+_SHORT = {"static": "Static pose", "mcp_fe": "Knuckles (MCP)", "pip_dip_fe": "PIP and DIP",
+          "thumb_mcp_ip_fe": "Thumb MCP and IP", "thumb_circumduction": "Thumb circles",
+          "abad": "Spread fingers", "flexion": "Open/close hand"}
+
+
+def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0) -> tuple[Step, ...]:
+    """static, the five calibration movements, flexion, then `validation_repeats` of flexion and abad.
+
+    duration_scale multiplies every suggested duration (tests use < 1 to keep the data small)."""
+    steps = []
+    for kind in ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion"):
+        title, text, dur = _TEXT[kind]
+        steps.append(Step(kind, kind, title, text, dur * duration_scale, short=_SHORT[kind]))
+    for i in range(1, validation_repeats + 1):
+        for kind in ("flexion", "abad"):
+            title, text, dur = _TEXT[kind]
+            steps.append(Step(f"{kind}_v{i}", kind, f"Validation {i}: {title.lower()}",
+                              "Validation recording, used only to measure the accuracy of the glove. " + text,
+                              dur * duration_scale, validation=True, short=f"Valid. {i}: {_SHORT[kind].lower()}"))
+    return tuple(steps)

@@ -1,0 +1,65 @@
+"""Look of the wizard: large calm type, one accent colour, a clear banner for simulated devices."""
+from __future__ import annotations
+
+from PySide6 import QtCore, QtGui, QtWidgets
+
+BASE_PT = 12
+
+STYLE = """
+QWidget { font-size: %(base)dpt; }
+QLabel#pageText { color: #333; }
+QLabel#fieldError { color: #b00020; font-weight: bold; }
+QLabel#ok { color: #1e7a3c; font-weight: bold; }
+QLabel#warn { color: #a15c00; font-weight: bold; }
+QLabel#bad { color: #b00020; font-weight: bold; }
+QLabel#banner { background: #ffb300; color: #222; font-weight: bold; padding: 6px 10px;
+                border-radius: 4px; font-size: %(big)dpt; }
+QLabel#countdown { font-size: %(huge)dpt; font-weight: bold; color: #1d4f91; }
+QLabel#stepList { color: #555; font-size: 11pt; }
+QPushButton { padding: 6px 16px; }
+QPushButton#record { background: #c62828; color: white; font-weight: bold; padding: 8px 24px;
+                     border-radius: 4px; }
+QPushButton#record:disabled { background: #e0a0a0; }
+QLineEdit[invalid="true"], QDoubleSpinBox[invalid="true"] { border: 2px solid #b00020; }
+""" % {"base": BASE_PT, "big": BASE_PT + 2, "huge": BASE_PT + 16}
+
+
+def apply_style(app: QtWidgets.QApplication) -> None:
+    app.setStyleSheet(STYLE)
+
+
+def text_label(text: str, name: str = "pageText", wrap: bool = True) -> QtWidgets.QLabel:
+    lab = QtWidgets.QLabel(text)
+    lab.setObjectName(name)
+    lab.setWordWrap(wrap)
+    lab.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
+    return lab
+
+
+def set_state_label(label: QtWidgets.QLabel, text: str, state: str) -> None:
+    """state: ok | warn | bad | pageText; restyles the label."""
+    label.setText(text)
+    label.setObjectName(state)
+    label.style().unpolish(label)
+    label.style().polish(label)
+
+
+class PictureWidget(QtWidgets.QWidget):
+    """Paints `painter_fn(painter, rect, **kw)` (from app.drawings) scaled to the widget."""
+
+    def __init__(self, painter_fn, min_size=(220, 260), parent=None, **kw):
+        super().__init__(parent)
+        self.painter_fn = painter_fn
+        self.kw = kw
+        self.setMinimumSize(*min_size)
+        self.setSizePolicy(QtWidgets.QSizePolicy.Preferred, QtWidgets.QSizePolicy.Expanding)
+
+    def set_args(self, **kw) -> None:
+        self.kw.update(kw)
+        self.update()
+
+    def paintEvent(self, event):
+        p = QtGui.QPainter(self)
+        p.fillRect(self.rect(), QtGui.QColor("white"))
+        self.painter_fn(p, QtCore.QRectF(self.rect()), **self.kw)
+        p.end()

@@ -1,0 +1,223 @@
+"""Live-plot cost and dropped samples of the wizard (offscreen Qt).
+
+1. Time per live-plot update (`LivePlots.poll()` + repaint): 14 glove curves (75 Hz) and the angle
+   curves from the markers (21 markers, 60 Hz, through the live angle estimator) over a 10-s window,
+   fed 1/30 s of new samples per update, as the ~30 Hz GUI timer sees them. Target: mean <= 4 ms,
+   p99 <= 12 ms. The angle estimator's own cost is reported separately.
+2. Dropped samples over a simulated 10-minute recording: the simulated tracker and glove run at
+   `--speed` x real time into a TrialRecorder while a 30 Hz GUI timer polls the live plots; counts
+   samples the ring buffers overwrote before the plots read them and samples missing from the
+   written trial files. Target: zero.
+
+Run: `python benchmarks/live_plot.py [--updates 600] [--minutes 10] [--speed 20]`.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+
+class _StandInAngles:
+    """Vectorised stand-in with the 23 angle columns (used only if calibration.live_angles is missing,
+    so the plotting cost can still be measured; the report says so)."""
+
+    def __init__(self):
+        from hand_model.angles import ANGLE_COLUMNS
+        self.columns = ANGLE_COLUMNS
+
+    def update(self, points, labels):
+        p = np.asarray(points, float)
+        d = np.linalg.norm(np.diff(p, axis=1), axis=2)               # (k, n-1) inter-marker distances
+        return np.degrees(np.arctan2(d[:, np.arange(len(self.columns)) % d.shape[1]], 50.0))
+
+
+ESTIMATOR = "calibration.live_angles.LiveAngleEstimator"
+
+
+def _estimator(side="right"):
+    global ESTIMATOR
+    try:
+        from calibration.live_angles import LiveAngleEstimator
+    except ImportError:
+        ESTIMATOR = "stand-in (calibration.live_angles missing)"
+        return _StandInAngles()
+    return LiveAngleEstimator(190.0, 85.0, side)
+
+
+def bench_updates(n_updates: int, window_s: float = 10.0):
+    from PySide6 import QtWidgets
+    from app.live_plot import LivePlots
+    from devices.simulator.live import simulated_devices
+
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    tracker, glove = simulated_devices(seed=0, speed=1.0)
+    tracker.hand.set_movement("flexion")
+    est = _estimator()
+    # pre-generate the streams (simulated subject, not timed): window + updates at 30 Hz
+    total_s = window_s + n_updates / 30.0 + 1.0
+    t_m = np.arange(int(total_s * tracker.rate_hz)) / tracker.rate_hz
+    pts = tracker.hand.markers_lab(t_m)
+    t_g = np.arange(int(total_s * glove.rate_hz)) / glove.rate_hz
+    from devices.simulator import kinematics as kin
+    raw, _ = glove.hand.glove.raw(kin.spec_angles(glove.hand.angles(t_g)), np.random.default_rng(0), None)
+
+    plots = LivePlots(window_s=window_s)
+    plots.resize(1000, 420)
+    plots.show()
+    from PySide6 import QtCore
+
+    paint_counter = {"n": 0}
+
+    class _Count(QtCore.QObject):
+        def eventFilter(self, obj, ev):
+            if ev.type() == QtCore.QEvent.Paint:
+                paint_counter["n"] += 1
+            return False
+    counter = _Count()
+    plots.view.viewport().installEventFilter(counter)
+    plots.attach(glove, tracker, est)
+    im = ig = 0
+
+    def feed(until_s):
+        nonlocal im, ig
+        jm = int(np.searchsorted(t_m, until_s))
+        jg = int(np.searchsorted(t_g, until_s))
+        if jm > im:
+            tracker.buffer.append(t_m[im:jm], pts[im:jm])
+        if jg > ig:
+            glove.buffer.append(t_g[ig:jg], raw[ig:jg].astype(float))
+        im, ig = jm, jg
+
+    feed(window_s)                 # a full window first
+    plots.poll()
+    app.processEvents()
+    paint_counter["n"] = 0
+    times_poll, times_total = [], []
+    for u in range(n_updates):
+        feed(window_s + (u + 1) / 30.0)
+        t0 = time.perf_counter()
+        plots.poll()
+        t1 = time.perf_counter()
+        app.processEvents()                    # delivers the scheduled repaint (one paint per update)
+        t2 = time.perf_counter()
+        times_poll.append(t1 - t0)
+        times_total.append(t2 - t0)
+    # estimator alone (2 frames = 1/30 s at 60 Hz)
+    est2 = _estimator()
+    t0 = time.perf_counter()
+    for u in range(200):
+        est2.update(pts[2 * u:2 * u + 2], tracker.names)
+    est_ms = (time.perf_counter() - t0) / 200 * 1000
+    n_angle_curves = len(plots.angle_stream.names) if plots.angle_stream else 0
+    paints = paint_counter["n"]
+    plots.close()
+    return np.array(times_poll) * 1000, np.array(times_total) * 1000, est_ms, n_angle_curves, paints
+
+
+def bench_drops(minutes: float, speed: float):
+    """Simulated recording of `minutes` at `speed` x; GUI timer at 30 Hz polls the plots."""
+    from PySide6 import QtCore, QtWidgets
+    from app.live_plot import LivePlots
+    from devices.c3d_io import read_c3d
+    from devices.glove_csv import read_glove_csv
+    from devices.recorder import TrialRecorder
+    from devices.records import GloveInfo, Session, Subject, TrackerInfo
+    from devices.session_io import save_session
+    from devices.simulator.live import simulated_devices
+
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    folder = Path(tempfile.mkdtemp(prefix="handcal-bench-"))
+    save_session(folder, Session(Subject("BENCH", "right", 190.0, 85.0), GloveInfo(sensors=()), TrackerInfo(),
+                                 trials=()))
+    tracker, glove = simulated_devices(seed=1, speed=speed)
+    tracker.set_movement("flexion")
+    plots = LivePlots()
+    plots.resize(1000, 420)
+    plots.show()
+    plots.attach(glove, tracker, _estimator())
+    tracker.start()
+    glove.start()
+    tracker.wait_samples(2)
+    glove.wait_samples(2)
+    rec = TrialRecorder(folder, "flexion", "flexion", tracker, glove)
+    counted = {"markers": 0, "glove": 0}
+
+    def counter(kind):
+        def sink(t, data):
+            counted[kind] += t.size
+        return sink
+    sinks = {"markers": counter("markers"), "glove": counter("glove")}
+    rec.start()
+    tracker.add_sink(sinks["markers"])        # counts what streamed while the recorder listened
+    glove.add_sink(sinks["glove"])
+    timer = QtCore.QTimer()
+    timer.timeout.connect(plots.poll)
+    timer.start(33)
+    wall = minutes * 60.0 / speed
+    end = time.monotonic() + wall
+    slow = 0
+    while time.monotonic() < end:
+        t0 = time.perf_counter()
+        app.processEvents(QtCore.QEventLoop.AllEvents, 50)
+        slow += (time.perf_counter() - t0) > 0.1
+        time.sleep(0.002)
+    tracker.remove_sink(sinks["markers"])
+    glove.remove_sink(sinks["glove"])
+    trial = rec.stop()
+    timer.stop()
+    plots.poll()
+    tracker.stop()
+    glove.stop()
+    markers = read_c3d(folder / trial.markers)
+    gl = read_glove_csv(folder / trial.glove)
+    return {"wall_s": wall, "plot_dropped": plots.dropped, "sink_errors": tracker.sink_errors + glove.sink_errors,
+            "marker_frames_file": markers.n_frames, "marker_frames_stream": counted["markers"],
+            "marker_frames_nan_rows": int(np.isnan(markers.points).all(axis=(1, 2)).sum()),
+            "recorder_counts": (rec.n_marker_frames, rec.n_glove_samples),
+            "glove_samples_file": gl.n_samples, "glove_samples_stream": counted["glove"],
+            "sim_minutes": (markers.n_frames / markers.rate_hz) / 60.0, "folder": str(folder)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--updates", type=int, default=600)
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--speed", type=float, default=20.0)
+    args = ap.parse_args(argv)
+    poll_ms, total_ms, est_ms, n_ang, paints = bench_updates(args.updates)
+    print(f"live-plot update, 14 glove + {n_ang} angle signals, 10-s window, {args.updates} updates at 30 Hz "
+          f"({paints} paints):")
+    print(f"  poll (read_since + rolling append + setData): mean {poll_ms.mean():.2f} ms, "
+          f"p99 {np.percentile(poll_ms, 99):.2f} ms")
+    print(f"  poll + paint:                               mean {total_ms.mean():.2f} ms, "
+          f"p99 {np.percentile(total_ms, 99):.2f} ms   (target mean <= 4, p99 <= 12)")
+    print(f"  of which live angle estimator per update (2 frames): {est_ms:.2f} ms  [{ESTIMATOR}]")
+    d = bench_drops(args.minutes, args.speed)
+    lost_m = d["marker_frames_stream"] - d["marker_frames_file"]
+    lost_g = d["glove_samples_stream"] - d["glove_samples_file"]
+    print(f"simulated recording: {d['sim_minutes']:.1f} min at {args.speed:g}x ({d['wall_s']:.0f} s wall)")
+    print(f"  live-plot samples dropped (ring buffer overwritten before read): {d['plot_dropped']}")
+    print(f"  marker frames streamed {d['marker_frames_stream']}, in the C3D {d['marker_frames_file']} "
+          f"(all-NaN rows {d['marker_frames_nan_rows']}); glove samples streamed {d['glove_samples_stream']}, "
+          f"in the CSV {d['glove_samples_file']}; sink errors {d['sink_errors']}; recorder counted "
+          f"{d['recorder_counts'][0]} frames / {d['recorder_counts'][1]} samples")
+    print("  (streamed = counted by a sink attached after start() and removed before stop(): a lower bound)")
+    print(f"  dropped: {d['plot_dropped']} (plots), {max(lost_m, 0)} marker frames, {max(lost_g, 0)} glove samples "
+          "(target 0)")
+    ok = (total_ms.mean() <= 4 and np.percentile(total_ms, 99) <= 12 and d["plot_dropped"] == 0
+          and lost_m <= 0 and lost_g <= 0)
+    print("PASS" if ok else "FAIL")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,64 @@
+"""Test doubles for the wizard tests (no tests here): synthetic live sources, a small fake ProcessResult."""
+from __future__ import annotations
+
+import threading
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+from devices.glove_5dt import SENSORS_5DT14
+from devices.markers import SPEC_LABELS
+from devices.sources import StreamSource
+
+
+class FakeStream(StreamSource):
+    """Emits smooth synthetic samples at rate_hz x speed (markers: a flat hand, all seen unless hidden)."""
+
+    def __init__(self, kind, rate_hz=60.0, speed=1.0, hidden=()):
+        names = SPEC_LABELS if kind == "markers" else SENSORS_5DT14
+        super().__init__(kind, names, rate_hz, simulated=True, description=f"fake {kind}")
+        self.speed = speed
+        self.hidden = set(hidden)
+        self.movement = None
+        rng = np.random.default_rng(1)
+        self._base = rng.uniform(-80, 80, (len(names), 3)) if kind == "markers" else rng.uniform(800, 2000, len(names))
+
+    def set_movement(self, kind):
+        self.movement = kind
+
+    def _run(self, stop: threading.Event):
+        self._set_state("running", f"{self.description}: running")
+        t0 = time.monotonic()
+        k = 0
+        while not stop.is_set():
+            now = (time.monotonic() - t0) * self.speed
+            n = int(now * self.rate_hz) - k
+            if n > 0:
+                t = (k + np.arange(n)) / self.rate_hz
+                if self.kind == "markers":
+                    data = self._base[None] + 5 * np.sin(t)[:, None, None]
+                    for lab in self.hidden:
+                        data[:, self.names.index(lab)] = np.nan
+                else:
+                    data = self._base[None] + 200 * np.sin(t)[:, None]
+                self._emit(t, data)
+                k += n
+            stop.wait(0.005)
+
+
+def fake_result(sensors=SENSORS_5DT14[:3]):
+    rng = np.random.default_rng(0)
+    plots = {}
+    for s in sensors:
+        raw = np.linspace(900, 2500, 200)
+        ang = 0.05 * (raw - 900)
+        t = np.arange(300) / 60.0
+        vraw = 900 + 800 * (1 - np.cos(t))
+        plots[s] = {"angle": "index_mcp_fe", "calib_raw": raw, "calib_angle": ang + rng.normal(0, 1, raw.size),
+                    "curve_raw": raw, "curve_angle": ang, "valid_time": t, "valid_raw": vraw,
+                    "valid_ref": 0.05 * (vraw - 900) + 1, "valid_error": rng.normal(0.5, 1.5, t.size)}
+    tables = {"Table 4": {"columns": ["angle", "mean (deg)", "sd (deg)"],
+                          "rows": [["index_mcp_fe", -1.5, 1.5], ["index_pip_fe", -0.6, 1.4]]}}
+    return SimpleNamespace(calibration={"format": "x"}, summary_text="angle   mean  sd\nindex   -1.5  1.5",
+                           tables=tables, lag_s=0.033, skipped=[], sensor_plots=plots)

@@ -1,0 +1,219 @@
+"""Wizard pages on synthetic sources: subject validation, device status, marker gate, worker, review."""
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtWidgets  # noqa: E402
+
+from app.style import apply_style  # noqa: E402
+from tests.test_app_fakes import FakeStream, fake_result  # noqa: E402
+
+
+def save_shot(widget, name: str, tmp_path: Path) -> Path:
+    """widget.grab() -> PNG in tmp_path/screenshots and in $HANDCAL_SCREENSHOTS if set."""
+    img = widget.grab()
+    out = tmp_path / "screenshots"
+    out.mkdir(exist_ok=True)
+    path = out / f"{name}.png"
+    assert img.save(str(path))
+    extra = os.environ.get("HANDCAL_SCREENSHOTS")
+    if extra:
+        Path(extra).mkdir(parents=True, exist_ok=True)
+        img.save(str(Path(extra) / f"{name}.png"))
+    return path
+
+
+@pytest.fixture
+def wizard(qtbot, tmp_path, qapp):
+    from app.main import build_wizard
+    apply_style(qapp)
+    w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
+    w.controller._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    qtbot.addWidget(w)
+    w.show()
+    yield w
+    w.controller.shutdown()
+
+
+def _fill_subject(w, sid="S01", length="190", width="85"):
+    p = w.subject_page
+    p.id_edit.setEditText(sid)
+    p.length_edit.setText(length)
+    p.width_edit.setText(width)
+
+
+@pytest.mark.parametrize("sid,length,width,field,words", [
+    ("", "190", "85", "id", "Required"),
+    ("bad id/x", "190", "85", "id", "no spaces"),
+    ("S01", "abc", "85", "hand_length_mm", "number"),
+    ("S01", "190", "", "palm_width_mm", "Required"),
+    ("S01", "19", "85", "hand_length_mm", "outside"),
+    ("S01", "190", "400", "palm_width_mm", "outside"),
+    ("S01", "120", "121", "palm_width_mm", "smaller"),
+])
+def test_subject_page_refuses_bad_input_beside_the_field(wizard, sid, length, width, field, words, tmp_path):
+    _fill_subject(wizard, sid, length, width)
+    wizard.next()
+    assert wizard.currentPage() is wizard.subject_page
+    errors = wizard.subject_page.errors_text()
+    assert list(errors) == [field] and words in errors[field]
+    assert wizard.controller.subject is None
+    assert not (tmp_path / "data").exists() or not wizard.controller.known_subjects()
+    if field == "hand_length_mm" and words == "number":
+        save_shot(wizard, "subject_bad_input", tmp_path)
+
+
+def test_existing_subject_loads_and_devices_show_simulated(wizard, qtbot, tmp_path):
+    wizard.controller.data.save_subject(__import__("devices.records", fromlist=["Subject"]).Subject(
+        "P7", "left", 201.0, 88.0))
+    wizard.subject_page.on_enter()
+    wizard.subject_page.id_edit.setEditText("P7")
+    assert wizard.subject_page.left.isChecked()
+    assert wizard.subject_page.length_edit.text() == "201"
+    assert "Existing subject" in wizard.subject_page.info.text()
+    wizard.next()
+    assert wizard.currentPage() is wizard.devices_page
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=3000)
+    qtbot.waitUntil(lambda: "Hz measured" in wizard.devices_page.glove_box.rate.text(), timeout=3000)
+    assert "SIMULATED" in wizard.devices_page.glove_box.status.text()
+    assert wizard.banner.isVisible() and "SIMULATED" in wizard.windowTitle()
+    save_shot(wizard, "devices", tmp_path)
+    # reconnect keeps the page working
+    wizard.devices_page.glove_box.reconnect.click()
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=3000)
+
+
+def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
+    c = wizard.controller
+    tracker = c._simulation[0]
+    tracker.hidden = {"TIP1", "PIP3"}
+    _fill_subject(wizard)
+    wizard.next()
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=3000)
+    wizard.next()
+    page = wizard.markers_page
+    assert wizard.currentPage() is page
+    assert tracker.movement == "static"
+    qtbot.wait(300)
+    assert not page.isComplete()
+    assert "PIP3" in page.status.text() and "TIP1" in page.status.text()
+    assert not wizard.button(QtWidgets.QWizard.NextButton).isEnabled()
+    save_shot(wizard, "markers_missing", tmp_path)
+    page.reduced.setChecked(True)           # the IK set needs TIP1 but not PIP3
+    qtbot.wait(100)
+    assert "PIP3" not in page.status.text() and "TIP1" in page.status.text()
+    tracker.hidden = set()
+    qtbot.waitUntil(page.isComplete, timeout=3000)
+    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=2000)
+    save_shot(wizard, "markers_ok", tmp_path)
+    wizard.back()                            # Back always works and keeps the choices
+    assert wizard.currentPage() is wizard.devices_page
+    wizard.next()
+    assert c.marker_set == "ik" and page.reduced.isChecked()
+
+
+def test_worker_reports_progress_and_cancels_without_blocking(qtbot, qapp):
+    from app.worker import ProcessWorker
+
+    seen_threads = []
+
+    class Cancelled(Exception):
+        pass
+
+    def slow(progress, cancel):
+        seen_threads.append(threading.current_thread())
+        for i in range(200):
+            if cancel():
+                raise Cancelled()
+            progress(i / 200, f"step {i}")
+            time.sleep(0.01)
+        return "done"
+
+    w = ProcessWorker(slow)
+    got = []
+    w.progressed.connect(lambda f, m: got.append((f, m, threading.current_thread())))
+    with qtbot.waitSignal(w.cancelled, timeout=5000):
+        w.start()
+        qtbot.waitUntil(lambda: len(got) > 3, timeout=3000)
+        w.cancel()
+    assert seen_threads[0] is not threading.main_thread()
+    assert all(th is threading.main_thread() for _, _, th in got)     # signals arrive on the GUI thread
+    w2 = ProcessWorker(lambda progress, cancel: 42)
+    with qtbot.waitSignal(w2.succeeded, timeout=5000) as blocker:
+        w2.start()
+    assert blocker.args == [42]
+    w3 = ProcessWorker(lambda progress, cancel: 1 / 0)
+    with qtbot.waitSignal(w3.failed, timeout=5000) as blocker:
+        w3.start()
+    assert "ZeroDivisionError" in blocker.args[0]
+    for x in (w, w2, w3):
+        x.wait(2000)
+
+
+def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path, monkeypatch):
+    c = wizard.controller
+    res = fake_result()
+
+    def fake_run(progress, cancel):
+        for i in range(5):
+            progress(i / 5, f"stage {i}")
+            time.sleep(0.02)
+        c.process.result, c.process.stale = res, False
+        return res
+    monkeypatch.setattr(c, "run_processing", fake_run)
+    page = wizard.processing_page
+    page.on_enter()
+    qtbot.waitUntil(page.isComplete, timeout=5000)
+    assert "Done" in page.message.text() and "index" in page.summary.toPlainText()
+    save_shot(page, "processing_fake", tmp_path)
+    review = wizard.review_page
+    review.on_enter()
+    assert review.sensor.count() == 3
+    assert review.tables.count() == 2 and "33 ms" in review.lag.text()
+    curves = review.fit_plot.listDataItems()
+    assert len(curves) == 3
+    x, y = curves[2].getData()
+    np.testing.assert_allclose(y, res.sensor_plots[review.sensor.currentText()]["curve_angle"])
+    review.resize(1100, 700)
+    save_shot(review, "review_fake", tmp_path)
+
+
+def test_no_opengl_offscreen_and_lazy_plots(wizard):
+    from app.gl_view import gl_available
+    if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
+        assert gl_available() is False
+        assert all(p.tabs.count() == 1 for p in wizard.trial_pages.values())   # no 3-D tab, no GL made
+    assert all(p.plots is None for p in wizard.trial_pages.values())           # plots made on first show
+    assert "pyqtgraph.opengl" not in __import__("sys").modules or gl_available()
+
+
+def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_path):
+    from devices.simulator.session import simulate_session
+    rec = tmp_path / "recorded"
+    simulate_session(rec, seed=3, duration_scale=0.1, validation_repeats=1, occlusion=0.0)
+    c = wizard.controller
+    _fill_subject(wizard)
+    wizard.next()
+    box = wizard.devices_page.glove_box
+    box.folder.setText(str(rec))
+    box.buttons["replay"].setChecked(True)
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=5000)
+    assert c.glove_choice == c.tracker_choice == "replay"
+    assert wizard.devices_page.tracker_box.buttons["replay"].isChecked()
+    assert "replay of static" in c.tracker.description
+    c.set_movement("abad")                               # the replay follows the page's trial kind
+    assert "replay of abad" in c.tracker.description and "replay of abad" in c.glove.description
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=5000)
+    wizard.devices_page.tracker_box.buttons["simulated"].setChecked(True)   # back to the simulator
+    qtbot.waitUntil(lambda: c.tracker_choice == "simulated" and c.glove_choice == "simulated", timeout=3000)
+    box.folder.setText(str(tmp_path / "nothing-here"))
+    box.buttons["replay"].setChecked(True)
+    assert "session.json" in box.message.text()          # a bad folder is said beside the choice

@@ -1,0 +1,154 @@
+"""The whole wizard on the simulator, Subject page to an exported, schema-valid calibration file.
+
+Simulated time runs SPEED x faster than real time. Every page's screenshot is saved (tmp folder, and
+$HANDCAL_SCREENSHOTS if set). A 3-D view test runs only with a real display.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtWidgets  # noqa: E402
+
+from app.style import apply_style  # noqa: E402
+from tests.test_app_pages import save_shot  # noqa: E402
+
+SPEED = 25.0
+
+
+def _next(wizard, qtbot, timeout=5000):
+    page = wizard.currentPage()
+    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
+    wizard.next()
+    assert wizard.currentPage() is not page
+
+
+@pytest.mark.slow
+def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
+    from app.main import build_wizard
+    from calibration.calibration_file import load_calibration
+    from devices.session_io import load_session
+
+    apply_style(qapp)
+    opened = []
+    monkeypatch.setattr("PySide6.QtGui.QDesktopServices.openUrl", lambda url: opened.append(url) or True)
+    w = build_wizard(simulate=None, data_root=tmp_path / "data", speed=SPEED, validation_repeats=1,
+                     glove_enumerator=lambda: [], duration_scale=0.6)          # no glove on USB: simulated by default
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    c = w.controller
+    try:
+        # 1 subject
+        w.subject_page.id_edit.setEditText("S01")
+        w.subject_page.length_edit.setText("190")
+        w.subject_page.width_edit.setText("85")
+        save_shot(w, "01_subject", tmp_path)
+        _next(w, qtbot)
+        # 2 devices: simulated by default, said plainly
+        qtbot.waitUntil(w.devices_page.isComplete, timeout=5000)
+        qtbot.waitUntil(lambda: "Hz measured" in w.devices_page.tracker_box.rate.text(), timeout=5000)
+        assert c.simulated and w.banner.isVisible() and "SIMULATED" in w.windowTitle()
+        save_shot(w, "02_devices", tmp_path)
+        _next(w, qtbot)
+        # 3 markers
+        qtbot.waitUntil(w.markers_page.isComplete, timeout=5000)
+        save_shot(w, "03_markers", tmp_path)
+        _next(w, qtbot)
+        # 4 recordings
+        for i, step in enumerate(c.steps):
+            page = w.trial_pages[step.name]
+            assert w.currentPage() is page
+            assert c.tracker.hand.movement_kind == step.kind          # the simulator follows the page
+            page.record_btn.click()
+            qtbot.waitUntil(lambda: c.recording, timeout=5000)
+            qtbot.wait(int(1000 * 0.5 * step.duration_s / SPEED))
+            if i == 1:
+                save_shot(w, f"04_{i:02d}_{step.name}_recording", tmp_path)
+            qtbot.waitUntil(lambda: c.recorded(step.name) and not c.recording,
+                            timeout=int(1000 * (2 * step.duration_s / SPEED + 10)))
+            st = c.trials[step.name]
+            assert st.report is not None, st.error
+            if not st.report.ok:                                  # shown, with why; kept for the run
+                assert page.keep.isVisible() and st.report.messages
+                page.keep.setChecked(True)
+                print(f"quality gate on the simulator: {step.name}: {st.report.messages[0]}")
+            save_shot(w, f"04_{i:02d}_{step.name}", tmp_path)
+            _next(w, qtbot)
+        session = load_session(c.session_folder)
+        assert [t.kind for t in session.trials] == [s.kind for s in c.steps]
+        assert sum(t.validation for t in session.trials) == 2
+        # 5 processing, in a worker thread; the GUI keeps running meanwhile
+        page = w.processing_page
+        assert page.running or c.process.result is not None
+        ticks = []
+        timer_id = page.startTimer(20)
+        page.timerEvent = lambda ev: ticks.append(1)
+        t_proc = __import__("time").monotonic()
+        qtbot.waitUntil(page.isComplete, timeout=90000)
+        print(f"processing took {__import__('time').monotonic() - t_proc:.1f} s")
+        page.killTimer(timer_id)
+        assert "failed" not in page.message.text(), page.message.text()
+        assert len(ticks) > 3                                    # the event loop ran during processing
+        save_shot(w, "05_processing", tmp_path)
+        _next(w, qtbot)
+        # 6 review
+        review = w.review_page
+        assert review.sensor.count() > 0 and review.tables.count() > 0
+        save_shot(w, "06_review", tmp_path)
+        _next(w, qtbot)
+        # 7 export
+        export = w.export_page
+        assert not w.button(QtWidgets.QWizard.FinishButton).isEnabled()
+        export.save_btn.click()
+        cal_path, report_path = c.process.exported
+        assert cal_path.parent == c.session_folder and cal_path.is_file() and report_path.is_file()
+        cal = load_calibration(cal_path)                          # schema-validated
+        assert cal["subject"]["id"] == "S01" if isinstance(cal, dict) else True
+        json.loads(cal_path.read_text())
+        export.open_btn.click()
+        assert opened and opened[0].toLocalFile() == str(c.session_folder)
+        save_shot(w, "07_export", tmp_path)
+        assert w.button(QtWidgets.QWizard.FinishButton).isEnabled()
+        # redo one trial from the review page: back to its page, the old take is kept on disk
+        w.back()
+        w.review_page.redo_choice.setCurrentIndex(1)
+        w.review_page.redo_btn.click()
+        assert w.currentPage() is w.trial_pages[c.steps[1].name]
+        assert c.process.result is not None
+    finally:
+        c.shutdown()
+
+
+@pytest.mark.display
+@pytest.mark.skipif(os.environ.get("QT_QPA_PLATFORM", "") in ("offscreen", "minimal")
+                    or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")),
+                    reason="needs a real display with OpenGL")
+def test_3d_hand_view_with_a_real_display(qtbot, qapp, tmp_path):
+    from app.gl_view import HandView3D, gl_available
+    from devices.records import Subject
+    from hand_model.angles import ANGLE_COLUMNS
+    if not gl_available():
+        pytest.skip("no OpenGL context")
+
+    class C:
+        subject = Subject("S1", "right", 190.0, 85.0)
+    view = HandView3D(C())
+    qtbot.addWidget(view)
+    view.show()
+    view.resize(500, 400)
+    view.refresh(ANGLE_COLUMNS, [20.0] * len(ANGLE_COLUMNS))
+    assert view.mesh is not None
+    n = view.mesh.opts["meshdata"].vertexes().shape[0]
+    view.refresh(ANGLE_COLUMNS, [40.0] * len(ANGLE_COLUMNS))
+    assert view.mesh.opts["meshdata"].vertexes().shape[0] == n
+    qtbot.wait(100)
+    img = view.view.grabFramebuffer()
+    path = tmp_path / "3d_hand.png"
+    img.save(str(path))
+    if os.environ.get("HANDCAL_SCREENSHOTS"):
+        img.save(os.path.join(os.environ["HANDCAL_SCREENSHOTS"], "3d_hand.png"))

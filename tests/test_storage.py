@@ -1,0 +1,81 @@
+"""devices.storage: data folder layout, subject files, never-overwritten session folders."""
+import json
+from datetime import datetime
+from pathlib import Path
+
+import pytest
+
+from devices.errors import InputError
+from devices.records import Subject
+from devices.storage import DataFolder, default_root
+
+
+def test_default_root_per_platform(tmp_path):
+    home = tmp_path / "home"
+    assert default_root("linux", {}, home) == home / ".local/share/handcal"
+    assert default_root("linux", {"XDG_DATA_HOME": "/x/data"}, home) == Path("/x/data/handcal")
+    assert default_root("linux", {"XDG_DATA_HOME": "relative"}, home) == home / ".local/share/handcal"
+    assert default_root("win32", {"APPDATA": "C:/Users/a/AppData/Roaming"}, home) == \
+        Path("C:/Users/a/AppData/Roaming/handcal")
+    assert default_root("darwin", {}, home) == home / "Library/Application Support/handcal"
+
+
+def test_subject_round_trip_and_listing(tmp_path):
+    df = DataFolder(tmp_path / "data")
+    assert df.list_subjects() == []
+    s = Subject("S01", "left", 204.0, 90.0)
+    path = df.save_subject(s)
+    assert path == tmp_path / "data/S01/subject.json"
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "handcal-subject" and doc["version"] == 1
+    assert df.load_subject("S01") == s
+    df.save_subject(Subject("A2", "right", 180, 80))
+    (tmp_path / "data/stray").mkdir()          # a folder without subject.json is not a subject
+    assert df.list_subjects() == ["A2", "S01"]
+    assert not list(path.parent.glob("*.tmp"))
+
+
+def test_load_subject_errors_are_one_line(tmp_path):
+    df = DataFolder(tmp_path)
+    with pytest.raises(InputError, match="subject.json: no such subject file"):
+        df.load_subject("nobody")
+    with pytest.raises(InputError, match="safe folder name"):
+        df.load_subject("../etc")
+    (tmp_path / "S1").mkdir()
+    (tmp_path / "S1/subject.json").write_text('{"format": "handcal-subject", "version": 7, "subject": {}}')
+    with pytest.raises(InputError, match=r"version: 7 \(expected 1\)"):
+        df.load_subject("S1")
+    (tmp_path / "S1/subject.json").write_text(json.dumps(
+        {"format": "handcal-subject", "version": 1,
+         "subject": {"id": "S1", "side": "up", "hand_length_mm": 200, "palm_width_mm": 90}}))
+    with pytest.raises(InputError) as info:
+        df.load_subject("S1")
+    assert "subject.json" in str(info.value) and "side" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_session_folders_are_never_reused(tmp_path):
+    df = DataFolder(tmp_path)
+    now = datetime(2024, 5, 6, 7, 8, 9)
+    a = df.new_session_folder("S01", now)
+    (a / "calibration.json").write_text("{}")
+    b = df.new_session_folder("S01", now)
+    c = df.new_session_folder("S01", now)
+    assert (a.name, b.name, c.name) == ("20240506-070809", "20240506-070809-2", "20240506-070809-3")
+    later = df.new_session_folder("S01", datetime(2024, 5, 7, 0, 0, 0))
+    assert df.sessions("S01") == [a, b, c, later]
+    assert (a / "calibration.json").read_text() == "{}"        # earlier donning kept
+    assert df.calibrations("S01") == [a / "calibration.json"]
+
+
+def test_unfinished_recordings_found(tmp_path):
+    df = DataFolder(tmp_path)
+    df.save_subject(Subject("S01", "right", 200, 90))
+    s = df.new_session_folder("S01", datetime(2024, 1, 1, 12, 0, 0))
+    assert df.unfinished_recordings() == {}
+    (s / ".recording/flexion").mkdir(parents=True)
+    assert df.unfinished_recordings() == {}                    # empty journal folder: nothing to recover
+    (s / ".recording/flexion/markers.bin").write_bytes(b"x")
+    assert df.unfinished_recordings() == {}                    # no header: not a journal
+    (s / ".recording/flexion/header.json").write_text("{}")
+    assert df.unfinished_recordings() == {s: ["flexion"]}
+    assert df.unfinished_recordings("S01") == {s: ["flexion"]}
