@@ -363,8 +363,20 @@ class WizardController:
         return state
 
     def _trial_angles(self, name: str, markers):
-        """AngleTable of a take from the live estimator (zeroed on the static take), or None."""
+        """AngleTable of a take for the quality gate: marker-chain angles zeroed on the static take (no
+        inverse-kinematics ambiguity), else the live estimator's, else None (only gaps are judged)."""
         from calibration.angle_table import AngleTable
+        from calibration.marker_angles import marker_chain_angles
+        static_name = next((n for n, t in self.trials.items() if t.step.kind == "static" and t.trial is not None), None)
+        try:
+            static = markers if name == static_name else self.trial_markers(static_name)
+            if self.subject.side == "left":
+                static, markers_r = static.mirrored(), markers.mirrored()
+            else:
+                markers_r = markers
+            return marker_chain_angles(static, markers_r, self.subject.hand_length_mm)
+        except Exception as exc:                  # reduced marker set or no static take yet
+            log.info("marker-chain angles of %s not available (%s); using the live estimator", name, exc)
         try:
             est = self.live_angle_estimator() if name != "static" else self._estimator_from(markers)
             values = est.update(markers.points, markers.labels)

@@ -73,10 +73,8 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
                             timeout=int(1000 * (2 * step.duration_s / SPEED + 10)))
             st = c.trials[step.name]
             assert st.report is not None, st.error
-            if not st.report.ok:                                  # shown, with why; kept for the run
-                assert page.keep.isVisible() and st.report.messages
-                page.keep.setChecked(True)
-                print(f"quality gate on the simulator: {step.name}: {st.report.messages[0]}")
+            # the virtual subject keeps the protocol, so the gate must pass every take
+            assert st.report.ok, f"quality gate refused {step.name}: {st.report.messages}"
             save_shot(w, f"04_{i:02d}_{step.name}", tmp_path)
             _next(w, qtbot)
         session = load_session(c.session_folder)
