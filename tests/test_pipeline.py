@@ -1,0 +1,105 @@
+"""The whole pipeline and the CLI on a small simulated session."""
+from __future__ import annotations
+
+import csv
+import json
+import re
+
+import numpy as np
+import pytest
+
+from calibration.calibration_file import load_calibration
+from calibration.cli import main
+from calibration.pipeline import Cancelled, ProcessOptions, process_session, write_outputs
+from hand_model.angles import ANGLE_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pipe") / "s"
+    assert main(["simulate", str(folder), "--seed", "7", "--duration-scale", "0.3"]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def processed(session):
+    progress = []
+    result = process_session(session, progress=lambda f, m: progress.append(f))
+    return result, progress
+
+
+def test_process_makes_a_valid_calibration_and_a_self_contained_report(processed, tmp_path):
+    result, progress = processed
+    assert progress[-1] == pytest.approx(1.0) and np.all(np.diff(progress) >= -1e-9)
+    cal_path, report_path = write_outputs(result, tmp_path / "out")
+    cal = load_calibration(cal_path)                      # schema-validated on read
+    assert set(cal["sensors"]) == set(json.loads((tmp_path / "out" / "calibration.json").read_text())["sensors"])
+    assert len(cal["sensors"]) == 14 and 0.0 < cal["lag_s"] < 0.1
+    html = report_path.read_text()
+    assert "<svg" in html and "Table 3" in html and "Table 4" in html and "gap-filled" in html
+    assert not re.search(r"""(src|href)=["']https?:""", html)   # nothing loaded from elsewhere
+    for table in ("Table 2", "Table 3", "Table 4"):
+        assert table in result.summary_text
+
+
+def test_validation_error_recorded_per_sensor(processed):
+    result, _ = processed
+    for sensor, entry in result.calibration["sensors"].items():
+        assert entry["validation"] is not None and entry["validation"]["n"] > 0, sensor
+        assert entry["validation"]["rms_deg"] < 10.0, (sensor, entry["validation"])
+
+
+def test_cancel_stops_the_run(session):
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 3
+
+    with pytest.raises(Cancelled):
+        process_session(session, cancel=cancel)
+
+
+def test_lacking_trial_kinds_still_process_and_say_why(session, tmp_path):
+    import shutil
+
+    s = tmp_path / "lack"
+    shutil.copytree(session, s)
+    meta = json.loads((s / "session.json").read_text())
+    meta["trials"] = [t for t in meta["trials"] if t["kind"] not in ("mcp_fe", "thumb_circumduction")]
+    (s / "session.json").write_text(json.dumps(meta))
+    result = process_session(s)
+    text = " ".join(result.skipped)
+    assert "mcp_fe" in text and "thumb_circumduction" in text
+    assert "skipped" in result.summary_text
+
+
+def test_given_lag_and_ik_calibration(session):
+    result = process_session(session, ProcessOptions(calibrate_against={"fingers": "ik", "thumb": "reference"},
+                                                     lag=0.04))
+    assert result.calibration["lag_s"] == pytest.approx(0.04)
+    assert result.calibration["calibrated_against"] == {"fingers": "ik", "thumb": "reference"}
+
+
+def _read(path):
+    rows = list(csv.reader(open(path)))
+    return rows[0], np.array(rows[1:], float)
+
+
+def test_cli_angles_and_apply(session, tmp_path, capsys):
+    out = tmp_path / "angles"
+    assert main(["angles", str(session), "--method", "ik", "-o", str(out), "--trial", "flexion_v1"]) == 0
+    header, data = _read(out / "flexion_v1.csv")
+    assert header[0] == "time_s" and set(header[1:]) == set(ANGLE_COLUMNS)
+    assert [p.name for p in out.iterdir()] == ["flexion_v1.csv"]
+    assert main(["angles", str(session), "--method", "ik", "-o", str(tmp_path / "x"), "--trial", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert main(["process", str(session), "-o", str(tmp_path / "cal")]) == 0
+    cal = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert main(["apply", str(tmp_path / "cal" / "calibration.json"), str(session / "flexion_v1.glove.csv"),
+                 "-o", str(tmp_path / "applied.csv")]) == 0
+    header, data = _read(tmp_path / "applied.csv")
+    g_header, glove = _read(session / "flexion_v1.glove.csv")
+    assert data.shape[0] == glove.shape[0]                      # one row per glove sample
+    np.testing.assert_allclose(data[:, 0], glove[:, 0] - cal["lag_s"], atol=1e-6)   # tracker clock
+    assert "index_pip_fe" in header and "index_dip_fe" in header
