@@ -131,16 +131,30 @@ def _target_column(table, angle):
     return None if angle not in cols else np.asarray(table.values, dtype=float)[:, cols.index(angle)]
 
 
-def paired_samples(pairs, sensor, angle, lag_s, inputs):
-    """Raw (m, len(inputs)), angle (m,), trial index (m,), trial names with data, for one sensor."""
+def sampled_targets(glove, table, lag_s):
+    """Every angle column of table (N, C) sampled at glove time - lag_s -> (n_glove, C) degrees."""
+    return sample_at(table.time_s, np.asarray(table.values, dtype=float), glove.time_s - lag_s)
+
+
+def paired_samples(pairs, sensor, angle, lag_s, inputs, cache=None):
+    """Raw (m, len(inputs)), angle (m,), trial index (m,), trial names with data, for one sensor.
+
+    cache: optional dict reused across sensors (same pairs and lag) holding each trial's targets
+    sampled once for all columns (``sampled_targets``)."""
     Xs, ys, gs, names = [], [], [], []
     for name, glove, table in pairs:
         if sensor not in glove.sensors or any(s not in glove.sensors for s in inputs):
             continue
-        target = _target_column(table, angle)
-        if target is None:
+        cols = list(table.columns)
+        if angle not in cols:
             continue
-        y = sample_at(table.time_s, target, glove.time_s - lag_s)
+        if cache is not None:
+            key = (id(glove), id(table), float(lag_s))
+            if key not in cache:
+                cache[key] = (glove, table, sampled_targets(glove, table, lag_s))   # keeps ids alive
+            y = cache[key][2][:, cols.index(angle)]
+        else:
+            y = sample_at(table.time_s, _target_column(table, angle), glove.time_s - lag_s)
         X = glove.raw[:, [glove.sensors.index(s) for s in inputs]]
         ok = np.isfinite(y) & np.isfinite(X).all(axis=1)
         if ok.sum() == 0:
@@ -195,13 +209,15 @@ def _wrms(r, w):
 
 
 def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, tolerance=0.03,
-               neighbours=None, cv_max_samples=CV_MAX_SAMPLES) -> SensorCalibration | str:
-    """Calibrate one sensor; returns a SensorCalibration or a one-line reason it was skipped."""
+               neighbours=None, cv_max_samples=CV_MAX_SAMPLES, cache=None) -> SensorCalibration | str:
+    """Calibrate one sensor; returns a SensorCalibration or a one-line reason it was skipped.
+
+    cache: optional dict shared by the sensors of one fit_glove call (see ``paired_samples``)."""
     nb = tuple(CROSSTALK_NEIGHBOURS.get(sensor, ()) if neighbours is None else neighbours)
-    X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,) + nb)
+    X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,) + nb, cache)
     cands = [c for c in candidates if c != "crosstalk" or nb]
     if y.size < MIN_SAMPLES and nb:          # maybe a neighbour is missing: retry on the own sensor
-        X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,))
+        X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,), cache)
         cands, nb = [c for c in cands if c != "crosstalk"], ()
     if y.size < MIN_SAMPLES:
         return f"only {y.size} glove samples paired with a finite {angle} (need {MIN_SAMPLES})"
@@ -251,7 +267,7 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
     """
     pairs = list(pairs)
     present = set().union(*(set(gl.sensors) for _, gl, _ in pairs)) if pairs else set()
-    out, skipped = {}, {}
+    out, skipped, cache = {}, {}, {}
     todo = [s for s in sensors if s in present]
     for s in sensors:
         if s not in present:
@@ -263,7 +279,8 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
             progress(i / max(len(todo), 1), f"calibrating {sensor}")
         use = pairs if trials_for is None or sensor not in trials_for else \
             [p for p in pairs if p[0] in set(trials_for[sensor])]
-        res = fit_sensor(use, sensor, sensors[sensor], lag_s, candidates=candidates, n_folds=n_folds)
+        res = fit_sensor(use, sensor, sensors[sensor], lag_s, candidates=candidates, n_folds=n_folds,
+                         cache=cache)
         if isinstance(res, str):
             skipped[sensor] = res
         else:
@@ -278,4 +295,4 @@ def _raise_cancelled():
         from calibration.pipeline import Cancelled
     except Exception:       # pipeline not importable: still stop
         raise RuntimeError("cancelled") from None
-    raise Cancelled()
+    raise Cancelled("glove calibration cancelled")

@@ -25,6 +25,7 @@ MIRROR_ADVANTAGE = 0.8       # the mirrored Eq. 10 (sign -1) must cut the robust
 MIN_DISTINCT_LOGLINEAR = 5      # fewer distinct raw values: Eq. 10 is not identifiable -> linear
 _S_GRID = np.linspace(math.log(1e-3), math.log(1e2), 36)   # d = (Rmin - k4)/span on a log grid
 _S_BOUNDS = (math.log(1e-4), math.log(1e3))
+GRID_MAX_SAMPLES = 2000   # the linear grid search runs on at most this many (evenly decimated) samples
 
 
 def _clean(raw, angle, weights, ncols=None):
@@ -69,6 +70,76 @@ def _range_flags(r, lo, hi):
     r = np.asarray(r, dtype=float)
     with np.errstate(invalid="ignore"):
         return np.isfinite(r) & ((r < lo) | (r > hi))
+
+
+def _soft_l1_cost(u, y, w, x, f):
+    """sum rho(w res^2 / f^2) of phi = a + b u + c ln(u + e^s), rho(z) = 2 (sqrt(1 + z) - 1)."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        res = x[0] + x[1] * u + x[2] * np.log(u + math.exp(min(x[3], 700.0))) - y
+        c = float(np.sum(2.0 * (np.sqrt(1.0 + w * res * res / (f * f)) - 1.0)))
+    return c if math.isfinite(c) else math.inf
+
+
+def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
+    """(a, b, c, s) minimising sum rho(w res^2 / f^2) (soft L1) of phi = a + b u + c ln(u + e^s), from x0.
+
+    Levenberg-Marquardt, Marquardt scaling, s clipped into _S_BOUNDS; the Gauss-Newton matrix carries
+    the loss's curvature along each residual, w (1 + z)^-3/2 (as scipy's least_squares does), the
+    gradient w (1 + z)^-1/2. Stops when the cost falls by less than tol (relative) or after max_iter.
+    """
+    lo_s, hi_s = _S_BOUNDS
+    x = np.asarray(x0, dtype=float).copy()
+    x[3] = min(max(x[3], lo_s), hi_s)
+    ff = f * f
+    d = math.exp(x[3])
+    L = np.log(u + d)
+    res = x[0] + x[1] * u + x[2] * L - y
+    z = w * res * res / ff
+    cost = float(np.sum(2.0 * (np.sqrt(1.0 + z) - 1.0)))
+    lam, nu = 1e-3, 2.0
+    J = np.empty((4, u.size))
+    J[0] = 1.0
+    J[1] = u
+    for _ in range(max_iter):
+        s1 = 1.0 / np.sqrt(1.0 + z)
+        J[2] = L
+        J[3] = x[2] * d / (u + d)
+        Jw = J * (w * s1)
+        g = Jw @ res                                  # gradient weights rho'(z) = (1 + z)^-1/2
+        H = (Jw * (s1 * s1)) @ J.T                    # curvature rho' + 2 rho'' z = (1 + z)^-3/2
+        hd = H.diagonal().copy()
+        hd = np.maximum(hd, 1e-12 * max(float(hd.max()), 1e-300))
+        improved = False
+        for _ in range(12):
+            Hl = H.copy()
+            Hl.flat[::5] += lam * hd
+            try:
+                step = np.linalg.solve(Hl, -g)
+            except np.linalg.LinAlgError:
+                lam, nu = lam * nu, nu * 2.0
+                continue
+            xn = x + step
+            xn[3] = min(max(xn[3], lo_s), hi_s)
+            step = xn - x
+            dn = math.exp(xn[3])
+            Ln = np.log(u + dn)
+            rn = xn[0] + xn[1] * u + xn[2] * Ln - y
+            zn = w * rn * rn / ff
+            cn = float(np.sum(2.0 * (np.sqrt(1.0 + zn) - 1.0)))
+            predicted = -(2.0 / ff) * float(g @ step + 0.5 * step @ H @ step)
+            if math.isfinite(cn) and cn <= cost:
+                improved = True
+                gain = (cost - cn) / predicted if predicted > 0 else 0.0
+                lam, nu = lam * max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), 2.0     # Nielsen's rule
+                break
+            lam, nu = lam * nu, nu * 2.0
+        if not improved:
+            break
+        drop = cost - cn
+        x, d, L, res, z, cost = xn, dn, Ln, rn, zn, cn
+        if drop <= tol * max(cost, 1e-300):
+            break
+    return x
 
 
 class SensorModel:
@@ -175,40 +246,47 @@ class LogLinear(SensorModel):
         return (r - lo) / (hi - lo) if sign > 0 else (hi - r) / (hi - lo)     # in [0, 1]
 
     def _grid(self, r, y, w, sign, lo, hi):
-        """Least squares over a log grid of d (linear in a, b, c): (cost, x0, residuals)."""
-        u = self._u(r, sign, lo, hi)
-        sw = np.sqrt(w)
-        best = (np.inf, None, None)
-        for s in _S_GRID:
-            A = np.column_stack([np.ones_like(u), u, np.log(u + math.exp(s))])
-            coef, *_ = np.linalg.lstsq(A * sw[:, None], y * sw, rcond=None)
-            res = A @ coef - y
-            cost = float(np.sum(w * res * res))
-            if cost < best[0]:
-                best = (cost, np.r_[coef, s], res)
-        return best
+        """Least squares over a log grid of d (linear in a, b, c): (cost, x0, residuals), on at most
+        GRID_MAX_SAMPLES evenly decimated samples (cost and residuals: all samples).
+
+        All grid points at once: ln(u + d) = ln d + ln(1 + u/d), whose part orthogonal (weighted) to
+        the straight line in u gives each point's c, cost and line in closed form (no per-point solve).
+        """
+        u_all = self._u(r, sign, lo, hi)
+        y_all, w_all = y, w
+        step = -(-u_all.size // GRID_MAX_SAMPLES)               # the grid only seeds the refinement
+        if step > 1 and np.unique(u_all[::step]).size < MIN_DISTINCT_LOGLINEAR:
+            step = 1
+        u, y, w = u_all[::step], y[::step], w[::step]
+        sw = w.sum()
+        um = (w @ u) / sw
+        du = u - um
+        suu = w @ (du * du)
+        ym = (w @ y) / sw
+        b_y = (w @ (du * (y - ym))) / suu
+        y_perp = y - ym - b_y * du                              # y less its weighted straight line
+        D = np.exp(_S_GRID)
+        M = np.log1p(u[None, :] / D[:, None])                  # (G, n) ln(u + d) - ln d
+        Mm = M @ w / sw
+        b_M = M @ (w * du) / suu
+        sMM = (M * M) @ w - sw * Mm * Mm - suu * b_M * b_M     # weighted |perp part|^2
+        sMy = M @ (w * y_perp)
+        ok = sMM > 1e-12 * np.maximum((M * M) @ w, 1e-300)
+        c = np.where(ok, sMy / np.where(ok, sMM, 1.0), 0.0)
+        cost = (w @ (y_perp * y_perp)) - c * sMy
+        g = int(np.argmin(cost))
+        bb = b_y - c[g] * b_M[g]
+        aa = ym - c[g] * (Mm[g] + math.log(D[g])) - bb * um
+        res = aa + bb * u_all + c[g] * np.log(u_all + D[g]) - y_all
+        return float(w_all @ (res * res)), np.array([aa, bb, c[g], _S_GRID[g]]), res
 
     def _refine(self, r, y, w, sign, lo, hi, x0, f):
-        """Robust (soft-L1, scale f) refinement of phi = a + b u + c ln(u + e^s): (cost, k, sign)."""
-        from scipy.optimize import least_squares
+        """Robust (soft-L1, scale f) refinement of phi = a + b u + c ln(u + e^s): (cost, k, sign).
 
+        Minimises sum rho(w res^2 / f^2), rho(z) = 2 (sqrt(1 + z) - 1), the objective scipy's
+        least_squares(loss="soft_l1") has for residuals sqrt(w) res, by ``_robust_lm`` (4 x 4 steps)."""
         u = self._u(r, sign, lo, hi)
-        sw = np.sqrt(w)
-
-        def fun(x):
-            return sw * (x[0] + x[1] * u + x[2] * np.log(u + math.exp(x[3])) - y)
-
-        def jac(x):
-            d = math.exp(x[3])
-            return np.column_stack([sw, sw * u, sw * np.log(u + d), sw * x[2] * d / (u + d)])
-
-        x0 = x0.copy()
-        x0[3] = float(np.clip(x0[3], *_S_BOUNDS))
-        sol = least_squares(fun, x0, jac=jac, loss="soft_l1", f_scale=f, method="trf", max_nfev=60,
-                            x_scale="jac", ftol=1e-6, xtol=1e-6, gtol=1e-6,
-                            bounds=([-np.inf, -np.inf, -np.inf, _S_BOUNDS[0]],
-                                    [np.inf, np.inf, np.inf, _S_BOUNDS[1]]))
-        x = sol.x if np.all(np.isfinite(sol.x)) else x0
+        x = _robust_lm(u, y, w, x0, f)
         aa, bb, cc, s = (float(v) for v in x)
         d, span = math.exp(s), hi - lo
         # back to raw counts: u = sign (R - R0)/span, ln(u + d) = ln(sign (R - k4)) - ln(span)
@@ -223,6 +301,46 @@ class LogLinear(SensorModel):
         if not np.all(np.isfinite(pred)):
             return None
         return self._robust_cost(pred - y, w, f), k, sign
+
+    def _to_x(self, k, sign, lo, hi):
+        """Raw-count parameters (k1..k4) -> (a, b, c, s) of the unit-range form (inverse of _refine)."""
+        k1, k2, k3, k4 = k
+        span = hi - lo
+        if sign > 0:
+            d, bb = (lo - k4) / span, k2 * span
+            aa = k1 + bb * lo / span + k3 * math.log(span)
+        else:
+            d, bb = (k4 - hi) / span, -k2 * span
+            aa = k1 - bb * hi / span + k3 * math.log(span)
+        return np.array([aa, bb, k3, math.log(max(d, 1e-300))])
+
+    def refit(self, raw, angle, weights=None) -> "LogLinear":
+        """fit() started from this fitted model (same orientation, its parameters as one more start);
+        used by CrossTalk's alternation, whose targets change little between rounds."""
+        if self.k_ is None or self.fallback_ is not None:
+            return self.fit(raw, angle, weights)
+        sign, k_prev = self.sign_, self.k_
+        r, y, w = _clean(raw, angle, weights)
+        self._set_range(r)
+        lo, hi = self.raw_range_
+        if np.unique(r).size < MIN_DISTINCT_LOGLINEAR or y.size < 8:
+            return self.fit(raw, angle, weights)
+        try:
+            a, b = _wlinear(r, y, w)
+            cost, xg, res0 = self._grid(r, y, w, sign, lo, hi)
+            f = self.f_scale_deg or max(1.4826 * float(np.median(np.abs(res0 - np.median(res0)))), 0.05)
+            xp = self._to_x(k_prev, sign, lo, hi)
+            u = self._u(r, sign, lo, hi)
+            starts = [xg] + ([xp] if np.all(np.isfinite(xp)) else [])
+            x0 = min(starts, key=lambda x: _soft_l1_cost(u, y, w, x, f))
+            best = self._refine(r, y, w, sign, lo, hi, x0, f)
+            if best is None or not best[0] < self._robust_cost(y - (a + b * r), w, f):
+                return self.fit(raw, angle, weights)
+            self.k_, self.sign_, self.fallback_ = best[1], sign, None
+            self.notes_ = ()
+            return self
+        except Exception:
+            return self.fit(raw, angle, weights)
 
     # -- prediction --------------------------------------------------------------------------
     @staticmethod
@@ -402,8 +520,9 @@ class CrossTalk(SensorModel):
         coef = np.zeros(k)
         base = LogLinear()
         notes = []
-        for _ in range(max(1, self.iterations)):
-            base.fit(own, y - Z @ coef, w)
+        for it in range(max(1, self.iterations)):
+            # later rounds start from the previous round's Eq. 10 (its targets moved only a little)
+            (base.fit if it == 0 else base.refit)(own, y - Z @ coef, w)
             if not k:
                 break
             res = y - base.predict(own)[0]
@@ -411,7 +530,7 @@ class CrossTalk(SensorModel):
             ww = w / np.maximum(1.0, np.abs(res - Z @ coef) / (2.0 * sigma))    # Huber-like IRLS
             A = Z.T @ (ww[:, None] * Z) + self.ridge * ww.sum() * np.eye(k)
             coef = np.linalg.solve(A, Z.T @ (ww * res))
-        base.fit(own, y - Z @ coef, w)
+        (base.refit if k else base.fit)(own, y - Z @ coef, w)
         self.base_, self.coef_ = base, coef
         if base.notes_:
             notes.extend(f"base: {n}" for n in base.notes_)

@@ -152,3 +152,67 @@ def test_round_trip_through_json(make):
     assert m2.raw_range_ == m.raw_range_
     with pytest.raises(ValueError):
         model_from_dict({**d, "type": "polynomial"})
+
+
+def test_vectorised_grid_matches_one_solve_per_grid_point():
+    from calibration.glove_models import _S_GRID
+
+    rng = np.random.default_rng(6)
+    R = rng.uniform(1500, 3000, 900)
+    y = eq10(R) + rng.normal(0, 0.5, R.size)
+    w = rng.uniform(0.2, 3.0, R.size)
+    m = LogLinear()
+    for sign in (1, -1):
+        lo, hi = R.min(), R.max()
+        cost, x0, res = m._grid(R, y, w, sign, lo, hi)
+        u = m._u(R, sign, lo, hi)
+        costs = []
+        for s in _S_GRID:                       # the plain way: one weighted lstsq per grid point
+            A = np.column_stack([np.ones_like(u), u, np.log(u + np.exp(s))])
+            coef = np.linalg.lstsq(A * np.sqrt(w)[:, None], y * np.sqrt(w), rcond=None)[0]
+            costs.append((np.sum(w * (A @ coef - y) ** 2), coef, s))
+        best = min(costs, key=lambda c: c[0])
+        assert x0[3] == best[2]
+        assert np.allclose(x0[:3], best[1], rtol=1e-6, atol=1e-6)
+        assert cost == pytest.approx(best[0], rel=1e-8)
+        assert np.allclose(res, np.column_stack([np.ones_like(u), u, np.log(u + np.exp(best[2]))]) @ best[1] - y,
+                           atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [7, 8, 9])
+def test_robust_refinement_reaches_scipy_least_squares_optimum(seed):
+    from scipy.optimize import least_squares
+
+    from calibration.glove_models import _S_BOUNDS, _robust_lm, _soft_l1_cost
+
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0, 1, 1500)
+    y = 10 + 40 * u + 15 * np.log(u + 0.05) + rng.normal(0, 0.5, u.size)
+    y[rng.random(u.size) < 0.05] += rng.normal(0, 30, 1)           # gross outliers
+    w = rng.uniform(0.3, 3.0, u.size)
+    f, x0 = 0.7, np.array([0.0, 30.0, 5.0, np.log(0.5)])
+    x = _robust_lm(u, y, w, x0, f)
+    sw = np.sqrt(w)
+    ref = least_squares(lambda p: sw * (p[0] + p[1] * u + p[2] * np.log(u + np.exp(p[3])) - y), x0,
+                        loss="soft_l1", f_scale=f, method="trf", x_scale="jac", max_nfev=2000,
+                        ftol=1e-12, xtol=1e-12, gtol=1e-12,
+                        bounds=([-np.inf] * 3 + [_S_BOUNDS[0]], [np.inf] * 3 + [_S_BOUNDS[1]]))
+    ours, theirs = _soft_l1_cost(u, y, w, x, f), _soft_l1_cost(u, y, w, ref.x, f)
+    assert ours <= theirs * (1 + 1e-5)
+    grid = np.linspace(0, 1, 50)
+    phi = lambda p: p[0] + p[1] * grid + p[2] * np.log(grid + np.exp(p[3]))      # noqa: E731
+    assert np.max(np.abs(phi(x) - phi(ref.x))) < 0.05
+
+
+def test_refit_from_previous_solution_matches_a_fresh_fit():
+    rng = np.random.default_rng(10)
+    R = rng.uniform(1500, 3000, 2000)
+    y = eq10(R) + rng.normal(0, 0.3, R.size)
+    m = LogLinear().fit(R, y)
+    y2 = y + 0.5 * np.sin(R / 300.0)                  # what CrossTalk's next round hands the base model
+    warm, fresh = m.refit(R, y2), LogLinear().fit(R, y2)
+    grid = np.linspace(1500, 3000, 60)
+    assert np.max(np.abs(warm.predict(grid)[0] - fresh.predict(grid)[0])) < 0.05
+    assert warm.sign_ == fresh.sign_ and warm.fallback_ is None
+    lin = LogLinear().fit(np.repeat([1000.0, 1004.0, 1008.0], 20), np.repeat([0.0, 10.0, 20.0], 20))
+    assert lin.refit(np.repeat([1000.0, 1004.0, 1008.0], 20), np.repeat([0.0, 10.0, 21.0], 20)).fallback_ == "linear"

@@ -54,3 +54,42 @@ def test_lag_recovered_on_simulated_session():
         found, est = estimate_lag(pairs)
         errors.append(found - glove.lag_s)
     assert np.max(np.abs(errors)) < 0.005, errors
+
+
+def test_lag_not_biased_by_tracker_noise():
+    """Differentiated tracker noise must not scramble the hysteresis term (it then reads as lag)."""
+    sim = pytest.importorskip("devices.simulator.session")
+    from devices.simulator.glove_model import GloveModel
+    from devices.simulator.subject import VirtualSubject
+    from hand_model.angles import ANGLE_COLUMNS
+
+    errors = []
+    for seed in (1, 5):
+        subject, glove = VirtualSubject(seed), GloveModel(seed, seed)
+        noise = np.random.default_rng(seed + 77)
+        pairs = []
+        for k, (name, kind, validation, dur) in enumerate(sim.session_plan(0.5)):
+            if validation or kind == "static":
+                continue
+            tr = sim.simulate_trial(subject, glove, kind, dur, seed * 1000 + k,
+                                    np.random.default_rng([seed, k, 3301]), 0.02, 0.0, name)
+            seen = tr.true_angles_deg + noise.normal(0.0, 0.2, tr.true_angles_deg.shape)   # like marker angles
+            pairs.append((name, tr.glove, make_table(tr.markers.time_s, ANGLE_COLUMNS, seen)))
+        found, est = estimate_lag(pairs)
+        errors.append(found - glove.lag_s)
+    assert np.max(np.abs(errors)) < 0.0025, errors
+
+
+def test_coarse_to_fine_search_equals_the_dense_grid():
+    from calibration.lag import estimate_lag_full
+
+    rng = np.random.default_rng(21)
+    pairs = [(f"t{i}",) + make_trial(rng, CURVES, lag_s=0.031, duration=10, nan_fraction=0.01) for i in range(2)]
+    fast = estimate_lag_full(pairs)
+    dense = estimate_lag_full(pairs, coarse_step_s=0.001)          # every 1 ms lag evaluated
+    assert dense.lags_s.size == 301 and fast.lags_s.size < 120
+    assert fast.lag_s == pytest.approx(dense.lag_s, abs=1e-9)
+    assert fast.stderr_s == pytest.approx(dense.stderr_s, rel=1e-6)
+    assert [p[2] for p in fast.per_series] == pytest.approx([p[2] for p in dense.per_series], abs=1e-9)
+    common = np.isin(dense.lags_s, fast.lags_s)
+    assert np.allclose(fast.score, dense.score[common])

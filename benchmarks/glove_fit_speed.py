@@ -1,0 +1,93 @@
+"""Time of estimate_lag and fit_glove on the pipeline's own inputs of a simulated session (best of 3).
+
+    .venv/bin/python benchmarks/glove_fit_speed.py                  # seed 0, default session
+    .venv/bin/python benchmarks/glove_fit_speed.py --seeds 0 1 2 3 4 --duration-scale 1
+
+For each seed a session is simulated (``handcal simulate``), ``process_session`` is run up to the glove
+fit to capture exactly the (trial, GloveData, AngleTable) pairs it hands to ``estimate_lag`` and
+``fit_glove``, and both are then timed on those pairs. The lag found is compared with the simulator's
+true lag (``<session>.truth/geometry.json``). Targets: estimate_lag <= 0.3 s, fit_glove <= 0.8 s.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import run  # noqa: E402
+
+
+class _Captured(Exception):
+    pass
+
+
+def capture_pairs(session_folder):
+    """The calibration pairs process_session passes to estimate_lag (pipeline stopped at fit_glove)."""
+    import calibration.glove_fit as glove_fit
+    import calibration.lag as lag
+    from calibration.pipeline import process_session
+
+    seen = {}
+    real_lag, real_fit = lag.estimate_lag, glove_fit.fit_glove
+
+    def fake_lag(pairs, *a, **kw):
+        seen["pairs"] = list(pairs)
+        return real_lag(pairs, *a, **kw)
+
+    def fake_fit(pairs, *a, **kw):
+        seen.setdefault("pairs", list(pairs))
+        raise _Captured()
+
+    lag.estimate_lag, glove_fit.fit_glove = fake_lag, fake_fit
+    try:
+        process_session(session_folder)
+    except _Captured:
+        pass
+    finally:
+        lag.estimate_lag, glove_fit.fit_glove = real_lag, real_fit
+    return seen["pairs"]
+
+
+def best_of(n, fn):
+    best, out = float("inf"), None
+    for _ in range(n):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--duration-scale", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+
+    from calibration.glove_fit import fit_glove
+    from calibration.lag import estimate_lag
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in args.seeds:
+            s = Path(tmp) / f"seed{seed}"
+            run("simulate", s, "--seed", seed, "--duration-scale", args.duration_scale)
+            true_lag = json.loads((Path(str(s) + ".truth") / "geometry.json").read_text())["lag_s"]
+            pairs = capture_pairs(s)
+            n_glove = sum(g.n_samples for _, g, _ in pairs)
+            t_lag, (lag_s, est) = best_of(args.repeat, lambda: estimate_lag(pairs))
+            t_fit, gc = best_of(args.repeat, lambda: fit_glove(pairs, lag_s))
+            print(f"seed {seed}: {len(pairs)} trials, {n_glove} glove samples; "
+                  f"estimate_lag {t_lag:.3f} s, fit_glove {t_fit:.3f} s (best of {args.repeat}); "
+                  f"lag {1000 * lag_s:.1f} ms (true {1000 * true_lag:.1f}, error {1000 * (lag_s - true_lag):+.1f}); "
+                  f"{len(gc.sensors)} sensors fitted")
+    print(f"machine: {os.cpu_count()} cores; targets estimate_lag <= 0.3 s, fit_glove <= 0.8 s "
+          f"(duration scale {args.duration_scale:g})")
+
+
+if __name__ == "__main__":
+    main()
