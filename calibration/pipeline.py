@@ -264,7 +264,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     cal_dict = validate_calibration(build_calibration(**common, validation=gval), "calibration")
 
     tables = {"gaps": _gap_table(session, angles["reference"])}
-    t2 = table2({(d, s): v for d, segs in pers.lengths_table.items() for s, v in segs.items()})
+    t2 = table2({(d, s): {"cor": v.get("cor"), "markers": v.get("markers"),
+                          "anthropometry": v.get("anthropometry", v.get("anthropometric"))}
+                 for d, segs in pers.lengths_table.items() for s, v in segs.items()})
     ik_vs_ref = compare([(angles["ik"][n], angles["reference"][n]) for n in valid_trials
                          if n in angles["ik"]]) if valid_trials else {}
     t3 = table3(ik_vs_ref)

@@ -65,8 +65,16 @@ def render_report(result) -> str:
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}.</p>"]
     lag = cal.get("lag", {})
+    detail = [str(lag.get("method", ""))]
+    if lag.get("stderr_s") is not None:
+        detail.append(f"± {1000 * float(lag['stderr_s']):.1f} ms standard error")
+    if lag.get("peak_correlation") is not None:
+        detail.append(f"peak correlation {float(lag['peak_correlation']):.2f}")
+    if lag.get("note"):
+        detail.append(str(lag["note"]))
     parts.append(f"<h2>Glove-to-tracker lag</h2><p>{_fmt(1000 * float(cal.get('lag_s', float('nan'))))} ms "
-                 f"({html.escape(str(lag.get('method', '')))}; {html.escape(str(lag.get('note', '')))})</p>")
+                 f"({html.escape('; '.join(d for d in detail if d))}). Calibrated angles are written on the "
+                 "tracker's clock: glove time minus this lag.</p>")
     parts.append("<h2>Data quality</h2>")
     parts.append(_table_html(result.tables["gaps"]) if "gaps" in result.tables else "")
     if result.skipped:
