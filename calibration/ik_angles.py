@@ -1,8 +1,13 @@
 """Joint angles by inverse kinematics of the personalised model (the paper's section 2.4): the DIP markers
-(and MCP1, IP1, TIP1 for the thumb) in the hand frame -> hand_model.finger_ik / thumb_ik, relative to static.
+(and MCP1, IP1, TIP1 for the thumb) in the hand frame, relative to static.
 
-    ik_static(static_markers, personalised) -> {"finger": {f: (4,)}, "thumb": (5,)} rad
-    ik_trial(markers, personalised, static) -> AngleTable
+    ik_static(static_markers, personalised) -> {"finger": {f: (4,)}, "thumb": (5,), "noise_mm": {f: mm}} rad
+    ik_trial(markers, personalised, static, finger_method="robust") -> AngleTable
+
+Fingers, finger_method "robust" (default): `calibration.ik_fingers.estimate_finger` (skin-aware marker
+model, posterior PIP per elbow branch, branch by a two-state MAP over the series, ab-ad precision);
+"closed": hand_model.finger_ik with the rigid marker and the residual-based branch rule (the former
+method). Thumb: hand_model.thumb_ik.
 """
 from __future__ import annotations
 
@@ -21,13 +26,42 @@ def _right(model):
     return model if model.side == "right" else model.with_side("right")
 
 
-def ik_raw(markers, personalised) -> dict:
-    """{"finger": {f: (N,4)}, "thumb": (N,5)} rad, absolute model angles (NaN where markers are missing)."""
+FINGER_METHODS = ("robust", "closed")
+DEFAULT_ROLL, DEFAULT_SLIDE = 0.5, 0.0     # DIP marker roll (fraction of DIP) and slide (mm/rad) without a fit
+
+
+def marker_model(personalised, finger: str) -> tuple[float, float]:
+    """(roll, slide) of the finger's DIP marker: the personalised PIP/DIP fit's b_2 and s_2 (cor.PlanarJointFit
+    models the marker the same way), else (0.5, 0)."""
+    fit = getattr(personalised.centres, "finger_fits", {}).get(finger)
+    params = getattr(fit, "params_", None)
+    if params is not None and len(params) == 12 and np.isfinite(params[[7, 11]]).all():
+        return float(params[7]), float(params[11])
+    return DEFAULT_ROLL, DEFAULT_SLIDE
+
+
+def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | None = None) -> dict:
+    """{"finger": {f: (N,4)}, "thumb": (N,5)} rad, absolute model angles (NaN where markers are missing).
+    static: ik_static's result (the priors' centres and the static marker noise), optional."""
     from hand_model import finger_ik, thumb_ik
 
+    if finger_method not in FINGER_METHODS:
+        raise ValueError(f"finger_method {finger_method!r} (expected one of {', '.join(FINGER_METHODS)})")
     model = _right(personalised.model)
     pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_IK_LABELS)
-    fq = {f: _finger_q(finger_ik, model, f, pts[DIP_LABELS[f]]) for f in FINGERS}
+    if finger_method == "closed":
+        fq = {f: _finger_q(finger_ik, model, f, pts[DIP_LABELS[f]]) for f in FINGERS}
+    else:
+        from calibration.ik_fingers import estimate_finger
+
+        zero = (static or {}).get("finger", {})
+        noise = (static or {}).get("noise_mm", {})
+        fq = {}
+        for f in FINGERS:
+            roll, slide = marker_model(personalised, f)
+            z = np.asarray(zero.get(f, np.zeros(4)), float)
+            fq[f] = estimate_finger(model, f, pts[DIP_LABELS[f]], roll, slide, abad0=float(z[0]), pip0=float(z[2]),
+                                    noise_mm=float(noise.get(f, 0.0)), rate_hz=float(markers.rate_hz))[0]
     tq = thumb_ik(model, *(pts[lab] for lab in THUMB_IK_LABELS)).q
     return {"finger": fq, "thumb": tq}
 
@@ -67,20 +101,36 @@ def ik_static(static_markers, personalised) -> dict:
     trial, its q = 0 IS the static pose (the offsets are measured so), and the zero is 0: the IK of a
     straight finger is ambiguous (PIP p or 2 delta - p) and would only add noise. Elsewhere (anthropometric
     offsets) the zero is the median IK angle over the static trial."""
-    raw = ik_raw(static_markers, personalised)
+    raw = ik_raw(static_markers, personalised, finger_method="closed")
     med = lambda q: np.array([np.nanmedian(c) if np.isfinite(c).any() else 0.0 for c in q.T])
     prov = personalised.provenance
     finger = {f: (np.zeros(4) if prov.get(f"{f}.dip_marker_offset") == "static markers" else med(q))
               for f, q in raw["finger"].items()}
     thumb_static = all(prov.get(f"thumb.{k}") == "static markers" for k in ("mcp1_offset", "ip1_offset", "tip1_offset"))
-    return {"finger": finger, "thumb": np.zeros(5) if thumb_static else med(raw["thumb"])}
+    return {"finger": finger, "thumb": np.zeros(5) if thumb_static else med(raw["thumb"]),
+            "noise_mm": _static_noise(static_markers, personalised)}
 
 
-def ik_trial(markers, personalised, static: dict) -> AngleTable:
+def _static_noise(static_markers, personalised) -> dict:
+    """{finger: mm} frame-to-frame noise of the DIP marker's distance from the MCP centre over the static trial
+    (robust SD of the first differences / sqrt 2: tracker noise and tremor, not the slow drift; the estimator
+    adds it to the skin-drift sigma)."""
+    model = _right(personalised.model)
+    pts = hand_points(static_markers, personalised.frame, tuple(DIP_LABELS.values()))
+    out = {}
+    for f in FINGERS:
+        r = np.linalg.norm(pts[DIP_LABELS[f]] - model.fingers[f].mcp, axis=1)
+        d = np.diff(r)
+        d = d[np.isfinite(d)]
+        out[f] = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2)) if d.size > 2 else 0.0
+    return out
+
+
+def ik_trial(markers, personalised, static: dict, finger_method: str = "robust") -> AngleTable:
     """AngleTable (degrees) of one trial by IK, relative to the static angles `static` (from ik_static)."""
     from hand_model import to_spec_columns
 
-    raw = ik_raw(markers, personalised)
+    raw = ik_raw(markers, personalised, finger_method, static)
     fq = {f: q - static["finger"][f] for f, q in raw["finger"].items()}
     tq = raw["thumb"] - static["thumb"]
     cols = to_spec_columns(fq, tq)
@@ -98,4 +148,4 @@ def _ik_inputs_view(markers):
     return markers.subset(keep) if keep else MarkerData((), np.zeros((markers.n_frames, 0, 3)), markers.rate_hz)
 
 
-__all__ = ["ik_raw", "ik_static", "ik_trial"]
+__all__ = ["ik_raw", "ik_static", "ik_trial", "marker_model", "FINGER_METHODS"]

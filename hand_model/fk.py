@@ -55,13 +55,35 @@ def finger_point(model, finger: str, q, segment: int, offset):
     return mirror_y(p, model.mirror)
 
 
-def _finger_marker_right(g, a, m, p):
-    """(N,3) DIP marker position, right-hand frame; depends on abad, mcp, pip only."""
+def dip_marker_local(g, d, roll=0.0, slide=0.0):
+    """The DIP marker in the middle-phalanx frame (along (N,), dorsal (N,)) mm, for the DIP angle d (N,) rad.
+
+    Rigid (roll = slide = 0): the fixed offset `dip_marker_offset` (along L2 + dx, height h). Skin-aware:
+    the marker sits at (dx + slide * d, h) from the DIP centre in the middle-phalanx frame turned by
+    roll * d about the DIP axis (it rolls with a fraction of the DIP angle and slides along the bone),
+    so at d = 0 both models put it at `dip_marker_offset`. The lateral offset dy is unchanged."""
     o = g.dip_marker_offset
+    if roll == 0.0 and slide == 0.0:
+        d = np.asarray(d, float)
+        return np.full(d.shape, o[0]), np.full(d.shape, o[2])
+    L2 = g.lengths[1]
+    u = (o[0] - L2) + slide * d
+    t = roll * d
+    ct, st = np.cos(t), np.sin(t)
+    return L2 + u * ct + o[2] * st, o[2] * ct - u * st
+
+
+def _finger_marker_right(g, a, m, p, d=None, roll=0.0, slide=0.0):
+    """(N,3) DIP marker position, right-hand frame; depends on abad, mcp, pip (and, unless rigid, dip)."""
+    o = g.dip_marker_offset
+    if roll == 0.0 and slide == 0.0:
+        ox, oz = o[0], o[2]
+    else:
+        ox, oz = dip_marker_local(g, d, roll, slide)
     ca, sa = np.cos(a), np.sin(a)
     c1, s1, c2, s2 = np.cos(m), np.sin(m), np.cos(m + p), np.sin(m + p)
-    rho = g.lengths[0] * c1 + o[0] * c2 + o[2] * s2             # along the rotated x_f (in-plane)
-    zz = -g.lengths[0] * s1 - o[0] * s2 + o[2] * c2              # along z_f
+    rho = g.lengths[0] * c1 + ox * c2 + oz * s2                 # along the rotated x_f (in-plane)
+    zz = -g.lengths[0] * s1 - ox * s2 + oz * c2                  # along z_f
     local = np.empty(rho.shape + (3,))
     local[:, 0], local[:, 1], local[:, 2] = ca * rho - sa * o[1], sa * rho + ca * o[1], zz
     if not np.array_equal(g.base_rotation, np.eye(3)):
@@ -69,10 +91,13 @@ def _finger_marker_right(g, a, m, p):
     return g.mcp + local
 
 
-def finger_marker(model, finger: str, q):
-    """(N,3) mm: position of the DIP marker (fixed to the middle phalanx at dip_marker_offset)."""
+def finger_marker(model, finger: str, q, roll: float = 0.0, slide: float = 0.0):
+    """(N,3) mm: position of the DIP marker. Default (roll = slide = 0): fixed to the middle phalanx at
+    dip_marker_offset. roll (fraction of the DIP angle q[:, 3]) and slide (mm per rad of DIP): the
+    skin-aware marker of `dip_marker_local` (the marker rolls and slides over the DIP joint)."""
     q = _q(q, 4, "finger q")
-    return mirror_y(_finger_marker_right(model.fingers[finger], q[:, 0], q[:, 1], q[:, 2]), model.mirror)
+    return mirror_y(_finger_marker_right(model.fingers[finger], q[:, 0], q[:, 1], q[:, 2], q[:, 3],
+                                         float(roll), float(slide)), model.mirror)
 
 
 def _thumb_frames_right(model, q):

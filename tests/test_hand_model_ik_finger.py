@@ -144,3 +144,89 @@ def test_bad_input_shape_and_branch():
         finger_ik(m, "index", np.zeros((4, 2)))
     with pytest.raises(ValueError):
         finger_ik(m, "index", np.zeros((4, 3)), branch="sideways")
+
+
+# ---- the skin-aware DIP marker (rolls with roll x DIP, slides with DIP) and the 1-D solver
+
+def _regular_skin(model, finger, q, roll, slide):
+    """As `_regular`, for the skin-aware marker: |PIP - PIP*| > 1e-4 deg (r stationary in PIP) and not the
+    azimuth twin of the lateral offset."""
+    from hand_model.ik_finger import reach_curve
+
+    g = model.fingers[finger]
+    cur = reach_curve(model, finger, roll, slide)
+    A, Z = cur.local(q[:, 2])
+    X = g.lengths[0] * np.cos(q[:, 1]) + A * np.cos(q[:, 1] + q[:, 2]) + Z * np.sin(q[:, 1] + q[:, 2])
+    dy = g.dip_marker_offset[1]
+    alt = _wrap(q[:, 0] + np.arctan2(dy, X) - np.arctan2(dy, -X))
+    return (np.abs(q[:, 2] - cur.p_star) > np.deg2rad(1e-4)) & (np.abs(alt) > np.abs(q[:, 0]) + 1e-9), cur
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), hl=st.floats(150, 230), hb=st.floats(70, 105),
+       side=st.sampled_from(["right", "left"]), roll=st.floats(0.0, 0.8), slide=st.floats(-2.0, 3.0))
+def test_fk_ik_round_trip_skin_marker(seed, hl, hb, side, roll, slide):
+    rng = np.random.default_rng(seed)
+    model = personalised_model(rng, hl, hb, side)
+    for f in FINGERS:
+        q = random_finger_q(model, f, rng, N)
+        ok, cur = _regular_skin(model, f, q, roll, slide)
+        mk = finger_marker(model, f, q, roll=roll, slide=slide)
+        res = finger_ik(model, f, mk, branch=q[:, 2] >= cur.p_star, roll=roll, slide=slide)
+        assert ok.mean() > 0.97
+        err = np.rad2deg(np.abs(res.q - q))[ok]
+        assert err.max() < TOL_DEG, (f, err.max(axis=0))
+        assert not res.clamped[ok].any()
+        assert res.residual_mm[ok].max() < 1e-6
+
+
+def test_skin_marker_reduces_to_the_rigid_one_and_moves_with_dip():
+    m = HandModel.anthropometric(204, 90)
+    q = random_finger_q(m, "middle", np.random.default_rng(5), 2000)
+    np.testing.assert_allclose(finger_marker(m, "middle", q, roll=0.0, slide=0.0), finger_marker(m, "middle", q))
+    q0 = q.copy()
+    q0[:, 3] = 0.0                                   # at DIP = 0 the skin-aware marker sits at the offset too
+    np.testing.assert_allclose(finger_marker(m, "middle", q0, roll=0.5, slide=1.5), finger_marker(m, "middle", q0),
+                               atol=1e-12)
+    moved = np.linalg.norm(finger_marker(m, "middle", q, 0.5, 1.5) - finger_marker(m, "middle", q), axis=1)
+    assert moved.max() > 1.0                         # about h * roll * DIP + slide * DIP: millimetres
+
+
+def test_newton_solver_matches_the_closed_form_for_the_rigid_marker():
+    m = personalised_model(np.random.default_rng(11), 190, 85)
+    for f in FINGERS:
+        q = random_finger_q(m, f, np.random.default_rng(12), 5000)
+        mk = finger_marker(m, f, q)
+        for br in ("upper", "lower"):
+            a = finger_ik(m, f, mk, branch=br, solver="closed")
+            b = finger_ik(m, f, mk, branch=br, solver="newton")
+            np.testing.assert_array_equal(a.clamped, b.clamped)     # same unreachable frames, same clamped pose
+            ok = np.abs(q[:, 2] - _links(m.fingers[f])[2]) > np.deg2rad(1e-4)
+            assert np.rad2deg(np.abs(a.q - b.q))[ok].max() < 1e-6
+
+
+@pytest.mark.parametrize("finger", FINGERS)
+def test_auto_branch_with_the_skin_marker(finger):
+    m = HandModel.anthropometric(196, 88)
+    pip = _open_close()
+    q = np.column_stack([np.full_like(pip, np.deg2rad(5)), 0.4 * pip, pip, m.fingers[finger].coupling * pip])
+    mk = finger_marker(m, finger, q, roll=0.5, slide=1.0)
+    res = finger_ik(m, finger, mk, roll=0.5, slide=1.0)
+    assert np.rad2deg(np.abs(res.q - q)).max() < TOL_DEG
+    # the rigid model on the same markers is degrees off: the marker model matters
+    assert np.rad2deg(np.abs(finger_ik(m, finger, mk).q - q)).max() > 1.0
+
+
+def test_skin_solver_clamps_nan_and_bad_options():
+    m = HandModel.anthropometric(204, 90)
+    g = m.fingers["index"]
+    mk = np.vstack([g.mcp + [[300.0, 0, 0], [1.0, 0.5, 0.0]], [[np.nan, 0, 0]]])
+    res = finger_ik(m, "index", mk, roll=0.5, slide=1.0)
+    assert res.clamped[:2].all() and not res.clamped[2]
+    assert np.all(np.isfinite(res.q[:2])) and np.all(np.isnan(res.q[2]))
+    lim = m.limits.finger
+    assert np.all(res.q[:2] >= lim[:, 0] - 1e-12) and np.all(res.q[:2] <= lim[:, 1] + 1e-12)
+    with pytest.raises(ValueError):
+        finger_ik(m, "index", mk, roll=0.5, solver="closed")
+    with pytest.raises(ValueError):
+        finger_ik(m, "index", mk, solver="bisect")

@@ -49,3 +49,43 @@ def test_ik_digit_without_marker_is_nan(sim):
     assert np.isnan(tab.column("thumb_ip_fe")).all()
     assert np.isfinite(tab.column("ring_mcp_abad")).mean() > 0.9
     assert tab.filled_fraction.shape == (len(ANGLE_COLUMNS),)
+
+
+def _finger_rms(session, truth, pm, finger_method):
+    from calibration.ik_angles import ik_static, ik_trial
+    from devices.gapfill import fill_gaps
+    from devices.session_io import load_trial_markers
+
+    zero = ik_static(fill_gaps(load_trial_markers(session, session.trial("static"))), pm)
+    d = []
+    for tr in session.trials:
+        if tr.kind == "static" or not tr.markers:
+            continue
+        tab = ik_trial(fill_gaps(load_trial_markers(session, tr)), pm, zero, finger_method=finger_method)
+        t = AngleTable.read_csv(truth / f"{tr.name}.angles.csv")
+        for c in tab.columns:
+            if c.split("_")[0] in FINGERS:
+                e = tab.column(c) - np.interp(tab.time_s, t.time_s, t.column(c))
+                d.append(e[np.isfinite(e)])
+    return float(np.sqrt(np.mean(np.concatenate(d) ** 2)))
+
+
+def test_robust_finger_ik_rms_over_the_session(sim):
+    """Every finger column of every non-static trial (seed 1, half-length trials): the drift-robust
+    estimator measured 3.8 deg RMS here (the closed-form IK with the residual branch rule: 6.6 deg)."""
+    session, truth, pm = sim
+    robust = _finger_rms(session, truth, pm, "robust")
+    closed = _finger_rms(session, truth, pm, "closed")
+    print(f"IK finger RMS: robust {robust:.2f} deg, closed {closed:.2f} deg")
+    assert robust < 4.3
+    assert robust < 0.7 * closed
+
+
+def test_unknown_finger_method_is_rejected(sim):
+    session, _, pm = sim
+    from calibration.ik_angles import ik_trial
+    from devices.session_io import load_trial_markers
+
+    with pytest.raises(ValueError):
+        ik_trial(load_trial_markers(session, session.trial("abad_v1")), pm, {"finger": {}, "thumb": np.zeros(5)},
+                 finger_method="magic")

@@ -1,0 +1,223 @@
+"""Finger angles from one DIP marker per finger, robust to skin drift: the estimator behind `ik_angles`.
+
+One DIP marker fixes ab-ad (its azimuth) and, with the MCP angle profiled out, only its distance r from
+the MCP centre: r(PIP) rises to a maximum r_max at PIP* (10-25 deg) and falls beyond, so near
+extension a PIP and its twin 2 PIP* - PIP give the same marker and r is stationary (0.5 mm of drift
+moves a least-squares PIP by ~10 deg there). This module:
+1. models the marker as the skin does (hand_model's roll-aware marker: it turns with roll x DIP and
+   slides with DIP; roll and slide from the personalised PIP/DIP fit, `PlanarJointFit` b_2, s_2);
+2. estimates PIP on each branch as the posterior mean given r, r ~ N(r(PIP), sigma) (sigma: skin drift
+   plus the static trial's marker noise), prior = a uniform PIP over the limits mixed with a peak at the
+   static (extended) pose, spike_weight fitted to the trial itself by EM (empirical Bayes: a trial
+   without extended frames gets ~0). Both are 1-D look-up tables in r (built once per finger and trial);
+3. picks the branch of every frame by a two-state min-sum (Viterbi) over the whole series: unary = -log
+   evidence of r on that branch, pairwise = continuity of PIP and MCP between consecutive frames
+   (step_sd), solved with parallel prefix scans of 2x2 min-plus products (no per-frame loop);
+4. MCP from the marker's direction at that PIP; DIP = c PIP; ab-ad = the azimuth, its deviation from
+   the static direction shrunk by the precision of the azimuth (lateral error over the marker's horizontal
+   distance from the MCP axis, small in a fist) against a prior of abad_sd_deg (MCP ab-ad is small in
+   flexion anyway: the collateral ligaments tighten).
+The priors (`FingerPrior` defaults) are assumptions about skin markers and hands, not values fitted to
+the simulator's truth; the spike weight is the only quantity learned, per trial and finger, from the data.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FingerPrior:
+    """sigma_mm: marker error along r (skin drift; the static trial's noise is added in quadrature);
+    spike_sd_deg: width of the extended-pose peak; spike_weight: its initial weight (EM-refined per trial
+    unless fit_weight is False); step_sd_deg: PIP/MCP change between frames; abad_sd_deg: ab-ad prior SD;
+    lateral_sd_mm, plane_tilt_sd_deg: the marker's lateral error, plus the flexion plane's tilt error times
+    the marker's depth below the MCP (for the azimuth precision)."""
+    sigma_mm: float = 0.6
+    spike_sd_deg: float = 3.0
+    spike_weight: float = 0.8
+    fit_weight: bool = True
+    em_iters: int = 40
+    weight_pseudo_frames: float = 100.0
+    step_sd_deg: float = 4.0
+    abad_sd_deg: float = 6.0
+    lateral_sd_mm: float = 0.7
+    plane_tilt_sd_deg: float = 2.0
+    slab_lo_deg: float | None = None
+
+
+def _logsumexp(a, axis):
+    m = np.max(a, axis=axis, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.squeeze(m, axis) + np.log(np.sum(np.exp(a - m), axis=axis))
+
+
+class PipTables:
+    """Per-branch look-up tables in r for one ReachCurve: posterior mean PIP, and the log evidence of the
+    spike (extended) and slab (uniform) parts of the prior, on a grid of measured distances."""
+
+    def __init__(self, curve, sigma_mm: float, spike_sd: float, pip0: float = 0.0, n_p: int = 401,
+                 n_r: int = 601, slab_lo: float | None = None):
+        self.curve = curve
+        p = np.linspace(curve.lo, curve.hi, n_p)
+        r = np.sqrt(curve.f(p))
+        self.r_grid = np.linspace(r.min() - 5 * sigma_mm, r.max() + 5 * sigma_mm, n_r)
+        ll = -0.5 * ((self.r_grid[:, None] - r[None, :]) / sigma_mm) ** 2          # (n_r, n_p)
+        dp = p[1] - p[0]
+        lo_s = curve.lo if slab_lo is None else max(curve.lo, slab_lo)
+        log_slab = np.where(p >= lo_s, np.log(dp / (curve.hi - lo_s)), -np.inf)
+        log_spike = -0.5 * ((p - pip0) / spike_sd) ** 2 + np.log(dp / (np.sqrt(2 * np.pi) * spike_sd))
+        upper = p >= curve.p_star
+        self.mean, self.log_ev = {}, {}
+        for name, mask in (("lower", ~upper), ("upper", upper)):
+            for part, lp in (("spike", log_spike), ("slab", log_slab)):
+                a = np.where(mask[None, :], ll + lp[None, :], -np.inf)
+                lev = _logsumexp(a, 1)
+                self.log_ev[(name, part)] = lev
+                w = np.exp(a - np.where(np.isfinite(lev), lev, 0.0)[:, None])
+                self.mean[(name, part)] = w @ p
+
+    def fit_weight(self, r, weight: float, iters: int, pseudo: float = 0.0) -> float:
+        """MAP-EM for the spike weight on the histogram of r (N,) over the table's grid, with a Beta prior of
+        `pseudo` frames on each side centred on the initial weight (pseudo = 0: maximum likelihood)."""
+        k = np.clip(np.rint(np.interp(r, self.r_grid, np.arange(self.r_grid.size))).astype(int), 0, self.r_grid.size - 1)
+        cnt = np.bincount(k, minlength=self.r_grid.size).astype(float)
+        use = cnt > 0
+        cnt = cnt[use]
+        ls = _logsumexp(np.stack([self.log_ev[("lower", "spike")][use], self.log_ev[("upper", "spike")][use]]), 0)
+        lb = _logsumexp(np.stack([self.log_ev[("lower", "slab")][use], self.log_ev[("upper", "slab")][use]]), 0)
+        d = np.clip(lb - ls, -700, 700)
+        w0 = weight
+        for _ in range(iters):
+            resp = 1.0 / (1.0 + np.exp(d) * (1.0 - weight) / weight)
+            weight = float(np.clip(((cnt * resp).sum() + 2 * pseudo * w0) / (cnt.sum() + 2 * pseudo), 1e-3, 0.999))
+        return weight
+
+    def lookup(self, r, weight):
+        """For r (N,) and the spike weight: {branch: (mean PIP (N,), log evidence (N,))} and the spike
+        responsibility (N,) over both branches (for EM)."""
+        out, lev_all = {}, []
+        lw = np.log(max(weight, 1e-12)), np.log(max(1.0 - weight, 1e-12))
+        for name in ("lower", "upper"):
+            ls = np.interp(r, self.r_grid, self.log_ev[(name, "spike")]) + lw[0]
+            lb = np.interp(r, self.r_grid, self.log_ev[(name, "slab")]) + lw[1]
+            ms = np.interp(r, self.r_grid, self.mean[(name, "spike")])
+            mb = np.interp(r, self.r_grid, self.mean[(name, "slab")])
+            top = np.maximum(np.maximum(ls, lb), -1e300)
+            es, eb = np.exp(ls - top), np.exp(lb - top)
+            tot = es + eb
+            out[name] = ((es * ms + eb * mb) / np.where(tot > 0, tot, 1.0), top + np.log(np.where(tot > 0, tot, 1e-300)))
+            lev_all.append((ls, lb))
+        spike = _logsumexp(np.stack([lev_all[0][0], lev_all[1][0]]), 0)
+        slab = _logsumexp(np.stack([lev_all[0][1], lev_all[1][1]]), 0)
+        with np.errstate(invalid="ignore"):
+            resp = 1.0 / (1.0 + np.exp(np.clip(slab - spike, -700, 700)))
+        return out, resp
+
+
+def _minplus(A, B):
+    """(N,2,2) min-plus products A (x) B."""
+    return np.minimum(A[:, :, 0, None] + B[:, None, 0, :], A[:, :, 1, None] + B[:, None, 1, :])
+
+
+def two_state_map(unary, pair):
+    """Min-sum MAP states of a chain: unary (N,2), pair (N-1,2,2) [prev, next] -> states (N,) int.
+
+    Forward and backward min-marginals by Hillis-Steele scans of the 2x2 min-plus transfer matrices
+    (log2 N vectorised rounds); the state of each frame minimises its min-marginal."""
+    n = unary.shape[0]
+    if n == 0:
+        return np.zeros(0, int)
+    if n == 1:
+        return np.argmin(unary, axis=1)
+    T = pair + unary[1:, None, :]                           # (N-1, prev, next)
+    # prefix products P_k = T_1 ... T_k
+    P = T.copy()
+    d = 1
+    while d < n - 1:
+        P[d:] = _minplus(P[:-d], P[d:])
+        d *= 2
+    alpha = np.empty((n, 2))
+    alpha[0] = unary[0]
+    alpha[1:] = np.minimum(unary[0, 0] + P[:, 0, :], unary[0, 1] + P[:, 1, :])
+    # suffix products Q_k = T_{k+1} ... T_{N-1} (Q for frame k uses T[k:])
+    Q = T.copy()
+    d = 1
+    while d < n - 1:
+        Q[:-d] = _minplus(Q[:-d], Q[d:])
+        d *= 2
+    beta = np.zeros((n, 2))
+    beta[:-1] = Q.min(axis=2)
+    return np.argmin(alpha + beta, axis=1)
+
+
+_TABLES: dict = {}
+
+
+def pip_tables(curve, sigma_mm: float, spike_sd: float, pip0: float, slab_lo: float | None = None) -> PipTables:
+    """PipTables, cached by geometry, marker model, limits and prior (a session builds each once)."""
+    g = curve.g
+    key = (g.lengths.tobytes(), g.dip_marker_offset.tobytes(), g.coupling, curve.roll, curve.slide, curve.lo,
+           curve.hi, curve.dlo, curve.dhi, round(sigma_mm, 9), spike_sd, pip0, slab_lo)
+    tab = _TABLES.get(key)
+    if tab is None:
+        if len(_TABLES) > 64:
+            _TABLES.clear()
+        tab = _TABLES[key] = PipTables(curve, sigma_mm, spike_sd, pip0, slab_lo=slab_lo)
+    return tab
+
+
+def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior: FingerPrior = FingerPrior(),
+                    abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0, rate_hz: float = 60.0):
+    """q (N,4) rad (abad, mcp, pip, dip) of one finger from its DIP marker (N,3) mm, hand frame (right-hand
+    model), and a dict of diagnostics. NaN rows for missing markers. abad0, pip0: the static ab-ad and
+    PIP (rad; the priors' centres); noise_mm: the static trial's marker noise (added to sigma_mm)."""
+    from hand_model.ik_finger import finger_plane, reach_curve
+
+    g = model.fingers[finger]
+    lim = model.limits.finger
+    curve = reach_curve(model, finger, roll, slide)
+    m = np.asarray(marker, float)
+    abad, X, Y, _ = finger_plane(model, finger, m)
+    r = np.hypot(X, Y)
+    n = r.shape[0]
+    fin = np.isfinite(r)
+    slab_lo = None if prior.slab_lo_deg is None else pip0 + np.deg2rad(prior.slab_lo_deg)
+    tab = pip_tables(curve, float(np.hypot(prior.sigma_mm, noise_mm)), np.deg2rad(prior.spike_sd_deg), float(pip0),
+                     slab_lo)
+    w = prior.spike_weight
+    rf = r[fin]
+    if prior.fit_weight and rf.size:
+        w = tab.fit_weight(rf, w, prior.em_iters, prior.weight_pseudo_frames)
+    br, _ = tab.lookup(np.where(fin, r, curve.r_max), w)
+    p_b = np.stack([br["lower"][0], br["upper"][0]], 1)
+    m_b = np.stack([curve.mcp(X, Y, p_b[:, 0]), curve.mcp(X, Y, p_b[:, 1])], 1)
+    unary = -np.stack([br["lower"][1], br["upper"][1]], 1)
+    unary = np.where(fin[:, None], unary - unary.min(axis=1, keepdims=True), 0.0)
+    s2 = 2 * np.deg2rad(prior.step_sd_deg) ** 2
+    dp = p_b[1:, None, :] - p_b[:-1, :, None]
+    dm = m_b[1:, None, :] - m_b[:-1, :, None]
+    pair = (dp * dp + dm * dm) / s2
+    both = (fin[1:] & fin[:-1])[:, None, None]
+    pair = np.where(both, pair, 0.0)
+    state = two_state_map(unary, pair)
+    pip = np.where(state == 1, p_b[:, 1], p_b[:, 0])
+    mcp = np.where(state == 1, m_b[:, 1], m_b[:, 0])
+    # ab-ad: azimuth precision from the horizontal distance of the marker from the MCP axis
+    rho = np.abs(X)
+    tilt = np.deg2rad(prior.plane_tilt_sd_deg)
+    var_meas = (prior.lateral_sd_mm ** 2 + (tilt * Y) ** 2) / np.maximum(rho, 1e-3) ** 2
+    var_pri = np.deg2rad(prior.abad_sd_deg) ** 2
+    abad = abad0 + (abad - abad0) * var_pri / (var_pri + var_meas)
+    pip = np.clip(pip, lim[2, 0], lim[2, 1])
+    mcp = np.clip(mcp, lim[1, 0], lim[1, 1])
+    abad = np.clip(abad, lim[0, 0], lim[0, 1])
+    dip = np.clip(g.coupling * pip, lim[3, 0], lim[3, 1])
+    q = np.column_stack([abad, mcp, pip, dip])
+    q[~fin] = np.nan
+    return q, {"spike_weight": w, "upper": state == 1, "r": r, "r_max": curve.r_max, "p_star": curve.p_star}
+
+
+__all__ = ["FingerPrior", "PipTables", "two_state_map", "estimate_finger"]

@@ -1,0 +1,86 @@
+"""The drift-robust finger estimator (calibration.ik_fingers): chain MAP by scans, tables, synthetic series."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from calibration.ik_fingers import FingerPrior, PipTables, estimate_finger, two_state_map
+from hand_model import HandModel, finger_ik, finger_marker
+from hand_model.ik_finger import reach_curve
+
+
+def _viterbi(u, pr):
+    n = len(u)
+    V, bp = u[0].copy(), np.zeros((n, 2), int)
+    for k in range(1, n):
+        c = V[:, None] + pr[k - 1]
+        bp[k] = np.argmin(c, 0)
+        V = c.min(0) + u[k]
+    s = np.zeros(n, int)
+    s[-1] = np.argmin(V)
+    for k in range(n - 1, 0, -1):
+        s[k - 1] = bp[k, s[k]]
+    return s
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 300))
+def test_two_state_map_equals_viterbi(seed, n):
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(n, 2)) * rng.uniform(0.1, 5)
+    pr = rng.uniform(0, 5, size=(max(n - 1, 0), 2, 2))
+    np.testing.assert_array_equal(two_state_map(u, pr), _viterbi(u, pr))
+
+
+def test_tables_respect_the_branches():
+    m = HandModel.anthropometric(190, 85)
+    cur = reach_curve(m, "index", 0.5, 1.0)
+    tab = PipTables(cur, 0.6, np.deg2rad(3))
+    r = np.linspace(cur.r_ext - 5, cur.r_max + 1, 200)
+    out, resp = tab.lookup(r, 0.5)
+    assert np.all(out["lower"][0] <= cur.p_star + 1e-9) and np.all(out["upper"][0] >= cur.p_star - 1e-9)
+    assert np.all((resp >= 0) & (resp <= 1))
+    assert resp[np.argmin(np.abs(r - cur.r_ext + 4))] < 0.01        # far below the extended reach: flexed
+
+
+def _series(m, finger, rng, noise_mm, drift_mm):
+    """Open-close with holds (extended, 25 deg, 90 deg), 60 Hz, the skin-aware marker plus noise and a
+    slow offset along the finger."""
+    seg = lambda a, b, n: a + (b - a) * (0.5 - 0.5 * np.cos(np.linspace(0, np.pi, n)))
+    pip = np.deg2rad(np.concatenate([np.zeros(120), seg(0, 90, 40), np.full(60, 90), seg(90, 25, 40),
+                                     np.full(90, 25), seg(25, 0, 30), np.zeros(120), seg(0, 60, 30), seg(60, 0, 30),
+                                     np.zeros(60)]))
+    n = pip.size
+    q = np.column_stack([np.full(n, 0.05), 0.5 * pip, pip, m.fingers[finger].coupling * pip])
+    mk = finger_marker(m, finger, q, roll=0.5, slide=1.0)
+    mk = mk + rng.normal(0, noise_mm, mk.shape)
+    mk[:, 0] += drift_mm * np.sin(np.linspace(0, 2 * np.pi, n))
+    return q, mk
+
+
+@pytest.mark.parametrize("finger", ["index", "little"])
+def test_estimator_beats_least_squares_under_drift(finger):
+    m = HandModel.anthropometric(190, 85)
+    q, mk = _series(m, finger, np.random.default_rng(4), 0.1, 0.5)
+    est, info = estimate_finger(m, finger, mk, 0.5, 1.0)
+    err = np.rad2deg(est - q)
+    ls = np.rad2deg(finger_ik(m, finger, mk, roll=0.5, slide=1.0).q - q)
+    rms = lambda e: float(np.sqrt(np.mean(e ** 2)))
+    ext = q[:, 2] == 0
+    flexed = q[:, 2] > np.deg2rad(80)
+    assert rms(err[ext, 2]) < 4.0 and rms(err[ext, 1]) < 2.0, (rms(err[ext, 2]), rms(err[ext, 1]))
+    assert rms(err[flexed, 2]) < 1.5 and rms(err[:, 0]) < 1.0
+    # least squares of the same marker model is sqrt-amplified near extension: 30-45 deg RMS there
+    assert rms(err[:, 2]) < 0.4 * rms(ls[:, 2]) and rms(err[ext, 2]) < 0.15 * rms(ls[ext, 2])
+    assert 0.05 < info["spike_weight"] < 0.999
+    # known limit (docstring of calibration.ik_fingers): a posture HELD inside the twin zone on the flexed
+    # side (here 25 deg) is read as its extended twin; it is not asserted either way
+
+
+def test_estimator_nan_frames_and_no_prior_shrinkage_when_flexed():
+    m = HandModel.anthropometric(190, 85)
+    q, mk = _series(m, "middle", np.random.default_rng(1), 0.0, 0.0)
+    mk[50:60] = np.nan
+    est, _ = estimate_finger(m, "middle", mk, 0.5, 1.0)
+    assert np.isnan(est[50:60]).all() and np.isfinite(est[np.isfinite(mk[:, 0])]).all()
+    flexed = q[:, 2] > np.deg2rad(50)                    # well conditioned: the prior does not pull
+    assert np.rad2deg(np.abs(est[flexed, 2] - q[flexed, 2])).max() < 1.0
