@@ -10,6 +10,7 @@ processing result. Every recorded trial is written into session.json at once (no
 from __future__ import annotations
 
 import logging
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,7 +52,11 @@ class WizardController:
     """Session state + sources + recorder. `speed` > 1 runs the simulator (and the protocol) faster."""
 
     def __init__(self, data_root=None, simulate: bool | None = None, speed: float = 1.0,
-                 validation_repeats: int = 2, glove_enumerator=None, duration_scale: float = 1.0):
+                 validation_repeats: int = 2, glove_enumerator=None, duration_scale: float = 1.0,
+                 hid_module=None, recover: bool = True):
+        """hid_module: stands in for hidapi's `hid` module (enumerate(), device()) for the 5DT glove,
+        e.g. devices.fake_hid.FakeHidModule in tests; None = the real hidapi (imported lazily).
+        recover: turn unfinished recordings of earlier runs into trials now (see `recoveries`)."""
         self.data = DataFolder(data_root)
         self.speed = float(speed)
         self.steps = make_protocol(validation_repeats, duration_scale)
@@ -72,6 +77,10 @@ class WizardController:
         self._recording_step: Step | None = None
         self._recording_started = 0.0
         self._enumerate = glove_enumerator
+        self._hid = hid_module
+        self.source_message: str | None = None   # the latest problem switching a source (replay), one line
+        self.resumed_from: Path | None = None
+        self.recoveries = self.data.recover_unfinished() if recover else []
         self.gloves_found = self._find_gloves()
         if simulate is None:
             simulate = not self.gloves_found
@@ -105,6 +114,54 @@ class WizardController:
         self.trials = {s.name: TrialState(s) for s in self.steps}
         self.process = ProcessState()
 
+    def resumable_session(self, subject_id: str) -> Path | None:
+        """The subject's newest session if it has recordings but no calibration (an interrupted run)."""
+        try:
+            return self.data.resumable_session(subject_id)
+        except InputError:
+            return None
+
+    def recovered_in(self, folder) -> tuple[str, ...]:
+        """Trials recovered at start-up in this session folder."""
+        return tuple(n for r in self.recoveries if r.session == Path(folder) for n in r.trials)
+
+    def resume_session(self, folder) -> list[str]:
+        """Continue an interrupted run: its session folder becomes the current one and each step gets
+        that session's latest take of it (name `<step>`, `<step>_2`, ..., `<step>_recovered`; same kind
+        and validation flag), quality-checked again. Returns the step names that have a take.
+        InputError (one line) if session.json is unreadable or belongs to another subject."""
+        from devices.session_io import load_session
+        folder = Path(folder)
+        session = load_session(folder)
+        if self.subject is not None and session.subject.id != self.subject.id:
+            raise InputError(f"{folder / 'session.json'}: subject.id",
+                             f"{session.subject.id!r} is not the subject {self.subject.id!r}")
+        self.session_folder = folder
+        self.trials = {s.name: TrialState(s) for s in self.steps}
+        self.process = ProcessState()
+        self.resumed_from = folder
+        found = []
+        for name, state in self.trials.items():
+            pattern = re.compile(rf"^{re.escape(name)}(_\d+|_recovered\d*)?$")
+            takes = [t for t in session.trials if pattern.match(t.name) and t.kind == state.step.kind
+                     and bool(t.validation) == state.step.validation]
+            if takes:
+                state.trial = takes[-1]                 # session.json lists the newest take last
+                found.append(name)
+        for name in found:                             # static first: the others are judged against it
+            self.check_quality(name)
+        return found
+
+    def failed_trial(self, message: str) -> str | None:
+        """The step whose file a (processing) error message names, e.g. '.../flexion.glove.csv: row 5'."""
+        hits = []
+        for name, state in self.trials.items():
+            t = state.trial
+            for f in (t.markers, t.glove) if t is not None else ():
+                if f and re.search(rf"(^|[/\\\s]){re.escape(f)}\b", message):
+                    hits.append((len(f), name))
+        return max(hits)[1] if hits else None
+
     def previous_calibrations(self) -> list[Path]:
         return self.data.calibrations(self.subject.id) if self.subject else []
 
@@ -125,7 +182,7 @@ class WizardController:
             if self._enumerate is not None:
                 return list(self._enumerate())
             from devices.hid_5dt import enumerate_gloves
-            return list(enumerate_gloves())
+            return list(enumerate_gloves(self._hid))
         except Exception as exc:            # no hidapi, no permission: no glove
             log.info("no 5DT glove found: %s", exc)
             return []
@@ -166,7 +223,7 @@ class WizardController:
         else:
             from devices.hid_5dt import Glove5DT
             path = self.gloves_found[glove_index].path if self.gloves_found else None
-            src = Glove5DT(path, auto_reconnect=True)
+            src = Glove5DT(path, hid_module=self._hid, auto_reconnect=True)
         self.glove, self.glove_choice = src, choice
         self._stop_source(old)
         src.start()
@@ -243,17 +300,35 @@ class WizardController:
         src.stop()
 
     def reconnect(self, which: str) -> None:
-        src = self.glove if which == "glove" else self.tracker
-        if src is not None:
-            src.reconnect()
+        """Re-open a source ('glove', 'tracker' or 'both'); a recording goes on with the same take."""
+        for name in (("glove", "tracker") if which == "both" else (which,)):
+            src = self.glove if name == "glove" else self.tracker
+            if src is not None and (which != "both" or src.state != "running"):
+                src.reconnect()
+
+    def source_problems(self) -> list[str]:
+        """Plain-words problems of the live sources, e.g. 'Glove disconnected - plug it back in'."""
+        out = []
+        for what, src in (("Glove", self.glove), ("Tracker", self.tracker)):
+            if src is None:
+                out.append(f"{what}: none chosen (Devices page)")
+            elif src.state == "disconnected":
+                out.append(f"{what} disconnected - plug it back in")
+            elif src.state == "error":
+                out.append(f"{what} failed: {src.status_text}")
+            elif src.state == "stopped":
+                out.append(f"{what} stopped - press Reconnect")
+        return out
 
     def set_movement(self, kind: str) -> None:
         """Simulator: the virtual subject performs `kind`; replay: the session's trial of that kind."""
         if self.glove_choice == "replay" and self._replay_kind != kind and not self.recording:
             try:
                 self._replay_trial(kind)
-            except InputError as exc:
+                self.source_message = None
+            except InputError as exc:          # the old streams go on; the page says why
                 log.warning("replay: %s", exc)
+                self.source_message = f"Cannot replay the {kind} trial: {exc}"
             return
         for src in (self.tracker, self.glove):
             if src is not None and src.simulated and hasattr(src, "set_movement"):
@@ -308,6 +383,11 @@ class WizardController:
         """Subject-time seconds since the recording started (wall time x speed)."""
         return (time.monotonic() - self._recording_started) * self.speed if self.recording else 0.0
 
+    def recording_counts(self) -> tuple[int, int]:
+        """(marker frames, glove samples) of the take being recorded so far ((0, 0) if none)."""
+        rec = self._recorder
+        return (rec.n_marker_frames, rec.n_glove_samples) if rec is not None else (0, 0)
+
     def start_recording(self, name: str) -> None:
         """Start recording step `name` (an earlier take of it is replaced only when this one stops)."""
         from devices.recorder import TrialRecorder
@@ -317,11 +397,31 @@ class WizardController:
             raise InputError("devices", "choose a glove and a tracker first")
         folder = self.ensure_session_folder()
         step = self.step(name)
-        self._recorder = TrialRecorder(folder, step.name, step.kind, self.tracker, self.glove,
-                                       validation=step.validation)
-        self._recorder.start()
+        rec = TrialRecorder(folder, self._take_name(step.name), step.kind, self.tracker, self.glove,
+                            validation=step.validation)
+        rec.start()                          # raises before anything is recorded: not recording then
+        self._recorder = rec
         self._recording_step = step
         self._recording_started = time.monotonic()
+
+    def _take_name(self, step_name: str) -> str:
+        """`<step>` for the first take, then `<step>_2`, `<step>_3`, ...: a name neither in session.json
+        (current or discarded takes) nor on disk (files or an unfinished journal), so no take is overwritten."""
+        from devices.session_io import load_session
+        folder = self.session_folder
+        taken = set()
+        if (folder / "session.json").is_file():
+            session = load_session(folder)
+            taken = {t.name for t in session.trials}
+            taken |= {d.get("name") for d in session.extra.get("discarded_takes", ()) if isinstance(d, dict)}
+            taken |= set(session.extra.get("recordings", {}) or {})
+        n = 1
+        while True:
+            name = step_name if n == 1 else f"{step_name}_{n}"
+            if name not in taken and not any((folder / f).exists() for f in (
+                    f"{name}.c3d", f"{name}.glove.csv", f".recording/{name}")):
+                return name
+            n += 1
 
     def stop_recording(self) -> TrialState:
         """Stop, write the trial's files and session.json, run the quality gate. Returns its state."""
@@ -396,9 +496,12 @@ class WizardController:
             self.trials[name].accepted = True
 
     def trial_markers(self, name: str):
+        """MarkerData of the current take of step `name` (its trial may be named `<name>_2`, ...)."""
         from devices.session_io import load_session, load_trial_markers
         session = load_session(self.session_folder)
-        return load_trial_markers(session, session.trial(name))
+        state = self.trials.get(name)
+        take = state.trial.name if state is not None and state.trial is not None else name
+        return load_trial_markers(session, session.trial(take))
 
     def recorded(self, name: str) -> bool:
         return self.trials[name].trial is not None

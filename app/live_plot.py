@@ -2,7 +2,9 @@
 
 A GUI QTimer (~30 Hz) calls `LivePlots.poll()`: it reads each source's ring buffer with
 `read_since`, appends the block to a preallocated rolling numpy array (one slice copy, no per-sample
-loop) and calls `setData` on each PlotDataItem (clipToView, no antialias, skipFiniteCheck).
+loop) and calls `setData` on one PlotCurveItem per digit (no antialias, skipFiniteCheck, no auto-range).
+The marker angles (the live angle estimator costs ~1.2 ms a call, mostly fixed overhead) are
+updated every `angle_every`-th poll (default 2: 15 Hz) with all the frames since the last one.
 """
 from __future__ import annotations
 
@@ -81,9 +83,12 @@ class StreamPlot:
         plot.showGrid(x=False, y=True, alpha=0.2)
         self.groups = digit_groups(self.names)
         self.curves = []
-        for d, cols in self.groups.items():
+        for d, cols in self.groups.items():         # bare curve items: lighter setData than PlotDataItem
             pen = pg.mkPen(DIGIT_COLOURS[d], width=1)
-            self.curves.append(plot.plot([], [], pen=pen, skipFiniteCheck=True, antialias=False))
+            curve = pg.PlotCurveItem(pen=pen, skipFiniteCheck=True, antialias=False)
+            plot.addItem(curve)
+            self.curves.append(curve)
+        self._conn = {}                           # (n columns, m) -> the column-break connect mask
         if legend is not None:                    # beside the plot, never over the data
             legend.clear()
             for c, (d, cols) in zip(self.curves, self.groups.items()):
@@ -132,10 +137,13 @@ class StreamPlot:
             Y = ys[:, cols].T.reshape(-1)                       # column after column
             X = np.tile(x, len(cols))
             bad = ~np.isfinite(Y)
-            conn = np.ones(Y.size, dtype=bool)
-            conn[m - 1::m] = False                              # no line from one column to the next
+            conn = self._conn.get((len(cols), m))
+            if conn is None:
+                conn = np.ones(Y.size, dtype=bool)
+                conn[m - 1::m] = False                          # no line from one column to the next
+                self._conn[(len(cols), m)] = conn
             if bad.any():
-                conn &= ~bad
+                conn = conn & ~bad
                 conn[:-1] &= ~bad[1:]
                 Y = Y.copy()
                 Y[bad] = np.nanmin(Y) if not bad.all() else 0.0  # never drawn (no line touches them)
@@ -146,9 +154,11 @@ class StreamPlot:
 class LivePlots(QtWidgets.QWidget):
     """Glove raw counts (left) and marker angles in degrees (right), side by side, scrolling."""
 
-    def __init__(self, parent=None, window_s: float = 10.0):
+    def __init__(self, parent=None, window_s: float = 10.0, angle_every: int = 2):
         super().__init__(parent)
         self.window_s = window_s
+        self.angle_every = max(1, int(angle_every))
+        self._polls = 0
         self.view = pg.GraphicsLayoutWidget()
         self.view.ci.setContentsMargins(2, 2, 2, 2)
         lay = QtWidgets.QVBoxLayout(self)
@@ -191,10 +201,12 @@ class LivePlots(QtWidgets.QWidget):
             self.angle_stream.reset(max(0, tracker_source.buffer.seq - int(self.window_s * tracker_source.rate_hz)))
 
     def poll(self) -> int:
+        """Glove plot every call; angle plot every `angle_every`-th call (all frames since the last)."""
         n = 0
+        self._polls += 1
         if self.glove_stream is not None:
             n += self.glove_stream.poll(self._glove_src.buffer)
-        if self.angle_stream is not None:
+        if self.angle_stream is not None and self._polls % self.angle_every == 0:
             n += self.angle_stream.poll(self._tracker_src.buffer)
         return n
 

@@ -2,27 +2,48 @@
 
 simulate=None: simulated devices when no 5DT glove is found on USB; True: always simulated.
 The window says plainly when it runs on simulated devices (banner and title).
+
+Environment: HANDCAL_QUIT_AFTER_MS=<ms> closes the wizard that long after it is shown and prints
+`handcal: window title: <title>` on stdout (a smoke test of start-up, e.g. on a machine without a display
+with QT_QPA_PLATFORM=offscreen).
 """
 from __future__ import annotations
 
 import logging
+import os
 import sys
+
+QUIT_AFTER_ENV = "HANDCAL_QUIT_AFTER_MS"
 
 
 def build_wizard(simulate: bool | None = None, data_root=None, speed: float = 1.0, validation_repeats: int = 2,
-                 glove_enumerator=None, duration_scale: float = 1.0):
-    """Create the controller and the wizard (a QApplication must exist). Returns the wizard."""
+                 glove_enumerator=None, duration_scale: float = 1.0, hid_module=None, recover: bool = True):
+    """Create the controller and the wizard (a QApplication must exist). Returns the wizard.
+
+    hid_module: a stand-in for hidapi's `hid` module (devices.fake_hid.FakeHidModule in tests).
+    recover: recover unfinished recordings of earlier runs at start (the Subject page says so)."""
     from app.controller import WizardController
     from app.wizard import CalibrationWizard
     controller = WizardController(data_root, simulate=simulate, speed=speed,
                                   validation_repeats=validation_repeats, glove_enumerator=glove_enumerator,
-                                  duration_scale=duration_scale)
+                                  duration_scale=duration_scale, hid_module=hid_module, recover=recover)
     return CalibrationWizard(controller)
+
+
+def _quit_after_ms() -> int | None:
+    text = os.environ.get(QUIT_AFTER_ENV, "").strip()
+    if not text:
+        return None
+    try:
+        return max(0, int(float(text)))
+    except ValueError:
+        print(f"handcal: {QUIT_AFTER_ENV}={text!r} ignored (expected milliseconds)", file=sys.stderr)
+        return None
 
 
 def run_wizard(simulate: bool | None = None, data_root=None) -> int:
     """Open the calibration wizard; returns 0 when it finished or was quit normally."""
-    from PySide6 import QtWidgets
+    from PySide6 import QtCore, QtWidgets
     from app.style import apply_style
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
@@ -32,6 +53,17 @@ def run_wizard(simulate: bool | None = None, data_root=None) -> int:
     c = wizard.controller
     if c.default_glove == "simulated":
         print("handcal: no 5DT glove found or --simulate given: running on SIMULATED devices", file=sys.stderr)
+    for r in c.recoveries:
+        print(f"handcal: {r.session}: " + (f"recovery failed: {r.error}" if r.error else
+                                           f"recovered unfinished recording(s) {', '.join(r.trials)}"),
+              file=sys.stderr)
+    quit_ms = _quit_after_ms()
+    if quit_ms is not None:
+        def _quit():
+            print(f"handcal: window title: {wizard.windowTitle()}", flush=True)
+            wizard.reject()
+            app.quit()
+        QtCore.QTimer.singleShot(quit_ms, _quit)
     wizard.show()
     app.exec()
     c.shutdown()

@@ -61,7 +61,15 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.setSideWidget(w)
 
     def refresh_banner(self):
-        sim = self.controller.simulated or (self.controller.glove is None and self.controller.default_glove == "simulated")
+        c = self.controller
+        glove_sim = c.glove.simulated if c.glove is not None else c.default_glove == "simulated"
+        tracker_sim = c.tracker.simulated if c.tracker is not None else c.default_tracker == "simulated"
+        sim = glove_sim or tracker_sim
+        detail = ("no real glove or tracker" if glove_sim and tracker_sim else
+                  "simulated tracker, real glove" if tracker_sim else "simulated glove, real tracker")
+        text = f"SIMULATED DEVICES\n{detail}"
+        if self.banner.text() != text:
+            self.banner.setText(text)
         self.banner.setVisible(bool(sim))
         title = "handcal: glove calibration"
         self.setWindowTitle(title + ("  [SIMULATED DEVICES]" if sim else ""))
@@ -78,6 +86,11 @@ class CalibrationWizard(QtWidgets.QWizard):
             text = f"{mark}{title}"
             lines.append(f"<b>&#9654; {title}</b>" if key == current_key else text)
         self.steps.setText("<br>".join(lines))
+
+    def refresh_steps(self):
+        """Redraw the step list (ticks for recorded steps) for the current page."""
+        key = next((k for k, v in self.page_ids.items() if v == self.currentId()), None)
+        self._step_list(key)
 
     def _page_changed(self, page_id):
         prev = self.page(self._previous) if self._previous is not None else None

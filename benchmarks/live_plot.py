@@ -3,7 +3,8 @@
 1. Time per live-plot update (`LivePlots.poll()` + repaint): 14 glove curves (75 Hz) and the angle
    curves from the markers (21 markers, 60 Hz, through the live angle estimator) over a 10-s window,
    fed 1/30 s of new samples per update, as the ~30 Hz GUI timer sees them. Target: mean <= 4 ms,
-   p99 <= 12 ms. The angle estimator's own cost is reported separately.
+   p99 <= 12 ms. The angle estimator's own cost is reported separately; the plots run it every
+   `LivePlots.angle_every`-th update (15 Hz) on all the frames since its last call.
 2. Dropped samples over a simulated 10-minute recording: the simulated tracker and glove run at
    `--speed` x real time into a TrialRecorder while a 30 Hz GUI timer polls the live plots; counts
    samples the ring buffers overwrote before the plots read them and samples missing from the
@@ -111,12 +112,13 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
         t2 = time.perf_counter()
         times_poll.append(t1 - t0)
         times_total.append(t2 - t0)
-    # estimator alone (2 frames = 1/30 s at 60 Hz)
+    # estimator alone, as the plots call it: every angle_every-th update, 2 frames (1/30 s at 60 Hz) per update
     est2 = _estimator()
+    k = 2 * plots.angle_every
     t0 = time.perf_counter()
     for u in range(200):
-        est2.update(pts[2 * u:2 * u + 2], tracker.names)
-    est_ms = (time.perf_counter() - t0) / 200 * 1000
+        est2.update(pts[k * u:k * u + k], tracker.names)
+    est_ms = (time.perf_counter() - t0) / 200 * 1000 / plots.angle_every
     n_angle_curves = len(plots.angle_stream.names) if plots.angle_stream else 0
     paints = paint_counter["n"]
     plots.close()
@@ -200,7 +202,8 @@ def main(argv=None) -> int:
           f"p99 {np.percentile(poll_ms, 99):.2f} ms")
     print(f"  poll + paint:                               mean {total_ms.mean():.2f} ms, "
           f"p99 {np.percentile(total_ms, 99):.2f} ms   (target mean <= 4, p99 <= 12)")
-    print(f"  of which live angle estimator per update (2 frames): {est_ms:.2f} ms  [{ESTIMATOR}]")
+    print(f"  of which live angle estimator, per update on average (one call of 4 frames every 2nd update): "
+          f"{est_ms:.2f} ms  [{ESTIMATOR}]")
     d = bench_drops(args.minutes, args.speed)
     lost_m = d["marker_frames_stream"] - d["marker_frames_file"]
     lost_g = d["glove_samples_stream"] - d["glove_samples_file"]

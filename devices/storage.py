@@ -15,10 +15,11 @@ suffix. Calibration files of earlier donnings stay where they are.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import sys
 import tempfile
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from datetime import datetime
 from pathlib import Path
 
@@ -31,6 +32,23 @@ SUBJECT_FILE = "subject.json"
 CALIBRATION_FILE = "calibration.json"
 RECORDING_DIR = ".recording"
 _SESSION_STAMP = "%Y%m%d-%H%M%S"
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """The outcome of recovering one session folder's unfinished recordings at start-up.
+
+    trials: names of the trials created (as listed in session.json); seconds: their length from the
+    journal (rows / rate of the longer stream), None if unknown; error: one
+    line if the recovery failed (the journals are then left where they are)."""
+
+    subject_id: str
+    session: Path
+    trials: tuple[str, ...] = ()
+    seconds: tuple[float | None, ...] = ()
+    error: str | None = None
 
 
 def default_root(platform: str | None = None, environ=None, home: Path | None = None) -> Path:
@@ -193,3 +211,70 @@ class DataFolder:
         """Turn the unfinished journals of one session into trials (devices.recorder.recover)."""
         from devices.recorder import recover          # lazy: the recorder pulls in the C3D writer
         return recover(Path(session_folder))
+
+    def recover_unfinished(self, subject_id: str | None = None) -> list[Recovery]:
+        """Recover every unfinished recording (all subjects if None); never raises.
+
+        A journal still being written by a live process is skipped by the recorder and stays listed.
+        Sessions whose recovery created no trial (all journals skipped or empty) are left out."""
+        out: list[Recovery] = []
+        try:
+            found = self.unfinished_recordings(subject_id)
+        except Exception as exc:                      # an unreadable data folder must not stop start-up
+            log.warning("%s: looking for unfinished recordings failed: %s", self.root, exc)
+            return out
+        for session, _names in found.items():
+            sid = session.parent.name
+            try:
+                seconds = _journal_seconds(session)
+                names = tuple(self.recover(session))
+            except Exception as exc:
+                msg = " ".join(str(exc).split()) or type(exc).__name__
+                log.warning("%s: recovering unfinished recordings failed: %s", session, msg)
+                out.append(Recovery(sid, session, error=msg))
+                continue
+            if names:
+                out.append(Recovery(sid, session, names, tuple(seconds.get(_recorded_as(session, n)) for n in names)))
+        return out
+
+    def latest_session(self, subject_id: str) -> Path | None:
+        """The subject's newest session folder, or None."""
+        sessions = self.sessions(subject_id)
+        return sessions[-1] if sessions else None
+
+    def resumable_session(self, subject_id: str) -> Path | None:
+        """The newest session folder if it holds recorded trials but no calibration.json (an
+        interrupted run that can be continued), else None."""
+        latest = self.latest_session(subject_id)
+        if latest is None or (latest / CALIBRATION_FILE).is_file():
+            return None
+        try:
+            doc = json.loads((latest / "session.json").read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return None
+        return latest if isinstance(doc, dict) and doc.get("trials") else None
+
+
+def _journal_seconds(session: Path) -> dict[str, float]:
+    """{journal trial name: seconds recorded} from the journals' sizes and header rates (before recovery)."""
+    out = {}
+    for journal in (Path(session) / RECORDING_DIR).iterdir():
+        try:
+            header = json.loads((journal / "header.json").read_text(encoding="utf-8"))
+            for kind in ("markers", "glove"):
+                h = header.get(kind)
+                if h:
+                    rows = (journal / h["file"]).stat().st_size // (8 * int(h["n_columns"]))
+                    out[str(header["trial"])] = max(out.get(str(header["trial"]), 0.0), rows / float(h["rate_hz"]))
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, ZeroDivisionError):
+            continue
+    return out
+
+
+def _recorded_as(session: Path, trial: str) -> str:
+    """The journal name a recovered trial was recorded under (session.json recordings.<trial>.recorded_as)."""
+    try:
+        doc = json.loads((Path(session) / "session.json").read_text(encoding="utf-8"))
+        return str(doc["recordings"][trial].get("recorded_as", trial))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return trial

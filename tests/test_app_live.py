@@ -81,3 +81,33 @@ def test_pose_from_angles_maps_columns_to_model_dofs():
     np.testing.assert_allclose(fq["index"], np.radians([10.0, 45.0, 0.0, 0.0]))
     np.testing.assert_allclose(fq["little"], np.radians([0, 0, 0, 5.0]))
     np.testing.assert_allclose(tq, np.radians([20.0, 0, 0, 0, 30.0]))
+
+
+def test_live_plots_run_the_angle_estimator_every_second_poll_without_losing_frames(qtbot):
+    from app.live_plot import LivePlots
+    from tests.test_app_fakes import FakeStream
+
+    class CountingEstimator:
+        columns = ("index_mcp_fe", "thumb_ip_fe")
+
+        def __init__(self):
+            self.calls, self.frames = 0, 0
+
+        def update(self, pts, labels):
+            self.calls += 1
+            self.frames += pts.shape[0]
+            return np.column_stack([pts[:, 0, 0], pts[:, 1, 0]])
+
+    glove, tracker = FakeStream("glove", rate_hz=75.0), FakeStream("markers", rate_hz=60.0)
+    est = CountingEstimator()
+    plots = LivePlots(angle_every=2)
+    qtbot.addWidget(plots)
+    plots.attach(glove, tracker, est)
+    for u in range(10):                               # 1/30 s of new samples per poll, like the GUI timer
+        t_m = (2 * u + np.arange(2)) / 60.0
+        tracker.buffer.append(t_m, np.full((2, len(tracker.names), 3), float(u)))
+        glove.buffer.append((2.5 * u + np.arange(2)) / 75.0, np.zeros((2, 14)))
+        plots.poll()
+    assert est.calls == 5 and est.frames == 20        # half the calls, every frame
+    assert plots.angle_stream.rolling.n == 20 and plots.glove_stream.rolling.n == 20
+    assert plots.dropped == 0

@@ -79,3 +79,55 @@ def test_unfinished_recordings_found(tmp_path):
     (s / ".recording/flexion/header.json").write_text("{}")
     assert df.unfinished_recordings() == {s: ["flexion"]}
     assert df.unfinished_recordings("S01") == {s: ["flexion"]}
+
+
+def _journal_left_behind(session, name="flexion", n=150):
+    """Record a trial into `session` and abort: its journal stays, as after a crash."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_recorder import _glove, _markers
+    from devices.recorder import TrialRecorder
+    from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
+    clock = ReplayClock(float("inf"))
+    ms, gs = ReplayMarkers(_markers(n=n), clock=clock), ReplayGlove(_glove(), clock=clock)
+    rec = TrialRecorder(session, name, "flexion", marker_source=ms, glove_source=gs)
+    rec.start()
+    ms.start(), gs.start()
+    assert ms.wait(10) and gs.wait(10)
+    rec.abort()
+
+
+def test_recover_unfinished_at_start_and_resumable_session(tmp_path):
+    import sys
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_recorder import make_session
+    df = DataFolder(tmp_path)
+    df.save_subject(Subject("S01", "right", 190, 85))
+    assert df.recover_unfinished() == [] and df.resumable_session("S01") is None
+    s = df.new_session_folder("S01", datetime(2024, 1, 1, 12, 0, 0))
+    make_session(s)
+    assert df.resumable_session("S01") is None                 # no trials yet
+    _journal_left_behind(s, n=150)
+    assert df.unfinished_recordings() == {s: ["flexion"]}
+    got = df.recover_unfinished()
+    assert [(r.subject_id, r.session, r.trials, r.error) for r in got] == [("S01", s, ("flexion",), None)]
+    assert got[0].seconds[0] == pytest.approx(1.5, abs=0.02)   # 150 frames at 100 Hz
+    assert df.unfinished_recordings() == {} and (s / "flexion.c3d").is_file()
+    assert df.recover_unfinished() == []                         # nothing twice
+    assert df.resumable_session("S01") == s
+    (s / "calibration.json").write_text("{}")                   # a finished run is not resumed
+    assert df.resumable_session("S01") is None
+
+
+def test_recover_unfinished_never_raises(tmp_path):
+    df = DataFolder(tmp_path)
+    df.save_subject(Subject("S01", "right", 190, 85))
+    s = df.new_session_folder("S01", datetime(2024, 1, 1, 12, 0, 0))
+    (s / ".recording/flexion").mkdir(parents=True)                # a journal, but no session.json
+    (s / ".recording/flexion/header.json").write_text(json.dumps(
+        {"format": "handcal-journal", "version": 1, "trial": "flexion", "kind": "flexion", "pid": -1,
+         "markers": {"file": "markers.bin", "labels": ["CAP"], "rate_hz": 100.0, "n_columns": 4}, "glove": None}))
+    (s / ".recording/flexion/markers.bin").write_bytes(b"\0" * 8 * 4 * 3)
+    got = df.recover_unfinished()
+    assert len(got) == 1 and got[0].trials == () and got[0].error and "\n" not in got[0].error
+    assert (s / ".recording/flexion/markers.bin").exists()      # the journal is kept

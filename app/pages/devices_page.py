@@ -15,8 +15,9 @@ _STATE_STYLE = {"running": "ok", "stopped": "warn", "disconnected": "bad", "erro
 class _SourceBox(QtWidgets.QGroupBox):
     """Radio choices + replay folder + status line + Reconnect, for one source."""
 
-    def __init__(self, title: str, choices, on_choose, on_reconnect):
+    def __init__(self, title: str, choices, on_choose, on_reconnect, what: str = ""):
         super().__init__(title)
+        self.what = what or title
         self.buttons = {}
         lay = QtWidgets.QVBoxLayout(self)
         row = QtWidgets.QHBoxLayout()
@@ -61,8 +62,16 @@ class _SourceBox(QtWidgets.QGroupBox):
             self.rate.setText("")
             return
         kind = "SIMULATED - " if src.simulated else ""
-        set_state_label(self.status, kind + src.status_text, _STATE_STYLE.get(src.state, "warn"))
+        text = kind + src.status_text
+        if src.state == "disconnected":          # said plainly first, the technical cause after it
+            text = f"{self.what} disconnected - plug it back in. ({src.status_text})"
+        elif src.state == "error":
+            text = f"{self.what} failed - press Reconnect. ({src.status_text})"
+        set_state_label(self.status, text, _STATE_STYLE.get(src.state, "warn"))
         rate = src.measured_rate_hz
+        if src.state != "running":
+            self.rate.setText("no data now")
+            return
         self.rate.setText(f"{rate:5.1f} Hz measured (nominal {src.rate_hz:g})" if math.isfinite(rate)
                           else f"no samples yet (nominal {src.rate_hz:g} Hz)")
 
@@ -75,10 +84,11 @@ class DevicesPage(BasePage):
                          "Choose the glove and the motion tracker. Both must be running before you go on.")
         c = controller
         glove_choices = [("simulated", "Simulated glove"), ("5dt", "5DT USB glove"), ("replay", "Replay a session")]
-        self.glove_box = _SourceBox("Glove", glove_choices, self._choose_glove, lambda: c.reconnect("glove"))
+        self.glove_box = _SourceBox("Glove", glove_choices, self._choose_glove, lambda: self._reconnect("glove"),
+                                    what="Glove")
         self.tracker_box = _SourceBox("Motion tracker", [("simulated", "Simulated tracker"),
                                                          ("replay", "Replay a session")],
-                                      self._choose_tracker, lambda: c.reconnect("tracker"))
+                                      self._choose_tracker, lambda: self._reconnect("tracker"), what="Tracker")
         found = c.gloves_found
         self.found = text_label("Gloves found on USB: " + (", ".join(g.label for g in found) if found else
                                                             "none (the simulated glove is used)"))
@@ -101,6 +111,11 @@ class DevicesPage(BasePage):
         w = self.wizard()
         if w is not None and hasattr(w, "refresh_banner"):
             w.refresh_banner()
+
+    def _reconnect(self, which):
+        self.controller.reconnect(which)
+        self.poll()
+        self.refresh_complete()
 
     def _choose_glove(self, key):
         self._choose(self.glove_box, self.controller.set_glove, key)

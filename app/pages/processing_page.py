@@ -18,6 +18,10 @@ class ProcessingPage(BasePage):
         self.message = text_label("")
         self.cancel_btn = QtWidgets.QPushButton("Cancel")
         self.rerun_btn = QtWidgets.QPushButton("Run again")
+        self.redo_btn = QtWidgets.QPushButton("Redo this recording")   # when an error names a trial's file
+        self.redo_btn.setVisible(False)
+        self.redo_btn.clicked.connect(self._redo)
+        self._redo_step = None
         self.summary = QtWidgets.QPlainTextEdit()
         self.summary.setReadOnly(True)
         font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
@@ -27,6 +31,7 @@ class ProcessingPage(BasePage):
         row.addWidget(self.bar, 1)
         row.addWidget(self.cancel_btn)
         row.addWidget(self.rerun_btn)
+        row.addWidget(self.redo_btn)
         lay = QtWidgets.QVBoxLayout(self)
         lay.addLayout(row)
         lay.addWidget(self.message)
@@ -51,6 +56,7 @@ class ProcessingPage(BasePage):
             return
         self.summary.clear()
         self.bar.setValue(0)
+        self._set_redo(None)
         set_state_label(self.message, "Starting...", "pageText")
         c = self.controller
         self.worker = ProcessWorker(lambda progress, cancel: c.run_processing(progress, cancel), self)
@@ -82,8 +88,23 @@ class ProcessingPage(BasePage):
         set_state_label(self.message, text, "warn" if skipped else "ok")
         self.summary.setPlainText(getattr(result, "summary_text", ""))
 
+    def _set_redo(self, step_name):
+        self._redo_step = step_name
+        self.redo_btn.setVisible(step_name is not None)
+        if step_name is not None:
+            self.redo_btn.setText(f"Redo: {self.controller.step(step_name).title.lower()}")
+
+    def _redo(self):
+        w = self.wizard()
+        if self._redo_step is not None and w is not None:
+            w.go_to_step(self._redo_step)
+
     def _failed(self, message):
-        set_state_label(self.message, f"Processing failed: {message}. Redo the trial it names, or run again.", "bad")
+        message = " ".join(str(message).split())           # one line, whatever the back-end said
+        step = self.controller.failed_trial(message)
+        self._set_redo(step)
+        advice = "Redo that recording, or run again." if step else "Go back to fix it, or run again."
+        set_state_label(self.message, f"Processing failed: {message}. {advice}", "bad")
 
     def _cancelled(self):
         set_state_label(self.message, "Cancelled. Press Run again to start over.", "warn")

@@ -46,6 +46,12 @@ class SubjectPage(BasePage):
                 grid.addWidget(widget, r, 1)
             grid.addWidget(self.errors[key], r, 2)
         self.info = text_label("")
+        # start-up recovery of recordings a crash left unfinished: said here, no dialog
+        self.recovered = text_label("", "warn")
+        self.recovered.setVisible(False)
+        self.resume = QtWidgets.QCheckBox("Continue the interrupted session")
+        self.resume.setVisible(False)
+        self._resume_folder = None
         pics = QtWidgets.QHBoxLayout()
         for fn, caption in ((paint_measure_length, "Hand length: from the wrist crease (palm side) to the tip "
                                                    "of the middle finger."),
@@ -57,13 +63,31 @@ class SubjectPage(BasePage):
             pics.addLayout(col)
         self.pictures = pics
         lay = QtWidgets.QVBoxLayout(self)
+        lay.addWidget(self.recovered)
         lay.addLayout(grid)
         lay.addWidget(self.info)
+        lay.addWidget(self.resume)
         lay.addLayout(pics, 1)
         self.id_edit.currentTextChanged.connect(self._id_changed)
         self.right.toggled.connect(self._side_changed)
 
+    def recovery_text(self) -> str:
+        """The notice of recordings recovered at start-up ('' if none)."""
+        lines = []
+        for r in self.controller.recoveries:
+            where = f"{r.subject_id}, session {r.session.name}"
+            if r.error:
+                lines.append(f"Unfinished recording(s) of {where} could not be recovered: {r.error}")
+                continue
+            takes = ", ".join(f"{n} ({sec:.1f} s)" if sec is not None else n for n, sec in zip(r.trials, r.seconds))
+            lines.append(f"Recovered after an interrupted run: {where}: {takes}. Saved in that session; "
+                         f"pick {r.subject_id} to continue it.")
+        return "\n".join(lines)
+
     def on_enter(self):
+        text = self.recovery_text()
+        self.recovered.setText(text)
+        self.recovered.setVisible(bool(text))
         current = self.id_edit.currentText()
         self.id_edit.blockSignals(True)
         self.id_edit.clear()
@@ -77,9 +101,34 @@ class SubjectPage(BasePage):
             pic = self.pictures.itemAt(i).layout().itemAt(0).widget()
             pic.set_args(side=side)
 
+    def _show_resume(self, subject_id: str | None):
+        c = self.controller
+        folder = c.resumable_session(subject_id) if subject_id else None
+        if folder is not None and c.session_folder is not None and folder == c.session_folder:
+            folder = None                          # already the current session
+        self._resume_folder = folder
+        self.resume.setVisible(folder is not None)
+        if folder is None:
+            self.resume.setChecked(False)
+            return
+        try:
+            from devices.session_io import load_session
+            names = [t.name for t in load_session(folder).trials]
+        except Exception as exc:                   # InputError: say it, do not offer to continue
+            self.resume.setVisible(False)
+            self._resume_folder = None
+            self.info.setText(self.info.text() + f" The last session cannot be continued: {exc}")
+            return
+        recovered = c.recovered_in(folder)
+        self.resume.setText(f"Continue the interrupted session {folder.name} ({len(names)} recording(s): "
+                            f"{', '.join(names)}" + (f"; recovered: {', '.join(recovered)}" if recovered else "")
+                            + ")")
+        self.resume.setChecked(bool(recovered))
+
     def _id_changed(self, text: str):
         self._set_error("id", "")
         text = text.strip()
+        self._show_resume(None)
         try:
             check_subject_id(text)
             subject = self.controller.load_subject(text)
@@ -99,6 +148,7 @@ class SubjectPage(BasePage):
         if unfinished:
             extra += f" {sum(len(v) for v in unfinished.values())} unfinished recording(s) can be recovered."
         self.info.setText(f"Existing subject: details loaded.{extra}")
+        self._show_resume(subject.id)
 
     def _set_error(self, key: str, message: str):
         self.errors[key].setText(message)
@@ -145,6 +195,17 @@ class SubjectPage(BasePage):
             key = next((k for k in _FIELDS if f"subject.{k}" in msg), "id")
             self._set_error(key, msg.split(": ", 1)[-1])
             return False
+        if self.resume.isVisible() and self.resume.isChecked() and self._resume_folder is not None:
+            try:
+                found = self.controller.resume_session(self._resume_folder)
+            except InputError as exc:
+                self.info.setText(f"Cannot continue that session: {exc}")
+                return False
+            self.info.setText(f"Continuing session {self._resume_folder.name}: {len(found)} recording(s) kept.")
+            self._show_resume(sid)
+            w = self.wizard()
+            if w is not None and hasattr(w, "refresh_steps"):
+                w.refresh_steps()
         return True
 
     def errors_text(self) -> dict:

@@ -21,7 +21,7 @@ class TrialPage(BasePage):
     def __init__(self, controller, step, index: int, total: int):
         super().__init__(controller, f"Recording {index} of {total}: {step.title}", "")
         self.step = step
-        self.picture = PictureWidget(paint_movement, min_size=(240, 250), kind=step.kind)
+        self.picture = PictureWidget(paint_movement, min_size=(200, 120), kind=step.kind)
         self.instructions = text_label(step.instructions)
         self.record_btn = QtWidgets.QPushButton("Record")
         self.record_btn.setObjectName("record")
@@ -35,20 +35,33 @@ class TrialPage(BasePage):
         self.quality = text_label("Press Record when the subject is ready.")
         self.keep = QtWidgets.QCheckBox("Keep this recording anyway")
         self.keep.setVisible(False)
+        self.gate_hint = text_label("", "warn")
+        self.gate_hint.setVisible(False)
+        # a device that went away (unplugged glove) or a replay that cannot follow this page, plainly
+        self.device_alert = text_label("", "bad")
+        self.device_alert.setVisible(False)
+        self.reconnect_btn = QtWidgets.QPushButton("Reconnect")
+        self.reconnect_btn.setVisible(False)
+        self.reconnect_btn.clicked.connect(self._reconnect)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
             btns.addWidget(b)
         left = QtWidgets.QVBoxLayout()
         left.addWidget(self.picture, 1)
         left.addWidget(self.instructions)
+        alert = QtWidgets.QHBoxLayout()
+        alert.addWidget(self.device_alert, 1)
+        alert.addWidget(self.reconnect_btn)
+        left.addLayout(alert)
         left.addLayout(btns)
         left.addWidget(self.countdown)
         left.addWidget(self.progress)
         left.addWidget(self.quality)
         left.addWidget(self.keep)
+        left.addWidget(self.gate_hint)
         left_w = QtWidgets.QWidget()
         left_w.setLayout(left)
-        left_w.setMaximumWidth(330)
+        left_w.setMaximumWidth(380)
         self.plots = None                     # made when the page is first shown (fast start-up)
         self.tabs = QtWidgets.QTabWidget()
         self._plot_tab = QtWidgets.QWidget()
@@ -80,6 +93,28 @@ class TrialPage(BasePage):
         c.set_movement(self.step.kind)
         self._attach()
         self._show_state()
+        self._show_devices()
+
+    def _reconnect(self):
+        self.controller.reconnect("both")
+        self._show_devices()
+
+    def device_text(self) -> str:
+        """What is wrong with the live sources right now, plainly ('' if nothing)."""
+        c = self.controller
+        lines = c.source_problems()
+        if lines and c.recording:
+            lines.append("The recording goes on; the samples so far are kept.")
+        if c.source_message:
+            lines.append(c.source_message)
+        return "\n".join(lines)
+
+    def _show_devices(self):
+        text = self.device_text()
+        if text != self.device_alert.text():
+            self.device_alert.setText(text)
+        self.device_alert.setVisible(bool(text))
+        self.reconnect_btn.setVisible(bool(self.controller.source_problems()))
 
     def _attach(self):
         c = self.controller
@@ -114,6 +149,7 @@ class TrialPage(BasePage):
             return
         self.keep.setVisible(False)
         self.keep.setChecked(False)
+        self.gate_hint.setVisible(False)
         self._countdown_end = time.monotonic() + COUNTDOWN_S / self.controller.speed
         set_state_label(self.quality, "Get ready...", "pageText")
         self._update_buttons()
@@ -140,6 +176,7 @@ class TrialPage(BasePage):
 
     def poll(self):
         c = self.controller
+        self._show_devices()
         if self.plots is None or (c.glove, c.tracker) != self._sources:
             self._attach()
         if self.plots is not None:
@@ -174,32 +211,45 @@ class TrialPage(BasePage):
         self._update_buttons()
         if st.trial is None:
             self.progress.setValue(0)
+            self.keep.setVisible(False)
+            self.gate_hint.setVisible(False)
             return
         self.progress.setValue(1000)
+        failed = False
         if st.error:
             set_state_label(self.quality, f"Could not check this recording: {st.error}. Redo it.", "bad")
-            self.keep.setVisible(True)
+            failed = True
         elif st.report is None:
             set_state_label(self.quality, "Recorded.", "ok")
         elif st.report.ok:
             msgs = "; ".join(st.report.messages)
             set_state_label(self.quality, "Recording looks good." + (f" ({msgs})" if msgs else ""), "ok")
-            self.keep.setVisible(False)
         else:
             fails = [m[len("Redo: "):] if m.startswith("Redo: ") else m for m in st.report.messages
                      if m.startswith("Redo")] or list(st.report.messages)
             why = "\n".join(f"- {m[:1].upper()}{m[1:]}" for m in fails) or "- the quality check failed"
             set_state_label(self.quality, f"Please redo this recording:\n{why}", "bad")
-            self.keep.setVisible(True)
-            self.keep.setChecked(st.accepted)
+            failed = True
+        self.keep.setVisible(failed)
+        self.keep.blockSignals(True)
+        self.keep.setChecked(failed and st.accepted)
+        self.keep.blockSignals(False)
+        self._show_gate_hint()
         self.refresh_complete()
+
+    def _show_gate_hint(self):
+        st = self.controller.trials[self.step.name]
+        show = not self.keep.isHidden() and not st.accepted
+        self.gate_hint.setText("Press Redo, or tick \"Keep this recording anyway\", to go on." if show else "")
+        self.gate_hint.setVisible(show)
 
     def _keep_toggled(self, checked):
         st = self.controller.trials[self.step.name]
         if checked:
             self.controller.accept_anyway(self.step.name)
-        elif st.report is not None and not st.report.ok:
+        elif st.error or (st.report is not None and not st.report.ok):
             st.accepted = False
+        self._show_gate_hint()
         self.refresh_complete()
 
     def _update_buttons(self):

@@ -1,0 +1,81 @@
+"""Child process of the wizard crash test: drive the wizard (offscreen, simulator) into a recording,
+then keep recording until killed.
+
+    python tests/helpers_wizard_record.py <data_root> <side_file_prefix>
+
+Subject S01 -> Devices (simulated) -> Markers -> the static pose page -> Record. Once the recording
+runs, a sink on each source (added after the recorder's, so a logged block was already handed to
+the recorder) appends every block unbuffered to <prefix>.emitted.<kind>.bin (float64 rows
+[t, values...]) and logs "<time.monotonic()> <markers|glove> <samples so far>" lines to
+<prefix>.progress. The first line of <prefix>.progress is "session <folder>". Both survive SIGKILL.
+"""
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+
+def main(data_root: str, prefix: str) -> None:
+    from PySide6 import QtWidgets
+    import app.pages.trial_page as trial_page
+    from app.main import build_wizard
+
+    trial_page.COUNTDOWN_S = 0.3                      # the test kills us ~2 s into the recording
+    qapp = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    w = build_wizard(simulate=True, data_root=data_root, speed=1.0, validation_repeats=1,
+                     glove_enumerator=lambda: [], duration_scale=20.0)   # static take: 100 s, never auto-stops
+    w.show()
+    c = w.controller
+
+    def until(cond, timeout=20.0):
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                raise SystemExit(f"helper: timed out waiting on {cond}")
+            qapp.processEvents()
+            time.sleep(0.01)
+
+    next_btn = w.button(QtWidgets.QWizard.NextButton)
+    w.subject_page.id_edit.setEditText("S01")
+    w.subject_page.length_edit.setText("190")
+    w.subject_page.width_edit.setText("85")
+    w.next()
+    until(lambda: w.currentPage() is w.devices_page and next_btn.isEnabled())
+    w.next()
+    until(lambda: w.currentPage() is w.markers_page and next_btn.isEnabled())
+    w.next()
+    page = w.trial_pages["static"]
+    until(lambda: w.currentPage() is page)
+    page.record_btn.click()
+    until(lambda: c.recording)
+
+    progress = open(prefix + ".progress", "w", buffering=1)
+    progress.write(f"session {c.session_folder}\n")
+    counts = {"markers": 0, "glove": 0}
+    dumps = {k: open(f"{prefix}.emitted.{k}.bin", "wb", buffering=0) for k in counts}
+    lock = threading.Lock()
+
+    def logger(kind):
+        def sink(t, data):
+            rows = np.column_stack([t, np.asarray(data).reshape(len(t), -1)]).astype("<f8")
+            with lock:
+                dumps[kind].write(rows.tobytes())
+                counts[kind] += len(t)
+                progress.write(f"{time.monotonic():.6f} {kind} {counts[kind]}\n")
+        return sink
+
+    c.tracker.add_sink(logger("markers"))
+    c.glove.add_sink(logger("glove"))
+    while True:                                       # the GUI keeps running until SIGKILL
+        qapp.processEvents()
+        time.sleep(0.01)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2])

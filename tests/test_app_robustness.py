@@ -1,0 +1,436 @@
+"""The wizard's robustness promises (docs/robustness.md): a crash while recording is recovered at the
+next start, an unplugged glove is said plainly and comes back, bad input gives a message (never a
+crash), a failed quality gate blocks Next until Redo or "Keep anyway", and `handcal` with no
+arguments starts on simulated devices.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtWidgets  # noqa: E402
+
+import app.pages.trial_page as trial_page  # noqa: E402
+from app.style import apply_style  # noqa: E402
+from tests.test_app_pages import save_shot  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+HELPER = Path(__file__).with_name("helpers_wizard_record.py")
+
+
+def _wizard(qtbot, qapp, tmp_path, **kw):
+    from app.main import build_wizard
+    apply_style(qapp)
+    kw.setdefault("simulate", True)
+    kw.setdefault("glove_enumerator", None if "hid_module" in kw else (lambda: []))
+    w = build_wizard(data_root=kw.pop("data_root", tmp_path / "data"), validation_repeats=1, **kw)
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    return w
+
+
+def _subject(w, sid="S01"):
+    w.subject_page.id_edit.setEditText(sid)
+    if not w.subject_page.length_edit.text():
+        w.subject_page.length_edit.setText("190")
+        w.subject_page.width_edit.setText("85")
+
+
+def _next(w, qtbot, timeout=5000):
+    page = w.currentPage()
+    qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
+    w.next()
+    assert w.currentPage() is not page
+
+
+# ----------------------------------------------------------------- 1. SIGKILL while recording
+def _progress(path):
+    """(session folder, [(time, kind, count)]) from the child's side file; a torn last line is skipped."""
+    lines = Path(path).read_text().splitlines()
+    out = []
+    for line in lines[1:]:
+        parts = line.split()
+        if len(parts) == 3 and parts[2].isdigit():
+            out.append((float(parts[0]), parts[1], int(parts[2])))
+    return Path(lines[0].split(" ", 1)[1]), out
+
+
+def _count_at(prog, kind, t_limit):
+    counts = [c for (t, k, c) in prog if k == kind and t <= t_limit]
+    return counts[-1] if counts else 0
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGKILL")
+def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qapp, tmp_path):
+    from devices.recorder import read_journal_rows
+    from devices.session_io import load_session, load_trial_glove, load_trial_markers
+    from devices.storage import DataFolder
+
+    data, prefix = tmp_path / "data", str(tmp_path / "child")
+    env = dict(os.environ, PYTHONUNBUFFERED="1", QT_QPA_PLATFORM="offscreen")
+    with open(tmp_path / "child.stderr", "wb") as err:
+        child = subprocess.Popen([sys.executable, str(HELPER), str(data), prefix], env=env, cwd=str(ROOT),
+                                 stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:                     # ~2 s into the recording
+                if os.path.exists(prefix + ".progress"):
+                    _, prog = _progress(prefix + ".progress")
+                    if prog and prog[-1][0] - prog[0][0] >= 2.0:
+                        break
+                if child.poll() is not None:
+                    raise AssertionError("child died: " + (tmp_path / "child.stderr").read_text()[-2000:])
+                time.sleep(0.02)
+            else:
+                raise AssertionError("the child did not record")
+            child.send_signal(signal.SIGKILL)
+            child.wait(10)
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+    assert child.returncode == -signal.SIGKILL
+    session_folder, prog = _progress(prefix + ".progress")
+    t_last = max(t for t, _, _ in prog)
+    emitted = {k: _count_at(prog, k, np.inf) for k in ("markers", "glove")}
+    must = {k: _count_at(prog, k, t_last - 0.5) for k in ("markers", "glove")}
+    assert emitted["markers"] >= 100 and emitted["glove"] >= 120, emitted
+    assert DataFolder(data).unfinished_recordings() == {session_folder: ["static"]}
+
+    # a new wizard on the same data folder: recovered at start, said on the Subject page
+    w = _wizard(qtbot, qapp, tmp_path, data_root=data)
+    c = w.controller
+    try:
+        assert [(r.session, r.trials, r.error) for r in c.recoveries] == [(session_folder, ("static",), None)]
+        notice = w.subject_page.recovered
+        assert not notice.isHidden()
+        assert "Recovered" in notice.text() and "S01" in notice.text() and "static" in notice.text()
+        assert DataFolder(data).unfinished_recordings() == {}
+        save_shot(w, "robust_recovered_notice", tmp_path)
+        # the take is in that subject's session, marked recovered
+        session = load_session(session_folder)
+        assert [t.name for t in session.trials] == ["static"]
+        info = session.extra["recordings"]["static"]
+        assert info["recovered"] is True
+        m = load_trial_markers(session, session.trial("static"))
+        g = load_trial_glove(session, session.trial("static"))
+        # all but at most the last 0.5 s of what the child streamed (its own dump of every block)
+        em, _ = read_journal_rows(Path(f"{prefix}.emitted.markers.bin"), 1 + 3 * len(m.labels))
+        eg, _ = read_journal_rows(Path(f"{prefix}.emitted.glove.bin"), 1 + len(g.sensors))
+        origin = info["origin_source_clock_s"]
+        k = np.rint((em[:must["markers"], 0] - origin) * m.rate_hz).astype(int)
+        assert k.max() < m.n_frames
+        np.testing.assert_allclose(m.points[k], em[:must["markers"], 1:].reshape(-1, len(m.labels), 3),
+                                   atol=1e-3, equal_nan=True)
+        tg = g.time_s + origin
+        j = np.searchsorted(tg, eg[:must["glove"], 0] - 1e-6)
+        assert j.max() < g.n_samples
+        np.testing.assert_allclose(tg[j], eg[:must["glove"], 0], atol=1e-6)
+        np.testing.assert_array_equal(g.raw[j], eg[:must["glove"], 1:])
+        lost_s = (em[emitted["markers"] - 1, 0] - origin) - (m.n_frames - 1) / m.rate_hz
+        assert lost_s <= 0.5 + 1e-6, lost_s
+        # the subject's interrupted session is offered, and continued with the take listed as recorded
+        _subject(w)
+        assert not w.subject_page.resume.isHidden() and w.subject_page.resume.isChecked()
+        assert "static" in w.subject_page.resume.text()
+        save_shot(w, "robust_resume_offered", tmp_path)
+        _next(w, qtbot)
+        assert c.session_folder == session_folder and c.recorded("static")
+        assert c.trials["static"].trial.name == "static"
+        assert "&#10003; Static pose" in w.steps.text()
+        print(f"streamed {emitted}, recovered {m.n_frames} frames / {g.n_samples} glove samples, "
+              f"newest {lost_s:.3f} s lost")
+    finally:
+        c.shutdown()
+
+
+# ----------------------------------------------------------------- 2. glove unplugged
+def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp_path, monkeypatch):
+    from devices.fake_hid import FakeGlove, FakeHidModule
+    from devices.session_io import load_session, load_trial_glove
+
+    monkeypatch.setattr(trial_page, "COUNTDOWN_S", 0.3)
+    i = np.arange(1500)[:, None]
+    counts = (2000 + 800 * np.sin(i / 25.0 + np.arange(14)[None, :])).astype(int)
+    fake = FakeGlove(counts, 75.0, loop=True)
+    w = _wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]), duration_scale=10.0)
+    c = w.controller
+    try:
+        assert c.default_glove == "5dt" and len(c.gloves_found) == 1
+        _subject(w)
+        _next(w, qtbot)
+        dev = w.devices_page
+        dev.tracker_box.buttons["simulated"].setChecked(True)         # no live tracker here: the simulator
+        qtbot.waitUntil(dev.isComplete, timeout=5000)
+        assert c.glove_choice == "5dt" and not c.glove.simulated
+        fake.unplug()                                                 # on the Devices page
+        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in dev.glove_box.status.text(), timeout=3000)
+        assert not dev.isComplete() and not w.button(QtWidgets.QWizard.NextButton).isEnabled()
+        save_shot(w, "robust_devices_glove_unplugged", tmp_path)
+        fake.replug()                                                 # auto-reconnect (1 s interval)
+        qtbot.waitUntil(dev.isComplete, timeout=4000)
+        _next(w, qtbot)
+        _next(w, qtbot)                                               # markers
+        page = w.trial_pages["static"]
+        page.record_btn.click()
+        qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=5000)
+        fake.unplug()                                                 # in the middle of the take
+        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in page.device_alert.text(), timeout=3000)
+        assert not page.device_alert.isHidden() and not page.reconnect_btn.isHidden()
+        assert "samples so far are kept" in page.device_alert.text() and c.recording
+        n_before = c.recording_counts()[1]
+        qtbot.wait(400)
+        assert c.recording_counts()[1] == n_before
+        save_shot(w, "robust_recording_glove_unplugged", tmp_path)
+        fake.replug()
+        page.reconnect_btn.click()
+        qtbot.waitUntil(lambda: c.glove.state == "running" and c.recording_counts()[1] >= n_before + 40,
+                        timeout=5000)
+        qtbot.waitUntil(lambda: page.device_alert.isHidden(), timeout=2000)
+        page.stop_btn.click()
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=10000)
+        session = load_session(c.session_folder)
+        g = load_trial_glove(session, session.trial("static"))
+        assert g.n_samples >= n_before + 40
+        assert np.diff(g.time_s).max() > 0.3                          # the unplugged gap, both sides kept
+        first = int(np.flatnonzero(np.all(counts == g.raw[0], axis=1))[0])
+        np.testing.assert_array_equal(g.raw[:n_before], counts[first:first + n_before])
+    finally:
+        c.shutdown()
+
+
+# ----------------------------------------------------------------- 3. bad input in the wizard
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    from devices.simulator.session import simulate_session
+    folder = tmp_path_factory.mktemp("wizard_bad") / "recorded"
+    simulate_session(folder, seed=4, duration_scale=0.1, validation_repeats=1, occlusion=0.0)
+    return folder
+
+
+def _json_edit(fn):
+    def mutate(s: Path):
+        meta = json.loads((s / "session.json").read_text())
+        fn(meta)
+        (s / "session.json").write_text(json.dumps(meta))
+    return mutate
+
+
+def _glove_cell(name, row, col, value):
+    def mutate(s: Path):
+        lines = (s / name).read_text().splitlines()
+        cells = lines[row].split(",")
+        cells[col] = value
+        lines[row] = ",".join(cells)
+        (s / name).write_text("\n".join(lines) + "\n")
+    return mutate
+
+
+def _truncate(name, n):
+    return lambda s: (s / name).write_bytes((s / name).read_bytes()[:n])
+
+
+def _kind(name, kind):
+    return _json_edit(lambda m: next(t for t in m["trials"] if t["name"] == name).update(kind=kind))
+
+
+REPLAY_CASES = {      # case: (mutation, page that says it ("devices" or a trial step), words in the message)
+    "session.json not JSON": (lambda s: (s / "session.json").write_text("{ not json"), "devices",
+                              ["session.json", "line"]),
+    "unknown trial kind": (_kind("mcp_fe", "wiggle"), "devices", ["session.json", "kind", "wiggle"]),
+    "truncated C3D": (_truncate("static.c3d", 3000), "devices", ["static.c3d"]),
+    "glove CSV non-numeric cell": (_glove_cell("static.glove.csv", 5, 3, "abc"), "devices",
+                                   ["static.glove.csv", "row"]),
+    "truncated C3D of a later trial": (_truncate("mcp_fe.c3d", 3000), "mcp_fe", ["mcp_fe.c3d"]),
+}
+
+
+@pytest.mark.parametrize("case", list(REPLAY_CASES))
+def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, qapp, tmp_path):
+    mutate, where, words = REPLAY_CASES[case]
+    folder = tmp_path / "bad"
+    shutil.copytree(recorded, folder)
+    mutate(folder)
+    w = _wizard(qtbot, qapp, tmp_path)
+    c = w.controller
+    try:
+        _subject(w)
+        _next(w, qtbot)
+        dev = w.devices_page
+        qtbot.waitUntil(dev.isComplete, timeout=5000)
+        box = dev.glove_box
+        box.folder.setText(str(folder))
+        box.buttons["replay"].setChecked(True)
+        if where == "devices":
+            msg = box.message.text()
+            assert all(word in msg for word in words), msg
+            assert "\n" not in msg and "Traceback" not in msg
+            assert c.glove_choice == c.tracker_choice == "simulated"       # the running sources stay
+            qtbot.waitUntil(lambda: box.buttons["simulated"].isChecked(), timeout=2000)
+            qtbot.waitUntil(dev.isComplete, timeout=3000)
+            if case == "truncated C3D":
+                save_shot(w, "robust_replay_bad_c3d", tmp_path)
+        else:
+            assert box.message.text() == "" and c.glove_choice == "replay"
+            page = w.trial_pages[where]
+            page.on_enter()                                                # its page asks for that trial
+            page.poll()
+            text = page.device_text()
+            assert "Cannot replay the mcp_fe trial" in text and all(word in text for word in words), text
+            assert "replay of static" in c.tracker.description             # the streams go on
+            page.leave()
+    finally:
+        c.shutdown()
+
+
+def _resumable_data(recorded, data, mutate):
+    """A data folder whose subject S01 has an interrupted session = a copy of `recorded`, mutated."""
+    from devices.records import Subject
+    from devices.storage import DataFolder
+    df = DataFolder(data)
+    df.save_subject(Subject("S01", "right", 190.0, 85.0))
+    session = data / "S01" / "20240102-030405"
+    shutil.copytree(recorded, session)
+    meta = json.loads((session / "session.json").read_text())
+    meta["subject"]["id"] = "S01"
+    (session / "session.json").write_text(json.dumps(meta))
+    mutate(session)
+    return session
+
+
+def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_work(recorded, qtbot, qapp,
+                                                                                   tmp_path):
+    session = _resumable_data(recorded, tmp_path / "data", _glove_cell("flexion.glove.csv", 5, 3, "abc"))
+    w = _wizard(qtbot, qapp, tmp_path, duration_scale=0.1)
+    c = w.controller
+    try:
+        _subject(w)
+        assert not w.subject_page.resume.isHidden()
+        w.subject_page.resume.setChecked(True)
+        _next(w, qtbot)
+        assert c.session_folder == session and c.all_recorded()
+        for st in c.trials.values():                  # the gate's verdict is not what this test is about
+            st.accepted = True
+        _next(w, qtbot)                               # devices
+        _next(w, qtbot)                               # markers
+        for step in c.steps:
+            assert w.currentPage() is w.trial_pages[step.name]
+            _next(w, qtbot)
+        page = w.processing_page
+        assert w.currentPage() is page
+        qtbot.waitUntil(lambda: not page.running and "failed" in page.message.text(), timeout=60000)
+        msg = page.message.text()
+        assert "flexion.glove.csv" in msg and "row" in msg and "\n" not in msg, msg
+        assert not w.button(QtWidgets.QWizard.NextButton).isEnabled()
+        assert not page.redo_btn.isHidden() and "open and close" in page.redo_btn.text().lower()
+        save_shot(w, "robust_processing_bad_glove_csv", tmp_path)
+        page.rerun_btn.click()                        # Run again: the same message, no crash
+        qtbot.waitUntil(lambda: not page.running and "failed" in page.message.text(), timeout=60000)
+        page.redo_btn.click()                         # Redo: back to the trial the message names
+        assert w.currentPage() is w.trial_pages["flexion"]
+        assert c.recorded("flexion")                  # its take is kept until a new one replaces it
+        _next(w, qtbot)
+        w.back()                                      # Back from a later page works too
+        assert w.currentPage() is w.trial_pages["flexion"]
+    finally:
+        c.shutdown()
+
+
+# ----------------------------------------------------------------- 4. the quality gate's failure UI
+def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, tmp_path):
+    speed = 25.0
+    w = _wizard(qtbot, qapp, tmp_path, speed=speed, duration_scale=0.6)
+    c = w.controller
+    nxt = w.button(QtWidgets.QWizard.NextButton)
+    try:
+        _subject(w)
+        _next(w, qtbot)
+        _next(w, qtbot)                              # devices (simulated)
+        _next(w, qtbot)                              # markers
+
+        def take(page, name):
+            page.record_btn.click() if not page.record_btn.isHidden() else page.redo_btn.click()
+            qtbot.waitUntil(lambda: c.recording, timeout=5000)
+            qtbot.waitUntil(lambda: not c.recording and c.trials[name].report is not None,
+                            timeout=int(1000 * (2 * c.step(name).duration_s / speed + 10)))
+
+        take(w.trial_pages["static"], "static")
+        assert c.trials["static"].report.ok
+        _next(w, qtbot)
+        page = w.trial_pages["mcp_fe"]
+        assert w.currentPage() is page and c.tracker.hand.movement_kind == "mcp_fe"
+        c.tracker.set_movement("static")              # the subject does not do what the page asks
+        take(page, "mcp_fe")
+        st = c.trials["mcp_fe"]
+        assert not st.report.ok and not st.accepted
+        text = page.quality.text()
+        assert text.startswith("Please redo this recording:") and "knuckles" in text.lower(), text
+        assert not page.keep.isHidden() and not page.keep.isChecked()
+        assert not page.redo_btn.isHidden() and page.redo_btn.isEnabled() and page.record_btn.isHidden()
+        assert not page.gate_hint.isHidden() and "Keep this recording anyway" in page.gate_hint.text()
+        assert not page.isComplete() and not nxt.isEnabled()
+        save_shot(w, "robust_quality_gate_failed", tmp_path)
+        page.keep.setChecked(True)                   # keep anyway: Next opens
+        qtbot.waitUntil(nxt.isEnabled, timeout=2000)
+        assert st.accepted and page.gate_hint.isHidden()
+        page.keep.setChecked(False)                  # changed one's mind: blocked again
+        qtbot.waitUntil(lambda: not nxt.isEnabled(), timeout=2000)
+        first = st.trial.name
+        c.tracker.set_movement("mcp_fe")             # redo, properly this time
+        take(page, "mcp_fe")
+        assert st.report.ok and st.accepted and st.trial.name != first
+        assert page.keep.isHidden() and page.gate_hint.isHidden()
+        qtbot.waitUntil(nxt.isEnabled, timeout=2000)
+        from devices.session_io import load_session
+        session = load_session(c.session_folder)
+        assert first in {d["name"] for d in session.extra["discarded_takes"]}    # the failed take is kept
+    finally:
+        c.shutdown()
+
+
+# ----------------------------------------------------------------- 5. `handcal` with no arguments
+def _cli_env(tmp_path):
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", HANDCAL_QUIT_AFTER_MS="300",
+               XDG_DATA_HOME=str(tmp_path / "xdg"), HOME=str(tmp_path / "home"), PYTHONPATH=str(ROOT))
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    return env
+
+
+def test_handcal_without_arguments_opens_the_wizard_on_simulated_devices(tmp_path):
+    env = _cli_env(tmp_path)
+    r = subprocess.run([sys.executable, "-m", "calibration.cli"], env=env, cwd=str(tmp_path),
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "handcal: window title:" in r.stdout and "SIMULATED DEVICES" in r.stdout, r.stdout
+    assert "running on SIMULATED devices" in r.stderr
+    # the same entry point, checking what start-up imported
+    probe = ("import runpy, sys, json\n"
+             "sys.argv = ['handcal']\n"
+             "try:\n"
+             "    runpy.run_module('calibration.cli', run_name='__main__', alter_sys=True)\n"
+             "    code = 0\n"
+             "except SystemExit as e:\n"
+             "    code = e.code\n"
+             "mods = [m for m in ('scipy.signal', 'scipy.interpolate', 'scipy.optimize', 'trimesh', 'ezc3d',\n"
+             "                    'pyqtgraph.opengl', 'PySide6.QtWidgets') if m in sys.modules]\n"
+             "print('PROBE ' + json.dumps({'exit': code, 'modules': mods}))\n")
+    r = subprocess.run([sys.executable, "-c", probe], env=env, cwd=str(tmp_path), capture_output=True, text=True,
+                       timeout=60)
+    line = next(x for x in r.stdout.splitlines() if x.startswith("PROBE "))
+    probe_out = json.loads(line[len("PROBE "):])
+    assert probe_out["exit"] == 0, r.stderr[-2000:]
+    assert "PySide6.QtWidgets" in probe_out["modules"]            # it did open the wizard
+    assert "scipy.signal" not in probe_out["modules"], probe_out
