@@ -12,11 +12,11 @@ import datetime as _dt
 import json
 import math
 import os
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from devices.atomic import atomic_write_text
 from devices.errors import InputError
 
 FORMAT = "handcal-calibration"
@@ -125,19 +125,7 @@ def save_calibration(path, data: Mapping) -> Path:
     validate_calibration(data, str(path))
     text = json.dumps(data, indent=1, allow_nan=False)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write_text(path, text + "\n")
     return path
 
 

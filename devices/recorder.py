@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from devices.atomic import atomic_write_text, fsync_dir
+
 from devices.errors import InputError
 from devices.records import TRIAL_KINDS, Trial, check_subject_id
 from devices.replay import TimingMonitor, _order_mask, check_stream_timing
@@ -57,32 +59,7 @@ class RecordingError(RuntimeError):
 
 # ------------------------------------------------------------------ journal I/O
 def _write_json_atomic(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    _fsync_dir(path.parent)
-
-
-def _fsync_dir(path: Path) -> None:
-    if os.name != "posix":
-        return
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    atomic_write_text(path, json.dumps(obj, indent=1))
 
 
 def read_journal_rows(path: Path, n_columns: int) -> tuple[np.ndarray, int]:
@@ -252,20 +229,6 @@ def _free_name(folder: Path, session, base: str, recovered: bool) -> str:
     raise RecordingError(f"{folder}: no free trial name for {base!r}")
 
 
-def _atomic_write(path: Path, writer, data) -> None:
-    """writer(tmp_path, data) then os.replace: a partial file never appears under `path`."""
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")     # same extension(s) for the writer
-    try:
-        writer(tmp, data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
-
-
 def _finalise(folder: Path, header: dict, marker_rows, glove_rows, journal: Path, recovered: bool,
               extra_info: dict | None = None) -> Trial:
     """Write the trial's files and add it to session.json; remove the journal last."""
@@ -283,11 +246,11 @@ def _finalise(folder: Path, header: dict, marker_rows, glove_rows, journal: Path
         mfile = gfile = None
         if markers is not None:
             mfile = f"{name}.c3d"
-            _atomic_write(folder / mfile, write_c3d, markers)
+            write_c3d(folder / mfile, markers)        # atomic itself
             written.append(folder / mfile)
         if glove is not None:
             gfile = f"{name}.glove.csv"
-            _atomic_write(folder / gfile, write_glove_csv, glove)
+            write_glove_csv(folder / gfile, glove)    # atomic itself
             written.append(folder / gfile)
         trial = Trial(name=name, kind=header["kind"], markers=mfile, glove=gfile,
                       validation=bool(header.get("validation", False)))
@@ -315,7 +278,7 @@ def _finalise(folder: Path, header: dict, marker_rows, glove_rows, journal: Path
                                  f"the recording is kept in {journal} (free space, then run recover)") from exc
         raise
     shutil.rmtree(journal, ignore_errors=True)
-    _fsync_dir(journal.parent)
+    fsync_dir(journal.parent)
     return trial
 
 
@@ -432,7 +395,7 @@ class TrialRecorder:
             with _active_lock:
                 _active_journals.discard(str(self.journal.resolve()))
             raise RecordingError(f"{self.journal}: cannot start the recording journal: {exc}") from exc
-        _fsync_dir(self.journal)
+        fsync_dir(self.journal)
         self._t_start_wall = time.monotonic()
         self._stop_flush.clear()
         self._flusher = threading.Thread(target=self._flush_loop, name=f"journal-{self.trial_name}", daemon=True)
