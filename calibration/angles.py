@@ -3,8 +3,9 @@
     trial_angles(session, method="reference" | "ik", trials=None, personalised=None, progress=None,
                  cancel=None) -> {trial name: AngleTable}
 
-Left hands are mirrored into right hands first; gaps are filled (devices.gapfill) and each column's
-filled_fraction says how much of it rests on filled samples. A digit without its markers gets NaN columns.
+Left hands are mirrored into right hands first. For IK gaps are filled (devices.gapfill); the reference
+method bridges them itself from the markers still seen (joint_centres.digit_tracks). Each column's
+filled_fraction says how much of it rests on filled or bridged samples. A digit without its markers gets NaN columns.
 """
 from __future__ import annotations
 
@@ -13,10 +14,14 @@ from devices.errors import InputError
 METHODS = ("reference", "ik")
 
 
-def _prepare(markers, side):
+def _prepare(markers, side, fill: bool = True):
+    """Mirrored for a left hand; gaps filled (devices.gapfill) when `fill` (the IK needs every marker; the
+    reference method bridges gaps itself, from the markers it still sees, see joint_centres.digit_tracks)."""
+    m = markers.mirrored() if side == "left" else markers
+    if not fill:
+        return m
     from devices.gapfill import fill_gaps
 
-    m = markers.mirrored() if side == "left" else markers
     return fill_gaps(m)
 
 
@@ -47,7 +52,9 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         say(0.0, "personalising the hand model")
         personalised = personalise(session, cancel=cancel)
     side = session.subject.side
-    static = _prepare(load_trial_markers(session, statics[0]), side)
+    fill = method != "reference"
+    static = _prepare(load_trial_markers(session, statics[0]), side, fill)
+    prepared = {statics[0].name: static}
     if method == "reference":
         from calibration.reference import reference_trial, static_reference
 
@@ -67,6 +74,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         say(0.2 + 0.8 * i / max(len(chosen), 1), f"{method} angles: {tr.name}")
         if not tr.markers:
             continue
-        out[tr.name] = run(_prepare(load_trial_markers(session, tr), side))
+        m = prepared.pop(tr.name, None)
+        out[tr.name] = run(m if m is not None else _prepare(load_trial_markers(session, tr), side, fill))
     say(1.0, "done")
     return out

@@ -1,7 +1,9 @@
 """Centre-of-rotation estimators (the paper's section 2.3, Fig. 3), fit/predict, in the hand frame (mm, rad).
 
 - `PlanarJointFit`: PIP+DIP of a finger / MCP+IP of the thumb, planar, (L_mid, L_dist, D_1, D_2) bounded (Eq. 2).
-- `InvariantPointFit`: finger MCP, a point fixed in the dorsum and in the extended finger (Eq. 3, SCoRE-like).
+  `solve_angles` gives any frame's chain angles (vectorised Gauss-Newton, analytic Jacobian, optional prior).
+- `InvariantPointFit`: finger MCP, a point fixed in the dorsum and in the extended finger (Eq. 3, SCoRE-like);
+  `refine_along` places it on its flexion axis from an ab-ad movement.
 - `SphereFit`: thumb CMC, Chang & Pollard constrained least squares (Eq. 4), Gamage-Lasenby as fallback.
 Every fit is weighted by inverse relative frequencies of its movement angle, so pauses do not bias it,
 and reports a `FitQuality`. See docs/reference-method.md.
@@ -40,6 +42,20 @@ def inverse_frequency_weights(angle, bin_deg: float = BIN_DEG) -> np.ndarray:
     wk = 1.0 / counts[inv.ravel()]
     w[ok] = wk / wk.mean()
     return w
+
+
+def balanced_subset(w, m: int):
+    """(idx (k,), counts (k,)): at most m frames drawn in proportion to the weights w (N,) by systematic
+    sampling (deterministic), each with the number of times it was drawn. With inverse-frequency weights the
+    subset is balanced over postures; with N <= m every frame with a positive weight, counts = w."""
+    w = np.asarray(w, float)
+    pos = np.flatnonzero(w > 0)
+    if pos.size <= m:
+        return pos, w[pos] / w[pos].mean() if pos.size else w[pos]
+    c = np.cumsum(w[pos])
+    at = (np.arange(m) + 0.5) / m * c[-1]
+    idx, counts = np.unique(np.minimum(np.searchsorted(c, at), pos.size - 1), return_counts=True)
+    return pos[idx], counts.astype(float)
 
 
 def _wmean(x, w, axis=0):
@@ -96,11 +112,9 @@ def _arr(v):
 
 
 # ----------------------------------------------------------------------------- sphere fit (CMC)
-def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: float = 0.05) -> np.ndarray:
-    """Closed-form sphere centre (3,) of P markers: points (N, P, 3), NaN dropped per marker, weights (N,).
-    prior (3,): decides what the motion leaves undetermined: when the weakest direction of A has less
-    than `weak_ratio` of the strongest (a hinge), the centre's component along it is the prior's; otherwise
-    a small Tikhonov pull (reg x trace) toward it."""
+def gl_normal(points, w=None):
+    """The Gamage-Lasenby normal equations A c = b (A (3,3), b (3,)) of points (N, P, 3), NaN dropped per
+    marker, weights (N,): each marker keeps its own radius."""
     pts = np.asarray(points, float)
     n = pts.shape[0]
     w = np.ones(n) if w is None else np.asarray(w, float)
@@ -116,6 +130,15 @@ def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: fl
         s2 = (vv ** 2).sum(axis=1)
         a += 2 * (_wmean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
         b += _wmean(s2[:, None] * vv, ww) - _wmean(s2, ww) * vbar
+    return a, b
+
+
+def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: float = 0.05) -> np.ndarray:
+    """Closed-form sphere centre (3,) of P markers: points (N, P, 3), NaN dropped per marker, weights (N,).
+    prior (3,): decides what the motion leaves undetermined: when the weakest direction of A has less
+    than `weak_ratio` of the strongest (a hinge), the centre's component along it is the prior's; otherwise
+    a small Tikhonov pull (reg x trace) toward it."""
+    a, b = gl_normal(points, w)
     if prior is not None:
         prior = np.asarray(prior, float)
         ev, vec = np.linalg.eigh(a)
@@ -350,7 +373,10 @@ class InvariantPointFit:
             self.centre_ = gamage_lasenby(pts, w, prior, self.reg)
             self.centre_finger_ = np.full(3, np.nan)
             dist = np.linalg.norm(pts - self.centre_, axis=2)
-            dev = dist - _wmean(dist, w)[None]
+            seen = np.isfinite(dist)
+            mean = np.array([_wmean(dist[seen[:, p], p], w[seen[:, p]]) if seen[:, p].any() else np.nan
+                             for p in range(dist.shape[1])])
+            dev = np.where(seen, dist - mean[None], 0.0)
             rms = float(np.sqrt((w[:, None] * dev ** 2).sum() / (3 * w.sum())))
             boots = [gamage_lasenby(pts[k], w[k], prior, self.reg)
                      for k in (rng.integers(0, n, n) for _ in range(self.n_boot))]
@@ -358,6 +384,29 @@ class InvariantPointFit:
         rom = float(np.rad2deg(np.ptp(elev)))
         self.quality_ = judge(rms, spread, rom, n, self.min_rom_deg, self.min_frames)
         return self
+
+    def refine_along(self, pip, dip, tip, axis, min_rom_deg: float = 10.0) -> bool:
+        """Move the fitted centre along `axis` (3,) (the flexion axis, which flexion leaves unobserved) to
+        where the markers of a second movement, turning about another axis (ab-ad of the extended finger),
+        keep constant distances from it (Gamage-Lasenby restricted to that line, each marker its own radius).
+        Kept only when that movement spans at least `min_rom_deg` (azimuth, 2nd-98th percentile). Returns True
+        if moved."""
+        r, _ = finger_frames(pip, dip, tip)
+        good = np.isfinite(r).all(axis=(1, 2))
+        if good.sum() < self.min_frames or not np.isfinite(self.centre_).all():
+            return False
+        azim = np.arctan2(r[good, 1, 0], r[good, 0, 0])
+        if np.rad2deg(np.subtract(*np.percentile(azim, [98, 2]))) < min_rom_deg:
+            return False
+        w = inverse_frequency_weights(azim) if self.weighted else np.ones(azim.size)
+        a, b = gl_normal(np.stack([pip, dip, tip], axis=1)[good], w)
+        e = _unit(np.asarray(axis, float))
+        den = e @ a @ e
+        if not den > 0:
+            return False
+        self.centre_ = self.centre_ + e * (e @ (b - a @ self.centre_)) / den
+        self.refined_ = True
+        return True
 
     def predict(self, n_frames: int) -> np.ndarray:
         return np.broadcast_to(self.centre_, (n_frames, 3)).copy()
@@ -377,6 +426,9 @@ class InvariantPointFit:
 
 
 # ----------------------------------------------------------------------------- planar (PIP/DIP, thumb MCP/IP)
+N_PARAMS = 12
+
+
 def _u(phi):
     return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
 
@@ -386,23 +438,71 @@ def _n(phi):
     return np.stack([np.sin(phi), -np.cos(phi)], axis=-1)
 
 
+def _cols(g):
+    """The 12 chain parameters as (1,) or (N,) arrays (g (12,) or (N, 12))."""
+    g = np.asarray(g, float)
+    g = g[None] if g.ndim == 1 else g
+    return tuple(g[:, k] for k in range(N_PARAMS))
+
+
 def chain_points(g, phi):
-    """Planar digit chain. g (12,) = L1, L2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2; phi (N,3) = absolute angle of
-    the proximal segment, joint-1 and joint-2 flexion (rad). Returns (j1, j2, m1, m2, m3) each (N,2) mm,
-    relative to the base centre. A marker over a joint sits at (a, h) from the joint centre in the proximal
-    segment's frame turned by b x the joint angle (b = 0 rides on the proximal, 1 on the distal segment)
-    and slides s mm per rad of the joint angle along the bone (skin pulled over a bending joint)."""
-    l1, l2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2 = g
+    """Planar digit chain. g (12,) or (N,12) = L1, L2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2; phi (N,3) =
+    absolute angle of the proximal segment, joint-1 and joint-2 flexion (rad). Returns (j1, j2, m1, m2, m3)
+    each (N,2) mm, relative to the base centre. A marker over a joint sits at (a, h) from the joint centre in
+    the proximal segment's frame turned by b x the joint angle (b = 0 rides on the proximal, 1 on the distal
+    segment) and slides s mm per rad of the joint angle along the bone (skin pulled over a bending joint)."""
+    m, _, _, j1, j2 = chain_jacobian(g, phi, params=False)
+    return j1, j2, m[:, 0], m[:, 1], m[:, 2]
+
+
+def chain_jacobian(g, phi, params: bool = True):
+    """Markers m (N,3,2) of the chain, their derivatives d m / d phi (N,6,3) and (params=True) d m / d g
+    (N,6,12) (rows m1x, m1y, m2x, m2y, m3x, m3y), and the joint centres j1, j2 (N,2). Analytic."""
+    l1, l2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2 = _cols(g)
+    phi = np.asarray(phi, float)
     p0, t1, t2 = phi[:, 0], phi[:, 1], phi[:, 2]
-    j1 = l1 * _u(p0)
-    j2 = j1 + l2 * _u(p0 + t1)
-    r1 = p0 + b1 * t1
-    m1 = j1 + (a1 + s1 * t1)[..., None] * _u(r1) + h1 * _n(r1)
-    r2 = p0 + t1 + b2 * t2
-    m2 = j2 + (a2 + s2 * t2)[..., None] * _u(r2) + h2 * _n(r2)
-    r3 = p0 + t1 + t2
-    m3 = j2 + a3 * _u(r3) + h3 * _n(r3)
-    return j1, j2, m1, m2, m3
+    q1 = p0 + t1
+    c0, s0, cq, sq = np.cos(p0), np.sin(p0), np.cos(q1), np.sin(q1)
+    j1x, j1y = l1 * c0, l1 * s0
+    j2x, j2y = j1x + l2 * cq, j1y + l2 * sq
+    n = p0.shape[0]
+    m = np.empty((n, 3, 2))
+    jp = np.zeros((n, 6, 3))
+    jg = np.zeros((n, 6, N_PARAMS)) if params else None
+    d1p = (-l1 * s0, l1 * c0)                      # d j1 / d p0
+    d2p = (d1p[0] - l2 * sq, d1p[1] + l2 * cq)     # d j2 / d p0
+    d2t = (-l2 * sq, l2 * cq)                      # d j2 / d t1
+    zero = np.zeros(n)
+    specs = ((0, p0 + b1 * t1, a1 + s1 * t1, h1, (j1x, j1y), d1p, (zero, zero)),
+             (1, q1 + b2 * t2, a2 + s2 * t2, h2, (j2x, j2y), d2p, d2t),
+             (2, q1 + t2, a3, h3, (j2x, j2y), d2p, d2t))
+    for k, r, along, h, (jx, jy), djp, djt in specs:
+        cr, sr = np.cos(r), np.sin(r)
+        m[:, k, 0] = jx + along * cr + h * sr
+        m[:, k, 1] = jy + along * sr - h * cr
+        dx, dy = -along * sr + h * cr, along * cr + h * sr      # d m / d r
+        x, y = 2 * k, 2 * k + 1
+        jp[:, x, 0], jp[:, y, 0] = djp[0] + dx, djp[1] + dy
+        if k == 0:
+            jp[:, x, 1], jp[:, y, 1] = b1 * dx + s1 * cr, b1 * dy + s1 * sr
+        elif k == 1:
+            jp[:, x, 1], jp[:, y, 1] = djt[0] + dx, djt[1] + dy
+            jp[:, x, 2], jp[:, y, 2] = b2 * dx + s2 * cr, b2 * dy + s2 * sr
+        else:
+            jp[:, x, 1], jp[:, y, 1] = djt[0] + dx, djt[1] + dy
+            jp[:, x, 2], jp[:, y, 2] = dx, dy
+        if params:
+            jg[:, x, 0], jg[:, y, 0] = c0, s0                   # L1 moves every marker
+            if k > 0:
+                jg[:, x, 1], jg[:, y, 1] = cq, sq               # L2 moves the distal two
+            ia, ih, ib, is_ = ((2, 3, 4, 10), (5, 6, 7, 11), (8, 9, None, None))[k]
+            jg[:, x, ia], jg[:, y, ia] = cr, sr
+            jg[:, x, ih], jg[:, y, ih] = sr, -cr
+            if ib is not None:
+                t = t1 if k == 0 else t2
+                jg[:, x, ib], jg[:, y, ib] = t * dx, t * dy
+                jg[:, x, is_], jg[:, y, is_] = t * cr, t * sr
+    return m, jp, jg, np.stack([j1x, j1y], 1), np.stack([j2x, j2y], 1)
 
 
 def _initial_phi(x):
@@ -415,37 +515,149 @@ def _initial_phi(x):
     return np.stack([p0, wrap(p1 - p0), wrap(p2 - p1)], axis=1)
 
 
-def solve_angles(g, x, vis=None, phi0=None, iters: int = 12):
-    """Per frame (vectorised) Gauss-Newton for the chain angles phi (N,3) given params g and markers
-    x (N,3,2) (NaN = missing). Frames with fewer than 2 visible markers give NaN."""
+def _solve3(a, b):
+    """Batched solve of symmetric 3x3 systems a (N,3,3) x = b (N,3) (closed-form inverse)."""
+    a00, a01, a02, a11, a12, a22 = a[:, 0, 0], a[:, 0, 1], a[:, 0, 2], a[:, 1, 1], a[:, 1, 2], a[:, 2, 2]
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([c00 * b0 + c01 * b1 + c02 * b2, c01 * b0 + c11 * b1 + c12 * b2,
+                     c02 * b0 + c12 * b1 + c22 * b2], axis=1) / det[:, None]
+
+
+def model_initial_phi(g, x):
+    """(N,3) starting angles from markers x (N,3,2) corrected for the model's marker offsets (heights and
+    the nail marker's along offset), so that Gauss-Newton starts close; NaN where a marker is missing."""
+    l1, l2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2 = _cols(g)
+    ang = lambda v: np.arctan2(v[:, 1], v[:, 0])
+    wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi
+    p0 = ang(x[:, 0]) + np.arctan2(h1, l1)
+    q1 = ang(x[:, 1] - x[:, 0]) + np.arctan2(h2 - h1, l2)       # the middle phalanx, markers h1 -> h2 above it
+    r3 = ang(x[:, 2] - x[:, 1]) + np.arctan2(h3 - h2, a3)       # the distal phalanx, DIP marker -> nail marker
+    return np.stack([wrap(p0), wrap(q1 - p0), wrap(r3 - q1)], axis=1)
+
+
+def _chain_rows(gc, p0, t1, t2):
+    """The chain's six marker coordinates and their derivatives by (p0, t1, t2) as lists of (N,) arrays
+    (rows m1x, m1y, m2x, m2y, m3x, m3y; a derivative that is identically zero is None). gc: the 12
+    parameters as scalars or (N,) arrays. Same model as `chain_jacobian`, laid out for speed."""
+    l1, l2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2 = gc
+    q1 = p0 + t1
+    j1x, j1y = l1 * np.cos(p0), l1 * np.sin(p0)
+    cq, sq = np.cos(q1), np.sin(q1)
+    d2tx, d2ty = -l2 * sq, l2 * cq
+    j2x, j2y = j1x + l2 * cq, j1y + l2 * sq
+    d2px, d2py = d2tx - j1y, d2ty + j1x
+    rows, jac = [], []
+    for k in range(3):
+        if k == 0:
+            r, along, h = p0 + b1 * t1, a1 + s1 * t1, h1
+        elif k == 1:
+            r, along, h = q1 + b2 * t2, a2 + s2 * t2, h2
+        else:
+            r, along, h = q1 + t2, a3, h3
+        cr, sr = np.cos(r), np.sin(r)
+        jx, jy = (j1x, j1y) if k == 0 else (j2x, j2y)
+        dx, dy = h * cr - along * sr, along * cr + h * sr
+        rows += [jx + along * cr + h * sr, jy + along * sr - h * cr]
+        if k == 0:
+            jac += [(dx - j1y, b1 * dx + s1 * cr, None), (dy + j1x, b1 * dy + s1 * sr, None)]
+        elif k == 1:
+            jac += [(d2px + dx, d2tx + dx, b2 * dx + s2 * cr), (d2py + dy, d2ty + dy, b2 * dy + s2 * sr)]
+        else:
+            jac += [(d2px + dx, d2tx + dx, dx), (d2py + dy, d2ty + dy, dy)]
+    return rows, jac
+
+
+def solve_angles(g, x, vis=None, phi0=None, iters: int = 12, prior=None, prior_w=None, tol: float = 5e-5):
+    """Per frame (vectorised) Gauss-Newton for the chain angles phi (N,3) given params g ((12,) or (N,12))
+    and markers x (N,3,2) (NaN = missing). prior (N,3) rad with weights prior_w (N,) mm/rad: a soft pull
+    toward expected angles (from neighbouring frames) that decides what a frame's markers leave open.
+    Frames with fewer than 2 visible markers (and no prior) give NaN."""
     x = np.asarray(x, float)
     vis = np.isfinite(x).all(-1) if vis is None else vis
-    ok = vis.sum(1) >= 2
-    xf = np.where(vis[..., None], x, 0.0)
-    phi = _initial_phi(np.where(vis[..., None], x, np.nan)) if phi0 is None else np.array(phi0, float)
-    bad0 = ~np.isfinite(phi)
-    phi[bad0] = 0.0
-    wv = vis[..., None].astype(float)
-
-    def res(ph):
-        _, _, m1, m2, m3 = chain_points(g, ph)
-        return ((np.stack([m1, m2, m3], 1) - xf) * wv).reshape(-1, 6)
-
-    eps = 1e-6
+    n = x.shape[0]
+    pw = np.zeros(n) if prior is None or prior_w is None else np.where(np.isfinite(prior).all(1), prior_w, 0.0)
+    ok = (vis.sum(1) >= 2) | ((vis.sum(1) >= 1) & (pw > 0))
+    if phi0 is not None:
+        phi = np.array(phi0, float)
+    else:
+        phi = model_initial_phi(g, np.where(vis[..., None], x, np.nan))
+        if prior is not None:
+            phi = np.where(np.isfinite(prior), prior, phi)
+    phi = np.where(np.isfinite(phi), phi, 0.0)
+    idx = np.flatnonzero(ok)
+    per_row = np.ndim(g) == 2
+    gg = np.asarray(g, float)
+    allvis = bool(vis[idx].all())
+    # component-major working set; it shrinks as frames converge (compacted when a third of it has)
+    def take(sel):
+        xs = [np.ascontiguousarray(np.nan_to_num(x[sel, k // 2, k % 2])) for k in range(6)]
+        ws = None if allvis else [vis[sel, k // 2].astype(float) for k in range(6)]
+        gc = tuple(np.ascontiguousarray(gg[sel, c]) for c in range(N_PARAMS)) if per_row else tuple(gg)
+        pr = None if prior is None else [np.nan_to_num(prior[sel, c]) for c in range(3)]
+        return xs, ws, gc, pr, pw[sel] ** 2
+    xs, ws, gc, pr, p2 = take(idx)
+    ph = [np.ascontiguousarray(phi[idx, c]) for c in range(3)]
     for _ in range(iters):
-        r = res(phi)
-        jac = np.empty((phi.shape[0], 6, 3))
-        for k in range(3):
-            d = np.zeros(3)
-            d[k] = eps
-            jac[:, :, k] = (res(phi + d) - r) / eps
-        jtj = np.einsum("nri,nrj->nij", jac, jac) + 1e-9 * np.eye(3)
-        jtr = np.einsum("nri,nr->ni", jac, r)
-        step = np.linalg.solve(jtj, jtr[..., None])[..., 0]
-        step = np.clip(step, -0.5, 0.5)
-        phi = phi - step
-        if np.abs(step).max() < 1e-9:
+        if idx.size == 0:
             break
+        rows, jac = _chain_rows(gc, ph[0], ph[1], ph[2])
+        a = np.zeros((6, idx.size))          # a00, a11, a22, a01, a02, a12
+        b = np.zeros((3, idx.size))
+        for k in range(6):
+            res = rows[k] - xs[k]
+            j0, j1, j2 = jac[k]
+            if ws is not None:
+                w = ws[k]
+                res = res * w
+                j0, j1 = j0 * w, j1 * w
+                j2 = None if j2 is None else j2 * w
+            a[0] += j0 * j0
+            a[1] += j1 * j1
+            a[3] += j0 * j1
+            b[0] += j0 * res
+            b[1] += j1 * res
+            if j2 is not None:
+                a[2] += j2 * j2
+                a[4] += j0 * j2
+                a[5] += j1 * j2
+                b[2] += j2 * res
+        a[:3] += p2 + 1e-9
+        if pr is not None:
+            for c in range(3):
+                b[c] += p2 * (ph[c] - pr[c])
+        c00 = a[1] * a[2] - a[5] * a[5]
+        c01 = a[4] * a[5] - a[3] * a[2]
+        c02 = a[3] * a[5] - a[4] * a[1]
+        c11 = a[0] * a[2] - a[4] * a[4]
+        c12 = a[3] * a[4] - a[0] * a[5]
+        c22 = a[0] * a[1] - a[3] * a[3]
+        det = a[0] * c00 + a[3] * c01 + a[4] * c02
+        det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+        st = [np.clip((c00 * b[0] + c01 * b[1] + c02 * b[2]) / det, -0.5, 0.5),
+              np.clip((c01 * b[0] + c11 * b[1] + c12 * b[2]) / det, -0.5, 0.5),
+              np.clip((c02 * b[0] + c12 * b[1] + c22 * b[2]) / det, -0.5, 0.5)]
+        ph = [ph[c] - st[c] for c in range(3)]
+        live = np.maximum(np.maximum(np.abs(st[0]), np.abs(st[1])), np.abs(st[2])) > tol
+        if live.mean() < 0.67:
+            for c in range(3):
+                phi[idx, c] = ph[c]
+            idx = idx[live]
+            ph = [v[live] for v in ph]
+            xs = [v[live] for v in xs]
+            ws = None if ws is None else [v[live] for v in ws]
+            gc = tuple(v[live] for v in gc) if per_row else gc
+            pr = None if pr is None else [v[live] for v in pr]
+            p2 = p2[live]
+    for c in range(3):
+        phi[idx, c] = ph[c]
     phi[~ok] = np.nan
     return phi
 
@@ -461,15 +673,18 @@ class PlanarJointFit:
     (L_prox, L_mid, a1, D_1, b1, a2, D_2, b2, a3, h3) and the per-frame angles are fitted together,
     weighted least squares of the marker positions, weights = inverse relative frequency of the joint-1 +
     joint-2 angle (so pauses do not bias it), bounded: depths 2-20 mm, lengths 50-150 % of anthropometric,
-    b in [0, 1]. Learned: params_ (12,), axis_ (3,) flexion axis, ref_ (3,) in-plane reference direction,
-    lengths_ dict, quality_.
+    b in [0, 1]. The bundle runs on at most `max_frames` frames drawn in proportion to those weights
+    (`balanced_subset`, so its cost does not grow with the trial), by Levenberg-Marquardt with analytic
+    Jacobians and the frames' angle blocks eliminated (Schur complement); every frame's angles are then
+    solved with the final parameters. Learned: params_ (12,), axis_ (3,) flexion axis, ref_ (3,) in-plane
+    reference direction, lengths_ dict, quality_.
     """
 
     PARAMS = ("L_prox", "L_mid", "a_1", "D_1", "b_1", "a_2", "D_2", "b_2", "a_3", "h_3", "s_1", "s_2")
 
     def __init__(self, l_init=(45.0, 26.0, 22.0), d_init=(9.0, 7.0, 6.0), weighted: bool = True,
                  depth_bounds=(2.0, 20.0), length_bounds=(0.5, 1.5), min_rom_deg: float = 30.0,
-                 min_frames: int = 30, max_frames: int = 250, n_boot: int = 1, seed: int = 0,
+                 min_frames: int = 30, max_frames: int = 150, n_boot: int = 1, seed: int = 0,
                  roll: float | None = 0.5, along: float | None = 0.0):
         self.roll, self.along = roll, along
         self.l_init, self.d_init, self.weighted = tuple(map(float, l_init)), tuple(map(float, d_init)), weighted
@@ -521,43 +736,95 @@ class PlanarJointFit:
                 hi[list(idx)] = fixed + 1e-4
         return lo, hi
 
-    def _fit_bundle(self, x, w, g0, phi0, xs=None, static_weight=0.2):
-        """Bundle fit of the 12 parameters and the frames' angles. xs (3,2): the static markers, whose chain
-        is straight (joint angles 0), which fixes where on each segment a marker sits (the angle gauge)."""
-        from scipy.optimize import least_squares
-        from scipy.sparse import lil_matrix
-
+    def _fit_bundle(self, x, w, g0, phi0, xs=None, static_weight=0.2, max_iter: int = 60):
+        """Bundle fit of the 12 parameters and the frames' angles (Levenberg-Marquardt, analytic Jacobians,
+        the frames' 3x3 blocks eliminated by the Schur complement; bounds by projection). xs (3,2): the static
+        markers, whose chain is straight (joint angles 0), which fixes where on each segment a marker sits
+        (the angle gauge). Returns g (12,), phi (N,3), residuals (N,3,2)."""
         n = x.shape[0]
         vis = np.isfinite(x).all(-1)
-        xf = np.where(vis[..., None], x, 0.0)
-        sw = np.sqrt(w / w.mean())[:, None] * vis.astype(float)
+        xf = np.where(vis[..., None], x, 0.0).reshape(n, 6)
+        sw = np.repeat(np.sqrt(w / w.mean())[:, None] * vis, 2, axis=1)          # (n, 6)
         has_s = xs is not None and np.isfinite(xs).all()
         ss = np.sqrt(static_weight * n) if has_s else 0.0
-        xs = np.nan_to_num(np.zeros((3, 2)) if xs is None else xs)
+        xs = np.nan_to_num(np.zeros((3, 2)) if xs is None else np.asarray(xs, float)).reshape(6)
         lo, hi = self._bounds()
-        g0 = np.clip(g0, lo + 1e-6, hi - 1e-6)
-        ps0 = float(np.arctan2(xs[0, 1], xs[0, 0])) if has_s else 0.0
+        free = np.flatnonzero(hi - lo > 1e-3)
+        g = np.clip(np.asarray(g0, float), lo, hi)
+        ps = float(np.arctan2(xs[1], xs[0])) if has_s else 0.0
+        phi = np.array(phi0, float)
+        phi[~np.isfinite(phi)] = 0.0
 
-        def fun(z):
-            g, ps, phi = z[:12], z[12], z[13:].reshape(n, 3)
-            _, _, m1, m2, m3 = chain_points(g, phi)
-            r = (np.stack([m1, m2, m3], 1) - xf) * sw[..., None]
-            _, _, s1, s2, s3 = chain_points(g, np.array([[ps, 0.0, 0.0]]))
-            rs = (np.concatenate([s1, s2, s3]) - xs) * ss
-            return np.concatenate([r.ravel(), rs.ravel()])
+        def evaluate(g, ps, phi, jac):
+            m, jp, jg, _, _ = chain_jacobian(g, phi, params=jac)
+            r = (m.reshape(n, 6) - xf) * sw
+            cost = float((r ** 2).sum())
+            ms, jps, jgs, _, _ = chain_jacobian(g, np.array([[ps, 0.0, 0.0]]), params=jac)
+            rs = (ms.reshape(6) - xs) * ss
+            cost += float((rs ** 2).sum())
+            if not jac:
+                return cost, None
+            return cost, (r, jp * sw[..., None], jg[:, :, free] * sw[..., None], rs,
+                          jps[0, :, 0] * ss, jgs[0][:, free] * ss)
 
-        sp = lil_matrix((n * 6 + 6, 13 + 3 * n), dtype=int)
-        sp[:, :12] = 1
-        sp[n * 6:, 12] = 1
-        rows = np.arange(n * 6).reshape(n, 6)
-        for k in range(3):
-            sp[rows.ravel(), (13 + 3 * np.arange(n)[:, None] + k + np.zeros((1, 6), int)).ravel()] = 1
-        z0 = np.concatenate([g0, [ps0], phi0.ravel()])
-        big = np.full(3 * n + 1, np.inf)
-        res = least_squares(fun, z0, jac_sparsity=sp, bounds=(np.concatenate([lo, -big]), np.concatenate([hi, big])),
-                            method="trf", x_scale="jac", max_nfev=200)
-        g, phi = res.x[:12], res.x[13:].reshape(n, 3)
-        return g, phi, res.fun[: n * 6].reshape(n, 3, 2)
+        cost, parts = evaluate(g, ps, phi, True)
+        mu = 1e-3
+        npf = free.size
+        for _ in range(max_iter):
+            r, jp, jg, rs, jps, jgs = parts
+            a = np.einsum("nri,nrj->nij", jp, jp)
+            b = np.einsum("nri,nrj->nij", jp, jg)                    # (n, 3, P)
+            gp = np.einsum("nri,nr->ni", jp, r)
+            # global unknowns: the free parameters and the static pose's proximal angle
+            jgl = np.column_stack([jgs, jps]) if has_s else np.column_stack([jgs, np.zeros(6)])
+            u = np.einsum("nri,nrj->ij", jg, jg)
+            ug = np.zeros((npf + 1, npf + 1))
+            ug[:npf, :npf] = u
+            ug += jgl.T @ jgl
+            gg = np.concatenate([np.einsum("nri,nr->i", jg, r), np.zeros(1)]) + jgl.T @ rs
+            if not has_s:
+                ug[npf, npf] = 1.0
+            # parameters on a bound whose gradient pushes outward stay there this step
+            at_lo = (g[free] <= lo[free] + 1e-9) & (gg[:npf] > 0)
+            at_hi = (g[free] >= hi[free] - 1e-9) & (gg[:npf] < 0)
+            act = np.concatenate([at_lo | at_hi, [False]])
+            improved = False
+            for _ in range(8):
+                ad = a + mu * (np.einsum("nii->ni", a)[..., None] * np.eye(3) + 1e-9 * np.eye(3))
+                ainv = np.linalg.inv(ad)
+                bt = np.concatenate([b, np.zeros((n, 3, 1))], axis=2)      # (n, 3, P+1)
+                aib = np.einsum("nij,njk->nik", ainv, bt)
+                s = ug + mu * np.diag(np.diag(ug)) - np.einsum("nji,njk->ik", bt, aib)
+                rhs = gg - np.einsum("nji,nj->i", bt, np.einsum("nij,nj->ni", ainv, gp))
+                s[act] = 0.0
+                s[:, act] = 0.0
+                s[act, act] = 1.0
+                rhs[act] = 0.0
+                try:
+                    dgl = -np.linalg.solve(s, rhs)
+                except np.linalg.LinAlgError:
+                    mu *= 10.0
+                    continue
+                dphi = -(np.einsum("nij,nj->ni", ainv, gp) + np.einsum("nij,j->ni", aib, dgl))
+                g_new = g.copy()
+                g_new[free] = np.clip(g[free] + dgl[:npf], lo[free], hi[free])
+                ps_new = ps + dgl[npf] if has_s else ps
+                phi_new = phi + np.clip(dphi, -0.5, 0.5)
+                c_new, _ = evaluate(g_new, ps_new, phi_new, False)
+                if c_new < cost:
+                    improved = True
+                    break
+                mu *= 4.0
+            if not improved:
+                break
+            rel = (cost - c_new) / max(cost, 1e-12)
+            g, ps, phi = g_new, ps_new, phi_new
+            cost, parts = evaluate(g, ps, phi, True)
+            mu = max(mu / 3.0, 1e-9)
+            if rel < 1e-10:
+                break
+        m, _, _, _, _ = chain_jacobian(g, phi, params=False)
+        return g, phi, (m - np.where(vis[..., None], x, 0.0)) * vis[..., None]
 
     def fit(self, base, m1, m2, m3, axis=None, axis_hint=None, ref=None, weights=None,
             static=None) -> "PlanarJointFit":
@@ -595,14 +862,15 @@ class PlanarJointFit:
         ang = phi0[:, 1] + phi0[:, 2]
         w = (np.asarray(weights, float)[good] if weights is not None else
              inverse_frequency_weights(ang) if self.weighted else np.ones(n))
-        # a subset of frames spread over the movement keeps the bundle small; weights keep it unbiased
+        # a posture-balanced subset of frames keeps the bundle small (and its cost independent of the trial's
+        # length): frames drawn in proportion to their weights, each then counting as often as it was drawn
         rng = _rng(self.seed)
-        sel = np.sort(rng.choice(n, self.max_frames, replace=False)) if n > self.max_frames else np.arange(n)
+        sel, wsel = balanced_subset(w, self.max_frames)
         xs = None if static is None else self.to_plane(base, np.asarray(static, float)[None], self.axis_, self.ref_)[0]
         if xs is not None and not np.isfinite(xs).all():
             xs = None
         self.static_plane_ = xs
-        g, _, r = self._fit_bundle(x[sel], w[sel], self.params_, phi0[sel], xs)
+        g, phi_sel, r = self._fit_bundle(x[sel], wsel, self.params_, phi0[sel], xs)
         # refine the frame angles of every frame with the final parameters
         phi = solve_angles(g, x, phi0=phi0)
         _, _, p1, p2, p3 = chain_points(g, phi)
@@ -611,8 +879,8 @@ class PlanarJointFit:
         j1, j2, *_ = chain_points(g, phi)
         boots, gboots = [], []
         for _ in range(self.n_boot):
-            k = np.sort(rng.choice(n, min(n, self.max_frames), replace=True))
-            gb, _, _ = self._fit_bundle(x[k], w[k], g, phi0[k], xs)
+            k = rng.choice(sel.size, sel.size, replace=True)
+            gb, _, _ = self._fit_bundle(x[sel[k]], wsel[k], g, phi_sel[k], xs, max_iter=20)
             b1, b2, *_ = chain_points(gb, solve_angles(gb, x, phi0=phi))
             boots.append(((b1 - j1) ** 2).sum(1).mean() + ((b2 - j2) ** 2).sum(1).mean())
             gboots.append(gb)

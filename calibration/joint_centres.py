@@ -3,6 +3,10 @@
 `CentreSet` holds what the calibration trials taught (MCP centres, the planar fits of PIP/DIP and of the
 thumb's MCP/IP, the CMC centre); `digit_tracks(centres, points)` places the joint centres of each digit
 in every frame from its markers (already in the hand frame). Digits without their markers give NaN.
+Occlusion: a frame that lost markers is solved from the markers it still has, pulled toward the angles
+interpolated from the complete frames around it (weight falling with the distance), so the chain cannot
+jump onto its other branch; a frame with one marker or none is estimated only inside a gap of at most
+MAX_GAP_FRAMES. Such frames are flagged `estimated` (they count as filled in the AngleTable).
 """
 from __future__ import annotations
 
@@ -76,16 +80,94 @@ def thumb_axis(base, m1, m2, m3, axis_static, dir_static) -> np.ndarray:
     return _unit(nrm + THUMB_PLANE_PRIOR_MM2 * w_ref)
 
 
+MAX_GAP_FRAMES = 12          # a frame with < 2 markers is estimated only inside a gap this short (0.2 s at 60 Hz)
+PRIOR_SD_RAD = (0.02, 0.01)  # sd of an angle interpolated across a gap: a + b x (frames to the nearest full frame)
+MARKER_SD_MM = 0.5
+
+
+def _gap_info(valid):
+    """For each frame: (dist (N,) frames to the nearest valid frame, interior (N,) bool: valid frames on both
+    sides, gap (N,) length of the invalid run the frame lies in (0 for valid frames))."""
+    n = valid.size
+    idx = np.arange(n)
+    vi = np.flatnonzero(valid)
+    if vi.size == 0:
+        return np.full(n, np.inf), np.zeros(n, bool), np.full(n, n)
+    prev = np.maximum.accumulate(np.where(valid, idx, -1))
+    nxt = np.minimum.accumulate(np.where(valid, idx, n)[::-1])[::-1]
+    has_p, has_n = prev >= 0, nxt < n
+    dist = np.minimum(np.where(has_p, idx - prev, np.inf), np.where(has_n, nxt - idx, np.inf))
+    gap = np.where(valid, 0, np.where(has_p & has_n, nxt - prev - 1, n))
+    return dist, has_p & has_n, gap
+
+
+def _interp(values, valid):
+    """values (N,k) linearly interpolated (and held at the ends) from the valid frames; NaN if none."""
+    out = np.full(values.shape, np.nan)
+    vi = np.flatnonzero(valid)
+    if vi.size == 0:
+        return out
+    t = np.arange(values.shape[0])
+    for c in range(values.shape[1]):
+        out[:, c] = np.interp(t, vi, values[vi, c])
+    return out
+
+
+def _azimuth_terms(base, m, lateral, ref_azimuth=0.0):
+    """Per marker: the azimuth psi (N,3) of the finger plane it implies and its weight (N,3) (|p|^2, 0 if
+    missing), see `finger_axis`."""
+    p = (m - base)[..., :2]
+    r = np.hypot(p[..., 0], p[..., 1])
+    lat = np.zeros(3) if lateral is None else np.nan_to_num(np.asarray(lateral, float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        th = np.arctan2(p[..., 1], p[..., 0])
+        asn = np.arcsin(np.clip(lat / r, -1, 1))
+    fwd = th - asn
+    bwd = th - np.pi + asn
+    psi = np.where(np.cos(fwd - ref_azimuth) >= np.cos(bwd - ref_azimuth), fwd, bwd)
+    w = np.where(np.isfinite(psi), r ** 2, 0.0)
+    return np.nan_to_num(psi), w
+
+
+def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0) -> np.ndarray:
+    """(N,) rad the azimuth psi of the finger's flexion plane (its axis is (-sin psi, cos psi, 0)), from the
+    markers (see `finger_axis`); where markers are missing, pulled toward psi interpolated from the frames
+    that show all three (a gap of <= MAX_GAP_FRAMES without any marker is interpolated); NaN otherwise."""
+    m = np.stack([m1, m2, m3], axis=1)
+    psi, w = _azimuth_terms(base, m, lateral, ref_azimuth)
+    sx, cx = (w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1)
+    full = (w > 0).all(1)
+    ang = np.arctan2(sx, cx)
+    if full.all() or not full.any():
+        ang[w.sum(1) <= 0] = np.nan
+        return ang
+    dist, interior, gap = _gap_info(full)
+    pri = _interp(np.column_stack([np.cos(ang), np.sin(ang)]), full)
+    psd = 0.005 + 0.003 * dist
+    wp = np.where(full, 0.0, (MARKER_SD_MM / psd) ** 2)
+    ang2 = np.arctan2(sx + wp * pri[:, 1], cx + wp * pri[:, 0])
+    none = w.sum(1) <= 0
+    ang2[none & ~(interior & (gap <= MAX_GAP_FRAMES))] = np.nan
+    return np.where(full, ang, ang2)
+
+
+def _vec_interp(v, valid):
+    """(N,3) unit vectors: v where valid, else interpolated from the valid frames and re-normalised."""
+    return np.where(valid[:, None], v, _unit(_interp(v, valid)))
+
+
 @dataclass
 class DigitTrack:
     """centres (N,3,3): base (finger MCP / thumb CMC), joint 1 (PIP / thumb MCP), joint 2 (DIP / IP);
     phi (N,3) rad: in-plane angle of the proximal segment, joint-1 and joint-2 flexion; axis (N,3)
-    flexion axis; distal (N,3) unit direction of the distal phalanx; inputs: the labels used."""
+    flexion axis; distal (N,3) unit direction of the distal phalanx; inputs: the labels used;
+    estimated (N,) bool: frames whose markers were incomplete (angles carried across the gap)."""
     centres: np.ndarray
     phi: np.ndarray
     axis: np.ndarray
     distal: np.ndarray
     inputs: tuple
+    estimated: np.ndarray | None = None
 
 
 @dataclass
@@ -118,42 +200,117 @@ class CentreSet:
                    arr(d.get("thumb_dir_static")), {f: arr(v) for f, v in d.get("lateral_mm", {}).items()})
 
 
-def digit_tracks(centres: CentreSet, points: dict, n_frames: int) -> dict:
-    """{digit: DigitTrack} from `points` {label: (N,3) hand frame}. A digit whose fit or markers are
-    missing gets all-NaN arrays."""
+def _digit_inputs(centres: CentreSet, points: dict, n_frames: int):
+    """{digit: (base, m (N,3,3), axis (N,3), ref (N,3) or (3,), fit)} for the digits that can be tracked."""
     nan3 = np.full((n_frames, 3), np.nan)
-    get = lambda lab: points.get(lab, nan3)
+    get = lambda lab: np.asarray(points.get(lab, nan3), float)
     out = {}
     for f in FINGERS:
-        labs = FINGER_LABELS[f][1:]
-        fit = centres.finger_fits.get(f)
-        base = centres.mcp.get(f)
+        fit, base = centres.finger_fits.get(f), centres.mcp.get(f)
         if fit is None or base is None:
-            out[f] = DigitTrack(np.full((n_frames, 3, 3), np.nan), nan3.copy(), nan3.copy(), nan3.copy(), labs)
             continue
-        m1, m2, m3 = (get(lab) for lab in labs)
-        axis = finger_axis(base, m1, m2, m3, centres.lateral.get(f))
-        ref = np.array([1.0, 0.0, 0.0])
-        j1, j2, phi = fit.predict(base, m1, m2, m3, axis=axis, ref=ref)
-        out[f] = _track(base, j1, j2, phi, axis, ref, labs)
-    labs = THUMB_LABELS[1:]
+        m = np.stack([get(lab) for lab in FINGER_LABELS[f][1:]], axis=1)
+        psi = finger_azimuth(base, m[:, 0], m[:, 1], m[:, 2], centres.lateral.get(f))
+        axis = np.stack([-np.sin(psi), np.cos(psi), np.zeros_like(psi)], axis=1)
+        out[f] = (np.asarray(base, float), m, axis, np.array([1.0, 0.0, 0.0]), fit)
     fit = centres.thumb_fit
-    if fit is None or centres.cmc is None:
-        out["thumb"] = DigitTrack(np.full((n_frames, 3, 3), np.nan), nan3.copy(), nan3.copy(), nan3.copy(), labs)
-    else:
-        m1, m2, m3 = (get(lab) for lab in labs)
-        axis = thumb_axis(centres.cmc, m1, m2, m3, fit.axis_, centres.thumb_dir_static)
-        ref = _unit(m1 - centres.cmc)
-        j1, j2, phi = fit.predict(centres.cmc, m1, m2, m3, axis=axis, ref=ref)
-        out["thumb"] = _track(centres.cmc, j1, j2, phi, axis, ref, labs)
+    if fit is not None and centres.cmc is not None:
+        base = np.asarray(centres.cmc, float)
+        m = np.stack([get(lab) for lab in THUMB_LABELS[1:]], axis=1)
+        full = np.isfinite(m).all(axis=(1, 2))
+        axis = thumb_axis(base, m[:, 0], m[:, 1], m[:, 2], fit.axis_, centres.thumb_dir_static)
+        ref = _unit(m[:, 0] - base)
+        has1 = np.isfinite(ref).all(1)
+        if full.any():
+            axis = _vec_interp(axis, full)
+            ref = _vec_interp(ref, has1)
+        elif centres.thumb_dir_static is not None:
+            # no complete frame: the static hinge axis swung with the thumb
+            d = _unit(m[:, 0] - base)
+            axis = np.einsum("nij,j->ni", _swing(_unit(np.asarray(centres.thumb_dir_static, float)), d),
+                             _unit(np.asarray(fit.axis_, float)))
+        out["thumb"] = (base, m, axis, ref, fit)
     return out
 
 
-def _track(base, j1, j2, phi, axis, ref, labs):
+def digit_tracks(centres: CentreSet, points: dict, n_frames: int) -> dict:
+    """{digit: DigitTrack} from `points` {label: (N,3) hand frame}. A digit whose fit or markers are
+    missing gets all-NaN arrays. All digits are solved together (one vectorised Gauss-Newton); a frame with
+    markers missing is pulled toward the angles interpolated from the nearest complete frames, so a lost
+    marker cannot flip the chain onto its other branch; frames with fewer than two markers are estimated
+    only inside short gaps (MAX_GAP_FRAMES)."""
+    from calibration.cor import N_PARAMS, solve_angles
+
+    nan3 = np.full((n_frames, 3), np.nan)
+    inputs = _digit_inputs(centres, points, n_frames)
+    names = list(inputs)
+    xs, gs, full_l = [], [], []
+    for d in names:
+        base, m, axis, ref, fit = inputs[d]
+        x = PlanarJointFit.to_plane(base, m, axis, ref)
+        xs.append(x)
+        gs.append(np.broadcast_to(fit.params_, (n_frames, N_PARAMS)))
+        full_l.append(np.isfinite(x).all(axis=(1, 2)))
+    out = {}
+    if names:
+        x = np.concatenate(xs)
+        g = np.concatenate(gs)
+        full = np.concatenate(full_l)
+        phi = np.full((x.shape[0], 3), np.nan)
+        fi = np.flatnonzero(full)
+        phi[fi] = solve_angles(g[fi], x[fi])
+        # frames with missing markers: the prior from the complete frames around them
+        prior = np.full_like(phi, np.nan)
+        pw = np.zeros(x.shape[0])
+        allow = np.zeros(x.shape[0], bool)
+        nvis = np.isfinite(x).all(-1).sum(1)
+        for k in range(len(names)):
+            sl = slice(k * n_frames, (k + 1) * n_frames)
+            ok = full[sl] & np.isfinite(phi[sl]).all(1)
+            if not ok.any():
+                allow[sl] = nvis[sl] >= 2
+                continue
+            dist, interior, gap = _gap_info(ok)
+            prior[sl] = _interp(phi[sl], ok)
+            pw[sl] = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist)
+            short = interior & (gap <= MAX_GAP_FRAMES)
+            allow[sl] = (nvis[sl] >= 2) | ((nvis[sl] == 1) & short)
+            # no marker at all: the interpolated angles, inside a short gap only
+            none = (nvis[sl] == 0) & short & np.isfinite(prior[sl]).all(1)
+            phi[sl][none] = prior[sl][none]
+        pi = np.flatnonzero(~full & allow)
+        if pi.size:
+            phi[pi] = solve_angles(g[pi], x[pi], prior=prior[pi], prior_w=pw[pi])
+        for k, d in enumerate(names):
+            sl = slice(k * n_frames, (k + 1) * n_frames)
+            base, m, axis, ref, fit = inputs[d]
+            labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
+            ph = phi[sl]
+            out[d] = _track(base, fit.params_, ph, axis, ref, labs, ~full[sl] & np.isfinite(ph).all(1))
+    for d in tuple(FINGERS) + ("thumb",):
+        if d not in out:
+            labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
+            out[d] = DigitTrack(np.full((n_frames, 3, 3), np.nan), nan3.copy(), nan3.copy(), nan3.copy(), labs,
+                                np.zeros(n_frames, bool))
+    return out
+
+
+def _joints(g, phi):
+    """Joint centres j1, j2 (N,2) of the planar chain (see calibration.cor.chain_points)."""
+    p0, q1 = phi[:, 0], phi[:, 0] + phi[:, 1]
+    j1 = g[0] * np.stack([np.cos(p0), np.sin(p0)], 1)
+    return j1, j1 + g[1] * np.stack([np.cos(q1), np.sin(q1)], 1)
+
+
+def _track(base, g, phi, axis, ref, labs, estimated):
+    j1, j2 = _joints(g, np.nan_to_num(phi))
     e1, e2 = PlanarJointFit.basis(axis, ref)
+    up = lambda j: base + j[:, :1] * e1 + j[:, 1:] * e2
     tot = phi.sum(axis=1)[:, None]
     distal = np.cos(tot) * e1 + np.sin(tot) * e2
-    b = np.broadcast_to(base, j1.shape)
-    cen = np.stack([b, j1, j2], axis=1).copy()
-    cen[~np.isfinite(phi).all(1)] = np.nan
-    return DigitTrack(cen, phi, np.broadcast_to(axis, j1.shape).copy(), distal, labs)
+    cen = np.stack([np.broadcast_to(base, j1.shape[:1] + (3,)), up(j1), up(j2)], axis=1)
+    bad = ~np.isfinite(phi).all(1) | ~np.isfinite(cen).all(axis=(1, 2))
+    cen[bad] = np.nan
+    phi = phi.copy()
+    phi[bad] = np.nan
+    return DigitTrack(cen, phi, np.broadcast_to(axis, j1.shape[:1] + (3,)).copy(), distal, labs, estimated & ~bad)

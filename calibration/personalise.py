@@ -4,8 +4,9 @@ static trial, anthropometry for whatever could not be measured (each quantity sa
     personalise(source, hand_length_mm=None, palm_width_mm=None, side=None) -> PersonalisedModel
 
 `source`: a `Session` (its non-validation trials are loaded) or {kind: MarkerData | [MarkerData, ...]}.
-Kinds used: static (required), mcp_fe (MCP centres), pip_dip_fe (PIP/DIP centres, phalanx lengths),
-thumb_circumduction (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths).
+Kinds used: static (required), mcp_fe (MCP centres), abad (where on its flexion axis each MCP centre lies,
+for fingers that spread at least 10 deg; else the static MCP marker decides), pip_dip_fe (PIP/DIP centres,
+phalanx lengths), thumb_circumduction (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths).
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ THUMB_DEPTHS = (10.0, 8.0, 7.0)        # MCP1, IP1, TIP1
 MCP_MARKER_DEPTH = 11.0
 NAIL_MARGIN_MM = {"finger": 6.0, "thumb": 7.0}   # nail marker to fingertip along the bone (assumed)
 IK_FINGER_LIMITS_DEG = {"mcp": (-20.0, 95.0), "pip": (-15.0, 110.0), "dip": (-15.0, 90.0)}
-FIT_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction")
+FIT_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad")
 
 
 def _concat(items) -> MarkerData | None:
@@ -149,12 +150,18 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
         notes.append("skipped MCP centres: no mcp_fe trial; anthropometric MCP centres used")
     else:
         pts = _hand_points(frame, mcp_trial, all_labels)
+        # the ab-ad trial (extended fingers turning about the dorsal axis) shows where along the flexion axis
+        # the centre lies, which flexion alone leaves to the prior
+        abad_trial = data.get("abad")
+        more = _hand_points(frame, abad_trial, all_labels) if abad_trial is not None else None
         for f in FINGERS:
             mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
             prior = st_hand[mcp_l] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
             if not np.isfinite(prior).all():
                 prior = model.fingers[f].mcp
             fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior)
+            if more is not None and fit.refine_along(more[pip_l], more[dip_l], more[tip_l], (0.0, 1.0, 0.0)):
+                prov[f"{f}.mcp_lateral"] = src("abad")
             quality[f"{f}.mcp"] = fit.quality_
             if np.isfinite(fit.centre_).all() and fit.quality_.n_frames >= 10:
                 centres.mcp[f] = fit.centre_

@@ -1,5 +1,7 @@
 """Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `angles.md`
-definitions, relative to the static trial. Radians inside; the AngleTable is in degrees.
+definitions, relative to the static trial. Radians inside; the AngleTable is in degrees. MCP ab-ad is the
+azimuth of the finger's flexion plane (= that of MCP->PIP, and still defined when the proximal phalanx points
+nearly straight down), MCP f-e its in-plane elevation.
 
     reference_trial(markers, personalised, static_raw=None) -> AngleTable
     raw_angles(tracks, ring_mcp) -> {column: (N,) rad}   (absolute, before the static is subtracted)
@@ -38,13 +40,18 @@ def raw_angles(tracks: dict, ring_mcp, cmc=None, u0=None) -> dict:
         tr = tracks[f]
         u1 = tr.centres[:, 1] - tr.centres[:, 0]
         cols = finger_columns(f)
-        out[cols[0]] = np.arctan2(u1[:, 1], u1[:, 0])
-        out[cols[1]] = np.arctan2(-u1[:, 2], np.hypot(u1[:, 0], u1[:, 1]))
+        out["_estimated_" + f] = tr.estimated
+        # the finger moves in its flexion plane: the azimuth of the proximal phalanx is the plane's (read from
+        # its axis, so it stays defined when the phalanx points nearly straight down), its elevation the
+        # in-plane angle from the palm plane
+        out[cols[0]] = np.where(np.isfinite(u1).all(1), np.arctan2(-tr.axis[:, 0], tr.axis[:, 1]), np.nan)
+        out[cols[1]] = tr.phi[:, 0]
         out[cols[2]] = tr.phi[:, 1]
         out[cols[3]] = tr.phi[:, 2]
     tr = tracks["thumb"]
     u = tr.centres[:, 1] - tr.centres[:, 0]
     out["_thumb_u"] = u
+    out["_estimated_thumb"] = tr.estimated
     if u0 is not None and cmc is not None:
         out["thumb_cmc_fe"], out["thumb_cmc_abad"] = thumb_cmc_angles(u, u0, cmc, ring_mcp)
     else:
@@ -93,14 +100,20 @@ def input_labels(column: str) -> tuple:
     return ()
 
 
-def filled_fractions(markers, columns, valid) -> np.ndarray:
-    """(C,) share of frames whose inputs rest on gap-filled samples (of the frames with a value)."""
+def filled_fractions(markers, columns, valid, estimated=None) -> np.ndarray:
+    """(C,) share of frames whose inputs rest on gap-filled samples (of the frames with a value).
+    estimated {digit: (N,) bool}: frames whose markers were incomplete and whose angles were carried across
+    the gap by the reference method (they count as filled)."""
     out = np.zeros(len(columns))
+    est = estimated or {}
     for i, col in enumerate(columns):
         labs = [lab for lab in input_labels(col) if markers.has(lab)]
         if not labs:
             continue
         fl = np.stack([markers.filled[:, markers.index(lab)] for lab in labs], 1).any(1)
+        for d, e in est.items():
+            if col.startswith(d + "_") or (col in RELATIVE_ABAD and d in col.split("_")[:2]):
+                fl = fl | e
         v = valid[:, i]
         out[i] = float(fl[v].mean()) if v.any() else 0.0
     return out
@@ -124,7 +137,8 @@ def assemble(raw: dict, static: dict, time_s, markers) -> AngleTable:
     for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
         rel[col] = rel[f"{f1}_mcp_abad"] - rel[f"{f2}_mcp_abad"]
     values = np.stack([rel[c] for c in ANGLE_COLUMNS], 1)
-    ff = filled_fractions(markers, ANGLE_COLUMNS, np.isfinite(values))
+    est = {k[len("_estimated_"):]: v for k, v in raw.items() if k.startswith("_estimated_") and v is not None}
+    ff = filled_fractions(markers, ANGLE_COLUMNS, np.isfinite(values), est)
     return AngleTable(np.asarray(time_s, float), ANGLE_COLUMNS, values, ff)
 
 

@@ -166,3 +166,79 @@ def test_planar_fit_respects_bounds_and_handles_gaps():
 def test_fit_quality_serialises():
     q = FitQuality(0.3, 0.2, 60.0, 100, False, "too little motion")
     assert FitQuality.from_dict(q.to_dict()) == q
+
+
+# ---------------------------------------------------------------- planar chain internals (speed work)
+def test_chain_jacobian_matches_finite_differences():
+    from calibration.cor import chain_jacobian
+
+    rng = np.random.default_rng(5)
+    g = np.array([45.0, 26.0, 0.7, 9.0, 0.45, -0.4, 7.0, 0.55, 12.0, 6.0, 1.2, 0.8])
+    phi = rng.normal(0, 0.8, (6, 3))
+    m, jp, jg, _, _ = chain_jacobian(g, phi)
+    eps = 1e-6
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = eps
+        num = (chain_jacobian(g, phi + d)[0] - chain_jacobian(g, phi - d)[0]).reshape(6, 6) / (2 * eps)
+        assert np.abs(num - jp[:, :, k]).max() < 1e-5
+    for k in range(12):
+        d = np.zeros(12)
+        d[k] = eps
+        num = (chain_jacobian(g + d, phi)[0] - chain_jacobian(g - d, phi)[0]).reshape(6, 6) / (2 * eps)
+        assert np.abs(num - jg[:, :, k]).max() < 1e-5
+
+
+def test_solve_angles_prior_keeps_the_branch_of_a_curled_finger():
+    """A curled finger whose PIP marker is lost: two markers leave the chain two solutions; the prior (the
+    angles of the frames around the gap) keeps the right one."""
+    from calibration.cor import chain_points, solve_angles
+
+    g = np.array([45.0, 26.0, 0.0, 9.0, 0.5, 0.0, 7.0, 0.5, 16.0, 6.0, 1.0, 1.0])
+    n = 60
+    truth = np.column_stack([np.deg2rad(np.linspace(70, 88, n)), np.deg2rad(np.linspace(85, 100, n)),
+                             np.deg2rad(np.linspace(25, 35, n))])
+    _, _, m1, m2, m3 = chain_points(g, truth)
+    x = np.stack([m1, m2, m3], 1) + np.random.default_rng(2).normal(0, 0.1, (n, 3, 2))
+    full = solve_angles(g, x)
+    assert np.abs(np.rad2deg(full - truth)).max() < 2.5               # 0.1 mm noise, DIP of a curled finger
+    x[:, 0] = np.nan                                          # the PIP marker is gone
+    prior = truth + np.deg2rad(4.0) * np.sin(np.arange(n) / 7.0)[:, None]   # interpolation, a few deg off
+    got = solve_angles(g, x, prior=prior, prior_w=np.full(n, 10.0))
+    assert np.abs(np.rad2deg(got - truth)).max() < 4.0
+    assert np.nanmax(np.abs(np.rad2deg(solve_angles(g, x) - truth))) > 20.0   # without it: the other branch
+    one = np.full((n, 3, 2), np.nan)
+    one[:, 2] = x[:, 2]
+    assert np.isnan(solve_angles(g, one)).all()              # one marker and no prior: not measurable
+
+
+def test_balanced_subset_caps_frames_and_balances_postures():
+    from calibration.cor import balanced_subset
+
+    ang = np.deg2rad(np.r_[np.linspace(0, 90, 400), np.full(4000, 45.0)])    # a long pause at 45 deg
+    w = inverse_frequency_weights(ang)
+    idx, cnt = balanced_subset(w, 150)
+    assert idx.size <= 150 and cnt.sum() == 150
+    assert np.array_equal(idx, np.unique(idx))
+    paused = np.isin(idx, np.arange(400, 4400))
+    assert cnt[paused].sum() < 10                           # the pause is one posture of 18, not 90 % of it
+    assert np.array_equal(balanced_subset(w, 150)[0], idx)   # deterministic
+    small, c = balanced_subset(np.ones(40), 150)
+    assert small.size == 40 and np.allclose(c, 1.0)
+
+
+def test_refine_along_finds_the_mcp_centre_on_the_hinge_axis():
+    """Flexion alone leaves the centre's lateral position to the prior; an ab-ad movement of the extended
+    finger (about the dorsal axis) shows it."""
+    t = np.linspace(0, 1, 600)
+    mp, md, mt, _, _ = finger(40 * (1 - np.cos(2 * np.pi * 2 * t)), np.full_like(t, 2.0), np.full_like(t, 1.0))
+    prior = MCP + np.array([0.5, 2.0, 1.0])
+    f = InvariantPointFit().fit(mp, md, mt, prior)
+    assert abs(f.centre_[1] - MCP[1] - 2.0) < 0.3            # lateral: the prior's
+    ab = np.deg2rad(8.0 * np.sin(2 * np.pi * 3 * t))
+    ext = finger(np.zeros_like(t), np.full_like(t, 2.0), np.full_like(t, 1.0), seed=1)[:3]
+    turn = lambda a: [MCP + np.einsum("nij,nj->ni", rot([0, 0, 1], a), p - MCP) for p in ext]
+    assert f.refine_along(*turn(ab), axis=(0.0, 1.0, 0.0))
+    assert abs(f.centre_[1] - MCP[1]) < 0.3
+    small = turn(ab / 4)                                     # +-2 deg: too little to tell
+    assert not InvariantPointFit().fit(mp, md, mt, prior).refine_along(*small, axis=(0.0, 1.0, 0.0))

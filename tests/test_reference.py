@@ -139,3 +139,45 @@ def test_left_hand_session(tmp_path):
     for f in FINGERS:
         assert np.sqrt(np.nanmean((tab.column(f"{f}_mcp_fe") - t.column(f"{f}_mcp_fe")) ** 2)) < 3.0
     assert np.sqrt(np.nanmean((tab.column("index_middle_abad") - t.column("index_middle_abad")) ** 2)) < 4.0
+
+
+def test_lost_marker_on_a_curled_finger_is_bridged(sim):
+    """The PIP marker of the curled middle finger hidden for 0.4 s (longer than gap filling bridges): the
+    reference angles stay on the right branch (no 180 deg ab-ad jump), within a few degrees of the truth,
+    and those frames count as filled."""
+    from calibration.reference import reference_trial, static_reference
+    from devices.session_io import load_trial_markers
+
+    session, truth, pm = sim
+    st = load_trial_markers(session, session.trial("static"))
+    m = load_trial_markers(session, session.trial("flexion_v1"))
+    t = AngleTable.read_csv(truth / "flexion_v1.angles.csv")
+    pip = t.column("middle_pip_fe") + t.column("middle_mcp_fe")
+    k = int(np.argmax(pip))                                   # the most curled frame
+    gap = slice(max(k - 12, 1), k + 12)
+    pts = m.points.copy()
+    pts[gap, m.index("PIP3")] = np.nan
+    zero = static_reference(st, pm)
+    tab = reference_trial(m.with_points(pts), pm, zero)
+    seen = reference_trial(m, pm, zero)                      # the same frames with the marker seen
+    for col in ("middle_mcp_abad", "middle_mcp_fe", "middle_pip_fe", "middle_dip_fe"):
+        err = tab.column(col)[gap] - seen.column(col)[gap]
+        assert np.isfinite(err).all() and np.abs(err).max() < 3.0, (col, np.abs(err).max())
+        assert np.abs(tab.column(col)[gap] - t.column(col)[gap]).max() < 10.0, col
+    assert tab.filled_fraction[tab.columns.index("middle_pip_fe")] > 0
+    assert tab.filled_fraction[tab.columns.index("index_pip_fe")] < tab.filled_fraction[tab.columns.index("middle_pip_fe")]
+
+
+def test_mcp_abad_stays_defined_when_the_finger_points_down(sim):
+    """At high MCP flexion the proximal phalanx's projection on the palm is short; ab-ad is read from the
+    finger's flexion plane, so it does not jump there."""
+    session, truth, pm = sim
+    tab = trial_angles(session, "reference", trials=["flexion_v1"], personalised=pm)["flexion_v1"]
+    t = AngleTable.read_csv(truth / "flexion_v1.angles.csv")
+    flexed = t.column("index_mcp_fe") > 60
+    assert flexed.sum() > 20
+    for f in FINGERS:
+        err = tab.column(f"{f}_mcp_abad")[flexed] - t.column(f"{f}_mcp_abad")[flexed]
+        err = err[np.isfinite(err)]
+        # the static trial's skin drift of the markers' lateral offsets leaves a few degrees here (see report)
+        assert np.sqrt(np.mean(err ** 2)) < 6.0 and np.abs(err).max() < 10.0, f
