@@ -107,16 +107,17 @@ def main():
             print(f"  {k:<24} {v:6.2f} deg  (target <= {target})  {'OK' if v <= target else 'MISSED'}")
         if args.compare_occlusion:
             occ = merge([evaluate(s, args.compare_occlusion, Path(tmp)) for s in args.seeds])
-            worst = (None, -np.inf)
+            print(f"\nWith {args.compare_occlusion:.0%} occlusion instead of {args.occlusion:.0%} "
+                  "(target: no angle worse by more than 0.5 deg):")
             for m in ("reference", "ik", "glove"):
+                worst = (None, -np.inf)
                 for k in base[m]:
                     if k in occ[m] and base[m][k].size and occ[m][k].size:
                         dr = stats(occ[m][k])[2] - stats(base[m][k])[2]
                         if dr > worst[1]:
-                            worst = (f"{m}:{k}", dr)
-            print(f"\nWith {args.compare_occlusion:.0%} occlusion: worst RMS change {worst[1]:+.2f} deg ({worst[0]}); "
-                  f"target <= +0.5  {'OK' if worst[1] <= 0.5 else 'MISSED'}")
-
+                            worst = (k, dr)
+                print(f"  {m:<10} worst RMS change {worst[1]:+.2f} deg ({worst[0]})  "
+                      f"{'OK' if worst[1] <= 0.5 else 'MISSED'}")
 
 if __name__ == "__main__":
     main()
