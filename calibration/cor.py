@@ -700,7 +700,7 @@ class PlanarJointFit:
         pts = np.concatenate([m1, m2, m3])
         pts = pts[np.isfinite(pts).all(1)]
         allp = np.vstack([pts, base[None]])
-        _, _, vt = np.linalg.svd(allp - allp.mean(0))
+        _, _, vt = np.linalg.svd(allp - allp.mean(0), full_matrices=False)
         a = vt[2]
         if hint is not None:
             return a if a @ np.asarray(hint, float) >= 0 else -a
