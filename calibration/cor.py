@@ -152,14 +152,26 @@ def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: fl
     return np.linalg.lstsq(a, b, rcond=None)[0]
 
 
+def _generalised_eig(s: np.ndarray, c: np.ndarray):
+    """Eigenpairs of S u = lambda C u. With S invertible (noisy data) via numpy's eig of S^-1 C
+    (mu = 1/lambda; lambda = inf where mu = 0), which keeps scipy.linalg's 0.25 s import off the path."""
+    try:
+        mu, vec = np.linalg.eig(np.linalg.solve(s, c))
+    except np.linalg.LinAlgError:
+        import scipy.linalg
+
+        return scipy.linalg.eig(s, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.where(np.abs(mu) > 1e-12 * max(1.0, np.abs(mu).max()), 1.0 / mu, np.inf)
+    return lam.astype(complex), vec
+
+
 def chang_pollard(points, w=None):
     """Chang & Pollard (2007) constrained least squares: centre (3,), radii (P,) or None if degenerate.
 
     Each marker k: a|x|^2 + b.x + c_k = 0, constraint P|b|^2 - 4 a sum c_k = 1, S u = lambda C u,
     keep real positive lambda with the least cost. Data normalised (mean 0, rms 1) first.
     """
-    import scipy.linalg
-
     pts = np.asarray(points, float)
     n, p_count, _ = pts.shape
     w = np.ones(n) if w is None else np.asarray(w, float)
@@ -186,7 +198,7 @@ def chang_pollard(points, w=None):
     c = np.zeros((4 + m, 4 + m))
     c[1:4, 1:4] = m * np.eye(3)
     c[0, 4:] = c[4:, 0] = -2.0
-    lam, vec = scipy.linalg.eig(s, c)
+    lam, vec = _generalised_eig(s, c)
     best, best_cost = None, np.inf
     for k in range(lam.size):
         lk = lam[k]

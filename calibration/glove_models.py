@@ -453,10 +453,10 @@ class MonotoneSpline(SensorModel):
         if kx.size == 1:
             out = np.where(np.isfinite(r), ky[0], np.nan)
         else:
-            from scipy.interpolate import PchipInterpolator
+            from devices.interp import pchip
 
             inside = np.clip(r, kx[0], kx[-1])
-            out = PchipInterpolator(kx, ky, extrapolate=True)(np.nan_to_num(inside, nan=kx[0]))
+            out = pchip(kx, ky, np.nan_to_num(inside, nan=kx[0]))
             out = np.where(r < kx[0], ky[0] + self.slopes_[0] * (r - kx[0]), out)
             out = np.where(r > kx[-1], ky[-1] + self.slopes_[1] * (r - kx[-1]), out)
             out = np.where(np.isfinite(r), out, np.nan)

@@ -7,7 +7,8 @@ fill_gaps(markers, rigid_groups=(DORSUM_LABELS,), max_gap_s=0.2, min_rigid=3, me
      median over frames where every member is present, after aligning those frames to each other.
      Any gap length: the estimate does not degrade with time.
   2. every other gap (and a cluster member's gap the cluster could not fill) is interpolated
-     (cubic spline through all measured samples of that marker, or linear) if it lasts at most
+     (a cubic Hermite curve between the measured samples either side, its slopes from the
+     trajectory beyond them; or linear) if it lasts at most
      max_gap_s (a gap of k missing frames lasts k / rate_hz s) and has measured samples on both
      sides; longer gaps and gaps at the start or end of the trial stay NaN.
   `filled` is True exactly for the samples filled (plus those already filled on input).
@@ -111,12 +112,43 @@ def _fill_interp(y: np.ndarray, missing: np.ndarray, max_frames: int, method: st
     known = np.flatnonzero(~missing)
     fk = np.flatnonzero(filled)
     if method == "cubic" and known.size >= 4:
-        from scipy.interpolate import CubicSpline
-        y[fk] = CubicSpline(known, y[known], axis=0)(fk)
+        _hermite_fill(y, missing, starts[ok], ends[ok])
     else:
         for c in range(3):
             y[fk, c] = np.interp(fk, known, y[known, c])
     return filled
+
+
+def _end_slope(y: np.ndarray, missing: np.ndarray, i: np.ndarray, step: int) -> np.ndarray:
+    """(g,3) slope per frame at anchors i, from the known samples on the side away from the gap
+    (second-order one-sided difference, first-order when only one neighbour is known, else 0)."""
+    n = y.shape[0]
+    i1, i2 = i - step, i - 2 * step
+    ok1 = (i1 >= 0) & (i1 < n)
+    ok1[ok1] &= ~missing[i1[ok1]]
+    ok2 = ok1 & (i2 >= 0) & (i2 < n)
+    ok2[ok2] &= ~missing[i2[ok2]]
+    j1, j2 = np.clip(i1, 0, n - 1), np.clip(i2, 0, n - 1)
+    second = (3 * y[i] - 4 * y[j1] + y[j2]) / 2
+    first = y[i] - y[j1]
+    slope = np.where(ok2[:, None], second, np.where(ok1[:, None], first, 0.0))
+    return slope * step          # slope along +frames
+
+
+def _hermite_fill(y: np.ndarray, missing: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> None:
+    """Fill the gaps [starts, ends) of y (F,3) in place with cubic Hermite curves between the known
+    samples either side, slopes from the trajectory beyond them: smooth motion stays smooth."""
+    a, b = starts - 1, ends
+    ya, yb = y[a], y[b]
+    da, db = _end_slope(y, missing, a, 1), _end_slope(y, missing, b, -1)
+    lengths = ends - starts
+    gap = np.repeat(np.arange(starts.size), lengths)
+    frames = np.concatenate([np.arange(s, e) for s, e in zip(starts, ends)])
+    h = (b - a)[gap].astype(float)
+    t = ((frames - a[gap]) / h)[:, None]
+    t2, t3 = t * t, t * t * t
+    y[frames] = ((2 * t3 - 3 * t2 + 1) * ya[gap] + (t3 - 2 * t2 + t) * da[gap] * h[:, None]
+                 + (-2 * t3 + 3 * t2) * yb[gap] + (t3 - t2) * db[gap] * h[:, None])
 
 
 def fill_gaps(markers: MarkerData, rigid_groups=(DORSUM_LABELS,), max_gap_s: float = DEFAULT_MAX_GAP_S,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections import OrderedDict
 from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
@@ -235,9 +236,36 @@ def save_session(folder, session: Session) -> Path:
     return path
 
 
+_MARKER_CACHE: "OrderedDict[tuple, MarkerData]" = OrderedDict()
+_MARKER_CACHE_SIZE = 16
+
+
 def read_markers(path, labels_map: Mapping | None = None) -> MarkerData:
-    """Markers of a .c3d / .tsv (Qualisys) / .trc file, spec labels first (see devices.labels)."""
+    """Markers of a .c3d / .tsv (Qualisys) / .trc file, spec labels first (see devices.labels).
+
+    The last few files read are kept (keyed by path, size, modification time and label map), so a
+    pipeline that visits a trial for several steps parses it once; each caller gets its own arrays."""
     path = Path(path)
+    try:
+        st = path.stat()
+        key = (str(path.resolve()), st.st_size, st.st_mtime_ns, tuple(sorted((labels_map or {}).items())))
+    except OSError:
+        key = None
+    if key is not None and key in _MARKER_CACHE:
+        _MARKER_CACHE.move_to_end(key)
+        m = _MARKER_CACHE[key]
+        return MarkerData(m.labels, m.points.copy(), m.rate_hz, m.filled.copy(), m.source)
+    markers = _read_markers(path, labels_map)
+    if key is not None:
+        _MARKER_CACHE[key] = markers
+        while len(_MARKER_CACHE) > _MARKER_CACHE_SIZE:
+            _MARKER_CACHE.popitem(last=False)
+        return MarkerData(markers.labels, markers.points.copy(), markers.rate_hz, markers.filled.copy(),
+                          markers.source)
+    return markers
+
+
+def _read_markers(path: Path, labels_map: Mapping | None) -> MarkerData:
     ext = path.suffix.lower()
     if ext == ".c3d":
         from devices.c3d_io import read_c3d
