@@ -1,13 +1,15 @@
 """Joint angles by inverse kinematics of the personalised model (the paper's section 2.4): the DIP markers
 (and MCP1, IP1, TIP1 for the thumb) in the hand frame, relative to static.
 
-    ik_static(static_markers, personalised) -> {"finger": {f: (4,)}, "thumb": (5,), "noise_mm": {f: mm}} rad
-    ik_trial(markers, personalised, static, finger_method="robust") -> AngleTable
+    ik_static(static_markers, personalised, thumb_method="refined") -> {"finger": {f: (4,)}, "thumb": (5,), "noise_mm": {f: mm}} rad
+    ik_trial(markers, personalised, static, finger_method="robust", thumb_method="refined") -> AngleTable
 
 Fingers, finger_method "robust" (default): `calibration.ik_fingers.estimate_finger` (skin-aware marker
 model, posterior PIP per elbow branch, branch by a two-state MAP over the series, ab-ad precision);
 "closed": hand_model.finger_ik with the rigid marker and the residual-based branch rule (the former
-method). Thumb: hand_model.thumb_ik.
+method). Thumb, thumb_method "refined" (default): hand_model.thumb_ik refined by least squares of MCP1, IP1,
+TIP1 with the skin-aware marker model (roll/slide of the personalised thumb MCP/IP fit, `thumb_marker_model`);
+"closed": the closed form alone with the markers fixed to the phalanges (the former method).
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ def _right(model):
 
 
 FINGER_METHODS = ("robust", "closed")
+THUMB_METHODS = ("refined", "closed")
 DEFAULT_ROLL, DEFAULT_SLIDE = 0.5, 0.0     # DIP marker roll (fraction of DIP) and slide (mm/rad) without a fit
 
 
@@ -40,13 +43,33 @@ def marker_model(personalised, finger: str) -> tuple[float, float]:
     return DEFAULT_ROLL, DEFAULT_SLIDE
 
 
-def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | None = None) -> dict:
+# refinement steps from the closed-form start: on a simulated session the median frame is within 0.01 deg
+# of convergence, 1 % of frames (near-straight thumb, flat cost along the opposition) within ~1-4 deg;
+# more steps do not change the error against the truth (measured 3, 5, 10) and cost ~20 ms each
+THUMB_ITERATIONS = 3
+
+
+def thumb_marker_model(personalised) -> tuple[tuple[float, float], tuple[float, float]]:
+    """((roll MCP1, roll IP1), (slide MCP1, slide IP1)) of the thumb's joint markers: the personalised thumb
+    MCP/IP fit's b_1, b_2 and s_1, s_2 (cor.PlanarJointFit models the markers the same way: turned by
+    b x the joint angle from the proximal segment, slid by s mm per rad), else (0.5, 0.5), (0, 0)."""
+    fit = getattr(personalised.centres, "thumb_fit", None)
+    p = getattr(fit, "params_", None)
+    if p is not None and len(p) == 12 and np.isfinite(p[[4, 7, 10, 11]]).all():
+        return (float(p[4]), float(p[7])), (float(p[10]), float(p[11]))
+    return (DEFAULT_ROLL, DEFAULT_ROLL), (DEFAULT_SLIDE, DEFAULT_SLIDE)
+
+
+def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | None = None,
+           thumb_method: str = "refined") -> dict:
     """{"finger": {f: (N,4)}, "thumb": (N,5)} rad, absolute model angles (NaN where markers are missing).
     static: ik_static's result (the priors' centres and the static marker noise), optional."""
     from hand_model import finger_ik, thumb_ik
 
     if finger_method not in FINGER_METHODS:
         raise ValueError(f"finger_method {finger_method!r} (expected one of {', '.join(FINGER_METHODS)})")
+    if thumb_method not in THUMB_METHODS:
+        raise ValueError(f"thumb_method {thumb_method!r} (expected one of {', '.join(THUMB_METHODS)})")
     model = _right(personalised.model)
     pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_IK_LABELS)
     if finger_method == "closed":
@@ -62,7 +85,12 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
             z = np.asarray(zero.get(f, np.zeros(4)), float)
             fq[f] = estimate_finger(model, f, pts[DIP_LABELS[f]], roll, slide, abad0=float(z[0]), pip0=float(z[2]),
                                     noise_mm=float(noise.get(f, 0.0)), rate_hz=float(markers.rate_hz))[0]
-    tq = thumb_ik(model, *(pts[lab] for lab in THUMB_IK_LABELS)).q
+    thumb_pts = tuple(pts[lab] for lab in THUMB_IK_LABELS)
+    if thumb_method == "closed":
+        tq = thumb_ik(model, *thumb_pts).q
+    else:
+        roll, slide = thumb_marker_model(personalised)
+        tq = thumb_ik(model, *thumb_pts, roll=roll, slide=slide, iterations=THUMB_ITERATIONS).q
     return {"finger": fq, "thumb": tq}
 
 
@@ -96,12 +124,12 @@ def _finger_q(finger_ik, model, finger, marker, tol_mm: float = 0.5):
     return np.where(use_up[:, None], up.q, lo.q)
 
 
-def ik_static(static_markers, personalised) -> dict:
+def ik_static(static_markers, personalised, thumb_method: str = "refined") -> dict:
     """The zero of every IK angle. Where the personalised model took its marker offsets from the static
     trial, its q = 0 IS the static pose (the offsets are measured so), and the zero is 0: the IK of a
     straight finger is ambiguous (PIP p or 2 delta - p) and would only add noise. Elsewhere (anthropometric
     offsets) the zero is the median IK angle over the static trial."""
-    raw = ik_raw(static_markers, personalised, finger_method="closed")
+    raw = ik_raw(static_markers, personalised, finger_method="closed", thumb_method=thumb_method)
     med = lambda q: np.array([np.nanmedian(c) if np.isfinite(c).any() else 0.0 for c in q.T])
     prov = personalised.provenance
     finger = {f: (np.zeros(4) if prov.get(f"{f}.dip_marker_offset") == "static markers" else med(q))
@@ -126,11 +154,12 @@ def _static_noise(static_markers, personalised) -> dict:
     return out
 
 
-def ik_trial(markers, personalised, static: dict, finger_method: str = "robust") -> AngleTable:
+def ik_trial(markers, personalised, static: dict, finger_method: str = "robust",
+             thumb_method: str = "refined") -> AngleTable:
     """AngleTable (degrees) of one trial by IK, relative to the static angles `static` (from ik_static)."""
     from hand_model import to_spec_columns
 
-    raw = ik_raw(markers, personalised, finger_method, static)
+    raw = ik_raw(markers, personalised, finger_method, static, thumb_method)
     fq = {f: q - static["finger"][f] for f, q in raw["finger"].items()}
     tq = raw["thumb"] - static["thumb"]
     cols = to_spec_columns(fq, tq)
@@ -148,4 +177,5 @@ def _ik_inputs_view(markers):
     return markers.subset(keep) if keep else MarkerData((), np.zeros((markers.n_frames, 0, 3)), markers.rate_hz)
 
 
-__all__ = ["ik_raw", "ik_static", "ik_trial", "marker_model", "FINGER_METHODS"]
+__all__ = ["ik_raw", "ik_static", "ik_trial", "marker_model", "thumb_marker_model", "FINGER_METHODS",
+           "THUMB_METHODS"]

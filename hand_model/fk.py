@@ -128,8 +128,12 @@ def thumb_fk(model, q):
     return mirror_y(_thumb_joints_right(model, F), model.mirror), mirror_rot(F, model.mirror)
 
 
-def _thumb_markers_right(model, q):
-    """Marker positions, right-hand frame, from frame vectors only (no 3x3 matrices: faster)."""
+def _thumb_markers_right(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0), parts: bool = False):
+    """Marker positions, right-hand frame, from frame vectors only (no 3x3 matrices: faster).
+
+    roll (MCP1, IP1): fraction of the joint angle (m, i) the marker turns with, relative to the joint's
+    proximal segment (1 = fixed to the distal segment, the default); slide (MCP1, IP1) mm per rad along
+    the bone. parts=True also returns the frame vectors the thumb IK's Jacobian needs."""
     th = model.thumb
     e_fe, e_ab = model.thumb_axes
     a, b, r, m, i = q.T
@@ -152,18 +156,31 @@ def _thumb_markers_right(model, q):
     L = th.lengths
     mcp = th.cmc + L[0] * u
     ip = mcp + L[1] * vx
+    (r1, r2), (s1, s2) = (float(x) for x in roll), (float(x) for x in slide)
+    rigid1, rigid2 = r1 == 1.0 and s1 == 0.0, r2 == 1.0 and s2 == 0.0
+    x1, z1 = (vx, vz) if rigid1 else seg(r1 * m)
+    x2, z2 = (dx, dz) if rigid2 else seg(m + r2 * i)
 
-    def at(o, x, zz, origin):
-        return origin + o[0] * x + o[1] * w + o[2] * zz
+    def at(o, x, zz, origin, along=None):
+        ox = o[0] if along is None else (o[0] + along)[:, None]
+        return origin + ox * x + o[1] * w + o[2] * zz
 
-    return {"MCP1": at(th.mcp1_offset, vx, vz, mcp), "IP1": at(th.ip1_offset, dx, dz, ip),
-            "TIP1": at(th.tip1_offset, dx, dz, ip)}
+    out = {"MCP1": at(th.mcp1_offset, x1, z1, mcp, None if s1 == 0.0 else s1 * m),
+           "IP1": at(th.ip1_offset, x2, z2, ip, None if s2 == 0.0 else s2 * i),
+           "TIP1": at(th.tip1_offset, dx, dz, ip)}
+    if parts:
+        return out, {"u": u, "w": w, "mcp": mcp, "ip": ip, "x1": x1, "x2": x2}
+    return out
 
 
-def thumb_markers(model, q) -> dict:
-    """{"MCP1", "IP1", "TIP1"}: (N,3) mm marker positions (MCP1 on the proximal, IP1/TIP1 on the distal phalanx)."""
+def thumb_markers(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0)) -> dict:
+    """{"MCP1", "IP1", "TIP1"}: (N,3) mm marker positions. Default: MCP1 fixed to the proximal, IP1/TIP1 to
+    the distal phalanx. Skin-aware markers over the joints: roll = (MCP1, IP1) fraction of the joint angle
+    (m, i) the marker turns with, relative to the joint's proximal segment (metacarpal, proximal phalanx;
+    1 = fixed to the distal segment), slide = (MCP1, IP1) mm per rad of that angle along the bone; at q = 0
+    every model puts the markers at their offsets. TIP1 (nail) is always fixed to the distal phalanx."""
     q = _q(q, 5, "thumb q")
-    return {k: mirror_y(v, model.mirror) for k, v in _thumb_markers_right(model, q).items()}
+    return {k: mirror_y(v, model.mirror) for k, v in _thumb_markers_right(model, q, roll, slide).items()}
 
 
 def to_spec_columns(finger_q: dict | None, thumb_q=None) -> dict:

@@ -87,3 +87,97 @@ def test_nan_in_nan_out_and_shapes():
     np.testing.assert_allclose(res.q[[0, 2]], 0, atol=1e-9)
     with pytest.raises(ValueError):
         thumb_ik(m, mk["MCP1"], mk["IP1"][:2], mk["TIP1"])
+
+
+# ---- least-squares refinement and the skin-aware marker model (roll / slide)
+
+def _offsets(model, rng):
+    """The model with arbitrary (unequal) lateral offsets and marker heights, as personalisation measures them."""
+    th = model.thumb
+    jig = lambda o, s: np.asarray(o, float) + rng.normal(0.0, s, 3)
+    return model.with_thumb(mcp1_offset=jig(th.mcp1_offset, 1.0), ip1_offset=jig(th.ip1_offset, 1.0),
+                            tip1_offset=jig(th.tip1_offset, 2.0))
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), hl=st.floats(150, 230), hb=st.floats(70, 105),
+       side=st.sampled_from(["right", "left"]), roll1=st.floats(0.3, 1.0), roll2=st.floats(0.3, 1.0),
+       slide1=st.floats(-1.0, 2.5), slide2=st.floats(-1.0, 2.5))
+def test_refined_ik_recovers_the_skin_aware_marker_model(seed, hl, hb, side, roll1, roll2, slide1, slide2):
+    rng = np.random.default_rng(seed)
+    model = _offsets(personalised_model(rng, hl, hb, side), rng)
+    q = random_thumb_q(model, rng, 5000)
+    roll, slide = (roll1, roll2), (slide1, slide2)
+    mk = thumb_markers(model, q, roll, slide)
+    res = thumb_ik(model, mk["MCP1"], mk["IP1"], mk["TIP1"], roll=roll, slide=slide, iterations=10)
+    err = np.rad2deg(np.abs(res.q - q))
+    assert err.max() < TOL_DEG, err.max(axis=0)
+    assert res.residual_mm.max() < 1e-6
+    assert not res.clamped.any()
+
+
+def test_closed_form_is_not_exact_for_unequal_lateral_offsets_but_the_refinement_is():
+    rng = np.random.default_rng(3)
+    model = _offsets(HandModel.anthropometric(190, 85), rng)
+    q = random_thumb_q(model, rng, 3000)
+    mk = thumb_markers(model, q)
+    closed = thumb_ik(model, mk["MCP1"], mk["IP1"], mk["TIP1"])                 # default: closed form
+    refined = thumb_ik(model, mk["MCP1"], mk["IP1"], mk["TIP1"], iterations=10)
+    assert np.rad2deg(np.abs(closed.q - q)).max() > 1.0
+    assert np.rad2deg(np.abs(refined.q - q)).max() < TOL_DEG
+
+
+def test_roll_model_defaults_and_zero_pose():
+    rng = np.random.default_rng(4)
+    model = _offsets(HandModel.anthropometric(204, 90, side="left"), rng)
+    q = random_thumb_q(model, rng, 100)
+    rigid, explicit = thumb_markers(model, q), thumb_markers(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0))
+    skin = thumb_markers(model, q, roll=(0.5, 0.5), slide=(1.0, 1.0))
+    for k in ("MCP1", "IP1", "TIP1"):
+        np.testing.assert_array_equal(rigid[k], explicit[k])
+    np.testing.assert_allclose(skin["TIP1"], rigid["TIP1"], atol=1e-12)          # the nail marker is rigid
+    assert np.linalg.norm(skin["IP1"] - rigid["IP1"], axis=1).max() > 1.0
+    z0, z1 = thumb_markers(model, np.zeros((1, 5))), thumb_markers(model, np.zeros((1, 5)), (0.4, 0.6), (2.0, 1.0))
+    for k in ("MCP1", "IP1", "TIP1"):
+        np.testing.assert_allclose(z0[k], z1[k], atol=1e-12)
+
+
+def test_analytic_jacobian_matches_finite_differences():
+    from hand_model.fk import _thumb_markers_right
+    from hand_model.ik_thumb import _jacobian
+
+    rng = np.random.default_rng(5)
+    model = _offsets(HandModel.anthropometric(190, 85), rng)
+    q = random_thumb_q(model, rng, 50)
+    roll, slide = (0.45, 0.55), (1.7, 0.6)
+    P, parts = _thumb_markers_right(model, q, roll, slide, parts=True)
+    J = _jacobian(model, P, parts, q, roll, slide)
+    h = 1e-6
+    for j in range(5):
+        dq = np.zeros(5)
+        dq[j] = h
+        hi, lo = _thumb_markers_right(model, q + dq, roll, slide), _thumb_markers_right(model, q - dq, roll, slide)
+        num = np.stack([(hi[k] - lo[k]) / (2 * h) for k in ("MCP1", "IP1", "TIP1")], axis=1)
+        np.testing.assert_allclose(J[..., j], num, atol=1e-6)
+
+
+def test_refined_ik_limits_nan_and_noise():
+    m = HandModel.anthropometric(204, 90)
+    roll, slide = (0.5, 0.5), (1.0, 0.5)
+    q = np.deg2rad([[10, 20, 5, 30, 40], [60, 20, 5, 20, 20], [10, 20, 5, 30, 40]])   # row 1: CMC f-e > 50
+    mk = thumb_markers(m, q, roll, slide)
+    mk["IP1"][2] = np.nan
+    res = thumb_ik(m, mk["MCP1"], mk["IP1"], mk["TIP1"], roll=roll, slide=slide)      # iterations: default 10
+    np.testing.assert_allclose(res.q[0], q[0], atol=1e-9)
+    assert not res.clamped[0] and res.clamped[1] and not res.clamped[2]
+    lim = m.limits.thumb
+    assert np.all(res.q[1] >= lim[:, 0]) and np.all(res.q[1] <= lim[:, 1]) and res.residual_mm[1] > 0.1
+    assert np.isnan(res.q[2]).all() and np.isnan(res.residual_mm[2])
+    # 0.1 mm marker noise moves the refined angles by about a degree at most, never a twin jump
+    rng = np.random.default_rng(6)
+    qs = random_thumb_q(m, rng, 2000)
+    mk = thumb_markers(m, qs, roll, slide)
+    noisy = {k: v + rng.normal(0, 0.1, v.shape) for k, v in mk.items()}
+    res = thumb_ik(m, noisy["MCP1"], noisy["IP1"], noisy["TIP1"], roll=roll, slide=slide)
+    err = np.rad2deg(np.abs(res.q - qs))[:, [0, 1, 3, 4]]
+    assert np.percentile(err, 99) < 2.0
