@@ -29,9 +29,12 @@ PAPER_T4 = {"index_middle_abad": (1.5, 1.7), "index_mcp_fe": (-1.5, 1.5), "index
             "thumb_cmc_fe": (0.8, 3.0), "thumb_cmc_abad": (2.4, 4.3), "thumb_ip_fe": (-1.7, 2.3)}
 
 
+NOMINAL = True
+
+
 def evaluate(seed: int, occlusion: float, work: Path) -> dict[str, dict[str, np.ndarray]]:
     session = work / f"s{seed}_occ{int(occlusion * 1000)}"
-    run("simulate", session, "--seed", seed, "--occlusion", occlusion)
+    run("simulate", session, "--seed", seed, "--occlusion", occlusion, *(["--nominal"] if NOMINAL else []))
     truth_dir = Path(str(session) + ".truth")
     run("process", session, "-o", session.with_name(session.name + ".cal"))
     meta = json.loads((session / "session.json").read_text())
@@ -87,11 +90,16 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--occlusion", type=float, default=0.02)
     ap.add_argument("--compare-occlusion", type=float, default=0.05)
+    ap.add_argument("--full-deviation", action="store_true",
+                    help="subjects with the full (not the nominal, half-size) deviations from anthropometry")
     args = ap.parse_args()
+    global NOMINAL
+    NOMINAL = not args.full_deviation
     fingers = ("index", "middle", "ring", "little")
     with tempfile.TemporaryDirectory() as tmp:
         base = merge([evaluate(s, args.occlusion, Path(tmp)) for s in args.seeds])
-        print(f"seeds {args.seeds}, occlusion {args.occlusion:.0%} (errors in degrees, estimate − truth)")
+        print(f"{'nominal' if NOMINAL else 'full-deviation'} subjects, seeds {args.seeds}, occlusion "
+              f"{args.occlusion:.0%} (errors in degrees, estimate − truth)")
         print_table("Reference method vs truth", base["reference"])
         print_table("Inverse kinematics vs truth (paper: IK vs reference, Table 3)", base["ik"], PAPER_T3)
         print_table("Calibrated glove vs truth, validation trials (paper: Table 4, reference-calibrated)",
@@ -102,7 +110,7 @@ def main():
             "glove fingers RMS": (group_rms(base["glove"], fingers), 2.5),
             "glove thumb RMS": (group_rms(base["glove"], ("thumb",)), 3.0),
         }
-        print("\nTargets (nominal subject):")
+        print(f"\nTargets (for the nominal subject; these are {'nominal' if NOMINAL else 'full-deviation'}):")
         for k, (v, target) in summary.items():
             print(f"  {k:<24} {v:6.2f} deg  (target <= {target})  {'OK' if v <= target else 'MISSED'}")
         if args.compare_occlusion:
