@@ -27,7 +27,8 @@ from app.protocol import MARKER_SETS, Step, make_protocol
 log = logging.getLogger(__name__)
 
 GLOVE_CHOICES = ("simulated", "5dt", "replay")
-TRACKER_CHOICES = ("simulated", "replay")
+TRACKER_CHOICES = ("simulated", "replay", "files")
+FILES_TRACKER_MODEL = "lab tracker (marker files imported)"
 
 
 @dataclass
@@ -39,6 +40,8 @@ class TrialState:
     report: object | None = None          # calibration.quality.QualityReport
     accepted: bool = False                # quality ok, or the operator kept it anyway
     error: str | None = None
+    marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
+    marker_warning: str | None = None     # files mode: the imported file may not cover the same take
 
 
 @dataclass
@@ -70,6 +73,8 @@ class WizardController:
         self.glove_choice = None
         self.tracker_choice = None
         self.replay_folder: Path | None = None
+        self.files_labels_preset: str | None = None   # tracker 'files': devices.labels.PRESETS key or None
+        self._files_rate_hz: float | None = None
         self._simulation = None               # the shared virtual subject of the simulated sources
         self._replay_session = None
         self._replay_kind = None
@@ -228,12 +233,17 @@ class WizardController:
         self._stop_source(old)
         src.start()
 
-    def set_tracker(self, choice: str, replay_folder=None) -> None:
-        """Choose the tracker source: 'simulated' or 'replay' (a recorded session folder, sets the glove too)."""
+    def set_tracker(self, choice: str, replay_folder=None, labels_preset: str | None = None) -> None:
+        """Choose the tracker source: 'simulated', 'replay' (a recorded session folder, sets the glove too)
+        or 'files' (the lab records markers with its own software; each take's marker file is imported
+        after the glove take, see `import_marker_file`; labels_preset: a devices.labels.PRESETS key)."""
         if choice not in TRACKER_CHOICES:
             raise InputError("tracker", f"{choice!r} (expected one of {', '.join(TRACKER_CHOICES)})")
         if choice == "replay":
             self._start_replay(replay_folder)
+            return
+        if choice == "files":
+            self._use_files_tracker(labels_preset)
             return
         if choice == self.tracker_choice and self.tracker is not None:
             return
@@ -243,6 +253,88 @@ class WizardController:
         self.tracker, self.tracker_choice = self._simulation_pair()[0], choice
         self._stop_source(old)
         self.tracker.start()
+
+    # files: no live tracker; each take's marker file comes from the lab's software
+    @property
+    def files_mode(self) -> bool:
+        """True when the markers come as files from the lab's own tracker software (no live tracker)."""
+        return self.tracker_choice == "files"
+
+    def _use_files_tracker(self, labels_preset: str | None) -> None:
+        from devices.labels import PRESETS
+        if labels_preset is not None and labels_preset not in PRESETS:
+            raise InputError("label preset", f"unknown preset {labels_preset!r} (expected one of "
+                                             f"{', '.join(PRESETS)} or none)")
+        if self.glove_choice == "replay":             # replay drove both streams: the glove becomes simulated
+            self._stop_replay()
+            if self.glove is None:
+                self.set_glove("simulated")
+        old, self.tracker = self.tracker, None
+        self.tracker_choice = "files"
+        self.files_labels_preset = labels_preset
+        self._stop_source(old)
+
+    def files_label_map(self) -> dict:
+        """The label map applied to imported marker files (spec label -> file label; {} = none)."""
+        from devices.labels import PRESETS
+        return dict(PRESETS[self.files_labels_preset]) if self.files_labels_preset else {}
+
+    def needs_marker_file(self, name: str) -> bool:
+        """Files mode: the step has a glove take whose marker file was not imported yet."""
+        t = self.trials[name].trial
+        return self.files_mode and t is not None and t.glove is not None and t.markers is None
+
+    def import_marker_file(self, name: str, path) -> TrialState:
+        """Files mode: the lab tracker's marker file (.c3d / .tsv / .trc) of step `name`'s current take.
+
+        Read with the preset's label map, written as `<session>/<take>.c3d`, set as the take's markers
+        in session.json (atomically), then the quality gate runs. A bad file sets `.marker_error` (its
+        one-line InputError) and changes nothing: the glove take stays. Another file may be imported
+        for the same take later (it replaces the converted copy; the lab's file is never touched)."""
+        import dataclasses
+        from devices.c3d_io import write_c3d
+        from devices.session_io import read_markers
+        state = self.trials[name]
+        state.marker_error = None
+        if state.trial is None or state.trial.glove is None:
+            state.marker_error = "Record the glove take first, then choose its marker file."
+            return state
+        path = Path(path)
+        try:
+            markers = read_markers(path, self.files_label_map())
+            if markers.points.shape[0] < 2:
+                raise InputError(path, f"{markers.points.shape[0]} marker frame(s) (expected a recorded take)")
+        except InputError as exc:
+            state.marker_error = str(exc)
+            return state
+        except OSError as exc:                    # unreadable (permissions, vanished): still one line
+            state.marker_error = str(InputError(path, f"cannot be read ({exc.strerror or exc})"))
+            return state
+        take = state.trial.name
+        target = self.session_folder / f"{take}.c3d"
+        write_c3d(target, markers)                # atomic (temp file + os.replace)
+        extra = {**dict(state.trial.extra), "markers_imported_from": str(path.resolve())}
+        state.trial = dataclasses.replace(state.trial, markers=target.name, extra=extra)
+        self._files_rate_hz = float(markers.rate_hz)
+        state.marker_warning = self._coverage_warning(markers, take)
+        self.process.stale = True
+        self._save_session()
+        self.check_quality(name)
+        return state
+
+    def _coverage_warning(self, markers, take: str) -> str | None:
+        """A line if the marker file's duration differs clearly from the glove take's (not the same take?)."""
+        from devices.session_io import load_session, load_trial_glove
+        try:
+            glove = load_trial_glove(load_session(self.session_folder), take)
+        except InputError:
+            return None
+        g = float(glove.time_s[-1] - glove.time_s[0]) if glove.time_s.size > 1 else 0.0
+        m = (markers.points.shape[0] - 1) / markers.rate_hz
+        if abs(m - g) > max(1.0, 0.2 * g):
+            return (f"The marker file lasts {m:.1f} s, the glove take {g:.1f} s: is it the same take, "
+                    "started together with the glove?")
+        return None
 
     # replay: both streams from one recorded session, trial by trial -------
     def _start_replay(self, folder, kind: str = "static") -> None:
@@ -310,6 +402,8 @@ class WizardController:
         """Plain-words problems of the live sources, e.g. 'Glove disconnected - plug it back in'."""
         out = []
         for what, src in (("Glove", self.glove), ("Tracker", self.tracker)):
+            if src is None and what == "Tracker" and self.files_mode:
+                continue                           # markers come as files after each take
             if src is None:
                 out.append(f"{what}: none chosen (Devices page)")
             elif src.state == "disconnected":
@@ -393,7 +487,7 @@ class WizardController:
         from devices.recorder import TrialRecorder
         if self.recording:
             raise RuntimeError("already recording")
-        if self.glove is None or self.tracker is None:
+        if self.glove is None or (self.tracker is None and not self.files_mode):
             raise InputError("devices", "choose a glove and a tracker first")
         folder = self.ensure_session_folder()
         step = self.step(name)
@@ -433,6 +527,7 @@ class WizardController:
         trial = rec.stop()                   # files written, trial appended to session.json
         state = self.trials[step.name]
         state.trial, state.report, state.accepted, state.error = trial, None, False, None
+        state.marker_error = state.marker_warning = None
         self.process.stale = True
         self._save_session()
         self.check_quality(step.name)
@@ -453,6 +548,9 @@ class WizardController:
         """Run calibration.quality.check_trial on the recorded take; sets .report and .accepted."""
         from calibration.quality import check_trial
         state = self.trials[name]
+        if state.trial is not None and state.trial.markers is None and self.files_mode:
+            state.report, state.accepted, state.error = None, False, None   # waits for its marker file
+            return state
         try:
             markers = self.trial_markers(name)
             report = check_trial(state.step.kind, markers, self._trial_angles(name, markers))
@@ -519,6 +617,9 @@ class WizardController:
         serial = getattr(glove, "serial", None)
         model = MODEL_14 + (" (simulated)" if glove is not None and glove.simulated else "")
         tracker = self.tracker
+        tracker_info = (TrackerInfo(FILES_TRACKER_MODEL, self._files_rate_hz) if self.files_mode else
+                        TrackerInfo(getattr(tracker, "description", None),
+                                    tracker.rate_hz if tracker is not None else None))
         trials = tuple(t.trial for t in self.trials.values() if t.trial is not None)
         extra = dict(previous.extra) if previous is not None else {}
         if previous is not None:
@@ -533,11 +634,11 @@ class WizardController:
                 extra["discarded_takes"] = discarded
         extra["wizard"] = {"marker_set": self.marker_set, "glove_source": self.glove_choice,
                            "tracker_source": self.tracker_choice,
+                           **({"labels_preset": self.files_labels_preset} if self.files_mode else {}),
                            "simulated": bool(self.simulated)}
         labels = previous.labels if previous is not None else {}
         return Session(subject=self.subject, glove=GloveInfo(model, serial, sensors),
-                       tracker=TrackerInfo(getattr(tracker, "description", None),
-                                           tracker.rate_hz if tracker is not None else None),
+                       tracker=tracker_info,
                        trials=trials, labels=labels, extra=extra, path=self.session_folder)
 
     def _save_session(self) -> None:

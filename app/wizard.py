@@ -63,10 +63,14 @@ class CalibrationWizard(QtWidgets.QWizard):
     def refresh_banner(self):
         c = self.controller
         glove_sim = c.glove.simulated if c.glove is not None else c.default_glove == "simulated"
-        tracker_sim = c.tracker.simulated if c.tracker is not None else c.default_tracker == "simulated"
+        files = getattr(c, "files_mode", False)       # markers from the lab's tracker: never simulated
+        tracker_sim = (not files and (c.tracker.simulated if c.tracker is not None
+                                      else c.default_tracker == "simulated"))
         sim = glove_sim or tracker_sim
         detail = ("no real glove or tracker" if glove_sim and tracker_sim else
-                  "simulated tracker, real glove" if tracker_sim else "simulated glove, real tracker")
+                  "simulated tracker, real glove" if tracker_sim else
+                  "simulated glove, marker files" if files else
+                  "simulated glove, real tracker")
         text = f"SIMULATED DEVICES\n{detail}"
         if self.banner.text() != text:
             self.banner.setText(text)

@@ -1,4 +1,7 @@
-"""Page 2: the glove and tracker sources, each with live status, measured rate and Reconnect."""
+"""Page 2: the glove and tracker sources, each with live status, measured rate and Reconnect.
+
+Tracker "files": the lab records markers with its own software; no live tracker, each take's marker
+file is chosen on its recording page (optionally with a label preset of devices.labels.PRESETS)."""
 from __future__ import annotations
 
 import math
@@ -8,6 +11,14 @@ from PySide6 import QtWidgets
 from app.pages.base import BasePage
 from app.style import set_state_label, text_label
 from devices.errors import InputError
+
+FILES_TEXT = "Marker files from the lab's tracker (no live view)."
+FILES_HINT = ("Record each take in the lab's own tracker software at the same time as the glove, then choose "
+              "its marker file (.c3d, Qualisys .tsv or .trc) on the recording page, after Stop.")
+SUBTITLE = "Choose the glove and the motion tracker. Both must be running before you go on."
+SUBTITLE_FILES = ("Choose the glove and the motion tracker. The glove must be running before you go on; "
+                  "the markers come as files from the lab's tracker.")
+NO_PRESET = "no label map (spec labels)"
 
 _STATE_STYLE = {"running": "ok", "stopped": "warn", "disconnected": "bad", "error": "bad"}
 
@@ -56,6 +67,10 @@ class _SourceBox(QtWidgets.QGroupBox):
             self.buttons["replay"].setChecked(True)
             self.on_choose("replay")
 
+    def show_files(self):
+        set_state_label(self.status, FILES_TEXT, "ok")
+        self.rate.setText("")
+
     def show_source(self, src, nominal_hz: float | None = None):
         if src is None:
             set_state_label(self.status, "not started", "warn")
@@ -81,14 +96,28 @@ class DevicesPage(BasePage):
 
     def __init__(self, controller):
         super().__init__(controller, "Devices",
-                         "Choose the glove and the motion tracker. Both must be running before you go on.")
+                         SUBTITLE)
         c = controller
         glove_choices = [("simulated", "Simulated glove"), ("5dt", "5DT USB glove"), ("replay", "Replay a session")]
         self.glove_box = _SourceBox("Glove", glove_choices, self._choose_glove, lambda: self._reconnect("glove"),
                                     what="Glove")
         self.tracker_box = _SourceBox("Motion tracker", [("simulated", "Simulated tracker"),
-                                                         ("replay", "Replay a session")],
+                                                         ("replay", "Replay a session"),
+                                                         ("files", "Files from the lab's tracker")],
                                       self._choose_tracker, lambda: self._reconnect("tracker"), what="Tracker")
+        from devices.labels import PRESETS
+        self.preset = QtWidgets.QComboBox()
+        self.preset.addItem(NO_PRESET, None)
+        for key in PRESETS:
+            self.preset.addItem(f"label preset: {key}", key)
+        self.preset.currentIndexChanged.connect(self._preset_changed)
+        prow = QtWidgets.QHBoxLayout()
+        prow.addWidget(QtWidgets.QLabel("Marker labels in the lab's files:"))
+        prow.addWidget(self.preset, 1)
+        self.tracker_box.layout().insertLayout(1, prow)
+        self.files_hint = text_label(FILES_HINT)
+        self.files_hint.setVisible(False)
+        self.tracker_box.layout().insertWidget(2, self.files_hint)
         found = c.gloves_found
         self.found = text_label("Gloves found on USB: " + (", ".join(g.label for g in found) if found else
                                                             "none (the simulated glove is used)"))
@@ -103,7 +132,12 @@ class DevicesPage(BasePage):
     def _choose(self, box, setter, key):
         box.message.setText("")
         try:
-            setter(key, replay_folder=box.folder.text().strip() or None) if key == "replay" else setter(key)
+            if key == "replay":
+                setter(key, replay_folder=box.folder.text().strip() or None)
+            elif key == "files":
+                setter(key, labels_preset=self.preset.currentData())
+            else:
+                setter(key)
         except (InputError, OSError, RuntimeError, ImportError) as exc:
             box.message.setText(str(exc))
         self.poll()
@@ -122,6 +156,10 @@ class DevicesPage(BasePage):
 
     def _choose_tracker(self, key):
         self._choose(self.tracker_box, self.controller.set_tracker, key)
+
+    def _preset_changed(self, _index):
+        if self.controller.files_mode:
+            self._choose_tracker("files")
 
     def on_enter(self):
         c = self.controller
@@ -149,9 +187,27 @@ class DevicesPage(BasePage):
             for box in (self.glove_box, self.tracker_box):
                 if not box.folder.text():
                     box.folder.setText(str(c.replay_folder))
+        files = c.files_mode
+        i = self.preset.findData(c.files_labels_preset)
+        if files and i >= 0 and i != self.preset.currentIndex():
+            self.preset.blockSignals(True)
+            self.preset.setCurrentIndex(i)
+            self.preset.blockSignals(False)
+        self.preset.setEnabled(files)
+        self.files_hint.setVisible(files)
+        sub = SUBTITLE_FILES if files else SUBTITLE
+        if self.subTitle() != sub:
+            self.setSubTitle(sub)
+        self.tracker_box.folder.setEnabled(not files)
+        self.tracker_box.browse.setEnabled(not files)
+        self.tracker_box.reconnect.setEnabled(not files)
         self.glove_box.show_source(self.controller.glove)
-        self.tracker_box.show_source(self.controller.tracker)
+        if files:
+            self.tracker_box.show_files()
+        else:
+            self.tracker_box.show_source(self.controller.tracker)
 
     def isComplete(self) -> bool:
         c = self.controller
-        return all(s is not None and s.state == "running" for s in (c.glove, c.tracker))
+        sources = (c.glove,) if c.files_mode else (c.glove, c.tracker)
+        return all(s is not None and s.state == "running" for s in sources)

@@ -1,4 +1,6 @@
-"""Page 3: marker placement: the hand picture with the chosen set beside what the tracker sees."""
+"""Page 3: marker placement: the hand picture with the chosen set beside what the tracker sees.
+
+With marker files from the lab's tracker (no live tracker) it shows the picture only and says so."""
 from __future__ import annotations
 
 import numpy as np
@@ -42,12 +44,18 @@ def project_2d(points: np.ndarray, labels, side: str = "right") -> np.ndarray:
     return np.stack([rel @ vt[1], rel @ vt[0]], axis=1)
 
 
+SUBTITLE = "Place the markers as in the picture. Next unlocks when the tracker sees every one."
+SUBTITLE_FILES = "Place the markers as in the picture (the lab's tracker checks them, not this page)."
+FILES_NOTE = ("Markers come as files from the lab's own tracker software, so this page cannot check them "
+              "live. Place the markers as in the picture and check in the lab's software that it sees "
+              "every one, then press Next.")
+
+
 class MarkersPage(BasePage):
     poll_hz = 10.0
 
     def __init__(self, controller):
-        super().__init__(controller, "Markers",
-                         "Place the markers as in the picture. Next unlocks when the tracker sees every one.")
+        super().__init__(controller, "Markers", SUBTITLE)
         self.full = QtWidgets.QRadioButton("Full set (reference method, 21 markers)")
         self.reduced = QtWidgets.QRadioButton("Reduced set (inverse kinematics, 12 markers)")
         self.full.setChecked(True)
@@ -67,12 +75,15 @@ class MarkersPage(BasePage):
         self.view.addItem(self.scatter)
         self.texts: dict[str, pg.TextItem] = {}
         self.status = text_label("waiting for the tracker", "warn")
+        self.files_note = text_label(FILES_NOTE, "warn")
+        self.files_note.setVisible(False)
         pics = QtWidgets.QHBoxLayout()
         pics.addWidget(self.picture, 1)
         pics.addWidget(self.view, 1)
         lay = QtWidgets.QVBoxLayout(self)
         lay.addLayout(row)
         lay.addLayout(pics, 1)
+        lay.addWidget(self.files_note)
         lay.addWidget(self.status)
 
     def _set_changed(self):
@@ -90,6 +101,16 @@ class MarkersPage(BasePage):
 
     def poll(self):
         c = self.controller
+        files = c.files_mode
+        self.files_note.setVisible(files)
+        self.view.setVisible(not files)
+        sub = SUBTITLE_FILES if files else SUBTITLE
+        if self.subTitle() != sub:
+            self.setSubTitle(sub)
+        if files:
+            self.picture.set_args(marker_colors={lab: NEUTRAL for lab in c.required_markers()})
+            set_state_label(self.status, f"{len(c.required_markers())} markers to place (no live check).", "ok")
+            return
         seen = c.markers_seen()
         self.picture.set_args(marker_colors={lab: (SEEN if ok else MISSING) for lab, ok in seen.items()})
         missing = [lab for lab, ok in seen.items() if not ok]
@@ -126,4 +147,4 @@ class MarkersPage(BasePage):
                 item.setPos(float(xy[i, 0]), float(xy[i, 1]))
 
     def isComplete(self) -> bool:
-        return self.controller.all_markers_seen()
+        return self.controller.files_mode or self.controller.all_markers_seen()

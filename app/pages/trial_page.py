@@ -1,4 +1,7 @@
-"""Pages 4...: one recording (static pose or a predefined movement) with live plots and a quality gate."""
+"""Pages 4...: one recording (static pose or a predefined movement) with live plots and a quality gate.
+
+With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
+the page then asks for that take's marker file, which the controller imports before the quality gate."""
 from __future__ import annotations
 
 import logging
@@ -13,6 +16,9 @@ from app.style import PictureWidget, set_state_label, text_label
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
+MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc);;All files (*)"
+FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
+              "(the lag estimate absorbs start offsets up to \u00b1150 ms). After Stop, choose it here.")
 
 
 class TrialPage(BasePage):
@@ -43,6 +49,27 @@ class TrialPage(BasePage):
         self.reconnect_btn = QtWidgets.QPushButton("Reconnect")
         self.reconnect_btn.setVisible(False)
         self.reconnect_btn.clicked.connect(self._reconnect)
+        # files mode: the lab tracker's marker file of this take, chosen after Stop
+        self.files_box = QtWidgets.QGroupBox("Marker file of this take")
+        fl = QtWidgets.QVBoxLayout(self.files_box)
+        self.files_note = text_label(FILES_NOTE)
+        self.marker_path = QtWidgets.QLineEdit()
+        self.marker_path.setReadOnly(True)
+        self.marker_path.setPlaceholderText("no marker file yet")
+        self.choose_btn = QtWidgets.QPushButton("Choose marker file...")
+        self.choose_btn.clicked.connect(self._browse_marker_file)
+        prow = QtWidgets.QHBoxLayout()
+        prow.addWidget(self.choose_btn)
+        prow.addWidget(self.marker_path, 1)
+        self.marker_msg = text_label("", "fieldError")
+        self.marker_msg.setVisible(False)
+        self.marker_warn = text_label("", "warn")
+        self.marker_warn.setVisible(False)
+        fl.addWidget(self.files_note)
+        fl.addLayout(prow)
+        fl.addWidget(self.marker_msg)
+        fl.addWidget(self.marker_warn)
+        self.files_box.setVisible(False)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
             btns.addWidget(b)
@@ -56,6 +83,7 @@ class TrialPage(BasePage):
         left.addLayout(btns)
         left.addWidget(self.countdown)
         left.addWidget(self.progress)
+        left.addWidget(self.files_box)
         left.addWidget(self.quality)
         left.addWidget(self.keep)
         left.addWidget(self.gate_hint)
@@ -83,6 +111,7 @@ class TrialPage(BasePage):
         self.redo_btn.clicked.connect(self.record)
         self.keep.toggled.connect(self._keep_toggled)
         self._countdown_end = None
+        self._shown = None
         self._estimator = None
         self._sources = None
         self._update_buttons()
@@ -127,6 +156,8 @@ class TrialPage(BasePage):
             self.plots = LivePlots()
             self._plot_tab.layout().addWidget(self.plots)
         self.plots.attach(c.glove, c.tracker, self._estimator)
+        self.plots.angle_plot.setTitle("Marker angles: none live"
+                                       if c.files_mode else "Marker angles (deg)")
         self._sources = (c.glove, c.tracker)
 
     def on_leave(self):
@@ -174,9 +205,15 @@ class TrialPage(BasePage):
         self.countdown.setText("")
         self._show_state()
 
+    def _shown_key(self):
+        st = self.controller.trials[self.step.name]
+        return (st.trial, st.marker_error, st.accepted)
+
     def poll(self):
         c = self.controller
         self._show_devices()
+        if c.files_mode and not c.recording and self._shown_key() != self._shown:
+            self._show_state()                    # a marker file imported through the controller
         if self.plots is None or (c.glove, c.tracker) != self._sources:
             self._attach()
         if self.plots is not None:
@@ -206,9 +243,40 @@ class TrialPage(BasePage):
                 self._finish()
                 self._update_buttons()
 
+    # ------------------------------------------------------------ marker file (files mode)
+    def _browse_marker_file(self):
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, f"Marker file of the {self.step.title} take",
+                                                        "", MARKER_FILE_FILTER)
+        if path:
+            self.choose_marker_file(path)
+
+    def choose_marker_file(self, path) -> None:
+        """Import `path` as the current take's markers (controller), then show the quality gate."""
+        self.controller.import_marker_file(self.step.name, path)
+        self._show_state()
+
+    def _show_files(self, st) -> bool:
+        """Show the marker-file box (files mode); True if the take still waits for its marker file."""
+        c = self.controller
+        self.files_box.setVisible(c.files_mode)
+        if not c.files_mode:
+            return False
+        t = st.trial
+        path = str(t.extra.get("markers_imported_from", t.markers)) if t is not None and t.markers else ""
+        if path != self.marker_path.text():
+            self.marker_path.setText(path)
+            self.marker_path.setToolTip(path)
+            self.marker_path.setCursorPosition(len(path))      # the file name end is the telling part
+        for label, text in ((self.marker_msg, st.marker_error), (self.marker_warn, st.marker_warning)):
+            label.setText(text or "")
+            label.setVisible(bool(text))
+        return c.needs_marker_file(self.step.name)
+
     def _show_state(self):
         st = self.controller.trials[self.step.name]
+        self._shown = self._shown_key()
         self._update_buttons()
+        waiting = self._show_files(st)
         if st.trial is None:
             self.progress.setValue(0)
             self.keep.setVisible(False)
@@ -216,7 +284,9 @@ class TrialPage(BasePage):
             return
         self.progress.setValue(1000)
         failed = False
-        if st.error:
+        if waiting:
+            set_state_label(self.quality, "Glove take saved. Now choose this take's marker file above.", "warn")
+        elif st.error:
             set_state_label(self.quality, f"Could not check this recording: {st.error}. Redo it.", "bad")
             failed = True
         elif st.report is None:
@@ -261,9 +331,12 @@ class TrialPage(BasePage):
         self.record_btn.setEnabled(not busy)
         self.redo_btn.setEnabled(not busy)
         self.stop_btn.setEnabled(busy)
+        t = c.trials[self.step.name].trial
+        self.choose_btn.setEnabled(t is not None and t.glove is not None and not busy)
         self.refresh_complete()
 
     def isComplete(self) -> bool:
         c = self.controller
         st = c.trials[self.step.name]
-        return st.trial is not None and st.accepted and not c.recording and self._countdown_end is None
+        return (st.trial is not None and st.accepted and not c.needs_marker_file(self.step.name)
+                and not c.recording and self._countdown_end is None)

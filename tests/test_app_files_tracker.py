@@ -1,0 +1,232 @@
+"""Tracker source "files": the glove records live, each take's marker file comes from the lab's tracker.
+
+The lab's files are the C3D files of a simulated session (one converted to TRC); the glove is the
+simulator's. Screenshots of the changed pages go to tmp_path/screenshots (and $HANDCAL_SCREENSHOTS).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtWidgets  # noqa: E402
+
+from app.style import apply_style  # noqa: E402
+from tests.test_app_pages import save_shot  # noqa: E402
+
+SPEED = 25.0
+
+
+@pytest.fixture(scope="module")
+def lab_session(tmp_path_factory) -> Path:
+    """A simulated session standing in for the lab tracker's exports (its .c3d files)."""
+    from devices.simulator.session import simulate_session
+    folder = tmp_path_factory.mktemp("lab") / "lab_session"
+    simulate_session(folder, duration_scale=0.6, validation_repeats=0)
+    return folder
+
+
+def _next(wizard, qtbot, timeout=5000):
+    page = wizard.currentPage()
+    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
+    wizard.next()
+    assert wizard.currentPage() is not page
+
+
+def _record(page, c, qtbot, name):
+    page.record_btn.click() if page.record_btn.isVisible() else page.redo_btn.click()
+    qtbot.waitUntil(lambda: c.recording, timeout=5000)
+    qtbot.waitUntil(lambda: c.recorded(name) and not c.recording,
+                    timeout=int(1000 * (2 * page.step.duration_s / SPEED + 10)))
+
+
+def _lab_export(src: Path, dst: Path, seconds: float) -> Path:
+    """The lab's file of a take: the first `seconds` of a simulated trial (started and stopped with the glove)."""
+    from devices.c3d_io import write_c3d
+    from devices.markers import MarkerData
+    from devices.session_io import read_markers
+    from devices.trc import write_trc
+    m = read_markers(src)
+    n = int(round(seconds * m.rate_hz)) + 1
+    assert n <= m.points.shape[0], "the simulated trial is shorter than the glove take"
+    cut = MarkerData(m.labels, m.points[:n], m.rate_hz)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    (write_trc if dst.suffix == ".trc" else write_c3d)(dst, cut)
+    return dst
+
+
+def _glove_seconds(c, name) -> float:
+    from devices.session_io import load_session, load_trial_glove
+    g = load_trial_glove(load_session(c.session_folder), c.trials[name].trial.name)
+    return float(g.time_s[-1] - g.time_s[0])
+
+
+def _same(a, b) -> bool:
+    return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
+
+
+def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
+    from app.main import build_wizard
+    from devices.session_io import load_session, read_markers
+
+    apply_style(qapp)
+    w = build_wizard(simulate=True, data_root=tmp_path / "data", speed=SPEED, validation_repeats=1,
+                     glove_enumerator=lambda: [], duration_scale=0.6)
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    c = w.controller
+    try:
+        w.subject_page.id_edit.setEditText("S01")
+        w.subject_page.length_edit.setText("190")
+        w.subject_page.width_edit.setText("85")
+        _next(w, qtbot)
+        # Devices: tracker = files from the lab's tracker; only the glove must run
+        dp = w.devices_page
+        dp.tracker_box.buttons["files"].setChecked(True)
+        assert c.files_mode and c.tracker is None and c.files_label_map() == {}
+        assert dp.preset.isEnabled()
+        qtbot.waitUntil(dp.isComplete, timeout=5000)
+        assert "lab's tracker" in dp.tracker_box.status.text() and dp.files_hint.isVisible()
+        assert "lab's own tracker software" in dp.files_hint.text()
+        assert w.banner.isVisible() and w.banner.text().endswith("simulated glove, marker files")
+        save_shot(w, "files_02_devices", tmp_path)
+        _next(w, qtbot)
+        # Markers: no live check, the picture and a plain note; Next at once
+        mp = w.markers_page
+        assert mp.isComplete() and mp.files_note.isVisible() and not mp.view.isVisible()
+        assert "cannot check them live" in mp.files_note.text()
+        save_shot(w, "files_03_markers", tmp_path)
+        _next(w, qtbot)
+
+        # static: glove take, then a bad marker file, then the lab's C3D
+        page = w.trial_pages["static"]
+        assert w.currentPage() is page and page.files_box.isVisible()
+        assert "same take" in page.files_note.text() and "\u00b1150 ms" in page.files_note.text()
+        assert not page.choose_btn.isEnabled()                      # nothing recorded yet
+        _record(page, c, qtbot, "static")
+        st = c.trials["static"]
+        assert c.needs_marker_file("static") and st.trial.markers is None and st.trial.glove
+        assert page.choose_btn.isEnabled() and not page.isComplete()
+        assert "choose this take's marker file" in page.quality.text()
+        glove_csv = c.session_folder / st.trial.glove
+        glove_bytes = glove_csv.read_bytes()
+
+        bad = tmp_path / "bad.c3d"
+        bad.write_text("this is not a C3D file\n")
+        page.choose_marker_file(bad)
+        msg = page.marker_msg.text()
+        assert page.marker_msg.isVisible() and str(bad) in msg and "\n" not in msg
+        assert c.needs_marker_file("static") and not page.isComplete()
+        assert glove_csv.read_bytes() == glove_bytes                 # the glove take stays
+        saved = load_session(c.session_folder).trial(st.trial.name)
+        assert saved.glove == st.trial.glove and saved.markers is None
+        assert not (c.session_folder / f"{st.trial.name}.c3d").exists()
+        save_shot(w, "files_04_static_bad_file", tmp_path)
+
+        static_file = _lab_export(lab_session / "static.c3d", tmp_path / "lab_export" / "static.c3d",
+                                  _glove_seconds(c, "static"))
+        page.choose_marker_file(static_file)
+        assert not page.marker_msg.isVisible() and not page.marker_warn.isVisible()
+        assert st.trial.markers == f"{st.trial.name}.c3d"
+        saved = load_session(c.session_folder).trial(st.trial.name)
+        assert saved.markers == st.trial.markers and saved.glove == st.trial.glove
+        assert saved.extra["markers_imported_from"] == str(static_file.resolve())
+        imported = read_markers(c.session_folder / saved.markers)
+        lab = read_markers(static_file)
+        assert imported.labels == lab.labels and _same(imported.points, lab.points)
+        assert st.report is not None and st.report.ok, (st.error, st.report and st.report.messages)
+        assert page.marker_path.text().endswith("static.c3d") and page.isComplete()
+        save_shot(w, "files_04_static", tmp_path)
+        _next(w, qtbot)
+
+        # mcp_fe: the lab's file as TRC, set through the controller (the page follows)
+        page = w.trial_pages["mcp_fe"]
+        assert w.currentPage() is page
+        _record(page, c, qtbot, "mcp_fe")
+        trc = _lab_export(lab_session / "mcp_fe.c3d", tmp_path / "lab_export" / "mcp_fe.trc",
+                          _glove_seconds(c, "mcp_fe"))
+        state = c.import_marker_file("mcp_fe", trc)
+        assert state.marker_error is None and state.trial.markers == f"{state.trial.name}.c3d"
+        assert state.report is not None and state.report.ok, (state.error, state.report and state.report.messages)
+        qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=3000)   # page polls
+        assert page.isComplete() and page.marker_path.text() == str(trc.resolve())
+        assert not page.marker_warn.isVisible() and "none live" in page.plots.angle_plot.titleLabel.text
+        save_shot(w, "files_05_mcp_fe", tmp_path)
+        session = load_session(c.session_folder)
+        assert [(t.kind, t.markers is not None, t.glove is not None) for t in session.trials] == [
+            ("static", True, True), ("mcp_fe", True, True)]
+        assert session.tracker.model.startswith("lab tracker") and session.tracker.rate_hz == lab.rate_hz
+        assert session.extra["wizard"]["tracker_source"] == "files"
+        assert not (c.session_folder / ".recording").exists() or not any((c.session_folder / ".recording").iterdir())
+    finally:
+        c.shutdown()
+
+
+def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_session):
+    """Controller only: the preset's label map is applied, a file before its glove take is refused,
+    a file much shorter than the glove take gets a warning, a redo waits for its own file."""
+    import time
+
+    from app.controller import WizardController
+    from devices.c3d_io import write_c3d
+    from devices.labels import PRESETS
+    from devices.markers import MarkerData
+    from devices.session_io import load_session, read_markers
+
+    c = WizardController(tmp_path / "data", simulate=True, speed=SPEED, validation_repeats=0,
+                         glove_enumerator=lambda: [], recover=False)
+    try:
+        c.set_subject("S02", "right", 190, 85)
+        c.set_glove("simulated")
+        with pytest.raises(Exception, match="unknown preset"):
+            c.set_tracker("files", labels_preset="no-such-preset")
+        c.set_tracker("files", labels_preset="qualisys-dfki-glove")
+        assert c.files_mode and c.source_problems() == []
+        preset = PRESETS["qualisys-dfki-glove"]
+        # the lab's static file with the DFKI glove's labels for the mapped markers
+        lab = read_markers(lab_session / "static.c3d")
+        file_labels = tuple(preset.get(lab_, lab_) for lab_ in lab.labels)
+        exported = tmp_path / "static_dfki.c3d"
+        write_c3d(exported, MarkerData(file_labels, lab.points, lab.rate_hz))
+
+        before = c.import_marker_file("static", exported)           # no glove take yet
+        assert before.marker_error and before.trial is None
+
+        c.start_recording("static")
+        time.sleep(0.3)                                              # ~7 s of subject time at 25x
+        c.stop_recording()
+        assert c.needs_marker_file("static") and c.trials["static"].report is None
+        st = c.import_marker_file("static", exported)
+        assert st.marker_error is None and not c.needs_marker_file("static")
+        imported = read_markers(c.session_folder / st.trial.markers)
+        assert "CAP" in imported.labels and "hand_top" not in imported.labels   # preset applied
+        assert _same(imported.get("CAP"), lab.get("CAP"))
+        assert load_session(c.session_folder).extra["wizard"]["labels_preset"] == "qualisys-dfki-glove"
+
+        # a 0.5-s piece of the take: not the same take, said plainly (but imported)
+        short = tmp_path / "short.c3d"
+        n = int(0.5 * lab.rate_hz)
+        write_c3d(short, MarkerData(file_labels, lab.points[:n], lab.rate_hz))
+        st = c.import_marker_file("static", short)
+        assert st.marker_error is None and st.marker_warning and "same take" in st.marker_warning
+
+        # unknown extension: one line naming the file, the take keeps its markers
+        other = tmp_path / "markers.xyz"
+        other.write_text("1 2 3\n")
+        kept = st.trial
+        st = c.import_marker_file("static", other)
+        assert str(other) in st.marker_error and "\n" not in st.marker_error and st.trial == kept
+
+        # a redo is a new glove take that needs its own marker file; the first stays on disk
+        c.start_recording("static")
+        time.sleep(0.2)
+        c.stop_recording()
+        assert c.trials["static"].trial.name == "static_2" and c.needs_marker_file("static")
+        assert (c.session_folder / "static.c3d").is_file()
+        assert c.trials["static"].marker_error is None and c.trials["static"].marker_warning is None
+    finally:
+        c.shutdown()
