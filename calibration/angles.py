@@ -12,6 +12,7 @@ from __future__ import annotations
 from devices.errors import InputError
 
 METHODS = ("reference", "ik")
+EXTENDED_KINDS = ("mcp_fe", "abad")      # PIP and DIP held extended by the protocol
 
 
 def _prepare(markers, side, fill: bool = True):
@@ -58,7 +59,10 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     if method == "reference":
         from calibration.reference import reference_trial, static_reference
 
-        zero = static_reference(static, personalised)
+        # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
+        ext = [_prepare(load_trial_markers(session, t), side, fill) for t in session.trials
+               if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+        zero = static_reference(static, personalised, ext)
         run = lambda m: reference_trial(m, personalised, zero)
     else:
         from calibration.ik_angles import ik_static, ik_trial

@@ -74,8 +74,15 @@ ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LAB
 DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 
 
-def static_reference(static_markers, personalised) -> dict:
-    """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'."""
+EXTENDED_MIN_FRAMES = 30    # an extended-finger trial counts as a zero epoch with at least this many frames
+
+
+def static_reference(static_markers, personalised, extended=()) -> dict:
+    """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'.
+
+    extended: MarkerData of trials in which the protocol keeps PIP and DIP extended (`mcp_fe`, `abad`,
+    non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
+    of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, ALL_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames)
@@ -84,6 +91,17 @@ def static_reference(static_markers, personalised) -> dict:
            for k, v in raw.items() if not k.startswith("_")}
     u = raw["_thumb_u"]
     ref["_thumb_u0"] = _unit(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
+    pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
+    epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
+    for m in extended:
+        tr = digit_tracks(c, hand_points(m, personalised.frame, ALL_LABELS), m.n_frames)
+        r = raw_angles(tr, c.mcp["ring"])
+        for col in epochs:
+            v = r[col][np.isfinite(r[col])]
+            if v.size >= EXTENDED_MIN_FRAMES:
+                epochs[col].append(float(np.median(v)))
+    for col, meds in epochs.items():
+        ref[col] = float(np.mean(meds))
     return ref
 
 

@@ -181,3 +181,27 @@ def test_mcp_abad_stays_defined_when_the_finger_points_down(sim):
         err = err[np.isfinite(err)]
         # the static trial's skin drift of the markers' lateral offsets leaves a few degrees here (see report)
         assert np.sqrt(np.mean(err ** 2)) < 6.0 and np.abs(err).max() < 10.0, f
+
+
+def test_pip_dip_zero_averages_static_and_extended_trials(sim):
+    """The PIP/DIP zero is the mean of the static's and each extended-finger trial's medians; other columns
+    keep the static alone (a trial too short to count is ignored)."""
+    from devices.session_io import load_trial_markers
+    from calibration.reference import raw_angles, static_reference, hand_points, ALL_LABELS
+    from calibration.joint_centres import digit_tracks
+
+    session, _, pm = sim
+    st = load_trial_markers(session, session.of_kind("static")[0])
+    ab = load_trial_markers(session, session.of_kind("abad", validation=False)[0])
+    alone, both = static_reference(st, pm), static_reference(st, pm, [ab])
+    tr = digit_tracks(pm.centres, hand_points(ab, pm.frame, ALL_LABELS), ab.n_frames)
+    r = raw_angles(tr, pm.centres.mcp["ring"])
+    for f in FINGERS:
+        for col in (f"{f}_pip_fe", f"{f}_dip_fe"):
+            assert both[col] == pytest.approx(0.5 * (alone[col] + np.nanmedian(r[col])), abs=1e-9)
+        assert both[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]
+    from devices.markers import MarkerData
+
+    few = MarkerData(ab.labels, ab.points[:10], ab.rate_hz, ab.filled[:10], ab.source)
+    short = static_reference(st, pm, [few])
+    assert all(short[f"{f}_dip_fe"] == alone[f"{f}_dip_fe"] for f in FINGERS)
