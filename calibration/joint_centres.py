@@ -32,19 +32,7 @@ def finger_axis(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0) -> np.
     centre in the palm plane count most (weights |p|^2); a marker projecting behind the MCP centre (curled
     finger) is read as such (fingers point within 90 deg of `ref_azimuth`, rad, about z from x).
     NaN where no marker is seen."""
-    pts = np.stack([m1, m2, m3], axis=1) - base
-    p = pts[..., :2]
-    r = np.hypot(p[..., 0], p[..., 1])
-    lat = np.zeros(3) if lateral is None else np.nan_to_num(np.asarray(lateral, float))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        th = np.arctan2(p[..., 1], p[..., 0])
-        asn = np.arcsin(np.clip(lat / r, -1, 1))
-    # a marker of a curled finger can project behind the MCP centre: then it lies at theta = psi + pi
-    fwd = th - asn
-    bwd = th - np.pi + asn
-    psi = np.where(np.cos(fwd - ref_azimuth) >= np.cos(bwd - ref_azimuth), fwd, bwd)
-    w = np.where(np.isfinite(psi), r ** 2, 0.0)
-    psi = np.nan_to_num(psi)
+    psi, w = _azimuth_terms(base, np.stack([m1, m2, m3], axis=1), lateral, ref_azimuth)
     ang = np.arctan2((w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1))
     ax = np.stack([-np.sin(ang), np.cos(ang), np.zeros_like(ang)], axis=1)
     ax[w.sum(1) <= 0] = np.nan
@@ -122,6 +110,7 @@ def _azimuth_terms(base, m, lateral, ref_azimuth=0.0):
     with np.errstate(invalid="ignore", divide="ignore"):
         th = np.arctan2(p[..., 1], p[..., 0])
         asn = np.arcsin(np.clip(lat / r, -1, 1))
+    # a marker of a curled finger can project behind the MCP centre: then it lies at theta = psi + pi
     fwd = th - asn
     bwd = th - np.pi + asn
     psi = np.where(np.cos(fwd - ref_azimuth) >= np.cos(bwd - ref_azimuth), fwd, bwd)
