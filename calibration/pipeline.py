@@ -185,11 +185,12 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
                 continue
             t, ang, _ = glove_angles(cal_dict, glove, source=name)
             r = sample_at(ref.time_s, ref.column(angle), t)
-            vt.append(t + t0)
+            # trials one after another on the time axis, 1 s apart, a NaN between them breaks the line
+            vt.append(np.append(t + t0, np.nan))
             t0 += float(t[-1]) + 1.0 if t.size else 0.0
-            vraw.append(glove.column(sensor))
-            vref.append(r)
-            verr.append(ang[sensor] - r)
+            vraw.append(np.append(glove.column(sensor), np.nan))
+            vref.append(np.append(r, np.nan))
+            verr.append(np.append(ang[sensor] - r, np.nan))
         cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)
         plots[sensor] = {"angle": angle, "model": sc.model_type, "calib_raw": cat(craw), "calib_angle": cat(cang),
                          "curve_raw": curve_raw, "curve_angle": curve_angle, "valid_time": cat(vt),

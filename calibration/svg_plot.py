@@ -34,9 +34,14 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
         x = np.asarray(s["x"], float).ravel()
         y = np.asarray(s["y"], float).ravel()
         ok = np.isfinite(x) & np.isfinite(y)
-        prepared.append((x[ok], y[ok], s, s.get("colour", _COLOURS[i % len(_COLOURS)])))
+        # a line breaks where a sample is missing: keep one NaN per gap as a break marker
+        brk = ~ok & np.concatenate([[False], ok[:-1]]) if s.get("kind", "line") == "line" and not s.get("sort") \
+            else np.zeros_like(ok)
+        keep = ok | brk
+        prepared.append((x[keep], y[keep], s, s.get("colour", _COLOURS[i % len(_COLOURS)])))
     xs = np.concatenate([p[0] for p in prepared] or [np.zeros(0)])
     ys = np.concatenate([p[1] for p in prepared] + [np.asarray(list(hlines), float)] or [np.zeros(0)])
+    xs, ys = xs[np.isfinite(xs)], ys[np.isfinite(ys)]
     if xs.size == 0 or ys.size == 0:
         return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}">'
                 f'<text x="10" y="20" font-size="12">{html.escape(title)}: no data</text></svg>')
@@ -60,15 +65,15 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
            f'<text x="{left}" y="15" font-size="12" font-weight="bold">{html.escape(title)}</text>']
     for t in _nice_ticks(x0, x1):
         out.append(f'<line x1="{sx(t):.1f}" y1="{top + ph}" x2="{sx(t):.1f}" y2="{top + ph + 4}" stroke="#666"/>'
-                   f'<text x="{sx(t):.1f}" y="{top + ph + 14}" text-anchor="middle">{t:g}</text>')
+                   f'<text x="{sx(t):.1f}" y="{top + ph + 14}" text-anchor="middle">{t + 0.0:g}</text>')
     for t in _nice_ticks(y0, y1):
         out.append(f'<line x1="{left}" y1="{sy(t):.1f}" x2="{left + pw}" y2="{sy(t):.1f}" stroke="#eee"/>'
-                   f'<text x="{left - 4}" y="{sy(t) + 3:.1f}" text-anchor="end">{t:g}</text>')
+                   f'<text x="{left - 4}" y="{sy(t) + 3:.1f}" text-anchor="end">{t + 0.0:g}</text>')
     for h in hlines:
         out.append(f'<line x1="{left}" y1="{sy(h):.1f}" x2="{left + pw}" y2="{sy(h):.1f}" stroke="#888" stroke-dasharray="4 3"/>')
     legend_y = top + 12
     for x, y, s, colour in prepared:
-        if x.size == 0:
+        if not np.isfinite(y).any():
             continue
         if s.get("kind", "line") == "points":
             x, y = _thin(x, y, max_points)
@@ -77,8 +82,12 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
         else:
             order = np.argsort(x, kind="stable") if s.get("sort") else slice(None)
             x, y = _thin(x[order], y[order], max_points)
-            pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(sx(x), sy(y)))
-            out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.4" points="{pts}"/>')
+            for seg in np.split(np.arange(x.size), np.flatnonzero(~np.isfinite(y))):
+                seg = seg[np.isfinite(y[seg]) & np.isfinite(x[seg])]
+                if seg.size < 2:
+                    continue
+                pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(sx(x[seg]), sy(y[seg])))
+                out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.4" points="{pts}"/>')
         if s.get("label"):
             out.append(f'<rect x="{left + pw - 120}" y="{legend_y - 7}" width="8" height="8" fill="{colour}"/>'
                        f'<text x="{left + pw - 108}" y="{legend_y}">{html.escape(s["label"])}</text>')
