@@ -93,6 +93,14 @@ class WizardController:
         self.default_tracker = "simulated" if simulate else "replay"
 
     # ---------------------------------------------------------------- subject
+    def set_data_root(self, root) -> None:
+        """Use another data folder (subjects, sessions, calibrations); recovers what a crash left there.
+        Only before a session has started: a running session stays in its folder."""
+        if self.session_folder is not None:
+            raise RuntimeError("a session is already recording into " + str(self.session_folder))
+        self.data = DataFolder(root)
+        self.recoveries = self.data.recover_unfinished()
+
     def known_subjects(self) -> list[str]:
         return self.data.list_subjects()
 

@@ -217,3 +217,19 @@ def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_pat
     box.folder.setText(str(tmp_path / "nothing-here"))
     box.buttons["replay"].setChecked(True)
     assert "session.json" in box.message.text()          # a bad folder is said beside the choice
+
+
+def test_data_folder_can_be_changed_on_the_subject_page(wizard, tmp_path):
+    from devices.records import Subject
+    from devices.storage import DataFolder
+
+    other = tmp_path / "other_lab_folder"
+    DataFolder(other).save_subject(Subject("Q9", "right", 195.0, 86.0))
+    page = wizard.subject_page
+    page.on_enter()
+    assert "Q9" not in wizard.controller.known_subjects()
+    page.set_data_folder(other)
+    assert str(other) in page.folder_label.text()
+    assert [page.id_edit.itemText(i) for i in range(page.id_edit.count())] == ["Q9"]
+    page.id_edit.setEditText("Q9")
+    assert page.length_edit.text() == "195" and "Existing subject" in page.info.text()

@@ -45,6 +45,12 @@ class SubjectPage(BasePage):
             else:
                 grid.addWidget(widget, r, 1)
             grid.addWidget(self.errors[key], r, 2)
+        self.folder_label = text_label("")
+        self.folder_btn = QtWidgets.QPushButton("Change data folder...")
+        self.folder_btn.clicked.connect(self._choose_folder)
+        folder_row = QtWidgets.QHBoxLayout()
+        folder_row.addWidget(self.folder_label, 1)
+        folder_row.addWidget(self.folder_btn)
         self.info = text_label("")
         # start-up recovery of recordings a crash left unfinished: said here, no dialog
         self.recovered = text_label("", "warn")
@@ -64,6 +70,7 @@ class SubjectPage(BasePage):
         self.pictures = pics
         lay = QtWidgets.QVBoxLayout(self)
         lay.addWidget(self.recovered)
+        lay.addLayout(folder_row)
         lay.addLayout(grid)
         lay.addWidget(self.info)
         lay.addWidget(self.resume)
@@ -84,7 +91,24 @@ class SubjectPage(BasePage):
                          f"pick {r.subject_id} to continue it.")
         return "\n".join(lines)
 
+    def _choose_folder(self):
+        folder = QtWidgets.QFileDialog.getExistingDirectory(self, "Data folder for subjects and sessions",
+                                                            str(self.controller.data.root))
+        if folder:
+            self.set_data_folder(folder)
+
+    def set_data_folder(self, folder) -> None:
+        """Switch the data folder (the button's dialog calls this) and refresh the subject list."""
+        try:
+            self.controller.set_data_root(folder)
+        except RuntimeError as exc:
+            self.info.setText(f"The data folder cannot change now: {exc}")
+            return
+        self.on_enter()
+
     def on_enter(self):
+        self.folder_label.setText(f"Data folder: {self.controller.data.root}")
+        self.folder_btn.setEnabled(self.controller.session_folder is None)
         text = self.recovery_text()
         self.recovered.setText(text)
         self.recovered.setVisible(bool(text))
