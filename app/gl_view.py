@@ -53,21 +53,100 @@ def pose_from_angles(columns, row_deg):
     return finger_q, thumb_q
 
 
+# Two-light Lambert shading in eye space (pyqtgraph's "shaded" lights faces turned away from the
+# camera, so an outward-wound mesh looked dark): key light from the upper left behind the viewer,
+# a weak fill from the lower right, ambient.
+_SKIN_SHADER_SRC = (
+    """
+    uniform mat4 u_mvp;
+    uniform mat3 u_normal;
+    attribute vec4 a_position;
+    attribute vec3 a_normal;
+    attribute vec4 a_color;
+    varying vec4 v_color;
+    varying vec3 v_normal;
+    void main() {
+        v_normal = normalize(u_normal * a_normal);
+        v_color = a_color;
+        gl_Position = u_mvp * a_position;
+    }
+    """,
+    """
+    #ifdef GL_ES
+    precision mediump float;
+    #endif
+    varying vec4 v_color;
+    varying vec3 v_normal;
+    void main() {
+        vec3 n = normalize(v_normal);
+        float key = max(dot(n, normalize(vec3(-0.35, 0.55, 0.75))), 0.0);
+        float fill = max(dot(n, normalize(vec3(0.6, -0.3, 0.5))), 0.0);
+        vec3 h = normalize(normalize(vec3(-0.35, 0.55, 0.75)) + vec3(0.0, 0.0, 1.0));
+        float spec = pow(max(dot(n, h), 0.0), 24.0) * 0.12;
+        vec3 rgb = v_color.rgb * (0.32 + 0.62 * key + 0.18 * fill) + vec3(spec);
+        gl_FragColor = vec4(min(rgb, vec3(1.0)), v_color.a);
+    }
+    """)
+SKIN_RGBA = (0.91, 0.74, 0.62, 1.0)
+
+
+_SHADER = None
+
+
+def _skin_shader():
+    """The skin ShaderProgram; compiled once per OpenGL share group (pyqtgraph caches one program id,
+    which is invalid in a context that does not share with the first one)."""
+    global _SHADER
+    if _SHADER is None:
+        from pyqtgraph.opengl import shaders
+
+        class _PerShareGroup(shaders.ShaderProgram):
+            def program(self, *, es2_compat=False):
+                ctx = QtGui.QOpenGLContext.currentContext()
+                key = id(ctx.shareGroup()) if ctx is not None else None
+                cache = self.__dict__.setdefault("_progs", {})
+                if key not in cache:
+                    self.prog = None
+                    cache[key] = super().program(es2_compat=es2_compat)
+                self.prog = cache[key]
+                return self.prog
+
+        _SHADER = _PerShareGroup("handcal_skin", [shaders.VertexShader(_SKIN_SHADER_SRC[0]),
+                                                  shaders.FragmentShader(_SKIN_SHADER_SRC[1])])
+    return _SHADER
+
+
+def _mesh_data(verts, faces, normals):
+    """pyqtgraph MeshData carrying our exact vertex normals (pyqtgraph's own is a per-vertex loop)."""
+    from pyqtgraph.opengl import MeshData
+
+    class _MeshWithNormals(MeshData):
+        def vertexNormals(self, indexed=None):
+            return normals if indexed is None else normals[self.faces()]
+
+    return _MeshWithNormals(vertexes=verts, faces=faces)
+
+
+def camera_for(model) -> dict:
+    """setCameraPosition keywords for a dorsal-oblique view of the whole hand (from proximal, above,
+    from the radial (thumb) side so thumb and curled fingers show; mirrored for a left hand)."""
+    hl = model.hand_length_mm
+    centre = QtGui.QVector3D(0.42 * hl, 0.10 * model.palm_width_mm * model.mirror, -0.08 * hl)
+    azimuth = 150.0 if model.mirror == 1.0 else 210.0
+    return dict(pos=centre, distance=1.5 * hl, elevation=32.0, azimuth=azimuth)
+
+
 class HandView3D(QtWidgets.QWidget):
-    """The hand mesh (hand_model.mesh.hand_mesh_arrays) posed by the latest live angles."""
+    """The hand mesh (hand_model.mesh.hand_mesh_normals) posed by the latest live angles."""
 
     def __init__(self, controller, parent=None):
         super().__init__(parent)
         import pyqtgraph.opengl as gl
         self.controller = controller
         self.view = gl.GLViewWidget()
-        self.view.setBackgroundColor((245, 245, 245))
-        self.view.setCameraPosition(pos=QtGui.QVector3D(100, 0, 0), distance=420, elevation=35, azimuth=-120)
-        grid = gl.GLGridItem(size=QtGui.QVector3D(400, 400, 1), color=(0, 0, 0, 60))
-        grid.setSpacing(20, 20, 20)
-        grid.translate(100, 0, -80)                # a table under the palm (hand frame: z dorsal)
-        self.view.addItem(grid)
+        self.view.setBackgroundColor((238, 240, 243))
         self.mesh = None
+        self.grid = None
         self._gl = gl
         self._model = None
         lay = QtWidgets.QVBoxLayout(self)
@@ -82,20 +161,33 @@ class HandView3D(QtWidgets.QWidget):
             from hand_model.model import HandModel
             s = self.controller.subject
             self._model = HandModel.anthropometric(s.hand_length_mm, s.palm_width_mm, side=s.side)
+            self._place_camera_and_table(self._model)
         return self._model
+
+    def _place_camera_and_table(self, model):
+        hl = model.hand_length_mm
+        self.view.setCameraPosition(**camera_for(model))
+        if self.grid is None:
+            self.grid = self._gl.GLGridItem(color=(0, 0, 0, 40))
+            self.view.addItem(self.grid)
+        self.grid.resetTransform()
+        self.grid.setSize(2.2 * hl, 1.8 * hl, 1)
+        self.grid.setSpacing(20, 20, 20)
+        self.grid.translate(0.45 * hl, 0.0, -0.65 * hl)  # a table under the hand (z dorsal), below any in-limit pose
 
     def refresh(self, columns, row_deg) -> None:
         """Re-pose the mesh from one row of live angles (degrees, columns named as in angles.md)."""
-        from hand_model.mesh import hand_mesh_arrays
+        from hand_model.mesh import hand_mesh_normals
         try:
             finger_q, thumb_q = pose_from_angles(columns, row_deg)
-            verts, faces = hand_mesh_arrays(self._hand_model(), finger_q, thumb_q)
+            verts, faces, normals = hand_mesh_normals(self._hand_model(), finger_q, thumb_q)
         except Exception as exc:
             log.warning("3-D hand not drawn: %s", exc)
             return
+        md = _mesh_data(verts.astype(np.float32), faces, normals.astype(np.float32))
         if self.mesh is None:
-            self.mesh = self._gl.GLMeshItem(vertexes=verts, faces=faces, smooth=False, shader="shaded",
-                                            color=(0.93, 0.78, 0.66, 1.0), glOptions="opaque")
+            self.mesh = self._gl.GLMeshItem(meshdata=md, smooth=True, shader=_skin_shader(),
+                                            color=SKIN_RGBA, glOptions="opaque")
             self.view.addItem(self.mesh)
         else:
-            self.mesh.setMeshData(vertexes=verts, faces=faces)
+            self.mesh.setMeshData(meshdata=md)

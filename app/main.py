@@ -46,6 +46,9 @@ def run_wizard(simulate: bool | None = None, data_root=None) -> int:
     from PySide6 import QtCore, QtWidgets
     from app.style import apply_style
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if QtWidgets.QApplication.instance() is None:
+        # GL views in different windows share one context group (pyqtgraph caches its shader programs)
+        QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("handcal")
     apply_style(app)

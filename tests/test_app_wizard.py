@@ -127,26 +127,50 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
                     or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")),
                     reason="needs a real display with OpenGL")
 def test_3d_hand_view_with_a_real_display(qtbot, qapp, tmp_path):
+    """The shaded hand is lit (not dark), skin-coloured, fills a fair part of the view and is
+    wholly inside it, for both sides, flat and as a fist."""
+    import numpy as np
+    from PySide6 import QtGui
+
     from app.gl_view import HandView3D, gl_available
     from devices.records import Subject
     from hand_model.angles import ANGLE_COLUMNS
     if not gl_available():
         pytest.skip("no OpenGL context")
 
-    class C:
-        subject = Subject("S1", "right", 190.0, 85.0)
-    view = HandView3D(C())
-    qtbot.addWidget(view)
-    view.show()
-    view.resize(500, 400)
-    view.refresh(ANGLE_COLUMNS, [20.0] * len(ANGLE_COLUMNS))
-    assert view.mesh is not None
-    n = view.mesh.opts["meshdata"].vertexes().shape[0]
-    view.refresh(ANGLE_COLUMNS, [40.0] * len(ANGLE_COLUMNS))
-    assert view.mesh.opts["meshdata"].vertexes().shape[0] == n
-    qtbot.wait(100)
-    img = view.view.grabFramebuffer()
-    path = tmp_path / "3d_hand.png"
-    img.save(str(path))
-    if os.environ.get("HANDCAL_SCREENSHOTS"):
-        img.save(os.path.join(os.environ["HANDCAL_SCREENSHOTS"], "3d_hand.png"))
+    fist = {c: (85.0 if c.endswith("mcp_fe") else 100.0 if c.endswith("pip_fe") else
+                60.0 if c.endswith("dip_fe") else 0.0) for c in ANGLE_COLUMNS}
+    fist.update(thumb_cmc_fe=30.0, thumb_cmc_abad=30.0, thumb_mcp_fe=40.0, thumb_ip_fe=30.0)
+    window = QtWidgets.QWidget()         # both views in one window, as on the wizard's pages (one
+    lay = QtWidgets.QHBoxLayout(window)  # window: shared GL contexts, which pyqtgraph's shaders need)
+    qtbot.addWidget(window)
+    views = {}
+    for side in ("right", "left"):
+        class C:
+            subject = Subject("S1", side, 190.0, 85.0)
+        views[side] = HandView3D(C())
+        views[side].setFixedSize(500, 400)
+        lay.addWidget(views[side])
+    window.show()
+    for side, view in views.items():
+        for pose, row in (("flat", [0.0] * len(ANGLE_COLUMNS)), ("fist", [fist[c] for c in ANGLE_COLUMNS])):
+            view.refresh(ANGLE_COLUMNS, row)
+            assert view.mesh is not None
+            qtbot.wait(100)
+            img = view.view.grabFramebuffer().convertToFormat(QtGui.QImage.Format.Format_RGB888)
+            path = tmp_path / f"3d_hand_{side}_{pose}.png"
+            img.save(str(path))
+            if os.environ.get("HANDCAL_SCREENSHOTS"):
+                img.save(os.path.join(os.environ["HANDCAL_SCREENSHOTS"], path.name))
+            rgb = np.frombuffer(img.constBits(), np.uint8).reshape(img.height(), img.bytesPerLine())
+            rgb = rgb[:, :3 * img.width()].reshape(img.height(), img.width(), 3).astype(int)
+            r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+            hand = (r > g) & (g > b) & (r - b > 25)          # skin; background and grid are grey-blue
+            assert 0.04 < hand.mean() < 0.6, (side, pose, hand.mean())
+            assert rgb[hand].mean() > 110, (side, pose, rgb[hand].mean())     # lit, not the dark back faces
+            edge = np.zeros_like(hand)
+            edge[:3], edge[-3:], edge[:, :3], edge[:, -3:] = True, True, True, True
+            assert not (hand & edge).any(), (side, pose)     # the whole hand is in the frame
+        n = view.mesh.opts["meshdata"].vertexes().shape[0]
+        view.refresh(ANGLE_COLUMNS, [40.0] * len(ANGLE_COLUMNS))
+        assert view.mesh.opts["meshdata"].vertexes().shape[0] == n
