@@ -9,16 +9,23 @@ moves a least-squares PIP by ~10 deg there). This module:
 2. estimates PIP on each branch as the posterior mean given r, r ~ N(r(PIP), sigma) (sigma: skin drift
    plus the static trial's marker noise), prior = a uniform PIP over the limits mixed with a peak at the
    static (extended) pose, spike_weight fitted to the trial itself by EM (empirical Bayes: a trial
-   without extended frames gets ~0). Both are 1-D look-up tables in r (built once per finger and trial);
+   without extended frames gets ~0). Both are 1-D look-up tables in r (built once per finger and trial).
+   The twin of a flexed PIP sits at the peak with a LARGER MCP, so (mcp_prior) the peak also carries an MCP
+   distribution learned from the trial by EM (weighted median / MAD of the MCP the peak implies; the slab
+   carries the trial's overall MCP distribution): a whole-hand flexion learns "extended means MCP near 0",
+   an MCP-only trial a wide peak (no effect);
 3. picks the branch of every frame by a two-state min-sum (Viterbi) over the whole series: unary = -log
-   evidence of r on that branch, pairwise = continuity of PIP and MCP between consecutive frames
+   evidence of r on that branch (plus, coord_prior, -log of the trial's own MCP-PIP line PIP = a + b MCP,
+   fitted to the frames flexed past the twin zone, used only when they show it: correlation >=
+   coord_min_corr over an MCP SD >= coord_min_mcp_sd_deg), pairwise = continuity of PIP and MCP between consecutive frames
    (step_sd), solved with parallel prefix scans of 2x2 min-plus products (no per-frame loop);
 4. MCP from the marker's direction at that PIP; DIP = c PIP; ab-ad = the azimuth, its deviation from
    the static direction shrunk by the precision of the azimuth (lateral error over the marker's horizontal
    distance from the MCP axis, small in a fist) against a prior of abad_sd_deg (MCP ab-ad is small in
    flexion anyway: the collateral ligaments tighten).
 The priors (`FingerPrior` defaults) are assumptions about skin markers and hands, not values fitted to
-the simulator's truth; the spike weight is the only quantity learned, per trial and finger, from the data.
+the simulator's truth; the spike weight, the peak's MCP distribution and the MCP-PIP line are the quantities
+learned, per trial and finger, from the trial's own markers.
 """
 from __future__ import annotations
 
@@ -33,7 +40,9 @@ class FingerPrior:
     spike_sd_deg: width of the extended-pose peak; spike_weight: its initial weight (EM-refined per trial
     unless fit_weight is False); step_sd_deg: PIP/MCP change between frames; abad_sd_deg: ab-ad prior SD;
     lateral_sd_mm, plane_tilt_sd_deg: the marker's lateral error, plus the flexion plane's tilt error times
-    the marker's depth below the MCP (for the azimuth precision)."""
+    the marker's depth below the MCP (for the azimuth precision); mcp_prior, mcp_sd_floor_deg, mcp_iters: the
+    peak's learned MCP distribution (SD floor, EM rounds); coord_prior, coord_sd_floor_deg, coord_min_corr,
+    coord_min_mcp_sd_deg: the MCP-PIP line (residual SD floor, and when to use it)."""
     sigma_mm: float = 0.6
     spike_sd_deg: float = 3.0
     spike_weight: float = 0.8
@@ -45,6 +54,13 @@ class FingerPrior:
     lateral_sd_mm: float = 0.7
     plane_tilt_sd_deg: float = 2.0
     slab_lo_deg: float | None = None
+    mcp_prior: bool = True
+    mcp_sd_floor_deg: float = 4.0
+    mcp_iters: int = 10
+    coord_prior: bool = True
+    coord_sd_floor_deg: float = 5.0
+    coord_min_corr: float = 0.8
+    coord_min_mcp_sd_deg: float = 8.0
 
 
 def _logsumexp(a, axis):
@@ -95,6 +111,13 @@ class PipTables:
             weight = float(np.clip(((cnt * resp).sum() + 2 * pseudo * w0) / (cnt.sum() + 2 * pseudo), 1e-3, 0.999))
         return weight
 
+    def lookup_parts(self, r, weight):
+        """{(branch, part): (mean PIP (N,), log evidence incl. the part's log weight (N,))}."""
+        lw = {"spike": np.log(max(weight, 1e-12)), "slab": np.log(max(1.0 - weight, 1e-12))}
+        return {(b, c): (np.interp(r, self.r_grid, self.mean[(b, c)]),
+                         np.interp(r, self.r_grid, self.log_ev[(b, c)]) + lw[c])
+                for b in ("lower", "upper") for c in ("spike", "slab")}
+
     def lookup(self, r, weight):
         """For r (N,) and the spike weight: {branch: (mean PIP (N,), log evidence (N,))} and the spike
         responsibility (N,) over both branches (for EM)."""
@@ -110,6 +133,7 @@ class PipTables:
             tot = es + eb
             out[name] = ((es * ms + eb * mb) / np.where(tot > 0, tot, 1.0), top + np.log(np.where(tot > 0, tot, 1e-300)))
             lev_all.append((ls, lb))
+        self._parts = lev_all
         spike = _logsumexp(np.stack([lev_all[0][0], lev_all[1][0]]), 0)
         slab = _logsumexp(np.stack([lev_all[0][1], lev_all[1][1]]), 0)
         with np.errstate(invalid="ignore"):
@@ -169,6 +193,88 @@ def pip_tables(curve, sigma_mm: float, spike_sd: float, pip0: float, slab_lo: fl
     return tab
 
 
+def _wquantiles(xs, wt, qs):
+    """Weighted quantiles qs of the sorted sample xs (N,) with weights wt (N,) in the same order."""
+    c = np.cumsum(wt)
+    return xs[np.minimum(np.searchsorted(c, np.asarray(qs) * c[-1]), xs.size - 1)]
+
+
+def _robust_stats(xs, wt, floor):
+    """(weighted median, 1.4826 x weighted median absolute deviation floored at `floor`) of the sorted xs."""
+    med = float(_wquantiles(xs, wt, 0.5))
+    d = np.abs(xs - med)
+    o = np.argsort(d)
+    return med, max(1.4826 * float(_wquantiles(d[o], wt[o], 0.5)), floor)
+
+
+def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
+    """Per branch (N,2): PIP posterior mean, MCP at it and log evidence, where the extended-pose peak of the
+    prior also carries an MCP distribution learned from the trial (EM: weighted median / IQR of the MCP the
+    peak implies, weighted by the peak's responsibility) and the uniform slab the trial's overall MCP
+    distribution. The twin of a flexed PIP sits at the peak but with a larger MCP than the trial's extended
+    frames have (a whole-hand flexion); a trial that flexes MCP with PIP extended learns a wide peak (no effect)."""
+    parts = tab.lookup_parts(r, w)
+    mcp = {k: curve.mcp(X, Y, v[0]) for k, v in parts.items()}
+    lev = {k: v[1] for k, v in parts.items()}
+    ok = fin & np.isfinite(mcp[("lower", "spike")]) & np.isfinite(mcp[("upper", "slab")])
+    if ok.sum() < 10:
+        return None
+    slab_m = np.where(lev[("upper", "slab")] >= lev[("lower", "slab")], mcp[("upper", "slab")], mcp[("lower", "slab")])
+    slab = _robust_stats(np.sort(slab_m[ok]), np.ones(int(ok.sum())), floor)
+    ms = mcp[("lower", "spike")][ok]
+    order = np.argsort(ms)
+    ms = ms[order]
+    ev = {k: v[ok] for k, v in lev.items()}
+    mc = {k: v[ok] for k, v in mcp.items()}
+    lb = np.logaddexp(*(ev[(b, "slab")] - 0.5 * ((mc[(b, "slab")] - slab[0]) / slab[1]) ** 2 for b in ("lower", "upper")))
+    lb = lb - np.log(slab[1])
+    spike = None
+    for _ in range(iters):
+        if spike is None:
+            ls = np.logaddexp(ev[("lower", "spike")], ev[("upper", "spike")])
+            lb0 = np.logaddexp(ev[("lower", "slab")], ev[("upper", "slab")])
+        else:
+            ls = np.logaddexp(*(ev[(b, "spike")] - 0.5 * ((mc[(b, "spike")] - spike[0]) / spike[1]) ** 2
+                                for b in ("lower", "upper"))) - np.log(spike[1])
+            lb0 = lb
+        resp = 1.0 / (1.0 + np.exp(np.clip(lb0 - ls, -700, 700)))
+        spike = _robust_stats(ms, resp[order] + 1e-9, floor)
+    stats = {"spike": spike, "slab": slab}
+    p_b, m_b, lev_b = [], [], []
+    for b in ("lower", "upper"):
+        lp = [lev[(b, c)] - 0.5 * ((mcp[(b, c)] - stats[c][0]) / stats[c][1]) ** 2 - np.log(stats[c][1])
+              for c in ("spike", "slab")]
+        with np.errstate(invalid="ignore"):
+            tot = np.logaddexp(*lp)
+        w_spike = np.exp(lp[0] - np.where(np.isfinite(tot), tot, 0.0))
+        p = w_spike * parts[(b, "spike")][0] + (1.0 - w_spike) * parts[(b, "slab")][0]
+        p_b.append(p)
+        m_b.append(curve.mcp(X, Y, p))
+        lev_b.append(tot)
+    return np.stack(p_b, 1), np.stack(m_b, 1), np.stack(lev_b, 1)
+
+
+def _coordination_cost(p_b, m_b, r, fin, r_clear, prior):
+    """(N,2) -log prior of each branch's (MCP, PIP) under the trial's own MCP-PIP coordination: a line PIP = a +
+    b MCP fitted to the frames whose branch is certain (r well below the extended reach: flexed past the twin
+    zone), used only when those frames show it (correlation >= coord_min_corr over an MCP SD >= coord_min_mcp_sd_deg;
+    a trial that flexes PIP alone or MCP alone gets 0)."""
+    clear = fin & (r < r_clear)
+    zero = np.zeros_like(p_b)
+    if clear.sum() < 30:
+        return zero
+    x, y = m_b[clear, 1], p_b[clear, 1]
+    if not (np.isfinite(x).all() and np.std(x) >= np.deg2rad(prior.coord_min_mcp_sd_deg)):
+        return zero
+    c = np.corrcoef(x, y)[0, 1]
+    if not c >= prior.coord_min_corr:
+        return zero
+    b, a = np.polyfit(x, y, 1)
+    sd = max(float(np.std(y - (a + b * x))), np.deg2rad(prior.coord_sd_floor_deg))
+    cost = 0.5 * ((p_b - (a + b * m_b)) / sd) ** 2
+    return np.where(fin[:, None] & np.isfinite(cost), cost, 0.0)
+
+
 def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior: FingerPrior = FingerPrior(),
                     abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0, rate_hz: float = 60.0):
     """q (N,4) rad (abad, mcp, pip, dip) of one finger from its DIP marker (N,3) mm, hand frame (right-hand
@@ -191,10 +297,20 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
     rf = r[fin]
     if prior.fit_weight and rf.size:
         w = tab.fit_weight(rf, w, prior.em_iters, prior.weight_pseudo_frames)
-    br, _ = tab.lookup(np.where(fin, r, curve.r_max), w)
-    p_b = np.stack([br["lower"][0], br["upper"][0]], 1)
-    m_b = np.stack([curve.mcp(X, Y, p_b[:, 0]), curve.mcp(X, Y, p_b[:, 1])], 1)
-    unary = -np.stack([br["lower"][1], br["upper"][1]], 1)
+    rr = np.where(fin, r, curve.r_max)
+    mb = (_mcp_aware_branches(tab, curve, rr, X, Y, w, fin, np.deg2rad(prior.mcp_sd_floor_deg), prior.mcp_iters)
+          if prior.mcp_prior else None)
+    if mb is not None:
+        p_b, m_b, lev_b = mb
+    else:
+        br, _ = tab.lookup(rr, w)
+        p_b = np.stack([br["lower"][0], br["upper"][0]], 1)
+        m_b = np.stack([curve.mcp(X, Y, p_b[:, 0]), curve.mcp(X, Y, p_b[:, 1])], 1)
+        lev_b = np.stack([br["lower"][1], br["upper"][1]], 1)
+    unary = -lev_b
+    if prior.coord_prior:
+        unary = unary + _coordination_cost(p_b, m_b, r, fin, curve.r_ext - 2 * float(np.hypot(prior.sigma_mm, noise_mm)),
+                                           prior)
     unary = np.where(fin[:, None], unary - unary.min(axis=1, keepdims=True), 0.0)
     s2 = 2 * np.deg2rad(prior.step_sd_deg) ** 2
     dp = p_b[1:, None, :] - p_b[:-1, :, None]

@@ -84,3 +84,45 @@ def test_estimator_nan_frames_and_no_prior_shrinkage_when_flexed():
     assert np.isnan(est[50:60]).all() and np.isfinite(est[np.isfinite(mk[:, 0])]).all()
     flexed = q[:, 2] > np.deg2rad(50)                    # well conditioned: the prior does not pull
     assert np.rad2deg(np.abs(est[flexed, 2] - q[flexed, 2])).max() < 1.0
+
+
+def _hand_flexion(m, finger, rng, mcp_ratio):
+    """Open-close cycles with holds extended, at PIP 30 deg (inside the twin zone, flexed side) and at 95 deg;
+    MCP = mcp_ratio x PIP (a whole-hand flexion), skin-aware marker, 0.1 mm noise, 0.5 mm slow drift."""
+    seg = lambda a, b, n: a + (b - a) * (0.5 - 0.5 * np.cos(np.linspace(0, np.pi, n)))
+    cyc = [np.zeros(90), seg(0, 30, 40), np.full(60, 30), seg(30, 95, 40), np.full(40, 95), seg(95, 0, 60)]
+    pip = np.deg2rad(np.concatenate(cyc * 4))
+    n = pip.size
+    q = np.column_stack([np.full(n, 0.05), mcp_ratio * pip, pip, m.fingers[finger].coupling * pip])
+    mk = finger_marker(m, finger, q, roll=0.5, slide=1.0) + rng.normal(0, 0.1, (n, 3))
+    mk[:, 0] += 0.5 * np.sin(np.linspace(0, 3 * np.pi, n))
+    return q, mk
+
+
+@pytest.mark.parametrize("finger", ["index", "little"])
+def test_mcp_priors_read_a_held_flexed_pip_in_the_twin_zone(finger):
+    """The trial's own MCP/PIP coordination and the MCP of its extended frames tell a PIP held at 30 deg from its
+    extended twin (which needs a larger MCP); without them (the former estimator) it is read as the twin."""
+    m = HandModel.anthropometric(190, 85)
+    q, mk = _hand_flexion(m, finger, np.random.default_rng(3), 0.8)
+    new, _ = estimate_finger(m, finger, mk, 0.5, 1.0)
+    old, _ = estimate_finger(m, finger, mk, 0.5, 1.0, prior=FingerPrior(mcp_prior=False, coord_prior=False))
+    rms = lambda e: float(np.sqrt(np.mean(np.rad2deg(e) ** 2)))
+    zone = np.abs(q[:, 2] - np.deg2rad(30)) < np.deg2rad(1)
+    ext = q[:, 2] == 0
+    assert rms(new[zone, 2] - q[zone, 2]) < 5.0 < 15.0 < rms(old[zone, 2] - q[zone, 2])
+    assert rms(new[ext, 2] - q[ext, 2]) < 4.0 and rms(new[:, 2] - q[:, 2]) < 4.0
+    assert rms(new[:, 1] - q[:, 1]) < 2.0
+
+
+def test_mcp_priors_leave_an_mcp_only_flexion_alone():
+    """MCP flexed with PIP held extended (no coordination to learn, the peak's MCP spread is wide): PIP stays
+    at the extended reading."""
+    m = HandModel.anthropometric(190, 85)
+    q, mk = _hand_flexion(m, "middle", np.random.default_rng(5), 0.8)
+    q[:, 1], q[:, 2:] = 0.85 * q[:, 2], 0.0             # MCP up to 81 deg, PIP/DIP held extended
+    mk = finger_marker(m, "middle", q, roll=0.5, slide=1.0) + np.random.default_rng(6).normal(0, 0.1, q[:, :3].shape)
+    new, _ = estimate_finger(m, "middle", mk, 0.5, 1.0)
+    old, _ = estimate_finger(m, "middle", mk, 0.5, 1.0, prior=FingerPrior(mcp_prior=False, coord_prior=False))
+    rms = lambda e: float(np.sqrt(np.mean(np.rad2deg(e) ** 2)))
+    assert rms(new[:, 2] - q[:, 2]) < 3.0 and rms(new[:, 2] - q[:, 2]) < rms(old[:, 2] - q[:, 2]) + 0.5
