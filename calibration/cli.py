@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--thumb", choices=("reference", "ik"), default="reference",
                     help="angles the thumb sensors are calibrated against (default: reference)")
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")
+    pr.add_argument("--compare", action="store_true",
+                    help="also calibrate the finger sensors against the other method and report both (Table 4)")
 
     ap = sub.add_parser("apply", help="raw glove samples to angles with a calibration file")
     ap.add_argument("calibration", type=Path)
@@ -110,7 +112,8 @@ def _cmd_process(args, progress) -> int:
             lag = float(args.lag) / 1000.0
         except ValueError:
             raise InputError("--lag", f"{args.lag!r} (expected milliseconds or 'auto')") from None
-    options = ProcessOptions(calibrate_against={"fingers": args.fingers, "thumb": args.thumb}, lag=lag)
+    options = ProcessOptions(calibrate_against={"fingers": args.fingers, "thumb": args.thumb}, lag=lag,
+                             compare_methods=args.compare)
     result = process_session(args.session, options, progress=progress)
     out = args.output or _default_output(args.session, ".calibration")
     cal_path, report_path = write_outputs(result, out)

@@ -30,11 +30,13 @@ class Cancelled(Exception):
 @dataclass(frozen=True)
 class ProcessOptions:
     """calibrate_against: digit group ('fingers', 'thumb') -> 'reference' | 'ik';
-    lag: 'auto' or seconds (glove time − lag = tracker time)."""
+    lag: 'auto' or seconds (glove time − lag = tracker time); compare_methods: also report the glove
+    calibrated against the other finger angles (the paper's Table 4 compares both; costs one more fit)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
     lag: str | float = "auto"
+    compare_methods: bool = False       # also calibrate the fingers against the other method (Table 4)
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
@@ -251,15 +253,13 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
 
     steps.stage(0.95, "validation")
-    filled = {}
-    for method, tabs in angles.items():
-        for c in angles["reference"][calib_trials[0]].columns if calib_trials else ():
-            fr = [tabs[n].filled_fraction[tabs[n].columns.index(c)] for n in calib_trials if n in tabs]
-            filled.setdefault(method, {})[c] = float(np.mean(fr)) if fr else 0.0
+    # share of each calibration target resting on gap-filled marker samples (what the file reports)
+    filled = {c: float(np.mean([t.filled_fraction[j] for _, _, t in pairs])) for j, c in
+              enumerate(pairs[0][2].columns)} if pairs else {}
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
-                  lag=lag_info, gap_filled_fraction={k: v for k, v in filled.get("reference", {}).items()})
+                  lag=lag_info, gap_filled_fraction=filled)
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     cal_dict = validate_calibration(build_calibration(**common, validation=gval), "calibration")
@@ -273,10 +273,19 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     t3 = table3(ik_vs_ref)
     by_angle = {gcal.sensors[s].angle: st for s, st in gval.items()}
     t4 = table4(by_angle, against.get("fingers", "reference"))
-    for key, t in (("table2", t2), ("table3", t3), ("table4", t4)):
+    shown = [("table2", t2), ("table3", t3), ("table4", t4)]
+    if options.compare_methods and val_pairs:
+        # the paper's Table 4 side: the same glove calibrated against the other finger angles
+        other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
+        alt_pairs = [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), other)) for n, g, _ in pairs]
+        alt = fit_glove(alt_pairs, lag_s, cancel=cancel)
+        alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
+        alt_val = glove_validation(alt_draft, val_pairs)
+        shown.append(("table4_other", table4({alt.sensors[s].angle: st for s, st in alt_val.items()},
+                                             other["fingers"])))
+    for key, t in shown:
         tables[key] = t.to_dict()
-    lines = [render_text(t2), "", render_text(t3), "", render_text(t4), "",
-             f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
+    lines = [x for _, t in shown for x in (render_text(t), "")] + [f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
     if skipped:
         lines += ["", "skipped:"] + [f"  - {s}" for s in skipped]
     plots = _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s)

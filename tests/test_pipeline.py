@@ -76,9 +76,13 @@ def test_lacking_trial_kinds_still_process_and_say_why(session, tmp_path):
 
 def test_given_lag_and_ik_calibration(session):
     result = process_session(session, ProcessOptions(calibrate_against={"fingers": "ik", "thumb": "reference"},
-                                                     lag=0.04))
+                                                     lag=0.04, compare_methods=True))
     assert result.calibration["lag_s"] == pytest.approx(0.04)
     assert result.calibration["calibrated_against"] == {"fingers": "ik", "thumb": "reference"}
+    # the paper's Table 4 compares both calibrations: the other one is reported beside the chosen one
+    assert "calibrated against ik" in result.tables["table4"]["title"]
+    assert "calibrated against reference" in result.tables["table4_other"]["title"]
+    assert "calibrated against reference" in result.summary_text
 
 
 def _read(path):
