@@ -437,9 +437,6 @@ class WizardController:
                 src.set_movement(kind)
                 return
 
-    def marker_labels(self) -> tuple[str, ...]:
-        return tuple(self.tracker.names) if self.tracker is not None else ()
-
     def required_markers(self) -> tuple[str, ...]:
         return MARKER_SETS[self.marker_set]
 

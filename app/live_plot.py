@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtWidgets
 
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
 
@@ -213,22 +213,3 @@ class LivePlots(QtWidgets.QWidget):
     @property
     def dropped(self) -> int:
         return sum(s.dropped for s in (self.glove_stream, self.angle_stream) if s is not None)
-
-
-class PollTimer(QtCore.QObject):
-    """A ~30 Hz GUI timer calling `callback()` while started (stopped when its page is left)."""
-
-    def __init__(self, callback, hz: float = 30.0, parent=None):
-        super().__init__(parent)
-        self._timer = QtCore.QTimer(self)
-        self._timer.setInterval(int(round(1000.0 / hz)))
-        self._timer.timeout.connect(callback)
-
-    def start(self):
-        self._timer.start()
-
-    def stop(self):
-        self._timer.stop()
-
-    def isActive(self) -> bool:
-        return self._timer.isActive()

@@ -29,10 +29,6 @@ class ProcessWorker(QtCore.QThread):
         """Ask the back-end to stop at its next check (it raises calibration.pipeline.Cancelled)."""
         self._cancel.set()
 
-    @property
-    def cancel_requested(self) -> bool:
-        return self._cancel.is_set()
-
     def run(self) -> None:                 # worker thread: no widget is touched here
         def progress(fraction, message=""):
             self.progressed.emit(float(fraction), str(message))

@@ -62,11 +62,6 @@ def _wmean(x, w, axis=0):
     return np.tensordot(w, x, axes=(0, axis)) / w.sum()
 
 
-def _wvar(x, w):
-    m = (w * x).sum() / w.sum()
-    return (w * (x - m) ** 2).sum() / w.sum()
-
-
 def _rng(seed):
     return np.random.default_rng(seed)
 
@@ -445,11 +440,6 @@ def _u(phi):
     return np.stack([np.cos(phi), np.sin(phi)], axis=-1)
 
 
-def _n(phi):
-    """Dorsal normal (2-D) of a segment at angle phi; +e2 is palmar, flexion turns toward +e2."""
-    return np.stack([np.sin(phi), -np.cos(phi)], axis=-1)
-
-
 def _cols(g):
     """The 12 chain parameters as (1,) or (N,) arrays (g (12,) or (N, 12))."""
     g = np.asarray(g, float)
@@ -525,22 +515,6 @@ def _initial_phi(x):
     p2 = ang(x[:, 2] - x[:, 1])
     wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi
     return np.stack([p0, wrap(p1 - p0), wrap(p2 - p1)], axis=1)
-
-
-def _solve3(a, b):
-    """Batched solve of symmetric 3x3 systems a (N,3,3) x = b (N,3) (closed-form inverse)."""
-    a00, a01, a02, a11, a12, a22 = a[:, 0, 0], a[:, 0, 1], a[:, 0, 2], a[:, 1, 1], a[:, 1, 2], a[:, 2, 2]
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([c00 * b0 + c01 * b1 + c02 * b2, c01 * b0 + c11 * b1 + c12 * b2,
-                     c02 * b0 + c12 * b1 + c22 * b2], axis=1) / det[:, None]
 
 
 def model_initial_phi(g, x):

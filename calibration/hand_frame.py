@@ -23,16 +23,6 @@ def _unit(v):
         return v / n
 
 
-def static_mean(markers: MarkerData, labels) -> np.ndarray:
-    """(len(labels), 3) median position over the frames of a (static) trial; NaN for a never-seen label."""
-    pts = np.stack([markers.get(lab) for lab in labels], axis=1)
-    out = np.full((len(labels), 3), np.nan)
-    seen = np.isfinite(pts).all(axis=2).any(axis=0)
-    if seen.any():
-        out[seen] = np.nanmedian(pts[:, seen], axis=0)
-    return out
-
-
 def kabsch(template: np.ndarray, points: np.ndarray, min_points: int = 3):
     """Rigid fit per frame: R (N,3,3), t (N,3) with points_hand ~ R @ points + t.
 

@@ -84,7 +84,7 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
             roll, slide = marker_model(personalised, f)
             z = np.asarray(zero.get(f, np.zeros(4)), float)
             fq[f] = estimate_finger(model, f, pts[DIP_LABELS[f]], roll, slide, abad0=float(z[0]), pip0=float(z[2]),
-                                    noise_mm=float(noise.get(f, 0.0)), rate_hz=float(markers.rate_hz))[0]
+                                    noise_mm=float(noise.get(f, 0.0)))[0]
     thumb_pts = tuple(pts[lab] for lab in THUMB_IK_LABELS)
     if thumb_method == "closed":
         tq = thumb_ik(model, *thumb_pts).q

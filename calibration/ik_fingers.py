@@ -276,7 +276,7 @@ def _coordination_cost(p_b, m_b, r, fin, r_clear, prior):
 
 
 def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior: FingerPrior = FingerPrior(),
-                    abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0, rate_hz: float = 60.0):
+                    abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0):
     """q (N,4) rad (abad, mcp, pip, dip) of one finger from its DIP marker (N,3) mm, hand frame (right-hand
     model), and a dict of diagnostics. NaN rows for missing markers. abad0, pip0: the static ab-ad and
     PIP (rad; the priors' centres); noise_mm: the static trial's marker noise (added to sigma_mm)."""

@@ -176,27 +176,6 @@ def _sparse_curve(series, lags, coarse, c, h, passes, v0_deg_s):
     return curve, model
 
 
-def series_curve(glove_t, raw, table_t, angle, lags, passes: int = 2, v0_deg_s: float = HYSTERESIS_V0):
-    """Mean squared misfit (K,) deg^2 of the angle at glove_t - lags against the quantile-mapped raw
-    counts, the correlation at the best lag, and n; (None, 0, n) when the series is unusable.
-
-    The raw counts are mapped onto the angle's distribution by rank (a monotone map of either sign,
-    so no sensor model is needed); the map is re-made at the first pass's best lag. A constant and a
-    direction-dependent offset c * tanh(velocity / v0) (velocity averaged over VELOCITY_SMOOTH_S)
-    are projected out of the misfit: sensor hysteresis (play) otherwise looks like extra lag. Every lag is evaluated (see estimate_lag_full
-    for the coarse-to-fine search).
-    """
-    lags = np.asarray(lags, dtype=float)
-    series = _Series(glove_t, raw, table_t, angle, lags.min(), lags.max())
-    if series.n < 10 or np.unique(series.r).size < 3:
-        return None, 0.0, series.n
-    mse, model = _sparse_curve(series, lags, np.arange(lags.size), 0, 0, passes, v0_deg_s)
-    if mse is None:
-        return None, 0.0, series.n
-    k = int(np.argmin(mse))
-    return mse, float(np.corrcoef(series.angles(lags[[k]])[0], model[0])[0, 1]), series.n
-
-
 def estimate_lag_full(pairs: Sequence, sensors: Mapping[str, str] = SENSOR_TARGET, max_lag_s: float = 0.15,
                       step_s: float = 0.001, min_range_deg: float = 10.0, min_correlation: float = 0.3,
                       flexion_only: bool = True, coarse_step_s: float = 0.005) -> LagEstimate:

@@ -257,7 +257,7 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     stop()
     # ---- the model: centres, lengths, static marker offsets
     say(0.9, "personalised model")
-    model, mprov, lengths_table = _build_model(model, centres, st_hand, frame, prov)
+    model, mprov, lengths_table = _build_model(model, centres, st_hand, prov)
     # angles are relative to the static pose, which may itself be slightly flexed: let the IK reach a little
     # hyperextension instead of clamping at 0 and jumping to the other elbow branch
     from hand_model import JointLimits
@@ -298,7 +298,7 @@ def _frame_of(x, lateral):
     return np.column_stack([x, y, np.cross(x, y)])
 
 
-def _build_model(model, centres: CentreSet, st_hand: dict, frame, prov):
+def _build_model(model, centres: CentreSet, st_hand: dict, prov):
     """Personalised HandModel from the centres and the static markers, and the Table-2 lengths."""
     mprov, table = {}, {}
     tracks = digit_tracks(centres, {k: v[None] for k, v in st_hand.items()}, 1)

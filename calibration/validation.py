@@ -81,18 +81,23 @@ def differences(estimate, reference, columns: Sequence[str] | None = None) -> di
     return out
 
 
+def _pooled_stats(pooled: Mapping[str, list]) -> dict[str, DiffStats]:
+    """{key: DiffStats of its concatenated differences}, keys without any finite difference left out."""
+    out = {}
+    for k, ds in pooled.items():
+        s = diff_stats(np.concatenate(ds))
+        if s is not None:
+            out[k] = s
+    return out
+
+
 def compare(pairs: Sequence[tuple], columns: Sequence[str] | None = None) -> dict[str, DiffStats]:
     """Pooled DiffStats per column over [(estimate AngleTable, reference AngleTable), ...]."""
     pooled: dict[str, list] = {}
     for est, ref in pairs:
         for c, d in differences(est, ref, columns).items():
             pooled.setdefault(c, []).append(d)
-    out = {}
-    for c, ds in pooled.items():
-        s = diff_stats(np.concatenate(ds))
-        if s is not None:
-            out[c] = s
-    return out
+    return _pooled_stats(pooled)
 
 
 def glove_validation(calibration: dict, validation: Sequence[tuple]) -> dict[str, DiffStats]:
@@ -113,12 +118,7 @@ def glove_validation(calibration: dict, validation: Sequence[tuple]) -> dict[str
                 continue
             r = sample_at(ref.time_s, np.asarray(ref.values, float)[:, ref_cols.index(col)], time_s)
             pooled.setdefault(sensor, []).append(r - ang)
-    out = {}
-    for s, ds in pooled.items():
-        st = diff_stats(np.concatenate(ds))
-        if st is not None:
-            out[s] = st
-    return out
+    return _pooled_stats(pooled)
 
 
 # -- tables ---------------------------------------------------------------------------------------

@@ -152,13 +152,6 @@ class FakeHidDevice:
     def get_serial_number_string(self) -> str:
         return self._need().serial
 
-    def get_product_string(self) -> str:
-        return self._need().product_string
-
-    def get_manufacturer_string(self) -> str:
-        self._need()
-        return "5DT"
-
     def close(self) -> None:
         self._glove = None
 

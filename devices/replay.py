@@ -112,10 +112,6 @@ class ReplayClock:
             if self._start is None:
                 self._start = time.monotonic()
 
-    def restart(self) -> None:
-        with self._lock:
-            self._start = time.monotonic()
-
     def __call__(self) -> float:
         with self._lock:
             if self._start is None:

@@ -51,6 +51,3 @@ class BasePage(QtWidgets.QWizardPage):
 
     def poll(self):
         pass
-
-    def wizard_window(self):
-        return self.wizard()

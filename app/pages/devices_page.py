@@ -71,7 +71,7 @@ class _SourceBox(QtWidgets.QGroupBox):
         set_state_label(self.status, FILES_TEXT, "ok")
         self.rate.setText("")
 
-    def show_source(self, src, nominal_hz: float | None = None):
+    def show_source(self, src):
         if src is None:
             set_state_label(self.status, "not started", "warn")
             self.rate.setText("")

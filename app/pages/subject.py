@@ -1,7 +1,7 @@
 """Page 1: the subject: id, side, hand length and palm width (with pictures of how to measure)."""
 from __future__ import annotations
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtWidgets
 
 from app.drawings import paint_measure_length, paint_measure_width
 from app.pages.base import BasePage

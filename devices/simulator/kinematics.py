@@ -23,7 +23,6 @@ THUMB_DOFS = ("cmc_fe", "cmc_abad", "opposition", "mcp", "ip")
 DOF_NAMES = tuple(f"{f}_{d}" for f in FINGERS for d in FINGER_DOFS) + tuple(f"thumb_{d}" for d in THUMB_DOFS)
 N_DOF = len(DOF_NAMES)
 THUMB0 = 4 * len(FINGERS)
-JOINTS = {"finger": ("mcp", "pip", "dip", "tip"), "thumb": ("cmc", "mcp", "ip", "tip")}
 
 
 def dof(name: str) -> int:
@@ -48,8 +47,17 @@ def spec_angles(q) -> np.ndarray:
     return np.stack([cols[c] for c in ANGLE_COLUMNS], axis=1)
 
 
+def _chain(origin, lengths, frames, N):
+    """Joint centres (N, 4, 3) mm: `origin` (3,), then each segment's length along its frame's x (N,3,3)."""
+    centres = [np.broadcast_to(origin, (N, 3))]
+    for L, F in zip(lengths, frames):
+        centres.append(centres[-1] + L * F[:, :, 0])
+    return np.stack(centres, axis=1)
+
+
 def _frames(subject, q):
-    """Segment frames and joint centres (hand frame). Returns {digit: (frames (3 x (N,3,3)), centres (N,4,3))}."""
+    """Segment frames and joint centres (hand frame). Returns {digit: (frames (3 x (N,3,3)), centres (N,4,3),
+    angles)}; angles: fingers (mcp, pip, dip) flexion (N,) rad incl. the rest pose, thumb (R_met (N,3,3), mcp, ip)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     N = q.shape[0]
     out = {}
@@ -59,12 +67,7 @@ def _frames(subject, q):
         F1 = rot_z(g["yaw0"] + a) @ rot_y(g["elev0"] + m)
         F2 = F1 @ rot_y(g["pip0"] + p)
         F3 = F2 @ rot_y(g["dip0"] + d)
-        L = g["lengths"]
-        c0 = np.broadcast_to(g["mcp"], (N, 3))
-        c1 = c0 + L[0] * F1[:, :, 0]
-        c2 = c1 + L[1] * F2[:, :, 0]
-        c3 = c2 + L[2] * F3[:, :, 0]
-        out[f] = ((F1, F2, F3), np.stack([c0, c1, c2, c3], axis=1),
+        out[f] = ((F1, F2, F3), _chain(g["mcp"], g["lengths"], (F1, F2, F3), N),
                   (g["elev0"] + m, g["pip0"] + p, g["dip0"] + d))
     t = subject.thumb
     a, b, r, m, ip = (q[:, THUMB0 + j] for j in range(5))
@@ -72,12 +75,8 @@ def _frames(subject, q):
     Fm = R_met @ t["M0"]
     Fp = Fm @ rot_y(t["mcp0"] + m)
     Fd = Fp @ rot_y(t["ip0"] + ip)
-    L = t["lengths"]
-    c0 = np.broadcast_to(t["cmc"], (N, 3))
-    c1 = c0 + L[0] * Fm[:, :, 0]
-    c2 = c1 + L[1] * Fp[:, :, 0]
-    c3 = c2 + L[2] * Fd[:, :, 0]
-    out["thumb"] = ((Fm, Fp, Fd), np.stack([c0, c1, c2, c3], axis=1), (R_met, t["mcp0"] + m, t["ip0"] + ip))
+    out["thumb"] = ((Fm, Fp, Fd), _chain(t["cmc"], t["lengths"], (Fm, Fp, Fd), N),
+                    (R_met, t["mcp0"] + m, t["ip0"] + ip))
     return out
 
 
@@ -87,7 +86,7 @@ def joint_centres(subject, q) -> dict:
     return {k: v[1] for k, v in _frames(subject, q).items()}
 
 
-def markers_hand(subject, q, t_abs=None, centres: dict | None = None) -> np.ndarray:
+def markers_hand(subject, q, t_abs=None) -> np.ndarray:
     """True marker positions in the hand frame (N, 21, 3) mm, `SPEC_LABELS` order.
 
     t_abs (N,) s on the session's clock drives the slow soft-tissue drift (None: no drift).
