@@ -57,16 +57,12 @@ def make_sources(mode: str):
             ReplayGlove(script_glove(), clock=clock, description="script glove"))
 
 
-def main(folder: str, mode: str = "replay", flush_interval_s: float = 0.25) -> None:
-    ms, gs = make_sources(mode)
-    rec = TrialRecorder(folder, "crash", "flexion", marker_source=ms, glove_source=gs,
-                        flush_interval_s=flush_interval_s)
-    rec.start()
-    progress = open(str(Path(folder)) + ".progress", "w", buffering=1)
+def emission_logger(prefix: str, progress):
+    """kind -> a sink that appends every block to <prefix>.emitted.<kind>.bin (float64 rows [t, values...],
+    unbuffered) and logs "<time.monotonic()> <kind> <samples so far>" to `progress` (both survive SIGKILL)."""
     counts = {"markers": 0, "glove": 0}
     lock = threading.Lock()
-
-    dumps = {k: open(f"{folder}.emitted.{k}.bin", "wb", buffering=0) for k in counts}
+    dumps = {k: open(f"{prefix}.emitted.{k}.bin", "wb", buffering=0) for k in counts}
 
     def logger(kind):
         def sink(t, data):
@@ -77,6 +73,16 @@ def main(folder: str, mode: str = "replay", flush_interval_s: float = 0.25) -> N
                 progress.write(f"{time.monotonic():.6f} {kind} {counts[kind]}\n")
         return sink
 
+    return logger
+
+
+def main(folder: str, mode: str = "replay", flush_interval_s: float = 0.25) -> None:
+    ms, gs = make_sources(mode)
+    rec = TrialRecorder(folder, "crash", "flexion", marker_source=ms, glove_source=gs,
+                        flush_interval_s=flush_interval_s)
+    rec.start()
+    progress = open(str(Path(folder)) + ".progress", "w", buffering=1)
+    logger = emission_logger(str(Path(folder)), progress)
     ms.add_sink(logger("markers"))           # after the recorder's sink: logged = already handed over
     gs.add_sink(logger("glove"))
     ms.start()

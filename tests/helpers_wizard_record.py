@@ -11,14 +11,13 @@ the recorder) appends every block unbuffered to <prefix>.emitted.<kind>.bin (flo
 """
 import os
 import sys
-import threading
 import time
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+from helpers_record import emission_logger  # noqa: E402  (same folder as this script)
 
 
 def main(data_root: str, prefix: str) -> None:
@@ -57,19 +56,7 @@ def main(data_root: str, prefix: str) -> None:
 
     progress = open(prefix + ".progress", "w", buffering=1)
     progress.write(f"session {c.session_folder}\n")
-    counts = {"markers": 0, "glove": 0}
-    dumps = {k: open(f"{prefix}.emitted.{k}.bin", "wb", buffering=0) for k in counts}
-    lock = threading.Lock()
-
-    def logger(kind):
-        def sink(t, data):
-            rows = np.column_stack([t, np.asarray(data).reshape(len(t), -1)]).astype("<f8")
-            with lock:
-                dumps[kind].write(rows.tobytes())
-                counts[kind] += len(t)
-                progress.write(f"{time.monotonic():.6f} {kind} {counts[kind]}\n")
-        return sink
-
+    logger = emission_logger(prefix, progress)
     c.tracker.add_sink(logger("markers"))
     c.glove.add_sink(logger("glove"))
     while True:                                       # the GUI keeps running until SIGKILL
