@@ -57,8 +57,11 @@ def _next(w, qtbot, timeout=5000):
 
 # ----------------------------------------------------------------- 1. SIGKILL while recording
 def _progress(path):
-    """(session folder, [(time, kind, count)]) from the child's side file; a torn last line is skipped."""
+    """(session folder, [(time, kind, count)]) from the child's side file; a torn last line is skipped, and
+    (None, []) while the child has opened the file but not yet written its first line."""
     lines = Path(path).read_text().splitlines()
+    if not lines or " " not in lines[0]:
+        return None, []
     out = []
     for line in lines[1:]:
         parts = line.split()
