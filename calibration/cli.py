@@ -77,6 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--side", choices=("right", "left"), default="right")
     s.add_argument("--nominal", action="store_true",
                    help="the nominal subject (moderate deviations from anthropometry), as in the benchmarks")
+
+    st = sub.add_parser("stream", help="calibrated joint angles, live, as a Lab Streaming Layer stream (JointAngles)")
+    st.add_argument("calibration", type=Path)
+    st.add_argument("--glove", default="5dt", metavar="simulated|5dt|FILE.glove.csv",
+                    help="the glove: the 5DT over USB (default), the simulated glove, or a glove CSV replayed at its rate")
+    st.add_argument("--name", default=None, help="LSL stream name (default: 'handcal <subject id>')")
     return p
 
 
@@ -154,6 +160,12 @@ def _cmd_simulate(args, progress) -> int:
     return EXIT_OK
 
 
+def _cmd_stream(args, progress) -> int:
+    from calibration.stream_command import stream_command
+
+    return stream_command(args.calibration, args.glove, args.name)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     from devices.errors import InputError
@@ -166,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_wizard(args)
         progress = _progress_printer(sys.stderr.isatty() and not os.environ.get("CI"))
         handler = {"angles": _cmd_angles, "process": _cmd_process, "apply": _cmd_apply,
-                   "simulate": _cmd_simulate}[args.command]
+                   "simulate": _cmd_simulate, "stream": _cmd_stream}[args.command]
         return handler(args, progress)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)

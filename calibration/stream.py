@@ -1,0 +1,283 @@
+"""Calibrated joint angles, live: glove blocks in, `apply`'s angles out, published as they come.
+
+    BlockCalibrator(calibration, sensors)(t, raw) -> (t - lag_s, degrees (k, n_columns), out_of_range)
+        exactly `calibration.apply.apply_calibration` on each block (same columns, same numbers)
+    GloveLslTime(source)(t, arrival) -> the glove stamps on the LSL clock
+    AngleStreamer(calibration, source, publish)   a sink queues each block; step()/run() calibrate and
+        publish it on the caller's thread, timing every sample from its arrival to its publication
+    run_stream(...)                              the loop of `handcal stream` (until stop or end of file)
+    BackgroundAngleStream(calibration, source, name)   the same in a thread, for the wizard's button
+    calibration_id(calibration), stream_meta(calibration, glove_description)   the stream description
+
+The published stamp of a sample is its glove time on the LSL clock minus the glove lag found at
+calibration, so the angles line up with the tracker's stream, as `apply` puts them on the tracker's
+clock.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import queue
+import threading
+import time
+
+import numpy as np
+
+from devices.glove import GloveData
+
+STREAM_TYPE = "JointAngles"
+
+
+# ------------------------------------------------------------------ calibrate
+class BlockCalibrator:
+    """`apply_calibration` on live blocks of raw counts (k, len(sensors)) of the glove's `sensors`.
+
+    The constructor runs it once on a mid-range sample, so a glove whose sensors do not match the
+    calibration fails at once (InputError naming `source`), and `columns` are known before data comes.
+    """
+
+    def __init__(self, calibration: dict, sensors, source: str = "glove"):
+        from calibration.apply import apply_calibration, calibrated_sensors
+
+        self._apply = apply_calibration
+        self.calibration = calibration
+        self.sensors = tuple(sensors)
+        self.source = source
+        self.flag_sensors = calibrated_sensors(calibration)
+        probe = np.zeros((1, len(self.sensors)))
+        for j, s in enumerate(self.sensors):
+            entry = calibration["sensors"].get(s)
+            if entry is not None:
+                probe[0, j] = float(np.mean(entry["raw_range"]))
+        table, _ = apply_calibration(calibration, GloveData(np.zeros(1), self.sensors, probe, source), source)
+        self.columns = tuple(table.columns)
+
+    def __call__(self, t, raw):
+        """-> (t - lag_s (k,), degrees (k, n_columns), out_of_range (k, len(flag_sensors)) bool)."""
+        table, oor = self._apply(self.calibration, GloveData(t, self.sensors, raw, self.source), self.source)
+        return table.time_s, table.values, oor
+
+
+def calibration_id(calibration: dict) -> str:
+    """A stable id of a calibration's content: 'sha256:' + the first 16 hex digits of its canonical JSON."""
+    text = json.dumps(calibration, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def stream_meta(calibration: dict, glove_description: str = "") -> dict:
+    """The JointAngles stream's description: subject, calibration (id, file, created, lag), glove, timing."""
+    subject = calibration.get("subject", {})
+    glove = calibration.get("glove", {})
+    return {
+        "subject": {"id": subject.get("id"), "side": subject.get("side")},
+        "calibration": {"id": calibration_id(calibration), "file": getattr(calibration, "source", None),
+                        "created": calibration.get("created"),
+                        "program": (calibration.get("program") or {}).get("version"),
+                        "lag_s": calibration.get("lag_s"),
+                        "calibrated_against": calibration.get("calibrated_against") or None},
+        "glove": {"model": glove.get("model"), "serial": glove.get("serial"), "source": glove_description or None},
+        "timing": {"stamps": "glove sample time minus lag_s: the tracker's clock",
+                   "missing": "NaN"},
+        "acquisition": {"manufacturer": "handcal", "model": "handcal stream"},
+    }
+
+
+# ---------------------------------------------------------------------- time
+class GloveLslTime:
+    """Glove stamps -> LSL seconds.
+
+    A source stamping on `time.monotonic()` in real time (5DT, the simulator at 1x) maps exactly
+    (`devices.lsl_clock`: the same clock on Linux). A replay stamps with its file's times: its first
+    block is anchored at its arrival, later stamps keep their spacing (divided by the replay speed).
+    """
+
+    def __init__(self, source):
+        from devices.lsl_clock import clock_map
+
+        self.map = clock_map()
+        self.speed = float(getattr(source, "speed", 1.0) or 1.0)
+        self.exact = getattr(source, "clock", None) is time.monotonic and self.speed == 1.0
+        self._anchor: tuple[float, float] | None = None
+
+    def __call__(self, t, arrival_monotonic: float) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        if self.exact:
+            return self.map.to_lsl(t)
+        if self._anchor is None:
+            self._anchor = (float(t[-1]), float(self.map.to_lsl(arrival_monotonic)))
+        t0, lsl0 = self._anchor
+        scale = 1.0 / self.speed if math.isfinite(self.speed) else 1.0
+        return lsl0 + (t - t0) * scale
+
+
+# ------------------------------------------------------------------ streamer
+class StreamStats:
+    """Counts and per-sample latency (s, arrival at handcal -> published) of a stream."""
+
+    def __init__(self, flag_sensors):
+        self.received = 0
+        self.published = 0
+        self.flag_sensors = tuple(flag_sensors)
+        self.out_of_range = np.zeros(len(self.flag_sensors), dtype=np.int64)
+        self.all_nan = 0
+        self._lat: list[np.ndarray] = []
+
+    @property
+    def latencies_s(self) -> np.ndarray:
+        return np.concatenate(self._lat) if self._lat else np.zeros(0)
+
+    @property
+    def dropped(self) -> int:
+        return self.received - self.published
+
+    def percentile_ms(self, q: float) -> float:
+        lat = self.latencies_s
+        return float(np.percentile(lat, q) * 1e3) if lat.size else float("nan")
+
+    def summary(self) -> str:
+        text = f"{self.published} samples published of {self.received} received ({self.dropped} not published)"
+        if self.published:
+            text += (f"; latency glove sample in -> angles out: median {self.percentile_ms(50):.2f} ms, "
+                     f"p99 {self.percentile_ms(99):.2f} ms, max {self.latencies_s.max() * 1e3:.2f} ms")
+        return text
+
+
+class AngleStreamer:
+    """Calibrate a glove source's blocks and hand them to `publish(t_lsl (k,), degrees (k, n))`.
+
+    `attach()` adds a sink to the source (it only queues: the device thread never waits on us);
+    `step(timeout)` takes what is queued (waiting up to `timeout` for the first block), calibrates
+    it as one block and publishes it, on the caller's thread. Nothing is ever dropped: the queue is
+    unbounded and `stats.received - stats.published` is what is still queued.
+    """
+
+    def __init__(self, calibration: dict, source, publish, source_name: str | None = None):
+        self.source = source
+        self.calibrator = BlockCalibrator(calibration, source.names, source_name or source.description)
+        self.columns = self.calibrator.columns
+        self.publish = publish
+        self.time = GloveLslTime(source)
+        self.stats = StreamStats(self.calibrator.flag_sensors)
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._attached = False
+
+    def _sink(self, t, data) -> None:
+        self._queue.put((time.monotonic(), t, data))
+        self.stats.received += len(t)
+
+    def attach(self) -> None:
+        if not self._attached:
+            self.source.add_sink(self._sink)
+            self._attached = True
+
+    def detach(self) -> None:
+        if self._attached:
+            self.source.remove_sink(self._sink)
+            self._attached = False
+
+    @property
+    def pending(self) -> bool:
+        return not self._queue.empty()
+
+    def step(self, timeout: float = 0.1) -> int:
+        """Publish everything queued (waiting up to `timeout` s for a first block). Returns samples published."""
+        try:
+            blocks = [self._queue.get(timeout=timeout) if timeout > 0 else self._queue.get_nowait()]
+        except queue.Empty:
+            return 0
+        while True:
+            try:
+                blocks.append(self._queue.get_nowait())
+            except queue.Empty:
+                break
+        arrival = np.concatenate([np.full(len(b[1]), b[0]) for b in blocks])
+        t_lsl = np.concatenate([self.time(b[1], b[0]) for b in blocks])
+        raw = np.concatenate([b[2] for b in blocks])
+        t_out, values, oor = self.calibrator(t_lsl, raw)
+        self.publish(t_out, values)
+        done = time.monotonic()
+        st = self.stats
+        st._lat.append(done - arrival)
+        st.published += t_out.size
+        st.out_of_range += oor.sum(axis=0)
+        st.all_nan += int(np.all(np.isnan(values), axis=1).sum()) if values.shape[1] else 0
+        return int(t_out.size)
+
+
+def run_stream(streamer: AngleStreamer, stop: threading.Event, *, outlet=None, wait_for_consumer: bool = False,
+               linger_s: float = 5.0, say=None) -> str:
+    """The loop of `handcal stream`: publish until `stop` is set or the source ends by itself.
+
+    wait_for_consumer: start the source only once someone listens (a replayed file); after a source
+    ended by itself, keep the outlet open until its consumers leave (at most `linger_s`), so they
+    get the last samples. Returns why it ended: "stopped", "finished" or the source's status text.
+    """
+    say = say or (lambda msg: None)
+    source = streamer.source
+    if wait_for_consumer and outlet is not None:
+        say("waiting for a consumer of the stream (LabRecorder, an inlet) before starting the replay")
+        while not stop.is_set() and not outlet.wait_for_consumers(0.2):
+            pass
+        if stop.is_set():
+            return "stopped"
+    streamer.attach()
+    source.start()
+    why = "stopped"
+    try:
+        while not stop.is_set():
+            streamer.step(0.1)
+            if not source.running and not streamer.pending:
+                why = "finished" if source.state == "stopped" else source.status_text
+                break
+    finally:
+        source.stop()
+        while streamer.step(0.0):
+            pass
+        streamer.detach()
+    if why == "finished" and outlet is not None:
+        end = time.monotonic() + linger_s
+        while not stop.is_set() and outlet.have_consumers() and time.monotonic() < end:
+            stop.wait(0.05)
+    return why
+
+
+class BackgroundAngleStream:
+    """`handcal stream` inside the wizard: an LSL JointAngles outlet fed from an already running
+    glove source, on its own thread. `stop()` ends it; `stats`, `columns`, `name`, `error`."""
+
+    def __init__(self, calibration: dict, source, name: str, source_id: str | None = None):
+        from devices.lsl_outlets import JointAnglesOutlet
+
+        self.name = name
+        self.streamer = AngleStreamer(calibration, source, self._publish)
+        self.columns = self.streamer.columns
+        meta = stream_meta(calibration, source.description)
+        sid = source_id or f"handcal-{meta['subject']['id']}-{meta['calibration']['id']}"
+        self.outlet = JointAnglesOutlet(name, self.columns, source.rate_hz, sid, meta)
+        self.error: BaseException | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._main, name=f"lsl-stream-{name}", daemon=True)
+        self.streamer.attach()
+        self._thread.start()
+
+    @property
+    def stats(self) -> StreamStats:
+        return self.streamer.stats
+
+    def _publish(self, t, values) -> None:
+        self.outlet.push(t, values)
+
+    def _main(self) -> None:
+        try:
+            while not self._stop.is_set():
+                self.streamer.step(0.1)
+        except Exception as exc:          # reported through .error; the wizard shows it
+            self.error = exc
+        finally:
+            self.streamer.detach()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self._thread.join(timeout)
+        self.outlet.close()

@@ -1,0 +1,109 @@
+"""`handcal stream CALIBRATION [--glove simulated|5dt|FILE.glove.csv] [--name NAME]` (`docs/cli.md`).
+
+Opens the glove, publishes the calibrated angles as an LSL `JointAngles` stream until Ctrl-C (or
+SIGTERM; both end it cleanly, exit 0) or, for a replayed file, until the file ends. A replay starts
+when the first consumer connects, so nothing of the file is missed.
+"""
+from __future__ import annotations
+
+import re
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from devices.errors import InputError
+
+
+def open_glove(spec: str, calibration: dict | None = None):
+    """--glove value -> (a glove StreamSource, replayed file?).
+
+    The simulated glove is the one of a simulated session when the calibration comes from one
+    (glove serial SIMULATED-<seed>), so its counts fall in the calibrated ranges; it does flexions.
+    """
+    if spec == "simulated":
+        from devices.simulator.live import SimulatedGlove, SimulatedHand
+        from devices.simulator.subject import VirtualSubject
+
+        serial = str(((calibration or {}).get("glove") or {}).get("serial") or "")
+        seed = int(serial.rsplit("-", 1)[1]) if re.fullmatch(r"SIMULATED-\d+", serial) else 0
+        subj = (calibration or {}).get("subject") or {}
+        subject = VirtualSubject(seed, subj.get("hand_length_mm", 190.0), subj.get("palm_width_mm", 85.0),
+                                 side=subj.get("side", "right"))
+        hand = SimulatedHand(subject, seed=seed, kind="flexion")
+        return SimulatedGlove(hand), False
+    if spec == "5dt":
+        from devices.hid_5dt import Glove5DT, HidBackendError, enumerate_gloves
+
+        try:
+            gloves = enumerate_gloves()
+        except HidBackendError as exc:
+            raise InputError("--glove 5dt", str(exc)) from None
+        if not gloves:
+            raise InputError("--glove 5dt", "no 5DT glove found (is it plugged in? on Linux a udev rule for "
+                                            "vendor 5d70 is needed)")
+        return Glove5DT(gloves[0].path, auto_reconnect=True, description=gloves[0].label), False
+    path = Path(spec)
+    if not path.name.endswith(".csv"):
+        raise InputError("--glove", f"{spec!r} (expected simulated, 5dt or a glove CSV file)")
+    from devices.glove_csv import read_glove_csv
+    from devices.replay import ReplayGlove
+
+    return ReplayGlove(read_glove_csv(path), speed=1.0, description=f"replay of {path.name}"), True
+
+
+def stream_command(calibration_path, glove_spec: str, name: str | None) -> int:
+    from calibration.calibration_file import load_calibration
+    from calibration.stream import AngleStreamer, run_stream, stream_meta
+    from devices.lsl_clock import LslUnavailable, check_stream_name
+    from devices.lsl_outlets import JointAnglesOutlet
+
+    calibration = load_calibration(calibration_path)
+    subject = calibration["subject"]["id"]
+    name = check_stream_name(name if name is not None else f"handcal {subject}")
+    source, replay = open_glove(glove_spec, calibration)
+    try:
+        streamer = AngleStreamer(calibration, source, None, source_name=str(glove_spec))
+        meta = stream_meta(calibration, source.description)
+        outlet = JointAnglesOutlet(name, streamer.columns, source.rate_hz,
+                                   f"handcal-{subject}-{meta['calibration']['id']}", meta)
+    except LslUnavailable as exc:
+        raise InputError("pylsl", str(exc)) from None
+    streamer.publish = outlet.push
+    print(f"streaming {len(streamer.columns)} joint angles as LSL stream {name!r} (type JointAngles, "
+          f"{source.rate_hz:g} Hz, subject {subject}, calibration {meta['calibration']['id']}) from "
+          f"{source.description}{' (simulated)' if source.simulated and not replay else ''}; Ctrl-C stops",
+          flush=True)
+    stop = threading.Event()
+    restore = _catch_signals(stop)
+    try:
+        why = run_stream(streamer, stop, outlet=outlet, wait_for_consumer=replay,
+                         say=lambda m: print(m, flush=True))
+    finally:
+        restore()
+        outlet.close()
+    st = streamer.stats
+    for sensor, n in zip(st.flag_sensors, st.out_of_range):
+        if n:
+            print(f"handcal: warning: {sensor}: {n} of {st.published} samples outside the raw range seen while "
+                  "calibrating (converted anyway, as apply does)", file=sys.stderr)
+    print(st.summary(), flush=True)
+    if why not in ("stopped", "finished"):
+        print(f"handcal: glove: {why}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _catch_signals(stop: threading.Event):
+    """SIGINT and SIGTERM set `stop` (main thread only); returns a function restoring the handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    old = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old[sig] = signal.signal(sig, lambda *_: stop.set())
+
+    def restore():
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+    return restore

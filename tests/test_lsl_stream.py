@@ -1,0 +1,220 @@
+"""`handcal stream` and its back end: the same numbers as `apply`, published on a real LSL outlet
+(kept on 127.0.0.1 by tests/lsl_loopback.cfg) and checked by a real inlet; the wizard's live
+calibrated glove and its per-joint difference to mocap angles."""
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pylsl = pytest.importorskip("pylsl")
+
+from calibration.apply import apply_calibration  # noqa: E402
+from calibration.calibration_file import load_calibration  # noqa: E402
+from calibration.cli import main  # noqa: E402
+from calibration.stream import BackgroundAngleStream, BlockCalibrator, calibration_id  # noqa: E402
+from calibration.try_live import LiveCalibratedGlove  # noqa: E402
+from devices.glove import GloveData  # noqa: E402
+from devices.glove_csv import read_glove_csv, write_glove_csv  # noqa: E402
+from devices.replay import ReplayGlove  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+HANG = 60.0          # hang guards only: every wait ends as soon as its condition holds
+
+
+def _name(tag):
+    return f"handcal test {tag} {os.getpid()} {uuid.uuid4().hex[:6]}"
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    from calibration.pipeline import process_session, write_outputs
+
+    folder = tmp_path_factory.mktemp("lslcal") / "s"
+    assert main(["simulate", str(folder), "--seed", "7", "--duration-scale", "0.3"]) == 0
+    cal_path, _ = write_outputs(process_session(folder), folder.parent / "cal")
+    return load_calibration(cal_path), cal_path, folder
+
+
+@pytest.fixture(scope="module")
+def glove_file(calibrated, tmp_path_factory):
+    """150 samples of a session's glove file, a few of them outside the calibrated raw range."""
+    cal, _, folder = calibrated
+    g = read_glove_csv(folder / "flexion_v1.glove.csv")
+    raw = g.raw[:150].copy()
+    raw[20, 0] = 4095.0
+    raw[21, 3] = 0.0
+    path = tmp_path_factory.mktemp("lslglove") / "short.glove.csv"
+    write_glove_csv(path, GloveData(g.time_s[:150], g.sensors, raw))
+    return path
+
+
+def _inlet(name):
+    found = pylsl.resolve_byprop("name", name, 1, HANG)
+    assert found, f"hang guard: stream {name!r} not found within {HANG:g} s"
+    return pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
+
+
+def _pull(inlet, n):
+    values, stamps = [], []
+    end = time.monotonic() + HANG
+    while len(stamps) < n:
+        assert time.monotonic() < end, f"hang guard: {len(stamps)} of {n} samples within {HANG:g} s"
+        v, ts = inlet.pull_chunk(timeout=0.2, max_samples=n - len(stamps))
+        values += v
+        stamps += ts
+    return np.array(values, dtype=float), np.array(stamps)
+
+
+def test_block_calibrator_is_apply_on_any_split(calibrated, glove_file):
+    cal, _, _ = calibrated
+    g = read_glove_csv(glove_file)
+    table, oor = apply_calibration(cal, g, source="x")
+    calib = BlockCalibrator(cal, g.sensors, "x")
+    assert calib.columns == table.columns
+    rng = np.random.default_rng(1)
+    cuts = np.unique(np.concatenate([[0], np.cumsum(rng.integers(1, 8, 60)), [g.n_samples]]))
+    cuts = cuts[cuts <= g.n_samples]
+    parts = [calib(g.time_s[a:b], g.raw[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    t = np.concatenate([p[0] for p in parts])
+    v = np.concatenate([p[1] for p in parts])
+    o = np.concatenate([p[2] for p in parts])
+    assert np.array_equal(t, table.time_s) and np.array_equal(o, oor) and o[20].any() and o[21].any()
+    _same_numbers(v, table.values)
+
+
+def _same_numbers(a, b):
+    """apply's numbers: NaN where apply has NaN, equal elsewhere up to the last bits of the crosstalk
+    model's matrix product (BLAS rounds a (k, n) @ (n,) product differently for different k)."""
+    assert a.shape == b.shape and np.array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
+def test_a_glove_that_does_not_match_the_calibration_is_refused(calibrated, capsys, tmp_path):
+    cal, cal_path, _ = calibrated
+    bad = tmp_path / "five.glove.csv"
+    write_glove_csv(bad, GloveData(np.arange(3) / 75.0, ("thumb_near", "index_near"), np.ones((3, 2)) * 1000))
+    for args, msg in [([str(tmp_path / "missing.json")], "missing.json"),
+                      ([str(cal_path), "--glove", "glove.txt"], "expected simulated, 5dt or a glove CSV file"),
+                      ([str(cal_path), "--glove", str(bad)], "missing from the glove file"),
+                      ([str(cal_path), "--glove", str(tmp_path / "none.glove.csv")], "none.glove.csv: not found"),
+                      ([str(cal_path), "--glove", "simulated", "--name", ""], "--name: '' (expected a non-empty stream name")]:
+        assert main(["stream", *args]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_handcal_stream_publishes_what_apply_computes(calibrated, glove_file):
+    cal, cal_path, _ = calibrated
+    name = _name("replay")
+    proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove",
+                             str(glove_file), "--name", name], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        inlet = _inlet(name)
+        info = inlet.info(timeout=HANG)
+        values, stamps = _pull(inlet, 150)
+        now = pylsl.local_clock()
+        inlet.close_stream()
+        del inlet
+        out, err = proc.communicate(timeout=HANG)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    g = read_glove_csv(glove_file)
+    table, oor = apply_calibration(cal, g, source=str(glove_file))
+    x = ET.fromstring(info.as_xml())
+    chans = x.findall("desc/channels/channel")
+    assert info.type() == "JointAngles" and info.channel_count() == len(table.columns)
+    assert tuple(c.findtext("label") for c in chans) == table.columns
+    assert {c.findtext("unit") for c in chans} == {"degrees"}
+    assert info.nominal_srate() == pytest.approx(1.0 / np.median(np.diff(g.time_s)))
+    assert x.findtext("desc/subject/id") == cal["subject"]["id"]
+    assert x.findtext("desc/calibration/id") == calibration_id(cal)
+    assert float(x.findtext("desc/calibration/lag_s")) == cal["lag_s"]
+    _same_numbers(values, table.values)                                   # the numbers apply gives
+    np.testing.assert_allclose(np.diff(stamps), np.diff(g.time_s), atol=1e-9)   # at the file's own rate
+    assert now - HANG < stamps[0] < stamps[-1] <= now                    # on this machine's LSL clock
+    assert "150 samples published of 150 received (0 not published)" in out
+    flagged = [s for s, f in zip(BlockCalibrator(cal, g.sensors).flag_sensors, oor.any(axis=0)) if f]
+    warned = [line for line in err.splitlines() if line.startswith("handcal: warning:")]
+    assert flagged and len(warned) == len(flagged) and all(any(s in w for w in warned) for s in flagged)
+
+
+def test_handcal_stream_simulated_glove_until_ctrl_c(calibrated):
+    cal, cal_path, _ = calibrated
+    name = _name("sim")
+    proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove",
+                             "simulated", "--name", name], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        inlet = _inlet(name)
+        values, stamps = _pull(inlet, 40)
+        info = inlet.info(timeout=HANG)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=HANG)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "(0 not published)" in out and "simulated" in out
+    assert info.channel_count() == values.shape[1] == 18 and info.nominal_srate() > 0
+    assert np.all(np.diff(stamps) > 0)
+    # the simulated glove is the calibration's own (SIMULATED-7): its angles are angles of a hand
+    assert np.isfinite(values).all() and np.all(np.abs(values) < 180.0)
+
+
+def test_live_calibrated_glove_and_its_difference_to_mocap(calibrated, glove_file):
+    cal, _, _ = calibrated
+    g = read_glove_csv(glove_file)
+    table, _ = apply_calibration(cal, g)
+    src = ReplayGlove(g, speed=float("inf"))
+    live = LiveCalibratedGlove(cal, src)
+    src.start()
+    assert src.wait(HANG)
+    t, deg = live.poll()
+    assert np.array_equal(t, table.time_s)
+    _same_numbers(deg, table.values)
+    assert live.poll()[0].size == 0 and live.dropped == 0
+    # mocap angles: the glove's own (at times between its samples) + 2 deg, for a few of its columns
+    cols = ("index_mcp_fe", "thumb_cmc_fe", "wrist_fe")
+    t_m = np.linspace(table.time_s[5], table.time_s[-5], 40)
+    mocap = np.column_stack([np.interp(t_m, table.time_s, table.values[:, table.columns.index(c)]) + 2.0
+                             for c in cols[:2]] + [np.zeros(40)])
+    d = live.difference(np.concatenate([[table.time_s[0] - 1.0], t_m]), np.vstack([np.zeros(3), mocap]), cols)
+    assert d.columns == ("thumb_cmc_fe", "index_mcp_fe")          # glove order; only angles both give
+    assert np.isnan(d.values[0]).all()                              # before the glove's first sample
+    np.testing.assert_allclose(d.values[1:], -2.0, atol=1e-9)
+    assert d.rms() == pytest.approx({"thumb_cmc_fe": 2.0, "index_mcp_fe": 2.0})
+
+
+def test_background_stream_for_the_wizard(calibrated, glove_file):
+    cal, _, _ = calibrated
+    g = read_glove_csv(glove_file)
+    table, _ = apply_calibration(cal, g)
+    src = ReplayGlove(g, speed=4.0)
+    name = _name("bg")
+    bg = BackgroundAngleStream(cal, src, name)
+    try:
+        inlet = _inlet(name)
+        inlet.open_stream(timeout=HANG)
+        end = time.monotonic() + HANG
+        while not bg.outlet.have_consumers():
+            assert time.monotonic() < end, "hang guard: consumer not seen"
+            time.sleep(0.01)
+        src.start()
+        values, _ = _pull(inlet, g.n_samples)
+    finally:
+        bg.stop()
+        src.stop()
+    assert bg.error is None and bg.stats.published == g.n_samples and bg.stats.dropped == 0
+    _same_numbers(values, table.values)
