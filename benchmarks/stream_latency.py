@@ -124,6 +124,10 @@ def run_phase(calibration, source, n_expected: int, label: str, glove=None):
     lat = st.latencies_s * 1e3
     res["latency_ms"] = {"median": round(float(np.median(lat)), 3), "p99": round(float(np.percentile(lat, 99)), 3),
                          "max": round(float(lat.max()), 3), "n": int(lat.size)}
+    cpu = st.block_cpu_s * 1e3                  # what the latency would be with a core to ourselves
+    res["cpu_per_block_ms"] = {"median": round(float(np.median(cpu)), 3), "p99": round(float(np.percentile(cpu, 99)), 3),
+                               "blocks": int(cpu.size)}
+    res["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     e2e = (recv - (stamps + lag)) * 1e3       # consumer receipt - the sample's glove time on the LSL clock
     res["consumer_receipt_minus_glove_time_ms"] = {"median": round(float(np.median(e2e)), 3),
                                                     "p99": round(float(np.percentile(e2e, 99)), 3)}
@@ -142,6 +146,7 @@ def main():
     from calibration.calibration_file import load_calibration
     from devices.replay import ReplayGlove
 
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (latency depends on it)")
     with tempfile.TemporaryDirectory() as tmp:
         cal_path, folder = make_calibration(Path(tmp))
         if args.calibration:
@@ -169,8 +174,10 @@ def main():
         line = (f"{r['phase']}: {r['glove_samples']} glove samples, {r['published']} published, "
                 f"{r['received_by_consumer']} received by the consumer ({'none' if ok_drop else 'SOME'} lost)")
         if r["phase"].startswith("real-rate"):
+            cpu = r["cpu_per_block_ms"]
             line += (f"; latency median {lat['median']:.2f} ms, p99 {lat['p99']:.2f} ms (target <= 5), "
-                     f"max {lat['max']:.2f} ms")
+                     f"max {lat['max']:.2f} ms; CPU per block median {cpu['median']:.2f} ms, p99 {cpu['p99']:.2f} ms; "
+                     f"load average {r['load_average_after'][0]:.2f} on {os.cpu_count()} cores")
         if r.get("values_as_apply_max_abs_deg") is not None:
             line += f"; values vs apply: max |diff| {r['values_as_apply_max_abs_deg']:.1e} deg"
         print(line)

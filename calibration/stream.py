@@ -122,10 +122,15 @@ class StreamStats:
         self.out_of_range = np.zeros(len(self.flag_sensors), dtype=np.int64)
         self.all_nan = 0
         self._lat: list[np.ndarray] = []
+        self._cpu: list[float] = []        # per block: this thread's CPU time calibrating + publishing
 
     @property
     def latencies_s(self) -> np.ndarray:
         return np.concatenate(self._lat) if self._lat else np.zeros(0)
+
+    @property
+    def block_cpu_s(self) -> np.ndarray:
+        return np.asarray(self._cpu)
 
     @property
     def dropped(self) -> int:
@@ -191,6 +196,7 @@ class AngleStreamer:
                 blocks.append(self._queue.get_nowait())
             except queue.Empty:
                 break
+        cpu0 = time.thread_time()
         arrival = np.concatenate([np.full(len(b[1]), b[0]) for b in blocks])
         t_lsl = np.concatenate([self.time(b[1], b[0]) for b in blocks])
         raw = np.concatenate([b[2] for b in blocks])
@@ -198,6 +204,7 @@ class AngleStreamer:
         self.publish(t_out, values)
         done = time.monotonic()
         st = self.stats
+        st._cpu.append(time.thread_time() - cpu0)
         st._lat.append(done - arrival)
         st.published += t_out.size
         st.out_of_range += oor.sum(axis=0)

@@ -263,7 +263,7 @@ def list_marker_streams(timeout: float = 1.0, include_unusable: bool = False) ->
     return sorted(out, key=lambda r: (r.name.lower(), r.host, r.source_id))
 
 
-def _resolve(pylsl, name, source_id, timeout):
+def _resolve(pylsl, name, source_id, timeout, ambiguity_wait_s=AMBIGUITY_WAIT_S):
     if source_id:
         found = pylsl.resolve_byprop("source_id", source_id, 1, timeout)
         if name:
@@ -272,7 +272,7 @@ def _resolve(pylsl, name, source_id, timeout):
     else:
         found = pylsl.resolve_byprop("name", name, 1, timeout)
         if found:                           # resolve returns at the first answer: is there a second?
-            found = pylsl.resolve_byprop("name", name, 2, AMBIGUITY_WAIT_S) or found
+            found = pylsl.resolve_byprop("name", name, 2, ambiguity_wait_s) or found
         what = f"name {name!r}"
     if not found:
         seen = sorted({f"{i.name()!r} ({i.type()}, {i.hostname()})" for i in pylsl.resolve_streams(wait_time=0.5)})
@@ -290,7 +290,8 @@ class LslMarkerSource(StreamSource):
     """One LSL marker stream as a live tracker source (kind "markers").
 
     Opened by `source_id` (preferred: stable across restarts of the bridge) and/or `name`, or from an
-    `LslStreamRecord`. The constructor resolves the stream and reads its description (InputError
+    `LslStreamRecord`. By name alone it waits `ambiguity_wait_s` for a second stream of that name
+    (an InputError if there is one; a slow network may hide it: prefer source_id). The constructor resolves the stream and reads its description (InputError
     if it has no markers, LslStreamNotFound if it is not there within `timeout`); `rate_hz`
     overrides the nominal rate, which, when the bridge gives none, is measured from the first
     samples. `labels_map` (spec label -> stream label) as in session.json.
@@ -305,7 +306,8 @@ class LslMarkerSource(StreamSource):
     def __init__(self, name: str | None = None, *, source_id: str | None = None,
                  stream: LslStreamRecord | None = None, labels_map: Mapping | None = None,
                  timeout: float = 5.0, rate_hz: float | None = None, zero_is_missing: bool = True,
-                 buffer_seconds: float = 120.0, auto_reconnect: bool = True, description: str = ""):
+                 buffer_seconds: float = 120.0, auto_reconnect: bool = True, description: str = "",
+                 ambiguity_wait_s: float = AMBIGUITY_WAIT_S):
         if stream is not None:
             name, source_id = name or stream.name, source_id or stream.source_id
         if not name and not source_id:
@@ -314,7 +316,7 @@ class LslMarkerSource(StreamSource):
         self._timeout_error, self._lost_error = lsl_errors(pylsl)
         self.timeout = float(timeout)
         self.zero_is_missing = bool(zero_is_missing)
-        self._info = _resolve(pylsl, name, source_id, self.timeout)
+        self._info = _resolve(pylsl, name, source_id, self.timeout, ambiguity_wait_s)
         where = f"LSL stream {self._info.name()!r}"
         if self._info.channel_format() not in NUMERIC_FORMATS:
             raise InputError(where, f"{_record(self._info, None).channel_format} channels (expected numbers)")

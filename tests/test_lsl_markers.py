@@ -41,7 +41,8 @@ def _wait(cond, what, timeout=HANG):
 @pytest.fixture
 def outlet_cm():
     sid = _sid("cm")
-    info = marker_stream_info("handcal test markers", ("hand_top", "TIP2", "pillow"), 100.0, sid, unit="cm")
+    info = marker_stream_info(f"handcal test markers {sid[-8:]}", ("hand_top", "TIP2", "pillow"), 100.0, sid,
+                              unit="cm")
     outlet = pylsl.StreamOutlet(info)
     yield sid, outlet
     del outlet
@@ -53,8 +54,8 @@ def test_list_marker_streams_describes_the_stream_and_skips_event_streams(outlet
     recs = [r for r in list_marker_streams(timeout=1.0) if r.source_id == sid]
     assert len(recs) == 1
     r = recs[0]
-    assert (r.name, r.type, r.channel_count, r.rate_hz, r.channel_format) == ("handcal test markers", "MoCap", 9,
-                                                                               100.0, "float32")
+    assert (r.name, r.type, r.channel_count, r.rate_hz, r.channel_format) == (f"handcal test markers {sid[-8:]}",
+                                                                               "MoCap", 9, 100.0, "float32")
     assert r.host == socket.gethostname() and r.marker_labels == ("hand_top", "TIP2", "pillow")
     assert r.unit == "centimeters" and r.problem == "" and "3 markers / 9 channels, 100 Hz" in r.label
     assert not [x for x in list_marker_streams(timeout=0.5) if x.name == "handcal test events"]
@@ -124,13 +125,16 @@ def test_the_real_clocks_are_one_clock_on_this_machine():
 
 
 def test_missing_and_ambiguous_streams_are_clear_errors(outlet_cm):
-    with pytest.raises(LslStreamNotFound, match=r"no LSL stream with name 'no such tracker' found within 0.5 s "
-                                                r"\(streams seen: .*'handcal test markers'"):
+    sid, _ = outlet_cm
+    name = f"handcal test markers {sid[-8:]}"
+    with pytest.raises(LslStreamNotFound, match=rf"no LSL stream with name 'no such tracker' found within 0.5 s "
+                                                rf"\(streams seen: .*'{name}'"):
         LslMarkerSource("no such tracker", timeout=0.5)
-    twin = pylsl.StreamOutlet(marker_stream_info("handcal test markers", ("a",), 100.0, _sid("twin")))
-    _wait(lambda: len(pylsl.resolve_byprop("name", "handcal test markers", 2, 1.0)) >= 2, "both streams visible")
+    twin = pylsl.StreamOutlet(marker_stream_info(name, ("a",), 100.0, _sid("twin")))
+    _wait(lambda: len(pylsl.resolve_byprop("name", name, 2, 1.0)) >= 2, "both streams visible")
     with pytest.raises(InputError, match="2 streams have this name .*choose one by source_id"):
-        LslMarkerSource("handcal test markers", timeout=HANG)
+        LslMarkerSource(name, timeout=HANG, ambiguity_wait_s=HANG)   # returns as soon as it sees the second
+    assert LslMarkerSource(name, source_id=sid, timeout=HANG).names == ("TIP2", "hand_top", "pillow")  # spec first
     del twin
 
 
@@ -190,21 +194,25 @@ def test_a_recorded_take_from_an_lsl_bridge_is_what_the_bridge_sent(tmp_path, fa
     m = read_c3d(folder / trial.markers)
     g = read_glove_csv(folder / trial.glove)
     assert m.labels == SPEC_LABELS and m.rate_hz == 60.0          # CAP came as hand_top, through the map
-    assert info["missing_frames"] == 0 and info["markers_dropped_out_of_order"] == 0
+    assert info["markers_dropped_out_of_order"] == 0
+    # the trial may start with empty frames, so that a glove sample that came first has time >= 0
+    lead = int(np.argmax(~np.isnan(m.points).all(axis=(1, 2))))
+    assert info["missing_frames"] == lead and lead <= 60 and np.isnan(m.points[:lead]).all()
 
     rows = np.frombuffer(log.read_bytes(), dtype="<f8")
     rows = rows[: rows.size // 64 * 64].reshape(-1, 64)
     t_sent = rows[:, 0] + tc                                       # on this side's clock
     sent_mm = rows[:, 1:].reshape(-1, 21, 3) * 1000.0              # metres -> mm
     origin = info["origin_source_clock_s"]
-    t_frames = origin + np.arange(m.n_frames) / m.rate_hz
+    t_frames = (origin + np.arange(m.n_frames) / m.rate_hz)[lead:]
+    pts = m.points[lead:]
     idx = np.searchsorted(t_sent, t_frames - 0.25 / 60)
     assert np.all(np.abs(t_sent[idx] - t_frames) < 0.25 / 60)     # every frame is one the bridge sent, in order
     inside = (t_sent >= t_frames[0] - 1e-6) & (t_sent <= t_frames[-1] + 1e-6)
-    assert inside.sum() == m.n_frames                              # ... and none it sent in the take is missing
-    np.testing.assert_allclose(m.points, sent_mm[idx], rtol=0, atol=1e-3)
-    assert np.array_equal(np.isnan(m.points), np.isnan(sent_mm[idx]))
-    assert np.isnan(m.points).any()                                # occlusions came through as gaps
+    assert inside.sum() == len(t_frames)                           # ... and none it sent in the take is missing
+    np.testing.assert_allclose(pts, sent_mm[idx], rtol=0, atol=1e-3)
+    assert np.array_equal(np.isnan(pts), np.isnan(sent_mm[idx]))
+    assert np.isnan(pts).any()                                     # occlusions came through as gaps
     # the glove was recorded on the same clock: its samples fall in the take's span
     span = m.n_frames / m.rate_hz
     assert g.n_samples >= 60 and -1.0 < g.time_s[0] < 1.0 and span - 1.0 < g.time_s[-1] < span + 1.0

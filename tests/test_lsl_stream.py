@@ -218,3 +218,13 @@ def test_background_stream_for_the_wizard(calibrated, glove_file):
         src.stop()
     assert bg.error is None and bg.stats.published == g.n_samples and bg.stats.dropped == 0
     _same_numbers(values, table.values)
+
+
+def test_no_5dt_glove_is_a_one_line_error(calibrated, capsys):
+    from devices.hid_5dt import enumerate_gloves
+
+    if enumerate_gloves():
+        pytest.skip("a 5DT glove is plugged in")
+    assert main(["stream", str(calibrated[1])]) == 2                 # --glove 5dt is the default
+    err = capsys.readouterr().err
+    assert err.startswith("handcal: --glove 5dt: no 5DT glove found") and len(err.strip().splitlines()) == 1
