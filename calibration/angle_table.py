@@ -14,12 +14,17 @@ from devices.errors import InputError
 @dataclass(frozen=True)
 class AngleTable:
     """time_s (N,) s; columns (C,) names of `hand_model.angles.ANGLE_COLUMNS`; values (N, C) degrees, NaN =
-    not measurable; filled_fraction (C,) share of frames whose inputs rest on gap-filled samples."""
+    not measurable; filled_fraction (C,) share of frames whose inputs rest on gap-filled samples; filled
+    (N, C) bool, the samples that rest on gap-filled (or bridged) marker samples, when known (else None);
+    flags (N, C) bool, samples flagged as implausible (outside the joint's range, or a step faster than a
+    hand moves; kept, not smoothed away), when checked (else None)."""
 
     time_s: np.ndarray
     columns: tuple
     values: np.ndarray
     filled_fraction: np.ndarray | None = None
+    filled: np.ndarray | None = None
+    flags: np.ndarray | None = None
 
     def __post_init__(self):
         t = np.asarray(self.time_s, float)
@@ -34,6 +39,13 @@ class AngleTable:
         object.__setattr__(self, "values", v)
         object.__setattr__(self, "columns", cols)
         object.__setattr__(self, "filled_fraction", ff)
+        for name in ("filled", "flags"):
+            mask = getattr(self, name)
+            if mask is not None:
+                mask = np.asarray(mask, bool)
+                if mask.shape != v.shape:
+                    raise ValueError(f"{name} of shape {mask.shape} (expected {v.shape})")
+                object.__setattr__(self, name, mask)
 
     @property
     def n_frames(self) -> int:

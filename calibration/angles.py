@@ -1,13 +1,20 @@
 """Joint angles of a session's trials by either method, as AngleTables (degrees).
 
     trial_angles(session, method="reference" | "ik", trials=None, personalised=None, progress=None,
-                 cancel=None) -> {trial name: AngleTable}
+                 cancel=None, warnings=None, markers_are=None) -> {trial name: AngleTable}
 
 Left hands are mirrored into right hands first. For IK gaps are filled (devices.gapfill); the reference
-method bridges them itself from the markers still seen (joint_centres.digit_tracks). Each column's
-filled_fraction says how much of it rests on filled or bridged samples. A digit without its markers gets NaN columns.
+method bridges them itself from the markers still seen (joint_centres.digit_tracks). Every table then
+gets the NaN contract of `calibration.determinacy`: a column is NaN wherever one of the markers it rests
+on is missing for longer than the fill limit (or absent, or never seen), its `filled` mask marks the
+samples resting on filled or bridged ones, and each NaN stretch is one line in `warnings`. Values outside
+the joint's range and impossibly fast steps are flagged (`calibration.plausibility`), never smoothed.
+On joint centres (`markers_are`, default: the session's, else what `plausibility.marker_kind` finds) the
+reference angles are the chain's geometry (`calibration.chain_angles`).
 """
 from __future__ import annotations
+
+import numpy as np
 
 from devices.errors import InputError
 
@@ -34,9 +41,38 @@ def _cancelled():
         return InterruptedError("cancelled")
 
 
+def resolve_marker_kind(session, warnings=None) -> str:
+    """'skin' or 'joint_centres': the session's `tracker.markers_are`, else what the markers show
+    (`plausibility.marker_kind`); a warning when they contradict what the session says, or when the kind
+    was found rather than stated."""
+    from calibration.plausibility import marker_kind
+    from devices.session_io import load_trial_markers
+
+    stated = getattr(session.tracker, "markers_are", None)
+    trials = [t for t in session.trials if t.markers and t.kind != "static"][:4]
+    try:
+        found, evidence = marker_kind([load_trial_markers(session, t) for t in trials])
+    except InputError:
+        found, evidence = None, ""
+    if stated is None:
+        if found == "joint_centres":
+            if warnings is not None:
+                warnings.warn(f"markers: they look like joint centres ({evidence}); treated as joint centres "
+                              "(say so in session.json: tracker.markers_are: joint_centres)", topic="markers_are")
+            return "joint_centres"
+        return "skin"
+    if found is not None and found != stated and warnings is not None:
+        warnings.warn(f"markers: session.json says tracker.markers_are {stated}, but they look like "
+                      f"{'joint centres' if found == 'joint_centres' else 'skin markers'} ({evidence})",
+                      topic="markers_are")
+    return stated
+
+
 def trial_angles(session, method: str = "reference", trials=None, personalised=None, progress=None,
-                 cancel=None) -> dict:
+                 cancel=None, warnings=None, markers_are: str | None = None) -> dict:
     """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers)."""
+    from calibration.determinacy import apply_mask, digit_modes, max_gap_frames, report, requirements
+    from calibration.plausibility import flag_angles
     from devices.session_io import load_trial_markers
 
     if method not in METHODS:
@@ -47,31 +83,51 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         where = f"{session.path / 'session.json'}" if session.path is not None else "session.json"
         raise InputError(f"{where}: trials", "no trial of kind 'static' with markers (expected one: it is "
                                              "the zero pose every angle is measured from)")
+    if markers_are is None:
+        markers_are = getattr(personalised, "provenance", {}).get("markers_are") if personalised is not None \
+            else None
+        if not markers_are:
+            from calibration.plausibility import preflight
+
+            markers_are = preflight(session, warnings)
     if personalised is None:
         from calibration.personalise import personalise
 
         say(0.0, "personalising the hand model")
-        personalised = personalise(session, cancel=cancel)
+        personalised = personalise(session, cancel=cancel, markers_are=markers_are)
     side = session.subject.side
-    fill = method != "reference"
-    static = _prepare(load_trial_markers(session, statics[0]), side, fill)
+    jc = markers_are == "joint_centres"
+    fill = method != "reference" or jc
+    static_raw = load_trial_markers(session, statics[0], warnings)
+    static = _prepare(static_raw, side, fill)
     prepared = {statics[0].name: static}
-    if method == "reference":
+    modes = digit_modes(static, markers_are)
+    if method == "reference" and jc:
+        from calibration.chain_angles import chain_static, chain_trial
+
+        zero = chain_static(static, personalised, modes)
+        run = lambda m: chain_trial(m, personalised, zero, modes)
+    elif method == "reference":
         from calibration.reference import reference_trial, static_reference
 
         # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
         ext = [_prepare(load_trial_markers(session, t), side, fill) for t in session.trials
                if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-        zero = static_reference(static, personalised, ext)
-        run = lambda m: reference_trial(m, personalised, zero)
+        zero = static_reference(static, personalised, ext, modes)
+        run = lambda m: reference_trial(m, personalised, zero, modes)
     else:
         from calibration.ik_angles import ik_static, ik_trial
 
-        zero = ik_static(static, personalised)
-        run = lambda m: ik_trial(m, personalised, zero)
+        zero = None
+        run = None
+    reqs = requirements(method, markers_are, modes)
     chosen = [t for t in session.trials if t.markers] if trials is None else \
         [session.trial(t) if isinstance(t, str) else t for t in trials]
-    out = {}
+    if method == "ik":
+        zero = ik_static(static, personalised)
+        run = lambda m: ik_trial(m, personalised, zero)
+    zero_missing = _zero_missing(zero, reqs, modes, method)
+    out, causes = {}, {}
     for i, tr in enumerate(chosen):
         if cancel is not None and cancel():
             raise _cancelled()
@@ -79,6 +135,34 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         if not tr.markers:
             continue
         m = prepared.pop(tr.name, None)
-        out[tr.name] = run(m if m is not None else _prepare(load_trial_markers(session, tr), side, fill))
+        if m is None:
+            m = _prepare(load_trial_markers(session, tr, warnings), side, fill)
+        table = run(m)
+        pose_ok = np.isfinite(personalised.frame.poses(m)[0]).all(axis=(1, 2))
+        table, causes[tr.name] = apply_mask(table, m, reqs, pose_ok, max_gap_frames(m.rate_hz),
+                                            zero_missing=zero_missing)
+        out[tr.name] = flag_angles(table, tr.name, warnings, method)
+    report(causes, warnings, method)
     say(1.0, "done")
+    return out
+
+
+def _zero_missing(zero, reqs, modes, method) -> set:
+    """Columns the static pose gave no zero for (their markers not seen in the static trial)."""
+    if method != "reference" or not isinstance(zero, dict):
+        return set()
+    from hand_model.angles import RELATIVE_ABAD
+
+    out = set()
+    for col in reqs:
+        if col in RELATIVE_ABAD or col.startswith("thumb_cmc"):
+            continue
+        digit = col.split("_")[0]
+        mode = modes.get(digit, "chain")
+        proximal_cols = ("thumb_cmc_fe", "thumb_cmc_abad") if digit == "thumb" else (f"{digit}_mcp_abad",
+                                                                                        f"{digit}_mcp_fe")
+        if mode == "none" or (mode == "proximal" and col not in proximal_cols):
+            continue
+        if col in zero and not np.isfinite(zero[col]):
+            out.add(col)
     return out

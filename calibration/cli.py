@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--method", choices=("reference", "ik"), required=True)
     a.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.angles-METHOD)")
     a.add_argument("--trial", action="append", default=None, metavar="NAME", help="a trial name (repeatable)")
+    _session_options(a)
 
     pr = sub.add_parser("process", help="the whole pipeline: calibration.json and report.html")
     pr.add_argument("session", type=Path)
@@ -63,6 +64,15 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")
     pr.add_argument("--compare", action="store_true",
                     help="also calibrate the finger sensors against the other method and report both (Table 4)")
+    _session_options(pr)
+
+    lb = sub.add_parser("labels", help="a marker file's labels, rate, frames and gaps, and a suggested label map")
+    lb.add_argument("marker_file", type=Path)
+    lb.add_argument("-o", "--output", type=Path, default=None, help="write the suggested map as MAP.json")
+    lb.add_argument("--labels", default=None, metavar="MAP.json|PRESET", help="a map or preset to start from")
+    lb.add_argument("--rate", type=float, default=None, help="the tracker's rate in Hz (a CSV without times)")
+    lb.add_argument("--units", choices=("mm", "cm", "m"), default=None, help="units of a file that does not state them")
+    lb.add_argument("--window", default=None, metavar="START:END", help="only this part of the file (seconds)")
 
     ap = sub.add_parser("apply", help="raw glove samples to angles with a calibration file")
     ap.add_argument("calibration", type=Path)
@@ -77,7 +87,45 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--side", choices=("right", "left"), default="right")
     s.add_argument("--nominal", action="store_true",
                    help="the nominal subject (moderate deviations from anthropometry), as in the benchmarks")
+    s.add_argument("--joint-centres", action="store_true",
+                   help="marker files hold the exact joint centres (a tracker's hand-model export), not skin markers")
     return p
+
+
+def _session_options(p) -> None:
+    p.add_argument("--labels", default=None, metavar="MAP.json|PRESET",
+                   help="label map (a JSON file) or preset name, in place of session.json's labels")
+    p.add_argument("--window", action="append", default=None, metavar="TRIAL=START:END",
+                   help="only this part (seconds) of a trial's files, in place of its window_s (repeatable)")
+
+
+def _window(text: str, where: str) -> tuple[float, float]:
+    from devices.errors import InputError
+
+    try:
+        a, b = text.split(":")
+        return float(a), float(b)
+    except ValueError:
+        raise InputError(where, f"{text!r} (expected START:END in seconds, e.g. 2.5:7)") from None
+
+
+def _windows(items) -> dict | None:
+    from devices.errors import InputError
+
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError("--window", f"{item!r} (expected TRIAL=START:END, e.g. static=2.5:7)")
+        name, span = item.split("=", 1)
+        out[name.strip()] = _window(span, f"--window {name.strip()}")
+    return out
+
+
+def _print_warnings(warnings) -> None:
+    for line in warnings.lines():
+        print(line, file=sys.stderr)
 
 
 def _default_output(path: Path, suffix: str) -> Path:
@@ -94,9 +142,13 @@ def _cmd_wizard(args) -> int:
 
 def _cmd_angles(args, progress) -> int:
     from calibration.pipeline import write_angle_tables
+    from devices.notices import Warnings
 
     out = args.output or _default_output(args.session, f".angles-{args.method}")
-    written = write_angle_tables(args.session, args.method, out, trials=args.trial, progress=progress)
+    warnings = Warnings()
+    written = write_angle_tables(args.session, args.method, out, trials=args.trial, progress=progress,
+                                 warnings=warnings, labels=args.labels, windows=_windows(args.window))
+    _print_warnings(warnings)
     print(f"{len(written)} angle file(s) in {out}")
     return EXIT_OK
 
@@ -113,10 +165,12 @@ def _cmd_process(args, progress) -> int:
         except ValueError:
             raise InputError("--lag", f"{args.lag!r} (expected milliseconds or 'auto')") from None
     options = ProcessOptions(calibrate_against={"fingers": args.fingers, "thumb": args.thumb}, lag=lag,
-                             compare_methods=args.compare)
+                             compare_methods=args.compare, labels=args.labels, windows=_windows(args.window))
     result = process_session(args.session, options, progress=progress)
     out = args.output or _default_output(args.session, ".calibration")
     cal_path, report_path = write_outputs(result, out)
+    if result.warnings is not None:
+        _print_warnings(result.warnings)
     print(result.summary_text)
     print(f"wrote {cal_path} and {report_path}")
     return EXIT_OK
@@ -149,8 +203,68 @@ def _cmd_simulate(args, progress) -> int:
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
     subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal)
     simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
-                     duration_scale=args.duration_scale)
+                     duration_scale=args.duration_scale, joint_centres=args.joint_centres)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
+    return EXIT_OK
+
+
+def _cmd_labels(args, progress) -> int:
+    import json
+
+    from calibration.determinacy import coverage
+    from devices.atomic import atomic_write_text
+    from devices.labels import PRESETS
+    from devices.marker_survey import survey_marker_file
+    from devices.records import UNIT_TO_MM
+    from devices.session_io import override_session  # noqa: F401  (MAP.json reading lives there)
+
+    given = args.labels
+    if given is not None and (given.lower().endswith(".json") or Path(given).is_file()):
+        from devices.errors import InputError
+        try:
+            given = json.loads(Path(given).read_text(encoding="utf-8-sig"))
+        except FileNotFoundError:
+            raise InputError(args.labels, f"not found (expected a MAP.json or a preset: {', '.join(PRESETS)})") from None
+        except json.JSONDecodeError as exc:
+            raise InputError(args.labels, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+    window = _window(args.window, "--window") if args.window else None
+    sv = survey_marker_file(args.marker_file, given, UNIT_TO_MM[args.units or "mm"], args.rate, window)
+    sug = sv.suggestion
+    units = sv.units + ("" if sv.units_stated else " (the file does not say; --units to change)")
+    print(f"{sv.path}: {sv.format}, {sv.rate_hz:g} Hz, {sv.n_frames} frames ({sv.duration_s:.2f} s), "
+          f"{len(sv.labels)} labels, units {units}")
+    width = max([len(s.label) for s in sv.labels] + [5])
+    print(f"  {'label':<{width}}  {'spec':<6} {'seen':>6} {'gaps':>5} {'longest gap':>12}")
+    for st in sv.labels:
+        spec = sv.spec_of(st.label) or ""
+        gap = f"{st.longest_gap_s:.2f} s" if st.n_gaps else "-"
+        print(f"  {st.label:<{width}}  {spec:<6} {100 * st.seen_fraction:5.1f}% {st.n_gaps:5d} {gap:>12}")
+    src = f" (from preset {sug.preset})" if sug.preset else ""
+    print(f"suggested map{src}: {len(sug.mapping)} of 21 spec labels"
+          + (f", dorsum cluster {', '.join(sug.dorsum)}" if sug.dorsum else ""))
+    for spec, f in sug.mapping.items():
+        print(f"  {spec:<5} <- {f}  ({sug.how[spec]})")
+    print("missing: " + (", ".join(sug.missing) if sug.missing else "nothing"))
+    if sv.hand_frame:
+        print(f"hand frame: {', '.join(sv.hand_frame)} ({len(sv.hand_frame)} markers rigid with the dorsum)")
+    else:
+        print("hand frame: fewer than three markers rigid with the dorsum (CAP, MCP2-MCP5 or a dorsum cluster "
+              "in the map): no angles can be computed")
+    present = set(sug.mapping)
+    for method, cols in coverage(present).items():
+        ok = [c for c, miss in cols.items() if not miss]
+        lacking: dict[tuple, list] = {}
+        for c, miss in cols.items():
+            if miss:
+                lacking.setdefault(miss, []).append(c)
+        name = "reference method" if method == "reference" else "inverse kinematics"
+        print(f"{name}: {len(ok) if sv.hand_frame else 0} of {len(cols)} angles"
+              + (f": {', '.join(ok)}" if ok and sv.hand_frame and len(ok) < len(cols) else ""))
+        for miss, cs in lacking.items():
+            print(f"  without {', '.join(miss)}: no {', '.join(cs)}")
+    if args.output is not None:
+        atomic_write_text(args.output, json.dumps(sug.to_map(), indent=2) + "\n")
+        print(f"wrote {args.output} (use it as session.json \"labels\" or with --labels)")
     return EXIT_OK
 
 
@@ -166,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_wizard(args)
         progress = _progress_printer(sys.stderr.isatty() and not os.environ.get("CI"))
         handler = {"angles": _cmd_angles, "process": _cmd_process, "apply": _cmd_apply,
-                   "simulate": _cmd_simulate}[args.command]
+                   "simulate": _cmd_simulate, "labels": _cmd_labels}[args.command]
         return handler(args, progress)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)

@@ -166,7 +166,8 @@ def _azimuth_terms(base, m, lateral, ref_azimuth=0.0):
     return np.nan_to_num(psi), w
 
 
-def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0) -> np.ndarray:
+def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0,
+                   max_gap_frames: int = MAX_GAP_FRAMES) -> np.ndarray:
     """(N,) rad the azimuth psi of the finger's flexion plane (its axis is (-sin psi, cos psi, 0)), from the
     markers (see `finger_axis`); where markers are missing, pulled toward psi interpolated from the frames
     that show all three (a gap of <= MAX_GAP_FRAMES without any marker is interpolated); NaN otherwise."""
@@ -184,7 +185,7 @@ def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0) -> 
     wp = np.where(full, 0.0, (MARKER_SD_MM / psd) ** 2)
     ang2 = np.arctan2(sx + wp * pri[:, 1], cx + wp * pri[:, 0])
     none = w.sum(1) <= 0
-    ang2[none & ~(interior & (gap <= MAX_GAP_FRAMES))] = np.nan
+    ang2[none & ~(interior & (gap <= max_gap_frames))] = np.nan
     return np.where(full, ang, ang2)
 
 
@@ -237,7 +238,7 @@ class CentreSet:
                    arr(d.get("thumb_dir_static")), {f: arr(v) for f, v in d.get("lateral_mm", {}).items()})
 
 
-def _digit_inputs(centres: CentreSet, points: dict, n_frames: int):
+def _digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES):
     """{digit: (base, m (N,3,3), axis (N,3), ref (N,3) or (3,), fit)} for the digits that can be tracked."""
     nan3 = np.full((n_frames, 3), np.nan)
     get = lambda lab: np.asarray(points.get(lab, nan3), float)
@@ -247,7 +248,8 @@ def _digit_inputs(centres: CentreSet, points: dict, n_frames: int):
         if fit is None or base is None:
             continue
         m = np.stack([get(lab) for lab in FINGER_LABELS[f][1:]], axis=1)
-        psi = finger_azimuth(base, m[:, 0], m[:, 1], m[:, 2], centres.lateral.get(f))
+        psi = finger_azimuth(base, m[:, 0], m[:, 1], m[:, 2], centres.lateral.get(f),
+                             max_gap_frames=max_gap_frames)
         axis = np.stack([-np.sin(psi), np.cos(psi), np.zeros_like(psi)], axis=1)
         out[f] = (np.asarray(base, float), m, axis, np.array([1.0, 0.0, 0.0]), fit)
     fit = centres.thumb_fit
@@ -270,7 +272,7 @@ def _digit_inputs(centres: CentreSet, points: dict, n_frames: int):
     return out
 
 
-def digit_tracks(centres: CentreSet, points: dict, n_frames: int) -> dict:
+def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES) -> dict:
     """{digit: DigitTrack} from `points` {label: (N,3) hand frame}. A digit whose fit or markers are
     missing gets all-NaN arrays. All digits are solved together (one vectorised Gauss-Newton); a frame with
     markers missing is pulled toward the angles interpolated from the nearest complete frames, so a lost
@@ -279,7 +281,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int) -> dict:
     from calibration.cor import N_PARAMS, solve_angles
 
     nan3 = np.full((n_frames, 3), np.nan)
-    inputs = _digit_inputs(centres, points, n_frames)
+    inputs = _digit_inputs(centres, points, n_frames, max_gap_frames)
     names = list(inputs)
     xs, gs, full_l = [], [], []
     for d in names:
@@ -310,7 +312,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int) -> dict:
             dist, interior, gap = _gap_info(ok)
             prior[sl] = _interp(phi[sl], ok)
             pw[sl] = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist)
-            short = interior & (gap <= MAX_GAP_FRAMES)
+            short = interior & (gap <= max_gap_frames)
             allow[sl] = (nvis[sl] >= 2) | ((nvis[sl] == 1) & short)
             # no marker at all: the interpolated angles, inside a short gap only
             none = (nvis[sl] == 0) & short & np.isfinite(prior[sl]).all(1)

@@ -125,12 +125,20 @@ class PersonalisedModel:
 
 
 def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, progress=None,
-                cancel=None) -> PersonalisedModel:
-    """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc)."""
+                cancel=None, markers_are: str | None = None) -> PersonalisedModel:
+    """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc).
+    markers_are "joint_centres" (default: the session's tracker.markers_are, else skin): the points are the
+    joint centres themselves (`calibration.chain_angles.personalise_joint_centres`)."""
     from hand_model import HandModel
 
     say = progress or (lambda f, m: None)
     data, names, hl, pw, side = _load(source, hand_length_mm, palm_width_mm, side)
+    if markers_are is None:
+        markers_are = getattr(getattr(source, "tracker", None), "markers_are", None) or "skin"
+    if markers_are == "joint_centres":
+        from calibration.chain_angles import personalise_joint_centres
+
+        return personalise_joint_centres(data, names, hl, pw, side)
     model = HandModel.anthropometric(hl, pw, "right")
     static = data["static"]
     frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)

@@ -37,6 +37,8 @@ class ProcessOptions:
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
     lag: str | float = "auto"
     compare_methods: bool = False       # also calibrate the fingers against the other method (Table 4)
+    labels: object = None               # a label map, preset name or MAP.json path in place of session.json's
+    windows: Mapping | None = None      # {trial: (start, end) s} in place of session.json's window_s
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
@@ -59,6 +61,7 @@ class ProcessResult:
     sensor_plots: dict
     angles: dict            # method -> trial -> AngleTable
     personalised: object
+    warnings: object = None  # devices.notices.Warnings: what the run found (printed by the CLI, in the report)
 
 
 class _Steps:
@@ -102,27 +105,41 @@ def _target_table(ref, ik, calibrate_against):
     return AngleTable(ref.time_s, cols, vals, filled)
 
 
-def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None) -> dict:
+def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None, warnings=None,
+                   markers_are=None) -> dict:
     """trial name -> AngleTable for one method (see calibration.angles.trial_angles)."""
     from calibration.angles import trial_angles
 
-    return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel)
+    return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel,
+                        warnings=warnings, markers_are=markers_are)
 
 
-def write_angle_tables(session_folder, method: str, out_dir, trials=None, progress=None) -> list[Path]:
-    """`handcal angles`: DIR/<trial>.csv for every trial with markers (or the named ones), atomically."""
+def load_checked_session(session_folder, labels=None, windows=None, warnings=None):
+    """(session, markers_are): session.json with the CLI's overrides, after every marker check
+    (`calibration.plausibility.preflight`: InputError where nothing sensible can follow)."""
+    from calibration.plausibility import preflight
+    from devices.session_io import load_session, override_session
+
+    session = override_session(load_session(session_folder), labels, windows)
+    return session, preflight(session, warnings)
+
+
+def write_angle_tables(session_folder, method: str, out_dir, trials=None, progress=None, warnings=None,
+                       labels=None, windows=None) -> list[Path]:
+    """`handcal angles`: DIR/<trial>.csv for every trial with markers (or the named ones), atomically.
+    warnings (devices.notices.Warnings) gets what the run found; labels, windows: the CLI's overrides."""
     from calibration.personalise import personalise
-    from devices.session_io import load_session
 
-    session = load_session(session_folder)
+    session, kind = load_checked_session(session_folder, labels, windows, warnings)
     names = [t.name for t in session.trials if t.markers]
     if trials:
         for name in trials:
             session.trial(name)  # InputError for an unknown name
         names = [n for n in names if n in set(trials)]
     steps = _Steps(progress, None)
-    pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"))
-    tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"))
+    pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"), markers_are=kind)
+    tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"),
+                            warnings=warnings, markers_are=kind)
     return _publish_folder(out_dir, {f"{n}.csv": tables[n] for n in names})
 
 
@@ -255,20 +272,26 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from calibration.validation import compare, glove_validation, render_text, table2, table3, table4
     from devices.session_io import load_session, load_trial_glove
 
+    from calibration.plausibility import glove_checks
+    from devices.notices import Warnings
+
     options = options or ProcessOptions()
     steps = _Steps(progress, cancel)
-    session = load_session(session_folder)
+    warnings = Warnings()
+    session, kind = load_checked_session(session_folder, options.labels, options.windows, warnings)
     skipped: list[str] = []
 
-    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel)
+    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel, markers_are=kind)
     skipped += list(pers.notes)
     angles = {}
     angles["reference"] = compute_angles(session, "reference", pers, progress=steps.stage(0.40, "reference angles"),
-                                         cancel=cancel)
-    angles["ik"] = compute_angles(session, "ik", pers, progress=steps.stage(0.50, "inverse kinematics"), cancel=cancel)
+                                         cancel=cancel, warnings=warnings, markers_are=kind)
+    angles["ik"] = compute_angles(session, "ik", pers, progress=steps.stage(0.50, "inverse kinematics"), cancel=cancel,
+                                  warnings=warnings, markers_are=kind)
 
     steps.stage(0.55, "reading glove files")
     gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}
+    glove_checks({n: g for n, g in gloves.items() if not session.trial(n).validation}, warnings)
     if not gloves:
         skipped.append("glove calibration: no trial has a glove file")
     calib_trials = [t.name for t in session.trials if t.name in gloves and not t.validation and t.name in angles["reference"]]
@@ -351,7 +374,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     steps(1.0, "done")
     return ProcessResult(session_path=Path(session_folder), calibration=cal_dict, summary_text="\n".join(lines),
                          tables=tables, lag_s=lag_s, skipped=skipped, sensor_plots=plots, angles=angles,
-                         personalised=pers)
+                         personalised=pers, warnings=warnings)
 
 
 def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:

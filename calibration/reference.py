@@ -3,8 +3,14 @@ definitions, relative to the static trial. Radians inside; the AngleTable is in 
 azimuth of the finger's flexion plane (= that of MCP->PIP, and still defined when the proximal phalanx points
 nearly straight down), MCP f-e its in-plane elevation.
 
-    reference_trial(markers, personalised, static_raw=None) -> AngleTable
+    reference_trial(markers, personalised, static, modes=None) -> AngleTable
     raw_angles(tracks, ring_mcp) -> {column: (N,) rad}   (absolute, before the static is subtracted)
+
+A digit whose chain cannot be solved because its middle marker is missing from the files (`modes`
+'proximal', see calibration.determinacy.digit_modes) keeps the angles its proximal marker determines: a
+finger's MCP angles from the direction MCP centre -> PIP marker, the thumb's CMC angles from CMC centre ->
+MCP1 marker (relative to static, so the marker's constant offset from the bone cancels); its other angles
+are NaN. Which frames each column may have is `calibration.determinacy`'s to say.
 """
 from __future__ import annotations
 
@@ -61,6 +67,28 @@ def raw_angles(tracks: dict, ring_mcp, cmc=None, u0=None) -> dict:
     return out
 
 
+def proximal_angles(raw: dict, pts: dict, centres, modes: dict | None) -> dict:
+    """Overwrite in `raw` the angles of digits in mode 'proximal' by those their proximal marker gives."""
+    if not modes:
+        return raw
+    for f in FINGERS:
+        if modes.get(f) != "proximal":
+            continue
+        cols = finger_columns(f)
+        d = pts[FINGER_LABELS[f][1]] - np.asarray(centres.mcp[f], float)
+        raw[cols[0]] = np.arctan2(d[:, 1], d[:, 0])
+        raw[cols[1]] = np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1]))
+        raw[cols[2]] = raw[cols[3]] = np.full(d.shape[0], np.nan)
+        raw["_estimated_" + f] = None
+    if modes.get("thumb") == "proximal" and centres.cmc is not None:
+        u = pts["MCP1"] - np.asarray(centres.cmc, float)
+        raw["_thumb_u"] = u
+        raw["_estimated_thumb"] = None
+        raw["thumb_mcp_fe"] = raw["thumb_ip_fe"] = np.full(u.shape[0], np.nan)
+        raw["thumb_cmc_fe"] = raw["thumb_cmc_abad"] = np.full(u.shape[0], np.nan)
+    return raw
+
+
 def hand_points(markers, frame, labels) -> dict:
     """{label: (N,3)} markers in the hand frame via the dorsum pose of every frame."""
     from calibration.hand_frame import to_hand
@@ -77,7 +105,13 @@ DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 EXTENDED_MIN_FRAMES = 30    # an extended-finger trial counts as a zero epoch with at least this many frames
 
 
-def static_reference(static_markers, personalised, extended=()) -> dict:
+def _gap_frames(markers) -> int:
+    from calibration.determinacy import max_gap_frames
+
+    return max_gap_frames(markers.rate_hz)
+
+
+def static_reference(static_markers, personalised, extended=(), modes=None) -> dict:
     """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'.
 
     extended: MarkerData of trials in which the protocol keeps PIP and DIP extended (`mcp_fe`, `abad`,
@@ -85,8 +119,9 @@ def static_reference(static_markers, personalised, extended=()) -> dict:
     of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, ALL_LABELS)
-    tracks = digit_tracks(c, pts, static_markers.n_frames)
-    raw = raw_angles(tracks, c.mcp["ring"])
+    tracks = digit_tracks(c, pts, static_markers.n_frames, _gap_frames(static_markers))
+    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes)
+    raw = _masked(raw, static_markers, modes)
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
     u = raw["_thumb_u"]
@@ -94,8 +129,9 @@ def static_reference(static_markers, personalised, extended=()) -> dict:
     pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
     for m in extended:
-        tr = digit_tracks(c, hand_points(m, personalised.frame, ALL_LABELS), m.n_frames)
-        r = raw_angles(tr, c.mcp["ring"])
+        p = hand_points(m, personalised.frame, ALL_LABELS)
+        tr = digit_tracks(c, p, m.n_frames, _gap_frames(m))
+        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes), m, modes)
         for col in epochs:
             v = r[col][np.isfinite(r[col])]
             if v.size >= EXTENDED_MIN_FRAMES:
@@ -160,10 +196,31 @@ def assemble(raw: dict, static: dict, time_s, markers) -> AngleTable:
     return AngleTable(np.asarray(time_s, float), ANGLE_COLUMNS, values, ff)
 
 
-def reference_trial(markers, personalised, static: dict) -> AngleTable:
+def _masked(raw: dict, markers, modes) -> dict:
+    """raw angles NaN where their markers do not determine them (calibration.determinacy), for the zero."""
+    from calibration.determinacy import availability, requirements
+
+    reqs = requirements("reference", "skin", modes)
+    av = availability(markers, sorted({lab for v in reqs.values() for lab in v}), _gap_frames(markers))
+    out = dict(raw)
+    for col, labs in reqs.items():
+        if col in out and not col.startswith("_"):
+            ok = np.all([av[lab][0] for lab in labs], axis=0) if labs else np.ones(markers.n_frames, bool)
+            out[col] = np.where(ok, out[col], np.nan)
+    if "_thumb_u" in out:
+        ok = np.all([av[lab][0] for lab in reqs["thumb_cmc_fe"]], axis=0)
+        out["_thumb_u"] = np.where(ok[:, None], out["_thumb_u"], np.nan)
+    return out
+
+
+def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
     c = personalised.centres
     pts = hand_points(markers, personalised.frame, ALL_LABELS)
-    tracks = digit_tracks(c, pts, markers.n_frames)
+    tracks = digit_tracks(c, pts, markers.n_frames, _gap_frames(markers))
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
+    raw = proximal_angles(raw, pts, c, modes)
+    if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
+        raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
+                                                                      c.mcp["ring"])
     return assemble(raw, static, markers.time_s, markers)

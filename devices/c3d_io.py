@@ -211,8 +211,10 @@ def _walk_parameters(path: Path, section: bytes, processor: str) -> dict:
     return params
 
 
-def read_c3d(path) -> MarkerData:
-    """Markers of a C3D file: labels as in the file, (frames, n, 3) mm, NaN where the residual is negative."""
+def read_c3d(path, unit_scale: float = 1.0) -> MarkerData:
+    """Markers of a C3D file: labels as in the file, (frames, n, 3) mm, NaN where the residual is negative.
+    POINT:UNITS mm / cm / m are converted; a file with empty POINT:UNITS is scaled by unit_scale (mm per
+    file unit, `tracker.units`)."""
     path = Path(path)
     check_c3d_structure(path)
     import ezc3d
@@ -242,8 +244,8 @@ def read_c3d(path) -> MarkerData:
     if resid is not None and resid.size:
         points[np.transpose(resid[0], (1, 0)) < 0] = np.nan
     points[~np.isfinite(points).all(axis=2)] = np.nan
-    points *= _UNIT_TO_MM[unit]
-    return MarkerData(tuple(labels), points, rate, source=str(path))
+    points *= _UNIT_TO_MM[unit] if unit else float(unit_scale)
+    return MarkerData(tuple(labels), points, rate, source=str(path), extra={"units_stated": bool(unit)})
 
 
 def write_c3d(path, markers: MarkerData) -> None:

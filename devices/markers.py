@@ -12,6 +12,16 @@ SPEC_LABELS = (
     "TIP2", "TIP3", "TIP4", "TIP5", "CMC1", "MCP1", "IP1", "TIP1",
 )
 DORSUM_LABELS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
+CLUSTER_PREFIX = "dorsum:"     # labels of further markers rigid with the dorsum (a label map's `dorsum` list)
+
+
+def rigid_labels(labels) -> tuple[str, ...]:
+    """The labels of `labels` that move with the hand dorsum: CAP, MCP2-MCP5 (spec spelling) and the
+    `dorsum:` cluster, in that order."""
+    labels = tuple(labels)
+    up = {lab.upper(): lab for lab in labels}
+    spec = tuple(up[d] for d in DORSUM_LABELS if d in up)
+    return spec + tuple(lab for lab in labels if lab.lower().startswith(CLUSTER_PREFIX))
 
 
 @dataclass(frozen=True)
@@ -70,13 +80,22 @@ class MarkerData:
     def subset(self, labels) -> "MarkerData":
         idx = [self.index(lab) for lab in labels]
         return MarkerData(tuple(self.labels[i] for i in idx), self.points[:, idx], self.rate_hz,
-                          self.filled[:, idx], self.source)
+                          self.filled[:, idx], self.source, dict(self.extra))
 
     def mirrored(self) -> "MarkerData":
         """The same data with lab x negated: a left hand becomes a right hand (`angles.md`)."""
         pts = self.points.copy()
         pts[..., 0] *= -1.0
-        return MarkerData(self.labels, pts, self.rate_hz, self.filled.copy(), self.source)
+        return MarkerData(self.labels, pts, self.rate_hz, self.filled.copy(), self.source, dict(self.extra))
 
     def with_points(self, points, filled=None) -> "MarkerData":
-        return MarkerData(self.labels, points, self.rate_hz, self.filled if filled is None else filled, self.source)
+        return MarkerData(self.labels, points, self.rate_hz, self.filled if filled is None else filled, self.source,
+                          dict(self.extra))
+
+    def window(self, start_s: float, end_s: float) -> "MarkerData":
+        """Frames k with start_s <= k / rate_hz <= end_s, re-timed so that the first of them is frame 0."""
+        t = self.time_s
+        keep = np.flatnonzero((t >= start_s - 1e-9) & (t <= end_s + 1e-9))
+        k0 = int(keep[0]) if keep.size else 0
+        extra = {**dict(self.extra), "window_s": (float(start_s), float(end_s)), "window_first_frame": k0}
+        return MarkerData(self.labels, self.points[keep], self.rate_hz, self.filled[keep], self.source, extra)

@@ -17,8 +17,9 @@ from devices.errors import InputError
 from devices.markers import MarkerData
 
 
-def read_qualisys_tsv(path, labels_map: Mapping | None = None) -> MarkerData:
-    """Markers of a QTM TSV export; with `labels_map` (spec -> file label) spec labels come first."""
+def read_qualisys_tsv(path, labels_map: Mapping | None = None, unit_scale: float = 1.0) -> MarkerData:
+    """Markers of a QTM TSV export; with `labels_map` (spec -> file label) spec labels come first.
+    The export states no units (QTM writes mm): unit_scale (mm per file unit, `tracker.units`) converts."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig", errors="strict")
@@ -101,7 +102,7 @@ def read_qualisys_tsv(path, labels_map: Mapping | None = None) -> MarkerData:
         values = None
     if values is None:
         values = _slow_parse(path, lines, data_idx, first_col, need, names)
-    points = values.reshape(len(data_idx), n, 3)
+    points = values.reshape(len(data_idx), n, 3) * float(unit_scale)
     points[(points == 0).all(axis=2)] = np.nan
     points[~np.isfinite(points).all(axis=2)] = np.nan
     if "NO_OF_FRAMES" in meta:
@@ -112,7 +113,8 @@ def read_qualisys_tsv(path, labels_map: Mapping | None = None) -> MarkerData:
         if declared is not None and declared != len(data_idx):
             raise InputError(path, f"NO_OF_FRAMES {declared} but {len(data_idx)} data rows (truncated file?)")
     markers = MarkerData(tuple(names), points, rate, source=str(path),
-                         extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"}})
+                         extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"},
+                                "units_stated": False})
     if labels_map is not None:
         from devices.labels import apply_label_map
         markers = apply_label_map(markers, labels_map, where=str(path))

@@ -11,6 +11,9 @@ from devices.errors import InputError
 
 TRIAL_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
 SIDES = ("right", "left")
+MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
+UNITS = ("mm", "cm", "m")                     # tracker.units: for marker files that do not state units
+UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 SESSION_FORMAT = "handcal-session"
 SESSION_VERSION = 1
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -50,8 +53,24 @@ class GloveInfo:
 
 @dataclass(frozen=True)
 class TrackerInfo:
+    """model, rate_hz (None: not stated); markers_are: "skin" | "joint_centres" | None (not stated: skin,
+    unless the markers show otherwise); units: "mm" | "cm" | "m" | None (not stated: mm) for marker files
+    that do not state their units."""
     model: str | None = None
     rate_hz: float | None = None
+    markers_are: str | None = None
+    units: str | None = None
+
+    def __post_init__(self):
+        if self.markers_are is not None and self.markers_are not in MARKER_KINDS:
+            raise InputError("tracker.markers_are", f"{self.markers_are!r} (expected one of {', '.join(MARKER_KINDS)})")
+        if self.units is not None and self.units not in UNITS:
+            raise InputError("tracker.units", f"{self.units!r} (expected one of {', '.join(UNITS)})")
+
+    @property
+    def unit_scale(self) -> float:
+        """mm per file unit for marker files that do not state units (1 unless tracker.units says cm or m)."""
+        return UNIT_TO_MM[self.units or "mm"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +82,8 @@ class Trial:
     validation: bool = False
     # unknown keys of this trial's entry in session.json, kept and written back (not compared/hashed)
     extra: Mapping = field(default_factory=lambda: MappingProxyType({}), compare=False, hash=False)
+    # (start, end) s: only that part of the marker and glove files is the trial; None = all of it
+    window_s: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -71,9 +92,12 @@ class Session:
     glove: GloveInfo
     tracker: TrackerInfo
     trials: tuple[Trial, ...]
+    # spec label -> file label, plus optionally "dorsum": (file labels of a cluster rigid with the dorsum);
+    # resolved from a preset when labels_preset names one (devices.labels)
     labels: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
     extra: Mapping = field(default_factory=lambda: MappingProxyType({}))
     path: Path | None = None
+    labels_preset: str | None = None      # session.json gave `labels` as this preset's name
 
     def trial(self, name: str) -> Trial:
         for t in self.trials:

@@ -2,9 +2,11 @@
 
 load_session(folder) -> Session            validates session.json; InputError names file and field
 save_session(folder, session)               validated, atomic (temp file + os.replace)
-load_trial_markers(session, trial) -> MarkerData   spec labels first (label map, case-insensitive)
-load_trial_glove(session, trial) -> GloveData
-read_markers(path, labels_map=None) -> MarkerData  .c3d / .tsv (Qualisys) / .trc by extension
+load_trial_markers(session, trial, warnings=None) -> MarkerData   spec labels first (label map, case-
+                                            insensitive), only the trial's window_s, tracker.units applied
+load_trial_glove(session, trial) -> GloveData   only the trial's window_s
+read_markers(path, labels_map=None, unit_scale=1.0, rate_hz=None) -> MarkerData
+                                            .c3d / .tsv (Qualisys) / .trc / .csv (plain) by extension
 """
 from __future__ import annotations
 
@@ -19,15 +21,16 @@ from typing import Mapping
 from devices.atomic import atomic_write_text
 from devices.errors import InputError
 from devices.glove import GloveData
-from devices.labels import apply_label_map, check_label_map, check_labels  # noqa: F401  (re-exported)
+from devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
+                            check_labels, resolve_labels)
 from devices.markers import MarkerData
-from devices.records import (SESSION_FORMAT, SESSION_VERSION, TRIAL_KINDS, GloveInfo, Session, Subject,
-                             TrackerInfo, Trial)
+from devices.records import (MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, TRIAL_KINDS, UNIT_TO_MM, UNITS,
+                             GloveInfo, Session, Subject, TrackerInfo, Trial)
 
 SESSION_FILE = "session.json"
-MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc")
+MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
 _KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials"}
-_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation"}
+_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s"}
 _SAFE_TRIAL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
@@ -126,10 +129,16 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
     rate = t.get("rate_hz")
     if rate is not None and not (_is_number(rate) and rate > 0):
         raise InputError(f"{w}: tracker.rate_hz", f"{_short(rate)} (expected a positive number of Hz or null)")
+    kinds = {}
+    for key, allowed in (("markers_are", MARKER_KINDS), ("units", UNITS)):
+        v = t.get(key)
+        if v is not None and v not in allowed:
+            raise InputError(f"{w}: tracker.{key}", f"{_short(v)} (expected one of {', '.join(allowed)})")
+        kinds[key] = v
     tracker = TrackerInfo(model=_str(t, "model", f"{w}: tracker", required=False),
-                          rate_hz=None if rate is None else float(rate))
-    # labels
-    labels = check_label_map(top.get("labels") or {}, f"{w}: labels")
+                          rate_hz=None if rate is None else float(rate), **kinds)
+    # labels: a map or a preset name
+    labels, preset = resolve_labels(top.get("labels") or None, f"{w}: labels")
     # trials
     if "trials" not in top:
         raise InputError(f"{w}: trials", "missing (expected a list of trials)")
@@ -158,11 +167,25 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         validation = e.get("validation", False)
         if not isinstance(validation, bool):
             raise InputError(f"{tw}.validation", f"{_short(validation)} (expected true or false)")
+        window = check_window(e.get("window_s"), f"{tw}.window_s")
         extra = {k: v for k, v in e.items() if k not in _KNOWN_TRIAL}
-        trials.append(Trial(name, kind, files["markers"], files["glove"], validation, MappingProxyType(extra)))
+        trials.append(Trial(name, kind, files["markers"], files["glove"], validation, MappingProxyType(extra),
+                            window))
     extra = {k: v for k, v in top.items() if k not in _KNOWN_TOP}
     return Session(subject=subject, glove=glove, tracker=tracker, trials=tuple(trials),
-                   labels=MappingProxyType(labels), extra=MappingProxyType(extra), path=folder)
+                   labels=MappingProxyType(labels), extra=MappingProxyType(extra), path=folder,
+                   labels_preset=preset)
+
+
+def check_window(value, where: str) -> tuple[float, float] | None:
+    """`window_s`: null or [start, end] seconds, 0 <= start < end; -> (start, end) or None."""
+    if value is None:
+        return None
+    if (not isinstance(value, (list, tuple)) or len(value) != 2 or not all(_is_number(v) for v in value)
+            or not (0 <= value[0] < value[1])):
+        raise InputError(where, f"{_short(list(value) if isinstance(value, tuple) else value)} "
+                                "(expected [start, end] in seconds, 0 <= start < end)")
+    return float(value[0]), float(value[1])
 
 
 def _plain(value):
@@ -181,8 +204,16 @@ def session_to_dict(session: Session) -> dict:
     out["subject"] = {"id": s.id, "side": s.side, "hand_length_mm": s.hand_length_mm, "palm_width_mm": s.palm_width_mm}
     g = session.glove
     out["glove"] = {"model": g.model, "serial": g.serial, "sensors": list(g.sensors)}
-    out["tracker"] = {"model": session.tracker.model, "rate_hz": session.tracker.rate_hz}
-    out["labels"] = dict(session.labels)
+    tr = session.tracker
+    out["tracker"] = {"model": tr.model, "rate_hz": tr.rate_hz}
+    for key in ("markers_are", "units"):
+        if getattr(tr, key, None) is not None:
+            out["tracker"][key] = getattr(tr, key)
+    preset = getattr(session, "labels_preset", None)
+    if preset is not None and check_label_map(PRESETS.get(preset), "preset") == check_label_map(session.labels, "labels"):
+        out["labels"] = preset
+    else:
+        out["labels"] = {k: (list(v) if k == CLUSTER_KEY else v) for k, v in dict(session.labels).items()}
     trials = []
     for t in session.trials:
         d = {"name": t.name, "kind": t.kind}
@@ -191,6 +222,8 @@ def session_to_dict(session: Session) -> dict:
         if t.glove is not None:
             d["glove"] = t.glove
         d["validation"] = bool(t.validation)
+        if getattr(t, "window_s", None) is not None:
+            d["window_s"] = [float(t.window_s[0]), float(t.window_s[1])]
         for k, v in (getattr(t, "extra", None) or {}).items():
             if k not in d:
                 d[k] = _plain(v)
@@ -240,45 +273,62 @@ _MARKER_CACHE: "OrderedDict[tuple, MarkerData]" = OrderedDict()
 _MARKER_CACHE_SIZE = 16
 
 
-def read_markers(path, labels_map: Mapping | None = None) -> MarkerData:
-    """Markers of a .c3d / .tsv (Qualisys) / .trc file, spec labels first (see devices.labels).
+def read_markers(path, labels_map: Mapping | None = None, unit_scale: float = 1.0,
+                 rate_hz: float | None = None) -> MarkerData:
+    """Markers of a .c3d / .tsv (Qualisys) / .trc / .csv (plain) file, spec labels first (devices.labels).
+    unit_scale: mm per file unit for files that do not state units (TSV, CSV, C3D without POINT:UNITS);
+    rate_hz: the tracker's rate, for a CSV without a time column.
 
-    The last few files read are kept (keyed by path, size, modification time and label map), so a
-    pipeline that visits a trial for several steps parses it once; each caller gets its own arrays."""
+    The last few files read are kept (keyed by path, size, modification time, label map, scale and rate), so
+    a pipeline that visits a trial for several steps parses it once; each caller gets its own arrays."""
     path = Path(path)
     try:
         st = path.stat()
-        key = (str(path.resolve()), st.st_size, st.st_mtime_ns, tuple(sorted((labels_map or {}).items())))
+        lm = tuple(sorted((k, tuple(v) if isinstance(v, (list, tuple)) else v)
+                          for k, v in (labels_map or {}).items()))
+        key = (str(path.resolve()), st.st_size, st.st_mtime_ns, lm, float(unit_scale), rate_hz)
     except OSError:
         key = None
     if key is not None and key in _MARKER_CACHE:
         _MARKER_CACHE.move_to_end(key)
-        m = _MARKER_CACHE[key]
-        return MarkerData(m.labels, m.points.copy(), m.rate_hz, m.filled.copy(), m.source)
-    markers = _read_markers(path, labels_map)
+        return _copy(_MARKER_CACHE[key])
+    markers = _read_markers(path, labels_map, unit_scale, rate_hz)
     if key is not None:
         _MARKER_CACHE[key] = markers
         while len(_MARKER_CACHE) > _MARKER_CACHE_SIZE:
             _MARKER_CACHE.popitem(last=False)
-        return MarkerData(markers.labels, markers.points.copy(), markers.rate_hz, markers.filled.copy(),
-                          markers.source)
+        return _copy(markers)
     return markers
 
 
-def _read_markers(path: Path, labels_map: Mapping | None) -> MarkerData:
+def _copy(m: MarkerData) -> MarkerData:
+    return MarkerData(m.labels, m.points.copy(), m.rate_hz, m.filled.copy(), m.source, dict(m.extra))
+
+
+def _read_markers(path: Path, labels_map: Mapping | None, unit_scale: float = 1.0,
+                  rate_hz: float | None = None) -> MarkerData:
+    return apply_label_map(read_raw_markers(path, unit_scale, rate_hz), labels_map, where=str(path))
+
+
+def read_raw_markers(path, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
+    """A marker file's points under the labels as the file writes them (no map, no renaming)."""
+    path = Path(path)
     ext = path.suffix.lower()
     if ext == ".c3d":
         from devices.c3d_io import read_c3d
-        markers = read_c3d(path)
+        markers = read_c3d(path, unit_scale)
     elif ext == ".tsv":
         from devices.qualisys_tsv import read_qualisys_tsv
-        markers = read_qualisys_tsv(path)
+        markers = read_qualisys_tsv(path, unit_scale=unit_scale)
     elif ext == ".trc":
         from devices.trc import read_trc
         markers = read_trc(path)
+    elif ext == ".csv":
+        from devices.marker_csv import read_marker_csv
+        markers = read_marker_csv(path, rate_hz=rate_hz, unit_scale=unit_scale)
     else:
         raise InputError(path, f"unknown marker file type {ext or '(none)'!r} (expected {', '.join(MARKER_EXTENSIONS)})")
-    return apply_label_map(markers, labels_map, where=str(path))
+    return markers
 
 
 def _trial(session: Session, trial) -> tuple[int, Trial]:
@@ -307,12 +357,105 @@ def _trial_file(session: Session, trial, key: str) -> Path:
     return path
 
 
-def load_trial_markers(session: Session, trial) -> MarkerData:
-    """The markers of `trial` (a Trial or its name): spec labels via session.labels, then the others."""
-    return read_markers(_trial_file(session, trial, "markers"), session.labels)
+def load_trial_markers(session: Session, trial, warnings=None) -> MarkerData:
+    """The markers of `trial` (a Trial or its name): spec labels via session.labels, then the others; only
+    the trial's `window_s` (re-timed from 0); tracker.units for files without units, tracker.rate_hz for a
+    CSV without times. warnings (devices.notices.Warnings): gets a note of the mapping when labels were
+    matched other than by their exact names."""
+    i, t = _trial(session, trial)
+    path = _trial_file(session, t, "markers")
+    scale = UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"]
+    m = read_markers(path, session.labels, scale, session.tracker.rate_hz)
+    window = getattr(t, "window_s", None)
+    if window is not None:
+        m = _cut_markers(m, window, f"{_session_file(session)}: trials[{i}].window_s")
+    if warnings is not None:
+        match = m.extra.get("labels")
+        if match is not None and not match.all_as_named:
+            warnings.note(f"{path.name}: labels matched: {match.describe()}", topic="labels")
+    return m
+
+
+def _cut_markers(m: MarkerData, window, where: str) -> MarkerData:
+    start, end = window
+    duration = (m.n_frames - 1) / m.rate_hz if m.n_frames else 0.0
+    if start > duration:
+        raise InputError(where, f"[{start:g}, {end:g}] s starts after the end of {Path(m.source).name} "
+                                f"({duration:.2f} s)")
+    cut = m.window(start, end)
+    if cut.n_frames < 2:
+        raise InputError(where, f"[{start:g}, {end:g}] s holds {cut.n_frames} frame(s) of {Path(m.source).name} "
+                                "(expected a stretch of the take)")
+    return cut
+
+
+def window_start_s(session: Session, trial) -> float:
+    """Seconds between the start of the trial's files and its first frame (0 without window_s): the time
+    of the first tracker frame inside the window (the glove is shifted by the same amount)."""
+    _, t = _trial(session, trial)
+    window = getattr(t, "window_s", None)
+    if window is None:
+        return 0.0
+    rate = None
+    if t.markers is not None:
+        try:
+            m = read_markers(_trial_file(session, t, "markers"), session.labels,
+                             UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"], session.tracker.rate_hz)
+            rate = m.rate_hz
+        except InputError:
+            rate = None
+    rate = rate or session.tracker.rate_hz
+    if not rate:
+        return float(window[0])
+    return math.ceil(window[0] * rate - 1e-9) / rate
 
 
 def load_trial_glove(session: Session, trial) -> GloveData:
-    """The glove samples of `trial`; if session.glove.sensors is set, those columns must all be there."""
+    """The glove samples of `trial`; if session.glove.sensors is set, those columns must all be there. With
+    `window_s`, only the samples inside it, on the trial's clock (the window's first tracker frame = 0 s)."""
     from devices.glove_csv import read_glove_csv
-    return read_glove_csv(_trial_file(session, trial, "glove"), sensors=session.glove.sensors or None)
+    i, t = _trial(session, trial)
+    g = read_glove_csv(_trial_file(session, t, "glove"), sensors=session.glove.sensors or None)
+    window = getattr(t, "window_s", None)
+    if window is None:
+        return g
+    t0 = window_start_s(session, t)
+    keep = (g.time_s >= window[0] - 1e-9) & (g.time_s <= window[1] + 1e-9)
+    if keep.sum() < 2:
+        raise InputError(f"{_session_file(session)}: trials[{i}].window_s",
+                         f"[{window[0]:g}, {window[1]:g}] s holds {int(keep.sum())} glove sample(s) of "
+                         f"{Path(g.source).name or 'the glove file'}")
+    return GloveData(g.time_s[keep] - t0, g.sensors, g.raw[keep], g.source)
+
+
+def override_session(session: Session, labels=None, windows: Mapping | None = None) -> Session:
+    """The session with `labels` (a map, a preset name, or a path to a MAP.json file: `--labels`) and
+    `windows` ({trial name: (start, end) s}: `--window`) in place of what session.json says."""
+    import dataclasses
+
+    if labels is not None:
+        value = labels
+        if isinstance(labels, (str, Path)) and (str(labels).lower().endswith(".json") or Path(str(labels)).is_file()):
+            path = Path(labels)
+            try:
+                value = json.loads(path.read_text(encoding="utf-8-sig"))
+            except FileNotFoundError:
+                raise InputError(path, "not found (expected a label map MAP.json or a preset name: "
+                                       f"{', '.join(PRESETS)})") from None
+            except (OSError, UnicodeDecodeError) as exc:
+                raise InputError(path, f"cannot be read ({exc})") from None
+            except json.JSONDecodeError as exc:
+                raise InputError(path, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+            if isinstance(value, dict) and "labels" in value and len(value) == 1:
+                value = value["labels"]
+            lmap, preset = resolve_labels(value, str(path))
+        else:
+            lmap, preset = resolve_labels(value, "--labels")
+        session = dataclasses.replace(session, labels=MappingProxyType(lmap), labels_preset=preset)
+    if windows:
+        trials = list(session.trials)
+        for name, window in windows.items():
+            i, t = _trial(session, name)
+            trials[i] = dataclasses.replace(t, window_s=check_window(window, f"--window {name}"))
+        session = dataclasses.replace(session, trials=tuple(trials))
+    return session

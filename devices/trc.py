@@ -99,7 +99,7 @@ def read_trc(path) -> MarkerData:
         raise InputError(path, f"NumFrames {n_declared} but {len(data_idx)} data rows (truncated file?)")
     points = values.reshape(len(data_idx), n, 3) * _UNIT_TO_MM[unit]
     points[~np.isfinite(points).all(axis=2)] = np.nan
-    return MarkerData(tuple(labels), points, rate, source=str(path))
+    return MarkerData(tuple(labels), points, rate, source=str(path), extra={"units_stated": True})
 
 
 def _slow_parse(path, lines, data_idx, need, labels) -> np.ndarray:

@@ -194,8 +194,11 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     st = load_trial_markers(session, session.of_kind("static")[0])
     ab = load_trial_markers(session, session.of_kind("abad", validation=False)[0])
     alone, both = static_reference(st, pm), static_reference(st, pm, [ab])
+    from calibration.reference import _masked
+
     tr = digit_tracks(pm.centres, hand_points(ab, pm.frame, ALL_LABELS), ab.n_frames)
-    r = raw_angles(tr, pm.centres.mcp["ring"])
+    # the medians over the frames whose markers determine the angle (gaps beyond the fill limit left out)
+    r = _masked(raw_angles(tr, pm.centres.mcp["ring"]), ab, None)
     for f in FINGERS:
         for col in (f"{f}_pip_fe", f"{f}_dip_fe"):
             assert both[col] == pytest.approx(0.5 * (alone[col] + np.nanmedian(r[col])), abs=1e-9)

@@ -48,12 +48,28 @@ def test_poses_nan_with_fewer_than_three_markers():
     assert np.isfinite(R[5]).all()
 
 
-def test_missing_static_markers_is_an_input_error():
+def test_a_dorsum_marker_never_seen_still_gives_the_frame_from_the_others():
+    md, r, _ = moving_static(n=40)
+    pts = md.points.copy()
+    pts[:, 1] = np.nan                          # MCP2 never seen: CAP, MCP3, MCP4, MCP5 carry the frame
+    f = DorsumFrame.fit(MarkerData(DORSUM_LABELS, pts, 60.0, source="static.c3d"), HL)
+    assert f.labels == ("CAP", "MCP3", "MCP4", "MCP5")
+    assert "CAP, MCP3, MCP4, MCP5" in f.describe()
+    R, _ = f.poses(md)
+    # the axes are those of the full frame within a degree or so (the palm plane through four markers)
+    ang = np.degrees(np.arccos(np.clip((np.trace(np.einsum("nij,njk->nik", R, r), axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert ang.max() < 2.0
+
+
+def test_too_few_or_collinear_dorsum_markers_is_an_input_error():
     md, _, _ = moving_static(n=10)
     pts = md.points.copy()
-    pts[:, 1] = np.nan                          # MCP2 never seen
-    with pytest.raises(InputError, match="MCP2"):
+    pts[:, :2] = np.nan                         # CAP and MCP2 never seen: MCP3-MCP5 lie almost on a line
+    with pytest.raises(InputError, match="static.c3d: hand frame: MCP3, MCP4, MCP5 lie nearly on a line"):
         DorsumFrame.fit(MarkerData(DORSUM_LABELS, pts, 60.0, source="static.c3d"), HL)
+    sub = MarkerData(DORSUM_LABELS[:2], md.points[:, :2], 60.0, source="static.c3d")
+    with pytest.raises(InputError, match=r"static.c3d: marker labels MCP3, MCP4, MCP5 not in the file"):
+        DorsumFrame.fit(sub, HL)
 
 
 def test_kabsch_exact_and_roundtrip():

@@ -39,7 +39,9 @@ def test_real_qualisys_recording_with_preset():
 
     m = read_markers(REAL, QUALISYS_DFKI_GLOVE)
     assert m.labels[:11] == ("CAP", "PIP2", "PIP3", "PIP4", "PIP5", "TIP2", "TIP3", "TIP4", "TIP5", "MCP1", "TIP1")
-    assert set(m.labels[11:]) == {"hand_left", "hand_right", "right_elbow", "back_top", "back_left", "back_right",
+    # the preset's dorsum cluster follows the spec labels, renamed; the rest keep their names
+    assert m.labels[11:13] == ("dorsum:hand_left", "dorsum:hand_right")
+    assert set(m.labels[13:]) == {"right_elbow", "back_top", "back_left", "back_right",
                                   "right_shoulder", "pillow_top", "pillow_left", "pillow_right"}
     np.testing.assert_array_equal(m.get("TIP1"), raw.get("thumb_tip"))  # gaps stay NaN
     assert abs(np.isnan(m.get("TIP1")).any(axis=1).mean() - 0.082) < 0.0005

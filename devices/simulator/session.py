@@ -62,14 +62,36 @@ class SimulationResult:
     trials: tuple
 
 
+def joint_centre_points(subject: VirtualSubject, q) -> np.ndarray:
+    """(N, 21, 3) hand frame mm, `SPEC_LABELS` order: what a tracker's hand-model export gives, the joint
+    centres themselves (MCPk, PIPk, DIPk the joints, TIPk the fingertip, CMC1, MCP1, IP1, TIP1 the thumb's)
+    and CAP on the bone below its skin marker: no marker height, roll, slide or skin drift."""
+    c = kin.joint_centres(subject, q)
+    n = next(iter(c.values())).shape[0]
+    out = np.empty((n, len(SPEC_LABELS), 3))
+    digit = {"2": "index", "3": "middle", "4": "ring", "5": "little"}
+    joint = {"MCP": 0, "PIP": 1, "DIP": 2, "TIP": 3}
+    thumb = {"CMC1": 0, "MCP1": 1, "IP1": 2, "TIP1": 3}
+    for k, lab in enumerate(SPEC_LABELS):
+        if lab == "CAP":
+            mk = subject.markers["CAP"]
+            out[:, k] = np.asarray(mk.static) - np.array([0.0, 0.0, mk.height])
+        elif lab in thumb:
+            out[:, k] = c["thumb"][:, thumb[lab]]
+        else:
+            out[:, k] = c[digit[lab[-1]]][:, joint[lab[:-1]]]
+    return out
+
+
 def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, duration_s: float, seed: int,
                    rng: np.random.Generator, occlusion: float = 0.02, t_session: float = 0.0,
-                   name: str = "") -> SimulatedTrial:
-    """Markers at 60 Hz (lab, mirrored for a left hand) and glove counts of one trial."""
+                   name: str = "", *, joint_centres: bool = False) -> SimulatedTrial:
+    """Markers at 60 Hz (lab, mirrored for a left hand) and glove counts of one trial. joint_centres: the
+    points are the exact joint centres (`joint_centre_points`) instead of skin markers."""
     move = Movement(kind, duration_s, seed, subject)
     t = frame_times(duration_s)
     q = move.angles(t)
-    hand = kin.markers_hand(subject, q, t_session + t)
+    hand = joint_centre_points(subject, q) if joint_centres else kin.markers_hand(subject, q, t_session + t)
     R, p = move.pose(t)
     lab = kin.to_lab(hand, R, p)
     if subject.side == "left":
@@ -121,12 +143,14 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
-                     *, overwrite: bool = False) -> SimulationResult:
+                     *, overwrite: bool = False, joint_centres: bool = False) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
     `abad` marked validation. duration_scale 1.0 gives about 3 minutes of recording.
-    Refuses a folder that already holds a session.json unless overwrite=True.
+    Refuses a folder that already holds a session.json unless overwrite=True. joint_centres: the marker
+    files hold the exact joint centres (a tracker's hand-model export; session.json says
+    `tracker.markers_are: joint_centres`).
     """
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
@@ -150,7 +174,8 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     for k, (name, kind, validation, duration) in enumerate(session_plan(duration_scale, validation_repeats)):
         rng = np.random.default_rng([int(seed), k, 3301])
         move_seed = int(seed) * 1000 + k
-        tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name)
+        tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name,
+                            joint_centres=joint_centres)
         write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
@@ -164,12 +189,14 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         subject=Subject(id=f"SIM{int(seed):03d}" if seed >= 0 else "SIM", side=subject.side,
                         hand_length_mm=subject.hand_length_mm, palm_width_mm=subject.palm_width_mm),
         glove=GloveInfo(model=MODEL_14, serial=f"SIMULATED-{int(seed)}", sensors=SENSORS_5DT14),
-        tracker=TrackerInfo(model="simulated optical tracker", rate_hz=RATE_HZ),
+        tracker=TrackerInfo(model="simulated optical tracker", rate_hz=RATE_HZ,
+                            markers_are="joint_centres" if joint_centres else None),
         trials=tuple(trials),
         extra={"simulated": {"simulator": "devices.simulator", "truth": truth.name}},
     )
     settings = {"seed": int(seed), "donning_seed": glove.donning_seed, "occlusion": occlusion,
-                "duration_scale": duration_scale, "validation_repeats": int(validation_repeats)}
+                "duration_scale": duration_scale, "validation_repeats": int(validation_repeats),
+                "markers_are": "joint_centres" if joint_centres else "skin"}
     atomic_write_text(truth / "geometry.json",
                        json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
     save_session(folder, session)
