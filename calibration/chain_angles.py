@@ -26,6 +26,7 @@ from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, f
 from hand_model.angles import FINGERS
 
 Z = np.array([0.0, 0.0, 1.0])
+THUMB_PRIOR_MM2 = 20.0     # the chain's own normal wins once it bends a few degrees (joint centres: no skin noise)
 ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
 
 
@@ -35,6 +36,22 @@ def _in_plane(a, b, axis):
     pa = a - ax * (a * ax).sum(-1, keepdims=True)
     pb = b - ax * (b * ax).sum(-1, keepdims=True)
     return np.arctan2((np.cross(pa, pb) * ax).sum(-1), (pa * pb).sum(-1))
+
+
+def _seen_or(points, fallback) -> np.ndarray:
+    """(N,3) points where finite, else the fixed `fallback` (3,)."""
+    fb = np.broadcast_to(np.asarray(fallback, float), (1, 3))
+    if points is None:
+        return fb
+    return np.where(np.isfinite(points).all(axis=1, keepdims=True), points, fb)
+
+
+def _hinge(a, b, ref) -> np.ndarray:
+    """(N,3) the normal of segments a, b (N,3) oriented along ref (N,3), pulled toward ref by THUMB_PRIOR_MM2
+    (it wins only where the joint is nearly straight and the normal undefined)."""
+    n = np.cross(a, b)
+    n = np.where((n * ref).sum(-1, keepdims=True) < 0, -n, n)
+    return _unit(n + THUMB_PRIOR_MM2 * _unit(ref))
 
 
 def static_hinge(c, m, i, t) -> np.ndarray:
@@ -61,31 +78,39 @@ def chain_raw(pts: dict, st: dict, modes: dict, centres: CentreSet) -> dict:
     for f in FINGERS:
         mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
         abad, mcp, pip, dip = finger_columns(f)
-        base = np.asarray(centres.mcp[f], float)
+        base0 = np.asarray(centres.mcp[f], float)
         p, d, t = pts[pip_l], pts[dip_l], pts[tip_l]
-        if modes.get(f) == "none" or not np.isfinite(base).all():
+        if modes.get(f) == "none" or not np.isfinite(base0).all():
             out.update({abad: nan, mcp: nan, pip: nan, dip: nan})
             continue
-        axis = finger_axis(base, p, d, t, centres.lateral.get(f))
+        # the joint centre itself where it was seen (angles then do not depend on the hand frame), its static
+        # place in the hand frame where not
+        base = _seen_or(pts.get(mcp_l), base0)
+        axis = finger_axis(base0, p - base + base0, d - base + base0, t - base + base0, centres.lateral.get(f))
         e1 = np.cross(axis, Z)
         u1, u2, u3 = p - base, d - p, t - d
         out[abad] = np.where(np.isfinite(u1).all(1), np.arctan2(-axis[:, 0], axis[:, 1]), np.nan)
         out[mcp] = np.arctan2(-(u1 @ Z), (u1 * e1).sum(-1))
         out[pip] = _in_plane(u1, u2, axis)
         out[dip] = _in_plane(u2, u3, axis)
-    c = np.asarray(centres.cmc, float) if centres.cmc is not None else np.full(3, np.nan)
+    c0 = np.asarray(centres.cmc, float) if centres.cmc is not None else np.full(3, np.nan)
+    c = _seen_or(pts.get("CMC1"), c0)
     m, i, t = pts["MCP1"], pts["IP1"], pts["TIP1"]
     u = m - c
     out["_thumb_u"] = u
     if modes.get("thumb") == "chain" and centres.thumb_fit is not None:
-        ax = thumb_axis(c, m, i, t, centres.thumb_fit.axis_, centres.thumb_dir_static)
-        out["thumb_mcp_fe"] = _in_plane(u, i - m, ax)
-        out["thumb_ip_fe"] = _in_plane(i - m, t - i, ax)
+        # each joint's hinge from its own two segments (a filled tip must not tilt the MCP's), the static
+        # hinge swung with the thumb where the joint is nearly straight
+        w_ref = thumb_axis(c0, c0 + u, c0 + 2 * u, c0 + 3 * u, centres.thumb_fit.axis_, centres.thumb_dir_static,
+                           1.0)
+        v, dd = i - m, t - i
+        out["thumb_mcp_fe"] = _in_plane(u, v, _hinge(u, v, w_ref))
+        out["thumb_ip_fe"] = _in_plane(v, dd, _hinge(v, dd, w_ref))
     else:
         out["thumb_mcp_fe"] = out["thumb_ip_fe"] = nan
     u0 = st.get("_thumb_u0")
     if u0 is not None and np.isfinite(u0).all() and modes.get("thumb") != "none":
-        out["thumb_cmc_fe"], out["thumb_cmc_abad"] = thumb_cmc_angles(u, u0, c, centres.mcp["ring"])
+        out["thumb_cmc_fe"], out["thumb_cmc_abad"] = thumb_cmc_angles(u, u0, c0, centres.mcp["ring"])
     else:
         out["thumb_cmc_fe"] = out["thumb_cmc_abad"] = nan
     return out

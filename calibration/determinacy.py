@@ -199,7 +199,7 @@ _WHY = {"absent": "{labs} not in the file", "never": "{labs} never seen",
 
 
 def _cols_text(cols) -> str:
-    return ", ".join(cols) if len(cols) <= 4 else f"{', '.join(cols[:3])} and {len(cols) - 3} more"
+    return ", ".join(cols) if len(cols) <= 6 else f"{', '.join(cols[:5])} and {len(cols) - 5} more"
 
 
 def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFAULT_MAX_GAP_S) -> None:

@@ -27,7 +27,7 @@ MIDDLE_PROXIMAL = 0.266     # Buchholz: middle proximal phalanx 0.266*HL
 CAP_AXIAL = 0.14            # the capitate marker about 0.14*HL distal of the wrist point
 PIP_MARKER_DEPTH = 9.0      # design.md default marker heights above the bone (mm)
 CAP_MARKER_DEPTH = 12.0
-MIN_OFF_LINE_MM = 5.0       # the rigid markers must stand this far (RMS) from their best line
+MIN_OFF_LINE_MM = 8.0       # the rigid markers must stand this far (RMS) from their best line (an MCP row: 3-6 mm)
 
 
 def _unit(v):
@@ -151,11 +151,11 @@ class DorsumFrame:
         sv = np.linalg.svd(centred, compute_uv=False)
         off_line = float(np.sqrt((sv[1:] ** 2).sum() / len(rigid)))
         if off_line < MIN_OFF_LINE_MM:
-            lack = [lab for lab in ("CAP",) + tuple(absent) if lab in absent] or never
+            why = "; ".join(x for x in (f"{', '.join(absent)} not in the file" if absent else "",
+                                        f"{', '.join(never)} never seen" if never else "") if x)
             raise InputError(where, f"hand frame: {', '.join(rigid)} lie nearly on a line ({off_line:.1f} mm RMS "
-                                    f"off it); it needs a marker rigid with the dorsum off that line "
-                                    f"({', '.join(lack) or 'CAP'} not in the file or never seen, or a dorsum "
-                                    "cluster in the label map)")
+                                    f"off it); it needs a marker rigid with the dorsum off that line, such as CAP "
+                                    f"or a dorsum cluster named in the label map{' (' + why + ')' if why else ''}")
         # the static markers of the digits in the shape's coordinates
         r, t = kabsch(shape, pts)
         others = [lab for lab in static.labels if lab not in rigid]

@@ -105,15 +105,16 @@ def _swing(a, b):
     return np.eye(3) + vx + np.einsum("nij,njk->nik", vx, vx) * k[:, None, None]
 
 
-def thumb_axis(base, m1, m2, m3, axis_static, dir_static) -> np.ndarray:
+def thumb_axis(base, m1, m2, m3, axis_static, dir_static, prior_mm2: float = THUMB_PLANE_PRIOR_MM2) -> np.ndarray:
     """(N,3) the thumb's MCP/IP hinge axis: the normal of its own marker chain where it is bent, pulled
-    toward the static hinge axis swung with the thumb (where the chain is straight the plane is undefined)."""
+    toward the static hinge axis swung with the thumb (where the chain is straight the plane is undefined);
+    prior_mm2 sets how bent the chain must be before its own normal wins."""
     a = _unit(np.asarray(axis_static, float))
     d = _unit(m1 - base)
     w_ref = np.einsum("nij,j->ni", _swing(_unit(np.asarray(dir_static, float)), d), a)
     nrm = np.cross(m2 - m1, m3 - m2) + np.cross(m1 - base, m3 - base) * 0.5
     nrm = np.where((nrm * w_ref).sum(-1, keepdims=True) < 0, -nrm, nrm)
-    return _unit(nrm + THUMB_PLANE_PRIOR_MM2 * w_ref)
+    return _unit(nrm + prior_mm2 * w_ref)
 
 
 MAX_GAP_FRAMES = 12          # a frame with < 2 markers is estimated only inside a gap this short (0.2 s at 60 Hz)

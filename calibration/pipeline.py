@@ -171,10 +171,13 @@ def _gap_table(session, angles_ref) -> dict:
         if tab is None:
             continue
         finite = np.isfinite(tab.values)
+        flagged = float(tab.flags.mean()) if getattr(tab, "flags", None) is not None else 0.0
         rows.append([t.name, t.kind, "yes" if t.validation else "", tab.n_frames,
-                     f"{100 * (1 - finite.mean()):.1f}", f"{100 * float(np.mean(tab.filled_fraction)):.1f}"])
-    return {"title": "Frames per trial, angles not measurable and angles resting on gap-filled samples",
-            "columns": ["trial", "kind", "validation", "frames", "angles NaN (%)", "gap-filled (%)"], "rows": rows}
+                     f"{100 * (1 - finite.mean()):.1f}", f"{100 * float(np.mean(tab.filled_fraction)):.1f}",
+                     f"{100 * flagged:.2f}"])
+    return {"title": "Frames per trial, angles not measurable, resting on gap-filled samples, flagged implausible",
+            "columns": ["trial", "kind", "validation", "frames", "angles NaN (%)", "gap-filled (%)",
+                        "flagged (%)"], "rows": rows}
 
 
 def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:

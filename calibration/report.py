@@ -53,6 +53,25 @@ def _sensor_cards(sensor_plots: dict) -> str:
     return "".join(cards)
 
 
+def _warnings_html(warnings) -> str:
+    """The run's warnings (what the CLI printed as `handcal: warning:` lines) and notes, as lists."""
+    if warnings is None:
+        return ""
+    items = list(warnings)
+    warn = [n for n in items if n.kind == "warning"]
+    notes = [n for n in items if n.kind != "warning"]
+    out = [f"<h2>Warnings ({len(warn)})</h2>"]
+    if warn:
+        out.append("<ul class='warn'>" + "".join(f"<li>{html.escape(n.message)}</li>" for n in warn) + "</ul>")
+    else:
+        out.append("<p class='note'>None: every angle rests on markers that determine it, and nothing looked "
+                   "implausible.</p>")
+    if notes:
+        out.append("<p class='note'>How the input was read:</p><ul class='note'>"
+                   + "".join(f"<li>{html.escape(n.message)}</li>" for n in notes) + "</ul>")
+    return "".join(out)
+
+
 def render_report(result) -> str:
     """HTML text of the report for a `calibration.pipeline.ProcessResult`."""
     cal = result.calibration
@@ -78,6 +97,7 @@ def render_report(result) -> str:
     parts.append(f"<h2>Glove-to-tracker lag</h2><p>{_fmt(1000 * float(cal.get('lag_s', float('nan'))))} ms "
                  f"({html.escape('; '.join(d for d in detail if d))}). Calibrated angles are written on the "
                  "tracker's clock: glove time minus this lag.</p>")
+    parts.append(_warnings_html(getattr(result, "warnings", None)))
     parts.append("<h2>Data quality</h2>")
     parts.append(_table_html(result.tables["gaps"]) if "gaps" in result.tables else "")
     if result.skipped:

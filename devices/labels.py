@@ -332,9 +332,13 @@ _JOINT_WORDS = {"mcp": "MCP", "knuckle": "MCP", "mcph": "MCP", "pip": "PIP", "di
 def _tokens(label: str) -> list[str]:
     s = strip_prefix(label)
     s = re.sub(r"([a-z])([A-Z])", r"\1 \2", s)
+    s = re.sub(r"([A-Z])([A-Z][a-z])", r"\1 \2", s)
     s = re.sub(r"([A-Za-z])(\d)", r"\1 \2", s)
     s = re.sub(r"(\d)([A-Za-z])", r"\1 \2", s)
-    return [t for t in re.split(r"[^A-Za-z0-9]+", s.lower()) if t]
+    toks = [t for t in re.split(r"[^A-Za-z0-9]+", s.lower()) if t]
+    known = set(_DIGIT_WORDS) | set(_JOINT_WORDS)
+    # a side letter glued to a word: 'rthumb', 'lmcp'
+    return [t[1:] if t not in known and len(t) > 2 and t[0] in "lr" and t[1:] in known else t for t in toks]
 
 
 def guess_spec_label(label: str) -> str | None:

@@ -132,7 +132,10 @@ def _grid(path, data_rows, t, rate_hz, head_row):
             k = back[0] + 1
             raise InputError(f"{path}: row {data_rows[k] + 1}, column time",
                              f"{t[k]:g} s does not come after {t[k - 1]:g} s (expected increasing times)")
-        rate = 1.0 / float(np.median(dt))
+        rate0 = 1.0 / float(np.median(dt))
+        span = float(t[-1] - t[0])
+        steps = round(span * rate0)
+        rate = steps / span if steps > 0 else rate0       # over the whole take: rounding of the times averages out
     elif rate_hz is not None:
         rate = float(rate_hz)
     else:
@@ -185,20 +188,22 @@ def _slow_parse(path, lines, data_rows, sep, use, header) -> np.ndarray:
     raise InputError(path, "cannot be parsed as numbers")  # pragma: no cover
 
 
-def write_marker_csv(path, markers: MarkerData, time_column: bool = True, style: str = "-X") -> None:
+def write_marker_csv(path, markers: MarkerData, time_column: bool = True, style: str = "-X",
+                     decimals: int = 4, unit_scale: float = 1.0) -> None:
     """Write markers as a plain CSV (for tests and exports): `time_s` (optional), then `<label>-X,-Y,-Z`
-    (style "-X", "_x", ".x" or " X"); missing samples empty. Atomic."""
+    (style "-X", "_x", ".x" or " X"), `decimals` places, in units of `unit_scale` mm; missing samples
+    empty. Atomic."""
     from devices.atomic import atomic_write_text
 
     suffix = {"-X": ("-X", "-Y", "-Z"), "_x": ("_x", "_y", "_z"), ".x": (".x", ".y", ".z"),
               " X": (" X", " Y", " Z")}[style]
     head = (["time_s"] if time_column else []) + [f"{lab}{s}" for lab in markers.labels for s in suffix]
-    body = markers.points.reshape(markers.n_frames, -1)
+    body = markers.points.reshape(markers.n_frames, -1) / float(unit_scale)
     if time_column:
         body = np.column_stack([markers.time_s, body])
     buf = io.StringIO()
     buf.write(",".join(head) + "\n")
-    fmt = ["%.6f"] * time_column + ["%.4f"] * (body.shape[1] - time_column)
+    fmt = ["%.6f"] * time_column + [f"%.{int(decimals)}f"] * (body.shape[1] - time_column)
     text = io.StringIO()
     np.savetxt(text, body, fmt=fmt, delimiter=",")
     buf.write(text.getvalue().replace("nan", ""))

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from calibration.cli import main
+from devices.markers import MarkerData
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +98,21 @@ CASES = {
     "not a C3D": (lambda s, c: (s / "mcp_fe.c3d").write_text("this is not a c3d file\n" * 40), ANGLES, ["mcp_fe.c3d"]),
     "C3D without a required label": (lambda s, c: _rewrite_c3d(s, "static.c3d", lambda m: _drop_label(m, "CAP")),
                                      ANGLES, ["static.c3d", "CAP"]),
-    "marker NaN throughout": (lambda s, c: _rewrite_c3d(s, "static.c3d", lambda m: _nan_label(m, "MCP2")),
-                              ANGLES, ["static.c3d", "MCP2"]),
+    "dorsum markers NaN throughout": (lambda s, c: _rewrite_c3d(s, "static.c3d",
+                                                                lambda m: _nan_label(_nan_label(m, "MCP2"), "CAP")),
+                                      ANGLES, ["static.c3d", "CAP", "MCP2", "hand frame"]),
+    "labels not in the file": (lambda s, c: _rewrite_c3d(s, "static.c3d", lambda m: MarkerData(
+        tuple(f"M{i}" for i in range(len(m.labels))), m.points, m.rate_hz)), ANGLES,
+                               ["static.c3d", "not in the file", "M0", "labels"]),
+    "markers in metres, file says mm": (lambda s, c: [_rewrite_c3d(s, f"{k}.c3d", lambda m: m.with_points(m.points / 1000))
+                                                      for k in ("static", "mcp_fe", "pip_dip_fe")], ANGLES,
+                                        ["static.c3d", "metres"]),
+    "a hand of the other side": (_json_edit(lambda m: m["subject"].update(side="left")), ANGLES,
+                                 ["session.json", "subject.side", "right hand"]),
+    "unknown label preset": (_json_edit(lambda m: m.update(labels="no-such-preset")), ANGLES,
+                             ["session.json", "labels", "no-such-preset", "qualisys-dfki-glove"]),
+    "window outside the take": (_json_edit(lambda m: _trial(m, "static").update(window_s=[500, 510])), ANGLES,
+                                ["session.json", "window_s", "static.c3d"]),
     "glove non-numeric cell": (lambda s, c: _edit_glove(s, "flexion.glove.csv", lambda l: _set_cell(l, 5, 3, "abc")),
                                PROCESS, ["flexion.glove.csv", "row"]),
     "glove missing column": (lambda s, c: _edit_glove(s, "flexion.glove.csv", lambda l: _drop_column(l, 4)),
