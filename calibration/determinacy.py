@@ -24,6 +24,7 @@ from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, THUMB_COLUM
 DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 FRAME = "hand frame"
 MIN_REPORT_S = 0.1          # NaN stretches of gaps or method failures shorter than this in all are not said
+SMALL_SHARE = 0.05          # below this share of its trial, a marker's gaps are said in one summary line
 
 
 def max_gap_frames(rate_hz: float, max_gap_s: float = DEFAULT_MAX_GAP_S) -> int:
@@ -170,11 +171,16 @@ def apply_mask(table: AngleTable, markers, reqs: dict, pose_ok, gap_frames: int,
         for reason, pick in (("absent", lambda lab: not markers.has(lab)),
                              ("never", lambda lab: markers.has(lab) and not np.isfinite(markers.get(lab)).any()),
                              ("gaps", lambda lab: True)):
-            bad = [lab for lab in labs if pick(lab) and (left & ~av[lab][0]).any()]
-            if bad:
+            if reason != "gaps":
+                bad = [lab for lab in labs if pick(lab) and (left & ~av[lab][0]).any()]
+                groups = [tuple(bad)] if bad else []
+            else:                                  # each marker's gaps said on their own
+                groups = [(lab,) for lab in labs if (left & ~av[lab][0]).any()]
+            for bad in groups:
                 hit = left & np.any([~av[lab][0] for lab in bad], axis=0)
-                causes.setdefault((reason, tuple(bad)), set()).add((col, int(hit.sum())))
-                left &= ~hit
+                if hit.any():
+                    causes.setdefault((reason, bad), set()).add((col, int(hit.sum())))
+                    left &= ~hit
         if left.any():
             causes.setdefault(("method", tuple(labs)), set()).add((col, int(left.sum())))
     out = []
@@ -220,6 +226,7 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
         cols, labs, reason = key
         why = _WHY[reason].format(labs=", ".join(labs), limit=max_gap_s)
         warnings.warn(f"{method}: {_cols_text(cols)}: NaN in every trial: {why}", topic="angle", fraction=1.0)
+    small: dict[str, list] = {}
     for t, causes in causes_by_trial.items():
         for c in causes:
             if (c.columns, c.labels, c.reason) in said:
@@ -228,9 +235,18 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
                 continue
             why = _WHY[c.reason].format(labs=", ".join(c.labels), limit=max_gap_s)
             share = c.frames / max(c.n_frames, 1)
+            if c.reason in ("gaps", "method") and share < SMALL_SHARE:
+                small.setdefault(", ".join(c.labels) if c.reason == "gaps" else "no solution", []).append(
+                    c.frames / c.rate_hz)
+                continue
             how = ("NaN throughout" if c.frames == c.n_frames else
                    f"NaN in {c.frames / c.rate_hz:.1f} s ({100 * share:.0f} % of the trial)")
             warnings.warn(f"{t}: {method}: {_cols_text(c.columns)}: {how}: {why}", topic="angle", fraction=share)
+    if small:
+        items = ", ".join(f"{lab} {sum(v):.1f} s" for lab, v in sorted(small.items(), key=lambda kv: -sum(kv[1])))
+        warnings.warn(f"{method}: the angles resting on a marker are NaN wherever it was missing longer than the "
+                      f"{max_gap_s:g} s fill limit; short stretches (each under {100 * SMALL_SHARE:.0f} % of its "
+                      f"trial), in all: {items}", topic="angle")
 
 
 def coverage(present, markers_are: str = "skin") -> dict:

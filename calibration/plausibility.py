@@ -342,6 +342,7 @@ def flag_angles(table, trial: str, warnings=None, method: str = ""):
     dt = np.diff(t) if t.size > 1 else np.zeros(0)
     step_lim = np.maximum(MAX_SPEED_DEG_S * dt, MIN_STEP_DEG)
     pre = f"{trial}: {method}: " if method else f"{trial}: "
+    ranges, steps = [], []
     for j, col in enumerate(table.columns):
         lo, hi = rom_of(col)
         x = v[:, j]
@@ -350,20 +351,23 @@ def flag_angles(table, trial: str, warnings=None, method: str = ""):
             continue
         out = fin & ((x < lo) | (x > hi))
         if out.any():
-            share = float(out.sum() / fin.sum())
-            w.warn(f"{pre}{col}: {out.sum()} samples ({100 * share:.1f} %) outside the joint's range "
-                   f"{lo:g} to {hi:g} deg (from {np.nanmin(x):.0f} to {np.nanmax(x):.0f}): kept, flagged",
-                   topic="range", fraction=share)
+            ranges.append((col, int(out.sum()), float(out.sum() / fin.sum()), lo, hi, np.nanmin(x), np.nanmax(x)))
         fast = np.zeros(x.size, bool)
         if x.size > 1:
             d = np.abs(np.diff(x))
             fast[1:] = np.isfinite(d) & (d > step_lim)
         if fast.any():
-            big = float(np.nanmax(np.abs(np.diff(x))[fast[1:]]))
-            w.warn(f"{pre}{col}: {fast.sum()} frame-to-frame steps faster than a hand moves (up to {big:.0f} "
-                   f"deg in one frame; limit {MAX_SPEED_DEG_S:g} deg/s): kept, flagged", topic="speed",
-                   fraction=float(fast.sum() / fin.sum()))
+            steps.append((col, int(fast.sum()), float(np.nanmax(np.abs(np.diff(x))[fast[1:]])),
+                          float(fast.sum() / fin.sum())))
         flags[:, j] = out | fast
+    for col, k, share, lo, hi, mn, mx in ranges:
+        w.warn(f"{pre}{col}: {k} samples ({100 * share:.1f} %) outside the joint's range {lo:g} to {hi:g} deg "
+               f"(from {mn:.0f} to {mx:.0f}): kept, flagged", topic="range", fraction=share)
+    if steps:
+        cols = ", ".join(f"{c} ({k})" for c, k, _, _ in steps)
+        w.warn(f"{pre}{sum(k for _, k, _, _ in steps)} frame-to-frame steps faster than a hand moves in {cols} "
+               f"(up to {max(b for _, _, b, _ in steps):.0f} deg in one frame; limit {MAX_SPEED_DEG_S:g} deg/s): "
+               "kept, flagged", topic="speed", fraction=max(f for *_, f in steps))
     return AngleTable(table.time_s, table.columns, table.values, table.filled_fraction, table.filled, flags)
 
 
