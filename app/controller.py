@@ -42,6 +42,7 @@ class TrialState:
     error: str | None = None
     marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
     marker_warning: str | None = None     # files mode: the imported file may not cover the same take
+    labels_problem: str | None = None     # files mode: the file's labels do not map (a labels problem, not a redo)
 
 
 @dataclass
@@ -74,6 +75,7 @@ class WizardController:
         self.tracker_choice = None
         self.replay_folder: Path | None = None
         self.files_labels_preset: str | None = None   # tracker 'files': devices.labels.PRESETS key or None
+        self.files_labels_map: dict | None = None     # tracker 'files': a map edited in the wizard (wins)
         self._files_rate_hz: float | None = None
         self._simulation = None               # the shared virtual subject of the simulated sources
         self._replay_session = None
@@ -283,35 +285,71 @@ class WizardController:
         self._stop_source(old)
 
     def files_label_map(self) -> dict:
-        """The label map applied to imported marker files (spec label -> file label; {} = none)."""
+        """The label map applied to imported marker files (spec label -> file label; {} = none): the one
+        set with `set_files_label_map`, else the preset's."""
         from devices.labels import PRESETS
+        if self.files_labels_map is not None:
+            return dict(self.files_labels_map)
         return dict(PRESETS[self.files_labels_preset]) if self.files_labels_preset else {}
+
+    def survey_marker_file(self, path):
+        """Files mode, the mapping table: what a marker file holds (labels, rate, frames, gaps) and the
+        suggested map, starting from the current one (devices.marker_survey.MarkerSurvey). InputError for a
+        file that cannot be read."""
+        from devices.marker_survey import survey_marker_file
+        return survey_marker_file(path, self.files_label_map() or None)
+
+    def set_files_label_map(self, mapping) -> dict:
+        """Files mode: the map the operator settled on (spec label -> file label, `dorsum` a list; None goes
+        back to the preset). Validated (InputError naming the entry); kept with the session (session.json
+        `wizard.files_label_map`) and applied to every marker file imported from now on."""
+        from devices.labels import check_label_map
+        if mapping is None:
+            self.files_labels_map = None
+        else:
+            checked = check_label_map(mapping, "label map")
+            self.files_labels_map = {k: (list(v) if isinstance(v, tuple) else v) for k, v in checked.items()}
+        if self.session_folder is not None and (self.session_folder / "session.json").is_file():
+            self._save_session()
+        return self.files_label_map()
 
     def needs_marker_file(self, name: str) -> bool:
         """Files mode: the step has a glove take whose marker file was not imported yet."""
         t = self.trials[name].trial
         return self.files_mode and t is not None and t.glove is not None and t.markers is None
 
-    def import_marker_file(self, name: str, path) -> TrialState:
-        """Files mode: the lab tracker's marker file (.c3d / .tsv / .trc) of step `name`'s current take.
+    def import_marker_file(self, name: str, path, window_s=None, rate_hz: float | None = None) -> TrialState:
+        """Files mode: the lab tracker's marker file (.c3d / .tsv / .trc / .csv) of step `name`'s current take.
 
-        Read with the preset's label map, written as `<session>/<take>.c3d`, set as the take's markers
-        in session.json (atomically), then the quality gate runs. A bad file sets `.marker_error` (its
-        one-line InputError) and changes nothing: the glove take stays. Another file may be imported
-        for the same take later (it replaces the converted copy; the lab's file is never touched)."""
+        Read with the label map (`files_label_map`), only `window_s` (start, end) s of it if given, written as
+        `<session>/<take>.c3d`, set as the take's markers in session.json (atomically), then the quality gate
+        runs (rate_hz: the tracker's rate, for a CSV without times). A bad file sets `.marker_error` (its one-line InputError) and changes nothing: the glove take
+        stays. A file whose labels do not map (no hand frame, or labels the step needs not in the file) sets
+        `.labels_problem` instead, and the quality gate does not run: a labels problem, never a redo. Another
+        file may be imported for the same take later (it replaces the converted copy; the lab's file is
+        never touched)."""
         import dataclasses
+        from calibration.quality import RULES
         from devices.c3d_io import write_c3d
-        from devices.session_io import read_markers
+        from devices.labels import labels_problem
+        from devices.session_io import check_window, read_markers
         state = self.trials[name]
-        state.marker_error = None
+        state.marker_error = state.labels_problem = None
         if state.trial is None or state.trial.glove is None:
             state.marker_error = "Record the glove take first, then choose its marker file."
             return state
         path = Path(path)
         try:
-            markers = read_markers(path, self.files_label_map())
+            markers = read_markers(path, self.files_label_map(), rate_hz=rate_hz or self._files_rate_hz)
+            window = check_window(window_s, f"{path}: window") if window_s is not None else None
+            if window is not None:
+                markers = markers.window(*window)
             if markers.points.shape[0] < 2:
                 raise InputError(path, f"{markers.points.shape[0]} marker frame(s) (expected a recorded take)")
+            problem = labels_problem(markers, RULES.get(state.step.kind, ((),))[0], str(path))
+            if problem is not None:
+                state.labels_problem = str(problem)
+                return state
         except InputError as exc:
             state.marker_error = str(exc)
             return state
@@ -321,7 +359,8 @@ class WizardController:
         take = state.trial.name
         target = self.session_folder / f"{take}.c3d"
         write_c3d(target, markers)                # atomic (temp file + os.replace)
-        extra = {**dict(state.trial.extra), "markers_imported_from": str(path.resolve())}
+        extra = {**dict(state.trial.extra), "markers_imported_from": str(path.resolve()),
+                 **({"markers_window_s": list(window)} if window is not None else {})}
         state.trial = dataclasses.replace(state.trial, markers=target.name, extra=extra)
         self._files_rate_hz = float(markers.rate_hz)
         state.marker_warning = self._coverage_warning(markers, take)
@@ -532,7 +571,7 @@ class WizardController:
         trial = rec.stop()                   # files written, trial appended to session.json
         state = self.trials[step.name]
         state.trial, state.report, state.accepted, state.error = trial, None, False, None
-        state.marker_error = state.marker_warning = None
+        state.marker_error = state.marker_warning = state.labels_problem = None
         self.process.stale = True
         self._save_session()
         self.check_quality(step.name)
@@ -640,6 +679,8 @@ class WizardController:
         extra["wizard"] = {"marker_set": self.marker_set, "glove_source": self.glove_choice,
                            "tracker_source": self.tracker_choice,
                            **({"labels_preset": self.files_labels_preset} if self.files_mode else {}),
+                           **({"files_label_map": self.files_labels_map}
+                              if self.files_mode and self.files_labels_map is not None else {}),
                            "simulated": bool(self.simulated)}
         labels = previous.labels if previous is not None else {}
         return Session(subject=self.subject, glove=GloveInfo(model, serial, sensors),

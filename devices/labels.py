@@ -137,6 +137,7 @@ class LabelMatch:
     missing: tuple = ()
     map_absent: Mapping[str, str] = field(default_factory=dict)
     unused: tuple = ()
+    file_labels: tuple = ()           # the labels as the file has them, in its order
 
     def renames(self) -> dict:
         """file label -> the label it gets: its spec label, or `dorsum:<label>` for a cluster member."""
@@ -231,7 +232,7 @@ def match_labels(file_labels: Sequence[str], labels_map: Mapping | None = None,
     missing = tuple(s for s in SPEC_LABELS if s not in mapping)
     unused = tuple(lab for i, lab in enumerate(labels) if i not in used)
     return LabelMatch(MappingProxyType(mapping), MappingProxyType(how), tuple(dorsum), missing,
-                      MappingProxyType(absent), unused)
+                      MappingProxyType(absent), unused, tuple(labels))
 
 
 def apply_label_map(markers: MarkerData, labels_map: Mapping | None = None, where: str | None = None) -> MarkerData:
@@ -314,9 +315,8 @@ def hand_frame_problem(markers: MarkerData, where: str | None = None) -> "Labels
 def _file_labels(markers: MarkerData) -> tuple:
     """The labels as the file wrote them (before mapping), where the match is known."""
     match = markers.extra.get("labels") if isinstance(markers.extra, dict) else None
-    if isinstance(match, LabelMatch):
-        back = {v: k for k, v in match.renames().items()}
-        return tuple(back.get(lab, lab) for lab in markers.labels)
+    if isinstance(match, LabelMatch) and match.file_labels:
+        return match.file_labels
     return tuple(markers.labels)
 
 

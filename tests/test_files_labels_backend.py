@@ -1,0 +1,76 @@
+"""Files mode, the back-end of the mapping table: survey a lab file, take the suggested map, keep it with the
+session; a take whose labels do not map is a labels problem (no quality gate, no redo); a window of a take."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+SPEED = 25.0
+DIGIT = {"2": "Index", "3": "Middle", "4": "Ring", "5": "Little", "1": "Thumb"}
+
+
+def _lab_name(spec: str) -> str:
+    """Another lab's names: dorsum markers prefixed, digit markers in words (R_Index_PIP, R_Thumb_IP)."""
+    if spec == "CAP" or spec in ("MCP2", "MCP3", "MCP4", "MCP5"):
+        return f"Sub01:{spec}"
+    return f"R_{DIGIT[spec[-1]]}_{spec[:-1].capitalize()}"
+
+
+@pytest.fixture(scope="module")
+def lab_static(tmp_path_factory):
+    from devices.simulator.session import simulate_session
+    folder = tmp_path_factory.mktemp("lab") / "lab"
+    simulate_session(folder, duration_scale=0.6, validation_repeats=0)
+    return folder / "static.c3d"
+
+
+def test_mapping_table_back_end(tmp_path, lab_static):
+    from app.controller import WizardController
+    from devices.c3d_io import write_c3d
+    from devices.markers import SPEC_LABELS, MarkerData
+    from devices.session_io import read_markers
+
+    lab = read_markers(lab_static)
+    names = tuple(_lab_name(s) for s in SPEC_LABELS)
+    exported = tmp_path / "take01.c3d"
+    both = np.concatenate([lab.points, lab.points])                  # the lab recorded twice as long
+    write_c3d(exported, MarkerData(names, both, lab.rate_hz))
+    c = WizardController(tmp_path / "data", simulate=True, speed=SPEED, validation_repeats=0,
+                         glove_enumerator=lambda: [], recover=False)
+    try:
+        c.set_subject("S03", "right", 190, 85)
+        c.set_glove("simulated")
+        c.set_tracker("files")
+        c.start_recording("static")
+        time.sleep(0.3)
+        c.stop_recording()
+        # without a map only the prefixed dorsum labels match: a labels problem, not a quality failure
+        st = c.import_marker_file("static", exported)
+        assert st.labels_problem and st.marker_error is None and st.report is None and not st.accepted
+        assert "not in the file" in st.labels_problem and "R_Index_Pip" in st.labels_problem
+        assert st.trial.markers is None and c.needs_marker_file("static")
+        # the table: the file's labels beside ours, suggestions filled in
+        sv = c.survey_marker_file(exported)
+        assert sv.n_frames == 2 * lab.n_frames and len(sv.labels) == 21
+        assert dict(sv.suggestion.mapping) == dict(zip(SPEC_LABELS, names))
+        assert sv.spec_of("R_Thumb_Ip") == "IP1" and sv.hand_frame[:4] == ("CAP", "MCP2", "MCP3", "MCP4")
+        kept = c.set_files_label_map(sv.suggestion.to_map())
+        assert kept["PIP2"] == "R_Index_Pip"
+        meta = json.loads((c.session_folder / "session.json").read_text())
+        assert meta["wizard"]["files_label_map"]["IP1"] == "R_Thumb_Ip"
+        with pytest.raises(Exception, match="label map.NOPE"):
+            c.set_files_label_map({"NOPE": "x"})
+        # with the map, and only the second half of the lab's file (the static pose of this take)
+        half = lab.n_frames / lab.rate_hz
+        st = c.import_marker_file("static", exported, window_s=(half, 2 * half))
+        assert st.labels_problem is None and st.marker_error is None and st.report is not None
+        imported = read_markers(c.session_folder / st.trial.markers)
+        assert imported.labels[:21] == SPEC_LABELS and imported.n_frames in (lab.n_frames, lab.n_frames - 1)
+        assert st.trial.extra["markers_window_s"] == [half, 2 * half]
+        c.set_files_label_map(None)
+        assert c.files_label_map() == {}
+    finally:
+        c.shutdown()
