@@ -138,7 +138,10 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         if m is None:
             m = _prepare(load_trial_markers(session, tr, warnings), side, fill)
         table = run(m)
-        pose_ok = np.isfinite(personalised.frame.poses(m)[0]).all(axis=(1, 2))
+        rigid = [lab for lab, row in zip(personalised.frame.labels, personalised.frame.template_)
+                 if m.has(lab) and np.isfinite(row).all()]
+        pose_ok = (np.stack([np.isfinite(m.get(lab)).all(axis=1) for lab in rigid], axis=1).sum(axis=1) >= 3
+                   if rigid else np.zeros(m.n_frames, bool))
         table, causes[tr.name] = apply_mask(table, m, reqs, pose_ok, max_gap_frames(m.rate_hz),
                                             zero_missing=zero_missing)
         out[tr.name] = flag_angles(table, tr.name, warnings, method)

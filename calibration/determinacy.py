@@ -155,32 +155,34 @@ def apply_mask(table: AngleTable, markers, reqs: dict, pose_ok, gap_frames: int,
         filled[:, j] = fl & np.isfinite(values[:, j])
         per_col[col] = ok
     causes: dict[tuple, set] = {}
+    absent = {lab: not markers.has(lab) for lab in labels}
+    never = {lab: (not absent[lab]) and not av[lab][0].any() for lab in labels}
     for j, col in enumerate(table.columns):
         nan = ~np.isfinite(values[:, j])
         if not nan.any():
             continue
-        if col in zero_missing:
-            causes.setdefault(("zero", tuple(l for l in reqs.get(col, ()) if True)), set()).add((col, int(nan.sum())))
-            continue
         labs = reqs.get(col, ())
+        if col in zero_missing:
+            causes.setdefault(("zero", tuple(labs)), set()).add((col, int(nan.sum())))
+            continue
         left = nan.copy()
         lost = left & ~pose_ok
         if lost.any():
             causes.setdefault(("frame", (FRAME,)), set()).add((col, int(lost.sum())))
             left &= pose_ok
-        for reason, pick in (("absent", lambda lab: not markers.has(lab)),
-                             ("never", lambda lab: markers.has(lab) and not np.isfinite(markers.get(lab)).any()),
-                             ("gaps", lambda lab: True)):
-            if reason != "gaps":
-                bad = [lab for lab in labs if pick(lab) and (left & ~av[lab][0]).any()]
-                groups = [tuple(bad)] if bad else []
-            else:                                  # each marker's gaps said on their own
-                groups = [(lab,) for lab in labs if (left & ~av[lab][0]).any()]
-            for bad in groups:
-                hit = left & np.any([~av[lab][0] for lab in bad], axis=0)
-                if hit.any():
-                    causes.setdefault((reason, bad), set()).add((col, int(hit.sum())))
-                    left &= ~hit
+        groups = [("absent", tuple(lab for lab in labs if absent[lab])),
+                  ("never", tuple(lab for lab in labs if never[lab]))]
+        groups += [("gaps", (lab,)) for lab in labs if not absent[lab] and not never[lab]]
+        for reason, bad in groups:
+            if not bad or not left.any():
+                continue
+            miss = ~av[bad[0]][0]
+            for lab in bad[1:]:
+                miss = miss | ~av[lab][0]
+            hit = left & miss
+            if hit.any():
+                causes.setdefault((reason, bad), set()).add((col, int(hit.sum())))
+                left &= ~hit
         if left.any():
             causes.setdefault(("method", tuple(labs)), set()).add((col, int(left.sum())))
     out = []

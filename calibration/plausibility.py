@@ -23,6 +23,11 @@ from devices.notices import sink
 from hand_model.angles import FINGERS, RELATIVE_ABAD
 
 DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
+CHECK_FRAMES = 2000            # the checks of a take look at most at this many frames, evenly spread
+
+
+def _strided(n: int, at_most: int = CHECK_FRAMES) -> slice:
+    return slice(None, None, max(1, -(-n // at_most)))
 
 # ---- marker kind
 JOINT_CENTRE_SD_MM = 0.5      # segment length SD below this through >= MIN_FLEX_DEG: joint centres
@@ -54,15 +59,16 @@ def segment_stats(trials) -> list:
             for m in trials:
                 if not (m.has(a) and m.has(b)):
                     continue
-                pa, pb = m.get(a), m.get(b)
+                every = _strided(m.n_frames, 1000)
+                pa, pb = m.get(a)[every], m.get(b)[every]
                 length = np.linalg.norm(pb - pa, axis=1)
                 if np.isfinite(length).sum() < 20:
                     continue
                 bends = []
                 if k >= 1 and m.has(chain[k - 1]):
-                    bends.append(_range(_angle(pa - m.get(chain[k - 1]), pb - pa)))
+                    bends.append(_range(_angle(pa - m.get(chain[k - 1])[every], pb - pa)))
                 if k + 2 < len(chain) and m.has(chain[k + 2]):
-                    bends.append(_range(_angle(pb - pa, m.get(chain[k + 2]) - pb)))
+                    bends.append(_range(_angle(pb - pa, m.get(chain[k + 2])[every] - pb)))
                 f = max(bends) if bends else 0.0
                 if f >= MIN_FLEX_DEG:
                     sds.append(float(np.nanstd(length)))
@@ -177,17 +183,27 @@ def side_check(frame, trials, side: str, where: str, warnings=None, field: str =
     an InputError when three or more digits say so and none disagrees, else a warning."""
     w = sink(warnings)
     zr = float(np.nanmean(frame.template_[:, 2]))
-    votes = {}
-    for f, d in DIGIT.items():
-        zs = []
-        for m in trials:
-            for lab in (f"TIP{d}", f"DIP{d}", f"PIP{d}"):
-                if m.has(lab) and np.isfinite(m.get(lab)).any():
-                    zs.append(frame.markers_in_hand(m, (lab,))[:, 0, 2])
-                    break
-        if not zs:
+    zs: dict[str, list] = {f: [] for f in DIGIT}
+    for m in trials:
+        pick = {}
+        for f, d in DIGIT.items():
+            lab = next((lab for lab in (f"TIP{d}", f"DIP{d}", f"PIP{d}") if m.has(lab)
+                        and np.isfinite(m.get(lab)).any()), None)
+            if lab is not None:
+                pick[f] = lab
+        if not pick:
             continue
-        z = np.concatenate(zs)
+        sub = m.subset(list(dict.fromkeys([lab for lab in frame.labels if m.has(lab)] + list(pick.values()))))
+        every = _strided(sub.n_frames, 1000)
+        sub = sub.with_points(sub.points[every], sub.filled[every])
+        z = frame.markers_in_hand(sub, tuple(pick.values()))[..., 2]
+        for k, f in enumerate(pick):
+            zs[f].append(z[:, k])
+    votes = {}
+    for f, parts in zs.items():
+        if not parts:
+            continue
+        z = np.concatenate(parts)
         z = z[np.isfinite(z)]
         if z.size < 20:
             continue
@@ -244,24 +260,27 @@ def identical_digits(trials, warnings=None) -> None:
     w = sink(warnings)
     digits = {**{f: [f"{j}{d}" for j in ("PIP", "DIP", "TIP")] for f, d in DIGIT.items()},
               "thumb": ["MCP1", "IP1", "TIP1"]}
-    names = list(digits)
     for m in trials:
-        for i, a in enumerate(names):
-            for b in names[i + 1:]:
-                for la in digits[a]:
-                    for lb in digits[b]:
-                        if not (m.has(la) and m.has(lb)):
-                            continue
-                        pa, pb = m.get(la), m.get(lb)
-                        ok = np.isfinite(pa).all(1) & np.isfinite(pb).all(1)
-                        if ok.sum() < 20:
-                            continue
-                        moved = min(np.linalg.norm(pa[ok].std(0)), np.linalg.norm(pb[ok].std(0)))
-                        sd = float(np.linalg.norm((pa[ok] - pb[ok]).std(0)))
-                        if moved > MOVED_MM and sd < IDENTICAL_SD_MM:
-                            w.warn(f"{Path(m.source).name}: {la} and {lb} move identically ({a} and {b}: their "
-                                   f"difference varies by {sd:.2f} mm): the same marker exported twice?",
-                                   topic="identical")
+        labs = [(dg, lab) for dg, ls in digits.items() for lab in ls if m.has(lab)]
+        if len(labs) < 2:
+            continue
+        p = np.stack([m.get(lab) for _, lab in labs], axis=1)[_strided(m.n_frames, 500)]    # (N, K, 3)
+        ok = np.isfinite(p).all(axis=2)
+        both = ok[:, :, None] & ok[:, None, :]                                          # (N, K, K)
+        cnt = both.sum(0)
+        z = np.where(ok[..., None], p, 0.0)
+        d = z[:, :, None, :] - z[:, None, :, :]                                         # (N, K, K, 3)
+        bw = both[..., None]
+        mean = (d * bw).sum(0) / np.maximum(cnt, 1)[..., None]
+        sd = np.sqrt((((d - mean) * bw) ** 2).sum(0).sum(-1) / np.maximum(cnt, 1))
+        moved = np.sqrt(np.nanvar(np.where(ok[..., None], p, np.nan), axis=0).sum(-1))   # (K,)
+        dg = np.array([g for g, _ in labs])
+        hit = ((cnt >= 20) & (sd < IDENTICAL_SD_MM) & (dg[:, None] != dg[None, :])
+               & (np.minimum(moved[:, None], moved[None, :]) > MOVED_MM))
+        for a, b in zip(*np.nonzero(np.triu(hit, 1))):
+            w.warn(f"{Path(m.source).name}: {labs[a][1]} and {labs[b][1]} move identically ({dg[a]} and {dg[b]}: "
+                   f"their difference varies by {sd[a, b]:.2f} mm): the same marker exported twice?",
+                   topic="identical")
 
 
 # ---- durations
@@ -398,10 +417,12 @@ def preflight(session, warnings=None) -> str:
     frame = DorsumFrame.fit(static, sub.hand_length_mm, 0.0 if kind == "joint_centres" else 11.0)
     if frame.used_:
         w.note(f"{Path(where).name}: {frame.describe()}", topic="frame")
-    moving = [flip(m) for name, m in loaded.items() if session.trial(name).kind != "static"]
+    # validation takes repeat the calibration movements: the side and duplicate checks look at the others
+    fitted = {name: m for name, m in loaded.items() if not session.trial(name).validation}
+    moving = [flip(m) for name, m in fitted.items() if session.trial(name).kind != "static"]
     field = f"{Path(session.path) / 'session.json' if session.path is not None else 'session.json'}: subject.side"
     side_check(frame, moving or [static], sub.side, where, w, field)
     knuckle_order(frame, static, where, w)
-    identical_digits(list(loaded.values()), w)
+    identical_digits(list(fitted.values()) or list(loaded.values()), w)
     take_durations(session, loaded, w)
     return kind
