@@ -238,7 +238,7 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
             why = _WHY[c.reason].format(labs=", ".join(c.labels), limit=max_gap_s)
             share = c.frames / max(c.n_frames, 1)
             if c.reason in ("gaps", "method") and share < SMALL_SHARE:
-                small.setdefault(", ".join(c.labels) if c.reason == "gaps" else "no solution", []).append(
+                small.setdefault(", ".join(c.labels) if c.reason == "gaps" else "(no solution)", []).append(
                     c.frames / c.rate_hz)
                 continue
             how = ("NaN throughout" if c.frames == c.n_frames else

@@ -273,7 +273,9 @@ def identical_digits(trials, warnings=None) -> None:
         bw = both[..., None]
         mean = (d * bw).sum(0) / np.maximum(cnt, 1)[..., None]
         sd = np.sqrt((((d - mean) * bw) ** 2).sum(0).sum(-1) / np.maximum(cnt, 1))
-        moved = np.sqrt(np.nanvar(np.where(ok[..., None], p, np.nan), axis=0).sum(-1))   # (K,)
+        n_ok = np.maximum(ok.sum(0), 1)[:, None]
+        mu = z.sum(0) / n_ok
+        moved = np.sqrt(((np.where(ok[..., None], p - mu, 0.0) ** 2).sum(0) / n_ok).sum(-1))   # (K,)
         dg = np.array([g for g, _ in labs])
         hit = ((cnt >= 20) & (sd < IDENTICAL_SD_MM) & (dg[:, None] != dg[None, :])
                & (np.minimum(moved[:, None], moved[None, :]) > MOVED_MM))

@@ -67,21 +67,42 @@ def raw_angles(tracks: dict, ring_mcp, cmc=None, u0=None) -> dict:
     return out
 
 
-def proximal_angles(raw: dict, pts: dict, centres, modes: dict | None) -> dict:
-    """Overwrite in `raw` the angles of digits in mode 'proximal' by those their proximal marker gives."""
+def _bridge(v, max_gap: int):
+    """(N,) or (N,3) values linearly interpolated across interior NaN gaps of at most max_gap frames."""
+    from devices.gapfill import _runs
+
+    v = np.array(v, float)
+    bad = ~np.isfinite(v).reshape(v.shape[0], -1).all(axis=1)
+    if not bad.any() or bad.all():
+        return v
+    starts, ends = _runs(bad)
+    ok = (starts > 0) & (ends < bad.size) & (ends - starts <= max_gap)
+    if not ok.any():
+        return v
+    good = np.flatnonzero(~bad)
+    fill = np.concatenate([np.arange(s, e) for s, e in zip(starts[ok], ends[ok])])
+    flat = v.reshape(v.shape[0], -1)
+    for c in range(flat.shape[1]):
+        flat[fill, c] = np.interp(fill, good, flat[good, c])
+    return flat.reshape(v.shape)
+
+
+def proximal_angles(raw: dict, pts: dict, centres, modes: dict | None, max_gap: int = 12) -> dict:
+    """Overwrite in `raw` the angles of digits in mode 'proximal' by those their proximal marker gives
+    (bridged across gaps of at most `max_gap` frames, like every marker)."""
     if not modes:
         return raw
     for f in FINGERS:
         if modes.get(f) != "proximal":
             continue
         cols = finger_columns(f)
-        d = pts[FINGER_LABELS[f][1]] - np.asarray(centres.mcp[f], float)
+        d = _bridge(pts[FINGER_LABELS[f][1]], max_gap) - np.asarray(centres.mcp[f], float)
         raw[cols[0]] = np.arctan2(d[:, 1], d[:, 0])
         raw[cols[1]] = np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1]))
         raw[cols[2]] = raw[cols[3]] = np.full(d.shape[0], np.nan)
         raw["_estimated_" + f] = None
     if modes.get("thumb") == "proximal" and centres.cmc is not None:
-        u = pts["MCP1"] - np.asarray(centres.cmc, float)
+        u = _bridge(pts["MCP1"], max_gap) - np.asarray(centres.cmc, float)
         raw["_thumb_u"] = u
         raw["_estimated_thumb"] = None
         raw["thumb_mcp_fe"] = raw["thumb_ip_fe"] = np.full(u.shape[0], np.nan)
@@ -120,7 +141,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, ALL_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, _gap_frames(static_markers))
-    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes)
+    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, _gap_frames(static_markers))
     raw = _masked(raw, static_markers, modes)
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
@@ -131,7 +152,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     for m in extended:
         p = hand_points(m, personalised.frame, ALL_LABELS)
         tr = digit_tracks(c, p, m.n_frames, _gap_frames(m))
-        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes), m, modes)
+        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, _gap_frames(m)), m, modes)
         for col in epochs:
             v = r[col][np.isfinite(r[col])]
             if v.size >= EXTENDED_MIN_FRAMES:
@@ -219,7 +240,7 @@ def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTab
     pts = hand_points(markers, personalised.frame, ALL_LABELS)
     tracks = digit_tracks(c, pts, markers.n_frames, _gap_frames(markers))
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
-    raw = proximal_angles(raw, pts, c, modes)
+    raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))
     if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
         raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
                                                                       c.mcp["ring"])

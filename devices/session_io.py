@@ -372,7 +372,7 @@ def load_trial_markers(session: Session, trial, warnings=None) -> MarkerData:
     if warnings is not None:
         match = m.extra.get("labels")
         if match is not None and not match.all_as_named:
-            warnings.note(f"{path.name}: labels matched: {match.describe()}", topic="labels")
+            warnings.note(f"labels matched: {match.describe()}", topic="labels")
     return m
 
 
