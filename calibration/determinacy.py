@@ -56,7 +56,8 @@ def digit_modes(static, markers_are: str = "skin") -> dict:
 
 
 def requirements(method: str, markers_are: str = "skin", modes: dict | None = None) -> dict:
-    """{column: marker labels it needs (all of them)} for `method` ('reference' or 'ik')."""
+    """{column: entries it needs (all of them)} for `method` ('reference' or 'ik'); an entry is a label, or
+    a tuple of labels any one of which will do."""
     modes = modes or {}
     jc = markers_are == "joint_centres"
     out = {}
@@ -74,7 +75,8 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
             out.update({abad: base + (f"PIP{d}",), mcp: base + (f"PIP{d}",), pip: base + full[:2],
                         dip: base + full})
         else:
-            out.update({abad: full[:2], mcp: full[:2], pip: full[:2], dip: full})
+            # the finger's plane from any of its markers; the proximal phalanx from PIPk and one beyond it
+            out.update({abad: (full,), mcp: (full[0], full[1:]), pip: full[:2], dip: full})
     cmc_fe, cmc_ab, t_mcp, t_ip = THUMB_COLUMNS
     full = ("MCP1", "IP1", "TIP1")
     if method == "ik":
@@ -87,10 +89,30 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
             out.update({cmc_fe: base + ("MCP1",), cmc_ab: base + ("MCP1",), t_mcp: base + full[:2],
                         t_ip: base + full})
         else:
-            out.update({cmc_fe: full[:2], cmc_ab: full[:2], t_mcp: full[:2], t_ip: full})
+            out.update({cmc_fe: (full[0], full[1:]), cmc_ab: (full[0], full[1:]), t_mcp: full[:2], t_ip: full})
     for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
         out[col] = tuple(dict.fromkeys(out[finger_columns(f1)[0]] + out[finger_columns(f2)[0]]))
     return out
+
+
+def entry_labels(entries) -> list:
+    """The labels named by requirement entries (alternatives flattened)."""
+    return [lab for e in entries for lab in ((e,) if isinstance(e, str) else e)]
+
+
+def entry_name(entry) -> str:
+    return entry if isinstance(entry, str) else "/".join(entry)
+
+
+def entry_avail(entry, av) -> tuple:
+    """(available (N,), measured (N,)) of one entry: any of its alternatives."""
+    alts = (entry,) if isinstance(entry, str) else entry
+    ok = av[alts[0]][0].copy()
+    meas = av[alts[0]][0] & ~av[alts[0]][1]
+    for lab in alts[1:]:
+        ok |= av[lab][0]
+        meas |= av[lab][0] & ~av[lab][1]
+    return ok, meas
 
 
 def availability(markers, labels, gap_frames: int) -> dict:
@@ -134,8 +156,9 @@ def apply_mask(table: AngleTable, markers, reqs: dict, pose_ok, gap_frames: int,
     """The table with NaN wherever a column's markers are not available (or the pose is lost), its
     per-sample `filled` mask, and the Causes of the NaN frames. estimated {digit: (N,) bool}: frames the
     method bridged itself (counted as filled). zero_missing: columns without a static zero."""
-    labels = sorted({lab for labs in reqs.values() for lab in labs})
+    labels = sorted({lab for labs in reqs.values() for lab in entry_labels(labs)})
     av = availability(markers, labels, gap_frames)
+    ev = {e: entry_avail(e, av) for labs in reqs.values() for e in labs}
     n = table.n_frames
     pose_ok = np.ones(n, bool) if pose_ok is None else np.asarray(pose_ok, bool)
     values = table.values.copy()
@@ -145,9 +168,9 @@ def apply_mask(table: AngleTable, markers, reqs: dict, pose_ok, gap_frames: int,
         labs = reqs.get(col, ())
         ok = pose_ok.copy()
         fl = np.zeros(n, bool)
-        for lab in labs:
-            ok &= av[lab][0]
-            fl |= av[lab][1]
+        for e in labs:
+            ok &= ev[e][0]
+            fl |= ev[e][0] & ~ev[e][1]
         for d, e in (estimated or {}).items():
             if e is not None and (col.startswith(d + "_") or (col in RELATIVE_ABAD and d in col.split("_")[:2])):
                 fl |= np.asarray(e, bool)
@@ -155,36 +178,36 @@ def apply_mask(table: AngleTable, markers, reqs: dict, pose_ok, gap_frames: int,
         filled[:, j] = fl & np.isfinite(values[:, j])
         per_col[col] = ok
     causes: dict[tuple, set] = {}
-    absent = {lab: not markers.has(lab) for lab in labels}
-    never = {lab: (not absent[lab]) and not av[lab][0].any() for lab in labels}
+    absent = {e: all(not markers.has(x) for x in entry_labels((e,))) for e in ev}
+    never = {e: (not absent[e]) and not ev[e][0].any() for e in ev}
     for j, col in enumerate(table.columns):
         nan = ~np.isfinite(values[:, j])
         if not nan.any():
             continue
         labs = reqs.get(col, ())
         if col in zero_missing:
-            causes.setdefault(("zero", tuple(labs)), set()).add((col, int(nan.sum())))
+            causes.setdefault(("zero", tuple(entry_name(e) for e in labs)), set()).add((col, int(nan.sum())))
             continue
         left = nan.copy()
         lost = left & ~pose_ok
         if lost.any():
             causes.setdefault(("frame", (FRAME,)), set()).add((col, int(lost.sum())))
             left &= pose_ok
-        groups = [("absent", tuple(lab for lab in labs if absent[lab])),
-                  ("never", tuple(lab for lab in labs if never[lab]))]
-        groups += [("gaps", (lab,)) for lab in labs if not absent[lab] and not never[lab]]
+        groups = [("absent", tuple(e for e in labs if absent[e])),
+                  ("never", tuple(e for e in labs if never[e]))]
+        groups += [("gaps", (e,)) for e in labs if not absent[e] and not never[e]]
         for reason, bad in groups:
             if not bad or not left.any():
                 continue
-            miss = ~av[bad[0]][0]
-            for lab in bad[1:]:
-                miss = miss | ~av[lab][0]
+            miss = ~ev[bad[0]][0]
+            for e in bad[1:]:
+                miss = miss | ~ev[e][0]
             hit = left & miss
             if hit.any():
-                causes.setdefault((reason, bad), set()).add((col, int(hit.sum())))
+                causes.setdefault((reason, tuple(entry_name(e) for e in bad)), set()).add((col, int(hit.sum())))
                 left &= ~hit
         if left.any():
-            causes.setdefault(("method", tuple(labs)), set()).add((col, int(left.sum())))
+            causes.setdefault(("method", tuple(entry_name(e) for e in labs)), set()).add((col, int(left.sum())))
     out = []
     for (reason, labs), items in causes.items():
         cols = tuple(c for c in table.columns if c in {i[0] for i in items})
@@ -264,5 +287,7 @@ def coverage(present, markers_are: str = "skin") -> dict:
     out = {}
     for method in ("reference", "ik"):
         reqs = requirements(method, markers_are, modes if method == "reference" else None)
-        out[method] = {col: tuple(lab for lab in labs if lab not in present) for col, labs in reqs.items()}
+        out[method] = {col: tuple(entry_name(e) for e in labs
+                                  if not any(x in present for x in entry_labels((e,))))
+                       for col, labs in reqs.items()}
     return out

@@ -219,18 +219,18 @@ def assemble(raw: dict, static: dict, time_s, markers) -> AngleTable:
 
 def _masked(raw: dict, markers, modes) -> dict:
     """raw angles NaN where their markers do not determine them (calibration.determinacy), for the zero."""
-    from calibration.determinacy import availability, requirements
+    from calibration.determinacy import availability, entry_avail, entry_labels, requirements
 
     reqs = requirements("reference", "skin", modes)
-    av = availability(markers, sorted({lab for v in reqs.values() for lab in v}), _gap_frames(markers))
+    av = availability(markers, sorted({lab for v in reqs.values() for lab in entry_labels(v)}), _gap_frames(markers))
+    ok_of = lambda labs: (np.all([entry_avail(e, av)[0] for e in labs], axis=0) if labs
+                          else np.ones(markers.n_frames, bool))
     out = dict(raw)
     for col, labs in reqs.items():
         if col in out and not col.startswith("_"):
-            ok = np.all([av[lab][0] for lab in labs], axis=0) if labs else np.ones(markers.n_frames, bool)
-            out[col] = np.where(ok, out[col], np.nan)
+            out[col] = np.where(ok_of(labs), out[col], np.nan)
     if "_thumb_u" in out:
-        ok = np.all([av[lab][0] for lab in reqs["thumb_cmc_fe"]], axis=0)
-        out["_thumb_u"] = np.where(ok[:, None], out["_thumb_u"], np.nan)
+        out["_thumb_u"] = np.where(ok_of(reqs["thumb_cmc_fe"])[:, None], out["_thumb_u"], np.nan)
     return out
 
 
