@@ -216,7 +216,6 @@ def _cmd_labels(args, progress) -> int:
     from devices.labels import PRESETS
     from devices.marker_survey import survey_marker_file
     from devices.records import UNIT_TO_MM
-    from devices.session_io import override_session  # noqa: F401  (MAP.json reading lives there)
 
     given = args.labels
     if given is not None and (given.lower().endswith(".json") or Path(given).is_file()):

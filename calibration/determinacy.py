@@ -64,9 +64,8 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
     for f, d in DIGIT.items():
         abad, mcp, pip, dip = finger_columns(f)
         full = (f"PIP{d}", f"DIP{d}", f"TIP{d}")
-        if method == "ik":
-            need = (f"DIP{d}",) if not jc else (f"DIP{d}",)
-            out.update({abad: need, mcp: need, pip: need, dip: need})
+        if method == "ik":                         # the IK marker of each finger (markers.md)
+            out.update({c: (f"DIP{d}",) for c in (abad, mcp, pip, dip)})
             continue
         base = (f"MCP{d}",) if jc else ()
         if modes.get(f, "chain") == "proximal":
