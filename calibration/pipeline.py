@@ -296,7 +296,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}
     glove_checks({n: g for n, g in gloves.items() if not session.trial(n).validation}, warnings)
     if not gloves:
-        skipped.append("glove calibration: no trial has a glove file")
+        raise InputError(Path(session_folder) / "session.json", "no trial has a glove file: process calibrates a "
+                         "glove (handcal angles gives the joint angles of a session without one)")
     calib_trials = [t.name for t in session.trials if t.name in gloves and not t.validation and t.name in angles["reference"]]
     valid_trials = [t.name for t in session.trials if t.name in gloves and t.validation and t.name in angles["reference"]]
     if gloves and not calib_trials:

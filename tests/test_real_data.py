@@ -90,8 +90,23 @@ def test_without_a_map_the_error_says_not_in_the_file_and_how_to_map(tmp_path, c
         assert "hand_top, hand_left, hand_right" in line and "(21 labels)" in line and "pillow_right" not in line
         assert "--labels" in line and "handcal labels" in line
     assert not (tmp_path / "dfki.angles-reference").exists()
-    # the same session with --labels PRESET works
+    # the same session with --labels PRESET works, and with the map `handcal labels -o` wrote
     assert main(["angles", str(folder), "--method", "reference", "--labels", "qualisys-dfki-glove"]) == 0
+    map_json = tmp_path / "map.json"
+    assert main(["labels", str(folder / "recording.tsv"), "-o", str(map_json)]) == 0
+    capsys.readouterr()
+    assert main(["angles", str(folder), "--method", "reference", "--labels", str(map_json),
+                 "-o", str(tmp_path / "with_map")]) == 0
+    a = AngleTable.read_csv(tmp_path / "with_map" / "grasp.csv")
+    b = AngleTable.read_csv(tmp_path / "dfki.angles-reference" / "grasp.csv")
+    np.testing.assert_array_equal(a.values, b.values)
+    # a window on the command line in place of session.json's
+    assert main(["angles", str(folder), "--method", "reference", "--labels", str(map_json), "--trial", "grasp",
+                 "--window", "static=1:3", "-o", str(tmp_path / "w13")]) == 0
+    c = AngleTable.read_csv(tmp_path / "w13" / "grasp.csv")
+    assert np.nanmax(np.abs(c.values - b.values)) > 0.1          # another zero pose
+    assert main(["angles", str(folder), "--method", "reference", "--window", "static=3"]) == 2
+    assert "--window" in capsys.readouterr().err
 
 
 def test_three_dorsum_markers_give_mcp_and_thumb_cmc_angles_and_nan_for_the_rest(real_session, capsys):
