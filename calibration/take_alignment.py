@@ -29,6 +29,7 @@ LEFT_OUT_BELOW = 0.6     # peak correlation below which the file is taken for an
 DOUBTFUL_BELOW = 0.85    # ... and below which the file is kept but named as doubtful
 MOVED_DEG = 10.0         # a take's angles moved if one sensor's target spans this much
 GLOVE_MOVED_X = 40.0     # a sensor moved if it spans this many times its sample-to-sample noise
+EDGE_S = 0.002           # a best offset this close to +-MAX_OFFSET_S is the search's edge, not a peak
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,8 @@ def take_offsets(pairs: Sequence, max_offset_s: float = MAX_OFFSET_S) -> dict:
         try:                                     # every sensor: one take may move few of them
             est = estimate_lag_full([(name, glove, table)], max_lag_s=max_offset_s, flexion_only=False,
                                     min_range_deg=MOVED_DEG)
+            if abs(est.lag_s) >= max_offset_s - EDGE_S:
+                raise ValueError("the best offset is the edge of the search: no peak")
             out[name] = TakeOffset(float(est.lag_s), float(est.peak_correlation), True, True)
         except ValueError:
             out[name] = TakeOffset(None, None, _moved(glove, table), _glove_moved(glove))
