@@ -230,21 +230,22 @@ def knuckle_order(frame, static, where: str, warnings=None) -> None:
     thumb's side (+y, radial) in the static pose, and the thumb radial of the index: a warning per pair
     out of order (swapped labels?)."""
     w = sink(warnings)
-    for j in ("MCP", "PIP", "DIP", "TIP"):
-        labs = [f"{j}{d}" for d in "2345" if static.has(f"{j}{d}")]
-        if len(labs) < 2:
-            continue
-        y = dict(zip(labs, frame.static_points(static, labs)[:, 1]))
+    rows = {j: [f"{j}{d}" for d in "2345" if static.has(f"{j}{d}")] for j in ("MCP", "PIP", "DIP", "TIP")}
+    thumb = [lab for lab in ("MCP1", "IP1", "TIP1") if static.has(lab)][:1]
+    index = [lab for lab in ("MCP2", "PIP2") if static.has(lab)][:1]
+    every = [lab for labs in rows.values() for lab in labs] + thumb + index
+    if not every:
+        return
+    y = dict(zip(every, frame.static_points(static, every)[:, 1]))        # one alignment of the static
+    for j, labs in rows.items():
         labs = [lab for lab in labs if np.isfinite(y[lab])]
         for a, b in zip(labs[:-1], labs[1:]):
             if y[a] < y[b] - 2.0:
                 w.warn(f"{Path(where).name}: labels along the knuckles: {a} lies on the little-finger side of "
                        f"{b} ({y[b] - y[a]:.0f} mm) in the static pose (expected index, middle, ring, little "
                        "from the thumb): swapped labels?", topic="order")
-    thumb = [lab for lab in ("MCP1", "IP1", "TIP1") if static.has(lab)]
-    index = [lab for lab in ("MCP2", "PIP2") if static.has(lab)]
     if thumb and index:
-        yt, yi = frame.static_points(static, (thumb[0], index[0]))[:, 1]
+        yt, yi = y[thumb[0]], y[index[0]]
         if np.isfinite(yt) and np.isfinite(yi) and yt < yi - 2.0:
             w.warn(f"{Path(where).name}: {thumb[0]} lies on the little-finger side of {index[0]} in the static "
                    "pose (expected the thumb beside the index): swapped labels, or the other hand?", topic="order")
