@@ -35,9 +35,14 @@ def _cancelled():
 
 
 def trial_angles(session, method: str = "reference", trials=None, personalised=None, progress=None,
-                 cancel=None) -> dict:
-    """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers)."""
+                 cancel=None, *, markers=None) -> dict:
+    """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers).
+    markers: optional {trial name: MarkerData} already read (as load_trial_markers gives them), used
+    instead of reading those trials' files again."""
     from devices.session_io import load_trial_markers
+
+    def load(t):
+        return markers[t.name] if markers is not None and t.name in markers else load_trial_markers(session, t)
 
     if method not in METHODS:
         raise ValueError(f"method {method!r} (expected 'reference' or 'ik')")
@@ -51,16 +56,16 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         from calibration.personalise import personalise
 
         say(0.0, "personalising the hand model")
-        personalised = personalise(session, cancel=cancel)
+        personalised = personalise(session, cancel=cancel, markers=markers)
     side = session.subject.side
     fill = method != "reference"
-    static = _prepare(load_trial_markers(session, statics[0]), side, fill)
+    static = _prepare(load(statics[0]), side, fill)
     prepared = {statics[0].name: static}
     if method == "reference":
         from calibration.reference import reference_trial, static_reference
 
         # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
-        ext = [_prepare(load_trial_markers(session, t), side, fill) for t in session.trials
+        ext = [_prepare(load(t), side, fill) for t in session.trials
                if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
         zero = static_reference(static, personalised, ext)
         run = lambda m: reference_trial(m, personalised, zero)
@@ -79,6 +84,6 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         if not tr.markers:
             continue
         m = prepared.pop(tr.name, None)
-        out[tr.name] = run(m if m is not None else _prepare(load_trial_markers(session, tr), side, fill))
+        out[tr.name] = run(m if m is not None else _prepare(load(tr), side, fill))
     say(1.0, "done")
     return out

@@ -40,6 +40,7 @@ CROSSTALK_NEIGHBOURS = {
 CANDIDATES = ("loglinear", "spline", "crosstalk")     # in order of simplicity (ties go left)
 MIN_SAMPLES = 10
 CV_MAX_SAMPLES = 2500      # cross-validate on at most this many (evenly decimated) samples
+WARM_KINDS = ("loglinear",)     # candidates whose CV folds start from a fit on all CV samples
 
 
 @dataclass(frozen=True)
@@ -175,13 +176,19 @@ def _make(kind, neighbours):
     raise ValueError(f"unknown candidate model {kind!r} (expected one of {', '.join(CANDIDATES)})")
 
 
-def _fit_predict(kind, neighbours, Xtr, ytr, wtr, Xte):
+def _fit(kind, neighbours, X, y, w, start=None, base0=None):
+    """One candidate fitted: from the fitted model ``start`` when given (``SensorModel.fit_from``);
+    a CrossTalk from ``base0``, the LogLinear of the same samples, when given (``CrossTalk.fit``)."""
     m = _make(kind, neighbours)
-    if kind == "crosstalk":
-        m.fit(Xtr, ytr, wtr)
-        return m, m.predict(Xte)[0]
-    m.fit(Xtr[:, 0], ytr, wtr)
-    return m, m.predict(Xte[:, 0])[0]
+    X = X if kind == "crosstalk" else X[:, 0]
+    if start is not None:
+        return m.fit_from(start, X, y, w)
+    return m.fit(X, y, w, base0=base0) if kind == "crosstalk" else m.fit(X, y, w)
+
+
+def _fit_predict(kind, neighbours, Xtr, ytr, wtr, Xte, start=None, base0=None):
+    m = _fit(kind, neighbours, Xtr, ytr, wtr, start, base0)
+    return m, m.predict(Xte if kind == "crosstalk" else Xte[:, 0])[0]
 
 
 def _folds(groups, y, n_folds, informative=0.25):
@@ -209,10 +216,13 @@ def _wrms(r, w):
 
 
 def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, tolerance=0.03,
-               neighbours=None, cv_max_samples=CV_MAX_SAMPLES, cache=None) -> SensorCalibration | str:
+               neighbours=None, cv_max_samples=CV_MAX_SAMPLES, cache=None, warm_cv=True) -> SensorCalibration | str:
     """Calibrate one sensor; returns a SensorCalibration or a one-line reason it was skipped.
 
-    cache: optional dict shared by the sensors of one fit_glove call (see ``paired_samples``)."""
+    cache: optional dict shared by the sensors of one fit_glove call (see ``paired_samples``).
+    warm_cv: each candidate is first fitted on all the CV samples and every fold's fit starts from that
+    fit (``SensorModel.fit_from``: a fold holds most of the same samples, so the refinement starts next
+    to its optimum); False: every fold fitted from scratch (the former way, about 3x slower)."""
     nb = tuple(CROSSTALK_NEIGHBOURS.get(sensor, ()) if neighbours is None else neighbours)
     X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,) + nb, cache)
     cands = [c for c in candidates if c != "crosstalk" or nb]
@@ -225,14 +235,19 @@ def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, to
     step = int(np.ceil(y.size / cv_max_samples))          # CV on every step-th sample (75 Hz is smooth)
     Xc, yc, wc, gc = X[::step], y[::step], w[::step], g[::step]
     folds, cv_method = _folds(gc, yc, n_folds)
-    scores = {}
+    scores, fold_models, anchors = {}, {}, {}
     for kind in cands:
         pred = np.full(yc.size, np.nan)
+        fold_models[kind] = models = {}
         try:
-            for tr, te in folds:
+            if warm_cv and kind in WARM_KINDS:
+                anchors[kind] = _fit(kind, nb, Xc, yc, wc, base0=anchors.get("loglinear"))
+            start = anchors.get(kind)
+            for i, (tr, te) in enumerate(folds):
                 if tr.sum() < 2:
                     continue
-                pred[te] = _fit_predict(kind, nb, Xc[tr], yc[tr], wc[tr], Xc[te])[1]
+                base0 = fold_models.get("loglinear", {}).get(i) if kind == "crosstalk" else None
+                models[i], pred[te] = _fit_predict(kind, nb, Xc[tr], yc[tr], wc[tr], Xc[te], start, base0)
             score = _wrms(pred - yc, wc)
             scores[kind] = score if np.isfinite(score) else None
         except Exception:            # a candidate that cannot be scored just loses
@@ -258,11 +273,12 @@ def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, to
 def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR_TARGET,
               candidates: Sequence[str] = CANDIDATES, trials_for: Mapping[str, Sequence[str]] | None = None,
               n_folds: int = 5, progress: Callable[[float, str], None] | None = None,
-              cancel: Callable[[], bool] | None = None) -> GloveCalibration:
+              cancel: Callable[[], bool] | None = None, warm_cv: bool = True) -> GloveCalibration:
     """Calibrate every sensor of ``sensors`` (sensor -> angle column) that the pairs hold.
 
     pairs: [(trial_name, GloveData, AngleTable)]; lag_s: glove time - lag_s = tracker time;
     trials_for: optional sensor -> trial names to restrict that sensor to (default: all pairs).
+    warm_cv: see ``fit_sensor``.
     A cancelled run raises ``calibration.pipeline.Cancelled`` if that module exists, else RuntimeError.
     """
     pairs = list(pairs)
@@ -280,7 +296,7 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
         use = pairs if trials_for is None or sensor not in trials_for else \
             [p for p in pairs if p[0] in set(trials_for[sensor])]
         res = fit_sensor(use, sensor, sensors[sensor], lag_s, candidates=candidates, n_folds=n_folds,
-                         cache=cache)
+                         cache=cache, warm_cv=warm_cv)
         if isinstance(res, str):
             skipped[sensor] = res
         else:

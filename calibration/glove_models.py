@@ -17,6 +17,7 @@ Models:
 """
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -83,9 +84,12 @@ def _soft_l1_cost(u, y, w, x, f):
 def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
     """(a, b, c, s) minimising sum rho(w res^2 / f^2) (soft L1) of phi = a + b u + c ln(u + e^s), from x0.
 
-    Levenberg-Marquardt, Marquardt scaling, s clipped into _S_BOUNDS; the Gauss-Newton matrix carries
-    the loss's curvature along each residual, w (1 + z)^-3/2 (as scipy's least_squares does), the
-    gradient w (1 + z)^-1/2. Stops when the cost falls by less than tol (relative) or after max_iter.
+    Levenberg-Marquardt, Marquardt scaling, s kept inside _S_BOUNDS (a step that would leave them is
+    clipped; on a bound with the descent pointing outward the step is taken in (a, b, c) alone, which
+    reaches the bounded optimum in a few steps instead of creeping along the bound); the Gauss-Newton
+    matrix carries the loss's curvature along each residual, w (1 + z)^-3/2 (as scipy's least_squares
+    does), the gradient w (1 + z)^-1/2. Stops when the cost falls by less than tol (relative) or after
+    max_iter.
     """
     lo_s, hi_s = _S_BOUNDS
     x = np.asarray(x0, dtype=float).copy()
@@ -109,12 +113,15 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
         H = (Jw * (s1 * s1)) @ J.T                    # curvature rho' + 2 rho'' z = (1 + z)^-3/2
         hd = H.diagonal().copy()
         hd = np.maximum(hd, 1e-12 * max(float(hd.max()), 1e-300))
+        pinned = (x[3] <= lo_s and g[3] > 0) or (x[3] >= hi_s and g[3] < 0)     # s held on its bound
+        free = 3 if pinned else 4
         improved = False
         for _ in range(12):
-            Hl = H.copy()
-            Hl.flat[::5] += lam * hd
+            Hl = H[:free, :free].copy()
+            Hl.flat[::free + 1] += lam * hd[:free]
             try:
-                step = np.linalg.solve(Hl, -g)
+                step = np.zeros(4)
+                step[:free] = np.linalg.solve(Hl, -g[:free])
             except np.linalg.LinAlgError:
                 lam, nu = lam * nu, nu * 2.0
                 continue
@@ -159,6 +166,11 @@ class SensorModel:
         if self.raw_range_ is None:
             raise RuntimeError(f"{type(self).__name__} is not fitted")
 
+    def fit_from(self, start, raw, angle, weights=None) -> "SensorModel":
+        """fit() on data close to what the fitted model ``start`` saw (e.g. a cross-validation fold of
+        it), started from ``start``; models without a warm start just fit."""
+        return self.fit(raw, angle, weights)
+
     def params(self) -> dict:
         raise NotImplementedError
 
@@ -188,6 +200,7 @@ class LogLinear(SensorModel):
         self.k_ = None          # (k1, k2, k3, k4)
         self.sign_ = 1
         self.fallback_ = None   # None | "linear" | "constant"
+        self.f_ = None          # the soft-L1 scale (deg) the fit used (not saved: only fit_from needs it)
 
     # -- fitting -----------------------------------------------------------------------------
     def fit(self, raw, angle, weights=None) -> "LogLinear":
@@ -208,6 +221,7 @@ class LogLinear(SensorModel):
                 grids = [self._grid(r, y, w, sign, lo, hi) for sign in (1, -1)]
                 res0 = min(grids, key=lambda g: g[0])[2]
                 f = self.f_scale_deg or max(1.4826 * float(np.median(np.abs(res0 - np.median(res0)))), 0.05)
+                self.f_ = f
                 cands = [self._refine(r, y, w, sign, lo, hi, g[1], f) for sign, g in zip((1, -1), grids)]
                 best = cands[0]
                 # the paper's orientation (singularity below the range) unless the mirrored one is
@@ -287,7 +301,18 @@ class LogLinear(SensorModel):
         least_squares(loss="soft_l1") has for residuals sqrt(w) res, by ``_robust_lm`` (4 x 4 steps)."""
         u = self._u(r, sign, lo, hi)
         x = _robust_lm(u, y, w, x0, f)
-        aa, bb, cc, s = (float(v) for v in x)
+        k = self._k_from_x(x, sign, lo, hi)
+        if k is None:
+            return None
+        pred = self._eval(r, k, sign)[0]
+        if not np.all(np.isfinite(pred)):
+            return None
+        return self._robust_cost(pred - y, w, f), k, sign
+
+    @staticmethod
+    def _k_from_x(x, sign, lo, hi):
+        """(a, b, c, s) of the unit-range form -> raw-count parameters (k1..k4); None if not finite."""
+        aa, bb, cc, s = (float(v) for v in x[:4])
         d, span = math.exp(s), hi - lo
         # back to raw counts: u = sign (R - R0)/span, ln(u + d) = ln(sign (R - k4)) - ln(span)
         if sign > 0:
@@ -295,12 +320,7 @@ class LogLinear(SensorModel):
         else:
             k4, k2, k1 = hi + d * span, -bb / span, aa + bb * hi / span - cc * math.log(span)
         k = (k1, k2, cc, k4)
-        if not all(math.isfinite(v) for v in k):
-            return None
-        pred = self._eval(r, k, sign)[0]
-        if not np.all(np.isfinite(pred)):
-            return None
-        return self._robust_cost(pred - y, w, f), k, sign
+        return k if all(math.isfinite(v) for v in k) else None
 
     def _to_x(self, k, sign, lo, hi):
         """Raw-count parameters (k1..k4) -> (a, b, c, s) of the unit-range form (inverse of _refine)."""
@@ -329,6 +349,7 @@ class LogLinear(SensorModel):
             a, b = _wlinear(r, y, w)
             cost, xg, res0 = self._grid(r, y, w, sign, lo, hi)
             f = self.f_scale_deg or max(1.4826 * float(np.median(np.abs(res0 - np.median(res0)))), 0.05)
+            self.f_ = f
             xp = self._to_x(k_prev, sign, lo, hi)
             u = self._u(r, sign, lo, hi)
             starts = [xg] + ([xp] if np.all(np.isfinite(xp)) else [])
@@ -341,6 +362,31 @@ class LogLinear(SensorModel):
             return self
         except Exception:
             return self.fit(raw, angle, weights)
+
+    def fit_from(self, start, raw, angle, weights=None) -> "LogLinear":
+        """The robust refinement alone, from the fitted LogLinear ``start`` (its orientation, parameters and
+        soft-L1 scale), on data close to what it saw, e.g. a cross-validation fold of its samples: no grid,
+        no second orientation. Anything ``start`` cannot seed (a fallback, too few distinct values, a
+        refinement no better than a straight line) falls back to fit()."""
+        if not isinstance(start, LogLinear) or start.k_ is None or start.fallback_ is not None or start.f_ is None:
+            return self.fit(raw, angle, weights)
+        r, y, w = _clean(raw, angle, weights)
+        if y.size < 8 or np.unique(r).size < MIN_DISTINCT_LOGLINEAR:
+            return self.fit(raw, angle, weights)
+        self._set_range(r)
+        lo, hi = self.raw_range_
+        f = self.f_scale_deg or start.f_
+        try:
+            x0 = self._to_x(start.k_, start.sign_, lo, hi)
+            best = self._refine(r, y, w, start.sign_, lo, hi, x0, f) if np.all(np.isfinite(x0)) else None
+            a, b = _wlinear(r, y, w)
+            if best is None or not best[0] < self._robust_cost(y - (a + b * r), w, f):
+                return self.fit(raw, angle, weights)
+        except Exception:
+            return self.fit(raw, angle, weights)
+        self.k_, self.sign_, self.fallback_, self.f_ = best[1], best[2], None, f
+        self.notes_ = ()
+        return self
 
     # -- prediction --------------------------------------------------------------------------
     @staticmethod
@@ -505,7 +551,10 @@ class CrossTalk(SensorModel):
     def _z(self, n):
         return (n - self.center_) / self.scale_
 
-    def fit(self, raw, angle, weights=None) -> "CrossTalk":
+    def fit(self, raw, angle, weights=None, base0=None) -> "CrossTalk":
+        """base0: optional LogLinear already fitted to (own counts, angle, weights) of exactly these samples
+        (a cross-validation fold has it from the LogLinear candidate): the alternation's first Eq. 10,
+        which it would otherwise fit again."""
         k = len(self.neighbours)
         X, y, w = _clean(raw, angle, weights, ncols=1 + k)
         if X.shape[1] != 1 + k:
@@ -522,20 +571,28 @@ class CrossTalk(SensorModel):
         notes = []
         for it in range(max(1, self.iterations)):
             # later rounds start from the previous round's Eq. 10 (its targets moved only a little)
-            (base.fit if it == 0 else base.refit)(own, y - Z @ coef, w)
+            if it == 0 and isinstance(base0, LogLinear) and base0.k_ is not None:
+                base = copy.copy(base0)
+            else:
+                (base.fit if it == 0 else base.refit)(own, y - Z @ coef, w)
             if not k:
                 break
-            res = y - base.predict(own)[0]
-            sigma = max(1.4826 * float(np.median(np.abs(res - Z @ coef))), 0.05)
-            ww = w / np.maximum(1.0, np.abs(res - Z @ coef) / (2.0 * sigma))    # Huber-like IRLS
-            A = Z.T @ (ww[:, None] * Z) + self.ridge * ww.sum() * np.eye(k)
-            coef = np.linalg.solve(A, Z.T @ (ww * res))
+            coef = self._irls_coef(base, own, y, w, Z, coef)
         (base.refit if k else base.fit)(own, y - Z @ coef, w)
         self.base_, self.coef_ = base, coef
         if base.notes_:
             notes.extend(f"base: {n}" for n in base.notes_)
         self.notes_ = tuple(notes)
         return self
+
+    def _irls_coef(self, base, own, y, w, Z, coef):
+        """One Huber-like IRLS step of the neighbour coefficients given the Eq. 10 base (as in fit)."""
+        k = Z.shape[1]
+        res = y - base.predict(own)[0]
+        sigma = max(1.4826 * float(np.median(np.abs(res - Z @ coef))), 0.05)
+        ww = w / np.maximum(1.0, np.abs(res - Z @ coef) / (2.0 * sigma))    # Huber-like IRLS
+        A = Z.T @ (ww[:, None] * Z) + self.ridge * ww.sum() * np.eye(k)
+        return np.linalg.solve(A, Z.T @ (ww * res))
 
     def predict(self, raw, sensors=None, own: str | None = None):
         """raw (n, 1 + k) own-then-neighbours, or (n, S) with ``sensors`` names and ``own`` name."""

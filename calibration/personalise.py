@@ -50,8 +50,8 @@ def _names(items) -> str:
     return ", ".join(m.source or "?" for m in items if m is not None)
 
 
-def _load(source, hand_length_mm, palm_width_mm, side):
-    """-> ({kind: MarkerData}, {kind: 'trial names'}, hl, pw, side)."""
+def _load(source, hand_length_mm, palm_width_mm, side, markers=None):
+    """-> ({kind: MarkerData}, {kind: 'trial names'}, hl, pw, side). markers: see personalise."""
     from devices.records import Session
 
     if isinstance(source, Session):
@@ -66,7 +66,8 @@ def _load(source, hand_length_mm, palm_width_mm, side):
             trials = [t for t in source.of_kind(kind, validation=False) if t.markers]
             if not trials:
                 continue
-            data[kind] = [load_trial_markers(source, t) for t in trials]
+            data[kind] = [markers[t.name] if markers is not None and t.name in markers else
+                          load_trial_markers(source, t) for t in trials]
             names[kind] = ", ".join(t.name for t in trials)
         if "static" not in data:
             raise InputError(f"{source.path / 'session.json' if source.path else 'session.json'}: trials",
@@ -125,12 +126,13 @@ class PersonalisedModel:
 
 
 def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, progress=None,
-                cancel=None) -> PersonalisedModel:
-    """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc)."""
+                cancel=None, *, markers=None) -> PersonalisedModel:
+    """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc).
+    markers: with a Session, optional {trial name: MarkerData} already read, used instead of the files."""
     from hand_model import HandModel
 
     say = progress or (lambda f, m: None)
-    data, names, hl, pw, side = _load(source, hand_length_mm, palm_width_mm, side)
+    data, names, hl, pw, side = _load(source, hand_length_mm, palm_width_mm, side, markers)
     model = HandModel.anthropometric(hl, pw, "right")
     static = data["static"]
     frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)

@@ -57,7 +57,7 @@ class ProcessResult:
     lag_s: float
     skipped: list
     sensor_plots: dict
-    angles: dict            # method -> trial -> AngleTable
+    angles: dict            # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
     personalised: object
 
 
@@ -102,11 +102,13 @@ def _target_table(ref, ik, calibrate_against):
     return AngleTable(ref.time_s, cols, vals, filled)
 
 
-def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None) -> dict:
+def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None, *,
+                   markers=None) -> dict:
     """trial name -> AngleTable for one method (see calibration.angles.trial_angles)."""
     from calibration.angles import trial_angles
 
-    return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel)
+    return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel,
+                        markers=markers)
 
 
 def write_angle_tables(session_folder, method: str, out_dir, trials=None, progress=None) -> list[Path]:
@@ -165,6 +167,7 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
     from calibration.glove_fit import sample_at
 
     plots = {}
+    val_angles = {name: glove_angles(cal_dict, glove, source=name) for name, glove, _ in val_pairs}
     for sensor, sc in gcal.sensors.items():
         angle = sc.angle
         craw, cang = [], []
@@ -185,7 +188,7 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
         for name, glove, ref in val_pairs:
             if angle not in ref.columns or sensor not in glove.sensors:
                 continue
-            t, ang, _ = glove_angles(cal_dict, glove, source=name)
+            t, ang, _ = val_angles[name]
             r = sample_at(ref.time_s, ref.column(angle), t)
             # trials one after another on the time axis, 1 s apart, a NaN between them breaks the line
             vt.append(np.append(t + t0, np.nan))
@@ -253,19 +256,26 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from calibration.personalise import personalise
     from calibration.take_alignment import imported_takes
     from calibration.validation import compare, glove_validation, render_text, table2, table3, table4
-    from devices.session_io import load_session, load_trial_glove
+    from devices.session_io import load_session, load_trial_glove, load_trial_markers
 
     options = options or ProcessOptions()
     steps = _Steps(progress, cancel)
     session = load_session(session_folder)
     skipped: list[str] = []
 
-    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel)
+    # every marker file read once, shared by the personalisation and both angle methods
+    markers = {t.name: load_trial_markers(session, t) for t in session.trials if t.markers}
+    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel, markers=markers)
     skipped += list(pers.notes)
     angles = {}
     angles["reference"] = compute_angles(session, "reference", pers, progress=steps.stage(0.40, "reference angles"),
-                                         cancel=cancel)
-    angles["ik"] = compute_angles(session, "ik", pers, progress=steps.stage(0.50, "inverse kinematics"), cancel=cancel)
+                                         cancel=cancel, markers=markers)
+    # IK only where it is used: the validation trials (Table 3) and, for a digit group calibrated against
+    # IK (or --compare), the calibration trials too (`handcal angles --method ik` gives it for every trial)
+    ik_everywhere = options.compare_methods or "ik" in dict(options.calibrate_against).values()
+    ik_trials = [t.name for t in session.trials if t.markers and (t.validation or ik_everywhere)]
+    angles["ik"] = compute_angles(session, "ik", pers, trials=ik_trials, progress=steps.stage(0.50, "inverse kinematics"),
+                                  cancel=cancel, markers=markers) if ik_trials else {}
 
     steps.stage(0.55, "reading glove files")
     gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}

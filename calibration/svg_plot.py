@@ -24,6 +24,14 @@ def _thin(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np
     return x, y
 
 
+def _format_pairs(fmt: str, a: np.ndarray, b: np.ndarray, sep: str) -> str:
+    """sep.join(fmt % (a_i, b_i)) in one formatting call (the report formats tens of thousands of points)."""
+    if a.size == 0:
+        return ""
+    flat = np.column_stack([a, b]).ravel().tolist()
+    return ((fmt + sep) * a.size)[: len(fmt + sep) * a.size - len(sep)] % tuple(flat)
+
+
 def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width: int = 420, height: int = 260,
              hlines=(), max_points: int = 1500) -> str:
     """series: iterable of dicts {x, y, label, kind: 'line'|'points', colour?}. Returns an <svg> string."""
@@ -77,7 +85,7 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
             continue
         if s.get("kind", "line") == "points":
             x, y = _thin(x, y, max_points)
-            dots = "".join(f'<circle cx="{a:.1f}" cy="{b:.1f}" r="1.3"/>' for a, b in zip(sx(x), sy(y)))
+            dots = _format_pairs('<circle cx="%.1f" cy="%.1f" r="1.3"/>', sx(x), sy(y), "")
             out.append(f'<g fill="{colour}" fill-opacity="0.45">{dots}</g>')
         else:
             order = np.argsort(x, kind="stable") if s.get("sort") else slice(None)
@@ -86,7 +94,7 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
                 seg = seg[np.isfinite(y[seg]) & np.isfinite(x[seg])]
                 if seg.size < 2:
                     continue
-                pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(sx(x[seg]), sy(y[seg])))
+                pts = _format_pairs("%.1f,%.1f", sx(x[seg]), sy(y[seg]), " ")
                 out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.4" points="{pts}"/>')
         if s.get("label"):
             out.append(f'<rect x="{left + pw - 120}" y="{legend_y - 7}" width="8" height="8" fill="{colour}"/>'

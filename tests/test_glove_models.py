@@ -216,3 +216,28 @@ def test_refit_from_previous_solution_matches_a_fresh_fit():
     assert warm.sign_ == fresh.sign_ and warm.fallback_ is None
     lin = LogLinear().fit(np.repeat([1000.0, 1004.0, 1008.0], 20), np.repeat([0.0, 10.0, 20.0], 20))
     assert lin.refit(np.repeat([1000.0, 1004.0, 1008.0], 20), np.repeat([0.0, 10.0, 21.0], 20)).fallback_ == "linear"
+
+
+def test_fit_from_a_fit_on_more_samples_matches_a_fresh_fit():
+    """The CV folds start from the fit on all CV samples (glove_fit.fit_sensor): from there the refinement
+    must reach the fold's own optimum, not stay at the start."""
+    from calibration.glove_models import _soft_l1_cost
+
+    rng = np.random.default_rng(11)
+    R = rng.uniform(1500, 3000, 2400)
+    y = eq10(R) + 3.0 * np.sin(R / 200.0) * (R > 2200) + rng.normal(0, 0.4, R.size)
+    full = LogLinear().fit(R, y)
+    fold = R < 2700                                  # a fold that leaves out one end of the range
+    warm, fresh = LogLinear().fit_from(full, R[fold], y[fold]), LogLinear().fit(R[fold], y[fold])
+    assert warm.sign_ == fresh.sign_ and warm.fallback_ is None and warm.raw_range_ == fresh.raw_range_
+    grid = np.linspace(R[fold].min(), R[fold].max(), 60)
+    assert np.max(np.abs(warm.predict(grid)[0] - fresh.predict(grid)[0])) < 0.05
+    assert np.max(np.abs(warm.predict(grid)[0] - full.predict(grid)[0])) > 0.1     # it did move off the start
+    # the fold's robust optimum at the start's soft-L1 scale: a fresh fit with that scale does no better
+    same_f = LogLinear(f_scale_deg=full.f_).fit(R[fold], y[fold])
+    u = (R[fold] - warm.raw_range_[0]) / (warm.raw_range_[1] - warm.raw_range_[0])
+    cost = lambda m: _soft_l1_cost(u, y[fold], np.ones(fold.sum()), m._to_x(m.k_, 1, *m.raw_range_), full.f_)  # noqa: E731
+    assert warm.sign_ == same_f.sign_ == 1 and warm.f_ == full.f_ and cost(warm) <= cost(same_f) * (1 + 1e-6)
+    # a start that cannot seed it (a fallback) just fits
+    lin = LogLinear().fit(np.repeat([1000.0, 1004.0], 20), np.repeat([0.0, 10.0], 20))
+    assert LogLinear().fit_from(lin, R, y).k_ == LogLinear().fit(R, y).k_

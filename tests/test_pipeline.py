@@ -74,9 +74,20 @@ def test_lacking_trial_kinds_still_process_and_say_why(session, tmp_path):
     assert "skipped" in result.summary_text
 
 
+def test_ik_angles_only_where_the_pipeline_uses_them(processed, session):
+    result, _ = processed
+    from devices.session_io import load_session
+
+    meta = load_session(session)
+    # calibrated against the reference: IK only for Table 3 (the validation trials)
+    assert set(result.angles["ik"]) == {t.name for t in meta.trials if t.validation}
+    assert set(result.angles["reference"]) == {t.name for t in meta.trials if t.markers}
+
+
 def test_given_lag_and_ik_calibration(session):
     result = process_session(session, ProcessOptions(calibrate_against={"fingers": "ik", "thumb": "reference"},
                                                      lag=0.04, compare_methods=True))
+    assert set(result.angles["ik"]) == set(result.angles["reference"])       # the fingers' targets too
     assert result.calibration["lag_s"] == pytest.approx(0.04)
     assert result.calibration["calibrated_against"] == {"fingers": "ik", "thumb": "reference"}
     # the paper's Table 4 compares both calibrations: the other one is reported beside the chosen one

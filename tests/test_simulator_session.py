@@ -79,3 +79,17 @@ def test_same_seed_same_files_other_donning_other_offsets(simulated, tmp_path):
     assert np.abs(a.raw.mean(0) - b.raw.mean(0)).mean() > 30
     with pytest.raises(InputError):
         simulate_session(tmp_path / "s1", seed=1, duration_scale=0.12)
+
+
+def test_a_plan_gives_the_trials_it_names(tmp_path):
+    plan = (("static", "static", False, 2.0), ("flexion", "flexion", False, 3.0), ("flexion_2", "flexion", False, 2.5),
+            ("abad_v1", "abad", True, 2.0))
+    res = simulate_session(tmp_path / "p", seed=2, plan=plan, duration_scale=0.5)
+    session = session_io.load_session(tmp_path / "p")
+    assert [(t.name, t.kind, t.validation) for t in session.trials] == [p[:3] for p in plan]
+    truth = json.loads((res.truth_folder / "geometry.json").read_text())["trials"]
+    for name, _, _, duration in plan:
+        assert truth[name]["duration_s"] == pytest.approx(0.5 * duration)
+        assert session_io.load_trial_markers(session, name).n_frames == pytest.approx(60 * 0.5 * duration, abs=1)
+    with pytest.raises(InputError, match="repeat"):
+        simulate_session(tmp_path / "q", plan=plan + (("flexion", "flexion", True, 2.0),))

@@ -121,12 +121,14 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
-                     *, overwrite: bool = False) -> SimulationResult:
+                     *, overwrite: bool = False, plan=None) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
     `abad` marked validation. duration_scale 1.0 gives about 3 minutes of recording.
     Refuses a folder that already holds a session.json unless overwrite=True.
+    plan: ((name, kind, validation, duration_s), ...) recorded instead of ``session_plan(duration_scale,
+    validation_repeats)`` (names unique, the static first; duration_scale still multiplies its durations).
     """
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
@@ -147,7 +149,13 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     truth.mkdir(parents=True, exist_ok=True)
     trials, truth_trials = [], {}
     t_session = 0.0
-    for k, (name, kind, validation, duration) in enumerate(session_plan(duration_scale, validation_repeats)):
+    if plan is None:
+        plan = session_plan(duration_scale, validation_repeats)
+    else:
+        plan = tuple((str(n), str(k), bool(v), float(d) * duration_scale) for n, k, v, d in plan)
+        if len({n for n, *_ in plan}) != len(plan):
+            raise InputError("plan", "trial names repeat (expected each name once)")
+    for k, (name, kind, validation, duration) in enumerate(plan):
         rng = np.random.default_rng([int(seed), k, 3301])
         move_seed = int(seed) * 1000 + k
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name)
