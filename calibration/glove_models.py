@@ -96,18 +96,20 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
     x[3] = min(max(x[3], lo_s), hi_s)
     ff = f * f
     d = math.exp(x[3])
-    L = np.log(u + d)
+    ud = u + d
+    L = np.log(ud)
     res = x[0] + x[1] * u + x[2] * L - y
     z = w * res * res / ff
-    cost = float(np.sum(2.0 * (np.sqrt(1.0 + z) - 1.0)))
+    sq = np.sqrt(1.0 + z)
+    cost = float(np.sum(2.0 * (sq - 1.0)))
     lam, nu = 1e-3, 2.0
     J = np.empty((4, u.size))
     J[0] = 1.0
     J[1] = u
     for _ in range(max_iter):
-        s1 = 1.0 / np.sqrt(1.0 + z)
+        s1 = 1.0 / sq
         J[2] = L
-        J[3] = x[2] * d / (u + d)
+        J[3] = x[2] * d / ud
         Jw = J * (w * s1)
         g = Jw @ res                                  # gradient weights rho'(z) = (1 + z)^-1/2
         H = (Jw * (s1 * s1)) @ J.T                    # curvature rho' + 2 rho'' z = (1 + z)^-3/2
@@ -129,10 +131,12 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
             xn[3] = min(max(xn[3], lo_s), hi_s)
             step = xn - x
             dn = math.exp(xn[3])
-            Ln = np.log(u + dn)
+            udn = u + dn
+            Ln = np.log(udn)
             rn = xn[0] + xn[1] * u + xn[2] * Ln - y
             zn = w * rn * rn / ff
-            cn = float(np.sum(2.0 * (np.sqrt(1.0 + zn) - 1.0)))
+            sqn = np.sqrt(1.0 + zn)
+            cn = float(np.sum(2.0 * (sqn - 1.0)))
             predicted = -(2.0 / ff) * float(g @ step + 0.5 * step @ H @ step)
             if math.isfinite(cn) and cn <= cost:
                 improved = True
@@ -143,7 +147,7 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
         if not improved:
             break
         drop = cost - cn
-        x, d, L, res, z, cost = xn, dn, Ln, rn, zn, cn
+        x, d, ud, L, res, z, sq, cost = xn, dn, udn, Ln, rn, zn, sqn, cn
         if drop <= tol * max(cost, 1e-300):
             break
     return x
@@ -203,7 +207,8 @@ class LogLinear(SensorModel):
         self.f_ = None          # the soft-L1 scale (deg) the fit used (not saved: only fit_from needs it)
 
     # -- fitting -----------------------------------------------------------------------------
-    def fit(self, raw, angle, weights=None) -> "LogLinear":
+    def fit(self, raw, angle, weights=None, grid_cache=None) -> "LogLinear":
+        """grid_cache: see ``_grid``."""
         r, y, w = _clean(raw, angle, weights)
         self._set_range(r)
         lo, hi = self.raw_range_
@@ -218,7 +223,7 @@ class LogLinear(SensorModel):
             notes.append(f"only {n_distinct} distinct raw values / {y.size} samples: linear fit")
         else:
             try:
-                grids = [self._grid(r, y, w, sign, lo, hi) for sign in (1, -1)]
+                grids = [self._grid(r, y, w, sign, lo, hi, grid_cache) for sign in (1, -1)]
                 res0 = min(grids, key=lambda g: g[0])[2]
                 f = self.f_scale_deg or max(1.4826 * float(np.median(np.abs(res0 - np.median(res0)))), 0.05)
                 self.f_ = f
@@ -259,33 +264,43 @@ class LogLinear(SensorModel):
     def _u(r, sign, lo, hi):
         return (r - lo) / (hi - lo) if sign > 0 else (hi - r) / (hi - lo)     # in [0, 1]
 
-    def _grid(self, r, y, w, sign, lo, hi):
+    def _grid(self, r, y, w, sign, lo, hi, cache=None):
         """Least squares over a log grid of d (linear in a, b, c): (cost, x0, residuals), on at most
         GRID_MAX_SAMPLES evenly decimated samples (cost and residuals: all samples).
 
         All grid points at once: ln(u + d) = ln d + ln(1 + u/d), whose part orthogonal (weighted) to
         the straight line in u gives each point's c, cost and line in closed form (no per-point solve).
+        cache: optional dict for fits of other angles y to the same counts r and weights w (CrossTalk's
+        rounds): the grid's y-independent part is computed once per orientation.
         """
-        u_all = self._u(r, sign, lo, hi)
+        key = (sign, lo, hi, r.size, float(r[0]), float(w[0]))
+        pre = None if cache is None else cache.get(key)
+        if pre is None:
+            u_all = self._u(r, sign, lo, hi)
+            step = -(-u_all.size // GRID_MAX_SAMPLES)               # the grid only seeds the refinement
+            if step > 1 and np.unique(u_all[::step]).size < MIN_DISTINCT_LOGLINEAR:
+                step = 1
+            u, ws = u_all[::step], w[::step]
+            sw = ws.sum()
+            um = (ws @ u) / sw
+            du = u - um
+            suu = ws @ (du * du)
+            D = np.exp(_S_GRID)
+            M = np.log1p(u[None, :] / D[:, None])                  # (G, n) ln(u + d) - ln d
+            Mm = M @ ws / sw
+            b_M = M @ (ws * du) / suu
+            sMM = (M * M) @ ws - sw * Mm * Mm - suu * b_M * b_M     # weighted |perp part|^2
+            ok = sMM > 1e-12 * np.maximum((M * M) @ ws, 1e-300)
+            pre = (u_all, step, ws, sw, um, du, suu, D, M, Mm, b_M, sMM, ok)
+            if cache is not None:
+                cache[key] = pre
+        u_all, step, w_s, sw, um, du, suu, D, M, Mm, b_M, sMM, ok = pre
         y_all, w_all = y, w
-        step = -(-u_all.size // GRID_MAX_SAMPLES)               # the grid only seeds the refinement
-        if step > 1 and np.unique(u_all[::step]).size < MIN_DISTINCT_LOGLINEAR:
-            step = 1
-        u, y, w = u_all[::step], y[::step], w[::step]
-        sw = w.sum()
-        um = (w @ u) / sw
-        du = u - um
-        suu = w @ (du * du)
+        y, w = y[::step], w_s
         ym = (w @ y) / sw
         b_y = (w @ (du * (y - ym))) / suu
         y_perp = y - ym - b_y * du                              # y less its weighted straight line
-        D = np.exp(_S_GRID)
-        M = np.log1p(u[None, :] / D[:, None])                  # (G, n) ln(u + d) - ln d
-        Mm = M @ w / sw
-        b_M = M @ (w * du) / suu
-        sMM = (M * M) @ w - sw * Mm * Mm - suu * b_M * b_M     # weighted |perp part|^2
         sMy = M @ (w * y_perp)
-        ok = sMM > 1e-12 * np.maximum((M * M) @ w, 1e-300)
         c = np.where(ok, sMy / np.where(ok, sMM, 1.0), 0.0)
         cost = (w @ (y_perp * y_perp)) - c * sMy
         g = int(np.argmin(cost))
@@ -334,20 +349,21 @@ class LogLinear(SensorModel):
             aa = k1 - bb * hi / span + k3 * math.log(span)
         return np.array([aa, bb, k3, math.log(max(d, 1e-300))])
 
-    def refit(self, raw, angle, weights=None) -> "LogLinear":
+    def refit(self, raw, angle, weights=None, grid_cache=None) -> "LogLinear":
         """fit() started from this fitted model (same orientation, its parameters as one more start);
-        used by CrossTalk's alternation, whose targets change little between rounds."""
+        used by CrossTalk's alternation, whose targets change little between rounds. grid_cache: see
+        ``_grid``."""
         if self.k_ is None or self.fallback_ is not None:
-            return self.fit(raw, angle, weights)
+            return self.fit(raw, angle, weights, grid_cache)
         sign, k_prev = self.sign_, self.k_
         r, y, w = _clean(raw, angle, weights)
         self._set_range(r)
         lo, hi = self.raw_range_
         if np.unique(r).size < MIN_DISTINCT_LOGLINEAR or y.size < 8:
-            return self.fit(raw, angle, weights)
+            return self.fit(raw, angle, weights, grid_cache)
         try:
             a, b = _wlinear(r, y, w)
-            cost, xg, res0 = self._grid(r, y, w, sign, lo, hi)
+            cost, xg, res0 = self._grid(r, y, w, sign, lo, hi, grid_cache)
             f = self.f_scale_deg or max(1.4826 * float(np.median(np.abs(res0 - np.median(res0)))), 0.05)
             self.f_ = f
             xp = self._to_x(k_prev, sign, lo, hi)
@@ -356,12 +372,12 @@ class LogLinear(SensorModel):
             x0 = min(starts, key=lambda x: _soft_l1_cost(u, y, w, x, f))
             best = self._refine(r, y, w, sign, lo, hi, x0, f)
             if best is None or not best[0] < self._robust_cost(y - (a + b * r), w, f):
-                return self.fit(raw, angle, weights)
+                return self.fit(raw, angle, weights, grid_cache)
             self.k_, self.sign_, self.fallback_ = best[1], sign, None
             self.notes_ = ()
             return self
         except Exception:
-            return self.fit(raw, angle, weights)
+            return self.fit(raw, angle, weights, grid_cache)
 
     def fit_from(self, start, raw, angle, weights=None) -> "LogLinear":
         """The robust refinement alone, from the fitted LogLinear ``start`` (its orientation, parameters and
@@ -423,6 +439,15 @@ class LogLinear(SensorModel):
         return m
 
 
+def _bin_medians(idx, v, counts, bins):
+    """np.median(v[idx == b]) for every b in bins (counts: np.bincount(idx)), from one sort."""
+    sv = v[np.lexsort((v, idx))]
+    start = np.cumsum(counts) - counts
+    c, s0 = counts[bins], start[bins]
+    lo, hi = sv[s0 + (c - 1) // 2], sv[s0 + c // 2]
+    return np.where(c % 2 == 1, lo, (lo + hi) / 2)
+
+
 def _pava(y, w):
     """Weighted isotonic (non-decreasing) regression; returns block (start, stop, value) lists."""
     starts, stops, vals, wts = [], [], [], []
@@ -467,11 +492,8 @@ class MonotoneSpline(SensorModel):
             nb = self.n_bins
         counts = np.bincount(idx, minlength=nb)
         min_count = min(self.min_count, max(1, r.size // max(nb, 1)))
-        xs, ys, cs = [], [], []
-        for b in np.flatnonzero(counts >= min_count):
-            sel = idx == b
-            xs.append(float(np.median(r[sel]))); ys.append(float(np.median(y[sel]))); cs.append(counts[b])
-        xs, ys, cs = np.array(xs), np.array(ys), np.array(cs, dtype=float)
+        keep = np.flatnonzero(counts >= min_count)
+        xs, ys, cs = _bin_medians(idx, r, counts, keep), _bin_medians(idx, y, counts, keep), counts[keep].astype(float)
         if xs.size == 0:
             xs, ys, cs = np.array([_wmedian(r, w)]), np.array([_wmedian(y, w)]), np.array([1.0])
         direction = 1.0
@@ -569,16 +591,17 @@ class CrossTalk(SensorModel):
         coef = np.zeros(k)
         base = LogLinear()
         notes = []
+        grids = {}          # every round fits the same own counts and weights (to other targets)
         for it in range(max(1, self.iterations)):
             # later rounds start from the previous round's Eq. 10 (its targets moved only a little)
             if it == 0 and isinstance(base0, LogLinear) and base0.k_ is not None:
                 base = copy.copy(base0)
             else:
-                (base.fit if it == 0 else base.refit)(own, y - Z @ coef, w)
+                (base.fit if it == 0 else base.refit)(own, y - Z @ coef, w, grid_cache=grids)
             if not k:
                 break
             coef = self._irls_coef(base, own, y, w, Z, coef)
-        (base.refit if k else base.fit)(own, y - Z @ coef, w)
+        (base.refit if k else base.fit)(own, y - Z @ coef, w, grid_cache=grids)
         self.base_, self.coef_ = base, coef
         if base.notes_:
             notes.extend(f"base: {n}" for n in base.notes_)
