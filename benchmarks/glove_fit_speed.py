@@ -7,6 +7,9 @@ For each seed a session is simulated (``handcal simulate``), ``process_session``
 fit to capture exactly the (trial, GloveData, AngleTable) pairs it hands to ``estimate_lag`` and
 ``fit_glove``, and both are then timed on those pairs. The lag found is compared with the simulator's
 true lag (``<session>.truth/geometry.json``). Targets: estimate_lag <= 0.3 s, fit_glove <= 0.8 s.
+``--cold-cv`` also times fit_glove with every CV fold fitted from scratch (``warm_cv=False``, the way
+before the folds started from the fit on all CV samples) on the same pairs, and says whether both chose
+the same models. ``--plan issue10`` uses the 16-trial session of ``process_scaling.py`` instead.
 """
 from __future__ import annotations
 
@@ -67,6 +70,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--duration-scale", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cold-cv", action="store_true", help="also time fit_glove(warm_cv=False)")
+    ap.add_argument("--plan", choices=("default", "issue10"), default="default")
     args = ap.parse_args(argv)
 
     from calibration.glove_fit import fit_glove
@@ -75,7 +80,13 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             s = Path(tmp) / f"seed{seed}"
-            run("simulate", s, "--seed", seed, "--duration-scale", args.duration_scale)
+            if args.plan == "issue10":
+                from process_scaling import PLAN
+                from devices.simulator.session import simulate_session
+
+                simulate_session(s, seed=seed, plan=PLAN, duration_scale=args.duration_scale)
+            else:
+                run("simulate", s, "--seed", seed, "--duration-scale", args.duration_scale)
             true_lag = json.loads((Path(str(s) + ".truth") / "geometry.json").read_text())["lag_s"]
             pairs = capture_pairs(s)
             n_glove = sum(g.n_samples for _, g, _ in pairs)
@@ -85,6 +96,11 @@ def main(argv=None):
                   f"estimate_lag {t_lag:.3f} s, fit_glove {t_fit:.3f} s (best of {args.repeat}); "
                   f"lag {1000 * lag_s:.1f} ms (true {1000 * true_lag:.1f}, error {1000 * (lag_s - true_lag):+.1f}); "
                   f"{len(gc.sensors)} sensors fitted")
+            if args.cold_cv:
+                t_cold, gcold = best_of(args.repeat, lambda: fit_glove(pairs, lag_s, warm_cv=False))
+                same = all(gcold.sensors[k].model_type == v.model_type for k, v in gc.sensors.items())
+                print(f"  fit_glove with every CV fold from scratch {t_cold:.3f} s; "
+                      f"{'the same' if same else 'NOT the same'} models chosen")
     print(f"machine: {os.cpu_count()} cores; targets estimate_lag <= 0.3 s, fit_glove <= 0.8 s "
           f"(duration scale {args.duration_scale:g})")
 
