@@ -379,6 +379,19 @@ class LogLinear(SensorModel):
         except Exception:
             return self.fit(raw, angle, weights, grid_cache)
 
+    def refit_fallback(self, raw, angle, weights=None) -> "LogLinear":
+        """This model's fallback (straight line or constant, as fit() sets them) fitted to new angles of the
+        same counts; its notes stay. Anything else: fit()."""
+        if self.fallback_ not in ("linear", "constant"):
+            return self.fit(raw, angle, weights)
+        r, y, w = _clean(raw, angle, weights)
+        self._set_range(r)
+        if self.fallback_ == "constant":
+            self._set_linear(_wmedian(y, w), 0.0, "constant")
+        else:
+            self._set_linear(*_wlinear(r, y, w), "linear")
+        return self
+
     def fit_from(self, start, raw, angle, weights=None) -> "LogLinear":
         """The robust refinement alone, from the fitted LogLinear ``start`` (its orientation, parameters and
         soft-L1 scale), on data close to what it saw, e.g. a cross-validation fold of its samples: no grid,
@@ -597,16 +610,28 @@ class CrossTalk(SensorModel):
             if it == 0 and isinstance(base0, LogLinear) and base0.k_ is not None:
                 base = copy.copy(base0)
             else:
-                (base.fit if it == 0 else base.refit)(own, y - Z @ coef, w, grid_cache=grids)
+                self._next_base(base, it == 0, own, y - Z @ coef, w, grids)
             if not k:
                 break
             coef = self._irls_coef(base, own, y, w, Z, coef)
-        (base.refit if k else base.fit)(own, y - Z @ coef, w, grid_cache=grids)
+        self._next_base(base, not k, own, y - Z @ coef, w, grids)
         self.base_, self.coef_ = base, coef
         if base.notes_:
             notes.extend(f"base: {n}" for n in base.notes_)
         self.notes_ = tuple(notes)
         return self
+
+    @staticmethod
+    def _next_base(base, first, own, target, w, grids):
+        """The alternation's Eq. 10 for the next round's target: fit (first round), refit from the previous
+        round, or, once Eq. 10 has fallen back to a straight line or a constant (the own counts do not
+        change between rounds), that same fallback again (``LogLinear.refit_fallback``)."""
+        if first:
+            base.fit(own, target, w, grid_cache=grids)
+        elif base.fallback_ is not None:
+            base.refit_fallback(own, target, w)
+        else:
+            base.refit(own, target, w, grid_cache=grids)
 
     def _irls_coef(self, base, own, y, w, Z, coef):
         """One Huber-like IRLS step of the neighbour coefficients given the Eq. 10 base (as in fit)."""
