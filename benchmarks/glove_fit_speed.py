@@ -56,12 +56,16 @@ def capture_pairs(session_folder):
     return seen["pairs"]
 
 
+CPU = {}      # fn -> best CPU time (process_time) of its best_of runs: less disturbed by other jobs
+
+
 def best_of(n, fn):
-    best, out = float("inf"), None
+    best, cpu, out = float("inf"), float("inf"), None
     for _ in range(n):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best, cpu = min(best, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    CPU[fn] = cpu
     return best, out
 
 
@@ -90,16 +94,20 @@ def main(argv=None):
             true_lag = json.loads((Path(str(s) + ".truth") / "geometry.json").read_text())["lag_s"]
             pairs = capture_pairs(s)
             n_glove = sum(g.n_samples for _, g, _ in pairs)
-            t_lag, (lag_s, est) = best_of(args.repeat, lambda: estimate_lag(pairs))
-            t_fit, gc = best_of(args.repeat, lambda: fit_glove(pairs, lag_s))
+            lag_fn = lambda: estimate_lag(pairs)          # noqa: E731
+            t_lag, (lag_s, est) = best_of(args.repeat, lag_fn)
+            fit_fn = lambda: fit_glove(pairs, lag_s)      # noqa: E731
+            t_fit, gc = best_of(args.repeat, fit_fn)
             print(f"seed {seed}: {len(pairs)} trials, {n_glove} glove samples; "
-                  f"estimate_lag {t_lag:.3f} s, fit_glove {t_fit:.3f} s (best of {args.repeat}); "
+                  f"estimate_lag {t_lag:.3f} s ({CPU[lag_fn]:.3f} s CPU), fit_glove {t_fit:.3f} s "
+                  f"({CPU[fit_fn]:.3f} s CPU) (best of {args.repeat}); "
                   f"lag {1000 * lag_s:.1f} ms (true {1000 * true_lag:.1f}, error {1000 * (lag_s - true_lag):+.1f}); "
                   f"{len(gc.sensors)} sensors fitted")
             if args.cold_cv:
-                t_cold, gcold = best_of(args.repeat, lambda: fit_glove(pairs, lag_s, warm_cv=False))
+                cold_fn = lambda: fit_glove(pairs, lag_s, warm_cv=False)      # noqa: E731
+                t_cold, gcold = best_of(args.repeat, cold_fn)
                 same = all(gcold.sensors[k].model_type == v.model_type for k, v in gc.sensors.items())
-                print(f"  fit_glove with every CV fold from scratch {t_cold:.3f} s; "
+                print(f"  fit_glove with every CV fold from scratch {t_cold:.3f} s ({CPU[cold_fn]:.3f} s CPU); "
                       f"{'the same' if same else 'NOT the same'} models chosen")
     print(f"machine: {os.cpu_count()} cores; targets estimate_lag <= 0.3 s, fit_glove <= 0.8 s "
           f"(duration scale {args.duration_scale:g})")
