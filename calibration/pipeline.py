@@ -264,8 +264,10 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     skipped: list[str] = []
 
     # every marker file read once, shared by the personalisation and both angle methods
+    steps.stage(0.03, "reading marker files")
     markers = {t.name: load_trial_markers(session, t) for t in session.trials if t.markers}
-    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel, markers=markers)
+    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel,
+                       markers=markers)
     skipped += list(pers.notes)
     angles = {}
     angles["reference"] = compute_angles(session, "reference", pers, progress=steps.stage(0.40, "reference angles"),
@@ -274,8 +276,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     # IK (or --compare), the calibration trials too (`handcal angles --method ik` gives it for every trial)
     ik_everywhere = options.compare_methods or "ik" in dict(options.calibrate_against).values()
     ik_trials = [t.name for t in session.trials if t.markers and (t.validation or ik_everywhere)]
-    angles["ik"] = compute_angles(session, "ik", pers, trials=ik_trials, progress=steps.stage(0.50, "inverse kinematics"),
-                                  cancel=cancel, markers=markers) if ik_trials else {}
+    angles["ik"] = compute_angles(session, "ik", pers, trials=ik_trials, cancel=cancel, markers=markers,
+                                  progress=steps.stage(0.50, "inverse kinematics")) if ik_trials else {}
 
     steps.stage(0.55, "reading glove files")
     gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}
