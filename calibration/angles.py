@@ -41,7 +41,7 @@ def _cancelled():
         return InterruptedError("cancelled")
 
 
-def resolve_marker_kind(session, warnings=None) -> str:
+def resolve_marker_kind(session, warnings=None, markers=None) -> str:
     """'skin' or 'joint_centres': the session's `tracker.markers_are`, else what the markers show
     (`plausibility.marker_kind`); a warning when they contradict what the session says, or when the kind
     was found rather than stated."""
@@ -51,7 +51,8 @@ def resolve_marker_kind(session, warnings=None) -> str:
     stated = getattr(session.tracker, "markers_are", None)
     trials = [t for t in session.trials if t.markers and t.kind != "static"][:4]
     try:
-        found, evidence = marker_kind([load_trial_markers(session, t) for t in trials])
+        found, evidence = marker_kind([markers[t.name] if markers is not None and t.name in markers
+                                       else load_trial_markers(session, t) for t in trials])
     except InputError:
         found, evidence = None, ""
     if stated is None:
@@ -69,11 +70,16 @@ def resolve_marker_kind(session, warnings=None) -> str:
 
 
 def trial_angles(session, method: str = "reference", trials=None, personalised=None, progress=None,
-                 cancel=None, warnings=None, markers_are: str | None = None) -> dict:
-    """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers)."""
+                 cancel=None, warnings=None, markers_are: str | None = None, *, markers=None) -> dict:
+    """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers).
+    markers: optional {trial name: MarkerData} already read (as load_trial_markers gives them), used
+    instead of reading those trials' files again."""
     from calibration.determinacy import apply_mask, digit_modes, max_gap_frames, report, requirements
     from calibration.plausibility import flag_angles
     from devices.session_io import load_trial_markers
+
+    def load(t):
+        return markers[t.name] if markers is not None and t.name in markers else load_trial_markers(session, t, warnings)
 
     if method not in METHODS:
         raise ValueError(f"method {method!r} (expected 'reference' or 'ik')")
@@ -89,16 +95,16 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         if not markers_are:
             from calibration.plausibility import preflight
 
-            markers_are = preflight(session, warnings)
+            markers_are = preflight(session, warnings, markers)
     if personalised is None:
         from calibration.personalise import personalise
 
         say(0.0, "personalising the hand model")
-        personalised = personalise(session, cancel=cancel, markers_are=markers_are)
+        personalised = personalise(session, cancel=cancel, markers_are=markers_are, markers=markers)
     side = session.subject.side
     jc = markers_are == "joint_centres"
     fill = method != "reference" or jc
-    static_raw = load_trial_markers(session, statics[0], warnings)
+    static_raw = load(statics[0])
     static = _prepare(static_raw, side, fill)
     prepared = {statics[0].name: static}
     modes = digit_modes(static, markers_are)
@@ -111,7 +117,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         from calibration.reference import reference_trial, static_reference
 
         # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
-        ext = [_prepare(load_trial_markers(session, t), side, fill) for t in session.trials
+        ext = [_prepare(load(t), side, fill) for t in session.trials
                if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
         zero = static_reference(static, personalised, ext, modes)
         run = lambda m: reference_trial(m, personalised, zero, modes)
@@ -136,7 +142,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
             continue
         m = prepared.pop(tr.name, None)
         if m is None:
-            m = _prepare(load_trial_markers(session, tr, warnings), side, fill)
+            m = _prepare(load(tr), side, fill)
         table = run(m)
         rigid = [lab for lab, row in zip(personalised.frame.labels, personalised.frame.template_)
                  if m.has(lab) and np.isfinite(row).all()]

@@ -59,7 +59,7 @@ class ProcessResult:
     lag_s: float
     skipped: list
     sensor_plots: dict
-    angles: dict            # method -> trial -> AngleTable
+    angles: dict            # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
     personalised: object
     warnings: object = None  # devices.notices.Warnings: what the run found (printed by the CLI, in the report)
 
@@ -106,22 +106,24 @@ def _target_table(ref, ik, calibrate_against):
 
 
 def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None, warnings=None,
-                   markers_are=None) -> dict:
+                   markers_are=None, *, markers=None) -> dict:
     """trial name -> AngleTable for one method (see calibration.angles.trial_angles)."""
     from calibration.angles import trial_angles
 
     return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel,
-                        warnings=warnings, markers_are=markers_are)
+                        warnings=warnings, markers_are=markers_are, markers=markers)
 
 
 def load_checked_session(session_folder, labels=None, windows=None, warnings=None):
-    """(session, markers_are): session.json with the CLI's overrides, after every marker check
+    """(session, markers_are, markers): session.json with the CLI's overrides, every trial's markers read
+    once ({trial name: MarkerData}, shared by every later step), after every marker check
     (`calibration.plausibility.preflight`: InputError where nothing sensible can follow)."""
     from calibration.plausibility import preflight
-    from devices.session_io import load_session, override_session
+    from devices.session_io import load_session, load_trial_markers, override_session
 
     session = override_session(load_session(session_folder), labels, windows)
-    return session, preflight(session, warnings)
+    markers = {t.name: load_trial_markers(session, t, warnings) for t in session.trials if t.markers}
+    return session, preflight(session, warnings, markers), markers
 
 
 def write_angle_tables(session_folder, method: str, out_dir, trials=None, progress=None, warnings=None,
@@ -130,16 +132,16 @@ def write_angle_tables(session_folder, method: str, out_dir, trials=None, progre
     warnings (devices.notices.Warnings) gets what the run found; labels, windows: the CLI's overrides."""
     from calibration.personalise import personalise
 
-    session, kind = load_checked_session(session_folder, labels, windows, warnings)
+    session, kind, markers = load_checked_session(session_folder, labels, windows, warnings)
     names = [t.name for t in session.trials if t.markers]
     if trials:
         for name in trials:
             session.trial(name)  # InputError for an unknown name
         names = [n for n in names if n in set(trials)]
     steps = _Steps(progress, None)
-    pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"), markers_are=kind)
+    pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"), markers_are=kind, markers=markers)
     tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"),
-                            warnings=warnings, markers_are=kind)
+                            warnings=warnings, markers_are=kind, markers=markers)
     return _publish_folder(out_dir, {f"{n}.csv": tables[n] for n in names})
 
 
@@ -185,6 +187,7 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
     from calibration.glove_fit import sample_at
 
     plots = {}
+    val_angles = {name: glove_angles(cal_dict, glove, source=name) for name, glove, _ in val_pairs}
     for sensor, sc in gcal.sensors.items():
         angle = sc.angle
         craw, cang = [], []
@@ -205,7 +208,7 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
         for name, glove, ref in val_pairs:
             if angle not in ref.columns or sensor not in glove.sensors:
                 continue
-            t, ang, _ = glove_angles(cal_dict, glove, source=name)
+            t, ang, _ = val_angles[name]
             r = sample_at(ref.time_s, ref.column(angle), t)
             # trials one after another on the time axis, 1 s apart, a NaN between them breaks the line
             vt.append(np.append(t + t0, np.nan))
@@ -273,7 +276,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from calibration.personalise import personalise
     from calibration.take_alignment import imported_takes
     from calibration.validation import compare, glove_validation, render_text, table2, table3, table4
-    from devices.session_io import load_session, load_trial_glove
+    from devices.session_io import load_trial_glove
 
     from calibration.plausibility import glove_checks
     from devices.notices import Warnings
@@ -281,16 +284,22 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     options = options or ProcessOptions()
     steps = _Steps(progress, cancel)
     warnings = Warnings()
-    session, kind = load_checked_session(session_folder, options.labels, options.windows, warnings)
+    session, kind, markers = load_checked_session(session_folder, options.labels, options.windows, warnings)
     skipped: list[str] = []
 
-    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel, markers_are=kind)
+    pers = personalise(session, progress=steps.stage(0.25, "centres of rotation"), cancel=cancel,
+                       markers_are=kind, markers=markers)
     skipped += list(pers.notes)
     angles = {}
     angles["reference"] = compute_angles(session, "reference", pers, progress=steps.stage(0.40, "reference angles"),
-                                         cancel=cancel, warnings=warnings, markers_are=kind)
-    angles["ik"] = compute_angles(session, "ik", pers, progress=steps.stage(0.50, "inverse kinematics"), cancel=cancel,
-                                  warnings=warnings, markers_are=kind)
+                                         cancel=cancel, warnings=warnings, markers_are=kind, markers=markers)
+    # IK only where it is used: the validation trials (Table 3) and, for a digit group calibrated against
+    # IK (or --compare), the calibration trials too (`handcal angles --method ik` gives it for every trial)
+    ik_everywhere = options.compare_methods or "ik" in dict(options.calibrate_against).values()
+    ik_trials = [t.name for t in session.trials if t.markers and (t.validation or ik_everywhere)]
+    angles["ik"] = compute_angles(session, "ik", pers, trials=ik_trials, cancel=cancel, warnings=warnings,
+                                  markers_are=kind, markers=markers,
+                                  progress=steps.stage(0.50, "inverse kinematics")) if ik_trials else {}
 
     steps.stage(0.55, "reading glove files")
     gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}

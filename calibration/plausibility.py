@@ -20,7 +20,7 @@ import numpy as np
 
 from devices.errors import InputError
 from devices.notices import sink
-from hand_model.angles import FINGERS, RELATIVE_ABAD
+from hand_model.angles import RELATIVE_ABAD
 
 DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 CHECK_FRAMES = 2000            # the checks of a take look at most at this many frames, evenly spread
@@ -394,7 +394,7 @@ def flag_angles(table, trial: str, warnings=None, method: str = ""):
 
 
 # ---- the session, once
-def preflight(session, warnings=None) -> str:
+def preflight(session, warnings=None, markers=None) -> str:
     """Every marker check, once per session, before anything is fitted: units and size (InputError when off
     by a unit factor), the kind of markers (-> 'skin' | 'joint_centres'), the hand frame, the side
     (InputError when unmistakably the other), label order, identical digits, take durations."""
@@ -409,14 +409,15 @@ def preflight(session, warnings=None) -> str:
     loaded = {}
     for t in session.trials:
         if t.markers:
-            loaded[t.name] = load_trial_markers(session, t, w)
+            loaded[t.name] = markers[t.name] if markers is not None and t.name in markers else \
+                load_trial_markers(session, t, w)
     sub = session.subject
     flip = (lambda m: m.mirrored()) if sub.side == "left" else (lambda m: m)
     static = flip(loaded[statics[0].name])
     where = static.source or statics[0].name
     scale_check(static, sub.hand_length_mm, sub.palm_width_mm, where, w,
                 units_stated=bool(static.extra.get("units_stated")))
-    kind = resolve_marker_kind(session, w)
+    kind = resolve_marker_kind(session, w, loaded)
     frame = DorsumFrame.fit(static, sub.hand_length_mm, 0.0 if kind == "joint_centres" else 11.0)
     if frame.used_:
         w.note(f"{Path(where).name}: {frame.describe()}", topic="frame")
