@@ -1,119 +1,568 @@
-"""Joint angles for the live plots: finger IK of the DIP markers with the anthropometric model, in the hand
-frame of the static trial (or of the first frame that shows the whole dorsum); the thumb by a cheap
-approximation (CMC angles from the CMC -> MCP1 marker direction, MCP and IP from the marker chain's bends,
-relative to the first pose seen or the static), since the full thumb IK is too slow for a live plot.
-Under a millisecond for 10 frames.
+"""Joint angles for the live plots, from the geometry the session has so far (degrees, spec columns).
 
-    est = LiveAngleEstimator(hand_length_mm, palm_width_mm, side, static=None)
-    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees (NaN = not seen)
+With the full marker set the live angles are the reference method's (`calibration.reference`) applied frame
+by frame: the hand frame and the zero pose of the static take, the finger planes and centres of rotation of
+whichever calibration takes are already recorded (anthropometric lengths and default marker depths for the
+rest). With the reduced marker set (`app.protocol.IK_MARKERS`) they are the model-based IK of the DIP
+markers (closed form) and of MCP1/IP1/TIP1, with the model zeroed on the static take; DIP = c x PIP with the
+personalised model's coupling c when it has one (the paper's values otherwise).
+
+    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None)   # slow (0.1-1.5 s): a worker
+    est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
+    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen
+    est.update_geometry(session_or_folder)          # after each take: recompute, then swap in one step
+    est.set_geometry(geometry)                      # swap a geometry computed elsewhere (thread-safe)
+    live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None) -> AngleTable  (`--method live`)
+
+Every frame is computed from its own markers only (plus, for the reduced set, the elbow branch of the last
+frame that decided it), so feeding a take in blocks of any size gives the same angles as the live plot.
+Before any static take exists the hand frame comes from the first frame that shows the dorsum, the
+finger angles are absolute (default marker depths, anthropometric lengths) and the thumb CMC angles,
+defined relative to the static pose, are NaN. Left hands are mirrored into right hands first.
 """
 from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
 from calibration.hand_frame import DorsumFrame, kabsch
 from devices.markers import DORSUM_LABELS, MarkerData
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, finger_columns
 
-DIP = {"index": "DIP2", "middle": "DIP3", "ring": "DIP4", "little": "DIP5"}
-THUMB = ("MCP1", "IP1", "TIP1")
-NEEDED = DORSUM_LABELS + tuple(DIP.values()) + THUMB
+log = logging.getLogger(__name__)
+
+LIVE_BLOCK_FRAMES = 4          # the live plots update the angles at 15 Hz: ~4 frames of a 60 Hz tracker
+MARKER_SETS = ("reference", "ik")
+_DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
+FINGER_CHAIN = {f: (f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in _DIGIT.items()}
+THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
+IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
+_FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
+LIVE_ITERATIONS = 5             # Gauss-Newton steps per frame from the last frame (measured: within 0.05 deg of 12)
+BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
+_COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 
 
-def _bend(a, b):
-    """(k,) rad unsigned angle between successive segment vectors a, b (k,3)."""
-    na = np.linalg.norm(a, axis=1)
-    nb = np.linalg.norm(b, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.arccos(np.clip((a * b).sum(1) / (na * nb), -1.0, 1.0))
+def _as_session(source):
+    from devices.records import Session
+    from devices.session_io import load_session
+
+    return source if isinstance(source, Session) else load_session(Path(source))
 
 
+def marker_set_of(session) -> str:
+    """'reference' or 'ik': the wizard's choice in session.json (extra.wizard.marker_set), else 'reference'
+    when the static take has every finger's PIP and TIP marker, 'ik' otherwise."""
+    wiz = session.extra.get("wizard") if isinstance(session.extra, Mapping) else None
+    if isinstance(wiz, Mapping) and wiz.get("marker_set") in MARKER_SETS:
+        return str(wiz["marker_set"])
+    statics = [t for t in session.of_kind("static") if t.markers]
+    if statics:
+        from devices.session_io import load_trial_markers
+
+        m = load_trial_markers(session, statics[0])
+        if all(m.has(lab) and np.isfinite(m.get(lab)).all(1).any() for lab in _FULL_ONLY):
+            return "reference"
+        return "ik"
+    return "reference"
+
+
+@dataclass(frozen=True)
+class LiveGeometry:
+    """What the live angles rest on (hand frame mm, rad).
+
+    marker_set 'reference' | 'ik'; frame: the static take's DorsumFrame (None until a hand frame is known);
+    centres: calibration.joint_centres.CentreSet (reference); zero {column: rad} (reference: the absolute
+    angles of the static pose, `reference.static_reference`; ik: the model's IK angles over the static take,
+    '_finger' {f: (4,)} and '_thumb' (5,)); model: hand_model.HandModel (ik; right-handed); trials: the takes
+    it was built from; description: plain words for the operator."""
+
+    marker_set: str
+    frame: DorsumFrame | None
+    centres: object | None = None
+    zero: Mapping = field(default_factory=dict)
+    model: object | None = None
+    trials: tuple = ()
+    description: str = ""
+
+    @property
+    def has_static(self) -> bool:
+        return bool(self.trials)
+
+    @classmethod
+    def from_session(cls, source, marker_set: str | None = None, personalised=None,
+                     zero: str = "averaged") -> "LiveGeometry":
+        """From the takes recorded so far in a session (a Session or its folder): its first static take and
+        every non-validation calibration take (centres of rotation, finger planes, PIP/DIP zero). Without a
+        static take: the default geometry (hand frame from the first frame seen). Slow (personalise):
+        0.1 s with the static take alone, about 1-1.5 s with every take; call it from a worker."""
+        from calibration.angles import EXTENDED_KINDS
+        from calibration.personalise import personalise
+        from devices.session_io import load_trial_markers
+
+        session = _as_session(source)
+        marker_set = marker_set or marker_set_of(session)
+        if marker_set not in MARKER_SETS:
+            raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
+        statics = [t for t in session.of_kind("static") if t.markers]
+        sub = session.subject
+        if not statics:
+            return cls.default(sub.hand_length_mm, sub.palm_width_mm, marker_set)
+        pers = personalised if personalised is not None else personalise(session)
+        used = tuple(t.name for t in session.trials if t.markers and not t.validation)
+        side = sub.side
+        mirror = (lambda m: m.mirrored()) if side == "left" else (lambda m: m)
+        static = mirror(load_trial_markers(session, statics[0]))
+        if marker_set == "reference":
+            from calibration.reference import static_reference
+
+            pers = _mcp_under_markers(pers, static)
+            ext = [] if zero == "static" else [
+                mirror(load_trial_markers(session, t)) for t in session.trials
+                if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+            z = static_reference(static, pers, ext)
+            return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used))
+        model = _zero_model_on_static(_right(pers.model), pers.frame, static)
+        return cls("ik", pers.frame, pers.centres, _ik_zero(model, pers.frame, static), model, used,
+                   _describe(pers, used))
+
+    @classmethod
+    def from_static(cls, static: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
+                    marker_set: str = "reference") -> "LiveGeometry":
+        """From a static take alone (MarkerData as recorded; mirrored here for a left hand)."""
+        from calibration.personalise import personalise
+
+        st = static.mirrored() if side == "left" else static
+        pers = personalise({"static": st}, hand_length_mm, palm_width_mm, "right")
+        name = (static.source or "static").rsplit("/", 1)[-1].split(".")[0]
+        if marker_set == "ik":
+            model = _zero_model_on_static(pers.model, pers.frame, st)
+            return cls("ik", pers.frame, pers.centres, _ik_zero(model, pers.frame, st), model, (name,),
+                       _describe(pers, (name,)))
+        from calibration.reference import static_reference
+
+        pers = _mcp_under_markers(pers, st)
+        return cls("reference", pers.frame, pers.centres, static_reference(st, pers), None, (name,),
+                   _describe(pers, (name,)))
+
+    @classmethod
+    def default(cls, hand_length_mm: float, palm_width_mm: float, marker_set: str = "reference",
+                frame: DorsumFrame | None = None) -> "LiveGeometry":
+        """Before any static take: anthropometric model, default marker depths, absolute finger angles, thumb
+        CMC NaN; the hand frame is fitted on the first frame that shows the dorsum (`frame` None until then)."""
+        from hand_model import HandModel
+
+        from calibration.joint_centres import CentreSet
+        from calibration.personalise import FINGER_DEPTHS, THUMB_DEPTHS, _default_planar
+
+        model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
+        th = model.thumb
+        centres = CentreSet(
+            mcp={f: model.fingers[f].mcp.copy() for f in FINGERS},
+            finger_fits={f: _default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+                         for f in FINGERS},
+            cmc=th.cmc.copy(), thumb_fit=_default_planar(th.lengths, THUMB_DEPTHS,
+                                                         np.cross(th.u0, [0.0, 0.0, -1.0])),
+            thumb_dir_static=th.u0.copy(), lateral={f: np.zeros(3) for f in FINGERS})
+        zero = {c: 0.0 for c in ANGLE_COLUMNS}
+        zero["_thumb_u0"] = np.full(3, np.nan)
+        zero["_finger"] = {f: np.zeros(4) for f in FINGERS}
+        zero["_thumb"] = np.full(5, np.nan)
+        text = ("No static pose yet: absolute angles from default marker depths and anthropometric lengths "
+                "(a few degrees off); thumb base (CMC) angles appear once the static pose is recorded.")
+        return cls(marker_set, frame, centres, zero, model, (), text)
+
+    def with_frame(self, frame: DorsumFrame) -> "LiveGeometry":
+        return LiveGeometry(self.marker_set, frame, self.centres, self.zero, self.model, self.trials,
+                            self.description)
+
+
+def _right(model):
+    return model if model.side == "right" else model.with_side("right")
+
+
+def _mcp_under_markers(pers, static):
+    """The personalised model with each MCP centre that is still anthropometric (no mcp_fe take yet) put
+    under its static MCP marker, at the default marker depth (the InvariantPointFit's own prior), and that
+    finger's static lateral marker offsets measured again from it."""
+    from dataclasses import replace
+
+    from calibration.joint_centres import FINGER_LABELS, lateral_offsets
+    from calibration.personalise import MCP_MARKER_DEPTH
+
+    todo = [f for f in FINGERS if pers.provenance.get(f"{f}.mcp") == "anthropometric"]
+    if not todo:
+        return pers
+    labels = tuple(lab for f in todo for lab in FINGER_LABELS[f])
+    st = dict(zip(labels, pers.frame.static_points(static, labels)))
+    c = pers.centres
+    mcp, lateral = dict(c.mcp), dict(c.lateral)
+    for f in todo:
+        m = st[FINGER_LABELS[f][0]]
+        chain = np.stack([st[lab] for lab in FINGER_LABELS[f][1:]])
+        if np.isfinite(m).all() and np.isfinite(chain).all():
+            mcp[f] = m - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
+            lateral[f] = lateral_offsets(mcp[f], chain)
+    return replace(pers, centres=replace(c, mcp=mcp, lateral=lateral))
+
+
+def _describe(pers, used) -> str:
+    """Plain words: what the live angles rest on."""
+    prov = pers.provenance
+    measured = []
+    for key, what in (("mcp", "knuckle (MCP) centres"), ("pip_dip", "finger joint (PIP, DIP) centres")):
+        n = sum(1 for f in FINGERS if str(prov.get(f"{f}.{key}", "")).startswith("centre"))
+        if n:
+            measured.append(what if n == len(FINGERS) else f"{what} of {n} fingers")
+    if str(prov.get("thumb.cmc", "")).startswith("centre"):
+        measured.append("thumb base (CMC) centre")
+    if str(prov.get("thumb.mcp_ip", "")).startswith("centre"):
+        measured.append("thumb joint (MCP, IP) centres")
+    rest = "; " + ", ".join(measured) + " measured" if measured else \
+        "; joint centres anthropometric until their movements are recorded"
+    return f"Zero pose from the static take; built from {', '.join(used)}{rest}."
+
+
+# ---------------------------------------------------------------------------------------- reduced set (IK)
+def _zero_model_on_static(model, frame: DorsumFrame, static: MarkerData):
+    """The model with each finger's base rotation and DIP-marker offset measured on the static take where
+    the personalised model could not (its provenance is not 'static markers'): the MCP centre under the
+    static MCP marker at the default marker depth if it is still anthropometric, the finger straight from
+    it toward the static DIP marker, passing the marker's default height below it, so that q = 0 puts the
+    marker exactly where the static take saw it (the model's zero is the static pose)."""
+    from calibration.personalise import MCP_MARKER_DEPTH
+
+    labels = tuple(IK_DIP.values()) + tuple(f"MCP{d}" for d in _DIGIT.values())
+    pts = dict(zip(labels, frame.static_points(static, labels)))
+    for f in FINGERS:
+        g = model.fingers[f]
+        m = pts[IK_DIP[f]]
+        if str(g.provenance.get("dip_marker_offset", "")) == "static markers" or not np.isfinite(m).all():
+            continue
+        mcp = g.mcp
+        mk = pts[f"MCP{_DIGIT[f]}"]
+        if str(g.provenance.get("mcp", "")) == "anthropometric" and np.isfinite(mk).all():
+            mcp = mk - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
+        d = m - mcp
+        reach = np.linalg.norm(d)
+        h = float(g.dip_marker_offset[2])
+        if reach <= abs(h) + 1.0:
+            continue
+        up = d / reach
+        lat = np.cross([0.0, 0.0, 1.0], up)
+        lat /= np.linalg.norm(lat)
+        dorsal = np.cross(up, lat)
+        tilt = np.arcsin(h / reach)              # the bone line runs below the marker line by h at the marker
+        x = np.cos(tilt) * up - np.sin(tilt) * dorsal
+        z = np.cross(x, lat)
+        rot = np.column_stack([x, lat, z])
+        local = rot.T @ d
+        offset = np.array([local[0] - g.lengths[0], local[1], local[2]])
+        model = model.with_finger(f, provenance="static markers (live)", mcp=mcp, base_rotation=rot,
+                                  dip_marker_offset=offset)
+    return model
+
+
+def _ik_zero(model, frame, static) -> dict:
+    """{'_finger': {f: (4,) rad}, '_thumb': (5,) rad}: IK angles of the static pose (0 for fingers whose
+    model is zeroed on it; the median over the take for the thumb)."""
+    from hand_model import thumb_ik
+
+    pts = frame.markers_in_hand(static, THUMB_CHAIN)
+    q = thumb_ik(model, pts[:, 0], pts[:, 1], pts[:, 2]).q
+    ok = np.isfinite(q).all(1)
+    thumb = np.nanmedian(q[ok], axis=0) if ok.any() else np.full(5, np.nan)
+    return {"_finger": {f: np.zeros(4) for f in FINGERS}, "_thumb": thumb}
+
+
+# ----------------------------------------------------------------------------------------- the estimator
 class LiveAngleEstimator:
-    """Stateful: keeps the hand frame (from `static` or the first complete frame) and the label lookup."""
+    """Stateful live angles: the geometry (swapped whole by `set_geometry`), the label lookup, and for the
+    reduced set the last decided elbow branch of each finger."""
 
     columns = ANGLE_COLUMNS
 
     def __init__(self, hand_length_mm: float, palm_width_mm: float, side: str = "right",
-                 static: MarkerData | None = None):
-        from hand_model import HandModel
-
+                 static: MarkerData | None = None, marker_set: str = "reference",
+                 geometry: LiveGeometry | None = None):
+        if marker_set not in MARKER_SETS:
+            raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
         self.side = side
         self.hand_length_mm = float(hand_length_mm)
-        self.model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
-        self.frame = None
-        if static is not None:
-            st = static.mirrored() if side == "left" else static
-            self.frame = DorsumFrame.fit(st, hand_length_mm)
-            self._static = st
+        self.palm_width_mm = float(palm_width_mm)
+        self.marker_set = marker_set if geometry is None else geometry.marker_set
+        if geometry is None:
+            geometry = (LiveGeometry.from_static(static, hand_length_mm, palm_width_mm, side, marker_set)
+                        if static is not None else
+                        LiveGeometry.default(hand_length_mm, palm_width_mm, marker_set))
+        self._geometry = geometry
+        self._lock = threading.Lock()
         self._labels = None
         self._idx = None
-        self._thumb_zero = None
-        if static is not None:
-            pts = self.frame.static_points(self._static, THUMB)
-            self._thumb(pts[None, 0], pts[None, 1], pts[None, 2])
-        col = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
-        self._fcols = {f: [col[f"{f}_{d}"] for d in ("mcp_abad", "mcp_fe", "pip_fe", "dip_fe")] for f in FINGERS}
-        self._tcols = [col[c] for c in ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe")]
-        self._rel = [(col[f"{a}_{b}_abad"], col[f"{a}_mcp_abad"], col[f"{b}_mcp_abad"])
-                     for a, b in zip(FINGERS[:-1], FINGERS[1:])]
+        self._branch = {f: False for f in FINGERS}      # reduced set: last decided branch (True = upper)
+        self._carry = {}                                 # full set: per digit, last complete frame's angles
 
-    def _lookup(self, labels):
-        labels = tuple(labels)
-        if labels != self._labels:
-            up = {lab.upper(): i for i, lab in enumerate(labels)}
-            self._idx = np.array([up.get(lab, -1) for lab in NEEDED])
-            self._labels = labels
+    @classmethod
+    def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
+        """From a session (Session or folder) as recorded so far; `subject` (devices.records.Subject)
+        overrides the session's. Slow like `LiveGeometry.from_session`."""
+        session = _as_session(source)
+        sub = subject or session.subject
+        geometry = LiveGeometry.from_session(session, marker_set)
+        return cls(sub.hand_length_mm, sub.palm_width_mm, sub.side, geometry=geometry)
+
+    @property
+    def geometry(self) -> LiveGeometry:
+        return self._geometry
+
+    @property
+    def description(self) -> str:
+        return self._geometry.description
+
+    def set_geometry(self, geometry: LiveGeometry) -> None:
+        """Use another geometry from the next update on (one attribute swap: safe from another thread)."""
+        self._geometry = geometry
+        self.marker_set = geometry.marker_set
+        self._carry = {}
+
+    def update_geometry(self, source, marker_set: str | None = None) -> LiveGeometry:
+        """Recompute the geometry from the session's takes so far (slow: call it in a worker after each
+        take) and swap it in; returns it."""
+        geometry = LiveGeometry.from_session(source, marker_set or self.marker_set)
+        self.set_geometry(geometry)
+        return geometry
+
+    # ------------------------------------------------------------------ per block
+    def _lookup(self, labels, need):
+        key = (tuple(labels), need)
+        if key != self._labels:
+            up = {lab.upper(): i for i, lab in enumerate(key[0])}
+            self._idx = np.array([up.get(lab, -1) for lab in need])
+            self._labels = key
         return self._idx
 
-    def _take(self, points, idx):
+    def _take(self, points, labels, need):
+        idx = self._lookup(labels, need)
         k = points.shape[0]
-        out = np.full((k, len(NEEDED), 3), np.nan)
+        out = np.full((k, len(need), 3), np.nan)
         ok = idx >= 0
         out[:, ok] = points[:, idx[ok]]
         if self.side == "left":
             out[..., 0] *= -1.0
         return out
 
-    def _thumb(self, m1, m2, m3):
-        """(k, 4) rad: cmc_fe, cmc_abad, mcp_fe, ip_fe (approximate, see the module doc)."""
-        from calibration.reference import thumb_cmc_angles
-
-        c = self.model.thumb.cmc
-        u = m1 - c
-        b1 = _bend(u, m2 - m1)
-        b2 = _bend(m2 - m1, m3 - m2)
-        if self._thumb_zero is None:
-            ok = np.flatnonzero(np.isfinite(u).all(1) & np.isfinite(b1) & np.isfinite(b2))
-            if ok.size == 0:
-                return np.full((u.shape[0], 4), np.nan)
-            k = ok[0]
-            self._thumb_zero = (u[k] / np.linalg.norm(u[k]), b1[k], b2[k])
-        u0, z1, z2 = self._thumb_zero
-        a, b = thumb_cmc_angles(u, u0, c, self.model.fingers["ring"].mcp)
-        return np.stack([a, b, b1 - z1, b2 - z2], axis=1)
-
     def update(self, points, labels) -> np.ndarray:
-        """(k, C) degrees for a block of k frames; NaN until a hand frame is known or where markers are missing."""
-        from hand_model import finger_ik
-
+        """(k, C) degrees for a block of k frames (points (k, n, 3) mm in the lab, labels (n,))."""
         pts = np.asarray(points, float)
         if pts.ndim == 2:
             pts = pts[None]
-        sel = self._take(pts, self._lookup(labels))
+        g = self._geometry
+        need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
+        sel = self._take(pts, labels, need)
         out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
         nd = len(DORSUM_LABELS)
-        if self.frame is None:
-            full = np.flatnonzero(np.isfinite(sel[:, :nd]).all(axis=(1, 2)))
-            if full.size == 0:
+        if g.frame is None:
+            g = self._first_frame(g, sel[:, :nd])
+            if g is None:
                 return out
-            first = MarkerData(DORSUM_LABELS, sel[full[:1], :nd], 100.0)
-            self.frame = DorsumFrame.fit(first, self.hand_length_mm)
-        r, t = kabsch(self.frame.template_, sel[:, :nd])
+        r, t = kabsch(g.frame.template_, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
-        for i, f in enumerate(FINGERS):
-            out[:, self._fcols[f]] = finger_ik(self.model, f, hand[:, i]).q
-        out[:, self._tcols] = self._thumb(hand[:, 4], hand[:, 5], hand[:, 6])
-        np.rad2deg(out, out=out)
-        for c, a, b in self._rel:
-            out[:, c] = out[:, a] - out[:, b]
+        if g.marker_set == "reference":
+            _reference_block(g, hand, out, self._carry)
+        else:
+            _ik_block(g, hand, out, self._branch)
         return out
+
+    def _first_frame(self, g, dorsum):
+        full = np.flatnonzero(np.isfinite(dorsum).all(axis=(1, 2)))
+        if full.size == 0:
+            return None
+        frame = DorsumFrame.fit(MarkerData(DORSUM_LABELS, dorsum[full[:1]], 100.0), self.hand_length_mm)
+        with self._lock:
+            if self._geometry is g:                       # not replaced meanwhile by set_geometry
+                self._geometry = g.with_frame(frame)
+            return self._geometry if self._geometry.frame is not None else g.with_frame(frame)
+
+
+_REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHAIN
+_IK_LABELS = tuple(IK_DIP.values()) + THUMB_CHAIN
+
+
+def _reference_block(g: LiveGeometry, hand, out, carry: dict) -> None:
+    """Reference angles of k frames (hand (k, 15, 3): PIP/DIP/TIP of each finger, then MCP1, IP1, TIP1) into
+    out (k, C) degrees. A frame with all three markers of a digit is solved from them alone; one with a
+    marker missing is pulled toward the angles of the digit's last complete frame (carried across blocks in
+    `carry`), as the reference method does across gaps, but only up to MAX_GAP_FRAMES after it; NaN
+    otherwise (and with no marker at all)."""
+    from calibration.cor import N_PARAMS, PlanarJointFit, _unit, solve_angles
+    from calibration.joint_centres import _swing, finger_axis, thumb_axis
+    from calibration.reference import thumb_cmc_angles
+
+    c = g.centres
+    k = hand.shape[0]
+    xs, gs, axes, refs, bases = [], [], [], [], []
+    for i, f in enumerate(FINGERS):
+        m = hand[:, 3 * i:3 * i + 3]
+        base = np.asarray(c.mcp[f], float)
+        axis = finger_axis(base, m[:, 0], m[:, 1], m[:, 2], c.lateral.get(f))
+        ref = np.array([1.0, 0.0, 0.0])
+        xs.append(PlanarJointFit.to_plane(base, m, axis, ref))
+        gs.append(c.finger_fits[f].params_)
+        axes.append(axis)
+        refs.append(ref)
+        bases.append(base)
+    m = hand[:, 12:15]
+    base = np.asarray(c.cmc, float)
+    fit = c.thumb_fit
+    axis = thumb_axis(base, m[:, 0], m[:, 1], m[:, 2], fit.axis_, c.thumb_dir_static)
+    d = _unit(m[:, 0] - base)
+    swung = np.einsum("nij,j->ni", _swing(_unit(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d)),
+                      _unit(np.asarray(fit.axis_, float)))
+    axis = np.where(np.isfinite(axis).all(1, keepdims=True), axis, swung)
+    axis[~np.isfinite(d).all(1)] = np.nan
+    xs.append(PlanarJointFit.to_plane(base, m, axis, d))
+    gs.append(fit.params_)
+    x = np.concatenate(xs)
+    gg = np.concatenate([np.broadcast_to(p, (k, N_PARAMS)) for p in gs])
+    phi = _solve_causal(gg, x, k, carry)
+    z = g.zero
+    for i, f in enumerate(FINGERS):
+        ph = phi[i * k:(i + 1) * k]
+        ax = axes[i]
+        cols = finger_columns(f)
+        abad = np.arctan2(-ax[:, 0], ax[:, 1])
+        vals = (abad, ph[:, 0], ph[:, 1], ph[:, 2])
+        ok = np.isfinite(ph).all(1)
+        for col, v in zip(cols, vals):
+            d_ = np.where(ok, v - z.get(col, np.nan), np.nan)
+            if col.endswith("_mcp_abad"):
+                d_ = (d_ + np.pi) % (2 * np.pi) - np.pi
+            out[:, _COL[col]] = np.rad2deg(d_)
+    ph = phi[4 * k:]
+    ok = np.isfinite(ph).all(1)
+    u0 = z.get("_thumb_u0")
+    if u0 is not None and np.isfinite(u0).all():
+        e1, e2 = PlanarJointFit.basis(axis, d)
+        u = fit.params_[0] * (np.cos(ph[:, :1]) * e1 + np.sin(ph[:, :1]) * e2)
+        a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
+        out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(ok, a, np.nan))
+        out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(ok, b, np.nan))
+    for col, j in (("thumb_mcp_fe", 1), ("thumb_ip_fe", 2)):
+        out[:, _COL[col]] = np.rad2deg(np.where(ok, ph[:, j] - z.get(col, np.nan), np.nan))
+    _relative(out)
+
+
+def _solve_causal(gg, x, k, carry):
+    """Chain angles (5k, 3) of the five digits' k frames (stacked digit-major), see `_reference_block`.
+    carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame)."""
+    from calibration.cor import model_initial_phi, solve_angles
+    from calibration.joint_centres import MARKER_SD_MM, MAX_GAP_FRAMES, PRIOR_SD_RAD
+
+    vis = np.isfinite(x).all(-1)
+    nvis = vis.sum(1)
+    full = nvis == 3
+    phi = np.full((x.shape[0], 3), np.nan)
+    fi = np.flatnonzero(full)
+    if fi.size:
+        # Gauss-Newton from the digit's last complete frame when it is recent (4 iterations instead of ~10)
+        start = model_initial_phi(gg[fi], x[fi])
+        for d in range(x.shape[0] // k):
+            last, since = carry.get(d, (None, np.inf))
+            if last is not None and since < MAX_GAP_FRAMES:
+                sel = (fi >= d * k) & (fi < (d + 1) * k)
+                start[sel] = last
+        phi[fi] = solve_angles(gg[fi], x[fi], phi0=start, iters=LIVE_ITERATIONS)
+    prior = np.full_like(phi, np.nan)
+    dist = np.full(x.shape[0], np.inf)
+    for d in range(x.shape[0] // k):
+        sl = slice(d * k, (d + 1) * k)
+        ok = full[sl] & np.isfinite(phi[sl]).all(1)
+        start, since = carry.get(d, (np.full(3, np.nan), np.inf))
+        pos = np.where(ok, np.arange(k), -1)
+        last = np.maximum.accumulate(pos)
+        src = np.where(last[:, None] >= 0, phi[sl][np.maximum(last, 0)], start)
+        prior[sl] = src
+        dist[sl] = np.where(last >= 0, np.arange(k) - last, since + 1 + np.arange(k))
+        if ok.any():
+            j = np.flatnonzero(ok)[-1]
+            carry[d] = (phi[sl][j].copy(), float(k - 1 - j))
+        else:
+            carry[d] = (start, since + k)
+    use = ~full & (nvis >= 1) & (dist <= MAX_GAP_FRAMES) & np.isfinite(prior).all(1)
+    pi = np.flatnonzero(use)
+    if pi.size:
+        pw = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist[pi])
+        phi[pi] = solve_angles(gg[pi], x[pi], prior=prior[pi], prior_w=pw)
+    return phi
+
+
+def _relative(out) -> None:
+    for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
+        out[:, _COL[col]] = out[:, _COL[f"{f1}_mcp_abad"]] - out[:, _COL[f"{f2}_mcp_abad"]]
+
+
+def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
+    """Reduced set: closed-form finger IK of the DIP markers (elbow branch: the one that reaches the marker
+    better by BRANCH_TOL_MM, else the last decided one, carried across blocks) and the thumb IK of
+    MCP1/IP1/TIP1, relative to the static pose; degrees into out."""
+    from hand_model import finger_ik, thumb_ik
+
+    model = g.model
+    zf = g.zero.get("_finger", {})
+    for i, f in enumerate(FINGERS):
+        m = hand[:, i]
+        up = finger_ik(model, f, m, branch="upper")
+        lo = finger_ik(model, f, m, branch="lower")
+        ru, rl = (np.nan_to_num(r.residual_mm, nan=np.inf) for r in (up, lo))
+        dec_up, dec_lo = ru + BRANCH_TOL_MM < rl, rl + BRANCH_TOL_MM < ru
+        decided = dec_up | dec_lo
+        # forward fill of the decided branch, starting from the one carried in
+        idx = np.where(decided, np.arange(m.shape[0]), -1)
+        last = np.maximum.accumulate(idx)
+        use_up = np.where(last >= 0, dec_up[np.maximum(last, 0)], branch[f])
+        if decided.any():
+            branch[f] = bool(dec_up[np.flatnonzero(decided)[-1]])
+        q = np.where(use_up[:, None], up.q, lo.q) - np.asarray(zf.get(f, np.zeros(4)))
+        for col, v in zip(finger_columns(f), q.T):
+            out[:, _COL[col]] = np.rad2deg(v)
+    zt = np.asarray(g.zero.get("_thumb", np.full(5, np.nan)), float)
+    tq = thumb_ik(model, hand[:, 4], hand[:, 5], hand[:, 6]).q - zt
+    for col, j in (("thumb_cmc_fe", 0), ("thumb_cmc_abad", 1), ("thumb_mcp_fe", 3), ("thumb_ip_fe", 4)):
+        out[:, _COL[col]] = np.rad2deg(tq[:, j])
+    _relative(out)
+
+
+# ---------------------------------------------------------------------------------------- offline (CLI)
+def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: LiveGeometry | None = None,
+                      marker_set: str | None = None):
+    """AngleTable (degrees) of one take as the live plot shows it: the take's frames fed to a fresh
+    estimator in blocks of `block` frames. geometry: what the estimator rests on (default: what the wizard
+    had while recording it, the non-validation takes listed before it in session.json; none before the
+    first static take: the default geometry, hand frame from the take's first frame)."""
+    from calibration.angle_table import AngleTable
+    from devices.session_io import load_trial_markers
+
+    session = _as_session(session)
+    tr = session.trial(trial) if isinstance(trial, str) else trial
+    if geometry is None:
+        geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set)
+    sub = session.subject
+    est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, sub.side, geometry=geometry)
+    m = load_trial_markers(session, tr)
+    parts = [est.update(m.points[i:i + block], m.labels) for i in range(0, m.n_frames, max(1, int(block)))]
+    values = np.concatenate(parts) if parts else np.zeros((0, len(ANGLE_COLUMNS)))
+    return AngleTable(m.time_s, ANGLE_COLUMNS, values, np.zeros(len(ANGLE_COLUMNS)))
+
+
+def _session_before(session, trial):
+    """The session as the wizard had it while recording `trial`: the non-validation takes listed before it."""
+    from dataclasses import replace
+
+    names = [t.name for t in session.trials]
+    pos = names.index(trial.name)
+    return replace(session, trials=tuple(t for t in session.trials[:pos] if not t.validation))
