@@ -38,8 +38,8 @@ def evaluate(seed: int, occlusion: float, work: Path) -> dict[str, dict[str, np.
     truth_dir = Path(str(session) + ".truth")
     run("process", session, "-o", session.with_name(session.name + ".cal"))
     meta = json.loads((session / "session.json").read_text())
-    out: dict[str, dict[str, list]] = {"reference": defaultdict(list), "ik": defaultdict(list), "glove": defaultdict(list)}
-    for method in ("reference", "ik"):
+    out: dict[str, dict[str, list]] = {m: defaultdict(list) for m in METHODS}
+    for method in ("reference", "ik", "live"):
         adir = session.with_name(session.name + f".{method}")
         run("angles", session, "--method", method, "-o", adir)
         for trial in meta["trials"]:
@@ -59,11 +59,39 @@ def evaluate(seed: int, occlusion: float, work: Path) -> dict[str, dict[str, np.
         et, est = read_angle_csv(outcsv)
         for k, d in errors(et, est, tt, truth).items():
             out["glove"][k].append(d)
+    _live_static_only(session, truth_dir, meta, out)
     return {m: {k: np.concatenate(v) for k, v in cols.items()} for m, cols in out.items()}
 
 
+METHODS = ("reference", "ik", "glove", "live", "live_static", "live_flat")
+
+
+def _live_static_only(session, truth_dir, meta, out):
+    """The wizard's live angles with the static take alone as geometry (the state right after it), every
+    non-static take, into out['live_static']; the static take itself into out['live_flat'] (its angles,
+    which should read zero: the flat pose)."""
+    from dataclasses import replace
+
+    from calibration.live_angles import LiveGeometry, live_trial_angles
+    from devices.session_io import load_session
+
+    s = load_session(session)
+    geo = LiveGeometry.from_session(replace(s, trials=(s.of_kind("static")[0],)), "reference")
+    for trial in meta["trials"]:
+        tab = live_trial_angles(s, trial["name"], geometry=geo)
+        if trial["kind"] == "static":
+            for j, c in enumerate(tab.columns):
+                v = tab.values[:, j]
+                out["live_flat"][c].append(v[np.isfinite(v)])
+            continue
+        tt, truth = read_angle_csv(truth_dir / f"{trial['name']}.angles.csv")
+        est = {c: tab.values[:, j] for j, c in enumerate(tab.columns)}
+        for k, d in errors(tab.time_s, est, tt, truth).items():
+            out["live_static"][k].append(d)
+
+
 def merge(results):
-    merged = {m: defaultdict(list) for m in ("reference", "ik", "glove")}
+    merged = {m: defaultdict(list) for m in METHODS}
     for r in results:
         for m, cols in r.items():
             for k, d in cols.items():
@@ -104,11 +132,19 @@ def main():
         print_table("Inverse kinematics vs truth (paper: IK vs reference, Table 3)", base["ik"], PAPER_T3)
         print_table("Calibrated glove vs truth, validation trials (paper: Table 4, reference-calibrated)",
                     base["glove"], PAPER_T4)
+        print_table("Live angles (the wizard's plot, `angles --method live`: each take with the takes before it)",
+                    base["live"])
+        print_table("Live angles with the static take alone as geometry (right after it is recorded)",
+                    base["live_static"])
+        flat = {k: float(np.median(v)) for k, v in base["live_flat"].items() if v.size}
         summary = {
             "reference fingers RMS": (group_rms(base["reference"], fingers), 1.5),
             "IK fingers RMS": (group_rms(base["ik"], fingers), 2.5),
             "glove fingers RMS": (group_rms(base["glove"], fingers), 2.5),
             "glove thumb RMS": (group_rms(base["glove"], ("thumb",)), 3.0),
+            "live fingers RMS": (group_rms(base["live"], fingers), 3.0),
+            "live fingers, static only": (group_rms(base["live_static"], fingers), 3.0),
+            "live static pose max|med|": (max(abs(v) for v in flat.values()), 2.0),
         }
         print(f"\nTargets (for the nominal subject; these are {'nominal' if NOMINAL else 'full-deviation'}):")
         for k, (v, target) in summary.items():
@@ -117,7 +153,7 @@ def main():
             occ = merge([evaluate(s, args.compare_occlusion, Path(tmp)) for s in args.seeds])
             print(f"\nWith {args.compare_occlusion:.0%} occlusion instead of {args.occlusion:.0%} "
                   "(target: no angle worse by more than 0.5 deg):")
-            for m in ("reference", "ik", "glove"):
+            for m in ("reference", "ik", "glove", "live"):
                 worst = (None, -np.inf)
                 for k in base[m]:
                     if k in occ[m] and base[m][k].size and occ[m][k].size:

@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     a = sub.add_parser("angles", help="joint angles of every trial (or the named ones)")
     a.add_argument("session", type=Path)
-    a.add_argument("--method", choices=("reference", "ik"), required=True)
+    a.add_argument("--method", choices=("reference", "ik", "live"), required=True,
+                   help="live: what the wizard's live plot showed for each take (the takes before it as geometry)")
     a.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.angles-METHOD)")
     a.add_argument("--trial", action="append", default=None, metavar="NAME", help="a trial name (repeatable)")
 
@@ -96,7 +97,14 @@ def _cmd_angles(args, progress) -> int:
     from calibration.pipeline import write_angle_tables
 
     out = args.output or _default_output(args.session, f".angles-{args.method}")
-    written = write_angle_tables(args.session, args.method, out, trials=args.trial, progress=progress)
+    if args.method == "live":
+        from calibration.live_angles import write_live_angle_tables
+
+        written, warnings = write_live_angle_tables(args.session, out, trials=args.trial, progress=progress)
+        for w in warnings:
+            print(f"handcal: warning: {w}", file=sys.stderr)
+    else:
+        written = write_angle_tables(args.session, args.method, out, trials=args.trial, progress=progress)
     print(f"{len(written)} angle file(s) in {out}")
     return EXIT_OK
 

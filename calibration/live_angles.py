@@ -43,7 +43,6 @@ FINGER_CHAIN = {f: (f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in _DIGIT.items()}
 THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
 IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
 _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
-LIVE_ITERATIONS = 5             # Gauss-Newton steps per frame from the last frame (measured: within 0.05 deg of 12)
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 
@@ -460,7 +459,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict) -> None:
 def _solve_causal(gg, x, k, carry):
     """Chain angles (5k, 3) of the five digits' k frames (stacked digit-major), see `_reference_block`.
     carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame)."""
-    from calibration.cor import model_initial_phi, solve_angles
+    from calibration.cor import solve_angles
     from calibration.joint_centres import MARKER_SD_MM, MAX_GAP_FRAMES, PRIOR_SD_RAD
 
     vis = np.isfinite(x).all(-1)
@@ -469,14 +468,7 @@ def _solve_causal(gg, x, k, carry):
     phi = np.full((x.shape[0], 3), np.nan)
     fi = np.flatnonzero(full)
     if fi.size:
-        # Gauss-Newton from the digit's last complete frame when it is recent (4 iterations instead of ~10)
-        start = model_initial_phi(gg[fi], x[fi])
-        for d in range(x.shape[0] // k):
-            last, since = carry.get(d, (None, np.inf))
-            if last is not None and since < MAX_GAP_FRAMES:
-                sel = (fi >= d * k) & (fi < (d + 1) * k)
-                start[sel] = last
-        phi[fi] = solve_angles(gg[fi], x[fi], phi0=start, iters=LIVE_ITERATIONS)
+        phi[fi] = solve_angles(gg[fi], x[fi])
     prior = np.full_like(phi, np.nan)
     dist = np.full(x.shape[0], np.inf)
     for d in range(x.shape[0] // k):
@@ -566,3 +558,31 @@ def _session_before(session, trial):
     names = [t.name for t in session.trials]
     pos = names.index(trial.name)
     return replace(session, trials=tuple(t for t in session.trials[:pos] if not t.validation))
+
+
+def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = LIVE_BLOCK_FRAMES,
+                            progress=None) -> tuple[list, list]:
+    """`handcal angles SESSION --method live`: DIR/<trial>.csv of every take with markers (or the named
+    ones) as the wizard's live plot showed it (`live_trial_angles`), written atomically.
+    -> (paths written, warnings in plain words)."""
+    from calibration.pipeline import _publish_folder
+
+    session = _as_session(session_folder)
+    names = [t.name for t in session.trials if t.markers]
+    if trials:
+        for name in trials:
+            session.trial(name)                         # InputError for an unknown name
+        names = [n for n in names if n in set(trials)]
+    say = progress or (lambda f, m: None)
+    tables, warnings = {}, []
+    for i, name in enumerate(names):
+        say(i / max(len(names), 1), f"live angles: {name}")
+        tab = live_trial_angles(session, name, block=block)
+        tables[f"{name}.csv"] = tab
+        empty = [c for j, c in enumerate(tab.columns) if not np.isfinite(tab.values[:, j]).any()]
+        if empty:
+            why = ("no static pose before this take" if set(empty) <= {"thumb_cmc_fe", "thumb_cmc_abad"}
+                   else "their markers were not seen")
+            warnings.append(f"{name}: no live angle for {', '.join(empty)} ({why})")
+    say(1.0, "done")
+    return _publish_folder(out_dir, tables), warnings

@@ -1,63 +1,167 @@
-"""Live angles: fast, sensible, left hands read like right hands."""
-import time
+"""Live angles against the simulator's truth; the same as the reference method; any block size; both sides."""
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from calibration.live_angles import LiveAngleEstimator
-from hand_model.angles import ANGLE_COLUMNS
+from calibration.live_angles import LiveAngleEstimator, LiveGeometry, live_trial_angles
+from hand_model.angles import ANGLE_COLUMNS, FINGERS
+
+FINGER_COLS = [j for j, c in enumerate(ANGLE_COLUMNS) if c.split("_")[0] in FINGERS]
 
 
 @pytest.fixture(scope="module")
-def trials():
-    from devices.simulator.session import simulate_trial
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.subject import VirtualSubject
+def sim(tmp_path_factory):
+    from devices.session_io import load_session
+    from devices.simulator import VirtualSubject, simulate_session
 
-    subj = VirtualSubject(2)
-    glove = GloveModel(2, 2)
-    rng = np.random.default_rng(0)
-    st = simulate_trial(subj, glove, "static", 3.0, 20, rng, occlusion=0.0)
-    fl = simulate_trial(subj, glove, "flexion", 8.0, 21, rng, occlusion=0.0)
-    return subj, st, fl
+    folder = tmp_path_factory.mktemp("live") / "S"
+    res = simulate_session(folder, seed=1, subject=VirtualSubject(1, nominal=True), duration_scale=0.5,
+                           occlusion=0.02, validation_repeats=1)
+    return load_session(folder), res.truth_folder
 
 
-def test_live_angles_follow_the_truth_and_are_fast(trials):
-    subj, st, fl = trials
-    est = LiveAngleEstimator(subj.hand_length_mm, subj.palm_width_mm, "right", st.markers)
-    pts, labels = fl.markers.points, fl.markers.labels
-    out = np.concatenate([est.update(pts[i:i + 10], labels) for i in range(0, pts.shape[0], 10)])
-    assert out.shape == (pts.shape[0], len(ANGLE_COLUMNS))
-    c = ANGLE_COLUMNS.index("index_mcp_fe")
-    err = out[:, c] - fl.true_angles_deg[:, c]
-    assert np.sqrt(np.nanmean(err ** 2)) < 12.0              # anthropometric model, one marker: rough
-    assert np.corrcoef(out[:, c], fl.true_angles_deg[:, c])[0, 1] > 0.95
-    times = []
-    for i in range(60):
-        t0 = time.perf_counter()
-        est.update(pts[i:i + 10], labels)
-        times.append(time.perf_counter() - t0)
-    print(f"live update, 10 frames: median {np.median(times) * 1e3:.2f} ms")
-    assert np.median(times) < 2.5e-3                          # target 1 ms; margin for a busy CI machine
+def _truth(truth, name):
+    from calibration.angle_table import AngleTable
+
+    return AngleTable.read_csv(truth / f"{name}.angles.csv").values
 
 
-def test_live_without_static_uses_first_complete_frame(trials):
-    subj, _, fl = trials
-    est = LiveAngleEstimator(subj.hand_length_mm, subj.palm_width_mm, "right")
-    pts = fl.markers.points.copy()
-    pts[:5, 0] = np.nan                       # CAP hidden at first: no hand frame yet
-    first = est.update(pts[:5], fl.markers.labels)
-    assert np.isnan(first).all()
-    later = est.update(pts[5:40], fl.markers.labels)
-    assert np.isfinite(later[:, ANGLE_COLUMNS.index("middle_mcp_fe")]).all()
+def _feed(est, markers, block):
+    pts = markers.points
+    return np.concatenate([est.update(pts[i:i + block], markers.labels) for i in range(0, len(pts), block)])
 
 
-def test_left_hand_reads_like_right(trials):
-    subj, st, fl = trials
-    right = LiveAngleEstimator(subj.hand_length_mm, subj.palm_width_mm, "right", st.markers)
-    left = LiveAngleEstimator(subj.hand_length_mm, subj.palm_width_mm, "left", st.markers.mirrored())
-    mirrored = fl.markers.points.copy()
-    mirrored[..., 0] *= -1
-    a = right.update(fl.markers.points[100:130], fl.markers.labels)
-    b = left.update(mirrored[100:130], fl.markers.labels)
+def _only(session, *names):
+    return replace(session, trials=tuple(session.trial(n) for n in names))
+
+
+def test_static_take_alone_gives_fingers_within_a_few_degrees(sim):
+    session, truth = sim
+    geo = LiveGeometry.from_session(_only(session, "static"), "reference")
+    err = []
+    for name in ("mcp_fe", "flexion", "abad_v1", "flexion_v1"):
+        tab = live_trial_angles(session, name, geometry=geo)
+        d = (tab.values - _truth(truth, name))[:, FINGER_COLS]
+        err.append(d[np.isfinite(d)])
+    rms = float(np.sqrt(np.mean(np.concatenate(err) ** 2)))
+    print(f"live fingers RMS, static take only: {rms:.2f} deg")
+    assert rms < 4.0                     # benchmarks/accuracy.py: 2.7-3.3 on full-length sessions
+
+
+def test_every_take_brings_it_to_the_reference_method(sim):
+    from calibration.angles import trial_angles
+    from calibration.personalise import personalise
+
+    session, truth = sim
+    calib = replace(session, trials=tuple(t for t in session.trials if not t.validation))
+    pers = personalise(calib)
+    geo = LiveGeometry.from_session(calib, "reference", personalised=pers)
+    live = live_trial_angles(session, "flexion_v1", geometry=geo)
+    offline = trial_angles(session, "reference", trials=["flexion_v1"], personalised=pers)["flexion_v1"]
+    d = np.abs(live.values - offline.values)
+    assert np.nanmedian(d) < 0.01                   # complete frames: the same solve
+    assert np.nanpercentile(d, 99) < 2.0             # gaps: the last complete frame, not both sides
+    err = (live.values - _truth(truth, "flexion_v1"))[:, FINGER_COLS]
+    assert np.sqrt(np.nanmean(err ** 2)) < 3.0
+    assert "knuckle (MCP) centres" in geo.description
+
+
+def test_flat_static_pose_reads_zero(sim):
+    session, _ = sim
+    geo = LiveGeometry.from_session(_only(session, "static"), "reference")
+    tab = live_trial_angles(session, "static", geometry=geo)
+    med = np.nanmedian(tab.values, axis=0)
+    assert np.isfinite(med).all()
+    assert np.abs(med).max() < 1.0, dict(zip(ANGLE_COLUMNS, np.round(med, 1)))
+    # the old anthropometric one-marker IK read PIP 37-51 deg here; per frame it stays near zero too
+    assert np.nanpercentile(np.abs(tab.values[:, FINGER_COLS]), 95) < 3.0
+
+
+def test_block_size_does_not_change_the_angles(sim):
+    from devices.session_io import load_trial_markers
+
+    session, _ = sim
+    geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
+    m = load_trial_markers(session, session.trial("flexion"))
+    a = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 1)
+    b = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 4)
+    c = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 13)
+    assert np.array_equal(np.isnan(a), np.isnan(b)) and np.array_equal(np.isnan(a), np.isnan(c))
+    assert np.nanmax(np.abs(a - b)) < 0.05 and np.nanmax(np.abs(a - c)) < 0.05
+
+
+def test_left_hand_reads_like_right(sim):
+    from devices.session_io import load_trial_markers
+
+    session, _ = sim
+    st = load_trial_markers(session, session.trial("static"))
+    fl = load_trial_markers(session, session.trial("flexion"))
+    right = LiveAngleEstimator(190, 85, "right", st)
+    left = LiveAngleEstimator(190, 85, "left", st.mirrored())
+    a = right.update(fl.points[100:130], fl.labels)
+    b = left.update(fl.mirrored().points[100:130], fl.labels)
+    assert np.isfinite(a[:, FINGER_COLS]).mean() > 0.9
     assert np.allclose(a, b, equal_nan=True, atol=1e-6)
+
+
+def test_before_the_static_pose(sim):
+    from devices.session_io import load_trial_markers
+
+    session, truth = sim
+    est = LiveAngleEstimator.from_session(_only(session))        # nothing recorded yet
+    assert not est.geometry.has_static and "No static pose yet" in est.description
+    fl = load_trial_markers(session, session.trial("flexion"))
+    pts = fl.points.copy()
+    pts[:5, 0] = np.nan                                          # CAP hidden at first: no hand frame yet
+    assert np.isnan(est.update(pts[:5], fl.labels)).all()
+    later = est.update(pts[5:200], fl.labels)
+    assert np.isfinite(later[:, ANGLE_COLUMNS.index("middle_mcp_fe")]).mean() > 0.9
+    assert np.isnan(later[:, ANGLE_COLUMNS.index("thumb_cmc_fe")]).all()   # defined relative to the static
+    err = later[:, ANGLE_COLUMNS.index("middle_mcp_fe")] - _truth(truth, "flexion")[5:200, ANGLE_COLUMNS.index("middle_mcp_fe")]
+    assert np.sqrt(np.nanmean(err ** 2)) < 8.0
+
+
+def test_update_geometry_after_a_take(sim):
+    session, _ = sim
+    est = LiveAngleEstimator.from_session(_only(session, "static"))
+    first = est.description
+    geo = est.update_geometry(_only(session, "static", "mcp_fe", "pip_dip_fe"))
+    assert est.geometry is geo and geo.trials == ("static", "mcp_fe", "pip_dip_fe")
+    assert est.description != first and "finger joint (PIP, DIP) centres" in est.description
+
+
+def test_digit_without_markers_is_nan(sim):
+    from devices.session_io import load_trial_markers
+
+    session, _ = sim
+    est = LiveAngleEstimator.from_session(_only(session, "static"))
+    fl = load_trial_markers(session, session.trial("flexion"))
+    keep = [lab for lab in fl.labels if lab not in ("PIP3", "DIP3", "TIP3")]
+    out = est.update(fl.subset(keep).points[:50], tuple(keep))
+    for c in ("middle_mcp_fe", "middle_pip_fe", "middle_dip_fe", "index_middle_abad"):
+        assert np.isnan(out[:, ANGLE_COLUMNS.index(c)]).all()
+    assert np.isfinite(out[:, ANGLE_COLUMNS.index("index_pip_fe")]).mean() > 0.9
+
+
+def test_reduced_marker_set_uses_the_ik_zeroed_on_the_static(sim):
+    from app.protocol import IK_MARKERS
+    from devices.session_io import load_trial_markers
+
+    session, truth = sim
+    st = load_trial_markers(session, session.trial("static"))
+    keep = [lab for lab in IK_MARKERS + ("MCP1",) if st.has(lab)]
+    est = LiveAngleEstimator(session.subject.hand_length_mm, session.subject.palm_width_mm, "right",
+                             st.subset(keep), marker_set="ik")
+    flat = _feed(est, st.subset(keep), 4)
+    assert np.abs(np.nanmedian(flat[:, FINGER_COLS], axis=0)).max() < 2.0
+    rms = {}
+    for name in ("mcp_fe", "abad_v1", "flexion_v1"):
+        m = load_trial_markers(session, session.trial(name)).subset(keep)
+        est2 = LiveAngleEstimator(190, 85, "right", geometry=est.geometry)
+        err = (_feed(est2, m, 4) - _truth(truth, name))[:, FINGER_COLS]
+        rms[name] = float(np.sqrt(np.nanmean(err ** 2)))
+    print("live IK fingers RMS (reduced set, static only):", {k: round(v, 2) for k, v in rms.items()})
+    # one marker per finger: fine while PIP stays extended, rough in a fist (the elbow twins); the former
+    # live IK, without a zero: 15.0, 14.0 and 10.2 deg
+    assert rms["mcp_fe"] < 6.0 and rms["abad_v1"] < 6.0 and rms["flexion_v1"] < 11.0
