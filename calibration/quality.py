@@ -1,9 +1,14 @@
-"""Was a calibration trial good enough? Range of motion, marker gaps, protocol kept; plain-words advice.
+"""Was a calibration trial good enough? Duration, marker gaps, range of motion, protocol kept, the glove's
+sensors; plain-words advice.
 
-    check_trial(kind, markers, angles=None) -> QualityReport(ok, messages, figures)
+    check_trial(kind, markers, angles=None, glove=None, expected_duration_s=None)
+        -> QualityReport(ok, messages, figures)
 
 `angles` is the trial's AngleTable (reference or IK, degrees); without it only the marker gaps are judged.
-Each failure message starts with "Redo" and says why, in words for a clinician.
+`glove` (GloveData of the take): a sensor the movement should move that stayed flat, or any sensor at its
+limit, fails the take. `expected_duration_s` (the protocol's suggested duration): a take shorter than
+MIN_DURATION_FRACTION of it fails as too short, and then its range of motion is not blamed. Each failure
+message starts with "Redo" and says why, in words for a clinician (names from calibration.vocabulary).
 """
 from __future__ import annotations
 
@@ -11,6 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from calibration.vocabulary import (ANGLE_SENSOR, MOVEMENT_ANGLES, angle_name, join_names, movement_name,
+                                    sensor_name)
+from devices.glove_5dt import COUNTS_MAX
 from devices.markers import DORSUM_LABELS
 from hand_model.angles import FINGERS
 
@@ -18,6 +26,14 @@ DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 THUMB = ("CMC1", "MCP1", "IP1", "TIP1")
 FINGER_SET = tuple(f"{j}{d}" for d in DIGIT.values() for j in ("MCP", "PIP", "DIP", "TIP"))
 MAX_MISSING_PCT = 20.0
+# a take shorter than this share of the movement's suggested duration is too short (two slow cycles at
+# least); the same minimum as the session plausibility check's (a static pose 1 s, a movement 4 s) applies
+MIN_DURATION_FRACTION = 0.5
+MIN_DURATION_S = {"static": 1.0, "mcp_fe": 4.0, "pip_dip_fe": 4.0, "thumb_mcp_ip_fe": 4.0,
+                  "thumb_circumduction": 4.0, "abad": 4.0, "flexion": 4.0}
+GLOVE_FLAT_COUNTS = 20.0       # 2-98 % range below this while its joint moved: the sensor did not respond
+GLOVE_LIMITS = (0.0, float(COUNTS_MAX))
+GLOVE_AT_LIMIT_SHARE = 0.05
 
 # kind: (labels needed, [(columns, min range deg, what)], [(columns, max range deg, what must stay still)])
 RULES = {
@@ -73,12 +89,75 @@ def _active_frames(angles, moving_cols) -> np.ndarray:
     return act if act.sum() >= 10 else np.ones(angles.n_frames, bool)
 
 
-def check_trial(kind: str, markers, angles=None) -> QualityReport:
-    """Judge one trial of `kind` (a TRIAL_KINDS name) from its markers and (optionally) its angles."""
+def take_duration_s(markers=None, glove=None) -> float:
+    """Seconds the take lasts: its marker frames / rate, else its glove samples' time span."""
+    if markers is not None and markers.n_frames:
+        return float(markers.n_frames / markers.rate_hz)
+    if glove is not None and glove.n_samples > 1:
+        return float(glove.time_s[-1] - glove.time_s[0])
+    return 0.0
+
+
+def check_duration(kind: str, duration_s: float, expected_duration_s: float) -> str | None:
+    """'Redo: too short: ...' when the take is shorter than MIN_DURATION_FRACTION of the movement's
+    suggested duration (and than MIN_DURATION_S, when that is below the suggestion), else None."""
+    need = MIN_DURATION_FRACTION * float(expected_duration_s)
+    need = max(need, min(MIN_DURATION_S.get(kind, 0.0), float(expected_duration_s)))
+    if duration_s >= need:
+        return None
+    return (f"Redo: too short: {duration_s:.1f} s of the {expected_duration_s:g} s this movement needs. "
+            f"Record until the progress bar is full (at least {need:.0f} s).")
+
+
+def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: bool = True) -> tuple[list, dict]:
+    """Glove findings of a take -> (failure messages, figures {"glove_range_counts": {sensor: counts},
+    "glove_at_limit_pct": {sensor: %}}). A sensor at a limit (0 or 4095 counts) in more than 5 % of the
+    samples fails; a sensor the movement should move (its angle in MOVEMENT_ANGLES) whose 2-98 % range
+    stays below GLOVE_FLAT_COUNTS fails, but only where its angle did move (angle_ranges {column: deg}
+    from the markers, when known) so a lazy movement is not blamed on the glove."""
+    fails, rng, lim = [], {}, {}
+    raw = np.asarray(glove.raw, float)
+    lo, hi = GLOVE_LIMITS
+    for j, s in enumerate(glove.sensors):
+        v = raw[:, j][np.isfinite(raw[:, j])]
+        if v.size < 5:
+            continue
+        p2, p98 = np.percentile(v, [2, 98])
+        rng[s] = float(p98 - p2)
+        lim[s] = 100.0 * float(((v <= lo) | (v >= hi)).mean())
+    at_limit = [s for s, p in lim.items() if p > 100 * GLOVE_AT_LIMIT_SHARE]
+    if at_limit:
+        fails.append("Redo: the glove's " + join_names(
+            f"{sensor_name(s)} ({lim[s]:.0f}% of the readings at its limit)" for s in at_limit)
+            + ": the sensor is pinched, bent too far in the glove, or damaged. Re-seat the glove and run "
+              "the glove check again.")
+    want = {ANGLE_SENSOR[c]: c for c in MOVEMENT_ANGLES.get(kind, ()) if ANGLE_SENSOR.get(c)} if judge_flat else {}
+    flat = []
+    for s, col in want.items():
+        if s not in rng or s in at_limit or rng[s] >= GLOVE_FLAT_COUNTS:
+            continue
+        moved = None if angle_ranges is None else angle_ranges.get(col)
+        if angle_ranges is not None and not (moved is not None and np.isfinite(moved) and moved >= 20.0):
+            continue
+        flat.append(f"{sensor_name(s)} (changed {rng[s]:.0f} counts" +
+                    (f" while the {angle_name(col)} moved {moved:.0f}°)" if moved is not None else ")"))
+    if flat:
+        fails.append("Redo: the glove did not follow the movement: " + join_names(flat)
+                     + ". Check that the glove sits snugly on that finger and run the glove check again.")
+    return fails, {"glove_range_counts": rng, "glove_at_limit_pct": lim}
+
+
+def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None) -> QualityReport:
+    """Judge one trial of `kind` (a TRIAL_KINDS name) from its markers, (optionally) its angles and glove
+    data, and the duration the protocol suggests for it."""
     if kind not in RULES:
         raise ValueError(f"kind {kind!r} (expected one of {', '.join(RULES)})")
     needed, ranges, still = RULES[kind]
     msgs, fails = [], []
+    duration = take_duration_s(markers, glove)
+    too_short = None if expected_duration_s is None else check_duration(kind, duration, expected_duration_s)
+    if too_short:
+        fails.append(too_short)
     missing = {}
     for lab in needed:
         pts = markers.get(lab)
@@ -91,17 +170,17 @@ def check_trial(kind: str, markers, angles=None) -> QualityReport:
     if gappy:
         fails.append("Redo: marker(s) " + ", ".join(f"{lab} ({missing[lab]:.0f}% missing)" for lab in gappy)
                      + " were hidden too often; turn the hand so the cameras see them.")
-    figures = {"missing_pct": missing, "n_frames": int(markers.n_frames)}
+    figures = {"missing_pct": missing, "n_frames": int(markers.n_frames), "duration_s": duration}
     rng = {}
     if angles is not None:
         for cols, target, what in ranges:
             got = {c: _range(angles.column(c)) for c in cols if c in angles.columns}
             rng.update(got)
             short = [c for c, r in got.items() if np.isfinite(r) and r < target]
-            if short:
-                fails.append(f"Redo: {what} further; " + ", ".join(f"{c.replace('_', ' ')} moved {got[c]:.0f} deg"
+            if short and not too_short:
+                fails.append(f"Redo: {what} further; " + ", ".join(f"{angle_name(c)} moved {got[c]:.0f}°"
                                                                     for c in short)
-                             + f" (at least {target:.0f} deg is needed to find the joint centres).")
+                             + f" (at least {target:.0f}° is needed to find the joint centres).")
         moving = [c for cols, _, _ in ranges for c in cols]
         for cols, limit, what in still:
             got = {}
@@ -113,11 +192,20 @@ def check_trial(kind: str, markers, angles=None) -> QualityReport:
             moved = [c for c, r in got.items() if np.isfinite(r) and r > limit]
             if moved:
                 fails.append(f"Redo: {what} during this movement, but "
-                             + ", ".join(f"{c.replace('_', ' ')} moved {got[c]:.0f} deg" for c in moved)
-                             + f" (at most {limit:.0f} deg); that would spoil the joint centres.")
+                             + ", ".join(f"{angle_name(c)} moved {got[c]:.0f}°" for c in moved)
+                             + f" (at most {limit:.0f}°); that would spoil the joint centres.")
         figures["range_deg"] = rng
     else:
         msgs.append("Angles not available: only the marker gaps were checked.")
+    if glove is not None:
+        gf, gfig = check_glove(kind, glove, None if angles is None else _angle_ranges(angles, kind),
+                               judge_flat=not too_short)
+        fails += gf
+        figures.update(gfig)
     if not fails:
-        msgs.insert(0, f"{kind}: good.")
+        msgs.insert(0, f"{movement_name(kind)}: good.")
     return QualityReport(not fails, tuple(fails + msgs), figures)
+
+
+def _angle_ranges(angles, kind) -> dict:
+    return {c: _range(angles.column(c)) for c in MOVEMENT_ANGLES.get(kind, ()) if c in angles.columns}

@@ -248,6 +248,11 @@ class Glove5DT(StreamSource):
         self._dev = None
         self.reports_read = 0
 
+    @property
+    def side(self) -> str | None:
+        """'right' | 'left' from the USB product ID of the glove found (bit 0), else the `hand` asked for."""
+        return self.descriptor.hand if self.descriptor is not None else self.hand
+
     # -- hid plumbing
     def _module(self):
         if self._hid_module is None:

@@ -26,7 +26,7 @@ def table(n=300, **ranges):
 
 def test_good_mcp_trial_passes():
     r = check_trial("mcp_fe", markers(), table(**{f"{f}_mcp_fe": 70.0 for f in FINGERS}))
-    assert r.ok and r.messages[0].endswith("good.")
+    assert r.ok and r.messages[0] == "Knuckle bending (MCP): good."
     assert r.figures["range_deg"]["index_mcp_fe"] > 60
 
 
@@ -37,8 +37,9 @@ def test_too_little_motion_and_broken_protocol_say_why():
     r = check_trial("mcp_fe", markers(), table(**amps))
     assert not r.ok
     text = " ".join(r.messages)
-    assert "Redo: bend the knuckles" in text and "index mcp fe moved 20 deg" in text
-    assert "must stay straight" in text and "middle pip fe moved" in text and "index pip fe" not in text
+    assert "Redo: bend the knuckles" in text and "Index knuckle (MCP) flexion moved 20°" in text
+    assert "must stay straight" in text and "Middle finger middle joint (PIP) flexion moved" in text
+    assert "Index middle joint (PIP)" not in text
 
 
 def test_marker_gaps_and_absent_markers():

@@ -162,10 +162,12 @@ class SimulatedTracker(_SimulatedSource):
 class SimulatedGlove(_SimulatedSource):
     """Simulated 5DT Data Glove 14 Ultra: raw counts of `SENSORS_5DT14`, ~75 Hz uneven, lagging by lag_s."""
 
-    def __init__(self, hand: SimulatedHand | None = None, *, speed: float = 1.0, seed: int = 0):
+    def __init__(self, hand: SimulatedHand | None = None, *, speed: float = 1.0, seed: int = 0,
+                 side: str | None = None):
         hand = hand if hand is not None else SimulatedHand(seed=seed, speed=speed)
         super().__init__("glove", SENSORS_5DT14, hand.glove.rate_hz, hand, speed, seed, "simulated 5DT glove")
         self._hyst = None
+        self.side = side or hand.subject.side      # the hand the glove is made for (settable: a wrong glove)
 
     @property
     def lag_s(self) -> float:

@@ -1,0 +1,121 @@
+"""Plain names for everything the operator reads: angles, glove sensors, movements (one home for all).
+
+Messages, the quality gate, the review verdict, the report and the wizard's pages take their words from
+here; the code names (`index_pip_fe`, `thumb_near`, `mcp_fe`) stay in files and code.
+
+    angle_name("index_mcp_fe") -> "Index knuckle (MCP) flexion"      angle_short(...) -> "Index MCP"
+    sensor_name("index_near") -> "Index knuckle sensor"               sensor_short(...) -> "Index MCP sensor"
+    movement_name("mcp_fe") -> "Knuckle bending (MCP)"
+    MOVEMENT_ANGLES[kind]: the angles a movement exercises (what its live plots show, joint by joint)
+    ANGLE_SENSOR[column]: the 5DT sensor that measures an angle (None: no sensor, e.g. the DIPs)
+"""
+from __future__ import annotations
+
+from devices.glove_5dt import SENSOR_TARGET, SENSORS_5DT14
+from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD
+
+DIGIT_NAMES = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring", "little": "Little"}
+_JOINT_DIGIT = {**DIGIT_NAMES, "middle": "Middle finger"}     # "Middle finger middle joint", not "Middle middle"
+# finger joints: (plain joint, clinical abbreviation)
+_FINGER_JOINTS = {"mcp": ("knuckle", "MCP"), "pip": ("middle joint", "PIP"), "dip": ("end joint", "DIP")}
+_THUMB_JOINTS = {"cmc": ("base", "CMC"), "mcp": ("middle joint", "MCP"), "ip": ("end joint", "IP")}
+_MOTION = {"fe": "flexion", "abad": "ab-/adduction"}
+
+
+def _angle_names() -> tuple[dict, dict]:
+    full, short = {}, {}
+    for f in FINGERS:
+        d, dj = DIGIT_NAMES[f], _JOINT_DIGIT[f]
+        for j, (plain, abbr) in _FINGER_JOINTS.items():
+            full[f"{f}_{j}_fe"] = f"{dj} {plain} ({abbr}) flexion"
+            short[f"{f}_{j}_fe"] = f"{d} {abbr}"
+        full[f"{f}_mcp_abad"] = f"{dj} knuckle (MCP) ab-/adduction"
+        short[f"{f}_mcp_abad"] = f"{d} MCP ab-ad"
+    for j, (plain, abbr) in _THUMB_JOINTS.items():
+        for m in ("fe", "abad") if j == "cmc" else ("fe",):
+            full[f"thumb_{j}_{m}"] = f"Thumb {plain} ({abbr}) {_MOTION[m]}"
+            short[f"thumb_{j}_{m}"] = f"Thumb {abbr}" + (" ab-ad" if m == "abad" else "")
+    for col in RELATIVE_ABAD:
+        a, b = col.split("_")[:2]
+        full[col] = f"{DIGIT_NAMES[a]}–{b} spread"
+        short[col] = f"{DIGIT_NAMES[a]}–{b} spread"
+    return full, short
+
+
+ANGLE_NAMES, ANGLE_SHORT = _angle_names()
+
+_SENSOR_WHAT = {"near": ("knuckle", "MCP"), "far": ("middle-joint", "PIP")}
+_THUMB_SENSORS = {"thumb_near": ("Thumb base sensor", "Thumb CMC sensor"),
+                  "thumb_far": ("Thumb end-joint sensor", "Thumb IP sensor"),
+                  "thumb_index": ("Thumb–index spread sensor", "Thumb–index spread sensor")}
+
+
+def _sensor_names() -> tuple[dict, dict]:
+    full, short = {}, {}
+    for s in SENSORS_5DT14:
+        if s in _THUMB_SENSORS:
+            full[s], short[s] = _THUMB_SENSORS[s]
+            continue
+        a, b = s.split("_")
+        if b in _SENSOR_WHAT:
+            plain, abbr = _SENSOR_WHAT[b]
+            full[s] = f"{_JOINT_DIGIT[a]} {plain} sensor"
+            short[s] = f"{DIGIT_NAMES[a]} {abbr} sensor"
+        else:
+            full[s] = short[s] = f"{DIGIT_NAMES[a]}–{b} spread sensor"
+    return full, short
+
+
+SENSOR_NAMES, SENSOR_SHORT = _sensor_names()
+ANGLE_SENSOR = {c: next((s for s, a in SENSOR_TARGET.items() if a == c), None) for c in ANGLE_COLUMNS}
+
+MOVEMENT_NAMES = {
+    "static": "Static pose",
+    "mcp_fe": "Knuckle bending (MCP)",
+    "pip_dip_fe": "Middle and end finger joints (PIP, DIP)",
+    "thumb_mcp_ip_fe": "Thumb: middle and end joints (MCP, IP)",
+    "thumb_circumduction": "Thumb: circles at the base (CMC)",
+    "abad": "Spread the fingers (ab-ad)",
+    "flexion": "Open and close the hand",
+}
+MOVEMENT_ANGLES = {
+    "static": (),
+    "mcp_fe": tuple(f"{f}_mcp_fe" for f in FINGERS),
+    "pip_dip_fe": tuple(f"{f}_{j}_fe" for f in FINGERS for j in ("pip", "dip")),
+    "thumb_mcp_ip_fe": ("thumb_mcp_fe", "thumb_ip_fe"),
+    "thumb_circumduction": ("thumb_cmc_fe", "thumb_cmc_abad"),
+    "abad": tuple(f"{f}_mcp_abad" for f in FINGERS) + RELATIVE_ABAD + ("thumb_cmc_abad",),
+    "flexion": tuple(f"{f}_{j}_fe" for f in FINGERS for j in ("mcp", "pip")) + (
+        "thumb_cmc_fe", "thumb_mcp_fe", "thumb_ip_fe"),
+}
+
+
+def angle_name(column: str) -> str:
+    """Plain name of an angle column of angles.md (the column itself if unknown)."""
+    return ANGLE_NAMES.get(column, column)
+
+
+def angle_short(column: str) -> str:
+    return ANGLE_SHORT.get(column, column)
+
+
+def sensor_name(sensor: str) -> str:
+    """Plain name of a 5DT sensor (the code name itself if unknown)."""
+    return SENSOR_NAMES.get(sensor, sensor)
+
+
+def sensor_short(sensor: str) -> str:
+    return SENSOR_SHORT.get(sensor, sensor)
+
+
+def movement_name(kind: str) -> str:
+    """Plain name of a trial kind (the movement the subject makes)."""
+    return MOVEMENT_NAMES.get(kind, kind)
+
+
+def join_names(names) -> str:
+    """'a', 'a and b', 'a, b and c'."""
+    names = list(names)
+    if len(names) <= 1:
+        return "".join(names)
+    return ", ".join(names[:-1]) + " and " + names[-1]
