@@ -124,10 +124,10 @@ class LiveGeometry:
             ext = [] if zero == "static" else [
                 mirror(load_trial_markers(session, t)) for t in session.trials
                 if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-            z = static_reference(static, pers, ext)
+            z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
             return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used))
         model = _zero_model_on_static(_right(pers.model), pers.frame, static)
-        return cls("ik", pers.frame, pers.centres, _ik_zero(model, pers.frame, static), model, used,
+        return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, static), model, used,
                    _describe(pers, used))
 
     @classmethod
@@ -141,13 +141,13 @@ class LiveGeometry:
         name = (static.source or "static").rsplit("/", 1)[-1].split(".")[0]
         if marker_set == "ik":
             model = _zero_model_on_static(pers.model, pers.frame, st)
-            return cls("ik", pers.frame, pers.centres, _ik_zero(model, pers.frame, st), model, (name,),
+            return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, st), model, (name,),
                        _describe(pers, (name,)))
         from calibration.reference import static_reference
 
         pers = _mcp_under_markers(pers, st)
-        return cls("reference", pers.frame, pers.centres, static_reference(st, pers), None, (name,),
-                   _describe(pers, (name,)))
+        return cls("reference", pers.frame, pers.centres, _with_thumb_zero(static_reference(st, pers), pers, st),
+                   None, (name,), _describe(pers, (name,)))
 
     @classmethod
     def default(cls, hand_length_mm: float, palm_width_mm: float, marker_set: str = "reference",
@@ -170,10 +170,10 @@ class LiveGeometry:
             thumb_dir_static=th.u0.copy(), lateral={f: np.zeros(3) for f in FINGERS})
         zero = {c: 0.0 for c in ANGLE_COLUMNS}
         zero["_thumb_u0"] = np.full(3, np.nan)
-        zero["_finger"] = {f: np.zeros(4) for f in FINGERS}
-        zero["_thumb"] = np.full(5, np.nan)
-        text = ("No static pose yet: absolute angles from default marker depths and anthropometric lengths "
-                "(a few degrees off); thumb base (CMC) angles appear once the static pose is recorded.")
+        zero["_thumb_bends0"] = np.full(2, np.nan)
+        zero["_thumb_dir0"] = np.full(3, np.nan)
+        text = ("No static pose yet: finger angles from default marker depths and anthropometric lengths "
+                "(they can be off by 10-20 degrees); the thumb's angles appear once the static pose is recorded.")
         return cls(marker_set, frame, centres, zero, model, (), text)
 
     def with_frame(self, frame: DorsumFrame) -> "LiveGeometry":
@@ -267,16 +267,36 @@ def _zero_model_on_static(model, frame: DorsumFrame, static: MarkerData):
     return model
 
 
-def _ik_zero(model, frame, static) -> dict:
-    """{'_finger': {f: (4,) rad}, '_thumb': (5,) rad}: IK angles of the static pose (0 for fingers whose
-    model is zeroed on it; the median over the take for the thumb)."""
-    from hand_model import thumb_ik
+def _thumb_bends(cmc, m1, m2, m3):
+    """(k, 2) rad: the bends of the thumb's marker chain CMC centre -> MCP1 -> IP1 -> TIP1 at MCP1 and IP1."""
+    def bend(a, b):
+        na, nb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.arccos(np.clip((a * b).sum(1) / (na * nb), -1.0, 1.0))
+    u = m1 - cmc
+    return np.stack([bend(u, m2 - m1), bend(m2 - m1, m3 - m2)], axis=1)
 
-    pts = frame.markers_in_hand(static, THUMB_CHAIN)
-    q = thumb_ik(model, pts[:, 0], pts[:, 1], pts[:, 2]).q
-    ok = np.isfinite(q).all(1)
-    thumb = np.nanmedian(q[ok], axis=0) if ok.any() else np.full(5, np.nan)
-    return {"_finger": {f: np.zeros(4) for f in FINGERS}, "_thumb": thumb}
+
+def _with_thumb_zero(zero: dict, pers, static) -> dict:
+    """zero plus the thumb's static chain bends ('_thumb_bends0' (2,)) and static CMC -> MCP1 marker
+    direction ('_thumb_dir0' (3,)), the zero of the live thumb MCP/IP angles (and of the reduced set's CMC)."""
+    pts = pers.frame.static_points(static, THUMB_CHAIN)
+    cmc = np.asarray(pers.centres.cmc, float)
+    z = dict(zero)
+    z["_thumb_bends0"] = _thumb_bends(cmc, pts[None, 0], pts[None, 1], pts[None, 2])[0]
+    d = pts[0] - cmc
+    z["_thumb_dir0"] = d / np.linalg.norm(d) if np.isfinite(d).all() else np.full(3, np.nan)
+    return z
+
+
+def _thumb_chain_angles(g, hand_thumb, out) -> None:
+    """Thumb MCP and IP flexion (degrees into out) as the marker chain's bends relative to the static pose:
+    on the simulator these follow the truth better live (2-3 deg) than the planar chain of a thumb whose
+    MCP/IP centres are not fitted yet, and they need no fit."""
+    b = _thumb_bends(np.asarray(g.centres.cmc, float), hand_thumb[:, 0], hand_thumb[:, 1], hand_thumb[:, 2])
+    b0 = np.asarray(g.zero.get("_thumb_bends0", np.full(2, np.nan)), float)
+    out[:, _COL["thumb_mcp_fe"]] = np.rad2deg(b[:, 0] - b0[0])
+    out[:, _COL["thumb_ip_fe"]] = np.rad2deg(b[:, 1] - b0[1])
 
 
 # ----------------------------------------------------------------------------------------- the estimator
@@ -451,8 +471,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict) -> None:
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(ok, a, np.nan))
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(ok, b, np.nan))
-    for col, j in (("thumb_mcp_fe", 1), ("thumb_ip_fe", 2)):
-        out[:, _COL[col]] = np.rad2deg(np.where(ok, ph[:, j] - z.get(col, np.nan), np.nan))
+    _thumb_chain_angles(g, hand[:, 12:15], out)
     _relative(out)
 
 
@@ -502,7 +521,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     """Reduced set: closed-form finger IK of the DIP markers (elbow branch: the one that reaches the marker
     better by BRANCH_TOL_MM, else the last decided one, carried across blocks) and the thumb IK of
     MCP1/IP1/TIP1, relative to the static pose; degrees into out."""
-    from hand_model import finger_ik, thumb_ik
+    from hand_model import finger_ik
 
     model = g.model
     zf = g.zero.get("_finger", {})
@@ -522,10 +541,15 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
         q = np.where(use_up[:, None], up.q, lo.q) - np.asarray(zf.get(f, np.zeros(4)))
         for col, v in zip(finger_columns(f), q.T):
             out[:, _COL[col]] = np.rad2deg(v)
-    zt = np.asarray(g.zero.get("_thumb", np.full(5, np.nan)), float)
-    tq = thumb_ik(model, hand[:, 4], hand[:, 5], hand[:, 6]).q - zt
-    for col, j in (("thumb_cmc_fe", 0), ("thumb_cmc_abad", 1), ("thumb_mcp_fe", 3), ("thumb_ip_fe", 4)):
-        out[:, _COL[col]] = np.rad2deg(tq[:, j])
+    from calibration.reference import thumb_cmc_angles
+
+    c = g.centres
+    u0 = np.asarray(g.zero.get("_thumb_dir0", np.full(3, np.nan)), float)
+    if np.isfinite(u0).all():
+        a, b = thumb_cmc_angles(hand[:, 4] - c.cmc, u0, c.cmc, c.mcp["ring"])
+        out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(a)
+        out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(b)
+    _thumb_chain_angles(g, hand[:, 4:7], out)
     _relative(out)
 
 
