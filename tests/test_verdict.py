@@ -1,0 +1,128 @@
+"""Review verdict: per sensor green / amber / red, extrapolation and hooks flagged, the redo proposal."""
+import copy
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from calibration.verdict import (AMBER_RMS_DEG, GREEN_RMS_DEG, PAPER_TITLES, hook_deg, review_verdict)
+from devices.glove_5dt import SENSORS_5DT14
+
+INTERNAL = re.compile(r"\b\w+_(fe|abad|near|far)\b|\b(mcp|pip|dip) (f-e|ab-ad)\b")
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    from calibration.pipeline import process_session
+    from devices.simulator import VirtualSubject, simulate_session
+
+    folder = tmp_path_factory.mktemp("verdict") / "S"
+    simulate_session(folder, seed=2, subject=VirtualSubject(2, nominal=True), duration_scale=0.5,
+                     occlusion=0.02, validation_repeats=1)
+    return process_session(folder)
+
+
+def _with(result, sensor, **changes):
+    """A copy of the result with one sensor's calibration entry / plots changed."""
+    cal = copy.deepcopy(result.calibration)
+    plots = {k: dict(v) for k, v in result.sensor_plots.items()}
+    for key, value in changes.items():
+        if key in ("valid_raw", "curve_angle"):
+            plots[sensor][key] = value
+        elif key == "validation":
+            if value is None:
+                cal["sensors"][sensor].pop("validation", None)
+            else:
+                cal["sensors"][sensor]["validation"] = value
+        elif key == "raw_range":
+            cal["sensors"][sensor]["raw_range"] = value
+        elif key == "skip":
+            cal["sensors"].pop(sensor)
+            cal["skipped_sensors"] = {sensor: value}
+    return replace(result, calibration=cal, sensor_plots=plots)
+
+
+def test_every_sensor_gets_a_verdict_in_plain_words(result):
+    v = review_verdict(result)
+    assert [s.sensor for s in v.sensors] == list(SENSORS_5DT14)
+    for s in v.sensors:
+        val = result.calibration["sensors"][s.sensor]["validation"]
+        assert s.rms_deg == pytest.approx(val["rms_deg"]) and s.mean_deg == pytest.approx(val["mean_deg"])
+        assert s.colour in ("green", "amber", "red")
+        assert s.calibrated_range == tuple(result.calibration["sensors"][s.sensor]["raw_range"])
+        for text in (s.name, s.angle_name) + s.reasons:
+            assert not INTERNAL.search(text), text
+    assert v.counts()["green"] >= 10                     # the simulated glove calibrates to ~1-3 deg
+    assert v.colour == max((s.colour for s in v.sensors), key=("green", "amber", "red").index)
+    assert v.sensor("index_near").name == "Index knuckle sensor"
+    if v.redo is not None:
+        assert v.redo.kind != "static"
+
+
+def test_tables_carry_the_papers_titles_and_plain_labels(result):
+    tables = {t.key: t for t in review_verdict(result).tables}
+    assert tables["table2"].title == PAPER_TITLES["table2"] and tables["table2"].tab == "Table 2: segment lengths"
+    assert tables["table4"].title.startswith("Table 4. Accuracy of the instrumented glove")
+    assert tables["table4"].title.endswith("calibrated with the reference method")
+    assert tables["table3"].title.startswith("Table 3. Mean and standard deviation")
+    labels = [r[0] for t in tables.values() if t.key != "gaps" for r in t.rows]
+    assert "Index knuckle (MCP) flexion" in labels and "Index proximal phalanx" in labels
+    assert not any(INTERNAL.search(lab) for lab in labels), labels
+    assert tables["gaps"].tab == "Data quality" and tables["gaps"].rows[0][1] == "Static pose"
+
+
+@pytest.mark.parametrize("rms,colour", [(GREEN_RMS_DEG - 0.1, "green"), (GREEN_RMS_DEG + 0.1, "amber"),
+                                        (AMBER_RMS_DEG + 0.1, "red")])
+def test_thresholds(result, rms, colour):
+    r = _with(result, "middle_far", validation={"mean_deg": 0.0, "sd_deg": rms, "rms_deg": rms, "n": 500},
+              valid_raw=np.array([]), curve_angle=np.linspace(0, 90, 50))
+    assert review_verdict(r).sensor("middle_far").colour == colour
+
+
+def test_a_bias_is_amber(result):
+    r = _with(result, "ring_near", validation={"mean_deg": 3.2, "sd_deg": 1.0, "rms_deg": 3.4, "n": 500},
+              valid_raw=np.array([]), curve_angle=np.linspace(0, 90, 50))
+    s = review_verdict(r).sensor("ring_near")
+    assert s.colour == "amber" and s.reasons == ("reads 3.2° low on average",)
+
+
+def test_the_worst_sensor_decides_the_redo_and_it_is_not_the_static_pose(result):
+    r = _with(result, "middle_far", validation={"mean_deg": -1.0, "sd_deg": 11.0, "rms_deg": 11.0, "n": 500})
+    v = review_verdict(r)
+    assert v.colour == "red" and v.sensor("middle_far").colour == "red"
+    assert v.redo.sensor == "middle_far" and v.redo.kind == "pip_dip_fe" and v.redo.trial == "pip_dip_fe"
+    assert v.redo.movement == "Middle and end finger joints (PIP, DIP)"
+    assert "Suggested: redo \"Middle and end finger joints (PIP, DIP)\"" in v.summary
+    r = _with(result, "thumb_index", validation={"mean_deg": 0.0, "sd_deg": 12.0, "rms_deg": 12.0, "n": 500})
+    assert review_verdict(r).redo.kind == "thumb_circumduction"
+
+
+def test_extrapolation_is_flagged_with_its_size(result):
+    # the issue's case: the fit covers up to 1140 counts, validation went to 1240
+    valid = np.concatenate([np.linspace(700, 1140, 900), np.linspace(1140, 1240, 100), [np.nan]])
+    r = _with(result, "index_far", raw_range=[700.0, 1140.0], valid_raw=valid,
+              validation={"mean_deg": 0.0, "sd_deg": 2.0, "rms_deg": 2.0, "n": 1000})
+    s = review_verdict(r).sensor("index_far")
+    assert s.extrapolated and s.colour == "amber"
+    assert s.extrapolated_by_counts == pytest.approx(100.0) and s.validation_range == (700.0, 1240.0)
+    assert "used beyond its calibrated range" in s.reasons[0] and "100 counts past it" in s.reasons[0]
+
+
+def test_a_hook_in_the_fit_is_flagged(result):
+    curve = np.concatenate([np.linspace(0, 60, 150), np.linspace(60, 52, 50)])   # turns back by 8 deg
+    assert hook_deg(curve) == pytest.approx(8.0) and hook_deg(np.linspace(50, 0, 30)) == 0.0
+    r = _with(result, "little_far", curve_angle=curve, valid_raw=np.array([]),
+              validation={"mean_deg": 0.0, "sd_deg": 2.0, "rms_deg": 2.0, "n": 1000})
+    s = review_verdict(r).sensor("little_far")
+    assert not s.monotonic and s.colour == "amber" and "turns back by 8.0°" in s.reasons[0]
+
+
+def test_unvalidated_and_skipped_sensors(result):
+    r = _with(result, "ring_far", validation=None)
+    assert review_verdict(r).sensor("ring_far").colour == "amber"
+    assert "no validation take" in review_verdict(r).sensor("ring_far").reasons[0]
+    r = _with(result, "ring_little", skip="no sample where its angle moved")
+    s = review_verdict(r).sensor("ring_little")
+    assert s.colour == "red" and s.reasons == ("not calibrated: no sample where its angle moved",)
+    assert review_verdict(r).redo.sensor == "ring_little" and review_verdict(r).redo.kind == "abad"
