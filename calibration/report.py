@@ -14,6 +14,7 @@ table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;pad
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.card{border:1px solid #ddd;padding:6px;border-radius:4px}
 .note{color:#555;font-size:13px}.warn{color:#a40}
+.green{background:#dff3df}.amber{background:#fdf0d0}.red{background:#f8d7d7}
 """
 
 
@@ -61,9 +62,11 @@ def render_report(result) -> str:
              f"</title><style>{_CSS}</style></head><body>",
              f"<h1>Glove calibration: subject {html.escape(str(subj.get('id', '')))} ({html.escape(str(subj.get('side', '')))} hand, "
              f"{_fmt(subj.get('hand_length_mm'))} × {_fmt(subj.get('palm_width_mm'))} mm)</h1>",
-             f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program_version', '')))} "
+             f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}.</p>"]
+    parts.append(_devices_html(device_facts(result)))
+    parts.append(_verdict_html(result))
     lag = cal.get("lag", {})
     detail = [str(lag.get("method", ""))]
     if lag.get("stderr_s") is not None:
@@ -83,10 +86,103 @@ def render_report(result) -> str:
     if result.skipped:
         parts.append("<p class='warn'>Skipped:</p><ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in result.skipped) + "</ul>")
     parts.append("<h2>Accuracy tables</h2>")
-    for name, table in result.tables.items():
-        if name != "gaps":
-            parts.append(_table_html(table))
+    parts.append(_paper_tables_html(result))
     parts.append("<h2>Sensors: fit and validation error (cf. the paper's Figs. 7–9)</h2>")
     parts.append(_sensor_cards(result.sensor_plots))
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+# ------------------------------------------------------------------ devices and the per-sensor verdict
+def device_facts(result) -> dict:
+    """What the session was recorded with: glove model and serial, tracker and its rate, the software
+    version, and whether each device was simulated ({"glove", "glove_serial", "tracker", "tracker_rate_hz",
+    "software", "glove_simulated", "tracker_simulated"}; simulated: True / False / None = not known)."""
+    cal = result.calibration
+    glove = cal.get("glove", {})
+    facts = {"glove": glove.get("model") or "unknown", "glove_serial": glove.get("serial"),
+             "tracker": None, "tracker_rate_hz": None,
+             "software": f"handcal {cal.get('program', {}).get('version', '?')}",
+             "glove_simulated": None, "tracker_simulated": None}
+    try:
+        from devices.session_io import load_session
+
+        session = load_session(result.session_path)
+    except Exception:                      # the session folder moved: what the calibration file says
+        session = None
+    if session is not None:
+        facts["tracker"] = session.tracker.model
+        facts["tracker_rate_hz"] = session.tracker.rate_hz
+        extra = session.extra if isinstance(session.extra, dict) else dict(session.extra)
+        wiz = extra.get("wizard") or {}
+        if wiz:
+            facts["glove_simulated"] = wiz.get("glove_source") == "simulated"
+            facts["tracker_simulated"] = wiz.get("tracker_source") == "simulated"
+        elif extra.get("simulated"):
+            facts["glove_simulated"] = facts["tracker_simulated"] = True
+    model = str(facts["glove"])
+    serial = str(facts["glove_serial"] or "")
+    if "simulated" in model.lower() or serial.upper().startswith("SIMULATED"):
+        facts["glove_simulated"] = True
+    if facts["tracker"] and "simulated" in str(facts["tracker"]).lower():
+        facts["tracker_simulated"] = True
+    return facts
+
+
+def _yes_no(v) -> str:
+    return "not recorded" if v is None else ("SIMULATED" if v else "real device")
+
+
+def _devices_html(f: dict) -> str:
+    rate = f" at {f['tracker_rate_hz']:g} Hz" if f.get("tracker_rate_hz") else ""
+    rows = [("Glove", f"{f['glove']}" + (f", serial {f['glove_serial']}" if f.get("glove_serial") else ", no serial")),
+            ("Glove source", _yes_no(f["glove_simulated"])),
+            ("Tracker", f"{f['tracker'] or 'not recorded'}{rate}"),
+            ("Tracker source", _yes_no(f["tracker_simulated"])),
+            ("Software", f["software"])]
+    sim = f["glove_simulated"] or f["tracker_simulated"]
+    banner = ("<p class='warn'><b>SIMULATED DEVICES: this calibration was made on the simulator and does not "
+              "describe a real glove.</b></p>" if sim else "")
+    body = "".join(f"<tr><td>{html.escape(k)}</td><td style='text-align:left'>{html.escape(str(v))}</td></tr>"
+                   for k, v in rows)
+    return f"<h2>Devices</h2>{banner}<table>{body}</table>"
+
+
+_VERDICT_WORD = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
+
+
+def _verdict_html(result) -> str:
+    from calibration.verdict import GREEN_RMS_DEG, review_verdict
+
+    try:
+        v = review_verdict(result)
+    except Exception as exc:               # the report must still be written
+        return f"<h2>Verdict per sensor</h2><p class='warn'>Verdict not available: {html.escape(str(exc))}</p>"
+    head = ("<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°)</th><th>mean (°)</th>"
+            "<th>calibrated range (counts)</th><th>validation range (counts)</th><th>notes</th></tr>")
+    rows = []
+    for s in v.sensors:
+        lo, hi = s.calibrated_range
+        crange = "–" if not np.isfinite(lo) else f"{lo:.0f}–{hi:.0f}"
+        vrange = "–" if s.validation_range is None else f"{s.validation_range[0]:.0f}–{s.validation_range[1]:.0f}"
+        rows.append(f"<tr class='{s.colour}'><td>{html.escape(s.name)}</td><td>{html.escape(s.angle_name)}</td>"
+                    f"<td>{_VERDICT_WORD[s.colour]}</td><td>{_fmt(s.rms_deg)}</td><td>{_fmt(s.mean_deg)}</td>"
+                    f"<td>{crange}</td><td>{vrange}</td><td style='text-align:left'>"
+                    f"{html.escape('; '.join(s.reasons))}</td></tr>")
+    redo = (f"<p>Suggested redo: <b>{html.escape(v.redo.movement)}</b> (take {html.escape(v.redo.trial)}): "
+            f"{html.escape(v.redo.reason)}.</p>" if v.redo else "")
+    return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{html.escape(v.summary)}</p>{redo}"
+            f"<table>{head}{''.join(rows)}</table><p class='note'>PASS: validation RMS within the paper's "
+            f"±{GREEN_RMS_DEG:g}° and no warning; CHECK: usable, look at the note; FAIL: redo. The calibrated "
+            "range is the span of raw counts the curve was fitted on; beyond it the curve is extrapolated.</p>")
+
+
+def _paper_tables_html(result) -> str:
+    """The accuracy tables with the paper's captions and plain row labels (calibration.verdict.review_tables)."""
+    from calibration.verdict import review_tables
+
+    out = []
+    for t in review_tables(result):
+        if t.key != "gaps":
+            out.append(_table_html({"title": t.title, "columns": t.columns, "rows": t.rows}))
+    return "".join(out)

@@ -299,7 +299,6 @@ def review_verdict(result) -> ReviewVerdict:
         summary = f"All {len(verdicts)} sensors within the paper's ±{GREEN_RMS_DEG:g}°: the calibration can be used."
     else:
         summary = (f"{counts['green']} of {len(verdicts)} sensors good, {counts['amber']} to look at, "
-                   f"{counts['red']} failed." + (f" Suggested: redo \"{redo.movement}\" ({redo.reason})."
-                                                 if redo else ""))
+                   f"{counts['red']} failed.")
     return ReviewVerdict(tuple(verdicts), colour, redo, review_tables(result), summary,
                          tuple(getattr(result, "skipped", ()) or ()))

@@ -1,0 +1,58 @@
+"""report.html names the devices (simulated or real), the software version, and passes or fails each sensor."""
+import json
+import re
+from dataclasses import replace
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    from calibration.pipeline import process_session
+    from devices.simulator import simulate_session
+
+    folder = tmp_path_factory.mktemp("report") / "S"
+    simulate_session(folder, seed=3, duration_scale=0.4, occlusion=0.0, validation_repeats=1)
+    return process_session(folder)
+
+
+def test_report_names_devices_software_and_a_verdict_per_sensor(result):
+    from calibration.calibration_file import program_version
+    from calibration.report import render_report
+    from calibration.verdict import review_verdict
+
+    text = render_report(result)
+    assert "SIMULATED DEVICES" in text and "serial SIMULATED-3" in text
+    assert "5DT Data Glove 14 Ultra" in text and "simulated optical tracker at 60 Hz" in text
+    assert f"handcal {program_version()}" in text and f"by handcal {program_version()} from" in text
+    v = review_verdict(result)
+    for s in v.sensors:
+        lo, hi = s.calibrated_range
+        row = re.search(rf"<tr class='(\w+)'><td>{re.escape(s.name)}</td>.*?</tr>", text)
+        assert row and row.group(1) == s.colour
+        assert {"green": "PASS", "amber": "CHECK", "red": "FAIL"}[s.colour] in row.group(0)
+        assert f"{lo:.0f}–{hi:.0f}" in row.group(0)
+    assert "Table 4. Accuracy of the instrumented glove" in text and "Index knuckle (MCP) flexion" in text
+
+
+def test_real_devices_are_said_to_be_real(result, tmp_path):
+    import shutil
+
+    from calibration.report import device_facts
+    from devices.session_io import load_session, save_session
+
+    folder = tmp_path / "real"
+    shutil.copytree(result.session_path, folder)
+    s = load_session(folder)
+    extra = dict(s.extra)
+    extra.pop("simulated", None)
+    extra["wizard"] = {"marker_set": "reference", "glove_source": "5dt", "tracker_source": "files",
+                       "simulated": False}
+    save_session(folder, replace(s, extra=extra, path=folder,
+                                 glove=replace(s.glove, serial="5DT-00417"),
+                                 tracker=replace(s.tracker, model="Qualisys Oqus (marker files imported)")))
+    cal = json.loads(json.dumps(result.calibration))
+    cal["glove"]["serial"] = "5DT-00417"
+    f = device_facts(replace(result, session_path=folder, calibration=cal))
+    assert f["glove_simulated"] is False and f["tracker_simulated"] is False
+    assert f["glove_serial"] == "5DT-00417" and f["tracker"].startswith("Qualisys")
