@@ -43,6 +43,7 @@ FINGER_CHAIN = {f: (f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in _DIGIT.items()}
 THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
 IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
 _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
+LIVE_ITERATIONS = 6              # Gauss-Newton steps per frame (12 offline): the same angles vs the truth to 0.01 deg
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 
@@ -325,6 +326,7 @@ class LiveAngleEstimator:
         self._idx = None
         self._branch = {f: False for f in FINGERS}      # reduced set: last decided branch (True = upper)
         self._carry = {}                                 # full set: per digit, last complete frame's angles
+        self._cache = {}                                 # the geometry's stacked finger arrays
 
     @classmethod
     def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
@@ -392,7 +394,7 @@ class LiveAngleEstimator:
         r, t = kabsch(g.frame.template_, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":
-            _reference_block(g, hand, out, self._carry)
+            _reference_block(g, hand, out, self._carry, self._cache)
         else:
             _ik_block(g, hand, out, self._branch)
         return out
@@ -412,66 +414,108 @@ _REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHA
 _IK_LABELS = tuple(IK_DIP.values()) + THUMB_CHAIN
 
 
-def _reference_block(g: LiveGeometry, hand, out, carry: dict) -> None:
+def _cross(a, b):
+    """Row-wise cross product of (N,3) arrays (np.cross costs ~40 us a call in its axis handling)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
+def _swing_onto(a, b, w):
+    """(N,3): w (3,) turned by the smallest rotation taking unit a (3,) onto unit b (N,3) (joint_centres._swing)."""
+    v = _cross(np.broadcast_to(a, b.shape), b)
+    k = 1.0 / np.maximum(1.0 + b @ a, 1e-9)
+    vw = _cross(v, np.broadcast_to(w, b.shape))
+    return w + vw + _cross(v, vw) * k[:, None]
+
+
+def _to_plane(base, m, axis, ref):
+    """m (N,3,3) hand frame -> (N,3,2) coordinates in the flexion plane (axis (N,3), in-plane reference
+    ref (N,3) or (3,)), relative to base ((N,1,3) or (3,)); as cor.PlanarJointFit.to_plane."""
+    ref = np.broadcast_to(ref, axis.shape)
+    e1 = ref - axis * (ref * axis).sum(1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = _cross(axis, e1)
+    d = m - base
+    return np.stack([(d * e1[:, None]).sum(-1), (d * e2[:, None]).sum(-1)], -1)
+
+
+def _finger_arrays(g: LiveGeometry) -> dict:
+    """The geometry's finger quantities stacked for the four fingers (cached per geometry)."""
+    c = g.centres
+    cols = [finger_columns(f) for f in FINGERS]
+    return {"base": np.stack([np.asarray(c.mcp[f], float) for f in FINGERS]),
+            "lateral": np.stack([np.nan_to_num(np.asarray(c.lateral.get(f, np.zeros(3)), float)) for f in FINGERS]),
+            "params": np.stack([c.finger_fits[f].params_ for f in FINGERS]),
+            "zero": np.array([[g.zero.get(col, np.nan) for col in cc] for cc in cols]),
+            "out": np.array([[_COL[col] for col in cc] for cc in cols])}
+
+
+def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> None:
     """Reference angles of k frames (hand (k, 15, 3): PIP/DIP/TIP of each finger, then MCP1, IP1, TIP1) into
     out (k, C) degrees. A frame with all three markers of a digit is solved from them alone; one with a
     marker missing is pulled toward the angles of the digit's last complete frame (carried across blocks in
     `carry`), as the reference method does across gaps, but only up to MAX_GAP_FRAMES after it; NaN
-    otherwise (and with no marker at all)."""
-    from calibration.cor import N_PARAMS, PlanarJointFit, _unit, solve_angles
-    from calibration.joint_centres import _swing, finger_axis, thumb_axis
+    otherwise (and with no marker at all). Same equations as calibration.reference / joint_centres, the
+    four fingers in one batch."""
+    from calibration.cor import N_PARAMS, _unit
+    from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2, _azimuth_terms
     from calibration.reference import thumb_cmc_angles
 
     c = g.centres
     k = hand.shape[0]
-    xs, gs, axes, refs, bases = [], [], [], [], []
-    for i, f in enumerate(FINGERS):
-        m = hand[:, 3 * i:3 * i + 3]
-        base = np.asarray(c.mcp[f], float)
-        axis = finger_axis(base, m[:, 0], m[:, 1], m[:, 2], c.lateral.get(f))
-        ref = np.array([1.0, 0.0, 0.0])
-        xs.append(PlanarJointFit.to_plane(base, m, axis, ref))
-        gs.append(c.finger_fits[f].params_)
-        axes.append(axis)
-        refs.append(ref)
-        bases.append(base)
-    m = hand[:, 12:15]
-    base = np.asarray(c.cmc, float)
+    fa = cache.get(id(g))
+    if fa is None:
+        cache.clear()
+        fa = cache[id(g)] = _finger_arrays(g)
+    # fingers, finger-major (4k frames): the flexion plane's azimuth from the markers at their static lateral
+    # offsets (joint_centres.finger_axis), then the planar chain in it
+    m = hand[:, :12].reshape(k, 4, 3, 3).transpose(1, 0, 2, 3).reshape(4 * k, 3, 3)
+    base = np.repeat(fa["base"], k, axis=0)
+    psi, w = _azimuth_terms(base[:, None, :], m, np.repeat(fa["lateral"], k, axis=0))
+    ang = np.arctan2((w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1))
+    ang[w.sum(1) <= 0] = np.nan
+    axis = np.stack([-np.sin(ang), np.cos(ang), np.zeros_like(ang)], axis=1)
+    xf = _to_plane(base[:, None, :], m, axis, np.array([1.0, 0.0, 0.0]))
+    # thumb: its hinge axis from its own chain, the static one swung with it where the chain is incomplete
+    mt = hand[:, 12:15]
+    tb = np.asarray(c.cmc, float)
     fit = c.thumb_fit
-    axis = thumb_axis(base, m[:, 0], m[:, 1], m[:, 2], fit.axis_, c.thumb_dir_static)
-    d = _unit(m[:, 0] - base)
-    swung = np.einsum("nij,j->ni", _swing(_unit(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d)),
-                      _unit(np.asarray(fit.axis_, float)))
-    axis = np.where(np.isfinite(axis).all(1, keepdims=True), axis, swung)
-    axis[~np.isfinite(d).all(1)] = np.nan
-    xs.append(PlanarJointFit.to_plane(base, m, axis, d))
-    gs.append(fit.params_)
-    x = np.concatenate(xs)
-    gg = np.concatenate([np.broadcast_to(p, (k, N_PARAMS)) for p in gs])
+    d = _unit(mt[:, 0] - tb)
+    # joint_centres.thumb_axis: the chain's own normal pulled toward the static axis swung with the thumb
+    swung = _swing_onto(_unit(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
+                        _unit(np.asarray(fit.axis_, float)))
+    nrm = _cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * _cross(mt[:, 0] - tb, mt[:, 2] - tb)
+    nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
+    taxis = _unit(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
+    taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
+    taxis[~np.isfinite(d).all(1)] = np.nan
+    xt = _to_plane(tb, mt, taxis, np.nan_to_num(d))
+    x = np.concatenate([xf, xt])
+    gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
     phi = _solve_causal(gg, x, k, carry)
-    z = g.zero
-    for i, f in enumerate(FINGERS):
-        ph = phi[i * k:(i + 1) * k]
-        ax = axes[i]
-        cols = finger_columns(f)
-        abad = np.arctan2(-ax[:, 0], ax[:, 1])
-        vals = (abad, ph[:, 0], ph[:, 1], ph[:, 2])
-        ok = np.isfinite(ph).all(1)
-        for col, v in zip(cols, vals):
-            d_ = np.where(ok, v - z.get(col, np.nan), np.nan)
-            if col.endswith("_mcp_abad"):
-                d_ = (d_ + np.pi) % (2 * np.pi) - np.pi
-            out[:, _COL[col]] = np.rad2deg(d_)
+    # finger columns: ab-ad = the plane's azimuth, then MCP, PIP, DIP; relative to the static pose
+    pf = phi[:4 * k]
+    ok = np.isfinite(pf).all(1)
+    vals = np.column_stack([ang, pf]).reshape(4, k, 4) - fa["zero"][:, None, :]
+    vals[..., 0] = (vals[..., 0] + np.pi) % (2 * np.pi) - np.pi
+    vals[~ok.reshape(4, k)] = np.nan
+    for i in range(4):
+        out[:, fa["out"][i]] = np.rad2deg(vals[i])
     ph = phi[4 * k:]
-    ok = np.isfinite(ph).all(1)
-    u0 = z.get("_thumb_u0")
+    okt = np.isfinite(ph).all(1)
+    u0 = g.zero.get("_thumb_u0")
     if u0 is not None and np.isfinite(u0).all():
-        e1, e2 = PlanarJointFit.basis(axis, d)
+        ref = np.nan_to_num(d)
+        e1 = ref - taxis * (ref * taxis).sum(1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 = _cross(taxis, e1)
         u = fit.params_[0] * (np.cos(ph[:, :1]) * e1 + np.sin(ph[:, :1]) * e2)
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
-        out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(ok, a, np.nan))
-        out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(ok, b, np.nan))
-    _thumb_chain_angles(g, hand[:, 12:15], out)
+        out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
+        out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(okt, b, np.nan))
+    _thumb_chain_angles(g, mt, out)
     _relative(out)
 
 
@@ -487,7 +531,7 @@ def _solve_causal(gg, x, k, carry):
     phi = np.full((x.shape[0], 3), np.nan)
     fi = np.flatnonzero(full)
     if fi.size:
-        phi[fi] = solve_angles(gg[fi], x[fi])
+        phi[fi] = solve_angles(gg[fi], x[fi], iters=LIVE_ITERATIONS)
     prior = np.full_like(phi, np.nan)
     dist = np.full(x.shape[0], np.inf)
     for d in range(x.shape[0] // k):
