@@ -1,24 +1,29 @@
 """Joint angles for the live plots, from the geometry the session has so far (degrees, spec columns).
 
-With the full marker set the live angles are the reference method's (`calibration.reference`) applied frame
-by frame: the hand frame and the zero pose of the static take, the finger planes and centres of rotation of
-whichever calibration takes are already recorded (anthropometric lengths and default marker depths for the
-rest). With the reduced marker set (`app.protocol.IK_MARKERS`) they are the model-based IK of the DIP
-markers (closed form) and of MCP1/IP1/TIP1, with the model zeroed on the static take; DIP = c x PIP with the
-personalised model's coupling c when it has one (the paper's values otherwise).
+Full marker set: the reference method (`calibration.reference`, `joint_centres`) applied frame by frame, on
+the hand frame and zero pose of the static take and the finger planes and centres of rotation of whichever
+calibration takes are already recorded (until `mcp_fe` is in, each MCP centre lies under its static MCP
+marker; anthropometric lengths and default marker depths until `pip_dip_fe` is). The PIP/DIP zero is
+averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are the bends of its
+marker chain relative to the static pose (closer to the truth live than the planar chain, see
+docs/wizard.md). Reduced set (`app.protocol.IK_MARKERS`): the model-based IK of the DIP markers (closed
+form), with the model zeroed on the static take; DIP from PIP by the personalised model's coupling when
+it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
 
-    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None)   # slow (0.1-1.5 s): a worker
+    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None)   # slow (0.1-2 s): a worker
     est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
     est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen
     est.update_geometry(session_or_folder)          # after each take: recompute, then swap in one step
     est.set_geometry(geometry)                      # swap a geometry computed elsewhere (thread-safe)
+    est.description                                 # plain words: what the angles rest on
     live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None) -> AngleTable  (`--method live`)
 
-Every frame is computed from its own markers only (plus, for the reduced set, the elbow branch of the last
-frame that decided it), so feeding a take in blocks of any size gives the same angles as the live plot.
-Before any static take exists the hand frame comes from the first frame that shows the dorsum, the
-finger angles are absolute (default marker depths, anthropometric lengths) and the thumb CMC angles,
-defined relative to the static pose, are NaN. Left hands are mirrored into right hands first.
+A frame with all of a digit's markers is solved from them alone; one with a marker missing is pulled toward
+the digit's last complete frame (at most MAX_GAP_FRAMES back), the reduced set's elbow branch is the last
+decided one: all causal and carried across blocks, so a take fed in blocks of any size gives the same
+angles (to the solver's tolerance) as the live plot. Before any static take the hand frame comes from the
+first frame that shows the dorsum, finger angles are absolute (default marker depths, anthropometric
+lengths) and the thumb's, defined relative to the static pose, are NaN. Left hands are mirrored first.
 """
 from __future__ import annotations
 
@@ -65,11 +70,16 @@ def marker_set_of(session) -> str:
     if statics:
         from devices.session_io import load_trial_markers
 
-        m = load_trial_markers(session, statics[0])
-        if all(m.has(lab) and np.isfinite(m.get(lab)).all(1).any() for lab in _FULL_ONLY):
-            return "reference"
-        return "ik"
+        return "reference" if _has_full_set(load_trial_markers(session, statics[0])) else "ik"
     return "reference"
+
+
+_STATIC_CACHE: dict = {}
+_STATIC_LOCK = threading.Lock()
+
+
+def _has_full_set(markers: MarkerData) -> bool:
+    return all(markers.has(lab) and np.isfinite(markers.get(lab)).all(1).any() for lab in _FULL_ONLY)
 
 
 @dataclass(frozen=True)
@@ -134,7 +144,23 @@ class LiveGeometry:
     @classmethod
     def from_static(cls, static: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
                     marker_set: str = "reference") -> "LiveGeometry":
-        """From a static take alone (MarkerData as recorded; mirrored here for a left hand)."""
+        """From a static take alone (MarkerData as recorded; mirrored here for a left hand). The last few
+        are kept (keyed by the take's content), so re-entering a page does not personalise again."""
+        key = (static.source, static.n_frames, float(np.nansum(static.points)), tuple(static.labels),
+               float(hand_length_mm), float(palm_width_mm), side, marker_set)
+        with _STATIC_LOCK:
+            hit = _STATIC_CACHE.get(key)
+        if hit is not None:
+            return hit
+        geometry = cls._from_static(static, hand_length_mm, palm_width_mm, side, marker_set)
+        with _STATIC_LOCK:
+            _STATIC_CACHE[key] = geometry
+            while len(_STATIC_CACHE) > 4:
+                _STATIC_CACHE.pop(next(iter(_STATIC_CACHE)))
+        return geometry
+
+    @classmethod
+    def _from_static(cls, static, hand_length_mm, palm_width_mm, side, marker_set) -> "LiveGeometry":
         from calibration.personalise import personalise
 
         st = static.mirrored() if side == "left" else static
@@ -308,10 +334,15 @@ class LiveAngleEstimator:
     columns = ANGLE_COLUMNS
 
     def __init__(self, hand_length_mm: float, palm_width_mm: float, side: str = "right",
-                 static: MarkerData | None = None, marker_set: str = "reference",
+                 static: MarkerData | None = None, marker_set: str | None = None,
                  geometry: LiveGeometry | None = None):
-        if marker_set not in MARKER_SETS:
+        """marker_set None: 'reference' if the static take (or, without one, the first block of markers)
+        has every finger's PIP and TIP marker, else 'ik'."""
+        if marker_set is not None and marker_set not in MARKER_SETS:
             raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
+        self._auto = marker_set is None and geometry is None and static is None
+        if marker_set is None:
+            marker_set = "reference" if static is None or _has_full_set(static) else "ik"
         self.side = side
         self.hand_length_mm = float(hand_length_mm)
         self.palm_width_mm = float(palm_width_mm)
@@ -327,6 +358,7 @@ class LiveAngleEstimator:
         self._branch = {f: False for f in FINGERS}      # reduced set: last decided branch (True = upper)
         self._carry = {}                                 # full set: per digit, last complete frame's angles
         self._cache = {}                                 # the geometry's stacked finger arrays
+        self._carry_for = None                           # the geometry (its centres) the carry belongs to
 
     @classmethod
     def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
@@ -349,7 +381,6 @@ class LiveAngleEstimator:
         """Use another geometry from the next update on (one attribute swap: safe from another thread)."""
         self._geometry = geometry
         self.marker_set = geometry.marker_set
-        self._carry = {}
 
     def update_geometry(self, source, marker_set: str | None = None) -> LiveGeometry:
         """Recompute the geometry from the session's takes so far (slow: call it in a worker after each
@@ -382,6 +413,11 @@ class LiveAngleEstimator:
         pts = np.asarray(points, float)
         if pts.ndim == 2:
             pts = pts[None]
+        if self._auto:                    # no static and no marker set given: the stream's labels decide
+            self._auto = False
+            up = {str(lab).upper() for lab in labels}
+            if not set(_FULL_ONLY) <= up and self._geometry.marker_set == "reference":
+                self.set_geometry(LiveGeometry.default(self.hand_length_mm, self.palm_width_mm, "ik"))
         g = self._geometry
         need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
         sel = self._take(pts, labels, need)
@@ -391,6 +427,9 @@ class LiveAngleEstimator:
             g = self._first_frame(g, sel[:, :nd])
             if g is None:
                 return out
+        if self._carry_for is not g.centres:               # a new geometry: nothing carried over
+            self._carry, self._carry_for = {}, g.centres
+            self._branch = {f: False for f in FINGERS}
         r, t = kabsch(g.frame.template_, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":

@@ -165,3 +165,18 @@ def test_reduced_marker_set_uses_the_ik_zeroed_on_the_static(sim):
     # one marker per finger: fine while PIP stays extended, rough in a fist (the elbow twins); the former
     # live IK, without a zero: 15.0, 14.0 and 10.2 deg
     assert rms["mcp_fe"] < 6.0 and rms["abad_v1"] < 6.0 and rms["flexion_v1"] < 11.0
+
+
+def test_the_marker_set_follows_the_markers_when_not_given(sim):
+    from app.protocol import IK_MARKERS
+    from devices.session_io import load_trial_markers
+
+    session, _ = sim
+    st = load_trial_markers(session, session.trial("static"))
+    keep = [lab for lab in IK_MARKERS if st.has(lab)]
+    assert LiveAngleEstimator(190, 85, "right", st).marker_set == "reference"
+    assert LiveAngleEstimator(190, 85, "right", st.subset(keep)).marker_set == "ik"
+    est = LiveAngleEstimator(190, 85)                             # no static: the stream decides
+    fl = load_trial_markers(session, session.trial("flexion")).subset(keep)
+    out = est.update(fl.points[:20], fl.labels)
+    assert est.marker_set == "ik" and np.isfinite(out[:, ANGLE_COLUMNS.index("index_mcp_fe")]).all()
