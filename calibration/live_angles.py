@@ -49,6 +49,8 @@ THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
 IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
 _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
 LIVE_ITERATIONS = 6              # Gauss-Newton steps per frame (12 offline): the same angles vs the truth to 0.01 deg
+TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
+EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 
@@ -601,26 +603,36 @@ def _relative(out) -> None:
 
 
 def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
-    """Reduced set: closed-form finger IK of the DIP markers (elbow branch: the one that reaches the marker
-    better by BRANCH_TOL_MM, else the last decided one, carried across blocks) and the thumb IK of
-    MCP1/IP1/TIP1, relative to the static pose; degrees into out."""
+    """Reduced set: closed-form finger IK of the DIP markers, relative to the static pose; degrees into out.
+    The elbow branch (one marker cannot tell PIP p from 2 delta - p near extension) changes only where the
+    twins meet: a frame whose marker comes within TOUCH_TOL_MM of its farthest reach (PIP = delta) turns it
+    to the lower (extended) one; a frame closer than the extended finger's reach by EXT_TOL_MM, or one the
+    lower branch cannot reach, to the upper one; every other frame keeps the last one (carried across
+    blocks), so a finger that opens from a fist does not stay on the flexed twin."""
     from hand_model import finger_ik
+    from hand_model.ik_finger import _links, finger_plane
 
     model = g.model
     zf = g.zero.get("_finger", {})
+    lim = model.limits.finger
     for i, f in enumerate(FINGERS):
         m = hand[:, i]
         up = finger_ik(model, f, m, branch="upper")
         lo = finger_ik(model, f, m, branch="lower")
         ru, rl = (np.nan_to_num(r.residual_mm, nan=np.inf) for r in (up, lo))
-        dec_up, dec_lo = ru + BRANCH_TOL_MM < rl, rl + BRANCH_TOL_MM < ru
-        decided = dec_up | dec_lo
-        # forward fill of the decided branch, starting from the one carried in
+        L1, l2, delta = _links(model.fingers[f])
+        _, X, Y, _ = finger_plane(model, f, m)
+        r = np.hypot(X, Y)
+        r_ext = np.sqrt(L1 * L1 + l2 * l2 + 2 * L1 * l2 * np.cos(lim[2, 0] - delta))
+        with np.errstate(invalid="ignore"):
+            to_up = (ru + BRANCH_TOL_MM < rl) | (r < r_ext - EXT_TOL_MM)
+            to_lo = ((rl + BRANCH_TOL_MM < ru) | (r > L1 + l2 - TOUCH_TOL_MM)) & ~to_up
+        decided = to_up | to_lo
         idx = np.where(decided, np.arange(m.shape[0]), -1)
         last = np.maximum.accumulate(idx)
-        use_up = np.where(last >= 0, dec_up[np.maximum(last, 0)], branch[f])
+        use_up = np.where(last >= 0, to_up[np.maximum(last, 0)], branch[f])
         if decided.any():
-            branch[f] = bool(dec_up[np.flatnonzero(decided)[-1]])
+            branch[f] = bool(to_up[np.flatnonzero(decided)[-1]])
         q = np.where(use_up[:, None], up.q, lo.q) - np.asarray(zf.get(f, np.zeros(4)))
         for col, v in zip(finger_columns(f), q.T):
             out[:, _COL[col]] = np.rad2deg(v)

@@ -180,3 +180,24 @@ def test_the_marker_set_follows_the_markers_when_not_given(sim):
     fl = load_trial_markers(session, session.trial("flexion")).subset(keep)
     out = est.update(fl.points[:20], fl.labels)
     assert est.marker_set == "ik" and np.isfinite(out[:, ANGLE_COLUMNS.index("index_mcp_fe")]).all()
+
+
+def test_reduced_set_takes_the_dip_coupling_from_the_model(sim):
+    from dataclasses import replace as dc_replace
+
+    from app.protocol import IK_MARKERS
+    from devices.session_io import load_trial_markers
+
+    session, _ = sim
+    st = load_trial_markers(session, session.trial("static"))
+    keep = [lab for lab in IK_MARKERS + ("MCP1",) if st.has(lab)]
+    geo = LiveGeometry.from_static(st.subset(keep), 190, 85, "right", "ik")
+    paper = geo.model.fingers["middle"].coupling
+    personal = dc_replace(geo, model=geo.model.with_finger("middle", coupling=0.8))
+    fl = load_trial_markers(session, session.trial("flexion")).subset(keep)
+    pip, dip = ANGLE_COLUMNS.index("middle_pip_fe"), ANGLE_COLUMNS.index("middle_dip_fe")
+    for g, c in ((geo, paper), (personal, 0.8)):
+        out = _feed(LiveAngleEstimator(190, 85, geometry=g), fl, 4)
+        bent = out[:, pip] > 20
+        assert bent.sum() > 50
+        assert np.allclose(out[bent, dip], c * out[bent, pip], atol=1e-6)
