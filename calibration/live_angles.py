@@ -89,10 +89,11 @@ class LiveGeometry:
     """What the live angles rest on (hand frame mm, rad).
 
     marker_set 'reference' | 'ik'; frame: the static take's DorsumFrame (None until a hand frame is known);
-    centres: calibration.joint_centres.CentreSet (reference); zero {column: rad} (reference: the absolute
-    angles of the static pose, `reference.static_reference`; ik: the model's IK angles over the static take,
-    '_finger' {f: (4,)} and '_thumb' (5,)); model: hand_model.HandModel (ik; right-handed); trials: the takes
-    it was built from; description: plain words for the operator."""
+    centres: calibration.joint_centres.CentreSet; zero {column: rad}: the static pose's absolute reference
+    angles (`reference.static_reference`; the fingers' zero in the reduced set is the model's q = 0, zeroed
+    on the static take), plus '_thumb_bends0' (2,) rad and '_thumb_dir0' (3,) for the thumb; model:
+    hand_model.HandModel (reduced set; right-handed); trials: the takes it was built from; description:
+    plain words for the operator."""
 
     marker_set: str
     frame: DorsumFrame | None
@@ -111,8 +112,10 @@ class LiveGeometry:
                      zero: str = "averaged") -> "LiveGeometry":
         """From the takes recorded so far in a session (a Session or its folder): its first static take and
         every non-validation calibration take (centres of rotation, finger planes, PIP/DIP zero). Without a
-        static take: the default geometry (hand frame from the first frame seen). Slow (personalise):
-        0.1 s with the static take alone, about 1-1.5 s with every take; call it from a worker."""
+        static take: the default geometry (hand frame from the first frame seen). zero 'averaged': the
+        reference method's PIP/DIP zero (static and the recorded mcp_fe/abad takes), 'static': the static
+        take's alone. personalised: a PersonalisedModel of the same takes, if already made. Slow
+        (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker."""
         from calibration.angles import EXTENDED_KINDS
         from calibration.personalise import personalise
         from devices.session_io import load_trial_markers
@@ -661,7 +664,7 @@ def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: 
     session = _as_session(session)
     tr = session.trial(trial) if isinstance(trial, str) else trial
     if geometry is None:
-        geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set)
+        geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set or marker_set_of(session))
     sub = session.subject
     est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, sub.side, geometry=geometry)
     m = load_trial_markers(session, tr)
@@ -696,12 +699,17 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
     tables, warnings = {}, []
     for i, name in enumerate(names):
         say(i / max(len(names), 1), f"live angles: {name}")
-        tab = live_trial_angles(session, name, block=block)
+        tr = session.trial(name)
+        geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set_of(session))
+        tab = live_trial_angles(session, tr, block=block, geometry=geometry)
         tables[f"{name}.csv"] = tab
         empty = [c for j, c in enumerate(tab.columns) if not np.isfinite(tab.values[:, j]).any()]
-        if empty:
-            why = ("no static pose before this take" if set(empty) <= {"thumb_cmc_fe", "thumb_cmc_abad"}
-                   else "their markers were not seen")
-            warnings.append(f"{name}: no live angle for {', '.join(empty)} ({why})")
+        thumb = [c for c in empty if c.startswith("thumb_") and not geometry.has_static]
+        rest = [c for c in empty if c not in thumb]
+        if thumb:
+            warnings.append(f"{name}: no live angle for {', '.join(thumb)} (no static pose before this take: "
+                            "the thumb's angles are measured from it)")
+        if rest:
+            warnings.append(f"{name}: no live angle for {', '.join(rest)} (their markers were not seen)")
     say(1.0, "done")
     return _publish_folder(out_dir, tables), warnings

@@ -201,3 +201,24 @@ def test_reduced_set_takes_the_dip_coupling_from_the_model(sim):
         bent = out[:, pip] > 20
         assert bent.sum() > 50
         assert np.allclose(out[bent, dip], c * out[bent, pip], atol=1e-6)
+
+
+def test_cli_angles_method_live_gives_what_the_plot_showed(sim, tmp_path, capsys):
+    from calibration.angle_table import AngleTable
+    from calibration.cli import main
+    from devices.session_io import load_trial_markers
+
+    session, _ = sim
+    out = tmp_path / "live"
+    assert main(["angles", str(session.path), "--method", "live", "-o", str(out),
+                 "--trial", "static", "--trial", "pip_dip_fe"]) == 0
+    err = capsys.readouterr().err
+    assert "handcal: warning: static: no live angle for thumb_cmc_fe" in err and "no static pose before" in err
+    got = AngleTable.read_csv(out / "pip_dip_fe.csv")
+    # the wizard while recording pip_dip_fe had static and mcp_fe; its plot fed the estimator in blocks
+    geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
+    m = load_trial_markers(session, session.trial("pip_dip_fe"))
+    shown = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 4)
+    assert got.values.shape == shown.shape
+    assert np.allclose(got.values, shown, atol=1e-3, equal_nan=True)      # the CSV keeps 4 decimals
+    assert sorted(p.name for p in out.iterdir()) == ["pip_dip_fe.csv", "static.csv"]
