@@ -46,7 +46,7 @@ def main():
                 t0 = time.perf_counter()
                 geo = LiveGeometry.from_session(replace(s, trials=trials), marker_set)
                 build = time.perf_counter() - t0
-                for k in (2, 4, 8):
+                for k in (1, 2, 4, 8):
                     best_mean, best_p99, best_cpu = np.inf, np.inf, np.inf
                     for _ in range(args.repeats):
                         est = LiveAngleEstimator(190.0, 85.0, "right", geometry=geo)

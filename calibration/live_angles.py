@@ -48,7 +48,8 @@ FINGER_CHAIN = {f: (f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in _DIGIT.items()}
 THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
 IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
 _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
-LIVE_ITERATIONS = 6              # Gauss-Newton steps per frame (12 offline): the same angles vs the truth to 0.01 deg
+LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a straight finger converges slowly: 6 left
+#                                the little DIP of a flat hand 0.8 deg off its converged value, 4 left 1.8 deg)
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
@@ -596,7 +597,7 @@ def _solve_causal(gg, x, k, carry):
     pi = np.flatnonzero(use)
     if pi.size:
         pw = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist[pi])
-        phi[pi] = solve_angles(gg[pi], x[pi], prior=prior[pi], prior_w=pw)
+        phi[pi] = solve_angles(gg[pi], x[pi], prior=prior[pi], prior_w=pw, iters=LIVE_ITERATIONS)
     return phi
 
 
