@@ -13,9 +13,10 @@ Rules (counts of the 12-bit A/D, 0-4095; see docs/wizard.md, "Glove check"):
   `limits` says it), i.e. the fibre reads nothing or is clipped;
 - noisy: the sample-to-sample noise (robust SD of the second differences, which a smooth movement
   hardly moves) above NOISE_MAX_COUNTS;
-- dead: once the hand has moved (MOVED_SHARE of the sensors moved at least MIN_RANGE_COUNTS) a sensor whose
-  reading never changed by more than DEAD_RANGE_COUNTS (one or two quantisation steps), or no sample;
-- stuck: once the hand has moved, a sensor that changed by more than that but less than MIN_RANGE_COUNTS;
+- dead: once the hand has moved (MOVED_SHARE of the sensors moved their minimum) a sensor whose reading
+  never changed by more than DEAD_RANGE_COUNTS (one or two quantisation steps), or no sample;
+- stuck: once the hand has moved, a sensor that changed by more than that but less than its minimum
+  (MIN_RANGE_COUNTS for a bend sensor, MIN_RANGE_SPREAD_COUNTS for a spread sensor);
 - waiting: the hand has not moved enough yet to tell.
 The check is ok when every sensor is ok and the glove's side (from the 5DT USB product ID, or the
 simulated glove's `side`) is the subject's or unknown; `side_ok` is None when the glove cannot tell.
@@ -29,7 +30,9 @@ import numpy as np
 from calibration.vocabulary import join_names, sensor_name
 from devices.glove_5dt import COUNTS_MAX, SENSORS_5DT14
 
-MIN_RANGE_COUNTS = 80.0      # a fist and an open hand move every sensor of a worn 5DT glove by far more
+MIN_RANGE_COUNTS = 80.0      # a fist and an open hand move every bend sensor of a worn 5DT glove by far more
+MIN_RANGE_SPREAD_COUNTS = 40.0   # the spread (abduction) sensors move less: fingers spread wide and together
+SPREAD_SENSORS = ("thumb_index", "index_middle", "middle_ring", "ring_little")
 DEAD_RANGE_COUNTS = 12.0     # one or two quantisation steps (usable resolution below 10 bits): no response
 NOISE_MAX_COUNTS = 25.0      # robust SD of the sample-to-sample noise (the glove's own is a few counts)
 SATURATED_SHARE = 0.05       # of the samples at a limit
@@ -100,6 +103,8 @@ class GloveCheck:
         self.subject_side = subject_side
         self.glove_side = glove_side
         n = len(self.sensors)
+        self._need = np.array([MIN_RANGE_SPREAD_COUNTS if s in SPREAD_SENSORS else MIN_RANGE_COUNTS
+                               for s in self.sensors])
         lim = np.array([limits.get(s, (0.0, float(COUNTS_MAX))) for s in self.sensors], float) \
             if isinstance(limits, dict) else np.tile(np.asarray(limits, float), (n, 1))
         self._lo, self._hi = lim[:, 0], lim[:, 1]
@@ -150,7 +155,7 @@ class GloveCheck:
             noise = 1.4826 * np.nanmedian(np.abs(d2 - med), axis=0) / np.sqrt(6.0)
         else:
             noise = np.zeros(n)
-        moved = rng >= MIN_RANGE_COUNTS
+        moved = rng >= self._need
         hand_moved = self._n >= MIN_SAMPLES and moved.mean() >= MOVED_SHARE
         out = []
         for i, s in enumerate(self.sensors):
@@ -178,7 +183,7 @@ class GloveCheck:
                                       "hand moved. The sensor may be broken or not in its pocket.")
             elif not moved[i]:
                 state, msg = "stuck", (f"{name}: hardly moved ({rng[i]:.0f} counts; at least "
-                                       f"{MIN_RANGE_COUNTS:.0f} expected). Make a full fist and open the hand "
+                                       f"{self._need[i]:.0f} expected). Make a full fist and open the hand "
                                        "wide with the fingers spread; if it stays, re-seat that finger of the glove.")
             else:
                 state, msg = "ok", f"{name}: moved {rng[i]:.0f} counts."
