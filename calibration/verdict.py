@@ -12,7 +12,8 @@ Per sensor (degrees; validation differences are reference - glove over the valid
 - amber: RMS <= AMBER_RMS_DEG, or green figures with a warning: |mean| > MAX_BIAS_DEG (a constant offset),
   the curve used beyond its calibrated raw range (more than EXTRAPOLATED_SHARE of the validation samples
   beyond it by more than EXTRAPOLATED_RANGE of the range's width), a non-monotonic fit (the curve turns back
-  by more than HOOK_DEG within the range used), or no validation take (accuracy unknown);
+  by more than HOOK_DEG over the raw range the calibration and the validation used), or no validation take
+  (accuracy unknown);
 - red: RMS > AMBER_RMS_DEG, or the sensor could not be calibrated.
 Why these numbers: see docs/wizard.md, "Review verdict".
 """
@@ -156,6 +157,20 @@ def extrapolation(valid_raw, raw_range) -> tuple[float, float, tuple | None]:
     return float((beyond > 0).mean()), float(beyond.max()), (float(v.min()), float(v.max()))
 
 
+def _own_curve(entry, raw_range, n: int = 400):
+    """The fitted angle (deg) along the sensor's own counts over raw_range (the range the calibration and the
+    validation used), or None if the model cannot be rebuilt. A cross-talk model's neighbours add a linear
+    term that does not change the curve's shape: its own-sensor part (Eq. 10) is evaluated."""
+    from calibration.glove_models import CrossTalk, model_from_dict
+
+    try:
+        model = model_from_dict({**entry["model"], "raw_range": entry["raw_range"]})
+        raw = np.linspace(raw_range[0], raw_range[1], n)
+        return (model.base_ if isinstance(model, CrossTalk) else model).predict(raw)[0]
+    except Exception:                       # an unknown model: the report's curve instead
+        return None
+
+
 def _judge(rms, mean, n, share, by, width, hook, validated):
     reasons = []
     colour = "green"
@@ -181,7 +196,7 @@ def _judge(rms, mean, n, share, by, width, hook, validated):
                        "its readings): within tolerance")
     if hook > HOOK_DEG:
         colour = bump("amber")
-        reasons.append(f"the fitted curve turns back by {hook:.1f}° within its range (not monotonic)")
+        reasons.append(f"the fitted curve turns back by {hook:.1f}° within the range used (not monotonic)")
     return colour, tuple(reasons)
 
 
@@ -205,7 +220,9 @@ def _sensor_verdicts(result) -> list:
         lo, hi = (float(x) for x in entry["raw_range"])
         p = plots.get(s, {})
         share, by, vrange = extrapolation(p.get("valid_raw", ()), (lo, hi))
-        hook = hook_deg(p.get("curve_angle", ()))
+        used = (lo, hi) if vrange is None else (min(lo, vrange[0]), max(hi, vrange[1]))
+        curve = _own_curve(entry, used)
+        hook = hook_deg(p.get("curve_angle", ()) if curve is None else curve)
         colour, reasons = _judge(rms, mean, n, share, by, hi - lo, hook, bool(val) and np.isfinite(rms))
         out.append(SensorVerdict(s, sensor_name(s), angle, angle_name(angle), colour, reasons, rms, mean, sd, n,
                                  entry["model"]["type"], (lo, hi), vrange, share, by, hook,

@@ -112,10 +112,20 @@ def test_extrapolation_is_flagged_with_its_size(result):
 def test_a_hook_in_the_fit_is_flagged(result):
     curve = np.concatenate([np.linspace(0, 60, 150), np.linspace(60, 52, 50)])   # turns back by 8 deg
     assert hook_deg(curve) == pytest.approx(8.0) and hook_deg(np.linspace(50, 0, 30)) == 0.0
-    r = _with(result, "little_far", curve_angle=curve, valid_raw=np.array([]),
+    # Eq. 10 with k2 > 0 > k3 turns at R - k4 = -k3 / k2 = 1000 counts (R = 1300): inside a range of 700-1500
+    hooked = {"type": "loglinear", "params": {"k1": 150.0, "k2": 0.2, "k3": -200.0, "k4": 300.0, "sign": 1,
+                                              "fallback": None}, "raw_range": [700.0, 1500.0], "notes": []}
+    r = _with(result, "little_far", valid_raw=np.array([]), raw_range=[700.0, 1500.0],
               validation={"mean_deg": 0.0, "sd_deg": 2.0, "rms_deg": 2.0, "n": 1000})
+    r.calibration["sensors"]["little_far"]["model"] = hooked
     s = review_verdict(r).sensor("little_far")
-    assert not s.monotonic and s.colour == "amber" and "turns back by 8.0°" in s.reasons[0]
+    assert not s.monotonic and s.colour == "amber"
+    assert re.match(r"the fitted curve turns back by \d+\.\d° within the range used", s.reasons[0])
+    assert s.hook_deg == pytest.approx(3.6, abs=0.1)
+    # the same curve used only before its turn is monotonic
+    r.calibration["sensors"]["little_far"]["raw_range"] = [700.0, 1250.0]
+    r.calibration["sensors"]["little_far"]["model"]["raw_range"] = [700.0, 1250.0]
+    assert review_verdict(r).sensor("little_far").monotonic
 
 
 def test_unvalidated_and_skipped_sensors(result):
