@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from calibration.plausibility import MIN_DURATION_S
 from calibration.vocabulary import (ANGLE_SENSOR, MOVEMENT_ANGLES, angle_name, join_names, movement_name,
                                     sensor_name)
 from devices.glove_5dt import COUNTS_MAX
@@ -29,8 +30,6 @@ MAX_MISSING_PCT = 20.0
 # a take shorter than this share of the movement's suggested duration is too short (two slow cycles at
 # least); the same minimum as the session plausibility check's (a static pose 1 s, a movement 4 s) applies
 MIN_DURATION_FRACTION = 0.5
-MIN_DURATION_S = {"static": 1.0, "mcp_fe": 4.0, "pip_dip_fe": 4.0, "thumb_mcp_ip_fe": 4.0,
-                  "thumb_circumduction": 4.0, "abad": 4.0, "flexion": 4.0}
 GLOVE_FLAT_COUNTS = 20.0       # 2-98 % range below this while its joint moved: the sensor did not respond
 GLOVE_LIMITS = (0.0, float(COUNTS_MAX))
 GLOVE_AT_LIMIT_SHARE = 0.05
