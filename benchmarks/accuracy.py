@@ -1,10 +1,15 @@
-"""Accuracy against the simulator's ground truth, through the `handcal` CLI.
+"""Accuracy against the simulator's ground truth, through the `handcal` CLI, over subjects.
 
 For several simulated subjects (seeds): `handcal simulate`, `handcal process`, `handcal angles` (reference
-and IK) and `handcal apply` on the validation trials; per-angle error (mean, SD, RMS, degrees) against
-the truth the simulator wrote beside the session, next to the paper's Tables 3 and 4.
+and IK) and `handcal apply` on the validation trials; per-angle error (mean, SD, RMS, degrees) against the
+truth the simulator wrote beside the session, next to the paper's Tables 3 and 4, then every subject's own
+figures and their spread (mean, min-max, the worst column of any subject). Subjects' DIP-PIP coupling is drawn
+over the range people span (free-flexion mean ratio 0.3-1.0, half of them non-linear, another coupling with
+the MCP held); the default seeds include both ends of that range. `--paper-like` gives subjects whose coupling
+matches the paper's (the former simulator) for a comparison with earlier figures.
 
-    .venv/bin/python benchmarks/accuracy.py [--seeds 0 1 2] [--occlusion 0.02] [--compare-occlusion 0.05]
+    .venv/bin/python benchmarks/accuracy.py [--seeds ...] [--paper-like | --coupling C] [--jobs 2]
+                                            [--compare-occlusion 0.05] [--full-deviation]
 """
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ import json
 import sys
 import tempfile
 from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,18 +33,20 @@ PAPER_T3 = {"index_mcp_abad": (3.4, 0.7), "index_mcp_fe": (2.4, 0.9), "index_pip
             "thumb_mcp_fe": (-17.5, 1.3), "thumb_ip_fe": (0.6, 4.0)}
 PAPER_T4 = {"index_middle_abad": (1.5, 1.7), "index_mcp_fe": (-1.5, 1.5), "index_pip_fe": (-0.6, 1.4),
             "thumb_cmc_fe": (0.8, 3.0), "thumb_cmc_abad": (2.4, 4.3), "thumb_ip_fe": (-1.7, 2.3)}
+FINGERS = ("index", "middle", "ring", "little")
+DEFAULT_SEEDS = [0, 1, 2, 3, 4, 5, 6, 7, 21, 65]      # 21, 65: mean ratios 0.33 and 0.31 (the range's low end)
+METHODS = ("reference", "ik", "glove", "ik_fist")      # ik_fist: the IK on the flexion trials (full fists)
 
 
-NOMINAL = True
-
-
-def evaluate(seed: int, occlusion: float, work: Path) -> dict[str, dict[str, np.ndarray]]:
-    session = work / f"s{seed}_occ{int(occlusion * 1000)}"
-    run("simulate", session, "--seed", seed, "--occlusion", occlusion, *(["--nominal"] if NOMINAL else []))
+def evaluate(seed: int, occlusion: float, work: Path, nominal: bool = True, coupling: str = "wide") -> dict:
+    """{method: {column: errors (N,) deg}} of one simulated subject, and its mean free-flexion ratio."""
+    session = work / f"s{seed}_occ{int(occlusion * 1000)}_{coupling.replace(',', '-')}"
+    run("simulate", session, "--seed", seed, "--occlusion", occlusion, "--coupling", coupling,
+        *(["--nominal"] if nominal else []))
     truth_dir = Path(str(session) + ".truth")
     run("process", session, "-o", session.with_name(session.name + ".cal"))
     meta = json.loads((session / "session.json").read_text())
-    out: dict[str, dict[str, list]] = {"reference": defaultdict(list), "ik": defaultdict(list), "glove": defaultdict(list)}
+    out: dict[str, dict[str, list]] = {m: defaultdict(list) for m in METHODS}
     for method in ("reference", "ik"):
         adir = session.with_name(session.name + f".{method}")
         run("angles", session, "--method", method, "-o", adir)
@@ -49,6 +57,8 @@ def evaluate(seed: int, occlusion: float, work: Path) -> dict[str, dict[str, np.
             et, est = read_angle_csv(adir / f"{trial['name']}.csv")
             for k, d in errors(et, est, tt, truth).items():
                 out[method][k].append(d)
+                if method == "ik" and trial["kind"] == "flexion":
+                    out["ik_fist"][k].append(d)
     cal = session.with_name(session.name + ".cal") / "calibration.json"
     for trial in meta["trials"]:
         if not trial.get("validation") or not trial.get("glove"):
@@ -59,13 +69,16 @@ def evaluate(seed: int, occlusion: float, work: Path) -> dict[str, dict[str, np.
         et, est = read_angle_csv(outcsv)
         for k, d in errors(et, est, tt, truth).items():
             out["glove"][k].append(d)
-    return {m: {k: np.concatenate(v) for k, v in cols.items()} for m, cols in out.items()}
+    geo = json.loads((truth_dir / "geometry.json").read_text())
+    ratio = float(np.mean(list(geo["dip_pip_coupling"].values())))
+    res = {m: {k: np.concatenate(v) for k, v in cols.items()} for m, cols in out.items()}
+    return {"seed": seed, "ratio": ratio, "errors": res}
 
 
 def merge(results):
-    merged = {m: defaultdict(list) for m in ("reference", "ik", "glove")}
+    merged = {m: defaultdict(list) for m in METHODS}
     for r in results:
-        for m, cols in r.items():
+        for m, cols in r["errors"].items():
             for k, d in cols.items():
                 merged[m][k].append(d)
     return {m: {k: np.concatenate(v) for k, v in cols.items()} for m, cols in merged.items()}
@@ -80,41 +93,101 @@ def print_table(title, cols, paper=None):
         print(f"  {k:<20} {m:+7.2f} {s:6.2f} {r:6.2f} {n:7d}{ref}")
 
 
-def group_rms(cols, digits):
-    ds = [d for k, d in cols.items() if k.split("_")[0] in digits and d.size]
+def group_rms(cols, digits, suffix=None):
+    ds = [d for k, d in cols.items() if k.split("_")[0] in digits and d.size and (suffix is None or k.endswith(suffix))]
     return float(np.sqrt(np.mean(np.concatenate(ds) ** 2))) if ds else float("nan")
+
+
+def worst_column(cols, digits):
+    """(column, RMS) of the worst finger column."""
+    best = (None, -np.inf)
+    for k, d in cols.items():
+        if k.split("_")[0] in digits and d.size:
+            r = stats(d)[2]
+            if r > best[1]:
+                best = (k, r)
+    return best
+
+
+SUMMARY = (  # (label, method, digits, column suffix, target)
+    ("reference fingers", "reference", FINGERS, None, 1.5),
+    ("IK fingers", "ik", FINGERS, None, 2.0),
+    ("IK fingers, full fists", "ik_fist", FINGERS, None, 2.0),
+    ("IK DIP", "ik", FINGERS, "_dip_fe", 3.0),
+    ("glove fingers", "glove", FINGERS, None, 2.5),
+    ("glove DIP", "glove", FINGERS, "_dip_fe", 3.5),
+    ("glove thumb", "glove", ("thumb",), None, 3.0),
+)
+
+
+def subject_rows(results):
+    print("\nPer subject (RMS, deg; worst = the worst finger column of the IK)")
+    head = "".join(f"{lab[:14]:>16}" for lab, *_ in SUMMARY)
+    print(f"  {'seed':>4} {'ratio':>6}{head}   IK worst column")
+    per = []
+    for r in results:
+        e = r["errors"]
+        vals = [group_rms(e[m], d, suf) for _, m, d, suf, _ in SUMMARY]
+        w = worst_column(e["ik"], FINGERS)
+        wf = worst_column(e["ik_fist"], FINGERS)
+        per.append((vals, w, wf))
+        print(f"  {r['seed']:>4} {r['ratio']:6.2f}" + "".join(f"{v:16.2f}" for v in vals)
+              + f"   {w[0]} {w[1]:.2f}; fists {wf[0]} {wf[1]:.2f}")
+    arr = np.array([p[0] for p in per])
+    print(f"  {'mean':>11}" + "".join(f"{v:16.2f}" for v in arr.mean(0)))
+    print(f"  {'min':>11}" + "".join(f"{v:16.2f}" for v in arr.min(0)))
+    print(f"  {'max':>11}" + "".join(f"{v:16.2f}" for v in arr.max(0)))
+    return per
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--seeds", type=int, nargs="+", default=None)
     ap.add_argument("--occlusion", type=float, default=0.02)
     ap.add_argument("--compare-occlusion", type=float, default=0.05)
     ap.add_argument("--full-deviation", action="store_true",
                     help="subjects with the full (not the nominal, half-size) deviations from anthropometry")
+    ap.add_argument("--paper-like", action="store_true",
+                    help="subjects whose DIP-PIP coupling matches the paper's (as the simulator drew it before; "
+                         "default seeds 0 1 2)")
+    ap.add_argument("--coupling", default=None, help="handcal simulate --coupling for every subject")
+    ap.add_argument("--jobs", type=int, default=1, help="subjects simulated and processed in parallel")
     args = ap.parse_args()
-    global NOMINAL
-    NOMINAL = not args.full_deviation
-    fingers = ("index", "middle", "ring", "little")
+    nominal = not args.full_deviation
+    coupling = args.coupling or ("paper" if args.paper_like else "wide")
+    seeds = args.seeds or ([0, 1, 2] if args.paper_like else DEFAULT_SEEDS)
+
+    def all_seeds(occ, tmp):
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as ex:
+                futs = [ex.submit(evaluate, s, occ, Path(tmp), nominal, coupling) for s in seeds]
+                return [f.result() for f in futs]
+        return [evaluate(s, occ, Path(tmp), nominal, coupling) for s in seeds]
+
     with tempfile.TemporaryDirectory() as tmp:
-        base = merge([evaluate(s, args.occlusion, Path(tmp)) for s in args.seeds])
-        print(f"{'nominal' if NOMINAL else 'full-deviation'} subjects, seeds {args.seeds}, occlusion "
-              f"{args.occlusion:.0%} (errors in degrees, estimate − truth)")
+        results = all_seeds(args.occlusion, tmp)
+        base = merge(results)
+        print(f"{'nominal' if nominal else 'full-deviation'} subjects, seeds {seeds}, coupling {coupling}, "
+              f"occlusion {args.occlusion:.0%} (errors in degrees, estimate − truth)")
         print_table("Reference method vs truth", base["reference"])
         print_table("Inverse kinematics vs truth (paper: IK vs reference, Table 3)", base["ik"], PAPER_T3)
+        print_table("Inverse kinematics vs truth, flexion trials only (full fists)", base["ik_fist"])
         print_table("Calibrated glove vs truth, validation trials (paper: Table 4, reference-calibrated)",
                     base["glove"], PAPER_T4)
-        summary = {
-            "reference fingers RMS": (group_rms(base["reference"], fingers), 1.5),
-            "IK fingers RMS": (group_rms(base["ik"], fingers), 2.5),
-            "glove fingers RMS": (group_rms(base["glove"], fingers), 2.5),
-            "glove thumb RMS": (group_rms(base["glove"], ("thumb",)), 3.0),
-        }
-        print(f"\nTargets (for the nominal subject; these are {'nominal' if NOMINAL else 'full-deviation'}):")
-        for k, (v, target) in summary.items():
-            print(f"  {k:<24} {v:6.2f} deg  (target <= {target})  {'OK' if v <= target else 'MISSED'}")
+        per = subject_rows(results)
+        print("\nTargets (pooled over the subjects; worst = the worst column of any one subject):")
+        for i, (label, m, digits, suf, target) in enumerate(SUMMARY):
+            v = group_rms(base[m], digits, suf)
+            print(f"  {label:<24} {v:6.2f} deg  (target <= {target})  {'OK' if v <= target else 'MISSED'}")
+        for label, m in (("IK", "ik"), ("IK full fists", "ik_fist")):
+            pooled = worst_column(base[m], FINGERS)
+            k = 1 if m == "ik" else 2
+            each = max(per, key=lambda p: p[k][1])[k]
+            ok = pooled[1] <= 4.0
+            print(f"  {label + ' worst column':<24} {pooled[1]:6.2f} deg pooled ({pooled[0]}), "
+                  f"{each[1]:.2f} in one subject ({each[0]})  (target <= 4)  {'OK' if ok else 'MISSED'}")
         if args.compare_occlusion:
-            occ = merge([evaluate(s, args.compare_occlusion, Path(tmp)) for s in args.seeds])
+            occ = merge(all_seeds(args.compare_occlusion, tmp))
             print(f"\nWith {args.compare_occlusion:.0%} occlusion instead of {args.occlusion:.0%} "
                   "(target: no angle worse by more than 0.5 deg):")
             for m in ("reference", "ik", "glove"):
@@ -126,6 +199,7 @@ def main():
                             worst = (k, dr)
                 print(f"  {m:<10} worst RMS change {worst[1]:+.2f} deg ({worst[0]})  "
                       f"{'OK' if worst[1] <= 0.5 else 'MISSED'}")
+
 
 if __name__ == "__main__":
     main()

@@ -60,15 +60,19 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         from calibration.reference import reference_trial, static_reference
 
         # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
-        ext = [_prepare(load_trial_markers(session, t), side, fill) for t in session.trials
-               if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-        zero = static_reference(static, personalised, ext)
-        run = lambda m: reference_trial(m, personalised, zero)
+        zero = getattr(personalised, "reference_zero", None)      # the coupling fit made it already
+        if zero is None:
+            ext = [_prepare(load_trial_markers(session, t), side, fill) for t in session.trials
+                   if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+            zero = static_reference(static, personalised, ext)
+        run = lambda m, kind: reference_trial(m, personalised, zero)
+        done = dict(getattr(personalised, "reference_tables", None) or {})
     else:
         from calibration.ik_angles import ik_static, ik_trial
 
         zero = ik_static(static, personalised)
-        run = lambda m: ik_trial(m, personalised, zero)
+        run = lambda m, kind: ik_trial(m, personalised, zero, kind=kind)     # the kind: its DIP-PIP coupling
+        done = {}
     chosen = [t for t in session.trials if t.markers] if trials is None else \
         [session.trial(t) if isinstance(t, str) else t for t in trials]
     out = {}
@@ -78,7 +82,10 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         say(0.2 + 0.8 * i / max(len(chosen), 1), f"{method} angles: {tr.name}")
         if not tr.markers:
             continue
+        if tr.name in done:
+            out[tr.name] = done[tr.name]
+            continue
         m = prepared.pop(tr.name, None)
-        out[tr.name] = run(m if m is not None else _prepare(load_trial_markers(session, tr), side, fill))
+        out[tr.name] = run(m if m is not None else _prepare(load_trial_markers(session, tr), side, fill), tr.kind)
     say(1.0, "done")
     return out

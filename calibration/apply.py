@@ -2,17 +2,44 @@
 
 ``apply_calibration(calibration, glove, source)`` -> (AngleTable, out_of_range (n, s) bool):
 time_s = glove time - lag_s (the tracker's clock); columns = the calibrated angle of each sensor, in
-the order of the calibration's ``glove.sensors`` (degrees), then ``<finger>_dip_fe = c * PIP`` for
-every finger whose PIP is calibrated (the paper's Eq. 5 coupling); out_of_range[:, j] flags samples
+the order of the calibration's ``glove.sensors`` (degrees), then ``<finger>_dip_fe`` = the subject's DIP-PIP
+coupling of the calibrated PIP for every finger whose PIP is calibrated (``dip_coupling``: the curve fitted to
+the session's reference angles, else the hand model's coupling, else the paper's Eq. 5 c; clipped to the hand
+model's DIP limits); out_of_range[:, j] flags samples
 of the j-th calibrated sensor (same order, ``calibrated_sensors(calibration)``) outside the raw range
 seen while calibrating (they are still converted).
 """
 from __future__ import annotations
 
+from typing import Mapping
+
 import numpy as np
 
 from devices.errors import InputError
 from hand_model.angles import DIP_COUPLING
+
+
+def dip_coupling(calibration: Mapping, finger: str):
+    """(hand_model.DipCoupling, (low, high) DIP limits deg) of one finger: the calibration's fitted
+    ``dip_coupling`` curve, else its hand model's coupling (curve or c), else the paper's c; limits from the
+    hand model (default -90...180: no clipping)."""
+    from hand_model.coupling import DipCoupling
+
+    hm = calibration.get("hand_model") or {}
+    lim = (hm.get("limits") or {}).get("finger", {}).get("dip", (-90.0, 180.0))
+    entry = (calibration.get("dip_coupling") or {}).get(finger) or {}
+    g = (hm.get("fingers") or {}).get(finger) or {}
+    try:
+        if entry.get("curve"):
+            return DipCoupling.from_dict(entry["curve"]), tuple(lim)
+        if g.get("coupling_curve"):
+            return DipCoupling.from_dict(g["coupling_curve"]), tuple(lim)
+        if "coupling" in g:
+            return DipCoupling.proportional(float(g["coupling"])), tuple(lim)
+    except ValueError as exc:
+        where = getattr(calibration, "source", "calibration")
+        raise InputError(where, f"$.dip_coupling.{finger}: {exc}") from None
+    return DipCoupling.proportional(DIP_COUPLING[finger], "paper"), tuple(lim)
 
 
 def calibrated_sensors(calibration: dict) -> tuple[str, ...]:
@@ -61,11 +88,13 @@ def apply_calibration(calibration: dict, glove, source: str = "glove csv", dip: 
     columns = [calibration["sensors"][s]["angle"] for s in sensors]
     values = [angles[s] for s in sensors]
     if dip:
-        for finger, c in DIP_COUPLING.items():
+        for finger in DIP_COUPLING:
             pip = f"{finger}_pip_fe"
             if pip in columns and f"{finger}_dip_fe" not in columns:
+                curve, (lo, hi) = dip_coupling(calibration, finger)
+                p = values[columns.index(pip)]
                 columns.append(f"{finger}_dip_fe")
-                values.append(c * values[columns.index(pip)])
+                values.append(np.clip(np.rad2deg(curve(np.deg2rad(p))), lo, hi))
     n = glove.n_samples
     vals = np.column_stack(values) if values else np.zeros((n, 0))
     table = AngleTable(time_s=time_s, columns=tuple(columns), values=vals,

@@ -175,13 +175,14 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
                       calibration_trials: Sequence[str], validation_trials: Sequence[str],
                       lag=None, validation: Mapping | None = None,
                       gap_filled_fraction: Mapping | None = None, created: str | None = None,
-                      notes: Sequence[str] = ()) -> dict:
+                      notes: Sequence[str] = (), dip_coupling: Mapping | None = None) -> dict:
     """The calibration-file dict (not yet validated; ``save_calibration`` validates).
 
     subject: devices.records.Subject or dict; glove: GloveInfo or dict; glove_calibration:
     glove_fit.GloveCalibration; hand_model: HandModel.to_dict(); lag: lag.LagEstimate, a dict with
     "method" (+ stderr_s, peak_correlation), or None (= the lag was given, not estimated);
-    validation: sensor -> validation.DiffStats.
+    validation: sensor -> validation.DiffStats (and "<finger>_dip_fe" -> DiffStats of the DIP `apply` infers);
+    dip_coupling: finger -> calibration.coupling.CouplingFit (or its dict): the DIP-PIP coupling `apply` uses.
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
@@ -212,6 +213,13 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
         "hand_model_provenance": dict(hand_model_provenance),
         "gap_filled_fraction": dict(gap_filled_fraction or {}),
     }
+    if dip_coupling:
+        data["dip_coupling"] = {}
+        for f, c in dip_coupling.items():
+            entry = dict(c if isinstance(c, Mapping) else c.to_dict())
+            v = (validation or {}).get(f"{f}_dip_fe")
+            entry["validation"] = None if v is None else (v if isinstance(v, Mapping) else v.to_dict())
+            data["dip_coupling"][f] = entry
     if notes:
         data["notes"] = list(notes)
     return data

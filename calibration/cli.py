@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--side", choices=("right", "left"), default="right")
     s.add_argument("--nominal", action="store_true",
                    help="the nominal subject (moderate deviations from anthropometry), as in the benchmarks")
+    s.add_argument("--coupling", default="wide", metavar="C",
+                   help="the subject's free-flexion DIP/PIP coupling: 'wide' (drawn over 0.3-1.0, default), "
+                        "'paper' (the paper's +/-15 %%), a ratio, or four ratios index,middle,ring,little")
     return p
 
 
@@ -137,6 +140,21 @@ def _cmd_apply(args, progress) -> int:
     return EXIT_OK
 
 
+def _coupling_arg(text: str):
+    from devices.errors import InputError
+
+    if text in ("wide", "paper"):
+        return text
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) not in (1, 4) or not all(0.0 < v <= 1.5 for v in vals):
+        raise InputError("--coupling", f"{text!r} (expected 'wide', 'paper', a ratio in (0, 1.5] or four "
+                                       "comma-separated ratios index,middle,ring,little)")
+    return vals[0] if len(vals) == 1 else vals
+
+
 def _cmd_simulate(args, progress) -> int:
     from devices.errors import InputError
     from devices.simulator import VirtualSubject, simulate_session
@@ -147,7 +165,7 @@ def _cmd_simulate(args, progress) -> int:
         raise InputError("--occlusion", f"{args.occlusion} (expected a fraction in [0, 0.5))")
     if not (0.05 <= args.duration_scale <= 20):
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
-    subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal)
+    subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal, coupling=_coupling_arg(args.coupling))
     simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
                      duration_scale=args.duration_scale)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")

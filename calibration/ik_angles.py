@@ -2,7 +2,7 @@
 (and MCP1, IP1, TIP1 for the thumb) in the hand frame, relative to static.
 
     ik_static(static_markers, personalised, thumb_method="refined") -> {"finger": {f: (4,)}, "thumb": (5,), "noise_mm": {f: mm}} rad
-    ik_trial(markers, personalised, static, finger_method="robust", thumb_method="refined") -> AngleTable
+    ik_trial(markers, personalised, static, finger_method="robust", thumb_method="refined", kind=None) -> AngleTable
 
 Fingers, finger_method "robust" (default): `calibration.ik_fingers.estimate_finger` (skin-aware marker
 model, posterior PIP per elbow branch, branch by a two-state MAP over the series, ab-ad precision);
@@ -60,17 +60,30 @@ def thumb_marker_model(personalised) -> tuple[tuple[float, float], tuple[float, 
     return (DEFAULT_ROLL, DEFAULT_ROLL), (DEFAULT_SLIDE, DEFAULT_SLIDE)
 
 
+def model_for_kind(personalised, kind: str | None = None):
+    """The right-hand model the finger IK of a trial of `kind` uses: with the MCP held (`pip_dip_fe`) the DIP-PIP
+    coupling fitted to those trials (`personalised.coupling_held`), else the model's (free flexion)."""
+    model = _right(personalised.model)
+    held = getattr(personalised, "coupling_held", None) or {}
+    if kind == "pip_dip_fe":
+        for f, fit in held.items():
+            model = model.with_finger(f, provenance=fit.provenance_, coupling=fit.curve_.ratio,
+                                      coupling_curve=fit.curve_)
+    return model
+
+
 def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | None = None,
-           thumb_method: str = "refined") -> dict:
+           thumb_method: str = "refined", *, kind: str | None = None) -> dict:
     """{"finger": {f: (N,4)}, "thumb": (N,5)} rad, absolute model angles (NaN where markers are missing).
-    static: ik_static's result (the priors' centres and the static marker noise), optional."""
+    static: ik_static's result (the priors' centres and the static marker noise), optional; kind: the trial's
+    kind (its DIP-PIP coupling, `model_for_kind`)."""
     from hand_model import finger_ik, thumb_ik
 
     if finger_method not in FINGER_METHODS:
         raise ValueError(f"finger_method {finger_method!r} (expected one of {', '.join(FINGER_METHODS)})")
     if thumb_method not in THUMB_METHODS:
         raise ValueError(f"thumb_method {thumb_method!r} (expected one of {', '.join(THUMB_METHODS)})")
-    model = _right(personalised.model)
+    model = model_for_kind(personalised, kind)
     pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_IK_LABELS)
     if finger_method == "closed":
         fq = {f: _finger_q(finger_ik, model, f, pts[DIP_LABELS[f]]) for f in FINGERS}
@@ -84,7 +97,7 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
             roll, slide = marker_model(personalised, f)
             z = np.asarray(zero.get(f, np.zeros(4)), float)
             fq[f] = estimate_finger(model, f, pts[DIP_LABELS[f]], roll, slide, abad0=float(z[0]), pip0=float(z[2]),
-                                    noise_mm=float(noise.get(f, 0.0)))[0]
+                                    noise_mm=float(noise.get(f, 0.0)), rate_hz=float(markers.rate_hz))[0]
     thumb_pts = tuple(pts[lab] for lab in THUMB_IK_LABELS)
     if thumb_method == "closed":
         tq = thumb_ik(model, *thumb_pts).q
@@ -132,7 +145,7 @@ def ik_static(static_markers, personalised, thumb_method: str = "refined") -> di
     raw = ik_raw(static_markers, personalised, finger_method="closed", thumb_method=thumb_method)
     med = lambda q: np.array([np.nanmedian(c) if np.isfinite(c).any() else 0.0 for c in q.T])
     prov = personalised.provenance
-    finger = {f: (np.zeros(4) if prov.get(f"{f}.dip_marker_offset") == "static markers" else med(q))
+    finger = {f: (np.zeros(4) if str(prov.get(f"{f}.dip_marker_offset", "")).startswith("static markers") else med(q))
               for f, q in raw["finger"].items()}
     thumb_static = all(prov.get(f"thumb.{k}") == "static markers" for k in ("mcp1_offset", "ip1_offset", "tip1_offset"))
     return {"finger": finger, "thumb": np.zeros(5) if thumb_static else med(raw["thumb"]),
@@ -155,11 +168,12 @@ def _static_noise(static_markers, personalised) -> dict:
 
 
 def ik_trial(markers, personalised, static: dict, finger_method: str = "robust",
-             thumb_method: str = "refined") -> AngleTable:
-    """AngleTable (degrees) of one trial by IK, relative to the static angles `static` (from ik_static)."""
+             thumb_method: str = "refined", *, kind: str | None = None) -> AngleTable:
+    """AngleTable (degrees) of one trial by IK, relative to the static angles `static` (from ik_static);
+    kind: the trial's kind (`model_for_kind`)."""
     from hand_model import to_spec_columns
 
-    raw = ik_raw(markers, personalised, finger_method, static, thumb_method)
+    raw = ik_raw(markers, personalised, finger_method, static, thumb_method, kind=kind)
     fq = {f: q - static["finger"][f] for f, q in raw["finger"].items()}
     tq = raw["thumb"] - static["thumb"]
     cols = to_spec_columns(fq, tq)

@@ -59,8 +59,12 @@ class FingerPrior:
     mcp_iters: int = 10
     coord_prior: bool = True
     coord_sd_floor_deg: float = 5.0
-    coord_min_corr: float = 0.8
-    coord_min_mcp_sd_deg: float = 8.0
+    coord_min_corr: float = 0.7
+    coord_min_mcp_sd_deg: float = 4.0
+    coord_refine: bool = True
+    reach_shift_mm: float = 0.0
+    smooth_accel_deg_s2: float = 720.0
+    accel_sd_deg: float = 0.0
 
 
 def _logsumexp(a, axis):
@@ -86,7 +90,7 @@ class PipTables:
         log_slab = np.where(p >= lo_s, np.log(dp / (curve.hi - lo_s)), -np.inf)
         log_spike = -0.5 * ((p - pip0) / spike_sd) ** 2 + np.log(dp / (np.sqrt(2 * np.pi) * spike_sd))
         upper = p >= curve.p_star
-        self.mean, self.log_ev = {}, {}
+        self.mean, self.m2, self.log_ev = {}, {}, {}
         for name, mask in (("lower", ~upper), ("upper", upper)):
             for part, lp in (("spike", log_spike), ("slab", log_slab)):
                 a = np.where(mask[None, :], ll + lp[None, :], -np.inf)
@@ -94,6 +98,7 @@ class PipTables:
                 self.log_ev[(name, part)] = lev
                 w = np.exp(a - np.where(np.isfinite(lev), lev, 0.0)[:, None])
                 self.mean[(name, part)] = w @ p
+                self.m2[(name, part)] = w @ (p * p)
 
     def fit_weight(self, r, weight: float, iters: int, pseudo: float = 0.0) -> float:
         """MAP-EM for the spike weight on the histogram of r (N,) over the table's grid, with a Beta prior of
@@ -111,11 +116,37 @@ class PipTables:
             weight = float(np.clip(((cnt * resp).sum() + 2 * pseudo * w0) / (cnt.sum() + 2 * pseudo), 1e-3, 0.999))
         return weight
 
+    def fit_shift(self, r, weight: float, iters: int, pseudo: float, max_mm: float, n: int = 25):
+        """(shift mm, spike weight): the offset of the measured distances r (N,) from the model's (the marker's
+        drift and the static offset's error, along r) that maximises the marginal likelihood of the trial, over
+        a grid within +/- max_mm, the spike weight refitted at each."""
+        k = np.clip(np.rint(np.interp(r, self.r_grid, np.arange(self.r_grid.size))).astype(int), 0, self.r_grid.size - 1)
+        cnt = np.bincount(k, minlength=self.r_grid.size).astype(float)
+        use = np.flatnonzero(cnt > 0)
+        c = cnt[use]
+        rg = self.r_grid[use]
+        ev = {key: v for key, v in self.log_ev.items()}
+        best = (-np.inf, 0.0, weight)
+        for d in np.linspace(-max_mm, max_mm, n):
+            x = rg - d
+            ls = np.logaddexp(np.interp(x, self.r_grid, ev[("lower", "spike")]), np.interp(x, self.r_grid, ev[("upper", "spike")]))
+            lb = np.logaddexp(np.interp(x, self.r_grid, ev[("lower", "slab")]), np.interp(x, self.r_grid, ev[("upper", "slab")]))
+            dd = np.clip(lb - ls, -700, 700)
+            w = weight
+            for _ in range(iters):
+                resp = 1.0 / (1.0 + np.exp(dd) * (1.0 - w) / w)
+                w = float(np.clip(((c * resp).sum() + 2 * pseudo * weight) / (c.sum() + 2 * pseudo), 1e-3, 0.999))
+            ll = float(c @ np.logaddexp(ls + np.log(w), lb + np.log(1 - w)))
+            if ll > best[0]:
+                best = (ll, float(d), w)
+        return best[1], best[2]
+
     def lookup_parts(self, r, weight):
-        """{(branch, part): (mean PIP (N,), log evidence incl. the part's log weight (N,))}."""
+        """{(branch, part): (mean PIP (N,), log evidence incl. the part's log weight (N,), second moment (N,))}."""
         lw = {"spike": np.log(max(weight, 1e-12)), "slab": np.log(max(1.0 - weight, 1e-12))}
         return {(b, c): (np.interp(r, self.r_grid, self.mean[(b, c)]),
-                         np.interp(r, self.r_grid, self.log_ev[(b, c)]) + lw[c])
+                         np.interp(r, self.r_grid, self.log_ev[(b, c)]) + lw[c],
+                         np.interp(r, self.r_grid, self.m2[(b, c)]))
                 for b in ("lower", "upper") for c in ("spike", "slab")}
 
     def lookup(self, r, weight):
@@ -141,9 +172,84 @@ class PipTables:
         return out, resp
 
 
+def _smooth(y, var, fin, accel_sd):
+    """The series y (N,) with per-frame variances var (N,) smoothed by a second-difference prior of SD
+    accel_sd per frame^2: argmin sum (p - y)^2 / var + sum (p[t+1] - 2 p[t] + p[t-1])^2 / accel_sd^2, a
+    pentadiagonal system (scipy.linalg.solveh_banded). Missing frames (not fin) carry no weight and stay NaN."""
+    from scipy.linalg import solveh_banded
+
+    n = y.size
+    if n < 5:
+        return y
+    w = np.where(fin, 1.0 / np.maximum(var, 1e-10), 0.0)
+    lam = 1.0 / accel_sd ** 2
+    d0 = np.full(n, 6.0)
+    d0[[0, -1]] = 1.0
+    d0[[1, -2]] = 5.0
+    d1 = np.full(n - 1, -4.0)
+    d1[[0, -1]] = -2.0
+    ab = np.zeros((3, n))
+    ab[2] = w + lam * d0
+    ab[1, 1:] = lam * d1
+    ab[0, 2:] = lam
+    out = solveh_banded(ab, w * np.where(fin, y, 0.0))
+    return np.where(fin, out, np.nan)
+
+
 def _minplus(A, B):
-    """(N,2,2) min-plus products A (x) B."""
-    return np.minimum(A[:, :, 0, None] + B[:, None, 0, :], A[:, :, 1, None] + B[:, None, 1, :])
+    """(N,K,K) min-plus products A (x) B."""
+    if A.shape[-1] == 2:
+        return np.minimum(A[:, :, 0, None] + B[:, None, 0, :], A[:, :, 1, None] + B[:, None, 1, :])
+    return np.min(A[:, :, :, None] + B[:, None, :, :], axis=2)
+
+
+def state_map(unary, pair):
+    """Min-sum MAP states of a chain with K states: unary (N,K), pair (N-1,K,K) [prev, next] -> (N,) int
+    (as two_state_map, for any K)."""
+    n, k = unary.shape
+    if n <= 1:
+        return np.argmin(unary, axis=1)
+    T = pair + unary[1:, None, :]
+    P = T.copy()
+    d = 1
+    while d < n - 1:
+        P[d:] = _minplus(P[:-d], P[d:])
+        d *= 2
+    alpha = np.empty((n, k))
+    alpha[0] = unary[0]
+    alpha[1:] = np.min(unary[0][None, :, None] + P, axis=1)
+    Q = T.copy()
+    d = 1
+    while d < n - 1:
+        Q[:-d] = _minplus(Q[:-d], Q[d:])
+        d *= 2
+    beta = np.zeros((n, k))
+    beta[:-1] = Q.min(axis=2)
+    return np.argmin(alpha + beta, axis=1)
+
+
+def branch_map(unary, pair, p_b, m_b, fin, accel_sd):
+    """Branch (N,) int of every frame by min-sum with the velocity kept across frames as well as the
+    position: states are the branch pairs (s_t, s_t+1), a transition (a, b) -> (b, c) costs the PIP and MCP
+    second differences of the branch sequence a, b, c over accel_sd (rad per frame^2). unary (N,2), pair
+    (N-1,2,2) as for two_state_map; p_b, m_b (N,2)."""
+    n = unary.shape[0]
+    if n < 3:
+        return two_state_map(unary, pair)
+    a_, b_ = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])          # pair state u = 2 a + b
+    un = unary[:-1][:, a_] + pair[np.arange(n - 1)[:, None], a_[None, :], b_[None, :]]   # (N-1, 4)
+    un[-1] += unary[-1][b_]
+    big = 1e9
+    # transition u_{t-1} = (a, b) -> u_t = (b', c): allowed if b == b'; cost of the second differences at t
+    pa, pb, pc = p_b[:-2][:, a_[:, None]], p_b[1:-1][:, b_[:, None]], p_b[2:][:, b_[None, :]]
+    ma, mb, mc = m_b[:-2][:, a_[:, None]], m_b[1:-1][:, b_[:, None]], m_b[2:][:, b_[None, :]]
+    acc = ((pc - 2 * pb + pa) ** 2 + (mc - 2 * mb + ma) ** 2) / (2 * accel_sd ** 2)      # (N-2, 4 prev, 4 next)
+    ok = (fin[:-2] & fin[1:-1] & fin[2:])[:, None, None]
+    acc = np.where(ok & np.isfinite(acc), acc, 0.0)
+    allowed = (b_[:, None] == a_[None, :])
+    trans = np.where(allowed[None], acc, big)
+    u = state_map(un, trans)
+    return np.r_[a_[u], b_[u[-1]]]
 
 
 def two_state_map(unary, pair):
@@ -183,7 +289,7 @@ _TABLES: dict = {}
 def pip_tables(curve, sigma_mm: float, spike_sd: float, pip0: float, slab_lo: float | None = None) -> PipTables:
     """PipTables, cached by geometry, marker model, limits and prior (a session builds each once)."""
     g = curve.g
-    key = (g.lengths.tobytes(), g.dip_marker_offset.tobytes(), g.coupling, curve.roll, curve.slide, curve.lo,
+    key = (g.lengths.tobytes(), g.dip_marker_offset.tobytes(), g.dip_coupling.key, curve.roll, curve.slide, curve.lo,
            curve.hi, curve.dlo, curve.dhi, round(sigma_mm, 9), spike_sd, pip0, slab_lo)
     tab = _TABLES.get(key)
     if tab is None:
@@ -240,7 +346,7 @@ def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
         resp = 1.0 / (1.0 + np.exp(np.clip(lb0 - ls, -700, 700)))
         spike = _robust_stats(ms, resp[order] + 1e-9, floor)
     stats = {"spike": spike, "slab": slab}
-    p_b, m_b, lev_b = [], [], []
+    p_b, m_b, lev_b, v_b = [], [], [], []
     for b in ("lower", "upper"):
         lp = [lev[(b, c)] - 0.5 * ((mcp[(b, c)] - stats[c][0]) / stats[c][1]) ** 2 - np.log(stats[c][1])
               for c in ("spike", "slab")]
@@ -248,10 +354,61 @@ def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
             tot = np.logaddexp(*lp)
         w_spike = np.exp(lp[0] - np.where(np.isfinite(tot), tot, 0.0))
         p = w_spike * parts[(b, "spike")][0] + (1.0 - w_spike) * parts[(b, "slab")][0]
+        m2 = w_spike * parts[(b, "spike")][2] + (1.0 - w_spike) * parts[(b, "slab")][2]
         p_b.append(p)
         m_b.append(curve.mcp(X, Y, p))
         lev_b.append(tot)
-    return np.stack(p_b, 1), np.stack(m_b, 1), np.stack(lev_b, 1)
+        v_b.append(np.maximum(m2 - p * p, 1e-8))
+    return np.stack(p_b, 1), np.stack(m_b, 1), np.stack(lev_b, 1), np.stack(v_b, 1)
+
+
+def _coordination_line(p_b, m_b, r, fin, r_clear, prior, pip0: float = 0.0):
+    """(a, b, sd) rad of the trial's own MCP-PIP line PIP = a + b MCP through the static pose (a = pip0 at
+    MCP 0: a whole-hand flexion starts and ends there), b fitted to the frames flexed past the twin zone, used
+    only when they show it (correlation and MCP SD as in _coordination_cost), or None. Through the static pose
+    because the line is extrapolated into the twin zone, where a free intercept fitted to deep frames alone
+    (PIP saturating while the MCP still flexes) can put PIP 40 deg at an extended MCP."""
+    clear = fin & (r < r_clear)
+    if clear.sum() < 30:
+        return None
+    x, y = m_b[clear, 1], p_b[clear, 1]
+    if not (np.isfinite(x).all() and np.std(x) >= np.deg2rad(prior.coord_min_mcp_sd_deg)):
+        return None
+    c = np.corrcoef(x, y)[0, 1]
+    if not c >= prior.coord_min_corr:
+        return None
+    b = float(x @ (y - pip0) / max(x @ x, 1e-12))
+    if not b > 0:
+        return None
+    sd = max(float(np.std(y - (pip0 + b * x))), np.deg2rad(prior.coord_sd_floor_deg))
+    return float(pip0), b, sd
+
+
+def _refine_on_line(curve, X, Y, p_b, v_b, line, iters: int = 2):
+    """Each branch's PIP (N,2) pulled toward the MCP-PIP line where the marker leaves it uncertain: the
+    Gaussian product of the branch posterior N(p_b, v_b) with the line's N(a + b MCP(p), sd^2) along the
+    solution curve (MCP(p) turns the arm onto the marker), linearised (Gauss-Newton, `iters` steps), kept in
+    the branch. -> (p (N,2), MCP (N,2), cost (N,2) = -log of the line's evidence for the branch)."""
+    a, b, sd = line
+    lo = np.array([curve.lo, curve.p_star])
+    hi = np.array([curve.p_star, curve.hi])
+    Xc, Yc = X[:, None], Y[:, None]
+    p = p_b.copy()
+    h = 1e-4
+    for _ in range(iters):
+        m = curve.mcp(Xc, Yc, p)
+        g = p - a - b * m
+        dg = 1.0 - b * (curve.mcp(Xc, Yc, p + h) - m) / h
+        # minimise (p - p_b)^2 / v_b + g(p)^2 / sd^2 by one Gauss-Newton step from p
+        num = (p - p_b) / v_b + dg * g / sd ** 2
+        den = 1.0 / v_b + dg * dg / sd ** 2
+        p = np.clip(p - num / den, lo, hi)
+    m = curve.mcp(Xc, Yc, p)
+    g0 = p_b - a - b * curve.mcp(Xc, Yc, p_b)
+    dg = 1.0 - b * (curve.mcp(Xc, Yc, p_b + h) - curve.mcp(Xc, Yc, p_b)) / h
+    s2 = sd ** 2 + dg * dg * v_b
+    cost = 0.5 * g0 * g0 / s2 + 0.5 * np.log(s2 / sd ** 2)
+    return p, m, np.where(np.isfinite(cost), cost, 0.0)
 
 
 def _coordination_cost(p_b, m_b, r, fin, r_clear, prior):
@@ -275,13 +432,14 @@ def _coordination_cost(p_b, m_b, r, fin, r_clear, prior):
     return np.where(fin[:, None] & np.isfinite(cost), cost, 0.0)
 
 
-def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior: FingerPrior = FingerPrior(),
-                    abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0):
+def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior: FingerPrior | None = None,
+                    abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0, rate_hz: float = 60.0):
     """q (N,4) rad (abad, mcp, pip, dip) of one finger from its DIP marker (N,3) mm, hand frame (right-hand
     model), and a dict of diagnostics. NaN rows for missing markers. abad0, pip0: the static ab-ad and
     PIP (rad; the priors' centres); noise_mm: the static trial's marker noise (added to sigma_mm)."""
     from hand_model.ik_finger import finger_plane, reach_curve
 
+    prior = prior if prior is not None else FingerPrior()
     g = model.fingers[finger]
     lim = model.limits.finger
     curve = reach_curve(model, finger, roll, slide)
@@ -295,22 +453,34 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
                      slab_lo)
     w = prior.spike_weight
     rf = r[fin]
-    if prior.fit_weight and rf.size:
+    shift = 0.0
+    if prior.reach_shift_mm > 0 and rf.size >= 30:
+        shift, w = tab.fit_shift(rf, w, prior.em_iters, prior.weight_pseudo_frames, prior.reach_shift_mm)
+        r = r - shift
+        rf = r[fin]
+    elif prior.fit_weight and rf.size:
         w = tab.fit_weight(rf, w, prior.em_iters, prior.weight_pseudo_frames)
     rr = np.where(fin, r, curve.r_max)
     mb = (_mcp_aware_branches(tab, curve, rr, X, Y, w, fin, np.deg2rad(prior.mcp_sd_floor_deg), prior.mcp_iters)
           if prior.mcp_prior else None)
     if mb is not None:
-        p_b, m_b, lev_b = mb
+        p_b, m_b, lev_b, v_b = mb
     else:
         br, _ = tab.lookup(rr, w)
         p_b = np.stack([br["lower"][0], br["upper"][0]], 1)
         m_b = np.stack([curve.mcp(X, Y, p_b[:, 0]), curve.mcp(X, Y, p_b[:, 1])], 1)
         lev_b = np.stack([br["lower"][1], br["upper"][1]], 1)
+        v_b = None
     unary = -lev_b
     if prior.coord_prior:
-        unary = unary + _coordination_cost(p_b, m_b, r, fin, curve.r_ext - 2 * float(np.hypot(prior.sigma_mm, noise_mm)),
-                                           prior)
+        r_clear = curve.r_ext - 2 * float(np.hypot(prior.sigma_mm, noise_mm))
+        line = (_coordination_line(p_b, m_b, r, fin, r_clear, prior, float(pip0))
+                if prior.coord_refine and v_b is not None else None)
+        if line is not None:
+            p_b, m_b, cost = _refine_on_line(curve, X, Y, p_b, v_b, line)
+            unary = unary + np.where(fin[:, None], cost, 0.0)
+        else:
+            unary = unary + _coordination_cost(p_b, m_b, r, fin, r_clear, prior)
     unary = np.where(fin[:, None], unary - unary.min(axis=1, keepdims=True), 0.0)
     s2 = 2 * np.deg2rad(prior.step_sd_deg) ** 2
     dp = p_b[1:, None, :] - p_b[:-1, :, None]
@@ -318,9 +488,16 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
     pair = (dp * dp + dm * dm) / s2
     both = (fin[1:] & fin[:-1])[:, None, None]
     pair = np.where(both, pair, 0.0)
-    state = two_state_map(unary, pair)
+    if prior.accel_sd_deg > 0:
+        state = branch_map(unary, pair, p_b, m_b, fin, np.deg2rad(prior.accel_sd_deg))
+    else:
+        state = two_state_map(unary, pair)
     pip = np.where(state == 1, p_b[:, 1], p_b[:, 0])
     mcp = np.where(state == 1, m_b[:, 1], m_b[:, 0])
+    if prior.smooth_accel_deg_s2 > 0 and v_b is not None:
+        var = np.where(state == 1, v_b[:, 1], v_b[:, 0])
+        pip = _smooth(pip, var, fin, np.deg2rad(prior.smooth_accel_deg_s2) / float(rate_hz) ** 2)
+        mcp = curve.mcp(X, Y, pip)
     # ab-ad: azimuth precision from the horizontal distance of the marker from the MCP axis
     rho = np.abs(X)
     tilt = np.deg2rad(prior.plane_tilt_sd_deg)
@@ -330,10 +507,11 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
     pip = np.clip(pip, lim[2, 0], lim[2, 1])
     mcp = np.clip(mcp, lim[1, 0], lim[1, 1])
     abad = np.clip(abad, lim[0, 0], lim[0, 1])
-    dip = np.clip(g.coupling * pip, lim[3, 0], lim[3, 1])
+    dip = np.clip(g.dip(pip), lim[3, 0], lim[3, 1])
     q = np.column_stack([abad, mcp, pip, dip])
     q[~fin] = np.nan
-    return q, {"spike_weight": w, "upper": state == 1, "r": r, "r_max": curve.r_max, "p_star": curve.p_star}
+    return q, {"spike_weight": w, "upper": state == 1, "r": r, "r_max": curve.r_max, "p_star": curve.p_star,
+               "pip_branches": p_b, "mcp_branches": m_b, "reach_shift_mm": shift}
 
 
 __all__ = ["FingerPrior", "PipTables", "two_state_map", "estimate_finger"]

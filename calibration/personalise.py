@@ -29,9 +29,10 @@ FINGER_DEPTHS = (9.0, 7.0, 6.0)        # design.md default marker heights PIP, D
 THUMB_DEPTHS = (10.0, 8.0, 7.0)        # MCP1, IP1, TIP1
 MCP_MARKER_DEPTH = 11.0
 NAIL_MARGIN_MM = {"finger": 6.0, "thumb": 7.0}   # nail marker to fingertip along the bone (assumed)
-IK_FINGER_LIMITS_DEG = {"mcp": (-20.0, 95.0), "pip": (-15.0, 110.0), "dip": (-15.0, 90.0)}
+IK_FINGER_LIMITS_DEG = {"mcp": (-20.0, 95.0), "pip": (-15.0, 110.0), "dip": (-15.0, 100.0)}
 FIT_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
 PLANE_KINDS = ("static", "mcp_fe", "pip_dip_fe", "abad", "flexion")   # trials of the finger-plane fit
+COUPLING_KINDS = ("static", "mcp_fe", "abad", "flexion", "pip_dip_fe")  # the coupling fit's reference angles
 
 
 def _concat(items) -> MarkerData | None:
@@ -61,19 +62,21 @@ def _load(source, hand_length_mm, palm_width_mm, side):
         hl = sub.hand_length_mm if hand_length_mm is None else hand_length_mm
         pw = sub.palm_width_mm if palm_width_mm is None else palm_width_mm
         side = sub.side if side is None else side
-        data, names = {}, {}
+        data, names, trial_names = {}, {}, {}
         for kind in FIT_KINDS:
             trials = [t for t in source.of_kind(kind, validation=False) if t.markers]
             if not trials:
                 continue
             data[kind] = [load_trial_markers(source, t) for t in trials]
             names[kind] = ", ".join(t.name for t in trials)
+            trial_names[kind] = [t.name for t in trials]
         if "static" not in data:
             raise InputError(f"{source.path / 'session.json' if source.path else 'session.json'}: trials",
                              "no trial of kind 'static' with markers (expected one, for the hand frame and the zero pose)")
     else:
         data = {k: v for k, v in dict(source).items()}
         names = {k: _names(v) for k, v in data.items()}
+        trial_names = {}
         hl, pw, side = hand_length_mm, palm_width_mm, side or "right"
         if hl is None or pw is None:
             raise ValueError("personalise: hand_length_mm and palm_width_mm are needed without a Session")
@@ -82,7 +85,19 @@ def _load(source, hand_length_mm, palm_width_mm, side):
     merged = {k: _concat(v) for k, v in data.items()}
     if side == "left":
         merged = {k: (m.mirrored() if m is not None else None) for k, m in merged.items()}
-    return merged, names, float(hl), float(pw), side
+    return merged, names, float(hl), float(pw), side, _per_trial(data, trial_names, side)
+
+
+def _per_trial(data, trial_names, side) -> dict:
+    """{kind: [(trial name, MarkerData right-hand)]} of the kinds the coupling fit reads (COUPLING_KINDS)."""
+    out = {}
+    for kind in COUPLING_KINDS:
+        items = data.get(kind)
+        items = [m for m in (items if isinstance(items, (list, tuple)) else [items]) if m is not None]
+        given = trial_names.get(kind, [])
+        out[kind] = [(given[i] if i < len(given) else (m.source.rsplit(".", 1)[0] or f"{kind} {i + 1}"),
+                      m.mirrored() if side == "left" else m) for i, m in enumerate(items)]
+    return out
 
 
 def _hand_points(frame: DorsumFrame, markers: MarkerData, labels) -> dict:
@@ -105,12 +120,19 @@ class PersonalisedModel:
     provenance: dict = field(default_factory=dict)
     notes: tuple = ()
     lengths_table: dict = field(default_factory=dict)
+    coupling: dict = field(default_factory=dict)          # {finger: calibration.coupling.CouplingFit}
+    coupling_held: dict = field(default_factory=dict)     # {finger: CouplingFit of pip_dip_fe}: the IK of those
+    coupling_points: dict = field(default_factory=dict)   # {finger: (pip deg, dip deg, source)}: what was fitted
+    reference_zero: dict | None = None                     # calibration.reference.static_reference (not saved)
+    reference_tables: dict = field(default_factory=dict)   # {trial name: reference AngleTable} (not saved)
 
     def to_dict(self) -> dict:
         return {"format": "handcal-personalised-model", "version": FORMAT_VERSION,
                 "model": self.model.to_dict(), "centres": self.centres.to_dict(), "frame": self.frame.to_dict(),
                 "quality": {k: q.to_dict() for k, q in self.quality.items()},
-                "provenance": dict(self.provenance), "notes": list(self.notes), "lengths_table": self.lengths_table}
+                "provenance": dict(self.provenance), "notes": list(self.notes), "lengths_table": self.lengths_table,
+                "dip_coupling": {f: c.to_dict() for f, c in self.coupling.items()},
+                "dip_coupling_pip_dip_fe": {f: c.to_dict() for f, c in self.coupling_held.items()}}
 
     @classmethod
     def from_dict(cls, d: dict) -> "PersonalisedModel":
@@ -118,10 +140,14 @@ class PersonalisedModel:
 
         if d.get("version") != FORMAT_VERSION:
             raise InputError("personalised model", f"version {d.get('version')!r} (expected {FORMAT_VERSION})")
+        from calibration.coupling import CouplingFit
+
         return cls(HandModel.from_dict(d["model"]), CentreSet.from_dict(d["centres"]),
                    DorsumFrame.from_dict(d["frame"]),
                    {k: FitQuality.from_dict(q) for k, q in d.get("quality", {}).items()},
-                   dict(d.get("provenance", {})), tuple(d.get("notes", ())), d.get("lengths_table", {}))
+                   dict(d.get("provenance", {})), tuple(d.get("notes", ())), d.get("lengths_table", {}),
+                   {f: CouplingFit.from_dict(c) for f, c in d.get("dip_coupling", {}).items()},
+                   {f: CouplingFit.from_dict(c) for f, c in d.get("dip_coupling_pip_dip_fe", {}).items()})
 
 
 def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, progress=None,
@@ -130,7 +156,7 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     from hand_model import HandModel
 
     say = progress or (lambda f, m: None)
-    data, names, hl, pw, side = _load(source, hand_length_mm, palm_width_mm, side)
+    data, names, hl, pw, side, per_trial = _load(source, hand_length_mm, palm_width_mm, side)
     model = HandModel.anthropometric(hl, pw, "right")
     static = data["static"]
     frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)
@@ -278,10 +304,73 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
 
     model = model.with_limits(JointLimits.from_degrees(finger=IK_FINGER_LIMITS_DEG))
     prov.update(mprov)
+    say(0.95, "DIP-PIP coupling")
+    pers = PersonalisedModel(model, centres, frame, quality, prov, tuple(notes), lengths_table)
+    pers = _with_coupling(pers, per_trial)
+    pers = _with_averaged_marker_reach(pers, per_trial)
     say(1.0, "done")
     if side == "left":
-        model = model.with_side("left")
-    return PersonalisedModel(model, centres, frame, quality, prov, tuple(notes), lengths_table)
+        pers.model = pers.model.with_side("left")
+    return pers
+
+
+REACH_KINDS = ("static", "mcp_fe", "abad")     # PIP and DIP held extended by the protocol
+
+
+def _with_averaged_marker_reach(pers: "PersonalisedModel", per_trial: dict) -> "PersonalisedModel":
+    """Each DIP marker's static offset moved along the line from the MCP centre so that its distance from the
+    centre is the mean of the per-trial medians over the static, mcp_fe and abad trials (PIP and DIP extended:
+    the distance does not depend on the MCP or ab-ad angle), not the static trial's alone: the marker drifts
+    by about half a millimetre between trials, and near extension the one-marker IK reads PIP from that
+    distance (as the reference method averages its PIP/DIP zero over the same trials)."""
+    from calibration.ik_angles import DIP_LABELS
+    from calibration.reference import hand_points
+
+    trials = [m for k in REACH_KINDS for _, m in per_trial.get(k, [])]
+    if len(trials) < 2:
+        return pers
+    model = pers.model
+    meds = {f: [] for f in FINGERS}
+    for m in trials:
+        pts = hand_points(m, pers.frame, tuple(DIP_LABELS.values()))
+        for f in FINGERS:
+            r = np.linalg.norm(pts[DIP_LABELS[f]] - model.fingers[f].mcp, axis=1)
+            r = r[np.isfinite(r)]
+            if r.size >= 30:
+                meds[f].append(float(np.median(r)))
+    for f in FINGERS:
+        g = model.fingers[f]
+        if len(meds[f]) < 2 or not str(pers.provenance.get(f"{f}.dip_marker_offset", "")).startswith("static markers"):
+            continue
+        B, L1 = g.base_rotation, g.lengths[0]
+        v = B @ (np.array([L1, 0.0, 0.0]) + g.dip_marker_offset)       # MCP centre -> marker at q = 0
+        moved = v * (float(np.mean(meds[f])) / float(np.linalg.norm(v)))
+        model = model.with_finger(f, provenance="static markers, distance averaged over static, mcp_fe, abad",
+                                  dip_marker_offset=B.T @ moved - np.array([L1, 0.0, 0.0]))
+        pers.provenance[f"{f}.dip_marker_offset"] = "static markers, distance averaged over static, mcp_fe, abad"
+    pers.model = model
+    return pers
+
+
+def _with_coupling(pers: "PersonalisedModel", per_trial: dict) -> "PersonalisedModel":
+    """The DIP-PIP coupling of every finger fitted to the reference angles of the flexion trials (else
+    pip_dip_fe, else the paper's; `calibration.coupling`), written into the model, provenance and notes."""
+    from calibration.coupling import session_coupling
+
+    static = per_trial["static"][0][1] if per_trial.get("static") else None
+    sources = {k: per_trial.get(k, []) for k in ("flexion", "pip_dip_fe")}
+    if static is None:
+        sources = {}
+    ext = [item for k in ("mcp_fe", "abad") for item in per_trial.get(k, [])]
+    fits, held, points = session_coupling(pers, static, ext, sources)
+    model, notes = pers.model, list(pers.notes)
+    for f, fit in fits.items():
+        model = model.with_finger(f, provenance=fit.provenance_, coupling=fit.curve_.ratio, coupling_curve=fit.curve_)
+        pers.provenance[f"{f}.coupling"] = fit.provenance_
+        notes += list(fit.notes_)
+    pers.model, pers.notes = model, tuple(notes)
+    pers.coupling, pers.coupling_held, pers.coupling_points = fits, held, points
+    return pers
 
 
 def _cancelled() -> Exception:

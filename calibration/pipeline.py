@@ -252,7 +252,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from calibration.lag import estimate_lag
     from calibration.personalise import personalise
     from calibration.take_alignment import imported_takes
-    from calibration.validation import compare, glove_validation, render_text, table2, table3, table4
+    from calibration.validation import (compare, glove_dip_validation, glove_validation, render_text, table2,
+                                        table3, table4)
     from devices.session_io import load_session, load_trial_glove
 
     options = options or ProcessOptions()
@@ -314,10 +315,11 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
-                  lag=lag_info, gap_filled_fraction=filled)
+                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=pers.coupling)
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
-    cal_dict = validate_calibration(build_calibration(**common, validation=gval), "calibration")
+    dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
+    cal_dict = validate_calibration(build_calibration(**common, validation={**gval, **dval}), "calibration")
 
     tables = {"gaps": _gap_table(session, angles["reference"])}
     t2 = table2({(d, s): {"cor": v.get("cor"), "markers": v.get("markers"),
@@ -326,7 +328,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     ik_vs_ref = compare([(angles["ik"][n], angles["reference"][n]) for n in valid_trials
                          if n in angles["ik"]]) if valid_trials else {}
     t3 = table3(ik_vs_ref)
-    by_angle = {gcal.sensors[s].angle: st for s, st in gval.items()}
+    by_angle = {**{gcal.sensors[s].angle: st for s, st in gval.items()}, **dval}
     t4 = table4(by_angle, against.get("fingers", "reference"))
     shown = [("table2", t2), ("table3", t3), ("table4", t4)]
     if options.compare_methods and val_pairs:
@@ -336,7 +338,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         alt = fit_glove(alt_pairs, lag_s, cancel=cancel)
         alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
         alt_val = glove_validation(alt_draft, val_pairs)
-        shown.append(("table4_other", table4({alt.sensors[s].angle: st for s, st in alt_val.items()},
+        alt_dip = glove_dip_validation(alt_draft, val_pairs)
+        shown.append(("table4_other", table4({**{alt.sensors[s].angle: st for s, st in alt_val.items()}, **alt_dip},
                                              other["fingers"])))
     for key, t in shown:
         tables[key] = t.to_dict()

@@ -121,6 +121,22 @@ def glove_validation(calibration: dict, validation: Sequence[tuple]) -> dict[str
     return _pooled_stats(pooled)
 
 
+def glove_dip_validation(calibration: dict, validation: Sequence[tuple]) -> dict[str, DiffStats]:
+    """{"<finger>_dip_fe": DiffStats} of reference DIP - the DIP `apply` infers from the calibrated PIP (the
+    subject's coupling), pooled over [(trial, GloveData, AngleTable)], on the tracker clock."""
+    from calibration.apply import apply_calibration
+
+    pooled: dict[str, list] = {}
+    for name, glove, ref in validation:
+        table, _ = apply_calibration(calibration, glove, source=name)
+        ref_cols = list(ref.columns)
+        for col in table.columns:
+            if col.endswith("_dip_fe") and col in ref_cols:
+                r = sample_at(ref.time_s, np.asarray(ref.values, float)[:, ref_cols.index(col)], table.time_s)
+                pooled.setdefault(col, []).append(r - table.column(col))
+    return _pooled_stats(pooled)
+
+
 # -- tables ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Table:

@@ -116,7 +116,7 @@ class ReachCurve:
 
     def __init__(self, g, lim, roll: float = 0.0, slide: float = 0.0):
         self.g, self.roll, self.slide = g, float(roll), float(slide)
-        self.c = g.coupling
+        self.coupling = g.dip_coupling
         self.L1 = g.lengths[0]
         self.lo, self.hi = float(lim[2, 0]), float(lim[2, 1])
         self.dlo, self.dhi = float(lim[3, 0]), float(lim[3, 1])
@@ -146,7 +146,7 @@ class ReachCurve:
             self._tab[name] = (s_, pp)
 
     def _dip(self, p):
-        return np.clip(self.c * p, self.dlo, self.dhi)
+        return np.clip(self.coupling(p), self.dlo, self.dhi)
 
     def local(self, p):
         """(along (N,), dorsal (N,)): the marker in the middle-phalanx frame at PIP p (N,)."""
@@ -170,9 +170,9 @@ class ReachCurve:
             A, Z = o[0], o[2]
             f = L1 * L1 + A * A + Z * Z + 2 * L1 * (A * cp + Z * sp)
             return f, 2 * L1 * (Z * cp - A * sp)
-        cpd = self.c * p
+        cpd = self.coupling(p)
         d = np.minimum(np.maximum(cpd, self.dlo), self.dhi)
-        cd = np.where((cpd > self.dlo) & (cpd < self.dhi), self.c, 0.0)
+        cd = np.where((cpd > self.dlo) & (cpd < self.dhi), self.coupling.slope(p), 0.0)
         L2 = g.lengths[1]
         u = (o[0] - L2) + self.slide * d
         t = self.roll * d
@@ -273,7 +273,7 @@ def _finish(model, g, marker, abad, mcp, pip, flag, f_pip, roll, slide):
     lim = model.limits.finger
     mcp, f_mcp = clamp_to(mcp, lim[1, 0], lim[1, 1])
     abad, f_ab = clamp_to(abad, lim[0, 0], lim[0, 1])
-    dip, f_dip = clamp_to(g.coupling * pip, lim[3, 0], lim[3, 1])
+    dip, f_dip = clamp_to(g.dip(pip), lim[3, 0], lim[3, 1])
     q = np.column_stack([abad, mcp, pip, dip])
     m = np.asarray(marker, float)
     if model.mirror != 1.0:

@@ -13,6 +13,7 @@ import numpy as np
 
 from . import anthropometry as anth
 from .angles import DIP_COUPLING, FINGERS
+from .coupling import DipCoupling
 
 FORMAT = "handcal-hand-model"
 VERSION = 1
@@ -54,16 +55,20 @@ def _provenance(p, names, default) -> Mapping[str, str]:
 @dataclass(frozen=True, eq=False)
 class FingerGeometry:
     """One finger: MCP centre (3,) mm, base frame columns (x_f, y_f, z_f) (3,3), lengths (L1, L2, L3) mm,
-    DIP coupling c (DIP = c PIP), DIP marker offset (3,) mm in the middle-phalanx frame."""
+    DIP coupling c (DIP = c PIP), DIP marker offset (3,) mm in the middle-phalanx frame; coupling_curve: the
+    fitted DIP(PIP) (`hand_model.coupling.DipCoupling`, provenance under "coupling"), None = c PIP."""
     mcp: np.ndarray
     base_rotation: np.ndarray
     lengths: np.ndarray
     coupling: float
     dip_marker_offset: np.ndarray
     provenance: Mapping[str, str] = field(default_factory=dict)
+    coupling_curve: DipCoupling | None = None
 
     def __post_init__(self):
         s = object.__setattr__
+        if self.coupling_curve is not None and not isinstance(self.coupling_curve, DipCoupling):
+            s(self, "coupling_curve", DipCoupling.from_dict(self.coupling_curve))
         s(self, "mcp", _ro(self.mcp, (3,), "mcp"))
         R = _ro(self.base_rotation, (3, 3), "base_rotation")
         if not (np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0):
@@ -80,14 +85,35 @@ class FingerGeometry:
         s(self, "dip_marker_offset", _ro(self.dip_marker_offset, (3,), "dip_marker_offset"))
         s(self, "provenance", _provenance(self.provenance, FINGER_FIELDS, "default"))
 
+    @property
+    def dip_coupling(self) -> DipCoupling:
+        """DIP(PIP) of this finger: the fitted curve, else DIP = coupling x PIP."""
+        return self.coupling_curve if self.coupling_curve is not None else DipCoupling.proportional(self.coupling)
+
+    def dip(self, pip) -> np.ndarray:
+        """DIP (rad) from PIP (rad), any shape (not clipped to the limits)."""
+        if self.coupling_curve is None:
+            return self.coupling * np.asarray(pip, float)
+        return self.coupling_curve(pip)
+
+    def dip_slope(self, pip) -> np.ndarray:
+        """dDIP/dPIP at PIP (rad), any shape."""
+        if self.coupling_curve is None:
+            return np.full(np.shape(pip), self.coupling)
+        return self.coupling_curve.slope(pip)
+
     def to_dict(self) -> dict:
         d = {k: np.asarray(getattr(self, k)).tolist() for k in FINGER_FIELDS}
         d["provenance"] = dict(self.provenance)
+        if self.coupling_curve is not None:
+            d["coupling_curve"] = self.coupling_curve.to_dict()
         return d
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "FingerGeometry":
-        return cls(**{k: d[k] for k in FINGER_FIELDS}, provenance=d.get("provenance", {}))
+        curve = d.get("coupling_curve")
+        return cls(**{k: d[k] for k in FINGER_FIELDS}, provenance=d.get("provenance", {}),
+                   coupling_curve=None if curve is None else DipCoupling.from_dict(curve))
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,11 +264,11 @@ class HandModel:
         """A new model with fields of one finger replaced (names of FINGER_FIELDS), marked `provenance`."""
         if name not in self.fingers:
             raise ValueError(f"finger: unknown finger {name!r} (expected one of {', '.join(FINGERS)})")
-        bad = set(fields) - set(FINGER_FIELDS)
+        bad = set(fields) - set(FINGER_FIELDS) - {"coupling_curve"}
         if bad:
             raise ValueError(f"with_finger: unknown field {sorted(bad)[0]!r} (expected one of {', '.join(FINGER_FIELDS)})")
         old = self.fingers[name]
-        prov = {**old.provenance, **{k: provenance for k in fields}}
+        prov = {**old.provenance, **{("coupling" if k == "coupling_curve" else k): provenance for k in fields}}
         new = replace(old, **fields, provenance=prov)
         return replace(self, fingers={**self.fingers, name: new})
 

@@ -11,7 +11,7 @@ def random_finger_q(model, finger: str, rng, n: int) -> np.ndarray:
     """(n,4) rad: abad, mcp, pip uniform within the limits, dip = c * pip (the model's coupling)."""
     lim = model.limits.finger
     q = rng.uniform(lim[:, 0], lim[:, 1], size=(n, 4))
-    q[:, 3] = np.clip(model.fingers[finger].coupling * q[:, 2], lim[3, 0], lim[3, 1])
+    q[:, 3] = np.clip(model.fingers[finger].dip(q[:, 2]), lim[3, 0], lim[3, 1])
     return q
 
 

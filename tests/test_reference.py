@@ -40,7 +40,7 @@ def test_personalised_lengths_match_geometry(sim):
     for k, seg in enumerate(("metacarpal", "proximal")):
         assert abs(pm.model.thumb.lengths[k] - geo["thumb"][seg]) < 5.0, seg
     assert pm.provenance["index.mcp"].startswith("centre-of-rotation (mcp_fe")
-    assert pm.provenance["index.dip_marker_offset"] == "static markers"
+    assert pm.provenance["index.dip_marker_offset"].startswith("static markers")
 
 
 def test_personalised_model_roundtrip(sim):
@@ -67,7 +67,10 @@ def test_reference_angles_against_truth(sim):
     dip = [worst[f"{f}_dip_fe"] for f in FINGERS]
     assert max(fe) < 2.5 and max(ab) < 3.0
     assert np.median(pip) < 3.0 and max(pip) < 5.0
-    assert np.median(dip) < 5.0                     # the simulator's skin drift limits DIP (see report)
+    # the simulator's skin drift limits DIP (see report), and the marker model's parameter errors scale with the
+    # DIP range: 5 deg held while the simulated coupling was the paper's (DIP below 35 deg); the subject's
+    # coupling is now drawn over the range people span (this one's DIP reaches 60-80 deg)
+    assert np.median(dip) < 6.0
     assert worst["thumb_cmc_fe"] < 4.0 and worst["thumb_cmc_abad"] < 4.0
 
 

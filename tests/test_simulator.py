@@ -199,10 +199,13 @@ def test_movement_ranges_and_coupling(subject):
     held = q["pip_dip_fe"][:, i("ring_mcp")][q["pip_dip_fe"][:, i("ring_pip")] > 20]
     assert 20 < held.min() and held.max() < 40
     pip, dip = q["pip_dip_fe"][:, i("index_pip")], q["pip_dip_fe"][:, i("index_dip")]
-    c = subject.coupling["index"]
-    assert abs(c - 0.32) > 1e-4 and 0.85 * 0.32 <= c <= 1.15 * 0.32
+    c = subject.held_coupling["index"]["ratio"]
+    assert 0.2 <= c <= 1.0 and c != subject.coupling["index"]     # MCP held: not the free-flexion coupling
     resid = dip - c * pip
     assert np.corrcoef(pip, dip)[0, 1] > 0.95 and np.std(resid) > 0.3
+    fpip, fdip = q["flexion"][:, i("index_pip")], q["flexion"][:, i("index_dip")]
+    big = fpip > 40
+    assert abs(np.median(fdip[big] / fpip[big]) - subject.coupling["index"]) < 0.3
     thumb = q["thumb_mcp_ip_fe"]
     assert thumb[:, i("thumb_mcp")].max() > 40 and thumb[:, i("thumb_ip")].max() > 55
     assert np.abs(thumb[:, [i("thumb_cmc_fe"), i("thumb_cmc_abad")]]).max() < 2
@@ -303,3 +306,25 @@ def test_session_plan_is_about_three_minutes():
     assert kinds == set(TRIAL_KINDS) and plan[0][1] == "static"
     assert sum(p[2] for p in plan) == 4
     assert 150 < sum(p[3] for p in plan) < 210
+
+
+def test_coupling_drawn_over_the_range_people_span():
+    """Free-flexion DIP/PIP ratios over at least 0.3-1.0 between subjects, some non-linear, pip_dip_fe
+    coupled differently; 'paper' is the paper's +/-15 %; a number overrides every finger."""
+    subs = [VirtualSubject(s, nominal=True) for s in range(40)]
+    means = [np.mean(list(v.coupling.values())) for v in subs]
+    assert min(means) < 0.4 and max(means) > 0.9
+    assert any(c["shape"] != 0 for v in subs for c in v.free_coupling.values())
+    assert any(c["shape"] == 0 for v in subs for c in v.free_coupling.values())
+    assert all(v.held_coupling[f]["ratio"] != v.free_coupling[f]["ratio"] for v in subs[:5] for f in v.coupling)
+    paper = VirtualSubject(0, nominal=True, coupling="paper")
+    for f, c0 in {"index": 0.32, "middle": 0.36, "ring": 0.16, "little": 0.25}.items():
+        assert 0.85 * c0 <= paper.coupling[f] <= 1.15 * c0
+        assert paper.held_coupling[f] == paper.free_coupling[f]
+    fixed = VirtualSubject(0, nominal=True, coupling=0.8)
+    assert all(v == 0.8 for v in fixed.coupling.values())
+    # the coupling has its own random stream: every other quantity of a seed is unchanged
+    assert np.allclose(fixed.fingers["index"]["lengths"], paper.fingers["index"]["lengths"])
+    assert fixed.markers["DIP2"] == paper.markers["DIP2"]
+    with pytest.raises(ValueError):
+        VirtualSubject(0, coupling=-1.0)

@@ -4,7 +4,8 @@
 `.angles(t)` -> (N, 21) rad in `kinematics.DOF_NAMES` order, `.pose(t)` -> (R (N,3,3), p (N,3)) hand->lab.
 Speeds are uneven (random speed profile) with pauses at random postures, so an estimator that
 weights frames equally is biased toward where the hand lingered. The whole hand moves in space in
-every trial (tens of mm, 10-30 degrees). DIP = c_true * PIP + curvature + noise (not exactly c * PIP).
+every trial (tens of mm, 10-30 degrees). DIP = the subject's coupling curve of PIP + noise (free flexion in
+every kind but `pip_dip_fe`, which has its own: the MCP is held).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from devices.records import TRIAL_KINDS
 from devices.simulator.kinematics import N_DOF, THUMB0
 from devices.simulator.rotations import rot_axis, rotvec_to_matrix
 from devices.simulator.signals import SmoothNoise, smoothstep
+from devices.simulator.subject import PAPER_COUPLING, coupling_dip_deg
 from hand_model.angles import FINGERS
 
 DEFAULT_DURATIONS = {"static": 10.0, "mcp_fe": 20.0, "pip_dip_fe": 20.0, "thumb_mcp_ip_fe": 18.0,
@@ -41,10 +43,11 @@ class Movement:
         self.seed = int(seed)
         rng = np.random.default_rng([self.seed, TRIAL_KINDS.index(kind), 77])
         self._rng = rng
-        coupling = getattr(subject, "coupling", None) or {"index": 0.32, "middle": 0.36, "ring": 0.16, "little": 0.25}
-        curvature = getattr(subject, "coupling_curvature", None) or {f: 0.0 for f in FINGERS}
+        paper = {f: {"ratio": c, "shape": 0.0, "curvature": 0.0} for f, c in PAPER_COUPLING.items()}
+        held = kind == "pip_dip_fe"
+        coupling = getattr(subject, "held_coupling" if held else "free_coupling", None) or paper
         opposition = getattr(subject, "opposition", None) or {"per_abad": 0.3, "per_fe": 0.2}
-        self.coupling, self.curvature, self.opposition = coupling, curvature, opposition
+        self.coupling, self.opposition = coupling, opposition
         n = int(np.ceil(self.duration_s * GRID_HZ)) + 1
         self.grid = np.linspace(0.0, self.duration_s, n)
         deg = np.zeros((n, N_DOF))
@@ -101,12 +104,13 @@ class Movement:
         return smoothstep((t - start) / ramp_s) * smoothstep((self.duration_s - start - t) / ramp_s)
 
     def _dip(self, deg, rng) -> None:
-        """DIP from PIP: c_true * PIP + curvature * PIP^2 / 100 + smooth noise growing with PIP."""
+        """DIP from PIP: the subject's coupling curve (free flexion, or MCP held in pip_dip_fe;
+        `subject.coupling_dip_deg`) + smooth noise growing with PIP."""
         noise = SmoothNoise(rng, len(FINGERS), 1.5, 0.2, 1.0)(self.grid)
         for i, f in enumerate(FINGERS):
             pip = deg[:, 4 * i + 2]
             rel = np.clip(pip / 100.0, 0.0, 1.0)
-            deg[:, 4 * i + 3] = self.coupling[f] * pip + self.curvature[f] * pip * rel + noise[:, i] * rel
+            deg[:, 4 * i + 3] = coupling_dip_deg(pip, self.coupling[f]) + noise[:, i] * rel
 
     def _opposition(self, deg) -> None:
         a, b = deg[:, THUMB0], deg[:, THUMB0 + 1]

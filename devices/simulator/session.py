@@ -121,12 +121,13 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
-                     *, overwrite: bool = False) -> SimulationResult:
+                     *, overwrite: bool = False, coupling=None) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
     `abad` marked validation. duration_scale 1.0 gives about 3 minutes of recording.
-    Refuses a folder that already holds a session.json unless overwrite=True.
+    Refuses a folder that already holds a session.json unless overwrite=True. coupling: the subject's
+    DIP-PIP coupling when no `subject` is given (VirtualSubject's `coupling`; default: drawn over the wide range).
     """
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
@@ -141,7 +142,9 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         raise InputError("occlusion", f"{occlusion!r} (expected a fraction 0 - 0.5)")
     if not (duration_scale > 0):
         raise InputError("duration_scale", f"{duration_scale!r} (expected a positive number)")
-    subject = subject if subject is not None else VirtualSubject(seed)
+    if subject is not None and coupling is not None:
+        raise ValueError("simulate_session: give the coupling to the VirtualSubject, not beside it")
+    subject = subject if subject is not None else VirtualSubject(seed, coupling=coupling)
     glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
     folder.mkdir(parents=True, exist_ok=True)
     truth.mkdir(parents=True, exist_ok=True)

@@ -62,18 +62,79 @@ class MarkerAttachment:
     static: tuple | None = None
 
 
+COUPLING_RATIO_RANGE = (0.3, 1.0)   # subjects' mean free-flexion DIP/PIP ratio (0.3: the paper's; 2/3 the common rule)
+DIP_SOFT_MAX_DEG = 80.0              # DIP saturates smoothly above this (at most + 15 deg more)
+
+
+def coupling_dip_deg(pip_deg, c: dict) -> np.ndarray:
+    """True DIP (deg) from PIP (deg) for one finger's coupling c = {ratio, shape, curvature}.
+
+    u = PIP / 100 deg. shape 0: DIP = ratio PIP + curvature PIP clip(u, 0, 1) (the former form); shape s > 0
+    (DIP lags, then catches up): 100 ratio u^g; s < 0 (DIP leads, then slows): 100 ratio (1 - (1 - u)^g),
+    g = 1 + 0.6 |s|, continued linearly outside [0, 1]. Above DIP_SOFT_MAX_DEG it saturates (tanh, +15 deg)."""
+    pip = np.asarray(pip_deg, float)
+    r, sh, k = float(c["ratio"]), float(c.get("shape", 0.0)), float(c.get("curvature", 0.0))
+    u = pip / 100.0
+    if sh == 0.0:
+        d = r * pip + k * pip * np.clip(u, 0.0, 1.0)
+    else:
+        g = 1.0 + 0.6 * abs(sh)
+        uc = np.clip(u, 0.0, 1.0)
+        if sh > 0:
+            d = 100.0 * r * (uc ** g + g * np.maximum(u - 1.0, 0.0))
+        else:
+            d = 100.0 * r * (1.0 - (1.0 - uc) ** g + g * np.minimum(u, 0.0))
+    top = DIP_SOFT_MAX_DEG
+    return np.where(d > top, top + 15.0 * np.tanh((d - top) / 15.0), d)
+
+
+def draw_coupling(seed: int, coupling, paper_ratio: dict, paper_curvature: dict):
+    """({finger: free-flexion coupling}, {finger: pip_dip_fe coupling}) of one subject (see coupling_dip_deg).
+
+    "wide"/None: a subject mean ratio U(0.3, 1.0), each finger x U(0.85, 1.15) (at most 1.0); half the subjects
+    non-linear (shape U(-1, 1)); with the MCP held (pip_dip_fe) the ratio is x U(0.6, 1.4) of the free one
+    (0.2-1.0) and linear. "paper": the paper's ratios x U(0.85, 1.15), curvature +/-0.05, the same in both
+    (the former simulator). A number or four numbers: those free ratios, linear; pip_dip_fe drawn as for "wide"."""
+    rng = np.random.default_rng([int(seed), 1903])
+    mean = rng.uniform(*COUPLING_RATIO_RANGE)
+    spread = rng.uniform(0.85, 1.15, len(FINGERS))
+    shaped = rng.uniform() < 0.5
+    shapes = rng.uniform(-1.0, 1.0, len(FINGERS))
+    held = rng.uniform(0.6, 1.4, len(FINGERS))
+    if isinstance(coupling, str) and coupling == "paper":
+        free = {f: {"ratio": paper_ratio[f], "shape": 0.0, "curvature": paper_curvature[f]} for f in FINGERS}
+        return free, {f: dict(c) for f, c in free.items()}
+    if coupling is None or (isinstance(coupling, str) and coupling == "wide"):
+        free = {f: {"ratio": float(min(mean * spread[i], 1.0)), "shape": float(shapes[i]) if shaped else 0.0,
+                    "curvature": 0.0} for i, f in enumerate(FINGERS)}
+    else:
+        vals = np.atleast_1d(np.asarray(coupling, float))
+        if vals.shape not in ((1,), (len(FINGERS),)) or not (np.isfinite(vals).all() and (vals > 0).all()
+                                                             and (vals <= 1.5).all()):
+            raise ValueError(f"coupling {coupling!r} (expected 'wide', 'paper', a ratio in (0, 1.5] or four)")
+        vals = np.broadcast_to(vals, (len(FINGERS),))
+        free = {f: {"ratio": float(vals[i]), "shape": 0.0, "curvature": 0.0} for i, f in enumerate(FINGERS)}
+    hold = {f: {"ratio": float(np.clip(free[f]["ratio"] * held[i], 0.2, 1.0)), "shape": 0.0, "curvature": 0.0}
+            for i, f in enumerate(FINGERS)}
+    return free, hold
+
+
 class VirtualSubject:
     """The true hand: `VirtualSubject(seed, hand_length_mm=190, palm_width_mm=85, side="right")`.
 
     nominal=True: the same kind of deviations from the anthropometric model, about half as large
-    (seed-defined, moderate), for the benchmarks.
+    (seed-defined, moderate), for the benchmarks. coupling: the DIP-PIP coupling (`draw_coupling`): None or
+    "wide" (drawn over the range people span), "paper" (within +/-15 % of the paper's, as before), a number
+    (every finger's free-flexion ratio) or four numbers index...little.
     Attributes (hand frame, mm / rad): `fingers[name]` dicts with mcp (3,), yaw0, elev0, lengths (3,),
     pip0, dip0; `thumb` dict with cmc, u0, w0, M0 (3x3 static metacarpal frame), lengths, mcp0, ip0,
-    P, e_fe, e_ab; `markers[label]` MarkerAttachment; `coupling[name]` the true DIP/PIP ratio.
+    P, e_fe, e_ab; `markers[label]` MarkerAttachment; `coupling[name]` the free-flexion DIP/PIP ratio;
+    `free_coupling[name]`, `held_coupling[name]` the DIP(PIP) curves of free flexion and of `pip_dip_fe`
+    (MCP held): dicts of `coupling_dip_deg`.
     """
 
     def __init__(self, seed: int = 0, hand_length_mm: float = 190.0, palm_width_mm: float = 85.0,
-                 side: str = "right", nominal: bool = False):
+                 side: str = "right", nominal: bool = False, *, coupling=None):
         if side not in ("right", "left"):
             raise ValueError(f"side {side!r} (expected 'right' or 'left')")
         self.seed = int(seed)
@@ -139,8 +200,12 @@ class VirtualSubject:
                       "mcp0": np.radians(rng.uniform(3.0, 8.0)), "ip0": np.radians(rng.uniform(2.0, 6.0)),
                       "P": P, "e_fe": e_fe, "e_ab": e_ab}
         # ---- movement habits of this subject
-        self.coupling = {f: float(PAPER_COUPLING[f] * rng.uniform(0.85, 1.15)) for f in FINGERS}
-        self.coupling_curvature = {f: float(rng.uniform(-0.05, 0.05)) for f in FINGERS}
+        # (the paper-like draws come first and always, so every other draw of a seed is the same whatever the
+        # coupling: a paper-like subject of a seed is exactly the subject that seed gave before)
+        paper_c = {f: float(PAPER_COUPLING[f] * rng.uniform(0.85, 1.15)) for f in FINGERS}
+        paper_k = {f: float(rng.uniform(-0.05, 0.05)) for f in FINGERS}
+        self.free_coupling, self.held_coupling = draw_coupling(self.seed, coupling, paper_c, paper_k)
+        self.coupling = {f: c["ratio"] for f, c in self.free_coupling.items()}
         self.opposition = {"per_abad": float(rng.uniform(0.2, 0.4)), "per_fe": float(rng.uniform(0.1, 0.3))}
         # ---- markers
         self.markers = {}
@@ -205,7 +270,8 @@ class VirtualSubject:
                        "static_pip_flexion_deg": float(np.degrees(g["pip0"])),
                        "static_dip_flexion_deg": float(np.degrees(g["dip0"])),
                        "dip_pip_coupling": self.coupling[f],
-                       "dip_pip_coupling_curvature": self.coupling_curvature[f]}
+                       "dip_pip_coupling_free": dict(self.free_coupling[f]),
+                       "dip_pip_coupling_pip_dip_fe": dict(self.held_coupling[f])}
                    for f, g in self.fingers.items()}
         t = self.thumb
         thumb = {"cmc_centre": t["cmc"].tolist(), "lengths_mm": t["lengths"].tolist(),
