@@ -62,9 +62,7 @@ class FingerPrior:
     coord_min_corr: float = 0.7
     coord_min_mcp_sd_deg: float = 4.0
     coord_refine: bool = True
-    reach_shift_mm: float = 0.0
     smooth_accel_deg_s2: float = 720.0
-    accel_sd_deg: float = 0.0
 
 
 def _logsumexp(a, axis):
@@ -78,8 +76,8 @@ class PipTables:
     """Per-branch look-up tables in r for one ReachCurve: posterior mean PIP, and the log evidence of the
     spike (extended) and slab (uniform) parts of the prior, on a grid of measured distances."""
 
-    def __init__(self, curve, sigma_mm: float, spike_sd: float, pip0: float = 0.0, n_p: int = 401,
-                 n_r: int = 601, slab_lo: float | None = None):
+    def __init__(self, curve, sigma_mm: float, spike_sd: float, pip0: float = 0.0, n_p: int = 241,
+                 n_r: int = 321, slab_lo: float | None = None):
         self.curve = curve
         p = np.linspace(curve.lo, curve.hi, n_p)
         r = np.sqrt(curve.f(p))
@@ -92,13 +90,27 @@ class PipTables:
         upper = p >= curve.p_star
         self.mean, self.m2, self.log_ev = {}, {}, {}
         for name, mask in (("lower", ~upper), ("upper", upper)):
-            for part, lp in (("spike", log_spike), ("slab", log_slab)):
-                a = np.where(mask[None, :], ll + lp[None, :], -np.inf)
-                lev = _logsumexp(a, 1)
-                self.log_ev[(name, part)] = lev
-                w = np.exp(a - np.where(np.isfinite(lev), lev, 0.0)[:, None])
-                self.mean[(name, part)] = w @ p
-                self.m2[(name, part)] = w @ (p * p)
+            # per branch: E = exp(ll - its row maximum) once, then every part's evidence, mean and second moment
+            # as products of E with the part's prior weights (one exp of the grid instead of one per part)
+            lb, pb = ll[:, mask], p[mask]
+            top = lb.max(axis=1)
+            E = np.exp(lb - top[:, None])
+            cols, shifts = [], []
+            for lp in (log_spike[mask], log_slab[mask]):
+                c = float(np.max(lp))
+                w = np.exp(lp - c)
+                cols += [w, w * pb, w * pb * pb]
+                shifts.append(c)
+            S = E @ np.column_stack(cols)                                           # (n_r, 6)
+            for k, part in enumerate(("spike", "slab")):
+                s0, s1, s2 = S[:, 3 * k], S[:, 3 * k + 1], S[:, 3 * k + 2]
+                ok = s0 > 0
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    self.log_ev[(name, part)] = np.where(ok, np.log(np.where(ok, s0, 1.0)) + top + shifts[k], -np.inf)
+                    # where the part's evidence underflows, its mean is the branch end nearest the likelihood
+                    near = pb[np.argmax(lb, axis=1)]
+                    self.mean[(name, part)] = np.where(ok, s1 / np.where(ok, s0, 1.0), near)
+                    self.m2[(name, part)] = np.where(ok, s2 / np.where(ok, s0, 1.0), near * near)
 
     def fit_weight(self, r, weight: float, iters: int, pseudo: float = 0.0) -> float:
         """MAP-EM for the spike weight on the histogram of r (N,) over the table's grid, with a Beta prior of
@@ -111,35 +123,16 @@ class PipTables:
         lb = _logsumexp(np.stack([self.log_ev[("lower", "slab")][use], self.log_ev[("upper", "slab")][use]]), 0)
         d = np.clip(lb - ls, -700, 700)
         w0 = weight
+        ed = np.exp(d)
+        tot = cnt.sum() + 2 * pseudo
         for _ in range(iters):
-            resp = 1.0 / (1.0 + np.exp(d) * (1.0 - weight) / weight)
-            weight = float(np.clip(((cnt * resp).sum() + 2 * pseudo * w0) / (cnt.sum() + 2 * pseudo), 1e-3, 0.999))
+            resp = 1.0 / (1.0 + ed * ((1.0 - weight) / weight))
+            new = float(np.clip(((cnt @ resp) + 2 * pseudo * w0) / tot, 1e-3, 0.999))
+            done = abs(new - weight) < 1e-5
+            weight = new
+            if done:
+                break
         return weight
-
-    def fit_shift(self, r, weight: float, iters: int, pseudo: float, max_mm: float, n: int = 25):
-        """(shift mm, spike weight): the offset of the measured distances r (N,) from the model's (the marker's
-        drift and the static offset's error, along r) that maximises the marginal likelihood of the trial, over
-        a grid within +/- max_mm, the spike weight refitted at each."""
-        k = np.clip(np.rint(np.interp(r, self.r_grid, np.arange(self.r_grid.size))).astype(int), 0, self.r_grid.size - 1)
-        cnt = np.bincount(k, minlength=self.r_grid.size).astype(float)
-        use = np.flatnonzero(cnt > 0)
-        c = cnt[use]
-        rg = self.r_grid[use]
-        ev = {key: v for key, v in self.log_ev.items()}
-        best = (-np.inf, 0.0, weight)
-        for d in np.linspace(-max_mm, max_mm, n):
-            x = rg - d
-            ls = np.logaddexp(np.interp(x, self.r_grid, ev[("lower", "spike")]), np.interp(x, self.r_grid, ev[("upper", "spike")]))
-            lb = np.logaddexp(np.interp(x, self.r_grid, ev[("lower", "slab")]), np.interp(x, self.r_grid, ev[("upper", "slab")]))
-            dd = np.clip(lb - ls, -700, 700)
-            w = weight
-            for _ in range(iters):
-                resp = 1.0 / (1.0 + np.exp(dd) * (1.0 - w) / w)
-                w = float(np.clip(((c * resp).sum() + 2 * pseudo * weight) / (c.sum() + 2 * pseudo), 1e-3, 0.999))
-            ll = float(c @ np.logaddexp(ls + np.log(w), lb + np.log(1 - w)))
-            if ll > best[0]:
-                best = (ll, float(d), w)
-        return best[1], best[2]
 
     def lookup_parts(self, r, weight):
         """{(branch, part): (mean PIP (N,), log evidence incl. the part's log weight (N,), second moment (N,))}."""
@@ -173,117 +166,100 @@ class PipTables:
 
 
 def _smooth(y, var, fin, accel_sd):
-    """The series y (N,) with per-frame variances var (N,) smoothed by a second-difference prior of SD
-    accel_sd per frame^2: argmin sum (p - y)^2 / var + sum (p[t+1] - 2 p[t] + p[t-1])^2 / accel_sd^2, a
-    pentadiagonal system (scipy.linalg.solveh_banded). Missing frames (not fin) carry no weight and stay NaN."""
+    """Series y (..., N) with per-frame variances var (..., N) smoothed by a second-difference prior of SD
+    accel_sd per frame^2: argmin sum (p - y)^2 / var + sum (p[t+1] - 2 p[t] + p[t-1])^2 / accel_sd^2 for each
+    series, all in one banded system (pentadiagonal blocks, scipy.linalg.solveh_banded). Missing frames (not
+    fin) carry no weight and stay NaN."""
     from scipy.linalg import solveh_banded
 
-    n = y.size
+    shape = y.shape
+    n = shape[-1]
     if n < 5:
         return y
-    w = np.where(fin, 1.0 / np.maximum(var, 1e-10), 0.0)
+    k = int(np.prod(shape[:-1], dtype=int))
+    w = np.where(fin, 1.0 / np.maximum(var, 1e-10), 0.0).reshape(k, n)
     lam = 1.0 / accel_sd ** 2
     d0 = np.full(n, 6.0)
     d0[[0, -1]] = 1.0
     d0[[1, -2]] = 5.0
-    d1 = np.full(n - 1, -4.0)
-    d1[[0, -1]] = -2.0
-    ab = np.zeros((3, n))
-    ab[2] = w + lam * d0
-    ab[1, 1:] = lam * d1
-    ab[0, 2:] = lam
-    out = solveh_banded(ab, w * np.where(fin, y, 0.0))
+    d1 = np.full(n, -4.0)
+    d1[[1, -1]] = -2.0
+    d1[0] = 0.0                                   # a[t-1, t]: nothing links a series to the one before it
+    d2 = np.ones(n)
+    d2[:2] = 0.0
+    ab = np.empty((3, k * n))
+    ab[2] = (w + lam * d0).ravel()
+    ab[1] = np.tile(lam * d1, k)
+    ab[0] = np.tile(lam * d2, k)
+    out = solveh_banded(ab, (w * np.where(fin, y, 0.0).reshape(k, n)).ravel()).reshape(shape)
     return np.where(fin, out, np.nan)
 
 
 def _minplus(A, B):
-    """(N,K,K) min-plus products A (x) B."""
-    if A.shape[-1] == 2:
-        return np.minimum(A[:, :, 0, None] + B[:, None, 0, :], A[:, :, 1, None] + B[:, None, 1, :])
-    return np.min(A[:, :, :, None] + B[:, None, :, :], axis=2)
+    """(..., 2, 2) min-plus products A (x) B."""
+    return np.minimum(A[..., :, 0, None] + B[..., None, 0, :], A[..., :, 1, None] + B[..., None, 1, :])
 
 
-def state_map(unary, pair):
-    """Min-sum MAP states of a chain with K states: unary (N,K), pair (N-1,K,K) [prev, next] -> (N,) int
-    (as two_state_map, for any K)."""
-    n, k = unary.shape
-    if n <= 1:
-        return np.argmin(unary, axis=1)
-    T = pair + unary[1:, None, :]
-    P = T.copy()
-    d = 1
-    while d < n - 1:
-        P[d:] = _minplus(P[:-d], P[d:])
-        d *= 2
-    alpha = np.empty((n, k))
-    alpha[0] = unary[0]
-    alpha[1:] = np.min(unary[0][None, :, None] + P, axis=1)
-    Q = T.copy()
-    d = 1
-    while d < n - 1:
-        Q[:-d] = _minplus(Q[:-d], Q[d:])
-        d *= 2
-    beta = np.zeros((n, k))
-    beta[:-1] = Q.min(axis=2)
-    return np.argmin(alpha + beta, axis=1)
-
-
-def branch_map(unary, pair, p_b, m_b, fin, accel_sd):
-    """Branch (N,) int of every frame by min-sum with the velocity kept across frames as well as the
-    position: states are the branch pairs (s_t, s_t+1), a transition (a, b) -> (b, c) costs the PIP and MCP
-    second differences of the branch sequence a, b, c over accel_sd (rad per frame^2). unary (N,2), pair
-    (N-1,2,2) as for two_state_map; p_b, m_b (N,2)."""
-    n = unary.shape[0]
-    if n < 3:
-        return two_state_map(unary, pair)
-    a_, b_ = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])          # pair state u = 2 a + b
-    un = unary[:-1][:, a_] + pair[np.arange(n - 1)[:, None], a_[None, :], b_[None, :]]   # (N-1, 4)
-    un[-1] += unary[-1][b_]
-    big = 1e9
-    # transition u_{t-1} = (a, b) -> u_t = (b', c): allowed if b == b'; cost of the second differences at t
-    pa, pb, pc = p_b[:-2][:, a_[:, None]], p_b[1:-1][:, b_[:, None]], p_b[2:][:, b_[None, :]]
-    ma, mb, mc = m_b[:-2][:, a_[:, None]], m_b[1:-1][:, b_[:, None]], m_b[2:][:, b_[None, :]]
-    acc = ((pc - 2 * pb + pa) ** 2 + (mc - 2 * mb + ma) ** 2) / (2 * accel_sd ** 2)      # (N-2, 4 prev, 4 next)
-    ok = (fin[:-2] & fin[1:-1] & fin[2:])[:, None, None]
-    acc = np.where(ok & np.isfinite(acc), acc, 0.0)
-    allowed = (b_[:, None] == a_[None, :])
-    trans = np.where(allowed[None], acc, big)
-    u = state_map(un, trans)
-    return np.r_[a_[u], b_[u[-1]]]
+def _scan(T, op):
+    """Inclusive prefix 'products' along axis -3 of T (..., M, 2, 2) with an associative op: out[k] = T[0] op ...
+    op T[k]. Pairwise reduction (Blelloch): about 2 M products in log2 M vectorised rounds, no per-frame loop."""
+    m = T.shape[-3]
+    if m == 1:
+        return T.copy()
+    even, odd = T[..., 0:m - 1:2, :, :], T[..., 1::2, :, :]
+    S = _scan(op(even, odd), op)                            # S[k] = T[0] op ... op T[2k+1]
+    out = np.empty_like(T)
+    out[..., 1::2, :, :] = S
+    out[..., 0, :, :] = T[..., 0, :, :]
+    if m > 2:
+        out[..., 2::2, :, :] = op(S[..., :(m - 1) // 2, :, :], T[..., 2::2, :, :])
+    return out
 
 
 def two_state_map(unary, pair):
-    """Min-sum MAP states of a chain: unary (N,2), pair (N-1,2,2) [prev, next] -> states (N,) int.
+    """Min-sum MAP states of a chain: unary (..., N, 2), pair (..., N-1, 2, 2) [prev, next] -> states (..., N)
+    int; leading axes are independent chains (the fingers of a trial, solved together).
 
-    Forward and backward min-marginals by Hillis-Steele scans of the 2x2 min-plus transfer matrices
-    (log2 N vectorised rounds); the state of each frame minimises its min-marginal."""
-    n = unary.shape[0]
+    Forward and backward min-marginals by prefix scans of the 2x2 min-plus transfer matrices (`_scan`, log2 N
+    vectorised rounds); the state of each frame minimises its min-marginal."""
+    n = unary.shape[-2]
     if n == 0:
-        return np.zeros(0, int)
+        return np.zeros(unary.shape[:-1], int)
     if n == 1:
-        return np.argmin(unary, axis=1)
-    T = pair + unary[1:, None, :]                           # (N-1, prev, next)
-    # prefix products P_k = T_1 ... T_k
-    P = T.copy()
-    d = 1
-    while d < n - 1:
-        P[d:] = _minplus(P[:-d], P[d:])
-        d *= 2
-    alpha = np.empty((n, 2))
-    alpha[0] = unary[0]
-    alpha[1:] = np.minimum(unary[0, 0] + P[:, 0, :], unary[0, 1] + P[:, 1, :])
+        return np.argmin(unary, axis=-1)
+    T = pair + unary[..., 1:, None, :]                      # (..., N-1, prev, next)
+    P = _scan(T, _minplus)                                  # prefix products P_k = T_1 ... T_k
+    alpha = np.empty(unary.shape)
+    alpha[..., 0, :] = unary[..., 0, :]
+    alpha[..., 1:, :] = np.minimum(unary[..., 0:1, 0, None] + P[..., 0, :], unary[..., 0:1, 1, None] + P[..., 1, :])
     # suffix products Q_k = T_{k+1} ... T_{N-1} (Q for frame k uses T[k:])
-    Q = T.copy()
-    d = 1
-    while d < n - 1:
-        Q[:-d] = _minplus(Q[:-d], Q[d:])
-        d *= 2
-    beta = np.zeros((n, 2))
-    beta[:-1] = Q.min(axis=2)
-    return np.argmin(alpha + beta, axis=1)
+    Q = _scan(T[..., ::-1, :, :], lambda a, b: _minplus(b, a))[..., ::-1, :, :]
+    beta = np.zeros(unary.shape)
+    beta[..., :-1, :] = Q.min(axis=-1)
+    return np.argmin(alpha + beta, axis=-1)
 
 
 _TABLES: dict = {}
+_CURVES: dict = {}
+
+
+def _curve_key(g, lim, roll, slide):
+    return (g.lengths.tobytes(), g.dip_marker_offset.tobytes(), g.dip_coupling.key, float(roll), float(slide),
+            lim[2:].tobytes())
+
+
+def cached_reach_curve(model, finger: str, roll: float, slide: float):
+    """hand_model.ik_finger.ReachCurve of the finger, cached by geometry, coupling, marker model and limits."""
+    from hand_model.ik_finger import ReachCurve
+
+    g, lim = model.fingers[finger], model.limits.finger
+    key = _curve_key(g, lim, roll, slide)
+    curve = _CURVES.get(key)
+    if curve is None:
+        if len(_CURVES) > 64:
+            _CURVES.clear()
+        curve = _CURVES[key] = ReachCurve(g, lim, roll, slide)
+    return curve
 
 
 def pip_tables(curve, sigma_mm: float, spike_sd: float, pip0: float, slab_lo: float | None = None) -> PipTables:
@@ -299,18 +275,20 @@ def pip_tables(curve, sigma_mm: float, spike_sd: float, pip0: float, slab_lo: fl
     return tab
 
 
-def _wquantiles(xs, wt, qs):
-    """Weighted quantiles qs of the sorted sample xs (N,) with weights wt (N,) in the same order."""
-    c = np.cumsum(wt)
-    return xs[np.minimum(np.searchsorted(c, np.asarray(qs) * c[-1]), xs.size - 1)]
+HIST_BIN = np.deg2rad(0.25)      # resolution of the weighted medians of the MCP priors
 
 
 def _robust_stats(xs, wt, floor):
-    """(weighted median, 1.4826 x weighted median absolute deviation floored at `floor`) of the sorted xs."""
-    med = float(_wquantiles(xs, wt, 0.5))
+    """(weighted median, 1.4826 x weighted median absolute deviation floored at `floor`) of xs (N,) rad with
+    weights wt (N,), on a 0.25 deg histogram (no sort)."""
+    lo = float(xs.min())
+    nb = int((float(xs.max()) - lo) / HIST_BIN) + 2
+    c = np.cumsum(np.bincount(((xs - lo) / HIST_BIN).astype(int), wt, nb))
+    med = lo + (np.searchsorted(c, 0.5 * c[-1]) + 0.5) * HIST_BIN
     d = np.abs(xs - med)
-    o = np.argsort(d)
-    return med, max(1.4826 * float(_wquantiles(d[o], wt[o], 0.5)), floor)
+    c = np.cumsum(np.bincount((d / HIST_BIN).astype(int), wt, int(float(d.max()) / HIST_BIN) + 2))
+    mad = (np.searchsorted(c, 0.5 * c[-1]) + 0.5) * HIST_BIN
+    return float(med), max(1.4826 * float(mad), floor)
 
 
 def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
@@ -326,10 +304,8 @@ def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
     if ok.sum() < 10:
         return None
     slab_m = np.where(lev[("upper", "slab")] >= lev[("lower", "slab")], mcp[("upper", "slab")], mcp[("lower", "slab")])
-    slab = _robust_stats(np.sort(slab_m[ok]), np.ones(int(ok.sum())), floor)
+    slab = _robust_stats(slab_m[ok], np.ones(int(ok.sum())), floor)
     ms = mcp[("lower", "spike")][ok]
-    order = np.argsort(ms)
-    ms = ms[order]
     ev = {k: v[ok] for k, v in lev.items()}
     mc = {k: v[ok] for k, v in mcp.items()}
     lb = np.logaddexp(*(ev[(b, "slab")] - 0.5 * ((mc[(b, "slab")] - slab[0]) / slab[1]) ** 2 for b in ("lower", "upper")))
@@ -344,7 +320,11 @@ def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
                                 for b in ("lower", "upper"))) - np.log(spike[1])
             lb0 = lb
         resp = 1.0 / (1.0 + np.exp(np.clip(lb0 - ls, -700, 700)))
-        spike = _robust_stats(ms, resp[order] + 1e-9, floor)
+        new = _robust_stats(ms, resp + 1e-9, floor)
+        done = spike is not None and abs(new[0] - spike[0]) < HIST_BIN and abs(new[1] - spike[1]) < HIST_BIN
+        spike = new
+        if done:
+            break
     stats = {"spike": spike, "slab": slab}
     p_b, m_b, lev_b, v_b = [], [], [], []
     for b in ("lower", "upper"):
@@ -436,29 +416,28 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
                     abad0: float = 0.0, pip0: float = 0.0, noise_mm: float = 0.0, rate_hz: float = 60.0):
     """q (N,4) rad (abad, mcp, pip, dip) of one finger from its DIP marker (N,3) mm, hand frame (right-hand
     model), and a dict of diagnostics. NaN rows for missing markers. abad0, pip0: the static ab-ad and
-    PIP (rad; the priors' centres); noise_mm: the static trial's marker noise (added to sigma_mm)."""
-    from hand_model.ik_finger import finger_plane, reach_curve
+    PIP (rad; the priors' centres); noise_mm: the static trial's marker noise (added to sigma_mm); rate_hz: the
+    marker rate (the smoother's prior is per second squared)."""
+    return estimate_fingers(model, {finger: marker}, {finger: (roll, slide)}, {finger: (abad0, 0.0, pip0, 0.0)},
+                            {finger: noise_mm}, prior, rate_hz)[finger]
 
-    prior = prior if prior is not None else FingerPrior()
-    g = model.fingers[finger]
-    lim = model.limits.finger
-    curve = reach_curve(model, finger, roll, slide)
+
+def _branches(model, finger, marker, roll, slide, prior, abad0, pip0, noise_mm) -> dict:
+    """Everything before the branch choice of one finger: the marker in its flexion plane, each branch's
+    posterior PIP (mean, variance), MCP and the chain's unary / pairwise costs."""
+    from hand_model.ik_finger import finger_plane
+
+    curve = cached_reach_curve(model, finger, roll, slide)
     m = np.asarray(marker, float)
     abad, X, Y, _ = finger_plane(model, finger, m)
     r = np.hypot(X, Y)
-    n = r.shape[0]
     fin = np.isfinite(r)
+    sigma = float(np.hypot(prior.sigma_mm, noise_mm))
     slab_lo = None if prior.slab_lo_deg is None else pip0 + np.deg2rad(prior.slab_lo_deg)
-    tab = pip_tables(curve, float(np.hypot(prior.sigma_mm, noise_mm)), np.deg2rad(prior.spike_sd_deg), float(pip0),
-                     slab_lo)
+    tab = pip_tables(curve, sigma, np.deg2rad(prior.spike_sd_deg), float(pip0), slab_lo)
     w = prior.spike_weight
     rf = r[fin]
-    shift = 0.0
-    if prior.reach_shift_mm > 0 and rf.size >= 30:
-        shift, w = tab.fit_shift(rf, w, prior.em_iters, prior.weight_pseudo_frames, prior.reach_shift_mm)
-        r = r - shift
-        rf = r[fin]
-    elif prior.fit_weight and rf.size:
+    if prior.fit_weight and rf.size:
         w = tab.fit_weight(rf, w, prior.em_iters, prior.weight_pseudo_frames)
     rr = np.where(fin, r, curve.r_max)
     mb = (_mcp_aware_branches(tab, curve, rr, X, Y, w, fin, np.deg2rad(prior.mcp_sd_floor_deg), prior.mcp_iters)
@@ -473,7 +452,7 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
         v_b = None
     unary = -lev_b
     if prior.coord_prior:
-        r_clear = curve.r_ext - 2 * float(np.hypot(prior.sigma_mm, noise_mm))
+        r_clear = curve.r_ext - 2 * sigma
         line = (_coordination_line(p_b, m_b, r, fin, r_clear, prior, float(pip0))
                 if prior.coord_refine and v_b is not None else None)
         if line is not None:
@@ -485,33 +464,66 @@ def estimate_finger(model, finger: str, marker, roll: float, slide: float, prior
     s2 = 2 * np.deg2rad(prior.step_sd_deg) ** 2
     dp = p_b[1:, None, :] - p_b[:-1, :, None]
     dm = m_b[1:, None, :] - m_b[:-1, :, None]
-    pair = (dp * dp + dm * dm) / s2
-    both = (fin[1:] & fin[:-1])[:, None, None]
-    pair = np.where(both, pair, 0.0)
-    if prior.accel_sd_deg > 0:
-        state = branch_map(unary, pair, p_b, m_b, fin, np.deg2rad(prior.accel_sd_deg))
-    else:
-        state = two_state_map(unary, pair)
-    pip = np.where(state == 1, p_b[:, 1], p_b[:, 0])
-    mcp = np.where(state == 1, m_b[:, 1], m_b[:, 0])
-    if prior.smooth_accel_deg_s2 > 0 and v_b is not None:
-        var = np.where(state == 1, v_b[:, 1], v_b[:, 0])
-        pip = _smooth(pip, var, fin, np.deg2rad(prior.smooth_accel_deg_s2) / float(rate_hz) ** 2)
-        mcp = curve.mcp(X, Y, pip)
-    # ab-ad: azimuth precision from the horizontal distance of the marker from the MCP axis
-    rho = np.abs(X)
-    tilt = np.deg2rad(prior.plane_tilt_sd_deg)
-    var_meas = (prior.lateral_sd_mm ** 2 + (tilt * Y) ** 2) / np.maximum(rho, 1e-3) ** 2
-    var_pri = np.deg2rad(prior.abad_sd_deg) ** 2
-    abad = abad0 + (abad - abad0) * var_pri / (var_pri + var_meas)
-    pip = np.clip(pip, lim[2, 0], lim[2, 1])
-    mcp = np.clip(mcp, lim[1, 0], lim[1, 1])
-    abad = np.clip(abad, lim[0, 0], lim[0, 1])
-    dip = np.clip(g.dip(pip), lim[3, 0], lim[3, 1])
-    q = np.column_stack([abad, mcp, pip, dip])
-    q[~fin] = np.nan
-    return q, {"spike_weight": w, "upper": state == 1, "r": r, "r_max": curve.r_max, "p_star": curve.p_star,
-               "pip_branches": p_b, "mcp_branches": m_b, "reach_shift_mm": shift}
+    pair = np.where((fin[1:] & fin[:-1])[:, None, None], (dp * dp + dm * dm) / s2, 0.0)
+    return {"curve": curve, "abad": abad, "X": X, "Y": Y, "r": r, "fin": fin, "w": w, "p_b": p_b, "m_b": m_b,
+            "v_b": v_b, "unary": unary, "pair": pair}
 
 
-__all__ = ["FingerPrior", "PipTables", "two_state_map", "estimate_finger"]
+def estimate_fingers(model, markers: dict, marker_models: dict, zeros: dict | None = None,
+                     noise_mm: dict | None = None, prior: FingerPrior | None = None, rate_hz: float = 60.0) -> dict:
+    """{finger: (q (N,4) rad, diagnostics)} of every finger in `markers` {finger: DIP marker (N,3) mm, hand frame,
+    the same N for all}; marker_models {finger: (roll, slide)}; zeros {finger: (4,) rad} the static angles (the
+    priors' centres); noise_mm {finger: mm} the static trial's marker noise. The branch choice and the smoother
+    run for all fingers at once."""
+    prior = prior if prior is not None else FingerPrior()
+    zeros, noise_mm = zeros or {}, noise_mm or {}
+    names = list(markers)
+    if not names:
+        return {}
+    ctx = {}
+    for f in names:
+        z = np.asarray(zeros.get(f, np.zeros(4)), float)
+        roll, slide = marker_models[f]
+        ctx[f] = _branches(model, f, markers[f], roll, slide, prior, float(z[0]), float(z[2]),
+                           float(noise_mm.get(f, 0.0)))
+        ctx[f]["abad0"] = float(z[0])
+    sizes = {c["r"].shape[0] for c in ctx.values()}
+    if len(sizes) != 1:
+        raise ValueError(f"markers: expected the same number of frames for every finger, got {sorted(sizes)}")
+    states = two_state_map(np.stack([ctx[f]["unary"] for f in names]), np.stack([ctx[f]["pair"] for f in names]))
+    pick = lambda a, st: np.where(st == 1, a[:, 1], a[:, 0])
+    pips = np.stack([pick(ctx[f]["p_b"], st) for f, st in zip(names, states)])
+    smooth = prior.smooth_accel_deg_s2 > 0 and all(ctx[f]["v_b"] is not None for f in names)
+    if smooth:
+        var = np.stack([pick(ctx[f]["v_b"], st) for f, st in zip(names, states)])
+        fin = np.stack([ctx[f]["fin"] for f in names])
+        pips = _smooth(pips, var, fin, np.deg2rad(prior.smooth_accel_deg_s2) / float(rate_hz) ** 2)
+    out = {}
+    lim = model.limits.finger
+    for f, st, pip in zip(names, states, pips):
+        c = ctx[f]
+        curve, X, Y = c["curve"], c["X"], c["Y"]
+        mcp = curve.mcp(X, Y, pip) if smooth else pick(c["m_b"], st)
+        # ab-ad: azimuth precision from the horizontal distance of the marker from the MCP axis
+        tilt = np.deg2rad(prior.plane_tilt_sd_deg)
+        var_meas = (prior.lateral_sd_mm ** 2 + (tilt * Y) ** 2) / np.maximum(np.abs(X), 1e-3) ** 2
+        var_pri = np.deg2rad(prior.abad_sd_deg) ** 2
+        abad = c["abad0"] + (c["abad"] - c["abad0"]) * var_pri / (var_pri + var_meas)
+        pip = np.clip(pip, lim[2, 0], lim[2, 1])
+        mcp = np.clip(mcp, lim[1, 0], lim[1, 1])
+        abad = np.clip(abad, lim[0, 0], lim[0, 1])
+        dip = np.clip(model.fingers[f].dip(pip), lim[3, 0], lim[3, 1])
+        q = np.column_stack([abad, mcp, pip, dip])
+        q[~c["fin"]] = np.nan
+        out[f] = (q, {"spike_weight": c["w"], "upper": st == 1, "r": c["r"], "r_max": curve.r_max,
+                      "p_star": curve.p_star, "pip_branches": c["p_b"], "mcp_branches": c["m_b"]})
+    return out
+
+
+def clear_caches() -> None:
+    """Forget the look-up tables and reach curves (benchmarks: the cost of a fresh process)."""
+    _TABLES.clear()
+    _CURVES.clear()
+
+
+__all__ = ["FingerPrior", "PipTables", "two_state_map", "estimate_finger", "estimate_fingers", "clear_caches"]
