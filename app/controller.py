@@ -468,7 +468,14 @@ class WizardController:
                 static = self.trial_markers("static")
             except Exception as exc:          # the live view must never stop the wizard
                 log.warning("static trial not usable for live angles: %s", exc)
-        return LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, static=static)
+        return LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, static=static,
+                                  coupling=self._fitted_coupling())
+
+    def _fitted_coupling(self) -> dict:
+        """The processed session's DIP-PIP coupling per finger (the live DIP follows it), else {} (the paper's)."""
+        from calibration.live_angles import fitted_coupling
+        result = self.process.result
+        return fitted_coupling(result.personalised) if result is not None else {}
 
     # -------------------------------------------------------------- recording
     def step(self, name: str) -> Step:

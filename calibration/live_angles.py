@@ -4,8 +4,11 @@ approximation (CMC angles from the CMC -> MCP1 marker direction, MCP and IP from
 relative to the first pose seen or the static), since the full thumb IK is too slow for a live plot.
 Under a millisecond for 10 frames.
 
-    est = LiveAngleEstimator(hand_length_mm, palm_width_mm, side, static=None)
+    est = LiveAngleEstimator(hand_length_mm, palm_width_mm, side, static=None, coupling=None)
     est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees (NaN = not seen)
+
+DIP comes from PIP through the subject's DIP-PIP coupling once the session has been processed (`coupling`:
+{finger: hand_model.DipCoupling or a ratio c}, see `fitted_coupling`), else the paper's c.
 """
 from __future__ import annotations
 
@@ -34,12 +37,15 @@ class LiveAngleEstimator:
     columns = ANGLE_COLUMNS
 
     def __init__(self, hand_length_mm: float, palm_width_mm: float, side: str = "right",
-                 static: MarkerData | None = None):
-        from hand_model import HandModel
+                 static: MarkerData | None = None, *, coupling=None):
+        from hand_model import DipCoupling, HandModel
 
         self.side = side
         self.hand_length_mm = float(hand_length_mm)
         self.model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
+        for f, c in dict(coupling or {}).items():
+            curve = c if isinstance(c, DipCoupling) else DipCoupling.proportional(float(c))
+            self.model = self.model.with_finger(f, provenance="session", coupling=curve.ratio, coupling_curve=curve)
         self.frame = None
         if static is not None:
             st = static.mirrored() if side == "left" else static
@@ -117,3 +123,9 @@ class LiveAngleEstimator:
         for c, a, b in self._rel:
             out[:, c] = out[:, a] - out[:, b]
         return out
+
+
+def fitted_coupling(personalised) -> dict:
+    """{finger: hand_model.DipCoupling} of a personalised model (calibration.personalise), for `coupling`."""
+    model = getattr(personalised, "model", None)
+    return {f: g.dip_coupling for f, g in model.fingers.items()} if model is not None else {}

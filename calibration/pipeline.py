@@ -252,8 +252,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from calibration.lag import estimate_lag
     from calibration.personalise import personalise
     from calibration.take_alignment import imported_takes
-    from calibration.validation import (compare, glove_dip_validation, glove_validation, render_text, table2,
-                                        table3, table4)
+    from calibration.validation import (compare, coupling_table, glove_dip_validation, glove_validation,
+                                        render_text, table2, table3, table4)
     from devices.session_io import load_session, load_trial_glove
 
     options = options or ProcessOptions()
@@ -330,7 +330,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     t3 = table3(ik_vs_ref)
     by_angle = {**{gcal.sensors[s].angle: st for s, st in gval.items()}, **dval}
     t4 = table4(by_angle, against.get("fingers", "reference"))
-    shown = [("table2", t2), ("table3", t3), ("table4", t4)]
+    shown = [("table2", t2), ("table3", t3), ("table4", t4), ("coupling", coupling_table(pers.coupling, dval))]
     if options.compare_methods and val_pairs:
         # the paper's Table 4 side: the same glove calibrated against the other finger angles
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}

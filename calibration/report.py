@@ -53,6 +53,30 @@ def _sensor_cards(sensor_plots: dict) -> str:
     return "".join(cards)
 
 
+def _coupling_cards(result) -> str:
+    """Per finger: the session's reference DIP against PIP (the frames the coupling was fitted to), the fitted
+    curve and the paper's line (Eq. 5)."""
+    from hand_model.angles import DIP_COUPLING
+
+    pers = getattr(result, "personalised", None)
+    fits = getattr(pers, "coupling", None) or {}
+    points = getattr(pers, "coupling_points", None) or {}
+    cards = []
+    for f, fit in fits.items():
+        x, y, src = points.get(f, (np.zeros(0), np.zeros(0), ""))
+        hi = float(np.nanmax(x)) if np.isfinite(x).any() else 100.0
+        grid = np.linspace(0.0, max(hi, 10.0), 101)
+        series = [{"x": x, "y": y, "kind": "points", "label": f"reference ({src})" if src else "reference"},
+                  {"x": grid, "y": fit.predict(grid), "kind": "line", "colour": "#d62728",
+                   "label": f"fitted: {fit.model_}"},
+                  {"x": grid, "y": DIP_COUPLING[f] * grid, "kind": "line", "colour": "#2ca02c",
+                   "label": f"paper c = {DIP_COUPLING[f]:.2f}"}]
+        plot = plot_svg(series, title=f"{f}: DIP against PIP", xlabel="PIP f-e (deg)", ylabel="DIP f-e (deg)")
+        note = html.escape(f"{fit.provenance_}; CV: {fit.cv_method_}" if fit.cv_method_ else fit.provenance_)
+        cards.append(f"<div class='card'>{plot}<div class='note'>{note}</div></div>")
+    return f"<div class='grid'>{''.join(cards)}</div>" if cards else ""
+
+
 def render_report(result) -> str:
     """HTML text of the report for a `calibration.pipeline.ProcessResult`."""
     cal = result.calibration
@@ -86,6 +110,13 @@ def render_report(result) -> str:
     for name, table in result.tables.items():
         if name != "gaps":
             parts.append(_table_html(table))
+    coupling = _coupling_cards(result)
+    if coupling:
+        parts.append("<h2>DIP–PIP coupling: reference DIP against PIP, the fitted curve and the paper's line</h2>"
+                     "<p class='note'>Neither the single DIP marker of the inverse kinematics nor the glove sees "
+                     "the DIP joint: both infer it from PIP through this curve (the coupling table above gives "
+                     "its cross-validated error and the glove's DIP error on the validation trials).</p>")
+        parts.append(coupling)
     parts.append("<h2>Sensors: fit and validation error (cf. the paper's Figs. 7–9)</h2>")
     parts.append(_sensor_cards(result.sensor_plots))
     parts.append("</body></html>")

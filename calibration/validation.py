@@ -230,6 +230,38 @@ def table2(lengths: Mapping[tuple, Mapping[str, object]]) -> Table:
                  tuple(rows), tuple(vals))
 
 
+def coupling_table(fits: Mapping, validation: Mapping | None = None) -> Table:
+    """The DIP-PIP coupling of every finger (calibration.coupling.CouplingFit): the model chosen, its
+    parameters and jackknife SD, the cross-validated RMS of every candidate, the source, and the glove's DIP
+    error on the validation trials (reference - the DIP `apply` infers from the calibrated PIP)."""
+    from calibration.coupling import MODELS
+
+    rows, vals = [], []
+    for f, fit in fits.items():
+        p, sd = fit.params_, fit.params_sd_
+        if fit.model_ in ("paper", "proportional"):
+            par = f"c = {p['c']:.2f}" + (f" ± {sd['c']:.2f}" if "c" in sd else "")
+        elif fit.model_ == "affine":
+            par = (f"a = {p['a_deg']:+.1f}°" + (f" ± {sd['a_deg']:.1f}" if "a_deg" in sd else "") +
+                   f", b = {p['b']:.2f}" + (f" ± {sd['b']:.2f}" if "b" in sd else ""))
+        else:
+            par = "slopes " + "/".join(f"{v:.2f}" for v in p["slopes"]) + \
+                  " at PIP " + "/".join(f"{v:.0f}" for v in p["knots_deg"]) + "°"
+        at = fit.dip_sd_deg_
+        unc = f"{at['45']:.1f} / {at['90']:.1f}" if at else ""
+        cand = " ".join(f"{k[:4]} {fit.candidates_[k]:.2f}" for k in MODELS if k in fit.candidates_
+                        and np.isfinite(fit.candidates_[k]))
+        v = (validation or {}).get(f"{f}_dip_fe")
+        dip_at = fit.predict([45.0, 90.0])
+        rows.append((f, fit.model_, par, f"{dip_at[0]:.0f} / {dip_at[1]:.0f}", unc,
+                     "" if fit.cv_rms_deg_ is None else f"{fit.cv_rms_deg_:.2f}", cand,
+                     "" if v is None else f"{v.rms_deg:.1f}", fit.provenance_))
+        vals.append((fit.model_, p, fit.cv_rms_deg_, None if v is None else v.rms_deg))
+    return Table("DIP-PIP coupling (DIP inferred from PIP: the IK and the glove)",
+                 ("finger", "model", "parameters", "DIP at PIP 45/90° (°)", "± (jackknife, °)", "CV RMS (°)",
+                  "candidates CV RMS (°)", "glove DIP RMS (°)", "source"), tuple(rows), tuple(vals))
+
+
 def render_text(table: Table) -> str:
     """Fixed-width text: title, header, rule, rows (first column left-aligned, the rest right)."""
     allrows = [table.columns] + list(table.rows)

@@ -155,3 +155,30 @@ def test_apply_reproduces_the_fit_and_checks_sensors(tmp_path, fitted, monkeypat
     fewer = GloveData(glove.time_s, glove.sensors[:2], glove.raw[:, :2])
     with pytest.raises(InputError, match=r"x\.csv.*'middle_near'.*c\.json"):
         apply_calibration(loaded, fewer, source="x.csv")
+
+
+def test_apply_infers_dip_through_the_fitted_coupling(tmp_path, fitted):
+    """A file with the session's fitted coupling: DIP from it (clipped to the model's limits); the same file
+    without `dip_coupling` (an older file) still loads and falls back to its hand model's, then the paper's."""
+    from calibration.apply import apply_calibration
+    from calibration.coupling import CouplingFit
+    from hand_model import DipCoupling
+
+    pairs, cal, data = fitted
+    fit = CouplingFit("index").fallback("test")
+    fit.model_, fit.curve_, fit.params_, fit.provenance_ = "proportional", DipCoupling.proportional(0.8), {"c": 0.8}, "x"
+    new = {**data, "dip_coupling": {"index": {**fit.to_dict(), "validation": None}},
+           "hand_model": {**data["hand_model"], "limits": {"units": "deg", "finger": {"dip": [-15, 60]}}}}
+    loaded = load_calibration(save_calibration(tmp_path / "c.json", new))
+    _, glove, _ = pairs[0]
+    table, _ = apply_calibration(loaded, glove, source="t0.glove.csv")
+    cols = list(table.columns)
+    pip, dip = table.values[:, cols.index("index_pip_fe")], table.values[:, cols.index("index_dip_fe")]
+    assert np.allclose(dip, np.clip(0.8 * pip, -15, 60)) and (0.8 * pip > 60).any()
+    hm = {**data["hand_model"], "fingers": {"index": {"coupling": 0.5}}}
+    table, _ = apply_calibration(load_calibration(save_calibration(tmp_path / "d.json", {**data, "hand_model": hm})),
+                                 glove, source="t0.glove.csv")
+    assert np.allclose(table.values[:, cols.index("index_dip_fe")], 0.5 * table.values[:, cols.index("index_pip_fe")])
+    bad = {**new, "dip_coupling": {"index": {**new["dip_coupling"]["index"], "model": "cubic"}}}
+    with pytest.raises(InputError, match=r"dip_coupling"):
+        save_calibration(tmp_path / "e.json", bad)
