@@ -1,31 +1,40 @@
 """Finger angles from one DIP marker per finger, robust to skin drift: the estimator behind `ik_angles`.
 
+    estimate_fingers(model, markers {finger: (N,3)}, marker_models {finger: (roll, slide)}, zeros, noise_mm,
+                     prior=None, rate_hz=60) -> {finger: (q (N,4) rad, diagnostics)}   (all fingers of a trial)
+    estimate_finger(model, finger, marker (N,3), roll, slide, ...) -> (q, diagnostics)      (one finger)
+
 One DIP marker fixes ab-ad (its azimuth) and, with the MCP angle profiled out, only its distance r from
-the MCP centre: r(PIP) rises to a maximum r_max at PIP* (10-25 deg) and falls beyond, so near
-extension a PIP and its twin 2 PIP* - PIP give the same marker and r is stationary (0.5 mm of drift
-moves a least-squares PIP by ~10 deg there). This module:
+the MCP centre: r(PIP) rises to a maximum r_max at PIP* (15-30 deg, later the larger the DIP-PIP coupling)
+and falls beyond, so near extension a PIP and its twin 2 PIP* - PIP give the same marker and r is stationary
+(0.5 mm of drift moves a least-squares PIP by ~10 deg there). This module:
 1. models the marker as the skin does (hand_model's roll-aware marker: it turns with roll x DIP and
-   slides with DIP; roll and slide from the personalised PIP/DIP fit, `PlanarJointFit` b_2, s_2);
-2. estimates PIP on each branch as the posterior mean given r, r ~ N(r(PIP), sigma) (sigma: skin drift
-   plus the static trial's marker noise), prior = a uniform PIP over the limits mixed with a peak at the
-   static (extended) pose, spike_weight fitted to the trial itself by EM (empirical Bayes: a trial
-   without extended frames gets ~0). Both are 1-D look-up tables in r (built once per finger and trial).
+   slides with DIP, DIP = the finger's coupling curve of PIP, `g.dip`; roll and slide from the personalised
+   PIP/DIP fit, `PlanarJointFit` b_2, s_2);
+2. estimates PIP on each branch as the posterior mean (and variance) given r, r ~ N(r(PIP), sigma) (sigma:
+   skin drift plus the static trial's marker noise), prior = a uniform PIP over the limits mixed with a peak
+   at the static (extended) pose, spike_weight fitted to the trial itself by EM (empirical Bayes: a trial
+   without extended frames gets ~0). Both are 1-D look-up tables in r (built once per finger and session).
    The twin of a flexed PIP sits at the peak with a LARGER MCP, so (mcp_prior) the peak also carries an MCP
    distribution learned from the trial by EM (weighted median / MAD of the MCP the peak implies; the slab
    carries the trial's overall MCP distribution): a whole-hand flexion learns "extended means MCP near 0",
    an MCP-only trial a wide peak (no effect);
-3. picks the branch of every frame by a two-state min-sum (Viterbi) over the whole series: unary = -log
-   evidence of r on that branch (plus, coord_prior, -log of the trial's own MCP-PIP line PIP = a + b MCP,
-   fitted to the frames flexed past the twin zone, used only when they show it: correlation >=
-   coord_min_corr over an MCP SD >= coord_min_mcp_sd_deg), pairwise = continuity of PIP and MCP between consecutive frames
-   (step_sd), solved with parallel prefix scans of 2x2 min-plus products (no per-frame loop);
-4. MCP from the marker's direction at that PIP; DIP = c PIP; ab-ad = the azimuth, its deviation from
-   the static direction shrunk by the precision of the azimuth (lateral error over the marker's horizontal
+3. (coord_prior) learns the trial's own MCP-PIP line through the static pose, PIP = pip0 + b MCP, from the
+   frames flexed past the twin zone, used only when they show it (correlation >= coord_min_corr over an MCP
+   SD >= coord_min_mcp_sd_deg): each branch's PIP is pulled toward it where the marker leaves PIP uncertain
+   (Gaussian product along the solution curve, coord_refine), and its evidence is part of the branch cost;
+4. picks the branch of every frame by a two-state min-sum (Viterbi) over the whole series: unary = -log
+   evidence of r on that branch (and of the line), pairwise = continuity of PIP and MCP between consecutive
+   frames (step_sd), solved with prefix scans of 2x2 min-plus products (no per-frame loop), all fingers at once;
+5. smooths the chosen PIP (second-difference prior smooth_accel_deg_s2, each frame weighted by its branch
+   posterior's variance: the twin zone is bridged from the frames around it), one banded solve;
+6. MCP from the marker's direction at that PIP; DIP = the coupling of PIP; ab-ad = the azimuth, its deviation
+   from the static direction shrunk by the precision of the azimuth (lateral error over the marker's horizontal
    distance from the MCP axis, small in a fist) against a prior of abad_sd_deg (MCP ab-ad is small in
    flexion anyway: the collateral ligaments tighten).
 The priors (`FingerPrior` defaults) are assumptions about skin markers and hands, not values fitted to
 the simulator's truth; the spike weight, the peak's MCP distribution and the MCP-PIP line are the quantities
-learned, per trial and finger, from the trial's own markers.
+learned, per trial and finger, from the trial's own markers (docs/hand_model.md: what each term costs).
 """
 from __future__ import annotations
 
@@ -42,7 +51,8 @@ class FingerPrior:
     lateral_sd_mm, plane_tilt_sd_deg: the marker's lateral error, plus the flexion plane's tilt error times
     the marker's depth below the MCP (for the azimuth precision); mcp_prior, mcp_sd_floor_deg, mcp_iters: the
     peak's learned MCP distribution (SD floor, EM rounds); coord_prior, coord_sd_floor_deg, coord_min_corr,
-    coord_min_mcp_sd_deg: the MCP-PIP line (residual SD floor, and when to use it)."""
+    coord_min_mcp_sd_deg: the MCP-PIP line (residual SD floor, and when to use it); coord_refine: the line also
+    refines each branch's PIP; smooth_accel_deg_s2: the smoother's second-difference prior (0: off)."""
     sigma_mm: float = 0.6
     spike_sd_deg: float = 3.0
     spike_weight: float = 0.8
