@@ -50,16 +50,34 @@ def _fit_model(kind: str, finger: str, x, y) -> DipCoupling:
         b = float(np.clip(((x - xm) @ (y - ym)) / max((x - xm) @ (x - xm), 1e-9), 0.0, 3.0))
         return DipCoupling.affine(np.deg2rad(ym - b * xm), b)
     if kind == "monotone":
-        from scipy.optimize import nnls
-
         hi = max(float(np.percentile(x, 98.0)), 10.0)
         t = np.deg2rad(np.linspace(0.0, hi, N_KNOTS))
         xr = np.deg2rad(x)
         B = np.stack([np.rad2deg(DipCoupling("monotone", t, np.eye(N_KNOTS)[k], 0.0)(xr))
                       for k in range(N_KNOTS)], 1)            # (N, K): DIP (deg) per unit slope at knot k
-        s, _ = nnls(B, y)
-        return DipCoupling("monotone", t, np.clip(s, 0.0, 3.0), 0.0)
+        return DipCoupling("monotone", t, np.clip(_nnls(B, y), 0.0, 3.0), 0.0)
     raise ValueError(f"coupling model {kind!r} (expected one of {', '.join(MODELS)})")
+
+
+def _nnls(B, y) -> np.ndarray:
+    """argmin |B s - y| over s >= 0 for a few columns (B (N, K), K <= 6): the least-squares solution on every
+    support, the best non-negative one (the optimum is the unconstrained fit on its own support). Numpy only:
+    scipy.optimize would cost half a second of import on `process`'s path."""
+    k = B.shape[1]
+    G, h, yy = B.T @ B, B.T @ y, float(y @ y)
+    best, out = np.inf, np.zeros(k)
+    for mask in range(1, 2 ** k):
+        idx = [j for j in range(k) if mask >> j & 1]
+        try:
+            sol = np.linalg.solve(G[np.ix_(idx, idx)], h[idx])
+        except np.linalg.LinAlgError:
+            continue
+        if np.all(sol >= 0):
+            sse = yy - 2 * h[idx] @ sol + sol @ G[np.ix_(idx, idx)] @ sol
+            if sse < best:
+                best, out = sse, np.zeros(k)
+                out[idx] = sol
+    return out
 
 
 def _params(curve: DipCoupling) -> dict:

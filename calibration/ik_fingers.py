@@ -175,13 +175,88 @@ class PipTables:
         return out, resp
 
 
+def _mm(A, B):
+    """(..., 2, 2) @ (..., 2, 2), written out (no BLAS call per tiny product)."""
+    out = np.empty(np.broadcast_shapes(A.shape, B.shape))
+    out[..., 0, 0] = A[..., 0, 0] * B[..., 0, 0] + A[..., 0, 1] * B[..., 1, 0]
+    out[..., 0, 1] = A[..., 0, 0] * B[..., 0, 1] + A[..., 0, 1] * B[..., 1, 1]
+    out[..., 1, 0] = A[..., 1, 0] * B[..., 0, 0] + A[..., 1, 1] * B[..., 1, 0]
+    out[..., 1, 1] = A[..., 1, 0] * B[..., 0, 1] + A[..., 1, 1] * B[..., 1, 1]
+    return out
+
+
+def _mv(A, v):
+    """(..., 2, 2) @ (..., 2)."""
+    return np.stack([A[..., 0, 0] * v[..., 0] + A[..., 0, 1] * v[..., 1],
+                     A[..., 1, 0] * v[..., 0] + A[..., 1, 1] * v[..., 1]], axis=-1)
+
+
+def _inv(A):
+    """(..., 2, 2) inverses."""
+    det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+    out = np.empty(A.shape)
+    out[..., 0, 0], out[..., 1, 1] = A[..., 1, 1] / det, A[..., 0, 0] / det
+    out[..., 0, 1], out[..., 1, 0] = -A[..., 0, 1] / det, -A[..., 1, 0] / det
+    return out
+
+
+def _T(A):
+    return np.swapaxes(A, -1, -2)
+
+
+def _block_cr(D, B, b):
+    """Solve the symmetric positive definite block-tridiagonal system D_k x_k + B_k x_k+1 + B_k-1^T x_k-1 = b_k
+    (blocks 2x2 along axis -3: D (K,2,2), B (K-1,2,2), b (K,2)) by block cyclic reduction: the odd blocks are
+    eliminated, the even ones solved recursively, then the odd ones back-substituted (log2 K vectorised
+    rounds, about 2K block operations; no loop over frames)."""
+    K = D.shape[0]
+    if K == 1:
+        return _mv(_inv(D), b)
+    Di = _inv(D[1::2])                                 # odd blocks
+    ne = (K + 1) // 2                                   # even blocks 0, 2, ...
+    D2, b2 = D[0::2].copy(), b[0::2].copy()
+    no = Di.shape[0]
+    # the odd block to the right of even block k = 2j is 2j+1 (j < no); to the left of 2j is 2j-1 (j >= 1)
+    R = B[0::2][:no]                                   # B_2j: even 2j -> odd 2j+1
+    L = B[1::2]                                        # B_2j+1: odd 2j+1 -> even 2j+2
+    RDi = _mm(R, Di)
+    D2[:no] -= _mm(RDi, _T(R))
+    b2[:no] -= _mv(RDi, b[1::2])
+    LtDi = _mm(_T(L), Di[:L.shape[0]])
+    D2[1:1 + L.shape[0]] -= _mm(LtDi, L)
+    b2[1:1 + L.shape[0]] -= _mv(LtDi, b[1::2][:L.shape[0]])
+    B2 = -_mm(RDi[:ne - 1], L[:ne - 1])                  # even 2j -> even 2j+2 through odd 2j+1
+    xe = _block_cr(D2, B2, b2)
+    x = np.empty(b.shape)
+    x[0::2] = xe
+    rhs = b[1::2] - _mv(_T(R), xe[:no])
+    rhs[:L.shape[0]] -= _mv(L, xe[1:1 + L.shape[0]])
+    x[1::2] = _mv(Di, rhs)
+    return x
+
+
+def solve_pentadiagonal(d0, d1, d2, b):
+    """x (M,) with A x = b for the symmetric positive definite pentadiagonal A: main diagonal d0 (M,),
+    A[i, i+1] = d1[i] (M-1,), A[i, i+2] = d2[i] (M-2,). Numpy only (block cyclic reduction of 2x2 blocks)."""
+    m = d0.size
+    if m % 2:                                           # pad with one unknown that stands alone
+        d0, d1, d2, b = np.r_[d0, 1.0], np.r_[d1, 0.0], np.r_[d2, 0.0], np.r_[b, 0.0]
+    k = d0.size // 2
+    D = np.empty((k, 2, 2))
+    D[:, 0, 0], D[:, 1, 1] = d0[0::2], d0[1::2]
+    D[:, 0, 1] = D[:, 1, 0] = d1[0::2]
+    B = np.zeros((k - 1, 2, 2))
+    B[:, 0, 0] = d2[0::2]                               # A[2j, 2j+2]
+    B[:, 1, 0] = d1[1::2][:k - 1]                       # A[2j+1, 2j+2]
+    B[:, 1, 1] = d2[1::2][:k - 1]                       # A[2j+1, 2j+3]
+    return _block_cr(D, B, b.reshape(k, 2)).ravel()[:m]
+
+
 def _smooth(y, var, fin, accel_sd):
     """Series y (..., N) with per-frame variances var (..., N) smoothed by a second-difference prior of SD
     accel_sd per frame^2: argmin sum (p - y)^2 / var + sum (p[t+1] - 2 p[t] + p[t-1])^2 / accel_sd^2 for each
-    series, all in one banded system (pentadiagonal blocks, scipy.linalg.solveh_banded). Missing frames (not
+    series, all in one pentadiagonal system (the series uncoupled; `solve_pentadiagonal`). Missing frames (not
     fin) carry no weight and stay NaN."""
-    from scipy.linalg import solveh_banded
-
     shape = y.shape
     n = shape[-1]
     if n < 5:
@@ -192,16 +267,13 @@ def _smooth(y, var, fin, accel_sd):
     d0 = np.full(n, 6.0)
     d0[[0, -1]] = 1.0
     d0[[1, -2]] = 5.0
-    d1 = np.full(n, -4.0)
-    d1[[1, -1]] = -2.0
-    d1[0] = 0.0                                   # a[t-1, t]: nothing links a series to the one before it
-    d2 = np.ones(n)
-    d2[:2] = 0.0
-    ab = np.empty((3, k * n))
-    ab[2] = (w + lam * d0).ravel()
-    ab[1] = np.tile(lam * d1, k)
-    ab[0] = np.tile(lam * d2, k)
-    out = solveh_banded(ab, (w * np.where(fin, y, 0.0).reshape(k, n)).ravel()).reshape(shape)
+    d1 = np.full(n, -4.0)                               # A[t, t+1]; the last entry links to the next series: 0
+    d1[[0, -2]] = -2.0
+    d1[-1] = 0.0
+    d2 = np.ones(n)                                     # A[t, t+2]; none across a series' end
+    d2[-2:] = 0.0
+    out = solve_pentadiagonal((w + lam * d0).ravel(), np.tile(lam * d1, k)[:-1], np.tile(lam * d2, k)[:-2],
+                              (w * np.where(fin, y, 0.0).reshape(k, n)).ravel()).reshape(shape)
     return np.where(fin, out, np.nan)
 
 

@@ -208,3 +208,25 @@ def test_simulate_coupling_override_on_the_command_line(tmp_path, capsys):
     assert main(["simulate", str(tmp_path / "c"), "--coupling", "2.5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--coupling" in err[0] and not (tmp_path / "c").exists()
+
+
+def test_numpy_solvers_match_scipy():
+    """The monotone fit's non-negative least squares and the IK smoother's pentadiagonal solve are numpy-only
+    (no scipy import on `process`'s path); they agree with scipy's."""
+    from scipy.linalg import solveh_banded
+    from scipy.optimize import nnls
+
+    from calibration.coupling import _nnls
+    from calibration.ik_fingers import solve_pentadiagonal
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        B, y = rng.normal(size=(40, 4)), rng.normal(size=40)
+        assert np.allclose(_nnls(B, y), nnls(B, y)[0], atol=1e-8)
+    for m in (3, 4, 5, 8, 9, 33, 1000, 4801):
+        d1, d2 = rng.normal(size=m - 1), rng.normal(size=m - 2)
+        d0 = 0.1 + 2 * (np.r_[0, abs(d1)] + np.r_[abs(d1), 0] + np.r_[0, 0, abs(d2)] + np.r_[abs(d2), 0, 0])
+        b = rng.normal(size=m)
+        ab = np.zeros((3, m))
+        ab[2], ab[1, 1:], ab[0, 2:] = d0, d1, d2
+        assert np.allclose(solve_pentadiagonal(d0, d1, d2, b), solveh_banded(ab, b), rtol=1e-9, atol=1e-9), m
