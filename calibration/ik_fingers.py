@@ -457,19 +457,19 @@ def _refine_on_line(curve, X, Y, p_b, v_b, line, iters: int = 2):
     Xc, Yc = X[:, None], Y[:, None]
     p = p_b.copy()
     h = 1e-4
+    cost = None
     for _ in range(iters):
         m = curve.mcp(Xc, Yc, p)
         g = p - a - b * m
         dg = 1.0 - b * (curve.mcp(Xc, Yc, p + h) - m) / h
+        if cost is None:      # at p = p_b: the line's evidence for the branch (the prediction's variance)
+            s2 = sd ** 2 + dg * dg * v_b
+            cost = 0.5 * g * g / s2 + 0.5 * np.log(s2 / sd ** 2)
         # minimise (p - p_b)^2 / v_b + g(p)^2 / sd^2 by one Gauss-Newton step from p
         num = (p - p_b) / v_b + dg * g / sd ** 2
         den = 1.0 / v_b + dg * dg / sd ** 2
         p = np.clip(p - num / den, lo, hi)
     m = curve.mcp(Xc, Yc, p)
-    g0 = p_b - a - b * curve.mcp(Xc, Yc, p_b)
-    dg = 1.0 - b * (curve.mcp(Xc, Yc, p_b + h) - curve.mcp(Xc, Yc, p_b)) / h
-    s2 = sd ** 2 + dg * dg * v_b
-    cost = 0.5 * g0 * g0 / s2 + 0.5 * np.log(s2 / sd ** 2)
     return p, m, np.where(np.isfinite(cost), cost, 0.0)
 
 
