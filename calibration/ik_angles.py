@@ -88,16 +88,13 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
     if finger_method == "closed":
         fq = {f: _finger_q(finger_ik, model, f, pts[DIP_LABELS[f]]) for f in FINGERS}
     else:
-        from calibration.ik_fingers import estimate_finger
+        from calibration.ik_fingers import estimate_fingers
 
-        zero = (static or {}).get("finger", {})
-        noise = (static or {}).get("noise_mm", {})
-        fq = {}
-        for f in FINGERS:
-            roll, slide = marker_model(personalised, f)
-            z = np.asarray(zero.get(f, np.zeros(4)), float)
-            fq[f] = estimate_finger(model, f, pts[DIP_LABELS[f]], roll, slide, abad0=float(z[0]), pip0=float(z[2]),
-                                    noise_mm=float(noise.get(f, 0.0)), rate_hz=float(markers.rate_hz))[0]
+        est = estimate_fingers(model, {f: pts[DIP_LABELS[f]] for f in FINGERS},
+                               {f: marker_model(personalised, f) for f in FINGERS},
+                               (static or {}).get("finger", {}), (static or {}).get("noise_mm", {}),
+                               rate_hz=float(markers.rate_hz))
+        fq = {f: est[f][0] for f in FINGERS}
     thumb_pts = tuple(pts[lab] for lab in THUMB_IK_LABELS)
     if thumb_method == "closed":
         tq = thumb_ik(model, *thumb_pts).q
