@@ -112,26 +112,31 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         from calibration.chain_angles import chain_static, chain_trial
 
         zero = chain_static(static, personalised, modes)
-        run = lambda m: chain_trial(m, personalised, zero, modes)
+        run = lambda m, kind: chain_trial(m, personalised, zero, modes)
+        done = {}
     elif method == "reference":
         from calibration.reference import reference_trial, static_reference
 
         # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
-        ext = [_prepare(load(t), side, fill) for t in session.trials
-               if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-        zero = static_reference(static, personalised, ext, modes)
-        run = lambda m: reference_trial(m, personalised, zero, modes)
+        zero = getattr(personalised, "reference_zero", None)      # the coupling fit made it already
+        if zero is None:
+            ext = [_prepare(load(t), side, fill) for t in session.trials
+                   if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+            zero = static_reference(static, personalised, ext, modes)
+        run = lambda m, kind: reference_trial(m, personalised, zero, modes)
+        done = dict(getattr(personalised, "reference_tables", None) or {})    # made by the coupling fit
     else:
         from calibration.ik_angles import ik_static, ik_trial
 
         zero = None
         run = None
+        done = {}
     reqs = requirements(method, markers_are, modes)
     chosen = [t for t in session.trials if t.markers] if trials is None else \
         [session.trial(t) if isinstance(t, str) else t for t in trials]
     if method == "ik":
         zero = ik_static(static, personalised)
-        run = lambda m: ik_trial(m, personalised, zero)
+        run = lambda m, kind: ik_trial(m, personalised, zero, kind=kind)     # the kind: its DIP-PIP coupling
     zero_missing = _zero_missing(zero, reqs, modes, method)
     out, causes = {}, {}
     for i, tr in enumerate(chosen):
@@ -143,7 +148,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         m = prepared.pop(tr.name, None)
         if m is None:
             m = _prepare(load(tr), side, fill)
-        table = run(m)
+        table = done[tr.name] if tr.name in done else run(m, tr.kind)
         rigid = [lab for lab, row in zip(personalised.frame.labels, personalised.frame.template_)
                  if m.has(lab) and np.isfinite(row).all()]
         pose_ok = (np.stack([np.isfinite(m.get(lab)).all(axis=1) for lab in rigid], axis=1).sum(axis=1) >= 3

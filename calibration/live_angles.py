@@ -12,6 +12,7 @@ it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker
 
     geometry = LiveGeometry.from_session(session_or_folder, marker_set=None)   # slow (0.1-2 s): a worker
     est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
+    est = LiveAngleEstimator(hl, pw, side, static=None, marker_set=None, geometry=None, coupling=None)
     est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen
     est.update_geometry(session_or_folder)          # after each take: recompute, then swap in one step
     est.set_geometry(geometry)                      # swap a geometry computed elsewhere (thread-safe)
@@ -213,6 +214,21 @@ class LiveGeometry:
         return LiveGeometry(self.marker_set, frame, self.centres, self.zero, self.model, self.trials,
                             self.description)
 
+    def with_coupling(self, coupling) -> "LiveGeometry":
+        """The same geometry with the reduced set's DIP inferred through `coupling` {finger: DipCoupling or a
+        ratio c} (none given: unchanged)."""
+        if self.model is None or not coupling:
+            return self
+        from dataclasses import replace
+
+        from hand_model import DipCoupling
+
+        model = self.model
+        for f, c in dict(coupling).items():
+            curve = c if isinstance(c, DipCoupling) else DipCoupling.proportional(float(c))
+            model = model.with_finger(f, provenance="session", coupling=curve.ratio, coupling_curve=curve)
+        return replace(self, model=model)
+
 
 def _right(model):
     return model if model.side == "right" else model.with_side("right")
@@ -341,9 +357,11 @@ class LiveAngleEstimator:
 
     def __init__(self, hand_length_mm: float, palm_width_mm: float, side: str = "right",
                  static: MarkerData | None = None, marker_set: str | None = None,
-                 geometry: LiveGeometry | None = None):
+                 geometry: LiveGeometry | None = None, *, coupling=None):
         """marker_set None: 'reference' if the static take (or, without one, the first block of markers)
-        has every finger's PIP and TIP marker, else 'ik'."""
+        has every finger's PIP and TIP marker, else 'ik'. coupling {finger: hand_model.DipCoupling or a ratio}:
+        the DIP-PIP coupling the reduced set infers DIP through (`fitted_coupling` of a processed session),
+        in place of the geometry's."""
         if marker_set is not None and marker_set not in MARKER_SETS:
             raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
         self._auto = marker_set is None and geometry is None and static is None
@@ -357,7 +375,7 @@ class LiveAngleEstimator:
             geometry = (LiveGeometry.from_static(static, hand_length_mm, palm_width_mm, side, marker_set)
                         if static is not None else
                         LiveGeometry.default(hand_length_mm, palm_width_mm, marker_set))
-        self._geometry = geometry
+        self._geometry = geometry.with_coupling(coupling)
         self._lock = threading.Lock()
         self._labels = None
         self._idx = None
@@ -716,3 +734,9 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
             warnings.append(f"{name}: no live angle for {', '.join(rest)} (their markers were not seen)")
     say(1.0, "done")
     return _publish_folder(out_dir, tables), warnings
+
+
+def fitted_coupling(personalised) -> dict:
+    """{finger: hand_model.DipCoupling} of a personalised model (calibration.personalise), for `coupling`."""
+    model = getattr(personalised, "model", None)
+    return {f: g.dip_coupling for f, g in model.fingers.items()} if model is not None else {}
