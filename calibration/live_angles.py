@@ -375,7 +375,8 @@ class LiveAngleEstimator:
             geometry = (LiveGeometry.from_static(static, hand_length_mm, palm_width_mm, side, marker_set)
                         if static is not None else
                         LiveGeometry.default(hand_length_mm, palm_width_mm, marker_set))
-        self._geometry = geometry.with_coupling(coupling)
+        self._coupling = dict(coupling or {})
+        self._geometry = geometry.with_coupling(self._coupling)
         self._lock = threading.Lock()
         self._labels = None
         self._idx = None
@@ -402,7 +403,9 @@ class LiveAngleEstimator:
         return self._geometry.description
 
     def set_geometry(self, geometry: LiveGeometry) -> None:
-        """Use another geometry from the next update on (one attribute swap: safe from another thread)."""
+        """Use another geometry from the next update on (one attribute swap: safe from another thread); the
+        coupling given at construction stays."""
+        geometry = geometry.with_coupling(self._coupling)
         self._geometry = geometry
         self.marker_set = geometry.marker_set
 

@@ -261,12 +261,15 @@ class HandModel:
         return cls(side, HL, HB, fingers, thumb, JointLimits.default())
 
     def with_finger(self, name: str, provenance: str = "measured", **fields) -> "HandModel":
-        """A new model with fields of one finger replaced (names of FINGER_FIELDS), marked `provenance`."""
+        """A new model with fields of one finger replaced (names of FINGER_FIELDS, or `coupling_curve`), marked
+        `provenance`. A `coupling` given without a `coupling_curve` replaces any fitted curve too (DIP = c PIP)."""
         if name not in self.fingers:
             raise ValueError(f"finger: unknown finger {name!r} (expected one of {', '.join(FINGERS)})")
         bad = set(fields) - set(FINGER_FIELDS) - {"coupling_curve"}
         if bad:
             raise ValueError(f"with_finger: unknown field {sorted(bad)[0]!r} (expected one of {', '.join(FINGER_FIELDS)})")
+        if "coupling" in fields and "coupling_curve" not in fields:
+            fields["coupling_curve"] = None
         old = self.fingers[name]
         prov = {**old.provenance, **{("coupling" if k == "coupling_curve" else k): provenance for k in fields}}
         new = replace(old, **fields, provenance=prov)

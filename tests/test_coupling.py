@@ -135,12 +135,12 @@ def test_live_angles_infer_dip_through_the_given_coupling():
     from calibration.live_angles import LiveAngleEstimator, fitted_coupling
     from devices.glove import GloveData  # noqa: F401  (devices importable without Qt)
 
-    est = LiveAngleEstimator(190, 85, "right", coupling={"index": 0.8})
-    assert np.isclose(est.model.fingers["index"].coupling, 0.8)
-    assert np.isclose(est.model.fingers["middle"].coupling, 0.36)          # the paper's where none is given
+    est = LiveAngleEstimator(190, 85, "right", marker_set="ik", coupling={"index": 0.8})
+    assert np.isclose(est.geometry.model.fingers["index"].coupling, 0.8)
+    assert np.isclose(est.geometry.model.fingers["middle"].coupling, 0.36)   # the paper's where none is given
 
     class P:
-        model = est.model
+        model = est.geometry.model
     assert np.isclose(fitted_coupling(P())["index"](1.0), 0.8)
 
 

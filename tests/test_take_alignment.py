@@ -57,11 +57,14 @@ def test_every_imported_take_gets_its_own_offset(simulated, tmp_path):
     err_ms = {n: 1000 * (o - (lag + starts[n])) for n, o in lag_info["take_offsets_s"].items() if n != "static"}
     assert set(err_ms) == set(starts) - {"static"}
     assert all(abs(e) < BOUND_MS[n.split("_v")[0]] for n, e in err_ms.items()), {n: round(e, 1) for n, e in err_ms.items()}
-    # the same session taken as synchronised (one lag for all) calibrates worse
-    rms = np.mean([s["validation"]["rms_deg"] for s in result.calibration["sensors"].values()])
+    # the same session taken as synchronised (one lag for all) calibrates worse: on the validation take, and
+    # far worse on the calibration takes themselves (their cross-validated error; one short validation take
+    # is a noisy judge of a single sensor)
     one = process_session(folder, ProcessOptions(lag=float(np.median(list(lag_info["take_offsets_s"].values())))))
-    rms_one = np.mean([s["validation"]["rms_deg"] for s in one.calibration["sensors"].values()])
-    assert rms < 2.0 and rms_one > 1.3 * rms, (rms, rms_one)
+    per_take, one_lag = (np.mean([[s["validation"]["rms_deg"], s["cv_rms_deg"]] for s in r.calibration["sensors"].values()],
+                                 axis=0) for r in (result, one))
+    assert per_take[0] < 2.0 and one_lag[0] > 1.1 * per_take[0], (per_take, one_lag)
+    assert one_lag[1] > 2.0 * per_take[1], (per_take, one_lag)
 
 
 def test_synchronised_takes_set_the_lag_and_imported_ones_follow(simulated, tmp_path):
