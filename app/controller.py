@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import re
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,6 +41,8 @@ class TrialState:
     error: str | None = None
     marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
     marker_warning: str | None = None     # files mode: the imported file may not cover the same take
+    problems: tuple = ()                  # the recording window's findings, e.g. "the tracker sent nothing
+                                          # for the first 2.3 s of the take" (the take should be redone)
 
 
 @dataclass
@@ -80,7 +81,6 @@ class WizardController:
         self._replay_kind = None
         self._recorder = None
         self._recording_step: Step | None = None
-        self._recording_started = 0.0
         self._enumerate = glove_enumerator
         self._hid = hid_module
         self.source_message: str | None = None   # the latest problem switching a source (replay), one line
@@ -160,6 +160,9 @@ class WizardController:
                      and bool(t.validation) == state.step.validation]
             if takes:
                 state.trial = takes[-1]                 # session.json lists the newest take last
+                rec = (session.extra.get("recordings") or {}).get(state.trial.name) or {}
+                window = rec.get("window") if isinstance(rec, dict) else None
+                state.problems = tuple(window.get("problems") or ()) if isinstance(window, dict) else ()
                 found.append(name)
         for name in found:                             # static first: the others are judged against it
             self.check_quality(name)
@@ -204,6 +207,14 @@ class WizardController:
     def simulated(self) -> bool:
         """True if either live source is simulated (the window says so)."""
         return any(s is not None and s.simulated for s in (self.glove, self.tracker))
+
+    @property
+    def simulated_hand(self):
+        """The virtual hand behind the simulated sources in use (its clock: `.clock`), or None."""
+        sim = self._simulation
+        if sim is not None and any(s is self.glove or s is self.tracker for s in sim):
+            return sim[0].hand
+        return None
 
     def _simulation_pair(self):
         """The simulated tracker and glove, sharing one virtual subject (created once)."""
@@ -478,17 +489,30 @@ class WizardController:
     def recording(self) -> bool:
         return self._recorder is not None
 
+    def source_time(self) -> float | None:
+        """The newest time stamp the live sources have emitted (their clock, s); None before any.
+
+        Everything that times a take (countdown, window, elapsed time, auto-stop) uses this clock,
+        never the wall clock: a source that runs late, or a simulator slower than its speed, is cut right."""
+        ts = [s.newest_time for s in (self.glove, self.tracker) if s is not None]
+        ts = [t for t in ts if t is not None]
+        return max(ts) if ts else None
+
     def recording_elapsed_s(self) -> float:
-        """Subject-time seconds since the recording started (wall time x speed)."""
-        return (time.monotonic() - self._recording_started) * self.speed if self.recording else 0.0
+        """Seconds of the take so far on the sources' clock (0 if not recording)."""
+        rec = self._recorder
+        return rec.elapsed_s if rec is not None else 0.0
 
     def recording_counts(self) -> tuple[int, int]:
         """(marker frames, glove samples) of the take being recorded so far ((0, 0) if none)."""
         rec = self._recorder
         return (rec.n_marker_frames, rec.n_glove_samples) if rec is not None else (0, 0)
 
-    def start_recording(self, name: str) -> None:
-        """Start recording step `name` (an earlier take of it is replaced only when this one stops)."""
+    def start_recording(self, name: str, t_start: float | None = None) -> None:
+        """Start recording step `name` (an earlier take of it is replaced only when this one stops).
+
+        t_start: the take's start on the sources' clock (default: their newest time stamp now); samples
+        from then on that the sources already emitted are part of the take."""
         from devices.recorder import TrialRecorder
         if self.recording:
             raise RuntimeError("already recording")
@@ -498,10 +522,9 @@ class WizardController:
         step = self.step(name)
         rec = TrialRecorder(folder, self._take_name(step.name), step.kind, self.tracker, self.glove,
                             validation=step.validation)
-        rec.start()                          # raises before anything is recorded: not recording then
+        rec.start(t_start)                   # raises before anything is recorded: not recording then
         self._recorder = rec
         self._recording_step = step
-        self._recording_started = time.monotonic()
 
     def _take_name(self, step_name: str) -> str:
         """`<step>` for the first take, then `<step>_2`, `<step>_3`, ...: a name neither in session.json
@@ -522,17 +545,22 @@ class WizardController:
                 return name
             n += 1
 
-    def stop_recording(self) -> TrialState:
-        """Stop, write the trial's files and session.json, run the quality gate. Returns its state."""
+    def stop_recording(self, duration_s: float | None = None) -> TrialState:
+        """Stop, write the trial's files and session.json, run the quality gate. Returns its state.
+
+        The take ends at the sources' newest time stamp now, or `duration_s` after its start (source
+        clock) when given (the page's auto-stop); the recorder waits for both streams to get there."""
         rec, step = self._recorder, self._recording_step
         if rec is None:
             raise RuntimeError("not recording")
         self._recorder = None
         self._recording_step = None
-        trial = rec.stop()                   # files written, trial appended to session.json
+        t_stop = rec.t_start + duration_s if duration_s is not None and rec.t_start is not None else None
+        trial = rec.stop(t_stop)             # files written, trial appended to session.json
         state = self.trials[step.name]
         state.trial, state.report, state.accepted, state.error = trial, None, False, None
         state.marker_error = state.marker_warning = None
+        state.problems = tuple(rec.problems)
         self.process.stale = True
         self._save_session()
         self.check_quality(step.name)
@@ -562,7 +590,7 @@ class WizardController:
         except InputError as exc:
             state.report, state.accepted, state.error = None, False, str(exc)
             return state
-        state.report, state.accepted = report, bool(report.ok)
+        state.report, state.accepted = report, bool(report.ok) and not state.problems
         return state
 
     def _trial_angles(self, name: str, markers):
@@ -661,8 +689,13 @@ class WizardController:
 
     def run_processing(self, progress=None, cancel=None):
         """The pipeline on the session folder (call from a worker thread). Stores and returns the result."""
+        from contextlib import nullcontext
+
         from calibration.pipeline import process_session
-        result = process_session(self.session_folder, self.process_options(), progress=progress, cancel=cancel)
+        hand = self.simulated_hand
+        # the simulated subject waits meanwhile (its clock stands still), not competing for the CPU
+        with hand.hold() if hand is not None else nullcontext():
+            result = process_session(self.session_folder, self.process_options(), progress=progress, cancel=cancel)
         self.process.result, self.process.stale, self.process.exported = result, False, ()
         return result
 

@@ -10,6 +10,16 @@ crash loses at most that much. `stop()` writes `<trial>.c3d` and `<trial>.glove.
 adds the trial to session.json (atomically) and only then removes the journal. `recover(folder)`
 turns every unfinished journal into a trial, ignoring a torn last record.
 
+Recording window, on the sources' own clock (their time stamps, never the wall clock): a take is
+[t_start, t_stop]. `start(t_start)` (default: the newest stamp either source has emitted) also
+takes the samples from t_start that the sources emitted before it was called; `stop(t_stop)`
+(default: the newest stamp now) waits until every running source has reached t_stop (at most
+`timeout_s` of real time), then trims both streams to the window. The journal keeps every sample as
+it arrives (a source running late sends samples from before t_start after it); recovery trims to
+t_start and keeps everything after. A stream that starts or ends more than `LATE_S` inside the
+window is reported plainly ("the tracker sent nothing for the first 2.3 s of the take") and the take
+is cut to the part both streams cover, never padded with rows of missing markers.
+
 Trial clock: the first marker frame is frame 0 (or a few NaN frames before it, so that no glove
 sample has a negative time); frame k is at k / rate_hz. Marker frames are placed on that grid by
 their time stamps (a missing frame is a NaN row, never a dropped row). Glove samples keep their
@@ -47,6 +57,10 @@ MARKERS_FILE = "markers.bin"
 GLOVE_FILE = "glove.bin"
 ROW_DTYPE = "<f8"
 FLUSH_INTERVAL_S = 0.25
+LATE_S = 0.25                   # a stream this much inside the window at either end is reported
+STOP_TIMEOUT_S = 3.0            # real s to wait at stop() for a running source to reach t_stop
+STREAM_NAMES = {"markers": "tracker", "glove": "glove"}
+WINDOW_EPS_S = 1e-9             # a stamp this close to a window edge is inside (float rounding)
 JOURNAL_BUFFER = 1 << 20        # large user-space buffer: the flusher, not the buffer size, bounds loss
 
 _active_journals: set[str] = set()
@@ -86,6 +100,7 @@ class _JournalStream:
         self.blocks: list[np.ndarray] = []
         self.n = 0
         self.monitor = TimingMonitor(rate_hz, name)
+        self.first_t: float | None = None
         self.write_error: OSError | None = None
         self.file = open(path, "ab", buffering=buffering)
 
@@ -95,6 +110,8 @@ class _JournalStream:
         rows[:, 0] = t
         rows[:, 1:] = np.asarray(data, dtype=np.float64).reshape(k, -1)
         with self.lock:
+            if self.first_t is None and k:
+                self.first_t = float(rows[0, 0])
             self.blocks.append(rows)
             self.n += k
             if self.file is not None and self.write_error is None:
@@ -208,6 +225,60 @@ def build_trial_data(header: dict, marker_rows: np.ndarray | None, glove_rows: n
     return markers, glove, info
 
 
+# ------------------------------------------------------------- the window
+def apply_window(rows: dict, t_start: float | None, t_stop: float | None, late: dict | None = None):
+    """Trim journal rows to the recording window [t_start, t_stop] (source clock; None = open).
+
+    rows: {"markers" | "glove": (m, 1 + ...) rows, column 0 = time stamp}; late: {kind: seconds a
+    source was still behind t_stop when stop() gave up waiting}. Returns (rows, info, problems):
+    info = {"start_s", "stop_s", "kept_s": [first, last] | None, "problems"}; problems are one-line
+    sentences. A stream that begins (ends) more than LATE_S after t_start (before t_stop) while the
+    other does not is reported, and both streams are cut to the span both cover."""
+    late = late or {}
+    out, spans, problems = {}, {}, []
+    for kind, r in rows.items():
+        if r is None:
+            continue
+        t = r[:, 0]
+        keep = np.isfinite(t)
+        if t_start is not None:
+            keep &= t >= t_start - WINDOW_EPS_S
+        if t_stop is not None:
+            keep &= t <= t_stop + WINDOW_EPS_S
+        out[kind] = r[keep]
+        if keep.any():
+            spans[kind] = (float(np.min(t[keep])), float(np.max(t[keep])))
+    lo = t_start if t_start is not None else min((a for a, _ in spans.values()), default=None)
+    hi = t_stop if t_stop is not None else max((b for _, b in spans.values()), default=None)
+    for kind in out:
+        name = STREAM_NAMES[kind]
+        if kind not in spans:
+            problems.append(f"the {name} sent nothing during the take")
+            continue
+        first, last = spans[kind]
+        if lo is not None and first - lo > LATE_S:
+            problems.append(f"the {name} sent nothing for the first {first - lo:.1f} s of the take")
+        if kind in late:
+            problems.append(f"the {name} was {late[kind]:.1f} s late at Stop: its last {hi - last:.1f} s "
+                            f"of the take are missing")
+        elif hi is not None and hi - last > LATE_S and t_stop is not None:
+            problems.append(f"the {name} sent nothing for the last {hi - last:.1f} s of the take")
+    kept = None
+    if spans:
+        a = max(first for first, _ in spans.values())
+        b = min(last for _, last in spans.values())
+        late_start = lo is not None and len(spans) > 1 and a - lo > LATE_S
+        early_end = hi is not None and len(spans) > 1 and hi - b > LATE_S and t_stop is not None
+        a = a if late_start else min(first for first, _ in spans.values())
+        b = b if early_end else max(last for _, last in spans.values())
+        if (late_start or early_end) and b > a:
+            out = {k: r[(r[:, 0] >= a - WINDOW_EPS_S) & (r[:, 0] <= b + WINDOW_EPS_S)] for k, r in out.items()}
+            problems.append(f"the take was cut to the {b - a:.1f} s both streams cover")
+        kept = [a, b]
+    info = {"start_s": _safe_float(t_start), "stop_s": _safe_float(t_stop), "kept_s": kept, "problems": problems}
+    return out, info, problems
+
+
 # ------------------------------------------------------------ finalisation
 def _session_names(session) -> set[str]:
     return {t.name for t in session.trials}
@@ -237,6 +308,7 @@ def _finalise(folder: Path, header: dict, marker_rows, glove_rows, journal: Path
     from devices.session_io import load_session, save_session
 
     markers, glove, info = build_trial_data(header, marker_rows, glove_rows)
+    info["warnings"] += list((extra_info or {}).get("window", {}).get("problems", []))
     if markers is None and glove is None:
         raise RecordingError(f"{journal}: no samples were recorded for trial {header.get('trial')!r}")
     session = load_session(folder)
@@ -287,8 +359,10 @@ class TrialRecorder:
     """Record one trial from a marker and/or a glove source into a session folder.
 
     labels: marker labels to write (default: the marker source's names), same length and order.
-    start() registers sinks and starts the journal; stop() -> Trial (files written, session.json
-    updated, journal removed) or raises RecordingError with the journal kept.
+    start(t_start) registers sinks and starts the journal; stop(t_stop) -> Trial (files written,
+    session.json updated, journal removed) or raises RecordingError with the journal kept. Both
+    times are on the sources' clock (module docstring); `problems` then lists what the window check
+    found (one-line sentences, empty when both streams covered the take).
     """
 
     def __init__(self, session_folder, trial_name: str, kind: str, marker_source=None, glove_source=None,
@@ -322,7 +396,9 @@ class TrialRecorder:
         self._sinks: dict[str, object] = {}
         self._flusher: threading.Thread | None = None
         self._stop_flush = threading.Event()
-        self._t_start_wall = None
+        self.t_start: float | None = None     # the window, source clock (None: opens at the first sample)
+        self.t_stop: float | None = None
+        self.problems: list[str] = []
         self.state = "idle"           # idle | recording | finished | failed
 
     # ---------------------------------------------------------------- live
@@ -336,9 +412,28 @@ class TrialRecorder:
         s = self._streams.get("glove")
         return s.n if s else 0
 
+    def _sources(self):
+        return [(k, s) for k, s in (("markers", self.marker_source), ("glove", self.glove_source)) if s is not None]
+
+    def newest_time(self) -> float | None:
+        """The newest time stamp either source has emitted (source clock), None before any."""
+        ts = [t for t in (s.newest_time for _, s in self._sources()) if t is not None]
+        return max(ts) if ts else None
+
     @property
     def elapsed_s(self) -> float:
-        return 0.0 if self._t_start_wall is None else time.monotonic() - self._t_start_wall
+        """Source-clock seconds from the window's start to the newest sample either source emitted."""
+        now = self.newest_time()
+        if now is None or self.state == "idle":
+            return 0.0
+        start = self.t_start
+        if start is None:
+            firsts = [s.first_t for s in self._streams.values()]
+            firsts = [t for t in firsts if t is not None]
+            if not firsts:
+                return 0.0
+            start = min(firsts)
+        return max(0.0, now - start)
 
     @property
     def warnings(self) -> list[str]:
@@ -350,7 +445,12 @@ class TrialRecorder:
         return out
 
     # ------------------------------------------------------------ lifecycle
-    def start(self) -> None:
+    def start(self, t_start: float | None = None) -> float | None:
+        """Open the journal and listen to the sources; the take starts at t_start (source clock).
+
+        Default: the newest time stamp either source has emitted (None if neither has emitted yet:
+        the window then opens at the first sample). Samples from t_start that the sources emitted
+        before this call are taken from their ring buffers. Returns the window's start."""
         from devices.session_io import load_session
 
         if self.state != "idle":
@@ -364,11 +464,13 @@ class TrialRecorder:
                                  "run recover() on the session first")
         self.journal.mkdir(parents=True)
         ms, gs = self.marker_source, self.glove_source
-        src = ms or gs
+        if t_start is None:
+            t_start = self.newest_time()
+        self.t_start = _safe_float(t_start)
         self.header = {
             "format": JOURNAL_FORMAT, "version": JOURNAL_VERSION, "trial": self.trial_name, "kind": self.kind,
             "validation": self.validation, "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "pid": os.getpid(), "t_start_source_clock": _safe_float(src.clock()), "row_dtype": ROW_DTYPE,
+            "pid": os.getpid(), "t_start_source_clock": self.t_start, "row_dtype": ROW_DTYPE,
             "marker_source": ms.description if ms else None, "glove_source": gs.description if gs else None,
             "markers": None if ms is None else {"file": MARKERS_FILE, "labels": list(self.labels),
                                                 "rate_hz": float(ms.rate_hz), "n_columns": 1 + 3 * len(self.labels),
@@ -396,7 +498,6 @@ class TrialRecorder:
                 _active_journals.discard(str(self.journal.resolve()))
             raise RecordingError(f"{self.journal}: cannot start the recording journal: {exc}") from exc
         fsync_dir(self.journal)
-        self._t_start_wall = time.monotonic()
         self._stop_flush.clear()
         self._flusher = threading.Thread(target=self._flush_loop, name=f"journal-{self.trial_name}", daemon=True)
         self._flusher.start()
@@ -405,7 +506,8 @@ class TrialRecorder:
             if source is not None:
                 sink = self._streams[kind].append
                 self._sinks[kind] = sink
-                source.add_sink(sink)
+                source.add_sink(sink, since_t=None if self.t_start is None else self.t_start - WINDOW_EPS_S)
+        return self.t_start
 
     def _flush_loop(self) -> None:
         while not self._stop_flush.wait(self.flush_interval_s):
@@ -431,16 +533,49 @@ class TrialRecorder:
             self._detach()
             self.state = "failed"
 
-    def stop(self) -> Trial:
-        """Finish: write <trial>.c3d / <trial>.glove.csv, add the trial to session.json, drop the journal."""
+    def wait_until(self, t_stop: float, timeout_s: float = STOP_TIMEOUT_S) -> dict:
+        """Wait (at most timeout_s real seconds) until every running source has emitted up to t_stop.
+
+        Returns {kind: seconds still missing} for the sources that did not get there (a source that is
+        not running, e.g. unplugged, is not waited for)."""
+        end = time.monotonic() + timeout_s
+        while True:
+            behind = {}
+            for kind, src in self._sources():
+                t = src.newest_time
+                if t is None or t < t_stop:
+                    behind[kind] = (src, math.inf if t is None else t_stop - t)
+            waiting = {k: v for k, (src, v) in behind.items() if src.state == "running"}
+            if not waiting or time.monotonic() >= end:
+                return waiting
+            time.sleep(0.005)
+
+    def stop(self, t_stop: float | None = None, timeout_s: float = STOP_TIMEOUT_S) -> Trial:
+        """Finish the take at t_stop (source clock; default: the newest stamp now): wait for the
+        sources to reach it, trim, write <trial>.c3d / <trial>.glove.csv, add the trial to
+        session.json, drop the journal. What the window check found is in `problems`."""
         if self.state != "recording":
             raise RuntimeError(f"recorder of {self.trial_name!r} is {self.state}, not recording")
+        if t_stop is None:
+            t_stop = self.newest_time()
+        late = {}
+        if t_stop is not None:
+            late = self.wait_until(t_stop, timeout_s)
+            for kind, missing in late.items():
+                log.warning("%s: the %s did not reach the stop time within %.1f s (%s s behind)", self.trial_name,
+                            STREAM_NAMES[kind], timeout_s, f"{missing:.1f}")
+        self.t_stop = _safe_float(t_stop)
         self._detach()
-        rows = {k: s.rows() for k, s in self._streams.items()}
+        rows, window, self.problems = apply_window({k: s.rows() for k, s in self._streams.items()},
+                                                   self.t_start, self.t_stop,
+                                                   {k: v for k, v in late.items() if math.isfinite(v)})
         errors = [str(s.write_error) for s in self._streams.values() if s.write_error is not None]
+        extra = {"window": window}
+        if errors:
+            extra["journal_errors"] = errors
         try:
             self.trial = _finalise(self.folder, self.header, rows.get("markers"), rows.get("glove"), self.journal,
-                                   recovered=False, extra_info={"journal_errors": errors} if errors else None)
+                                   recovered=False, extra_info=extra)
         except BaseException:
             self.state = "failed"
             raise
@@ -515,7 +650,12 @@ def recover(session_folder, skip_active: bool = True) -> list[str]:
             log.info("%s: journal holds no samples; removed", journal)
             shutil.rmtree(journal, ignore_errors=True)
             continue
-        extra = {"torn_bytes_ignored": {k: v for k, v in torn.items() if v}} if any(torn.values()) else None
+        extra = {"torn_bytes_ignored": {k: v for k, v in torn.items() if v}} if any(torn.values()) else {}
+        trimmed, extra["window"], _ = apply_window(rows, _safe_float(header.get("t_start_source_clock")), None)
+        if any(len(r) for r in trimmed.values()):       # the take from its start on, as far as it got
+            rows = trimmed
+        else:                                            # nothing after the start: keep what there is
+            extra["window"]["problems"] = ["no sample after the take's start; everything journaled is kept"]
         trial = _finalise(folder, header, rows.get("markers"), rows.get("glove"), journal, recovered=True,
                           extra_info=extra)
         names.append(trial.name)

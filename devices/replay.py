@@ -97,12 +97,16 @@ class TimingMonitor:
 
 # ---------------------------------------------------------------------- clock
 class ReplayClock:
-    """Data time of a replay: (monotonic - start) * speed; shared by sources replayed together."""
+    """Data time of a replay: (wall - start) * speed; shared by sources replayed together.
 
-    def __init__(self, speed: float = 1.0):
+    It only paces the emission: the samples carry their recorded times, so a replay that falls
+    behind emits late but never mis-stamps, and a recording window (source clock) still cuts right."""
+
+    def __init__(self, speed: float = 1.0, wall=time.monotonic):
         if not speed > 0:
             raise ValueError(f"replay speed {speed!r} (expected > 0)")
         self.speed = float(speed)
+        self._wall = wall
         self._start: float | None = None
         self._lock = threading.Lock()
 
@@ -110,7 +114,7 @@ class ReplayClock:
         """Start the clock (only the first call counts)."""
         with self._lock:
             if self._start is None:
-                self._start = time.monotonic()
+                self._start = self._wall()
 
     def __call__(self) -> float:
         with self._lock:
@@ -118,7 +122,7 @@ class ReplayClock:
                 return 0.0
             if math.isinf(self.speed):
                 return math.inf
-            return (time.monotonic() - self._start) * self.speed
+            return (self._wall() - self._start) * self.speed
 
 
 class _Replay(StreamSource):

@@ -85,6 +85,24 @@ class RingBuffer:
             t, data = self._copy_range(max(seq, oldest), total)
         return total, t, data, dropped
 
+    @property
+    def newest_t(self) -> float | None:
+        """Time stamp of the newest sample (None if nothing was appended yet)."""
+        with self._lock:
+            return float(self._t[(self._seq - 1) % self.capacity]) if self._seq else None
+
+    def since_time(self, t0: float):
+        """Held samples stamped at or after t0 -> (t (m,), data (m, *width)), oldest first.
+
+        Stamps are assumed increasing, as a live source emits them (binary search)."""
+        with self._lock:
+            total = self._seq
+            held = min(total, self.capacity)
+            idx = ((total - held) + np.arange(held)) % self.capacity
+            t = self._t[idx]
+            first = int(np.searchsorted(t, t0, side="left")) if held else 0
+            return self._copy_range(total - held + first, total)
+
     def latest(self, n: int):
         """The newest min(n, held) samples -> (t (m,), data (m, *width)), oldest first."""
         n = max(0, int(n))

@@ -2,7 +2,10 @@
 
 A source owns one device thread that fills `buffer` (a `RingBuffer`) and calls the sinks.
 Marker sources emit `(k, n_labels, 3)` mm (NaN = missing), glove sources `(k, n_sensors)` raw
-counts; `t` (k,) is seconds on the source's clock (`time.monotonic()` based for live devices).
+counts; `t` (k,) is seconds on the source's clock (`time.monotonic()` based for live devices, data
+time for a replay, the shared simulated clock for the simulator). Whatever the clock, everything that
+times a recording (its window, the elapsed time shown, the auto-stop) uses only these stamps
+(`newest_time`), never the wall clock, so a source that runs late or fast is still cut right.
 
 Subclassing: implement ONE of
 - `_run(stop_event)`: a loop that calls `self._emit(t, data)` until `stop_event.is_set()`; or
@@ -57,6 +60,7 @@ class StreamSource:
         self.last_sink_error: BaseException | None = None
         self._sinks: tuple = ()
         self._lock = threading.RLock()
+        self._emit_lock = threading.Lock()     # buffer append + sink snapshot vs add_sink(since_t=...)
         self._state = "stopped"
         self._status = "stopped"
         self._thread: threading.Thread | None = None
@@ -105,12 +109,27 @@ class StreamSource:
         th = self._thread
         return th is not None and th.is_alive()
 
+    @property
+    def newest_time(self) -> float | None:
+        """Time stamp (s, source clock) of the newest sample emitted, None before the first."""
+        return self.buffer.newest_t
+
     # ---------------------------------------------------------------- sinks
-    def add_sink(self, sink) -> None:
-        """sink(t (k,), data (k, ...)) is called on the device thread for every block; must not block."""
-        with self._lock:
-            if sink not in self._sinks:
-                self._sinks = self._sinks + (sink,)
+    def add_sink(self, sink, since_t: float | None = None) -> None:
+        """sink(t (k,), data (k, ...)) is called on the device thread for every block; must not block.
+
+        since_t: first hand the sink the buffered samples stamped at or after since_t (those the
+        source emitted before the sink was added), then every new block, in order, none twice."""
+        with self._emit_lock:
+            if since_t is not None:
+                t, data = self.buffer.since_time(since_t)
+                if t.size:
+                    t.flags.writeable = False
+                    data.flags.writeable = False
+                    sink(t, data)
+            with self._lock:
+                if sink not in self._sinks:
+                    self._sinks = self._sinks + (sink,)
 
     def remove_sink(self, sink) -> None:
         with self._lock:
@@ -124,8 +143,10 @@ class StreamSource:
             return
         t.flags.writeable = False
         data.flags.writeable = False
-        self.buffer.append(t, data)
-        for sink in self._sinks:          # tuple snapshot: add/remove from other threads is safe
+        with self._emit_lock:
+            self.buffer.append(t, data)
+            sinks = self._sinks
+        for sink in sinks:                # tuple snapshot: add/remove from other threads is safe
             try:
                 sink(t, data)
             except Exception as exc:      # a broken sink must not kill the device thread
@@ -140,6 +161,7 @@ class StreamSource:
             if self.running:
                 return
             self._stop_event = threading.Event()
+            self._starting(self._stop_event)
             self._set_state("running", f"{self.description}: starting")
             self._thread = threading.Thread(target=self._thread_main, args=(self._stop_event,),
                                             name=f"source-{self.description}", daemon=True)
@@ -214,6 +236,9 @@ class StreamSource:
 
     def _running_status(self) -> str:
         return f"{self.description}: running"
+
+    def _starting(self, stop: threading.Event) -> None:
+        """Called by start() before the device thread starts (its stop event identifies that run)."""
 
     def _open(self) -> None:
         """Open the device (raise DeviceDisconnected / OSError if it is not there)."""

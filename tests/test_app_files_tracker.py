@@ -15,9 +15,10 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
-SPEED = 25.0
+SPEED = float("inf")          # unpaced: the tests step the simulated clock (tests/helpers_sim_clock.py)
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,7 @@ def lab_session(tmp_path_factory) -> Path:
     return folder
 
 
-def _next(wizard, qtbot, timeout=5000):
+def _next(wizard, qtbot, timeout=WAIT_MS):
     page = wizard.currentPage()
     qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
     wizard.next()
@@ -37,10 +38,8 @@ def _next(wizard, qtbot, timeout=5000):
 
 
 def _record(page, c, qtbot, name):
-    page.record_btn.click() if page.record_btn.isVisible() else page.redo_btn.click()
-    qtbot.waitUntil(lambda: c.recording, timeout=5000)
-    qtbot.waitUntil(lambda: c.recorded(name) and not c.recording,
-                    timeout=int(1000 * (2 * page.step.duration_s / SPEED + 10)))
+    assert page.step.name == name
+    record_take(page, c, qtbot)
 
 
 def _lab_export(src: Path, dst: Path, seconds: float) -> Path:
@@ -89,7 +88,10 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         dp.tracker_box.buttons["files"].setChecked(True)
         assert c.files_mode and c.tracker is None and c.files_label_map() == {}
         assert dp.preset.isEnabled()
-        qtbot.waitUntil(dp.isComplete, timeout=5000)
+        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+        pause(c)
+        step(c, 1.0)
+        qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
         assert "lab's tracker" in dp.tracker_box.status.text() and dp.files_hint.isVisible()
         assert "lab's own tracker software" in dp.files_hint.text()
         assert w.banner.isVisible() and w.banner.text().endswith("simulated glove, marker files")
@@ -152,7 +154,7 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         state = c.import_marker_file("mcp_fe", trc)
         assert state.marker_error is None and state.trial.markers == f"{state.trial.name}.c3d"
         assert state.report is not None and state.report.ok, (state.error, state.report and state.report.messages)
-        qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=3000)   # page polls
+        qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)   # page polls
         assert page.isComplete() and page.marker_path.text() == str(trc.resolve())
         assert not page.marker_warn.isVisible() and "none live" in page.plots.angle_plot.titleLabel.text
         save_shot(w, "files_05_mcp_fe", tmp_path)
@@ -169,8 +171,6 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
 def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_session):
     """Controller only: the preset's label map is applied, a file before its glove take is refused,
     a file much shorter than the glove take gets a warning, a redo waits for its own file."""
-    import time
-
     from app.controller import WizardController
     from devices.c3d_io import write_c3d
     from devices.labels import PRESETS
@@ -182,6 +182,7 @@ def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_sessi
     try:
         c.set_subject("S02", "right", 190, 85)
         c.set_glove("simulated")
+        clock = pause(c)
         with pytest.raises(Exception, match="unknown preset"):
             c.set_tracker("files", labels_preset="no-such-preset")
         c.set_tracker("files", labels_preset="qualisys-dfki-glove")
@@ -196,8 +197,9 @@ def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_sessi
         before = c.import_marker_file("static", exported)           # no glove take yet
         assert before.marker_error and before.trial is None
 
+        clock.step(0.5)
         c.start_recording("static")
-        time.sleep(0.3)                                              # ~7 s of subject time at 25x
+        clock.step(7.0)                                              # 7 s of subject time
         c.stop_recording()
         assert c.needs_marker_file("static") and c.trials["static"].report is None
         st = c.import_marker_file("static", exported)
@@ -223,7 +225,7 @@ def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_sessi
 
         # a redo is a new glove take that needs its own marker file; the first stays on disk
         c.start_recording("static")
-        time.sleep(0.2)
+        clock.step(5.0)
         c.stop_recording()
         assert c.trials["static"].trial.name == "static_2" and c.needs_marker_file("static")
         assert (c.session_folder / "static.c3d").is_file()
@@ -239,7 +241,6 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
     make it. Processing must find every take's own offset and calibrate as well as a live session."""
     import json
     import threading
-    import time
 
     import jsonschema
 
@@ -266,16 +267,17 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
         c.set_subject("S03", "right", 190, 85)
         c.set_glove("simulated")
         c.set_tracker("files")
+        clock = pause(c)
         lab_tracker = c._simulation_pair()[0]        # the lab's own tracker: not the wizard's
         lab_tracker.add_sink(capture)
         lab_tracker.start()
         for k, (name, state) in enumerate(c.trials.items()):
             c.set_movement(state.step.kind)
-            time.sleep(0.6 / SPEED)                   # the 0.5-s blend into the movement
+            clock.step(0.6)                           # the 0.5-s blend into the movement
             c.start_recording(name)
-            time.sleep(state.step.duration_s / SPEED)
+            clock.step(state.step.duration_s)
             take = c.stop_recording().trial.name
-            time.sleep(0.3 / SPEED)                   # the lab file may run on a little after the take
+            clock.step(0.3)                           # the lab file may run on a little after the take
             session = load_session(c.session_folder)
             origin = session.extra["recordings"][take]["origin_source_clock_s"]
             glove = load_trial_glove(session, session.trial(take))
@@ -293,7 +295,6 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
                 c.accept_anyway(name)
         assert c.all_recorded() and not any(c.needs_marker_file(n) for n in c.trials)
         lab_tracker.stop()
-        c.glove.stop()                                # at 25x the simulated streams would slow processing
         result = c.run_processing()
         cal_path, report_path = c.export()
         cal = json.loads(Path(cal_path).read_text())

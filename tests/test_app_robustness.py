@@ -23,6 +23,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
 from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -130,18 +131,23 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         m = load_trial_markers(session, session.trial("static"))
         g = load_trial_glove(session, session.trial("static"))
         # all but at most the last 0.5 s of what the child streamed (its own dump of every block)
+        # (from the take's start on: the recording window opens at the end of the countdown, source clock)
         em, _ = read_journal_rows(Path(f"{prefix}.emitted.markers.bin"), 1 + 3 * len(m.labels))
         eg, _ = read_journal_rows(Path(f"{prefix}.emitted.glove.bin"), 1 + len(g.sensors))
+        start = info["window"]["start_s"]
+        assert start is not None and info["window"]["problems"] == []
+        em_, eg_ = em[:must["markers"]], eg[:must["glove"]]
+        em_, eg_ = em_[em_[:, 0] >= start], eg_[eg_[:, 0] >= start]
+        assert len(em_) >= must["markers"] - 3 and len(eg_) >= must["glove"] - 4     # a block at most before it
         origin = info["origin_source_clock_s"]
-        k = np.rint((em[:must["markers"], 0] - origin) * m.rate_hz).astype(int)
-        assert k.max() < m.n_frames
-        np.testing.assert_allclose(m.points[k], em[:must["markers"], 1:].reshape(-1, len(m.labels), 3),
-                                   atol=1e-3, equal_nan=True)
+        k = np.rint((em_[:, 0] - origin) * m.rate_hz).astype(int)
+        assert k.min() >= 0 and k.max() < m.n_frames
+        np.testing.assert_allclose(m.points[k], em_[:, 1:].reshape(-1, len(m.labels), 3), atol=1e-3, equal_nan=True)
         tg = g.time_s + origin
-        j = np.searchsorted(tg, eg[:must["glove"], 0] - 1e-6)
+        j = np.searchsorted(tg, eg_[:, 0] - 1e-6)
         assert j.max() < g.n_samples
-        np.testing.assert_allclose(tg[j], eg[:must["glove"], 0], atol=1e-6)
-        np.testing.assert_array_equal(g.raw[j], eg[:must["glove"], 1:])
+        np.testing.assert_allclose(tg[j], eg_[:, 0], atol=1e-6)
+        np.testing.assert_array_equal(g.raw[j], eg_[:, 1:])
         lost_s = (em[emitted["markers"] - 1, 0] - origin) - (m.n_frames - 1) / m.rate_hz
         assert lost_s <= 0.5 + 1e-6, lost_s
         # the subject's interrupted session is offered, and continued with the take listed as recorded
@@ -353,21 +359,21 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
 
 # ----------------------------------------------------------------- 4. the quality gate's failure UI
 def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, tmp_path):
-    speed = 25.0
-    w = _wizard(qtbot, qapp, tmp_path, speed=speed, duration_scale=0.6)
+    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)   # the test steps the clock
     c = w.controller
     nxt = w.button(QtWidgets.QWizard.NextButton)
     try:
         _subject(w)
         _next(w, qtbot)
-        _next(w, qtbot)                              # devices (simulated)
-        _next(w, qtbot)                              # markers
+        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+        pause(c)
+        step(c, 1.0)
+        _next(w, qtbot, WAIT_MS)                     # devices (simulated)
+        _next(w, qtbot, WAIT_MS)                     # markers
 
         def take(page, name):
-            page.record_btn.click() if not page.record_btn.isHidden() else page.redo_btn.click()
-            qtbot.waitUntil(lambda: c.recording, timeout=5000)
-            qtbot.waitUntil(lambda: not c.recording and c.trials[name].report is not None,
-                            timeout=int(1000 * (2 * c.step(name).duration_s / speed + 10)))
+            record_take(page, c, qtbot)
+            assert c.trials[name].report is not None, c.trials[name].error
 
         take(w.trial_pages["static"], "static")
         assert c.trials["static"].report.ok
@@ -399,6 +405,45 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
         from devices.session_io import load_session
         session = load_session(c.session_folder)
         assert first in {d["name"] for d in session.extra["discarded_takes"]}    # the failed take is kept
+    finally:
+        c.shutdown()
+
+
+def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tmp_path):
+    """The take's window is on the sources' clock: a tracker that starts 2.3 s late is reported plainly,
+    the take is cut to what both streams cover (no rows of 'hidden' markers) and Redo is asked for."""
+    from devices.session_io import load_session
+    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=2.0)    # static take: 10 s
+    c = w.controller
+    try:
+        _subject(w)
+        _next(w, qtbot)
+        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+        pause(c)
+        step(c, 1.0)
+        _next(w, qtbot, WAIT_MS)
+        _next(w, qtbot, WAIT_MS)
+        page = w.trial_pages["static"]
+        c.tracker.stop()                              # the lab's tracker is not streaming yet
+        page.record_btn.click()
+        step(c, trial_page.COUNTDOWN_S + 0.05)
+        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        step(c, 2.3)
+        c.tracker.start()                             # ... and starts 2.3 s into the take
+        step(c, page.step.duration_s - 2.3 + 0.05)
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
+        st = c.trials["static"]
+        assert st.problems[0] == "the tracker sent nothing for the first 2.3 s of the take"
+        assert st.problems[1].startswith("the take was cut to the 7.") and not st.accepted
+        assert st.report is not None and st.report.ok, st.report.messages   # no marker was hidden
+        text = page.quality.text()
+        assert text.startswith("Please redo this recording:\n- The tracker sent nothing for the first 2.3 s of the take.\n")
+        assert "hidden" not in text and not page.keep.isHidden() and not page.isComplete()
+        info = load_session(c.session_folder).extra["recordings"][st.trial.name]
+        assert info["missing_frames"] == 0 and info["window"]["problems"] == list(st.problems)
+        save_shot(w, "robust_tracker_silent_at_start", tmp_path)
+        page.keep.setChecked(True)                    # the operator may still keep it
+        assert st.accepted and page.isComplete()
     finally:
         c.shutdown()
 

@@ -1,7 +1,8 @@
 """The whole wizard on the simulator, Subject page to an exported, schema-valid calibration file.
 
-Simulated time runs SPEED x faster than real time. Every page's screenshot is saved (tmp folder, and
-$HANDCAL_SCREENSHOTS if set). A 3-D view test runs only with a real display.
+The simulator runs unpaced and the test steps its clock (tests/helpers_sim_clock.py): each take holds
+exactly its page's movement and duration on any machine. Every page's screenshot is saved (tmp
+folder, and $HANDCAL_SCREENSHOTS if set). A 3-D view test runs only with a real display.
 """
 from __future__ import annotations
 
@@ -15,12 +16,13 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step, take_window  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
-SPEED = 25.0
+SPEED = float("inf")
 
 
-def _next(wizard, qtbot, timeout=5000):
+def _next(wizard, qtbot, timeout=WAIT_MS):
     page = wizard.currentPage()
     qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
     wizard.next()
@@ -50,32 +52,36 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         save_shot(w, "01_subject", tmp_path)
         _next(w, qtbot)
         # 2 devices: simulated by default, said plainly
-        qtbot.waitUntil(w.devices_page.isComplete, timeout=5000)
-        qtbot.waitUntil(lambda: "Hz measured" in w.devices_page.tracker_box.rate.text(), timeout=5000)
+        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+        pause(c)
+        step(c, 1.0)
+        qtbot.waitUntil(w.devices_page.isComplete, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: "Hz measured" in w.devices_page.tracker_box.rate.text(), timeout=WAIT_MS)
         assert c.simulated and w.banner.isVisible() and "SIMULATED" in w.windowTitle()
         save_shot(w, "02_devices", tmp_path)
         _next(w, qtbot)
         # 3 markers
-        qtbot.waitUntil(w.markers_page.isComplete, timeout=5000)
+        step(c, 1.0)
+        qtbot.waitUntil(w.markers_page.isComplete, timeout=WAIT_MS)
         save_shot(w, "03_markers", tmp_path)
         _next(w, qtbot)
         # 4 recordings
-        for i, step in enumerate(c.steps):
-            page = w.trial_pages[step.name]
+        from devices.simulator.live import BLEND_S
+        hand = c.simulated_hand
+        for i, st_ in enumerate(c.steps):
+            page = w.trial_pages[st_.name]
             assert w.currentPage() is page
-            assert c.tracker.hand.movement_kind == step.kind          # the simulator follows the page
-            page.record_btn.click()
-            qtbot.waitUntil(lambda: c.recording, timeout=5000)
-            qtbot.wait(int(1000 * 0.5 * step.duration_s / SPEED))
-            if i == 1:
-                save_shot(w, f"04_{i:02d}_{step.name}_recording", tmp_path)
-            qtbot.waitUntil(lambda: c.recorded(step.name) and not c.recording,
-                            timeout=int(1000 * (2 * step.duration_s / SPEED + 10)))
-            st = c.trials[step.name]
+            assert hand.movement_kind == st_.kind                     # the simulator follows the page
+            during = (lambda: save_shot(w, f"04_{i:02d}_{st_.name}_recording", tmp_path)) if i == 1 else None
+            st = record_take(page, c, qtbot, during)
             assert st.report is not None, st.error
+            # the take is this page's movement and lasts the step's duration, on the subject's clock
+            t0, t1 = take_window(c, st_.name)
+            assert t1 - t0 == pytest.approx(st_.duration_s, abs=1e-6)
+            assert hand.movement_at(t0 - BLEND_S) == st_.kind and st.problems == ()
             # the virtual subject keeps the protocol, so the gate must pass every take
-            assert st.report.ok, f"quality gate refused {step.name}: {st.report.messages}"
-            save_shot(w, f"04_{i:02d}_{step.name}", tmp_path)
+            assert st.report.ok, f"quality gate refused {st_.name}: {st.report.messages}"
+            save_shot(w, f"04_{i:02d}_{st_.name}", tmp_path)
             _next(w, qtbot)
         session = load_session(c.session_folder)
         assert [t.kind for t in session.trials] == [s.kind for s in c.steps]
@@ -87,7 +93,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         timer_id = page.startTimer(20)
         page.timerEvent = lambda ev: ticks.append(1)
         t_proc = __import__("time").monotonic()
-        qtbot.waitUntil(page.isComplete, timeout=90000)
+        qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
         print(f"processing took {__import__('time').monotonic() - t_proc:.1f} s")
         page.killTimer(timer_id)
         assert "failed" not in page.message.text(), page.message.text()

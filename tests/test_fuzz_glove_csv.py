@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -49,15 +50,17 @@ def _check(path, data: bytes, via_file: bool = False) -> None:
     assert np.isfinite(out.raw).all() and (np.diff(out.time_s) > 0).all()
 
 
-def test_fuzz_100k_mutations(tmp_path):
+@pytest.mark.parametrize("n", [5_000, pytest.param(100_000, marks=pytest.mark.long)])
+def test_fuzz_mutations(tmp_path, n):
+    """n mutated and random inputs (the 100,000 run is a long run: pytest -m long, .ci/run)."""
     rng = np.random.default_rng(20261213)
     path = tmp_path / "fuzz.glove.csv"
     n_ok = 0
-    for i in range(100_000):
+    for i in range(n):
         data = _mutate(rng, VALID) if i % 10 else bytes(rng.integers(0, 256, int(rng.integers(0, 80)), dtype=np.uint8))
         _check(path, data)
         n_ok += 1
-    assert n_ok == 100_000
+    assert n_ok == n
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

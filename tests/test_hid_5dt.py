@@ -119,21 +119,37 @@ def _check_result(p, r):
         assert r.byte_order in ("big", "little")
 
 
-@settings(max_examples=3000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.one_of(st.binary(min_size=0, max_size=80), st.binary(min_size=64, max_size=65)),
-       st.sampled_from(["auto", "big", "little"]), st.sampled_from([14, 5]))
-def test_fuzz_parser_never_raises(data, order, n):
+_REPORTS = (st.one_of(st.binary(min_size=0, max_size=80), st.binary(min_size=64, max_size=65)),
+            st.sampled_from(["auto", "big", "little"]), st.sampled_from([14, 5]))
+
+
+def _parse_twice(data, order, n):
     p = ReportParser(n, order)
     _check_result(p, p.parse(data))
     _check_result(p, p.parse(list(data)))
     assert p.accepted_ + p.n_rejected == 2
 
 
-def test_fuzz_parser_random_bytes_100k():
-    """100,000 random reads (mostly 64/65 bytes, some other lengths), some near-valid: never raises."""
+@settings(max_examples=400, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(*_REPORTS)
+def test_fuzz_parser_never_raises(data, order, n):
+    _parse_twice(data, order, n)
+
+
+@pytest.mark.long
+@settings(max_examples=3000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(*_REPORTS)
+def test_fuzz_parser_never_raises_long(data, order, n):
+    """The 3000-example run (pytest -m long, .ci/run)."""
+    _parse_twice(data, order, n)
+
+
+@pytest.mark.parametrize("n", [10_000, pytest.param(100_000, marks=pytest.mark.long)])
+def test_fuzz_parser_random_bytes(n):
+    """n random reads (mostly 64/65 bytes, some other lengths), some near-valid: never raises
+    (the 100,000 run is a long run: pytest -m long, .ci/run)."""
     rng = np.random.default_rng(5)
     parsers = [ReportParser(14), ReportParser(5), ReportParser(14, "big"), ReportParser(14, "little")]
-    n = 100_000
     lengths = rng.choice([0, 1, 31, 32, 63, 64, 65, 66, 128], size=n, p=[.02, .02, .02, .02, .04, .5, .3, .04, .04])
     blob = rng.integers(0, 256, size=(n, 128), dtype=np.uint8)
     blob[::3, 0:32:2] &= 0x0F            # every third read: big-endian-valid high bytes (near-valid)

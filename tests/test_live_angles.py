@@ -1,5 +1,4 @@
 """Live angles: fast, sensible, left hands read like right hands."""
-import time
 
 import numpy as np
 import pytest
@@ -22,7 +21,8 @@ def trials():
     return subj, st, fl
 
 
-def test_live_angles_follow_the_truth_and_are_fast(trials):
+def test_live_angles_follow_the_truth(trials):
+    """In blocks of 10 frames, as the live view feeds it; its speed: benchmarks/live_speed.py."""
     subj, st, fl = trials
     est = LiveAngleEstimator(subj.hand_length_mm, subj.palm_width_mm, "right", st.markers)
     pts, labels = fl.markers.points, fl.markers.labels
@@ -32,13 +32,6 @@ def test_live_angles_follow_the_truth_and_are_fast(trials):
     err = out[:, c] - fl.true_angles_deg[:, c]
     assert np.sqrt(np.nanmean(err ** 2)) < 12.0              # anthropometric model, one marker: rough
     assert np.corrcoef(out[:, c], fl.true_angles_deg[:, c])[0, 1] > 0.95
-    times = []
-    for i in range(60):
-        t0 = time.perf_counter()
-        est.update(pts[i:i + 10], labels)
-        times.append(time.perf_counter() - t0)
-    print(f"live update, 10 frames: median {np.median(times) * 1e3:.2f} ms")
-    assert np.median(times) < 2.5e-3                          # target 1 ms; margin for a busy CI machine
 
 
 def test_live_without_static_uses_first_complete_frame(trials):

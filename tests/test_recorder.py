@@ -253,17 +253,137 @@ def test_stop_with_no_samples_raises_and_keeps_nothing_half(tmp_path):
     assert recover(folder) == [] and list_journals(folder) == []
 
 
-def test_flusher_bounds_unflushed_data(tmp_path):
-    """With a 1 MB user-space buffer, only the flusher puts samples on disk within 0.5 s."""
+def test_flusher_puts_samples_on_disk_while_recording(tmp_path):
+    """200 frames (20 kB) stay in the journal's 1 MB user-space buffer unless the flusher writes them out:
+    they must reach the disk while the file is still open (how soon is the flush interval, 0.25 s)."""
     folder = make_session(tmp_path / "sess")
-    ms = ReplayMarkers(_markers(n=3000), speed=1.0)
+    ms = PushSource("markers", 100.0, names=("CAP", "MCP2", "MCP3", "TIP2"))
     rec = TrialRecorder(folder, "fl", "static", marker_source=ms)
     rec.start()
-    ms.start()
-    time.sleep(0.8)
-    n_mem = rec.n_marker_frames
-    rows, _ = read_journal_rows(folder / JOURNAL_DIR / "fl" / "markers.bin", 13)
-    assert n_mem >= 60
-    assert len(rows) >= n_mem - 50                            # <= 0.5 s at 100 Hz not yet on disk
-    ms.stop()
+    ms.push(0.0, 1.99)
+    assert rec.n_marker_frames == 200
+    path = folder / JOURNAL_DIR / "fl" / "markers.bin"
+    deadline = time.monotonic() + 60                          # a guard against a hang, not a speed bound
+    while len(read_journal_rows(path, 13)[0]) < 200:
+        assert time.monotonic() < deadline, "the flusher never wrote the journal out"
+        time.sleep(0.01)
+    rows, torn = read_journal_rows(path, 13)
+    assert torn == 0 and np.allclose(rows[:, 0], np.arange(200) / 100.0)
     rec.stop()
+
+
+# ------------------------------------------------------------ the recording window (source clock)
+class PushSource(StreamSource):
+    """A source the test feeds by hand (`push`), on the test's thread: no timing involved."""
+
+    def __init__(self, kind, rate, names=None):
+        names = names or (("A", "B") if kind == "markers" else SENSORS)
+        super().__init__(kind, names, rate, description=f"pushed {kind}")
+
+    def push(self, t0, t1):
+        """Samples at t0, t0 + 1/rate, ... <= t1 (frame value = its time stamp)."""
+        t = np.arange(t0, t1 + 1e-9, 1.0 / self.rate_hz)
+        shape = (t.size, *self.width)
+        self._emit(t, np.broadcast_to(t.reshape((-1,) + (1,) * len(self.width)), shape))
+        return t
+
+
+def test_window_on_source_time_trims_both_streams_and_takes_what_was_emitted_before_start(tmp_path):
+    folder = make_session(tmp_path / "sess")
+    ms, gs = PushSource("markers", 100.0), PushSource("glove", 50.0)
+    ms.push(1000.0, 1002.5)                        # already in the ring buffers when Record comes
+    gs.push(1000.0, 1002.5)
+    rec = TrialRecorder(folder, "w", "flexion", marker_source=ms, glove_source=gs)
+    assert rec.start(t_start=1002.0) == 1002.0     # the take began 0.5 s ago on the sources' clock
+    assert rec.elapsed_s == pytest.approx(0.5)
+    ms.push(1002.51, 1006.0)
+    gs.push(1002.52, 1006.0)
+    assert rec.elapsed_s == pytest.approx(4.0)     # source time, whatever the wall clock did
+    trial = rec.stop(t_stop=1005.0)                # pushed sources are not running: no waiting
+    assert rec.problems == []
+    session, _, m, g = _read_back(folder, trial.name)
+    assert m.n_frames == 301                       # 1002.00 ... 1005.00 at 100 Hz, nothing before or after
+    np.testing.assert_allclose(m.points[[0, -1], 0, 0], [1002.0, 1005.0], atol=1e-6)
+    assert np.isfinite(m.points).all()
+    assert g.time_s[0] >= 0 and g.time_s[-1] <= 3.0 + 1e-6 and g.raw[0, 0] == 1002     # counts are integers
+    window = session.extra["recordings"]["w"]["window"]
+    assert window["start_s"] == 1002.0 and window["stop_s"] == 1005.0 and window["problems"] == []
+
+
+def test_a_silent_tracker_is_reported_and_the_take_cut_not_padded(tmp_path):
+    folder = make_session(tmp_path / "sess")
+    ms, gs = PushSource("markers", 100.0), PushSource("glove", 50.0)
+    gs.push(1000.0, 1000.0)
+    rec = TrialRecorder(folder, "late", "flexion", marker_source=ms, glove_source=gs)
+    rec.start()                                    # the newest stamp: the glove's 1000.0
+    gs.push(1000.02, 1005.0)
+    ms.push(1002.3, 1005.0)                        # the tracker sent nothing for 2.3 s
+    trial = rec.stop()
+    assert rec.problems == ["the tracker sent nothing for the first 2.3 s of the take",
+                            "the take was cut to the 2.7 s both streams cover"]
+    session, _, m, g = _read_back(folder, trial.name)
+    assert m.n_frames == 271 and np.isfinite(m.points).all()      # no NaN rows for the silent part
+    assert 0 <= g.time_s[0] < 0.02 and g.n_samples == 136                  # 1002.30 ... 1005.00 at 50 Hz
+    info = session.extra["recordings"]["late"]
+    assert info["window"]["kept_s"] == [pytest.approx(1002.3), pytest.approx(1005.0)]
+    assert "the tracker sent nothing for the first 2.3 s of the take" in info["warnings"]
+
+
+def test_stop_waits_for_a_late_source_and_says_how_late(tmp_path):
+    folder = make_session(tmp_path / "sess")
+    ms, gs = PushSource("markers", 100.0), PushSource("glove", 50.0)
+    rec = TrialRecorder(folder, "slow", "abad", marker_source=ms, glove_source=gs)
+    rec.start(t_start=10.0)
+    ms.push(10.0, 13.0)
+    gs.push(10.0, 15.0)
+    ms._set_state("running")                       # streaming, but stuck 2 s behind the glove
+    late = rec.wait_until(15.0, timeout_s=0.0)
+    assert set(late) == {"markers"} and late["markers"] == pytest.approx(2.0)
+    trial = rec.stop(timeout_s=0.05)               # ends at the newest stamp: the glove's 15.0
+    assert rec.t_stop == pytest.approx(15.0)
+    assert rec.problems[0] == "the tracker was 2.0 s late at Stop: its last 2.0 s of the take are missing"
+    assert rec.problems[1] == "the take was cut to the 3.0 s both streams cover"
+    _, _, m, g = _read_back(folder, trial.name)
+    assert m.n_frames == 301 and g.time_s[-1] <= 3.0 + 1e-6
+
+
+def test_a_stream_that_sent_nothing_is_said_and_the_other_kept(tmp_path):
+    folder = make_session(tmp_path / "sess")
+    ms, gs = PushSource("markers", 100.0), PushSource("glove", 50.0)
+    rec = TrialRecorder(folder, "none", "static", marker_source=ms, glove_source=gs)
+    rec.start()                                    # nothing emitted yet: the window opens at the first sample
+    assert rec.t_start is None and rec.elapsed_s == 0.0
+    gs.push(5.0, 8.0)
+    assert rec.elapsed_s == pytest.approx(3.0)
+    trial = rec.stop()
+    assert rec.problems == ["the tracker sent nothing during the take"]
+    assert trial.markers is None and trial.glove is not None
+
+
+def test_recovery_trims_to_the_take_start_and_keeps_the_rest(tmp_path):
+    folder = make_session(tmp_path / "sess")
+    ms, gs = PushSource("markers", 100.0), PushSource("glove", 50.0)
+    rec = TrialRecorder(folder, "crash", "flexion", marker_source=ms, glove_source=gs)
+    rec.start(t_start=20.0)
+    ms.push(19.0, 23.0)                            # a late tracker's backlog from before the take
+    gs.push(20.0, 24.0)
+    for s in rec._streams.values():
+        s.flush()
+    rec.abort()                                    # like a crash: the journal has everything as it came
+    rows, _ = read_journal_rows(folder / JOURNAL_DIR / "crash" / "markers.bin", 7)
+    assert rows[0, 0] == pytest.approx(19.0)
+    assert recover(folder) == ["crash"]
+    session, _, m, g = _read_back(folder, "crash")
+    assert m.n_frames == 301 and m.points[0, 0, 0] == pytest.approx(20.0)
+    assert g.raw[-1, 0] == pytest.approx(24.0)     # no stop time known: everything after the start is kept
+    assert session.extra["recordings"]["crash"]["window"]["start_s"] == 20.0
+
+
+def test_add_sink_since_hands_over_the_buffered_samples_once_in_order():
+    src = PushSource("glove", 10.0)
+    src.push(0.0, 1.0)
+    got = []
+    src.add_sink(lambda t, d: got.append(np.array(t)), since_t=0.45)
+    src.push(1.1, 1.5)
+    t = np.concatenate(got)
+    np.testing.assert_allclose(t, np.r_[np.arange(5, 11), np.arange(11, 16)] / 10.0)

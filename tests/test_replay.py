@@ -44,16 +44,26 @@ def test_replay_markers_fast_emits_everything_in_order():
     assert dropped == 0 and tb.size == md.n_frames
 
 
-def test_replay_real_time_speed_and_shared_clock():
+def test_replay_clock_runs_at_its_speed():
+    wall = [50.0]
+    clock = ReplayClock(speed=4.0, wall=lambda: wall[0])
+    assert clock() == 0.0                                  # not started
+    clock.start()
+    wall[0] += 0.25
+    clock.start()                                          # only the first start counts
+    assert clock() == 1.0                                  # 0.25 s of wall at 4x
+    assert ReplayClock(float("inf"))() == 0.0
+
+
+def test_replay_at_speed_with_a_shared_clock():
+    """Samples and stamps as recorded; how long it takes in real time: benchmarks/live_speed.py."""
     md, gd = _markers(n=60), _glove(n=75)                 # 1 s of data each
     clock = ReplayClock(speed=4.0)
     ms, gs = ReplayMarkers(md, clock=clock), ReplayGlove(gd, clock=clock)
-    t0 = time.monotonic()
+    assert ms.replay_clock is gs.replay_clock is clock and ms.speed == gs.speed == 4.0
     ms.start()
     gs.start()
-    assert ms.wait(3) and gs.wait(3)
-    wall = time.monotonic() - t0
-    assert 0.2 < wall < 0.6, wall                          # 1 s of data at 4x
+    assert ms.wait(60) and gs.wait(60)
     _, tg, dg, _ = gs.buffer.read_since(0)
     np.testing.assert_allclose(tg, gd.time_s)
     np.testing.assert_array_equal(dg, gd.raw)

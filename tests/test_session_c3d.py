@@ -1,7 +1,6 @@
 """C3D read/write: round trip, missing samples as residual -1, units, garbage input never crashes."""
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -123,12 +122,11 @@ def test_corrupted_files_never_crash_the_process(tmp_path):
     assert ok + err == 300 and err > 100
 
 
-def test_ten_minute_trial_reads_fast(tmp_path):
+def test_ten_minute_trial_round_trips(tmp_path):
+    """36000 frames (10 min at 60 Hz) x 21 markers, gaps included; its read time: benchmarks/file_io_speed.py."""
     m = _markers(n=36000, seed=2)
     write_c3d(tmp_path / "long.c3d", m)
-    read_c3d(tmp_path / "long.c3d")  # warm the import
-    t0 = time.perf_counter()
     back = read_c3d(tmp_path / "long.c3d")
-    dt = time.perf_counter() - t0
-    print(f"read 36000 x 21 C3D: {dt:.3f} s")
-    assert back.n_frames == 36000 and dt < 1.0
+    assert back.n_frames == 36000 and back.labels == m.labels and back.rate_hz == m.rate_hz
+    np.testing.assert_array_equal(np.isnan(back.points), np.isnan(m.points))
+    np.testing.assert_allclose(back.points, m.points, atol=1e-3, equal_nan=True)

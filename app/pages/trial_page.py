@@ -1,7 +1,11 @@
 """Pages 4...: one recording (static pose or a predefined movement) with live plots and a quality gate.
 
 With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
-the page then asks for that take's marker file, which the controller imports before the quality gate."""
+the page then asks for that take's marker file, which the controller imports before the quality gate.
+
+The countdown, the elapsed time shown and the auto-stop run on the sources' clock (the controller's
+`source_time()`, their newest time stamps), so they show and cut the subject's own seconds whatever
+the wall clock does; the wall clock stands in only while no source has sent a sample yet."""
 from __future__ import annotations
 
 import logging
@@ -110,7 +114,7 @@ class TrialPage(BasePage):
         self.stop_btn.clicked.connect(self.stop)
         self.redo_btn.clicked.connect(self.record)
         self.keep.toggled.connect(self._keep_toggled)
-        self._countdown_end = None
+        self._countdown_end = None            # (source-clock start of the countdown | None, wall start)
         self._shown = None
         self._estimator = None
         self._sources = None
@@ -181,7 +185,7 @@ class TrialPage(BasePage):
         self.keep.setVisible(False)
         self.keep.setChecked(False)
         self.gate_hint.setVisible(False)
-        self._countdown_end = time.monotonic() + COUNTDOWN_S / self.controller.speed
+        self._countdown_end = (self.controller.source_time(), time.monotonic())
         set_state_label(self.quality, "Get ready...", "pageText")
         self._update_buttons()
 
@@ -194,11 +198,11 @@ class TrialPage(BasePage):
             self._finish()
         self._update_buttons()
 
-    def _finish(self):
+    def _finish(self, duration_s=None):
         self.countdown.setText("Saving...")
         QtWidgets.QApplication.processEvents(QtCore.QEventLoop.ExcludeUserInputEvents)
         try:
-            self.controller.stop_recording()
+            self.controller.stop_recording(duration_s)
         except Exception as exc:
             log.exception("stopping the recording")
             set_state_label(self.quality, f"Recording failed: {exc}", "bad")
@@ -223,13 +227,13 @@ class TrialPage(BasePage):
             a = self.plots.angle_stream
             self.hand3d.refresh(a.names, a.rolling.y[-1])
         if self._countdown_end is not None:
-            left = self._countdown_end - time.monotonic()
+            left, t_start = self._countdown_left()
             if left > 0:
-                self.countdown.setText(f"{int(left * c.speed) + 1}")
+                self.countdown.setText(f"{int(left) + 1}")
             else:
                 self._countdown_end = None
                 try:
-                    c.start_recording(self.step.name)
+                    c.start_recording(self.step.name, t_start)
                     set_state_label(self.quality, "Recording: the subject moves now.", "pageText")
                 except Exception as exc:
                     log.exception("starting the recording")
@@ -240,8 +244,16 @@ class TrialPage(BasePage):
             self.countdown.setText(f"REC {el:4.1f} / {self.step.duration_s:g} s")
             self.progress.setValue(int(1000 * min(1.0, el / self.step.duration_s)))
             if el >= self.step.duration_s:
-                self._finish()
+                self._finish(self.step.duration_s)
                 self._update_buttons()
+
+    def _countdown_left(self):
+        """(subject seconds left of the countdown, the take's start on the source clock or None)."""
+        t0, wall0 = self._countdown_end
+        now = self.controller.source_time()
+        if t0 is not None and now is not None:
+            return COUNTDOWN_S - (now - t0), t0 + COUNTDOWN_S
+        return COUNTDOWN_S - (time.monotonic() - wall0) * self.controller.speed, None
 
     # ------------------------------------------------------------ marker file (files mode)
     def _browse_marker_file(self):
@@ -289,14 +301,15 @@ class TrialPage(BasePage):
         elif st.error:
             set_state_label(self.quality, f"Could not check this recording: {st.error}. Redo it.", "bad")
             failed = True
-        elif st.report is None:
+        elif st.report is None and not st.problems:
             set_state_label(self.quality, "Recorded.", "ok")
-        elif st.report.ok:
+        elif st.report is not None and st.report.ok and not st.problems:
             msgs = "; ".join(st.report.messages)
             set_state_label(self.quality, "Recording looks good." + (f" ({msgs})" if msgs else ""), "ok")
         else:
-            fails = [m[len("Redo: "):] if m.startswith("Redo: ") else m for m in st.report.messages
-                     if m.startswith("Redo")] or list(st.report.messages)
+            report = list(st.report.messages) if st.report is not None else []
+            fails = [p if p.endswith(".") else p + "." for p in st.problems] + ([m[len("Redo: "):] if m.startswith("Redo: ") else m for m in report
+                                          if m.startswith("Redo")] or ([] if st.problems else report))
             why = "\n".join(f"- {m[:1].upper()}{m[1:]}" for m in fails) or "- the quality check failed"
             set_state_label(self.quality, f"Please redo this recording:\n{why}", "bad")
             failed = True

@@ -1,15 +1,27 @@
 """Live simulated devices: `SimulatedTracker` (markers, 60 Hz) and `SimulatedGlove` (5DT counts, ~75 Hz).
 
-Both share one `SimulatedHand`: one virtual subject, one glove donning, one movement script the
-wizard switches per trial kind (`set_movement(kind)`, blended over 0.5 s), and one clock. Sample
-times are seconds on that clock: `time.monotonic()` at the hand's creation plus the simulated time,
-which runs `speed` times faster than real time (speed > 1 for tests). The glove reports at time t
-the hand as it was at t - lag_s (the true lag of the donning, `hand.glove.lag_s`).
+Both share one `SimulatedHand`: one virtual subject, one glove donning, one movement schedule the
+wizard extends per trial kind (`set_movement(kind)`, blended over 0.5 s), and one `SimClock`.
+
+Simulated time advances only by what the sources emit. `SimClock.now()` is the newest simulated
+time a source has emitted; it stands still while no source runs (or while `hold()` is on). The
+sources are paced by the wall clock, `speed` simulated seconds per real second (`inf`: as fast as
+the machine allows), and kept within `LOCKSTEP_S` of each other. A source that falls more than
+`MAX_LAG_WALL_S` x speed behind the pacing (a busy machine, a high speed) skips the lost time: it is
+never caught up in a burst, so the simulated hand simply runs slower than `speed`. Whatever the
+machine does, a sample at simulated time t shows the movement the schedule had at t.
+
+Sample times are seconds on the shared clock: `time.monotonic()` at the hand's creation plus the
+simulated time (at speed 1 on a machine that keeps up, that is `time.monotonic()` itself). The glove
+reports at time t the hand as it was at t - lag_s (the true lag of the donning, `hand.glove.lag_s`).
 """
 from __future__ import annotations
 
+import bisect
+import math
 import threading
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -25,40 +37,196 @@ from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
 from devices.sources import StreamSource
 
 BLEND_S = 0.5
-MAX_BLOCK_S = 0.5        # at most this much simulated time per emitted block
+MAX_BLOCK_S = 0.5         # at most this much simulated time per emitted block
+LOCKSTEP_S = 0.5          # no source runs further ahead of the slowest running one (simulated s)
+MAX_LAG_WALL_S = 0.5      # pacing lag beyond this (real s) is skipped, not caught up
 MIN_WAIT_S = 0.03         # wall s between wake-ups at least: frames come in blocks (a 30 Hz display needs no more)
 
 
+class SimClock:
+    """The simulated clock shared by the simulated sources of one hand (thread-safe).
+
+    `SimClock(speed=1.0, wall=time.monotonic)`; speed > 0, `math.inf` = unpaced.
+    Sources call `join(key)` before their thread starts, `allowed(key)` for how far they may emit now,
+    `emitted(key, t_last, t_next)` after each block and `leave(key)` when their thread ends.
+    """
+
+    def __init__(self, speed: float = 1.0, wall=time.monotonic):
+        if not speed > 0:
+            raise ValueError(f"speed {speed!r} (expected > 0)")
+        self.speed = float(speed)
+        self._wall = wall
+        self._cond = threading.Condition()
+        self._newest = 0.0            # simulated time of the newest sample emitted by any source
+        self._w0 = wall()             # pacing: target = _s0 + (wall - _w0) * speed
+        self._s0 = 0.0
+        self._running: dict = {}      # key -> simulated time that source has emitted up to
+        self._next: dict = {}         # key -> simulated time of that source's next sample
+        self._names: dict = {}
+        self._holds = 0
+        self._horizon = math.inf      # pause_at(): no source emits beyond this simulated time
+        self.skipped_s = 0.0          # simulated time skipped because the sources fell behind the pacing
+
+    @property
+    def max_lag_s(self) -> float:
+        return MAX_LAG_WALL_S * self.speed
+
+    def now(self) -> float:
+        """Simulated seconds: the newest time any source has emitted (frozen while none runs)."""
+        with self._cond:
+            return self._newest
+
+    def _target(self, wall_now: float) -> float:
+        if math.isinf(self.speed):
+            return math.inf
+        return self._s0 + (wall_now - self._w0) * self.speed
+
+    def join(self, key, name: str = "") -> float:
+        """A source starts: returns the simulated time it starts from (the time unobserved is skipped)."""
+        with self._cond:
+            self._names[key] = name or str(key)
+            if not self._running:                 # nothing ran: the subject went on unobserved
+                w = self._wall()
+                target = self._target(w)
+                if math.isfinite(target):
+                    self._newest = max(self._newest, target)
+                self._s0, self._w0 = self._newest, w
+            self._running[key] = self._next[key] = self._newest
+            self._cond.notify_all()
+            return self._newest
+
+    def leave(self, key) -> None:
+        with self._cond:
+            self._running.pop(key, None)
+            self._next.pop(key, None)
+            self._names.pop(key, None)
+            self._cond.notify_all()
+
+    def allowed(self, key) -> float:
+        """Simulated time up to which source `key` may emit now (pacing, lockstep, hold)."""
+        with self._cond:
+            mine = self._running.get(key, self._newest)
+            if self._holds:
+                return mine
+            w = self._wall()
+            slowest = min(self._running.values(), default=mine)
+            target = self._target(w)
+            if target - slowest > self.max_lag_s and math.isinf(self._horizon):   # behind: skip, no catch-up
+                self.skipped_s += target - slowest - self.max_lag_s
+                self._s0, self._w0 = slowest + self.max_lag_s, w
+                target = self._s0
+            return max(mine, min(target, slowest + LOCKSTEP_S, self._horizon))
+
+    def pacing_lead(self, t: float) -> float:
+        """How far (simulated s) the wall-clock pacing is ahead of simulated time t (inf: unpaced)."""
+        with self._cond:
+            return 0.0 if self._holds else self._target(self._wall()) - t
+
+    def emitted(self, key, t_last: float, t_next: float) -> None:
+        """Source `key` emitted a block ending at t_last; its next sample is due at t_next."""
+        with self._cond:
+            if key in self._running:
+                self._running[key] = max(self._running[key], t_last)
+                self._next[key] = t_next
+            self._newest = max(self._newest, t_last)
+            self._cond.notify_all()
+
+    def wait(self, stop: threading.Event, key, t_needed: float) -> bool:
+        """Sleep until `key` may emit up to t_needed, a while has passed, or stop. True if stopped."""
+        with self._cond:
+            mine = self._running.get(key, self._newest)
+            slowest = min(self._running.values(), default=mine)
+            if self._holds or t_needed > min(slowest + LOCKSTEP_S, self._horizon):   # the other source / a pause
+                self._cond.wait(MIN_WAIT_S)
+                return stop.is_set()
+            wall_s = (t_needed - self._target(self._wall())) / self.speed if math.isfinite(self.speed) else 0.0
+        return stop.wait(min(max(wall_s, 0.001), 0.02))
+
+    def pause_at(self, t_sim: float) -> None:
+        """Let the sources emit up to simulated time t_sim, then wait there until `resume()`: the
+        caller drives the clock in steps (a test can stop the hand half-way through a take)."""
+        with self._cond:
+            self._horizon = float(t_sim)
+            self._cond.notify_all()
+
+    def step(self, dt: float, timeout_s: float = 120.0) -> float:
+        """Drive the clock by hand: let the sources emit dt simulated seconds more (from the last pause,
+        or from now), wait until every running source has emitted all its samples up to there, and
+        pause. Returns the new pause time. TimeoutError if a source does not get there in timeout_s."""
+        with self._cond:
+            base = self._horizon if math.isfinite(self._horizon) else self._newest
+            self._horizon = horizon = base + float(dt)
+            self._cond.notify_all()
+            done = self._cond.wait_for(lambda: all(t > horizon for t in self._next.values()), timeout_s)
+            if not done:
+                late = {self._names.get(k, str(k)): horizon - t for k, t in self._next.items() if t <= horizon}
+                raise TimeoutError(f"simulated sources did not reach t={horizon:.2f} s within {timeout_s:g} s: "
+                                   + ", ".join(f"{n} {d:.2f} s short" for n, d in late.items()))
+            return horizon
+
+    def resume(self) -> None:
+        """Undo `pause_at`: paced by the wall clock again from where the sources stand."""
+        with self._cond:
+            self._horizon = math.inf
+            if math.isfinite(self.speed) and self._running:
+                self._s0, self._w0 = min(self._running.values()), self._wall()
+            self._cond.notify_all()
+
+    @contextmanager
+    def hold(self):
+        """Stop simulated time while the block runs (e.g. while the wizard processes the session)."""
+        with self._cond:
+            self._holds += 1
+        try:
+            yield self
+        finally:
+            with self._cond:
+                self._holds -= 1
+                w = self._wall()
+                if math.isfinite(self.speed) and self._running:      # pacing resumes from where it stood
+                    self._s0, self._w0 = min(self._running.values()), w
+                self._cond.notify_all()
+
+
 class SimulatedHand:
-    """The shared virtual hand: subject, glove model, current movement, clock.
+    """The shared virtual hand: subject, glove model, movement schedule, clock.
 
     `SimulatedHand(subject=None, seed=0, donning_seed=None, speed=1.0, kind="static")`.
     """
 
     def __init__(self, subject: VirtualSubject | None = None, seed: int = 0, donning_seed: int | None = None,
-                 speed: float = 1.0, kind: str = "static", clock=time.monotonic):
-        if not speed > 0:
-            raise ValueError(f"speed {speed!r} (expected > 0)")
+                 speed: float = 1.0, kind: str = "static", wall=time.monotonic):
         self.subject = subject if subject is not None else VirtualSubject(seed)
         self.seed = int(seed)
         self.glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
-        self.speed = float(speed)
-        self._clock = clock
-        self._t0 = clock()
+        self.clock = SimClock(speed, wall=wall)
+        self._t0 = wall()
         self._lock = threading.Lock()
         self._n_switch = 0
         self._pose = Movement("flexion", 10.0, seed * 1000 + 999, self.subject)
-        self._current = (0.0, self._make(kind))
-        self._previous = None
+        self._switch_t: list[float] = [0.0]            # the schedule: movement i from _switch_t[i] on
+        self._moves: list[Movement] = [self._make(kind)]
+
+    @property
+    def speed(self) -> float:
+        return self.clock.speed
 
     # ------------------------------------------------------------------ clock
     def now(self) -> float:
-        """Simulated seconds since the hand was created."""
-        return (self._clock() - self._t0) * self.speed
+        """Simulated seconds since the hand was created (the newest time its sources emitted)."""
+        return self.clock.now()
 
     def stamp(self, t_sim) -> np.ndarray:
         """Simulated times -> time stamps on the shared (monotonic-based) clock."""
         return self._t0 + np.asarray(t_sim, dtype=float)
+
+    def sim_time(self, stamp) -> np.ndarray | float:
+        """Time stamps of the sources -> simulated times (the inverse of `stamp`)."""
+        return np.asarray(stamp, dtype=float) - self._t0
+
+    def hold(self):
+        """Context manager: simulated time stands still inside it (see SimClock.hold)."""
+        return self.clock.hold()
 
     # --------------------------------------------------------------- movement
     def _make(self, kind: str) -> Movement:
@@ -67,36 +235,56 @@ class SimulatedHand:
 
     @property
     def movement_kind(self) -> str:
+        """The movement the hand performs now (the last one scheduled)."""
         with self._lock:
-            return self._current[1].kind
+            return self._moves[-1].kind
 
-    def set_movement(self, kind: str) -> None:
-        """Switch the script to a trial kind (TRIAL_KINDS); the hand blends into it over 0.5 s."""
+    def movement_at(self, t_sim: float) -> str:
+        """The kind of movement scheduled at simulated time t_sim."""
+        with self._lock:
+            return self._moves[max(0, bisect.bisect_right(self._switch_t, float(t_sim)) - 1)].kind
+
+    def set_movement(self, kind: str, t_sim: float | None = None) -> float:
+        """From simulated time t_sim (default: now) the hand performs `kind` (TRIAL_KINDS), blending
+        into it over 0.5 s. Returns t_sim. The whole schedule is kept: a block emitted late still shows
+        the movement of its own time. A switch before the last one scheduled is moved to it."""
         if kind not in TRIAL_KINDS:
             raise ValueError(f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
-        move = self._make(kind)
-        t = self.now()
+        t = self.now() if t_sim is None else float(t_sim)
         with self._lock:
-            self._previous = self._current
-            self._current = (t, move)
+            move = self._make(kind)
+            t = max(t, self._switch_t[-1])
+            if t == self._switch_t[-1] and len(self._switch_t) > 1:     # replaces a switch at that instant
+                self._moves[-1] = move
+            else:
+                self._switch_t.append(t)
+                self._moves.append(move)
+        return t
 
     @staticmethod
-    def _eval(entry, t) -> np.ndarray:
-        start, move = entry
+    def _eval(start: float, move: Movement, t: np.ndarray) -> np.ndarray:
         local = np.clip(t - start, 0.0, None)
         return move.angles(np.mod(local, move.duration_s))
 
     def angles(self, t_sim) -> np.ndarray:
-        """q (N, 21) rad at simulated times."""
+        """q (N, 21) rad at simulated times (any times, past or future: the schedule decides)."""
         t = np.asarray(t_sim, dtype=float).reshape(-1)
         with self._lock:
-            cur, prev = self._current, self._previous
-        q = self._eval(cur, t)
-        if prev is not None:
-            w = smoothstep((t - cur[0]) / BLEND_S)[:, None]
-            if np.any(w < 1.0):
-                q = self._eval(prev, t) * (1.0 - w) + q * w
-        return q
+            starts, moves = list(self._switch_t), list(self._moves)
+        idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, None)
+        q = None
+        for i in np.unique(idx):
+            sel = idx == i
+            ts = t[sel]
+            qi = self._eval(starts[i], moves[i], ts)
+            if i > 0:
+                w = smoothstep((ts - starts[i]) / BLEND_S)[:, None]
+                if np.any(w < 1.0):
+                    qi = self._eval(starts[i - 1], moves[i - 1], ts) * (1.0 - w) + qi * w
+            if q is None:
+                q = np.empty((t.size, qi.shape[1]))
+            q[sel] = qi
+        return q if q is not None else np.zeros((0, 21))
 
     def markers_lab(self, t_sim) -> np.ndarray:
         """True marker positions (N, 21, 3) mm in the lab (mirrored for a left hand)."""
@@ -114,20 +302,48 @@ class _SimulatedSource(StreamSource):
         self._rng = np.random.default_rng([self.hand.seed, 4401 if kind == "markers" else 4402])
 
     def set_movement(self, kind: str) -> None:
-        """Switch the shared hand's movement (both sources follow)."""
+        """Switch the shared hand's movement from now on (both sources follow)."""
         self.hand.set_movement(kind)
 
     @property
     def speed(self) -> float:
         return self.hand.speed
 
-    def _wait(self, stop, t_next_sim: float) -> bool:
-        """Sleep until simulated time t_next_sim (or stop). True if stopped."""
-        wall = (t_next_sim - self.hand.now()) / self.hand.speed
-        return stop.wait(min(max(wall, 0.001), 0.02))
-
     def _running_status(self) -> str:
-        return f"{self.description}: running (simulated, {self.hand.speed:g}x)"
+        pace = "as fast as possible" if math.isinf(self.hand.speed) else f"{self.hand.speed:g}x"
+        return f"{self.description}: running (simulated, {pace})"
+
+    def _starting(self, stop) -> None:
+        self._t_start = self.hand.clock.join(stop, self.description)     # this run's key: its stop event
+
+    def _thread_main(self, stop) -> None:
+        try:
+            super()._thread_main(stop)
+        finally:
+            self.hand.clock.leave(stop)
+
+    def _block_end(self, stop, t_next: float):
+        """Simulated time up to which to emit the next block (from t_next), or None if stopped.
+
+        Waits until at least one sample is due; while it is behind, takes at most MAX_BLOCK_S."""
+        clock = self.hand.clock
+        while not stop.is_set():
+            limit = clock.allowed(stop)
+            if limit >= t_next:
+                return min(limit, t_next + MAX_BLOCK_S)
+            if clock.wait(stop, stop, t_next):
+                return None
+        return None
+
+    def _after_block(self, stop, t_end: float, t_next: float) -> bool:
+        """Hand the block's end (and the next sample's time) to the clock; True if stopped. Caught up
+        with the pacing: wait a while (frames come in blocks), else go on at once (yielding the GIL)."""
+        clock = self.hand.clock
+        clock.emitted(stop, t_end, t_next)
+        if clock.pacing_lead(t_end) < 1.0 / self.rate_hz:
+            return stop.wait(MIN_WAIT_S)
+        time.sleep(0)
+        return stop.is_set()
 
 
 class SimulatedTracker(_SimulatedSource):
@@ -140,22 +356,21 @@ class SimulatedTracker(_SimulatedSource):
 
     def _run(self, stop) -> None:
         self._set_state("running", self._running_status())
-        k = int(np.ceil(self.hand.now() * self.rate_hz))
-        while not stop.is_set():
-            now = self.hand.now()
-            k_end = min(int(np.floor(now * self.rate_hz)), k + int(MAX_BLOCK_S * self.rate_hz))
+        k = int(np.floor(self._t_start * self.rate_hz + 1e-9)) + 1     # the next frame after the start
+        while True:
+            t_end = self._block_end(stop, k / self.rate_hz)
+            if t_end is None:
+                return
+            k_end = int(np.floor(t_end * self.rate_hz + 1e-9))
             if k_end < k:
-                if self._wait(stop, k / self.rate_hz):
-                    return
                 continue
             t = np.arange(k, k_end + 1) / self.rate_hz
             pts = self.hand.markers_lab(t) + self._rng.normal(0.0, NOISE_MM, (t.size, len(SPEC_LABELS), 3))
             if self.occlusion > 0:
                 pts[occlusion_mask(t.size, SPEC_LABELS, self.occlusion, self._rng, mean_gap_s=0.1)] = np.nan
             self._emit(self.hand.stamp(t), pts)
-            caught_up = k_end == int(np.floor(now * self.rate_hz))
             k = k_end + 1
-            if caught_up and stop.wait(MIN_WAIT_S):
+            if self._after_block(stop, t[-1], k / self.rate_hz):
                 return
 
 
@@ -174,25 +389,22 @@ class SimulatedGlove(_SimulatedSource):
     def _run(self, stop) -> None:
         self._set_state("running", self._running_status())
         glove = self.hand.glove
-        t_next = self.hand.now()
-        while not stop.is_set():
-            now = self.hand.now()
-            if now < t_next:
-                if self._wait(stop, t_next):
-                    return
-                continue
-            span = min(now - t_next, MAX_BLOCK_S)
-            times = glove.sample_times(span + 1e-9, self._rng, start=0.0) + t_next
+        t_next = self._t_start + 1e-6        # strictly after the newest sample emitted
+        while True:
+            t_end = self._block_end(stop, t_next)
+            if t_end is None:
+                return
+            times = glove.sample_times(t_end - t_next + 1e-9, self._rng, start=0.0) + t_next
             t_next = times[-1] + (1.0 / glove.rate_hz) * float(np.clip(1.0 + 0.1 * self._rng.standard_normal(), 0.5, 1.8))
             q = self.hand.angles(times - glove.lag_s)
             counts, self._hyst = glove.raw(kin.spec_angles(q), self._rng, self._hyst)
             self._emit(self.hand.stamp(times), counts.astype(float))
-            if now - times[0] <= MAX_BLOCK_S and stop.wait(MIN_WAIT_S):     # caught up: wait for a block
+            if self._after_block(stop, times[-1], t_next):
                 return
 
 
 def simulated_devices(seed: int = 0, speed: float = 1.0, subject: VirtualSubject | None = None,
                       donning_seed: int | None = None, occlusion: float = 0.0):
-    """(SimulatedTracker, SimulatedGlove) sharing one SimulatedHand."""
+    """(SimulatedTracker, SimulatedGlove) sharing one SimulatedHand (one subject, schedule and clock)."""
     hand = SimulatedHand(subject, seed=seed, donning_seed=donning_seed, speed=speed)
     return SimulatedTracker(hand, occlusion=occlusion), SimulatedGlove(hand)

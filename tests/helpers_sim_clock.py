@@ -1,0 +1,52 @@
+"""Wizard tests that drive the simulated subject's clock by hand (no tests here).
+
+The wizard runs its simulator unpaced (`speed=inf`) and paused: simulated time moves only when a test
+steps it (`SimClock.step`), so every take holds exactly the subject time the test gave it, however
+fast or busy the machine is, and nothing streams while the test waits for the GUI.
+"""
+from __future__ import annotations
+
+import app.pages.trial_page as trial_page
+
+WAIT_MS = 120_000          # a guard against a hang, not a speed requirement
+
+
+def pause(c):
+    """Stop the controller's simulated hand where it is; returns its clock."""
+    hand = c.simulated_hand
+    hand.clock.pause_at(hand.now())
+    return hand.clock
+
+
+def step(c, seconds: float) -> None:
+    """Let the simulated sources emit `seconds` more subject time, then pause again."""
+    c.simulated_hand.clock.step(seconds)
+
+
+def record_take(page, c, qtbot, during=None):
+    """Press Record (or Redo) on a trial page and run the clock through the countdown and the step's
+    duration; returns once the take is saved and checked. during(): called half-way (a screenshot)."""
+    name, duration = page.step.name, page.step.duration_s
+    before = c.trials[name].trial
+    (page.record_btn if not page.record_btn.isHidden() else page.redo_btn).click()
+    step(c, trial_page.COUNTDOWN_S + 0.05)
+    qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+    done = 0.0
+    if during is not None:
+        done = 0.5 * duration
+        step(c, done)
+        qtbot.waitUntil(lambda: page.countdown.text().startswith("REC") and c.recording_elapsed_s() >= done - 0.1,
+                        timeout=WAIT_MS)
+        during()
+    step(c, duration - done + 0.05)
+    qtbot.waitUntil(lambda: c.trials[name].trial is not before and not c.recording, timeout=WAIT_MS)
+    return c.trials[name]
+
+
+def take_window(c, name):
+    """The take's recording window (session.json) as simulated times (start, stop)."""
+    from devices.session_io import load_session
+    take = c.trials[name].trial.name
+    window = load_session(c.session_folder).extra["recordings"][take]["window"]
+    hand = c.simulated_hand
+    return float(hand.sim_time(window["start_s"])), float(hand.sim_time(window["stop_s"]))
