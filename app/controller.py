@@ -213,7 +213,7 @@ class WizardController:
         """The virtual hand behind the simulated sources in use (its clock: `.clock`), or None."""
         sim = self._simulation
         if sim is not None and any(s is self.glove or s is self.tracker for s in sim):
-            return sim[0].hand
+            return getattr(sim[0], "hand", None)
         return None
 
     def _simulation_pair(self):

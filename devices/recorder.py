@@ -534,7 +534,8 @@ class TrialRecorder:
             self.state = "failed"
 
     def wait_until(self, t_stop: float, timeout_s: float = STOP_TIMEOUT_S) -> dict:
-        """Wait (at most timeout_s real seconds) until every running source has emitted up to t_stop.
+        """Wait (at most timeout_s real seconds) until every running source has emitted up to t_stop
+        (to within 1.5 sample periods: its next sample would be later).
 
         Returns {kind: seconds still missing} for the sources that did not get there (a source that is
         not running, e.g. unplugged, is not waited for)."""
@@ -543,7 +544,7 @@ class TrialRecorder:
             behind = {}
             for kind, src in self._sources():
                 t = src.newest_time
-                if t is None or t < t_stop:
+                if t is None or t < t_stop - 1.5 / max(src.rate_hz, 1e-3):
                     behind[kind] = (src, math.inf if t is None else t_stop - t)
             waiting = {k: v for k, (src, v) in behind.items() if src.state == "running"}
             if not waiting or time.monotonic() >= end:
@@ -568,7 +569,7 @@ class TrialRecorder:
         self._detach()
         rows, window, self.problems = apply_window({k: s.rows() for k, s in self._streams.items()},
                                                    self.t_start, self.t_stop,
-                                                   {k: v for k, v in late.items() if math.isfinite(v)})
+                                                   {k: v for k, v in late.items() if LATE_S < v < math.inf})
         errors = [str(s.write_error) for s in self._streams.values() if s.write_error is not None]
         extra = {"window": window}
         if errors:

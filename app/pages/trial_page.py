@@ -241,7 +241,7 @@ class TrialPage(BasePage):
                 self._update_buttons()
         elif c.recording:
             el = c.recording_elapsed_s()
-            self.countdown.setText(f"REC {el:4.1f} / {self.step.duration_s:g} s")
+            self.countdown.setText(f"REC {el:.1f} / {self.step.duration_s:g} s")
             self.progress.setValue(int(1000 * min(1.0, el / self.step.duration_s)))
             if el >= self.step.duration_s:
                 self._finish(self.step.duration_s)
