@@ -39,10 +39,10 @@ class TrialState:
     report: object | None = None          # calibration.quality.QualityReport
     accepted: bool = False                # quality ok, or the operator kept it anyway
     error: str | None = None
-    marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
-    marker_warning: str | None = None     # files mode: the imported file may not cover the same take
     problems: tuple = ()                  # the recording window's findings, e.g. "the tracker sent nothing
                                           # for the first 2.3 s of the take" (the take should be redone)
+    marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
+    marker_warning: str | None = None     # files mode: the imported file may not cover the same take
 
 
 @dataclass

@@ -25,7 +25,10 @@ QLineEdit[invalid="true"], QDoubleSpinBox[invalid="true"] { border: 2px solid #b
 
 
 def apply_style(app: QtWidgets.QApplication) -> None:
-    app.setStyleSheet(STYLE)
+    """The wizard's style sheet on the whole application (again only if it changed: re-applying
+    restyles every widget that exists, ~0.6 s once a few wizards were built, as in the tests)."""
+    if app.styleSheet() != STYLE:
+        app.setStyleSheet(STYLE)
 
 
 def text_label(text: str, name: str = "pageText", wrap: bool = True) -> QtWidgets.QLabel:

@@ -44,7 +44,7 @@ class FakeStream(StreamSource):
                     data = self._base[None] + 200 * np.sin(t)[:, None]
                 self._emit(t, data)
                 k += n
-            stop.wait(0.005)
+            stop.wait(0.03)                 # a block every 30 ms, like the simulator
 
 
 def fake_result(sensors=SENSORS_5DT14[:3]):
