@@ -558,9 +558,9 @@ class WizardController:
         t_stop = rec.t_start + duration_s if duration_s is not None and rec.t_start is not None else None
         trial = rec.stop(t_stop)             # files written, trial appended to session.json
         state = self.trials[step.name]
+        state.problems = tuple(rec.problems)
         state.trial, state.report, state.accepted, state.error = trial, None, False, None
         state.marker_error = state.marker_warning = None
-        state.problems = tuple(rec.problems)
         self.process.stale = True
         self._save_session()
         self.check_quality(step.name)
