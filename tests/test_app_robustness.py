@@ -428,9 +428,9 @@ def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tm
         page.record_btn.click()
         step(c, trial_page.COUNTDOWN_S + 0.05)
         qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
-        step(c, 2.3)
-        c.tracker.start()                             # ... and starts 2.3 s into the take
-        step(c, page.step.duration_s - 2.3 + 0.05)
+        step(c, 2.25)                                 # the take began 0.05 s before this pause (minus
+        c.tracker.start()                             # a glove period): the tracker starts 2.30-2.32 s in
+        step(c, page.step.duration_s - 2.25 + 0.05)
         qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
         st = c.trials["static"]
         assert st.problems[0] == "the tracker sent nothing for the first 2.3 s of the take"
@@ -441,6 +441,7 @@ def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tm
         assert "hidden" not in text and not page.keep.isHidden() and not page.isComplete()
         info = load_session(c.session_folder).extra["recordings"][st.trial.name]
         assert info["missing_frames"] == 0 and info["window"]["problems"] == list(st.problems)
+        assert 2.29 < info["window"]["kept_s"][0] - info["window"]["start_s"] < 2.33
         save_shot(w, "robust_tracker_silent_at_start", tmp_path)
         page.keep.setChecked(True)                    # the operator may still keep it
         assert st.accepted and page.isComplete()
