@@ -32,7 +32,7 @@ def main(data_root: str, prefix: str) -> None:
     w.show()
     c = w.controller
 
-    def until(cond, timeout=20.0):
+    def until(cond, timeout=120.0):
         end = time.monotonic() + timeout
         while not cond():
             if time.monotonic() > end:

@@ -14,6 +14,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
 from tests.test_app_fakes import FakeStream, fake_result  # noqa: E402
 
 
@@ -81,14 +82,14 @@ def test_existing_subject_loads_and_devices_show_simulated(wizard, qtbot, tmp_pa
     assert "Existing subject" in wizard.subject_page.info.text()
     wizard.next()
     assert wizard.currentPage() is wizard.devices_page
-    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=3000)
-    qtbot.waitUntil(lambda: "Hz measured" in wizard.devices_page.glove_box.rate.text(), timeout=3000)
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: "Hz measured" in wizard.devices_page.glove_box.rate.text(), timeout=WAIT_MS)
     assert "SIMULATED" in wizard.devices_page.glove_box.status.text()
     assert wizard.banner.isVisible() and "SIMULATED" in wizard.windowTitle()
     save_shot(wizard, "devices", tmp_path)
     # reconnect keeps the page working
     wizard.devices_page.glove_box.reconnect.click()
-    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=3000)
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
 
 
 def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
@@ -97,7 +98,7 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     tracker.hidden = {"TIP1", "PIP3"}
     _fill_subject(wizard)
     wizard.next()
-    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=3000)
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     wizard.next()
     page = wizard.markers_page
     assert wizard.currentPage() is page
@@ -111,8 +112,8 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     qtbot.wait(100)
     assert "PIP3" not in page.status.text() and "TIP1" in page.status.text()
     tracker.hidden = set()
-    qtbot.waitUntil(page.isComplete, timeout=3000)
-    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=2000)
+    qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=WAIT_MS)
     save_shot(wizard, "markers_ok", tmp_path)
     wizard.back()                            # Back always works and keeps the choices
     assert wizard.currentPage() is wizard.devices_page
@@ -140,18 +141,18 @@ def test_worker_reports_progress_and_cancels_without_blocking(qtbot, qapp):
     w = ProcessWorker(slow)
     got = []
     w.progressed.connect(lambda f, m: got.append((f, m, threading.current_thread())))
-    with qtbot.waitSignal(w.cancelled, timeout=5000):
+    with qtbot.waitSignal(w.cancelled, timeout=WAIT_MS):
         w.start()
-        qtbot.waitUntil(lambda: len(got) > 3, timeout=3000)
+        qtbot.waitUntil(lambda: len(got) > 3, timeout=WAIT_MS)
         w.cancel()
     assert seen_threads[0] is not threading.main_thread()
     assert all(th is threading.main_thread() for _, _, th in got)     # signals arrive on the GUI thread
     w2 = ProcessWorker(lambda progress, cancel: 42)
-    with qtbot.waitSignal(w2.succeeded, timeout=5000) as blocker:
+    with qtbot.waitSignal(w2.succeeded, timeout=WAIT_MS) as blocker:
         w2.start()
     assert blocker.args == [42]
     w3 = ProcessWorker(lambda progress, cancel: 1 / 0)
-    with qtbot.waitSignal(w3.failed, timeout=5000) as blocker:
+    with qtbot.waitSignal(w3.failed, timeout=WAIT_MS) as blocker:
         w3.start()
     assert "ZeroDivisionError" in blocker.args[0]
     for x in (w, w2, w3):
@@ -171,7 +172,7 @@ def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path,
     monkeypatch.setattr(c, "run_processing", fake_run)
     page = wizard.processing_page
     page.on_enter()
-    qtbot.waitUntil(page.isComplete, timeout=5000)
+    qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
     assert "Done" in page.message.text() and "index" in page.summary.toPlainText()
     save_shot(page, "processing_fake", tmp_path)
     review = wizard.review_page
@@ -209,15 +210,15 @@ def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_pat
     box = wizard.devices_page.glove_box
     box.folder.setText(str(rec))
     box.buttons["replay"].setChecked(True)
-    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=5000)
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     assert c.glove_choice == c.tracker_choice == "replay"
     assert wizard.devices_page.tracker_box.buttons["replay"].isChecked()
     assert "replay of static" in c.tracker.description
     c.set_movement("abad")                               # the replay follows the page's trial kind
     assert "replay of abad" in c.tracker.description and "replay of abad" in c.glove.description
-    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=5000)
+    qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     wizard.devices_page.tracker_box.buttons["simulated"].setChecked(True)   # back to the simulator
-    qtbot.waitUntil(lambda: c.tracker_choice == "simulated" and c.glove_choice == "simulated", timeout=3000)
+    qtbot.waitUntil(lambda: c.tracker_choice == "simulated" and c.glove_choice == "simulated", timeout=WAIT_MS)
     box.folder.setText(str(tmp_path / "nothing-here"))
     box.buttons["replay"].setChecked(True)
     assert "session.json" in box.message.text()          # a bad folder is said beside the choice

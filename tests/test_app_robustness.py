@@ -49,7 +49,7 @@ def _subject(w, sid="S01"):
         w.subject_page.width_edit.setText("85")
 
 
-def _next(w, qtbot, timeout=5000):
+def _next(w, qtbot, timeout=WAIT_MS):
     page = w.currentPage()
     qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
     w.next()
@@ -182,21 +182,21 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         _next(w, qtbot)
         dev = w.devices_page
         dev.tracker_box.buttons["simulated"].setChecked(True)         # no live tracker here: the simulator
-        qtbot.waitUntil(dev.isComplete, timeout=5000)
+        qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         assert c.glove_choice == "5dt" and not c.glove.simulated
         fake.unplug()                                                 # on the Devices page
-        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in dev.glove_box.status.text(), timeout=3000)
+        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in dev.glove_box.status.text(), timeout=WAIT_MS)
         assert not dev.isComplete() and not w.button(QtWidgets.QWizard.NextButton).isEnabled()
         save_shot(w, "robust_devices_glove_unplugged", tmp_path)
         fake.replug()                                                 # auto-reconnect (1 s interval)
-        qtbot.waitUntil(dev.isComplete, timeout=4000)
+        qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         _next(w, qtbot)
         _next(w, qtbot)                                               # markers
         page = w.trial_pages["static"]
         page.record_btn.click()
-        qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=5000)
+        qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=WAIT_MS)
         fake.unplug()                                                 # in the middle of the take
-        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in page.device_alert.text(), timeout=3000)
+        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in page.device_alert.text(), timeout=WAIT_MS)
         assert not page.device_alert.isHidden() and not page.reconnect_btn.isHidden()
         assert "samples so far are kept" in page.device_alert.text() and c.recording
         n_before = c.recording_counts()[1]
@@ -206,10 +206,10 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         fake.replug()
         page.reconnect_btn.click()
         qtbot.waitUntil(lambda: c.glove.state == "running" and c.recording_counts()[1] >= n_before + 40,
-                        timeout=5000)
-        qtbot.waitUntil(lambda: page.device_alert.isHidden(), timeout=2000)
+                        timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: page.device_alert.isHidden(), timeout=WAIT_MS)
         page.stop_btn.click()
-        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=10000)
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
         session = load_session(c.session_folder)
         g = load_trial_glove(session, session.trial("static"))
         assert g.n_samples >= n_before + 40
@@ -278,7 +278,7 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
         _subject(w)
         _next(w, qtbot)
         dev = w.devices_page
-        qtbot.waitUntil(dev.isComplete, timeout=5000)
+        qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         box = dev.glove_box
         box.folder.setText(str(folder))
         box.buttons["replay"].setChecked(True)
@@ -287,8 +287,8 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
             assert all(word in msg for word in words), msg
             assert "\n" not in msg and "Traceback" not in msg
             assert c.glove_choice == c.tracker_choice == "simulated"       # the running sources stay
-            qtbot.waitUntil(lambda: box.buttons["simulated"].isChecked(), timeout=2000)
-            qtbot.waitUntil(dev.isComplete, timeout=3000)
+            qtbot.waitUntil(lambda: box.buttons["simulated"].isChecked(), timeout=WAIT_MS)
+            qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
             if case == "truncated C3D":
                 save_shot(w, "robust_replay_bad_c3d", tmp_path)
         else:
@@ -392,16 +392,16 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
         assert not page.isComplete() and not nxt.isEnabled()
         save_shot(w, "robust_quality_gate_failed", tmp_path)
         page.keep.setChecked(True)                   # keep anyway: Next opens
-        qtbot.waitUntil(nxt.isEnabled, timeout=2000)
+        qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
         assert st.accepted and page.gate_hint.isHidden()
         page.keep.setChecked(False)                  # changed one's mind: blocked again
-        qtbot.waitUntil(lambda: not nxt.isEnabled(), timeout=2000)
+        qtbot.waitUntil(lambda: not nxt.isEnabled(), timeout=WAIT_MS)
         first = st.trial.name
         c.tracker.set_movement("mcp_fe")             # redo, properly this time
         take(page, "mcp_fe")
         assert st.report.ok and st.accepted and st.trial.name != first
         assert page.keep.isHidden() and page.gate_hint.isHidden()
-        qtbot.waitUntil(nxt.isEnabled, timeout=2000)
+        qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
         from devices.session_io import load_session
         session = load_session(c.session_folder)
         assert first in {d["name"] for d in session.extra["discarded_takes"]}    # the failed take is kept

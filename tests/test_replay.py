@@ -74,7 +74,7 @@ def test_replay_loop_continues_time_and_stop():
     md = _markers(n=30, rate=100.0)
     src = ReplayMarkers(md, speed=20.0, loop=True)
     src.start()
-    assert src.wait_samples(75, timeout=5)
+    assert src.wait_samples(75, timeout=60)
     src.stop()
     assert src.state == "stopped"
     _, t, d, _ = src.buffer.read_since(0)
