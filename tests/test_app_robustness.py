@@ -23,6 +23,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
 from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +49,7 @@ def _subject(w, sid="S01"):
         w.subject_page.width_edit.setText("85")
 
 
-def _next(w, qtbot, timeout=5000):
+def _next(w, qtbot, timeout=WAIT_MS):
     page = w.currentPage()
     qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
     w.next()
@@ -130,18 +131,23 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         m = load_trial_markers(session, session.trial("static"))
         g = load_trial_glove(session, session.trial("static"))
         # all but at most the last 0.5 s of what the child streamed (its own dump of every block)
+        # (from the take's start on: the recording window opens at the end of the countdown, source clock)
         em, _ = read_journal_rows(Path(f"{prefix}.emitted.markers.bin"), 1 + 3 * len(m.labels))
         eg, _ = read_journal_rows(Path(f"{prefix}.emitted.glove.bin"), 1 + len(g.sensors))
+        start = info["window"]["start_s"]
+        assert start is not None and info["window"]["problems"] == []
+        em_, eg_ = em[:must["markers"]], eg[:must["glove"]]
+        em_, eg_ = em_[em_[:, 0] >= start], eg_[eg_[:, 0] >= start]
+        assert len(em_) >= must["markers"] - 3 and len(eg_) >= must["glove"] - 4     # a block at most before it
         origin = info["origin_source_clock_s"]
-        k = np.rint((em[:must["markers"], 0] - origin) * m.rate_hz).astype(int)
-        assert k.max() < m.n_frames
-        np.testing.assert_allclose(m.points[k], em[:must["markers"], 1:].reshape(-1, len(m.labels), 3),
-                                   atol=1e-3, equal_nan=True)
+        k = np.rint((em_[:, 0] - origin) * m.rate_hz).astype(int)
+        assert k.min() >= 0 and k.max() < m.n_frames
+        np.testing.assert_allclose(m.points[k], em_[:, 1:].reshape(-1, len(m.labels), 3), atol=1e-3, equal_nan=True)
         tg = g.time_s + origin
-        j = np.searchsorted(tg, eg[:must["glove"], 0] - 1e-6)
+        j = np.searchsorted(tg, eg_[:, 0] - 1e-6)
         assert j.max() < g.n_samples
-        np.testing.assert_allclose(tg[j], eg[:must["glove"], 0], atol=1e-6)
-        np.testing.assert_array_equal(g.raw[j], eg[:must["glove"], 1:])
+        np.testing.assert_allclose(tg[j], eg_[:, 0], atol=1e-6)
+        np.testing.assert_array_equal(g.raw[j], eg_[:, 1:])
         lost_s = (em[emitted["markers"] - 1, 0] - origin) - (m.n_frames - 1) / m.rate_hz
         assert lost_s <= 0.5 + 1e-6, lost_s
         # the subject's interrupted session is offered, and continued with the take listed as recorded
@@ -176,21 +182,21 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         _next(w, qtbot)
         dev = w.devices_page
         dev.tracker_box.buttons["simulated"].setChecked(True)         # no live tracker here: the simulator
-        qtbot.waitUntil(dev.isComplete, timeout=5000)
+        qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         assert c.glove_choice == "5dt" and not c.glove.simulated
         fake.unplug()                                                 # on the Devices page
-        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in dev.glove_box.status.text(), timeout=3000)
+        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in dev.glove_box.status.text(), timeout=WAIT_MS)
         assert not dev.isComplete() and not w.button(QtWidgets.QWizard.NextButton).isEnabled()
         save_shot(w, "robust_devices_glove_unplugged", tmp_path)
         fake.replug()                                                 # auto-reconnect (1 s interval)
-        qtbot.waitUntil(dev.isComplete, timeout=4000)
+        qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         _next(w, qtbot)
         _next(w, qtbot)                                               # markers
         page = w.trial_pages["static"]
         page.record_btn.click()
-        qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=5000)
+        qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=WAIT_MS)
         fake.unplug()                                                 # in the middle of the take
-        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in page.device_alert.text(), timeout=3000)
+        qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in page.device_alert.text(), timeout=WAIT_MS)
         assert not page.device_alert.isHidden() and not page.reconnect_btn.isHidden()
         assert "samples so far are kept" in page.device_alert.text() and c.recording
         n_before = c.recording_counts()[1]
@@ -200,10 +206,10 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         fake.replug()
         page.reconnect_btn.click()
         qtbot.waitUntil(lambda: c.glove.state == "running" and c.recording_counts()[1] >= n_before + 40,
-                        timeout=5000)
-        qtbot.waitUntil(lambda: page.device_alert.isHidden(), timeout=2000)
+                        timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: page.device_alert.isHidden(), timeout=WAIT_MS)
         page.stop_btn.click()
-        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=10000)
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
         session = load_session(c.session_folder)
         g = load_trial_glove(session, session.trial("static"))
         assert g.n_samples >= n_before + 40
@@ -272,7 +278,7 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
         _subject(w)
         _next(w, qtbot)
         dev = w.devices_page
-        qtbot.waitUntil(dev.isComplete, timeout=5000)
+        qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         box = dev.glove_box
         box.folder.setText(str(folder))
         box.buttons["replay"].setChecked(True)
@@ -281,8 +287,8 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
             assert all(word in msg for word in words), msg
             assert "\n" not in msg and "Traceback" not in msg
             assert c.glove_choice == c.tracker_choice == "simulated"       # the running sources stay
-            qtbot.waitUntil(lambda: box.buttons["simulated"].isChecked(), timeout=2000)
-            qtbot.waitUntil(dev.isComplete, timeout=3000)
+            qtbot.waitUntil(lambda: box.buttons["simulated"].isChecked(), timeout=WAIT_MS)
+            qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
             if case == "truncated C3D":
                 save_shot(w, "robust_replay_bad_c3d", tmp_path)
         else:
@@ -353,21 +359,21 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
 
 # ----------------------------------------------------------------- 4. the quality gate's failure UI
 def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, tmp_path):
-    speed = 25.0
-    w = _wizard(qtbot, qapp, tmp_path, speed=speed, duration_scale=0.6)
+    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)   # the test steps the clock
     c = w.controller
     nxt = w.button(QtWidgets.QWizard.NextButton)
     try:
         _subject(w)
         _next(w, qtbot)
-        _next(w, qtbot)                              # devices (simulated)
-        _next(w, qtbot)                              # markers
+        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+        pause(c)
+        step(c, 1.0)
+        _next(w, qtbot, WAIT_MS)                     # devices (simulated)
+        _next(w, qtbot, WAIT_MS)                     # markers
 
         def take(page, name):
-            page.record_btn.click() if not page.record_btn.isHidden() else page.redo_btn.click()
-            qtbot.waitUntil(lambda: c.recording, timeout=5000)
-            qtbot.waitUntil(lambda: not c.recording and c.trials[name].report is not None,
-                            timeout=int(1000 * (2 * c.step(name).duration_s / speed + 10)))
+            record_take(page, c, qtbot)
+            assert c.trials[name].report is not None, c.trials[name].error
 
         take(w.trial_pages["static"], "static")
         assert c.trials["static"].report.ok
@@ -386,19 +392,59 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
         assert not page.isComplete() and not nxt.isEnabled()
         save_shot(w, "robust_quality_gate_failed", tmp_path)
         page.keep.setChecked(True)                   # keep anyway: Next opens
-        qtbot.waitUntil(nxt.isEnabled, timeout=2000)
+        qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
         assert st.accepted and page.gate_hint.isHidden()
         page.keep.setChecked(False)                  # changed one's mind: blocked again
-        qtbot.waitUntil(lambda: not nxt.isEnabled(), timeout=2000)
+        qtbot.waitUntil(lambda: not nxt.isEnabled(), timeout=WAIT_MS)
         first = st.trial.name
         c.tracker.set_movement("mcp_fe")             # redo, properly this time
         take(page, "mcp_fe")
         assert st.report.ok and st.accepted and st.trial.name != first
         assert page.keep.isHidden() and page.gate_hint.isHidden()
-        qtbot.waitUntil(nxt.isEnabled, timeout=2000)
+        qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
         from devices.session_io import load_session
         session = load_session(c.session_folder)
         assert first in {d["name"] for d in session.extra["discarded_takes"]}    # the failed take is kept
+    finally:
+        c.shutdown()
+
+
+def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tmp_path):
+    """The take's window is on the sources' clock: a tracker that starts 2.3 s late is reported plainly,
+    the take is cut to what both streams cover (no rows of 'hidden' markers) and Redo is asked for."""
+    from devices.session_io import load_session
+    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=2.0)    # static take: 10 s
+    c = w.controller
+    try:
+        _subject(w)
+        _next(w, qtbot)
+        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+        pause(c)
+        step(c, 1.0)
+        _next(w, qtbot, WAIT_MS)
+        _next(w, qtbot, WAIT_MS)
+        page = w.trial_pages["static"]
+        c.tracker.stop()                              # the lab's tracker is not streaming yet
+        page.record_btn.click()
+        step(c, trial_page.COUNTDOWN_S + 0.05)
+        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        step(c, 2.25)                                 # the take began 0.05 s before this pause (minus
+        c.tracker.start()                             # a glove period): the tracker starts 2.30-2.32 s in
+        step(c, page.step.duration_s - 2.25 + 0.05)
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
+        st = c.trials["static"]
+        assert st.problems[0] == "the tracker sent nothing for the first 2.3 s of the take"
+        assert st.problems[1].startswith("the take was cut to the 7.") and not st.accepted
+        assert st.report is not None and st.report.ok, st.report.messages   # no marker was hidden
+        text = page.quality.text()
+        assert text.startswith("Please redo this recording:\n- The tracker sent nothing for the first 2.3 s of the take.\n")
+        assert "hidden" not in text and not page.keep.isHidden() and not page.isComplete()
+        info = load_session(c.session_folder).extra["recordings"][st.trial.name]
+        assert info["missing_frames"] == 0 and info["window"]["problems"] == list(st.problems)
+        assert 2.29 < info["window"]["kept_s"][0] - info["window"]["start_s"] < 2.33
+        save_shot(w, "robust_tracker_silent_at_start", tmp_path)
+        page.keep.setChecked(True)                    # the operator may still keep it
+        assert st.accepted and page.isComplete()
     finally:
         c.shutdown()
 

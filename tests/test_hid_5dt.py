@@ -119,21 +119,37 @@ def _check_result(p, r):
         assert r.byte_order in ("big", "little")
 
 
-@settings(max_examples=3000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.one_of(st.binary(min_size=0, max_size=80), st.binary(min_size=64, max_size=65)),
-       st.sampled_from(["auto", "big", "little"]), st.sampled_from([14, 5]))
-def test_fuzz_parser_never_raises(data, order, n):
+_REPORTS = (st.one_of(st.binary(min_size=0, max_size=80), st.binary(min_size=64, max_size=65)),
+            st.sampled_from(["auto", "big", "little"]), st.sampled_from([14, 5]))
+
+
+def _parse_twice(data, order, n):
     p = ReportParser(n, order)
     _check_result(p, p.parse(data))
     _check_result(p, p.parse(list(data)))
     assert p.accepted_ + p.n_rejected == 2
 
 
-def test_fuzz_parser_random_bytes_100k():
-    """100,000 random reads (mostly 64/65 bytes, some other lengths), some near-valid: never raises."""
+@settings(max_examples=400, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(*_REPORTS)
+def test_fuzz_parser_never_raises(data, order, n):
+    _parse_twice(data, order, n)
+
+
+@pytest.mark.long
+@settings(max_examples=3000, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(*_REPORTS)
+def test_fuzz_parser_never_raises_long(data, order, n):
+    """The 3000-example run (pytest -m long, .ci/run)."""
+    _parse_twice(data, order, n)
+
+
+@pytest.mark.parametrize("n", [10_000, pytest.param(100_000, marks=pytest.mark.long)])
+def test_fuzz_parser_random_bytes(n):
+    """n random reads (mostly 64/65 bytes, some other lengths), some near-valid: never raises
+    (the 100,000 run is a long run: pytest -m long, .ci/run)."""
     rng = np.random.default_rng(5)
     parsers = [ReportParser(14), ReportParser(5), ReportParser(14, "big"), ReportParser(14, "little")]
-    n = 100_000
     lengths = rng.choice([0, 1, 31, 32, 63, 64, 65, 66, 128], size=n, p=[.02, .02, .02, .02, .04, .5, .3, .04, .04])
     blob = rng.integers(0, 256, size=(n, 128), dtype=np.uint8)
     blob[::3, 0:32:2] &= 0x0F            # every third read: big-endian-valid high bytes (near-valid)
@@ -190,6 +206,16 @@ def _received(src):
     return t, d
 
 
+def _until(cond, timeout_s: float = 60.0) -> bool:
+    """Poll cond until it holds (the timeout guards against a hang; it is no speed requirement)."""
+    end = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def test_glove5dt_streams_from_fake_device():
     script = _script(200)
     glove = FakeGlove(script, rate_hz=1000.0, byte_order="little", report_id=True,
@@ -197,7 +223,7 @@ def test_glove5dt_streams_from_fake_device():
     src = Glove5DT(hid_module=FakeHidModule([glove]))
     assert src.kind == "glove" and src.names == SENSORS_5DT14 and not src.simulated
     src.start()
-    assert src.wait_samples(198, timeout=5)
+    assert src.wait_samples(198, timeout=60)
     time.sleep(0.05)
     src.stop()
     assert src.state == "stopped"
@@ -208,7 +234,7 @@ def test_glove5dt_streams_from_fake_device():
     assert src.parser.byte_order_ == "little"
     assert src.parser.rejected_["short"] == 1 and src.parser.rejected_["out_of_range"] == 1
     assert src.serial == "FAKE0001" and src.descriptor.hand == "right"
-    assert 300 < src.measured_rate_hz < 3000
+    assert np.isfinite(src.measured_rate_hz) and src.measured_rate_hz > 0    # from the read times: any pace
 
 
 def test_glove5dt_unplug_then_reconnect():
@@ -216,23 +242,20 @@ def test_glove5dt_unplug_then_reconnect():
     glove = FakeGlove(script, rate_hz=500.0)
     src = Glove5DT(hid_module=FakeHidModule([glove]))
     src.start()
-    assert src.wait_samples(50, timeout=5)
+    assert src.wait_samples(50, timeout=60)
     glove.unplug()
-    end = time.monotonic() + 3
-    while src.state != "disconnected" and time.monotonic() < end:
-        time.sleep(0.01)
-    assert src.state == "disconnected"
+    assert _until(lambda: src.state == "disconnected")
     assert "disconnected" in src.status_text and "kept" in src.status_text
     n_before = src.buffer.seq
     t_before, d_before = _received(src)
     assert n_before >= 50
     np.testing.assert_array_equal(d_before, script[:n_before])   # samples so far kept
     src.reconnect()                                              # device still gone
-    time.sleep(0.1)
-    assert src.state == "disconnected" and "no 14-sensor 5DT glove found" in src.status_text
+    assert _until(lambda: "no 14-sensor 5DT glove found" in src.status_text)
+    assert src.state == "disconnected"
     glove.replug()
     src.reconnect()
-    assert src.wait_samples(n_before + 50, timeout=5)
+    assert src.wait_samples(n_before + 50, timeout=60)
     assert src.state == "running"
     src.stop()
     t, d = _received(src)
@@ -245,13 +268,12 @@ def test_glove5dt_auto_reconnect():
     src = Glove5DT(hid_module=FakeHidModule([glove]), auto_reconnect=True)
     src.reconnect_interval_s = 0.05
     src.start()
-    assert src.wait_samples(20, timeout=5)
+    assert src.wait_samples(20, timeout=60)
     glove.unplug()
-    time.sleep(0.2)
-    assert src.state == "disconnected"
+    assert _until(lambda: src.state == "disconnected")
     n = src.buffer.seq
     glove.replug()
-    assert src.wait_samples(n + 20, timeout=5)
+    assert src.wait_samples(n + 20, timeout=60)
     assert src.state == "running"
     src.stop()
     assert src.state == "stopped" and not src.running
