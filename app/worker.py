@@ -11,6 +11,8 @@ import threading
 
 from PySide6 import QtCore
 
+from calibration.steps import Cancelled
+
 log = logging.getLogger(__name__)
 
 
@@ -26,7 +28,7 @@ class ProcessWorker(QtCore.QThread):
         self._cancel = threading.Event()
 
     def cancel(self) -> None:
-        """Ask the back-end to stop at its next check (it raises calibration.pipeline.Cancelled)."""
+        """Ask the back-end to stop at its next check (it raises calibration.steps.Cancelled)."""
         self._cancel.set()
 
     def run(self) -> None:                 # worker thread: no widget is touched here
@@ -39,7 +41,7 @@ class ProcessWorker(QtCore.QThread):
         try:
             result = self._fn(progress, cancel)
         except Exception as exc:
-            if type(exc).__name__ == "Cancelled" or self._cancel.is_set():
+            if isinstance(exc, Cancelled) or self._cancel.is_set():
                 self.cancelled.emit()
                 return
             from devices.errors import InputError

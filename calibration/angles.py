@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from calibration.steps import check_cancel
 from devices.errors import InputError
 
 METHODS = ("reference", "ik")
@@ -31,14 +32,6 @@ def _prepare(markers, side, fill: bool = True):
     from devices.gapfill import fill_gaps
 
     return fill_gaps(m)
-
-
-def _cancelled():
-    try:
-        from calibration.pipeline import Cancelled
-        return Cancelled()
-    except ImportError:
-        return InterruptedError("cancelled")
 
 
 def resolve_marker_kind(session, warnings=None, markers=None) -> str:
@@ -140,8 +133,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     zero_missing = _zero_missing(zero, reqs, modes, method)
     out, causes = {}, {}
     for i, tr in enumerate(chosen):
-        if cancel is not None and cancel():
-            raise _cancelled()
+        check_cancel(cancel)
         say(0.2 + 0.8 * i / max(len(chosen), 1), f"{method} angles: {tr.name}")
         if not tr.markers:
             continue

@@ -18,6 +18,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from calibration.glove_models import CrossTalk, LogLinear, MonotoneSpline, SensorModel
+from calibration.steps import check_cancel
 from devices.glove_5dt import SENSOR_TARGET
 
 # Which other sensors a 5DT sensor also feels (same finger, adjacent spread sensors).
@@ -279,7 +280,7 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
     pairs: [(trial_name, GloveData, AngleTable)]; lag_s: glove time - lag_s = tracker time;
     trials_for: optional sensor -> trial names to restrict that sensor to (default: all pairs).
     warm_cv: see ``fit_sensor``.
-    A cancelled run raises ``calibration.pipeline.Cancelled`` if that module exists, else RuntimeError.
+    A cancelled run raises ``calibration.steps.Cancelled``.
     """
     pairs = list(pairs)
     present = set().union(*(set(gl.sensors) for _, gl, _ in pairs)) if pairs else set()
@@ -289,8 +290,7 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
         if s not in present:
             skipped[s] = "not in any glove file"
     for i, sensor in enumerate(todo):
-        if cancel is not None and cancel():
-            _raise_cancelled()
+        check_cancel(cancel, "glove calibration cancelled")
         if progress is not None:
             progress(i / max(len(todo), 1), f"calibrating {sensor}")
         use = pairs if trials_for is None or sensor not in trials_for else \
@@ -304,11 +304,3 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
     if progress is not None:
         progress(1.0, "glove calibrated")
     return GloveCalibration(sensors=out, lag_s=float(lag_s), trials=tuple(p[0] for p in pairs), skipped=skipped)
-
-
-def _raise_cancelled():
-    try:
-        from calibration.pipeline import Cancelled
-    except Exception:       # pipeline not importable: still stop
-        raise RuntimeError("cancelled") from None
-    raise Cancelled("glove calibration cancelled")

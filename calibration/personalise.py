@@ -20,6 +20,7 @@ from calibration.cor import FitQuality, InvariantPointFit, PlanarJointFit, Spher
 from calibration.hand_frame import DorsumFrame, to_hand
 from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, digit_tracks, finger_axis,
                                       fit_finger_plane, lateral_offsets)
+from calibration.steps import check_cancel
 from devices.errors import InputError
 from devices.markers import MarkerData
 from hand_model.angles import FINGERS
@@ -179,8 +180,7 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     src = lambda kind: f"centre-of-rotation ({names.get(kind, kind)})"
 
     def stop():
-        if cancel is not None and cancel():
-            raise _cancelled()
+        check_cancel(cancel)
 
     # ---- MCP centres (mcp_fe)
     say(0.05, "MCP centres")
@@ -382,15 +382,6 @@ def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str 
     pers.model, pers.notes = model, tuple(notes)
     pers.coupling, pers.coupling_held, pers.coupling_points = fits, held, points
     return pers
-
-
-def _cancelled() -> Exception:
-    """The pipeline's Cancelled exception (calibration.pipeline owns it), else InterruptedError."""
-    try:
-        from calibration.pipeline import Cancelled
-        return Cancelled()
-    except ImportError:
-        return InterruptedError("cancelled")
 
 
 def _default_planar(lengths, depths, axis) -> PlanarJointFit:

@@ -14,17 +14,11 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from calibration.steps import Steps
 from devices.errors import InputError
 
 GROUPS = ("fingers", "thumb")
 METHODS = ("reference", "ik")
-
-
-class Cancelled(Exception):
-    """Raised by a long step when its `cancel()` callable returns True."""
-
-    def __init__(self, message: str = "cancelled by the operator"):
-        super().__init__(message)
 
 
 @dataclass(frozen=True)
@@ -62,28 +56,6 @@ class ProcessResult:
     angles: dict            # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
     personalised: object
     warnings: object = None  # devices.notices.Warnings: what the run found (printed by the CLI, in the report)
-
-
-class _Steps:
-    """Maps each stage's own 0..1 progress onto its slice of the whole, and checks cancel."""
-
-    def __init__(self, progress, cancel):
-        self.progress, self.cancel = progress, cancel
-        self.lo, self.hi = 0.0, 0.0
-
-    def stage(self, hi: float, message: str):
-        self.check()
-        self.lo, self.hi = self.hi, hi
-        self(0.0, message)
-        return self
-
-    def __call__(self, fraction: float, message: str = "") -> None:
-        if self.progress is not None:
-            self.progress(self.lo + (self.hi - self.lo) * min(max(fraction, 0.0), 1.0), message)
-
-    def check(self) -> None:
-        if self.cancel is not None and self.cancel():
-            raise Cancelled()
 
 
 def _group_of(column: str) -> str:
@@ -138,7 +110,7 @@ def write_angle_tables(session_folder, method: str, out_dir, trials=None, progre
         for name in trials:
             session.trial(name)  # InputError for an unknown name
         names = [n for n in names if n in set(trials)]
-    steps = _Steps(progress, None)
+    steps = Steps(progress, None)
     pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"), markers_are=kind, markers=markers)
     tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"),
                             warnings=warnings, markers_are=kind, markers=markers)
@@ -283,7 +255,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from devices.notices import Warnings
 
     options = options or ProcessOptions()
-    steps = _Steps(progress, cancel)
+    steps = Steps(progress, cancel)
     warnings = Warnings()
     session, kind, markers = load_checked_session(session_folder, options.labels, options.windows, warnings)
     skipped: list[str] = []

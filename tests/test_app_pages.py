@@ -121,19 +121,43 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     assert c.marker_set == "ik" and page.reduced.isChecked()
 
 
+def test_worker_catches_the_cancelled_class_not_its_name(qtbot, qapp):
+    from app.worker import ProcessWorker
+    from calibration.steps import Cancelled
+
+    def cancelled_by_backend(progress, cancel):
+        raise Cancelled()
+
+    w = ProcessWorker(cancelled_by_backend)
+    with qtbot.waitSignal(w.cancelled, timeout=WAIT_MS):
+        w.start()
+    w.wait()
+
+    class Other(Exception):
+        pass
+    Other.__name__ = "Cancelled"          # only the name alike: a failure, not a cancellation
+
+    def fails(progress, cancel):
+        raise Other("boom")
+
+    w2 = ProcessWorker(fails)
+    with qtbot.waitSignal(w2.failed, timeout=WAIT_MS) as blocker:
+        w2.start()
+    w2.wait()
+    assert "boom" in blocker.args[0]
+
+
 def test_worker_reports_progress_and_cancels_without_blocking(qtbot, qapp):
     from app.worker import ProcessWorker
 
-    seen_threads = []
+    from calibration.steps import check_cancel
 
-    class Cancelled(Exception):
-        pass
+    seen_threads = []
 
     def slow(progress, cancel):
         seen_threads.append(threading.current_thread())
         for i in range(200):
-            if cancel():
-                raise Cancelled()
+            check_cancel(cancel)
             progress(i / 200, f"step {i}")
             time.sleep(0.01)
         return "done"

@@ -10,7 +10,8 @@ import pytest
 
 from calibration.calibration_file import load_calibration
 from calibration.cli import main
-from calibration.pipeline import Cancelled, ProcessOptions, process_session, write_outputs
+from calibration.pipeline import ProcessOptions, process_session, write_outputs
+from calibration.steps import Cancelled
 from hand_model.angles import ANGLE_COLUMNS
 
 
