@@ -34,34 +34,6 @@ def _prepare(markers, side, fill: bool = True):
     return fill_gaps(m)
 
 
-def resolve_marker_kind(session, warnings=None, markers=None) -> str:
-    """'skin' or 'joint_centres': the session's `tracker.markers_are`, else what the markers show
-    (`plausibility.marker_kind`); a warning when they contradict what the session says, or when the kind
-    was found rather than stated."""
-    from calibration.plausibility import marker_kind
-    from devices.session_io import load_trial_markers
-
-    stated = getattr(session.tracker, "markers_are", None)
-    trials = [t for t in session.trials if t.markers and t.kind != "static"][:4]
-    try:
-        found, evidence = marker_kind([markers[t.name] if markers is not None and t.name in markers
-                                       else load_trial_markers(session, t) for t in trials])
-    except InputError:
-        found, evidence = None, ""
-    if stated is None:
-        if found == "joint_centres":
-            if warnings is not None:
-                warnings.warn(f"markers: they look like joint centres ({evidence}); treated as joint centres "
-                              "(say so in session.json: tracker.markers_are: joint_centres)", topic="markers_are")
-            return "joint_centres"
-        return "skin"
-    if found is not None and found != stated and warnings is not None:
-        warnings.warn(f"markers: session.json says tracker.markers_are {stated}, but they look like "
-                      f"{'joint centres' if found == 'joint_centres' else 'skin markers'} ({evidence})",
-                      topic="markers_are")
-    return stated
-
-
 def trial_angles(session, method: str = "reference", trials=None, personalised=None, progress=None,
                  cancel=None, warnings=None, markers_are: str | None = None, *, markers=None) -> dict:
     """{trial name: AngleTable} for `trials` (names or Trial records; default every trial with markers).

@@ -23,6 +23,7 @@ from calibration.cor import FitQuality, PlanarJointFit, _unit
 from calibration.hand_frame import DorsumFrame
 from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, finger_axis, lateral_offsets,
                                       thumb_axis)
+from calibration.personalised_model import IK_FINGER_LIMITS_DEG, PersonalisedModel, build_model
 from hand_model.angles import FINGERS
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -164,7 +165,6 @@ def _median_length(a, b) -> float:
 def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, side: str):
     """PersonalisedModel from joint-centre points: the hand frame (no marker depth), MCP and CMC centres
     the static points, segment lengths the median distances between successive points over every trial."""
-    from calibration.personalise import IK_FINGER_LIMITS_DEG, PersonalisedModel, _build_model
     from hand_model import HandModel, JointLimits
 
     static = data["static"]
@@ -209,7 +209,7 @@ def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, sid
         _unit(np.cross(Z, centres.thumb_dir_static))
     centres.thumb_fit = _fixed_fit(tl, hinge, centres.thumb_dir_static)
     prov["thumb.mcp_ip"] = src if tknown[:2].all() else "anthropometric"
-    model, mprov, table = _build_model(model, centres, st, prov)
+    model, mprov, table = build_model(model, centres, st, prov)
     for f in FINGERS:
         model = model.with_finger(f, provenance=prov[f"{f}.pip_dip"], lengths=lengths[f])
         for seg, k in (("proximal", 0), ("middle", 1), ("distal", 2)):

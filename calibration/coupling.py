@@ -17,7 +17,7 @@ uncertainty: the jackknife SD over the same folds of its parameters and of DIP a
 
 Data: the reference angles of the `flexion` trials (free flexion, the paper's condition); only where a finger
 has none, of the `pip_dip_fe` trials (MCP held; said in the provenance and a note); with neither, the paper's
-c (provenance "paper", and a note). `session_coupling` does this for a personalised model.
+c (provenance "paper", and a note). `calibration.personalise.session_coupling` does this for a personalised model.
 """
 from __future__ import annotations
 
@@ -294,65 +294,4 @@ def fit_finger(finger: str, by_source: dict, anchor=None) -> CouplingFit:
     return fit.fallback("; ".join(whys))
 
 
-def session_coupling(personalised, static, extended=(), sources=None, markers_are: str = "skin"
-                     ) -> tuple[dict, dict, dict]:
-    """({finger: CouplingFit}, {finger: CouplingFit of pip_dip_fe alone (MCP held), where there is one},
-    {finger: (pip_deg, dip_deg, source)} the points of the first) from the reference
-    angles (`calibration.reference`; on joint centres the chain's geometry, `calibration.chain_angles`) of
-    the trials in `sources` {"flexion" | "pip_dip_fe": [(name, MarkerData)]} (right-hand MarkerData), zeroed
-    as `trial_angles` zeroes them (static plus the extended trials `extended` [(name, MarkerData)], mcp_fe
-    and abad, which also score every curve at PIP's zero), on the digits the static trial shows
-    (`calibration.determinacy.digit_modes`).
-    On skin markers the zero and the tables are left on `personalised` (`reference_zero`,
-    `reference_tables` {name: AngleTable}) so that `trial_angles` does not compute them again."""
-    from calibration.determinacy import digit_modes
-
-    sources = {k: v for k, v in dict(sources or {}).items() if v}
-    data = {}
-    personalised.reference_tables = {}
-    ext_tabs = []
-    if sources:
-        modes = digit_modes(static, markers_are)
-        if markers_are == "joint_centres":
-            from calibration.chain_angles import chain_static, chain_trial
-
-            zero = chain_static(static, personalised, modes)
-            angles_of = lambda m: chain_trial(m, personalised, zero, modes)
-        else:
-            from calibration.reference import reference_trial, static_reference
-
-            zero = static_reference(static, personalised, [m for _, m in extended], modes)
-            personalised.reference_zero = zero
-            angles_of = lambda m: reference_trial(m, personalised, zero, modes)
-        for src, trials in sources.items():
-            tabs = [(name, angles_of(m)) for name, m in trials]
-            data[src] = tabs
-            if markers_are != "joint_centres":
-                personalised.reference_tables.update(dict(tabs))
-        ext_tabs = [(name, angles_of(m)) for name, m in extended]
-        if markers_are != "joint_centres":
-            personalised.reference_tables.update(dict(ext_tabs))
-    fits, held, points = {}, {}, {}
-    for f in FINGERS:
-        by = {}
-        for src, tabs in data.items():
-            by[src] = ([t.column(f"{f}_pip_fe") for _, t in tabs], [t.column(f"{f}_dip_fe") for _, t in tabs],
-                       [n for n, _ in tabs])
-        anchor = ((np.concatenate([t.column(f"{f}_pip_fe") for _, t in ext_tabs]),
-                   np.concatenate([t.column(f"{f}_dip_fe") for _, t in ext_tabs])) if ext_tabs else None)
-        fit = fit_finger(f, by, anchor)
-        fits[f] = fit
-        if "pip_dip_fe" in by:
-            h = fit if fit.provenance_.startswith("reference angles (pip_dip_fe") else \
-                fit_finger(f, {"pip_dip_fe": by["pip_dip_fe"]}, anchor)
-            if h.provenance_ != "paper":
-                held[f] = h
-        if fit.provenance_ != "paper":
-            src = "flexion" if fit.provenance_.startswith("reference angles (flexion") else "pip_dip_fe"
-            x = np.concatenate(by[src][0])
-            y = np.concatenate(by[src][1])
-            points[f] = (x, y, src)
-    return fits, held, points
-
-
-__all__ = ["CouplingFit", "fit_finger", "session_coupling", "MODELS"]
+__all__ = ["CouplingFit", "fit_finger", "MODELS"]

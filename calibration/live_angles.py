@@ -191,15 +191,15 @@ class LiveGeometry:
         from hand_model import HandModel
 
         from calibration.joint_centres import CentreSet
-        from calibration.personalise import FINGER_DEPTHS, THUMB_DEPTHS, _default_planar
+        from calibration.personalised_model import FINGER_DEPTHS, THUMB_DEPTHS, default_planar
 
         model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
         th = model.thumb
         centres = CentreSet(
             mcp={f: model.fingers[f].mcp.copy() for f in FINGERS},
-            finger_fits={f: _default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+            finger_fits={f: default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
                          for f in FINGERS},
-            cmc=th.cmc.copy(), thumb_fit=_default_planar(th.lengths, THUMB_DEPTHS,
+            cmc=th.cmc.copy(), thumb_fit=default_planar(th.lengths, THUMB_DEPTHS,
                                                          np.cross(th.u0, [0.0, 0.0, -1.0])),
             thumb_dir_static=th.u0.copy(), lateral={f: np.zeros(3) for f in FINGERS})
         zero = {c: 0.0 for c in ANGLE_COLUMNS}
@@ -241,7 +241,7 @@ def _mcp_under_markers(pers, static):
     from dataclasses import replace
 
     from calibration.joint_centres import FINGER_LABELS, lateral_offsets
-    from calibration.personalise import MCP_MARKER_DEPTH
+    from calibration.personalised_model import MCP_MARKER_DEPTH
 
     todo = [f for f in FINGERS if pers.provenance.get(f"{f}.mcp") == "anthropometric"]
     if not todo:
@@ -283,7 +283,7 @@ def _zero_model_on_static(model, frame: DorsumFrame, static: MarkerData):
     static MCP marker at the default marker depth if it is still anthropometric, the finger straight from
     it toward the static DIP marker, passing the marker's default height below it, so that q = 0 puts the
     marker exactly where the static take saw it (the model's zero is the static pose)."""
-    from calibration.personalise import MCP_MARKER_DEPTH
+    from calibration.personalised_model import MCP_MARKER_DEPTH
 
     labels = tuple(IK_DIP.values()) + tuple(f"MCP{d}" for d in _DIGIT.values())
     pts = dict(zip(labels, frame.static_points(static, labels)))

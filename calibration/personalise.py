@@ -12,25 +12,20 @@ the markers' lateral offsets, `joint_centres.fit_finger_plane`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from calibration.cor import FitQuality, InvariantPointFit, PlanarJointFit, SphereFit, _unit
+from calibration.cor import InvariantPointFit, PlanarJointFit, SphereFit, _unit
+from calibration.coupling import fit_finger
 from calibration.hand_frame import DorsumFrame, to_hand
-from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, digit_tracks, finger_axis,
+from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, finger_axis,
                                       fit_finger_plane, lateral_offsets)
+from calibration.personalised_model import (FINGER_DEPTHS, IK_FINGER_LIMITS_DEG, MCP_MARKER_DEPTH, THUMB_DEPTHS,
+                                           PersonalisedModel, build_model, default_planar)
 from calibration.steps import check_cancel
 from devices.errors import InputError
 from devices.markers import MarkerData
 from hand_model.angles import FINGERS
 
-FORMAT_VERSION = 1
-FINGER_DEPTHS = (9.0, 7.0, 6.0)        # design.md default marker heights PIP, DIP, TIP
-THUMB_DEPTHS = (10.0, 8.0, 7.0)        # MCP1, IP1, TIP1
-MCP_MARKER_DEPTH = 11.0
-NAIL_MARGIN_MM = {"finger": 6.0, "thumb": 7.0}   # nail marker to fingertip along the bone (assumed)
-IK_FINGER_LIMITS_DEG = {"mcp": (-20.0, 95.0), "pip": (-15.0, 110.0), "dip": (-15.0, 100.0)}
 FIT_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
 PLANE_KINDS = ("static", "mcp_fe", "pip_dip_fe", "abad", "flexion")   # trials of the finger-plane fit
 COUPLING_KINDS = ("static", "mcp_fe", "abad", "flexion", "pip_dip_fe")  # the coupling fit's reference angles
@@ -106,50 +101,6 @@ def _hand_points(frame: DorsumFrame, markers: MarkerData, labels) -> dict:
     r, t = frame.poses(markers)
     pts = to_hand(np.stack([markers.get(lab) for lab in labels], 1), r, t)
     return {lab: pts[:, i] for i, lab in enumerate(labels)}
-
-
-@dataclass
-class PersonalisedModel:
-    """model: hand_model.HandModel; centres: CentreSet (hand frame); frame: DorsumFrame of the static trial;
-    quality {quantity: FitQuality}; provenance {quantity: str}; notes (skipped steps, plain words);
-    lengths_table {digit: {segment: {"cor": (mean, sd) | None, "markers": mm | None, "anthropometric": mm}}}
-    (the paper's Table 2 columns I, II, III)."""
-
-    model: object
-    centres: CentreSet
-    frame: DorsumFrame
-    quality: dict = field(default_factory=dict)
-    provenance: dict = field(default_factory=dict)
-    notes: tuple = ()
-    lengths_table: dict = field(default_factory=dict)
-    coupling: dict = field(default_factory=dict)          # {finger: calibration.coupling.CouplingFit}
-    coupling_held: dict = field(default_factory=dict)     # {finger: CouplingFit of pip_dip_fe}: the IK of those
-    coupling_points: dict = field(default_factory=dict)   # {finger: (pip deg, dip deg, source)}: what was fitted
-    reference_zero: dict | None = None                     # calibration.reference.static_reference (not saved)
-    reference_tables: dict = field(default_factory=dict)   # {trial name: reference AngleTable} (not saved)
-
-    def to_dict(self) -> dict:
-        return {"format": "handcal-personalised-model", "version": FORMAT_VERSION,
-                "model": self.model.to_dict(), "centres": self.centres.to_dict(), "frame": self.frame.to_dict(),
-                "quality": {k: q.to_dict() for k, q in self.quality.items()},
-                "provenance": dict(self.provenance), "notes": list(self.notes), "lengths_table": self.lengths_table,
-                "dip_coupling": {f: c.to_dict() for f, c in self.coupling.items()},
-                "dip_coupling_pip_dip_fe": {f: c.to_dict() for f, c in self.coupling_held.items()}}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "PersonalisedModel":
-        from hand_model import HandModel
-
-        if d.get("version") != FORMAT_VERSION:
-            raise InputError("personalised model", f"version {d.get('version')!r} (expected {FORMAT_VERSION})")
-        from calibration.coupling import CouplingFit
-
-        return cls(HandModel.from_dict(d["model"]), CentreSet.from_dict(d["centres"]),
-                   DorsumFrame.from_dict(d["frame"]),
-                   {k: FitQuality.from_dict(q) for k, q in d.get("quality", {}).items()},
-                   dict(d.get("provenance", {})), tuple(d.get("notes", ())), d.get("lengths_table", {}),
-                   {f: CouplingFit.from_dict(c) for f, c in d.get("dip_coupling", {}).items()},
-                   {f: CouplingFit.from_dict(c) for f, c in d.get("dip_coupling_pip_dip_fe", {}).items()})
 
 
 def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, progress=None,
@@ -254,7 +205,7 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     # fingers without a fit still get a default planar model (anthropometric lengths, default depths)
     for f in FINGERS:
         if f not in centres.finger_fits:
-            centres.finger_fits[f] = _default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+            centres.finger_fits[f] = default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
             prov.setdefault(f"{f}.pip_dip", "anthropometric")
     # ---- CMC (thumb_circumduction)
     say(0.6, "thumb CMC centre")
@@ -301,13 +252,13 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
             tfit = None
     if tfit is None:
         w_guess = _unit(np.cross(centres.thumb_dir_static, -np.array([0.0, 0.0, 1.0])))
-        tfit = _default_planar(tl, THUMB_DEPTHS, w_guess)
+        tfit = default_planar(tl, THUMB_DEPTHS, w_guess)
         prov.setdefault("thumb.mcp_ip", "anthropometric")
     centres.thumb_fit = tfit
     stop()
     # ---- the model: centres, lengths, static marker offsets
     say(0.9, "personalised model")
-    model, mprov, lengths_table = _build_model(model, centres, st_hand, prov)
+    model, mprov, lengths_table = build_model(model, centres, st_hand, prov)
     # angles are relative to the static pose, which may itself be slightly flexed: let the IK reach a little
     # hyperextension instead of clamping at 0 and jumping to the other elbow branch
     from hand_model import JointLimits
@@ -366,8 +317,6 @@ def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str 
     """The DIP-PIP coupling of every finger fitted to the reference angles of the flexion trials (else
     pip_dip_fe, else the paper's; `calibration.coupling`; on joint centres the chain's angles), written into
     the model, provenance and notes."""
-    from calibration.coupling import session_coupling
-
     static = per_trial["static"][0][1] if per_trial.get("static") else None
     sources = {k: per_trial.get(k, []) for k in ("flexion", "pip_dip_fe")}
     if static is None:
@@ -384,99 +333,62 @@ def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str 
     return pers
 
 
-def _default_planar(lengths, depths, axis) -> PlanarJointFit:
-    fit = PlanarJointFit(l_init=lengths, d_init=depths)
-    fit.params_ = np.array([lengths[0], lengths[1], 0.0, depths[0], 0.5, 0.0, depths[1], 0.5,
-                            lengths[2] - NAIL_MARGIN_MM["finger"], depths[2], 0.0, 0.0])
-    fit.axis_ = _unit(np.asarray(axis, float))
-    fit.ref_ = np.array([1.0, 0.0, 0.0])
-    fit.params_sd_ = np.full(12, np.nan)
-    fit.lengths_ = {}
-    fit.quality_ = FitQuality(np.nan, np.nan, 0.0, 0, False, "not fitted (anthropometric)")
-    return fit
+def session_coupling(personalised, static, extended=(), sources=None, markers_are: str = "skin"
+                     ) -> tuple[dict, dict, dict]:
+    """({finger: CouplingFit}, {finger: CouplingFit of pip_dip_fe alone (MCP held), where there is one},
+    {finger: (pip_deg, dip_deg, source)} the points of the first) from the reference
+    angles (`calibration.reference`; on joint centres the chain's geometry, `calibration.chain_angles`) of
+    the trials in `sources` {"flexion" | "pip_dip_fe": [(name, MarkerData)]} (right-hand MarkerData), zeroed
+    as `trial_angles` zeroes them (static plus the extended trials `extended` [(name, MarkerData)], mcp_fe
+    and abad, which also score every curve at PIP's zero), on the digits the static trial shows
+    (`calibration.determinacy.digit_modes`).
+    On skin markers the zero and the tables are left on `personalised` (`reference_zero`,
+    `reference_tables` {name: AngleTable}) so that `trial_angles` does not compute them again."""
+    from calibration.determinacy import digit_modes
 
+    sources = {k: v for k, v in dict(sources or {}).items() if v}
+    data = {}
+    personalised.reference_tables = {}
+    ext_tabs = []
+    if sources:
+        modes = digit_modes(static, markers_are)
+        if markers_are == "joint_centres":
+            from calibration.chain_angles import chain_static, chain_trial
 
-def _frame_of(x, lateral):
-    """Segment frame columns (x, y lateral, z = x cross y) from a bone direction and the flexion axis."""
-    x = _unit(x)
-    y = _unit(lateral - x * (lateral @ x))
-    return np.column_stack([x, y, np.cross(x, y)])
+            zero = chain_static(static, personalised, modes)
+            angles_of = lambda m: chain_trial(m, personalised, zero, modes)
+        else:
+            from calibration.reference import reference_trial, static_reference
 
-
-def _build_model(model, centres: CentreSet, st_hand: dict, prov):
-    """Personalised HandModel from the centres and the static markers, and the Table-2 lengths."""
-    mprov, table = {}, {}
-    tracks = digit_tracks(centres, {k: v[None] for k, v in st_hand.items()}, 1)
+            zero = static_reference(static, personalised, [m for _, m in extended], modes)
+            personalised.reference_zero = zero
+            angles_of = lambda m: reference_trial(m, personalised, zero, modes)
+        for src, trials in sources.items():
+            tabs = [(name, angles_of(m)) for name, m in trials]
+            data[src] = tabs
+            if markers_are != "joint_centres":
+                personalised.reference_tables.update(dict(tabs))
+        ext_tabs = [(name, angles_of(m)) for name, m in extended]
+        if markers_are != "joint_centres":
+            personalised.reference_tables.update(dict(ext_tabs))
+    fits, held, points = {}, {}, {}
     for f in FINGERS:
-        g = model.fingers[f]
-        fit = centres.finger_fits[f]
-        mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
-        fitted = prov.get(f"{f}.pip_dip", "").startswith("centre")
-        L = np.array(g.lengths, float)
-        if fitted:
-            L = np.array([fit.params_[0], fit.params_[1], fit.params_[8] + NAIL_MARGIN_MM["finger"]])
-        fields = {"lengths": L}
-        if prov.get(f"{f}.mcp", "").startswith("centre"):
-            fields["mcp"] = centres.mcp[f]
-        tr = tracks[f]
-        c = tr.centres[0]
-        if np.isfinite(c).all():
-            lateral = tr.axis[0]
-            base_rot = _frame_of(c[1] - c[0], lateral)
-            fields["base_rotation"] = base_rot
-            dm = st_hand[dip_l]
-            if np.isfinite(dm).all():
-                # expressed in the static PROXIMAL frame, so that the model at q = 0 puts the marker exactly
-                # where the static trial saw it: the model's zero pose is the static pose
-                fields["dip_marker_offset"] = base_rot.T @ (dm - c[1])
-                mprov[f"{f}.dip_marker_offset"] = "static markers"
-        model = model.with_finger(f, provenance=prov.get(f"{f}.pip_dip", "anthropometric"), **fields)
-        st = [st_hand[lab] for lab in FINGER_LABELS[f]]
-        seg = lambda a, b: float(np.linalg.norm(b - a)) if np.isfinite(a).all() and np.isfinite(b).all() else None
-        sd = getattr(fit, "params_sd_", np.full(12, np.nan))
-        table[f] = {
-            "proximal": {"cor": [float(L[0]), float(sd[0])] if fitted else None, "markers": seg(st[0], st[1]),
-                         "anthropometric": float(g.lengths[0])},
-            "middle": {"cor": [float(L[1]), float(sd[1])] if fitted else None, "markers": seg(st[1], st[2]),
-                       "anthropometric": float(g.lengths[1])},
-            "distal": {"cor": [float(L[2]), float(sd[8])] if fitted else None, "markers": seg(st[2], st[3]),
-                       "anthropometric": float(g.lengths[2])},
-        }
-    # thumb
-    th = model.thumb
-    tfit = centres.thumb_fit
-    fitted = prov.get("thumb.mcp_ip", "").startswith("centre")
-    L = np.array(th.lengths, float)
-    if fitted:
-        L = np.array([tfit.params_[0], tfit.params_[1], tfit.params_[8] + NAIL_MARGIN_MM["thumb"]])
-    fields = {"lengths": L}
-    if prov.get("thumb.cmc", "").startswith("centre"):
-        fields["cmc"] = centres.cmc
-    tr = tracks["thumb"]
-    c = tr.centres[0]
-    if np.isfinite(c).all():
-        u0 = _unit(c[1] - c[0])
-        w0 = _unit(tr.axis[0] - u0 * (tr.axis[0] @ u0))
-        fields["u0"], fields["w0"] = u0, w0
-        # offsets in the frames the model has at q = 0 (a straight thumb along u0), so that the model's
-        # zero pose puts every thumb marker where the static trial saw it
-        b0 = np.column_stack([u0, w0, np.cross(u0, w0)])
-        ip0 = c[1] + L[1] * u0
-        for lab, key, fr, org in (("MCP1", "mcp1_offset", b0, c[1]), ("IP1", "ip1_offset", b0, ip0),
-                                  ("TIP1", "tip1_offset", b0, ip0)):
-            if np.isfinite(st_hand[lab]).all():
-                fields[key] = fr.T @ (st_hand[lab] - org)
-                mprov[f"thumb.{key}"] = "static markers"
-    model = model.with_thumb(provenance=prov.get("thumb.mcp_ip", "anthropometric"), **fields)
-    st = [st_hand[lab] for lab in THUMB_LABELS]
-    seg = lambda a, b: float(np.linalg.norm(b - a)) if np.isfinite(a).all() and np.isfinite(b).all() else None
-    sd = getattr(tfit, "params_sd_", np.full(12, np.nan))
-    table["thumb"] = {
-        "metacarpal": {"cor": [float(L[0]), float(sd[0])] if fitted else None, "markers": seg(st[0], st[1]),
-                       "anthropometric": float(th.lengths[0])},
-        "proximal": {"cor": [float(L[1]), float(sd[1])] if fitted else None, "markers": seg(st[1], st[2]),
-                     "anthropometric": float(th.lengths[1])},
-        "distal": {"cor": [float(L[2]), float(sd[8])] if fitted else None, "markers": seg(st[2], st[3]),
-                   "anthropometric": float(th.lengths[2])},
-    }
-    return model, mprov, table
+        by = {}
+        for src, tabs in data.items():
+            by[src] = ([t.column(f"{f}_pip_fe") for _, t in tabs], [t.column(f"{f}_dip_fe") for _, t in tabs],
+                       [n for n, _ in tabs])
+        anchor = ((np.concatenate([t.column(f"{f}_pip_fe") for _, t in ext_tabs]),
+                   np.concatenate([t.column(f"{f}_dip_fe") for _, t in ext_tabs])) if ext_tabs else None)
+        fit = fit_finger(f, by, anchor)
+        fits[f] = fit
+        if "pip_dip_fe" in by:
+            h = fit if fit.provenance_.startswith("reference angles (pip_dip_fe") else \
+                fit_finger(f, {"pip_dip_fe": by["pip_dip_fe"]}, anchor)
+            if h.provenance_ != "paper":
+                held[f] = h
+        if fit.provenance_ != "paper":
+            src = "flexion" if fit.provenance_.startswith("reference angles (flexion") else "pip_dip_fe"
+            x = np.concatenate(by[src][0])
+            y = np.concatenate(by[src][1])
+            points[f] = (x, y, src)
+    return fits, held, points

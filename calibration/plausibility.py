@@ -96,6 +96,33 @@ def marker_kind(trials) -> tuple[str | None, str]:
     return None, evidence
 
 
+def resolve_marker_kind(session, warnings=None, markers=None) -> str:
+    """'skin' or 'joint_centres': the session's `tracker.markers_are`, else what the markers show
+    (`marker_kind`); a warning when they contradict what the session says, or when the kind
+    was found rather than stated."""
+    from devices.session_io import load_trial_markers
+
+    stated = getattr(session.tracker, "markers_are", None)
+    trials = [t for t in session.trials if t.markers and t.kind != "static"][:4]
+    try:
+        found, evidence = marker_kind([markers[t.name] if markers is not None and t.name in markers
+                                       else load_trial_markers(session, t) for t in trials])
+    except InputError:
+        found, evidence = None, ""
+    if stated is None:
+        if found == "joint_centres":
+            if warnings is not None:
+                warnings.warn(f"markers: they look like joint centres ({evidence}); treated as joint centres "
+                              "(say so in session.json: tracker.markers_are: joint_centres)", topic="markers_are")
+            return "joint_centres"
+        return "skin"
+    if found is not None and found != stated and warnings is not None:
+        warnings.warn(f"markers: session.json says tracker.markers_are {stated}, but they look like "
+                      f"{'joint centres' if found == 'joint_centres' else 'skin markers'} ({evidence})",
+                      topic="markers_are")
+    return stated
+
+
 # ---- size and units
 def expected_points(hand_length_mm: float, palm_width_mm: float) -> dict:
     """{label: (3,)} where the spec markers of an anthropometric (Buchholz) hand lie in the flat static pose
@@ -398,7 +425,6 @@ def preflight(session, warnings=None, markers=None) -> str:
     """Every marker check, once per session, before anything is fitted: units and size (InputError when off
     by a unit factor), the kind of markers (-> 'skin' | 'joint_centres'), the hand frame, the side
     (InputError when unmistakably the other), label order, identical digits, take durations."""
-    from calibration.angles import resolve_marker_kind
     from calibration.hand_frame import DorsumFrame
     from devices.session_io import load_trial_markers
 

@@ -107,14 +107,3 @@ class Session:
 
     def of_kind(self, kind: str, validation: bool | None = None) -> tuple[Trial, ...]:
         return tuple(t for t in self.trials if t.kind == kind and (validation is None or t.validation == validation))
-
-    def to_dict(self) -> dict:
-        """The session.json object (format, version, subject, glove, tracker, labels, trials, extra keys)."""
-        from devices.session_io import session_to_dict
-        return session_to_dict(self)
-
-    @classmethod
-    def from_dict(cls, data, folder=None, where: str = "session.json") -> "Session":
-        """Validate a session.json object (InputError naming `where` and the field) and build the Session."""
-        from devices.session_io import session_from_dict
-        return session_from_dict(data, folder=folder, where=where)

@@ -158,7 +158,8 @@ def test_session_coupling_is_measured_from_the_flexion_trial(fixed_coupling_sess
     """A subject whose free-flexion coupling is 0.8 (the simulator's override) is measured so, not read as the
     paper's; the personalised model, its JSON and the IK's model carry it."""
     from calibration.ik_angles import model_for_kind
-    from calibration.personalise import PersonalisedModel, personalise
+    from calibration.personalise import personalise
+    from calibration.personalised_model import PersonalisedModel
 
     pers = personalise(fixed_coupling_session)
     for f in FINGERS:

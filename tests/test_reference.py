@@ -6,7 +6,8 @@ import pytest
 
 from calibration.angle_table import AngleTable
 from calibration.angles import trial_angles
-from calibration.personalise import PersonalisedModel, personalise
+from calibration.personalise import personalise
+from calibration.personalised_model import PersonalisedModel
 from devices.errors import InputError
 from hand_model.angles import FINGERS
 

@@ -14,7 +14,7 @@ from devices.glove_5dt import SENSORS_5DT14
 from devices.markers import MarkerData
 from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
 from devices.session_io import (check_labels, load_session, load_trial_glove, load_trial_markers, read_markers,
-                                save_session)
+                                save_session, session_from_dict, session_to_dict)
 
 
 def _doc(**over):
@@ -54,7 +54,7 @@ def test_load_valid_and_round_trip_keeps_unknown_keys(tmp_path):
     again = load_session(tmp_path / "t")
     assert again.trials == s.trials and again.subject == s.subject and dict(again.extra) == dict(s.extra)
     assert again.trials[0].extra["comment"] == "first take"
-    assert Session.from_dict(s.to_dict()).trials == s.trials
+    assert session_from_dict(session_to_dict(s)).trials == s.trials
     assert not [p for p in (tmp_path / "t").iterdir() if p.name != "session.json"]  # no temp files left
 
 

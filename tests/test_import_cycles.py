@@ -1,0 +1,132 @@
+"""No import cycles in the back-end, and imports only downwards: hand_model -> devices -> calibration.
+
+Every `import` statement counts as an edge, at module level or inside a function (a lazy import only
+postpones the dependency; a cycle through one still ties the two modules together and breaks as soon
+as the import order changes). `from P import name` is an edge to the submodule `P.name` when that is a
+module, else to `P` (its `__init__`); the parent packages Python initialises first are not edges.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("hand_model", "devices", "calibration")
+ALLOWED = {"hand_model": {"hand_model"}, "devices": {"hand_model", "devices"},
+           "calibration": {"hand_model", "devices", "calibration"}}
+
+
+def _modules(root: Path, packages) -> dict[str, Path]:
+    mods = {}
+    for pkg in packages:
+        for p in sorted((root / pkg).rglob("*.py")):
+            parts = list(p.relative_to(root).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            mods[".".join(parts)] = p
+    return mods
+
+
+def import_graph(root: Path, packages=PACKAGES) -> dict[str, dict[str, int]]:
+    """{module: {imported module of `packages`: line of the first such import}} over every import statement."""
+    mods = _modules(root, packages)
+    tops = {m.split(".")[0] for m in mods}
+
+    def owner(name: str) -> str | None:
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph: dict[str, dict[str, int]] = {m: {} for m in mods}
+    for mod, path in mods.items():
+        is_pkg = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    here = mod.split(".") if is_pkg else mod.split(".")[:-1]
+                    here = here[:len(here) - (node.level - 1)]
+                    base = ".".join(here + ([base] if base else []))
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
+            else:
+                continue
+            for t in targets:
+                if t.split(".")[0] not in tops:
+                    continue
+                dep = owner(t)
+                if dep and dep != mod:
+                    graph[mod].setdefault(dep, node.lineno)
+    return graph
+
+
+def cycles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan, iterative)."""
+    index, low, on_stack, stack, out, counter = {}, {}, set(), [], [], 0
+    for start in graph:
+        if start in index:
+            continue
+        work = [(start, iter(graph[start]))]
+        index[start] = low[start] = counter
+        counter += 1
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(graph[w])))
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+    return out
+
+
+def _describe(graph, comp) -> str:
+    return "; ".join(f"{a} -> {b} (line {ln})" for a in comp for b, ln in graph[a].items() if b in comp)
+
+
+def test_backend_has_no_import_cycle():
+    graph = import_graph(ROOT)
+    found = cycles(graph)
+    assert not found, "import cycles: " + " | ".join(_describe(graph, c) for c in found)
+
+
+def test_backend_imports_only_downwards():
+    graph = import_graph(ROOT)
+    bad = [f"{a} -> {b} (line {ln})" for a, deps in graph.items() for b, ln in deps.items()
+           if b.split(".")[0] not in ALLOWED[a.split(".")[0]]]
+    assert not bad, "imports against the layering hand_model -> devices -> calibration: " + "; ".join(bad)
+
+
+def test_a_lazy_import_cycle_is_found(tmp_path):
+    pkg = tmp_path / "hand_model"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("from .a import f\n")
+    (pkg / "a.py").write_text("from . import b\n\ndef f():\n    return b.g()\n")
+    (pkg / "b.py").write_text("def g():\n    from hand_model.sub.c import h\n    return h()\n")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "c.py").write_text("def h():\n    from ..a import f\n    return f\n")
+    (pkg / "d.py").write_text("import hand_model.b\n")
+    graph = import_graph(tmp_path, ("hand_model",))
+    assert graph["hand_model.a"] == {"hand_model.b": 1}
+    assert cycles(graph) == [["hand_model.a", "hand_model.b", "hand_model.sub.c"]]
