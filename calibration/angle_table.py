@@ -1,13 +1,12 @@
 """`AngleTable`: joint angles of one trial, degrees, time-first, with the share of gap-filled input per column."""
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from devices.atomic import atomic_write_text
 from devices.errors import InputError
 
 
@@ -58,23 +57,19 @@ class AngleTable:
         except ValueError:
             raise KeyError(name) from None
 
-    def to_csv(self, path) -> None:
-        """Header `time_s,<columns>`; NaN written as `nan`. Atomic (temp file + os.replace)."""
-        path = Path(path)
+    def csv_text(self) -> str:
+        """The CSV file's text: header `time_s,<columns>`, one row a frame (time 6 decimals, degrees 4),
+        NaN written as `nan`, `\n` line ends."""
         lines = [",".join(("time_s",) + self.columns)]
         body = np.column_stack([self.time_s, self.values])
         for row in body:
             lines.append(",".join(f"{row[0]:.6f}" if i == 0 else ("nan" if not np.isfinite(x) else f"{x:.4f}")
                                   for i, x in enumerate(row)))
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write("\n".join(lines) + "\n")
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        return "\n".join(lines) + "\n"
+
+    def to_csv(self, path) -> None:
+        """Write `csv_text()` to `path` atomically (`devices.atomic`)."""
+        atomic_write_text(path, self.csv_text())
 
     @classmethod
     def read_csv(cls, path) -> "AngleTable":

@@ -710,7 +710,7 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
     ones) as the wizard's live plot showed it (`live_trial_angles`), written atomically.
     labels, windows: the CLI's overrides of session.json (`devices.session_io.override_session`).
     -> (paths written, warnings in plain words)."""
-    from calibration.pipeline import _publish_folder
+    from devices.atomic import publish_files
     from devices.session_io import override_session
 
     session = override_session(_as_session(session_folder), labels, windows)
@@ -736,7 +736,7 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
         if rest:
             warnings.append(f"{name}: no live angle for {', '.join(rest)} (their markers were not seen)")
     say(1.0, "done")
-    return _publish_folder(out_dir, tables), warnings
+    return publish_files(out_dir, {name: tab.to_csv for name, tab in tables.items()}), warnings
 
 
 def fitted_coupling(personalised) -> dict:

@@ -6,7 +6,6 @@ validation on the trials marked `validation`, the calibration dict and everythin
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -15,6 +14,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from calibration.steps import Steps
+from devices.atomic import publish_files
 from devices.errors import InputError
 
 GROUPS = ("fingers", "thumb")
@@ -114,28 +114,7 @@ def write_angle_tables(session_folder, method: str, out_dir, trials=None, progre
     pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"), markers_are=kind, markers=markers)
     tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"),
                             warnings=warnings, markers_are=kind, markers=markers)
-    return _publish_folder(out_dir, {f"{n}.csv": tables[n] for n in names})
-
-
-def _publish_folder(out_dir, tables: Mapping) -> list[Path]:
-    """Write every AngleTable into a temp folder, then move the files into `out_dir` (no partial file)."""
-    import shutil
-    import tempfile
-
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        for name, table in tables.items():
-            table.to_csv(tmp / name)
-        out_dir.mkdir(exist_ok=True)
-        written = []
-        for name in tables:
-            os.replace(tmp / name, out_dir / name)
-            written.append(out_dir / name)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    return publish_files(out_dir, {f"{n}.csv": tables[n].to_csv for n in names})
 
 
 def _gap_table(session, angles_ref) -> dict:

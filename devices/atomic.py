@@ -2,14 +2,18 @@
 
 On any failure the temp file is removed and an existing target stays untouched. A full disk
 (OSError ENOSPC) is re-raised as an OSError whose message names the target file.
+`publish_files` does the same for a set of files in one folder (all of them or none).
+Every file the back-end writes goes through this module.
 """
 from __future__ import annotations
 
 import contextlib
 import errno
 import os
+import shutil
 import tempfile
 from pathlib import Path
+from typing import Callable, Mapping
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
@@ -83,3 +87,24 @@ def atomic_write_bytes(path, data: bytes) -> None:
 def atomic_write_text(path, text: str, encoding: str = "utf-8") -> None:
     """Write `text` to `path` atomically (UTF-8, newlines as given)."""
     atomic_write_bytes(path, text.encode(encoding))
+
+
+def publish_files(out_dir, writers: Mapping[str, Callable[[Path], None]]) -> list[Path]:
+    """Write several files into `out_dir`, all or none: `writers` {file name: callable(path)} each write
+    their complete file into a temp folder beside `out_dir`; only when every one succeeded are the files
+    moved into `out_dir` (created if needed; other files in it are left alone). -> the paths written."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        for name, write in writers.items():
+            write(tmp / name)
+        out_dir.mkdir(exist_ok=True)
+        written = []
+        for name in writers:
+            os.replace(tmp / name, out_dir / name)
+            written.append(out_dir / name)
+        fsync_dir(out_dir)
+        return written
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -189,6 +189,35 @@ def test_atomic_path_failure_removes_temp(tmp_path):
     assert target.read_text() == "new" and oct(target.stat().st_mode & 0o777) != "0o600"
 
 
+def test_publish_files_all_or_none(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a.csv").write_text("old a")
+
+    def crash(path):
+        raise RuntimeError("writer crashed")
+
+    with pytest.raises(RuntimeError):
+        atomic.publish_files(out, {"a.csv": lambda p: p.write_text("new a"), "b.csv": crash})
+    assert (out / "a.csv").read_text() == "old a" and sorted(p.name for p in out.iterdir()) == ["a.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]          # no temp folder left
+    written = atomic.publish_files(out, {"a.csv": lambda p: p.write_text("new a"),
+                                         "b.csv": lambda p: p.write_text("b")})
+    assert written == [out / "a.csv", out / "b.csv"] and (out / "a.csv").read_text() == "new a"
+
+
+def test_angle_table_csv_goes_through_the_atomic_writer(tmp_path, monkeypatch):
+    from calibration.angle_table import AngleTable
+
+    tab = AngleTable(np.arange(3) / 60.0, ("index_mcp_fe",), np.array([[1.0], [np.nan], [2.5]]), np.zeros(1))
+    seen = []
+    real = atomic.atomic_write_text
+    monkeypatch.setattr("calibration.angle_table.atomic_write_text", lambda p, t: (seen.append(p), real(p, t)))
+    tab.to_csv(tmp_path / "t.csv")
+    assert seen == [tmp_path / "t.csv"]
+    assert (tmp_path / "t.csv").read_text() == "time_s,index_mcp_fe\n0.000000,1.0000\n0.016667,nan\n0.033333,2.5000\n"
+
+
 def _markers(labels, n=20, rate=60.0, seed=0):
     pts = np.random.default_rng(seed).normal(size=(n, len(labels), 3)) * 40
     pts[3:6, 0] = np.nan
