@@ -44,7 +44,7 @@ def pose_from_angles(columns, row_deg):
     """Angle columns (angles.md names) and one row in degrees -> (finger_q {finger: (4,) rad}, thumb_q (5,) rad).
 
     NaN angles are drawn as zero (straight); the thumb's opposition DOF is not measured: zero."""
-    from hand_model.angles import FINGERS
+    from hand_model.digits import FINGERS
     vals = {c: (0.0 if not np.isfinite(v) else float(np.radians(v))) for c, v in zip(columns, np.ravel(row_deg))}
     finger_q = {f: np.array([vals.get(f"{f}_{d}", 0.0) for d in ("mcp_abad", "mcp_fe", "pip_fe", "dip_fe")])
                 for f in FINGERS}

@@ -12,6 +12,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtWidgets
 
+from hand_model.digits import DIGITS
+
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
 
 
@@ -44,7 +46,6 @@ class Rolling:
         self.n = 0
 
 
-DIGITS = ("thumb", "index", "middle", "ring", "little")
 DIGIT_COLOURS = {"thumb": (200, 40, 40), "index": (230, 130, 0), "middle": (40, 150, 60),
                  "ring": (30, 90, 200), "little": (140, 60, 170), "other": (90, 90, 90)}
 

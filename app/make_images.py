@@ -7,8 +7,7 @@ from pathlib import Path
 from app.drawings import (MISSING, NEUTRAL, paint_hand, paint_measure_length, paint_measure_width, paint_movement,
                           render_png)
 from app.protocol import FULL_MARKERS, IK_MARKERS
-
-KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
+from devices.trial_kinds import TRIAL_KINDS as KINDS
 
 
 def make_images(out_dir) -> list[Path]:

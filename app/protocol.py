@@ -8,12 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from devices.markers import SPEC_LABELS
-
-FULL_MARKERS = SPEC_LABELS
-# the paper's reduced set for inverse kinematics (section 2.4 and 4; markers.md): dorsum, one marker
+# the paper's reduced set for inverse kinematics (section 2.4 and 4; docs/markers.md): dorsum, one marker
 # above each DIP joint, three on the thumb
-IK_MARKERS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5", "DIP2", "DIP3", "DIP4", "DIP5", "MCP1", "IP1", "TIP1")
+from hand_model.marker_labels import REDUCED_LABELS as IK_MARKERS
+from hand_model.marker_labels import SPEC_LABELS as FULL_MARKERS
+
 MARKER_SETS = {"reference": FULL_MARKERS, "ik": IK_MARKERS}
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, read_angle_csv, run, stats  # noqa: E402
+from hand_model.digits import FINGERS  # noqa: E402
 
 # The paper's Table 3 (IK vs reference, index finger / thumb) and Table 4 (glove vs reference, index,
 # calibrated with reference angles), mean ± SD in degrees.
@@ -33,7 +34,6 @@ PAPER_T3 = {"index_mcp_abad": (3.4, 0.7), "index_mcp_fe": (2.4, 0.9), "index_pip
             "thumb_mcp_fe": (-17.5, 1.3), "thumb_ip_fe": (0.6, 4.0)}
 PAPER_T4 = {"index_middle_abad": (1.5, 1.7), "index_mcp_fe": (-1.5, 1.5), "index_pip_fe": (-0.6, 1.4),
             "thumb_cmc_fe": (0.8, 3.0), "thumb_cmc_abad": (2.4, 4.3), "thumb_ip_fe": (-1.7, 2.3)}
-FINGERS = ("index", "middle", "ring", "little")
 DEFAULT_SEEDS = [0, 1, 2, 3, 4, 5, 6, 7, 21, 65]      # 21, 65: mean ratios 0.33 and 0.31 (the range's low end)
 # ik_fist: the IK on the flexion trials (full fists); live: the wizard's live plot (`angles --method live`, each
 # take with the takes before it as geometry); live_static: the same with the static take alone (right after

@@ -34,7 +34,8 @@ def main(repeats: int = 3) -> dict:
     from devices.glove import GloveData
     from devices.glove_5dt import SENSORS_5DT14
     from devices.glove_csv import read_glove_csv, write_glove_csv
-    from devices.markers import DORSUM_LABELS, SPEC_LABELS, MarkerData
+    from devices.markers import MarkerData
+    from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
     rng = np.random.default_rng(2)
     out = {}

@@ -32,15 +32,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from calibration.angle_table import AngleTable  # noqa: E402
 from calibration.hand_frame import kabsch  # noqa: E402
-from calibration.ik_angles import DIP_LABELS, ik_static, marker_model, model_for_kind  # noqa: E402
+from calibration.ik_angles import ik_static, marker_model, model_for_kind  # noqa: E402
 from calibration.reference import hand_points  # noqa: E402
 from devices.simulator.subject import VirtualSubject, coupling_dip_deg  # noqa: E402
-from hand_model.angles import FINGERS  # noqa: E402
 from hand_model.coupling import DipCoupling  # noqa: E402
+from hand_model.digits import FINGERS  # noqa: E402
+from hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS  # noqa: E402
 
 TERMS = ("coupling", "marker", "offset", "bones")
 VARIANTS = ("ours",) + TERMS + tuple(f"all-{t}" for t in TERMS) + ("all", "all+branch")
-DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 
 
 def rot_y(t):
@@ -65,7 +65,7 @@ def true_curve(c: dict) -> DipCoupling:
 def true_terms(subject, pers):
     """{finger: {term: value}} of the truth in the estimated hand frame."""
     tpl = pers.frame.template_
-    true_dorsum = np.array([subject.markers[lab].static for lab in DORSUM])
+    true_dorsum = np.array([subject.markers[lab].static for lab in DORSUM_LABELS])
     r, t = kabsch(tpl, true_dorsum[None])
     R, T = r[0], t[0]
     out = {}

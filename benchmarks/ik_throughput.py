@@ -23,13 +23,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from hand_model import HandModel, finger_ik, finger_marker, thumb_ik, thumb_markers  # noqa: E402
-from hand_model.angles import FINGERS  # noqa: E402
+from hand_model.digits import FINGERS  # noqa: E402
 from hand_model.sampling import random_finger_q, random_thumb_q  # noqa: E402
 
 
 def session_inputs(seed: int, work: Path):
     """(personalised model, ik_static zero, [(kind, {label: (N,3)} hand frame, rate)]) of a simulated session."""
-    from calibration.ik_angles import DIP_LABELS, ik_static
+    from calibration.ik_angles import ik_static
+    from hand_model.marker_labels import DIP_LABELS
     from calibration.personalise import personalise
     from calibration.reference import hand_points
     from devices.gapfill import fill_gaps
@@ -52,7 +53,8 @@ def session_inputs(seed: int, work: Path):
 
 def session_ik(pers, zero, trials) -> int:
     """Run the session finger IK over every trial; returns the finger-frames done."""
-    from calibration.ik_angles import DIP_LABELS, marker_model, model_for_kind
+    from calibration.ik_angles import marker_model, model_for_kind
+    from hand_model.marker_labels import DIP_LABELS
     from calibration.ik_fingers import estimate_fingers
 
     done = 0

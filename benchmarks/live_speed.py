@@ -62,7 +62,8 @@ def simulator(speed: float, seconds: float) -> dict:
 def replay(speed: float = 4.0) -> float:
     from devices.glove import GloveData
     from devices.glove_5dt import SENSORS_5DT14
-    from devices.markers import SPEC_LABELS, MarkerData
+    from devices.markers import MarkerData
+    from hand_model.marker_labels import SPEC_LABELS
     from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
     md = MarkerData(SPEC_LABELS, np.zeros((60, len(SPEC_LABELS), 3)), 60.0)
     gd = GloveData(np.arange(75) / 75.0, SENSORS_5DT14, np.zeros((75, 14)))

@@ -25,10 +25,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT  # noqa: E402
+from devices.trial_kinds import TRIAL_KINDS  # noqa: E402
 
-KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
 PLAN = ((("static", "static", False, 10.0),)
-        + tuple((k, k, False, 11.0) for k in KINDS[1:])
+        + tuple((k, k, False, 11.0) for k in TRIAL_KINDS[1:])
         + (("flexion_2", "flexion", False, 11.0), ("flexion_3", "flexion", False, 11.0),
            ("abad_2", "abad", False, 11.0))
         + tuple((f"flexion_v{i}", "flexion", True, 9.0) for i in range(1, 5))

@@ -27,16 +27,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from devices.markers import SPEC_LABELS  # noqa: E402
 from devices.simulator import kinematics as kin  # noqa: E402
 from devices.simulator.movements import Movement  # noqa: E402
 from devices.simulator.session import TRIAL_GAP_S, session_plan  # noqa: E402
 from devices.simulator.subject import VirtualSubject  # noqa: E402
 from devices.simulator.tracker_model import NOISE_MM, frame_times  # noqa: E402
-from hand_model.angles import ANGLE_COLUMNS, FINGERS  # noqa: E402
+from devices.trial_kinds import ZERO_KINDS  # noqa: E402
+from hand_model.angles import ANGLE_COLUMNS  # noqa: E402
+from hand_model.digits import FINGERS  # noqa: E402
+from hand_model.marker_labels import FINGER_CHAIN, SPEC_LABELS  # noqa: E402
 
-DIGIT = {"index": 2, "middle": 3, "ring": 4, "little": 5}
-ZERO_TRIALS = ("static", "mcp_fe", "abad")
 
 
 def oracle_angles(subject, q_true, measured_hand, iterations: int = 6) -> np.ndarray:
@@ -45,7 +45,7 @@ def oracle_angles(subject, q_true, measured_hand, iterations: int = 6) -> np.nda
     q = q_true.copy()
     N = q.shape[0]
     for fi, f in enumerate(FINGERS):
-        idx = [SPEC_LABELS.index(f"{j}{DIGIT[f]}") for j in ("PIP", "DIP", "TIP")]
+        idx = [SPEC_LABELS.index(lab) for lab in FINGER_CHAIN[f]]
         cols = [4 * fi + j for j in range(4)]
         y = measured_hand[:, idx].reshape(N, -1)
         for _ in range(iterations):
@@ -77,7 +77,7 @@ def seed_errors(seed: int, drift_scale: float) -> dict[str, list[np.ndarray]]:
         kinds.append((kind, validation))
     static = np.median(est[0], axis=0)
     pipdip = np.array([c.endswith(("pip_fe", "dip_fe")) for c in ANGLE_COLUMNS])
-    zero_set = [np.median(e, axis=0) for e, (kind, val) in zip(est, kinds) if kind in ZERO_TRIALS and not val]
+    zero_set = [np.median(e, axis=0) for e, (kind, val) in zip(est, kinds) if kind in ZERO_KINDS and not val]
     averaged = np.where(pipdip, np.mean(zero_set, axis=0), static)
     zeros = {"none": np.zeros_like(static), "static": static, "averaged": averaged}
     out = {m: [] for m in zeros}

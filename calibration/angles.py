@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from calibration.methods import METHODS
 from calibration.steps import check_cancel
 from devices.errors import InputError
+from devices.trial_kinds import EXTENDED_KINDS
 
-METHODS = ("reference", "ik")
-EXTENDED_KINDS = ("mcp_fe", "abad")      # PIP and DIP held extended by the protocol
 
 
 def _prepare(markers, side, fill: bool = True):

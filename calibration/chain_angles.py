@@ -21,14 +21,13 @@ import numpy as np
 
 from calibration.cor import FitQuality, PlanarJointFit, _unit
 from calibration.hand_frame import DorsumFrame
-from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, finger_axis, lateral_offsets,
-                                      thumb_axis)
+from calibration.joint_centres import CentreSet, finger_axis, lateral_offsets, thumb_axis
 from calibration.personalised_model import IK_FINGER_LIMITS_DEG, PersonalisedModel, build_model
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 Z = np.array([0.0, 0.0, 1.0])
 THUMB_PRIOR_MM2 = 20.0     # the chain's own normal wins once it bends a few degrees (joint centres: no skin noise)
-ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
 
 
 def _in_plane(a, b, axis):
@@ -120,7 +119,7 @@ def chain_raw(pts: dict, st: dict, modes: dict, centres: CentreSet) -> dict:
 def _hand_points(markers, frame) -> dict:
     from calibration.reference import hand_points
 
-    return hand_points(markers, frame, ALL_LABELS)
+    return hand_points(markers, frame, DIGIT_LABELS)
 
 
 def chain_static(static, personalised, modes) -> dict:
@@ -170,9 +169,9 @@ def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, sid
     static = data["static"]
     frame = DorsumFrame.fit(static, hl, 0.0)
     model = HandModel.anthropometric(hl, pw, "right")
-    st = dict(zip(ALL_LABELS, frame.static_points(static, ALL_LABELS)))
+    st = dict(zip(DIGIT_LABELS, frame.static_points(static, DIGIT_LABELS)))
     allm = [m for m in data.values() if m is not None]
-    pts = {lab: np.concatenate([_hand_points(m, frame)[lab] for m in allm]) for lab in ALL_LABELS}
+    pts = {lab: np.concatenate([_hand_points(m, frame)[lab] for m in allm]) for lab in DIGIT_LABELS}
     centres = CentreSet(mcp={})
     prov, notes, quality = {}, [], {}
     src = f"joint centres ({', '.join(names.values())})"

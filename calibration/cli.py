@@ -9,6 +9,8 @@ import os
 import sys
 from pathlib import Path
 
+from calibration.methods import ANGLE_METHODS, LIVE, METHODS, REFERENCE
+
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 
 
@@ -49,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     a = sub.add_parser("angles", help="joint angles of every trial (or the named ones)")
     a.add_argument("session", type=Path)
-    a.add_argument("--method", choices=("reference", "ik", "live"), required=True,
+    a.add_argument("--method", choices=ANGLE_METHODS, required=True,
                    help="live: what the wizard's live plot showed for each take (the takes before it as geometry)")
     a.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.angles-METHOD)")
     a.add_argument("--trial", action="append", default=None, metavar="NAME", help="a trial name (repeatable)")
@@ -58,9 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("process", help="the whole pipeline: calibration.json and report.html")
     pr.add_argument("session", type=Path)
     pr.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.calibration)")
-    pr.add_argument("--fingers", choices=("reference", "ik"), default="reference",
+    pr.add_argument("--fingers", choices=METHODS, default=REFERENCE,
                     help="angles the finger sensors are calibrated against (default: reference)")
-    pr.add_argument("--thumb", choices=("reference", "ik"), default="reference",
+    pr.add_argument("--thumb", choices=METHODS, default=REFERENCE,
                     help="angles the thumb sensors are calibrated against (default: reference)")
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")
     pr.add_argument("--compare", action="store_true",
@@ -156,7 +158,7 @@ def _cmd_angles(args, progress) -> int:
 
     out = args.output or _default_output(args.session, f".angles-{args.method}")
     warnings = Warnings()
-    if args.method == "live":
+    if args.method == LIVE:
         from calibration.live_angles import write_live_angle_tables
 
         written, found = write_live_angle_tables(args.session, out, trials=args.trial, progress=progress,

@@ -25,8 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hand_model.angles import DIP_COUPLING, FINGERS
+from devices.trial_kinds import COUPLING_SOURCES
+from hand_model.angles import DIP_COUPLING
 from hand_model.coupling import DipCoupling
+from hand_model.digits import FINGERS
 
 FORMAT_VERSION = 1
 MODELS = ("paper", "proportional", "affine", "monotone")
@@ -35,7 +37,6 @@ MIN_FRAMES = 60
 MIN_PIP_RANGE_DEG = 30.0
 CHOICE_REL_TOL, CHOICE_ABS_TOL_DEG = 0.03, 0.05
 SINGLE_TRIAL_BLOCKS = 4
-SOURCES = ("flexion", "pip_dip_fe")
 
 
 def _fit_model(kind: str, finger: str, x, y) -> DipCoupling:
@@ -279,7 +280,7 @@ def fit_finger(finger: str, by_source: dict, anchor=None) -> CouplingFit:
     (pip, dip) of the extended trials (CouplingFit.fit)."""
     fit = CouplingFit(finger)
     whys = []
-    for src in SOURCES:
+    for src in COUPLING_SOURCES:
         if src not in by_source:
             whys.append(f"no {src} trial")
             continue

@@ -19,9 +19,9 @@ import numpy as np
 
 from calibration.angle_table import AngleTable
 from devices.gapfill import DEFAULT_MAX_GAP_S, _runs
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from hand_model.digits import FINGERS, FINGER_NUMBER
 
-DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 FRAME = "hand frame"
 MIN_REPORT_S = 0.1          # NaN stretches of gaps or method failures shorter than this in all are not said
 SMALL_SHARE = 0.05          # below this share of its trial, a marker's gaps are said in one summary line
@@ -37,7 +37,7 @@ def digit_modes(static, markers_are: str = "skin") -> dict:
     MCP1, IP1, TIP1, 'proximal' with MCP1 (CMC angles). Joint centres need their base too (MCPk, CMC1)."""
     seen = lambda lab: static.has(lab) and bool(np.isfinite(static.get(lab)).all(axis=1).any())
     out = {}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         base_ok = markers_are != "joint_centres" or seen(f"MCP{d}")
         if base_ok and seen(f"PIP{d}") and seen(f"DIP{d}") and seen(f"TIP{d}"):
             out[f] = "chain"
@@ -61,7 +61,7 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
     modes = modes or {}
     jc = markers_are == "joint_centres"
     out = {}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         abad, mcp, pip, dip = finger_columns(f)
         full = (f"PIP{d}", f"DIP{d}", f"TIP{d}")
         if method == "ik":                         # the IK marker of each finger (markers.md)
@@ -278,7 +278,7 @@ def coverage(present, markers_are: str = "skin") -> dict:
     column can be computed, given the markers are seen): what `handcal labels` tells before a run."""
     present = set(present)
     modes = {}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         chain = {f"PIP{d}", f"DIP{d}", f"TIP{d}"} <= present
         modes[f] = "chain" if chain else "proximal" if f"PIP{d}" in present else "none"
     modes["thumb"] = ("chain" if {"MCP1", "IP1", "TIP1"} <= present else

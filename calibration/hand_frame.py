@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from devices.errors import InputError
-from devices.markers import DORSUM_LABELS, MarkerData, rigid_labels
+from devices.markers import MarkerData, rigid_labels
+from hand_model.marker_labels import DORSUM_LABELS
 
 FORMAT_VERSION = 1
 MCP3_AXIAL = 0.446          # Buchholz: middle MCP centre at 0.446*HL along x from the wrist point

@@ -17,10 +17,10 @@ import numpy as np
 
 from calibration.angle_table import AngleTable
 from calibration.reference import filled_fractions, hand_points
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import DIP_LABELS, THUMB_CHAIN
 
-DIP_LABELS = {"index": "DIP2", "middle": "DIP3", "ring": "DIP4", "little": "DIP5"}
-THUMB_IK_LABELS = ("MCP1", "IP1", "TIP1")
 
 
 def _right(model):
@@ -84,7 +84,7 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
     if thumb_method not in THUMB_METHODS:
         raise ValueError(f"thumb_method {thumb_method!r} (expected one of {', '.join(THUMB_METHODS)})")
     model = model_for_kind(personalised, kind)
-    pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_IK_LABELS)
+    pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_CHAIN)
     if finger_method == "closed":
         fq = {f: _finger_q(finger_ik, model, f, pts[DIP_LABELS[f]]) for f in FINGERS}
     else:
@@ -95,7 +95,7 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
                                (static or {}).get("finger", {}), (static or {}).get("noise_mm", {}),
                                rate_hz=float(markers.rate_hz))
         fq = {f: est[f][0] for f in FINGERS}
-    thumb_pts = tuple(pts[lab] for lab in THUMB_IK_LABELS)
+    thumb_pts = tuple(pts[lab] for lab in THUMB_CHAIN)
     if thumb_method == "closed":
         tq = thumb_ik(model, *thumb_pts).q
     else:
@@ -184,7 +184,7 @@ def _ik_inputs_view(markers):
     """The filled fraction of an IK column rests on its DIP marker (thumb: MCP1, IP1, TIP1): keep only those."""
     from devices.markers import MarkerData
 
-    keep = [lab for lab in tuple(DIP_LABELS.values()) + THUMB_IK_LABELS if markers.has(lab)]
+    keep = [lab for lab in tuple(DIP_LABELS.values()) + THUMB_CHAIN if markers.has(lab)]
     return markers.subset(keep) if keep else MarkerData((), np.zeros((markers.n_frames, 0, 3)), markers.rate_hz)
 
 

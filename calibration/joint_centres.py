@@ -15,12 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calibration.cor import PlanarJointFit, _unit
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
 
 FORMAT_VERSION = 1
-DIGIT_NUMBER = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
-FINGER_LABELS = {f: (f"MCP{d}", f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in DIGIT_NUMBER.items()}
-THUMB_LABELS = ("CMC1", "MCP1", "IP1", "TIP1")
 Z = np.array([0.0, 0.0, 1.0])
 THUMB_PLANE_PRIOR_MM2 = 150.0      # |m x m| below which the thumb's own plane yields to the static hinge axis
 

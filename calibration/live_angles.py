@@ -6,7 +6,7 @@ calibration takes are already recorded (until `mcp_fe` is in, each MCP centre li
 marker; anthropometric lengths and default marker depths until `pip_dip_fe` is). The PIP/DIP zero is
 averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are the bends of its
 marker chain relative to the static pose (closer to the truth live than the planar chain, see
-docs/wizard.md). Reduced set (`app.protocol.IK_MARKERS`): the model-based IK of the DIP markers (closed
+docs/wizard.md). Reduced set (`hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP markers (closed
 form), with the model zeroed on the static take; DIP from PIP by the personalised model's coupling when
 it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
 
@@ -37,17 +37,15 @@ from typing import Mapping
 import numpy as np
 
 from calibration.hand_frame import DorsumFrame, kabsch
-from devices.markers import DORSUM_LABELS, MarkerData
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, finger_columns
+from calibration.methods import MARKER_SETS
+from devices.markers import MarkerData
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, finger_columns
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS, FINGER_CHAIN, FINGER_LABELS, THUMB_CHAIN
 
 log = logging.getLogger(__name__)
 
 LIVE_BLOCK_FRAMES = 4          # the live plots update the angles at 15 Hz: ~4 frames of a 60 Hz tracker
-MARKER_SETS = ("reference", "ik")
-_DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
-FINGER_CHAIN = {f: (f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in _DIGIT.items()}
-THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
-IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
 _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
 LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a straight finger converges slowly: 6 left
 #                                the little DIP of a flat hand 0.8 deg off its converged value, 4 left 1.8 deg)
@@ -118,7 +116,7 @@ class LiveGeometry:
         reference method's PIP/DIP zero (static and the recorded mcp_fe/abad takes), 'static': the static
         take's alone. personalised: a PersonalisedModel of the same takes, if already made. Slow
         (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker."""
-        from calibration.angles import EXTENDED_KINDS
+        from devices.trial_kinds import EXTENDED_KINDS
         from calibration.personalise import personalise
         from devices.session_io import load_trial_markers
 
@@ -240,7 +238,8 @@ def _mcp_under_markers(pers, static):
     finger's static lateral marker offsets measured again from it."""
     from dataclasses import replace
 
-    from calibration.joint_centres import FINGER_LABELS, lateral_offsets
+    from calibration.joint_centres import lateral_offsets
+    from hand_model.marker_labels import FINGER_LABELS
     from calibration.personalised_model import MCP_MARKER_DEPTH
 
     todo = [f for f in FINGERS if pers.provenance.get(f"{f}.mcp") == "anthropometric"]
@@ -285,15 +284,15 @@ def _zero_model_on_static(model, frame: DorsumFrame, static: MarkerData):
     marker exactly where the static take saw it (the model's zero is the static pose)."""
     from calibration.personalised_model import MCP_MARKER_DEPTH
 
-    labels = tuple(IK_DIP.values()) + tuple(f"MCP{d}" for d in _DIGIT.values())
+    labels = tuple(DIP_LABELS.values()) + tuple(FINGER_LABELS[f][0] for f in FINGERS)
     pts = dict(zip(labels, frame.static_points(static, labels)))
     for f in FINGERS:
         g = model.fingers[f]
-        m = pts[IK_DIP[f]]
+        m = pts[DIP_LABELS[f]]
         if str(g.provenance.get("dip_marker_offset", "")) == "static markers" or not np.isfinite(m).all():
             continue
         mcp = g.mcp
-        mk = pts[f"MCP{_DIGIT[f]}"]
+        mk = pts[FINGER_LABELS[f][0]]
         if str(g.provenance.get("mcp", "")) == "anthropometric" and np.isfinite(mk).all():
             mcp = mk - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
         d = m - mcp
@@ -477,7 +476,7 @@ class LiveAngleEstimator:
 
 
 _REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHAIN
-_IK_LABELS = tuple(IK_DIP.values()) + THUMB_CHAIN
+_IK_LABELS = tuple(DIP_LABELS.values()) + THUMB_CHAIN
 
 
 def _cross(a, b):

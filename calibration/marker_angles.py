@@ -12,10 +12,10 @@ import numpy as np
 from calibration.angle_table import AngleTable
 from calibration.hand_frame import DorsumFrame
 from devices.markers import MarkerData
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
-_DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
-_THUMB = ("CMC1", "MCP1", "IP1", "TIP1")
 
 
 def _unit(v):
@@ -35,7 +35,7 @@ def _chain(pts: dict, labels) -> list:
 def marker_chain_angles(static: MarkerData, markers: MarkerData, hand_length_mm: float = 190.0) -> AngleTable:
     """AngleTable (degrees, spec columns) of `markers` from marker lines, zeroed on `static` (right hands)."""
     frame = DorsumFrame.fit(static, hand_length_mm)
-    labels = [f"{j}{d}" for d in _DIGIT.values() for j in ("MCP", "PIP", "DIP", "TIP")] + list(_THUMB)
+    labels = list(DIGIT_LABELS)
 
     def hand_points(m):
         pts = frame.markers_in_hand(m, labels)
@@ -45,7 +45,7 @@ def marker_chain_angles(static: MarkerData, markers: MarkerData, hand_length_mm:
     ref = {k: np.nanmedian(v, axis=0)[None] for k, v in ref.items()}
     out = {c: np.full(markers.n_frames, np.nan) for c in ANGLE_COLUMNS}
     for f in FINGERS:
-        labs = [f"{j}{_DIGIT[f]}" for j in ("MCP", "PIP", "DIP", "TIP")]
+        labs = list(FINGER_LABELS[f])
         seg, seg0 = _chain(cur, labs), [np.broadcast_to(s, cur[labs[0]].shape) for s in _chain(ref, labs)]
         p, p0 = seg[0], seg0[0]
         out[f"{f}_mcp_abad"] = np.degrees(np.arctan2(p[:, 1], p[:, 0]) - np.arctan2(p0[:, 1], p0[:, 0]))
@@ -53,8 +53,8 @@ def marker_chain_angles(static: MarkerData, markers: MarkerData, hand_length_mm:
                                         - np.arctan2(-p0[:, 2], np.hypot(p0[:, 0], p0[:, 1])))
         out[f"{f}_pip_fe"] = _between(seg[0], seg[1]) - _between(seg0[0], seg0[1])
         out[f"{f}_dip_fe"] = _between(seg[1], seg[2]) - _between(seg0[1], seg0[2])
-    seg = _chain(cur, _THUMB)
-    seg0 = [np.broadcast_to(s, cur["CMC1"].shape) for s in _chain(ref, _THUMB)]
+    seg = _chain(cur, THUMB_LABELS)
+    seg0 = [np.broadcast_to(s, cur["CMC1"].shape) for s in _chain(ref, THUMB_LABELS)]
     u, u0 = _unit(seg[0]), _unit(seg0[0])
     # metacarpal swing split into toward-the-palm (flexion) and toward-the-index (adduction) parts
     out["thumb_cmc_fe"] = np.degrees(np.arcsin(np.clip(-(u[:, 2] - u0[:, 2]), -1, 1)))

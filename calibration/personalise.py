@@ -17,18 +17,16 @@ import numpy as np
 from calibration.cor import InvariantPointFit, PlanarJointFit, SphereFit, _unit
 from calibration.coupling import fit_finger
 from calibration.hand_frame import DorsumFrame, to_hand
-from calibration.joint_centres import (FINGER_LABELS, THUMB_LABELS, CentreSet, finger_axis,
-                                      fit_finger_plane, lateral_offsets)
+from calibration.joint_centres import CentreSet, finger_axis, fit_finger_plane, lateral_offsets
 from calibration.personalised_model import (FINGER_DEPTHS, IK_FINGER_LIMITS_DEG, MCP_MARKER_DEPTH, THUMB_DEPTHS,
                                            PersonalisedModel, build_model, default_planar)
 from calibration.steps import check_cancel
 from devices.errors import InputError
 from devices.markers import MarkerData
-from hand_model.angles import FINGERS
+from devices.trial_kinds import COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FIT_KINDS, PLANE_KINDS, ZERO_KINDS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
 
-FIT_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
-PLANE_KINDS = ("static", "mcp_fe", "pip_dip_fe", "abad", "flexion")   # trials of the finger-plane fit
-COUPLING_KINDS = ("static", "mcp_fe", "abad", "flexion", "pip_dip_fe")  # the coupling fit's reference angles
 
 
 def _concat(items) -> MarkerData | None:
@@ -275,19 +273,16 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     return pers
 
 
-REACH_KINDS = ("static", "mcp_fe", "abad")     # PIP and DIP held extended by the protocol
-
-
 def _with_averaged_marker_reach(pers: "PersonalisedModel", per_trial: dict) -> "PersonalisedModel":
     """Each DIP marker's static offset moved along the line from the MCP centre so that its distance from the
     centre is the mean of the per-trial medians over the static, mcp_fe and abad trials (PIP and DIP extended:
     the distance does not depend on the MCP or ab-ad angle), not the static trial's alone: the marker drifts
     by about half a millimetre between trials, and near extension the one-marker IK reads PIP from that
     distance (as the reference method averages its PIP/DIP zero over the same trials)."""
-    from calibration.ik_angles import DIP_LABELS
+    from hand_model.marker_labels import DIP_LABELS
     from calibration.reference import hand_points
 
-    trials = [m for k in REACH_KINDS for _, m in per_trial.get(k, [])]
+    trials = [m for k in ZERO_KINDS for _, m in per_trial.get(k, [])]
     if len(trials) < 2:
         return pers
     model = pers.model
@@ -318,10 +313,10 @@ def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str 
     pip_dip_fe, else the paper's; `calibration.coupling`; on joint centres the chain's angles), written into
     the model, provenance and notes."""
     static = per_trial["static"][0][1] if per_trial.get("static") else None
-    sources = {k: per_trial.get(k, []) for k in ("flexion", "pip_dip_fe")}
+    sources = {k: per_trial.get(k, []) for k in COUPLING_SOURCES}
     if static is None:
         sources = {}
-    ext = [item for k in ("mcp_fe", "abad") for item in per_trial.get(k, [])]
+    ext = [item for k in EXTENDED_KINDS for item in per_trial.get(k, [])]
     fits, held, points = session_coupling(pers, static, ext, sources, markers_are)
     model, notes = pers.model, list(pers.notes)
     for f, fit in fits.items():

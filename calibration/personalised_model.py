@@ -13,9 +13,10 @@ import numpy as np
 
 from calibration.cor import FitQuality, PlanarJointFit, _unit
 from calibration.hand_frame import DorsumFrame
-from calibration.joint_centres import FINGER_LABELS, THUMB_LABELS, CentreSet, digit_tracks
+from calibration.joint_centres import CentreSet, digit_tracks
 from devices.errors import InputError
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
 
 FORMAT_VERSION = 1
 FINGER_DEPTHS = (9.0, 7.0, 6.0)        # design.md default marker heights PIP, DIP, TIP

@@ -13,12 +13,11 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from calibration.methods import GROUPS, METHODS
 from calibration.steps import Steps
 from devices.atomic import publish_files
 from devices.errors import InputError
 
-GROUPS = ("fingers", "thumb")
-METHODS = ("reference", "ik")
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,11 @@ import numpy as np
 
 from devices.errors import InputError
 from devices.notices import sink
+from devices.trial_kinds import MIN_DURATION_S
 from hand_model.angles import RELATIVE_ABAD
+from hand_model.digits import FINGERS, FINGER_NUMBER
+from hand_model.marker_labels import FINGER_CHAIN, FINGER_LABELS, THUMB_CHAIN, THUMB_LABELS
 
-DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 CHECK_FRAMES = 2000            # the checks of a take look at most at this many frames, evenly spread
 
 
@@ -33,7 +35,7 @@ def _strided(n: int, at_most: int = CHECK_FRAMES) -> slice:
 JOINT_CENTRE_SD_MM = 0.5      # segment length SD below this through >= MIN_FLEX_DEG: joint centres
 SKIN_SD_MM = 1.0              # above this: skin markers
 MIN_FLEX_DEG = 30.0
-_CHAINS = [("CAP", f"MCP{d}", f"PIP{d}", f"DIP{d}", f"TIP{d}") for d in "2345"] + [("CMC1", "MCP1", "IP1", "TIP1")]
+_CHAINS = [("CAP",) + FINGER_LABELS[f] for f in FINGERS] + [THUMB_LABELS]
 
 
 def _angle(a, b):
@@ -131,7 +133,7 @@ def expected_points(hand_length_mm: float, palm_width_mm: float) -> dict:
 
     hm = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
     out = {"CAP": np.array([0.14 * hand_length_mm, 0.0, 0.0])}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         g = hm.fingers[f]
         base = np.asarray(g.mcp, float)
         L = np.asarray(g.lengths, float)
@@ -210,10 +212,10 @@ def side_check(frame, trials, side: str, where: str, warnings=None, field: str =
     an InputError when three or more digits say so and none disagrees, else a warning."""
     w = sink(warnings)
     zr = float(np.nanmean(frame.template_[:, 2]))
-    zs: dict[str, list] = {f: [] for f in DIGIT}
+    zs: dict[str, list] = {f: [] for f in FINGER_NUMBER}
     for m in trials:
         pick = {}
-        for f, d in DIGIT.items():
+        for f, d in FINGER_NUMBER.items():
             lab = next((lab for lab in (f"TIP{d}", f"DIP{d}", f"PIP{d}") if m.has(lab)
                         and np.isfinite(m.get(lab)).any()), None)
             if lab is not None:
@@ -286,8 +288,7 @@ def identical_digits(trials, warnings=None) -> None:
     """A warning for two digits whose markers move as one (the difference of their trajectories constant
     within IDENTICAL_SD_MM while each moves more than MOVED_MM): the same marker exported twice?"""
     w = sink(warnings)
-    digits = {**{f: [f"{j}{d}" for j in ("PIP", "DIP", "TIP")] for f, d in DIGIT.items()},
-              "thumb": ["MCP1", "IP1", "TIP1"]}
+    digits = {**{f: list(FINGER_CHAIN[f]) for f in FINGERS}, "thumb": list(THUMB_CHAIN)}
     for m in trials:
         labs = [(dg, lab) for dg, ls in digits.items() for lab in ls if m.has(lab)]
         if len(labs) < 2:
@@ -314,8 +315,6 @@ def identical_digits(trials, warnings=None) -> None:
 
 
 # ---- durations
-MIN_DURATION_S = {"static": 1.0, "mcp_fe": 4.0, "pip_dip_fe": 4.0, "thumb_mcp_ip_fe": 4.0,
-                  "thumb_circumduction": 4.0, "abad": 4.0, "flexion": 4.0}
 
 
 def take_durations(session, trials: dict, warnings=None) -> None:

@@ -16,16 +16,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calibration.plausibility import MIN_DURATION_S
 from calibration.vocabulary import (ANGLE_SENSOR, MOVEMENT_ANGLES, angle_name, join_names, movement_name,
                                     sensor_name)
 from devices.glove_5dt import COUNTS_MAX
-from devices.markers import DORSUM_LABELS
-from hand_model.angles import FINGERS
+from devices.trial_kinds import MIN_DURATION_S
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import DORSUM_LABELS, FINGER_LABELS, THUMB_LABELS
 
-DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
-THUMB = ("CMC1", "MCP1", "IP1", "TIP1")
-FINGER_SET = tuple(f"{j}{d}" for d in DIGIT.values() for j in ("MCP", "PIP", "DIP", "TIP"))
+FINGER_SET = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f])
 MAX_MISSING_PCT = 20.0
 # a take shorter than this share of the movement's suggested duration is too short (two slow cycles at
 # least); the same minimum as the session plausibility check's (a static pose 1 s, a movement 4 s) applies
@@ -36,24 +34,24 @@ GLOVE_AT_LIMIT_SHARE = 0.05
 
 # kind: (labels needed, [(columns, min range deg, what)], [(columns, max range deg, what must stay still)])
 RULES = {
-    "static": (DORSUM_LABELS + FINGER_SET + THUMB, [], []),
+    "static": (DORSUM_LABELS + FINGER_SET + THUMB_LABELS, [], []),
     "mcp_fe": (DORSUM_LABELS + FINGER_SET,
                [(tuple(f"{f}_mcp_fe" for f in FINGERS), 50.0, "bend the knuckles (MCP joints)")],
                [(tuple(f"{f}_pip_fe" for f in FINGERS), 15.0, "the middle finger joints (PIP) must stay straight")]),
     "pip_dip_fe": (DORSUM_LABELS + FINGER_SET,
                    [(tuple(f"{f}_pip_fe" for f in FINGERS), 50.0, "bend the middle finger joints (PIP)")],
                    [(tuple(f"{f}_mcp_fe" for f in FINGERS), 15.0, "the knuckles (MCP joints) must stay still")]),
-    "thumb_mcp_ip_fe": (DORSUM_LABELS + THUMB,
+    "thumb_mcp_ip_fe": (DORSUM_LABELS + THUMB_LABELS,
                         [(("thumb_mcp_fe",), 30.0, "bend the thumb's middle joint (MCP)"),
                          (("thumb_ip_fe",), 30.0, "bend the thumb's tip joint (IP)")],
                         [(("thumb_cmc_fe", "thumb_cmc_abad"), 10.0, "the base of the thumb (CMC) must stay still")]),
-    "thumb_circumduction": (DORSUM_LABELS + THUMB,
+    "thumb_circumduction": (DORSUM_LABELS + THUMB_LABELS,
                             [(("thumb_cmc_fe",), 20.0, "circle the thumb from its base (CMC flexion)"),
                              (("thumb_cmc_abad",), 15.0, "circle the thumb from its base (CMC ab-adduction)")],
                             [(("thumb_mcp_fe", "thumb_ip_fe"), 15.0, "the thumb's middle and tip joints must stay still")]),
-    "abad": (DORSUM_LABELS + FINGER_SET + THUMB,
+    "abad": (DORSUM_LABELS + FINGER_SET + THUMB_LABELS,
              [(tuple(f"{f}_mcp_abad" for f in ("index", "little")), 10.0, "spread the fingers apart")], []),
-    "flexion": (DORSUM_LABELS + FINGER_SET + THUMB,
+    "flexion": (DORSUM_LABELS + FINGER_SET + THUMB_LABELS,
                 [(tuple(f"{f}_pip_fe" for f in FINGERS), 50.0, "open and close the hand fully")], []),
 }
 

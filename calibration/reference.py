@@ -18,8 +18,10 @@ import numpy as np
 
 from calibration.angle_table import AngleTable
 from calibration.cor import _unit
-from calibration.joint_centres import FINGER_LABELS, THUMB_LABELS, digit_tracks
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from calibration.joint_centres import digit_tracks
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (angles.md, after Kramer)
 Z = np.array([0.0, 0.0, 1.0])
@@ -119,8 +121,6 @@ def hand_points(markers, frame, labels) -> dict:
     return {lab: pts[:, i] for i, lab in enumerate(labels)}
 
 
-ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
-DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 
 
 EXTENDED_MIN_FRAMES = 30    # an extended-finger trial counts as a zero epoch with at least this many frames
@@ -139,7 +139,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
     of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
     c = personalised.centres
-    pts = hand_points(static_markers, personalised.frame, ALL_LABELS)
+    pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, _gap_frames(static_markers))
     raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, _gap_frames(static_markers))
     raw = _masked(raw, static_markers, modes)
@@ -150,7 +150,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
     for m in extended:
-        p = hand_points(m, personalised.frame, ALL_LABELS)
+        p = hand_points(m, personalised.frame, DIGIT_LABELS)
         tr = digit_tracks(c, p, m.n_frames, _gap_frames(m))
         r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, _gap_frames(m)), m, modes)
         for col in epochs:
@@ -237,7 +237,7 @@ def _masked(raw: dict, markers, modes) -> dict:
 def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
     c = personalised.centres
-    pts = hand_points(markers, personalised.frame, ALL_LABELS)
+    pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, markers.n_frames, _gap_frames(markers))
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
     raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))

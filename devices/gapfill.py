@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.markers import DORSUM_LABELS, MarkerData
+from devices.markers import MarkerData
+from hand_model.marker_labels import DORSUM_LABELS
 
 DEFAULT_MAX_GAP_S = 0.2
 

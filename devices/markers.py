@@ -6,12 +6,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from devices.errors import InputError
+from hand_model.marker_labels import DORSUM_LABELS
 
-SPEC_LABELS = (
-    "CAP", "MCP2", "MCP3", "MCP4", "MCP5", "PIP2", "PIP3", "PIP4", "PIP5", "DIP2", "DIP3", "DIP4", "DIP5",
-    "TIP2", "TIP3", "TIP4", "TIP5", "CMC1", "MCP1", "IP1", "TIP1",
-)
-DORSUM_LABELS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 CLUSTER_PREFIX = "dorsum:"     # labels of further markers rigid with the dorsum (a label map's `dorsum` list)
 
 

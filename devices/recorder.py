@@ -44,8 +44,9 @@ import numpy as np
 from devices.atomic import atomic_write_text, fsync_dir
 
 from devices.errors import InputError
-from devices.records import TRIAL_KINDS, Trial, check_subject_id
+from devices.records import Trial, check_subject_id
 from devices.replay import TimingMonitor, _order_mask, check_stream_timing
+from devices.trial_kinds import TRIAL_KINDS
 
 log = logging.getLogger(__name__)
 

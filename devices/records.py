@@ -9,7 +9,6 @@ from typing import Mapping
 
 from devices.errors import InputError
 
-TRIAL_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
 SIDES = ("right", "left")
 MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
 UNITS = ("mm", "cm", "m")                     # tracker.units: for marker files that do not state units

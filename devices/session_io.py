@@ -24,8 +24,9 @@ from devices.glove import GloveData
 from devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
                             check_labels, resolve_labels)
 from devices.markers import MarkerData
-from devices.records import (MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, TRIAL_KINDS, UNIT_TO_MM, UNITS,
-                             GloveInfo, Session, Subject, TrackerInfo, Trial)
+from devices.records import (GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
+                             Trial, UNITS, UNIT_TO_MM)
+from devices.trial_kinds import TRIAL_KINDS
 
 SESSION_FILE = "session.json"
 MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")

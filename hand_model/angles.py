@@ -1,6 +1,6 @@
 """Angle column names of `shared/spec/angles.md` and the DIP coupling of the paper (Eq. 5)."""
+from hand_model.digits import FINGERS
 
-FINGERS = ("index", "middle", "ring", "little")
 FINGER_DOFS = ("mcp_abad", "mcp_fe", "pip_fe", "dip_fe")
 THUMB_COLUMNS = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe")
 RELATIVE_ABAD = ("index_middle_abad", "middle_ring_abad", "ring_little_abad")

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import FINGERS, finger_columns, RELATIVE_ABAD, THUMB_COLUMNS
+from .angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from .digits import FINGERS
 from .rotations import apply, axis_angle, cross, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
 
 

@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .angles import FINGERS
+from .digits import FINGERS
 from .fk import finger_fk, thumb_fk
 
 N_AROUND = 12

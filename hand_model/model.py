@@ -12,7 +12,8 @@ from typing import Mapping
 import numpy as np
 
 from . import anthropometry as anth
-from .angles import DIP_COUPLING, FINGERS
+from .angles import DIP_COUPLING
+from .digits import FINGERS
 from .coupling import DipCoupling
 
 FORMAT = "handcal-hand-model"

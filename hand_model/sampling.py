@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import FINGERS
+from .digits import FINGERS
 from .model import HandModel
 
 

@@ -8,8 +8,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from devices.glove_5dt import SENSORS_5DT14
-from devices.markers import SPEC_LABELS
 from devices.sources import StreamSource
+from hand_model.marker_labels import SPEC_LABELS
 
 
 class FakeStream(StreamSource):

@@ -50,7 +50,7 @@ def test_stream_plot_reads_the_ring_buffer_and_counts_drops(qtbot):
 
 def test_project_2d_gives_a_dorsal_view_fingers_up():
     from app.pages.markers_page import project_2d
-    from devices.markers import SPEC_LABELS
+    from hand_model.marker_labels import SPEC_LABELS
     rng = np.random.default_rng(0)
     pts = {lab: rng.normal(0, 1, 3) for lab in SPEC_LABELS}
     pts.update(CAP=np.array([0.0, 0, 10]), MCP2=np.array([60.0, 25, 10]), MCP3=np.array([62.0, 0, 10]),

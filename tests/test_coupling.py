@@ -6,7 +6,7 @@ import pytest
 
 from calibration.coupling import CouplingFit, fit_finger
 from hand_model import DipCoupling, HandModel, finger_ik, finger_marker
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
 
 RNG = np.random.default_rng(15)
 

@@ -30,7 +30,8 @@ def lab_static(tmp_path_factory):
 def test_mapping_table_back_end(tmp_path, lab_static):
     from app.controller import WizardController
     from devices.c3d_io import write_c3d
-    from devices.markers import SPEC_LABELS, MarkerData
+    from devices.markers import MarkerData
+    from hand_model.marker_labels import SPEC_LABELS
     from devices.session_io import read_markers
 
     lab = read_markers(lab_static)

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from devices.gapfill import fill_gaps, gap_report, kabsch, reference_shape
-from devices.markers import DORSUM_LABELS, MarkerData
+from devices.markers import MarkerData
+from hand_model.marker_labels import DORSUM_LABELS
 
 RATE = 60.0
 # a dorsum like the hand's: CAP proximal, MCP heads on a dorsal arch (mm)

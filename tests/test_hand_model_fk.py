@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from hand_model import HandModel, finger_fk, finger_marker, finger_point, thumb_fk, thumb_markers, to_spec_columns
+from hand_model.angles import ANGLE_COLUMNS
 from hand_model.anthropometry import CENTRE_COEF, LENGTH_COEF, THUMB_U0_ANGLE_DEG
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.digits import FINGERS
 from hand_model.sampling import random_finger_q, random_thumb_q
 
 

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from hand_model import HandModel, finger_ik, finger_marker
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
 from hand_model.ik_finger import _links
 from hand_model.sampling import personalised_model, random_finger_q
 

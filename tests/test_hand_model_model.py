@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hand_model import HandModel, JointLimits, finger_fk, thumb_markers
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
 from hand_model.sampling import personalised_model, random_thumb_q
 
 

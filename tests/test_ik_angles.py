@@ -5,7 +5,8 @@ import pytest
 from calibration.angle_table import AngleTable
 from calibration.angles import trial_angles
 from calibration.personalise import personalise
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ from calibration.cli import main
 from devices.errors import InputError
 from devices.labels import (PRESETS, LabelsProblem, apply_label_map, guess_spec_label, hand_frame_problem,
                             labels_problem, match_labels, resolve_labels, suggest_label_map)
-from devices.markers import SPEC_LABELS, MarkerData, rigid_labels
+from devices.markers import MarkerData, rigid_labels
 from devices.session_io import load_session, save_session
+from hand_model.marker_labels import SPEC_LABELS
 
 
 def _markers(labels, n=30):

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from calibration.live_angles import LiveAngleEstimator, LiveGeometry, live_trial_angles
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
 
 FINGER_COLS = [j for j, c in enumerate(ANGLE_COLUMNS) if c.split("_")[0] in FINGERS]
 

@@ -20,7 +20,7 @@ from devices.errors import InputError  # noqa: E402
 from devices.lsl_clock import LslClockMap  # noqa: E402
 from devices.lsl_markers import LslMarkerSource, LslStreamNotFound, list_marker_streams  # noqa: E402
 from devices.lsl_outlets import marker_stream_info  # noqa: E402
-from devices.markers import SPEC_LABELS  # noqa: E402
+from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HANG = 60.0          # hang guards only: every wait below ends as soon as its condition holds

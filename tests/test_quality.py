@@ -3,8 +3,10 @@ import numpy as np
 
 from calibration.angle_table import AngleTable
 from calibration.quality import check_trial
-from devices.markers import SPEC_LABELS, MarkerData
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from devices.markers import MarkerData
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import SPEC_LABELS
 
 
 def markers(n=300, missing=None):

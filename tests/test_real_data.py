@@ -14,7 +14,7 @@ from calibration.angle_table import AngleTable
 from calibration.cli import main
 from devices.labels import QUALISYS_DFKI_GLOVE
 from devices.session_io import load_session, load_trial_markers
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
 
 
 def _data_dir() -> Path | None:

@@ -9,7 +9,7 @@ from calibration.angles import trial_angles
 from calibration.personalise import personalise
 from calibration.personalised_model import PersonalisedModel
 from devices.errors import InputError
-from hand_model.angles import FINGERS
+from hand_model.digits import FINGERS
 
 SCALE = 0.5
 
@@ -191,7 +191,8 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     """The PIP/DIP zero is the mean of the static's and each extended-finger trial's medians; other columns
     keep the static alone (a trial too short to count is ignored)."""
     from devices.session_io import load_trial_markers
-    from calibration.reference import raw_angles, static_reference, hand_points, ALL_LABELS
+    from calibration.reference import raw_angles, static_reference, hand_points
+    from hand_model.marker_labels import DIGIT_LABELS
     from calibration.joint_centres import digit_tracks
 
     session, _, pm = sim
@@ -200,7 +201,7 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     alone, both = static_reference(st, pm), static_reference(st, pm, [ab])
     from calibration.reference import _masked
 
-    tr = digit_tracks(pm.centres, hand_points(ab, pm.frame, ALL_LABELS), ab.n_frames)
+    tr = digit_tracks(pm.centres, hand_points(ab, pm.frame, DIGIT_LABELS), ab.n_frames)
     # the medians over the frames whose markers determine the angle (gaps beyond the fill limit left out)
     r = _masked(raw_angles(tr, pm.centres.mcp["ring"]), ab, None)
     for f in FINGERS:

@@ -4,7 +4,8 @@ import pytest
 
 from calibration.hand_frame import DorsumFrame, kabsch, to_hand
 from devices.errors import InputError
-from devices.markers import DORSUM_LABELS, MarkerData
+from devices.markers import MarkerData
+from hand_model.marker_labels import DORSUM_LABELS
 
 HL = 190.0
 # a right hand's dorsum markers in the hand frame of design.md: CAP, MCP2, MCP5 span the plane z = 11

@@ -7,7 +7,8 @@ import pytest
 
 from devices.c3d_io import read_c3d, write_c3d
 from devices.errors import InputError
-from devices.markers import SPEC_LABELS, MarkerData
+from devices.markers import MarkerData
+from hand_model.marker_labels import SPEC_LABELS
 
 
 def _markers(n=200, labels=SPEC_LABELS, seed=1, rate=60.0):

@@ -2,15 +2,16 @@
 import numpy as np
 import pytest
 
-from devices.markers import SPEC_LABELS
-from devices.records import TRIAL_KINDS
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
 from devices.simulator.movements import DEFAULT_DURATIONS, Movement
 from devices.simulator.session import session_plan, simulate_trial
 from devices.simulator.subject import DEFAULT_HEIGHTS, VirtualSubject, default_height
 from devices.simulator.tracker_model import frame_times, sample_markers
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from devices.trial_kinds import TRIAL_KINDS
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import SPEC_LABELS
 
 
 @pytest.fixture(scope="module")

@@ -9,11 +9,11 @@ glove_csv = pytest.importorskip("devices.glove_csv")
 
 from devices.errors import InputError  # noqa: E402
 from devices.glove_5dt import SENSORS_5DT14  # noqa: E402
-from devices.markers import SPEC_LABELS  # noqa: E402
-from devices.records import TRIAL_KINDS  # noqa: E402
 from devices.simulator.glove_model import GloveModel  # noqa: E402
 from devices.simulator.session import simulate_session, truth_folder  # noqa: E402
+from devices.trial_kinds import TRIAL_KINDS  # noqa: E402
 from hand_model.angles import ANGLE_COLUMNS  # noqa: E402
+from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -26,8 +26,6 @@ from contextlib import contextmanager
 import numpy as np
 
 from devices.glove_5dt import SENSORS_5DT14
-from devices.markers import SPEC_LABELS
-from devices.records import TRIAL_KINDS
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
 from devices.simulator.movements import DEFAULT_DURATIONS, Movement
@@ -35,6 +33,8 @@ from devices.simulator.signals import smoothstep
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
 from devices.sources import StreamSource
+from devices.trial_kinds import TRIAL_KINDS
+from hand_model.marker_labels import SPEC_LABELS
 
 BLEND_S = 0.5
 MAX_BLOCK_S = 0.5         # at most this much simulated time per emitted block

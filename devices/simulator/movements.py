@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.records import TRIAL_KINDS
 from devices.simulator.kinematics import N_DOF, THUMB0
 from devices.simulator.rotations import rot_axis, rotvec_to_matrix
 from devices.simulator.signals import SmoothNoise, smoothstep
-from devices.simulator.subject import PAPER_COUPLING, coupling_dip_deg
-from hand_model.angles import FINGERS
+from devices.simulator.subject import coupling_dip_deg
+from devices.trial_kinds import TRIAL_KINDS
+from hand_model.angles import DIP_COUPLING
+from hand_model.digits import FINGERS
 
 DEFAULT_DURATIONS = {"static": 10.0, "mcp_fe": 20.0, "pip_dip_fe": 20.0, "thumb_mcp_ip_fe": 18.0,
                      "thumb_circumduction": 20.0, "abad": 18.0, "flexion": 20.0}
@@ -43,7 +44,7 @@ class Movement:
         self.seed = int(seed)
         rng = np.random.default_rng([self.seed, TRIAL_KINDS.index(kind), 77])
         self._rng = rng
-        paper = {f: {"ratio": c, "shape": 0.0, "curvature": 0.0} for f, c in PAPER_COUPLING.items()}
+        paper = {f: {"ratio": c, "shape": 0.0, "curvature": 0.0} for f, c in DIP_COUPLING.items()}
         held = kind == "pip_dip_fe"
         coupling = getattr(subject, "held_coupling" if held else "free_coupling", None) or paper
         opposition = getattr(subject, "opposition", None) or {"per_abad": 0.3, "per_fe": 0.2}

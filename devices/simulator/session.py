@@ -17,13 +17,14 @@ from devices.atomic import atomic_write_text
 from devices.errors import InputError
 from devices.glove import GloveData
 from devices.glove_5dt import MODEL_14, SENSORS_5DT14
-from devices.markers import SPEC_LABELS, MarkerData
+from devices.markers import MarkerData
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
 from devices.simulator.movements import DEFAULT_DURATIONS, VALIDATION_DURATION, Movement
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
 from hand_model.angles import ANGLE_COLUMNS
+from hand_model.marker_labels import SPEC_LABELS
 
 TRUTH_FORMAT = "handcal-simulation-truth"
 TRUTH_VERSION = 1

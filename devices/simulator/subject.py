@@ -16,23 +16,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.markers import SPEC_LABELS
 from devices.simulator.rotations import rot_axis, rot_y, rot_z, unit
 from devices.simulator.signals import SmoothNoise
+from hand_model.angles import DIP_COUPLING
+from hand_model.digits import FINGERS, FINGER_NUMBER
+from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
-FINGERS = ("index", "middle", "ring", "little")
-DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 # Buchholz et al. 1992 (shared/reference/README.md): fractions of hand length / breadth
 BUCHHOLZ_LENGTHS = {"thumb": (0.251, 0.196, 0.158), "index": (0.245, 0.143, 0.097),
                     "middle": (0.266, 0.170, 0.108), "ring": (0.244, 0.165, 0.107),
                     "little": (0.204, 0.117, 0.093)}
 BUCHHOLZ_CENTRES = {"thumb": (0.073, 0.196), "index": (0.447, 0.251), "middle": (0.446, 0.0),
                     "ring": (0.409, -0.206), "little": (0.368, -0.402)}
-PAPER_COUPLING = {"index": 0.32, "middle": 0.36, "ring": 0.16, "little": 0.25}
 # design.md default marker heights above the bone centre line (mm)
 DEFAULT_HEIGHTS = {"CAP": 12.0, "MCP": 11.0, "PIP": 9.0, "DIP": 7.0, "TIP": 6.0,
                    "CMC1": 12.0, "MCP1": 10.0, "IP1": 8.0, "TIP1": 7.0}
-DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 
 
 def default_height(label: str) -> float:
@@ -161,7 +159,7 @@ class VirtualSubject:
         cap = np.array([0.14 * HL + dev(2.0, 5.0), dev(2.0, 5.0), heights["CAP"]])
         dorsum = {"CAP": cap}
         for f in FINGERS:
-            lab = "MCP" + DIGIT[f]
+            lab = "MCP" + FINGER_NUMBER[f]
             dorsum[lab] = mcp[f] + np.array([dev(1.5, 3.0), dev(1.5, 3.0), heights[lab]])
         n = unit(np.cross(dorsum["MCP2"] - dorsum["CAP"], dorsum["MCP5"] - dorsum["CAP"]))
         if n[2] < 0:
@@ -202,18 +200,18 @@ class VirtualSubject:
         # ---- movement habits of this subject
         # (the paper-like draws come first and always, so every other draw of a seed is the same whatever the
         # coupling: a paper-like subject of a seed is exactly the subject that seed gave before)
-        paper_c = {f: float(PAPER_COUPLING[f] * rng.uniform(0.85, 1.15)) for f in FINGERS}
+        paper_c = {f: float(DIP_COUPLING[f] * rng.uniform(0.85, 1.15)) for f in FINGERS}
         paper_k = {f: float(rng.uniform(-0.05, 0.05)) for f in FINGERS}
         self.free_coupling, self.held_coupling = draw_coupling(self.seed, coupling, paper_c, paper_k)
         self.coupling = {f: c["ratio"] for f, c in self.free_coupling.items()}
         self.opposition = {"per_abad": float(rng.uniform(0.2, 0.4)), "per_fe": float(rng.uniform(0.1, 0.3))}
         # ---- markers
         self.markers = {}
-        for lab in DORSUM:
+        for lab in DORSUM_LABELS:
             self.markers[lab] = MarkerAttachment(lab, "dorsum", "hand", "dorsum", 0.0, 0.0, heights[lab],
                                                  slide=float(rng.uniform(0.2, 0.4)), static=tuple(dorsum[lab]))
         for f in FINGERS:
-            d = DIGIT[f]
+            d = FINGER_NUMBER[f]
             for j in ("pip", "dip"):
                 lab = j.upper() + d
                 self.markers[lab] = MarkerAttachment(
@@ -231,7 +229,7 @@ class VirtualSubject:
                                                 float(t_len[2] - 7.0 + dev(1.0, 2.0)), float(dev(0.8, 2.0)),
                                                 heights["TIP1"])
         # ---- slow soft-tissue drift (mm, in each marker's local frame): ~1 mm, dorsum < 0.5 mm
-        rms = np.array([[0.12] * 3 if lab in DORSUM else [0.5] * 3 for lab in SPEC_LABELS])
+        rms = np.array([[0.12] * 3 if lab in DORSUM_LABELS else [0.5] * 3 for lab in SPEC_LABELS])
         self.drift = SmoothNoise(np.random.default_rng([self.seed, 1902]), (len(SPEC_LABELS), 3), rms, 0.01, 0.12)
 
     # ------------------------------------------------------------------ facts

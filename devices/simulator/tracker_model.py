@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.simulator.subject import DORSUM
+from hand_model.marker_labels import DORSUM_LABELS
 
 RATE_HZ = 60.0
 NOISE_MM = 0.1
@@ -22,7 +22,7 @@ def occlusion_mask(n_frames: int, labels, fraction: float, rng: np.random.Genera
     mask = np.zeros((n_frames, len(labels)), dtype=bool)
     if fraction <= 0 or n_frames == 0:
         return mask
-    weight = np.array([0.5 if lab in DORSUM else 1.2 for lab in labels])
+    weight = np.array([0.5 if lab in DORSUM_LABELS else 1.2 for lab in labels])
     weight *= len(labels) / weight.sum()
     mean_gap = max(2.0, mean_gap_s * rate_hz)
     for j in range(len(labels)):

@@ -1,0 +1,28 @@
+"""The kinds of trial (`docs/session-files.md`): the one home of their names, of which kinds each fit
+reads, and of the shortest take of each kind that the checks accept.
+
+    static               the hand flat, still (the hand frame, the zero of every angle)
+    mcp_fe               the MCP joints flexed and extended, PIP and DIP held straight
+    pip_dip_fe           PIP and DIP flexed and extended, the MCP held
+    thumb_mcp_ip_fe      the thumb's MCP and IP flexed and extended
+    thumb_circumduction  the thumb's metacarpal circling (the CMC centre)
+    abad                 the fingers spread and closed (ab-/adduction), held straight
+    flexion              whole fists: every joint flexed together (the glove's calibration range)
+"""
+from __future__ import annotations
+
+from types import MappingProxyType
+
+TRIAL_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
+EXTENDED_KINDS = ("mcp_fe", "abad")              # PIP and DIP held extended by the protocol
+ZERO_KINDS = ("static",) + EXTENDED_KINDS        # PIP and DIP at their zero: the static pose and the extended kinds
+
+# the kinds each fit reads
+FIT_KINDS = TRIAL_KINDS                                               # the personalised model reads every kind
+PLANE_KINDS = ("static", "mcp_fe", "pip_dip_fe", "abad", "flexion")   # the finger-plane fit
+COUPLING_KINDS = ("static", "mcp_fe", "abad", "flexion", "pip_dip_fe")  # the DIP-PIP coupling fit's reference angles
+COUPLING_SOURCES = ("flexion", "pip_dip_fe")     # the coupling is fitted on the first of these a finger has
+
+# the shortest take of each kind the checks accept (s): a static pose 1 s, a movement 4 s (two slow cycles)
+MIN_DURATION_S = MappingProxyType({"static": 1.0, "mcp_fe": 4.0, "pip_dip_fe": 4.0, "thumb_mcp_ip_fe": 4.0,
+                                   "thumb_circumduction": 4.0, "abad": 4.0, "flexion": 4.0})
