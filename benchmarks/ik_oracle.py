@@ -31,12 +31,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from calibration.angle_table import AngleTable  # noqa: E402
-from calibration.hand_frame import kabsch  # noqa: E402
 from calibration.ik_angles import ik_static, marker_model, model_for_kind  # noqa: E402
 from calibration.reference import hand_points  # noqa: E402
 from devices.simulator.subject import VirtualSubject, coupling_dip_deg  # noqa: E402
 from hand_model.coupling import DipCoupling  # noqa: E402
 from hand_model.digits import FINGERS  # noqa: E402
+from hand_model.geometry import kabsch  # noqa: E402
 from hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS  # noqa: E402
 
 TERMS = ("coupling", "marker", "offset", "bones")

@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibration.cor import FitQuality, PlanarJointFit, _unit
+from calibration.cor import FitQuality, PlanarJointFit
 from calibration.hand_frame import DorsumFrame
 from calibration.joint_centres import CentreSet, finger_axis, lateral_offsets, thumb_axis
 from calibration.personalised_model import IK_FINGER_LIMITS_DEG, PersonalisedModel, build_model
 from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
 from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -32,7 +33,7 @@ THUMB_PRIOR_MM2 = 20.0     # the chain's own normal wins once it bends a few deg
 
 def _in_plane(a, b, axis):
     """(N,) rad: the angle from a to b (N,3) about `axis` (N,3), both projected normal to it."""
-    ax = _unit(axis)
+    ax = normalise(axis)
     pa = a - ax * (a * ax).sum(-1, keepdims=True)
     pb = b - ax * (b * ax).sum(-1, keepdims=True)
     return np.arctan2((np.cross(pa, pb) * ax).sum(-1), (pa * pb).sum(-1))
@@ -51,18 +52,18 @@ def _hinge(a, b, ref) -> np.ndarray:
     (it wins only where the joint is nearly straight and the normal undefined)."""
     n = np.cross(a, b)
     n = np.where((n * ref).sum(-1, keepdims=True) < 0, -n, n)
-    return _unit(n + THUMB_PRIOR_MM2 * _unit(ref))
+    return normalise(n + THUMB_PRIOR_MM2 * normalise(ref))
 
 
 def static_hinge(c, m, i, t) -> np.ndarray:
     """(3,) the thumb's static hinge axis: its chain's normal where bent, oriented with z x u0; z x u0 where
     the static thumb is nearly straight."""
-    u0, v0, d0 = _unit(m - c), i - m, t - i
-    guess = _unit(np.cross(Z, u0))
+    u0, v0, d0 = normalise(m - c), i - m, t - i
+    guess = normalise(np.cross(Z, u0))
     nrm = np.cross(m - c, v0) + np.cross(v0, d0)
     if not np.isfinite(nrm).all() or np.linalg.norm(nrm) < 0.05 * np.linalg.norm(m - c) * np.linalg.norm(v0):
         return guess
-    nrm = _unit(nrm)
+    nrm = normalise(nrm)
     return nrm if nrm @ guess >= 0 else -nrm
 
 
@@ -129,7 +130,7 @@ def chain_static(static, personalised, modes) -> dict:
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan for k, v in raw.items()
            if not k.startswith("_")}
     u = raw["_thumb_u"]
-    ref["_thumb_u0"] = _unit(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
+    ref["_thumb_u0"] = normalise(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
     return ref
 
 
@@ -148,7 +149,7 @@ def _fixed_fit(lengths, axis, ref) -> PlanarJointFit:
     fit = PlanarJointFit(l_init=lengths, d_init=(0.0, 0.0, 0.0))
     fit.params_ = np.array([lengths[0], lengths[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, lengths[2], 0.0, 0.0, 0.0])
     fit.params_sd_ = np.zeros(12)
-    fit.axis_ = _unit(np.asarray(axis, float))
+    fit.axis_ = normalise(np.asarray(axis, float))
     fit.ref_ = np.asarray(ref, float)
     fit.lengths_ = {"proximal_mm": float(lengths[0]), "middle_mm": float(lengths[1]), "distal_mm": float(lengths[2])}
     fit.quality_ = FitQuality(0.0, 0.0, 0.0, 0, True, "joint centres: lengths measured between the points")
@@ -203,9 +204,9 @@ def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, sid
                    _median_length(pts["IP1"], pts["TIP1"])])
     tknown = np.isfinite(tl)
     tl = np.where(tknown, tl, np.asarray(model.thumb.lengths, float))
-    centres.thumb_dir_static = _unit(m - centres.cmc) if np.isfinite(m).all() else model.thumb.u0.copy()
+    centres.thumb_dir_static = normalise(m - centres.cmc) if np.isfinite(m).all() else model.thumb.u0.copy()
     hinge = static_hinge(centres.cmc, m, i, t) if np.isfinite(np.stack([m, i, t])).all() else \
-        _unit(np.cross(Z, centres.thumb_dir_static))
+        normalise(np.cross(Z, centres.thumb_dir_static))
     centres.thumb_fit = _fixed_fit(tl, hinge, centres.thumb_dir_static)
     prov["thumb.mcp_ip"] = src if tknown[:2].all() else "anthropometric"
     model, mprov, table = build_model(model, centres, st, prov)

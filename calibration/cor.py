@@ -14,17 +14,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from hand_model.geometry import normalise
+
 FORMAT_VERSION = 1
 BIN_DEG = 5.0
 
 
 # ----------------------------------------------------------------------------- helpers
-def _unit(v):
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
-
-
 def inverse_frequency_weights(angle, bin_deg: float = BIN_DEG) -> np.ndarray:
     """(N,) weights 1/count of the histogram bin of each sample, mean 1 over finite samples, 0 for NaN.
 
@@ -219,9 +215,9 @@ def chang_pollard(points, w=None):
 
 def direction_angles(points, centre) -> np.ndarray:
     """(N, 2) rad: azimuth/elevation of the mean-marker direction from `centre` about its mean direction."""
-    v = _unit(np.nanmean(points, axis=1) - centre)
-    mean = _unit(np.nanmean(v, axis=0))
-    a = _unit(np.cross(mean, [0.0, 0.0, 1.0] if abs(mean[2]) < 0.9 else [1.0, 0.0, 0.0]))
+    v = normalise(np.nanmean(points, axis=1) - centre)
+    mean = normalise(np.nanmean(v, axis=0))
+    a = normalise(np.cross(mean, [0.0, 0.0, 1.0] if abs(mean[2]) < 0.9 else [1.0, 0.0, 0.0]))
     b = np.cross(mean, a)
     return np.stack([np.arctan2(v @ a, v @ mean), np.arctan2(v @ b, v @ mean)], axis=1)
 
@@ -311,8 +307,8 @@ def finger_frames(pip, dip, tip, normal=(0.0, 0.0, 1.0)):
     """Frames of the extended finger from its markers (each (N,3), hand frame): R (N,3,3) columns
     (x distal, y lateral in the palm plane, z), origin (N,3) = mean of the markers. NaN if one is missing.
     The roll about the finger is taken from the palm normal (the model's fingers do not roll)."""
-    x = _unit(tip - pip)
-    y = _unit(np.cross(np.asarray(normal, float), x))
+    x = normalise(tip - pip)
+    y = normalise(np.cross(np.asarray(normal, float), x))
     z = np.cross(x, y)
     r = np.stack([x, y, z], axis=2)
     origin = (pip + dip + tip) / 3.0
@@ -407,7 +403,7 @@ class InvariantPointFit:
             return False
         w = inverse_frequency_weights(azim) if self.weighted else np.ones(azim.size)
         a, b = gl_normal(np.stack([pip, dip, tip], axis=1)[good], w)
-        e = _unit(np.asarray(axis, float))
+        e = normalise(np.asarray(axis, float))
         den = e @ a @ e
         if not den > 0:
             return False
@@ -697,9 +693,9 @@ class PlanarJointFit:
     @staticmethod
     def basis(axis, ref):
         """Plane basis per frame: e1 (N,3) = ref projected normal to axis, e2 = axis x e1 (palmar)."""
-        a = _unit(np.asarray(axis, float))
+        a = normalise(np.asarray(axis, float))
         ref = np.asarray(ref, float)
-        e1 = _unit(ref - a * (ref * a).sum(-1, keepdims=True))
+        e1 = normalise(ref - a * (ref * a).sum(-1, keepdims=True))
         return e1, np.cross(a, e1)
 
     @classmethod
@@ -839,10 +835,10 @@ class PlanarJointFit:
             ax = np.asarray(axis, float)
             if ax.ndim == 2:
                 ax = ax[good]
-                self.axis_ = _unit(np.nanmean(ax, axis=0))
+                self.axis_ = normalise(np.nanmean(ax, axis=0))
             else:
-                self.axis_ = _unit(ax)
-        self.ref_ = _unit(np.nanmedian(mk[:, 0], 0) - base) if ref is None else _unit(np.asarray(ref, float))
+                self.axis_ = normalise(ax)
+        self.ref_ = normalise(np.nanmedian(mk[:, 0], 0) - base) if ref is None else normalise(np.asarray(ref, float))
         x = self.to_plane(base, mk, ax, self.ref_)
         phi0 = _initial_phi(x)
         ang = phi0[:, 1] + phi0[:, 2]

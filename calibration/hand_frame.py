@@ -20,6 +20,7 @@ import numpy as np
 
 from devices.errors import InputError
 from devices.markers import MarkerData, rigid_labels
+from hand_model.geometry import kabsch, normalise
 from hand_model.marker_labels import DORSUM_LABELS
 
 FORMAT_VERSION = 1
@@ -29,44 +30,6 @@ CAP_AXIAL = 0.14            # the capitate marker about 0.14*HL distal of the wr
 PIP_MARKER_DEPTH = 9.0      # design.md default marker heights above the bone (mm)
 CAP_MARKER_DEPTH = 12.0
 MIN_OFF_LINE_MM = 8.0       # the rigid markers must stand this far (RMS) from their best line (an MCP row: 3-6 mm)
-
-
-def _unit(v):
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
-
-
-def kabsch(template: np.ndarray, points: np.ndarray, min_points: int = 3):
-    """Rigid fit per frame: R (N,3,3), t (N,3) with points_hand ~ R @ points + t.
-
-    template (n,3) in the target frame, points (N,n,3) in the source frame, NaN = missing. Frames with fewer
-    than `min_points` visible points give NaN. Vectorised (stacked SVD).
-    """
-    pts = np.asarray(points, float)
-    n_frames = pts.shape[0]
-    vis = np.isfinite(pts).all(axis=2) & np.isfinite(template).all(axis=1)[None, :]
-    w = vis.astype(float)
-    cnt = w.sum(axis=1)
-    ok = cnt >= min_points
-    p = np.where(vis[..., None], pts, 0.0)
-    q = np.where(vis[..., None], np.nan_to_num(template)[None], 0.0)
-    safe = np.maximum(cnt, 1.0)[:, None]
-    pc = p.sum(axis=1) / safe
-    qc = q.sum(axis=1) / safe
-    pd = (p - pc[:, None]) * w[..., None]
-    qd = (q - qc[:, None]) * w[..., None]
-    h = np.einsum("nki,nkj->nij", pd, qd)          # source x target
-    u, _, vt = np.linalg.svd(h)
-    det = np.linalg.det(np.einsum("nij,njk->nik", vt.transpose(0, 2, 1), u.transpose(0, 2, 1)))
-    d = np.ones((n_frames, 3))
-    d[:, 2] = np.sign(det)
-    d[d == 0] = 1.0
-    r = np.einsum("nji,nj,nkj->nik", vt, d, u)      # V diag(d) U^T
-    t = qc - np.einsum("nij,nj->ni", r, pc)
-    r[~ok] = np.nan
-    t[~ok] = np.nan
-    return r, t
 
 
 def to_hand(points, r, t) -> np.ndarray:
@@ -116,9 +79,9 @@ class DorsumFrame:
             return cls._fit_general(static, hand_length_mm, marker_depth_mm, iterations)
         shape = _procrustes_shape(pts, full, iterations)
         cap, mcp2, mcp3, mcp5 = shape[0], shape[1], shape[2], shape[4]
-        n = _unit(np.cross(mcp5 - cap, mcp2 - cap))
+        n = normalise(np.cross(mcp5 - cap, mcp2 - cap))
         x = mcp3 - cap
-        x = _unit(x - n * np.dot(x, n))
+        x = normalise(x - n * np.dot(x, n))
         y = np.cross(n, x)
         rot = np.stack([x, y, n])                    # rows: hand axes in shape coordinates
         centre3 = mcp3 - marker_depth_mm * n
@@ -184,7 +147,7 @@ class DorsumFrame:
             x = np.mean(row, axis=0) - base
             which = next(j for j in ("PIP", "DIP", "TIP", "MCP") if any(f"{j}{d}" in sp for d in "2345"))
             used["distal"] = f"{'CAP' if 'CAP' in sp else 'the rigid markers'} -> the {which} markers"
-        x = _unit(x - n * np.dot(x, n))
+        x = normalise(x - n * np.dot(x, n))
         radial = None
         for j in ("MCP", "PIP", "DIP", "TIP"):
             have = [d for d in "2345" if f"{j}{d}" in sp]

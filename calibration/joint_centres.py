@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calibration.cor import PlanarJointFit, _unit
+from calibration.cor import PlanarJointFit
 from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
 from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
 
 FORMAT_VERSION = 1
@@ -108,12 +109,12 @@ def thumb_axis(base, m1, m2, m3, axis_static, dir_static, prior_mm2: float = THU
     """(N,3) the thumb's MCP/IP hinge axis: the normal of its own marker chain where it is bent, pulled
     toward the static hinge axis swung with the thumb (where the chain is straight the plane is undefined);
     prior_mm2 sets how bent the chain must be before its own normal wins."""
-    a = _unit(np.asarray(axis_static, float))
-    d = _unit(m1 - base)
-    w_ref = np.einsum("nij,j->ni", _swing(_unit(np.asarray(dir_static, float)), d), a)
+    a = normalise(np.asarray(axis_static, float))
+    d = normalise(m1 - base)
+    w_ref = np.einsum("nij,j->ni", _swing(normalise(np.asarray(dir_static, float)), d), a)
     nrm = np.cross(m2 - m1, m3 - m2) + np.cross(m1 - base, m3 - base) * 0.5
     nrm = np.where((nrm * w_ref).sum(-1, keepdims=True) < 0, -nrm, nrm)
-    return _unit(nrm + prior_mm2 * w_ref)
+    return normalise(nrm + prior_mm2 * w_ref)
 
 
 MAX_GAP_FRAMES = 12          # a frame with < 2 markers is estimated only inside a gap this short (0.2 s at 60 Hz)
@@ -191,7 +192,7 @@ def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0,
 
 def _vec_interp(v, valid):
     """(N,3) unit vectors: v where valid, else interpolated from the valid frames and re-normalised."""
-    return np.where(valid[:, None], v, _unit(_interp(v, valid)))
+    return np.where(valid[:, None], v, normalise(_interp(v, valid)))
 
 
 @dataclass
@@ -258,16 +259,16 @@ def _digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frame
         m = np.stack([get(lab) for lab in THUMB_LABELS[1:]], axis=1)
         full = np.isfinite(m).all(axis=(1, 2))
         axis = thumb_axis(base, m[:, 0], m[:, 1], m[:, 2], fit.axis_, centres.thumb_dir_static)
-        ref = _unit(m[:, 0] - base)
+        ref = normalise(m[:, 0] - base)
         has1 = np.isfinite(ref).all(1)
         if full.any():
             axis = _vec_interp(axis, full)
             ref = _vec_interp(ref, has1)
         elif centres.thumb_dir_static is not None:
             # no complete frame: the static hinge axis swung with the thumb
-            d = _unit(m[:, 0] - base)
-            axis = np.einsum("nij,j->ni", _swing(_unit(np.asarray(centres.thumb_dir_static, float)), d),
-                             _unit(np.asarray(fit.axis_, float)))
+            d = normalise(m[:, 0] - base)
+            axis = np.einsum("nij,j->ni", _swing(normalise(np.asarray(centres.thumb_dir_static, float)), d),
+                             normalise(np.asarray(fit.axis_, float)))
         out["thumb"] = (base, m, axis, ref, fit)
     return out
 

@@ -36,11 +36,12 @@ from typing import Mapping
 
 import numpy as np
 
-from calibration.hand_frame import DorsumFrame, kabsch
+from calibration.hand_frame import DorsumFrame
 from calibration.methods import MARKER_SETS
 from devices.markers import MarkerData
 from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, finger_columns
 from hand_model.digits import FINGERS
+from hand_model.geometry import cross, kabsch
 from hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS, FINGER_CHAIN, FINGER_LABELS, THUMB_CHAIN
 
 log = logging.getLogger(__name__)
@@ -479,18 +480,12 @@ _REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHA
 _IK_LABELS = tuple(DIP_LABELS.values()) + THUMB_CHAIN
 
 
-def _cross(a, b):
-    """Row-wise cross product of (N,3) arrays (np.cross costs ~40 us a call in its axis handling)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
-
-
 def _swing_onto(a, b, w):
     """(N,3): w (3,) turned by the smallest rotation taking unit a (3,) onto unit b (N,3) (joint_centres._swing)."""
-    v = _cross(np.broadcast_to(a, b.shape), b)
+    v = cross(np.broadcast_to(a, b.shape), b)
     k = 1.0 / np.maximum(1.0 + b @ a, 1e-9)
-    vw = _cross(v, np.broadcast_to(w, b.shape))
-    return w + vw + _cross(v, vw) * k[:, None]
+    vw = cross(v, np.broadcast_to(w, b.shape))
+    return w + vw + cross(v, vw) * k[:, None]
 
 
 def _to_plane(base, m, axis, ref):
@@ -500,7 +495,7 @@ def _to_plane(base, m, axis, ref):
     e1 = ref - axis * (ref * axis).sum(1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         e1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = _cross(axis, e1)
+    e2 = cross(axis, e1)
     d = m - base
     return np.stack([(d * e1[:, None]).sum(-1), (d * e2[:, None]).sum(-1)], -1)
 
@@ -523,7 +518,8 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     `carry`), as the reference method does across gaps, but only up to MAX_GAP_FRAMES after it; NaN
     otherwise (and with no marker at all). Same equations as calibration.reference / joint_centres, the
     four fingers in one batch."""
-    from calibration.cor import N_PARAMS, _unit
+    from calibration.cor import N_PARAMS
+    from hand_model.geometry import normalise
     from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2, _azimuth_terms
     from calibration.reference import thumb_cmc_angles
 
@@ -546,13 +542,13 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     mt = hand[:, 12:15]
     tb = np.asarray(c.cmc, float)
     fit = c.thumb_fit
-    d = _unit(mt[:, 0] - tb)
+    d = normalise(mt[:, 0] - tb)
     # joint_centres.thumb_axis: the chain's own normal pulled toward the static axis swung with the thumb
-    swung = _swing_onto(_unit(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
-                        _unit(np.asarray(fit.axis_, float)))
-    nrm = _cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * _cross(mt[:, 0] - tb, mt[:, 2] - tb)
+    swung = _swing_onto(normalise(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
+                        normalise(np.asarray(fit.axis_, float)))
+    nrm = cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * cross(mt[:, 0] - tb, mt[:, 2] - tb)
     nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
-    taxis = _unit(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
+    taxis = normalise(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
     taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
     taxis[~np.isfinite(d).all(1)] = np.nan
     xt = _to_plane(tb, mt, taxis, np.nan_to_num(d))
@@ -575,7 +571,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
         e1 = ref - taxis * (ref * taxis).sum(1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             e1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
-        e2 = _cross(taxis, e1)
+        e2 = cross(taxis, e1)
         u = fit.params_[0] * (np.cos(ph[:, :1]) * e1 + np.sin(ph[:, :1]) * e2)
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))

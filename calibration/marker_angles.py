@@ -14,17 +14,14 @@ from calibration.hand_frame import DorsumFrame
 from devices.markers import MarkerData
 from hand_model.angles import ANGLE_COLUMNS
 from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
 from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 
 
-def _unit(v):
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
 def _between(a, b):
     """(N,) degrees between direction arrays a, b (N,3)."""
-    c = np.einsum("ij,ij->i", _unit(a), _unit(b))
+    c = np.einsum("ij,ij->i", normalise(a), normalise(b))
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
@@ -55,10 +52,10 @@ def marker_chain_angles(static: MarkerData, markers: MarkerData, hand_length_mm:
         out[f"{f}_dip_fe"] = _between(seg[1], seg[2]) - _between(seg0[1], seg0[2])
     seg = _chain(cur, THUMB_LABELS)
     seg0 = [np.broadcast_to(s, cur["CMC1"].shape) for s in _chain(ref, THUMB_LABELS)]
-    u, u0 = _unit(seg[0]), _unit(seg0[0])
+    u, u0 = normalise(seg[0]), normalise(seg0[0])
     # metacarpal swing split into toward-the-palm (flexion) and toward-the-index (adduction) parts
     out["thumb_cmc_fe"] = np.degrees(np.arcsin(np.clip(-(u[:, 2] - u0[:, 2]), -1, 1)))
-    lateral = _unit(np.cross(np.array([0.0, 0.0, 1.0]), u0))     # in-plane, perpendicular to u0
+    lateral = normalise(np.cross(np.array([0.0, 0.0, 1.0]), u0))     # in-plane, perpendicular to u0
     out["thumb_cmc_abad"] = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", u - u0, lateral), -1, 1)))
     out["thumb_mcp_fe"] = _between(seg[0], seg[1]) - _between(seg0[0], seg0[1])
     out["thumb_ip_fe"] = _between(seg[1], seg[2]) - _between(seg0[1], seg0[2])

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibration.cor import InvariantPointFit, PlanarJointFit, SphereFit, _unit
+from calibration.cor import InvariantPointFit, PlanarJointFit, SphereFit
 from calibration.coupling import fit_finger
 from calibration.hand_frame import DorsumFrame, to_hand
 from calibration.joint_centres import CentreSet, finger_axis, fit_finger_plane, lateral_offsets
@@ -25,6 +25,7 @@ from devices.errors import InputError
 from devices.markers import MarkerData
 from devices.trial_kinds import COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FIT_KINDS, PLANE_KINDS, ZERO_KINDS
 from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
 from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
 
 
@@ -229,7 +230,7 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     tl = model.thumb.lengths
     st_t = np.stack([st_hand[lab] for lab in THUMB_LABELS[1:]])
     if np.isfinite(st_t[0]).all():
-        centres.thumb_dir_static = _unit(st_t[0] - centres.cmc)
+        centres.thumb_dir_static = normalise(st_t[0] - centres.cmc)
     else:
         centres.thumb_dir_static = model.thumb.u0.copy()
     tfe = data.get("thumb_mcp_ip_fe")
@@ -249,7 +250,7 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
             notes.append("skipped thumb MCP/IP centres: thumb markers not seen in thumb_mcp_ip_fe")
             tfit = None
     if tfit is None:
-        w_guess = _unit(np.cross(centres.thumb_dir_static, -np.array([0.0, 0.0, 1.0])))
+        w_guess = normalise(np.cross(centres.thumb_dir_static, -np.array([0.0, 0.0, 1.0])))
         tfit = default_planar(tl, THUMB_DEPTHS, w_guess)
         prov.setdefault("thumb.mcp_ip", "anthropometric")
     centres.thumb_fit = tfit

@@ -11,11 +11,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calibration.cor import FitQuality, PlanarJointFit, _unit
+from calibration.cor import FitQuality, PlanarJointFit
 from calibration.hand_frame import DorsumFrame
 from calibration.joint_centres import CentreSet, digit_tracks
 from devices.errors import InputError
 from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
 from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
 
 FORMAT_VERSION = 1
@@ -73,7 +74,7 @@ def default_planar(lengths, depths, axis) -> PlanarJointFit:
     fit = PlanarJointFit(l_init=lengths, d_init=depths)
     fit.params_ = np.array([lengths[0], lengths[1], 0.0, depths[0], 0.5, 0.0, depths[1], 0.5,
                             lengths[2] - NAIL_MARGIN_MM["finger"], depths[2], 0.0, 0.0])
-    fit.axis_ = _unit(np.asarray(axis, float))
+    fit.axis_ = normalise(np.asarray(axis, float))
     fit.ref_ = np.array([1.0, 0.0, 0.0])
     fit.params_sd_ = np.full(12, np.nan)
     fit.lengths_ = {}
@@ -83,8 +84,8 @@ def default_planar(lengths, depths, axis) -> PlanarJointFit:
 
 def _frame_of(x, lateral):
     """Segment frame columns (x, y lateral, z = x cross y) from a bone direction and the flexion axis."""
-    x = _unit(x)
-    y = _unit(lateral - x * (lateral @ x))
+    x = normalise(x)
+    y = normalise(lateral - x * (lateral @ x))
     return np.column_stack([x, y, np.cross(x, y)])
 
 
@@ -140,8 +141,8 @@ def build_model(model, centres: CentreSet, st_hand: dict, prov):
     tr = tracks["thumb"]
     c = tr.centres[0]
     if np.isfinite(c).all():
-        u0 = _unit(c[1] - c[0])
-        w0 = _unit(tr.axis[0] - u0 * (tr.axis[0] @ u0))
+        u0 = normalise(c[1] - c[0])
+        w0 = normalise(tr.axis[0] - u0 * (tr.axis[0] @ u0))
         fields["u0"], fields["w0"] = u0, w0
         # offsets in the frames the model has at q = 0 (a straight thumb along u0), so that the model's
         # zero pose puts every thumb marker where the static trial saw it

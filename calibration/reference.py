@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from calibration.angle_table import AngleTable
-from calibration.cor import _unit
 from calibration.joint_centres import digit_tracks
 from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
 from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
 from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (angles.md, after Kramer)
@@ -30,11 +30,11 @@ Z = np.array([0.0, 0.0, 1.0])
 def thumb_cmc_angles(u, u0, cmc, ring_mcp):
     """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (angles.md): a flexion, b adduction."""
     p = np.asarray(ring_mcp, float) - CMC_P_PALMAR_MM * Z
-    e_fe = _unit(np.asarray(cmc, float) - p)
-    u0 = _unit(np.asarray(u0, float))
-    e_ab = _unit(np.cross(e_fe, u0))
+    e_fe = normalise(np.asarray(cmc, float) - p)
+    u0 = normalise(np.asarray(u0, float))
+    e_ab = normalise(np.cross(e_fe, u0))
     e3 = np.cross(e_fe, e_ab)
-    u = _unit(u)
+    u = normalise(u)
     b = np.arccos(np.clip(u @ e_fe, -1, 1)) - np.arccos(np.clip(u0 @ e_fe, -1, 1))
     a = np.arctan2(u @ e_ab, -(u @ e3))
     return a, b
@@ -146,7 +146,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
     u = raw["_thumb_u"]
-    ref["_thumb_u0"] = _unit(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
+    ref["_thumb_u0"] = normalise(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
     pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
     for m in extended:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from devices.markers import MarkerData
+from hand_model.geometry import kabsch_weighted
 from hand_model.marker_labels import DORSUM_LABELS
 
 DEFAULT_MAX_GAP_S = 0.2
@@ -40,30 +41,6 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def kabsch(ref: np.ndarray, target: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted rigid fits, one per frame: R (F,3,3), t (F,3) minimising sum_i w_i |R ref_i + t - target_i|^2.
-
-    ref (g,3) or (F,g,3); target (F,g,3) (NaN allowed where the weight is 0); weights (F,g) >= 0.
-    """
-    w = np.asarray(weights, float)
-    tgt = np.where(w[..., None] > 0, target, 0.0)
-    ref = np.broadcast_to(ref, tgt.shape)
-    sw = w.sum(axis=1, keepdims=True)
-    sw = np.where(sw > 0, sw, 1.0)
-    ca = np.einsum("fi,fij->fj", w, ref) / sw
-    cb = np.einsum("fi,fij->fj", w, tgt) / sw
-    h = np.einsum("fi,fij,fik->fjk", w, ref - ca[:, None], tgt - cb[:, None])
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(np.matmul(vt.transpose(0, 2, 1), u.transpose(0, 2, 1))))
-    d = np.where(d == 0, 1.0, d)
-    dm = np.zeros_like(h)
-    dm[:, 0, 0] = dm[:, 1, 1] = 1.0
-    dm[:, 2, 2] = d
-    r = vt.transpose(0, 2, 1) @ dm @ u.transpose(0, 2, 1)
-    t = cb - np.einsum("fjk,fk->fj", r, ca)
-    return r, t
-
-
 def reference_shape(points: np.ndarray, iterations: int = 3) -> np.ndarray | None:
     """(g,3) median cluster shape (centred) over frames (F,g,3) where every member is present; None if none are."""
     complete = np.isfinite(points).all(axis=(1, 2))
@@ -73,7 +50,7 @@ def reference_shape(points: np.ndarray, iterations: int = 3) -> np.ndarray | Non
     shape = pts[0] - pts[0].mean(axis=0)
     w = np.ones(pts.shape[:2])
     for _ in range(iterations):
-        r, t = kabsch(shape, pts, w)  # shape -> frame; bring the frames back: R^T (p - t)
+        r, t = kabsch_weighted(shape, pts, w)  # shape -> frame; bring the frames back: R^T (p - t)
         aligned = np.einsum("fkj,fik->fij", r, pts - t[:, None])
         shape = np.median(aligned, axis=0)
         shape = shape - shape.mean(axis=0)
@@ -94,7 +71,7 @@ def _fill_rigid(points: np.ndarray, present: np.ndarray, min_rigid: int):
         frames = np.flatnonzero(~present[:, j] & (w.sum(axis=1) >= min_rigid))
         if frames.size == 0:
             continue
-        r, t = kabsch(shape, measured[frames], w[frames])
+        r, t = kabsch_weighted(shape, measured[frames], w[frames])
         points[frames, j] = np.einsum("fjk,k->fj", r, shape[j]) + t
         filled[frames, j] = True
     return filled

@@ -10,7 +10,8 @@ import numpy as np
 
 from .angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
 from .digits import FINGERS
-from .rotations import apply, axis_angle, cross, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
+from .geometry import apply, cross
+from .rotations import axis_angle, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
 
 
 def _q(q, n, name) -> np.ndarray:

@@ -20,7 +20,8 @@ import numpy as np
 
 from .fk import _thumb_markers_right
 from .ik_result import REACH_TOL_MM, IKResult, clamp_to, LIMIT_TOL_RAD
-from .rotations import cross, dot, rotate_about, signed_angle, unit
+from .geometry import cross, dot, unit
+from .rotations import rotate_about, signed_angle
 
 
 _dot = dot

@@ -36,7 +36,7 @@ def _ro(a, shape, name) -> np.ndarray:
     return arr
 
 
-def _unit(v, name) -> np.ndarray:
+def _unit_direction(v, name) -> np.ndarray:
     v = np.asarray(v, float)
     n = np.linalg.norm(v)
     if not n > 1e-12:
@@ -134,11 +134,11 @@ class ThumbGeometry:
     def __post_init__(self):
         s = object.__setattr__
         s(self, "cmc", _ro(self.cmc, (3,), "cmc"))
-        u0 = _unit(_ro(self.u0, (3,), "u0"), "u0")
-        w0 = _unit(_ro(self.w0, (3,), "w0"), "w0")
+        u0 = _unit_direction(_ro(self.u0, (3,), "u0"), "u0")
+        w0 = _unit_direction(_ro(self.w0, (3,), "w0"), "w0")
         if abs(float(u0 @ w0)) > 1e-6:
             raise ValueError("w0: expected a hinge axis perpendicular to u0")
-        w0 = _unit(w0 - (w0 @ u0) * u0, "w0")
+        w0 = _unit_direction(w0 - (w0 @ u0) * u0, "w0")
         s(self, "u0", _ro(u0, (3,), "u0"))
         s(self, "w0", _ro(w0, (3,), "w0"))
         L = _ro(self.lengths, (3,), "lengths")
@@ -300,8 +300,8 @@ class HandModel:
     def thumb_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """(e_fe, e_ab), right-hand frame: e_fe = unit(C - P), P = ring MCP - 20 mm z; e_ab = unit(e_fe x u0)."""
         P = self.fingers["ring"].mcp - np.array([0.0, 0.0, CMC_AXIS_PALMAR_OFFSET_MM])
-        e_fe = _unit(self.thumb.cmc - P, "thumb CMC f-e axis")
-        e_ab = _unit(np.cross(e_fe, self.thumb.u0), "thumb CMC ab-ad axis")
+        e_fe = _unit_direction(self.thumb.cmc - P, "thumb CMC f-e axis")
+        e_ab = _unit_direction(np.cross(e_fe, self.thumb.u0), "thumb CMC ab-ad axis")
         return e_fe, e_ab
 
     def flat_provenance(self) -> dict:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import cross, dot
+
 
 def axis_angle(axis, angle) -> np.ndarray:
     """(N,3,3) rotation about a fixed unit axis (3,) (or per-frame axes (N,3)) by angle (N,) (Rodrigues)."""
@@ -41,42 +43,6 @@ def zy_frames(a, t) -> np.ndarray:
     return R
 
 
-# Small fixed-size products are written out by components: BLAS (matmul) on (N,3) x (3,3) is slow
-# and thread-hungry on a busy 2-core machine.
-
-def dot(a, b) -> np.ndarray:
-    """(N,) row-wise dot product of (N,3) arrays (either may be a fixed (3,))."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if a.ndim == 1:
-        a, b = b, a
-    if b.ndim == 1:
-        return a[:, 0] * b[0] + a[:, 1] * b[1] + a[:, 2] * b[2]
-    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
-
-
-def apply(M, v) -> np.ndarray:
-    """(N,3) rows M @ v_i for a fixed (3,3) M and v (N,3) (= v @ M.T)."""
-    M = np.asarray(M, float)
-    out = np.empty(np.shape(v))
-    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
-    for r in range(3):
-        out[:, r] = M[r, 0] * v0 + M[r, 1] * v1 + M[r, 2] * v2
-    return out
-
-
-def cross(a, b) -> np.ndarray:
-    """(N,3) row-wise cross product (either may be a fixed (3,))."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    n = a.shape[0] if a.ndim == 2 else b.shape[0]
-    out = np.empty((n, 3))
-    a0, a1, a2 = (a[..., 0], a[..., 1], a[..., 2])
-    b0, b1, b2 = (b[..., 0], b[..., 1], b[..., 2])
-    out[:, 0] = a1 * b2 - a2 * b1
-    out[:, 1] = a2 * b0 - a0 * b2
-    out[:, 2] = a0 * b1 - a1 * b0
-    return out
-
-
 def rotate_about(axis, v, angle) -> np.ndarray:
     """(N,3): v (N,3) rotated about unit axis (3,) or (N,3) by angle (N,) (Rodrigues, general v)."""
     k = np.asarray(axis, float)
@@ -89,11 +55,6 @@ def rotate_about(axis, v, angle) -> np.ndarray:
 def signed_angle(a, b, axis) -> np.ndarray:
     """(N,) angle that turns the component of a perpendicular to axis onto that of b, about axis."""
     return np.arctan2(dot(cross(a, b), axis), dot(a, b) - dot(a, axis) * dot(b, axis))
-
-
-def unit(v) -> np.ndarray:
-    """(N,3) rows scaled to unit length."""
-    return v / np.sqrt(dot(v, v))[:, None]
 
 
 def mirror_y(p, sign: float) -> np.ndarray:

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from devices.gapfill import fill_gaps, gap_report, kabsch, reference_shape
+from devices.gapfill import fill_gaps, gap_report, reference_shape
 from devices.markers import MarkerData
+from hand_model.geometry import kabsch_weighted
 from hand_model.marker_labels import DORSUM_LABELS
 
 RATE = 60.0
@@ -37,7 +38,7 @@ def test_kabsch_recovers_known_pose():
     w = np.ones((40, 5))
     w[::3, 1] = 0
     tgt[::3, 1] = np.nan  # ignored where the weight is 0
-    r, t = kabsch(ref, tgt, w)
+    r, t = kabsch_weighted(ref, tgt, w)
     np.testing.assert_allclose(r, r_true, atol=1e-9)
     np.testing.assert_allclose(t, t_true, atol=1e-8)
     assert np.allclose(np.linalg.det(r), 1.0)

@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from calibration.hand_frame import DorsumFrame, kabsch, to_hand
+from calibration.hand_frame import DorsumFrame, to_hand
 from devices.errors import InputError
 from devices.markers import MarkerData
+from hand_model.geometry import kabsch
 from hand_model.marker_labels import DORSUM_LABELS
 
 HL = 190.0
