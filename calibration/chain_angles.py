@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibration.cor import FitQuality, PlanarJointFit
+from calibration.cor.planar import PlanarJointFit
+from calibration.cor.quality import FitQuality
 from calibration.hand_frame import DorsumFrame
 from calibration.joint_centres import CentreSet, finger_axis, lateral_offsets, thumb_axis
 from calibration.personalised_model import IK_FINGER_LIMITS_DEG, PersonalisedModel, build_model

@@ -34,7 +34,7 @@ DEFAULT_ROLL, DEFAULT_SLIDE = 0.5, 0.0     # DIP marker roll (fraction of DIP) a
 
 
 def marker_model(personalised, finger: str) -> tuple[float, float]:
-    """(roll, slide) of the finger's DIP marker: the personalised PIP/DIP fit's b_2 and s_2 (cor.PlanarJointFit
+    """(roll, slide) of the finger's DIP marker: the personalised PIP/DIP fit's b_2 and s_2 (cor.planar.PlanarJointFit
     models the marker the same way), else (0.5, 0)."""
     fit = getattr(personalised.centres, "finger_fits", {}).get(finger)
     params = getattr(fit, "params_", None)
@@ -51,7 +51,7 @@ THUMB_ITERATIONS = 3
 
 def thumb_marker_model(personalised) -> tuple[tuple[float, float], tuple[float, float]]:
     """((roll MCP1, roll IP1), (slide MCP1, slide IP1)) of the thumb's joint markers: the personalised thumb
-    MCP/IP fit's b_1, b_2 and s_1, s_2 (cor.PlanarJointFit models the markers the same way: turned by
+    MCP/IP fit's b_1, b_2 and s_1, s_2 (cor.planar.PlanarJointFit models the markers the same way: turned by
     b x the joint angle from the proximal segment, slid by s mm per rad), else (0.5, 0.5), (0, 0)."""
     fit = getattr(personalised.centres, "thumb_fit", None)
     p = getattr(fit, "params_", None)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calibration.cor import PlanarJointFit
+from calibration.cor.planar import PlanarJointFit
 from hand_model.digits import FINGERS
 from hand_model.geometry import normalise
 from hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
@@ -279,7 +279,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
     markers missing is pulled toward the angles interpolated from the nearest complete frames, so a lost
     marker cannot flip the chain onto its other branch; frames with fewer than two markers are estimated
     only inside short gaps (MAX_GAP_FRAMES)."""
-    from calibration.cor import N_PARAMS, solve_angles
+    from calibration.cor.planar import N_PARAMS, solve_angles
 
     nan3 = np.full((n_frames, 3), np.nan)
     inputs = _digit_inputs(centres, points, n_frames, max_gap_frames)
@@ -336,7 +336,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
 
 
 def _joints(g, phi):
-    """Joint centres j1, j2 (N,2) of the planar chain (see calibration.cor.chain_points)."""
+    """Joint centres j1, j2 (N,2) of the planar chain (see calibration.cor.planar.chain_points)."""
     p0, q1 = phi[:, 0], phi[:, 0] + phi[:, 1]
     j1 = g[0] * np.stack([np.cos(p0), np.sin(p0)], 1)
     return j1, j1 + g[1] * np.stack([np.cos(q1), np.sin(q1)], 1)

@@ -490,7 +490,7 @@ def _swing_onto(a, b, w):
 
 def _to_plane(base, m, axis, ref):
     """m (N,3,3) hand frame -> (N,3,2) coordinates in the flexion plane (axis (N,3), in-plane reference
-    ref (N,3) or (3,)), relative to base ((N,1,3) or (3,)); as cor.PlanarJointFit.to_plane."""
+    ref (N,3) or (3,)), relative to base ((N,1,3) or (3,)); as cor.planar.PlanarJointFit.to_plane."""
     ref = np.broadcast_to(ref, axis.shape)
     e1 = ref - axis * (ref * axis).sum(1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -518,7 +518,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     `carry`), as the reference method does across gaps, but only up to MAX_GAP_FRAMES after it; NaN
     otherwise (and with no marker at all). Same equations as calibration.reference / joint_centres, the
     four fingers in one batch."""
-    from calibration.cor import N_PARAMS
+    from calibration.cor.planar import N_PARAMS
     from hand_model.geometry import normalise
     from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2, _azimuth_terms
     from calibration.reference import thumb_cmc_angles
@@ -583,7 +583,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
 def _solve_causal(gg, x, k, carry):
     """Chain angles (5k, 3) of the five digits' k frames (stacked digit-major), see `_reference_block`.
     carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame)."""
-    from calibration.cor import solve_angles
+    from calibration.cor.planar import solve_angles
     from calibration.joint_centres import MARKER_SD_MM, MAX_GAP_FRAMES, PRIOR_SD_RAD
 
     vis = np.isfinite(x).all(-1)

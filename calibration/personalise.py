@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibration.cor import InvariantPointFit, PlanarJointFit, SphereFit
+from calibration.cor.invariant_point import InvariantPointFit
+from calibration.cor.planar import PlanarJointFit
+from calibration.cor.sphere import SphereFit
 from calibration.coupling import fit_finger
 from calibration.hand_frame import DorsumFrame, to_hand
 from calibration.joint_centres import CentreSet, finger_axis, fit_finger_plane, lateral_offsets

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calibration.cor import FitQuality, PlanarJointFit
+from calibration.cor.planar import PlanarJointFit
+from calibration.cor.quality import FitQuality
 from calibration.hand_frame import DorsumFrame
 from calibration.joint_centres import CentreSet, digit_tracks
 from devices.errors import InputError

@@ -1,0 +1,209 @@
+"""Sphere fits: the thumb CMC centre from markers on the thumb during circumduction (`SphereFit`: Chang &
+Pollard's constrained least squares, Eq. 4, with Gamage & Lasenby's closed form as fallback and cross-check).
+`gl_normal`/`gamage_lasenby` are also the invariant point's solver."""
+from __future__ import annotations
+
+import numpy as np
+
+from calibration.cor.quality import FORMAT_VERSION, FitQuality, _arr, judge
+from calibration.cor.weights import _rng, _wmean, inverse_frequency_weights
+from hand_model.geometry import normalise
+
+
+def gl_normal(points, w=None):
+    """The Gamage-Lasenby normal equations A c = b (A (3,3), b (3,)) of points (N, P, 3), NaN dropped per
+    marker, weights (N,): each marker keeps its own radius."""
+    pts = np.asarray(points, float)
+    n = pts.shape[0]
+    w = np.ones(n) if w is None else np.asarray(w, float)
+    a = np.zeros((3, 3))
+    b = np.zeros(3)
+    for p in range(pts.shape[1]):
+        v = pts[:, p]
+        ok = np.isfinite(v).all(axis=1) & (w > 0)
+        if ok.sum() < 4:
+            continue
+        vv, ww = v[ok], w[ok]
+        vbar = _wmean(vv, ww)
+        s2 = (vv ** 2).sum(axis=1)
+        a += 2 * (_wmean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
+        b += _wmean(s2[:, None] * vv, ww) - _wmean(s2, ww) * vbar
+    return a, b
+
+
+def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: float = 0.05) -> np.ndarray:
+    """Closed-form sphere centre (3,) of P markers: points (N, P, 3), NaN dropped per marker, weights (N,).
+    prior (3,): decides what the motion leaves undetermined: when the weakest direction of A has less
+    than `weak_ratio` of the strongest (a hinge), the centre's component along it is the prior's; otherwise
+    a small Tikhonov pull (reg x trace) toward it."""
+    a, b = gl_normal(points, w)
+    if prior is not None:
+        prior = np.asarray(prior, float)
+        ev, vec = np.linalg.eigh(a)
+        if ev[0] < weak_ratio * ev[-1]:
+            # a hinge: the centre's position along the axis is not observed; keep the prior's there
+            v = vec[:, 1:]
+            beta = np.linalg.solve(v.T @ a @ v, v.T @ (b - a @ prior))
+            return prior + v @ beta
+        lam = reg * np.trace(a)
+        return np.linalg.solve(a + lam * np.eye(3), b + lam * prior)
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+def _generalised_eig(s: np.ndarray, c: np.ndarray):
+    """Eigenpairs of S u = lambda C u. With S invertible (noisy data) via numpy's eig of S^-1 C
+    (mu = 1/lambda; lambda = inf where mu = 0), which keeps scipy.linalg's 0.25 s import off the path."""
+    try:
+        mu, vec = np.linalg.eig(np.linalg.solve(s, c))
+    except np.linalg.LinAlgError:
+        import scipy.linalg
+
+        return scipy.linalg.eig(s, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.where(np.abs(mu) > 1e-12 * max(1.0, np.abs(mu).max()), 1.0 / mu, np.inf)
+    return lam.astype(complex), vec
+
+
+def chang_pollard(points, w=None):
+    """Chang & Pollard (2007) constrained least squares: centre (3,), radii (P,) or None if degenerate.
+
+    Each marker k: a|x|^2 + b.x + c_k = 0, constraint P|b|^2 - 4 a sum c_k = 1, S u = lambda C u,
+    keep real positive lambda with the least cost. Data normalised (mean 0, rms 1) first.
+    """
+    pts = np.asarray(points, float)
+    n, p_count, _ = pts.shape
+    w = np.ones(n) if w is None else np.asarray(w, float)
+    ok = np.isfinite(pts).all(axis=2) & (w[:, None] > 0)
+    used = [p for p in range(p_count) if ok[:, p].sum() >= 4]
+    if not used:
+        return None, None
+    allp = pts[:, used][ok[:, used]]
+    mu = allp.mean(axis=0)
+    scale = np.sqrt(((allp - mu) ** 2).sum(axis=1).mean()) or 1.0
+    rows, rw = [], []
+    m = len(used)
+    for j, p in enumerate(used):
+        x = (pts[ok[:, p], p] - mu) / scale
+        r = np.zeros((x.shape[0], 4 + m))
+        r[:, 0] = (x ** 2).sum(axis=1)
+        r[:, 1:4] = x
+        r[:, 4 + j] = 1.0
+        rows.append(r)
+        rw.append(w[ok[:, p]])
+    d = np.concatenate(rows)
+    ww = np.concatenate(rw)
+    s = d.T @ (d * ww[:, None]) / ww.sum()
+    c = np.zeros((4 + m, 4 + m))
+    c[1:4, 1:4] = m * np.eye(3)
+    c[0, 4:] = c[4:, 0] = -2.0
+    lam, vec = _generalised_eig(s, c)
+    best, best_cost = None, np.inf
+    for k in range(lam.size):
+        lk = lam[k]
+        if not np.isfinite(lk) or abs(lk.imag) > 1e-9 * max(1.0, abs(lk.real)) or lk.real <= 0:
+            continue
+        u = np.real(vec[:, k])
+        norm = u @ c @ u
+        if norm <= 0:
+            continue
+        u = u / np.sqrt(norm)
+        cost = u @ s @ u
+        if abs(u[0]) > 1e-12 and cost < best_cost:
+            best, best_cost = u, cost
+    if best is None:
+        return None, None
+    a, b, ck = best[0], best[1:4], best[4:]
+    centre_n = -b / (2 * a)
+    r2 = (centre_n ** 2).sum() - ck / a
+    radii = np.full(p_count, np.nan)
+    radii[used] = np.sqrt(np.maximum(r2, 0)) * scale
+    return centre_n * scale + mu, radii
+
+
+def direction_angles(points, centre) -> np.ndarray:
+    """(N, 2) rad: azimuth/elevation of the mean-marker direction from `centre` about its mean direction."""
+    v = normalise(np.nanmean(points, axis=1) - centre)
+    mean = normalise(np.nanmean(v, axis=0))
+    a = normalise(np.cross(mean, [0.0, 0.0, 1.0] if abs(mean[2]) < 0.9 else [1.0, 0.0, 0.0]))
+    b = np.cross(mean, a)
+    return np.stack([np.arctan2(v @ a, v @ mean), np.arctan2(v @ b, v @ mean)], axis=1)
+
+
+class SphereFit:
+    """Thumb CMC centre from markers on the thumb (points (N, P, 3) in the hand frame) during circumduction.
+
+    Learned: centre_ (3,) mm, radii_ (P,) mm, method_ ("chang_pollard" | "gamage_lasenby"), quality_.
+    Cross-check: if Chang & Pollard fails or lies > `max_disagreement_mm` from Gamage-Lasenby while having
+    the larger residual, the closed form is kept.
+    """
+
+    def __init__(self, weighted: bool = True, min_rom_deg: float = 20.0, min_frames: int = 30,
+                 n_boot: int = 8, max_disagreement_mm: float = 5.0, seed: int = 0):
+        self.weighted, self.min_rom_deg, self.min_frames = weighted, min_rom_deg, min_frames
+        self.n_boot, self.max_disagreement_mm, self.seed = n_boot, max_disagreement_mm, seed
+
+    @staticmethod
+    def _residual(points, centre, radii, w):
+        d = np.linalg.norm(points - centre, axis=2) - radii[None]
+        ok = np.isfinite(d)
+        wm = (w[:, None] * ok)
+        return float(np.sqrt((wm * np.where(ok, d, 0) ** 2).sum() / max(wm.sum(), 1e-12)))
+
+    def _solve(self, pts, w):
+        c_cp, r_cp = chang_pollard(pts, w)
+        c_gl = gamage_lasenby(pts, w)
+        r_gl = np.array([np.sqrt(_wmean(((pts[:, p] - c_gl) ** 2).sum(1)[np.isfinite(pts[:, p, 0])],
+                                        w[np.isfinite(pts[:, p, 0])])) if np.isfinite(pts[:, p, 0]).sum() else np.nan
+                         for p in range(pts.shape[1])])
+        if c_cp is None:
+            return c_gl, r_gl, "gamage_lasenby"
+        if np.linalg.norm(c_cp - c_gl) > self.max_disagreement_mm:
+            if self._residual(pts, c_cp, r_cp, w) > self._residual(pts, c_gl, r_gl, w):
+                return c_gl, r_gl, "gamage_lasenby"
+        return c_cp, r_cp, "chang_pollard"
+
+    def fit(self, points, weights=None) -> "SphereFit":
+        pts = np.asarray(points, float)
+        good = np.isfinite(pts).all(axis=2).sum(axis=1) >= 1
+        pts = pts[good]
+        n = pts.shape[0]
+        if n < 5:
+            self.centre_, self.radii_, self.method_ = np.full(3, np.nan), np.full(pts.shape[1], np.nan), "none"
+            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
+            return self
+        c0 = gamage_lasenby(pts)
+        ang = direction_angles(pts, c0)
+        if weights is not None:
+            w = np.asarray(weights, float)[good]
+        elif self.weighted:
+            w = inverse_frequency_weights(ang)
+        else:
+            w = np.ones(n)
+        self.centre_, self.radii_, self.method_ = self._solve(pts, w)
+        rms = self._residual(pts, self.centre_, self.radii_, w)
+        rom = float(np.rad2deg(np.linalg.norm(np.nanmax(ang, 0) - np.nanmin(ang, 0))))
+        rng = _rng(self.seed)
+        boots = []
+        for _ in range(self.n_boot):
+            k = rng.integers(0, n, n)
+            boots.append(self._solve(pts[k], w[k])[0])
+        spread = float(np.sqrt(((np.array(boots) - self.centre_) ** 2).sum(1).mean())) if boots else np.nan
+        self.quality_ = judge(rms, spread, rom, n, self.min_rom_deg, self.min_frames)
+        return self
+
+    def predict(self, n_frames: int) -> np.ndarray:
+        """(n_frames, 3) the (fixed) centre in the hand frame."""
+        return np.broadcast_to(self.centre_, (n_frames, 3)).copy()
+
+    def to_dict(self):
+        return {"type": "SphereFit", "version": FORMAT_VERSION, "centre_mm": _arr(self.centre_),
+                "radii_mm": _arr(self.radii_), "method": self.method_, "quality": self.quality_.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d):
+        obj = cls()
+        obj.centre_ = np.array(d["centre_mm"], float)
+        obj.radii_ = np.array(d["radii_mm"], float)
+        obj.method_ = d["method"]
+        obj.quality_ = FitQuality.from_dict(d["quality"])
+        return obj
