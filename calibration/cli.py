@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from calibration.methods import ANGLE_METHODS, LIVE, METHODS, REFERENCE
+from hand_model.input_ranges import UNITS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 
@@ -74,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("-o", "--output", type=Path, default=None, help="write the suggested map as MAP.json")
     lb.add_argument("--labels", default=None, metavar="MAP.json|PRESET", help="a map or preset to start from")
     lb.add_argument("--rate", type=float, default=None, help="the tracker's rate in Hz (a CSV without times)")
-    lb.add_argument("--units", choices=("mm", "cm", "m"), default=None, help="units of a file that does not state them")
+    lb.add_argument("--units", choices=UNITS, default=None, help="units of a file that does not state them")
     lb.add_argument("--window", default=None, metavar="START:END", help="only this part of the file (seconds)")
 
     ap = sub.add_parser("apply", help="raw glove samples to angles with a calibration file")
@@ -256,7 +257,7 @@ def _cmd_labels(args, progress) -> int:
     from devices.atomic import atomic_write_text
     from devices.labels import PRESETS
     from devices.marker_survey import survey_marker_file
-    from devices.records import UNIT_TO_MM
+    from hand_model.input_ranges import RATE_HZ, UNIT_TO_MM
 
     given = args.labels
     if given is not None and (given.lower().endswith(".json") or Path(given).is_file()):
@@ -267,6 +268,9 @@ def _cmd_labels(args, progress) -> int:
             raise InputError(args.labels, f"not found (expected a MAP.json or a preset: {', '.join(PRESETS)})") from None
         except json.JSONDecodeError as exc:
             raise InputError(args.labels, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+    if args.rate is not None and RATE_HZ.problem(args.rate):
+        from devices.errors import InputError
+        raise InputError("--rate", RATE_HZ.problem(args.rate))
     window = _window(args.window, "--window") if args.window else None
     sv = survey_marker_file(args.marker_file, given, UNIT_TO_MM[args.units or "mm"], args.rate, window)
     sug = sv.suggestion

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from devices.errors import InputError
+from hand_model.input_ranges import RATE_HZ
 from hand_model.marker_labels import DORSUM_LABELS
 
 CLUSTER_PREFIX = "dorsum:"     # labels of further markers rigid with the dorsum (a label map's `dorsum` list)
@@ -36,8 +37,9 @@ class MarkerData:
         if pts.ndim != 3 or pts.shape[2] != 3 or pts.shape[1] != len(self.labels):
             raise InputError(self.source or "markers", f"points of shape {pts.shape} do not match "
                              f"{len(self.labels)} labels (expected (frames, {len(self.labels)}, 3))")
-        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise InputError(self.source or "markers", f"rate {self.rate_hz!r} Hz (expected a positive number)")
+        problem = RATE_HZ.problem(float(self.rate_hz))
+        if problem:
+            raise InputError(self.source or "markers", f"rate: {problem}")
         object.__setattr__(self, "labels", tuple(self.labels))
         object.__setattr__(self, "points", pts)
         filled = np.zeros(pts.shape[:2], bool) if self.filled is None else np.asarray(self.filled, bool)

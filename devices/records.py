@@ -1,4 +1,4 @@
-"""Frozen records: subject, glove, tracker, trial, session (`shared/spec/session-format.md`)."""
+"""Frozen records: subject, glove, tracker, trial, session (`docs/session-files.md`)."""
 from __future__ import annotations
 
 import re
@@ -8,11 +8,10 @@ from types import MappingProxyType
 from typing import Mapping
 
 from devices.errors import InputError
+from hand_model.input_ranges import UNIT_TO_MM, UNITS, hand_problems
 
 SIDES = ("right", "left")
 MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
-UNITS = ("mm", "cm", "m")                     # tracker.units: for marker files that do not state units
-UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 SESSION_FORMAT = "handcal-session"
 SESSION_VERSION = 1
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -37,10 +36,8 @@ class Subject:
         check_subject_id(self.id)
         if self.side not in SIDES:
             raise InputError("subject.side", f"{self.side!r} (expected 'right' or 'left')")
-        for name in ("hand_length_mm", "palm_width_mm"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not (20.0 <= value <= 400.0):
-                raise InputError(f"subject.{name}", f"{value!r} (expected a number of millimetres, 20-400)")
+        for name, problem in hand_problems(self.hand_length_mm, self.palm_width_mm).items():
+            raise InputError(f"subject.{name}", problem)          # the first one (hand_model.input_ranges)
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,9 @@ from devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_m
                             check_labels, resolve_labels)
 from devices.markers import MarkerData
 from devices.records import (GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
-                             Trial, UNITS, UNIT_TO_MM)
+                             Trial)
 from devices.trial_kinds import TRIAL_KINDS
+from hand_model.input_ranges import RATE_HZ, UNITS, UNIT_TO_MM
 
 SESSION_FILE = "session.json"
 MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
@@ -128,8 +129,8 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
     # tracker
     t = _obj(top.get("tracker"), f"{w}: tracker", required=False)
     rate = t.get("rate_hz")
-    if rate is not None and not (_is_number(rate) and rate > 0):
-        raise InputError(f"{w}: tracker.rate_hz", f"{_short(rate)} (expected a positive number of Hz or null)")
+    if rate is not None and RATE_HZ.problem(rate):
+        raise InputError(f"{w}: tracker.rate_hz", f"{RATE_HZ.problem(rate)}, or null")
     kinds = {}
     for key, allowed in (("markers_are", MARKER_KINDS), ("units", UNITS)):
         v = t.get(key)

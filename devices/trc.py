@@ -17,8 +17,8 @@ import numpy as np
 from devices.atomic import atomic_write_text
 from devices.errors import InputError
 from devices.markers import MarkerData
+from hand_model.input_ranges import UNIT_TO_MM
 
-_UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 _KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate", "OrigDataStartFrame",
          "OrigNumFrames")
 
@@ -73,7 +73,7 @@ def read_trc(path) -> MarkerData:
     if not (np.isfinite(rate) and rate > 0):
         raise InputError(f"{path}: row 3", f"DataRate {rate} (expected a positive rate in Hz)")
     unit = meta["Units"].lower()
-    if unit not in _UNIT_TO_MM:
+    if unit not in UNIT_TO_MM:
         raise InputError(f"{path}: row 3", f"Units {meta['Units']!r} (expected mm, cm or m)")
     labels = [c.strip() for c in lines[3].split("\t")[2:] if c.strip()]
     if len(labels) != n:
@@ -97,7 +97,7 @@ def read_trc(path) -> MarkerData:
         values = np.zeros((0, 3 * n))
     if n_declared is not None and n_declared != len(data_idx):
         raise InputError(path, f"NumFrames {n_declared} but {len(data_idx)} data rows (truncated file?)")
-    points = values.reshape(len(data_idx), n, 3) * _UNIT_TO_MM[unit]
+    points = values.reshape(len(data_idx), n, 3) * UNIT_TO_MM[unit]
     points[~np.isfinite(points).all(axis=2)] = np.nan
     return MarkerData(tuple(labels), points, rate, source=str(path), extra={"units_stated": True})
 

@@ -14,6 +14,7 @@ import numpy as np
 from . import anthropometry as anth
 from .angles import DIP_COUPLING
 from .digits import FINGERS
+from .input_ranges import hand_problems
 from .coupling import DipCoupling
 
 FORMAT = "handcal-hand-model"
@@ -243,9 +244,9 @@ class HandModel:
     def anthropometric(cls, hand_length_mm: float, palm_width_mm: float, side: str = "right") -> "HandModel":
         """Buchholz-scaled model from hand length and palm width (mm)."""
         _check_side(side)
+        for name, problem in hand_problems(hand_length_mm, palm_width_mm).items():
+            raise ValueError(f"{name}: {problem}")                 # the first one (hand_model.input_ranges)
         HL, HB = float(hand_length_mm), float(palm_width_mm)
-        if not (HL > 0 and HB > 0):
-            raise ValueError(f"hand_length_mm, palm_width_mm: expected positive mm, got {hand_length_mm!r}, {palm_width_mm!r}")
         fingers = {}
         for f in FINGERS:
             L = anth.segment_lengths(f, HL)

@@ -203,16 +203,9 @@ class SubjectPage(BasePage):
         length = self._number("hand_length_mm", self.length_edit)
         width = self._number("palm_width_mm", self.width_edit)
         ok = ok and length is not None and width is not None
-        for key, value, lo, hi in (("hand_length_mm", length, 100.0, 300.0), ("palm_width_mm", width, 50.0, 150.0)):
-            if value is not None and not (lo <= value <= hi):
-                self._set_error(key, f"{value:g} mm is outside {lo:g}-{hi:g} mm. Check the measurement.")
-                ok = False
-        if ok and width >= length:
-            self._set_error("palm_width_mm", "Palm width must be smaller than hand length.")
-            ok = False
         if not ok:
             return False
-        try:
+        try:       # the valid ranges are decided in one place (hand_model.input_ranges), said by the records
             self.controller.set_subject(sid, "right" if self.right.isChecked() else "left", length, width)
         except InputError as exc:
             msg = str(exc)
