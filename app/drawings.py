@@ -1,6 +1,6 @@
 """Pictures drawn with QPainter: the hand with its markers, how to measure it, each movement.
 
-Geometry: the Buchholz proportions of `shared/reference/README.md` (joint centres as fractions of
+Geometry: the Buchholz proportions of `docs/references.md` (joint centres as fractions of
 hand length HL and breadth HB), in the hand frame (x distal, y radial), drawn as a dorsal view with
 the fingers up (a right hand's thumb on the left). `app/make_images.py` renders these to PNG files
 in `assets/images/`; the wizard paints them live (the marker picture colours seen / missing).

@@ -1,6 +1,6 @@
 """The wizard's recording protocol: the paper's predefined movements (section 2.3 and 3), in order.
 
-Each step is one trial of `session-format.md`. The validation repetitions of `flexion` and `abad`
+Each step is one trial of `docs/session-files.md`. The validation repetitions of `flexion` and `abad`
 are kept out of every fit (`validation: true`) and only used to report accuracy (Tables 3-4,
 Figs. 7-9). Durations are seconds of subject time; the simulator's speed factor shortens them.
 """

@@ -82,7 +82,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     elif method == "reference":
         from calibration.reference import reference_trial, static_reference
 
-        # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
+        # PIP/DIP zero: static plus the trials the protocol holds extended (docs/session-files.md)
         zero = getattr(personalised, "reference_zero", None)      # the coupling fit made it already
         if zero is None:
             ext = [_prepare(load(t), side, fill) for t in session.trials

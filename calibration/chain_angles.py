@@ -3,7 +3,7 @@ export): no marker depth, roll or slide, and the reference angles are the chain'
 
     personalise_joint_centres(data, names, hl, pw, side) -> PersonalisedModel   centres = the points, lengths
                                                                              = median distances between them
-    chain_raw(pts, static_pts, modes) -> {column: (N,) rad}                absolute angles of `angles.md`
+    chain_raw(pts, static_pts, modes) -> {column: (N,) rad}                absolute angles of `docs/angles.md`
     chain_static(static, personalised, modes) -> {column: rad}             the static pose's (medians)
     chain_trial(markers, personalised, static, modes) -> AngleTable
 

@@ -1,4 +1,4 @@
-"""The headless `handcal` command (`shared/spec/cli.md`).
+"""The headless `handcal` command (`docs/cli.md`).
 
 Exit codes: 0 success; 2 bad input or usage (one line on stderr, no traceback); 1 internal error.
 """

@@ -64,7 +64,7 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
     for f, d in FINGER_NUMBER.items():
         abad, mcp, pip, dip = finger_columns(f)
         full = (f"PIP{d}", f"DIP{d}", f"TIP{d}")
-        if method == "ik":                         # the IK marker of each finger (markers.md)
+        if method == "ik":                         # the IK marker of each finger (docs/markers.md)
             out.update({c: (f"DIP{d}",) for c in (abad, mcp, pip, dip)})
             continue
         base = (f"MCP{d}",) if jc else ()

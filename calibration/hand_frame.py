@@ -5,7 +5,7 @@
 stacked Kabsch fit of the visible rigid markers (NaN where fewer than 3). Right hands only: mirror left
 hands first.
 
-With CAP, MCP2, MCP3 and MCP5 the frame is that of `angles.md` (n normal to CAP, MCP2, MCP5). Otherwise any
+With CAP, MCP2, MCP3 and MCP5 the frame is that of `docs/angles.md` (n normal to CAP, MCP2, MCP5). Otherwise any
 three or more non-collinear markers rigid with the dorsum (CAP, MCP2-MCP5, a `dorsum:` cluster of the
 label map) carry it, and its axes come from what the static pose shows: n the normal of the rigid markers'
 plane, x distal (CAP -> MCP3, else from the rigid markers toward the fingers' markers), y radial (from the
@@ -57,7 +57,7 @@ class DorsumFrame:
 
     def describe(self) -> str:
         """One line: which markers carry the frame and which gave its axes."""
-        u = self.used_ or {"tracking": list(self.labels), "axes": "CAP, MCP2, MCP3, MCP5 (angles.md)"}
+        u = self.used_ or {"tracking": list(self.labels), "axes": "CAP, MCP2, MCP3, MCP5 (docs/angles.md)"}
         if "axes" in u:
             return f"hand frame from {', '.join(u['tracking'])}; axes from {u['axes']}"
         return (f"hand frame from {', '.join(u['tracking'])}; palm normal from {u['normal']}, distal from "
@@ -67,7 +67,7 @@ class DorsumFrame:
     def fit(cls, static: MarkerData, hand_length_mm: float, marker_depth_mm: float = 11.0,
             iterations: int = 3) -> "DorsumFrame":
         """static: MarkerData of the static trial (right hand). CAP, MCP2, MCP3, MCP5 give the frame of
-        angles.md; without them any three or more non-collinear markers rigid with the dorsum do (module doc).
+        docs/angles.md; without them any three or more non-collinear markers rigid with the dorsum do (module doc).
 
         The hand may move in the lab during the static trial: the dorsum shape is the median of the frames
         aligned onto each other (a few rounds of Procrustes), not a median of lab positions."""

@@ -333,7 +333,7 @@ def take_durations(session, trials: dict, warnings=None) -> None:
 
 
 # ---- glove
-GLOVE_LIMITS = (0.0, 4095.0)   # 12-bit counts (glove-5dt.md)
+GLOVE_LIMITS = (0.0, 4095.0)   # 12-bit counts (docs/glove-5dt.md)
 STILL_COUNTS = 8.0             # a sensor whose 1-99 % range is below this never moved
 AT_LIMIT_SHARE = 0.05
 

@@ -1,4 +1,4 @@
-"""Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `angles.md`
+"""Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `docs/angles.md`
 definitions, relative to the static trial. Radians inside; the AngleTable is in degrees. MCP ab-ad is the
 azimuth of the finger's flexion plane (= that of MCP->PIP, and still defined when the proximal phalanx points
 nearly straight down), MCP f-e its in-plane elevation.
@@ -23,12 +23,12 @@ from hand_model.digits import FINGERS
 from hand_model.geometry import normalise
 from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
-CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (angles.md, after Kramer)
+CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (docs/angles.md, after Kramer)
 Z = np.array([0.0, 0.0, 1.0])
 
 
 def thumb_cmc_angles(u, u0, cmc, ring_mcp):
-    """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (angles.md): a flexion, b adduction."""
+    """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (docs/angles.md): a flexion, b adduction."""
     p = np.asarray(ring_mcp, float) - CMC_P_PALMAR_MM * Z
     e_fe = normalise(np.asarray(cmc, float) - p)
     u0 = normalise(np.asarray(u0, float))

@@ -13,7 +13,7 @@ import numpy as np
 
 from calibration.glove_fit import sample_at
 
-# The paper's figures (degrees; lengths mm). Keys use the angle vocabulary of angles.md.
+# The paper's figures (degrees; lengths mm). Keys use the angle vocabulary of docs/angles.md.
 PAPER_TABLE3 = {   # reference - inverse kinematics
     "thumb_cmc_fe": (-6.6, 7.4), "thumb_cmc_abad": (-12.4, 8.9), "thumb_mcp_fe": (-17.5, 1.3),
     "thumb_ip_fe": (0.6, 4.0),

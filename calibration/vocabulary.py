@@ -92,7 +92,7 @@ MOVEMENT_ANGLES = {
 
 
 def angle_name(column: str) -> str:
-    """Plain name of an angle column of angles.md (the column itself if unknown)."""
+    """Plain name of an angle column of docs/angles.md (the column itself if unknown)."""
     return ANGLE_NAMES.get(column, column)
 
 

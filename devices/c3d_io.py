@@ -1,4 +1,4 @@
-"""C3D marker files (`shared/spec/session-format.md`): read_c3d / write_c3d with ezc3d (imported lazily).
+"""C3D marker files (`docs/session-files.md`): read_c3d / write_c3d with ezc3d (imported lazily).
 
 Points are mm (`POINT:UNITS` "mm"; files in "m" or "cm" are converted), `POINT:RATE` Hz, a missing
 sample is written as residual -1 (coordinates 0) and reads back as NaN.

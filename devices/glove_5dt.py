@@ -1,4 +1,4 @@
-"""Facts of the 5DT Data Glove 14 Ultra (`shared/spec/glove-5dt.md`)."""
+"""Facts of the 5DT Data Glove 14 Ultra (`docs/glove-5dt.md`)."""
 
 MODEL_14 = "5DT Data Glove 14 Ultra"
 SENSORS_5DT14 = (

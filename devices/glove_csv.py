@@ -1,4 +1,4 @@
-"""Glove CSV files (`shared/spec/session-format.md`): header `time_s,<sensor>,...`, one row per sample.
+"""Glove CSV files (`docs/session-files.md`): header `time_s,<sensor>,...`, one row per sample.
 
 write_glove_csv(path, GloveData)   raw counts as integers, time_s with microsecond resolution, atomic
 read_glove_csv(path, sensors=None) -> GloveData   InputError naming file, row (1 = header) and column

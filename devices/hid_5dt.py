@@ -1,6 +1,6 @@
 """5DT Data Glove over USB HID: enumeration, the report parser, and the `Glove5DT` live source.
 
-Facts (`shared/spec/glove-5dt.md`): vendor 0x5D70; product-ID bits: 0 left, 1 wireless, 2 second
+Facts (`docs/glove-5dt.md`): vendor 0x5D70; product-ID bits: 0 left, 1 wireless, 2 second
 port, 4 five-sensor model. The glove streams 64-byte input reports by itself; bytes 0-31 hold 16
 int16 counts (12-bit, 0-4095), big-endian per the VRPN driver, confirmed only on the 5-sensor glove,
 so the byte order is decided at run time ("auto"). A read may carry a leading report-ID byte (65).

@@ -1,4 +1,4 @@
-"""Marker label matching: spec labels (`shared/spec/markers.md`), label maps, named presets, suggestions.
+"""Marker label matching: spec labels (`docs/markers.md`), label maps, named presets, suggestions.
 
 A label map goes spec label -> label used in the file (session.json `labels`, `--labels MAP.json`), and
 may name a cluster of further markers rigid with the hand dorsum under the key `dorsum` (a list of file

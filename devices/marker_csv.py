@@ -1,4 +1,4 @@
-"""Plain marker CSV (`shared/spec/session-format.md`, "Other marker files") -> MarkerData (mm, NaN missing).
+"""Plain marker CSV (`docs/session-files.md`, "Other marker files") -> MarkerData (mm, NaN missing).
 
 One header row, one row per frame. A coordinate column is named `<label>` plus `-X`/`_x`/`.x`/` X` (any
 case) for x, y and z; every label needs all three. Optional: a time column (`time_s`, `Time`, `time`) in

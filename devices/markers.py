@@ -81,7 +81,7 @@ class MarkerData:
                           self.filled[:, idx], self.source, dict(self.extra))
 
     def mirrored(self) -> "MarkerData":
-        """The same data with lab x negated: a left hand becomes a right hand (`angles.md`)."""
+        """The same data with lab x negated: a left hand becomes a right hand (`docs/angles.md`)."""
         pts = self.points.copy()
         pts[..., 0] *= -1.0
         return MarkerData(self.labels, pts, self.rate_hz, self.filled.copy(), self.source, dict(self.extra))

@@ -1,4 +1,4 @@
-"""Session folders (`shared/spec/session-format.md`): session.json and the trials' marker and glove files.
+"""Session folders (`docs/session-files.md`): session.json and the trials' marker and glove files.
 
 load_session(folder) -> Session            validates session.json; InputError names file and field
 save_session(folder, session)               validated, atomic (temp file + os.replace)

@@ -1,4 +1,4 @@
-"""Angle column names of `shared/spec/angles.md` and the DIP coupling of the paper (Eq. 5)."""
+"""Angle column names of `docs/angles.md` and the DIP coupling of the paper (Eq. 5)."""
 from hand_model.digits import FINGERS
 
 FINGER_DOFS = ("mcp_abad", "mcp_fe", "pip_fe", "dip_fe")

@@ -1,6 +1,6 @@
 """Buchholz, Armstrong & Goldstein (1992) scaling from hand length HL and palm width HB (mm).
 
-Coefficients from `shared/reference/README.md`. Positions are in the hand frame of a RIGHT hand
+Coefficients from `docs/references.md`. Positions are in the hand frame of a RIGHT hand
 (origin W at the distal wrist crease on metacarpal 3, x distal, y radial, z dorsal), millimetres.
 """
 from __future__ import annotations

@@ -186,7 +186,7 @@ def thumb_markers(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0)) -> dict:
 
 
 def to_spec_columns(finger_q: dict | None, thumb_q=None) -> dict:
-    """Angle columns of angles.md in DEGREES: {column: (N,)} for the fingers given (finger -> (N,4) rad),
+    """Angle columns of docs/angles.md in DEGREES: {column: (N,)} for the fingers given (finger -> (N,4) rad),
     the thumb ((N,5) rad, opposition dropped) if given, and each relative ab-ad whose two fingers are given."""
     out = {}
     finger_q = dict(finger_q or {})

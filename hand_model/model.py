@@ -24,7 +24,7 @@ FINGER_FIELDS = ("mcp", "base_rotation", "lengths", "coupling", "dip_marker_offs
 THUMB_FIELDS = ("cmc", "u0", "w0", "lengths", "mcp1_offset", "ip1_offset", "tip1_offset")
 FINGER_LIMIT_ROWS = ("abad", "mcp", "pip", "dip")
 THUMB_LIMIT_ROWS = ("cmc_fe", "cmc_abad", "opposition", "mcp", "ip")
-CMC_AXIS_PALMAR_OFFSET_MM = 20.0   # P = ring MCP - 20 mm * z (angles.md, after Kramer)
+CMC_AXIS_PALMAR_OFFSET_MM = 20.0   # P = ring MCP - 20 mm * z (docs/angles.md, after Kramer)
 
 
 def _ro(a, shape, name) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The simulator's own forward kinematics (written from `shared/spec/angles.md`, not hand_model's).
+"""The simulator's own forward kinematics (written from `docs/angles.md`, not hand_model's).
 
 Joint-angle vector q (frames, 21) in radians, `DOF_NAMES` order:
   per finger (index, middle, ring, little): abad (azimuth about n, + radial), mcp (elevation, + flexion),

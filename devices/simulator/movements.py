@@ -1,4 +1,4 @@
-"""Joint-angle scripts of every trial kind (`session-format.md`) and the hand's pose in the lab.
+"""Joint-angle scripts of every trial kind (`docs/session-files.md`) and the hand's pose in the lab.
 
 `Movement(kind, duration_s, seed, subject)` is a deterministic function of trial time:
 `.angles(t)` -> (N, 21) rad in `kinematics.DOF_NAMES` order, `.pose(t)` -> (R (N,3,3), p (N,3)) hand->lab.

@@ -1,7 +1,7 @@
 """`VirtualSubject`: the TRUE hand of the simulation (bones, joint centres, marker attachment).
 
 Everything is in the hand frame of `docs/design.md` (mm, rad): origin W at the wrist, x distal along
-metacarpal 3, y radial, z dorsal = the palm normal n of `angles.md` (the normal of the plane through
+metacarpal 3, y radial, z dorsal = the palm normal n of `docs/angles.md` (the normal of the plane through
 the static CAP, MCP2 and MCP5 markers, by construction). A left-hand subject is built as a right hand;
 its lab coordinates are mirrored (lab x -> -x) when the trials are written.
 
@@ -22,7 +22,7 @@ from hand_model.angles import DIP_COUPLING
 from hand_model.digits import FINGERS, FINGER_NUMBER
 from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
-# Buchholz et al. 1992 (shared/reference/README.md): fractions of hand length / breadth
+# Buchholz et al. 1992 (docs/references.md): fractions of hand length / breadth
 BUCHHOLZ_LENGTHS = {"thumb": (0.251, 0.196, 0.158), "index": (0.245, 0.143, 0.097),
                     "middle": (0.266, 0.170, 0.108), "ring": (0.244, 0.165, 0.107),
                     "little": (0.204, 0.117, 0.093)}
