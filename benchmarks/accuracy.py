@@ -25,6 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, read_angle_csv, run, stats  # noqa: E402
+from calibration.methods import ANGLE_METHODS  # noqa: E402
 from hand_model.digits import FINGERS  # noqa: E402
 
 # The paper's Table 3 (IK vs reference, index finger / thumb) and Table 4 (glove vs reference, index,
@@ -50,7 +51,7 @@ def evaluate(seed: int, occlusion: float, work: Path, nominal: bool = True, coup
     run("process", session, "-o", session.with_name(session.name + ".cal"))
     meta = json.loads((session / "session.json").read_text())
     out: dict[str, dict[str, list]] = {m: defaultdict(list) for m in METHODS}
-    for method in ("reference", "ik", "live"):
+    for method in ANGLE_METHODS:
         adir = session.with_name(session.name + f".{method}")
         run("angles", session, "--method", method, "-o", adir)
         for trial in meta["trials"]:

@@ -75,7 +75,7 @@ def true_terms(subject, pers):
         B = R @ rot_z(g["yaw0"]) @ rot_y(g["elev0"])
         mcp = R @ g["mcp"] + T
         pip_c = R @ np.asarray(centres[f]["pip"]) + T
-        mk = subject.markers["DIP" + {"index": "2", "middle": "3", "ring": "4", "little": "5"}[f]]
+        mk = subject.markers[DIP_LABELS[f]]
         # the true static DIP marker (no drift): over the DIP centre, in the middle phalanx rolled by beta x dip0
         F2 = rot_z(g["yaw0"]) @ rot_y(g["elev0"] + g["pip0"]) @ rot_y(mk.beta * g["dip0"])
         dip_c = np.asarray(centres[f]["dip"])

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from calibration.methods import MARKER_SETS  # noqa: E402
 
 
 def main():
@@ -41,7 +42,7 @@ def main():
         calib = tuple(t for t in s.trials if not t.validation)
         print(f"live angle update cost, best of {args.repeats} runs x {args.updates} updates "
               f"(flexion take, 21 markers, 2 % occlusion)")
-        for marker_set in ("reference", "ik"):
+        for marker_set in MARKER_SETS:
             for what, trials in (("static take only", (s.trial("static"),)), ("every calibration take", calib)):
                 t0 = time.perf_counter()
                 geo = LiveGeometry.from_session(replace(s, trials=trials), marker_set)

@@ -18,9 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.angle_table import AngleTable
+from calibration.methods import METHODS
 from devices.gapfill import DEFAULT_MAX_GAP_S, _runs
 from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
 from hand_model.digits import FINGERS, FINGER_NUMBER
+from hand_model.marker_labels import THUMB_CHAIN
 
 FRAME = "hand frame"
 MIN_REPORT_S = 0.1          # NaN stretches of gaps or method failures shorter than this in all are not said
@@ -77,7 +79,7 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
             # the finger's plane from any of its markers; the proximal phalanx from PIPk and one beyond it
             out.update({abad: (full,), mcp: (full[0], full[1:]), pip: full[:2], dip: full})
     cmc_fe, cmc_ab, t_mcp, t_ip = THUMB_COLUMNS
-    full = ("MCP1", "IP1", "TIP1")
+    full = THUMB_CHAIN
     if method == "ik":
         out.update({c: full for c in THUMB_COLUMNS})
     else:
@@ -281,10 +283,10 @@ def coverage(present, markers_are: str = "skin") -> dict:
     for f, d in FINGER_NUMBER.items():
         chain = {f"PIP{d}", f"DIP{d}", f"TIP{d}"} <= present
         modes[f] = "chain" if chain else "proximal" if f"PIP{d}" in present else "none"
-    modes["thumb"] = ("chain" if {"MCP1", "IP1", "TIP1"} <= present else
+    modes["thumb"] = ("chain" if set(THUMB_CHAIN) <= present else
                       "proximal" if "MCP1" in present else "none")
     out = {}
-    for method in ("reference", "ik"):
+    for method in METHODS:
         reqs = requirements(method, markers_are, modes if method == "reference" else None)
         out[method] = {col: tuple(entry_name(e) for e in labs
                                   if not any(x in present for x in entry_labels((e,))))

@@ -21,7 +21,7 @@ import numpy as np
 from devices.errors import InputError
 from devices.markers import MarkerData, rigid_labels
 from hand_model.geometry import kabsch, normalise
-from hand_model.marker_labels import DORSUM_LABELS
+from hand_model.marker_labels import DORSUM_LABELS, THUMB_LABELS
 
 FORMAT_VERSION = 1
 MCP3_AXIAL = 0.446          # Buchholz: middle MCP centre at 0.446*HL along x from the wrist point
@@ -156,7 +156,7 @@ class DorsumFrame:
                 used["radial"] = f"{j}{have[-1]} -> {j}{have[0]}"
                 break
         if radial is None:
-            thumb = next((lab for lab in ("CMC1", "MCP1", "IP1", "TIP1") if lab in sp), None)
+            thumb = next((lab for lab in THUMB_LABELS if lab in sp), None)
             if thumb is None:
                 raise InputError(where, "hand frame: the static trial shows no two fingers' markers and no thumb "
                                         "marker, so which side is radial is unknown")

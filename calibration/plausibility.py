@@ -260,7 +260,7 @@ def knuckle_order(frame, static, where: str, warnings=None) -> None:
     out of order (swapped labels?)."""
     w = sink(warnings)
     rows = {j: [f"{j}{d}" for d in "2345" if static.has(f"{j}{d}")] for j in ("MCP", "PIP", "DIP", "TIP")}
-    thumb = [lab for lab in ("MCP1", "IP1", "TIP1") if static.has(lab)][:1]
+    thumb = [lab for lab in THUMB_CHAIN if static.has(lab)][:1]
     index = [lab for lab in ("MCP2", "PIP2") if static.has(lab)][:1]
     every = [lab for labs in rows.values() for lab in labs] + thumb + index
     if not every:

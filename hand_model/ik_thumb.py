@@ -21,6 +21,7 @@ import numpy as np
 from .fk import _thumb_markers_right
 from .ik_result import REACH_TOL_MM, IKResult, clamp_to, LIMIT_TOL_RAD
 from .geometry import cross, dot, unit
+from .marker_labels import THUMB_CHAIN
 from .rotations import rotate_about, signed_angle
 
 
@@ -85,7 +86,7 @@ def _jacobian(model, P, parts, q, roll, slide):
     u, w, mcp, ip, x1, x2 = (parts[k] for k in ("u", "w", "mcp", "ip", "x1", "x2"))
     kb = rotate_about(e_fe, np.broadcast_to(e_ab, u.shape), q[:, 0])
     J = np.zeros(u.shape[:1] + (3, 3, 5))
-    for k, lab in enumerate(("MCP1", "IP1", "TIP1")):
+    for k, lab in enumerate(THUMB_CHAIN):
         dc = P[lab] - th.cmc
         J[:, k, :, 0] = cross(e_fe, dc)
         J[:, k, :, 1] = cross(kb, dc)
