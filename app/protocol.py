@@ -1,6 +1,6 @@
 """The wizard's recording protocol: the paper's predefined movements (section 2.3 and 3), in order.
 
-Each step is one trial of `session-format.md`. The validation repetitions of `flexion` and `abad`
+Each step is one trial of `docs/session-files.md`. The validation repetitions of `flexion` and `abad`
 are kept out of every fit (`validation: true`) and only used to report accuracy (Tables 3-4,
 Figs. 7-9). Durations are seconds of subject time; the simulator's speed factor shortens them.
 """
@@ -8,12 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from devices.markers import SPEC_LABELS
-
-FULL_MARKERS = SPEC_LABELS
-# the paper's reduced set for inverse kinematics (section 2.4 and 4; markers.md): dorsum, one marker
+# the paper's reduced set for inverse kinematics (section 2.4 and 4; docs/markers.md): dorsum, one marker
 # above each DIP joint, three on the thumb
-IK_MARKERS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5", "DIP2", "DIP3", "DIP4", "DIP5", "MCP1", "IP1", "TIP1")
+from hand_model.marker_labels import REDUCED_LABELS as IK_MARKERS
+from hand_model.marker_labels import SPEC_LABELS as FULL_MARKERS
+
 MARKER_SETS = {"reference": FULL_MARKERS, "ik": IK_MARKERS}
 
 

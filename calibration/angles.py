@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from calibration.methods import METHODS
+from calibration.steps import check_cancel
 from devices.errors import InputError
+from devices.trial_kinds import EXTENDED_KINDS
 
-METHODS = ("reference", "ik")
-EXTENDED_KINDS = ("mcp_fe", "abad")      # PIP and DIP held extended by the protocol
 
 
 def _prepare(markers, side, fill: bool = True):
@@ -31,42 +32,6 @@ def _prepare(markers, side, fill: bool = True):
     from devices.gapfill import fill_gaps
 
     return fill_gaps(m)
-
-
-def _cancelled():
-    try:
-        from calibration.pipeline import Cancelled
-        return Cancelled()
-    except ImportError:
-        return InterruptedError("cancelled")
-
-
-def resolve_marker_kind(session, warnings=None, markers=None) -> str:
-    """'skin' or 'joint_centres': the session's `tracker.markers_are`, else what the markers show
-    (`plausibility.marker_kind`); a warning when they contradict what the session says, or when the kind
-    was found rather than stated."""
-    from calibration.plausibility import marker_kind
-    from devices.session_io import load_trial_markers
-
-    stated = getattr(session.tracker, "markers_are", None)
-    trials = [t for t in session.trials if t.markers and t.kind != "static"][:4]
-    try:
-        found, evidence = marker_kind([markers[t.name] if markers is not None and t.name in markers
-                                       else load_trial_markers(session, t) for t in trials])
-    except InputError:
-        found, evidence = None, ""
-    if stated is None:
-        if found == "joint_centres":
-            if warnings is not None:
-                warnings.warn(f"markers: they look like joint centres ({evidence}); treated as joint centres "
-                              "(say so in session.json: tracker.markers_are: joint_centres)", topic="markers_are")
-            return "joint_centres"
-        return "skin"
-    if found is not None and found != stated and warnings is not None:
-        warnings.warn(f"markers: session.json says tracker.markers_are {stated}, but they look like "
-                      f"{'joint centres' if found == 'joint_centres' else 'skin markers'} ({evidence})",
-                      topic="markers_are")
-    return stated
 
 
 def trial_angles(session, method: str = "reference", trials=None, personalised=None, progress=None,
@@ -117,7 +82,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     elif method == "reference":
         from calibration.reference import reference_trial, static_reference
 
-        # PIP/DIP zero: static plus the trials the protocol holds extended (session-format.md)
+        # PIP/DIP zero: static plus the trials the protocol holds extended (docs/session-files.md)
         zero = getattr(personalised, "reference_zero", None)      # the coupling fit made it already
         if zero is None:
             ext = [_prepare(load(t), side, fill) for t in session.trials
@@ -140,8 +105,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     zero_missing = _zero_missing(zero, reqs, modes, method)
     out, causes = {}, {}
     for i, tr in enumerate(chosen):
-        if cancel is not None and cancel():
-            raise _cancelled()
+        check_cancel(cancel)
         say(0.2 + 0.8 * i / max(len(chosen), 1), f"{method} angles: {tr.name}")
         if not tr.markers:
             continue

@@ -1,4 +1,4 @@
-"""The headless `handcal` command (`shared/spec/cli.md`).
+"""The headless `handcal` command (`docs/cli.md`).
 
 Exit codes: 0 success; 2 bad input or usage (one line on stderr, no traceback); 1 internal error.
 """
@@ -8,6 +8,9 @@ import argparse
 import os
 import sys
 from pathlib import Path
+
+from calibration.methods import ANGLE_METHODS, LIVE, METHODS, REFERENCE
+from hand_model.input_ranges import UNITS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 
@@ -49,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     a = sub.add_parser("angles", help="joint angles of every trial (or the named ones)")
     a.add_argument("session", type=Path)
-    a.add_argument("--method", choices=("reference", "ik", "live"), required=True,
+    a.add_argument("--method", choices=ANGLE_METHODS, required=True,
                    help="live: what the wizard's live plot showed for each take (the takes before it as geometry)")
     a.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.angles-METHOD)")
     a.add_argument("--trial", action="append", default=None, metavar="NAME", help="a trial name (repeatable)")
@@ -58,9 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("process", help="the whole pipeline: calibration.json and report.html")
     pr.add_argument("session", type=Path)
     pr.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.calibration)")
-    pr.add_argument("--fingers", choices=("reference", "ik"), default="reference",
+    pr.add_argument("--fingers", choices=METHODS, default=REFERENCE,
                     help="angles the finger sensors are calibrated against (default: reference)")
-    pr.add_argument("--thumb", choices=("reference", "ik"), default="reference",
+    pr.add_argument("--thumb", choices=METHODS, default=REFERENCE,
                     help="angles the thumb sensors are calibrated against (default: reference)")
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")
     pr.add_argument("--compare", action="store_true",
@@ -72,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("-o", "--output", type=Path, default=None, help="write the suggested map as MAP.json")
     lb.add_argument("--labels", default=None, metavar="MAP.json|PRESET", help="a map or preset to start from")
     lb.add_argument("--rate", type=float, default=None, help="the tracker's rate in Hz (a CSV without times)")
-    lb.add_argument("--units", choices=("mm", "cm", "m"), default=None, help="units of a file that does not state them")
+    lb.add_argument("--units", choices=UNITS, default=None, help="units of a file that does not state them")
     lb.add_argument("--window", default=None, metavar="START:END", help="only this part of the file (seconds)")
 
     ap = sub.add_parser("apply", help="raw glove samples to angles with a calibration file")
@@ -156,7 +159,7 @@ def _cmd_angles(args, progress) -> int:
 
     out = args.output or _default_output(args.session, f".angles-{args.method}")
     warnings = Warnings()
-    if args.method == "live":
+    if args.method == LIVE:
         from calibration.live_angles import write_live_angle_tables
 
         written, found = write_live_angle_tables(args.session, out, trials=args.trial, progress=progress,
@@ -254,7 +257,7 @@ def _cmd_labels(args, progress) -> int:
     from devices.atomic import atomic_write_text
     from devices.labels import PRESETS
     from devices.marker_survey import survey_marker_file
-    from devices.records import UNIT_TO_MM
+    from hand_model.input_ranges import RATE_HZ, UNIT_TO_MM
 
     given = args.labels
     if given is not None and (given.lower().endswith(".json") or Path(given).is_file()):
@@ -265,6 +268,9 @@ def _cmd_labels(args, progress) -> int:
             raise InputError(args.labels, f"not found (expected a MAP.json or a preset: {', '.join(PRESETS)})") from None
         except json.JSONDecodeError as exc:
             raise InputError(args.labels, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+    if args.rate is not None and RATE_HZ.problem(args.rate):
+        from devices.errors import InputError
+        raise InputError("--rate", RATE_HZ.problem(args.rate))
     window = _window(args.window, "--window") if args.window else None
     sv = survey_marker_file(args.marker_file, given, UNIT_TO_MM[args.units or "mm"], args.rate, window)
     sug = sv.suggestion

@@ -18,10 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from calibration.angle_table import AngleTable
+from calibration.methods import METHODS
 from devices.gapfill import DEFAULT_MAX_GAP_S, _runs
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from hand_model.digits import FINGERS, FINGER_NUMBER
+from hand_model.marker_labels import THUMB_CHAIN
 
-DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
 FRAME = "hand frame"
 MIN_REPORT_S = 0.1          # NaN stretches of gaps or method failures shorter than this in all are not said
 SMALL_SHARE = 0.05          # below this share of its trial, a marker's gaps are said in one summary line
@@ -37,7 +39,7 @@ def digit_modes(static, markers_are: str = "skin") -> dict:
     MCP1, IP1, TIP1, 'proximal' with MCP1 (CMC angles). Joint centres need their base too (MCPk, CMC1)."""
     seen = lambda lab: static.has(lab) and bool(np.isfinite(static.get(lab)).all(axis=1).any())
     out = {}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         base_ok = markers_are != "joint_centres" or seen(f"MCP{d}")
         if base_ok and seen(f"PIP{d}") and seen(f"DIP{d}") and seen(f"TIP{d}"):
             out[f] = "chain"
@@ -61,10 +63,10 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
     modes = modes or {}
     jc = markers_are == "joint_centres"
     out = {}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         abad, mcp, pip, dip = finger_columns(f)
         full = (f"PIP{d}", f"DIP{d}", f"TIP{d}")
-        if method == "ik":                         # the IK marker of each finger (markers.md)
+        if method == "ik":                         # the IK marker of each finger (docs/markers.md)
             out.update({c: (f"DIP{d}",) for c in (abad, mcp, pip, dip)})
             continue
         base = (f"MCP{d}",) if jc else ()
@@ -77,7 +79,7 @@ def requirements(method: str, markers_are: str = "skin", modes: dict | None = No
             # the finger's plane from any of its markers; the proximal phalanx from PIPk and one beyond it
             out.update({abad: (full,), mcp: (full[0], full[1:]), pip: full[:2], dip: full})
     cmc_fe, cmc_ab, t_mcp, t_ip = THUMB_COLUMNS
-    full = ("MCP1", "IP1", "TIP1")
+    full = THUMB_CHAIN
     if method == "ik":
         out.update({c: full for c in THUMB_COLUMNS})
     else:
@@ -278,13 +280,13 @@ def coverage(present, markers_are: str = "skin") -> dict:
     column can be computed, given the markers are seen): what `handcal labels` tells before a run."""
     present = set(present)
     modes = {}
-    for f, d in DIGIT.items():
+    for f, d in FINGER_NUMBER.items():
         chain = {f"PIP{d}", f"DIP{d}", f"TIP{d}"} <= present
         modes[f] = "chain" if chain else "proximal" if f"PIP{d}" in present else "none"
-    modes["thumb"] = ("chain" if {"MCP1", "IP1", "TIP1"} <= present else
+    modes["thumb"] = ("chain" if set(THUMB_CHAIN) <= present else
                       "proximal" if "MCP1" in present else "none")
     out = {}
-    for method in ("reference", "ik"):
+    for method in METHODS:
         reqs = requirements(method, markers_are, modes if method == "reference" else None)
         out[method] = {col: tuple(entry_name(e) for e in labs
                                   if not any(x in present for x in entry_labels((e,))))

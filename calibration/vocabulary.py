@@ -12,7 +12,8 @@ here; the code names (`index_pip_fe`, `thumb_near`, `mcp_fe`) stay in files and 
 from __future__ import annotations
 
 from devices.glove_5dt import SENSOR_TARGET, SENSORS_5DT14
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD
+from hand_model.digits import FINGERS
 
 DIGIT_NAMES = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring", "little": "Little"}
 _JOINT_DIGIT = {**DIGIT_NAMES, "middle": "Middle finger"}     # "Middle finger middle joint", not "Middle middle"
@@ -91,7 +92,7 @@ MOVEMENT_ANGLES = {
 
 
 def angle_name(column: str) -> str:
-    """Plain name of an angle column of angles.md (the column itself if unknown)."""
+    """Plain name of an angle column of docs/angles.md (the column itself if unknown)."""
     return ANGLE_NAMES.get(column, column)
 
 

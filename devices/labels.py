@@ -1,4 +1,4 @@
-"""Marker label matching: spec labels (`shared/spec/markers.md`), label maps, named presets, suggestions.
+"""Marker label matching: spec labels (`docs/markers.md`), label maps, named presets, suggestions.
 
 A label map goes spec label -> label used in the file (session.json `labels`, `--labels MAP.json`), and
 may name a cluster of further markers rigid with the hand dorsum under the key `dorsum` (a list of file
@@ -25,7 +25,8 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from devices.errors import InputError
-from devices.markers import CLUSTER_PREFIX, DORSUM_LABELS, SPEC_LABELS, MarkerData
+from devices.markers import CLUSTER_PREFIX, MarkerData
+from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
 _SPEC_BY_UPPER = {lab.upper(): lab for lab in SPEC_LABELS}
 CLUSTER_KEY = "dorsum"

@@ -6,12 +6,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from devices.errors import InputError
+from hand_model.input_ranges import RATE_HZ
+from hand_model.marker_labels import DORSUM_LABELS
 
-SPEC_LABELS = (
-    "CAP", "MCP2", "MCP3", "MCP4", "MCP5", "PIP2", "PIP3", "PIP4", "PIP5", "DIP2", "DIP3", "DIP4", "DIP5",
-    "TIP2", "TIP3", "TIP4", "TIP5", "CMC1", "MCP1", "IP1", "TIP1",
-)
-DORSUM_LABELS = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 CLUSTER_PREFIX = "dorsum:"     # labels of further markers rigid with the dorsum (a label map's `dorsum` list)
 
 
@@ -40,8 +37,9 @@ class MarkerData:
         if pts.ndim != 3 or pts.shape[2] != 3 or pts.shape[1] != len(self.labels):
             raise InputError(self.source or "markers", f"points of shape {pts.shape} do not match "
                              f"{len(self.labels)} labels (expected (frames, {len(self.labels)}, 3))")
-        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise InputError(self.source or "markers", f"rate {self.rate_hz!r} Hz (expected a positive number)")
+        problem = RATE_HZ.problem(float(self.rate_hz))
+        if problem:
+            raise InputError(self.source or "markers", f"rate: {problem}")
         object.__setattr__(self, "labels", tuple(self.labels))
         object.__setattr__(self, "points", pts)
         filled = np.zeros(pts.shape[:2], bool) if self.filled is None else np.asarray(self.filled, bool)
@@ -83,7 +81,7 @@ class MarkerData:
                           self.filled[:, idx], self.source, dict(self.extra))
 
     def mirrored(self) -> "MarkerData":
-        """The same data with lab x negated: a left hand becomes a right hand (`angles.md`)."""
+        """The same data with lab x negated: a left hand becomes a right hand (`docs/angles.md`)."""
         pts = self.points.copy()
         pts[..., 0] *= -1.0
         return MarkerData(self.labels, pts, self.rate_hz, self.filled.copy(), self.source, dict(self.extra))

@@ -12,7 +12,9 @@ from typing import Mapping
 import numpy as np
 
 from . import anthropometry as anth
-from .angles import DIP_COUPLING, FINGERS
+from .angles import DIP_COUPLING
+from .digits import FINGERS
+from .input_ranges import hand_problems
 from .coupling import DipCoupling
 
 FORMAT = "handcal-hand-model"
@@ -22,7 +24,7 @@ FINGER_FIELDS = ("mcp", "base_rotation", "lengths", "coupling", "dip_marker_offs
 THUMB_FIELDS = ("cmc", "u0", "w0", "lengths", "mcp1_offset", "ip1_offset", "tip1_offset")
 FINGER_LIMIT_ROWS = ("abad", "mcp", "pip", "dip")
 THUMB_LIMIT_ROWS = ("cmc_fe", "cmc_abad", "opposition", "mcp", "ip")
-CMC_AXIS_PALMAR_OFFSET_MM = 20.0   # P = ring MCP - 20 mm * z (angles.md, after Kramer)
+CMC_AXIS_PALMAR_OFFSET_MM = 20.0   # P = ring MCP - 20 mm * z (docs/angles.md, after Kramer)
 
 
 def _ro(a, shape, name) -> np.ndarray:
@@ -35,7 +37,7 @@ def _ro(a, shape, name) -> np.ndarray:
     return arr
 
 
-def _unit(v, name) -> np.ndarray:
+def _unit_direction(v, name) -> np.ndarray:
     v = np.asarray(v, float)
     n = np.linalg.norm(v)
     if not n > 1e-12:
@@ -133,11 +135,11 @@ class ThumbGeometry:
     def __post_init__(self):
         s = object.__setattr__
         s(self, "cmc", _ro(self.cmc, (3,), "cmc"))
-        u0 = _unit(_ro(self.u0, (3,), "u0"), "u0")
-        w0 = _unit(_ro(self.w0, (3,), "w0"), "w0")
+        u0 = _unit_direction(_ro(self.u0, (3,), "u0"), "u0")
+        w0 = _unit_direction(_ro(self.w0, (3,), "w0"), "w0")
         if abs(float(u0 @ w0)) > 1e-6:
             raise ValueError("w0: expected a hinge axis perpendicular to u0")
-        w0 = _unit(w0 - (w0 @ u0) * u0, "w0")
+        w0 = _unit_direction(w0 - (w0 @ u0) * u0, "w0")
         s(self, "u0", _ro(u0, (3,), "u0"))
         s(self, "w0", _ro(w0, (3,), "w0"))
         L = _ro(self.lengths, (3,), "lengths")
@@ -242,9 +244,9 @@ class HandModel:
     def anthropometric(cls, hand_length_mm: float, palm_width_mm: float, side: str = "right") -> "HandModel":
         """Buchholz-scaled model from hand length and palm width (mm)."""
         _check_side(side)
+        for name, problem in hand_problems(hand_length_mm, palm_width_mm).items():
+            raise ValueError(f"{name}: {problem}")                 # the first one (hand_model.input_ranges)
         HL, HB = float(hand_length_mm), float(palm_width_mm)
-        if not (HL > 0 and HB > 0):
-            raise ValueError(f"hand_length_mm, palm_width_mm: expected positive mm, got {hand_length_mm!r}, {palm_width_mm!r}")
         fingers = {}
         for f in FINGERS:
             L = anth.segment_lengths(f, HL)
@@ -299,8 +301,8 @@ class HandModel:
     def thumb_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """(e_fe, e_ab), right-hand frame: e_fe = unit(C - P), P = ring MCP - 20 mm z; e_ab = unit(e_fe x u0)."""
         P = self.fingers["ring"].mcp - np.array([0.0, 0.0, CMC_AXIS_PALMAR_OFFSET_MM])
-        e_fe = _unit(self.thumb.cmc - P, "thumb CMC f-e axis")
-        e_ab = _unit(np.cross(e_fe, self.thumb.u0), "thumb CMC ab-ad axis")
+        e_fe = _unit_direction(self.thumb.cmc - P, "thumb CMC f-e axis")
+        e_ab = _unit_direction(np.cross(e_fe, self.thumb.u0), "thumb CMC ab-ad axis")
         return e_fe, e_ab
 
     def flat_provenance(self) -> dict:

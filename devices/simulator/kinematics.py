@@ -1,4 +1,4 @@
-"""The simulator's own forward kinematics (written from `shared/spec/angles.md`, not hand_model's).
+"""The simulator's own forward kinematics (written from `docs/angles.md`, not hand_model's).
 
 Joint-angle vector q (frames, 21) in radians, `DOF_NAMES` order:
   per finger (index, middle, ring, little): abad (azimuth about n, + radial), mcp (elevation, + flexion),
@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.markers import SPEC_LABELS
 from devices.simulator.rotations import apply, matrix_to_rotvec, partial_rotation, rot_axis, rot_y, rot_z
-from hand_model.angles import ANGLE_COLUMNS, FINGERS
+from hand_model.angles import ANGLE_COLUMNS
+from hand_model.digits import FINGERS
+from hand_model.marker_labels import SPEC_LABELS
 
 FINGER_DOFS = ("abad", "mcp", "pip", "dip")
 THUMB_DOFS = ("cmc_fe", "cmc_abad", "opposition", "mcp", "ip")
