@@ -26,8 +26,10 @@ from app.protocol import MARKER_SETS, Step, make_protocol
 log = logging.getLogger(__name__)
 
 GLOVE_CHOICES = ("simulated", "5dt", "replay")
-TRACKER_CHOICES = ("simulated", "replay", "files")
+TRACKER_CHOICES = ("simulated", "replay", "files", "lsl")
 FILES_TRACKER_MODEL = "lab tracker (marker files imported)"
+LSL_FIND_TIMEOUT_S = 1.0          # how long a search for LSL marker streams listens (s)
+LSL_OPEN_TIMEOUT_S = 5.0          # how long opening a chosen stream may wait for it (s)
 
 
 @dataclass
@@ -44,6 +46,8 @@ class TrialState:
     marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
     marker_warning: str | None = None     # files mode: the imported file may not cover the same take
     labels_problem: str | None = None     # files mode: the file's labels do not map (a labels problem, not a redo)
+    marker_path: str | None = None        # files mode: the last file chosen for this take (imported or not)
+    marker_notes: tuple = ()              # files mode: what the import found about the markers (units, side, ...)
 
 
 @dataclass
@@ -78,6 +82,12 @@ class WizardController:
         self.files_labels_preset: str | None = None   # tracker 'files': devices.labels.PRESETS key or None
         self.files_labels_map: dict | None = None     # tracker 'files': a map edited in the wizard (wins)
         self._files_rate_hz: float | None = None
+        self.files_units = "mm"                       # tracker 'files': units of files that do not state them
+        self.files_csv_rate_hz: float | None = None   # tracker 'files': the rate of CSV files without times
+        self.lsl_stream = None                        # tracker 'lsl': the LslStreamRecord in use (or last chosen)
+        self.lsl_labels_map: dict | None = None       # tracker 'lsl': the map the operator settled on
+        self.try_live = None                          # app.try_live_session.TryLiveSession while "Try it live" runs
+        self.angle_stream = None                      # calibration.stream.BackgroundAngleStream while streaming
         self._simulation = None               # the shared virtual subject of the simulated sources
         self._replay_session = None
         self._replay_kind = None
@@ -254,10 +264,13 @@ class WizardController:
         self._stop_source(old)
         src.start()
 
-    def set_tracker(self, choice: str, replay_folder=None, labels_preset: str | None = None) -> None:
-        """Choose the tracker source: 'simulated', 'replay' (a recorded session folder, sets the glove too)
-        or 'files' (the lab records markers with its own software; each take's marker file is imported
-        after the glove take, see `import_marker_file`; labels_preset: a devices.labels.PRESETS key)."""
+    def set_tracker(self, choice: str, replay_folder=None, labels_preset: str | None = None,
+                    lsl_source=None) -> None:
+        """Choose the tracker source: 'simulated', 'replay' (a recorded session folder, sets the glove too),
+        'files' (the lab records markers with its own software; each take's marker file is imported
+        after the glove take, see `import_marker_file`; labels_preset: a devices.labels.PRESETS key) or
+        'lsl' (a marker stream of the lab's LSL bridge: lsl_source from `open_lsl_source`, started here;
+        None = no stream chosen yet, the tracker is then none)."""
         if choice not in TRACKER_CHOICES:
             raise InputError("tracker", f"{choice!r} (expected one of {', '.join(TRACKER_CHOICES)})")
         if choice == "replay":
@@ -265,6 +278,9 @@ class WizardController:
             return
         if choice == "files":
             self._use_files_tracker(labels_preset)
+            return
+        if choice == "lsl":
+            self._use_lsl_tracker(lsl_source)
             return
         if choice == self.tracker_choice and self.tracker is not None:
             return
@@ -303,12 +319,37 @@ class WizardController:
             return dict(self.files_labels_map)
         return dict(PRESETS[self.files_labels_preset]) if self.files_labels_preset else {}
 
-    def survey_marker_file(self, path):
+    FILE_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+
+    def set_files_reading(self, units: str = "mm", csv_rate_hz: float | None = None) -> None:
+        """Files mode: how the lab's files are read where they do not say: their units ('mm', 'cm', 'm':
+        Qualisys TSV, plain CSV) and the rate of a CSV without a time column (Hz; None: none given).
+        InputError naming the field. Kept in session.json `wizard.files_units` / `files_csv_rate_hz`."""
+        if units not in self.FILE_UNITS:
+            raise InputError("units", f"{units!r} (expected one of {', '.join(self.FILE_UNITS)})")
+        if csv_rate_hz is not None:
+            try:
+                csv_rate_hz = float(csv_rate_hz)
+            except (TypeError, ValueError):
+                raise InputError("CSV rate", f"{csv_rate_hz!r} is not a number (expected Hz)") from None
+            if not (0.0 < csv_rate_hz <= 10000.0):
+                raise InputError("CSV rate", f"{csv_rate_hz:g} Hz (expected 0 - 10000 Hz)")
+        self.files_units, self.files_csv_rate_hz = units, csv_rate_hz
+        if self.session_folder is not None and (self.session_folder / "session.json").is_file():
+            self._save_session()
+
+    def survey_marker_file(self, path, rate_hz: float | None = None, unit_scale: float | None = None,
+                           window_s=None):
         """Files mode, the mapping table: what a marker file holds (labels, rate, frames, gaps) and the
         suggested map, starting from the current one (devices.marker_survey.MarkerSurvey). InputError for a
-        file that cannot be read."""
+        file that cannot be read. rate_hz: for a CSV without a time column (default: the last imported
+        file's rate); unit_scale: mm per file unit where the file does not say; window_s: only that part."""
         from devices.marker_survey import survey_marker_file
-        return survey_marker_file(path, self.files_label_map() or None)
+        scale = unit_scale if unit_scale is not None else self.FILE_UNITS[self.files_units]
+        if window_s is not None and window_s[1] is None:          # to the end of the file
+            window_s = (window_s[0], float("inf"))
+        return survey_marker_file(path, self.files_label_map() or None, scale,
+                                  rate_hz or self.files_csv_rate_hz or self._files_rate_hz, window_s)
 
     def set_files_label_map(self, mapping) -> dict:
         """Files mode: the map the operator settled on (spec label -> file label, `dorsum` a list; None goes
@@ -329,16 +370,21 @@ class WizardController:
         t = self.trials[name].trial
         return self.files_mode and t is not None and t.glove is not None and t.markers is None
 
-    def import_marker_file(self, name: str, path, window_s=None, rate_hz: float | None = None) -> TrialState:
+    def import_marker_file(self, name: str, path, window_s=None, rate_hz: float | None = None,
+                           unit_scale: float | None = None) -> TrialState:
         """Files mode: the lab tracker's marker file (.c3d / .tsv / .trc / .csv) of step `name`'s current take.
 
-        Read with the label map (`files_label_map`), only `window_s` (start, end) s of it if given, written as
+        Read with the label map (`files_label_map`), only `window_s` (start, end) s of it if given (end None:
+        to the end of the file), written as
         `<session>/<take>.c3d`, set as the take's markers in session.json (atomically), then the quality gate
         runs (rate_hz: the tracker's rate, for a CSV without times). A bad file sets `.marker_error` (its one-line InputError) and changes nothing: the glove take
         stays. A file whose labels do not map (no hand frame, or labels the step needs not in the file) sets
         `.labels_problem` instead, and the quality gate does not run: a labels problem, never a redo. Another
         file may be imported for the same take later (it replaces the converted copy; the lab's file is
-        never touched)."""
+        never touched). unit_scale: mm per file unit for files that do not state their units (TSV, CSV;
+        default `files_units`); rate_hz default `files_csv_rate_hz`, else the last imported file's.
+        What the checks of `calibration.plausibility` that need no other take find (size and units, side,
+        label order, identical digits) goes to `.marker_notes`; markers a unit factor off are refused."""
         import dataclasses
         from calibration.quality import RULES
         from devices.c3d_io import write_c3d
@@ -346,12 +392,18 @@ class WizardController:
         from devices.session_io import check_window, read_markers
         state = self.trials[name]
         state.marker_error = state.labels_problem = None
+        state.marker_notes = ()
         if state.trial is None or state.trial.glove is None:
             state.marker_error = "Record the glove take first, then choose its marker file."
             return state
         path = Path(path)
+        state.marker_path = str(path)
         try:
-            markers = read_markers(path, self.files_label_map(), rate_hz=rate_hz or self._files_rate_hz)
+            scale = unit_scale if unit_scale is not None else self.FILE_UNITS[self.files_units]
+            markers = read_markers(path, self.files_label_map(), unit_scale=scale,
+                                   rate_hz=rate_hz or self.files_csv_rate_hz or self._files_rate_hz)
+            if window_s is not None and window_s[1] is None:      # to the end of the file
+                window_s = (window_s[0], (markers.points.shape[0] - 1) / markers.rate_hz)
             window = check_window(window_s, f"{path}: window") if window_s is not None else None
             if window is not None:
                 markers = markers.window(*window)
@@ -361,6 +413,7 @@ class WizardController:
             if problem is not None:
                 state.labels_problem = str(problem)
                 return state
+            notes = self._import_findings(state.step.kind, markers, path)
         except InputError as exc:
             state.marker_error = str(exc)
             return state
@@ -375,6 +428,7 @@ class WizardController:
         state.trial = dataclasses.replace(state.trial, markers=target.name, extra=extra)
         self._files_rate_hz = float(markers.rate_hz)
         state.marker_warning = self._coverage_warning(markers, take)
+        state.marker_notes = notes
         self.process.stale = True
         self._save_session()
         self.check_quality(name)
@@ -393,6 +447,170 @@ class WizardController:
             return (f"The marker file lasts {m:.1f} s, the glove take {g:.1f} s: is it the same take, "
                     "started together with the glove?")
         return None
+
+    def _import_findings(self, kind: str, markers, path) -> tuple[str, ...]:
+        """The plausibility checks one imported take allows (`calibration.plausibility`), as plain lines:
+        a static take against the subject's hand size (an InputError, i.e. refused, when a unit factor off)
+        and its label order; a movement take's side against the subject's, given an imported static
+        take; two digits moving as one. Processing runs them all again on the whole session."""
+        from calibration.hand_frame import DorsumFrame
+        from calibration.plausibility import identical_digits, knuckle_order, scale_check, side_check
+        from devices.notices import Warnings
+        s = self.subject
+        w = Warnings()
+        flip = (lambda m: m.mirrored()) if s.side == "left" else (lambda m: m)
+        where = str(path)
+        static = None
+        if kind == "static":
+            static = flip(markers)
+            try:
+                scale_check(static, s.hand_length_mm, s.palm_width_mm, where, w,
+                            units_stated=bool(markers.extra.get("units_stated")))
+            except InputError as exc:
+                text = str(exc)
+                text = text[len(where) + 2:] if text.startswith(where + ": ") else text
+                raise InputError(path, text.replace("set tracker.units: ", "choose its units: ")
+                                 .replace(" in session.json", "") + " (the units choice is beside the file; "
+                                 "or check the subject's hand size)") from None
+        else:
+            st = self.trials.get(next((n for n, t in self.trials.items() if t.step.kind == "static"), ""))
+            if st is not None and st.trial is not None and st.trial.markers:
+                try:
+                    static = flip(self.trial_markers(st.step.name))
+                except InputError:
+                    static = None
+        try:
+            frame = DorsumFrame.fit(static, s.hand_length_mm) if static is not None else None
+            if frame is not None and kind == "static":
+                knuckle_order(frame, static, where, w)
+            elif frame is not None:
+                side_check(frame, [flip(markers)], s.side, where, w, field="Subject page: side")
+        except InputError as exc:                  # unmistakably the other hand: said, processing refuses it
+            w.warn(str(exc), topic="side")
+        except Exception as exc:                   # a frame the markers cannot give: the quality gate says why
+            log.info("no hand frame for the import checks of %s: %s", path, exc)
+        identical_digits([markers], w)
+        return tuple(n.message for n in w)
+
+    # lsl: a live marker stream from the lab tracker's Lab Streaming Layer bridge ----------
+    @property
+    def lsl_mode(self) -> bool:
+        """True when the tracker is (to be) a marker stream of the lab's LSL bridge."""
+        return self.tracker_choice == "lsl"
+
+    def find_lsl_streams(self, timeout: float = LSL_FIND_TIMEOUT_S) -> list:
+        """The marker streams on the network (devices.lsl_markers.LslStreamRecord: name, type, channel_count,
+        rate_hz, host, source_id, marker_labels). Blocks `timeout` s listening: call it from a worker.
+        LslUnavailable if pylsl cannot be loaded."""
+        from devices.lsl_markers import list_marker_streams
+        return list_marker_streams(timeout)
+
+    def open_lsl_source(self, stream, labels_map=None, timeout: float = LSL_OPEN_TIMEOUT_S):
+        """An LslMarkerSource for `stream` (an LslStreamRecord), not started, its labels through labels_map
+        (default: `lsl_label_map()`). Blocks while it resolves the stream: call it from a worker, then hand
+        the source to `set_tracker("lsl", lsl_source=...)` on the GUI thread. Reads no controller state
+        but the map."""
+        from devices.lsl_markers import LslMarkerSource
+        lmap = self.lsl_label_map() if labels_map is None else dict(labels_map)
+        return LslMarkerSource(stream=stream, labels_map=lmap or None, timeout=timeout)
+
+    def _use_lsl_tracker(self, source) -> None:
+        if self.glove_choice == "replay":             # replay drove both streams: the glove becomes simulated
+            self._stop_replay()
+            if self.glove is None:
+                self.set_glove("simulated")
+        old, self.tracker = self.tracker, source
+        self.tracker_choice = "lsl"
+        if source is not None:
+            self.lsl_stream = source.stream
+        self._stop_source(old)
+        if source is not None:
+            source.start()
+        if self.session_folder is not None and (self.session_folder / "session.json").is_file():
+            self._save_session()
+
+    def lsl_label_map(self) -> dict:
+        """The label map the LSL stream's labels go through (spec label -> stream label; {} = none)."""
+        return dict(self.lsl_labels_map) if self.lsl_labels_map is not None else {}
+
+    def set_lsl_label_map(self, mapping) -> dict:
+        """LSL mode: the map the operator settled on (as `set_files_label_map`; kept in session.json under
+        `wizard.lsl_label_map`). The running source keeps its labels until it is reopened with it
+        (`open_lsl_source`): the recorded C3D files then carry spec labels."""
+        from devices.labels import check_label_map
+        if mapping is None:
+            self.lsl_labels_map = None
+        else:
+            checked = check_label_map(mapping, "label map")
+            self.lsl_labels_map = {k: (list(v) if isinstance(v, tuple) else v) for k, v in checked.items()}
+        if self.session_folder is not None and (self.session_folder / "session.json").is_file():
+            self._save_session()
+        return self.lsl_label_map()
+
+    def lsl_labels(self) -> tuple[str, ...]:
+        """The marker labels of the LSL stream in use (as the stream spells them), () without one."""
+        src = self.tracker if self.lsl_mode else None
+        if src is not None:
+            return tuple(src.layout.labels)
+        return tuple(self.lsl_stream.marker_labels) if self.lsl_stream is not None else ()
+
+    def lsl_label_seen(self, window_s: float = 2.0) -> dict[str, float]:
+        """{stream label: share of the last `window_s` of frames in which the marker was seen}."""
+        src = self.tracker if self.lsl_mode else None
+        if src is None:
+            return {}
+        _, pts = src.buffer.latest(max(2, int(window_s * src.rate_hz)))
+        if pts.shape[0] == 0:
+            return {lab: 0.0 for lab in src.stream_labels}
+        seen = np.isfinite(pts).all(axis=2).mean(axis=0)
+        return {lab: float(seen[i]) for i, lab in enumerate(src.stream_labels)}
+
+    def tracker_clock_info(self) -> dict | None:
+        """LSL mode: the stream's identity and clock figures (`LslMarkerSource.clock_info()`: clock_offset_s,
+        clock_offset_jitter_s, timestamp_jitter_s, lsl_minus_source_s, ...); None otherwise."""
+        src = self.tracker
+        if self.lsl_mode and src is not None and hasattr(src, "clock_info"):
+            return src.clock_info()
+        return None
+
+    def _note_lsl_clock(self, take: str) -> None:
+        """Keep the LSL stream and its clock with the take (session.json `recordings.<take>.lsl`): the
+        glove's LSL-corrected time of a row of `<take>.glove.csv` is `time_s + lsl_time_origin_s`
+        (this machine's LSL clock; the same holds for the C3D's frame k at k / rate), and
+        `lsl_minus_source_s` is the offset applied (0 where both clocks are one)."""
+        import dataclasses
+        from devices.session_io import load_session, save_session
+        info = self.tracker_clock_info()
+        if info is None:
+            return
+        session = load_session(self.session_folder)
+        recs = dict(session.extra.get("recordings") or {})
+        rec = dict(recs.get(take) or {})
+        origin = rec.get("origin_source_clock_s")
+        offset = float(info["lsl_minus_source_s"])
+        rec["lsl"] = {**info, "lsl_time_origin_s": origin + offset if origin is not None else None}
+        rec["lsl_minus_source_s"] = offset
+        recs[take] = rec
+        save_session(self.session_folder, dataclasses.replace(session, extra={**dict(session.extra),
+                                                                              "recordings": recs}))
+
+    # the mapping table's back end (files and LSL) ----------------------------------------
+    def label_presets(self) -> tuple[str, ...]:
+        from devices.labels import PRESETS
+        return tuple(PRESETS)
+
+    def suggest_labels(self, labels, given=None):
+        """devices.labels.suggest_label_map: a LabelSuggestion for these file or stream labels, starting from
+        `given` (a map or a preset name; None: the best preset if most of its labels are there)."""
+        from devices.labels import suggest_label_map
+        return suggest_label_map(tuple(labels), given or None)
+
+    def check_label_map_for(self, labels, mapping):
+        """The map applied to these labels (devices.labels.match_labels -> LabelMatch); InputError naming the
+        entry if the map is not valid or does not fit them."""
+        from devices.labels import check_label_map, match_labels
+        check_label_map(mapping, "label map")
+        return match_labels(tuple(labels), mapping or None, "label map")
 
     # replay: both streams from one recorded session, trial by trial -------
     def _start_replay(self, folder, kind: str = "static") -> None:
@@ -464,6 +682,9 @@ class WizardController:
                 continue                           # markers come as files after each take
             if src is None:
                 out.append(f"{what}: none chosen (Devices page)")
+            elif src.state == "disconnected" and what == "Tracker" and self.lsl_mode:
+                out.append("Tracker stream lost - is the lab's LSL bridge still running? (it is picked up again "
+                           "when it is back)")
             elif src.state == "disconnected":
                 out.append(f"{what} disconnected - plug it back in")
             elif src.state == "error":
@@ -603,10 +824,13 @@ class WizardController:
         self._recording_step = None
         t_stop = rec.t_start + duration_s if duration_s is not None and rec.t_start is not None else None
         trial = rec.stop(t_stop)             # files written, trial appended to session.json
+        if self.lsl_mode:
+            self._note_lsl_clock(trial.name)
         state = self.trials[step.name]
         state.problems = tuple(rec.problems)
         state.trial, state.report, state.accepted, state.error = trial, None, False, None
         state.marker_error = state.marker_warning = state.labels_problem = None
+        state.marker_path, state.marker_notes = None, ()
         self.process.stale = True
         self._save_session()
         self.check_quality(step.name)
@@ -716,6 +940,13 @@ class WizardController:
                            **({"labels_preset": self.files_labels_preset} if self.files_mode else {}),
                            **({"files_label_map": self.files_labels_map}
                               if self.files_mode and self.files_labels_map is not None else {}),
+                           **({"files_units": self.files_units, "files_csv_rate_hz": self.files_csv_rate_hz}
+                              if self.files_mode else {}),
+                           **({"lsl_stream": {"name": self.lsl_stream.name, "source_id": self.lsl_stream.source_id,
+                                              "host": self.lsl_stream.host, "type": self.lsl_stream.type}}
+                              if self.lsl_mode and self.lsl_stream is not None else {}),
+                           **({"lsl_label_map": self.lsl_labels_map}
+                              if self.lsl_mode and self.lsl_labels_map is not None else {}),
                            "simulated": bool(self.simulated)}
         labels = previous.labels if previous is not None else {}
         return Session(subject=self.subject, glove=GloveInfo(model, serial, sensors),
@@ -756,12 +987,74 @@ class WizardController:
         self.process.exported = paths
         return paths
 
+    # ------------------------------------------------------------ try it live
+    def calibration_path(self) -> Path | None:
+        """The calibration.json this session exported (None before Export)."""
+        paths = self.process.exported
+        return Path(paths[0]) if paths else None
+
+    def prepare_try_live(self):
+        """(slow, ~1-2 s: call from a worker) -> app.try_live_session.TryLiveParts: the exported calibration
+        and the mocap angle estimator on the whole session's geometry (`LiveGeometry.from_session`, with the
+        processed DIP-PIP coupling). InputError if nothing was exported or the glove does not match it."""
+        from app.try_live_session import TryLiveParts
+        path = self.calibration_path()
+        if path is None:
+            raise InputError("calibration", "save the calibration first (Export page)")
+        from calibration.calibration_file import load_calibration
+        from calibration.live_angles import LiveAngleEstimator, LiveGeometry
+        calibration = load_calibration(path)
+        s = self.subject
+        estimator = None
+        if self.tracker is not None and self.session_folder is not None:
+            geometry = LiveGeometry.from_session(self.session_folder, self.marker_set)
+            estimator = LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, geometry=geometry,
+                                           coupling=self._fitted_coupling())
+        return TryLiveParts(calibration, path, estimator)
+
+    def start_try_live(self, parts):
+        """Begin "Try it live" on the running glove (and tracker, if live) with prepared parts; returns the
+        TryLiveSession the page polls (`poll()` -> TryLiveView)."""
+        from app.try_live_session import TryLiveSession
+        self.stop_try_live()
+        if self.glove is None:
+            raise InputError("devices", "no glove is running (Devices page)")
+        tracker = self.tracker if parts.estimator is not None else None
+        self.try_live = TryLiveSession(parts, self.glove, tracker)
+        return self.try_live
+
+    def stop_try_live(self) -> None:
+        self.try_live = None
+
+    def start_angle_stream(self, name: str | None = None) -> str:
+        """Publish the calibrated glove as an LSL `JointAngles` stream (as `handcal stream`) on its own thread;
+        returns the stream's name (default `handcal <subject id>`). InputError for a bad name or before Export."""
+        from calibration.calibration_file import load_calibration
+        from calibration.stream import BackgroundAngleStream
+        from devices.lsl_clock import check_stream_name
+        self.stop_angle_stream()
+        path = self.calibration_path()
+        if path is None:
+            raise InputError("calibration", "save the calibration first (Export page)")
+        if self.glove is None:
+            raise InputError("devices", "no glove is running (Devices page)")
+        name = check_stream_name(name if name else f"handcal {self.subject.id}", "stream name")
+        self.angle_stream = BackgroundAngleStream(load_calibration(path), self.glove, name)
+        return name
+
+    def stop_angle_stream(self) -> None:
+        stream, self.angle_stream = self.angle_stream, None
+        if stream is not None:
+            stream.stop()
+
     # --------------------------------------------------------------- shutdown
     def shutdown(self) -> None:
-        """Finish a running recording (files are written), stop both sources."""
+        """Finish a running recording (files are written), stop the angle stream and both sources."""
         try:
             if self._recorder is not None:
                 self.cancel_recording()
+            self.stop_try_live()
+            self.stop_angle_stream()
         finally:
             for src in {id(s): s for s in (self.glove, self.tracker) if s is not None}.values():
                 try:

@@ -10,6 +10,7 @@ from app.pages.processing_page import ProcessingPage
 from app.pages.review_page import ReviewPage
 from app.pages.subject import SubjectPage
 from app.pages.trial_page import TrialPage
+from app.pages.try_live_page import TryLivePage
 from app.style import text_label
 
 
@@ -31,11 +32,12 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.processing_page = ProcessingPage(controller)
         self.review_page = ReviewPage(controller)
         self.export_page = ExportPage(controller)
+        self.try_live_page = TryLivePage(controller)
         self.page_ids = {}
         for key, page in ([("subject", self.subject_page), ("devices", self.devices_page),
                            ("markers", self.markers_page)] + list(self.trial_pages.items())
                           + [("processing", self.processing_page), ("review", self.review_page),
-                             ("export", self.export_page)]):
+                             ("export", self.export_page), ("try_live", self.try_live_page)]):
             self.page_ids[key] = self.addPage(page)
         self._side()
         self._previous = None
@@ -82,7 +84,8 @@ class CalibrationWizard(QtWidgets.QWizard):
         c = self.controller
         groups = [("subject", "Subject"), ("devices", "Devices"), ("markers", "Markers")]
         groups += [(s.name, s.short or s.title) for s in c.steps]
-        groups += [("processing", "Processing"), ("review", "Review"), ("export", "Export")]
+        groups += [("processing", "Processing"), ("review", "Review"), ("export", "Export"),
+                   ("try_live", "Try it live")]
         lines = []
         for key, title in groups:
             done = key in c.trials and c.recorded(key)

@@ -20,9 +20,23 @@ from app.style import PictureWidget, set_state_label, text_label
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
-MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc);;All files (*)"
+MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc *.csv);;All files (*)"
 FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
               "(processing finds each take's start offset, up to \u00b10.5 s). After Stop, choose it here.")
+LABELS_PROBLEM = "Labels problem, not a bad recording:"
+WINDOW_TIP = ("Only this part of the lab's file is the take, in seconds from the file's start (a static pose held "
+              "inside a longer take, say). Empty: all of it.")
+
+
+def short_labels_problem(problem: str, path: str | None = None) -> str:
+    """A labels problem's first finding without the file's name or the explanation in brackets, e.g.
+    'marker labels CAP, MCP2, MCP3, MCP5 not in the file' (the whole message is the tooltip)."""
+    import re
+    text = problem or ""
+    if path and text.startswith(f"{path}: "):
+        text = text[len(path) + 2:]
+    first = re.sub(r"\s*\([^)]*\)", "", text.split(";", 1)[0]).strip()
+    return first + "."
 
 
 class TrialPage(BasePage):
@@ -55,6 +69,7 @@ class TrialPage(BasePage):
         self.reconnect_btn.clicked.connect(self._reconnect)
         # files mode: the lab tracker's marker file of this take, chosen after Stop
         self.files_box = QtWidgets.QGroupBox("Marker file of this take")
+        self.files_box.setToolTip(FILES_NOTE)
         fl = QtWidgets.QVBoxLayout(self.files_box)
         self.files_note = text_label(FILES_NOTE)
         self.marker_path = QtWidgets.QLineEdit()
@@ -65,14 +80,47 @@ class TrialPage(BasePage):
         prow = QtWidgets.QHBoxLayout()
         prow.addWidget(self.choose_btn)
         prow.addWidget(self.marker_path, 1)
+        # a static pose cut from a longer take: only [start, end] s of the lab's file (empty: all of it)
+        self.window_start = QtWidgets.QLineEdit()
+        self.window_end = QtWidgets.QLineEdit()
+        for edit, hint in ((self.window_start, "start"), (self.window_end, "end")):
+            edit.setPlaceholderText(hint)
+            edit.setFixedWidth(78)
+            edit.setToolTip(WINDOW_TIP)
+            edit.editingFinished.connect(self._window_edited)
+        self.reimport_btn = QtWidgets.QPushButton("Import again")
+        self.reimport_btn.setToolTip("Import the chosen file again (another part of it, or after changing the map)")
+        self.reimport_btn.clicked.connect(self.reimport_marker_file)
+        wrow = QtWidgets.QHBoxLayout()
+        seconds = QtWidgets.QLabel("Seconds")
+        seconds.setToolTip(WINDOW_TIP)
+        wrow.addWidget(seconds)
+        wrow.addWidget(self.window_start)
+        wrow.addWidget(QtWidgets.QLabel("to"))
+        wrow.addWidget(self.window_end)
+        wrow.addStretch(1)
+        wrow.addWidget(self.reimport_btn)
         self.marker_msg = text_label("", "fieldError")
         self.marker_msg.setVisible(False)
         self.marker_warn = text_label("", "warn")
         self.marker_warn.setVisible(False)
+        # a take whose labels do not map: a labels problem with its fix here, never "redo the movement"
+        self.labels_msg = text_label("", "bad")
+        self.labels_msg.setVisible(False)
+        self.fix_labels_btn = QtWidgets.QPushButton("Fix the label map...")
+        self.fix_labels_btn.setVisible(False)
+        self.fix_labels_btn.clicked.connect(self.fix_label_map)
+        self.label_dialog = None
+        self.marker_notes = text_label("", "warn")
+        self.marker_notes.setVisible(False)
         fl.addWidget(self.files_note)
         fl.addLayout(prow)
+        fl.addLayout(wrow)
         fl.addWidget(self.marker_msg)
+        fl.addWidget(self.labels_msg)
+        fl.addWidget(self.fix_labels_btn)
         fl.addWidget(self.marker_warn)
+        fl.addWidget(self.marker_notes)
         self.files_box.setVisible(False)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
@@ -211,7 +259,7 @@ class TrialPage(BasePage):
 
     def _shown_key(self):
         st = self.controller.trials[self.step.name]
-        return (st.trial, st.marker_error, st.accepted)
+        return (st.trial, st.marker_error, st.accepted, st.labels_problem, st.marker_notes)
 
     def poll(self):
         c = self.controller
@@ -262,10 +310,79 @@ class TrialPage(BasePage):
         if path:
             self.choose_marker_file(path)
 
+    def window_s(self):
+        """The part of the lab's file to import, (start, end) s, from the two fields (end None: to the end of
+        the file); None = all of it.
+        ValueError (said beside the fields) for text that is not a number."""
+        a, b = self.window_start.text().strip(), self.window_end.text().strip()
+        if not a and not b:
+            return None
+        try:
+            start = float(a) if a else 0.0
+            end = float(b) if b else None
+        except ValueError:
+            raise ValueError(f"Only seconds {a or '0'} to {b or 'end'}: not a number (expected seconds, "
+                             "e.g. 2.5 to 7.5)") from None
+        return start, end
+
+    def _window_edited(self):
+        try:
+            self.window_s()
+            self.marker_msg.setVisible(bool(self.controller.trials[self.step.name].marker_error))
+        except ValueError as exc:
+            self.marker_msg.setText(str(exc))
+            self.marker_msg.setVisible(True)
+
     def choose_marker_file(self, path) -> None:
-        """Import `path` as the current take's markers (controller), then show the quality gate."""
-        self.controller.import_marker_file(self.step.name, path)
+        """Import `path` as the current take's markers (controller), then show the quality gate. Only the
+        seconds in the window fields are kept, if given."""
+        try:
+            window = self.window_s()
+        except ValueError as exc:
+            self.marker_msg.setText(str(exc))
+            self.marker_msg.setVisible(True)
+            return
+        self.controller.import_marker_file(self.step.name, path, window_s=window)
         self._show_state()
+
+    def reimport_marker_file(self) -> None:
+        """The last chosen file again (another window, or after a new label map)."""
+        path = self.controller.trials[self.step.name].marker_path
+        if path:
+            self.choose_marker_file(path)
+
+    def fix_label_map(self):
+        """Open the mapping table on the chosen file's labels; using the map imports the file again."""
+        from app.label_map_dialog import LabelMapDialog, seen_text
+        c = self.controller
+        st = c.trials[self.step.name]
+        if not st.marker_path:
+            return None
+        try:
+            window = self.window_s()
+            survey = c.survey_marker_file(st.marker_path, window_s=window)
+        except (ValueError, OSError) as exc:
+            self.marker_msg.setText(str(exc))
+            self.marker_msg.setVisible(True)
+            return None
+        seen = {s.label: seen_text(s.seen_fraction, s.n_gaps, s.longest_gap_s) for s in survey.labels}
+        where = f"{survey.path.name} ({survey.format}, {survey.n_frames} frames at {survey.rate_hz:g} Hz)"
+        dlg = LabelMapDialog(c, [s.label for s in survey.labels], seen, c.files_label_map() or None, where,
+                             c.required_markers(), accept_text="Use this map and import the file", parent=self)
+        dlg.accepted.connect(lambda: self._label_map_chosen(dlg))
+        self.label_dialog = dlg
+        dlg.open()
+        return dlg
+
+    def _label_map_chosen(self, dlg):
+        from devices.errors import InputError
+        try:
+            self.controller.set_files_label_map(dlg.result_map())
+        except InputError as exc:
+            self.marker_msg.setText(str(exc))
+            self.marker_msg.setVisible(True)
+            return
+        self.reimport_marker_file()
 
     def _show_files(self, st) -> bool:
         """Show the marker-file box (files mode); True if the take still waits for its marker file."""
@@ -275,6 +392,7 @@ class TrialPage(BasePage):
             return False
         t = st.trial
         path = str(t.extra.get("markers_imported_from", t.markers)) if t is not None and t.markers else ""
+        path = path or (st.marker_path or "" if t is not None and t.markers is None else "")
         if path != self.marker_path.text():
             self.marker_path.setText(path)
             self.marker_path.setToolTip(path)
@@ -282,6 +400,15 @@ class TrialPage(BasePage):
         for label, text in ((self.marker_msg, st.marker_error), (self.marker_warn, st.marker_warning)):
             label.setText(text or "")
             label.setVisible(bool(text))
+        problem = st.labels_problem
+        self.labels_msg.setText(f"{LABELS_PROBLEM} {short_labels_problem(problem, st.marker_path)}" if problem else "")
+        self.labels_msg.setToolTip(problem or "")
+        self.labels_msg.setVisible(bool(problem))
+        self.fix_labels_btn.setVisible(bool(problem))
+        self.files_note.setVisible(t is None)          # before Record; afterwards the box's tooltip says it
+        notes = "\n".join(f"- {n}" for n in st.marker_notes)
+        self.marker_notes.setText(f"Checked at import:\n{notes}" if notes else "")
+        self.marker_notes.setVisible(bool(notes))
         return c.needs_marker_file(self.step.name)
 
     def _show_state(self):
@@ -296,7 +423,10 @@ class TrialPage(BasePage):
             return
         self.progress.setValue(1000)
         failed = False
-        if waiting:
+        if waiting and st.labels_problem:
+            set_state_label(self.quality, "Glove take saved. Fix the label map above: no need to redo the "
+                                          "movement.", "warn")
+        elif waiting:
             set_state_label(self.quality, "Glove take saved. Now choose this take's marker file above.", "warn")
         elif st.error:
             set_state_label(self.quality, f"Could not check this recording: {st.error}. Redo it.", "bad")
@@ -344,8 +474,10 @@ class TrialPage(BasePage):
         self.record_btn.setEnabled(not busy)
         self.redo_btn.setEnabled(not busy)
         self.stop_btn.setEnabled(busy)
-        t = c.trials[self.step.name].trial
+        st = c.trials[self.step.name]
+        t = st.trial
         self.choose_btn.setEnabled(t is not None and t.glove is not None and not busy)
+        self.reimport_btn.setEnabled(bool(st.marker_path) and t is not None and t.glove is not None and not busy)
         self.refresh_complete()
 
     def isComplete(self) -> bool:

@@ -1,0 +1,201 @@
+"""After Export: "Try it live" - the calibrated glove beside the mocap hand, with the per-joint difference.
+
+The glove's calibrated angles (`calibration.try_live.LiveCalibratedGlove`, apply's numbers) pose one hand,
+the tracker's live marker angles (the session's `LiveAngleEstimator`) the other: 3-D hand models where
+OpenGL works (`app.gl_view`), 2-D drawings otherwise (`app.hand_sketch`; always offscreen). Beside them,
+glove minus mocap per joint, RMS over the newest 5 s, as bars. A button starts / stops the LSL stream of
+the calibrated angles (`calibration.stream.BackgroundAngleStream`, what `handcal stream` publishes).
+The session's geometry is built in a worker when the page is entered (1-2 s).
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from PySide6 import QtWidgets
+
+from app.background import Background
+from app.hand_sketch import DifferenceBars, HandSketch
+from app.pages.base import BasePage
+from app.style import set_state_label, text_label
+
+log = logging.getLogger(__name__)
+
+SUBTITLE = ("The calibrated glove beside the markers, live. Ask the subject to open and close the hand and "
+            "spread the fingers: the two hands should move alike, the differences stay small.")
+NO_TRACKER = "No live markers (marker files from the lab's tracker): the glove alone."
+DIFF_TITLE = "Glove \u2212 markers, RMS of the last {:g} s"
+# the order of the difference rows: thumb, then finger by finger, then the spreads
+ORDER = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe") + tuple(
+    f"{f}_{j}" for f in ("index", "middle", "ring", "little") for j in ("mcp_fe", "pip_fe", "dip_fe")) + (
+    "index_middle_abad", "middle_ring_abad", "ring_little_abad")
+
+
+class TryLivePage(BasePage):
+    poll_hz = 15.0
+
+    def __init__(self, controller):
+        super().__init__(controller, "Try it live", SUBTITLE)
+        side = "right"
+        self.status = text_label("")
+        self.glove_sketch = HandSketch("Glove (calibrated)", side)
+        self.mocap_sketch = HandSketch("Markers", side)
+        drawing = QtWidgets.QWidget()
+        dl = QtWidgets.QHBoxLayout(drawing)
+        dl.setContentsMargins(0, 0, 0, 0)
+        dl.addWidget(self.glove_sketch)
+        dl.addWidget(self.mocap_sketch)
+        self.tabs = QtWidgets.QTabWidget()
+        self._gl_tab = None
+        self.hands3d = None
+        from app.gl_view import gl_available
+        if gl_available():
+            self._gl_tab = QtWidgets.QWidget()
+            QtWidgets.QHBoxLayout(self._gl_tab).setContentsMargins(0, 0, 0, 0)
+            self.tabs.addTab(self._gl_tab, "3-D hands")
+            self.tabs.currentChanged.connect(self._tab_changed)
+        self.tabs.addTab(drawing, "Drawing")
+        self.diff_title = text_label(DIFF_TITLE.format(5.0))
+        self.bars = DifferenceBars()
+        self.bars.setStyleSheet("font-size: 10pt;")
+        self.bars.set_values({}, ())
+        self.diff_note = text_label("")
+        # the LSL stream of the calibrated angles
+        box = QtWidgets.QGroupBox("Stream the calibrated angles (Lab Streaming Layer)")
+        bl = QtWidgets.QVBoxLayout(box)
+        srow = QtWidgets.QHBoxLayout()
+        self.stream_name = QtWidgets.QLineEdit()
+        self.stream_name.setPlaceholderText("handcal <subject>")
+        self.stream_name.setMaximumWidth(260)
+        self.stream_btn = QtWidgets.QPushButton("Start stream")
+        self.stream_btn.setObjectName("record")
+        self.stream_btn.clicked.connect(self.toggle_stream)
+        self.stream_status = text_label("Not streaming.")
+        srow.addWidget(QtWidgets.QLabel("Name:"))
+        srow.addWidget(self.stream_name, 1)
+        srow.addWidget(self.stream_btn)
+        srow.addStretch(1)
+        bl.addLayout(srow)
+        bl.addWidget(self.stream_status)
+        right = QtWidgets.QVBoxLayout()
+        right.setContentsMargins(0, 0, 0, 0)
+        right.addWidget(self.diff_title)
+        right.addWidget(self.bars)
+        right.addWidget(self.diff_note)
+        right.addStretch(1)
+        right_w = QtWidgets.QWidget()
+        right_w.setLayout(right)
+        right_w.setFixedWidth(280)
+        body = QtWidgets.QHBoxLayout()
+        body.addWidget(self.tabs, 1)
+        body.addWidget(right_w)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.addWidget(self.status)
+        lay.addLayout(body, 1)
+        lay.addWidget(box)
+        self._preparing: Background | None = None
+        self.live = None
+        self.view = None
+
+    # ------------------------------------------------------------ lifecycle
+    def on_enter(self):
+        c = self.controller
+        side = c.subject.side if c.subject is not None else "right"
+        for sk in (self.glove_sketch, self.mocap_sketch):
+            sk.side = side
+        if not self.stream_name.text() and c.subject is not None:
+            self.stream_name.setText(f"handcal {c.subject.id}")
+        c.set_movement("flexion")                   # the simulator: open and close the hand
+        self.live = None
+        set_state_label(self.status, "Preparing: the session's hand geometry and the calibration...", "warn")
+        self._preparing = Background(c.prepare_try_live)
+        self._show_stream()
+
+    def on_leave(self):
+        self.controller.stop_try_live()
+        self.live = None
+
+    def _started(self) -> None:
+        job, self._preparing = self._preparing, None
+        c = self.controller
+        try:
+            self.live = c.start_try_live(job.result())
+        except Exception as exc:                     # no calibration, a glove that does not match it
+            log.warning("try it live: %s", exc)
+            set_state_label(self.status, f"Cannot try the calibration live: {exc}", "bad")
+            return
+        path = self.live.parts.path
+        what = "glove and markers" if self.live.tracker is not None else "glove only"
+        set_state_label(self.status, f"{path.name} of session {path.parent.name}, on the running {what}.", "ok")
+        self.status.setToolTip(str(path))
+        if self.live.tracker is None:
+            self.mocap_sketch.set_angles({}, NO_TRACKER)
+        else:                                        # the rows to come: the bars get their room now
+            cols = set(self.live.columns) & set(self.live.estimator.columns)
+            self.bars.set_values({}, [c for c in ORDER if c in cols] + sorted(cols - set(ORDER)))
+
+    def _tab_changed(self, index):
+        if self.tabs.widget(index) is self._gl_tab and self.hands3d is None:
+            from app.gl_view import HandView3D
+            self.hands3d = (HandView3D(self.controller), HandView3D(self.controller))
+            for v in self.hands3d:
+                self._gl_tab.layout().addWidget(v)
+
+    # ------------------------------------------------------------ polling
+    def poll(self):
+        if self._preparing is not None and self._preparing.done():
+            self._started()
+        if self.live is not None:
+            try:
+                self.view = view = self.live.poll()
+            except Exception as exc:                  # the view must never stop the wizard
+                log.exception("try it live")
+                set_state_label(self.status, f"Live view stopped: {exc}", "bad")
+                self.live = None
+                return
+            self.glove_sketch.set_angles(view.glove)
+            if self.live.tracker is not None:
+                self.mocap_sketch.set_angles(view.mocap)
+                order = [c for c in ORDER if c in view.rms] + [c for c in view.rms if c not in ORDER]
+                self.bars.set_values(view.rms, order)
+                vals = np.array([v for v in view.rms.values() if np.isfinite(v)])
+                counts = f"({view.n_glove} glove samples, {view.n_mocap} marker frames)"
+                self.diff_note.setText(f"Median over the joints {np.median(vals):.1f}\u00b0, largest "
+                                       f"{vals.max():.1f}\u00b0 {counts}" if vals.size else
+                                       f"Waiting for glove and markers... {counts}")
+            if self.hands3d is not None and self.tabs.currentWidget() is self._gl_tab:
+                for hv, values in zip(self.hands3d, (view.glove, view.mocap)):
+                    if values:
+                        cols = tuple(values)
+                        hv.refresh(cols, [values[k] for k in cols])
+        self._show_stream()
+
+    # ------------------------------------------------------------ LSL stream
+    def toggle_stream(self):
+        c = self.controller
+        if c.angle_stream is not None:
+            c.stop_angle_stream()
+        else:
+            try:
+                name = c.start_angle_stream(self.stream_name.text().strip() or None)
+                self.stream_name.setText(name)
+            except Exception as exc:                  # a bad name, no liblsl, a glove that does not match
+                set_state_label(self.stream_status, f"Cannot start the stream: {exc}", "bad")
+                return
+        self._show_stream()
+
+    def _show_stream(self):
+        s = self.controller.angle_stream
+        self.stream_btn.setText("Stop stream" if s is not None else "Start stream")
+        self.stream_name.setEnabled(s is None)
+        self.stream_btn.setEnabled(s is not None or self.controller.calibration_path() is not None)
+        if s is None:
+            if not self.stream_status.text().startswith("Cannot"):
+                set_state_label(self.stream_status, "Not streaming.", "pageText")
+            return
+        if s.error is not None:
+            set_state_label(self.stream_status, f"Stream {s.name!r} stopped: {s.error}", "bad")
+            return
+        set_state_label(self.stream_status,
+                        f"Streaming {s.name!r} (JointAngles, {len(s.columns)} channels in degrees): "
+                        f"{s.stats.published} samples sent.", "ok")

@@ -1,0 +1,176 @@
+"""The "Try it live" page: the calibrated glove beside the mocap hand on the simulator, after a calibration.
+
+The calibration is that of a processed simulated session of the wizard's own virtual subject (same seed,
+size and side, so the same glove donning); the wizard continues that session (`resume_session`), processes
+and exports it, then the page runs on the stepped simulator: the 2-D drawing follows the glove samples,
+the per-joint difference between the calibrated glove and the live marker angles is small, and the stream
+button starts a real LSL outlet (kept on 127.0.0.1 by tests/lsl_loopback.cfg) that a test inlet reads.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtWidgets  # noqa: E402
+
+from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pause, step  # noqa: E402
+from tests.test_app_pages import save_shot  # noqa: E402
+
+HANG_S = 60.0
+
+
+@pytest.fixture(scope="module")
+def simulated_session(tmp_path_factory):
+    from devices.simulator.session import simulate_session
+    from devices.simulator.subject import VirtualSubject
+    folder = tmp_path_factory.mktemp("trylive") / "session"
+    # the wizard's simulated subject: seed 0 with the entered size and side (WizardController._simulation_pair)
+    simulate_session(folder, seed=0, subject=VirtualSubject(0, 190.0, 85.0, "right"), duration_scale=0.3,
+                     validation_repeats=1, occlusion=0.0)
+    return folder
+
+
+@pytest.fixture
+def calibrated(qtbot, qapp, tmp_path, simulated_session):
+    """A controller on the simulator (paused) that processed and exported the simulated session, and the
+    wizard opened at the Try-it-live page (its start page here)."""
+    from app.controller import WizardController
+    from app.wizard import CalibrationWizard
+    apply_style(qapp)
+    c = WizardController(tmp_path / "data", simulate=True, speed=float("inf"), validation_repeats=1,
+                         glove_enumerator=lambda: [], recover=False)
+    c.set_subject("SIM000", "right", 190.0, 85.0)
+    c.set_glove("simulated")
+    c.set_tracker("simulated")
+    pause(c)
+    step(c, 0.5)
+    assert len(c.resume_session(simulated_session)) == 9
+    c.run_processing()
+    c.export()
+    w = CalibrationWizard(c)
+    w.setStartId(w.page_ids["try_live"])
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    page = w.try_live_page
+    yield c, page, w
+    page.leave()
+    c.shutdown()
+
+
+def _run(c, page, qtbot, seconds, dt=0.25):
+    for _ in range(int(round(seconds / dt))):
+        step(c, dt)
+        page.poll()
+
+
+def test_try_it_live_draws_the_calibrated_glove_beside_the_markers(calibrated, qtbot, tmp_path):
+    c, page, w = calibrated
+    w.show()                                         # enter: the geometry is built in a worker
+    qtbot.waitUntil(lambda: page.live is not None or "Cannot" in page.status.text(), timeout=WAIT_MS)
+    assert page.live is not None, page.status.text()
+    assert "calibration.json" in page.status.text() and "glove and markers" in page.status.text()
+    assert c.simulated_hand.movement_kind == "flexion"
+    if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
+        assert page.hands3d is None and page.tabs.count() == 1      # no OpenGL: the 2-D drawing only
+    _run(c, page, qtbot, 1.0)
+    first = dict(page.glove_sketch.angles)
+    img1 = page.glove_sketch.grab().toImage()
+    _run(c, page, qtbot, 1.5)
+    second = dict(page.glove_sketch.angles)
+    img2 = page.glove_sketch.grab().toImage()
+    # the drawing follows the glove: its angles are the newest calibrated sample, and they moved
+    _, newest = page.live.glove.buffer.latest(1)
+    assert list(second.values()) == pytest.approx(list(newest[-1]), nan_ok=True)
+    moved = [k for k in first if np.isfinite(first[k]) and np.isfinite(second[k]) and abs(first[k] - second[k]) > 5]
+    assert len(moved) >= 4, (first, second)
+    assert img1 != img2
+    assert page.mocap_sketch.angles and np.isfinite(page.mocap_sketch.angles["index_pip_fe"])
+    _run(c, page, qtbot, 4.0)
+    rms = page.view.rms
+    finite = np.array([v for v in rms.values() if np.isfinite(v)])
+    # glove - markers over the last 5 s of flexing: the calibration works (measured: median 2.0, max 7.4 deg)
+    assert len(finite) >= 15 and np.median(finite) < 4.0 and finite.max() < 12.0, rms
+    assert set(page.bars.order) == set(rms) and page.bars.order[0] == "thumb_cmc_fe"
+    assert "Median over the joints" in page.diff_note.text()
+    QtWidgets.QApplication.processEvents()
+    save_shot(w, "try_live_1280", tmp_path)
+    w.resize(1024, 700)
+    QtWidgets.QApplication.processEvents()
+    assert (w.width(), w.height()) == (1024, 700)
+    save_shot(w, "try_live_1024", tmp_path)
+
+
+def test_stream_button_publishes_the_calibrated_glove(calibrated, qtbot, tmp_path):
+    pylsl = pytest.importorskip("pylsl")
+    c, page, w = calibrated
+    w.show()
+    qtbot.waitUntil(lambda: page.live is not None, timeout=WAIT_MS)
+    name = f"handcal try-live test {os.getpid()}"
+    page.stream_name.setText(name)
+    page.stream_btn.click()
+    assert c.angle_stream is not None, page.stream_status.text()
+    assert page.stream_btn.text() == "Stop stream" and not page.stream_name.isEnabled()
+    found = pylsl.resolve_byprop("name", name, 1, HANG_S)
+    assert found, "hang guard: the stream was not found"
+    info = found[0]
+    assert info.type() == "JointAngles" and info.channel_count() == len(page.live.columns)
+    inlet = pylsl.StreamInlet(info, max_buflen=60, recover=False)
+    inlet.open_stream(timeout=HANG_S)
+    full = inlet.info(timeout=HANG_S)
+    ch = full.desc().child("channels").child("channel")
+    labels = []
+    while not ch.empty():
+        labels.append(ch.child_value("label"))
+        ch = ch.next_sibling()
+    assert tuple(labels) == page.live.columns
+    values, stamps = [], []
+    end = time.monotonic() + HANG_S
+    while len(stamps) < 60:
+        assert time.monotonic() < end, f"hang guard: {len(stamps)} samples"
+        step(c, 0.1)
+        page.poll()
+        v, ts = inlet.pull_chunk(timeout=0.1)
+        values += v
+        stamps += ts
+    assert f"Streaming '{name}'" in page.stream_status.text() and "samples sent" in page.stream_status.text()
+    # the stream carries the same numbers as the page's calibrated glove, sample for sample, with the same
+    # spacing (a simulator stepped faster than real time is anchored on the LSL clock at its first block)
+    tb, vb = page.live.glove.buffer.latest(page.live.glove.buffer.capacity)
+    values, stamps = np.array(values), np.array(stamps)
+    gap = np.where(np.isnan(vb) & np.isnan(values[0]), 0.0, np.abs(vb - values[0]))
+    i0 = int(np.argmin(gap.sum(axis=1)))
+    n = min(len(values), tb.size - i0)
+    assert n >= 50, (n, i0, tb.size)
+    np.testing.assert_allclose(values[:n], vb[i0:i0 + n], rtol=0, atol=1e-9, equal_nan=True)
+    np.testing.assert_allclose(np.diff(stamps[:n]), np.diff(tb[i0:i0 + n]), rtol=0, atol=1e-6)
+    QtWidgets.QApplication.processEvents()
+    save_shot(w, "try_live_streaming", tmp_path)
+    page.stream_btn.click()
+    assert c.angle_stream is None and page.stream_btn.text() == "Start stream"
+    assert page.stream_status.text() == "Not streaming."
+    del inlet
+
+
+@pytest.mark.display
+@pytest.mark.skipif(os.environ.get("QT_QPA_PLATFORM", "") in ("offscreen", "minimal")
+                    or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")),
+                    reason="needs a real display with OpenGL")
+def test_try_it_live_3d_hands_with_a_real_display(calibrated, qtbot, tmp_path):
+    from app.gl_view import gl_available
+    if not gl_available():
+        pytest.skip("no OpenGL context")
+    c, page, w = calibrated
+    w.show()
+    qtbot.waitUntil(lambda: page.live is not None, timeout=WAIT_MS)
+    assert page.tabs.tabText(0) == "3-D hands"
+    page.tabs.setCurrentIndex(0)
+    assert page.hands3d is not None
+    _run(c, page, qtbot, 1.0)
+    assert all(v.mesh is not None for v in page.hands3d)
+    save_shot(w, "try_live_3d", tmp_path)
