@@ -486,7 +486,11 @@ class WizardController:
             elif frame is not None:
                 side_check(frame, [flip(markers)], s.side, where, w, field="Subject page: side")
         except InputError as exc:                  # unmistakably the other hand: said, processing refuses it
-            w.warn(str(exc), topic="side")
+            log.info("import side check of %s: %s", path, exc)
+            other = "left" if s.side == "right" else "right"
+            w.warn(f"{Path(path).name} looks like a {other} hand (the fingers flex toward its back), but the "
+                   f"{s.side} hand is being calibrated: check the side (Subject page), or swapped index and "
+                   "little finger labels", topic="side")
         except Exception as exc:                   # a frame the markers cannot give: the quality gate says why
             log.info("no hand frame for the import checks of %s: %s", path, exc)
         identical_digits([markers], w)

@@ -56,9 +56,16 @@ def _lab_csv(lab_session: Path, dst: Path, seconds: float):
     return dst, static, (lead / rate, (lead + static.n_frames - 0.5) / rate)     # half a frame to spare
 
 
-def _shot(w, name, tmp_path):
+def _shot(w, name, tmp_path, small=False):
     QtWidgets.QApplication.processEvents()            # the layout after the last change
     save_shot(w, name, tmp_path)
+    if small:                                         # and at the smallest size the wizard is used at
+        size = w.size()
+        w.resize(1024, 700)
+        QtWidgets.QApplication.processEvents()
+        save_shot(w, name + "_1024", tmp_path)
+        w.resize(size)
+        QtWidgets.QApplication.processEvents()
 
 
 def _next(w, qtbot):
@@ -70,7 +77,8 @@ def _next(w, qtbot):
 
 def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_path, lab_session):
     from app.main import build_wizard
-    from devices.markers import SPEC_LABELS
+    from devices.c3d_io import write_c3d
+    from devices.markers import SPEC_LABELS, MarkerData
     from devices.session_io import load_session, read_markers
 
     (tmp_path / "lab").mkdir()
@@ -115,8 +123,8 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert "CAP, MCP2, MCP3, MCP4, MCP5 not in the file" in page.labels_msg.text()
         assert "R_Index_PIP" in page.labels_msg.toolTip()
         assert "no need to redo" in page.quality.text() and "redo this recording" not in page.quality.text()
-        assert page.keep.isHidden() and not page.isComplete()
-        _shot(w, "labelmap_04_static_labels_problem", tmp_path)
+        assert page.keep.isHidden() and not page.isComplete() and page.reimport_btn.isHidden()
+        _shot(w, "labelmap_04_static_labels_problem", tmp_path, small=True)
         dlg = page.fix_label_map()
         assert dlg is not None and dlg.isVisible()
         # suggestions filled in from the words of the labels; the capitate marker's name says nothing
@@ -144,7 +152,7 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert not page.labels_msg.isVisible() and page.isComplete()
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)
         assert not page.marker_warn.isVisible()                  # the window is as long as the glove take
-        _shot(w, "labelmap_04_static_imported", tmp_path)
+        _shot(w, "labelmap_04_static_imported", tmp_path, small=True)
         imported = read_markers(c.session_folder / st.trial.markers)
         assert imported.labels[:21] == SPEC_LABELS and "pillow" in imported.labels
         assert imported.n_frames == static.n_frames            # only the window: the static pose itself
@@ -154,6 +162,20 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert saved.extra["markers_window_s"] == pytest.approx([window[0], round(window[1], 4)])
         wiz = session.extra["wizard"]
         assert wiz["files_label_map"] == expected and wiz["files_units"] == "m" and wiz["files_csv_rate_hz"] == 60.0
+        # the next take, from a mirrored hand (the other side's file?): imported, and said in the file box
+        _next(w, qtbot)
+        page = w.trial_pages["mcp_fe"]
+        record_take(page, c, qtbot)
+        move = read_markers(lab_session / "mcp_fe.c3d").mirrored()
+        n = int(round(page.step.duration_s * move.rate_hz)) + 1
+        mirrored = tmp_path / "lab" / "take02.c3d"
+        write_c3d(mirrored, MarkerData(tuple(LAB_NAMES[lab] for lab in move.labels), move.points[:n], move.rate_hz))
+        page.choose_marker_file(mirrored)
+        st = c.trials["mcp_fe"]
+        assert st.marker_error is None and st.labels_problem is None and st.trial.markers
+        assert page.marker_notes.isVisible() and "left hand" in page.marker_notes.text()
+        assert page.marker_notes.text().startswith("Checked at import:")
+        _shot(w, "labelmap_05_mcp_fe_import_notes", tmp_path, small=True)
         # the Devices page shows the edited map
         w.go_to("devices")
         assert w.currentPage() is dp

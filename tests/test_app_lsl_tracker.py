@@ -109,10 +109,18 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
                         timeout=WAIT_MS)
         assert "same clock" in dp.lsl.clock.text() and "running" in dp.tracker_box.status.text()
         assert w.banner.text().endswith("simulated glove, real tracker")
+        dp.poll()
+        QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_02_devices", tmp_path)
+        w.resize(1024, 700)
+        QtWidgets.QApplication.processEvents()
+        save_shot(w, "lsl_02_devices_1024", tmp_path)
+        w.resize(1280, 800)
         _next(w, qtbot)
         # the markers page checks the stream's markers live, as with the simulator
         qtbot.waitUntil(w.markers_page.isComplete, timeout=WAIT_MS)
+        w.markers_page.poll()
+        QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_03_markers", tmp_path)
         _next(w, qtbot)
         page = w.trial_pages["static"]
@@ -122,7 +130,11 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         qtbot.waitUntil(lambda: not c.recording and c.trials["static"].trial is not None, timeout=WAIT_MS)
         st = c.trials["static"]
         assert st.report is not None and st.problems == (), (st.error, st.problems)
+        # the live marker-angle plot ran on the stream's frames, as with the simulator
+        a = page.plots.angle_stream
+        assert a is not None and a.rolling.n > 30 and np.isfinite(a.rolling.y[-a.rolling.n:]).any()
         tc = c.tracker.clock_offset_s
+        QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_04_static", tmp_path)
     finally:
         c.shutdown()

@@ -173,4 +173,5 @@ def test_try_it_live_3d_hands_with_a_real_display(calibrated, qtbot, tmp_path):
     assert page.hands3d is not None
     _run(c, page, qtbot, 1.0)
     assert all(v.mesh is not None for v in page.hands3d)
+    qtbot.wait(100)
     save_shot(w, "try_live_3d", tmp_path)

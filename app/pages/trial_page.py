@@ -23,20 +23,34 @@ COUNTDOWN_S = 3.0
 MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc *.csv);;All files (*)"
 FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
               "(processing finds each take's start offset, up to \u00b10.5 s). After Stop, choose it here.")
-LABELS_PROBLEM = "Labels problem, not a bad recording:"
+LABELS_PROBLEM = "Labels problem:"
 WINDOW_TIP = ("Only this part of the lab's file is the take, in seconds from the file's start (a static pose held "
               "inside a longer take, say). Empty: all of it.")
 
 
+class _FitScroll(QtWidgets.QScrollArea):
+    """A scroll area that asks for the height its (word-wrapped) content needs at its width."""
+
+    def sizeHint(self):
+        hint = super().sizeHint()
+        w = self.widget()
+        lay = w.layout() if w is not None else None
+        if lay is None:
+            return hint
+        width = max(self.viewport().width(), 200)
+        h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
+        return QtCore.QSize(hint.width(), min(h + 6, 420))
+
+
 def short_labels_problem(problem: str, path: str | None = None) -> str:
     """A labels problem's first finding without the file's name or the explanation in brackets, e.g.
-    'marker labels CAP, MCP2, MCP3, MCP5 not in the file' (the whole message is the tooltip)."""
+    'CAP, MCP2, MCP3, MCP5 not in the file.' (the whole message is the tooltip)."""
     import re
     text = problem or ""
     if path and text.startswith(f"{path}: "):
         text = text[len(path) + 2:]
     first = re.sub(r"\s*\([^)]*\)", "", text.split(";", 1)[0]).strip()
-    return first + "."
+    return re.sub(r"^marker labels? ", "", first) + "."
 
 
 class TrialPage(BasePage):
@@ -70,7 +84,19 @@ class TrialPage(BasePage):
         # files mode: the lab tracker's marker file of this take, chosen after Stop
         self.files_box = QtWidgets.QGroupBox("Marker file of this take")
         self.files_box.setToolTip(FILES_NOTE)
-        fl = QtWidgets.QVBoxLayout(self.files_box)
+        box_lay = QtWidgets.QVBoxLayout(self.files_box)
+        box_lay.setContentsMargins(4, 4, 4, 4)
+        files_content = QtWidgets.QWidget()
+        fl = QtWidgets.QVBoxLayout(files_content)
+        fl.setContentsMargins(4, 0, 4, 0)
+        files_scroll = _FitScroll()                   # a small window scrolls the findings, never clips them
+        files_scroll.setWidgetResizable(True)
+        files_scroll.setFrameShape(QtWidgets.QFrame.NoFrame)
+        files_scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        files_scroll.setWidget(files_content)
+        files_scroll.setMinimumHeight(96)
+        box_lay.addWidget(files_scroll)
+        self._files_scroll = files_scroll
         self.files_note = text_label(FILES_NOTE)
         self.marker_path = QtWidgets.QLineEdit()
         self.marker_path.setReadOnly(True)
@@ -80,36 +106,39 @@ class TrialPage(BasePage):
         prow = QtWidgets.QHBoxLayout()
         prow.addWidget(self.choose_btn)
         prow.addWidget(self.marker_path, 1)
+        # a take whose labels do not map: a labels problem with its fix here, never "redo the movement"
+        self.labels_msg = text_label("", "bad")
+        self.labels_msg.setVisible(False)
+        self.fix_labels_btn = QtWidgets.QPushButton("Fix labels...")
+        self.fix_labels_btn.setStyleSheet("font-weight: bold; color: #b00020;")
+        self.fix_labels_btn.setToolTip("Open the label mapping table on this file; using the map imports it again")
+        self.fix_labels_btn.setVisible(False)
+        self.fix_labels_btn.clicked.connect(self.fix_label_map)
         # a static pose cut from a longer take: only [start, end] s of the lab's file (empty: all of it)
         self.window_start = QtWidgets.QLineEdit()
         self.window_end = QtWidgets.QLineEdit()
         for edit, hint in ((self.window_start, "start"), (self.window_end, "end")):
             edit.setPlaceholderText(hint)
-            edit.setFixedWidth(78)
+            edit.setFixedWidth(62)
             edit.setToolTip(WINDOW_TIP)
             edit.editingFinished.connect(self._window_edited)
-        self.reimport_btn = QtWidgets.QPushButton("Import again")
+        self.reimport_btn = QtWidgets.QPushButton("Re-import")
         self.reimport_btn.setToolTip("Import the chosen file again (another part of it, or after changing the map)")
         self.reimport_btn.clicked.connect(self.reimport_marker_file)
         wrow = QtWidgets.QHBoxLayout()
-        seconds = QtWidgets.QLabel("Seconds")
+        seconds = QtWidgets.QLabel("Only s")
         seconds.setToolTip(WINDOW_TIP)
         wrow.addWidget(seconds)
         wrow.addWidget(self.window_start)
-        wrow.addWidget(QtWidgets.QLabel("to"))
+        wrow.addWidget(QtWidgets.QLabel("\u2013"))
         wrow.addWidget(self.window_end)
         wrow.addStretch(1)
         wrow.addWidget(self.reimport_btn)
+        wrow.addWidget(self.fix_labels_btn)
         self.marker_msg = text_label("", "fieldError")
         self.marker_msg.setVisible(False)
         self.marker_warn = text_label("", "warn")
         self.marker_warn.setVisible(False)
-        # a take whose labels do not map: a labels problem with its fix here, never "redo the movement"
-        self.labels_msg = text_label("", "bad")
-        self.labels_msg.setVisible(False)
-        self.fix_labels_btn = QtWidgets.QPushButton("Fix the label map...")
-        self.fix_labels_btn.setVisible(False)
-        self.fix_labels_btn.clicked.connect(self.fix_label_map)
         self.label_dialog = None
         self.marker_notes = text_label("", "warn")
         self.marker_notes.setVisible(False)
@@ -118,9 +147,9 @@ class TrialPage(BasePage):
         fl.addLayout(wrow)
         fl.addWidget(self.marker_msg)
         fl.addWidget(self.labels_msg)
-        fl.addWidget(self.fix_labels_btn)
         fl.addWidget(self.marker_warn)
         fl.addWidget(self.marker_notes)
+        fl.addStretch(1)
         self.files_box.setVisible(False)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
@@ -135,7 +164,7 @@ class TrialPage(BasePage):
         left.addLayout(btns)
         left.addWidget(self.countdown)
         left.addWidget(self.progress)
-        left.addWidget(self.files_box)
+        left.addWidget(self.files_box, 1)          # files mode: shares the room with the picture
         left.addWidget(self.quality)
         left.addWidget(self.keep)
         left.addWidget(self.gate_hint)
@@ -404,10 +433,13 @@ class TrialPage(BasePage):
         self.labels_msg.setText(f"{LABELS_PROBLEM} {short_labels_problem(problem, st.marker_path)}" if problem else "")
         self.labels_msg.setToolTip(problem or "")
         self.labels_msg.setVisible(bool(problem))
-        self.fix_labels_btn.setVisible(bool(problem))
+        self.fix_labels_btn.setVisible(bool(problem))        # in the re-import button's place
+        self.reimport_btn.setVisible(not problem)
         self.files_note.setVisible(t is None)          # before Record; afterwards the box's tooltip says it
-        notes = "\n".join(f"- {n}" for n in st.marker_notes)
+        notes = "\n".join(f"- {n if len(n) <= 150 else n[:147] + '...'}" for n in st.marker_notes)
         self.marker_notes.setText(f"Checked at import:\n{notes}" if notes else "")
+        self.marker_notes.setToolTip("\n".join(st.marker_notes))
+        self._files_scroll.updateGeometry()
         self.marker_notes.setVisible(bool(notes))
         return c.needs_marker_file(self.step.name)
 
@@ -424,8 +456,8 @@ class TrialPage(BasePage):
         self.progress.setValue(1000)
         failed = False
         if waiting and st.labels_problem:
-            set_state_label(self.quality, "Glove take saved. Fix the label map above: no need to redo the "
-                                          "movement.", "warn")
+            set_state_label(self.quality, "Glove take saved. Press \"Fix labels...\" above: no need to redo "
+                                          "the movement.", "warn")
         elif waiting:
             set_state_label(self.quality, "Glove take saved. Now choose this take's marker file above.", "warn")
         elif st.error:

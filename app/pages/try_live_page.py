@@ -15,7 +15,7 @@ import numpy as np
 from PySide6 import QtWidgets
 
 from app.background import Background
-from app.hand_sketch import DifferenceBars, HandSketch
+from app.hand_sketch import DifferenceBars, HandSketch, finger_abad
 from app.pages.base import BasePage
 from app.style import set_state_label, text_label
 
@@ -109,6 +109,7 @@ class TryLivePage(BasePage):
         self.live = None
         set_state_label(self.status, "Preparing: the session's hand geometry and the calibration...", "warn")
         self._preparing = Background(c.prepare_try_live)
+        self._tab_changed(self.tabs.currentIndex())       # the 3-D tab comes first where OpenGL works
         self._show_stream()
 
     def on_leave(self):
@@ -138,8 +139,14 @@ class TryLivePage(BasePage):
         if self.tabs.widget(index) is self._gl_tab and self.hands3d is None:
             from app.gl_view import HandView3D
             self.hands3d = (HandView3D(self.controller), HandView3D(self.controller))
-            for v in self.hands3d:
-                self._gl_tab.layout().addWidget(v)
+            for view, title in zip(self.hands3d, (self.glove_sketch.title, self.mocap_sketch.title)):
+                box = QtWidgets.QWidget()
+                bl = QtWidgets.QVBoxLayout(box)
+                bl.setContentsMargins(0, 0, 0, 0)
+                label = QtWidgets.QLabel(f"<b>{title}</b>")
+                bl.addWidget(label)
+                bl.addWidget(view, 1)
+                self._gl_tab.layout().addWidget(box)
 
     # ------------------------------------------------------------ polling
     def poll(self):
@@ -165,7 +172,8 @@ class TryLivePage(BasePage):
                                        f"Waiting for glove and markers... {counts}")
             if self.hands3d is not None and self.tabs.currentWidget() is self._gl_tab:
                 for hv, values in zip(self.hands3d, (view.glove, view.mocap)):
-                    if values:
+                    if values:                    # ab-ad from the spreads on both hands, as in the drawing
+                        values = {**values, **{f"{f}_mcp_abad": a for f, a in finger_abad(values).items()}}
                         cols = tuple(values)
                         hv.refresh(cols, [values[k] for k in cols])
         self._show_stream()
