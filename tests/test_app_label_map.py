@@ -181,6 +181,18 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert w.currentPage() is dp
         dp.poll()
         assert dp.preset.currentData() == "__edited__" and "CAP \u2190 hand_top" in dp.map_text.text()
+        # any lab file can be checked there: the table starts from the map in use
+        dlg = dp.check_marker_file(csv)
+        assert dlg.start.currentData() == "current" and dlg.choice("hand_top") == "CAP"
+        assert dlg.result_map() == expected
+        dlg.reject()
+        # a preset chosen there replaces the edited map
+        dp.preset.setCurrentIndex(dp.preset.findData("qualisys-dfki-glove"))
+        dp.poll()
+        from devices.labels import PRESETS
+        assert c.files_labels_map is None and c.files_labels_preset == "qualisys-dfki-glove"
+        assert c.files_label_map() == dict(PRESETS["qualisys-dfki-glove"])
+        assert dp.preset.findData("__edited__") < 0 and "CAP \u2190 hand_top" in dp.map_text.text()
     finally:
         c.shutdown()
 

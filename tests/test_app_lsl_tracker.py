@@ -105,8 +105,8 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         assert c.lsl_label_map() == {"CAP": "hand_top", "PIP2": "R_Index_PIP"}
         qtbot.waitUntil(lambda: c.tracker is not None and c.tracker.names == SPEC_LABELS
                         and c.tracker.state == "running", timeout=WAIT_MS)  # reopened with the map
-        qtbot.waitUntil(lambda: "all 21" in dp.lsl.labels.text() and "Clock offset" in dp.lsl.clock.text(),
-                        timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: "all 21" in dp.lsl.labels.text() and " ms (jitter " in dp.lsl.clock.text()
+                        and "Hz measured" in dp.tracker_box.rate.text(), timeout=WAIT_MS)
         assert "same clock" in dp.lsl.clock.text() and "running" in dp.tracker_box.status.text()
         assert w.banner.text().endswith("simulated glove, real tracker")
         dp.poll()

@@ -167,8 +167,10 @@ def clock_text(info: dict | None) -> str:
         return ""
 
     def ms(x):
-        return "-" if x is None else f"{x * 1e3:.2f} ms"
+        return "measuring" if x is None else f"{x * 1e3:.2f} ms"
     off = info.get("clock_offset_s")
+    if off is None:
+        return "Clock: connecting to the stream, measuring its offset..."
     parts = [f"Clock offset {'-' if off is None else f'{off * 1e3:+.2f} ms'} (jitter {ms(info.get('clock_offset_jitter_s'))})",
              f"stamp jitter {ms(info.get('timestamp_jitter_s'))}"]
     d = info.get("lsl_minus_source_s") or 0.0
