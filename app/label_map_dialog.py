@@ -16,7 +16,7 @@ from __future__ import annotations
 from PySide6 import QtGui, QtWidgets
 
 from app.style import set_state_label, text_label
-from devices.markers import SPEC_LABELS
+from hand_model.marker_labels import SPEC_LABELS
 
 NOT_USED = "(not used)"
 DORSUM = "dorsum"

@@ -28,12 +28,13 @@ from typing import Mapping
 import numpy as np
 
 from devices.errors import InputError
+from hand_model.input_ranges import UNIT_TO_MM, UNITS
 from devices.lsl_clock import clock_map, import_pylsl, lsl_errors
 from devices.sources import DeviceDisconnected, StreamSource
 
-UNIT_TO_MM = {"": 1.0, "mm": 1.0, "millimeter": 1.0, "millimeters": 1.0, "millimetre": 1.0, "millimetres": 1.0,
-              "cm": 10.0, "centimeter": 10.0, "centimeters": 10.0, "centimetre": 10.0, "centimetres": 10.0,
-              "m": 1000.0, "meter": 1000.0, "meters": 1000.0, "metre": 1000.0, "metres": 1000.0}
+# the unit words bridges write in a stream's description -> hand_model.input_ranges.UNITS (none given: mm)
+UNIT_WORDS = {"": "mm", **{u: u for u in UNITS},
+              **{w + e: u for u, w in (("mm", "millimet"), ("cm", "centimet"), ("m", "met")) for e in ("er", "ers", "re", "res")}}
 NUMERIC_FORMATS = {1: "float32", 2: "double64", 4: "int32", 5: "int16", 6: "int8", 7: "int64"}
 _AXIS_LABEL = re.compile(r"^(.*?\S)[\s_.:/-]+(?:pos(?:ition)?[\s_.-]*)?([xyz])$", re.IGNORECASE)
 _AXIS_TYPE = re.compile(r"^pos(?:ition)?[\s_.-]*([xyz])$", re.IGNORECASE)
@@ -105,9 +106,9 @@ class MarkerChannelLayout:
 
 def _unit_scale(unit: str, where: str) -> float:
     key = unit.strip().lower()
-    if key not in UNIT_TO_MM:
-        raise InputError(where, f"unit {unit!r} (expected mm, cm or m)")
-    return UNIT_TO_MM[key]
+    if key not in UNIT_WORDS:
+        raise InputError(where, f"unit {unit!r} (expected {', '.join(UNITS[:-1])} or {UNITS[-1]})")
+    return UNIT_TO_MM[UNIT_WORDS[key]]
 
 
 def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL stream") -> MarkerChannelLayout:

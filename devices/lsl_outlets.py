@@ -16,7 +16,7 @@ from typing import Mapping
 import numpy as np
 
 from devices.lsl_clock import clock_map, import_pylsl
-from devices.lsl_markers import UNIT_TO_MM
+from hand_model.input_ranges import UNIT_TO_MM
 
 JOINT_ANGLES_TYPE = "JointAngles"
 MOCAP_TYPE = "MoCap"

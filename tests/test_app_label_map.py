@@ -78,7 +78,8 @@ def _next(w, qtbot):
 def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_path, lab_session):
     from app.main import build_wizard
     from devices.c3d_io import write_c3d
-    from devices.markers import SPEC_LABELS, MarkerData
+    from devices.markers import MarkerData
+    from hand_model.marker_labels import SPEC_LABELS
     from devices.session_io import load_session, read_markers
 
     (tmp_path / "lab").mkdir()

@@ -61,7 +61,7 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
     from app.main import build_wizard
     from devices.c3d_io import read_c3d
     from devices.glove_csv import read_glove_csv
-    from devices.markers import SPEC_LABELS
+    from hand_model.marker_labels import SPEC_LABELS
     from devices.session_io import load_session
 
     sid, log = bridge
