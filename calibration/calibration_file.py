@@ -11,7 +11,6 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-import os
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence

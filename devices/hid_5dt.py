@@ -9,7 +9,6 @@ The `hidapi` PyPI package (module `hid` with `hid.device`) is imported lazily.
 from __future__ import annotations
 
 import threading
-import time
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -200,7 +200,6 @@ class ReachCurve:
             end[sel] = pp[-1]
         a = np.minimum(self.p_star, end)
         b = np.maximum(self.p_star, end)
-        sgn = np.where(upper, 1.0, -1.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             for _ in range(iters):
                 f, df = self.f_df(p)

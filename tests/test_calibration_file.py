@@ -117,16 +117,7 @@ def test_failed_save_leaves_the_old_file(tmp_path, fitted):
     validate_calibration(json.loads(before))
 
 
-def test_apply_reproduces_the_fit_and_checks_sensors(tmp_path, fitted, monkeypatch):
-    try:
-        import calibration.angle_table  # noqa: F401
-    except ImportError:                 # H5's module not there yet: the tests' stand-in
-        import sys
-        import types
-
-        import test_glove_synthetic
-        monkeypatch.setitem(sys.modules, "calibration.angle_table",
-                            types.SimpleNamespace(AngleTable=test_glove_synthetic.AngleTable))
+def test_apply_reproduces_the_fit_and_checks_sensors(tmp_path, fitted):
     from calibration.apply import apply_calibration, calibrated_sensors
 
     pairs, cal, data = fitted

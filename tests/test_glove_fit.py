@@ -4,7 +4,7 @@ import pytest
 
 from calibration.glove_fit import fit_glove, lingering_weights, sample_at
 from devices.glove import GloveData
-from test_glove_synthetic import K_TRUE, eq10, make_table, make_trial
+from test_glove_synthetic import K_TRUE, eq10, make_trial
 
 
 def test_sample_at_interpolates_and_propagates_gaps():
