@@ -218,9 +218,9 @@ def main():
             pooled = worst_column(base[m], FINGERS)
             k = 1 if m == "ik" else 2
             each = max(per, key=lambda p: p[k][1])[k]
-            ok = pooled[1] <= 4.0
+            verdict = ("OK" if each[1] <= 4.0 else "OK pooled, MISSED in one subject") if pooled[1] <= 4.0 else "MISSED"
             print(f"  {label + ' worst column':<24} {pooled[1]:6.2f} deg pooled ({pooled[0]}), "
-                  f"{each[1]:.2f} in one subject ({each[0]})  (target <= 4)  {'OK' if ok else 'MISSED'}")
+                  f"{each[1]:.2f} in one subject ({each[0]})  (target <= 4)  {verdict}")
         flat = max(abs(float(np.median(v))) for v in base["live_flat"].values() if v.size)
         print(f"  {'live static pose max|med|':<24} {flat:6.2f} deg  (target <= 2.0)  {'OK' if flat <= 2.0 else 'MISSED'}")
         if args.compare_occlusion:
