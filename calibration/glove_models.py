@@ -433,10 +433,24 @@ class LogLinear(SensorModel):
         return out, clamped
 
     def predict(self, raw):
-        """raw (n,) counts -> (angle (n,) deg, out_of_range (n,) bool); NaN raw -> NaN, not flagged."""
+        """raw (n,) counts -> (angle (n,) deg, out_of_range (n,) bool); NaN raw -> NaN, not flagged.
+
+        Beyond the raw range seen while fitting, Eq. 10 goes on as a straight line with its slope at the
+        range's end (as the spline does): its singularity, a few counts past the range, is not evidence."""
         self._check_fitted()
         r = np.asarray(raw, dtype=float).reshape(-1)
         out, clamped = self._eval(r, self.k_, self.sign_)
+        lo, hi = self.raw_range_
+        with np.errstate(invalid="ignore"):
+            end = np.where(r < lo, lo, np.where(r > hi, hi, np.nan))
+        past = np.isfinite(end)
+        if past.any():
+            e = end[past]
+            k1, k2, k3, k4 = self.k_
+            at_end, bad = self._eval(e, self.k_, self.sign_)
+            slope = k2 + (k3 / np.where(bad, np.inf, e - k4) if k3 != 0.0 else 0.0)
+            out[past] = at_end + slope * (r[past] - e)
+            clamped[past] = bad
         return out, _range_flags(r, *self.raw_range_) | clamped
 
     def params(self):

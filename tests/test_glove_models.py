@@ -52,6 +52,35 @@ def test_loglinear_extrapolation_finite_and_flagged():
     assert flag.tolist() == [True, True, True, True, True, False, True, True, False]
 
 
+
+def test_loglinear_a_little_beyond_its_range_follows_the_sensor():
+    """The simulator's thumb-index spread sensor (its softplus response, the truth) near full abduction:
+    Eq. 10 fitted on 0-43 deg puts its singularity a few counts below the smallest count seen, so a take
+    that abducts 3 deg further went up to 30 deg wrong (clamped at the singularity); continued as a
+    straight line from the range's end it stays within 4 deg (the angle there is 3 deg further)."""
+    from devices.glove_5dt import SENSORS_5DT14
+    from devices.simulator.glove_model import GloveModel
+    from hand_model.angles import ANGLE_COLUMNS
+
+    s, col = SENSORS_5DT14.index("thumb_index"), ANGLE_COLUMNS.index("thumb_cmc_abad")
+    t = np.linspace(0.0, 20.0, 1500)
+    fit_deg, probe_deg = 21.5 + 21.5 * np.sin(2 * np.pi * t / 4), np.linspace(43.0, 46.0, 31)
+    worst = []
+    for seed in range(8):
+        glove = GloveModel(seed, seed)
+        A = np.zeros((t.size, len(ANGLE_COLUMNS)))
+        A[:, col] = fit_deg
+        m = LogLinear().fit(glove.raw(A, np.random.default_rng(seed))[0][:, s], fit_deg)
+        P = np.zeros((probe_deg.size, len(ANGLE_COLUMNS)))
+        P[:, col] = probe_deg
+        counts = glove.counts_of_bend(glove.bend(P))[:, s]
+        beyond = counts < m.raw_range_[0]
+        ang, flag = m.predict(counts)
+        assert beyond.sum() > 20 and flag[beyond].all()
+        worst.append(float(np.max(np.abs(ang - probe_deg)[beyond])))
+    assert max(worst) < 4.0, worst
+
+
 nasty = st.sampled_from(["constant", "three", "nan", "outliers", "tiny", "huge_span", "negative"])
 
 
