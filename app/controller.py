@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import re
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,6 +89,7 @@ class WizardController:
         self.source_message: str | None = None   # the latest problem switching a source (replay), one line
         self.resumed_from: Path | None = None
         self.recoveries = self.data.recover_unfinished() if recover else []
+        self._init_wizard_ui()
         self.gloves_found = self._find_gloves()
         if simulate is None:
             simulate = not self.gloves_found
@@ -168,6 +170,7 @@ class WizardController:
                 found.append(name)
         for name in found:                             # static first: the others are judged against it
             self.check_quality(name)
+        self.refresh_live_geometry()
         return found
 
     def failed_trial(self, message: str) -> str | None:
@@ -610,6 +613,7 @@ class WizardController:
         self.process.stale = True
         self._save_session()
         self.check_quality(step.name)
+        self.refresh_live_geometry()           # the next pages' live angles rest on this take too
         return state
 
     def cancel_recording(self) -> None:
@@ -632,7 +636,8 @@ class WizardController:
             return state
         try:
             markers = self.trial_markers(name)
-            report = check_trial(state.step.kind, markers, self._trial_angles(name, markers))
+            report = check_trial(state.step.kind, markers, self._trial_angles(name, markers),
+                                 glove=self._gate_glove(name), expected_duration_s=state.step.duration_s)
         except InputError as exc:
             state.report, state.accepted, state.error = None, False, str(exc)
             return state
@@ -717,6 +722,9 @@ class WizardController:
                            **({"files_label_map": self.files_labels_map}
                               if self.files_mode and self.files_labels_map is not None else {}),
                            "simulated": bool(self.simulated)}
+        glove_check = self.glove_check_record()
+        if glove_check is not None:
+            extra["wizard"]["glove_check"] = glove_check
         labels = previous.labels if previous is not None else {}
         return Session(subject=self.subject, glove=GloveInfo(model, serial, sensors),
                        tracker=tracker_info,
@@ -755,6 +763,260 @@ class WizardController:
         paths = tuple(Path(p) for p in write_outputs(self.process.result, self.session_folder))
         self.process.exported = paths
         return paths
+
+    # -------------------------------------------- wizard pages (issue 12): live angles, glove check, review
+    def _init_wizard_ui(self) -> None:
+        self._live = None                    # the LiveAngleEstimator the recording pages plot
+        self._live_key = None
+        self._live_gen = 0
+        self._live_lock = threading.Lock()
+        self._live_threads: list[threading.Thread] = []
+        self.live_error: str | None = None   # why the last geometry update failed (the plot goes on)
+        self._gc = None                      # calibration.glove_check.GloveCheck of the current glove
+        self._gc_for = (None, None)          # (glove source, subject side) it checks
+        self._gc_seq = 0
+        self._gc_report = None
+        self._gc_passed_for = None           # (glove source, subject side) once it passed
+        self.glove_accepted_broken: dict[str, str] = {}   # sensor -> the finding the operator accepted
+        self._verdict = (None, None)         # (ProcessResult, its ReviewVerdict)
+
+    # live angles: the session's own geometry, refreshed in a worker after each take
+    def live_estimator(self):
+        """The live angle estimator the recording pages plot (calibration.live_angles.LiveAngleEstimator),
+        one per subject, marker set, session and processing result; None without a subject. Made with the
+        default geometry and at once refreshed from the session's takes (`refresh_live_geometry`)."""
+        if self.subject is None:
+            return None
+        result = self.process.result
+        key = (self.subject, self.marker_set, self.session_folder, id(result) if result is not None else None)
+        if self._live is None or key != self._live_key:
+            from calibration.live_angles import LiveAngleEstimator
+            s = self.subject
+            coupling = self._fitted_coupling() if getattr(result, "personalised", None) is not None else {}
+            self._live = LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, marker_set=self.marker_set,
+                                            coupling=coupling)
+            self._live_key = key
+            self.refresh_live_geometry()
+        return self._live
+
+    def refresh_live_geometry(self) -> bool:
+        """Recompute the live estimator's geometry from the session's takes so far in a worker thread
+        (`LiveGeometry.from_session`, 0.15-2 s) and swap it in (`set_geometry`: one attribute, the plots go on
+        meanwhile). A newer request wins over an older one still running. False if there is nothing to
+        build from (no estimator or session yet, or marker files from the lab's tracker)."""
+        est, folder = self._live, self.session_folder
+        if est is None or folder is None or self.files_mode or not (folder / "session.json").is_file():
+            return False
+        marker_set = self.marker_set
+        with self._live_lock:
+            self._live_gen += 1
+            gen = self._live_gen
+
+        def work():                          # worker thread: plain Python, no Qt
+            from calibration.live_angles import LiveGeometry
+            try:
+                geometry = LiveGeometry.from_session(folder, marker_set)
+            except Exception as exc:         # the live view must never stop the wizard
+                log.warning("live angles: geometry of %s not updated: %s", folder, exc)
+                self.live_error = str(exc)
+                return
+            with self._live_lock:
+                if gen == self._live_gen and est is self._live:
+                    est.set_geometry(geometry)
+                    self.live_error = None
+
+        th = threading.Thread(target=work, name="live-geometry", daemon=True)
+        self._live_threads = [t for t in self._live_threads if t.is_alive()] + [th]
+        th.start()
+        return True
+
+    @property
+    def live_geometry_pending(self) -> bool:
+        """A geometry update is still being computed."""
+        return any(t.is_alive() for t in self._live_threads)
+
+    def wait_live_geometry(self, timeout_s: float = 60.0) -> bool:
+        """Wait for the geometry updates under way (tests, shutdown); True if none is left running."""
+        for t in list(self._live_threads):
+            t.join(timeout_s)
+        return not self.live_geometry_pending
+
+    def live_angles_text(self) -> str:
+        """Plain words under the live plots: what the angles rest on, and whether an update is coming."""
+        est = self._live
+        if est is None:
+            return ""
+        text = est.description
+        if self.live_geometry_pending:
+            text += " Updating from the latest take..."
+        elif self.live_error:
+            text += " (The latest take could not be used for the live angles.)"
+        return text
+
+    # glove check: before the first take, every sensor responds and the glove is for the subject's hand
+    def glove_check(self):
+        """The glove check of the current glove and subject side (calibration.glove_check.GloveCheck), made
+        anew when either changed; None without a glove."""
+        side = self.subject.side if self.subject is not None else None
+        if self.glove is None:
+            return None
+        if self._gc is None or self._gc_for[0] is not self.glove or self._gc_for[1] != side:
+            self.restart_glove_check()
+        return self._gc
+
+    def restart_glove_check(self) -> None:
+        """Start the glove check again (e.g. after re-seating the glove): min/max, findings and acceptances."""
+        from calibration.glove_check import GloveCheck, glove_side
+        g = self.glove
+        side = self.subject.side if self.subject is not None else None
+        self._gc = GloveCheck(g.names, side, glove_side(g)) if g is not None else None
+        self._gc_for = (g, side)
+        self._gc_seq = g.buffer.seq if g is not None else 0
+        self._gc_report = None
+        self._gc_passed_for = None
+        self.glove_accepted_broken = {}
+
+    def poll_glove_check(self):
+        """Feed the glove's samples since the last call to the check; its report (GloveCheckReport), or None."""
+        check = self.glove_check()
+        if check is None:
+            return None
+        self._gc_seq, t, raw, _ = self.glove.buffer.read_since(self._gc_seq)
+        if t.size or self._gc_report is None:
+            if t.size:
+                check.feed(t, raw.reshape(t.size, -1))
+            self._gc_report = check.report()
+        if self._glove_check_ok(self._gc_report):
+            self._gc_passed_for = self._gc_for
+        return self._gc_report
+
+    def glove_latest_counts(self) -> dict:
+        """{sensor: the glove's newest reading (counts)}; {} before any sample."""
+        if self.glove is None:
+            return {}
+        _, raw = self.glove.buffer.latest(1)
+        if raw.shape[0] == 0:
+            return {}
+        return dict(zip(self.glove.names, (float(v) for v in np.asarray(raw[-1]).ravel())))
+
+    @property
+    def glove_check_report(self):
+        return self._gc_report
+
+    def _glove_check_ok(self, report) -> bool:
+        from calibration.glove_check import MIN_SAMPLES
+        if report is None or report.side_ok is False or report.n_samples < MIN_SAMPLES:
+            return False
+        return all(s.ok or s.sensor in self.glove_accepted_broken for s in report.sensors)
+
+    def glove_check_passed(self) -> bool:
+        """Every sensor of the current glove responded (or was accepted as broken) and its side is not the
+        other hand's; stays passed for this glove and subject side once it did."""
+        side = self.subject.side if self.subject is not None else None
+        p = self._gc_passed_for
+        return p is not None and p[0] is self.glove and self.glove is not None and p[1] == side
+
+    def accept_broken_sensor(self, sensor: str, accept: bool = True) -> None:
+        """The operator accepts a sensor the check found dead, stuck, noisy or saturated as broken: the check
+        passes without it, the quality gate does not judge it, and session.json records it
+        (extra.wizard.glove_check.accepted_broken). accept=False takes that back."""
+        if not accept:
+            self.glove_accepted_broken.pop(sensor, None)
+            if not self._glove_check_ok(self._gc_report):
+                self._gc_passed_for = None
+            return
+        found = {s.sensor: s for s in (self._gc_report.problems() if self._gc_report is not None else ())}
+        if sensor not in found:
+            raise InputError("glove check", f"{sensor!r} has no finding to accept (only a dead, stuck, noisy "
+                                            "or saturated sensor can be accepted as broken)")
+        self.glove_accepted_broken[sensor] = found[sensor].message
+        if self._glove_check_ok(self._gc_report):
+            self._gc_passed_for = self._gc_for
+
+    def glove_check_movement(self, phase: str) -> None:
+        """What the subject is asked to do now ('bend': fists and an open hand, 'spread': the fingers apart
+        and together); the simulator (and a replay) perform it."""
+        if phase not in ("bend", "spread"):
+            raise ValueError(f"phase {phase!r} (expected 'bend' or 'spread')")
+        if not self.recording:
+            self.set_movement("flexion" if phase == "bend" else "abad")
+
+    def glove_check_record(self) -> dict | None:
+        """The glove check's outcome for session.json (extra.wizard.glove_check), None if none ran."""
+        r, check = self._gc_report, self._gc
+        if r is None or check is None or self._gc_for[0] is not self.glove:
+            return None
+
+        def num(x):
+            return round(float(x), 1) if np.isfinite(x) else None
+        return {"passed": self.glove_check_passed(), "glove_side": check.glove_side,
+                "subject_side": check.subject_side,
+                "sensors": {s.sensor: {"state": s.state, "min": num(s.minimum), "max": num(s.maximum),
+                                       "range": num(s.range)} for s in r.sensors},
+                "accepted_broken": [{"sensor": k, "finding": v} for k, v in self.glove_accepted_broken.items()]}
+
+    # quality gate: the take's glove and duration
+    def _gate_glove(self, name: str):
+        """The take's GloveData for the quality gate, without the sensors accepted as broken; None if the take
+        has no glove file (InputError if it cannot be read)."""
+        from devices.glove import GloveData
+        from devices.session_io import load_session, load_trial_glove
+        t = self.trials[name].trial
+        if t is None or not t.glove:
+            return None
+        g = load_trial_glove(load_session(self.session_folder), t.name)
+        keep = [i for i, s in enumerate(g.sensors) if s not in self.glove_accepted_broken]
+        if len(keep) < len(g.sensors):
+            g = GloveData(g.time_s, tuple(g.sensors[i] for i in keep), g.raw[:, keep], g.source)
+        return g
+
+    def take_fraction(self, name: str) -> float:
+        """How much of its suggested duration the current take of step `name` lasted (0-1; 0 without a take,
+        1 when its duration is not known)."""
+        st = self.trials[name]
+        if st.trial is None:
+            return 0.0
+        d = (st.report.figures or {}).get("duration_s") if st.report is not None else None
+        if d is None or not st.step.duration_s:
+            return 1.0
+        return float(min(1.0, max(0.0, d / st.step.duration_s)))
+
+    # review and export
+    def review_verdict(self):
+        """calibration.verdict.review_verdict of the last processing result (once per result), or None."""
+        r = self.process.result
+        if r is None:
+            return None
+        if self._verdict[0] is not r:
+            from calibration.verdict import review_verdict
+            self._verdict = (r, review_verdict(r))
+        return self._verdict[1]
+
+    def run_warnings(self) -> list:
+        """What the last processing run found (devices.notices.Notice: warnings, then notes)."""
+        w = getattr(self.process.result, "warnings", None)
+        return list(w.warnings) + list(w.notes) if w is not None else []
+
+    @property
+    def report_path(self) -> Path | None:
+        """report.html of the last export, or None."""
+        paths = self.process.exported
+        return Path(paths[1]) if len(paths) > 1 else None
+
+    def quit_warning(self) -> str | None:
+        """What quitting now would mean, plainly, or None when nothing has been recorded (no question to ask).
+        Nothing is lost either way: every take is on disk as it is recorded."""
+        if self.recording:
+            return ("A recording is running. Quitting stops it; the samples recorded so far are saved, and "
+                    f"every earlier take stays in {self.session_folder}.")
+        if self.session_folder is None or not any(t.trial is not None for t in self.trials.values()):
+            return None
+        n = sum(1 for t in self.trials.values() if t.trial is not None)
+        if self.process.exported:
+            return f"The calibration is saved in {self.session_folder}."
+        who = self.subject.id if self.subject is not None else "the subject"
+        return (f"Nothing is lost: the {n} recording(s) of this session are saved in {self.session_folder}. "
+                f"To continue later, start handcal and pick {who} again.")
 
     # --------------------------------------------------------------- shutdown
     def shutdown(self) -> None:

@@ -1,18 +1,55 @@
-"""Live scrolling plots: the 14 raw glove signals beside the angles from the markers (10-s window).
+"""Live plots of a recording page, joint by joint (10-s window), and the calibration curves forming.
 
-A GUI QTimer (~30 Hz) calls `LivePlots.poll()`: it reads each source's ring buffer with
-`read_since`, appends the block to a preallocated rolling numpy array (one slice copy, no per-sample
-loop) and calls `setData` on one PlotCurveItem per digit (no antialias, skipFiniteCheck, no auto-range).
-The marker angles (the live angle estimator costs ~1.2 ms a call, mostly fixed overhead) are
-updated every `angle_every`-th poll (default 2: 15 Hz) with all the frames since the last one.
+`JointPlots(columns)` shows, for each joint the page's movement exercises (`vocabulary.MOVEMENT_ANGLES`),
+one small plot with the joint's angle from the markers (left axis, degrees, the digit's colour) and, on a
+second axis, the raw counts of the glove sensor that measures it (`vocabulary.ANGLE_SENSOR`, dark grey).
+Beside them, for each of those sensors, its raw counts against its joint's angle over the take so far:
+the calibration curve forming as the subject moves, with the range covered written in the corner.
+
+Cost (a GUI QTimer calls `poll()` at ~30 Hz): each call reads the glove's new samples
+(`RingBuffer.read_since`) into a preallocated rolling array (`Rolling`, one slice shift); every
+`angle_every`-th call (15 Hz) the tracker's new frames go through the live angle estimator in one block
+and the joint plots are redrawn: one bare `PlotCurveItem` per line, the 10-s window subsampled to
+`max_points`, NaN gaps broken by a `connect` mask, the y range moved only when the data leaves it.
+Every `scatter_every`-th call the scatters are redrawn: the points are short line segments of one
+`PlotCurveItem` per sensor (`connect="pairs"`: a ScatterPlotItem costs several times more), at most
+`SCATTER_POINTS` per sensor (thinned evenly when the take is longer). No per-sample Python loop.
 """
 from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from calibration.vocabulary import ANGLE_SENSOR, angle_name, angle_short, sensor_name, sensor_short
 
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
+
+DIGITS = ("thumb", "index", "middle", "ring", "little")
+DIGIT_COLOURS = {"thumb": (200, 40, 40), "index": (230, 130, 0), "middle": (40, 150, 60),
+                 "ring": (30, 90, 200), "little": (140, 60, 170), "other": (90, 90, 90)}
+SENSOR_COLOUR = (70, 70, 70)
+SCATTER_POINTS = 900            # per sensor: a 15-s take at 60 Hz
+MIN_SPAN = {"angle": 20.0, "raw": 60.0}   # a still joint looks still, not like noise filling the plot
+TITLE_PT = 9
+TITLE_ROW_PX = 18
+
+
+def _title_width(text: str) -> int:
+    font = QtGui.QFont()
+    font.setPointSize(TITLE_PT)
+    return QtGui.QFontMetrics(font).horizontalAdvance(text)
+
+
+def _set_title(plot, text: str) -> None:
+    plot.setTitle(text, size=f"{TITLE_PT}pt", justify="left")
+    plot.layout.setRowFixedHeight(0, TITLE_ROW_PX)
+    plot.titleLabel.setMaximumHeight(TITLE_ROW_PX)
+
+
+def digit_of(name: str) -> str:
+    d = name.split("_", 1)[0]
+    return d if d in DIGITS else "other"
 
 
 class Rolling:
@@ -43,173 +80,529 @@ class Rolling:
         self.y[:] = np.nan
         self.n = 0
 
+    @property
+    def newest(self) -> float | None:
+        return float(self.t[-1]) if self.n else None
 
-DIGITS = ("thumb", "index", "middle", "ring", "little")
-DIGIT_COLOURS = {"thumb": (200, 40, 40), "index": (230, 130, 0), "middle": (40, 150, 60),
-                 "ring": (30, 90, 200), "little": (140, 60, 170), "other": (90, 90, 90)}
+    def window(self, t_ref: float, window_s: float, max_points: int):
+        """(x (m,) s relative to t_ref, y (m, C)) of the last `window_s`, subsampled to <= max_points rows
+        (the newest row always kept)."""
+        if self.n == 0:
+            return np.empty(0), np.empty((0, self.y.shape[1]))
+        start = self.capacity - self.n
+        x = self.t[start:] - t_ref
+        first = int(np.searchsorted(x, -window_s))
+        step = max(1, int(np.ceil((x.size - first) / max_points)))
+        sl = slice(x.size - 1 - ((x.size - 1 - first) // step) * step, None, step)
+        return x[sl], self.y[start:][sl]
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        """(k, C): the rows linearly interpolated at times t (NaN outside the stored span)."""
+        out = np.full((t.size, self.y.shape[1]), np.nan)
+        if self.n < 2 or t.size == 0:
+            return out
+        start = self.capacity - self.n
+        ts, ys = self.t[start:], self.y[start:]
+        j = np.clip(np.searchsorted(ts, t), 1, ts.size - 1)
+        t0, t1 = ts[j - 1], ts[j]
+        w = np.where(t1 > t0, (t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)[:, None]
+        inside = (t >= ts[0]) & (t <= ts[-1])
+        out[inside] = ((1.0 - w) * ys[j - 1] + w * ys[j])[inside]
+        return out
 
 
-def digit_groups(names) -> dict[str, list[int]]:
-    """Column indices per digit (by the name's first word: thumb_near, index_mcp_fe, ...), in DIGITS order."""
-    groups: dict[str, list[int]] = {}
-    for i, n in enumerate(names):
-        d = n.split("_", 1)[0]
-        groups.setdefault(d if d in DIGITS else "other", []).append(i)
-    return {d: groups[d] for d in (*DIGITS, "other") if d in groups}
+class PathCurve(QtWidgets.QGraphicsPathItem):
+    """A line (or, with connect="pairs", dots) drawn as one QPainterPath: Qt paints it and computes its
+    bounds in C++, where a PlotCurveItem runs Python on every repaint (its bounds, its paint), which
+    dominated the cost with 20-30 lines in small plots. NaN samples break the line."""
+
+    def __init__(self, pen):
+        super().__init__()
+        self.setPen(pen)
+        self.x = self.y = np.empty(0)
+
+    def set_data(self, x, y, connect: str = "finite") -> None:
+        self.x, self.y = x, y
+        self.setPath(pg.arrayToQPath(x, y, connect=connect) if x.size else QtGui.QPainterPath())
+
+    def getData(self):
+        return self.x, self.y
 
 
-class StreamPlot:
-    """One source -> one plot; columns drawn as ONE curve item per digit (colour = digit).
+class _Range:
+    """A y (or x) range that moves only when the data leaves it or shrinks to a third of it."""
 
-    Each digit's columns are concatenated into a single path with breaks between columns and at NaN
-    samples (`connect` mask), so a repaint draws ~5 items instead of one per column; the window is
-    subsampled to at most `max_points` per column. `transform(t, data)` -> (t, y (k, C)) optional.
-    """
+    def __init__(self, min_span: float, top: float = 0.12):
+        self.min_span = float(min_span)
+        self.top = float(top)                 # headroom above the data (share of the span)
+        self.cur = None
 
-    def __init__(self, plot: pg.PlotItem, names, rate_hz: float, window_s: float, transform=None,
-                 legend: pg.LegendItem | None = None, max_points: int = 150):
-        self.plot = plot
-        self.names = tuple(names)
-        self.window_s = float(window_s)
-        self.transform = transform
-        self.max_points = int(max_points)
-        self.rolling = Rolling(int(np.ceil(window_s * max(rate_hz, 1.0) * 1.5)) + 16, len(self.names))
-        self.seq = 0
-        self.dropped = 0
-        plot.setClipToView(False)                 # the window is already exactly what is shown
-        plot.setXRange(-window_s, 0.0, padding=0)
-        plot.disableAutoRange()                   # y range moves only when the data leaves it (fewer
-        self._yrange = None                       # axis redraws than auto-ranging every frame)
-        plot.showGrid(x=False, y=True, alpha=0.2)
-        self.groups = digit_groups(self.names)
-        self.curves = []
-        for d, cols in self.groups.items():         # bare curve items: lighter setData than PlotDataItem
-            pen = pg.mkPen(DIGIT_COLOURS[d], width=1)
-            curve = pg.PlotCurveItem(pen=pen, skipFiniteCheck=True, antialias=False)
-            plot.addItem(curve)
-            self.curves.append(curve)
-        self._conn = {}                           # (n columns, m) -> the column-break connect mask
-        if legend is not None:                    # beside the plot, never over the data
-            legend.clear()
-            for c, (d, cols) in zip(self.curves, self.groups.items()):
-                legend.addItem(c, f"{d} ({len(cols)})")
-
-    def reset(self, seq: int = 0) -> None:
-        self.rolling.clear()
-        self.seq = seq
-
-    def _fit_y(self, ys) -> None:
-        fin = ys[np.isfinite(ys)]
-        if fin.size == 0:
-            return
-        lo, hi = float(fin.min()), float(fin.max())
-        span = max(hi - lo, 1.0)
-        cur = self._yrange
+    def fit(self, values) -> tuple | None:
+        v = values[np.isfinite(values)]
+        if v.size == 0:
+            return None
+        lo, hi = float(v.min()), float(v.max())
+        span = max(hi - lo, self.min_span)
+        mid = 0.5 * (lo + hi)
+        lo, hi = min(lo, mid - span / 2), max(hi, mid + span / 2)
+        cur = self.cur
         if cur is None or lo < cur[0] or hi > cur[1] or (cur[1] - cur[0]) > 3.0 * span:
-            self._yrange = (lo - 0.15 * span, hi + 0.15 * span)
-            self.plot.setYRange(*self._yrange, padding=0)
+            self.cur = (lo - 0.12 * span, hi + self.top * span)
+            return self.cur
+        return None
 
-    def window(self):
-        """(x (m,) s relative to the newest sample, y (m, C)) of the visible, subsampled window."""
-        r = self.rolling
-        start = r.capacity - r.n
-        x = r.t[start:] - r.t[-1]
-        first = int(np.searchsorted(x, -self.window_s - 0.2))
-        step = max(1, int(np.ceil((x.size - first) / self.max_points)))
-        sl = slice(x.size - 1 - ((x.size - 1 - first) // step) * step, None, step)   # keeps the newest
-        return x[sl], r.y[start:][sl]
 
-    def poll(self, buffer) -> int:
-        """Read what is new in `buffer`, append it, redraw. Returns the number of new samples."""
-        self.seq, t, data, dropped = buffer.read_since(self.seq)
+def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
+    """Compact axis for small plots: 8-pt ticks inward, few labels (they must not crowd), fixed width."""
+    from PySide6 import QtGui
+    font = QtGui.QFont()
+    font.setPointSize(8)
+    axis.setStyle(tickLength=3, tickFont=font, maxTextLevel=0, showValues=values,
+                  textFillLimits=[(0, 0.6), (2, 0.4)], tickTextOffset=2)
+    axis.setTickDensity(0.6)                  # fewer ticks: the plots are small
+    if width is not None:
+        axis.setWidth(width)
+
+
+class JointPlot:
+    """One joint: its angle (left axis, degrees) and, if the glove measures it, its sensor's raw counts on a
+    second ViewBox (right axis)."""
+
+    def __init__(self, column: str, sensor: str | None):
+        self.column, self.sensor = column, sensor
+        colour = DIGIT_COLOURS[digit_of(column)]
+        tail = "" if sensor else " (no sensor)"
+        self.titles = (angle_name(column) + tail, angle_short(column) + tail)
+        self.plot = p = pg.PlotItem()
+        self.title = None
+        self.set_title(self.titles[0])
+        p.setMenuEnabled(False)
+        p.setMouseEnabled(x=False, y=False)
+        p.hideButtons()
+        p.setXRange(-10.0, 0.25, padding=0)       # the lines stay inside the view: no axis repainted with them
+        p.disableAutoRange()
+        left = p.getAxis("left")
+        _small_axis(left, 30)
+        left.setTextPen(pg.mkPen(colour))
+        _small_axis(p.getAxis("bottom"))
+        self.angle_curve = PathCurve(pg.mkPen(colour, width=2))
+        p.vb.addItem(self.angle_curve, ignoreBounds=True)
+        self.angle_range = _Range(MIN_SPAN["angle"])
+        self.sensor_curve = self.vb2 = None
+        p.showAxis("right")
+        right = p.getAxis("right")
+        _small_axis(right, 34, values=sensor is not None)
+        if sensor is not None:
+            self.vb2 = pg.ViewBox(enableMouse=False, enableMenu=False)
+            self.vb2.setParentItem(p)                 # drawn over the plot's own view, in its geometry
+            right.linkToView(self.vb2)
+            right.setTextPen(pg.mkPen(SENSOR_COLOUR))
+            self.vb2.setXLink(p.vb)
+            self.vb2.disableAutoRange()
+            self.sensor_curve = PathCurve(pg.mkPen(SENSOR_COLOUR, width=1))
+            self.vb2.addItem(self.sensor_curve, ignoreBounds=True)
+            self.sensor_range = _Range(MIN_SPAN["raw"])
+            p.vb.sigResized.connect(self._sync)
+            self._sync()
+
+    def _sync(self, *_):
+        self.vb2.setGeometry(self.plot.vb.geometry())
+
+    def set_title(self, text: str) -> None:
+        if text != self.title:
+            self.title = text
+            _set_title(self.plot, text)
+
+    def set_bottom(self, values: bool) -> None:
+        """Time values on the bottom axis (the grid's last row only)."""
+        ax = self.plot.getAxis("bottom")
+        ax.setStyle(showValues=values)
+        ax.setHeight(None if values else 4)
+
+    def set_angle(self, x, y) -> None:
+        r = self.angle_range.fit(y)
+        if r is not None:
+            self.plot.setYRange(*r, padding=0)
+        self.angle_curve.set_data(x, y)
+
+    def set_sensor(self, x, y) -> None:
+        if self.sensor_curve is None:
+            return
+        r = self.sensor_range.fit(y)
+        if r is not None:
+            self.vb2.setYRange(*r, padding=0)
+        self.sensor_curve.set_data(x, y)
+
+
+class SensorScatter:
+    """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered."""
+
+    def __init__(self, sensor: str, column: str):
+        self.sensor, self.column = sensor, column
+        colour = DIGIT_COLOURS[digit_of(column)]
+        self.titles = (sensor_name(sensor), sensor_short(sensor))
+        self.plot = p = pg.PlotItem()
+        self.title = None
+        self.set_title(self.titles[0])
+        p.setMenuEnabled(False)
+        p.setMouseEnabled(x=False, y=False)
+        p.hideButtons()
+        p.disableAutoRange()
+        _small_axis(p.getAxis("left"), 30)
+        _small_axis(p.getAxis("bottom"))
+        self.curve = PathCurve(pg.mkPen(colour, width=3))
+        p.vb.addItem(self.curve, ignoreBounds=True)
+        self.text = pg.TextItem("", color=(60, 60, 60), anchor=(0, 0))
+        self.text.setParentItem(p.vb)                 # in the view's pixels, not the data's
+        self.text.setPos(2, 0)
+        self._rising = True
+        self.x_range, self.y_range = _Range(MIN_SPAN["raw"]), _Range(MIN_SPAN["angle"], top=0.35)
+        self._shown = None
+
+    set_title = JointPlot.set_title
+
+    def set_bottom(self, values: bool) -> None:
+        ax = self.plot.getAxis("bottom")
+        ax.setHeight(None)
+        if values != bool(ax.labelText):
+            self.plot.setLabel("bottom", "raw counts" if values else None)
+
+    def set_points(self, raw, angle) -> None:
+        ok = np.isfinite(raw) & np.isfinite(angle)
+        x, y = raw[ok], angle[ok]
+        rx, ry = self.x_range.fit(x), self.y_range.fit(y)
+        if rx is not None:
+            self.plot.setXRange(*rx, padding=0)
+        if ry is not None:
+            self.plot.setYRange(*ry, padding=0)
+        if x.size == 0:
+            self.curve.set_data(np.empty(0), np.empty(0))
+            self._set_text("")
+            return
+        span = (self.x_range.cur[1] - self.x_range.cur[0]) if self.x_range.cur else 1.0
+        rising = x.size < 2 or (y[x >= np.median(x)].mean() >= y[x < np.median(x)].mean()
+                                if (x < np.median(x)).any() else True)
+        if rising != self._rising:                    # the range text goes where the points are not
+            self._rising = rising
+            self.text.setAnchor((0, 0) if rising else (1, 0))
+        w = self.plot.vb.width()
+        self.text.setPos(2 if rising else w - 2, 0)
+        X = np.repeat(x, 2)
+        X[1::2] += 0.006 * span                       # a dot = a segment ~1 px long (zero-length ones vanish)
+        self.curve.set_data(X, np.repeat(y, 2), connect="pairs")
+        self._set_text(f"{x.min():.0f}\u2013{x.max():.0f} counts, {y.min():.0f}\u2013{y.max():.0f}\u00b0")
+
+    def _set_text(self, text: str) -> None:
+        if text != self._shown:
+            self._shown = text
+            self.text.setText(text)
+
+
+class JointPlots(QtWidgets.QWidget):
+    """Joint by joint (left) and the sensors' raw-vs-angle scatters (right) of one recording page.
+
+    Narrower than `SIDE_BY_SIDE_PX` (a 1024-px screen) the two share the space by a tab bar ("Joint by
+    joint" / "Calibration curves forming"), so neither is squeezed below a readable size. Each grid takes
+    the fewest columns (at most 3) that give every row `MIN_ROW_PX`, as long as a cell keeps `MIN_CELL_PX`;
+    a title is the plain name when it fits its cell, else the short one ("Index MCP"); laid out again on
+    resize."""
+
+    SIDE_BY_SIDE_PX = 900
+    MIN_ROW_PX = 78
+    MIN_CELL_PX = {"joints": 200, "scatter": 150}
+
+    def __init__(self, columns, parent=None, window_s: float = 10.0, angle_every: int = 2,
+                 scatter_every: int = 4, max_points: int = 120):
+        super().__init__(parent)
+        self.columns = tuple(columns)
+        self.window_s = float(window_s)
+        self.angle_every = max(1, int(angle_every))
+        self.scatter_every = max(self.angle_every, int(scatter_every) // self.angle_every * self.angle_every)
+        self.max_points = int(max_points)
+        self.sensors = tuple(dict.fromkeys(ANGLE_SENSOR[c] for c in self.columns if ANGLE_SENSOR.get(c)))
+        self._polls = 0
+        self.legend = QtWidgets.QLabel(
+            "<span style='font-size:9pt'><b>Joint by joint</b>: coloured line = the joint's angle from the "
+            "markers (degrees, left axis); <span style='color:#464646'>grey line = the glove sensor that "
+            "measures it (raw counts, right axis)</span>.</span>")
+        self.scatter_legend = QtWidgets.QLabel(
+            "<span style='font-size:9pt'><b>Calibration curves forming</b>: each sensor's raw counts "
+            "against its joint's angle in this take; the range covered is in the corner.</span>")
+        for lab in (self.legend, self.scatter_legend):
+            lab.setWordWrap(True)
+            lab.setAlignment(QtCore.Qt.AlignLeft | QtCore.Qt.AlignTop)
+        self.joints_view = self._view()
+        self.scatter_view = self._view()
+        self.joint_plots = [JointPlot(c, ANGLE_SENSOR.get(c)) for c in self.columns]
+        self.scatters = [SensorScatter(s, next(c for c in self.columns if ANGLE_SENSOR.get(c) == s))
+                         for s in self.sensors]
+        self._ncols = {"joints": None, "scatter": None}
+        left = QtWidgets.QVBoxLayout()
+        left.setContentsMargins(0, 0, 0, 0)
+        left.addWidget(self.legend)
+        left.addWidget(self.joints_view, 1)
+        right = QtWidgets.QVBoxLayout()
+        right.setContentsMargins(0, 0, 0, 0)
+        right.addWidget(self.scatter_legend)
+        right.addWidget(self.scatter_view, 1)
+        self.switch = QtWidgets.QTabBar()          # compact mode only: one of the two at a time
+        self.switch.addTab("Joint by joint")
+        self.switch.addTab("Calibration curves forming")
+        self.switch.setExpanding(False)
+        self.switch.setDrawBase(False)
+        self.switch.currentChanged.connect(lambda _i: self._show_parts())
+        row = QtWidgets.QHBoxLayout()
+        row.setContentsMargins(0, 0, 0, 0)
+        self._left = QtWidgets.QWidget()
+        self._left.setLayout(left)
+        self._right = QtWidgets.QWidget()
+        self._right.setLayout(right)
+        row.addWidget(self._left, 3)
+        row.addWidget(self._right, 2)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.setSpacing(0)
+        lay.addWidget(self.switch)
+        lay.addLayout(row, 1)
+        self.compact = None
+        self._has_angles = True
+        self._show_parts()
+        self._arrange()
+        self.joints_view.installEventFilter(self)
+        self.scatter_view.installEventFilter(self)
+        self.glove = self.angles = None
+        self._glove_src = self._tracker_src = self._est = None
+        self._glove_idx = {}
+        self._angle_idx = {}
+        self._sc_raw = self._sc_ang = None
+        self._sc_t = None
+        self._sc_cols = (np.empty(0, int), np.empty(0, int))
+        self._sc_n = 0
+        self._sc_stride = 1
+        self._sc_skip = 0
+        self._sc_dirty = False
+        self.dropped = 0
+
+    @staticmethod
+    def _view() -> pg.GraphicsLayoutWidget:
+        v = pg.GraphicsLayoutWidget()
+        v.ci.setContentsMargins(0, 0, 0, 0)
+        v.ci.setSpacing(2)
+        v.setMinimumSize(100, 100)
+        v.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        v.setVerticalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        return v
+
+    def eventFilter(self, obj, event):
+        if event.type() == QtCore.QEvent.Type.Resize and obj in (self.joints_view, self.scatter_view):
+            self._arrange()
+        return False
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        compact = self.width() < self.SIDE_BY_SIDE_PX
+        if compact != self.compact:
+            self.compact = compact
+            self._show_parts()
+
+    def _show_parts(self) -> None:
+        """Side by side, or (compact) the part the tab bar chose; no scatter part without angles."""
+        scatter = bool(self.scatters) and self._has_angles
+        compact = bool(self.compact) and scatter
+        self.switch.setVisible(compact)
+        self._left.setVisible(not compact or self.switch.currentIndex() == 0)
+        self._right.setVisible(scatter and (not compact or self.switch.currentIndex() == 1))
+
+    def _arrange(self) -> None:
+        """Grids and titles for the current size (the plots are placed again only when the grid changes).
+
+        One row per digit (its joints side by side: "Index MCP | Index PIP") when every row keeps
+        `MIN_DIGIT_ROW_PX`; otherwise packed row by row in the fewest columns (at most 3) that give every row
+        `MIN_ROW_PX` while a cell keeps `MIN_CELL_PX`."""
+        for key, view, plots in (("joints", self.joints_view, self.joint_plots),
+                                 ("scatter", self.scatter_view, self.scatters)):
+            if not plots:
+                continue
+            width, height = max(view.width(), 1), max(view.height(), 1)
+            min_cell = max(self.MIN_CELL_PX[key], max(_title_width(p.titles[1]) for p in plots) + 80)
+            cells = self._cells(plots, width, height, min_cell)
+            if cells != self._ncols[key]:
+                self._ncols[key] = cells
+                view.ci.clear()
+                last = max(r for r, _ in cells)
+                below = {(r, c) for r, c in cells}
+                for item, (r, c) in zip(plots, cells):
+                    view.ci.addItem(item.plot, row=r, col=c)
+                    item.set_bottom(r == last or (r + 1, c) not in below)
+            ncols = max(c for _, c in cells) + 1
+            cell = width / ncols - 70                 # less the two axes
+            full = all(_title_width(item.titles[0]) <= cell for item in plots)
+            for item in plots:
+                item.set_title(item.titles[0 if full else 1])
+
+    MIN_DIGIT_ROW_PX = 60
+
+    def _cells(self, plots, width, height, min_cell):
+        """[(row, col)] of each plot."""
+        digits = list(dict.fromkeys(digit_of(p.column) for p in plots))
+        per = [sum(1 for p in plots if digit_of(p.column) == d) for d in digits]
+        if len(digits) > 1 and len(digits) * self.MIN_DIGIT_ROW_PX <= height and max(per) * min_cell <= width:
+            seen = {d: 0 for d in digits}
+            out = []
+            for p in plots:
+                d = digit_of(p.column)
+                out.append((digits.index(d), seen[d]))
+                seen[d] += 1
+            return out
+        n = len(plots)
+        fit_w = max(1, min(3, n, int(width // min_cell)))
+        ncols = next((k for k in range(1, fit_w + 1) if np.ceil(n / k) * self.MIN_ROW_PX <= height), fit_w)
+        return [divmod(i, ncols) for i in range(n)]
+
+    # ------------------------------------------------------------------ sources
+    def attach(self, glove_source, tracker_source, estimator=None) -> None:
+        """Plot these sources from their last `window_s` on. estimator: LiveAngleEstimator (None: no angles,
+        e.g. marker files from the lab's tracker)."""
+        self._glove_src, self._tracker_src, self._est = glove_source, tracker_source, estimator
+        self.glove = self.angles = None
+        if glove_source is not None:
+            self.glove = Rolling(int(np.ceil(self.window_s * max(glove_source.rate_hz, 1.0) * 1.5)) + 16,
+                                 len(glove_source.names))
+            self._glove_idx = {s: i for i, s in enumerate(glove_source.names)}
+            self._glove_seq = max(0, glove_source.buffer.seq - int(self.window_s * glove_source.rate_hz))
+        if tracker_source is not None and estimator is not None:
+            self.angles = Rolling(int(np.ceil(self.window_s * max(tracker_source.rate_hz, 1.0) * 1.5)) + 16,
+                                  len(estimator.columns))
+            self._angle_idx = {c: i for i, c in enumerate(estimator.columns)}
+            self._angle_seq = max(0, tracker_source.buffer.seq - int(self.window_s * tracker_source.rate_hz))
+        self._has_angles = self.angles is not None
+        self._show_parts()
+        targets = [next(c for c in self.columns if ANGLE_SENSOR.get(c) == s) for s in self.sensors]
+        self._sc_cols = (np.array([self._glove_idx.get(s, -1) for s in self.sensors], dtype=int),
+                         np.array([self._angle_idx.get(c, -1) for c in targets], dtype=int))
+        self.clear_scatter(from_now=False)
+        for jp in self.joint_plots:
+            jp.set_angle(np.empty(0), np.empty(0))
+            jp.set_sensor(np.empty(0), np.empty(0))
+
+    def clear_scatter(self, from_now: bool = True) -> None:
+        """Start the scatters afresh (a new take): with the frames from now on (else the whole window)."""
+        k = len(self.sensors)
+        self._sc_raw = np.full((SCATTER_POINTS, k), np.nan)
+        self._sc_ang = np.full((SCATTER_POINTS, k), np.nan)
+        self._sc_n, self._sc_stride, self._sc_skip = 0, 1, 0
+        self._sc_t = self.angles.newest if self.angles is not None and from_now else None
+        self._sc_dirty = True
+        self._draw_scatter()
+
+    # ------------------------------------------------------------------ updates
+    def poll(self) -> int:
+        """Read the new samples; joint plots every `angle_every`-th call, scatters every `scatter_every`-th.
+        Returns the number of new samples read."""
+        self._polls += 1
+        n = 0
+        if self.glove is not None:
+            self._glove_seq, t, data, dropped = self._glove_src.buffer.read_since(self._glove_seq)
+            self.dropped += dropped
+            if t.size:
+                self.glove.append(t, data.reshape(t.size, -1))
+                n += t.size
+        if self._polls % self.angle_every == 0:
+            if self.angles is not None:
+                n += self._read_angles()
+            self._draw_joints()
+        if self._polls % self.scatter_every == 0 and self._sc_dirty:    # with a joint update: one repaint
+            self._draw_scatter()
+        return n
+
+    def _read_angles(self) -> int:
+        self._angle_seq, t, pts, dropped = self._tracker_src.buffer.read_since(self._angle_seq)
         self.dropped += dropped
         if t.size == 0:
             return 0
-        if self.transform is not None:
-            t, data = self.transform(t, data)
-        else:
-            data = data.reshape(t.size, -1)
-        self.rolling.append(t, data)
-        x, ys = self.window()
-        self._fit_y(ys)
-        m = x.size
-        for curve, cols in zip(self.curves, self.groups.values()):
-            Y = ys[:, cols].T.reshape(-1)                       # column after column
-            X = np.tile(x, len(cols))
-            bad = ~np.isfinite(Y)
-            conn = self._conn.get((len(cols), m))
-            if conn is None:
-                conn = np.ones(Y.size, dtype=bool)
-                conn[m - 1::m] = False                          # no line from one column to the next
-                self._conn[(len(cols), m)] = conn
-            if bad.any():
-                conn = conn & ~bad
-                conn[:-1] &= ~bad[1:]
-                Y = Y.copy()
-                Y[bad] = np.nanmin(Y) if not bad.all() else 0.0  # never drawn (no line touches them)
-            curve.setData(X, Y, connect=conn, skipFiniteCheck=True)
+        a = np.asarray(self._est.update(pts, tuple(self._tracker_src.names)), dtype=float)
+        self.angles.append(t, a)
+        if self.sensors and self.glove is not None:
+            self._add_pairs()
         return int(t.size)
 
+    def _add_pairs(self) -> None:
+        """Pair the angle frames not paired yet, up to the newest glove sample, with the glove's counts
+        interpolated at their times (frames newer than the glove wait for its next block)."""
+        A, G = self.angles, self.glove
+        if A.n == 0 or G.n < 2:
+            return
+        start = A.capacity - A.n
+        ta = A.t[start:]
+        lo = int(np.searchsorted(ta, self._sc_t, side="right")) if self._sc_t is not None else 0
+        hi = int(np.searchsorted(ta, G.newest, side="right"))
+        if hi <= lo:
+            return
+        t, a = ta[lo:hi], A.y[start:][lo:hi]
+        self._sc_t = float(t[-1])
+        raw = G.at(t)
+        gi, ai = self._sc_cols
+        r = np.where(gi >= 0, raw[:, np.maximum(gi, 0)], np.nan)
+        y = np.where(ai >= 0, a[:, np.maximum(ai, 0)], np.nan)
+        keep = (self._sc_skip + np.arange(t.size)) % self._sc_stride == 0
+        self._sc_skip = (self._sc_skip + t.size) % self._sc_stride
+        r, y = r[keep], y[keep]
+        while r.shape[0]:
+            room = SCATTER_POINTS - self._sc_n
+            if room == 0:                              # full: keep every 2nd point, take half as many from now
+                half = self._sc_n // 2
+                self._sc_raw[:half] = self._sc_raw[:self._sc_n:2][:half]
+                self._sc_ang[:half] = self._sc_ang[:self._sc_n:2][:half]
+                self._sc_raw[half:] = np.nan
+                self._sc_ang[half:] = np.nan
+                self._sc_n, self._sc_stride = half, 2 * self._sc_stride
+                r, y = r[::2], y[::2]
+                continue
+            k = min(room, r.shape[0])
+            self._sc_raw[self._sc_n:self._sc_n + k] = r[:k]
+            self._sc_ang[self._sc_n:self._sc_n + k] = y[:k]
+            self._sc_n += k
+            r, y = r[k:], y[k:]
+        self._sc_dirty = True
 
-class LivePlots(QtWidgets.QWidget):
-    """Glove raw counts (left) and marker angles in degrees (right), side by side, scrolling."""
+    def _t_ref(self) -> float | None:
+        ts = [r.newest for r in (self.glove, self.angles) if r is not None and r.n]
+        return max(ts) if ts else None
 
-    def __init__(self, parent=None, window_s: float = 10.0, angle_every: int = 2):
-        super().__init__(parent)
-        self.window_s = window_s
-        self.angle_every = max(1, int(angle_every))
-        self._polls = 0
-        self.view = pg.GraphicsLayoutWidget()
-        self.view.ci.setContentsMargins(2, 2, 2, 2)
-        lay = QtWidgets.QVBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
-        lay.addWidget(self.view)
-        self.glove_plot = self.view.addPlot(row=0, col=0, title="Glove (raw counts)")
-        self.glove_legend = pg.LegendItem(labelTextSize="8pt")
-        self.view.addItem(self.glove_legend, row=0, col=1)
-        self.angle_plot = self.view.addPlot(row=0, col=2, title="Marker angles (deg)")
-        self.angle_legend = pg.LegendItem(labelTextSize="8pt")
-        self.view.addItem(self.angle_legend, row=0, col=3)
-        for p in (self.glove_plot, self.angle_plot):
-            p.setLabel("bottom", "time (s)")
-            p.setMenuEnabled(False)
-            p.setMouseEnabled(x=False, y=True)
-        self.glove_stream: StreamPlot | None = None
-        self.angle_stream: StreamPlot | None = None
-        self._glove_src = None
-        self._tracker_src = None
+    def _draw_joints(self) -> None:
+        t_ref = self._t_ref()
+        if t_ref is None:
+            return
+        if self.angles is not None and self.angles.n:
+            xa, ya = self.angles.window(t_ref, self.window_s, self.max_points)
+        else:
+            xa = ya = None
+        if self.glove is not None and self.glove.n:
+            xg, yg = self.glove.window(t_ref, self.window_s, self.max_points)
+        else:
+            xg = yg = None
+        for jp in self.joint_plots:
+            j = self._angle_idx.get(jp.column)
+            if xa is not None and j is not None:
+                jp.set_angle(xa, ya[:, j])
+            k = self._glove_idx.get(jp.sensor) if jp.sensor else None
+            if xg is not None and k is not None:
+                jp.set_sensor(xg, yg[:, k])
 
-    def attach(self, glove_source, tracker_source, estimator=None) -> None:
-        """Plot these sources (from their current position on). estimator: LiveAngleEstimator or None."""
-        for item in (self.glove_plot, self.angle_plot):
-            item.clear()
-        self._glove_src, self._tracker_src = glove_source, tracker_source
-        self.glove_stream = self.angle_stream = None
-        if glove_source is not None:
-            self.glove_stream = StreamPlot(self.glove_plot, glove_source.names, glove_source.rate_hz, self.window_s,
-                                           legend=self.glove_legend)
-            self.glove_stream.reset(max(0, glove_source.buffer.seq - int(self.window_s * glove_source.rate_hz)))
-        if tracker_source is not None and estimator is not None:
-            labels = tuple(tracker_source.names)
-            columns = tuple(estimator.columns)
+    def _draw_scatter(self) -> None:
+        self._sc_dirty = False
+        n = self._sc_n
+        for j, sc in enumerate(self.scatters):
+            sc.set_points(self._sc_raw[:n, j], self._sc_ang[:n, j])
 
-            def to_angles(t, pts, _est=estimator, _labels=labels):
-                return t, np.asarray(_est.update(pts, _labels), dtype=float)
+    # ------------------------------------------------------------------ for the page
+    def latest_angles(self):
+        """(angle columns, newest row in degrees) or None (the 3-D hand view)."""
+        if self.angles is None or not self.angles.n:
+            return None
+        return tuple(self._est.columns), self.angles.y[-1]
 
-            self.angle_stream = StreamPlot(self.angle_plot, columns, tracker_source.rate_hz, self.window_s,
-                                           transform=to_angles, legend=self.angle_legend)
-            self.angle_stream.reset(max(0, tracker_source.buffer.seq - int(self.window_s * tracker_source.rate_hz)))
-
-    def poll(self) -> int:
-        """Glove plot every call; angle plot every `angle_every`-th call (all frames since the last)."""
-        n = 0
-        self._polls += 1
-        if self.glove_stream is not None:
-            n += self.glove_stream.poll(self._glove_src.buffer)
-        if self.angle_stream is not None and self._polls % self.angle_every == 0:
-            n += self.angle_stream.poll(self._tracker_src.buffer)
-        return n
-
-    @property
-    def dropped(self) -> int:
-        return sum(s.dropped for s in (self.glove_stream, self.angle_stream) if s is not None)
+    def scatter_points(self, sensor: str):
+        """(raw (m,), angle (m,)) collected so far for one sensor (tests)."""
+        j = self.sensors.index(sensor)
+        return self._sc_raw[:self._sc_n, j].copy(), self._sc_ang[:self._sc_n, j].copy()

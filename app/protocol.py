@@ -62,6 +62,9 @@ _SHORT = {"static": "Static pose", "mcp_fe": "Knuckles (MCP)", "pip_dip_fe": "PI
           "abad": "Spread fingers", "flexion": "Open/close hand"}
 
 
+_VALID_SHORT = {"flexion": "open/close", "abad": "spread"}
+
+
 def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0) -> tuple[Step, ...]:
     """static, the five calibration movements, flexion, then `validation_repeats` of flexion and abad.
 
@@ -75,5 +78,5 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0) -> t
             title, text, dur = _TEXT[kind]
             steps.append(Step(f"{kind}_v{i}", kind, f"Validation {i}: {title.lower()}",
                               "Validation recording, used only to measure the accuracy of the glove. " + text,
-                              dur * duration_scale, validation=True, short=f"Valid. {i}: {_SHORT[kind].lower()}"))
+                              dur * duration_scale, validation=True, short=f"Valid. {i}: {_VALID_SHORT[kind]}"))
     return tuple(steps)

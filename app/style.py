@@ -16,12 +16,16 @@ QLabel#banner { background: #ffb300; color: #222; font-weight: bold; padding: 6p
                 border-radius: 4px; font-size: %(big)dpt; }
 QLabel#countdown { font-size: %(huge)dpt; font-weight: bold; color: #1d4f91; }
 QLabel#stepList { color: #555; font-size: 11pt; }
+QLabel#hint { color: #555; font-size: 10pt; }
+QLabel#verdict_green { background: #1e7a3c; color: white; font-weight: bold; padding: 4px 10px; border-radius: 3px; }
+QLabel#verdict_amber { background: #c77800; color: white; font-weight: bold; padding: 4px 10px; border-radius: 3px; }
+QLabel#verdict_red { background: #b00020; color: white; font-weight: bold; padding: 4px 10px; border-radius: 3px; }
 QPushButton { padding: 6px 16px; }
 QPushButton#record { background: #c62828; color: white; font-weight: bold; padding: 8px 24px;
                      border-radius: 4px; }
 QPushButton#record:disabled { background: #e0a0a0; }
 QLineEdit[invalid="true"], QDoubleSpinBox[invalid="true"] { border: 2px solid #b00020; }
-""" % {"base": BASE_PT, "big": BASE_PT + 2, "huge": BASE_PT + 16}
+""" % {"base": BASE_PT, "big": BASE_PT + 2, "huge": BASE_PT + 10}
 
 
 def apply_style(app: QtWidgets.QApplication) -> None:

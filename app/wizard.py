@@ -1,16 +1,24 @@
-"""`CalibrationWizard`: the QWizard with one page per step and a side panel (steps, simulator banner)."""
+"""`CalibrationWizard`: the QWizard with one page per step and a side panel (steps, simulator banner).
+
+The step list ticks the steps that are done; a done step is a link that goes back to it (or forward again
+over done steps, up to the last recording). Quitting (Quit, Esc, closing the window) asks first once a take
+is recorded, and says that nothing is lost either way (every take is on disk as it is recorded).
+Every page is usable at 1024 x 700 (tests/test_app_ui.py checks that no widget is clipped)."""
 from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
 from app.pages.devices_page import DevicesPage
 from app.pages.export_page import ExportPage
+from app.pages.glove_check_page import GloveCheckPage
 from app.pages.markers_page import MarkersPage
 from app.pages.processing_page import ProcessingPage
 from app.pages.review_page import ReviewPage
 from app.pages.subject import SubjectPage
 from app.pages.trial_page import TrialPage
 from app.style import text_label
+
+SIDE_PX = 200
 
 
 class CalibrationWizard(QtWidgets.QWizard):
@@ -25,6 +33,7 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.resize(1280, 800)
         self.subject_page = SubjectPage(controller)
         self.devices_page = DevicesPage(controller)
+        self.glove_check_page = GloveCheckPage(controller)
         self.markers_page = MarkersPage(controller)
         n = len(controller.steps)
         self.trial_pages = {s.name: TrialPage(controller, s, i + 1, n) for i, s in enumerate(controller.steps)}
@@ -33,7 +42,7 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.export_page = ExportPage(controller)
         self.page_ids = {}
         for key, page in ([("subject", self.subject_page), ("devices", self.devices_page),
-                           ("markers", self.markers_page)] + list(self.trial_pages.items())
+                           ("glove_check", self.glove_check_page), ("markers", self.markers_page)] + list(self.trial_pages.items())
                           + [("processing", self.processing_page), ("review", self.review_page),
                              ("export", self.export_page)]):
             self.page_ids[key] = self.addPage(page)
@@ -42,19 +51,23 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.currentIdChanged.connect(self._page_changed)
         self._banner_timer = QtCore.QTimer(self)
         self._banner_timer.timeout.connect(self.refresh_banner)
+        self._banner_timer.timeout.connect(self.refresh_steps)
         self._banner_timer.start(1000)
         self.refresh_banner()
+        self.quit_box = None                  # the open "Quit?" question (tests answer it)
 
     # side panel ----------------------------------------------------------
     def _side(self):
         w = QtWidgets.QWidget()
-        w.setFixedWidth(260)
+        w.setFixedWidth(SIDE_PX)
         lay = QtWidgets.QVBoxLayout(w)
         self.banner = text_label("SIMULATED DEVICES\nno real glove or tracker", "banner")
         self.banner.setAlignment(QtCore.Qt.AlignCenter)
         lay.addWidget(self.banner)
         self.steps = text_label("", "stepList")
         self.steps.setTextFormat(QtCore.Qt.RichText)
+        self.steps.setTextInteractionFlags(QtCore.Qt.LinksAccessibleByMouse | QtCore.Qt.TextSelectableByMouse)
+        self.steps.linkActivated.connect(self.go_to_done_step)
         lay.addWidget(self.steps)
         lay.addStretch(1)
         self._side_widget = w
@@ -78,23 +91,93 @@ class CalibrationWizard(QtWidgets.QWizard):
         title = "handcal: glove calibration"
         self.setWindowTitle(title + ("  [SIMULATED DEVICES]" if sim else ""))
 
-    def _step_list(self, current_key):
+    def step_titles(self) -> list:
         c = self.controller
-        groups = [("subject", "Subject"), ("devices", "Devices"), ("markers", "Markers")]
+        groups = [("subject", "Subject"), ("devices", "Devices"), ("glove_check", "Glove check"),
+                  ("markers", "Markers")]
         groups += [(s.name, s.short or s.title) for s in c.steps]
         groups += [("processing", "Processing"), ("review", "Review"), ("export", "Export")]
+        return groups
+
+    def step_done(self, key: str) -> bool:
+        """A step is done when its page's work is (a take recorded and passed or kept, the glove check
+        passed, ...); the marker check counts once its page was left forward."""
+        c = self.controller
+        if key in c.trials:
+            st = c.trials[key]
+            return st.trial is not None and st.accepted and not c.needs_marker_file(key)
+        if key == "subject":
+            return c.subject is not None
+        if key == "markers":
+            ids = self.visitedIds()
+            return self.page_ids["markers"] in ids and ids[-1] != self.page_ids["markers"]
+        if key == "export":
+            return bool(c.process.exported)
+        if key == "review":
+            return c.process.result is not None and not c.process.stale
+        page = self.page(self.page_ids[key])
+        return page is not None and page.isComplete()
+
+    def step_mark(self, key: str) -> str:
+        """'done' (ticked), 'recorded' (a take that did not pass the quality gate and was not kept: '!')
+        or '' (to do)."""
+        c = self.controller
+        if self.step_done(key):
+            return "done"
+        if key in c.trials and c.recorded(key):
+            return "recorded"
+        return ""
+
+    def can_go_to(self, key: str) -> bool:
+        """The step list's links: back to any page visited before this one, or forward over done steps
+        (not beyond the last recording: processing starts by itself when it is entered)."""
+        target, current = self.page_ids.get(key), self.currentId()
+        order = list(self.page_ids.values())
+        if target is None or current not in order or target == current:
+            return False
+        i, j = order.index(current), order.index(target)
+        if j < i:
+            return target in self.visitedIds()
+        keys = list(self.page_ids)
+        last_trial = max(order.index(self.page_ids[n]) for n in self.trial_pages)
+        return j <= last_trial and all(self.step_done(keys[k]) for k in range(i, j))
+
+    def _step_list(self, current_key):
         lines = []
-        for key, title in groups:
-            done = key in c.trials and c.recorded(key)
-            mark = "&#10003; " if done else "&nbsp;&nbsp;&nbsp;"
-            text = f"{mark}{title}"
-            lines.append(f"<b>&#9654; {title}</b>" if key == current_key else text)
-        self.steps.setText("<br>".join(lines))
+        marks = {"done": "<span style='color:#1e7a3c'>&#10003;</span>",
+                 "recorded": "<span style='color:#a15c00'><b>!</b></span>", "": "&nbsp;&nbsp;"}
+        for key, title in self.step_titles():
+            if key == current_key:
+                lines.append(f"<b>&#9654; {title}</b>")
+                continue
+            text = (f"<a href='{key}' style='color:#1d4f91; text-decoration:none'>{title}</a>"
+                    if self.can_go_to(key) else title)
+            lines.append(f"{marks[self.step_mark(key)]} {text}")
+        html = "<br>".join(lines)
+        if html != self.steps.text():
+            self.steps.setText(html)
 
     def refresh_steps(self):
         """Redraw the step list (ticks for recorded steps) for the current page."""
         key = next((k for k, v in self.page_ids.items() if v == self.currentId()), None)
         self._step_list(key)
+
+    def go_to_done_step(self, key: str) -> None:
+        """The step list's link: back to a visited step, or forward over done steps."""
+        if not self.can_go_to(key):
+            return
+        target = self.page_ids[key]
+        order = list(self.page_ids.values())
+        if order.index(target) < order.index(self.currentId()):
+            self.go_to(key)
+            return
+        while self.currentId() != target:
+            before = self.currentId()
+            if not self.currentPage().isComplete():
+                break
+            self.next()
+            if self.currentId() == before:
+                break
 
     def _page_changed(self, page_id):
         prev = self.page(self._previous) if self._previous is not None else None
@@ -124,6 +207,34 @@ class CalibrationWizard(QtWidgets.QWizard):
     def go_to_processing(self) -> None:
         self.go_to("processing")
         self.processing_page.start()
+
+    # quitting ----------------------------------------------------------
+    def reject(self):
+        """Quit, Esc and closing the window come here: ask first once something is recorded."""
+        if self.confirm_quit():
+            super().reject()
+
+    def confirm_quit(self) -> bool:
+        """True to quit. Asks (Quit / Keep working, Keep working the default) when a take is recorded or
+        recording, saying that nothing is lost."""
+        warning = self.controller.quit_warning()
+        if warning is None:
+            return True
+        box = QtWidgets.QMessageBox(self)
+        box.setIcon(QtWidgets.QMessageBox.Question)
+        box.setWindowTitle("Quit handcal?")
+        box.setText("Stop the recording and quit?" if self.controller.recording else "Quit the calibration?")
+        box.setInformativeText(warning)
+        quit_btn = box.addButton("Quit", QtWidgets.QMessageBox.DestructiveRole)
+        stay = box.addButton("Keep working", QtWidgets.QMessageBox.RejectRole)
+        box.setDefaultButton(stay)
+        box.setEscapeButton(stay)
+        self.quit_box = box
+        try:
+            box.exec()
+        finally:
+            self.quit_box = None
+        return box.clickedButton() is quit_btn
 
     def done(self, result):
         self.controller.shutdown()

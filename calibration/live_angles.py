@@ -271,9 +271,10 @@ def _describe(pers, used) -> str:
         measured.append("thumb base (CMC) centre")
     if str(prov.get("thumb.mcp_ip", "")).startswith("centre"):
         measured.append("thumb joint (MCP, IP) centres")
-    rest = "; " + ", ".join(measured) + " measured" if measured else \
-        "; joint centres anthropometric until their movements are recorded"
-    return f"Zero pose from the static take; built from {', '.join(used)}{rest}."
+    rest = "; measured so far: " + ", ".join(measured) if measured else \
+        "; joint centres from hand size until their movements are recorded"
+    n = len(used)
+    return f"Zero pose from the static take; {n} take{'s' if n != 1 else ''} so far{rest}."
 
 
 # ---------------------------------------------------------------------------------------- reduced set (IK)

@@ -269,7 +269,8 @@ PAPER_TITLES = {
               "method",
 }
 TABS = {"gaps": "Data quality", "table2": "Table 2: segment lengths", "table3": "Table 3: IK vs reference",
-        "table4": "Table 4: glove accuracy", "table4_other": "Table 4: glove (other method)"}
+        "table4": "Table 4: glove accuracy", "table4_other": "Table 4: glove (other method)",
+        "coupling": "DIP\u2013PIP coupling"}
 _METHOD_WORDS = {"reference": "reference", "ik": "inverse-kinematics"}
 _SEGMENTS = {"proximal": "proximal phalanx", "middle": "middle phalanx", "distal": "distal phalanx",
              "metacarpal": "metacarpal"}

@@ -3,7 +3,7 @@ then keep recording until killed.
 
     python tests/helpers_wizard_record.py <data_root> <side_file_prefix>
 
-Subject S01 -> Devices (simulated) -> Markers -> the static pose page -> Record. Once the recording
+Subject S01 -> Devices (simulated) -> Glove check -> Markers -> the static pose page -> Record. Once the recording
 runs, a sink on each source (added after the recorder's, so a logged block was already handed to
 the recorder) appends every block unbuffered to <prefix>.emitted.<kind>.bin (float64 rows
 [t, values...]) and logs "<time.monotonic()> <markers|glove> <samples so far>" lines to
@@ -46,6 +46,8 @@ def main(data_root: str, prefix: str) -> None:
     w.subject_page.width_edit.setText("85")
     w.next()
     until(lambda: w.currentPage() is w.devices_page and next_btn.isEnabled())
+    w.next()
+    until(lambda: w.currentPage() is w.glove_check_page and next_btn.isEnabled())   # fists, then spreading
     w.next()
     until(lambda: w.currentPage() is w.markers_page and next_btn.isEnabled())
     w.next()

@@ -15,7 +15,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 SPEED = float("inf")          # unpaced: the tests step the simulated clock (tests/helpers_sim_clock.py)
@@ -97,6 +97,8 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         assert w.banner.isVisible() and w.banner.text().endswith("simulated glove, marker files")
         save_shot(w, "files_02_devices", tmp_path)
         _next(w, qtbot)
+        pass_glove_check(w, qtbot)                     # the glove is live: checked as with a live tracker
+        _next(w, qtbot)
         # Markers: no live check, the picture and a plain note; Next at once
         mp = w.markers_page
         assert mp.isComplete() and mp.files_note.isVisible() and not mp.view.isVisible()
@@ -156,7 +158,7 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         assert state.report is not None and state.report.ok, (state.error, state.report and state.report.messages)
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)   # page polls
         assert page.isComplete() and page.marker_path.text() == str(trc.resolve())
-        assert not page.marker_warn.isVisible() and "none live" in page.plots.angle_plot.titleLabel.text
+        assert not page.marker_warn.isVisible() and "none live" in page.angles_note.text()
         save_shot(w, "files_05_mcp_fe", tmp_path)
         session = load_session(c.session_folder)
         assert [(t.kind, t.markers is not None, t.glove is not None) for t in session.trials] == [

@@ -1,4 +1,4 @@
-"""Live-view helpers: rolling arrays, stream plots from ring buffers, 2-D marker projection, 3-D pose."""
+"""Live-view helpers: rolling arrays, joint-by-joint plots from ring buffers, 2-D marker projection, 3-D pose."""
 from __future__ import annotations
 
 import numpy as np
@@ -20,32 +20,113 @@ def test_rolling_keeps_the_newest_samples_in_order():
     assert np.array_equal(r.t, np.arange(115.0, 125.0)) and (r.y == 1).all()
 
 
-def test_stream_plot_reads_the_ring_buffer_and_counts_drops(qtbot):
-    import pyqtgraph as pg
-    from app.live_plot import StreamPlot
-    w = pg.PlotWidget()
-    qtbot.addWidget(w)
-    buf = RingBuffer(200, 3)
-    sp = StreamPlot(w.getPlotItem(), ("index_a", "middle_b", "middle_c"), rate_hz=10.0, window_s=10.0)
-    assert list(sp.groups) == ["index", "middle"] and len(sp.curves) == 2      # one item per digit
+def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot):
+    from app.live_plot import JointPlots
+    from tests.test_app_fakes import FakeStream
+
+    class Est:                                      # angle columns as the live estimator gives them
+        columns = ("index_mcp_fe", "middle_mcp_fe", "ring_mcp_fe", "little_mcp_fe")
+
+        def update(self, pts, labels):
+            return np.column_stack([pts[:, 0, 0], pts[:, 0, 0] * 2, pts[:, 0, 0] * 3, np.full(len(pts), np.nan)])
+
+    glove, tracker = FakeStream("glove", rate_hz=10.0), FakeStream("markers", rate_hz=10.0)
+    glove.buffer = RingBuffer(200, 14)
+    plots = JointPlots(("index_mcp_fe", "middle_mcp_fe", "ring_mcp_fe", "little_mcp_fe"), angle_every=1,
+                       scatter_every=1)
+    qtbot.addWidget(plots)
+    plots.resize(900, 500)
+    plots.show()
+    plots.attach(glove, tracker, Est())
     t = np.arange(50) / 10.0
-    buf.append(t, np.column_stack([t, 2 * t, 3 * t]))
-    assert sp.poll(buf) == 50
-    x, y = sp.curves[1].getData()
-    assert x.size == 100 and x[49] == 0.0 and np.isclose(x[0], -4.9)
-    np.testing.assert_allclose(y, np.r_[2 * t, 3 * t])                        # middle_b then middle_c
-    assert sp.poll(buf) == 0
-    t2 = 5.0 + np.arange(300) / 10.0                            # 300 > capacity: 100 overwritten unread
-    data = np.zeros((300, 3))
-    data[-5:, 0] = np.nan                                       # missing samples are gaps, not zeros
-    buf.append(t2, data)
-    sp.poll(buf)
-    assert sp.dropped == 100
-    x, y = sp.curves[0].getData()
-    assert x.min() >= -10.2 and np.isfinite(y).all()            # only the 10-s window, no NaN in the path
-    sp.max_points = 20
-    xs, ys = sp.window()
-    assert xs.size <= 20 and xs[-1] == 0.0                      # subsampled, newest sample kept
+    glove.buffer.append(t, np.tile(t[:, None] * 100, (1, 14)))
+    tracker.buffer.append(t, np.repeat(t[:, None, None], len(tracker.names), 1).repeat(3, 2))
+    assert plots.poll() == 100
+    jp = plots.joint_plots[1]
+    assert jp.sensor == "middle_near" and jp.vb2 is not None       # the sensor on its own axis
+    x, y = jp.angle_curve.getData()
+    assert np.isclose(x[-1], 0.0) and np.isclose(x[0], -4.9) and np.allclose(y, 2 * t)
+    xs, ys = jp.sensor_curve.getData()
+    np.testing.assert_allclose(ys, 100 * t)
+    assert np.isnan(plots.joint_plots[3].angle_curve.getData()[1]).all()   # no angle: a gap, not zeros
+    # the scatter pairs each angle frame with the glove's counts interpolated at its time
+    raw, ang = plots.scatter_points("middle_near")
+    np.testing.assert_allclose(raw, 100 * t[:raw.size], atol=1e-9)
+    np.testing.assert_allclose(ang, 2 * t[:raw.size])
+    assert "0\u2013490 counts" in plots.scatters[1].text.toPlainText() or raw.size < 50
+    plots.clear_scatter()                          # a new take: only the frames from now on
+    assert plots.scatter_points("middle_near")[0].size == 0
+    t2 = 5.0 + np.arange(300) / 10.0               # 300 > capacity: 100 overwritten unread
+    glove.buffer.append(t2, np.zeros((300, 14)))
+    plots.poll()
+    assert plots.dropped == 100
+    x, _ = plots.joint_plots[0].sensor_curve.getData()
+    assert x.min() >= -10.0 and x.size <= plots.max_points        # only the window, subsampled
+
+
+def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_point(qtbot):
+    from app.live_plot import SCATTER_POINTS, JointPlots
+    from tests.test_app_fakes import FakeStream
+
+    class CountingEstimator:
+        columns = ("index_mcp_fe", "thumb_ip_fe")
+
+        def __init__(self):
+            self.calls, self.frames = 0, 0
+
+        def update(self, pts, labels):
+            self.calls += 1
+            self.frames += pts.shape[0]
+            return np.column_stack([pts[:, 0, 0], pts[:, 1, 0]])
+
+    glove, tracker = FakeStream("glove", rate_hz=75.0), FakeStream("markers", rate_hz=60.0)
+    est = CountingEstimator()
+    plots = JointPlots(("index_mcp_fe", "thumb_ip_fe"), angle_every=2)
+    qtbot.addWidget(plots)
+    plots.attach(glove, tracker, est)
+    for u in range(10):                               # 1/30 s of new samples per poll, like the GUI timer
+        t_m = (2 * u + np.arange(2)) / 60.0
+        tracker.buffer.append(t_m, np.full((2, len(tracker.names), 3), float(u)))
+        glove.buffer.append((2.5 * u + np.arange(3)) / 75.0, np.zeros((3, 14)))
+        plots.poll()
+    assert est.calls == 5 and est.frames == 20        # half the calls, every frame
+    assert plots.angles.n == 20 and plots.glove.n == 30 and plots.dropped == 0
+    # a long take: the scatter keeps at most SCATTER_POINTS, thinned evenly, never beyond the glove's newest
+    n = 3 * SCATTER_POINTS
+    t = 1.0 + np.arange(n) / 60.0
+    glove.buffer.append(t, np.tile(t[:, None], (1, 14)))
+    tracker.buffer.append(t, np.repeat(t[:, None, None], len(tracker.names), 1).repeat(3, 2))
+    for _ in range(2):
+        plots.poll()
+    raw, ang = plots.scatter_points("index_near")
+    assert SCATTER_POINTS // 2 <= raw.size <= SCATTER_POINTS
+    np.testing.assert_allclose(raw, ang, atol=1e-9)    # same time on both: the pairing is exact
+    assert np.all(np.diff(raw) > 0)
+
+
+def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
+    from app.live_plot import JointPlots
+    from calibration.vocabulary import MOVEMENT_ANGLES, angle_name, angle_short
+    plots = JointPlots(MOVEMENT_ANGLES["pip_dip_fe"])
+    qtbot.addWidget(plots)
+    plots.resize(1100, 600)
+    plots.show()
+    qtbot.waitUntil(lambda: plots.joints_view.width() > 500, timeout=5000)
+    cells = plots._ncols["joints"]
+    assert cells[:2] == [(0, 0), (0, 1)] and cells[2:4] == [(1, 0), (1, 1)]   # a row per finger: PIP | DIP
+    assert [p.title for p in plots.joint_plots][:2] == [angle_name(c) for c in MOVEMENT_ANGLES["pip_dip_fe"][:2]]
+    assert plots.joint_plots[1].sensor is None and "(no sensor)" in plots.joint_plots[1].title
+    assert plots.switch.isHidden()
+    plots.resize(700, 500)                             # narrow: one part at a time, short names
+    qtbot.waitUntil(lambda: not plots.switch.isHidden(), timeout=5000)
+    assert plots._right.isHidden()
+    plots.switch.setCurrentIndex(1)
+    assert plots._left.isHidden() and not plots._right.isHidden()
+    plots.switch.setCurrentIndex(0)
+    qtbot.waitUntil(lambda: plots.joints_view.width() < 720, timeout=5000)
+    titles = [p.title for p in plots.joint_plots]
+    assert all(t in (angle_name(c), angle_short(c)) or t.startswith(angle_short(c))
+               for t, c in zip(titles, MOVEMENT_ANGLES["pip_dip_fe"]))
 
 
 def test_project_2d_gives_a_dorsal_view_fingers_up():
@@ -81,33 +162,3 @@ def test_pose_from_angles_maps_columns_to_model_dofs():
     np.testing.assert_allclose(fq["index"], np.radians([10.0, 45.0, 0.0, 0.0]))
     np.testing.assert_allclose(fq["little"], np.radians([0, 0, 0, 5.0]))
     np.testing.assert_allclose(tq, np.radians([20.0, 0, 0, 0, 30.0]))
-
-
-def test_live_plots_run_the_angle_estimator_every_second_poll_without_losing_frames(qtbot):
-    from app.live_plot import LivePlots
-    from tests.test_app_fakes import FakeStream
-
-    class CountingEstimator:
-        columns = ("index_mcp_fe", "thumb_ip_fe")
-
-        def __init__(self):
-            self.calls, self.frames = 0, 0
-
-        def update(self, pts, labels):
-            self.calls += 1
-            self.frames += pts.shape[0]
-            return np.column_stack([pts[:, 0, 0], pts[:, 1, 0]])
-
-    glove, tracker = FakeStream("glove", rate_hz=75.0), FakeStream("markers", rate_hz=60.0)
-    est = CountingEstimator()
-    plots = LivePlots(angle_every=2)
-    qtbot.addWidget(plots)
-    plots.attach(glove, tracker, est)
-    for u in range(10):                               # 1/30 s of new samples per poll, like the GUI timer
-        t_m = (2 * u + np.arange(2)) / 60.0
-        tracker.buffer.append(t_m, np.full((2, len(tracker.names), 3), float(u)))
-        glove.buffer.append((2.5 * u + np.arange(2)) / 75.0, np.zeros((2, 14)))
-        plots.poll()
-    assert est.calls == 5 and est.frames == 20        # half the calls, every frame
-    assert plots.angle_stream.rolling.n == 20 and plots.glove_stream.rolling.n == 20
-    assert plots.dropped == 0

@@ -23,7 +23,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
 from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -158,7 +158,7 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         _next(w, qtbot)
         assert c.session_folder == session_folder and c.recorded("static")
         assert c.trials["static"].trial.name == "static"
-        assert "&#10003; Static pose" in w.steps.text()
+        assert w.step_mark("static") in ("done", "recorded") and "Static pose" in w.steps.text()
         print(f"streamed {emitted}, recovered {m.n_frames} frames / {g.n_samples} glove samples, "
               f"newest {lost_s:.3f} s lost")
     finally:
@@ -191,6 +191,7 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         fake.replug()                                                 # auto-reconnect (1 s interval)
         qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         _next(w, qtbot)
+        _next(w, qtbot)                                               # glove check (the fake glove moves)
         _next(w, qtbot)                                               # markers
         page = w.trial_pages["static"]
         page.record_btn.click()
@@ -333,6 +334,7 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
         for st in c.trials.values():                  # the gate's verdict is not what this test is about
             st.accepted = True
         _next(w, qtbot)                               # devices
+        _next(w, qtbot)                               # glove check (the simulator makes fists, spreads)
         _next(w, qtbot)                               # markers
         for step in c.steps:
             assert w.currentPage() is w.trial_pages[step.name]
@@ -369,6 +371,8 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
         pause(c)
         step(c, 1.0)
         _next(w, qtbot, WAIT_MS)                     # devices (simulated)
+        pass_glove_check(w, qtbot)
+        _next(w, qtbot, WAIT_MS)                     # glove check
         _next(w, qtbot, WAIT_MS)                     # markers
 
         def take(page, name):
@@ -421,6 +425,8 @@ def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tm
         qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
         pause(c)
         step(c, 1.0)
+        _next(w, qtbot, WAIT_MS)
+        pass_glove_check(w, qtbot)
         _next(w, qtbot, WAIT_MS)
         _next(w, qtbot, WAIT_MS)
         page = w.trial_pages["static"]

@@ -16,7 +16,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step, take_window  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step, take_window  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 SPEED = float("inf")
@@ -60,19 +60,26 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         assert c.simulated and w.banner.isVisible() and "SIMULATED" in w.windowTitle()
         save_shot(w, "02_devices", tmp_path)
         _next(w, qtbot)
-        # 3 markers
+        # 3 glove check: fists, then spreading (the page asks the simulated subject for both)
+        assert c.simulated_hand.movement_kind == "flexion"
+        pass_glove_check(w, qtbot)
+        assert w.glove_check_page.phase == "spread" and c.simulated_hand.movement_kind == "abad"
+        assert all(s.ok for s in c.glove_check_report.sensors) and c.glove_check_report.side_ok
+        save_shot(w, "03_glove_check", tmp_path)
+        _next(w, qtbot)
+        # 4 markers
         step(c, 1.0)
         qtbot.waitUntil(w.markers_page.isComplete, timeout=WAIT_MS)
-        save_shot(w, "03_markers", tmp_path)
+        save_shot(w, "04_markers", tmp_path)
         _next(w, qtbot)
-        # 4 recordings
+        # 5 recordings
         from devices.simulator.live import BLEND_S
         hand = c.simulated_hand
         for i, st_ in enumerate(c.steps):
             page = w.trial_pages[st_.name]
             assert w.currentPage() is page
             assert hand.movement_kind == st_.kind                     # the simulator follows the page
-            during = (lambda: save_shot(w, f"04_{i:02d}_{st_.name}_recording", tmp_path)) if i == 1 else None
+            during = (lambda: save_shot(w, f"05_{i:02d}_{st_.name}_recording", tmp_path)) if i == 1 else None
             st = record_take(page, c, qtbot, during)
             assert st.report is not None, st.error
             # the take is this page's movement and lasts the step's duration, on the subject's clock
@@ -81,12 +88,15 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
             assert hand.movement_at(t0 - BLEND_S) == st_.kind and st.problems == ()
             # the virtual subject keeps the protocol, so the gate must pass every take
             assert st.report.ok, f"quality gate refused {st_.name}: {st.report.messages}"
-            save_shot(w, f"04_{i:02d}_{st_.name}", tmp_path)
+            save_shot(w, f"05_{i:02d}_{st_.name}", tmp_path)
+            assert w.step_mark(st_.name) == "done"                      # ticked in the step list
             _next(w, qtbot)
         session = load_session(c.session_folder)
         assert [t.kind for t in session.trials] == [s.kind for s in c.steps]
         assert sum(t.validation for t in session.trials) == 2
-        # 5 processing, in a worker thread; the GUI keeps running meanwhile
+        check = session.extra["wizard"]["glove_check"]                 # the glove check is on record
+        assert check["passed"] and check["glove_side"] == "right" and check["accepted_broken"] == []
+        # 6 processing, in a worker thread; the GUI keeps running meanwhile
         page = w.processing_page
         assert page.running or c.process.result is not None
         ticks = []
@@ -98,14 +108,17 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         page.killTimer(timer_id)
         assert "failed" not in page.message.text(), page.message.text()
         assert len(ticks) > 3                                    # the event loop ran during processing
-        save_shot(w, "05_processing", tmp_path)
+        save_shot(w, "06_processing", tmp_path)
         _next(w, qtbot)
-        # 6 review
+        # 7 review: the verdict of every sensor at once, in plain names
         review = w.review_page
-        assert review.sensor.count() > 0 and review.tables.count() > 0
-        save_shot(w, "06_review", tmp_path)
+        rows = review.overview_rows()
+        assert len(rows) == 14 and all(word in ("PASS", "CHECK", "FAIL") for _, word, _ in rows)
+        assert ("Index knuckle sensor", "PASS") in [r[:2] for r in rows]
+        assert review.sensor.count() == 14 and review.tables.count() > 0
+        save_shot(w, "07_review", tmp_path)
         _next(w, qtbot)
-        # 7 export
+        # 8 export
         export = w.export_page
         assert not w.button(QtWidgets.QWizard.FinishButton).isEnabled()
         export.save_btn.click()
@@ -116,12 +129,14 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         json.loads(cal_path.read_text())
         export.open_btn.click()
         assert opened and opened[0].toLocalFile() == str(c.session_folder)
-        save_shot(w, "07_export", tmp_path)
+        export.report_btn.click()
+        assert opened[1].toLocalFile() == str(report_path)
+        save_shot(w, "08_export", tmp_path)
         assert w.button(QtWidgets.QWizard.FinishButton).isEnabled()
         # redo one trial from the review page: back to its page, the old take is kept on disk
         w.back()
         w.review_page.redo_choice.setCurrentIndex(1)
-        w.review_page.redo_btn.click()
+        w.review_page.redo_other_btn.click()
         assert w.currentPage() is w.trial_pages[c.steps[1].name]
         assert c.process.result is not None
     finally:

@@ -1,4 +1,4 @@
-"""Export: calibration.json and report.html into the subject's session folder; open the folder."""
+"""Export: calibration.json and report.html into the subject's session folder; open the folder or the report."""
 from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
@@ -11,21 +11,27 @@ class ExportPage(BasePage):
     def __init__(self, controller):
         super().__init__(controller, "Export", "Save the calibration of this glove donning.")
         self.where = text_label("")
+        self.verdict = text_label("")
         self.save_btn = QtWidgets.QPushButton("Save calibration")
         self.save_btn.setObjectName("record")
         self.open_btn = QtWidgets.QPushButton("Open folder")
+        self.report_btn = QtWidgets.QPushButton("Open report")
+        self.report_btn.setToolTip("report.html in the web browser: devices, verdict per sensor, tables")
         self.result = text_label("")
         row = QtWidgets.QHBoxLayout()
         row.addWidget(self.save_btn)
         row.addWidget(self.open_btn)
+        row.addWidget(self.report_btn)
         row.addStretch(1)
         lay = QtWidgets.QVBoxLayout(self)
         lay.addWidget(self.where)
+        lay.addWidget(self.verdict)
         lay.addLayout(row)
         lay.addWidget(self.result)
         lay.addStretch(1)
         self.save_btn.clicked.connect(self.save)
         self.open_btn.clicked.connect(self.open_folder)
+        self.report_btn.clicked.connect(self.open_report)
         self.setFinalPage(True)
 
     def on_enter(self):
@@ -34,11 +40,21 @@ class ExportPage(BasePage):
         self.where.setText(f"Folder: {c.session_folder}\n"
                            + (f"{n_old} earlier calibration(s) of {c.subject.id} stay in their own folders."
                               if n_old else ""))
+        try:
+            v = c.review_verdict()
+        except Exception:                      # the review page already said why
+            v = None
+        if v is not None:
+            word = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}[v.colour]
+            set_state_label(self.verdict, f"Verdict: {word}. {v.summary} The report lists every sensor.",
+                            {"green": "ok", "amber": "warn", "red": "bad"}[v.colour])
+        self.verdict.setVisible(v is not None)
         self._show()
 
     def _show(self):
         paths = self.controller.process.exported
         self.open_btn.setEnabled(bool(paths))
+        self.report_btn.setEnabled(self.controller.report_path is not None)
         if paths:
             set_state_label(self.result, "Saved:\n" + "\n".join(str(p) for p in paths), "ok")
         self.refresh_complete()
@@ -53,6 +69,11 @@ class ExportPage(BasePage):
 
     def open_folder(self):
         QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(self.controller.session_folder)))
+
+    def open_report(self):
+        path = self.controller.report_path
+        if path is not None:
+            QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(path)))
 
     def isComplete(self) -> bool:
         return bool(self.controller.process.exported)

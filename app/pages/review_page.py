@@ -1,16 +1,33 @@
-"""Review: per sensor the fitted curve over its calibration points and the validation errors
-(the paper's Figs. 7-9: angle vs raw, error vs time, error vs raw), the accuracy tables and the lag.
-The operator can redo one trial (jump back to its page) or re-run the processing."""
+"""Review: the verdict first, then the evidence.
+
+- The verdict line (`calibration.verdict.review_verdict` through the controller): green / amber / red.
+- Overview: every sensor at once in plain names: PASS / CHECK / FAIL, the validation RMS, the mean and SD
+  drawn against the paper's +-5 deg band, the calibrated range, and why it is not green.
+- Sensor fits and errors (the paper's Figs. 7-9): the fitted curve over its calibration points with the
+  validation reference (angle vs raw), the calibrated range shaded, validation readings beyond it in red
+  (extrapolation flagged), a curve that turns back flagged; the validation error vs time and vs raw.
+- Accuracy tables, titled as in the paper, and the summary text.
+- Warnings: what processing found (angles the markers could not determine, out-of-range values, ...).
+- Redo: the take that feeds the worst sensor (`verdict.redo`), or any other; run processing again.
+"""
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtGui, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from app.pages.base import BasePage
-from app.style import text_label
+from app.style import set_state_label, text_label
+from calibration.verdict import GREEN_RMS_DEG
 
-_GREY, _BLACK, _BLUE = (150, 150, 150), (20, 20, 20), (30, 90, 200)
+log = logging.getLogger(__name__)
+_GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
+VERDICT_WORDS = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
+VERDICT_COLOURS = {"green": QtGui.QColor(30, 122, 60), "amber": QtGui.QColor(199, 120, 0),
+                   "red": QtGui.QColor(176, 0, 32)}
+BAND_DEG = 10.0             # the overview's mean +- SD bars run over -10..+10 deg (the +-5 deg band shaded)
 
 
 def _arr(d, key):
@@ -18,54 +35,157 @@ def _arr(d, key):
     return np.asarray(a, dtype=float).ravel() if a is not None else np.empty(0)
 
 
+def _num(x, fmt="{:.1f}"):
+    return fmt.format(x) if x is not None and np.isfinite(x) else "\u2013"
+
+
+class BandDelegate(QtWidgets.QStyledItemDelegate):
+    """The overview's accuracy cell: mean +- SD (deg) as a bar over -10..+10 with the +-5 deg band shaded."""
+
+    def paint(self, painter, option, index):
+        data = index.data(QtCore.Qt.UserRole)
+        super().paint(painter, option, index)
+        if not data:
+            return
+        mean, sd, colour = data
+        r = QtCore.QRectF(option.rect).adjusted(6, 5, -6, -5)
+        painter.save()
+
+        def x(v):
+            return r.left() + r.width() * (np.clip(v, -BAND_DEG, BAND_DEG) + BAND_DEG) / (2 * BAND_DEG)
+        painter.fillRect(QtCore.QRectF(x(-GREEN_RMS_DEG), r.top(), x(GREEN_RMS_DEG) - x(-GREEN_RMS_DEG), r.height()),
+                         QtGui.QColor(220, 240, 225))
+        painter.setPen(QtGui.QPen(QtGui.QColor(150, 150, 150), 1))
+        painter.drawLine(QtCore.QPointF(x(0), r.top()), QtCore.QPointF(x(0), r.bottom()))
+        if np.isfinite(mean):
+            c = VERDICT_COLOURS.get(colour, QtGui.QColor(60, 60, 60))
+            sd = sd if np.isfinite(sd) else 0.0
+            y = r.center().y()
+            painter.setPen(QtGui.QPen(c, 2))
+            painter.drawLine(QtCore.QPointF(x(mean - sd), y), QtCore.QPointF(x(mean + sd), y))
+            painter.setBrush(c)
+            painter.drawEllipse(QtCore.QPointF(x(mean), y), 4, 4)
+        painter.restore()
+
+
 class ReviewPage(BasePage):
     def __init__(self, controller):
-        super().__init__(controller, "Review", "Check the fit of every sensor and the accuracy on the "
-                                               "validation recordings before you export.")
-        self.lag = text_label("")
+        super().__init__(controller, "Review", "The verdict of this calibration, sensor by sensor, and the evidence "
+                                               "behind it, before you export.")
+        self.verdict = text_label("", "pageText")
+        self.lag = text_label("", "hint")
+        # overview: every sensor at once
+        self.overview = QtWidgets.QTableWidget(0, 5)
+        self.overview.setHorizontalHeaderLabels(["Sensor", "Verdict", "RMS (\u00b0)", "Mean \u00b1 SD", "Why"])
+        self.overview.horizontalHeaderItem(3).setToolTip(
+            f"mean \u00b1 SD of the validation error (glove \u2212 reference) over -{BAND_DEG:g}..+{BAND_DEG:g}\u00b0; "
+            f"shaded: the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0")
+        font = self.overview.font()
+        font.setPointSize(10)
+        self.overview.setFont(font)
+        self.overview.verticalHeader().setDefaultSectionSize(21)
+        self.overview.verticalHeader().setSectionResizeMode(QtWidgets.QHeaderView.Fixed)
+        self.overview.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
+        self.overview.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectRows)
+        self.overview.setSelectionMode(QtWidgets.QAbstractItemView.SingleSelection)
+        self.overview.verticalHeader().setVisible(False)
+        self.overview.setWordWrap(False)
+        self.overview.setTextElideMode(QtCore.Qt.ElideRight)
+        self.overview.setItemDelegateForColumn(3, BandDelegate(self.overview))
+        hh = self.overview.horizontalHeader()
+        hh.setFont(font)
+        hh.setSectionResizeMode(QtWidgets.QHeaderView.ResizeToContents)
+        hh.setSectionResizeMode(3, QtWidgets.QHeaderView.Fixed)
+        hh.setSectionResizeMode(4, QtWidgets.QHeaderView.Stretch)
+        self.overview.setColumnWidth(3, 130)
+        self.overview.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        self.overview.cellDoubleClicked.connect(lambda row, _col: self.open_sensor_row(row))
+        self.overview_hint = text_label(f"Validation error of each sensor against the reference angles: RMS, and "
+                                        f"mean \u00b1 SD drawn over the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0 (shaded). "
+                                        "Double-click a sensor to see its curve and errors.", "hint")
+        overview_tab = QtWidgets.QWidget()
+        ol = QtWidgets.QVBoxLayout(overview_tab)
+        ol.setContentsMargins(4, 4, 4, 4)
+        ol.addWidget(self.overview, 1)
+        ol.addWidget(self.overview_hint)
+        # one sensor: Figs. 7-9
         self.sensor = QtWidgets.QComboBox()
-        self.sensor.setMinimumWidth(260)
-        self.sensor.currentTextChanged.connect(self.show_sensor)
+        self.sensor.setSizeAdjustPolicy(QtWidgets.QComboBox.AdjustToMinimumContentsLengthWithIcon)
+        self.sensor.setMinimumContentsLength(22)
+        self.sensor.currentIndexChanged.connect(lambda _i: self.show_sensor(self.sensor.currentData()))
+        self.sensor_verdict = text_label("")
+        self.flags = text_label("", "warn")
         self.plots = pg.GraphicsLayoutWidget()
-        self.fit_plot = self.plots.addPlot(row=0, col=0, rowspan=2, title="Calibration: angle vs raw")
+        self.fit_plot = self.plots.addPlot(row=0, col=0, rowspan=2, title="Calibration curve")
         self.err_time = self.plots.addPlot(row=0, col=1, title="Validation error vs time")
-        self.err_raw = self.plots.addPlot(row=1, col=1, title="Validation error vs raw")
+        self.err_raw = self.plots.addPlot(row=1, col=1, title="Error vs raw")
+        self.fit_legend = pg.LegendItem(labelTextSize="8pt", colCount=3)   # below the plot, not over the data
+        self.plots.addItem(self.fit_legend, row=2, col=0, colspan=2)
         self.plots.ci.layout.setColumnStretchFactor(0, 3)
         self.plots.ci.layout.setColumnStretchFactor(1, 2)
         self.fit_plot.setLabel("bottom", "raw (counts)")
         self.fit_plot.setLabel("left", "angle (deg)")
         self.err_time.setLabel("bottom", "time (s)")
-        self.err_time.setLabel("left", "error (deg)")
+        self.err_time.setLabel("left", "glove \u2212 ref. (deg)")
         self.err_raw.setLabel("bottom", "raw (counts)")
-        self.err_raw.setLabel("left", "error (deg)")
+        self.err_raw.setLabel("left", "glove \u2212 ref. (deg)")
         for p in (self.fit_plot, self.err_time, self.err_raw):
             p.showGrid(x=True, y=True, alpha=0.25)
             p.setMenuEnabled(False)
-        self.fit_plot.addLegend(offset=(5, 5), labelTextSize="8pt")
+        self.plots.setMinimumHeight(200)
+        srow = QtWidgets.QHBoxLayout()
+        srow.addWidget(QtWidgets.QLabel("Sensor"))
+        srow.addWidget(self.sensor)
+        srow.addWidget(self.sensor_verdict, 1)
+        sensor_tab = QtWidgets.QWidget()
+        sl = QtWidgets.QVBoxLayout(sensor_tab)
+        sl.setContentsMargins(4, 4, 4, 4)
+        sl.addLayout(srow)
+        sl.addWidget(self.flags)
+        sl.addWidget(self.plots, 1)
+        # tables, warnings
         self.tables = QtWidgets.QTabWidget()
-        self.redo_choice = QtWidgets.QComboBox()
-        self.redo_btn = QtWidgets.QPushButton("Redo this recording")
-        self.rerun_btn = QtWidgets.QPushButton("Run processing again")
-        top = QtWidgets.QHBoxLayout()
-        top.addWidget(QtWidgets.QLabel("Sensor"))
-        top.addWidget(self.sensor)
-        top.addWidget(self.lag, 1)
-        bottom = QtWidgets.QHBoxLayout()
-        bottom.addWidget(QtWidgets.QLabel("Not happy with a recording?"))
-        bottom.addWidget(self.redo_choice)
-        bottom.addWidget(self.redo_btn)
-        bottom.addStretch(1)
-        bottom.addWidget(self.rerun_btn)
+        self.tables.setUsesScrollButtons(True)
+        self.warnings = QtWidgets.QListWidget()
+        self.warnings.setWordWrap(True)
         self.main_tabs = QtWidgets.QTabWidget()
-        self.main_tabs.addTab(self.plots, "Sensor fits and errors (Figs. 7-9)")
+        self.main_tabs.addTab(overview_tab, "Overview")
+        self.main_tabs.addTab(sensor_tab, "Sensor fits and errors (Figs. 7-9)")
         self.main_tabs.addTab(self.tables, "Accuracy tables")
+        self.main_tabs.addTab(self.warnings, "Warnings")
+        # redo
+        self.redo_text = text_label("", "pageText")
+        self.redo_btn = QtWidgets.QPushButton("Redo the suggested recording")
+        self.redo_choice = QtWidgets.QComboBox()
+        self.redo_choice.setSizeAdjustPolicy(QtWidgets.QComboBox.AdjustToMinimumContentsLengthWithIcon)
+        self.redo_choice.setMinimumContentsLength(18)
+        self.redo_other_btn = QtWidgets.QPushButton("Redo")
+        self.rerun_btn = QtWidgets.QPushButton("Run processing again")
+        suggest = QtWidgets.QHBoxLayout()
+        suggest.addWidget(self.redo_text, 1)
+        suggest.addWidget(self.redo_btn)
+        other = QtWidgets.QHBoxLayout()
+        other.addWidget(QtWidgets.QLabel("Or redo another recording:"))
+        other.addWidget(self.redo_choice)
+        other.addWidget(self.redo_other_btn)
+        other.addStretch(1)
+        other.addWidget(self.rerun_btn)
+        top = QtWidgets.QHBoxLayout()
+        top.addWidget(self.verdict, 1)
+        top.addWidget(self.lag)
         lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
         lay.addLayout(top)
         lay.addWidget(self.main_tabs, 1)
-        lay.addLayout(bottom)
-        self.redo_btn.clicked.connect(self._redo)
+        lay.addLayout(suggest)
+        lay.addLayout(other)
+        self.redo_btn.clicked.connect(self._redo_suggested)
+        self.redo_other_btn.clicked.connect(self._redo_other)
         self.rerun_btn.clicked.connect(self._rerun)
+        self._verdict = None
+        self._redo_step = None
 
+    # ------------------------------------------------------------ filling in
     def on_enter(self):
         c = self.controller
         r = c.process.result
@@ -74,6 +194,23 @@ class ReviewPage(BasePage):
             self.redo_choice.addItem(st.step.title, st.step.name)
         if r is None:
             return
+        try:
+            self._verdict = c.review_verdict()
+        except Exception as exc:                 # the evidence still shows; say why the verdict does not
+            log.exception("review verdict")
+            self._verdict = None
+            set_state_label(self.verdict, f"No verdict: {exc}", "bad")
+        self._show_lag(r)
+        if self._verdict is not None:
+            v = self._verdict
+            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.summary}", f"verdict_{v.colour}")
+        self._fill_overview()
+        self._fill_sensors(r)
+        self._fill_tables(r)
+        self._fill_warnings()
+        self._show_redo()
+
+    def _show_lag(self, r):
         lag = getattr(r, "lag_s", float("nan"))
         skipped = list(getattr(r, "skipped", []) or [])
         offsets = ((getattr(r, "calibration", None) or {}).get("lag") or {}).get("take_offsets_s") or {}
@@ -83,67 +220,266 @@ class ReviewPage(BasePage):
         else:
             text = f"Glove-to-tracker lag: {1000 * lag:.0f} ms"
         self.lag.setText(text + (f"   Skipped: {'; '.join(skipped)}" if skipped else ""))
-        current = self.sensor.currentText()
+
+    def _fill_overview(self):
+        v = self._verdict
+        rows = v.sensors if v is not None else ()
+        self.overview.setRowCount(len(rows))
+        for i, s in enumerate(rows):
+            colour = VERDICT_COLOURS[s.colour]
+            lo, hi = s.calibrated_range
+            why = "; ".join(s.reasons) or f"within the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0"
+            cells = [s.name, VERDICT_WORDS[s.colour], _num(s.rms_deg), "", why[:1].upper() + why[1:]]
+            span = f"calibrated range {lo:.0f}\u2013{hi:.0f} counts" if np.isfinite(lo) else "not calibrated"
+            for j, text in enumerate(cells):
+                item = QtWidgets.QTableWidgetItem(text)
+                item.setToolTip(f"{s.name} \u2192 {s.angle_name}; {span}" if j == 0 else text)
+                if j == 1:
+                    item.setBackground(colour)
+                    item.setForeground(QtGui.QColor("white"))
+                    f = item.font()
+                    f.setBold(True)
+                    item.setFont(f)
+                    item.setTextAlignment(QtCore.Qt.AlignCenter)
+                if j == 3:
+                    item.setData(QtCore.Qt.UserRole, (-s.mean_deg, s.sd_deg, s.colour))   # glove - reference
+                    item.setToolTip(f"glove \u2212 reference: mean {_num(-s.mean_deg, '{:+.1f}')}\u00b0, SD "
+                                    f"{_num(s.sd_deg)}\u00b0 (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
+                self.overview.setItem(i, j, item)
+
+    def overview_rows(self) -> list:
+        """[(sensor name, verdict word, RMS text)] as shown (tests)."""
+        return [tuple(self.overview.item(i, j).text() for j in (0, 1, 2)) for i in range(self.overview.rowCount())]
+
+    def _fill_sensors(self, r):
+        current = self.sensor.currentData()
         self.sensor.blockSignals(True)
         self.sensor.clear()
-        for name, d in (getattr(r, "sensor_plots", {}) or {}).items():
-            self.sensor.addItem(name)
+        names = {s.sensor: s for s in self._verdict.sensors} if self._verdict is not None else {}
+        for code in (getattr(r, "sensor_plots", {}) or {}):
+            sv = names.get(code)
+            pix = QtGui.QPixmap(12, 12)
+            pix.fill(VERDICT_COLOURS[sv.colour] if sv is not None else QtGui.QColor("grey"))
+            from calibration.vocabulary import sensor_name
+            self.sensor.addItem(QtGui.QIcon(pix), sv.name if sv is not None else sensor_name(code), code)
         self.sensor.blockSignals(False)
-        idx = self.sensor.findText(current)
+        idx = self.sensor.findData(current)
         self.sensor.setCurrentIndex(max(0, idx))
-        self.show_sensor(self.sensor.currentText())
-        self._fill_tables(r)
+        self.show_sensor(self.sensor.currentData())
 
-    def show_sensor(self, name: str):
+    def open_sensor_row(self, row: int) -> None:
+        """Overview row -> that sensor's curve and errors."""
+        if self._verdict is None or not 0 <= row < len(self._verdict.sensors):
+            return
+        idx = self.sensor.findData(self._verdict.sensors[row].sensor)
+        if idx >= 0:
+            self.sensor.setCurrentIndex(idx)
+        self.main_tabs.setCurrentIndex(1)
+
+    def show_sensor(self, code):
         r = self.controller.process.result
         for p in (self.fit_plot, self.err_time, self.err_raw):
             p.clear()
-        if r is None or not name:
+        self.flags.setText("")
+        if r is None or not code:
             return
-        d = r.sensor_plots.get(name)
+        d = (r.sensor_plots or {}).get(code)
         if d is None:
             return
-        angle = d.get("angle", "")
-        self.fit_plot.setTitle(f"{name} -> {angle}: angle vs raw")
-        self.fit_plot.plot(_arr(d, "calib_raw"), _arr(d, "calib_angle"), pen=None, symbol="o", symbolSize=4,
-                           symbolPen=None, symbolBrush=pg.mkBrush(*_GREY, 120), name="calibration points")
-        self.fit_plot.plot(_arr(d, "valid_raw"), _arr(d, "valid_ref"), pen=None, symbol="o", symbolSize=3,
-                           symbolPen=None, symbolBrush=pg.mkBrush(*_BLACK, 150), name="validation (reference)")
+        sv = None
+        if self._verdict is not None:
+            try:
+                sv = self._verdict.sensor(code)
+            except KeyError:
+                sv = None
+        from calibration.vocabulary import angle_name, sensor_name
+        name = sv.name if sv is not None else sensor_name(code)
+        target = sv.angle_name if sv is not None else angle_name(d.get("angle", ""))
+        self.fit_plot.setTitle(f"Calibration curve of the {name.lower()}")
+        self.fit_plot.setLabel("left", f"{target} (deg)")
+        self.fit_legend.clear()
+        if sv is not None:
+            bias = ("" if not np.isfinite(sv.mean_deg) else
+                    f", reads {abs(sv.mean_deg):.1f}\u00b0 {'low' if sv.mean_deg > 0 else 'high'} on average")
+            set_state_label(self.sensor_verdict,
+                            f"{VERDICT_WORDS[sv.colour]}: validation RMS {_num(sv.rms_deg)}\u00b0{bias}, SD "
+                            f"{_num(sv.sd_deg)}\u00b0", {"green": "ok", "amber": "warn", "red": "bad"}[sv.colour])
+        flags = []
+        if sv is not None and np.isfinite(sv.calibrated_range[0]):
+            lo, hi = sv.calibrated_range
+            band = pg.LinearRegionItem((lo, hi), movable=False, brush=pg.mkBrush(30, 90, 200, 28),
+                                       pen=pg.mkPen((30, 90, 200, 90)))
+            band.setZValue(-10)
+            self.fit_plot.addItem(band)
+            self.fit_legend.addItem(pg.PlotDataItem([], [], pen=pg.mkPen((30, 90, 200, 90), width=8)),
+                                    f"calibrated range {lo:.0f}\u2013{hi:.0f}")
+        vr, vref = _arr(d, "valid_raw"), _arr(d, "valid_ref")
+        self._plot_fit(_arr(d, "calib_raw"), _arr(d, "calib_angle"), "calibration points", pen=None, symbol="o",
+                       symbolSize=4, symbolPen=None, symbolBrush=pg.mkBrush(*_GREY, 120))
+        inside = np.ones(vr.size, bool)
+        if sv is not None and np.isfinite(sv.calibrated_range[0]):
+            inside = (vr >= sv.calibrated_range[0]) & (vr <= sv.calibrated_range[1])
+        self._plot_fit(vr[inside], vref[inside], "validation (reference)", pen=None, symbol="o", symbolSize=3,
+                       symbolPen=None, symbolBrush=pg.mkBrush(*_BLACK, 150))
+        if (~inside).any():
+            self._plot_fit(vr[~inside], vref[~inside], "validation beyond the range", pen=None, symbol="o",
+                           symbolSize=4, symbolPen=None, symbolBrush=pg.mkBrush(*_RED, 200))
         cr, ca = _arr(d, "curve_raw"), _arr(d, "curve_angle")
         order = np.argsort(cr)
-        self.fit_plot.plot(cr[order], ca[order], pen=pg.mkPen(_BLUE, width=3), name="fitted curve")
-        t, e, vr = _arr(d, "valid_time"), _arr(d, "valid_error"), _arr(d, "valid_raw")
+        hook = sv is not None and not sv.monotonic
+        self._plot_fit(cr[order], ca[order], "fitted curve" + (" (turns back)" if hook else ""),
+                       pen=pg.mkPen(_RED if hook else _BLUE, width=3))
+        if sv is not None:
+            if sv.extrapolated:
+                flags.append(f"Used beyond its calibrated range: {100 * sv.extrapolated_share:.0f}% of the "
+                             f"validation readings, up to {sv.extrapolated_by_counts:.0f} counts past it (red "
+                             "points). Bend that joint further in its calibration movement.")
+            elif sv.extrapolated_by_counts > 0:
+                flags.append(f"The validation went {sv.extrapolated_by_counts:.0f} counts past the calibrated "
+                             f"range ({100 * sv.extrapolated_share:.0f}% of its readings): within tolerance.")
+            if hook:
+                flags.append(f"The fitted curve turns back by {sv.hook_deg:.1f}\u00b0 within the range used: "
+                             "not monotonic (red curve).")
+        self.flags.setText("\n".join(flags))
+        self.flags.setVisible(bool(flags))
+        t, e = _arr(d, "valid_time"), _arr(d, "valid_error")
         for p in (self.err_time, self.err_raw):
-            for y in (-5.0, 5.0):
-                p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=pg.QtCore.Qt.DashLine))
+            for y in (-GREEN_RMS_DEG, GREEN_RMS_DEG):
+                p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=QtCore.Qt.DashLine))
         self.err_time.plot(t, e, pen=pg.mkPen(_BLACK, width=1), connect="finite")
         self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=3, symbolPen=None,
                           symbolBrush=pg.mkBrush(*_BLACK, 150))
-        fin = e[np.isfinite(e)]
-        if fin.size:
-            self.err_time.setTitle(f"Validation error vs time: mean {fin.mean():+.1f} deg, sd {fin.std():.1f}")
+
+    def _plot_fit(self, x, y, name, **kw):
+        item = self.fit_plot.plot(x, y, **kw)
+        self.fit_legend.addItem(item, name)
+        return item
 
     def _fill_tables(self, r):
         self.tables.clear()
-        for name, tab in (getattr(r, "tables", {}) or {}).items():
-            cols, rows = list(tab.get("columns", [])), list(tab.get("rows", []))
-            w = QtWidgets.QTableWidget(len(rows), len(cols))
-            w.setHorizontalHeaderLabels([str(c) for c in cols])
-            for i, row in enumerate(rows):
+        tables = self._verdict.tables if self._verdict is not None else ()
+        if not tables:                            # no verdict: the result's own tables, as they are
+            from calibration.verdict import ReviewTable
+            tables = [ReviewTable(k, k, t.get("title", k), tuple(t.get("columns", [])),
+                                  tuple(tuple(row) for row in t.get("rows", [])))
+                      for k, t in (getattr(r, "tables", {}) or {}).items()]
+        self._tab_titles = []
+        for t in tables:
+            columns, rows = t.columns, t.rows
+            if t.key == "gaps" and columns and columns[0] == "trial":
+                columns, rows = self._plain_takes(columns, rows)
+            t = type(t)(t.key, t.tab, t.title, columns, rows) if (columns, rows) != (t.columns, t.rows) else t
+            w = QtWidgets.QWidget()
+            lay = QtWidgets.QVBoxLayout(w)
+            lay.setContentsMargins(2, 2, 2, 2)
+            lay.addWidget(text_label(t.title, "hint"))
+            tw = QtWidgets.QTableWidget(len(t.rows), len(t.columns))
+            tw.setHorizontalHeaderLabels([str(c) for c in t.columns])
+            for i, row in enumerate(t.rows):
                 for j, v in enumerate(row):
                     text = f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))
-                    w.setItem(i, j, QtWidgets.QTableWidgetItem(text))
-            w.resizeColumnsToContents()
-            w.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
-            self.tables.addTab(w, name)
+                    tw.setItem(i, j, QtWidgets.QTableWidgetItem(text))
+            tw.resizeColumnsToContents()
+            tw.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
+            lay.addWidget(tw, 1)
+            self.tables.addTab(w, t.tab)
+            self.tables.setTabToolTip(self.tables.count() - 1, t.title)
+            self._tab_titles.append((t.tab, t.tab.split(":")[0]))
         text = QtWidgets.QPlainTextEdit(getattr(r, "summary_text", ""))
         text.setReadOnly(True)
         font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
         font.setPointSize(10)
         text.setFont(font)
         self.tables.addTab(text, "Summary")
+        self._tab_titles.append(("Summary", "Summary"))
+        self._fit_tab_titles()
 
-    def _redo(self):
+    def _plain_takes(self, columns, rows):
+        """The data-quality table with each take named by its wizard step ("Validation 1: open and close the
+        hand", "... (take 2)") in place of its file name; the movement column is then redundant."""
+        c = self.controller
+        by_take = {st.trial.name: st.step for st in c.trials.values() if st.trial is not None}
+        drop = 1 if len(columns) > 1 and columns[1] == "movement" else 0
+
+        def title(name):
+            step = by_take.get(name) or (c.trials[name].step if name in c.trials else None)
+            if step is None:
+                base, _, n = name.rpartition("_")
+                step = c.trials[base].step if n.isdigit() and base in c.trials else None
+                return f"{step.title} (take {n})" if step is not None else name
+            n = name[len(step.name) + 1:] if name != step.name else ""
+            return step.title + (f" (take {n})" if n.isdigit() else "")
+        columns = ("recording",) + tuple(columns[1 + drop:])
+        rows = tuple((title(str(r[0])),) + tuple(r[1 + drop:]) for r in rows)
+        return columns, rows
+
+    def _fit_tab_titles(self):
+        """The paper's table names as tab titles ("Table 4: glove accuracy"), shortened to "Table 4" when the
+        tabs would not fit (the caption above each table and the tab's tooltip keep the full title)."""
+        titles = getattr(self, "_tab_titles", [])
+        if len(titles) != self.tables.count():
+            return
+        bar = self.tables.tabBar()
+        for i, (full, _) in enumerate(titles):
+            self.tables.setTabText(i, full)
+        if bar.sizeHint().width() > self.tables.width() - 4:
+            for i, (_, short) in enumerate(titles):
+                self.tables.setTabText(i, short)
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self._fit_tab_titles()
+
+    def table_titles(self) -> list:
+        """[(tab title, caption)] of the accuracy tables (tests)."""
+        out = []
+        for i in range(self.tables.count()):
+            w = self.tables.widget(i)
+            cap = w.findChild(QtWidgets.QLabel)
+            out.append((self.tables.tabText(i), cap.text() if cap is not None else ""))
+        return out
+
+    def _fill_warnings(self):
+        self.warnings.clear()
+        notices = self.controller.run_warnings()
+        for n in notices:
+            item = QtWidgets.QListWidgetItem(("Warning: " if n.kind == "warning" else "Note: ") + n.message)
+            if n.kind == "warning":
+                item.setForeground(QtGui.QColor(161, 92, 0))
+            self.warnings.addItem(item)
+        if not notices:
+            self.warnings.addItem("Processing found nothing to warn about.")
+        n_warn = sum(1 for n in notices if n.kind == "warning")
+        self.main_tabs.setTabText(3, f"Warnings ({n_warn})" if n_warn else "Warnings")
+
+    def _show_redo(self):
+        v = self._verdict
+        c = self.controller
+        proposal = v.redo if v is not None else None
+        step = None
+        if proposal is not None:
+            step = next((s.name for s in c.steps if s.kind == proposal.kind and not s.validation), None)
+        self._redo_step = step
+        if proposal is not None and step is not None:
+            s = proposal.sensor
+            who = next((x.name for x in v.sensors if x.sensor == s), s)
+            self.redo_text.setText(f"Suggested: redo \u201c{c.step(step).title}\u201d for the {who}.")
+            self.redo_text.setToolTip(proposal.reason)
+            self.redo_btn.setText(f"Redo: {c.step(step).title}")
+            self.redo_btn.setVisible(True)
+            i = self.redo_choice.findData(step)
+            if i >= 0:
+                self.redo_choice.setCurrentIndex(i)
+        else:
+            self.redo_text.setText("No recording needs redoing." if v is not None and v.colour == "green" else "")
+            self.redo_btn.setVisible(False)
+
+    # ------------------------------------------------------------ actions
+    def _redo_suggested(self):
+        if self._redo_step:
+            self.wizard().go_to_step(self._redo_step)
+
+    def _redo_other(self):
         name = self.redo_choice.currentData()
         if name:
             self.wizard().go_to_step(name)

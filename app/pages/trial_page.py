@@ -1,4 +1,10 @@
-"""Pages 4...: one recording (static pose or a predefined movement) with live plots and a quality gate.
+"""Pages 5...: one recording (static pose or a predefined movement) with live plots and a quality gate.
+
+Top: the picture, what to tell the subject, Record / Redo / Stop (Space records and stops), the countdown
+and the take's progress, and after Stop the quality gate's words. Below, joint by joint, the angles from
+the markers with the glove sensor that measures each joint, and each sensor's calibration curve forming
+(`app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
+A short sound marks the start and the end of a take (`app.sound`).
 
 With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
 the page then asks for that take's marker file, which the controller imports before the quality gate.
@@ -11,18 +17,27 @@ from __future__ import annotations
 import logging
 import time
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
+from app import sound
 from app.drawings import paint_movement
-from app.live_plot import LivePlots
+from app.live_plot import JointPlots
 from app.pages.base import BasePage
 from app.style import PictureWidget, set_state_label, text_label
+from calibration.vocabulary import MOVEMENT_ANGLES
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
 MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc);;All files (*)"
 FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
               "(processing finds each take's start offset, up to \u00b10.5 s). After Stop, choose it here.")
+# the static pose exercises no joint: its page shows the open-and-close joints, which must stay still at zero
+STATIC_COLUMNS = MOVEMENT_ANGLES["flexion"]
+
+
+def plot_columns(kind: str) -> tuple:
+    """The angle columns a recording page of this movement plots, joint by joint."""
+    return MOVEMENT_ANGLES.get(kind) or STATIC_COLUMNS
 
 
 class TrialPage(BasePage):
@@ -31,14 +46,20 @@ class TrialPage(BasePage):
     def __init__(self, controller, step, index: int, total: int):
         super().__init__(controller, f"Recording {index} of {total}: {step.title}", "")
         self.step = step
-        self.picture = PictureWidget(paint_movement, min_size=(200, 120), kind=step.kind)
+        self.picture = PictureWidget(paint_movement, min_size=(120, 100), kind=step.kind)
+        self.picture.setMaximumSize(160, 140)
         self.instructions = text_label(step.instructions)
         self.record_btn = QtWidgets.QPushButton("Record")
         self.record_btn.setObjectName("record")
+        self.record_btn.setToolTip("Space")
         self.stop_btn = QtWidgets.QPushButton("Stop")
+        self.stop_btn.setToolTip("Space")
         self.redo_btn = QtWidgets.QPushButton("Redo")
+        self.redo_btn.setToolTip("Space")
+        self.space_hint = text_label("Space: record / stop", "hint", wrap=False)
         self.countdown = text_label("", "countdown", wrap=False)
-        self.countdown.setAlignment(QtCore.Qt.AlignCenter)
+        self.countdown.ensurePolished()
+        self.countdown.setMinimumWidth(self.countdown.fontMetrics().horizontalAdvance("REC 00.0 / 00 s") + 8)
         self.progress = QtWidgets.QProgressBar()
         self.progress.setRange(0, 1000)
         self.progress.setTextVisible(False)
@@ -74,30 +95,54 @@ class TrialPage(BasePage):
         fl.addWidget(self.marker_msg)
         fl.addWidget(self.marker_warn)
         self.files_box.setVisible(False)
+        # header: picture | what to do, buttons, countdown | the take's result (scrolls if long)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
             btns.addWidget(b)
-        left = QtWidgets.QVBoxLayout()
-        left.addWidget(self.picture, 1)
-        left.addWidget(self.instructions)
+        btns.addWidget(self.space_hint)
+        btns.addStretch(1)
+        timing = QtWidgets.QHBoxLayout()
+        timing.addWidget(self.countdown)
+        timing.addWidget(self.progress, 1)
+        col_a = QtWidgets.QVBoxLayout()
+        col_a.setContentsMargins(0, 0, 0, 0)
+        col_a.addWidget(self.instructions)
+        col_a.addLayout(btns)
+        col_a.addLayout(timing)
+        col_a.addStretch(1)
         alert = QtWidgets.QHBoxLayout()
         alert.addWidget(self.device_alert, 1)
         alert.addWidget(self.reconnect_btn)
-        left.addLayout(alert)
-        left.addLayout(btns)
-        left.addWidget(self.countdown)
-        left.addWidget(self.progress)
-        left.addWidget(self.files_box)
-        left.addWidget(self.quality)
-        left.addWidget(self.keep)
-        left.addWidget(self.gate_hint)
-        left_w = QtWidgets.QWidget()
-        left_w.setLayout(left)
-        left_w.setMaximumWidth(380)
+        result = QtWidgets.QWidget()
+        col_b = QtWidgets.QVBoxLayout(result)
+        col_b.setContentsMargins(0, 0, 4, 0)
+        col_b.addLayout(alert)
+        col_b.addWidget(self.files_box)
+        col_b.addWidget(self.quality)
+        col_b.addWidget(self.keep)
+        col_b.addWidget(self.gate_hint)
+        col_b.addStretch(1)
+        self.result_area = QtWidgets.QScrollArea()
+        self.result_area.setWidget(result)
+        self.result_area.setWidgetResizable(True)
+        self.result_area.setFrameShape(QtWidgets.QFrame.NoFrame)
+        self.result_area.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        header = QtWidgets.QHBoxLayout()
+        header.addWidget(self.picture)
+        header.addLayout(col_a, 5)
+        header.addWidget(self.result_area, 4)
+        header_w = QtWidgets.QWidget()
+        header_w.setLayout(header)
+        header.setContentsMargins(0, 0, 0, 0)
+        header_w.setMaximumHeight(200)
         self.plots = None                     # made when the page is first shown (fast start-up)
         self.tabs = QtWidgets.QTabWidget()
+        self.tabs.setTabBarAutoHide(True)         # one tab (no OpenGL): no tab bar taking height
         self._plot_tab = QtWidgets.QWidget()
-        QtWidgets.QVBoxLayout(self._plot_tab).setContentsMargins(0, 0, 0, 0)
+        tab_lay = QtWidgets.QVBoxLayout(self._plot_tab)
+        tab_lay.setContentsMargins(2, 2, 2, 2)
+        self.angles_note = text_label("", "hint")
+        tab_lay.addWidget(self.angles_note)
         self.tabs.addTab(self._plot_tab, "Live signals")
         self._gl_tab = None
         from app.gl_view import gl_available
@@ -107,13 +152,19 @@ class TrialPage(BasePage):
             self.tabs.addTab(self._gl_tab, "3-D hand")
             self.tabs.currentChanged.connect(self._tab_changed)
         self.hand3d = None
-        lay = QtWidgets.QHBoxLayout(self)
-        lay.addWidget(left_w)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.addWidget(header_w)
         lay.addWidget(self.tabs, 1)
         self.record_btn.clicked.connect(self.record)
         self.stop_btn.clicked.connect(self.stop)
         self.redo_btn.clicked.connect(self.record)
         self.keep.toggled.connect(self._keep_toggled)
+        # Space records and stops while this page is the current one (enabled in on_enter)
+        self.space = QtGui.QShortcut(QtGui.QKeySequence(QtCore.Qt.Key_Space), self)
+        self.space.setContext(QtCore.Qt.WindowShortcut)
+        self.space.setEnabled(False)
+        self.space.activated.connect(self.toggle_recording)
         self._countdown_end = None            # (source-clock start of the countdown | None, wall start)
         self._shown = None
         self._estimator = None
@@ -124,6 +175,7 @@ class TrialPage(BasePage):
     def on_enter(self):
         c = self.controller
         c.set_movement(self.step.kind)
+        self.space.setEnabled(True)
         self._attach()
         self._show_state()
         self._show_devices()
@@ -152,19 +204,31 @@ class TrialPage(BasePage):
     def _attach(self):
         c = self.controller
         try:
-            self._estimator = c.live_angle_estimator() if c.subject is not None else None
+            self._estimator = c.live_estimator() if not c.files_mode else None
         except Exception as exc:                  # live angles are a view; recording works without them
             log.warning("no live angles: %s", exc)
             self._estimator = None
         if self.plots is None:
-            self.plots = LivePlots()
-            self._plot_tab.layout().addWidget(self.plots)
+            self.plots = JointPlots(plot_columns(self.step.kind))
+            self._plot_tab.layout().insertWidget(0, self.plots, 1)
         self.plots.attach(c.glove, c.tracker, self._estimator)
-        self.plots.angle_plot.setTitle("Marker angles: none live"
-                                       if c.files_mode else "Marker angles (deg)")
-        self._sources = (c.glove, c.tracker)
+        self._sources = (c.glove, c.tracker, self._estimator)
+        self._show_angles_note()
+
+    def _show_angles_note(self):
+        c = self.controller
+        if c.files_mode:
+            text = ("Marker angles: none live (the markers come as a file from the lab's tracker after the take); "
+                    "the grey lines are the glove.")
+        elif self._estimator is None:
+            text = "Marker angles: not available."
+        else:
+            text = "Live angles: " + c.live_angles_text()
+        if text != self.angles_note.text():
+            self.angles_note.setText(text)
 
     def on_leave(self):
+        self.space.setEnabled(False)
         if self._countdown_end is not None:
             self._countdown_end = None
         if self.controller.recording:
@@ -179,12 +243,20 @@ class TrialPage(BasePage):
             self._gl_tab.layout().addWidget(self.hand3d)
 
     # ------------------------------------------------------------ recording
+    def toggle_recording(self):
+        """Space: Record (or Redo) when idle, Stop during the countdown or the take."""
+        if self.controller.recording or self._countdown_end is not None:
+            self.stop()
+        elif any(not b.isHidden() and b.isEnabled() for b in (self.record_btn, self.redo_btn)):
+            self.record()
+
     def record(self):
         if self.controller.recording or self._countdown_end is not None:
             return
         self.keep.setVisible(False)
         self.keep.setChecked(False)
         self.gate_hint.setVisible(False)
+        self.progress.setValue(0)
         self._countdown_end = (self.controller.source_time(), time.monotonic())
         set_state_label(self.quality, "Get ready...", "pageText")
         self._update_buttons()
@@ -194,6 +266,7 @@ class TrialPage(BasePage):
             self._countdown_end = None
             self.countdown.setText("")
             set_state_label(self.quality, "Cancelled before recording.", "warn")
+            self._show_progress()
         elif self.controller.recording:
             self._finish()
         self._update_buttons()
@@ -206,6 +279,7 @@ class TrialPage(BasePage):
         except Exception as exc:
             log.exception("stopping the recording")
             set_state_label(self.quality, f"Recording failed: {exc}", "bad")
+        sound.play("stop")
         self.countdown.setText("")
         self._show_state()
 
@@ -218,14 +292,15 @@ class TrialPage(BasePage):
         self._show_devices()
         if c.files_mode and not c.recording and self._shown_key() != self._shown:
             self._show_state()                    # a marker file imported through the controller
-        if self.plots is None or (c.glove, c.tracker) != self._sources:
+        estimator = c.live_estimator() if not c.files_mode and c.subject is not None else None
+        if self.plots is None or (c.glove, c.tracker, estimator) != self._sources:
             self._attach()
         if self.plots is not None:
             self.plots.poll()
-        if (self.hand3d is not None and self.tabs.currentWidget() is self._gl_tab and self.plots is not None
-                and self.plots.angle_stream is not None and self.plots.angle_stream.rolling.n):
-            a = self.plots.angle_stream
-            self.hand3d.refresh(a.names, a.rolling.y[-1])
+        self._show_angles_note()
+        latest = self.plots.latest_angles() if self.plots is not None else None
+        if self.hand3d is not None and self.tabs.currentWidget() is self._gl_tab and latest is not None:
+            self.hand3d.refresh(*latest)
         if self._countdown_end is not None:
             left, t_start = self._countdown_left()
             if left > 0:
@@ -235,6 +310,9 @@ class TrialPage(BasePage):
                 try:
                     c.start_recording(self.step.name, t_start)
                     set_state_label(self.quality, "Recording: the subject moves now.", "pageText")
+                    sound.play("start")
+                    if self.plots is not None:
+                        self.plots.clear_scatter()        # the curves of this take, forming
                 except Exception as exc:
                     log.exception("starting the recording")
                     set_state_label(self.quality, f"Could not start recording: {exc}", "bad")
@@ -284,17 +362,21 @@ class TrialPage(BasePage):
             label.setVisible(bool(text))
         return c.needs_marker_file(self.step.name)
 
+    def _show_progress(self):
+        """The bar shows how much of its suggested duration the current take lasted (a take stopped after
+        1 s of 15 does not read 100 %)."""
+        self.progress.setValue(int(round(1000 * self.controller.take_fraction(self.step.name))))
+
     def _show_state(self):
         st = self.controller.trials[self.step.name]
         self._shown = self._shown_key()
         self._update_buttons()
         waiting = self._show_files(st)
+        self._show_progress()
         if st.trial is None:
-            self.progress.setValue(0)
             self.keep.setVisible(False)
             self.gate_hint.setVisible(False)
             return
-        self.progress.setValue(1000)
         failed = False
         if waiting:
             set_state_label(self.quality, "Glove take saved. Now choose this take's marker file above.", "warn")
@@ -304,12 +386,13 @@ class TrialPage(BasePage):
         elif st.report is None and not st.problems:
             set_state_label(self.quality, "Recorded.", "ok")
         elif st.report is not None and st.report.ok and not st.problems:
-            msgs = "; ".join(st.report.messages)
-            set_state_label(self.quality, "Recording looks good." + (f" ({msgs})" if msgs else ""), "ok")
+            notes = [m for m in st.report.messages if not m.endswith(": good.")]
+            set_state_label(self.quality, "Recording looks good." + (f" {' '.join(notes)}" if notes else ""), "ok")
         else:
             report = list(st.report.messages) if st.report is not None else []
-            fails = [p if p.endswith(".") else p + "." for p in st.problems] + ([m[len("Redo: "):] if m.startswith("Redo: ") else m for m in report
-                                          if m.startswith("Redo")] or ([] if st.problems else report))
+            redo = [m[len("Redo: "):] if m.startswith("Redo: ") else m for m in report if m.startswith("Redo")]
+            fails = [p if p.endswith(".") else p + "." for p in st.problems] + (
+                redo or ([] if st.problems else report))
             why = "\n".join(f"- {m[:1].upper()}{m[1:]}" for m in fails) or "- the quality check failed"
             set_state_label(self.quality, f"Please redo this recording:\n{why}", "bad")
             failed = True

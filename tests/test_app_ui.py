@@ -1,0 +1,475 @@
+"""The wizard a clinician can trust (issue 12): the glove check, live angles joint by joint, the quality gate's
+duration, the review verdict, quitting safely, Space, the step list, and every page usable at 1024 x 700.
+
+Simulated devices run unpaced on a clock the tests step (tests/helpers_sim_clock.py); the fake 5DT glove
+(devices.fake_hid) runs the real USB back-end on scripted counts.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtCore, QtWidgets  # noqa: E402
+
+import app.pages.trial_page as trial_page  # noqa: E402
+from app import sound  # noqa: E402
+from app.style import apply_style  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
+from tests.test_app_pages import save_shot  # noqa: E402
+
+INTERNAL = ("_fe", "_abad", "_near", "_far", "thumb_index", "mcp_fe", "pip_dip")
+
+
+def _wizard(qtbot, qapp, tmp_path, **kw):
+    from app.main import build_wizard
+    apply_style(qapp)
+    kw.setdefault("simulate", True)
+    kw.setdefault("glove_enumerator", None if "hid_module" in kw else (lambda: []))
+    kw.setdefault("validation_repeats", 1)
+    w = build_wizard(data_root=tmp_path / "data", **kw)
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    return w
+
+
+def _next(w, qtbot):
+    page = w.currentPage()
+    qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=WAIT_MS)
+    w.next()
+    assert w.currentPage() is not page
+
+
+def _subject(w, side="right"):
+    w.subject_page.id_edit.setEditText("S01")
+    w.subject_page.length_edit.setText("190")
+    w.subject_page.width_edit.setText("85")
+    (w.subject_page.left if side == "left" else w.subject_page.right).setChecked(True)
+
+
+def _to_trials(w, qtbot):
+    """Subject -> Devices (simulated, clock paused) -> Glove check -> Markers -> the static pose page."""
+    c = w.controller
+    _subject(w)
+    _next(w, qtbot)
+    qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+    pause(c)
+    step(c, 1.0)
+    _next(w, qtbot)
+    pass_glove_check(w, qtbot)
+    _next(w, qtbot)
+    step(c, 1.0)
+    _next(w, qtbot)
+    assert w.currentPage() is w.trial_pages["static"]
+
+
+def _fake_glove(dead=None, product_id=0x0000):
+    from devices.fake_hid import FakeGlove
+    i = np.arange(3000)[:, None]
+    counts = (2000 + 700 * np.sin(i / 20.0 + np.arange(14)[None, :])).astype(int)
+    if dead is not None:
+        from devices.glove_5dt import SENSORS_5DT14
+        counts[:, SENSORS_5DT14.index(dead)] = 1234
+    return FakeGlove(counts, 75.0, loop=True, product_id=product_id)
+
+
+def _through_devices_with_5dt(w, qtbot):
+    c = w.controller
+    _subject(w)
+    _next(w, qtbot)
+    w.devices_page.tracker_box.buttons["simulated"].setChecked(True)
+    qtbot.waitUntil(w.devices_page.isComplete, timeout=WAIT_MS)
+    assert c.glove_choice == "5dt"
+    _next(w, qtbot)
+    assert w.currentPage() is w.glove_check_page
+
+
+# ----------------------------------------------------------------- 3. the glove check
+def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accepts_it(qtbot, qapp, tmp_path):
+    from devices.fake_hid import FakeHidModule
+    w = _wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(dead="middle_far")]))
+    c = w.controller
+    nxt = w.button(QtWidgets.QWizard.NextButton)
+    try:
+        _through_devices_with_5dt(w, qtbot)
+        page = w.glove_check_page
+        qtbot.waitUntil(lambda: c.glove_check_report is not None and any(
+            s.state == "dead" for s in c.glove_check_report.sensors), timeout=WAIT_MS)
+        page.poll()
+        dead = [s for s in c.glove_check_report.sensors if s.state == "dead"]
+        assert [s.sensor for s in dead] == ["middle_far"]
+        text = page.status.text()
+        assert "Middle finger middle-joint sensor: no response" in text, text
+        assert not any(word in text for word in INTERNAL), text
+        assert not page.isComplete() and not nxt.isEnabled()
+        assert "right hand" in page.side.text()                      # the fake glove's product ID: right
+        assert not page.accept_box.isHidden() and page.accept_list.count() == 1
+        save_shot(w, "ui_glove_check_dead_sensor", tmp_path)
+        item = page.accept_list.item(0)                              # the operator accepts it as broken
+        item.setCheckState(QtCore.Qt.Checked)
+        assert c.glove_accepted_broken.keys() == {"middle_far"}
+        qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
+        assert "1 accepted as broken" in page.status.text()
+        record = c.glove_check_record()
+        assert record["passed"] and record["sensors"]["middle_far"]["state"] == "dead"
+        assert record["accepted_broken"][0]["sensor"] == "middle_far"
+        item.setCheckState(QtCore.Qt.Unchecked)                      # taken back: blocked again
+        assert not page.isComplete()
+        with pytest.raises(Exception, match="no finding"):
+            c.accept_broken_sensor("index_near")                    # a sensor that works cannot be "accepted"
+    finally:
+        c.shutdown()
+
+
+def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path):
+    from devices.fake_hid import FakeHidModule
+    from devices.hid_5dt import PID_LEFT
+    w = _wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(product_id=PID_LEFT)]))
+    c = w.controller
+    try:
+        _through_devices_with_5dt(w, qtbot)
+        page = w.glove_check_page
+        qtbot.waitUntil(lambda: c.glove_check_report is not None and c.glove_check_report.all_moved, timeout=WAIT_MS)
+        page.poll()
+        r = c.glove_check_report
+        assert r.side_ok is False and all(s.ok for s in r.sensors)   # every sensor fine, the hand wrong
+        assert "This is a left glove, but the subject's right hand" in page.side.text()
+        assert "left glove" in page.status.text() and page.accept_box.isHidden()   # nothing to accept
+        assert not page.isComplete() and not w.button(QtWidgets.QWizard.NextButton).isEnabled()
+        save_shot(w, "ui_glove_check_wrong_side", tmp_path)
+    finally:
+        c.shutdown()
+
+
+# ----------------------------------------------------------------- 1, 2, 5: recording pages
+def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot, qapp, tmp_path, monkeypatch):
+    from calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
+    monkeypatch.setattr(sound, "played", [])
+    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
+    c = w.controller
+    try:
+        _to_trials(w, qtbot)
+        page = w.trial_pages["static"]
+        assert "No static pose yet" in page.angles_note.text()
+        # Space records (after the countdown) and the take ends by itself; a sound at start and stop
+        w.activateWindow()
+        qtbot.waitUntil(w.isActiveWindow, timeout=5000)
+        _space(qtbot, w)
+        assert page._countdown_end is not None
+        step(c, trial_page.COUNTDOWN_S + 0.05)
+        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        step(c, page.step.duration_s + 0.05)
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
+        assert sound.played == ["start", "stop"]
+        assert c.trials["static"].report.ok and page.progress.value() >= 990
+        # the live angles rest on the static take now (worker thread, then one swap)
+        assert c.wait_live_geometry(60)
+        est = c.live_estimator()
+        assert est.marker_set == "reference" and est.geometry.has_static
+        page.poll()
+        assert page.angles_note.text().startswith("Live angles: Zero pose from the static take; 1 take so far")
+        assert w.step_mark("static") == "done" and "href='static'" not in w.steps.text()
+        _next(w, qtbot)
+        # knuckle bending: its four joints, each with the sensor that measures it, and their scatters
+        page = w.trial_pages["mcp_fe"]
+        assert w.currentPage() is page
+        plots = page.plots
+        assert tuple(p.column for p in plots.joint_plots) == MOVEMENT_ANGLES["mcp_fe"]
+        assert [p.sensor for p in plots.joint_plots] == [ANGLE_SENSOR[a] for a in MOVEMENT_ANGLES["mcp_fe"]]
+        assert [p.plot.titleLabel.text for p in plots.joint_plots][0] == "Index knuckle (MCP) flexion"
+        assert plots.scatters[0].plot.titleLabel.text == "Index knuckle sensor"
+        assert "href='static'" in w.steps.text()                     # a done step is a link back
+        # a take stopped after 1 s: too short, not "bend further", and the bar is not full
+        _space(qtbot, w)
+        step(c, trial_page.COUNTDOWN_S + 0.05)
+        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        step(c, 1.0)
+        qtbot.waitUntil(lambda: c.recording_elapsed_s() >= 0.95, timeout=WAIT_MS)
+        page.poll()
+        raw, ang = plots.scatter_points("index_near")                 # the curve forming, from this take
+        assert raw.size >= 30 and np.isfinite(raw).all() and np.isfinite(ang).all()
+        _space(qtbot, w)                                              # Space stops
+        qtbot.waitUntil(lambda: c.recorded("mcp_fe") and not c.recording, timeout=WAIT_MS)
+        st = c.trials["mcp_fe"]
+        text = page.quality.text()
+        assert not st.report.ok and "Too short: 1.0 s of the 9 s this movement needs" in text, text
+        assert "further" not in text and "bend" not in text.lower()
+        assert 50 <= page.progress.value() <= 150                     # 1 s of 9: about 11 %
+        assert not any(word in text for word in INTERNAL), text
+        assert sound.played == ["start", "stop", "start", "stop"]
+        save_shot(w, "ui_too_short_take", tmp_path)
+        w.go_to_done_step("static")                                   # the step list's link: back
+        assert w.currentPage() is w.trial_pages["static"]
+        w.go_to_done_step("mcp_fe")                                   # and forward again over done steps
+        assert w.currentPage() is page
+    finally:
+        c.shutdown()
+
+
+def _space(qtbot, w):
+    """Press Space as the operator would (wherever the focus is in the window, e.g. on Next)."""
+    w.button(QtWidgets.QWizard.NextButton).setFocus()
+    qtbot.keyClick(w.focusWidget() or w, QtCore.Qt.Key_Space)
+
+
+# ----------------------------------------------------------------- 5. quitting safely
+def _answer(w, qtbot, text):
+    """Answer the Quit question with the button `text` as soon as it shows."""
+    def click():
+        box = w.quit_box
+        if box is None:
+            QtCore.QTimer.singleShot(20, click)
+            return
+        seen["text"] = box.text() + "\n" + box.informativeText()
+        next(b for b in box.buttons() if b.text() == text).click()
+    seen = {}
+    QtCore.QTimer.singleShot(0, click)
+    return seen
+
+
+def test_esc_and_quit_ask_first_once_something_is_recorded_and_say_nothing_is_lost(qtbot, qapp, tmp_path):
+    from PySide6 import QtGui
+    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
+    c = w.controller
+    esc = QtGui.QKeyEvent(QtCore.QEvent.KeyPress, QtCore.Qt.Key_Escape, QtCore.Qt.NoModifier)
+    try:
+        assert c.quit_warning() is None                               # nothing recorded: no question
+        _to_trials(w, qtbot)
+        page = w.trial_pages["static"]
+        page.record_btn.click()
+        step(c, trial_page.COUNTDOWN_S + 0.05)
+        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        step(c, 1.0)
+        seen = _answer(w, qtbot, "Keep working")                      # Esc during the recording
+        QtWidgets.QApplication.sendEvent(w, esc)
+        assert w.isVisible() and c.recording
+        assert "Stop the recording and quit?" in seen["text"] and "samples recorded so far are saved" in seen["text"]
+        seen = _answer(w, qtbot, "Keep working")                      # the window's close button
+        w.close()
+        assert w.isVisible() and c.recording and "Stop the recording" in seen["text"]
+        step(c, page.step.duration_s)
+        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
+        seen = _answer(w, qtbot, "Keep working")                      # Quit after the take
+        w.button(QtWidgets.QWizard.CancelButton).click()
+        assert w.isVisible() and "Nothing is lost" in seen["text"] and str(c.session_folder) in seen["text"]
+        seen = _answer(w, qtbot, "Quit")
+        QtWidgets.QApplication.sendEvent(w, esc)
+        qtbot.waitUntil(lambda: not w.isVisible(), timeout=WAIT_MS)
+        from devices.session_io import load_session
+        assert [t.name for t in load_session(c.session_folder).trials] == ["static"]   # the take is on disk
+    finally:
+        c.shutdown()
+
+
+# ----------------------------------------------------------------- 4. review with a verdict
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory):
+    """A simulated session processed by the real pipeline (small: 0.3 of the protocol's durations)."""
+    from calibration.pipeline import process_session
+    from devices.simulator import simulate_session
+    folder = tmp_path_factory.mktemp("review") / "S"
+    simulate_session(folder, seed=1, duration_scale=0.3, occlusion=0.02, validation_repeats=1)
+    return folder, process_session(folder)
+
+
+def _review(w, result):
+    c = w.controller
+    c.set_subject("S01", "right", 190, 85)
+    c.process.result, c.process.stale = result, False
+    w.setStartId(w.page_ids["review"])
+    w.restart()
+    assert w.currentPage() is w.review_page
+    return w.review_page
+
+
+def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(processed, qtbot, qapp, tmp_path):
+    from calibration.verdict import PAPER_TITLES, review_verdict
+    from devices.notices import Warnings
+    folder, result = processed
+    # one sensor used beyond its calibrated range, warnings from the run
+    cal = copy.deepcopy(result.calibration)
+    lo, hi = cal["sensors"]["index_near"]["raw_range"]
+    cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.6 * (hi - lo)]
+    notices = Warnings()
+    notices.warn("flexion.c3d: index_dip_fe: NaN in 1.0 s (4 % of the trial): TIP2 missing", topic="angle")
+    res = replace(result, calibration=cal, warnings=notices)
+    w = _wizard(qtbot, qapp, tmp_path)
+    c = w.controller
+    try:
+        page = _review(w, res)
+        v = review_verdict(res)
+        rows = page.overview_rows()
+        assert len(rows) == 14 == len(v.sensors)
+        words = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
+        assert [(r[0], r[1]) for r in rows] == [(s.name, words[s.colour]) for s in v.sensors]
+        assert all(not any(x in r[0] for x in INTERNAL) for r in rows)
+        index = rows[[s.sensor for s in v.sensors].index("index_near")]
+        assert index[0] == "Index knuckle sensor" and index[1] != "PASS"
+        assert page.verdict.text().startswith(words[v.colour])
+        # the redo proposal: the take that feeds the worst sensor, as a step of this wizard
+        assert v.redo is not None and v.redo.kind != "static"
+        assert page.redo_btn.text() == f"Redo: {c.step(v.redo.kind).title}"
+        # the per-sensor plot: the calibrated range shaded, the extrapolation said
+        page.open_sensor_row([s.sensor for s in v.sensors].index("index_near"))
+        assert page.main_tabs.currentIndex() == 1 and page.sensor.currentData() == "index_near"
+        assert "Used beyond its calibrated range" in page.flags.text()
+        import pyqtgraph as pg
+        bands = [i for i in page.fit_plot.items if isinstance(i, pg.LinearRegionItem)]
+        assert len(bands) == 1 and np.allclose(bands[0].getRegion(), (lo, lo + 0.6 * (hi - lo)))
+        save_shot(page, "ui_review_extrapolated", tmp_path)
+        # tables titled as in the paper, warnings listed
+        titles = page.table_titles()
+        caption = dict(titles)
+        assert any(t.startswith("Table 4") for t, _ in titles)
+        t4 = next(cap for t, cap in titles if t.startswith("Table 4"))
+        assert t4 == PAPER_TITLES["table4"].format(method="reference")
+        assert "Table 2. Lengths of finger segments" in next(cap for t, cap in titles if t.startswith("Table 2"))
+        assert "Summary" in caption
+        assert page.main_tabs.tabText(3) == "Warnings (1)"
+        assert "TIP2 missing" in page.warnings.item(0).text()
+        page.main_tabs.setCurrentIndex(0)
+        save_shot(w, "ui_review_overview", tmp_path)
+    finally:
+        c.shutdown()
+
+
+def test_review_flags_a_curve_that_turns_back(processed, qtbot, qapp, tmp_path):
+    from calibration.verdict import review_verdict
+    folder, result = processed
+    v = review_verdict(result)
+    hooked = [s for s in v.sensors if not s.monotonic]
+    if not hooked:                                    # make one: a curve that turns back by ~6 deg
+        plots = {k: dict(p) for k, p in result.sensor_plots.items()}
+        ca = np.asarray(plots["ring_near"]["curve_angle"], float).copy()
+        ca[-len(ca) // 4:] = ca[-len(ca) // 4] - np.linspace(0, 6, len(ca[-len(ca) // 4:]))
+        plots["ring_near"]["curve_angle"] = ca
+        cal = copy.deepcopy(result.calibration)
+        cal["sensors"]["ring_near"]["model"] = {"type": "unknown"}       # the verdict reads the plotted curve
+        result = replace(result, calibration=cal, sensor_plots=plots)
+        v = review_verdict(result)
+        hooked = [s for s in v.sensors if not s.monotonic]
+    w = _wizard(qtbot, qapp, tmp_path)
+    try:
+        page = _review(w, result)
+        page.open_sensor_row([s.sensor for s in v.sensors].index(hooked[0].sensor))
+        assert "turns back" in page.flags.text() and "not monotonic" in page.flags.text()
+        row = [s.sensor for s in v.sensors].index(hooked[0].sensor)
+        assert page.overview_rows()[row][1] != "PASS"
+    finally:
+        w.controller.shutdown()
+
+
+# ----------------------------------------------------------------- 5. every page at 1024 x 700
+def clipped(root) -> list:
+    """Visible widgets that do not fit: outside their parent, smaller than they need (minimumSizeHint, or
+    heightForWidth for wrapped text), tabs that do not fit their bar, a horizontal scroll bar, a plot grid
+    wider or taller than its view. Inside a scroll area only the width counts (the content scrolls)."""
+    out = []
+
+    def in_scroll(w):
+        p = w.parentWidget()
+        while p is not None and p is not root:
+            if isinstance(p, QtWidgets.QScrollArea):
+                return True
+            p = p.parentWidget()
+        return False
+
+    for w in [root] + root.findChildren(QtWidgets.QWidget):
+        if not w.isVisible() or w.window() is not root.window() or isinstance(w, QtWidgets.QMenu):
+            continue
+        parent = w.parentWidget()
+        name = f"{type(w).__name__}({w.objectName() or getattr(w, 'text', lambda: '')()!r:.40})"
+        scrolled = in_scroll(w)
+        if parent is not None and w is not root and not isinstance(parent, QtWidgets.QAbstractScrollArea):
+            g, r = w.geometry(), parent.rect()
+            if g.left() < -1 or g.right() > r.right() + 1 or (not scrolled and (g.top() < -1 or g.bottom() > r.bottom() + 1)):
+                if not isinstance(parent.parentWidget(), QtWidgets.QAbstractScrollArea):
+                    out.append(f"{name} outside its parent: {g} in {r}")
+        hint = w.minimumSizeHint()
+        if hint.isValid() and not isinstance(w, (QtWidgets.QAbstractScrollArea, QtWidgets.QScrollBar)):
+            if w.width() + 1 < hint.width():
+                out.append(f"{name} narrower than it needs: {w.width()} < {hint.width()}")
+            need = w.heightForWidth(w.width()) if w.hasHeightForWidth() else hint.height()
+            if not scrolled and w.height() + 1 < need:
+                out.append(f"{name} lower than it needs: {w.height()} < {need}")
+        if isinstance(w, QtWidgets.QAbstractScrollArea) and w.horizontalScrollBar().isVisible() \
+                and not isinstance(w, (QtWidgets.QTableView, QtWidgets.QPlainTextEdit, QtWidgets.QListView)):
+            out.append(f"{name} scrolls sideways")
+        if isinstance(w, QtWidgets.QTabBar):
+            for i in range(w.count()):
+                if not w.rect().contains(w.tabRect(i).adjusted(1, 1, -1, -1)):
+                    out.append(f"tab {w.tabText(i)!r} does not fit its bar")
+        import pyqtgraph as pg
+        if isinstance(w, pg.GraphicsView) and hasattr(w, "ci"):
+            g, vp = w.ci.geometry(), w.viewport().rect()
+            if g.width() > vp.width() + 1 or g.height() > vp.height() + 1:
+                out.append(f"{name} plot grid {g.width():.0f}x{g.height():.0f} in a {vp.width()}x{vp.height()} view")
+    return out
+
+
+def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qapp, tmp_path):
+    from calibration.quality import QualityReport
+    from devices.records import Trial
+    from tests.test_app_fakes import FakeStream
+    folder, result = processed
+    w = _wizard(qtbot, qapp, tmp_path)
+    c = w.controller
+    c._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    c.set_subject("S01", "right", 190, 85)
+    c.set_glove("simulated")
+    c.set_tracker("simulated")
+    w.resize(1024, 700)
+    qtbot.waitUntil(lambda: w.size() == QtCore.QSize(1024, 700), timeout=WAIT_MS)   # not forced larger
+    problems = {}
+
+    def check(key, prepare=None):
+        w.setStartId(w.page_ids[key])
+        w.restart()
+        if prepare is not None:
+            prepare()
+        w.resize(1024, 700)
+        for _ in range(3):
+            qapp.processEvents()
+        w.currentPage().poll()
+        qapp.processEvents()
+        found = clipped(w)
+        if found:
+            problems[key] = found
+        save_shot(w, f"ui_1024_{key}", tmp_path)
+
+    for key in ("subject", "devices", "glove_check", "markers"):
+        check(key)
+
+    def failed_take(name, files=False):
+        def prepare():
+            st = c.trials[name]
+            st.trial = Trial(f"{name}_2", st.step.kind, None if files else f"{name}_2.c3d", f"{name}_2.glove.csv")
+            st.report = QualityReport(False, (
+                "Redo: too short: 1.0 s of the 15 s this movement needs. Record until the progress bar is full "
+                "(at least 8 s).", "Redo: marker(s) PIP3 (35% missing), TIP3 (28% missing) were hidden too often; "
+                "turn the hand so the cameras see them."), {"duration_s": 1.0})
+            st.problems = ("the tracker sent nothing for the first 2.3 s of the take",)
+            w.currentPage()._show_state()
+        return prepare
+    for name in c.trials:
+        check(name)
+    check("flexion", failed_take("flexion"))
+    c.process.result, c.process.stale = result, False
+    c.session_folder = folder
+    check("processing")
+    check("review")
+    for i in range(w.review_page.main_tabs.count()):
+        w.review_page.main_tabs.setCurrentIndex(i)
+        qapp.processEvents()
+        found = clipped(w)
+        if found:
+            problems[f"review tab {i}"] = found
+    c.process.exported = (folder / "calibration.json", folder / "report.html")
+    check("export")
+    c.shutdown()
+    assert not problems, "\n".join(f"{k}: {v}" for k, v in problems.items())
