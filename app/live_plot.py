@@ -23,9 +23,10 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from calibration.vocabulary import ANGLE_SENSOR, angle_name, angle_short, sensor_name, sensor_short
 
+from hand_model.digits import DIGITS
+
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
 
-DIGITS = ("thumb", "index", "middle", "ring", "little")
 DIGIT_COLOURS = {"thumb": (200, 40, 40), "index": (230, 130, 0), "middle": (40, 150, 60),
                  "ring": (30, 90, 200), "little": (140, 60, 170), "other": (90, 90, 90)}
 SENSOR_COLOUR = (70, 70, 70)

@@ -6,7 +6,7 @@ calibration takes are already recorded (until `mcp_fe` is in, each MCP centre li
 marker; anthropometric lengths and default marker depths until `pip_dip_fe` is). The PIP/DIP zero is
 averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are the bends of its
 marker chain relative to the static pose (closer to the truth live than the planar chain, see
-docs/wizard.md). Reduced set (`app.protocol.IK_MARKERS`): the model-based IK of the DIP markers (closed
+docs/wizard.md). Reduced set (`hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP markers (closed
 form), with the model zeroed on the static take; DIP from PIP by the personalised model's coupling when
 it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
 
@@ -36,18 +36,17 @@ from typing import Mapping
 
 import numpy as np
 
-from calibration.hand_frame import DorsumFrame, kabsch
-from devices.markers import DORSUM_LABELS, MarkerData
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, finger_columns
+from calibration.hand_frame import DorsumFrame
+from calibration.methods import MARKER_SETS
+from devices.markers import MarkerData
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, finger_columns
+from hand_model.digits import FINGERS
+from hand_model.geometry import cross, kabsch
+from hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS, FINGER_CHAIN, FINGER_LABELS, THUMB_CHAIN
 
 log = logging.getLogger(__name__)
 
 LIVE_BLOCK_FRAMES = 4          # the live plots update the angles at 15 Hz: ~4 frames of a 60 Hz tracker
-MARKER_SETS = ("reference", "ik")
-_DIGIT = {"index": "2", "middle": "3", "ring": "4", "little": "5"}
-FINGER_CHAIN = {f: (f"PIP{d}", f"DIP{d}", f"TIP{d}") for f, d in _DIGIT.items()}
-THUMB_CHAIN = ("MCP1", "IP1", "TIP1")
-IK_DIP = {f: f"DIP{d}" for f, d in _DIGIT.items()}
 _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_CHAIN[f][2]))
 LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a straight finger converges slowly: 6 left
 #                                the little DIP of a flat hand 0.8 deg off its converged value, 4 left 1.8 deg)
@@ -118,7 +117,7 @@ class LiveGeometry:
         reference method's PIP/DIP zero (static and the recorded mcp_fe/abad takes), 'static': the static
         take's alone. personalised: a PersonalisedModel of the same takes, if already made. Slow
         (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker."""
-        from calibration.angles import EXTENDED_KINDS
+        from devices.trial_kinds import EXTENDED_KINDS
         from calibration.personalise import personalise
         from devices.session_io import load_trial_markers
 
@@ -191,15 +190,15 @@ class LiveGeometry:
         from hand_model import HandModel
 
         from calibration.joint_centres import CentreSet
-        from calibration.personalise import FINGER_DEPTHS, THUMB_DEPTHS, _default_planar
+        from calibration.personalised_model import FINGER_DEPTHS, THUMB_DEPTHS, default_planar
 
         model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
         th = model.thumb
         centres = CentreSet(
             mcp={f: model.fingers[f].mcp.copy() for f in FINGERS},
-            finger_fits={f: _default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+            finger_fits={f: default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
                          for f in FINGERS},
-            cmc=th.cmc.copy(), thumb_fit=_default_planar(th.lengths, THUMB_DEPTHS,
+            cmc=th.cmc.copy(), thumb_fit=default_planar(th.lengths, THUMB_DEPTHS,
                                                          np.cross(th.u0, [0.0, 0.0, -1.0])),
             thumb_dir_static=th.u0.copy(), lateral={f: np.zeros(3) for f in FINGERS})
         zero = {c: 0.0 for c in ANGLE_COLUMNS}
@@ -240,8 +239,9 @@ def _mcp_under_markers(pers, static):
     finger's static lateral marker offsets measured again from it."""
     from dataclasses import replace
 
-    from calibration.joint_centres import FINGER_LABELS, lateral_offsets
-    from calibration.personalise import MCP_MARKER_DEPTH
+    from calibration.joint_centres import lateral_offsets
+    from hand_model.marker_labels import FINGER_LABELS
+    from calibration.personalised_model import MCP_MARKER_DEPTH
 
     todo = [f for f in FINGERS if pers.provenance.get(f"{f}.mcp") == "anthropometric"]
     if not todo:
@@ -284,17 +284,17 @@ def _zero_model_on_static(model, frame: DorsumFrame, static: MarkerData):
     static MCP marker at the default marker depth if it is still anthropometric, the finger straight from
     it toward the static DIP marker, passing the marker's default height below it, so that q = 0 puts the
     marker exactly where the static take saw it (the model's zero is the static pose)."""
-    from calibration.personalise import MCP_MARKER_DEPTH
+    from calibration.personalised_model import MCP_MARKER_DEPTH
 
-    labels = tuple(IK_DIP.values()) + tuple(f"MCP{d}" for d in _DIGIT.values())
+    labels = tuple(DIP_LABELS.values()) + tuple(FINGER_LABELS[f][0] for f in FINGERS)
     pts = dict(zip(labels, frame.static_points(static, labels)))
     for f in FINGERS:
         g = model.fingers[f]
-        m = pts[IK_DIP[f]]
+        m = pts[DIP_LABELS[f]]
         if str(g.provenance.get("dip_marker_offset", "")) == "static markers" or not np.isfinite(m).all():
             continue
         mcp = g.mcp
-        mk = pts[f"MCP{_DIGIT[f]}"]
+        mk = pts[FINGER_LABELS[f][0]]
         if str(g.provenance.get("mcp", "")) == "anthropometric" and np.isfinite(mk).all():
             mcp = mk - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
         d = m - mcp
@@ -478,31 +478,25 @@ class LiveAngleEstimator:
 
 
 _REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHAIN
-_IK_LABELS = tuple(IK_DIP.values()) + THUMB_CHAIN
-
-
-def _cross(a, b):
-    """Row-wise cross product of (N,3) arrays (np.cross costs ~40 us a call in its axis handling)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+_IK_LABELS = tuple(DIP_LABELS.values()) + THUMB_CHAIN
 
 
 def _swing_onto(a, b, w):
     """(N,3): w (3,) turned by the smallest rotation taking unit a (3,) onto unit b (N,3) (joint_centres._swing)."""
-    v = _cross(np.broadcast_to(a, b.shape), b)
+    v = cross(np.broadcast_to(a, b.shape), b)
     k = 1.0 / np.maximum(1.0 + b @ a, 1e-9)
-    vw = _cross(v, np.broadcast_to(w, b.shape))
-    return w + vw + _cross(v, vw) * k[:, None]
+    vw = cross(v, np.broadcast_to(w, b.shape))
+    return w + vw + cross(v, vw) * k[:, None]
 
 
 def _to_plane(base, m, axis, ref):
     """m (N,3,3) hand frame -> (N,3,2) coordinates in the flexion plane (axis (N,3), in-plane reference
-    ref (N,3) or (3,)), relative to base ((N,1,3) or (3,)); as cor.PlanarJointFit.to_plane."""
+    ref (N,3) or (3,)), relative to base ((N,1,3) or (3,)); as cor.planar.PlanarJointFit.to_plane."""
     ref = np.broadcast_to(ref, axis.shape)
     e1 = ref - axis * (ref * axis).sum(1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         e1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = _cross(axis, e1)
+    e2 = cross(axis, e1)
     d = m - base
     return np.stack([(d * e1[:, None]).sum(-1), (d * e2[:, None]).sum(-1)], -1)
 
@@ -525,7 +519,8 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     `carry`), as the reference method does across gaps, but only up to MAX_GAP_FRAMES after it; NaN
     otherwise (and with no marker at all). Same equations as calibration.reference / joint_centres, the
     four fingers in one batch."""
-    from calibration.cor import N_PARAMS, _unit
+    from calibration.cor.planar import N_PARAMS
+    from hand_model.geometry import normalise
     from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2, _azimuth_terms
     from calibration.reference import thumb_cmc_angles
 
@@ -548,13 +543,13 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     mt = hand[:, 12:15]
     tb = np.asarray(c.cmc, float)
     fit = c.thumb_fit
-    d = _unit(mt[:, 0] - tb)
+    d = normalise(mt[:, 0] - tb)
     # joint_centres.thumb_axis: the chain's own normal pulled toward the static axis swung with the thumb
-    swung = _swing_onto(_unit(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
-                        _unit(np.asarray(fit.axis_, float)))
-    nrm = _cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * _cross(mt[:, 0] - tb, mt[:, 2] - tb)
+    swung = _swing_onto(normalise(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
+                        normalise(np.asarray(fit.axis_, float)))
+    nrm = cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * cross(mt[:, 0] - tb, mt[:, 2] - tb)
     nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
-    taxis = _unit(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
+    taxis = normalise(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
     taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
     taxis[~np.isfinite(d).all(1)] = np.nan
     xt = _to_plane(tb, mt, taxis, np.nan_to_num(d))
@@ -577,7 +572,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
         e1 = ref - taxis * (ref * taxis).sum(1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             e1 = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
-        e2 = _cross(taxis, e1)
+        e2 = cross(taxis, e1)
         u = fit.params_[0] * (np.cos(ph[:, :1]) * e1 + np.sin(ph[:, :1]) * e2)
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
@@ -589,7 +584,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
 def _solve_causal(gg, x, k, carry):
     """Chain angles (5k, 3) of the five digits' k frames (stacked digit-major), see `_reference_block`.
     carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame)."""
-    from calibration.cor import solve_angles
+    from calibration.cor.planar import solve_angles
     from calibration.joint_centres import MARKER_SD_MM, MAX_GAP_FRAMES, PRIOR_SD_RAD
 
     vis = np.isfinite(x).all(-1)
@@ -711,7 +706,7 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
     ones) as the wizard's live plot showed it (`live_trial_angles`), written atomically.
     labels, windows: the CLI's overrides of session.json (`devices.session_io.override_session`).
     -> (paths written, warnings in plain words)."""
-    from calibration.pipeline import _publish_folder
+    from devices.atomic import publish_files
     from devices.session_io import override_session
 
     session = override_session(_as_session(session_folder), labels, windows)
@@ -737,7 +732,7 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
         if rest:
             warnings.append(f"{name}: no live angle for {', '.join(rest)} (their markers were not seen)")
     say(1.0, "done")
-    return _publish_folder(out_dir, tables), warnings
+    return publish_files(out_dir, {name: tab.to_csv for name, tab in tables.items()}), warnings
 
 
 def fitted_coupling(personalised) -> dict:

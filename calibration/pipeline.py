@@ -6,7 +6,6 @@ validation on the trials marked `validation`, the calibration dict and everythin
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -14,17 +13,11 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from calibration.methods import GROUPS, METHODS
+from calibration.steps import Steps
+from devices.atomic import publish_files
 from devices.errors import InputError
 
-GROUPS = ("fingers", "thumb")
-METHODS = ("reference", "ik")
-
-
-class Cancelled(Exception):
-    """Raised by a long step when its `cancel()` callable returns True."""
-
-    def __init__(self, message: str = "cancelled by the operator"):
-        super().__init__(message)
 
 
 @dataclass(frozen=True)
@@ -62,28 +55,6 @@ class ProcessResult:
     angles: dict            # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
     personalised: object
     warnings: object = None  # devices.notices.Warnings: what the run found (printed by the CLI, in the report)
-
-
-class _Steps:
-    """Maps each stage's own 0..1 progress onto its slice of the whole, and checks cancel."""
-
-    def __init__(self, progress, cancel):
-        self.progress, self.cancel = progress, cancel
-        self.lo, self.hi = 0.0, 0.0
-
-    def stage(self, hi: float, message: str):
-        self.check()
-        self.lo, self.hi = self.hi, hi
-        self(0.0, message)
-        return self
-
-    def __call__(self, fraction: float, message: str = "") -> None:
-        if self.progress is not None:
-            self.progress(self.lo + (self.hi - self.lo) * min(max(fraction, 0.0), 1.0), message)
-
-    def check(self) -> None:
-        if self.cancel is not None and self.cancel():
-            raise Cancelled()
 
 
 def _group_of(column: str) -> str:
@@ -138,32 +109,11 @@ def write_angle_tables(session_folder, method: str, out_dir, trials=None, progre
         for name in trials:
             session.trial(name)  # InputError for an unknown name
         names = [n for n in names if n in set(trials)]
-    steps = _Steps(progress, None)
+    steps = Steps(progress, None)
     pers = personalise(session, progress=steps.stage(0.5, "centres of rotation"), markers_are=kind, markers=markers)
     tables = compute_angles(session, method, pers, trials=names, progress=steps.stage(0.95, f"{method} angles"),
                             warnings=warnings, markers_are=kind, markers=markers)
-    return _publish_folder(out_dir, {f"{n}.csv": tables[n] for n in names})
-
-
-def _publish_folder(out_dir, tables: Mapping) -> list[Path]:
-    """Write every AngleTable into a temp folder, then move the files into `out_dir` (no partial file)."""
-    import shutil
-    import tempfile
-
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        for name, table in tables.items():
-            table.to_csv(tmp / name)
-        out_dir.mkdir(exist_ok=True)
-        written = []
-        for name in tables:
-            os.replace(tmp / name, out_dir / name)
-            written.append(out_dir / name)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    return publish_files(out_dir, {f"{n}.csv": tables[n].to_csv for n in names})
 
 
 def _gap_table(session, angles_ref) -> dict:
@@ -283,7 +233,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from devices.notices import Warnings
 
     options = options or ProcessOptions()
-    steps = _Steps(progress, cancel)
+    steps = Steps(progress, cancel)
     warnings = Warnings()
     session, kind, markers = load_checked_session(session_folder, options.labels, options.windows, warnings)
     skipped: list[str] = []

@@ -1,4 +1,4 @@
-"""Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `angles.md`
+"""Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `docs/angles.md`
 definitions, relative to the static trial. Radians inside; the AngleTable is in degrees. MCP ab-ad is the
 azimuth of the finger's flexion plane (= that of MCP->PIP, and still defined when the proximal phalanx points
 nearly straight down), MCP f-e its in-plane elevation.
@@ -17,22 +17,24 @@ from __future__ import annotations
 import numpy as np
 
 from calibration.angle_table import AngleTable
-from calibration.cor import _unit
-from calibration.joint_centres import FINGER_LABELS, THUMB_LABELS, digit_tracks
-from hand_model.angles import ANGLE_COLUMNS, FINGERS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from calibration.joint_centres import digit_tracks
+from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from hand_model.digits import FINGERS
+from hand_model.geometry import normalise
+from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
-CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (angles.md, after Kramer)
+CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (docs/angles.md, after Kramer)
 Z = np.array([0.0, 0.0, 1.0])
 
 
 def thumb_cmc_angles(u, u0, cmc, ring_mcp):
-    """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (angles.md): a flexion, b adduction."""
+    """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (docs/angles.md): a flexion, b adduction."""
     p = np.asarray(ring_mcp, float) - CMC_P_PALMAR_MM * Z
-    e_fe = _unit(np.asarray(cmc, float) - p)
-    u0 = _unit(np.asarray(u0, float))
-    e_ab = _unit(np.cross(e_fe, u0))
+    e_fe = normalise(np.asarray(cmc, float) - p)
+    u0 = normalise(np.asarray(u0, float))
+    e_ab = normalise(np.cross(e_fe, u0))
     e3 = np.cross(e_fe, e_ab)
-    u = _unit(u)
+    u = normalise(u)
     b = np.arccos(np.clip(u @ e_fe, -1, 1)) - np.arccos(np.clip(u0 @ e_fe, -1, 1))
     a = np.arctan2(u @ e_ab, -(u @ e3))
     return a, b
@@ -119,8 +121,6 @@ def hand_points(markers, frame, labels) -> dict:
     return {lab: pts[:, i] for i, lab in enumerate(labels)}
 
 
-ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
-DORSUM = ("CAP", "MCP2", "MCP3", "MCP4", "MCP5")
 
 
 EXTENDED_MIN_FRAMES = 30    # an extended-finger trial counts as a zero epoch with at least this many frames
@@ -139,18 +139,18 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
     of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
     c = personalised.centres
-    pts = hand_points(static_markers, personalised.frame, ALL_LABELS)
+    pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, _gap_frames(static_markers))
     raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, _gap_frames(static_markers))
     raw = _masked(raw, static_markers, modes)
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
     u = raw["_thumb_u"]
-    ref["_thumb_u0"] = _unit(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
+    ref["_thumb_u0"] = normalise(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
     pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
     for m in extended:
-        p = hand_points(m, personalised.frame, ALL_LABELS)
+        p = hand_points(m, personalised.frame, DIGIT_LABELS)
         tr = digit_tracks(c, p, m.n_frames, _gap_frames(m))
         r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, _gap_frames(m)), m, modes)
         for col in epochs:
@@ -237,7 +237,7 @@ def _masked(raw: dict, markers, modes) -> dict:
 def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
     c = personalised.centres
-    pts = hand_points(markers, personalised.frame, ALL_LABELS)
+    pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, markers.n_frames, _gap_frames(markers))
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
     raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))

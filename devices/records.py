@@ -1,4 +1,4 @@
-"""Frozen records: subject, glove, tracker, trial, session (`shared/spec/session-format.md`)."""
+"""Frozen records: subject, glove, tracker, trial, session (`docs/session-files.md`)."""
 from __future__ import annotations
 
 import re
@@ -8,12 +8,10 @@ from types import MappingProxyType
 from typing import Mapping
 
 from devices.errors import InputError
+from hand_model.input_ranges import UNIT_TO_MM, UNITS, hand_problems
 
-TRIAL_KINDS = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
 SIDES = ("right", "left")
 MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
-UNITS = ("mm", "cm", "m")                     # tracker.units: for marker files that do not state units
-UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 SESSION_FORMAT = "handcal-session"
 SESSION_VERSION = 1
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -38,10 +36,8 @@ class Subject:
         check_subject_id(self.id)
         if self.side not in SIDES:
             raise InputError("subject.side", f"{self.side!r} (expected 'right' or 'left')")
-        for name in ("hand_length_mm", "palm_width_mm"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not (20.0 <= value <= 400.0):
-                raise InputError(f"subject.{name}", f"{value!r} (expected a number of millimetres, 20-400)")
+        for name, problem in hand_problems(self.hand_length_mm, self.palm_width_mm).items():
+            raise InputError(f"subject.{name}", problem)          # the first one (hand_model.input_ranges)
 
 
 @dataclass(frozen=True)
@@ -107,14 +103,3 @@ class Session:
 
     def of_kind(self, kind: str, validation: bool | None = None) -> tuple[Trial, ...]:
         return tuple(t for t in self.trials if t.kind == kind and (validation is None or t.validation == validation))
-
-    def to_dict(self) -> dict:
-        """The session.json object (format, version, subject, glove, tracker, labels, trials, extra keys)."""
-        from devices.session_io import session_to_dict
-        return session_to_dict(self)
-
-    @classmethod
-    def from_dict(cls, data, folder=None, where: str = "session.json") -> "Session":
-        """Validate a session.json object (InputError naming `where` and the field) and build the Session."""
-        from devices.session_io import session_from_dict
-        return session_from_dict(data, folder=folder, where=where)

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import FINGERS, finger_columns, RELATIVE_ABAD, THUMB_COLUMNS
-from .rotations import apply, axis_angle, cross, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
+from .angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from .digits import FINGERS
+from .geometry import apply, cross
+from .rotations import axis_angle, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
 
 
 def _q(q, n, name) -> np.ndarray:
@@ -184,7 +186,7 @@ def thumb_markers(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0)) -> dict:
 
 
 def to_spec_columns(finger_q: dict | None, thumb_q=None) -> dict:
-    """Angle columns of angles.md in DEGREES: {column: (N,)} for the fingers given (finger -> (N,4) rad),
+    """Angle columns of docs/angles.md in DEGREES: {column: (N,)} for the fingers given (finger -> (N,4) rad),
     the thumb ((N,5) rad, opposition dropped) if given, and each relative ab-ad whose two fingers are given."""
     out = {}
     finger_q = dict(finger_q or {})
