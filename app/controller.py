@@ -1014,6 +1014,7 @@ class WizardController:
         self._gc_passed_for = None           # (glove source, subject side) once it passed
         self.glove_accepted_broken: dict[str, str] = {}   # sensor -> the finding the operator accepted
         self._verdict = (None, None)         # (ProcessResult, its ReviewVerdict)
+        self.shut_down = False               # True once shutdown() ran: sources stopped, takes on disk
 
     # live angles: the session's own geometry, refreshed in a worker after each take
     def live_estimator(self):
@@ -1240,7 +1241,9 @@ class WizardController:
 
     def quit_warning(self) -> str | None:
         """What quitting now would mean, plainly, or None when nothing has been recorded (no question to ask).
-        Nothing is lost either way: every take is on disk as it is recorded."""
+        Nothing is lost either way: every take is on disk as it is recorded. None after `shutdown()`."""
+        if self.shut_down:
+            return None
         if self.recording:
             return ("A recording is running. Quitting stops it; the samples recorded so far are saved, and "
                     f"every earlier take stays in {self.session_folder}.")
@@ -1316,6 +1319,7 @@ class WizardController:
     # --------------------------------------------------------------- shutdown
     def shutdown(self) -> None:
         """Finish a running recording (files are written), stop the angle stream and both sources."""
+        self.shut_down = True                   # quitting asks nothing any more (quit_warning: None)
         try:
             if self._recorder is not None:
                 self.cancel_recording()

@@ -305,7 +305,7 @@ class JointPlots(QtWidgets.QWidget):
     Narrower than `SIDE_BY_SIDE_PX` (a 1024-px screen) the two share the space by a tab bar ("Joint by
     joint" / "Calibration curves forming"), so neither is squeezed below a readable size. Each grid takes
     the fewest columns (at most 3) that give every row `MIN_ROW_PX`, as long as a cell keeps `MIN_CELL_PX`;
-    a title is the plain name when it fits its cell, else the short one ("Index MCP"); laid out again on
+    a title is the plain name where it fits its cell, else the short one ("Index MCP"); laid out again on
     resize."""
 
     SIDE_BY_SIDE_PX = 900
@@ -437,9 +437,8 @@ class JointPlots(QtWidgets.QWidget):
                     item.set_bottom(r == last or (r + 1, c) not in below)
             ncols = max(c for _, c in cells) + 1
             cell = width / ncols - 70                 # less the two axes
-            full = all(_title_width(item.titles[0]) <= cell for item in plots)
-            for item in plots:
-                item.set_title(item.titles[0 if full else 1])
+            for item in plots:                        # the plain name where it fits, else the short one
+                item.set_title(item.titles[0 if _title_width(item.titles[0]) <= cell else 1])
 
     MIN_DIGIT_ROW_PX = 60
 

@@ -118,6 +118,8 @@ class CalibrationWizard(QtWidgets.QWizard):
             return bool(c.process.exported)
         if key == "review":
             return c.process.result is not None and not c.process.stale
+        if key == "try_live":                 # optional, nothing to finish there: never ticked
+            return False
         page = self.page(self.page_ids[key])
         return page is not None and page.isComplete()
 

@@ -17,7 +17,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 SPEED = float("inf")
@@ -108,6 +108,8 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert (c.files_units, c.files_csv_rate_hz) == ("m", 60.0)
         assert "none - the files must use handcal's labels" in dp.map_text.text()
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
+        _next(w, qtbot)
+        pass_glove_check(w, qtbot)                      # the glove is live: checked before the first take
         _next(w, qtbot)
         _next(w, qtbot)
         page = w.trial_pages["static"]

@@ -92,6 +92,8 @@ def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_
     assert est.calls == 5 and est.frames == 20        # half the calls, every frame
     assert plots.angles.n == 20 and plots.glove.n == 30 and plots.dropped == 0
     # a long take: the scatter keeps at most SCATTER_POINTS, thinned evenly, never beyond the glove's newest
+    plots.clear_scatter()                             # Record: the scatter starts afresh (the pairs above go)
+    assert plots.scatter_points("index_near")[0].size == 0
     n = 3 * SCATTER_POINTS
     t = 1.0 + np.arange(n) / 60.0
     glove.buffer.append(t, np.tile(t[:, None], (1, 14)))
@@ -114,7 +116,8 @@ def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
     qtbot.waitUntil(lambda: plots.joints_view.width() > 500, timeout=5000)
     cells = plots._ncols["joints"]
     assert cells[:2] == [(0, 0), (0, 1)] and cells[2:4] == [(1, 0), (1, 1)]   # a row per finger: PIP | DIP
-    assert [p.title for p in plots.joint_plots][:2] == [angle_name(c) for c in MOVEMENT_ANGLES["pip_dip_fe"][:2]]
+    names = [angle_name(c) for c in MOVEMENT_ANGLES["pip_dip_fe"][:2]]
+    assert [p.title for p in plots.joint_plots][:2] == [names[0], names[1] + " (no sensor)"]   # plain names
     assert plots.joint_plots[1].sensor is None and "(no sensor)" in plots.joint_plots[1].title
     assert plots.switch.isHidden()
     plots.resize(700, 500)                             # narrow: one part at a time, short names
@@ -123,10 +126,10 @@ def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
     plots.switch.setCurrentIndex(1)
     assert plots._left.isHidden() and not plots._right.isHidden()
     plots.switch.setCurrentIndex(0)
-    qtbot.waitUntil(lambda: plots.joints_view.width() < 720, timeout=5000)
-    titles = [p.title for p in plots.joint_plots]
-    assert all(t in (angle_name(c), angle_short(c)) or t.startswith(angle_short(c))
-               for t, c in zip(titles, MOVEMENT_ANGLES["pip_dip_fe"]))
+    plots.resize(450, 500)                             # too narrow for any plain name: the short ones
+    qtbot.waitUntil(lambda: plots.joints_view.width() < 470, timeout=5000)
+    assert [p.title for p in plots.joint_plots] == [
+        angle_short(c) + ("" if p.sensor else " (no sensor)") for p, c in zip(plots.joint_plots, MOVEMENT_ANGLES["pip_dip_fe"])]
 
 
 def test_project_2d_gives_a_dorsal_view_fingers_up():

@@ -25,7 +25,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
 from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,6 +117,8 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         save_shot(w, "lsl_02_devices_1024", tmp_path)
         w.resize(1280, 800)
         _next(w, qtbot)
+        pass_glove_check(w, qtbot, stepped=False)       # the simulated glove makes fists, then spreads
+        _next(w, qtbot)
         # the markers page checks the stream's markers live, as with the simulator
         qtbot.waitUntil(w.markers_page.isComplete, timeout=WAIT_MS)
         w.markers_page.poll()
@@ -131,8 +133,8 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         st = c.trials["static"]
         assert st.report is not None and st.problems == (), (st.error, st.problems)
         # the live marker-angle plot ran on the stream's frames, as with the simulator
-        a = page.plots.angle_stream
-        assert a is not None and a.rolling.n > 30 and np.isfinite(a.rolling.y[-a.rolling.n:]).any()
+        a = page.plots.angles                              # the joint plots' rolling angles
+        assert a is not None and a.n > 30 and np.isfinite(a.y[-a.n:]).any()
         tc = c.tracker.clock_offset_s
         QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_04_static", tmp_path)

@@ -38,7 +38,7 @@ def wizard(qtbot, tmp_path, qapp):
     apply_style(qapp)
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
     w.controller._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
-    qtbot.addWidget(w)
+    qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())   # closing then asks nothing
     w.show()
     yield w
     w.controller.shutdown()
@@ -100,6 +100,9 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     wizard.next()
     qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     wizard.next()
+    assert wizard.currentPage() is wizard.glove_check_page       # every fake sensor swings 400 counts
+    qtbot.waitUntil(wizard.glove_check_page.isComplete, timeout=WAIT_MS)
+    wizard.next()
     page = wizard.markers_page
     assert wizard.currentPage() is page
     assert tracker.movement == "static"
@@ -116,8 +119,12 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=WAIT_MS)
     save_shot(wizard, "markers_ok", tmp_path)
     wizard.back()                            # Back always works and keeps the choices
+    assert wizard.currentPage() is wizard.glove_check_page and wizard.glove_check_page.isComplete()
+    wizard.back()
     assert wizard.currentPage() is wizard.devices_page
     wizard.next()
+    wizard.next()                            # the glove check stays passed for the same glove
+    assert wizard.currentPage() is page
     assert c.marker_set == "ik" and page.reduced.isChecked()
 
 
@@ -206,7 +213,8 @@ def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path,
     curves = review.fit_plot.listDataItems()
     assert len(curves) == 3
     x, y = curves[2].getData()
-    np.testing.assert_allclose(y, res.sensor_plots[review.sensor.currentText()]["curve_angle"])
+    np.testing.assert_allclose(y, res.sensor_plots[review.sensor.currentData()]["curve_angle"])
+    assert review.sensor.currentText() == "Thumb base sensor"      # plain names, the code is the item's data
     review.resize(1100, 700)
     save_shot(review, "review_fake", tmp_path)
     # marker files imported: the page shows the range of the per-take offsets, not the session lag

@@ -55,7 +55,7 @@ def calibrated(qtbot, qapp, tmp_path, simulated_session):
     c.export()
     w = CalibrationWizard(c)
     w.setStartId(w.page_ids["try_live"])
-    qtbot.addWidget(w)
+    qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())   # closing then asks nothing
     w.resize(1280, 800)
     page = w.try_live_page
     yield c, page, w

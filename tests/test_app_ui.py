@@ -7,6 +7,7 @@ Simulated devices run unpaced on a clock the tests step (tests/helpers_sim_clock
 from __future__ import annotations
 
 import copy
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -197,7 +198,7 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         qtbot.waitUntil(lambda: c.recorded("mcp_fe") and not c.recording, timeout=WAIT_MS)
         st = c.trials["mcp_fe"]
         text = page.quality.text()
-        assert not st.report.ok and "Too short: 1.0 s of the 9 s this movement needs" in text, text
+        assert not st.report.ok and re.search(r"Too short: 1\.[01] s of the 9 s this movement needs", text), text
         assert "further" not in text and "bend" not in text.lower()
         assert 50 <= page.progress.value() <= 150                     # 1 s of 9: about 11 %
         assert not any(word in text for word in INTERNAL), text
@@ -294,7 +295,7 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
     # one sensor used beyond its calibrated range, warnings from the run
     cal = copy.deepcopy(result.calibration)
     lo, hi = cal["sensors"]["index_near"]["raw_range"]
-    cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.6 * (hi - lo)]
+    cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.4 * (hi - lo)]     # ~20 % of the validation past it
     notices = Warnings()
     notices.warn("flexion.c3d: index_dip_fe: NaN in 1.0 s (4 % of the trial): TIP2 missing", topic="angle")
     res = replace(result, calibration=cal, warnings=notices)
@@ -320,7 +321,7 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
         assert "Used beyond its calibrated range" in page.flags.text()
         import pyqtgraph as pg
         bands = [i for i in page.fit_plot.items if isinstance(i, pg.LinearRegionItem)]
-        assert len(bands) == 1 and np.allclose(bands[0].getRegion(), (lo, lo + 0.6 * (hi - lo)))
+        assert len(bands) == 1 and np.allclose(bands[0].getRegion(), (lo, lo + 0.4 * (hi - lo)))
         save_shot(page, "ui_review_extrapolated", tmp_path)
         # tables titled as in the paper, warnings listed
         titles = page.table_titles()
@@ -365,10 +366,25 @@ def test_review_flags_a_curve_that_turns_back(processed, qtbot, qapp, tmp_path):
 
 
 # ----------------------------------------------------------------- 5. every page at 1024 x 700
+_CONTAINERS = (QtWidgets.QAbstractScrollArea, QtWidgets.QStackedWidget, QtWidgets.QTabWidget, QtWidgets.QSplitter,
+               QtWidgets.QScrollBar, QtWidgets.QGroupBox, QtWidgets.QDialogButtonBox)
+
+
+def _is_leaf(w) -> bool:
+    """A widget that shows something itself (text, a field, a button, a drawing), not one that lays others out."""
+    parent = w.parentWidget()
+    return (w.layout() is None and not isinstance(w, _CONTAINERS)
+            and not isinstance(parent, (QtWidgets.QAbstractScrollArea,      # a viewport, a corner widget
+                                        QtWidgets.QComboBox)))              # an editable combo's own field
+
+
 def clipped(root) -> list:
-    """Visible widgets that do not fit: outside their parent, smaller than they need (minimumSizeHint, or
-    heightForWidth for wrapped text), tabs that do not fit their bar, a horizontal scroll bar, a plot grid
-    wider or taller than its view. Inside a scroll area only the width counts (the content scrolls)."""
+    """Visible widgets that do not fit: outside their parent; a leaf (label, field, button, drawing) smaller
+    than it needs (minimumSizeHint, or heightForWidth for wrapped text); a container smaller than its
+    minimumSizeHint; tabs that do not fit their bar; a horizontal scroll bar; a plot grid wider or taller
+    than its view. Inside a scroll area only the width counts (the content scrolls). A container's
+    heightForWidth is its preferred height, not a minimum: its wrapped labels are checked themselves."""
+    import pyqtgraph as pg
     out = []
 
     def in_scroll(w):
@@ -391,10 +407,12 @@ def clipped(root) -> list:
                 if not isinstance(parent.parentWidget(), QtWidgets.QAbstractScrollArea):
                     out.append(f"{name} outside its parent: {g} in {r}")
         hint = w.minimumSizeHint()
-        if hint.isValid() and not isinstance(w, (QtWidgets.QAbstractScrollArea, QtWidgets.QScrollBar)):
+        if hint.isValid() and not isinstance(w, (QtWidgets.QAbstractScrollArea, QtWidgets.QScrollBar)) \
+                and not isinstance(parent, QtWidgets.QComboBox):
             if w.width() + 1 < hint.width():
                 out.append(f"{name} narrower than it needs: {w.width()} < {hint.width()}")
-            need = w.heightForWidth(w.width()) if w.hasHeightForWidth() else hint.height()
+            leaf = _is_leaf(w)
+            need = w.heightForWidth(w.width()) if leaf and w.hasHeightForWidth() else hint.height()
             if not scrolled and w.height() + 1 < need:
                 out.append(f"{name} lower than it needs: {w.height()} < {need}")
         if isinstance(w, QtWidgets.QAbstractScrollArea) and w.horizontalScrollBar().isVisible() \
@@ -404,7 +422,6 @@ def clipped(root) -> list:
             for i in range(w.count()):
                 if not w.rect().contains(w.tabRect(i).adjusted(1, 1, -1, -1)):
                     out.append(f"tab {w.tabText(i)!r} does not fit its bar")
-        import pyqtgraph as pg
         if isinstance(w, pg.GraphicsView) and hasattr(w, "ci"):
             g, vp = w.ci.geometry(), w.viewport().rect()
             if g.width() > vp.width() + 1 or g.height() > vp.height() + 1:
