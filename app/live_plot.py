@@ -172,8 +172,7 @@ class JointPlot:
     def __init__(self, column: str, sensor: str | None):
         self.column, self.sensor = column, sensor
         colour = DIGIT_COLOURS[digit_of(column)]
-        tail = "" if sensor else " (no sensor)"
-        self.titles = (angle_name(column) + tail, angle_short(column) + tail)
+        self.titles = (angle_name(column), angle_short(column))
         self.plot = p = pg.PlotItem()
         self.title = None
         self.set_title(self.titles[0])
@@ -193,6 +192,8 @@ class JointPlot:
         p.showAxis("right")
         right = p.getAxis("right")
         _small_axis(right, 34, values=sensor is not None)
+        if sensor is None:                            # said on the axis the sensor would have
+            right.setLabel("no sensor", color="#777", **{"font-size": "8pt"})
         if sensor is not None:
             self.vb2 = pg.ViewBox(enableMouse=False, enableMenu=False)
             self.vb2.setParentItem(p)                 # drawn over the plot's own view, in its geometry
@@ -305,8 +306,8 @@ class JointPlots(QtWidgets.QWidget):
     Narrower than `SIDE_BY_SIDE_PX` (a 1024-px screen) the two share the space by a tab bar ("Joint by
     joint" / "Calibration curves forming"), so neither is squeezed below a readable size. Each grid takes
     the fewest columns (at most 3) that give every row `MIN_ROW_PX`, as long as a cell keeps `MIN_CELL_PX`;
-    a title is the plain name where it fits its cell, else the short one ("Index MCP"); laid out again on
-    resize."""
+    a row's titles are the plain names where they fit their cells, else the short ones ("Index MCP"); laid
+    out again on resize."""
 
     SIDE_BY_SIDE_PX = 900
     MIN_ROW_PX = 78
@@ -417,47 +418,56 @@ class JointPlots(QtWidgets.QWidget):
     def _arrange(self) -> None:
         """Grids and titles for the current size (the plots are placed again only when the grid changes).
 
-        One row per digit (its joints side by side: "Index MCP | Index PIP") when every row keeps
-        `MIN_DIGIT_ROW_PX`; otherwise packed row by row in the fewest columns (at most 3) that give every row
-        `MIN_ROW_PX` while a cell keeps `MIN_CELL_PX`."""
+        One row per digit (its joints side by side: "Index MCP | Index PIP", a row of two as wide as a row of
+        three) when every row keeps `MIN_DIGIT_ROW_PX`; otherwise packed row by row in the fewest columns (at
+        most 3) that give every row `MIN_ROW_PX` while a cell keeps `MIN_CELL_PX`. A row's titles are the plain
+        names when every one of the row fits its cell, else the short ones (one style per row)."""
         for key, view, plots in (("joints", self.joints_view, self.joint_plots),
                                  ("scatter", self.scatter_view, self.scatters)):
             if not plots:
                 continue
             width, height = max(view.width(), 1), max(view.height(), 1)
             min_cell = max(self.MIN_CELL_PX[key], max(_title_width(p.titles[1]) for p in plots) + 80)
-            cells = self._cells(plots, width, height, min_cell)
+            cells, ncols = self._cells(plots, width, height, min_cell)
             if cells != self._ncols[key]:
                 self._ncols[key] = cells
                 view.ci.clear()
-                last = max(r for r, _ in cells)
-                below = {(r, c) for r, c in cells}
-                for item, (r, c) in zip(plots, cells):
-                    view.ci.addItem(item.plot, row=r, col=c)
-                    item.set_bottom(r == last or (r + 1, c) not in below)
-            ncols = max(c for _, c in cells) + 1
-            cell = width / ncols - 70                 # less the two axes
-            for item in plots:                        # the plain name where it fits, else the short one
-                item.set_title(item.titles[0 if _title_width(item.titles[0]) <= cell else 1])
+                covered = {}                          # row -> the grid columns its plots cover
+                for r, c, span in cells:
+                    covered.setdefault(r, set()).update(range(c, c + span))
+                for item, (r, c, span) in zip(plots, cells):
+                    view.ci.addItem(item.plot, row=r, col=c, colspan=span)
+                    item.set_bottom(not covered.get(r + 1, set()) & set(range(c, c + span)))
+                for c in range(ncols):
+                    view.ci.layout.setColumnStretchFactor(c, 1)
+            fits = {}                                 # row -> every plain name of the row fits its cell
+            for item, (r, _, span) in zip(plots, cells):
+                ok = _title_width(item.titles[0]) <= width * span / ncols - 70         # less the two axes
+                fits[r] = fits.get(r, True) and ok
+            for item, (r, _, _) in zip(plots, cells):
+                item.set_title(item.titles[0 if fits[r] else 1])
 
     MIN_DIGIT_ROW_PX = 60
 
     def _cells(self, plots, width, height, min_cell):
-        """[(row, col)] of each plot."""
+        """([(row, col, colspan)] of each plot, the grid's number of columns)."""
+        import math
         digits = list(dict.fromkeys(digit_of(p.column) for p in plots))
         per = [sum(1 for p in plots if digit_of(p.column) == d) for d in digits]
         if len(digits) > 1 and len(digits) * self.MIN_DIGIT_ROW_PX <= height and max(per) * min_cell <= width:
+            ncols = math.lcm(*per)
             seen = {d: 0 for d in digits}
             out = []
             for p in plots:
                 d = digit_of(p.column)
-                out.append((digits.index(d), seen[d]))
+                span = ncols // per[digits.index(d)]
+                out.append((digits.index(d), seen[d] * span, span))
                 seen[d] += 1
-            return out
+            return out, ncols
         n = len(plots)
         fit_w = max(1, min(3, n, int(width // min_cell)))
         ncols = next((k for k in range(1, fit_w + 1) if np.ceil(n / k) * self.MIN_ROW_PX <= height), fit_w)
-        return [divmod(i, ncols) for i in range(n)]
+        return [divmod(i, ncols) + (1,) for i in range(n)], ncols
 
     # ------------------------------------------------------------------ sources
     def attach(self, glove_source, tracker_source, estimator=None) -> None:

@@ -70,3 +70,37 @@ class PictureWidget(QtWidgets.QWidget):
         p.fillRect(self.rect(), QtGui.QColor("white"))
         self.painter_fn(p, QtCore.QRectF(self.rect()), **self.kw)
         p.end()
+
+
+class FitScrollArea(QtWidgets.QScrollArea):
+    """A vertical scroll area whose content is never squeezed: the content widget gets at least the height
+    its layout wants at the viewport's width (heightForWidth: wrapped labels, the glove check's bars), and
+    scrolls when the page is lower than that. Never scrolls sideways."""
+
+    def __init__(self, content: QtWidgets.QWidget, parent=None):
+        super().__init__(parent)
+        self.setWidgetResizable(True)
+        self.setFrameShape(QtWidgets.QFrame.NoFrame)
+        self.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        self.setWidget(content)
+        content.installEventFilter(self)
+
+    def fit(self) -> None:
+        w = self.widget()
+        lay = w.layout() if w is not None else None
+        if lay is None:
+            return
+        width = self.viewport().width()
+        need = lay.heightForWidth(width) if lay.hasHeightForWidth() else lay.minimumSize().height()
+        need = max(need, lay.minimumSize().height())
+        if w.minimumHeight() != need:
+            w.setMinimumHeight(need)
+
+    def eventFilter(self, obj, event):
+        if obj is self.widget() and event.type() == QtCore.QEvent.Type.LayoutRequest:
+            self.fit()
+        return super().eventFilter(obj, event)
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self.fit()

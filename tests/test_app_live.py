@@ -115,10 +115,10 @@ def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
     plots.show()
     qtbot.waitUntil(lambda: plots.joints_view.width() > 500, timeout=5000)
     cells = plots._ncols["joints"]
-    assert cells[:2] == [(0, 0), (0, 1)] and cells[2:4] == [(1, 0), (1, 1)]   # a row per finger: PIP | DIP
-    names = [angle_name(c) for c in MOVEMENT_ANGLES["pip_dip_fe"][:2]]
-    assert [p.title for p in plots.joint_plots][:2] == [names[0], names[1] + " (no sensor)"]   # plain names
-    assert plots.joint_plots[1].sensor is None and "(no sensor)" in plots.joint_plots[1].title
+    assert cells[:2] == [(0, 0, 1), (0, 1, 1)] and cells[2:4] == [(1, 0, 1), (1, 1, 1)]   # a row per finger: PIP | DIP
+    assert [p.title for p in plots.joint_plots] == [angle_name(c) for c in MOVEMENT_ANGLES["pip_dip_fe"]]  # plain
+    dip = plots.joint_plots[1]
+    assert dip.sensor is None and dip.plot.getAxis("right").labelText == "no sensor"
     assert plots.switch.isHidden()
     plots.resize(700, 500)                             # narrow: one part at a time, short names
     qtbot.waitUntil(lambda: not plots.switch.isHidden(), timeout=5000)
@@ -128,8 +128,16 @@ def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
     plots.switch.setCurrentIndex(0)
     plots.resize(450, 500)                             # too narrow for any plain name: the short ones
     qtbot.waitUntil(lambda: plots.joints_view.width() < 470, timeout=5000)
-    assert [p.title for p in plots.joint_plots] == [
-        angle_short(c) + ("" if p.sensor else " (no sensor)") for p, c in zip(plots.joint_plots, MOVEMENT_ANGLES["pip_dip_fe"])]
+    assert [p.title for p in plots.joint_plots] == [angle_short(c) for c in MOVEMENT_ANGLES["pip_dip_fe"]]
+    # open and close: a row per digit, the thumb's three as wide as a finger's two
+    wide = JointPlots(MOVEMENT_ANGLES["flexion"])
+    qtbot.addWidget(wide)
+    wide.resize(1100, 600)
+    wide.show()
+    qtbot.waitUntil(lambda: wide.joints_view.width() > 500, timeout=5000)
+    assert wide._ncols["joints"][:2] == [(0, 0, 3), (0, 3, 3)] and wide._ncols["joints"][-3:] == [(4, 0, 2), (4, 2, 2), (4, 4, 2)]
+    titles = {p.column: p.title for p in wide.joint_plots}     # one style per row: plain where the row fits
+    assert titles["index_mcp_fe"] == angle_name("index_mcp_fe") and titles["thumb_cmc_fe"] == angle_short("thumb_cmc_fe")
 
 
 def test_project_2d_gives_a_dorsal_view_fingers_up():

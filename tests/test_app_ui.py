@@ -380,9 +380,9 @@ def _is_leaf(w) -> bool:
 
 def clipped(root) -> list:
     """Visible widgets that do not fit: outside their parent; a leaf (label, field, button, drawing) smaller
-    than it needs (minimumSizeHint, or heightForWidth for wrapped text); a container smaller than its
-    minimumSizeHint; tabs that do not fit their bar; a horizontal scroll bar; a plot grid wider or taller
-    than its view. Inside a scroll area only the width counts (the content scrolls). A container's
+    than it needs (minimumSizeHint, or heightForWidth for wrapped text), also inside a scroll area; a container
+    smaller than its minimumSizeHint (inside a scroll area only its width: the content scrolls); tabs that do
+    not fit their bar; a horizontal scroll bar; a plot grid wider or taller than its view. A container's
     heightForWidth is its preferred height, not a minimum: its wrapped labels are checked themselves."""
     import pyqtgraph as pg
     out = []
@@ -413,7 +413,7 @@ def clipped(root) -> list:
                 out.append(f"{name} narrower than it needs: {w.width()} < {hint.width()}")
             leaf = _is_leaf(w)
             need = w.heightForWidth(w.width()) if leaf and w.hasHeightForWidth() else hint.height()
-            if not scrolled and w.height() + 1 < need:
+            if (leaf or not scrolled) and w.height() + 1 < need:
                 out.append(f"{name} lower than it needs: {w.height()} < {need}")
         if isinstance(w, QtWidgets.QAbstractScrollArea) and w.horizontalScrollBar().isVisible() \
                 and not isinstance(w, (QtWidgets.QTableView, QtWidgets.QPlainTextEdit, QtWidgets.QListView)):

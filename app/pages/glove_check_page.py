@@ -16,7 +16,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from app.drawings import paint_movement
 from app.pages.base import BasePage
-from app.style import PictureWidget, set_state_label, text_label
+from app.style import FitScrollArea, PictureWidget, set_state_label, text_label
 from calibration.glove_check import SPREAD_SENSORS
 from devices.glove_5dt import COUNTS_MAX
 
@@ -31,6 +31,7 @@ STATE_COLOURS = {"ok": QtGui.QColor(30, 150, 60), "waiting": QtGui.QColor(150, 1
 STATE_WORDS = {"ok": "moves", "waiting": "waiting", "next": "next step", "stuck": "hardly moves",
                "dead": "no response", "noisy": "noisy", "saturated": "at its limit", "accepted": "accepted as broken"}
 HARD = ("dead", "noisy", "saturated")
+WAITING_NAMED = 4               # more sensors awaited than this: counted, not named (the bars say which)
 
 
 def shown_state(sensor_check, phase: str, accepted, report=None) -> str:
@@ -56,7 +57,7 @@ class SensorBars(QtWidgets.QWidget):
     """All sensors in two columns: name, a bar over 0-4095 counts with the live min-max span (state colour)
     and the current reading (black tick), and the state in words."""
 
-    ROW_PX = 26
+    ROW_PX = 22
     TWO_COLUMNS_PX = 900                    # narrower: one column (names never cut)
 
     def __init__(self, parent=None):
@@ -174,17 +175,13 @@ class GloveCheckPage(BasePage):
         self.accept_box.setVisible(False)
         body = QtWidgets.QWidget()
         lay = QtWidgets.QVBoxLayout(body)
-        lay.setContentsMargins(0, 0, 0, 0)
+        lay.setContentsMargins(0, 0, 4, 0)
         lay.addLayout(top)
-        lay.addWidget(self.bars)
-        lay.addWidget(self.status)
+        lay.addWidget(self.status)                # what is wrong or awaited, above the bars it is about
         lay.addWidget(self.accept_box)
+        lay.addWidget(self.bars)
         lay.addStretch(1)
-        scroll = QtWidgets.QScrollArea()
-        scroll.setWidget(body)
-        scroll.setWidgetResizable(True)
-        scroll.setFrameShape(QtWidgets.QFrame.NoFrame)
-        scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        scroll = FitScrollArea(body)              # a low window scrolls, never squeezes the bars
         outer = QtWidgets.QVBoxLayout(self)
         outer.setContentsMargins(0, 0, 0, 0)
         outer.addWidget(scroll)
@@ -276,7 +273,9 @@ class GloveCheckPage(BasePage):
             waiting = [s.name for s in report.sensors if shown_state(s, self.phase, acc, report) == "waiting"]
             ask = "Make a fist and open the hand"
         if waiting:
-            lines.append(f"{ask}; still waiting for: " + ", ".join(waiting) + ".")
+            which = (", ".join(waiting) if len(waiting) <= WAITING_NAMED else
+                     f"{len(waiting)} of the {len(report.sensors)} sensors (grey bars)")
+            lines.append(f"{ask}; still waiting for {which}.")
         if not report.n_samples:
             lines = ["Waiting for the glove's data."]
         hard = any(s.state in HARD for s in problems)

@@ -23,7 +23,7 @@ from app import sound
 from app.drawings import paint_movement
 from app.live_plot import JointPlots
 from app.pages.base import BasePage
-from app.style import PictureWidget, set_state_label, text_label
+from app.style import FitScrollArea, PictureWidget, set_state_label, text_label
 from calibration.vocabulary import MOVEMENT_ANGLES
 
 log = logging.getLogger(__name__)
@@ -201,11 +201,7 @@ class TrialPage(BasePage):
         col_b.addWidget(self.keep)
         col_b.addWidget(self.gate_hint)
         col_b.addStretch(1)
-        self.result_area = QtWidgets.QScrollArea()
-        self.result_area.setWidget(result)
-        self.result_area.setWidgetResizable(True)
-        self.result_area.setFrameShape(QtWidgets.QFrame.NoFrame)
-        self.result_area.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        self.result_area = FitScrollArea(result)      # a long result scrolls, never squeezed
         header = QtWidgets.QHBoxLayout()
         header.addWidget(self.picture)
         header.addLayout(col_a, 5)
