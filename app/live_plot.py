@@ -159,8 +159,8 @@ def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
     font = QtGui.QFont()
     font.setPointSize(8)
     axis.setStyle(tickLength=3, tickFont=font, maxTextLevel=0, showValues=values,
-                  textFillLimits=[(0, 0.6), (2, 0.4)], tickTextOffset=2)
-    axis.setTickDensity(0.6)                  # fewer ticks: the plots are small
+                  textFillLimits=[(0, 0.5), (2, 0.3)], tickTextOffset=2)
+    axis.setTickDensity(0.45)                 # fewer ticks: the plots are small
     if width is not None:
         axis.setWidth(width)
 
@@ -181,6 +181,7 @@ class JointPlot:
         p.hideButtons()
         p.setXRange(-10.0, 0.25, padding=0)       # the lines stay inside the view: no axis repainted with them
         p.disableAutoRange()
+        p.setYRange(-5.0, MIN_SPAN["angle"] - 5.0, padding=0)   # before any angle: degrees, not 0-1
         left = p.getAxis("left")
         _small_axis(left, 30)
         left.setTextPen(pg.mkPen(colour))
@@ -292,12 +293,20 @@ class SensorScatter:
         X = np.repeat(x, 2)
         X[1::2] += 0.006 * span                       # a dot = a segment ~1 px long (zero-length ones vanish)
         self.curve.set_data(X, np.repeat(y, 2), connect="pairs")
-        self._set_text(f"{x.min():.0f}\u2013{x.max():.0f} counts, {y.min():.0f}\u2013{y.max():.0f}\u00b0")
+        def deg(v):
+            return f"{int(round(v))}".replace("-", "\u2212")      # never "-0"
+        self._set_text(f"{x.min():.0f}\u2013{x.max():.0f} counts\n{deg(y.min())}\u2013{deg(y.max())}\u00b0")
 
     def _set_text(self, text: str) -> None:
+        """The range covered, two short lines in 8 pt (a small plot's corner)."""
         if text != self._shown:
             self._shown = text
-            self.text.setText(text)
+            html = text.replace("\n", "<br>")
+            self.text.setHtml(f"<span style='font-size:8pt; color:#3c3c3c'>{html}</span>" if text else "")
+
+    def range_text(self) -> str:
+        """The range covered as shown, one line per row ('' before any point)."""
+        return self._shown or ""
 
 
 class JointPlots(QtWidgets.QWidget):
@@ -305,13 +314,15 @@ class JointPlots(QtWidgets.QWidget):
 
     Narrower than `SIDE_BY_SIDE_PX` (a 1024-px screen) the two share the space by a tab bar ("Joint by
     joint" / "Calibration curves forming"), so neither is squeezed below a readable size. Each grid takes
-    the fewest columns (at most 3) that give every row `MIN_ROW_PX`, as long as a cell keeps `MIN_CELL_PX`;
+    the fewest columns (at most `MAX_COLUMNS`) that give every row `MIN_ROW_PX`, as long as a cell keeps
+    `MIN_CELL_PX`;
     a row's titles are the plain names where they fit their cells, else the short ones ("Index MCP"); laid
     out again on resize."""
 
     SIDE_BY_SIDE_PX = 900
     MIN_ROW_PX = 78
-    MIN_CELL_PX = {"joints": 200, "scatter": 150}
+    MIN_CELL_PX = {"joints": 180, "scatter": 150}
+    MAX_COLUMNS = 4
 
     def __init__(self, columns, parent=None, window_s: float = 10.0, angle_every: int = 2,
                  scatter_every: int = 4, max_points: int = 120):
@@ -323,10 +334,7 @@ class JointPlots(QtWidgets.QWidget):
         self.max_points = int(max_points)
         self.sensors = tuple(dict.fromkeys(ANGLE_SENSOR[c] for c in self.columns if ANGLE_SENSOR.get(c)))
         self._polls = 0
-        self.legend = QtWidgets.QLabel(
-            "<span style='font-size:9pt'><b>Joint by joint</b>: coloured line = the joint's angle from the "
-            "markers (degrees, left axis); <span style='color:#464646'>grey line = the glove sensor that "
-            "measures it (raw counts, right axis)</span>.</span>")
+        self.legend = QtWidgets.QLabel(self.legend_text(True))
         self.scatter_legend = QtWidgets.QLabel(
             "<span style='font-size:9pt'><b>Calibration curves forming</b>: each sensor's raw counts "
             "against its joint's angle in this take; the range covered is in the corner.</span>")
@@ -386,6 +394,16 @@ class JointPlots(QtWidgets.QWidget):
         self.dropped = 0
 
     @staticmethod
+    def legend_text(angles: bool) -> str:
+        """What the joint plots' lines are (without marker angles: the glove's lines only)."""
+        if not angles:
+            return ("<span style='font-size:9pt'><b>Joint by joint</b>: the glove sensor of each joint (raw counts, "
+                    "right axis).</span>")
+        return ("<span style='font-size:9pt'><b>Joint by joint</b>: coloured line = the joint's angle from the "
+                "markers (degrees, left axis); <span style='color:#464646'>grey line = the glove sensor that "
+                "measures it (raw counts, right axis)</span>.</span>")
+
+    @staticmethod
     def _view() -> pg.GraphicsLayoutWidget:
         v = pg.GraphicsLayoutWidget()
         v.ci.setContentsMargins(0, 0, 0, 0)
@@ -420,7 +438,7 @@ class JointPlots(QtWidgets.QWidget):
 
         One row per digit (its joints side by side: "Index MCP | Index PIP", a row of two as wide as a row of
         three) when every row keeps `MIN_DIGIT_ROW_PX`; otherwise packed row by row in the fewest columns (at
-        most 3) that give every row `MIN_ROW_PX` while a cell keeps `MIN_CELL_PX`. A row's titles are the plain
+        most `MAX_COLUMNS`) that give every row `MIN_ROW_PX` while a cell keeps `MIN_CELL_PX`. A row's titles are the plain
         names when every one of the row fits its cell, else the short ones (one style per row)."""
         for key, view, plots in (("joints", self.joints_view, self.joint_plots),
                                  ("scatter", self.scatter_view, self.scatters)):
@@ -465,7 +483,7 @@ class JointPlots(QtWidgets.QWidget):
                 seen[d] += 1
             return out, ncols
         n = len(plots)
-        fit_w = max(1, min(3, n, int(width // min_cell)))
+        fit_w = max(1, min(self.MAX_COLUMNS, n, int(width // min_cell)))
         ncols = next((k for k in range(1, fit_w + 1) if np.ceil(n / k) * self.MIN_ROW_PX <= height), fit_w)
         return [divmod(i, ncols) + (1,) for i in range(n)], ncols
 
@@ -486,6 +504,7 @@ class JointPlots(QtWidgets.QWidget):
             self._angle_idx = {c: i for i, c in enumerate(estimator.columns)}
             self._angle_seq = max(0, tracker_source.buffer.seq - int(self.window_s * tracker_source.rate_hz))
         self._has_angles = self.angles is not None
+        self.legend.setText(self.legend_text(self._has_angles))
         self._show_parts()
         targets = [next(c for c in self.columns if ANGLE_SENSOR.get(c) == s) for s in self.sensors]
         self._sc_cols = (np.array([self._glove_idx.get(s, -1) for s in self.sensors], dtype=int),
@@ -494,14 +513,17 @@ class JointPlots(QtWidgets.QWidget):
         for jp in self.joint_plots:
             jp.set_angle(np.empty(0), np.empty(0))
             jp.set_sensor(np.empty(0), np.empty(0))
+            jp.plot.getAxis("left").setStyle(showValues=self._has_angles)   # no degrees without angles
 
-    def clear_scatter(self, from_now: bool = True) -> None:
-        """Start the scatters afresh (a new take): with the frames from now on (else the whole window)."""
+    def clear_scatter(self, from_now: bool = True, since: float | None = None) -> None:
+        """Start the scatters afresh (a new take): with the frames after `since` (s, the sources' clock: the
+        take's start), else from now on (else, from_now=False, the whole window)."""
         k = len(self.sensors)
         self._sc_raw = np.full((SCATTER_POINTS, k), np.nan)
         self._sc_ang = np.full((SCATTER_POINTS, k), np.nan)
         self._sc_n, self._sc_stride, self._sc_skip = 0, 1, 0
-        self._sc_t = self.angles.newest if self.angles is not None and from_now else None
+        self._sc_t = (float(since) if since is not None else
+                      self.angles.newest if self.angles is not None and from_now else None)
         self._sc_dirty = True
         self._draw_scatter()
 

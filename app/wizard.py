@@ -230,6 +230,7 @@ class CalibrationWizard(QtWidgets.QWizard):
         box.setWindowTitle("Quit handcal?")
         box.setText("Stop the recording and quit?" if self.controller.recording else "Quit the calibration?")
         box.setInformativeText(warning)
+        box.setStyleSheet("QLabel#qt_msgbox_label, QLabel#qt_msgbox_informativelabel { min-width: 380px; }")
         quit_btn = box.addButton("Quit", QtWidgets.QMessageBox.DestructiveRole)
         stay = box.addButton("Keep working", QtWidgets.QMessageBox.RejectRole)
         box.setDefaultButton(stay)

@@ -120,3 +120,30 @@ def join_names(names) -> str:
     if len(names) <= 1:
         return "".join(names)
     return ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def plain_words(text: str) -> str:
+    """A message with the code names in it replaced by plain ones, for the operator's eyes: angle columns by
+    their short names ("index_dip_fe" -> "Index DIP"), sensors by theirs ("thumb_near" -> "Thumb CMC
+    sensor"), movement kinds and take names by the movement ("flexion_v1" -> "Open and close the hand
+    (validation 1)", "mcp_fe_2" -> "Knuckle bending (MCP), take 2"). File names ("flexion.glove.csv") and
+    words that are no code name are left as they are."""
+    import re
+
+    def repl(m):
+        word, before, after = m.group(0), text[max(m.start() - 1, 0):m.start()], text[m.end():m.end() + 2]
+        if before in ("/", "\\", ".") or (after[:1] == "." and after[1:2].isalnum()):
+            return word                                # part of a file name or a path
+        if word in ANGLE_SHORT:
+            return ANGLE_SHORT[word]
+        if word in SENSOR_SHORT:
+            return SENSOR_SHORT[word]
+        if word in MOVEMENT_NAMES and "_" in word:
+            return MOVEMENT_NAMES[word]
+        take = re.fullmatch(r"([a-z_]+?)_(v?)(\d+)", word)
+        if take and take.group(1) in MOVEMENT_NAMES:
+            what = "validation" if take.group(2) else "take"
+            sep = " (" if take.group(2) else ", "
+            return f"{MOVEMENT_NAMES[take.group(1)]}{sep}{what} {take.group(3)}{')' if take.group(2) else ''}"
+        return word
+    return re.sub(r"\b[a-z][a-z0-9]*(?:_[a-z0-9]+)+\b", repl, text)

@@ -158,7 +158,7 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         assert state.report is not None and state.report.ok, (state.error, state.report and state.report.messages)
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)   # page polls
         assert page.isComplete() and page.marker_path.text() == str(trc.resolve())
-        assert not page.marker_warn.isVisible() and "none live" in page.angles_note.text()
+        assert not page.marker_warn.isVisible() and "No marker angles live" in page.angles_note.text()
         save_shot(w, "files_05_mcp_fe", tmp_path)
         session = load_session(c.session_folder)
         assert [(t.kind, t.markers is not None, t.glove is not None) for t in session.trials] == [

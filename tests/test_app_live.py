@@ -53,7 +53,8 @@ def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot)
     raw, ang = plots.scatter_points("middle_near")
     np.testing.assert_allclose(raw, 100 * t[:raw.size], atol=1e-9)
     np.testing.assert_allclose(ang, 2 * t[:raw.size])
-    assert "0\u2013490 counts" in plots.scatters[1].text.toPlainText() or raw.size < 50
+    assert raw.size == 50 and plots.scatters[1].range_text() == "0\u2013490 counts\n0\u201310\u00b0"   # range covered
+    assert "0\u2013490 counts" in plots.scatters[1].text.textItem.toPlainText()
     plots.clear_scatter()                          # a new take: only the frames from now on
     assert plots.scatter_points("middle_near")[0].size == 0
     t2 = 5.0 + np.arange(300) / 10.0               # 300 > capacity: 100 overwritten unread

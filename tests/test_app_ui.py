@@ -168,6 +168,11 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
         assert sound.played == ["start", "stop"]
         assert c.trials["static"].report.ok and page.progress.value() >= 990
+        for _ in range(page.plots.angle_every):              # the frames not read yet (angles every 2nd poll)
+            page.poll()
+        raw, _ = page.plots.scatter_points("index_near")     # this take's frames only, not the 10-s window
+        rate, dur = c.tracker.rate_hz, page.step.duration_s
+        assert 0.8 * rate * dur <= raw.size <= rate * (dur + 0.3), (raw.size, rate, dur)
         # the live angles rest on the static take now (worker thread, then one swap)
         assert c.wait_live_geometry(60)
         est = c.live_estimator()
@@ -332,7 +337,8 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
         assert "Table 2. Lengths of finger segments" in next(cap for t, cap in titles if t.startswith("Table 2"))
         assert "Summary" in caption
         assert page.main_tabs.tabText(3) == "Warnings (1)"
-        assert "TIP2 missing" in page.warnings.item(0).text()
+        shown = page.warnings.item(0).text()
+        assert "TIP2 missing" in shown and "Index DIP" in shown and "index_dip_fe" not in shown, shown
         page.main_tabs.setCurrentIndex(0)
         save_shot(w, "ui_review_overview", tmp_path)
     finally:
@@ -382,7 +388,8 @@ def clipped(root) -> list:
     """Visible widgets that do not fit: outside their parent; a leaf (label, field, button, drawing) smaller
     than it needs (minimumSizeHint, or heightForWidth for wrapped text), also inside a scroll area; a container
     smaller than its minimumSizeHint (inside a scroll area only its width: the content scrolls); tabs that do
-    not fit their bar; a horizontal scroll bar; a plot grid wider or taller than its view. A container's
+    not fit their bar; a horizontal scroll bar, or content wider than a scroll area without one; a plot grid
+    wider or taller than its view. A container's
     heightForWidth is its preferred height, not a minimum: its wrapped labels are checked themselves."""
     import pyqtgraph as pg
     out = []
@@ -415,6 +422,9 @@ def clipped(root) -> list:
             need = w.heightForWidth(w.width()) if leaf and w.hasHeightForWidth() else hint.height()
             if (leaf or not scrolled) and w.height() + 1 < need:
                 out.append(f"{name} lower than it needs: {w.height()} < {need}")
+        if isinstance(w, QtWidgets.QScrollArea) and w.widget() is not None and w.widget().isVisible() \
+                and not w.horizontalScrollBar().isVisible() and w.widget().width() > w.viewport().width() + 1:
+            out.append(f"{name}'s content cut at the right: {w.widget().width()} wide in {w.viewport().width()}")
         if isinstance(w, QtWidgets.QAbstractScrollArea) and w.horizontalScrollBar().isVisible() \
                 and not isinstance(w, (QtWidgets.QTableView, QtWidgets.QPlainTextEdit, QtWidgets.QListView)):
             out.append(f"{name} scrolls sideways")
@@ -444,7 +454,7 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
     qtbot.waitUntil(lambda: w.size() == QtCore.QSize(1024, 700), timeout=WAIT_MS)   # not forced larger
     problems = {}
 
-    def check(key, prepare=None):
+    def check(key, prepare=None, name=None):
         w.setStartId(w.page_ids[key])
         w.restart()
         if prepare is not None:
@@ -456,8 +466,8 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
         qapp.processEvents()
         found = clipped(w)
         if found:
-            problems[key] = found
-        save_shot(w, f"ui_1024_{key}", tmp_path)
+            problems[name or key] = found
+        save_shot(w, f"ui_1024_{name or key}", tmp_path)
 
     for key in ("subject", "devices", "glove_check", "markers"):
         check(key)
@@ -476,6 +486,23 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
     for name in c.trials:
         check(name)
     check("flexion", failed_take("flexion"))
+
+    def labels_problem():                  # files mode: a take whose marker file's labels do not map
+        st = c.trials["static"]
+        st.trial = Trial("static", "static", None, "static.glove.csv")
+        st.marker_path = str(tmp_path / "lab" / "a lab export with a long name, take 01.csv")
+        st.labels_problem = (f"{st.marker_path}: marker labels CAP, MCP2, MCP3, MCP4, MCP5 not in the file "
+                             "(its labels: R_Index_PIP, R_Index_DIP, ...); map them in the label table")
+        st.marker_notes = ("the file's markers look like a left hand (the subject's is right): a mirrored "
+                           "export? Check the side in the lab's software.",)
+        w.currentPage()._show_state()
+    c.set_tracker("files")
+    assert c.files_mode and c.trials["static"].trial is None
+    check("static", lambda: w.currentPage()._show_state(), name="files static before")
+    assert not w.trial_pages["static"].files_note.isHidden()
+    check("static", labels_problem, name="files static")
+    assert not w.trial_pages["static"].fix_labels_btn.isHidden()
+    c.set_tracker("simulated")
     c.process.result, c.process.stale = result, False
     c.session_folder = folder
     check("processing")

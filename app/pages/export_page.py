@@ -37,8 +37,8 @@ class ExportPage(BasePage):
     def on_enter(self):
         c = self.controller
         n_old = len([p for p in c.previous_calibrations() if p.parent != c.session_folder])
-        self.where.setText(f"Folder: {c.session_folder}\n"
-                           + (f"{n_old} earlier calibration(s) of {c.subject.id} stay in their own folders."
+        self.where.setText(f"Folder: {c.session_folder}"
+                           + (f"\n{n_old} earlier calibration(s) of {c.subject.id} stay in their own folders."
                               if n_old else ""))
         try:
             v = c.review_verdict()

@@ -58,7 +58,7 @@ class SensorBars(QtWidgets.QWidget):
     and the current reading (black tick), and the state in words."""
 
     ROW_PX = 22
-    TWO_COLUMNS_PX = 900                    # narrower: one column (names never cut)
+    TWO_COLUMNS_PX = 1400                   # narrower: one column (long bars; the 14 rows fit 700 px)
 
     def __init__(self, parent=None):
         super().__init__(parent)

@@ -24,6 +24,7 @@ class ProcessingPage(BasePage):
         self._redo_step = None
         self.summary = QtWidgets.QPlainTextEdit()
         self.summary.setReadOnly(True)
+        self.summary.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)     # a table: scroll sideways, never wrap
         font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
         font.setPointSize(10)
         self.summary.setFont(font)

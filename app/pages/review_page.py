@@ -21,6 +21,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from app.pages.base import BasePage
 from app.style import set_state_label, text_label
 from calibration.verdict import GREEN_RMS_DEG
+from calibration.vocabulary import plain_words
 
 log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
@@ -219,7 +220,7 @@ class ReviewPage(BasePage):
             text = f"Glove-to-tracker offset per take (imported marker files): {min(ms):.0f} to {max(ms):.0f} ms"
         else:
             text = f"Glove-to-tracker lag: {1000 * lag:.0f} ms"
-        self.lag.setText(text + (f"   Skipped: {'; '.join(skipped)}" if skipped else ""))
+        self.lag.setText(text + (f"   Skipped: {plain_words('; '.join(skipped))}" if skipped else ""))
 
     def _fill_overview(self):
         v = self._verdict
@@ -379,6 +380,10 @@ class ReviewPage(BasePage):
                 for j, v in enumerate(row):
                     text = f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))
                     tw.setItem(i, j, QtWidgets.QTableWidgetItem(text))
+            tw.setFont(self.overview.font())              # compact, as the overview
+            tw.horizontalHeader().setFont(self.overview.font())
+            tw.verticalHeader().setVisible(False)
+            tw.verticalHeader().setDefaultSectionSize(21)
             tw.resizeColumnsToContents()
             tw.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
             lay.addWidget(tw, 1)
@@ -387,6 +392,7 @@ class ReviewPage(BasePage):
             self._tab_titles.append((t.tab, t.tab.split(":")[0]))
         text = QtWidgets.QPlainTextEdit(getattr(r, "summary_text", ""))
         text.setReadOnly(True)
+        text.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)
         font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
         font.setPointSize(10)
         text.setFont(font)
@@ -443,7 +449,8 @@ class ReviewPage(BasePage):
         self.warnings.clear()
         notices = self.controller.run_warnings()
         for n in notices:
-            item = QtWidgets.QListWidgetItem(("Warning: " if n.kind == "warning" else "Note: ") + n.message)
+            item = QtWidgets.QListWidgetItem(("Warning: " if n.kind == "warning" else "Note: ") + plain_words(n.message))
+            item.setToolTip(n.message)                  # the code names, as in the files and the log
             if n.kind == "warning":
                 item.setForeground(QtGui.QColor(161, 92, 0))
             self.warnings.addItem(item)

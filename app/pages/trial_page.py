@@ -1,13 +1,16 @@
 """Pages 5...: one recording (static pose or a predefined movement) with live plots and a quality gate.
 
-Top: the picture, what to tell the subject, Record / Redo / Stop (Space records and stops), the countdown
-and the take's progress, and after Stop the quality gate's words. Below, joint by joint, the angles from
+Top: the picture, what to tell the subject, Record / Redo / Stop (Space records and stops), the countdown,
+and after Stop the quality gate's words (they scroll if long); under it the take's progress bar across the
+page (how much of the step's duration the take lasted). Below, joint by joint, the angles from
 the markers with the glove sensor that measures each joint, and each sensor's calibration curve forming
 (`app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
 A short sound marks the start and the end of a take (`app.sound`).
 
 With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
-the page then asks for that take's marker file, which the controller imports before the quality gate.
+the page then asks for that take's marker file (a box across the page under the header: the file, the
+seconds of it to use, Re-import or Fix labels, what the import found), which the controller imports before
+the quality gate.
 
 The countdown, the elapsed time shown and the auto-stop run on the sources' clock (the controller's
 `source_time()`, their newest time stamps), so they show and cut the subject's own seconds whatever
@@ -46,7 +49,10 @@ WINDOW_TIP = ("Only this part of the lab's file is the take, in seconds from the
 
 
 class _FitScroll(QtWidgets.QScrollArea):
-    """A scroll area that asks for the height its (word-wrapped) content needs at its width."""
+    """A scroll area that asks for the height its (word-wrapped) content needs at its width, up to MAX_PX
+    (more scrolls: the live plots below keep their room)."""
+
+    MAX_PX = 170
 
     def sizeHint(self):
         hint = super().sizeHint()
@@ -56,7 +62,24 @@ class _FitScroll(QtWidgets.QScrollArea):
             return hint
         width = max(self.viewport().width(), 200)
         h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
-        return QtCore.QSize(hint.width(), min(h + 6, 420))
+        return QtCore.QSize(hint.width(), min(h + 6, self.MAX_PX))
+
+
+class _ThinProgress(QtWidgets.QProgressBar):
+    """The take's progress: a bar without text, HEIGHT_PX high, across the page."""
+
+    HEIGHT_PX = 10
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setTextVisible(False)
+        self.setFixedHeight(self.HEIGHT_PX)
+
+    def minimumSizeHint(self):
+        return QtCore.QSize(super().minimumSizeHint().width(), self.HEIGHT_PX)
+
+    def sizeHint(self):
+        return QtCore.QSize(super().sizeHint().width(), self.HEIGHT_PX)
 
 
 def short_labels_problem(problem: str, path: str | None = None) -> str:
@@ -90,9 +113,8 @@ class TrialPage(BasePage):
         self.countdown = text_label("", "countdown", wrap=False)
         self.countdown.ensurePolished()
         self.countdown.setMinimumWidth(self.countdown.fontMetrics().horizontalAdvance("REC 00.0 / 00 s") + 8)
-        self.progress = QtWidgets.QProgressBar()
+        self.progress = _ThinProgress()
         self.progress.setRange(0, 1000)
-        self.progress.setTextVisible(False)
         self.quality = text_label("Press Record when the subject is ready.")
         self.keep = QtWidgets.QCheckBox("Keep this recording anyway")
         self.keep.setVisible(False)
@@ -117,7 +139,7 @@ class TrialPage(BasePage):
         files_scroll.setFrameShape(QtWidgets.QFrame.NoFrame)
         files_scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         files_scroll.setWidget(files_content)
-        files_scroll.setMinimumHeight(96)
+        files_scroll.setMinimumHeight(40)
         box_lay.addWidget(files_scroll)
         self._files_scroll = files_scroll
         self.files_note = text_label(FILES_NOTE)
@@ -148,7 +170,9 @@ class TrialPage(BasePage):
         self.reimport_btn = QtWidgets.QPushButton("Re-import")
         self.reimport_btn.setToolTip("Import the chosen file again (another part of it, or after changing the map)")
         self.reimport_btn.clicked.connect(self.reimport_marker_file)
-        wrow = QtWidgets.QHBoxLayout()
+        self._window_row = QtWidgets.QWidget()        # the seconds to use and Re-import: once there is a take
+        wrow = QtWidgets.QHBoxLayout(self._window_row)
+        wrow.setContentsMargins(0, 0, 0, 0)
         seconds = QtWidgets.QLabel("Only s")
         seconds.setToolTip(WINDOW_TIP)
         wrow.addWidget(seconds)
@@ -165,29 +189,27 @@ class TrialPage(BasePage):
         self.label_dialog = None
         self.marker_notes = text_label("", "warn")
         self.marker_notes.setVisible(False)
-        fl.addWidget(self.files_note)
+        self.files_note.setVisible(False)
         fl.addLayout(prow)
-        fl.addLayout(wrow)
+        fl.addWidget(self._window_row)
         fl.addWidget(self.marker_msg)
         fl.addWidget(self.labels_msg)
         fl.addWidget(self.marker_warn)
         fl.addWidget(self.marker_notes)
         fl.addStretch(1)
         self.files_box.setVisible(False)
+        self.files_box.setSizePolicy(QtWidgets.QSizePolicy.Preferred, QtWidgets.QSizePolicy.Fixed)  # its hint
         # header: picture | what to do, buttons, countdown | the take's result (scrolls if long)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
             btns.addWidget(b)
         btns.addWidget(self.space_hint)
         btns.addStretch(1)
-        timing = QtWidgets.QHBoxLayout()
-        timing.addWidget(self.countdown)
-        timing.addWidget(self.progress, 1)
         col_a = QtWidgets.QVBoxLayout()
         col_a.setContentsMargins(0, 0, 0, 0)
         col_a.addWidget(self.instructions)
         col_a.addLayout(btns)
-        col_a.addLayout(timing)
+        col_a.addWidget(self.countdown)
         col_a.addStretch(1)
         alert = QtWidgets.QHBoxLayout()
         alert.addWidget(self.device_alert, 1)
@@ -196,7 +218,7 @@ class TrialPage(BasePage):
         col_b = QtWidgets.QVBoxLayout(result)
         col_b.setContentsMargins(0, 0, 4, 0)
         col_b.addLayout(alert)
-        col_b.addWidget(self.files_box)
+        col_b.addWidget(self.files_note)              # files mode, before Record: start the lab's tracker too
         col_b.addWidget(self.quality)
         col_b.addWidget(self.keep)
         col_b.addWidget(self.gate_hint)
@@ -230,6 +252,8 @@ class TrialPage(BasePage):
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(header_w)
+        lay.addWidget(self.files_box)             # files mode: the whole width under the header
+        lay.addWidget(self.progress)              # the take's progress, the whole width under the header
         lay.addWidget(self.tabs, 1)
         self.record_btn.clicked.connect(self.record)
         self.stop_btn.clicked.connect(self.stop)
@@ -241,6 +265,8 @@ class TrialPage(BasePage):
         self.space.setEnabled(False)
         self.space.activated.connect(self.toggle_recording)
         self._countdown_end = None            # (source-clock start of the countdown | None, wall start)
+        self._finishing = False
+        self._take_since = None               # the current take's start, sources' clock (scatter from there)
         self._shown = None
         self._estimator = None
         self._sources = None
@@ -287,14 +313,15 @@ class TrialPage(BasePage):
             self.plots = JointPlots(plot_columns(self.step.kind))
             self._plot_tab.layout().insertWidget(0, self.plots, 1)
         self.plots.attach(c.glove, c.tracker, self._estimator)
+        if c.recording:                   # re-attached during a take (the first take makes the session): its
+            self.plots.clear_scatter(since=self._take_since)           # scatter still starts with the take
         self._sources = (c.glove, c.tracker, self._estimator)
         self._show_angles_note()
 
     def _show_angles_note(self):
         c = self.controller
         if c.files_mode:
-            text = ("Marker angles: none live (the markers come as a file from the lab's tracker after the take); "
-                    "the grey lines are the glove.")
+            text = "No marker angles live: the markers come from the lab's file after the take."
         elif self._estimator is None:
             text = "Marker angles: not available."
         else:
@@ -347,13 +374,18 @@ class TrialPage(BasePage):
         self._update_buttons()
 
     def _finish(self, duration_s=None):
+        if self._finishing:                   # a poll while "Saving..." is painted: stopped once only
+            return
+        self._finishing = True
         self.countdown.setText("Saving...")
-        QtWidgets.QApplication.processEvents(QtCore.QEventLoop.ExcludeUserInputEvents)
         try:
+            QtWidgets.QApplication.processEvents(QtCore.QEventLoop.ExcludeUserInputEvents)
             self.controller.stop_recording(duration_s)
         except Exception as exc:
             log.exception("stopping the recording")
             set_state_label(self.quality, f"Recording failed: {exc}", "bad")
+        finally:
+            self._finishing = False
         sound.play("stop")
         self.countdown.setText("")
         self._show_state()
@@ -386,8 +418,9 @@ class TrialPage(BasePage):
                     c.start_recording(self.step.name, t_start)
                     set_state_label(self.quality, "Recording: the subject moves now.", "pageText")
                     sound.play("start")
+                    self._take_since = t_start            # the take's start on the sources' clock (or None)
                     if self.plots is not None:
-                        self.plots.clear_scatter()        # the curves of this take, forming
+                        self.plots.clear_scatter(since=t_start)   # the curves of this take, forming
                 except Exception as exc:
                     log.exception("starting the recording")
                     set_state_label(self.quality, f"Could not start recording: {exc}", "bad")
@@ -494,6 +527,7 @@ class TrialPage(BasePage):
         c = self.controller
         self.files_box.setVisible(c.files_mode)
         if not c.files_mode:
+            self.files_note.setVisible(False)
             return False
         t = st.trial
         path = str(t.extra.get("markers_imported_from", t.markers)) if t is not None and t.markers else ""
@@ -512,6 +546,7 @@ class TrialPage(BasePage):
         self.fix_labels_btn.setVisible(bool(problem))        # in the re-import button's place
         self.reimport_btn.setVisible(not problem)
         self.files_note.setVisible(t is None)          # before Record; afterwards the box's tooltip says it
+        self._window_row.setVisible(t is not None)
         notes = "\n".join(f"- {n if len(n) <= 150 else n[:147] + '...'}" for n in st.marker_notes)
         self.marker_notes.setText(f"Checked at import:\n{notes}" if notes else "")
         self.marker_notes.setToolTip("\n".join(st.marker_notes))
@@ -536,10 +571,10 @@ class TrialPage(BasePage):
             return
         failed = False
         if waiting and st.labels_problem:
-            set_state_label(self.quality, "Glove take saved. Press \"Fix labels...\" above: no need to redo "
+            set_state_label(self.quality, "Glove take saved. Press \"Fix labels...\" below: no need to redo "
                                           "the movement.", "warn")
         elif waiting:
-            set_state_label(self.quality, "Glove take saved. Now choose this take's marker file above.", "warn")
+            set_state_label(self.quality, "Glove take saved. Now choose this take's marker file below.", "warn")
         elif st.error:
             set_state_label(self.quality, f"Could not check this recording: {st.error}. Redo it.", "bad")
             failed = True

@@ -1,0 +1,15 @@
+"""Plain words for the operator: code names in a message replaced, file names left as they are."""
+from calibration.vocabulary import plain_words
+
+
+def test_plain_words_replaces_code_names_but_not_file_names():
+    assert plain_words("flexion.c3d: index_dip_fe: NaN in 1.0 s: TIP2 missing") == \
+        "flexion.c3d: Index DIP: NaN in 1.0 s: TIP2 missing"
+    assert plain_words("thumb_circumduction: reference: index_mcp_abad, middle_ring_abad") == \
+        "Thumb: circles at the base (CMC): reference: Index MCP ab-ad, Middle\u2013ring spread"
+    assert plain_words("flexion_v1: thumb_near at its limit.") == \
+        "Open and close the hand (validation 1): Thumb CMC sensor at its limit."
+    assert plain_words("mcp_fe_2 was too short") == "Knuckle bending (MCP), take 2 was too short"
+    for kept in ("/data/S01/mcp_fe.c3d", "flexion_v1.glove.csv", "C:\\lab\\pip_dip_fe.tsv", "CAP, MCP2 missing",
+                 "an unknown_code stays"):
+        assert plain_words(kept) == kept
