@@ -16,12 +16,16 @@ QLabel#banner { background: #ffb300; color: #222; font-weight: bold; padding: 6p
                 border-radius: 4px; font-size: %(big)dpt; }
 QLabel#countdown { font-size: %(huge)dpt; font-weight: bold; color: #1d4f91; }
 QLabel#stepList { color: #555; font-size: 11pt; }
+QLabel#hint { color: #555; font-size: 10pt; }
+QLabel#verdict_green { background: #1e7a3c; color: white; font-weight: bold; padding: 4px 10px; border-radius: 3px; }
+QLabel#verdict_amber { background: #c77800; color: white; font-weight: bold; padding: 4px 10px; border-radius: 3px; }
+QLabel#verdict_red { background: #b00020; color: white; font-weight: bold; padding: 4px 10px; border-radius: 3px; }
 QPushButton { padding: 6px 16px; }
 QPushButton#record { background: #c62828; color: white; font-weight: bold; padding: 8px 24px;
                      border-radius: 4px; }
 QPushButton#record:disabled { background: #e0a0a0; }
 QLineEdit[invalid="true"], QDoubleSpinBox[invalid="true"] { border: 2px solid #b00020; }
-""" % {"base": BASE_PT, "big": BASE_PT + 2, "huge": BASE_PT + 16}
+""" % {"base": BASE_PT, "big": BASE_PT + 2, "huge": BASE_PT + 10}
 
 
 def apply_style(app: QtWidgets.QApplication) -> None:
@@ -66,3 +70,37 @@ class PictureWidget(QtWidgets.QWidget):
         p.fillRect(self.rect(), QtGui.QColor("white"))
         self.painter_fn(p, QtCore.QRectF(self.rect()), **self.kw)
         p.end()
+
+
+class FitScrollArea(QtWidgets.QScrollArea):
+    """A vertical scroll area whose content is never squeezed: the content widget gets at least the height
+    its layout wants at the viewport's width (heightForWidth: wrapped labels, the glove check's bars), and
+    scrolls when the page is lower than that. Never scrolls sideways."""
+
+    def __init__(self, content: QtWidgets.QWidget, parent=None):
+        super().__init__(parent)
+        self.setWidgetResizable(True)
+        self.setFrameShape(QtWidgets.QFrame.NoFrame)
+        self.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        self.setWidget(content)
+        content.installEventFilter(self)
+
+    def fit(self) -> None:
+        w = self.widget()
+        lay = w.layout() if w is not None else None
+        if lay is None:
+            return
+        width = self.viewport().width()
+        need = lay.heightForWidth(width) if lay.hasHeightForWidth() else lay.minimumSize().height()
+        need = max(need, lay.minimumSize().height())
+        if w.minimumHeight() != need:
+            w.setMinimumHeight(need)
+
+    def eventFilter(self, obj, event):
+        if obj is self.widget() and event.type() == QtCore.QEvent.Type.LayoutRequest:
+            self.fit()
+        return super().eventFilter(obj, event)
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self.fit()
