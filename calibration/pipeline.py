@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Callable, Mapping
+from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
@@ -17,6 +17,11 @@ from calibration.methods import GROUPS, METHODS
 from calibration.steps import Steps
 from devices.atomic import publish_files
 from devices.errors import InputError
+from devices.notices import Warnings
+
+if TYPE_CHECKING:
+    from calibration.angle_table import AngleTable
+    from calibration.personalised_model import PersonalisedModel
 
 
 
@@ -41,20 +46,37 @@ class ProcessOptions:
             raise InputError("lag", f"{self.lag!r} (expected 'auto' or seconds below 1)")
 
 
-@dataclass
-class ProcessResult:
-    """Everything `process` found; `calibration` is the (schema-valid) calibration-file dict."""
+SensorPlot = Mapping[str, object]
+"""One sensor's review plot data (`_sensor_plots`): 'angle' (its angle name) and arrays 'calib_raw',
+'calib_angle', 'curve_raw', 'curve_angle' (counts, degrees), 'valid_time', 'valid_raw', 'valid_ref',
+'valid_error' (s, counts, degrees); the validation arrays only with validation trials."""
 
-    session_path: Path
-    calibration: dict
-    summary_text: str
-    tables: dict
-    lag_s: float
-    skipped: list
-    sensor_plots: dict
-    angles: dict            # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
-    personalised: object
-    warnings: object = None  # devices.notices.Warnings: what the run found (printed by the CLI, in the report)
+Table = Mapping[str, object]
+"""A summary table as `calibration.validation` tables' `to_dict()`: 'columns' and 'rows' (and a title)."""
+
+
+@dataclass(frozen=True)
+class ProcessResult:
+    """Everything `process` found; `calibration` is the (schema-valid) calibration-file dict.
+
+    Every field has a default (an empty result reads as "nothing found"), so readers need no getattr."""
+
+    session_path: Path | None = None
+    calibration: Mapping[str, object] = field(default_factory=dict)
+    summary_text: str = ""
+    tables: Mapping[str, Table] = field(default_factory=dict)          # "gaps", "table2", "table3", "table4", ...
+    lag_s: float = float("nan")                                        # glove time - lag = tracker time (s)
+    skipped: tuple[str, ...] = ()                                      # what the run left out, one line each
+    sensor_plots: Mapping[str, SensorPlot] = field(default_factory=dict)   # sensor code -> its plot data
+    angles: Mapping[str, Mapping[str, AngleTable]] = field(default_factory=dict)
+    # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
+    personalised: PersonalisedModel | None = None
+    warnings: Warnings = field(default_factory=Warnings)   # what the run found (printed by the CLI, in the report)
+
+    @property
+    def take_offsets_s(self) -> Mapping[str, float]:
+        """{take: glove-to-tracker offset (s)} of imported marker files, {} when one lag holds for all."""
+        return dict((self.calibration.get("lag") or {}).get("take_offsets_s") or {})
 
 
 def _group_of(column: str) -> str:
@@ -339,7 +361,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     steps.stage(1.0, "done")
     steps(1.0, "done")
     return ProcessResult(session_path=Path(session_folder), calibration=cal_dict, summary_text="\n".join(lines),
-                         tables=tables, lag_s=lag_s, skipped=skipped, sensor_plots=plots, angles=angles,
+                         tables=tables, lag_s=lag_s, skipped=tuple(skipped), sensor_plots=plots, angles=angles,
                          personalised=pers, warnings=warnings)
 
 

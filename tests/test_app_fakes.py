@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import threading
 import time
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -60,5 +59,6 @@ def fake_result(sensors=SENSORS_5DT14[:3]):
                     "valid_ref": 0.05 * (vraw - 900) + 1, "valid_error": rng.normal(0.5, 1.5, t.size)}
     tables = {"Table 4": {"columns": ["angle", "mean (deg)", "sd (deg)"],
                           "rows": [["index_mcp_fe", -1.5, 1.5], ["index_pip_fe", -0.6, 1.4]]}}
-    return SimpleNamespace(calibration={"format": "x"}, summary_text="angle   mean  sd\nindex   -1.5  1.5",
-                           tables=tables, lag_s=0.033, skipped=[], sensor_plots=plots)
+    from calibration.pipeline import ProcessResult
+    return ProcessResult(calibration={"format": "x"}, summary_text="angle   mean  sd\nindex   -1.5  1.5",
+                         tables=tables, lag_s=0.033, skipped=(), sensor_plots=plots)

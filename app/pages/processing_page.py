@@ -83,10 +83,10 @@ class ProcessingPage(BasePage):
         self._show_result(result)
 
     def _show_result(self, result):
-        skipped = list(getattr(result, "skipped", []) or [])
+        skipped = list(result.skipped)
         text = "Done." + (f" Skipped: {'; '.join(skipped)}" if skipped else "")
         set_state_label(self.message, text, "warn" if skipped else "ok")
-        self.summary.setPlainText(getattr(result, "summary_text", ""))
+        self.summary.setPlainText(result.summary_text)
 
     def _set_redo(self, step_name):
         self._redo_step = step_name

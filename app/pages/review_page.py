@@ -211,9 +211,7 @@ class ReviewPage(BasePage):
         self._show_redo()
 
     def _show_lag(self, r):
-        lag = getattr(r, "lag_s", float("nan"))
-        skipped = list(getattr(r, "skipped", []) or [])
-        offsets = ((getattr(r, "calibration", None) or {}).get("lag") or {}).get("take_offsets_s") or {}
+        lag, skipped, offsets = r.lag_s, list(r.skipped), r.take_offsets_s
         if offsets:                       # marker files imported: every take has its own offset
             ms = [1000 * float(v) for v in offsets.values()]
             text = f"Glove-to-tracker offset per take (imported marker files): {min(ms):.0f} to {max(ms):.0f} ms"
@@ -256,7 +254,7 @@ class ReviewPage(BasePage):
         self.sensor.blockSignals(True)
         self.sensor.clear()
         names = {s.sensor: s for s in self._verdict.sensors} if self._verdict is not None else {}
-        for code in (getattr(r, "sensor_plots", {}) or {}):
+        for code in r.sensor_plots:
             sv = names.get(code)
             pix = QtGui.QPixmap(12, 12)
             pix.fill(VERDICT_COLOURS[sv.colour] if sv is not None else QtGui.QColor("grey"))
@@ -283,7 +281,7 @@ class ReviewPage(BasePage):
         self.flags.setText("")
         if r is None or not code:
             return
-        d = (r.sensor_plots or {}).get(code)
+        d = r.sensor_plots.get(code)
         if d is None:
             return
         sv = None
@@ -362,7 +360,7 @@ class ReviewPage(BasePage):
             from calibration.verdict import ReviewTable
             tables = [ReviewTable(k, k, t.get("title", k), tuple(t.get("columns", [])),
                                   tuple(tuple(row) for row in t.get("rows", [])))
-                      for k, t in (getattr(r, "tables", {}) or {}).items()]
+                      for k, t in r.tables.items()]
         self._tab_titles = []
         for t in tables:
             columns, rows = t.columns, t.rows
@@ -385,7 +383,7 @@ class ReviewPage(BasePage):
             self.tables.addTab(w, t.tab)
             self.tables.setTabToolTip(self.tables.count() - 1, t.title)
             self._tab_titles.append((t.tab, t.tab.split(":")[0]))
-        text = QtWidgets.QPlainTextEdit(getattr(r, "summary_text", ""))
+        text = QtWidgets.QPlainTextEdit(r.summary_text)
         text.setReadOnly(True)
         font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
         font.setPointSize(10)
