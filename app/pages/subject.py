@@ -93,7 +93,7 @@ class SubjectPage(BasePage):
 
     def _choose_folder(self):
         folder = QtWidgets.QFileDialog.getExistingDirectory(self, "Data folder for subjects and sessions",
-                                                            str(self.controller.data.root))
+                                                            str(self.controller.data_root))
         if folder:
             self.set_data_folder(folder)
 
@@ -107,7 +107,7 @@ class SubjectPage(BasePage):
         self.on_enter()
 
     def on_enter(self):
-        self.folder_label.setText(f"Data folder: {self.controller.data.root}")
+        self.folder_label.setText(f"Data folder: {self.controller.data_root}")
         self.folder_btn.setEnabled(self.controller.session_folder is None)
         text = self.recovery_text()
         self.recovered.setText(text)
@@ -136,8 +136,7 @@ class SubjectPage(BasePage):
             self.resume.setChecked(False)
             return
         try:
-            from devices.session_io import load_session
-            names = [t.name for t in load_session(folder).trials]
+            names = c.session_take_names(folder)
         except Exception as exc:                   # InputError: say it, do not offer to continue
             self.resume.setVisible(False)
             self._resume_folder = None
@@ -166,11 +165,10 @@ class SubjectPage(BasePage):
         self.left.setChecked(subject.side == "left")
         self.length_edit.setText(f"{subject.hand_length_mm:g}")
         self.width_edit.setText(f"{subject.palm_width_mm:g}")
-        n = len(self.controller.data.calibrations(subject.id))
-        unfinished = self.controller.data.unfinished_recordings(subject.id)
+        n, unfinished = self.controller.subject_history(subject.id)
         extra = f" {n} earlier calibration(s) are kept." if n else ""
         if unfinished:
-            extra += f" {sum(len(v) for v in unfinished.values())} unfinished recording(s) can be recovered."
+            extra += f" {unfinished} unfinished recording(s) can be recovered."
         self.info.setText(f"Existing subject: details loaded.{extra}")
         self._show_resume(subject.id)
 

@@ -1,0 +1,106 @@
+"""`LiveView`: the live angle estimator the recording pages plot, and the worker refreshing it (no Qt).
+
+One `calibration.live_angles.LiveAngleEstimator` per subject, marker set, session and processing result,
+made with the default geometry and at once refreshed from the session's takes so far in a worker
+thread (`LiveGeometry.from_session`, 0.15-2 s); the new geometry is swapped in as one attribute, so the
+plots go on meanwhile. A newer refresh wins over an older one still running.
+"""
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Callable
+
+log = logging.getLogger(__name__)
+
+
+class LiveView:
+    """subject(), marker_set(), folder() (the session folder or None), files_mode() (markers come as files:
+    nothing to refresh from), result() (the last ProcessResult or None: its DIP-PIP coupling)."""
+
+    def __init__(self, subject: Callable, marker_set: Callable[[], str], folder: Callable,
+                 files_mode: Callable[[], bool] = lambda: False, result: Callable = lambda: None):
+        self._subject = subject
+        self._marker_set = marker_set
+        self._folder = folder
+        self._files_mode = files_mode
+        self._result = result
+        self._live = None                    # the LiveAngleEstimator the recording pages plot
+        self._live_key = None
+        self._live_gen = 0
+        self._live_lock = threading.Lock()
+        self._live_threads: list[threading.Thread] = []
+        self.error: str | None = None        # why the last geometry update failed (the plot goes on)
+
+    def estimator(self):
+        """The live angle estimator the recording pages plot (calibration.live_angles.LiveAngleEstimator),
+        one per subject, marker set, session and processing result; None without a subject. Made with the
+        default geometry and at once refreshed from the session's takes (`refresh_live_geometry`)."""
+        subject, marker_set = self._subject(), self._marker_set()
+        if subject is None:
+            return None
+        result = self._result()
+        key = (subject, marker_set, self._folder(), id(result) if result is not None else None)
+        if self._live is None or key != self._live_key:
+            from calibration.live_angles import LiveAngleEstimator, fitted_coupling
+            s = subject
+            coupling = fitted_coupling(result.personalised) if result is not None else {}
+            self._live = LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, marker_set=marker_set,
+                                            coupling=coupling)
+            self._live_key = key
+            self.refresh()
+        return self._live
+
+    def refresh(self) -> bool:
+        """Recompute the live estimator's geometry from the session's takes so far in a worker thread
+        (`LiveGeometry.from_session`, 0.15-2 s) and swap it in (`set_geometry`: one attribute, the plots go on
+        meanwhile). A newer request wins over an older one still running. False if there is nothing to
+        build from (no estimator or session yet, or marker files from the lab's tracker)."""
+        est, folder = self._live, self._folder()
+        if est is None or folder is None or self._files_mode() or not (folder / "session.json").is_file():
+            return False
+        marker_set = self._marker_set()
+        with self._live_lock:
+            self._live_gen += 1
+            gen = self._live_gen
+
+        def work():                          # worker thread: plain Python, no Qt
+            from calibration.live_angles import LiveGeometry
+            try:
+                geometry = LiveGeometry.from_session(folder, marker_set)
+            except Exception as exc:         # the live view must never stop the wizard
+                log.warning("live angles: geometry of %s not updated: %s", folder, exc)
+                self.error = str(exc)
+                return
+            with self._live_lock:
+                if gen == self._live_gen and est is self._live:
+                    est.set_geometry(geometry)
+                    self.error = None
+
+        th = threading.Thread(target=work, name="live-geometry", daemon=True)
+        self._live_threads = [t for t in self._live_threads if t.is_alive()] + [th]
+        th.start()
+        return True
+
+    @property
+    def pending(self) -> bool:
+        """A geometry update is still being computed."""
+        return any(t.is_alive() for t in self._live_threads)
+
+    def wait(self, timeout_s: float = 60.0) -> bool:
+        """Wait for the geometry updates under way (tests, shutdown); True if none is left running."""
+        for t in list(self._live_threads):
+            t.join(timeout_s)
+        return not self.pending
+
+    def text(self) -> str:
+        """Plain words under the live plots: what the angles rest on, and whether an update is coming."""
+        est = self._live
+        if est is None:
+            return ""
+        text = est.description
+        if self.pending:
+            text += " Updating from the latest take..."
+        elif self.error:
+            text += " (The latest take could not be used for the live angles.)"
+        return text
