@@ -4,6 +4,7 @@ The simulated sources run unpaced and paused (`SimClock.step`): simulated time m
 steps it, so each take holds exactly the subject time given, however busy the machine is."""
 import math
 
+import numpy as np
 import pytest
 
 from app.protocol import make_protocol
@@ -52,11 +53,15 @@ def test_take_is_cut_to_its_window_on_source_time(rig):
     assert not takes.recording and state.trial.name == "static"
     markers = store.take_markers("static")
     glove = store.take_glove("static")
-    rate_m, rate_g = devices.tracker.rate_hz, devices.glove.rate_hz
-    # 1.0 s of source time although 1.5 s were emitted: the window, not what arrived, decides
-    assert markers.points.shape[0] == pytest.approx(1.0 * rate_m + 1, abs=1)
-    assert glove.time_s.size == pytest.approx(1.0 * rate_g + 1, abs=1)
-    assert float(glove.time_s[-1] - glove.time_s[0]) == pytest.approx(1.0, abs=1.5 / rate_g)
+    window = store.load().extra["recordings"]["static"]["window"]
+    start, stop = window["start_s"], window["stop_s"]
+    assert (start, stop) == pytest.approx((t0, t0 + 1.0), abs=1e-9)     # on the sources' clock
+    # 1.5 s were emitted, 1.0 s kept: the glove file holds exactly the samples the glove stamped inside
+    # the window (the simulated glove is uneven, ~75 Hz, so the count comes from what it emitted)
+    stamps, _ = devices.glove.buffer.latest(devices.glove.buffer.capacity)
+    assert stamps.max() > stop + 0.1                               # it emitted beyond the window
+    assert glove.time_s.size == np.count_nonzero((stamps >= start - 1e-9) & (stamps <= stop + 1e-9))
+    assert markers.points.shape[0] == pytest.approx(1.0 * devices.tracker.rate_hz + 1, abs=1)   # frames on a grid
     assert state.report is not None and state.error is None   # the quality gate ran on it
     assert changed == [1] and saved
 
