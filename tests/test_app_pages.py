@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 import threading
 import time
 from pathlib import Path
@@ -218,7 +219,9 @@ def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path,
     review.resize(1100, 700)
     save_shot(review, "review_fake", tmp_path)
     # marker files imported: the page shows the range of the per-take offsets, not the session lag
-    res.calibration = {"format": "x", "lag": {"take_offsets_s": {"static": 0.04, "mcp_fe": 0.21, "abad": -0.05}}}
+    res = replace(res, calibration={"format": "x", "lag": {"take_offsets_s": {"static": 0.04, "mcp_fe": 0.21,
+                                                                           "abad": -0.05}}})
+    c.process.result = res
     review.on_enter()
     assert "offset per take" in review.lag.text() and "-50 to 210 ms" in review.lag.text()
 
