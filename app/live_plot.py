@@ -9,11 +9,13 @@ the calibration curve forming as the subject moves, with the range covered writt
 Cost (a GUI QTimer calls `poll()` at ~30 Hz): each call reads the glove's new samples
 (`RingBuffer.read_since`) into a preallocated rolling array (`Rolling`, one slice shift); every
 `angle_every`-th call (15 Hz) the tracker's new frames go through the live angle estimator in one block
-and the joint plots are redrawn: one bare `PlotCurveItem` per line, the 10-s window subsampled to
-`max_points`, NaN gaps broken by a `connect` mask, the y range moved only when the data leaves it.
-Every `scatter_every`-th call the scatters are redrawn: the points are short line segments of one
-`PlotCurveItem` per sensor (`connect="pairs"`: a ScatterPlotItem costs several times more), at most
+and the joint plots are redrawn: one `PathCurve` (a QGraphicsPathItem, painted in C++) per line, the 10-s
+window subsampled to `max_points`, NaN gaps broken, the y range moved only when the data leaves it, the
+axes cached as pixmaps until their range moves. Every `scatter_every`-th call, between two joint updates
+(a separate view: the two paints do not add up in one poll), the scatters are redrawn: the points are
+short line segments of one `PathCurve` per sensor (a ScatterPlotItem costs several times more), at most
 `SCATTER_POINTS` per sensor (thinned evenly when the take is longer). No per-sample Python loop.
+`benchmarks/live_plot.py` measures it.
 """
 from __future__ import annotations
 
@@ -161,6 +163,7 @@ def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
     axis.setStyle(tickLength=3, tickFont=font, maxTextLevel=0, showValues=values,
                   textFillLimits=[(0, 0.5), (2, 0.3)], tickTextOffset=2)
     axis.setTickDensity(0.45)                 # fewer ticks: the plots are small
+    axis.setCacheMode(QtWidgets.QGraphicsItem.DeviceCoordinateCache)   # repainted only when its range moves
     if width is not None:
         axis.setWidth(width)
 
@@ -543,7 +546,8 @@ class JointPlots(QtWidgets.QWidget):
             if self.angles is not None:
                 n += self._read_angles()
             self._draw_joints()
-        if self._polls % self.scatter_every == 0 and self._sc_dirty:    # with a joint update: one repaint
+        if self._polls % self.scatter_every == 1 % self.scatter_every and self._sc_dirty:
+            # between two joint updates (their own view: a separate paint, not added to a joint update's)
             self._draw_scatter()
         return n
 

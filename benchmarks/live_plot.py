@@ -1,10 +1,11 @@
 """Live-plot cost and dropped samples of the wizard (offscreen Qt).
 
-1. Time per live-plot update (`LivePlots.poll()` + repaint): 14 glove curves (75 Hz) and the angle
-   curves from the markers (21 markers, 60 Hz, through the live angle estimator) over a 10-s window,
-   fed 1/30 s of new samples per update, as the ~30 Hz GUI timer sees them. Target: mean <= 4 ms,
-   p99 <= 12 ms. The angle estimator's own cost is reported separately; the plots run it every
-   `LivePlots.angle_every`-th update (15 Hz) on all the frames since its last call.
+1. Time per live-plot update (`JointPlots.poll()` + repaint) of the busiest recording page (open and close
+   the hand: 11 joint plots, each with its angle from the markers (21 markers, 60 Hz, through the live
+   angle estimator) and its glove sensor (75 Hz) on a second axis, over a 10-s window, and the 10
+   sensors' counts-vs-angle scatters), fed 1/30 s of new samples per update, as the ~30 Hz GUI timer sees
+   them. Target: mean <= 4 ms, p99 <= 12 ms. The angle estimator's own cost is reported separately; the
+   plots run it every `JointPlots.angle_every`-th update (15 Hz) on all the frames since its last call.
 2. Dropped samples over a simulated 10-minute recording: the simulated tracker and glove run at
    `--speed` x real time into a TrialRecorder while a 30 Hz GUI timer polls the live plots; counts
    samples the ring buffers overwrote before the plots read them and samples missing from the
@@ -56,7 +57,8 @@ def _estimator(side="right"):
 
 def bench_updates(n_updates: int, window_s: float = 10.0):
     from PySide6 import QtWidgets
-    from app.live_plot import LivePlots
+    from app.live_plot import JointPlots
+    from calibration.vocabulary import MOVEMENT_ANGLES
     from devices.simulator.live import simulated_devices
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
@@ -71,7 +73,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     from devices.simulator import kinematics as kin
     raw, _ = glove.hand.glove.raw(kin.spec_angles(glove.hand.angles(t_g)), np.random.default_rng(0), None)
 
-    plots = LivePlots(window_s=window_s)
+    plots = JointPlots(MOVEMENT_ANGLES["flexion"], window_s=window_s)
     plots.resize(1000, 420)
     plots.show()
     from PySide6 import QtCore
@@ -84,7 +86,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
                 paint_counter["n"] += 1
             return False
     counter = _Count()
-    plots.view.viewport().installEventFilter(counter)
+    plots.joints_view.viewport().installEventFilter(counter)
     plots.attach(glove, tracker, est)
     im = ig = 0
 
@@ -119,7 +121,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     for u in range(200):
         est2.update(pts[k * u:k * u + k], tracker.names)
     est_ms = (time.perf_counter() - t0) / 200 * 1000 / plots.angle_every
-    n_angle_curves = len(plots.angle_stream.names) if plots.angle_stream else 0
+    n_angle_curves = len(plots.joint_plots)
     paints = paint_counter["n"]
     plots.close()
     return np.array(times_poll) * 1000, np.array(times_total) * 1000, est_ms, n_angle_curves, paints
@@ -128,7 +130,8 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
 def bench_drops(minutes: float, speed: float):
     """Simulated recording of `minutes` at `speed` x; GUI timer at 30 Hz polls the plots."""
     from PySide6 import QtCore, QtWidgets
-    from app.live_plot import LivePlots
+    from app.live_plot import JointPlots
+    from calibration.vocabulary import MOVEMENT_ANGLES
     from devices.c3d_io import read_c3d
     from devices.glove_csv import read_glove_csv
     from devices.recorder import TrialRecorder
@@ -142,7 +145,7 @@ def bench_drops(minutes: float, speed: float):
                                  trials=()))
     tracker, glove = simulated_devices(seed=1, speed=speed)
     tracker.set_movement("flexion")
-    plots = LivePlots()
+    plots = JointPlots(MOVEMENT_ANGLES["flexion"])
     plots.resize(1000, 420)
     plots.show()
     plots.attach(glove, tracker, _estimator())
@@ -196,8 +199,8 @@ def main(argv=None) -> int:
     ap.add_argument("--speed", type=float, default=20.0)
     args = ap.parse_args(argv)
     poll_ms, total_ms, est_ms, n_ang, paints = bench_updates(args.updates)
-    print(f"live-plot update, 14 glove + {n_ang} angle signals, 10-s window, {args.updates} updates at 30 Hz "
-          f"({paints} paints):")
+    print(f"live-plot update, {n_ang} joint plots (angle + glove sensor) and their scatters, 10-s window, "
+          f"{args.updates} updates at 30 Hz ({paints} paints of the joint plots):")
     print(f"  poll (read_since + rolling append + setData): mean {poll_ms.mean():.2f} ms, "
           f"p99 {np.percentile(poll_ms, 99):.2f} ms")
     print(f"  poll + paint:                               mean {total_ms.mean():.2f} ms, "
