@@ -168,20 +168,33 @@ def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
         axis.setWidth(width)
 
 
-class JointPlot:
+class _SmallPlot:
+    """A small, fixed plot (no menu, no mouse, no buttons) with a long and a short title (`titles`)."""
+
+    def __init__(self, titles: tuple[str, str]):
+        self.titles = titles
+        self.plot = p = pg.PlotItem()
+        self.title = None
+        self.set_title(titles[0])
+        p.setMenuEnabled(False)
+        p.setMouseEnabled(x=False, y=False)
+        p.hideButtons()
+
+    def set_title(self, text: str) -> None:
+        if text != self.title:
+            self.title = text
+            _set_title(self.plot, text)
+
+
+class JointPlot(_SmallPlot):
     """One joint: its angle (left axis, degrees) and, if the glove measures it, its sensor's raw counts on a
     second ViewBox (right axis)."""
 
     def __init__(self, column: str, sensor: str | None):
         self.column, self.sensor = column, sensor
         colour = DIGIT_COLOURS[digit_of(column)]
-        self.titles = (angle_name(column), angle_short(column))
-        self.plot = p = pg.PlotItem()
-        self.title = None
-        self.set_title(self.titles[0])
-        p.setMenuEnabled(False)
-        p.setMouseEnabled(x=False, y=False)
-        p.hideButtons()
+        super().__init__((angle_name(column), angle_short(column)))
+        p = self.plot
         p.setXRange(-10.0, 0.25, padding=0)       # the lines stay inside the view: no axis repainted with them
         p.disableAutoRange()
         p.setYRange(-5.0, MIN_SPAN["angle"] - 5.0, padding=0)   # before any angle: degrees, not 0-1
@@ -214,11 +227,6 @@ class JointPlot:
     def _sync(self, *_):
         self.vb2.setGeometry(self.plot.vb.geometry())
 
-    def set_title(self, text: str) -> None:
-        if text != self.title:
-            self.title = text
-            _set_title(self.plot, text)
-
     def set_bottom(self, values: bool) -> None:
         """Time values on the bottom axis (the grid's last row only)."""
         ax = self.plot.getAxis("bottom")
@@ -240,19 +248,14 @@ class JointPlot:
         self.sensor_curve.set_data(x, y)
 
 
-class SensorScatter:
+class SensorScatter(_SmallPlot):
     """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered."""
 
     def __init__(self, sensor: str, column: str):
         self.sensor, self.column = sensor, column
         colour = DIGIT_COLOURS[digit_of(column)]
-        self.titles = (sensor_name(sensor), sensor_short(sensor))
-        self.plot = p = pg.PlotItem()
-        self.title = None
-        self.set_title(self.titles[0])
-        p.setMenuEnabled(False)
-        p.setMouseEnabled(x=False, y=False)
-        p.hideButtons()
+        super().__init__((sensor_name(sensor), sensor_short(sensor)))
+        p = self.plot
         p.disableAutoRange()
         _small_axis(p.getAxis("left"), 30)
         _small_axis(p.getAxis("bottom"))
@@ -264,8 +267,6 @@ class SensorScatter:
         self._rising = True
         self.x_range, self.y_range = _Range(MIN_SPAN["raw"]), _Range(MIN_SPAN["angle"], top=0.35)
         self._shown = None
-
-    set_title = JointPlot.set_title
 
     def set_bottom(self, values: bool) -> None:
         ax = self.plot.getAxis("bottom")
