@@ -1,4 +1,4 @@
-"""Raw glove samples -> joint angles with a calibration (the CLI's ``apply``).
+"""Raw glove samples -> joint angles with a calibration (the CLI's ``apply`` and ``stream``).
 
 ``apply_calibration(calibration, glove, source)`` -> (AngleTable, out_of_range (n, s) bool):
 time_s = glove time - lag_s (the tracker's clock); columns = the calibrated angle of each sensor, in
@@ -8,6 +8,12 @@ the session's reference angles, else the hand model's coupling, else the paper's
 model's DIP limits); out_of_range[:, j] flags samples
 of the j-th calibrated sensor (same order, ``calibrated_sensors(calibration)``) outside the raw range
 seen while calibrating (they are still converted).
+
+``CalibrationApplier(calibration, sensors, source)`` is the same made ready once for a glove with these
+columns: its models, couplings and a table of every model over the glove's 4096 integer counts are
+built in the constructor, so a live block of one or two samples costs a few table look-ups
+(``calibration.stream``). ``apply_calibration`` runs through it too: a sample gives the same numbers
+whether it comes alone or in a whole file.
 """
 from __future__ import annotations
 
@@ -17,6 +23,8 @@ import numpy as np
 
 from devices.errors import InputError
 from hand_model.angles import DIP_COUPLING
+
+N_COUNTS = 4096      # the 12-bit A/D: integer counts 0..4095 are looked up, anything else is computed
 
 
 def dip_coupling(calibration: Mapping, finger: str):
@@ -49,55 +57,138 @@ def calibrated_sensors(calibration: dict) -> tuple[str, ...]:
     return tuple(sorted(cal, key=lambda s: order.index(s) if s in order else len(order)))
 
 
-def _check_sensors(calibration, glove, source):
+def _check_sensors(calibration, sensors, source):
     cal_source = getattr(calibration, "source", "calibration")
     cal = set(calibration["sensors"])
-    for s in glove.sensors:
+    for s in sensors:
         if s not in cal:
             raise InputError(source, f"sensor {s!r} of the glove file is not calibrated in {cal_source} "
                                      f"(expected the sensors {', '.join(calibrated_sensors(calibration))})")
     for s in calibrated_sensors(calibration):
-        if s not in glove.sensors:
+        if s not in sensors:
             raise InputError(source, f"sensor {s!r} calibrated in {cal_source} is missing from the glove file "
-                                     f"(it has {', '.join(glove.sensors)})")
+                                     f"(it has {', '.join(sensors)})")
+
+
+class CalibrationApplier:
+    """A calibration ready to apply to raw counts (n, len(sensors)) of a glove with columns ``sensors``.
+
+    ``applier(time_s (n,), raw (n, S))`` -> (time_s - lag_s (n,), degrees (n, len(columns)),
+    out_of_range (n, len(flag_sensors)) bool). ``columns``: the calibrated angles, then the coupled DIPs;
+    ``flag_sensors``: the calibrated sensors in the glove's order. InputError (naming ``source``) when the
+    glove's sensors are not the calibration's.
+
+    A sample whose counts are all integers in 0..4095 is looked up in tables made by the models
+    themselves on those counts; any other sample (NaN, fractional, out of the A/D's range) is computed
+    by the models. Both give the model's number, element by element.
+    """
+
+    def __init__(self, calibration: dict, sensors, source: str = "glove csv"):
+        from calibration.glove_models import model_from_dict
+
+        self.sensors = tuple(sensors)
+        _check_sensors(calibration, self.sensors, source)
+        self.lag_s = float(calibration["lag_s"])
+        self.flag_sensors = calibrated_sensors(calibration)
+        col = {s: i for i, s in enumerate(self.sensors)}
+        self.models = {}
+        for s in self.flag_sensors:
+            entry = calibration["sensors"][s]
+            self.models[s] = model_from_dict({**entry["model"], "raw_range": entry["raw_range"]})
+        self._own = np.array([col[s] for s in self.flag_sensors], dtype=np.intp)
+        # neighbour terms of the cross-talk models: (output column, glove column, model, neighbour index)
+        self._terms = [(j, col[nb], m, k) for j, (s, m) in enumerate(self.models.items())
+                       if m.type_name == "crosstalk" for k, nb in enumerate(m.neighbours)]
+        columns = [calibration["sensors"][s]["angle"] for s in self.flag_sensors]
+        self._dips = []                   # (PIP column, DipCoupling, (lo, hi) deg)
+        for finger in DIP_COUPLING:
+            pip = f"{finger}_pip_fe"
+            if pip in columns and f"{finger}_dip_fe" not in columns:
+                curve, lim = dip_coupling(calibration, finger)
+                self._dips.append((columns.index(pip), curve, lim))
+                columns.append(f"{finger}_dip_fe")
+        self.columns = tuple(columns)
+        self._used = np.unique(np.concatenate([self._own, [c for _, c, _, _ in self._terms]])).astype(np.intp)
+        self._tables()
+
+    # -- the models, once over every count
+    def _base(self, model):
+        return model.base_ if model.type_name == "crosstalk" else model
+
+    def _tables(self):
+        counts = np.arange(N_COUNTS, dtype=float)
+        own = [self._base(m).predict(counts) for m in self.models.values()]
+        self._own_deg = np.array([a for a, _ in own]).reshape(len(own), N_COUNTS)
+        self._own_out = np.array([f for _, f in own], dtype=bool).reshape(len(own), N_COUNTS)
+        terms = [m.neighbour_term(k, counts) for _, _, m, k in self._terms]
+        self._term_deg = [a for a, _ in terms]
+        self._term_out = [f for _, f in terms]
+        self._rows = np.arange(len(own), dtype=np.intp)
+
+    # -- per sample
+    def _computed(self, raw):
+        """The models on raw (n, S) counts, any values -> (deg (n, n_cal), out (n, n_cal))."""
+        deg = np.empty((raw.shape[0], len(self.models)))
+        out = np.empty(deg.shape, dtype=bool)
+        for j, m in enumerate(self.models.values()):
+            deg[:, j], out[:, j] = self._base(m).predict(raw[:, self._own[j]])
+        for j, c, m, k in self._terms:
+            term, flag = m.neighbour_term(k, raw[:, c])
+            deg[:, j] = deg[:, j] + term
+            out[:, j] |= flag
+        return deg, out
+
+    def _looked_up(self, idx):
+        """The same on integer counts idx (n, S) in 0..4095."""
+        own = idx[:, self._own]
+        deg = self._own_deg[self._rows, own]
+        out = self._own_out[self._rows, own]
+        for (j, c, _, _), td, tf in zip(self._terms, self._term_deg, self._term_out):
+            deg[:, j] = deg[:, j] + td[idx[:, c]]
+            out[:, j] |= tf[idx[:, c]]
+        return deg, out
+
+    def sensor_angles(self, raw):
+        """raw (n, S) counts -> (deg (n, len(flag_sensors)), out_of_range (n, len(flag_sensors)) bool)."""
+        raw = np.asarray(raw, dtype=float).reshape(-1, len(self.sensors))
+        used = raw[:, self._used]
+        with np.errstate(invalid="ignore"):
+            exact = (used >= 0) & (used < N_COUNTS) & (used == np.floor(used))
+        if exact.all():
+            return self._looked_up(raw.astype(np.intp))
+        rows = exact.all(axis=1)
+        idx = np.where(np.isfinite(raw) & (raw >= 0) & (raw < N_COUNTS), raw, 0).astype(np.intp)
+        deg, out = self._looked_up(idx)
+        other = ~rows
+        deg[other], out[other] = self._computed(raw[other])
+        return deg, out
+
+    def __call__(self, time_s, raw):
+        time_s = np.asarray(time_s, dtype=float).reshape(-1)
+        deg, out = self.sensor_angles(raw)
+        if self._dips:
+            cols = [deg]
+            for pip, curve, (lo, hi) in self._dips:
+                cols.append(np.clip(np.rad2deg(curve(np.deg2rad(deg[:, pip]))), lo, hi)[:, None])
+            deg = np.hstack(cols)
+        return time_s - self.lag_s, deg, out
 
 
 def glove_angles(calibration: dict, glove, source: str = "glove csv"):
     """-> (time_s (n,) tracker clock, {sensor: angle (n,) deg}, {sensor: out_of_range (n,)})."""
-    from calibration.glove_models import model_from_dict
-
-    _check_sensors(calibration, glove, source)
-    angles, flags = {}, {}
-    for s in calibrated_sensors(calibration):
-        entry = calibration["sensors"][s]
-        model = model_from_dict({**entry["model"], "raw_range": entry["raw_range"]})
-        if model.type_name == "crosstalk":
-            ang, flag = model.predict(glove.raw, sensors=glove.sensors, own=s)
-        else:
-            ang, flag = model.predict(glove.column(s))
-        angles[s], flags[s] = ang, flag
-    return glove.time_s - float(calibration["lag_s"]), angles, flags
+    applier = CalibrationApplier(calibration, glove.sensors, source)
+    deg, out = applier.sensor_angles(glove.raw)
+    names = applier.flag_sensors
+    return (glove.time_s - applier.lag_s, {s: deg[:, j] for j, s in enumerate(names)},
+            {s: out[:, j] for j, s in enumerate(names)})
 
 
-def apply_calibration(calibration: dict, glove, source: str = "glove csv", dip: bool = True):
+def apply_calibration(calibration: dict, glove, source: str = "glove csv"):
     """-> (AngleTable on the tracker clock, out_of_range (n, len(calibrated_sensors)) bool)."""
     from calibration.angle_table import AngleTable
 
-    time_s, angles, flags = glove_angles(calibration, glove, source)
-    sensors = calibrated_sensors(calibration)
-    columns = [calibration["sensors"][s]["angle"] for s in sensors]
-    values = [angles[s] for s in sensors]
-    if dip:
-        for finger in DIP_COUPLING:
-            pip = f"{finger}_pip_fe"
-            if pip in columns and f"{finger}_dip_fe" not in columns:
-                curve, (lo, hi) = dip_coupling(calibration, finger)
-                p = values[columns.index(pip)]
-                columns.append(f"{finger}_dip_fe")
-                values.append(np.clip(np.rad2deg(curve(np.deg2rad(p))), lo, hi))
-    n = glove.n_samples
-    vals = np.column_stack(values) if values else np.zeros((n, 0))
-    table = AngleTable(time_s=time_s, columns=tuple(columns), values=vals,
-                       filled_fraction=np.zeros(len(columns)))
-    out = np.column_stack([flags[s] for s in sensors]) if sensors else np.zeros((n, 0), bool)
+    applier = CalibrationApplier(calibration, glove.sensors, source)
+    time_s, values, out = applier(glove.time_s, glove.raw)
+    table = AngleTable(time_s=time_s, columns=applier.columns, values=values,
+                       filled_fraction=np.zeros(len(applier.columns)))
     return table, out

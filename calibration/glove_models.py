@@ -665,12 +665,20 @@ class CrossTalk(SensorModel):
             X = X[:, [names.index(own)] + [names.index(s) for s in self.neighbours]]
         X = X.reshape(X.shape[0], -1) if X.ndim > 1 else X.reshape(-1, 1)
         ang, flag = self.base_.predict(X[:, 0])
-        if self.coef_.size:
-            corr = np.nan_to_num(self._z(X[:, 1:])) @ self.coef_
-            ang = ang + corr
-            for j, (lo, hi) in enumerate(self.neighbour_ranges_):
-                flag = flag | _range_flags(X[:, 1 + j], lo, hi)
+        for j in range(self.coef_.size):
+            term, out = self.neighbour_term(j, X[:, 1 + j])
+            ang = ang + term
+            flag = flag | out
         return ang, flag
+
+    def neighbour_term(self, j: int, counts):
+        """The j-th neighbour's share of the angle: counts (n,) -> (deg (n,), out of its range (n,) bool).
+
+        predict adds them to the base's angle one by one in ``neighbours`` order (a NaN neighbour adds 0),
+        so a sample's angle does not depend on how many samples are predicted with it."""
+        n = np.asarray(counts, dtype=float)
+        z = np.nan_to_num((n - self.center_[j]) / self.scale_[j])
+        return z * self.coef_[j], _range_flags(n, *self.neighbour_ranges_[j])
 
     def params(self):
         return {"base": self.base_.to_dict(), "neighbours": list(self.neighbours),

@@ -24,8 +24,6 @@ import time
 
 import numpy as np
 
-from devices.glove import GloveData
-
 STREAM_TYPE = "JointAngles"
 
 
@@ -33,30 +31,24 @@ STREAM_TYPE = "JointAngles"
 class BlockCalibrator:
     """`apply_calibration` on live blocks of raw counts (k, len(sensors)) of the glove's `sensors`.
 
-    The constructor runs it once on a mid-range sample, so a glove whose sensors do not match the
-    calibration fails at once (InputError naming `source`), and `columns` are known before data comes.
+    Built once (`calibration.apply.CalibrationApplier`: models, couplings and count tables), so a glove
+    whose sensors do not match the calibration fails at once (InputError naming `source`), `columns`
+    are known before data comes, and a block costs a few table look-ups.
     """
 
     def __init__(self, calibration: dict, sensors, source: str = "glove"):
-        from calibration.apply import apply_calibration, calibrated_sensors
+        from calibration.apply import CalibrationApplier
 
-        self._apply = apply_calibration
         self.calibration = calibration
         self.sensors = tuple(sensors)
         self.source = source
-        self.flag_sensors = calibrated_sensors(calibration)
-        probe = np.zeros((1, len(self.sensors)))
-        for j, s in enumerate(self.sensors):
-            entry = calibration["sensors"].get(s)
-            if entry is not None:
-                probe[0, j] = float(np.mean(entry["raw_range"]))
-        table, _ = apply_calibration(calibration, GloveData(np.zeros(1), self.sensors, probe, source), source)
-        self.columns = tuple(table.columns)
+        self.applier = CalibrationApplier(calibration, self.sensors, source)
+        self.flag_sensors = self.applier.flag_sensors
+        self.columns = self.applier.columns
 
     def __call__(self, t, raw):
         """-> (t - lag_s (k,), degrees (k, n_columns), out_of_range (k, len(flag_sensors)) bool)."""
-        table, oor = self._apply(self.calibration, GloveData(t, self.sensors, raw, self.source), self.source)
-        return table.time_s, table.values, oor
+        return self.applier(t, raw)
 
 
 def calibration_id(calibration: dict) -> str:

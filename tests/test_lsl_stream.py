@@ -89,11 +89,49 @@ def test_block_calibrator_is_apply_on_any_split(calibrated, glove_file):
     _same_numbers(v, table.values)
 
 
+def test_counts_are_looked_up_as_the_models_compute_them(calibrated, glove_file):
+    """The applier's count tables give each model's own number; samples that are not integer counts of
+    the A/D (NaN, fractional, beyond 0..4095) are computed; one sample alone = the same sample in a file."""
+    from calibration.apply import CalibrationApplier, dip_coupling
+    from calibration.glove_models import model_from_dict
+
+    cal, _, _ = calibrated
+    g = read_glove_csv(glove_file)
+    raw = g.raw.copy()
+    raw[3, 1] = np.nan
+    raw[4, :] = np.nan
+    raw[5, 2] = 812.25
+    raw[6, 0] = 5000.0
+    raw[7, 4] = -2.0
+    applier = CalibrationApplier(cal, g.sensors, "x")
+    t, deg, out = applier(g.time_s, raw)
+    alone = [applier(g.time_s[i:i + 1], raw[i:i + 1]) for i in range(g.n_samples)]
+    assert np.array_equal(np.concatenate([a[1] for a in alone]), deg, equal_nan=True)
+    assert np.array_equal(np.concatenate([a[2] for a in alone]), out)
+    kinds = set()
+    for j, s in enumerate(applier.flag_sensors):
+        entry = cal["sensors"][s]
+        model = model_from_dict({**entry["model"], "raw_range": entry["raw_range"]})
+        kinds.add(model.type_name)
+        if model.type_name == "crosstalk":
+            want, flag = model.predict(raw, sensors=g.sensors, own=s)
+        else:
+            want, flag = model.predict(raw[:, g.sensors.index(s)])
+        assert np.array_equal(deg[:, j], want, equal_nan=True), s
+        assert np.array_equal(out[:, j], flag), s
+    assert kinds == {"loglinear", "spline", "crosstalk"}          # every kind of table is exercised
+    assert np.isnan(deg[4]).all() and np.isfinite(deg[[5, 6, 7]]).all()
+    for finger in ("index", "middle", "ring", "little"):
+        curve, (lo, hi) = dip_coupling(cal, finger)
+        pip = deg[:, applier.columns.index(f"{finger}_pip_fe")]
+        want = np.clip(np.rad2deg(curve(np.deg2rad(pip))), lo, hi)
+        assert np.array_equal(deg[:, applier.columns.index(f"{finger}_dip_fe")], want, equal_nan=True)
+
+
 def _same_numbers(a, b):
-    """apply's numbers: NaN where apply has NaN, equal elsewhere up to the last bits of the crosstalk
-    model's matrix product (BLAS rounds a (k, n) @ (n,) product differently for different k)."""
+    """apply's numbers, bit for bit: NaN where apply has NaN, equal elsewhere."""
     assert a.shape == b.shape and np.array_equal(np.isnan(a), np.isnan(b))
-    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    assert np.array_equal(a, b, equal_nan=True), f"max |diff| {np.nanmax(np.abs(a - b)):.3g} deg"
 
 
 def test_a_glove_that_does_not_match_the_calibration_is_refused(calibrated, capsys, tmp_path):
