@@ -43,14 +43,14 @@ inlet.open_stream(60)
 print("connected", flush=True)
 vals, stamps, recv = [], [], []
 idle_end = time.monotonic() + 60
-while len(stamps) < n and time.monotonic() < idle_end:
-    first, t0 = inlet.pull_sample(timeout=0.5)      # returns at the first sample (pull_chunk would wait)
+while time.monotonic() < idle_end:       # until n samples came and then 2 s passed with none (a live
+    first, t0 = inlet.pull_sample(timeout=0.5)      # source publishes a few past n before it stops)
     if t0 is None:
         continue
     v, ts = inlet.pull_chunk(timeout=0.0, max_samples=4096)
     now = pylsl.local_clock()
     vals += [first] + v; stamps += [t0] + ts; recv += [now] * (1 + len(ts))
-    idle_end = time.monotonic() + 60
+    idle_end = time.monotonic() + (2 if len(stamps) >= n else 60)
 np.save(out, np.column_stack([np.array(stamps), np.array(recv), np.array(vals).reshape(len(stamps), -1)]))
 print(json.dumps({"received": len(stamps)}), flush=True)
 """
