@@ -18,6 +18,7 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from helpers_record import emission_logger  # noqa: E402  (same folder as this script)
+from tests.helpers_wizard import enter_subject, next_page  # noqa: E402
 
 
 def main(data_root: str, prefix: str) -> None:
@@ -40,17 +41,19 @@ def main(data_root: str, prefix: str) -> None:
             qapp.processEvents()
             time.sleep(0.01)
 
-    next_btn = w.button(QtWidgets.QWizard.NextButton)
-    w.subject_page.id_edit.setEditText("S01")
-    w.subject_page.length_edit.setText("190")
-    w.subject_page.width_edit.setText("85")
-    w.next()
-    until(lambda: w.currentPage() is w.devices_page and next_btn.isEnabled())
-    w.next()
-    until(lambda: w.currentPage() is w.glove_check_page and next_btn.isEnabled())   # fists, then spreading
-    w.next()
-    until(lambda: w.currentPage() is w.markers_page and next_btn.isEnabled())
-    w.next()
+    class bot:                                        # pytest-qt's waitUntil, for tests/helpers_wizard.py
+        @staticmethod
+        def waitUntil(cond, timeout):
+            until(cond, timeout / 1000)
+
+    enter_subject(w)
+    next_page(w, bot)
+    assert w.currentPage() is w.devices_page
+    next_page(w, bot)                                 # the simulated devices run
+    assert w.currentPage() is w.glove_check_page
+    next_page(w, bot)                                 # fists, then spreading
+    assert w.currentPage() is w.markers_page
+    next_page(w, bot)
     page = w.trial_pages["static"]
     until(lambda: w.currentPage() is page)
     page.record_btn.click()

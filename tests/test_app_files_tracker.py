@@ -12,10 +12,8 @@ import pytest
 
 pytest.importorskip("pytestqt")
 
-from PySide6 import QtWidgets  # noqa: E402
-
-from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take  # noqa: E402
+from tests.helpers_wizard import next_page, open_wizard, run_paused, simulator_session, to_devices  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 SPEED = float("inf")          # unpaced: the tests step the simulated clock (tests/helpers_sim_clock.py)
@@ -24,17 +22,7 @@ SPEED = float("inf")          # unpaced: the tests step the simulated clock (tes
 @pytest.fixture(scope="module")
 def lab_session(tmp_path_factory) -> Path:
     """A simulated session standing in for the lab tracker's exports (its .c3d files)."""
-    from devices.simulator.session import simulate_session
-    folder = tmp_path_factory.mktemp("lab") / "lab_session"
-    simulate_session(folder, duration_scale=0.6, validation_repeats=0)
-    return folder
-
-
-def _next(wizard, qtbot, timeout=WAIT_MS):
-    page = wizard.currentPage()
-    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
-    wizard.next()
-    assert wizard.currentPage() is not page
+    return simulator_session(tmp_path_factory, "lab_session", duration_scale=0.6, validation_repeats=0)
 
 
 def _record(page, c, qtbot, name):
@@ -68,43 +56,29 @@ def _same(a, b) -> bool:
 
 
 def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
-    from app.main import build_wizard
     from devices.session_io import load_session, read_markers
 
-    apply_style(qapp)
-    w = build_wizard(simulate=True, data_root=tmp_path / "data", speed=SPEED, validation_repeats=1,
-                     glove_enumerator=lambda: [], duration_scale=0.6)
-    qtbot.addWidget(w)
-    w.resize(1280, 800)
-    w.show()
+    w = open_wizard(qtbot, qapp, tmp_path, speed=SPEED, duration_scale=0.6)
     c = w.controller
     try:
-        w.subject_page.id_edit.setEditText("S01")
-        w.subject_page.length_edit.setText("190")
-        w.subject_page.width_edit.setText("85")
-        _next(w, qtbot)
-        # Devices: tracker = files from the lab's tracker; only the glove must run
-        dp = w.devices_page
-        dp.tracker_box.buttons["files"].setChecked(True)
+        dp = to_devices(w, qtbot, tracker="files")    # from the lab's tracker: only the glove must run
         assert c.files_mode and c.tracker is None and c.files_label_map() == {}
         assert dp.preset.isEnabled()
-        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
-        pause(c)
-        step(c, 1.0)
+        run_paused(w, qtbot)
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
         assert "lab's tracker" in dp.tracker_box.status.text() and dp.files_hint.isVisible()
         assert "lab's own tracker software" in dp.files_hint.text()
         assert w.banner.isVisible() and w.banner.text().endswith("simulated glove, marker files")
         save_shot(w, "files_02_devices", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         pass_glove_check(w, qtbot)                     # the glove is live: checked as with a live tracker
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # Markers: no live check, the picture and a plain note; Next at once
         mp = w.markers_page
         assert mp.isComplete() and mp.files_note.isVisible() and not mp.view.isVisible()
         assert "cannot check them live" in mp.files_note.text()
         save_shot(w, "files_03_markers", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
 
         # static: glove take, then a bad marker file, then the lab's C3D
         page = w.trial_pages["static"]
@@ -145,7 +119,7 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         assert st.report is not None and st.report.ok, (st.error, st.report and st.report.messages)
         assert page.marker_path.text().endswith("static.c3d") and page.isComplete()
         save_shot(w, "files_04_static", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
 
         # mcp_fe: the lab's file as TRC, set through the controller (the page follows)
         page = w.trial_pages["mcp_fe"]

@@ -16,8 +16,8 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take  # noqa: E402
+from tests.helpers_wizard import next_page, open_wizard, run_paused, simulator_session, to_devices  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 SPEED = float("inf")
@@ -29,12 +29,9 @@ LAB_NAMES = {"CAP": "hand_top", **{f"{j}{d}": f"R_{FINGERS[d]}_{j.title() if j =
 
 @pytest.fixture(scope="module")
 def lab_session(tmp_path_factory) -> Path:
-    from devices.simulator.session import simulate_session
     from devices.simulator.subject import VirtualSubject
-    folder = tmp_path_factory.mktemp("labmap") / "lab_session"
-    simulate_session(folder, subject=VirtualSubject(0, 190.0, 85.0, "right"), duration_scale=0.6,
-                     validation_repeats=0, occlusion=0.0)
-    return folder
+    return simulator_session(tmp_path_factory, "lab_session", subject=VirtualSubject(0, 190.0, 85.0, "right"),
+                             duration_scale=0.6, validation_repeats=0, occlusion=0.0)
 
 
 def _lab_csv(lab_session: Path, dst: Path, seconds: float):
@@ -68,15 +65,7 @@ def _shot(w, name, tmp_path, small=False):
         QtWidgets.QApplication.processEvents()
 
 
-def _next(w, qtbot):
-    page = w.currentPage()
-    qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=WAIT_MS)
-    w.next()
-    assert w.currentPage() is not page
-
-
 def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_path, lab_session):
-    from app.main import build_wizard
     from devices.c3d_io import write_c3d
     from devices.markers import MarkerData
     from hand_model.marker_labels import SPEC_LABELS
@@ -84,23 +73,11 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
 
     (tmp_path / "lab").mkdir()
     csv, static, window = _lab_csv(lab_session, tmp_path / "lab" / "take01.csv", 5.0 * 0.6)   # the step's 3 s
-    apply_style(qapp)
-    w = build_wizard(simulate=True, data_root=tmp_path / "data", speed=SPEED, validation_repeats=1,
-                     glove_enumerator=lambda: [], duration_scale=0.6)
-    qtbot.addWidget(w)
-    w.resize(1280, 800)
-    w.show()
+    w = open_wizard(qtbot, qapp, tmp_path, speed=SPEED, duration_scale=0.6)
     c = w.controller
     try:
-        w.subject_page.id_edit.setEditText("S01")
-        w.subject_page.length_edit.setText("190")
-        w.subject_page.width_edit.setText("85")
-        _next(w, qtbot)
-        dp = w.devices_page
-        dp.tracker_box.buttons["files"].setChecked(True)
-        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
-        pause(c)
-        step(c, 1.0)
+        dp = to_devices(w, qtbot, tracker="files")
+        run_paused(w, qtbot)
         # the lab exports plain CSV in metres, 60 Hz, without times: said once, on the Devices page
         dp.units.setCurrentIndex(dp.units.findData("m"))
         dp.csv_rate.setText("60")
@@ -108,10 +85,10 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert (c.files_units, c.files_csv_rate_hz) == ("m", 60.0)
         assert "none - the files must use handcal's labels" in dp.map_text.text()
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         pass_glove_check(w, qtbot)                      # the glove is live: checked before the first take
-        _next(w, qtbot)
-        _next(w, qtbot)
+        next_page(w, qtbot)
+        next_page(w, qtbot)
         page = w.trial_pages["static"]
         assert w.currentPage() is page
         record_take(page, c, qtbot)
@@ -166,7 +143,7 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         wiz = session.extra["wizard"]
         assert wiz["files_label_map"] == expected and wiz["files_units"] == "m" and wiz["files_csv_rate_hz"] == 60.0
         # the next take, from a mirrored hand (the other side's file?): imported, and said in the file box
-        _next(w, qtbot)
+        next_page(w, qtbot)
         page = w.trial_pages["mcp_fe"]
         record_take(page, c, qtbot)
         move = read_markers(lab_session / "mcp_fe.c3d").mirrored()

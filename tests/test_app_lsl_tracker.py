@@ -24,8 +24,8 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
-from app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
+from tests.helpers_wizard import next_page, open_wizard, to_devices  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,15 +50,7 @@ def bridge(tmp_path):
         proc.wait(HANG_S)
 
 
-def _next(w, qtbot):
-    page = w.currentPage()
-    qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=WAIT_MS)
-    w.next()
-    assert w.currentPage() is not page
-
-
 def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_path, bridge, monkeypatch):
-    from app.main import build_wizard
     from devices.c3d_io import read_c3d
     from devices.glove_csv import read_glove_csv
     from hand_model.marker_labels import SPEC_LABELS
@@ -66,19 +58,10 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
 
     sid, log = bridge
     monkeypatch.setattr(trial_page, "COUNTDOWN_S", 0.3)
-    apply_style(qapp)
-    w = build_wizard(simulate=True, data_root=tmp_path / "data", speed=1.0, validation_repeats=1,
-                     glove_enumerator=lambda: [], duration_scale=0.3)       # the static take: 1.5 s
-    qtbot.addWidget(w)
-    w.resize(1280, 800)
-    w.show()
+    w = open_wizard(qtbot, qapp, tmp_path, speed=1.0, duration_scale=0.3)      # the static take: 1.5 s
     c = w.controller
     try:
-        w.subject_page.id_edit.setEditText("S01")
-        w.subject_page.length_edit.setText("190")
-        w.subject_page.width_edit.setText("85")
-        _next(w, qtbot)
-        dp = w.devices_page
+        dp = to_devices(w, qtbot)
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)                    # the simulator first
         # the LSL tracker: the search runs in a worker and lists the bridge
         dp.tracker_box.buttons["lsl"].setChecked(True)
@@ -116,15 +99,15 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_02_devices_1024", tmp_path)
         w.resize(1280, 800)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         pass_glove_check(w, qtbot, stepped=False)       # the simulated glove makes fists, then spreads
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # the markers page checks the stream's markers live, as with the simulator
         qtbot.waitUntil(w.markers_page.isComplete, timeout=WAIT_MS)
         w.markers_page.poll()
         QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_03_markers", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         page = w.trial_pages["static"]
         assert w.currentPage() is page
         page.record_btn.click()

@@ -22,38 +22,13 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
-from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
+from tests.helpers_wizard import (enter_subject, next_page, open_wizard, simulator_session,  # noqa: E402
+                                  to_devices, walk_to_trials)
 from tests.test_app_pages import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HELPER = Path(__file__).with_name("helpers_wizard_record.py")
-
-
-def _wizard(qtbot, qapp, tmp_path, **kw):
-    from app.main import build_wizard
-    apply_style(qapp)
-    kw.setdefault("simulate", True)
-    kw.setdefault("glove_enumerator", None if "hid_module" in kw else (lambda: []))
-    w = build_wizard(data_root=kw.pop("data_root", tmp_path / "data"), validation_repeats=1, **kw)
-    qtbot.addWidget(w)
-    w.resize(1280, 800)
-    w.show()
-    return w
-
-
-def _subject(w, sid="S01"):
-    w.subject_page.id_edit.setEditText(sid)
-    if not w.subject_page.length_edit.text():
-        w.subject_page.length_edit.setText("190")
-        w.subject_page.width_edit.setText("85")
-
-
-def _next(w, qtbot, timeout=WAIT_MS):
-    page = w.currentPage()
-    qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
-    w.next()
-    assert w.currentPage() is not page
 
 
 # ----------------------------------------------------------------- 1. SIGKILL while recording
@@ -114,7 +89,7 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
     assert DataFolder(data).unfinished_recordings() == {session_folder: ["static"]}
 
     # a new wizard on the same data folder: recovered at start, said on the Subject page
-    w = _wizard(qtbot, qapp, tmp_path, data_root=data)
+    w = open_wizard(qtbot, qapp, tmp_path, data_root=data)
     c = w.controller
     try:
         assert [(r.session, r.trials, r.error) for r in c.recoveries] == [(session_folder, ("static",), None)]
@@ -151,11 +126,11 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         lost_s = (em[emitted["markers"] - 1, 0] - origin) - (m.n_frames - 1) / m.rate_hz
         assert lost_s <= 0.5 + 1e-6, lost_s
         # the subject's interrupted session is offered, and continued with the take listed as recorded
-        _subject(w)
+        enter_subject(w)
         assert not w.subject_page.resume.isHidden() and w.subject_page.resume.isChecked()
         assert "static" in w.subject_page.resume.text()
         save_shot(w, "robust_resume_offered", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         assert c.session_folder == session_folder and c.recorded("static")
         assert c.trials["static"].trial.name == "static"
         assert w.step_mark("static") in ("done", "recorded") and "Static pose" in w.steps.text()
@@ -174,14 +149,11 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
     i = np.arange(1500)[:, None]
     counts = (2000 + 800 * np.sin(i / 25.0 + np.arange(14)[None, :])).astype(int)
     fake = FakeGlove(counts, 75.0, loop=True)
-    w = _wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]), duration_scale=10.0)
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]), duration_scale=10.0)
     c = w.controller
     try:
         assert c.default_glove == "5dt" and len(c.gloves_found) == 1
-        _subject(w)
-        _next(w, qtbot)
-        dev = w.devices_page
-        dev.tracker_box.buttons["simulated"].setChecked(True)         # no live tracker here: the simulator
+        dev = to_devices(w, qtbot, tracker="simulated")              # no live tracker here: the simulator
         qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         assert c.glove_choice == "5dt" and not c.glove.simulated
         fake.unplug()                                                 # on the Devices page
@@ -190,9 +162,9 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         save_shot(w, "robust_devices_glove_unplugged", tmp_path)
         fake.replug()                                                 # auto-reconnect (1 s interval)
         qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
-        _next(w, qtbot)
-        _next(w, qtbot)                                               # glove check (the fake glove moves)
-        _next(w, qtbot)                                               # markers
+        next_page(w, qtbot)
+        next_page(w, qtbot)                                               # glove check (the fake glove moves)
+        next_page(w, qtbot)                                               # markers
         page = w.trial_pages["static"]
         page.record_btn.click()
         qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=WAIT_MS)
@@ -224,10 +196,8 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
 # ----------------------------------------------------------------- 3. bad input in the wizard
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    from devices.simulator.session import simulate_session
-    folder = tmp_path_factory.mktemp("wizard_bad") / "recorded"
-    simulate_session(folder, seed=4, duration_scale=0.1, validation_repeats=1, occlusion=0.0)
-    return folder
+    return simulator_session(tmp_path_factory, "recorded", seed=4, duration_scale=0.1, validation_repeats=1,
+                             occlusion=0.0)
 
 
 def _json_edit(fn):
@@ -273,12 +243,10 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
     folder = tmp_path / "bad"
     shutil.copytree(recorded, folder)
     mutate(folder)
-    w = _wizard(qtbot, qapp, tmp_path)
+    w = open_wizard(qtbot, qapp, tmp_path)
     c = w.controller
     try:
-        _subject(w)
-        _next(w, qtbot)
-        dev = w.devices_page
+        dev = to_devices(w, qtbot)
         qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         box = dev.glove_box
         box.folder.setText(str(folder))
@@ -323,22 +291,22 @@ def _resumable_data(recorded, data, mutate):
 def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_work(recorded, qtbot, qapp,
                                                                                    tmp_path):
     session = _resumable_data(recorded, tmp_path / "data", _glove_cell("flexion.glove.csv", 5, 3, "abc"))
-    w = _wizard(qtbot, qapp, tmp_path, duration_scale=0.1)
+    w = open_wizard(qtbot, qapp, tmp_path, duration_scale=0.1)
     c = w.controller
     try:
-        _subject(w)
+        enter_subject(w)
         assert not w.subject_page.resume.isHidden()
         w.subject_page.resume.setChecked(True)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         assert c.session_folder == session and c.all_recorded()
         for st in c.trials.values():                  # the gate's verdict is not what this test is about
             st.accepted = True
-        _next(w, qtbot)                               # devices
-        _next(w, qtbot)                               # glove check (the simulator makes fists, spreads)
-        _next(w, qtbot)                               # markers
+        next_page(w, qtbot)                               # devices
+        next_page(w, qtbot)                               # glove check (the simulator makes fists, spreads)
+        next_page(w, qtbot)                               # markers
         for step in c.steps:
             assert w.currentPage() is w.trial_pages[step.name]
-            _next(w, qtbot)
+            next_page(w, qtbot)
         page = w.processing_page
         assert w.currentPage() is page
         qtbot.waitUntil(lambda: not page.running and "failed" in page.message.text(), timeout=60000)
@@ -352,7 +320,7 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
         page.redo_btn.click()                         # Redo: back to the trial the message names
         assert w.currentPage() is w.trial_pages["flexion"]
         assert c.recorded("flexion")                  # its take is kept until a new one replaces it
-        _next(w, qtbot)
+        next_page(w, qtbot)
         w.back()                                      # Back from a later page works too
         assert w.currentPage() is w.trial_pages["flexion"]
     finally:
@@ -361,19 +329,11 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
 
 # ----------------------------------------------------------------- 4. the quality gate's failure UI
 def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, tmp_path):
-    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)   # the test steps the clock
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)   # the test steps the clock
     c = w.controller
     nxt = w.button(QtWidgets.QWizard.NextButton)
     try:
-        _subject(w)
-        _next(w, qtbot)
-        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
-        pause(c)
-        step(c, 1.0)
-        _next(w, qtbot, WAIT_MS)                     # devices (simulated)
-        pass_glove_check(w, qtbot)
-        _next(w, qtbot, WAIT_MS)                     # glove check
-        _next(w, qtbot, WAIT_MS)                     # markers
+        walk_to_trials(w, qtbot)
 
         def take(page, name):
             record_take(page, c, qtbot)
@@ -381,7 +341,7 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
 
         take(w.trial_pages["static"], "static")
         assert c.trials["static"].report.ok
-        _next(w, qtbot)
+        next_page(w, qtbot)
         page = w.trial_pages["mcp_fe"]
         assert w.currentPage() is page and c.tracker.hand.movement_kind == "mcp_fe"
         c.tracker.set_movement("static")              # the subject does not do what the page asks
@@ -417,18 +377,10 @@ def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tm
     """The take's window is on the sources' clock: a tracker that starts 2.3 s late is reported plainly,
     the take is cut to what both streams cover (no rows of 'hidden' markers) and Redo is asked for."""
     from devices.session_io import load_session
-    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=2.0)    # static take: 10 s
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=2.0)    # static take: 10 s
     c = w.controller
     try:
-        _subject(w)
-        _next(w, qtbot)
-        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
-        pause(c)
-        step(c, 1.0)
-        _next(w, qtbot, WAIT_MS)
-        pass_glove_check(w, qtbot)
-        _next(w, qtbot, WAIT_MS)
-        _next(w, qtbot, WAIT_MS)
+        walk_to_trials(w, qtbot)
         page = w.trial_pages["static"]
         c.tracker.stop()                              # the lab's tracker is not streaming yet
         page.record_btn.click()

@@ -20,6 +20,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pause, step  # noqa: E402
+from tests.helpers_wizard import simulator_session  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 HANG_S = 60.0
@@ -27,13 +28,10 @@ HANG_S = 60.0
 
 @pytest.fixture(scope="module")
 def simulated_session(tmp_path_factory):
-    from devices.simulator.session import simulate_session
     from devices.simulator.subject import VirtualSubject
-    folder = tmp_path_factory.mktemp("trylive") / "session"
     # the wizard's simulated subject: seed 0 with the entered size and side (WizardController._simulation_pair)
-    simulate_session(folder, seed=0, subject=VirtualSubject(0, 190.0, 85.0, "right"), duration_scale=0.3,
-                     validation_repeats=1, occlusion=0.0)
-    return folder
+    return simulator_session(tmp_path_factory, "session", seed=0, subject=VirtualSubject(0, 190.0, 85.0, "right"),
+                             duration_scale=0.3, validation_repeats=1, occlusion=0.0)
 
 
 @pytest.fixture

@@ -19,54 +19,11 @@ from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
 from app import sound  # noqa: E402
-from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, step  # noqa: E402
+from tests.helpers_wizard import next_page, open_wizard, simulator_session, to_devices, walk_to_trials  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 INTERNAL = ("_fe", "_abad", "_near", "_far", "thumb_index", "mcp_fe", "pip_dip")
-
-
-def _wizard(qtbot, qapp, tmp_path, **kw):
-    from app.main import build_wizard
-    apply_style(qapp)
-    kw.setdefault("simulate", True)
-    kw.setdefault("glove_enumerator", None if "hid_module" in kw else (lambda: []))
-    kw.setdefault("validation_repeats", 1)
-    w = build_wizard(data_root=tmp_path / "data", **kw)
-    qtbot.addWidget(w)
-    w.resize(1280, 800)
-    w.show()
-    return w
-
-
-def _next(w, qtbot):
-    page = w.currentPage()
-    qtbot.waitUntil(lambda: w.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=WAIT_MS)
-    w.next()
-    assert w.currentPage() is not page
-
-
-def _subject(w, side="right"):
-    w.subject_page.id_edit.setEditText("S01")
-    w.subject_page.length_edit.setText("190")
-    w.subject_page.width_edit.setText("85")
-    (w.subject_page.left if side == "left" else w.subject_page.right).setChecked(True)
-
-
-def _to_trials(w, qtbot):
-    """Subject -> Devices (simulated, clock paused) -> Glove check -> Markers -> the static pose page."""
-    c = w.controller
-    _subject(w)
-    _next(w, qtbot)
-    qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
-    pause(c)
-    step(c, 1.0)
-    _next(w, qtbot)
-    pass_glove_check(w, qtbot)
-    _next(w, qtbot)
-    step(c, 1.0)
-    _next(w, qtbot)
-    assert w.currentPage() is w.trial_pages["static"]
 
 
 def _fake_glove(dead=None, product_id=0x0000):
@@ -81,19 +38,17 @@ def _fake_glove(dead=None, product_id=0x0000):
 
 def _through_devices_with_5dt(w, qtbot):
     c = w.controller
-    _subject(w)
-    _next(w, qtbot)
-    w.devices_page.tracker_box.buttons["simulated"].setChecked(True)
-    qtbot.waitUntil(w.devices_page.isComplete, timeout=WAIT_MS)
+    dp = to_devices(w, qtbot, tracker="simulated", side="right")
+    qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
     assert c.glove_choice == "5dt"
-    _next(w, qtbot)
+    next_page(w, qtbot)
     assert w.currentPage() is w.glove_check_page
 
 
 # ----------------------------------------------------------------- 3. the glove check
 def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accepts_it(qtbot, qapp, tmp_path):
     from devices.fake_hid import FakeHidModule
-    w = _wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(dead="middle_far")]))
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(dead="middle_far")]))
     c = w.controller
     nxt = w.button(QtWidgets.QWizard.NextButton)
     try:
@@ -130,7 +85,7 @@ def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accep
 def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path):
     from devices.fake_hid import FakeHidModule
     from devices.hid_5dt import PID_LEFT
-    w = _wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(product_id=PID_LEFT)]))
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(product_id=PID_LEFT)]))
     c = w.controller
     try:
         _through_devices_with_5dt(w, qtbot)
@@ -151,10 +106,10 @@ def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path):
 def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot, qapp, tmp_path, monkeypatch):
     from calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
     monkeypatch.setattr(sound, "played", [])
-    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
     c = w.controller
     try:
-        _to_trials(w, qtbot)
+        walk_to_trials(w, qtbot, side="right")
         page = w.trial_pages["static"]
         assert "No static pose yet" in page.angles_note.text()
         # Space records (after the countdown) and the take ends by itself; a sound at start and stop
@@ -180,7 +135,7 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         page.poll()
         assert page.angles_note.text().startswith("Live angles: Zero pose from the static take; 1 take so far")
         assert w.step_mark("static") == "done" and "href='static'" not in w.steps.text()
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # knuckle bending: its four joints, each with the sensor that measures it, and their scatters
         page = w.trial_pages["mcp_fe"]
         assert w.currentPage() is page
@@ -240,12 +195,12 @@ def _answer(w, qtbot, text):
 
 def test_esc_and_quit_ask_first_once_something_is_recorded_and_say_nothing_is_lost(qtbot, qapp, tmp_path):
     from PySide6 import QtGui
-    w = _wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
     c = w.controller
     esc = QtGui.QKeyEvent(QtCore.QEvent.KeyPress, QtCore.Qt.Key_Escape, QtCore.Qt.NoModifier)
     try:
         assert c.quit_warning() is None                               # nothing recorded: no question
-        _to_trials(w, qtbot)
+        walk_to_trials(w, qtbot, side="right")
         page = w.trial_pages["static"]
         page.record_btn.click()
         step(c, trial_page.COUNTDOWN_S + 0.05)
@@ -277,9 +232,8 @@ def test_esc_and_quit_ask_first_once_something_is_recorded_and_say_nothing_is_lo
 def processed(tmp_path_factory):
     """A simulated session processed by the real pipeline (small: 0.3 of the protocol's durations)."""
     from calibration.pipeline import process_session
-    from devices.simulator import simulate_session
-    folder = tmp_path_factory.mktemp("review") / "S"
-    simulate_session(folder, seed=1, duration_scale=0.3, occlusion=0.02, validation_repeats=1)
+    folder = simulator_session(tmp_path_factory, "review", seed=1, duration_scale=0.3, occlusion=0.02,
+                               validation_repeats=1)
     return folder, process_session(folder)
 
 
@@ -304,7 +258,7 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
     notices = Warnings()
     notices.warn("flexion.c3d: index_dip_fe: NaN in 1.0 s (4 % of the trial): TIP2 missing", topic="angle")
     res = replace(result, calibration=cal, warnings=notices)
-    w = _wizard(qtbot, qapp, tmp_path)
+    w = open_wizard(qtbot, qapp, tmp_path)
     c = w.controller
     try:
         page = _review(w, res)
@@ -360,7 +314,7 @@ def test_review_flags_a_curve_that_turns_back(processed, qtbot, qapp, tmp_path):
         result = replace(result, calibration=cal, sensor_plots=plots)
         v = review_verdict(result)
         hooked = [s for s in v.sensors if not s.monotonic]
-    w = _wizard(qtbot, qapp, tmp_path)
+    w = open_wizard(qtbot, qapp, tmp_path)
     try:
         page = _review(w, result)
         page.open_sensor_row([s.sensor for s in v.sensors].index(hooked[0].sensor))
@@ -444,7 +398,7 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
     from devices.records import Trial
     from tests.test_app_fakes import FakeStream
     folder, result = processed
-    w = _wizard(qtbot, qapp, tmp_path)
+    w = open_wizard(qtbot, qapp, tmp_path)
     c = w.controller
     c._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
     c.set_subject("S01", "right", 190, 85)

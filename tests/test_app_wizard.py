@@ -15,63 +15,47 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-from app.style import apply_style  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take, step, take_window  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, record_take, step, take_window  # noqa: E402
+from tests.helpers_wizard import enter_subject, next_page, open_wizard, run_paused  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
 SPEED = float("inf")
 
 
-def _next(wizard, qtbot, timeout=WAIT_MS):
-    page = wizard.currentPage()
-    qtbot.waitUntil(lambda: wizard.button(QtWidgets.QWizard.NextButton).isEnabled(), timeout=timeout)
-    wizard.next()
-    assert wizard.currentPage() is not page
-
-
 @pytest.mark.slow
 def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
-    from app.main import build_wizard
     from calibration.calibration_file import load_calibration
     from devices.session_io import load_session
 
-    apply_style(qapp)
     opened = []
     monkeypatch.setattr("PySide6.QtGui.QDesktopServices.openUrl", lambda url: opened.append(url) or True)
-    w = build_wizard(simulate=None, data_root=tmp_path / "data", speed=SPEED, validation_repeats=1,
-                     glove_enumerator=lambda: [], duration_scale=0.6)          # no glove on USB: simulated by default
-    qtbot.addWidget(w)
-    w.resize(1280, 800)
-    w.show()
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, speed=SPEED,
+                    duration_scale=0.6)                            # no glove on USB: simulated by default
     c = w.controller
     try:
         # 1 subject
-        w.subject_page.id_edit.setEditText("S01")
-        w.subject_page.length_edit.setText("190")
-        w.subject_page.width_edit.setText("85")
+        enter_subject(w)
         save_shot(w, "01_subject", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # 2 devices: simulated by default, said plainly
-        qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
-        pause(c)
-        step(c, 1.0)
+        run_paused(w, qtbot)
         qtbot.waitUntil(w.devices_page.isComplete, timeout=WAIT_MS)
         qtbot.waitUntil(lambda: "Hz measured" in w.devices_page.tracker_box.rate.text(), timeout=WAIT_MS)
         assert c.simulated and w.banner.isVisible() and "SIMULATED" in w.windowTitle()
         save_shot(w, "02_devices", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # 3 glove check: fists, then spreading (the page asks the simulated subject for both)
         assert c.simulated_hand.movement_kind == "flexion"
         pass_glove_check(w, qtbot)
         assert w.glove_check_page.phase == "spread" and c.simulated_hand.movement_kind == "abad"
         assert all(s.ok for s in c.glove_check_report.sensors) and c.glove_check_report.side_ok
         save_shot(w, "03_glove_check", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # 4 markers
         step(c, 1.0)
         qtbot.waitUntil(w.markers_page.isComplete, timeout=WAIT_MS)
         save_shot(w, "04_markers", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # 5 recordings
         from devices.simulator.live import BLEND_S
         hand = c.simulated_hand
@@ -90,7 +74,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
             assert st.report.ok, f"quality gate refused {st_.name}: {st.report.messages}"
             save_shot(w, f"05_{i:02d}_{st_.name}", tmp_path)
             assert w.step_mark(st_.name) == "done"                      # ticked in the step list
-            _next(w, qtbot)
+            next_page(w, qtbot)
         session = load_session(c.session_folder)
         assert [t.kind for t in session.trials] == [s.kind for s in c.steps]
         assert sum(t.validation for t in session.trials) == 2
@@ -109,7 +93,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         assert "failed" not in page.message.text(), page.message.text()
         assert len(ticks) > 3                                    # the event loop ran during processing
         save_shot(w, "06_processing", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # 7 review: the verdict of every sensor at once, in plain names
         review = w.review_page
         rows = review.overview_rows()
@@ -117,7 +101,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         assert ("Index knuckle sensor", "PASS") in [r[:2] for r in rows]
         assert review.sensor.count() == 14 and review.tables.count() > 0
         save_shot(w, "07_review", tmp_path)
-        _next(w, qtbot)
+        next_page(w, qtbot)
         # 8 export
         export = w.export_page
         assert not w.button(QtWidgets.QWizard.FinishButton).isEnabled()
