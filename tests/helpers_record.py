@@ -4,10 +4,10 @@
 
 Sources: "replay" = a deterministic 100 Hz tracker and 75 Hz glove replayed in real time from
 `script_markers()` / `script_glove()`; "sim" = devices.simulator.live SimulatedTracker/SimulatedGlove.
-They record into a TrialRecorder named "crash". Every block a source emits is, after the
-recorder's sink got it, appended unbuffered to <folder>.emitted.<kind>.bin (float64 rows
-[t, values...], the journal's layout) and logged to <folder>.progress as lines
-"<time.monotonic()> <markers|glove> <samples emitted so far>" (both survive SIGKILL).
+They record into a TrialRecorder named "crash" (its journal: <folder>/.recording/crash). Every block
+a source emits is, before the recorder's sink gets it, appended unbuffered to
+<folder>.emitted.<kind>.bin (float64 rows [t, values...], the journal's layout), which survives
+SIGKILL: whatever the journal holds, the dump holds too.
 """
 import sys
 import threading
@@ -57,34 +57,30 @@ def make_sources(mode: str):
             ReplayGlove(script_glove(), clock=clock, description="script glove"))
 
 
-def emission_logger(prefix: str, progress):
-    """kind -> a sink that appends every block to <prefix>.emitted.<kind>.bin (float64 rows [t, values...],
-    unbuffered) and logs "<time.monotonic()> <kind> <samples so far>" to `progress` (both survive SIGKILL)."""
-    counts = {"markers": 0, "glove": 0}
+def emission_dump(prefix: str):
+    """kind ("markers" / "glove") -> a sink that appends every block, unbuffered (it survives SIGKILL), to
+    <prefix>.emitted.<kind>.bin as float64 rows [t, values...]. Add it before the recorder's sink."""
+    dumps = {k: open(f"{prefix}.emitted.{k}.bin", "wb", buffering=0) for k in ("markers", "glove")}
     lock = threading.Lock()
-    dumps = {k: open(f"{prefix}.emitted.{k}.bin", "wb", buffering=0) for k in counts}
 
-    def logger(kind):
+    def dump(kind):
         def sink(t, data):
             rows = np.column_stack([t, np.asarray(data).reshape(len(t), -1)]).astype("<f8")
             with lock:
                 dumps[kind].write(rows.tobytes())
-                counts[kind] += len(t)
-                progress.write(f"{time.monotonic():.6f} {kind} {counts[kind]}\n")
         return sink
 
-    return logger
+    return dump
 
 
 def main(folder: str, mode: str = "replay", flush_interval_s: float = 0.25) -> None:
     ms, gs = make_sources(mode)
+    dump = emission_dump(str(Path(folder)))
+    ms.add_sink(dump("markers"))             # before the recorder's sink: what it journals is dumped first
+    gs.add_sink(dump("glove"))
     rec = TrialRecorder(folder, "crash", "flexion", marker_source=ms, glove_source=gs,
                         flush_interval_s=flush_interval_s)
     rec.start()
-    progress = open(str(Path(folder)) + ".progress", "w", buffering=1)
-    logger = emission_logger(str(Path(folder)), progress)
-    ms.add_sink(logger("markers"))           # after the recorder's sink: logged = already handed over
-    gs.add_sink(logger("glove"))
     ms.start()
     gs.start()
     time.sleep(SECONDS)

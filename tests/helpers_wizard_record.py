@@ -3,11 +3,10 @@ then keep recording until killed.
 
     python tests/helpers_wizard_record.py <data_root> <side_file_prefix>
 
-Subject S01 -> Devices (simulated) -> Glove check -> Markers -> the static pose page -> Record. Once the recording
-runs, a sink on each source (added after the recorder's, so a logged block was already handed to
-the recorder) appends every block unbuffered to <prefix>.emitted.<kind>.bin (float64 rows
-[t, values...]) and logs "<time.monotonic()> <markers|glove> <samples so far>" lines to
-<prefix>.progress. The first line of <prefix>.progress is "session <folder>". Both survive SIGKILL.
+Subject S01 -> Devices (simulated) -> Glove check -> Markers -> the static pose page -> Record (the journal:
+<data_root>/S01/<session>/.recording/static). From the static page on, a sink on each source (added
+before the recorder's, so every block the recorder gets is dumped first) appends every block unbuffered
+to <prefix>.emitted.<kind>.bin (float64 rows [t, values...]), which survives SIGKILL.
 """
 import os
 import sys
@@ -17,7 +16,7 @@ from pathlib import Path
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from helpers_record import emission_logger  # noqa: E402  (same folder as this script)
+from helpers_record import emission_dump  # noqa: E402  (same folder as this script)
 from tests.helpers_wizard import enter_subject, next_page  # noqa: E402
 
 
@@ -26,7 +25,7 @@ def main(data_root: str, prefix: str) -> None:
     import app.pages.trial_page as trial_page
     from app.main import build_wizard
 
-    trial_page.COUNTDOWN_S = 0.3                      # the test kills us ~2 s into the recording
+    trial_page.COUNTDOWN_S = 0.3                      # the test kills us once ~2 s are journalled
     qapp = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     w = build_wizard(simulate=True, data_root=data_root, speed=1.0, validation_repeats=1,
                      glove_enumerator=lambda: [], duration_scale=20.0)   # static take: 100 s, never auto-stops
@@ -56,14 +55,11 @@ def main(data_root: str, prefix: str) -> None:
     next_page(w, bot)
     page = w.trial_pages["static"]
     until(lambda: w.currentPage() is page)
+    dump = emission_dump(prefix)
+    c.tracker.add_sink(dump("markers"))               # before the recorder's sinks
+    c.glove.add_sink(dump("glove"))
     page.record_btn.click()
     until(lambda: c.recording)
-
-    progress = open(prefix + ".progress", "w", buffering=1)
-    progress.write(f"session {c.session_folder}\n")
-    logger = emission_logger(prefix, progress)
-    c.tracker.add_sink(logger("markers"))
-    c.glove.add_sink(logger("glove"))
     while True:                                       # the GUI keeps running until SIGKILL
         qapp.processEvents()
         time.sleep(0.01)

@@ -8,10 +8,8 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +20,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
+from tests.helpers_crash import kill_once_flushed  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
 from tests.helpers_wizard import (enter_subject, next_page, open_wizard, simulator_session,  # noqa: E402
                                   to_devices, walk_to_trials)
@@ -32,60 +31,28 @@ HELPER = Path(__file__).with_name("helpers_wizard_record.py")
 
 
 # ----------------------------------------------------------------- 1. SIGKILL while recording
-def _progress(path):
-    """(session folder, [(time, kind, count)]) from the child's side file; a torn last line is skipped, and
-    (None, []) while the child has opened the file but not yet written its first line."""
-    lines = Path(path).read_text().splitlines()
-    if not lines or " " not in lines[0]:
-        return None, []
-    out = []
-    for line in lines[1:]:
-        parts = line.split()
-        if len(parts) == 3 and parts[2].isdigit():
-            out.append((float(parts[0]), parts[1], int(parts[2])))
-    return Path(lines[0].split(" ", 1)[1]), out
-
-
-def _count_at(prog, kind, t_limit):
-    counts = [c for (t, k, c) in prog if k == kind and t <= t_limit]
-    return counts[-1] if counts else 0
-
-
 @pytest.mark.skipif(os.name != "posix", reason="SIGKILL")
 def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qapp, tmp_path):
-    from devices.recorder import read_journal_rows
+    """The child (tests/helpers_wizard_record.py) is killed once its take's journal on disk holds 2 s of
+    samples, flushed by the recorder on its own (tests/helpers_crash.py): every sample on disk then is
+    in the recovered take, exactly, on any machine."""
+    from devices.recorder import JOURNAL_DIR, read_journal_rows
     from devices.session_io import load_session, load_trial_glove, load_trial_markers
     from devices.storage import DataFolder
 
     data, prefix = tmp_path / "data", str(tmp_path / "child")
+
+    def journal():
+        found = sorted(data.glob(f"S01/*/{JOURNAL_DIR}/static"))
+        return found[0] if found else None
+
     env = dict(os.environ, PYTHONUNBUFFERED="1", QT_QPA_PLATFORM="offscreen")
     with open(tmp_path / "child.stderr", "wb") as err:
         child = subprocess.Popen([sys.executable, str(HELPER), str(data), prefix], env=env, cwd=str(ROOT),
                                  stdout=subprocess.DEVNULL, stderr=err)
-        try:
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:                     # ~2 s into the recording
-                if os.path.exists(prefix + ".progress"):
-                    _, prog = _progress(prefix + ".progress")
-                    if prog and prog[-1][0] - prog[0][0] >= 2.0:
-                        break
-                if child.poll() is not None:
-                    raise AssertionError("child died: " + (tmp_path / "child.stderr").read_text()[-2000:])
-                time.sleep(0.02)
-            else:
-                raise AssertionError("the child did not record")
-            child.send_signal(signal.SIGKILL)
-            child.wait(10)
-        finally:
-            if child.poll() is None:
-                child.kill()
-                child.wait()
-    assert child.returncode == -signal.SIGKILL
-    session_folder, prog = _progress(prefix + ".progress")
-    t_last = max(t for t, _, _ in prog)
-    emitted = {k: _count_at(prog, k, np.inf) for k in ("markers", "glove")}
-    must = {k: _count_at(prog, k, t_last - 0.5) for k in ("markers", "glove")}
-    assert emitted["markers"] >= 100 and emitted["glove"] >= 120, emitted
+        on_disk = kill_once_flushed(child, journal, lambda kind: Path(f"{prefix}.emitted.{kind}.bin"),
+                                    died=lambda: (tmp_path / "child.stderr").read_text()[-2000:])
+    session_folder = journal().parent.parent
     assert DataFolder(data).unfinished_recordings() == {session_folder: ["static"]}
 
     # a new wizard on the same data folder: recovered at start, said on the Subject page
@@ -105,15 +72,15 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         assert info["recovered"] is True
         m = load_trial_markers(session, session.trial("static"))
         g = load_trial_glove(session, session.trial("static"))
-        # all but at most the last 0.5 s of what the child streamed (its own dump of every block)
-        # (from the take's start on: the recording window opens at the end of the countdown, source clock)
+        # every sample that was on disk before the kill (the child's own dump of every block, from the take's
+        # start on: the recording window opens at the end of the countdown, source clock), frame for frame
         em, _ = read_journal_rows(Path(f"{prefix}.emitted.markers.bin"), 1 + 3 * len(m.labels))
         eg, _ = read_journal_rows(Path(f"{prefix}.emitted.glove.bin"), 1 + len(g.sensors))
         start = info["window"]["start_s"]
         assert start is not None and info["window"]["problems"] == []
-        em_, eg_ = em[:must["markers"]], eg[:must["glove"]]
-        em_, eg_ = em_[em_[:, 0] >= start], eg_[eg_[:, 0] >= start]
-        assert len(em_) >= must["markers"] - 3 and len(eg_) >= must["glove"] - 4     # a block at most before it
+        em_ = em[(em[:, 0] >= start) & (em[:, 0] <= on_disk["markers"][1])]
+        eg_ = eg[(eg[:, 0] >= start) & (eg[:, 0] <= on_disk["glove"][1])]
+        assert len(em_) >= 100 and len(eg_) >= 120, (len(em_), len(eg_))
         origin = info["origin_source_clock_s"]
         k = np.rint((em_[:, 0] - origin) * m.rate_hz).astype(int)
         assert k.min() >= 0 and k.max() < m.n_frames
@@ -123,8 +90,9 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         assert j.max() < g.n_samples
         np.testing.assert_allclose(tg[j], eg_[:, 0], atol=1e-6)
         np.testing.assert_array_equal(g.raw[j], eg_[:, 1:])
-        lost_s = (em[emitted["markers"] - 1, 0] - origin) - (m.n_frames - 1) / m.rate_hz
-        assert lost_s <= 0.5 + 1e-6, lost_s
+        # and nothing the sources did not send: the take ends at the newest samples they emitted at the latest
+        assert origin + (m.n_frames - 1) / m.rate_hz <= em[-1, 0] + 1e-6 and tg[-1] <= eg[-1, 0] + 1e-6
+        lost_s = (em[-1, 0] - origin) - (m.n_frames - 1) / m.rate_hz     # in the buffer at the kill: said only
         # the subject's interrupted session is offered, and continued with the take listed as recorded
         enter_subject(w)
         assert not w.subject_page.resume.isHidden() and w.subject_page.resume.isChecked()
@@ -134,7 +102,7 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         assert c.session_folder == session_folder and c.recorded("static")
         assert c.trials["static"].trial.name == "static"
         assert w.step_mark("static") in ("done", "recorded") and "Static pose" in w.steps.text()
-        print(f"streamed {emitted}, recovered {m.n_frames} frames / {g.n_samples} glove samples, "
+        print(f"on disk before the kill {on_disk}, recovered {m.n_frames} frames / {g.n_samples} glove samples, "
               f"newest {lost_s:.3f} s lost")
     finally:
         c.shutdown()

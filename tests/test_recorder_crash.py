@@ -1,12 +1,10 @@
-"""Crash safety: SIGKILL a recording child process, then recover; disk full while finalising."""
+"""Crash safety: SIGKILL a recording child process (tests/helpers_crash.py), then recover; disk full while finalising."""
 import errno
 import json
 import importlib.util
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,21 +20,7 @@ _spec.loader.exec_module(helpers_record)
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_recorder import _glove, _markers, _read_back, _record_replay, make_session  # noqa: E402
-
-
-def _progress(path):
-    """Lines (time, kind, count) of the child's progress file; a torn last line is skipped."""
-    out = []
-    for line in Path(path).read_text().splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[2].isdigit():
-            out.append((float(parts[0]), parts[1], int(parts[2])))
-    return out
-
-
-def _count_at(progress, kind, t_limit):
-    counts = [c for (t, k, c) in progress if k == kind and t <= t_limit]
-    return counts[-1] if counts else 0
+from helpers_crash import kill_once_flushed  # noqa: E402
 
 
 def _has_simulator():
@@ -51,35 +35,16 @@ def _has_simulator():
 @pytest.mark.parametrize("mode", ["replay", pytest.param("sim", marks=pytest.mark.skipif(
     not _has_simulator(), reason="devices.simulator.live not available"))])
 def test_sigkill_during_recording_then_recover(tmp_path, mode):
+    """Killed once the journal on disk holds 2 s of samples (flushed by the recorder on its own, several
+    times): every row on disk then comes back from recovery, exactly, and nothing the sources did not send."""
     folder = make_session(tmp_path / "sess")
-    progress_file = str(folder) + ".progress"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     child = subprocess.Popen([sys.executable, str(HELPER), str(folder), mode], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:                  # ~2 s of streaming
-            if os.path.exists(progress_file):
-                prog = _progress(progress_file)
-                if prog and prog[-1][0] - prog[0][0] >= 2.0:
-                    break
-            if child.poll() is not None:
-                raise AssertionError(f"child died: {child.stderr.read().decode()[-2000:]}")
-            time.sleep(0.02)
-        else:
-            raise AssertionError("child did not stream")
-        child.send_signal(signal.SIGKILL)
-        child.wait(10)
-    finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-    assert child.returncode == -signal.SIGKILL
-    prog = _progress(progress_file)
-    t_last = max(t for t, _, _ in prog)
-    emitted = {k: _count_at(prog, k, np.inf) for k in ("markers", "glove")}
-    must = {k: _count_at(prog, k, t_last - 0.5) for k in ("markers", "glove")}
-    assert emitted["markers"] >= 100 and emitted["glove"] >= 140
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    on_disk = kill_once_flushed(child, lambda: folder / JOURNAL_DIR / "crash",
+                                lambda kind: Path(f"{folder}.emitted.{kind}.bin"), died=lambda: child.stderr.read().decode()[-2000:])
+    must = {k: n for k, (n, _) in on_disk.items()}
+    assert must["markers"] >= 100 and must["glove"] >= 140, must
 
     assert len(list_journals(folder)) == 1
     names = recover(folder)
@@ -88,12 +53,12 @@ def test_sigkill_during_recording_then_recover(tmp_path, mode):
     info = session.extra["recordings"]["crash"]
     assert info["recovered"] is True and trial.kind == "flexion"
     assert json.loads((folder / "session.json").read_text())["trials"][0].get("recovered") is True
-    # what the child had handed over to the recorder (its own unbuffered dump of every block)
+    # what the sources emitted (the child's own unbuffered dump of every block, made before the recorder got it)
     n_lab = len(m.labels)
     em, _ = read_journal_rows(Path(f"{folder}.emitted.markers.bin"), 1 + 3 * n_lab)
     eg, _ = read_journal_rows(Path(f"{folder}.emitted.glove.bin"), 1 + len(g.sensors))
-    em, eg = em[:emitted["markers"]], eg[:emitted["glove"]]
-    # recovered: all but at most the last 0.5 s of it, frame for frame on the trial grid
+    emitted = {"markers": len(em), "glove": len(eg)}
+    # recovered: at least every row that was on disk before the kill, frame for frame on the trial grid
     origin = info["origin_source_clock_s"]
     k = np.rint((em[:, 0] - origin) * m.rate_hz).astype(int)
     n_m = int(np.sum(k < m.n_frames))
@@ -109,8 +74,8 @@ def test_sigkill_during_recording_then_recover(tmp_path, mode):
         np.testing.assert_array_equal(g.raw, script_g.raw[:g.n_samples])
         np.testing.assert_allclose(g.time_s, script_g.time_s[:g.n_samples], atol=1e-6)
     assert not (folder / JOURNAL_DIR / "crash").exists()
-    print(f"{mode}: child handed over {emitted}; recovered markers {n_m}, glove {g.n_samples}; "
-          f"required >= {must}")
+    print(f"{mode}: sources emitted {emitted}; on disk before the kill {must}; "
+          f"recovered markers {n_m}, glove {g.n_samples}")
 
 
 def _snapshot(folder):
