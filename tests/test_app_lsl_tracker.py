@@ -10,10 +10,8 @@ the simulated glove does too (speed 1); every wait is a hang guard that ends as 
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import uuid
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,11 +22,11 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
+from tests.helpers_lsl import lsl_bridge  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, to_devices  # noqa: E402
 from tests.test_app_pages import save_shot  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
 HANG_S = 60.0
 
 
@@ -36,18 +34,10 @@ HANG_S = 60.0
 def bridge(tmp_path):
     sid = f"handcal-test-wizard-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     log = tmp_path / "sent.bin"
-    proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--source-id", sid,
-                             "--name", "lab hand markers", "--unit", "m", "--occlusion", "0.02",
-                             "--movement", "static", "--rename", "CAP=hand_top", "--rename", "PIP2=R_Index_PIP",
-                             "--log", str(log)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert line.strip() == f"ready {sid}", proc.stderr.read() if proc.poll() is not None else line
+    with lsl_bridge(sid, log, "--name", "lab hand markers", "--unit", "m", "--occlusion", "0.02",
+                    "--movement", "static", "--rename", "CAP=hand_top", "--rename", "PIP2=R_Index_PIP",
+                    hang_s=HANG_S):
         yield sid, log
-    finally:
-        proc.terminate()
-        proc.wait(HANG_S)
 
 
 def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_path, bridge, monkeypatch):

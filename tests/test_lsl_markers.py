@@ -4,12 +4,10 @@ tracker bridge in a child process (TrialRecorder -> C3D, read back and compared 
 import json
 import os
 import socket
-import subprocess
 import sys
 import threading
 import time
 import uuid
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +19,8 @@ from devices.lsl_clock import LslClockMap  # noqa: E402
 from devices.lsl_markers import LslMarkerSource, LslStreamNotFound, list_marker_streams  # noqa: E402
 from devices.lsl_outlets import marker_stream_info  # noqa: E402
 from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
+from tests.helpers_lsl import lsl_bridge  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
 HANG = 60.0          # hang guards only: every wait below ends as soon as its condition holds
 
 
@@ -153,17 +151,9 @@ def _make_session(folder):
 def fake_tracker(tmp_path):
     sid = _sid("bridge")
     log = tmp_path / "sent.bin"
-    proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--source-id", sid,
-                             "--name", "handcal test bridge", "--unit", "m", "--occlusion", "0.3",
-                             "--rename", "CAP=hand_top", "--log", str(log)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stdout.readline()
-        assert line.strip() == f"ready {sid}", proc.stderr.read() if proc.poll() is not None else line
+    with lsl_bridge(sid, log, "--name", "handcal test bridge", "--unit", "m", "--occlusion", "0.3",
+                    "--rename", "CAP=hand_top", hang_s=HANG):
         yield sid, log
-    finally:
-        proc.terminate()
-        proc.wait(HANG)
 
 
 def test_a_recorded_take_from_an_lsl_bridge_is_what_the_bridge_sent(tmp_path, fake_tracker):
