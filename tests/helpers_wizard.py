@@ -11,6 +11,7 @@ The waits are hang guards (WAIT_MS), not speed requirements. `qtbot` is anything
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, step
@@ -97,3 +98,17 @@ def walk_to_trials(w, qtbot, side: str | None = None) -> None:
     step(w.controller, 1.0)
     next_page(w, qtbot)
     assert w.currentPage() is w.trial_pages["static"]
+
+
+def save_shot(widget, name: str, tmp_path: Path) -> Path:
+    """widget.grab() -> PNG in tmp_path/screenshots and in $HANDCAL_SCREENSHOTS if set."""
+    img = widget.grab()
+    out = tmp_path / "screenshots"
+    out.mkdir(exist_ok=True)
+    path = out / f"{name}.png"
+    assert img.save(str(path))
+    extra = os.environ.get("HANDCAL_SCREENSHOTS")
+    if extra:
+        Path(extra).mkdir(parents=True, exist_ok=True)
+        img.save(str(Path(extra) / f"{name}.png"))
+    return path

@@ -14,7 +14,7 @@ pytest.importorskip("pytestqt")
 
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, run_paused, simulator_session, to_devices  # noqa: E402
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 SPEED = float("inf")          # unpaced: the tests step the simulated clock (tests/helpers_sim_clock.py)
 

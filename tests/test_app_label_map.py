@@ -18,7 +18,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, pause, record_take  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, run_paused, simulator_session, to_devices  # noqa: E402
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 SPEED = float("inf")
 FINGERS = {"2": "Index", "3": "Middle", "4": "Ring", "5": "Little", "1": "Thumb"}

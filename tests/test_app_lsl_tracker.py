@@ -25,7 +25,7 @@ import app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_lsl import lsl_bridge  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, to_devices  # noqa: E402
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 HANG_S = 60.0
 

@@ -5,7 +5,6 @@ import os
 from dataclasses import replace
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,21 +15,8 @@ from PySide6 import QtWidgets  # noqa: E402
 
 from app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 from tests.test_app_fakes import FakeStream, fake_result  # noqa: E402
-
-
-def save_shot(widget, name: str, tmp_path: Path) -> Path:
-    """widget.grab() -> PNG in tmp_path/screenshots and in $HANDCAL_SCREENSHOTS if set."""
-    img = widget.grab()
-    out = tmp_path / "screenshots"
-    out.mkdir(exist_ok=True)
-    path = out / f"{name}.png"
-    assert img.save(str(path))
-    extra = os.environ.get("HANDCAL_SCREENSHOTS")
-    if extra:
-        Path(extra).mkdir(parents=True, exist_ok=True)
-        img.save(str(Path(extra) / f"{name}.png"))
-    return path
 
 
 @pytest.fixture

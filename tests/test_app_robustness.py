@@ -24,7 +24,7 @@ from tests.helpers_crash import kill_once_flushed  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
 from tests.helpers_wizard import (enter_subject, next_page, open_wizard, simulator_session,  # noqa: E402
                                   to_devices, walk_to_trials)
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HELPER = Path(__file__).with_name("helpers_wizard_record.py")
@@ -272,8 +272,8 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
         next_page(w, qtbot)                               # devices
         next_page(w, qtbot)                               # glove check (the simulator makes fists, spreads)
         next_page(w, qtbot)                               # markers
-        for step in c.steps:
-            assert w.currentPage() is w.trial_pages[step.name]
+        for trial_step in c.steps:
+            assert w.currentPage() is w.trial_pages[trial_step.name]
             next_page(w, qtbot)
         page = w.processing_page
         assert w.currentPage() is page

@@ -21,7 +21,7 @@ from PySide6 import QtWidgets  # noqa: E402
 from app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pause, step  # noqa: E402
 from tests.helpers_wizard import simulator_session  # noqa: E402
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 HANG_S = 60.0
 

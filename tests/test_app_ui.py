@@ -21,7 +21,7 @@ import app.pages.trial_page as trial_page  # noqa: E402
 from app import sound  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, step  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, simulator_session, to_devices, walk_to_trials  # noqa: E402
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 INTERNAL = ("_fe", "_abad", "_near", "_far", "thumb_index", "mcp_fe", "pip_dip")
 

@@ -17,7 +17,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, record_take, step, take_window  # noqa: E402
 from tests.helpers_wizard import enter_subject, next_page, open_wizard, run_paused  # noqa: E402
-from tests.test_app_pages import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot  # noqa: E402
 
 SPEED = float("inf")
 

@@ -1,6 +1,7 @@
 """`handcal stream` and its back end: the same numbers as `apply`, published on a real LSL outlet
 (kept on 127.0.0.1 by tests/lsl_loopback.cfg) and checked by a real inlet; the wizard's live
 calibrated glove and its per-joint difference to mocap angles."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -148,13 +149,24 @@ def test_a_glove_that_does_not_match_the_calibration_is_refused(calibrated, caps
         assert msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
+@contextlib.contextmanager
+def _stream_child(cal_path, glove: str, name: str):
+    """`handcal stream CAL --glove GLOVE --name NAME` in a child process (pipes for stdout and stderr);
+    killed on the way out if it is still running."""
+    proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove", glove,
+                             "--name", name], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def test_handcal_stream_publishes_what_apply_computes(calibrated, glove_file):
     cal, cal_path, _ = calibrated
     name = _name("replay")
-    proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove",
-                             str(glove_file), "--name", name], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
+    with _stream_child(cal_path, str(glove_file), name) as proc:
         inlet = _inlet(name)
         info = inlet.info(timeout=HANG)
         values, stamps = _pull(inlet, 150)
@@ -162,10 +174,6 @@ def test_handcal_stream_publishes_what_apply_computes(calibrated, glove_file):
         inlet.close_stream()
         del inlet
         out, err = proc.communicate(timeout=HANG)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 0, err
     g = read_glove_csv(glove_file)
     table, oor = apply_calibration(cal, g, source=str(glove_file))
@@ -190,19 +198,12 @@ def test_handcal_stream_publishes_what_apply_computes(calibrated, glove_file):
 def test_handcal_stream_simulated_glove_until_ctrl_c(calibrated):
     cal, cal_path, _ = calibrated
     name = _name("sim")
-    proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove",
-                             "simulated", "--name", name], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
+    with _stream_child(cal_path, "simulated", name) as proc:
         inlet = _inlet(name)
         values, stamps = _pull(inlet, 40)
         info = inlet.info(timeout=HANG)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=HANG)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "(0 not published)" in out and "simulated" in out
     assert info.channel_count() == values.shape[1] == 18 and info.nominal_srate() > 0
