@@ -12,11 +12,18 @@
    written trial files. Target: zero.
 
 Run: `python benchmarks/live_plot.py [--updates 600] [--minutes 10] [--speed 20]`.
+Side by side with another checkout (e.g. main's worktree), the same benchmark code driving each tree's
+`app.live_plot` and estimator in turn, in fresh processes, best of `--rounds`:
+`python benchmarks/live_plot.py --compare /path/to/other/checkout [--rounds 4] [--updates 600]`.
+Wall times include waiting for a busy CPU; the GUI thread's CPU time per update (`thread_time`) is printed
+beside them and moves less with the machine's load (printed too).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -24,6 +31,8 @@ from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+if "--tree" in sys.argv:                     # measure another checkout's plots and estimator with this code
+    sys.path.insert(0, str(Path(sys.argv[sys.argv.index("--tree") + 1]).resolve()))
 
 import numpy as np  # noqa: E402
 
@@ -104,14 +113,16 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     plots.poll()
     app.processEvents()
     paint_counter["n"] = 0
-    times_poll, times_total = [], []
+    times_poll, times_total, cpu_total = [], [], []
     for u in range(n_updates):
         feed(window_s + (u + 1) / 30.0)
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         plots.poll()
         t1 = time.perf_counter()
         app.processEvents()                    # delivers the scheduled repaint (one paint per update)
         t2 = time.perf_counter()
+        cpu_total.append(time.thread_time() - c0)
         times_poll.append(t1 - t0)
         times_total.append(t2 - t0)
     # estimator alone, as the plots call it: every angle_every-th update, 2 frames (1/30 s at 60 Hz) per update
@@ -124,6 +135,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     n_angle_curves = len(plots.joint_plots)
     paints = paint_counter["n"]
     plots.close()
+    bench_updates.cpu_ms = np.array(cpu_total) * 1000
     return np.array(times_poll) * 1000, np.array(times_total) * 1000, est_ms, n_angle_curves, paints
 
 
@@ -192,21 +204,66 @@ def bench_drops(minutes: float, speed: float):
             "sim_minutes": (markers.n_frames / markers.rate_hz) / 60.0, "folder": str(folder)}
 
 
+def _figures(n_updates: int) -> dict:
+    poll_ms, total_ms, est_ms, n_ang, paints = bench_updates(n_updates)
+    cpu_ms = bench_updates.cpu_ms
+    return {"poll_mean": poll_ms.mean(), "poll_p99": np.percentile(poll_ms, 99),
+            "mean": total_ms.mean(), "p99": np.percentile(total_ms, 99),
+            "cpu_mean": cpu_ms.mean(), "cpu_p99": np.percentile(cpu_ms, 99), "est": est_ms,
+            "n_plots": n_ang, "paints": paints, "load": os.getloadavg()[0], "estimator": ESTIMATOR}
+
+
+def compare(other: Path, rounds: int, n_updates: int) -> None:
+    """This tree and `other` alternately, each in a fresh process, the same benchmark code; best of rounds."""
+    here = Path(__file__).resolve()
+    trees = {"this": None, "other": other.resolve()}
+    rows = {k: [] for k in trees}
+    for r in range(rounds):
+        for name, tree in (trees.items() if r % 2 == 0 else reversed(trees.items())):
+            cmd = [sys.executable, str(here), "--json", "--updates", str(n_updates)]
+            if tree is not None:
+                cmd += ["--tree", str(tree)]
+            out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+            f = json.loads(out.strip().splitlines()[-1])
+            rows[name].append(f)
+            print(f"  round {r + 1} {name:5s}: poll+paint mean {f['mean']:5.2f} p99 {f['p99']:5.2f} ms | CPU mean "
+                  f"{f['cpu_mean']:5.2f} p99 {f['cpu_p99']:5.2f} ms | estimator {f['est']:.2f} ms | "
+                  f"load {f['load']:.1f}", flush=True)
+    print(f"best of {rounds} ({n_updates} updates each; this = {here.parents[1]}, other = {trees['other']}):")
+    for name, fs in rows.items():
+        best = lambda k: min(f[k] for f in fs)
+        print(f"  {name:5s}: poll+paint mean {best('mean'):.2f} ms, p99 {best('p99'):.2f} ms; CPU mean "
+              f"{best('cpu_mean'):.2f}, p99 {best('cpu_p99'):.2f} ms; estimator {best('est'):.2f} ms per update; "
+              f"load {min(f['load'] for f in fs):.1f}-{max(f['load'] for f in fs):.1f}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--updates", type=int, default=600)
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--speed", type=float, default=20.0)
+    ap.add_argument("--compare", type=Path, help="another checkout: run both alternately (no drop check)")
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--tree", type=Path, help=argparse.SUPPRESS)        # read before the imports, see the top
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)   # the update figures only, as JSON
     args = ap.parse_args(argv)
-    poll_ms, total_ms, est_ms, n_ang, paints = bench_updates(args.updates)
-    print(f"live-plot update, {n_ang} joint plots (angle + glove sensor) and their scatters, 10-s window, "
-          f"{args.updates} updates at 30 Hz ({paints} paints of the joint plots):")
-    print(f"  poll (read_since + rolling append + setData): mean {poll_ms.mean():.2f} ms, "
-          f"p99 {np.percentile(poll_ms, 99):.2f} ms")
-    print(f"  poll + paint:                               mean {total_ms.mean():.2f} ms, "
-          f"p99 {np.percentile(total_ms, 99):.2f} ms   (target mean <= 4, p99 <= 12)")
+    if args.compare is not None:
+        compare(args.compare, args.rounds, args.updates)
+        return 0
+    if args.json:
+        f = _figures(args.updates)
+        print(json.dumps({k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in f.items()}))
+        return 0
+    f = _figures(args.updates)
+    print(f"live-plot update, {f['n_plots']} joint plots (angle + glove sensor) and their scatters, 10-s window, "
+          f"{args.updates} updates at 30 Hz ({f['paints']} paints of the joint plots), load {f['load']:.1f}:")
+    print(f"  poll (read_since + rolling append + setData): mean {f['poll_mean']:.2f} ms, "
+          f"p99 {f['poll_p99']:.2f} ms")
+    print(f"  poll + paint:                               mean {f['mean']:.2f} ms, "
+          f"p99 {f['p99']:.2f} ms   (target mean <= 4, p99 <= 12)")
+    print(f"  poll + paint, GUI thread CPU time:          mean {f['cpu_mean']:.2f} ms, p99 {f['cpu_p99']:.2f} ms")
     print(f"  of which live angle estimator, per update on average (one call of 4 frames every 2nd update): "
-          f"{est_ms:.2f} ms  [{ESTIMATOR}]")
+          f"{f['est']:.2f} ms  [{f['estimator']}]")
     d = bench_drops(args.minutes, args.speed)
     lost_m = d["marker_frames_stream"] - d["marker_frames_file"]
     lost_g = d["glove_samples_stream"] - d["glove_samples_file"]
@@ -219,7 +276,7 @@ def main(argv=None) -> int:
     print("  (streamed = counted by a sink attached after start() and removed before stop(): a lower bound)")
     print(f"  dropped: {d['plot_dropped']} (plots), {max(lost_m, 0)} marker frames, {max(lost_g, 0)} glove samples "
           "(target 0)")
-    ok = (total_ms.mean() <= 4 and np.percentile(total_ms, 99) <= 12 and d["plot_dropped"] == 0
+    ok = (f["mean"] <= 4 and f["p99"] <= 12 and d["plot_dropped"] == 0
           and lost_m <= 0 and lost_g <= 0)
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
