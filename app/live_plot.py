@@ -115,21 +115,54 @@ class Rolling:
 
 
 class PathCurve(QtWidgets.QGraphicsPathItem):
-    """A line (or, with connect="pairs", dots) drawn as one QPainterPath: Qt paints it and computes its
-    bounds in C++, where a PlotCurveItem runs Python on every repaint (its bounds, its paint), which
-    dominated the cost with 20-30 lines in small plots. NaN samples break the line."""
+    """A line drawn as one QPainterPath: Qt paints it and computes its bounds in C++, where a PlotCurveItem
+    runs Python on every repaint (its bounds, its paint), which dominated the cost with 20-30 lines in small
+    plots. NaN samples break the line.
+
+    The pen is a hairline (width 0: one device pixel, bounds = the points' box, no stroked outline to
+    compute); a wider pen's look is made of that many hairline copies shifted by one device pixel (right,
+    down; `pixel` in set_data), which Qt's raster engine draws ~15 times faster than one wide stroke."""
 
     def __init__(self, pen):
         super().__init__()
+        pen = QtGui.QPen(pen)
+        w = max(1, int(round(pen.widthF())))
+        self.passes = ((0, 0), (1, 0), (0, 1)) if w == 2 else tuple((i, j) for i in range(w) for j in range(w))
+        pen.setWidth(0)
+        pen.setCosmetic(True)
         self.setPen(pen)
         self.x = self.y = np.empty(0)
 
-    def set_data(self, x, y, connect: str = "finite") -> None:
+    def set_data(self, x, y, pixel=(0.0, 0.0)) -> None:
+        """x, y (m,) data units; pixel: one device pixel in data units (x, y), the copies' shift."""
         self.x, self.y = x, y
-        self.setPath(pg.arrayToQPath(x, y, connect=connect) if x.size else QtGui.QPainterPath())
+        if x.size == 0:
+            self.setPath(QtGui.QPainterPath())
+            return
+        if len(self.passes) > 1:
+            d = np.asarray(self.passes, float)
+            X = np.full((d.shape[0], x.size + 1), np.nan)
+            Y = np.full((d.shape[0], x.size + 1), np.nan)
+            X[:, :-1] = x[None, :] + d[:, :1] * pixel[0]
+            Y[:, :-1] = y[None, :] + d[:, 1:] * pixel[1]
+            x, y = X.ravel()[:-1], Y.ravel()[:-1]
+        self.setPath(pg.arrayToQPath(x, y, connect="finite"))
 
     def getData(self):
         return self.x, self.y
+
+
+def _pixel(vb) -> tuple[float, float]:
+    """One device pixel of a ViewBox in its data units (x, y: y down the screen is negative)."""
+    (x0, x1), (y0, y1) = vb.viewRange()
+    return (x1 - x0) / max(vb.width(), 1.0), -(y1 - y0) / max(vb.height(), 1.0)
+
+
+def _quiet(vb) -> None:
+    """A ViewBox with nothing of its own to paint and no clipping (its items stay inside its range): Qt
+    then calls no Python (paint, shape) for it on a repaint."""
+    vb.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemHasNoContents, True)
+    vb.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemClipsChildrenToShape, False)
 
 
 class _Range:
@@ -168,12 +201,27 @@ def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
         axis.setWidth(width)
 
 
+class _Axis(pg.AxisItem):
+    """An AxisItem whose bounds are computed once per geometry: Qt asks for them several times per repaint
+    of its view (its pixmap cache, the exposed region), and pyqtgraph's answer is Python each time."""
+
+    def __init__(self, orientation):
+        super().__init__(orientation)
+        self._br_key = self._br = None
+
+    def boundingRect(self):
+        key = (self.geometry(), self.style["tickLength"], self.style["hideOverlappingLabels"], self.grid)
+        if key != self._br_key:
+            self._br_key, self._br = key, super().boundingRect()
+        return self._br
+
+
 class _SmallPlot:
     """A small, fixed plot (no menu, no mouse, no buttons) with a long and a short title (`titles`)."""
 
     def __init__(self, titles: tuple[str, str]):
         self.titles = titles
-        self.plot = p = pg.PlotItem()
+        self.plot = p = pg.PlotItem(axisItems={o: _Axis(o) for o in ("left", "bottom", "right", "top")})
         self.title = None
         self.set_title(titles[0])
         p.setMenuEnabled(False)
@@ -204,6 +252,7 @@ class JointPlot(_SmallPlot):
         _small_axis(p.getAxis("bottom"))
         self.angle_curve = PathCurve(pg.mkPen(colour, width=2))
         p.vb.addItem(self.angle_curve, ignoreBounds=True)
+        _quiet(p.vb)
         self.angle_range = _Range(MIN_SPAN["angle"])
         self.sensor_curve = self.vb2 = None
         p.showAxis("right")
@@ -213,6 +262,7 @@ class JointPlot(_SmallPlot):
             right.setLabel("no sensor", color="#777", **{"font-size": "8pt"})
         if sensor is not None:
             self.vb2 = pg.ViewBox(enableMouse=False, enableMenu=False)
+            _quiet(self.vb2)
             self.vb2.setParentItem(p)                 # drawn over the plot's own view, in its geometry
             right.linkToView(self.vb2)
             right.setTextPen(pg.mkPen(SENSOR_COLOUR))
@@ -237,7 +287,7 @@ class JointPlot(_SmallPlot):
         r = self.angle_range.fit(y)
         if r is not None:
             self.plot.setYRange(*r, padding=0)
-        self.angle_curve.set_data(x, y)
+        self.angle_curve.set_data(x, y, _pixel(self.plot.vb))
 
     def set_sensor(self, x, y) -> None:
         if self.sensor_curve is None:
@@ -249,7 +299,13 @@ class JointPlot(_SmallPlot):
 
 
 class SensorScatter(_SmallPlot):
-    """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered."""
+    """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered.
+
+    The points are 3x3-pixel dots in an image the size of the view (`dots`, a QGraphicsPixmapItem, painted
+    in C++): each update adds only the new points to it, so its cost does not grow with the take; it is drawn
+    afresh from all the points kept only when a range moves, the view is resized or the points are thinned."""
+
+    DOT = 3                                           # px
 
     def __init__(self, sensor: str, column: str):
         self.sensor, self.column = sensor, column
@@ -259,14 +315,22 @@ class SensorScatter(_SmallPlot):
         p.disableAutoRange()
         _small_axis(p.getAxis("left"), 30)
         _small_axis(p.getAxis("bottom"))
-        self.curve = PathCurve(pg.mkPen(colour, width=3))
-        p.vb.addItem(self.curve, ignoreBounds=True)
+        _quiet(p.vb)
+        self.argb = np.uint32(0xFF000000 | (colour[0] << 16) | (colour[1] << 8) | colour[2])
+        self.dots = QtWidgets.QGraphicsPixmapItem()
+        self.dots.setParentItem(p.vb)                 # in the view's pixels, not the data's
         self.text = pg.TextItem("", color=(60, 60, 60), anchor=(0, 0))
-        self.text.setParentItem(p.vb)                 # in the view's pixels, not the data's
+        self.text.setParentItem(p.vb)
         self.text.setPos(2, 0)
         self._rising = True
         self.x_range, self.y_range = _Range(MIN_SPAN["raw"]), _Range(MIN_SPAN["angle"], top=0.35)
         self._shown = None
+        self._img = None                              # (H, W) uint32 ARGB, 0 = transparent
+        self._key = None                              # what the image was drawn for: ranges, size
+        self._n = 0                                   # points (of those given) already in the image
+        self._pts = (np.empty(0), np.empty(0))
+        self._gen = None
+        p.vb.sigResized.connect(self._resized)
 
     def set_bottom(self, values: bool) -> None:
         ax = self.plot.getAxis("bottom")
@@ -274,32 +338,77 @@ class SensorScatter(_SmallPlot):
         if values != bool(ax.labelText):
             self.plot.setLabel("bottom", "raw counts" if values else None)
 
-    def set_points(self, raw, angle) -> None:
+    def getData(self):
+        """(raw, angle) of the points shown (finite pairs)."""
+        raw, angle = self._pts
         ok = np.isfinite(raw) & np.isfinite(angle)
-        x, y = raw[ok], angle[ok]
+        return raw[ok], angle[ok]
+
+    def _resized(self, *_):
+        self._key = None
+        self._redraw()
+
+    def set_points(self, raw, angle, generation: int = 0) -> None:
+        """raw, angle (m,): every point kept so far (NaN: none). A call with the same `generation` as the last
+        one has the same first points and maybe more: only the new ones are added to the image (the caller
+        changes it when it starts afresh or thins the points)."""
+        n_old = self._n if generation == self._gen and raw.size >= self._n else 0
+        self._gen = generation
+        self._pts = (np.array(raw, float), np.array(angle, float))
+        x, y = raw[np.isfinite(raw) & np.isfinite(angle)], angle[np.isfinite(raw) & np.isfinite(angle)]
         rx, ry = self.x_range.fit(x), self.y_range.fit(y)
         if rx is not None:
             self.plot.setXRange(*rx, padding=0)
         if ry is not None:
             self.plot.setYRange(*ry, padding=0)
+        if rx is not None or ry is not None or n_old == 0:
+            self._key = None
+        self._n = n_old
+        self._redraw()
         if x.size == 0:
-            self.curve.set_data(np.empty(0), np.empty(0))
             self._set_text("")
             return
-        span = (self.x_range.cur[1] - self.x_range.cur[0]) if self.x_range.cur else 1.0
-        rising = x.size < 2 or (y[x >= np.median(x)].mean() >= y[x < np.median(x)].mean()
-                                if (x < np.median(x)).any() else True)
+        med = np.median(x)
+        low = x < med
+        rising = x.size < 2 or not low.any() or y[~low].mean() >= y[low].mean()
         if rising != self._rising:                    # the range text goes where the points are not
             self._rising = rising
             self.text.setAnchor((0, 0) if rising else (1, 0))
-        w = self.plot.vb.width()
-        self.text.setPos(2 if rising else w - 2, 0)
-        X = np.repeat(x, 2)
-        X[1::2] += 0.006 * span                       # a dot = a segment ~1 px long (zero-length ones vanish)
-        self.curve.set_data(X, np.repeat(y, 2), connect="pairs")
+        self.text.setPos(2 if rising else self.plot.vb.width() - 2, 0)
         def deg(v):
             return f"{int(round(v))}".replace("-", "\u2212")      # never "-0"
         self._set_text(f"{x.min():.0f}\u2013{x.max():.0f} counts\n{deg(y.min())}\u2013{deg(y.max())}\u00b0")
+
+    def _redraw(self) -> None:
+        """Add the points not in the image yet (all of them when the image is stale) and show it."""
+        vb = self.plot.vb
+        w, h = int(vb.width()), int(vb.height())
+        (x0, x1), (y0, y1) = vb.viewRange()
+        key = (w, h, x0, x1, y0, y1)
+        raw, angle = self._pts
+        fresh = key != self._key or self._img is None
+        if fresh:
+            self._key = key
+            self._img = np.zeros((max(h, 1), max(w, 1)), np.uint32)
+            self._n = 0
+        new_r, new_a = raw[self._n:], angle[self._n:]
+        self._n = raw.size
+        if w < 2 or h < 2:
+            self.dots.setPixmap(QtGui.QPixmap())
+            return
+        if not fresh and new_r.size == 0:
+            return                                    # nothing new
+        if new_r.size:
+            ok = np.isfinite(new_r) & np.isfinite(new_a)
+            px = np.floor((new_r[ok] - x0) / (x1 - x0) * w).astype(int)
+            py = np.floor((y1 - new_a[ok]) / (y1 - y0) * h).astype(int)
+            d = np.arange(self.DOT) - self.DOT // 2
+            X = (px[:, None, None] + d[None, None, :]).repeat(self.DOT, 1).ravel()
+            Y = (py[:, None, None] + d[None, :, None]).repeat(self.DOT, 2).ravel()
+            inside = (X >= 0) & (X < w) & (Y >= 0) & (Y < h)
+            self._img[Y[inside], X[inside]] = self.argb
+        qimg = QtGui.QImage(self._img.data, w, h, 4 * w, QtGui.QImage.Format.Format_ARGB32_Premultiplied)
+        self.dots.setPixmap(QtGui.QPixmap.fromImage(qimg))
 
     def _set_text(self, text: str) -> None:
         """The range covered, two short lines in 8 pt (a small plot's corner)."""
@@ -392,10 +501,12 @@ class JointPlots(QtWidgets.QWidget):
         self._sc_t = None
         self._sc_cols = (np.empty(0, int), np.empty(0, int))
         self._sc_n = 0
+        self._sc_gen = 0                               # changes when the points start afresh or are thinned
         self._sc_stride = 1
         self._sc_skip = 0
         self._sc_dirty = False
         self.dropped = 0
+        self._built = True
 
     @staticmethod
     def legend_text(angles: bool) -> str:
@@ -434,8 +545,15 @@ class JointPlots(QtWidgets.QWidget):
         scatter = bool(self.scatters) and self._has_angles
         compact = bool(self.compact) and scatter
         self.switch.setVisible(compact)
+        joints_was_hidden, scatter_was_hidden = self._left.isHidden(), self._right.isHidden()
         self._left.setVisible(not compact or self.switch.currentIndex() == 0)
         self._right.setVisible(scatter and (not compact or self.switch.currentIndex() == 1))
+        if not getattr(self, "_built", False):
+            return
+        if joints_was_hidden and not self._left.isHidden():
+            self._draw_joints()
+        if scatter_was_hidden and not self._right.isHidden() and self._sc_raw is not None:
+            self._draw_scatter()
 
     def _arrange(self) -> None:
         """Grids and titles for the current size (the plots are placed again only when the grid changes).
@@ -526,6 +644,7 @@ class JointPlots(QtWidgets.QWidget):
         self._sc_raw = np.full((SCATTER_POINTS, k), np.nan)
         self._sc_ang = np.full((SCATTER_POINTS, k), np.nan)
         self._sc_n, self._sc_stride, self._sc_skip = 0, 1, 0
+        self._sc_gen += 1
         self._sc_t = (float(since) if since is not None else
                       self.angles.newest if self.angles is not None and from_now else None)
         self._sc_dirty = True
@@ -593,6 +712,7 @@ class JointPlots(QtWidgets.QWidget):
                 self._sc_raw[half:] = np.nan
                 self._sc_ang[half:] = np.nan
                 self._sc_n, self._sc_stride = half, 2 * self._sc_stride
+                self._sc_gen += 1
                 r, y = r[::2], y[::2]
                 continue
             k = min(room, r.shape[0])
@@ -607,6 +727,8 @@ class JointPlots(QtWidgets.QWidget):
         return max(ts) if ts else None
 
     def _draw_joints(self) -> None:
+        if self._left.isHidden():                      # the other tab: drawn when shown (_show_parts)
+            return
         t_ref = self._t_ref()
         if t_ref is None:
             return
@@ -627,10 +749,12 @@ class JointPlots(QtWidgets.QWidget):
                 jp.set_sensor(xg, yg[:, k])
 
     def _draw_scatter(self) -> None:
+        if self._right.isHidden():                     # the other tab: drawn when shown (_show_parts)
+            return
         self._sc_dirty = False
         n = self._sc_n
         for j, sc in enumerate(self.scatters):
-            sc.set_points(self._sc_raw[:n, j], self._sc_ang[:n, j])
+            sc.set_points(self._sc_raw[:n, j], self._sc_ang[:n, j], self._sc_gen)
 
     # ------------------------------------------------------------------ for the page
     def latest_angles(self):

@@ -88,6 +88,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     from PySide6 import QtCore
 
     paint_counter = {"n": 0}
+    spent = {"joints": 0.0, "scatter": 0.0, "estimator": 0.0}
 
     class _Count(QtCore.QObject):
         def eventFilter(self, obj, ev):
@@ -96,6 +97,18 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
             return False
     counter = _Count()
     plots.joints_view.viewport().installEventFilter(counter)
+
+    def timed(key, fn):                      # the time spent inside fn, added to spent[key]
+        def call(*a):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a)
+            finally:
+                spent[key] += time.perf_counter() - t0
+        return call
+    plots.joints_view.paintEvent = timed("joints", plots.joints_view.paintEvent)
+    plots.scatter_view.paintEvent = timed("scatter", plots.scatter_view.paintEvent)
+    est.update = timed("estimator", est.update)
     plots.attach(glove, tracker, est)
     im = ig = 0
 
@@ -113,6 +126,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     plots.poll()
     app.processEvents()
     paint_counter["n"] = 0
+    spent.update(joints=0.0, scatter=0.0, estimator=0.0)
     times_poll, times_total, cpu_total = [], [], []
     for u in range(n_updates):
         feed(window_s + (u + 1) / 30.0)
@@ -136,6 +150,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     paints = paint_counter["n"]
     plots.close()
     bench_updates.cpu_ms = np.array(cpu_total) * 1000
+    bench_updates.spent_ms = {k: v / n_updates * 1000 for k, v in spent.items()}   # per update, in the loop
     return np.array(times_poll) * 1000, np.array(times_total) * 1000, est_ms, n_angle_curves, paints
 
 
@@ -210,6 +225,7 @@ def _figures(n_updates: int) -> dict:
     return {"poll_mean": poll_ms.mean(), "poll_p99": np.percentile(poll_ms, 99),
             "mean": total_ms.mean(), "p99": np.percentile(total_ms, 99),
             "cpu_mean": cpu_ms.mean(), "cpu_p99": np.percentile(cpu_ms, 99), "est": est_ms,
+            **{f"{k}_ms": v for k, v in bench_updates.spent_ms.items()},
             "n_plots": n_ang, "paints": paints, "load": os.getloadavg()[0], "estimator": ESTIMATOR}
 
 
@@ -227,13 +243,15 @@ def compare(other: Path, rounds: int, n_updates: int) -> None:
             f = json.loads(out.strip().splitlines()[-1])
             rows[name].append(f)
             print(f"  round {r + 1} {name:5s}: poll+paint mean {f['mean']:5.2f} p99 {f['p99']:5.2f} ms | CPU mean "
-                  f"{f['cpu_mean']:5.2f} p99 {f['cpu_p99']:5.2f} ms | estimator {f['est']:.2f} ms | "
+                  f"{f['cpu_mean']:5.2f} p99 {f['cpu_p99']:5.2f} ms | estimator {f['estimator_ms']:.2f}, joints "
+                  f"paint {f['joints_ms']:.2f}, scatter paint {f['scatter_ms']:.2f} ms | "
                   f"load {f['load']:.1f}", flush=True)
     print(f"best of {rounds} ({n_updates} updates each; this = {here.parents[1]}, other = {trees['other']}):")
     for name, fs in rows.items():
         best = lambda k: min(f[k] for f in fs)
         print(f"  {name:5s}: poll+paint mean {best('mean'):.2f} ms, p99 {best('p99'):.2f} ms; CPU mean "
-              f"{best('cpu_mean'):.2f}, p99 {best('cpu_p99'):.2f} ms; estimator {best('est'):.2f} ms per update; "
+              f"{best('cpu_mean'):.2f}, p99 {best('cpu_p99'):.2f} ms; per update: estimator {best('estimator_ms'):.2f}, "
+              f"joints paint {best('joints_ms'):.2f}, scatter paint {best('scatter_ms'):.2f} ms; "
               f"load {min(f['load'] for f in fs):.1f}-{max(f['load'] for f in fs):.1f}")
 
 
@@ -262,8 +280,9 @@ def main(argv=None) -> int:
     print(f"  poll + paint:                               mean {f['mean']:.2f} ms, "
           f"p99 {f['p99']:.2f} ms   (target mean <= 4, p99 <= 12)")
     print(f"  poll + paint, GUI thread CPU time:          mean {f['cpu_mean']:.2f} ms, p99 {f['cpu_p99']:.2f} ms")
-    print(f"  of which live angle estimator, per update on average (one call of 4 frames every 2nd update): "
-          f"{f['est']:.2f} ms  [{f['estimator']}]")
+    print(f"  of which, per update: live angle estimator {f['estimator_ms']:.2f} ms (one call of 4 frames every "
+          f"2nd update; alone, outside the loop: {f['est']:.2f} ms) [{f['estimator']}], joint plots' paint "
+          f"{f['joints_ms']:.2f} ms, scatters' paint {f['scatter_ms']:.2f} ms")
     d = bench_drops(args.minutes, args.speed)
     lost_m = d["marker_frames_stream"] - d["marker_frames_file"]
     lost_g = d["glove_samples_stream"] - d["glove_samples_file"]
