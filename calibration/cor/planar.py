@@ -107,35 +107,53 @@ def model_initial_phi(g, x):
 
 
 def _chain_rows(gc, p0, t1, t2):
-    """The chain's six marker coordinates and their derivatives by (p0, t1, t2) as lists of (N,) arrays
-    (rows m1x, m1y, m2x, m2y, m3x, m3y; a derivative that is identically zero is None). gc: the 12
-    parameters as scalars or (N,) arrays. Same model as `chain_jacobian`, laid out for speed."""
+    """The chain's six marker coordinates (6, N) (rows m1x, m1y, m2x, m2y, m3x, m3y) and their derivatives
+    by (p0, t1, t2), each (6, N) (t2 does not move m1: zero rows). gc: the 12 parameters as scalars or (N,)
+    arrays. Same model as `chain_jacobian`, laid out for speed (stacked: few numpy calls per iteration)."""
     l1, l2, a1, h1, b1, a2, h2, b2, a3, h3, s1, s2 = gc
+    n = p0.shape[0]
     q1 = p0 + t1
     j1x, j1y = l1 * np.cos(p0), l1 * np.sin(p0)
     cq, sq = np.cos(q1), np.sin(q1)
     d2tx, d2ty = -l2 * sq, l2 * cq
     j2x, j2y = j1x + l2 * cq, j1y + l2 * sq
     d2px, d2py = d2tx - j1y, d2ty + j1x
-    rows, jac = [], []
-    for k in range(3):
-        if k == 0:
-            r, along, h = p0 + b1 * t1, a1 + s1 * t1, h1
-        elif k == 1:
-            r, along, h = q1 + b2 * t2, a2 + s2 * t2, h2
-        else:
-            r, along, h = q1 + t2, a3, h3
-        cr, sr = np.cos(r), np.sin(r)
-        jx, jy = (j1x, j1y) if k == 0 else (j2x, j2y)
-        dx, dy = h * cr - along * sr, along * cr + h * sr
-        rows += [jx + along * cr + h * sr, jy + along * sr - h * cr]
-        if k == 0:
-            jac += [(dx - j1y, b1 * dx + s1 * cr, None), (dy + j1x, b1 * dy + s1 * sr, None)]
-        elif k == 1:
-            jac += [(d2px + dx, d2tx + dx, b2 * dx + s2 * cr), (d2py + dy, d2ty + dy, b2 * dy + s2 * sr)]
-        else:
-            jac += [(d2px + dx, d2tx + dx, dx), (d2py + dy, d2ty + dy, dy)]
-    return rows, jac
+    r = np.empty((3, n))
+    r[0] = p0 + b1 * t1
+    r[1] = q1 + b2 * t2
+    r[2] = q1 + t2
+    along = np.empty((3, n))
+    along[0] = a1 + s1 * t1
+    along[1] = a2 + s2 * t2
+    along[2] = a3
+    h = np.empty((3, n))
+    h[0], h[1], h[2] = h1, h2, h3
+    cr, sr = np.cos(r), np.sin(r)
+    dx, dy = h * cr - along * sr, along * cr + h * sr
+    jx = np.empty((3, n))
+    jx[0], jx[1], jx[2] = j1x, j2x, j2x
+    jy = np.empty((3, n))
+    jy[0], jy[1], jy[2] = j1y, j2y, j2y
+    rows = np.empty((3, 2, n))
+    rows[:, 0] = jx + along * cr + h * sr
+    rows[:, 1] = jy + along * sr - h * cr
+    J0 = np.empty((3, 2, n))
+    J0[0, 0], J0[0, 1] = dx[0] - j1y, dy[0] + j1x
+    J0[1:, 0], J0[1:, 1] = d2px + dx[1:], d2py + dy[1:]
+    J1 = np.empty((3, 2, n))
+    J1[0, 0], J1[0, 1] = b1 * dx[0] + s1 * cr[0], b1 * dy[0] + s1 * sr[0]
+    J1[1:, 0], J1[1:, 1] = d2tx + dx[1:], d2ty + dy[1:]
+    J2 = np.zeros((3, 2, n))
+    J2[1, 0], J2[1, 1] = b2 * dx[1] + s2 * cr[1], b2 * dy[1] + s2 * sr[1]
+    J2[2, 0], J2[2, 1] = dx[2], dy[2]
+    return rows.reshape(6, n), J0.reshape(6, n), J1.reshape(6, n), J2.reshape(6, n)
+
+
+# cofactors of the symmetric 3x3 normal matrix (a00, a11, a22, a01, a02, a12): c = a[A] a[B] - a[C] a[D] gives
+# c00, c01, c02, c11, c12, c22; _CM lays them out as the (symmetric) adjugate
+_CA, _CB, _CC, _CD = (np.array(v) for v in ([1, 4, 3, 0, 3, 0], [2, 5, 5, 2, 4, 1], [5, 3, 4, 4, 0, 3],
+                                            [5, 2, 1, 4, 5, 3]))
+_CM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 
 
 def solve_angles(g, x, vis=None, phi0=None, iters: int = 12, prior=None, prior_w=None, tol: float = 5e-5):
@@ -159,68 +177,45 @@ def solve_angles(g, x, vis=None, phi0=None, iters: int = 12, prior=None, prior_w
     per_row = np.ndim(g) == 2
     gg = np.asarray(g, float)
     allvis = bool(vis[idx].all())
-    # component-major working set; it shrinks as frames converge (compacted when a third of it has)
-    def take(sel):
-        xs = [np.ascontiguousarray(np.nan_to_num(x[sel, k // 2, k % 2])) for k in range(6)]
-        ws = None if allvis else [vis[sel, k // 2].astype(float) for k in range(6)]
-        gc = tuple(np.ascontiguousarray(gg[sel, c]) for c in range(N_PARAMS)) if per_row else tuple(gg)
-        pr = None if prior is None else [np.nan_to_num(prior[sel, c]) for c in range(3)]
-        return xs, ws, gc, pr, pw[sel] ** 2
-    xs, ws, gc, pr, p2 = take(idx)
-    ph = [np.ascontiguousarray(phi[idx, c]) for c in range(3)]
+    # component-major working set (rows m1x .. m3y); it shrinks as frames converge (compacted when a third has)
+    X = np.ascontiguousarray(np.nan_to_num(x[idx]).reshape(idx.size, 6).T)
+    W = None if allvis else np.ascontiguousarray(np.repeat(vis[idx], 2, axis=1).T.astype(float))
+    gc = tuple(np.ascontiguousarray(gg[idx, c]) for c in range(N_PARAMS)) if per_row else tuple(gg)
+    pr = None if prior is None else np.ascontiguousarray(np.nan_to_num(prior[idx]).T)
+    p2 = pw[idx] ** 2
+    ph = np.ascontiguousarray(phi[idx].T)
     for _ in range(iters):
         if idx.size == 0:
             break
-        rows, jac = _chain_rows(gc, ph[0], ph[1], ph[2])
-        a = np.zeros((6, idx.size))          # a00, a11, a22, a01, a02, a12
-        b = np.zeros((3, idx.size))
-        for k in range(6):
-            res = rows[k] - xs[k]
-            j0, j1, j2 = jac[k]
-            if ws is not None:
-                w = ws[k]
-                res = res * w
-                j0, j1 = j0 * w, j1 * w
-                j2 = None if j2 is None else j2 * w
-            a[0] += j0 * j0
-            a[1] += j1 * j1
-            a[3] += j0 * j1
-            b[0] += j0 * res
-            b[1] += j1 * res
-            if j2 is not None:
-                a[2] += j2 * j2
-                a[4] += j0 * j2
-                a[5] += j1 * j2
-                b[2] += j2 * res
+        rows, J0, J1, J2 = _chain_rows(gc, ph[0], ph[1], ph[2])
+        res = rows - X
+        if W is not None:
+            res, J0, J1, J2 = res * W, J0 * W, J1 * W, J2 * W
+        J = np.stack([J0, J1, J2])           # (3, 6, N)
+        A = (J[:, None] * J[None, :]).sum(2)     # (3, 3, N): J^T J, summed over the six rows in order
+        b = (J * res).sum(1)
+        a = A.reshape(9, -1)[[0, 4, 8, 1, 2, 5]]   # a00, a11, a22, a01, a02, a12
         a[:3] += p2 + 1e-9
         if pr is not None:
-            for c in range(3):
-                b[c] += p2 * (ph[c] - pr[c])
-        c00 = a[1] * a[2] - a[5] * a[5]
-        c01 = a[4] * a[5] - a[3] * a[2]
-        c02 = a[3] * a[5] - a[4] * a[1]
-        c11 = a[0] * a[2] - a[4] * a[4]
-        c12 = a[3] * a[4] - a[0] * a[5]
-        c22 = a[0] * a[1] - a[3] * a[3]
-        det = a[0] * c00 + a[3] * c01 + a[4] * c02
+            b += p2 * (ph - pr)
+        # the symmetric 3x3 system by cofactors: c00, c01, c02, c11, c12, c22
+        c = a[_CA] * a[_CB] - a[_CC] * a[_CD]
+        det = a[0] * c[0] + a[3] * c[1] + a[4] * c[2]
         det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-        st = [np.clip((c00 * b[0] + c01 * b[1] + c02 * b[2]) / det, -0.5, 0.5),
-              np.clip((c01 * b[0] + c11 * b[1] + c12 * b[2]) / det, -0.5, 0.5),
-              np.clip((c02 * b[0] + c12 * b[1] + c22 * b[2]) / det, -0.5, 0.5)]
-        ph = [ph[c] - st[c] for c in range(3)]
-        live = np.maximum(np.maximum(np.abs(st[0]), np.abs(st[1])), np.abs(st[2])) > tol
+        cm = c[_CM]                                            # (3, 3, N): rows (c00 c01 c02), (c01 c11 c12), ..
+        st = (cm[:, 0] * b[0] + cm[:, 1] * b[1] + cm[:, 2] * b[2]) / det
+        np.clip(st, -0.5, 0.5, out=st)
+        ph = ph - st
+        live = np.abs(st).max(0) > tol
         if live.mean() < 0.67:
-            for c in range(3):
-                phi[idx, c] = ph[c]
+            phi[idx] = ph.T
             idx = idx[live]
-            ph = [v[live] for v in ph]
-            xs = [v[live] for v in xs]
-            ws = None if ws is None else [v[live] for v in ws]
+            ph, X = ph[:, live], X[:, live]
+            W = None if W is None else W[:, live]
             gc = tuple(v[live] for v in gc) if per_row else gc
-            pr = None if pr is None else [v[live] for v in pr]
+            pr = None if pr is None else pr[:, live]
             p2 = p2[live]
-    for c in range(3):
-        phi[idx, c] = ph[c]
+    phi[idx] = ph.T
     phi[~ok] = np.nan
     return phi
 
