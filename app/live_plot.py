@@ -136,17 +136,25 @@ class PathCurve(QtWidgets.QGraphicsPathItem):
     def set_data(self, x, y, pixel=(0.0, 0.0)) -> None:
         """x, y (m,) data units; pixel: one device pixel in data units (x, y), the copies' shift."""
         self.x, self.y = x, y
-        if x.size == 0:
-            self.setPath(QtGui.QPainterPath())
-            return
-        if len(self.passes) > 1:
-            d = np.asarray(self.passes, float)
-            X = np.full((d.shape[0], x.size + 1), np.nan)
-            Y = np.full((d.shape[0], x.size + 1), np.nan)
-            X[:, :-1] = x[None, :] + d[:, :1] * pixel[0]
-            Y[:, :-1] = y[None, :] + d[:, 1:] * pixel[1]
-            x, y = X.ravel()[:-1], Y.ravel()[:-1]
-        self.setPath(pg.arrayToQPath(x, y, connect="finite"))
+        path = QtGui.QPainterPath()
+        fin = np.isfinite(x) & np.isfinite(y)
+        if fin.all():
+            runs = ((0, x.size),) if x.size > 1 else ()
+        else:                                     # the finite stretches, NaN gaps between them
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], fin.view(np.int8), [0]))))
+            runs = tuple((int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a > 1)
+        for a, b in runs:
+            xy = np.column_stack([x[a:b], y[a:b]])
+            for dx, dy in self.passes:
+                poly = pg.functions.create_qpolygonf(b - a)
+                pts = pg.functions.ndarray_from_qpolygonf(poly)
+                pts[:] = xy
+                if dx:
+                    pts[:, 0] += dx * pixel[0]
+                if dy:
+                    pts[:, 1] += dy * pixel[1]
+                path.addPolygon(poly)
+        self.setPath(path)
 
     def getData(self):
         return self.x, self.y
@@ -156,6 +164,13 @@ def _pixel(vb) -> tuple[float, float]:
     """One device pixel of a ViewBox in its data units (x, y: y down the screen is negative)."""
     (x0, x1), (y0, y1) = vb.viewRange()
     return (x1 - x0) / max(vb.width(), 1.0), -(y1 - y0) / max(vb.height(), 1.0)
+
+
+def _col_span(a):
+    """(min (C,), max (C,)) of each column of a (m, C), NaN ignored (NaN: nothing finite)."""
+    if a.shape[0] == 0:
+        return np.full(a.shape[1], np.nan), np.full(a.shape[1], np.nan)
+    return np.fmin.reduce(a, axis=0), np.fmax.reduce(a, axis=0)
 
 
 def _quiet(vb) -> None:
@@ -177,7 +192,12 @@ class _Range:
         v = values[np.isfinite(values)]
         if v.size == 0:
             return None
-        lo, hi = float(v.min()), float(v.max())
+        return self.fit_span(float(v.min()), float(v.max()))
+
+    def fit_span(self, lo: float, hi: float) -> tuple | None:
+        """As fit, given the data's min and max (NaN: no data)."""
+        if not (lo == lo and hi == hi):
+            return None
         span = max(hi - lo, self.min_span)
         mid = 0.5 * (lo + hi)
         lo, hi = min(lo, mid - span / 2), max(hi, mid + span / 2)
@@ -201,27 +221,12 @@ def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
         axis.setWidth(width)
 
 
-class _Axis(pg.AxisItem):
-    """An AxisItem whose bounds are computed once per geometry: Qt asks for them several times per repaint
-    of its view (its pixmap cache, the exposed region), and pyqtgraph's answer is Python each time."""
-
-    def __init__(self, orientation):
-        super().__init__(orientation)
-        self._br_key = self._br = None
-
-    def boundingRect(self):
-        key = (self.geometry(), self.style["tickLength"], self.style["hideOverlappingLabels"], self.grid)
-        if key != self._br_key:
-            self._br_key, self._br = key, super().boundingRect()
-        return self._br
-
-
 class _SmallPlot:
     """A small, fixed plot (no menu, no mouse, no buttons) with a long and a short title (`titles`)."""
 
     def __init__(self, titles: tuple[str, str]):
         self.titles = titles
-        self.plot = p = pg.PlotItem(axisItems={o: _Axis(o) for o in ("left", "bottom", "right", "top")})
+        self.plot = p = pg.PlotItem()
         self.title = None
         self.set_title(titles[0])
         p.setMenuEnabled(False)
@@ -243,7 +248,7 @@ class JointPlot(_SmallPlot):
         colour = DIGIT_COLOURS[digit_of(column)]
         super().__init__((angle_name(column), angle_short(column)))
         p = self.plot
-        p.setXRange(-10.0, 0.25, padding=0)       # the lines stay inside the view: no axis repainted with them
+        p.setXRange(-10.2, 0.25, padding=0)       # the lines stay clear of the view's edges: no axis repainted with them
         p.disableAutoRange()
         p.setYRange(-5.0, MIN_SPAN["angle"] - 5.0, padding=0)   # before any angle: degrees, not 0-1
         left = p.getAxis("left")
@@ -283,16 +288,17 @@ class JointPlot(_SmallPlot):
         ax.setStyle(showValues=values)
         ax.setHeight(None if values else 4)
 
-    def set_angle(self, x, y) -> None:
-        r = self.angle_range.fit(y)
+    def set_angle(self, x, y, span=None) -> None:
+        """span: (min, max) of y if known (NaN: none)."""
+        r = self.angle_range.fit(y) if span is None else self.angle_range.fit_span(*span)
         if r is not None:
             self.plot.setYRange(*r, padding=0)
         self.angle_curve.set_data(x, y, _pixel(self.plot.vb))
 
-    def set_sensor(self, x, y) -> None:
+    def set_sensor(self, x, y, span=None) -> None:
         if self.sensor_curve is None:
             return
-        r = self.sensor_range.fit(y)
+        r = self.sensor_range.fit(y) if span is None else self.sensor_range.fit_span(*span)
         if r is not None:
             self.vb2.setYRange(*r, padding=0)
         self.sensor_curve.set_data(x, y)
@@ -306,6 +312,7 @@ class SensorScatter(_SmallPlot):
     afresh from all the points kept only when a range moves, the view is resized or the points are thinned."""
 
     DOT = 3                                           # px
+    MARGIN = 2                                        # px of the view's edges the image leaves out
 
     def __init__(self, sensor: str, column: str):
         self.sensor, self.column = sensor, column
@@ -408,7 +415,9 @@ class SensorScatter(_SmallPlot):
             inside = (X >= 0) & (X < w) & (Y >= 0) & (Y < h)
             self._img[Y[inside], X[inside]] = self.argb
         qimg = QtGui.QImage(self._img.data, w, h, 4 * w, QtGui.QImage.Format.Format_ARGB32_Premultiplied)
-        self.dots.setPixmap(QtGui.QPixmap.fromImage(qimg))
+        m = self.MARGIN                               # no dot there (the ranges' margins): the axes stay untouched
+        self.dots.setOffset(m, m)
+        self.dots.setPixmap(QtGui.QPixmap.fromImage(qimg.copy(m, m, max(w - 2 * m, 1), max(h - 2 * m, 1))))
 
     def _set_text(self, text: str) -> None:
         """The range covered, two short lines in 8 pt (a small plot's corner)."""
@@ -438,7 +447,7 @@ class JointPlots(QtWidgets.QWidget):
     MAX_COLUMNS = 4
 
     def __init__(self, columns, parent=None, window_s: float = 10.0, angle_every: int = 2,
-                 scatter_every: int = 4, max_points: int = 120):
+                 scatter_every: int = 6, max_points: int = 120):
         super().__init__(parent)
         self.columns = tuple(columns)
         self.window_s = float(window_s)
@@ -524,6 +533,8 @@ class JointPlots(QtWidgets.QWidget):
         v.ci.setContentsMargins(0, 0, 0, 0)
         v.ci.setSpacing(2)
         v.setMinimumSize(100, 100)
+        # repaint only what changed: the curves stay inside their views, so no axis is repainted with them
+        v.setOptimizationFlag(QtWidgets.QGraphicsView.OptimizationFlag.DontAdjustForAntialiasing, True)
         v.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         v.setVerticalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         return v
@@ -740,13 +751,17 @@ class JointPlots(QtWidgets.QWidget):
             xg, yg = self.glove.window(t_ref, self.window_s, self.max_points)
         else:
             xg = yg = None
+        if xa is not None:                             # every column's range at once
+            alo, ahi = _col_span(ya)
+        if xg is not None:
+            glo, ghi = _col_span(yg)
         for jp in self.joint_plots:
             j = self._angle_idx.get(jp.column)
             if xa is not None and j is not None:
-                jp.set_angle(xa, ya[:, j])
+                jp.set_angle(xa, ya[:, j], (float(alo[j]), float(ahi[j])))
             k = self._glove_idx.get(jp.sensor) if jp.sensor else None
             if xg is not None and k is not None:
-                jp.set_sensor(xg, yg[:, k])
+                jp.set_sensor(xg, yg[:, k], (float(glo[k]), float(ghi[k])))
 
     def _draw_scatter(self) -> None:
         if self._right.isHidden():                     # the other tab: drawn when shown (_show_parts)

@@ -52,6 +52,7 @@ class _StandInAngles:
 
 
 ESTIMATOR = "calibration.live_angles.LiveAngleEstimator"
+WARMUP = 30                        # updates (1 s) before the timed ones
 
 
 def _estimator(side="right"):
@@ -75,7 +76,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     tracker.hand.set_movement("flexion")
     est = _estimator()
     # pre-generate the streams (simulated subject, not timed): window + updates at 30 Hz
-    total_s = window_s + n_updates / 30.0 + 1.0
+    total_s = window_s + (WARMUP + n_updates) / 30.0 + 1.0
     t_m = np.arange(int(total_s * tracker.rate_hz)) / tracker.rate_hz
     pts = tracker.hand.markers_lab(t_m)
     t_g = np.arange(int(total_s * glove.rate_hz)) / glove.rate_hz
@@ -125,9 +126,14 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     feed(window_s)                 # a full window first
     plots.poll()
     app.processEvents()
+    for u in range(WARMUP):        # not timed: the first paints (fonts, axis pictures), the ranges settling
+        feed(window_s + (u + 1) / 30.0)
+        plots.poll()
+        app.processEvents()
+    window_s += WARMUP / 30.0
     paint_counter["n"] = 0
     spent.update(joints=0.0, scatter=0.0, estimator=0.0)
-    times_poll, times_total, cpu_total = [], [], []
+    times_poll, times_total, cpu_total, per_update = [], [], [], []
     for u in range(n_updates):
         feed(window_s + (u + 1) / 30.0)
         c0 = time.thread_time()
@@ -137,6 +143,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
         app.processEvents()                    # delivers the scheduled repaint (one paint per update)
         t2 = time.perf_counter()
         cpu_total.append(time.thread_time() - c0)
+        per_update.append(dict(spent))
         times_poll.append(t1 - t0)
         times_total.append(t2 - t0)
     # estimator alone, as the plots call it: every angle_every-th update, 2 frames (1/30 s at 60 Hz) per update
@@ -151,6 +158,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     plots.close()
     bench_updates.cpu_ms = np.array(cpu_total) * 1000
     bench_updates.spent_ms = {k: v / n_updates * 1000 for k, v in spent.items()}   # per update, in the loop
+    bench_updates.per_update_ms = {k: np.diff([0.0] + [d[k] for d in per_update]) * 1000 for k in spent}
     return np.array(times_poll) * 1000, np.array(times_total) * 1000, est_ms, n_angle_curves, paints
 
 
@@ -223,7 +231,7 @@ def _figures(n_updates: int) -> dict:
     poll_ms, total_ms, est_ms, n_ang, paints = bench_updates(n_updates)
     cpu_ms = bench_updates.cpu_ms
     return {"poll_mean": poll_ms.mean(), "poll_p99": np.percentile(poll_ms, 99),
-            "mean": total_ms.mean(), "p99": np.percentile(total_ms, 99),
+            "mean": total_ms.mean(), "p99": np.percentile(total_ms, 99), "median": np.median(total_ms),
             "cpu_mean": cpu_ms.mean(), "cpu_p99": np.percentile(cpu_ms, 99), "est": est_ms,
             **{f"{k}_ms": v for k, v in bench_updates.spent_ms.items()},
             "n_plots": n_ang, "paints": paints, "load": os.getloadavg()[0], "estimator": ESTIMATOR}
