@@ -121,7 +121,8 @@ class PathCurve(QtWidgets.QGraphicsPathItem):
 
     The pen is a hairline (width 0: one device pixel, bounds = the points' box, no stroked outline to
     compute); a wider pen's look is made of that many hairline copies shifted by one device pixel (right,
-    down; `pixel` in set_data), which Qt's raster engine draws ~15 times faster than one wide stroke."""
+    down; `pixel` in set_data), which Qt's raster engine draws ~15 times faster than one wide stroke. x is
+    finite; a NaN in y breaks the line."""
 
     def __init__(self, pen):
         super().__init__()
@@ -137,23 +138,22 @@ class PathCurve(QtWidgets.QGraphicsPathItem):
         """x, y (m,) data units; pixel: one device pixel in data units (x, y), the copies' shift."""
         self.x, self.y = x, y
         path = QtGui.QPainterPath()
-        fin = np.isfinite(x) & np.isfinite(y)
+        fin = np.isfinite(y)
         if fin.all():
             runs = ((0, x.size),) if x.size > 1 else ()
         else:                                     # the finite stretches, NaN gaps between them
             edges = np.flatnonzero(np.diff(np.concatenate(([0], fin.view(np.int8), [0]))))
             runs = tuple((int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a > 1)
         for a, b in runs:
-            xy = np.column_stack([x[a:b], y[a:b]])
-            for dx, dy in self.passes:
-                poly = pg.functions.create_qpolygonf(b - a)
-                pts = pg.functions.ndarray_from_qpolygonf(poly)
-                pts[:] = xy
-                if dx:
-                    pts[:, 0] += dx * pixel[0]
-                if dy:
-                    pts[:, 1] += dy * pixel[1]
-                path.addPolygon(poly)
+            m = b - a
+            # the copies in one polyline, there and back: the 1-px steps between them are inside the line
+            poly = pg.functions.create_qpolygonf(m * len(self.passes))
+            pts = pg.functions.ndarray_from_qpolygonf(poly).reshape(len(self.passes), m, 2)
+            for i, (dx, dy) in enumerate(self.passes):
+                sl = slice(a, b) if i % 2 == 0 else slice(b - 1, a - 1 if a else None, -1)
+                pts[i, :, 0] = x[sl] + dx * pixel[0] if dx else x[sl]
+                pts[i, :, 1] = y[sl] + dy * pixel[1] if dy else y[sl]
+            path.addPolygon(poly)
         self.setPath(path)
 
     def getData(self):
@@ -171,6 +171,21 @@ def _col_span(a):
     if a.shape[0] == 0:
         return np.full(a.shape[1], np.nan), np.full(a.shape[1], np.nan)
     return np.fmin.reduce(a, axis=0), np.fmax.reduce(a, axis=0)
+
+
+def scatter_stats(raw, angle):
+    """Per column of raw, angle (m, k): (raw min, raw max, angle min, angle max (k,), NaN: no finite pair;
+    rising (k,) bool: the angle grows with the counts (covariance >= 0)), finite pairs only."""
+    ok = np.isfinite(raw) & np.isfinite(angle)
+    r, a = np.where(ok, raw, np.nan), np.where(ok, angle, np.nan)
+    rlo, rhi = _col_span(r)
+    alo, ahi = _col_span(a)
+    n = ok.sum(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dr = np.where(ok, raw - np.nansum(r, 0) / n, 0.0)
+        da = np.where(ok, angle - np.nansum(a, 0) / n, 0.0)
+    rising = (n < 2) | ((dr * da).sum(0) >= 0)
+    return rlo, rhi, alo, ahi, rising
 
 
 def _quiet(vb) -> None:
@@ -304,12 +319,40 @@ class JointPlot(_SmallPlot):
         self.sensor_curve.set_data(x, y)
 
 
+class _Dots(QtWidgets.QGraphicsItem):
+    """An ARGB image (numpy (H, W) uint32, 0 = transparent) drawn 1:1 over its ViewBox, `margin` px of the
+    edges left out (no dot is there: the ranges' margins), so no axis is repainted with it."""
+
+    def __init__(self, parent, margin: int):
+        super().__init__(parent)
+        self.margin = int(margin)
+        self.img = np.zeros((1, 1), np.uint32)
+        self.qimg = None
+        self._rect = QtCore.QRectF()
+
+    def reset(self, w: int, h: int) -> None:
+        self.prepareGeometryChange()
+        self.img = np.zeros((max(h, 1), max(w, 1)), np.uint32)
+        self.qimg = QtGui.QImage(self.img.data, self.img.shape[1], self.img.shape[0], 4 * self.img.shape[1],
+                                 QtGui.QImage.Format.Format_ARGB32_Premultiplied)
+        m = self.margin
+        self._rect = QtCore.QRectF(m, m, max(w - 2 * m, 0), max(h - 2 * m, 0))
+        self.update()
+
+    def boundingRect(self):
+        return self._rect
+
+    def paint(self, painter, option, widget=None):
+        if self.qimg is not None and not self._rect.isEmpty():
+            painter.drawImage(self._rect, self.qimg, self._rect)
+
+
 class SensorScatter(_SmallPlot):
     """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered.
 
-    The points are 3x3-pixel dots in an image the size of the view (`dots`, a QGraphicsPixmapItem, painted
-    in C++): each update adds only the new points to it, so its cost does not grow with the take; it is drawn
-    afresh from all the points kept only when a range moves, the view is resized or the points are thinned."""
+    The points are 3x3-pixel dots in an image the size of the view (`_Dots`): each update adds only the new
+    points to it, so its cost does not grow with the take; it is drawn afresh from all the points kept only
+    when a range moves, the view is resized or the points start afresh or are thinned (a new `generation`)."""
 
     DOT = 3                                           # px
     MARGIN = 2                                        # px of the view's edges the image leaves out
@@ -324,19 +367,17 @@ class SensorScatter(_SmallPlot):
         _small_axis(p.getAxis("bottom"))
         _quiet(p.vb)
         self.argb = np.uint32(0xFF000000 | (colour[0] << 16) | (colour[1] << 8) | colour[2])
-        self.dots = QtWidgets.QGraphicsPixmapItem()
-        self.dots.setParentItem(p.vb)                 # in the view's pixels, not the data's
+        self.dots = _Dots(p.vb, self.MARGIN)          # in the view's pixels, not the data's
         self.text = pg.TextItem("", color=(60, 60, 60), anchor=(0, 0))
         self.text.setParentItem(p.vb)
         self.text.setPos(2, 0)
         self._rising = True
         self.x_range, self.y_range = _Range(MIN_SPAN["raw"]), _Range(MIN_SPAN["angle"], top=0.35)
         self._shown = None
-        self._img = None                              # (H, W) uint32 ARGB, 0 = transparent
-        self._key = None                              # what the image was drawn for: ranges, size
+        self._key = None                              # what the image was drawn for: size, ranges
         self._n = 0                                   # points (of those given) already in the image
-        self._pts = (np.empty(0), np.empty(0))
         self._gen = None
+        self._pts = (np.empty(0), np.empty(0))
         p.vb.sigResized.connect(self._resized)
 
     def set_bottom(self, values: bool) -> None:
@@ -355,69 +396,59 @@ class SensorScatter(_SmallPlot):
         self._key = None
         self._redraw()
 
-    def set_points(self, raw, angle, generation: int = 0) -> None:
+    def set_points(self, raw, angle, generation: int = 0, stats=None) -> None:
         """raw, angle (m,): every point kept so far (NaN: none). A call with the same `generation` as the last
         one has the same first points and maybe more: only the new ones are added to the image (the caller
-        changes it when it starts afresh or thins the points)."""
+        changes it when it starts afresh or thins the points). stats: (raw min, raw max, angle min, angle
+        max, rising) of the finite pairs if known (`scatter_stats`)."""
+        if stats is None:
+            stats = tuple(v[0] for v in scatter_stats(raw[:, None], angle[:, None]))
+        rlo, rhi, alo, ahi, rising = stats
         n_old = self._n if generation == self._gen and raw.size >= self._n else 0
         self._gen = generation
-        self._pts = (np.array(raw, float), np.array(angle, float))
-        x, y = raw[np.isfinite(raw) & np.isfinite(angle)], angle[np.isfinite(raw) & np.isfinite(angle)]
-        rx, ry = self.x_range.fit(x), self.y_range.fit(y)
+        self._pts = (raw, angle)
+        rx, ry = self.x_range.fit_span(rlo, rhi), self.y_range.fit_span(alo, ahi)
         if rx is not None:
             self.plot.setXRange(*rx, padding=0)
         if ry is not None:
             self.plot.setYRange(*ry, padding=0)
-        if rx is not None or ry is not None or n_old == 0:
-            self._key = None
         self._n = n_old
         self._redraw()
-        if x.size == 0:
+        if not rlo == rlo:                            # no finite pair
             self._set_text("")
             return
-        med = np.median(x)
-        low = x < med
-        rising = x.size < 2 or not low.any() or y[~low].mean() >= y[low].mean()
         if rising != self._rising:                    # the range text goes where the points are not
             self._rising = rising
             self.text.setAnchor((0, 0) if rising else (1, 0))
         self.text.setPos(2 if rising else self.plot.vb.width() - 2, 0)
         def deg(v):
             return f"{int(round(v))}".replace("-", "\u2212")      # never "-0"
-        self._set_text(f"{x.min():.0f}\u2013{x.max():.0f} counts\n{deg(y.min())}\u2013{deg(y.max())}\u00b0")
+        self._set_text(f"{rlo:.0f}\u2013{rhi:.0f} counts\n{deg(alo)}\u2013{deg(ahi)}\u00b0")
 
     def _redraw(self) -> None:
-        """Add the points not in the image yet (all of them when the image is stale) and show it."""
+        """Add the points not in the image yet (all of them when the image is stale)."""
         vb = self.plot.vb
         w, h = int(vb.width()), int(vb.height())
         (x0, x1), (y0, y1) = vb.viewRange()
         key = (w, h, x0, x1, y0, y1)
-        raw, angle = self._pts
-        fresh = key != self._key or self._img is None
-        if fresh:
+        if key != self._key:
             self._key = key
-            self._img = np.zeros((max(h, 1), max(w, 1)), np.uint32)
+            self.dots.reset(w, h)
             self._n = 0
+        raw, angle = self._pts
         new_r, new_a = raw[self._n:], angle[self._n:]
         self._n = raw.size
-        if w < 2 or h < 2:
-            self.dots.setPixmap(QtGui.QPixmap())
+        if new_r.size == 0 or w < 2 or h < 2:
             return
-        if not fresh and new_r.size == 0:
-            return                                    # nothing new
-        if new_r.size:
-            ok = np.isfinite(new_r) & np.isfinite(new_a)
-            px = np.floor((new_r[ok] - x0) / (x1 - x0) * w).astype(int)
-            py = np.floor((y1 - new_a[ok]) / (y1 - y0) * h).astype(int)
-            d = np.arange(self.DOT) - self.DOT // 2
-            X = (px[:, None, None] + d[None, None, :]).repeat(self.DOT, 1).ravel()
-            Y = (py[:, None, None] + d[None, :, None]).repeat(self.DOT, 2).ravel()
-            inside = (X >= 0) & (X < w) & (Y >= 0) & (Y < h)
-            self._img[Y[inside], X[inside]] = self.argb
-        qimg = QtGui.QImage(self._img.data, w, h, 4 * w, QtGui.QImage.Format.Format_ARGB32_Premultiplied)
-        m = self.MARGIN                               # no dot there (the ranges' margins): the axes stay untouched
-        self.dots.setOffset(m, m)
-        self.dots.setPixmap(QtGui.QPixmap.fromImage(qimg.copy(m, m, max(w - 2 * m, 1), max(h - 2 * m, 1))))
+        ok = np.isfinite(new_r) & np.isfinite(new_a)
+        px = np.floor((new_r[ok] - x0) * (w / (x1 - x0))).astype(int)
+        py = np.floor((y1 - new_a[ok]) * (h / (y1 - y0))).astype(int)
+        d = np.arange(self.DOT) - self.DOT // 2
+        X = (px[:, None] + d[None, :]).repeat(self.DOT, 0).ravel()          # each dot's DOT x DOT pixels
+        Y = (py[:, None] + d[None, :]).repeat(self.DOT, 1).ravel()
+        inside = (X >= 0) & (X < w) & (Y >= 0) & (Y < h)
+        self.dots.img[Y[inside], X[inside]] = self.argb
+        self.dots.update()
 
     def _set_text(self, text: str) -> None:
         """The range covered, two short lines in 8 pt (a small plot's corner)."""
@@ -768,8 +799,10 @@ class JointPlots(QtWidgets.QWidget):
             return
         self._sc_dirty = False
         n = self._sc_n
+        raw, ang = self._sc_raw[:n], self._sc_ang[:n]
+        stats = scatter_stats(raw, ang)                # every sensor at once
         for j, sc in enumerate(self.scatters):
-            sc.set_points(self._sc_raw[:n, j], self._sc_ang[:n, j], self._sc_gen)
+            sc.set_points(raw[:, j], ang[:, j], self._sc_gen, tuple(v[j] for v in stats))
 
     # ------------------------------------------------------------------ for the page
     def latest_angles(self):
