@@ -610,7 +610,7 @@ class JointPlots(QtWidgets.QWidget):
                 continue
             width, height = max(view.width(), 1), max(view.height(), 1)
             min_cell = max(self.MIN_CELL_PX[key], max(_title_width(p.titles[1]) for p in plots) + 80)
-            cells, ncols = self._cells(plots, width, height, min_cell)
+            cells, ncols = self._cells(plots, width, height, min_cell, self.MIN_DIGIT_ROW_PX[key])
             if cells != self._ncols[key]:
                 self._ncols[key] = cells
                 view.ci.clear()
@@ -629,14 +629,14 @@ class JointPlots(QtWidgets.QWidget):
             for item, (r, _, _) in zip(plots, cells):
                 item.set_title(item.titles[0 if fits[r] else 1])
 
-    MIN_DIGIT_ROW_PX = 60
+    MIN_DIGIT_ROW_PX = {"joints": 60, "scatter": 84}   # a scatter row has its own counts axis under it
 
-    def _cells(self, plots, width, height, min_cell):
+    def _cells(self, plots, width, height, min_cell, min_digit_row):
         """([(row, col, colspan)] of each plot, the grid's number of columns)."""
         import math
         digits = list(dict.fromkeys(digit_of(p.column) for p in plots))
         per = [sum(1 for p in plots if digit_of(p.column) == d) for d in digits]
-        if len(digits) > 1 and len(digits) * self.MIN_DIGIT_ROW_PX <= height and max(per) * min_cell <= width:
+        if len(digits) > 1 and len(digits) * min_digit_row <= height and max(per) * min_cell <= width:
             ncols = math.lcm(*per)
             seen = {d: 0 for d in digits}
             out = []
