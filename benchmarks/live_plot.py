@@ -3,9 +3,11 @@
 1. Time per live-plot update (`JointPlots.poll()` + repaint) of the busiest recording page (open and close
    the hand: 11 joint plots, each with its angle from the markers (21 markers, 60 Hz, through the live
    angle estimator) and its glove sensor (75 Hz) on a second axis, over a 10-s window, and the 10
-   sensors' counts-vs-angle scatters), fed 1/30 s of new samples per update, as the ~30 Hz GUI timer sees
-   them. Target: mean <= 4 ms, p99 <= 12 ms. The angle estimator's own cost is reported separately; the
-   plots run it every `JointPlots.angle_every`-th update (15 Hz) on all the frames since its last call.
+   sensors' counts-vs-angle scatters, side by side), fed 1/30 s of new samples per update, as the ~30 Hz
+   GUI timer sees them, after `WARMUP` untimed updates (the first paints: fonts, axis pictures).
+   Target: mean <= 4 ms, p99 <= 12 ms. The angle estimator's share and each view's paint are timed inside
+   the loop and reported separately; the plots run the estimator every `JointPlots.angle_every`-th update
+   (15 Hz) on all the frames since its last call.
 2. Dropped samples over a simulated 10-minute recording: the simulated tracker and glove run at
    `--speed` x real time into a TrialRecorder while a 30 Hz GUI timer polls the live plots; counts
    samples the ring buffers overwrote before the plots read them and samples missing from the

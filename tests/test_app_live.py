@@ -107,6 +107,78 @@ def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_
     assert np.all(np.diff(raw) > 0)
 
 
+def test_wide_line_is_hairline_copies_one_pixel_apart_and_nan_breaks_it(qtbot):
+    from app.live_plot import PathCurve
+    import pyqtgraph as pg
+    c = PathCurve(pg.mkPen("r", width=2))
+    assert c.pen().width() == 0 and len(c.passes) == 3              # a hairline, drawn three times
+    x = np.arange(6.0)
+    y = np.array([0.0, 1, 2, np.nan, 4, 5])
+    c.set_data(x, y, pixel=(0.1, -0.2))
+    path = c.path()
+    pts = np.array([[path.elementAt(i).x, path.elementAt(i).y] for i in range(path.elementCount())])
+    starts = [i for i in range(path.elementCount()) if path.elementAt(i).isMoveTo()]
+    assert len(starts) == 2                                        # the NaN splits it in two runs
+    first = pts[:starts[1]]
+    np.testing.assert_allclose(first[:3], [[0, 0], [1, 1], [2, 2]])                  # the data
+    np.testing.assert_allclose(first[3:6], [[2.1, 2], [1.1, 1], [0.1, 0]])           # back, 1 px right
+    np.testing.assert_allclose(first[6:], [[0, -0.2], [1, 0.8], [2, 1.8]])           # again, 1 px down
+    x_, y_ = c.getData()
+    assert x_ is x and y_ is y                                      # the data as given (tests, pages)
+    thin = PathCurve(pg.mkPen("k", width=1))
+    thin.set_data(x[:3], y[:3])
+    assert thin.path().elementCount() == 3 and len(thin.passes) == 1
+
+
+def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
+    from app.live_plot import JointPlots
+    from tests.test_app_fakes import FakeStream
+
+    class Est:
+        columns = ("index_mcp_fe",)
+
+        def update(self, pts, labels):
+            return pts[:, 0, :1]
+
+    glove, tracker = FakeStream("glove", rate_hz=10.0), FakeStream("markers", rate_hz=10.0)
+    plots = JointPlots(("index_mcp_fe",), angle_every=1, scatter_every=1)
+    qtbot.addWidget(plots)
+    plots.resize(1000, 500)
+    plots.show()
+    plots.attach(glove, tracker, Est())
+    t = np.arange(40) / 10.0
+    glove.buffer.append(t, np.tile(1000 + 200 * t[:, None], (1, 14)))
+    tracker.buffer.append(t, np.repeat((10 * t)[:, None, None], len(tracker.names), 1).repeat(3, 2))
+    plots.poll()
+    sc = plots.scatters[0]
+    raw, ang = sc.getData()
+    assert raw.size >= 30
+    vb = sc.plot.vb
+    (x0, x1), (y0, y1) = vb.viewRange()
+    w, h = int(vb.width()), int(vb.height())
+    img = sc.dots.img
+    assert img.shape == (h, w)
+    lit = img == sc.argb
+    for r, a in zip(raw[::7], ang[::7]):                  # each point is a dot at its place in the view
+        px, py = int((r - x0) * w / (x1 - x0)), int((y1 - a) * h / (y1 - y0))
+        assert lit[py, px]
+    assert lit.sum() <= 9 * raw.size and not lit[:, :2].any() and not lit[:2].any()   # 3x3 dots, none at the edge
+    n_lit = lit.sum()
+    plots.resize(700, 500)                                # compact: one part at a time
+    qtbot.waitUntil(lambda: not plots.switch.isHidden(), timeout=5000)
+    plots.switch.setCurrentIndex(0)
+    assert plots._right.isHidden()
+    t2 = 4.0 + np.arange(20) / 10.0
+    glove.buffer.append(t2, np.tile(1000 + 200 * t2[:, None], (1, 14)))
+    tracker.buffer.append(t2, np.repeat((10 * t2)[:, None, None], len(tracker.names), 1).repeat(3, 2))
+    plots.poll()
+    assert plots._sc_dirty and sc.getData()[0].size == raw.size    # collected, not drawn behind the tab
+    plots.switch.setCurrentIndex(1)                       # shown: drawn at once, with the new points
+    assert not plots._sc_dirty and sc.getData()[0].size > raw.size
+    assert (sc.dots.img == sc.argb).any() and sc.range_text().startswith("1000\u2013")
+    assert n_lit > 0
+
+
 def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
     from app.live_plot import JointPlots
     from calibration.vocabulary import MOVEMENT_ANGLES, angle_name, angle_short
