@@ -546,7 +546,8 @@ class JointPlots(QtWidgets.QWidget):
         self._sc_gen = 0                               # changes when the points start afresh or are thinned
         self._sc_stride = 1
         self._sc_skip = 0
-        self._sc_dirty = False
+        self._sc_dirty = False                         # some scatter has points not drawn yet
+        self._sc_pending = set()                       # which halves of them (0: even index, 1: odd)
         self.dropped = 0
         self._built = True
 
@@ -691,13 +692,14 @@ class JointPlots(QtWidgets.QWidget):
         self._sc_gen += 1
         self._sc_t = (float(since) if since is not None else
                       self.angles.newest if self.angles is not None and from_now else None)
-        self._sc_dirty = True
+        self._sc_dirty, self._sc_pending = True, {0, 1}
         self._draw_scatter()
 
     # ------------------------------------------------------------------ updates
     def poll(self) -> int:
-        """Read the new samples; joint plots every `angle_every`-th call, scatters every `scatter_every`-th.
-        Returns the number of new samples read."""
+        """Read the new samples; the angles every `angle_every`-th call and the joint plots in the call after
+        it; each scatter every `scatter_every`-th call (half of them at a time, in the angles' calls), so
+        that no call does two of these. Returns the number of new samples read."""
         self._polls += 1
         n = 0
         if self.glove is not None:
@@ -706,13 +708,21 @@ class JointPlots(QtWidgets.QWidget):
             if t.size:
                 self.glove.append(t, data.reshape(t.size, -1))
                 n += t.size
-        if self._polls % self.angle_every == 0:
-            if self.angles is not None:
-                n += self._read_angles()
+        every, sc_every = self.angle_every, self.scatter_every
+        if self._polls % every == 0 and self.angles is not None:
+            n += self._read_angles()
+        if self._polls % every == 1 % every:
+            # the poll after the estimator's (the same one when every == 1): the two never add up in one poll
             self._draw_joints()
-        if self._polls % self.scatter_every == 1 % self.scatter_every and self._sc_dirty:
-            # between two joint updates (their own view: a separate paint, not added to a joint update's)
-            self._draw_scatter()
+        if self._sc_dirty:
+            if sc_every < 2 * every:
+                if self._polls % sc_every == 0:
+                    self._draw_scatter()
+            else:                                      # half of the sensors at a time, with the estimator
+                step = sc_every // 2 // every * every
+                for half in (0, 1):
+                    if self._polls % sc_every == half * step:
+                        self._draw_scatter(half)
         return n
 
     def _read_angles(self) -> int:
@@ -764,7 +774,7 @@ class JointPlots(QtWidgets.QWidget):
             self._sc_ang[self._sc_n:self._sc_n + k] = y[:k]
             self._sc_n += k
             r, y = r[k:], y[k:]
-        self._sc_dirty = True
+        self._sc_dirty, self._sc_pending = True, {0, 1}
 
     def _t_ref(self) -> float | None:
         ts = [r.newest for r in (self.glove, self.angles) if r is not None and r.n]
@@ -796,15 +806,19 @@ class JointPlots(QtWidgets.QWidget):
             if xg is not None and k is not None:
                 jp.set_sensor(xg, yg[:, k], (float(glo[k]), float(ghi[k])))
 
-    def _draw_scatter(self) -> None:
+    def _draw_scatter(self, half: int | None = None) -> None:
+        """The scatters (half: only those of even (0) or odd (1) index) with the points not drawn yet."""
         if self._right.isHidden():                     # the other tab: drawn when shown (_show_parts)
             return
-        self._sc_dirty = False
+        halves = (0, 1) if half is None else (half,)
+        self._sc_pending.difference_update(halves)
+        self._sc_dirty = bool(self._sc_pending)
         n = self._sc_n
-        raw, ang = self._sc_raw[:n], self._sc_ang[:n]
-        stats = scatter_stats(raw, ang)                # every sensor at once
-        for j, sc in enumerate(self.scatters):
-            sc.set_points(raw[:, j], ang[:, j], self._sc_gen, tuple(v[j] for v in stats))
+        cols = [j for j in range(len(self.scatters)) if j % 2 in halves]
+        raw, ang = self._sc_raw[:n][:, cols], self._sc_ang[:n][:, cols]
+        stats = scatter_stats(raw, ang)                # those sensors at once
+        for i, j in enumerate(cols):
+            self.scatters[j].set_points(raw[:, i], ang[:, i], self._sc_gen, tuple(v[i] for v in stats))
 
     # ------------------------------------------------------------------ for the page
     def latest_angles(self):
