@@ -12,11 +12,11 @@ Cost (a GUI QTimer calls `poll()` at ~30 Hz): each call reads the glove's new sa
 and the joint plots are redrawn: one `PathCurve` (a QGraphicsPathItem, painted in C++) per line, hairline
 pens only (a wide line = shifted hairline copies), the 10-s window subsampled to `max_points`, NaN gaps
 broken, the y range moved only when the data leaves it, the axes cached as pixmaps until their range
-moves, the lines kept clear of the views' edges so that a repaint touches no axis. Every
-`scatter_every`-th call (5 Hz), between two joint updates (a separate view: the two paints do not add up
-in one poll), the scatters take their new points: 3x3-px dots added to an image per sensor (`_Dots`), at
-most `SCATTER_POINTS` per sensor (thinned evenly when the take is longer). The part behind the compact tab
-bar is not drawn until shown. No per-sample Python loop.
+moves, the lines kept clear of the views' edges so that a repaint touches no axis; that redraw comes in
+the call after the estimator's, not in the same one. Every `scatter_every`-th call (5 Hz) each scatter
+takes its new points, half of the scatters at a time in the estimator's calls: 3x3-px dots added to an
+image per sensor (`_Dots`), at most `SCATTER_POINTS` per sensor (thinned evenly when the take is
+longer). The part behind the compact tab bar is not drawn until shown. No per-sample Python loop.
 `benchmarks/live_plot.py` measures it.
 """
 from __future__ import annotations
