@@ -9,12 +9,14 @@ the calibration curve forming as the subject moves, with the range covered writt
 Cost (a GUI QTimer calls `poll()` at ~30 Hz): each call reads the glove's new samples
 (`RingBuffer.read_since`) into a preallocated rolling array (`Rolling`, one slice shift); every
 `angle_every`-th call (15 Hz) the tracker's new frames go through the live angle estimator in one block
-and the joint plots are redrawn: one `PathCurve` (a QGraphicsPathItem, painted in C++) per line, the 10-s
-window subsampled to `max_points`, NaN gaps broken, the y range moved only when the data leaves it, the
-axes cached as pixmaps until their range moves. Every `scatter_every`-th call, between two joint updates
-(a separate view: the two paints do not add up in one poll), the scatters are redrawn: the points are
-short line segments of one `PathCurve` per sensor (a ScatterPlotItem costs several times more), at most
-`SCATTER_POINTS` per sensor (thinned evenly when the take is longer). No per-sample Python loop.
+and the joint plots are redrawn: one `PathCurve` (a QGraphicsPathItem, painted in C++) per line, hairline
+pens only (a wide line = shifted hairline copies), the 10-s window subsampled to `max_points`, NaN gaps
+broken, the y range moved only when the data leaves it, the axes cached as pixmaps until their range
+moves, the lines kept clear of the views' edges so that a repaint touches no axis; that redraw comes in
+the call after the estimator's, not in the same one. Every `scatter_every`-th call (5 Hz) each scatter
+takes its new points, half of the scatters at a time in the estimator's calls: 3x3-px dots added to an
+image per sensor (`_Dots`), at most `SCATTER_POINTS` per sensor (thinned evenly when the take is
+longer). The part behind the compact tab bar is not drawn until shown. No per-sample Python loop.
 `benchmarks/live_plot.py` measures it.
 """
 from __future__ import annotations
@@ -115,21 +117,84 @@ class Rolling:
 
 
 class PathCurve(QtWidgets.QGraphicsPathItem):
-    """A line (or, with connect="pairs", dots) drawn as one QPainterPath: Qt paints it and computes its
-    bounds in C++, where a PlotCurveItem runs Python on every repaint (its bounds, its paint), which
-    dominated the cost with 20-30 lines in small plots. NaN samples break the line."""
+    """A line drawn as one QPainterPath: Qt paints it and computes its bounds in C++, where a PlotCurveItem
+    runs Python on every repaint (its bounds, its paint), which dominated the cost with 20-30 lines in small
+    plots. NaN samples break the line.
+
+    The pen is a hairline (width 0: one device pixel, bounds = the points' box, no stroked outline to
+    compute); a wider pen's look is made of that many hairline copies shifted by one device pixel (right,
+    down; `pixel` in set_data), which Qt's raster engine draws ~15 times faster than one wide stroke. x is
+    finite; a NaN in y breaks the line."""
 
     def __init__(self, pen):
         super().__init__()
+        pen = QtGui.QPen(pen)
+        w = max(1, int(round(pen.widthF())))
+        self.passes = ((0, 0), (1, 0), (0, 1)) if w == 2 else tuple((i, j) for i in range(w) for j in range(w))
+        pen.setWidth(0)
+        pen.setCosmetic(True)
         self.setPen(pen)
         self.x = self.y = np.empty(0)
 
-    def set_data(self, x, y, connect: str = "finite") -> None:
+    def set_data(self, x, y, pixel=(0.0, 0.0)) -> None:
+        """x, y (m,) data units; pixel: one device pixel in data units (x, y), the copies' shift."""
         self.x, self.y = x, y
-        self.setPath(pg.arrayToQPath(x, y, connect=connect) if x.size else QtGui.QPainterPath())
+        path = QtGui.QPainterPath()
+        fin = np.isfinite(y)
+        if fin.all():
+            runs = ((0, x.size),) if x.size > 1 else ()
+        else:                                     # the finite stretches, NaN gaps between them
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], fin.view(np.int8), [0]))))
+            runs = tuple((int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a > 1)
+        for a, b in runs:
+            m = b - a
+            # the copies in one polyline, there and back: the 1-px steps between them are inside the line
+            poly = pg.functions.create_qpolygonf(m * len(self.passes))
+            pts = pg.functions.ndarray_from_qpolygonf(poly).reshape(len(self.passes), m, 2)
+            for i, (dx, dy) in enumerate(self.passes):
+                sl = slice(a, b) if i % 2 == 0 else slice(b - 1, a - 1 if a else None, -1)
+                pts[i, :, 0] = x[sl] + dx * pixel[0] if dx else x[sl]
+                pts[i, :, 1] = y[sl] + dy * pixel[1] if dy else y[sl]
+            path.addPolygon(poly)
+        self.setPath(path)
 
     def getData(self):
         return self.x, self.y
+
+
+def _pixel(vb) -> tuple[float, float]:
+    """One device pixel of a ViewBox in its data units (x, y: y down the screen is negative)."""
+    (x0, x1), (y0, y1) = vb.viewRange()
+    return (x1 - x0) / max(vb.width(), 1.0), -(y1 - y0) / max(vb.height(), 1.0)
+
+
+def _col_span(a):
+    """(min (C,), max (C,)) of each column of a (m, C), NaN ignored (NaN: nothing finite)."""
+    if a.shape[0] == 0:
+        return np.full(a.shape[1], np.nan), np.full(a.shape[1], np.nan)
+    return np.fmin.reduce(a, axis=0), np.fmax.reduce(a, axis=0)
+
+
+def scatter_stats(raw, angle):
+    """Per column of raw, angle (m, k): (raw min, raw max, angle min, angle max (k,), NaN: no finite pair;
+    rising (k,) bool: the angle grows with the counts (covariance >= 0)), finite pairs only."""
+    ok = np.isfinite(raw) & np.isfinite(angle)
+    r, a = np.where(ok, raw, np.nan), np.where(ok, angle, np.nan)
+    rlo, rhi = _col_span(r)
+    alo, ahi = _col_span(a)
+    n = ok.sum(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dr = np.where(ok, raw - np.nansum(r, 0) / n, 0.0)
+        da = np.where(ok, angle - np.nansum(a, 0) / n, 0.0)
+    rising = (n < 2) | ((dr * da).sum(0) >= 0)
+    return rlo, rhi, alo, ahi, rising
+
+
+def _quiet(vb) -> None:
+    """A ViewBox with nothing of its own to paint and no clipping (its items stay inside its range): Qt
+    then calls no Python (paint, shape) for it on a repaint."""
+    vb.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemHasNoContents, True)
+    vb.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemClipsChildrenToShape, False)
 
 
 class _Range:
@@ -144,7 +209,12 @@ class _Range:
         v = values[np.isfinite(values)]
         if v.size == 0:
             return None
-        lo, hi = float(v.min()), float(v.max())
+        return self.fit_span(float(v.min()), float(v.max()))
+
+    def fit_span(self, lo: float, hi: float) -> tuple | None:
+        """As fit, given the data's min and max (NaN: no data)."""
+        if not (lo == lo and hi == hi):
+            return None
         span = max(hi - lo, self.min_span)
         mid = 0.5 * (lo + hi)
         lo, hi = min(lo, mid - span / 2), max(hi, mid + span / 2)
@@ -195,7 +265,7 @@ class JointPlot(_SmallPlot):
         colour = DIGIT_COLOURS[digit_of(column)]
         super().__init__((angle_name(column), angle_short(column)))
         p = self.plot
-        p.setXRange(-10.0, 0.25, padding=0)       # the lines stay inside the view: no axis repainted with them
+        p.setXRange(-10.2, 0.25, padding=0)       # the lines stay clear of the view's edges: no axis repainted with them
         p.disableAutoRange()
         p.setYRange(-5.0, MIN_SPAN["angle"] - 5.0, padding=0)   # before any angle: degrees, not 0-1
         left = p.getAxis("left")
@@ -204,6 +274,7 @@ class JointPlot(_SmallPlot):
         _small_axis(p.getAxis("bottom"))
         self.angle_curve = PathCurve(pg.mkPen(colour, width=2))
         p.vb.addItem(self.angle_curve, ignoreBounds=True)
+        _quiet(p.vb)
         self.angle_range = _Range(MIN_SPAN["angle"])
         self.sensor_curve = self.vb2 = None
         p.showAxis("right")
@@ -213,6 +284,7 @@ class JointPlot(_SmallPlot):
             right.setLabel("no sensor", color="#777", **{"font-size": "8pt"})
         if sensor is not None:
             self.vb2 = pg.ViewBox(enableMouse=False, enableMenu=False)
+            _quiet(self.vb2)
             self.vb2.setParentItem(p)                 # drawn over the plot's own view, in its geometry
             right.linkToView(self.vb2)
             right.setTextPen(pg.mkPen(SENSOR_COLOUR))
@@ -233,23 +305,59 @@ class JointPlot(_SmallPlot):
         ax.setStyle(showValues=values)
         ax.setHeight(None if values else 4)
 
-    def set_angle(self, x, y) -> None:
-        r = self.angle_range.fit(y)
+    def set_angle(self, x, y, span=None) -> None:
+        """span: (min, max) of y if known (NaN: none)."""
+        r = self.angle_range.fit(y) if span is None else self.angle_range.fit_span(*span)
         if r is not None:
             self.plot.setYRange(*r, padding=0)
-        self.angle_curve.set_data(x, y)
+        self.angle_curve.set_data(x, y, _pixel(self.plot.vb))
 
-    def set_sensor(self, x, y) -> None:
+    def set_sensor(self, x, y, span=None) -> None:
         if self.sensor_curve is None:
             return
-        r = self.sensor_range.fit(y)
+        r = self.sensor_range.fit(y) if span is None else self.sensor_range.fit_span(*span)
         if r is not None:
             self.vb2.setYRange(*r, padding=0)
         self.sensor_curve.set_data(x, y)
 
 
+class _Dots(QtWidgets.QGraphicsItem):
+    """An ARGB image (numpy (H, W) uint32, 0 = transparent) drawn 1:1 over its ViewBox, `margin` px of the
+    edges left out (no dot is there: the ranges' margins), so no axis is repainted with it."""
+
+    def __init__(self, parent, margin: int):
+        super().__init__(parent)
+        self.margin = int(margin)
+        self.img = np.zeros((1, 1), np.uint32)
+        self.qimg = None
+        self._rect = QtCore.QRectF()
+
+    def reset(self, w: int, h: int) -> None:
+        self.prepareGeometryChange()
+        self.img = np.zeros((max(h, 1), max(w, 1)), np.uint32)
+        self.qimg = QtGui.QImage(self.img.data, self.img.shape[1], self.img.shape[0], 4 * self.img.shape[1],
+                                 QtGui.QImage.Format.Format_ARGB32_Premultiplied)
+        m = self.margin
+        self._rect = QtCore.QRectF(m, m, max(w - 2 * m, 0), max(h - 2 * m, 0))
+        self.update()
+
+    def boundingRect(self):
+        return self._rect
+
+    def paint(self, painter, option, widget=None):
+        if self.qimg is not None and not self._rect.isEmpty():
+            painter.drawImage(self._rect, self.qimg, self._rect)
+
+
 class SensorScatter(_SmallPlot):
-    """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered."""
+    """One sensor: raw counts (x) against its joint's angle (y) over the take so far, and the range covered.
+
+    The points are 3x3-pixel dots in an image the size of the view (`_Dots`): each update adds only the new
+    points to it, so its cost does not grow with the take; it is drawn afresh from all the points kept only
+    when a range moves, the view is resized or the points start afresh or are thinned (a new `generation`)."""
+
+    DOT = 3                                           # px
+    MARGIN = 2                                        # px of the view's edges the image leaves out
 
     def __init__(self, sensor: str, column: str):
         self.sensor, self.column = sensor, column
@@ -259,14 +367,20 @@ class SensorScatter(_SmallPlot):
         p.disableAutoRange()
         _small_axis(p.getAxis("left"), 30)
         _small_axis(p.getAxis("bottom"))
-        self.curve = PathCurve(pg.mkPen(colour, width=3))
-        p.vb.addItem(self.curve, ignoreBounds=True)
+        _quiet(p.vb)
+        self.argb = np.uint32(0xFF000000 | (colour[0] << 16) | (colour[1] << 8) | colour[2])
+        self.dots = _Dots(p.vb, self.MARGIN)          # in the view's pixels, not the data's
         self.text = pg.TextItem("", color=(60, 60, 60), anchor=(0, 0))
-        self.text.setParentItem(p.vb)                 # in the view's pixels, not the data's
+        self.text.setParentItem(p.vb)
         self.text.setPos(2, 0)
         self._rising = True
         self.x_range, self.y_range = _Range(MIN_SPAN["raw"]), _Range(MIN_SPAN["angle"], top=0.35)
         self._shown = None
+        self._key = None                              # what the image was drawn for: size, ranges
+        self._n = 0                                   # points (of those given) already in the image
+        self._gen = None
+        self._pts = (np.empty(0), np.empty(0))
+        p.vb.sigResized.connect(self._resized)
 
     def set_bottom(self, values: bool) -> None:
         ax = self.plot.getAxis("bottom")
@@ -274,32 +388,69 @@ class SensorScatter(_SmallPlot):
         if values != bool(ax.labelText):
             self.plot.setLabel("bottom", "raw counts" if values else None)
 
-    def set_points(self, raw, angle) -> None:
+    def getData(self):
+        """(raw, angle) of the points shown (finite pairs)."""
+        raw, angle = self._pts
         ok = np.isfinite(raw) & np.isfinite(angle)
-        x, y = raw[ok], angle[ok]
-        rx, ry = self.x_range.fit(x), self.y_range.fit(y)
+        return raw[ok], angle[ok]
+
+    def _resized(self, *_):
+        self._key = None
+        self._redraw()
+
+    def set_points(self, raw, angle, generation: int = 0, stats=None) -> None:
+        """raw, angle (m,): every point kept so far (NaN: none). A call with the same `generation` as the last
+        one has the same first points and maybe more: only the new ones are added to the image (the caller
+        changes it when it starts afresh or thins the points). stats: (raw min, raw max, angle min, angle
+        max, rising) of the finite pairs if known (`scatter_stats`)."""
+        if stats is None:
+            stats = tuple(v[0] for v in scatter_stats(raw[:, None], angle[:, None]))
+        rlo, rhi, alo, ahi, rising = stats
+        n_old = self._n if generation == self._gen and raw.size >= self._n else 0
+        self._gen = generation
+        self._pts = (raw, angle)
+        rx, ry = self.x_range.fit_span(rlo, rhi), self.y_range.fit_span(alo, ahi)
         if rx is not None:
             self.plot.setXRange(*rx, padding=0)
         if ry is not None:
             self.plot.setYRange(*ry, padding=0)
-        if x.size == 0:
-            self.curve.set_data(np.empty(0), np.empty(0))
+        self._n = n_old
+        self._redraw()
+        if not rlo == rlo:                            # no finite pair
             self._set_text("")
             return
-        span = (self.x_range.cur[1] - self.x_range.cur[0]) if self.x_range.cur else 1.0
-        rising = x.size < 2 or (y[x >= np.median(x)].mean() >= y[x < np.median(x)].mean()
-                                if (x < np.median(x)).any() else True)
         if rising != self._rising:                    # the range text goes where the points are not
             self._rising = rising
             self.text.setAnchor((0, 0) if rising else (1, 0))
-        w = self.plot.vb.width()
-        self.text.setPos(2 if rising else w - 2, 0)
-        X = np.repeat(x, 2)
-        X[1::2] += 0.006 * span                       # a dot = a segment ~1 px long (zero-length ones vanish)
-        self.curve.set_data(X, np.repeat(y, 2), connect="pairs")
+        self.text.setPos(2 if rising else self.plot.vb.width() - 2, 0)
         def deg(v):
             return f"{int(round(v))}".replace("-", "\u2212")      # never "-0"
-        self._set_text(f"{x.min():.0f}\u2013{x.max():.0f} counts\n{deg(y.min())}\u2013{deg(y.max())}\u00b0")
+        self._set_text(f"{rlo:.0f}\u2013{rhi:.0f} counts\n{deg(alo)}\u2013{deg(ahi)}\u00b0")
+
+    def _redraw(self) -> None:
+        """Add the points not in the image yet (all of them when the image is stale)."""
+        vb = self.plot.vb
+        w, h = int(vb.width()), int(vb.height())
+        (x0, x1), (y0, y1) = vb.viewRange()
+        key = (w, h, x0, x1, y0, y1)
+        if key != self._key:
+            self._key = key
+            self.dots.reset(w, h)
+            self._n = 0
+        raw, angle = self._pts
+        new_r, new_a = raw[self._n:], angle[self._n:]
+        self._n = raw.size
+        if new_r.size == 0 or w < 2 or h < 2:
+            return
+        ok = np.isfinite(new_r) & np.isfinite(new_a)
+        px = np.floor((new_r[ok] - x0) * (w / (x1 - x0))).astype(int)
+        py = np.floor((y1 - new_a[ok]) * (h / (y1 - y0))).astype(int)
+        d = np.arange(self.DOT) - self.DOT // 2
+        X = (px[:, None] + d[None, :]).repeat(self.DOT, 0).ravel()          # each dot's DOT x DOT pixels
+        Y = (py[:, None] + d[None, :]).repeat(self.DOT, 1).ravel()
+        inside = (X >= 0) & (X < w) & (Y >= 0) & (Y < h)
+        self.dots.img[Y[inside], X[inside]] = self.argb
+        self.dots.update()
 
     def _set_text(self, text: str) -> None:
         """The range covered, two short lines in 8 pt (a small plot's corner)."""
@@ -329,7 +480,7 @@ class JointPlots(QtWidgets.QWidget):
     MAX_COLUMNS = 4
 
     def __init__(self, columns, parent=None, window_s: float = 10.0, angle_every: int = 2,
-                 scatter_every: int = 4, max_points: int = 120):
+                 scatter_every: int = 6, max_points: int = 120):
         super().__init__(parent)
         self.columns = tuple(columns)
         self.window_s = float(window_s)
@@ -392,10 +543,13 @@ class JointPlots(QtWidgets.QWidget):
         self._sc_t = None
         self._sc_cols = (np.empty(0, int), np.empty(0, int))
         self._sc_n = 0
+        self._sc_gen = 0                               # changes when the points start afresh or are thinned
         self._sc_stride = 1
         self._sc_skip = 0
-        self._sc_dirty = False
+        self._sc_dirty = False                         # some scatter has points not drawn yet
+        self._sc_pending = set()                       # which halves of them (0: even index, 1: odd)
         self.dropped = 0
+        self._built = True
 
     @staticmethod
     def legend_text(angles: bool) -> str:
@@ -413,6 +567,8 @@ class JointPlots(QtWidgets.QWidget):
         v.ci.setContentsMargins(0, 0, 0, 0)
         v.ci.setSpacing(2)
         v.setMinimumSize(100, 100)
+        # repaint only what changed: the curves stay inside their views, so no axis is repainted with them
+        v.setOptimizationFlag(QtWidgets.QGraphicsView.OptimizationFlag.DontAdjustForAntialiasing, True)
         v.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         v.setVerticalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         return v
@@ -434,8 +590,15 @@ class JointPlots(QtWidgets.QWidget):
         scatter = bool(self.scatters) and self._has_angles
         compact = bool(self.compact) and scatter
         self.switch.setVisible(compact)
+        joints_was_hidden, scatter_was_hidden = self._left.isHidden(), self._right.isHidden()
         self._left.setVisible(not compact or self.switch.currentIndex() == 0)
         self._right.setVisible(scatter and (not compact or self.switch.currentIndex() == 1))
+        if not getattr(self, "_built", False):
+            return
+        if joints_was_hidden and not self._left.isHidden():
+            self._draw_joints()
+        if scatter_was_hidden and not self._right.isHidden() and self._sc_raw is not None:
+            self._draw_scatter()
 
     def _arrange(self) -> None:
         """Grids and titles for the current size (the plots are placed again only when the grid changes).
@@ -450,7 +613,7 @@ class JointPlots(QtWidgets.QWidget):
                 continue
             width, height = max(view.width(), 1), max(view.height(), 1)
             min_cell = max(self.MIN_CELL_PX[key], max(_title_width(p.titles[1]) for p in plots) + 80)
-            cells, ncols = self._cells(plots, width, height, min_cell)
+            cells, ncols = self._cells(plots, width, height, min_cell, self.MIN_DIGIT_ROW_PX[key])
             if cells != self._ncols[key]:
                 self._ncols[key] = cells
                 view.ci.clear()
@@ -469,14 +632,14 @@ class JointPlots(QtWidgets.QWidget):
             for item, (r, _, _) in zip(plots, cells):
                 item.set_title(item.titles[0 if fits[r] else 1])
 
-    MIN_DIGIT_ROW_PX = 60
+    MIN_DIGIT_ROW_PX = {"joints": 60, "scatter": 84}   # a scatter row has its own counts axis under it
 
-    def _cells(self, plots, width, height, min_cell):
+    def _cells(self, plots, width, height, min_cell, min_digit_row):
         """([(row, col, colspan)] of each plot, the grid's number of columns)."""
         import math
         digits = list(dict.fromkeys(digit_of(p.column) for p in plots))
         per = [sum(1 for p in plots if digit_of(p.column) == d) for d in digits]
-        if len(digits) > 1 and len(digits) * self.MIN_DIGIT_ROW_PX <= height and max(per) * min_cell <= width:
+        if len(digits) > 1 and len(digits) * min_digit_row <= height and max(per) * min_cell <= width:
             ncols = math.lcm(*per)
             seen = {d: 0 for d in digits}
             out = []
@@ -526,15 +689,17 @@ class JointPlots(QtWidgets.QWidget):
         self._sc_raw = np.full((SCATTER_POINTS, k), np.nan)
         self._sc_ang = np.full((SCATTER_POINTS, k), np.nan)
         self._sc_n, self._sc_stride, self._sc_skip = 0, 1, 0
+        self._sc_gen += 1
         self._sc_t = (float(since) if since is not None else
                       self.angles.newest if self.angles is not None and from_now else None)
-        self._sc_dirty = True
+        self._sc_dirty, self._sc_pending = True, {0, 1}
         self._draw_scatter()
 
     # ------------------------------------------------------------------ updates
     def poll(self) -> int:
-        """Read the new samples; joint plots every `angle_every`-th call, scatters every `scatter_every`-th.
-        Returns the number of new samples read."""
+        """Read the new samples; the angles every `angle_every`-th call and the joint plots in the call after
+        it; each scatter every `scatter_every`-th call (half of them at a time, in the angles' calls), so
+        that no call does two of these. Returns the number of new samples read."""
         self._polls += 1
         n = 0
         if self.glove is not None:
@@ -543,13 +708,21 @@ class JointPlots(QtWidgets.QWidget):
             if t.size:
                 self.glove.append(t, data.reshape(t.size, -1))
                 n += t.size
-        if self._polls % self.angle_every == 0:
-            if self.angles is not None:
-                n += self._read_angles()
+        every, sc_every = self.angle_every, self.scatter_every
+        if self._polls % every == 0 and self.angles is not None:
+            n += self._read_angles()
+        if self._polls % every == 1 % every:
+            # the poll after the estimator's (the same one when every == 1): the two never add up in one poll
             self._draw_joints()
-        if self._polls % self.scatter_every == 1 % self.scatter_every and self._sc_dirty:
-            # between two joint updates (their own view: a separate paint, not added to a joint update's)
-            self._draw_scatter()
+        if self._sc_dirty:
+            if sc_every < 2 * every:
+                if self._polls % sc_every == 0:
+                    self._draw_scatter()
+            else:                                      # half of the sensors at a time, with the estimator
+                step = sc_every // 2 // every * every
+                for half in (0, 1):
+                    if self._polls % sc_every == half * step:
+                        self._draw_scatter(half)
         return n
 
     def _read_angles(self) -> int:
@@ -593,6 +766,7 @@ class JointPlots(QtWidgets.QWidget):
                 self._sc_raw[half:] = np.nan
                 self._sc_ang[half:] = np.nan
                 self._sc_n, self._sc_stride = half, 2 * self._sc_stride
+                self._sc_gen += 1
                 r, y = r[::2], y[::2]
                 continue
             k = min(room, r.shape[0])
@@ -600,13 +774,15 @@ class JointPlots(QtWidgets.QWidget):
             self._sc_ang[self._sc_n:self._sc_n + k] = y[:k]
             self._sc_n += k
             r, y = r[k:], y[k:]
-        self._sc_dirty = True
+        self._sc_dirty, self._sc_pending = True, {0, 1}
 
     def _t_ref(self) -> float | None:
         ts = [r.newest for r in (self.glove, self.angles) if r is not None and r.n]
         return max(ts) if ts else None
 
     def _draw_joints(self) -> None:
+        if self._left.isHidden():                      # the other tab: drawn when shown (_show_parts)
+            return
         t_ref = self._t_ref()
         if t_ref is None:
             return
@@ -618,19 +794,31 @@ class JointPlots(QtWidgets.QWidget):
             xg, yg = self.glove.window(t_ref, self.window_s, self.max_points)
         else:
             xg = yg = None
+        if xa is not None:                             # every column's range at once
+            alo, ahi = _col_span(ya)
+        if xg is not None:
+            glo, ghi = _col_span(yg)
         for jp in self.joint_plots:
             j = self._angle_idx.get(jp.column)
             if xa is not None and j is not None:
-                jp.set_angle(xa, ya[:, j])
+                jp.set_angle(xa, ya[:, j], (float(alo[j]), float(ahi[j])))
             k = self._glove_idx.get(jp.sensor) if jp.sensor else None
             if xg is not None and k is not None:
-                jp.set_sensor(xg, yg[:, k])
+                jp.set_sensor(xg, yg[:, k], (float(glo[k]), float(ghi[k])))
 
-    def _draw_scatter(self) -> None:
-        self._sc_dirty = False
+    def _draw_scatter(self, half: int | None = None) -> None:
+        """The scatters (half: only those of even (0) or odd (1) index) with the points not drawn yet."""
+        if self._right.isHidden():                     # the other tab: drawn when shown (_show_parts)
+            return
+        halves = (0, 1) if half is None else (half,)
+        self._sc_pending.difference_update(halves)
+        self._sc_dirty = bool(self._sc_pending)
         n = self._sc_n
-        for j, sc in enumerate(self.scatters):
-            sc.set_points(self._sc_raw[:n, j], self._sc_ang[:n, j])
+        cols = [j for j in range(len(self.scatters)) if j % 2 in halves]
+        raw, ang = self._sc_raw[:n][:, cols], self._sc_ang[:n][:, cols]
+        stats = scatter_stats(raw, ang)                # those sensors at once
+        for i, j in enumerate(cols):
+            self.scatters[j].set_points(raw[:, i], ang[:, i], self._sc_gen, tuple(v[i] for v in stats))
 
     # ------------------------------------------------------------------ for the page
     def latest_angles(self):
