@@ -238,12 +238,30 @@ def _small_axis(axis, width: int | None = None, values: bool = True) -> None:
         axis.setWidth(width)
 
 
+class _UncrowdedAxis(pg.AxisItem):
+    """A vertical axis of a small plot: one level of round ticks (1, 2, 5 x 10^k), at least LABEL_PX pixels
+    apart, so the labels of a 40-px plot do not run into each other (pyqtgraph keeps at least 2.25
+    intervals whatever the axis length: five labels in 40 px)."""
+
+    LABEL_PX = 14.0                  # an 8-pt label is about 11 px tall
+
+    def tickSpacing(self, minVal, maxVal, size):
+        dif = abs(maxVal - minVal)
+        if not (dif > 0 and size > 0):
+            return []
+        want = dif / max(1.0, size / self.LABEL_PX)
+        p10 = 10.0 ** np.floor(np.log10(want))
+        step = next(m * p10 for m in (1.0, 2.0, 5.0, 10.0) if m * p10 >= want * (1 - 1e-9))
+        return [(step, 0.0)]
+
+
 class _SmallPlot:
     """A small, fixed plot (no menu, no mouse, no buttons) with a long and a short title (`titles`)."""
 
     def __init__(self, titles: tuple[str, str]):
         self.titles = titles
-        self.plot = p = pg.PlotItem()
+        self.plot = p = pg.PlotItem(axisItems={"left": _UncrowdedAxis("left"), "right": _UncrowdedAxis("right")})
+        p.hideAxis("right")                       # given axes are shown: a plot shows its right one itself
         self.title = None
         self.set_title(titles[0])
         p.setMenuEnabled(False)

@@ -246,3 +246,19 @@ def test_pose_from_angles_maps_columns_to_model_dofs():
     np.testing.assert_allclose(fq["index"], np.radians([10.0, 45.0, 0.0, 0.0]))
     np.testing.assert_allclose(fq["little"], np.radians([0, 0, 0, 5.0]))
     np.testing.assert_allclose(tq, np.radians([20.0, 0, 0, 0, 30.0]))
+
+
+def test_small_plot_axis_labels_do_not_crowd(qapp):
+    """A 40-px joint plot over 0-90 deg gets round ticks at least 14 px apart (pyqtgraph's own choice put
+    five labels there), and still two or more of them; a tall one gets finer ticks."""
+    from app.live_plot import _UncrowdedAxis
+
+    axis = _UncrowdedAxis("left")
+    for lo, hi, size in [(-5.0, 90.0, 40.0), (-12.0, 105.0, 35.0), (400.0, 2300.0, 40.0), (0.0, 1.0, 30.0),
+                         (-5.0, 90.0, 200.0)]:
+        (step, offset), = axis.tickSpacing(lo, hi, size)
+        ticks = np.arange(np.ceil(lo / step), np.floor(hi / step) + 1) * step
+        assert step * size / (hi - lo) >= _UncrowdedAxis.LABEL_PX and ticks.size >= 2, (lo, hi, size, step)
+        assert step / 10 ** np.floor(np.log10(step)) in (1.0, 2.0, 5.0) and offset == 0.0
+    assert axis.tickSpacing(-5.0, 90.0, 200.0)[0][0] < axis.tickSpacing(-5.0, 90.0, 40.0)[0][0]
+    assert axis.tickSpacing(3.0, 3.0, 40.0) == []
