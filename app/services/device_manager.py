@@ -214,12 +214,7 @@ class DeviceManager:
         """Files mode: the map the operator settled on (spec label -> file label, `dorsum` a list; None goes
         back to the preset). Validated (InputError naming the entry); kept with the session (session.json
         `wizard.files_label_map`) and applied to every marker file imported from now on."""
-        from devices.labels import check_label_map
-        if mapping is None:
-            self.files_labels_map = None
-        else:
-            checked = check_label_map(mapping, "label map")
-            self.files_labels_map = {k: (list(v) if isinstance(v, tuple) else v) for k, v in checked.items()}
+        self.files_labels_map = _checked_label_map(mapping)
         self._settings_changed()
         return self.files_label_map()
 
@@ -267,12 +262,7 @@ class DeviceManager:
         """LSL mode: the map the operator settled on (as `set_files_label_map`; kept in session.json under
         `wizard.lsl_label_map`). The running source keeps its labels until it is reopened with it
         (`open_lsl_source`): the recorded C3D files then carry spec labels."""
-        from devices.labels import check_label_map
-        if mapping is None:
-            self.lsl_labels_map = None
-        else:
-            checked = check_label_map(mapping, "label map")
-            self.lsl_labels_map = {k: (list(v) if isinstance(v, tuple) else v) for k, v in checked.items()}
+        self.lsl_labels_map = _checked_label_map(mapping)
         self._settings_changed()
         return self.lsl_label_map()
 
@@ -472,3 +462,13 @@ class DeviceManager:
                 src.stop()
             except Exception:
                 log.exception("stopping %r", src)
+
+
+def _checked_label_map(mapping):
+    """An operator's label map validated (InputError naming the entry), lists for the dorsum cluster, as
+    session.json keeps it; None stays None (back to the preset)."""
+    from devices.labels import check_label_map
+    if mapping is None:
+        return None
+    checked = check_label_map(mapping, "label map")
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in checked.items()}
