@@ -159,15 +159,19 @@ class DeviceManager:
         """True when the markers come as files from the lab's own tracker software (no live tracker)."""
         return self.tracker_choice == "files"
 
+    def _leave_replay(self) -> None:
+        """A tracker of its own ends a replay, which drove both streams: the glove becomes simulated."""
+        if self.glove_choice == "replay":
+            self._stop_replay()
+            if self.glove is None:
+                self.set_glove("simulated")
+
     def _use_files_tracker(self, labels_preset: str | None) -> None:
         from devices.labels import PRESETS
         if labels_preset is not None and labels_preset not in PRESETS:
             raise InputError("label preset", f"unknown preset {labels_preset!r} (expected one of "
                                              f"{', '.join(PRESETS)} or none)")
-        if self.glove_choice == "replay":             # replay drove both streams: the glove becomes simulated
-            self._stop_replay()
-            if self.glove is None:
-                self.set_glove("simulated")
+        self._leave_replay()
         old, self.tracker = self.tracker, None
         self.tracker_choice = "files"
         self.files_labels_preset = labels_preset
@@ -241,10 +245,7 @@ class DeviceManager:
         return LslMarkerSource(stream=stream, labels_map=lmap or None, timeout=timeout)
 
     def _use_lsl_tracker(self, source) -> None:
-        if self.glove_choice == "replay":             # replay drove both streams: the glove becomes simulated
-            self._stop_replay()
-            if self.glove is None:
-                self.set_glove("simulated")
+        self._leave_replay()
         old, self.tracker = self.tracker, source
         self.tracker_choice = "lsl"
         if source is not None:
