@@ -44,7 +44,7 @@ import numpy as np
 from devices.atomic import atomic_write_text, fsync_dir
 
 from devices.errors import InputError
-from devices.records import Trial, check_subject_id
+from devices.records import Trial, check_started, check_subject_id
 from devices.replay import TimingMonitor, _order_mask, check_stream_timing
 from devices.trial_kinds import TRIAL_KINDS
 
@@ -326,7 +326,8 @@ def _finalise(folder: Path, header: dict, marker_rows, glove_rows, journal: Path
             write_glove_csv(folder / gfile, glove)    # atomic itself
             written.append(folder / gfile)
         trial = Trial(name=name, kind=header["kind"], markers=mfile, glove=gfile,
-                      validation=bool(header.get("validation", False)))
+                      validation=bool(header.get("validation", False)),
+                      started=check_started(header.get("created"), "journal header.created"))
         if recovered and "extra" in {f.name for f in dataclasses.fields(Trial)}:
             trial = dataclasses.replace(trial, extra={**dict(trial.extra), "recovered": True})
         extra = dict(session.extra)

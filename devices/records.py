@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import re
+from datetime import datetime
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -25,6 +26,20 @@ def check_subject_id(subject_id: str, where: str = "subject.id") -> str:
     return subject_id
 
 
+def check_started(value, where: str) -> str | None:
+    """`trials[].started`: null or an ISO 8601 date-time with a time zone; returned as given."""
+    if value is None:
+        return None
+    try:
+        ok = isinstance(value, str) and datetime.fromisoformat(value).tzinfo is not None
+    except ValueError:
+        ok = False
+    if not ok:
+        raise InputError(where, f"{repr(value)[:60]} (expected an ISO 8601 date and time with a time zone, "
+                                "e.g. 2026-12-24T09:30:00+01:00)")
+    return value
+
+
 @dataclass(frozen=True)
 class Subject:
     id: str
@@ -42,9 +57,15 @@ class Subject:
 
 @dataclass(frozen=True)
 class GloveInfo:
+    """broken_sensors: sensor name -> why (`glove.broken_sensors`: nothing is fitted to them, every angle
+    only they measure is NaN); sensor_map: the name a value is read under -> the sensor it really comes
+    from, when the glove check found the glove's order differs from the driver's (`glove.sensor_map`,
+    a permutation of sensor names; the glove files already hold the corrected columns)."""
     model: str = "5DT Data Glove 14 Ultra"
     serial: str | None = None
     sensors: tuple[str, ...] = ()
+    broken_sensors: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    sensor_map: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
 
 
 @dataclass(frozen=True)
@@ -80,6 +101,8 @@ class Trial:
     extra: Mapping = field(default_factory=lambda: MappingProxyType({}), compare=False, hash=False)
     # (start, end) s: only that part of the marker and glove files is the trial; None = all of it
     window_s: tuple[float, float] | None = None
+    # when the take started: ISO 8601 with a time zone on the lab's clock (`trials[].started`); None = not said
+    started: str | None = None
 
 
 @dataclass(frozen=True)
@@ -94,6 +117,8 @@ class Session:
     extra: Mapping = field(default_factory=lambda: MappingProxyType({}))
     path: Path | None = None
     labels_preset: str | None = None      # session.json gave `labels` as this preset's name
+    operator: str | None = None           # who ran the session (`operator`), free text
+    notes: str | None = None              # the operator's notes on the session (`notes`), free text
 
     def trial(self, name: str) -> Trial:
         for t in self.trials:

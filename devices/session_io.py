@@ -24,15 +24,15 @@ from devices.glove import GloveData
 from devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
                             check_labels, resolve_labels)
 from devices.markers import MarkerData
-from devices.records import (GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
+from devices.records import (check_started, GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
                              Trial)
 from devices.trial_kinds import TRIAL_KINDS
 from hand_model.input_ranges import RATE_HZ, UNITS, UNIT_TO_MM
 
 SESSION_FILE = "session.json"
 MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
-_KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials"}
-_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s"}
+_KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials", "operator", "notes"}
+_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s", "started"}
 _SAFE_TRIAL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
@@ -124,8 +124,13 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         raise InputError(f"{w}: glove.sensors", f"{_short(sensors)} (expected a list of sensor names)")
     if len({s.lower() for s in sensors}) != len(sensors):
         raise InputError(f"{w}: glove.sensors", "a sensor name appears twice")
+    broken = _name_map(g.get("broken_sensors"), sensors, f"{w}: glove.broken_sensors", "why it is broken")
+    sensor_map = _name_map(g.get("sensor_map"), sensors, f"{w}: glove.sensor_map", "the sensor it comes from")
+    if sensor_map and sorted(sensor_map) != sorted(sensor_map.values()):
+        raise InputError(f"{w}: glove.sensor_map", "is not a reordering (every sensor named once on each side)")
     glove = GloveInfo(model=_str(g, "model", f"{w}: glove", required=False) or GloveInfo.model,
-                      serial=_str(g, "serial", f"{w}: glove", required=False), sensors=tuple(sensors))
+                      serial=_str(g, "serial", f"{w}: glove", required=False), sensors=tuple(sensors),
+                      broken_sensors=MappingProxyType(broken), sensor_map=MappingProxyType(sensor_map))
     # tracker
     t = _obj(top.get("tracker"), f"{w}: tracker", required=False)
     rate = t.get("rate_hz")
@@ -170,13 +175,39 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         if not isinstance(validation, bool):
             raise InputError(f"{tw}.validation", f"{_short(validation)} (expected true or false)")
         window = check_window(e.get("window_s"), f"{tw}.window_s")
+        started = check_started(e.get("started"), f"{tw}.started")
         extra = {k: v for k, v in e.items() if k not in _KNOWN_TRIAL}
         trials.append(Trial(name, kind, files["markers"], files["glove"], validation, MappingProxyType(extra),
-                            window))
+                            window, started))
     extra = {k: v for k, v in top.items() if k not in _KNOWN_TOP}
     return Session(subject=subject, glove=glove, tracker=tracker, trials=tuple(trials),
                    labels=MappingProxyType(labels), extra=MappingProxyType(extra), path=folder,
-                   labels_preset=preset)
+                   labels_preset=preset, operator=_text(top, "operator", w), notes=_text(top, "notes", w))
+
+
+def _text(top: dict, key: str, w: str) -> str | None:
+    """An optional free-text top-level key of session.json (null or absent: None)."""
+    v = top.get(key)
+    if v is not None and not isinstance(v, str):
+        raise InputError(f"{w}: {key}", f"{_short(v)} (expected text, or null)")
+    return v
+
+
+def _name_map(value, sensors, where: str, what: str) -> dict:
+    """A `{sensor name: text}` object of session.json's glove (null or absent: {}); names must be among
+    glove.sensors when that list is given."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict) or not all(isinstance(k, str) and isinstance(v, str) and v.strip()
+                                              for k, v in value.items()):
+        raise InputError(where, f"{_short(value)} (expected an object: sensor name -> {what})")
+    known = {s.lower() for s in sensors}
+    for k in value:
+        if known and k.lower() not in known:
+            raise InputError(f"{where}.{k}", f"not a sensor of glove.sensors ({', '.join(sensors)})")
+    return dict(value)
+
+
 
 
 def check_window(value, where: str) -> tuple[float, float] | None:
@@ -206,6 +237,10 @@ def session_to_dict(session: Session) -> dict:
     out["subject"] = {"id": s.id, "side": s.side, "hand_length_mm": s.hand_length_mm, "palm_width_mm": s.palm_width_mm}
     g = session.glove
     out["glove"] = {"model": g.model, "serial": g.serial, "sensors": list(g.sensors)}
+    if g.broken_sensors:
+        out["glove"]["broken_sensors"] = dict(g.broken_sensors)
+    if g.sensor_map:
+        out["glove"]["sensor_map"] = dict(g.sensor_map)
     tr = session.tracker
     out["tracker"] = {"model": tr.model, "rate_hz": tr.rate_hz}
     for key in ("markers_are", "units"):
@@ -226,11 +261,16 @@ def session_to_dict(session: Session) -> dict:
         d["validation"] = bool(t.validation)
         if getattr(t, "window_s", None) is not None:
             d["window_s"] = [float(t.window_s[0]), float(t.window_s[1])]
+        if t.started is not None:
+            d["started"] = t.started
         for k, v in (getattr(t, "extra", None) or {}).items():
             if k not in d:
                 d[k] = _plain(v)
         trials.append(d)
     out["trials"] = trials
+    for key in ("operator", "notes"):
+        if getattr(session, key) is not None:
+            out[key] = getattr(session, key)
     for k, v in (session.extra or {}).items():
         if k not in out:
             out[k] = _plain(v)

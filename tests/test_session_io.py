@@ -41,14 +41,14 @@ def _write(folder: Path, doc) -> Path:
 
 
 def test_load_valid_and_round_trip_keeps_unknown_keys(tmp_path):
-    doc = _doc(notes={"who": "me"})
+    doc = _doc(lab_extra={"who": "me"})
     doc["trials"][0]["comment"] = "first take"
     s = load_session(_write(tmp_path / "s", doc))
     assert s.subject.id == "S01" and s.tracker.rate_hz == 60.0 and s.glove.sensors == SENSORS_5DT14
     assert [t.name for t in s.trials] == ["static", "flexion_v1"]
     assert s.trials[1].validation and s.trials[1].glove is None
     assert dict(s.labels) == {"CAP": "hand_top"}
-    assert s.extra["notes"] == {"who": "me"} and s.trials[0].extra["comment"] == "first take"
+    assert s.extra["lab_extra"] == {"who": "me"} and s.trials[0].extra["comment"] == "first take"
     (tmp_path / "t").mkdir()
     save_session(tmp_path / "t", s)
     again = load_session(tmp_path / "t")
@@ -279,3 +279,39 @@ def test_load_trial_glove_checks_session_sensors(tmp_path):
     with pytest.raises(InputError) as err:
         load_trial_glove(s, "static")
     assert str(err.value).startswith(str(folder / "static.glove.csv") + ": row 1") and "'little_far'" in str(err.value)
+
+
+def test_broken_sensors_sensor_map_started_operator_round_trip(tmp_path):
+    doc = _doc(operator="A. Nurse", notes="left thumb nail varnished")
+    doc["glove"]["broken_sensors"] = {"ring_far": "flat at 1234 counts, accepted at the glove check"}
+    doc["glove"]["sensor_map"] = {"index_far": "middle_far", "middle_far": "index_far"}
+    doc["trials"][0]["started"] = "2026-12-24T09:30:00+01:00"
+    s = load_session(_write(tmp_path / "s", doc))
+    assert dict(s.glove.broken_sensors) == {"ring_far": "flat at 1234 counts, accepted at the glove check"}
+    assert s.glove.sensor_map["index_far"] == "middle_far"
+    assert s.trials[0].started == "2026-12-24T09:30:00+01:00" and s.trials[1].started is None
+    assert (s.operator, s.notes) == ("A. Nurse", "left thumb nail varnished")
+    again = session_from_dict(session_to_dict(s))
+    assert again.glove == s.glove and again.trials == s.trials and again.operator == s.operator
+
+
+@pytest.mark.parametrize("where,value,msg", [
+    ("broken", {"no_such": "x"}, "glove.broken_sensors.no_such"),
+    ("broken", ["ring_far"], "glove.broken_sensors"),
+    ("map", {"index_far": "middle_far"}, "not a reordering"),
+    ("started", "2026-12-24T09:30:00", "time zone"),
+    ("started", "yesterday", "time zone"),
+    ("operator", 3, "operator"),
+])
+def test_new_session_keys_bad_input_named(tmp_path, where, value, msg):
+    doc = _doc()
+    if where == "broken":
+        doc["glove"]["broken_sensors"] = value
+    elif where == "map":
+        doc["glove"]["sensor_map"] = value
+    elif where == "started":
+        doc["trials"][0]["started"] = value
+    else:
+        doc["operator"] = value
+    with pytest.raises(InputError, match=msg):
+        load_session(_write(tmp_path / "s", doc))
