@@ -29,6 +29,7 @@ from hand_model.geometry import normalise
 from hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 Z = np.array([0.0, 0.0, 1.0])
+STATIC_BENT_DEG = 2.0      # a static PIP/DIP flexion above this widens the IK's extension limits (noise below)
 THUMB_PRIOR_MM2 = 20.0     # the chain's own normal wins once it bends a few degrees (joint centres: no skin noise)
 
 
@@ -157,6 +158,27 @@ def _fixed_fit(lengths, axis, ref) -> PlanarJointFit:
     return fit
 
 
+def static_relative_limits(bent: dict) -> tuple[dict, str]:
+    """The IK's finger limits (degrees, relative to the static pose as every angle) for joint centres whose
+    static pose is itself bent: bent {"pip": [rad per finger], "dip": [...]} the static PIP and DIP flexion
+    measured between the points. The anatomical extension limit lies that much further below the static
+    pose, so the lower PIP and DIP limits move down by the largest static flexion (the limits are shared by
+    the fingers; never narrowed). Without it the straight finger lies outside the limits, r(PIP) has one
+    branch only and every frame more extended than the limit is clipped to it. -> (limits, a note or '')"""
+    out = {k: tuple(v) for k, v in IK_FINGER_LIMITS_DEG.items()}
+    said = []
+    for joint in ("pip", "dip"):
+        vals = [v for v in bent.get(joint, ()) if np.isfinite(v)]
+        flex = max(0.0, float(np.rad2deg(max(vals)))) if vals else 0.0
+        if flex > STATIC_BENT_DEG:
+            lo, hi = out[joint]
+            out[joint] = (lo - flex, hi)
+            said.append(f"{joint.upper()} up to {flex:.0f}°")
+    note = ("static pose: the fingers are bent (" + ", ".join(said) + " between the joint centres); the inverse "
+            "kinematics allows that much more extension below it") if said else ""
+    return out, note
+
+
 def _median_length(a, b) -> float:
     d = np.linalg.norm(b - a, axis=-1)
     d = d[np.isfinite(d)]
@@ -178,6 +200,7 @@ def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, sid
     prov, notes, quality = {}, [], {}
     src = f"joint centres ({', '.join(names.values())})"
     lengths = {}
+    bent = {"pip": [], "dip": []}       # the static pose's own PIP and DIP flexion, rad (exact on joint centres)
     for f in FINGERS:
         mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
         base = st[mcp_l] if np.isfinite(st[mcp_l]).all() else model.fingers[f].mcp.copy()
@@ -192,6 +215,10 @@ def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, sid
         st3 = np.stack([st[pip_l], st[dip_l], st[tip_l]])
         centres.lateral[f] = lateral_offsets(base, st3) if np.isfinite(st3).all() else np.zeros(3)
         axis = finger_axis(base, st3[None, 0], st3[None, 1], st3[None, 2], centres.lateral[f])[0]
+        if np.isfinite(axis).all():
+            u1, u2, u3 = st3[None, 0] - base, st3[None, 1] - st3[None, 0], st3[None, 2] - st3[None, 1]
+            bent["pip"].append(float(_in_plane(u1, u2, axis[None])[0]))
+            bent["dip"].append(float(_in_plane(u2, u3, axis[None])[0]))
         centres.finger_fits[f] = _fixed_fit(L, axis if np.isfinite(axis).all() else (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))
         prov[f"{f}.pip_dip"] = src if known[:2].all() else "anthropometric"
         if not known.all():
@@ -212,17 +239,21 @@ def personalise_joint_centres(data: dict, names: dict, hl: float, pw: float, sid
     prov["thumb.mcp_ip"] = src if tknown[:2].all() else "anthropometric"
     model, mprov, table = build_model(model, centres, st, prov)
     for f in FINGERS:
-        model = model.with_finger(f, provenance=prov[f"{f}.pip_dip"], lengths=lengths[f])
+        # the centres are the points (build_model takes only fitted centres): the IK measures from them
+        model = model.with_finger(f, provenance=prov[f"{f}.pip_dip"], lengths=lengths[f], mcp=centres.mcp[f])
         for seg, k in (("proximal", 0), ("middle", 1), ("distal", 2)):
             table[f][seg]["cor"] = None
             table[f][seg]["markers"] = float(lengths[f][k])
-    model = model.with_thumb(provenance=prov["thumb.mcp_ip"], lengths=tl)
+    model = model.with_thumb(provenance=prov["thumb.mcp_ip"], lengths=tl, cmc=centres.cmc)
     for seg, k in (("metacarpal", 0), ("proximal", 1), ("distal", 2)):
         table["thumb"][seg]["cor"] = None
         table["thumb"][seg]["markers"] = float(tl[k])
     prov.update(mprov)
     prov["markers_are"] = "joint_centres"
-    model = model.with_limits(JointLimits.from_degrees(finger=IK_FINGER_LIMITS_DEG))
+    limits, widened = static_relative_limits(bent)
+    model = model.with_limits(JointLimits.from_degrees(finger=limits))
+    if widened:
+        notes.append(widened)
     if side == "left":
         model = model.with_side("left")
     return PersonalisedModel(model, centres, frame, quality, prov, tuple(notes), table)

@@ -90,10 +90,12 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
     else:
         from calibration.ik_fingers import estimate_fingers
 
-        est = estimate_fingers(model, {f: pts[DIP_LABELS[f]] for f in FINGERS},
-                               {f: marker_model(personalised, f) for f in FINGERS},
-                               (static or {}).get("finger", {}), (static or {}).get("noise_mm", {}),
-                               rate_hz=float(markers.rate_hz))
+        mm = {f: marker_model(personalised, f) for f in FINGERS}
+        zeros = (static or {}).get("finger", {})
+        if personalised.provenance.get("markers_are") == "joint_centres":
+            zeros = straight_finger_centres(model, mm, zeros)
+        est = estimate_fingers(model, {f: pts[DIP_LABELS[f]] for f in FINGERS}, mm, zeros,
+                               (static or {}).get("noise_mm", {}), rate_hz=float(markers.rate_hz))
         fq = {f: est[f][0] for f in FINGERS}
     thumb_pts = tuple(pts[lab] for lab in THUMB_CHAIN)
     if thumb_method == "closed":
@@ -102,6 +104,27 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
         roll, slide = thumb_marker_model(personalised)
         tq = thumb_ik(model, *thumb_pts, roll=roll, slide=slide, iterations=THUMB_ITERATIONS).q
     return {"finger": fq, "thumb": tq}
+
+
+def straight_finger_centres(model, marker_models: dict, zeros: dict) -> dict:
+    """Joint centres: the finger IK's priors centred on the straight finger where the static pose is bent.
+    The PIP prior's peak stands for the extended finger; on skin markers that is the static pose (the
+    protocol's flat hand), but a hand-model export's static may hold the fingers bent, and then the peak
+    at the static pose pulls every open-hand frame toward it. On joint centres the straight chain is where
+    the DIP point is farthest from the MCP centre (`ReachCurve.p_star`, exact there): the peak moves there
+    when it lies more than STATIC_BENT_DEG below the static pose. zeros {finger: (4,) rad} -> the same with
+    the PIP entry moved."""
+    from calibration.chain_angles import STATIC_BENT_DEG
+    from calibration.ik_fingers import cached_reach_curve
+
+    out = {}
+    for f, (roll, slide) in marker_models.items():
+        z = np.array(zeros.get(f, np.zeros(4)), float)
+        p_star = cached_reach_curve(model, f, roll, slide).p_star
+        if p_star < -np.deg2rad(STATIC_BENT_DEG):
+            z[2] = p_star
+        out[f] = z
+    return out
 
 
 def _nearest_decided(decided: np.ndarray) -> np.ndarray:

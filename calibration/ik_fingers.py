@@ -100,6 +100,14 @@ class PipTables:
         upper = p >= curve.p_star
         self.mean, self.m2, self.log_ev = {}, {}, {}
         for name, mask in (("lower", ~upper), ("upper", upper)):
+            if not mask.any():
+                # r(PIP) is monotonic over the limits (the largest distance at a limit: a static pose flexed
+                # or extended past the straight finger by more than the limit): this branch does not exist
+                for part in ("spike", "slab"):
+                    self.log_ev[(name, part)] = np.full(n_r, -np.inf)
+                    self.mean[(name, part)] = np.full(n_r, float(curve.p_star))
+                    self.m2[(name, part)] = np.full(n_r, float(curve.p_star) ** 2)
+                continue
             # per branch: E = exp(ll - its row maximum) once, then every part's evidence, mean and second moment
             # as products of E with the part's prior weights (one exp of the grid instead of one per part)
             lb, pb = ll[:, mask], p[mask]
