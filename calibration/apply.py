@@ -57,11 +57,18 @@ def calibrated_sensors(calibration: dict) -> tuple[str, ...]:
     return tuple(sorted(cal, key=lambda s: order.index(s) if s in order else len(order)))
 
 
+def broken_sensors(calibration: Mapping) -> dict:
+    """{sensor: {"angle", "reason"}} of the sensors the calibration lists as broken (`broken_sensors`; {} for
+    files made before it existed or without any)."""
+    return {s: dict(b) for s, b in (calibration.get("broken_sensors") or {}).items()}
+
+
 def _check_sensors(calibration, sensors, source):
     cal_source = getattr(calibration, "source", "calibration")
     cal = set(calibration["sensors"])
+    skipped = set(calibration.get("skipped_sensors") or {})      # no model: their columns are not read
     for s in sensors:
-        if s not in cal:
+        if s not in cal and s not in skipped:
             raise InputError(source, f"sensor {s!r} of the glove file is not calibrated in {cal_source} "
                                      f"(expected the sensors {', '.join(calibrated_sensors(calibration))})")
     for s in calibrated_sensors(calibration):
@@ -76,7 +83,12 @@ class CalibrationApplier:
     ``applier(time_s (n,), raw (n, S))`` -> (time_s - lag_s (n,), degrees (n, len(columns)),
     out_of_range (n, len(flag_sensors)) bool). ``columns``: the calibrated angles, then the coupled DIPs;
     ``flag_sensors``: the calibrated sensors in the glove's order. InputError (naming ``source``) when the
-    glove's sensors are not the calibration's.
+    glove's sensors are not the calibration's (a sensor the calibration skipped may be in the glove file:
+    its counts are not read).
+
+    Broken sensors (`broken_sensors` of the calibration): their angle is a column of NaN among the calibrated
+    ones (glove order), and so is the DIP of a finger whose PIP sensor is broken (after the coupled DIPs);
+    ``left_out`` {column: why} names them. No model reads a broken sensor (the calibration file's check).
 
     A sample whose counts are all integers in 0..4095 is looked up in tables made by the models
     themselves on those counts; any other sample (NaN, fractional, out of the A/D's range) is computed
@@ -100,13 +112,37 @@ class CalibrationApplier:
         self._terms = [(j, col[nb], m, k) for j, (s, m) in enumerate(self.models.items())
                        if m.type_name == "crosstalk" for k, nb in enumerate(m.neighbours)]
         columns = [calibration["sensors"][s]["angle"] for s in self.flag_sensors]
-        self._dips = []                   # (PIP column, DipCoupling, (lo, hi) deg)
+        # broken sensors (`broken_sensors`): their angle is a column of NaN, in the glove's order among the others,
+        # so a glove with a broken sensor gives the same columns as a whole one
+        order = list(calibration["glove"]["sensors"])
+        broken = {s: b for s, b in broken_sensors(calibration).items() if b.get("angle") and b["angle"] not in columns}
+        self.left_out: dict[str, str] = {}          # angle column -> why it is NaN
+        if broken:
+            rank = lambda s: order.index(s) if s in order else len(order)
+            both = sorted([*self.flag_sensors, *broken], key=rank)
+            columns = [calibration["sensors"][s]["angle"] if s in calibration["sensors"] else broken[s]["angle"]
+                       for s in both]
+            self._place = np.array([both.index(s) for s in self.flag_sensors], dtype=np.intp)
+            for s, b in broken.items():
+                self.left_out[b["angle"]] = f"sensor {s} is broken: {b.get('reason') or 'broken'}"
+        else:
+            self._place = None
+        pips = {calibration["sensors"][s]["angle"]: j for j, s in enumerate(self.flag_sensors)}
+        # (PIP column among the models' outputs, DipCoupling, (lo, hi) deg); None: the PIP sensor is broken (NaN)
+        self._dips = []
+        self._n_sensor_columns = len(columns)
         for finger in DIP_COUPLING:
-            pip = f"{finger}_pip_fe"
-            if pip in columns and f"{finger}_dip_fe" not in columns:
+            pip, dip = f"{finger}_pip_fe", f"{finger}_dip_fe"
+            if dip in columns:
+                continue
+            if pip in pips:
                 curve, lim = dip_coupling(calibration, finger)
-                self._dips.append((columns.index(pip), curve, lim))
-                columns.append(f"{finger}_dip_fe")
+                self._dips.append((pips[pip], curve, lim))
+                columns.append(dip)
+            elif pip in self.left_out:
+                self._dips.append(None)
+                columns.append(dip)
+                self.left_out[dip] = f"inferred from {pip}: {self.left_out[pip]}"
         self.columns = tuple(columns)
         self._used = np.unique(np.concatenate([self._own, [c for _, c, _, _ in self._terms]])).astype(np.intp)
         self._tables()
@@ -166,12 +202,32 @@ class CalibrationApplier:
     def __call__(self, time_s, raw):
         time_s = np.asarray(time_s, dtype=float).reshape(-1)
         deg, out = self.sensor_angles(raw)
-        if self._dips:
-            cols = [deg]
-            for pip, curve, (lo, hi) in self._dips:
-                cols.append(np.clip(np.rad2deg(curve(np.deg2rad(deg[:, pip]))), lo, hi)[:, None])
-            deg = np.hstack(cols)
+        n = deg.shape[0]
+        dips = [np.full((n, 1), np.nan) if d is None else
+                np.clip(np.rad2deg(d[1](np.deg2rad(deg[:, d[0]]))), d[2][0], d[2][1])[:, None] for d in self._dips]
+        if self._place is not None:          # broken sensors: NaN columns among the calibrated ones
+            full = np.full((n, self._n_sensor_columns), np.nan)
+            full[:, self._place] = deg
+            deg = full
+        if dips:
+            deg = np.hstack([deg, *dips])
         return time_s - self.lag_s, deg, out
+
+
+def left_out_columns(calibration: dict) -> dict:
+    """{why: [angle columns]} of the columns `apply` leaves NaN because their sensor is broken (one entry per
+    broken sensor: its angle, and the DIP inferred from it)."""
+    out: dict = {}
+    for s, b in broken_sensors(calibration).items():
+        angle = b.get("angle")
+        if not angle:
+            continue
+        why = f"sensor {s} is broken ({b.get('reason') or 'broken_sensors'})"
+        cols = out.setdefault(why, [angle])
+        if angle.endswith("_pip_fe") and not any(e.get("angle") == angle.replace("_pip_fe", "_dip_fe")
+                                                 for e in calibration["sensors"].values()):
+            cols.append(angle.replace("_pip_fe", "_dip_fe"))
+    return out
 
 
 def glove_angles(calibration: dict, glove, source: str = "glove csv"):

@@ -93,6 +93,18 @@ def _check_semantics(data, where):
             for j, nb in enumerate(entry["model"]["params"]["neighbours"]):
                 if nb not in glove_sensors:
                     raise InputError(where, f"{path}.model.params.neighbours[{j}]: {nb!r} is not among glove.sensors")
+                if nb in data.get("broken_sensors", {}):
+                    raise InputError(where, f"{path}.model.params.neighbours[{j}]: {nb!r} is a broken sensor "
+                                            "(broken_sensors): a model cannot read it")
+    skipped = data.get("skipped_sensors", {})
+    for sensor in data.get("broken_sensors", {}):
+        path = f"$.broken_sensors.{sensor}"
+        if sensor not in glove_sensors:
+            raise InputError(where, f"{path}: sensor {sensor!r} is not among glove.sensors")
+        if sensor in data["sensors"]:
+            raise InputError(where, f"{path}: a broken sensor has a model in sensors (expected none)")
+        if sensor not in skipped:
+            raise InputError(where, f"{path}: a broken sensor is not listed in skipped_sensors")
 
 
 def _reject_constant(name):
@@ -204,6 +216,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
         "sensors": {s: sensor_entry(c, (validation or {}).get(s))
                     for s, c in glove_calibration.sensors.items()},
         "skipped_sensors": dict(glove_calibration.skipped),
+        **({"broken_sensors": {s: dict(b) for s, b in glove_calibration.broken.items()}}
+           if glove_calibration.broken else {}),
         "calibrated_against": dict(calibrated_against),
         "trials": {"calibration": list(calibration_trials), "validation": list(validation_trials)},
         "lag_s": float(glove_calibration.lag_s),

@@ -205,6 +205,10 @@ def _cmd_apply(args, progress) -> int:
     calibration = load_calibration(args.calibration)
     glove = read_glove_csv(args.glove_csv)
     table, out_of_range = apply_calibration(calibration, glove, source=str(args.glove_csv))
+    from calibration.apply import left_out_columns
+
+    for why, cols in left_out_columns(calibration).items():
+        print(f"handcal: warning: {', '.join(cols)}: NaN in every sample: {why}", file=sys.stderr)
     out = args.output or _default_output(args.glove_csv, ".angles.csv")
     table.to_csv(out)
     n_flag = int(out_of_range.any(axis=1).sum())

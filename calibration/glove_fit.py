@@ -12,6 +12,8 @@ wins and is refitted on all samples. CV and fit RMS are lingering-weighted, degr
 """
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
 
@@ -80,6 +82,8 @@ class GloveCalibration:
     lag_s: float
     trials: tuple[str, ...]
     skipped: Mapping[str, str] = field(default_factory=dict)
+    # sensor -> {"angle": the angle it would give, "reason": why} (the session's broken_sensors)
+    broken: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
 
     def predict(self, glove) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {s: c.predict_glove(glove) for s, c in self.sensors.items()}
@@ -271,23 +275,39 @@ def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, to
         inputs=inputs, notes=notes)
 
 
+BROKEN_WORDS = "broken (accepted at the glove check)"
+
+
+def broken_reason(why: str) -> str:
+    """The `skipped_sensors` line of a sensor the session lists as broken, from its `glove.broken_sensors` text."""
+    why = re.sub(r"[,;]?\s*accepted (as broken )?at the glove check\.?$", "", " ".join(str(why).split()),
+                 flags=re.IGNORECASE).strip()
+    return f"{BROKEN_WORDS}: {why}" if why else BROKEN_WORDS
+
+
 def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR_TARGET,
               candidates: Sequence[str] = CANDIDATES, trials_for: Mapping[str, Sequence[str]] | None = None,
               n_folds: int = 5, progress: Callable[[float, str], None] | None = None,
-              cancel: Callable[[], bool] | None = None, warm_cv: bool = True) -> GloveCalibration:
+              cancel: Callable[[], bool] | None = None, warm_cv: bool = True,
+              broken: Mapping[str, str] | None = None) -> GloveCalibration:
     """Calibrate every sensor of ``sensors`` (sensor -> angle column) that the pairs hold.
 
     pairs: [(trial_name, GloveData, AngleTable)]; lag_s: glove time - lag_s = tracker time;
     trials_for: optional sensor -> trial names to restrict that sensor to (default: all pairs).
-    warm_cv: see ``fit_sensor``.
+    warm_cv: see ``fit_sensor``. broken: sensor -> why (the session's `glove.broken_sensors`): nothing is
+    fitted to them, they are skipped with that reason, and no other sensor's cross-talk model reads them
+    (a broken sensor's counts are not a signal, so a neighbour term on them would add garbage).
     A cancelled run raises ``calibration.steps.Cancelled``.
     """
     pairs = list(pairs)
+    broken = dict(broken or {})
     present = set().union(*(set(gl.sensors) for _, gl, _ in pairs)) if pairs else set()
     out, skipped, cache = {}, {}, {}
-    todo = [s for s in sensors if s in present]
+    todo = [s for s in sensors if s in present and s not in broken]
     for s in sensors:
-        if s not in present:
+        if s in broken:
+            skipped[s] = broken_reason(broken[s])
+        elif s not in present:
             skipped[s] = "not in any glove file"
     for i, sensor in enumerate(todo):
         check_cancel(cancel, "glove calibration cancelled")
@@ -295,12 +315,15 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
             progress(i / max(len(todo), 1), f"calibrating {sensor}")
         use = pairs if trials_for is None or sensor not in trials_for else \
             [p for p in pairs if p[0] in set(trials_for[sensor])]
+        nb = tuple(n for n in CROSSTALK_NEIGHBOURS.get(sensor, ()) if n not in broken)
         res = fit_sensor(use, sensor, sensors[sensor], lag_s, candidates=candidates, n_folds=n_folds,
-                         cache=cache, warm_cv=warm_cv)
+                         neighbours=nb, cache=cache, warm_cv=warm_cv)
         if isinstance(res, str):
             skipped[sensor] = res
         else:
             out[sensor] = res
     if progress is not None:
         progress(1.0, "glove calibrated")
-    return GloveCalibration(sensors=out, lag_s=float(lag_s), trials=tuple(p[0] for p in pairs), skipped=skipped)
+    return GloveCalibration(sensors=out, lag_s=float(lag_s), trials=tuple(p[0] for p in pairs), skipped=skipped,
+                            broken={s: {"angle": sensors[s], "reason": str(why)} for s, why in broken.items()
+                                    if s in sensors})

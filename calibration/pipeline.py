@@ -276,7 +276,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
 
     steps.stage(0.55, "reading glove files")
     gloves = {t.name: load_trial_glove(session, t) for t in session.trials if t.glove}
-    glove_checks({n: g for n, g in gloves.items() if not session.trial(n).validation}, warnings)
+    broken = dict(session.glove.broken_sensors)      # accepted as broken: nothing fitted, judged or checked
+    glove_checks({n: g for n, g in gloves.items() if not session.trial(n).validation}, warnings,
+                 skip=tuple(broken))
     if not gloves:
         raise InputError(Path(session_folder) / "session.json", "no trial has a glove file: process calibrates a "
                          "glove (handcal angles gives the joint angles of a session without one)")
@@ -313,7 +315,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
             raise InputError(Path(session_folder) / "session.json", "no take's glove data agrees with its "
                              "imported marker file (nothing to calibrate)")
 
-    gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors"), cancel=cancel)
+    gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors"), cancel=cancel,
+                     broken=broken)
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
 
     steps.stage(0.95, "validation")
@@ -343,7 +346,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         # the paper's Table 4 side: the same glove calibrated against the other finger angles
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
         alt_pairs = [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), other)) for n, g, _ in pairs]
-        alt = fit_glove(alt_pairs, lag_s, cancel=cancel)
+        alt = fit_glove(alt_pairs, lag_s, cancel=cancel, broken=broken)
         alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
         alt_val = glove_validation(alt_draft, val_pairs)
         alt_dip = glove_dip_validation(alt_draft, val_pairs)

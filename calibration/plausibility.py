@@ -338,13 +338,14 @@ STILL_COUNTS = 8.0             # a sensor whose 1-99 % range is below this never
 AT_LIMIT_SHARE = 0.05
 
 
-def glove_checks(gloves: dict, warnings=None, limits=GLOVE_LIMITS) -> None:
+def glove_checks(gloves: dict, warnings=None, limits=GLOVE_LIMITS, skip=()) -> None:
     """gloves {trial: GloveData} (the calibration takes): a warning per sensor that never moved over all of
-    them, or sits at its limit in more than 5 % of the samples."""
+    them, or sits at its limit in more than 5 % of the samples; sensors in `skip` (known to be broken) are
+    not judged."""
     w = sink(warnings)
     if not gloves:
         return
-    sensors = list(dict.fromkeys(s for g in gloves.values() for s in g.sensors))
+    sensors = [s for s in dict.fromkeys(s for g in gloves.values() for s in g.sensors) if s not in set(skip)]
     for s in sensors:
         x = np.concatenate([g.column(s) for g in gloves.values() if s in g.sensors])
         x = x[np.isfinite(x)]

@@ -14,7 +14,7 @@ table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;pad
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.card{border:1px solid #ddd;padding:6px;border-radius:4px}
 .note{color:#555;font-size:13px}.warn{color:#a40}
-.green{background:#dff3df}.amber{background:#fdf0d0}.red{background:#f8d7d7}
+.green{background:#dff3df}.left{background:#eee;color:#555}.amber{background:#fdf0d0}.red{background:#f8d7d7}
 """
 
 
@@ -220,6 +220,11 @@ def _verdict_html(result) -> str:
                     f"<td>{_VERDICT_WORD[s.colour]}</td><td>{_fmt(s.rms_deg)}</td><td>{_fmt(s.mean_deg)}</td>"
                     f"<td>{crange}</td><td>{vrange}</td><td style='text-align:left'>"
                     f"{html.escape('; '.join(s.reasons))}</td></tr>")
+    for s in v.left_out:          # broken sensors accepted at the glove check: listed, not judged
+        why = s.text + "; its angle is NaN wherever this calibration is applied"
+        rows.append(f"<tr class='left'><td>{html.escape(s.name)}</td><td>{html.escape(s.angle_name)}</td>"
+                    f"<td>LEFT OUT</td><td>–</td><td>–</td><td>–</td><td>–</td><td style='text-align:left'>"
+                    f"{html.escape(why)}</td></tr>")
     redo = (f"<p>Suggested redo: <b>{html.escape(v.redo.movement)}</b> (take {html.escape(v.redo.trial)}): "
             f"{html.escape(v.redo.reason)}.</p>" if v.redo else "")
     return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{html.escape(v.summary)}</p>{redo}"

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, movement_name, sensor_name
+from calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, join_names, movement_name, sensor_name
 from devices.glove_5dt import SENSOR_TARGET
 from hand_model.angles import ANGLE_COLUMNS
 
@@ -114,13 +114,37 @@ class ReviewTable:
 
 
 @dataclass(frozen=True)
+class LeftOutSensor:
+    """A sensor the session lists as broken (`broken_sensors` of the calibration): not judged, no redo; `words`
+    is what Review and the report say ("left out: broken (accepted at the glove check)"), `reason` the
+    session's own text."""
+
+    sensor: str
+    name: str
+    angle: str
+    angle_name: str
+    reason: str
+    words: str
+
+    @property
+    def text(self) -> str:
+        """The words and the session's reason: 'left out: broken (accepted at the glove check): flat at 1234 counts'."""
+        from calibration.glove_fit import broken_reason
+
+        return "left out: " + broken_reason(self.reason)
+
+
+@dataclass(frozen=True)
 class ReviewVerdict:
+    """sensors: the judged sensors (SensorVerdict); left_out: the broken ones (LeftOutSensor), outside the
+    colour, the counts and the redo."""
     sensors: tuple
     colour: str
     redo: RedoProposal | None
     tables: tuple
     summary: str
     skipped: tuple = ()
+    left_out: tuple = ()
 
     def sensor(self, name: str) -> SensorVerdict:
         for s in self.sensors:
@@ -200,11 +224,30 @@ def _judge(rms, mean, n, share, by, width, hook, validated):
     return colour, tuple(reasons)
 
 
+LEFT_OUT_WORDS = "left out: broken (accepted at the glove check)"
+
+
+def left_out_sensors(cal) -> tuple:
+    """LeftOutSensor of every sensor the calibration lists in `broken_sensors`, in the glove's order."""
+    broken = cal.get("broken_sensors") or {}
+    order = [s for s in cal.get("glove", {}).get("sensors", ()) if s in broken] + \
+        [s for s in broken if s not in cal.get("glove", {}).get("sensors", ())]
+    out = []
+    for s in order:
+        angle = broken[s].get("angle") or SENSOR_TARGET.get(s, "")
+        out.append(LeftOutSensor(s, sensor_name(s), angle, angle_name(angle) if angle else "",
+                                 str(broken[s].get("reason") or ""), LEFT_OUT_WORDS))
+    return tuple(out)
+
+
 def _sensor_verdicts(result) -> list:
     cal = result.calibration
     plots = result.sensor_plots or {}
     out = []
+    broken = cal.get("broken_sensors") or {}
     for s in cal.get("glove", {}).get("sensors", list(cal["sensors"])):
+        if s in broken:
+            continue                                  # left out (`left_out_sensors`), not judged
         entry = cal["sensors"].get(s)
         if entry is None:
             why = cal.get("skipped_sensors", {}).get(s, "not calibrated")
@@ -313,10 +356,15 @@ def review_verdict(result) -> ReviewVerdict:
     colour = max((v.colour for v in verdicts), key=COLOURS.index, default="red")
     redo = _redo(verdicts, result)
     counts = {c: sum(1 for v in verdicts if v.colour == c) for c in COLOURS}
+    left_out = left_out_sensors(result.calibration)
     if colour == "green":
         summary = f"All {len(verdicts)} sensors within the paper's ±{GREEN_RMS_DEG:g}°: the calibration can be used."
     else:
         summary = (f"{counts['green']} of {len(verdicts)} sensors good, {counts['amber']} to look at, "
                    f"{counts['red']} failed.")
+    if left_out:
+        one = len(left_out) == 1
+        summary += (f" {join_names(x.name for x in left_out)} {LEFT_OUT_WORDS}; "
+                    f"{'its angle is' if one else 'their angles are'} not measured (NaN).")
     return ReviewVerdict(tuple(verdicts), colour, redo, review_tables(result), summary,
-                         tuple(getattr(result, "skipped", ()) or ()))
+                         tuple(getattr(result, "skipped", ()) or ()), left_out)

@@ -124,7 +124,10 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         raise InputError(f"{w}: glove.sensors", f"{_short(sensors)} (expected a list of sensor names)")
     if len({s.lower() for s in sensors}) != len(sensors):
         raise InputError(f"{w}: glove.sensors", "a sensor name appears twice")
-    broken = _name_map(g.get("broken_sensors"), sensors, f"{w}: glove.broken_sensors", "why it is broken")
+    if "broken_sensors" in g:
+        broken = _name_map(g.get("broken_sensors"), sensors, f"{w}: glove.broken_sensors", "why it is broken")
+    else:
+        broken = legacy_broken_sensors(top, sensors, w)
     sensor_map = _name_map(g.get("sensor_map"), sensors, f"{w}: glove.sensor_map", "the sensor it comes from")
     if sensor_map and sorted(sensor_map) != sorted(sensor_map.values()):
         raise InputError(f"{w}: glove.sensor_map", "is not a reordering (every sensor named once on each side)")
@@ -191,6 +194,24 @@ def _text(top: dict, key: str, w: str) -> str | None:
     if v is not None and not isinstance(v, str):
         raise InputError(f"{w}: {key}", f"{_short(v)} (expected text, or null)")
     return v
+
+
+def legacy_broken_sensors(top: dict, sensors, w: str) -> dict:
+    """Sessions written before `glove.broken_sensors` existed: the wizard kept the sensors accepted as broken
+    at the glove check under `wizard.glove_check.accepted_broken` ([{"sensor", "finding"}]). The one place
+    they are read: they become `GloveInfo.broken_sensors` (and `glove.broken_sensors` when the session is
+    written again). Ignored when session.json has `glove.broken_sensors`."""
+    check = ((top.get("wizard") or {}).get("glove_check") or {}) if isinstance(top.get("wizard"), dict) else {}
+    entries = check.get("accepted_broken") if isinstance(check, dict) else None
+    if not entries:
+        return {}
+    where = f"{w}: wizard.glove_check.accepted_broken"
+    if not isinstance(entries, list) or not all(isinstance(e, dict) and isinstance(e.get("sensor"), str)
+                                                for e in entries):
+        raise InputError(where, f"{_short(entries)} (expected a list of {{\"sensor\": name, \"finding\": text}})")
+    found = {e["sensor"]: f"{str(e.get('finding') or 'broken').strip()}, accepted at the glove check"
+             for e in entries}
+    return _name_map(found, sensors, where, "why it is broken")
 
 
 def _name_map(value, sensors, where: str, what: str) -> dict:

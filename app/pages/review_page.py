@@ -245,6 +245,22 @@ class ReviewPage(BasePage):
                     item.setToolTip(f"glove \u2212 reference: mean {_num(-s.mean_deg, '{:+.1f}')}\u00b0, SD "
                                     f"{_num(s.sd_deg)}\u00b0 (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
                 self.overview.setItem(i, j, item)
+        self._fill_left_out(len(rows))
+
+    def _fill_left_out(self, first: int) -> None:
+        """Rows for the sensors accepted as broken at the glove check (`verdict.left_out`): named, not judged."""
+        left = self._verdict.left_out if self._verdict is not None else ()
+        self.overview.setRowCount(first + len(left))
+        for i, s in enumerate(left, start=first):
+            text = s.text[:1].upper() + s.text[1:] + "; its angle is not measured"
+            for j, cell in enumerate((s.name, "LEFT OUT", "\u2013", "", text)):
+                item = QtWidgets.QTableWidgetItem(cell)
+                item.setToolTip(f"{s.name} \u2192 {s.angle_name}; {s.text}" if j == 0 else cell)
+                if j == 1:
+                    item.setBackground(QtGui.QColor(120, 120, 120))
+                    item.setForeground(QtGui.QColor("white"))
+                    item.setTextAlignment(QtCore.Qt.AlignCenter)
+                self.overview.setItem(i, j, item)
 
     def overview_rows(self) -> list:
         """[(sensor name, verdict word, RMS text)] as shown (tests)."""
