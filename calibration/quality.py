@@ -106,16 +106,20 @@ def check_duration(kind: str, duration_s: float, expected_duration_s: float) -> 
             f"Record until the progress bar is full (at least {need:.0f} s).")
 
 
-def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: bool = True) -> tuple[list, dict]:
+def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: bool = True,
+                broken=()) -> tuple[list, dict]:
     """Glove findings of a take -> (failure messages, figures {"glove_range_counts": {sensor: counts},
     "glove_at_limit_pct": {sensor: %}}). A sensor at a limit (0 or 4095 counts) in more than 5 % of the
     samples fails; a sensor the movement should move (its angle in MOVEMENT_ANGLES) whose 2-98 % range
     stays below GLOVE_FLAT_COUNTS fails, but only where its angle did move (angle_ranges {column: deg}
-    from the markers, when known) so a lazy movement is not blamed on the glove."""
+    from the markers, when known) so a lazy movement is not blamed on the glove. Sensors in `broken` (the
+    session's glove.broken_sensors) are not judged."""
     fails, rng, lim = [], {}, {}
     raw = np.asarray(glove.raw, float)
     lo, hi = GLOVE_LIMITS
     for j, s in enumerate(glove.sensors):
+        if s in broken:
+            continue
         v = raw[:, j][np.isfinite(raw[:, j])]
         if v.size < 5:
             continue
@@ -144,9 +148,11 @@ def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: 
     return fails, {"glove_range_counts": rng, "glove_at_limit_pct": lim}
 
 
-def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None) -> QualityReport:
+def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None,
+                broken_sensors=()) -> QualityReport:
     """Judge one trial of `kind` (a TRIAL_KINDS name) from its markers, (optionally) its angles and glove
-    data, and the duration the protocol suggests for it."""
+    data, and the duration the protocol suggests for it. broken_sensors (names, e.g. the session's
+    glove.broken_sensors): left out of the glove's judgement, and said so."""
     if kind not in RULES:
         raise ValueError(f"kind {kind!r} (expected one of {', '.join(RULES)})")
     needed, ranges, still = RULES[kind]
@@ -195,10 +201,14 @@ def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s
     else:
         msgs.append("Angles not available: only the marker gaps were checked.")
     if glove is not None:
+        broken = tuple(s for s in broken_sensors if s in glove.sensors)
         gf, gfig = check_glove(kind, glove, None if angles is None else _angle_ranges(angles, kind),
-                               judge_flat=not too_short)
+                               judge_flat=not too_short, broken=broken)
         fails += gf
         figures.update(gfig)
+        if broken:
+            msgs.append(f"{join_names(sensor_name(s) for s in broken)} left out: broken (accepted at the glove "
+                        "check).")
     if not fails:
         msgs.insert(0, f"{movement_name(kind)}: good.")
     return QualityReport(not fails, tuple(fails + msgs), figures)
