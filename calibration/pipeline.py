@@ -279,6 +279,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     broken = dict(session.glove.broken_sensors)      # accepted as broken: nothing fitted, judged or checked
     glove_checks({n: g for n, g in gloves.items() if not session.trial(n).validation}, warnings,
                  skip=tuple(broken))
+    # from here on no step sees a broken sensor's counts: the lag, the take offsets, the fits, the validation
+    gloves = {n: g.without(broken) for n, g in gloves.items()}
     if not gloves:
         raise InputError(Path(session_folder) / "session.json", "no trial has a glove file: process calibrates a "
                          "glove (handcal angles gives the joint angles of a session without one)")

@@ -33,3 +33,12 @@ class GloveData:
 
     def column(self, sensor: str) -> np.ndarray:
         return self.raw[:, self.sensors.index(sensor)]
+
+    def without(self, sensors) -> "GloveData":
+        """The same samples without the columns of `sensors` (names it does not have are ignored); self when
+        none of them is here."""
+        drop = set(sensors)
+        keep = [j for j, s in enumerate(self.sensors) if s not in drop]
+        if len(keep) == len(self.sensors):
+            return self
+        return GloveData(self.time_s, tuple(self.sensors[j] for j in keep), self.raw[:, keep], self.source)
