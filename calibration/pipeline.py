@@ -320,6 +320,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors"), cancel=cancel,
                      broken=broken)
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
+    if not gcal.sensors:
+        raise InputError(Path(session_folder) / "session.json", "no glove sensor could be calibrated ("
+                         + "; ".join(f"{s}: {why}" for s, why in gcal.skipped.items()) + ")")
 
     steps.stage(0.95, "validation")
     # share of each calibration target resting on gap-filled marker samples (what the file reports)

@@ -233,3 +233,15 @@ def test_the_quality_gate_does_not_judge_a_broken_sensor(sessions):
     assert gate.ok, gate.messages
     assert any("left out: broken (accepted at the glove check)" in m for m in gate.messages)
     assert "ring_far" not in gate.figures["glove_range_counts"]
+
+
+def test_a_glove_with_every_sensor_broken_is_one_clear_line(sessions, tmp_path, capsys):
+    folder = tmp_path / "all"
+    shutil.copytree(sessions["broken"], folder)
+    from devices.glove_5dt import SENSORS_5DT14
+
+    _edit(folder, lambda m: m["glove"].update(broken_sensors={s: "dead" for s in SENSORS_5DT14}))
+    assert main(["process", str(folder), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no glove sensor could be calibrated" in err[0] and "broken" in err[0]
+    assert not (tmp_path / "out").exists()
