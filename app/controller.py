@@ -141,6 +141,18 @@ class WizardController:
         """The subject's newest session if it has recordings but no calibration (an interrupted run)."""
         return self.sessions.resumable_session(subject_id)
 
+    def session_take_titles(self, folder) -> list[str]:
+        """The steps an interrupted session folder has a take of, by the titles the wizard shows, in protocol
+        order ('Knuckles (MCP) (interrupted)' for a take cut short by quitting); InputError if unreadable."""
+        from devices.session_io import load_session
+        out = []
+        for name, trial in self.takes.latest_takes(load_session(folder)).items():
+            step = self.takes.step(name)
+            note = (" (interrupted)" if trial.extra.get("interrupted") else
+                    " (recovered)" if trial.extra.get("recovered") else "")
+            out.append((step.short or step.title) + note)
+        return out
+
     def session_take_names(self, folder) -> list[str]:
         """The takes a session folder's session.json lists (InputError, one line, if it cannot be read)."""
         return self.sessions.take_names(folder)
@@ -430,11 +442,12 @@ class WizardController:
 
     # ------------------------------------------------------------ shutdown
     def shutdown(self) -> None:
-        """Finish a running recording (files are written), stop the angle stream and both sources."""
+        """Finish a running recording (files are written; the take is kept as its step's take, marked
+        interrupted), stop the angle stream and both sources."""
         self.shut_down = True                   # quitting asks nothing any more (quit_warning: None)
         try:
             if self.takes.recording:
-                self.cancel_recording()
+                self.takes.interrupt_recording()
             self.stop_try_live()
             self.stop_angle_stream()
         finally:

@@ -1,7 +1,7 @@
 """`CalibrationWizard`: the QWizard with one page per step and a side panel (steps, simulator banner).
 
 The step list ticks the steps that are done; a done step is a link that goes back to it (or forward again
-over done steps, up to the last recording). Quitting (Quit, Esc, closing the window) asks first once a take
+over done steps, up to the last recording). Leaving a page during a take (Back, a step link) asks first. Quitting (Quit, Esc, closing the window) asks first once a take
 is recorded, and says that nothing is lost either way (every take is on disk as it is recorded).
 Every page is usable at 1024 x 700 (tests/test_app_ui.py checks that no widget is clipped)."""
 from __future__ import annotations
@@ -57,6 +57,10 @@ class CalibrationWizard(QtWidgets.QWizard):
         self._banner_timer.start(1000)
         self.refresh_banner()
         self.quit_box = None                  # the open "Quit?" question (tests answer it)
+        self.back_box = None                  # the open "Stop the recording and go back?" question
+        back = self.button(QtWidgets.QWizard.BackButton)
+        back.clicked.disconnect()             # Back asks first during a take (`back_clicked`)
+        back.clicked.connect(self.back_clicked)
 
     # side panel ----------------------------------------------------------
     def _side(self):
@@ -194,11 +198,40 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.refresh_banner()
 
     # navigation ----------------------------------------------------------
+    def back_clicked(self) -> None:
+        """The Back button: back one page, after asking when a take is being recorded."""
+        if self.confirm_leave_take():
+            self.back()
+
+    def confirm_leave_take(self) -> bool:
+        """True to leave the page. During a take asks first (Stop and go back / Keep recording, Keep recording
+        the default): leaving stops the recording, and the samples so far become this step's take."""
+        if not self.controller.recording:
+            return True
+        box = QtWidgets.QMessageBox(self)
+        box.setIcon(QtWidgets.QMessageBox.Question)
+        box.setWindowTitle("Stop the recording?")
+        box.setText("Stop the recording and go back?")
+        box.setInformativeText("Going back stops the take now. The samples recorded so far are saved as this "
+                               "step's take, and the quality check judges them; Redo records it again.")
+        box.setStyleSheet("QLabel#qt_msgbox_label, QLabel#qt_msgbox_informativelabel { min-width: 380px; }")
+        go = box.addButton("Stop and go back", QtWidgets.QMessageBox.DestructiveRole)
+        stay = box.addButton("Keep recording", QtWidgets.QMessageBox.RejectRole)
+        box.setDefaultButton(stay)
+        box.setEscapeButton(stay)
+        self.back_box = box
+        try:
+            box.exec()
+        finally:
+            self.back_box = None
+        return box.clickedButton() is go
+
     def go_to(self, key: str) -> None:
-        """Jump back to an earlier page (its data is kept); Next walks forward again."""
+        """Jump back to an earlier page (its data is kept); Next walks forward again. During a take it asks
+        first (`confirm_leave_take`)."""
         target = self.page_ids[key]
         visited = self.visitedIds()
-        if target not in visited:
+        if target not in visited or not self.confirm_leave_take():
             return
         while self.currentId() != target and self.currentId() in visited:
             before = self.currentId()

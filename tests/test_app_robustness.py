@@ -96,7 +96,7 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         # the subject's interrupted session is offered, and continued with the take listed as recorded
         enter_subject(w)
         assert not w.subject_page.resume.isHidden() and w.subject_page.resume.isChecked()
-        assert "static" in w.subject_page.resume.text()
+        assert "Static pose (recovered)" in w.subject_page.resume_detail.text()
         save_shot(w, "robust_resume_offered", tmp_path)
         next_page(w, qtbot)
         assert c.session_folder == session_folder and c.recorded("static")

@@ -12,6 +12,16 @@ from devices.records import check_subject_id
 _FIELDS = ("id", "side", "hand_length_mm", "palm_width_mm")
 
 
+def session_when(folder_name: str) -> str:
+    """A session folder's name (YYYYmmdd-HHMMSS[-n]) as a date and time, e.g. '2 Jan 2024, 03:04'."""
+    from datetime import datetime
+    try:
+        t = datetime.strptime(folder_name[:15], "%Y%m%d-%H%M%S")
+    except ValueError:
+        return folder_name
+    return f"{t.day} {t:%b %Y}, {t:%H:%M}"
+
+
 class SubjectPage(BasePage):
     def __init__(self, controller):
         super().__init__(controller, "Subject",
@@ -55,8 +65,17 @@ class SubjectPage(BasePage):
         # start-up recovery of recordings a crash left unfinished: said here, no dialog
         self.recovered = text_label("", "warn")
         self.recovered.setVisible(False)
-        self.resume = QtWidgets.QCheckBox("Continue the interrupted session")
-        self.resume.setVisible(False)
+        # an interrupted session of the subject: continued by default (Next), or a new one started
+        self.resume = QtWidgets.QRadioButton("Continue the interrupted session")
+        self.start_new = QtWidgets.QRadioButton("Start a new session (the interrupted one stays on disk)")
+        self._resume_group = QtWidgets.QButtonGroup(self)
+        for b in (self.resume, self.start_new):
+            self._resume_group.addButton(b)
+            b.setVisible(False)
+        self.resume.setChecked(True)
+        self.resume_detail = text_label("", "hint")       # what it holds, by the steps' names
+        self.resume_detail.setContentsMargins(22, 0, 0, 0)
+        self.resume_detail.setVisible(False)
         self._resume_folder = None
         pics = QtWidgets.QHBoxLayout()
         for fn, caption in ((paint_measure_length, "Hand length: from the wrist crease (palm side) to the tip "
@@ -74,6 +93,8 @@ class SubjectPage(BasePage):
         lay.addLayout(grid)
         lay.addWidget(self.info)
         lay.addWidget(self.resume)
+        lay.addWidget(self.resume_detail)
+        lay.addWidget(self.start_new)
         lay.addLayout(pics, 1)
         self.id_edit.currentTextChanged.connect(self._id_changed)
         self.right.toggled.connect(self._side_changed)
@@ -131,22 +152,28 @@ class SubjectPage(BasePage):
         if folder is not None and c.session_folder is not None and folder == c.session_folder:
             folder = None                          # already the current session
         self._resume_folder = folder
-        self.resume.setVisible(folder is not None)
+        self._resume_visible(folder is not None)
         if folder is None:
-            self.resume.setChecked(False)
             return
         try:
-            names = c.session_take_names(folder)
+            titles = c.session_take_titles(folder)
         except Exception as exc:                   # InputError: say it, do not offer to continue
-            self.resume.setVisible(False)
+            self._resume_visible(False)
             self._resume_folder = None
             self.info.setText(self.info.text() + f" The last session cannot be continued: {exc}")
             return
-        recovered = c.recovered_in(folder)
-        self.resume.setText(f"Continue the interrupted session {folder.name} ({len(names)} recording(s): "
-                            f"{', '.join(names)}" + (f"; recovered: {', '.join(recovered)}" if recovered else "")
-                            + ")")
-        self.resume.setChecked(bool(recovered))
+        self.resume.setText(f"Continue the interrupted session of {session_when(folder.name)} (Next)")
+        self.resume.setToolTip(str(folder))
+        n = len(titles)
+        self.resume_detail.setText(f"{n} recording{'s' if n != 1 else ''} kept: {', '.join(titles)}. "
+                                   "Next goes on with it: the recorded steps are ticked, record the rest.")
+        self.resume.setChecked(True)               # offered by default: Next continues it
+
+    def _resume_visible(self, show: bool) -> None:
+        for b in (self.resume, self.resume_detail, self.start_new):
+            b.setVisible(show)
+        if not show:
+            self.resume.setChecked(True)
 
     def _id_changed(self, text: str):
         self._set_error("id", "")
@@ -210,13 +237,14 @@ class SubjectPage(BasePage):
             key = next((k for k in _FIELDS if f"subject.{k}" in msg), "id")
             self._set_error(key, msg.split(": ", 1)[-1])
             return False
-        if self.resume.isVisible() and self.resume.isChecked() and self._resume_folder is not None:
+        if not self.resume.isHidden() and self.resume.isChecked() and self._resume_folder is not None:
             try:
                 found = self.controller.resume_session(self._resume_folder)
             except InputError as exc:
                 self.info.setText(f"Cannot continue that session: {exc}")
                 return False
-            self.info.setText(f"Continuing session {self._resume_folder.name}: {len(found)} recording(s) kept.")
+            self.info.setText(f"Continuing the session of {session_when(self._resume_folder.name)}: "
+                              f"{len(found)} recording(s) kept.")
             self._show_resume(sid)
             w = self.wizard()
             if w is not None and hasattr(w, "refresh_steps"):

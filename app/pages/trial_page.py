@@ -93,6 +93,13 @@ def short_labels_problem(problem: str, path: str | None = None) -> str:
     return re.sub(r"^marker labels? ", "", first) + "."
 
 
+def interrupted_text(mark: dict) -> str:
+    """The note of a take cut short by quitting (session.json `trials[].interrupted`)."""
+    got, want = mark.get("recorded_s"), mark.get("suggested_s")
+    how = f" after {got:.1f} s of {want:g} s" if isinstance(got, (int, float)) and isinstance(want, (int, float)) else ""
+    return f"This take was cut short{how}: handcal was quit during it. Its samples are kept."
+
+
 class TrialPage(BasePage):
     poll_hz = 30.0
 
@@ -591,6 +598,9 @@ class TrialPage(BasePage):
             why = "\n".join(f"- {m[:1].upper()}{m[1:]}" for m in fails) or "- the quality check failed"
             set_state_label(self.quality, f"Please redo this recording:\n{why}", "bad")
             failed = True
+        cut = st.trial.extra.get("interrupted")
+        if isinstance(cut, dict):                     # quit during the take: said above the gate's words
+            self.quality.setText(interrupted_text(cut) + "\n" + self.quality.text())
         self.keep.setVisible(failed)
         self.keep.blockSignals(True)
         self.keep.setChecked(failed and st.accepted)

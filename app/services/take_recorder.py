@@ -4,7 +4,8 @@ A take is recorded on the live sources' own clock (`devices.recorder.TrialRecord
 and stops at source time stamps, never the wall clock), named so that no earlier take is overwritten,
 then quality-checked (`calibration.quality.check_trial`, with marker-chain angles zeroed on the static
 take, else the live estimator's). A redone step keeps its earlier takes on disk (listed as discarded);
-a cancelled take is still written. Each step's state is a `TrialState`.
+a cancelled take is still written; a take interrupted by quitting is kept as its step's take, marked
+`interrupted` (`interrupt_recording`). Each step's state is a `TrialState`.
 """
 from __future__ import annotations
 
@@ -72,17 +73,27 @@ class TakeRecorder:
         """The current take of every recorded step, in protocol order (session.json `trials`)."""
         return tuple(t.trial for t in self.trials.values() if t.trial is not None)
 
+    def latest_takes(self, session: Session) -> dict[str, Trial]:
+        """{step name: `session`'s latest take of it} (name `<step>`, `<step>_2`, ..., `<step>_recovered`; same
+        kind and validation flag), in protocol order: what `adopt` would continue with."""
+        out = {}
+        for step in self.steps:
+            pattern = re.compile(rf"^{re.escape(step.name)}(_\d+|_recovered\d*)?$")
+            takes = [t for t in session.trials if pattern.match(t.name) and t.kind == step.kind
+                     and bool(t.validation) == step.validation]
+            if takes:
+                out[step.name] = takes[-1]              # session.json lists the newest take last
+        return out
+
     def adopt(self, session: Session) -> list[str]:
-        """Each step gets `session`'s latest take of it (name `<step>`, `<step>_2`, ..., `<step>_recovered`;
-        same kind and validation flag), quality-checked again. Returns the step names that have a take."""
+        """Each step gets `session`'s latest take of it (`latest_takes`), quality-checked again. Returns the
+        step names that have a take."""
         self.reset()
         found = []
+        latest = self.latest_takes(session)
         for name, state in self.trials.items():
-            pattern = re.compile(rf"^{re.escape(name)}(_\d+|_recovered\d*)?$")
-            takes = [t for t in session.trials if pattern.match(t.name) and t.kind == state.step.kind
-                     and bool(t.validation) == state.step.validation]
-            if takes:
-                state.trial = takes[-1]                 # session.json lists the newest take last
+            if name in latest:
+                state.trial = latest[name]
                 rec = (session.extra.get("recordings") or {}).get(state.trial.name) or {}
                 window = rec.get("window") if isinstance(rec, dict) else None
                 state.problems = tuple(window.get("problems") or ()) if isinstance(window, dict) else ()
@@ -179,6 +190,32 @@ class TakeRecorder:
         self._save_session()
         self.check_quality(step.name)
         self._take_changed()                 # processing is stale; the live angles rest on this take too
+        return state
+
+    def interrupt_recording(self, why: str = "handcal was quit during the recording") -> TrialState | None:
+        """Stop the running take and keep it as its step's take, marked interrupted (`trials[].interrupted` in
+        session.json: why, and the seconds recorded of the step's suggested duration): what quitting during
+        a take does. The quality gate judges it when the session is continued. None if not recording."""
+        import dataclasses
+        rec, step = self._recorder, self._recording_step
+        if rec is None:
+            return None
+        seconds = rec.elapsed_s
+        self._recorder = None
+        self._recording_step = None
+        try:
+            trial = rec.stop()               # files written, trial appended to session.json
+        except Exception:
+            log.exception("saving the interrupted take (its journal is kept for recover)")
+            return None
+        mark = {"why": why, "recorded_s": round(float(seconds), 2), "suggested_s": float(step.duration_s)}
+        trial = dataclasses.replace(trial, extra={**dict(trial.extra), "interrupted": mark})
+        state = self.trials[step.name]
+        state.trial, state.report, state.accepted, state.error = trial, None, False, None
+        state.problems = tuple(rec.problems)
+        state.marker_error = state.marker_warning = state.labels_problem = None
+        state.marker_path, state.marker_notes = None, ()
+        self._save_session()                 # a real trial entry (the step's current take), not discarded
         return state
 
     def cancel_recording(self) -> None:
