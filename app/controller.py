@@ -7,6 +7,7 @@ so it can be driven from a test or a script. Each concept has its home in `app.s
     devices    DeviceManager    glove and tracker sources (simulator, replay, 5DT, files, LSL)
     takes      TakeRecorder     the protocol's takes: recording on source time, naming, quality gate
     markers    MarkerImporter   files mode: each take's marker file from the lab's software
+    marker_check MarkerCheck    before the first take: what the markers allow for the method, the consent
     glove_checks GloveCheckState the glove check before the first take
     live       LiveView         the live angle estimator and its geometry refresh worker
     processing Processing       pipeline run, export, verdict, warnings, report path
@@ -26,6 +27,7 @@ from app.services.device_manager import (FILES_TRACKER_MODEL, GLOVE_CHOICES, LSL
                                          LSL_OPEN_TIMEOUT_S, TRACKER_CHOICES, DeviceManager)
 from app.services.glove_check import GloveCheckState
 from app.services.live_view import LiveView
+from app.services.marker_check import MarkerCheck
 from app.services.marker_import import MarkerImporter
 from app.services.processing import Processing, ProcessState  # noqa: F401  (ProcessState: re-exported)
 from app.services.session_store import SessionStore
@@ -63,12 +65,14 @@ class WizardController:
                                      lambda: self.devices.simulated_hand)
         self.glove_checks = GloveCheckState(self.devices, lambda: self.sessions.subject,
                                             lambda: self.takes.recording)
+        self.marker_check = MarkerCheck(self.devices, lambda: self.marker_set)
         self.takes = TakeRecorder(self.steps, self.sessions, self.devices,
                                   ensure_folder=self.ensure_session_folder, save_session=self._save_session,
                                   take_changed=self._take_changed, coupling=self.processing.fitted_coupling,
-                                  accepted_broken=lambda: self.glove_checks.accepted_broken)
+                                  accepted_broken=lambda: self.glove_checks.accepted_broken,
+                                  expected_labels=self.expected_markers)
         self.markers = MarkerImporter(self.sessions, self.devices, self.takes, save_session=self._save_session,
-                                      take_changed=self.processing.mark_stale)
+                                      take_changed=self.processing.mark_stale, expected_labels=self.expected_markers)
         self.live = LiveView(lambda: self.sessions.subject, lambda: self.marker_set, lambda: self.sessions.folder,
                              lambda: self.devices.files_mode, lambda: self.processing.state.result)
         self.outputs = LiveOutputs(self.sessions, self.devices, self.processing, lambda: self.marker_set)
@@ -84,6 +88,9 @@ class WizardController:
         glove_check = self.glove_checks.record()
         if glove_check is not None:
             wizard["glove_check"] = glove_check
+        marker_check = self.marker_check.record()
+        if marker_check is not None:
+            wizard["marker_check"] = marker_check
         self.sessions.save(self.takes.current_trials(), self.devices.glove_info(), self.devices.tracker_info(),
                            wizard)
 
@@ -233,11 +240,41 @@ class WizardController:
         return self.devices.source_time()
 
     def required_markers(self) -> tuple[str, ...]:
+        """The labels of the chosen marker set (the method's)."""
         return MARKER_SETS[self.marker_set]
 
+    def expected_markers(self) -> tuple[str, ...]:
+        """The labels each take should hold: the marker set's, or those of it there are when a reduced
+        calibration was agreed (MarkerCheck)."""
+        return self.marker_check.expected_labels(self.required_markers())
+
+    # what the markers allow, before the first take (MarkerCheck)
+    def marker_support(self):
+        """calibration.marker_support.MarkerSupport of the tracker's labels and the chosen method, or None
+        (files mode before a lab file was checked, or no tracker)."""
+        return self.marker_check.support()
+
+    def marker_support_for(self, labels, mapping):
+        """What the method could compute from these file or stream labels under `mapping` (the label table)."""
+        from calibration.marker_support import marker_support
+        match = self.devices.check_label_map_for(labels, mapping)
+        return marker_support(tuple(match.mapping), self.marker_set, tuple(match.dorsum))
+
+    def note_checked_marker_file(self, labels, where: str) -> None:
+        self.marker_check.note_checked_file(labels, where)
+
+    def accept_reduced_markers(self, yes: bool = True) -> None:
+        self.marker_check.accept_reduced(yes)
+        if self.sessions.has_session_file:
+            self._save_session()
+
+    def markers_ready(self) -> bool:
+        """The first take may be recorded: every angle can be computed, or the reduced calibration is agreed."""
+        return self.marker_check.ready()
+
     def markers_seen(self, window_s: float = 0.5) -> dict[str, bool]:
-        """{required label: seen in >= 80 % of the last `window_s` of tracker frames}."""
-        return self.devices.markers_seen(self.required_markers(), window_s)
+        """{expected label: seen in >= 80 % of the last `window_s` of tracker frames}."""
+        return self.devices.markers_seen(self.expected_markers(), window_s)
 
     def all_markers_seen(self) -> bool:
         seen = self.markers_seen()

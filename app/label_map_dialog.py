@@ -9,7 +9,12 @@ was seen, the handcal label it is taken as (or "not used", or "dorsum cluster": 
 the hand frame), and how that was found. "Start from" fills the table with the map in use, the
 suggestions (`controller.suggest_labels`: presets, same names, words such as `R_Index_PIP`), a preset,
 or no map. Every edit is checked by the back end (`controller.check_label_map_for`): a label chosen
-twice, or a map the labels do not fit, is said under the table and the map cannot be used.
+twice, or a map the labels do not fit, is said under the table and the map cannot be used. Under the table:
+what the chosen method can compute with the map (`controller.marker_support_for`); a map that allows no
+angle at all (no hand frame) cannot be used either.
+
+`open_file_label_map(controller, path, parent)`: the table on a lab file's labels (Devices and Markers
+pages); using it makes the map the session's files map and the file the one the markers are checked with.
 """
 from __future__ import annotations
 
@@ -203,6 +208,15 @@ class LabelMapDialog(QtWidgets.QDialog):
         if own:
             lines.append(f"{', '.join(own)}: a label equal to one of handcal's is always taken as it.")
         state = "ok" if len(frame) >= 3 and not need else "warn"
+        support = self.controller.marker_support_for(self.labels, self.result_map())
+        if support.hand_frame:                          # what the method can compute from this map
+            lines.append(support.headline())
+        if support.level == "none":
+            state = "bad"
+            self.use_btn.setEnabled(False)
+            self.problem.setText("This map cannot be used: no angle could be computed from these markers. Map "
+                                 "the back-of-the-hand markers, or choose a file (stream) that has them.")
+            self.problem.setVisible(True)
         set_state_label(self.summary, "\n".join(lines), state)
 
 
@@ -217,3 +231,32 @@ def seen_text(fraction: float | None, n_gaps: int | None = None, longest_s: floa
             text += f" (longest {longest_s:.1f} s)"
     return text
 
+
+
+def open_file_label_map(controller, path, parent, on_done=None):
+    """Read a lab file's labels and open the mapping table on them. Using the map sets it as the files map
+    and notes the file as checked (what the markers allow is judged from it before the first take);
+    on_done(error or None) then. Returns (dialog, None), or (None, the one-line reason the file cannot be read)."""
+    from devices.errors import InputError
+    try:
+        survey = controller.survey_marker_file(path)
+    except (InputError, OSError) as exc:
+        return None, str(exc)
+    seen = {s.label: seen_text(s.seen_fraction, s.n_gaps, s.longest_gap_s) for s in survey.labels}
+    where = f"{survey.path.name} ({survey.format}, {survey.n_frames} frames at {survey.rate_hz:g} Hz)"
+    labels = [s.label for s in survey.labels]
+    dlg = LabelMapDialog(controller, labels, seen, controller.files_label_map() or None, where,
+                         controller.required_markers(), parent=parent)
+
+    def used():
+        error = None
+        try:
+            controller.set_files_label_map(dlg.result_map())
+            controller.note_checked_marker_file(labels, survey.path.name)
+        except InputError as exc:
+            error = str(exc)
+        if on_done is not None:
+            on_done(error)
+    dlg.accepted.connect(used)
+    dlg.open()
+    return dlg, None

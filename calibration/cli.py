@@ -254,6 +254,7 @@ def _cmd_labels(args, progress) -> int:
     import json
 
     from calibration.determinacy import coverage
+    from calibration.marker_support import marker_support
     from devices.atomic import atomic_write_text
     from devices.labels import PRESETS
     from devices.marker_survey import survey_marker_file
@@ -306,6 +307,7 @@ def _cmd_labels(args, progress) -> int:
               + (f": {', '.join(ok)}" if ok and sv.hand_frame and len(ok) < len(cols) else ""))
         for miss, cs in lacking.items():
             print(f"  without {', '.join(miss)}: no {', '.join(cs)}")
+        print(f"  {marker_support(present, method, sug.dorsum).headline()}")    # the wizard's words
     if args.output is not None:
         atomic_write_text(args.output, json.dumps(sug.to_map(), indent=2) + "\n")
         print(f"wrote {args.output} (use it as session.json \"labels\" or with --labels)")

@@ -144,12 +144,16 @@ def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: 
     return fails, {"glove_range_counts": rng, "glove_at_limit_pct": lim}
 
 
-def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None) -> QualityReport:
+def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None,
+                labels=None) -> QualityReport:
     """Judge one trial of `kind` (a TRIAL_KINDS name) from its markers, (optionally) its angles and glove
-    data, and the duration the protocol suggests for it."""
+    data, and the duration the protocol suggests for it. labels: the marker labels the session has (the
+    method's set, or the reduced one the operator agreed to); None = every label the kind needs."""
     if kind not in RULES:
         raise ValueError(f"kind {kind!r} (expected one of {', '.join(RULES)})")
     needed, ranges, still = RULES[kind]
+    if labels is not None:
+        needed = tuple(lab for lab in needed if lab in set(labels))
     msgs, fails = [], []
     duration = take_duration_s(markers, glove)
     too_short = None if expected_duration_s is None else check_duration(kind, duration, expected_duration_s)

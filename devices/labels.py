@@ -477,7 +477,7 @@ def labels_problem(markers: MarkerData, required=(), where: str | None = None) -
     frame = hand_frame_problem(markers, where)
     if frame is not None:
         return frame
-    missing = [lab for lab in required if not markers.has(lab)]
+    missing = [lab for lab in dict.fromkeys(required) if not markers.has(lab)]     # each label once
     if missing:
         return LabelsProblem(where or markers.source or "markers", missing, _file_labels(markers))
     return None

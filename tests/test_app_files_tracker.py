@@ -73,10 +73,14 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         next_page(w, qtbot)
         pass_glove_check(w, qtbot)                     # the glove is live: checked as with a live tracker
         next_page(w, qtbot)
-        # Markers: no live check, the picture and a plain note; Next at once
+        # Markers: no live check, the picture and a plain note; Next once a lab file's labels are checked
         mp = w.markers_page
-        assert mp.isComplete() and mp.files_note.isVisible() and not mp.view.isVisible()
+        assert not mp.isComplete() and mp.files_note.isVisible() and not mp.view.isVisible()
         assert "cannot check them live" in mp.files_note.text()
+        assert "Check a lab file's labels first" in mp.support.text() and not mp.check_btn.isHidden()
+        mp.check_marker_file(lab_session / "static.c3d").use_btn.click()
+        mp.poll()
+        assert mp.isComplete() and "Every angle can be computed" in mp.support.text(), mp.support.text()
         save_shot(w, "files_03_markers", tmp_path)
         next_page(w, qtbot)
 

@@ -88,6 +88,8 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         next_page(w, qtbot)
         pass_glove_check(w, qtbot)                      # the glove is live: checked before the first take
         next_page(w, qtbot)
+        # before the first take: a lab file with the lab's usual labels is checked (all there)
+        w.markers_page.check_marker_file(lab_session / "static.c3d").use_btn.click()
         next_page(w, qtbot)
         page = w.trial_pages["static"]
         assert w.currentPage() is page

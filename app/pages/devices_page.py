@@ -216,6 +216,9 @@ class DevicesPage(BasePage):
         mrow.addWidget(self.map_text, 1)
         mrow.addWidget(self.check_btn)
         fl.addLayout(mrow)
+        self.files_support = text_label("")         # what the checked lab file's markers allow
+        self.files_support.setVisible(False)
+        fl.addWidget(self.files_support)
         self.units = QtWidgets.QComboBox()
         for u in ("mm", "cm", "m"):
             self.units.addItem(u, u)
@@ -332,28 +335,19 @@ class DevicesPage(BasePage):
 
     def check_marker_file(self, path) -> LabelMapDialog | None:
         """Read a lab file's labels and open the mapping table on them (None, with the reason beside the
-        choice, if the file cannot be read). Using the map makes it the session's files map."""
-        c = self.controller
+        choice, if the file cannot be read). Using the map makes it the session's files map, and the file the
+        one the Markers page judges the markers by."""
+        from app.label_map_dialog import open_file_label_map
         self.tracker_box.message.setText("")
-        try:
-            survey = c.survey_marker_file(path)
-        except (InputError, OSError) as exc:
-            self.tracker_box.message.setText(str(exc))
-            return None
-        seen = {s.label: seen_text(s.seen_fraction, s.n_gaps, s.longest_gap_s) for s in survey.labels}
-        where = f"{survey.path.name} ({survey.format}, {survey.n_frames} frames at {survey.rate_hz:g} Hz)"
-        dlg = LabelMapDialog(c, [s.label for s in survey.labels], seen, c.files_label_map() or None, where,
-                             c.required_markers(), parent=self)
-        dlg.accepted.connect(lambda: self._files_map_chosen(dlg))
+        dlg, error = open_file_label_map(self.controller, path, self, self._files_map_chosen)
+        if error:
+            self.tracker_box.message.setText(error)
         self.label_dialog = dlg
-        dlg.open()
         return dlg
 
-    def _files_map_chosen(self, dlg):
-        try:
-            self.controller.set_files_label_map(dlg.result_map())
-        except InputError as exc:
-            self.tracker_box.message.setText(str(exc))
+    def _files_map_chosen(self, error):
+        if error:
+            self.tracker_box.message.setText(error)
         self.poll()
 
     def _show_files_map(self):
@@ -378,6 +372,12 @@ class DevicesPage(BasePage):
                                  if items else "none - the files must use handcal's labels (CAP, MCP2, ...)"))
         if self.map_text.text() != text:
             self.map_text.setText(text)
+        support = c.marker_support()
+        check = (f"Checked with {c.marker_check.checked_file}: {support.headline()}" if support is not None else "")
+        if self.files_support.text() != check:
+            set_state_label(self.files_support, check, {"full": "ok", "reduced": "warn"}.get(
+                support.level if support is not None else "", "bad"))
+        self.files_support.setVisible(bool(check))
         u = self.units.findData(c.files_units)
         if u >= 0 and u != self.units.currentIndex():
             self.units.blockSignals(True)
@@ -502,9 +502,12 @@ class DevicesPage(BasePage):
         renamed = sum(1 for n, s in zip(src.names, src.stream_labels) if n != s)
         text = (f"Labels: all {len(need)} of the marker set found" if not missing else
                 f"Labels: not in the stream: {', '.join(missing[:8])}{', ...' if len(missing) > 8 else ''} - "
-                "press Map labels")
+                "press Map labels if the stream names them otherwise")
         if renamed:
             text += f" ({renamed} renamed by the map)"
+        support = c.marker_support()
+        if missing and support is not None:          # what that means, before anything is recorded
+            text += f".\n{support.headline()}"
         if self.lsl.labels.text() != text:
             set_state_label(self.lsl.labels, text, "ok" if not missing else "warn")
         clock = clock_text(c.tracker_clock_info())

@@ -1,6 +1,9 @@
 """Page 3: marker placement: the hand picture with the chosen set beside what the tracker sees.
 
-With marker files from the lab's tracker (no live tracker) it shows the picture only and says so."""
+With marker files from the lab's tracker (no live tracker) it shows the picture only and says so.
+Before the first take, this page says what the markers allow for the chosen method (the tracker's labels,
+or in files mode a lab file checked here or on the Devices page): every angle, a reduced calibration the
+operator must agree to (a tick), or no angle at all (Next stays off, and the line says what is missing)."""
 from __future__ import annotations
 
 import numpy as np
@@ -64,7 +67,7 @@ class MarkersPage(BasePage):
         row.addWidget(self.full)
         row.addWidget(self.reduced)
         row.addStretch(1)
-        self.picture = PictureWidget(paint_hand, min_size=(300, 340), marker_colors={})
+        self.picture = PictureWidget(paint_hand, min_size=(260, 220), marker_colors={})
         self.view = pg.PlotWidget(title="What the tracker sees (dorsal view)")
         self.view.setAspectLocked(True)
         self.view.hideAxis("left")
@@ -75,6 +78,19 @@ class MarkersPage(BasePage):
         self.view.addItem(self.scatter)
         self.texts: dict[str, pg.TextItem] = {}
         self.status = text_label("waiting for the tracker", "warn")
+        # what the markers allow for the method, before anything is recorded
+        self.support = text_label("", "warn")
+        self.support_detail = text_label("", "hint")
+        self.support_detail.setVisible(False)
+        self.agree = QtWidgets.QCheckBox("Go on with this reduced calibration")
+        self.agree.setVisible(False)
+        self.agree.toggled.connect(self._agree_toggled)
+        self.check_btn = QtWidgets.QPushButton("Check a lab file's labels...")
+        self.check_btn.setToolTip("A short export from the lab's tracker with the markers on: its labels say "
+                                  "what can be computed, before the first take")
+        self.check_btn.clicked.connect(self._browse_check_file)
+        self.check_btn.setVisible(False)
+        self.label_dialog = None
         self.files_note = text_label(FILES_NOTE, "warn")
         self.files_note.setVisible(False)
         pics = QtWidgets.QHBoxLayout()
@@ -85,11 +101,79 @@ class MarkersPage(BasePage):
         lay.addLayout(pics, 1)
         lay.addWidget(self.files_note)
         lay.addWidget(self.status)
+        srow = QtWidgets.QHBoxLayout()
+        srow.addWidget(self.support, 1)
+        srow.addWidget(self.check_btn)
+        lay.addLayout(srow)
+        lay.addWidget(self.support_detail)
+        lay.addWidget(self.agree)
 
     def _set_changed(self):
         self.controller.marker_set = "reference" if self.full.isChecked() else "ik"
         self.poll()
         self.refresh_complete()
+
+    def _agree_toggled(self, checked):
+        self.controller.accept_reduced_markers(checked)
+        self.refresh_complete()
+
+    def _browse_check_file(self):
+        from app.pages.trial_page import MARKER_FILE_FILTER
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "A marker file of the lab's tracker", "",
+                                                        MARKER_FILE_FILTER)
+        if path:
+            self.check_marker_file(path)
+
+    def check_marker_file(self, path):
+        """Files mode: the mapping table on a lab file's labels; using it judges the markers by that file."""
+        from app.label_map_dialog import open_file_label_map
+        dlg, error = open_file_label_map(self.controller, path, self, lambda err: self._file_checked(err))
+        if error:
+            set_state_label(self.support, error, "bad")
+        self.label_dialog = dlg
+        return dlg
+
+    def _file_checked(self, error):
+        if error:
+            set_state_label(self.support, error, "bad")
+        self.poll()
+        self.refresh_complete()
+
+    def show_support(self) -> None:
+        """What the markers allow for the chosen method (MarkerSupport), the consent tick for a reduced
+        calibration; in files mode the button that checks a lab file."""
+        c = self.controller
+        s = c.marker_support()
+        files = c.files_mode
+        self.check_btn.setVisible(files)
+        if s is None:
+            text = ("Check a lab file's labels first (a short export from the lab's tracker with the markers on): "
+                    "they say what can be computed, before anything is recorded." if files else "")
+            state, detail, reduced = "warn", "", False
+        else:
+            where = f"{c.marker_check.checked_file}: " if files and c.marker_check.checked_file else ""
+            text = where + s.headline()
+            state = {"full": "ok", "reduced": "warn"}.get(s.level, "bad")
+            reduced = s.level == "reduced"
+            detail = "; ".join(s.digit_lines()) + "." if reduced else ""
+            if s.level == "none":
+                text += (" Map the labels (Devices page), or place the missing markers." if not files else
+                         " Map its labels, or check a file that has those markers.")
+        if self.support.text() != text:
+            set_state_label(self.support, text, state)
+        self.support.setVisible(bool(text))
+        if self.support_detail.text() != detail:
+            self.support_detail.setText(detail)
+        self.support_detail.setVisible(bool(detail))
+        self.agree.setVisible(reduced)
+        if reduced:
+            self.agree.setText(f"Go on with this reduced calibration ({len(s.computable)} of "
+                               f"{len(s.computable) + len(s.lost)} angles; the others stay empty)")
+        want = reduced and c.marker_check.reduced_accepted
+        if self.agree.isChecked() != want:
+            self.agree.blockSignals(True)
+            self.agree.setChecked(want)
+            self.agree.blockSignals(False)
 
     def on_enter(self):
         self.full.setChecked(self.controller.marker_set == "reference")
@@ -101,6 +185,7 @@ class MarkersPage(BasePage):
 
     def poll(self):
         c = self.controller
+        self.show_support()
         files = c.files_mode
         self.files_note.setVisible(files)
         self.view.setVisible(not files)
@@ -109,7 +194,7 @@ class MarkersPage(BasePage):
             self.setSubTitle(sub)
         if files:
             self.picture.set_args(marker_colors={lab: NEUTRAL for lab in c.required_markers()})
-            set_state_label(self.status, f"{len(c.required_markers())} markers to place (no live check).", "ok")
+            set_state_label(self.status, f"{len(c.expected_markers())} markers to place (no live check).", "ok")
             return
         seen = c.markers_seen()
         self.picture.set_args(marker_colors={lab: (SEEN if ok else MISSING) for lab, ok in seen.items()})
@@ -147,4 +232,5 @@ class MarkersPage(BasePage):
                 item.setPos(float(xy[i, 0]), float(xy[i, 1]))
 
     def isComplete(self) -> bool:
-        return self.controller.files_mode or self.controller.all_markers_seen()
+        c = self.controller
+        return c.markers_ready() and (c.files_mode or c.all_markers_seen())

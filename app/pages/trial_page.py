@@ -550,7 +550,7 @@ class TrialPage(BasePage):
         self.labels_msg.setText(f"{LABELS_PROBLEM} {short_labels_problem(problem, st.marker_path)}" if problem else "")
         self.labels_msg.setToolTip(problem or "")
         self.labels_msg.setVisible(bool(problem))
-        self.fix_labels_btn.setVisible(bool(problem))        # in the re-import button's place
+        self.fix_labels_btn.setVisible(bool(problem) and st.labels_fixable)   # in the re-import button's place
         self.reimport_btn.setVisible(not problem)
         self.files_note.setVisible(t is None)          # before Record; afterwards the box's tooltip says it
         self._window_row.setVisible(t is not None)
@@ -577,9 +577,13 @@ class TrialPage(BasePage):
             self.gate_hint.setVisible(False)
             return
         failed = False
-        if waiting and st.labels_problem:
+        if waiting and st.labels_problem and st.labels_fixable:
             set_state_label(self.quality, "Glove take saved. Press \"Fix labels...\" below: no need to redo "
                                           "the movement.", "warn")
+        elif waiting and st.labels_problem:           # no label left to map: a map cannot help
+            set_state_label(self.quality, "Glove take saved. This marker file lacks markers the take needs and "
+                                          "has no other labels to take them from. Choose this take's file with "
+                                          "those markers (Choose marker file...), or Redo the take.", "bad")
         elif waiting:
             set_state_label(self.quality, "Glove take saved. Now choose this take's marker file below.", "warn")
         elif st.error:

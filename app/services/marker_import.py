@@ -25,7 +25,8 @@ class MarkerImporter:
     save_session() writes session.json."""
 
     def __init__(self, store, devices, takes, *, save_session: Callable[[], None],
-                 take_changed: Callable[[], None] = lambda: None):
+                 take_changed: Callable[[], None] = lambda: None, expected_labels: Callable = lambda: None):
+        self._expected_labels = expected_labels      # () -> the labels the takes should hold, None: all
         self._store = store
         self._devices = devices
         self._takes = takes
@@ -55,6 +56,7 @@ class MarkerImporter:
         state = self._takes.trials[name]
         dev = self._devices
         state.marker_error = state.labels_problem = None
+        state.labels_fixable = True
         state.marker_notes = ()
         if state.trial is None or state.trial.glove is None:
             state.marker_error = "Record the glove take first, then choose its marker file."
@@ -72,9 +74,18 @@ class MarkerImporter:
                 markers = markers.window(*window)
             if markers.points.shape[0] < 2:
                 raise InputError(path, f"{markers.points.shape[0]} marker frame(s) (expected a recorded take)")
-            problem = labels_problem(markers, RULES.get(state.step.kind, ((),))[0], str(path))
+            need = RULES.get(state.step.kind, ((),))[0]
+            expected = self._expected_labels()
+            if expected is not None:
+                need = tuple(lab for lab in need if lab in set(expected))
+            problem = labels_problem(markers, need, str(path))
             if problem is not None:
+                from devices.labels import is_cluster_label
+                from hand_model.marker_labels import SPEC_LABELS
+                spec = {lab.upper() for lab in SPEC_LABELS}
+                unused = [lab for lab in markers.labels if lab.upper() not in spec and not is_cluster_label(lab)]
                 state.labels_problem = str(problem)
+                state.labels_fixable = bool(unused)      # labels left that a map could take as the missing ones
                 return state
             notes = self._import_findings(state.step.kind, markers, path)
         except InputError as exc:

@@ -36,6 +36,7 @@ class TrialState:
     marker_error: str | None = None       # files mode: why the chosen marker file was refused (one line)
     marker_warning: str | None = None     # files mode: the imported file may not cover the same take
     labels_problem: str | None = None     # files mode: the file's labels do not map (a labels problem, not a redo)
+    labels_fixable: bool = True           # ... and the file has labels no map uses yet (a map may fix it)
     marker_path: str | None = None        # files mode: the last file chosen for this take (imported or not)
     marker_notes: tuple = ()              # files mode: what the import found about the markers (units, side, ...)
 
@@ -47,11 +48,13 @@ class TakeRecorder:
     (the sources recorded from). Callbacks: ensure_folder() -> the session folder (made and saved at the
     first take); save_session() writes session.json; take_changed() after a new take was saved and checked;
     coupling() -> the processed DIP-PIP coupling per finger ({} = the paper's); accepted_broken() ->
-    {sensor: finding} the quality gate leaves out."""
+    {sensor: finding} the quality gate leaves out; expected_labels() -> the marker labels the takes should
+    hold (the method's set, or the reduced one agreed; None: every label a movement needs)."""
 
     def __init__(self, steps: Sequence[Step], store, devices, *, ensure_folder: Callable,
                  save_session: Callable[[], None], take_changed: Callable[[], None] = lambda: None,
-                 coupling: Callable[[], dict] = dict, accepted_broken: Callable[[], Mapping] = dict):
+                 coupling: Callable[[], dict] = dict, accepted_broken: Callable[[], Mapping] = dict,
+                 expected_labels: Callable[[], Sequence[str] | None] = lambda: None):
         self.steps = list(steps)
         self._store = store
         self._devices = devices
@@ -60,6 +63,7 @@ class TakeRecorder:
         self._take_changed = take_changed
         self._coupling = coupling
         self._accepted_broken = accepted_broken
+        self._expected_labels = expected_labels
         self.trials: dict[str, TrialState] = {}
         self._recorder = None
         self._recording_step: Step | None = None
@@ -239,7 +243,8 @@ class TakeRecorder:
         try:
             markers = self.trial_markers(name)
             report = check_trial(state.step.kind, markers, self._trial_angles(name, markers),
-                                 glove=self.gate_glove(name), expected_duration_s=state.step.duration_s)
+                                 glove=self.gate_glove(name), expected_duration_s=state.step.duration_s,
+                                 labels=self._expected_labels())
         except InputError as exc:
             state.report, state.accepted, state.error = None, False, str(exc)
             return state
