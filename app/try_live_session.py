@@ -44,6 +44,15 @@ class TryLiveView:
     window_s: float
     glove_columns: tuple = field(default=())
 
+    def degrees(self, order=()) -> list[tuple]:
+        """Each joint's absolute angles now, for a goniometer check: [(column, glove deg, markers deg, rms deg)]
+        for every column the glove calibrates (markers and rms NaN where not given), in `order` first."""
+        cols = list(self.glove_columns or self.glove)
+        cols = [c for c in order if c in cols] + [c for c in cols if c not in order]
+        nan = float("nan")
+        return [(c, float(self.glove.get(c, nan)), float(self.mocap.get(c, nan)), float(self.rms.get(c, nan)))
+                for c in cols]
+
 
 class TryLiveSession:
     """The calibrated glove (and the mocap angles, if a tracker is live) polled by the page's timer."""

@@ -75,7 +75,7 @@ def test_try_it_live_draws_the_calibrated_glove_beside_the_markers(calibrated, q
     assert "calibration.json" in page.status.text() and "glove and markers" in page.status.text()
     assert c.simulated_hand.movement_kind == "flexion"
     if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
-        assert page.hands3d is None and page.tabs.count() == 1      # no OpenGL: the 2-D drawing only
+        assert page.hands3d is None and page.tabs.count() == 2      # no OpenGL: the 2-D drawing, the degrees
     _run(c, page, qtbot, 1.0)
     first = dict(page.glove_sketch.angles)
     img1 = page.glove_sketch.grab().toImage()
@@ -173,3 +173,38 @@ def test_try_it_live_3d_hands_with_a_real_display(calibrated, qtbot, tmp_path):
     assert all(v.mesh is not None for v in page.hands3d)
     qtbot.wait(100)
     save_shot(w, "try_live_3d", tmp_path)
+
+
+def test_try_it_live_lists_each_joints_absolute_angle_in_degrees(calibrated, qtbot, tmp_path):
+    """For a goniometer check: the calibrated glove's own angle per joint (not a difference), beside the
+    markers'; Hold freezes the numbers while the hand moves on."""
+    c, page, w = calibrated
+    w.show()
+    qtbot.waitUntil(lambda: page.live is not None, timeout=WAIT_MS)
+    _run(c, page, qtbot, 3.0)
+    page.tabs.setCurrentIndex(page.tabs.count() - 1)
+    table = page.degrees
+    names = [table.item(r, 0).text() for r in range(table.rowCount())]
+    assert table.rowCount() == len(page.live.columns) and "Index PIP" in names
+    view = page.view
+    pip = names.index("Index PIP")
+    assert table.item(pip, 0).toolTip() == "Index middle joint (PIP) flexion"
+    assert table.item(pip, 1).text() == f"{view.glove['index_pip_fe']:.1f}"         # absolute, as calibrated
+    assert table.item(pip, 2).text() == f"{view.mocap['index_pip_fe']:.1f}"
+    # absolute angles while the hand opens and closes: the glove's index PIP spans tens of degrees, and
+    # stays near the markers' own absolute angle (not a difference near zero)
+    seen = []
+    for _ in range(16):
+        _run(c, page, qtbot, 0.25)
+        seen.append((float(table.item(pip, 1).text()), float(table.item(pip, 2).text())))
+    glove, markers = np.array(seen).T
+    assert glove.max() - glove.min() > 30.0 and glove.max() > 40.0, seen
+    assert np.abs(glove - markers).max() < 15.0, seen
+    page.hold.setChecked(True)
+    held = [table.item(r, 1).text() for r in range(table.rowCount())]
+    _run(c, page, qtbot, 1.0)
+    assert [table.item(r, 1).text() for r in range(table.rowCount())] == held
+    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024"), ((1280, 800), "resized")):
+        w.resize(*size)
+        QtWidgets.QApplication.processEvents()
+        save_shot(w, f"try_live_degrees_{tag}", tmp_path)

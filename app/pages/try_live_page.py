@@ -3,7 +3,8 @@
 The glove's calibrated angles (`calibration.try_live.LiveCalibratedGlove`, apply's numbers) pose one hand,
 the tracker's live marker angles (the session's `LiveAngleEstimator`) the other: 3-D hand models where
 OpenGL works (`app.gl_view`), 2-D drawings otherwise (`app.hand_sketch`; always offscreen). Beside them,
-glove minus mocap per joint, RMS over the newest 5 s, as bars. A button starts / stops the LSL stream of
+glove minus mocap per joint, RMS over the newest 5 s, as bars. A tab lists each joint's absolute angles
+in degrees now (glove and markers), for a check with a goniometer ("Hold" freezes the numbers). A button starts / stops the LSL stream of
 the calibrated angles (`calibration.stream.BackgroundAngleStream`, what `handcal stream` publishes).
 The session's geometry is built in a worker when the page is entered (1-2 s).
 """
@@ -12,11 +13,12 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from app.background import Background
 from app.hand_sketch import DifferenceBars, HandSketch, finger_abad
 from app.pages.base import BasePage
+from app.try_live_session import DIFF_WINDOW_S
 from app.style import set_state_label, text_label
 
 log = logging.getLogger(__name__)
@@ -29,6 +31,11 @@ DIFF_TITLE = "Glove \u2212 markers, RMS of the last {:g} s"
 ORDER = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe") + tuple(
     f"{f}_{j}" for f in ("index", "middle", "ring", "little") for j in ("mcp_fe", "pip_fe", "dip_fe")) + (
     "index_middle_abad", "middle_ring_abad", "ring_little_abad")
+
+
+def _deg(value: float) -> str:
+    """'12.3' degrees, or a dash where the angle is not known."""
+    return f"{value:.1f}" if np.isfinite(value) else "\u2013"
 
 
 class TryLivePage(BasePage):
@@ -55,7 +62,26 @@ class TryLivePage(BasePage):
             self.tabs.addTab(self._gl_tab, "3-D hands")
             self.tabs.currentChanged.connect(self._tab_changed)
         self.tabs.addTab(drawing, "Drawing")
-        self.diff_title = text_label(DIFF_TITLE.format(5.0))
+        # each joint's calibrated angle in degrees, absolute: for a goniometer check (Hold freezes them)
+        deg = QtWidgets.QWidget()
+        degl = QtWidgets.QVBoxLayout(deg)
+        degl.setContentsMargins(2, 2, 2, 2)
+        self.hold = QtWidgets.QCheckBox("Hold the numbers")
+        self.hold.setToolTip("Freeze the table to read it beside a goniometer; untick to follow the glove again")
+        degl.addWidget(self.hold)
+        self.degrees = QtWidgets.QTableWidget(0, 3)
+        self.degrees.setHorizontalHeaderLabels(["Joint", "Glove (\u00b0)", "Markers (\u00b0)"])
+        self.degrees.verticalHeader().setVisible(False)
+        self.degrees.verticalHeader().setDefaultSectionSize(20)
+        self.degrees.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
+        self.degrees.setSelectionMode(QtWidgets.QAbstractItemView.NoSelection)
+        hh = self.degrees.horizontalHeader()
+        hh.setSectionResizeMode(0, QtWidgets.QHeaderView.Stretch)
+        for k in (1, 2):
+            hh.setSectionResizeMode(k, QtWidgets.QHeaderView.ResizeToContents)
+        degl.addWidget(self.degrees, 1)
+        self.tabs.addTab(deg, "Angles in degrees")
+        self.diff_title = text_label(DIFF_TITLE.format(DIFF_WINDOW_S))
         self.bars = DifferenceBars()
         self.bars.setStyleSheet("font-size: 10pt;")
         self.bars.set_values({}, ())
@@ -161,6 +187,8 @@ class TryLivePage(BasePage):
                 self.live = None
                 return
             self.glove_sketch.set_angles(view.glove)
+            if not self.hold.isChecked():
+                self.show_degrees(view)
             if self.live.tracker is not None:
                 self.mocap_sketch.set_angles(view.mocap)
                 order = [c for c in ORDER if c in view.rms] + [c for c in view.rms if c not in ORDER]
@@ -177,6 +205,27 @@ class TryLivePage(BasePage):
                         cols = tuple(values)
                         hv.refresh(cols, [values[k] for k in cols])
         self._show_stream()
+
+    def show_degrees(self, view) -> None:
+        """The table of each joint's absolute angles now: the calibrated glove's and the markers'."""
+        from calibration.vocabulary import angle_name, angle_short
+        rows = view.degrees(ORDER)
+        table = self.degrees
+        if table.rowCount() != len(rows):
+            table.setRowCount(len(rows))
+            for r, (col, *_) in enumerate(rows):
+                for k in range(3):
+                    item = QtWidgets.QTableWidgetItem("")
+                    if k:
+                        item.setTextAlignment(QtCore.Qt.AlignRight | QtCore.Qt.AlignVCenter)
+                    table.setItem(r, k, item)
+                table.item(r, 0).setToolTip(angle_name(col))
+        for r, (col, glove, mocap, _rms) in enumerate(rows):
+            texts = (angle_short(col), _deg(glove), _deg(mocap) if self.live.tracker is not None else "no markers")
+            for k, text in enumerate(texts):
+                item = table.item(r, k)
+                if item.text() != text:
+                    item.setText(text)
 
     # ------------------------------------------------------------ LSL stream
     def toggle_stream(self):
