@@ -138,6 +138,15 @@ class WizardController:
             self._save_session()
         return subject
 
+    def set_operator(self, operator: str | None, notes: str | None = None) -> None:
+        """Who runs the session and their notes (free text), saved in session.json and shown in the report."""
+        self.sessions.set_operator(operator, notes)
+        if self.session_folder is not None:
+            self._save_session()
+
+    operator = _forward("sessions", "operator", "who runs the session (session.json `operator`) or None")
+    notes = _forward("sessions", "notes", "the operator's notes (session.json `notes`) or None")
+
     def reset_session(self) -> None:
         """Forget the recorded trials (they stay on disk in the old session folder)."""
         self.sessions.folder = None

@@ -147,14 +147,15 @@ def render_report(result) -> str:
 # ------------------------------------------------------------------ devices and the per-sensor verdict
 def device_facts(result) -> dict:
     """What the session was recorded with: glove model and serial, tracker and its rate, the software
-    version, and whether each device was simulated ({"glove", "glove_serial", "tracker", "tracker_rate_hz",
-    "software", "glove_simulated", "tracker_simulated"}; simulated: True / False / None = not known)."""
+    version, whether each device was simulated, and who ran it with their notes ({"glove", "glove_serial",
+    "tracker", "tracker_rate_hz", "software", "glove_simulated", "tracker_simulated", "operator", "notes"};
+    simulated: True / False / None = not known; operator, notes: session.json's, None if not given)."""
     cal = result.calibration
     glove = cal.get("glove", {})
     facts = {"glove": glove.get("model") or "unknown", "glove_serial": glove.get("serial"),
              "tracker": None, "tracker_rate_hz": None,
              "software": f"handcal {cal.get('program', {}).get('version', '?')}",
-             "glove_simulated": None, "tracker_simulated": None}
+             "glove_simulated": None, "tracker_simulated": None, "operator": None, "notes": None}
     try:
         from devices.session_io import load_session
 
@@ -164,6 +165,7 @@ def device_facts(result) -> dict:
     if session is not None:
         facts["tracker"] = session.tracker.model
         facts["tracker_rate_hz"] = session.tracker.rate_hz
+        facts["operator"], facts["notes"] = session.operator, session.notes     # session.json, free text
         extra = session.extra if isinstance(session.extra, dict) else dict(session.extra)
         wiz = extra.get("wizard") or {}
         if wiz:
@@ -191,12 +193,16 @@ def _devices_html(f: dict) -> str:
             ("Tracker", f"{f['tracker'] or 'not recorded'}{rate}"),
             ("Tracker source", _yes_no(f["tracker_simulated"])),
             ("Software", f["software"])]
+    if f.get("operator"):
+        rows.append(("Operator", f["operator"]))
     sim = f["glove_simulated"] or f["tracker_simulated"]
     banner = ("<p class='warn'><b>SIMULATED DEVICES: this calibration was made on the simulator and does not "
               "describe a real glove.</b></p>" if sim else "")
     body = "".join(f"<tr><td>{html.escape(k)}</td><td style='text-align:left'>{html.escape(str(v))}</td></tr>"
                    for k, v in rows)
-    return f"<h2>Devices</h2>{banner}<table>{body}</table>"
+    notes = (f"<p><b>Operator's notes:</b> {html.escape(str(f['notes'])).replace(chr(10), '<br>')}</p>"
+             if f.get("notes") else "")
+    return f"<h2>Devices</h2>{banner}<table>{body}</table>{notes}"
 
 
 _VERDICT_WORD = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}

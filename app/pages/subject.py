@@ -1,4 +1,6 @@
-"""Page 1: the subject: id, side, hand length and palm width (with pictures of how to measure)."""
+"""Page 1: the subject: id, side, hand length and palm width (with pictures of how to measure), the operator's
+name and notes on the session (session.json `operator`, `notes`; shown in the report), and, for a subject
+whose last session was interrupted, the choice to continue it (the default) or to start a new one."""
 from __future__ import annotations
 
 from PySide6 import QtWidgets
@@ -44,6 +46,13 @@ class SubjectPage(BasePage):
         self.length_edit.setPlaceholderText("mm, e.g. 190")
         self.width_edit = QtWidgets.QLineEdit()
         self.width_edit.setPlaceholderText("mm, e.g. 85")
+        self.operator_edit = QtWidgets.QLineEdit()
+        self.operator_edit.setPlaceholderText("who runs the session (optional)")
+        self.notes_edit = QtWidgets.QPlainTextEdit()
+        self.notes_edit.setPlaceholderText("notes on this session, e.g. room temperature, glove size, anything "
+                                           "unusual (optional; saved with the session and in the report)")
+        self.notes_edit.setTabChangesFocus(True)
+        self.notes_edit.setFixedHeight(2 * self.notes_edit.fontMetrics().lineSpacing() + 22)
         self.errors = {f: text_label("", "fieldError") for f in _FIELDS}
         rows = [("Subject id", self.id_edit, "id"), ("Hand", side_box, "side"),
                 ("Hand length (mm)", self.length_edit, "hand_length_mm"),
@@ -55,6 +64,10 @@ class SubjectPage(BasePage):
             else:
                 grid.addWidget(widget, r, 1)
             grid.addWidget(self.errors[key], r, 2)
+        grid.addWidget(QtWidgets.QLabel("Operator"), len(rows), 0)
+        grid.addWidget(self.operator_edit, len(rows), 1)
+        grid.addWidget(QtWidgets.QLabel("Notes"), len(rows) + 1, 0)
+        grid.addWidget(self.notes_edit, len(rows) + 1, 1, 1, 2)
         self.folder_label = text_label("")
         self.folder_btn = QtWidgets.QPushButton("Change data folder...")
         self.folder_btn.clicked.connect(self._choose_folder)
@@ -82,7 +95,7 @@ class SubjectPage(BasePage):
                                                    "of the middle finger."),
                             (paint_measure_width, "Palm width: across the palm at the knuckles, fingers together.")):
             col = QtWidgets.QVBoxLayout()
-            pic = PictureWidget(fn, min_size=(200, 230))
+            pic = PictureWidget(fn, min_size=(200, 150))
             col.addWidget(pic, 1)
             col.addWidget(text_label(caption))
             pics.addLayout(col)
@@ -237,6 +250,7 @@ class SubjectPage(BasePage):
             key = next((k for k in _FIELDS if f"subject.{k}" in msg), "id")
             self._set_error(key, msg.split(": ", 1)[-1])
             return False
+        self.controller.set_operator(self.operator_edit.text(), self.notes_edit.toPlainText())
         if not self.resume.isHidden() and self.resume.isChecked() and self._resume_folder is not None:
             try:
                 found = self.controller.resume_session(self._resume_folder)
@@ -245,6 +259,11 @@ class SubjectPage(BasePage):
                 return False
             self.info.setText(f"Continuing the session of {session_when(self._resume_folder.name)}: "
                               f"{len(found)} recording(s) kept.")
+            c = self.controller                       # the session's own operator and notes where none typed
+            if not self.operator_edit.text().strip() and c.operator:
+                self.operator_edit.setText(c.operator)
+            if not self.notes_edit.toPlainText().strip() and c.notes:
+                self.notes_edit.setPlainText(c.notes)
             self._show_resume(sid)
             w = self.wizard()
             if w is not None and hasattr(w, "refresh_steps"):

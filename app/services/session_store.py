@@ -26,6 +26,8 @@ class SessionStore:
         self.subject: Subject | None = None
         self.folder: Path | None = None           # the current session folder, None before the first take
         self.resumed_from: Path | None = None
+        self.operator: str | None = None          # who runs the session, and their notes (session.json)
+        self.notes: str | None = None
         self.recoveries = self.data.recover_unfinished() if recover else []
 
     # ------------------------------------------------------------ data folder and subject
@@ -99,7 +101,15 @@ class SessionStore:
                              f"{session.subject.id!r} is not the subject {self.subject.id!r}")
         self.folder = folder
         self.resumed_from = folder
+        self.operator = self.operator or session.operator       # what was typed now wins, else the session's
+        self.notes = self.notes or session.notes
         return session
+
+    def set_operator(self, operator: str | None, notes: str | None) -> None:
+        """Who runs the session and their notes (free text; blank: none), saved in session.json
+        (`operator`, `notes`) and shown in the report."""
+        self.operator = (operator or "").strip() or None
+        self.notes = (notes or "").strip() or None
 
     def ensure_folder(self, on_new: Callable[[], None] = lambda: None) -> Path:
         """The current session folder; made for the current subject at the first call (then on_new(), e.g.
@@ -126,7 +136,8 @@ class SessionStore:
         (the recorder's `recordings`) are kept."""
         from devices.session_io import save_session
         previous = self.load() if self.has_session_file else None
-        session = session_record(previous, self.subject, self.folder, tuple(trials), glove, tracker, wizard)
+        session = session_record(previous, self.subject, self.folder, tuple(trials), glove, tracker, wizard,
+                                 self.operator, self.notes)
         save_session(self.folder, session)
         return session
 
@@ -178,7 +189,8 @@ class SessionStore:
 
 
 def session_record(previous: Session | None, subject: Subject, folder: Path, trials: tuple[Trial, ...],
-                   glove: GloveInfo, tracker: TrackerInfo, wizard: Mapping) -> Session:
+                   glove: GloveInfo, tracker: TrackerInfo, wizard: Mapping, operator: str | None = None,
+                   notes: str | None = None) -> Session:
     """session.json contents: subject, devices, the CURRENT take of every recorded step.
 
     Earlier takes of a redone step leave `trials` (their files stay on disk) and are listed in
@@ -197,4 +209,4 @@ def session_record(previous: Session | None, subject: Subject, folder: Path, tri
     extra["wizard"] = dict(wizard)
     labels = previous.labels if previous is not None else {}
     return Session(subject=subject, glove=glove, tracker=tracker, trials=trials, labels=labels, extra=extra,
-                   path=folder)
+                   path=folder, operator=operator, notes=notes)
