@@ -50,3 +50,56 @@ def test_operator_and_notes_go_to_session_json_and_the_report(qtbot, qapp, tmp_p
         assert (later.operator, later.notes) == ("A. Kovač", meta["notes"])
     finally:
         c.shutdown()
+
+
+def test_marker_strip_shows_what_the_tracker_sees_during_a_take(qtbot, qapp, tmp_path):
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
+    c = w.controller
+    try:
+        walk_to_trials(w, qtbot)
+        page = w.trial_pages["static"]
+        page.record_btn.click()
+        step(c, trial_page.COUNTDOWN_S + 0.05)
+        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        step(c, 1.0)
+        page.poll()
+        strip = page.marker_strip
+        assert not strip.isHidden() and list(strip.seen) == list(c.expected_markers())
+        # the strip is what the newest frames in the tracker's buffer hold, marker by marker
+        _, pts = c.tracker.buffer.latest(int(trial_page.MARKER_STRIP_WINDOW_S * c.tracker.rate_hz))
+        seen_now = np.isfinite(pts).all(axis=2).mean(axis=0) >= 0.8
+        names = list(c.tracker.names)
+        assert strip.seen == {lab: bool(seen_now[names.index(lab)]) for lab in strip.seen}
+        assert strip.summary().endswith(f"of {len(strip.seen)} markers seen")
+        painted = strip.repaints
+        page.poll()
+        assert strip.repaints == painted            # nothing changed: no repaint
+        c.tracker.occlusion = 0.9                   # the cameras lose most markers
+        step(c, 0.5)
+        page.poll()
+        _, pts = c.tracker.buffer.latest(int(trial_page.MARKER_STRIP_WINDOW_S * c.tracker.rate_hz))
+        seen_now = np.isfinite(pts).all(axis=2).mean(axis=0) >= 0.8
+        assert strip.seen == {lab: bool(seen_now[names.index(lab)]) for lab in strip.seen}
+        assert not all(strip.seen.values()) and strip.repaints > painted
+        assert strip.toolTip().startswith("Missing now: ")
+        _shots(w, "habits_marker_strip", tmp_path)
+    finally:
+        c.shutdown()
+
+
+def test_marker_strip_marks_a_hidden_marker(qtbot, qapp, tmp_path):
+    """A marker the tracker does not see is red, the others green; when it shows again, green."""
+    from app.marker_strip import MarkerStrip
+    strip = MarkerStrip()
+    qtbot.addWidget(strip)
+    strip.resize(780, 20)
+    labels = ("CAP", "MCP2", "MCP3")
+    assert strip.set_seen(dict.fromkeys(labels, True))
+    assert strip.set_seen({"CAP": True, "MCP2": False, "MCP3": True})
+    assert strip.summary() == "2 of 3 markers seen" and strip.toolTip() == "Missing now: MCP2"
+    img = strip.grab().toImage()
+    x = [int(img.width() * f) for f in (0.2, 0.55, 0.95)]          # inside the three chips, above their text
+    colours = [img.pixelColor(xi, 3) for xi in x]
+    assert colours[1].red() > 180 and colours[1].green() < 80         # MCP2 red
+    assert colours[0].green() > 120 and colours[0].red() < 80         # CAP green
+    assert not strip.set_seen({"CAP": True, "MCP2": False, "MCP3": True})   # the same: no repaint

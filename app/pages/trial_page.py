@@ -2,7 +2,8 @@
 
 Top: the picture, what to tell the subject, Record / Redo / Stop (Space records and stops), the countdown,
 and after Stop the quality gate's words (they scroll if long); under it the take's progress bar across the
-page (how much of the step's duration the take lasted). Below, joint by joint, the angles from
+page (how much of the step's duration the take lasted), and under it a strip of the markers the take needs,
+green while the tracker sees them, red while missing (`app.marker_strip`). Below, joint by joint, the angles from
 the markers with the glove sensor that measures each joint, and each sensor's calibration curve forming
 (`app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
 A short sound marks the start and the end of a take (`app.sound`).
@@ -31,6 +32,7 @@ from calibration.vocabulary import MOVEMENT_ANGLES
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
+MARKER_STRIP_WINDOW_S = 0.25        # a marker counts as seen in the strip if in >= 80 % of this newest stretch
 MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc *.csv);;All files (*)"
 FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
               "(processing finds each take's start offset, up to \u00b10.5 s). After Stop, choose it here.")
@@ -122,6 +124,10 @@ class TrialPage(BasePage):
         self.countdown.setMinimumWidth(self.countdown.fontMetrics().horizontalAdvance("REC 00.0 / 00 s") + 8)
         self.progress = _ThinProgress()
         self.progress.setRange(0, 1000)
+        # which markers the tracker sees now (live trackers; files mode has none): green seen, red missing
+        from app.marker_strip import MarkerStrip
+        self.marker_strip = MarkerStrip()
+        self.marker_strip.setVisible(False)
         self.quality = text_label("Press Record when the subject is ready.")
         self.keep = QtWidgets.QCheckBox("Keep this recording anyway")
         self.keep.setVisible(False)
@@ -261,6 +267,7 @@ class TrialPage(BasePage):
         lay.addWidget(header_w)
         lay.addWidget(self.files_box)             # files mode: the whole width under the header
         lay.addWidget(self.progress)              # the take's progress, the whole width under the header
+        lay.addWidget(self.marker_strip)          # the markers seen / missing now, under it
         lay.addWidget(self.tabs, 1)
         self.record_btn.clicked.connect(self.record)
         self.stop_btn.clicked.connect(self.stop)
@@ -401,9 +408,18 @@ class TrialPage(BasePage):
         st = self.controller.trials[self.step.name]
         return (st.trial, st.marker_error, st.accepted, st.labels_problem, st.marker_notes)
 
+    def _show_marker_strip(self) -> None:
+        c = self.controller
+        live = not c.files_mode and c.tracker is not None
+        if live:
+            self.marker_strip.set_seen(c.markers_seen(MARKER_STRIP_WINDOW_S))
+        if self.marker_strip.isHidden() == live:
+            self.marker_strip.setVisible(live)
+
     def poll(self):
         c = self.controller
         self._show_devices()
+        self._show_marker_strip()
         if c.files_mode and not c.recording and self._shown_key() != self._shown:
             self._show_state()                    # a marker file imported through the controller
         estimator = c.live_estimator() if not c.files_mode and c.subject is not None else None
