@@ -85,6 +85,8 @@ def test_files_without_mcp_and_dip_markers_block_and_without_dip_ask_first(qtbot
         assert "no DIP markers" in text and "Index: spread, knuckle (MCP) flexion only (no DIP2)" in \
             mp.support_detail.text()
         assert not mp.agree.isHidden() and not mp.agree.isChecked()
+        w.devices_page._show_files_map()             # the Devices page says it under the files map too
+        assert w.devices_page.files_support.text().startswith("Checked with no_dip.c3d: Reduced calibration")
         w.refresh_steps()
         assert not mp.isComplete() and not nxt.isEnabled()
         _shots(w, "check_markers_reduced", tmp_path)

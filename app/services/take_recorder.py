@@ -327,8 +327,9 @@ class TakeRecorder:
         Nothing is lost either way: every take is on disk as it is recorded. exported: the calibration is saved."""
         folder = self._store.folder
         if self.recording:
-            return ("A recording is running. Quitting stops it; the samples recorded so far are saved, and "
-                    f"every earlier take stays in {folder}.")
+            return ("A recording is running. Quitting stops it; the samples recorded so far are saved as this "
+                    f"step's take (marked as cut short), and every earlier take stays in {folder}. Pick the "
+                    "subject again at the next start to continue.")
         if folder is None or not any(t.trial is not None for t in self.trials.values()):
             return None
         n = sum(1 for t in self.trials.values() if t.trial is not None)
