@@ -15,8 +15,9 @@ from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
 from tests.helpers_wizard import enter_subject, next_page, open_wizard, save_shot, walk_to_trials  # noqa: E402
 
 
-def _answer(w, attr, text):
-    """Answer the wizard's open question (`w.<attr>`: quit_box, back_box) with button `text` once it shows."""
+def _answer(w, attr, text, shot=None):
+    """Answer the wizard's open question (`w.<attr>`: quit_box, back_box) with button `text` once it shows;
+    shot: (name, tmp_path) to grab the question first."""
     seen = {}
 
     def click():
@@ -25,6 +26,8 @@ def _answer(w, attr, text):
             QtCore.QTimer.singleShot(20, click)
             return
         seen["text"] = box.text() + "\n" + box.informativeText()
+        if shot is not None:
+            save_shot(box, *shot)
         next(b for b in box.buttons() if b.text() == text).click()
     QtCore.QTimer.singleShot(0, click)
     return seen
@@ -54,7 +57,7 @@ def test_back_during_a_take_asks_first(qtbot, qapp, tmp_path):
         page = w.trial_pages["static"]
         back = w.button(QtWidgets.QWizard.BackButton)
         _start_take(page, c, qtbot, 1.0)
-        seen = _answer(w, "back_box", "Keep recording")
+        seen = _answer(w, "back_box", "Keep recording", ("safety_back_question", tmp_path))
         back.click()                                   # one click: a question, not a stopped take
         assert "Stop the recording and go back?" in seen["text"] and "saved as this step's take" in seen["text"]
         assert w.currentPage() is page and c.recording and not c.recorded("static")
@@ -86,7 +89,7 @@ def test_quit_during_a_take_keeps_it_and_the_next_start_continues_the_session(qt
         page = w.trial_pages["mcp_fe"]
         _start_take(page, c, qtbot, 2.0)
         folder = c.session_folder
-        seen = _answer(w, "quit_box", "Quit")
+        seen = _answer(w, "quit_box", "Quit", ("safety_quit_question", tmp_path))
         w.button(QtWidgets.QWizard.CancelButton).click()
         qtbot.waitUntil(lambda: not w.isVisible(), timeout=WAIT_MS)
         assert "the samples recorded so far are saved" in seen["text"]

@@ -47,7 +47,7 @@ class SubjectPage(BasePage):
         self.width_edit = QtWidgets.QLineEdit()
         self.width_edit.setPlaceholderText("mm, e.g. 85")
         self.operator_edit = QtWidgets.QLineEdit()
-        self.operator_edit.setPlaceholderText("who runs the session (optional)")
+        self.operator_edit.setPlaceholderText("your name (optional)")
         self.notes_edit = QtWidgets.QPlainTextEdit()
         self.notes_edit.setPlaceholderText("notes on this session, e.g. room temperature, glove size, anything "
                                            "unusual (optional; saved with the session and in the report)")
