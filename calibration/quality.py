@@ -149,13 +149,17 @@ def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: 
 
 
 def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None,
-                broken_sensors=()) -> QualityReport:
+                broken_sensors=(), labels=None) -> QualityReport:
     """Judge one trial of `kind` (a TRIAL_KINDS name) from its markers, (optionally) its angles and glove
     data, and the duration the protocol suggests for it. broken_sensors (names, e.g. the session's
-    glove.broken_sensors): left out of the glove's judgement, and said so."""
+    glove.broken_sensors): left out of the glove's judgement, and said so. labels: the marker labels the
+    session has (the method's set, or the reduced one the operator agreed to); None = every label the
+    kind needs."""
     if kind not in RULES:
         raise ValueError(f"kind {kind!r} (expected one of {', '.join(RULES)})")
     needed, ranges, still = RULES[kind]
+    if labels is not None:
+        needed = tuple(lab for lab in needed if lab in set(labels))
     msgs, fails = [], []
     duration = take_duration_s(markers, glove)
     too_short = None if expected_duration_s is None else check_duration(kind, duration, expected_duration_s)
