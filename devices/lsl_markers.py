@@ -17,6 +17,7 @@ onto the sources' clock (`devices.lsl_clock`): the glove and the tracker share o
 """
 from __future__ import annotations
 
+import dataclasses
 import re
 import threading
 import time
@@ -38,10 +39,24 @@ UNIT_WORDS = {"": "mm", **{u: u for u in UNITS},
 NUMERIC_FORMATS = {1: "float32", 2: "double64", 4: "int32", 5: "int16", 6: "int8", 7: "int64"}
 _AXIS_LABEL = re.compile(r"^(.*?\S)[\s_.:/-]+(?:pos(?:ition)?[\s_.-]*)?([xyz])$", re.IGNORECASE)
 _AXIS_TYPE = re.compile(r"^pos(?:ition)?[\s_.-]*([xyz])$", re.IGNORECASE)
-_ROTATION_TYPE = re.compile(r"orient|rot|quat|euler|angle", re.IGNORECASE)
+_ROTATION_TYPE = re.compile(r"orient|rot|quat|euler|angle|trigger", re.IGNORECASE)
+_ROTATION_UNIT = re.compile(r"^(quaternions?|deg(rees?)?|rad(ians?)?|boolean)$", re.IGNORECASE)
+_LAST_TOKEN = re.compile(r"^(.*?\S)[\s_.:/-]+(\w+)$")
+_QUATERNION = re.compile(r"^q[xyzw]$", re.IGNORECASE)
+_STATE_LABEL = re.compile(r"^(.*?\S)[\s_.:/-]+(conf|confidence|valid)$", re.IGNORECASE)
+DEFAULT_NAME = re.compile(r"^marker\s*\d+$", re.IGNORECASE)
+METRE_SPAN_LIMIT = 1.0          # positions of a hand spanning less than this (stated in no unit) are metres
 TIME_CORRECTION_EVERY_S = 1.0
 OFFSET_HISTORY = 30
 AMBIGUITY_WAIT_S = 0.5
+RATE_TOLERANCE = 0.05           # a nominal rate further than this from the measured one is not used
+MIN_RATE_SAMPLES = 10           # fewer samples than this measure no rate
+PROBE_S = 0.5                   # how long a stream is listened to before use (rate, units)
+PROBE_MAX_SAMPLES = 2000
+RECONNECT_POLL_S = 0.02         # a dropped outlet is looked for again this often (plus the resolve wait)
+RESOLVE_WAVE_S = 0.1
+DEFAULT_NAMES_NOTE = ("its markers have the bridge's default names (Marker0, Marker1, ...), which say nothing "
+                      "about where they sit: match them in the label map table")
 
 
 class LslStreamNotFound(DeviceDisconnected):
@@ -80,7 +95,14 @@ def channels_from_xml(xml_text: str) -> list[dict]:
 @dataclass(frozen=True)
 class MarkerChannelLayout:
     """Where each marker's X, Y, Z are in a stream: labels (n,) as the stream spells them,
-    columns (n, 3) channel indices, scale_to_mm (n, 3), ignored channel labels, generic (no labels given)."""
+    columns (n, 3) channel indices, scale_to_mm (n, 3), ignored channel labels (set aside: not
+    marker positions, incomplete or duplicate), generic (no labels given).
+
+    conf_columns / valid_columns (n,): the channel of each marker's confidence (PhaseSpace `_Conf`)
+    or valid flag (Vicon `:Valid`), -1 if it has none. unit_stated: the description gives a unit
+    for the positions (otherwise `with_unit` sets the one the values show). notes: what the layout
+    found that the operator should know (duplicates, channels set aside), one sentence each.
+    """
 
     labels: tuple[str, ...]
     columns: np.ndarray
@@ -88,18 +110,37 @@ class MarkerChannelLayout:
     ignored: tuple[str, ...] = ()
     generic: bool = False
     unit: str = "mm"
+    conf_columns: np.ndarray | None = None
+    valid_columns: np.ndarray | None = None
+    unit_stated: bool = True
+    notes: tuple[str, ...] = ()
 
     @property
     def n_markers(self) -> int:
         return len(self.labels)
 
+    @property
+    def default_names(self) -> bool:
+        """Every marker has a bridge's default name (PhaseSpace `Marker<id>`): only a label map can match them."""
+        return bool(self.labels) and all(DEFAULT_NAME.match(lab) for lab in self.labels)
+
+    def with_unit(self, unit: str) -> "MarkerChannelLayout":
+        """The same layout with every position in `unit` (mm, cm or m): for a stream that states none."""
+        return dataclasses.replace(self, scale_to_mm=np.full(self.columns.shape, UNIT_TO_MM[unit]), unit=unit)
+
     def points(self, values: np.ndarray, zero_is_missing: bool = True) -> np.ndarray:
-        """Samples (k, channel_count) -> (k, n_markers, 3) mm; a marker with any coordinate NaN (or,
-        with zero_is_missing, exactly (0, 0, 0)) is missing: all three NaN."""
-        pts = np.asarray(values, dtype=np.float64)[:, self.columns] * self.scale_to_mm
+        """Samples (k, channel_count) -> (k, n_markers, 3) mm. A marker is missing (all three NaN)
+        when any coordinate is NaN, its confidence is <= 0 (or NaN), its valid flag is not 1, or
+        (zero_is_missing) it is exactly (0, 0, 0)."""
+        values = np.asarray(values, dtype=np.float64)
+        pts = values[:, self.columns] * self.scale_to_mm
         missing = np.isnan(pts).any(axis=2)
         if zero_is_missing:
             missing |= np.all(pts == 0.0, axis=2)
+        for cols, bad in ((self.conf_columns, lambda c: ~(c > 0)), (self.valid_columns, lambda v: ~(v >= 0.5))):
+            if cols is not None and np.any(cols >= 0):
+                has = cols >= 0
+                missing[:, has] |= bad(values[:, cols[has]])
         pts[missing] = np.nan
         return pts
 
@@ -111,27 +152,59 @@ def _unit_scale(unit: str, where: str) -> float:
     return UNIT_TO_MM[UNIT_WORDS[key]]
 
 
+def _few(names, k: int = 4) -> str:
+    names = list(names)
+    return ", ".join(names[:k]) + (f", ... ({len(names)} in all)" if len(names) > k else "")
+
+
 def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL stream") -> MarkerChannelLayout:
-    """Group a stream's channels into markers (see the module docstring); InputError if none can be."""
+    """Group a stream's channels into markers (see the module docstring); InputError if none can be.
+
+    Set aside (listed in `ignored`, said in `notes`): rigid-body / segment channels (an `object`
+    child, or a name that also has orientation channels: Euler `_R/_P/_H`, quaternion `_A.._D` or
+    `QX..QW`), orientation, trigger and other non-position channels, incomplete triplets, and every
+    group after the first of a marker name that appears twice (OptiTrack's `all` marker set).
+    """
     if not channels:
         if channel_count <= 0 or channel_count % 3:
             raise InputError(where, f"no channel labels in the stream description and {channel_count} channels "
                                     "(expected channels/channel/label as <marker>_X, <marker>_Y, <marker>_Z)")
         n = channel_count // 3
         labels = tuple(f"M{i + 1:03d}" for i in range(n))
-        return MarkerChannelLayout(labels, np.arange(3 * n).reshape(n, 3), np.ones((n, 3)), generic=True)
+        return MarkerChannelLayout(labels, np.arange(3 * n).reshape(n, 3), np.ones((n, 3)), generic=True,
+                                   unit_stated=False)
     if len(channels) != channel_count:
         raise InputError(where, f"the description lists {len(channels)} channels but the stream has "
                                 f"{channel_count} (expected one channels/channel entry per channel)")
-    groups: dict[str, dict] = {}
-    order: list[str] = []
-    ignored: list[str] = []
+    groups: list[dict] = []                 # in stream order: {key, label, X/Y/Z: (i, unit), conf, valid}
+    by_key: dict[str, list[dict]] = {}
+    set_aside: list[str] = []
+    bodies: set[str] = set()                # keys that are rigid bodies / segments (they have an orientation)
     for i, ch in enumerate(channels):
         label = ch.get("label", "")
         ctype = ch.get("type", "")
+        unit = ch.get("unit", "")
         name = label or f"channel {i + 1}"
-        if ch.get("object") or _ROTATION_TYPE.search(ctype):
-            ignored.append(name)
+        last = _LAST_TOKEN.match(label)
+        if ch.get("object"):
+            set_aside.append(name)
+            continue
+        if (_ROTATION_TYPE.search(ctype) or _ROTATION_UNIT.match(unit.strip())
+                or (last and _QUATERNION.match(last.group(2)))):
+            set_aside.append(name)
+            if last:
+                bodies.add(last.group(1).upper())
+            continue
+        ms = _STATE_LABEL.match(label)
+        if ms or ctype.lower() in ("confidence", "valid"):
+            base = ch.get("marker") or (ms.group(1) if ms else "")
+            what = "valid" if (ms and ms.group(2).lower() == "valid") or ctype.lower() == "valid" else "conf"
+            owners = by_key.get(base.upper(), [])
+            owner = next((g for g in reversed(owners) if what not in g), None)
+            if owner is None:
+                set_aside.append(name)
+            else:
+                owner[what] = i
             continue
         base = axis = None
         mt = _AXIS_TYPE.match(ctype)
@@ -142,34 +215,75 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
             if ml:
                 base, axis = ml.group(1), ml.group(2).upper()
         if base is None:
-            ignored.append(name)
+            set_aside.append(name)
             continue
         key = base.upper()
-        if key not in groups:
-            groups[key] = {"label": base}
-            order.append(key)
-        g = groups[key]
-        if axis in g:
-            raise InputError(where, f"channel {i + 1} {name!r}: marker {base!r} has two {axis} channels "
-                                    f"(channels {g[axis][0] + 1} and {i + 1})")
-        g[axis] = (i, _unit_scale(ch.get("unit", ""), f"{where}: channel {i + 1} {name!r}"), ch.get("unit", ""))
-    labels, cols, scales, units = [], [], [], set()
-    for key in order:
-        g = groups[key]
-        if not all(a in g for a in "XYZ"):
-            ignored.extend(f"{g['label']}_{a}" for a in "XYZ" if a in g)
+        owners = by_key.setdefault(key, [])
+        g = next((g for g in owners if axis not in g), None)
+        if g is None:
+            g = {"key": key, "label": base, "names": []}
+            owners.append(g)
+            groups.append(g)
+        g[axis] = (i, unit)
+        g["names"].append(name)
+    labels, cols, scales, conf, valid, units, stated = [], [], [], [], [], set(), False
+    used: set[str] = set()
+    duplicates: list[str] = []
+    incomplete: list[str] = []
+    for g in groups:
+        if g["key"] in bodies:
+            set_aside.extend(g["names"])
             continue
+        if not all(a in g for a in "XYZ"):
+            incomplete.extend(g["names"])
+            continue
+        if g["key"] in used:
+            duplicates.append(g["label"])
+            set_aside.extend(g["names"])
+            continue
+        used.add(g["key"])
         labels.append(g["label"])
         cols.append([g[a][0] for a in "XYZ"])
-        scales.append([g[a][1] for a in "XYZ"])
-        units.update(g[a][2] or "mm" for a in "XYZ")
+        scales.append([_unit_scale(g[a][1], f"{where}: channel {g[a][0] + 1} {g['names'][k]!r}")
+                       for k, a in enumerate("XYZ")])
+        conf.append(g.get("conf", -1))
+        valid.append(g.get("valid", -1))
+        for a in "XYZ":
+            if g[a][1]:
+                stated = True
+                units.add(g[a][1])
+    notes = []
+    if duplicates:
+        notes.append(f"{len(duplicates)} marker name{'s' if len(duplicates) > 1 else ''} appear more than once "
+                     f"({_few(sorted(set(duplicates)))}): the first channels of each are used, the others ignored")
+    if set_aside:
+        notes.append(f"{len(set_aside)} channels that are not marker positions are set aside ({_few(set_aside)})")
+    if incomplete:
+        notes.append(f"{len(incomplete)} channels without the other axes of their marker are set aside "
+                     f"({_few(incomplete)})")
     if not labels:
-        raise InputError(where, f"no marker channels among the {channel_count} channels (expected labels "
-                                "<marker>_X, <marker>_Y, <marker>_Z; found "
+        why = (f"{len(bodies)} rigid bodies or segments" if bodies else "no <marker>_X, <marker>_Y, <marker>_Z labels")
+        raise InputError(where, f"no marker positions among the {channel_count} channels ({why}; found "
                                 f"{', '.join(repr(c.get('label', '')) for c in channels[:6])}"
                                 f"{', ...' if len(channels) > 6 else ''})")
     return MarkerChannelLayout(tuple(labels), np.asarray(cols, dtype=int), np.asarray(scales, dtype=float),
-                               tuple(ignored), unit=", ".join(sorted(units)))
+                               tuple(set_aside + incomplete), unit=", ".join(sorted(units)) if stated else "mm",
+                               conf_columns=np.asarray(conf, dtype=int), valid_columns=np.asarray(valid, dtype=int),
+                               unit_stated=stated, notes=tuple(notes))
+
+
+def guess_unit(layout: MarkerChannelLayout, values: np.ndarray) -> tuple[MarkerChannelLayout, str]:
+    """A layout whose description states no unit, and samples of it (k, channel_count) -> (layout in
+    the unit the values show, the sentence saying so). A hand's markers span well under 1 in metres and
+    tens of mm or more in mm; with no value seen, mm."""
+    pts = layout.points(values)
+    if not np.isfinite(pts).any():
+        return layout.with_unit("mm"), "the stream states no unit and sent no marker position yet: taken as mm"
+    span = float(np.nanmax(np.nanmax(pts, axis=(0, 1)) - np.nanmin(pts, axis=(0, 1))))
+    unit = "m" if span < METRE_SPAN_LIMIT else "mm"
+    word = "metres" if unit == "m" else "mm"
+    return layout.with_unit(unit), (f"the stream states no unit: its markers span {span:.3g} units, so they are "
+                                    f"taken as {word}")
 
 
 # -------------------------------------------------------------- label mapping
@@ -194,10 +308,12 @@ def map_marker_labels(labels, labels_map: Mapping | None = None, where: str = "L
 # ------------------------------------------------------------------ discovery
 @dataclass(frozen=True)
 class LslStreamRecord:
-    """A stream seen on the network. rate_hz 0 = irregular (the bridge gives no nominal rate).
+    """A stream seen on the network. rate_hz 0 = irregular (the bridge gives no nominal rate);
+    measured_rate_hz: the rate its samples arrived at while it was looked at (NaN: none came).
 
     marker_labels: the markers its description lists (stream spelling); problem: why it cannot be
-    opened as a marker stream ("" = it can).
+    opened as a marker stream ("" = it can); notes: what handcal makes of it (rate, units, channels
+    set aside, duplicates, default names), one sentence each.
     """
 
     name: str
@@ -211,19 +327,80 @@ class LslStreamRecord:
     marker_labels: tuple[str, ...] = ()
     unit: str = ""
     problem: str = ""
+    measured_rate_hz: float = float("nan")
+    notes: tuple[str, ...] = ()
+    default_names: bool = False
 
     @property
     def label(self) -> str:
         rate = f"{self.rate_hz:g} Hz" if self.rate_hz > 0 else "irregular rate"
+        if np.isfinite(self.measured_rate_hz) and not _rate_agrees(self.rate_hz, self.measured_rate_hz):
+            rate += f", arriving at {self.measured_rate_hz:g} Hz"
         return (f"{self.name} ({self.type or 'no type'}, {len(self.marker_labels)} markers / "
                 f"{self.channel_count} channels, {rate}, on {self.host or '?'})")
 
 
-def _record(info, full_xml: str | None) -> LslStreamRecord:
+def _rate_agrees(nominal: float, measured: float) -> bool:
+    return nominal > 0 and np.isfinite(measured) and abs(measured / nominal - 1.0) <= RATE_TOLERANCE
+
+
+def measured_rate(stamps) -> float:
+    """Samples' LSL stamps (k,) -> the rate they arrived at (Hz; NaN with fewer than MIN_RATE_SAMPLES):
+    frames over the span of their stamps, snapped to a whole number of Hz within 0.5 %."""
+    t = np.asarray(stamps, dtype=np.float64)
+    t = t[np.isfinite(t)]
+    if t.size < MIN_RATE_SAMPLES or not t[-1] > t[0]:
+        return float("nan")
+    rate = (t.size - 1) / (t[-1] - t[0])
+    whole = round(rate)
+    return float(whole) if whole > 0 and abs(rate / whole - 1.0) <= 0.005 else round(float(rate), 2)
+
+
+def rate_decision(nominal: float, measured: float) -> tuple[float, str]:
+    """The rate a take follows and the sentence saying why ("" when the stream's own rate is right).
+    The measured rate wins when the nominal one is 0 or differs from it by more than 5 %."""
+    if not np.isfinite(measured):
+        if nominal > 0:
+            return nominal, ""
+        return float("nan"), "the stream gives no nominal rate and sent too few samples to measure one"
+    if _rate_agrees(nominal, measured):
+        return nominal, ""
+    if nominal > 0:
+        return measured, (f"the stream says {nominal:g} Hz but its samples arrive at {measured:g} Hz: "
+                          f"the take follows {measured:g} Hz")
+    return measured, f"the stream gives no nominal rate (irregular); its samples arrive at {measured:g} Hz"
+
+
+def probe_samples(pylsl, info, seconds: float, timeout: float):
+    """Listen to a stream for `seconds` once it is open (at most `timeout` to open it) ->
+    (stamps (k,), values (k, channel_count)); nothing if it cannot be opened or sends nothing."""
+    n = int(info.channel_count())
+    stamps: list[float] = []
+    rows: list = []
+    try:
+        inlet = pylsl.StreamInlet(info, max_buflen=max(2, int(np.ceil(seconds)) + 1), recover=False)
+        try:
+            inlet.open_stream(timeout=timeout)
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and len(stamps) < PROBE_MAX_SAMPLES:
+                data, ts = inlet.pull_chunk(timeout=0.05, max_samples=256)
+                stamps.extend(ts)
+                rows.extend(data)
+        finally:
+            inlet.close_stream()
+            del inlet
+    except Exception:                       # TimeoutError, LostError: what came so far is the answer
+        pass
+    values = np.asarray(rows, dtype=np.float64).reshape(-1, n) if rows else np.zeros((0, n))
+    return np.asarray(stamps, dtype=np.float64)[: len(values)], values
+
+
+def _record(info, full_xml: str | None, stamps=None, values=None) -> LslStreamRecord:
     fmt = NUMERIC_FORMATS.get(info.channel_format(), "string" if info.channel_format() == 3 else "unknown")
+    measured = measured_rate(stamps if stamps is not None else ())
     base = dict(name=info.name(), type=info.type(), channel_count=int(info.channel_count()),
                 rate_hz=float(info.nominal_srate()), host=info.hostname(), source_id=info.source_id(),
-                uid=info.uid(), channel_format=fmt)
+                uid=info.uid(), channel_format=fmt, measured_rate_hz=measured)
     where = f"LSL stream {info.name()!r}"
     if fmt not in NUMERIC_FORMATS.values():
         return LslStreamRecord(**base, problem=f"{fmt} channels (expected numbers: marker positions)")
@@ -233,7 +410,17 @@ def _record(info, full_xml: str | None) -> LslStreamRecord:
         layout = marker_layout(channels_from_xml(full_xml), base["channel_count"], where)
     except InputError as exc:
         return LslStreamRecord(**base, problem=str(exc))
-    return LslStreamRecord(**base, marker_labels=layout.labels, unit=layout.unit)
+    notes = list(layout.notes)
+    if not layout.unit_stated:
+        layout, said = guess_unit(layout, values if values is not None else np.zeros((0, base["channel_count"])))
+        notes.append(said)
+    _, said = rate_decision(base["rate_hz"], measured)
+    if said:
+        notes.append(said)
+    if layout.default_names:
+        notes.append(DEFAULT_NAMES_NOTE)
+    return LslStreamRecord(**base, marker_labels=layout.labels, unit=layout.unit, notes=tuple(notes),
+                           default_names=layout.default_names)
 
 
 def _full_xml(pylsl, info, timeout: float) -> str | None:
@@ -248,19 +435,32 @@ def _full_xml(pylsl, info, timeout: float) -> str | None:
         return None
 
 
-def list_marker_streams(timeout: float = 1.0, include_unusable: bool = False) -> list[LslStreamRecord]:
+def describe_stream(pylsl, info, timeout: float, probe_s: float = PROBE_S) -> LslStreamRecord:
+    """One resolved stream -> its LslStreamRecord: description read, samples listened to for probe_s."""
+    if info.channel_format() not in NUMERIC_FORMATS:
+        return _record(info, None)
+    full = _full_xml(pylsl, info, timeout)
+    stamps, values = probe_samples(pylsl, info, probe_s, timeout) if full is not None else (None, None)
+    return _record(info, full, stamps, values)
+
+
+def list_marker_streams(timeout: float = 1.0, include_unusable: bool = False,
+                        probe_s: float = PROBE_S) -> list[LslStreamRecord]:
     """Marker streams on the network (waits `timeout` s for answers), sorted by name and host.
 
-    Reads each numeric stream's full description (an inlet per stream) to find its markers.
-    include_unusable=True also returns the other streams, with `problem` saying why.
+    Reads each numeric stream's full description and listens to it for `probe_s` (all streams at
+    once) to measure its rate and see its units. include_unusable=True also returns the other
+    streams, with `problem` saying why.
     """
+    from concurrent.futures import ThreadPoolExecutor
+
     pylsl = import_pylsl()
-    out = []
-    for info in pylsl.resolve_streams(wait_time=timeout):
-        numeric = info.channel_format() in NUMERIC_FORMATS
-        rec = _record(info, _full_xml(pylsl, info, max(timeout, 1.0)) if numeric else None)
-        if include_unusable or not rec.problem:
-            out.append(rec)
+    infos = pylsl.resolve_streams(wait_time=timeout)
+    if not infos:
+        return []
+    with ThreadPoolExecutor(max_workers=min(16, len(infos))) as pool:
+        recs = list(pool.map(lambda i: describe_stream(pylsl, i, max(timeout, 1.0), probe_s), infos))
+    out = [r for r in recs if include_unusable or not r.problem]
     return sorted(out, key=lambda r: (r.name.lower(), r.host, r.source_id))
 
 
@@ -308,7 +508,7 @@ class LslMarkerSource(StreamSource):
                  stream: LslStreamRecord | None = None, labels_map: Mapping | None = None,
                  timeout: float = 5.0, rate_hz: float | None = None, zero_is_missing: bool = True,
                  buffer_seconds: float = 120.0, auto_reconnect: bool = True, description: str = "",
-                 ambiguity_wait_s: float = AMBIGUITY_WAIT_S):
+                 ambiguity_wait_s: float = AMBIGUITY_WAIT_S, probe_s: float = PROBE_S):
         if stream is not None:
             name, source_id = name or stream.name, source_id or stream.source_id
         if not name and not source_id:
@@ -325,12 +525,31 @@ class LslMarkerSource(StreamSource):
         if full is None:
             raise LslStreamNotFound(f"{where}: its description could not be read within {self.timeout:g} s")
         self.layout = marker_layout(channels_from_xml(full), int(self._info.channel_count()), where)
-        self.stream = _record(self._info, full)
+        stamps, values = probe_samples(pylsl, self._info, probe_s, self.timeout) if probe_s > 0 else ((), None)
+        self.stream = _record(self._info, full, stamps, values)
+        notes = list(self.layout.notes)
+        if not self.layout.unit_stated:
+            self.layout, said = guess_unit(self.layout, values if values is not None
+                                           else np.zeros((0, int(self._info.channel_count()))))
+            notes.append(said)
         names, self._order = map_marker_labels(self.layout.labels, labels_map, where)
         self.stream_labels = tuple(self.layout.labels[i] for i in self._order)
-        rate = float(rate_hz) if rate_hz else float(self._info.nominal_srate())
-        if not rate > 0:
-            rate = self._measure_rate()
+        if rate_hz:
+            rate = float(rate_hz)
+        else:
+            rate, said = rate_decision(float(self._info.nominal_srate()), self.stream.measured_rate_hz)
+            if said and np.isfinite(rate):
+                notes.append(said)
+            if not rate > 0:
+                raise LslStreamNotFound(f"{where} gives no nominal rate and sent {len(stamps)} samples in "
+                                        f"{probe_s:g} s (pass rate_hz)")
+        if self.layout.default_names and not labels_map:
+            notes.append(DEFAULT_NAMES_NOTE)
+        self.notes = tuple(notes)
+        self._events: list[tuple[float, float, str]] = []
+        self._events_lock = threading.Lock()
+        self._opened_before = False
+        self._gap_from: float | None = None
         self.clock_map = clock_map()
         self._tc = float("nan")
         self._tc_history: deque = deque(maxlen=OFFSET_HISTORY)
@@ -340,7 +559,8 @@ class LslMarkerSource(StreamSource):
         super().__init__("markers", names, rate, simulated=False,
                          description=description or f"LSL {self.stream.name} ({self.stream.source_id or 'no id'} "
                                                     f"on {self.stream.host})",
-                         buffer_seconds=buffer_seconds, auto_reconnect=auto_reconnect)
+                         buffer_seconds=buffer_seconds, auto_reconnect=auto_reconnect,
+                         reconnect_interval_s=RECONNECT_POLL_S)
 
     # ---------------------------------------------------------------- clock
     @property
@@ -378,23 +598,33 @@ class LslMarkerSource(StreamSource):
                 "lsl_minus_source_s": self.lsl_minus_source_s}
 
     # ------------------------------------------------------------ internals
-    def _measure_rate(self) -> float:
+    def notes_between(self, t0: float | None, t1: float | None) -> list[str]:
+        """What a take from t0 to t1 (source clock; None = open) should say about this stream: how it was
+        read (`notes`), then every loss of the stream in that span (a gap of missing frames)."""
+        with self._events_lock:
+            events = list(self._events)
+        gaps = [text for a, b, text in events if (t1 is None or a <= t1) and (t0 is None or b >= t0)]
+        return list(self.notes) + gaps
+
+    def _find_again(self) -> None:
+        """After the stream was lost: the bridge's new outlet, by name and source id (same layout)."""
         pylsl = self._pylsl
-        inlet = pylsl.StreamInlet(self._info, max_buflen=10, recover=False)
-        stamps: list[float] = []
-        end = time.monotonic() + self.timeout
-        try:
-            while len(stamps) < 30 and time.monotonic() < end:
-                _, ts = inlet.pull_chunk(timeout=0.2, max_samples=64)
-                stamps.extend(ts)
-        finally:
-            inlet.close_stream()
-        dt = np.diff(np.asarray(stamps))
-        dt = dt[dt > 0]
-        if dt.size < 3:
-            raise LslStreamNotFound(f"LSL stream {self._info.name()!r} gives no nominal rate and sent "
-                                    f"{len(stamps)} samples in {self.timeout:g} s (pass rate_hz)")
-        return float(1.0 / np.median(dt))
+        pred = f"name='{_quoted(self.stream.name)}'"
+        if self.stream.source_id:
+            pred += f" and source_id='{_quoted(self.stream.source_id)}'"
+        found = pylsl.resolve_bypred(pred, 1, RESOLVE_WAVE_S)
+        if not found:
+            raise LslStreamNotFound(f"{self.stream.name!r} is gone; looking for it again")
+        fresh = [f for f in found if f.uid() != self._info.uid()] or found
+        info = fresh[0]
+        full = _full_xml(pylsl, info, self.timeout)
+        if full is None:
+            raise LslStreamNotFound(f"{self.stream.name!r}: the new outlet's description could not be read")
+        where = f"LSL stream {info.name()!r}"
+        layout = marker_layout(channels_from_xml(full), int(info.channel_count()), where)
+        if layout.labels != self.layout.labels or not np.array_equal(layout.columns, self.layout.columns):
+            raise InputError(where, "came back with other markers or channels; choose the stream again")
+        self._info = info
 
     def _update_time_correction(self, timeout: float) -> None:
         try:
@@ -410,11 +640,15 @@ class LslMarkerSource(StreamSource):
 
     def _open(self) -> None:
         pylsl = self._pylsl
+        if self._opened_before:
+            self._find_again()
+        # recover=False: a dropped outlet raises LostError at once, and `_find_again` looks for the new one
+        # faster than liblsl's own recovery would
         self._inlet = pylsl.StreamInlet(self._info, max_buflen=max(10, int(self.buffer.capacity / self.rate_hz) + 1),
-                                        recover=True)
+                                        recover=False)
         try:
             self._inlet.open_stream(timeout=self.timeout)
-        except self._timeout_error as exc:
+        except (self._timeout_error, self._lost_error) as exc:
             raise LslStreamNotFound(f"cannot connect to {self.stream.name!r} within {self.timeout:g} s") from exc
         self._tc_next = 0.0
         self._silent = False
@@ -426,6 +660,7 @@ class LslMarkerSource(StreamSource):
         if self._info.channel_format() not in (1, 2):
             self._chunk = None                  # integer streams: let pylsl convert
         self._last_data = time.monotonic()
+        self._opened_before = True
         self._connected.set()
 
     def wait_connected(self, timeout: float | None = None) -> bool:
@@ -434,6 +669,7 @@ class LslMarkerSource(StreamSource):
 
     def _close(self) -> None:
         self._connected.clear()
+        self._gap_from = self.newest_time       # noted as a gap if samples come again
         inlet, self._inlet = self._inlet, None
         if inlet is not None:
             try:
@@ -468,11 +704,26 @@ class LslMarkerSource(StreamSource):
         stamps = np.concatenate([[ts0], np.asarray(ts, dtype=np.float64)])
         pts = self.layout.points(values, self.zero_is_missing)[:, self._order]
         t = self.clock_map.from_lsl(stamps + self.clock_offset_s)
+        if self._gap_from is not None:
+            self._note_gap(self._gap_from, float(t[0]))
+        self._gap_from = None
         return t, pts
+
+    def _note_gap(self, last_before: float, first_after: float) -> None:
+        self._gap_from = None
+        missing = max(0, int(round((first_after - last_before) * self.rate_hz)) - 1)
+        text = (f"the stream {self.stream.name!r} was lost and found again: {missing} frames "
+                f"({first_after - last_before:.2f} s) are missing (NaN, not interpolated)")
+        with self._events_lock:
+            self._events.append((last_before, first_after, text))
 
     def _running_status(self) -> str:
         return (f"{self.description}: streaming {len(self.names)} markers at {self.rate_hz:g} Hz; "
                 f"clock offset {self.clock_offset_s * 1e3:+.2f} ms")
+
+
+def _quoted(text: str) -> str:
+    return text.replace("'", "")
 
 
 def _finite(x: float) -> float | None:
