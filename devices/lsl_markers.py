@@ -229,6 +229,7 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
     labels, cols, scales, conf, valid, units, stated = [], [], [], [], [], set(), False
     used: set[str] = set()
     duplicates: list[str] = []
+    repeated: list[str] = []
     incomplete: list[str] = []
     for g in groups:
         if g["key"] in bodies:
@@ -239,7 +240,7 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
             continue
         if g["key"] in used:
             duplicates.append(g["label"])
-            set_aside.extend(g["names"])
+            repeated.extend(g["names"])
             continue
         used.add(g["key"])
         labels.append(g["label"])
@@ -262,12 +263,13 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
         notes.append(f"{len(incomplete)} channels without the other axes of their marker are set aside "
                      f"({_few(incomplete)})")
     if not labels:
-        why = (f"{len(bodies)} rigid bodies or segments" if bodies else "no <marker>_X, <marker>_Y, <marker>_Z labels")
+        why = (f"only rigid bodies or segments with an orientation: {_few(sorted(bodies))}" if bodies
+               else "no <marker>_X, <marker>_Y, <marker>_Z labels")
         raise InputError(where, f"no marker positions among the {channel_count} channels ({why}; found "
                                 f"{', '.join(repr(c.get('label', '')) for c in channels[:6])}"
                                 f"{', ...' if len(channels) > 6 else ''})")
     return MarkerChannelLayout(tuple(labels), np.asarray(cols, dtype=int), np.asarray(scales, dtype=float),
-                               tuple(set_aside + incomplete), unit=", ".join(sorted(units)) if stated else "mm",
+                               tuple(set_aside + incomplete + repeated), unit=", ".join(sorted(units)) if stated else "mm",
                                conf_columns=np.asarray(conf, dtype=int), valid_columns=np.asarray(valid, dtype=int),
                                unit_stated=stated, notes=tuple(notes))
 

@@ -15,22 +15,22 @@ def _xml(channels, bare=False):
     return f"<?xml version='1.0'?><info><name>s</name><desc><channels>{body}</channels></desc></info>"
 
 
-def _qualisys(markers, unit="millimeters"):
-    """As the Qualisys LSL app writes it: label, marker, type PositionX, unit per channel."""
+def _qualisys(markers, unit="meters"):
+    """As the Qualisys LSL app writes it: label, marker, type PositionX, unit "meters" per channel."""
     return [{"label": f"{m}_{a}", "marker": m, "type": f"Position{a}", "unit": unit} for m in markers for a in "XYZ"]
 
 
 def test_qualisys_layout_with_a_rigid_body_left_out():
     chans = _qualisys(["CAP", "MCP2", "R_HEAD"])
-    chans += [{"label": f"Head_{a}", "object": "Head", "type": f"Position{a}", "unit": "millimeters"} for a in "XYZ"]
+    chans += [{"label": f"Head_{a}", "object": "Head", "type": f"Position{a}", "unit": "meters"} for a in "XYZ"]
     chans += [{"label": f"Head_{a}", "object": "Head", "type": f"Orientation{a}", "unit": "degrees"} for a in "RPH"]
     lay = marker_layout(channels_from_xml(_xml(chans)), len(chans), "Q")
     assert lay.labels == ("CAP", "MCP2", "R_HEAD")
     assert lay.columns.tolist() == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
-    assert np.all(lay.scale_to_mm == 1.0) and not lay.generic
+    assert np.all(lay.scale_to_mm == 1000.0) and not lay.generic and lay.unit == "meters" and lay.unit_stated
     assert lay.ignored == ("Head_X", "Head_Y", "Head_Z", "Head_R", "Head_P", "Head_H")
-    values = np.arange(15, dtype=float)[None] + 1
-    assert np.array_equal(lay.points(values)[0], values[0, :9].reshape(3, 3))
+    values = np.round((np.arange(15, dtype=float)[None] + 1) * 12.3456789 / 1000, 6)   # QTM: mm / 1000, 6 digits
+    np.testing.assert_allclose(lay.points(values)[0], values[0, :9].reshape(3, 3) * 1000, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("fmt", ["{m}.{a}", "{m} {a}", "{m}_{al}", "{m}:{a}", "{m}-pos{a}"])
@@ -71,13 +71,11 @@ def test_no_description_gives_generic_labels_or_a_clear_error():
 
 
 def test_bad_descriptions_are_named():
-    with pytest.raises(InputError, match=r"s: channel 4 'CAP_X': marker 'CAP' has two X channels"):
-        marker_layout([{"label": f"CAP_{a}"} for a in "XYZX"], 4, "s")
     with pytest.raises(InputError, match=r"channel 2 'CAP_Y': unit 'inch'"):
         marker_layout([{"label": "CAP_X"}, {"label": "CAP_Y", "unit": "inch"}, {"label": "CAP_Z"}], 3, "s")
     with pytest.raises(InputError, match="lists 3 channels but the stream has 6"):
         marker_layout([{"label": f"CAP_{a}"} for a in "XYZ"], 6, "s")
-    with pytest.raises(InputError, match="no marker channels among the 2 channels"):
+    with pytest.raises(InputError, match="no marker positions among the 2 channels"):
         marker_layout([{"label": "EMG1"}, {"label": "EMG2"}], 2, "s")
     lay = marker_layout([{"label": "CAP_X"}, {"label": "CAP_Y"}] + [{"label": f"TIP1_{a}"} for a in "XYZ"], 5, "s")
     assert lay.labels == ("TIP1",) and lay.ignored == ("CAP_X", "CAP_Y")       # incomplete triplet left out
@@ -92,3 +90,60 @@ def test_label_mapping_is_the_files_mode_mapping():
     assert names == ("CAP", "TIP1") and order.tolist() == [1, 0]
     with pytest.raises(InputError, match="appears more than once"):
         map_marker_labels(("CAP", "cap"), where="LSL stream 'x'")
+
+
+def test_a_repeated_marker_name_keeps_the_first_group_and_says_so():
+    # OptiTrack: the named set, then Motive's `all` set repeating the same names, then a rigid body
+    names = ["CAP", "TIP2"]
+    chans = _qualisys(names) + _qualisys(names)
+    chans += [{"label": f"Hand_{a}", "object": "Hand", "type": f"Orientation{a}", "unit": "quaternion"} for a in "ABCD"]
+    lay = marker_layout(channels_from_xml(_xml(chans)), len(chans), "O")
+    assert lay.labels == ("CAP", "TIP2") and lay.columns.tolist() == [[0, 1, 2], [3, 4, 5]]
+    assert any("2 marker names appear more than once (CAP, TIP2): the first channels" in n for n in lay.notes)
+    # a lone stray axis after a full group is also the second group's, never a refusal
+    lay = marker_layout([{"label": f"CAP_{a}"} for a in "XYZX"], 4, "s")
+    assert lay.labels == ("CAP",) and lay.ignored == ("CAP_X",)
+
+
+def test_confidence_and_valid_flags_make_a_marker_missing():
+    # PhaseSpace: X, Y, Z, Conf per marker (occluded: the last position repeated, Conf -1), then TriggerTTL
+    chans = []
+    for m in ("Marker0", "Marker1"):
+        chans += [{"label": f"{m}_{a}", "marker": m, "type": f"Position{a}", "unit": "meters"} for a in "XYZ"]
+        chans.append({"label": f"{m}_Conf", "marker": m, "type": "Confidence"})
+    chans.append({"label": "TriggerTTL", "type": "Trigger", "unit": "boolean"})
+    lay = marker_layout(channels_from_xml(_xml(chans)), 9, "P")
+    assert lay.labels == ("Marker0", "Marker1") and lay.conf_columns.tolist() == [3, 7] and lay.default_names
+    assert lay.ignored == ("TriggerTTL",)
+    v = np.array([[0.1, 0.2, 0.3, 1.0, 0.4, 0.5, 0.6, 2.0, 0.0],
+                  [0.1, 0.2, 0.3, -1.0, 0.4, 0.5, 0.6, 0.0, 1.0]])
+    pts = lay.points(v)
+    assert np.isfinite(pts[0]).all() and np.isnan(pts[1]).all()
+    # Vicon: Subject:Marker:X/Y/Z in mm plus Subject:Marker:Valid
+    chans = [{"label": f"S:CAP:{a}", "unit": "mm"} for a in "XYZ"] + [{"label": "S:CAP:Valid", "unit": "bool"}]
+    lay = marker_layout(channels_from_xml(_xml(chans)), 4, "V")
+    assert lay.labels == ("S:CAP",) and lay.valid_columns.tolist() == [3]
+    pts = lay.points(np.array([[1.0, 2.0, 3.0, 1.0], [1.0, 2.0, 3.0, 0.0]]))
+    assert pts[0, 0].tolist() == [1.0, 2.0, 3.0] and np.isnan(pts[1]).all()
+
+
+def test_a_segment_stream_has_no_marker_positions():
+    # Vicon's ViconSegments: X, Y, Z (mm) and a quaternion per segment: not markers
+    chans = [{"label": f"S:Hand:{a}", "unit": "mm"} for a in "XYZ"]
+    chans += [{"label": f"S:Hand:{q}", "unit": "quaternion"} for q in ("QX", "QY", "QZ", "QW")]
+    with pytest.raises(InputError, match=r"no marker positions among the 7 channels \(only rigid bodies or "
+                                         r"segments with an orientation: S:HAND"):
+        marker_layout(channels_from_xml(_xml(chans)), 7, "V")
+
+
+@pytest.mark.parametrize("scale, unit", [(0.001, "m"), (1.0, "mm")])
+def test_a_stream_without_units_is_read_by_its_values(scale, unit):
+    from devices.lsl_markers import guess_unit
+
+    chans = [{"label": f"{m}_{a}"} for m in ("CAP", "TIP2") for a in "XYZ"]
+    lay = marker_layout(channels_from_xml(_xml(chans)), 6, "u")
+    assert not lay.unit_stated
+    hand_mm = np.array([[500.0, 300.0, 900.0, 560.0, 410.0, 880.0]])    # two markers of a hand, 110 mm apart
+    guessed, said = guess_unit(lay, hand_mm * scale)
+    assert guessed.unit == unit and ("metres" if unit == "m" else "mm") in said
+    np.testing.assert_allclose(guessed.points(hand_mm * scale)[0].ravel(), hand_mm[0])
