@@ -422,8 +422,8 @@ class WizardController:
     def stop_try_live(self) -> None:
         self.outputs.stop_try_live()
 
-    def start_angle_stream(self, name: str | None = None) -> str:
-        return self.outputs.start_angle_stream(name)
+    def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
+        return self.outputs.start_angle_stream(name, anonymous)
 
     def stop_angle_stream(self) -> None:
         self.outputs.stop_angle_stream()

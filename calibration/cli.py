@@ -102,6 +102,30 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--glove", default="5dt", metavar="simulated|5dt|FILE.glove.csv",
                     help="the glove: the 5DT over USB (default), the simulated glove, or a glove CSV replayed at its rate")
     st.add_argument("--name", default=None, help="LSL stream name (default: 'handcal <subject id>')")
+    st.add_argument("--anonymous", action="store_true",
+                    help="leave the subject's id and the calibration file's path out of the stream's name, "
+                         "source id and description (every machine on the network can read them)")
+
+    ss = sub.add_parser("streams", help="the LSL streams on the network and whether each can be a marker stream")
+    ss.add_argument("--timeout", type=float, default=1.0, help="seconds to wait for streams to answer (default 1)")
+    ss.add_argument("--json", action="store_true", help="one JSON list of the streams")
+
+    rc = sub.add_parser("record", help="record one take headless with the wizard's recorder into a session folder")
+    rc.add_argument("session", type=Path)
+    rc.add_argument("--trial", required=True, help="the take's name")
+    rc.add_argument("--kind", required=True, help="the trial kind (static, flexion, ...)")
+    rc.add_argument("--seconds", type=float, required=True, help="how long to record (source clock)")
+    rc.add_argument("--tracker", default="simulated", metavar="lsl:NAME|simulated|none",
+                    help="the tracker: an LSL marker stream by name (or source id), simulated (default) or none")
+    rc.add_argument("--glove", default="simulated", metavar="5dt|simulated|none",
+                    help="the glove: the 5DT over USB, simulated (default) or none")
+    rc.add_argument("--labels", default=None, metavar="MAP.json|PRESET",
+                    help="label map for the stream's markers (default: session.json's labels)")
+    rc.add_argument("--validation", action="store_true", help="the take is for validation, not calibration")
+    rc.add_argument("--subject", default=None, help="a new session: the subject's id")
+    rc.add_argument("--side", choices=("right", "left"), default=None, help="a new session: the hand")
+    rc.add_argument("--hand-length", type=float, default=None, metavar="MM", help="a new session: hand length, mm")
+    rc.add_argument("--palm-width", type=float, default=None, metavar="MM", help="a new session: palm width, mm")
     return p
 
 
@@ -247,7 +271,23 @@ def _cmd_simulate(args, progress) -> int:
 def _cmd_stream(args, progress) -> int:
     from calibration.stream_command import stream_command
 
-    return stream_command(args.calibration, args.glove, args.name)
+    return stream_command(args.calibration, args.glove, args.name, anonymous=args.anonymous)
+
+
+def _cmd_streams(args, progress) -> int:
+    from calibration.streams_command import streams_command
+
+    return streams_command(args.timeout, args.json)
+
+
+def _cmd_record(args, progress) -> int:
+    from calibration.record_command import RecordOptions, record_command
+
+    opts = RecordOptions(session=args.session, trial=args.trial, kind=args.kind, seconds=args.seconds,
+                         tracker=args.tracker, glove=args.glove, labels=args.labels, validation=args.validation,
+                         subject=args.subject, side=args.side, hand_length_mm=args.hand_length,
+                         palm_width_mm=args.palm_width)
+    return record_command(opts, progress)
 
 
 def _cmd_labels(args, progress) -> int:
@@ -324,8 +364,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_wizard(args)
         progress = _progress_printer(sys.stderr.isatty() and not os.environ.get("CI"))
         handler = {"angles": _cmd_angles, "process": _cmd_process, "apply": _cmd_apply,
-                   "simulate": _cmd_simulate, "stream": _cmd_stream,
-                   "labels": _cmd_labels}[args.command]
+                   "simulate": _cmd_simulate, "stream": _cmd_stream, "streams": _cmd_streams,
+                   "record": _cmd_record, "labels": _cmd_labels}[args.command]
         return handler(args, progress)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)

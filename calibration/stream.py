@@ -57,22 +57,51 @@ def calibration_id(calibration: dict) -> str:
     return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
-def stream_meta(calibration: dict, glove_description: str = "") -> dict:
-    """The JointAngles stream's description: subject, calibration (id, file, created, lag), glove, timing."""
+def stream_meta(calibration: dict, glove_description: str = "", anonymous: bool = False) -> dict:
+    """The JointAngles stream's description: subject, calibration (id, file, created, lag), glove, timing.
+
+    Every machine on the lab's network can read it. anonymous: without what identifies the subject
+    (the subject's id, the calibration file's path, the glove source's description, which may name a
+    replayed file); the hand's side and the calibration's content id stay."""
     subject = calibration.get("subject", {})
     glove = calibration.get("glove", {})
     return {
-        "subject": {"id": subject.get("id"), "side": subject.get("side")},
-        "calibration": {"id": calibration_id(calibration), "file": getattr(calibration, "source", None),
+        "subject": {"side": subject.get("side")} if anonymous else {"id": subject.get("id"), "side": subject.get("side")},
+        "calibration": {"id": calibration_id(calibration),
+                        "file": None if anonymous else getattr(calibration, "source", None),
                         "created": calibration.get("created"),
                         "program": (calibration.get("program") or {}).get("version"),
                         "lag_s": calibration.get("lag_s"),
                         "calibrated_against": calibration.get("calibrated_against") or None},
-        "glove": {"model": glove.get("model"), "serial": glove.get("serial"), "source": glove_description or None},
+        "glove": {"model": glove.get("model"), "serial": glove.get("serial"),
+                  "source": None if anonymous else (glove_description or None)},
         "timing": {"stamps": "glove sample time minus lag_s: the tracker's clock",
                    "missing": "NaN"},
         "acquisition": {"manufacturer": "handcal", "model": "handcal stream"},
     }
+
+
+def stream_identity(calibration: dict, name: str | None = None, anonymous: bool = False) -> tuple[str, str]:
+    """(stream name, source id) of a JointAngles stream: default name `handcal <subject id>` (anonymous:
+    `handcal`), source id `handcal-<subject id>-<calibration id>` (anonymous: `handcal-<calibration id>`)."""
+    from devices.lsl_clock import check_stream_name
+
+    subject = str((calibration.get("subject") or {}).get("id") or "")
+    default = "handcal" if anonymous or not subject else f"handcal {subject}"
+    name = check_stream_name(name if name is not None else default)
+    cid = calibration_id(calibration)
+    return name, (f"handcal-{cid}" if anonymous or not subject else f"handcal-{subject}-{cid}")
+
+
+def network_note(calibration: dict, name: str, anonymous: bool) -> str:
+    """What every machine on the network can read about a JointAngles stream, in plain words."""
+    subject = str((calibration.get("subject") or {}).get("id") or "")
+    if anonymous:
+        named = f" (the name {name!r} you gave contains it)" if subject and subject in name else ""
+        return ("every machine on this network can read the stream's name, source id and description; the "
+                f"subject's id and the calibration file's path are left out{named}")
+    return (f"every machine on this network can read the stream's name, source id and description, which "
+            f"hold the subject's id {subject!r} and the calibration file's path (--anonymous leaves them out)")
 
 
 # ---------------------------------------------------------------------- time
@@ -245,14 +274,18 @@ class BackgroundAngleStream:
     """`handcal stream` inside the wizard: an LSL JointAngles outlet fed from an already running
     glove source, on its own thread. `stop()` ends it; `stats`, `columns`, `name`, `error`."""
 
-    def __init__(self, calibration: dict, source, name: str, source_id: str | None = None):
+    def __init__(self, calibration: dict, source, name: str | None = None, source_id: str | None = None,
+                 anonymous: bool = False):
         from devices.lsl_outlets import JointAnglesOutlet
 
+        name, sid = stream_identity(calibration, name, anonymous)
+        sid = source_id or sid
         self.name = name
+        self.anonymous = bool(anonymous)
+        self.network_note = network_note(calibration, name, anonymous)
         self.streamer = AngleStreamer(calibration, source, self._publish)
         self.columns = self.streamer.columns
-        meta = stream_meta(calibration, source.description)
-        sid = source_id or f"handcal-{meta['subject']['id']}-{meta['calibration']['id']}"
+        meta = stream_meta(calibration, source.description, anonymous)
         self.outlet = JointAnglesOutlet(name, self.columns, source.rate_hz, sid, meta)
         self.error: BaseException | None = None
         self._stop = threading.Event()

@@ -1,4 +1,8 @@
-"""`handcal stream CALIBRATION [--glove simulated|5dt|FILE.glove.csv] [--name NAME]` (`docs/cli.md`).
+"""`handcal stream CALIBRATION [--glove simulated|5dt|FILE.glove.csv] [--name NAME] [--anonymous]` (`docs/cli.md`).
+
+The stream's name, source id and description can be read by every machine on the lab's network: a
+`handcal: note:` line says what they hold; --anonymous leaves the subject's id (and the calibration
+file's path) out of all three.
 
 Opens the glove, publishes the calibrated angles as an LSL `JointAngles` stream until Ctrl-C (or
 SIGTERM; both end it cleanly, exit 0) or, for a replayed file, until the file ends. A replay starts
@@ -52,26 +56,27 @@ def open_glove(spec: str, calibration: dict | None = None):
     return ReplayGlove(read_glove_csv(path), speed=1.0, description=f"replay of {path.name}"), True
 
 
-def stream_command(calibration_path, glove_spec: str, name: str | None) -> int:
+def stream_command(calibration_path, glove_spec: str, name: str | None, anonymous: bool = False) -> int:
     from calibration.calibration_file import load_calibration
-    from calibration.stream import AngleStreamer, run_stream, stream_meta
-    from devices.lsl_clock import LslUnavailable, check_stream_name
+    from calibration.stream import AngleStreamer, network_note, run_stream, stream_identity, stream_meta
+    from devices.lsl_clock import LslUnavailable
     from devices.lsl_outlets import JointAnglesOutlet
 
     calibration = load_calibration(calibration_path)
     subject = calibration["subject"]["id"]
-    name = check_stream_name(name if name is not None else f"handcal {subject}")
+    name, source_id = stream_identity(calibration, name, anonymous)
     source, replay = open_glove(glove_spec, calibration)
     try:
         streamer = AngleStreamer(calibration, source, None, source_name=str(glove_spec))
-        meta = stream_meta(calibration, source.description)
-        outlet = JointAnglesOutlet(name, streamer.columns, source.rate_hz,
-                                   f"handcal-{subject}-{meta['calibration']['id']}", meta)
+        meta = stream_meta(calibration, source.description, anonymous)
+        outlet = JointAnglesOutlet(name, streamer.columns, source.rate_hz, source_id, meta)
     except LslUnavailable as exc:
         raise InputError("pylsl", str(exc)) from None
     streamer.publish = outlet.push
+    print(f"handcal: note: {network_note(calibration, name, anonymous)}", file=sys.stderr, flush=True)
+    who = "subject left out" if anonymous else f"subject {subject}"
     print(f"streaming {len(streamer.columns)} joint angles as LSL stream {name!r} (type JointAngles, "
-          f"{source.rate_hz:g} Hz, subject {subject}, calibration {meta['calibration']['id']}) from "
+          f"{source.rate_hz:g} Hz, {who}, calibration {meta['calibration']['id']}) from "
           f"{source.description}{' (simulated)' if source.simulated and not replay else ''}; Ctrl-C stops",
           flush=True)
     stop = threading.Event()

@@ -401,6 +401,7 @@ class TrialRecorder:
         self.t_start: float | None = None     # the window, source clock (None: opens at the first sample)
         self.t_stop: float | None = None
         self.problems: list[str] = []
+        self.tracker_notes: list[str] = []    # how the tracker was read during the take (its source's notes)
         self.state = "idle"           # idle | recording | finished | failed
 
     # ---------------------------------------------------------------- live
@@ -574,6 +575,10 @@ class TrialRecorder:
                                                    {k: v for k, v in late.items() if LATE_S < v < math.inf})
         errors = [str(s.write_error) for s in self._streams.values() if s.write_error is not None]
         extra = {"window": window}
+        if self.marker_source is not None:
+            self.tracker_notes = list(self.marker_source.notes_between(self.t_start, self.t_stop))
+            if self.tracker_notes:
+                extra["tracker_notes"] = self.tracker_notes
         if errors:
             extra["journal_errors"] = errors
         try:
@@ -584,6 +589,24 @@ class TrialRecorder:
             raise
         self.state = "finished"
         return self.trial
+
+
+def note_lsl_clock(folder, take: str, info) -> None:
+    """Keep an LSL tracker's stream and clock with a take (session.json `recordings.<take>.lsl`): the
+    glove's LSL-corrected time of a row of `<take>.glove.csv` is `time_s + lsl_time_origin_s` (this
+    machine's LSL clock; the same holds for the C3D's frame k at k / rate), and `lsl_minus_source_s` is
+    the offset applied (0 where both clocks are one). info: `LslMarkerSource.clock_info()`."""
+    from devices.session_io import load_session, save_session
+
+    session = load_session(folder)
+    recs = dict(session.extra.get("recordings") or {})
+    rec = dict(recs.get(take) or {})
+    origin = rec.get("origin_source_clock_s")
+    offset = float(info["lsl_minus_source_s"])
+    rec["lsl"] = {**info, "lsl_time_origin_s": origin + offset if origin is not None else None}
+    rec["lsl_minus_source_s"] = offset
+    recs[take] = rec
+    save_session(folder, dataclasses.replace(session, extra={**dict(session.extra), "recordings": recs}))
 
 
 def _safe_float(x) -> float | None:

@@ -221,6 +221,11 @@ class StreamSource:
             if not self.auto_reconnect or stop.wait(self.reconnect_interval_s):
                 return
 
+    def notes_between(self, t0: float | None, t1: float | None) -> list[str]:
+        """What a take from t0 to t1 (source clock; None = open) should say about how this source was
+        read (one sentence each: e.g. an LSL bridge's rate or a gap where it was lost); none here."""
+        return []
+
     # ------------------------------------------------------ subclass hooks
     def _run(self, stop: threading.Event) -> None:
         """Default loop: _open(), then _read_block() -> _emit() until stop, then _close()."""

@@ -150,11 +150,11 @@ def test_a_glove_that_does_not_match_the_calibration_is_refused(calibrated, caps
 
 
 @contextlib.contextmanager
-def _stream_child(cal_path, glove: str, name: str):
+def _stream_child(cal_path, glove: str, name: str | None, *more: str):
     """`handcal stream CAL --glove GLOVE --name NAME` in a child process (pipes for stdout and stderr);
     killed on the way out if it is still running."""
     proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove", glove,
-                             "--name", name], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             *(("--name", name) if name is not None else ()), *more], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         yield proc
     finally:
@@ -206,10 +206,37 @@ def test_handcal_stream_simulated_glove_until_ctrl_c(calibrated):
         out, err = proc.communicate(timeout=HANG)
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "(0 not published)" in out and "simulated" in out
+    assert (f"handcal: note: every machine on this network can read the stream's name, source id and description, "
+            f"which hold the subject's id {cal['subject']['id']!r}") in err           # said where it starts
+    assert info.source_id() == f"handcal-{cal['subject']['id']}-{calibration_id(cal)}"
     assert info.channel_count() == values.shape[1] == 18 and info.nominal_srate() > 0
     assert np.all(np.diff(stamps) > 0)
     # the simulated glove is the calibration's own (SIMULATED-7): its angles are angles of a hand
     assert np.isfinite(values).all() and np.all(np.abs(values) < 180.0)
+
+
+def test_handcal_stream_anonymous_leaves_the_subject_off_the_network(calibrated, glove_file):
+    cal, cal_path, _ = calibrated
+    subject = cal["subject"]["id"]
+    with _stream_child(cal_path, str(glove_file), None, "--anonymous") as proc:
+        found = []
+        end = time.monotonic() + HANG
+        while not found:                     # the default name is plain `handcal` (no subject id)
+            assert time.monotonic() < end, "hang guard: anonymous stream not found"
+            found = [i for i in pylsl.resolve_byprop("type", "JointAngles", 1, 1.0)
+                     if i.source_id() == f"handcal-{calibration_id(cal)}"]
+        inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
+        xml = inlet.info(timeout=HANG).as_xml()
+        _pull(inlet, 150)
+        inlet.close_stream()
+        del inlet
+        out, err = proc.communicate(timeout=HANG)
+    assert proc.returncode == 0, err
+    x = ET.fromstring(xml)
+    assert x.findtext("name") == "handcal" and subject not in xml and str(cal_path.parent) not in xml
+    assert x.find("desc/subject/id") is None and x.findtext("desc/subject/side") == cal["subject"]["side"]
+    assert x.findtext("desc/calibration/id") == calibration_id(cal) and x.find("desc/calibration/file") is None
+    assert "the subject's id and the calibration file's path are left out" in err and subject not in out
 
 
 def test_live_calibrated_glove_and_its_difference_to_mocap(calibrated, glove_file):

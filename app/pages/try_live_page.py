@@ -21,6 +21,9 @@ from app.style import set_state_label, text_label
 
 log = logging.getLogger(__name__)
 
+NETWORK_NOTE = ("Every computer on the lab's network can read the stream's name and description: they hold the "
+                "subject's id unless you leave it out.")
+
 SUBTITLE = ("The calibrated glove beside the markers, live. Ask the subject to open and close the hand and "
             "spread the fingers: the two hands should move alike, the differences stay small.")
 NO_TRACKER = "No live markers (marker files from the lab's tracker): the glove alone."
@@ -71,11 +74,18 @@ class TryLivePage(BasePage):
         self.stream_btn.setObjectName("record")
         self.stream_btn.clicked.connect(self.toggle_stream)
         self.stream_status = text_label("Not streaming.")
+        self.stream_anonymous = QtWidgets.QCheckBox("Leave the subject's id out")
+        self.stream_anonymous.setToolTip("The stream's name, source id and description then carry no subject id "
+                                         "and no file path.")
+        self.stream_anonymous.toggled.connect(self._anonymous_toggled)
+        self.stream_network = text_label(NETWORK_NOTE)
         srow.addWidget(QtWidgets.QLabel("Name:"))
         srow.addWidget(self.stream_name, 1)
+        srow.addWidget(self.stream_anonymous)
         srow.addWidget(self.stream_btn)
         srow.addStretch(1)
         bl.addLayout(srow)
+        bl.addWidget(self.stream_network)
         bl.addWidget(self.stream_status)
         right = QtWidgets.QVBoxLayout()
         right.setContentsMargins(0, 0, 0, 0)
@@ -179,13 +189,25 @@ class TryLivePage(BasePage):
         self._show_stream()
 
     # ------------------------------------------------------------ LSL stream
+    def _anonymous_toggled(self, anonymous: bool) -> None:
+        c = self.controller
+        if c.subject is None:
+            return
+        named, plain = f"handcal {c.subject.id}", "handcal"
+        text = self.stream_name.text().strip()
+        if anonymous and text == named:
+            self.stream_name.setText(plain)
+        elif not anonymous and text == plain:
+            self.stream_name.setText(named)
+
     def toggle_stream(self):
         c = self.controller
         if c.angle_stream is not None:
             c.stop_angle_stream()
         else:
             try:
-                name = c.start_angle_stream(self.stream_name.text().strip() or None)
+                name = c.start_angle_stream(self.stream_name.text().strip() or None,
+                                            anonymous=self.stream_anonymous.isChecked())
                 self.stream_name.setText(name)
             except Exception as exc:                  # a bad name, no liblsl, a glove that does not match
                 set_state_label(self.stream_status, f"Cannot start the stream: {exc}", "bad")
@@ -196,6 +218,15 @@ class TryLivePage(BasePage):
         s = self.controller.angle_stream
         self.stream_btn.setText("Stop stream" if s is not None else "Start stream")
         self.stream_name.setEnabled(s is None)
+        self.stream_anonymous.setEnabled(s is None)
+        if s is None:
+            self.stream_network.setText(NETWORK_NOTE)
+        elif s.anonymous:
+            self.stream_network.setText("Every computer on the lab's network can read this stream's name and "
+                                        "description; the subject's id is left out of them.")
+        else:
+            self.stream_network.setText("Every computer on the lab's network can read this stream's name and "
+                                        "description, which hold the subject's id.")
         self.stream_btn.setEnabled(s is not None or self.controller.calibration_path() is not None)
         if s is None:
             if not self.stream_status.text().startswith("Cannot"):

@@ -153,16 +153,8 @@ class SessionStore:
         glove's LSL-corrected time of a row of `<take>.glove.csv` is `time_s + lsl_time_origin_s`
         (this machine's LSL clock; the same holds for the C3D's frame k at k / rate), and
         `lsl_minus_source_s` is the offset applied (0 where both clocks are one)."""
-        from devices.session_io import save_session
-        session = self.load()
-        recs = dict(session.extra.get("recordings") or {})
-        rec = dict(recs.get(take) or {})
-        origin = rec.get("origin_source_clock_s")
-        offset = float(info["lsl_minus_source_s"])
-        rec["lsl"] = {**info, "lsl_time_origin_s": origin + offset if origin is not None else None}
-        rec["lsl_minus_source_s"] = offset
-        recs[take] = rec
-        save_session(self.folder, dataclasses.replace(session, extra={**dict(session.extra), "recordings": recs}))
+        from devices.recorder import note_lsl_clock
+        note_lsl_clock(self.folder, take, info)
 
     # ------------------------------------------------------------ takes read back
     def take_markers(self, take: str):

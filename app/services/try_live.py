@@ -53,9 +53,11 @@ class LiveOutputs:
     def stop_try_live(self) -> None:
         self.try_live = None
 
-    def start_angle_stream(self, name: str | None = None) -> str:
+    def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
         """Publish the calibrated glove as an LSL `JointAngles` stream (as `handcal stream`) on its own thread;
-        returns the stream's name (default `handcal <subject id>`). InputError for a bad name or before Export."""
+        returns the stream's name (default `handcal <subject id>`; anonymous: `handcal`, and the subject's id
+        is left out of the source id and description too: `angle_stream.network_note` says what the network
+        can read). InputError for a bad name or before Export."""
         from calibration.calibration_file import load_calibration
         from calibration.stream import BackgroundAngleStream
         from devices.lsl_clock import check_stream_name
@@ -66,8 +68,9 @@ class LiveOutputs:
         glove = self._devices.glove
         if glove is None:
             raise InputError("devices", "no glove is running (Devices page)")
-        name = check_stream_name(name if name else f"handcal {self._store.subject.id}", "stream name")
-        self.angle_stream = BackgroundAngleStream(load_calibration(path), glove, name)
+        default = "handcal" if anonymous else f"handcal {self._store.subject.id}"
+        name = check_stream_name(name if name else default, "stream name")
+        self.angle_stream = BackgroundAngleStream(load_calibration(path), glove, name, anonymous=anonymous)
         return name
 
     def stop_angle_stream(self) -> None:
