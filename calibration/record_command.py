@@ -85,8 +85,8 @@ def _session_subject(opts: RecordOptions):
         return session, s
     missing = [k for k, v in given.items() if v is None]
     if missing:
-        raise InputError(opts.session, f"no session.json here: a new session needs {', '.join(missing)} "
-                                       "(--subject ID --side right|left --hand-length MM --palm-width MM)")
+        raise InputError(opts.session, "no session.json here: a new session needs --subject ID --side right|left "
+                                       f"--hand-length MM --palm-width MM ({', '.join(missing)} not given)")
     return None, Subject(opts.subject, opts.side, float(opts.hand_length_mm), float(opts.palm_width_mm))
 
 
