@@ -281,6 +281,9 @@ class WizardController:
     def lsl_label_seen(self, window_s: float = 2.0) -> dict[str, float]:
         return self.devices.lsl_label_seen(window_s)
 
+    def lsl_notes(self) -> tuple[str, ...]:
+        return self.devices.lsl_notes()
+
     def tracker_clock_info(self) -> dict | None:
         return self.devices.tracker_clock_info()
 

@@ -56,7 +56,8 @@ PROBE_MAX_SAMPLES = 2000
 RECONNECT_POLL_S = 0.02         # a dropped outlet is looked for again this often (plus the resolve wait)
 RESOLVE_WAVE_S = 0.1
 DEFAULT_NAMES_NOTE = ("its markers have the bridge's default names (Marker0, Marker1, ...), which say nothing "
-                      "about where they sit: match them in the label map table")
+                      "about where they sit: match them in the label map table (the wizard's Map labels, or "
+                      "--labels MAP.json)")
 
 
 class LslStreamNotFound(DeviceDisconnected):

@@ -151,3 +151,42 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
     period = 1.0 / 75.0
     assert g.n_samples >= 60
     assert t_frames[0] - 3 * period <= t_glove[0] and t_glove[-1] <= t_frames[-1] + 3 * period
+
+
+def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tmp_path):
+    # PhaseSpace with no names typed into its bridge: Marker0, Marker1, ... (and its _Conf, rigid body, TriggerTTL)
+    import subprocess
+    import sys
+
+    from tests.helpers_lsl import ROOT
+
+    sid = f"handcal-test-phasespace-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--bridge", "phasespace",
+                             "--default-names", "--source-id", sid], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == f"ready {sid}"
+        w = open_wizard(qtbot, qapp, tmp_path, speed=1.0, duration_scale=0.3)
+        c = w.controller
+        try:
+            dp = to_devices(w, qtbot)
+            qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
+            dp.tracker_box.buttons["lsl"].setChecked(True)
+            qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
+            assert dp.select_stream(sid), [s.source_id for s in dp.streams]
+            dp.use_selected_stream()
+            qtbot.waitUntil(lambda: c.tracker is not None and c.tracker.state == "running", timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: "default names (Marker0, Marker1" in dp.lsl.notes.text(), timeout=WAIT_MS)
+            assert "Map labels" in dp.lsl.notes.text() and "not in the stream" in dp.lsl.labels.text()
+            assert "9 channels that are not marker positions are set aside" in dp.lsl.notes.text()
+            dp.poll()
+            QtWidgets.QApplication.processEvents()
+            save_shot(w, "lsl_default_names", tmp_path)
+            w.resize(1024, 700)
+            QtWidgets.QApplication.processEvents()
+            save_shot(w, "lsl_default_names_1024", tmp_path)
+        finally:
+            c.shutdown()
+    finally:
+        proc.terminate()
+        proc.wait(HANG_S)

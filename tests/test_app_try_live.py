@@ -149,9 +149,27 @@ def test_stream_button_publishes_the_calibrated_glove(calibrated, qtbot, tmp_pat
     np.testing.assert_allclose(np.diff(stamps[:n]), np.diff(tb[i0:i0 + n]), rtol=0, atol=1e-6)
     QtWidgets.QApplication.processEvents()
     save_shot(w, "try_live_streaming", tmp_path)
+    assert "can read this stream's name and description, which hold the subject's id" in page.stream_network.text()
     page.stream_btn.click()
     assert c.angle_stream is None and page.stream_btn.text() == "Start stream"
     assert page.stream_status.text() == "Not streaming."
+    del inlet
+    # the same choice as `handcal stream --anonymous`: no subject id in the name, source id or description
+    subject = c.subject.id
+    page.stream_name.setText(f"handcal {subject}")
+    page.stream_anonymous.setChecked(True)
+    assert page.stream_name.text() == "handcal"
+    page.stream_btn.click()
+    assert c.angle_stream is not None and c.angle_stream.anonymous, page.stream_status.text()
+    assert "the subject's id is left out" in page.stream_network.text()
+    found = [i for i in pylsl.resolve_byprop("type", "JointAngles", 2, 5.0) if i.name() == "handcal"]
+    assert found, "hang guard: the anonymous stream was not found"
+    inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
+    xml = inlet.info(timeout=HANG_S).as_xml()
+    assert subject not in xml and subject not in found[0].source_id()
+    QtWidgets.QApplication.processEvents()
+    save_shot(w, "try_live_streaming_anonymous", tmp_path)
+    page.stream_btn.click()
     del inlet
 
 

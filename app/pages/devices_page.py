@@ -143,6 +143,8 @@ class _LslPanel(QtWidgets.QWidget):
         lay.addLayout(brow)
         self.clock = text_label("")
         lay.addWidget(self.clock)
+        self.notes = text_label("")              # how the stream is read (rate, units, default names...)
+        lay.addWidget(self.notes)
 
     def show_streams(self, streams, current_uid=None) -> None:
         self.table.setRowCount(len(streams))
@@ -493,6 +495,7 @@ class DevicesPage(BasePage):
         if src is None:
             self.lsl.labels.setText("")
             self.lsl.clock.setText("")
+            self.lsl.notes.setText("")
             self.lsl.map_btn.setEnabled(bool(c.lsl_labels()))
             return
         self.lsl.map_btn.setEnabled(True)
@@ -510,6 +513,9 @@ class DevicesPage(BasePage):
         clock = clock_text(c.tracker_clock_info())
         if self.lsl.clock.text() != clock:
             self.lsl.clock.setText(clock)
+        notes = "\n".join(n[0].upper() + n[1:] + "." for n in c.lsl_notes())
+        if self.lsl.notes.text() != notes:
+            self.lsl.notes.setText(notes)
 
     # ------------------------------------------------------------ page
     def on_enter(self):

@@ -274,6 +274,16 @@ class DeviceManager:
             return tuple(src.layout.labels)
         return tuple(self.lsl_stream.marker_labels) if self.lsl_stream is not None else ()
 
+    def lsl_notes(self) -> tuple[str, ...]:
+        """LSL mode: how the stream is read (its rate, units, channels set aside, repeated names, and that
+        default names `Marker0...` can only be matched in the label map table), one sentence each."""
+        if not self.lsl_mode:
+            return ()
+        src = self.tracker
+        if src is not None:
+            return tuple(src.notes)
+        return tuple(self.lsl_stream.notes) if self.lsl_stream is not None else ()
+
     def lsl_label_seen(self, window_s: float = 2.0) -> dict[str, float]:
         """{stream label: share of the last `window_s` of frames in which the marker was seen}."""
         src = self.tracker if self.lsl_mode else None
