@@ -1,17 +1,21 @@
 """Tracker markers over Lab Streaming Layer: find marker streams, read their layout, `LslMarkerSource`.
 
-The lab's tracker bridge (Qualisys, Vicon, OptiTrack LSL apps) publishes one numeric stream of
-3·n channels, described in the stream's XML as `desc/channels/channel/{label, type, unit, marker}`:
-labels `<marker>_X`, `_Y`, `_Z` (also `<marker>.x`, `<marker> X`, ...; or `type` PositionX with a
-`marker` child), units mm / cm / m (none given: mm). Other channels (rigid bodies: a channel with an
-`object` child or an Orientation type; incomplete triplets) are left out and listed in `ignored`.
+The lab's tracker bridge (Qualisys, OptiTrack, PhaseSpace LSL apps, a Vicon bridge) publishes a
+numeric stream described in its XML as `desc/channels/channel/{label, type, unit, marker, object}`:
+labels `<marker>_X`, `_Y`, `_Z` (also `<marker>.x`, `<marker> X`, `Subject:Marker:X`, ...; or `type`
+PositionX with a `marker` child), units mm / cm / m per channel or for the stream (none given: read
+from the values, `guess_unit`), a marker's `_Conf` / `:Valid` channel kept with it. Other channels
+(rigid bodies and segments, orientation, trigger; incomplete triplets; the repeats of a marker name)
+are set aside, listed in `ignored` and said in `notes` (`docs/devices.md`, "Each bridge as it is").
 
-    list_marker_streams(timeout=1.0) -> [LslStreamRecord]      (name, type, channels, rate, host, ...)
+    list_marker_streams(timeout=1.0) -> [LslStreamRecord]      (name, type, channels, rates, host, notes, ...)
     marker_layout(channels, channel_count, where) -> MarkerChannelLayout
     LslMarkerSource(name=None, source_id=None, labels_map=None, ...)   a StreamSource, kind "markers"
 
-`LslMarkerSource` emits `(k, n_labels, 3)` mm, NaN = missing (NaN or an exact (0, 0, 0) in the
-stream), labels through the project's label mapping (spec labels first). Time stamps are the LSL
+`LslMarkerSource` emits `(k, n_labels, 3)` mm, NaN = missing (NaN, an exact (0, 0, 0), a confidence
+<= 0 or a valid flag 0 in the stream), labels through the project's label mapping (spec labels
+first), at the rate the samples arrive at (measured before it opens). A dropped outlet is looked for
+again by name and source id; the gap is noted (`notes_between`). Time stamps are the LSL
 stamps plus the inlet's `time_correction()` (the sender's clock -> this machine's LSL clock), mapped
 onto the sources' clock (`devices.lsl_clock`): the glove and the tracker share one clock.
 """
@@ -69,7 +73,8 @@ def channels_from_xml(xml_text: str) -> list[dict]:
     """The channel descriptions of a stream's XML: [{label, type, unit, marker, object}] ('' if absent).
 
     Reads `desc/channels/channel/*`; a `desc/channels` holding bare `label` / `unit` elements (some
-    bridges write them so) gives one channel per `label`.
+    bridges write them so) gives one channel per `label`. A unit given once for the whole stream
+    (`desc/unit`, a single `desc/channels/unit`) is the unit of every channel that states none.
     """
     try:
         root = ET.fromstring(xml_text)
@@ -79,18 +84,20 @@ def channels_from_xml(xml_text: str) -> list[dict]:
     if channels is None:
         return []
     keys = ("label", "type", "unit", "marker", "object")
+    units = [(e.text or "").strip() for e in channels.findall("unit")]
+    stream_unit = (root.findtext("desc/unit") or "").strip() or (units[0] if len(units) == 1 else "")
     out = []
     for ch in channels.findall("channel"):
         d = {k: (ch.findtext(k) or "").strip() for k in keys}
         if ch.find("object") is not None and not d["object"]:
             d["object"] = "?"                   # an empty <object/> still marks a rigid-body channel
+        d["unit"] = d["unit"] or stream_unit
         out.append(d)
     if out:
         return out
     labels = [(e.text or "").strip() for e in channels.findall("label")]
-    units = [(e.text or "").strip() for e in channels.findall("unit")]
-    return [{"label": lab, "type": "", "unit": units[i] if i < len(units) else "", "marker": "", "object": ""}
-            for i, lab in enumerate(labels)]
+    return [{"label": lab, "type": "", "unit": units[i] if len(units) > 1 and i < len(units) else stream_unit,
+             "marker": "", "object": ""} for i, lab in enumerate(labels)]
 
 
 @dataclass(frozen=True)

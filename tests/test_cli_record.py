@@ -218,3 +218,18 @@ def test_an_existing_trial_name_is_refused(tmp_path, capsys):
     code, out, err = _run(capsys, "record", folder, "--trial", "u", "--kind", "static", "--seconds", "0.5",
                           "--subject", "S02")
     assert code == 2 and "--subject: 'S02', but" in err
+
+
+def test_a_bridge_saying_240_hz_while_frames_come_at_120_gives_a_full_120_hz_take(tmp_path, bridge, capsys):
+    # OptiTrack's shipped config says 240 Hz; Motive sends 120: the take follows 120, no empty half
+    b = bridge("optitrack", "--rate", "120")
+    folder = tmp_path / "s"
+    code, out, err = _run(capsys, "record", folder, "--trial", "t", "--kind", "static", "--seconds", "2",
+                          "--tracker", f"lsl:{b.name}", "--glove", "none", *NEW)
+    assert code == 0, err
+    m = read_c3d(folder / "t.c3d")
+    rec = load_session(folder).extra["recordings"]["t"]
+    assert m.rate_hz == 120.0 and 230 <= m.n_frames <= 250
+    assert rec["missing_frames"] <= 2                    # (240 Hz would have left every other frame empty)
+    assert "handcal: note: tracker: the stream says 240 Hz but its samples arrive at 120 Hz" in err
+    assert "handcal: note: tracker: 21 marker names appear more than once" in err

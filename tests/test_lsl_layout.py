@@ -147,3 +147,13 @@ def test_a_stream_without_units_is_read_by_its_values(scale, unit):
     guessed, said = guess_unit(lay, hand_mm * scale)
     assert guessed.unit == unit and ("metres" if unit == "m" else "mm") in said
     np.testing.assert_allclose(guessed.points(hand_mm * scale)[0].ravel(), hand_mm[0])
+
+
+def test_a_unit_given_once_for_the_stream_holds_for_every_channel():
+    chans = "".join(f"<channel><label>{m}_{a}</label></channel>" for m in ("CAP", "TIP2") for a in "XYZ")
+    xml = f"<?xml version='1.0'?><info><desc><unit>meters</unit><channels>{chans}</channels></desc></info>"
+    lay = marker_layout(channels_from_xml(xml), 6, "s")
+    assert lay.unit_stated and np.all(lay.scale_to_mm == 1000.0)
+    bare = "".join(f"<label>{m}_{a}</label>" for m in ("CAP", "TIP2") for a in "XYZ") + "<unit>cm</unit>"
+    xml = f"<?xml version='1.0'?><info><desc><channels>{bare}</channels></desc></info>"
+    assert np.all(marker_layout(channels_from_xml(xml), 6, "s").scale_to_mm == 10.0)
