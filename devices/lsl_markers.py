@@ -502,10 +502,13 @@ class LslMarkerSource(StreamSource):
 
     Opened by `source_id` (preferred: stable across restarts of the bridge) and/or `name`, or from an
     `LslStreamRecord`. By name alone it waits `ambiguity_wait_s` for a second stream of that name
-    (an InputError if there is one; a slow network may hide it: prefer source_id). The constructor resolves the stream and reads its description (InputError
-    if it has no markers, LslStreamNotFound if it is not there within `timeout`); `rate_hz`
-    overrides the nominal rate, which, when the bridge gives none, is measured from the first
-    samples. `labels_map` (spec label -> stream label) as in session.json.
+    (an InputError if there is one; a slow network may hide it: prefer source_id). The constructor
+    resolves the stream, reads its description (InputError if it has no marker positions,
+    LslStreamNotFound if it is not there within `timeout`) and listens to it for `probe_s`: the rate
+    is the one its samples arrive at when the nominal one is 0 or more than 5 % off (`rate_hz`
+    overrides both), the unit the values show when the description states none; `notes` says what
+    was found. `labels_map` (spec label -> stream label) as in session.json. A lost stream is looked
+    for again by name and source id every 20 ms; `notes_between(t0, t1)` adds each gap in a take.
 
     Clock: `clock_offset_s` (the latest `time_correction()`: sender's LSL clock -> this machine's),
     `clock_offset_jitter_s` (its spread over the last 30 readings, one a second),
