@@ -383,7 +383,9 @@ def rate_decision(nominal: float, measured: float) -> tuple[float, str]:
 
 def probe_samples(pylsl, info, seconds: float, timeout: float):
     """Listen to a stream for `seconds` once it is open (at most `timeout` to open it) ->
-    (stamps (k,), values (k, channel_count)); nothing if it cannot be opened or sends nothing."""
+    (stamps (k,), values (k, channel_count)); nothing if it cannot be opened or sends nothing. A
+    stream that has sent something but fewer than 2 * MIN_RATE_SAMPLES samples (a slow sender, a busy
+    machine) is listened to longer, up to `timeout`, so that its rate can be measured."""
     n = int(info.channel_count())
     stamps: list[float] = []
     rows: list = []
@@ -391,8 +393,11 @@ def probe_samples(pylsl, info, seconds: float, timeout: float):
         inlet = pylsl.StreamInlet(info, max_buflen=max(2, int(np.ceil(seconds)) + 1), recover=False)
         try:
             inlet.open_stream(timeout=timeout)
-            end = time.monotonic() + seconds
-            while time.monotonic() < end and len(stamps) < PROBE_MAX_SAMPLES:
+            start = time.monotonic()
+            while len(stamps) < PROBE_MAX_SAMPLES:
+                waited = time.monotonic() - start
+                if waited >= seconds and (not stamps or len(stamps) >= 2 * MIN_RATE_SAMPLES or waited >= timeout):
+                    break
                 data, ts = inlet.pull_chunk(timeout=0.05, max_samples=256)
                 stamps.extend(ts)
                 rows.extend(data)
