@@ -88,11 +88,9 @@ def _compare_with_sent(bridge, src, t, pts, losses=True):
 def test_every_bridge_gives_the_positions_it_meant_and_nan_where_it_said_lost(bridges, bridge):
     b = bridges(bridge, "--occlusion", "0.3")
     src = LslMarkerSource(source_id=b.sid if bridge != "vicon" else f"vicon_markers_{b.sid}", timeout=HANG)
-    assert set(src.names) == set(SPEC_LABELS) if bridge != "vicon" else len(src.names) == 21
-    if bridge == "vicon":                      # Subject:Marker names: the label map's job; here by position
-        assert src.stream_labels[0].startswith("Hand01:")
-        src = LslMarkerSource(source_id=f"vicon_markers_{b.sid}", timeout=HANG,
-                              labels_map={lab: f"Hand01:{lab}" for lab in SPEC_LABELS})
+    assert set(src.names) == set(SPEC_LABELS)           # Vicon's `Hand01:CAP`: the subject prefix dropped
+    if bridge == "vicon":
+        assert src.stream_labels[0].startswith("Hand01:") and src.stream.channel_format == "double64"
     assert src.rate_hz == 60.0
     t, pts = _read(src)
     _compare_with_sent(b, src, t, pts)
