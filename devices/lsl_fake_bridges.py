@@ -45,12 +45,14 @@ class FakeBridge:
     nominal_rate_hz: what the stream says (None: the bridge's own choice for `rate_hz`, the rate
     frames come at: Qualisys 0, OptiTrack its shipped config value 240, the others `rate_hz`).
     all_set (OptiTrack): Motive also sends the marker set `all`, repeating the markers' names.
+    set_prefix (OptiTrack): marker names come as `<set>_<marker>` (whether Motive prefixes them is
+    unconfirmed; the bridge itself takes the names as they come).
     default_names (PhaseSpace): markers named `Marker<id>` (no names typed into the bridge).
     """
 
     def __init__(self, bridge: str, labels, rate_hz: float, source_id: str, *, nominal_rate_hz: float | None = None,
                  all_set: bool = True, default_names: bool = False, subject: str = "Hand01",
-                 name: str | None = None):
+                 name: str | None = None, set_prefix: bool = False):
         if bridge not in BRIDGES:
             raise ValueError(f"bridge {bridge!r} (expected one of {', '.join(BRIDGES)})")
         self.bridge = bridge
@@ -60,6 +62,7 @@ class FakeBridge:
         default_nominal = {"qualisys": 0.0, "optitrack": 240.0}.get(bridge, self.rate_hz)
         self.nominal_rate_hz = float(default_nominal if nominal_rate_hz is None else nominal_rate_hz)
         self.all_set = bool(all_set)
+        self.set_prefix = bool(set_prefix)
         self.subject = subject
         self.name = name or {"qualisys": "Qualisys", "optitrack": "OptiTrack", "phasespace": "PhaseSpace",
                              "vicon": "ViconMarkers"}[bridge]
@@ -94,7 +97,8 @@ class FakeBridge:
         return [info]
 
     def _optitrack_markers(self):
-        return self.labels + (self.labels if self.all_set else ())
+        sets = ("hand",) + (("all",) if self.all_set else ())
+        return tuple(f"{st}_{m}" if self.set_prefix else m for st in sets for m in self.labels)
 
     def _info_optitrack(self):
         pylsl = import_pylsl()

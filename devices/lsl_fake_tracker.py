@@ -3,7 +3,7 @@
     python -m devices.lsl_fake_tracker [--name NAME] [--source-id ID] [--seed N] [--occlusion F]
         [--unit mm|cm|m] [--rename SPEC=LABEL ...] [--movement KIND] [--frames N] [--log FILE]
         [--bridge qualisys|optitrack|phasespace|vicon [--rate HZ] [--nominal-rate HZ] [--default-names]
-         [--no-all-set] [--drop-at-s S --drop-for-s S]]
+         [--no-all-set] [--set-prefix] [--drop-at-s S --drop-for-s S]]
 
 Publishes `SimulatedTracker` (60 Hz, the 21 spec markers, real time) as a `MoCap` stream laid out
 like the Qualisys / Vicon bridges (`<label>_X/_Y/_Z`, unit in the description); `--rename` publishes
@@ -45,6 +45,7 @@ def main(argv=None) -> int:
     p.add_argument("--nominal-rate", type=float, default=None, help="--bridge: the rate the stream says")
     p.add_argument("--default-names", action="store_true", help="--bridge phasespace: markers named Marker<id>")
     p.add_argument("--no-all-set", action="store_true", help="--bridge optitrack: no 'all' marker set")
+    p.add_argument("--set-prefix", action="store_true", help="--bridge optitrack: names as <set>_<marker>")
     p.add_argument("--drop-at-s", type=float, default=None)
     p.add_argument("--drop-for-s", type=float, default=0.5)
     args = p.parse_args(argv)
@@ -108,7 +109,7 @@ def _bridge_main(args) -> int:
     tracker = SimulatedTracker(hand, occlusion=args.occlusion, rate_hz=args.rate)
     labels = [rename.get(lab, lab) for lab in tracker.names]
     bridge = FakeBridge(args.bridge, labels, args.rate, args.source_id, nominal_rate_hz=args.nominal_rate,
-                        all_set=not args.no_all_set, default_names=args.default_names,
+                        all_set=not args.no_all_set, default_names=args.default_names, set_prefix=args.set_prefix,
                         name=args.name if args.name != "handcal fake tracker" else None)
     lock = threading.Lock()
     outlets = [pylsl.StreamOutlet(info) for info in bridge.infos()]

@@ -100,6 +100,22 @@ def channels_from_xml(xml_text: str) -> list[dict]:
              "marker": "", "object": ""} for i, lab in enumerate(labels)]
 
 
+def marker_sets_from_xml(xml_text: str) -> tuple[str, ...]:
+    """The marker-set names a stream's description lists (OptiTrack's bridge: `setup/objects/object`
+    with `class` MarkerSet and a `label`), () if none."""
+    try:
+        root = ET.fromstring(xml_text)
+    except ET.ParseError:
+        return ()
+    return tuple((o.findtext("label") or "").strip() for o in root.findall("desc/setup/objects/object")
+                 if (o.findtext("class") or "").strip().lower() == "markerset" and (o.findtext("label") or "").strip())
+
+
+def layout_from_xml(xml_text: str, channel_count: int, where: str = "LSL stream") -> "MarkerChannelLayout":
+    """`marker_layout` of a stream's full XML description (its channels and marker sets)."""
+    return marker_layout(channels_from_xml(xml_text), channel_count, where, marker_sets_from_xml(xml_text))
+
+
 @dataclass(frozen=True)
 class MarkerChannelLayout:
     """Where each marker's X, Y, Z are in a stream: labels (n,) as the stream spells them,
@@ -165,8 +181,12 @@ def _few(names, k: int = 4) -> str:
     return ", ".join(names[:k]) + (f", ... ({len(names)} in all)" if len(names) > k else "")
 
 
-def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL stream") -> MarkerChannelLayout:
+def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL stream",
+                  marker_sets=()) -> MarkerChannelLayout:
     """Group a stream's channels into markers (see the module docstring); InputError if none can be.
+
+    marker_sets: the marker-set names the description lists; a marker named `<set>_<marker>` (or
+    `<set>:<marker>`) is then the marker `<marker>`, so the same marker in two sets is one name.
 
     Set aside (listed in `ignored`, said in `notes`): rigid-body / segment channels (an `object`
     child, or a name that also has orientation channels: Euler `_R/_P/_H`, quaternion `_A.._D` or
@@ -184,6 +204,8 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
     if len(channels) != channel_count:
         raise InputError(where, f"the description lists {len(channels)} channels but the stream has "
                                 f"{channel_count} (expected one channels/channel entry per channel)")
+    sets = sorted({m for m in marker_sets if m}, key=len, reverse=True)
+    prefixed: set[str] = set()
     groups: list[dict] = []                 # in stream order: {key, label, X/Y/Z: (i, unit), conf, valid}
     by_key: dict[str, list[dict]] = {}
     set_aside: list[str] = []
@@ -205,7 +227,7 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
             continue
         ms = _STATE_LABEL.match(label)
         if ms or ctype.lower() in ("confidence", "valid"):
-            base = ch.get("marker") or (ms.group(1) if ms else "")
+            base = _without_set(ch.get("marker") or (ms.group(1) if ms else ""), sets)[0]
             what = "valid" if (ms and ms.group(2).lower() == "valid") or ctype.lower() == "valid" else "conf"
             owners = by_key.get(base.upper(), [])
             owner = next((g for g in reversed(owners) if what not in g), None)
@@ -225,6 +247,9 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
         if base is None:
             set_aside.append(name)
             continue
+        base, in_set = _without_set(base, sets)
+        if in_set:
+            prefixed.add(in_set)
         key = base.upper()
         owners = by_key.setdefault(key, [])
         g = next((g for g in owners if axis not in g), None)
@@ -262,6 +287,8 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
                 stated = True
                 units.add(g[a][1])
     notes = []
+    if prefixed:
+        notes.append(f"marker names are read without their marker set's prefix ({', '.join(sorted(prefixed))})")
     if duplicates:
         notes.append(f"{len(duplicates)} marker name{'s' if len(duplicates) > 1 else ''} appear more than once "
                      f"({_few(sorted(set(duplicates)))}): the first channels of each are used, the others ignored")
@@ -280,6 +307,15 @@ def marker_layout(channels: list[dict], channel_count: int, where: str = "LSL st
                                tuple(set_aside + incomplete + repeated), unit=", ".join(sorted(units)) if stated else "mm",
                                conf_columns=np.asarray(conf, dtype=int), valid_columns=np.asarray(valid, dtype=int),
                                unit_stated=stated, notes=tuple(notes))
+
+
+def _without_set(name: str, sets) -> tuple[str, str]:
+    """(marker name without a leading `<set>_` / `<set>:`, the set's name or "")."""
+    for st in sets:
+        for sep in ("_", ":"):
+            if name.upper().startswith((st + sep).upper()) and len(name) > len(st) + 1:
+                return name[len(st) + 1:], st
+    return name, ""
 
 
 def guess_unit(layout: MarkerChannelLayout, values: np.ndarray) -> tuple[MarkerChannelLayout, str]:
@@ -422,7 +458,7 @@ def _record(info, full_xml: str | None, stamps=None, values=None) -> LslStreamRe
     if full_xml is None:
         return LslStreamRecord(**base, problem="its description could not be read")
     try:
-        layout = marker_layout(channels_from_xml(full_xml), base["channel_count"], where)
+        layout = layout_from_xml(full_xml, base["channel_count"], where)
     except InputError as exc:
         return LslStreamRecord(**base, problem=str(exc))
     notes = list(layout.notes)
@@ -542,7 +578,7 @@ class LslMarkerSource(StreamSource):
         full = _full_xml(pylsl, self._info, self.timeout)
         if full is None:
             raise LslStreamNotFound(f"{where}: its description could not be read within {self.timeout:g} s")
-        self.layout = marker_layout(channels_from_xml(full), int(self._info.channel_count()), where)
+        self.layout = layout_from_xml(full, int(self._info.channel_count()), where)
         stamps, values = probe_samples(pylsl, self._info, probe_s, self.timeout) if probe_s > 0 else ((), None)
         self.stream = _record(self._info, full, stamps, values)
         notes = list(self.layout.notes)
@@ -639,7 +675,7 @@ class LslMarkerSource(StreamSource):
         if full is None:
             raise LslStreamNotFound(f"{self.stream.name!r}: the new outlet's description could not be read")
         where = f"LSL stream {info.name()!r}"
-        layout = marker_layout(channels_from_xml(full), int(info.channel_count()), where)
+        layout = layout_from_xml(full, int(info.channel_count()), where)
         if layout.labels != self.layout.labels or not np.array_equal(layout.columns, self.layout.columns):
             raise InputError(where, "came back with other markers or channels; choose the stream again")
         self._info = info

@@ -106,6 +106,17 @@ def test_every_bridge_gives_the_positions_it_meant_and_nan_where_it_said_lost(br
         assert "9 channels that are not marker positions" in notes
 
 
+def test_optitrack_marker_set_prefixes_are_one_marker_per_name(bridges):
+    # names as <set>_<marker> (hand_CAP, all_CAP, ...): the sets the description lists are prefixes
+    b = bridges("optitrack", "--set-prefix", "--occlusion", "0.3")
+    src = LslMarkerSource(source_id=b.sid, timeout=HANG)
+    assert set(src.names) == set(SPEC_LABELS) and src.stream_labels[0] in SPEC_LABELS
+    notes = " | ".join(src.notes)
+    assert "without their marker set's prefix (all, hand)" in notes and "21 marker names appear more than once" in notes
+    t, pts = _read(src)
+    _compare_with_sent(b, src, t, pts)
+
+
 def test_a_stream_whose_nominal_rate_is_wrong_is_read_at_the_rate_it_arrives(bridges):
     b = bridges("optitrack", "--rate", "120", "--nominal-rate", "240")
     src = LslMarkerSource(source_id=b.sid, timeout=HANG)

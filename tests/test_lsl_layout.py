@@ -105,6 +105,22 @@ def test_a_repeated_marker_name_keeps_the_first_group_and_says_so():
     assert lay.labels == ("CAP",) and lay.ignored == ("CAP_X",)
 
 
+def test_marker_set_prefixes_are_dropped_when_the_description_lists_the_sets():
+    from devices.lsl_markers import layout_from_xml
+
+    chans = _qualisys(["hand_CAP", "hand_TIP2"]) + _qualisys(["all_CAP", "all_TIP2"]) + _qualisys(["other_X1"])
+    body = "".join("<channel>" + "".join(f"<{k}>{v}</{k}>" for k, v in c.items()) + "</channel>" for c in chans)
+    sets = "".join(f"<object><label>{n}</label><class>MarkerSet</class></object>" for n in ("hand", "all"))
+    xml = (f"<?xml version='1.0'?><info><desc><setup><objects>{sets}</objects></setup>"
+           f"<channels>{body}</channels></desc></info>")
+    lay = layout_from_xml(xml, len(chans), "O")
+    assert lay.labels == ("CAP", "TIP2", "other_X1") and lay.columns.tolist()[:2] == [[0, 1, 2], [3, 4, 5]]
+    assert any("without their marker set's prefix (all, hand)" in n for n in lay.notes)
+    assert any("2 marker names appear more than once" in n for n in lay.notes)
+    # without the sets in the description, names are kept as they are
+    assert marker_layout(channels_from_xml(xml), len(chans), "O").labels[0] == "hand_CAP"
+
+
 def test_confidence_and_valid_flags_make_a_marker_missing():
     # PhaseSpace: X, Y, Z, Conf per marker (occluded: the last position repeated, Conf -1), then TriggerTTL
     chans = []
