@@ -595,8 +595,9 @@ class LslMarkerSource(StreamSource):
             if said and np.isfinite(rate):
                 notes.append(said)
             if not rate > 0:
-                raise LslStreamNotFound(f"{where} gives no nominal rate and sent {len(stamps)} samples in "
-                                        f"{probe_s:g} s (pass rate_hz)")
+                raise LslStreamNotFound(f"{where} gives no nominal rate and sent {len(stamps)} samples while "
+                                        "handcal listened, too few to measure its rate: start the tracker "
+                                        "streaming (its live preview or a capture), then open it again")
         if self.layout.default_names and not labels_map:
             notes.append(DEFAULT_NAMES_NOTE)
         self.notes = tuple(notes)
