@@ -527,7 +527,7 @@ def _resolve(pylsl, name, source_id, timeout, ambiguity_wait_s=AMBIGUITY_WAIT_S)
             found = pylsl.resolve_byprop("name", name, 2, ambiguity_wait_s) or found
         what = f"name {name!r}"
     if not found:
-        seen = sorted({f"{i.name()!r} ({i.type()}, {i.hostname()})" for i in pylsl.resolve_streams(wait_time=0.5)})
+        seen = sorted({f"{i.name()!r} ({i.type()}, {i.hostname()})" for i in pylsl.resolve_streams(wait_time=1.0)})
         raise LslStreamNotFound(f"no LSL stream with {what} found within {timeout:g} s (streams seen: "
                                 f"{', '.join(seen) if seen else 'none'})")
     uids = {f.uid() for f in found}
