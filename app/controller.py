@@ -339,6 +339,9 @@ class WizardController:
     def lsl_label_seen(self, window_s: float = 2.0) -> dict[str, float]:
         return self.devices.lsl_label_seen(window_s)
 
+    def lsl_notes(self) -> tuple[str, ...]:
+        return self.devices.lsl_notes()
+
     def tracker_clock_info(self) -> dict | None:
         return self.devices.tracker_clock_info()
 
@@ -480,8 +483,8 @@ class WizardController:
     def stop_try_live(self) -> None:
         self.outputs.stop_try_live()
 
-    def start_angle_stream(self, name: str | None = None) -> str:
-        return self.outputs.start_angle_stream(name)
+    def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
+        return self.outputs.start_angle_stream(name, anonymous)
 
     def stop_angle_stream(self) -> None:
         self.outputs.stop_angle_stream()
