@@ -116,7 +116,7 @@ def _open_sources(opts: RecordOptions, subject, labels_map: dict):
                 markers = LslMarkerSource(name, labels_map=labels_map or None, timeout=LSL_FIND_S)
             except LslStreamNotFound as by_name:
                 try:                              # NAME may be the stream's source id
-                    markers = LslMarkerSource(source_id=name, labels_map=labels_map or None, timeout=0.5)
+                    markers = LslMarkerSource(source_id=name, labels_map=labels_map or None, timeout=LSL_FIND_S)
                 except LslStreamNotFound:
                     raise by_name from None
         except LslStreamNotFound as exc:
@@ -207,7 +207,7 @@ def _angles(session, trial, markers):
 
 def _judge(folder: Path, trial, kind: str, seconds: float) -> None:
     """The quality gate's findings and the methods the marker set cannot serve, as warnings."""
-    from calibration.determinacy import coverage
+    from calibration.marker_support import METHOD_LABELS, METHOD_WORDS, marker_support
     from calibration.quality import check_trial
     from devices.session_io import load_session, load_trial_glove, load_trial_markers
     from hand_model.marker_labels import SPEC_LABELS
@@ -218,20 +218,17 @@ def _judge(folder: Path, trial, kind: str, seconds: float) -> None:
     if markers is not None:
         try:
             report = check_trial(kind, markers, _angles(session, trial, markers), glove=glove,
-                                 expected_duration_s=seconds)
+                                 expected_duration_s=seconds, broken_sensors=tuple(session.glove.broken_sensors))
         except InputError as exc:
             _say("warning", f"quality check: {exc}")
         else:
             for msg in report.messages:
                 _say("note" if report.ok or not msg.startswith("Redo") else "warning", f"quality check: {msg}")
         present = set(markers.labels) & set(SPEC_LABELS)
-        for method, cols in coverage(present).items():
-            lacking = sorted({lab for miss in cols.values() for lab in miss})
-            if lacking:
-                n = sum(1 for miss in cols.values() if miss)
-                name = "reference method" if method == "reference" else "inverse kinematics"
-                _say("warning", f"{name}: {n} of {len(cols)} angles cannot be computed from these markers "
-                                f"(without {', '.join(lacking)})")
+        for method in METHOD_LABELS:
+            support = marker_support(present, method)
+            if support.level != "full":
+                _say("warning", f"{METHOD_WORDS[method]}: {support.headline()}")
 
 
 def record_command(opts: RecordOptions, progress=None) -> int:

@@ -57,6 +57,7 @@ def open_glove(spec: str, calibration: dict | None = None):
 
 
 def stream_command(calibration_path, glove_spec: str, name: str | None, anonymous: bool = False) -> int:
+    from calibration.apply import left_out_columns
     from calibration.calibration_file import load_calibration
     from calibration.stream import AngleStreamer, network_note, run_stream, stream_identity, stream_meta
     from devices.lsl_clock import LslUnavailable
@@ -74,6 +75,8 @@ def stream_command(calibration_path, glove_spec: str, name: str | None, anonymou
         raise InputError("pylsl", str(exc)) from None
     streamer.publish = outlet.push
     print(f"handcal: note: {network_note(calibration, name, anonymous)}", file=sys.stderr, flush=True)
+    for why, cols in left_out_columns(calibration).items():
+        print(f"handcal: warning: {', '.join(cols)}: NaN in every sample: {why}", file=sys.stderr, flush=True)
     who = "subject left out" if anonymous else f"subject {subject}"
     print(f"streaming {len(streamer.columns)} joint angles as LSL stream {name!r} (type JointAngles, "
           f"{source.rate_hz:g} Hz, {who}, calibration {meta['calibration']['id']}) from "
