@@ -235,10 +235,16 @@ def _cols_text(cols) -> str:
 
 
 def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFAULT_MAX_GAP_S) -> None:
-    """One `warnings` line per cause: which angle(s), which marker(s), how much of the trial. A cause that
-    leaves its columns NaN throughout every trial is said once for the session."""
+    """One `warnings` line per cause: which angle(s), which marker(s), how much of the trial, with the
+    reason as the notice's `cause` (so the same reason in several takes and methods is said once, grouped).
+    A cause that leaves its columns NaN throughout every trial is said once for the session. Stretches
+    (gaps, the hand frame lost, no solution) under MIN_REPORT_S in all are not said; under SMALL_SHARE of
+    their trial they go into one summary line with their seconds, never as "0 % of the trial"."""
     if warnings is None:
         return
+    from calibration.vocabulary import method_name
+
+    who = method_name(method)
     trials = [t for t in causes_by_trial]
     everywhere: dict[tuple, int] = {}
     for t, causes in causes_by_trial.items():
@@ -251,28 +257,30 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
     for key in sorted(said, key=lambda k: order.get(k[0][0], 0)):
         cols, labs, reason = key
         why = _WHY[reason].format(labs=", ".join(labs), limit=max_gap_s)
-        warnings.warn(f"{method}: {_cols_text(cols)}: NaN in every trial: {why}", topic="angle", fraction=1.0)
+        warnings.warn(f"{who}: {_cols_text(cols)}: NaN in every trial", topic="angle", fraction=1.0, cause=why)
     small: dict[str, list] = {}
     for t, causes in causes_by_trial.items():
         for c in causes:
             if (c.columns, c.labels, c.reason) in said:
                 continue
-            if c.reason in ("gaps", "method") and c.frames / c.rate_hz < MIN_REPORT_S:
+            stretch = c.reason in ("gaps", "method", "frame") and c.frames < c.n_frames
+            if stretch and c.frames / c.rate_hz < MIN_REPORT_S:
                 continue
             why = _WHY[c.reason].format(labs=", ".join(c.labels), limit=max_gap_s)
             share = c.frames / max(c.n_frames, 1)
-            if c.reason in ("gaps", "method") and share < SMALL_SHARE:
-                small.setdefault(", ".join(c.labels) if c.reason == "gaps" else "(no solution)", []).append(
-                    c.frames / c.rate_hz)
+            if stretch and share < SMALL_SHARE:
+                what = {"gaps": ", ".join(c.labels), "method": "(no solution)", "frame": "(hand frame lost)"}
+                small.setdefault(what[c.reason], []).append(c.frames / c.rate_hz)
                 continue
             how = ("NaN throughout" if c.frames == c.n_frames else
                    f"NaN in {c.frames / c.rate_hz:.1f} s ({100 * share:.0f} % of the trial)")
-            warnings.warn(f"{t}: {method}: {_cols_text(c.columns)}: {how}: {why}", topic="angle", fraction=share)
+            warnings.warn(f"{t}, {who}: {_cols_text(c.columns)}: {how}", topic="angle", fraction=share, cause=why)
     if small:
         items = ", ".join(f"{lab} {sum(v):.1f} s" for lab, v in sorted(small.items(), key=lambda kv: -sum(kv[1])))
-        warnings.warn(f"{method}: the angles resting on a marker are NaN wherever it was missing longer than the "
-                      f"{max_gap_s:g} s fill limit; short stretches (each under {100 * SMALL_SHARE:.0f} % of its "
-                      f"trial), in all: {items}", topic="angle")
+        warnings.warn(f"{who}: {items} in all", topic="angle",
+                      cause=f"short NaN stretches (each under {100 * SMALL_SHARE:.0f} % of its trial) wherever "
+                            f"a marker was missing longer than the {max_gap_s:g} s fill limit or the hand frame "
+                            "was lost")
 
 
 def coverage(present, markers_are: str = "skin") -> dict:

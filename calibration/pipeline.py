@@ -49,7 +49,8 @@ class ProcessOptions:
 SensorPlot = Mapping[str, object]
 """One sensor's review plot data (`_sensor_plots`): 'angle' (its angle name) and arrays 'calib_raw',
 'calib_angle', 'curve_raw', 'curve_angle' (counts, degrees), 'valid_time', 'valid_raw', 'valid_ref',
-'valid_error' (s, counts, degrees); the validation arrays only with validation trials."""
+'valid_error' (s, counts, degrees; the error is reference - glove, the sign of the paper's tables and of
+`calibration.vocabulary.SIGN_CONVENTION`); the validation arrays only with validation trials."""
 
 Table = Mapping[str, object]
 """A summary table as `calibration.validation` tables' `to_dict()`: 'columns' and 'rows' (and a title)."""
@@ -187,7 +188,7 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
             t0 += float(t[-1]) + 1.0 if t.size else 0.0
             vraw.append(np.append(glove.column(sensor), np.nan))
             vref.append(np.append(r, np.nan))
-            verr.append(np.append(ang[sensor] - r, np.nan))
+            verr.append(np.append(r - ang[sensor], np.nan))      # reference - glove, as the tables
         cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)
         plots[sensor] = {"angle": angle, "model": sc.model_type, "calib_raw": cat(craw), "calib_angle": cat(cang),
                          "curve_raw": curve_raw, "curve_angle": curve_angle, "valid_time": cat(vt),

@@ -6,6 +6,9 @@ import html
 import numpy as np
 
 from calibration.svg_plot import plot_svg
+from calibration.verdict import GREEN_RMS_DEG
+from calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words, model_name,
+                                    plain_words, sensor_name, sensor_short)
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
@@ -18,12 +21,22 @@ th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 """
 
 
+def _text(v) -> str:
+    """Visible text: code names (angles, sensors, takes) in the wizard's plain words, HTML-escaped."""
+    return html.escape(plain_words(str(v)))
+
+
 def _table_html(table: dict) -> str:
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in table["columns"])
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>"
+    from calibration.vocabulary import movement_name
+
+    cols = list(table["columns"])
+    kinds = {j for j, c in enumerate(cols) if c in ("kind", "movement")}       # trial kinds: the movement
+    head = "".join(f"<th>{_text('movement' if j in kinds else c)}</th>" for j, c in enumerate(cols))
+    body = "".join("<tr>" + "".join(f"<td>{_text(movement_name(str(v)) if j in kinds else _fmt(v))}</td>"
+                                    for j, v in enumerate(row)) + "</tr>"
                    for row in table["rows"])
-    title = f"<h3>{html.escape(table.get('title', ''))}</h3>" if table.get("title") else ""
-    note = f"<p class='note'>{html.escape(table['note'])}</p>" if table.get("note") else ""
+    title = f"<h3>{_text(table.get('title', ''))}</h3>" if table.get("title") else ""
+    note = f"<p class='note'>{_text(table['note'])}</p>" if table.get("note") else ""
     return f"{title}<table><tr>{head}</tr>{body}</table>{note}"
 
 
@@ -33,8 +46,14 @@ def _fmt(v) -> str:
     return "–" if v is None else str(v)
 
 
+_CARD_PLOT_W = 390          # three plots side by side in a 1280 px window
+
+
 def _sensor_cards(sensor_plots: dict) -> str:
+    """Per sensor (plain names): the fitted curve over its calibration points and the validation reference,
+    and the validation error (reference - glove) over time and against raw counts, with the paper's band."""
     cards = []
+    band = f"paper's \u00b1{GREEN_RMS_DEG:g}\u00b0"
     for sensor, p in sensor_plots.items():
         angle = p.get("angle", "")
         fit = plot_svg([
@@ -43,13 +62,17 @@ def _sensor_cards(sensor_plots: dict) -> str:
              "colour": "#333"},
             {"x": p.get("curve_raw", []), "y": p.get("curve_angle", []), "kind": "line", "label": "fitted curve",
              "colour": "#d62728"},
-        ], title=f"{sensor} → {angle}", xlabel="raw counts", ylabel="angle (deg)")
+        ], title=f"{sensor_short(sensor)} \u2192 {angle_short(angle)}", xlabel="raw (counts)",
+            ylabel=f"{angle_short(angle)} (deg)", width=_CARD_PLOT_W)
         err_t = plot_svg([{"x": p.get("valid_time", []), "y": p.get("valid_error", []), "kind": "line"}],
-                         title="validation error over time", xlabel="time (s)", ylabel="glove − ref. (deg)", hlines=(0,))
+                         title="validation error over time", xlabel="time (s)", ylabel=f"{ERROR_AXIS} (deg)",
+                         hlines=(0,), band=GREEN_RMS_DEG, band_label=band, width=_CARD_PLOT_W)
         err_r = plot_svg([{"x": p.get("valid_raw", []), "y": p.get("valid_error", []), "kind": "points"}],
-                         title="validation error vs raw", xlabel="raw counts", ylabel="glove − ref. (deg)", hlines=(0,))
-        model = html.escape(str(p.get("model", "")))
-        cards.append(f"<div class='card'><div class='note'>{html.escape(sensor)}: model {model}</div>"
+                         title="validation error against raw", xlabel="raw (counts)", ylabel=f"{ERROR_AXIS} (deg)",
+                         hlines=(0,), band=GREEN_RMS_DEG, band_label=band, width=_CARD_PLOT_W)
+        model = html.escape(model_name(str(p.get("model", ""))))
+        cards.append(f"<div class='card'><div class='note'><b>{html.escape(sensor_name(sensor))}</b> \u2192 "
+                     f"{html.escape(angle_name(angle))}: fitted with {model}</div>"
                      f"<div class='grid'>{fit}{err_t}{err_r}</div></div>")
     return "".join(cards)
 
@@ -58,18 +81,19 @@ def _warnings_html(warnings) -> str:
     """The run's warnings (what the CLI printed as `handcal: warning:` lines) and notes, as lists."""
     if warnings is None:
         return ""
-    items = list(warnings)
+    items = list(warnings.grouped())             # one line per cause
     warn = [n for n in items if n.kind == "warning"]
     notes = [n for n in items if n.kind != "warning"]
     out = [f"<h2>Warnings ({len(warn)})</h2>"]
     if warn:
-        out.append("<ul class='warn'>" + "".join(f"<li>{html.escape(n.message)}</li>" for n in warn) + "</ul>")
+        out.append("<ul class='warn'>" + "".join(f"<li title='{html.escape(n.message, quote=True)}'>{_text(n.message)}</li>"
+                                         for n in warn) + "</ul>")
     else:
         out.append("<p class='note'>None: every angle rests on markers that determine it, and nothing looked "
                    "implausible.</p>")
     if notes:
         out.append("<p class='note'>How the input was read:</p><ul class='note'>"
-                   + "".join(f"<li>{html.escape(n.message)}</li>" for n in notes) + "</ul>")
+                   + "".join(f"<li>{_text(n.message)}</li>" for n in notes) + "</ul>")
     return "".join(out)
 
 
@@ -88,11 +112,12 @@ def _coupling_cards(result) -> str:
         grid = np.linspace(0.0, max(hi, 10.0), 101)
         series = [{"x": x, "y": y, "kind": "points", "label": f"reference ({src})" if src else "reference"},
                   {"x": grid, "y": fit.predict(grid), "kind": "line", "colour": "#d62728",
-                   "label": f"fitted: {fit.model_}"},
+                   "label": f"fitted ({fit.model_})"},
                   {"x": grid, "y": DIP_COUPLING[f] * grid, "kind": "line", "colour": "#2ca02c",
                    "label": f"paper c = {DIP_COUPLING[f]:.2f}"}]
-        plot = plot_svg(series, title=f"{f}: DIP against PIP", xlabel="PIP f-e (deg)", ylabel="DIP f-e (deg)")
-        note = html.escape(f"{fit.provenance_}; CV: {fit.cv_method_}" if fit.cv_method_ else fit.provenance_)
+        plot = plot_svg(series, title=f"{angle_short(f + '_dip_fe')} against {angle_short(f + '_pip_fe')}",
+                        xlabel=f"{angle_name(f + '_pip_fe')} (deg)", ylabel=f"{angle_short(f + '_dip_fe')} (deg)")
+        note = _text(f"{fit.provenance_}; CV: {fit.cv_method_}" if fit.cv_method_ else fit.provenance_)
         cards.append(f"<div class='card'>{plot}<div class='note'>{note}</div></div>")
     return f"<div class='grid'>{''.join(cards)}</div>" if cards else ""
 
@@ -119,7 +144,7 @@ def render_report(result) -> str:
     if lag.get("note"):
         detail.append(str(lag["note"]))
     if lag.get("take_offsets_s"):
-        detail.append("per-take offsets " + ", ".join(f"{k} {1000 * float(v):.0f} ms"
+        detail.append("per-take offsets " + ", ".join(f"{plain_words(k)} {1000 * float(v):.0f} ms"
                                                       for k, v in lag["take_offsets_s"].items()))
     parts.append(f"<h2>Glove-to-tracker lag</h2><p>{_fmt(1000 * float(cal.get('lag_s', float('nan'))))} ms "
                  f"({html.escape('; '.join(d for d in detail if d))}). Calibrated angles are written on the "
@@ -128,8 +153,8 @@ def render_report(result) -> str:
     parts.append("<h2>Data quality</h2>")
     parts.append(_table_html(result.tables["gaps"]) if "gaps" in result.tables else "")
     if result.skipped:
-        parts.append("<p class='warn'>Skipped:</p><ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in result.skipped) + "</ul>")
-    parts.append("<h2>Accuracy tables</h2>")
+        parts.append("<p class='warn'>Skipped:</p><ul>" + "".join(f"<li>{_text(s)}</li>" for s in result.skipped) + "</ul>")
+    parts.append(f"<h2>Accuracy tables</h2><p class='note sign'>{html.escape(SIGN_CONVENTION)}</p>")
     parts.append(_paper_tables_html(result))
     coupling = _coupling_cards(result)
     if coupling:
@@ -138,7 +163,8 @@ def render_report(result) -> str:
                      "the DIP joint: both infer it from PIP through this curve (the coupling table above gives "
                      "its cross-validated error and the glove's DIP error on the validation trials).</p>")
         parts.append(coupling)
-    parts.append("<h2>Sensors: fit and validation error (cf. the paper's Figs. 7–9)</h2>")
+    parts.append("<h2>Sensors: fit and validation error (cf. the paper's Figs. 7–9)</h2>"
+                 f"<p class='note sign'>{html.escape(SIGN_CONVENTION)} Shaded: the paper's ±{GREEN_RMS_DEG:g}°.</p>")
     parts.append(_sensor_cards(result.sensor_plots))
     parts.append("</body></html>")
     return "\n".join(parts)
@@ -203,13 +229,14 @@ _VERDICT_WORD = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
 
 
 def _verdict_html(result) -> str:
-    from calibration.verdict import GREEN_RMS_DEG, review_verdict
+    from calibration.verdict import review_verdict
 
     try:
         v = review_verdict(result)
     except Exception as exc:               # the report must still be written
         return f"<h2>Verdict per sensor</h2><p class='warn'>Verdict not available: {html.escape(str(exc))}</p>"
-    head = ("<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°)</th><th>mean (°)</th>"
+    head = ("<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°)</th>"
+            f"<th>mean error (°, {ERROR_AXIS})</th><th>SD (°)</th>"
             "<th>calibrated range (counts)</th><th>validation range (counts)</th><th>notes</th></tr>")
     rows = []
     for s in v.sensors:
@@ -217,15 +244,30 @@ def _verdict_html(result) -> str:
         crange = "–" if not np.isfinite(lo) else f"{lo:.0f}–{hi:.0f}"
         vrange = "–" if s.validation_range is None else f"{s.validation_range[0]:.0f}–{s.validation_range[1]:.0f}"
         rows.append(f"<tr class='{s.colour}'><td>{html.escape(s.name)}</td><td>{html.escape(s.angle_name)}</td>"
-                    f"<td>{_VERDICT_WORD[s.colour]}</td><td>{_fmt(s.rms_deg)}</td><td>{_fmt(s.mean_deg)}</td>"
+                    f"<td>{_VERDICT_WORD[s.colour]}</td><td>{_fmt(s.rms_deg)}</td>"
+                    f"<td>{_mean_cell(s.mean_deg)}</td><td>{_sd_cell(s.sd_deg, s.n)}</td>"
                     f"<td>{crange}</td><td>{vrange}</td><td style='text-align:left'>"
-                    f"{html.escape('; '.join(s.reasons))}</td></tr>")
-    redo = (f"<p>Suggested redo: <b>{html.escape(v.redo.movement)}</b> (take {html.escape(v.redo.trial)}): "
-            f"{html.escape(v.redo.reason)}.</p>" if v.redo else "")
-    return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{html.escape(v.summary)}</p>{redo}"
+                    f"{_text('; '.join(s.reasons))}</td></tr>")
+    redo = (f"<p>Suggested redo: <b>{_text(v.redo.movement)}</b> (take {_text(v.redo.trial)}): "
+            f"{_text(v.redo.reason)}.</p>" if v.redo else "")
+    return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{_text(v.summary)}</p>{redo}"
+            f"<p class='note sign'>{html.escape(SIGN_CONVENTION)}</p>"
             f"<table>{head}{''.join(rows)}</table><p class='note'>PASS: validation RMS within the paper's "
             f"±{GREEN_RMS_DEG:g}° and no warning; CHECK: usable, look at the note; FAIL: redo. The calibrated "
             "range is the span of raw counts the curve was fitted on; beyond it the curve is extrapolated.</p>")
+
+
+def _mean_cell(mean) -> str:
+    """'−11.74 (reads 11.7° high)': the mean error with what it means, in the one sign convention."""
+    if mean is None or not np.isfinite(mean):
+        return "–"
+    return html.escape(f"{mean:+.2f} ({bias_words(mean)})")
+
+
+def _sd_cell(sd, n) -> str:
+    from calibration.validation import sd_text
+
+    return sd_text(sd if n > 1 else None)
 
 
 def _paper_tables_html(result) -> str:

@@ -32,11 +32,32 @@ def _format_pairs(fmt: str, a: np.ndarray, b: np.ndarray, sep: str) -> str:
     return ((fmt + sep) * a.size)[: len(fmt + sep) * a.size - len(sep)] % tuple(flat)
 
 
+LEGEND_ROW = 13           # px per legend row (the legend sits below the axes, never over the data)
+
+
+def _legend_rows(labels, width: int, left: int) -> list[list[tuple[int, str]]]:
+    """The legend's entries in rows that fit the plot's width: [[(series index, label), ...], ...]."""
+    rows, row, used = [], [], 0
+    for i, lab in labels:
+        w = 14 + 6 * len(lab) + 12                  # swatch, text (about 6 px a character at 10 px), gap
+        if row and used + w > width - left:
+            rows.append(row)
+            row, used = [], 0
+        row.append((i, lab))
+        used += w
+    return rows + ([row] if row else [])
+
+
 def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width: int = 420, height: int = 260,
-             hlines=(), max_points: int = 1500) -> str:
-    """series: iterable of dicts {x, y, label, kind: 'line'|'points', colour?}. Returns an <svg> string."""
+             hlines=(), max_points: int = 1500, band: float | None = None, band_label: str = "") -> str:
+    """series: iterable of dicts {x, y, label, kind: 'line'|'points', colour?}. Returns an <svg> string.
+    height is the axes' block; a legend (the series with a label) adds its rows below the x-axis label.
+    hlines: dashed horizontal lines; band: a shaded ±band around 0 with dashed edges (the y range always
+    shows it), band_label its legend text."""
     left, right, top, bottom = 52, 10, 24, 38
     pw, ph = width - left - right, height - top - bottom
+    if band is not None:
+        hlines = tuple(hlines) + (-band, band)
     prepared = []
     for i, s in enumerate(series):
         x = np.asarray(s["x"], float).ravel()
@@ -68,7 +89,12 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
     def sy(v):
         return top + ph - (v - y0) / (y1 - y0) * ph
 
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" font-size="10">',
+    labels = [(i, s["label"]) for i, (x, y, s, _) in enumerate(prepared) if s.get("label") and np.isfinite(y).any()]
+    if band is not None and band_label:
+        labels.append((-1, band_label))
+    legend = _legend_rows(labels, width, left)
+    total = height + LEGEND_ROW * len(legend)
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" font-family="sans-serif" font-size="10">',
            f'<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="#fff" stroke="#999"/>',
            f'<text x="{left}" y="15" font-size="12" font-weight="bold">{html.escape(title)}</text>']
     for t in _nice_ticks(x0, x1):
@@ -77,9 +103,12 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
     for t in _nice_ticks(y0, y1):
         out.append(f'<line x1="{left}" y1="{sy(t):.1f}" x2="{left + pw}" y2="{sy(t):.1f}" stroke="#eee"/>'
                    f'<text x="{left - 4}" y="{sy(t) + 3:.1f}" text-anchor="end">{t + 0.0:g}</text>')
+    if band is not None:
+        yb0, yb1 = sy(min(band, y1)), sy(max(-band, y0))
+        out.append(f'<rect class="band" x="{left}" y="{yb0:.1f}" width="{pw}" height="{max(yb1 - yb0, 0):.1f}" '
+                   f'fill="#2ca02c" fill-opacity="0.10"/>')
     for h in hlines:
         out.append(f'<line x1="{left}" y1="{sy(h):.1f}" x2="{left + pw}" y2="{sy(h):.1f}" stroke="#888" stroke-dasharray="4 3"/>')
-    legend_y = top + 12
     for x, y, s, colour in prepared:
         if not np.isfinite(y).any():
             continue
@@ -96,11 +125,15 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
                     continue
                 pts = _format_pairs("%.1f,%.1f", sx(x[seg]), sy(y[seg]), " ")
                 out.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.4" points="{pts}"/>')
-        if s.get("label"):
-            out.append(f'<rect x="{left + pw - 120}" y="{legend_y - 7}" width="8" height="8" fill="{colour}"/>'
-                       f'<text x="{left + pw - 108}" y="{legend_y}">{html.escape(s["label"])}</text>')
-            legend_y += 12
     out.append(f'<text x="{left + pw / 2}" y="{height - 6}" text-anchor="middle">{html.escape(xlabel)}</text>')
+    for r, row in enumerate(legend):
+        ly, lx = height + LEGEND_ROW * r + 6, left
+        for i, lab in row:
+            colour = prepared[i][3] if i >= 0 else "#2ca02c"
+            opacity = ' fill-opacity="0.3"' if i < 0 else ""
+            out.append(f'<g class="legend"><rect x="{lx}" y="{ly - 7}" width="8" height="8" fill="{colour}"{opacity}/>'
+                       f'<text x="{lx + 12}" y="{ly}">{html.escape(lab)}</text></g>')
+            lx += 14 + 6 * len(lab) + 12
     out.append(f'<text x="12" y="{top + ph / 2}" text-anchor="middle" transform="rotate(-90 12 {top + ph / 2})">'
                f'{html.escape(ylabel)}</text></svg>')
     return "".join(out)

@@ -154,6 +154,17 @@ class Table:
         return render_text(self)
 
 
+NO_SD = "no SD"          # shown where a standard deviation could not be computed (one value, none measured)
+
+
+def sd_text(sd) -> str:
+    """A standard deviation as shown: one decimal, two below 0.05 ('0.02', never a computed '0.0'), '<0.01'
+    below that, and NO_SD when it could not be computed (None or NaN)."""
+    if sd is None or not np.isfinite(sd):
+        return NO_SD
+    return f"{sd:.1f}" if sd >= 0.05 else f"{sd:.2f}" if sd >= 0.005 else "<0.01"
+
+
 def _pm(ms) -> str:
     return "" if ms is None else f"{ms[0]:+.1f} ± {ms[1]:.1f}"
 
@@ -161,8 +172,9 @@ def _pm(ms) -> str:
 def _stat_cells(st: DiffStats | None):
     if st is None:
         return ("", "", ""), (None, None, None)
-    return (f"{st.mean_deg:+.1f} ± {st.sd_deg:.1f}", f"{st.rms_deg:.1f}", str(st.n)), \
-        ((st.mean_deg, st.sd_deg), st.rms_deg, st.n)
+    pm = f"{st.mean_deg:+.1f} ± {sd_text(st.sd_deg)}" if st.n > 1 and np.isfinite(st.sd_deg) else \
+        f"{st.mean_deg:+.1f} ({NO_SD})"
+    return (pm, f"{st.rms_deg:.1f}", str(st.n)), ((st.mean_deg, st.sd_deg), st.rms_deg, st.n)
 
 
 def angle_label(column: str) -> str:
@@ -213,7 +225,8 @@ def table2(lengths: Mapping[tuple, Mapping[str, object]]) -> Table:
         if v is None:
             return ""
         if isinstance(v, (tuple, list)):
-            return f"{v[0]:.1f} ± {v[1]:.1f}"
+            sd = v[1] if len(v) > 1 else None
+            return f"{v[0]:.1f} ± {sd_text(sd)}" if sd is not None and np.isfinite(sd) else f"{v[0]:.1f} ({NO_SD})"
         return f"{float(v):.1f}"
 
     keys = list(lengths) + [k for k in PAPER_TABLE2 if k not in lengths]

@@ -91,6 +91,34 @@ MOVEMENT_ANGLES = {
 }
 
 
+METHOD_NAMES = {"reference": "reference angles", "ik": "IK angles", "live": "live angles"}
+MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
+               "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
+# The sign of every validation error the operator reads (report, Review, the paper's Tables 3 and 4): one
+# convention, the paper's Delta = reference - estimate.
+ERROR_AXIS = "reference \u2212 glove"
+SIGN_CONVENTION = ("Error = reference \u2212 glove, as the paper's \u0394 in Tables 3 and 4: negative where "
+                   "the glove reads high, positive where it reads low.")
+
+
+def bias_words(mean_error_deg: float) -> str:
+    """'reads 11.7° high' for a mean error (reference - glove) of -11.7°; '' when not finite."""
+    import math
+    if mean_error_deg is None or not math.isfinite(mean_error_deg):
+        return ""
+    return f"reads {abs(mean_error_deg):.1f}\u00b0 {'low' if mean_error_deg > 0 else 'high'}"
+
+
+def model_name(kind: str) -> str:
+    """Plain name of a glove model type ("loglinear" -> "the paper's log-linear curve (Eq. 10)")."""
+    return MODEL_NAMES.get(kind, kind)
+
+
+def method_name(method: str) -> str:
+    """Plain name of an angle method ("ik" -> "IK angles")."""
+    return METHOD_NAMES.get(method, method)
+
+
 def angle_name(column: str) -> str:
     """Plain name of an angle column of docs/angles.md (the column itself if unknown)."""
     return ANGLE_NAMES.get(column, column)

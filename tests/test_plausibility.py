@@ -133,7 +133,7 @@ def test_process_prints_warnings_and_the_report_lists_them(sim, tmp_path, capsys
     assert main(["process", str(folder), "-o", str(out)]) == 0
     err = capsys.readouterr().err
     line = [x for x in err.splitlines() if "middle_dip_fe" in x and "TIP3" in x]
-    assert line and line[0].startswith("handcal: warning: flexion: reference:") and "1.0 s" in line[0]
+    assert line and line[0].startswith("handcal: warning: flexion, reference angles:") and "1.0 s" in line[0]
     html = (out / "report.html").read_text()
     assert "<h2>Warnings" in html and "TIP3 missing longer than the 0.2 s fill limit" in html
     assert "flagged (%)" in html

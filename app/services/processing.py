@@ -80,9 +80,13 @@ class Processing:
         return self._verdict[1]
 
     def run_warnings(self) -> list:
-        """What the last processing run found (devices.notices.Notice: warnings, then notes)."""
+        """What the last processing run found (devices.notices.Notice: warnings, then notes), those of one
+        cause joined into one (`Warnings.grouped`)."""
         r = self.state.result
-        return list(r.warnings.warnings) + list(r.warnings.notes) if r is not None else []
+        if r is None:
+            return []
+        grouped = r.warnings.grouped()
+        return [n for n in grouped if n.kind == "warning"] + [n for n in grouped if n.kind != "warning"]
 
     def fitted_coupling(self) -> dict:
         """The processed session's DIP-PIP coupling per finger (the live DIP follows it), else {} (the paper's)."""
