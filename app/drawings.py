@@ -124,32 +124,92 @@ def paint_hand(painter: QtGui.QPainter, rect, side: str = "right", marker_colors
                 painter.drawEllipse(m(lay["markers"][lab]), r, r)
     painter.setOpacity(1.0)
     if marker_colors:
-        r = max(3.0, 4.2 * m.s)
-        font = painter.font()
-        font.setPixelSize(int(max(9, min(16, 7.5 * m.s))))
-        font.setBold(True)
+        font, dots, places = marker_label_layout(rect, side, marker_colors, spread, thumb_dir, labels)
         painter.setFont(font)
         fm = QtGui.QFontMetricsF(font)
         for lab, col in marker_colors.items():
-            if lab not in lay["markers"]:
+            if lab not in dots:
                 continue
-            c = m(lay["markers"][lab])
+            c, r = dots[lab]
             painter.setPen(QtGui.QPen(QtCore.Qt.white, 1.5))
             painter.setBrush(QtGui.QColor(col))
             painter.drawEllipse(c, r, r)
-            if labels:
-                w = fm.horizontalAdvance(lab)
-                pos = QtCore.QPointF(c.x() + r + 2, c.y() + fm.ascent() / 2 - 1)
-                if lab in ("MCP1", "CMC1", "IP1", "TIP1"):
-                    if side == "right":
-                        pos = QtCore.QPointF(c.x() - r - 2 - w, pos.y())
-                elif lab in ("MCP2", "MCP3", "MCP4", "MCP5", "CAP"):
-                    pos = QtCore.QPointF(c.x() - w / 2, c.y() + r + fm.ascent())
-                elif side == "left":
-                    pos = QtCore.QPointF(c.x() - r - 2 - w, pos.y())
+            if lab in places:
+                box = places[lab]
                 painter.setPen(QtGui.QColor(col).darker(140))
-                painter.drawText(pos, lab)
+                painter.drawText(QtCore.QPointF(box.left(), box.top() + fm.ascent()), lab)
     painter.restore()
+
+
+_THUMB_LABELS = ("MCP1", "CMC1", "IP1", "TIP1")
+_DORSUM_LABELS = ("MCP2", "MCP3", "MCP4", "MCP5", "CAP")
+MIN_LABEL_PX = 7
+
+
+def marker_label_layout(rect, side: str = "right", marker_colors=None, spread: float = 0.0,
+                        thumb_dir: float = THUMB_DIR, labels: bool = True):
+    """Where paint_hand draws each marker and its label: (font, {label: (centre QPointF, radius px)},
+    {label: label QRectF}). Each label goes to the first of its candidate places (its usual side first,
+    then the others around the dot) that overlaps no other label, no marker and stays inside rect; when
+    some label finds no such place the font shrinks (down to MIN_LABEL_PX) and all are placed again."""
+    rect = QtCore.QRectF(rect)
+    m = _Mapper(rect, side)
+    lay = hand_layout(spread, thumb_dir)
+    r = max(3.0, 4.2 * m.s)
+    dots = {lab: (m(lay["markers"][lab]), r) for lab in (marker_colors or {}) if lab in lay["markers"]}
+    size = int(max(9, min(16, 7.5 * m.s)))
+    font = QtGui.QFont()
+    font.setBold(True)
+    if not labels:
+        font.setPixelSize(size)
+        return font, dots, {}
+    dot_rects = {lab: QtCore.QRectF(c.x() - r - 1, c.y() - r - 1, 2 * r + 2, 2 * r + 2) for lab, (c, _) in dots.items()}
+    while True:
+        font.setPixelSize(size)
+        places, ok = _place_labels(QtGui.QFontMetricsF(font), dots, dot_rects, rect, side)
+        if ok or size <= MIN_LABEL_PX:
+            return font, dots, places
+        size -= 1
+
+
+def _place_labels(fm, dots, dot_rects, bounds, side):
+    placed, all_free = {}, True
+    for lab, (c, r) in dots.items():
+        w, h = fm.horizontalAdvance(lab), fm.height()
+        gap = 2.0
+        right = QtCore.QRectF(c.x() + r + gap, c.y() - h / 2, w, h)
+        left = QtCore.QRectF(c.x() - r - gap - w, c.y() - h / 2, w, h)
+        below = QtCore.QRectF(c.x() - w / 2, c.y() + r + 1, w, h)
+        above = QtCore.QRectF(c.x() - w / 2, c.y() - r - 1 - h, w, h)
+        corners = [QtCore.QRectF(c.x() + dx * (r + gap) + (0 if dx > 0 else -w),
+                                 c.y() + dy * (r + 1) + (0 if dy > 0 else -h), w, h)
+                   for dx, dy in ((1, -1), (1, 1), (-1, -1), (-1, 1))]
+        outward = left if side == "right" else right             # the thumb's outer side
+        inward = right if side == "right" else left
+        if lab in _THUMB_LABELS:
+            order = [outward, above, below, inward]
+        elif lab in _DORSUM_LABELS:
+            order = [below, above, inward, outward]
+        else:
+            order = [inward, outward, above, below]
+        order += corners
+        best, best_cost = None, None
+        for box in order:
+            cost = sum(_area(box, o) for o in placed.values()) + \
+                sum(_area(box, d) for k, d in dot_rects.items()) + \
+                (0.0 if bounds.contains(box) else 1e-3 + w * h - _area(box, bounds))
+            if best_cost is None or cost < best_cost:
+                best, best_cost = box, cost
+            if cost == 0.0:
+                break
+        all_free &= best_cost == 0.0
+        placed[lab] = best
+    return placed, all_free
+
+
+def _area(a: QtCore.QRectF, b: QtCore.QRectF) -> float:
+    i = a.intersected(b)
+    return max(i.width(), 0.0) * max(i.height(), 0.0) if a.intersects(b) else 0.0
 
 
 def _arrow(painter, a: QtCore.QPointF, b: QtCore.QPointF, color=ACCENT, width=3.0, both=True):

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.drawings import MISSING, NEUTRAL, SEEN, paint_hand
+from app.drawings import MISSING, NEUTRAL, SEEN, marker_label_layout, paint_hand
 from app.pages.base import BasePage
 from app.style import PictureWidget, set_state_label, text_label
 
@@ -42,6 +42,11 @@ def project_2d(points: np.ndarray, labels, side: str = "right") -> np.ndarray:
     _, _, vt = np.linalg.svd(pts - c, full_matrices=False)
     rel = points - c
     return np.stack([rel @ vt[1], rel @ vt[0]], axis=1)
+
+
+def _overlap(a, b) -> float:
+    i = a.intersected(b)
+    return i.width() * i.height() if a.intersects(b) else 0.0
 
 
 SUBTITLE = "Place the markers as in the picture. Next unlocks when the tracker sees every one."
@@ -145,6 +150,54 @@ class MarkersPage(BasePage):
             item.setVisible(bool(ok[i]))
             if ok[i]:
                 item.setPos(float(xy[i, 0]), float(xy[i, 1]))
+        self._spread_view_labels(labels, xy, ok)
+
+    # the label beside each dot, on whichever side is free (anchor: (x, y) of the text box at the dot)
+    _ANCHORS = ((-0.3, 0.5), (1.3, 0.5), (0.5, 1.15), (0.5, -0.15), (-0.2, 1.1), (-0.2, -0.1), (1.2, 1.1),
+                (1.2, -0.1))
+
+    def _spread_view_labels(self, labels, xy, ok):
+        """Each tracker label on the first side of its dot where it overlaps no other label and no dot
+        (in pixels: the view's scale changes with the window)."""
+        vb = self.view.getViewBox()
+        dot = 9.0                                              # half the scatter's symbol, px, and a margin
+        px = {lab: vb.mapViewToScene(QtCore.QPointF(float(xy[i, 0]), float(xy[i, 1])))
+              for i, lab in enumerate(labels) if ok[i]}
+        dots = [QtCore.QRectF(p.x() - dot, p.y() - dot, 2 * dot, 2 * dot) for p in px.values()]
+        placed = []
+        for lab, p in px.items():
+            item = self.texts[lab]
+            br = item.textItem.boundingRect()
+            w, h = br.width(), br.height()
+            best, best_cost = None, None
+            for ax, ay in self._ANCHORS:
+                box = QtCore.QRectF(p.x() - ax * w, p.y() - ay * h, w, h).adjusted(3, 3, -3, -3)
+                cost = sum(_overlap(box, o) for o in placed) + sum(_overlap(box, d) for d in dots)
+                if best_cost is None or cost < best_cost:
+                    best, best_cost = (ax, ay, box), cost
+                if cost == 0:
+                    break
+            item.setAnchor(best[:2])
+            placed.append(best[2])
+
+    def view_label_rects(self) -> dict:
+        """{label: its text's rectangle in the tracker view's scene (px)} of the visible labels (tests)."""
+        return {lab: t.textItem.mapRectToScene(t.textItem.boundingRect()).adjusted(3, 3, -3, -3)
+                for lab, t in self.texts.items() if t.isVisible()}
+
+    def _picture_layout(self):
+        kw = self.picture.kw
+        return marker_label_layout(QtCore.QRectF(self.picture.rect()), kw.get("side", "right"),
+                                   kw.get("marker_colors") or {})
+
+    def picture_label_rects(self) -> dict:
+        """{label: the rectangle its text takes in the hand picture (px)} (tests)."""
+        return self._picture_layout()[2]
+
+    def picture_marker_rects(self) -> dict:
+        """{label: the square around its dot in the hand picture (px)} (tests)."""
+        return {lab: QtCore.QRectF(c.x() - r, c.y() - r, 2 * r, 2 * r)
+                for lab, (c, r) in self._picture_layout()[1].items()}
 
     def isComplete(self) -> bool:
         return self.controller.files_mode or self.controller.all_markers_seen()

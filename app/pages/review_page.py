@@ -21,7 +21,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from app.pages.base import BasePage
 from app.style import set_state_label, text_label
 from calibration.verdict import GREEN_RMS_DEG
-from calibration.vocabulary import plain_words
+from calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION, bias_words, plain_words
 
 log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
@@ -29,6 +29,7 @@ VERDICT_WORDS = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
 VERDICT_COLOURS = {"green": QtGui.QColor(30, 122, 60), "amber": QtGui.QColor(199, 120, 0),
                    "red": QtGui.QColor(176, 0, 32)}
 BAND_DEG = 10.0             # the overview's mean +- SD bars run over -10..+10 deg (the +-5 deg band shaded)
+SCALE_TEXT = f"\u2212{BAND_DEG:g}\u00b0     0     +{BAND_DEG:g}\u00b0"     # the glyph's scale, under its header
 
 
 def _arr(d, key):
@@ -40,8 +41,22 @@ def _num(x, fmt="{:.1f}"):
     return fmt.format(x) if x is not None and np.isfinite(x) else "\u2013"
 
 
+def _error_words(s) -> str:
+    """'mean error −11.7° (reads 11.7° high), SD 1.1°' of a SensorVerdict (reference − glove); an SD that
+    could not be computed said as such."""
+    from calibration.validation import NO_SD, sd_text
+
+    if s.mean_deg is None or not np.isfinite(s.mean_deg):
+        return "no validation error to show"
+    sd = sd_text(s.sd_deg if s.n > 1 else None)
+    return (f"mean error {s.mean_deg:+.1f}\u00b0 ({bias_words(s.mean_deg)}), "
+            + (f"SD: {NO_SD}" if sd == NO_SD else f"SD {sd}\u00b0"))
+
+
 class BandDelegate(QtWidgets.QStyledItemDelegate):
-    """The overview's accuracy cell: mean +- SD (deg) as a bar over -10..+10 with the +-5 deg band shaded."""
+    """The overview's accuracy cell: mean +- SD (deg; reference - glove) as a bar over -10..+10 with the
+    +-5 deg band shaded and ticks at -10, -5, 0, +5, +10 (the header gives the scale); an SD that could not
+    be computed draws no bar, only the mean."""
 
     def paint(self, painter, option, index):
         data = index.data(QtCore.Qt.UserRole)
@@ -58,12 +73,14 @@ class BandDelegate(QtWidgets.QStyledItemDelegate):
                          QtGui.QColor(220, 240, 225))
         painter.setPen(QtGui.QPen(QtGui.QColor(150, 150, 150), 1))
         painter.drawLine(QtCore.QPointF(x(0), r.top()), QtCore.QPointF(x(0), r.bottom()))
+        for v in (-BAND_DEG, -GREEN_RMS_DEG, GREEN_RMS_DEG, BAND_DEG):
+            painter.drawLine(QtCore.QPointF(x(v), r.bottom() - 3), QtCore.QPointF(x(v), r.bottom()))
         if np.isfinite(mean):
             c = VERDICT_COLOURS.get(colour, QtGui.QColor(60, 60, 60))
-            sd = sd if np.isfinite(sd) else 0.0
             y = r.center().y()
             painter.setPen(QtGui.QPen(c, 2))
-            painter.drawLine(QtCore.QPointF(x(mean - sd), y), QtCore.QPointF(x(mean + sd), y))
+            if sd is not None and np.isfinite(sd):
+                painter.drawLine(QtCore.QPointF(x(mean - sd), y), QtCore.QPointF(x(mean + sd), y))
             painter.setBrush(c)
             painter.drawEllipse(QtCore.QPointF(x(mean), y), 4, 4)
         painter.restore()
@@ -77,37 +94,44 @@ class ReviewPage(BasePage):
         self.lag = text_label("", "hint")
         # overview: every sensor at once
         self.overview = QtWidgets.QTableWidget(0, 5)
-        self.overview.setHorizontalHeaderLabels(["Sensor", "Verdict", "RMS (\u00b0)", "Mean \u00b1 SD", "Why"])
+        self.overview.setHorizontalHeaderLabels(["Sensor", "Verdict", "RMS (\u00b0)",
+                                                 f"Mean \u00b1 SD\n{SCALE_TEXT}", "Why"])
         self.overview.horizontalHeaderItem(3).setToolTip(
-            f"mean \u00b1 SD of the validation error (glove \u2212 reference) over -{BAND_DEG:g}..+{BAND_DEG:g}\u00b0; "
-            f"shaded: the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0")
+            f"mean \u00b1 SD of the validation error ({ERROR_AXIS}) on a scale of \u2212{BAND_DEG:g} to "
+            f"+{BAND_DEG:g}\u00b0; shaded: the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0. {SIGN_CONVENTION}")
         font = self.overview.font()
         font.setPointSize(10)
         self.overview.setFont(font)
         self.overview.verticalHeader().setDefaultSectionSize(21)
-        self.overview.verticalHeader().setSectionResizeMode(QtWidgets.QHeaderView.Fixed)
+        self.overview.verticalHeader().setMinimumSectionSize(21)
+        self.overview.verticalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeToContents)
         self.overview.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
         self.overview.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectRows)
         self.overview.setSelectionMode(QtWidgets.QAbstractItemView.SingleSelection)
         self.overview.verticalHeader().setVisible(False)
-        self.overview.setWordWrap(False)
-        self.overview.setTextElideMode(QtCore.Qt.ElideRight)
+        self.overview.setWordWrap(True)                 # "Why" in full: wrapped, row heights follow
+        self.overview.setTextElideMode(QtCore.Qt.ElideNone)
         self.overview.setItemDelegateForColumn(3, BandDelegate(self.overview))
         hh = self.overview.horizontalHeader()
         hh.setFont(font)
         hh.setSectionResizeMode(QtWidgets.QHeaderView.ResizeToContents)
         hh.setSectionResizeMode(3, QtWidgets.QHeaderView.Fixed)
         hh.setSectionResizeMode(4, QtWidgets.QHeaderView.Stretch)
-        self.overview.setColumnWidth(3, 130)
+        self.overview.setColumnWidth(3, max(130, self.overview.fontMetrics().horizontalAdvance(SCALE_TEXT) + 16))
         self.overview.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         self.overview.cellDoubleClicked.connect(lambda row, _col: self.open_sensor_row(row))
+        self.overview.currentCellChanged.connect(lambda row, *_: self._show_details(row))
+        self.details = text_label("", "pageText")          # the selected sensor in full, whatever the width
+        self.details.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
         self.overview_hint = text_label(f"Validation error of each sensor against the reference angles: RMS, and "
-                                        f"mean \u00b1 SD drawn over the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0 (shaded). "
+                                        f"mean \u00b1 SD on a scale of \u2212{BAND_DEG:g} to +{BAND_DEG:g}\u00b0 over the "
+                                        f"paper's \u00b1{GREEN_RMS_DEG:g}\u00b0 (shaded). {SIGN_CONVENTION} "
                                         "Double-click a sensor to see its curve and errors.", "hint")
         overview_tab = QtWidgets.QWidget()
         ol = QtWidgets.QVBoxLayout(overview_tab)
         ol.setContentsMargins(4, 4, 4, 4)
         ol.addWidget(self.overview, 1)
+        ol.addWidget(self.details)
         ol.addWidget(self.overview_hint)
         # one sensor: Figs. 7-9
         self.sensor = QtWidgets.QComboBox()
@@ -127,9 +151,9 @@ class ReviewPage(BasePage):
         self.fit_plot.setLabel("bottom", "raw (counts)")
         self.fit_plot.setLabel("left", "angle (deg)")
         self.err_time.setLabel("bottom", "time (s)")
-        self.err_time.setLabel("left", "glove \u2212 ref. (deg)")
+        self.err_time.setLabel("left", f"{ERROR_AXIS} (deg)")
         self.err_raw.setLabel("bottom", "raw (counts)")
-        self.err_raw.setLabel("left", "glove \u2212 ref. (deg)")
+        self.err_raw.setLabel("left", f"{ERROR_AXIS} (deg)")
         for p in (self.fit_plot, self.err_time, self.err_raw):
             p.showGrid(x=True, y=True, alpha=0.25)
             p.setMenuEnabled(False)
@@ -241,10 +265,39 @@ class ReviewPage(BasePage):
                     item.setFont(f)
                     item.setTextAlignment(QtCore.Qt.AlignCenter)
                 if j == 3:
-                    item.setData(QtCore.Qt.UserRole, (-s.mean_deg, s.sd_deg, s.colour))   # glove - reference
-                    item.setToolTip(f"glove \u2212 reference: mean {_num(-s.mean_deg, '{:+.1f}')}\u00b0, SD "
-                                    f"{_num(s.sd_deg)}\u00b0 (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
+                    item.setData(QtCore.Qt.UserRole, (s.mean_deg, s.sd_deg if s.n > 1 else None, s.colour))
+                    item.setToolTip(f"{ERROR_AXIS}: {_error_words(s)} (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
                 self.overview.setItem(i, j, item)
+        self.overview.resizeRowsToContents()
+        if rows:
+            first = next((i for i, s in enumerate(rows) if s.colour != "green"), 0)
+            self.overview.setCurrentCell(first, 0)
+            self._show_details(first)
+        else:
+            self.details.setText("")
+
+    def _show_details(self, row: int) -> None:
+        """The selected sensor in full below the table: what it measures, verdict, error figures, why."""
+        v = self._verdict
+        if v is None or not 0 <= row < len(v.sensors):
+            return
+        s = v.sensors[row]
+        why = "; ".join(s.reasons) or f"within the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0"
+        self.details.setText(f"<b>{s.name}</b> \u2192 {s.angle_name}: {VERDICT_WORDS[s.colour]}. Validation RMS "
+                             f"{_num(s.rms_deg)}\u00b0, {_error_words(s)}. {why[:1].upper() + why[1:]}.")
+
+    def overview_why(self) -> list:
+        """[(Why text, cell rect, text rect needed)] of the overview (tests: the reasons are readable in full)."""
+        out = []
+        col = 4
+        for i in range(self.overview.rowCount()):
+            item = self.overview.item(i, col)
+            rect = self.overview.visualItemRect(item)
+            fm = QtGui.QFontMetrics(item.font() if item.font() is not None else self.overview.font())
+            need = fm.boundingRect(QtCore.QRect(0, 0, max(rect.width() - 8, 1), 10000),
+                                   int(QtCore.Qt.TextWordWrap), item.text())
+            out.append((item.text(), rect, need))
+        return out
 
     def overview_rows(self) -> list:
         """[(sensor name, verdict word, RMS text)] as shown (tests)."""
@@ -298,11 +351,10 @@ class ReviewPage(BasePage):
         self.fit_plot.setLabel("left", f"{target} (deg)")
         self.fit_legend.clear()
         if sv is not None:
-            bias = ("" if not np.isfinite(sv.mean_deg) else
-                    f", reads {abs(sv.mean_deg):.1f}\u00b0 {'low' if sv.mean_deg > 0 else 'high'} on average")
             set_state_label(self.sensor_verdict,
-                            f"{VERDICT_WORDS[sv.colour]}: validation RMS {_num(sv.rms_deg)}\u00b0{bias}, SD "
-                            f"{_num(sv.sd_deg)}\u00b0", {"green": "ok", "amber": "warn", "red": "bad"}[sv.colour])
+                            f"{VERDICT_WORDS[sv.colour]}: validation RMS {_num(sv.rms_deg)}\u00b0, {_error_words(sv)}",
+                            {"green": "ok", "amber": "warn", "red": "bad"}[sv.colour])
+            self.sensor_verdict.setToolTip(SIGN_CONVENTION)
         flags = []
         if sv is not None and np.isfinite(sv.calibrated_range[0]):
             lo, hi = sv.calibrated_range
@@ -341,7 +393,7 @@ class ReviewPage(BasePage):
                              "not monotonic (red curve).")
         self.flags.setText("\n".join(flags))
         self.flags.setVisible(bool(flags))
-        t, e = _arr(d, "valid_time"), _arr(d, "valid_error")
+        t, e = _arr(d, "valid_time"), _arr(d, "valid_error")           # reference - glove
         for p in (self.err_time, self.err_raw):
             for y in (-GREEN_RMS_DEG, GREEN_RMS_DEG):
                 p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=QtCore.Qt.DashLine))
