@@ -294,6 +294,7 @@ class JointPlot(_SmallPlot):
         p.vb.addItem(self.angle_curve, ignoreBounds=True)
         _quiet(p.vb)
         self.angle_range = _Range(MIN_SPAN["angle"])
+        self._has_angle = self._has_sensor = False
         self.sensor_curve = self.vb2 = None
         p.showAxis("right")
         right = p.getAxis("right")
@@ -318,16 +319,23 @@ class JointPlot(_SmallPlot):
         self.vb2.setGeometry(self.plot.vb.geometry())
 
     def set_bottom(self, values: bool) -> None:
-        """Time values on the bottom axis (the grid's last row only)."""
+        """Time values, with their unit, on the bottom axis (the grid's last row only)."""
         ax = self.plot.getAxis("bottom")
         ax.setStyle(showValues=values)
         ax.setHeight(None if values else 4)
+        if values != bool(ax.labelText):
+            self.plot.setLabel("bottom", "time (s)" if values else None, **{"font-size": "8pt"})
+
+    def has_data(self) -> bool:
+        """Something to show: a sensor line, or an angle somewhere in the window."""
+        return self._has_sensor or self._has_angle
 
     def set_angle(self, x, y, span=None) -> None:
         """span: (min, max) of y if known (NaN: none)."""
         r = self.angle_range.fit(y) if span is None else self.angle_range.fit_span(*span)
         if r is not None:
             self.plot.setYRange(*r, padding=0)
+        self._has_angle = bool(span[0] == span[0]) if span is not None else bool(np.isfinite(y).any())
         self.angle_curve.set_data(x, y, _pixel(self.plot.vb))
 
     def set_sensor(self, x, y, span=None) -> None:
@@ -336,6 +344,7 @@ class JointPlot(_SmallPlot):
         r = self.sensor_range.fit(y) if span is None else self.sensor_range.fit_span(*span)
         if r is not None:
             self.vb2.setYRange(*r, padding=0)
+        self._has_sensor = bool(span[0] == span[0]) if span is not None else bool(np.isfinite(y).any())
         self.sensor_curve.set_data(x, y)
 
 
@@ -404,7 +413,12 @@ class SensorScatter(_SmallPlot):
         ax = self.plot.getAxis("bottom")
         ax.setHeight(None)
         if values != bool(ax.labelText):
-            self.plot.setLabel("bottom", "raw counts" if values else None)
+            self.plot.setLabel("bottom", "raw (counts)" if values else None, **{"font-size": "8pt"})
+
+    def has_data(self) -> bool:
+        """Some point to show (an empty scatter is not put in the grid: no 0-1 axes)."""
+        raw, angle = self._pts
+        return bool((np.isfinite(raw) & np.isfinite(angle)).any())
 
     def getData(self):
         """(raw, angle) of the points shown (finite pairs)."""
@@ -415,6 +429,8 @@ class SensorScatter(_SmallPlot):
     def _resized(self, *_):
         self._key = None
         self._redraw()
+        if self._shown:
+            self._place_text(self.getData()[1].max() if self.has_data() else float("nan"))
 
     def set_points(self, raw, angle, generation: int = 0, stats=None) -> None:
         """raw, angle (m,): every point kept so far (NaN: none). A call with the same `generation` as the last
@@ -437,13 +453,63 @@ class SensorScatter(_SmallPlot):
         if not rlo == rlo:                            # no finite pair
             self._set_text("")
             return
-        if rising != self._rising:                    # the range text goes where the points are not
-            self._rising = rising
-            self.text.setAnchor((0, 0) if rising else (1, 0))
-        self.text.setPos(2 if rising else self.plot.vb.width() - 2, 0)
+        self._rising = rising
         def deg(v):
             return f"{int(round(v))}".replace("-", "\u2212")      # never "-0"
         self._set_text(f"{rlo:.0f}\u2013{rhi:.0f} counts\n{deg(alo)}\u2013{deg(ahi)}\u00b0")
+        self._place_text(ahi)
+
+    def _pixels(self):
+        """(x, y) view pixels of the finite points (y down)."""
+        vb = self.plot.vb
+        (x0, x1), (y0, y1) = vb.viewRange()
+        raw, angle = self.getData()
+        return (raw - x0) * (vb.width() / (x1 - x0)), (y1 - angle) * (vb.height() / (y1 - y0))
+
+    def text_rect(self) -> QtCore.QRectF:
+        """The range text's rectangle in view pixels (empty when not shown)."""
+        if not self._shown or not self.text.isVisible():
+            return QtCore.QRectF()
+        br = self.text.textItem.boundingRect()
+        w, h = br.width(), br.height()
+        x = self.text.pos().x() - (w if self.text.anchor[0] else 0.0)
+        return QtCore.QRectF(x, self.text.pos().y(), w, h).adjusted(2, 2, -2, -2)
+
+    def _place_text(self, ahi: float) -> None:
+        """The range text in a top corner with no point under it: the corner the points leave free (top left
+        for a rising curve), else the other, else the view's top is raised until the band under the text
+        is free (hidden when the view is too low for that)."""
+        vb = self.plot.vb
+        w, h = vb.width(), vb.height()
+        br = self.text.textItem.boundingRect()
+        tw, th = br.width() - 4, br.height() - 4
+        corners = ((0.0, (2.0, 0.0)), (1.0, (w - 2.0, 0.0)))
+        if not self._rising:
+            corners = corners[::-1]
+        px, py = self._pixels()
+        for ax, (x, y) in corners:
+            left = x - tw - 2 if ax else x
+            hit = (px + self.DOT >= left) & (px - self.DOT <= left + tw + 4) & (py - self.DOT <= th + 2)
+            if not hit.any():
+                self.text.setVisible(True)
+                self.text.setAnchor((ax, 0))
+                self.text.setPos(x, y)
+                return
+        f = (th + 2 + self.DOT) / max(h, 1.0)
+        if f > 0.6 or not ahi == ahi:
+            self.text.setVisible(False)                   # no room: the range is in the tooltip
+            self.plot.setToolTip(self._shown.replace("\n", ", "))
+            return
+        (y0, y1) = vb.viewRange()[1]
+        top = (ahi - f * y0) / (1.0 - f) + 1e-6
+        if top > y1:
+            self.plot.setYRange(y0, top, padding=0)
+            self.y_range.cur = (y0, top)
+            self._redraw()
+        ax, (x, y) = corners[0]
+        self.text.setVisible(True)
+        self.text.setAnchor((ax, 0))
+        self.text.setPos(x, y)
 
     def _redraw(self) -> None:
         """Add the points not in the image yet (all of them when the image is stale)."""
@@ -520,6 +586,13 @@ class JointPlots(QtWidgets.QWidget):
         self.scatters = [SensorScatter(s, next(c for c in self.columns if ANGLE_SENSOR.get(c) == s))
                          for s in self.sensors]
         self._ncols = {"joints": None, "scatter": None}
+        self._shown = {"joints": None, "scatter": None}   # the plots in each grid (None: all, before any data)
+        self.scatter_empty = QtWidgets.QLabel(
+            "<span style='font-size:9pt; color:#555'>No points yet: each sensor's curve appears here as soon "
+            "as its joint's angle is known and the joint moves.</span>")
+        self.scatter_empty.setWordWrap(True)
+        self.scatter_empty.setAlignment(QtCore.Qt.AlignLeft | QtCore.Qt.AlignTop)
+        self.scatter_empty.setVisible(False)
         left = QtWidgets.QVBoxLayout()
         left.setContentsMargins(0, 0, 0, 0)
         left.addWidget(self.legend)
@@ -527,6 +600,7 @@ class JointPlots(QtWidgets.QWidget):
         right = QtWidgets.QVBoxLayout()
         right.setContentsMargins(0, 0, 0, 0)
         right.addWidget(self.scatter_legend)
+        right.addWidget(self.scatter_empty)
         right.addWidget(self.scatter_view, 1)
         self.switch = QtWidgets.QTabBar()          # compact mode only: one of the two at a time
         self.switch.addTab("Joint by joint")
@@ -627,7 +701,13 @@ class JointPlots(QtWidgets.QWidget):
         names when every one of the row fits its cell, else the short ones (one style per row)."""
         for key, view, plots in (("joints", self.joints_view, self.joint_plots),
                                  ("scatter", self.scatter_view, self.scatters)):
+            shown = self._shown[key]
+            if shown is not None:
+                plots = [p for p in plots if p in shown]
             if not plots:
+                if self._ncols[key]:
+                    self._ncols[key] = []
+                    view.ci.clear()
                 continue
             width, height = max(view.width(), 1), max(view.height(), 1)
             min_cell = max(self.MIN_CELL_PX[key], max(_title_width(p.titles[1]) for p in plots) + 80)
@@ -649,6 +729,26 @@ class JointPlots(QtWidgets.QWidget):
                 fits[r] = fits.get(r, True) and ok
             for item, (r, _, _) in zip(plots, cells):
                 item.set_title(item.titles[0 if fits[r] else 1])
+            # the grid as large as the view: a grid laid out while its titles were longer keeps a geometry
+            # wider than the view (cut off at the right) until something sets it again
+            vp = view.viewport().rect()
+            g = view.ci.geometry()
+            if abs(g.width() - vp.width()) > 1 or abs(g.height() - vp.height()) > 1:
+                view.ci.setGeometry(QtCore.QRectF(0, 0, vp.width(), vp.height()))
+
+    def _update_shown(self, key: str) -> None:
+        """Only the plots with something to show go in the grid (laid out again when that set changes)."""
+        plots = self.joint_plots if key == "joints" else self.scatters
+        shown = frozenset(p for p in plots if p.has_data())
+        if key == "scatter":
+            empty = bool(plots) and not shown
+            if empty != (not self.scatter_empty.isHidden()):
+                self.scatter_empty.setVisible(empty)
+                self.scatter_view.setVisible(not empty)
+        if shown != self._shown[key]:
+            self._shown[key] = shown
+            self._ncols[key] = None
+            self._arrange()
 
     MIN_DIGIT_ROW_PX = {"joints": 60, "scatter": 84}   # a scatter row has its own counts axis under it
 
@@ -823,6 +923,7 @@ class JointPlots(QtWidgets.QWidget):
             k = self._glove_idx.get(jp.sensor) if jp.sensor else None
             if xg is not None and k is not None:
                 jp.set_sensor(xg, yg[:, k], (float(glo[k]), float(ghi[k])))
+        self._update_shown("joints")
 
     def _draw_scatter(self, half: int | None = None) -> None:
         """The scatters (half: only those of even (0) or odd (1) index) with the points not drawn yet."""
@@ -837,6 +938,7 @@ class JointPlots(QtWidgets.QWidget):
         stats = scatter_stats(raw, ang)                # those sensors at once
         for i, j in enumerate(cols):
             self.scatters[j].set_points(raw[:, i], ang[:, i], self._sc_gen, tuple(v[i] for v in stats))
+        self._update_shown("scatter")
 
     # ------------------------------------------------------------------ for the page
     def latest_angles(self):

@@ -66,3 +66,58 @@ def test_marker_labels_do_not_overlap_in_the_picture_or_the_tracker_view(wizard,
         assert len(view) >= 21
         assert not _overlaps(view), (size, _overlaps(view))
         save_shot(wizard, f"markers_{size[0]}x{size[1]}", tmp_path)
+
+
+
+def _grid_problems(plots) -> list:
+    """The plot grids of a JointPlots: wider or taller than their views, or a plot outside its view."""
+    out = []
+    for name, view in (("joints", plots.joints_view), ("scatter", plots.scatter_view)):
+        if not view.isVisible():
+            continue
+        g, vp = view.ci.geometry(), view.viewport().rect()
+        if g.width() > vp.width() + 1 or g.height() > vp.height() + 1:
+            out.append(f"{name}: grid {g.width():.0f}x{g.height():.0f} in a {vp.width()}x{vp.height()} view")
+        for item in view.ci.items:
+            r = item.mapRectToScene(item.boundingRect())
+            if r.right() > vp.width() + 1 or r.bottom() > vp.height() + 1:
+                out.append(f"{name}: {item.titleLabel.text!r} reaches {r.right():.0f},{r.bottom():.0f} "
+                           f"in {vp.width()}x{vp.height()}")
+    return out
+
+
+@pytest.mark.parametrize("key", ["flexion", "pip_dip_fe", "thumb_mcp_ip_fe"])
+def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, qtbot, qapp, tmp_path, key):
+    page = _on_page(wizard, qtbot, qapp, key)
+    plots = page.plots
+    qtbot.waitUntil(lambda: plots.glove is not None and plots.glove.n > 30, timeout=WAIT_MS)
+    qtbot.wait(600)
+    for size in ((1280, 800), (1024, 700), (1400, 900), (1024, 700), (1100, 700), (1280, 800)):
+        _resize(wizard, qtbot, qapp, size)
+        qtbot.wait(250)
+        _settle(qapp)
+        assert not _grid_problems(plots), (size, _grid_problems(plots))
+        for view, items in ((plots.joints_view, plots.joint_plots), (plots.scatter_view, plots.scatters)):
+            if not view.isVisible():
+                continue
+            shown = [p for p in items if p.plot in view.ci.items]
+            for p in shown:                               # a plot in the grid has something to show
+                assert p.has_data(), (size, p.titles)
+            if view is plots.joints_view:                 # time values come with their unit
+                bottoms = [p for p in shown if p.plot.getAxis("bottom").style["showValues"]]
+                assert bottoms and all(p.plot.getAxis("bottom").labelText == "time (s)" for p in bottoms), size
+            else:                                         # the counts' unit under the grid's last row
+                labels = {p.plot.getAxis("bottom").labelText for p in shown}
+                assert labels <= {"raw (counts)", ""} and "raw (counts)" in labels, (size, labels)
+        save_shot(wizard, f"live_{key}_{size[0]}x{size[1]}", tmp_path)
+
+
+def test_zz_shots(wizard, qtbot, qapp, tmp_path):
+    c = wizard.controller
+    print(list(c.trials))
+    for key in ("mcp_fe", "thumb_mcp_ip_fe", "flexion"):
+        page = _on_page(wizard, qtbot, qapp, key)
+        for size in SIZES:
+            _resize(wizard, qtbot, qapp, size)
+            qtbot.wait(2500)
+            save_shot(wizard, f"live_{key}_{size[0]}", tmp_path)
