@@ -112,12 +112,28 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
         save_shot(wizard, f"live_{key}_{size[0]}x{size[1]}", tmp_path)
 
 
-def test_zz_shots(wizard, qtbot, qapp, tmp_path):
+@pytest.mark.parametrize("key", ["pip_dip_fe", "flexion", "mcp_fe"])
+def test_files_mode_shows_every_sensor_plot_after_resizes(wizard, qtbot, qapp, tmp_path, key):
+    """Marker files from the lab's tracker: no live angles, each joint's sensor line; a joint without a
+    sensor (DIP) has nothing to show and is left out, no sensor's plot is lost, at any window size."""
+    from calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
     c = wizard.controller
-    print(list(c.trials))
-    for key in ("mcp_fe", "thumb_mcp_ip_fe", "flexion"):
-        page = _on_page(wizard, qtbot, qapp, key)
-        for size in SIZES:
-            _resize(wizard, qtbot, qapp, size)
-            qtbot.wait(2500)
-            save_shot(wizard, f"live_{key}_{size[0]}", tmp_path)
+    c.set_tracker("files")
+    assert c.files_mode
+    page = _on_page(wizard, qtbot, qapp, key)
+    plots = page.plots
+    qtbot.waitUntil(lambda: plots.glove is not None and plots.glove.n > 30, timeout=WAIT_MS)
+    qtbot.wait(400)
+    want = [a for a in MOVEMENT_ANGLES[key] if ANGLE_SENSOR.get(a)]
+    for size in ((1280, 800), (1024, 700), (1400, 900), (1024, 700), (1280, 800)):
+        _resize(wizard, qtbot, qapp, size)
+        qtbot.wait(250)
+        _settle(qapp)
+        assert not _grid_problems(plots), (size, _grid_problems(plots))
+        shown = [p.column for p in plots.joint_plots if p.plot in plots.joints_view.ci.items]
+        assert shown == want, (size, shown)
+        for p in plots.joint_plots:
+            if p.plot in plots.joints_view.ci.items:
+                r = p.plot.mapRectToScene(p.plot.boundingRect())
+                assert r.width() > 100 and r.height() > 40, (size, p.column, r)
+        save_shot(wizard, f"files_{key}_{size[0]}x{size[1]}", tmp_path)
