@@ -9,6 +9,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
+from devices.notices import Warnings  # noqa: E402
 from tests.helpers_wizard import open_wizard, save_shot  # noqa: E402
 
 SIZES = ((1280, 800), (1024, 700))
@@ -137,3 +138,70 @@ def test_files_mode_shows_every_sensor_plot_after_resizes(wizard, qtbot, qapp, t
                 r = p.plot.mapRectToScene(p.plot.boundingRect())
                 assert r.width() > 100 and r.height() > 40, (size, p.column, r)
         save_shot(wizard, f"files_{key}_{size[0]}x{size[1]}", tmp_path)
+
+
+# ----------------------------------------------------------------- Review: reasons in full, a scale, one sign
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory):
+    from calibration.pipeline import process_session
+    from tests.helpers_wizard import simulator_session
+    folder = simulator_session(tmp_path_factory, "review_words", seed=1, duration_scale=0.3, occlusion=0.02,
+                               validation_repeats=1)
+    return process_session(folder)
+
+
+def _review(w, result):
+    c = w.controller
+    c.process.result, c.process.stale = result, False
+    w.setStartId(w.page_ids["review"])
+    w.restart()
+    assert w.currentPage() is w.review_page
+    return w.review_page
+
+
+def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wizard, qtbot, qapp, tmp_path):
+    import copy
+    from dataclasses import replace
+
+    from calibration.verdict import review_verdict
+    from calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
+    cal = copy.deepcopy(processed.calibration)
+    lo, hi = cal["sensors"]["index_near"]["raw_range"]
+    cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.4 * (hi - lo)]        # a long reason
+    cal["sensors"]["thumb_far"]["validation"].update(n=1, sd_deg=0.0)              # no SD to give
+    w_ = Warnings()
+    for t in ("static", "mcp_fe", "flexion_v1"):
+        w_.warn(f"{t}, reference angles: index_mcp_fe: NaN in 2.0 s (8 % of the trial)", topic="angle",
+                fraction=0.08, cause="the hand frame lost (fewer than three dorsum markers seen)")
+    result = replace(processed, calibration=cal, warnings=w_)
+    page = _review(wizard, result)
+    v = review_verdict(result)
+    for size in SIZES + ((1100, 760), (1024, 700)):
+        _resize(wizard, qtbot, qapp, size)
+        page.main_tabs.setCurrentIndex(0)
+        _settle(qapp)
+        for text, cell, need in page.overview_why():            # wrapped in its cell, nothing cut
+            assert need.height() <= cell.height() + 1 and need.width() <= cell.width(), (size, text, cell, need)
+        save_shot(wizard, f"review_{size[0]}x{size[1]}", tmp_path)
+    long = next(s for s in v.sensors if s.sensor == "index_near")
+    assert len("; ".join(long.reasons)) > 60
+    row = [s.sensor for s in v.sensors].index("index_near")
+    page.overview.setCurrentCell(row, 0)
+    assert "; ".join(long.reasons)[1:] in page.details.text()              # and in full below the table
+    header = page.overview.horizontalHeaderItem(3)
+    assert "\u221210\u00b0" in header.text() and "+10\u00b0" in header.text()   # the glyph's scale
+    assert SIGN_CONVENTION in header.toolTip()
+    mean, sd, _ = page.overview.item(row, 3).data(QtCore.Qt.UserRole)
+    assert mean == long.mean_deg                                          # drawn in the convention it is said in
+    thumb = [s.sensor for s in v.sensors].index("thumb_far")
+    assert page.overview.item(thumb, 3).data(QtCore.Qt.UserRole)[1] is None   # no bar for an SD not computed
+    page.overview.setCurrentCell(thumb, 0)
+    assert "SD: no SD" in page.details.text() and "SD 0.0" not in page.details.text()
+    page.open_sensor_row(row)
+    assert "mean error" in page.sensor_verdict.text() and "reads" in page.sensor_verdict.text()
+    assert ERROR_AXIS in page.err_time.titleLabel.text and ERROR_AXIS in page.err_raw.titleLabel.text
+    save_shot(wizard, "review_sensor_1024x700", tmp_path)
+    items = [page.warnings.item(i).text() for i in range(page.warnings.count())]
+    assert len(items) == 1 and "in 3 places" in items[0] and "index_mcp_fe" not in items[0]
+    page.main_tabs.setCurrentIndex(3)
+    save_shot(wizard, "review_warnings_1024x700", tmp_path)

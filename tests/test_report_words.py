@@ -1,0 +1,106 @@
+"""report.html in the wizard's plain words: no code names in what the reader sees, the paper's ±5° band on
+every error plot, legends under the axes, one sign convention said and kept, an SD that could not be
+computed said as such, warnings of one cause said once."""
+from __future__ import annotations
+
+import copy
+import html
+import re
+from dataclasses import replace
+
+import pytest
+
+from calibration.glove_models import CrossTalk, LogLinear
+from devices.glove_5dt import SENSORS_5DT14
+from devices.notices import Warnings
+from hand_model.angles import ANGLE_COLUMNS
+
+CODE_NAMES = set(ANGLE_COLUMNS) | set(SENSORS_5DT14) | {m.type_name for m in (CrossTalk, LogLinear)} \
+    | {"mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "flexion_v1", "abad_v1", "mcp_fe_2"}
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    from calibration.pipeline import process_session
+    from devices.simulator import simulate_session
+
+    folder = tmp_path_factory.mktemp("report_words") / "S"
+    simulate_session(folder, seed=5, duration_scale=0.3, occlusion=0.02, validation_repeats=1)
+    return process_session(folder)
+
+
+def visible_text(page: str) -> str:
+    """What a browser shows: the page without its style, tags and attributes (SVG text included)."""
+    page = re.sub(r"<style>.*?</style>", " ", page, flags=re.S)
+    return html.unescape(re.sub(r"<[^>]+>", " ", page))
+
+
+def test_no_code_name_in_the_visible_text(result):
+    from calibration.report import render_report
+
+    page = render_report(result)
+    words = set(re.findall(r"[A-Za-z0-9_]+", visible_text(page)))
+    assert not words & CODE_NAMES, sorted(words & CODE_NAMES)
+    assert "Index knuckle sensor" in page and "Index PIP sensor \u2192 Index PIP" in page   # cards, plot titles
+    assert "fitted with the paper's log-linear curve (Eq. 10)" in page or "fitted with a monotone spline" in page
+    assert "Index DIP against Index PIP" in page                  # the coupling plots
+
+
+def test_error_plots_carry_the_band_the_sign_convention_and_legends_below_the_axes(result):
+    from calibration.report import render_report
+    from calibration.svg_plot import plot_svg
+    from calibration.verdict import GREEN_RMS_DEG
+    from calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
+
+    page = render_report(result)
+    with_validation = sum(1 for p in result.sensor_plots.values() if len(p.get("valid_error", ())))
+    assert with_validation >= 10
+    assert page.count('class="band"') == 2 * with_validation           # over time and against raw
+    assert page.count(html.escape(f"paper's \u00b1{GREEN_RMS_DEG:g}\u00b0") + "</text>") == 2 * with_validation
+    assert page.count(html.escape(SIGN_CONVENTION)) >= 2
+    assert f"{ERROR_AXIS} (deg)" in page and "glove \u2212 ref" not in page
+    # a sensor's plotted error is the sign of its table's mean (reference - glove)
+    import numpy as np
+    for s, p in result.sensor_plots.items():
+        e = np.asarray(p.get("valid_error", ()), float)
+        if e.size and np.isfinite(e).sum() > 50:
+            assert np.isclose(np.nanmean(e), result.calibration["sensors"][s]["validation"]["mean_deg"], atol=0.5)
+    # legends sit below the axes: nothing of a legend inside the plotting area
+    svg = plot_svg([{"x": [0, 1, 2], "y": [0, 5, 2], "label": "a long label for a line", "kind": "line"},
+                    {"x": [0, 1, 2], "y": [1, 2, 3], "label": "points", "kind": "points"}],
+                   title="t", xlabel="x", ylabel="y", width=300, height=200, band=5.0, band_label="band")
+    top, bottom = 24, 200 - 38
+    legend_y = [float(y) for y in re.findall(r'<g class="legend"><rect x="[\d.]+" y="([\d.-]+)"', svg)]
+    assert len(legend_y) == 3 and min(legend_y) > bottom + 14            # under the x-axis label
+    assert re.search(r'<svg [^>]*height="(\d+)"', svg).group(1) == str(200 + 13 * 2)   # the legend's rows added
+    assert float(re.search(r'class="band" x="[\d.]+" y="([\d.]+)"', svg).group(1)) >= top
+
+
+def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
+    from calibration.report import render_report
+
+    cal = copy.deepcopy(result.calibration)
+    val = cal["sensors"]["index_near"]["validation"]
+    val.update(n=1, sd_deg=0.0, mean_deg=-11.74, rms_deg=11.74)
+    page = render_report(replace(result, calibration=cal))
+    row = re.search(r"<tr class='\w+'><td>Index knuckle sensor</td>.*?</tr>", page).group(0)
+    assert "\u221211.74" in html.unescape(row) or "-11.74" in row
+    assert "reads 11.7\u00b0 high" in html.unescape(row)
+    assert "<td>no SD</td>" in row and "\u00b1 0.0" not in row
+    assert "mean error (\u00b0, reference \u2212 glove)" in html.unescape(page)
+
+
+def test_warnings_of_one_cause_are_one_line_and_none_is_for_0_percent(result):
+    from calibration.report import render_report
+
+    w = Warnings()
+    for t in ("static", "mcp_fe", "flexion"):
+        for m in ("reference angles", "IK angles"):
+            w.warn(f"{t}, {m}: index_mcp_fe, middle_mcp_fe: NaN in 2.0 s (8 % of the trial)", topic="angle",
+                   fraction=0.08, cause="the hand frame lost (fewer than three dorsum markers seen)")
+    page = render_report(replace(result, warnings=w))
+    section = page[page.index("<h2>Warnings"):page.index("<h2>Data quality")]
+    assert "<h2>Warnings (1)</h2>" in section and section.count("<li") == 1
+    text = visible_text(section)
+    assert "in 6 places" in text and "Knuckle bending (MCP), IK angles: Index MCP, Middle MCP" in text
+    assert "0 % of the trial" not in visible_text(page)
