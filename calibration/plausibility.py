@@ -409,7 +409,8 @@ def flag_angles(table, trial: str, warnings=None, method: str = ""):
                           float(fast.sum() / fin.sum())))
         flags[:, j] = out | fast
     for col, k, share, lo, hi, mn, mx in ranges:
-        w.warn(f"{pre}{col}: {k} samples ({100 * share:.1f} %) outside the joint's range {lo:g} to {hi:g} deg "
+        pct = f"{100 * share:.1f} %" if share >= 0.0005 else "under 0.1 %"      # never "0.0 %"
+        w.warn(f"{pre}{col}: {k} sample{'s' if k != 1 else ''} ({pct}) outside the joint's range {lo:g} to {hi:g} deg "
                f"(from {mn:.0f} to {mx:.0f}): kept, flagged", topic="range", fraction=share)
     if steps:
         cols = ", ".join(f"{c} ({k})" for c, k, _, _ in steps)

@@ -86,8 +86,8 @@ def _warnings_html(warnings) -> str:
     notes = [n for n in items if n.kind != "warning"]
     out = [f"<h2>Warnings ({len(warn)})</h2>"]
     if warn:
-        out.append("<ul class='warn'>" + "".join(f"<li title='{html.escape(n.message, quote=True)}'>{_text(n.message)}</li>"
-                                         for n in warn) + "</ul>")
+        out.append("<ul class='warn'>" + "".join(
+            f"<li title='{html.escape(n.message, quote=True)}'>{_text(n.message)}</li>" for n in warn) + "</ul>")
     else:
         out.append("<p class='note'>None: every angle rests on markers that determine it, and nothing looked "
                    "implausible.</p>")
@@ -153,7 +153,8 @@ def render_report(result) -> str:
     parts.append("<h2>Data quality</h2>")
     parts.append(_table_html(result.tables["gaps"]) if "gaps" in result.tables else "")
     if result.skipped:
-        parts.append("<p class='warn'>Skipped:</p><ul>" + "".join(f"<li>{_text(s)}</li>" for s in result.skipped) + "</ul>")
+        parts.append("<p class='warn'>Skipped:</p><ul>" + "".join(f"<li>{_text(s)}</li>" for s in result.skipped)
+                     + "</ul>")
     parts.append(f"<h2>Accuracy tables</h2><p class='note sign'>{html.escape(SIGN_CONVENTION)}</p>")
     parts.append(_paper_tables_html(result))
     coupling = _coupling_cards(result)

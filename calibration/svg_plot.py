@@ -94,7 +94,8 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
         labels.append((-1, band_label))
     legend = _legend_rows(labels, width, left)
     total = height + LEGEND_ROW * len(legend)
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" font-family="sans-serif" font-size="10">',
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" font-family="sans-serif" '
+           'font-size="10">',
            f'<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="#fff" stroke="#999"/>',
            f'<text x="{left}" y="15" font-size="12" font-weight="bold">{html.escape(title)}</text>']
     for t in _nice_ticks(x0, x1):

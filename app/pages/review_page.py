@@ -126,8 +126,8 @@ class ReviewPage(BasePage):
         self.details = text_label("", "pageText")          # the selected sensor in full, whatever the width
         self.details.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
         self.overview_hint = text_label(f"Validation error of each sensor against the reference angles: RMS, and "
-                                        f"mean \u00b1 SD on a scale of \u2212{BAND_DEG:g} to +{BAND_DEG:g}\u00b0 over the "
-                                        f"paper's \u00b1{GREEN_RMS_DEG:g}\u00b0 (shaded). {SIGN_CONVENTION} "
+                                        f"mean \u00b1 SD on a scale of \u2212{BAND_DEG:g} to +{BAND_DEG:g}\u00b0 over "
+                                        f"the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0 (shaded). {SIGN_CONVENTION} "
                                         "Double-click a sensor to see its curve and errors.", "hint")
         overview_tab = QtWidgets.QWidget()
         ol = QtWidgets.QVBoxLayout(overview_tab)
