@@ -118,7 +118,7 @@ def _coupling_cards(result) -> str:
         plot = plot_svg(series, title=f"{angle_short(f + '_dip_fe')} against {angle_short(f + '_pip_fe')}",
                         xlabel=f"{angle_name(f + '_pip_fe')} (deg)", ylabel=f"{angle_short(f + '_dip_fe')} (deg)")
         note = _text(f"{fit.provenance_}; CV: {fit.cv_method_}" if fit.cv_method_ else fit.provenance_)
-        cards.append(f"<div class='card'>{plot}<div class='note'>{note}</div></div>")
+        cards.append(f"<div class='card'>{plot}<div class='note' style='max-width:420px'>{note}</div></div>")
     return f"<div class='grid'>{''.join(cards)}</div>" if cards else ""
 
 
@@ -249,8 +249,12 @@ def _verdict_html(result) -> str:
                     f"<td>{_mean_cell(s.mean_deg)}</td><td>{_sd_cell(s.sd_deg, s.n)}</td>"
                     f"<td>{crange}</td><td>{vrange}</td><td style='text-align:left'>"
                     f"{_text('; '.join(s.reasons))}</td></tr>")
-    redo = (f"<p>Suggested redo: <b>{_text(v.redo.movement)}</b> (take {_text(v.redo.trial)}): "
-            f"{_text(v.redo.reason)}.</p>" if v.redo else "")
+    redo = ""
+    if v.redo:
+        take = plain_words(v.redo.trial)
+        take = "" if take in (v.redo.movement, v.redo.kind) else f" (take {html.escape(take)})"
+        redo = (f"<p>Suggested redo: <b>{_text(v.redo.movement)}</b>{take}: "
+                f"{_text(v.redo.reason)}.</p>")
     return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{_text(v.summary)}</p>{redo}"
             f"<p class='note sign'>{html.escape(SIGN_CONVENTION)}</p>"
             f"<table>{head}{''.join(rows)}</table><p class='note'>PASS: validation RMS within the paper's "
