@@ -299,8 +299,9 @@ class JointPlot(_SmallPlot):
         p.showAxis("right")
         right = p.getAxis("right")
         _small_axis(right, 34, values=sensor is not None)
+        self._no_sensor_label = None
         if sensor is None:                            # said on the axis the sensor would have
-            right.setLabel("no sensor", color="#777", **{"font-size": "8pt"})
+            self.fit_labels(1000.0)
         if sensor is not None:
             self.vb2 = pg.ViewBox(enableMouse=False, enableMenu=False)
             _quiet(self.vb2)
@@ -314,6 +315,24 @@ class JointPlot(_SmallPlot):
             self.sensor_range = _Range(MIN_SPAN["raw"])
             p.vb.sigResized.connect(self._sync)
             self._sync()
+
+    NO_SENSOR_PX = 72             # "no sensor" runs up its axis: a row lower than this leaves it out
+
+    def fit_labels(self, row_px: float) -> None:
+        """"no sensor" on the right axis where the row is high enough for it (else it would run into the
+        next row's); the title's tooltip says it in any case."""
+        if self.sensor is not None:
+            return
+        show = row_px >= self.NO_SENSOR_PX
+        if show != self._no_sensor_label:
+            self._no_sensor_label = show
+            right = self.plot.getAxis("right")
+            if show:
+                right.setLabel("no sensor", color="#777", **{"font-size": "8pt"})
+            else:
+                right.setLabel(None)
+                right.showLabel(False)
+            self.plot.setToolTip("no glove sensor measures this joint")
 
     def _sync(self, *_):
         self.vb2.setGeometry(self.plot.vb.geometry())
@@ -729,6 +748,10 @@ class JointPlots(QtWidgets.QWidget):
                 fits[r] = fits.get(r, True) and ok
             for item, (r, _, _) in zip(plots, cells):
                 item.set_title(item.titles[0 if fits[r] else 1])
+            row_px = height / max(1 + max(r for r, _, _ in cells), 1)
+            for item in plots:
+                if isinstance(item, JointPlot):
+                    item.fit_labels(row_px)
             # the grid as large as the view: a grid laid out while its titles were longer keeps a geometry
             # wider than the view (cut off at the right) until something sets it again
             vp = view.viewport().rect()

@@ -87,7 +87,7 @@ def _grid_problems(plots) -> list:
     return out
 
 
-@pytest.mark.parametrize("key", ["flexion", "pip_dip_fe", "thumb_mcp_ip_fe"])
+@pytest.mark.parametrize("key", ["flexion", "pip_dip_fe", "thumb_mcp_ip_fe", "abad"])
 def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, qtbot, qapp, tmp_path, key):
     page = _on_page(wizard, qtbot, qapp, key)
     plots = page.plots
@@ -104,6 +104,14 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
             shown = [p for p in items if p.plot in view.ci.items]
             for p in shown:                               # a plot in the grid has something to show
                 assert p.has_data(), (size, p.titles)
+            texts = {}                                    # titles and axis labels: none over another
+            for p in shown:
+                texts[(p.title, "title")] = p.plot.titleLabel.sceneBoundingRect()
+                for side in ("left", "right", "bottom"):
+                    ax = p.plot.getAxis(side)
+                    if ax.isVisible() and ax.label.isVisible() and ax.labelText:
+                        texts[(p.title, side)] = ax.label.sceneBoundingRect()
+            assert not _overlaps(texts), (size, _overlaps(texts))
             if view is plots.joints_view:                 # time values come with their unit
                 bottoms = [p for p in shown if p.plot.getAxis("bottom").style["showValues"]]
                 assert bottoms and all(p.plot.getAxis("bottom").labelText == "time (s)" for p in bottoms), size
@@ -205,3 +213,25 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     assert len(items) == 1 and "in 3 places" in items[0] and "index_mcp_fe" not in items[0]
     page.main_tabs.setCurrentIndex(3)
     save_shot(wizard, "review_warnings_1024x700", tmp_path)
+
+
+def test_every_page_fits_after_resizes(processed, wizard, qtbot, qapp, tmp_path):
+    """Each page through a round of window sizes (larger, 1024 x 700, larger again, back): nothing clipped
+    at 1280 x 800 nor at 1024 x 700, whichever size the page was laid out at before."""
+    from tests.test_app_ui import clipped
+    c = wizard.controller
+    c.process.result, c.process.stale = processed, False
+    problems = {}
+    keys = ["subject", "devices", "glove_check", "markers"] + list(c.trials) + ["processing", "review", "export"]
+    for key in keys:
+        page = _on_page(wizard, qtbot, qapp, key)
+        for size in ((1400, 900), (1024, 700), (1280, 800), (1100, 760), (1024, 700)):
+            _resize(wizard, qtbot, qapp, size)
+            page.poll()
+            _settle(qapp)
+            if size in SIZES:
+                found = clipped(wizard)
+                if found:
+                    problems[f"{key} {size}"] = found
+        save_shot(wizard, f"resized_{key}_1024x700", tmp_path)
+    assert not problems, "\n".join(f"{k}: {v}" for k, v in problems.items())
