@@ -255,12 +255,24 @@ class _UncrowdedAxis(pg.AxisItem):
         return [(step, 0.0)]
 
 
+class _TimeAxis(pg.AxisItem):
+    """The joint plots' time axis: seconds before now, the unit on the "0 s" tick (no axis label: it would
+    cost a small plot a text row)."""
+
+    def tickStrings(self, values, scale, spacing):
+        strings = super().tickStrings(values, scale, spacing)
+        return [f"{s} s" if abs(v) < 1e-9 else s for v, s in zip(values, strings)]
+
+
 class _SmallPlot:
     """A small, fixed plot (no menu, no mouse, no buttons) with a long and a short title (`titles`)."""
 
-    def __init__(self, titles: tuple[str, str]):
+    def __init__(self, titles: tuple[str, str], time_axis: bool = False):
         self.titles = titles
-        self.plot = p = pg.PlotItem(axisItems={"left": _UncrowdedAxis("left"), "right": _UncrowdedAxis("right")})
+        axes = {"left": _UncrowdedAxis("left"), "right": _UncrowdedAxis("right")}
+        if time_axis:
+            axes["bottom"] = _TimeAxis("bottom")
+        self.plot = p = pg.PlotItem(axisItems=axes)
         p.hideAxis("right")                       # given axes are shown: a plot shows its right one itself
         self.title = None
         self.set_title(titles[0])
@@ -281,7 +293,7 @@ class JointPlot(_SmallPlot):
     def __init__(self, column: str, sensor: str | None):
         self.column, self.sensor = column, sensor
         colour = DIGIT_COLOURS[digit_of(column)]
-        super().__init__((angle_name(column), angle_short(column)))
+        super().__init__((angle_name(column), angle_short(column)), time_axis=True)
         p = self.plot
         p.setXRange(-10.2, 0.25, padding=0)       # the lines stay clear of the view's edges: no axis repainted with them
         p.disableAutoRange()
@@ -338,12 +350,10 @@ class JointPlot(_SmallPlot):
         self.vb2.setGeometry(self.plot.vb.geometry())
 
     def set_bottom(self, values: bool) -> None:
-        """Time values, with their unit, on the bottom axis (the grid's last row only)."""
+        """Time values, the unit on the 0 s tick, on the bottom axis (where no row below has this width)."""
         ax = self.plot.getAxis("bottom")
         ax.setStyle(showValues=values)
         ax.setHeight(None if values else 4)
-        if values != bool(ax.labelText):
-            self.plot.setLabel("bottom", "time (s)" if values else None, **{"font-size": "8pt"})
 
     def has_data(self) -> bool:
         """Something to show: a sensor line, or an angle somewhere in the window."""
@@ -739,7 +749,10 @@ class JointPlots(QtWidgets.QWidget):
                     covered.setdefault(r, set()).update(range(c, c + span))
                 for item, (r, c, span) in zip(plots, cells):
                     view.ci.addItem(item.plot, row=r, col=c, colspan=span)
-                    item.set_bottom(not covered.get(r + 1, set()) & set(range(c, c + span)))
+                    if key == "joints":               # a time axis serves the plots above it of the same span
+                        item.set_bottom((r + 1, c, span) not in cells)
+                    else:
+                        item.set_bottom(not covered.get(r + 1, set()) & set(range(c, c + span)))
                 for c in range(ncols):
                     view.ci.layout.setColumnStretchFactor(c, 1)
             fits = {}                                 # row -> every plain name of the row fits its cell

@@ -114,7 +114,12 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
             assert not _overlaps(texts), (size, _overlaps(texts))
             if view is plots.joints_view:                 # time values come with their unit
                 bottoms = [p for p in shown if p.plot.getAxis("bottom").style["showValues"]]
-                assert bottoms and all(p.plot.getAxis("bottom").labelText == "time (s)" for p in bottoms), size
+                assert bottoms, size
+                for p in bottoms:
+                    ax = p.plot.getAxis("bottom")
+                    ticks = [t for level in ax.tickValues(*ax.range, ax.geometry().width()) for t in level[1]]
+                    strings = ax.tickStrings(ticks, 1.0, 1.0)
+                    assert "0 s" in strings and sum(x.endswith(" s") for x in strings) == 1, (size, strings)
             else:                                         # the counts' unit under the grid's last row
                 labels = {p.plot.getAxis("bottom").labelText for p in shown}
                 assert labels <= {"raw (counts)", ""} and "raw (counts)" in labels, (size, labels)
@@ -235,3 +240,23 @@ def test_every_page_fits_after_resizes(processed, wizard, qtbot, qapp, tmp_path)
                     problems[f"{key} {size}"] = found
         save_shot(wizard, f"resized_{key}_1024x700", tmp_path)
     assert not problems, "\n".join(f"{k}: {v}" for k, v in problems.items())
+
+
+def test_a_time_axis_serves_only_the_plots_above_it_of_its_own_width(qtbot):
+    """Rows of different spans (the abad page: MCP ab-ad | spread, then the little finger's one plot across)
+    each get their own time values where the row below does not share their width."""
+    from app.live_plot import JointPlots
+    from calibration.vocabulary import MOVEMENT_ANGLES
+    plots = JointPlots(MOVEMENT_ANGLES["abad"])
+    qtbot.addWidget(plots)
+    plots.resize(1000, 600)
+    plots.show()
+    qtbot.waitUntil(lambda: plots.joints_view.width() > 500, timeout=5000)
+    cells = dict(zip((p.column for p in plots.joint_plots), plots._ncols["joints"]))
+    for p in plots.joint_plots:
+        r, c, span = cells[p.column]
+        below = (r + 1, c, span) in cells.values()
+        assert p.plot.getAxis("bottom").style["showValues"] == (not below), (p.column, cells)
+    assert cells["ring_mcp_abad"][2] != cells["little_mcp_abad"][2]
+    assert plots.joint_plots[[p.column for p in plots.joint_plots].index("ring_mcp_abad")].plot.getAxis(
+        "bottom").style["showValues"]
