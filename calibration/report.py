@@ -29,12 +29,23 @@ def _text(v) -> str:
 def _table_html(table: dict) -> str:
     from calibration.vocabulary import movement_name
 
-    cols = list(table["columns"])
+    cols, rows = list(table["columns"]), [list(r) for r in table["rows"]]
+    if "trial" in cols and "kind" in cols:            # the take's plain name says its movement
+        k = cols.index("kind")
+        cols, rows = cols[:k] + cols[k + 1:], [r[:k] + r[k + 1:] for r in rows]
     kinds = {j for j, c in enumerate(cols) if c in ("kind", "movement")}       # trial kinds: the movement
-    head = "".join(f"<th>{_text('movement' if j in kinds else c)}</th>" for j, c in enumerate(cols))
-    body = "".join("<tr>" + "".join(f"<td>{_text(movement_name(str(v)) if j in kinds else _fmt(v))}</td>"
-                                    for j, v in enumerate(row)) + "</tr>"
-                   for row in table["rows"])
+    takes = {j for j, c in enumerate(cols) if c == "trial"}                    # take names: "mcp_fe_2", "abad"
+
+    def cell(j, v):
+        if j in kinds:
+            return movement_name(str(v))
+        if j in takes and "_" not in str(v):
+            return movement_name(str(v))
+        return _fmt(v)
+    head = "".join(f"<th>{_text('movement' if j in kinds else 'take' if j in takes else c)}</th>"
+                   for j, c in enumerate(cols))
+    body = "".join("<tr>" + "".join(f"<td>{_text(cell(j, v))}</td>" for j, v in enumerate(row)) + "</tr>"
+                   for row in rows)
     title = f"<h3>{_text(table.get('title', ''))}</h3>" if table.get("title") else ""
     note = f"<p class='note'>{_text(table['note'])}</p>" if table.get("note") else ""
     return f"{title}<table><tr>{head}</tr>{body}</table>{note}"
