@@ -154,7 +154,8 @@ def plain_words(text: str) -> str:
     """A message with the code names in it replaced by plain ones, for the operator's eyes: angle columns by
     their short names ("index_dip_fe" -> "Index DIP"), sensors by theirs ("thumb_near" -> "Thumb CMC
     sensor"), movement kinds and take names by the movement ("flexion_v1" -> "Open and close the hand
-    (validation 1)", "mcp_fe_2" -> "Knuckle bending (MCP), take 2"). File names ("flexion.glove.csv") and
+    (validation 1)", "mcp_fe_2" -> "Knuckle bending (MCP), take 2"; a one-word take, "static", where a message
+    or a grouped message's item starts). File names ("flexion.glove.csv") and
     words that are no code name are left as they are."""
     import re
 
@@ -174,4 +175,7 @@ def plain_words(text: str) -> str:
             sep = " (" if take.group(2) else ", "
             return f"{MOVEMENT_NAMES[take.group(1)]}{sep}{what} {take.group(3)}{')' if take.group(2) else ''}"
         return word
-    return re.sub(r"\b[a-z][a-z0-9]*(?:_[a-z0-9]+)+\b", repl, text)
+    text = re.sub(r"\b[a-z][a-z0-9]*(?:_[a-z0-9]+)+\b", repl, text)
+    # a one-word take name where a message (or a grouped one's item) starts: "static, reference angles: ..."
+    bare = "|".join(k for k in MOVEMENT_NAMES if "_" not in k)
+    return re.sub(rf"(^|; )({bare})(?=[,:] )", lambda m: m.group(1) + MOVEMENT_NAMES[m.group(2)], text)

@@ -13,3 +13,10 @@ def test_plain_words_replaces_code_names_but_not_file_names():
     for kept in ("/data/S01/mcp_fe.c3d", "flexion_v1.glove.csv", "C:\\lab\\pip_dip_fe.tsv", "CAP, MCP2 missing",
                  "an unknown_code stays"):
         assert plain_words(kept) == kept
+
+
+def test_plain_words_names_a_one_word_take_where_a_message_starts():
+    assert plain_words("static, reference angles: index_mcp_fe: NaN in 2.0 s; abad, IK angles: x") == \
+        "Static pose, reference angles: Index MCP: NaN in 2.0 s; Spread the fingers (ab-ad), IK angles: x"
+    for kept in ("the static pose is flat", "static.c3d: labels", "flexion of the thumb"):
+        assert plain_words(kept) == kept
