@@ -144,6 +144,7 @@ def paint_hand(painter: QtGui.QPainter, rect, side: str = "right", marker_colors
 _THUMB_LABELS = ("MCP1", "CMC1", "IP1", "TIP1")
 _DORSUM_LABELS = ("MCP2", "MCP3", "MCP4", "MCP5", "CAP")
 MIN_LABEL_PX = 7
+LABEL_GAP_PX = 4            # the least space between two labels side by side
 
 
 def marker_label_layout(rect, side: str = "right", marker_colors=None, spread: float = 0.0,
@@ -195,7 +196,8 @@ def _place_labels(fm, dots, dot_rects, bounds, side):
         order += corners
         best, best_cost = None, None
         for box in order:
-            cost = sum(_area(box, o) for o in placed.values()) + \
+            spaced = box.adjusted(-LABEL_GAP_PX, -1, LABEL_GAP_PX, 1)          # "MCP2 MCP3", never "MCP2MCP3"
+            cost = sum(_area(spaced, o) for o in placed.values()) + \
                 sum(_area(box, d) for k, d in dot_rects.items()) + \
                 (0.0 if bounds.contains(box) else 1e-3 + w * h - _area(box, bounds))
             if best_cost is None or cost < best_cost:

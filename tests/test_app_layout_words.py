@@ -59,7 +59,8 @@ def test_marker_labels_do_not_overlap_in_the_picture_or_the_tracker_view(wizard,
         _settle(qapp)
         pic = page.picture_label_rects()
         assert len(pic) == 21
-        assert not _overlaps(pic), (size, _overlaps(pic))
+        spaced = {k: r.adjusted(-1.5, 0, 1.5, 0) for k, r in pic.items()}    # apart, not merely touching
+        assert not _overlaps(spaced), (size, _overlaps(spaced))
         dots = page.picture_marker_rects()
         hit = [(lab, m) for lab, r in pic.items() for m, d in dots.items() if r.intersects(d)]
         assert not hit, (size, hit)                      # no label over a marker
