@@ -697,6 +697,7 @@ class JointPlots(QtWidgets.QWidget):
     def eventFilter(self, obj, event):
         if event.type() == QtCore.QEvent.Type.Resize and obj in (self.joints_view, self.scatter_view):
             self._arrange()
+            QtCore.QTimer.singleShot(0, self._fit_grids)      # after the view's own resize handling
         return False
 
     def resizeEvent(self, event):
@@ -765,8 +766,13 @@ class JointPlots(QtWidgets.QWidget):
             for item in plots:
                 if isinstance(item, JointPlot):
                     item.fit_labels(row_px)
-            # the grid as large as the view: a grid laid out while its titles were longer keeps a geometry
-            # wider than the view (cut off at the right) until something sets it again
+        self._fit_grids()
+
+    def _fit_grids(self) -> None:
+        """Each grid as large as its view: a grid laid out while its titles were longer, or before its view
+        had its new size, keeps a geometry wider than the view (cut off at the right) until something sets
+        it again."""
+        for view in (self.joints_view, self.scatter_view):
             vp = view.viewport().rect()
             g = view.ci.geometry()
             if abs(g.width() - vp.width()) > 1 or abs(g.height() - vp.height()) > 1:

@@ -239,7 +239,7 @@ class MarkersPage(BasePage):
 
     # the label beside each dot, on whichever side is free (anchor: (x, y) of the text box at the dot)
     _ANCHORS = ((-0.3, 0.5), (1.3, 0.5), (0.5, 1.15), (0.5, -0.15), (-0.2, 1.1), (-0.2, -0.1), (1.2, 1.1),
-                (1.2, -0.1))
+                (1.2, -0.1), (-0.3, 1.7), (-0.3, -0.7), (1.3, 1.7), (1.3, -0.7), (0.5, 2.2), (0.5, -1.2))
 
     def _spread_view_labels(self, labels, xy, ok):
         """Each tracker label on the first side of its dot where it overlaps no other label and no dot
