@@ -53,6 +53,8 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
+ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
+ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 
 
@@ -103,10 +105,25 @@ class LiveGeometry:
     model: object | None = None
     trials: tuple = ()
     description: str = ""
+    provisional: bool = False
+    zero_from: tuple = ()
 
     @property
     def has_static(self) -> bool:
         return bool(self.trials)
+
+    @property
+    def zero_text(self) -> str:
+        """Plain words: what the angles are measured from (the zero), for the live view."""
+        if not self.has_static:
+            return ("No zero yet: the angles appear once the hand has been held still for half a second "
+                    "(they are measured from that pose until the static pose is recorded).")
+        if self.provisional:
+            return ("Zero: the hand as it was held still at the start of this recording (provisional: the "
+                    "static pose replaces it once it is recorded).")
+        first, *extra = self.zero_from or self.trials[:1]
+        also = f" (finger joints averaged with take{'s' if len(extra) > 1 else ''} {', '.join(extra)})" if extra else ""
+        return f"Zero: the static pose (take {first}){also}."
 
     @classmethod
     def from_session(cls, source, marker_set: str | None = None, personalised=None,
@@ -138,14 +155,15 @@ class LiveGeometry:
             from calibration.reference import static_reference
 
             pers = _mcp_under_markers(pers, static)
-            ext = [] if zero == "static" else [
-                mirror(load_trial_markers(session, t)) for t in session.trials
-                if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+            ext_trials = [] if zero == "static" else [
+                t for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+            ext = [mirror(load_trial_markers(session, t)) for t in ext_trials]
             z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
-            return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used))
+            return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used),
+                       zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials))
         model = _zero_model_on_static(_right(pers.model), pers.frame, static)
         return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, static), model, used,
-                   _describe(pers, used))
+                   _describe(pers, used), zero_from=(statics[0].name,))
 
     @classmethod
     def from_static(cls, static: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
@@ -210,8 +228,9 @@ class LiveGeometry:
         return cls(marker_set, frame, centres, zero, model, (), text)
 
     def with_frame(self, frame: DorsumFrame) -> "LiveGeometry":
-        return LiveGeometry(self.marker_set, frame, self.centres, self.zero, self.model, self.trials,
-                            self.description)
+        from dataclasses import replace
+
+        return replace(self, frame=frame)
 
     def with_coupling(self, coupling) -> "LiveGeometry":
         """The same geometry with the reduced set's DIP inferred through `coupling` {finger: DipCoupling or a
@@ -245,7 +264,7 @@ def _mcp_under_markers(pers, static):
 
     todo = [f for f in FINGERS if pers.provenance.get(f"{f}.mcp") == "anthropometric"]
     if not todo:
-        return pers
+        return _chains_on_static(pers, static)
     labels = tuple(lab for f in todo for lab in FINGER_LABELS[f])
     st = dict(zip(labels, pers.frame.static_points(static, labels)))
     c = pers.centres
@@ -256,7 +275,61 @@ def _mcp_under_markers(pers, static):
         if np.isfinite(m).all() and np.isfinite(chain).all():
             mcp[f] = m - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
             lateral[f] = lateral_offsets(mcp[f], chain)
-    return replace(pers, centres=replace(c, mcp=mcp, lateral=lateral))
+    return _chains_on_static(replace(pers, centres=replace(c, mcp=mcp, lateral=lateral)), static)
+
+
+def _chains_on_static(pers, static):
+    """The personalised model with each finger's PIP/DIP chain that is still anthropometric (no pip_dip_fe
+    take yet) measured on the static pose instead: the segment lengths and the DIP and nail markers' places
+    on their segments such that the chain, at its default PIP marker depth, passes exactly through the
+    static markers with PIP and DIP straight (the static pose is the zero pose).
+
+    Why: with anthropometric lengths the chain cannot pass through a straight finger's three markers; a
+    bent chain (PIP one way, DIP the other) fits them better, and which way it bends flips with noise,
+    so the live PIP/DIP read 10-40 degrees off and jump by tens of degrees between frames (worst at deep
+    MCP flexion, where the solve starts far from the static pose). Measured on the static markers, the
+    straight chain fits them exactly and the solution stays on its branch."""
+    from dataclasses import replace
+
+    from calibration.cor.planar import PlanarJointFit
+    from hand_model.marker_labels import FINGER_LABELS
+    from calibration.joint_centres import finger_axis
+
+    todo = [f for f in FINGERS if not str(pers.provenance.get(f"{f}.pip_dip", "")).startswith("centre")]
+    if not todo:
+        return pers
+    labels = tuple(lab for f in todo for lab in FINGER_LABELS[f][1:])
+    st = dict(zip(labels, pers.frame.static_points(static, labels)))
+    c = pers.centres
+    fits = dict(c.finger_fits)
+    for f in todo:
+        chain = np.stack([st[lab] for lab in FINGER_LABELS[f][1:]])
+        base = np.asarray(c.mcp[f], float)
+        old = fits.get(f)
+        if old is None or not (np.isfinite(chain).all() and np.isfinite(base).all()):
+            continue
+        ax = finger_axis(base, chain[None, 0], chain[None, 1], chain[None, 2], c.lateral.get(f))[0]
+        x = PlanarJointFit.to_plane(base, chain[None], ax, np.array([1.0, 0.0, 0.0]))[0]     # (3, 2)
+        g = np.array(old.params_, float)
+        h1 = g[3]
+        r1 = float(np.hypot(*x[0]))
+        if not r1 > h1 + 1.0:
+            continue
+        l1 = np.sqrt(r1 * r1 - h1 * h1)
+        p0 = np.arctan2(x[0, 1], x[0, 0]) + np.arctan2(h1, l1)
+        u, n = np.array([np.cos(p0), np.sin(p0)]), np.array([np.sin(p0), -np.cos(p0)])
+        j1 = l1 * u
+        l2, h2 = float((x[1] - j1) @ u), float((x[1] - j1) @ n)
+        j2 = j1 + l2 * u
+        a3, h3 = float((x[2] - j2) @ u), float((x[2] - j2) @ n)
+        if not (l2 > 5.0 and a3 > 2.0):
+            continue
+        new = PlanarJointFit(l_init=(l1, l2, a3 + 6.0), d_init=(h1, h2, h3))
+        new.params_ = np.array([l1, l2, 0.0, h1, g[4], 0.0, h2, g[7], a3, h3, 0.0, 0.0])
+        new.axis_, new.ref_ = old.axis_, old.ref_
+        new.params_sd_, new.lengths_, new.quality_ = old.params_sd_, old.lengths_, old.quality_
+        fits[f] = new
+    return replace(pers, centres=replace(c, finger_fits=fits))
 
 
 def _describe(pers, used) -> str:
@@ -385,6 +458,7 @@ class LiveAngleEstimator:
         self._carry = {}                                 # full set: per digit, last complete frame's angles
         self._cache = {}                                 # the geometry's stacked finger arrays
         self._carry_for = None                           # the geometry (its centres) the carry belongs to
+        self._still = None                               # before a static take: the last frames seen (zero search)
 
     @classmethod
     def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
@@ -447,9 +521,15 @@ class LiveAngleEstimator:
             if not set(_FULL_ONLY) <= up and self._geometry.marker_set == "reference":
                 self.set_geometry(LiveGeometry.default(self.hand_length_mm, self.palm_width_mm, "ik"))
         g = self._geometry
+        out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
+        if not g.has_static:
+            # no zero yet: the angles are relative to a pose, and none is known; wait for the hand to be held
+            # still (the static take's pose), measure from it until the static take replaces it
+            g = self._provisional_zero(g, pts, labels)
+            if g is None:
+                return out
         need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
         sel = self._take(pts, labels, need)
-        out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
         nd = len(DORSUM_LABELS)
         if g.frame is None:
             g = self._first_frame(g, sel[:, :nd])
@@ -465,6 +545,43 @@ class LiveAngleEstimator:
         else:
             _ik_block(g, hand, out, self._branch)
         return out
+
+    def _provisional_zero(self, g, pts, labels):
+        """Before any static take: the geometry of a provisional static pose once the last ZERO_FRAMES frames
+        that show the whole marker set were held still (swapped in, as set_geometry would); None until then."""
+        need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
+        up = tuple(str(lab).upper() for lab in labels)
+        if not set(need) <= set(up):
+            return None
+        idx = [up.index(lab) for lab in need]
+        full = np.isfinite(pts[:, idx]).all(axis=(1, 2))
+        keep = self._still is not None and self._still[0] == up
+        buf = np.concatenate([self._still[1], pts[full]]) if keep else pts[full]
+        self._still = (up, buf[-ZERO_FRAMES:])
+        frames = self._still[1]
+        if frames.shape[0] < ZERO_FRAMES:
+            return None
+        nd = len(DORSUM_LABELS)
+        chain = 3 if g.marker_set == "reference" else 1
+        sel = frames[:, idx]
+        mcp = sel[:, 1:nd]                                                # MCP2..MCP5
+        nail = sel[:, nd:nd + 4 * chain].reshape(-1, 4, chain, 3)[:, :, -1]
+        if np.linalg.norm(nail - mcp, axis=-1).std(axis=0).max() > ZERO_STILL_MM:
+            return None
+        m = MarkerData(tuple(labels), frames.copy(), 60.0, source="provisional zero")
+        geo = LiveGeometry.from_static(m, self.hand_length_mm, self.palm_width_mm, self.side, g.marker_set)
+        from dataclasses import replace
+
+        geo = replace(geo, provisional=True, trials=("the pose held at the start",),
+                      description="Provisional zero: the hand as held still at the start; default joint centres "
+                                  "until the static pose and the movements are recorded.")
+        geo = geo.with_coupling(self._coupling)
+        with self._lock:
+            if self._geometry is g:                       # not replaced meanwhile by set_geometry
+                self._geometry = geo
+                self.marker_set = geo.marker_set
+            self._still = None
+            return self._geometry
 
     def _first_frame(self, g, dorsum):
         full = np.flatnonzero(np.isfinite(dorsum).all(axis=(1, 2)))
