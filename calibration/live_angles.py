@@ -53,6 +53,8 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
+SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
+TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
@@ -107,6 +109,7 @@ class LiveGeometry:
     description: str = ""
     provisional: bool = False
     zero_from: tuple = ()
+    cmc_measured: bool = False
 
     @property
     def has_static(self) -> bool:
@@ -160,7 +163,8 @@ class LiveGeometry:
             ext = [mirror(load_trial_markers(session, t)) for t in ext_trials]
             z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
             return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used),
-                       zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials))
+                       zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials),
+                       cmc_measured=str(pers.provenance.get("thumb.cmc", "")).startswith("centre"))
         model = _zero_model_on_static(_right(pers.model), pers.frame, static)
         return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, static), model, used,
                    _describe(pers, used), zero_from=(statics[0].name,))
@@ -412,7 +416,7 @@ def _with_thumb_zero(zero: dict, pers, static) -> dict:
     return z
 
 
-def _thumb_chain_angles(g, hand_thumb, out) -> None:
+def _thumb_chain_angles(g, hand_thumb, out, sd_out=None) -> None:
     """Thumb MCP and IP flexion (degrees into out) as the marker chain's bends relative to the static pose:
     on the simulator these follow the truth better live (2-3 deg) than the planar chain of a thumb whose
     MCP/IP centres are not fitted yet, and they need no fit."""
@@ -420,6 +424,13 @@ def _thumb_chain_angles(g, hand_thumb, out) -> None:
     b0 = np.asarray(g.zero.get("_thumb_bends0", np.full(2, np.nan)), float)
     out[:, _COL["thumb_mcp_fe"]] = np.rad2deg(b[:, 0] - b0[0])
     out[:, _COL["thumb_ip_fe"]] = np.rad2deg(b[:, 1] - b0[1])
+    if sd_out is not None:
+        # a bend between two marker segments of lengths la, lb: each end's error turns them by SKIN_SD_MM / l
+        segs = [np.asarray(g.centres.cmc, float) - hand_thumb[:, 0], hand_thumb[:, 1] - hand_thumb[:, 0],
+                hand_thumb[:, 2] - hand_thumb[:, 1]]
+        inv = [1.0 / np.linalg.norm(v, axis=1) for v in segs]
+        for col, (a, c) in (("thumb_mcp_fe", (0, 1)), ("thumb_ip_fe", (1, 2))):
+            sd_out[:, _COL[col]] = np.rad2deg(SKIN_SD_MM * np.sqrt(2.0 * (inv[a] ** 2 + inv[c] ** 2)))
 
 
 # ----------------------------------------------------------------------------------------- the estimator
@@ -459,6 +470,9 @@ class LiveAngleEstimator:
         self._cache = {}                                 # the geometry's stacked finger arrays
         self._carry_for = None                           # the geometry (its centres) the carry belongs to
         self._still = None                               # before a static take: the last frames seen (zero search)
+        self.untrusted: dict = {}                        # {column: why it is not shown} (see _judge)
+        self._judged: set = set()
+        self.last_sd = None                              # (k, C) degrees: the last block's angle SDs (reference set)
 
     @classmethod
     def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
@@ -537,14 +551,44 @@ class LiveAngleEstimator:
                 return out
         if self._carry_for is not g.centres:               # a new geometry: nothing carried over
             self._carry, self._carry_for = {}, g.centres
+            self.untrusted, self._judged = {}, set()
             self._branch = {f: False for f in FINGERS}
         r, t = kabsch(g.frame.template_, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":
-            _reference_block(g, hand, out, self._carry, self._cache)
+            sd = np.zeros_like(out)
+            _reference_block(g, hand, out, self._carry, self._cache, sd)
+            self.last_sd = sd
+            self._judge(g, out, sd)
         else:
             _ik_block(g, hand, out, self._branch)
         return out
+
+    def _judge(self, g, out, sd) -> None:
+        """Each angle is judged once per geometry, on the first frame that shows its markers: NaN from then on
+        if its SD from the skin markers' error (`_chain_sd`) is above TRUST_SD_DEG, or (thumb base) while
+        the CMC centre is only the hand-size guess; the reason in `untrusted` {column: plain words}. A
+        finger's ab-ad follows its own azimuth and is not judged here."""
+        from calibration.vocabulary import angle_name
+
+        fin = np.isfinite(out) & np.isfinite(sd)
+        for j in np.flatnonzero(fin.any(0)):
+            col = ANGLE_COLUMNS[j]
+            if col in self._judged:
+                continue
+            self._judged.add(col)
+            v = float(sd[np.flatnonzero(fin[:, j])[0], j])
+            if col.startswith("thumb_cmc") and not g.cmc_measured:
+                self.untrusted[col] = (f"{angle_name(col)}: not shown until the thumb circle take has measured "
+                                       "the thumb's base (its centre from hand size alone is off by 5-20 degrees)")
+            elif v > TRUST_SD_DEG:
+                self.untrusted[col] = (f"{angle_name(col)}: not shown, its markers cannot give it within "
+                                       f"{TRUST_SD_DEG:.0f} degrees (about {v:.0f} degrees: they are too close "
+                                       "together for a skin marker's millimetre of play)")
+        if self.untrusted:
+            cols = [_COL[c] for c in self.untrusted]
+            out[:, cols] = np.nan
+            _relative(out)
 
     def _provisional_zero(self, g, pts, labels):
         """Before any static take: the geometry of a provisional static pose once the last ZERO_FRAMES frames
@@ -629,7 +673,7 @@ def _finger_arrays(g: LiveGeometry) -> dict:
             "out": np.array([[_COL[col] for col in cc] for cc in cols])}
 
 
-def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> None:
+def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_out=None) -> None:
     """Reference angles of k frames (hand (k, 15, 3): PIP/DIP/TIP of each finger, then MCP1, IP1, TIP1) into
     out (k, C) degrees. A frame with all three markers of a digit is solved from them alone; one with a
     marker missing is pulled toward the angles of the digit's last complete frame (carried across blocks in
@@ -672,7 +716,8 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     xt = _to_plane(tb, mt, taxis, np.nan_to_num(d))
     x = np.concatenate([xf, xt])
     gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
-    phi = _solve_causal(gg, x, k, carry)
+    phi, pw = _solve_causal(gg, x, k, carry)
+    sd = _chain_sd(gg, x, phi, pw)
     # finger columns: ab-ad = the plane's azimuth, then MCP, PIP, DIP; relative to the static pose
     pf = phi[:4 * k]
     ok = np.isfinite(pf).all(1)
@@ -681,6 +726,11 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     vals[~ok.reshape(4, k)] = np.nan
     for i in range(4):
         out[:, fa["out"][i]] = np.rad2deg(vals[i])
+    if sd_out is not None:
+        sf = np.rad2deg(sd[:4 * k]).reshape(4, k, 3)
+        for i in range(4):
+            sd_out[:, fa["out"][i][1:]] = sf[i]
+        sd_out[:, _COL["thumb_cmc_fe"]] = sd_out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(sd[4 * k:, 0])
     ph = phi[4 * k:]
     okt = np.isfinite(ph).all(1)
     u0 = g.zero.get("_thumb_u0")
@@ -694,7 +744,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(okt, b, np.nan))
-    _thumb_chain_angles(g, mt, out)
+    _thumb_chain_angles(g, mt, out, sd_out)
     _relative(out)
 
 
@@ -732,7 +782,36 @@ def _solve_causal(gg, x, k, carry):
     if pi.size:
         pw = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist[pi])
         phi[pi] = solve_angles(gg[pi], x[pi], prior=prior[pi], prior_w=pw, iters=LIVE_ITERATIONS)
-    return phi
+    prior_w = np.zeros(x.shape[0])
+    if pi.size:
+        prior_w[pi] = pw
+    return phi, prior_w
+
+
+def _chain_sd(gg, x, phi, prior_w):
+    """(N, 3) rad: the SD of each chain angle (proximal segment, joint 1, joint 2) that a skin-marker error
+    of SKIN_SD_MM per coordinate gives, from the chain's Jacobian at the solution (the markers seen, and the
+    prior of a frame solved across a gap); inf where the markers seen do not determine an angle."""
+    from calibration.cor.planar import N_PARAMS, _chain_rows
+
+    n = x.shape[0]
+    out = np.full((n, 3), np.inf)
+    ok = np.isfinite(phi).all(1)
+    if not ok.any():
+        return out
+    i = np.flatnonzero(ok)
+    gc = tuple(gg[i, c] for c in range(N_PARAMS))
+    _, j0, j1, j2 = _chain_rows(gc, phi[i, 0], phi[i, 1], phi[i, 2])
+    vis = np.repeat(np.isfinite(x[i]).all(-1), 2, axis=1).T.astype(float)       # (6, m)
+    J = np.stack([j0, j1, j2]) * vis                                               # (3, 6, m)
+    A = np.einsum("arm,brm->mab", J, J) + (prior_w[i] ** 2)[:, None, None] * np.eye(3)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        det = np.linalg.det(A)
+        good = np.abs(det) > 1e-9
+        cov = np.full_like(A, np.inf)
+        cov[good] = np.linalg.inv(A[good])
+        out[i] = SKIN_SD_MM * np.sqrt(np.abs(np.einsum("mii->mi", cov)))
+    return out
 
 
 def _relative(out) -> None:
