@@ -55,6 +55,7 @@ EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger re
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
+REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
@@ -536,6 +537,8 @@ class LiveAngleEstimator:
                 self.set_geometry(LiveGeometry.default(self.hand_length_mm, self.palm_width_mm, "ik"))
         g = self._geometry
         out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
+        if pts.shape[0] == 0:
+            return out
         if not g.has_static:
             # no zero yet: the angles are relative to a pose, and none is known; wait for the hand to be held
             # still (the static take's pose), measure from it until the static take replaces it
@@ -589,6 +592,19 @@ class LiveAngleEstimator:
             cols = [_COL[c] for c in self.untrusted]
             out[:, cols] = np.nan
             _relative(out)
+
+    def redraw(self, points, labels) -> np.ndarray:
+        """(k, C) degrees: frames seen before (points (k, n, 3) lab mm) on the current geometry, as `update`
+        gives them but by a separate estimator (this one's state is left as it is): the live plot's window
+        drawn again when the zero changes, so that no line steps where it changed."""
+        g = self._geometry
+        other = LiveAngleEstimator(self.hand_length_mm, self.palm_width_mm, self.side, geometry=g)
+        other._coupling = self._coupling
+        out = other.update(np.asarray(points, float), labels)
+        if self.untrusted:
+            out[:, [_COL[c] for c in self.untrusted]] = np.nan
+            _relative(out)
+        return out
 
     def _provisional_zero(self, g, pts, labels):
         """Before any static take: the geometry of a provisional static pose once the last ZERO_FRAMES frames
@@ -867,11 +883,14 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
 
 # ---------------------------------------------------------------------------------------- offline (CLI)
 def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: LiveGeometry | None = None,
-                      marker_set: str | None = None):
+                      marker_set: str | None = None, why: dict | None = None, window_s: float = REDRAW_WINDOW_S):
     """AngleTable (degrees) of one take as the live plot shows it: the take's frames fed to a fresh
-    estimator in blocks of `block` frames. geometry: what the estimator rests on (default: what the wizard
-    had while recording it, the non-validation takes listed before it in session.json; none before the
-    first static take: the default geometry, hand frame from the take's first frame)."""
+    estimator in blocks of `block` frames; when its zero changes during the take (the provisional zero of a
+    take before any static one) the last `window_s` before the change are redrawn on the new zero, as the
+    plot redraws its window (`LiveAngleEstimator.redraw`). geometry: what the estimator rests on (default:
+    what the wizard had while recording it, the non-validation takes listed before it in session.json;
+    none before the first static take: no zero until the hand is held still). why: filled with {column:
+    plain words} of the angles not shown (`LiveAngleEstimator.untrusted`)."""
     from calibration.angle_table import AngleTable
     from devices.session_io import load_trial_markers
 
@@ -882,8 +901,16 @@ def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: 
     sub = session.subject
     est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, sub.side, geometry=geometry)
     m = load_trial_markers(session, tr)
-    parts = [est.update(m.points[i:i + block], m.labels) for i in range(0, m.n_frames, max(1, int(block)))]
-    values = np.concatenate(parts) if parts else np.zeros((0, len(ANGLE_COLUMNS)))
+    step = max(1, int(block))
+    values = np.full((m.n_frames, len(ANGLE_COLUMNS)), np.nan)
+    for i in range(0, m.n_frames, step):
+        before = est.geometry
+        values[i:i + step] = est.update(m.points[i:i + step], m.labels)
+        if est.geometry is not before:                  # a new zero: the plot's window drawn again on it
+            lo = max(0, int(np.searchsorted(m.time_s, m.time_s[i] - window_s)))
+            values[lo:i + step] = est.redraw(m.points[lo:i + step], m.labels)
+    if why is not None:
+        why.update(est.untrusted)
     return AngleTable(m.time_s, ANGLE_COLUMNS, values, np.zeros(len(ANGLE_COLUMNS)))
 
 
@@ -917,14 +944,16 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
         say(i / max(len(names), 1), f"live angles: {name}")
         tr = session.trial(name)
         geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set_of(session))
-        tab = live_trial_angles(session, tr, block=block, geometry=geometry)
+        why = {}
+        tab = live_trial_angles(session, tr, block=block, geometry=geometry, why=why)
         tables[f"{name}.csv"] = tab
-        empty = [c for j, c in enumerate(tab.columns) if not np.isfinite(tab.values[:, j]).any()]
-        thumb = [c for c in empty if c.startswith("thumb_") and not geometry.has_static]
+        warnings += [f"{name}: {text}" for text in why.values()]
+        empty = [c for j, c in enumerate(tab.columns) if not np.isfinite(tab.values[:, j]).any() and c not in why]
+        thumb = [c for c in empty if not geometry.has_static]
         rest = [c for c in empty if c not in thumb]
         if thumb:
-            warnings.append(f"{name}: no live angle for {', '.join(thumb)} (no static pose before this take: "
-                            "the thumb's angles are measured from it)")
+            warnings.append(f"{name}: no live angle for {', '.join(thumb)} (no static pose before this take, "
+                            "and the hand was not held still for half a second to measure from)")
         if rest:
             warnings.append(f"{name}: no live angle for {', '.join(rest)} (their markers were not seen)")
     say(1.0, "done")

@@ -71,9 +71,14 @@ def test_every_take_brings_it_to_the_reference_method(sim):
 def test_flat_static_pose_reads_zero(sim):
     session, _ = sim
     geo = LiveGeometry.from_session(_only(session, "static"), "reference")
-    tab = live_trial_angles(session, "static", geometry=geo)
-    med = np.nanmedian(tab.values, axis=0)
+    why = {}
+    tab = live_trial_angles(session, "static", geometry=geo, why=why)
+    shown = [j for j, c in enumerate(ANGLE_COLUMNS) if c not in why and not c.startswith("thumb_cmc")]
+    med = np.nanmedian(tab.values[:, shown], axis=0)
     assert np.isfinite(med).all()
+    # the thumb's base waits for its centre (no circle take yet): said, not drawn
+    assert {"thumb_cmc_fe", "thumb_cmc_abad"} <= set(why) and "thumb circle" in why["thumb_cmc_fe"]
+    assert np.isnan(tab.values[:, [ANGLE_COLUMNS.index(c) for c in why]]).all()
     assert np.abs(med).max() < 1.0, dict(zip(ANGLE_COLUMNS, np.round(med, 1)))
     # the old anthropometric one-marker IK read PIP 37-51 deg here; per frame it stays near zero too
     assert np.nanpercentile(np.abs(tab.values[:, FINGER_COLS]), 95) < 3.0
@@ -102,25 +107,37 @@ def test_left_hand_reads_like_right(sim):
     left = LiveAngleEstimator(190, 85, "left", st.mirrored())
     a = right.update(fl.points[100:130], fl.labels)
     b = left.update(fl.mirrored().points[100:130], fl.labels)
-    assert np.isfinite(a[:, FINGER_COLS]).mean() > 0.9
+    assert np.isfinite(a[:, FINGER_COLS]).mean() > 0.8             # less the angles not shown (see _judge)
+    assert right.untrusted == left.untrusted
     assert np.allclose(a, b, equal_nan=True, atol=1e-6)
 
 
 def test_before_the_static_pose(sim):
+    """No zero yet: nothing is drawn until the hand is held still for half a second, then the angles are
+    measured from that pose (the truth's zero is the static pose, which that still hand is)."""
+    from calibration.live_angles import ZERO_FRAMES
     from devices.session_io import load_trial_markers
 
     session, truth = sim
     est = LiveAngleEstimator.from_session(_only(session))        # nothing recorded yet
-    assert not est.geometry.has_static and "No static pose yet" in est.description
+    assert not est.geometry.has_static and "No zero yet" in est.geometry.zero_text
     fl = load_trial_markers(session, session.trial("flexion"))
-    pts = fl.points.copy()
-    pts[:5, 0] = np.nan                                          # CAP hidden at first: no hand frame yet
-    assert np.isnan(est.update(pts[:5], fl.labels)).all()
-    later = est.update(pts[5:200], fl.labels)
-    assert np.isfinite(later[:, ANGLE_COLUMNS.index("middle_mcp_fe")]).mean() > 0.9
-    assert np.isnan(later[:, ANGLE_COLUMNS.index("thumb_cmc_fe")]).all()   # defined relative to the static
-    err = later[:, ANGLE_COLUMNS.index("middle_mcp_fe")] - _truth(truth, "flexion")[5:200, ANGLE_COLUMNS.index("middle_mcp_fe")]
-    assert np.sqrt(np.nanmean(err ** 2)) < 8.0
+    assert np.isnan(est.update(fl.points[:200], fl.labels)).all()   # moving: no zero taken from it
+    assert not est.geometry.has_static
+    st = load_trial_markers(session, session.trial("static"))
+    est = LiveAngleEstimator.from_session(_only(session))
+    first = np.concatenate([est.update(st.points[i:i + 4], st.labels) for i in range(0, ZERO_FRAMES + 8, 4)])
+    assert est.geometry.provisional and "provisional" in est.geometry.zero_text
+    assert np.isnan(first[:ZERO_FRAMES - 4]).all()
+    later = np.concatenate([est.update(st.points[i:i + 4], st.labels) for i in range(ZERO_FRAMES + 8, 400, 4)])
+    d = (later - _truth(truth, "static")[ZERO_FRAMES + 8:400])[:, FINGER_COLS]
+    assert np.isfinite(d).mean() > 0.5
+    assert np.sqrt(np.nanmean(d ** 2)) < 3.0
+    # the static take itself as `--method live` shows it: the window before the zero redrawn on it
+    tab = live_trial_angles(_only(session, "static"), "static")
+    assert np.isfinite(tab.values[:ZERO_FRAMES, ANGLE_COLUMNS.index("index_mcp_fe")]).all()
+    steps = np.abs(np.diff(tab.values[:, FINGER_COLS], axis=0))
+    assert np.nanmax(steps) < 10.0
 
 
 def test_update_geometry_after_a_take(sim):
@@ -179,6 +196,7 @@ def test_the_marker_set_follows_the_markers_when_not_given(sim):
     assert LiveAngleEstimator(190, 85, "right", st.subset(keep)).marker_set == "ik"
     est = LiveAngleEstimator(190, 85)                             # no static: the stream decides
     fl = load_trial_markers(session, session.trial("flexion")).subset(keep)
+    est.update(st.subset(keep).points[:40], keep)                 # held still: the provisional zero
     out = est.update(fl.points[:20], fl.labels)
     assert est.marker_set == "ik" and np.isfinite(out[:, ANGLE_COLUMNS.index("index_mcp_fe")]).all()
 
@@ -214,7 +232,7 @@ def test_cli_angles_method_live_gives_what_the_plot_showed(sim, tmp_path, capsys
     assert main(["angles", str(session.path), "--method", "live", "-o", str(out),
                  "--trial", "static", "--trial", "pip_dip_fe"]) == 0
     err = capsys.readouterr().err
-    assert "handcal: warning: static: no live angle for thumb_cmc_fe" in err and "no static pose before" in err
+    assert "handcal: warning: static: Thumb base (CMC) flexion: not shown until the thumb circle take" in err
     got = AngleTable.read_csv(out / "pip_dip_fe.csv")
     # the wizard while recording pip_dip_fe had static and mcp_fe; its plot fed the estimator in blocks
     geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
