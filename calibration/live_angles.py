@@ -55,6 +55,9 @@ EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger re
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
+VELOCITY_FRAMES = 3            # a hidden marker's frames carry on at the velocity of the last complete frames...
+EXTRAPOLATE_FRAMES = 0         # ... for at most this many frames (then held), pulled to what the markers seen say
+HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
 REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
@@ -111,6 +114,7 @@ class LiveGeometry:
     provisional: bool = False
     zero_from: tuple = ()
     cmc_measured: bool = False
+    thumb_joints_measured: bool = False
 
     @property
     def has_static(self) -> bool:
@@ -165,7 +169,8 @@ class LiveGeometry:
             z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
             return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used),
                        zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials),
-                       cmc_measured=str(pers.provenance.get("thumb.cmc", "")).startswith("centre"))
+                       cmc_measured=str(pers.provenance.get("thumb.cmc", "")).startswith("centre"),
+                       thumb_joints_measured=str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre"))
         model = _zero_model_on_static(_right(pers.model), pers.frame, static)
         return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, static), model, used,
                    _describe(pers, used), zero_from=(statics[0].name,))
@@ -301,10 +306,8 @@ def _chains_on_static(pers, static):
     from calibration.joint_centres import finger_axis
 
     todo = [f for f in FINGERS if not str(pers.provenance.get(f"{f}.pip_dip", "")).startswith("centre")]
-    if not todo:
-        return pers
     labels = tuple(lab for f in todo for lab in FINGER_LABELS[f][1:])
-    st = dict(zip(labels, pers.frame.static_points(static, labels)))
+    st = dict(zip(labels, pers.frame.static_points(static, labels))) if labels else {}
     c = pers.centres
     fits = dict(c.finger_fits)
     for f in todo:
@@ -315,26 +318,45 @@ def _chains_on_static(pers, static):
             continue
         ax = finger_axis(base, chain[None, 0], chain[None, 1], chain[None, 2], c.lateral.get(f))[0]
         x = PlanarJointFit.to_plane(base, chain[None], ax, np.array([1.0, 0.0, 0.0]))[0]     # (3, 2)
-        g = np.array(old.params_, float)
-        h1 = g[3]
-        r1 = float(np.hypot(*x[0]))
-        if not r1 > h1 + 1.0:
-            continue
-        l1 = np.sqrt(r1 * r1 - h1 * h1)
-        p0 = np.arctan2(x[0, 1], x[0, 0]) + np.arctan2(h1, l1)
-        u, n = np.array([np.cos(p0), np.sin(p0)]), np.array([np.sin(p0), -np.cos(p0)])
-        j1 = l1 * u
-        l2, h2 = float((x[1] - j1) @ u), float((x[1] - j1) @ n)
-        j2 = j1 + l2 * u
-        a3, h3 = float((x[2] - j2) @ u), float((x[2] - j2) @ n)
-        if not (l2 > 5.0 and a3 > 2.0):
-            continue
-        new = PlanarJointFit(l_init=(l1, l2, a3 + 6.0), d_init=(h1, h2, h3))
-        new.params_ = np.array([l1, l2, 0.0, h1, g[4], 0.0, h2, g[7], a3, h3, 0.0, 0.0])
-        new.axis_, new.ref_ = old.axis_, old.ref_
-        new.params_sd_, new.lengths_, new.quality_ = old.params_sd_, old.lengths_, old.quality_
-        fits[f] = new
-    return replace(pers, centres=replace(c, finger_fits=fits))
+        new = _straight_chain(old, x)
+        if new is not None:
+            fits[f] = new
+    c = replace(c, finger_fits=fits)
+    if not str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre") and c.thumb_fit is not None \
+            and c.thumb_dir_static is not None:
+        mt = pers.frame.static_points(static, THUMB_CHAIN)
+        if np.isfinite(mt).all():
+            new = _straight_chain(c.thumb_fit, _thumb_plane(c, mt[None])[0][0])
+            if new is not None:
+                c = replace(c, thumb_fit=new)
+    return replace(pers, centres=c)
+
+
+def _straight_chain(old, x):
+    """A PlanarJointFit like `old` whose chain passes exactly through the static markers x (3, 2) (plane
+    coordinates from the base centre) with both joints straight, at old's depth of the first marker; None
+    if the markers do not allow it."""
+    from calibration.cor.planar import PlanarJointFit
+
+    g = np.array(old.params_, float)
+    h1 = g[3]
+    r1 = float(np.hypot(*x[0]))
+    if not r1 > h1 + 1.0:
+        return None
+    l1 = np.sqrt(r1 * r1 - h1 * h1)
+    p0 = np.arctan2(x[0, 1], x[0, 0]) + np.arctan2(h1, l1)
+    u, n = np.array([np.cos(p0), np.sin(p0)]), np.array([np.sin(p0), -np.cos(p0)])
+    j1 = l1 * u
+    l2, h2 = float((x[1] - j1) @ u), float((x[1] - j1) @ n)
+    j2 = j1 + l2 * u
+    a3, h3 = float((x[2] - j2) @ u), float((x[2] - j2) @ n)
+    if not (l2 > 5.0 and a3 > 2.0):
+        return None
+    new = PlanarJointFit(l_init=(l1, l2, a3 + 6.0), d_init=(h1, h2, h3))
+    new.params_ = np.array([l1, l2, 0.0, h1, g[4], 0.0, h2, g[7], a3, h3, 0.0, 0.0])
+    new.axis_, new.ref_ = old.axis_, old.ref_
+    new.params_sd_, new.lengths_, new.quality_ = old.params_sd_, old.lengths_, old.quality_
+    return new
 
 
 def _describe(pers, used) -> str:
@@ -473,6 +495,8 @@ class LiveAngleEstimator:
         self._still = None                               # before a static take: the last frames seen (zero search)
         self.untrusted: dict = {}                        # {column: why it is not shown} (see _judge)
         self._judged: set = set()
+        self._dorsum_seen = None                         # the dorsum markers in the hand frame, last complete frame
+        self._dorsum_lab = None                          # ... and in the lab
         self.last_sd = None                              # (k, C) degrees: the last block's angle SDs (reference set)
 
     @classmethod
@@ -556,7 +580,7 @@ class LiveAngleEstimator:
             self._carry, self._carry_for = {}, g.centres
             self.untrusted, self._judged = {}, set()
             self._branch = {f: False for f in FINGERS}
-        r, t = kabsch(g.frame.template_, sel[:, :nd])
+        r, t = self._dorsum_pose(g, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":
             sd = np.zeros_like(out)
@@ -592,6 +616,48 @@ class LiveAngleEstimator:
             cols = [_COL[c] for c in self.untrusted]
             out[:, cols] = np.nan
             _relative(out)
+
+    def _dorsum_pose(self, g, dorsum):
+        """Hand-frame pose (R (k,3,3), t (k,3): hand = R lab + t) of each frame from its dorsum markers. A frame
+        with all of them is fitted to the static template; one with some hidden (at least three seen) to
+        where the markers it sees sat in the hand frame in the last complete frame (carried across blocks):
+        the dorsum's skin moves a few tenths of a millimetre with the knuckles, so fitting a subset to the
+        static template would move the frame, and every finger angle with it, by several degrees each time a
+        dorsum marker hides or comes back."""
+        from hand_model.geometry import kabsch_weighted
+
+        r, t = kabsch(g.frame.template_, dorsum)
+        vis = np.isfinite(dorsum).all(-1)
+        full = vis.all(1)
+        part = ~full & (vis.sum(1) >= 3)
+        if not part.any() and not full.any():
+            return r, t
+        seen = np.einsum("kij,knj->kni", r, np.nan_to_num(dorsum)) + t[:, None, :]      # hand-frame positions
+        k = dorsum.shape[0]
+        pos = np.where(full, np.arange(k), -1)
+        last = np.maximum.accumulate(pos)
+        if part.any():
+            prev, prev_lab = self._dorsum_seen, self._dorsum_lab
+            tmpl = np.where(last[:, None, None] >= 0, seen[np.maximum(last, 0)],
+                            prev if prev is not None else g.frame.template_)
+            i = np.flatnonzero(part)
+            ref = dorsum[i]
+            w = vis[i].astype(float)
+            lab0 = np.where(last[i, None, None] >= 0, dorsum[np.maximum(last[i], 0)],
+                            prev_lab if prev_lab is not None else np.nan)
+            if np.isfinite(lab0).all():
+                # the four MCP markers alone lie nearly on a line: the roll about it would follow their noise.
+                # A hidden marker stands in, lightly weighted, where it was in the last complete frame moved
+                # with the markers seen, which fixes that roll and little else
+                shift = (np.nanmean(np.where(vis[i, :, None], ref - lab0, np.nan), axis=1))[:, None, :]
+                ref = np.where(vis[i, :, None], ref, lab0 + shift)
+                w = np.where(vis[i], 1.0, HIDDEN_DORSUM_WEIGHT)
+            rr, tt = kabsch_weighted(np.nan_to_num(ref), tmpl[i], w)
+            r[i], t[i] = rr, tt
+        if full.any():
+            j = np.flatnonzero(full)[-1]
+            self._dorsum_seen, self._dorsum_lab = seen[j].copy(), dorsum[j].copy()
+        return r, t
 
     def redraw(self, points, labels) -> np.ndarray:
         """(k, C) degrees: frames seen before (points (k, n, 3) lab mm) on the current geometry, as `update`
@@ -718,18 +784,8 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     xf = _to_plane(base[:, None, :], m, axis, np.array([1.0, 0.0, 0.0]))
     # thumb: its hinge axis from its own chain, the static one swung with it where the chain is incomplete
     mt = hand[:, 12:15]
-    tb = np.asarray(c.cmc, float)
     fit = c.thumb_fit
-    d = normalise(mt[:, 0] - tb)
-    # joint_centres.thumb_axis: the chain's own normal pulled toward the static axis swung with the thumb
-    swung = _swing_onto(normalise(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
-                        normalise(np.asarray(fit.axis_, float)))
-    nrm = cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * cross(mt[:, 0] - tb, mt[:, 2] - tb)
-    nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
-    taxis = normalise(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
-    taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
-    taxis[~np.isfinite(d).all(1)] = np.nan
-    xt = _to_plane(tb, mt, taxis, np.nan_to_num(d))
+    xt, taxis, d = _thumb_plane(c, mt)
     x = np.concatenate([xf, xt])
     gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
     phi, pw = _solve_causal(gg, x, k, carry)
@@ -760,8 +816,35 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(okt, b, np.nan))
-    _thumb_chain_angles(g, mt, out, sd_out)
+    if g.thumb_joints_measured:
+        # thumb MCP and IP once their centres are fitted: the planar chain's joint angles relative to the
+        # static pose (the marker chain's bends read 10-13 deg off on a small thumb)
+        for j, col in ((1, "thumb_mcp_fe"), (2, "thumb_ip_fe")):
+            out[:, _COL[col]] = np.rad2deg(np.where(okt, ph[:, j] - g.zero.get(col, np.nan), np.nan))
+            if sd_out is not None:
+                sd_out[:, _COL[col]] = np.rad2deg(sd[4 * k:, j])
+    else:
+        _thumb_chain_angles(g, mt, out, sd_out)
     _relative(out)
+
+
+def _thumb_plane(c, mt):
+    """The thumb's markers mt (N,3,3) (MCP1, IP1, TIP1, hand frame) in its flexion plane: (x (N,3,2), the
+    plane's axis (N,3), the in-plane reference d (N,3), CMC centre -> MCP1 marker). The hinge axis
+    (joint_centres.thumb_axis): the chain's own normal pulled toward the static axis swung with the thumb."""
+    from hand_model.geometry import normalise
+    from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2
+
+    tb = np.asarray(c.cmc, float)
+    d = normalise(mt[:, 0] - tb)
+    swung = _swing_onto(normalise(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
+                        normalise(np.asarray(c.thumb_fit.axis_, float)))
+    nrm = cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * cross(mt[:, 0] - tb, mt[:, 2] - tb)
+    nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
+    taxis = normalise(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
+    taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
+    taxis[~np.isfinite(d).all(1)] = np.nan
+    return _to_plane(tb, mt, taxis, np.nan_to_num(d)), taxis, d
 
 
 def _solve_causal(gg, x, k, carry):
@@ -782,17 +865,30 @@ def _solve_causal(gg, x, k, carry):
     for d in range(x.shape[0] // k):
         sl = slice(d * k, (d + 1) * k)
         ok = full[sl] & np.isfinite(phi[sl]).all(1)
-        start, since = carry.get(d, (np.full(3, np.nan), np.inf))
+        start, since, v0 = carry.get(d, (np.full(3, np.nan), np.inf, np.zeros(3)))
         pos = np.where(ok, np.arange(k), -1)
         last = np.maximum.accumulate(pos)
+        # the velocity at each complete frame, from the complete frame before it (at most VELOCITY_FRAMES back)
+        j_ok = np.flatnonzero(ok)
+        at = np.concatenate([[-1.0 - since], j_ok])
+        val = np.concatenate([start[None], phi[sl][j_ok]])
+        with np.errstate(invalid="ignore"):
+            gap = np.diff(at)
+            v = np.diff(val, axis=0) / gap[:, None]
+        v = np.where((gap <= VELOCITY_FRAMES)[:, None] & np.isfinite(v), v, 0.0)
+        vel = np.zeros((k, 3))
+        vel[j_ok] = v
+        ahead = np.where(last >= 0, np.arange(k) - last, since + 1 + np.arange(k))
         src = np.where(last[:, None] >= 0, phi[sl][np.maximum(last, 0)], start)
-        prior[sl] = src
-        dist[sl] = np.where(last >= 0, np.arange(k) - last, since + 1 + np.arange(k))
+        sv = np.where(last[:, None] >= 0, vel[np.maximum(last, 0)], v0)
+        # a hidden marker's frames: the last complete frame carried on at its velocity (for a few frames)
+        prior[sl] = src + sv * np.minimum(ahead, EXTRAPOLATE_FRAMES)[:, None]
+        dist[sl] = ahead
         if ok.any():
-            j = np.flatnonzero(ok)[-1]
-            carry[d] = (phi[sl][j].copy(), float(k - 1 - j))
+            j = j_ok[-1]
+            carry[d] = (phi[sl][j].copy(), float(k - 1 - j), vel[j].copy())
         else:
-            carry[d] = (start, since + k)
+            carry[d] = (start, since + k, v0)
     use = ~full & (nvis >= 1) & (dist <= MAX_GAP_FRAMES) & np.isfinite(prior).all(1)
     pi = np.flatnonzero(use)
     if pi.size:
