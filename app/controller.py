@@ -66,7 +66,8 @@ class WizardController:
         self.takes = TakeRecorder(self.steps, self.sessions, self.devices,
                                   ensure_folder=self.ensure_session_folder, save_session=self._save_session,
                                   take_changed=self._take_changed, coupling=self.processing.fitted_coupling,
-                                  accepted_broken=lambda: self.glove_checks.accepted_broken)
+                                  accepted_broken=lambda: self.glove_checks.accepted_broken,
+                                  live_geometry=lambda: self.live.geometry())
         self.markers = MarkerImporter(self.sessions, self.devices, self.takes, save_session=self._save_session,
                                       take_changed=self.processing.mark_stale)
         self.live = LiveView(lambda: self.sessions.subject, lambda: self.marker_set, lambda: self.sessions.folder,

@@ -584,7 +584,8 @@ class LiveAngleEstimator:
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":
             sd = np.zeros_like(out)
-            _reference_block(g, hand, out, self._carry, self._cache, sd)
+            self._gap_frames = np.zeros(out.shape, bool)
+            _reference_block(g, hand, out, self._carry, self._cache, sd, self._gap_frames)
             self.last_sd = sd
             self._judge(g, out, sd)
         else:
@@ -612,10 +613,14 @@ class LiveAngleEstimator:
                 self.untrusted[col] = (f"{angle_name(col)}: not shown, its markers cannot give it within "
                                        f"{TRUST_SD_DEG:.0f} degrees (about {v:.0f} degrees: they are too close "
                                        "together for a skin marker's millimetre of play)")
+        # a frame solved across a marker's gap whose angle the markers left and the pull toward the last
+        # complete frame cannot hold within TRUST_SD_DEG: a break in the line, not a guess
+        gap = np.isfinite(out) & ~(sd <= TRUST_SD_DEG) & self._gap_frames
+        out[gap] = np.nan
         if self.untrusted:
             cols = [_COL[c] for c in self.untrusted]
             out[:, cols] = np.nan
-            _relative(out)
+        _relative(out)
 
     def _dorsum_pose(self, g, dorsum):
         """Hand-frame pose (R (k,3,3), t (k,3): hand = R lab + t) of each frame from its dorsum markers. A frame
@@ -755,7 +760,7 @@ def _finger_arrays(g: LiveGeometry) -> dict:
             "out": np.array([[_COL[col] for col in cc] for cc in cols])}
 
 
-def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_out=None) -> None:
+def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_out=None, gap_out=None) -> None:
     """Reference angles of k frames (hand (k, 15, 3): PIP/DIP/TIP of each finger, then MCP1, IP1, TIP1) into
     out (k, C) degrees. A frame with all three markers of a digit is solved from them alone; one with a
     marker missing is pulled toward the angles of the digit's last complete frame (carried across blocks in
@@ -790,6 +795,12 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
     phi, pw = _solve_causal(gg, x, k, carry)
     sd = _chain_sd(gg, x, phi, pw)
+    if gap_out is not None:
+        gp = (pw > 0).reshape(5, k)
+        for i in range(4):
+            gap_out[:, fa["out"][i]] = gp[i][:, None]
+        for col in ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe"):
+            gap_out[:, _COL[col]] = gp[4]
     # finger columns: ab-ad = the plane's azimuth, then MCP, PIP, DIP; relative to the static pose
     pf = phi[:4 * k]
     ok = np.isfinite(pf).all(1)
@@ -987,7 +998,6 @@ def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: 
     what the wizard had while recording it, the non-validation takes listed before it in session.json;
     none before the first static take: no zero until the hand is held still). why: filled with {column:
     plain words} of the angles not shown (`LiveAngleEstimator.untrusted`)."""
-    from calibration.angle_table import AngleTable
     from devices.session_io import load_trial_markers
 
     session = _as_session(session)
@@ -995,8 +1005,20 @@ def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: 
     if geometry is None:
         geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set or marker_set_of(session))
     sub = session.subject
-    est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, sub.side, geometry=geometry)
-    m = load_trial_markers(session, tr)
+    return live_angles_of(load_trial_markers(session, tr), sub.hand_length_mm, sub.palm_width_mm, sub.side,
+                          geometry, block, why, window_s)
+
+
+def live_angles_of(m: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
+                   geometry: LiveGeometry | None = None, block: int = LIVE_BLOCK_FRAMES, why: dict | None = None,
+                   window_s: float = REDRAW_WINDOW_S):
+    """AngleTable (degrees) of a take's markers (as recorded) as the live plot showed them with `geometry`
+    (None: no take before it), see `live_trial_angles`."""
+    from calibration.angle_table import AngleTable
+
+    if geometry is None:
+        geometry = LiveGeometry.default(hand_length_mm, palm_width_mm)
+    est = LiveAngleEstimator(hand_length_mm, palm_width_mm, side, geometry=geometry)
     step = max(1, int(block))
     values = np.full((m.n_frames, len(ANGLE_COLUMNS)), np.nan)
     for i in range(0, m.n_frames, step):

@@ -59,10 +59,63 @@ RULES = {
 @dataclass(frozen=True)
 class QualityReport:
     """ok: nothing to redo; messages: plain-words findings (failures start with 'Redo'); figures: numbers
-    ({"missing_pct": {label: %}, "range_deg": {column: deg}, ...})."""
+    ({"missing_pct": {label: %}, "range_deg": {column: deg}, ...}); live: what was wrong with the live
+    angles the operator watched (`check_live_angles`; the take itself may still be good)."""
     ok: bool
     messages: tuple = ()
     figures: dict = field(default_factory=dict)
+    live: tuple = ()
+
+
+# the live angles (what the operator watched): a line may not move faster than a hand does (a quick finger
+# flexes at several hundred degrees per second; the protocol's movements are slower), nor leave what the
+# joint can do (relative to the flat hand; wide margins)
+LIVE_MAX_SPEED_DEG_S = 600.0
+LIVE_LIMITS_DEG = {"mcp_fe": (-45.0, 110.0), "pip_fe": (-30.0, 130.0), "dip_fe": (-35.0, 110.0),
+                   "mcp_abad": (-40.0, 40.0), "thumb_cmc_fe": (-50.0, 70.0), "thumb_cmc_abad": (-40.0, 80.0),
+                   "thumb_mcp_fe": (-35.0, 100.0), "thumb_ip_fe": (-35.0, 110.0)}
+
+
+def _live_limits(column: str):
+    for key, lim in LIVE_LIMITS_DEG.items():
+        if column == key or (column.endswith(key) and not column.startswith("thumb")):
+            return lim
+    return None
+
+
+def check_live_angles(kind: str, live, rate_hz: float, untrusted=None) -> tuple[list, dict]:
+    """What the live plot of a take showed that cannot be right, in plain words: ([findings], figures).
+    live: the take's live AngleTable (degrees, `calibration.live_angles.live_angles_of`); rate_hz: its frame
+    rate; untrusted {column: why it was not shown}. Judged: the angles the movement exercises (every angle
+    for the static pose): lines that jump faster than a hand moves (LIVE_MAX_SPEED_DEG_S), values beyond
+    what the joint can do (LIVE_LIMITS_DEG); and which of them were not shown, and why."""
+    cols = MOVEMENT_ANGLES.get(kind) or tuple(c for c in live.columns if _live_limits(c) is not None)
+    max_step = LIVE_MAX_SPEED_DEG_S / float(rate_hz)
+    out, jumps, beyond = [], {}, {}
+    for c in cols:
+        if c not in live.columns:
+            continue
+        v = live.column(c)
+        d = np.abs(np.diff(v))
+        big = d > max_step
+        if big.any():
+            jumps[c] = (int(big.sum()), float(np.nanmax(d)))
+        lim = _live_limits(c)
+        if lim is not None and np.isfinite(v).any():
+            lo, hi = float(np.nanmin(v)), float(np.nanmax(v))
+            if lo < lim[0] or hi > lim[1]:
+                beyond[c] = (lo, hi, lim)
+    for c, (n, worst) in jumps.items():
+        out.append(f"Live view: {angle_name(c)} jumped {n} time{'s' if n > 1 else ''} by more than "
+                   f"{max_step:.0f}° between two frames (up to {worst:.0f}°): faster than a hand moves.")
+    for c, (lo, hi, (a, b)) in beyond.items():
+        out.append(f"Live view: {angle_name(c)} read {lo:.0f}° to {hi:.0f}°, beyond what the joint can do "
+                   f"({a:.0f}° to {b:.0f}°).")
+    hidden = [why for c, why in dict(untrusted or {}).items() if c in cols]
+    if hidden:
+        out.append("Live view: not shown: " + "; ".join(hidden) + ".")
+    return out, {"live_jumps": jumps, "live_beyond": {c: (lo, hi) for c, (lo, hi, _) in beyond.items()},
+                 "live_not_shown": [c for c in dict(untrusted or {}) if c in cols]}
 
 
 def _range(values) -> float:
@@ -144,9 +197,12 @@ def check_glove(kind: str, glove, angle_ranges: dict | None = None, judge_flat: 
     return fails, {"glove_range_counts": rng, "glove_at_limit_pct": lim}
 
 
-def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None) -> QualityReport:
+def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s: float | None = None,
+                live=None, live_untrusted=None) -> QualityReport:
     """Judge one trial of `kind` (a TRIAL_KINDS name) from its markers, (optionally) its angles and glove
-    data, and the duration the protocol suggests for it."""
+    data, and the duration the protocol suggests for it. live: the take's live angles as the operator saw
+    them (AngleTable), live_untrusted {column: why not shown}: judged by `check_live_angles` into
+    report.live (they do not fail the take: its files hold what is needed; they say what the view got wrong)."""
     if kind not in RULES:
         raise ValueError(f"kind {kind!r} (expected one of {', '.join(RULES)})")
     needed, ranges, still = RULES[kind]
@@ -199,9 +255,13 @@ def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s
                                judge_flat=not too_short)
         fails += gf
         figures.update(gfig)
+    live_msgs = []
+    if live is not None:
+        live_msgs, lfig = check_live_angles(kind, live, markers.rate_hz, live_untrusted)
+        figures.update(lfig)
     if not fails:
         msgs.insert(0, f"{movement_name(kind)}: good.")
-    return QualityReport(not fails, tuple(fails + msgs), figures)
+    return QualityReport(not fails, tuple(fails + msgs + live_msgs), figures, tuple(live_msgs))
 
 
 def _angle_ranges(angles, kind) -> dict:

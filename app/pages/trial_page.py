@@ -580,6 +580,11 @@ class TrialPage(BasePage):
             failed = True
         elif st.report is None and not st.problems:
             set_state_label(self.quality, "Recorded.", "ok")
+        elif st.report is not None and st.report.ok and not st.problems and st.report.live:
+            notes = [m for m in st.report.messages if not m.endswith(": good.") and m not in st.report.live]
+            live = [m[len("Live view: "):] if m.startswith("Live view: ") else m for m in st.report.live]
+            set_state_label(self.quality, "Recording saved and usable" + (f" ({' '.join(notes)})" if notes else "")
+                            + ", but the live angles were not right:\n" + "\n".join(f"- {m}" for m in live), "warn")
         elif st.report is not None and st.report.ok and not st.problems:
             notes = [m for m in st.report.messages if not m.endswith(": good.")]
             set_state_label(self.quality, "Recording looks good." + (f" {' '.join(notes)}" if notes else ""), "ok")

@@ -51,6 +51,10 @@ class LiveView:
             self.refresh()
         return self._live
 
+    def geometry(self):
+        """The geometry the live plots rest on now (calibration.live_angles.LiveGeometry), None without one."""
+        return self._live.geometry if self._live is not None else None
+
     def refresh(self) -> bool:
         """Recompute the live estimator's geometry from the session's takes so far in a worker thread
         (`LiveGeometry.from_session`, 0.15-2 s) and swap it in (`set_geometry`: one attribute, the plots go on

@@ -50,7 +50,8 @@ class TakeRecorder:
 
     def __init__(self, steps: Sequence[Step], store, devices, *, ensure_folder: Callable,
                  save_session: Callable[[], None], take_changed: Callable[[], None] = lambda: None,
-                 coupling: Callable[[], dict] = dict, accepted_broken: Callable[[], Mapping] = dict):
+                 coupling: Callable[[], dict] = dict, accepted_broken: Callable[[], Mapping] = dict,
+                 live_geometry: Callable = lambda: None):
         self.steps = list(steps)
         self._store = store
         self._devices = devices
@@ -59,6 +60,7 @@ class TakeRecorder:
         self._take_changed = take_changed
         self._coupling = coupling
         self._accepted_broken = accepted_broken
+        self._live_geometry = live_geometry
         self.trials: dict[str, TrialState] = {}
         self._recorder = None
         self._recording_step: Step | None = None
@@ -201,8 +203,10 @@ class TakeRecorder:
             return state
         try:
             markers = self.trial_markers(name)
+            live, why = self._live_angles(state.trial, markers)
             report = check_trial(state.step.kind, markers, self._trial_angles(name, markers),
-                                 glove=self.gate_glove(name), expected_duration_s=state.step.duration_s)
+                                 glove=self.gate_glove(name), expected_duration_s=state.step.duration_s,
+                                 live=live, live_untrusted=why)
         except InputError as exc:
             state.report, state.accepted, state.error = None, False, str(exc)
             return state
@@ -231,6 +235,26 @@ class TakeRecorder:
             log.warning("angles of %s not available for the quality check: %s", name, exc)
             return None
         return AngleTable(markers.time_s, tuple(est.columns), values)
+
+    def _live_angles(self, trial, markers):
+        """(AngleTable, {column: why not shown}) of a take as the live plot showed it (the geometry of the
+        takes before it: the live view's own when it rests on exactly those, else built again), or
+        (None, {}) if it cannot be had (the gate then judges the rest)."""
+        from calibration.live_angles import LiveGeometry, _session_before, live_angles_of
+        from devices.session_io import load_session
+        s = self._store.subject
+        try:
+            session = load_session(self._store.folder)
+            before = _session_before(session, session.trial(trial.name))
+            names = tuple(t.name for t in before.trials if t.markers)
+            geo = self._live_geometry()
+            if geo is None or geo.provisional or geo.trials != names:
+                geo = LiveGeometry.from_session(before)
+            why = {}
+            return live_angles_of(markers, s.hand_length_mm, s.palm_width_mm, s.side, geo, why=why), why
+        except Exception as exc:                  # the live view's check must never stop the gate
+            log.warning("live angles of %s not judged: %s", trial.name, exc)
+            return None, {}
 
     def _estimator_from(self, static):
         from calibration.live_angles import LiveAngleEstimator
