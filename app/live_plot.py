@@ -52,6 +52,15 @@ def _set_title(plot, text: str) -> None:
     plot.titleLabel.setMaximumHeight(TITLE_ROW_PX)
 
 
+def short_reason(why: str) -> str:
+    """A few words for a small plot from the estimator's reason an angle is not shown."""
+    if "thumb circle" in why:
+        return "not shown until the thumb circle is recorded"
+    if "too close" in why:
+        return "not shown: its markers are too close to read it"
+    return "not shown"
+
+
 def digit_of(name: str) -> str:
     d = name.split("_", 1)[0]
     return d if d in DIGITS else "other"
@@ -294,6 +303,7 @@ class JointPlot(_SmallPlot):
         p.vb.addItem(self.angle_curve, ignoreBounds=True)
         _quiet(p.vb)
         self.angle_range = _Range(MIN_SPAN["angle"])
+        self.note, self.note_text = None, ""
         self.sensor_curve = self.vb2 = None
         p.showAxis("right")
         right = p.getAxis("right")
@@ -316,6 +326,17 @@ class JointPlot(_SmallPlot):
 
     def _sync(self, *_):
         self.vb2.setGeometry(self.plot.vb.geometry())
+
+    def set_note(self, text: str) -> None:
+        """A short grey note over the plot (why its angle is not drawn); '' removes it."""
+        if text == self.note_text:
+            return
+        self.note_text = text
+        if self.note is None:
+            self.note = pg.TextItem("", color=(110, 110, 110), anchor=(0, 0))
+            self.note.setParentItem(self.plot.vb)
+            self.note.setPos(4, 2)
+        self.note.setHtml(f"<span style='font-size:8pt; color:#6e6e6e'>{text}</span>" if text else "")
 
     def set_bottom(self, values: bool) -> None:
         """Time values on the bottom axis (the grid's last row only)."""
@@ -683,9 +704,14 @@ class JointPlots(QtWidgets.QWidget):
                                  len(glove_source.names))
             self._glove_idx = {s: i for i, s in enumerate(glove_source.names)}
             self._glove_seq = max(0, glove_source.buffer.seq - int(self.window_s * glove_source.rate_hz))
+        self._raw = None
+        self._geo_seen = getattr(estimator, "geometry", None)      # a test's stand-in may have none
+        self.zero_changes = []                                     # source times the zero changed at
         if tracker_source is not None and estimator is not None:
             self.angles = Rolling(int(np.ceil(self.window_s * max(tracker_source.rate_hz, 1.0) * 1.5)) + 16,
                                   len(estimator.columns))
+            if hasattr(estimator, "redraw"):                       # the markers of the window, to redraw it
+                self._raw = Rolling(self.angles.capacity, 3 * len(tracker_source.names))
             self._angle_idx = {c: i for i, c in enumerate(estimator.columns)}
             self._angle_seq = max(0, tracker_source.buffer.seq - int(self.window_s * tracker_source.rate_hz))
         self._has_angles = self.angles is not None
@@ -748,11 +774,35 @@ class JointPlots(QtWidgets.QWidget):
         self.dropped += dropped
         if t.size == 0:
             return 0
-        a = np.asarray(self._est.update(pts, tuple(self._tracker_src.names)), dtype=float)
+        labels = tuple(self._tracker_src.names)
+        a = np.asarray(self._est.update(pts, labels), dtype=float)
         self.angles.append(t, a)
+        if self._raw is not None:
+            self._raw.append(t, pts.reshape(t.size, -1))
+            if self._est.geometry is not self._geo_seen:
+                self._geo_seen = self._est.geometry
+                self._redraw_window(labels)
+        self._show_trust()
         if self.sensors and self.glove is not None:
             self._add_pairs()
         return int(t.size)
+
+    def _redraw_window(self, labels) -> None:
+        """The zero (the estimator's geometry) changed: the window's angles computed again on it from the
+        markers kept, so that no line steps where it changed."""
+        A, R = self.angles, self._raw
+        n = min(A.n, R.n)
+        if n == 0:
+            return
+        pts = R.y[R.capacity - n:].reshape(n, -1, 3)
+        A.y[A.capacity - n:] = np.asarray(self._est.redraw(pts, labels), dtype=float)
+        self.zero_changes.append(float(A.t[-1]))
+
+    def _show_trust(self) -> None:
+        """Each joint plot says when its angle is not shown, and why in short (the estimator's `untrusted`)."""
+        why = getattr(self._est, "untrusted", None) or {}
+        for jp in self.joint_plots:
+            jp.set_note(short_reason(why[jp.column]) if jp.column in why else "")
 
     def _add_pairs(self) -> None:
         """Pair the angle frames not paired yet, up to the newest glove sample, with the glove's counts

@@ -233,8 +233,7 @@ class LiveGeometry:
         zero["_thumb_u0"] = np.full(3, np.nan)
         zero["_thumb_bends0"] = np.full(2, np.nan)
         zero["_thumb_dir0"] = np.full(3, np.nan)
-        text = ("No static pose yet: finger angles from default marker depths and anthropometric lengths "
-                "(they can be off by 10-20 degrees); the thumb's angles appear once the static pose is recorded.")
+        text = "Joint centres from hand size until the movements are recorded."
         return cls(marker_set, frame, centres, zero, model, (), text)
 
     def with_frame(self, frame: DorsumFrame) -> "LiveGeometry":
@@ -374,7 +373,7 @@ def _describe(pers, used) -> str:
     rest = "; measured so far: " + ", ".join(measured) if measured else \
         "; joint centres from hand size until their movements are recorded"
     n = len(used)
-    return f"Zero pose from the static take; {n} take{'s' if n != 1 else ''} so far{rest}."
+    return f"Joints from {n} take{'s' if n != 1 else ''} so far{rest}."
 
 
 # ---------------------------------------------------------------------------------------- reduced set (IK)
@@ -704,8 +703,7 @@ class LiveAngleEstimator:
         from dataclasses import replace
 
         geo = replace(geo, provisional=True, trials=("the pose held at the start",),
-                      description="Provisional zero: the hand as held still at the start; default joint centres "
-                                  "until the static pose and the movements are recorded.")
+                      description="Joint centres from hand size until the movements are recorded.")
         geo = geo.with_coupling(self._coupling)
         with self._lock:
             if self._geometry is g:                       # not replaced meanwhile by set_geometry

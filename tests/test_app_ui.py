@@ -111,7 +111,7 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
     try:
         walk_to_trials(w, qtbot, side="right")
         page = w.trial_pages["static"]
-        assert "No static pose yet" in page.angles_note.text()
+        assert "No zero yet" in page.angles_note.text() or "provisional" in page.angles_note.text()
         # Space records (after the countdown) and the take ends by itself; a sound at start and stop
         w.activateWindow()
         qtbot.waitUntil(w.isActiveWindow, timeout=5000)
@@ -133,7 +133,8 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         est = c.live_estimator()
         assert est.marker_set == "reference" and est.geometry.has_static
         page.poll()
-        assert page.angles_note.text().startswith("Live angles: Zero pose from the static take; 1 take so far")
+        assert page.angles_note.text().startswith("Live angles: Zero: the static pose (take static).")
+        assert "Joints from 1 take so far" in page.angles_note.text()
         assert w.step_mark("static") == "done" and "href='static'" not in w.steps.text()
         next_page(w, qtbot)
         # knuckle bending: its four joints, each with the sensor that measures it, and their scatters

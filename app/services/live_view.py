@@ -31,6 +31,8 @@ class LiveView:
         self._live_lock = threading.Lock()
         self._live_threads: list[threading.Thread] = []
         self.error: str | None = None        # why the last geometry update failed (the plot goes on)
+        self._seen = None                    # the geometry `text` last described, and when its zero changed
+        self._zero_changed: str | None = None
 
     def estimator(self):
         """The live angle estimator the recording pages plot (calibration.live_angles.LiveAngleEstimator),
@@ -47,6 +49,7 @@ class LiveView:
             coupling = fitted_coupling(result.personalised) if result is not None else {}
             self._live = LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, marker_set=marker_set,
                                             coupling=coupling)
+            self._seen, self._zero_changed = None, None
             self._live_key = key
             self.refresh()
         return self._live
@@ -102,7 +105,16 @@ class LiveView:
         est = self._live
         if est is None:
             return ""
-        text = est.description
+        geo = est.geometry
+        if geo is not self._seen:
+            if self._seen is not None and geo.zero_text != self._seen.zero_text:
+                import time
+                self._zero_changed = time.strftime("%H:%M:%S")
+            self._seen = geo
+        text = geo.zero_text
+        if self._zero_changed:
+            text += f" (changed at {self._zero_changed}: the lines were drawn again on it)"
+        text += " " + est.description
         if self.pending:
             text += " Updating from the latest take..."
         elif self.error:
