@@ -57,7 +57,7 @@ def short_reason(why: str) -> str:
     if "thumb circle" in why:
         return "not shown until the thumb circle is recorded"
     if "too close" in why:
-        return "not shown: its markers are too close to read it"
+        return "not shown: markers too close to read it"
     return "not shown"
 
 

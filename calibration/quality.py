@@ -88,7 +88,7 @@ def check_live_angles(kind: str, live, rate_hz: float, untrusted=None) -> tuple[
     live: the take's live AngleTable (degrees, `calibration.live_angles.live_angles_of`); rate_hz: its frame
     rate; untrusted {column: why it was not shown}. Judged: the angles the movement exercises (every angle
     for the static pose): lines that jump faster than a hand moves (LIVE_MAX_SPEED_DEG_S), values beyond
-    what the joint can do (LIVE_LIMITS_DEG); and which of them were not shown, and why."""
+    what the joint can do (LIVE_LIMITS_DEG); figures also list those not shown."""
     cols = MOVEMENT_ANGLES.get(kind) or tuple(c for c in live.columns if _live_limits(c) is not None)
     max_step = LIVE_MAX_SPEED_DEG_S / float(rate_hz)
     out, jumps, beyond = [], {}, {}
@@ -111,9 +111,6 @@ def check_live_angles(kind: str, live, rate_hz: float, untrusted=None) -> tuple[
     for c, (lo, hi, (a, b)) in beyond.items():
         out.append(f"Live view: {angle_name(c)} read {lo:.0f}° to {hi:.0f}°, beyond what the joint can do "
                    f"({a:.0f}° to {b:.0f}°).")
-    hidden = [why for c, why in dict(untrusted or {}).items() if c in cols]
-    if hidden:
-        out.append("Live view: not shown: " + "; ".join(hidden) + ".")
     return out, {"live_jumps": jumps, "live_beyond": {c: (lo, hi) for c, (lo, hi, _) in beyond.items()},
                  "live_not_shown": [c for c in dict(untrusted or {}) if c in cols]}
 

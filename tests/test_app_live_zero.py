@@ -87,6 +87,7 @@ def test_joint_plot_says_when_its_angle_is_not_shown(qtbot, sim):
     plots.poll()
     assert "thumb_cmc_fe" in est.untrusted
     assert plots.joint_plots[0].note_text == "not shown until the thumb circle is recorded"
+    assert "thumb circle" in plots.joint_plots[0].note.textItem.toPlainText()
     assert np.isnan(plots.joint_plots[0].angle_curve.getData()[1]).all()
 
 
@@ -102,4 +103,4 @@ def test_live_view_says_what_the_zero_is_and_when_it_changed(tmp_path, sim):
     assert view.text().startswith("No zero yet")
     est.set_geometry(LiveGeometry.from_session(replace(session, trials=(session.trial("static"),))))
     text = view.text()
-    assert text.startswith("Zero: the static pose (take static). (changed at ") and "drawn again" in text
+    assert text.startswith("Zero: the static pose (take static); changed at ") and "drawn again on it. " in text

@@ -141,10 +141,14 @@ def test_gate_lists_angles_not_shown():
     j = ANGLE_COLUMNS.index("little_dip_fe")
     values[:, j] = np.nan
     live = AngleTable(t, ANGLE_COLUMNS, values, np.zeros(len(ANGLE_COLUMNS)))
-    msgs, fig = check_live_angles("pip_dip_fe", live, 60.0, {"little_dip_fe": "Little end joint (DIP) flexion: "
-                                                                             "not shown, its markers ..."})
-    assert fig["live_not_shown"] == ["little_dip_fe"]
-    assert msgs == ["Live view: not shown: Little end joint (DIP) flexion: not shown, its markers ...."]
+    why = {"little_dip_fe": "Little end joint (DIP) flexion: not shown, its markers ..."}
+    msgs, fig = check_live_angles("pip_dip_fe", live, 60.0, why)
+    assert fig["live_not_shown"] == ["little_dip_fe"] and msgs == []        # not shown is not wrong
+    from devices.markers import MarkerData
+
+    m = MarkerData(("CAP",), np.zeros((60, 1, 3)), 60.0)
+    rep = check_trial("pip_dip_fe", m, live=live, live_untrusted=why)     # the plots say it; the gate counts it
+    assert rep.live == () and rep.figures["live_not_shown"] == ["little_dip_fe"]
 
 
 def test_zero_is_said_in_words(small_hand):
