@@ -138,6 +138,25 @@ def print_tables(runs: dict, show_all: bool) -> None:
                 cells.append(f"{rms:6.1f} /{step:6.1f} /{100 * nan:4.0f}%")
             if show_all or bad:
                 print(f"  {c:<20} " + "  ".join(f"{x:>22}" for x in cells))
+    print("\nper take, over every angle and subject: cells off target (RMS > 5 deg | step > truth + "
+          f"{STEP_MARGIN_DEG:.0f} deg) / worst RMS / worst step beyond the truth / angle-subject cells not shown")
+    print(f"  {'take':<20} " + "  ".join(f"{n:>34}" for n in names))
+    for take in takes:
+        cells = []
+        for n in names:
+            nr = ns = hid = 0
+            wr = ws = 0.0
+            for subj in runs[n].values():
+                for rms, step, tstep, nan in subj.get(take, {}).values():
+                    if rms is None:
+                        hid += 1
+                        continue
+                    nr += rms > RMS_TARGET_DEG
+                    ns += step is not None and step > tstep + STEP_MARGIN_DEG
+                    wr = max(wr, rms)
+                    ws = max(ws, (step or 0.0) - tstep)
+            cells.append(f"{nr:3d} | {ns:3d} / {wr:5.1f} / {ws:5.1f} / {hid:3d}")
+        print(f"  {take:<20} " + "  ".join(f"{x:>34}" for x in cells))
     print("\nsummary: cells (take x angle x subject) off target")
     for n in names:
         r, s, tot = count_misses(runs[n])

@@ -825,9 +825,10 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(okt, b, np.nan))
-    if g.thumb_joints_measured:
-        # thumb MCP and IP once their centres are fitted: the planar chain's joint angles relative to the
-        # static pose (the marker chain's bends read 10-13 deg off on a small thumb)
+    if g.thumb_joints_measured and g.cmc_measured:
+        # thumb MCP and IP once their centres and the chain's base (CMC) are fitted: the planar chain's joint
+        # angles relative to the static pose (the marker chain's bends read 10-13 deg off on a small thumb;
+        # on a guessed base the chain reads 16 deg off while the thumb circles)
         for j, col in ((1, "thumb_mcp_fe"), (2, "thumb_ip_fe")):
             out[:, _COL[col]] = np.rad2deg(np.where(okt, ph[:, j] - g.zero.get(col, np.nan), np.nan))
             if sd_out is not None:
