@@ -115,6 +115,7 @@ class LiveGeometry:
     zero_from: tuple = ()
     cmc_measured: bool = False
     thumb_joints_measured: bool = False
+    thumb_planar_ok: bool = False      # the take in progress holds the thumb's base still: its chain may be used
 
     @property
     def has_static(self) -> bool:
@@ -135,18 +136,31 @@ class LiveGeometry:
 
     @classmethod
     def from_session(cls, source, marker_set: str | None = None, personalised=None,
-                     zero: str = "averaged") -> "LiveGeometry":
+                     zero: str = "averaged", partial=None) -> "LiveGeometry | None":
         """From the takes recorded so far in a session (a Session or its folder): its first static take and
         every non-validation calibration take (centres of rotation, finger planes, PIP/DIP zero). Without a
         static take: the default geometry (hand frame from the first frame seen). zero 'averaged': the
         reference method's PIP/DIP zero (static and the recorded mcp_fe/abad takes), 'static': the static
         take's alone. personalised: a PersonalisedModel of the same takes, if already made. Slow
-        (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker."""
+        (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker.
+        partial: (kind, MarkerData as recorded) of a take in progress, used as if it were recorded; None is
+        returned if the centres it fits do not pass their quality check yet (too little of the movement)."""
         from devices.trial_kinds import EXTENDED_KINDS
         from calibration.personalise import personalise
         from devices.session_io import load_trial_markers
 
         session = _as_session(source)
+        given = {}
+        if partial is not None:
+            from dataclasses import replace as _replace
+
+            from devices.records import Trial
+
+            kind, m = partial
+            tr = Trial(IN_PROGRESS, kind, IN_PROGRESS + ".c3d")
+            session = _replace(session, trials=tuple(session.trials) + (tr,))
+            given = {IN_PROGRESS: m}
+        load = (lambda sess, t: given[t.name] if t.name in given else load_trial_markers(sess, t))
         marker_set = marker_set or marker_set_of(session)
         if marker_set not in MARKER_SETS:
             raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
@@ -154,23 +168,27 @@ class LiveGeometry:
         sub = session.subject
         if not statics:
             return cls.default(sub.hand_length_mm, sub.palm_width_mm, marker_set)
-        pers = personalised if personalised is not None else personalise(session)
+        pers = personalised if personalised is not None else personalise(session, markers=given or None)
+        if partial is not None and not _partial_fits_ok(pers, partial[0]):
+            return None
         used = tuple(t.name for t in session.trials if t.markers and not t.validation)
         side = sub.side
         mirror = (lambda m: m.mirrored()) if side == "left" else (lambda m: m)
-        static = mirror(load_trial_markers(session, statics[0]))
+        static = mirror(load(session, statics[0]))
         if marker_set == "reference":
             from calibration.reference import static_reference
 
             pers = _mcp_under_markers(pers, static)
             ext_trials = [] if zero == "static" else [
-                t for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-            ext = [mirror(load_trial_markers(session, t)) for t in ext_trials]
+                t for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation
+                and t.name != IN_PROGRESS]                # the zero changes only when a take is saved
+            ext = [mirror(load(session, t)) for t in ext_trials]
             z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
             return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used),
                        zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials),
                        cmc_measured=str(pers.provenance.get("thumb.cmc", "")).startswith("centre"),
-                       thumb_joints_measured=str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre"))
+                       thumb_joints_measured=str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre"),
+                       thumb_planar_ok=partial is not None and partial[0] == "thumb_mcp_ip_fe")
         model = _zero_model_on_static(_right(pers.model), pers.frame, static)
         return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, static), model, used,
                    _describe(pers, used), zero_from=(statics[0].name,))
@@ -255,6 +273,22 @@ class LiveGeometry:
             curve = c if isinstance(c, DipCoupling) else DipCoupling.proportional(float(c))
             model = model.with_finger(f, provenance="session", coupling=curve.ratio, coupling_curve=curve)
         return replace(self, model=model)
+
+
+IN_PROGRESS = "the take in progress"
+REFIT_KINDS = {"mcp_fe": ("mcp",), "pip_dip_fe": ("pip_dip",), "thumb_circumduction": ("thumb.cmc",),
+               "thumb_mcp_ip_fe": ("thumb.mcp_ip",)}     # takes whose own centres the live angles refit as they go
+REFIT_EVERY_S = 4.0            # ... every this many seconds of the take (a slow cycle of its movement)
+REFIT_LATENCY_S = 1.0          # --method live: the refit's geometry swapped in this long after its data end
+
+
+def _partial_fits_ok(pers, kind) -> bool:
+    """The centres a take in progress of `kind` fits passed their quality check (each finger's or the thumb's)."""
+    keys = []
+    for k in REFIT_KINDS.get(kind, ()):
+        keys += [k] if k.startswith("thumb") else [f"{f}.{k}" for f in FINGERS]
+    q = [pers.quality.get(k) for k in keys]
+    return bool(q) and all(x is not None and x.ok for x in q)
 
 
 def _right(model):
@@ -496,6 +530,7 @@ class LiveAngleEstimator:
         self._judged: set = set()
         self._dorsum_seen = None                         # the dorsum markers in the hand frame, last complete frame
         self._dorsum_lab = None                          # ... and in the lab
+        self._in_take = None                             # (labels, [blocks]) of the take in progress (begin_take)
         self.last_sd = None                              # (k, C) degrees: the last block's angle SDs (reference set)
 
     @classmethod
@@ -562,6 +597,12 @@ class LiveAngleEstimator:
         out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
         if pts.shape[0] == 0:
             return out
+        take = self._in_take
+        if take is not None:
+            labs = tuple(str(lab) for lab in labels)
+            blocks = take[1] if take[0] in (None, labs) else []     # the stream's labels changed: start again
+            blocks.append(pts.copy())
+            self._in_take = (labs, blocks)
         if not g.has_static:
             # no zero yet: the angles are relative to a pose, and none is known; wait for the hand to be held
             # still (the static take's pose), measure from it until the static take replaces it
@@ -620,6 +661,20 @@ class LiveAngleEstimator:
             cols = [_COL[c] for c in self.untrusted]
             out[:, cols] = np.nan
         _relative(out)
+
+    def begin_take(self) -> None:
+        """Keep every frame from now on (the take in progress, for `take_markers`) until `end_take`."""
+        self._in_take = (None, [])
+
+    def end_take(self) -> None:
+        self._in_take = None
+
+    def take_markers(self, rate_hz: float = 60.0) -> MarkerData | None:
+        """The frames seen since `begin_take` (MarkerData as given, lab mm), None if none or not in a take."""
+        take = self._in_take
+        if take is None or not take[1]:
+            return None
+        return MarkerData(take[0], np.concatenate(take[1]), rate_hz, source=IN_PROGRESS)
 
     def _dorsum_pose(self, g, dorsum):
         """Hand-frame pose (R (k,3,3), t (k,3): hand = R lab + t) of each frame from its dorsum markers. A frame
@@ -825,7 +880,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(okt, b, np.nan))
-    if g.thumb_joints_measured and g.cmc_measured:
+    if g.thumb_joints_measured and (g.cmc_measured or g.thumb_planar_ok):
         # thumb MCP and IP once their centres and the chain's base (CMC) are fitted: the planar chain's joint
         # angles relative to the static pose (the marker chain's bends read 10-13 deg off on a small thumb;
         # on a guessed base the chain reads 16 deg off while the thumb circles)
@@ -1004,15 +1059,23 @@ def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: 
     if geometry is None:
         geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set or marker_set_of(session))
     sub = session.subject
+    refit = None
+    if tr.kind in REFIT_KINDS and not tr.validation:
+        before, ms = _session_before(session, tr), geometry.marker_set
+
+        def refit(so_far):
+            return LiveGeometry.from_session(before, ms, partial=(tr.kind, so_far))
     return live_angles_of(load_trial_markers(session, tr), sub.hand_length_mm, sub.palm_width_mm, sub.side,
-                          geometry, block, why, window_s)
+                          geometry, block, why, window_s, refit)
 
 
 def live_angles_of(m: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
                    geometry: LiveGeometry | None = None, block: int = LIVE_BLOCK_FRAMES, why: dict | None = None,
-                   window_s: float = REDRAW_WINDOW_S):
+                   window_s: float = REDRAW_WINDOW_S, refit=None):
     """AngleTable (degrees) of a take's markers (as recorded) as the live plot showed them with `geometry`
-    (None: no take before it), see `live_trial_angles`."""
+    (None: no take before it), see `live_trial_angles`. refit(MarkerData so far) -> LiveGeometry | None: the
+    wizard's refit of the take's own centres as it goes (`LiveView.tick`): called every REFIT_EVERY_S of
+    the take, its geometry swapped in REFIT_LATENCY_S later (the worker's time) and the window redrawn."""
     from calibration.angle_table import AngleTable
 
     if geometry is None:
@@ -1020,8 +1083,18 @@ def live_angles_of(m: MarkerData, hand_length_mm: float, palm_width_mm: float, s
     est = LiveAngleEstimator(hand_length_mm, palm_width_mm, side, geometry=geometry)
     step = max(1, int(block))
     values = np.full((m.n_frames, len(ANGLE_COLUMNS)), np.nan)
+    t = m.time_s
+    due = REFIT_EVERY_S
+    pending = []                                         # (time to swap in, geometry)
     for i in range(0, m.n_frames, step):
         before = est.geometry
+        if refit is not None and i and t[i - 1] >= due:
+            due += REFIT_EVERY_S
+            geo = refit(MarkerData(m.labels, m.points[:i], m.rate_hz, source=IN_PROGRESS))
+            if geo is not None:
+                pending.append((t[i - 1] + REFIT_LATENCY_S, geo))
+        if pending and t[i] >= pending[0][0]:
+            est.set_geometry(pending.pop(0)[1])
         values[i:i + step] = est.update(m.points[i:i + step], m.labels)
         if est.geometry is not before:                  # a new zero: the plot's window drawn again on it
             lo = max(0, int(np.searchsorted(m.time_s, m.time_s[i] - window_s)))
