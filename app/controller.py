@@ -67,9 +67,10 @@ class WizardController:
                                   ensure_folder=self.ensure_session_folder, save_session=self._save_session,
                                   take_changed=self._take_changed, coupling=self.processing.fitted_coupling,
                                   accepted_broken=lambda: self.glove_checks.accepted_broken,
-                                  live_geometry=lambda: self.live.geometry())
+                                  live_take=lambda name: self._live_takes.get(name))
         self.markers = MarkerImporter(self.sessions, self.devices, self.takes, save_session=self._save_session,
                                       take_changed=self.processing.mark_stale)
+        self._live_takes: dict = {}          # step name -> its last take's live angles (LiveView.end_take)
         self.live = LiveView(lambda: self.sessions.subject, lambda: self.marker_set, lambda: self.sessions.folder,
                              lambda: self.devices.files_mode, lambda: self.processing.state.result)
         self.outputs = LiveOutputs(self.sessions, self.devices, self.processing, lambda: self.marker_set)
@@ -301,14 +302,25 @@ class WizardController:
     def start_recording(self, name: str, t_start: float | None = None) -> None:
         """Start recording step `name` at t_start on the sources' clock (default: their newest time now)."""
         self.takes.start_recording(name, t_start)
+        tracker = self.devices.tracker
+        self.live.begin_take(self.takes.step(name).kind, tracker.rate_hz if tracker is not None else 60.0)
 
     def stop_recording(self, duration_s: float | None = None) -> TrialState:
-        """Stop (at the sources' newest time, or duration_s after the start), save, run the quality gate."""
+        """Stop (at the sources' newest time, or duration_s after the start), save, run the quality gate
+        (which judges the take's live angles as the plots showed them too)."""
+        name = self.takes.recording_step
+        if name is not None:
+            self._live_takes[name] = self.live.end_take()
         return self.takes.stop_recording(duration_s)
 
     def cancel_recording(self) -> None:
         """Stop without using the take (its files are still written: nothing recorded is lost)."""
+        self.live.end_take()
         self.takes.cancel_recording()
+
+    def live_tick(self) -> bool:
+        """The recording page's timer during a take: the live angles refit the take's own centres as it goes."""
+        return self.live.tick()
 
     def check_quality(self, name: str) -> TrialState:
         return self.takes.check_quality(name)

@@ -531,6 +531,8 @@ class LiveAngleEstimator:
         self._dorsum_seen = None                         # the dorsum markers in the hand frame, last complete frame
         self._dorsum_lab = None                          # ... and in the lab
         self._in_take = None                             # (labels, [blocks]) of the take in progress (begin_take)
+        self._take_out = []                              # ... and the angles given for them
+        self._take_geo = None
         self.last_sd = None                              # (k, C) degrees: the last block's angle SDs (reference set)
 
     @classmethod
@@ -585,6 +587,21 @@ class LiveAngleEstimator:
 
     def update(self, points, labels) -> np.ndarray:
         """(k, C) degrees for a block of k frames (points (k, n, 3) mm in the lab, labels (n,))."""
+        out = self._update(points, labels)
+        if self._in_take is not None and out.shape[0]:
+            self._take_out.append(out.copy())
+            if self._geometry is not self._take_geo:         # a new zero or new centres: the plot's window anew
+                self._take_geo = self._geometry
+                labs, blocks = self._in_take
+                pts = np.concatenate(blocks)
+                done = np.concatenate(self._take_out)
+                n = min(done.shape[0], pts.shape[0], int(REDRAW_WINDOW_S * 60.0))
+                if n:
+                    done[-n:] = self.redraw(pts[-n:], labs)
+                self._take_out = [done]
+        return out
+
+    def _update(self, points, labels) -> np.ndarray:
         pts = np.asarray(points, float)
         if pts.ndim == 2:
             pts = pts[None]
@@ -633,19 +650,21 @@ class LiveAngleEstimator:
         return out
 
     def _judge(self, g, out, sd) -> None:
-        """Each angle is judged once per geometry, on the first frame that shows its markers: NaN from then on
-        if its SD from the skin markers' error (`_chain_sd`) is above TRUST_SD_DEG, or (thumb base) while
-        the CMC centre is only the hand-size guess; the reason in `untrusted` {column: plain words}. A
-        finger's ab-ad follows its own azimuth and is not judged here."""
+        """Each angle is judged once per geometry, when its markers are first seen: NaN from then on if its
+        SD from the skin markers' error (`_chain_sd`) at the static pose (its chain straight, every marker
+        seen: the same posture whatever the take does; the thumb's marker-chain bends on the first frame) is
+        above TRUST_SD_DEG, or (thumb base) while the CMC centre is only the hand-size guess; the reason in
+        `untrusted` {column: plain words}. A finger's ab-ad follows its own azimuth and is not judged here."""
         from calibration.vocabulary import angle_name
 
+        at_static = self._static_sd(g)
         fin = np.isfinite(out) & np.isfinite(sd)
         for j in np.flatnonzero(fin.any(0)):
             col = ANGLE_COLUMNS[j]
             if col in self._judged:
                 continue
             self._judged.add(col)
-            v = float(sd[np.flatnonzero(fin[:, j])[0], j])
+            v = float(at_static[j]) if np.isfinite(at_static[j]) else float(sd[np.flatnonzero(fin[:, j])[0], j])
             if col.startswith("thumb_cmc") and not g.cmc_measured:
                 self.untrusted[col] = (f"{angle_name(col)}: not shown until the thumb circle take has measured "
                                        "the thumb's base (its centre from hand size alone is off by 5-20 degrees)")
@@ -662,12 +681,46 @@ class LiveAngleEstimator:
             out[:, cols] = np.nan
         _relative(out)
 
+    def _static_sd(self, g) -> np.ndarray:
+        """(C,) degrees: each chain angle's SD (`_chain_sd`) at the static pose of geometry g (NaN where the
+        chain does not give the column); cached per geometry."""
+        hit = self._cache.get(("static_sd", id(g)))
+        if hit is not None:
+            return hit
+        from calibration.cor.planar import N_PARAMS
+
+        c = g.centres
+        fa = _finger_arrays(g)
+        gg = np.concatenate([fa["params"], np.asarray(c.thumb_fit.params_, float)[None, :N_PARAMS]])
+        p0 = np.array([g.zero.get(f"{f}_mcp_fe", 0.0) for f in FINGERS] + [0.0])
+        phi = np.column_stack([np.nan_to_num(p0), np.zeros(5), np.zeros(5)])
+        sd = np.rad2deg(_chain_sd(gg, np.zeros((5, 3, 2)), phi, np.zeros(5)))
+        out = np.full(len(ANGLE_COLUMNS), np.nan)
+        for i in range(4):
+            out[fa["out"][i][1:]] = sd[i]
+        if g.thumb_joints_measured and (g.cmc_measured or g.thumb_planar_ok):      # the planar chain's
+            out[_COL["thumb_mcp_fe"]], out[_COL["thumb_ip_fe"]] = sd[4, 1], sd[4, 2]
+        out[_COL["thumb_cmc_fe"]] = out[_COL["thumb_cmc_abad"]] = sd[4, 0]
+        self._cache[("static_sd", id(g))] = out
+        return out
+
     def begin_take(self) -> None:
-        """Keep every frame from now on (the take in progress, for `take_markers`) until `end_take`."""
+        """Keep every frame from now on and the angles given for it (the take in progress, for
+        `take_markers` and `take_angles`) until `end_take`."""
         self._in_take = (None, [])
+        self._take_out = []
+        self._take_geo = self._geometry
 
     def end_take(self) -> None:
         self._in_take = None
+        self._take_out = []
+
+    def take_angles(self) -> np.ndarray | None:
+        """(n, C) degrees: the angles of the take so far as the live plot shows them (each new geometry's
+        window drawn again on it, as `redraw` does for the plot); None if not in a take."""
+        if self._in_take is None:
+            return None
+        return np.concatenate(self._take_out) if self._take_out else np.zeros((0, len(ANGLE_COLUMNS)))
 
     def take_markers(self, rate_hz: float = 60.0) -> MarkerData | None:
         """The frames seen since `begin_take` (MarkerData as given, lab mm), None if none or not in a take."""

@@ -230,14 +230,16 @@ def test_cli_angles_method_live_gives_what_the_plot_showed(sim, tmp_path, capsys
     session, _ = sim
     out = tmp_path / "live"
     assert main(["angles", str(session.path), "--method", "live", "-o", str(out),
-                 "--trial", "static", "--trial", "pip_dip_fe"]) == 0
+                 "--trial", "static", "--trial", "abad"]) == 0
     err = capsys.readouterr().err
     assert "handcal: warning: static: Thumb base (CMC) flexion: not shown until the thumb circle take" in err
-    got = AngleTable.read_csv(out / "pip_dip_fe.csv")
-    # the wizard while recording pip_dip_fe had static and mcp_fe; its plot fed the estimator in blocks
-    geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
-    m = load_trial_markers(session, session.trial("pip_dip_fe"))
+    got = AngleTable.read_csv(out / "abad.csv")
+    # the wizard while recording abad (a take that fits no centre of its own: no refit as it goes) had the
+    # takes before it; its plot fed the estimator in blocks
+    before = [t.name for t in session.trials[:[t.name for t in session.trials].index("abad")] if not t.validation]
+    geo = LiveGeometry.from_session(_only(session, *before), "reference")
+    m = load_trial_markers(session, session.trial("abad"))
     shown = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 4)
     assert got.values.shape == shown.shape
     assert np.allclose(got.values, shown, atol=1e-3, equal_nan=True)      # the CSV keeps 4 decimals
-    assert sorted(p.name for p in out.iterdir()) == ["pip_dip_fe.csv", "static.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["abad.csv", "static.csv"]

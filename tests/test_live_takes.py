@@ -160,3 +160,63 @@ def test_zero_is_said_in_words(small_hand):
     assert LiveGeometry.from_session(only("static")).zero_text == "Zero: the static pose (take static)."
     text = LiveGeometry.from_session(only("static", "mcp_fe", "pip_dip_fe")).zero_text
     assert text == "Zero: the static pose (take static) (finger joints averaged with take mcp_fe)."
+
+
+def test_take_refits_its_own_centres_as_it_goes(adult_hand):
+    """The thumb circle take needs the CMC centre it measures: its base angles are not drawn until the take
+    so far has fitted it (every 4 s), then drawn within 5 deg of the truth (`--method live` mirrors it)."""
+    from calibration.live_angles import REFIT_EVERY_S, REFIT_LATENCY_S
+
+    session, truth = adult_hand
+    why = {}
+    tab = live_trial_angles(session, "thumb_circumduction", why=why)
+    tv = _truth(truth, "thumb_circumduction")
+    for col in ("thumb_cmc_fe", "thumb_cmc_abad"):
+        j = ANGLE_COLUMNS.index(col)
+        v = tab.values[:, j]
+        shown = np.isfinite(v)
+        assert col not in why and shown.mean() > 0.3, (col, why.get(col))
+        first = tab.time_s[np.flatnonzero(shown)[0]]
+        assert first >= 0.0 and shown[tab.time_s > first + 0.5].mean() > 0.9
+        assert np.sqrt(np.mean((v[shown] - tv[shown, j]) ** 2)) < 5.0, col
+        # drawn from the first refit on, its window drawn again back to the take's start
+        assert first < REFIT_EVERY_S + REFIT_LATENCY_S + 0.1 or not shown[:10].any()
+
+
+def test_live_view_refits_during_a_take(adult_hand, tmp_path):
+    """The wizard's side: LiveView.tick refits from the frames the estimator kept and swaps the geometry in;
+    end_take hands the take's angles to the gate and stops any refit landing later."""
+    import shutil
+    from dataclasses import replace as dc_replace
+
+    from app.services.live_view import LiveView
+    from calibration.live_angles import IN_PROGRESS, LiveGeometry
+    from devices.session_io import load_trial_markers, save_session
+
+    session, _ = adult_hand
+    folder = tmp_path / "S"
+    shutil.copytree(session.path, folder)
+    names = [t.name for t in session.trials]
+    keep = dc_replace(session, trials=tuple(session.trials[:names.index("thumb_circumduction")]))
+    save_session(folder, keep)
+    sub = session.subject
+    from devices.records import Subject
+    view = LiveView(lambda: Subject("S", sub.side, sub.hand_length_mm, sub.palm_width_mm), lambda: "reference",
+                    lambda: folder)
+    est = view.estimator()
+    assert view.wait(60)
+    view.begin_take("thumb_circumduction", 60.0)
+    m = load_trial_markers(session, session.trial("thumb_circumduction"))
+    refits = 0
+    for i in range(0, m.n_frames, 4):
+        est.update(m.points[i:i + 4], m.labels)
+        if view.tick():
+            refits += 1
+            assert view.wait(60)
+    assert refits >= 1 and IN_PROGRESS in est.geometry.trials
+    assert "thumb_cmc_fe" not in est.untrusted
+    values, columns, why, rate = view.end_take()
+    assert values.shape == (m.n_frames, len(columns)) and rate == 60.0
+    assert np.isfinite(values[:, columns.index("thumb_cmc_fe")]).mean() > 0.3
+    assert view.end_take() is None and est.take_markers() is None
+    assert isinstance(LiveGeometry.from_session(folder), LiveGeometry)

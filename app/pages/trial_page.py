@@ -404,6 +404,8 @@ class TrialPage(BasePage):
             self._attach()
         if self.plots is not None:
             self.plots.poll()
+        if c.recording:
+            c.live_tick()
         self._show_angles_note()
         latest = self.plots.latest_angles() if self.plots is not None else None
         if self.hand3d is not None and self.tabs.currentWidget() is self._gl_tab and latest is not None:

@@ -31,6 +31,7 @@ class LiveView:
         self._live_lock = threading.Lock()
         self._live_threads: list[threading.Thread] = []
         self.error: str | None = None        # why the last geometry update failed (the plot goes on)
+        self._take = None                    # the take in progress (begin_take)
         self._seen = None                    # the geometry `text` last described, and when its zero changed
         self._zero_changed: str | None = None
 
@@ -53,6 +54,67 @@ class LiveView:
             self._live_key = key
             self.refresh()
         return self._live
+
+    # ------------------------------------------------------------ the take in progress
+    def begin_take(self, kind: str, rate_hz: float) -> None:
+        """A take of `kind` starts: the estimator keeps its frames and angles; `tick` refits the take's own
+        centres from them as it goes (`calibration.live_angles.REFIT_KINDS`)."""
+        est = self._live
+        self._take = None
+        if est is None:
+            return
+        from calibration.live_angles import REFIT_EVERY_S
+        est.begin_take()
+        self._take = {"kind": kind, "rate": float(rate_hz) or 60.0, "due": REFIT_EVERY_S, "est": est}
+
+    def tick(self) -> bool:
+        """During a take (the page's timer): every REFIT_EVERY_S of its frames, refit the take's own centres
+        in a worker thread from the frames so far and swap the geometry in if the fits pass their check
+        (the plots draw their window again on it). True if a refit was started."""
+        take, folder = self._take, self._folder()
+        if take is None or folder is None or self._files_mode() or take["est"] is not self._live:
+            return False
+        from calibration.live_angles import REFIT_EVERY_S, REFIT_KINDS
+        est = take["est"]
+        if take["kind"] not in REFIT_KINDS or any(t.is_alive() for t in self._live_threads):
+            return False
+        so_far = est.take_markers(take["rate"])
+        if so_far is None or so_far.n_frames / take["rate"] < take["due"]:
+            return False
+        take["due"] = so_far.n_frames / take["rate"] + REFIT_EVERY_S
+        marker_set, kind = self._marker_set(), take["kind"]
+        with self._live_lock:
+            self._live_gen += 1
+            gen = self._live_gen
+
+        def work():                          # worker thread: plain Python, no Qt
+            from calibration.live_angles import LiveGeometry
+            try:
+                geometry = LiveGeometry.from_session(folder, marker_set, partial=(kind, so_far))
+            except Exception as exc:         # the live view must never stop the wizard
+                log.warning("live angles: refit during the take failed: %s", exc)
+                return
+            with self._live_lock:
+                if geometry is not None and gen == self._live_gen and est is self._live and self._take is take:
+                    est.set_geometry(geometry)
+
+        th = threading.Thread(target=work, name="live-refit", daemon=True)
+        self._live_threads = [t for t in self._live_threads if t.is_alive()] + [th]
+        th.start()
+        return True
+
+    def end_take(self):
+        """The take ends: (values (n, C) degrees as the plot showed them, columns, {column: why not shown}),
+        or None without a live estimator; a refit still running is not swapped in any more."""
+        take, self._take = self._take, None
+        if take is None:
+            return None
+        est = take["est"]
+        with self._live_lock:
+            self._live_gen += 1                # a refit still running does not land after the take
+        values = est.take_angles()
+        est.end_take()
+        return None if values is None else (values, tuple(est.columns), dict(est.untrusted), take["rate"])
 
     def geometry(self):
         """The geometry the live plots rest on now (calibration.live_angles.LiveGeometry), None without one."""

@@ -13,6 +13,8 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
+import numpy as np
+
 from devices.errors import InputError
 from devices.records import Session, Trial
 
@@ -46,12 +48,13 @@ class TakeRecorder:
     (the sources recorded from). Callbacks: ensure_folder() -> the session folder (made and saved at the
     first take); save_session() writes session.json; take_changed() after a new take was saved and checked;
     coupling() -> the processed DIP-PIP coupling per finger ({} = the paper's); accepted_broken() ->
-    {sensor: finding} the quality gate leaves out."""
+    {sensor: finding} the quality gate leaves out; live_take(step name) -> (values (n, C) degrees, columns,
+    {column: why not shown}, rate Hz) of the step's last take as the live plot showed it, or None."""
 
     def __init__(self, steps: Sequence[Step], store, devices, *, ensure_folder: Callable,
                  save_session: Callable[[], None], take_changed: Callable[[], None] = lambda: None,
                  coupling: Callable[[], dict] = dict, accepted_broken: Callable[[], Mapping] = dict,
-                 live_geometry: Callable = lambda: None):
+                 live_take: Callable = lambda name: None):
         self.steps = list(steps)
         self._store = store
         self._devices = devices
@@ -60,7 +63,7 @@ class TakeRecorder:
         self._take_changed = take_changed
         self._coupling = coupling
         self._accepted_broken = accepted_broken
-        self._live_geometry = live_geometry
+        self._live_take = live_take
         self.trials: dict[str, TrialState] = {}
         self._recorder = None
         self._recording_step: Step | None = None
@@ -124,6 +127,11 @@ class TakeRecorder:
 
     def step(self, name: str) -> Step:
         return self.trials[name].step
+
+    @property
+    def recording_step(self) -> str | None:
+        """The name of the step being recorded (None if none)."""
+        return self._recording_step.name if self._recording_step is not None else None
 
     @property
     def recording(self) -> bool:
@@ -203,7 +211,7 @@ class TakeRecorder:
             return state
         try:
             markers = self.trial_markers(name)
-            live, why = self._live_angles(state.trial, markers)
+            live, why = self._live_angles(name)
             report = check_trial(state.step.kind, markers, self._trial_angles(name, markers),
                                  glove=self.gate_glove(name), expected_duration_s=state.step.duration_s,
                                  live=live, live_untrusted=why)
@@ -236,25 +244,15 @@ class TakeRecorder:
             return None
         return AngleTable(markers.time_s, tuple(est.columns), values)
 
-    def _live_angles(self, trial, markers):
-        """(AngleTable, {column: why not shown}) of a take as the live plot showed it (the geometry of the
-        takes before it: the live view's own when it rests on exactly those, else built again), or
-        (None, {}) if it cannot be had (the gate then judges the rest)."""
-        from calibration.live_angles import LiveGeometry, _session_before, live_angles_of
-        from devices.session_io import load_session
-        s = self._store.subject
-        try:
-            session = load_session(self._store.folder)
-            before = _session_before(session, session.trial(trial.name))
-            names = tuple(t.name for t in before.trials if t.markers)
-            geo = self._live_geometry()
-            if geo is None or geo.provisional or geo.trials != names:
-                geo = LiveGeometry.from_session(before)
-            why = {}
-            return live_angles_of(markers, s.hand_length_mm, s.palm_width_mm, s.side, geo, why=why), why
-        except Exception as exc:                  # the live view's check must never stop the gate
-            log.warning("live angles of %s not judged: %s", trial.name, exc)
+    def _live_angles(self, name: str):
+        """(AngleTable, {column: why not shown}) of the step's take as the live plot showed it, (None, {}) if
+        it was not watched live (files mode, a take adopted from disk)."""
+        from calibration.angle_table import AngleTable
+        got = None if self._devices.files_mode else self._live_take(name)
+        if got is None:
             return None, {}
+        values, columns, why, rate = got
+        return AngleTable(np.arange(values.shape[0]) / rate, columns, values, np.zeros(len(columns))), why
 
     def _estimator_from(self, static):
         from calibration.live_angles import LiveAngleEstimator
