@@ -3,28 +3,31 @@
 Full marker set: the reference method (`calibration.reference`, `joint_centres`) applied frame by frame, on
 the hand frame and zero pose of the static take and the finger planes and centres of rotation of whichever
 calibration takes are already recorded (until `mcp_fe` is in, each MCP centre lies under its static MCP
-marker; anthropometric lengths and default marker depths until `pip_dip_fe` is). The PIP/DIP zero is
-averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are the bends of its
-marker chain relative to the static pose (closer to the truth live than the planar chain, see
-docs/wizard.md). Reduced set (`hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP markers (closed
-form), with the model zeroed on the static take; DIP from PIP by the personalised model's coupling when
-it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
+marker; until `pip_dip_fe` is, each finger's chain is measured on the static pose, `_chains_on_static`).
+The PIP/DIP zero is averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are
+the bends of its marker chain relative to the static pose until its joints and base are fitted, then the
+planar chain's. Reduced set (`hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP
+markers (closed form), with the model zeroed on the static take; DIP from PIP by the personalised model's
+coupling when it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
 
-    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None)   # slow (0.1-2 s): a worker
+    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None, partial=None)   # slow: a worker
     est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
     est = LiveAngleEstimator(hl, pw, side, static=None, marker_set=None, geometry=None, coupling=None)
-    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen
-    est.update_geometry(session_or_folder)          # after each take: recompute, then swap in one step
+    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen/not shown
+    est.untrusted                                   # {column: plain words}: why an angle is not shown
+    est.redraw(points, labels)                      # frames seen before, on the current geometry (a new zero)
+    est.begin_take() / take_markers() / take_angles() / end_take()     # the take in progress
     est.set_geometry(geometry)                      # swap a geometry computed elsewhere (thread-safe)
-    est.description                                 # plain words: what the angles rest on
-    live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None) -> AngleTable  (`--method live`)
+    geometry.zero_text, est.description             # plain words: the zero, what the angles rest on
+    live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None, why=None)  (`--method live`)
 
 A frame with all of a digit's markers is solved from them alone; one with a marker missing is pulled toward
 the digit's last complete frame (at most MAX_GAP_FRAMES back), the reduced set's elbow branch is the last
 decided one: all causal and carried across blocks, so a take fed in blocks of any size gives the same
-angles (to the solver's tolerance) as the live plot. Before any static take the hand frame comes from the
-first frame that shows the dorsum, finger angles are absolute (default marker depths, anthropometric
-lengths) and the thumb's, defined relative to the static pose, are NaN. Left hands are mirrored first.
+angles (to the solver's tolerance) as the live plot. Before any static take there is no zero: nothing is
+drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero. An angle the
+markers cannot give within TRUST_SD_DEG (or the thumb's base before its centre is measured) is NaN, the
+reason in `untrusted` (docs/wizard.md, "Live angles: zero and trust"). Left hands are mirrored first.
 """
 from __future__ import annotations
 
