@@ -58,8 +58,6 @@ EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger re
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
-VELOCITY_FRAMES = 3            # a hidden marker's frames carry on at the velocity of the last complete frames...
-EXTRAPOLATE_FRAMES = 0         # ... for at most this many frames (then held), pulled to what the markers seen say
 HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
 REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
@@ -986,30 +984,17 @@ def _solve_causal(gg, x, k, carry):
     for d in range(x.shape[0] // k):
         sl = slice(d * k, (d + 1) * k)
         ok = full[sl] & np.isfinite(phi[sl]).all(1)
-        start, since, v0 = carry.get(d, (np.full(3, np.nan), np.inf, np.zeros(3)))
+        start, since = carry.get(d, (np.full(3, np.nan), np.inf))
         pos = np.where(ok, np.arange(k), -1)
         last = np.maximum.accumulate(pos)
-        # the velocity at each complete frame, from the complete frame before it (at most VELOCITY_FRAMES back)
-        j_ok = np.flatnonzero(ok)
-        at = np.concatenate([[-1.0 - since], j_ok])
-        val = np.concatenate([start[None], phi[sl][j_ok]])
-        with np.errstate(invalid="ignore"):
-            gap = np.diff(at)
-            v = np.diff(val, axis=0) / gap[:, None]
-        v = np.where((gap <= VELOCITY_FRAMES)[:, None] & np.isfinite(v), v, 0.0)
-        vel = np.zeros((k, 3))
-        vel[j_ok] = v
-        ahead = np.where(last >= 0, np.arange(k) - last, since + 1 + np.arange(k))
         src = np.where(last[:, None] >= 0, phi[sl][np.maximum(last, 0)], start)
-        sv = np.where(last[:, None] >= 0, vel[np.maximum(last, 0)], v0)
-        # a hidden marker's frames: the last complete frame carried on at its velocity (for a few frames)
-        prior[sl] = src + sv * np.minimum(ahead, EXTRAPOLATE_FRAMES)[:, None]
-        dist[sl] = ahead
+        prior[sl] = src
+        dist[sl] = np.where(last >= 0, np.arange(k) - last, since + 1 + np.arange(k))
         if ok.any():
-            j = j_ok[-1]
-            carry[d] = (phi[sl][j].copy(), float(k - 1 - j), vel[j].copy())
+            j = np.flatnonzero(ok)[-1]
+            carry[d] = (phi[sl][j].copy(), float(k - 1 - j))
         else:
-            carry[d] = (start, since + k, v0)
+            carry[d] = (start, since + k)
     use = ~full & (nvis >= 1) & (dist <= MAX_GAP_FRAMES) & np.isfinite(prior).all(1)
     pi = np.flatnonzero(use)
     if pi.size:
