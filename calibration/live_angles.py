@@ -407,8 +407,10 @@ def _describe(pers, used) -> str:
         measured.append("thumb joint (MCP, IP) centres")
     rest = "; measured so far: " + ", ".join(measured) if measured else \
         "; joint centres from hand size until their movements are recorded"
-    n = len(used)
-    return f"Joints from {n} take{'s' if n != 1 else ''} so far{rest}."
+    done = [u for u in used if u != IN_PROGRESS]
+    n = len(done)
+    also = " and this one as it goes" if len(done) < len(used) else ""
+    return f"Joints from {n} take{'s' if n != 1 else ''} so far{also}{rest}."
 
 
 # ---------------------------------------------------------------------------------------- reduced set (IK)
