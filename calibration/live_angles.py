@@ -877,8 +877,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     otherwise (and with no marker at all). Same equations as calibration.reference / joint_centres, the
     four fingers in one batch."""
     from calibration.cor.planar import N_PARAMS
-    from hand_model.geometry import normalise
-    from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2, _azimuth_terms
+    from calibration.joint_centres import _azimuth_terms
     from calibration.reference import thumb_cmc_angles
 
     c = g.centres
