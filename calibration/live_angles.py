@@ -129,8 +129,8 @@ class LiveGeometry:
             return ("No zero yet: the angles appear once the hand has been held still for half a second "
                     "(they are measured from that pose until the static pose is recorded).")
         if self.provisional:
-            return ("Zero: the hand as it was held still at the start of this recording (provisional: the "
-                    "static pose replaces it once it is recorded).")
+            return (f"Zero: {self.trials[0]} (provisional: the static pose replaces it once it is "
+                    "recorded).")
         first, *extra = self.zero_from or self.trials[:1]
         also = f" (finger joints averaged with take{'s' if len(extra) > 1 else ''} {', '.join(extra)})" if extra else ""
         return f"Zero: the static pose (take {first}){also}."
@@ -709,7 +709,12 @@ class LiveAngleEstimator:
 
     def begin_take(self) -> None:
         """Keep every frame from now on and the angles given for it (the take in progress, for
-        `take_markers` and `take_angles`) until `end_take`."""
+        `take_markers` and `take_angles`) until `end_take`. A provisional zero (no static take yet) is
+        dropped: the take's own first still half second is the zero (the static take's pose)."""
+        if self._geometry.provisional:
+            g = self._geometry
+            self.set_geometry(LiveGeometry.default(self.hand_length_mm, self.palm_width_mm, g.marker_set))
+            self._still = None
         self._in_take = (None, [])
         self._take_out = []
         self._take_geo = self._geometry
@@ -813,7 +818,9 @@ class LiveAngleEstimator:
         geo = LiveGeometry.from_static(m, self.hand_length_mm, self.palm_width_mm, self.side, g.marker_set)
         from dataclasses import replace
 
-        geo = replace(geo, provisional=True, trials=("the pose held at the start",),
+        where = ("the hand as held still at the start of this recording" if self._in_take is not None else
+                 "the hand as last held still for half a second")
+        geo = replace(geo, provisional=True, trials=(where,),
                       description="Joint centres from hand size until the movements are recorded.")
         geo = geo.with_coupling(self._coupling)
         with self._lock:

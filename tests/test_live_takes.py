@@ -220,3 +220,22 @@ def test_live_view_refits_during_a_take(adult_hand, tmp_path):
     assert np.isfinite(values[:, columns.index("thumb_cmc_fe")]).mean() > 0.3
     assert view.end_take() is None and est.take_markers() is None
     assert isinstance(LiveGeometry.from_session(folder), LiveGeometry)
+
+
+def test_a_take_takes_its_own_provisional_zero(small_hand):
+    """Before any static take a still pose held between takes is a provisional zero; Record drops it, and the
+    take's own first still half second (the static take's pose) is the zero."""
+    from calibration.live_angles import ZERO_FRAMES, LiveAngleEstimator
+    from devices.session_io import load_trial_markers
+
+    session, _ = small_hand
+    est = LiveAngleEstimator(145.0, 65.0, "right", marker_set="reference")
+    st = load_trial_markers(session, session.trial("static"))
+    est.update(st.points[:ZERO_FRAMES + 4], st.labels)
+    assert est.geometry.provisional and "last held still" in est.geometry.zero_text
+    est.begin_take()
+    assert not est.geometry.has_static and "No zero yet" in est.geometry.zero_text
+    for i in range(0, ZERO_FRAMES + 8, 4):
+        est.update(st.points[100 + i:104 + i], st.labels)
+    assert est.geometry.provisional and "at the start of this recording" in est.geometry.zero_text
+    assert est.take_markers().n_frames == ZERO_FRAMES + 8
