@@ -231,11 +231,11 @@ def test_a_take_takes_its_own_provisional_zero(small_hand):
     session, _ = small_hand
     est = LiveAngleEstimator(145.0, 65.0, "right", marker_set="reference")
     st = load_trial_markers(session, session.trial("static"))
-    est.update(st.points[:ZERO_FRAMES + 4], st.labels)
+    est.update(st.points[:2 * ZERO_FRAMES], st.labels)
     assert est.geometry.provisional and "last held still" in est.geometry.zero_text
     est.begin_take()
     assert not est.geometry.has_static and "No zero yet" in est.geometry.zero_text
-    for i in range(0, ZERO_FRAMES + 8, 4):
+    for i in range(0, 2 * ZERO_FRAMES, 4):
         est.update(st.points[100 + i:104 + i], st.labels)
     assert est.geometry.provisional and "at the start of this recording" in est.geometry.zero_text
-    assert est.take_markers().n_frames == ZERO_FRAMES + 8
+    assert est.take_markers().n_frames == 2 * ZERO_FRAMES
