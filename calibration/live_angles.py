@@ -3,28 +3,31 @@
 Full marker set: the reference method (`calibration.reference`, `joint_centres`) applied frame by frame, on
 the hand frame and zero pose of the static take and the finger planes and centres of rotation of whichever
 calibration takes are already recorded (until `mcp_fe` is in, each MCP centre lies under its static MCP
-marker; anthropometric lengths and default marker depths until `pip_dip_fe` is). The PIP/DIP zero is
-averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are the bends of its
-marker chain relative to the static pose (closer to the truth live than the planar chain, see
-docs/wizard.md). Reduced set (`hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP markers (closed
-form), with the model zeroed on the static take; DIP from PIP by the personalised model's coupling when
-it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
+marker; until `pip_dip_fe` is, each finger's chain is measured on the static pose, `_chains_on_static`).
+The PIP/DIP zero is averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are
+the bends of its marker chain relative to the static pose until its joints and base are fitted, then the
+planar chain's. Reduced set (`hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP
+markers (closed form), with the model zeroed on the static take; DIP from PIP by the personalised model's
+coupling when it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
 
-    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None)   # slow (0.1-2 s): a worker
+    geometry = LiveGeometry.from_session(session_or_folder, marker_set=None, partial=None)   # slow: a worker
     est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
     est = LiveAngleEstimator(hl, pw, side, static=None, marker_set=None, geometry=None, coupling=None)
-    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen
-    est.update_geometry(session_or_folder)          # after each take: recompute, then swap in one step
+    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen/not shown
+    est.untrusted                                   # {column: plain words}: why an angle is not shown
+    est.redraw(points, labels)                      # frames seen before, on the current geometry (a new zero)
+    est.begin_take() / take_markers() / take_angles() / end_take()     # the take in progress
     est.set_geometry(geometry)                      # swap a geometry computed elsewhere (thread-safe)
-    est.description                                 # plain words: what the angles rest on
-    live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None) -> AngleTable  (`--method live`)
+    geometry.zero_text, est.description             # plain words: the zero, what the angles rest on
+    live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None, why=None)  (`--method live`)
 
 A frame with all of a digit's markers is solved from them alone; one with a marker missing is pulled toward
 the digit's last complete frame (at most MAX_GAP_FRAMES back), the reduced set's elbow branch is the last
 decided one: all causal and carried across blocks, so a take fed in blocks of any size gives the same
-angles (to the solver's tolerance) as the live plot. Before any static take the hand frame comes from the
-first frame that shows the dorsum, finger angles are absolute (default marker depths, anthropometric
-lengths) and the thumb's, defined relative to the static pose, are NaN. Left hands are mirrored first.
+angles (to the solver's tolerance) as the live plot. Before any static take there is no zero: nothing is
+drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero. An angle the
+markers cannot give within TRUST_SD_DEG (or the thumb's base before its centre is measured) is NaN, the
+reason in `untrusted` (docs/wizard.md, "Live angles: zero and trust"). Left hands are mirrored first.
 """
 from __future__ import annotations
 
@@ -53,6 +56,12 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
 BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
+SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
+TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
+HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
+REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
+ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
+ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 
 
@@ -103,25 +112,56 @@ class LiveGeometry:
     model: object | None = None
     trials: tuple = ()
     description: str = ""
+    provisional: bool = False
+    zero_from: tuple = ()
+    cmc_measured: bool = False
+    thumb_joints_measured: bool = False
+    thumb_planar_ok: bool = False      # the take in progress holds the thumb's base still: its chain may be used
 
     @property
     def has_static(self) -> bool:
         return bool(self.trials)
 
+    @property
+    def zero_text(self) -> str:
+        """Plain words: what the angles are measured from (the zero), for the live view."""
+        if not self.has_static:
+            return ("No zero yet: the angles appear once the hand has been held still for half a second "
+                    "(they are measured from that pose until the static pose is recorded).")
+        if self.provisional:
+            return (f"Zero: {self.trials[0]} (provisional: the static pose replaces it once it is "
+                    "recorded).")
+        first, *extra = self.zero_from or self.trials[:1]
+        also = f" (finger joints averaged with take{'s' if len(extra) > 1 else ''} {', '.join(extra)})" if extra else ""
+        return f"Zero: the static pose (take {first}){also}."
+
     @classmethod
     def from_session(cls, source, marker_set: str | None = None, personalised=None,
-                     zero: str = "averaged") -> "LiveGeometry":
+                     zero: str = "averaged", partial=None) -> "LiveGeometry | None":
         """From the takes recorded so far in a session (a Session or its folder): its first static take and
         every non-validation calibration take (centres of rotation, finger planes, PIP/DIP zero). Without a
         static take: the default geometry (hand frame from the first frame seen). zero 'averaged': the
         reference method's PIP/DIP zero (static and the recorded mcp_fe/abad takes), 'static': the static
         take's alone. personalised: a PersonalisedModel of the same takes, if already made. Slow
-        (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker."""
+        (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker.
+        partial: (kind, MarkerData as recorded) of a take in progress, used as if it were recorded; None is
+        returned if the centres it fits do not pass their quality check yet (too little of the movement)."""
         from devices.trial_kinds import EXTENDED_KINDS
         from calibration.personalise import personalise
         from devices.session_io import load_trial_markers
 
         session = _as_session(source)
+        given = {}
+        if partial is not None:
+            from dataclasses import replace as _replace
+
+            from devices.records import Trial
+
+            kind, m = partial
+            tr = Trial(IN_PROGRESS, kind, IN_PROGRESS + ".c3d")
+            session = _replace(session, trials=tuple(session.trials) + (tr,))
+            given = {IN_PROGRESS: m}
+        load = (lambda sess, t: given[t.name] if t.name in given else load_trial_markers(sess, t))
         marker_set = marker_set or marker_set_of(session)
         if marker_set not in MARKER_SETS:
             raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
@@ -129,23 +169,30 @@ class LiveGeometry:
         sub = session.subject
         if not statics:
             return cls.default(sub.hand_length_mm, sub.palm_width_mm, marker_set)
-        pers = personalised if personalised is not None else personalise(session)
+        pers = personalised if personalised is not None else personalise(session, markers=given or None)
+        if partial is not None and not _partial_fits_ok(pers, partial[0]):
+            return None
         used = tuple(t.name for t in session.trials if t.markers and not t.validation)
         side = sub.side
         mirror = (lambda m: m.mirrored()) if side == "left" else (lambda m: m)
-        static = mirror(load_trial_markers(session, statics[0]))
+        static = mirror(load(session, statics[0]))
         if marker_set == "reference":
             from calibration.reference import static_reference
 
             pers = _mcp_under_markers(pers, static)
-            ext = [] if zero == "static" else [
-                mirror(load_trial_markers(session, t)) for t in session.trials
-                if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+            ext_trials = [] if zero == "static" else [
+                t for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation
+                and t.name != IN_PROGRESS]                # the zero changes only when a take is saved
+            ext = [mirror(load(session, t)) for t in ext_trials]
             z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
-            return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used))
+            return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used),
+                       zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials),
+                       cmc_measured=str(pers.provenance.get("thumb.cmc", "")).startswith("centre"),
+                       thumb_joints_measured=str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre"),
+                       thumb_planar_ok=partial is not None and partial[0] == "thumb_mcp_ip_fe")
         model = _zero_model_on_static(_right(pers.model), pers.frame, static)
         return cls("ik", pers.frame, pers.centres, _with_thumb_zero({}, pers, static), model, used,
-                   _describe(pers, used))
+                   _describe(pers, used), zero_from=(statics[0].name,))
 
     @classmethod
     def from_static(cls, static: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
@@ -205,13 +252,13 @@ class LiveGeometry:
         zero["_thumb_u0"] = np.full(3, np.nan)
         zero["_thumb_bends0"] = np.full(2, np.nan)
         zero["_thumb_dir0"] = np.full(3, np.nan)
-        text = ("No static pose yet: finger angles from default marker depths and anthropometric lengths "
-                "(they can be off by 10-20 degrees); the thumb's angles appear once the static pose is recorded.")
+        text = "Joint centres from hand size until the movements are recorded."
         return cls(marker_set, frame, centres, zero, model, (), text)
 
     def with_frame(self, frame: DorsumFrame) -> "LiveGeometry":
-        return LiveGeometry(self.marker_set, frame, self.centres, self.zero, self.model, self.trials,
-                            self.description)
+        from dataclasses import replace
+
+        return replace(self, frame=frame)
 
     def with_coupling(self, coupling) -> "LiveGeometry":
         """The same geometry with the reduced set's DIP inferred through `coupling` {finger: DipCoupling or a
@@ -227,6 +274,22 @@ class LiveGeometry:
             curve = c if isinstance(c, DipCoupling) else DipCoupling.proportional(float(c))
             model = model.with_finger(f, provenance="session", coupling=curve.ratio, coupling_curve=curve)
         return replace(self, model=model)
+
+
+IN_PROGRESS = "the take in progress"
+REFIT_KINDS = {"mcp_fe": ("mcp",), "pip_dip_fe": ("pip_dip",), "thumb_circumduction": ("thumb.cmc",),
+               "thumb_mcp_ip_fe": ("thumb.mcp_ip",)}     # takes whose own centres the live angles refit as they go
+REFIT_EVERY_S = 4.0            # ... every this many seconds of the take (a slow cycle of its movement)
+REFIT_LATENCY_S = 1.0          # --method live: the refit's geometry swapped in this long after its data end
+
+
+def _partial_fits_ok(pers, kind) -> bool:
+    """The centres a take in progress of `kind` fits passed their quality check (each finger's or the thumb's)."""
+    keys = []
+    for k in REFIT_KINDS.get(kind, ()):
+        keys += [k] if k.startswith("thumb") else [f"{f}.{k}" for f in FINGERS]
+    q = [pers.quality.get(k) for k in keys]
+    return bool(q) and all(x is not None and x.ok for x in q)
 
 
 def _right(model):
@@ -245,7 +308,7 @@ def _mcp_under_markers(pers, static):
 
     todo = [f for f in FINGERS if pers.provenance.get(f"{f}.mcp") == "anthropometric"]
     if not todo:
-        return pers
+        return _chains_on_static(pers, static)
     labels = tuple(lab for f in todo for lab in FINGER_LABELS[f])
     st = dict(zip(labels, pers.frame.static_points(static, labels)))
     c = pers.centres
@@ -256,7 +319,78 @@ def _mcp_under_markers(pers, static):
         if np.isfinite(m).all() and np.isfinite(chain).all():
             mcp[f] = m - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
             lateral[f] = lateral_offsets(mcp[f], chain)
-    return replace(pers, centres=replace(c, mcp=mcp, lateral=lateral))
+    return _chains_on_static(replace(pers, centres=replace(c, mcp=mcp, lateral=lateral)), static)
+
+
+def _chains_on_static(pers, static):
+    """The personalised model with each finger's PIP/DIP chain that is still anthropometric (no pip_dip_fe
+    take yet) measured on the static pose instead: the segment lengths and the DIP and nail markers' places
+    on their segments such that the chain, at its default PIP marker depth, passes exactly through the
+    static markers with PIP and DIP straight (the static pose is the zero pose).
+
+    Why: with anthropometric lengths the chain cannot pass through a straight finger's three markers; a
+    bent chain (PIP one way, DIP the other) fits them better, and which way it bends flips with noise,
+    so the live PIP/DIP read 10-40 degrees off and jump by tens of degrees between frames (worst at deep
+    MCP flexion, where the solve starts far from the static pose). Measured on the static markers, the
+    straight chain fits them exactly and the solution stays on its branch."""
+    from dataclasses import replace
+
+    from calibration.cor.planar import PlanarJointFit
+    from hand_model.marker_labels import FINGER_LABELS
+    from calibration.joint_centres import finger_axis
+
+    todo = [f for f in FINGERS if not str(pers.provenance.get(f"{f}.pip_dip", "")).startswith("centre")]
+    labels = tuple(lab for f in todo for lab in FINGER_LABELS[f][1:])
+    st = dict(zip(labels, pers.frame.static_points(static, labels))) if labels else {}
+    c = pers.centres
+    fits = dict(c.finger_fits)
+    for f in todo:
+        chain = np.stack([st[lab] for lab in FINGER_LABELS[f][1:]])
+        base = np.asarray(c.mcp[f], float)
+        old = fits.get(f)
+        if old is None or not (np.isfinite(chain).all() and np.isfinite(base).all()):
+            continue
+        ax = finger_axis(base, chain[None, 0], chain[None, 1], chain[None, 2], c.lateral.get(f))[0]
+        x = PlanarJointFit.to_plane(base, chain[None], ax, np.array([1.0, 0.0, 0.0]))[0]     # (3, 2)
+        new = _straight_chain(old, x)
+        if new is not None:
+            fits[f] = new
+    c = replace(c, finger_fits=fits)
+    if not str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre") and c.thumb_fit is not None \
+            and c.thumb_dir_static is not None:
+        mt = pers.frame.static_points(static, THUMB_CHAIN)
+        if np.isfinite(mt).all():
+            new = _straight_chain(c.thumb_fit, _thumb_plane(c, mt[None])[0][0])
+            if new is not None:
+                c = replace(c, thumb_fit=new)
+    return replace(pers, centres=c)
+
+
+def _straight_chain(old, x):
+    """A PlanarJointFit like `old` whose chain passes exactly through the static markers x (3, 2) (plane
+    coordinates from the base centre) with both joints straight, at old's depth of the first marker; None
+    if the markers do not allow it."""
+    from calibration.cor.planar import PlanarJointFit
+
+    g = np.array(old.params_, float)
+    h1 = g[3]
+    r1 = float(np.hypot(*x[0]))
+    if not r1 > h1 + 1.0:
+        return None
+    l1 = np.sqrt(r1 * r1 - h1 * h1)
+    p0 = np.arctan2(x[0, 1], x[0, 0]) + np.arctan2(h1, l1)
+    u, n = np.array([np.cos(p0), np.sin(p0)]), np.array([np.sin(p0), -np.cos(p0)])
+    j1 = l1 * u
+    l2, h2 = float((x[1] - j1) @ u), float((x[1] - j1) @ n)
+    j2 = j1 + l2 * u
+    a3, h3 = float((x[2] - j2) @ u), float((x[2] - j2) @ n)
+    if not (l2 > 5.0 and a3 > 2.0):
+        return None
+    new = PlanarJointFit(l_init=(l1, l2, a3 + 6.0), d_init=(h1, h2, h3))
+    new.params_ = np.array([l1, l2, 0.0, h1, g[4], 0.0, h2, g[7], a3, h3, 0.0, 0.0])
+    new.axis_, new.ref_ = old.axis_, old.ref_
+    new.params_sd_, new.lengths_, new.quality_ = old.params_sd_, old.lengths_, old.quality_
+    return new
 
 
 def _describe(pers, used) -> str:
@@ -273,8 +407,10 @@ def _describe(pers, used) -> str:
         measured.append("thumb joint (MCP, IP) centres")
     rest = "; measured so far: " + ", ".join(measured) if measured else \
         "; joint centres from hand size until their movements are recorded"
-    n = len(used)
-    return f"Zero pose from the static take; {n} take{'s' if n != 1 else ''} so far{rest}."
+    done = [u for u in used if u != IN_PROGRESS]
+    n = len(done)
+    also = " and this one as it goes" if len(done) < len(used) else ""
+    return f"Joints from {n} take{'s' if n != 1 else ''} so far{also}{rest}."
 
 
 # ---------------------------------------------------------------------------------------- reduced set (IK)
@@ -339,7 +475,7 @@ def _with_thumb_zero(zero: dict, pers, static) -> dict:
     return z
 
 
-def _thumb_chain_angles(g, hand_thumb, out) -> None:
+def _thumb_chain_angles(g, hand_thumb, out, sd_out=None) -> None:
     """Thumb MCP and IP flexion (degrees into out) as the marker chain's bends relative to the static pose:
     on the simulator these follow the truth better live (2-3 deg) than the planar chain of a thumb whose
     MCP/IP centres are not fitted yet, and they need no fit."""
@@ -347,6 +483,13 @@ def _thumb_chain_angles(g, hand_thumb, out) -> None:
     b0 = np.asarray(g.zero.get("_thumb_bends0", np.full(2, np.nan)), float)
     out[:, _COL["thumb_mcp_fe"]] = np.rad2deg(b[:, 0] - b0[0])
     out[:, _COL["thumb_ip_fe"]] = np.rad2deg(b[:, 1] - b0[1])
+    if sd_out is not None:
+        # a bend between two marker segments of lengths la, lb: each end's error turns them by SKIN_SD_MM / l
+        segs = [np.asarray(g.centres.cmc, float) - hand_thumb[:, 0], hand_thumb[:, 1] - hand_thumb[:, 0],
+                hand_thumb[:, 2] - hand_thumb[:, 1]]
+        inv = [1.0 / np.linalg.norm(v, axis=1) for v in segs]
+        for col, (a, c) in (("thumb_mcp_fe", (0, 1)), ("thumb_ip_fe", (1, 2))):
+            sd_out[:, _COL[col]] = np.rad2deg(SKIN_SD_MM * np.sqrt(2.0 * (inv[a] ** 2 + inv[c] ** 2)))
 
 
 # ----------------------------------------------------------------------------------------- the estimator
@@ -385,6 +528,15 @@ class LiveAngleEstimator:
         self._carry = {}                                 # full set: per digit, last complete frame's angles
         self._cache = {}                                 # the geometry's stacked finger arrays
         self._carry_for = None                           # the geometry (its centres) the carry belongs to
+        self._still = None                               # before a static take: the last frames seen (zero search)
+        self.untrusted: dict = {}                        # {column: why it is not shown} (see _judge)
+        self._judged: set = set()
+        self._dorsum_seen = None                         # the dorsum markers in the hand frame, last complete frame
+        self._dorsum_lab = None                          # ... and in the lab
+        self._in_take = None                             # (labels, [blocks]) of the take in progress (begin_take)
+        self._take_out = []                              # ... and the angles given for them
+        self._take_geo = None
+        self.last_sd = None                              # (k, C) degrees: the last block's angle SDs (reference set)
 
     @classmethod
     def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
@@ -438,6 +590,21 @@ class LiveAngleEstimator:
 
     def update(self, points, labels) -> np.ndarray:
         """(k, C) degrees for a block of k frames (points (k, n, 3) mm in the lab, labels (n,))."""
+        out = self._update(points, labels)
+        if self._in_take is not None and out.shape[0]:
+            self._take_out.append(out.copy())
+            if self._geometry is not self._take_geo:         # a new zero or new centres: the plot's window anew
+                self._take_geo = self._geometry
+                labs, blocks = self._in_take
+                pts = np.concatenate(blocks)
+                done = np.concatenate(self._take_out)
+                n = min(done.shape[0], pts.shape[0], int(REDRAW_WINDOW_S * 60.0))
+                if n:
+                    done[-n:] = self.redraw(pts[-n:], labs)
+                self._take_out = [done]
+        return out
+
+    def _update(self, points, labels) -> np.ndarray:
         pts = np.asarray(points, float)
         if pts.ndim == 2:
             pts = pts[None]
@@ -447,9 +614,23 @@ class LiveAngleEstimator:
             if not set(_FULL_ONLY) <= up and self._geometry.marker_set == "reference":
                 self.set_geometry(LiveGeometry.default(self.hand_length_mm, self.palm_width_mm, "ik"))
         g = self._geometry
+        out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
+        if pts.shape[0] == 0:
+            return out
+        take = self._in_take
+        if take is not None:
+            labs = tuple(str(lab) for lab in labels)
+            blocks = take[1] if take[0] in (None, labs) else []     # the stream's labels changed: start again
+            blocks.append(pts.copy())
+            self._in_take = (labs, blocks)
+        if not g.has_static:
+            # no zero yet: the angles are relative to a pose, and none is known; wait for the hand to be held
+            # still (the static take's pose), measure from it until the static take replaces it
+            g = self._provisional_zero(g, pts, labels)
+            if g is None:
+                return out
         need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
         sel = self._take(pts, labels, need)
-        out = np.full((pts.shape[0], len(ANGLE_COLUMNS)), np.nan)
         nd = len(DORSUM_LABELS)
         if g.frame is None:
             g = self._first_frame(g, sel[:, :nd])
@@ -457,14 +638,197 @@ class LiveAngleEstimator:
                 return out
         if self._carry_for is not g.centres:               # a new geometry: nothing carried over
             self._carry, self._carry_for = {}, g.centres
+            self.untrusted, self._judged = {}, set()
             self._branch = {f: False for f in FINGERS}
-        r, t = kabsch(g.frame.template_, sel[:, :nd])
+        r, t = self._dorsum_pose(g, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":
-            _reference_block(g, hand, out, self._carry, self._cache)
+            sd = np.zeros_like(out)
+            self._gap_frames = np.zeros(out.shape, bool)
+            _reference_block(g, hand, out, self._carry, self._cache, sd, self._gap_frames)
+            self.last_sd = sd
+            self._judge(g, out, sd)
         else:
             _ik_block(g, hand, out, self._branch)
         return out
+
+    def _judge(self, g, out, sd) -> None:
+        """Each angle is judged once per geometry, when its markers are first seen: NaN from then on if its
+        SD from the skin markers' error (`_chain_sd`) at the static pose (its chain straight, every marker
+        seen: the same posture whatever the take does; the thumb's marker-chain bends on the first frame) is
+        above TRUST_SD_DEG, or (thumb base) while the CMC centre is only the hand-size guess; the reason in
+        `untrusted` {column: plain words}. A finger's ab-ad follows its own azimuth and is not judged here."""
+        from calibration.vocabulary import angle_name
+
+        at_static = self._static_sd(g)
+        fin = np.isfinite(out) & np.isfinite(sd)
+        for j in np.flatnonzero(fin.any(0)):
+            col = ANGLE_COLUMNS[j]
+            if col in self._judged:
+                continue
+            self._judged.add(col)
+            v = float(at_static[j]) if np.isfinite(at_static[j]) else float(sd[np.flatnonzero(fin[:, j])[0], j])
+            if col.startswith("thumb_cmc") and not g.cmc_measured:
+                self.untrusted[col] = (f"{angle_name(col)}: not shown until the thumb circle take has measured "
+                                       "the thumb's base (its centre from hand size alone is off by 5-20 degrees)")
+            elif v > TRUST_SD_DEG:
+                self.untrusted[col] = (f"{angle_name(col)}: not shown, its markers cannot give it within "
+                                       f"{TRUST_SD_DEG:.0f} degrees (about {v:.0f} degrees: they are too close "
+                                       "together for a skin marker's millimetre of play)")
+        # a frame solved across a marker's gap whose angle the markers left and the pull toward the last
+        # complete frame cannot hold within TRUST_SD_DEG: a break in the line, not a guess
+        gap = np.isfinite(out) & ~(sd <= TRUST_SD_DEG) & self._gap_frames
+        out[gap] = np.nan
+        if self.untrusted:
+            cols = [_COL[c] for c in self.untrusted]
+            out[:, cols] = np.nan
+        _relative(out)
+
+    def _static_sd(self, g) -> np.ndarray:
+        """(C,) degrees: each chain angle's SD (`_chain_sd`) at the static pose of geometry g (NaN where the
+        chain does not give the column); cached per geometry."""
+        hit = self._cache.get(("static_sd", id(g)))
+        if hit is not None:
+            return hit
+        from calibration.cor.planar import N_PARAMS
+
+        c = g.centres
+        fa = _finger_arrays(g)
+        gg = np.concatenate([fa["params"], np.asarray(c.thumb_fit.params_, float)[None, :N_PARAMS]])
+        p0 = np.array([g.zero.get(f"{f}_mcp_fe", 0.0) for f in FINGERS] + [0.0])
+        phi = np.column_stack([np.nan_to_num(p0), np.zeros(5), np.zeros(5)])
+        sd = np.rad2deg(_chain_sd(gg, np.zeros((5, 3, 2)), phi, np.zeros(5)))
+        out = np.full(len(ANGLE_COLUMNS), np.nan)
+        for i in range(4):
+            out[fa["out"][i][1:]] = sd[i]
+        if g.thumb_joints_measured and (g.cmc_measured or g.thumb_planar_ok):      # the planar chain's
+            out[_COL["thumb_mcp_fe"]], out[_COL["thumb_ip_fe"]] = sd[4, 1], sd[4, 2]
+        out[_COL["thumb_cmc_fe"]] = out[_COL["thumb_cmc_abad"]] = sd[4, 0]
+        self._cache[("static_sd", id(g))] = out
+        return out
+
+    def begin_take(self) -> None:
+        """Keep every frame from now on and the angles given for it (the take in progress, for
+        `take_markers` and `take_angles`) until `end_take`. A provisional zero (no static take yet) is
+        dropped: the take's own first still half second is the zero (the static take's pose)."""
+        if self._geometry.provisional:
+            g = self._geometry
+            self.set_geometry(LiveGeometry.default(self.hand_length_mm, self.palm_width_mm, g.marker_set))
+            self._still = None
+        self._in_take = (None, [])
+        self._take_out = []
+        self._take_geo = self._geometry
+
+    def end_take(self) -> None:
+        self._in_take = None
+        self._take_out = []
+
+    def take_angles(self) -> np.ndarray | None:
+        """(n, C) degrees: the angles of the take so far as the live plot shows them (each new geometry's
+        window drawn again on it, as `redraw` does for the plot); None if not in a take."""
+        if self._in_take is None:
+            return None
+        return np.concatenate(self._take_out) if self._take_out else np.zeros((0, len(ANGLE_COLUMNS)))
+
+    def take_markers(self, rate_hz: float = 60.0) -> MarkerData | None:
+        """The frames seen since `begin_take` (MarkerData as given, lab mm), None if none or not in a take."""
+        take = self._in_take
+        if take is None or not take[1]:
+            return None
+        return MarkerData(take[0], np.concatenate(take[1]), rate_hz, source=IN_PROGRESS)
+
+    def _dorsum_pose(self, g, dorsum):
+        """Hand-frame pose (R (k,3,3), t (k,3): hand = R lab + t) of each frame from its dorsum markers. A frame
+        with all of them is fitted to the static template; one with some hidden (at least three seen) to
+        where the markers it sees sat in the hand frame in the last complete frame (carried across blocks):
+        the dorsum's skin moves a few tenths of a millimetre with the knuckles, so fitting a subset to the
+        static template would move the frame, and every finger angle with it, by several degrees each time a
+        dorsum marker hides or comes back."""
+        from hand_model.geometry import kabsch_weighted
+
+        r, t = kabsch(g.frame.template_, dorsum)
+        vis = np.isfinite(dorsum).all(-1)
+        full = vis.all(1)
+        part = ~full & (vis.sum(1) >= 3)
+        if not part.any() and not full.any():
+            return r, t
+        seen = np.einsum("kij,knj->kni", r, np.nan_to_num(dorsum)) + t[:, None, :]      # hand-frame positions
+        k = dorsum.shape[0]
+        pos = np.where(full, np.arange(k), -1)
+        last = np.maximum.accumulate(pos)
+        if part.any():
+            prev, prev_lab = self._dorsum_seen, self._dorsum_lab
+            tmpl = np.where(last[:, None, None] >= 0, seen[np.maximum(last, 0)],
+                            prev if prev is not None else g.frame.template_)
+            i = np.flatnonzero(part)
+            ref = dorsum[i]
+            w = vis[i].astype(float)
+            lab0 = np.where(last[i, None, None] >= 0, dorsum[np.maximum(last[i], 0)],
+                            prev_lab if prev_lab is not None else np.nan)
+            if np.isfinite(lab0).all():
+                # the four MCP markers alone lie nearly on a line: the roll about it would follow their noise.
+                # A hidden marker stands in, lightly weighted, where it was in the last complete frame moved
+                # with the markers seen, which fixes that roll and little else
+                shift = (np.nanmean(np.where(vis[i, :, None], ref - lab0, np.nan), axis=1))[:, None, :]
+                ref = np.where(vis[i, :, None], ref, lab0 + shift)
+                w = np.where(vis[i], 1.0, HIDDEN_DORSUM_WEIGHT)
+            rr, tt = kabsch_weighted(np.nan_to_num(ref), tmpl[i], w)
+            r[i], t[i] = rr, tt
+        if full.any():
+            j = np.flatnonzero(full)[-1]
+            self._dorsum_seen, self._dorsum_lab = seen[j].copy(), dorsum[j].copy()
+        return r, t
+
+    def redraw(self, points, labels) -> np.ndarray:
+        """(k, C) degrees: frames seen before (points (k, n, 3) lab mm) on the current geometry, as `update`
+        gives them but by a separate estimator (this one's state is left as it is): the live plot's window
+        drawn again when the zero changes, so that no line steps where it changed."""
+        g = self._geometry
+        other = LiveAngleEstimator(self.hand_length_mm, self.palm_width_mm, self.side, geometry=g)
+        other._coupling = self._coupling
+        out = other.update(np.asarray(points, float), labels)
+        if self.untrusted:
+            out[:, [_COL[c] for c in self.untrusted]] = np.nan
+            _relative(out)
+        return out
+
+    def _provisional_zero(self, g, pts, labels):
+        """Before any static take: the geometry of a provisional static pose once the last ZERO_FRAMES frames
+        that show the whole marker set were held still (swapped in, as set_geometry would); None until then."""
+        need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
+        up = tuple(str(lab).upper() for lab in labels)
+        if not set(need) <= set(up):
+            return None
+        idx = [up.index(lab) for lab in need]
+        full = np.isfinite(pts[:, idx]).all(axis=(1, 2))
+        keep = self._still is not None and self._still[0] == up
+        buf = np.concatenate([self._still[1], pts[full]]) if keep else pts[full]
+        self._still = (up, buf[-ZERO_FRAMES:])
+        frames = self._still[1]
+        if frames.shape[0] < ZERO_FRAMES:
+            return None
+        nd = len(DORSUM_LABELS)
+        chain = 3 if g.marker_set == "reference" else 1
+        sel = frames[:, idx]
+        mcp = sel[:, 1:nd]                                                # MCP2..MCP5
+        nail = sel[:, nd:nd + 4 * chain].reshape(-1, 4, chain, 3)[:, :, -1]
+        if np.linalg.norm(nail - mcp, axis=-1).std(axis=0).max() > ZERO_STILL_MM:
+            return None
+        m = MarkerData(tuple(labels), frames.copy(), 60.0, source="provisional zero")
+        geo = LiveGeometry.from_static(m, self.hand_length_mm, self.palm_width_mm, self.side, g.marker_set)
+        from dataclasses import replace
+
+        where = ("the hand as held still at the start of this recording" if self._in_take is not None else
+                 "the hand as last held still for half a second")
+        geo = replace(geo, provisional=True, trials=(where,),
+                      description="Joint centres from hand size until the movements are recorded.")
+        geo = geo.with_coupling(self._coupling)
+        with self._lock:
+            if self._geometry is g:                       # not replaced meanwhile by set_geometry
+                self._geometry = geo
+                self.marker_set = geo.marker_set
+            self._still = None
+            return self._geometry
 
     def _first_frame(self, g, dorsum):
         full = np.flatnonzero(np.isfinite(dorsum).all(axis=(1, 2)))
@@ -512,7 +876,7 @@ def _finger_arrays(g: LiveGeometry) -> dict:
             "out": np.array([[_COL[col] for col in cc] for cc in cols])}
 
 
-def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> None:
+def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_out=None, gap_out=None) -> None:
     """Reference angles of k frames (hand (k, 15, 3): PIP/DIP/TIP of each finger, then MCP1, IP1, TIP1) into
     out (k, C) degrees. A frame with all three markers of a digit is solved from them alone; one with a
     marker missing is pulled toward the angles of the digit's last complete frame (carried across blocks in
@@ -520,8 +884,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     otherwise (and with no marker at all). Same equations as calibration.reference / joint_centres, the
     four fingers in one batch."""
     from calibration.cor.planar import N_PARAMS
-    from hand_model.geometry import normalise
-    from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2, _azimuth_terms
+    from calibration.joint_centres import _azimuth_terms
     from calibration.reference import thumb_cmc_angles
 
     c = g.centres
@@ -541,21 +904,18 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     xf = _to_plane(base[:, None, :], m, axis, np.array([1.0, 0.0, 0.0]))
     # thumb: its hinge axis from its own chain, the static one swung with it where the chain is incomplete
     mt = hand[:, 12:15]
-    tb = np.asarray(c.cmc, float)
     fit = c.thumb_fit
-    d = normalise(mt[:, 0] - tb)
-    # joint_centres.thumb_axis: the chain's own normal pulled toward the static axis swung with the thumb
-    swung = _swing_onto(normalise(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
-                        normalise(np.asarray(fit.axis_, float)))
-    nrm = cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * cross(mt[:, 0] - tb, mt[:, 2] - tb)
-    nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
-    taxis = normalise(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
-    taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
-    taxis[~np.isfinite(d).all(1)] = np.nan
-    xt = _to_plane(tb, mt, taxis, np.nan_to_num(d))
+    xt, taxis, d = _thumb_plane(c, mt)
     x = np.concatenate([xf, xt])
     gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
-    phi = _solve_causal(gg, x, k, carry)
+    phi, pw = _solve_causal(gg, x, k, carry)
+    sd = _chain_sd(gg, x, phi, pw)
+    if gap_out is not None:
+        gp = (pw > 0).reshape(5, k)
+        for i in range(4):
+            gap_out[:, fa["out"][i]] = gp[i][:, None]
+        for col in ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe"):
+            gap_out[:, _COL[col]] = gp[4]
     # finger columns: ab-ad = the plane's azimuth, then MCP, PIP, DIP; relative to the static pose
     pf = phi[:4 * k]
     ok = np.isfinite(pf).all(1)
@@ -564,6 +924,11 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
     vals[~ok.reshape(4, k)] = np.nan
     for i in range(4):
         out[:, fa["out"][i]] = np.rad2deg(vals[i])
+    if sd_out is not None:
+        sf = np.rad2deg(sd[:4 * k]).reshape(4, k, 3)
+        for i in range(4):
+            sd_out[:, fa["out"][i][1:]] = sf[i]
+        sd_out[:, _COL["thumb_cmc_fe"]] = sd_out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(sd[4 * k:, 0])
     ph = phi[4 * k:]
     okt = np.isfinite(ph).all(1)
     u0 = g.zero.get("_thumb_u0")
@@ -577,8 +942,36 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict) -> No
         a, b = thumb_cmc_angles(u, u0, c.cmc, c.mcp["ring"])
         out[:, _COL["thumb_cmc_fe"]] = np.rad2deg(np.where(okt, a, np.nan))
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(np.where(okt, b, np.nan))
-    _thumb_chain_angles(g, mt, out)
+    if g.thumb_joints_measured and (g.cmc_measured or g.thumb_planar_ok):
+        # thumb MCP and IP once their centres and the chain's base (CMC) are fitted: the planar chain's joint
+        # angles relative to the static pose (the marker chain's bends read 10-13 deg off on a small thumb;
+        # on a guessed base the chain reads 16 deg off while the thumb circles)
+        for j, col in ((1, "thumb_mcp_fe"), (2, "thumb_ip_fe")):
+            out[:, _COL[col]] = np.rad2deg(np.where(okt, ph[:, j] - g.zero.get(col, np.nan), np.nan))
+            if sd_out is not None:
+                sd_out[:, _COL[col]] = np.rad2deg(sd[4 * k:, j])
+    else:
+        _thumb_chain_angles(g, mt, out, sd_out)
     _relative(out)
+
+
+def _thumb_plane(c, mt):
+    """The thumb's markers mt (N,3,3) (MCP1, IP1, TIP1, hand frame) in its flexion plane: (x (N,3,2), the
+    plane's axis (N,3), the in-plane reference d (N,3), CMC centre -> MCP1 marker). The hinge axis
+    (joint_centres.thumb_axis): the chain's own normal pulled toward the static axis swung with the thumb."""
+    from hand_model.geometry import normalise
+    from calibration.joint_centres import THUMB_PLANE_PRIOR_MM2
+
+    tb = np.asarray(c.cmc, float)
+    d = normalise(mt[:, 0] - tb)
+    swung = _swing_onto(normalise(np.asarray(c.thumb_dir_static, float)), np.nan_to_num(d),
+                        normalise(np.asarray(c.thumb_fit.axis_, float)))
+    nrm = cross(mt[:, 1] - mt[:, 0], mt[:, 2] - mt[:, 1]) + 0.5 * cross(mt[:, 0] - tb, mt[:, 2] - tb)
+    nrm = np.where((nrm * swung).sum(-1, keepdims=True) < 0, -nrm, nrm)
+    taxis = normalise(nrm + THUMB_PLANE_PRIOR_MM2 * swung)
+    taxis = np.where(np.isfinite(taxis).all(1, keepdims=True), taxis, swung)
+    taxis[~np.isfinite(d).all(1)] = np.nan
+    return _to_plane(tb, mt, taxis, np.nan_to_num(d)), taxis, d
 
 
 def _solve_causal(gg, x, k, carry):
@@ -615,7 +1008,36 @@ def _solve_causal(gg, x, k, carry):
     if pi.size:
         pw = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist[pi])
         phi[pi] = solve_angles(gg[pi], x[pi], prior=prior[pi], prior_w=pw, iters=LIVE_ITERATIONS)
-    return phi
+    prior_w = np.zeros(x.shape[0])
+    if pi.size:
+        prior_w[pi] = pw
+    return phi, prior_w
+
+
+def _chain_sd(gg, x, phi, prior_w):
+    """(N, 3) rad: the SD of each chain angle (proximal segment, joint 1, joint 2) that a skin-marker error
+    of SKIN_SD_MM per coordinate gives, from the chain's Jacobian at the solution (the markers seen, and the
+    prior of a frame solved across a gap); inf where the markers seen do not determine an angle."""
+    from calibration.cor.planar import N_PARAMS, _chain_rows
+
+    n = x.shape[0]
+    out = np.full((n, 3), np.inf)
+    ok = np.isfinite(phi).all(1)
+    if not ok.any():
+        return out
+    i = np.flatnonzero(ok)
+    gc = tuple(gg[i, c] for c in range(N_PARAMS))
+    _, j0, j1, j2 = _chain_rows(gc, phi[i, 0], phi[i, 1], phi[i, 2])
+    vis = np.repeat(np.isfinite(x[i]).all(-1), 2, axis=1).T.astype(float)       # (6, m)
+    J = np.stack([j0, j1, j2]) * vis                                               # (3, 6, m)
+    A = np.einsum("arm,brm->mab", J, J) + (prior_w[i] ** 2)[:, None, None] * np.eye(3)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        det = np.linalg.det(A)
+        good = np.abs(det) > 1e-9
+        cov = np.full_like(A, np.inf)
+        cov[good] = np.linalg.inv(A[good])
+        out[i] = SKIN_SD_MM * np.sqrt(np.abs(np.einsum("mii->mi", cov)))
+    return out
 
 
 def _relative(out) -> None:
@@ -671,12 +1093,14 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
 
 # ---------------------------------------------------------------------------------------- offline (CLI)
 def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: LiveGeometry | None = None,
-                      marker_set: str | None = None):
+                      marker_set: str | None = None, why: dict | None = None, window_s: float = REDRAW_WINDOW_S):
     """AngleTable (degrees) of one take as the live plot shows it: the take's frames fed to a fresh
-    estimator in blocks of `block` frames. geometry: what the estimator rests on (default: what the wizard
-    had while recording it, the non-validation takes listed before it in session.json; none before the
-    first static take: the default geometry, hand frame from the take's first frame)."""
-    from calibration.angle_table import AngleTable
+    estimator in blocks of `block` frames; when its zero changes during the take (the provisional zero of a
+    take before any static one) the last `window_s` before the change are redrawn on the new zero, as the
+    plot redraws its window (`LiveAngleEstimator.redraw`). geometry: what the estimator rests on (default:
+    what the wizard had while recording it, the non-validation takes listed before it in session.json;
+    none before the first static take: no zero until the hand is held still). why: filled with {column:
+    plain words} of the angles not shown (`LiveAngleEstimator.untrusted`)."""
     from devices.session_io import load_trial_markers
 
     session = _as_session(session)
@@ -684,10 +1108,48 @@ def live_trial_angles(session, trial, block: int = LIVE_BLOCK_FRAMES, geometry: 
     if geometry is None:
         geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set or marker_set_of(session))
     sub = session.subject
-    est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, sub.side, geometry=geometry)
-    m = load_trial_markers(session, tr)
-    parts = [est.update(m.points[i:i + block], m.labels) for i in range(0, m.n_frames, max(1, int(block)))]
-    values = np.concatenate(parts) if parts else np.zeros((0, len(ANGLE_COLUMNS)))
+    refit = None
+    if tr.kind in REFIT_KINDS and not tr.validation:
+        before, ms = _session_before(session, tr), geometry.marker_set
+
+        def refit(so_far):
+            return LiveGeometry.from_session(before, ms, partial=(tr.kind, so_far))
+    return live_angles_of(load_trial_markers(session, tr), sub.hand_length_mm, sub.palm_width_mm, sub.side,
+                          geometry, block, why, window_s, refit)
+
+
+def live_angles_of(m: MarkerData, hand_length_mm: float, palm_width_mm: float, side: str = "right",
+                   geometry: LiveGeometry | None = None, block: int = LIVE_BLOCK_FRAMES, why: dict | None = None,
+                   window_s: float = REDRAW_WINDOW_S, refit=None):
+    """AngleTable (degrees) of a take's markers (as recorded) as the live plot showed them with `geometry`
+    (None: no take before it), see `live_trial_angles`. refit(MarkerData so far) -> LiveGeometry | None: the
+    wizard's refit of the take's own centres as it goes (`LiveView.tick`): called every REFIT_EVERY_S of
+    the take, its geometry swapped in REFIT_LATENCY_S later (the worker's time) and the window redrawn."""
+    from calibration.angle_table import AngleTable
+
+    if geometry is None:
+        geometry = LiveGeometry.default(hand_length_mm, palm_width_mm)
+    est = LiveAngleEstimator(hand_length_mm, palm_width_mm, side, geometry=geometry)
+    step = max(1, int(block))
+    values = np.full((m.n_frames, len(ANGLE_COLUMNS)), np.nan)
+    t = m.time_s
+    due = REFIT_EVERY_S
+    pending = []                                         # (time to swap in, geometry)
+    for i in range(0, m.n_frames, step):
+        before = est.geometry
+        if refit is not None and i and t[i - 1] >= due:
+            due += REFIT_EVERY_S
+            geo = refit(MarkerData(m.labels, m.points[:i], m.rate_hz, source=IN_PROGRESS))
+            if geo is not None:
+                pending.append((t[i - 1] + REFIT_LATENCY_S, geo))
+        if pending and t[i] >= pending[0][0]:
+            est.set_geometry(pending.pop(0)[1])
+        values[i:i + step] = est.update(m.points[i:i + step], m.labels)
+        if est.geometry is not before:                  # a new zero: the plot's window drawn again on it
+            lo = max(0, int(np.searchsorted(m.time_s, m.time_s[i] - window_s)))
+            values[lo:i + step] = est.redraw(m.points[lo:i + step], m.labels)
+    if why is not None:
+        why.update(est.untrusted)
     return AngleTable(m.time_s, ANGLE_COLUMNS, values, np.zeros(len(ANGLE_COLUMNS)))
 
 
@@ -721,14 +1183,16 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
         say(i / max(len(names), 1), f"live angles: {name}")
         tr = session.trial(name)
         geometry = LiveGeometry.from_session(_session_before(session, tr), marker_set_of(session))
-        tab = live_trial_angles(session, tr, block=block, geometry=geometry)
+        why = {}
+        tab = live_trial_angles(session, tr, block=block, geometry=geometry, why=why)
         tables[f"{name}.csv"] = tab
-        empty = [c for j, c in enumerate(tab.columns) if not np.isfinite(tab.values[:, j]).any()]
-        thumb = [c for c in empty if c.startswith("thumb_") and not geometry.has_static]
+        warnings += [f"{name}: {text}" for text in why.values()]
+        empty = [c for j, c in enumerate(tab.columns) if not np.isfinite(tab.values[:, j]).any() and c not in why]
+        thumb = [c for c in empty if not geometry.has_static]
         rest = [c for c in empty if c not in thumb]
         if thumb:
-            warnings.append(f"{name}: no live angle for {', '.join(thumb)} (no static pose before this take: "
-                            "the thumb's angles are measured from it)")
+            warnings.append(f"{name}: no live angle for {', '.join(thumb)} (no static pose before this take, "
+                            "and the hand was not held still for half a second to measure from)")
         if rest:
             warnings.append(f"{name}: no live angle for {', '.join(rest)} (their markers were not seen)")
     say(1.0, "done")

@@ -14,6 +14,8 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
+import numpy as np
+
 from devices.errors import InputError
 from devices.records import Session, Trial
 
@@ -49,12 +51,15 @@ class TakeRecorder:
     first take); save_session() writes session.json; take_changed() after a new take was saved and checked;
     coupling() -> the processed DIP-PIP coupling per finger ({} = the paper's); accepted_broken() ->
     {sensor: finding} the quality gate leaves out; expected_labels() -> the marker labels the takes should
-    hold (the method's set, or the reduced one agreed; None: every label a movement needs)."""
+    hold (the method's set, or the reduced one agreed; None: every label a movement needs); live_take(step
+    name) -> (values (n, C) degrees, columns, {column: why not shown}, rate Hz) of the step's last take as
+    the live plot showed it, or None."""
 
     def __init__(self, steps: Sequence[Step], store, devices, *, ensure_folder: Callable,
                  save_session: Callable[[], None], take_changed: Callable[[], None] = lambda: None,
                  coupling: Callable[[], dict] = dict, accepted_broken: Callable[[], Mapping] = dict,
-                 expected_labels: Callable[[], Sequence[str] | None] = lambda: None):
+                 expected_labels: Callable[[], Sequence[str] | None] = lambda: None,
+                 live_take: Callable = lambda name: None):
         self.steps = list(steps)
         self._store = store
         self._devices = devices
@@ -64,6 +69,7 @@ class TakeRecorder:
         self._coupling = coupling
         self._accepted_broken = accepted_broken
         self._expected_labels = expected_labels
+        self._live_take = live_take
         self.trials: dict[str, TrialState] = {}
         self._recorder = None
         self._recording_step: Step | None = None
@@ -137,6 +143,11 @@ class TakeRecorder:
 
     def step(self, name: str) -> Step:
         return self.trials[name].step
+
+    @property
+    def recording_step(self) -> str | None:
+        """The name of the step being recorded (None if none)."""
+        return self._recording_step.name if self._recording_step is not None else None
 
     @property
     def recording(self) -> bool:
@@ -242,9 +253,10 @@ class TakeRecorder:
             return state
         try:
             markers = self.trial_markers(name)
+            live, why = self._live_angles(name)
             report = check_trial(state.step.kind, markers, self._trial_angles(name, markers),
                                  glove=self.gate_glove(name), expected_duration_s=state.step.duration_s,
-                                 labels=self._expected_labels())
+                                 labels=self._expected_labels(), live=live, live_untrusted=why)
         except InputError as exc:
             state.report, state.accepted, state.error = None, False, str(exc)
             return state
@@ -273,6 +285,16 @@ class TakeRecorder:
             log.warning("angles of %s not available for the quality check: %s", name, exc)
             return None
         return AngleTable(markers.time_s, tuple(est.columns), values)
+
+    def _live_angles(self, name: str):
+        """(AngleTable, {column: why not shown}) of the step's take as the live plot showed it, (None, {}) if
+        it was not watched live (files mode, a take adopted from disk)."""
+        from calibration.angle_table import AngleTable
+        got = None if self._devices.files_mode else self._live_take(name)
+        if got is None:
+            return None, {}
+        values, columns, why, rate = got
+        return AngleTable(np.arange(values.shape[0]) / rate, columns, values, np.zeros(len(columns))), why
 
     def _estimator_from(self, static):
         from calibration.live_angles import LiveAngleEstimator
