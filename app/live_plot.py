@@ -718,7 +718,7 @@ class JointPlots(QtWidgets.QWidget):
     def eventFilter(self, obj, event):
         if event.type() == QtCore.QEvent.Type.Resize and obj in (self.joints_view, self.scatter_view):
             self._arrange()
-            QtCore.QTimer.singleShot(0, self._fit_grids)      # after the view's own resize handling
+            QtCore.QTimer.singleShot(0, self, self._fit_grids)      # after the view's own resize handling
         return False
 
     def resizeEvent(self, event):
