@@ -96,6 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--coupling", default="wide", metavar="C",
                    help="the subject's free-flexion DIP/PIP coupling: 'wide' (drawn over 0.3-1.0, default), "
                         "'paper' (the paper's +/-15 %%), a ratio, or four ratios index,middle,ring,little")
+    s.add_argument("--label-swaps", type=float, default=0.0, metavar="N",
+                   help="about N labelling errors per take (neighbouring finger markers trading labels "
+                        "for 0.2-0.7 s, as real trackers do; default 0)")
 
     st = sub.add_parser("stream", help="calibrated joint angles, live, as a Lab Streaming Layer stream (JointAngles)")
     st.add_argument("calibration", type=Path)
@@ -265,9 +268,12 @@ def _cmd_simulate(args, progress) -> int:
         raise InputError("--occlusion", f"{args.occlusion} (expected a fraction in [0, 0.5))")
     if not (0.05 <= args.duration_scale <= 20):
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
+    if not (0.0 <= args.label_swaps <= 10.0):
+        raise InputError("--label-swaps", f"{args.label_swaps} (expected 0-10 swaps per take)")
     subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal, coupling=_coupling_arg(args.coupling))
     simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
-                     duration_scale=args.duration_scale, joint_centres=args.joint_centres)
+                     duration_scale=args.duration_scale, joint_centres=args.joint_centres,
+                     label_swaps=args.label_swaps)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
     return EXIT_OK
 

@@ -54,6 +54,7 @@ class SimulatedTrial:
     true_angles_deg: np.ndarray
     occluded: np.ndarray
     movement: Movement
+    label_swaps: tuple = ()        # devices.simulator.label_swaps.LabelSwap, made in `markers`
 
 
 @dataclass(frozen=True)
@@ -86,9 +87,10 @@ def joint_centre_points(subject: VirtualSubject, q) -> np.ndarray:
 
 def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, duration_s: float, seed: int,
                    rng: np.random.Generator, occlusion: float = 0.02, t_session: float = 0.0,
-                   name: str = "", *, joint_centres: bool = False) -> SimulatedTrial:
+                   name: str = "", *, joint_centres: bool = False, label_swaps: float = 0.0) -> SimulatedTrial:
     """Markers at 60 Hz (lab, mirrored for a left hand) and glove counts of one trial. joint_centres: the
-    points are the exact joint centres (`joint_centre_points`) instead of skin markers."""
+    points are the exact joint centres (`joint_centre_points`) instead of skin markers. label_swaps: about
+    this many labelling errors in the take (`label_swaps.draw_swaps`, from a generator of their own)."""
     move = Movement(kind, duration_s, seed, subject)
     t = frame_times(duration_s)
     q = move.angles(t)
@@ -98,11 +100,17 @@ def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, durati
     if subject.side == "left":
         lab = kin.mirror_lab(lab)
     measured, mask = sample_markers(lab, rng, occlusion, labels=SPEC_LABELS)
+    swaps = ()
+    if label_swaps > 0:
+        from devices.simulator.label_swaps import apply_swaps, draw_swaps
+
+        swaps = draw_swaps(measured.shape[0], RATE_HZ, np.random.default_rng([int(seed), 4711]), label_swaps)
+        measured = apply_swaps(measured, SPEC_LABELS, swaps)
     markers = MarkerData(SPEC_LABELS, measured, RATE_HZ, source=f"{name or kind}.c3d")
     tg = glove.sample_times(duration_s, rng)
     counts, _ = glove.raw(kin.spec_angles(move.angles(tg - glove.lag_s)), rng)
     gdata = GloveData(tg, SENSORS_5DT14, counts.astype(float), source=f"{name or kind}.glove.csv")
-    return SimulatedTrial(markers, gdata, kin.spec_angles(q), mask, move)
+    return SimulatedTrial(markers, gdata, kin.spec_angles(q), mask, move, swaps)
 
 
 def angles_csv_text(time_s, angles_deg) -> str:
@@ -144,8 +152,8 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
-                     *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None
-                     ) -> SimulationResult:
+                     *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None,
+                     label_swaps: float = 0.0) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
@@ -157,6 +165,8 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     validation_repeats)`` (names unique, the static first; duration_scale still multiplies its durations).
     coupling: the subject's DIP-PIP coupling when no `subject` is given (VirtualSubject's `coupling`;
     default: drawn over the wide range).
+    label_swaps: about this many labelling errors per take (neighbouring finger markers trading labels,
+    `label_swaps.py`); the truth lists them per trial.
     """
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
@@ -189,7 +199,7 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         rng = np.random.default_rng([int(seed), k, 3301])
         move_seed = int(seed) * 1000 + k
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name,
-                            joint_centres=joint_centres)
+                            joint_centres=joint_centres, label_swaps=label_swaps)
         write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
@@ -197,7 +207,8 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         truth_trials[name] = {"kind": kind, "validation": validation, "duration_s": duration,
                               "movement_seed": move_seed, "session_clock_start_s": t_session,
                               "frames": tr.markers.n_frames, "glove_samples": tr.glove.n_samples,
-                              "occluded_fraction": float(tr.occluded.mean())}
+                              "occluded_fraction": float(tr.occluded.mean()),
+                              "label_swaps": [sw.to_json(RATE_HZ) for sw in tr.label_swaps]}
         t_session += duration + TRIAL_GAP_S
     session = Session(
         subject=Subject(id=f"SIM{int(seed):03d}" if seed >= 0 else "SIM", side=subject.side,
@@ -210,7 +221,7 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     )
     settings = {"seed": int(seed), "donning_seed": glove.donning_seed, "occlusion": occlusion,
                 "duration_scale": duration_scale, "validation_repeats": int(validation_repeats),
-                "markers_are": "joint_centres" if joint_centres else "skin"}
+                "markers_are": "joint_centres" if joint_centres else "skin", "label_swaps": float(label_swaps)}
     atomic_write_text(truth / "geometry.json",
                        json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
     save_session(folder, session)
