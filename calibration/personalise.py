@@ -343,6 +343,7 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
     On skin markers the zero and the tables are left on `personalised` (`reference_zero`,
     `reference_tables` {name: AngleTable}) so that `trial_angles` does not compute them again."""
     from calibration.determinacy import digit_modes
+    from calibration.plausibility import without_flagged
 
     sources = {k: v for k, v in dict(sources or {}).items() if v}
     data = {}
@@ -363,12 +364,13 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
             angles_of = lambda m: reference_trial(m, personalised, zero, modes)
         for src, trials in sources.items():
             tabs = [(name, angles_of(m)) for name, m in trials]
-            data[src] = tabs
+            data[src] = [(name, without_flagged(t)[0]) for name, t in tabs]     # no fit sees a flagged sample
             if markers_are != "joint_centres":
                 personalised.reference_tables.update(dict(tabs))
         ext_tabs = [(name, angles_of(m)) for name, m in extended]
         if markers_are != "joint_centres":
             personalised.reference_tables.update(dict(ext_tabs))
+        ext_tabs = [(name, without_flagged(t)[0]) for name, t in ext_tabs]
     fits, held, points = {}, {}, {}
     for f in FINGERS:
         by = {}

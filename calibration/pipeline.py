@@ -83,19 +83,37 @@ def _group_of(column: str) -> str:
     return "thumb" if column.startswith("thumb") else "fingers"
 
 
-def _target_table(ref, ik, calibrate_against):
-    """One AngleTable whose columns come from the method chosen for their digit group."""
+def _target_table(ref, ik, calibrate_against, left_out=None):
+    """One AngleTable whose columns come from the method chosen for their digit group, the samples flagged
+    implausible NaN (no fit uses them); left_out {column: count} gets how many that were."""
     from calibration.angle_table import AngleTable
+    from calibration.plausibility import without_flagged
 
+    ref, n_ref = without_flagged(ref)
+    ik, n_ik = without_flagged(ik) if ik is not None else (None, None)
     cols = ref.columns
     vals = np.empty_like(ref.values)
     filled = np.empty(len(cols))
     for j, c in enumerate(cols):
-        src = ik if calibrate_against.get(_group_of(c), "reference") == "ik" and ik is not None and c in ik.columns else ref
+        use_ik = calibrate_against.get(_group_of(c), "reference") == "ik" and ik is not None and c in ik.columns
+        src, n = (ik, n_ik) if use_ik else (ref, n_ref)
         k = src.columns.index(c)
         vals[:, j] = src.values[:, k]
         filled[j] = src.filled_fraction[k]
+        if left_out is not None:
+            left_out[c] = left_out.get(c, 0) + int(n[k])
     return AngleTable(ref.time_s, cols, vals, filled)
+
+
+def _left_out_line(left_out: dict, pairs) -> str | None:
+    """'glove fit: N samples flagged implausible left out ...' or None when there were none."""
+    total = sum(left_out.values())
+    if not total:
+        return None
+    n = sum(int(np.isfinite(t.values).sum()) for _, _, t in pairs) + total
+    worst = sorted(((k, c) for c, k in left_out.items() if k), reverse=True)[:4]
+    return (f"glove fit: {total} samples flagged implausible left out ({100 * total / max(n, 1):.2f} % of the "
+            "calibration angles; " + ", ".join(f"{c} {k}" for k, c in worst) + ")")
 
 
 def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None, warnings=None,
@@ -109,13 +127,17 @@ def compute_angles(session, method: str, personalised, trials=None, progress=Non
 
 def load_checked_session(session_folder, labels=None, windows=None, warnings=None):
     """(session, markers_are, markers): session.json with the CLI's overrides, every trial's markers read
-    once ({trial name: MarkerData}, shared by every later step), after every marker check
+    once ({trial name: MarkerData}, shared by every later step; labels swapped by the tracker undone,
+    `devices.label_swaps`, each take's findings a warning), after every marker check
     (`calibration.plausibility.preflight`: InputError where nothing sensible can follow)."""
     from calibration.plausibility import preflight
     from devices.session_io import load_session, load_trial_markers, override_session
 
+    from devices.label_swaps import unswap_session
+
     session = override_session(load_session(session_folder), labels, windows)
     markers = {t.name: load_trial_markers(session, t, warnings) for t in session.trials if t.markers}
+    markers = unswap_session(markers, warnings)        # labelling errors undone before anything uses them
     return session, preflight(session, warnings, markers), markers
 
 
@@ -138,8 +160,9 @@ def write_angle_tables(session_folder, method: str, out_dir, trials=None, progre
     return publish_files(out_dir, {f"{n}.csv": tables[n].to_csv for n in names})
 
 
-def _gap_table(session, angles_ref) -> dict:
+def _gap_table(session, angles_ref, markers=None) -> dict:
     rows = []
+    swaps = {n: m.extra.get("label_swaps") for n, m in (markers or {}).items()}
     for t in session.trials:
         tab = angles_ref.get(t.name)
         if tab is None:
@@ -148,10 +171,20 @@ def _gap_table(session, angles_ref) -> dict:
         flagged = float(tab.flags.mean()) if getattr(tab, "flags", None) is not None else 0.0
         rows.append([t.name, t.kind, "yes" if t.validation else "", tab.n_frames,
                      f"{100 * (1 - finite.mean()):.1f}", f"{100 * float(np.mean(tab.filled_fraction)):.1f}",
-                     f"{100 * flagged:.2f}"])
-    return {"title": "Frames per trial, angles not measurable, resting on gap-filled samples, flagged implausible",
+                     f"{100 * flagged:.2f}", _swaps_cell(swaps.get(t.name))])
+    return {"title": "Frames per trial, angles not measurable, resting on gap-filled samples, flagged implausible "
+                     "(left out of every fit), labels swapped by the tracker",
             "columns": ["trial", "kind", "validation", "frames", "angles NaN (%)", "gap-filled (%)",
-                        "flagged (%)"], "rows": rows}
+                        "flagged (%)", "label swaps"], "rows": rows}
+
+
+def _swaps_cell(found) -> str:
+    """'' for a clean take, else '2 undone (41 frames), 1 NaN (5 frames)'."""
+    if found is None or not found.runs:
+        return ""
+    parts = [f"{len(runs)} {what} ({found.frames(action)} frames)" for action, what in (("undone", "undone"),
+             ("missing", "NaN")) for runs in [getattr(found, action)] if runs]
+    return ", ".join(parts)
 
 
 def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
@@ -292,7 +325,11 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     if gloves and not valid_trials:
         skipped.append("validation: no trial is marked validation; the glove's accuracy is not reported")
     against = dict(options.calibrate_against)
-    pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against)) for n in calib_trials]
+    left_out: dict = {}
+    pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against, left_out))
+             for n in calib_trials]
+    if _left_out_line(left_out, pairs):
+        skipped.append(_left_out_line(left_out, pairs))
     val_pairs = [(n, gloves[n], angles["reference"][n]) for n in valid_trials]
 
     steps.stage(0.62, "glove-to-tracker lag")
@@ -337,7 +374,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
     cal_dict = validate_calibration(build_calibration(**common, validation={**gval, **dval}), "calibration")
 
-    tables = {"gaps": _gap_table(session, angles["reference"])}
+    tables = {"gaps": _gap_table(session, angles["reference"], markers)}
     t2 = table2({(d, s): {"cor": v.get("cor"), "markers": v.get("markers"),
                           "anthropometry": v.get("anthropometry", v.get("anthropometric"))}
                  for d, segs in pers.lengths_table.items() for s, v in segs.items()})

@@ -11,6 +11,7 @@ factor, a hand whose side is unmistakably the other one).
     take_durations(session, trials)                 a take shorter than its movement needs
     glove_checks(gloves, warnings)                  a sensor that never moved or sits at its limit
     flag_angles(table, trial, warnings, method)     outside the joint's range, steps faster than a hand moves
+    without_flagged(table) -> (table, left out)     the flagged samples NaN: what every fit is given
 """
 from __future__ import annotations
 
@@ -411,13 +412,26 @@ def flag_angles(table, trial: str, warnings=None, method: str = ""):
         flags[:, j] = out | fast
     for col, k, share, lo, hi, mn, mx in ranges:
         w.warn(f"{pre}{col}: {k} samples ({100 * share:.1f} %) outside the joint's range {lo:g} to {hi:g} deg "
-               f"(from {mn:.0f} to {mx:.0f}): kept, flagged", topic="range", fraction=share)
+               f"(from {mn:.0f} to {mx:.0f}): flagged, left out of every fit (kept in the angle tables)", topic="range", fraction=share)
     if steps:
         cols = ", ".join(f"{c} ({k})" for c, k, _, _ in steps)
         w.warn(f"{pre}{sum(k for _, k, _, _ in steps)} frame-to-frame steps faster than a hand moves in {cols} "
                f"(up to {max(b for _, _, b, _ in steps):.0f} deg in one frame; limit {MAX_SPEED_DEG_S:g} deg/s): "
-               "kept, flagged", topic="speed", fraction=max(f for *_, f in steps))
+               "flagged, left out of every fit (kept in the angle tables)", topic="speed", fraction=max(f for *_, f in steps))
     return AngleTable(table.time_s, table.columns, table.values, table.filled_fraction, table.filled, flags)
+
+
+def without_flagged(table):
+    """(the table with every flagged sample NaN, (C,) int how many finite samples per column that left out).
+    A table not yet checked is checked first (`flag_angles`, silently). No fit uses a flagged sample."""
+    from calibration.angle_table import AngleTable
+
+    if table.flags is None:
+        table = flag_angles(table, "", None)
+    drop = table.flags & np.isfinite(table.values)
+    vals = np.where(table.flags, np.nan, table.values)
+    return (AngleTable(table.time_s, table.columns, vals, table.filled_fraction, table.filled, table.flags),
+            drop.sum(axis=0))
 
 
 # ---- the session, once

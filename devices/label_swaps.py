@@ -8,6 +8,7 @@ for a fraction of a second. Two things show it:
     (MCP-PIP, PIP-DIP, DIP-TIP) break: they are the lengths to the neighbouring digit's markers.
 
     unswap_labels(markers) -> (MarkerData, SwapFindings)
+    unswap_session({take: MarkerData}, warnings) -> {take: MarkerData}   one warning per take with findings
 
 Per pair of neighbouring labels (same joint row, adjacent fingers) and vectorised over frames: the frames
 where both are seen split into islands at every frame whose prediction is missing (a gap); inside an island
@@ -79,7 +80,8 @@ class SwapFindings:
             pairs: dict[tuple, list] = {}
             for r in runs:
                 pairs.setdefault((r.a, r.b), []).append(r)
-            said = ", ".join(f"{a}<->{b} {len(rs)}x at {', '.join(f'{r.start / self.rate_hz:.2f}' for r in rs)} s "
+            said = ", ".join(f"{a}<->{b} in {len(rs)} stretch{'es' if len(rs) > 1 else ''} from "
+                             f"{', '.join(f'{r.start / self.rate_hz:.2f}' for r in rs)} s "
                              f"({sum(r.end - r.start for r in rs) / self.rate_hz:.2f} s)"
                              for (a, b), rs in pairs.items())
             parts.append(f"{said}: {verb}")
@@ -207,6 +209,26 @@ def pair_state(pa, pb, na, nb):
     contradict = seen & wrong[np.maximum(stretch, 0)] & jumps[np.maximum(island, 0)]
     missing |= contradict
     state &= ~missing
+    return _across_gaps(seen, state, missing, np.isfinite(pa).all(axis=1) | np.isfinite(pb).all(axis=1))
+
+
+def _across_gaps(seen, state, missing, either):
+    """The frames where only one of the two is seen carry the state of the common frames either side when
+    those agree (a swapped marker stays swapped while its partner is hidden), else are missing."""
+    F = seen.size
+    code = np.where(missing, 2, state.astype(int))
+    idx = np.where(seen, np.arange(F), -1)
+    prev_i = np.maximum.accumulate(idx)
+    next_i = np.where(seen, np.arange(F), F)[::-1]
+    next_i = np.minimum.accumulate(next_i)[::-1]
+    prev = np.where(prev_i >= 0, code[np.maximum(prev_i, 0)], -1)
+    nxt = np.where(next_i < F, code[np.minimum(next_i, F - 1)], -1)
+    prev = np.where(prev < 0, nxt, prev)
+    nxt = np.where(nxt < 0, prev, nxt)
+    one = either & ~seen & (prev >= 0)
+    agree = prev == nxt
+    state = state | (one & agree & (prev == 1))
+    missing = missing | (one & (~agree | (prev == 2)))
     return state, missing
 
 
@@ -229,3 +251,20 @@ def unswap_labels(markers: MarkerData) -> tuple[MarkerData, SwapFindings]:
             runs += [SwapRun(a, b, int(s), int(e), "missing") for s, e in zip(*_runs(missing))]
     runs.sort(key=lambda r: (r.start, r.a))
     return markers.with_points(pts, filled), SwapFindings(tuple(runs), float(markers.rate_hz))
+
+
+def unswap_session(markers: dict, warnings=None) -> dict:
+    """{take: MarkerData} with every take's swaps undone (`unswap_labels`); one warning per take that had
+    any (topic 'label_swaps', fraction = share of its frames touched), nothing for a clean take."""
+    from devices.notices import sink
+
+    w = sink(warnings)
+    out = {}
+    for name, m in markers.items():
+        fixed, found = unswap_labels(m)
+        out[name] = fixed
+        if found.runs:
+            touched = (found.frames("undone") + found.frames("missing")) / max(m.n_frames, 1)
+            w.warn(f"{name}: {found.describe()}", topic="label_swaps", fraction=touched)
+            fixed.extra["label_swaps"] = found
+    return out
