@@ -32,12 +32,13 @@ from hand_model.marker_labels import FINGER_LABELS
 
 ROWS = (1, 2, 3)               # PIP, DIP, TIP (index into FINGER_LABELS): the markers trackers confuse
 EVENT_MIN_MM = 4.0             # a jump: both markers at least this far off their own predictions, together
-BRIDGE_FRAMES = 6              # a gap up to this many frames still ties the frames either side of it
+BRIDGE_S = 0.1                 # a gap up to this long still ties the frames either side of it
 EVENT_RATIO = 0.35             # and each within this fraction of that of the other's prediction
 MEAN_MM = 1.0                  # chain evidence (mm of summed distance) per frame of an island, at least,
 TOTAL_MM = 60.0                # and summed over it, to say which of its two states is right
 ALONE_CERTAIN_MM = 20.0        # an island without a jump: swapped back only when the chain says so by this
 ALONE_UNSURE_MM = 8.0          # per frame; set NaN when it leans that way by this
+ALONE_MAX_S = 2.0              # and only in islands up to this long
 
 
 @dataclass(frozen=True)
@@ -122,16 +123,16 @@ def _predict(p, ok):
     return pred, np.where(have, step, F + 1)
 
 
-def _jumps(pa, pb):
+def _jumps(pa, pb, bridge_frames: int = 6):
     """(valid (F,), event (F,)): frame t tied to the pair's last common frame before it (at most
-    BRIDGE_FRAMES back), labels traded since (each marker where the other one was heading, and far from
+    bridge_frames back), labels traded since (each marker where the other one was heading, and far from
     where it was heading itself)."""
     ok = np.isfinite(pa).all(axis=1) & np.isfinite(pb).all(axis=1)
     pred_a, gap = _predict(pa, ok)
     pred_b, _ = _predict(pb, ok)
     same = np.linalg.norm(pa - pred_a, axis=1) + np.linalg.norm(pb - pred_b, axis=1)
     cross = np.linalg.norm(pa - pred_b, axis=1) + np.linalg.norm(pb - pred_a, axis=1)
-    valid = ok & np.isfinite(same) & np.isfinite(cross) & (gap <= BRIDGE_FRAMES)
+    valid = ok & np.isfinite(same) & np.isfinite(cross) & (gap <= bridge_frames)
     with np.errstate(invalid="ignore"):
         event = valid & (same > 2 * EVENT_MIN_MM) & (cross < EVENT_RATIO * same)
     return valid, event
@@ -161,11 +162,11 @@ def _runs(mask):
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def pair_state(pa, pb, na, nb):
+def pair_state(pa, pb, na, nb, rate_hz: float = 60.0):
     """(swapped (F,) bool, missing (F,) bool) for one pair: frames to swap back, frames to set NaN."""
     F = pa.shape[0]
     seen = np.isfinite(pa).all(axis=1) & np.isfinite(pb).all(axis=1)
-    valid, event = _jumps(pa, pb)
+    valid, event = _jumps(pa, pb, max(1, int(round(BRIDGE_S * rate_hz))))
     c_as, c_sw = _chain_costs(pa, pb, na, nb)
     # islands: a new one wherever the frame cannot be tied to the one before
     start = seen & ~valid
@@ -193,7 +194,9 @@ def pair_state(pa, pb, na, nb):
     unsure_isl = ~certain & jumps
     # no jump in the island (a swap made and undone while one of the two was hidden for long): the chain
     # alone decides, and only when it is beyond doubt; where it merely leans toward a swap, both are NaN
-    alone = margin < 0                                   # with no jump, H0 is 'as labelled'
+    # (an island longer than ALONE_MAX_S is not a tracker's swap but labels mixed up for the take:
+    # kept, for `calibration.plausibility.knuckle_order` to say)
+    alone = (margin < 0) & (count <= ALONE_MAX_S * rate_hz)   # with no jump, H0 is 'as labelled'
     keep_isl = ~jumps & ~(alone & (-margin >= ALONE_UNSURE_MM))
     unsure_isl |= ~jumps & alone & (-margin >= ALONE_UNSURE_MM) & ~((-margin >= ALONE_CERTAIN_MM) &
                                                                     (total >= 2 * TOTAL_MM))
@@ -242,7 +245,7 @@ def unswap_labels(markers: MarkerData) -> tuple[MarkerData, SwapFindings]:
         for a, b, na, nb in pairs:
             i, j = markers.index(a), markers.index(b)
             swapped, missing = pair_state(pts[:, i], pts[:, j], [pts[:, markers.index(n)] for n in na],
-                                          [pts[:, markers.index(n)] for n in nb])
+                                          [pts[:, markers.index(n)] for n in nb], float(markers.rate_hz))
             sel = np.flatnonzero(swapped)
             pts[sel[:, None], [i, j]] = pts[sel[:, None], [j, i]]
             filled[sel[:, None], [i, j]] = filled[sel[:, None], [j, i]]
