@@ -13,9 +13,13 @@ ROOT = Path(__file__).resolve().parents[1]
 HANDCAL = [sys.executable, "-m", "calibration.cli"]
 
 
-def run(*args, check=True) -> tuple[float, subprocess.CompletedProcess]:
+def run(*args, check=True, root=None) -> tuple[float, subprocess.CompletedProcess]:
+    """`handcal ARGS` (from this tree, or from the source tree `root`, e.g. an export of an earlier commit)."""
+    import os
+
     t0 = time.perf_counter()
-    proc = subprocess.run([*HANDCAL, *map(str, args)], capture_output=True, text=True, cwd=ROOT)
+    env = None if root is None else {**os.environ, "PYTHONPATH": str(root)}
+    proc = subprocess.run([*HANDCAL, *map(str, args)], capture_output=True, text=True, cwd=root or ROOT, env=env)
     dt = time.perf_counter() - t0
     if check and proc.returncode != 0:
         raise RuntimeError(f"handcal {' '.join(map(str, args))} failed ({proc.returncode}): {proc.stderr.strip()}")

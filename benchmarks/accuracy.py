@@ -10,6 +10,11 @@ matches the paper's (the former simulator) for a comparison with earlier figures
 
     .venv/bin/python benchmarks/accuracy.py [--seeds ...] [--paper-like | --coupling C] [--jobs 2]
                                             [--compare-occlusion 0.05] [--full-deviation]
+                                            [--levels ...]   (everything after it: accuracy_levels.py)
+
+`--levels` runs benchmarks/accuracy_levels.py instead: subjects from a 140 mm to a 230 mm hand at the nominal
+and the noisy level of skin and tracker disturbance, with and without label swaps, per column, optionally
+against an earlier source tree (--before DIR).
 """
 from __future__ import annotations
 
@@ -172,6 +177,12 @@ def subject_rows(results):
 
 
 def main():
+    if "--levels" in sys.argv:
+        import accuracy_levels
+
+        i = sys.argv.index("--levels")
+        sys.argv = [sys.argv[0]] + sys.argv[i + 1:]
+        return accuracy_levels.main()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=None)
     ap.add_argument("--occlusion", type=float, default=0.02)

@@ -96,6 +96,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--coupling", default="wide", metavar="C",
                    help="the subject's free-flexion DIP/PIP coupling: 'wide' (drawn over 0.3-1.0, default), "
                         "'paper' (the paper's +/-15 %%), a ratio, or four ratios index,middle,ring,little")
+    s.add_argument("--skin", choices=("nominal", "noisy"), default="nominal",
+                   help="skin and tracker: nominal (0.1 mm noise, small skin motion; default) or noisy (0.1-0.3 mm "
+                        "noise, markers sliding across their joints and drifting 0.5-1.5 mm)")
+    s.add_argument("--hand-length", type=float, default=190.0, metavar="MM",
+                   help="the subject's hand length, mm (default 190; labs calibrate 140-230)")
+    s.add_argument("--palm-width", type=float, default=None, metavar="MM",
+                   help="palm width, mm (default: in proportion, 85 mm for a 190 mm hand)")
     s.add_argument("--label-swaps", type=float, default=0.0, metavar="N",
                    help="about N labelling errors per take (neighbouring finger markers trading labels "
                         "for 0.2-0.7 s, as real trackers do; default 0)")
@@ -270,10 +277,16 @@ def _cmd_simulate(args, progress) -> int:
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
     if not (0.0 <= args.label_swaps <= 10.0):
         raise InputError("--label-swaps", f"{args.label_swaps} (expected 0-10 swaps per take)")
-    subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal, coupling=_coupling_arg(args.coupling))
+    if not (100.0 <= args.hand_length <= 300.0):
+        raise InputError("--hand-length", f"{args.hand_length} (expected 100-300 mm)")
+    palm = args.palm_width if args.palm_width is not None else 85.0 * args.hand_length / 190.0
+    if not (0.3 * args.hand_length <= palm <= 0.65 * args.hand_length):
+        raise InputError("--palm-width", f"{palm} (expected 0.3-0.65 x the hand length)")
+    subject = VirtualSubject(args.seed, args.hand_length, palm, side=args.side, nominal=args.nominal,
+                             coupling=_coupling_arg(args.coupling))
     simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
                      duration_scale=args.duration_scale, joint_centres=args.joint_centres,
-                     label_swaps=args.label_swaps)
+                     label_swaps=args.label_swaps, skin=args.skin)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
     return EXIT_OK
 

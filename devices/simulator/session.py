@@ -22,7 +22,7 @@ from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
 from devices.simulator.movements import DEFAULT_DURATIONS, VALIDATION_DURATION, Movement
 from devices.simulator.subject import VirtualSubject
-from devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
+from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, frame_times, sample_markers
 from hand_model.angles import ANGLE_COLUMNS
 from hand_model.marker_labels import SPEC_LABELS
 
@@ -87,19 +87,24 @@ def joint_centre_points(subject: VirtualSubject, q) -> np.ndarray:
 
 def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, duration_s: float, seed: int,
                    rng: np.random.Generator, occlusion: float = 0.02, t_session: float = 0.0,
-                   name: str = "", *, joint_centres: bool = False, label_swaps: float = 0.0) -> SimulatedTrial:
+                   name: str = "", *, joint_centres: bool = False, label_swaps: float = 0.0,
+                   skin=None) -> SimulatedTrial:
     """Markers at 60 Hz (lab, mirrored for a left hand) and glove counts of one trial. joint_centres: the
     points are the exact joint centres (`joint_centre_points`) instead of skin markers. label_swaps: about
-    this many labelling errors in the take (`label_swaps.draw_swaps`, from a generator of their own)."""
+    this many labelling errors in the take (`label_swaps.draw_swaps`, from a generator of their own).
+    skin: a `skin_model.SkinMotion` (its tracker noise and extra skin motion), None: the nominal level."""
     move = Movement(kind, duration_s, seed, subject)
     t = frame_times(duration_s)
     q = move.angles(t)
     hand = joint_centre_points(subject, q) if joint_centres else kin.markers_hand(subject, q, t_session + t)
+    if skin is not None and not joint_centres:
+        hand = skin.apply(hand, q, t_session + t)
     R, p = move.pose(t)
     lab = kin.to_lab(hand, R, p)
     if subject.side == "left":
         lab = kin.mirror_lab(lab)
-    measured, mask = sample_markers(lab, rng, occlusion, labels=SPEC_LABELS)
+    measured, mask = sample_markers(lab, rng, occlusion, labels=SPEC_LABELS,
+                                    noise_mm=skin.noise_mm if skin is not None else NOISE_MM)
     swaps = ()
     if label_swaps > 0:
         from devices.simulator.label_swaps import apply_swaps, draw_swaps
@@ -153,7 +158,7 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
                      *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None,
-                     label_swaps: float = 0.0) -> SimulationResult:
+                     label_swaps: float = 0.0, skin: str = "nominal") -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
@@ -167,7 +172,11 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     default: drawn over the wide range).
     label_swaps: about this many labelling errors per take (neighbouring finger markers trading labels,
     `label_swaps.py`); the truth lists them per trial.
+    skin: 'nominal' or 'noisy' (`skin_model.py`: tracker noise 0.1-0.3 mm, markers sliding across their
+    joints and drifting 0.5-1.5 mm); the truth records what was drawn.
     """
+    from devices.simulator.skin_model import SkinMotion
+
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
     from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
@@ -184,6 +193,7 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     if subject is not None and coupling is not None:
         raise ValueError("simulate_session: give the coupling to the VirtualSubject, not beside it")
     subject = subject if subject is not None else VirtualSubject(seed, coupling=coupling)
+    skin_motion = SkinMotion(skin, seed)
     glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
     folder.mkdir(parents=True, exist_ok=True)
     truth.mkdir(parents=True, exist_ok=True)
@@ -199,7 +209,7 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         rng = np.random.default_rng([int(seed), k, 3301])
         move_seed = int(seed) * 1000 + k
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name,
-                            joint_centres=joint_centres, label_swaps=label_swaps)
+                            joint_centres=joint_centres, label_swaps=label_swaps, skin=skin_motion)
         write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
@@ -221,7 +231,8 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     )
     settings = {"seed": int(seed), "donning_seed": glove.donning_seed, "occlusion": occlusion,
                 "duration_scale": duration_scale, "validation_repeats": int(validation_repeats),
-                "markers_are": "joint_centres" if joint_centres else "skin", "label_swaps": float(label_swaps)}
+                "markers_are": "joint_centres" if joint_centres else "skin", "label_swaps": float(label_swaps),
+                "skin": skin_motion.to_json()}
     atomic_write_text(truth / "geometry.json",
                        json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
     save_session(folder, session)
