@@ -60,17 +60,28 @@ def oracle_angles(subject, q_true, measured_hand, iterations: int = 6) -> np.nda
     return q
 
 
-def seed_errors(seed: int, drift_scale: float) -> dict[str, list[np.ndarray]]:
-    """{zero mode: [per-trial (frames, columns) errors in degrees]} for one nominal subject."""
-    subject = VirtualSubject(seed, nominal=True)
-    subject.drift.amp = subject.drift.amp * drift_scale
+def seed_errors(seed: int, drift_scale: float, hand_mm: float = 190.0, level: str = "nominal",
+                stage: str = "all") -> dict[str, list[np.ndarray]]:
+    """{zero mode: [per-trial (frames, columns) errors in degrees]} for one nominal subject of `hand_mm`, its
+    markers disturbed at `level` (`devices.simulator.skin_model`) up to `stage`: 'noise' (the tracker's
+    noise alone), 'drift' (and every slow drift: the subject's and the level's), 'all' (and the level's
+    systematic slide across the joints, which the oracle's marker model does not know)."""
+    from devices.simulator.skin_model import SkinMotion
+
+    subject = VirtualSubject(seed, hand_mm, 85.0 * hand_mm / 190.0, nominal=True)
+    subject.drift.amp = subject.drift.amp * (0.0 if stage == "noise" else drift_scale)
+    skin = SkinMotion(level, seed)
+    if stage != "all":
+        skin.slide_mm = np.zeros_like(skin.slide_mm)
+    if stage == "noise":
+        skin.drift = None
     t_session = 0.0
     est, truth, kinds = [], [], []
     for k, (name, kind, validation, duration) in enumerate(session_plan()):
         t = frame_times(duration)
         q = Movement(kind, duration, seed * 1000 + k, subject).angles(t)
-        hand = kin.markers_hand(subject, q, t_session + t)
-        hand = hand + np.random.default_rng([seed, k, 5]).normal(0.0, NOISE_MM, hand.shape)
+        hand = skin.apply(kin.markers_hand(subject, q, t_session + t), q, t_session + t)
+        hand = hand + np.random.default_rng([seed, k, 5]).normal(0.0, skin.noise_mm, hand.shape)
         t_session += duration + TRIAL_GAP_S
         est.append(kin.spec_angles(oracle_angles(subject, q, hand)))
         truth.append(kin.spec_angles(q))
@@ -89,11 +100,38 @@ def seed_errors(seed: int, drift_scale: float) -> dict[str, list[np.ndarray]]:
     return out
 
 
+def budget(subjects, level: str, drift_scale: float = 1.0) -> dict:
+    """{stage: {column: RMS deg}} of the oracle (zero 'averaged') pooled over subjects [(seed, hand mm)],
+    the stages cumulative: noise, drift, all."""
+    out = {}
+    for stage in ("noise", "drift", "all"):
+        errs = [e for s, h in subjects for e in seed_errors(s, drift_scale, h, level, stage)["averaged"]]
+        E = np.concatenate(errs)
+        out[stage] = {c: float(np.sqrt(np.nanmean(E[:, i] ** 2))) for i, c in enumerate(ANGLE_COLUMNS)}
+        fingers = [i for i, c in enumerate(ANGLE_COLUMNS) if c.split("_")[0] in FINGERS]
+        out[stage]["fingers pooled"] = float(np.sqrt(np.nanmean(E[:, fingers] ** 2)))
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--drift-scale", type=float, default=1.0, help="scale of the simulated skin drift")
+    ap.add_argument("--budget", nargs="*", default=None, metavar="SEED:HAND_MM",
+                    help="the error budget instead: the oracle at both levels, stage by stage (noise, drift, "
+                         "slide), per column, for these subjects (default 0:140 2:190 4:230)")
     args = ap.parse_args()
+    if args.budget is not None:
+        subjects = [(int(x.split(":")[0]), float(x.split(":")[1])) for x in (args.budget or ["0:140", "2:190", "4:230"])]
+        print(f"Oracle (the simulator's own marker model, true geometry, PIP/DIP zero averaged), subjects "
+              f"{subjects}; RMS vs truth (deg) over every non-static take; stages cumulative")
+        res = {lv: budget(subjects, lv, args.drift_scale) for lv in ("nominal", "noisy")}
+        cols = [c for c in ANGLE_COLUMNS if c.split("_")[0] in FINGERS] + ["fingers pooled"]   # (fingers only)
+        print("| column | " + " | ".join(f"{lv} {st}" for lv in res for st in res[lv]) + " |")
+        print("|" + "---|" * (1 + sum(len(v) for v in res.values())))
+        for c in cols:
+            print(f"| {c} | " + " | ".join(f"{res[lv][st][c]:.2f}" for lv in res for st in res[lv]) + " |")
+        return
     pooled = {}
     for s in args.seeds:
         for m, errs in seed_errors(s, args.drift_scale).items():

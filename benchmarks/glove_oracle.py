@@ -1,0 +1,95 @@
+"""What the glove alone costs: the glove calibrated against the *true* angles (an oracle), per column.
+
+For simulated subjects the session is processed as usual except that every angle table the pipeline would
+compute from the markers is replaced by the simulator's truth (`calibration.pipeline.compute_angles`
+patched), so the glove's fits, lag and DIP coupling see perfect angles. The calibrated glove is then applied
+to the validation takes and compared with the truth. What is left is the glove's own error (its sensors'
+noise, non-linearity, cross-talk, drift, the lag, and the DIP the coupling infers): the floor of any glove
+calibrated on this session, however good its marker angles. `accuracy_levels.py` gives the real glove.
+
+    .venv/bin/python benchmarks/glove_oracle.py [--subjects 0:140 2:190 4:230]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from _common import errors, read_angle_csv, run  # noqa: E402
+from hand_model.digits import FINGERS  # noqa: E402
+
+
+def truth_tables(session: Path) -> dict:
+    from calibration.angle_table import AngleTable
+
+    out = {}
+    meta = json.loads((session / "session.json").read_text())
+    for t in meta["trials"]:
+        tt, truth = read_angle_csv(Path(str(session) + ".truth") / f"{t['name']}.angles.csv")
+        cols = tuple(truth)
+        out[t["name"]] = AngleTable(tt, cols, np.column_stack([truth[c] for c in cols]))
+    return out
+
+
+def oracle_glove(session: Path, out_dir: Path) -> dict:
+    """{column: errors (N,) deg} of the glove calibrated on the true angles, on the validation takes."""
+    import calibration.pipeline as pipeline
+    from calibration.apply import apply_calibration
+    from devices.session_io import load_session, load_trial_glove
+
+    truth = truth_tables(session)
+    real = pipeline.compute_angles
+    pipeline.compute_angles = lambda s, method, *a, trials=None, **k: {
+        n: tab for n, tab in truth.items() if trials is None or n in set(trials)}
+    try:
+        res = pipeline.process_session(session)
+    finally:
+        pipeline.compute_angles = real
+    s = load_session(session)
+    out = defaultdict(list)
+    for t in s.trials:
+        if not t.validation or not t.glove:
+            continue
+        tab, _ = apply_calibration(res.calibration, load_trial_glove(s, t))
+        est = {c: tab.values[:, j] for j, c in enumerate(tab.columns)}
+        for k, d in errors(tab.time_s, est, truth[t.name].time_s,
+                           {c: truth[t.name].column(c) for c in truth[t.name].columns}).items():
+            out[k].append(d)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--subjects", nargs="+", default=["0:140", "2:190", "4:230"], metavar="SEED:HAND_MM")
+    args = ap.parse_args()
+    pooled = defaultdict(list)
+    with tempfile.TemporaryDirectory() as tmp:
+        for spec in args.subjects:
+            seed, hand = int(spec.split(":")[0]), float(spec.split(":")[1])
+            session = Path(tmp) / f"s{seed}_{int(hand)}"
+            run("simulate", session, "--seed", seed, "--nominal", "--hand-length", hand)
+            for k, d in oracle_glove(session, Path(tmp)).items():
+                pooled[k].append(d)
+    E = {k: np.concatenate(v) for k, v in pooled.items()}
+    rms = lambda d: float(np.sqrt(np.mean(d ** 2)))
+    print(f"Glove calibrated on the true angles (oracle), subjects {args.subjects}; RMS vs truth (deg), "
+          "validation takes")
+    print("| column | oracle glove RMS | mean |")
+    print("|---|---|---|")
+    for k in sorted(E):
+        print(f"| {k} | {rms(E[k]):.2f} | {np.mean(E[k]):+.2f} |")
+    fing = np.concatenate([d for k, d in E.items() if k.split("_")[0] in FINGERS])
+    th = np.concatenate([d for k, d in E.items() if k.startswith("thumb")])
+    print(f"| fingers pooled | {rms(fing):.2f} | |")
+    print(f"| thumb pooled | {rms(th):.2f} | |")
+
+
+if __name__ == "__main__":
+    main()
