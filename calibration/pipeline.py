@@ -175,16 +175,15 @@ def _gap_table(session, angles_ref, markers=None) -> dict:
     return {"title": "Frames per trial, angles not measurable, resting on gap-filled samples, flagged implausible "
                      "(left out of every fit), labels swapped by the tracker",
             "columns": ["trial", "kind", "validation", "frames", "angles NaN (%)", "gap-filled (%)",
-                        "flagged (%)", "label swaps"], "rows": rows}
+                        "flagged (%)", "swaps"], "rows": rows}
 
 
 def _swaps_cell(found) -> str:
-    """'' for a clean take, else '2 undone (41 frames), 1 NaN (5 frames)'."""
+    """'' for a clean take, else '2 undone' or '2 undone, 1 NaN' (stretches; the warning has the times)."""
     if found is None or not found.runs:
         return ""
-    parts = [f"{len(runs)} {what} ({found.frames(action)} frames)" for action, what in (("undone", "undone"),
-             ("missing", "NaN")) for runs in [getattr(found, action)] if runs]
-    return ", ".join(parts)
+    return ", ".join(f"{len(runs)} {what}" for runs, what in ((found.undone, "undone"), (found.missing, "NaN"))
+                     if runs)
 
 
 def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
