@@ -8,7 +8,7 @@ by this tree and, with --before DIR, by a source tree DIR too (an export of an e
 COMMIT | tar -x -C DIR`), the same simulated data for both. RMS against the simulator's truth, degrees.
 
     .venv/bin/python benchmarks/accuracy_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
-                                                   [--swaps 2] [--before DIR] [--jobs 1] [--markdown]
+                                                   [--swaps 2] [--levels nominal noisy] [--before DIR] [--jobs 1]
 """
 from __future__ import annotations
 
