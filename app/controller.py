@@ -84,8 +84,8 @@ class WizardController:
         glove_check = self.glove_checks.record()
         if glove_check is not None:
             wizard["glove_check"] = glove_check
-        self.sessions.save(self.takes.current_trials(), self.devices.glove_info(), self.devices.tracker_info(),
-                           wizard)
+        self.sessions.save(self.takes.current_trials(), self.glove_checks.glove_info(self.devices.glove_info()),
+                           self.devices.tracker_info(), wizard)
 
     def _settings_changed(self) -> None:
         """A device setting session.json keeps changed: rewrite it once there is one."""
@@ -366,6 +366,34 @@ class WizardController:
 
     def glove_check_movement(self, phase: str) -> None:
         self.glove_checks.ask_movement(phase)
+
+    glove_check_step = _forward("glove_checks", "phase", "the glove check's step: bend, spread, order, done")
+    glove_check_reps = _forward("glove_checks", "reps", "repetitions of the fist / spread seen so far")
+
+    def glove_order_progress(self):
+        return self.glove_checks.order_progress()
+
+    def glove_order_result(self):
+        return self.glove_checks.order_result()
+
+    def apply_glove_order(self) -> dict:
+        """Use the sensor order the glove check found (the glove reorders every block; session.json keeps it)."""
+        sensor_map = self.glove_checks.apply_order()
+        self._settings_changed()
+        return sensor_map
+
+    def redo_glove_movement(self, sensor: str) -> None:
+        self.glove_checks.redo_movement(sensor)
+
+    glove_order_corrected = _forward("glove_checks", "order_corrected", "the order correction applied (read -> real)")
+    glove_can_write_raw = _forward("glove_checks", "can_write_raw")
+    glove_raw_log_path = _forward("glove_checks", "raw_log_path")
+
+    def start_glove_raw_log(self, path):
+        return self.glove_checks.start_raw_log(path)
+
+    def stop_glove_raw_log(self) -> int:
+        return self.glove_checks.stop_raw_log()
 
     def glove_check_record(self) -> dict | None:
         return self.glove_checks.record()

@@ -78,6 +78,9 @@ def _check_semantics(data, where):
     from calibration.glove_models import model_from_dict
 
     glove_sensors = data["glove"]["sensors"]
+    if data["glove"].get("sensor_map"):
+        from devices.sensor_map import check_sensor_map
+        check_sensor_map(data["glove"]["sensor_map"], glove_sensors, f"{where}: $.glove.sensor_map")
     for sensor, entry in data["sensors"].items():
         path = f"$.sensors.{sensor}"
         if sensor not in glove_sensors:
@@ -185,6 +188,9 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
+    smap = glove.get("sensor_map") if isinstance(glove, Mapping) else getattr(glove, "sensor_map", None)
+    if smap:
+        g["sensor_map"] = dict(smap)         # the glove check's order: a live glove applies it (stream)
     if lag is None:
         lag_info = {"method": "given"}
     elif isinstance(lag, Mapping):

@@ -15,11 +15,13 @@ from pathlib import Path
 from devices.errors import InputError
 
 
-def open_glove(spec: str, calibration: dict | None = None):
+def open_glove(spec: str, calibration: dict | None = None, hid_module=None):
     """--glove value -> (a glove StreamSource, replayed file?).
 
     The simulated glove is the one of a simulated session when the calibration comes from one
     (glove serial SIMULATED-<seed>), so its counts fall in the calibrated ranges; it does flexions.
+    A 5DT glove reads its values in the order the glove check found (calibration glove.sensor_map); a
+    glove CSV already holds the corrected columns. hid_module: stands in for hidapi (tests).
     """
     if spec == "simulated":
         from devices.simulator.live import SimulatedGlove, SimulatedHand
@@ -36,13 +38,15 @@ def open_glove(spec: str, calibration: dict | None = None):
         from devices.hid_5dt import Glove5DT, HidBackendError, enumerate_gloves
 
         try:
-            gloves = enumerate_gloves()
+            gloves = enumerate_gloves(hid_module)
         except HidBackendError as exc:
             raise InputError("--glove 5dt", str(exc)) from None
         if not gloves:
             raise InputError("--glove 5dt", "no 5DT glove found (is it plugged in? on Linux a udev rule for "
                                             "vendor 5d70 is needed)")
-        return Glove5DT(gloves[0].path, auto_reconnect=True, description=gloves[0].label), False
+        sensor_map = ((calibration or {}).get("glove") or {}).get("sensor_map") or None
+        return Glove5DT(gloves[0].path, hid_module=hid_module, auto_reconnect=True, description=gloves[0].label,
+                        sensor_map=sensor_map), False
     path = Path(spec)
     if not path.name.endswith(".csv"):
         raise InputError("--glove", f"{spec!r} (expected simulated, 5dt or a glove CSV file)")

@@ -8,8 +8,11 @@ The `hidapi` PyPI package (module `hid` with `hid.device`) is imported lazily.
 """
 from __future__ import annotations
 
+import json
 import threading
+import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -20,7 +23,10 @@ REPORT_SIZE = 64
 N_VALUES = 16
 SENSOR_INDEX = {14: tuple(range(14)), 5: (0, 3, 6, 9, 12)}
 PID_LEFT, PID_WIRELESS, PID_PORT2, PID_FIVE = 0x01, 0x02, 0x04, 0x10
-REJECT_REASONS = ("garbage", "short", "long", "out_of_range")
+REJECT_REASONS = ("garbage", "short", "long", "out_of_range", "info", "flat")
+INFO_MASK = 0x80          # the SDK's info-packet mask (DG14U_INFO); its 32-byte layout is not public
+RAW_LOG_FORMAT = "handcal-5dt-raw-reports"
+RAW_LOG_VERSION = 1
 
 
 class HidBackendError(RuntimeError):
@@ -112,6 +118,11 @@ class ReportParser:
     in exactly one order votes for it and is decoded in that order; once one order leads by
     `decide_after` votes it is locked in `byte_order_` and later reports must be in range in it.
     A report in range in both orders before the decision is decoded tentatively big-endian.
+    Never data (a report that does not read as plausible 12-bit counts): counts outside 0-4095 in the
+    order used -> "out_of_range" (big-endian, a first byte with the SDK's info mask 0x80 is a negative
+    count); before the order is decided, a first byte with the mask -> "info" (it reads in range only
+    little-endian, where byte 0 is a low byte: an info block is as likely as data, so it neither votes
+    nor is data); every used value the same (a blank block, never 14 worn fibres) -> "flat".
     Rejected reports are counted in `rejected_[reason]` (reasons: REJECT_REASONS).
     """
 
@@ -173,6 +184,9 @@ class ReportParser:
             ok_big, ok_little = self._valid(big), self._valid(little)
             if not (ok_big or ok_little):
                 return self._reject("out_of_range", f"counts outside 0-{COUNTS_MAX} in either byte order")
+            if raw[0] & INFO_MASK:      # in range only little-endian: an info packet as likely as data
+                return self._reject("info", f"first byte 0x{raw[0]:02x} has the info mask 0x80 (layout unknown) "
+                                            "and the byte order is not known yet")
             if ok_big and ok_little:
                 self.ambiguous_ += 1
                 lead = "little" if self.votes_["little"] > self.votes_["big"] else "big"
@@ -184,6 +198,9 @@ class ReportParser:
                 if self.votes_[order] - self.votes_[other] >= self.decide_after:
                     self.byte_order_ = order
             values = big if order == "big" else little
+        used = values[self._index]
+        if used.size > 1 and np.all(used == used[0]):
+            return self._reject("flat", f"every value reads {int(used[0])} (not {self.n_sensors} worn sensors)")
         self.accepted_ += 1
         values.flags.writeable = False
         return ParsedReport(counts=values[self._index].copy(), byte_order=order, report_id=report_id,
@@ -224,12 +241,17 @@ class Glove5DT(StreamSource):
     hid_factory: callable -> unopened device object with open_path/read/close (default hid_module.device).
     path: HID path to open; None = the first glove enumerated (matching `serial` and `hand` if given).
     Unplugging ends the stream with state "disconnected"; reconnect() or auto_reconnect re-opens it.
+    sensor_map: the sensor order the glove check found (read name -> real sensor, `StreamSource.set_sensor_map`).
+    start_raw_log(path) / stop_raw_log(): every report read, as bytes, to a file (`RawReportLog`).
     """
+
+    reads_hardware_order = True
 
     def __init__(self, path=None, *, hid_module=None, hid_factory=None, serial: str | None = None,
                  hand: str | None = None, n_sensors: int = 14, byte_order: str = "auto",
                  read_timeout_ms: int = 100, silence_timeout_s: float = 2.0, auto_reconnect: bool = False,
-                 rate_hz: float = 75.0, description: str = "", buffer_seconds: float = 120.0):
+                 rate_hz: float = 75.0, description: str = "", buffer_seconds: float = 120.0,
+                 sensor_map=None):
         names = tuple(SENSORS_5DT14[i] for i in SENSOR_INDEX[n_sensors])
         super().__init__("glove", names, rate_hz, simulated=False,
                          description=description or f"5DT {n_sensors}-sensor glove",
@@ -243,9 +265,13 @@ class Glove5DT(StreamSource):
         self.read_timeout_ms = int(read_timeout_ms)
         self.silence_timeout_s = float(silence_timeout_s)
         self.parser = ReportParser(n_sensors, byte_order)
+        if sensor_map:
+            self.set_sensor_map(sensor_map)           # the order the glove check found (glove.sensor_map)
         self.descriptor: GloveDescriptor | None = None
         self._dev = None
         self.reports_read = 0
+        self._raw_log = None                  # RawReportLog while the raw reports are written to a file
+        self._raw_lock = threading.Lock()
 
     @property
     def side(self) -> str | None:
@@ -295,14 +321,6 @@ class Glove5DT(StreamSource):
                 pass
         self._last_report_t = self.clock()
 
-    def _close(self) -> None:
-        dev, self._dev = self._dev, None
-        if dev is not None:
-            try:
-                dev.close()
-            except Exception:
-                pass
-
     def _running_status(self) -> str:
         where = self.descriptor.label if self.descriptor else self.description
         return f"{where}: streaming; {self.parser.describe()}"
@@ -335,6 +353,9 @@ class Glove5DT(StreamSource):
         self.reports_read += 1
         self._last_report_t = t
         parsed = self.parser.parse(data)
+        with self._raw_lock:
+            if self._raw_log is not None:
+                self._raw_log.write(t, data, parsed, self.parser.last_reject_reason_)
         if parsed is None:
             if self.parser.n_rejected in (1, 10, 100) or self.parser.n_rejected % 1000 == 0:
                 self.set_status(self._running_status())
@@ -342,3 +363,88 @@ class Glove5DT(StreamSource):
         if self.parser.accepted_ <= self.parser.decide_after + 1 or self.reports_read % 256 == 0:
             self.set_status(self._running_status())
         return np.array([t]), parsed.counts[None, :].astype(np.float64)
+
+    # -- the raw reports to a file (what a lab's glove sends)
+    def start_raw_log(self, path) -> Path:
+        """Write every report read from now on, accepted or not, to `path` (`RawReportLog`); returns it."""
+        info = {"descriptor": None if self.descriptor is None else {
+                    "vendor_id": f"0x{self.descriptor.vendor_id:04x}", "product_id": f"0x{self.descriptor.product_id:04x}",
+                    "hand": self.descriptor.hand, "sensors": self.descriptor.sensors, "wireless": self.descriptor.wireless,
+                    "serial": self.descriptor.serial, "product_string": self.descriptor.product_string},
+                "n_sensors": self.n_sensors, "sensor_names": list(self.names), "byte_order": self.parser.describe(),
+                "sensor_map_applied_after_parsing": self.sensor_map}
+        log_ = RawReportLog(path, info)
+        with self._raw_lock:
+            old, self._raw_log = self._raw_log, log_
+        if old is not None:
+            old.close()
+        return log_.path
+
+    def stop_raw_log(self) -> int:
+        """Stop writing raw reports; the number written (0 if none was being written)."""
+        with self._raw_lock:
+            log_, self._raw_log = self._raw_log, None
+        return log_.close() if log_ is not None else 0
+
+    @property
+    def raw_log_path(self) -> Path | None:
+        log_ = self._raw_log
+        return log_.path if log_ is not None else None
+
+    def _close(self) -> None:
+        dev, self._dev = self._dev, None
+        if dev is not None:
+            try:
+                dev.close()
+            except Exception:
+                pass
+
+
+class RawReportLog:
+    """The glove's raw reports, one a line, written as they arrive (flushed every line).
+
+    Text, UTF-8: line 1 `# handcal-5dt-raw-reports 1`, line 2 `# ` + JSON (the glove as enumerated, the
+    parser's byte order, the wall-clock start), line 3 the column names, then per report
+    `t_s<TAB>n_bytes<TAB>hex<TAB>verdict`: t_s seconds since the file started (time.monotonic), the
+    bytes as read (64, or 65 with a leading report-ID byte), and `data` or why it is not
+    (`hid_5dt.REJECT_REASONS`: its detail)."""
+
+    def __init__(self, path, info: dict):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "w", encoding="utf-8", newline="\n")
+        self._t0 = time.monotonic()
+        self.n = 0
+        head = {"format": RAW_LOG_FORMAT, "version": RAW_LOG_VERSION,
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **info}
+        self._f.write(f"# {RAW_LOG_FORMAT} {RAW_LOG_VERSION}\n# {json.dumps(head)}\n"
+                      "t_s\tn_bytes\thex\tverdict\n")
+        self._f.flush()
+
+    def write(self, t: float, data, parsed, reason: str | None) -> None:
+        raw = bytes(data)
+        verdict = "data" if parsed is not None else (reason or "rejected")
+        self._f.write(f"{t - self._t0:.6f}\t{len(raw)}\t{raw.hex()}\t{verdict}\n")
+        self._f.flush()
+        self.n += 1
+
+    def close(self) -> int:
+        if not self._f.closed:
+            self._f.close()
+        return self.n
+
+
+def read_raw_log(path) -> tuple[dict, list[tuple[float, bytes, str]]]:
+    """(header dict, [(t_s, report bytes, verdict)]) of a RawReportLog file; InputError if it is not one."""
+    from devices.errors import InputError
+    lines = Path(path).read_text(encoding="utf-8").splitlines()
+    if len(lines) < 3 or lines[0] != f"# {RAW_LOG_FORMAT} {RAW_LOG_VERSION}":
+        raise InputError(str(path), f"line 1: expected '# {RAW_LOG_FORMAT} {RAW_LOG_VERSION}'")
+    head = json.loads(lines[1][2:])
+    rows = []
+    for i, line in enumerate(lines[3:], start=4):
+        parts = line.split("\t")
+        if len(parts) != 4:
+            raise InputError(f"{path}: line {i}", f"{len(parts)} fields (expected 4: t_s, n_bytes, hex, verdict)")
+        rows.append((float(parts[0]), bytes.fromhex(parts[2]), parts[3]))
+    return head, rows

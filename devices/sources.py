@@ -39,6 +39,7 @@ class StreamSource:
     """One live stream: kind, names, rate_hz, simulated, description, state, buffer, sinks."""
 
     clock = staticmethod(time.monotonic)
+    reads_hardware_order = False     # a glove whose values come in the hardware's order (the 5DT over USB)
 
     def __init__(self, kind: str, names, rate_hz: float, *, simulated: bool = False,
                  description: str = "", buffer_seconds: float = 120.0, capacity: int | None = None,
@@ -65,6 +66,26 @@ class StreamSource:
         self._status = "stopped"
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
+        self._sensor_map: dict = {}
+        self._order = None                     # glove: column order applied to every block (sensor map)
+
+    # ---------------------------------------------------------------- sensor order (glove)
+    @property
+    def sensor_map(self) -> dict:
+        """Glove: the name a value is read under -> the sensor it really comes from, applied to every block
+        emitted from now on (`devices.sensor_map`; {} = the driver's order)."""
+        return dict(self._sensor_map)
+
+    def set_sensor_map(self, mapping) -> None:
+        """Glove: apply this sensor order (read name -> real sensor, a permutation; None or {} = the driver's
+        order) to every block from now on: the buffer, the sinks and the recorded files see corrected columns.
+        InputError for a map that is not a reordering of `names`."""
+        from devices.sensor_map import check_sensor_map, sensor_order
+        if self.kind != "glove":
+            raise ValueError("a sensor map applies to a glove source only")
+        m = check_sensor_map(mapping, self.names)
+        self._sensor_map = m
+        self._order = sensor_order(m, self.names) if m else None
 
     # ---------------------------------------------------------------- state
     @property
@@ -141,6 +162,9 @@ class StreamSource:
         data = np.array(data, dtype=np.float64).reshape((t.size, *self.width))
         if t.size == 0:
             return
+        order = self._order
+        if order is not None:
+            data = data[:, order]
         t.flags.writeable = False
         data.flags.writeable = False
         with self._emit_lock:

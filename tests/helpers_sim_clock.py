@@ -52,9 +52,10 @@ def take_window(c, name):
     return float(hand.sim_time(window["start_s"])), float(hand.sim_time(window["stop_s"]))
 
 
-def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 30.0):
-    """On the Glove check page: let the subject make fists then spread the fingers (the page sets the
-    simulated movement) until the check passes. stepped: the clock is driven by hand (else it runs)."""
+def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 200.0):
+    """On the Glove check page: let the subject make fists, spread the fingers, then each single movement
+    (the page sets the simulated movement) until the check passes (about 90 s of subject time). stepped:
+    the clock is driven by hand (else it runs)."""
     page, c = w.glove_check_page, w.controller
     assert w.currentPage() is page
     if not stepped:
@@ -63,7 +64,7 @@ def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 30.0):
     t = 0.0
     while not page.isComplete():
         assert t < max_s, f"glove check not passed after {t:g} s: {c.glove_check_report.messages}"
-        step(c, 0.25)
-        t += 0.25
+        step(c, 0.5)
+        t += 0.5
         page.poll()
     return t

@@ -58,11 +58,12 @@ def test_auto_then_locked_rejects_other_order():
 
 
 def test_ambiguous_report_does_not_decide():
-    amb = encode_report(np.full(14, 0x0101), "big")       # 257 both ways
+    vals = np.arange(1, 15) * 0x0101                      # 257, 514, ... the same both ways
+    amb = encode_report(vals, "big")
     p = ReportParser(14)
     for _ in range(5):
         r = p.parse(amb)
-        np.testing.assert_array_equal(r.counts, np.full(14, 257))
+        np.testing.assert_array_equal(r.counts, vals)
     assert p.byte_order_ is None and p.ambiguous_ == 5
 
 

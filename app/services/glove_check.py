@@ -1,9 +1,18 @@
 """`GloveCheckState`: the glove check before the first take (no Qt).
 
-Every sensor of the glove must respond (min/max over bending and spreading) and the glove must be for
-the subject's hand (`calibration.glove_check`); a sensor found dead, stuck, noisy or saturated can be
-accepted as broken (the check then passes without it and the quality gate does not judge it). The check
-is made anew for another glove or subject side, and stays passed for the glove and side it passed for.
+Three steps, each waiting for the repetitions asked for (`calibration.glove_check`):
+  "bend"    make a fist and open the hand, three times: every bend sensor must move;
+  "spread"  spread the fingers and bring them together, three times: the spread sensors;
+  "order"   one movement at a time (each knuckle, each middle joint, each spread, the thumb's), twice each:
+            which value answers to which movement (`OrderCheck`); a glove whose values come in another
+            order is named in plain words and the operator can correct it (`apply_order`): the glove
+            source then reorders every block (`StreamSource.set_sensor_map`), so the recorded files hold
+            the corrected columns, and session.json / calibration.json keep it as `glove.sensor_map`;
+  "done".
+Every sensor must move MOVES_SHARE of its usual span over the whole check, and the glove must be for the
+subject's hand. A sensor found dead, stuck, noisy or saturated can be accepted as broken (the check then
+passes without it, and session.json records it as `glove.broken_sensors`, sensor -> why). The check is made
+anew for another glove or subject side, and stays passed for the glove and side it passed for.
 """
 from __future__ import annotations
 
@@ -12,6 +21,8 @@ from typing import Callable
 import numpy as np
 
 from devices.errors import InputError
+
+PHASES = ("bend", "spread", "order", "done")
 
 
 class GloveCheckState:
@@ -28,6 +39,10 @@ class GloveCheckState:
         self._gc_report = None
         self._gc_passed_for = None           # (glove source, subject side) once it passed
         self.accepted_broken: dict[str, str] = {}   # sensor -> the finding the operator accepted
+        self.phase = "bend"
+        self.order = None                    # calibration.glove_check.OrderCheck during and after "order"
+        self.order_corrected: dict[str, str] = {}   # the correction the operator applied (read -> real)
+        self.reps = 0                        # repetitions of the current bend / spread step seen so far
 
     @property
     def glove(self):
@@ -47,31 +62,134 @@ class GloveCheckState:
             self.restart()
         return self._gc
 
+    def _now(self) -> float:
+        g = self.glove
+        t = g.newest_time if g is not None else None
+        return float(t) if t is not None else -np.inf
+
     def restart(self) -> None:
-        """Start the glove check again (e.g. after re-seating the glove): min/max, findings and acceptances."""
+        """Start the glove check again (e.g. after re-seating the glove): min/max, findings, acceptances and
+        the order found; the glove's own order (the driver's) is used again until the check corrects it."""
         from calibration.glove_check import GloveCheck, glove_side
         g = self.glove
         side = self._side()
+        if g is not None and g.sensor_map and not self._recording():
+            g.set_sensor_map(None)
         self._gc = GloveCheck(g.names, side, glove_side(g)) if g is not None else None
         self._gc_for = (g, side)
         self._gc_seq = g.buffer.seq if g is not None else 0
         self._gc_report = None
         self._gc_passed_for = None
         self.accepted_broken = {}
+        self.order, self.order_corrected = None, {}
+        self._set_phase("bend")
+
+    def _set_phase(self, phase: str) -> None:
+        from calibration.glove_check import OrderCheck
+        self.phase, self.reps = phase, 0
+        now = self._now()
+        if self._gc is not None:
+            self._gc.start_window(now)
+        if phase == "bend":
+            self._move("flexion")
+        elif phase == "spread":
+            self._move("abad")
+        elif phase == "order":
+            self.order = OrderCheck(self._gc.sensors, skip=tuple(self.accepted_broken))
+            self.order.start(now)
+            self._move_to_prompt()
+
+    def _move(self, kind: str) -> None:
+        if not self._recording():
+            self._devices.set_movement(kind)
+
+    def _move_to_prompt(self) -> None:
+        p = self.order.current if self.order is not None else None
+        if p is not None:
+            self._move(f"check:{p.sensor}")
+        else:
+            self._move("flexion")
 
     def poll(self):
-        """Feed the glove's samples since the last call to the check; its report (GloveCheckReport), or None."""
+        """Feed the glove's samples since the last call to the check, move on to the next step once the
+        repetitions asked for are seen; its report (GloveCheckReport), or None."""
+        from calibration.glove_check import REPS_RANGE, SPREAD_SENSORS
         check = self.check()
         if check is None:
             return None
         self._gc_seq, t, raw, _ = self.glove.buffer.read_since(self._gc_seq)
         if t.size or self._gc_report is None:
             if t.size:
-                check.feed(t, raw.reshape(t.size, -1))
+                x = raw.reshape(t.size, -1)
+                check.feed(t, x)
+                if self.phase == "order":
+                    self.order.feed(t, x)
             self._gc_report = check.report()
+        if self.phase in ("bend", "spread"):
+            group = [s for s in check.sensors if (s in SPREAD_SENSORS) == (self.phase == "spread")
+                     and s not in self.accepted_broken]
+            self.reps = check.window_reps(group)
+            if self.reps >= REPS_RANGE:
+                self._set_phase("spread" if self.phase == "bend" else "order")
+        elif self.phase == "order":
+            self._advance_order()
         if self._ok(self._gc_report):
             self._gc_passed_for = self._gc_for
         return self._gc_report
+
+    def _advance_order(self) -> None:
+        oc = self.order
+        while oc.current is not None and oc.current.sensor in self.accepted_broken:
+            oc.pass_over(self._now())
+        pr = oc.progress()
+        if pr is not None and pr.done:
+            oc.next(self._now())
+            self._move_to_prompt()
+        if oc.finished:
+            self.phase = "done"
+
+    def order_progress(self):
+        """The movement asked for now (calibration.glove_check.PromptProgress), None outside the order step."""
+        return self.order.progress() if self.phase == "order" and self.order is not None else None
+
+    def order_result(self):
+        """What the order step found so far (calibration.glove_check.OrderResult), None before it."""
+        if self.order is None:
+            return None
+        return self.order.result(ignore=tuple(self.accepted_broken))
+
+    def apply_order(self) -> dict:
+        """The operator takes the order the check found: the glove source reorders every block from now on
+        (recorded files hold the corrected columns), what the check has seen is reordered alike, and
+        session.json records it as glove.sensor_map. Returns the glove's whole sensor map."""
+        from devices.sensor_map import compose, sensor_order
+        r = self.order_result()
+        if r is None or not r.sensor_map:
+            raise InputError("glove check", "no other sensor order was found to apply")
+        if self._recording():
+            raise InputError("glove check", "a take is being recorded")
+        g = self.glove
+        names = g.names
+        total = compose(g.sensor_map, r.sensor_map, names)
+        g.set_sensor_map(total)
+        order = sensor_order(r.sensor_map, names)
+        self._gc.remap(order)
+        self.order.remap(order)
+        self.order_corrected = compose(self.order_corrected, r.sensor_map, names)
+        self._gc_seq = g.buffer.seq                 # blocks still buffered in the old order are not fed
+        self._gc_report = self._gc.report()
+        if self._ok(self._gc_report):
+            self._gc_passed_for = self._gc_for
+        return g.sensor_map
+
+    def redo_movement(self, sensor: str) -> None:
+        """Ask the single movement of `sensor` again (e.g. the subject made another one)."""
+        if self.order is None:
+            raise InputError("glove check", "the one-movement-at-a-time step has not started")
+        self.order.redo(sensor, self._now())
+        self.phase = "order"
+        self._gc_passed_for = None
+        self._move_to_prompt()
 
     def latest_counts(self) -> dict:
         """{sensor: the glove's newest reading (counts)}; {} before any sample."""
@@ -91,19 +209,25 @@ class GloveCheckState:
         from calibration.glove_check import MIN_SAMPLES
         if report is None or report.side_ok is False or report.n_samples < MIN_SAMPLES:
             return False
+        if self.phase != "done":
+            return False
+        r = self.order_result()
+        if r is None or not r.confirmed:
+            return False
         return all(s.ok or s.sensor in self.accepted_broken for s in report.sensors)
 
     def passed(self) -> bool:
-        """Every sensor of the current glove responded (or was accepted as broken) and its side is not the
-        other hand's; stays passed for this glove and subject side once it did."""
+        """Every step made, every sensor of the current glove responded (or was accepted as broken), the
+        order confirmed (or corrected) and its side not the other hand's; stays passed for this glove and
+        subject side once it did."""
         side = self._side()
         p = self._gc_passed_for
         return p is not None and p[0] is self.glove and self.glove is not None and p[1] == side
 
     def accept_broken(self, sensor: str, accept: bool = True) -> None:
         """The operator accepts a sensor the check found dead, stuck, noisy or saturated as broken: the check
-        passes without it, the quality gate does not judge it, and session.json records it
-        (extra.wizard.glove_check.accepted_broken). accept=False takes that back."""
+        passes without it, and session.json records it (glove.broken_sensors, sensor -> why; the back end
+        fits nothing to it). accept=False takes that back."""
         if not accept:
             self.accepted_broken.pop(sensor, None)
             if not self._ok(self._gc_report):
@@ -113,7 +237,7 @@ class GloveCheckState:
         if sensor not in found:
             raise InputError("glove check", f"{sensor!r} has no finding to accept (only a dead, stuck, noisy "
                                             "or saturated sensor can be accepted as broken)")
-        self.accepted_broken[sensor] = found[sensor].message
+        self.accepted_broken[sensor] = broken_reason(found[sensor])
         if self._ok(self._gc_report):
             self._gc_passed_for = self._gc_for
 
@@ -122,8 +246,37 @@ class GloveCheckState:
         and together); the simulator (and a replay) perform it."""
         if phase not in ("bend", "spread"):
             raise ValueError(f"phase {phase!r} (expected 'bend' or 'spread')")
-        if not self._recording():
-            self._devices.set_movement("flexion" if phase == "bend" else "abad")
+        self._move("flexion" if phase == "bend" else "abad")
+
+    # ------------------------------------------------------------ the raw reports of a 5DT glove
+    @property
+    def can_write_raw(self) -> bool:
+        """The glove can write its raw USB reports to a file (a 5DT glove over USB)."""
+        return hasattr(self.glove, "start_raw_log")
+
+    def start_raw_log(self, path):
+        """Write the glove's raw reports to `path` from now on (`devices.hid_5dt.RawReportLog`)."""
+        if not self.can_write_raw:
+            raise InputError("glove", "only a 5DT glove over USB has raw reports to write")
+        return self.glove.start_raw_log(path)
+
+    def stop_raw_log(self) -> int:
+        return self.glove.stop_raw_log() if self.can_write_raw else 0
+
+    @property
+    def raw_log_path(self):
+        return self.glove.raw_log_path if self.can_write_raw else None
+
+    # ------------------------------------------------------------ session.json
+    def glove_info(self, base):
+        """session.json `glove`: `base` (devices.records.GloveInfo from the device manager) with the sensors
+        accepted as broken (sensor -> why) and the sensor order in use (the glove source's sensor map)."""
+        import dataclasses
+        from types import MappingProxyType
+        g = self.glove
+        smap = g.sensor_map if g is not None and g.kind == "glove" else {}
+        return dataclasses.replace(base, broken_sensors=MappingProxyType(dict(self.accepted_broken)),
+                                   sensor_map=MappingProxyType(dict(smap)))
 
     def record(self) -> dict | None:
         """The glove check's outcome for session.json (extra.wizard.glove_check), None if none ran."""
@@ -133,8 +286,25 @@ class GloveCheckState:
 
         def num(x):
             return round(float(x), 1) if np.isfinite(x) else None
-        return {"passed": self.passed(), "glove_side": check.glove_side,
-                "subject_side": check.subject_side,
-                "sensors": {s.sensor: {"state": s.state, "min": num(s.minimum), "max": num(s.maximum),
-                                       "range": num(s.range)} for s in r.sensors},
-                "accepted_broken": [{"sensor": k, "finding": v} for k, v in self.accepted_broken.items()]}
+        out = {"passed": self.passed(), "glove_side": check.glove_side, "subject_side": check.subject_side,
+               "step": self.phase,
+               "sensors": {s.sensor: {"state": s.state, "min": num(s.minimum), "max": num(s.maximum),
+                                      "range": num(s.range)} for s in r.sensors},
+               "accepted_broken": [{"sensor": k, "finding": v} for k, v in self.accepted_broken.items()]}
+        res = self.order_result()
+        if res is not None:
+            out["order"] = {"complete": res.complete, "confirmed": res.confirmed, "answers": res.answers,
+                            "corrected": dict(self.order_corrected), "findings": list(res.findings)}
+        return out
+
+
+def broken_reason(finding) -> str:
+    """session.json glove.broken_sensors[sensor]: the finding in a few words, e.g. 'flat at 1234 counts,
+    accepted at the glove check'."""
+    lo, hi = finding.minimum, finding.maximum
+    where = (f"{lo:.0f}" if not np.isfinite(hi) or abs(hi - lo) < 0.5 else f"{lo:.0f}-{hi:.0f}")
+    words = {"dead": f"flat at {where} counts" if np.isfinite(lo) else "no data",
+             "stuck": f"hardly moves ({finding.range:.0f} counts, {where})",
+             "noisy": f"noisy (jumps of about {finding.noise:.0f} counts)",
+             "saturated": f"at its limit ({100 * finding.at_limit:.0f} % of the readings, {where})"}
+    return words.get(finding.state, finding.state) + ", accepted at the glove check"

@@ -46,6 +46,8 @@ class LiveOutputs:
         glove = self._devices.glove
         if glove is None:
             raise InputError("devices", "no glove is running (Devices page)")
+        from devices.sensor_map import use_calibration_order
+        use_calibration_order(glove, parts.calibration.get("glove"))     # the order it was calibrated in
         tracker = self._devices.tracker if parts.estimator is not None else None
         self.try_live = TryLiveSession(parts, glove, tracker)
         return self.try_live
@@ -66,8 +68,11 @@ class LiveOutputs:
         glove = self._devices.glove
         if glove is None:
             raise InputError("devices", "no glove is running (Devices page)")
+        from devices.sensor_map import use_calibration_order
         name = check_stream_name(name if name else f"handcal {self._store.subject.id}", "stream name")
-        self.angle_stream = BackgroundAngleStream(load_calibration(path), glove, name)
+        calibration = load_calibration(path)
+        use_calibration_order(glove, calibration.get("glove"))           # the order it was calibrated in
+        self.angle_stream = BackgroundAngleStream(calibration, glove, name)
         return name
 
     def stop_angle_stream(self) -> None:

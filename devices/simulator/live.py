@@ -28,7 +28,7 @@ import numpy as np
 from devices.glove_5dt import SENSORS_5DT14
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, Movement
+from devices.simulator.movements import DEFAULT_DURATIONS, CheckMovement, Movement, is_check_kind
 from devices.simulator.signals import smoothstep
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
@@ -231,6 +231,8 @@ class SimulatedHand:
     # --------------------------------------------------------------- movement
     def _make(self, kind: str) -> Movement:
         self._n_switch += 1
+        if is_check_kind(kind):
+            return CheckMovement(kind, 12.0, self.seed * 1000 + 500 + self._n_switch)
         return Movement(kind, DEFAULT_DURATIONS[kind], self.seed * 1000 + 500 + self._n_switch, self.subject)
 
     @property
@@ -246,9 +248,10 @@ class SimulatedHand:
 
     def set_movement(self, kind: str, t_sim: float | None = None) -> float:
         """From simulated time t_sim (default: now) the hand performs `kind` (TRIAL_KINDS), blending
-        into it over 0.5 s. Returns t_sim. The whole schedule is kept: a block emitted late still shows
+        into it over 0.5 s (or "check:<sensor>", the glove check's single movement of that sensor's
+        joint, `movements.CheckMovement`). Returns t_sim. The whole schedule is kept: a block emitted late still shows
         the movement of its own time. A switch before the last one scheduled is moved to it."""
-        if kind not in TRIAL_KINDS:
+        if kind not in TRIAL_KINDS and not is_check_kind(kind):
             raise ValueError(f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
         t = self.now() if t_sim is None else float(t_sim)
         with self._lock:
@@ -374,15 +377,57 @@ class SimulatedTracker(_SimulatedSource):
                 return
 
 
+WIRINGS = ("swapped", "mirrored", "reversed")
+
+
+def draw_wiring(seed: int, kinds=WIRINGS) -> dict[str, str]:
+    """A glove whose values do not come in the SDK's order, drawn: read name -> the sensor it really is.
+
+    swapped: one pair of neighbouring sensors of one kind (two knuckles, two middle joints, two spreads);
+    mirrored: the fingers in the other order (index <-> little, middle <-> ring, their spreads), the
+    thumb's as they are, as a left glove numbered like a right one might be; reversed: the 14 values in
+    the opposite order."""
+    rng = np.random.default_rng([int(seed), 4403])
+    kind = kinds[int(rng.integers(len(kinds)))]
+    names = SENSORS_5DT14
+    if kind == "swapped":
+        groups = [[f"{f}_near" for f in ("index", "middle", "ring", "little")],
+                  [f"{f}_far" for f in ("index", "middle", "ring", "little")],
+                  ["index_middle", "middle_ring", "ring_little"], ["thumb_near", "thumb_far"]]
+        g = groups[int(rng.integers(len(groups)))]
+        i = int(rng.integers(len(g) - 1))
+        return {g[i]: g[i + 1], g[i + 1]: g[i]}
+    if kind == "mirrored":
+        swap = {"index": "little", "little": "index", "middle": "ring", "ring": "middle"}
+        out = {}
+        for n in names:
+            a, b = n.split("_")
+            if b in ("near", "far") and a in swap:
+                out[n] = f"{swap[a]}_{b}"
+        out.update({"index_middle": "ring_little", "ring_little": "index_middle"})
+        return out
+    return {n: names[len(names) - 1 - i] for i, n in enumerate(names) if names[len(names) - 1 - i] != n}
+
+
 class SimulatedGlove(_SimulatedSource):
-    """Simulated 5DT Data Glove 14 Ultra: raw counts of `SENSORS_5DT14`, ~75 Hz uneven, lagging by lag_s."""
+    """Simulated 5DT Data Glove 14 Ultra: raw counts of `SENSORS_5DT14`, ~75 Hz uneven, lagging by lag_s.
+
+    wiring: read name -> the sensor whose value really comes under it (`draw_wiring`; {} = the SDK's order):
+    the glove's hardware order, which the glove check must find (its sensor map is then this wiring)."""
 
     def __init__(self, hand: SimulatedHand | None = None, *, speed: float = 1.0, seed: int = 0,
-                 side: str | None = None):
+                 side: str | None = None, wiring=None):
         hand = hand if hand is not None else SimulatedHand(seed=seed, speed=speed)
         super().__init__("glove", SENSORS_5DT14, hand.glove.rate_hz, hand, speed, seed, "simulated 5DT glove")
         self._hyst = None
         self.side = side or hand.subject.side      # the hand the glove is made for (settable: a wrong glove)
+        self.set_wiring(wiring)
+
+    def set_wiring(self, wiring) -> None:
+        """The glove's hardware order from now on (read name -> real sensor, a permutation; None: the SDK's)."""
+        from devices.sensor_map import check_sensor_map
+        self.wiring = check_sensor_map(wiring, self.names, "wiring")
+        self._hw = np.array([self.names.index(self.wiring.get(n, n)) for n in self.names])
 
     @property
     def lag_s(self) -> float:
@@ -400,7 +445,7 @@ class SimulatedGlove(_SimulatedSource):
             t_next = times[-1] + (1.0 / glove.rate_hz) * float(np.clip(1.0 + 0.1 * self._rng.standard_normal(), 0.5, 1.8))
             q = self.hand.angles(times - glove.lag_s)
             counts, self._hyst = glove.raw(kin.spec_angles(q), self._rng, self._hyst)
-            self._emit(self.hand.stamp(times), counts.astype(float))
+            self._emit(self.hand.stamp(times), counts[:, self._hw].astype(float))
             if self._after_block(stop, times[-1], t_next):
                 return
 

@@ -192,3 +192,77 @@ class Movement:
         deg[:, THUMB0 + 4] = rng.uniform(40.0, 60.0) * _cos_bell(phi, 0.03)
         self._dip(deg, rng)
         self._opposition(deg)
+
+
+# ------------------------------------------------------------------ the glove check's single movements
+# One movement at a time (`calibration.glove_check.ORDER_PROMPTS`): kind "check:<sensor>" bends (or
+# spreads) the joint that sensor measures, at about one repetition per CHECK_CYCLE_S, and drags its
+# neighbours along by a drawn share, as real fingers do (enslaving: the ring and little fingers the most).
+CHECK_PREFIX = "check:"
+CHECK_CYCLE_S = 2.2
+ENSLAVED = {"index": {"middle": (0.05, 0.25)}, "middle": {"index": (0.1, 0.3), "ring": (0.15, 0.4)},
+            "ring": {"middle": (0.15, 0.4), "little": (0.25, 0.55)}, "little": {"ring": (0.25, 0.55)}}
+
+
+def is_check_kind(kind: str) -> bool:
+    return isinstance(kind, str) and kind.startswith(CHECK_PREFIX)
+
+
+class CheckMovement:
+    """`CheckMovement("check:index_near", duration_s, seed)`: `.angles(t)` (N, 21) rad like `Movement`."""
+
+    def __init__(self, kind: str, duration_s: float = 12.0, seed: int = 0):
+        from devices.glove_5dt import SENSORS_5DT14
+        sensor = kind[len(CHECK_PREFIX):]
+        if not is_check_kind(kind) or sensor not in SENSORS_5DT14:
+            raise ValueError(f"unknown glove-check movement {kind!r} (expected 'check:<sensor>')")
+        self.kind, self.sensor = kind, sensor
+        self.duration_s = float(max(duration_s, 4.0))
+        rng = np.random.default_rng([int(seed), SENSORS_5DT14.index(sensor), 79])
+        n = int(np.ceil(self.duration_s * GRID_HZ)) + 1
+        self.grid = np.linspace(0.0, self.duration_s, n)
+        t = self.grid
+        speed = np.clip(1.0 + SmoothNoise(rng, 1, 0.3, 0.05, 0.3)(t)[:, 0], 0.4, None)
+        phi = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))]) / CHECK_CYCLE_S
+        s = _cos_bell(np.clip(phi - 0.15, 0.0, None))            # a moment at rest, then bend and straighten
+        deg = np.zeros((n, N_DOF))
+        part, finger = sensor.split("_")[1], sensor.split("_")[0]
+        if finger in FINGERS and part in ("near", "far"):
+            i = FINGERS.index(finger)
+            if part == "near":
+                deg[:, 4 * i + 1] = rng.uniform(60.0, 85.0) * s
+            else:
+                deg[:, 4 * i + 2] = rng.uniform(75.0, 100.0) * s
+                deg[:, 4 * i + 1] = rng.uniform(0.0, 12.0) * s         # the knuckle hardly held still
+                deg[:, 4 * i + 3] = 0.6 * deg[:, 4 * i + 2]            # the DIP comes along
+            for nb, (lo, hi) in ENSLAVED[finger].items():
+                j = FINGERS.index(nb)
+                col = 4 * j + (1 if part == "near" else 2)
+                deg[:, col] = rng.uniform(lo, hi) * deg[:, 4 * i + (1 if part == "near" else 2)]
+        elif sensor == "index_middle":
+            deg[:, 0] = rng.uniform(12.0, 18.0) * s                  # index away from middle (radial)
+            deg[:, 4] = rng.uniform(0.0, 3.0) * s
+        elif sensor == "middle_ring":
+            deg[:, 4] = rng.uniform(2.0, 5.0) * s
+            deg[:, 8] = -rng.uniform(8.0, 13.0) * s
+            deg[:, 12] = -rng.uniform(2.0, 6.0) * s
+        elif sensor == "ring_little":
+            deg[:, 12] = -rng.uniform(13.0, 18.0) * s
+            deg[:, 8] = -rng.uniform(0.0, 3.0) * s
+        elif sensor == "thumb_near":
+            deg[:, THUMB0] = rng.uniform(25.0, 40.0) * s
+            deg[:, THUMB0 + 3] = rng.uniform(0.0, 10.0) * s
+        elif sensor == "thumb_far":
+            deg[:, THUMB0 + 4] = rng.uniform(50.0, 70.0) * s
+            deg[:, THUMB0 + 3] = rng.uniform(5.0, 20.0) * s
+        elif sensor == "thumb_index":
+            deg[:, THUMB0 + 1] = rng.uniform(30.0, 45.0) * s          # the thumb towards the index and back
+        self._grid_rad = np.radians(deg)
+        self.tremor = (SmoothNoise(rng, N_DOF, np.radians(0.12), 1.0, 4.0),)
+
+    def angles(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        q = np.empty((t.size, N_DOF))
+        for j in range(N_DOF):
+            q[:, j] = np.interp(t, self.grid, self._grid_rad[:, j])
+        return q + self.tremor[0](t)

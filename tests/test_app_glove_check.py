@@ -1,0 +1,234 @@
+"""The wizard's glove check on the simulator (stepped clock): it waits for the repetitions it asks for,
+shows each sensor's min/max counts, judges "moves" against the sensor's usual span, confirms the sensor
+order one movement at a time (a drawn swapped / mirrored / reversed glove is named and corrected, and the
+correction reaches the recordings and session.json), and records accepted broken sensors."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pytestqt")
+from PySide6 import QtWidgets  # noqa: E402
+
+from calibration.glove_check import MOVES_SHARE, REPS_RANGE, usual_span  # noqa: E402
+from devices.glove_5dt import SENSORS_5DT14  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, step  # noqa: E402
+from tests.helpers_wizard import next_page, open_wizard, run_paused, to_devices  # noqa: E402
+from tests.helpers_wizard import save_shot as _save_shot  # noqa: E402
+
+
+def save_shot(w, name, tmp_path):
+    """The page as drawn once the layout settled (pending layout requests processed first)."""
+    from PySide6 import QtWidgets as _Qw
+    _Qw.QApplication.processEvents()
+    return _save_shot(w, name, tmp_path)
+
+SHOTS = os.environ.get("HANDCAL_SCREENSHOTS")
+
+
+def _to_glove_check(w, qtbot):
+    to_devices(w, qtbot)
+    run_paused(w, qtbot)
+    next_page(w, qtbot)
+    assert w.currentPage() is w.glove_check_page
+    return w.glove_check_page, w.controller
+
+
+def _run(w, seconds, dt=0.5):
+    page, c = w.glove_check_page, w.controller
+    t = 0.0
+    while t < seconds - 1e-9:
+        step(c, dt)
+        t += dt
+        page.poll()
+
+
+def _true_counts(hand, glove_src, t_stamp):
+    """The simulator's noise-free counts (n, 14) of each real sensor at these glove stamps (ground truth)."""
+    from devices.simulator import kinematics as kin
+    g = hand.glove
+    q = hand.angles(hand.sim_time(t_stamp) - g.lag_s)
+    return g.counts_of_bend(g.bend(kin.spec_angles(q)))
+
+
+def test_the_check_waits_for_three_fists_shows_min_max_and_judges_moves_against_the_usual_span(qtbot, qapp, tmp_path):
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
+    try:
+        page, c = _to_glove_check(w, qtbot)
+        hand = c.simulated_hand
+        weak = SENSORS_5DT14.index("ring_far")
+        hand.glove.gain[weak] *= 0.05                 # a fibre half out of its pocket: a small fraction of its span
+        _run(w, 2.75)
+        assert c.glove_check_step == "bend" and not page.isComplete()      # 2.75 s: not three fists yet
+        assert "seen" in page.step_labels["bend"].text() and f"of {REPS_RANGE}" in page.step_labels["bend"].text()
+        rows = {r[0]: r for r in page.bars.rows}
+        name, lo, hi = rows["Index knuckle sensor"][:3]
+        assert np.isfinite(lo) and np.isfinite(hi) and hi > lo             # min / max shown per sensor
+        save_shot(w, "glove_check_bend_1280x800", tmp_path)
+        t = 2.75
+        while c.glove_check_step == "bend":
+            assert t < 40, "three fists not seen in 40 s"
+            _run(w, 0.5)
+            t += 0.5
+        from devices.simulator.movements import CYCLE_S
+        assert t >= 2 * CYCLE_S            # three slow fists take at least about two cycles of the movement
+        _run(w, 140)
+        r = c.glove_check_report
+        s = {x.sensor: x for x in r.sensors}
+        assert s["ring_far"].state == "stuck", s["ring_far"]
+        need = MOVES_SHARE * usual_span("ring_far")
+        assert s["ring_far"].range < need and "usually spans about" in s["ring_far"].message
+        assert f"{s['ring_far'].minimum:.0f}-{s['ring_far'].maximum:.0f}" in s["ring_far"].message
+        assert all(x.state == "ok" and x.range >= MOVES_SHARE * usual_span(x.sensor)
+                   for x in r.sensors if x.sensor != "ring_far")
+        assert not page.isComplete()
+        assert "Ring middle-joint sensor: hardly moved" in page.status.text()
+        save_shot(w, "glove_check_stuck_1280x800", tmp_path)
+        w.resize(1024, 700)
+        qapp.processEvents()
+        save_shot(w, "glove_check_stuck_1024x700", tmp_path)
+        page.accept_sensor("ring_far")
+        qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
+        c.ensure_session_folder()
+        c._save_session()
+        from devices.session_io import load_session
+        broken = load_session(c.session_folder).glove.broken_sensors
+        assert set(broken) == {"ring_far"}
+        assert broken["ring_far"].startswith("hardly moves (") and broken["ring_far"].endswith(
+            "accepted at the glove check")
+    finally:
+        w.controller.shutdown()
+
+
+def test_a_flat_sensor_accepted_as_broken_is_written_to_glove_broken_sensors(qtbot, qapp, tmp_path):
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
+    try:
+        page, c = _to_glove_check(w, qtbot)
+        g = c.simulated_hand.glove
+        i = SENSORS_5DT14.index("ring_far")
+        g.gain[i], g.offset[i], g.noise_counts[i], g.step[i] = 0.0, 1234.0, 0.0, 1.0   # flat at 1234 counts
+        _run(w, 20)
+        s = {x.sensor: x for x in c.glove_check_report.sensors}
+        assert s["ring_far"].state == "dead"
+        page.accept_sensor("ring_far")
+        pass_glove_check(w, qtbot)
+        assert c.glove_order_result().confirmed               # its movement was not asked for
+        assert "ring_far" not in c.glove_order_result().answers
+        c.ensure_session_folder()
+        c._save_session()
+        from devices.session_io import load_session
+        session = load_session(c.session_folder)
+        assert dict(session.glove.broken_sensors) == {"ring_far": "flat at 1234 counts, accepted at the glove check"}
+        assert session.extra["wizard"]["glove_check"]["accepted_broken"][0]["sensor"] == "ring_far"
+    finally:
+        w.controller.shutdown()
+
+
+@pytest.mark.parametrize("seed", [2, 3, 5])
+def test_a_drawn_glove_order_is_named_corrected_and_reaches_the_recordings(qtbot, qapp, tmp_path, seed):
+    from devices.simulator.live import draw_wiring
+    wiring = draw_wiring(seed)                               # reversed (2), mirrored (3, 5): drawn, not fixed
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
+    try:
+        page, c = _to_glove_check(w, qtbot)
+        c.devices.glove.set_wiring(wiring)
+        nxt = w.button(QtWidgets.QWizard.NextButton)
+        t = 0.0
+        while c.glove_check_step != "done":
+            assert t < 200, f"check not through in 200 s: step {c.glove_check_step}"
+            _run(w, 0.5)
+            t += 0.5
+        res = c.glove_order_result()
+        assert res.complete and not res.confirmed
+        assert res.sensor_map == wiring                           # the simulator's hardware order, found
+        text = page.order_text.text()
+        named = [read for read in wiring if f"The sensor read as {read_words(read)} answers to the" in text]
+        assert len(named) == min(len(wiring), 4) or (len(wiring) > 4 and len(named) == 3), text
+        if len(wiring) > 4:
+            assert f"{len(wiring)} of the 14 values answer to another sensor's movement" in text
+        assert all(f"The sensor read as {read_words(r)} answers to the {movement_words(wiring[r])}."
+                   in res.findings for r in wiring)
+        assert "another order" in page.status.text() and "hardly moved" not in page.status.text()
+        assert not page.isComplete() and not nxt.isEnabled() and not page.use_order_btn.isHidden()
+        save_shot(w, f"glove_check_order_found_{seed}_1280x800", tmp_path)
+        w.resize(1024, 700)
+        qapp.processEvents()
+        save_shot(w, f"glove_check_order_found_{seed}_1024x700", tmp_path)
+        w.resize(1280, 800)
+        page.use_order()
+        assert c.devices.glove.sensor_map == wiring
+        assert page.isComplete(), c.glove_check_report.messages
+        assert "corrected order" in page.status.text()
+        save_shot(w, f"glove_check_corrected_{seed}_1280x800", tmp_path)
+        # every later block holds the corrected columns: each matches its real sensor's ground truth
+        src = c.devices.glove
+        seq = src.buffer.seq
+        c.glove_check_movement("bend")
+        step(c, 6.0)
+        _, ts, raw, _ = src.buffer.read_since(seq)
+        truth = _true_counts(c.simulated_hand, src, ts)
+        for j, s in enumerate(SENSORS_5DT14):
+            if np.std(truth[:, j]) > 20:
+                assert np.corrcoef(raw[:, j], truth[:, j])[0, 1] > 0.98, s
+        c.ensure_session_folder()
+        c._save_session()
+        from devices.session_io import load_session
+        session = load_session(c.session_folder)
+        assert dict(session.glove.sensor_map) == wiring
+        assert session.extra["wizard"]["glove_check"]["order"]["corrected"] == wiring
+    finally:
+        w.controller.shutdown()
+
+
+def movement_words(sensor):
+    from calibration.glove_check import ORDER_PROMPTS
+    return {p.sensor: p.movement for p in ORDER_PROMPTS}[sensor]
+
+
+def read_words(sensor):
+    from calibration.vocabulary import sensor_name
+    return sensor_name(sensor).removesuffix(" sensor").lower()
+
+
+def test_a_glove_in_the_sdk_order_is_confirmed_without_a_question(qtbot, qapp, tmp_path):
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
+    try:
+        page, c = _to_glove_check(w, qtbot)
+        t = pass_glove_check(w, qtbot)
+        res = c.glove_order_result()
+        assert res.confirmed and res.sensor_map == {} and all(k == v for k, v in res.answers.items())
+        assert t > 60          # three fists, three spreads and 14 single movements twice each were made
+        assert page.use_order_btn.isHidden() and "answers to its own" in page.order_text.text()
+        assert c.devices.glove.sensor_map == {}
+        save_shot(w, "glove_check_passed_1280x800", tmp_path)
+        w.resize(1024, 700)
+        qapp.processEvents()
+        save_shot(w, "glove_check_passed_1024x700", tmp_path)
+        w.resize(1180, 760)
+        qapp.processEvents()
+        save_shot(w, "glove_check_passed_resized", tmp_path)
+        bars = page.bars
+        assert bars.width() <= bars.parentWidget().width()
+    finally:
+        w.controller.shutdown()
+
+
+def test_ask_again_forgets_a_movement_and_asks_it_anew(qtbot, qapp, tmp_path):
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
+    try:
+        page, c = _to_glove_check(w, qtbot)
+        while c.glove_check_step != "order":
+            _run(w, 0.5)
+        _run(w, 1.0)
+        first = c.glove_order_progress().prompt.sensor
+        assert not page.again_btn.isHidden() and "Movement 1 of 14" in page.prompt.text()
+        save_shot(w, "glove_check_single_movement_1280x800", tmp_path)
+        while c.glove_order_progress().prompt.sensor == first:
+            _run(w, 0.5)
+        page.redo_movement(first)
+        assert c.glove_order_progress().prompt.sensor == first and c.glove_order_progress().reps == 0
+        assert c.simulated_hand.movement_kind == f"check:{first}"
+    finally:
+        w.controller.shutdown()
