@@ -52,6 +52,25 @@ def take_window(c, name):
     return float(hand.sim_time(window["start_s"])), float(hand.sim_time(window["stop_s"]))
 
 
+class hurried:
+    """`with hurried(c):` the simulated subject runs `speed` x faster (a running, unstepped clock), e.g.
+    through the glove check's ~90 s of movements; its speed is restored after."""
+
+    def __init__(self, c, speed: float = 12.0):
+        self.clock = c.simulated_hand.clock if c.simulated_hand is not None else None
+        self.speed = speed
+
+    def __enter__(self):
+        if self.clock is not None:
+            self.old = self.clock.speed
+            self.clock.set_speed(max(self.speed, self.old))
+        return self
+
+    def __exit__(self, *exc):
+        if self.clock is not None:
+            self.clock.set_speed(self.old)
+
+
 def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 200.0):
     """On the Glove check page: let the subject make fists, spread the fingers, then each single movement
     (the page sets the simulated movement) until the check passes (about 90 s of subject time). stepped:
@@ -59,7 +78,8 @@ def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 200.0):
     page, c = w.glove_check_page, w.controller
     assert w.currentPage() is page
     if not stepped:
-        qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
+        with hurried(c):
+            qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
         return
     t = 0.0
     while not page.isComplete():

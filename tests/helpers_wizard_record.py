@@ -17,6 +17,7 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from helpers_record import emission_dump  # noqa: E402  (same folder as this script)
+from tests.helpers_sim_clock import hurried  # noqa: E402
 from tests.helpers_wizard import enter_subject, next_page  # noqa: E402
 
 
@@ -50,7 +51,8 @@ def main(data_root: str, prefix: str) -> None:
     assert w.currentPage() is w.devices_page
     next_page(w, bot)                                 # the simulated devices run
     assert w.currentPage() is w.glove_check_page
-    next_page(w, bot)                                 # fists, then spreading
+    with hurried(c):
+        next_page(w, bot)                             # fists, spreading, one movement at a time (~90 s x 1/12)
     assert w.currentPage() is w.markers_page
     next_page(w, bot)
     page = w.trial_pages["static"]

@@ -25,6 +25,15 @@ class FakeStream(StreamSource):
 
     def set_movement(self, kind):
         self.movement = kind
+        partner = getattr(self, "partner", None)
+        if partner is not None:
+            partner.set_movement(kind)
+
+    def _moving(self):
+        """Glove: which sensors the movement asked for moves (the glove check's single movements one each)."""
+        if self.kind != "glove" or not (self.movement or "").startswith("check:"):
+            return np.ones(len(self.names))
+        return (np.array(self.names) == self.movement[6:]).astype(float)
 
     def _run(self, stop: threading.Event):
         self._set_state("running", f"{self.description}: running")
@@ -40,7 +49,7 @@ class FakeStream(StreamSource):
                     for lab in self.hidden:
                         data[:, self.names.index(lab)] = np.nan
                 else:
-                    data = self._base[None] + 200 * np.sin(t)[:, None]
+                    data = self._base[None] + 300 * np.sin(t)[:, None] * self._moving()[None, :]
                 self._emit(t, data)
                 k += n
             stop.wait(0.03)                 # a block every 30 ms, like the simulator

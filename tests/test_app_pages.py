@@ -24,7 +24,9 @@ def wizard(qtbot, tmp_path, qapp):
     from app.main import build_wizard
     apply_style(qapp)
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
-    w.controller._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    markers, glove = FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0, speed=8.0)
+    markers.partner = glove                  # one hand: the glove does what the tracker's subject is asked
+    w.controller._simulation = (markers, glove)
     qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())   # closing then asks nothing
     w.show()
     yield w
@@ -87,7 +89,7 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     wizard.next()
     qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     wizard.next()
-    assert wizard.currentPage() is wizard.glove_check_page       # every fake sensor swings 400 counts
+    assert wizard.currentPage() is wizard.glove_check_page       # every fake sensor swings 600 counts
     qtbot.waitUntil(wizard.glove_check_page.isComplete, timeout=WAIT_MS)
     wizard.next()
     page = wizard.markers_page

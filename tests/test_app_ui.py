@@ -26,14 +26,19 @@ from tests.helpers_wizard import save_shot  # noqa: E402
 INTERNAL = ("_fe", "_abad", "_near", "_far", "thumb_index", "mcp_fe", "pip_dip")
 
 
-def _fake_glove(dead=None, product_id=0x0000):
-    from devices.fake_hid import FakeGlove
-    i = np.arange(3000)[:, None]
-    counts = (2000 + 700 * np.sin(i / 20.0 + np.arange(14)[None, :])).astype(int)
-    if dead is not None:
-        from devices.glove_5dt import SENSORS_5DT14
-        counts[:, SENSORS_5DT14.index(dead)] = 1234
-    return FakeGlove(counts, 75.0, loop=True, product_id=product_id)
+def _fake_glove(dead=None, product_id=0x0000, monkeypatch=None):
+    """A fake 5DT glove worn on the wizard's simulated hand (tests/helpers_fake_glove.py), at 4x the wall clock."""
+    from tests.helpers_fake_glove import WornFakeGlove, fast_glove_clock
+    fast_glove_clock(monkeypatch, 4.0)
+    box = {}
+
+    def movement():
+        c = box.get("c")
+        hand = c.simulated_hand if c is not None else None
+        return hand.movement_kind if hand is not None else "static"
+    glove = WornFakeGlove(movement, dead=dead, product_id=product_id, rate_hz=300.0)
+    glove.box = box
+    return glove
 
 
 def _through_devices_with_5dt(w, qtbot):
@@ -46,10 +51,12 @@ def _through_devices_with_5dt(w, qtbot):
 
 
 # ----------------------------------------------------------------- 3. the glove check
-def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accepts_it(qtbot, qapp, tmp_path):
+def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accepts_it(qtbot, qapp, tmp_path,
+                                                                                      monkeypatch):
     from devices.fake_hid import FakeHidModule
-    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(dead="middle_far")]))
-    c = w.controller
+    fake = _fake_glove(dead="middle_far", monkeypatch=monkeypatch)
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]))
+    c = fake.box["c"] = w.controller
     nxt = w.button(QtWidgets.QWizard.NextButton)
     try:
         _through_devices_with_5dt(w, qtbot)
@@ -82,11 +89,12 @@ def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accep
         c.shutdown()
 
 
-def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path):
+def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path, monkeypatch):
     from devices.fake_hid import FakeHidModule
     from devices.hid_5dt import PID_LEFT
-    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([_fake_glove(product_id=PID_LEFT)]))
-    c = w.controller
+    fake = _fake_glove(product_id=PID_LEFT, monkeypatch=monkeypatch)
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]))
+    c = fake.box["c"] = w.controller
     try:
         _through_devices_with_5dt(w, qtbot)
         page = w.glove_check_page

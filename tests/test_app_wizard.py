@@ -47,7 +47,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         # 3 glove check: fists, then spreading (the page asks the simulated subject for both)
         assert c.simulated_hand.movement_kind == "flexion"
         pass_glove_check(w, qtbot)
-        assert w.glove_check_page.phase == "spread" and c.simulated_hand.movement_kind == "abad"
+        assert w.glove_check_page.phase == "done" and c.glove_order_result().confirmed
         assert all(s.ok for s in c.glove_check_report.sensors) and c.glove_check_report.side_ok
         save_shot(w, "03_glove_check", tmp_path)
         next_page(w, qtbot)

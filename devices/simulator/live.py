@@ -67,6 +67,19 @@ class SimClock:
         self._horizon = math.inf      # pause_at(): no source emits beyond this simulated time
         self.skipped_s = 0.0          # simulated time skipped because the sources fell behind the pacing
 
+    def set_speed(self, speed: float) -> None:
+        """Run at `speed` simulated seconds per real second from now on (no jump: pacing restarts here)."""
+        if not speed > 0:
+            raise ValueError(f"speed {speed!r} (expected > 0)")
+        with self._cond:
+            w = self._wall()
+            if math.isfinite(self.speed) and math.isfinite(speed):
+                self._s0, self._w0 = self._target(w), w
+            elif math.isfinite(speed):
+                self._s0, self._w0 = self._newest, w
+            self.speed = float(speed)
+            self._cond.notify_all()
+
     @property
     def max_lag_s(self) -> float:
         return MAX_LAG_WALL_S * self.speed
