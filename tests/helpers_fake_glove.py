@@ -20,12 +20,14 @@ SPREAD = ("thumb_index", "index_middle", "middle_ring", "ring_little")
 
 
 class WornFakeGlove(FakeGlove):
-    def __init__(self, movement, dead=None, product_id=0x0000, wiring=None, rate_hz=75.0):
+    def __init__(self, movement, dead=None, product_id=0x0000, wiring=None, rate_hz=75.0, cycle_reports=126):
         super().__init__(np.zeros((1, 14), int), rate_hz, loop=True, product_id=product_id)
+        self.cycle_reports = float(cycle_reports)          # reports per repetition of a movement
         self.movement = movement
         self.dead = dead
         self.wiring = dict(wiring or {})
         self._base = np.random.default_rng(3).uniform(700, 1500, 14)
+        self.sent_counts = []                       # the counts of every report sent, in the glove's order
 
     def _report(self, i: int) -> bytes:
         kind = self.movement() or "static"
@@ -38,11 +40,22 @@ class WornFakeGlove(FakeGlove):
             j = SENSORS_5DT14.index(kind[6:])
             amp[j] = 700.0
             amp[(j + 1) % 14] = 100.0
-        x = self._base + amp * 0.5 * (1.0 - np.cos(i / 20.0))
+        x = self._base + amp * 0.5 * (1.0 - np.cos(2 * np.pi * i / self.cycle_reports))
+        x = x + np.random.default_rng([i, 5]).integers(-6, 7, 14)        # each report its own (never repeats)
         if self.dead is not None:
             x[SENSORS_5DT14.index(self.dead)] = 1234
         hw = [SENSORS_5DT14.index(self.wiring.get(s, s)) for s in SENSORS_5DT14]
-        return encode_report(np.round(x[hw]).astype(int), self.byte_order)
+        counts = np.round(x[hw]).astype(int)
+        self.sent_counts.append(counts)
+        return encode_report(counts, self.byte_order)
+
+
+def worn_on(controller):
+    """movement() for a WornFakeGlove: the wizard's simulated hand's movement (its tracker is simulated)."""
+    def movement():
+        hand = controller.simulated_hand
+        return hand.movement_kind if hand is not None else "static"
+    return movement
 
 
 def fast_glove_clock(monkeypatch, factor: float = 4.0):

@@ -57,7 +57,9 @@ class hurried:
     through the glove check's ~90 s of movements; its speed is restored after."""
 
     def __init__(self, c, speed: float = 12.0):
-        self.clock = c.simulated_hand.clock if c.simulated_hand is not None else None
+        live = [s for s in (c.devices.glove, c.devices.tracker) if s is not None]
+        every = all(s.simulated for s in live)           # a real source's clock cannot be hurried along
+        self.clock = c.simulated_hand.clock if c.simulated_hand is not None and every else None
         self.speed = speed
 
     def __enter__(self):
@@ -79,7 +81,7 @@ def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 200.0):
     assert w.currentPage() is page
     if not stepped:
         with hurried(c):
-            qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
+            qtbot.waitUntil(page.isComplete, timeout=2 * WAIT_MS)
         return
     t = 0.0
     while not page.isComplete():

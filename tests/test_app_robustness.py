@@ -110,15 +110,15 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
 
 # ----------------------------------------------------------------- 2. glove unplugged
 def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp_path, monkeypatch):
-    from devices.fake_hid import FakeGlove, FakeHidModule
+    from devices.fake_hid import FakeHidModule
     from devices.session_io import load_session, load_trial_glove
 
+    from tests.helpers_fake_glove import WornFakeGlove, worn_on
     monkeypatch.setattr(trial_page, "COUNTDOWN_S", 0.3)
-    i = np.arange(1500)[:, None]
-    counts = (2000 + 800 * np.sin(i / 25.0 + np.arange(14)[None, :])).astype(int)
-    fake = FakeGlove(counts, 75.0, loop=True)
+    box = {}
+    fake = WornFakeGlove(lambda: worn_on(box["c"])() if "c" in box else "static", cycle_reports=50)
     w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]), duration_scale=10.0)
-    c = w.controller
+    c = box["c"] = w.controller
     try:
         assert c.default_glove == "5dt" and len(c.gloves_found) == 1
         dev = to_devices(w, qtbot, tracker="simulated")              # no live tracker here: the simulator
@@ -131,7 +131,8 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         fake.replug()                                                 # auto-reconnect (1 s interval)
         qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
         next_page(w, qtbot)
-        next_page(w, qtbot)                                               # glove check (the fake glove moves)
+        next_page(w, qtbot)                                               # glove check (the fake glove moves
+        #                                                                   as the simulated subject is asked)
         next_page(w, qtbot)                                               # markers
         page = w.trial_pages["static"]
         page.record_btn.click()
@@ -155,6 +156,7 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         g = load_trial_glove(session, session.trial("static"))
         assert g.n_samples >= n_before + 40
         assert np.diff(g.time_s).max() > 0.3                          # the unplugged gap, both sides kept
+        counts = np.array(fake.sent_counts)
         first = int(np.flatnonzero(np.all(counts == g.raw[0], axis=1))[0])
         np.testing.assert_array_equal(g.raw[:n_before], counts[first:first + n_before])
     finally:
