@@ -202,6 +202,7 @@ def test_a_glove_in_the_sdk_order_is_confirmed_without_a_question(qtbot, qapp, t
         assert t > 60          # three fists, three spreads and 14 single movements twice each were made
         assert page.use_order_btn.isHidden() and "answers to its own" in page.order_text.text()
         assert c.devices.glove.sensor_map == {}
+        assert not page.raw_btn.isEnabled()                  # a simulated glove has no raw USB reports
         save_shot(w, "glove_check_passed_1280x800", tmp_path)
         w.resize(1024, 700)
         qapp.processEvents()
@@ -232,3 +233,37 @@ def test_ask_again_forgets_a_movement_and_asks_it_anew(qtbot, qapp, tmp_path):
         assert c.simulated_hand.movement_kind == f"check:{first}"
     finally:
         w.controller.shutdown()
+
+
+def test_a_5dt_glove_writes_its_raw_reports_from_the_glove_check(qtbot, qapp, tmp_path, monkeypatch):
+    from devices.fake_hid import FakeHidModule
+    from devices.hid_5dt import RAW_LOG_VERSION, read_raw_log
+    from tests.helpers_fake_glove import WornFakeGlove, fast_glove_clock, worn_on
+    fast_glove_clock(monkeypatch, 4.0)
+    box = {}
+    fake = WornFakeGlove(lambda: worn_on(box["c"])() if "c" in box else "static", rate_hz=300.0)
+    w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]))
+    c = box["c"] = w.controller
+    try:
+        dp = to_devices(w, qtbot, tracker="simulated", side="right")
+        qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
+        next_page(w, qtbot)
+        page = w.glove_check_page
+        qtbot.waitUntil(lambda: c.glove_check_report is not None and c.glove_check_report.n_samples > 30,
+                        timeout=WAIT_MS)
+        page.poll()
+        assert page.raw_btn.isEnabled() and c.glove_can_write_raw
+        path = tmp_path / "lab" / "our_glove.txt"
+        page.start_raw_log(path)
+        assert "Stop writing" in page.raw_btn.text() and str(path) in page.raw_label.text()
+        save_shot(w, "glove_check_raw_reports_1280x800", tmp_path)
+        n0 = c.glove.reports_read
+        qtbot.waitUntil(lambda: c.glove.reports_read > n0 + 100, timeout=WAIT_MS)
+        n = page.stop_raw_log()
+        assert f"{n} raw reports written." == page.raw_label.text() and n > 100
+        head, rows = read_raw_log(path)
+        assert head["version"] == RAW_LOG_VERSION and head["descriptor"]["hand"] == "right"
+        assert len(rows) == n and all(len(r[1]) == 64 and r[2] == "data" for r in rows)
+        qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)            # the worn fake glove answers every movement
+    finally:
+        c.shutdown()

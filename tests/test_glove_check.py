@@ -107,3 +107,120 @@ def test_glove_sources_know_their_side():
 def test_feed_checks_the_width():
     with pytest.raises(ValueError, match="13 sensors"):
         GloveCheck().feed(np.zeros(3), np.zeros((3, 13)))
+
+
+# ----------------------------------------------------------------- repetitions, usual span, sensor order
+def test_count_reps_counts_full_repetitions_only():
+    from calibration.glove_check import count_reps
+    t = np.linspace(0, 1, 600)
+    x = np.stack([500 + 400 * (1 - np.cos(2 * np.pi * 3 * t)) / 2,          # three bends and back
+                  500 - 400 * (1 - np.cos(2 * np.pi * 2 * t)) / 2,          # two, straightening first
+                  500 + 400 * np.clip(t * 1.5, 0, 1)], axis=1)              # bent once, never back
+    np.testing.assert_array_equal(count_reps(x), [3, 2, 0])
+    np.testing.assert_array_equal(count_reps(x[: int(600 * 2.5 / 3)]), [2, 1, 0])   # a half-made one: not yet
+
+
+def test_moves_is_judged_against_the_usual_span_not_a_small_number(fist_and_spread):
+    from calibration.glove_check import MOVES_SHARE, usual_span
+    raw = fist_and_spread.copy()
+    i = SENSORS_5DT14.index("ring_far")
+    for span in (55.0, 85.0):                  # issue 21: spans of 55 and 85 counts counted as "moves"
+        col = raw[:, i]
+        raw[:, i] = 1500 + span * (col - col.min()) / (col.max() - col.min())
+        s = _run(raw).sensors[i]
+        assert s.state == "stuck" and s.range <= span + 1e-9, s
+        assert f"{s.minimum:.0f}-{s.maximum:.0f}" in s.message and f"{usual_span('ring_far'):.0f}" in s.message
+    assert MOVES_SHARE * usual_span("ring_far") > 85 and MOVES_SHARE * usual_span("ring_little") > 85
+
+
+def test_window_reps_waits_for_the_repetitions_asked_for(fist_and_spread):
+    from calibration.glove_check import SPREAD_SENSORS
+    check = GloveCheck(SENSORS_5DT14)
+    t = np.arange(fist_and_spread.shape[0]) / 75.0
+    n8 = int(8.0 * 75)                                    # the fixture: 8 s of fists, then 8 s of spreading
+    bend = [s for s in SENSORS_5DT14 if s not in SPREAD_SENSORS]
+    check.start_window(0.0)
+    reps = []
+    for k in range(0, n8, 15):
+        check.feed(t[k:k + 15], fist_and_spread[k:k + 15])
+        reps.append(check.window_reps(bend))
+    assert reps[0] == 0 and reps[-1] >= 1 and np.all(np.diff(reps) >= 0)   # counted up as they are made
+    assert reps[int(2.75 * 75 / 15)] < 3                 # 2.75 s: three fists cannot have been made
+
+
+def _simulated_check(seed, wiring, skip=(), dead=None):
+    """The order check on a live simulated glove (stepped clock), one movement at a time."""
+    from calibration.glove_check import OrderCheck
+    from devices.simulator.live import SimulatedGlove, SimulatedHand
+    hand = SimulatedHand(seed=seed, speed=float("inf"))
+    if dead is not None:
+        i = SENSORS_5DT14.index(dead)
+        hand.glove.gain[i] = 0.0
+    g = SimulatedGlove(hand, wiring=wiring)
+    hand.clock.pause_at(0.0)
+    g.start()
+    try:
+        oc = OrderCheck(SENSORS_5DT14, skip=skip)
+        hand.set_movement(f"check:{oc.current.sensor}")
+        oc.start(float(hand.stamp(0.0)))
+        seq, t = 0, 0.0
+        while not oc.finished:
+            assert t < 300
+            hand.clock.step(0.25)
+            t += 0.25
+            seq, tt, raw, _ = g.buffer.read_since(seq)
+            oc.feed(tt, raw.reshape(tt.size, -1))
+            if oc.progress().done:
+                oc.next(g.newest_time)
+                if oc.current is not None:
+                    hand.set_movement(f"check:{oc.current.sensor}")
+        return oc, t
+    finally:
+        g.stop()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 6, 7, 11])
+def test_the_order_check_finds_a_drawn_glove_order(seed):
+    """Drawn over seeds: the SDK order (even seeds 0, 6), a swapped pair, the mirrored fingers, the reversed
+    14: the map found is the simulator's wiring (its ground truth), named in plain words."""
+    from calibration.glove_check import REPS_SINGLE, order_finding
+    from devices.simulator.live import draw_wiring
+    wiring = {} if seed in (0, 6) else draw_wiring(seed)
+    oc, t = _simulated_check(seed, wiring)
+    r = oc.result()
+    assert r.complete and not r.unanswered
+    assert r.sensor_map == wiring and r.confirmed == (not wiring)
+    assert set(r.findings) == {order_finding(a, b) for a, b in wiring.items()}
+    assert t >= len(oc.prompts) * REPS_SINGLE * 1.0       # each movement made twice (about 2 s a repetition)
+
+
+def test_order_finding_in_plain_words():
+    from calibration.glove_check import order_finding
+    assert order_finding("index_far", "middle_far") == \
+        "The sensor read as index middle-joint answers to the middle finger's middle joint."
+
+
+def test_a_sensor_accepted_as_broken_is_left_out_of_the_order():
+    oc, _ = _simulated_check(4, {}, skip=("ring_far",), dead="ring_far")
+    r = oc.result()
+    assert r.confirmed and "ring_far" not in r.answers and len(oc.prompts) == 13
+
+
+def test_a_movement_nothing_answers_to_is_said_and_can_be_asked_again():
+    from calibration.glove_check import PROMPT_TIMEOUT_S, OrderCheck
+    oc = OrderCheck(SENSORS_5DT14)
+    rng = np.random.default_rng(0)
+    t = 0.0
+    oc.start(t)
+    while not oc.progress().done:                           # the subject keeps still: nothing answers
+        tt = t + np.arange(15) / 75.0
+        oc.feed(tt, 1000 + rng.normal(0, 1.5, (15, 14)))
+        t = tt[-1] + 1 / 75.0
+    assert oc.progress().timed_out and oc.progress().elapsed_s >= PROMPT_TIMEOUT_S
+    oc.next(t)
+    oc.index = len(oc.prompts)
+    r = oc.result()
+    assert "index_near" in r.unanswered and not r.confirmed
+    assert any(f.startswith("Nothing answered to: bend the index finger at the knuckle") for f in r.findings)
+    oc.redo("index_near", t)
+    assert oc.current.sensor == "index_near" and oc.progress().reps == 0

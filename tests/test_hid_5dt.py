@@ -286,3 +286,76 @@ def test_glove5dt_missing_hidapi_is_error_state(monkeypatch):
     src.start()
     src.wait(2)
     assert src.state == "error" and "hidapi" in src.status_text
+
+
+# ------------------------------------------------------------------ never data: info packets, blank blocks
+INFO = bytes([0x80, 0x01]) + bytes([0x00, 0x02] * 15) + bytes(32)   # mask 0x80 first; in range little-endian
+
+
+def test_an_info_packet_is_never_data_while_the_order_is_undecided():
+    p = ReportParser(14, "auto")
+    assert p.parse(INFO) is None and p.rejected_["info"] == 1 and p.votes_ == {"big": 0, "little": 0}
+    big = ReportParser(14, "big")
+    assert big.parse(INFO) is None and big.rejected_["out_of_range"] == 1     # a negative count big-endian
+    little = ReportParser(14, "little")        # there byte 0 is a count's low byte: 0x80 is an ordinary value
+    assert little.parse(encode_report(np.arange(128, 142), "little")) is not None
+
+
+def test_a_blank_block_is_never_data():
+    p = ReportParser(14, "big")
+    for report in (bytes(64), encode_report(np.full(14, 777), "big")):
+        assert p.parse(report) is None
+    assert p.rejected_["flat"] == 2 and p.accepted_ == 0
+    assert "every value reads 777" in p.last_reject_reason_
+
+
+def test_glove5dt_sets_aside_info_packets_and_writes_its_raw_reports(tmp_path):
+    """An info packet (mask 0x80) and a blank block among the fake glove's reports: never in the buffer,
+    all in the raw-report file with the verdict, under a versioned header."""
+    from devices.hid_5dt import RAW_LOG_FORMAT, RAW_LOG_VERSION, read_raw_log
+    script = _script(300)
+    glove = FakeGlove(script, rate_hz=1000.0, inject={0: INFO, 60: INFO, 61: bytes(64)})
+    src = Glove5DT(hid_module=FakeHidModule([glove]))
+    path = tmp_path / "raw" / "reports.txt"
+    src.start()
+    try:
+        assert src.wait_samples(2, timeout=60)
+        assert src.start_raw_log(path) == path and src.raw_log_path == path
+        assert src.wait_samples(297, timeout=60)
+        time.sleep(0.05)
+        n = src.stop_raw_log()
+    finally:
+        src.stop()
+    t, d = _received(src)
+    np.testing.assert_array_equal(d, np.delete(script, [0, 60, 61], axis=0))
+    assert src.parser.rejected_["info"] == 1 and src.parser.rejected_["flat"] == 1   # 0: before the order was set
+    assert src.parser.rejected_["out_of_range"] == 1                                 # 60: big-endian, negative
+    lines = path.read_text().splitlines()
+    assert lines[0] == f"# {RAW_LOG_FORMAT} {RAW_LOG_VERSION}" and lines[2] == "t_s\tn_bytes\thex\tverdict"
+    head, rows = read_raw_log(path)
+    assert head["version"] == RAW_LOG_VERSION and head["descriptor"]["product_id"] == "0x0000"
+    assert head["sensor_names"] == list(SENSORS_5DT14) and n == len(rows) > 200
+    verdicts = {bytes(r[1]): r[2] for r in rows}
+    assert verdicts[INFO].startswith("out_of_range") and verdicts[bytes(64)].startswith("flat")
+    data = [r for r in rows if r[2] == "data"]
+    assert all(len(r[1]) == 64 for r in rows) and np.all(np.diff([r[0] for r in rows]) >= 0)
+    first = ReportParser(14, "big").parse(data[0][1]).counts          # the file's bytes decode to the data
+    k = int(np.flatnonzero(np.all(d == first, axis=1))[0])
+    for j, r in enumerate(data[:50]):
+        np.testing.assert_array_equal(ReportParser(14, "big").parse(r[1]).counts, d[k + j])
+
+
+def test_glove5dt_applies_the_sensor_map_to_every_sample():
+    script = _script(100)
+    smap = {"index_far": "middle_far", "middle_far": "index_far"}
+    src = Glove5DT(hid_module=FakeHidModule([FakeGlove(script, rate_hz=1000.0)]), sensor_map=smap)
+    src.start()
+    try:
+        assert src.wait_samples(100, timeout=60)
+    finally:
+        src.stop()
+    _, d = _received(src)
+    i, m = SENSORS_5DT14.index("index_far"), SENSORS_5DT14.index("middle_far")
+    np.testing.assert_array_equal(d[:, i], script[:, m])      # the value read as index_far is the middle's
+    np.testing.assert_array_equal(d[:, m], script[:, i])
+    np.testing.assert_array_equal(np.delete(d, [i, m], 1), np.delete(script, [i, m], 1))
