@@ -55,14 +55,26 @@ def main(n: int = 60) -> None:
     low = usual / U
     print(f"largest span / usual span: p1 {np.percentile(low, 1):.2f}, p5 {np.percentile(low, 5):.2f}, "
           f"min {low.min():.2f}")
-    ok, margins = 0, []
-    for m in single:
-        R = m / U
-        rows, cols = linear_sum_assignment(-R)
-        ok += bool(np.all(cols == np.arange(len(SENSORS_5DT14))))
+    from calibration.glove_check import OrderCheck
+    from devices.simulator.live import draw_wiring
+    ok, ok_wired, margins = 0, 0, []
+    for seed, m in enumerate(single):                     # m: (movement, real sensor) spans
+        R = m / m.max(axis=0)                             # as OrderCheck: each value by its largest span
         margins.append(np.min([R[i, i] - np.delete(R[i], i).max() for i in range(len(SENSORS_5DT14))]))
-    print(f"order check on the single movements (span / usual span, one-to-one assignment): "
-          f"{ok} of {n} subjects right; smallest margin own - strongest other: p5 {np.percentile(margins, 5):.2f}, "
+        for wiring in ({}, draw_wiring(seed)):
+            hw = [SENSORS_5DT14.index(wiring.get(n, n)) for n in SENSORS_5DT14]
+            oc = OrderCheck(SENSORS_5DT14)
+            rows = [SENSORS_5DT14.index(p.sensor) for p in oc.prompts]       # the movements in the check's order
+            oc.spans = m[rows][:, hw]                     # what the values read under each name showed
+            oc.index = len(oc.prompts)
+            found = oc.result().sensor_map
+            if wiring:
+                ok_wired += found == wiring
+            else:
+                ok += found == {}
+    print(f"order check (calibration.glove_check.OrderCheck on the noise-free spans of the single movements): "
+          f"SDK order confirmed for {ok} of {n}; a drawn swapped / mirrored / reversed order found exactly for "
+          f"{ok_wired} of {n}; smallest margin own - strongest other value (scaled): p5 {np.percentile(margins, 5):.2f}, "
           f"min {np.min(margins):.2f}")
 
 
