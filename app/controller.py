@@ -363,6 +363,7 @@ class WizardController:
 
     def accept_broken_sensor(self, sensor: str, accept: bool = True) -> None:
         self.glove_checks.accept_broken(sensor, accept)
+        self._settings_changed()                 # glove.broken_sensors, once there is a session.json
 
     def glove_check_movement(self, phase: str) -> None:
         self.glove_checks.ask_movement(phase)

@@ -21,7 +21,7 @@ Rules (counts of the 12-bit A/D, 0-4095; see docs/wizard.md, "Glove check"):
 - waiting: the hand has not moved enough yet to tell.
 The check is ok when every sensor is ok and the glove's side (from the 5DT USB product ID, or the
 simulated glove's `side`) is the subject's or unknown; `side_ok` is None when the glove cannot tell.
-`start_window(t0)` / `window_reps(sensors)` count the repetitions of the movement asked for since t0.
+`start_window()` / `window_reps(sensors)` count the repetitions of the movement asked for since then.
 
 The sensor order (`OrderCheck`): one movement at a time (ORDER_PROMPTS), each repeated REPS_SINGLE times;
 per movement the span of every value read; then one sensor per movement (a one-to-one assignment on the
@@ -169,12 +169,11 @@ class GloveCheck:
         self._seen = np.zeros(n)
         self._tail = np.zeros((0, n))
         self._d2 = np.zeros((0, n))
-        self._win_t0 = -np.inf
         self._win: list = []
 
-    def start_window(self, t0: float = -np.inf) -> None:
-        """Count repetitions from source time t0 on (a new instruction: `window_reps`)."""
-        self._win_t0 = float(t0)
+    def start_window(self) -> None:
+        """Count repetitions in the samples fed from now on (a new instruction: `window_reps`). By samples,
+        not time stamps: a replay's clock starts again with every trial it switches to."""
         self._win = []
 
     def window_reps(self, sensors) -> int:
@@ -219,13 +218,9 @@ class GloveCheck:
             self._max = np.fmax(self._max, np.nanmax(np.where(fin, x, -np.inf), axis=0))
             self._at_low += (x <= self._lo).sum(0)
             self._at_high += (x >= self._hi).sum(0)
-        tt = np.asarray(t, float).reshape(-1)
-        if tt.size == x.shape[0]:
-            keep = tt >= self._win_t0
-            if keep.any():
-                self._win.append(x[keep])
-                if sum(w.shape[0] for w in self._win) > _WINDOW_MAX:
-                    self._win = [np.vstack(self._win)[-_WINDOW_MAX:]]
+        self._win.append(x)
+        if sum(w.shape[0] for w in self._win) > _WINDOW_MAX:
+            self._win = [np.vstack(self._win)[-_WINDOW_MAX:]]
         joined = np.vstack([self._tail, x])
         if joined.shape[0] >= 3:
             d2 = joined[2:] - 2 * joined[1:-1] + joined[:-2]

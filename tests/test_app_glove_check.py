@@ -267,3 +267,25 @@ def test_a_5dt_glove_writes_its_raw_reports_from_the_glove_check(qtbot, qapp, tm
         qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)            # the worn fake glove answers every movement
     finally:
         c.shutdown()
+
+
+def test_a_replay_skips_the_order_step(tmp_path):
+    """A replayed session's files were recorded in an order already settled: fists and spreads only."""
+    import time
+    from app.controller import WizardController
+    from devices.simulator.session import simulate_session
+    folder = tmp_path / "rec"
+    simulate_session(folder, seed=2, duration_scale=0.5, validation_repeats=1, occlusion=0.0)
+    c = WizardController(data_root=tmp_path / "data", simulate=True, speed=6.0, glove_enumerator=lambda: [])
+    try:
+        c.set_subject("S01", "right", 190, 85)
+        c.devices.set_glove("replay", folder)
+        end = time.monotonic() + 120
+        while not c.glove_check_passed():
+            assert time.monotonic() < end, (c.glove_check_step, c.glove_check_report.messages)
+            c.poll_glove_check()
+            time.sleep(0.05)
+        assert c.glove_check_step == "done" and c.glove_order_result() is None and c.glove.sensor_map == {}
+        assert c.devices.source_message is None                 # no single movement asked of the replay
+    finally:
+        c.shutdown()

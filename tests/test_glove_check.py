@@ -139,7 +139,7 @@ def test_window_reps_waits_for_the_repetitions_asked_for(fist_and_spread):
     t = np.arange(fist_and_spread.shape[0]) / 75.0
     n8 = int(8.0 * 75)                                    # the fixture: 8 s of fists, then 8 s of spreading
     bend = [s for s in SENSORS_5DT14 if s not in SPREAD_SENSORS]
-    check.start_window(0.0)
+    check.start_window()
     reps = []
     for k in range(0, n8, 15):
         check.feed(t[k:k + 15], fist_and_spread[k:k + 15])

@@ -238,6 +238,9 @@ class GloveCheckPage(BasePage):
 
     # ------------------------------------------------------------ lifecycle
     def on_enter(self):
+        c = self.controller
+        if c.glove_check() is not None and not c.glove_check_passed():
+            c.glove_check_movement(c.glove_check_step)      # back on this page: the movement asked for again
         self.poll()
 
     def restart(self):

@@ -34,7 +34,8 @@ class GloveCheckState:
         self._subject = subject
         self._recording = recording
         self._gc = None                      # calibration.glove_check.GloveCheck of the current glove
-        self._gc_for = (None, None)          # (glove source, subject side) it checks
+        self._gc_for = (None, None)          # (glove, subject side) it checks: the glove as `_glove_key`
+        self._gc_src = None                  # the source read from (a replay makes one per trial)
         self._gc_seq = 0
         self._gc_report = None
         self._gc_passed_for = None           # (glove source, subject side) once it passed
@@ -48,6 +49,16 @@ class GloveCheckState:
     def glove(self):
         return self._devices.glove
 
+    def _glove_key(self):
+        """The glove being checked: the source itself, or for a replay its session folder (the replay makes
+        a new source for every trial it plays)."""
+        g = self.glove
+        if g is None:
+            return None
+        if self._devices.glove_choice == "replay":
+            return ("replay", str(self._devices.replay_folder))
+        return g
+
     def _side(self):
         subject = self._subject()
         return subject.side if subject is not None else None
@@ -58,7 +69,7 @@ class GloveCheckState:
         side = self._side()
         if self.glove is None:
             return None
-        if self._gc is None or self._gc_for[0] is not self.glove or self._gc_for[1] != side:
+        if self._gc is None or self._gc_for[0] != self._glove_key() or self._gc_for[1] != side:
             self.restart()
         return self._gc
 
@@ -76,7 +87,8 @@ class GloveCheckState:
         if g is not None and g.sensor_map and not self._recording():
             g.set_sensor_map(None)
         self._gc = GloveCheck(g.names, side, glove_side(g)) if g is not None else None
-        self._gc_for = (g, side)
+        self._gc_for = (self._glove_key(), side)
+        self._gc_src = g
         self._gc_seq = g.buffer.seq if g is not None else 0
         self._gc_report = None
         self._gc_passed_for = None
@@ -89,15 +101,26 @@ class GloveCheckState:
         self.phase, self.reps = phase, 0
         now = self._now()
         if self._gc is not None:
-            self._gc.start_window(now)
+            self._gc.start_window()
         if phase == "bend":
             self._move("flexion")
         elif phase == "spread":
             self._move("abad")
+        elif phase == "order" and not self.order_needed:
+            self.phase = "done"             # a replay: its order was settled when it was recorded
         elif phase == "order":
             self.order = OrderCheck(self._gc.sensors, skip=tuple(self.accepted_broken))
             self.order.start(now)
             self._move_to_prompt()
+
+    @property
+    def order_needed(self) -> bool:
+        """The glove's values come in a hardware order to confirm (a 5DT over USB, or the simulated glove);
+        a replay plays files recorded in an order already settled, and skips the order step."""
+        g = self.glove
+        if g is None or self._devices.glove_choice == "replay":
+            return False
+        return bool(g.simulated or g.reads_hardware_order)
 
     def _move(self, kind: str) -> None:
         if not self._recording():
@@ -117,6 +140,8 @@ class GloveCheckState:
         check = self.check()
         if check is None:
             return None
+        if self.glove is not self._gc_src:               # the replay's next trial: its own buffer
+            self._gc_src, self._gc_seq = self.glove, 0
         self._gc_seq, t, raw, _ = self.glove.buffer.read_since(self._gc_seq)
         if t.size or self._gc_report is None:
             if t.size:
@@ -212,7 +237,7 @@ class GloveCheckState:
         if self.phase != "done":
             return False
         r = self.order_result()
-        if r is None or not r.confirmed:
+        if self.order_needed and (r is None or not r.confirmed):
             return False
         return all(s.ok or s.sensor in self.accepted_broken for s in report.sensors)
 
@@ -222,7 +247,7 @@ class GloveCheckState:
         subject side once it did."""
         side = self._side()
         p = self._gc_passed_for
-        return p is not None and p[0] is self.glove and self.glove is not None and p[1] == side
+        return p is not None and self.glove is not None and p[0] == self._glove_key() and p[1] == side
 
     def accept_broken(self, sensor: str, accept: bool = True) -> None:
         """The operator accepts a sensor the check found dead, stuck, noisy or saturated as broken: the check
@@ -242,11 +267,15 @@ class GloveCheckState:
             self._gc_passed_for = self._gc_for
 
     def ask_movement(self, phase: str) -> None:
-        """What the subject is asked to do now ('bend': fists and an open hand, 'spread': the fingers apart
-        and together); the simulator (and a replay) perform it."""
-        if phase not in ("bend", "spread"):
-            raise ValueError(f"phase {phase!r} (expected 'bend' or 'spread')")
-        self._move("flexion" if phase == "bend" else "abad")
+        """Ask the subject again for the movement of a step ('bend': fists and an open hand, 'spread': the
+        fingers apart and together, 'order': the single movement asked for now, 'done': fists); the
+        simulator (and a replay) perform it."""
+        if phase not in PHASES:
+            raise ValueError(f"phase {phase!r} (expected one of {', '.join(PHASES)})")
+        if phase == "order":
+            self._move_to_prompt()
+        else:
+            self._move("abad" if phase == "spread" else "flexion")
 
     # ------------------------------------------------------------ the raw reports of a 5DT glove
     @property
@@ -281,7 +310,7 @@ class GloveCheckState:
     def record(self) -> dict | None:
         """The glove check's outcome for session.json (extra.wizard.glove_check), None if none ran."""
         r, check = self._gc_report, self._gc
-        if r is None or check is None or self._gc_for[0] is not self.glove:
+        if r is None or check is None or self._gc_for[0] != self._glove_key():
             return None
 
         def num(x):
