@@ -21,7 +21,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 import app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_crash import kill_once_flushed  # noqa: E402
-from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
+from tests.helpers_sim_clock import WAIT_MS, hurried, record_take, step  # noqa: E402
 from tests.helpers_wizard import (enter_subject, next_page, open_wizard, simulator_session,  # noqa: E402
                                   to_devices, walk_to_trials)
 from tests.helpers_wizard import save_shot  # noqa: E402
@@ -272,7 +272,8 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
         for st in c.trials.values():                  # the gate's verdict is not what this test is about
             st.accepted = True
         next_page(w, qtbot)                               # devices
-        next_page(w, qtbot)                               # glove check (the simulator makes fists, spreads)
+        with hurried(c):                                  # glove check: fists, spreads, single movements
+            next_page(w, qtbot)
         next_page(w, qtbot)                               # markers
         for trial_step in c.steps:
             assert w.currentPage() is w.trial_pages[trial_step.name]
