@@ -30,7 +30,6 @@ def spans(glove, q):
 
 
 def main(n: int = 60) -> None:
-    from scipy.optimize import linear_sum_assignment
     t = np.arange(0.0, 20.0, 1 / 75.0)
     tc = np.arange(0.0, 5.0, 1 / 75.0)                   # two repetitions of a single movement
     full, single = [], []

@@ -4,8 +4,6 @@ order one movement at a time (a drawn swapped / mirrored / reversed glove is nam
 correction reaches the recordings and session.json), and records accepted broken sensors."""
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 
@@ -24,9 +22,6 @@ def save_shot(w, name, tmp_path):
     from PySide6 import QtWidgets as _Qw
     _Qw.QApplication.processEvents()
     return _save_shot(w, name, tmp_path)
-
-SHOTS = os.environ.get("HANDCAL_SCREENSHOTS")
-
 
 def _to_glove_check(w, qtbot):
     to_devices(w, qtbot)
