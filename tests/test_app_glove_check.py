@@ -221,6 +221,11 @@ def test_ask_again_forgets_a_movement_and_asks_it_anew(qtbot, qapp, tmp_path):
         first = c.glove_order_progress().prompt.sensor
         assert not page.again_btn.isHidden() and "Movement 1 of 14" in page.prompt.text()
         save_shot(w, "glove_check_single_movement_1280x800", tmp_path)
+        w.resize(1024, 700)
+        while c.glove_order_progress().reps < 1:
+            _run(w, 0.5)
+        assert "Answering most: Index knuckle sensor" in page.prompt.text(), page.prompt.text()
+        save_shot(w, "glove_check_single_movement_answering_1024x700", tmp_path)
         while c.glove_order_progress().prompt.sensor == first:
             _run(w, 0.5)
         page.redo_movement(first)

@@ -21,7 +21,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from app.drawings import paint_movement
 from app.pages.base import BasePage
 from app.style import FitScrollArea, PictureWidget, set_state_label, text_label
-from calibration.glove_check import REPS_RANGE, REPS_SINGLE, SPREAD_SENSORS
+from calibration.glove_check import ANSWER_MIN_COUNTS, REPS_RANGE, REPS_SINGLE, SPREAD_SENSORS
+from calibration.vocabulary import sensor_name
 from devices.glove_5dt import COUNTS_MAX
 
 PHASES = {"bend": ("flexion", "Make a fist, then open the hand wide with the fingers straight. Repeat it "
@@ -180,9 +181,12 @@ class GloveCheckPage(BasePage):
         row = QtWidgets.QHBoxLayout()
         row.addWidget(self.restart_btn)
         row.addWidget(self.again_btn)
-        row.addWidget(self.raw_btn)
         row.addStretch(1)
         steps.addLayout(row)
+        raw_row = QtWidgets.QHBoxLayout()             # its own row: the page fits 1024 px wide
+        raw_row.addWidget(self.raw_btn)
+        raw_row.addStretch(1)
+        steps.addLayout(raw_row)
         steps.addWidget(self.raw_label)
         steps.addStretch(1)
         top = QtWidgets.QHBoxLayout()
@@ -314,6 +318,7 @@ class GloveCheckPage(BasePage):
         self.bars.set_rows((s.name, s.minimum, s.maximum, latest.get(s.sensor), shown_state(s, self.phase, acc, report))
                            for s in report.sensors)
         self._show_status(report, passed)
+        self.status.setVisible(bool(self.status.text().strip()))
         self._show_order(c.glove_order_result())
         self._show_accept(report)
         self._show_raw()
@@ -346,8 +351,10 @@ class GloveCheckPage(BasePage):
         if progress is not None:
             p = progress
             seen = f"seen {min(p.reps, REPS_SINGLE)} of {REPS_SINGLE}"
+            answers = (f" Answering most: {sensor_name(p.answering)} ({p.span:.0f} counts)."
+                       if p.answering is not None and p.span >= ANSWER_MIN_COUNTS else "")
             self.prompt.setText(f"<b>Movement {p.index + 1} of {p.n_prompts}:</b> {p.prompt.instruction} "
-                                f"Twice, slowly ({seen}).")
+                                f"Twice, slowly ({seen}).{answers}")
         self.prompt.setVisible(progress is not None)
 
     def _show_side(self, report):
