@@ -81,6 +81,8 @@ def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accep
         record = c.glove_check_record()
         assert record["passed"] and record["sensors"]["middle_far"]["state"] == "dead"
         assert record["accepted_broken"][0]["sensor"] == "middle_far"
+        item = next(page.accept_list.item(i) for i in range(page.accept_list.count())   # the list may have been
+                    if page.accept_list.item(i).data(QtCore.Qt.UserRole) == "middle_far")  # redrawn meanwhile
         item.setCheckState(QtCore.Qt.Unchecked)                      # taken back: blocked again
         assert not page.isComplete()
         with pytest.raises(Exception, match="no finding"):
