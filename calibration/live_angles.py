@@ -629,9 +629,12 @@ class LiveAngleEstimator:
             g = self._provisional_zero(g, pts, labels)
             if g is None:
                 return out
-        need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
+        # the markers the hand frame was fitted on: CAP, MCP2-MCP5, or the three or more rigid ones a static
+        # take without some of them had (DorsumFrame._fit_general)
+        dorsum_labels = tuple(g.frame.labels) if g.frame is not None else DORSUM_LABELS
+        need = dorsum_labels + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
         sel = self._take(pts, labels, need)
-        nd = len(DORSUM_LABELS)
+        nd = len(dorsum_labels)
         if g.frame is None:
             g = self._first_frame(g, sel[:, :nd])
             if g is None:
@@ -758,6 +761,8 @@ class LiveAngleEstimator:
         last = np.maximum.accumulate(pos)
         if part.any():
             prev, prev_lab = self._dorsum_seen, self._dorsum_lab
+            if prev is not None and prev.shape != dorsum.shape[1:]:    # carried from a frame on other markers
+                prev = prev_lab = None
             tmpl = np.where(last[:, None, None] >= 0, seen[np.maximum(last, 0)],
                             prev if prev is not None else g.frame.template_)
             i = np.flatnonzero(part)
