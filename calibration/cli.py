@@ -126,7 +126,34 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--side", choices=("right", "left"), default=None, help="a new session: the hand")
     rc.add_argument("--hand-length", type=float, default=None, metavar="MM", help="a new session: hand length, mm")
     rc.add_argument("--palm-width", type=float, default=None, metavar="MM", help="a new session: palm width, mm")
+    _study_parsers(sub)
     return p
+
+
+def _study_parsers(sub) -> None:
+    """`batch` and `export` (calibration/batch_command.py, calibration/export_command.py)."""
+    b = sub.add_parser("batch", help="process every session folder under a study folder, and summarise them")
+    b.add_argument("study", type=Path)
+    b.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: STUDY.batch)")
+    b.add_argument("--jobs", type=int, default=None, metavar="N", help="processes (default: the cores available)")
+    e = sub.add_parser("export", help="the subject's personalised hand model (and trials, angles) for OpenSim")
+    e.add_argument("calibration", type=Path)
+    e.add_argument("--opensim", type=Path, required=True, metavar="DIR", help="output folder")
+    e.add_argument("--session", type=Path, default=None, help="a session: each trial's markers as DIR/<trial>.trc")
+    e.add_argument("--angles", type=Path, nargs="+", default=(), metavar="ANGLES.csv",
+                   help="angle CSVs (handcal angles/apply) as OpenSim motion files DIR/<name>.mot")
+
+
+def _cmd_batch(args, progress) -> int:
+    from calibration.batch_command import batch_command
+
+    return batch_command(args.study, args.output, args.jobs)
+
+
+def _cmd_export(args, progress) -> int:
+    from calibration.export_command import export_command
+
+    return export_command(args.calibration, args.opensim, args.session, list(args.angles))
 
 
 def _session_options(p) -> None:
@@ -371,7 +398,8 @@ def main(argv: list[str] | None = None) -> int:
         progress = _progress_printer(sys.stderr.isatty() and not os.environ.get("CI"))
         handler = {"angles": _cmd_angles, "process": _cmd_process, "apply": _cmd_apply,
                    "simulate": _cmd_simulate, "stream": _cmd_stream, "streams": _cmd_streams,
-                   "record": _cmd_record, "labels": _cmd_labels}[args.command]
+                   "record": _cmd_record, "labels": _cmd_labels, "batch": _cmd_batch,
+                   "export": _cmd_export}[args.command]
         return handler(args, progress)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)
