@@ -186,7 +186,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
                       calibration_trials: Sequence[str], validation_trials: Sequence[str],
                       lag=None, validation: Mapping | None = None,
                       gap_filled_fraction: Mapping | None = None, created: str | None = None,
-                      notes: Sequence[str] = (), dip_coupling: Mapping | None = None) -> dict:
+                      notes: Sequence[str] = (), dip_coupling: Mapping | None = None,
+                      static_markers: Mapping | None = None) -> dict:
     """The calibration-file dict (not yet validated; ``save_calibration`` validates).
 
     subject: devices.records.Subject or dict; glove: GloveInfo or dict; glove_calibration:
@@ -194,6 +195,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
     "method" (+ stderr_s, peak_correlation), or None (= the lag was given, not estimated);
     validation: sensor -> validation.DiffStats (and "<finger>_dip_fe" -> DiffStats of the DIP `apply` infers);
     dip_coupling: finger -> calibration.coupling.CouplingFit (or its dict): the DIP-PIP coupling `apply` uses.
+    static_markers: `calibration.static_markers.static_markers` (where the markers sat; the OpenSim export's).
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
@@ -233,6 +235,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
             v = (validation or {}).get(f"{f}_dip_fe")
             entry["validation"] = None if v is None else (v if isinstance(v, Mapping) else v.to_dict())
             data["dip_coupling"][f] = entry
+    if static_markers:
+        data["static_markers"] = dict(static_markers)
     if notes:
         data["notes"] = list(notes)
     return data

@@ -246,6 +246,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from calibration.glove_fit import fit_glove
     from calibration.lag import estimate_lag
     from calibration.personalise import personalise
+    from calibration.static_markers import static_markers
     from calibration.take_alignment import imported_takes
     from calibration.validation import (compare, coupling_table, glove_dip_validation, glove_validation,
                                         render_text, table2, table3, table4)
@@ -331,7 +332,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
-                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=pers.coupling)
+                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=pers.coupling,
+                  static_markers=static_markers(session, pers, markers))
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
