@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs what handcal needs on a fresh Debian machine: system packages for Qt, a venv, the package.
-# Usage: bash .ci/setup.sh [extra]     (extra: "test" adds pytest, pytest-qt, hypothesis)
+# Usage: bash .ci/setup.sh [extra]     (extra: "test" adds pytest, pytest-qt, hypothesis and opensim)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 APT_PACKAGES="libglib2.0-0 libegl1 libgl1 libgl1-mesa-dri libx11-6 libdbus-1-3 libfontconfig1 libfreetype6
@@ -24,7 +24,7 @@ fi
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 if [ "${1:-}" = "test" ]; then
-  .venv/bin/python -m pip install -q -e ".[test]"
+  .venv/bin/python -m pip install -q -e ".[test,opensim]"
 else
   .venv/bin/python -m pip install -q -e .
 fi
