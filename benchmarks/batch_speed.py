@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -28,11 +29,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT  # noqa: E402
 
 
+CPU = [0.0]            # CPU seconds (user + sys) of the children run so far
+
+
 def _cli(*args) -> float:
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "calibration.cli", *map(str, args)], capture_output=True, text=True,
                           cwd=ROOT)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU[0] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode != 0:
         raise RuntimeError(f"handcal {' '.join(map(str, args))} failed ({proc.returncode}): {proc.stderr.strip()}")
     return wall
@@ -67,6 +74,7 @@ def main(argv=None) -> int:
         for r in range(a.repeat):
             for key in ("loop", "jobs1", "jobsN"):
                 load = os.getloadavg()[0]
+                cpu0 = CPU[0]
                 out = tmp / f"{key}{r}"
                 if key == "loop":
                     wall = sum(_cli("process", s, "-o", out / s.relative_to(tmp / "study")) for s in sessions)
@@ -74,10 +82,13 @@ def main(argv=None) -> int:
                     wall = _cli("batch", tmp / "study", "-o", out, "--jobs", 1)
                 else:
                     wall = _cli("batch", tmp / "study", "-o", out, "--jobs", a.jobs)
+                cpu = CPU[0] - cpu0
+                if key == "jobsN":
                     figures["rerun"].append((_cli("batch", tmp / "study", "-o", out, "--jobs", a.jobs),
                                              os.getloadavg()[0]))
                 figures[key].append((wall, load))
-                print(f"  repeat {r + 1}: {key:<6} {wall:7.1f} s   (load average {load:.1f} at its start)", flush=True)
+                print(f"  repeat {r + 1}: {key:<6} {wall:7.1f} s wall, {cpu:6.1f} s CPU ({cpu / wall:.2f} cores busy; "
+                      f"load average {load:.1f} at its start)", flush=True)
                 shutil.rmtree(out)
         best = {k: min(v) for k, v in figures.items()}
         print(f"loop of handcal process : {best['loop'][0]:6.1f} s  (load {best['loop'][1]:.1f})")

@@ -21,13 +21,9 @@ THUMB_COLUMNS = [c for c in ANGLE_COLUMNS if c.startswith("thumb")]
 IK_WINDOW_S = (0.0, 4.0)          # the first 4 s of the validation flexion: the fingers from open to ~100 deg PIP
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory):
-    """A simulated session (the benchmarks' nominal subject), its calibration, handcal's IK angles of the
-    validation flexion, and the export of all three."""
-    root = tmp_path_factory.mktemp("opensim")
+def _export(root: Path, side: str) -> dict:
     session, cal, ik = root / "session", root / "cal", root / "ik"
-    assert main(["simulate", str(session), "--seed", "3", "--nominal"]) == 0
+    assert main(["simulate", str(session), "--seed", "3", "--nominal", "--side", side]) == 0
     assert main(["process", str(session), "-o", str(cal)]) == 0
     assert main(["angles", str(session), "--method", "ik", "-o", str(ik), "--trial", "flexion_v1"]) == 0
     out = root / "osim"
@@ -35,6 +31,19 @@ def exported(tmp_path_factory):
                  "--angles", str(ik / "flexion_v1.csv")]) == 0
     return {"root": root, "session": session, "cal": cal / "calibration.json", "ik": ik / "flexion_v1.csv",
             "out": out, "truth": Path(str(session) + ".truth")}
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """A simulated session (the benchmarks' nominal subject), its calibration, handcal's IK angles of the
+    validation flexion, and the export of all three."""
+    return _export(tmp_path_factory.mktemp("opensim"), "right")
+
+
+@pytest.fixture(scope="module")
+def exported_left(tmp_path_factory):
+    """The same subject's left hand (the lab's markers of a left hand; the model mirrored)."""
+    return _export(tmp_path_factory.mktemp("opensim_left"), "left")
 
 
 def test_files_and_names(exported):
@@ -123,8 +132,10 @@ def test_osim_joints_move_as_handcal_model(exported, tmp_path, side):
     assert worst < 1e-6
 
 
-def test_opensim_ik_agrees_with_truth_and_handcal(exported, tmp_path):
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_opensim_ik_agrees_with_truth_and_handcal(request, tmp_path, side):
     require_opensim()
+    exported = request.getfixturevalue("exported" if side == "right" else "exported_left")
     t, ang = opensim_ik(exported["out"] / "SIM003.osim", exported["out"] / "flexion_v1.trc", tmp_path, *IK_WINDOW_S)
     assert t.size > 200
     truth = AngleTable.read_csv(exported["truth"] / "flexion_v1.angles.csv")
