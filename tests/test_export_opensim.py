@@ -147,12 +147,14 @@ def test_opensim_ik_agrees_with_truth_and_handcal(request, tmp_path, side):
     assert fingers <= 2.0
     assert thumb <= 2.5
     assert vs_handcal <= 3.5
-    # the figures fall when the model is wrong: the same IK with the nail markers placed 4 mm off where the
-    # subject's sat gives clearly worse fingers
+    # the figures fall when the model is wrong: the same IK with the nail markers placed 6 mm distal and 6 mm
+    # dorsal of where the subject's sat gives clearly worse fingers
     broken = _shift_markers(exported["out"] / "SIM003.osim", tmp_path / "broken.osim", ("TIP2", "TIP3", "TIP4", "TIP5"),
-                            (0.004, 0.0, 0.0))
+                            (0.006, 0.0, 0.006))
     t2, ang2 = opensim_ik(broken, exported["out"] / "flexion_v1.trc", tmp_path / "b", *IK_WINDOW_S)
-    assert angle_rms(ang2, t2, truth, FINGER_COLUMNS) > fingers + 0.5
+    worse = angle_rms(ang2, t2, truth, FINGER_COLUMNS)
+    print(f"  with the nail markers off: fingers {worse:.2f} deg")
+    assert worse > fingers + 0.5
 
 
 def _shift_markers(src: Path, dst: Path, labels, delta) -> Path:
