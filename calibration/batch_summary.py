@@ -45,26 +45,27 @@ def summary_html(rows: Sequence[BatchRow], study) -> str:
     from calibration.vocabulary import plain_words, sensor_short
 
     sensors = sensors_of(rows)
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in
-                   ["session", "subject", "date", "verdict", *[f"{sensor_short(s)} (RMS °)" for s in sensors],
-                    "warnings", "status"])
+    fixed = ["session", "subject", "date", "verdict", "warnings", "status"]
+    head = ("<tr>" + "".join(f"<th rowspan='2'{' class=status' if h == 'status' else ''}>{h}</th>" for h in fixed)
+            + (f"<th colspan='{len(sensors)}' style='text-align:left'>validation RMS per sensor (°)</th>"
+               if sensors else "") + "</tr><tr>"
+            + "".join(f"<th>{html.escape(sensor_short(s).removesuffix(' sensor'))}</th>" for s in sensors) + "</tr>")
     body = []
     for r in rows:
         link = (f"<a href='{html.escape(Path(r.session, 'report.html').as_posix())}'>{html.escape(r.session)}</a>"
                 if r.ok else html.escape(r.session))
         verdict = f"<td class='{_VERDICT_CLASS.get(r.verdict, '')}'>{html.escape(r.verdict or '–')}</td>"
         status = html.escape(r.status if r.ok else plain_words(r.status))
-        body.append(f"<tr><td>{link}</td><td>{html.escape(r.subject)}</td><td>{html.escape(r.date or '–')}</td>"
-                    f"{verdict}" + "".join(f"<td>{_rms(r, s) or '–'}</td>" for s in sensors)
-                    + f"<td>{r.warnings}</td><td style='text-align:left' class='{'' if r.ok else 'red'}'>"
-                      f"{status}</td></tr>")
+        body.append(f"<tr><td>{link}</td><td>{html.escape(r.subject or '–')}</td><td>{html.escape(r.date or '–')}</td>"
+                    f"{verdict}<td>{r.warnings}</td><td class='status{'' if r.ok else ' red'}'>{status}</td>"
+                    + "".join(f"<td>{_rms(r, s) or '–'}</td>" for s in sensors) + "</tr>")
     n_ok = sum(r.ok for r in rows)
     verdicts = {v: sum(r.verdict == v for r in rows) for v in _VERDICT_CLASS}
     line = (f"{len(rows)} sessions: {n_ok} processed, {len(rows) - n_ok} failed; verdicts "
             + ", ".join(f"{k} {v}" for k, v in verdicts.items()) + ".")
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>handcal study summary</title>"
-            f"<style>{_CSS}</style></head><body><h1>Study {html.escape(Path(study).name)}</h1>"
-            f"<p>{html.escape(line)}</p><table><tr>{head}</tr>{''.join(body)}</table>"
+            f"<style>{_CSS}td.status,th.status{{text-align:left;max-width:420px}}</style></head><body><h1>Study {html.escape(Path(study).name)}</h1>"
+            f"<p>{html.escape(line)}</p><table>{head}{''.join(body)}</table>"
             "<p class='note'>Verdict per session: PASS when every sensor is within the paper's accuracy and nothing "
             "needs a look, CHECK when one needs a look, FAIL when one failed (the session's report says which and "
             "why). RMS: each sensor's validation error against the reference angles, in degrees. Warnings: how many "

@@ -71,7 +71,8 @@ def test_batch_rows_failure_rerun_and_jobs(study, tmp_path, capsys):
         assert (out2 / r["session"] / "calibration.json").is_file() and (out2 / r["session"] / "report.html").is_file()
     assert not (out2 / "S03" / "visit1" / "calibration.json").exists()
     page = (out2 / "summary.html").read_text()
-    assert "Index MCP sensor" in page and "S01/visit1/report.html" in page and "<script" not in page
+    assert "<th>Index MCP</th>" in page and "S01/visit1/report.html" in page and "<script" not in page
+    assert "index_near" not in page                              # plain names, not the code's
 
     # an unchanged rerun processes nothing (the failed session is tried again) and writes the same summary
     before = {p: p.stat().st_mtime_ns for p in out2.rglob("calibration.json")}

@@ -169,6 +169,19 @@ def _shift_markers(src: Path, dst: Path, labels, delta) -> Path:
     return dst
 
 
+def test_export_without_session(exported, tmp_path, capsys):
+    """The model alone (default pose at the origin) and the simulator's truth angles as a motion file."""
+    out = tmp_path / "out"
+    assert main(["export", str(exported["cal"]), "--opensim", str(out), "--angles",
+                 str(exported["truth"] / "flexion_v1.angles.csv")]) == 0
+    assert {p.name for p in out.iterdir()} == {"SIM003.osim", "flexion_v1.angles.mot"}
+    import xml.etree.ElementTree as ET
+
+    coords = {c.get("name"): c for c in ET.parse(out / "SIM003.osim").getroot().iter("Coordinate")}
+    assert all(float(coords[n].find("default_value").text) == 0.0 for n in ("hand_rx", "hand_tx", "index_pip_fe"))
+    assert "note:" in capsys.readouterr().err                  # the relative ab-ad columns left out, said
+
+
 @pytest.mark.parametrize("case", ["old_file", "other_subject", "not_angles"])
 def test_bad_input_exit_2_nothing_written(exported, tmp_path, capsys, case):
     cal = json.loads(exported["cal"].read_text())
