@@ -17,7 +17,7 @@ def batch_command(study: Path, out: Path | None, jobs: int | None) -> int:
     from devices.atomic import publish_files
 
     study = Path(study)
-    out = Path(out) if out is not None else study.with_name(study.resolve().name + ".batch")
+    out = Path(out) if out is not None else study.resolve().parent / (study.resolve().name + ".batch")
 
     def say(line: str) -> None:
         print(line, flush=True)
