@@ -18,8 +18,16 @@ def require_opensim():
 
     if os.environ.get("CI") or os.environ.get("HANDCAL_REQUIRE_OPENSIM"):
         import opensim
-        return opensim
-    return pytest.importorskip("opensim")
+    else:
+        opensim = pytest.importorskip("opensim")
+    _quiet(opensim)
+    return opensim
+
+
+def _quiet(osim) -> None:
+    """No opensim.log in the working folder (OpenSim writes one there by default), errors only."""
+    osim.Logger.removeFileSink()
+    osim.Logger.setLevelString("error")
 
 
 def opensim_ik(model_path, trc_path, out_dir, start_s: float = 0.0, end_s: float = 1e9):
@@ -27,7 +35,7 @@ def opensim_ik(model_path, trc_path, out_dir, start_s: float = 0.0, end_s: float
     {coordinate: (N,) deg for rotational, m for translational})."""
     import opensim as osim
 
-    osim.Logger.setLevelString("error")
+    _quiet(osim)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     model = osim.Model(str(model_path))
