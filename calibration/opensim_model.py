@@ -296,7 +296,9 @@ def osim_xml(spec: OsimSpec, description: str = "") -> str:
     name = escape(spec.name, {'"': "&quot;"})
     text = ("<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"40000\">"
             f"<Model name=\"{name}\">"
-            f"<credits>handcal</credits><publications>{escape(description)}</publications>"
+            f"<credits>{escape(description or 'handcal')}</credits>"
+            "<publications>Veber M, Bajd T, Munih M (2007) Assessing joint angles in human hand via optical tracking "
+            "device and calibrating instrumented glove. Meccanica 42</publications>"
             "<length_units>meters</length_units><force_units>N</force_units>"
             "<gravity>0 -9.8066499999999994 0</gravity>"
             "<Ground name=\"ground\"></Ground>"
