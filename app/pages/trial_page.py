@@ -252,6 +252,7 @@ class TrialPage(BasePage):
         tab_lay = QtWidgets.QVBoxLayout(self._plot_tab)
         tab_lay.setContentsMargins(2, 2, 2, 2)
         self.angles_note = text_label("", "hint")
+        self._note_fit = None
         tab_lay.addWidget(self.angles_note)
         self.tabs.addTab(self._plot_tab, "Live signals")
         self._gl_tab = None
@@ -342,6 +343,14 @@ class TrialPage(BasePage):
             text = "Live angles: " + c.live_angles_text()
         if text != self.angles_note.text():
             self.angles_note.setText(text)
+        w = self.angles_note.width()
+        if w > 200 and (text, w) != self._note_fit:
+            # as tall as its wrapped lines: beside plots that stretch, the tab's layout squeezes it otherwise
+            self._note_fit = (text, w)
+            need = self.angles_note.fontMetrics().boundingRect(QtCore.QRect(0, 0, w - 4, 10000),
+                                                               int(QtCore.Qt.TextWordWrap), text).height()
+            self.angles_note.setMinimumHeight(need + 2)
+
 
     def on_leave(self):
         self.space.setEnabled(False)

@@ -175,7 +175,7 @@ class LiveView:
             self._seen = geo
         text = geo.zero_text
         if self._zero_changed:
-            text = text[:-1] + f"; changed at {self._zero_changed}, the lines were drawn again on it."
+            text = text[:-1] + f"; changed at {self._zero_changed} (lines redrawn on it)."
         text += " " + est.description
         if self.pending:
             text += " Updating from the latest take..."
