@@ -65,7 +65,8 @@ _VALID_SHORT = {"flexion": "open/close", "abad": "spread"}
 
 
 def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0) -> tuple[Step, ...]:
-    """static, the five calibration movements, flexion, then `validation_repeats` of flexion and abad.
+    """static, the five calibration movements, flexion, `validation_repeats` of flexion and abad, then the
+    closing static take `static_end` (with the first, it shows whether the glove's readings moved).
 
     duration_scale multiplies every suggested duration (tests use < 1 to keep the data small)."""
     steps = []
@@ -78,4 +79,8 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0) -> t
             steps.append(Step(f"{kind}_v{i}", kind, f"Validation {i}: {title.lower()}",
                               "Validation recording, used only to measure the accuracy of the glove. " + text,
                               dur * duration_scale, validation=True, short=f"Valid. {i}: {_VALID_SHORT[kind]}"))
+    title, text, dur = _TEXT["static"]
+    steps.append(Step("static_end", "static", "Static pose again (end of the session)",
+                      "The first pose once more, to see whether the glove's readings moved while it warmed. " + text,
+                      dur * duration_scale, short="Static (end)"))
     return tuple(steps)

@@ -105,6 +105,9 @@ def _check_semantics(data, where):
             raise InputError(where, f"{path}: a broken sensor has a model in sensors (expected none)")
         if sensor not in skipped:
             raise InputError(where, f"{path}: a broken sensor is not listed in skipped_sensors")
+    for sensor in ((data.get("glove_drift") or {}).get("sensors") or {}):
+        if sensor not in glove_sensors:
+            raise InputError(where, f"$.glove_drift.sensors.{sensor}: sensor {sensor!r} is not among glove.sensors")
 
 
 def _reject_constant(name):
@@ -186,7 +189,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
                       calibration_trials: Sequence[str], validation_trials: Sequence[str],
                       lag=None, validation: Mapping | None = None,
                       gap_filled_fraction: Mapping | None = None, created: str | None = None,
-                      notes: Sequence[str] = (), dip_coupling: Mapping | None = None) -> dict:
+                      notes: Sequence[str] = (), dip_coupling: Mapping | None = None,
+                      glove_drift: Mapping | None = None) -> dict:
     """The calibration-file dict (not yet validated; ``save_calibration`` validates).
 
     subject: devices.records.Subject or dict; glove: GloveInfo or dict; glove_calibration:
@@ -194,6 +198,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
     "method" (+ stderr_s, peak_correlation), or None (= the lag was given, not estimated);
     validation: sensor -> validation.DiffStats (and "<finger>_dip_fe" -> DiffStats of the DIP `apply` infers);
     dip_coupling: finger -> calibration.coupling.CouplingFit (or its dict): the DIP-PIP coupling `apply` uses.
+    glove_drift: calibration.glove_drift.GloveDrift.to_dict(): the glove's drift over the session.
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
@@ -233,6 +238,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
             v = (validation or {}).get(f"{f}_dip_fe")
             entry["validation"] = None if v is None else (v if isinstance(v, Mapping) else v.to_dict())
             data["dip_coupling"][f] = entry
+    if glove_drift is not None:
+        data["glove_drift"] = dict(glove_drift)
     if notes:
         data["notes"] = list(notes)
     return data

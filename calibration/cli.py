@@ -96,6 +96,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--coupling", default="wide", metavar="C",
                    help="the subject's free-flexion DIP/PIP coupling: 'wide' (drawn over 0.3-1.0, default), "
                         "'paper' (the paper's +/-15 %%), a ratio, or four ratios index,middle,ring,little")
+    s.add_argument("--drift", default="drawn", metavar="drawn|COUNTS",
+                   help="the glove's warm-up drift over the session: 'drawn' (default: none to 60 counts, as gloves "
+                        "span) or the largest sensor's move in counts (0: a glove that does not move)")
+    s.add_argument("--drift-tau", type=float, default=None, metavar="S",
+                   help="its settling time constant in seconds (default: drawn, 120-600)")
 
     st = sub.add_parser("stream", help="calibrated joint angles, live, as a Lab Streaming Layer stream (JointAngles)")
     st.add_argument("calibration", type=Path)
@@ -255,6 +260,18 @@ def _coupling_arg(text: str):
     return vals[0] if len(vals) == 1 else vals
 
 
+def _float_arg(flag, text, lo, hi) -> float:
+    from devices.errors import InputError
+
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (lo <= v <= hi):
+        raise InputError(flag, f"{text!r} (expected 'drawn' or a number {lo:g}-{hi:g})")
+    return v
+
+
 def _cmd_simulate(args, progress) -> int:
     from devices.errors import InputError
     from devices.simulator import VirtualSubject, simulate_session
@@ -266,8 +283,12 @@ def _cmd_simulate(args, progress) -> int:
     if not (0.05 <= args.duration_scale <= 20):
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
     subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal, coupling=_coupling_arg(args.coupling))
+    drift = None if args.drift == "drawn" else _float_arg("--drift", args.drift, 0.0, 500.0)
+    if args.drift_tau is not None and not (1.0 <= args.drift_tau <= 7200.0):
+        raise InputError("--drift-tau", f"{args.drift_tau} (expected seconds, 1-7200)")
     simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
-                     duration_scale=args.duration_scale, joint_centres=args.joint_centres)
+                     duration_scale=args.duration_scale, joint_centres=args.joint_centres, drift=drift,
+                     drift_tau_s=args.drift_tau)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
     return EXIT_OK
 

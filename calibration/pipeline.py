@@ -37,6 +37,7 @@ class ProcessOptions:
     compare_methods: bool = False       # also calibrate the fingers against the other method (Table 4)
     labels: object = None               # a label map, preset name or MAP.json path in place of session.json's
     windows: Mapping | None = None      # {trial: (start, end) s} in place of session.json's window_s
+    model_drift: bool = True            # refer the counts to the settled glove when they drifted (False: only report)
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
@@ -243,6 +244,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
                     cancel: Callable[[], bool] | None = None) -> ProcessResult:
     """Run the whole pipeline on a session folder (see module docstring). InputError for bad input."""
     from calibration.calibration_file import build_calibration, validate_calibration
+    from calibration.glove_drift import follow_drift
     from calibration.glove_fit import fit_glove
     from calibration.lag import estimate_lag
     from calibration.personalise import personalise
@@ -317,8 +319,17 @@ def process_session(session_folder, options: ProcessOptions | None = None,
             raise InputError(Path(session_folder) / "session.json", "no take's glove data agrees with its "
                              "imported marker file (nothing to calibrate)")
 
-    gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors"), cancel=cancel,
+    gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.80, "fitting glove sensors"), cancel=cancel,
                      broken=broken)
+    drift = follow_drift(session, pairs, gcal, lag_s, all_takes=valid_trials)
+    if not options.model_drift:
+        drift = drift.reported_only()
+    if drift.modelled:      # the counts referred to the settled glove (or the session's end), then fitted again
+        pairs, val_pairs = drift.refer(pairs), drift.refer(val_pairs)
+        gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors (drift modelled)"),
+                         cancel=cancel, broken=broken)
+    if drift.lines():
+        warnings.warn("glove: " + " ".join(drift.lines()), topic="glove drift")
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
     if not gcal.sensors:
         raise InputError(Path(session_folder) / "session.json", "no glove sensor could be calibrated ("
@@ -331,7 +342,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
-                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=pers.coupling)
+                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=pers.coupling,
+                  glove_drift=drift.to_dict())
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}

@@ -15,6 +15,8 @@ Per sensor (degrees; validation differences are reference - glove over the valid
   by more than HOOK_DEG over the raw range the calibration and the validation used), or no validation take
   (accuracy unknown);
 - red: RMS > AMBER_RMS_DEG, or the sensor could not be calibrated.
+A glove whose readings moved as it warmed (the calibration's `glove_drift`, `calibration.glove_drift`) adds
+its lines to the summary; a sensor that moved more than the calibration can absorb is amber at least.
 Why these numbers: see docs/wizard.md, "Review verdict".
 """
 from __future__ import annotations
@@ -267,10 +269,29 @@ def _sensor_verdicts(result) -> list:
         curve = _own_curve(entry, used)
         hook = hook_deg(p.get("curve_angle", ()) if curve is None else curve)
         colour, reasons = _judge(rms, mean, n, share, by, hi - lo, hook, bool(val) and np.isfinite(rms))
+        moved = _unabsorbed_drift(cal, s)
+        if moved:
+            colour, reasons = max(colour, "amber", key=COLOURS.index), reasons + (moved,)
         out.append(SensorVerdict(s, sensor_name(s), angle, angle_name(angle), colour, reasons, rms, mean, sd, n,
                                  entry["model"]["type"], (lo, hi), vrange, share, by, hook,
                                  feeding_movement(angle)))
     return out
+
+
+def drift_lines(cal) -> tuple:
+    """What the calibration's `glove_drift` says (nothing for a glove that did not move)."""
+    return tuple((cal.get("glove_drift") or {}).get("lines") or ())
+
+
+def _unabsorbed_drift(cal, sensor) -> str:
+    """The reason of a sensor whose drift the calibration cannot absorb, or ''."""
+    gd = cal.get("glove_drift") or {}
+    d = (gd.get("sensors") or {}).get(sensor) or {}
+    if d.get("absorbed", True):
+        return ""
+    wait = gd.get("settle_minutes") or 1
+    return (f"its reading moved {abs(d.get('moved_counts') or 0):.0f} counts as the glove warmed, more than the "
+            f"calibration can absorb: let the glove warm on the hand for {wait} more minutes, then calibrate again")
 
 
 def _score(v: SensorVerdict) -> tuple:
@@ -362,6 +383,8 @@ def review_verdict(result) -> ReviewVerdict:
     else:
         summary = (f"{counts['green']} of {len(verdicts)} sensors good, {counts['amber']} to look at, "
                    f"{counts['red']} failed.")
+    if drift_lines(result.calibration):
+        summary += " " + " ".join(drift_lines(result.calibration))
     if left_out:
         one = len(left_out) == 1
         summary += (f" {join_names(x.name for x in left_out)} {LEFT_OUT_WORDS}; "

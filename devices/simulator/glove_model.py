@@ -7,7 +7,8 @@ then a play (backlash) hysteresis of +/- h_s degrees, then
 i.e. sensitivity ~0 for small bends rising to a plateau of gain_s counts/deg (Fig. 5), plus noise,
 quantised to steps of 5-8 counts (usable resolution below 10 bits) and clipped to 0-4095.
 The offset and the pre-bend change with every donning (`donning_seed`); the glove's samples lag the
-true movement by `lag_s` (20-60 ms), uneven spacing around 75 Hz.
+true movement by `lag_s` (20-60 ms), uneven spacing around 75 Hz. `warmup` (a `warmup.WarmupDrift`, or
+None) adds the glove's warm-up drift to samples given their session time (`raw(..., t_session=)`).
 """
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ NEIGHBOURS = {"index": ("middle",), "middle": ("index", "ring"), "ring": ("middl
 class GloveModel:
     """`GloveModel(seed=0, donning_seed=0)`: sensor physics of one glove and one donning."""
 
-    def __init__(self, seed: int = 0, donning_seed: int = 0, rate_hz: float = RATE_HZ):
+    def __init__(self, seed: int = 0, donning_seed: int = 0, rate_hz: float = RATE_HZ, warmup=None):
+        self.warmup = warmup
         self.seed, self.donning_seed, self.rate_hz = int(seed), int(donning_seed), float(rate_hz)
         rng = np.random.default_rng([self.seed, 2201])
         don = np.random.default_rng([self.seed, int(self.donning_seed), 2202])
@@ -113,13 +115,16 @@ class GloveModel:
             out[k] = y
         return out, y
 
-    def raw(self, angles_deg, rng: np.random.Generator, state=None):
-        """True angles (N, 27) deg at the instants the glove measured -> (counts (N, 14) int, state)."""
+    def raw(self, angles_deg, rng: np.random.Generator, state=None, t_session=None):
+        """True angles (N, 27) deg at the instants the glove measured -> (counts (N, 14) int, state).
+        t_session: those instants (N,) in s since donning, for the warm-up drift (None: none added)."""
         angles_deg = np.atleast_2d(angles_deg)
         if angles_deg.shape[0] == 0:
             return np.zeros((0, len(SENSORS_5DT14)), dtype=int), state
         b, state = self.hysteresis(self.bend(angles_deg), state)
         counts = self.counts_of_bend(b) + rng.normal(0.0, 1.0, b.shape) * self.noise_counts
+        if self.warmup is not None and t_session is not None:
+            counts = counts + self.warmup.offset(t_session)
         counts = np.round(counts / self.step) * self.step
         return np.clip(counts, 0, COUNTS_MAX).astype(int), state
 

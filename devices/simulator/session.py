@@ -4,9 +4,12 @@
     <folder>.truth/<trial>.angles.csv, geometry.json            (what only the simulator knows)
 
 The truth is a sibling folder, never inside the session, so nothing that reads a session can see it.
+The takes lie on a session clock (`warmup.take_starts`: 15-20 min for the protocol, each take's
+`started` written), along which the glove warms (`warmup.WarmupDrift`, drawn per donning).
 """
 from __future__ import annotations
 
+import datetime as _dt
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,13 +25,15 @@ from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
 from devices.simulator.movements import DEFAULT_DURATIONS, VALIDATION_DURATION, Movement
 from devices.simulator.subject import VirtualSubject
+from devices.simulator.warmup import WarmupDrift, take_starts
 from devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
 from hand_model.angles import ANGLE_COLUMNS
 from hand_model.marker_labels import SPEC_LABELS
 
 TRUTH_FORMAT = "handcal-simulation-truth"
 TRUTH_VERSION = 1
-TRIAL_GAP_S = 5.0          # time between trials on the session clock (drift continues)
+TRIAL_GAP_S = 5.0          # former fixed gap between trials (the session clock is now `warmup.take_starts`)
+DONNED_AT = _dt.datetime(2026, 1, 12, 9, 0, tzinfo=_dt.timezone.utc)   # the simulated glove's donning, lab clock
 
 
 def truth_folder(folder) -> Path:
@@ -38,11 +43,13 @@ def truth_folder(folder) -> Path:
 
 
 def session_plan(duration_scale: float = 1.0, validation_repeats: int = 2):
-    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats."""
+    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats, then
+    the closing static take `static_end` (with the first, it shows whether the glove's readings moved)."""
     plan = [(kind, kind, False, d * duration_scale) for kind, d in DEFAULT_DURATIONS.items()]
     for kind in ("flexion", "abad"):
         for r in range(1, int(validation_repeats) + 1):
             plan.append((f"{kind}_v{r}", kind, True, VALIDATION_DURATION * duration_scale))
+    plan.append(("static_end", "static", False, DEFAULT_DURATIONS["static"] * duration_scale))
     return tuple(plan)
 
 
@@ -100,7 +107,7 @@ def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, durati
     measured, mask = sample_markers(lab, rng, occlusion, labels=SPEC_LABELS)
     markers = MarkerData(SPEC_LABELS, measured, RATE_HZ, source=f"{name or kind}.c3d")
     tg = glove.sample_times(duration_s, rng)
-    counts, _ = glove.raw(kin.spec_angles(move.angles(tg - glove.lag_s)), rng)
+    counts, _ = glove.raw(kin.spec_angles(move.angles(tg - glove.lag_s)), rng, t_session=t_session + tg)
     gdata = GloveData(tg, SENSORS_5DT14, counts.astype(float), source=f"{name or kind}.glove.csv")
     return SimulatedTrial(markers, gdata, kin.spec_angles(q), mask, move)
 
@@ -136,6 +143,7 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
         "glove_raw_at_zero": {s: float(v) for s, v in zip(SENSORS_5DT14, glove.raw_at_zero())},
         "dip_pip_coupling": dict(subject.coupling),
         "glove": glove.to_json(),
+        "warmup": glove.warmup.to_json() if glove.warmup is not None else None,
         "subject": subject.to_json(),
         "trials": trials,
         "settings": settings,
@@ -144,8 +152,8 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
-                     *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None
-                     ) -> SimulationResult:
+                     *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None,
+                     drift: float | None = None, drift_tau_s: float | None = None) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
@@ -157,6 +165,8 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     validation_repeats)`` (names unique, the static first; duration_scale still multiplies its durations).
     coupling: the subject's DIP-PIP coupling when no `subject` is given (VirtualSubject's `coupling`;
     default: drawn over the wide range).
+    drift: the glove's warm-up drift, largest sensor's move in counts (0: none; None: drawn over the range
+    gloves span, `warmup.WarmupDrift`); drift_tau_s: its settling time constant (None: drawn, 2-10 min).
     """
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
@@ -174,18 +184,20 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     if subject is not None and coupling is not None:
         raise ValueError("simulate_session: give the coupling to the VirtualSubject, not beside it")
     subject = subject if subject is not None else VirtualSubject(seed, coupling=coupling)
-    glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
+    don = seed if donning_seed is None else donning_seed
+    glove = GloveModel(seed, don, warmup=WarmupDrift(seed, don, drift, drift_tau_s))
     folder.mkdir(parents=True, exist_ok=True)
     truth.mkdir(parents=True, exist_ok=True)
     trials, truth_trials = [], {}
-    t_session = 0.0
     if plan is None:
         plan = session_plan(duration_scale, validation_repeats)
     else:
         plan = tuple((str(n), str(k), bool(v), float(d) * duration_scale) for n, k, v, d in plan)
         if len({n for n, *_ in plan}) != len(plan):
             raise InputError("plan", "trial names repeat (expected each name once)")
+    starts = take_starts([d for *_, d in plan], seed)
     for k, (name, kind, validation, duration) in enumerate(plan):
+        t_session = float(starts[k])
         rng = np.random.default_rng([int(seed), k, 3301])
         move_seed = int(seed) * 1000 + k
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name,
@@ -193,12 +205,12 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
-        trials.append(Trial(name, kind, f"{name}.c3d", f"{name}.glove.csv", validation))
+        started = (DONNED_AT + _dt.timedelta(seconds=round(t_session, 3))).isoformat(timespec="milliseconds")
+        trials.append(Trial(name, kind, f"{name}.c3d", f"{name}.glove.csv", validation, started=started))
         truth_trials[name] = {"kind": kind, "validation": validation, "duration_s": duration,
                               "movement_seed": move_seed, "session_clock_start_s": t_session,
                               "frames": tr.markers.n_frames, "glove_samples": tr.glove.n_samples,
                               "occluded_fraction": float(tr.occluded.mean())}
-        t_session += duration + TRIAL_GAP_S
     session = Session(
         subject=Subject(id=f"SIM{int(seed):03d}" if seed >= 0 else "SIM", side=subject.side,
                         hand_length_mm=subject.hand_length_mm, palm_width_mm=subject.palm_width_mm),
