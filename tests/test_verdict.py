@@ -93,7 +93,7 @@ def test_the_worst_sensor_decides_the_redo_and_it_is_not_the_static_pose(result)
     assert v.colour == "red" and v.sensor("middle_far").colour == "red"
     assert v.redo.sensor == "middle_far" and v.redo.kind == "pip_dip_fe" and v.redo.trial == "pip_dip_fe"
     assert v.redo.movement == "Middle and end finger joints (PIP, DIP)"
-    assert v.summary.endswith("1 failed.")
+    assert v.summary.split(". ")[0].endswith("1 failed")      # the glove-drift lines may follow
     r = _with(result, "thumb_index", validation={"mean_deg": 0.0, "sd_deg": 12.0, "rms_deg": 12.0, "n": 500})
     assert review_verdict(r).redo.kind == "thumb_circumduction"
 
