@@ -9,8 +9,8 @@ take is at start + its time_s.
 
 Same pose: the zero pose (the static pose, `angles.md`): every sample of the static takes (the opening and
 the closing one) and the open-hand moments of every other calibration take (the sensor's angle within
-OPEN_DEG of zero). At those samples the reading's offset from what the first fit expects is, in counts,
-(f(R) - angle) / f'(R), with f the sensor's fitted model: near the zero pose most sensors barely respond
+OPEN_DEG of zero). At those samples the reading's offset from what the first fit expects is, in counts, the delta with
+f(R - delta) = angle (Newton steps from (f(R) - angle) / f'(R)), f the sensor's fitted model: near the zero pose most sensors barely respond
 to the angle, so a small pose difference costs few counts, while an offset in counts costs many degrees.
 One point per take: the inter-quartile mean over its same-pose samples, at their median session time; a
 static take's angle is zero by definition (its marker angles carry a degree or two of skin drift, worth
@@ -37,7 +37,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 OPEN_DEG = 5.0             # an open-hand moment: the sensor's angle within this of the zero pose
-MIN_SAMPLES = 20           # same-pose samples a take needs to give a point
+MIN_SAMPLES = 75           # same-pose samples a take needs to give a point (1 s of the 5DT)
 MIN_POINTS = 4             # points a sensor needs for a curve (c, b and the shared tau)
 FOUND_SE = 3.0             # a move is found when it is this many standard errors ...
 MIN_MOVE_COUNTS = 6.0      # ... and at least this many counts (about one A/D step of the 5DT)
@@ -45,6 +45,8 @@ SAY_DEG = 0.5              # a found move is said when it would shift the sensor
 ABSORB_DEG = 1.0           # what the calibration cannot absorb: the settled reading uncertain by this much
 TAU_GRID_S = np.geomspace(20.0, 7200.0, 90)
 SLOPE_STEP = 2.0           # counts, for the model's local slope
+NEWTON_STEPS = 4           # the counts at which the model gives the reference angle: Newton steps ...
+MAX_STEP_COUNTS = 60.0     # ... of at most this many counts each
 STATIC_SD_COUNTS = 3.0     # a static take's point: the A/D step (5-8 counts) and the pose held again ...
 STATIC_POSE_DEG = 0.3      # ... within this (a sensitive spread sensor: 40 counts/deg)
 OPEN_SD_MIN_COUNTS = 3.0   # an open-hand moment's point: at least this (its scatter measured per sensor)
@@ -68,18 +70,30 @@ def session_clock(session, names) -> tuple[dict, str | None, str]:
     return {n: (t - t0).total_seconds() for n, t in starts.items()}, t0.isoformat(), ""
 
 
-def _own_slope(sc, glove) -> tuple[np.ndarray, np.ndarray]:
-    """(angle f(R) (n,) deg, slope f'(R) (n,) deg per count of the own sensor) of a SensorCalibration."""
+def _count_offsets(sc, glove, y) -> tuple[np.ndarray, np.ndarray]:
+    """(delta (n,) counts: the own sensor's counts minus those at which the fitted model gives the angle y
+    (n,) deg, by NEWTON_STEPS Newton steps on f(R - delta) = y; slope f'(R) (n,) deg per count)."""
     cols = [glove.sensors.index(s) for s in sc.inputs]
     X = glove.raw[:, cols]
 
-    def pred(Z):
-        return sc.model.predict(Z if len(cols) > 1 else Z[:, 0])[0]
+    def f_and_slope(shift):
+        Z, up, dn = X.copy(), X.copy(), X.copy()
+        Z[:, 0] -= shift
+        up[:, 0] += SLOPE_STEP - shift
+        dn[:, 0] -= SLOPE_STEP + shift
+        p = lambda M: sc.model.predict(M if len(cols) > 1 else M[:, 0])[0]
+        return p(Z), (p(up) - p(dn)) / (2 * SLOPE_STEP)
 
-    up, dn = X.copy(), X.copy()
-    up[:, 0] += SLOPE_STEP
-    dn[:, 0] -= SLOPE_STEP
-    return pred(X), (pred(up) - pred(dn)) / (2 * SLOPE_STEP)
+    delta = np.zeros(X.shape[0])
+    f, slope = f_and_slope(delta)
+    slope0 = slope
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for _ in range(NEWTON_STEPS):
+            step = (f - y) / np.where(np.abs(slope) > 1e-4, slope, np.nan)
+            delta = delta + np.clip(step, -MAX_STEP_COUNTS, MAX_STEP_COUNTS)
+            f, slope = f_and_slope(delta)
+        delta[~(np.abs(f - y) < 0.05)] = np.nan            # not converged: no point from this sample
+    return delta, slope0
 
 
 def _iq_mean(x) -> float:
@@ -99,35 +113,36 @@ def _pose_columns(sensor: str, angle: str, cols) -> list:
 def same_pose_points(pairs, starts: Mapping[str, float], gcal, lag_s: float, static_names=()):
     """{sensor: [(trial, t s, delta counts, n samples, open-hand slope deg/count, static take)]} over the takes with a
     session time (see the module doc)."""
-    from calibration.glove_fit import sample_at
+    from calibration.glove_fit import sampled_targets
 
     out = {s: [] for s in gcal.sensors}
     for name, glove, table in pairs:
         if name not in starts:
             continue
         cols = list(table.columns)
+        Y = sampled_targets(glove, table, lag_s)                     # (n, C) deg at the glove's samples
         for s, sc in gcal.sensors.items():
             if sc.angle not in cols or any(x not in glove.sensors for x in sc.inputs):
                 continue
             if name in static_names:     # the zero pose by definition (its marker angles carry skin drift)
                 y = np.zeros(glove.n_samples)
             else:
-                y = sample_at(table.time_s, np.asarray(table.values, float)[:, cols.index(sc.angle)],
-                              glove.time_s - lag_s)
-            f, slope = _own_slope(sc, glove)
-            ok = np.isfinite(y) & np.isfinite(f) & np.isfinite(slope) & (np.abs(slope) > 1e-4)
+                y = Y[:, cols.index(sc.angle)]
+            ok = np.isfinite(y)
             if name not in static_names:
-                near = np.abs(y) <= OPEN_DEG
+                ok &= np.abs(y) <= OPEN_DEG
                 for j in _pose_columns(s, sc.angle, cols):          # the whole digit near the zero pose
-                    a = sample_at(table.time_s, np.asarray(table.values, float)[:, j], glove.time_s - lag_s)
-                    near &= ~(np.abs(a) > OPEN_DEG)                  # a NaN angle does not veto
-                ok &= near
+                    ok &= ~(np.abs(Y[:, j]) > OPEN_DEG)              # a NaN angle does not veto
             if ok.sum() < MIN_SAMPLES:
                 continue
-            delta = (f[ok] - y[ok]) / slope[ok]
-            t = starts[name] + float(np.median(glove.time_s[ok]))
-            out[s].append((name, t, _iq_mean(delta), int(ok.sum()), float(np.median(slope[ok])),
-                           name in static_names))
+            sub = dataclasses.replace(glove, time_s=glove.time_s[ok], raw=glove.raw[ok])
+            delta, slope = _count_offsets(sc, sub, y[ok])
+            good = np.isfinite(delta) & np.isfinite(slope)
+            if good.sum() < MIN_SAMPLES:
+                continue
+            delta, slope, ts = delta[good], slope[good], sub.time_s[good]
+            out[s].append((name, starts[name] + float(np.median(ts)), _iq_mean(delta), int(good.sum()),
+                           float(np.median(slope)), name in static_names))
     return out
 
 
@@ -302,15 +317,26 @@ class GloveDrift:
         }
 
 
-def _fit_curve(t, y, w, tau):
-    """Weighted least squares c, b of y = c - b exp(-t/tau), weights w = 1/variance
-    -> (c, b, chi2, cov (2, 2), residuals)."""
-    A = np.column_stack([np.ones_like(t), -np.exp(-t / tau)])
+def _fit_curve(t, y, w, tau, opened=None):
+    """Weighted least squares c, b of y = c - b exp(-t/tau) (+ beta at the open-hand points `opened` (n,)
+    bool, when given), weights w = 1/variance -> (c, b, chi2, cov (2, 2) of c and b, residuals)."""
+    cols = [np.ones_like(t), -np.exp(-t / tau)]
+    if opened is not None:
+        cols.append(opened.astype(float))
+    A = np.column_stack(cols)
     sw = np.sqrt(w)
     coef, *_ = np.linalg.lstsq(A * sw[:, None], y * sw, rcond=None)
     r = y - A @ coef
-    cov = np.linalg.pinv((A * w[:, None]).T @ A)
+    cov = np.linalg.pinv((A * w[:, None]).T @ A)[:2, :2]
     return float(coef[0]), float(coef[1]), float(np.sum(w * r * r)), cov, r
+
+
+def _open_term(points):
+    """The open-hand points (bool (n,)) when both kinds are there and two static takes pin the curve, else
+    None: an open-hand moment is the zero pose approached from a bent hand, so the sensor's play (its
+    hysteresis, a few counts near the zero pose) shifts all of them alike."""
+    static = np.array([q[5] for q in points], bool)
+    return ~static if static.sum() >= 2 and (~static).sum() >= 2 else None
 
 
 def _weights(points, open_sd):
@@ -332,9 +358,10 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
                           session_start, dict(starts))
     arrays = {s: (np.array([q[1] for q in p]), np.array([q[2] for q in p])) for s, p in usable.items()}
     open_sd = {s: 10.0 for s in usable}
+    opened = {s: _open_term(p) for s, p in usable.items()}
 
     def profile():
-        return np.array([sum(_fit_curve(t, y, _weights(usable[s], open_sd[s])[0], tau)[2]
+        return np.array([sum(_fit_curve(t, y, _weights(usable[s], open_sd[s])[0], tau, opened[s])[2]
                              for s, (t, y) in arrays.items()) for tau in TAU_GRID_S])
 
     for _ in range(3):                      # the open-hand scatter and tau, in turn
@@ -342,14 +369,15 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
         tau = float(TAU_GRID_S[int(np.argmin(chi))])
         for s, (t, y) in arrays.items():
             w, static = _weights(usable[s], open_sd[s])
-            r = _fit_curve(t, y, w, tau)[4][~static]
+            r = _fit_curve(t, y, w, tau, opened[s])[4][~static]
             if r.size >= 3:
                 open_sd[s] = max(float(np.sqrt(np.mean(r ** 2) * r.size / max(r.size - 1, 1))), OPEN_SD_MIN_COUNTS)
     chi = profile()
     k = int(np.argmin(chi))
     tau = float(TAU_GRID_S[k])
     n_all = sum(t.size for t, _ in arrays.values())
-    scale = max(chi[k] / max(n_all - 2 * len(arrays) - 1, 1), 1.0)     # chi2 per dof above 1: the SDs were low
+    n_par = sum(2 + (opened[s] is not None) for s in arrays) + 1
+    scale = max(chi[k] / max(n_all - n_par, 1), 1.0)     # chi2 per dof above 1: the SDs were low
     inside = np.flatnonzero(chi <= chi[k] + scale)
     tau_range = (float(TAU_GRID_S[inside.min()]), float(TAU_GRID_S[inside.max()]))
     t_first = min(float(t.min()) for t, _ in arrays.values())
@@ -359,7 +387,7 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
     sensors = {}
     for s, (t, y) in arrays.items():
         w, static = _weights(usable[s], open_sd[s])
-        c, b, chi_s, cov, r = _fit_curve(t, y, w, tau)
+        c, b, chi_s, cov, r = _fit_curve(t, y, w, tau, opened[s])
         cov = cov * scale
         e0, e1 = math.exp(-t.min() / tau), math.exp(-t.max() / tau)
         moved = b * (e0 - e1)
@@ -367,7 +395,7 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
         remaining = b * e1
         found = abs(moved) >= max(FOUND_SE * moved_sd, MIN_MOVE_COUNTS)
         if settles:                 # how uncertain the settled reading is: c over tau's interval, and c's own SD
-            cs = [_fit_curve(t, y, w, tt)[0] for tt in TAU_GRID_S[inside]]
+            cs = [_fit_curve(t, y, w, tt, opened[s])[0] for tt in TAU_GRID_S[inside]]
             unabsorbed = max(float(np.ptp(cs)) / 2.0, math.sqrt(max(cov[0, 0], 0.0)))
         else:                       # referred to the end of the session: what is still to come
             unabsorbed = abs(remaining)

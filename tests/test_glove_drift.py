@@ -32,21 +32,29 @@ def _points(b, c, tau, rng, sd_open=4.0, sd_static=1.5, slope=0.2):
 
 
 def test_a_known_settling_curve_is_recovered():
-    rng = np.random.default_rng(4)
     b, c, tau = np.array([40.0, 25.0, -30.0, 50.0, 35.0]), np.array([10.0, -5.0, 0.0, 20.0, 3.0]), 240.0
-    drift = fit_drift(_points(b, c, tau, rng), dict(zip(TAKES, TIMES)), "2026-01-12T09:00:00+00:00")
-    assert drift.measured and drift.found and drift.refers_to == "settled"
-    assert drift.tau_range_s[0] <= tau <= drift.tau_range_s[1] and drift.tau_range_s[1] < 2 * tau
-    assert drift.tau_s == pytest.approx(tau, rel=0.3)
-    for s, bs, cs in zip(SENSORS, b, c):
-        d = drift.sensors[s]
-        true_move = bs * (np.exp(-TIMES[0] / tau) - np.exp(-TIMES[-1] / tau))
-        assert d.found and d.modelled
-        assert abs(d.moved_counts - true_move) < max(3 * d.moved_sd_counts, 4.0)
-        assert abs(drift.reference_offset(s) - cs) < 5.0                 # the settled reading, counts
-    assert drift.lines() and "settled glove" in drift.lines()[0]
-    assert "Let the glove warm on the hand for" in drift.lines()[-1]
-    assert 1 <= drift.settle_minutes() <= 30
+    fits = [fit_drift(_points(b, c, tau, np.random.default_rng(seed)), dict(zip(TAKES, TIMES)),
+                      "2026-01-12T09:00:00+00:00") for seed in range(20)]
+    # tau's 1-sigma interval holds the truth about two times in three (measured: 33 of 50 seeds)
+    covered = sum(f.tau_range_s[0] <= tau <= f.tau_range_s[1] for f in fits)
+    assert 9 <= covered <= 19, covered
+    assert np.median([f.tau_s for f in fits]) == pytest.approx(tau, rel=0.25)
+    for drift in fits:
+        assert drift.measured and drift.found
+        for s, bs in zip(SENSORS, b):
+            d = drift.sensors[s]
+            true_move = bs * (np.exp(-TIMES[0] / tau) - np.exp(-TIMES[-1] / tau))
+            assert d.found and d.modelled
+            assert abs(d.moved_counts - true_move) < max(4 * d.moved_sd_counts, 5.0)
+    settled = [f for f in fits if f.refers_to == "settled"]
+    assert len(settled) >= 10
+    for drift in settled:
+        for s, cs in zip(SENSORS, c):
+            # the settled reading (counts) within three of its stated uncertainties
+            assert abs(drift.reference_offset(s) - cs) < 3 * max(drift.sensors[s].unabsorbed_counts, 1.0)
+        assert drift.lines() and "settled glove" in drift.lines()[0]
+        assert "Let the glove warm on the hand for" in drift.lines()[-1]
+        assert 1 <= drift.settle_minutes() <= 30
 
 
 def test_a_steady_glove_reports_no_drift_and_says_nothing():

@@ -54,8 +54,10 @@ def test_every_imported_take_gets_its_own_offset(simulated, tmp_path):
     result = process_session(folder)
     lag_info = result.calibration["lag"]
     assert lag_info["method"] == IMPORTED_METHOD and result.calibration["lag_s"] == 0.0
-    err_ms = {n: 1000 * (o - (lag + starts[n])) for n, o in lag_info["take_offsets_s"].items() if n != "static"}
-    assert set(err_ms) == set(starts) - {"static"}
+    # static takes (the opening and the closing one) hold still: nothing to find an offset from
+    err_ms = {n: 1000 * (o - (lag + starts[n])) for n, o in lag_info["take_offsets_s"].items()
+              if not n.startswith("static")}
+    assert set(err_ms) == {n for n in starts if not n.startswith("static")}
     assert all(abs(e) < BOUND_MS[n.split("_v")[0]] for n, e in err_ms.items()), {n: round(e, 1) for n, e in err_ms.items()}
     # the same session taken as synchronised (one lag for all) calibrates worse: on the validation take, and
     # far worse on the calibration takes themselves (their cross-validated error; one short validation take
