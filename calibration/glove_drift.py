@@ -9,8 +9,8 @@ take is at start + its time_s.
 
 Same pose: the zero pose (the static pose, `angles.md`): every sample of the static takes (the opening and
 the closing one) and the open-hand moments of every other calibration take (the sensor's angle within
-OPEN_DEG of zero). At those samples the reading's offset from what the first fit expects is, in counts, the delta with
-f(R - delta) = angle (Newton steps from (f(R) - angle) / f'(R)), f the sensor's fitted model: near the zero pose most sensors barely respond
+OPEN_DEG of zero). At those samples the sensor's own counts carried to the zero pose, R - angle / f'(R) (f' the slope of
+the sensor's fitted model in its own counts; a static take's angle is 0, so its counts as they are): near the zero pose most sensors barely respond
 to the angle, so a small pose difference costs few counts, while an offset in counts costs many degrees.
 One point per take: the inter-quartile mean over its same-pose samples, at their median session time; a
 static take's angle is zero by definition (its marker angles carry a degree or two of skin drift, worth
@@ -23,8 +23,9 @@ tau by a profile over a log grid (the sum of squared residuals of every sensor; 
 that sum rises by one residual variance), c_s and b_s by least squares at tau. A sensor moved when its move
 between the first and the last point is at least FOUND_SE standard errors and MIN_MOVE_COUNTS counts; a
 sensor that did not move is left as recorded. The calibration then refers to the settled glove (c_s) when
-the curve settles within the session (tau's upper bound at most the span of the points), else to the end of
-the session (the last point's time), and says so.
+its extrapolation is the better pinned of the two (the settled readings' uncertainty in degrees at the open
+hand against that of the readings at the end of the session, the move still to come included), else to the
+end of the session (the last point's time), and says so.
 """
 from __future__ import annotations
 
@@ -45,8 +46,7 @@ SAY_DEG = 0.5              # a found move is said when it would shift the sensor
 ABSORB_DEG = 1.0           # what the calibration cannot absorb: the settled reading uncertain by this much
 TAU_GRID_S = np.geomspace(20.0, 7200.0, 90)
 SLOPE_STEP = 2.0           # counts, for the model's local slope
-NEWTON_STEPS = 4           # the counts at which the model gives the reference angle: Newton steps ...
-MAX_STEP_COUNTS = 60.0     # ... of at most this many counts each
+MAX_COUNTS_PER_DEG = 200.0  # a fit steeper than this near the zero pose gives no point
 STATIC_SD_COUNTS = 3.0     # a static take's point: the A/D step (5-8 counts) and the pose held again ...
 STATIC_POSE_DEG = 0.3      # ... within this (a sensitive spread sensor: 40 counts/deg)
 OPEN_SD_MIN_COUNTS = 3.0   # an open-hand moment's point: at least this (its scatter measured per sensor)
@@ -70,30 +70,24 @@ def session_clock(session, names) -> tuple[dict, str | None, str]:
     return {n: (t - t0).total_seconds() for n, t in starts.items()}, t0.isoformat(), ""
 
 
-def _count_offsets(sc, glove, y) -> tuple[np.ndarray, np.ndarray]:
-    """(delta (n,) counts: the own sensor's counts minus those at which the fitted model gives the angle y
-    (n,) deg, by NEWTON_STEPS Newton steps on f(R - delta) = y; slope f'(R) (n,) deg per count)."""
+def _own_slope(sc, glove) -> np.ndarray:
+    """f'(R) (n,) deg per count of the sensor's own counts (the neighbours' held), f its fitted model."""
     cols = [glove.sensors.index(s) for s in sc.inputs]
-    X = glove.raw[:, cols]
+    up, dn = glove.raw[:, cols].copy(), glove.raw[:, cols].copy()
+    up[:, 0] += SLOPE_STEP
+    dn[:, 0] -= SLOPE_STEP
+    p = lambda M: sc.model.predict(M if len(cols) > 1 else M[:, 0])[0]
+    return (p(up) - p(dn)) / (2 * SLOPE_STEP)
 
-    def f_and_slope(shift):
-        Z, up, dn = X.copy(), X.copy(), X.copy()
-        Z[:, 0] -= shift
-        up[:, 0] += SLOPE_STEP - shift
-        dn[:, 0] -= SLOPE_STEP + shift
-        p = lambda M: sc.model.predict(M if len(cols) > 1 else M[:, 0])[0]
-        return p(Z), (p(up) - p(dn)) / (2 * SLOPE_STEP)
 
-    delta = np.zeros(X.shape[0])
-    f, slope = f_and_slope(delta)
-    slope0 = slope
+def _zero_pose_counts(sc, glove, y) -> tuple[np.ndarray, np.ndarray]:
+    """(the own sensor's counts carried to the zero pose, R - y / f'(R) (n,); f'(R) (n,) deg per count).
+    The raw counts themselves: a model reading the neighbours' counts would mix their drift into this one."""
+    slope = _own_slope(sc, glove)
+    own = glove.raw[:, glove.sensors.index(sc.sensor)]
     with np.errstate(invalid="ignore", divide="ignore"):
-        for _ in range(NEWTON_STEPS):
-            step = (f - y) / np.where(np.abs(slope) > 1e-4, slope, np.nan)
-            delta = delta + np.clip(step, -MAX_STEP_COUNTS, MAX_STEP_COUNTS)
-            f, slope = f_and_slope(delta)
-        delta[~(np.abs(f - y) < 0.05)] = np.nan            # not converged: no point from this sample
-    return delta, slope0
+        sens = np.where(np.abs(slope) > 1.0 / MAX_COUNTS_PER_DEG, 1.0 / slope, np.nan)
+    return own - np.where(y == 0.0, 0.0, y * sens), slope         # a static take's counts as they are
 
 
 def _iq_mean(x) -> float:
@@ -136,7 +130,7 @@ def same_pose_points(pairs, starts: Mapping[str, float], gcal, lag_s: float, sta
             if ok.sum() < MIN_SAMPLES:
                 continue
             sub = dataclasses.replace(glove, time_s=glove.time_s[ok], raw=glove.raw[ok])
-            delta, slope = _count_offsets(sc, sub, y[ok])
+            delta, slope = _zero_pose_counts(sc, sub, y[ok])
             good = np.isfinite(delta) & np.isfinite(slope)
             if good.sum() < MIN_SAMPLES:
                 continue
@@ -336,7 +330,7 @@ def _open_term(points):
     None: an open-hand moment is the zero pose approached from a bent hand, so the sensor's play (its
     hysteresis, a few counts near the zero pose) shifts all of them alike."""
     static = np.array([q[5] for q in points], bool)
-    return ~static if static.sum() >= 2 and (~static).sum() >= 2 else None
+    return ~static if static.sum() >= 2 and (~static).sum() >= 2 and static.size >= MIN_POINTS else None
 
 
 def _weights(points, open_sd):
@@ -356,9 +350,12 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
     if not usable:
         return GloveDrift(False, f"no sensor has a reading at the zero pose in {MIN_POINTS} takes or more",
                           session_start, dict(starts))
-    arrays = {s: (np.array([q[1] for q in p]), np.array([q[2] for q in p])) for s, p in usable.items()}
-    open_sd = {s: 10.0 for s in usable}
-    opened = {s: _open_term(p) for s, p in usable.items()}
+    # a sensor seen in two takes only (the statics, say) is fitted at the glove's tau without helping find it
+    fitted = {s: p for s, p in points.items() if len(p) >= 2}
+    every = {s: (np.array([q[1] for q in p]), np.array([q[2] for q in p])) for s, p in fitted.items()}
+    arrays = {s: every[s] for s in usable}
+    open_sd = {s: 10.0 for s in fitted}
+    opened = {s: _open_term(p) for s, p in fitted.items()}
 
     def profile():
         return np.array([sum(_fit_curve(t, y, _weights(usable[s], open_sd[s])[0], tau, opened[s])[2]
@@ -367,8 +364,8 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
     for _ in range(3):                      # the open-hand scatter and tau, in turn
         chi = profile()
         tau = float(TAU_GRID_S[int(np.argmin(chi))])
-        for s, (t, y) in arrays.items():
-            w, static = _weights(usable[s], open_sd[s])
+        for s, (t, y) in every.items():
+            w, static = _weights(fitted[s], open_sd[s])
             r = _fit_curve(t, y, w, tau, opened[s])[4][~static]
             if r.size >= 3:
                 open_sd[s] = max(float(np.sqrt(np.mean(r ** 2) * r.size / max(r.size - 1, 1))), OPEN_SD_MIN_COUNTS)
@@ -382,27 +379,31 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
     tau_range = (float(TAU_GRID_S[inside.min()]), float(TAU_GRID_S[inside.max()]))
     t_first = min(float(t.min()) for t, _ in arrays.values())
     t_last = max(float(t.max()) for t, _ in arrays.values())
-    settles = tau_range[1] <= (t_last - t_first)
-    refers = "settled" if settles else "end of session"
-    sensors = {}
-    for s, (t, y) in arrays.items():
-        w, static = _weights(usable[s], open_sd[s])
+    sensors, u_settled, u_end = {}, {}, {}
+    for s, (t, y) in every.items():
+        w, static = _weights(fitted[s], open_sd[s])
         c, b, chi_s, cov, r = _fit_curve(t, y, w, tau, opened[s])
         cov = cov * scale
         e0, e1 = math.exp(-t.min() / tau), math.exp(-t.max() / tau)
         moved = b * (e0 - e1)
         moved_sd = abs(e0 - e1) * math.sqrt(max(cov[1, 1], 0.0))
-        remaining = b * e1
+        remaining = b * math.exp(-t_last / tau)
         found = abs(moved) >= max(FOUND_SE * moved_sd, MIN_MOVE_COUNTS)
-        if settles:                 # how uncertain the settled reading is: c over tau's interval, and c's own SD
-            cs = [_fit_curve(t, y, w, tt, opened[s])[0] for tt in TAU_GRID_S[inside]]
-            unabsorbed = max(float(np.ptp(cs)) / 2.0, math.sqrt(max(cov[0, 0], 0.0)))
-        else:                       # referred to the end of the session: what is still to come
-            unabsorbed = abs(remaining)
-        slope = float(np.median([q[4] for q in usable[s]]))
+        # how uncertain each reference reading is: the settled one (c over tau's interval, and c's own SD),
+        # or the one at the session's end (the move still to come after it, and that reading's own SD)
+        cs = [_fit_curve(t, y, w, tt, opened[s])[0] for tt in TAU_GRID_S[inside]]
+        u_settled[s] = max(float(np.ptp(cs)) / 2.0, math.sqrt(max(cov[0, 0], 0.0)))
+        g = np.array([1.0, -math.exp(-t_last / tau)])
+        u_end[s] = math.hypot(remaining, math.sqrt(max(float(g @ cov @ g), 0.0)))
+        slope = float(np.median([q[4] for q in fitted[s]]))
         rms = float(np.sqrt(np.mean(r ** 2)))
-        sensors[s] = SensorDrift(s, tuple((q[0], q[1], q[2]) for q in usable[s]), c, b, moved, moved_sd,
-                                 remaining, rms, slope, bool(found), False, unabsorbed)
+        sensors[s] = SensorDrift(s, tuple((q[0], q[1], q[2]) for q in fitted[s]), c, b, moved, moved_sd,
+                                 remaining, rms, slope, bool(found), False, 0.0)
+    # the reference the data pin best: the settled glove unless its extrapolation is the more uncertain
+    deg2 = lambda u: sum((u[s] * sensors[s].slope_deg_per_count) ** 2 for s in u)
+    refers = "settled" if deg2(u_settled) <= deg2(u_end) else "end of session"
+    unc = u_settled if refers == "settled" else u_end
+    sensors = {s: dataclasses.replace(d, unabsorbed_counts=unc[s]) for s, d in sensors.items()}
     if any(d.found for d in sensors.values()):      # the glove warms as one piece: every sensor is modelled
         sensors = {s: dataclasses.replace(d, modelled=True) for s, d in sensors.items()}
     else:
