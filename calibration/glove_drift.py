@@ -8,24 +8,23 @@ Session clock: each take's `trials[].started`, in s since the earliest take's st
 take is at start + its time_s.
 
 Same pose: the zero pose (the static pose, `angles.md`): every sample of the static takes (the opening and
-the closing one) and the open-hand moments of every other calibration take (the sensor's angle within
-OPEN_DEG of zero). At those samples the sensor's own counts carried to the zero pose, R - angle / f'(R) (f' the slope of
-the sensor's fitted model in its own counts; a static take's angle is 0, so its counts as they are): near the zero pose most sensors barely respond
-to the angle, so a small pose difference costs few counts, while an offset in counts costs many degrees.
-One point per take: the inter-quartile mean over its same-pose samples, at their median session time; a
-static take's angle is zero by definition (its marker angles carry a degree or two of skin drift, worth
-tens of counts near the zero pose).
-Validation takes are left out (they stay out of every fit); the curve is evaluated at their times.
+the closing one) and the open-hand moments of every other calibration take (the sensor's angle and every
+other angle of its digit within OPEN_DEG of zero). At those samples the sensor's own counts carried to the
+zero pose, R - angle / f'(R), f' the first fit's slope in the sensor's own counts (a static take's angle is
+zero by definition: its counts as they are; its marker angles carry a degree or two of skin drift). Own
+counts, not the model's offset: a cross-talk model reads the neighbours, which drift too. One point per take:
+the inter-quartile mean over at least MIN_SAMPLES same-pose samples, at their median session time.
+Validation takes give no points (they stay out of every fit); the curve is evaluated at their times.
 
 Settling curve, per sensor s over the points (t, delta):
-    delta_s(t) = c_s - b_s * exp(-t / tau)           one tau for the whole glove (it warms as one piece)
-tau by a profile over a log grid (the sum of squared residuals of every sensor; its 1-sigma interval where
-that sum rises by one residual variance), c_s and b_s by least squares at tau. A sensor moved when its move
-between the first and the last point is at least FOUND_SE standard errors and MIN_MOVE_COUNTS counts; a
-sensor that did not move is left as recorded. The calibration then refers to the settled glove (c_s) when
-its extrapolation is the better pinned of the two (the settled readings' uncertainty in degrees at the open
-hand against that of the readings at the end of the session, the move still to come included), else to the
-end of the session (the last point's time), and says so.
+    delta_s(t) = c_s - b_s * exp(-t / tau) [+ beta_s at the open-hand points]
+one tau for the whole glove (it warms as one piece), by a profile over a log grid of the weighted sum of
+squared residuals (its 1-sigma interval where that rises by one, scaled by the residual variance); c_s, b_s
+and beta_s (the sensor's play: the zero pose approached from a bent hand) by weighted least squares at tau.
+A sensor moved when its move between the first and the last point is at least FOUND_SE standard errors and
+MIN_MOVE_COUNTS counts; when one did, every sensor is modelled. The calibration then refers to the settled
+glove (c_s) or to the glove at the end of the session (the last point), whichever the data pin better, and
+says so (docs/drift.md).
 """
 from __future__ import annotations
 
@@ -44,7 +43,7 @@ FOUND_SE = 3.0             # a move is found when it is this many standard error
 MIN_MOVE_COUNTS = 6.0      # ... and at least this many counts (about one A/D step of the 5DT)
 SAY_DEG = 0.5              # a found move is said when it would shift the sensor's angle by more than this
 ABSORB_DEG = 1.0           # what the calibration cannot absorb: the settled reading uncertain by this much
-TAU_GRID_S = np.geomspace(20.0, 7200.0, 90)
+TAU_GRID_S = np.geomspace(20.0, 1800.0, 80)   # s: a glove settling slower than 30 min is taken as settling in 30
 SLOPE_STEP = 2.0           # counts, for the model's local slope
 MAX_COUNTS_PER_DEG = 200.0  # a fit steeper than this near the zero pose gives no point
 STATIC_SD_COUNTS = 3.0     # a static take's point: the A/D step (5-8 counts) and the pose held again ...
@@ -246,7 +245,9 @@ class GloveDrift:
             amp = abs(d.b)                                              # the move still to come at t = 0
             if amp > q:
                 worst = max(worst, self.tau_s * math.log(amp / q))
-        return max(1, int(math.ceil(worst / 60.0)))
+        if self.tau_range_s[1] >= TAU_GRID_S[-1]:     # tau not pinned: at least as long as this session lasted
+            worst = min(worst, self.span_s[1] - self.span_s[0])
+        return max(1, int(math.ceil(min(worst, 3.0 * self.tau_s) / 60.0)))
 
     def lines(self) -> tuple:
         """What Review, the report and the CLI say (nothing for a glove that did not move)."""
@@ -266,9 +267,16 @@ class GloveDrift:
             first += "only reported, not modelled: the calibration refers to the glove as it was recorded."
         elif self.refers_to == "settled":
             first += "modelled over the session clock: the calibration refers to the settled glove."
+        elif any(abs(self.sensors[s].remaining_counts * self.sensors[s].slope_deg_per_count) > ABSORB_DEG
+                 for s in said):
+            left = max(abs(self.sensors[s].remaining_counts * self.sensors[s].slope_deg_per_count) for s in said)
+            first += ("modelled over the session clock, but the glove may still have been settling at the end: "
+                      "the calibration refers to the glove at the end of the session (the curve expects up to "
+                      f"{left:.0f}° more at the open hand; τ {self.tau_s / 60:.0f} min, "
+                      f"{self.tau_range_s[0] / 60:.0f}–{self.tau_range_s[1] / 60:.0f} min).")
         else:
-            first += ("modelled over the session clock, but the glove was still settling at the end: the "
-                      "calibration refers to the glove at the end of the session.")
+            first += ("modelled over the session clock: the calibration refers to the glove at the end of the "
+                      "session, settled by then.")
         out = [first]
         bad = self.unabsorbed
         if bad and self.modelled:
@@ -277,8 +285,12 @@ class GloveDrift:
                        "can absorb.")
         elif bad:
             out.append(f"{join_names(sensor_name(s) for s in bad)}: moved more than the calibration can absorb.")
-        out.append(f"Let the glove warm on the hand for {mins} more minutes before calibrating: it settled about "
-                   f"{mins} minutes after this session's first take.")
+        if self.tau_range_s[1] >= TAU_GRID_S[-1]:
+            out.append(f"Let the glove warm on the hand for at least {mins} more minutes before calibrating: it was "
+                       f"still moving {mins} minutes after this session's first take.")
+        else:
+            out.append(f"Let the glove warm on the hand for {mins} more minutes before calibrating: it settled "
+                       f"about {mins} minutes after this session's first take.")
         return tuple(out)
 
     def to_dict(self) -> dict:
@@ -394,14 +406,14 @@ def fit_drift(points: Mapping[str, list], starts: Mapping[str, float], session_s
         cs = [_fit_curve(t, y, w, tt, opened[s])[0] for tt in TAU_GRID_S[inside]]
         u_settled[s] = max(float(np.ptp(cs)) / 2.0, math.sqrt(max(cov[0, 0], 0.0)))
         g = np.array([1.0, -math.exp(-t_last / tau)])
-        u_end[s] = math.hypot(remaining, math.sqrt(max(float(g @ cov @ g), 0.0)))
+        u_end[s] = math.sqrt(max(float(g @ cov @ g), 0.0))
         slope = float(np.median([q[4] for q in fitted[s]]))
         rms = float(np.sqrt(np.mean(r ** 2)))
         sensors[s] = SensorDrift(s, tuple((q[0], q[1], q[2]) for q in fitted[s]), c, b, moved, moved_sd,
                                  remaining, rms, slope, bool(found), False, 0.0)
-    # the reference the data pin best: the settled glove unless its extrapolation is the more uncertain
-    deg2 = lambda u: sum((u[s] * sensors[s].slope_deg_per_count) ** 2 for s in u)
-    refers = "settled" if deg2(u_settled) <= deg2(u_end) else "end of session"
+    # the settled glove when the session saw it settle (tau's upper bound within half the span: at the end at
+    # most e^-2 of the move is left), else the glove as it was at the end of the session
+    refers = "settled" if tau_range[1] <= 0.5 * (t_last - t_first) else "end of session"
     unc = u_settled if refers == "settled" else u_end
     sensors = {s: dataclasses.replace(d, unabsorbed_counts=unc[s]) for s, d in sensors.items()}
     if any(d.found for d in sensors.values()):      # the glove warms as one piece: every sensor is modelled

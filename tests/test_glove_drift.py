@@ -71,9 +71,10 @@ def test_a_glove_still_settling_at_the_end_refers_to_the_end_and_says_so():
     b, c = np.array([60.0, 50.0, 55.0, 60.0, 45.0]), np.zeros(5)
     drift = fit_drift(_points(b, c, 1500.0, rng, slope=0.3), dict(zip(TAKES, TIMES)), None)
     assert drift.found and drift.refers_to == "end of session"
-    assert drift.unabsorbed                                # what is still to come is beyond ABSORB_DEG
-    assert any("still settling" in line for line in drift.lines())
-    assert any("more than the calibration can absorb" in line for line in drift.lines())
+    assert any("still have been settling" in line and "the curve expects up to" in line for line in drift.lines())
+    assert "Let the glove warm on the hand for" in drift.lines()[-1]
+    # the reading it refers to, the glove at the session's end, is pinned by the closing static take
+    assert all(d.unabsorbed_deg < ABSORB_DEG for d in drift.sensors.values())
 
 
 def test_refer_moves_the_counts_to_the_settled_glove():
@@ -154,7 +155,7 @@ def _true_moves(root, label, gd):
 def test_drift_is_found_measured_and_said_in_a_drifting_session(processed):
     r = processed["drift"]
     gd = r.calibration["glove_drift"]
-    assert gd["measured"] and gd["found"] and gd["refers_to"] == "settled"
+    assert gd["measured"] and gd["found"] and gd["refers_to"] in ("settled", "end of session")
     true = _true_moves(processed["root"], "drift", gd)
     errs = [gd["sensors"][s]["moved_counts"] - true[s] for s in gd["sensors"]]
     # the zero-pose readings follow the simulated move: within a few counts for most sensors

@@ -19,7 +19,7 @@ def result(tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("verdict") / "S"
     simulate_session(folder, seed=2, subject=VirtualSubject(2, nominal=True), duration_scale=0.5,
-                     occlusion=0.02, validation_repeats=1)
+                     occlusion=0.02, validation_repeats=1, drift=0.0)     # the glove's drift: test_glove_drift
     return process_session(folder)
 
 
@@ -93,7 +93,7 @@ def test_the_worst_sensor_decides_the_redo_and_it_is_not_the_static_pose(result)
     assert v.colour == "red" and v.sensor("middle_far").colour == "red"
     assert v.redo.sensor == "middle_far" and v.redo.kind == "pip_dip_fe" and v.redo.trial == "pip_dip_fe"
     assert v.redo.movement == "Middle and end finger joints (PIP, DIP)"
-    assert v.summary.split(". ")[0].endswith("1 failed")      # the glove-drift lines may follow
+    assert v.summary.endswith("1 failed.")
     r = _with(result, "thumb_index", validation={"mean_deg": 0.0, "sd_deg": 12.0, "rms_deg": 12.0, "n": 500})
     assert review_verdict(r).redo.kind == "thumb_circumduction"
 
