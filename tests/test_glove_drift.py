@@ -244,3 +244,15 @@ def test_unabsorbed_drift_makes_a_green_sensor_amber(processed):
     v = review_verdict(dataclasses.replace(r, calibration=cal))
     assert v.sensor(green[0]).colour == "amber"
     assert "let the glove warm" in v.sensor(green[0]).reasons[-1]
+
+
+def test_simulate_takes_the_drift_and_refuses_a_bad_one(tmp_path, capsys):
+    from calibration.cli import main
+
+    assert main(["simulate", str(tmp_path / "bad"), "--drift", "lots"]) == 2
+    assert "--drift" in capsys.readouterr().err and not (tmp_path / "bad" / "session.json").exists()
+    assert main(["simulate", str(tmp_path / "bad2"), "--drift", "20", "--drift-tau", "0"]) == 2
+    assert main(["simulate", str(tmp_path / "ok"), "--drift", "30", "--drift-tau", "200", "--duration-scale",
+                 "0.1", "--seed", "7"]) == 0
+    w = json.loads((tmp_path / "ok.truth" / "geometry.json").read_text())["warmup"]
+    assert w["amplitude_counts"] == 30.0 and w["tau_glove_s"] == 200.0
