@@ -48,7 +48,7 @@ def calibrated(qtbot, qapp, tmp_path, simulated_session):
     c.set_tracker("simulated")
     pause(c)
     step(c, 0.5)
-    assert len(c.resume_session(simulated_session)) == 9
+    assert len(c.resume_session(simulated_session)) == 10     # 7 movements, 2 validation takes, static_end
     c.run_processing()
     c.export()
     w = CalibrationWizard(c)
