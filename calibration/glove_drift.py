@@ -63,7 +63,7 @@ def session_clock(session, names) -> tuple[dict, str | None, str]:
             except ValueError:
                 continue
     if len(starts) < MIN_POINTS:
-        return {}, None, (f"only {len(starts)} of the {len(names)} calibration takes carry their start time "
+        return {}, None, (f"only {len(starts)} of the {len(names)} takes carry their start time "
                           f"(trials[].started): the session clock is not known")
     t0 = min(starts.values())
     return {n: (t - t0).total_seconds() for n, t in starts.items()}, t0.isoformat(), ""
@@ -301,8 +301,8 @@ class GloveDrift:
         unabsorbed = set(self.unabsorbed)
         return {
             "measured": True,
-            "model": "delta(t) = c - b * exp(-t / tau) counts, one tau for the glove, per sensor c and b, "
-                     "t s since session_start",
+            "model": "reading(t) = c - b * exp(-t / tau) counts (+ beta at the open-hand moments), one tau for "
+                     "the glove, per sensor c, b and beta, t s since session_start",
             "pose": "the zero pose: the static takes and the open-hand moments of every calibration take",
             "session_start": self.session_start,
             "takes": {n: f(t) for n, t in self.starts.items()},
@@ -317,7 +317,7 @@ class GloveDrift:
                             "c_counts": f(d.c), "b_counts": f(d.b), "residual_rms_counts": f(d.residual_rms_counts),
                             "found": d.found, "action": "modelled" if d.modelled else "reported",
                             "absorbed": s not in unabsorbed,
-                            "points": [{"trial": n, "t_s": f(t), "delta_counts": f(v)} for n, t, v in d.points]}
+                            "points": [{"trial": n, "t_s": f(t), "reading_counts": f(v)} for n, t, v in d.points]}
                         for s, d in self.sensors.items()},
             "lines": list(self.lines()),
         }
