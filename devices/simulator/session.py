@@ -32,7 +32,8 @@ from hand_model.marker_labels import SPEC_LABELS
 
 TRUTH_FORMAT = "handcal-simulation-truth"
 TRUTH_VERSION = 1
-TRIAL_GAP_S = 5.0          # former fixed gap between trials (the session clock is now `warmup.take_starts`)
+TRIAL_GAP_S = 5.0          # the markers' skin-drift clock: takes back to back this far apart (the session clock,
+                           # its `started` and the glove's warm-up: `warmup.take_starts`)
 DONNED_AT = _dt.datetime(2026, 1, 12, 9, 0, tzinfo=_dt.timezone.utc)   # the simulated glove's donning, lab clock
 
 
@@ -93,9 +94,11 @@ def joint_centre_points(subject: VirtualSubject, q) -> np.ndarray:
 
 def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, duration_s: float, seed: int,
                    rng: np.random.Generator, occlusion: float = 0.02, t_session: float = 0.0,
-                   name: str = "", *, joint_centres: bool = False) -> SimulatedTrial:
+                   name: str = "", *, joint_centres: bool = False, t_glove: float | None = None) -> SimulatedTrial:
     """Markers at 60 Hz (lab, mirrored for a left hand) and glove counts of one trial. joint_centres: the
-    points are the exact joint centres (`joint_centre_points`) instead of skin markers."""
+    points are the exact joint centres (`joint_centre_points`) instead of skin markers. t_session: the
+    trial's start on the skin drift's clock; t_glove: on the glove's warm-up clock, s since donning
+    (default t_session)."""
     move = Movement(kind, duration_s, seed, subject)
     t = frame_times(duration_s)
     q = move.angles(t)
@@ -107,7 +110,8 @@ def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, durati
     measured, mask = sample_markers(lab, rng, occlusion, labels=SPEC_LABELS)
     markers = MarkerData(SPEC_LABELS, measured, RATE_HZ, source=f"{name or kind}.c3d")
     tg = glove.sample_times(duration_s, rng)
-    counts, _ = glove.raw(kin.spec_angles(move.angles(tg - glove.lag_s)), rng, t_session=t_session + tg)
+    t_warm = t_session if t_glove is None else t_glove
+    counts, _ = glove.raw(kin.spec_angles(move.angles(tg - glove.lag_s)), rng, t_session=t_warm + tg)
     gdata = GloveData(tg, SENSORS_5DT14, counts.astype(float), source=f"{name or kind}.glove.csv")
     return SimulatedTrial(markers, gdata, kin.spec_angles(q), mask, move)
 
@@ -196,12 +200,15 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         if len({n for n, *_ in plan}) != len(plan):
             raise InputError("plan", "trial names repeat (expected each name once)")
     starts = take_starts([d for *_, d in plan], seed)
+    # the markers' skin drift (a stationary process) keeps its former clock, the takes back to back
+    # TRIAL_GAP_S apart, so the marker side of a simulated session is as it was before the session clock
+    skin = np.concatenate([[0.0], np.cumsum([d + TRIAL_GAP_S for *_, d in plan][:-1])])
     for k, (name, kind, validation, duration) in enumerate(plan):
         t_session = float(starts[k])
         rng = np.random.default_rng([int(seed), k, 3301])
         move_seed = int(seed) * 1000 + k
-        tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name,
-                            joint_centres=joint_centres)
+        tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, float(skin[k]), name,
+                            joint_centres=joint_centres, t_glove=t_session)
         write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
