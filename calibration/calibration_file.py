@@ -108,6 +108,9 @@ def _check_semantics(data, where):
             raise InputError(where, f"{path}: a broken sensor has a model in sensors (expected none)")
         if sensor not in skipped:
             raise InputError(where, f"{path}: a broken sensor is not listed in skipped_sensors")
+    for sensor in ((data.get("glove_drift") or {}).get("sensors") or {}):
+        if sensor not in glove_sensors:
+            raise InputError(where, f"$.glove_drift.sensors.{sensor}: sensor {sensor!r} is not among glove.sensors")
 
 
 def _reject_constant(name):
@@ -190,7 +193,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
                       lag=None, validation: Mapping | None = None,
                       gap_filled_fraction: Mapping | None = None, created: str | None = None,
                       notes: Sequence[str] = (), dip_coupling: Mapping | None = None,
-                      static_markers: Mapping | None = None) -> dict:
+                      static_markers: Mapping | None = None, glove_drift: Mapping | None = None) -> dict:
     """The calibration-file dict (not yet validated; ``save_calibration`` validates).
 
     subject: devices.records.Subject or dict; glove: GloveInfo or dict; glove_calibration:
@@ -199,6 +202,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
     validation: sensor -> validation.DiffStats (and "<finger>_dip_fe" -> DiffStats of the DIP `apply` infers);
     dip_coupling: finger -> calibration.coupling.CouplingFit (or its dict): the DIP-PIP coupling `apply` uses.
     static_markers: `calibration.static_markers.static_markers` (where the markers sat; the OpenSim export's).
+    glove_drift: calibration.glove_drift.GloveDrift.to_dict(): the glove's drift over the session.
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
@@ -243,6 +247,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
             data["dip_coupling"][f] = entry
     if static_markers:
         data["static_markers"] = dict(static_markers)
+    if glove_drift is not None:
+        data["glove_drift"] = dict(glove_drift)
     if notes:
         data["notes"] = list(notes)
     return data

@@ -106,6 +106,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--label-swaps", type=float, default=0.0, metavar="N",
                    help="about N labelling errors per take (neighbouring finger markers trading labels "
                         "for 0.2-0.7 s, as real trackers do; default 0)")
+    s.add_argument("--drift", default="drawn", metavar="drawn|COUNTS",
+                   help="the glove's warm-up drift over the session: 'drawn' (default: none to 60 counts, as gloves "
+                        "span) or the largest sensor's move in counts (0: a glove that does not move)")
+    s.add_argument("--drift-tau", type=float, default=None, metavar="S",
+                   help="its settling time constant in seconds (default: drawn, 120-600)")
 
     st = sub.add_parser("stream", help="calibrated joint angles, live, as a Lab Streaming Layer stream (JointAngles)")
     st.add_argument("calibration", type=Path)
@@ -292,6 +297,18 @@ def _coupling_arg(text: str):
     return vals[0] if len(vals) == 1 else vals
 
 
+def _float_arg(flag, text, lo, hi) -> float:
+    from devices.errors import InputError
+
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (lo <= v <= hi):
+        raise InputError(flag, f"{text!r} (expected 'drawn' or a number {lo:g}-{hi:g})")
+    return v
+
+
 def _cmd_simulate(args, progress) -> int:
     from devices.errors import InputError
     from devices.simulator import VirtualSubject, simulate_session
@@ -311,9 +328,12 @@ def _cmd_simulate(args, progress) -> int:
         raise InputError("--palm-width", f"{palm} (expected 0.3-0.65 x the hand length)")
     subject = VirtualSubject(args.seed, args.hand_length, palm, side=args.side, nominal=args.nominal,
                              coupling=_coupling_arg(args.coupling))
+    drift = None if args.drift == "drawn" else _float_arg("--drift", args.drift, 0.0, 500.0)
+    if args.drift_tau is not None and not (1.0 <= args.drift_tau <= 7200.0):
+        raise InputError("--drift-tau", f"{args.drift_tau} (expected seconds, 1-7200)")
     simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
                      duration_scale=args.duration_scale, joint_centres=args.joint_centres,
-                     label_swaps=args.label_swaps, skin=args.skin)
+                     label_swaps=args.label_swaps, skin=args.skin, drift=drift, drift_tau_s=args.drift_tau)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
     return EXIT_OK
 

@@ -19,7 +19,7 @@ def result(tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("verdict") / "S"
     simulate_session(folder, seed=2, subject=VirtualSubject(2, nominal=True), duration_scale=0.5,
-                     occlusion=0.02, validation_repeats=1)
+                     occlusion=0.02, validation_repeats=1, drift=0.0)     # the glove's drift: test_glove_drift
     return process_session(folder)
 
 
