@@ -53,6 +53,12 @@ RULES = {
              [(tuple(f"{f}_mcp_abad" for f in ("index", "little")), 10.0, "spread the fingers apart")], []),
     "flexion": (DORSUM_LABELS + FINGER_SET + THUMB_LABELS,
                 [(tuple(f"{f}_pip_fe" for f in FINGERS), 50.0, "open and close the hand fully")], []),
+    # held poses (re-donning anchors): nothing must move
+    "fist": (DORSUM_LABELS + FINGER_SET + THUMB_LABELS, [],
+             [(tuple(f"{f}_{j}_fe" for f in FINGERS for j in ("mcp", "pip")), 10.0, "hold the fist still")]),
+    "grasp_cylinder": (DORSUM_LABELS + FINGER_SET + THUMB_LABELS, [],
+                       [(tuple(f"{f}_{j}_fe" for f in FINGERS for j in ("mcp", "pip")), 10.0,
+                         "hold the grasp still")]),
 }
 
 

@@ -78,6 +78,8 @@ MOVEMENT_NAMES = {
     "thumb_circumduction": "Thumb: circles at the base (CMC)",
     "abad": "Spread the fingers (ab-ad)",
     "flexion": "Open and close the hand",
+    "fist": "Hold a tight fist",
+    "grasp_cylinder": "Hold a cylinder (a bottle)",
 }
 MOVEMENT_ANGLES = {
     "static": (),
@@ -88,6 +90,8 @@ MOVEMENT_ANGLES = {
     "abad": tuple(f"{f}_mcp_abad" for f in FINGERS) + RELATIVE_ABAD + ("thumb_cmc_abad",),
     "flexion": tuple(f"{f}_{j}_fe" for f in FINGERS for j in ("mcp", "pip")) + (
         "thumb_cmc_fe", "thumb_mcp_fe", "thumb_ip_fe"),
+    "fist": (),
+    "grasp_cylinder": (),
 }
 
 

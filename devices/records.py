@@ -103,6 +103,8 @@ class Trial:
     window_s: tuple[float, float] | None = None
     # when the take started: ISO 8601 with a time zone on the lab's clock (`trials[].started`); None = not said
     started: str | None = None
+    # the diameter of the object a `grasp_cylinder` take holds (`trials[].object_mm`, mm); None = not said
+    object_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,9 @@ class Session:
     labels_preset: str | None = None      # session.json gave `labels` as this preset's name
     operator: str | None = None           # who ran the session (`operator`), free text
     notes: str | None = None              # the operator's notes on the session (`notes`), free text
+    # a re-donning session: the earlier calibration.json it re-dons (`calibration`), as written (relative to
+    # the session folder or absolute); None = not a re-donning session
+    calibration: str | None = None
 
     def trial(self, name: str) -> Trial:
         for t in self.trials:

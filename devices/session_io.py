@@ -31,8 +31,9 @@ from hand_model.input_ranges import RATE_HZ, UNITS, UNIT_TO_MM
 
 SESSION_FILE = "session.json"
 MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
-_KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials", "operator", "notes"}
-_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s", "started"}
+_KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials", "operator", "notes",
+              "calibration"}
+_KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s", "started", "object_mm"}
 _SAFE_TRIAL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
@@ -179,13 +180,27 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
             raise InputError(f"{tw}.validation", f"{_short(validation)} (expected true or false)")
         window = check_window(e.get("window_s"), f"{tw}.window_s")
         started = check_started(e.get("started"), f"{tw}.started")
+        object_mm = e.get("object_mm")
+        if object_mm is not None and not (_is_number(object_mm) and 0 < float(object_mm) <= 500):
+            raise InputError(f"{tw}.object_mm", f"{_short(object_mm)} (expected the object's diameter in mm, "
+                                                "0-500, or null)")
         extra = {k: v for k, v in e.items() if k not in _KNOWN_TRIAL}
         trials.append(Trial(name, kind, files["markers"], files["glove"], validation, MappingProxyType(extra),
-                            window, started))
+                            window, started, None if object_mm is None else float(object_mm)))
     extra = {k: v for k, v in top.items() if k not in _KNOWN_TOP}
     return Session(subject=subject, glove=glove, tracker=tracker, trials=tuple(trials),
                    labels=MappingProxyType(labels), extra=MappingProxyType(extra), path=folder,
-                   labels_preset=preset, operator=_text(top, "operator", w), notes=_text(top, "notes", w))
+                   labels_preset=preset, operator=_text(top, "operator", w), notes=_text(top, "notes", w),
+                   calibration=_calibration_ref(top, w))
+
+
+def _calibration_ref(top: dict, w: str) -> str | None:
+    """`calibration` (re-donning sessions): the earlier calibration.json, a non-empty path, or absent/null."""
+    v = top.get("calibration")
+    if v is not None and not (isinstance(v, str) and v.strip()):
+        raise InputError(f"{w}: calibration", f"{_short(v)} (expected the path of the calibration.json this "
+                                              "session re-dons, or null)")
+    return v
 
 
 def _text(top: dict, key: str, w: str) -> str | None:
@@ -284,12 +299,14 @@ def session_to_dict(session: Session) -> dict:
             d["window_s"] = [float(t.window_s[0]), float(t.window_s[1])]
         if t.started is not None:
             d["started"] = t.started
+        if t.object_mm is not None:
+            d["object_mm"] = float(t.object_mm)
         for k, v in (getattr(t, "extra", None) or {}).items():
             if k not in d:
                 d[k] = _plain(v)
         trials.append(d)
     out["trials"] = trials
-    for key in ("operator", "notes"):
+    for key in ("operator", "notes", "calibration"):
         if getattr(session, key) is not None:
             out[key] = getattr(session, key)
     for k, v in (session.extra or {}).items():
