@@ -335,7 +335,12 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
-    cal_dict = validate_calibration(build_calibration(**common, validation={**gval, **dval}), "calibration")
+    full = build_calibration(**common, validation={**gval, **dval})
+    from calibration.redon_anchors import redon_anchors     # what a later re-donning needs (`docs/redon.md`)
+    anchors = redon_anchors(session, gloves, angles["reference"], {s: c.angle for s, c in gcal.sensors.items()})
+    if anchors:
+        full["redon_anchors"] = anchors
+    cal_dict = validate_calibration(full, "calibration")
 
     tables = {"gaps": _gap_table(session, angles["reference"])}
     t2 = table2({(d, s): {"cor": v.get("cor"), "markers": v.get("markers"),

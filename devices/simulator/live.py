@@ -28,7 +28,7 @@ import numpy as np
 from devices.glove_5dt import SENSORS_5DT14
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, Movement
+from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, Movement
 from devices.simulator.signals import smoothstep
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
@@ -231,7 +231,7 @@ class SimulatedHand:
     # --------------------------------------------------------------- movement
     def _make(self, kind: str) -> Movement:
         self._n_switch += 1
-        return Movement(kind, DEFAULT_DURATIONS[kind], self.seed * 1000 + 500 + self._n_switch, self.subject)
+        return Movement(kind, {**DEFAULT_DURATIONS, **HELD_DURATIONS}[kind], self.seed * 1000 + 500 + self._n_switch, self.subject)
 
     @property
     def movement_kind(self) -> str:

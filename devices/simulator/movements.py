@@ -21,6 +21,7 @@ from hand_model.digits import FINGERS
 
 DEFAULT_DURATIONS = {"static": 10.0, "mcp_fe": 20.0, "pip_dip_fe": 20.0, "thumb_mcp_ip_fe": 18.0,
                      "thumb_circumduction": 20.0, "abad": 18.0, "flexion": 20.0}
+HELD_DURATIONS = {"fist": 5.0, "grasp_cylinder": 5.0}      # held poses (optional in a calibration session)
 VALIDATION_DURATION = 14.0
 GRID_HZ = 100.0
 CYCLE_S = 4.5
@@ -40,6 +41,7 @@ class Movement:
         if kind not in TRIAL_KINDS:
             raise ValueError(f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
         self.kind = kind
+        self.subject = subject
         self.duration_s = float(max(duration_s, 2.0))
         self.seed = int(seed)
         rng = np.random.default_rng([self.seed, TRIAL_KINDS.index(kind), 77])
@@ -120,6 +122,20 @@ class Movement:
     # ---------------------------------------------------------------- scripts (degrees)
     def _script_static(self, deg, rng) -> None:
         pass
+
+    def _held(self, deg, rng) -> None:
+        """A held pose (`held_poses`): the subject's own, repeated with a few degrees' scatter, still throughout."""
+        from devices.simulator.held_poses import held_pose_deg
+
+        deg[:] = held_pose_deg(self.subject, self.kind, rng)[None, :]
+        self._dip(deg, rng)
+        self._opposition(deg)
+
+    def _script_fist(self, deg, rng) -> None:
+        self._held(deg, rng)
+
+    def _script_grasp_cylinder(self, deg, rng) -> None:
+        self._held(deg, rng)
 
     def _script_mcp_fe(self, deg, rng) -> None:
         phi = self._phase(rng)

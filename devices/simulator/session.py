@@ -20,7 +20,7 @@ from devices.glove_5dt import MODEL_14, SENSORS_5DT14
 from devices.markers import MarkerData
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, VALIDATION_DURATION, Movement
+from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, VALIDATION_DURATION, Movement
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
 from hand_model.angles import ANGLE_COLUMNS
@@ -37,13 +37,24 @@ def truth_folder(folder) -> Path:
     return p.parent / (p.name + ".truth")
 
 
-def session_plan(duration_scale: float = 1.0, validation_repeats: int = 2):
-    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats."""
+def session_plan(duration_scale: float = 1.0, validation_repeats: int = 2, held_poses: bool = False):
+    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats, then (held_poses)
+    the two held poses (last, so a session with them is the one without plus those takes)."""
     plan = [(kind, kind, False, d * duration_scale) for kind, d in DEFAULT_DURATIONS.items()]
     for kind in ("flexion", "abad"):
         for r in range(1, int(validation_repeats) + 1):
             plan.append((f"{kind}_v{r}", kind, True, VALIDATION_DURATION * duration_scale))
+    if held_poses:
+        plan += [(kind, kind, False, d * duration_scale) for kind, d in HELD_DURATIONS.items()]
     return tuple(plan)
+
+
+# a re-donning session (glove only, about a minute), then its validation takes (the simulation's; a real one has none)
+REDON_PLAN = (("static", "static", False, 5.0), ("flexion", "flexion", False, 12.0), ("abad", "abad", False, 10.0),
+              ("thumb_circumduction", "thumb_circumduction", False, 12.0), ("fist", "fist", False, 4.0),
+              ("grasp_cylinder", "grasp_cylinder", False, 4.0))
+REDON_VALIDATION = (("flexion_v1", "flexion", True, VALIDATION_DURATION),
+                    ("abad_v1", "abad", True, VALIDATION_DURATION))
 
 
 @dataclass(frozen=True)
@@ -144,8 +155,9 @@ def geometry_json(subject: VirtualSubject, glove: GloveModel, trials: dict, sett
 
 def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = None, occlusion: float = 0.02,
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
-                     *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None
-                     ) -> SimulationResult:
+                     *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None,
+                     glove: GloveModel | None = None, glove_only: bool = False, held_poses: bool = False,
+                     calibration: str | None = None) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
@@ -157,6 +169,10 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     validation_repeats)`` (names unique, the static first; duration_scale still multiplies its durations).
     coupling: the subject's DIP-PIP coupling when no `subject` is given (VirtualSubject's `coupling`;
     default: drawn over the wide range).
+    glove: the GloveModel worn (default: GloveModel(seed, donning_seed), the first donning; `donning.redon_glove`
+    gives a later one). glove_only: no marker files (a re-donning session); the truth is still written.
+    held_poses: the default plan ends with `fist` and `grasp_cylinder` (50 mm). calibration: session.json's
+    `calibration` (the earlier calibration a re-donning session re-dons).
     """
     from devices.c3d_io import write_c3d
     from devices.glove_csv import write_glove_csv
@@ -174,26 +190,30 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     if subject is not None and coupling is not None:
         raise ValueError("simulate_session: give the coupling to the VirtualSubject, not beside it")
     subject = subject if subject is not None else VirtualSubject(seed, coupling=coupling)
-    glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
+    if glove is None:
+        glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
     folder.mkdir(parents=True, exist_ok=True)
     truth.mkdir(parents=True, exist_ok=True)
     trials, truth_trials = [], {}
     t_session = 0.0
     if plan is None:
-        plan = session_plan(duration_scale, validation_repeats)
+        plan = session_plan(duration_scale, validation_repeats, held_poses)
     else:
         plan = tuple((str(n), str(k), bool(v), float(d) * duration_scale) for n, k, v, d in plan)
         if len({n for n, *_ in plan}) != len(plan):
             raise InputError("plan", "trial names repeat (expected each name once)")
     for k, (name, kind, validation, duration) in enumerate(plan):
-        rng = np.random.default_rng([int(seed), k, 3301])
-        move_seed = int(seed) * 1000 + k
+        donning = int(getattr(glove, "donning", 1))       # a later donning (`donning.redon_glove`): other takes
+        rng = np.random.default_rng([int(seed), k, 3301] + ([donning] if donning > 1 else []))
+        move_seed = int(seed) * 1000 + k + (100 * donning if donning > 1 else 0)
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, t_session, name,
                             joint_centres=joint_centres)
-        write_c3d(folder / f"{name}.c3d", tr.markers)
+        if not glove_only:
+            write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
-        trials.append(Trial(name, kind, f"{name}.c3d", f"{name}.glove.csv", validation))
+        trials.append(Trial(name, kind, None if glove_only else f"{name}.c3d", f"{name}.glove.csv", validation,
+                            object_mm=50.0 if kind == "grasp_cylinder" else None))
         truth_trials[name] = {"kind": kind, "validation": validation, "duration_s": duration,
                               "movement_seed": move_seed, "session_clock_start_s": t_session,
                               "frames": tr.markers.n_frames, "glove_samples": tr.glove.n_samples,
@@ -207,10 +227,13 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
                             markers_are="joint_centres" if joint_centres else None),
         trials=tuple(trials),
         extra={"simulated": {"simulator": "devices.simulator", "truth": truth.name}},
+        calibration=calibration,
     )
     settings = {"seed": int(seed), "donning_seed": glove.donning_seed, "occlusion": occlusion,
                 "duration_scale": duration_scale, "validation_repeats": int(validation_repeats),
-                "markers_are": "joint_centres" if joint_centres else "skin"}
+                "markers_are": "joint_centres" if joint_centres else "skin", "glove_only": bool(glove_only)}
+    if getattr(glove, "changes", None):
+        settings["donning_changes"] = glove.changes
     atomic_write_text(truth / "geometry.json",
                        json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
     save_session(folder, session)
