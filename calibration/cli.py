@@ -93,9 +93,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the nominal subject (moderate deviations from anthropometry), as in the benchmarks")
     s.add_argument("--joint-centres", action="store_true",
                    help="marker files hold the exact joint centres (a tracker's hand-model export), not skin markers")
+    s.add_argument("--held-poses", action="store_true",
+                   help="the session ends with the two held poses (fist, 50-mm cylinder grasp), for later re-donnings")
+    s.add_argument("--donning", type=int, default=1, metavar="N",
+                   help="the subject's N-th donning of the glove (2 or more: the glove put on again; default 1)")
+    s.add_argument("--glove-only", action="store_true",
+                   help="with --donning N: a glove-only re-donning session (static, open/close, spread, thumb "
+                        "circles, held poses, plus two validation takes), not a full session")
+    s.add_argument("--beyond", action="store_true",
+                   help="with --donning N: the glove sits beyond what a re-donning can fix (a sensor slid off its joint)")
     s.add_argument("--coupling", default="wide", metavar="C",
                    help="the subject's free-flexion DIP/PIP coupling: 'wide' (drawn over 0.3-1.0, default), "
                         "'paper' (the paper's +/-15 %%), a ratio, or four ratios index,middle,ring,little")
+
+    rd = sub.add_parser("redon", help="re-donning: a calibration made valid for a new donning from a glove-only session")
+    rd.add_argument("calibration", type=Path)
+    rd.add_argument("session", type=Path)
+    rd.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.redon)")
 
     st = sub.add_parser("stream", help="calibrated joint angles, live, as a Lab Streaming Layer stream (JointAngles)")
     st.add_argument("calibration", type=Path)
@@ -266,10 +280,28 @@ def _cmd_simulate(args, progress) -> int:
     if not (0.05 <= args.duration_scale <= 20):
         raise InputError("--duration-scale", f"{args.duration_scale} (expected 0.05-20)")
     subject = VirtualSubject(args.seed, side=args.side, nominal=args.nominal, coupling=_coupling_arg(args.coupling))
-    simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
-                     duration_scale=args.duration_scale, joint_centres=args.joint_centres)
+    if args.donning < 1:
+        raise InputError("--donning", f"{args.donning} (expected 1 or more)")
+    if args.donning == 1 and (args.glove_only or args.beyond):
+        raise InputError("--glove-only/--beyond", "only with --donning 2 or more (a later donning of the glove)")
+    if args.donning > 1:
+        from devices.simulator.donning import simulate_donning
+
+        simulate_donning(args.folder, args.seed, args.donning, glove_only=args.glove_only,
+                         beyond=True if args.beyond else False, subject=subject, occlusion=args.occlusion,
+                         duration_scale=args.duration_scale, held_poses=args.held_poses or args.glove_only)
+    else:
+        simulate_session(args.folder, seed=args.seed, subject=subject, occlusion=args.occlusion,
+                         duration_scale=args.duration_scale, joint_centres=args.joint_centres,
+                         held_poses=args.held_poses)
     print(f"wrote simulated session {args.folder} (ground truth in {args.folder}.truth)")
     return EXIT_OK
+
+
+def _cmd_redon(args, progress) -> int:
+    from calibration.redon_command import run_redon_command
+
+    return run_redon_command(args.calibration, args.session, args.output)
 
 
 def _cmd_stream(args, progress) -> int:
@@ -371,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
         progress = _progress_printer(sys.stderr.isatty() and not os.environ.get("CI"))
         handler = {"angles": _cmd_angles, "process": _cmd_process, "apply": _cmd_apply,
                    "simulate": _cmd_simulate, "stream": _cmd_stream, "streams": _cmd_streams,
-                   "record": _cmd_record, "labels": _cmd_labels}[args.command]
+                   "record": _cmd_record, "labels": _cmd_labels, "redon": _cmd_redon}[args.command]
         return handler(args, progress)
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)

@@ -1,0 +1,153 @@
+"""`handcal redon CALIBRATION SESSION [-o DIR]`: the re-donning of `calibration.redon`, end to end.
+
+``redon_session(calibration_path, session_folder) -> RedonResult`` (nothing written; InputError for bad input:
+another subject, hand or glove, a take missing); ``write_redon(result, out_dir)`` writes calibration.json and
+report.html atomically (the calibration validated first: a failure writes nothing).
+"""
+from __future__ import annotations
+
+import html
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from devices.errors import InputError
+
+
+@dataclass(frozen=True)
+class RedonResult:
+    calibration: dict            # the new donning's calibration (validated)
+    estimator: object            # the fitted calibration.redon.RedonEstimator
+    session_path: Path
+    source: Path
+    takes: tuple                 # ((name, kind, GloveData), ...) the re-donning takes read
+    notes: tuple                 # plain-words notes (the session's `calibration` names another file, ...)
+
+
+def redon_session(calibration_path, session_folder) -> RedonResult:
+    from calibration.calibration_file import load_calibration, validate_calibration
+    from calibration.redon import RedonEstimator, check_session, take_durations
+    from devices.session_io import load_session, load_trial_glove
+
+    cal = load_calibration(calibration_path)
+    session = load_session(session_folder)
+    where = str(Path(session_folder) / "session.json")
+    check_session(cal, session, where)
+    notes = []
+    if session.calibration:
+        named = Path(session.calibration)
+        named = named if named.is_absolute() else Path(session_folder) / named
+        try:
+            same = named.resolve() == Path(calibration_path).resolve()
+        except OSError:
+            same = False
+        if not same:
+            notes.append(f"session.json's calibration names {session.calibration}; re-donned from {calibration_path} "
+                         "as asked")
+    takes = tuple((t.name, t.kind, load_trial_glove(session, t)) for t in session.trials if not t.validation)
+    for name, kind, g in takes:
+        if g.n_samples < 2:
+            raise InputError(f"{where}: trials {name!r}", f"{g.n_samples} glove sample(s) (expected a take)")
+    short = take_durations(takes)
+    est = RedonEstimator().fit(cal, [(k, g) for _, k, g in takes])
+    new = est.calibration(cal, source_file=str(calibration_path), session=str(session_folder),
+                          trials=[n for n, _, _ in takes], extra_reasons=short)
+    import json
+    new = validate_calibration(json.loads(json.dumps(new, allow_nan=False)), "re-donned calibration")
+    return RedonResult(new, est, Path(session_folder), Path(calibration_path), takes, tuple(notes))
+
+
+def write_redon(result: RedonResult, out_dir) -> tuple[Path, Path]:
+    from calibration.calibration_file import save_calibration
+    from devices.atomic import atomic_write_text
+
+    out_dir = Path(out_dir)
+    report = render_redon_report(result)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cal_path = save_calibration(out_dir / "calibration.json", result.calibration)
+    rep = out_dir / "report.html"
+    atomic_write_text(rep, report)
+    return Path(cal_path), rep
+
+
+def summary_lines(result: RedonResult) -> list[str]:
+    """The terminal summary: one line per sensor and the verdict."""
+    r = result.calibration["redon"]
+    lines = [f"{'sensor':<13} {'offset (counts)':>16} {'gain':>13} {'onset (deg)':>13}  status"]
+    for s, c in r["sensors"].items():
+        lines.append(f"{s:<13} {c['offset_counts']:+8.0f} ± {c['offset_sd_counts']:<5.0f} "
+                     f"{c['gain']:6.3f} ± {c['gain_sd']:.3f} {c['onset_deg']:+6.1f} ± {c['onset_sd_deg']:<4.1f}  "
+                     f"{c['status']}" + (f": {c['why']}" if c["why"] else ""))
+    lines.append("verdict: " + r["verdict"]["text"])
+    return lines
+
+
+_CSS = ("body{font-family:sans-serif;max-width:1100px;margin:1em auto;color:#222}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#eee}td.l{text-align:left}"
+        ".ok{color:#1a7f37}.bad{color:#b42318;font-weight:bold}.note{color:#555}.cards{display:flex;flex-wrap:wrap;gap:8px}")
+
+
+def render_redon_report(result: RedonResult) -> str:
+    """report.html of a re-donning: the verdict, the change of every sensor with its uncertainty, the angles of the
+    re-donning takes through the new calibration."""
+    from calibration.apply import apply_calibration
+    from calibration.svg_plot import plot_svg
+    from calibration.vocabulary import angle_name, movement_name, sensor_name
+
+    cal = result.calibration
+    r = cal["redon"]
+    subj = cal["subject"]
+    esc = lambda v: html.escape(str(v))        # noqa: E731
+    v = r["verdict"]
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>handcal re-donning {esc(subj['id'])}</title>"
+             f"<style>{_CSS}</style></head><body>",
+             f"<h1>Re-donning: subject {esc(subj['id'])} ({esc(subj['side'])} hand), glove {esc(cal['glove'].get('serial'))}</h1>",
+             f"<p class='note'>Made {esc(cal['created'])} from the calibration {esc(r['from']['file'])} "
+             f"({esc(r['from']['calibration_id'])}, made {esc(r['from'].get('created', ''))}) and the glove-only session "
+             f"{esc(r['session'])} (takes: {esc(', '.join(r['trials']))}). Method: {esc(r['method'])}.</p>",
+             f"<h2>Verdict</h2><p class='{'ok' if v['usable'] else 'bad'}'>{esc(v['text'])}</p>"]
+    if v["reasons"]:
+        parts.append("<ul>" + "".join(f"<li>{esc(x)}</li>" for x in v["reasons"]) + "</ul>")
+    for n in result.notes:
+        parts.append(f"<p class='note'>{esc(n)}</p>")
+    held = r.get("held_poses") or []
+    parts.append("<p class='note'>" + ("Held poses used as anchors: " + esc(", ".join(movement_name(k) for k in held))
+                                       if held else "No held poses: the gains rest on the movements' reach and the "
+                                       "prior of what a donning moves (docs/redon.md)") + ".</p>")
+    parts.append("<h2>What changed, per sensor</h2><table><tr><th>sensor</th><th>angle</th><th>offset (counts)</th>"
+                 "<th>gain (new/earlier)</th><th>bend onset (deg)</th><th>anchors' RMS (deg)</th>"
+                 "<th>angle ± (deg) at the farthest pose</th><th>status</th></tr>")
+    for s, c in r["sensors"].items():
+        cls = "ok" if c["status"] == "ok" else "bad"
+        f = lambda x, d=1: "–" if x is None else f"{x:.{d}f}"      # noqa: E731
+        parts.append(f"<tr><td class='l'>{esc(sensor_name(s))}</td><td class='l'>{esc(angle_name(cal['sensors'][s]['angle']))}</td>"
+                     f"<td>{c['offset_counts']:+.0f} ± {c['offset_sd_counts']:.0f}</td><td>{c['gain']:.3f} ± {c['gain_sd']:.3f}</td>"
+                     f"<td>{c['onset_deg']:+.1f} ± {c['onset_sd_deg']:.1f}</td><td>{f(c['anchor_rms_deg'])}</td>"
+                     f"<td>{f(c['angle_sd_deg'])}</td><td class='l {cls}'>{esc(c['status'])}"
+                     f"{(': ' + esc(c['why'])) if c['why'] else ''}</td></tr>")
+    parts.append("</table>")
+    parts.append("<h2>The re-donning takes through the new calibration</h2><div class='cards'>")
+    for name, kind, g in result.takes:
+        tab, _ = apply_calibration(cal, g, source=name)
+        series = [{"x": tab.time_s, "y": tab.column(c), "label": angle_name(c), "kind": "line"}
+                  for c in tab.columns if np.isfinite(tab.column(c)).any()][:18]
+        parts.append(plot_svg(series, title=f"{name} ({movement_name(kind)})", xlabel="s", ylabel="deg",
+                              width=520, height=280))
+    parts.append("</div></body></html>")
+    return "\n".join(parts)
+
+
+def run_redon_command(calibration_path, session_folder, out_dir=None) -> int:
+    """The CLI: prints the summary and the verdict, writes the outputs; exit 0 whatever the verdict."""
+    res = redon_session(calibration_path, session_folder)
+    out = Path(out_dir) if out_dir is not None else Path(session_folder).with_name(Path(session_folder).name + ".redon")
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "is a file (expected an output folder)")
+    for n in res.notes:
+        print(f"handcal: note: {n}", file=sys.stderr)
+    cal_path, rep = write_redon(res, out)
+    print("\n".join(summary_lines(res)))
+    print(f"wrote {cal_path} and {rep}")
+    return 0
