@@ -45,6 +45,7 @@ METHOD = ("offset, gain and bend onset per sensor, the earlier curve shapes kept
           "the held poses and the movements' reach (docs/redon.md)")
 REZERO_METHOD = "offsets only, on a static pose (re-zero; docs/redon.md)"
 HELD_MIDDLE = (0.2, 0.8)
+TARGET = "markers"            # a held pose's target: "curve" (what the earlier calibration read there) or "markers"
 
 
 @dataclass(frozen=True)
@@ -172,12 +173,21 @@ class RedonEstimator:
     def _observations(self, s, curve, static_old, poses, reach, new_pose, new_reach, use_held):
         """[(what, new counts row {sensor: counts}, target deg, sd deg)] of sensor s."""
         a = curve.angle
-        obs = [("static", new_pose["static"], float(static_old.get("angles_deg", {}).get(a, 0.0)), STATIC_SD_DEG)]
+
+        def target(pose):
+            """The angle the earlier calibration read at this pose (its curve at the pose's earlier counts: the
+            new donning must read the same), else the markers' angle, else 0 (the static pose is the zero)."""
+            raw = pose.get("raw", {})
+            if TARGET == "curve" and s in raw and all(n in raw for n in curve.neighbours):
+                nbs = np.array([[raw[n] for n in curve.neighbours]]) if curve.neighbours else None
+                return float(curve(np.array([raw[s]]), nbs)[0])
+            return float(pose.get("angles_deg", {}).get(a, 0.0))
+
+        obs = [("static", new_pose["static"], target(static_old), STATIC_SD_DEG)]
         for kind in use_held:
             if a in poses[kind].get("angles_deg", {}):
                 spread = float(poses[kind].get("spread_deg", {}).get(a, 0.0))
-                obs.append((kind, new_pose[kind], float(poses[kind]["angles_deg"][a]),
-                            float(np.hypot(HELD_SD_DEG, spread))))
+                obs.append((kind, new_pose[kind], target(poses[kind]), float(np.hypot(HELD_SD_DEG, spread))))
         if "gain" in self.free:
             for kind, r in reach.items():
                 lohi = r.get("angles_deg", {}).get(a)

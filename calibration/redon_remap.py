@@ -4,7 +4,7 @@ A donning moves sensor j's counts by an affine map and its angle by a constant (
 of the new donning read as the counts  R = a_j + b_j R'  of the donning the models were fitted on (b_j > 0), and
 the model's angle is shifted by c_j degrees. `remap_entry(entry, maps, own)` gives the calibration-file sensor
 entry whose model computes exactly  model_old(a + b R') + c  on the new counts, in the model's own type
-(loglinear, monotone, crosstalk: its neighbours' counts mapped with their own maps), so `apply` and `stream`
+(loglinear, spline, crosstalk: its neighbours' counts mapped with their own maps), so `apply` and `stream`
 read it unchanged. maps: sensor -> (a, b, c).
 """
 from __future__ import annotations
@@ -45,7 +45,7 @@ def remap_model(model: dict, raw_range, maps: Mapping, own: str) -> tuple[dict, 
     out = copy.deepcopy(model)
     if t == "loglinear":
         out["params"] = _loglinear(model["params"], a, b, c)
-    elif t == "monotone":
+    elif t == "spline":
         out["params"] = _monotone(model["params"], a, b, c)
     elif t == "crosstalk":
         p = copy.deepcopy(model["params"])
@@ -53,7 +53,7 @@ def remap_model(model: dict, raw_range, maps: Mapping, own: str) -> tuple[dict, 
         p["base"] = {**base, "raw_range": _range(base["raw_range"], a, b)}
         if base["type"] == "loglinear":
             p["base"]["params"] = _loglinear(base["params"], a, b, c)
-        elif base["type"] == "monotone":
+        elif base["type"] == "spline":
             p["base"]["params"] = _monotone(base["params"], a, b, c)
         else:
             raise ValueError(f"{own}: crosstalk base of type {base['type']!r}")
