@@ -483,6 +483,9 @@ class WizardController:
     def stop_try_live(self) -> None:
         self.outputs.stop_try_live()
 
+    def rezero_try_live(self) -> str:
+        return self.outputs.rezero_try_live()
+
     def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
         return self.outputs.start_angle_stream(name, anonymous)
 

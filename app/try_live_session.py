@@ -78,6 +78,10 @@ class TryLiveSession:
     def columns(self) -> tuple[str, ...]:
         return tuple(self.glove.columns)
 
+    def rezero(self) -> str:
+        """Re-zero the glove on the static pose the subject holds now (offsets only) -> one line for the operator."""
+        return self.glove.rezero()
+
     def _poll_mocap(self) -> None:
         self._seq, t, pts, _ = self.tracker.buffer.read_since(self._seq)
         if t.size:

@@ -187,6 +187,13 @@ class AngleStreamer:
         self.stats = StreamStats(self.calibrator.flag_sensors)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._attached = False
+        # re-zero at the operator's request (`calibration.rezero`): the last seconds of raw counts, the calibration
+        # as loaded (every re-zero starts from it), the request and who hears the outcome (one line)
+        from calibration.rezero import RawHistory
+        self._base = calibration
+        self._history = RawHistory(len(source.names), source.rate_hz)
+        self._rezero = threading.Event()
+        self.on_rezero = None
 
     def _sink(self, t, data) -> None:
         self._queue.put((time.monotonic(), t, data))
@@ -221,6 +228,10 @@ class AngleStreamer:
         arrival = np.concatenate([np.full(len(b[1]), b[0]) for b in blocks])
         t_lsl = np.concatenate([self.time(b[1], b[0]) for b in blocks])
         raw = np.concatenate([b[2] for b in blocks])
+        self._history.append(t_lsl, raw)
+        if self._rezero.is_set():
+            self._rezero.clear()
+            self._do_rezero()
         t_out, values, oor = self.calibrator(t_lsl, raw)
         self.publish(t_out, values)
         done = time.monotonic()
@@ -231,6 +242,21 @@ class AngleStreamer:
         st.out_of_range += oor.sum(axis=0)
         st.all_nan += int(np.all(np.isnan(values), axis=1).sum()) if values.shape[1] else 0
         return int(t_out.size)
+
+
+    def request_rezero(self) -> None:
+        """Re-zero on the static pose the subject holds now, at the next block (thread- and signal-safe)."""
+        self._rezero.set()
+
+    def _do_rezero(self) -> None:
+        from calibration.rezero import rezero_calibration
+
+        t, raw = self._history.window(10.0)
+        out = rezero_calibration(self._base, self.calibrator.calibration, t, raw, self.calibrator.sensors)
+        if out.calibration is not None:
+            self.calibrator = BlockCalibrator(out.calibration, self.calibrator.sensors, self.calibrator.source)
+        if self.on_rezero is not None:
+            self.on_rezero(out.text)
 
 
 def run_stream(streamer: AngleStreamer, stop: threading.Event, *, outlet=None, wait_for_consumer: bool = False,

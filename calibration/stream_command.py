@@ -10,6 +10,7 @@ when the first consumer connects, so nothing of the file is missed.
 """
 from __future__ import annotations
 
+import os
 import re
 import signal
 import sys
@@ -83,12 +84,14 @@ def stream_command(calibration_path, glove_spec: str, name: str | None, anonymou
           f"{source.description}{' (simulated)' if source.simulated and not replay else ''}; Ctrl-C stops",
           flush=True)
     stop = threading.Event()
+    restore_usr1 = _rezero_triggers(streamer)
     restore = _catch_signals(stop)
     try:
         why = run_stream(streamer, stop, outlet=outlet, wait_for_consumer=replay,
                          say=lambda m: print(m, flush=True))
     finally:
         restore()
+        restore_usr1()
         outlet.close()
     st = streamer.stats
     for sensor, n in zip(st.flag_sensors, st.out_of_range):
@@ -100,6 +103,27 @@ def stream_command(calibration_path, glove_spec: str, name: str | None, anonymou
         print(f"handcal: glove: {why}", file=sys.stderr)
         return 1
     return 0
+
+
+def _rezero_triggers(streamer) -> None:
+    """Re-zero at the operator's request (the subject holds the static pose): Enter on the terminal, or SIGUSR1
+    (`kill -USR1 <pid>`, for a stream run from a script). The outcome is one line on stdout. -> restore()."""
+    streamer.on_rezero = lambda text: print(f"handcal: {text}", flush=True)
+    how = []
+    restore = lambda: None      # noqa: E731
+    if threading.current_thread() is threading.main_thread() and hasattr(signal, "SIGUSR1"):
+        old = signal.signal(signal.SIGUSR1, lambda *_: streamer.request_rezero())
+        restore = lambda: signal.signal(signal.SIGUSR1, old)      # noqa: E731
+        how.append(f"kill -USR1 {os.getpid()}")
+    if sys.stdin is not None and sys.stdin.isatty():
+        def read_keys():
+            for _ in sys.stdin:
+                streamer.request_rezero()
+        threading.Thread(target=read_keys, name="rezero-keys", daemon=True).start()
+        how.insert(0, "press Enter")
+    if how:
+        print("re-zero on the static pose: " + " or ".join(how) + " while the subject holds it still", flush=True)
+    return restore
 
 
 def _catch_signals(stop: threading.Event):

@@ -3,6 +3,7 @@
     live = LiveCalibratedGlove(calibration, glove_source)
     t, deg = live.poll()              # calibrates what the glove sent since the last poll (the page's timer)
     live.columns, live.buffer         # RingBuffer of calibrated angles (k, n_columns) deg, tracker clock
+    live.rezero()                     # re-zero on the static pose held now (offsets only; `calibration.rezero`)
     d = live.difference(t_markers, marker_angles, marker_columns)     # JointDifference, per joint
 
 Calibration is `apply`'s (`calibration.stream.BlockCalibrator`), run on the caller's thread when it
@@ -53,6 +54,9 @@ class LiveCalibratedGlove:
         self.out_of_range = RingBuffer(capacity, len(self.calibrator.flag_sensors))
         self._seq = glove_source.buffer.seq
         self.dropped = 0
+        from calibration.rezero import RawHistory
+        self._base = calibration
+        self._history = RawHistory(len(glove_source.names), glove_source.rate_hz)
 
     def poll(self):
         """Calibrate the glove samples that arrived since the last poll -> (t (k,), degrees (k, n_columns))."""
@@ -60,10 +64,23 @@ class LiveCalibratedGlove:
         self.dropped += dropped
         if t.size == 0:
             return t, np.zeros((0, len(self.columns)))
+        self._history.append(t, raw)
         t_out, values, oor = self.calibrator(t, raw)
         self.buffer.append(t_out, values)
         self.out_of_range.append(t_out, oor.astype(float))
         return t_out, values
+
+    def rezero(self) -> str:
+        """Re-zero on the static pose held now (`calibration.rezero`: offsets only, from the calibration as
+        loaded); polls first so the newest samples count. -> one line saying what was done, or why not."""
+        from calibration.rezero import rezero_calibration
+
+        self.poll()
+        t, raw = self._history.window(10.0)
+        out = rezero_calibration(self._base, self.calibrator.calibration, t, raw, self.calibrator.sensors)
+        if out.calibration is not None:
+            self.calibrator = BlockCalibrator(out.calibration, self.calibrator.sensors, self.calibrator.source)
+        return out.text
 
     def difference(self, t_markers, marker_angles, marker_columns) -> JointDifference:
         """glove - mocap at mocap times t_markers (k,) (sources' clock), marker_angles (k, m) degrees

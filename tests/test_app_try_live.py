@@ -226,3 +226,24 @@ def test_try_it_live_lists_each_joints_absolute_angle_in_degrees(calibrated, qtb
         w.resize(*size)
         QtWidgets.QApplication.processEvents()
         save_shot(w, f"try_live_degrees_{tag}", tmp_path)
+
+
+def test_try_it_live_rezero_on_this_pose(calibrated, qtbot, tmp_path):
+    """'Re-zero on this pose' (issue 26.4): with the hand held in the static pose the offsets are fitted again and
+    said; while the hand opens and closes it is refused, naming the joint that moved."""
+    c, page, w = calibrated
+    w.show()
+    qtbot.waitUntil(lambda: page.live is not None, timeout=WAIT_MS)
+    _run(c, page, qtbot, 3.0)                       # flexion: the hand moves
+    page.rezero_btn.click()
+    assert page.rezero_status.text().startswith("Not re-zeroed") and "moved" in page.rezero_status.text()
+    c.set_movement("static")
+    _run(c, page, qtbot, 3.0)
+    page.rezero_btn.click()
+    assert page.rezero_status.text().startswith("Re-zeroed on the static pose"), page.rezero_status.text()
+    _run(c, page, qtbot, 1.0)
+    assert abs(page.view.glove["index_mcp_fe"]) < 3.0 and abs(page.view.glove["index_pip_fe"]) < 3.0
+    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024")):
+        w.resize(*size)
+        QtWidgets.QApplication.processEvents()
+        save_shot(w, f"try_live_rezero_{tag}", tmp_path)

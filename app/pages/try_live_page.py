@@ -125,8 +125,19 @@ class TryLivePage(BasePage):
         body = QtWidgets.QHBoxLayout()
         body.addWidget(self.tabs, 1)
         body.addWidget(right_w)
+        # re-zero on a static pose (the glove crept, or was put on again): offsets only; beside the status line,
+        # which then says what it did (no room to spare below at 1024 x 700)
+        zrow = QtWidgets.QHBoxLayout()
+        self.rezero_btn = QtWidgets.QPushButton("Re-zero on this pose")
+        self.rezero_btn.setToolTip("Ask the subject to hold the static pose (hand flat, as in the calibration's "
+                                   "static take) still, then click: each sensor's offset is fitted again, its "
+                                   "curve kept")
+        self.rezero_btn.clicked.connect(self.rezero)
+        self.rezero_status = self.status
+        zrow.addWidget(self.status, 1)
+        zrow.addWidget(self.rezero_btn, 0, QtCore.Qt.AlignTop)
         lay = QtWidgets.QVBoxLayout(self)
-        lay.addWidget(self.status)
+        lay.addLayout(zrow)
         lay.addLayout(body, 1)
         lay.addWidget(box)
         self._preparing: Background | None = None
@@ -170,6 +181,18 @@ class TryLivePage(BasePage):
         else:                                        # the rows to come: the bars get their room now
             cols = set(self.live.columns) & set(self.live.estimator.columns)
             self.bars.set_values({}, [c for c in ORDER if c in cols] + sorted(cols - set(ORDER)))
+
+    def rezero(self) -> None:
+        if self.live is None:
+            set_state_label(self.rezero_status, "Nothing to re-zero: Try it live is not running.", "warn")
+            return
+        try:
+            text = self.controller.rezero_try_live()
+        except Exception as exc:                     # the wizard goes on; the operator reads why
+            log.warning("re-zero: %s", exc)
+            set_state_label(self.rezero_status, f"Not re-zeroed: {exc}", "bad")
+            return
+        set_state_label(self.rezero_status, text[0].upper() + text[1:] + ".", "ok" if text.startswith("re-zeroed") else "warn")
 
     def _tab_changed(self, index):
         if self.tabs.widget(index) is self._gl_tab and self.hands3d is None:

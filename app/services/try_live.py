@@ -53,6 +53,18 @@ class LiveOutputs:
     def stop_try_live(self) -> None:
         self.try_live = None
 
+    def rezero_try_live(self) -> str:
+        """Re-zero on the static pose held now (`calibration.rezero`: offsets only, from the exported calibration):
+        the Try-it-live glove, and the LSL stream if one runs (its own glove history, at its next block).
+        -> one line saying what was done, or why not."""
+        if self.try_live is None:
+            raise InputError("Try it live", "not running (nothing to re-zero)")
+        text = self.try_live.rezero()
+        if self.angle_stream is not None and text.startswith("re-zeroed"):
+            self.angle_stream.streamer.request_rezero()
+            text += "; the stream is re-zeroed too"
+        return text
+
     def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
         """Publish the calibrated glove as an LSL `JointAngles` stream (as `handcal stream`) on its own thread;
         returns the stream's name (default `handcal <subject id>`; anonymous: `handcal`, and the subject's id
