@@ -164,9 +164,17 @@ def main():
         if r["beyond"] or not r["verdict"]["usable"]:
             print(f"      slipped: {', '.join(r['slipped']) or '-'}; verdict: {r['verdict']['text'][:150]}")
     within = [r for r in fixable if max(r["rms"]["redon"][:2]) <= 2.5]
-    print(f"\nverdicts: beyond -> recalibrate {sum(not r['verdict']['usable'] for r in rows if r['beyond'])}/"
-          f"{sum(r['beyond'] for r in rows)}; fixed within 2.5 deg -> usable "
-          f"{sum(r['verdict']['usable'] for r in within)}/{len(within)}")
+    beyond = [r for r in rows if r["beyond"]]
+    unfixed = [r for r in beyond if r["rms"]["redon"][2] > 2.5 * 1.5]
+    print(f"\nverdicts: ordinary donnings fixed within 2.5 deg (fingers and thumb) -> usable "
+          f"{sum(r['verdict']['usable'] for r in within)}/{len(within)}; ordinary donnings not fixed within 2.5: "
+          f"{len(fixable) - len(within)}")
+    print(f"          beyond -> recalibrate {sum(not r['verdict']['usable'] for r in beyond)}/{len(beyond)}; "
+          f"of them with a worst angle above 3.75 deg RMS (not fixed) -> recalibrate "
+          f"{sum(not r['verdict']['usable'] for r in unfixed)}/{len(unfixed)}")
+    for r in beyond:
+        print(f"    s{r['seed']} d{r['donning']} beyond: worst angle {r['rms']['redon'][2]:.1f} deg, "
+              f"{'usable' if r['verdict']['usable'] else 'recalibrate'}; slipped {', '.join(r['slipped'])}")
 
 
 if __name__ == "__main__":

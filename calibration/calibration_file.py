@@ -154,6 +154,14 @@ def _jsonable(o):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
+def calibration_id(calibration: Mapping) -> str:
+    """A stable id of a calibration's content: 'sha256:' + the first 16 hex digits of its canonical JSON."""
+    import hashlib
+
+    text = json.dumps(dict(calibration), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
 def _finite_or_none(x):
     return None if x is None or not math.isfinite(float(x)) else float(x)
 

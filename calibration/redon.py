@@ -329,9 +329,8 @@ class RedonEstimator:
                     created: str | None = None) -> dict:
         """The calibration of the new donning: the earlier one with every sensor model carried over
         (`redon_remap`), its `redon` block, and `redon_anchors` with this donning's counts."""
-        from calibration.calibration_file import program_version
-        from calibration.redon_remap import remap_entry, new_counts
-        from calibration.stream import calibration_id
+        from calibration.calibration_file import calibration_id, program_version
+        from calibration.redon_remap import new_counts, remap_entry
 
         out = copy.deepcopy(dict(earlier))
         out["created"] = created or _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")

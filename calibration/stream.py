@@ -15,14 +15,14 @@ clock.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import queue
 import threading
 import time
 
 import numpy as np
+
+from calibration.calibration_file import calibration_id  # noqa: F401  (its home; the stream's description uses it)
 
 STREAM_TYPE = "JointAngles"
 
@@ -51,10 +51,6 @@ class BlockCalibrator:
         return self.applier(t, raw)
 
 
-def calibration_id(calibration: dict) -> str:
-    """A stable id of a calibration's content: 'sha256:' + the first 16 hex digits of its canonical JSON."""
-    text = json.dumps(calibration, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def stream_meta(calibration: dict, glove_description: str = "", anonymous: bool = False) -> dict:

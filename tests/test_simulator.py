@@ -4,11 +4,11 @@ import pytest
 
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, Movement
+from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, Movement
 from devices.simulator.session import session_plan, simulate_trial
 from devices.simulator.subject import DEFAULT_HEIGHTS, VirtualSubject, default_height
 from devices.simulator.tracker_model import frame_times, sample_markers
-from devices.trial_kinds import TRIAL_KINDS
+from devices.trial_kinds import MOVEMENT_KINDS, TRIAL_KINDS
 from hand_model.angles import ANGLE_COLUMNS
 from hand_model.digits import FINGERS
 from hand_model.marker_labels import SPEC_LABELS
@@ -86,7 +86,7 @@ def angles_from_centres(centres, static_centres, static_markers):
 
 @pytest.mark.parametrize("kind", TRIAL_KINDS)
 def test_true_angles_recomputed_from_joint_centres(subject, kind):
-    move = Movement(kind, DEFAULT_DURATIONS[kind] * 0.5, seed=11, subject=subject)
+    move = Movement(kind, {**DEFAULT_DURATIONS, **HELD_DURATIONS}[kind] * 0.5, seed=11, subject=subject)
     t = frame_times(move.duration_s)
     q = move.angles(t)
     centres = kin.joint_centres(subject, q)
@@ -95,7 +95,7 @@ def test_true_angles_recomputed_from_joint_centres(subject, kind):
     truth = kin.spec_angles(q)
     for j, col in enumerate(ANGLE_COLUMNS):
         assert np.max(np.abs(got[col] - truth[:, j])) < 1e-6, col
-    assert np.ptp(truth, axis=0).max() > (1.0 if kind == "static" else 20.0) or kind == "static"
+    assert np.ptp(truth, axis=0).max() > 20.0 or kind in ("static", "fist", "grasp_cylinder")     # held still
 
 
 def test_static_centres_match_fk_and_bones_differ_from_anthropometry():
@@ -193,7 +193,7 @@ def test_movements_uneven_with_pauses_and_hand_moves(subject):
 
 def test_movement_ranges_and_coupling(subject):
     q = {k: np.degrees(Movement(k, DEFAULT_DURATIONS[k], seed=6, subject=subject).angles(np.arange(0, DEFAULT_DURATIONS[k], 0.02)))
-         for k in TRIAL_KINDS}
+         for k in MOVEMENT_KINDS}
     i = kin.dof
     assert 70 < q["mcp_fe"][:, i("index_mcp")].max() < 90 and q["mcp_fe"][:, i("index_pip")].max() < 4
     assert 85 < q["pip_dip_fe"][:, i("ring_pip")].max() < 110
@@ -304,7 +304,7 @@ def test_left_hand_is_mirrored_right_hand():
 def test_session_plan_is_about_three_minutes():
     plan = session_plan()
     kinds = {p[1] for p in plan}
-    assert kinds == set(TRIAL_KINDS) and plan[0][1] == "static"
+    assert kinds == set(MOVEMENT_KINDS) and plan[0][1] == "static"        # the held poses only when asked
     assert sum(p[2] for p in plan) == 4
     assert 150 < sum(p[3] for p in plan) < 210
 

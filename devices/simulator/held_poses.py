@@ -14,6 +14,8 @@ from devices.simulator.kinematics import N_DOF, THUMB0
 from hand_model.digits import FINGERS
 
 REPEAT_SD_DEG = 2.0
+# the fist's MCP flexion stays below 90 deg (with its scatter): at 90 the proximal phalanx is normal to the palm
+# and its ab-ad (`docs/angles.md`) is not defined
 CONVERGE_FIST = {"index": -4.0, "middle": 0.0, "ring": 3.0, "little": 6.0}   # fingers close together in a fist
 
 
@@ -22,7 +24,7 @@ def _subject_pose(subject, kind: str, object_mm: float) -> np.ndarray:
     rng = np.random.default_rng([seed, 1904, 0 if kind == "fist" else 1])
     deg = np.zeros(N_DOF)
     if kind == "fist":
-        mcp, pip, thumb = (75.0, 90.0), (95.0, 110.0), ((30.0, 45.0), (35.0, 50.0), (30.0, 45.0), (20.0, 40.0))
+        mcp, pip, thumb = (65.0, 80.0), (95.0, 110.0), ((30.0, 45.0), (35.0, 50.0), (30.0, 45.0), (20.0, 40.0))
         close = 1.0
     elif kind == "grasp_cylinder":
         mcp, pip, thumb = (35.0, 50.0), (45.0, 65.0), ((15.0, 30.0), (10.0, 25.0), (10.0, 25.0), (10.0, 30.0))
