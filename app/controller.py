@@ -50,12 +50,13 @@ class WizardController:
 
     def __init__(self, data_root=None, simulate: bool | None = None, speed: float = 1.0,
                  validation_repeats: int = 2, glove_enumerator=None, duration_scale: float = 1.0,
-                 hid_module=None, recover: bool = True):
+                 hid_module=None, recover: bool = True, held_poses: bool = False):
         """hid_module: stands in for hidapi's `hid` module (enumerate(), device()) for the 5DT glove,
         e.g. devices.fake_hid.FakeHidModule in tests; None = the real hidapi (imported lazily).
-        recover: turn unfinished recordings of earlier runs into trials now (see `recoveries`)."""
+        recover: turn unfinished recordings of earlier runs into trials now (see `recoveries`).
+        held_poses: the protocol offers the two held poses (optional steps) for later re-donnings (`docs/redon.md`)."""
         self.marker_set = "reference"
-        self.steps = make_protocol(validation_repeats, duration_scale)
+        self.steps = make_protocol(validation_repeats, duration_scale, held_poses)
         self.shut_down = False               # True once shutdown() ran: sources stopped, takes on disk
         self.sessions = SessionStore(data_root, recover=recover)
         self.devices = DeviceManager(speed, glove_enumerator, hid_module, subject=lambda: self.sessions.subject,

@@ -236,6 +236,21 @@ def paint_movement(painter: QtGui.QPainter, rect, kind: str, side: str = "right"
         r = 55 * scale if kind != "pip_dip_fe" else 40 * scale
         c = o if kind != "pip_dip_fe" else _side_finger(painter, o, scale, base, QtCore.Qt.transparent, 0)[1]
         painter.drawArc(QtCore.QRectF(c.x() - r, c.y() - r, 2 * r, 2 * r), -10 * 16, -60 * 16)
+    elif kind in ("fist", "grasp_cylinder"):          # a held pose, from the side (the bottle as a circle)
+        scale = min(rect.width() / 150.0, rect.height() / 110.0)
+        o = QtCore.QPointF(rect.left() + 0.3 * rect.width(), rect.top() + 0.32 * rect.height())
+        w = 15 * scale
+        painter.setPen(QtGui.QPen(SKIN_EDGE, 2))
+        painter.setBrush(SKIN)
+        painter.drawRoundedRect(QtCore.QRectF(o.x() - 40 * scale, o.y() - w / 2, 42 * scale, w * 1.2), w / 3, w / 3)
+        if kind == "grasp_cylinder":
+            r = 22 * scale
+            painter.setPen(QtGui.QPen(ACCENT, 3))
+            painter.setBrush(QtCore.Qt.NoBrush)
+            painter.drawEllipse(QtCore.QPointF(o.x() + 28 * scale, o.y() + 26 * scale), r, r)
+        bent = (80, 100, 60) if kind == "fist" else (45, 55, 35)
+        _side_finger(painter, o, scale, bent, SKIN_EDGE, w)
+        _side_finger(painter, o, scale, bent, SKIN, w - 4)
     elif kind in ("abad", "static", "thumb_circumduction", "thumb_mcp_ip_fe"):
         if kind == "abad":
             paint_hand(painter, rect, side, spread=12.0, thumb_dir=THUMB_DIR + 15, ghost=True)

@@ -17,7 +17,8 @@ QUIT_AFTER_ENV = "HANDCAL_QUIT_AFTER_MS"
 
 
 def build_wizard(simulate: bool | None = None, data_root=None, speed: float = 1.0, validation_repeats: int = 2,
-                 glove_enumerator=None, duration_scale: float = 1.0, hid_module=None, recover: bool = True):
+                 glove_enumerator=None, duration_scale: float = 1.0, hid_module=None, recover: bool = True,
+                 held_poses: bool = False):
     """Create the controller and the wizard (a QApplication must exist). Returns the wizard.
 
     hid_module: a stand-in for hidapi's `hid` module (devices.fake_hid.FakeHidModule in tests).
@@ -26,7 +27,8 @@ def build_wizard(simulate: bool | None = None, data_root=None, speed: float = 1.
     from app.wizard import CalibrationWizard
     controller = WizardController(data_root, simulate=simulate, speed=speed,
                                   validation_repeats=validation_repeats, glove_enumerator=glove_enumerator,
-                                  duration_scale=duration_scale, hid_module=hid_module, recover=recover)
+                                  duration_scale=duration_scale, hid_module=hid_module, recover=recover,
+                                  held_poses=held_poses)
     return CalibrationWizard(controller)
 
 
@@ -41,7 +43,7 @@ def _quit_after_ms() -> int | None:
         return None
 
 
-def run_wizard(simulate: bool | None = None, data_root=None) -> int:
+def run_wizard(simulate: bool | None = None, data_root=None, held_poses: bool = False) -> int:
     """Open the calibration wizard; returns 0 when it finished or was quit normally."""
     from PySide6 import QtCore, QtWidgets
     from app.style import apply_style
@@ -52,7 +54,7 @@ def run_wizard(simulate: bool | None = None, data_root=None) -> int:
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("handcal")
     apply_style(app)
-    wizard = build_wizard(simulate, data_root)
+    wizard = build_wizard(simulate, data_root, held_poses=held_poses)
     c = wizard.controller
     if c.default_glove == "simulated":
         print("handcal: no 5DT glove found or --simulate given: running on SIMULATED devices", file=sys.stderr)

@@ -27,6 +27,7 @@ class Step:
     duration_s: float
     validation: bool = False
     short: str = ""
+    optional: bool = False       # the wizard may go on without a take of it (the held poses)
 
 
 _TEXT = {
@@ -53,25 +54,38 @@ _TEXT = {
     "flexion": ("Open and close the hand",
                 "Make a loose fist with thumb and fingers together, then open the hand fully again. "
                 "Repeat slowly, at uneven speeds, with pauses.", 15.0),
+    # held poses (optional): anchors of a later re-donning without markers (docs/redon.md)
+    "fist": ("Held pose: a tight fist (optional)",
+             "Optional; recommended when the subject will wear the glove again later without markers. Make a "
+             "tight fist, the thumb across the middle segments of the index and middle fingers, and hold it "
+             "completely still for the whole recording.", 5.0),
+    "grasp_cylinder": ("Held pose: hold a bottle (optional)",
+                       "Optional; recommended with the fist. Hold a 50-mm bottle (or any cylinder of that "
+                       "diameter) with the whole hand, thumb around it, and keep completely still.", 5.0),
 }
 
 
 _SHORT = {"static": "Static pose", "mcp_fe": "Knuckles (MCP)", "pip_dip_fe": "PIP and DIP",
           "thumb_mcp_ip_fe": "Thumb MCP and IP", "thumb_circumduction": "Thumb circles",
-          "abad": "Spread fingers", "flexion": "Open/close hand"}
+          "abad": "Spread fingers", "flexion": "Open/close hand", "fist": "Fist (optional)",
+          "grasp_cylinder": "Bottle (optional)"}
 
 
 _VALID_SHORT = {"flexion": "open/close", "abad": "spread"}
 
 
-def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0) -> tuple[Step, ...]:
-    """static, the five calibration movements, flexion, then `validation_repeats` of flexion and abad.
+def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0,
+                  held_poses: bool = False) -> tuple[Step, ...]:
+    """static, the five calibration movements, flexion, (held_poses: the optional fist and bottle grasp), then
+    `validation_repeats` of flexion and abad.
 
     duration_scale multiplies every suggested duration (tests use < 1 to keep the data small)."""
     steps = []
-    for kind in ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion"):
+    kinds = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
+    for kind in kinds + (("fist", "grasp_cylinder") if held_poses else ()):
         title, text, dur = _TEXT[kind]
-        steps.append(Step(kind, kind, title, text, dur * duration_scale, short=_SHORT[kind]))
+        steps.append(Step(kind, kind, title, text, dur * duration_scale, short=_SHORT[kind],
+                          optional=kind in ("fist", "grasp_cylinder")))
     for i in range(1, validation_repeats + 1):
         for kind in ("flexion", "abad"):
             title, text, dur = _TEXT[kind]

@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("wizard", help="open the calibration wizard")
     w.add_argument("--simulate", action="store_true", help="use the simulated subject, glove and tracker")
     w.add_argument("--data", type=Path, default=None, help="data folder (default: platform data folder)")
+    w.add_argument("--held-poses", action="store_true",
+                   help="the protocol offers the two held poses (fist, bottle grasp; optional steps), recommended "
+                        "when the subject will be re-donned later without markers (docs/redon.md)")
 
     a = sub.add_parser("angles", help="joint angles of every trial (or the named ones)")
     a.add_argument("session", type=Path)
@@ -188,7 +191,7 @@ def _default_output(path: Path, suffix: str) -> Path:
 def _cmd_wizard(args) -> int:
     from app.main import run_wizard  # Qt only here, lazily
 
-    return run_wizard(simulate=True if args.simulate else None, data_root=args.data)
+    return run_wizard(simulate=True if args.simulate else None, data_root=args.data, held_poses=args.held_poses)
 
 
 def _cmd_angles(args, progress) -> int:

@@ -661,5 +661,7 @@ class TrialPage(BasePage):
     def isComplete(self) -> bool:
         c = self.controller
         st = c.trials[self.step.name]
+        if self.step.optional and st.trial is None:          # a held pose: the wizard goes on without it
+            return not c.recording and self._countdown_end is None
         return (st.trial is not None and st.accepted and not c.needs_marker_file(self.step.name)
                 and not c.recording and self._countdown_end is None)

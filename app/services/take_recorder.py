@@ -294,7 +294,9 @@ class TakeRecorder:
         return self.trials[name].trial is not None
 
     def all_recorded(self) -> bool:
-        return all(t.trial is not None for t in self.trials.values())
+        """Every step has its take (an optional step, the held poses, may have none)."""
+        optional = {s.name for s in self.steps if s.optional}
+        return all(t.trial is not None or n in optional for n, t in self.trials.items())
 
     def gate_glove(self, name: str):
         """The take's GloveData for the quality gate, without the sensors accepted as broken; None if the take
