@@ -487,6 +487,19 @@ class WizardController:
     def rezero_try_live(self) -> str:
         return self.outputs.rezero_try_live()
 
+    # ------------------------------------------------------------ re-donning (app.services.redon)
+    def start_redon(self, calibration_path):
+        """A re-donning of the current subject from an earlier calibration: a new glove-only session folder of the
+        subject (listed with its donnings), on the running glove (the default glove is opened if none runs)."""
+        from app.services.redon import RedonRun
+        if self.sessions.subject is None:
+            from devices.errors import InputError
+            raise InputError("subject", "choose the subject first")
+        if self.devices.glove is None:
+            self.set_glove(self.default_glove)
+        folder = self.sessions.data.new_session_folder(self.sessions.subject.id)
+        return RedonRun(calibration_path, folder, self.devices.glove)
+
     def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
         return self.outputs.start_angle_stream(name, anonymous)
 

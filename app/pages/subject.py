@@ -3,7 +3,7 @@ name and notes on the session (session.json `operator`, `notes`; shown in the re
 whose last session was interrupted, the choice to continue it (the default) or to start a new one."""
 from __future__ import annotations
 
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from app.drawings import paint_measure_length, paint_measure_width
 from app.pages.base import BasePage
@@ -90,6 +90,12 @@ class SubjectPage(BasePage):
         self.resume_detail.setContentsMargins(22, 0, 0, 0)
         self.resume_detail.setVisible(False)
         self._resume_folder = None
+        # a subject with an earlier calibration can be re-donned without markers (docs/redon.md)
+        self.redon_btn = QtWidgets.QPushButton("Re-don without markers...")
+        self.redon_btn.setToolTip("The glove was put on again: make the subject's earlier calibration valid for this "
+                                  "donning from about a minute of glove-only takes, with a verdict")
+        self.redon_btn.clicked.connect(self.open_redon)
+        self.redon_btn.setVisible(False)
         pics = QtWidgets.QHBoxLayout()
         for fn, caption in ((paint_measure_length, "Hand length: from the wrist crease (palm side) to the tip "
                                                    "of the middle finger."),
@@ -108,6 +114,7 @@ class SubjectPage(BasePage):
         lay.addWidget(self.resume)
         lay.addWidget(self.resume_detail)
         lay.addWidget(self.start_new)
+        lay.addWidget(self.redon_btn, 0, QtCore.Qt.AlignLeft)
         lay.addLayout(pics, 1)
         self.id_edit.currentTextChanged.connect(self._id_changed)
         self.right.toggled.connect(self._side_changed)
@@ -192,6 +199,7 @@ class SubjectPage(BasePage):
         self._set_error("id", "")
         text = text.strip()
         self._show_resume(None)
+        self.redon_btn.setVisible(False)
         try:
             check_subject_id(text)
             subject = self.controller.load_subject(text)
@@ -211,6 +219,15 @@ class SubjectPage(BasePage):
             extra += f" {unfinished} unfinished recording(s) can be recovered."
         self.info.setText(f"Existing subject: details loaded.{extra}")
         self._show_resume(subject.id)
+        self.redon_btn.setVisible(n > 0)
+
+    def open_redon(self) -> None:
+        """The re-donning dialog for the subject entered (its details stored first, as Next would)."""
+        from app.pages.redon_dialog import RedonDialog
+        if not self._store_subject():
+            return
+        self.redon = RedonDialog(self.controller, self.controller.previous_calibrations(), self)
+        self.redon.open()
 
     def _set_error(self, key: str, message: str):
         self.errors[key].setText(message)
@@ -229,6 +246,12 @@ class SubjectPage(BasePage):
             return None
 
     def validatePage(self) -> bool:
+        if not self._store_subject():
+            return False
+        return self._after_subject()
+
+    def _store_subject(self) -> bool:
+        """Check the fields and store the subject (and the operator's notes); errors beside the fields."""
         for key in _FIELDS:
             self._set_error(key, "")
         sid = self.id_edit.currentText().strip()
@@ -251,6 +274,11 @@ class SubjectPage(BasePage):
             self._set_error(key, msg.split(": ", 1)[-1])
             return False
         self.controller.set_operator(self.operator_edit.text(), self.notes_edit.toPlainText())
+        return True
+
+    def _after_subject(self) -> bool:
+        """Continue the interrupted session when that is chosen."""
+        sid = self.id_edit.currentText().strip()
         if not self.resume.isHidden() and self.resume.isChecked() and self._resume_folder is not None:
             try:
                 found = self.controller.resume_session(self._resume_folder)
