@@ -11,7 +11,8 @@ R' the new donning's counts, R0' their median in the new static pose, R0 the cou
 squares fit (Gauss-Newton; priors: what a donning moves, `PRIORS`) to
   - the static pose: the earlier static's marker-measured angles (sd STATIC_SD_DEG),
   - the held poses `fist` and `grasp_cylinder` when both sessions have them: the angles the markers measured in
-    the calibration session (sd HELD_SD_DEG: a subject repeats a held pose within a few degrees),
+    the calibration session (sd HELD_SD_DEG: a subject repeats a held pose within a few degrees; plus the pose's
+    spread and the earlier calibration's own misfit at the pose, MISFIT_WEIGHT),
   - how far each movement reached (2nd and 98th percentiles of the angle in flexion, abad, thumb circles vs the
     calibration session's, sd REACH_SD_DEG: weak; where the earlier range was >= REACH_MIN_RANGE_DEG).
 Cross-talk models read their neighbours through the neighbours' own maps (three passes over the sensors).
@@ -45,6 +46,7 @@ METHOD = ("offset, gain and bend onset per sensor, the earlier curve shapes kept
           "the held poses and the movements' reach (docs/redon.md)")
 REZERO_METHOD = "offsets only, on a static pose (re-zero; docs/redon.md)"
 HELD_MIDDLE = (0.2, 0.8)
+MISFIT_WEIGHT = 1.0          # a held pose's sd grows by this x the earlier calibration's own misfit there
 TARGET = "markers"            # a held pose's target: "curve" (what the earlier calibration read there) or "markers"
 
 
@@ -174,20 +176,34 @@ class RedonEstimator:
         """[(what, new counts row {sensor: counts}, target deg, sd deg)] of sensor s."""
         a = curve.angle
 
-        def target(pose):
-            """The angle the earlier calibration read at this pose (its curve at the pose's earlier counts: the
-            new donning must read the same), else the markers' angle, else 0 (the static pose is the zero)."""
+        def read(pose):
+            """What the earlier calibration read at this pose (its curve at the pose's earlier counts), or None."""
             raw = pose.get("raw", {})
-            if TARGET == "curve" and s in raw and all(n in raw for n in curve.neighbours):
+            if s in raw and all(n in raw for n in curve.neighbours):
                 nbs = np.array([[raw[n] for n in curve.neighbours]]) if curve.neighbours else None
                 return float(curve(np.array([raw[s]]), nbs)[0])
+            return None
+
+        def target(pose):
+            """The markers' angle at the pose (0 for a static pose without it: the zero pose), or with TARGET
+            "curve" what the earlier calibration read there."""
+            curve_reads = read(pose)
+            if TARGET == "curve" and curve_reads is not None:
+                return curve_reads
             return float(pose.get("angles_deg", {}).get(a, 0.0))
+
+        def misfit(pose):
+            """How far the earlier calibration itself read from the markers at this pose (deg; 0 unknown): a pose
+            where the curve did not agree with the markers anchors it less (MISFIT_WEIGHT)."""
+            r = read(pose)
+            return 0.0 if r is None or a not in pose.get("angles_deg", {}) else abs(r - pose["angles_deg"][a])
 
         obs = [("static", new_pose["static"], target(static_old), STATIC_SD_DEG)]
         for kind in use_held:
             if a in poses[kind].get("angles_deg", {}):
                 spread = float(poses[kind].get("spread_deg", {}).get(a, 0.0))
-                obs.append((kind, new_pose[kind], target(poses[kind]), float(np.hypot(HELD_SD_DEG, spread))))
+                sd = float(np.sqrt(HELD_SD_DEG ** 2 + spread ** 2 + (MISFIT_WEIGHT * misfit(poses[kind])) ** 2))
+                obs.append((kind, new_pose[kind], target(poses[kind]), sd))
         if "gain" in self.free:
             for kind, r in reach.items():
                 lohi = r.get("angles_deg", {}).get(a)

@@ -11,7 +11,7 @@ from devices.errors import InputError  # noqa: E402
 from devices.glove_5dt import SENSORS_5DT14  # noqa: E402
 from devices.simulator.glove_model import GloveModel  # noqa: E402
 from devices.simulator.session import simulate_session, truth_folder  # noqa: E402
-from devices.trial_kinds import TRIAL_KINDS  # noqa: E402
+from devices.trial_kinds import MOVEMENT_KINDS  # noqa: E402
 from hand_model.angles import ANGLE_COLUMNS  # noqa: E402
 from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 
@@ -30,7 +30,7 @@ def test_session_loads_with_every_kind_and_truth_outside(simulated):
     assert not any(p.suffix == ".json" and p.name != "session.json" for p in folder.iterdir())
     assert not list(folder.glob("*.angles.csv"))
     session = session_io.load_session(folder)
-    assert {t.kind for t in session.trials} == set(TRIAL_KINDS)
+    assert {t.kind for t in session.trials} == set(MOVEMENT_KINDS)        # the held poses only when asked
     assert {t.name for t in session.trials if t.validation} == {"flexion_v1", "abad_v1"}
     assert session.subject.side == "right" and session.glove.sensors == SENSORS_5DT14
     nan_fraction = []
