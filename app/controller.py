@@ -188,6 +188,10 @@ class WizardController:
         self.live.refresh()
         return found
 
+    def donnings(self, subject_id: str) -> list:
+        """The subject's donnings with a calibration: [(calibration.json, 'markers' | 're-donned, ...')]."""
+        return self.sessions.donnings(subject_id)
+
     def previous_calibrations(self) -> list[Path]:
         return self.sessions.previous_calibrations()
 

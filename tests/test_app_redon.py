@@ -71,6 +71,15 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
     assert text.startswith(("Usable", "Recalibrate")), text
     assert (dlg.run.folder / "calibration.json").is_file() and (dlg.run.folder / "report.html").is_file()
     assert len(data.calibrations("SIM000")) == 2              # the subject's history lists both donnings
+    what = [w for _, w in c.donnings("SIM000")]
+    assert what[0] == "markers" and what[1].startswith("re-donned, ")
+    page.id_edit.setEditText("")
+    page.id_edit.setEditText("SIM000")
+    assert "Donnings: " in page.info.text() and "(re-donned, " in page.info.text()
+    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024")):
+        w.resize(*size)
+        QtWidgets.QApplication.processEvents()
+        save_shot(w, f"subject_donnings_{tag}", tmp_path)
     for size, tag in (((760, 620), "760"), ((1024, 700), "1024")):
         dlg.resize(*size)
         QtWidgets.QApplication.processEvents()

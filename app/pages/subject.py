@@ -217,6 +217,9 @@ class SubjectPage(BasePage):
         extra = f" {n} earlier calibration(s) are kept." if n else ""
         if unfinished:
             extra += f" {unfinished} unfinished recording(s) can be recovered."
+        donnings = self.controller.donnings(subject.id)
+        if donnings:                               # the subject's history: every donning with a calibration
+            extra += " Donnings: " + "; ".join(f"{session_when(p.parent.name)} ({what})" for p, what in donnings) + "."
         self.info.setText(f"Existing subject: details loaded.{extra}")
         self._show_resume(subject.id)
         self.redon_btn.setVisible(n > 0)

@@ -67,6 +67,25 @@ class SessionStore:
         unfinished = self.data.unfinished_recordings(subject_id)
         return n, sum(len(v) for v in unfinished.values())
 
+    def donnings(self, subject_id: str) -> list[tuple[Path, str]]:
+        """The subject's donnings with a calibration, oldest first: (calibration.json, what it is: 'markers', or
+        're-donned, usable' / 're-donned, recalibrate' / 're-zeroed'; 'unreadable' for a damaged file)."""
+        import json
+        out = []
+        for p in self.data.calibrations(subject_id):
+            try:
+                r = json.loads(p.read_text(encoding="utf-8")).get("redon")
+            except (OSError, ValueError):
+                out.append((p, "unreadable"))
+                continue
+            if not r:
+                out.append((p, "markers"))
+            elif str(r.get("method", "")).startswith("offsets only"):
+                out.append((p, "re-zeroed"))
+            else:
+                out.append((p, "re-donned, " + ("usable" if r.get("verdict", {}).get("usable") else "recalibrate")))
+        return out
+
     def previous_calibrations(self) -> list[Path]:
         return self.data.calibrations(self.subject.id) if self.subject else []
 
