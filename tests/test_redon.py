@@ -279,3 +279,17 @@ def test_redon_glove_moves_within_its_ranges():
     assert all(np.array_equal(g.theta0, g0.theta0) and g.lag_s == g0.lag_s for g in moved)
     far = redon_glove(g0, 2, beyond=True)
     assert 1 <= len(far.changes["slipped"]) <= 3
+
+
+def test_calibration_without_anchors_is_re_zeroed_but_not_vouched_for(first, redon_folder, tmp_path):
+    """A calibration made before `redon_anchors` existed: the static is taken as the zero, gains rest on the priors
+    alone, so the angles are not determined well enough: the verdict says recalibrate, and why."""
+    cal = json.loads(first[1].read_text())
+    del cal["redon_anchors"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(cal))
+    assert main(["redon", str(old), str(redon_folder), "-o", str(tmp_path / "out")]) == 0
+    out = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    v = out["redon"]["verdict"]
+    assert not v["usable"] and any("known to" in r for r in v["reasons"]), v
+    assert out["redon"]["held_poses"] == []
