@@ -94,7 +94,7 @@ def render_redon_report(result: RedonResult) -> str:
     re-donning takes through the new calibration."""
     from calibration.apply import apply_calibration
     from calibration.svg_plot import plot_svg
-    from calibration.vocabulary import angle_name, movement_name, sensor_name
+    from calibration.vocabulary import MOVEMENT_ANGLES, angle_name, movement_name, sensor_name
 
     cal = result.calibration
     r = cal["redon"]
@@ -131,8 +131,11 @@ def render_redon_report(result: RedonResult) -> str:
     parts.append("<h2>The re-donning takes through the new calibration</h2><div class='cards'>")
     for name, kind, g in result.takes:
         tab, _ = apply_calibration(cal, g, source=name)
+        # the angles the movement moves (a held or static pose: the bend angles), so the legend stays readable
+        wanted = MOVEMENT_ANGLES.get(kind) or tuple(c for c in tab.columns if c.endswith(("mcp_fe", "pip_fe", "ip_fe"))
+                                                   and not c.endswith("dip_fe"))
         series = [{"x": tab.time_s, "y": tab.column(c), "label": angle_name(c), "kind": "line"}
-                  for c in tab.columns if np.isfinite(tab.column(c)).any()][:18]
+                  for c in tab.columns if c in wanted and np.isfinite(tab.column(c)).any()]
         parts.append(plot_svg(series, title=f"{name} ({movement_name(kind)})", xlabel="s", ylabel="deg",
                               width=520, height=280))
     parts.append("</div></body></html>")
