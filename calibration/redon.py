@@ -18,7 +18,7 @@ squares fit (Gauss-Newton; priors: what a donning moves, `PRIORS`) to
 Cross-talk models read their neighbours through the neighbours' own maps (three passes over the sensors).
 Each change's uncertainty is the fit's covariance; the verdict falls when a change lies beyond what re-donning
 moves (LIMITS), the anchors disagree with each other, no held pose anchors the gain of a sensor that bends, the
-angle at full bend is not determined to UNCERTAIN_DEG, or a take is missing or too short. `RedonEstimator(free=("offset",))` is the same machinery restricted to the offsets on
+angle at a pose of the takes is not determined to UNCERTAIN_DEG, or a take is missing or too short. `RedonEstimator(free=("offset",))` is the same machinery restricted to the offsets on
 a static pose: the re-zero of `handcal stream` and Try it live.
 """
 from __future__ import annotations
@@ -40,7 +40,7 @@ REACH_MIN_RANGE_DEG = 15.0
 PRIORS = {"offset": 40.0, "gain": 0.10, "onset": 3.0}      # sd of d (counts), ln b, onset (deg)
 LIMITS = {"gain": (0.80, 1.25), "onset_deg": 6.0}
 ANCHOR_Z = 3.5               # an anchor this many sd off the fitted curve: the anchors disagree
-UNCERTAIN_DEG = 8.0          # the re-donned angle's sd at full bend (the earlier range's bent end) above this: not determined
+UNCERTAIN_DEG = 5.0          # the re-donned angle's sd at a pose of the takes above this: not determined
 PARAMS = ("offset", "gain", "onset")
 METHOD = ("offset, gain and bend onset per sensor, the earlier curve shapes kept; anchored on the static pose, "
           "the held poses and the movements' reach (docs/redon.md)")
@@ -282,18 +282,14 @@ class RedonEstimator:
             C[np.ix_(free, free)] = np.inf
         p, t, sd = self._angles(curve, obs, maps, s, x, r0_old, r0_new)
         z = (p - t) / sd
-        # the re-donned angle's sd over the range the earlier calibration covered: at both ends of its raw range,
-        # read as new counts (the neighbours at the new static); J C J^T, the larger of the two. The probes are fixed
-        # new counts: the derivative is how the new calibration's angle there moves with the parameters.
+        # the re-donned angle's sd over the poses this donning's takes went through (the static, the held poses, the
+        # 2nd and 98th percentiles of each movement's counts): J C J^T at those counts, the largest
         n_anchor = p.size
         Cf = C[np.ix_(free, free)]
-        lo, hi = curve.model.raw_range_
-        mp = self._map(x, r0_old, r0_new)
         probes = []
-        for end in (lo, hi):
-            row = dict(obs[0][1])
-            row[s] = (end - mp[0]) / mp[1]
-            probes.append(("probe", row, 0.0, 1.0))
+        for what, row, _, _ in obs:
+            for r in (row if what.endswith("reach") else (row,)):
+                probes.append(("probe", r, 0.0, 1.0))
         base_p = self._angles(curve, probes, maps, s, x, r0_old, r0_new)[0]
         jp = np.empty((len(probes), len(free)))
         for k, i in enumerate(free):
@@ -301,12 +297,10 @@ class RedonEstimator:
             dx[i] = steps[i]
             jp[:, k] = (self._angles(curve, probes, maps, s, x + dx, r0_old, r0_new)[0] - base_p) / steps[i]
         var = np.einsum("ij,jk,ik->i", jp, Cf, jp) if np.isfinite(Cf).all() else np.full(len(probes), np.inf)
-        # judged at the end farther from the static pose (the bent end: where a gain error shows; at the other end,
-        # near the curve's steep low bend, a count is worth many degrees whatever was fitted)
-        far = int(np.argmax(np.abs(base_p - p[0])))
-        info = {"z": z, "res": p - t, "what": [o[0] for o in obs], "angle_sd": float(np.sqrt(var[far])),
+        info = {"z": z, "res": p - t, "what": [o[0] for o in obs], "angle_sd": float(np.sqrt(np.max(var))),
                 "n_obs": n_anchor, "held": any(o[0] in HELD_KINDS for o in obs),
-                "moves": abs(float(base_p[far]) - float(p[0])) >= REACH_MIN_RANGE_DEG}
+                "reach": any(o[0].endswith("reach") for o in obs),
+                "moves": float(np.max(np.abs(base_p - base_p[0]))) >= REACH_MIN_RANGE_DEG}
         return x, C, info
 
     def _judge(self, s, x, C, info, r0_old, r0_new) -> SensorChange:
@@ -333,13 +327,13 @@ class RedonEstimator:
             what = info["what"][min(worst, len(info["what"]) - 1)] if worst < len(info["what"]) else "reach"
             status, why = "anchors disagree", (f"the {what} reads {res[worst]:+.1f} deg off the re-donned curve "
                                                "(the curve's shape changed, or the pose was not the same)")
-        elif "gain" in self.free and info["moves"] and not info["held"]:
+        elif "gain" in self.free and not info["held"] and (info["moves"] or not info["reach"]):
             status, why = "uncertain", (f"no held pose anchors its gain (the re-donned angle is known to "
-                                        f"+/-{info['angle_sd']:.1f} deg at full bend): record the held poses in the "
-                                        "calibration session and here")
+                                        f"+/-{info['angle_sd']:.1f} deg over the takes): record the held poses in "
+                                        "the calibration session and here")
         elif "gain" in self.free and not (np.isfinite(info["angle_sd"]) and info["angle_sd"] <= UNCERTAIN_DEG):
-            status, why = "uncertain", (f"the re-donned angle is known to +/-{info['angle_sd']:.1f} deg only at full "
-                                        f"bend (more than {UNCERTAIN_DEG:g} deg)")
+            status, why = "uncertain", (f"the re-donned angle is known to +/-{info['angle_sd']:.1f} deg only over "
+                                        f"the takes (more than {UNCERTAIN_DEG:g} deg)")
         return SensorChange(s, float(offset), offset_sd, gain, gain_sd, float(onset), onset_sd, rms,
                             info["angle_sd"], status, why)
 

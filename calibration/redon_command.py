@@ -118,7 +118,7 @@ def render_redon_report(result: RedonResult) -> str:
                                        "prior of what a donning moves (docs/redon.md)") + ".</p>")
     parts.append("<h2>What changed, per sensor</h2><table><tr><th>sensor</th><th>angle</th><th>offset (counts)</th>"
                  "<th>gain (new/earlier)</th><th>bend onset (deg)</th><th>anchors' RMS (deg)</th>"
-                 "<th>angle ± (deg) at full bend</th><th>status</th></tr>")
+                 "<th>angle ± (deg), largest over the takes</th><th>status</th></tr>")
     for s, c in r["sensors"].items():
         cls = "ok" if c["status"] == "ok" else "bad"
         f = lambda x, d=1: "–" if x is None else f"{x:.{d}f}"      # noqa: E731
