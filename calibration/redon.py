@@ -40,7 +40,7 @@ REACH_MIN_RANGE_DEG = 15.0
 PRIORS = {"offset": 40.0, "gain": 0.10, "onset": 3.0}      # sd of d (counts), ln b, onset (deg)
 LIMITS = {"gain": (0.80, 1.25), "onset_deg": 6.0}
 ANCHOR_Z = 3.5               # an anchor this many sd off the fitted curve: the anchors disagree
-UNCERTAIN_DEG = 5.0          # the re-donned angle's sd at a pose of the takes above this: not determined
+UNCERTAIN_DEG = 6.0          # the re-donned angle's sd at a pose of the takes above this: not determined
 PARAMS = ("offset", "gain", "onset")
 METHOD = ("offset, gain and bend onset per sensor, the earlier curve shapes kept; anchored on the static pose, "
           "the held poses and the movements' reach (docs/redon.md)")
