@@ -50,6 +50,10 @@ def redon_session(calibration_path, session_folder) -> RedonResult:
     for name, kind, g in takes:
         if g.n_samples < 2:
             raise InputError(f"{where}: trials {name!r}", f"{g.n_samples} glove sample(s) (expected a take)")
+        for sensor in cal["sensors"]:
+            if sensor in g.sensors and not np.isfinite(g.column(sensor)).any():
+                raise InputError(f"{g.source or name}: {sensor}", "no valid counts in the take (expected the "
+                                 "calibrated sensor's readings)")
     short = take_durations(takes)
     est = RedonEstimator().fit(cal, [(k, g) for _, k, g in takes])
     new = est.calibration(cal, source_file=str(calibration_path), session=str(session_folder),

@@ -221,8 +221,10 @@ def _edit(folder: Path, fn):
     (lambda m: m["glove"].update(sensors=m["glove"]["sensors"][:-1]), "glove.sensors"),
     (lambda m: m.update(trials=[t for t in m["trials"] if t["kind"] != "fist"]), "fist"),
     (lambda m: m.update(trials=[t for t in m["trials"] if t["kind"] != "static"]), "static"),
+    (lambda m: m["trials"][1].update(glove="nope.glove.csv"), "nope.glove.csv"),
 ])
 def test_cli_redon_bad_input(first, redon_folder, tmp_path, capsys, mutate, words):
+    """Another subject, hand, glove serial or sensor set, a missing take or glove file: one line, exit 2, no output."""
     _edit(redon_folder, mutate)
     out = tmp_path / "out"
     assert main(["redon", str(first[1]), str(redon_folder), "-o", str(out)]) == 2
@@ -293,3 +295,16 @@ def test_calibration_without_anchors_is_re_zeroed_but_not_vouched_for(first, red
     v = out["redon"]["verdict"]
     assert not v["usable"] and any("known to" in r for r in v["reasons"]), v
     assert out["redon"]["held_poses"] == []
+
+
+def test_cli_redon_empty_sensor_column(first, redon_folder, tmp_path, capsys):
+    path = redon_folder / "fist.glove.csv"
+    lines = path.read_text().splitlines()
+    head = lines[0].split(",")
+    j = head.index("index_far")
+    rows = [",".join("" if k == j else v for k, v in enumerate(r.split(","))) for r in lines[1:]]
+    path.write_text("\n".join([lines[0]] + rows) + "\n")
+    code = main(["redon", str(first[1]), str(redon_folder), "-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "index_far" in err[0], err
+    assert not (tmp_path / "out").exists()
