@@ -37,6 +37,7 @@ STATIC_SD_DEG = 1.0
 HELD_SD_DEG = 2.8            # two repetitions of a held pose, each within ~2 deg
 REACH_SD_DEG = 6.0
 REACH_MIN_RANGE_DEG = 15.0
+REACH_SHORT = 0.45           # a movement reaching less than this share of the calibration session's range: redo it
 PRIORS = {"offset": 40.0, "gain": 0.10, "onset": 3.0}      # sd of d (counts), ln b, onset (deg)
 LIMITS = {"gain": (0.80, 1.25), "onset_deg": 6.0}
 ANCHOR_Z = 3.5               # an anchor this many sd off the fitted curve: the anchors disagree
@@ -159,6 +160,11 @@ class RedonEstimator:
             for s in sensors:
                 obs = self._observations(s, curves[s], static_old, poses, reach, new_pose, new_reach, use_held)
                 x[s], cov[s], info[s] = self._solve(curves[s], obs, maps, s, r0_old[s], r0_new[s])
+                if info[s]["short"]:         # a movement not made fully: its reach is not evidence; said, left out
+                    short = {k for k, _, _ in info[s]["short"]}
+                    kept = [o for o in obs if not (o[0].endswith("reach") and o[0][:-len(" reach")] in short)]
+                    x[s], cov[s], again = self._solve(curves[s], kept, maps, s, r0_old[s], r0_new[s])
+                    info[s] = {**again, "short": info[s]["short"]}
                 maps[s] = self._map(x[s], r0_old[s], r0_new[s])
         self.maps_ = {s: self._map(x[s], r0_old[s], r0_new[s]) for s in sensors}
         self.changes_ = {s: self._judge(s, x[s], cov[s], info[s], r0_old[s], r0_new[s]) for s in sensors}
@@ -297,7 +303,20 @@ class RedonEstimator:
             dx[i] = steps[i]
             jp[:, k] = (self._angles(curve, probes, maps, s, x + dx, r0_old, r0_new)[0] - base_p) / steps[i]
         var = np.einsum("ij,jk,ik->i", jp, Cf, jp) if np.isfinite(Cf).all() else np.full(len(probes), np.inf)
-        info = {"z": z, "res": p - t, "what": [o[0] for o in obs], "angle_sd": float(np.sqrt(np.max(var))),
+        # each movement's reach now against the calibration session's (a subject who did not open and close fully)
+        short, k = [], 0
+        for what, _, tgt, _ in obs:
+            if what.endswith("reach"):
+                new_range, old_range = p[k + 1] - p[k], tgt[1] - tgt[0]
+                if new_range < REACH_SHORT * old_range:
+                    short.append((what[:-len(" reach")], float(new_range), float(old_range)))
+                k += 2
+            else:
+                k += 1
+        info = {"short": short}
+        labels = [x for o in obs for x in ((f"{o[0]} 2nd percentile", f"{o[0]} 98th percentile")
+                                            if o[0].endswith("reach") else (o[0],))]
+        info |= {"z": z, "res": p - t, "what": labels, "angle_sd": float(np.sqrt(np.max(var))),
                 "n_obs": n_anchor, "held": any(o[0] in HELD_KINDS for o in obs),
                 "reach": any(o[0].endswith("reach") for o in obs),
                 "moves": float(np.max(np.abs(base_p - base_p[0]))) >= REACH_MIN_RANGE_DEG}
@@ -317,14 +336,19 @@ class RedonEstimator:
         lo, hi = LIMITS["gain"]
         dof = info["n_obs"] - len(self.free)
         worst = int(np.argmax(np.abs(info["z"]))) if info["z"].size else 0
-        if not (lo <= gain <= hi):
+        if info["short"]:
+            kind, got, had = info["short"][0]
+            status, why = "range not reached", (f"the {kind} take reached {got:.0f} deg of the {had:.0f} deg it "
+                                                "reached in the calibration session (record it again, the movement "
+                                                "made fully)")
+        elif not (lo <= gain <= hi):
             status, why = "moved too far", (f"gain x{gain:.2f} (re-donning moves it within x{lo:.2f}-x{hi:.2f}: the "
                                             "glove sits differently over the joint)")
         elif abs(onset) > LIMITS["onset_deg"]:
             status, why = "moved too far", (f"bend onset moved {onset:+.1f} deg (re-donning moves it within "
                                             f"+/-{LIMITS['onset_deg']:.0f} deg)")
         elif dof > 0 and abs(info["z"][worst]) > ANCHOR_Z:
-            what = info["what"][min(worst, len(info["what"]) - 1)] if worst < len(info["what"]) else "reach"
+            what = info["what"][worst]
             status, why = "anchors disagree", (f"the {what} reads {res[worst]:+.1f} deg off the re-donned curve "
                                                "(the curve's shape changed, or the pose was not the same)")
         elif "gain" in self.free and not info["held"] and (info["moves"] or not info["reach"]):

@@ -308,3 +308,20 @@ def test_cli_redon_empty_sensor_column(first, redon_folder, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "index_far" in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_movement_not_made_fully_makes_the_verdict_fall(first, redon_folder, tmp_path):
+    """The open/close take made at a third of its range: 'range not reached', the verdict falls."""
+    path = redon_folder / "flexion.glove.csv"
+    lines = path.read_text().splitlines()
+    data = np.array([[float(v) for v in r.split(",")] for r in lines[1:]])
+    rest = data[:20, 1:].mean(axis=0)
+    data[:, 1:] = np.round(rest + 0.3 * (data[:, 1:] - rest))
+    path.write_text("\n".join([lines[0]] + [",".join(f"{v:.4f}" if j == 0 else f"{v:.0f}" for j, v in enumerate(r))
+                                            for r in data]) + "\n")
+    assert main(["redon", str(first[1]), str(redon_folder), "-o", str(tmp_path / "out")]) == 0
+    out = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    st = {s: c["status"] for s, c in out["redon"]["sensors"].items()}
+    assert "range not reached" in st.values(), st
+    assert not out["redon"]["verdict"]["usable"]
+    assert any("flexion take reached" in r for r in out["redon"]["verdict"]["reasons"])
