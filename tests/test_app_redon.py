@@ -52,6 +52,7 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
     step(c, 0.3)
     dlg.begin()
     assert dlg.run is not None, dlg.verdict.text()
+    assert "glove check has not passed" in dlg.verdict.text()
     shots = 0
     while dlg.next_step() is not None:
         s = dlg.next_step()

@@ -93,6 +93,10 @@ class RedonDialog(QtWidgets.QDialog):
             self.table.setItem(r, 1, QtWidgets.QTableWidgetItem("\u2013"))
         self.timer.start(self.poll_ms)
         self._show_step()
+        if not self.controller.glove_check_passed():     # the check lives on its own page (not repeated here)
+            set_state_label(self.verdict, "The glove check has not passed for this glove: its sensors' order is not "
+                            "confirmed (Glove check page). The takes can be recorded; check the glove when in doubt.",
+                            "warn")
 
     def _show_step(self) -> None:
         step = self.next_step()
