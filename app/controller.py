@@ -50,12 +50,13 @@ class WizardController:
 
     def __init__(self, data_root=None, simulate: bool | None = None, speed: float = 1.0,
                  validation_repeats: int = 2, glove_enumerator=None, duration_scale: float = 1.0,
-                 hid_module=None, recover: bool = True):
+                 hid_module=None, recover: bool = True, held_poses: bool = False):
         """hid_module: stands in for hidapi's `hid` module (enumerate(), device()) for the 5DT glove,
         e.g. devices.fake_hid.FakeHidModule in tests; None = the real hidapi (imported lazily).
-        recover: turn unfinished recordings of earlier runs into trials now (see `recoveries`)."""
+        recover: turn unfinished recordings of earlier runs into trials now (see `recoveries`).
+        held_poses: the protocol offers the two held poses (optional steps) for later re-donnings (`docs/redon.md`)."""
         self.marker_set = "reference"
-        self.steps = make_protocol(validation_repeats, duration_scale)
+        self.steps = make_protocol(validation_repeats, duration_scale, held_poses)
         self.shut_down = False               # True once shutdown() ran: sources stopped, takes on disk
         self.sessions = SessionStore(data_root, recover=recover)
         self.devices = DeviceManager(speed, glove_enumerator, hid_module, subject=lambda: self.sessions.subject,
@@ -188,6 +189,10 @@ class WizardController:
         found = self.takes.adopt(session)
         self.live.refresh()
         return found
+
+    def donnings(self, subject_id: str) -> list:
+        """The subject's donnings with a calibration: [(calibration.json, 'markers' | 're-donned, ...')]."""
+        return self.sessions.donnings(subject_id)
 
     def previous_calibrations(self) -> list[Path]:
         return self.sessions.previous_calibrations()
@@ -524,6 +529,22 @@ class WizardController:
 
     def stop_try_live(self) -> None:
         self.outputs.stop_try_live()
+
+    def rezero_try_live(self) -> str:
+        return self.outputs.rezero_try_live()
+
+    # ------------------------------------------------------------ re-donning (app.services.redon)
+    def start_redon(self, calibration_path):
+        """A re-donning of the current subject from an earlier calibration: a new glove-only session folder of the
+        subject (listed with its donnings), on the running glove (the default glove is opened if none runs)."""
+        from app.services.redon import RedonRun
+        if self.sessions.subject is None:
+            from devices.errors import InputError
+            raise InputError("subject", "choose the subject first")
+        if self.devices.glove is None:
+            self.set_glove(self.default_glove)
+        folder = self.sessions.data.new_session_folder(self.sessions.subject.id)
+        return RedonRun(calibration_path, folder, self.devices.glove)
 
     def start_angle_stream(self, name: str | None = None, anonymous: bool = False) -> str:
         return self.outputs.start_angle_stream(name, anonymous)

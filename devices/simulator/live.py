@@ -28,7 +28,7 @@ import numpy as np
 from devices.glove_5dt import SENSORS_5DT14
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, CheckMovement, Movement, is_check_kind
+from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, CheckMovement, Movement, is_check_kind
 from devices.simulator.signals import smoothstep
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
@@ -246,7 +246,8 @@ class SimulatedHand:
         self._n_switch += 1
         if is_check_kind(kind):
             return CheckMovement(kind, 12.0, self.seed * 1000 + 500 + self._n_switch)
-        return Movement(kind, DEFAULT_DURATIONS[kind], self.seed * 1000 + 500 + self._n_switch, self.subject)
+        return Movement(kind, {**DEFAULT_DURATIONS, **HELD_DURATIONS}[kind], self.seed * 1000 + 500 + self._n_switch,
+                        self.subject)
 
     @property
     def movement_kind(self) -> str:

@@ -23,7 +23,7 @@ from devices.glove_5dt import MODEL_14, SENSORS_5DT14
 from devices.markers import MarkerData
 from devices.simulator import kinematics as kin
 from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, VALIDATION_DURATION, Movement
+from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, VALIDATION_DURATION, Movement
 from devices.simulator.subject import VirtualSubject
 from devices.simulator.warmup import WarmupDrift, take_starts
 from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, frame_times, sample_markers
@@ -43,15 +43,26 @@ def truth_folder(folder) -> Path:
     return p.parent / (p.name + ".truth")
 
 
-def session_plan(duration_scale: float = 1.0, validation_repeats: int = 2):
-    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats, then
-    the closing static take `static_end` (with the first, it shows whether the glove's readings moved)."""
+def session_plan(duration_scale: float = 1.0, validation_repeats: int = 2, held_poses: bool = False):
+    """((name, kind, validation, duration_s), ...): every kind once, then the validation repeats, then (held_poses)
+    the two held poses, then the closing static take `static_end` (with the first, it shows whether the
+    glove's readings moved)."""
     plan = [(kind, kind, False, d * duration_scale) for kind, d in DEFAULT_DURATIONS.items()]
     for kind in ("flexion", "abad"):
         for r in range(1, int(validation_repeats) + 1):
             plan.append((f"{kind}_v{r}", kind, True, VALIDATION_DURATION * duration_scale))
+    if held_poses:
+        plan += [(kind, kind, False, d * duration_scale) for kind, d in HELD_DURATIONS.items()]
     plan.append(("static_end", "static", False, DEFAULT_DURATIONS["static"] * duration_scale))
     return tuple(plan)
+
+
+# a re-donning session (glove only, about a minute), then its validation takes (the simulation's; a real one has none)
+REDON_PLAN = (("static", "static", False, 5.0), ("flexion", "flexion", False, 12.0), ("abad", "abad", False, 10.0),
+              ("thumb_circumduction", "thumb_circumduction", False, 12.0), ("fist", "fist", False, 4.0),
+              ("grasp_cylinder", "grasp_cylinder", False, 4.0))
+REDON_VALIDATION = (("flexion_v1", "flexion", True, VALIDATION_DURATION),
+                    ("abad_v1", "abad", True, VALIDATION_DURATION))
 
 
 @dataclass(frozen=True)
@@ -171,7 +182,8 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
                      duration_scale: float = 1.0, validation_repeats: int = 2, donning_seed: int | None = None,
                      *, overwrite: bool = False, joint_centres: bool = False, plan=None, coupling=None,
                      label_swaps: float = 0.0, skin: str = "nominal", drift: float | None = None,
-                     drift_tau_s: float | None = None) -> SimulationResult:
+                     drift_tau_s: float | None = None, glove: GloveModel | None = None, glove_only: bool = False,
+                     held_poses: bool = False, calibration: str | None = None) -> SimulationResult:
     """Write a complete simulated session into `folder` and its truth into `<folder>.truth`.
 
     Every trial kind once (the static first), plus `validation_repeats` repetitions of `flexion` and
@@ -189,6 +201,10 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     joints and drifting 0.5-1.5 mm); the truth records what was drawn.
     drift: the glove's warm-up drift, largest sensor's move in counts (0: none; None: drawn over the range
     gloves span, `warmup.WarmupDrift`); drift_tau_s: its settling time constant (None: drawn, 2-10 min).
+    glove: the GloveModel worn (default: GloveModel(seed, donning_seed), the first donning; `donning.redon_glove`
+    gives a later one). glove_only: no marker files (a re-donning session); the truth is still written.
+    held_poses: the default plan has `fist` and `grasp_cylinder` (50 mm) before `static_end`. calibration: session.json's
+    `calibration` (the earlier calibration a re-donning session re-dons).
     """
     from devices.simulator.skin_model import SkinMotion
 
@@ -209,13 +225,14 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
         raise ValueError("simulate_session: give the coupling to the VirtualSubject, not beside it")
     subject = subject if subject is not None else VirtualSubject(seed, coupling=coupling)
     skin_motion = SkinMotion(skin, seed)
-    don = seed if donning_seed is None else donning_seed
-    glove = GloveModel(seed, don, warmup=WarmupDrift(seed, don, drift, drift_tau_s))
+    if glove is None:
+        don = seed if donning_seed is None else donning_seed
+        glove = GloveModel(seed, don, warmup=WarmupDrift(seed, don, drift, drift_tau_s))
     folder.mkdir(parents=True, exist_ok=True)
     truth.mkdir(parents=True, exist_ok=True)
     trials, truth_trials = [], {}
     if plan is None:
-        plan = session_plan(duration_scale, validation_repeats)
+        plan = session_plan(duration_scale, validation_repeats, held_poses)
     else:
         plan = tuple((str(n), str(k), bool(v), float(d) * duration_scale) for n, k, v, d in plan)
         if len({n for n, *_ in plan}) != len(plan):
@@ -226,16 +243,19 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     skin_clock = np.concatenate([[0.0], np.cumsum([d + TRIAL_GAP_S for *_, d in plan][:-1])])
     for k, (name, kind, validation, duration) in enumerate(plan):
         t_session = float(starts[k])
-        rng = np.random.default_rng([int(seed), k, 3301])
-        move_seed = int(seed) * 1000 + k
+        donning = int(getattr(glove, "donning", 1))       # a later donning (`donning.redon_glove`): other takes
+        rng = np.random.default_rng([int(seed), k, 3301] + ([donning] if donning > 1 else []))
+        move_seed = int(seed) * 1000 + k + (100 * donning if donning > 1 else 0)
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, float(skin_clock[k]), name,
                             joint_centres=joint_centres, label_swaps=label_swaps, skin=skin_motion,
                             t_glove=t_session)
-        write_c3d(folder / f"{name}.c3d", tr.markers)
+        if not glove_only:
+            write_c3d(folder / f"{name}.c3d", tr.markers)
         write_glove_csv(folder / f"{name}.glove.csv", tr.glove)
         atomic_write_text(truth / f"{name}.angles.csv", angles_csv_text(tr.markers.time_s, tr.true_angles_deg))
         started = (DONNED_AT + _dt.timedelta(seconds=round(t_session, 3))).isoformat(timespec="milliseconds")
-        trials.append(Trial(name, kind, f"{name}.c3d", f"{name}.glove.csv", validation, started=started))
+        trials.append(Trial(name, kind, None if glove_only else f"{name}.c3d", f"{name}.glove.csv", validation,
+                            started=started, object_mm=50.0 if kind == "grasp_cylinder" else None))
         truth_trials[name] = {"kind": kind, "validation": validation, "duration_s": duration,
                               "movement_seed": move_seed, "session_clock_start_s": t_session,
                               "frames": tr.markers.n_frames, "glove_samples": tr.glove.n_samples,
@@ -249,11 +269,14 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
                             markers_are="joint_centres" if joint_centres else None),
         trials=tuple(trials),
         extra={"simulated": {"simulator": "devices.simulator", "truth": truth.name}},
+        calibration=calibration,
     )
     settings = {"seed": int(seed), "donning_seed": glove.donning_seed, "occlusion": occlusion,
                 "duration_scale": duration_scale, "validation_repeats": int(validation_repeats),
                 "markers_are": "joint_centres" if joint_centres else "skin", "label_swaps": float(label_swaps),
-                "skin": skin_motion.to_json()}
+                "skin": skin_motion.to_json(), "glove_only": bool(glove_only)}
+    if getattr(glove, "changes", None):
+        settings["donning_changes"] = glove.changes
     atomic_write_text(truth / "geometry.json",
                        json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
     save_session(folder, session)
