@@ -95,6 +95,7 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0,
                               dur * duration_scale, validation=True, short=f"Valid. {i}: {_VALID_SHORT[kind]}"))
     title, text, dur = _TEXT["static"]
     steps.append(Step("static_end", "static", "Static pose again (end of the session)",
-                      "The first pose once more, to see whether the glove's readings moved while it warmed. " + text,
+                      "The first pose again (has the glove moved as it warmed?). " + text.replace(
+                          " for the whole recording", ""),
                       dur * duration_scale, short="Static (end)"))
     return tuple(steps)

@@ -241,7 +241,7 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
         with lock:
             blocks.append((np.asarray(t, float).copy(), np.asarray(data, float).copy()))
 
-    start_offsets = [0.2, -0.12, 0.25, 0.0, -0.2, 0.1, 0.3, -0.06, 0.15]     # s: lab file start - take start
+    start_offsets = [0.2, -0.12, 0.25, 0.0, -0.2, 0.1, 0.3, -0.06, 0.15, -0.1]   # s: lab file start - take start
     true = {}
     try:
         c.set_subject("S03", "right", 190, 85)
@@ -283,7 +283,7 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
         # every take its own offset (a take where nothing moved would get the median, and say so)
         offsets = cal["lag"]["take_offsets_s"]
         assert set(offsets) == set(c.trials) and cal["lag_s"] == 0.0
-        errors_ms = {n: 1000 * (offsets[n] - true[n]) for n in offsets if n != "static"}
+        errors_ms = {n: 1000 * (offsets[n] - true[n]) for n in offsets if c.trials[n].step.kind != "static"}
         # the bounds of the offline test (measured through the wizard: flexing 13 ms, ab-ad 23, thumb 45)
         assert all(abs(e) < BOUND_MS[n.split("_v")[0]] for n, e in errors_ms.items()), \
             " ".join(f"{n}={e:.0f}" for n, e in errors_ms.items())

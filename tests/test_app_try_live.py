@@ -29,9 +29,11 @@ HANG_S = 60.0
 @pytest.fixture(scope="module")
 def simulated_session(tmp_path_factory):
     from devices.simulator.subject import VirtualSubject
-    # the wizard's simulated subject: seed 0 with the entered size and side (WizardController._simulation_pair)
+    # the wizard's simulated subject: seed 0 with the entered size and side (WizardController._simulation_pair);
+    # no warm-up drift: the live simulated glove does not warm, so a calibration of a warming glove would read
+    # it a drift's worth off (docs/drift.md, what the simulator does not model yet)
     return simulator_session(tmp_path_factory, "session", seed=0, subject=VirtualSubject(0, 190.0, 85.0, "right"),
-                             duration_scale=0.3, validation_repeats=1, occlusion=0.0)
+                             duration_scale=0.3, validation_repeats=1, occlusion=0.0, drift=0.0)
 
 
 @pytest.fixture

@@ -21,7 +21,7 @@ def setup(tmp_path_factory):
     from devices.simulator.subject import VirtualSubject
 
     root = tmp_path_factory.mktemp("rezero")
-    assert main(["simulate", str(root / "d1"), "--seed", "6", "--duration-scale", "0.5"]) == 0
+    assert main(["simulate", str(root / "d1"), "--seed", "6", "--duration-scale", "0.5", "--drift", "0"]) == 0
     assert main(["process", str(root / "d1"), "-o", str(root / "cal")]) == 0
     g = GloveModel(6, 6)
     g.offset = g.offset + 90.0
