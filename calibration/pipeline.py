@@ -430,14 +430,20 @@ def process_session(session_folder, options: ProcessOptions | None = None,
 
 def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:
     """calibration.json and report.html into out_dir, each atomically; returns their paths."""
-    from calibration.calibration_file import save_calibration
     from calibration.report import render_report
+
+    return write_calibration_and_report(out_dir, result.calibration, render_report(result))
+
+
+def write_calibration_and_report(out_dir, calibration: dict, report_html: str) -> tuple[Path, Path]:
+    """`calibration` as out_dir/calibration.json (validated) and `report_html` as out_dir/report.html, each
+    atomically (the report rendered before anything is written); returns their paths."""
+    from calibration.calibration_file import save_calibration
     from devices.atomic import atomic_write_text
 
     out_dir = Path(out_dir)
-    report = render_report(result)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cal_path = save_calibration(out_dir / "calibration.json", result.calibration)
+    cal_path = save_calibration(out_dir / "calibration.json", calibration)
     report_path = out_dir / "report.html"
-    atomic_write_text(report_path, report)
+    atomic_write_text(report_path, report_html)
     return Path(cal_path), report_path

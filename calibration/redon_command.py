@@ -64,16 +64,10 @@ def redon_session(calibration_path, session_folder) -> RedonResult:
 
 
 def write_redon(result: RedonResult, out_dir) -> tuple[Path, Path]:
-    from calibration.calibration_file import save_calibration
-    from devices.atomic import atomic_write_text
+    """The re-donned calibration.json and its report.html into out_dir (as `process` writes its own)."""
+    from calibration.pipeline import write_calibration_and_report
 
-    out_dir = Path(out_dir)
-    report = render_redon_report(result)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cal_path = save_calibration(out_dir / "calibration.json", result.calibration)
-    rep = out_dir / "report.html"
-    atomic_write_text(rep, report)
-    return Path(cal_path), rep
+    return write_calibration_and_report(out_dir, result.calibration, render_redon_report(result))
 
 
 def summary_lines(result: RedonResult) -> list[str]:
