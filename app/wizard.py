@@ -208,22 +208,29 @@ class CalibrationWizard(QtWidgets.QWizard):
         the default): leaving stops the recording, and the samples so far become this step's take."""
         if not self.controller.recording:
             return True
+        return self._ask("back_box", "Stop the recording?", "Stop the recording and go back?",
+                         "Going back stops the take now. The samples recorded so far are saved as this "
+                         "step's take, and the quality check judges them; Redo records it again.",
+                         "Stop and go back", "Keep recording")
+
+    def _ask(self, attr: str, title: str, text: str, info: str, go_label: str, stay_label: str) -> bool:
+        """A question box (the safe answer the default and Esc), kept as self.<attr> while it is open (tests
+        answer it); True when the operator chose `go_label`."""
         box = QtWidgets.QMessageBox(self)
         box.setIcon(QtWidgets.QMessageBox.Question)
-        box.setWindowTitle("Stop the recording?")
-        box.setText("Stop the recording and go back?")
-        box.setInformativeText("Going back stops the take now. The samples recorded so far are saved as this "
-                               "step's take, and the quality check judges them; Redo records it again.")
+        box.setWindowTitle(title)
+        box.setText(text)
+        box.setInformativeText(info)
         box.setStyleSheet("QLabel#qt_msgbox_label, QLabel#qt_msgbox_informativelabel { min-width: 380px; }")
-        go = box.addButton("Stop and go back", QtWidgets.QMessageBox.DestructiveRole)
-        stay = box.addButton("Keep recording", QtWidgets.QMessageBox.RejectRole)
+        go = box.addButton(go_label, QtWidgets.QMessageBox.DestructiveRole)
+        stay = box.addButton(stay_label, QtWidgets.QMessageBox.RejectRole)
         box.setDefaultButton(stay)
         box.setEscapeButton(stay)
-        self.back_box = box
+        setattr(self, attr, box)
         try:
             box.exec()
         finally:
-            self.back_box = None
+            setattr(self, attr, None)
         return box.clickedButton() is go
 
     def go_to(self, key: str) -> None:
@@ -258,22 +265,9 @@ class CalibrationWizard(QtWidgets.QWizard):
         warning = self.controller.quit_warning()
         if warning is None:
             return True
-        box = QtWidgets.QMessageBox(self)
-        box.setIcon(QtWidgets.QMessageBox.Question)
-        box.setWindowTitle("Quit handcal?")
-        box.setText("Stop the recording and quit?" if self.controller.recording else "Quit the calibration?")
-        box.setInformativeText(warning)
-        box.setStyleSheet("QLabel#qt_msgbox_label, QLabel#qt_msgbox_informativelabel { min-width: 380px; }")
-        quit_btn = box.addButton("Quit", QtWidgets.QMessageBox.DestructiveRole)
-        stay = box.addButton("Keep working", QtWidgets.QMessageBox.RejectRole)
-        box.setDefaultButton(stay)
-        box.setEscapeButton(stay)
-        self.quit_box = box
-        try:
-            box.exec()
-        finally:
-            self.quit_box = None
-        return box.clickedButton() is quit_btn
+        return self._ask("quit_box", "Quit handcal?",
+                         "Stop the recording and quit?" if self.controller.recording else "Quit the calibration?",
+                         warning, "Quit", "Keep working")
 
     def done(self, result):
         self.controller.shutdown()
