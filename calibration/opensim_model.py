@@ -152,6 +152,20 @@ def osim_spec(model, static_positions: dict, name: str, hand_pose=None, static_c
                             + tuple(Coordinate(n, -big, big, False) for n in HAND_COORDINATES[3:]),
                             HAND_MASS_KG, hand_com, (HAND_MASS_KG * 0.09 ** 2 / 10,) * 3))
     zero4, zero5 = np.zeros((1, 4)), np.zeros((1, 5))
+
+    def add_chain(specs, joints, kind):
+        """One body and joint per (body, parent, joint, axes, coordinates, ranges) of a digit's chain;
+        joints (4, 3) mm: its joint centres and tip in the hand frame at zero."""
+        for k, (body, parent, joint, ax, coords, ranges) in enumerate(specs):
+            origin[body] = joints[k]
+            if k:
+                hinge[body] = (parent, coords[0], axis(ax[0]), ranges[0][1])
+            length = float(np.linalg.norm(joints[k + 1] - joints[k])) * MM
+            mass, inertia = _segment_mass(length, kind)
+            bodies.append(BodyJoint(body, parent, joint, (joints[k] - origin[parent]) * MM,
+                                    _complete([axis(a) for a in ax]), coords + (None,) * (3 - len(coords)), (),
+                                    _rot_coords(ranges), mass, 0.5 * (joints[k + 1] - joints[k]) * MM, inertia))
+
     for f in FINGERS:
         g = model.fingers[f]
         joints = _centres(static_centres, f, M, finger_fk(model, f, zero4)[0][0])   # MCP, PIP, DIP, TIP, mm
@@ -163,15 +177,7 @@ def osim_spec(model, static_positions: dict, name: str, hand_pose=None, static_c
             (mid, prox, f"{f}_pip", [B[:, 1]], (f"{f}_pip_fe",), ((f"{f}_pip_fe", lim_f[2]),)),
             (dist, mid, f"{f}_dip", [B[:, 1]], (f"{f}_dip_fe",), ((f"{f}_dip_fe", lim_f[3]),)),
         )
-        for k, (body, parent, joint, ax, coords, ranges) in enumerate(specs):
-            origin[body] = joints[k]
-            if k:
-                hinge[body] = (parent, coords[0], axis(ax[0]), ranges[0][1])
-            length = float(np.linalg.norm(joints[k + 1] - joints[k])) * MM
-            mass, inertia = _segment_mass(length, "finger")
-            bodies.append(BodyJoint(body, parent, joint, (joints[k] - origin[parent]) * MM,
-                                    _complete([axis(a) for a in ax]), coords + (None,) * (3 - len(coords)), (),
-                                    _rot_coords(ranges), mass, 0.5 * (joints[k + 1] - joints[k]) * MM, inertia))
+        add_chain(specs, joints, "finger")
     th = model.thumb
     e_fe, e_ab = model.thumb_axes
     joints = _centres(static_centres, "thumb", M, thumb_fk(model, zero5)[0][0])     # CMC, MCP, IP, TIP
@@ -182,15 +188,7 @@ def osim_spec(model, static_positions: dict, name: str, hand_pose=None, static_c
         (prox, met, "thumb_mcp", [th.w0], ("thumb_mcp_fe",), (("thumb_mcp_fe", lim_t[3]),)),
         (dist, prox, "thumb_ip", [th.w0], ("thumb_ip_fe",), (("thumb_ip_fe", lim_t[4]),)),
     )
-    for k, (body, parent, joint, ax, coords, ranges) in enumerate(specs):
-        origin[body] = joints[k]
-        if k:
-            hinge[body] = (parent, coords[0], axis(ax[0]), ranges[0][1])
-        length = float(np.linalg.norm(joints[k + 1] - joints[k])) * MM
-        mass, inertia = _segment_mass(length, "thumb")
-        bodies.append(BodyJoint(body, parent, joint, (joints[k] - origin[parent]) * MM,
-                                _complete([axis(a) for a in ax]), coords + (None,) * (3 - len(coords)), (),
-                                _rot_coords(ranges), mass, 0.5 * (joints[k + 1] - joints[k]) * MM, inertia))
+    add_chain(specs, joints, "thumb")
     markers, notes, couplers = [], [], []
     for lab in ("CAP",) + tuple(FINGER_LABELS[f][j] for f in FINGERS for j in range(4)) + THUMB_LABELS:
         p = static_positions.get(lab)
