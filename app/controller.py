@@ -1,7 +1,7 @@
 """`WizardController`: the one object the wizard's pages talk to, a thin coordinator of plain services.
 
 Pages never touch a device, a file or another page: they call this object. It is plain Python (no Qt),
-so it can be driven from a test or a script. Each concept has its home in `app.services`:
+so it can be driven from a test or a script. Each concept has its home in `handcal.app.services`:
 
     sessions   SessionStore     data folder, subject, session folder, session.json, resume
     devices    DeviceManager    glove and tracker sources (simulator, replay, 5DT, files, LSL)
@@ -20,19 +20,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from devices.records import Subject
+from handcal.core.records import Subject
 
-from app.protocol import MARKER_SETS, Step, make_protocol
-from app.services.device_manager import (FILES_TRACKER_MODEL, GLOVE_CHOICES, LSL_FIND_TIMEOUT_S,  # noqa: F401
+from handcal.app.protocol import MARKER_SETS, Step, make_protocol
+from handcal.app.services.device_manager import (FILES_TRACKER_MODEL, GLOVE_CHOICES, LSL_FIND_TIMEOUT_S,  # noqa: F401
                                          LSL_OPEN_TIMEOUT_S, TRACKER_CHOICES, DeviceManager)
-from app.services.glove_check import GloveCheckState
-from app.services.live_view import LiveView
-from app.services.marker_check import MarkerCheck
-from app.services.marker_import import MarkerImporter
-from app.services.processing import Processing, ProcessState  # noqa: F401  (ProcessState: re-exported)
-from app.services.session_store import SessionStore
-from app.services.take_recorder import TakeRecorder, TrialState
-from app.services.try_live import LiveOutputs
+from handcal.app.services.glove_check import GloveCheckState
+from handcal.app.services.live_view import LiveView
+from handcal.app.services.marker_check import MarkerCheck
+from handcal.app.services.marker_import import MarkerImporter
+from handcal.app.services.processing import Processing, ProcessState  # noqa: F401  (ProcessState: re-exported)
+from handcal.app.services.session_store import SessionStore
+from handcal.app.services.take_recorder import TakeRecorder, TrialState
+from handcal.app.services.try_live import LiveOutputs
 
 
 def _forward(service: str, name: str, doc: str | None = None, writable: bool = False) -> property:
@@ -52,7 +52,7 @@ class WizardController:
                  validation_repeats: int = 2, glove_enumerator=None, duration_scale: float = 1.0,
                  hid_module=None, recover: bool = True, held_poses: bool = False):
         """hid_module: stands in for hidapi's `hid` module (enumerate(), device()) for the 5DT glove,
-        e.g. devices.fake_hid.FakeHidModule in tests; None = the real hidapi (imported lazily).
+        e.g. handcal.devices.live.fake_hid.FakeHidModule in tests; None = the real hidapi (imported lazily).
         recover: turn unfinished recordings of earlier runs into trials now (see `recoveries`).
         held_poses: the protocol offers the two held poses (optional steps) for later re-donnings (`docs/redon.md`)."""
         self.marker_set = "reference"
@@ -108,7 +108,7 @@ class WizardController:
         self.live.refresh()
 
     # ------------------------------------------------------------ subject and session (SessionStore)
-    data = _forward("sessions", "data", "devices.storage.DataFolder in use")
+    data = _forward("sessions", "data", "handcal.devices.files.storage.DataFolder in use")
     data_root = _forward("sessions", "data_root", "the data folder")
     subject = _forward("sessions", "subject", "the current Subject or None")
     session_folder = _forward("sessions", "folder", "the current session folder (None before the first take)",
@@ -163,7 +163,7 @@ class WizardController:
     def session_take_titles(self, folder) -> list[str]:
         """The steps an interrupted session folder has a take of, by the titles the wizard shows, in protocol
         order ('Knuckles (MCP) (interrupted)' for a take cut short by quitting); InputError if unreadable."""
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         out = []
         for name, trial in self.takes.latest_takes(load_session(folder)).items():
             step = self.takes.step(name)
@@ -206,7 +206,7 @@ class WizardController:
     # ------------------------------------------------------------ devices (DeviceManager)
     FILE_UNITS = DeviceManager.FILE_UNITS
     speed = _forward("devices", "speed")
-    glove = _forward("devices", "glove", "the glove source in use (devices.sources.StreamSource) or None")
+    glove = _forward("devices", "glove", "the glove source in use (handcal.devices.live.sources.StreamSource) or None")
     tracker = _forward("devices", "tracker", "the tracker source in use or None (files mode: none)")
     glove_choice = _forward("devices", "glove_choice")
     tracker_choice = _forward("devices", "tracker_choice")
@@ -235,7 +235,7 @@ class WizardController:
 
     def set_tracker(self, choice: str, replay_folder=None, labels_preset: str | None = None,
                     lsl_source=None) -> None:
-        """'simulated', 'replay', 'files' (labels_preset: a devices.labels.PRESETS key) or 'lsl' (lsl_source
+        """'simulated', 'replay', 'files' (labels_preset: a handcal.devices.labels.PRESETS key) or 'lsl' (lsl_source
         from `open_lsl_source`); see DeviceManager.set_tracker."""
         self.devices.set_tracker(choice, replay_folder, labels_preset, lsl_source)
 
@@ -266,13 +266,13 @@ class WizardController:
 
     # what the markers allow, before the first take (MarkerCheck)
     def marker_support(self):
-        """calibration.marker_support.MarkerSupport of the tracker's labels and the chosen method, or None
+        """handcal.calibration.checks.marker_support.MarkerSupport of the tracker's labels and the chosen method, or None
         (files mode before a lab file was checked, or no tracker)."""
         return self.marker_check.support()
 
     def marker_support_for(self, labels, mapping):
         """What the method could compute from these file or stream labels under `mapping` (the label table)."""
-        from calibration.marker_support import marker_support
+        from handcal.calibration.checks.marker_support import marker_support
         match = self.devices.check_label_map_for(labels, mapping)
         return marker_support(tuple(match.mapping), self.marker_set, tuple(match.dorsum))
 
@@ -533,13 +533,13 @@ class WizardController:
     def rezero_try_live(self) -> str:
         return self.outputs.rezero_try_live()
 
-    # ------------------------------------------------------------ re-donning (app.services.redon)
+    # ------------------------------------------------------------ re-donning (handcal.app.services.redon)
     def start_redon(self, calibration_path):
         """A re-donning of the current subject from an earlier calibration: a new glove-only session folder of the
         subject (listed with its donnings), on the running glove (the default glove is opened if none runs)."""
-        from app.services.redon import RedonRun
+        from handcal.app.services.redon import RedonRun
         if self.sessions.subject is None:
-            from devices.errors import InputError
+            from handcal.core.errors import InputError
             raise InputError("subject", "choose the subject first")
         if self.devices.glove is None:
             self.set_glove(self.default_glove)

@@ -44,7 +44,7 @@ def pose_from_angles(columns, row_deg):
     """Angle columns (angles.md names) and one row in degrees -> (finger_q {finger: (4,) rad}, thumb_q (5,) rad).
 
     NaN angles are drawn as zero (straight); the thumb's opposition DOF is not measured: zero."""
-    from hand_model.digits import FINGERS
+    from handcal.hand_model.digits import FINGERS
     vals = {c: (0.0 if not np.isfinite(v) else float(np.radians(v))) for c, v in zip(columns, np.ravel(row_deg))}
     finger_q = {f: np.array([vals.get(f"{f}_{d}", 0.0) for d in ("mcp_abad", "mcp_fe", "pip_fe", "dip_fe")])
                 for f in FINGERS}
@@ -137,7 +137,7 @@ def camera_for(model) -> dict:
 
 
 class HandView3D(QtWidgets.QWidget):
-    """The hand mesh (hand_model.mesh.hand_mesh_normals) posed by the latest live angles."""
+    """The hand mesh (handcal.hand_model.mesh.hand_mesh_normals) posed by the latest live angles."""
 
     def __init__(self, controller, parent=None):
         super().__init__(parent)
@@ -158,7 +158,7 @@ class HandView3D(QtWidgets.QWidget):
 
     def _hand_model(self):
         if self._model is None:
-            from hand_model.model import HandModel
+            from handcal.hand_model.model import HandModel
             s = self.controller.subject
             self._model = HandModel.anthropometric(s.hand_length_mm, s.palm_width_mm, side=s.side)
             self._place_camera_and_table(self._model)
@@ -177,7 +177,7 @@ class HandView3D(QtWidgets.QWidget):
 
     def refresh(self, columns, row_deg) -> None:
         """Re-pose the mesh from one row of live angles (degrees, columns named as in angles.md)."""
-        from hand_model.mesh import hand_mesh_normals
+        from handcal.hand_model.mesh import hand_mesh_normals
         try:
             finger_q, thumb_q = pose_from_angles(columns, row_deg)
             verts, faces, normals = hand_mesh_normals(self._hand_model(), finger_q, thumb_q)

@@ -8,7 +8,7 @@ angles.md, a left hand drawn mirrored):
   looks shorter and a fist shows the knuckles only);
 - from the side (radial side, fingers to the right): the four fingers' MCP, PIP and DIP flexion as bent
   chains in their digit colours, the thumb's CMC, MCP and IP below them.
-Proportions are those of `app.drawings` (Buchholz, fractions of hand length). A joint whose angle is
+Proportions are those of `handcal.app.drawings` (Buchholz, fractions of hand length). A joint whose angle is
 unknown (NaN: the glove has no thumb MCP sensor, say) is drawn straight and the rest of that digit pale. The fingers' ab-ad comes from the
 spreads between neighbours (what the glove measures), the middle finger along the hand: the same for
 the glove and the mocap hand, so the two drawings compare like with like.
@@ -23,12 +23,12 @@ import math
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.drawings import FAN, HB, HL, MCP, SEG, SKIN, SKIN_EDGE, THUMB_CMC, THUMB_DIR, THUMB_SEG
-from app.live_plot import DIGIT_COLOURS
+from handcal.app.drawings import FAN, HB, HL, MCP, SEG, SKIN, SKIN_EDGE, THUMB_CMC, THUMB_DIR, THUMB_SEG
+from handcal.app.live_plot import DIGIT_COLOURS
 
 FINGER_DIGIT = {"index": 2, "middle": 3, "ring": 4, "little": 5}
 GREEN, AMBER, RED = QtGui.QColor(30, 140, 60), QtGui.QColor(215, 140, 0), QtGui.QColor(190, 30, 30)
-GOOD_DEG, FAIR_DEG = 5.0, 8.0          # calibration.verdict's green and amber RMS limits
+GOOD_DEG, FAIR_DEG = 5.0, 8.0          # handcal.calibration.checks.verdict's green and amber RMS limits
 
 
 def finger_abad(values: dict) -> dict:
@@ -236,7 +236,7 @@ class DifferenceBars(QtWidgets.QWidget):
         return QtCore.QSize(300, int(QtGui.QFontMetricsF(self.font()).height() + 6) * max(1, len(self.order)) + 8)
 
     def paintEvent(self, event):
-        from calibration.vocabulary import angle_short
+        from handcal.calibration.vocabulary import angle_short
         p = QtGui.QPainter(self)
         p.setRenderHint(QtGui.QPainter.Antialiasing, True)
         r = QtCore.QRectF(self.rect())

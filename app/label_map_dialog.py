@@ -20,8 +20,8 @@ from __future__ import annotations
 
 from PySide6 import QtGui, QtWidgets
 
-from app.style import set_state_label, text_label
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.app.style import set_state_label, text_label
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 NOT_USED = "(not used)"
 DORSUM = "dorsum"
@@ -237,7 +237,7 @@ def open_file_label_map(controller, path, parent, on_done=None):
     """Read a lab file's labels and open the mapping table on them. Using the map sets it as the files map
     and notes the file as checked (what the markers allow is judged from it before the first take);
     on_done(error or None) then. Returns (dialog, None), or (None, the one-line reason the file cannot be read)."""
-    from devices.errors import InputError
+    from handcal.core.errors import InputError
     try:
         survey = controller.survey_marker_file(path)
     except (InputError, OSError) as exc:

@@ -25,9 +25,9 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from calibration.vocabulary import ANGLE_SENSOR, angle_name, angle_short, sensor_name, sensor_short
+from handcal.calibration.vocabulary import ANGLE_SENSOR, angle_name, angle_short, sensor_name, sensor_short
 
-from hand_model.digits import DIGITS
+from handcal.hand_model.digits import DIGITS
 
 pg.setConfigOptions(antialias=False, background="w", foreground="k")
 

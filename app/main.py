@@ -21,10 +21,10 @@ def build_wizard(simulate: bool | None = None, data_root=None, speed: float = 1.
                  held_poses: bool = False):
     """Create the controller and the wizard (a QApplication must exist). Returns the wizard.
 
-    hid_module: a stand-in for hidapi's `hid` module (devices.fake_hid.FakeHidModule in tests).
+    hid_module: a stand-in for hidapi's `hid` module (handcal.devices.live.fake_hid.FakeHidModule in tests).
     recover: recover unfinished recordings of earlier runs at start (the Subject page says so)."""
-    from app.controller import WizardController
-    from app.wizard import CalibrationWizard
+    from handcal.app.controller import WizardController
+    from handcal.app.wizard import CalibrationWizard
     controller = WizardController(data_root, simulate=simulate, speed=speed,
                                   validation_repeats=validation_repeats, glove_enumerator=glove_enumerator,
                                   duration_scale=duration_scale, hid_module=hid_module, recover=recover,
@@ -46,7 +46,7 @@ def _quit_after_ms() -> int | None:
 def run_wizard(simulate: bool | None = None, data_root=None, held_poses: bool = False) -> int:
     """Open the calibration wizard; returns 0 when it finished or was quit normally."""
     from PySide6 import QtCore, QtWidgets
-    from app.style import apply_style
+    from handcal.app.style import apply_style
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if QtWidgets.QApplication.instance() is None:
         # GL views in different windows share one context group (pyqtgraph caches its shader programs)

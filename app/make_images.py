@@ -1,13 +1,13 @@
-"""Render the wizard's pictures to PNG files: `python -m app.make_images [OUT_DIR]` (default assets/images)."""
+"""Render the wizard's pictures to PNG files: `python -m handcal.app.make_images [OUT_DIR]` (default assets/images)."""
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from app.drawings import (MISSING, NEUTRAL, paint_hand, paint_measure_length, paint_measure_width, paint_movement,
+from handcal.app.drawings import (MISSING, NEUTRAL, paint_hand, paint_measure_length, paint_measure_width, paint_movement,
                           render_png)
-from app.protocol import FULL_MARKERS, IK_MARKERS
-from devices.trial_kinds import TRIAL_KINDS as KINDS
+from handcal.app.protocol import FULL_MARKERS, IK_MARKERS
+from handcal.core.trial_kinds import TRIAL_KINDS as KINDS
 
 
 def make_images(out_dir) -> list[Path]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.drawings import MISSING, SEEN
+from handcal.app.drawings import MISSING, SEEN
 
 HEIGHT_PX = 20
 

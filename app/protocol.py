@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 # the paper's reduced set for inverse kinematics (section 2.4 and 4; docs/markers.md): dorsum, one marker
 # above each DIP joint, three on the thumb
-from hand_model.marker_labels import REDUCED_LABELS as IK_MARKERS
-from hand_model.marker_labels import SPEC_LABELS as FULL_MARKERS
+from handcal.hand_model.marker_labels import REDUCED_LABELS as IK_MARKERS
+from handcal.hand_model.marker_labels import SPEC_LABELS as FULL_MARKERS
 
 MARKER_SETS = {"reference": FULL_MARKERS, "ik": IK_MARKERS}
 

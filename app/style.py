@@ -52,7 +52,7 @@ def set_state_label(label: QtWidgets.QLabel, text: str, state: str) -> None:
 
 
 class PictureWidget(QtWidgets.QWidget):
-    """Paints `painter_fn(painter, rect, **kw)` (from app.drawings) scaled to the widget."""
+    """Paints `painter_fn(painter, rect, **kw)` (from handcal.app.drawings) scaled to the widget."""
 
     def __init__(self, painter_fn, min_size=(220, 260), parent=None, **kw):
         super().__init__(parent)

@@ -4,7 +4,7 @@
     live = controller.start_try_live(parts)        # -> TryLiveSession on the running glove and tracker
     view = live.poll()                             # the page's timer: TryLiveView (degrees)
 
-The glove side is `calibration.try_live.LiveCalibratedGlove` (apply's numbers, on the tracker's clock);
+The glove side is `handcal.app.services.try_live_compare.LiveCalibratedGlove` (apply's numbers, on the tracker's clock);
 the mocap side is the session's `LiveAngleEstimator` fed from the tracker's ring buffer on the same
 timer (the trial pages' live angles). The difference is glove minus mocap over the newest `window_s`
 of mocap frames (`LiveCalibratedGlove.difference(...).rms()` per joint).
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from devices.ringbuffer import RingBuffer
+from handcal.devices.live.ringbuffer import RingBuffer
 
 DIFF_WINDOW_S = 5.0
 
@@ -59,7 +59,7 @@ class TryLiveSession:
 
     def __init__(self, parts: TryLiveParts, glove_source, tracker_source=None, window_s: float = DIFF_WINDOW_S,
                  buffer_seconds: float = 30.0):
-        from calibration.try_live import LiveCalibratedGlove
+        from handcal.app.services.try_live_compare import LiveCalibratedGlove
 
         self.parts = parts
         self.glove = LiveCalibratedGlove(parts.calibration, glove_source, buffer_seconds=buffer_seconds)

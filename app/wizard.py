@@ -8,16 +8,16 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
-from app.pages.devices_page import DevicesPage
-from app.pages.export_page import ExportPage
-from app.pages.glove_check_page import GloveCheckPage
-from app.pages.markers_page import MarkersPage
-from app.pages.processing_page import ProcessingPage
-from app.pages.review_page import ReviewPage
-from app.pages.subject import SubjectPage
-from app.pages.trial_page import TrialPage
-from app.pages.try_live_page import TryLivePage
-from app.style import text_label
+from handcal.app.pages.devices_page import DevicesPage
+from handcal.app.pages.export_page import ExportPage
+from handcal.app.pages.glove_check_page import GloveCheckPage
+from handcal.app.pages.markers_page import MarkersPage
+from handcal.app.pages.processing_page import ProcessingPage
+from handcal.app.pages.review_page import ReviewPage
+from handcal.app.pages.subject import SubjectPage
+from handcal.app.pages.trial_page import TrialPage
+from handcal.app.pages.try_live_page import TryLivePage
+from handcal.app.style import text_label
 
 SIDE_PX = 200
 

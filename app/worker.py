@@ -11,7 +11,7 @@ import threading
 
 from PySide6 import QtCore
 
-from calibration.steps import Cancelled
+from handcal.core.progress import Cancelled
 
 log = logging.getLogger(__name__)
 
@@ -28,7 +28,7 @@ class ProcessWorker(QtCore.QThread):
         self._cancel = threading.Event()
 
     def cancel(self) -> None:
-        """Ask the back-end to stop at its next check (it raises calibration.steps.Cancelled)."""
+        """Ask the back-end to stop at its next check (it raises handcal.core.progress.Cancelled)."""
         self._cancel.set()
 
     def run(self) -> None:                 # worker thread: no widget is touched here
@@ -44,7 +44,7 @@ class ProcessWorker(QtCore.QThread):
             if isinstance(exc, Cancelled) or self._cancel.is_set():
                 self.cancelled.emit()
                 return
-            from devices.errors import InputError
+            from handcal.core.errors import InputError
             if not isinstance(exc, InputError):
                 log.exception("processing failed")
             self.failed.emit(f"{type(exc).__name__}: {exc}" if not isinstance(exc, InputError) else str(exc))

@@ -10,7 +10,22 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-HANDCAL = [sys.executable, "-m", "calibration.cli"]
+HANDCAL = [sys.executable, "-m", "handcal.app.cli.main"]
+
+
+def source_tree(root: Path) -> tuple[str, str]:
+    """(PYTHONPATH entry, CLI module) that run the code of the source tree `root` (e.g. an earlier commit's export).
+
+    Since the `handcal` namespace (issue 22) a tree's packages are `handcal.*`: a temporary folder holding a
+    `handcal` link to the tree stands for the installed package. An older tree runs as top-level packages."""
+    import tempfile
+
+    root = Path(root).resolve()
+    if not (root / "core").is_dir():
+        return str(root), "calibration.cli"
+    shim = Path(tempfile.mkdtemp(prefix="handcal_tree_"))
+    (shim / "handcal").symlink_to(root, target_is_directory=True)
+    return str(shim), "handcal.app.cli.main"
 
 
 def run(*args, check=True, root=None) -> tuple[float, subprocess.CompletedProcess]:
@@ -18,8 +33,11 @@ def run(*args, check=True, root=None) -> tuple[float, subprocess.CompletedProces
     import os
 
     t0 = time.perf_counter()
-    env = None if root is None else {**os.environ, "PYTHONPATH": str(root)}
-    proc = subprocess.run([*HANDCAL, *map(str, args)], capture_output=True, text=True, cwd=root or ROOT, env=env)
+    cmd, env = HANDCAL, None
+    if root is not None:
+        path, module = source_tree(root)
+        cmd, env = [sys.executable, "-m", module], {**os.environ, "PYTHONPATH": path}
+    proc = subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, cwd=root or ROOT, env=env)
     dt = time.perf_counter() - t0
     if check and proc.returncode != 0:
         raise RuntimeError(f"handcal {' '.join(map(str, args))} failed ({proc.returncode}): {proc.stderr.strip()}")

@@ -30,8 +30,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, read_angle_csv, run, stats  # noqa: E402
-from calibration.methods import ANGLE_METHODS  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
+from handcal.calibration.angles.methods import ANGLE_METHODS  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 # The paper's Table 3 (IK vs reference, index finger / thumb) and Table 4 (glove vs reference, index,
 # calibrated with reference angles), mean ± SD in degrees.
@@ -91,8 +91,8 @@ def _live_static_only(session, truth_dir, meta, out):
     which should read zero: the flat pose)."""
     from dataclasses import replace
 
-    from calibration.live_angles import LiveGeometry, live_trial_angles
-    from devices.session_io import load_session
+    from handcal.calibration.live.live_angles import LiveGeometry, live_trial_angles
+    from handcal.devices.files.session_io import load_session
 
     s = load_session(session)
     geo = LiveGeometry.from_session(replace(s, trials=(s.of_kind("static")[0],)), "reference")

@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, read_angle_csv, run  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 METHODS = ("reference", "ik", "glove")
 DEFAULT_SUBJECTS = ("0:140", "1:170", "2:190", "3:210", "4:230")

@@ -35,7 +35,7 @@ CPU = [0.0]            # CPU seconds (user + sys) of the children run so far
 def _cli(*args) -> float:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "calibration.cli", *map(str, args)], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "handcal.app.cli.main", *map(str, args)], capture_output=True, text=True,
                           cwd=ROOT)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -46,7 +46,7 @@ def _cli(*args) -> float:
 
 
 def make_study(root: Path, n: int, scale: float) -> list[Path]:
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     sessions = []
     for seed in range(1, n + 1):

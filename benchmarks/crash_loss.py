@@ -2,7 +2,7 @@
 
 Each round starts `tests/helpers_record.py` (a TrialRecorder journaling a 100 Hz tracker and a 75 Hz glove
 replayed in real time; every block is also dumped, unbuffered, before the recorder gets it), kills it with
-SIGKILL after a random 2-6 s, runs `devices.recorder.recover`, and reports per stream the source time between
+SIGKILL after a random 2-6 s, runs `handcal.devices.live.recorder.recover`, and reports per stream the source time between
 the last sample the sources emitted and the last one recovered. The flusher runs every `--flush` s (the
 recorder's default 0.25 s), so the loss should stay near that plus the fsync and scheduling delays.
 
@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 
 def one_round(tmp: Path, wait_s: float, flush_s: float, mode: str) -> dict:
-    from devices.recorder import read_journal_rows, recover
+    from handcal.devices.live.recorder import read_journal_rows, recover
     from test_recorder import _read_back, make_session
 
     folder = make_session(tmp / "sess")

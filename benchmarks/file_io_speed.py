@@ -29,13 +29,13 @@ def _best(fn, repeats: int) -> float:
 def main(repeats: int = 3) -> dict:
     import scipy.interpolate  # noqa: F401  (import time is not the fill's)
 
-    from devices.c3d_io import read_c3d, write_c3d
-    from devices.gapfill import fill_gaps
-    from devices.glove import GloveData
-    from devices.glove_5dt import SENSORS_5DT14
-    from devices.glove_csv import read_glove_csv, write_glove_csv
-    from devices.markers import MarkerData
-    from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
+    from handcal.devices.files.c3d_io import read_c3d, write_c3d
+    from handcal.devices.gapfill import fill_gaps
+    from handcal.devices.glove import GloveData
+    from handcal.devices.glove_5dt import SENSORS_5DT14
+    from handcal.devices.files.glove_csv import read_glove_csv, write_glove_csv
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
     rng = np.random.default_rng(2)
     out = {}

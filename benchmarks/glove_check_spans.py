@@ -1,5 +1,5 @@
 """How far each 5DT sensor moves over the glove check's movements, on simulated subjects and gloves drawn
-over the realistic range (`devices.simulator`): the basis of `calibration.glove_check.USUAL_SPAN_COUNTS`
+over the realistic range (`handcal.devices.simulator`): the basis of `handcal.calibration.checks.glove_check.USUAL_SPAN_COUNTS`
 and of the share of it a sensor must move to count as moving.
 
     python benchmarks/glove_check_spans.py [n_subjects]
@@ -15,11 +15,11 @@ import sys
 
 import numpy as np
 
-from devices.glove_5dt import SENSORS_5DT14
-from devices.simulator import kinematics as kin
-from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, CheckMovement, Movement
-from devices.simulator.subject import VirtualSubject
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.simulator import kinematics as kin
+from handcal.devices.simulator.glove_model import GloveModel
+from handcal.devices.simulator.movements import DEFAULT_DURATIONS, CheckMovement, Movement
+from handcal.devices.simulator.subject import VirtualSubject
 
 SPREAD = ("thumb_index", "index_middle", "middle_ring", "ring_little")
 
@@ -54,8 +54,8 @@ def main(n: int = 60) -> None:
     low = usual / U
     print(f"largest span / usual span: p1 {np.percentile(low, 1):.2f}, p5 {np.percentile(low, 5):.2f}, "
           f"min {low.min():.2f}")
-    from calibration.glove_check import OrderCheck
-    from devices.simulator.live import draw_wiring
+    from handcal.calibration.checks.glove_check import OrderCheck
+    from handcal.devices.simulator.live import draw_wiring
     ok, ok_wired, margins = 0, 0, []
     for seed, m in enumerate(single):                     # m: (movement, real sensor) spans
         R = m / m.max(axis=0)                             # as OrderCheck: each value by its largest span
@@ -71,7 +71,7 @@ def main(n: int = 60) -> None:
                 ok_wired += found == wiring
             else:
                 ok += found == {}
-    print(f"order check (calibration.glove_check.OrderCheck on the noise-free spans of the single movements): "
+    print(f"order check (handcal.calibration.checks.glove_check.OrderCheck on the noise-free spans of the single movements): "
           f"SDK order confirmed for {ok} of {n}; a drawn swapped / mirrored / reversed order found exactly for "
           f"{ok_wired} of {n}; smallest margin own - strongest other value (scaled): p5 {np.percentile(margins, 5):.2f}, "
           f"min {np.min(margins):.2f}")

@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, read_angle_csv  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 LATER_S = 2400.0                 # held-out takes 40 min after donning
 LATER_TAKES = (("flexion", 14.0), ("abad", 14.0), ("flexion", 14.0), ("abad", 14.0))
@@ -44,15 +44,15 @@ def _pool(into: dict, errs: dict):
 
 def _later_takes(seed: int, drift: float, tau: float):
     """[(GloveData, truth time_s, truth {angle: deg})] of held-out takes on the settled glove (same donning)."""
-    from devices.glove import GloveData
-    from devices.glove_5dt import SENSORS_5DT14
-    from devices.simulator import kinematics as kin
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.movements import Movement
-    from devices.simulator.subject import VirtualSubject
-    from devices.simulator.tracker_model import frame_times
-    from devices.simulator.warmup import WarmupDrift
-    from hand_model.angles import ANGLE_COLUMNS
+    from handcal.devices.glove import GloveData
+    from handcal.devices.glove_5dt import SENSORS_5DT14
+    from handcal.devices.simulator import kinematics as kin
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.movements import Movement
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.tracker_model import frame_times
+    from handcal.devices.simulator.warmup import WarmupDrift
+    from handcal.hand_model.angles import ANGLE_COLUMNS
 
     subject = VirtualSubject(seed, nominal=True)
     glove = GloveModel(seed, seed, warmup=WarmupDrift(seed, seed, drift, tau))
@@ -70,7 +70,7 @@ def _later_takes(seed: int, drift: float, tau: float):
 
 
 def _glove_errors(cal, glove, truth_t, truth) -> dict:
-    from calibration.apply import apply_calibration
+    from handcal.calibration.glove.apply import apply_calibration
 
     table, _ = apply_calibration(cal, glove)
     est = {c: np.asarray(table.values)[:, j] for j, c in enumerate(table.columns)}
@@ -78,10 +78,10 @@ def _glove_errors(cal, glove, truth_t, truth) -> dict:
 
 
 def evaluate(seed: int, work: str) -> dict:
-    from calibration.pipeline import ProcessOptions, process_session
-    from calibration.verdict import review_verdict
-    from devices.glove_csv import read_glove_csv
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.calibration.pipeline import ProcessOptions, process_session
+    from handcal.calibration.checks.verdict import review_verdict
+    from handcal.devices.files.glove_csv import read_glove_csv
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     rng = np.random.default_rng([seed, 4401])
     drift, tau = float(rng.uniform(20.0, 60.0)), float(rng.uniform(120.0, 600.0))

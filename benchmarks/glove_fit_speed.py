@@ -31,9 +31,9 @@ class _Captured(Exception):
 
 def capture_pairs(session_folder):
     """The calibration pairs process_session passes to estimate_lag (pipeline stopped at fit_glove)."""
-    import calibration.glove_fit as glove_fit
-    import calibration.lag as lag
-    from calibration.pipeline import process_session
+    import handcal.calibration.glove.fit as glove_fit
+    import handcal.calibration.glove.lag as lag
+    from handcal.calibration.pipeline import process_session
 
     seen = {}
     real_lag, real_fit = lag.estimate_lag, glove_fit.fit_glove
@@ -78,15 +78,15 @@ def main(argv=None):
     ap.add_argument("--plan", choices=("default", "issue10"), default="default")
     args = ap.parse_args(argv)
 
-    from calibration.glove_fit import fit_glove
-    from calibration.lag import estimate_lag
+    from handcal.calibration.glove.fit import fit_glove
+    from handcal.calibration.glove.lag import estimate_lag
 
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             s = Path(tmp) / f"seed{seed}"
             if args.plan == "issue10":
                 from process_scaling import PLAN
-                from devices.simulator.session import simulate_session
+                from handcal.devices.simulator.session import simulate_session
 
                 simulate_session(s, seed=seed, plan=PLAN, duration_scale=args.duration_scale)
             else:

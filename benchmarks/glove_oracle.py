@@ -1,7 +1,7 @@
 """What the glove alone costs: the glove calibrated against the *true* angles (an oracle), per column.
 
 For simulated subjects the session is processed as usual except that every angle table the pipeline would
-compute from the markers is replaced by the simulator's truth (`calibration.pipeline.compute_angles`
+compute from the markers is replaced by the simulator's truth (`handcal.calibration.pipeline.compute_angles`
 patched), so the glove's fits, lag and DIP coupling see perfect angles. The calibrated glove is then applied
 to the validation takes and compared with the truth. What is left is the glove's own error (its sensors'
 noise, non-linearity, cross-talk, drift, the lag, and the DIP the coupling infers): the floor of any glove
@@ -21,13 +21,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _common import errors, read_angle_csv, run  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 
 def truth_tables(session: Path) -> dict:
-    from calibration.angle_table import AngleTable
+    from handcal.calibration.angles.angle_table import AngleTable
 
     out = {}
     meta = json.loads((session / "session.json").read_text())
@@ -40,9 +39,9 @@ def truth_tables(session: Path) -> dict:
 
 def oracle_glove(session: Path, out_dir: Path) -> dict:
     """{column: errors (N,) deg} of the glove calibrated on the true angles, on the validation takes."""
-    import calibration.pipeline as pipeline
-    from calibration.apply import apply_calibration
-    from devices.session_io import load_session, load_trial_glove
+    import handcal.calibration.pipeline as pipeline
+    from handcal.calibration.glove.apply import apply_calibration
+    from handcal.devices.files.session_io import load_session, load_trial_glove
 
     truth = truth_tables(session)
     real = pipeline.compute_angles

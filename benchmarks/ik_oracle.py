@@ -1,7 +1,7 @@
 """Which term of the finger IK's model drives its error? Our IK against IKs that know the simulator's truth.
 
 For simulated subjects (seeds) the session is processed as usual (personalised model, the IK's priors), then
-the session finger IK (`calibration.ik_fingers.estimate_finger`, the same markers in the same estimated hand
+the session finger IK (`handcal.calibration.angles.ik_robust.estimate_finger`, the same markers in the same estimated hand
 frame) is run again with model terms replaced, one group at a time, by the simulator's true values, mapped
 into the estimated hand frame (a rigid transform fitted between the true and the estimated static dorsum):
 
@@ -29,15 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from calibration.angle_table import AngleTable  # noqa: E402
-from calibration.ik_angles import ik_static, marker_model, model_for_kind  # noqa: E402
-from calibration.reference import hand_points  # noqa: E402
-from devices.simulator.subject import VirtualSubject, coupling_dip_deg  # noqa: E402
-from hand_model.coupling import DipCoupling  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
-from hand_model.geometry import kabsch  # noqa: E402
-from hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS  # noqa: E402
+from handcal.calibration.angles.angle_table import AngleTable  # noqa: E402
+from handcal.calibration.angles.ik_angles import ik_static, marker_model, model_for_kind  # noqa: E402
+from handcal.calibration.angles.reference import hand_points  # noqa: E402
+from handcal.devices.simulator.subject import VirtualSubject, coupling_dip_deg  # noqa: E402
+from handcal.hand_model.coupling import DipCoupling  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
+from handcal.hand_model.geometry import kabsch  # noqa: E402
+from handcal.hand_model.marker_labels import DIP_LABELS, DORSUM_LABELS  # noqa: E402
 
 TERMS = ("coupling", "marker", "offset", "bones")
 VARIANTS = ("ours",) + TERMS + tuple(f"all-{t}" for t in TERMS) + ("all", "all+branch")
@@ -122,11 +121,11 @@ def variant_model(model, pers, f, terms, variant, kind):
 
 
 def run_seed(seed, coupling, variants, work):
-    from calibration.ik_fingers import estimate_finger
-    from calibration.personalise import personalise
-    from devices.session_io import load_session, load_trial_markers
-    from devices.gapfill import fill_gaps
-    from devices.simulator import simulate_session
+    from handcal.calibration.angles.ik_robust import estimate_finger
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.files.session_io import load_session, load_trial_markers
+    from handcal.devices.gapfill import fill_gaps
+    from handcal.devices.simulator import simulate_session
 
     subject = VirtualSubject(seed, nominal=True, coupling=coupling)
     folder = Path(work) / f"s{seed}"

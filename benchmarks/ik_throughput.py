@@ -1,7 +1,7 @@
 """IK throughput: the session finger IK (the path `handcal angles --method ik` and `process` run) and the
 closed forms.
 
-1. Session finger IK: `calibration.ik_fingers.estimate_fingers` (skin-aware reach curve, the priors, the
+1. Session finger IK: `handcal.calibration.angles.ik_robust.estimate_fingers` (skin-aware reach curve, the priors, the
    branch choice and the smoother; the DIP-PIP coupling and marker model of the personalised model) on every
    non-static trial of a simulated session (markers already in the hand frame), all four fingers. "cold"
    builds every look-up table first (as a fresh process does), "warm" reuses them. Target >= 2e5
@@ -21,21 +21,20 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from hand_model import HandModel, finger_ik, finger_marker, thumb_ik, thumb_markers  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
-from hand_model.sampling import random_finger_q, random_thumb_q  # noqa: E402
+from handcal.hand_model import HandModel, finger_ik, finger_marker, thumb_ik, thumb_markers  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
+from handcal.hand_model.sampling import random_finger_q, random_thumb_q  # noqa: E402
 
 
 def session_inputs(seed: int, work: Path):
     """(personalised model, ik_static zero, [(kind, {label: (N,3)} hand frame, rate)]) of a simulated session."""
-    from calibration.ik_angles import ik_static
-    from hand_model.marker_labels import DIP_LABELS
-    from calibration.personalise import personalise
-    from calibration.reference import hand_points
-    from devices.gapfill import fill_gaps
-    from devices.session_io import load_session, load_trial_markers
-    from devices.simulator import simulate_session
+    from handcal.calibration.angles.ik_angles import ik_static
+    from handcal.hand_model.marker_labels import DIP_LABELS
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.calibration.angles.reference import hand_points
+    from handcal.devices.gapfill import fill_gaps
+    from handcal.devices.files.session_io import load_session, load_trial_markers
+    from handcal.devices.simulator import simulate_session
 
     simulate_session(work / "S", seed=seed)
     session = load_session(work / "S")
@@ -53,9 +52,9 @@ def session_inputs(seed: int, work: Path):
 
 def session_ik(pers, zero, trials) -> int:
     """Run the session finger IK over every trial; returns the finger-frames done."""
-    from calibration.ik_angles import marker_model, model_for_kind
-    from hand_model.marker_labels import DIP_LABELS
-    from calibration.ik_fingers import estimate_fingers
+    from handcal.calibration.angles.ik_angles import marker_model, model_for_kind
+    from handcal.hand_model.marker_labels import DIP_LABELS
+    from handcal.calibration.angles.ik_robust import estimate_fingers
 
     done = 0
     for kind, pts, rate in trials:
@@ -68,7 +67,7 @@ def session_ik(pers, zero, trials) -> int:
 
 
 def bench_session(seed: int, repeats: int) -> float:
-    from calibration import ik_fingers
+    from handcal.calibration.angles import ik_robust as ik_fingers
 
     with tempfile.TemporaryDirectory() as tmp:
         pers, zero, trials = session_inputs(seed, Path(tmp))

@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from calibration.methods import MARKER_SETS  # noqa: E402
+from handcal.calibration.angles.methods import MARKER_SETS  # noqa: E402
 
 
 def main():
@@ -30,9 +29,9 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    from calibration.live_angles import LiveAngleEstimator, LiveGeometry
-    from devices.session_io import load_session, load_trial_markers
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry
+    from handcal.devices.files.session_io import load_session, load_trial_markers
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "S"

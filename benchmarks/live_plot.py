@@ -15,7 +15,7 @@
 
 Run: `python benchmarks/live_plot.py [--updates 600] [--minutes 10] [--speed 20]`.
 Side by side with another checkout (e.g. main's worktree), the same benchmark code driving each tree's
-`app.live_plot` and estimator in turn, in fresh processes, best of `--rounds`:
+`handcal.app.live_plot` and estimator in turn, in fresh processes, best of `--rounds`:
 `python benchmarks/live_plot.py --compare /path/to/other/checkout [--rounds 4] [--updates 600]`.
 Wall times include waiting for a busy CPU; the GUI thread's CPU time per update (`thread_time`) is printed
 beside them and moves less with the machine's load (printed too).
@@ -32,7 +32,6 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 if "--tree" in sys.argv:                     # measure another checkout's plots and estimator with this code
     sys.path.insert(0, str(Path(sys.argv[sys.argv.index("--tree") + 1]).resolve()))
 
@@ -40,11 +39,11 @@ import numpy as np  # noqa: E402
 
 
 class _StandInAngles:
-    """Vectorised stand-in with the 23 angle columns (used only if calibration.live_angles is missing,
+    """Vectorised stand-in with the 23 angle columns (used only if handcal.calibration.live.live_angles is missing,
     so the plotting cost can still be measured; the report says so)."""
 
     def __init__(self):
-        from hand_model.angles import ANGLE_COLUMNS
+        from handcal.hand_model.angles import ANGLE_COLUMNS
         self.columns = ANGLE_COLUMNS
 
     def update(self, points, labels):
@@ -53,25 +52,25 @@ class _StandInAngles:
         return np.degrees(np.arctan2(d[:, np.arange(len(self.columns)) % d.shape[1]], 50.0))
 
 
-ESTIMATOR = "calibration.live_angles.LiveAngleEstimator"
+ESTIMATOR = "handcal.calibration.live.live_angles.LiveAngleEstimator"
 WARMUP = 30                        # updates (1 s) before the timed ones
 
 
 def _estimator(side="right"):
     global ESTIMATOR
     try:
-        from calibration.live_angles import LiveAngleEstimator
+        from handcal.calibration.live.live_angles import LiveAngleEstimator
     except ImportError:
-        ESTIMATOR = "stand-in (calibration.live_angles missing)"
+        ESTIMATOR = "stand-in (handcal.calibration.live.live_angles missing)"
         return _StandInAngles()
     return LiveAngleEstimator(190.0, 85.0, side)
 
 
 def bench_updates(n_updates: int, window_s: float = 10.0):
     from PySide6 import QtWidgets
-    from app.live_plot import JointPlots
-    from calibration.vocabulary import MOVEMENT_ANGLES
-    from devices.simulator.live import simulated_devices
+    from handcal.app.live_plot import JointPlots
+    from handcal.calibration.vocabulary import MOVEMENT_ANGLES
+    from handcal.devices.simulator.live import simulated_devices
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     tracker, glove = simulated_devices(seed=0, speed=1.0)
@@ -82,7 +81,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
     t_m = np.arange(int(total_s * tracker.rate_hz)) / tracker.rate_hz
     pts = tracker.hand.markers_lab(t_m)
     t_g = np.arange(int(total_s * glove.rate_hz)) / glove.rate_hz
-    from devices.simulator import kinematics as kin
+    from handcal.devices.simulator import kinematics as kin
     raw, _ = glove.hand.glove.raw(kin.spec_angles(glove.hand.angles(t_g)), np.random.default_rng(0), None)
 
     plots = JointPlots(MOVEMENT_ANGLES["flexion"], window_s=window_s)
@@ -167,14 +166,14 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
 def bench_drops(minutes: float, speed: float):
     """Simulated recording of `minutes` at `speed` x; GUI timer at 30 Hz polls the plots."""
     from PySide6 import QtCore, QtWidgets
-    from app.live_plot import JointPlots
-    from calibration.vocabulary import MOVEMENT_ANGLES
-    from devices.c3d_io import read_c3d
-    from devices.glove_csv import read_glove_csv
-    from devices.recorder import TrialRecorder
-    from devices.records import GloveInfo, Session, Subject, TrackerInfo
-    from devices.session_io import save_session
-    from devices.simulator.live import simulated_devices
+    from handcal.app.live_plot import JointPlots
+    from handcal.calibration.vocabulary import MOVEMENT_ANGLES
+    from handcal.devices.files.c3d_io import read_c3d
+    from handcal.devices.files.glove_csv import read_glove_csv
+    from handcal.devices.live.recorder import TrialRecorder
+    from handcal.core.records import GloveInfo, Session, Subject, TrackerInfo
+    from handcal.devices.files.session_io import save_session
+    from handcal.devices.simulator.live import simulated_devices
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     folder = Path(tempfile.mkdtemp(prefix="handcal-bench-"))

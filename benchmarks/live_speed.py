@@ -19,10 +19,10 @@ import numpy as np
 
 
 def live_angles() -> float:
-    from calibration.live_angles import LiveAngleEstimator
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.session import simulate_trial
-    from devices.simulator.subject import VirtualSubject
+    from handcal.calibration.live.live_angles import LiveAngleEstimator
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.session import simulate_trial
+    from handcal.devices.simulator.subject import VirtualSubject
 
     subj, glove, rng = VirtualSubject(0), GloveModel(0, 0), np.random.default_rng(0)
     st = simulate_trial(subj, glove, "static", 3.0, 20, rng, occlusion=0.0)
@@ -44,7 +44,7 @@ def _cpu() -> float:
 
 
 def simulator(speed: float, seconds: float) -> dict:
-    from devices.simulator.live import simulated_devices
+    from handcal.devices.simulator.live import simulated_devices
     tracker, glove = simulated_devices(seed=0, speed=speed)
     hand = tracker.hand
     c0, w0 = _cpu(), time.monotonic()
@@ -60,11 +60,11 @@ def simulator(speed: float, seconds: float) -> dict:
 
 
 def replay(speed: float = 4.0) -> float:
-    from devices.glove import GloveData
-    from devices.glove_5dt import SENSORS_5DT14
-    from devices.markers import MarkerData
-    from hand_model.marker_labels import SPEC_LABELS
-    from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
+    from handcal.devices.glove import GloveData
+    from handcal.devices.glove_5dt import SENSORS_5DT14
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.marker_labels import SPEC_LABELS
+    from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers
     md = MarkerData(SPEC_LABELS, np.zeros((60, len(SPEC_LABELS), 3)), 60.0)
     gd = GloveData(np.arange(75) / 75.0, SENSORS_5DT14, np.zeros((75, 14)))
     clock = ReplayClock(speed)

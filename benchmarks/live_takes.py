@@ -1,7 +1,7 @@
 """Live angles take by take, as the wizard's plot showed them, against the simulator's truth.
 
 For N simulated subjects drawn over the range people span (hand length 140-230 mm: a child to a large adult;
-palm width 0.42-0.48 of it), every take of the session goes through `calibration.live_angles.live_trial_angles`
+palm width 0.42-0.48 of it), every take of the session goes through `handcal.calibration.live.live_angles.live_trial_angles`
 (`handcal angles --method live`): the estimator rests on the takes recorded before it, the static take
 itself on nothing (no zero yet). Per take and angle: RMS error against the truth (degrees, the frames shown),
 the largest step between consecutive frames (degrees; the truth's own largest step beside it: what the hand
@@ -43,10 +43,10 @@ def draw_subjects(n: int, seed: int) -> list[tuple[int, float, float]]:
 def measure(work: Path, subjects) -> dict:
     """{subject key: {take: {column: [rms, max step, truth max step, share NaN]}}}."""
     sys.path.insert(0, str(ROOT))
-    from calibration.angle_table import AngleTable
-    from calibration.live_angles import live_trial_angles
-    from devices.session_io import load_session
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.live.live_angles import live_trial_angles
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     out = {}
     for seed, hl, pw in subjects:
@@ -79,11 +79,14 @@ def run_revision(rev: str, work: Path, subjects) -> dict:
     tree = Path(tempfile.mkdtemp(prefix="live_takes_rev_"))
     arch = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(tree)], input=arch, check=True)
-    code = (f"import sys, json; sys.path.insert(0, {str(tree)!r}); sys.path.insert(0, {str(ROOT / 'benchmarks')!r});"
+    from _common import source_tree
+
+    path, _ = source_tree(tree)
+    code = (f"import sys, json; sys.path.insert(0, {path!r}); sys.path.insert(0, {str(ROOT / 'benchmarks')!r});"
             f"import live_takes as lt; lt.ROOT = __import__('pathlib').Path({str(tree)!r});"
             f"print(json.dumps(lt.measure(__import__('pathlib').Path({str(work)!r}), {subjects!r})))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tree,
-                          env={"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin", "QT_QPA_PLATFORM": "offscreen"})
+                          env={"PYTHONPATH": path, "PATH": "/usr/bin:/bin", "QT_QPA_PLATFORM": "offscreen"})
     if proc.returncode != 0:
         raise RuntimeError(f"revision {rev}: {proc.stderr.strip()[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])

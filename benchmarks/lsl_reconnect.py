@@ -1,7 +1,7 @@
 """A tracker bridge that drops its outlet and makes a new one (as QTM does between captures): how much
 of the new outlet's data is lost before `LslMarkerSource` is connected to it again.
 
-Each run starts the fake Qualisys bridge (`python -m devices.lsl_fake_tracker --bridge qualisys`, 60 Hz,
+Each run starts the fake Qualisys bridge (`python -m handcal.devices.live.lsl_fake_tracker --bridge qualisys`, 60 Hz,
 in a child process), opens a source on it, lets the bridge drop its outlet after 2 s and make a new one
 0.5 s later, and counts the frames the new outlet sent (its log) before the first one that reached the
 source. LSL sends nothing from before an inlet connects, so those frames are the loss. Target (from the
@@ -28,11 +28,11 @@ sys.path.insert(0, str(ROOT))
 
 
 def one_run(folder: Path) -> float:
-    from devices.lsl_markers import LslMarkerSource
+    from handcal.devices.live.lsl_markers import LslMarkerSource
 
     sid = f"handcal-bench-reconnect-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     log = folder / f"{sid}.bin"
-    proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--bridge", "qualisys",
+    proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", "qualisys",
                              "--source-id", sid, "--log", str(log), "--drop-at-s", "2", "--drop-for-s", "0.5"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:

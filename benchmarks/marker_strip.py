@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
@@ -26,10 +25,10 @@ def main() -> None:
     args = ap.parse_args()
     from PySide6 import QtWidgets
 
-    from app.marker_strip import MarkerStrip
-    from app.services.device_manager import DeviceManager
-    from devices.ringbuffer import RingBuffer
-    from hand_model.marker_labels import SPEC_LABELS
+    from handcal.app.marker_strip import MarkerStrip
+    from handcal.app.services.device_manager import DeviceManager
+    from handcal.devices.live.ringbuffer import RingBuffer
+    from handcal.hand_model.marker_labels import SPEC_LABELS
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     buf = RingBuffer(600, (len(SPEC_LABELS), 3))

@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _common import ROOT, run  # noqa: E402,F401
 from helpers_opensim import angle_rms, opensim_ik  # noqa: E402
 
-from calibration.angle_table import AngleTable  # noqa: E402
-from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD  # noqa: E402
+from handcal.calibration.angles.angle_table import AngleTable  # noqa: E402
+from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD  # noqa: E402
 
 FINGERS = [c for c in ANGLE_COLUMNS if not c.startswith("thumb") and c not in RELATIVE_ABAD]
 THUMB = [c for c in ANGLE_COLUMNS if c.startswith("thumb")]
@@ -36,9 +36,9 @@ def truth_model(truth: Path, out: Path) -> Path:
     """An .osim of the simulator's true geometry (centres, axes, marker roll and slide, DIP = c PIP)."""
     from dataclasses import replace
 
-    from calibration.opensim_model import osim_spec, osim_xml
-    from hand_model import HandModel
-    from hand_model.digits import FINGERS as DIGITS
+    from handcal.calibration.output.opensim_model import osim_spec, osim_xml
+    from handcal.hand_model import HandModel
+    from handcal.hand_model.digits import FINGERS as DIGITS
 
     g = json.loads((truth / "geometry.json").read_text())
     s = g["subject"]

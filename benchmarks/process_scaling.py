@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT  # noqa: E402
-from devices.trial_kinds import TRIAL_KINDS  # noqa: E402
+from handcal.core.trial_kinds import TRIAL_KINDS  # noqa: E402
 
 PLAN = ((("static", "static", False, 10.0),)
         + tuple((k, k, False, 11.0) for k in TRIAL_KINDS[1:])
@@ -37,7 +37,7 @@ SEED = 3
 
 
 def make_session(folder: Path, scale: float) -> None:
-    from devices.simulator.session import simulate_session
+    from handcal.devices.simulator.session import simulate_session
 
     simulate_session(folder, seed=SEED, plan=PLAN, duration_scale=scale)
 
@@ -47,7 +47,7 @@ def run_process(root: Path, session: Path, out: Path) -> tuple[float, float]:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "calibration.cli", "process", str(session), "-o", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "handcal.app.cli.main", "process", str(session), "-o", str(out)],
                           capture_output=True, text=True, cwd=root, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -2,7 +2,7 @@
 
 For each subject (seed; drawn over the wide range unless --nominal): the first donning's calibration session with
 the held poses, processed; then for each later donning of the glove (offset, gain and bend onset moved,
-`devices.simulator.donning`) a glove-only re-donning session and, for the floor, a full marker session of the
+`handcal.devices.simulator.donning`) a glove-only re-donning session and, for the floor, a full marker session of the
 same donning. On the new donning's validation takes (open/close, spread), RMS of angle − truth (degrees) for:
 
     unchanged      the first donning's calibration as it is
@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _common import errors, read_angle_csv  # noqa: E402
 
 METHODS = ("unchanged", "naive re-zero", "re-zero", "redon", "redon, no held", "full")
@@ -41,8 +40,8 @@ THUMB = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_ip_fe")
 
 def _validation_errors(cal, session_dir: Path, shift=None) -> dict:
     """{column: errors (n,)} of `cal` applied to the validation takes of session_dir, against its truth."""
-    from calibration.apply import apply_calibration
-    from devices.session_io import load_session, load_trial_glove
+    from handcal.calibration.glove.apply import apply_calibration
+    from handcal.devices.files.session_io import load_session, load_trial_glove
 
     ses = load_session(session_dir)
     truth = Path(str(session_dir) + ".truth")
@@ -75,14 +74,14 @@ def _without_held(cal: dict) -> dict:
 
 
 def evaluate(seed: int, donnings, work: Path, nominal: bool) -> list[dict]:
-    from calibration.apply import apply_calibration
-    from calibration.calibration_file import validate_calibration
-    from calibration.pipeline import process_session
-    from calibration.redon import RedonEstimator, take_durations
-    from devices.session_io import load_session, load_trial_glove
-    from devices.simulator.donning import simulate_donning
-    from devices.simulator.session import simulate_session
-    from devices.simulator.subject import VirtualSubject
+    from handcal.calibration.glove.apply import apply_calibration
+    from handcal.calibration.output.calibration_file import validate_calibration
+    from handcal.calibration.pipeline import process_session
+    from handcal.calibration.redon.carry_over import RedonEstimator, take_durations
+    from handcal.devices.files.session_io import load_session, load_trial_glove
+    from handcal.devices.simulator.donning import simulate_donning
+    from handcal.devices.simulator.session import simulate_session
+    from handcal.devices.simulator.subject import VirtualSubject
 
     subject = VirtualSubject(seed, nominal=nominal)
     first = work / f"s{seed}_d1"

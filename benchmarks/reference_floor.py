@@ -26,16 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from devices.simulator import kinematics as kin  # noqa: E402
-from devices.simulator.movements import Movement  # noqa: E402
-from devices.simulator.session import TRIAL_GAP_S, session_plan  # noqa: E402
-from devices.simulator.subject import VirtualSubject  # noqa: E402
-from devices.simulator.tracker_model import NOISE_MM, frame_times  # noqa: E402
-from devices.trial_kinds import ZERO_KINDS  # noqa: E402
-from hand_model.angles import ANGLE_COLUMNS  # noqa: E402
-from hand_model.digits import FINGERS  # noqa: E402
-from hand_model.marker_labels import FINGER_CHAIN, SPEC_LABELS  # noqa: E402
+from handcal.devices.simulator import kinematics as kin  # noqa: E402
+from handcal.devices.simulator.movements import Movement  # noqa: E402
+from handcal.devices.simulator.session import TRIAL_GAP_S, session_plan  # noqa: E402
+from handcal.devices.simulator.subject import VirtualSubject  # noqa: E402
+from handcal.devices.simulator.tracker_model import NOISE_MM, frame_times  # noqa: E402
+from handcal.core.trial_kinds import ZERO_KINDS  # noqa: E402
+from handcal.hand_model.angles import ANGLE_COLUMNS  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
+from handcal.hand_model.marker_labels import FINGER_CHAIN, SPEC_LABELS  # noqa: E402
 
 
 
@@ -63,10 +62,10 @@ def oracle_angles(subject, q_true, measured_hand, iterations: int = 6) -> np.nda
 def seed_errors(seed: int, drift_scale: float, hand_mm: float = 190.0, level: str = "nominal",
                 stage: str = "all") -> dict[str, list[np.ndarray]]:
     """{zero mode: [per-trial (frames, columns) errors in degrees]} for one nominal subject of `hand_mm`, its
-    markers disturbed at `level` (`devices.simulator.skin_model`) up to `stage`: 'noise' (the tracker's
+    markers disturbed at `level` (`handcal.devices.simulator.skin_model`) up to `stage`: 'noise' (the tracker's
     noise alone), 'drift' (and every slow drift: the subject's and the level's), 'all' (and the level's
     systematic slide across the joints, which the oracle's marker model does not know)."""
-    from devices.simulator.skin_model import SkinMotion
+    from handcal.devices.simulator.skin_model import SkinMotion
 
     subject = VirtualSubject(seed, hand_mm, 85.0 * hand_mm / 190.0, nominal=True)
     subject.drift.amp = subject.drift.amp * (0.0 if stage == "noise" else drift_scale)

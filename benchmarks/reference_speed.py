@@ -49,14 +49,14 @@ def main():
     ap.add_argument("--profile", action="store_true", help="also print cProfile call counts")
     args = ap.parse_args()
 
-    from calibration.angles import trial_angles
-    from calibration.personalise import personalise
-    from devices.session_io import load_session
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.files.session_io import load_session
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.session
         if folder is None:
-            from devices.simulator import simulate_session
+            from handcal.devices.simulator import simulate_session
 
             folder = Path(tmp) / "S"
             simulate_session(folder, seed=args.seed)

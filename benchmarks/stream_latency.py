@@ -3,7 +3,7 @@
 1. Real rate (`--minutes`, default 10): a glove CSV of a simulated session, tiled to that length, is
    replayed at 1x (blocks of 1-2 samples every ~10 ms, like the 5DT's one report per read) or the
    simulated glove runs live (`--source simulated`: blocks every 30 ms); the streaming loop of
-   `handcal stream` (`calibration.stream.AngleStreamer` + `JointAnglesOutlet`) calibrates and
+   `handcal stream` (`handcal.calibration.live.stream.AngleStreamer` + `JointAnglesOutlet`) calibrates and
    publishes each block; a consumer in another process receives everything over LSL (127.0.0.1).
    Latency per sample = publication (push returned) - arrival at handcal (the source's sink ran).
    Target: p99 <= 5 ms; 0 samples dropped (consumer received = glove samples, values = apply's).
@@ -57,8 +57,8 @@ print(json.dumps({"received": len(stamps)}), flush=True)
 
 
 def make_calibration(tmp: Path):
-    from calibration.cli import main
-    from calibration.pipeline import process_session, write_outputs
+    from handcal.app.cli.main import main
+    from handcal.calibration.pipeline import process_session, write_outputs
 
     folder = tmp / "session"
     if main(["simulate", str(folder), "--seed", "7", "--duration-scale", "0.3"]) != 0:
@@ -69,8 +69,8 @@ def make_calibration(tmp: Path):
 
 def tiled_glove(folder: Path, minutes: float):
     """A session's flexion glove file repeated back to back for `minutes` (times continue)."""
-    from devices.glove import GloveData
-    from devices.glove_csv import read_glove_csv
+    from handcal.devices.glove import GloveData
+    from handcal.devices.files.glove_csv import read_glove_csv
 
     g = read_glove_csv(folder / "flexion_v1.glove.csv")
     dt = float(np.median(np.diff(g.time_s)))
@@ -83,9 +83,9 @@ def tiled_glove(folder: Path, minutes: float):
 
 
 def run_phase(calibration, source, n_expected: int, label: str, glove=None):
-    from calibration.apply import apply_calibration
-    from calibration.stream import AngleStreamer, run_stream, stream_meta
-    from devices.lsl_outlets import JointAnglesOutlet
+    from handcal.calibration.glove.apply import apply_calibration
+    from handcal.calibration.live.stream import AngleStreamer, run_stream, stream_meta
+    from handcal.devices.live.lsl_outlets import JointAnglesOutlet
 
     name = f"handcal bench {label} {os.getpid()}"
     streamer = AngleStreamer(calibration, source, None)
@@ -143,8 +143,8 @@ def main():
     p.add_argument("--calibration", type=Path, default=None)
     args = p.parse_args()
 
-    from calibration.calibration_file import load_calibration
-    from devices.replay import ReplayGlove
+    from handcal.calibration.output.calibration_file import load_calibration
+    from handcal.devices.live.replay import ReplayGlove
 
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (latency depends on it)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -159,7 +159,7 @@ def main():
                 results.append(run_phase(calibration, ReplayGlove(glove, speed=1.0), glove.n_samples,
                                          "real-rate replay", glove))
             else:
-                from calibration.stream_command import open_glove
+                from handcal.app.cli.stream import open_glove
                 src, _ = open_glove("simulated", calibration)
                 n = int(args.minutes * 60 * src.rate_hz)
                 results.append(run_phase(calibration, src, n, "real-rate simulated glove"))

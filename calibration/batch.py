@@ -22,13 +22,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
 
-from devices.errors import InputError
+from handcal.core.errors import InputError
 
 SESSION_FILE = "session.json"
 STAMP_FILE = "batch.json"
 STAMP_FORMAT, STAMP_VERSION = "handcal-batch-stamp", 1
 OK = "ok"
-_CODE_PACKAGES = ("calibration", "devices", "hand_model")
+_CODE_PACKAGES = ("core", "calibration", "devices", "hand_model")
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,7 @@ def _one_line(text: str) -> str:
 
 def _session_facts(folder: Path) -> tuple[str, str]:
     """(subject id, donning date) from session.json, ("", "") when it cannot be read."""
-    from devices.session_io import load_session
+    from handcal.devices.files.session_io import load_session
 
     try:
         s = load_session(folder)
@@ -184,10 +184,10 @@ def _session_facts(folder: Path) -> tuple[str, str]:
 def process_one(study: str, rel: str, out_root: str, settings: Mapping, digest: str) -> BatchRow:
     """Process one session as `handcal process` does and write its outputs and stamp (runs in a worker).
     Never raises for the session's own faults: they become the row's `error: ...` status."""
-    from calibration.pipeline import ProcessOptions, process_session, write_outputs
-    from calibration.report import _VERDICT_WORD
-    from calibration.verdict import review_verdict
-    from devices.atomic import atomic_write_text
+    from handcal.calibration.pipeline import ProcessOptions, process_session, write_outputs
+    from handcal.calibration.output.report import _VERDICT_WORD
+    from handcal.calibration.checks.verdict import review_verdict
+    from handcal.core.atomic import atomic_write_text
 
     t0 = time.perf_counter()
     folder, out = Path(study) / rel, Path(out_root) / rel
@@ -227,7 +227,7 @@ def run_batch(study, out_dir, jobs: int | None = None, settings: Mapping | None 
               say: Callable[[str], None] | None = None) -> list[BatchRow]:
     """Every session under `study` (see the module doc) -> rows in session-path order. `say` gets one
     progress line per session as it finishes. InputError for a study without sessions or a bad out_dir."""
-    from calibration.calibration_file import program_version
+    from handcal.calibration.output.calibration_file import program_version
 
     study, out_dir = Path(study), Path(out_dir)
     sessions = find_sessions(study, out_dir)

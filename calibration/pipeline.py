@@ -13,15 +13,15 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
-from calibration.methods import GROUPS, METHODS
-from calibration.steps import Steps
-from devices.atomic import publish_files
-from devices.errors import InputError
-from devices.notices import Warnings
+from handcal.calibration.angles.methods import GROUPS, METHODS
+from handcal.core.progress import Steps
+from handcal.core.atomic import publish_files
+from handcal.core.errors import InputError
+from handcal.core.notices import Warnings
 
 if TYPE_CHECKING:
-    from calibration.angle_table import AngleTable
-    from calibration.personalised_model import PersonalisedModel
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.personalised.personalised_model import PersonalisedModel
 
 
 
@@ -51,10 +51,10 @@ SensorPlot = Mapping[str, object]
 """One sensor's review plot data (`_sensor_plots`): 'angle' (its angle name) and arrays 'calib_raw',
 'calib_angle', 'curve_raw', 'curve_angle' (counts, degrees), 'valid_time', 'valid_raw', 'valid_ref',
 'valid_error' (s, counts, degrees; the error is reference - glove, the sign of the paper's tables and of
-`calibration.vocabulary.SIGN_CONVENTION`); the validation arrays only with validation trials."""
+`handcal.calibration.vocabulary.SIGN_CONVENTION`); the validation arrays only with validation trials."""
 
 Table = Mapping[str, object]
-"""A summary table as `calibration.validation` tables' `to_dict()`: 'columns' and 'rows' (and a title)."""
+"""A summary table as `handcal.calibration.checks.validation` tables' `to_dict()`: 'columns' and 'rows' (and a title)."""
 
 
 @dataclass(frozen=True)
@@ -88,8 +88,8 @@ def _group_of(column: str) -> str:
 def _target_table(ref, ik, calibrate_against, left_out=None):
     """One AngleTable whose columns come from the method chosen for their digit group, the samples flagged
     implausible NaN (no fit uses them); left_out {column: count} gets how many that were."""
-    from calibration.angle_table import AngleTable
-    from calibration.plausibility import without_flagged
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.checks.plausibility import without_flagged
 
     ref, n_ref = without_flagged(ref)
     ik, n_ik = without_flagged(ik) if ik is not None else (None, None)
@@ -120,8 +120,8 @@ def _left_out_line(left_out: dict, pairs) -> str | None:
 
 def compute_angles(session, method: str, personalised, trials=None, progress=None, cancel=None, warnings=None,
                    markers_are=None, *, markers=None) -> dict:
-    """trial name -> AngleTable for one method (see calibration.angles.trial_angles)."""
-    from calibration.angles import trial_angles
+    """trial name -> AngleTable for one method (see handcal.calibration.angles.session_angles.trial_angles)."""
+    from handcal.calibration.angles.session_angles import trial_angles
 
     return trial_angles(session, method, trials=trials, personalised=personalised, progress=progress, cancel=cancel,
                         warnings=warnings, markers_are=markers_are, markers=markers)
@@ -130,12 +130,12 @@ def compute_angles(session, method: str, personalised, trials=None, progress=Non
 def load_checked_session(session_folder, labels=None, windows=None, warnings=None):
     """(session, markers_are, markers): session.json with the CLI's overrides, every trial's markers read
     once ({trial name: MarkerData}, shared by every later step; labels swapped by the tracker undone,
-    `devices.label_swaps`, each take's findings a warning), after every marker check
-    (`calibration.plausibility.preflight`: InputError where nothing sensible can follow)."""
-    from calibration.plausibility import preflight
-    from devices.session_io import load_session, load_trial_markers, override_session
+    `handcal.devices.label_swaps`, each take's findings a warning), after every marker check
+    (`handcal.calibration.checks.plausibility.preflight`: InputError where nothing sensible can follow)."""
+    from handcal.calibration.checks.plausibility import preflight
+    from handcal.devices.files.session_io import load_session, load_trial_markers, override_session
 
-    from devices.label_swaps import unswap_session
+    from handcal.devices.label_swaps import unswap_session
 
     session = override_session(load_session(session_folder), labels, windows)
     markers = {t.name: load_trial_markers(session, t, warnings) for t in session.trials if t.markers}
@@ -146,8 +146,8 @@ def load_checked_session(session_folder, labels=None, windows=None, warnings=Non
 def write_angle_tables(session_folder, method: str, out_dir, trials=None, progress=None, warnings=None,
                        labels=None, windows=None) -> list[Path]:
     """`handcal angles`: DIR/<trial>.csv for every trial with markers (or the named ones), atomically.
-    warnings (devices.notices.Warnings) gets what the run found; labels, windows: the CLI's overrides."""
-    from calibration.personalise import personalise
+    warnings (handcal.core.notices.Warnings) gets what the run found; labels, windows: the CLI's overrides."""
+    from handcal.calibration.personalised.personalise import personalise
 
     session, kind, markers = load_checked_session(session_folder, labels, windows, warnings)
     names = [t.name for t in session.trials if t.markers]
@@ -189,8 +189,8 @@ def _swaps_cell(found) -> str:
 
 
 def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
-    from calibration.apply import glove_angles
-    from calibration.glove_fit import sample_at
+    from handcal.calibration.glove.apply import glove_angles
+    from handcal.calibration.glove.fit import sample_at
 
     plots = {}
     val_angles = {name: glove_angles(cal_dict, glove, source=name) for name, glove, _ in val_pairs}
@@ -237,8 +237,8 @@ def _align_imported(pairs, val_pairs, imported, lag_s, lag_info, skipped):
     out of its glove clock, so the session's lag_s then holds for it too. Takes where nothing moved
     enough get the median offset; takes whose glove and marker file do not agree are left out.
     -> (pairs, val_pairs, lag_info, names left out)."""
-    from calibration.lag import LagEstimate
-    from calibration.take_alignment import shift_glove, take_offsets
+    from handcal.calibration.glove.lag import LagEstimate
+    from handcal.calibration.glove.take_alignment import shift_glove, take_offsets
 
     found = take_offsets([p for p in [*pairs, *val_pairs] if p[0] in imported])
     mismatched = {n for n, f in found.items() if f.mismatched}
@@ -276,19 +276,19 @@ def process_session(session_folder, options: ProcessOptions | None = None,
                     progress: Callable[[float, str], None] | None = None,
                     cancel: Callable[[], bool] | None = None) -> ProcessResult:
     """Run the whole pipeline on a session folder (see module docstring). InputError for bad input."""
-    from calibration.calibration_file import build_calibration, validate_calibration
-    from calibration.glove_drift import follow_drift
-    from calibration.glove_fit import fit_glove
-    from calibration.lag import estimate_lag
-    from calibration.personalise import personalise
-    from calibration.static_markers import static_markers
-    from calibration.take_alignment import imported_takes
-    from calibration.validation import (compare, coupling_table, glove_dip_validation, glove_validation,
+    from handcal.calibration.output.calibration_file import build_calibration, validate_calibration
+    from handcal.calibration.glove.drift import follow_drift
+    from handcal.calibration.glove.fit import fit_glove
+    from handcal.calibration.glove.lag import estimate_lag
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.calibration.personalised.static_markers import static_markers
+    from handcal.calibration.glove.take_alignment import imported_takes
+    from handcal.calibration.checks.validation import (compare, coupling_table, glove_dip_validation, glove_validation,
                                         render_text, table2, table3, table4)
-    from devices.session_io import load_trial_glove
+    from handcal.devices.files.session_io import load_trial_glove
 
-    from calibration.plausibility import glove_checks
-    from devices.notices import Warnings
+    from handcal.calibration.checks.plausibility import glove_checks
+    from handcal.core.notices import Warnings
 
     options = options or ProcessOptions()
     steps = Steps(progress, cancel)
@@ -386,7 +386,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
     full = build_calibration(**common, validation={**gval, **dval})
-    from calibration.redon_anchors import redon_anchors     # what a later re-donning needs (`docs/redon.md`)
+    from handcal.calibration.redon.anchors import redon_anchors     # what a later re-donning needs (`docs/redon.md`)
     anchors = redon_anchors(session, gloves, angles["reference"], {s: c.angle for s, c in gcal.sensors.items()})
     if anchors:
         full["redon_anchors"] = anchors
@@ -430,7 +430,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
 
 def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:
     """calibration.json and report.html into out_dir, each atomically; returns their paths."""
-    from calibration.report import render_report
+    from handcal.calibration.output.report import render_report
 
     return write_calibration_and_report(out_dir, result.calibration, render_report(result))
 
@@ -438,8 +438,8 @@ def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:
 def write_calibration_and_report(out_dir, calibration: dict, report_html: str) -> tuple[Path, Path]:
     """`calibration` as out_dir/calibration.json (validated) and `report_html` as out_dir/report.html, each
     atomically (the report rendered before anything is written); returns their paths."""
-    from calibration.calibration_file import save_calibration
-    from devices.atomic import atomic_write_text
+    from handcal.calibration.output.calibration_file import save_calibration
+    from handcal.core.atomic import atomic_write_text
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -11,9 +11,9 @@ here; the code names (`index_pip_fe`, `thumb_near`, `mcp_fe`) stay in files and 
 """
 from __future__ import annotations
 
-from devices.glove_5dt import SENSOR_TARGET, SENSORS_5DT14
-from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD
-from hand_model.digits import FINGERS
+from handcal.devices.glove_5dt import SENSOR_TARGET, SENSORS_5DT14
+from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD
+from handcal.hand_model.digits import FINGERS
 
 DIGIT_NAMES = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring", "little": "Little"}
 _JOINT_DIGIT = {**DIGIT_NAMES, "middle": "Middle finger"}     # "Middle finger middle joint", not "Middle middle"

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.markers import MarkerData
-from hand_model.geometry import kabsch_weighted
-from hand_model.marker_labels import DORSUM_LABELS
+from handcal.devices.markers import MarkerData
+from handcal.hand_model.geometry import kabsch_weighted
+from handcal.hand_model.marker_labels import DORSUM_LABELS
 
 DEFAULT_MAX_GAP_S = 0.2
 

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.errors import InputError
+from handcal.core.errors import InputError
 
 
 @dataclass(frozen=True)

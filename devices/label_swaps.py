@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.markers import MarkerData
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import FINGER_LABELS
+from handcal.devices.markers import MarkerData
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import FINGER_LABELS
 
 ROWS = (1, 2, 3)               # PIP, DIP, TIP (index into FINGER_LABELS): the markers trackers confuse
 EVENT_MIN_MM = 4.0             # a jump: both markers at least this far off their own predictions, together
@@ -195,7 +195,7 @@ def pair_state(pa, pb, na, nb, rate_hz: float = 60.0):
     # no jump in the island (a swap made and undone while one of the two was hidden for long): the chain
     # alone decides, and only when it is beyond doubt; where it merely leans toward a swap, both are NaN
     # (an island longer than ALONE_MAX_S is not a tracker's swap but labels mixed up for the take:
-    # kept, for `calibration.plausibility.knuckle_order` to say)
+    # kept, for `handcal.calibration.checks.plausibility.knuckle_order` to say)
     alone = (margin < 0) & (count <= ALONE_MAX_S * rate_hz)   # with no jump, H0 is 'as labelled'
     keep_isl = ~jumps & ~(alone & (-margin >= ALONE_UNSURE_MM))
     unsure_isl |= ~jumps & alone & (-margin >= ALONE_UNSURE_MM) & ~((-margin >= ALONE_CERTAIN_MM) &
@@ -259,7 +259,7 @@ def unswap_labels(markers: MarkerData) -> tuple[MarkerData, SwapFindings]:
 def unswap_session(markers: dict, warnings=None) -> dict:
     """{take: MarkerData} with every take's swaps undone (`unswap_labels`); one warning per take that had
     any (topic 'label_swaps', fraction = share of its frames touched), nothing for a clean take."""
-    from devices.notices import sink
+    from handcal.core.notices import sink
 
     w = sink(warnings)
     out = {}

@@ -24,9 +24,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from devices.errors import InputError
-from devices.markers import CLUSTER_PREFIX, MarkerData
-from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
+from handcal.core.errors import InputError
+from handcal.devices.markers import CLUSTER_PREFIX, MarkerData
+from handcal.hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
 _SPEC_BY_UPPER = {lab.upper(): lab for lab in SPEC_LABELS}
 CLUSTER_KEY = "dorsum"

@@ -5,9 +5,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from devices.errors import InputError
-from hand_model.input_ranges import RATE_HZ
-from hand_model.marker_labels import DORSUM_LABELS
+from handcal.core.errors import InputError
+from handcal.core.input_ranges import RATE_HZ
+from handcal.hand_model.marker_labels import DORSUM_LABELS
 
 CLUSTER_PREFIX = "dorsum:"     # labels of further markers rigid with the dorsum (a label map's `dorsum` list)
 

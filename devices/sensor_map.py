@@ -2,7 +2,7 @@
 
 A sensor map says, for a name a value is read under, the sensor that value really comes from (a
 permutation of the glove's sensor names; names it leaves out are what they say). The glove source
-applies it to every block it emits (`devices.sources.StreamSource.set_sensor_map`), so the ring buffer,
+applies it to every block it emits (`handcal.devices.live.sources.StreamSource.set_sensor_map`), so the ring buffer,
 the recorded `<take>.glove.csv` and every consumer see the corrected columns:
 
     order = sensor_order(mapping, names)         # (n,) int: corrected[:, j] = read[:, order[j]]
@@ -14,7 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
-from devices.errors import InputError
+from handcal.core.errors import InputError
 
 
 def check_sensor_map(mapping, sensors, where: str = "glove.sensor_map") -> dict[str, str]:

@@ -1,5 +1,5 @@
 """Angle column names of `docs/angles.md` and the DIP coupling of the paper (Eq. 5)."""
-from hand_model.digits import FINGERS
+from handcal.hand_model.digits import FINGERS
 
 FINGER_DOFS = ("mcp_abad", "mcp_fe", "pip_fe", "dip_fe")
 THUMB_COLUMNS = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe")

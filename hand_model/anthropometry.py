@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .digits import FINGERS
+from handcal.hand_model.digits import FINGERS
 
 # segment lengths as fractions of HL: (proximal, middle, distal); thumb: (metacarpal, proximal, distal)
 LENGTH_COEF = {

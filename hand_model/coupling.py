@@ -1,6 +1,6 @@
 """The DIP-PIP coupling of one finger: DIP as a monotone function of PIP (radians in, radians out).
 
-One form covers every model handcal fits (`calibration.coupling`): the slope dDIP/dPIP is piecewise linear
+One form covers every model handcal fits (`handcal.calibration.personalised.coupling_fit`): the slope dDIP/dPIP is piecewise linear
 through knots (t_k, s_k), constant beyond the end knots, and DIP(t_0) = offset:
 
     DIP(p) = offset + integral from t_0 to p of s(x) dx

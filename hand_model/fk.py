@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
-from .digits import FINGERS
-from .geometry import apply, cross
-from .rotations import axis_angle, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
+from handcal.hand_model.angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.geometry import apply, cross
+from handcal.hand_model.rotations import axis_angle, matmul, mirror_rot, mirror_y, rot_y, rotate_about, zy_frames
 
 
 def _q(q, n, name) -> np.ndarray:

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fk import _finger_marker_right, dip_marker_local
-from .ik_result import REACH_TOL_MM, IKResult, clamp_to
-from .geometry import apply, dot
+from handcal.hand_model.fk import _finger_marker_right, dip_marker_local
+from handcal.hand_model.ik_result import REACH_TOL_MM, IKResult, clamp_to
+from handcal.hand_model.geometry import apply, dot
 
 TOUCH_TOL_MM = 0.05   # "auto": distance within this of its maximum = touching the singular pose
 EXT_TOL_MM = 0.05     # "auto": a run is "upper" if it gets closer than (extended distance - this)

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fk import _thumb_markers_right
-from .ik_result import REACH_TOL_MM, IKResult, clamp_to, LIMIT_TOL_RAD
-from .geometry import cross, dot, unit
-from .marker_labels import THUMB_CHAIN
-from .rotations import rotate_about, signed_angle
+from handcal.hand_model.fk import _thumb_markers_right
+from handcal.hand_model.ik_result import REACH_TOL_MM, IKResult, clamp_to, LIMIT_TOL_RAD
+from handcal.hand_model.geometry import cross, dot, unit
+from handcal.hand_model.marker_labels import THUMB_CHAIN
+from handcal.hand_model.rotations import rotate_about, signed_angle
 
 
 _dot = dot

@@ -12,7 +12,7 @@
 """
 from __future__ import annotations
 
-from hand_model.digits import FINGER_NUMBER, FINGERS
+from handcal.hand_model.digits import FINGER_NUMBER, FINGERS
 
 DORSUM_LABELS = ("CAP",) + tuple(f"MCP{n}" for n in FINGER_NUMBER.values())
 FINGER_LABELS = {f: (f"MCP{n}", f"PIP{n}", f"DIP{n}", f"TIP{n}") for f, n in FINGER_NUMBER.items()}

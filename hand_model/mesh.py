@@ -14,8 +14,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .digits import FINGERS
-from .fk import finger_fk, thumb_fk
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.fk import finger_fk, thumb_fk
 
 N_AROUND = 12
 FINGER_RADIUS_COEF = {"index": 0.090, "middle": 0.095, "ring": 0.088, "little": 0.075}  # x palm width

@@ -11,11 +11,11 @@ from typing import Mapping
 
 import numpy as np
 
-from . import anthropometry as anth
-from .angles import DIP_COUPLING
-from .digits import FINGERS
-from .input_ranges import hand_problems
-from .coupling import DipCoupling
+from handcal.hand_model import anthropometry as anth
+from handcal.hand_model.angles import DIP_COUPLING
+from handcal.hand_model.digits import FINGERS
+from handcal.core.input_ranges import hand_problems
+from handcal.hand_model.coupling import DipCoupling
 
 FORMAT = "handcal-hand-model"
 VERSION = 1
@@ -58,7 +58,7 @@ def _provenance(p, names, default) -> Mapping[str, str]:
 class FingerGeometry:
     """One finger: MCP centre (3,) mm, base frame columns (x_f, y_f, z_f) (3,3), lengths (L1, L2, L3) mm,
     DIP coupling c (DIP = c PIP), DIP marker offset (3,) mm in the middle-phalanx frame; coupling_curve: the
-    fitted DIP(PIP) (`hand_model.coupling.DipCoupling`, provenance under "coupling"), None = c PIP."""
+    fitted DIP(PIP) (`handcal.hand_model.coupling.DipCoupling`, provenance under "coupling"), None = c PIP."""
     mcp: np.ndarray
     base_rotation: np.ndarray
     lengths: np.ndarray
@@ -245,7 +245,7 @@ class HandModel:
         """Buchholz-scaled model from hand length and palm width (mm)."""
         _check_side(side)
         for name, problem in hand_problems(hand_length_mm, palm_width_mm).items():
-            raise ValueError(f"{name}: {problem}")                 # the first one (hand_model.input_ranges)
+            raise ValueError(f"{name}: {problem}")                 # the first one (handcal.core.input_ranges)
         HL, HB = float(hand_length_mm), float(palm_width_mm)
         fingers = {}
         for f in FINGERS:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import cross, dot
+from handcal.hand_model.geometry import cross, dot
 
 
 def axis_angle(axis, angle) -> np.ndarray:

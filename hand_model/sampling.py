@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .digits import FINGERS
-from .model import HandModel
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.model import HandModel
 
 
 def random_finger_q(model, finger: str, rng, n: int) -> np.ndarray:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from devices.recorder import HEADER_FILE, JOURNAL_BUFFER, ROW_DTYPE
+from handcal.devices.live.recorder import HEADER_FILE, JOURNAL_BUFFER, ROW_DTYPE
 
 HANG_S = 120.0
 ROW_BYTES = np.dtype(ROW_DTYPE).itemsize          # per column

@@ -1,4 +1,4 @@
-"""A fake 5DT glove (devices.fake_hid) worn on the wizard's simulated hand (no tests here).
+"""A fake 5DT glove (handcal.devices.live.fake_hid) worn on the wizard's simulated hand (no tests here).
 
 `WornFakeGlove(movement, dead=None, product_id=0, wiring=None)`: the real USB back-end (hid_5dt.Glove5DT) reads
 it; each report's counts follow what the subject is asked to do now (`movement()`: the simulated hand's
@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from devices.fake_hid import FakeGlove
-from devices.glove_5dt import SENSORS_5DT14
-from devices.hid_5dt import encode_report
+from handcal.devices.live.fake_hid import FakeGlove
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.live.hid_5dt import encode_report
 
 SPREAD = ("thumb_index", "index_middle", "middle_ring", "ring_little")
 
@@ -60,6 +60,6 @@ def worn_on(controller):
 
 def fast_glove_clock(monkeypatch, factor: float = 4.0):
     """The 5DT source's time stamps run `factor` times the wall clock (reports come factor x as often)."""
-    from devices.hid_5dt import Glove5DT
+    from handcal.devices.live.hid_5dt import Glove5DT
     t0 = time.monotonic()
     monkeypatch.setattr(Glove5DT, "clock", staticmethod(lambda: t0 + factor * (time.monotonic() - t0)))

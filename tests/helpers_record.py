@@ -3,7 +3,7 @@
     python tests/helpers_record.py <session_folder> [replay|sim] [flush_interval_s]
 
 Sources: "replay" = a deterministic 100 Hz tracker and 75 Hz glove replayed in real time from
-`script_markers()` / `script_glove()`; "sim" = devices.simulator.live SimulatedTracker/SimulatedGlove.
+`script_markers()` / `script_glove()`; "sim" = handcal.devices.simulator.live SimulatedTracker/SimulatedGlove.
 They record into a TrialRecorder named "crash" (its journal: <folder>/.recording/crash). Every block
 a source emits is, before the recorder's sink gets it, appended unbuffered to
 <folder>.emitted.<kind>.bin (float64 rows [t, values...], the journal's layout), which survives
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from devices.glove import GloveData
-from devices.markers import MarkerData
-from devices.recorder import TrialRecorder
-from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
+from handcal.devices.glove import GloveData
+from handcal.devices.markers import MarkerData
+from handcal.devices.live.recorder import TrialRecorder
+from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers
 
 LABELS = ("CAP", "MCP2", "MCP3", "MCP5", "TIP2")
 SENSORS = tuple(f"s{i}" for i in range(14))
@@ -48,7 +48,7 @@ def script_glove() -> GloveData:
 
 def make_sources(mode: str):
     if mode == "sim":
-        from devices.simulator.live import simulated_devices
+        from handcal.devices.simulator.live import simulated_devices
         ms, gs = simulated_devices(seed=3, occlusion=0.05)
         ms.set_movement("flexion")
         return ms, gs

@@ -6,7 +6,7 @@ fast or busy the machine is, and nothing streams while the test waits for the GU
 """
 from __future__ import annotations
 
-import app.pages.trial_page as trial_page
+import handcal.app.pages.trial_page as trial_page
 
 WAIT_MS = 120_000          # a guard against a hang, not a speed requirement
 
@@ -45,7 +45,7 @@ def record_take(page, c, qtbot, during=None):
 
 def take_window(c, name):
     """The take's recording window (session.json) as simulated times (start, stop)."""
-    from devices.session_io import load_session
+    from handcal.devices.files.session_io import load_session
     take = c.trials[name].trial.name
     window = load_session(c.session_folder).extra["recordings"][take]["window"]
     hand = c.simulated_hand

@@ -20,9 +20,9 @@ SUBJECT = ("S01", "190", "85")       # id, hand length (mm), palm width (mm): a 
 
 
 def simulator_session(tmp_path_factory, name: str, **kw) -> Path:
-    """A session the simulator recorded (devices.simulator.session.simulate_session(folder, **kw)) in a
+    """A session the simulator recorded (handcal.devices.simulator.session.simulate_session(folder, **kw)) in a
     new temporary folder: <tmp>/<name>N/<name>. For module-scoped fixtures (it takes seconds)."""
-    from devices.simulator.session import simulate_session
+    from handcal.devices.simulator.session import simulate_session
     folder = tmp_path_factory.mktemp(name) / name
     simulate_session(folder, **kw)
     return folder
@@ -31,8 +31,8 @@ def simulator_session(tmp_path_factory, name: str, **kw) -> Path:
 def open_wizard(qtbot, qapp, tmp_path, **kw):
     """build_wizard, styled and shown at 1280 x 800, data in tmp_path/data. Defaults: simulated devices,
     no glove on USB (unless a fake `hid_module` is given), one validation repeat; kw go to build_wizard."""
-    from app.main import build_wizard
-    from app.style import apply_style
+    from handcal.app.main import build_wizard
+    from handcal.app.style import apply_style
     apply_style(qapp)
     kw.setdefault("simulate", True)
     kw.setdefault("glove_enumerator", None if "hid_module" in kw else (lambda: []))

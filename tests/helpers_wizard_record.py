@@ -14,17 +14,17 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from helpers_record import emission_dump  # noqa: E402  (same folder as this script)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.helpers_sim_clock import hurried  # noqa: E402
 from tests.helpers_wizard import enter_subject, next_page  # noqa: E402
 
 
 def main(data_root: str, prefix: str) -> None:
     from PySide6 import QtWidgets
-    import app.pages.trial_page as trial_page
-    from app.main import build_wizard
+    import handcal.app.pages.trial_page as trial_page
+    from handcal.app.main import build_wizard
 
     trial_page.COUNTDOWN_S = 0.3                      # the test kills us once ~2 s are journalled
     qapp = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])

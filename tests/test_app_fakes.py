@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
-from devices.glove_5dt import SENSORS_5DT14
-from devices.sources import StreamSource
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.live.sources import StreamSource
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 
 class FakeStream(StreamSource):
@@ -68,6 +68,6 @@ def fake_result(sensors=SENSORS_5DT14[:3]):
                     "valid_ref": 0.05 * (vraw - 900) + 1, "valid_error": rng.normal(0.5, 1.5, t.size)}
     tables = {"Table 4": {"columns": ["angle", "mean (deg)", "sd (deg)"],
                           "rows": [["index_mcp_fe", -1.5, 1.5], ["index_pip_fe", -0.6, 1.4]]}}
-    from calibration.pipeline import ProcessResult
+    from handcal.calibration.pipeline import ProcessResult
     return ProcessResult(calibration={"format": "x"}, summary_text="angle   mean  sd\nindex   -1.5  1.5",
                          tables=tables, lag_s=0.033, skipped=(), sensor_plots=plots)

@@ -32,10 +32,10 @@ def _record(page, c, qtbot, name):
 
 def _lab_export(src: Path, dst: Path, seconds: float) -> Path:
     """The lab's file of a take: the first `seconds` of a simulated trial (started and stopped with the glove)."""
-    from devices.c3d_io import write_c3d
-    from devices.markers import MarkerData
-    from devices.session_io import read_markers
-    from devices.trc import write_trc
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.files.session_io import read_markers
+    from handcal.devices.files.trc import write_trc
     m = read_markers(src)
     n = int(round(seconds * m.rate_hz)) + 1
     assert n <= m.points.shape[0], "the simulated trial is shorter than the glove take"
@@ -46,7 +46,7 @@ def _lab_export(src: Path, dst: Path, seconds: float) -> Path:
 
 
 def _glove_seconds(c, name) -> float:
-    from devices.session_io import load_session, load_trial_glove
+    from handcal.devices.files.session_io import load_session, load_trial_glove
     g = load_trial_glove(load_session(c.session_folder), c.trials[name].trial.name)
     return float(g.time_s[-1] - g.time_s[0])
 
@@ -56,7 +56,7 @@ def _same(a, b) -> bool:
 
 
 def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
-    from devices.session_io import load_session, read_markers
+    from handcal.devices.files.session_io import load_session, read_markers
 
     w = open_wizard(qtbot, qapp, tmp_path, speed=SPEED, duration_scale=0.6)
     c = w.controller
@@ -151,11 +151,11 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
 def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_session):
     """Controller only: the preset's label map is applied, a file before its glove take is refused,
     a file much shorter than the glove take gets a warning, a redo waits for its own file."""
-    from app.controller import WizardController
-    from devices.c3d_io import write_c3d
-    from devices.labels import PRESETS
-    from devices.markers import MarkerData
-    from devices.session_io import load_session, read_markers
+    from handcal.app.controller import WizardController
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.labels import PRESETS
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.files.session_io import load_session, read_markers
 
     c = WizardController(tmp_path / "data", simulate=True, speed=SPEED, validation_repeats=0,
                          glove_enumerator=lambda: [], recover=False)
@@ -224,12 +224,12 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
 
     import jsonschema
 
-    from app.controller import WizardController
-    from calibration.calibration_file import schema
-    from calibration.pipeline import ProcessOptions, process_session
-    from devices.c3d_io import write_c3d
-    from devices.markers import MarkerData
-    from devices.session_io import load_session, load_trial_glove
+    from handcal.app.controller import WizardController
+    from handcal.calibration.output.calibration_file import schema
+    from handcal.calibration.pipeline import ProcessOptions, process_session
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.files.session_io import load_session, load_trial_glove
     from tests.test_take_alignment import BOUND_MS
 
     c = WizardController(tmp_path / "data", simulate=True, speed=SPEED, validation_repeats=1,

@@ -10,8 +10,8 @@ import pytest
 pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
-from calibration.glove_check import MOVES_SHARE, REPS_RANGE, usual_span  # noqa: E402
-from devices.glove_5dt import SENSORS_5DT14  # noqa: E402
+from handcal.calibration.checks.glove_check import MOVES_SHARE, REPS_RANGE, usual_span  # noqa: E402
+from handcal.devices.glove_5dt import SENSORS_5DT14  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, step  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, run_paused, to_devices  # noqa: E402
 from tests.helpers_wizard import save_shot as _save_shot  # noqa: E402
@@ -42,7 +42,7 @@ def _run(w, seconds, dt=0.5):
 
 def _true_counts(hand, glove_src, t_stamp):
     """The simulator's noise-free counts (n, 14) of each real sensor at these glove stamps (ground truth)."""
-    from devices.simulator import kinematics as kin
+    from handcal.devices.simulator import kinematics as kin
     g = hand.glove
     q = hand.angles(hand.sim_time(t_stamp) - g.lag_s)
     return g.counts_of_bend(g.bend(kin.spec_angles(q)))
@@ -67,7 +67,7 @@ def test_the_check_waits_for_three_fists_shows_min_max_and_judges_moves_against_
             assert t < 40, "three fists not seen in 40 s"
             _run(w, 0.5)
             t += 0.5
-        from devices.simulator.movements import CYCLE_S
+        from handcal.devices.simulator.movements import CYCLE_S
         assert t >= 2 * CYCLE_S            # three slow fists take at least about two cycles of the movement
         _run(w, 140)
         r = c.glove_check_report
@@ -88,7 +88,7 @@ def test_the_check_waits_for_three_fists_shows_min_max_and_judges_moves_against_
         qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
         c.ensure_session_folder()
         c._save_session()
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         broken = load_session(c.session_folder).glove.broken_sensors
         assert set(broken) == {"ring_far"}
         assert broken["ring_far"].startswith("hardly moves (") and broken["ring_far"].endswith(
@@ -113,7 +113,7 @@ def test_a_flat_sensor_accepted_as_broken_is_written_to_glove_broken_sensors(qtb
         assert "ring_far" not in c.glove_order_result().answers
         c.ensure_session_folder()
         c._save_session()
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         session = load_session(c.session_folder)
         assert dict(session.glove.broken_sensors) == {"ring_far": "flat at 1234 counts, accepted at the glove check"}
         assert session.extra["wizard"]["glove_check"]["accepted_broken"][0]["sensor"] == "ring_far"
@@ -123,7 +123,7 @@ def test_a_flat_sensor_accepted_as_broken_is_written_to_glove_broken_sensors(qtb
 
 @pytest.mark.parametrize("seed", [2, 3, 5])
 def test_a_drawn_glove_order_is_named_corrected_and_reaches_the_recordings(qtbot, qapp, tmp_path, seed):
-    from devices.simulator.live import draw_wiring
+    from handcal.devices.simulator.live import draw_wiring
     wiring = draw_wiring(seed)                               # reversed (2), mirrored (3, 5): drawn, not fixed
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
     try:
@@ -169,7 +169,7 @@ def test_a_drawn_glove_order_is_named_corrected_and_reaches_the_recordings(qtbot
                 assert np.corrcoef(raw[:, j], truth[:, j])[0, 1] > 0.98, s
         c.ensure_session_folder()
         c._save_session()
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         session = load_session(c.session_folder)
         assert dict(session.glove.sensor_map) == wiring
         assert session.extra["wizard"]["glove_check"]["order"]["corrected"] == wiring
@@ -178,12 +178,12 @@ def test_a_drawn_glove_order_is_named_corrected_and_reaches_the_recordings(qtbot
 
 
 def movement_words(sensor):
-    from calibration.glove_check import ORDER_PROMPTS
+    from handcal.calibration.checks.glove_check import ORDER_PROMPTS
     return {p.sensor: p.movement for p in ORDER_PROMPTS}[sensor]
 
 
 def read_words(sensor):
-    from calibration.vocabulary import sensor_name
+    from handcal.calibration.vocabulary import sensor_name
     return sensor_name(sensor).removesuffix(" sensor").lower()
 
 
@@ -236,8 +236,8 @@ def test_ask_again_forgets_a_movement_and_asks_it_anew(qtbot, qapp, tmp_path):
 
 
 def test_a_5dt_glove_writes_its_raw_reports_from_the_glove_check(qtbot, qapp, tmp_path, monkeypatch):
-    from devices.fake_hid import FakeHidModule
-    from devices.hid_5dt import RAW_LOG_VERSION, read_raw_log
+    from handcal.devices.live.fake_hid import FakeHidModule
+    from handcal.devices.live.hid_5dt import RAW_LOG_VERSION, read_raw_log
     from tests.helpers_fake_glove import WornFakeGlove, fast_glove_clock, worn_on
     fast_glove_clock(monkeypatch, 4.0)
     box = {}
@@ -272,8 +272,8 @@ def test_a_5dt_glove_writes_its_raw_reports_from_the_glove_check(qtbot, qapp, tm
 def test_a_replay_skips_the_order_step(tmp_path):
     """A replayed session's files were recorded in an order already settled: fists and spreads only."""
     import time
-    from app.controller import WizardController
-    from devices.simulator.session import simulate_session
+    from handcal.app.controller import WizardController
+    from handcal.devices.simulator.session import simulate_session
     folder = tmp_path / "rec"
     simulate_session(folder, seed=2, duration_scale=0.5, validation_repeats=1, occlusion=0.0)
     c = WizardController(data_root=tmp_path / "data", simulate=True, speed=6.0, glove_enumerator=lambda: [])

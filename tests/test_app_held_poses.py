@@ -8,7 +8,7 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-from app.protocol import make_protocol  # noqa: E402
+from handcal.app.protocol import make_protocol  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
 
 
@@ -23,9 +23,9 @@ def test_protocol_offers_the_held_poses_only_when_asked():
 
 
 def test_wizard_goes_on_without_the_held_poses(qtbot, qapp, tmp_path):
-    from app.controller import WizardController
-    from app.style import apply_style
-    from app.wizard import CalibrationWizard
+    from handcal.app.controller import WizardController
+    from handcal.app.style import apply_style
+    from handcal.app.wizard import CalibrationWizard
 
     apply_style(qapp)
     c = WizardController(tmp_path / "data", simulate=True, speed=float("inf"), validation_repeats=1,

@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
-import app.pages.trial_page as trial_page  # noqa: E402
+import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
 from tests.helpers_wizard import enter_subject, next_page, open_wizard, save_shot, walk_to_trials  # noqa: E402
 
@@ -25,8 +25,8 @@ def _shots(w, name, tmp_path):
 
 
 def test_operator_and_notes_go_to_session_json_and_the_report(qtbot, qapp, tmp_path):
-    from app.services.session_store import SessionStore
-    from calibration.report import _devices_html, device_facts
+    from handcal.app.services.session_store import SessionStore
+    from handcal.calibration.output.report import _devices_html, device_facts
 
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
     c = w.controller
@@ -89,7 +89,7 @@ def test_marker_strip_shows_what_the_tracker_sees_during_a_take(qtbot, qapp, tmp
 
 def test_marker_strip_marks_a_hidden_marker(qtbot, qapp, tmp_path):
     """A marker the tracker does not see is red, the others green; when it shows again, green."""
-    from app.marker_strip import MarkerStrip
+    from handcal.app.marker_strip import MarkerStrip
     strip = MarkerStrip()
     qtbot.addWidget(strip)
     strip.resize(780, 20)

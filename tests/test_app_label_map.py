@@ -29,7 +29,7 @@ LAB_NAMES = {"CAP": "hand_top", **{f"{j}{d}": f"R_{FINGERS[d]}_{j.title() if j =
 
 @pytest.fixture(scope="module")
 def lab_session(tmp_path_factory) -> Path:
-    from devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.subject import VirtualSubject
     return simulator_session(tmp_path_factory, "lab_session", subject=VirtualSubject(0, 190.0, 85.0, "right"),
                              duration_scale=0.6, validation_repeats=0, occlusion=0.0)
 
@@ -37,9 +37,9 @@ def lab_session(tmp_path_factory) -> Path:
 def _lab_csv(lab_session: Path, dst: Path, seconds: float):
     """`seconds` of the static take under the lab's labels, 1 s of knuckle bending before it and 0.5 s
     after, in metres, no time column. -> (path, static MarkerData under spec labels, window (start, end) s)."""
-    from devices.marker_csv import write_marker_csv
-    from devices.markers import MarkerData
-    from devices.session_io import read_markers
+    from handcal.devices.files.marker_csv import write_marker_csv
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.files.session_io import read_markers
     static = read_markers(lab_session / "static.c3d")
     static = MarkerData(static.labels, static.points[:int(round(seconds * static.rate_hz)) + 1], static.rate_hz)
     move = read_markers(lab_session / "mcp_fe.c3d")
@@ -66,10 +66,10 @@ def _shot(w, name, tmp_path, small=False):
 
 
 def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_path, lab_session):
-    from devices.c3d_io import write_c3d
-    from devices.markers import MarkerData
-    from hand_model.marker_labels import SPEC_LABELS
-    from devices.session_io import load_session, read_markers
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.marker_labels import SPEC_LABELS
+    from handcal.devices.files.session_io import load_session, read_markers
 
     (tmp_path / "lab").mkdir()
     csv, static, window = _lab_csv(lab_session, tmp_path / "lab" / "take01.csv", 5.0 * 0.6)   # the step's 3 s
@@ -171,7 +171,7 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         # a preset chosen there replaces the edited map
         dp.preset.setCurrentIndex(dp.preset.findData("qualisys-dfki-glove"))
         dp.poll()
-        from devices.labels import PRESETS
+        from handcal.devices.labels import PRESETS
         assert c.files_labels_map is None and c.files_labels_preset == "qualisys-dfki-glove"
         assert c.files_label_map() == dict(PRESETS["qualisys-dfki-glove"])
         assert dp.preset.findData("__edited__") < 0 and "CAP \u2190 hand_top" in dp.map_text.text()
@@ -182,11 +182,11 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
 def test_import_checks_units_and_side_and_a_labels_problem_is_not_a_redo(tmp_path, lab_session):
     """Controller only: a file a unit factor off is refused with the fix named, a mirrored hand is said at
     import, and a take without hand-frame labels is a labels problem before any quality gate."""
-    from app.controller import WizardController
-    from devices.c3d_io import write_c3d
-    from devices.marker_csv import write_marker_csv
-    from devices.markers import MarkerData
-    from devices.session_io import read_markers
+    from handcal.app.controller import WizardController
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.files.marker_csv import write_marker_csv
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.files.session_io import read_markers
 
     c = WizardController(tmp_path / "data", simulate=True, speed=SPEED, validation_repeats=0,
                          glove_enumerator=lambda: [], recover=False, duration_scale=0.6)

@@ -9,7 +9,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
-from devices.notices import Warnings  # noqa: E402
+from handcal.core.notices import Warnings  # noqa: E402
 from tests.helpers_wizard import open_wizard, save_shot  # noqa: E402
 
 SIZES = ((1280, 800), (1024, 700))
@@ -131,7 +131,7 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
 def test_files_mode_shows_every_sensor_plot_after_resizes(wizard, qtbot, qapp, tmp_path, key):
     """Marker files from the lab's tracker: no live angles, each joint's sensor line; a joint without a
     sensor (DIP) has nothing to show and is left out, no sensor's plot is lost, at any window size."""
-    from calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
+    from handcal.calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
     c = wizard.controller
     c.set_tracker("files")
     assert c.files_mode
@@ -157,7 +157,7 @@ def test_files_mode_shows_every_sensor_plot_after_resizes(wizard, qtbot, qapp, t
 # ----------------------------------------------------------------- Review: reasons in full, a scale, one sign
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory):
-    from calibration.pipeline import process_session
+    from handcal.calibration.pipeline import process_session
     from tests.helpers_wizard import simulator_session
     folder = simulator_session(tmp_path_factory, "review_words", seed=1, duration_scale=0.3, occlusion=0.02,
                                validation_repeats=1)
@@ -177,8 +177,8 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     import copy
     from dataclasses import replace
 
-    from calibration.verdict import review_verdict
-    from calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
+    from handcal.calibration.checks.verdict import review_verdict
+    from handcal.calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
     cal = copy.deepcopy(processed.calibration)
     lo, hi = cal["sensors"]["index_near"]["raw_range"]
     cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.4 * (hi - lo)]        # a long reason
@@ -246,8 +246,8 @@ def test_every_page_fits_after_resizes(processed, wizard, qtbot, qapp, tmp_path)
 def test_a_time_axis_serves_only_the_plots_above_it_of_its_own_width(qtbot):
     """Rows of different spans (the abad page: MCP ab-ad | spread, then the little finger's one plot across)
     each get their own time values where the row below does not share their width."""
-    from app.live_plot import JointPlots
-    from calibration.vocabulary import MOVEMENT_ANGLES
+    from handcal.app.live_plot import JointPlots
+    from handcal.calibration.vocabulary import MOVEMENT_ANGLES
     plots = JointPlots(MOVEMENT_ANGLES["abad"])
     qtbot.addWidget(plots)
     plots.resize(1000, 600)

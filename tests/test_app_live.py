@@ -6,11 +6,11 @@ import pytest
 
 pytest.importorskip("pytestqt")
 
-from devices.ringbuffer import RingBuffer  # noqa: E402
+from handcal.devices.live.ringbuffer import RingBuffer  # noqa: E402
 
 
 def test_rolling_keeps_the_newest_samples_in_order():
-    from app.live_plot import Rolling
+    from handcal.app.live_plot import Rolling
     r = Rolling(10, 2)
     r.append(np.arange(4.0), np.arange(8.0).reshape(4, 2))
     assert r.n == 4 and np.array_equal(r.t[-4:], np.arange(4.0)) and np.isnan(r.t[:6]).all()
@@ -21,7 +21,7 @@ def test_rolling_keeps_the_newest_samples_in_order():
 
 
 def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot):
-    from app.live_plot import JointPlots
+    from handcal.app.live_plot import JointPlots
     from tests.test_app_fakes import FakeStream
 
     class Est:                                      # angle columns as the live estimator gives them
@@ -66,7 +66,7 @@ def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot)
 
 
 def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_point(qtbot):
-    from app.live_plot import SCATTER_POINTS, JointPlots
+    from handcal.app.live_plot import SCATTER_POINTS, JointPlots
     from tests.test_app_fakes import FakeStream
 
     class CountingEstimator:
@@ -108,7 +108,7 @@ def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_
 
 
 def test_wide_line_is_hairline_copies_one_pixel_apart_and_nan_breaks_it(qtbot):
-    from app.live_plot import PathCurve
+    from handcal.app.live_plot import PathCurve
     import pyqtgraph as pg
     c = PathCurve(pg.mkPen("r", width=2))
     assert c.pen().width() == 0 and len(c.passes) == 3              # a hairline, drawn three times
@@ -131,7 +131,7 @@ def test_wide_line_is_hairline_copies_one_pixel_apart_and_nan_breaks_it(qtbot):
 
 
 def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
-    from app.live_plot import JointPlots
+    from handcal.app.live_plot import JointPlots
     from tests.test_app_fakes import FakeStream
 
     class Est:
@@ -180,8 +180,8 @@ def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
 
 
 def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
-    from app.live_plot import JointPlots
-    from calibration.vocabulary import MOVEMENT_ANGLES, angle_name, angle_short
+    from handcal.app.live_plot import JointPlots
+    from handcal.calibration.vocabulary import MOVEMENT_ANGLES, angle_name, angle_short
     plots = JointPlots(MOVEMENT_ANGLES["pip_dip_fe"])
     qtbot.addWidget(plots)
     plots.resize(1100, 600)
@@ -214,8 +214,8 @@ def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
 
 
 def test_project_2d_gives_a_dorsal_view_fingers_up():
-    from app.pages.markers_page import project_2d
-    from hand_model.marker_labels import SPEC_LABELS
+    from handcal.app.pages.markers_page import project_2d
+    from handcal.hand_model.marker_labels import SPEC_LABELS
     rng = np.random.default_rng(0)
     pts = {lab: rng.normal(0, 1, 3) for lab in SPEC_LABELS}
     pts.update(CAP=np.array([0.0, 0, 10]), MCP2=np.array([60.0, 25, 10]), MCP3=np.array([62.0, 0, 10]),
@@ -240,7 +240,7 @@ def test_project_2d_gives_a_dorsal_view_fingers_up():
 
 
 def test_pose_from_angles_maps_columns_to_model_dofs():
-    from app.gl_view import pose_from_angles
+    from handcal.app.gl_view import pose_from_angles
     cols = ("index_mcp_abad", "index_mcp_fe", "index_pip_fe", "thumb_cmc_fe", "thumb_ip_fe", "little_dip_fe")
     fq, tq = pose_from_angles(cols, [10.0, 45.0, np.nan, 20.0, 30.0, 5.0])
     np.testing.assert_allclose(fq["index"], np.radians([10.0, 45.0, 0.0, 0.0]))
@@ -251,7 +251,7 @@ def test_pose_from_angles_maps_columns_to_model_dofs():
 def test_small_plot_axis_labels_do_not_crowd(qapp):
     """A 40-px joint plot over 0-90 deg gets round ticks at least 14 px apart (pyqtgraph's own choice put
     five labels there), and still two or more of them; a tall one gets finer ticks."""
-    from app.live_plot import _UncrowdedAxis
+    from handcal.app.live_plot import _UncrowdedAxis
 
     axis = _UncrowdedAxis("left")
     for lo, hi, size in [(-5.0, 90.0, 40.0), (-12.0, 105.0, 35.0), (400.0, 2300.0, 40.0), (0.0, 1.0, 30.0),

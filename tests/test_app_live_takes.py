@@ -15,7 +15,7 @@ from tests.helpers_wizard import next_page, open_wizard, save_shot, walk_to_tria
 def _shown_vs_truth(page, c):
     """{column: (RMS deg vs the simulated hand, largest step deg, the truth's largest step, share shown)} of the
     angles in the page's plot window (every frame the plot read)."""
-    from devices.simulator.kinematics import spec_angles
+    from handcal.devices.simulator.kinematics import spec_angles
 
     plots, hand = page.plots, c.simulated_hand
     A = plots.angles

@@ -6,8 +6,8 @@ import pytest
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    from devices.session_io import load_session
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     folder = tmp_path_factory.mktemp("live_zero") / "S"
     res = simulate_session(folder, seed=4, subject=VirtualSubject(4, hand_length_mm=185.0, palm_width_mm=83.0),
@@ -28,10 +28,10 @@ def _push(tracker, markers, t0, lo, hi):
 def test_new_zero_redraws_the_window_without_a_step(qtbot, sim):
     from dataclasses import replace
 
-    from app.live_plot import JointPlots
-    from calibration.angle_table import AngleTable
-    from calibration.live_angles import LiveAngleEstimator, LiveGeometry
-    from devices.session_io import load_trial_markers
+    from handcal.app.live_plot import JointPlots
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry
+    from handcal.devices.files.session_io import load_trial_markers
     from tests.test_app_fakes import FakeStream
 
     session, truth = sim
@@ -69,10 +69,10 @@ def test_new_zero_redraws_the_window_without_a_step(qtbot, sim):
 
 
 def test_joint_plot_says_when_its_angle_is_not_shown(qtbot, sim):
-    from app.live_plot import JointPlots
-    from calibration.live_angles import LiveAngleEstimator, LiveGeometry
+    from handcal.app.live_plot import JointPlots
+    from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry
     from dataclasses import replace
-    from devices.session_io import load_trial_markers
+    from handcal.devices.files.session_io import load_trial_markers
     from tests.test_app_fakes import FakeStream
 
     session, _ = sim
@@ -92,10 +92,10 @@ def test_joint_plot_says_when_its_angle_is_not_shown(qtbot, sim):
 
 
 def test_live_view_says_what_the_zero_is_and_when_it_changed(tmp_path, sim):
-    from app.services.live_view import LiveView
-    from calibration.live_angles import LiveGeometry
+    from handcal.app.services.live_view import LiveView
+    from handcal.calibration.live.live_angles import LiveGeometry
     from dataclasses import replace
-    from devices.records import Subject
+    from handcal.core.records import Subject
 
     session, _ = sim
     view = LiveView(lambda: Subject("S", "right", 185.0, 83.0), lambda: "reference", lambda: None)

@@ -1,7 +1,7 @@
 """The wizard's LSL tracker source through a whole take, on real liblsl outlets and inlets (kept on 127.0.0.1
 by tests/lsl_loopback.cfg, which tests/conftest.py sets).
 
-A fake tracker bridge (the simulator's tracker published as an LSL outlet by `devices.lsl_fake_tracker` in a
+A fake tracker bridge (the simulator's tracker published as an LSL outlet by `handcal.devices.live.lsl_fake_tracker` in a
 child process, in metres, with two markers under other labels) is found on the Devices page, opened, its
 labels mapped in the mapping table, checked on the markers page and recorded on the static page; the C3D
 read back is what the child sent, frame for frame, on the glove's clock. The bridge runs in real time, so
@@ -21,7 +21,7 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-import app.pages.trial_page as trial_page  # noqa: E402
+import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_lsl import lsl_bridge  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, to_devices  # noqa: E402
@@ -41,10 +41,10 @@ def bridge(tmp_path):
 
 
 def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_path, bridge, monkeypatch):
-    from devices.c3d_io import read_c3d
-    from devices.glove_csv import read_glove_csv
-    from hand_model.marker_labels import SPEC_LABELS
-    from devices.session_io import load_session
+    from handcal.devices.files.c3d_io import read_c3d
+    from handcal.devices.files.glove_csv import read_glove_csv
+    from handcal.hand_model.marker_labels import SPEC_LABELS
+    from handcal.devices.files.session_io import load_session
 
     sid, log = bridge
     monkeypatch.setattr(trial_page, "COUNTDOWN_S", 0.3)
@@ -161,7 +161,7 @@ def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tm
     from tests.helpers_lsl import ROOT
 
     sid = f"handcal-test-phasespace-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--bridge", "phasespace",
+    proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", "phasespace",
                              "--default-names", "--source-id", sid], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:

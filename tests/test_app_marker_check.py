@@ -27,9 +27,9 @@ def lab_session(tmp_path_factory) -> Path:
 
 def _export_without(src: Path, dst: Path, drop, seconds=None) -> Path:
     """The lab's file of a take with the markers whose labels start with `drop` left out."""
-    from devices.c3d_io import write_c3d
-    from devices.markers import MarkerData
-    from devices.session_io import read_markers
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.files.session_io import read_markers
     m = read_markers(src)
     keep = [i for i, lab in enumerate(m.labels) if not lab.startswith(tuple(drop))]
     n = m.points.shape[0] if seconds is None else int(round(seconds * m.rate_hz)) + 1
@@ -150,7 +150,7 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
     import os
     import uuid
 
-    import app.pages.trial_page as trial_page
+    import handcal.app.pages.trial_page as trial_page
     from tests.helpers_lsl import lsl_bridge
 
     sid = f"handcal-test-check-{os.getpid()}-{uuid.uuid4().hex[:8]}"

@@ -13,7 +13,7 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-from app.style import apply_style  # noqa: E402
+from handcal.app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
 from tests.test_app_fakes import FakeStream, fake_result  # noqa: E402
@@ -21,7 +21,7 @@ from tests.test_app_fakes import FakeStream, fake_result  # noqa: E402
 
 @pytest.fixture
 def wizard(qtbot, tmp_path, qapp):
-    from app.main import build_wizard
+    from handcal.app.main import build_wizard
     apply_style(qapp)
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
     markers, glove = FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0, speed=8.0)
@@ -62,7 +62,7 @@ def test_subject_page_refuses_bad_input_beside_the_field(wizard, sid, length, wi
 
 
 def test_existing_subject_loads_and_devices_show_simulated(wizard, qtbot, tmp_path):
-    wizard.controller.data.save_subject(__import__("devices.records", fromlist=["Subject"]).Subject(
+    wizard.controller.data.save_subject(__import__("handcal.core.records", fromlist=["Subject"]).Subject(
         "P7", "left", 201.0, 88.0))
     wizard.subject_page.on_enter()
     wizard.subject_page.id_edit.setEditText("P7")
@@ -118,8 +118,8 @@ def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
 
 
 def test_worker_catches_the_cancelled_class_not_its_name(qtbot, qapp):
-    from app.worker import ProcessWorker
-    from calibration.steps import Cancelled
+    from handcal.app.worker import ProcessWorker
+    from handcal.core.progress import Cancelled
 
     def cancelled_by_backend(progress, cancel):
         raise Cancelled()
@@ -144,9 +144,9 @@ def test_worker_catches_the_cancelled_class_not_its_name(qtbot, qapp):
 
 
 def test_worker_reports_progress_and_cancels_without_blocking(qtbot, qapp):
-    from app.worker import ProcessWorker
+    from handcal.app.worker import ProcessWorker
 
-    from calibration.steps import check_cancel
+    from handcal.core.progress import check_cancel
 
     seen_threads = []
 
@@ -215,7 +215,7 @@ def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path,
 
 
 def test_no_opengl_offscreen_and_lazy_plots(wizard):
-    from app.gl_view import gl_available
+    from handcal.app.gl_view import gl_available
     if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
         assert gl_available() is False
         assert all(p.tabs.count() == 1 for p in wizard.trial_pages.values())   # no 3-D tab, no GL made
@@ -224,7 +224,7 @@ def test_no_opengl_offscreen_and_lazy_plots(wizard):
 
 
 def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_path):
-    from devices.simulator.session import simulate_session
+    from handcal.devices.simulator.session import simulate_session
     rec = tmp_path / "recorded"
     simulate_session(rec, seed=3, duration_scale=0.1, validation_repeats=1, occlusion=0.0)
     c = wizard.controller
@@ -248,8 +248,8 @@ def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_pat
 
 
 def test_data_folder_can_be_changed_on_the_subject_page(wizard, tmp_path):
-    from devices.records import Subject
-    from devices.storage import DataFolder
+    from handcal.core.records import Subject
+    from handcal.devices.files.storage import DataFolder
 
     other = tmp_path / "other_lab_folder"
     DataFolder(other).save_subject(Subject("Q9", "right", 195.0, 86.0))

@@ -11,17 +11,17 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-from app.style import apply_style  # noqa: E402
+from handcal.app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import pause, step  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
 
 
 def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path):
-    from app.controller import WizardController
-    from app.wizard import CalibrationWizard
-    from calibration.cli import main
-    from devices.storage import DataFolder
-    from devices.records import Subject
+    from handcal.app.controller import WizardController
+    from handcal.app.wizard import CalibrationWizard
+    from handcal.app.cli.main import main
+    from handcal.devices.files.storage import DataFolder
+    from handcal.core.records import Subject
 
     # an earlier calibration of SIM000 in the data folder: the simulated subject's own session, processed
     data = DataFolder(tmp_path / "data")

@@ -9,9 +9,9 @@ import pytest
 
 pytest.importorskip("pytestqt")
 
-from app.style import apply_style  # noqa: E402
-from calibration.pipeline import process_session  # noqa: E402
-from devices.simulator import VirtualSubject, simulate_session  # noqa: E402
+from handcal.app.style import apply_style  # noqa: E402
+from handcal.calibration.pipeline import process_session  # noqa: E402
+from handcal.devices.simulator import VirtualSubject, simulate_session  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
 from tests.test_app_fakes import FakeStream  # noqa: E402
 from tests.test_broken_sensors import REASON, _flatten_ring_far  # noqa: E402
@@ -19,7 +19,7 @@ from tests.test_broken_sensors import REASON, _flatten_ring_far  # noqa: E402
 
 @pytest.fixture
 def wizard(qtbot, tmp_path, qapp):
-    from app.main import build_wizard
+    from handcal.app.main import build_wizard
     apply_style(qapp)
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
     w.controller._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))

@@ -19,7 +19,7 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-import app.pages.trial_page as trial_page  # noqa: E402
+import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_crash import kill_once_flushed  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, hurried, record_take, step  # noqa: E402
 from tests.helpers_wizard import (enter_subject, next_page, open_wizard, simulator_session,  # noqa: E402
@@ -36,9 +36,9 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
     """The child (tests/helpers_wizard_record.py) is killed once its take's journal on disk holds 2 s of
     samples, flushed by the recorder on its own (tests/helpers_crash.py): every sample on disk then is
     in the recovered take, exactly, on any machine."""
-    from devices.recorder import JOURNAL_DIR, read_journal_rows
-    from devices.session_io import load_session, load_trial_glove, load_trial_markers
-    from devices.storage import DataFolder
+    from handcal.devices.live.recorder import JOURNAL_DIR, read_journal_rows
+    from handcal.devices.files.session_io import load_session, load_trial_glove, load_trial_markers
+    from handcal.devices.files.storage import DataFolder
 
     data, prefix = tmp_path / "data", str(tmp_path / "child")
 
@@ -110,8 +110,8 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
 
 # ----------------------------------------------------------------- 2. glove unplugged
 def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp_path, monkeypatch):
-    from devices.fake_hid import FakeHidModule
-    from devices.session_io import load_session, load_trial_glove
+    from handcal.devices.live.fake_hid import FakeHidModule
+    from handcal.devices.files.session_io import load_session, load_trial_glove
 
     from tests.helpers_fake_glove import WornFakeGlove, worn_on
     monkeypatch.setattr(trial_page, "COUNTDOWN_S", 0.3)
@@ -245,8 +245,8 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
 
 def _resumable_data(recorded, data, mutate):
     """A data folder whose subject S01 has an interrupted session = a copy of `recorded`, mutated."""
-    from devices.records import Subject
-    from devices.storage import DataFolder
+    from handcal.core.records import Subject
+    from handcal.devices.files.storage import DataFolder
     df = DataFolder(data)
     df.save_subject(Subject("S01", "right", 190.0, 85.0))
     session = data / "S01" / "20240102-030405"
@@ -337,7 +337,7 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
         assert st.report.ok and st.accepted and st.trial.name != first
         assert page.keep.isHidden() and page.gate_hint.isHidden()
         qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         session = load_session(c.session_folder)
         assert first in {d["name"] for d in session.extra["discarded_takes"]}    # the failed take is kept
     finally:
@@ -347,7 +347,7 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
 def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tmp_path):
     """The take's window is on the sources' clock: a tracker that starts 2.3 s late is reported plainly,
     the take is cut to what both streams cover (no rows of 'hidden' markers) and Redo is asked for."""
-    from devices.session_io import load_session
+    from handcal.devices.files.session_io import load_session
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=2.0)    # static take: 10 s
     c = w.controller
     try:
@@ -381,7 +381,7 @@ def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tm
 # ----------------------------------------------------------------- 5. `handcal` with no arguments
 def _cli_env(tmp_path):
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen", HANDCAL_QUIT_AFTER_MS="300",
-               XDG_DATA_HOME=str(tmp_path / "xdg"), HOME=str(tmp_path / "home"), PYTHONPATH=str(ROOT))
+               XDG_DATA_HOME=str(tmp_path / "xdg"), HOME=str(tmp_path / "home"))
     env.pop("DISPLAY", None)
     env.pop("WAYLAND_DISPLAY", None)
     return env
@@ -389,7 +389,7 @@ def _cli_env(tmp_path):
 
 def test_handcal_without_arguments_opens_the_wizard_on_simulated_devices(tmp_path):
     env = _cli_env(tmp_path)
-    r = subprocess.run([sys.executable, "-m", "calibration.cli"], env=env, cwd=str(tmp_path),
+    r = subprocess.run([sys.executable, "-m", "handcal.app.cli.main"], env=env, cwd=str(tmp_path),
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "handcal: window title:" in r.stdout and "SIMULATED DEVICES" in r.stdout, r.stdout
@@ -398,7 +398,7 @@ def test_handcal_without_arguments_opens_the_wizard_on_simulated_devices(tmp_pat
     probe = ("import runpy, sys, json\n"
              "sys.argv = ['handcal']\n"
              "try:\n"
-             "    runpy.run_module('calibration.cli', run_name='__main__', alter_sys=True)\n"
+             "    runpy.run_module('handcal.app.cli.main', run_name='__main__', alter_sys=True)\n"
              "    code = 0\n"
              "except SystemExit as e:\n"
              "    code = e.code\n"

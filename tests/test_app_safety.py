@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("pytestqt")
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
-import app.pages.trial_page as trial_page  # noqa: E402
+import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
 from tests.helpers_wizard import enter_subject, next_page, open_wizard, save_shot, walk_to_trials  # noqa: E402
 
@@ -78,7 +78,7 @@ def test_back_during_a_take_asks_first(qtbot, qapp, tmp_path):
 
 
 def test_quit_during_a_take_keeps_it_and_the_next_start_continues_the_session(qtbot, qapp, tmp_path):
-    from devices.session_io import load_session
+    from handcal.devices.files.session_io import load_session
 
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
     c = w.controller

@@ -18,7 +18,7 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtWidgets  # noqa: E402
 
-from app.style import apply_style  # noqa: E402
+from handcal.app.style import apply_style  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pause, step  # noqa: E402
 from tests.helpers_wizard import simulator_session  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
@@ -28,7 +28,7 @@ HANG_S = 60.0
 
 @pytest.fixture(scope="module")
 def simulated_session(tmp_path_factory):
-    from devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.subject import VirtualSubject
     # the wizard's simulated subject: seed 0 with the entered size and side (WizardController._simulation_pair);
     # no warm-up drift: the live simulated glove does not warm, so a calibration of a warming glove would read
     # it a drift's worth off (docs/drift.md, what the simulator does not model yet)
@@ -40,8 +40,8 @@ def simulated_session(tmp_path_factory):
 def calibrated(qtbot, qapp, tmp_path, simulated_session):
     """A controller on the simulator (paused) that processed and exported the simulated session, and the
     wizard opened at the Try-it-live page (its start page here)."""
-    from app.controller import WizardController
-    from app.wizard import CalibrationWizard
+    from handcal.app.controller import WizardController
+    from handcal.app.wizard import CalibrationWizard
     apply_style(qapp)
     c = WizardController(tmp_path / "data", simulate=True, speed=float("inf"), validation_repeats=1,
                          glove_enumerator=lambda: [], recover=False)
@@ -180,7 +180,7 @@ def test_stream_button_publishes_the_calibrated_glove(calibrated, qtbot, tmp_pat
                     or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")),
                     reason="needs a real display with OpenGL")
 def test_try_it_live_3d_hands_with_a_real_display(calibrated, qtbot, tmp_path):
-    from app.gl_view import gl_available
+    from handcal.app.gl_view import gl_available
     if not gl_available():
         pytest.skip("no OpenGL context")
     c, page, w = calibrated

@@ -2,7 +2,7 @@
 duration, the review verdict, quitting safely, Space, the step list, and every page usable at 1024 x 700.
 
 Simulated devices run unpaced on a clock the tests step (tests/helpers_sim_clock.py); the fake 5DT glove
-(devices.fake_hid) runs the real USB back-end on scripted counts.
+(handcal.devices.live.fake_hid) runs the real USB back-end on scripted counts.
 """
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
-import app.pages.trial_page as trial_page  # noqa: E402
-from app import sound  # noqa: E402
+import handcal.app.pages.trial_page as trial_page  # noqa: E402
+from handcal.app import sound  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, step  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, simulator_session, to_devices, walk_to_trials  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
@@ -53,7 +53,7 @@ def _through_devices_with_5dt(w, qtbot):
 # ----------------------------------------------------------------- 3. the glove check
 def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accepts_it(qtbot, qapp, tmp_path,
                                                                                       monkeypatch):
-    from devices.fake_hid import FakeHidModule
+    from handcal.devices.live.fake_hid import FakeHidModule
     fake = _fake_glove(dead="middle_far", monkeypatch=monkeypatch)
     w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]))
     c = fake.box["c"] = w.controller
@@ -92,8 +92,8 @@ def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accep
 
 
 def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path, monkeypatch):
-    from devices.fake_hid import FakeHidModule
-    from devices.hid_5dt import PID_LEFT
+    from handcal.devices.live.fake_hid import FakeHidModule
+    from handcal.devices.live.hid_5dt import PID_LEFT
     fake = _fake_glove(product_id=PID_LEFT, monkeypatch=monkeypatch)
     w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]))
     c = fake.box["c"] = w.controller
@@ -114,7 +114,7 @@ def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path, m
 
 # ----------------------------------------------------------------- 1, 2, 5: recording pages
 def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot, qapp, tmp_path, monkeypatch):
-    from calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
+    from handcal.calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
     monkeypatch.setattr(sound, "played", [])
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"), duration_scale=0.6)
     c = w.controller
@@ -232,7 +232,7 @@ def test_esc_and_quit_ask_first_once_something_is_recorded_and_say_nothing_is_lo
         seen = _answer(w, qtbot, "Quit")
         QtWidgets.QApplication.sendEvent(w, esc)
         qtbot.waitUntil(lambda: not w.isVisible(), timeout=WAIT_MS)
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         assert [t.name for t in load_session(c.session_folder).trials] == ["static"]   # the take is on disk
     finally:
         c.shutdown()
@@ -242,7 +242,7 @@ def test_esc_and_quit_ask_first_once_something_is_recorded_and_say_nothing_is_lo
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory):
     """A simulated session processed by the real pipeline (small: 0.3 of the protocol's durations)."""
-    from calibration.pipeline import process_session
+    from handcal.calibration.pipeline import process_session
     folder = simulator_session(tmp_path_factory, "review", seed=1, duration_scale=0.3, occlusion=0.02,
                                validation_repeats=1)
     return folder, process_session(folder)
@@ -259,8 +259,8 @@ def _review(w, result):
 
 
 def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(processed, qtbot, qapp, tmp_path):
-    from calibration.verdict import PAPER_TITLES, review_verdict
-    from devices.notices import Warnings
+    from handcal.calibration.checks.verdict import PAPER_TITLES, review_verdict
+    from handcal.core.notices import Warnings
     folder, result = processed
     # one sensor used beyond its calibrated range, warnings from the run
     cal = copy.deepcopy(result.calibration)
@@ -311,7 +311,7 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
 
 
 def test_review_flags_a_curve_that_turns_back(processed, qtbot, qapp, tmp_path):
-    from calibration.verdict import review_verdict
+    from handcal.calibration.checks.verdict import review_verdict
     folder, result = processed
     v = review_verdict(result)
     hooked = [s for s in v.sensors if not s.monotonic]
@@ -405,8 +405,8 @@ def clipped(root) -> list:
 
 
 def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qapp, tmp_path):
-    from calibration.quality import QualityReport
-    from devices.records import Trial
+    from handcal.calibration.checks.trial_quality import QualityReport
+    from handcal.core.records import Trial
     from tests.test_app_fakes import FakeStream
     folder, result = processed
     w = open_wizard(qtbot, qapp, tmp_path)

@@ -24,8 +24,8 @@ SPEED = float("inf")
 
 @pytest.mark.slow
 def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
-    from calibration.calibration_file import load_calibration
-    from devices.session_io import load_session
+    from handcal.calibration.output.calibration_file import load_calibration
+    from handcal.devices.files.session_io import load_session
 
     opened = []
     monkeypatch.setattr("PySide6.QtGui.QDesktopServices.openUrl", lambda url: opened.append(url) or True)
@@ -57,7 +57,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         save_shot(w, "04_markers", tmp_path)
         next_page(w, qtbot)
         # 5 recordings
-        from devices.simulator.live import BLEND_S
+        from handcal.devices.simulator.live import BLEND_S
         hand = c.simulated_hand
         for i, st_ in enumerate(c.steps):
             page = w.trial_pages[st_.name]
@@ -137,9 +137,9 @@ def test_3d_hand_view_with_a_real_display(qtbot, qapp, tmp_path):
     import numpy as np
     from PySide6 import QtGui
 
-    from app.gl_view import HandView3D, gl_available
-    from devices.records import Subject
-    from hand_model.angles import ANGLE_COLUMNS
+    from handcal.app.gl_view import HandView3D, gl_available
+    from handcal.core.records import Subject
+    from handcal.hand_model.angles import ANGLE_COLUMNS
     if not gl_available():
         pytest.skip("no OpenGL context")
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from calibration.cli import main
+from handcal.app.cli.main import main
 
 
 @pytest.fixture(scope="module")

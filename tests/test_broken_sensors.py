@@ -12,16 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.apply import CalibrationApplier, apply_calibration
-from calibration.calibration_file import load_calibration, save_calibration, validate_calibration
-from calibration.cli import main
-from calibration.pipeline import process_session
-from calibration.stream import BlockCalibrator
-from calibration.verdict import review_verdict
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.session_io import load_session, load_trial_glove
-from devices.simulator import VirtualSubject, simulate_session
+from handcal.calibration.glove.apply import CalibrationApplier, apply_calibration
+from handcal.calibration.output.calibration_file import load_calibration, save_calibration, validate_calibration
+from handcal.app.cli.main import main
+from handcal.calibration.pipeline import process_session
+from handcal.calibration.live.stream import BlockCalibrator
+from handcal.calibration.checks.verdict import review_verdict
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.devices.files.session_io import load_session, load_trial_glove
+from handcal.devices.simulator import VirtualSubject, simulate_session
 
 REASON = "flat at 1234 counts, accepted at the glove check"
 WORDS = "left out: broken (accepted at the glove check)"
@@ -114,7 +114,7 @@ def test_the_verdict_judges_the_rest_and_never_proposes_the_broken_sensor(result
 
 
 def test_the_report_says_left_out(results, tmp_path):
-    from calibration.report import render_report
+    from handcal.calibration.output.report import render_report
 
     html = render_report(results["broken"])
     assert WORDS in html and "LEFT OUT" in html and "Ring middle-joint sensor" in html
@@ -181,8 +181,8 @@ def test_apply_cli_writes_nan_and_says_why(results, sessions, tmp_path, capsys):
 
 
 def test_the_stream_and_try_it_live_calibrate_alike(results, sessions):
-    from calibration.try_live import LiveCalibratedGlove
-    from devices.ringbuffer import RingBuffer
+    from handcal.app.services.try_live_compare import LiveCalibratedGlove
+    from handcal.devices.live.ringbuffer import RingBuffer
 
     cal = results["broken"].calibration
     glove = _garbage(load_trial_glove(load_session(sessions["broken"]), "flexion_v1"), 3)
@@ -219,9 +219,9 @@ def test_an_older_session_keeps_its_acceptance_and_the_new_key_wins(sessions, tm
 
 
 def test_the_quality_gate_does_not_judge_a_broken_sensor(sessions):
-    from calibration.angles import trial_angles
-    from calibration.quality import check_trial
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.checks.trial_quality import check_trial
+    from handcal.devices.files.session_io import load_trial_markers
 
     session = load_session(sessions["broken"])
     angles = trial_angles(session, "reference", trials=["pip_dip_fe"])["pip_dip_fe"]
@@ -238,7 +238,7 @@ def test_the_quality_gate_does_not_judge_a_broken_sensor(sessions):
 def test_a_glove_with_every_sensor_broken_is_one_clear_line(sessions, tmp_path, capsys):
     folder = tmp_path / "all"
     shutil.copytree(sessions["broken"], folder)
-    from devices.glove_5dt import SENSORS_5DT14
+    from handcal.devices.glove_5dt import SENSORS_5DT14
 
     _edit(folder, lambda m: m["glove"].update(broken_sensors={s: "dead" for s in SENSORS_5DT14}))
     assert main(["process", str(folder), "-o", str(tmp_path / "out")]) == 2

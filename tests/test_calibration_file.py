@@ -4,13 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from calibration.calibration_file import (SCHEMA_PATH, build_calibration, load_calibration, save_calibration,
+from handcal.calibration.output.calibration_file import (SCHEMA_PATH, build_calibration, load_calibration, save_calibration,
                                           validate_calibration)
-from calibration.glove_fit import fit_glove
-from calibration.lag import estimate_lag
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.records import GloveInfo, Subject
+from handcal.calibration.glove.fit import fit_glove
+from handcal.calibration.glove.lag import estimate_lag
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.core.records import GloveInfo, Subject
 from test_glove_synthetic import K_TRUE, eq10, make_trial
 
 SENSORS = {"index_near": "index_mcp_fe", "index_far": "index_pip_fe", "middle_near": "middle_mcp_fe"}
@@ -26,7 +26,7 @@ def fitted():
     lag, est = estimate_lag(pairs, SENSORS)
     cal = fit_glove(pairs, lag, sensors=SENSORS)
     # make sure every model type is exercised in the file
-    from calibration.glove_fit import fit_sensor
+    from handcal.calibration.glove.fit import fit_sensor
     sc = {s: fit_sensor(pairs, s, a, lag, candidates=(kind,))
           for (s, a), kind in zip(SENSORS.items(), ("loglinear", "spline", "crosstalk"))}
     sc["middle_near"] = fit_sensor(pairs, "middle_near", "middle_mcp_fe", lag, candidates=("crosstalk",),
@@ -118,7 +118,7 @@ def test_failed_save_leaves_the_old_file(tmp_path, fitted):
 
 
 def test_apply_reproduces_the_fit_and_checks_sensors(tmp_path, fitted):
-    from calibration.apply import apply_calibration, calibrated_sensors
+    from handcal.calibration.glove.apply import apply_calibration, calibrated_sensors
 
     pairs, cal, data = fitted
     loaded = load_calibration(save_calibration(tmp_path / "c.json", data))
@@ -151,9 +151,9 @@ def test_apply_reproduces_the_fit_and_checks_sensors(tmp_path, fitted):
 def test_apply_infers_dip_through_the_fitted_coupling(tmp_path, fitted):
     """A file with the session's fitted coupling: DIP from it (clipped to the model's limits); the same file
     without `dip_coupling` (an older file) still loads and falls back to its hand model's, then the paper's."""
-    from calibration.apply import apply_calibration
-    from calibration.coupling import CouplingFit
-    from hand_model import DipCoupling
+    from handcal.calibration.glove.apply import apply_calibration
+    from handcal.calibration.personalised.coupling_fit import CouplingFit
+    from handcal.hand_model import DipCoupling
 
     pairs, cal, data = fitted
     fit = CouplingFit("index").fallback("test")

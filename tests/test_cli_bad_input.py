@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.cli import main
-from devices.markers import MarkerData
+from handcal.app.cli.main import main
+from handcal.devices.markers import MarkerData
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,7 @@ def _trial(meta, name):
 
 
 def _rewrite_c3d(s: Path, name: str, fn):
-    from devices.c3d_io import read_c3d, write_c3d
+    from handcal.devices.files.c3d_io import read_c3d, write_c3d
 
     m = read_c3d(s / name)
     write_c3d(s / name, fn(m))

@@ -14,12 +14,12 @@ import pytest
 
 pylsl = pytest.importorskip("pylsl")
 
-from calibration.cli import main  # noqa: E402
-from calibration.streams_command import STREAM_KEYS  # noqa: E402
-from devices.c3d_io import read_c3d  # noqa: E402
-from devices.glove_csv import read_glove_csv  # noqa: E402
-from devices.session_io import load_session  # noqa: E402
-from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
+from handcal.app.cli.main import main  # noqa: E402
+from handcal.app.cli.streams import STREAM_KEYS  # noqa: E402
+from handcal.devices.files.c3d_io import read_c3d  # noqa: E402
+from handcal.devices.files.glove_csv import read_glove_csv  # noqa: E402
+from handcal.devices.files.session_io import load_session  # noqa: E402
+from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 from tests.helpers_lsl import ROOT  # noqa: E402
 
 HANG = 60.0
@@ -32,13 +32,13 @@ NEW = ["--subject", "S01", "--side", "right", "--hand-length", "190", "--palm-wi
 
 
 class Bridge:
-    """A fake vendor bridge (devices.lsl_fake_tracker --bridge) in a child process, logging what it meant."""
+    """A fake vendor bridge (handcal.devices.live.lsl_fake_tracker --bridge) in a child process, logging what it meant."""
 
     def __init__(self, tmp_path, bridge, *args):
         self.sid = f"handcal-test-{bridge}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.name = f"handcal test {bridge} {uuid.uuid4().hex[:6]}"
         self.log = tmp_path / f"{bridge}.bin"
-        self.proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--bridge", bridge,
+        self.proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", bridge,
                                       "--source-id", self.sid, "--name", self.name, "--log", str(self.log), *args],
                                      cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         line = self.proc.stdout.readline()

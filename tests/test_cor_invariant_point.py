@@ -1,7 +1,7 @@
 """The finger MCP as the invariant point of the extended finger, on synthetic data with a known centre."""
 import numpy as np
 
-from calibration.cor.invariant_point import InvariantPointFit
+from handcal.calibration.cor.invariant_point import InvariantPointFit
 from cor_synthetic import MCP, finger, rot
 
 

@@ -1,7 +1,7 @@
 """The planar PIP/DIP chain fit and its angle solver, on synthetic data with known centres."""
 import numpy as np
 
-from calibration.cor.planar import PlanarJointFit
+from handcal.calibration.cor.planar import PlanarJointFit
 from cor_synthetic import L, MCP, finger, pip_dip_data
 
 
@@ -31,7 +31,7 @@ def test_planar_fit_respects_bounds_and_handles_gaps():
 
 
 def test_chain_jacobian_matches_finite_differences():
-    from calibration.cor.planar import chain_jacobian
+    from handcal.calibration.cor.planar import chain_jacobian
 
     rng = np.random.default_rng(5)
     g = np.array([45.0, 26.0, 0.7, 9.0, 0.45, -0.4, 7.0, 0.55, 12.0, 6.0, 1.2, 0.8])
@@ -53,7 +53,7 @@ def test_chain_jacobian_matches_finite_differences():
 def test_solve_angles_prior_keeps_the_branch_of_a_curled_finger():
     """A curled finger whose PIP marker is lost: two markers leave the chain two solutions; the prior (the
     angles of the frames around the gap) keeps the right one."""
-    from calibration.cor.planar import chain_points, solve_angles
+    from handcal.calibration.cor.planar import chain_points, solve_angles
 
     g = np.array([45.0, 26.0, 0.0, 9.0, 0.5, 0.0, 7.0, 0.5, 16.0, 6.0, 1.0, 1.0])
     n = 60

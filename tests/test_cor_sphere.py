@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from calibration.cor.sphere import SphereFit, chang_pollard, gamage_lasenby
+from handcal.calibration.cor.sphere import SphereFit, chang_pollard, gamage_lasenby
 from cor_synthetic import C0, OFFS, cone_points
 
 

@@ -1,9 +1,9 @@
 """Inverse-frequency weights, balanced subsets and the fits' quality record."""
 import numpy as np
 
-from calibration.cor.quality import FitQuality
-from calibration.cor.sphere import SphereFit
-from calibration.cor.weights import inverse_frequency_weights
+from handcal.calibration.cor.fit_quality import FitQuality
+from handcal.calibration.cor.sphere import SphereFit
+from handcal.calibration.cor.weights import inverse_frequency_weights
 from cor_synthetic import C0, OFFS, cone_points
 
 
@@ -33,7 +33,7 @@ def test_weighting_removes_pause_bias():
 
 
 def test_balanced_subset_caps_frames_and_balances_postures():
-    from calibration.cor.weights import balanced_subset
+    from handcal.calibration.cor.weights import balanced_subset
 
     ang = np.deg2rad(np.r_[np.linspace(0, 90, 400), np.full(4000, 45.0)])    # a long pause at 45 deg
     w = inverse_frequency_weights(ang)

@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from calibration.coupling import CouplingFit, fit_finger
-from hand_model import DipCoupling, HandModel, finger_ik, finger_marker
-from hand_model.digits import FINGERS
+from handcal.calibration.personalised.coupling_fit import CouplingFit, fit_finger
+from handcal.hand_model import DipCoupling, HandModel, finger_ik, finger_marker
+from handcal.hand_model.digits import FINGERS
 
 RNG = np.random.default_rng(15)
 
@@ -117,7 +117,7 @@ def test_hand_model_carries_the_curve_and_older_files_load():
 
 def test_ik_round_trip_with_a_non_linear_coupling():
     """The 1-D solve of the skin-aware marker is exact for any monotone DIP(PIP)."""
-    from hand_model.ik_finger import reach_curve
+    from handcal.hand_model.ik_finger import reach_curve
 
     m = HandModel.anthropometric(190, 85)
     curve = DipCoupling("monotone", np.deg2rad([0, 35, 70, 105]), [0.4, 1.1, 0.9, 0.6], 0.0)
@@ -132,8 +132,8 @@ def test_ik_round_trip_with_a_non_linear_coupling():
 
 
 def test_live_angles_infer_dip_through_the_given_coupling():
-    from calibration.live_angles import LiveAngleEstimator, fitted_coupling
-    from devices.glove import GloveData  # noqa: F401  (devices importable without Qt)
+    from handcal.calibration.live.live_angles import LiveAngleEstimator, fitted_coupling
+    from handcal.devices.glove import GloveData  # noqa: F401  (devices importable without Qt)
 
     est = LiveAngleEstimator(190, 85, "right", marker_set="ik", coupling={"index": 0.8})
     assert np.isclose(est.geometry.model.fingers["index"].coupling, 0.8)
@@ -146,8 +146,8 @@ def test_live_angles_infer_dip_through_the_given_coupling():
 
 @pytest.fixture(scope="module")
 def fixed_coupling_session(tmp_path_factory):
-    from devices.session_io import load_session
-    from devices.simulator import simulate_session
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import simulate_session
 
     folder = tmp_path_factory.mktemp("cpl") / "S"
     simulate_session(folder, seed=4, duration_scale=0.6, validation_repeats=1, coupling=0.8)
@@ -157,9 +157,9 @@ def fixed_coupling_session(tmp_path_factory):
 def test_session_coupling_is_measured_from_the_flexion_trial(fixed_coupling_session):
     """A subject whose free-flexion coupling is 0.8 (the simulator's override) is measured so, not read as the
     paper's; the personalised model, its JSON and the IK's model carry it."""
-    from calibration.ik_angles import model_for_kind
-    from calibration.personalise import personalise
-    from calibration.personalised_model import PersonalisedModel
+    from handcal.calibration.angles.ik_angles import model_for_kind
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.calibration.personalised.personalised_model import PersonalisedModel
 
     pers = personalise(fixed_coupling_session)
     for f in FINGERS:
@@ -179,8 +179,8 @@ def test_session_coupling_is_measured_from_the_flexion_trial(fixed_coupling_sess
 
 
 def test_no_flexion_trial_falls_back_to_pip_dip_fe_then_to_the_paper(fixed_coupling_session):
-    from calibration.personalise import personalise
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.files.session_io import load_trial_markers
 
     s = fixed_coupling_session
     data = {t.kind: load_trial_markers(s, t) for t in s.trials if not t.validation and t.kind != "flexion"}
@@ -195,7 +195,7 @@ def test_no_flexion_trial_falls_back_to_pip_dip_fe_then_to_the_paper(fixed_coupl
 
 
 def test_simulate_coupling_override_on_the_command_line(tmp_path, capsys):
-    from calibration.cli import main
+    from handcal.app.cli.main import main
 
     assert main(["simulate", str(tmp_path / "a"), "--seed", "2", "--duration-scale", "0.1", "--coupling", "0.8"]) == 0
     geo = json.loads((tmp_path / "a.truth" / "geometry.json").read_text())
@@ -217,8 +217,8 @@ def test_numpy_solvers_match_scipy():
     from scipy.linalg import solveh_banded
     from scipy.optimize import nnls
 
-    from calibration.coupling import _nnls
-    from calibration.ik_fingers import solve_pentadiagonal
+    from handcal.calibration.personalised.coupling_fit import _nnls
+    from handcal.calibration.angles.ik_robust import solve_pentadiagonal
 
     rng = np.random.default_rng(7)
     for _ in range(50):

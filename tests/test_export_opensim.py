@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.cli import main
-from hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.app.cli.main import main
+from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD
+from handcal.hand_model.marker_labels import SPEC_LABELS
 from helpers_opensim import angle_rms, opensim_ik, require_opensim
 
 FINGER_COLUMNS = [c for c in ANGLE_COLUMNS if not c.startswith("thumb") and c not in RELATIVE_ABAD]
@@ -51,8 +51,8 @@ def test_files_and_names(exported):
     meta = json.loads((exported["session"] / "session.json").read_text())
     trials = {t["name"] for t in meta["trials"] if t.get("markers")}
     assert {p.name for p in out.iterdir()} == {"SIM003.osim", "flexion_v1.mot"} | {f"{t}.trc" for t in trials}
-    from devices.session_io import load_session, load_trial_markers
-    from devices.trc import read_trc
+    from handcal.devices.files.session_io import load_session, load_trial_markers
+    from handcal.devices.files.trc import read_trc
 
     s = load_session(exported["session"])
     trc = read_trc(out / "flexion_v1.trc")
@@ -83,7 +83,7 @@ def test_model_loads_names_and_zero_pose(exported):
     assert sorted(markers.get(i).getName() for i in range(markers.getSize())) == sorted(SPEC_LABELS)
     # the default pose is the static pose where the session's static trial had the hand: the model's markers
     # sit on the static trial's markers (within the skin's drift over the take)
-    from devices.trc import read_trc
+    from handcal.devices.files.trc import read_trc
 
     static = read_trc(exported["out"] / "static.trc")
     model.realizePosition(state)
@@ -96,13 +96,13 @@ def test_model_loads_names_and_zero_pose(exported):
 
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_osim_joints_move_as_handcal_model(exported, tmp_path, side):
-    """With the straight-chain centres and rigid markers the .osim's joint centres follow hand_model.fk exactly
+    """With the straight-chain centres and rigid markers the .osim's joint centres follow handcal.hand_model.fk exactly
     at any coordinates (axes, their order and the left-hand mirror)."""
     osim = require_opensim()
-    from calibration.calibration_file import load_calibration
-    from calibration.opensim_model import SEGMENTS, osim_spec, osim_xml
-    from hand_model import HandModel
-    from hand_model.fk import finger_fk, thumb_fk
+    from handcal.calibration.output.calibration_file import load_calibration
+    from handcal.calibration.output.opensim_model import SEGMENTS, osim_spec, osim_xml
+    from handcal.hand_model import HandModel
+    from handcal.hand_model.fk import finger_fk, thumb_fk
 
     cal = load_calibration(exported["cal"])
     hm = HandModel.from_dict(cal["hand_model"]).with_side(side)

@@ -21,18 +21,18 @@ def _lab_name(spec: str) -> str:
 
 @pytest.fixture(scope="module")
 def lab_static(tmp_path_factory):
-    from devices.simulator.session import simulate_session
+    from handcal.devices.simulator.session import simulate_session
     folder = tmp_path_factory.mktemp("lab") / "lab"
     simulate_session(folder, duration_scale=0.6, validation_repeats=0)
     return folder / "static.c3d"
 
 
 def test_mapping_table_back_end(tmp_path, lab_static):
-    from app.controller import WizardController
-    from devices.c3d_io import write_c3d
-    from devices.markers import MarkerData
-    from hand_model.marker_labels import SPEC_LABELS
-    from devices.session_io import read_markers
+    from handcal.app.controller import WizardController
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.marker_labels import SPEC_LABELS
+    from handcal.devices.files.session_io import read_markers
 
     lab = read_markers(lab_static)
     names = tuple(_lab_name(s) for s in SPEC_LABELS)

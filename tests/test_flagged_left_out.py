@@ -3,9 +3,9 @@ import json
 
 import numpy as np
 
-from calibration.angle_table import AngleTable
-from calibration.pipeline import _left_out_line, _target_table
-from calibration.plausibility import without_flagged
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.pipeline import _left_out_line, _target_table
+from handcal.calibration.checks.plausibility import without_flagged
 
 
 def _table(pip):
@@ -39,8 +39,8 @@ def test_the_glove_targets_leave_flagged_samples_out_and_count_them():
 
 
 def test_process_says_the_swaps_of_each_take(tmp_path):
-    from calibration.pipeline import process_session
-    from devices.simulator import simulate_session
+    from handcal.calibration.pipeline import process_session
+    from handcal.devices.simulator import simulate_session
 
     sim = simulate_session(tmp_path / "s", seed=2, duration_scale=0.3, label_swaps=2.0)
     truth = json.loads((sim.truth_folder / "geometry.json").read_text())["trials"]

@@ -6,9 +6,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.glove_csv import parse_glove_csv, read_glove_csv
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.devices.files.glove_csv import parse_glove_csv, read_glove_csv
 
 VALID = ("time_s,thumb_near,thumb_far,index_near\n"
          "0.000,1200,1300,900\n0.013,1201,1302,905\n0.027,1210,1299,910\n0.040,1222,1290,918\n").encode()

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from devices.gapfill import fill_gaps, gap_report, reference_shape
-from devices.markers import MarkerData
-from hand_model.geometry import kabsch_weighted
-from hand_model.marker_labels import DORSUM_LABELS
+from handcal.devices.gapfill import fill_gaps, gap_report, reference_shape
+from handcal.devices.markers import MarkerData
+from handcal.hand_model.geometry import kabsch_weighted
+from handcal.hand_model.marker_labels import DORSUM_LABELS
 
 RATE = 60.0
 # a dorsum like the hand's: CAP proximal, MCP heads on a dorsal arch (mm)

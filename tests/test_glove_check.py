@@ -2,16 +2,16 @@
 import numpy as np
 import pytest
 
-from calibration.glove_check import GloveCheck, glove_side
-from devices.glove_5dt import SENSORS_5DT14
+from handcal.calibration.checks.glove_check import GloveCheck, glove_side
+from handcal.devices.glove_5dt import SENSORS_5DT14
 
 
 @pytest.fixture(scope="module")
 def fist_and_spread():
     """Glove counts (n, 14) of a subject making fists, opening and spreading the hand (simulated glove)."""
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.session import simulate_trial
-    from devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.session import simulate_trial
+    from handcal.devices.simulator.subject import VirtualSubject
 
     subj, glove = VirtualSubject(5, nominal=True), GloveModel(5, 5)
     rng = np.random.default_rng(2)
@@ -87,10 +87,10 @@ def test_wrong_side_glove_is_refused(fist_and_spread):
 
 
 def test_glove_sources_know_their_side():
-    from devices.fake_hid import FakeGlove, FakeHidModule
-    from devices.hid_5dt import Glove5DT
-    from devices.simulator.live import SimulatedGlove, SimulatedHand
-    from devices.simulator.subject import VirtualSubject
+    from handcal.devices.live.fake_hid import FakeGlove, FakeHidModule
+    from handcal.devices.live.hid_5dt import Glove5DT
+    from handcal.devices.simulator.live import SimulatedGlove, SimulatedHand
+    from handcal.devices.simulator.subject import VirtualSubject
 
     hand = SimulatedHand(VirtualSubject(0, side="left"))
     assert glove_side(SimulatedGlove(hand)) == "left"                        # default: the subject's
@@ -111,7 +111,7 @@ def test_feed_checks_the_width():
 
 # ----------------------------------------------------------------- repetitions, usual span, sensor order
 def test_count_reps_counts_full_repetitions_only():
-    from calibration.glove_check import count_reps
+    from handcal.calibration.checks.glove_check import count_reps
     t = np.linspace(0, 1, 600)
     x = np.stack([500 + 400 * (1 - np.cos(2 * np.pi * 3 * t)) / 2,          # three bends and back
                   500 - 400 * (1 - np.cos(2 * np.pi * 2 * t)) / 2,          # two, straightening first
@@ -121,7 +121,7 @@ def test_count_reps_counts_full_repetitions_only():
 
 
 def test_moves_is_judged_against_the_usual_span_not_a_small_number(fist_and_spread):
-    from calibration.glove_check import MOVES_SHARE, usual_span
+    from handcal.calibration.checks.glove_check import MOVES_SHARE, usual_span
     raw = fist_and_spread.copy()
     i = SENSORS_5DT14.index("ring_far")
     for span in (55.0, 85.0):                  # issue 21: spans of 55 and 85 counts counted as "moves"
@@ -134,7 +134,7 @@ def test_moves_is_judged_against_the_usual_span_not_a_small_number(fist_and_spre
 
 
 def test_window_reps_waits_for_the_repetitions_asked_for(fist_and_spread):
-    from calibration.glove_check import SPREAD_SENSORS
+    from handcal.calibration.checks.glove_check import SPREAD_SENSORS
     check = GloveCheck(SENSORS_5DT14)
     t = np.arange(fist_and_spread.shape[0]) / 75.0
     n8 = int(8.0 * 75)                                    # the fixture: 8 s of fists, then 8 s of spreading
@@ -150,8 +150,8 @@ def test_window_reps_waits_for_the_repetitions_asked_for(fist_and_spread):
 
 def _simulated_check(seed, wiring, skip=(), dead=None):
     """The order check on a live simulated glove (stepped clock), one movement at a time."""
-    from calibration.glove_check import OrderCheck
-    from devices.simulator.live import SimulatedGlove, SimulatedHand
+    from handcal.calibration.checks.glove_check import OrderCheck
+    from handcal.devices.simulator.live import SimulatedGlove, SimulatedHand
     hand = SimulatedHand(seed=seed, speed=float("inf"))
     if dead is not None:
         i = SENSORS_5DT14.index(dead)
@@ -183,8 +183,8 @@ def _simulated_check(seed, wiring, skip=(), dead=None):
 def test_the_order_check_finds_a_drawn_glove_order(seed):
     """Drawn over seeds: the SDK order (even seeds 0, 6), a swapped pair, the mirrored fingers, the reversed
     14: the map found is the simulator's wiring (its ground truth), named in plain words."""
-    from calibration.glove_check import REPS_SINGLE, order_finding
-    from devices.simulator.live import draw_wiring
+    from handcal.calibration.checks.glove_check import REPS_SINGLE, order_finding
+    from handcal.devices.simulator.live import draw_wiring
     wiring = {} if seed in (0, 6) else draw_wiring(seed)
     oc, t = _simulated_check(seed, wiring)
     r = oc.result()
@@ -195,7 +195,7 @@ def test_the_order_check_finds_a_drawn_glove_order(seed):
 
 
 def test_order_finding_in_plain_words():
-    from calibration.glove_check import order_finding
+    from handcal.calibration.checks.glove_check import order_finding
     assert order_finding("index_far", "middle_far") == \
         "The sensor read as index middle-joint answers to the middle finger's middle joint."
 
@@ -207,7 +207,7 @@ def test_a_sensor_accepted_as_broken_is_left_out_of_the_order():
 
 
 def test_a_movement_nothing_answers_to_is_said_and_can_be_asked_again():
-    from calibration.glove_check import PROMPT_TIMEOUT_S, OrderCheck
+    from handcal.calibration.checks.glove_check import PROMPT_TIMEOUT_S, OrderCheck
     oc = OrderCheck(SENSORS_5DT14)
     rng = np.random.default_rng(0)
     t = 0.0

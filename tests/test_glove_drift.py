@@ -1,4 +1,4 @@
-"""The glove as it warms (calibration.glove_drift, devices.simulator.warmup): a known settling curve recovered,
+"""The glove as it warms (handcal.calibration.glove.drift, handcal.devices.simulator.warmup): a known settling curve recovered,
 nothing said for a steady glove, the drift found in a simulated session and kept in a valid calibration.json."""
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from calibration.glove_drift import ABSORB_DEG, GloveDrift, fit_drift
-from devices.errors import InputError
-from devices.glove import GloveData
+from handcal.calibration.glove.drift import ABSORB_DEG, GloveDrift, fit_drift
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
 
 SENSORS = ("index_near", "index_far", "middle_near", "middle_far", "ring_near")
 TAKES = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion", "static_end")
@@ -78,7 +78,7 @@ def test_a_glove_still_settling_at_the_end_refers_to_the_end_and_says_so():
 
 
 def test_refer_moves_the_counts_to_the_settled_glove():
-    from calibration.glove_drift import SensorDrift
+    from handcal.calibration.glove.drift import SensorDrift
 
     sd = SensorDrift("index_near", (), c=12.0, b=30.0, moved_counts=25.0, moved_sd_counts=2.0,
                      remaining_counts=0.1, residual_rms_counts=1.0, slope_deg_per_count=0.2, found=True,
@@ -96,7 +96,7 @@ def test_refer_moves_the_counts_to_the_settled_glove():
 
 # ------------------------------------------------------------------------------------------ the simulator
 def test_warmup_drift_is_drawn_over_the_range_gloves_span():
-    from devices.simulator.warmup import WarmupDrift
+    from handcal.devices.simulator.warmup import WarmupDrift
 
     drifts = [WarmupDrift(s, s) for s in range(200)]
     amps = np.array([d.amplitude_counts for d in drifts])
@@ -114,8 +114,8 @@ def test_warmup_drift_is_drawn_over_the_range_gloves_span():
 def test_simulated_takes_lie_on_a_15_to_20_minute_session_clock(tmp_path):
     import datetime as dt
 
-    from devices.session_io import load_session
-    from devices.simulator import simulate_session
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import simulate_session
 
     simulate_session(tmp_path / "s", seed=2, duration_scale=0.15, validation_repeats=1)
     session = load_session(tmp_path / "s")
@@ -130,8 +130,8 @@ def test_simulated_takes_lie_on_a_15_to_20_minute_session_clock(tmp_path):
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory):
     """Two sessions of one subject, glove and movements: the glove drifting (50 counts, tau 4 min) and steady."""
-    from calibration.pipeline import ProcessOptions, process_session
-    from devices.simulator import simulate_session
+    from handcal.calibration.pipeline import ProcessOptions, process_session
+    from handcal.devices.simulator import simulate_session
 
     root = tmp_path_factory.mktemp("drift")
     out = {}
@@ -165,7 +165,7 @@ def test_drift_is_found_measured_and_said_in_a_drifting_session(processed):
     lo, hi = gd["tau_range_s"]
     assert lo / 1.5 <= 240.0 <= hi * 1.5, (lo, gd["tau_s"], hi)      # one session pins tau to a factor of 2 or so
     assert any(w.topic == "glove drift" for w in r.warnings)
-    from calibration.verdict import review_verdict
+    from handcal.calibration.checks.verdict import review_verdict
 
     v = review_verdict(r)
     assert "moved as it warmed" in v.summary and "Let the glove warm" in v.summary
@@ -176,14 +176,14 @@ def test_nothing_is_said_for_the_same_session_without_drift(processed):
     gd = r.calibration["glove_drift"]
     assert gd["measured"] and not gd["found"] and gd["lines"] == [] and gd["refers_to"] == "as recorded"
     assert not any(w.topic == "glove drift" for w in r.warnings)
-    from calibration.verdict import review_verdict
+    from handcal.calibration.checks.verdict import review_verdict
 
     assert "warmed" not in review_verdict(r).summary
 
 
 def test_drift_only_reported_leaves_sensors_amber(processed):
     """Not modelled, the move stays in the calibration: the sensors it costs more than ABSORB_DEG are amber."""
-    from calibration.verdict import review_verdict
+    from handcal.calibration.checks.verdict import review_verdict
 
     r = processed["reported"]
     gd = r.calibration["glove_drift"]
@@ -199,7 +199,7 @@ def test_drift_only_reported_leaves_sensors_amber(processed):
 
 
 def test_glove_drift_in_calibration_json_validates(processed, tmp_path):
-    from calibration.calibration_file import load_calibration, save_calibration, validate_calibration
+    from handcal.calibration.output.calibration_file import load_calibration, save_calibration, validate_calibration
 
     cal = processed["drift"].calibration
     path = save_calibration(tmp_path / "calibration.json", cal)
@@ -221,7 +221,7 @@ def test_glove_drift_in_calibration_json_validates(processed, tmp_path):
 def test_takes_without_start_times_are_said_not_measured(processed, tmp_path):
     import shutil
 
-    from calibration.pipeline import process_session
+    from handcal.calibration.pipeline import process_session
 
     src = processed["root"] / "steady"
     dst = tmp_path / "nostart"
@@ -235,7 +235,7 @@ def test_takes_without_start_times_are_said_not_measured(processed, tmp_path):
 
 
 def test_unabsorbed_drift_makes_a_green_sensor_amber(processed):
-    from calibration.verdict import review_verdict
+    from handcal.calibration.checks.verdict import review_verdict
 
     r = processed["drift"]
     cal = copy.deepcopy(dict(r.calibration))
@@ -248,7 +248,7 @@ def test_unabsorbed_drift_makes_a_green_sensor_amber(processed):
 
 
 def test_simulate_takes_the_drift_and_refuses_a_bad_one(tmp_path, capsys):
-    from calibration.cli import main
+    from handcal.app.cli.main import main
 
     assert main(["simulate", str(tmp_path / "bad"), "--drift", "lots"]) == 2
     assert "--drift" in capsys.readouterr().err and not (tmp_path / "bad" / "session.json").exists()

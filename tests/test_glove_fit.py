@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from calibration.glove_fit import fit_glove, lingering_weights, sample_at
-from devices.glove import GloveData
+from handcal.calibration.glove.fit import fit_glove, lingering_weights, sample_at
+from handcal.devices.glove import GloveData
 from test_glove_synthetic import K_TRUE, eq10, make_trial
 
 

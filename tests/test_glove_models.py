@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from calibration.glove_models import CrossTalk, LogLinear, MonotoneSpline, model_from_dict
+from handcal.calibration.glove.models import CrossTalk, LogLinear, MonotoneSpline, model_from_dict
 
 K = (-300.0, 0.05, 40.0, 1200.0)
 
@@ -58,9 +58,9 @@ def test_loglinear_a_little_beyond_its_range_follows_the_sensor():
     Eq. 10 fitted on 0-43 deg puts its singularity a few counts below the smallest count seen, so a take
     that abducts 3 deg further went up to 30 deg wrong (clamped at the singularity); continued as a
     straight line from the range's end it stays within 4 deg (the angle there is 3 deg further)."""
-    from devices.glove_5dt import SENSORS_5DT14
-    from devices.simulator.glove_model import GloveModel
-    from hand_model.angles import ANGLE_COLUMNS
+    from handcal.devices.glove_5dt import SENSORS_5DT14
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.hand_model.angles import ANGLE_COLUMNS
 
     s, col = SENSORS_5DT14.index("thumb_index"), ANGLE_COLUMNS.index("thumb_cmc_abad")
     t = np.linspace(0.0, 20.0, 1500)
@@ -184,7 +184,7 @@ def test_round_trip_through_json(make):
 
 
 def test_vectorised_grid_matches_one_solve_per_grid_point():
-    from calibration.glove_models import _S_GRID
+    from handcal.calibration.glove.models import _S_GRID
 
     rng = np.random.default_rng(6)
     R = rng.uniform(1500, 3000, 900)
@@ -212,7 +212,7 @@ def test_vectorised_grid_matches_one_solve_per_grid_point():
 def test_robust_refinement_reaches_scipy_least_squares_optimum(seed):
     from scipy.optimize import least_squares
 
-    from calibration.glove_models import _S_BOUNDS, _robust_lm, _soft_l1_cost
+    from handcal.calibration.glove.models import _S_BOUNDS, _robust_lm, _soft_l1_cost
 
     rng = np.random.default_rng(seed)
     u = rng.uniform(0, 1, 1500)
@@ -250,7 +250,7 @@ def test_refit_from_previous_solution_matches_a_fresh_fit():
 def test_fit_from_a_fit_on_more_samples_matches_a_fresh_fit():
     """The CV folds start from the fit on all CV samples (glove_fit.fit_sensor): from there the refinement
     must reach the fold's own optimum, not stay at the start."""
-    from calibration.glove_models import _soft_l1_cost
+    from handcal.calibration.glove.models import _soft_l1_cost
 
     rng = np.random.default_rng(11)
     R = rng.uniform(1500, 3000, 2400)

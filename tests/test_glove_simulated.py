@@ -10,13 +10,13 @@ import pytest
 
 from test_glove_synthetic import make_table
 
-sim = pytest.importorskip("devices.simulator.session")
+sim = pytest.importorskip("handcal.devices.simulator.session")
 
 
 def _session(seed, scale):
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.subject import VirtualSubject
-    from hand_model.angles import ANGLE_COLUMNS
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.hand_model.angles import ANGLE_COLUMNS
 
     subject, glove = VirtualSubject(seed), GloveModel(seed, seed)
     cal, val = [], []
@@ -30,12 +30,12 @@ def _session(seed, scale):
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_calibrated_glove_against_truth_meets_targets(seed, tmp_path):
-    from calibration.calibration_file import build_calibration, load_calibration, save_calibration
-    from calibration.glove_fit import fit_glove
-    from calibration.lag import estimate_lag
-    from calibration.validation import glove_validation, table4
-    from devices.glove_5dt import MODEL_14, SENSOR_TARGET, SENSORS_5DT14
-    from devices.records import GloveInfo, Subject
+    from handcal.calibration.output.calibration_file import build_calibration, load_calibration, save_calibration
+    from handcal.calibration.glove.fit import fit_glove
+    from handcal.calibration.glove.lag import estimate_lag
+    from handcal.calibration.checks.validation import glove_validation, table4
+    from handcal.devices.glove_5dt import MODEL_14, SENSOR_TARGET, SENSORS_5DT14
+    from handcal.core.records import GloveInfo, Subject
 
     glove_model, cal, val = _session(seed, 0.5)
     lag, est = estimate_lag(cal)

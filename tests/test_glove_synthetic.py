@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.glove import GloveData
-from devices.glove_5dt import SENSOR_TARGET, SENSORS_5DT14
+from handcal.devices.glove import GloveData
+from handcal.devices.glove_5dt import SENSOR_TARGET, SENSORS_5DT14
 
 try:
-    from calibration.angle_table import AngleTable
+    from handcal.calibration.angles.angle_table import AngleTable
 except ImportError:          # H5's module not there yet: a minimal stand-in, tests only
     @dataclass(frozen=True)
     class AngleTable:

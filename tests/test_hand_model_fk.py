@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from hand_model import HandModel, finger_fk, finger_marker, finger_point, thumb_fk, thumb_markers, to_spec_columns
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.anthropometry import CENTRE_COEF, LENGTH_COEF, THUMB_U0_ANGLE_DEG
-from hand_model.digits import FINGERS
-from hand_model.sampling import random_finger_q, random_thumb_q
+from handcal.hand_model import HandModel, finger_fk, finger_marker, finger_point, thumb_fk, thumb_markers, to_spec_columns
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.anthropometry import CENTRE_COEF, LENGTH_COEF, THUMB_U0_ANGLE_DEG
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.sampling import random_finger_q, random_thumb_q
 
 
 def test_scaled_lengths_and_centres():

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from hand_model import HandModel, finger_ik, finger_marker
-from hand_model.digits import FINGERS
-from hand_model.ik_finger import _links
-from hand_model.sampling import personalised_model, random_finger_q
+from handcal.hand_model import HandModel, finger_ik, finger_marker
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.ik_finger import _links
+from handcal.hand_model.sampling import personalised_model, random_finger_q
 
 N = 10_000
 TOL_DEG = 1e-6
@@ -151,7 +151,7 @@ def test_bad_input_shape_and_branch():
 def _regular_skin(model, finger, q, roll, slide):
     """As `_regular`, for the skin-aware marker: |PIP - PIP*| > 1e-4 deg (r stationary in PIP) and not the
     azimuth twin of the lateral offset."""
-    from hand_model.ik_finger import reach_curve
+    from handcal.hand_model.ik_finger import reach_curve
 
     g = model.fingers[finger]
     cur = reach_curve(model, finger, roll, slide)

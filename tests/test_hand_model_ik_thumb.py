@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from hand_model import HandModel, thumb_fk, thumb_ik, thumb_markers
-from hand_model.sampling import personalised_model, random_thumb_q
+from handcal.hand_model import HandModel, thumb_fk, thumb_ik, thumb_markers
+from handcal.hand_model.sampling import personalised_model, random_thumb_q
 
 N = 10_000
 TOL_DEG = 1e-6
@@ -143,8 +143,8 @@ def test_roll_model_defaults_and_zero_pose():
 
 
 def test_analytic_jacobian_matches_finite_differences():
-    from hand_model.fk import _thumb_markers_right
-    from hand_model.ik_thumb import _jacobian
+    from handcal.hand_model.fk import _thumb_markers_right
+    from handcal.hand_model.ik_thumb import _jacobian
 
     rng = np.random.default_rng(5)
     model = _offsets(HandModel.anthropometric(190, 85), rng)

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from hand_model import HandModel
-from hand_model.mesh import hand_mesh, hand_mesh_arrays, hand_mesh_normals, mesh_solids
-from hand_model.sampling import random_finger_q, random_thumb_q
+from handcal.hand_model import HandModel
+from handcal.hand_model.mesh import hand_mesh, hand_mesh_arrays, hand_mesh_normals, mesh_solids
+from handcal.hand_model.sampling import random_finger_q, random_thumb_q
 
 FINGERS = ("index", "middle", "ring", "little")
 

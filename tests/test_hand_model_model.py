@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from hand_model import HandModel, JointLimits, finger_fk, thumb_markers
-from hand_model.digits import FINGERS
-from hand_model.sampling import personalised_model, random_thumb_q
+from handcal.hand_model import HandModel, JointLimits, finger_fk, thumb_markers
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.sampling import personalised_model, random_thumb_q
 
 
 def test_with_finger_and_thumb_replace_and_mark_provenance():
@@ -84,7 +84,7 @@ def test_from_dict_rejects_unknown_format_version_and_bad_fields():
 
 
 def test_import_is_light_and_independent():
-    code = ("import sys, hand_model, hand_model.ik, hand_model.fk\n"
+    code = ("import sys, hand_model, handcal.hand_model.ik, handcal.hand_model.fk\n"
             "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in "
             "('trimesh', 'devices', 'calibration', 'app', 'scipy'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from devices.fake_hid import FakeGlove, FakeHidModule
-from devices.glove_5dt import SENSORS_5DT14, VENDOR_ID
-from devices.hid_5dt import (Glove5DT, HidBackendError, ReportParser, encode_report, enumerate_gloves,
+from handcal.devices.live.fake_hid import FakeGlove, FakeHidModule
+from handcal.devices.glove_5dt import SENSORS_5DT14, VENDOR_ID
+from handcal.devices.live.hid_5dt import (Glove5DT, HidBackendError, ReportParser, encode_report, enumerate_gloves,
                              import_hidapi)
 
 # ------------------------------------------------------------------ fixtures
@@ -312,7 +312,7 @@ def test_a_blank_block_is_never_data():
 def test_glove5dt_sets_aside_info_packets_and_writes_its_raw_reports(tmp_path):
     """An info packet (mask 0x80) and a blank block among the fake glove's reports: never in the buffer,
     all in the raw-report file with the verdict, under a versioned header."""
-    from devices.hid_5dt import RAW_LOG_FORMAT, RAW_LOG_VERSION, read_raw_log
+    from handcal.devices.live.hid_5dt import RAW_LOG_FORMAT, RAW_LOG_VERSION, read_raw_log
     script = _script(300)
     glove = FakeGlove(script, rate_hz=1000.0, inject={0: INFO, 60: INFO, 61: bytes(64)})
     src = Glove5DT(hid_module=FakeHidModule([glove]))

@@ -2,17 +2,17 @@
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.angles import trial_angles
-from calibration.personalise import personalise
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.digits import FINGERS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.angles.session_angles import trial_angles
+from handcal.calibration.personalised.personalise import personalise
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.digits import FINGERS
 
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    from devices.simulator import simulate_session
-    from devices.session_io import load_session
+    from handcal.devices.simulator import simulate_session
+    from handcal.devices.files.session_io import load_session
 
     folder = tmp_path_factory.mktemp("h3ik") / "S"
     res = simulate_session(folder, seed=1, duration_scale=0.5, occlusion=0.02, validation_repeats=1)
@@ -40,8 +40,8 @@ def test_ik_angles_against_truth(sim):
 
 def test_ik_digit_without_marker_is_nan(sim):
     session, _, pm = sim
-    from calibration.ik_angles import ik_static, ik_trial
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.ik_angles import ik_static, ik_trial
+    from handcal.devices.files.session_io import load_trial_markers
 
     st = load_trial_markers(session, session.trial("static"))
     m = load_trial_markers(session, session.trial("abad_v1"))
@@ -53,9 +53,9 @@ def test_ik_digit_without_marker_is_nan(sim):
 
 
 def _finger_rms(session, truth, pm, finger_method):
-    from calibration.ik_angles import ik_static, ik_trial
-    from devices.gapfill import fill_gaps
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.ik_angles import ik_static, ik_trial
+    from handcal.devices.gapfill import fill_gaps
+    from handcal.devices.files.session_io import load_trial_markers
 
     zero = ik_static(fill_gaps(load_trial_markers(session, session.trial("static"))), pm)
     d = []
@@ -84,8 +84,8 @@ def test_robust_finger_ik_rms_over_the_session(sim):
 
 def test_unknown_finger_method_is_rejected(sim):
     session, _, pm = sim
-    from calibration.ik_angles import ik_trial
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.ik_angles import ik_trial
+    from handcal.devices.files.session_io import load_trial_markers
 
     with pytest.raises(ValueError):
         ik_trial(load_trial_markers(session, session.trial("abad_v1")), pm, {"finger": {}, "thumb": np.zeros(5)},

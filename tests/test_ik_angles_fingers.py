@@ -1,11 +1,11 @@
-"""The drift-robust finger estimator (calibration.ik_fingers): chain MAP by scans, tables, synthetic series."""
+"""The drift-robust finger estimator (handcal.calibration.angles.ik_robust): chain MAP by scans, tables, synthetic series."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from calibration.ik_fingers import FingerPrior, PipTables, estimate_finger, two_state_map
-from hand_model import HandModel, finger_ik, finger_marker
-from hand_model.ik_finger import reach_curve
+from handcal.calibration.angles.ik_robust import FingerPrior, PipTables, estimate_finger, two_state_map
+from handcal.hand_model import HandModel, finger_ik, finger_marker
+from handcal.hand_model.ik_finger import reach_curve
 
 
 def _viterbi(u, pr):
@@ -72,7 +72,7 @@ def test_estimator_beats_least_squares_under_drift(finger):
     # least squares of the same marker model is sqrt-amplified near extension: 30-45 deg RMS there
     assert rms(err[:, 2]) < 0.4 * rms(ls[:, 2]) and rms(err[ext, 2]) < 0.15 * rms(ls[ext, 2])
     assert 0.05 < info["spike_weight"] < 0.999
-    # known limit (docstring of calibration.ik_fingers): a posture HELD inside the twin zone on the flexed
+    # known limit (docstring of handcal.calibration.angles.ik_robust): a posture HELD inside the twin zone on the flexed
     # side (here 25 deg) is read as its extended twin; it is not asserted either way
 
 

@@ -3,16 +3,16 @@ the truth, and against the former closed form (markers fixed to the phalanges)."
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
+from handcal.calibration.angles.angle_table import AngleTable
 
 THUMB = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe")
 
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    from calibration.personalise import personalise
-    from devices.session_io import load_session
-    from devices.simulator import simulate_session
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import simulate_session
 
     folder = tmp_path_factory.mktemp("thumbik") / "S"
     res = simulate_session(folder, seed=1, duration_scale=0.5, occlusion=0.02, validation_repeats=1)
@@ -21,9 +21,9 @@ def sim(tmp_path_factory):
 
 
 def _thumb_rms(sim, thumb_method):
-    from calibration.ik_angles import ik_static, ik_trial
-    from devices.gapfill import fill_gaps
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.ik_angles import ik_static, ik_trial
+    from handcal.devices.gapfill import fill_gaps
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, truth, pm = sim
     zero = ik_static(fill_gaps(load_trial_markers(session, session.trial("static"))), pm, thumb_method=thumb_method)
@@ -53,7 +53,7 @@ def test_refined_thumb_ik_against_truth(sim):
 
 
 def test_thumb_marker_model_comes_from_the_planar_fit(sim):
-    from calibration.ik_angles import thumb_marker_model
+    from handcal.calibration.angles.ik_angles import thumb_marker_model
 
     _, _, pm = sim
     (r1, r2), (s1, s2) = thumb_marker_model(pm)
@@ -63,8 +63,8 @@ def test_thumb_marker_model_comes_from_the_planar_fit(sim):
 
 
 def test_unknown_thumb_method_is_rejected(sim):
-    from calibration.ik_angles import ik_trial
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.ik_angles import ik_trial
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _, pm = sim
     with pytest.raises(ValueError):

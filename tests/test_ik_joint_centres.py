@@ -9,19 +9,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.angles import trial_angles
-from calibration.cli import main
-from devices.c3d_io import write_c3d
-from devices.markers import MarkerData
-from devices.session_io import load_session
-from devices.simulator import VirtualSubject, simulate_session
-from devices.simulator import kinematics as kin
-from devices.simulator.movements import Movement
-from devices.simulator.session import joint_centre_points
-from devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.angles.session_angles import trial_angles
+from handcal.app.cli.main import main
+from handcal.devices.files.c3d_io import write_c3d
+from handcal.devices.markers import MarkerData
+from handcal.devices.files.session_io import load_session
+from handcal.devices.simulator import VirtualSubject, simulate_session
+from handcal.devices.simulator import kinematics as kin
+from handcal.devices.simulator.movements import Movement
+from handcal.devices.simulator.session import joint_centre_points
+from handcal.devices.simulator.tracker_model import RATE_HZ, frame_times, sample_markers
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 SEED = 4
 BENT_PIP_DEG = {"index": 24.0, "middle": 27.0, "ring": 30.0, "little": 26.0}     # a relaxed hand's PIP
@@ -42,7 +42,7 @@ def _bent_static(folder: Path) -> dict:
     lab = kin.to_lab(joint_centre_points(subject, q), R, p)
     pts, _ = sample_markers(lab, np.random.default_rng(17), 0.0, labels=SPEC_LABELS)
     write_c3d(folder / "static.c3d", MarkerData(SPEC_LABELS, pts, RATE_HZ, source="static.c3d"))
-    from hand_model.angles import ANGLE_COLUMNS
+    from handcal.hand_model.angles import ANGLE_COLUMNS
 
     return dict(zip(ANGLE_COLUMNS, np.median(kin.spec_angles(q), axis=0)))
 
@@ -104,7 +104,7 @@ def test_ik_on_a_bent_joint_centre_static_does_not_fail_and_gives_the_geometry(s
 
 
 def test_the_bent_static_is_said_and_the_reference_stays_exact(sessions):
-    from calibration.personalise import personalise
+    from handcal.calibration.personalised.personalise import personalise
 
     folder, zero = sessions["bent"]
     session = load_session(folder)
@@ -120,7 +120,7 @@ def test_the_bent_static_is_said_and_the_reference_stays_exact(sessions):
 
 def test_a_branch_that_does_not_exist_has_no_evidence():
     """PipTables on a curve whose largest distance sits at the lower PIP limit: the lower branch is empty."""
-    from calibration.ik_fingers import PipTables
+    from handcal.calibration.angles.ik_robust import PipTables
 
     class Curve:                        # r(PIP) falling over the whole range: its maximum at the limit
         lo, hi, p_star = 0.0, 1.5, 0.0

@@ -1,4 +1,8 @@
-"""No import cycles in the back-end, and imports only downwards: hand_model -> devices -> calibration.
+"""No import cycles, and imports only downwards: core <- hand_model <- devices <- calibration <- app.
+
+Every package is read, the front ends (`app`: the wizard and the CLI) too. handcal is installed as the
+`handcal` namespace, so an import of `handcal.devices.x` is an edge to the module at `devices/x.py`; an
+import of a bare `devices.x` (some other package of that name, or none) is a finding of its own.
 
 Every `import` statement counts as an edge, at module level or inside a function (a lazy import only
 postpones the dependency; a cycle through one still ties the two modules together and breaks as soon
@@ -11,9 +15,10 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("hand_model", "devices", "calibration")
-ALLOWED = {"hand_model": {"hand_model"}, "devices": {"hand_model", "devices"},
-           "calibration": {"hand_model", "devices", "calibration"}}
+PACKAGES = ("core", "hand_model", "devices", "calibration", "app")
+LAYERS = ("core", "hand_model", "devices", "calibration", "app")       # bottom to top
+ALLOWED = {pkg: set(LAYERS[:i + 1]) for i, pkg in enumerate(LAYERS)}
+NAMESPACE = "handcal"
 
 
 def _modules(root: Path, packages) -> dict[str, Path]:
@@ -25,6 +30,23 @@ def _modules(root: Path, packages) -> dict[str, Path]:
                 parts = parts[:-1]
             mods[".".join(parts)] = p
     return mods
+
+
+def _unprefixed(name: str) -> str:
+    """`handcal.devices.x` -> `devices.x`; anything else as it is."""
+    return name[len(NAMESPACE) + 1:] if name.startswith(NAMESPACE + ".") else name
+
+
+def bare_imports(root: Path, folders) -> list[str]:
+    """`file:line name` of every import of one of handcal's packages without the `handcal.` namespace."""
+    out = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level else [])
+                out += [f"{path.relative_to(root)}:{node.lineno} {n}" for n in names if n.split(".")[0] in PACKAGES]
+    return out
 
 
 def import_graph(root: Path, packages=PACKAGES) -> dict[str, dict[str, int]]:
@@ -42,9 +64,9 @@ def import_graph(root: Path, packages=PACKAGES) -> dict[str, dict[str, int]]:
         is_pkg = path.name == "__init__.py"
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
             if isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
+                targets = [_unprefixed(a.name) for a in node.names]
             elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
+                base = _unprefixed(node.module or "")
                 if node.level:
                     here = mod.split(".") if is_pkg else mod.split(".")[:-1]
                     here = here[:len(here) - (node.level - 1)]
@@ -115,7 +137,36 @@ def test_backend_imports_only_downwards():
     graph = import_graph(ROOT)
     bad = [f"{a} -> {b} (line {ln})" for a, deps in graph.items() for b, ln in deps.items()
            if b.split(".")[0] not in ALLOWED[a.split(".")[0]]]
-    assert not bad, "imports against the layering hand_model -> devices -> calibration: " + "; ".join(bad)
+    assert not bad, "imports against the layering core <- hand_model <- devices <- calibration <- app: " + "; ".join(bad)
+
+
+def test_the_cli_needs_no_wizard():
+    """The CLI imports nothing of the wizard but `app.main` (lazily, for `handcal wizard`)."""
+    graph = import_graph(ROOT)
+    bad = [f"{a} -> {b} (line {ln})" for a, deps in graph.items() if a.startswith("app.cli")
+           for b, ln in deps.items() if b.startswith("app.") and not b.startswith("app.cli") and b != "app.main"]
+    assert not bad, "; ".join(bad)
+
+
+def test_every_import_of_handcal_goes_through_its_namespace():
+    found = bare_imports(ROOT, PACKAGES + ("tests", "benchmarks"))
+    assert not found, "imports without the handcal namespace: " + "; ".join(found)
+
+
+def test_a_bare_import_is_found(tmp_path):
+    (tmp_path / "devices").mkdir()
+    (tmp_path / "devices" / "a.py").write_text("import numpy\nfrom handcal.core import errors\n\ndef f():\n    from app.x import y\n")
+    assert bare_imports(tmp_path, ("devices",)) == [f"{Path('devices/a.py')}:5 app.x"]
+
+
+def test_an_upward_import_is_found(tmp_path):
+    for pkg in ("core", "devices"):
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "__init__.py").write_text("")
+    (tmp_path / "devices" / "d.py").write_text("X = 1\n")
+    (tmp_path / "core" / "c.py").write_text("def f():\n    from handcal.devices.d import X\n")
+    graph = import_graph(tmp_path, ("core", "devices"))
+    assert graph["core.c"] == {"devices.d": 2}
 
 
 def test_a_lazy_import_cycle_is_found(tmp_path):
@@ -126,7 +177,7 @@ def test_a_lazy_import_cycle_is_found(tmp_path):
     (pkg / "b.py").write_text("def g():\n    from hand_model.sub.c import h\n    return h()\n")
     (pkg / "sub" / "__init__.py").write_text("")
     (pkg / "sub" / "c.py").write_text("def h():\n    from ..a import f\n    return f\n")
-    (pkg / "d.py").write_text("import hand_model.b\n")
+    (pkg / "d.py").write_text("import handcal.hand_model.b\n")
     graph = import_graph(tmp_path, ("hand_model",))
     assert graph["hand_model.a"] == {"hand_model.b": 1}
     assert cycles(graph) == [["hand_model.a", "hand_model.b", "hand_model.sub.c"]]

@@ -1,4 +1,4 @@
-"""One place decides each input's valid range (hand_model.input_ranges); every layer says it in its words."""
+"""One place decides each input's valid range (handcal.core.input_ranges); every layer says it in its words."""
 from __future__ import annotations
 
 import json
@@ -7,12 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from calibration.cli import main
-from devices.errors import InputError
-from devices.records import Subject
-from devices.session_io import load_session
-from hand_model import HandModel
-from hand_model.input_ranges import HAND_LENGTH_MM, PALM_WIDTH_MM, RATE_HZ, hand_problems
+from handcal.app.cli.main import main
+from handcal.core.errors import InputError
+from handcal.core.records import Subject
+from handcal.devices.files.session_io import load_session
+from handcal.hand_model import HandModel
+from handcal.core.input_ranges import HAND_LENGTH_MM, PALM_WIDTH_MM, RATE_HZ, hand_problems
 
 SAMPLE = Path(__file__).resolve().parents[1] / "assets" / "sample_session"
 

@@ -1,9 +1,9 @@
-"""devices.interp.pchip is scipy's PCHIP without scipy.interpolate."""
+"""handcal.devices.interp.pchip is scipy's PCHIP without scipy.interpolate."""
 import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from devices.interp import pchip
+from handcal.devices.interp import pchip
 
 
 @pytest.mark.parametrize("n", [2, 3, 5, 40])

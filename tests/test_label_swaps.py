@@ -1,15 +1,15 @@
-"""Labelling errors: the simulator's swaps, and devices.label_swaps finding and undoing them (truth: the
+"""Labelling errors: the simulator's swaps, and handcal.devices.label_swaps finding and undoing them (truth: the
 simulator's own clean take, never the detector's output)."""
 import numpy as np
 import pytest
 
-from devices.label_swaps import SwapFindings, unswap_labels, unswap_session
-from devices.markers import MarkerData
-from devices.notices import Warnings
-from devices.simulator.glove_model import GloveModel
-from devices.simulator.label_swaps import DURATION_S, SWAP_PAIRS, apply_swaps, draw_swaps, LabelSwap
-from devices.simulator.session import simulate_trial
-from devices.simulator.subject import VirtualSubject
+from handcal.devices.label_swaps import SwapFindings, unswap_labels, unswap_session
+from handcal.devices.markers import MarkerData
+from handcal.core.notices import Warnings
+from handcal.devices.simulator.glove_model import GloveModel
+from handcal.devices.simulator.label_swaps import DURATION_S, SWAP_PAIRS, apply_swaps, draw_swaps, LabelSwap
+from handcal.devices.simulator.session import simulate_trial
+from handcal.devices.simulator.subject import VirtualSubject
 
 
 def _take(kind="flexion", seed=3, duration=8.0, occlusion=0.02, swaps=0.0, hand=190.0, nominal=True):

@@ -4,13 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from calibration.cli import main
-from devices.errors import InputError
-from devices.labels import (PRESETS, LabelsProblem, apply_label_map, guess_spec_label, hand_frame_problem,
+from handcal.app.cli.main import main
+from handcal.core.errors import InputError
+from handcal.devices.labels import (PRESETS, LabelsProblem, apply_label_map, guess_spec_label, hand_frame_problem,
                             labels_problem, match_labels, resolve_labels, suggest_label_map)
-from devices.markers import MarkerData, rigid_labels
-from devices.session_io import load_session, save_session
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.markers import MarkerData, rigid_labels
+from handcal.devices.files.session_io import load_session, save_session
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 
 def _markers(labels, n=30):
@@ -123,7 +123,7 @@ def test_labels_problem_says_not_in_the_file_names_ten_labels_and_how_to_map():
 
 
 def test_cli_labels_lists_the_file_and_writes_a_usable_map(tmp_path, capsys):
-    from devices.marker_csv import write_marker_csv
+    from handcal.devices.files.marker_csv import write_marker_csv
 
     labels = ["Sub:CAP", "Sub:MCP2", "Sub:MCP3", "Sub:MCP5", "R_Index_PIP", "R_Index_DIP", "R_Index_Tip"]
     pts = np.random.default_rng(1).normal(size=(50, len(labels), 3)) * 30 + 100

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from calibration.lag import average_ranks, estimate_lag
+from handcal.calibration.glove.lag import average_ranks, estimate_lag
 from test_glove_synthetic import K_TRUE, eq10, make_table, make_trial
 
 CURVES = {
@@ -36,10 +36,10 @@ def test_lag_needs_movement():
 
 
 def test_lag_recovered_on_simulated_session():
-    sim = pytest.importorskip("devices.simulator.session")
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.subject import VirtualSubject
-    from hand_model.angles import ANGLE_COLUMNS
+    sim = pytest.importorskip("handcal.devices.simulator.session")
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.hand_model.angles import ANGLE_COLUMNS
 
     errors = []
     for seed in (1, 4):
@@ -58,10 +58,10 @@ def test_lag_recovered_on_simulated_session():
 
 def test_lag_not_biased_by_tracker_noise():
     """Differentiated tracker noise must not scramble the hysteresis term (it then reads as lag)."""
-    sim = pytest.importorskip("devices.simulator.session")
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.subject import VirtualSubject
-    from hand_model.angles import ANGLE_COLUMNS
+    sim = pytest.importorskip("handcal.devices.simulator.session")
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.hand_model.angles import ANGLE_COLUMNS
 
     errors = []
     for seed in (1, 5):
@@ -81,7 +81,7 @@ def test_lag_not_biased_by_tracker_noise():
 
 
 def test_coarse_to_fine_search_equals_the_dense_grid():
-    from calibration.lag import estimate_lag_full
+    from handcal.calibration.glove.lag import estimate_lag_full
 
     rng = np.random.default_rng(21)
     pairs = [(f"t{i}",) + make_trial(rng, CURVES, lag_s=0.031, duration=10, nan_fraction=0.01) for i in range(2)]

@@ -4,17 +4,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calibration.live_angles import LiveAngleEstimator, LiveGeometry, live_trial_angles
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.digits import FINGERS
+from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry, live_trial_angles
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.digits import FINGERS
 
 FINGER_COLS = [j for j, c in enumerate(ANGLE_COLUMNS) if c.split("_")[0] in FINGERS]
 
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    from devices.session_io import load_session
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     folder = tmp_path_factory.mktemp("live") / "S"
     res = simulate_session(folder, seed=1, subject=VirtualSubject(1, nominal=True), duration_scale=0.5,
@@ -23,7 +23,7 @@ def sim(tmp_path_factory):
 
 
 def _truth(truth, name):
-    from calibration.angle_table import AngleTable
+    from handcal.calibration.angles.angle_table import AngleTable
 
     return AngleTable.read_csv(truth / f"{name}.angles.csv").values
 
@@ -51,8 +51,8 @@ def test_static_take_alone_gives_fingers_within_a_few_degrees(sim):
 
 
 def test_every_take_brings_it_to_the_reference_method(sim):
-    from calibration.angles import trial_angles
-    from calibration.personalise import personalise
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.personalised.personalise import personalise
 
     session, truth = sim
     calib = replace(session, trials=tuple(t for t in session.trials if not t.validation))
@@ -85,7 +85,7 @@ def test_flat_static_pose_reads_zero(sim):
 
 
 def test_block_size_does_not_change_the_angles(sim):
-    from devices.session_io import load_trial_markers
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
     geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
@@ -98,7 +98,7 @@ def test_block_size_does_not_change_the_angles(sim):
 
 
 def test_left_hand_reads_like_right(sim):
-    from devices.session_io import load_trial_markers
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
     st = load_trial_markers(session, session.trial("static"))
@@ -115,8 +115,8 @@ def test_left_hand_reads_like_right(sim):
 def test_before_the_static_pose(sim):
     """No zero yet: nothing is drawn until the hand is held still for half a second, then the angles are
     measured from that pose (the truth's zero is the static pose, which that still hand is)."""
-    from calibration.live_angles import ZERO_FRAMES
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.live.live_angles import ZERO_FRAMES
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, truth = sim
     est = LiveAngleEstimator.from_session(_only(session))        # nothing recorded yet
@@ -150,7 +150,7 @@ def test_update_geometry_after_a_take(sim):
 
 
 def test_digit_without_markers_is_nan(sim):
-    from devices.session_io import load_trial_markers
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
     est = LiveAngleEstimator.from_session(_only(session, "static"))
@@ -163,8 +163,8 @@ def test_digit_without_markers_is_nan(sim):
 
 
 def test_reduced_marker_set_uses_the_ik_zeroed_on_the_static(sim):
-    from app.protocol import IK_MARKERS
-    from devices.session_io import load_trial_markers
+    from handcal.app.protocol import IK_MARKERS
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, truth = sim
     st = load_trial_markers(session, session.trial("static"))
@@ -186,8 +186,8 @@ def test_reduced_marker_set_uses_the_ik_zeroed_on_the_static(sim):
 
 
 def test_the_marker_set_follows_the_markers_when_not_given(sim):
-    from app.protocol import IK_MARKERS
-    from devices.session_io import load_trial_markers
+    from handcal.app.protocol import IK_MARKERS
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
     st = load_trial_markers(session, session.trial("static"))
@@ -204,8 +204,8 @@ def test_the_marker_set_follows_the_markers_when_not_given(sim):
 def test_reduced_set_takes_the_dip_coupling_from_the_model(sim):
     from dataclasses import replace as dc_replace
 
-    from app.protocol import IK_MARKERS
-    from devices.session_io import load_trial_markers
+    from handcal.app.protocol import IK_MARKERS
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
     st = load_trial_markers(session, session.trial("static"))
@@ -223,9 +223,9 @@ def test_reduced_set_takes_the_dip_coupling_from_the_model(sim):
 
 
 def test_cli_angles_method_live_gives_what_the_plot_showed(sim, tmp_path, capsys):
-    from calibration.angle_table import AngleTable
-    from calibration.cli import main
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.app.cli.main import main
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
     out = tmp_path / "live"

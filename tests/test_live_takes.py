@@ -5,15 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.live_angles import live_trial_angles
-from calibration.quality import check_live_angles, check_trial
-from hand_model.angles import ANGLE_COLUMNS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.live.live_angles import live_trial_angles
+from handcal.calibration.checks.trial_quality import check_live_angles, check_trial
+from handcal.hand_model.angles import ANGLE_COLUMNS
 
 
 def _simulate(tmp_path_factory, seed, hand_length_mm):
-    from devices.session_io import load_session
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     folder = tmp_path_factory.mktemp("live_takes") / "S"
     sub = VirtualSubject(seed, hand_length_mm=hand_length_mm, palm_width_mm=0.45 * hand_length_mm)
@@ -115,7 +115,7 @@ def test_validation_take_after_every_calibration_take(small_hand):
 def test_gate_says_what_the_live_view_got_wrong(small_hand):
     """A live line that jumps or leaves the joint's range is named in plain words; the take itself stays
     usable (report.ok), and a clean live view adds nothing."""
-    from devices.session_io import load_trial_markers
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = small_hand
     markers = load_trial_markers(session, session.trial("mcp_fe"))
@@ -144,7 +144,7 @@ def test_gate_lists_angles_not_shown():
     why = {"little_dip_fe": "Little end joint (DIP) flexion: not shown, its markers ..."}
     msgs, fig = check_live_angles("pip_dip_fe", live, 60.0, why)
     assert fig["live_not_shown"] == ["little_dip_fe"] and msgs == []        # not shown is not wrong
-    from devices.markers import MarkerData
+    from handcal.devices.markers import MarkerData
 
     m = MarkerData(("CAP",), np.zeros((60, 1, 3)), 60.0)
     rep = check_trial("pip_dip_fe", m, live=live, live_untrusted=why)     # the plots say it; the gate counts it
@@ -152,7 +152,7 @@ def test_gate_lists_angles_not_shown():
 
 
 def test_zero_is_said_in_words(small_hand):
-    from calibration.live_angles import LiveGeometry
+    from handcal.calibration.live.live_angles import LiveGeometry
 
     session, _ = small_hand
     only = lambda *names: replace(session, trials=tuple(session.trial(n) for n in names))
@@ -165,7 +165,7 @@ def test_zero_is_said_in_words(small_hand):
 def test_take_refits_its_own_centres_as_it_goes(adult_hand):
     """The thumb circle take needs the CMC centre it measures: its base angles are not drawn until the take
     so far has fitted it (every 4 s), then drawn within 5 deg of the truth (`--method live` mirrors it)."""
-    from calibration.live_angles import REFIT_EVERY_S, REFIT_LATENCY_S
+    from handcal.calibration.live.live_angles import REFIT_EVERY_S, REFIT_LATENCY_S
 
     session, truth = adult_hand
     why = {}
@@ -189,9 +189,9 @@ def test_live_view_refits_during_a_take(adult_hand, tmp_path):
     import shutil
     from dataclasses import replace as dc_replace
 
-    from app.services.live_view import LiveView
-    from calibration.live_angles import IN_PROGRESS, LiveGeometry
-    from devices.session_io import load_trial_markers, save_session
+    from handcal.app.services.live_view import LiveView
+    from handcal.calibration.live.live_angles import IN_PROGRESS, LiveGeometry
+    from handcal.devices.files.session_io import load_trial_markers, save_session
 
     session, _ = adult_hand
     folder = tmp_path / "S"
@@ -200,7 +200,7 @@ def test_live_view_refits_during_a_take(adult_hand, tmp_path):
     keep = dc_replace(session, trials=tuple(session.trials[:names.index("thumb_circumduction")]))
     save_session(folder, keep)
     sub = session.subject
-    from devices.records import Subject
+    from handcal.core.records import Subject
     view = LiveView(lambda: Subject("S", sub.side, sub.hand_length_mm, sub.palm_width_mm), lambda: "reference",
                     lambda: folder)
     est = view.estimator()
@@ -225,8 +225,8 @@ def test_live_view_refits_during_a_take(adult_hand, tmp_path):
 def test_a_take_takes_its_own_provisional_zero(small_hand):
     """Before any static take a still pose held between takes is a provisional zero; Record drops it, and the
     take's own first still half second (the static take's pose) is the zero."""
-    from calibration.live_angles import ZERO_FRAMES, LiveAngleEstimator
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.live.live_angles import ZERO_FRAMES, LiveAngleEstimator
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = small_hand
     est = LiveAngleEstimator(145.0, 65.0, "right", marker_set="reference")

@@ -1,4 +1,4 @@
-"""Each vendor's LSL bridge as its public source builds its outlet (devices.lsl_fake_bridges, in a child
+"""Each vendor's LSL bridge as its public source builds its outlet (handcal.devices.live.lsl_fake_bridges, in a child
 process, real liblsl on 127.0.0.1): what handcal reads from it is the positions the bridge meant, NaN
 wherever the bridge said a marker was lost (NaN, 0/0/0, _Conf -1 with the last position repeated,
 Valid 0); non-position channels and repeated names set aside and said; the rate the samples arrive at;
@@ -14,8 +14,8 @@ import pytest
 
 pylsl = pytest.importorskip("pylsl")
 
-from devices.lsl_markers import DEFAULT_NAMES_NOTE, LslMarkerSource, list_marker_streams  # noqa: E402
-from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
+from handcal.devices.live.lsl_markers import DEFAULT_NAMES_NOTE, LslMarkerSource, list_marker_streams  # noqa: E402
+from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 from tests.helpers_lsl import ROOT  # noqa: E402
 
 HANG = 60.0
@@ -33,7 +33,7 @@ class Bridge:
     def __init__(self, tmp_path, bridge, *args):
         self.sid = f"handcal-test-{bridge}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.log = tmp_path / f"{bridge}.bin"
-        self.proc = subprocess.Popen([sys.executable, "-m", "devices.lsl_fake_tracker", "--bridge", bridge,
+        self.proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", bridge,
                                       "--source-id", self.sid, "--log", str(self.log), *args],
                                      cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         line = self.proc.stdout.readline()

@@ -84,8 +84,8 @@ def test_this_process_runs_liblsl_with_the_config():
 
 
 def test_pylsl_is_not_imported_until_lsl_is_used():
-    code = ("import sys; import calibration.cli, calibration.stream, calibration.try_live, calibration.stream_command, "
-            "devices.lsl_markers, devices.lsl_outlets, devices.lsl_clock; "
+    code = ("import sys; import handcal.app.cli.main, handcal.calibration.live.stream, handcal.app.services.try_live_compare, handcal.app.cli.stream, "
+            "handcal.devices.live.lsl_markers, handcal.devices.live.lsl_outlets, handcal.devices.live.lsl_clock; "
             "print('pylsl' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                           cwd=str(Path(__file__).parents[1]))

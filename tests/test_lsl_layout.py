@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from devices.errors import InputError
-from devices.lsl_markers import channels_from_xml, map_marker_labels, marker_layout
+from handcal.core.errors import InputError
+from handcal.devices.live.lsl_markers import channels_from_xml, map_marker_labels, marker_layout
 
 
 def _xml(channels, bare=False):
@@ -106,7 +106,7 @@ def test_a_repeated_marker_name_keeps_the_first_group_and_says_so():
 
 
 def test_marker_set_prefixes_are_dropped_when_the_description_lists_the_sets():
-    from devices.lsl_markers import layout_from_xml
+    from handcal.devices.live.lsl_markers import layout_from_xml
 
     chans = _qualisys(["hand_CAP", "hand_TIP2"]) + _qualisys(["all_CAP", "all_TIP2"]) + _qualisys(["other_X1"])
     body = "".join("<channel>" + "".join(f"<{k}>{v}</{k}>" for k, v in c.items()) + "</channel>" for c in chans)
@@ -154,7 +154,7 @@ def test_a_segment_stream_has_no_marker_positions():
 
 @pytest.mark.parametrize("scale, unit", [(0.001, "m"), (1.0, "mm")])
 def test_a_stream_without_units_is_read_by_its_values(scale, unit):
-    from devices.lsl_markers import guess_unit
+    from handcal.devices.live.lsl_markers import guess_unit
 
     chans = [{"label": f"{m}_{a}"} for m in ("CAP", "TIP2") for a in "XYZ"]
     lay = marker_layout(channels_from_xml(_xml(chans)), 6, "u")

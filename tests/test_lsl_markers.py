@@ -14,11 +14,11 @@ import pytest
 
 pylsl = pytest.importorskip("pylsl")
 
-from devices.errors import InputError  # noqa: E402
-from devices.lsl_clock import LslClockMap  # noqa: E402
-from devices.lsl_markers import LslMarkerSource, LslStreamNotFound, list_marker_streams  # noqa: E402
-from devices.lsl_outlets import marker_stream_info  # noqa: E402
-from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
+from handcal.core.errors import InputError  # noqa: E402
+from handcal.devices.live.lsl_clock import LslClockMap  # noqa: E402
+from handcal.devices.live.lsl_markers import LslMarkerSource, LslStreamNotFound, list_marker_streams  # noqa: E402
+from handcal.devices.live.lsl_outlets import marker_stream_info  # noqa: E402
+from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 from tests.helpers_lsl import lsl_bridge  # noqa: E402
 
 HANG = 60.0          # hang guards only: every wait below ends as soon as its condition holds
@@ -96,7 +96,7 @@ def test_source_converts_units_maps_labels_and_marks_missing(outlet_cm):
 
 def test_stamps_are_mapped_onto_the_sources_clock(outlet_cm, monkeypatch):
     # where the LSL clock is not time.monotonic (Windows before Python 3.13), stamps are shifted onto it
-    import devices.lsl_markers as lm
+    import handcal.devices.live.lsl_markers as lm
 
     fake = LslClockMap.measure(source_clock=time.monotonic, lsl_clock=lambda: time.monotonic() + 100.0)
     assert not fake.same_clock and fake.lsl_minus_source_s == pytest.approx(100.0, abs=1e-3)
@@ -157,11 +157,11 @@ def fake_tracker(tmp_path):
 
 
 def test_a_recorded_take_from_an_lsl_bridge_is_what_the_bridge_sent(tmp_path, fake_tracker):
-    from devices.c3d_io import read_c3d
-    from devices.glove_csv import read_glove_csv
-    from devices.recorder import TrialRecorder
-    from devices.session_io import load_session
-    from devices.simulator.live import SimulatedGlove
+    from handcal.devices.files.c3d_io import read_c3d
+    from handcal.devices.files.glove_csv import read_glove_csv
+    from handcal.devices.live.recorder import TrialRecorder
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator.live import SimulatedGlove
 
     sid, log = fake_tracker
     folder = _make_session(tmp_path / "session")
@@ -234,7 +234,7 @@ def test_a_stream_without_nominal_rate_gets_its_rate_measured_from_the_stamps():
 
 
 def test_a_bridge_that_goes_away_before_the_source_connects_leaves_it_disconnected():
-    from devices.lsl_clock import lsl_errors
+    from handcal.devices.live.lsl_clock import lsl_errors
 
     timeout_error, lost_error = lsl_errors(pylsl)
     assert issubclass(timeout_error, RuntimeError) and issubclass(lost_error, RuntimeError)

@@ -16,14 +16,14 @@ import pytest
 
 pylsl = pytest.importorskip("pylsl")
 
-from calibration.apply import apply_calibration  # noqa: E402
-from calibration.calibration_file import load_calibration  # noqa: E402
-from calibration.cli import main  # noqa: E402
-from calibration.stream import BackgroundAngleStream, BlockCalibrator, calibration_id  # noqa: E402
-from calibration.try_live import LiveCalibratedGlove  # noqa: E402
-from devices.glove import GloveData  # noqa: E402
-from devices.glove_csv import read_glove_csv, write_glove_csv  # noqa: E402
-from devices.replay import ReplayGlove  # noqa: E402
+from handcal.calibration.glove.apply import apply_calibration  # noqa: E402
+from handcal.calibration.output.calibration_file import load_calibration  # noqa: E402
+from handcal.app.cli.main import main  # noqa: E402
+from handcal.calibration.live.stream import BackgroundAngleStream, BlockCalibrator, calibration_id  # noqa: E402
+from handcal.app.services.try_live_compare import LiveCalibratedGlove  # noqa: E402
+from handcal.devices.glove import GloveData  # noqa: E402
+from handcal.devices.files.glove_csv import read_glove_csv, write_glove_csv  # noqa: E402
+from handcal.devices.live.replay import ReplayGlove  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HANG = 60.0          # hang guards only: every wait ends as soon as its condition holds
@@ -35,7 +35,7 @@ def _name(tag):
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
-    from calibration.pipeline import process_session, write_outputs
+    from handcal.calibration.pipeline import process_session, write_outputs
 
     folder = tmp_path_factory.mktemp("lslcal") / "s"
     assert main(["simulate", str(folder), "--seed", "7", "--duration-scale", "0.3"]) == 0
@@ -93,8 +93,8 @@ def test_block_calibrator_is_apply_on_any_split(calibrated, glove_file):
 def test_counts_are_looked_up_as_the_models_compute_them(calibrated, glove_file):
     """The applier's count tables give each model's own number; samples that are not integer counts of
     the A/D (NaN, fractional, beyond 0..4095) are computed; one sample alone = the same sample in a file."""
-    from calibration.apply import CalibrationApplier, dip_coupling
-    from calibration.glove_models import model_from_dict
+    from handcal.calibration.glove.apply import CalibrationApplier, dip_coupling
+    from handcal.calibration.glove.models import model_from_dict
 
     cal, _, _ = calibrated
     g = read_glove_csv(glove_file)
@@ -153,7 +153,7 @@ def test_a_glove_that_does_not_match_the_calibration_is_refused(calibrated, caps
 def _stream_child(cal_path, glove: str, name: str | None, *more: str):
     """`handcal stream CAL --glove GLOVE --name NAME` in a child process (pipes for stdout and stderr);
     killed on the way out if it is still running."""
-    proc = subprocess.Popen([sys.executable, "-m", "calibration.cli", "stream", str(cal_path), "--glove", glove,
+    proc = subprocess.Popen([sys.executable, "-m", "handcal.app.cli.main", "stream", str(cal_path), "--glove", glove,
                              *(("--name", name) if name is not None else ()), *more], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         yield proc
@@ -287,7 +287,7 @@ def test_background_stream_for_the_wizard(calibrated, glove_file):
 
 
 def test_no_5dt_glove_is_a_one_line_error(calibrated, capsys):
-    from devices.hid_5dt import enumerate_gloves
+    from handcal.devices.live.hid_5dt import enumerate_gloves
 
     if enumerate_gloves():
         pytest.skip("a 5DT glove is plugged in")

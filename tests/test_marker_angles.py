@@ -4,10 +4,10 @@ import csv
 import numpy as np
 import pytest
 
-from calibration.marker_angles import marker_chain_angles
-from calibration.quality import check_trial
-from devices.session_io import load_session, load_trial_markers
-from devices.simulator import simulate_session
+from handcal.calibration.angles.marker_angles import marker_chain_angles
+from handcal.calibration.checks.trial_quality import check_trial
+from handcal.devices.files.session_io import load_session, load_trial_markers
+from handcal.devices.simulator import simulate_session
 
 
 @pytest.fixture(scope="module")

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from devices.errors import InputError
-from devices.marker_csv import read_marker_csv, write_marker_csv
-from devices.markers import MarkerData
-from devices.session_io import read_markers
+from handcal.core.errors import InputError
+from handcal.devices.files.marker_csv import read_marker_csv, write_marker_csv
+from handcal.devices.markers import MarkerData
+from handcal.devices.files.session_io import read_markers
 
 
 def _m(n=40, labels=("CAP", "MCP2", "hand_top"), rate=120.0):

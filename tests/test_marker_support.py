@@ -1,12 +1,12 @@
-"""calibration.marker_support: what a marker set allows, from the spec's table of which method needs which
+"""handcal.calibration.checks.marker_support: what a marker set allows, from the spec's table of which method needs which
 markers (docs/markers.md): the reference method every marker of a digit, IK one DIP marker per finger and
 the thumb chain, both the hand frame from three dorsum markers."""
 import pytest
 
-from calibration.marker_support import marker_support
-from hand_model.angles import ANGLE_COLUMNS, THUMB_COLUMNS, finger_columns
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
+from handcal.calibration.checks.marker_support import marker_support
+from handcal.hand_model.angles import ANGLE_COLUMNS, THUMB_COLUMNS, finger_columns
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
 
 
 def _without(*prefixes):

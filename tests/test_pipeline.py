@@ -8,11 +8,11 @@ import re
 import numpy as np
 import pytest
 
-from calibration.calibration_file import load_calibration
-from calibration.cli import main
-from calibration.pipeline import ProcessOptions, process_session, write_outputs
-from calibration.steps import Cancelled
-from hand_model.angles import ANGLE_COLUMNS
+from handcal.calibration.output.calibration_file import load_calibration
+from handcal.app.cli.main import main
+from handcal.calibration.pipeline import ProcessOptions, process_session, write_outputs
+from handcal.core.progress import Cancelled
+from handcal.hand_model.angles import ANGLE_COLUMNS
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_lacking_trial_kinds_still_process_and_say_why(session, tmp_path):
 
 def test_ik_angles_only_where_the_pipeline_uses_them(processed, session):
     result, _ = processed
-    from devices.session_io import load_session
+    from handcal.devices.files.session_io import load_session
 
     meta = load_session(session)
     # calibrated against the reference: IK only for Table 3 (the validation trials)

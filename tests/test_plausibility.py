@@ -6,15 +6,15 @@ import shutil
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.cli import main
-from calibration.plausibility import (flag_angles, glove_checks, hand_scale, identical_digits, knuckle_order,
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.app.cli.main import main
+from handcal.calibration.checks.plausibility import (flag_angles, glove_checks, hand_scale, identical_digits, knuckle_order,
                                       marker_kind, take_durations)
-from devices.c3d_io import read_c3d, write_c3d
-from devices.glove import GloveData
-from devices.notices import Notice, Warnings
-from devices.session_io import load_session, load_trial_markers
-from hand_model.angles import ANGLE_COLUMNS
+from handcal.devices.files.c3d_io import read_c3d, write_c3d
+from handcal.devices.glove import GloveData
+from handcal.core.notices import Notice, Warnings
+from handcal.devices.files.session_io import load_session, load_trial_markers
+from handcal.hand_model.angles import ANGLE_COLUMNS
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_hand_size_ratio_and_marker_kind_on_the_simulator(sim):
     assert kind == "skin" and "mm" in evidence
     # a hand half the stated size: a warning, not an error
     w = Warnings()
-    from calibration.plausibility import scale_check
+    from handcal.calibration.checks.plausibility import scale_check
     scale_check(st.with_points(st.points * 0.6), s.subject.hand_length_mm, s.subject.palm_width_mm, "static.c3d", w)
     assert len(_msgs(w, "size")) == 1 and "wrong subject" in _msgs(w, "size")[0]
 
@@ -110,7 +110,7 @@ def test_out_of_range_and_too_fast_angles_are_flagged_not_smoothed():
 
 
 def test_knuckle_order_of_a_plain_static_is_quiet(sim):
-    from calibration.hand_frame import DorsumFrame
+    from handcal.calibration.personalised.hand_frame import DorsumFrame
 
     s = load_session(sim)
     st = load_trial_markers(s, "static")

@@ -1,12 +1,12 @@
 """Trial quality checks: range of motion, gaps, protocol, plain-words Redo advice."""
 import numpy as np
 
-from calibration.angle_table import AngleTable
-from calibration.quality import check_trial
-from devices.markers import MarkerData
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.checks.trial_quality import check_trial
+from handcal.devices.markers import MarkerData
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 
 def markers(n=300, missing=None):

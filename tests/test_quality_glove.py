@@ -4,8 +4,8 @@ import re
 import numpy as np
 import pytest
 
-from calibration.quality import check_trial
-from devices.glove import GloveData
+from handcal.calibration.checks.trial_quality import check_trial
+from handcal.devices.glove import GloveData
 
 INTERNAL = re.compile(r"\b\w+_(fe|abad)\b|\b(mcp_fe|pip_dip_fe|thumb_\w+|index_\w+|middle_\w+|ring_\w+|little_\w+)\b"
                       r"|\b(index|middle|ring|little|thumb) (mcp|pip|dip|cmc|ip) (fe|abad)\b|\bdeg\b")
@@ -17,10 +17,10 @@ def test_the_internal_name_pattern_catches_the_old_messages():
 
 @pytest.fixture(scope="module")
 def takes():
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.session import simulate_trial
-    from devices.simulator.subject import VirtualSubject
-    from calibration.marker_angles import marker_chain_angles
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.session import simulate_trial
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.calibration.angles.marker_angles import marker_chain_angles
 
     subj, glove = VirtualSubject(3, nominal=True), GloveModel(3, 3)
     rng = np.random.default_rng(1)
@@ -36,7 +36,7 @@ def _cut(tr, seconds):
     m, g = tr.markers, tr.glove
     n = int(seconds * m.rate_hz)
     keep = g.time_s < seconds
-    from devices.markers import MarkerData
+    from handcal.devices.markers import MarkerData
     return (MarkerData(m.labels, m.points[:n], m.rate_hz),
             GloveData(g.time_s[keep], g.sensors, g.raw[keep]))
 
@@ -51,7 +51,7 @@ def test_good_take_with_its_glove_passes(takes):
 
 def test_take_stopped_after_one_second_is_too_short_not_a_range_problem(takes):
     tr, _ = takes["mcp_fe"]
-    from calibration.marker_angles import marker_chain_angles
+    from handcal.calibration.angles.marker_angles import marker_chain_angles
 
     m, g = _cut(tr, 1.0)
     r = check_trial("mcp_fe", m, marker_chain_angles(takes["static"].markers, m), glove=g,
@@ -92,7 +92,7 @@ def test_a_sensor_the_movement_does_not_move_may_stay_flat(takes):
 
 def test_messages_never_show_internal_names(takes):
     tr, ang = takes["mcp_fe"]
-    from calibration.angle_table import AngleTable
+    from handcal.calibration.angles.angle_table import AngleTable
 
     bent = ang.values.copy()
     for c in ("index_pip_fe", "middle_pip_fe"):

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.cli import main
-from devices.labels import QUALISYS_DFKI_GLOVE
-from devices.session_io import load_session, load_trial_markers
-from hand_model.digits import FINGERS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.app.cli.main import main
+from handcal.devices.labels import QUALISYS_DFKI_GLOVE
+from handcal.devices.files.session_io import load_session, load_trial_markers
+from handcal.hand_model.digits import FINGERS
 
 
 def _data_dir() -> Path | None:
@@ -128,7 +128,7 @@ def test_three_dorsum_markers_give_mcp_and_thumb_cmc_angles_and_nan_for_the_rest
     assert np.isnan(grasp.column("thumb_mcp_fe")).all() and np.isnan(grasp.column("thumb_ip_fe")).all()
     # the grasp bends the knuckles: MCP flexion spans tens of degrees, and it is the PIP markers' own motion
     # (r > 0.99 with their elevation seen from hand_top, computed here from the raw points)
-    from devices.qualisys_tsv import read_qualisys_tsv
+    from handcal.devices.files.qualisys_tsv import read_qualisys_tsv
 
     raw = read_qualisys_tsv(_data_dir() / "recording.tsv")
     top, left, right = raw.get("hand_top"), raw.get("hand_left"), raw.get("hand_right")

@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.angles import trial_angles
-from calibration.cli import main
-from devices.c3d_io import read_c3d, write_c3d
-from devices.markers import MarkerData
-from devices.notices import Warnings
-from devices.session_io import load_session
-from devices.simulator import VirtualSubject, simulate_session
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.angles.session_angles import trial_angles
+from handcal.app.cli.main import main
+from handcal.devices.files.c3d_io import read_c3d, write_c3d
+from handcal.devices.markers import MarkerData
+from handcal.core.notices import Warnings
+from handcal.devices.files.session_io import load_session
+from handcal.devices.simulator import VirtualSubject, simulate_session
 
 SCALE = 0.3
 
@@ -99,7 +99,7 @@ def test_joint_centre_export_gives_the_chain_geometry(root, side):
     assert session.tracker.markers_are == "joint_centres"
     w = Warnings()
     ref = trial_angles(session, "reference", warnings=w)
-    from devices.session_io import load_trial_markers
+    from handcal.devices.files.session_io import load_trial_markers
 
     static = load_trial_markers(session, "static")
     chains = {"index": ("MCP2", "PIP2", "DIP2", "TIP2"), "ring": ("MCP4", "PIP4", "DIP4", "TIP4"),
@@ -176,8 +176,8 @@ def test_prefixed_labels_give_the_same_angles_and_the_mapping_is_reported(root, 
 
 @pytest.mark.parametrize("units", ["mm", "cm", "m"])
 def test_plain_csv_without_times_in_any_unit(root, skin, skin_ref, units):
-    from devices.marker_csv import write_marker_csv
-    from hand_model.input_ranges import UNIT_TO_MM
+    from handcal.devices.files.marker_csv import write_marker_csv
+    from handcal.core.input_ranges import UNIT_TO_MM
 
     folder = _copy(skin, root / f"csv_{units}")
     meta = json.loads((folder / "session.json").read_text())
@@ -199,7 +199,7 @@ def test_plain_csv_without_times_in_any_unit(root, skin, skin_ref, units):
 
 
 def test_units_error_names_the_setting(root, skin, capsys):
-    from devices.marker_csv import write_marker_csv
+    from handcal.devices.files.marker_csv import write_marker_csv
 
     folder = _copy(skin, root / "csv_m_unstated")
     meta = json.loads((folder / "session.json").read_text())

@@ -6,13 +6,13 @@ import time
 import numpy as np
 import pytest
 
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.markers import MarkerData
-from devices.recorder import (JOURNAL_DIR, RecordingError, TrialRecorder, build_trial_data, list_journals,
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.devices.markers import MarkerData
+from handcal.devices.live.recorder import (JOURNAL_DIR, RecordingError, TrialRecorder, build_trial_data, list_journals,
                               place_on_grid, read_journal_rows, recover)
-from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
-from devices.sources import StreamSource
+from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers
+from handcal.devices.live.sources import StreamSource
 
 SENSORS = tuple(f"s{i}" for i in range(14))
 
@@ -42,9 +42,9 @@ def _glove(n=110, rate=75.0):
 
 
 def _read_back(folder, name):
-    from devices.c3d_io import read_c3d
-    from devices.glove_csv import read_glove_csv
-    from devices.session_io import load_session
+    from handcal.devices.files.c3d_io import read_c3d
+    from handcal.devices.files.glove_csv import read_glove_csv
+    from handcal.devices.files.session_io import load_session
 
     session = load_session(folder)
     trial = session.trial(name)

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from devices.recorder import JOURNAL_DIR, RecordingError, TrialRecorder, list_journals, read_journal_rows, recover
-from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
+from handcal.devices.live.recorder import JOURNAL_DIR, RecordingError, TrialRecorder, list_journals, read_journal_rows, recover
+from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers
 
 HELPER = Path(__file__).with_name("helpers_record.py")
 _spec = importlib.util.spec_from_file_location("helpers_record", HELPER)
@@ -25,7 +25,7 @@ from helpers_crash import kill_once_flushed  # noqa: E402
 
 def _has_simulator():
     try:
-        from devices.simulator.live import SimulatedGlove, SimulatedTracker  # noqa: F401
+        from handcal.devices.simulator.live import SimulatedGlove, SimulatedTracker  # noqa: F401
         return True
     except Exception:
         return False
@@ -33,7 +33,7 @@ def _has_simulator():
 
 @pytest.mark.skipif(os.name != "posix", reason="SIGKILL")
 @pytest.mark.parametrize("mode", ["replay", pytest.param("sim", marks=pytest.mark.skipif(
-    not _has_simulator(), reason="devices.simulator.live not available"))])
+    not _has_simulator(), reason="handcal.devices.simulator.live not available"))])
 def test_sigkill_during_recording_then_recover(tmp_path, mode):
     """Killed once the journal on disk holds 2 s of samples (flushed by the recorder on its own, several
     times): every row on disk then comes back from recovery, exactly, and nothing the sources did not send."""
@@ -82,8 +82,8 @@ def _snapshot(folder):
     return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
 
-@pytest.mark.parametrize("target", ["devices.c3d_io.write_c3d", "devices.glove_csv.write_glove_csv",
-                                    "devices.session_io.save_session"])
+@pytest.mark.parametrize("target", ["handcal.devices.files.c3d_io.write_c3d", "handcal.devices.files.glove_csv.write_glove_csv",
+                                    "handcal.devices.files.session_io.save_session"])
 def test_disk_full_while_finalising(tmp_path, monkeypatch, target):
     folder = make_session(tmp_path / "sess")
     _record_replay(folder, "static", _markers(), _glove(), kind="static")   # an earlier trial

@@ -1,6 +1,6 @@
-"""Re-donning (`calibration.redon`, `handcal redon`): known donnings recovered, far-off ones refused, bad input.
+"""Re-donning (`handcal.calibration.redon.carry_over`, `handcal redon`): known donnings recovered, far-off ones refused, bad input.
 
-The truth is the simulator's glove (`devices.simulator.donning`): offsets, gains and bend onsets it moved.
+The truth is the simulator's glove (`handcal.devices.simulator.donning`): offsets, gains and bend onsets it moved.
 """
 from __future__ import annotations
 
@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calibration.cli import main
-from devices.glove_5dt import SENSORS_5DT14
+from handcal.app.cli.main import main
+from handcal.devices.glove_5dt import SENSORS_5DT14
 
 
 @pytest.fixture(scope="module")
 def first(tmp_path_factory):
     """Subject 4's first donning with the held poses, processed: (session folder, calibration path, calibration)."""
-    from calibration.calibration_file import load_calibration
+    from handcal.calibration.output.calibration_file import load_calibration
 
     root = tmp_path_factory.mktemp("redon")
     session = root / "d1"
@@ -33,13 +33,13 @@ def first(tmp_path_factory):
 
 
 def _glove(seed=4):
-    from devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.glove_model import GloveModel
     return GloveModel(seed, seed)
 
 
 def _redon_session(folder, glove, seed=4, plan=None):
-    from devices.simulator.session import REDON_PLAN, REDON_VALIDATION, simulate_session
-    from devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.session import REDON_PLAN, REDON_VALIDATION, simulate_session
+    from handcal.devices.simulator.subject import VirtualSubject
 
     glove.donning = 2
     return simulate_session(folder, seed=seed, subject=VirtualSubject(seed), glove=glove, glove_only=True,
@@ -47,8 +47,8 @@ def _redon_session(folder, glove, seed=4, plan=None):
 
 
 def _fit(cal, folder, **kw):
-    from calibration.redon import RedonEstimator
-    from devices.session_io import load_session, load_trial_glove
+    from handcal.calibration.redon.carry_over import RedonEstimator
+    from handcal.devices.files.session_io import load_session, load_trial_glove
 
     ses = load_session(folder)
     takes = [(t.kind, load_trial_glove(ses, t)) for t in ses.trials if not t.validation]
@@ -59,8 +59,8 @@ def _fit(cal, folder, **kw):
 @pytest.mark.parametrize("sensor", ["index_far", "thumb_index", "middle_near", "ring_little"])
 def test_remapped_model_is_the_earlier_model_on_mapped_counts(first, sensor):
     """Every model type: the carried model on new counts R' == the earlier model on a + b R', plus c."""
-    from calibration.apply import CalibrationApplier
-    from calibration.redon_remap import remap_entry
+    from handcal.calibration.glove.apply import CalibrationApplier
+    from handcal.calibration.redon.remap import remap_entry
 
     cal = first[2]
     rng = np.random.default_rng(1)
@@ -115,7 +115,7 @@ def test_known_gain_recovered(first, tmp_path):
 
 def test_far_off_donning_refused(first, tmp_path):
     """A donning where sensors slid off their joints: 'recalibrate with markers', naming a slipped sensor."""
-    from devices.simulator.donning import redon_glove
+    from handcal.devices.simulator.donning import redon_glove
 
     # the first far-off donning where a flexion sensor slid (a spread sensor whose angle barely moves in the
     # sessions cannot be told from an ordinary donning: its error stays as small as its range, docs/redon.md)
@@ -135,8 +135,8 @@ def test_redon_beats_rezero_on_the_new_donning(first, tmp_path):
     import sys
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
     from redon import _groups, _validation_errors
-    from calibration.calibration_file import validate_calibration
-    from devices.simulator.donning import redon_glove
+    from handcal.calibration.output.calibration_file import validate_calibration
+    from handcal.devices.simulator.donning import redon_glove
 
     g = redon_glove(_glove(), 2, beyond=False)
     _redon_session(tmp_path / "r", g)
@@ -157,7 +157,7 @@ def test_redon_beats_rezero_on_the_new_donning(first, tmp_path):
 
 def test_rezero_restores_the_static_pose(first, tmp_path):
     """Offsets only (the stream's re-zero): after every offset moved, the new static reads what the earlier one read."""
-    from calibration.apply import apply_calibration
+    from handcal.calibration.glove.apply import apply_calibration
 
     g = _glove()
     g.offset = g.offset + 120.0
@@ -178,7 +178,7 @@ def test_rezero_restores_the_static_pose(first, tmp_path):
 
 
 def test_short_take_makes_verdict_fall(first, tmp_path):
-    from devices.simulator.session import REDON_VALIDATION
+    from handcal.devices.simulator.session import REDON_VALIDATION
     g = _glove()
     plan = (("static", "static", False, 5.0), ("flexion", "flexion", False, 4.0), ("abad", "abad", False, 10.0),
             ("thumb_circumduction", "thumb_circumduction", False, 12.0), ("fist", "fist", False, 4.0),
@@ -241,8 +241,8 @@ def test_cli_redon_bad_input(first, redon_folder, tmp_path, capsys, mutate, word
 
 # ---------------------------------------------------------------- records and the simulator
 def test_session_calibration_and_object_mm_round_trip(tmp_path):
-    from devices.errors import InputError
-    from devices.session_io import load_session, save_session
+    from handcal.core.errors import InputError
+    from handcal.devices.files.session_io import load_session, save_session
 
     sim = _redon_session(tmp_path / "r", _glove())
     ses = load_session(sim.session_folder)
@@ -261,8 +261,8 @@ def test_session_calibration_and_object_mm_round_trip(tmp_path):
 
 
 def test_held_poses_repeat_within_a_few_degrees():
-    from devices.simulator.held_poses import REPEAT_SD_DEG, held_pose_deg
-    from devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.held_poses import REPEAT_SD_DEG, held_pose_deg
+    from handcal.devices.simulator.subject import VirtualSubject
 
     subj = VirtualSubject(3)
     reps = np.array([held_pose_deg(subj, "fist", np.random.default_rng(k)) for k in range(40)])
@@ -277,7 +277,7 @@ def test_held_poses_repeat_within_a_few_degrees():
 
 
 def test_redon_glove_moves_within_its_ranges():
-    from devices.simulator.donning import redon_glove
+    from handcal.devices.simulator.donning import redon_glove
 
     g0 = _glove(7)
     moved = [redon_glove(g0, d, beyond=False) for d in range(2, 12)]

@@ -1,4 +1,4 @@
-"""The wizard's re-donning service (`app.services.redon.RedonRun`, no Qt): glove-only takes recorded from the
+"""The wizard's re-donning service (`handcal.app.services.redon.RedonRun`, no Qt): glove-only takes recorded from the
 live simulated glove put on again, the live angles improving after the static, then the verdict and the export."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from calibration.cli import main
+from handcal.app.cli.main import main
 
 
 @pytest.fixture(scope="module")
@@ -19,11 +19,11 @@ def calibrated(tmp_path_factory):
 
 
 def test_redon_run_records_improves_and_exports(calibrated):
-    from app.services.redon import RedonRun
-    from devices.errors import InputError
-    from devices.simulator.donning import redon_glove
-    from devices.simulator.live import SimulatedGlove, SimulatedHand
-    from devices.simulator.subject import VirtualSubject
+    from handcal.app.services.redon import RedonRun
+    from handcal.core.errors import InputError
+    from handcal.devices.simulator.donning import redon_glove
+    from handcal.devices.simulator.live import SimulatedGlove, SimulatedHand
+    from handcal.devices.simulator.subject import VirtualSubject
 
     root, cal_path = calibrated
     hand = SimulatedHand(VirtualSubject(4), seed=4, speed=float("inf"))

@@ -4,20 +4,20 @@ import json
 import numpy as np
 import pytest
 
-from calibration.angle_table import AngleTable
-from calibration.angles import trial_angles
-from calibration.personalise import personalise
-from calibration.personalised_model import PersonalisedModel
-from devices.errors import InputError
-from hand_model.digits import FINGERS
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.angles.session_angles import trial_angles
+from handcal.calibration.personalised.personalise import personalise
+from handcal.calibration.personalised.personalised_model import PersonalisedModel
+from handcal.core.errors import InputError
+from handcal.hand_model.digits import FINGERS
 
 SCALE = 0.5
 
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    from devices.simulator import simulate_session
-    from devices.session_io import load_session
+    from handcal.devices.simulator import simulate_session
+    from handcal.devices.files.session_io import load_session
 
     folder = tmp_path_factory.mktemp("h3sim") / "S"
     res = simulate_session(folder, seed=0, duration_scale=SCALE, occlusion=0.02, validation_repeats=1)
@@ -77,8 +77,8 @@ def test_reference_angles_against_truth(sim):
 
 def test_digit_without_markers_gives_nan(sim, tmp_path):
     session, _, pm = sim
-    from calibration.reference import reference_trial, static_reference
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.reference import reference_trial, static_reference
+    from handcal.devices.files.session_io import load_trial_markers
 
     st = load_trial_markers(session, session.trial("static"))
     m = load_trial_markers(session, session.trial("abad_v1"))
@@ -115,8 +115,8 @@ def test_angle_table_csv_roundtrip(tmp_path):
 
 
 def test_quality_of_simulated_calibration_trials(sim):
-    from calibration.quality import check_trial
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.checks.trial_quality import check_trial
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, _, pm = sim
     names = ["mcp_fe", "pip_dip_fe", "thumb_circumduction", "flexion_v1"]
@@ -130,8 +130,8 @@ def test_quality_of_simulated_calibration_trials(sim):
 
 
 def test_left_hand_session(tmp_path):
-    from devices.simulator import VirtualSubject, simulate_session
-    from devices.session_io import load_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
+    from handcal.devices.files.session_io import load_session
 
     folder = tmp_path / "L"
     res = simulate_session(folder, seed=4, subject=VirtualSubject(4, side="left"), duration_scale=0.35,
@@ -149,8 +149,8 @@ def test_lost_marker_on_a_curled_finger_is_bridged(sim):
     """The PIP marker of the curled middle finger hidden for 0.4 s (longer than gap filling bridges): the
     reference angles stay on the right branch (no 180 deg ab-ad jump), within a few degrees of the truth,
     and those frames count as filled."""
-    from calibration.reference import reference_trial, static_reference
-    from devices.session_io import load_trial_markers
+    from handcal.calibration.angles.reference import reference_trial, static_reference
+    from handcal.devices.files.session_io import load_trial_markers
 
     session, truth, pm = sim
     st = load_trial_markers(session, session.trial("static"))
@@ -190,16 +190,16 @@ def test_mcp_abad_stays_defined_when_the_finger_points_down(sim):
 def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     """The PIP/DIP zero is the mean of the static's and each extended-finger trial's medians; other columns
     keep the static alone (a trial too short to count is ignored)."""
-    from devices.session_io import load_trial_markers
-    from calibration.reference import raw_angles, static_reference, hand_points
-    from hand_model.marker_labels import DIGIT_LABELS
-    from calibration.joint_centres import digit_tracks
+    from handcal.devices.files.session_io import load_trial_markers
+    from handcal.calibration.angles.reference import raw_angles, static_reference, hand_points
+    from handcal.hand_model.marker_labels import DIGIT_LABELS
+    from handcal.calibration.personalised.joint_centres import digit_tracks
 
     session, _, pm = sim
     st = load_trial_markers(session, session.of_kind("static")[0])
     ab = load_trial_markers(session, session.of_kind("abad", validation=False)[0])
     alone, both = static_reference(st, pm), static_reference(st, pm, [ab])
-    from calibration.reference import _masked
+    from handcal.calibration.angles.reference import _masked
 
     tr = digit_tracks(pm.centres, hand_points(ab, pm.frame, DIGIT_LABELS), ab.n_frames)
     # the medians over the frames whose markers determine the angle (gaps beyond the fill limit left out)
@@ -208,7 +208,7 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
         for col in (f"{f}_pip_fe", f"{f}_dip_fe"):
             assert both[col] == pytest.approx(0.5 * (alone[col] + np.nanmedian(r[col])), abs=1e-9)
         assert both[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]
-    from devices.markers import MarkerData
+    from handcal.devices.markers import MarkerData
 
     few = MarkerData(ab.labels, ab.points[:10], ab.rate_hz, ab.filled[:10], ab.source)
     short = static_reference(st, pm, [few])
@@ -235,7 +235,7 @@ def test_finger_plane_fit_finds_the_centre_across_the_hand_and_the_lateral_offse
     """The static pose cannot tell the markers' lateral offsets from the plane's azimuth; flexed frames
     (the markers at other proportions of distance from the centre) can. Start 2 mm off with static-pose
     offsets."""
-    from calibration.joint_centres import finger_azimuth, fit_finger_plane, lateral_offsets
+    from handcal.calibration.personalised.joint_centres import finger_azimuth, fit_finger_plane, lateral_offsets
 
     rng = np.random.default_rng(3)
     centre, lateral = np.array([80.0, 20.0, 0.0]), np.array([0.8, -0.6, 1.2])
@@ -260,7 +260,7 @@ def test_finger_plane_fit_finds_the_centre_across_the_hand_and_the_lateral_offse
 
 
 def test_finger_plane_fit_keeps_the_start_without_enough_frames():
-    from calibration.joint_centres import fit_finger_plane
+    from handcal.calibration.personalised.joint_centres import fit_finger_plane
 
     rng = np.random.default_rng(4)
     centre, lateral = np.array([80.0, 20.0, 0.0]), np.zeros(3)

@@ -7,10 +7,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from reference_floor import oracle_angles  # noqa: E402
 
-from devices.simulator import kinematics as kin  # noqa: E402
-from devices.simulator.movements import Movement  # noqa: E402
-from devices.simulator.subject import VirtualSubject  # noqa: E402
-from devices.simulator.tracker_model import frame_times  # noqa: E402
+from handcal.devices.simulator import kinematics as kin  # noqa: E402
+from handcal.devices.simulator.movements import Movement  # noqa: E402
+from handcal.devices.simulator.subject import VirtualSubject  # noqa: E402
+from handcal.devices.simulator.tracker_model import frame_times  # noqa: E402
 
 
 def _trial(drift: bool):

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from calibration.hand_frame import DorsumFrame, to_hand
-from devices.errors import InputError
-from devices.markers import MarkerData
-from hand_model.geometry import kabsch
-from hand_model.marker_labels import DORSUM_LABELS
+from handcal.calibration.personalised.hand_frame import DorsumFrame, to_hand
+from handcal.core.errors import InputError
+from handcal.devices.markers import MarkerData
+from handcal.hand_model.geometry import kabsch
+from handcal.hand_model.marker_labels import DORSUM_LABELS
 
 HL = 190.0
 # a right hand's dorsum markers in the hand frame of design.md: CAP, MCP2, MCP5 span the plane z = 11

@@ -3,10 +3,10 @@ import time
 
 import numpy as np
 
-from devices.glove import GloveData
-from devices.markers import MarkerData
-from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers, TimingMonitor, check_stream_timing
-from devices.sources import StreamSource
+from handcal.devices.glove import GloveData
+from handcal.devices.markers import MarkerData
+from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers, TimingMonitor, check_stream_timing
+from handcal.devices.live.sources import StreamSource
 
 
 def _markers(n=120, rate=60.0):

@@ -8,8 +8,8 @@ import pytest
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    from calibration.pipeline import process_session
-    from devices.simulator import simulate_session
+    from handcal.calibration.pipeline import process_session
+    from handcal.devices.simulator import simulate_session
 
     folder = tmp_path_factory.mktemp("report") / "S"
     simulate_session(folder, seed=3, duration_scale=0.4, occlusion=0.0, validation_repeats=1)
@@ -17,9 +17,9 @@ def result(tmp_path_factory):
 
 
 def test_report_names_devices_software_and_a_verdict_per_sensor(result):
-    from calibration.calibration_file import program_version
-    from calibration.report import render_report
-    from calibration.verdict import review_verdict
+    from handcal.calibration.output.calibration_file import program_version
+    from handcal.calibration.output.report import render_report
+    from handcal.calibration.checks.verdict import review_verdict
 
     text = render_report(result)
     assert "SIMULATED DEVICES" in text and "serial SIMULATED-3" in text
@@ -38,8 +38,8 @@ def test_report_names_devices_software_and_a_verdict_per_sensor(result):
 def test_real_devices_are_said_to_be_real(result, tmp_path):
     import shutil
 
-    from calibration.report import device_facts
-    from devices.session_io import load_session, save_session
+    from handcal.calibration.output.report import device_facts
+    from handcal.devices.files.session_io import load_session, save_session
 
     folder = tmp_path / "real"
     shutil.copytree(result.session_path, folder)

@@ -10,10 +10,10 @@ from dataclasses import replace
 
 import pytest
 
-from calibration.glove_models import CrossTalk, LogLinear
-from devices.glove_5dt import SENSORS_5DT14
-from devices.notices import Warnings
-from hand_model.angles import ANGLE_COLUMNS
+from handcal.calibration.glove.models import CrossTalk, LogLinear
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.core.notices import Warnings
+from handcal.hand_model.angles import ANGLE_COLUMNS
 
 CODE_NAMES = set(ANGLE_COLUMNS) | set(SENSORS_5DT14) | {m.type_name for m in (CrossTalk, LogLinear)} \
     | {"mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "flexion_v1", "abad_v1", "mcp_fe_2", "abad"}
@@ -21,8 +21,8 @@ CODE_NAMES = set(ANGLE_COLUMNS) | set(SENSORS_5DT14) | {m.type_name for m in (Cr
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    from calibration.pipeline import process_session
-    from devices.simulator import simulate_session
+    from handcal.calibration.pipeline import process_session
+    from handcal.devices.simulator import simulate_session
 
     folder = tmp_path_factory.mktemp("report_words") / "S"
     simulate_session(folder, seed=5, duration_scale=0.3, occlusion=0.02, validation_repeats=1)
@@ -36,7 +36,7 @@ def visible_text(page: str) -> str:
 
 
 def test_no_code_name_in_the_visible_text(result):
-    from calibration.report import render_report
+    from handcal.calibration.output.report import render_report
 
     page = render_report(result)
     words = set(re.findall(r"[A-Za-z0-9_]+", visible_text(page)))
@@ -47,10 +47,10 @@ def test_no_code_name_in_the_visible_text(result):
 
 
 def test_error_plots_carry_the_band_the_sign_convention_and_legends_below_the_axes(result):
-    from calibration.report import render_report
-    from calibration.svg_plot import plot_svg
-    from calibration.verdict import GREEN_RMS_DEG
-    from calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
+    from handcal.calibration.output.report import render_report
+    from handcal.calibration.output.svg_plot import plot_svg
+    from handcal.calibration.checks.verdict import GREEN_RMS_DEG
+    from handcal.calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
 
     page = render_report(result)
     with_validation = sum(1 for p in result.sensor_plots.values() if len(p.get("valid_error", ())))
@@ -77,7 +77,7 @@ def test_error_plots_carry_the_band_the_sign_convention_and_legends_below_the_ax
 
 
 def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
-    from calibration.report import render_report
+    from handcal.calibration.output.report import render_report
 
     cal = copy.deepcopy(result.calibration)
     val = cal["sensors"]["index_near"]["validation"]
@@ -91,7 +91,7 @@ def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
 
 
 def test_warnings_of_one_cause_are_one_line_and_none_is_for_0_percent(result):
-    from calibration.report import render_report
+    from handcal.calibration.output.report import render_report
 
     w = Warnings()
     for t in ("static", "mcp_fe", "flexion"):

@@ -1,11 +1,11 @@
-"""Re-zero on a static pose at the operator's request (`calibration.rezero`; `handcal stream`, Try it live):
+"""Re-zero on a static pose at the operator's request (`handcal.calibration.live.rezero`; `handcal stream`, Try it live):
 the re-donning machinery restricted to the offsets. Truth: the simulator's glove with known offsets moved."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from calibration.cli import main
+from handcal.app.cli.main import main
 
 HANG = 30.0
 
@@ -14,11 +14,11 @@ HANG = 30.0
 def setup(tmp_path_factory):
     """A processed simulated session (subject 6) and a glove-only session of the same glove with every offset
     moved by +90 counts: (calibration, static GloveData of the moved glove, flexion GloveData of it)."""
-    from calibration.calibration_file import load_calibration
-    from devices.session_io import load_session, load_trial_glove
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.session import REDON_PLAN, simulate_session
-    from devices.simulator.subject import VirtualSubject
+    from handcal.calibration.output.calibration_file import load_calibration
+    from handcal.devices.files.session_io import load_session, load_trial_glove
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.session import REDON_PLAN, simulate_session
+    from handcal.devices.simulator.subject import VirtualSubject
 
     root = tmp_path_factory.mktemp("rezero")
     assert main(["simulate", str(root / "d1"), "--seed", "6", "--duration-scale", "0.5", "--drift", "0"]) == 0
@@ -33,14 +33,14 @@ def setup(tmp_path_factory):
 
 
 def _static_error(cal, glove, ref):
-    from calibration.apply import apply_calibration
+    from handcal.calibration.glove.apply import apply_calibration
     tab, _ = apply_calibration(cal, glove)
     return max(abs(float(np.nanmedian(tab.column(e["angle"]))) - ref.get(e["angle"], 0.0))
                for e in cal["sensors"].values())
 
 
 def test_rezero_calibration_restores_the_static_and_refuses_a_moving_hand(setup):
-    from calibration.rezero import rezero_calibration
+    from handcal.calibration.live.rezero import rezero_calibration
 
     cal, static, flexion = setup
     ref = cal["redon_anchors"]["poses"]["static"]["angles_deg"]
@@ -60,9 +60,9 @@ def test_rezero_calibration_restores_the_static_and_refuses_a_moving_hand(setup)
 
 def test_live_glove_rezero_on_request(setup):
     """Try it live's glove (`LiveCalibratedGlove.rezero`) and the stream's `AngleStreamer.request_rezero`."""
-    from calibration.stream import AngleStreamer
-    from calibration.try_live import LiveCalibratedGlove
-    from devices.replay import ReplayGlove
+    from handcal.calibration.live.stream import AngleStreamer
+    from handcal.app.services.try_live_compare import LiveCalibratedGlove
+    from handcal.devices.live.replay import ReplayGlove
 
     cal, static, _ = setup
     ref = cal["redon_anchors"]["poses"]["static"]["angles_deg"]

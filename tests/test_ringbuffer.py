@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from devices.ringbuffer import RingBuffer
+from handcal.devices.live.ringbuffer import RingBuffer
 
 
 def _block(start, k, width=(2, 3)):

@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from devices.errors import InputError
-from devices.glove_5dt import SENSORS_5DT14 as S
-from devices.sensor_map import check_sensor_map, compose, invert, sensor_order
+from handcal.core.errors import InputError
+from handcal.devices.glove_5dt import SENSORS_5DT14 as S
+from handcal.devices.sensor_map import check_sensor_map, compose, invert, sensor_order
 
 SWAP = {"index_far": "middle_far", "middle_far": "index_far"}
 
@@ -42,7 +42,7 @@ def _sink(src):
 
 
 def test_the_glove_source_applies_the_map_once_for_buffer_and_sinks():
-    from devices.simulator.live import SimulatedGlove, SimulatedHand, draw_wiring
+    from handcal.devices.simulator.live import SimulatedGlove, SimulatedHand, draw_wiring
     wiring = draw_wiring(3)
     hand = SimulatedHand(seed=3, speed=float("inf"))
     plain = SimulatedGlove(SimulatedHand(seed=3, speed=float("inf")))       # the same glove, SDK order
@@ -62,12 +62,12 @@ def test_the_glove_source_applies_the_map_once_for_buffer_and_sinks():
     _, _, buf, _ = wired.buffer.read_since(0)
     np.testing.assert_array_equal(buf[:n], b[:n])
     with pytest.raises(ValueError):
-        from devices.simulator.live import SimulatedTracker
+        from handcal.devices.simulator.live import SimulatedTracker
         SimulatedTracker(hand).set_sensor_map(SWAP)
 
 
 def test_draw_wiring_draws_each_kind_and_every_one_is_a_reordering():
-    from devices.simulator.live import draw_wiring
+    from handcal.devices.simulator.live import draw_wiring
     kinds = set()
     for seed in range(40):
         w = draw_wiring(seed)
@@ -77,10 +77,10 @@ def test_draw_wiring_draws_each_kind_and_every_one_is_a_reordering():
 
 
 def test_the_recorded_glove_csv_holds_the_corrected_columns(tmp_path):
-    from devices.glove import GloveData
-    from devices.glove_csv import read_glove_csv
-    from devices.recorder import TrialRecorder
-    from devices.replay import ReplayClock, ReplayGlove
+    from handcal.devices.glove import GloveData
+    from handcal.devices.files.glove_csv import read_glove_csv
+    from handcal.devices.live.recorder import TrialRecorder
+    from handcal.devices.live.replay import ReplayClock, ReplayGlove
     from tests.test_recorder import make_session
     folder = make_session(tmp_path / "sess")
     t = 0.002 + np.arange(120) / 75.0
@@ -99,12 +99,12 @@ def test_the_recorded_glove_csv_holds_the_corrected_columns(tmp_path):
 
 
 def test_calibration_json_carries_the_map_and_stream_5dt_applies_it(tmp_path):
-    from calibration.calibration_file import validate_calibration
-    from calibration.stream_command import open_glove
-    from devices.fake_hid import FakeGlove, FakeHidModule
-    from devices.sensor_map import use_calibration_order
-    from devices.simulator.session import simulate_session
-    from calibration.pipeline import process_session
+    from handcal.calibration.output.calibration_file import validate_calibration
+    from handcal.app.cli.stream import open_glove
+    from handcal.devices.live.fake_hid import FakeGlove, FakeHidModule
+    from handcal.devices.sensor_map import use_calibration_order
+    from handcal.devices.simulator.session import simulate_session
+    from handcal.calibration.pipeline import process_session
     folder = tmp_path / "s"
     simulate_session(folder, seed=1, duration_scale=0.25, validation_repeats=1, occlusion=0.0)
     doc = json.loads((folder / "session.json").read_text())
@@ -123,6 +123,6 @@ def test_calibration_json_carries_the_map_and_stream_5dt_applies_it(tmp_path):
     src.set_sensor_map(None)                          # Try it live: the running glove takes the calibration's order
     assert use_calibration_order(src, cal["glove"]) and src.sensor_map == SWAP
     assert not use_calibration_order(src, cal["glove"])
-    from devices.simulator.live import SimulatedGlove
+    from handcal.devices.simulator.live import SimulatedGlove
     sim = SimulatedGlove()
     assert not use_calibration_order(sim, cal["glove"]) and sim.sensor_map == {}    # a simulated glove: as it is

@@ -3,10 +3,10 @@ import math
 
 import pytest
 
-from app.services.device_manager import DeviceManager
-from devices.errors import InputError
-from devices.records import Subject
-from devices.simulator.session import simulate_session
+from handcal.app.services.device_manager import DeviceManager
+from handcal.core.errors import InputError
+from handcal.core.records import Subject
+from handcal.devices.simulator.session import simulate_session
 
 
 @pytest.fixture(scope="module")

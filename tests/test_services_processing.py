@@ -2,12 +2,12 @@
 export, the verdict and the typed ProcessResult."""
 import pytest
 
-from app.services.processing import Processing
-from calibration.personalised_model import PersonalisedModel
-from calibration.pipeline import ProcessResult
-from calibration.steps import Cancelled
-from devices.notices import Warnings
-from devices.simulator.session import simulate_session
+from handcal.app.services.processing import Processing
+from handcal.calibration.personalised.personalised_model import PersonalisedModel
+from handcal.calibration.pipeline import ProcessResult
+from handcal.core.progress import Cancelled
+from handcal.core.notices import Warnings
+from handcal.devices.simulator.session import simulate_session
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,10 @@ from pathlib import Path
 
 import pytest
 
-from app.services.session_store import SessionStore
-from devices.errors import InputError
-from devices.records import GloveInfo, Subject, TrackerInfo, Trial
-from devices.session_io import load_session
+from handcal.app.services.session_store import SessionStore
+from handcal.core.errors import InputError
+from handcal.core.records import GloveInfo, Subject, TrackerInfo, Trial
+from handcal.devices.files.session_io import load_session
 
 GLOVE = GloveInfo("5DT Data Glove 14 Ultra (simulated)", None, ("thumb_near",))
 TRACKER = TrackerInfo("simulated tracker", 100.0)

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from app.protocol import make_protocol
-from app.services.device_manager import DeviceManager
-from app.services.session_store import SessionStore
-from app.services.take_recorder import TakeRecorder
-from devices.records import Subject
+from handcal.app.protocol import make_protocol
+from handcal.app.services.device_manager import DeviceManager
+from handcal.app.services.session_store import SessionStore
+from handcal.app.services.take_recorder import TakeRecorder
+from handcal.core.records import Subject
 
 
 @pytest.fixture()
@@ -102,7 +102,7 @@ def test_adopt_takes_the_latest_take_of_each_step(rig):
 def test_start_needs_both_sources(rig):
     store, devices, takes, clock, saved, changed = rig
     tracker, devices.tracker = devices.tracker, None
-    from devices.errors import InputError
+    from handcal.core.errors import InputError
     with pytest.raises(InputError, match="tracker"):
         takes.start_recording("static")
     assert not takes.recording and store.folder is None       # refused before any folder was made

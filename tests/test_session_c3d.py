@@ -5,10 +5,10 @@ import sys
 import numpy as np
 import pytest
 
-from devices.c3d_io import read_c3d, write_c3d
-from devices.errors import InputError
-from devices.markers import MarkerData
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.files.c3d_io import read_c3d, write_c3d
+from handcal.core.errors import InputError
+from handcal.devices.markers import MarkerData
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 
 def _markers(n=200, labels=SPEC_LABELS, seed=1, rate=60.0):
@@ -90,8 +90,8 @@ def test_garbage_files_raise_input_error(tmp_path):
 
 FUZZ = r"""
 import sys, numpy as np
-from devices.c3d_io import read_c3d
-from devices.errors import InputError
+from handcal.devices.files.c3d_io import read_c3d
+from handcal.core.errors import InputError
 base = open(sys.argv[1], 'rb').read()
 tmp = sys.argv[2]
 ok = err = 0

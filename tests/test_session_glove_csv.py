@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.glove_5dt import SENSORS_5DT14
-from devices.glove_csv import read_glove_csv, write_glove_csv
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.files.glove_csv import read_glove_csv, write_glove_csv
 
 
 def _glove(n=100, seed=0):

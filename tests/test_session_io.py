@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from devices import atomic
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.glove_5dt import SENSORS_5DT14
-from devices.markers import MarkerData
-from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
-from devices.session_io import (check_labels, load_session, load_trial_glove, load_trial_markers, read_markers,
+from handcal.core import atomic
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.markers import MarkerData
+from handcal.core.records import GloveInfo, Session, Subject, TrackerInfo, Trial
+from handcal.devices.files.session_io import (check_labels, load_session, load_trial_glove, load_trial_markers, read_markers,
                                 save_session, session_from_dict, session_to_dict)
 
 
@@ -207,12 +207,12 @@ def test_publish_files_all_or_none(tmp_path):
 
 
 def test_angle_table_csv_goes_through_the_atomic_writer(tmp_path, monkeypatch):
-    from calibration.angle_table import AngleTable
+    from handcal.calibration.angles.angle_table import AngleTable
 
     tab = AngleTable(np.arange(3) / 60.0, ("index_mcp_fe",), np.array([[1.0], [np.nan], [2.5]]), np.zeros(1))
     seen = []
     real = atomic.atomic_write_text
-    monkeypatch.setattr("calibration.angle_table.atomic_write_text", lambda p, t: (seen.append(p), real(p, t)))
+    monkeypatch.setattr("handcal.calibration.angles.angle_table.atomic_write_text", lambda p, t: (seen.append(p), real(p, t)))
     tab.to_csv(tmp_path / "t.csv")
     assert seen == [tmp_path / "t.csv"]
     assert (tmp_path / "t.csv").read_text() == "time_s,index_mcp_fe\n0.000000,1.0000\n0.016667,nan\n0.033333,2.5000\n"
@@ -225,7 +225,7 @@ def _markers(labels, n=20, rate=60.0, seed=0):
 
 
 def test_load_trial_markers_label_map_case_and_extras(tmp_path):
-    from devices.c3d_io import write_c3d
+    from handcal.devices.files.c3d_io import write_c3d
     doc = _doc(labels={"CAP": "hand_top", "tip2": "Index_Tip"},
                trials=[{"name": "static", "kind": "static", "markers": "static.c3d"}])
     folder = _write(tmp_path / "s", doc)
@@ -244,7 +244,7 @@ def test_load_trial_markers_label_map_case_and_extras(tmp_path):
 
 
 def test_label_map_conflict_and_duplicates(tmp_path):
-    from devices.labels import apply_label_map
+    from handcal.devices.labels import apply_label_map
     with pytest.raises(InputError, match=r"x.c3d: label 'CAP' is in the file, but the label map takes CAP from"):
         apply_label_map(_markers(["CAP", "hand_top"]), {"CAP": "hand_top"}, where="x.c3d")
     with pytest.raises(InputError, match=r"x.c3d: label 'MCP2' appears more than once"):
@@ -266,7 +266,7 @@ def test_load_trial_errors_name_file_and_field(tmp_path):
 
 
 def test_load_trial_glove_checks_session_sensors(tmp_path):
-    from devices.glove_csv import write_glove_csv
+    from handcal.devices.files.glove_csv import write_glove_csv
     folder = _write(tmp_path / "s", _doc())
     s = load_session(folder)
     t = np.arange(5) / 75.0

@@ -4,12 +4,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from devices.errors import InputError
-from devices.labels import QUALISYS_DFKI_GLOVE
-from devices.markers import MarkerData
-from devices.qualisys_tsv import read_qualisys_tsv
-from devices.session_io import read_markers
-from devices.trc import read_trc, write_trc
+from handcal.core.errors import InputError
+from handcal.devices.labels import QUALISYS_DFKI_GLOVE
+from handcal.devices.markers import MarkerData
+from handcal.devices.files.qualisys_tsv import read_qualisys_tsv
+from handcal.devices.files.session_io import read_markers
+from handcal.devices.files.trc import read_trc, write_trc
 
 
 def _shared_data() -> Path | None:

@@ -2,16 +2,16 @@
 import numpy as np
 import pytest
 
-from devices.simulator import kinematics as kin
-from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, Movement
-from devices.simulator.session import session_plan, simulate_trial
-from devices.simulator.subject import DEFAULT_HEIGHTS, VirtualSubject, default_height
-from devices.simulator.tracker_model import frame_times, sample_markers
-from devices.trial_kinds import MOVEMENT_KINDS, TRIAL_KINDS
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.simulator import kinematics as kin
+from handcal.devices.simulator.glove_model import GloveModel
+from handcal.devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, Movement
+from handcal.devices.simulator.session import session_plan, simulate_trial
+from handcal.devices.simulator.subject import DEFAULT_HEIGHTS, VirtualSubject, default_height
+from handcal.devices.simulator.tracker_model import frame_times, sample_markers
+from handcal.core.trial_kinds import MOVEMENT_KINDS, TRIAL_KINDS
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 
 @pytest.fixture(scope="module")

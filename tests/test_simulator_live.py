@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from devices.glove_5dt import SENSORS_5DT14
-from devices.simulator import kinematics as kin
-from devices.simulator.live import (BLEND_S, LOCKSTEP_S, MAX_LAG_WALL_S, SimClock, SimulatedGlove, SimulatedHand,
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.simulator import kinematics as kin
+from handcal.devices.simulator.live import (BLEND_S, LOCKSTEP_S, MAX_LAG_WALL_S, SimClock, SimulatedGlove, SimulatedHand,
                                     SimulatedTracker, simulated_devices)
-from devices.simulator.movements import DEFAULT_DURATIONS, Movement
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.simulator.movements import DEFAULT_DURATIONS, Movement
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 
 class FakeWall:

@@ -4,16 +4,16 @@ import json
 import numpy as np
 import pytest
 
-session_io = pytest.importorskip("devices.session_io")
-glove_csv = pytest.importorskip("devices.glove_csv")
+session_io = pytest.importorskip("handcal.devices.files.session_io")
+glove_csv = pytest.importorskip("handcal.devices.files.glove_csv")
 
-from devices.errors import InputError  # noqa: E402
-from devices.glove_5dt import SENSORS_5DT14  # noqa: E402
-from devices.simulator.glove_model import GloveModel  # noqa: E402
-from devices.simulator.session import simulate_session, truth_folder  # noqa: E402
-from devices.trial_kinds import MOVEMENT_KINDS  # noqa: E402
-from hand_model.angles import ANGLE_COLUMNS  # noqa: E402
-from hand_model.marker_labels import SPEC_LABELS  # noqa: E402
+from handcal.core.errors import InputError  # noqa: E402
+from handcal.devices.glove_5dt import SENSORS_5DT14  # noqa: E402
+from handcal.devices.simulator.glove_model import GloveModel  # noqa: E402
+from handcal.devices.simulator.session import simulate_session, truth_folder  # noqa: E402
+from handcal.core.trial_kinds import MOVEMENT_KINDS  # noqa: E402
+from handcal.hand_model.angles import ANGLE_COLUMNS  # noqa: E402
+from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
 
 
 @pytest.fixture(scope="module")

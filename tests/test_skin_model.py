@@ -3,12 +3,12 @@ noise 0.1-0.3 mm, a slide across each joint that follows its angle, and slow ind
 import numpy as np
 import pytest
 
-from devices.simulator.glove_model import GloveModel
-from devices.simulator.kinematics import N_DOF, dof, markers_hand
-from devices.simulator.session import simulate_trial
-from devices.simulator.skin_model import SkinMotion
-from devices.simulator.subject import VirtualSubject
-from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
+from handcal.devices.simulator.glove_model import GloveModel
+from handcal.devices.simulator.kinematics import N_DOF, dof, markers_hand
+from handcal.devices.simulator.session import simulate_trial
+from handcal.devices.simulator.skin_model import SkinMotion
+from handcal.devices.simulator.subject import VirtualSubject
+from handcal.hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
 
 def test_nominal_is_the_simulator_as_it_was():

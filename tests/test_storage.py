@@ -1,13 +1,13 @@
-"""devices.storage: data folder layout, subject files, never-overwritten session folders."""
+"""handcal.devices.files.storage: data folder layout, subject files, never-overwritten session folders."""
 import json
 from datetime import datetime
 from pathlib import Path
 
 import pytest
 
-from devices.errors import InputError
-from devices.records import Subject
-from devices.storage import DataFolder, default_root
+from handcal.core.errors import InputError
+from handcal.core.records import Subject
+from handcal.devices.files.storage import DataFolder, default_root
 
 
 def test_default_root_per_platform(tmp_path):
@@ -86,8 +86,8 @@ def _journal_left_behind(session, name="flexion", n=150):
     import sys
     sys.path.insert(0, str(Path(__file__).parent))
     from test_recorder import _glove, _markers
-    from devices.recorder import TrialRecorder
-    from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
+    from handcal.devices.live.recorder import TrialRecorder
+    from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers
     clock = ReplayClock(float("inf"))
     ms, gs = ReplayMarkers(_markers(n=n), clock=clock), ReplayGlove(_glove(), clock=clock)
     rec = TrialRecorder(session, name, "flexion", marker_source=ms, glove_source=gs)

@@ -7,10 +7,10 @@ import shutil
 import numpy as np
 import pytest
 
-from calibration.pipeline import IMPORTED_METHOD, ProcessOptions, process_session
-from devices.glove import GloveData
-from devices.glove_csv import read_glove_csv, write_glove_csv
-from devices.simulator.session import simulate_session
+from handcal.calibration.pipeline import IMPORTED_METHOD, ProcessOptions, process_session
+from handcal.devices.glove import GloveData
+from handcal.devices.files.glove_csv import read_glove_csv, write_glove_csv
+from handcal.devices.simulator.session import simulate_session
 
 
 @pytest.fixture(scope="module")

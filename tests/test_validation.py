@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from calibration.validation import (PAPER_TABLE3, PAPER_TABLE4, compare, diff_stats, render_text, table2,
+from handcal.calibration.checks.validation import (PAPER_TABLE3, PAPER_TABLE4, compare, diff_stats, render_text, table2,
                                     table3, table4)
 from test_glove_synthetic import make_table
 

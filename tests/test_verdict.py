@@ -6,16 +6,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from calibration.verdict import (AMBER_RMS_DEG, GREEN_RMS_DEG, PAPER_TITLES, hook_deg, review_verdict)
-from devices.glove_5dt import SENSORS_5DT14
+from handcal.calibration.checks.verdict import (AMBER_RMS_DEG, GREEN_RMS_DEG, PAPER_TITLES, hook_deg, review_verdict)
+from handcal.devices.glove_5dt import SENSORS_5DT14
 
 INTERNAL = re.compile(r"\b\w+_(fe|abad|near|far)\b|\b(mcp|pip|dip) (f-e|ab-ad)\b")
 
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    from calibration.pipeline import process_session
-    from devices.simulator import VirtualSubject, simulate_session
+    from handcal.calibration.pipeline import process_session
+    from handcal.devices.simulator import VirtualSubject, simulate_session
 
     folder = tmp_path_factory.mktemp("verdict") / "S"
     simulate_session(folder, seed=2, subject=VirtualSubject(2, nominal=True), duration_scale=0.5,

@@ -1,5 +1,5 @@
 """Plain words for the operator: code names in a message replaced, file names left as they are."""
-from calibration.vocabulary import plain_words
+from handcal.calibration.vocabulary import plain_words
 
 
 def test_plain_words_replaces_code_names_but_not_file_names():

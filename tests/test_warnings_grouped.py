@@ -1,6 +1,6 @@
 """Warnings in plain words, said once per cause, and nothing said for a share of a trial that rounds to 0 %."""
-from calibration.determinacy import FRAME, Cause, report
-from devices.notices import Warnings
+from handcal.calibration.angles.determinacy import FRAME, Cause, report
+from handcal.core.notices import Warnings
 
 COLS = ("index_mcp_abad", "index_mcp_fe", "middle_mcp_fe")
 

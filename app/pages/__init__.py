@@ -1,1 +1,1 @@
-"""The wizard's pages: thin views that call `app.controller.WizardController` only."""
+"""The wizard's pages: thin views that call `handcal.app.controller.WizardController` only."""

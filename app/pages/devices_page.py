@@ -2,7 +2,7 @@
 
 Tracker "files": the lab records markers with its own software; no live tracker, each take's marker
 file is chosen on its recording page. The label map of the lab's files (a preset of
-devices.labels.PRESETS, or one edited in the mapping table after checking one of its files), their
+handcal.devices.labels.PRESETS, or one edited in the mapping table after checking one of its files), their
 units and a CSV's rate are chosen here.
 
 Tracker "lsl": a marker stream of the lab tracker's Lab Streaming Layer bridge. The page lists the
@@ -14,11 +14,11 @@ import math
 
 from PySide6 import QtCore, QtWidgets
 
-from app.background import Background
-from app.label_map_dialog import LabelMapDialog, seen_text
-from app.pages.base import BasePage
-from app.style import set_state_label, text_label
-from devices.errors import InputError
+from handcal.app.background import Background
+from handcal.app.label_map_dialog import LabelMapDialog, seen_text
+from handcal.app.pages.base import BasePage
+from handcal.app.style import set_state_label, text_label
+from handcal.core.errors import InputError
 
 FILES_TEXT = "Marker files from the lab's tracker (no live view)."
 FILES_HINT = ("Record each take in the lab's own tracker software at the same time as the glove, then choose "
@@ -32,7 +32,7 @@ MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc *.csv);;All files (*)"
 LSL_HINT = ("Start the tracker's LSL bridge (Qualisys, Vicon or OptiTrack LSL app) on the lab network, "
             "then pick its marker stream.")
 LSL_NONE = ("No marker stream found. Is the lab's LSL bridge running on this network? (Without a tracker: "
-            "python -m devices.lsl_fake_tracker.) Then press Refresh.")
+            "python -m handcal.devices.live.lsl_fake_tracker.) Then press Refresh.")
 
 _STATE_STYLE = {"running": "ok", "stopped": "warn", "disconnected": "bad", "error": "bad"}
 
@@ -197,7 +197,7 @@ class DevicesPage(BasePage):
                                                          ("lsl", "Lab Streaming Layer (live)")],
                                       self._choose_tracker, lambda: self._reconnect("tracker"), what="Tracker",
                                       per_row=2)
-        from devices.labels import PRESETS
+        from handcal.devices.labels import PRESETS
         # files mode: the label map, units and CSV rate of the lab's files
         self.files_panel = QtWidgets.QWidget()
         fl = QtWidgets.QVBoxLayout(self.files_panel)
@@ -339,7 +339,7 @@ class DevicesPage(BasePage):
         """Read a lab file's labels and open the mapping table on them (None, with the reason beside the
         choice, if the file cannot be read). Using the map makes it the session's files map, and the file the
         one the Markers page judges the markers by."""
-        from app.label_map_dialog import open_file_label_map
+        from handcal.app.label_map_dialog import open_file_label_map
         self.tracker_box.message.setText("")
         dlg, error = open_file_label_map(self.controller, path, self, self._files_map_chosen)
         if error:

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.pages.base import BasePage
-from app.style import set_state_label, text_label
+from handcal.app.pages.base import BasePage
+from handcal.app.style import set_state_label, text_label
 
 
 class ExportPage(BasePage):

@@ -1,4 +1,4 @@
-"""Page 3: the glove check before the first take (`app.services.glove_check` through the controller).
+"""Page 3: the glove check before the first take (`handcal.app.services.glove_check` through the controller).
 
 Three steps, each moving on once the repetitions asked for were seen: "make a fist, then open the hand
 wide" three times (every bend sensor must move), "spread the fingers apart and together" three times (the
@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.drawings import paint_movement
-from app.pages.base import BasePage
-from app.style import FitScrollArea, PictureWidget, set_state_label, text_label
-from calibration.glove_check import ANSWER_MIN_COUNTS, REPS_RANGE, REPS_SINGLE, SPREAD_SENSORS
-from calibration.vocabulary import sensor_name
-from devices.glove_5dt import COUNTS_MAX
+from handcal.app.drawings import paint_movement
+from handcal.app.pages.base import BasePage
+from handcal.app.style import FitScrollArea, PictureWidget, set_state_label, text_label
+from handcal.calibration.checks.glove_check import ANSWER_MIN_COUNTS, REPS_RANGE, REPS_SINGLE, SPREAD_SENSORS
+from handcal.calibration.vocabulary import sensor_name
+from handcal.devices.glove_5dt import COUNTS_MAX
 
 PHASES = {"bend": ("flexion", "Make a fist, then open the hand wide with the fingers straight. Repeat it "
                               "slowly three times."),
@@ -444,7 +444,7 @@ class GloveCheckPage(BasePage):
         self.use_order_btn.setVisible(bool(result.sensor_map))
         keys = tuple(result.answers)
         if keys != self._redo_keys:
-            from calibration.glove_check import ORDER_PROMPTS
+            from handcal.calibration.checks.glove_check import ORDER_PROMPTS
             words = {p.sensor: p.movement for p in ORDER_PROMPTS}
             self.redo_combo.clear()
             for k in keys:

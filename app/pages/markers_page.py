@@ -10,9 +10,9 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.drawings import MISSING, NEUTRAL, SEEN, marker_label_layout, paint_hand
-from app.pages.base import BasePage
-from app.style import PictureWidget, set_state_label, text_label
+from handcal.app.drawings import MISSING, NEUTRAL, SEEN, marker_label_layout, paint_hand
+from handcal.app.pages.base import BasePage
+from handcal.app.style import PictureWidget, set_state_label, text_label
 
 
 def project_2d(points: np.ndarray, labels, side: str = "right") -> np.ndarray:
@@ -123,7 +123,7 @@ class MarkersPage(BasePage):
         self.refresh_complete()
 
     def _browse_check_file(self):
-        from app.pages.trial_page import MARKER_FILE_FILTER
+        from handcal.app.pages.trial_page import MARKER_FILE_FILTER
         path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "A marker file of the lab's tracker", "",
                                                         MARKER_FILE_FILTER)
         if path:
@@ -131,7 +131,7 @@ class MarkersPage(BasePage):
 
     def check_marker_file(self, path):
         """Files mode: the mapping table on a lab file's labels; using it judges the markers by that file."""
-        from app.label_map_dialog import open_file_label_map
+        from handcal.app.label_map_dialog import open_file_label_map
         dlg, error = open_file_label_map(self.controller, path, self, lambda err: self._file_checked(err))
         if error:
             set_state_label(self.support, error, "bad")

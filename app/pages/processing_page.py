@@ -3,9 +3,9 @@ from __future__ import annotations
 
 from PySide6 import QtGui, QtWidgets
 
-from app.pages.base import BasePage
-from app.style import set_state_label, text_label
-from app.worker import ProcessWorker
+from handcal.app.pages.base import BasePage
+from handcal.app.style import set_state_label, text_label
+from handcal.app.worker import ProcessWorker
 
 
 class ProcessingPage(BasePage):

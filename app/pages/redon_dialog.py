@@ -3,7 +3,7 @@
 For a subject with an earlier calibration: pick it, record the short glove-only takes one after the other
 (the subject's calibrated angles shown live, improving after each take), then the verdict, the export into a new
 session folder of the subject (listed with its donnings), and the calibrated glove live (Try it live, glove only:
-a re-donning has no markers). Thin: `app.services.redon.RedonRun` does the work.
+a re-donning has no markers). Thin: `handcal.app.services.redon.RedonRun` does the work.
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import logging
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
-from app.style import set_state_label, text_label
-from calibration.vocabulary import angle_name
+from handcal.app.style import set_state_label, text_label
+from handcal.calibration.vocabulary import angle_name
 
 log = logging.getLogger(__name__)
 
@@ -146,7 +146,7 @@ class RedonDialog(QtWidgets.QDialog):
         self.finish_btn.setEnabled(False)
 
     def _live_final(self, calibration) -> None:
-        from calibration.stream import BlockCalibrator
+        from handcal.calibration.live.stream import BlockCalibrator
         live = self.run.live
         live.calibrator = BlockCalibrator(calibration, live.calibrator.sensors, live.calibrator.source)
         self.run.stage = "the re-donned calibration as exported"
@@ -172,6 +172,6 @@ class RedonDialog(QtWidgets.QDialog):
         if self.run is not None and self.recording is not None:
             try:
                 self.run.stop()
-            except Exception:                             # closing never loses the journal (devices.recorder)
+            except Exception:                             # closing never loses the journal (handcal.devices.live.recorder)
                 log.exception("re-donning: stopping the take on close")
         super().done(r)

@@ -1,6 +1,6 @@
 """Review: the verdict first, then the evidence.
 
-- The verdict line (`calibration.verdict.review_verdict` through the controller): green / amber / red.
+- The verdict line (`handcal.calibration.checks.verdict.review_verdict` through the controller): green / amber / red.
 - Overview: every sensor at once in plain names: PASS / CHECK / FAIL, the validation RMS, the mean and SD
   drawn against the paper's +-5 deg band, the calibrated range, and why it is not green.
 - Sensor fits and errors (the paper's Figs. 7-9): the fitted curve over its calibration points with the
@@ -18,10 +18,10 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.pages.base import BasePage
-from app.style import set_state_label, text_label
-from calibration.verdict import GREEN_RMS_DEG
-from calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION, bias_words, plain_words
+from handcal.app.pages.base import BasePage
+from handcal.app.style import set_state_label, text_label
+from handcal.calibration.checks.verdict import GREEN_RMS_DEG
+from handcal.calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION, bias_words, plain_words
 
 log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
@@ -44,7 +44,7 @@ def _num(x, fmt="{:.1f}"):
 def _error_words(s) -> str:
     """'mean error −11.7° (reads 11.7° high), SD 1.1°' of a SensorVerdict (reference − glove); an SD that
     could not be computed said as such."""
-    from calibration.validation import NO_SD, sd_text
+    from handcal.calibration.checks.validation import NO_SD, sd_text
 
     if s.mean_deg is None or not np.isfinite(s.mean_deg):
         return "no validation error to show"
@@ -331,7 +331,7 @@ class ReviewPage(BasePage):
             sv = names.get(code)
             pix = QtGui.QPixmap(12, 12)
             pix.fill(VERDICT_COLOURS[sv.colour] if sv is not None else QtGui.QColor("grey"))
-            from calibration.vocabulary import sensor_name
+            from handcal.calibration.vocabulary import sensor_name
             self.sensor.addItem(QtGui.QIcon(pix), sv.name if sv is not None else sensor_name(code), code)
         self.sensor.blockSignals(False)
         idx = self.sensor.findData(current)
@@ -363,7 +363,7 @@ class ReviewPage(BasePage):
                 sv = self._verdict.sensor(code)
             except KeyError:
                 sv = None
-        from calibration.vocabulary import angle_name, sensor_name
+        from handcal.calibration.vocabulary import angle_name, sensor_name
         name = sv.name if sv is not None else sensor_name(code)
         target = sv.angle_name if sv is not None else angle_name(d.get("angle", ""))
         self.fit_plot.setTitle(f"Calibration curve of the {name.lower()}")
@@ -429,7 +429,7 @@ class ReviewPage(BasePage):
         self.tables.clear()
         tables = self._verdict.tables if self._verdict is not None else ()
         if not tables:                            # no verdict: the result's own tables, as they are
-            from calibration.verdict import ReviewTable
+            from handcal.calibration.checks.verdict import ReviewTable
             tables = [ReviewTable(k, k, t.get("title", k), tuple(t.get("columns", [])),
                                   tuple(tuple(row) for row in t.get("rows", [])))
                       for k, t in r.tables.items()]

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
-from app.drawings import paint_measure_length, paint_measure_width
-from app.pages.base import BasePage
-from app.style import PictureWidget, text_label
-from devices.errors import InputError
-from devices.records import check_subject_id
+from handcal.app.drawings import paint_measure_length, paint_measure_width
+from handcal.app.pages.base import BasePage
+from handcal.app.style import PictureWidget, text_label
+from handcal.core.errors import InputError
+from handcal.core.records import check_subject_id
 
 _FIELDS = ("id", "side", "hand_length_mm", "palm_width_mm")
 
@@ -226,7 +226,7 @@ class SubjectPage(BasePage):
 
     def open_redon(self) -> None:
         """The re-donning dialog for the subject entered (its details stored first, as Next would)."""
-        from app.pages.redon_dialog import RedonDialog
+        from handcal.app.pages.redon_dialog import RedonDialog
         if not self._store_subject():
             return
         self.redon = RedonDialog(self.controller, self.controller.previous_calibrations(), self)
@@ -269,7 +269,7 @@ class SubjectPage(BasePage):
         ok = ok and length is not None and width is not None
         if not ok:
             return False
-        try:       # the valid ranges are decided in one place (hand_model.input_ranges), said by the records
+        try:       # the valid ranges are decided in one place (handcal.core.input_ranges), said by the records
             self.controller.set_subject(sid, "right" if self.right.isChecked() else "left", length, width)
         except InputError as exc:
             msg = str(exc)

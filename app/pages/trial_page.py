@@ -3,10 +3,10 @@
 Top: the picture, what to tell the subject, Record / Redo / Stop (Space records and stops), the countdown,
 and after Stop the quality gate's words (they scroll if long); under it the take's progress bar across the
 page (how much of the step's duration the take lasted), and under it a strip of the markers the take needs,
-green while the tracker sees them, red while missing (`app.marker_strip`). Below, joint by joint, the angles from
+green while the tracker sees them, red while missing (`handcal.app.marker_strip`). Below, joint by joint, the angles from
 the markers with the glove sensor that measures each joint, and each sensor's calibration curve forming
-(`app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
-A short sound marks the start and the end of a take (`app.sound`).
+(`handcal.app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
+A short sound marks the start and the end of a take (`handcal.app.sound`).
 
 With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
 the page then asks for that take's marker file (a box across the page under the header: the file, the
@@ -23,12 +23,12 @@ import time
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app import sound
-from app.drawings import paint_movement
-from app.live_plot import JointPlots
-from app.pages.base import BasePage
-from app.style import FitScrollArea, PictureWidget, set_state_label, text_label
-from calibration.vocabulary import MOVEMENT_ANGLES
+from handcal.app import sound
+from handcal.app.drawings import paint_movement
+from handcal.app.live_plot import JointPlots
+from handcal.app.pages.base import BasePage
+from handcal.app.style import FitScrollArea, PictureWidget, set_state_label, text_label
+from handcal.calibration.vocabulary import MOVEMENT_ANGLES
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
@@ -125,7 +125,7 @@ class TrialPage(BasePage):
         self.progress = _ThinProgress()
         self.progress.setRange(0, 1000)
         # which markers the tracker sees now (live trackers; files mode has none): green seen, red missing
-        from app.marker_strip import MarkerStrip
+        from handcal.app.marker_strip import MarkerStrip
         self.marker_strip = MarkerStrip()
         self.marker_strip.setVisible(False)
         self.quality = text_label("Press Record when the subject is ready.")
@@ -256,7 +256,7 @@ class TrialPage(BasePage):
         tab_lay.addWidget(self.angles_note)
         self.tabs.addTab(self._plot_tab, "Live signals")
         self._gl_tab = None
-        from app.gl_view import gl_available
+        from handcal.app.gl_view import gl_available
         if gl_available():
             self._gl_tab = QtWidgets.QWidget()
             QtWidgets.QVBoxLayout(self._gl_tab)
@@ -363,7 +363,7 @@ class TrialPage(BasePage):
 
     def _tab_changed(self, index):
         if self.tabs.widget(index) is self._gl_tab and self.hand3d is None:
-            from app.gl_view import HandView3D
+            from handcal.app.gl_view import HandView3D
             self.hand3d = HandView3D(self.controller)
             self._gl_tab.layout().addWidget(self.hand3d)
 
@@ -525,7 +525,7 @@ class TrialPage(BasePage):
 
     def fix_label_map(self):
         """Open the mapping table on the chosen file's labels; using the map imports the file again."""
-        from app.label_map_dialog import LabelMapDialog, seen_text
+        from handcal.app.label_map_dialog import LabelMapDialog, seen_text
         c = self.controller
         st = c.trials[self.step.name]
         if not st.marker_path:
@@ -547,7 +547,7 @@ class TrialPage(BasePage):
         return dlg
 
     def _label_map_chosen(self, dlg):
-        from devices.errors import InputError
+        from handcal.core.errors import InputError
         try:
             self.controller.set_files_label_map(dlg.result_map())
         except InputError as exc:

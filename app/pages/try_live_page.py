@@ -1,11 +1,11 @@
 """After Export: "Try it live" - the calibrated glove beside the mocap hand, with the per-joint difference.
 
-The glove's calibrated angles (`calibration.try_live.LiveCalibratedGlove`, apply's numbers) pose one hand,
+The glove's calibrated angles (`handcal.app.services.try_live_compare.LiveCalibratedGlove`, apply's numbers) pose one hand,
 the tracker's live marker angles (the session's `LiveAngleEstimator`) the other: 3-D hand models where
-OpenGL works (`app.gl_view`), 2-D drawings otherwise (`app.hand_sketch`; always offscreen). Beside them,
+OpenGL works (`handcal.app.gl_view`), 2-D drawings otherwise (`handcal.app.hand_sketch`; always offscreen). Beside them,
 glove minus mocap per joint, RMS over the newest 5 s, as bars. A tab lists each joint's absolute angles
 in degrees now (glove and markers), for a check with a goniometer ("Hold" freezes the numbers). A button starts / stops the LSL stream of
-the calibrated angles (`calibration.stream.BackgroundAngleStream`, what `handcal stream` publishes).
+the calibrated angles (`handcal.calibration.live.stream.BackgroundAngleStream`, what `handcal stream` publishes).
 The session's geometry is built in a worker when the page is entered (1-2 s).
 """
 from __future__ import annotations
@@ -15,11 +15,11 @@ import logging
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
-from app.background import Background
-from app.hand_sketch import DifferenceBars, HandSketch, finger_abad
-from app.pages.base import BasePage
-from app.try_live_session import DIFF_WINDOW_S
-from app.style import set_state_label, text_label
+from handcal.app.background import Background
+from handcal.app.hand_sketch import DifferenceBars, HandSketch, finger_abad
+from handcal.app.pages.base import BasePage
+from handcal.app.try_live_session import DIFF_WINDOW_S
+from handcal.app.style import set_state_label, text_label
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +58,7 @@ class TryLivePage(BasePage):
         self.tabs = QtWidgets.QTabWidget()
         self._gl_tab = None
         self.hands3d = None
-        from app.gl_view import gl_available
+        from handcal.app.gl_view import gl_available
         if gl_available():
             self._gl_tab = QtWidgets.QWidget()
             QtWidgets.QHBoxLayout(self._gl_tab).setContentsMargins(0, 0, 0, 0)
@@ -196,7 +196,7 @@ class TryLivePage(BasePage):
 
     def _tab_changed(self, index):
         if self.tabs.widget(index) is self._gl_tab and self.hands3d is None:
-            from app.gl_view import HandView3D
+            from handcal.app.gl_view import HandView3D
             self.hands3d = (HandView3D(self.controller), HandView3D(self.controller))
             for view, title in zip(self.hands3d, (self.glove_sketch.title, self.mocap_sketch.title)):
                 box = QtWidgets.QWidget()
@@ -241,7 +241,7 @@ class TryLivePage(BasePage):
 
     def show_degrees(self, view) -> None:
         """The table of each joint's absolute angles now: the calibrated glove's and the markers'."""
-        from calibration.vocabulary import angle_name, angle_short
+        from handcal.calibration.vocabulary import angle_name, angle_short
         rows = view.degrees(ORDER)
         table = self.degrees
         if table.rowCount() != len(rows):

@@ -12,5 +12,5 @@
 - `processing.Processing`: the pipeline run (progress, cancel), export, verdict, warnings, report path.
 - `try_live.LiveOutputs`: "Try it live" and the LSL angle stream on the exported calibration.
 
-`app.controller.WizardController` owns one of each and is the only object the pages talk to.
+`handcal.app.controller.WizardController` owns one of each and is the only object the pages talk to.
 """

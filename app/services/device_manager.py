@@ -16,9 +16,9 @@ from typing import Callable
 
 import numpy as np
 
-from devices.errors import InputError
-from devices.glove_5dt import MODEL_14, SENSORS_5DT14
-from devices.records import GloveInfo, TrackerInfo
+from handcal.core.errors import InputError
+from handcal.devices.glove_5dt import MODEL_14, SENSORS_5DT14
+from handcal.core.records import GloveInfo, TrackerInfo
 
 log = logging.getLogger(__name__)
 
@@ -35,8 +35,8 @@ class DeviceManager:
     recorded (a replay then keeps its trial); settings_changed(): called when a setting kept in
     session.json changed (files reading, label maps, the LSL stream).
 
-    glove_enumerator: stands in for `devices.hid_5dt.enumerate_gloves`; hid_module: stands in for
-    hidapi's `hid` module (e.g. devices.fake_hid.FakeHidModule in tests); None = the real hidapi."""
+    glove_enumerator: stands in for `handcal.devices.live.hid_5dt.enumerate_gloves`; hid_module: stands in for
+    hidapi's `hid` module (e.g. handcal.devices.live.fake_hid.FakeHidModule in tests); None = the real hidapi."""
 
     FILE_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 
@@ -54,7 +54,7 @@ class DeviceManager:
         self.glove_choice = None
         self.tracker_choice = None
         self.replay_folder: Path | None = None
-        self.files_labels_preset: str | None = None   # tracker 'files': devices.labels.PRESETS key or None
+        self.files_labels_preset: str | None = None   # tracker 'files': handcal.devices.labels.PRESETS key or None
         self.files_labels_map: dict | None = None     # tracker 'files': a map edited in the wizard (wins)
         self.files_rate_hz: float | None = None       # tracker 'files': the rate of the last imported file
         self.files_units = "mm"                       # tracker 'files': units of files that do not state them
@@ -71,7 +71,7 @@ class DeviceManager:
         try:
             if self._enumerate is not None:
                 return list(self._enumerate())
-            from devices.hid_5dt import enumerate_gloves
+            from handcal.devices.live.hid_5dt import enumerate_gloves
             return list(enumerate_gloves(self._hid))
         except Exception as exc:            # no hidapi, no permission: no glove
             log.info("no 5DT glove found: %s", exc)
@@ -93,8 +93,8 @@ class DeviceManager:
     def _simulation_pair(self):
         """The simulated tracker and glove, sharing one virtual subject (created once)."""
         if self._simulation is None:
-            from devices.simulator.live import simulated_devices
-            from devices.simulator.subject import VirtualSubject
+            from handcal.devices.simulator.live import simulated_devices
+            from handcal.devices.simulator.subject import VirtualSubject
             virtual = None
             subject = self._subject()
             if subject is not None:            # the virtual hand has the entered size and side
@@ -119,7 +119,7 @@ class DeviceManager:
         if choice == "simulated":
             src = self._simulation_pair()[1]
         else:
-            from devices.hid_5dt import Glove5DT
+            from handcal.devices.live.hid_5dt import Glove5DT
             path = self.gloves_found[glove_index].path if self.gloves_found else None
             src = Glove5DT(path, hid_module=self._hid, auto_reconnect=True)
         self.glove, self.glove_choice = src, choice
@@ -130,7 +130,7 @@ class DeviceManager:
                     lsl_source=None) -> None:
         """Choose the tracker source: 'simulated', 'replay' (a recorded session folder, sets the glove too),
         'files' (the lab records markers with its own software; each take's marker file is imported
-        after the glove take, see `import_marker_file`; labels_preset: a devices.labels.PRESETS key) or
+        after the glove take, see `import_marker_file`; labels_preset: a handcal.devices.labels.PRESETS key) or
         'lsl' (a marker stream of the lab's LSL bridge: lsl_source from `open_lsl_source`, started here;
         None = no stream chosen yet, the tracker is then none)."""
         if choice not in TRACKER_CHOICES:
@@ -167,7 +167,7 @@ class DeviceManager:
                 self.set_glove("simulated")
 
     def _use_files_tracker(self, labels_preset: str | None) -> None:
-        from devices.labels import PRESETS
+        from handcal.devices.labels import PRESETS
         if labels_preset is not None and labels_preset not in PRESETS:
             raise InputError("label preset", f"unknown preset {labels_preset!r} (expected one of "
                                              f"{', '.join(PRESETS)} or none)")
@@ -180,7 +180,7 @@ class DeviceManager:
     def files_label_map(self) -> dict:
         """The label map applied to imported marker files (spec label -> file label; {} = none): the one
         set with `set_files_label_map`, else the preset's."""
-        from devices.labels import PRESETS
+        from handcal.devices.labels import PRESETS
         if self.files_labels_map is not None:
             return dict(self.files_labels_map)
         return dict(PRESETS[self.files_labels_preset]) if self.files_labels_preset else {}
@@ -204,10 +204,10 @@ class DeviceManager:
     def survey_marker_file(self, path, rate_hz: float | None = None, unit_scale: float | None = None,
                            window_s=None):
         """Files mode, the mapping table: what a marker file holds (labels, rate, frames, gaps) and the
-        suggested map, starting from the current one (devices.marker_survey.MarkerSurvey). InputError for a
+        suggested map, starting from the current one (handcal.devices.files.marker_survey.MarkerSurvey). InputError for a
         file that cannot be read. rate_hz: for a CSV without a time column (default: the last imported
         file's rate); unit_scale: mm per file unit where the file does not say; window_s: only that part."""
-        from devices.marker_survey import survey_marker_file
+        from handcal.devices.files.marker_survey import survey_marker_file
         scale = unit_scale if unit_scale is not None else self.FILE_UNITS[self.files_units]
         if window_s is not None and window_s[1] is None:          # to the end of the file
             window_s = (window_s[0], float("inf"))
@@ -229,10 +229,10 @@ class DeviceManager:
         return self.tracker_choice == "lsl"
 
     def find_lsl_streams(self, timeout: float = LSL_FIND_TIMEOUT_S) -> list:
-        """The marker streams on the network (devices.lsl_markers.LslStreamRecord: name, type, channel_count,
+        """The marker streams on the network (handcal.devices.live.lsl_markers.LslStreamRecord: name, type, channel_count,
         rate_hz, host, source_id, marker_labels). Blocks `timeout` s listening: call it from a worker.
         LslUnavailable if pylsl cannot be loaded."""
-        from devices.lsl_markers import list_marker_streams
+        from handcal.devices.live.lsl_markers import list_marker_streams
         return list_marker_streams(timeout)
 
     def open_lsl_source(self, stream, labels_map=None, timeout: float = LSL_OPEN_TIMEOUT_S):
@@ -240,7 +240,7 @@ class DeviceManager:
         (default: `lsl_label_map()`). Blocks while it resolves the stream: call it from a worker, then hand
         the source to `set_tracker("lsl", lsl_source=...)` on the GUI thread. Reads no controller state
         but the map."""
-        from devices.lsl_markers import LslMarkerSource
+        from handcal.devices.live.lsl_markers import LslMarkerSource
         lmap = self.lsl_label_map() if labels_map is None else dict(labels_map)
         return LslMarkerSource(stream=stream, labels_map=lmap or None, timeout=timeout)
 
@@ -305,25 +305,25 @@ class DeviceManager:
 
     # the mapping table's back end (files and LSL) ----------------------------------------
     def label_presets(self) -> tuple[str, ...]:
-        from devices.labels import PRESETS
+        from handcal.devices.labels import PRESETS
         return tuple(PRESETS)
 
     def suggest_labels(self, labels, given=None):
-        """devices.labels.suggest_label_map: a LabelSuggestion for these file or stream labels, starting from
+        """handcal.devices.labels.suggest_label_map: a LabelSuggestion for these file or stream labels, starting from
         `given` (a map or a preset name; None: the best preset if most of its labels are there)."""
-        from devices.labels import suggest_label_map
+        from handcal.devices.labels import suggest_label_map
         return suggest_label_map(tuple(labels), given or None)
 
     def check_label_map_for(self, labels, mapping):
-        """The map applied to these labels (devices.labels.match_labels -> LabelMatch); InputError naming the
+        """The map applied to these labels (handcal.devices.labels.match_labels -> LabelMatch); InputError naming the
         entry if the map is not valid or does not fit them."""
-        from devices.labels import check_label_map, match_labels
+        from handcal.devices.labels import check_label_map, match_labels
         check_label_map(mapping, "label map")
         return match_labels(tuple(labels), mapping or None, "label map")
 
     # replay: both streams from one recorded session, trial by trial -------
     def _start_replay(self, folder, kind: str = "static") -> None:
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         folder = folder if folder is not None else self.replay_folder
         if folder is None:
             raise InputError("replay", "choose a recorded session folder to replay")
@@ -334,8 +334,8 @@ class DeviceManager:
         self._replay_trial(kind)
 
     def _replay_trial(self, kind: str) -> None:
-        from devices.replay import ReplayClock, ReplayGlove, ReplayMarkers
-        from devices.session_io import load_trial_glove, load_trial_markers
+        from handcal.devices.live.replay import ReplayClock, ReplayGlove, ReplayMarkers
+        from handcal.devices.files.session_io import load_trial_glove, load_trial_markers
         session = self._replay_session
         trials = (session.of_kind(kind, validation=False) or session.of_kind(kind)
                   or tuple(t for t in session.trials if t.markers and t.glove))
@@ -478,7 +478,7 @@ class DeviceManager:
 def _checked_label_map(mapping):
     """An operator's label map validated (InputError naming the entry), lists for the dorsum cluster, as
     session.json keeps it; None stays None (back to the preset)."""
-    from devices.labels import check_label_map
+    from handcal.devices.labels import check_label_map
     if mapping is None:
         return None
     checked = check_label_map(mapping, "label map")

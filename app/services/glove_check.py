@@ -1,6 +1,6 @@
 """`GloveCheckState`: the glove check before the first take (no Qt).
 
-Three steps, each waiting for the repetitions asked for (`calibration.glove_check`):
+Three steps, each waiting for the repetitions asked for (`handcal.calibration.checks.glove_check`):
   "bend"    make a fist and open the hand, three times: every bend sensor must move;
   "spread"  spread the fingers and bring them together, three times: the spread sensors;
   "order"   one movement at a time (each knuckle, each middle joint, each spread, the thumb's), twice each:
@@ -20,20 +20,20 @@ from typing import Callable
 
 import numpy as np
 
-from devices.errors import InputError
+from handcal.core.errors import InputError
 
 PHASES = ("bend", "spread", "order", "done")
 
 
 class GloveCheckState:
-    """The check of `devices.glove` (a DeviceManager) for subject().side; recording(): a take runs (the
+    """The check of `handcal.devices.glove` (a DeviceManager) for subject().side; recording(): a take runs (the
     movement asked for is then left alone)."""
 
     def __init__(self, devices, subject: Callable = lambda: None, recording: Callable[[], bool] = lambda: False):
         self._devices = devices
         self._subject = subject
         self._recording = recording
-        self._gc = None                      # calibration.glove_check.GloveCheck of the current glove
+        self._gc = None                      # handcal.calibration.checks.glove_check.GloveCheck of the current glove
         self._gc_for = (None, None)          # (glove, subject side) it checks: the glove as `_glove_key`
         self._gc_src = None                  # the source read from (a replay makes one per trial)
         self._gc_seq = 0
@@ -41,7 +41,7 @@ class GloveCheckState:
         self._gc_passed_for = None           # (glove source, subject side) once it passed
         self.accepted_broken: dict[str, str] = {}   # sensor -> the finding the operator accepted
         self.phase = "bend"
-        self.order = None                    # calibration.glove_check.OrderCheck during and after "order"
+        self.order = None                    # handcal.calibration.checks.glove_check.OrderCheck during and after "order"
         self.order_corrected: dict[str, str] = {}   # the correction the operator applied (read -> real)
         self.reps = 0                        # repetitions of the current bend / spread step seen so far
 
@@ -64,7 +64,7 @@ class GloveCheckState:
         return subject.side if subject is not None else None
 
     def check(self):
-        """The glove check of the current glove and subject side (calibration.glove_check.GloveCheck), made
+        """The glove check of the current glove and subject side (handcal.calibration.checks.glove_check.GloveCheck), made
         anew when either changed; None without a glove."""
         side = self._side()
         if self.glove is None:
@@ -81,7 +81,7 @@ class GloveCheckState:
     def restart(self) -> None:
         """Start the glove check again (e.g. after re-seating the glove): min/max, findings, acceptances and
         the order found; the glove's own order (the driver's) is used again until the check corrects it."""
-        from calibration.glove_check import GloveCheck, glove_side
+        from handcal.calibration.checks.glove_check import GloveCheck, glove_side
         g = self.glove
         side = self._side()
         if g is not None and g.sensor_map and not self._recording():
@@ -97,7 +97,7 @@ class GloveCheckState:
         self._set_phase("bend")
 
     def _set_phase(self, phase: str) -> None:
-        from calibration.glove_check import OrderCheck
+        from handcal.calibration.checks.glove_check import OrderCheck
         self.phase, self.reps = phase, 0
         now = self._now()
         if self._gc is not None:
@@ -136,7 +136,7 @@ class GloveCheckState:
     def poll(self):
         """Feed the glove's samples since the last call to the check, move on to the next step once the
         repetitions asked for are seen; its report (GloveCheckReport), or None."""
-        from calibration.glove_check import REPS_RANGE, SPREAD_SENSORS
+        from handcal.calibration.checks.glove_check import REPS_RANGE, SPREAD_SENSORS
         check = self.check()
         if check is None:
             return None
@@ -174,11 +174,11 @@ class GloveCheckState:
             self.phase = "done"
 
     def order_progress(self):
-        """The movement asked for now (calibration.glove_check.PromptProgress), None outside the order step."""
+        """The movement asked for now (handcal.calibration.checks.glove_check.PromptProgress), None outside the order step."""
         return self.order.progress() if self.phase == "order" and self.order is not None else None
 
     def order_result(self):
-        """What the order step found so far (calibration.glove_check.OrderResult), None before it."""
+        """What the order step found so far (handcal.calibration.checks.glove_check.OrderResult), None before it."""
         if self.order is None:
             return None
         return self.order.result(ignore=tuple(self.accepted_broken))
@@ -187,7 +187,7 @@ class GloveCheckState:
         """The operator takes the order the check found: the glove source reorders every block from now on
         (recorded files hold the corrected columns), what the check has seen is reordered alike, and
         session.json records it as glove.sensor_map. Returns the glove's whole sensor map."""
-        from devices.sensor_map import compose, sensor_order
+        from handcal.devices.sensor_map import compose, sensor_order
         r = self.order_result()
         if r is None or not r.sensor_map:
             raise InputError("glove check", "no other sensor order was found to apply")
@@ -231,7 +231,7 @@ class GloveCheckState:
         return self._gc_report
 
     def _ok(self, report) -> bool:
-        from calibration.glove_check import MIN_SAMPLES
+        from handcal.calibration.checks.glove_check import MIN_SAMPLES
         if report is None or report.side_ok is False or report.n_samples < MIN_SAMPLES:
             return False
         if self.phase != "done":
@@ -284,7 +284,7 @@ class GloveCheckState:
         return hasattr(self.glove, "start_raw_log")
 
     def start_raw_log(self, path):
-        """Write the glove's raw reports to `path` from now on (`devices.hid_5dt.RawReportLog`)."""
+        """Write the glove's raw reports to `path` from now on (`handcal.devices.live.hid_5dt.RawReportLog`)."""
         if not self.can_write_raw:
             raise InputError("glove", "only a 5DT glove over USB has raw reports to write")
         return self.glove.start_raw_log(path)
@@ -298,7 +298,7 @@ class GloveCheckState:
 
     # ------------------------------------------------------------ session.json
     def glove_info(self, base):
-        """session.json `glove`: `base` (devices.records.GloveInfo from the device manager) with the sensors
+        """session.json `glove`: `base` (handcal.core.records.GloveInfo from the device manager) with the sensors
         accepted as broken (sensor -> why) and the sensor order in use (the glove source's sensor map)."""
         import dataclasses
         from types import MappingProxyType

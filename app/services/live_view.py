@@ -1,6 +1,6 @@
 """`LiveView`: the live angle estimator the recording pages plot, and the worker refreshing it (no Qt).
 
-One `calibration.live_angles.LiveAngleEstimator` per subject, marker set, session and processing result,
+One `handcal.calibration.live.live_angles.LiveAngleEstimator` per subject, marker set, session and processing result,
 made with the default geometry and at once refreshed from the session's takes so far in a worker
 thread (`LiveGeometry.from_session`, 0.15-2 s); the new geometry is swapped in as one attribute, so the
 plots go on meanwhile. A newer refresh wins over an older one still running.
@@ -36,7 +36,7 @@ class LiveView:
         self._zero_changed: str | None = None
 
     def estimator(self):
-        """The live angle estimator the recording pages plot (calibration.live_angles.LiveAngleEstimator),
+        """The live angle estimator the recording pages plot (handcal.calibration.live.live_angles.LiveAngleEstimator),
         one per subject, marker set, session and processing result; None without a subject. Made with the
         default geometry and at once refreshed from the session's takes (`refresh_live_geometry`)."""
         subject, marker_set = self._subject(), self._marker_set()
@@ -45,7 +45,7 @@ class LiveView:
         result = self._result()
         key = (subject, marker_set, self._folder(), id(result) if result is not None else None)
         if self._live is None or key != self._live_key:
-            from calibration.live_angles import LiveAngleEstimator, fitted_coupling
+            from handcal.calibration.live.live_angles import LiveAngleEstimator, fitted_coupling
             s = subject
             coupling = fitted_coupling(result.personalised) if result is not None else {}
             self._live = LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, marker_set=marker_set,
@@ -58,12 +58,12 @@ class LiveView:
     # ------------------------------------------------------------ the take in progress
     def begin_take(self, kind: str, rate_hz: float) -> None:
         """A take of `kind` starts: the estimator keeps its frames and angles; `tick` refits the take's own
-        centres from them as it goes (`calibration.live_angles.REFIT_KINDS`)."""
+        centres from them as it goes (`handcal.calibration.live.live_angles.REFIT_KINDS`)."""
         est = self._live
         self._take = None
         if est is None:
             return
-        from calibration.live_angles import REFIT_EVERY_S
+        from handcal.calibration.live.live_angles import REFIT_EVERY_S
         est.begin_take()
         self._take = {"kind": kind, "rate": float(rate_hz) or 60.0, "due": REFIT_EVERY_S, "est": est}
 
@@ -74,7 +74,7 @@ class LiveView:
         take, folder = self._take, self._folder()
         if take is None or folder is None or self._files_mode() or take["est"] is not self._live:
             return False
-        from calibration.live_angles import REFIT_EVERY_S, REFIT_KINDS
+        from handcal.calibration.live.live_angles import REFIT_EVERY_S, REFIT_KINDS
         est = take["est"]
         if take["kind"] not in REFIT_KINDS or any(t.is_alive() for t in self._live_threads):
             return False
@@ -88,7 +88,7 @@ class LiveView:
             gen = self._live_gen
 
         def work():                          # worker thread: plain Python, no Qt
-            from calibration.live_angles import LiveGeometry
+            from handcal.calibration.live.live_angles import LiveGeometry
             try:
                 geometry = LiveGeometry.from_session(folder, marker_set, partial=(kind, so_far))
             except Exception as exc:         # the live view must never stop the wizard
@@ -117,7 +117,7 @@ class LiveView:
         return None if values is None else (values, tuple(est.columns), dict(est.untrusted), take["rate"])
 
     def geometry(self):
-        """The geometry the live plots rest on now (calibration.live_angles.LiveGeometry), None without one."""
+        """The geometry the live plots rest on now (handcal.calibration.live.live_angles.LiveGeometry), None without one."""
         return self._live.geometry if self._live is not None else None
 
     def refresh(self) -> bool:
@@ -134,7 +134,7 @@ class LiveView:
             gen = self._live_gen
 
         def work():                          # worker thread: plain Python, no Qt
-            from calibration.live_angles import LiveGeometry
+            from handcal.calibration.live.live_angles import LiveGeometry
             try:
                 geometry = LiveGeometry.from_session(folder, marker_set)
             except Exception as exc:         # the live view must never stop the wizard

@@ -2,7 +2,7 @@
 
 The labels come from the live tracker (simulator, replay, LSL: its marker names after the map) or, with
 marker files from the lab's tracker, from a lab file the operator checked (`note_checked_file`: its labels,
-read with the files label map in use). `calibration.marker_support` says what the method can compute from
+read with the files label map in use). `handcal.calibration.checks.marker_support` says what the method can compute from
 them. The first take waits until that is known and is either the whole calibration, or a reduced one the
 operator agreed to (`accept_reduced`); a set that allows no angle blocks. Once agreed, the takes are expected
 to hold only the labels there were (`expected_labels`: the quality gate and the import ask for those).
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from devices.labels import is_cluster_label
+from handcal.devices.labels import is_cluster_label
 
 
 class MarkerCheck:
@@ -48,9 +48,9 @@ class MarkerCheck:
         return names, tuple(n for n in names if is_cluster_label(n))
 
     def support(self):
-        """calibration.marker_support.MarkerSupport of the current markers and method, or None (files mode
+        """handcal.calibration.checks.marker_support.MarkerSupport of the current markers and method, or None (files mode
         before a lab file was checked, or no tracker)."""
-        from calibration.marker_support import marker_support
+        from handcal.calibration.checks.marker_support import marker_support
         present = self._present()
         if present is None:
             return None

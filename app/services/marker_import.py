@@ -12,9 +12,9 @@ import logging
 from pathlib import Path
 from typing import Callable
 
-from devices.errors import InputError
+from handcal.core.errors import InputError
 
-from app.services.take_recorder import TrialState
+from handcal.app.services.take_recorder import TrialState
 
 log = logging.getLogger(__name__)
 
@@ -46,13 +46,13 @@ class MarkerImporter:
         file may be imported for the same take later (it replaces the converted copy; the lab's file is
         never touched). unit_scale: mm per file unit for files that do not state their units (TSV, CSV;
         default `files_units`); rate_hz default `files_csv_rate_hz`, else the last imported file's.
-        What the checks of `calibration.plausibility` that need no other take find (size and units, side,
+        What the checks of `handcal.calibration.checks.plausibility` that need no other take find (size and units, side,
         label order, identical digits) goes to `.marker_notes`; markers a unit factor off are refused."""
         import dataclasses
-        from calibration.quality import RULES
-        from devices.c3d_io import write_c3d
-        from devices.labels import labels_problem
-        from devices.session_io import check_window, read_markers
+        from handcal.calibration.checks.trial_quality import RULES
+        from handcal.devices.files.c3d_io import write_c3d
+        from handcal.devices.labels import labels_problem
+        from handcal.devices.files.session_io import check_window, read_markers
         state = self._takes.trials[name]
         dev = self._devices
         state.marker_error = state.labels_problem = None
@@ -80,8 +80,8 @@ class MarkerImporter:
                 need = tuple(lab for lab in need if lab in set(expected))
             problem = labels_problem(markers, need, str(path))
             if problem is not None:
-                from devices.labels import is_cluster_label
-                from hand_model.marker_labels import SPEC_LABELS
+                from handcal.devices.labels import is_cluster_label
+                from handcal.hand_model.marker_labels import SPEC_LABELS
                 spec = {lab.upper() for lab in SPEC_LABELS}
                 unused = [lab for lab in markers.labels if lab.upper() not in spec and not is_cluster_label(lab)]
                 state.labels_problem = str(problem)
@@ -122,13 +122,13 @@ class MarkerImporter:
         return None
 
     def _import_findings(self, kind: str, markers, path) -> tuple[str, ...]:
-        """The plausibility checks one imported take allows (`calibration.plausibility`), as plain lines:
+        """The plausibility checks one imported take allows (`handcal.calibration.checks.plausibility`), as plain lines:
         a static take against the subject's hand size (an InputError, i.e. refused, when a unit factor off)
         and its label order; a movement take's side against the subject's, given an imported static
         take; two digits moving as one. Processing runs them all again on the whole session."""
-        from calibration.hand_frame import DorsumFrame
-        from calibration.plausibility import identical_digits, knuckle_order, scale_check, side_check
-        from devices.notices import Warnings
+        from handcal.calibration.personalised.hand_frame import DorsumFrame
+        from handcal.calibration.checks.plausibility import identical_digits, knuckle_order, scale_check, side_check
+        from handcal.core.notices import Warnings
         s = self._store.subject
         w = Warnings()
         flip = (lambda m: m.mirrored()) if s.side == "left" else (lambda m: m)

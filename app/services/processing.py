@@ -1,6 +1,6 @@
 """`Processing`: the calibration pipeline on the session, and what comes of it (no Qt).
 
-`run` calls `calibration.pipeline.process_session` on the session folder (from a worker thread, with
+`run` calls `handcal.calibration.pipeline.process_session` on the session folder (from a worker thread, with
 `progress(fraction, message)` and `cancel() -> bool`; the simulated subject waits meanwhile), keeps the
 result (`ProcessState`) and whether a take changed since (`stale`); `export` writes calibration.json and
 report.html into the session folder. Also: the review verdict (once per result), the run's warnings,
@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 if TYPE_CHECKING:
-    from calibration.pipeline import ProcessResult
+    from handcal.calibration.pipeline import ProcessResult
 
 
 @dataclass
@@ -43,16 +43,16 @@ class Processing:
         self.state.stale = True
 
     def options(self):
-        from calibration.pipeline import ProcessOptions
+        from handcal.calibration.pipeline import ProcessOptions
         method = "reference" if self._marker_set() == "reference" else "ik"
         return ProcessOptions(calibrate_against={"fingers": method, "thumb": method})
 
     def run(self, progress=None, cancel=None) -> ProcessResult:
         """The pipeline on the session folder (call from a worker thread). Stores and returns the result;
-        `calibration.steps.Cancelled` when cancel() said so (the earlier result stays)."""
+        `handcal.core.progress.Cancelled` when cancel() said so (the earlier result stays)."""
         from contextlib import nullcontext
 
-        from calibration.pipeline import process_session
+        from handcal.calibration.pipeline import process_session
         hand = self._simulated_hand()
         # the simulated subject waits meanwhile (its clock stands still), not competing for the CPU
         with hand.hold() if hand is not None else nullcontext():
@@ -62,7 +62,7 @@ class Processing:
 
     def export(self) -> tuple[Path, Path]:
         """calibration.json + report.html into the session folder (write_outputs, atomic)."""
-        from calibration.pipeline import write_outputs
+        from handcal.calibration.pipeline import write_outputs
         if self.state.result is None:
             raise RuntimeError("nothing processed yet")
         paths = tuple(Path(p) for p in write_outputs(self.state.result, self._folder()))
@@ -70,17 +70,17 @@ class Processing:
         return paths
 
     def review_verdict(self):
-        """calibration.verdict.review_verdict of the last processing result (once per result), or None."""
+        """handcal.calibration.checks.verdict.review_verdict of the last processing result (once per result), or None."""
         r = self.state.result
         if r is None:
             return None
         if self._verdict[0] is not r:
-            from calibration.verdict import review_verdict
+            from handcal.calibration.checks.verdict import review_verdict
             self._verdict = (r, review_verdict(r))
         return self._verdict[1]
 
     def run_warnings(self) -> list:
-        """What the last processing run found (devices.notices.Notice: warnings, then notes), those of one
+        """What the last processing run found (handcal.core.notices.Notice: warnings, then notes), those of one
         cause joined into one (`Warnings.grouped`)."""
         r = self.state.result
         if r is None:
@@ -90,7 +90,7 @@ class Processing:
 
     def fitted_coupling(self) -> dict:
         """The processed session's DIP-PIP coupling per finger (the live DIP follows it), else {} (the paper's)."""
-        from calibration.live_angles import fitted_coupling
+        from handcal.calibration.live.live_angles import fitted_coupling
         r = self.state.result
         return fitted_coupling(r.personalised) if r is not None else {}
 

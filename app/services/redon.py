@@ -2,8 +2,8 @@
 
     run = RedonRun(calibration_path, folder, glove_source)   # a new glove-only session folder (session.json)
     run.steps                                                # the takes to record: [RedonStep]
-    run.start(name); ...; run.stop()                         # records one glove take (crash-safe, devices.recorder)
-    run.live.poll()                                          # the calibrated angles live (calibration.try_live)
+    run.start(name); ...; run.stop()                         # records one glove take (crash-safe, handcal.devices.live.recorder)
+    run.live.poll()                                          # the calibrated angles live (handcal.app.services.try_live_compare)
     result = run.finish()                                    # handcal redon on the takes: RedonResult (verdict)
     run.export()                                             # <folder>.redon/calibration.json + report.html
 
@@ -16,8 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from devices.errors import InputError
-from devices.trial_kinds import HELD_KINDS, REDON_MIN_S
+from handcal.core.errors import InputError
+from handcal.core.trial_kinds import HELD_KINDS, REDON_MIN_S
 
 _TEXT = {
     "static": "Hand flat, palm down, fingers together, thumb spread in the plane of the palm: hold still.",
@@ -41,10 +41,10 @@ class RedonRun:
     """One re-donning in the wizard: the earlier calibration, a new glove-only session folder, the running glove."""
 
     def __init__(self, calibration_path, folder, glove_source):
-        from calibration.calibration_file import load_calibration
-        from calibration.try_live import LiveCalibratedGlove
-        from devices.records import GloveInfo, Session, Subject, TrackerInfo
-        from devices.session_io import save_session
+        from handcal.calibration.output.calibration_file import load_calibration
+        from handcal.app.services.try_live_compare import LiveCalibratedGlove
+        from handcal.core.records import GloveInfo, Session, Subject, TrackerInfo
+        from handcal.devices.files.session_io import save_session
 
         self.calibration_path = Path(calibration_path)
         self.calibration = load_calibration(calibration_path)
@@ -78,7 +78,7 @@ class RedonRun:
         self.stage = "earlier calibration"           # what the live angles use now
 
     def start(self, name: str) -> None:
-        from devices.recorder import TrialRecorder
+        from handcal.devices.live.recorder import TrialRecorder
 
         step = next((s for s in self.steps if s.name == name), None)
         if step is None:
@@ -103,9 +103,9 @@ class RedonRun:
         return tuple(s.name for s in self.steps if s.name not in self.recorded)
 
     def _improve(self) -> None:
-        from calibration.redon import RedonEstimator
-        from calibration.stream import BlockCalibrator
-        from devices.session_io import load_session, load_trial_glove
+        from handcal.calibration.redon.carry_over import RedonEstimator
+        from handcal.calibration.live.stream import BlockCalibrator
+        from handcal.devices.files.session_io import load_session, load_trial_glove
 
         ses = load_session(self.folder)
         takes = [(t.kind, load_trial_glove(ses, t)) for t in ses.trials if t.glove]
@@ -120,8 +120,8 @@ class RedonRun:
         self.stage = "re-donned (every take)" if full else "re-zeroed on the static take"
 
     def finish(self):
-        """handcal redon on the recorded takes -> calibration.redon_command.RedonResult (its verdict)."""
-        from calibration.redon_command import redon_session
+        """handcal redon on the recorded takes -> handcal.calibration.redon.session.RedonResult (its verdict)."""
+        from handcal.calibration.redon.session import redon_session
 
         if self.missing:
             raise InputError("re-donning", "record " + ", ".join(self.missing) + " first")
@@ -130,7 +130,7 @@ class RedonRun:
 
     def export(self, out_dir=None) -> tuple[Path, Path]:
         """Write calibration.json and report.html (default `<folder>.redon`)."""
-        from calibration.redon_command import write_redon
+        from handcal.calibration.redon.session import write_redon
 
         if self.result is None:
             self.finish()

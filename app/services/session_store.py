@@ -1,6 +1,6 @@
 """`SessionStore`: where the wizard's records live on disk (no Qt).
 
-The data folder (`devices.storage.DataFolder`: subjects, sessions, calibrations, unfinished recordings),
+The data folder (`handcal.devices.files.storage.DataFolder`: subjects, sessions, calibrations, unfinished recordings),
 the current subject, the current session folder (created at the first recording, never reused) and its
 session.json: written whole, atomically, every time a take or a setting changes (nothing is lost).
 Also: resuming an interrupted session, naming a new take so nothing is overwritten, reading a take's
@@ -12,14 +12,14 @@ import dataclasses
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from devices.errors import InputError
-from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
-from devices.storage import DataFolder
+from handcal.core.errors import InputError
+from handcal.core.records import GloveInfo, Session, Subject, TrackerInfo, Trial
+from handcal.devices.files.storage import DataFolder
 
 
 class SessionStore:
     """The data folder, subject and session folder of one wizard run. recover: turn unfinished recordings
-    of earlier runs into trials now (`recoveries`: devices.storage recovery records)."""
+    of earlier runs into trials now (`recoveries`: handcal.devices.files.storage recovery records)."""
 
     def __init__(self, data_root=None, recover: bool = True):
         self.data = DataFolder(data_root)
@@ -106,13 +106,13 @@ class SessionStore:
 
     def take_names(self, folder) -> list[str]:
         """The takes session.json of `folder` lists (InputError, one line, if it cannot be read)."""
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         return [t.name for t in load_session(folder).trials]
 
     def open_for_resume(self, folder) -> Session:
         """Make an interrupted session's folder the current one; returns its Session. InputError (one line) if
         session.json is unreadable or belongs to another subject."""
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         folder = Path(folder)
         session = load_session(folder)
         if self.subject is not None and session.subject.id != self.subject.id:
@@ -146,14 +146,14 @@ class SessionStore:
 
     def load(self) -> Session:
         """The current session.json."""
-        from devices.session_io import load_session
+        from handcal.devices.files.session_io import load_session
         return load_session(self.folder)
 
     def save(self, trials: Sequence[Trial], glove: GloveInfo, tracker: TrackerInfo, wizard: Mapping) -> Session:
         """Write session.json: the subject, the devices, these (current) takes and the wizard's settings
         (`extra.wizard`); earlier takes no longer current go to `extra.discarded_takes`, keys others wrote
         (the recorder's `recordings`) are kept."""
-        from devices.session_io import save_session
+        from handcal.devices.files.session_io import save_session
         previous = self.load() if self.has_session_file else None
         session = session_record(previous, self.subject, self.folder, tuple(trials), glove, tracker, wizard,
                                  self.operator, self.notes)
@@ -183,19 +183,19 @@ class SessionStore:
         glove's LSL-corrected time of a row of `<take>.glove.csv` is `time_s + lsl_time_origin_s`
         (this machine's LSL clock; the same holds for the C3D's frame k at k / rate), and
         `lsl_minus_source_s` is the offset applied (0 where both clocks are one)."""
-        from devices.recorder import note_lsl_clock
+        from handcal.devices.live.recorder import note_lsl_clock
         note_lsl_clock(self.folder, take, info)
 
     # ------------------------------------------------------------ takes read back
     def take_markers(self, take: str):
         """MarkerData of take `take` of the current session."""
-        from devices.session_io import load_trial_markers
+        from handcal.devices.files.session_io import load_trial_markers
         session = self.load()
         return load_trial_markers(session, session.trial(take))
 
     def take_glove(self, take: str):
         """GloveData of take `take` of the current session."""
-        from devices.session_io import load_trial_glove
+        from handcal.devices.files.session_io import load_trial_glove
         return load_trial_glove(self.load(), take)
 
 

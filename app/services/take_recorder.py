@@ -1,8 +1,8 @@
 """`TakeRecorder`: the protocol's steps and their takes (no Qt).
 
-A take is recorded on the live sources' own clock (`devices.recorder.TrialRecorder`: its window starts
+A take is recorded on the live sources' own clock (`handcal.devices.live.recorder.TrialRecorder`: its window starts
 and stops at source time stamps, never the wall clock), named so that no earlier take is overwritten,
-then quality-checked (`calibration.quality.check_trial`, with marker-chain angles zeroed on the static
+then quality-checked (`handcal.calibration.checks.trial_quality.check_trial`, with marker-chain angles zeroed on the static
 take, else the live estimator's). A redone step keeps its earlier takes on disk (listed as discarded);
 a cancelled take is still written; a take interrupted by quitting is kept as its step's take, marked
 `interrupted` (`interrupt_recording`). Each step's state is a `TrialState`.
@@ -16,10 +16,10 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from devices.errors import InputError
-from devices.records import Session, Trial
+from handcal.core.errors import InputError
+from handcal.core.records import Session, Trial
 
-from app.protocol import Step
+from handcal.app.protocol import Step
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +30,7 @@ class TrialState:
 
     step: Step
     trial: Trial | None = None
-    report: object | None = None          # calibration.quality.QualityReport
+    report: object | None = None          # handcal.calibration.checks.trial_quality.QualityReport
     accepted: bool = False                # quality ok, or the operator kept it anyway
     error: str | None = None
     problems: tuple = ()                  # the recording window's findings, e.g. "the tracker sent nothing
@@ -129,7 +129,7 @@ class TakeRecorder:
 
     def gate_estimator(self):
         """A LiveAngleEstimator for the current subject (posed relative to the static trial if recorded)."""
-        from calibration.live_angles import LiveAngleEstimator
+        from handcal.calibration.live.live_angles import LiveAngleEstimator
         s = self._store.subject
         static = None
         st = self.trials.get("static")
@@ -168,7 +168,7 @@ class TakeRecorder:
 
         t_start: the take's start on the sources' clock (default: their newest time stamp now); samples
         from then on that the sources already emitted are part of the take."""
-        from devices.recorder import TrialRecorder
+        from handcal.devices.live.recorder import TrialRecorder
         if self.recording:
             raise RuntimeError("already recording")
         dev = self._devices
@@ -245,8 +245,8 @@ class TakeRecorder:
             self._save_session()             # the take stays on disk, listed as discarded
 
     def check_quality(self, name: str) -> TrialState:
-        """Run calibration.quality.check_trial on the recorded take; sets .report and .accepted."""
-        from calibration.quality import check_trial
+        """Run handcal.calibration.checks.trial_quality.check_trial on the recorded take; sets .report and .accepted."""
+        from handcal.calibration.checks.trial_quality import check_trial
         state = self.trials[name]
         if state.trial is not None and state.trial.markers is None and self._devices.files_mode:
             state.report, state.accepted, state.error = None, False, None   # waits for its marker file
@@ -266,8 +266,8 @@ class TakeRecorder:
     def _trial_angles(self, name: str, markers):
         """AngleTable of a take for the quality gate: marker-chain angles zeroed on the static take (no
         inverse-kinematics ambiguity), else the live estimator's, else None (only gaps are judged)."""
-        from calibration.angle_table import AngleTable
-        from calibration.marker_angles import marker_chain_angles
+        from handcal.calibration.angles.angle_table import AngleTable
+        from handcal.calibration.angles.marker_angles import marker_chain_angles
         static_name = next((n for n, t in self.trials.items() if t.step.kind == "static" and t.trial is not None), None)
         try:
             static = markers if name == static_name else self.trial_markers(static_name)
@@ -289,7 +289,7 @@ class TakeRecorder:
     def _live_angles(self, name: str):
         """(AngleTable, {column: why not shown}) of the step's take as the live plot showed it, (None, {}) if
         it was not watched live (files mode, a take adopted from disk)."""
-        from calibration.angle_table import AngleTable
+        from handcal.calibration.angles.angle_table import AngleTable
         got = None if self._devices.files_mode else self._live_take(name)
         if got is None:
             return None, {}
@@ -297,7 +297,7 @@ class TakeRecorder:
         return AngleTable(np.arange(values.shape[0]) / rate, columns, values, np.zeros(len(columns))), why
 
     def _estimator_from(self, static):
-        from calibration.live_angles import LiveAngleEstimator
+        from handcal.calibration.live.live_angles import LiveAngleEstimator
         s = self._store.subject
         return LiveAngleEstimator(s.hand_length_mm, s.palm_width_mm, s.side, static=static)
 
@@ -323,7 +323,7 @@ class TakeRecorder:
     def gate_glove(self, name: str):
         """The take's GloveData for the quality gate, without the sensors accepted as broken; None if the take
         has no glove file (InputError if it cannot be read)."""
-        from devices.glove import GloveData
+        from handcal.devices.glove import GloveData
         t = self.trials[name].trial
         if t is None or not t.glove:
             return None

@@ -1,10 +1,10 @@
 """`LiveOutputs`: what the exported calibration does live (no Qt): "Try it live" (the calibrated glove
-beside the mocap angles, `app.try_live_session`) and the LSL `JointAngles` stream (as `handcal stream`)."""
+beside the mocap angles, `handcal.app.try_live_session`) and the LSL `JointAngles` stream (as `handcal stream`)."""
 from __future__ import annotations
 
 from typing import Callable
 
-from devices.errors import InputError
+from handcal.core.errors import InputError
 
 
 class LiveOutputs:
@@ -16,19 +16,19 @@ class LiveOutputs:
         self._devices = devices
         self._processing = processing
         self._marker_set = marker_set
-        self.try_live = None                 # app.try_live_session.TryLiveSession while "Try it live" runs
-        self.angle_stream = None             # calibration.stream.BackgroundAngleStream while streaming
+        self.try_live = None                 # handcal.app.try_live_session.TryLiveSession while "Try it live" runs
+        self.angle_stream = None             # handcal.calibration.live.stream.BackgroundAngleStream while streaming
 
     def prepare_try_live(self):
-        """(slow, ~1-2 s: call from a worker) -> app.try_live_session.TryLiveParts: the exported calibration
+        """(slow, ~1-2 s: call from a worker) -> handcal.app.try_live_session.TryLiveParts: the exported calibration
         and the mocap angle estimator on the whole session's geometry (`LiveGeometry.from_session`, with the
         processed DIP-PIP coupling). InputError if nothing was exported or the glove does not match it."""
-        from app.try_live_session import TryLiveParts
+        from handcal.app.try_live_session import TryLiveParts
         path = self._processing.calibration_path
         if path is None:
             raise InputError("calibration", "save the calibration first (Export page)")
-        from calibration.calibration_file import load_calibration
-        from calibration.live_angles import LiveAngleEstimator, LiveGeometry
+        from handcal.calibration.output.calibration_file import load_calibration
+        from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry
         calibration = load_calibration(path)
         s, folder = self._store.subject, self._store.folder
         estimator = None
@@ -41,12 +41,12 @@ class LiveOutputs:
     def start_try_live(self, parts):
         """Begin "Try it live" on the running glove (and tracker, if live) with prepared parts; returns the
         TryLiveSession the page polls (`poll()` -> TryLiveView)."""
-        from app.try_live_session import TryLiveSession
+        from handcal.app.try_live_session import TryLiveSession
         self.stop_try_live()
         glove = self._devices.glove
         if glove is None:
             raise InputError("devices", "no glove is running (Devices page)")
-        from devices.sensor_map import use_calibration_order
+        from handcal.devices.sensor_map import use_calibration_order
         use_calibration_order(glove, parts.calibration.get("glove"))     # the order it was calibrated in
         tracker = self._devices.tracker if parts.estimator is not None else None
         self.try_live = TryLiveSession(parts, glove, tracker)
@@ -56,7 +56,7 @@ class LiveOutputs:
         self.try_live = None
 
     def rezero_try_live(self) -> str:
-        """Re-zero on the static pose held now (`calibration.rezero`: offsets only, from the exported calibration):
+        """Re-zero on the static pose held now (`handcal.calibration.live.rezero`: offsets only, from the exported calibration):
         the Try-it-live glove, and the LSL stream if one runs (its own glove history, at its next block).
         -> one line saying what was done, or why not."""
         if self.try_live is None:
@@ -72,9 +72,9 @@ class LiveOutputs:
         returns the stream's name (default `handcal <subject id>`; anonymous: `handcal`, and the subject's id
         is left out of the source id and description too: `angle_stream.network_note` says what the network
         can read). InputError for a bad name or before Export."""
-        from calibration.calibration_file import load_calibration
-        from calibration.stream import BackgroundAngleStream
-        from devices.lsl_clock import check_stream_name
+        from handcal.calibration.output.calibration_file import load_calibration
+        from handcal.calibration.live.stream import BackgroundAngleStream
+        from handcal.devices.live.lsl_clock import check_stream_name
         self.stop_angle_stream()
         path = self._processing.calibration_path
         if path is None:
@@ -82,7 +82,7 @@ class LiveOutputs:
         glove = self._devices.glove
         if glove is None:
             raise InputError("devices", "no glove is running (Devices page)")
-        from devices.sensor_map import use_calibration_order
+        from handcal.devices.sensor_map import use_calibration_order
         default = "handcal" if anonymous else f"handcal {self._store.subject.id}"
         name = check_stream_name(name if name else default, "stream name")
         calibration = load_calibration(path)

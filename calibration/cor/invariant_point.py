@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibration.cor.quality import FORMAT_VERSION, FitQuality, _arr, judge
-from calibration.cor.sphere import gamage_lasenby, gl_normal
-from calibration.cor.weights import _rng, _wmean, inverse_frequency_weights
-from hand_model.geometry import normalise
+from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, _arr, judge
+from handcal.calibration.cor.sphere import gamage_lasenby, gl_normal
+from handcal.calibration.cor.weights import _rng, _wmean, inverse_frequency_weights
+from handcal.hand_model.geometry import normalise
 
 
 def finger_frames(pip, dip, tip, normal=(0.0, 0.0, 1.0)):

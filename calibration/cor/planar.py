@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibration.cor.quality import FORMAT_VERSION, FitQuality, _arr, judge
-from calibration.cor.weights import _rng, balanced_subset, inverse_frequency_weights
-from hand_model.geometry import normalise
+from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, _arr, judge
+from handcal.calibration.cor.weights import _rng, balanced_subset, inverse_frequency_weights
+from handcal.hand_model.geometry import normalise
 
 
 N_PARAMS = 12

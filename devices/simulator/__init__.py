@@ -6,12 +6,12 @@ Exports (imported lazily): VirtualSubject, simulate_session, SimulatedTracker, S
 from importlib import import_module
 
 _EXPORTS = {
-    "VirtualSubject": "devices.simulator.subject",
-    "simulate_session": "devices.simulator.session",
-    "truth_folder": "devices.simulator.session",
-    "SimulatedTracker": "devices.simulator.live",
-    "SimulatedGlove": "devices.simulator.live",
-    "SimulatedHand": "devices.simulator.live",
+    "VirtualSubject": "handcal.devices.simulator.subject",
+    "simulate_session": "handcal.devices.simulator.session",
+    "truth_folder": "handcal.devices.simulator.session",
+    "SimulatedTracker": "handcal.devices.simulator.live",
+    "SimulatedGlove": "handcal.devices.simulator.live",
+    "SimulatedHand": "handcal.devices.simulator.live",
 }
 __all__ = sorted(_EXPORTS)
 
@@ -19,4 +19,4 @@ __all__ = sorted(_EXPORTS)
 def __getattr__(name):
     if name in _EXPORTS:
         return getattr(import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'devices.simulator' has no attribute {name!r}")
+    raise AttributeError(f"module 'handcal.devices.simulator' has no attribute {name!r}")

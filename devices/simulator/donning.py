@@ -14,7 +14,7 @@ import copy
 
 import numpy as np
 
-from devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.glove_5dt import SENSORS_5DT14
 
 OFFSET_SD = 120.0
 GAIN_LOG_SD = 0.06
@@ -69,8 +69,8 @@ def simulate_donning(folder, seed: int, donning: int, *, glove_only: bool = True
     glove_only: a re-donning session (`session.REDON_PLAN` glove only, plus two validation takes whose truth the
     benchmark reads); else a full calibration session of that donning (with the held poses when held_poses).
     The subject and the glove are those of `seed` (its first donning: `simulate_session(folder, seed)`)."""
-    from devices.simulator.glove_model import GloveModel
-    from devices.simulator.session import REDON_PLAN, REDON_VALIDATION, simulate_session
+    from handcal.devices.simulator.glove_model import GloveModel
+    from handcal.devices.simulator.session import REDON_PLAN, REDON_VALIDATION, simulate_session
 
     glove = redon_glove(GloveModel(seed, seed), donning, beyond=beyond)
     plan = (REDON_PLAN + REDON_VALIDATION) if glove_only else None

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.glove_5dt import COUNTS_MAX, SENSORS_5DT14, SENSOR_TARGET
-from hand_model.angles import ANGLE_COLUMNS
+from handcal.devices.glove_5dt import COUNTS_MAX, SENSORS_5DT14, SENSOR_TARGET
+from handcal.hand_model.angles import ANGLE_COLUMNS
 
 RATE_HZ = 75.0
 NEIGHBOURS = {"index": ("middle",), "middle": ("index", "ring"), "ring": ("middle", "little"), "little": ("ring",)}

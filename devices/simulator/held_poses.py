@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.simulator.kinematics import N_DOF, THUMB0
-from hand_model.digits import FINGERS
+from handcal.devices.simulator.kinematics import N_DOF, THUMB0
+from handcal.hand_model.digits import FINGERS
 
 REPEAT_SD_DEG = 2.0
 # the fist's MCP flexion stays below 90 deg (with its scatter): at 90 the proximal phalanx is normal to the palm

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.simulator.rotations import apply, matrix_to_rotvec, partial_rotation, rot_axis, rot_y, rot_z
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.simulator.rotations import apply, matrix_to_rotvec, partial_rotation, rot_axis, rot_y, rot_z
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 FINGER_DOFS = ("abad", "mcp", "pip", "dip")
 THUMB_DOFS = ("cmc_fe", "cmc_abad", "opposition", "mcp", "ip")

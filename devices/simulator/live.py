@@ -25,16 +25,16 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from devices.glove_5dt import SENSORS_5DT14
-from devices.simulator import kinematics as kin
-from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, CheckMovement, Movement, is_check_kind
-from devices.simulator.signals import smoothstep
-from devices.simulator.subject import VirtualSubject
-from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
-from devices.sources import StreamSource
-from devices.trial_kinds import TRIAL_KINDS
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.simulator import kinematics as kin
+from handcal.devices.simulator.glove_model import GloveModel
+from handcal.devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, CheckMovement, Movement, is_check_kind
+from handcal.devices.simulator.signals import smoothstep
+from handcal.devices.simulator.subject import VirtualSubject
+from handcal.devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
+from handcal.devices.live.sources import StreamSource
+from handcal.core.trial_kinds import TRIAL_KINDS
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 BLEND_S = 0.5
 MAX_BLOCK_S = 0.5         # at most this much simulated time per emitted block
@@ -439,7 +439,7 @@ class SimulatedGlove(_SimulatedSource):
 
     def set_wiring(self, wiring) -> None:
         """The glove's hardware order from now on (read name -> real sensor, a permutation; None: the SDK's)."""
-        from devices.sensor_map import check_sensor_map
+        from handcal.devices.sensor_map import check_sensor_map
         self.wiring = check_sensor_map(wiring, self.names, "wiring")
         self._hw = np.array([self.names.index(self.wiring.get(n, n)) for n in self.names])
 

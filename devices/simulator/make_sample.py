@@ -1,4 +1,4 @@
-"""Regenerate the bundled sample session: `python -m devices.simulator.make_sample [--out DIR]`.
+"""Regenerate the bundled sample session: `python -m handcal.devices.simulator.make_sample [--out DIR]`.
 
 Writes `assets/sample_session/` (every trial kind, short: duration_scale 0.25, one validation repeat
 of flexion and abad) and its ground truth `assets/sample_session.truth/`. Deterministic (seed 0).
@@ -9,7 +9,7 @@ import argparse
 import shutil
 from pathlib import Path
 
-from devices.simulator.session import simulate_session, truth_folder
+from handcal.devices.simulator.session import simulate_session, truth_folder
 
 DEFAULT_OUT = Path(__file__).resolve().parents[2] / "assets" / "sample_session"
 SAMPLE = {"seed": 0, "occlusion": 0.02, "duration_scale": 0.25, "validation_repeats": 1}

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.simulator.kinematics import N_DOF, THUMB0
-from devices.simulator.rotations import rot_axis, rotvec_to_matrix
-from devices.simulator.signals import SmoothNoise, smoothstep
-from devices.simulator.subject import coupling_dip_deg
-from devices.trial_kinds import TRIAL_KINDS
-from hand_model.angles import DIP_COUPLING
-from hand_model.digits import FINGERS
+from handcal.devices.simulator.kinematics import N_DOF, THUMB0
+from handcal.devices.simulator.rotations import rot_axis, rotvec_to_matrix
+from handcal.devices.simulator.signals import SmoothNoise, smoothstep
+from handcal.devices.simulator.subject import coupling_dip_deg
+from handcal.core.trial_kinds import TRIAL_KINDS
+from handcal.hand_model.angles import DIP_COUPLING
+from handcal.hand_model.digits import FINGERS
 
 DEFAULT_DURATIONS = {"static": 10.0, "mcp_fe": 20.0, "pip_dip_fe": 20.0, "thumb_mcp_ip_fe": 18.0,
                      "thumb_circumduction": 20.0, "abad": 18.0, "flexion": 20.0}
@@ -125,7 +125,7 @@ class Movement:
 
     def _held(self, deg, rng) -> None:
         """A held pose (`held_poses`): the subject's own, repeated with a few degrees' scatter, still throughout."""
-        from devices.simulator.held_poses import held_pose_deg
+        from handcal.devices.simulator.held_poses import held_pose_deg
 
         deg[:] = held_pose_deg(self.subject, self.kind, rng)[None, :]
         self._dip(deg, rng)
@@ -211,7 +211,7 @@ class Movement:
 
 
 # ------------------------------------------------------------------ the glove check's single movements
-# One movement at a time (`calibration.glove_check.ORDER_PROMPTS`): kind "check:<sensor>" bends (or
+# One movement at a time (`handcal.calibration.checks.glove_check.ORDER_PROMPTS`): kind "check:<sensor>" bends (or
 # spreads) the joint that sensor measures, at about one repetition per CHECK_CYCLE_S, and drags its
 # neighbours along by a drawn share, as real fingers do (enslaving: the ring and little fingers the most).
 CHECK_PREFIX = "check:"
@@ -228,7 +228,7 @@ class CheckMovement:
     """`CheckMovement("check:index_near", duration_s, seed)`: `.angles(t)` (N, 21) rad like `Movement`."""
 
     def __init__(self, kind: str, duration_s: float = 12.0, seed: int = 0):
-        from devices.glove_5dt import SENSORS_5DT14
+        from handcal.devices.glove_5dt import SENSORS_5DT14
         sensor = kind[len(CHECK_PREFIX):]
         if not is_check_kind(kind) or sensor not in SENSORS_5DT14:
             raise ValueError(f"unknown glove-check movement {kind!r} (expected 'check:<sensor>')")

@@ -16,19 +16,19 @@ from pathlib import Path
 
 import numpy as np
 
-from devices.atomic import atomic_write_text
-from devices.errors import InputError
-from devices.glove import GloveData
-from devices.glove_5dt import MODEL_14, SENSORS_5DT14
-from devices.markers import MarkerData
-from devices.simulator import kinematics as kin
-from devices.simulator.glove_model import GloveModel
-from devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, VALIDATION_DURATION, Movement
-from devices.simulator.subject import VirtualSubject
-from devices.simulator.warmup import WarmupDrift, take_starts
-from devices.simulator.tracker_model import NOISE_MM, RATE_HZ, frame_times, sample_markers
-from hand_model.angles import ANGLE_COLUMNS
-from hand_model.marker_labels import SPEC_LABELS
+from handcal.core.atomic import atomic_write_text
+from handcal.core.errors import InputError
+from handcal.devices.glove import GloveData
+from handcal.devices.glove_5dt import MODEL_14, SENSORS_5DT14
+from handcal.devices.markers import MarkerData
+from handcal.devices.simulator import kinematics as kin
+from handcal.devices.simulator.glove_model import GloveModel
+from handcal.devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, VALIDATION_DURATION, Movement
+from handcal.devices.simulator.subject import VirtualSubject
+from handcal.devices.simulator.warmup import WarmupDrift, take_starts
+from handcal.devices.simulator.tracker_model import NOISE_MM, RATE_HZ, frame_times, sample_markers
+from handcal.hand_model.angles import ANGLE_COLUMNS
+from handcal.hand_model.marker_labels import SPEC_LABELS
 
 TRUTH_FORMAT = "handcal-simulation-truth"
 TRUTH_VERSION = 1
@@ -73,7 +73,7 @@ class SimulatedTrial:
     true_angles_deg: np.ndarray
     occluded: np.ndarray
     movement: Movement
-    label_swaps: tuple = ()        # devices.simulator.label_swaps.LabelSwap, made in `markers`
+    label_swaps: tuple = ()        # handcal.devices.simulator.label_swaps.LabelSwap, made in `markers`
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, durati
                                     noise_mm=skin.noise_mm if skin is not None else NOISE_MM)
     swaps = ()
     if label_swaps > 0:
-        from devices.simulator.label_swaps import apply_swaps, draw_swaps
+        from handcal.devices.simulator.label_swaps import apply_swaps, draw_swaps
 
         swaps = draw_swaps(measured.shape[0], RATE_HZ, np.random.default_rng([int(seed), 4711]), label_swaps)
         measured = apply_swaps(measured, SPEC_LABELS, swaps)
@@ -206,12 +206,12 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     held_poses: the default plan has `fist` and `grasp_cylinder` (50 mm) before `static_end`. calibration: session.json's
     `calibration` (the earlier calibration a re-donning session re-dons).
     """
-    from devices.simulator.skin_model import SkinMotion
+    from handcal.devices.simulator.skin_model import SkinMotion
 
-    from devices.c3d_io import write_c3d
-    from devices.glove_csv import write_glove_csv
-    from devices.records import GloveInfo, Session, Subject, TrackerInfo, Trial
-    from devices.session_io import save_session
+    from handcal.devices.files.c3d_io import write_c3d
+    from handcal.devices.files.glove_csv import write_glove_csv
+    from handcal.core.records import GloveInfo, Session, Subject, TrackerInfo, Trial
+    from handcal.devices.files.session_io import save_session
 
     folder = Path(folder)
     truth = truth_folder(folder)

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.simulator.signals import SmoothNoise
-from devices.simulator.tracker_model import NOISE_MM
-from hand_model.digits import FINGERS
-from hand_model.marker_labels import DORSUM_LABELS, FINGER_LABELS, SPEC_LABELS, THUMB_LABELS
+from handcal.devices.simulator.signals import SmoothNoise
+from handcal.devices.simulator.tracker_model import NOISE_MM
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import DORSUM_LABELS, FINGER_LABELS, SPEC_LABELS, THUMB_LABELS
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ LEVELS = {"nominal": SkinLevel((NOISE_MM, NOISE_MM), (0.0, 0.0), (0.0, 0.0)),
 
 def _joints():
     """[(label index, DOF index in q or None, index of the marker it slides toward or None)]."""
-    from devices.simulator.kinematics import THUMB0
+    from handcal.devices.simulator.kinematics import THUMB0
 
     idx = {lab: i for i, lab in enumerate(SPEC_LABELS)}
     out = []

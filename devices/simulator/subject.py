@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.simulator.rotations import rot_axis, rot_y, rot_z, unit
-from devices.simulator.signals import SmoothNoise
-from hand_model.angles import DIP_COUPLING
-from hand_model.digits import FINGERS, FINGER_NUMBER
-from hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
+from handcal.devices.simulator.rotations import rot_axis, rot_y, rot_z, unit
+from handcal.devices.simulator.signals import SmoothNoise
+from handcal.hand_model.angles import DIP_COUPLING
+from handcal.hand_model.digits import FINGERS, FINGER_NUMBER
+from handcal.hand_model.marker_labels import DORSUM_LABELS, SPEC_LABELS
 
 # Buchholz et al. 1992 (docs/references.md): fractions of hand length / breadth
 BUCHHOLZ_LENGTHS = {"thumb": (0.251, 0.196, 0.158), "index": (0.245, 0.143, 0.097),

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hand_model.marker_labels import DORSUM_LABELS
+from handcal.hand_model.marker_labels import DORSUM_LABELS
 
 RATE_HZ = 60.0
 NOISE_MM = 0.1

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.glove_5dt import SENSORS_5DT14
+from handcal.devices.glove_5dt import SENSORS_5DT14
 
 AMPLITUDE_RANGE = (5.0, 60.0)       # counts, the largest sensor's move over the warm-up
 NO_DRIFT_SHARE = 0.2                # donnings whose glove does not move

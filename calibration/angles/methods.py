@@ -1,0 +1,18 @@
+"""The angle methods and marker sets: the one home of their names.
+
+    reference  angles from every marker of a digit and the centres of rotation (the full marker set)
+    ik         angles by inverse kinematics of the personalised model from the reduced set (one DIP
+               marker per finger, the thumb's chain)
+    live       what the wizard's live plot shows: either of the two, computed block by block as the
+               frames arrive, on the geometry of the takes recorded before (`handcal.calibration.live.live_angles`)
+
+A marker set is named after the method it serves: "reference" (`SPEC_LABELS`) or "ik" (`REDUCED_LABELS`,
+`handcal.hand_model.marker_labels`). The glove's sensors are calibrated against one offline method per digit group.
+"""
+from __future__ import annotations
+
+REFERENCE, IK, LIVE = "reference", "ik", "live"
+METHODS = (REFERENCE, IK)                  # the offline methods: what `process` calibrates against
+ANGLE_METHODS = (REFERENCE, IK, LIVE)      # what `handcal angles --method` computes
+MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
+GROUPS = ("fingers", "thumb")              # the digit groups each calibrated against one method

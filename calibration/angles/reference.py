@@ -1,0 +1,247 @@
+"""Reference joint angles (the paper's section 2.3) from the joint centres of every frame, `docs/angles.md`
+definitions, relative to the static trial. Radians inside; the AngleTable is in degrees. MCP ab-ad is the
+azimuth of the finger's flexion plane (= that of MCP->PIP, and still defined when the proximal phalanx points
+nearly straight down), MCP f-e its in-plane elevation.
+
+    reference_trial(markers, personalised, static, modes=None) -> AngleTable
+    raw_angles(tracks, ring_mcp) -> {column: (N,) rad}   (absolute, before the static is subtracted)
+
+A digit whose chain cannot be solved because its middle marker is missing from the files (`modes`
+'proximal', see handcal.calibration.angles.determinacy.digit_modes) keeps the angles its proximal marker determines: a
+finger's MCP angles from the direction MCP centre -> PIP marker, the thumb's CMC angles from CMC centre ->
+MCP1 marker (relative to static, so the marker's constant offset from the bone cancels); its other angles
+are NaN. Which frames each column may have is `handcal.calibration.angles.determinacy`'s to say.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.personalised.joint_centres import digit_tracks
+from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.geometry import normalise
+from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
+
+CMC_P_PALMAR_MM = 20.0      # P = ring MCP centre - 20 mm along n (docs/angles.md, after Kramer)
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def thumb_cmc_angles(u, u0, cmc, ring_mcp):
+    """(a, b) rad (N,) with u = R(e_fe, a) R(e_ab, b) u0 (docs/angles.md): a flexion, b adduction."""
+    p = np.asarray(ring_mcp, float) - CMC_P_PALMAR_MM * Z
+    e_fe = normalise(np.asarray(cmc, float) - p)
+    u0 = normalise(np.asarray(u0, float))
+    e_ab = normalise(np.cross(e_fe, u0))
+    e3 = np.cross(e_fe, e_ab)
+    u = normalise(u)
+    b = np.arccos(np.clip(u @ e_fe, -1, 1)) - np.arccos(np.clip(u0 @ e_fe, -1, 1))
+    a = np.arctan2(u @ e_ab, -(u @ e3))
+    return a, b
+
+
+def raw_angles(tracks: dict, ring_mcp, cmc=None, u0=None) -> dict:
+    """{column: (N,) rad} absolute angles from the digit tracks; the thumb CMC pair needs u0 (static
+    metacarpal direction; when None it is left NaN and filled by `reference_trial` from the static)."""
+    out = {}
+    for f in FINGERS:
+        tr = tracks[f]
+        u1 = tr.centres[:, 1] - tr.centres[:, 0]
+        cols = finger_columns(f)
+        out["_estimated_" + f] = tr.estimated
+        # the finger moves in its flexion plane: the azimuth of the proximal phalanx is the plane's (read from
+        # its axis, so it stays defined when the phalanx points nearly straight down), its elevation the
+        # in-plane angle from the palm plane
+        out[cols[0]] = np.where(np.isfinite(u1).all(1), np.arctan2(-tr.axis[:, 0], tr.axis[:, 1]), np.nan)
+        out[cols[1]] = tr.phi[:, 0]
+        out[cols[2]] = tr.phi[:, 1]
+        out[cols[3]] = tr.phi[:, 2]
+    tr = tracks["thumb"]
+    u = tr.centres[:, 1] - tr.centres[:, 0]
+    out["_thumb_u"] = u
+    out["_estimated_thumb"] = tr.estimated
+    if u0 is not None and cmc is not None:
+        out["thumb_cmc_fe"], out["thumb_cmc_abad"] = thumb_cmc_angles(u, u0, cmc, ring_mcp)
+    else:
+        out["thumb_cmc_fe"] = out["thumb_cmc_abad"] = np.full(u.shape[0], np.nan)
+    out["thumb_mcp_fe"] = tr.phi[:, 1]
+    out["thumb_ip_fe"] = tr.phi[:, 2]
+    return out
+
+
+def _bridge(v, max_gap: int):
+    """(N,) or (N,3) values linearly interpolated across interior NaN gaps of at most max_gap frames."""
+    from handcal.devices.gapfill import _runs
+
+    v = np.array(v, float)
+    bad = ~np.isfinite(v).reshape(v.shape[0], -1).all(axis=1)
+    if not bad.any() or bad.all():
+        return v
+    starts, ends = _runs(bad)
+    ok = (starts > 0) & (ends < bad.size) & (ends - starts <= max_gap)
+    if not ok.any():
+        return v
+    good = np.flatnonzero(~bad)
+    fill = np.concatenate([np.arange(s, e) for s, e in zip(starts[ok], ends[ok])])
+    flat = v.reshape(v.shape[0], -1)
+    for c in range(flat.shape[1]):
+        flat[fill, c] = np.interp(fill, good, flat[good, c])
+    return flat.reshape(v.shape)
+
+
+def proximal_angles(raw: dict, pts: dict, centres, modes: dict | None, max_gap: int = 12) -> dict:
+    """Overwrite in `raw` the angles of digits in mode 'proximal' by those their proximal marker gives
+    (bridged across gaps of at most `max_gap` frames, like every marker)."""
+    if not modes:
+        return raw
+    for f in FINGERS:
+        if modes.get(f) != "proximal":
+            continue
+        cols = finger_columns(f)
+        d = _bridge(pts[FINGER_LABELS[f][1]], max_gap) - np.asarray(centres.mcp[f], float)
+        raw[cols[0]] = np.arctan2(d[:, 1], d[:, 0])
+        raw[cols[1]] = np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1]))
+        raw[cols[2]] = raw[cols[3]] = np.full(d.shape[0], np.nan)
+        raw["_estimated_" + f] = None
+    if modes.get("thumb") == "proximal" and centres.cmc is not None:
+        u = _bridge(pts["MCP1"], max_gap) - np.asarray(centres.cmc, float)
+        raw["_thumb_u"] = u
+        raw["_estimated_thumb"] = None
+        raw["thumb_mcp_fe"] = raw["thumb_ip_fe"] = np.full(u.shape[0], np.nan)
+        raw["thumb_cmc_fe"] = raw["thumb_cmc_abad"] = np.full(u.shape[0], np.nan)
+    return raw
+
+
+def hand_points(markers, frame, labels) -> dict:
+    """{label: (N,3)} markers in the hand frame via the dorsum pose of every frame."""
+    from handcal.calibration.personalised.hand_frame import to_hand
+
+    r, t = frame.poses(markers)
+    pts = to_hand(np.stack([markers.get(lab) for lab in labels], 1), r, t)
+    return {lab: pts[:, i] for i, lab in enumerate(labels)}
+
+
+
+
+EXTENDED_MIN_FRAMES = 30    # an extended-finger trial counts as a zero epoch with at least this many frames
+
+
+def _gap_frames(markers) -> int:
+    from handcal.calibration.angles.determinacy import max_gap_frames
+
+    return max_gap_frames(markers.rate_hz)
+
+
+def static_reference(static_markers, personalised, extended=(), modes=None) -> dict:
+    """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'.
+
+    extended: MarkerData of trials in which the protocol keeps PIP and DIP extended (`mcp_fe`, `abad`,
+    non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
+    of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
+    c = personalised.centres
+    pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
+    tracks = digit_tracks(c, pts, static_markers.n_frames, _gap_frames(static_markers))
+    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, _gap_frames(static_markers))
+    raw = _masked(raw, static_markers, modes)
+    ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
+           for k, v in raw.items() if not k.startswith("_")}
+    u = raw["_thumb_u"]
+    ref["_thumb_u0"] = normalise(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
+    pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
+    epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
+    for m in extended:
+        p = hand_points(m, personalised.frame, DIGIT_LABELS)
+        tr = digit_tracks(c, p, m.n_frames, _gap_frames(m))
+        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, _gap_frames(m)), m, modes)
+        for col in epochs:
+            v = r[col][np.isfinite(r[col])]
+            if v.size >= EXTENDED_MIN_FRAMES:
+                epochs[col].append(float(np.median(v)))
+    for col, meds in epochs.items():
+        ref[col] = float(np.mean(meds))
+    return ref
+
+
+def input_labels(column: str) -> tuple:
+    """Marker labels a column rests on (for the filled fraction)."""
+    for f in FINGERS:
+        if column.startswith(f + "_") and column in finger_columns(f):
+            return FINGER_LABELS[f][1:]
+    if column in THUMB_COLUMNS:
+        return THUMB_LABELS[1:]
+    for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
+        if column == col:
+            return FINGER_LABELS[f1][1:] + FINGER_LABELS[f2][1:]
+    return ()
+
+
+def filled_fractions(markers, columns, valid, estimated=None) -> np.ndarray:
+    """(C,) share of frames whose inputs rest on gap-filled samples (of the frames with a value).
+    estimated {digit: (N,) bool}: frames whose markers were incomplete and whose angles were carried across
+    the gap by the reference method (they count as filled)."""
+    out = np.zeros(len(columns))
+    est = estimated or {}
+    for i, col in enumerate(columns):
+        labs = [lab for lab in input_labels(col) if markers.has(lab)]
+        if not labs:
+            continue
+        fl = np.stack([markers.filled[:, markers.index(lab)] for lab in labs], 1).any(1)
+        for d, e in est.items():
+            if col.startswith(d + "_") or (col in RELATIVE_ABAD and d in col.split("_")[:2]):
+                fl = fl | e
+        v = valid[:, i]
+        out[i] = float(fl[v].mean()) if v.any() else 0.0
+    return out
+
+
+def assemble(raw: dict, static: dict, time_s, markers) -> AngleTable:
+    """Relative-to-static AngleTable (degrees) with the relative ab-ad columns."""
+    rel = {}
+    for col in ANGLE_COLUMNS:
+        if col in RELATIVE_ABAD:
+            continue
+        v = raw[col]
+        s = static.get(col, np.nan)
+        if col in ("thumb_cmc_fe", "thumb_cmc_abad"):
+            s = 0.0                    # already relative to the static metacarpal direction
+        with np.errstate(invalid="ignore"):
+            d = v - s
+        if col.endswith("_mcp_abad"):
+            d = (d + np.pi) % (2 * np.pi) - np.pi
+        rel[col] = np.rad2deg(d)
+    for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
+        rel[col] = rel[f"{f1}_mcp_abad"] - rel[f"{f2}_mcp_abad"]
+    values = np.stack([rel[c] for c in ANGLE_COLUMNS], 1)
+    est = {k[len("_estimated_"):]: v for k, v in raw.items() if k.startswith("_estimated_") and v is not None}
+    ff = filled_fractions(markers, ANGLE_COLUMNS, np.isfinite(values), est)
+    return AngleTable(np.asarray(time_s, float), ANGLE_COLUMNS, values, ff)
+
+
+def _masked(raw: dict, markers, modes) -> dict:
+    """raw angles NaN where their markers do not determine them (handcal.calibration.angles.determinacy), for the zero."""
+    from handcal.calibration.angles.determinacy import availability, entry_avail, entry_labels, requirements
+
+    reqs = requirements("reference", "skin", modes)
+    av = availability(markers, sorted({lab for v in reqs.values() for lab in entry_labels(v)}), _gap_frames(markers))
+    ok_of = lambda labs: (np.all([entry_avail(e, av)[0] for e in labs], axis=0) if labs
+                          else np.ones(markers.n_frames, bool))
+    out = dict(raw)
+    for col, labs in reqs.items():
+        if col in out and not col.startswith("_"):
+            out[col] = np.where(ok_of(labs), out[col], np.nan)
+    if "_thumb_u" in out:
+        out["_thumb_u"] = np.where(ok_of(reqs["thumb_cmc_fe"])[:, None], out["_thumb_u"], np.nan)
+    return out
+
+
+def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTable:
+    """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
+    c = personalised.centres
+    pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
+    tracks = digit_tracks(c, pts, markers.n_frames, _gap_frames(markers))
+    raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
+    raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))
+    if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
+        raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
+                                                                      c.mcp["ring"])
+    return assemble(raw, static, markers.time_s, markers)

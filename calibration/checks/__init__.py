@@ -1,0 +1,1 @@
+"""Is it good? Trial quality, plausibility, the glove check, marker support, validation tables, the verdict."""

@@ -1,0 +1,329 @@
+"""Glove calibration: per sensor, pair raw counts with target angles and pick a model by CV.
+
+``fit_glove(pairs, lag_s)`` with pairs = [(trial_name, GloveData, AngleTable), ...] (AngleTable:
+time_s (N,) s on the tracker clock, columns, values (N, C) degrees) -> ``GloveCalibration``.
+The target angle is sampled at each glove sample's time minus ``lag_s`` (glove time - lag = tracker
+clock), linearly between tracker frames, NaN where a neighbouring frame is missing; NaN pairs are
+dropped. Samples are weighted inversely to how often their angle occurs (the paper's remedy for
+lingering). Candidate models (``glove_models``) are scored by leave-one-trial-out CV over the trials
+that exercise the sensor's angle (contiguous k-fold blocks when fewer than two do; trials that hold
+the angle still always train); the simplest model within ``tolerance`` (3 %) of the best CV error
+wins and is refitted on all samples. CV and fit RMS are lingering-weighted, degrees.
+"""
+from __future__ import annotations
+
+import re
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from handcal.calibration.glove.models import CrossTalk, LogLinear, MonotoneSpline, SensorModel
+from handcal.core.progress import check_cancel
+from handcal.devices.glove_5dt import SENSOR_TARGET
+
+# Which other sensors a 5DT sensor also feels (same finger, adjacent spread sensors).
+CROSSTALK_NEIGHBOURS = {
+    "thumb_near": ("thumb_far", "thumb_index"),
+    "thumb_far": ("thumb_near",),
+    "thumb_index": ("thumb_near", "index_near"),
+    "index_near": ("index_far", "index_middle"),
+    "index_far": ("index_near",),
+    "index_middle": ("index_near", "middle_near"),
+    "middle_near": ("middle_far", "index_middle", "middle_ring"),
+    "middle_far": ("middle_near",),
+    "middle_ring": ("middle_near", "ring_near"),
+    "ring_near": ("ring_far", "middle_ring", "ring_little"),
+    "ring_far": ("ring_near",),
+    "ring_little": ("ring_near", "little_near"),
+    "little_near": ("little_far", "ring_little"),
+    "little_far": ("little_near",),
+}
+CANDIDATES = ("loglinear", "spline", "crosstalk")     # in order of simplicity (ties go left)
+MIN_SAMPLES = 10
+CV_MAX_SAMPLES = 2500      # cross-validate on at most this many (evenly decimated) samples
+WARM_KINDS = ("loglinear",)     # candidates whose CV folds start from a fit on all CV samples
+
+
+@dataclass(frozen=True)
+class SensorCalibration:
+    """One sensor's chosen model and its figures (degrees)."""
+
+    sensor: str
+    angle: str
+    model: SensorModel
+    cv_rms_deg: float | None
+    candidates: Mapping[str, float | None]      # model type -> CV RMS (None: could not be scored)
+    fit_rms_deg: float
+    raw_range: tuple[float, float]
+    n_samples: int
+    trials: tuple[str, ...]
+    cv_method: str
+    inputs: tuple[str, ...]                     # raw columns the model reads, own sensor first
+    notes: tuple[str, ...] = ()
+
+    @property
+    def model_type(self) -> str:
+        return self.model.type_name
+
+    def predict_glove(self, glove) -> tuple[np.ndarray, np.ndarray]:
+        """GloveData -> (angle (n,) deg, out_of_range (n,) bool)."""
+        cols = [glove.sensors.index(s) for s in self.inputs]
+        X = glove.raw[:, cols]
+        return self.model.predict(X if len(cols) > 1 else X[:, 0])
+
+
+@dataclass(frozen=True)
+class GloveCalibration:
+    """Per-sensor calibrations, the lag they were fitted with, and the sensors left out (why)."""
+
+    sensors: Mapping[str, SensorCalibration]
+    lag_s: float
+    trials: tuple[str, ...]
+    skipped: Mapping[str, str] = field(default_factory=dict)
+    # sensor -> {"angle": the angle it would give, "reason": why} (the session's broken_sensors)
+    broken: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
+
+    def predict(self, glove) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {s: c.predict_glove(glove) for s, c in self.sensors.items()}
+
+
+def sample_at(table_time, values, t):
+    """Linear interpolation of values (N,) or (N, C) at times t (n,); NaN outside or next to NaN."""
+    tt = np.asarray(table_time, dtype=float)
+    v = np.asarray(values, dtype=float)
+    t = np.asarray(t, dtype=float)
+    squeeze = v.ndim == 1
+    v = v.reshape(v.shape[0], -1)
+    out = np.full((t.size, v.shape[1]), np.nan)
+    if tt.size == 0:
+        return out[:, 0] if squeeze else out
+    if tt.size == 1:
+        hit = np.isclose(t, tt[0])
+        out[hit] = v[0]
+        return out[:, 0] if squeeze else out
+    i = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, tt.size - 2)
+    t0, t1 = tt[i], tt[i + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
+    res = v[i] * (1.0 - f)[:, None] + v[i + 1] * f[:, None]
+    # an exact hit on a finite frame is fine even if its neighbour is missing
+    res = np.where((f == 0.0)[:, None], v[i], np.where((f == 1.0)[:, None], v[i + 1], res))
+    inside = (t >= tt[0]) & (t <= tt[-1])
+    out[inside] = res[inside]
+    return out[:, 0] if squeeze else out
+
+
+def lingering_weights(angle, bin_deg: float = 2.0, max_weight: float = 10.0):
+    """Inverse-frequency weights (n,) over the angle's range, mean 1, each at most max_weight x median."""
+    a = np.asarray(angle, dtype=float)
+    w = np.ones(a.size)
+    ok = np.isfinite(a)
+    if ok.sum() < 2:
+        return w
+    lo, hi = a[ok].min(), a[ok].max()
+    nb = max(1, int(np.ceil((hi - lo) / bin_deg)))
+    idx = np.clip(((a[ok] - lo) / max(hi - lo, 1e-9) * nb).astype(int), 0, nb - 1)
+    counts = np.bincount(idx, minlength=nb).astype(float)
+    ww = 1.0 / counts[idx]
+    ww = np.minimum(ww, max_weight * np.median(ww))
+    w[ok] = ww / ww.mean()
+    return w
+
+
+def _target_column(table, angle):
+    cols = list(table.columns)
+    return None if angle not in cols else np.asarray(table.values, dtype=float)[:, cols.index(angle)]
+
+
+def sampled_targets(glove, table, lag_s):
+    """Every angle column of table (N, C) sampled at glove time - lag_s -> (n_glove, C) degrees."""
+    return sample_at(table.time_s, np.asarray(table.values, dtype=float), glove.time_s - lag_s)
+
+
+def paired_samples(pairs, sensor, angle, lag_s, inputs, cache=None):
+    """Raw (m, len(inputs)), angle (m,), trial index (m,), trial names with data, for one sensor.
+
+    cache: optional dict reused across sensors (same pairs and lag) holding each trial's targets
+    sampled once for all columns (``sampled_targets``)."""
+    Xs, ys, gs, names = [], [], [], []
+    for name, glove, table in pairs:
+        if sensor not in glove.sensors or any(s not in glove.sensors for s in inputs):
+            continue
+        cols = list(table.columns)
+        if angle not in cols:
+            continue
+        if cache is not None:
+            key = (id(glove), id(table), float(lag_s))
+            if key not in cache:
+                cache[key] = (glove, table, sampled_targets(glove, table, lag_s))   # keeps ids alive
+            y = cache[key][2][:, cols.index(angle)]
+        else:
+            y = sample_at(table.time_s, _target_column(table, angle), glove.time_s - lag_s)
+        X = glove.raw[:, [glove.sensors.index(s) for s in inputs]]
+        ok = np.isfinite(y) & np.isfinite(X).all(axis=1)
+        if ok.sum() == 0:
+            continue
+        Xs.append(X[ok]); ys.append(y[ok]); gs.append(np.full(ok.sum(), len(names))); names.append(name)
+    if not names:
+        return np.zeros((0, len(inputs))), np.zeros(0), np.zeros(0, int), ()
+    return np.concatenate(Xs), np.concatenate(ys), np.concatenate(gs), tuple(names)
+
+
+def _make(kind, neighbours):
+    if kind == "loglinear":
+        return LogLinear()
+    if kind == "spline":
+        return MonotoneSpline()
+    if kind == "crosstalk":
+        return CrossTalk(neighbours=neighbours)
+    raise ValueError(f"unknown candidate model {kind!r} (expected one of {', '.join(CANDIDATES)})")
+
+
+def _fit(kind, neighbours, X, y, w, start=None, base0=None):
+    """One candidate fitted: from the fitted model ``start`` when given (``SensorModel.fit_from``);
+    a CrossTalk from ``base0``, the LogLinear of the same samples, when given (``CrossTalk.fit``)."""
+    m = _make(kind, neighbours)
+    X = X if kind == "crosstalk" else X[:, 0]
+    if start is not None:
+        return m.fit_from(start, X, y, w)
+    return m.fit(X, y, w, base0=base0) if kind == "crosstalk" else m.fit(X, y, w)
+
+
+def _fit_predict(kind, neighbours, Xtr, ytr, wtr, Xte, start=None, base0=None):
+    m = _fit(kind, neighbours, Xtr, ytr, wtr, start, base0)
+    return m, m.predict(Xte if kind == "crosstalk" else Xte[:, 0])[0]
+
+
+def _folds(groups, y, n_folds, informative=0.25):
+    """(train mask, test mask) pairs and the method's name.
+
+    Trials that exercise the angle (a 2-98 % range of at least ``informative`` x the pooled range)
+    are left out one at a time; the others (static, trials that hold this angle) always train.
+    With fewer than two such trials, contiguous blocks of them are left out instead.
+    """
+    lo, hi = np.percentile(y, [2, 98])
+    span = max(hi - lo, 1e-9)
+    trials = np.unique(groups)
+    moving = [g for g in trials if np.ptp(np.percentile(y[groups == g], [2, 98])) >= informative * span]
+    if len(moving) >= 2:
+        return [(groups != g, groups == g) for g in moving], "leave-one-trial-out"
+    sel = np.isin(groups, moving) if moving else np.ones(groups.size, bool)
+    pos = np.cumsum(sel) - 1
+    block = np.where(sel, np.minimum((pos * n_folds) // max(sel.sum(), 1), n_folds - 1), -1)
+    return [(block != b, block == b) for b in range(n_folds)], f"{n_folds}-fold contiguous blocks"
+
+
+def _wrms(r, w):
+    ok = np.isfinite(r)
+    return float(np.sqrt(np.sum(w[ok] * r[ok] ** 2) / np.sum(w[ok]))) if ok.any() else float("nan")
+
+
+def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, tolerance=0.03,
+               neighbours=None, cv_max_samples=CV_MAX_SAMPLES, cache=None, warm_cv=True) -> SensorCalibration | str:
+    """Calibrate one sensor; returns a SensorCalibration or a one-line reason it was skipped.
+
+    cache: optional dict shared by the sensors of one fit_glove call (see ``paired_samples``).
+    warm_cv: each candidate is first fitted on all the CV samples and every fold's fit starts from that
+    fit (``SensorModel.fit_from``: a fold holds most of the same samples, so the refinement starts next
+    to its optimum); False: every fold fitted from scratch (the former way, about 3x slower)."""
+    nb = tuple(CROSSTALK_NEIGHBOURS.get(sensor, ()) if neighbours is None else neighbours)
+    X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,) + nb, cache)
+    cands = [c for c in candidates if c != "crosstalk" or nb]
+    if y.size < MIN_SAMPLES and nb:          # maybe a neighbour is missing: retry on the own sensor
+        X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,), cache)
+        cands, nb = [c for c in cands if c != "crosstalk"], ()
+    if y.size < MIN_SAMPLES:
+        return f"only {y.size} glove samples paired with a finite {angle} (need {MIN_SAMPLES})"
+    w = lingering_weights(y)
+    step = int(np.ceil(y.size / cv_max_samples))          # CV on every step-th sample (75 Hz is smooth)
+    Xc, yc, wc, gc = X[::step], y[::step], w[::step], g[::step]
+    folds, cv_method = _folds(gc, yc, n_folds)
+    scores, fold_models, anchors = {}, {}, {}
+    for kind in cands:
+        pred = np.full(yc.size, np.nan)
+        fold_models[kind] = models = {}
+        try:
+            if warm_cv and kind in WARM_KINDS:
+                anchors[kind] = _fit(kind, nb, Xc, yc, wc, base0=anchors.get("loglinear"))
+            start = anchors.get(kind)
+            for i, (tr, te) in enumerate(folds):
+                if tr.sum() < 2:
+                    continue
+                base0 = fold_models.get("loglinear", {}).get(i) if kind == "crosstalk" else None
+                models[i], pred[te] = _fit_predict(kind, nb, Xc[tr], yc[tr], wc[tr], Xc[te], start, base0)
+            score = _wrms(pred - yc, wc)
+            scores[kind] = score if np.isfinite(score) else None
+        except Exception:            # a candidate that cannot be scored just loses
+            scores[kind] = None
+    scored = {k: v for k, v in scores.items() if v is not None}
+    if scored:
+        best = min(scored.values())
+        chosen = next(k for k in cands if k in scored and scored[k] <= best * (1 + tolerance) + 1e-9)
+    else:
+        chosen = "loglinear"
+    model, pred = _fit_predict(chosen, nb, X, y, w, X)
+    inputs = (sensor,) + (nb if chosen == "crosstalk" else ())
+    notes = tuple(model.notes_)
+    if not scored:
+        notes += ("no candidate could be cross-validated: Eq. 10 fitted without a CV score",)
+    return SensorCalibration(
+        sensor=sensor, angle=angle, model=model, cv_rms_deg=scores.get(chosen),
+        candidates={k: scores.get(k) for k in cands}, fit_rms_deg=_wrms(pred - y, w),
+        raw_range=model.raw_range_, n_samples=int(y.size), trials=names, cv_method=cv_method,
+        inputs=inputs, notes=notes)
+
+
+BROKEN_WORDS = "broken (accepted at the glove check)"
+
+
+def broken_reason(why: str) -> str:
+    """The `skipped_sensors` line of a sensor the session lists as broken, from its `glove.broken_sensors` text."""
+    why = re.sub(r"[,;]?\s*accepted (as broken )?at the glove check\.?$", "", " ".join(str(why).split()),
+                 flags=re.IGNORECASE).strip()
+    return f"{BROKEN_WORDS}: {why}" if why else BROKEN_WORDS
+
+
+def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR_TARGET,
+              candidates: Sequence[str] = CANDIDATES, trials_for: Mapping[str, Sequence[str]] | None = None,
+              n_folds: int = 5, progress: Callable[[float, str], None] | None = None,
+              cancel: Callable[[], bool] | None = None, warm_cv: bool = True,
+              broken: Mapping[str, str] | None = None) -> GloveCalibration:
+    """Calibrate every sensor of ``sensors`` (sensor -> angle column) that the pairs hold.
+
+    pairs: [(trial_name, GloveData, AngleTable)]; lag_s: glove time - lag_s = tracker time;
+    trials_for: optional sensor -> trial names to restrict that sensor to (default: all pairs).
+    warm_cv: see ``fit_sensor``. broken: sensor -> why (the session's `glove.broken_sensors`): nothing is
+    fitted to them, they are skipped with that reason, and no other sensor's cross-talk model reads them
+    (a broken sensor's counts are not a signal, so a neighbour term on them would add garbage).
+    A cancelled run raises ``handcal.core.progress.Cancelled``.
+    """
+    pairs = list(pairs)
+    broken = dict(broken or {})
+    present = set().union(*(set(gl.sensors) for _, gl, _ in pairs)) if pairs else set()
+    out, skipped, cache = {}, {}, {}
+    todo = [s for s in sensors if s in present and s not in broken]
+    for s in sensors:
+        if s in broken:
+            skipped[s] = broken_reason(broken[s])
+        elif s not in present:
+            skipped[s] = "not in any glove file"
+    for i, sensor in enumerate(todo):
+        check_cancel(cancel, "glove calibration cancelled")
+        if progress is not None:
+            progress(i / max(len(todo), 1), f"calibrating {sensor}")
+        use = pairs if trials_for is None or sensor not in trials_for else \
+            [p for p in pairs if p[0] in set(trials_for[sensor])]
+        nb = tuple(n for n in CROSSTALK_NEIGHBOURS.get(sensor, ()) if n not in broken)
+        res = fit_sensor(use, sensor, sensors[sensor], lag_s, candidates=candidates, n_folds=n_folds,
+                         neighbours=nb, cache=cache, warm_cv=warm_cv)
+        if isinstance(res, str):
+            skipped[sensor] = res
+        else:
+            out[sensor] = res
+    if progress is not None:
+        progress(1.0, "glove calibrated")
+    return GloveCalibration(sensors=out, lag_s=float(lag_s), trials=tuple(p[0] for p in pairs), skipped=skipped,
+                            broken={s: {"angle": sensors[s], "reason": str(why)} for s, why in broken.items()
+                                    if s in sensors})

@@ -1,0 +1,298 @@
+"""The DIP-PIP coupling of each finger, fitted to the session's reference angles (where the markers see DIP).
+
+One marker per finger (the IK) and the glove (no DIP sensor) both infer DIP from PIP. The paper sets
+DIP = c PIP with its published c (Eq. 5, "valid for unconstrained finger movement"); people differ much more
+than that, and a PIP/DIP movement with the MCP held differs from a free fist. So, per finger:
+
+    fit = CouplingFit(finger).fit([pip_deg (N_i,), ...], [dip_deg (N_i,), ...], trials=names, source="flexion")
+    fit.curve_            -> hand_model.DipCoupling (radians), used by the IK, `apply` and the live angles
+    fit.predict(pip_deg)  -> DIP (deg)
+
+Candidates (simplest first): "paper" (c of Eq. 5, nothing fitted), "proportional" (DIP = c PIP), "affine"
+(DIP = a + b PIP), "monotone" (through the static pose, DIP(0) = 0, its slope piecewise linear through 4 knots
+from 0 to the PIP range seen, every slope >= 0: a smooth non-decreasing curve, non-negative least squares). Each is scored by cross-validation over
+trials (leave one trial out; one trial: 4 contiguous blocks of it, about one movement cycle each), RMS of the
+held-out DIP in degrees; the simplest whose CV RMS is within 3 % + 0.05 deg of the best is chosen. Its
+uncertainty: the jackknife SD over the same folds of its parameters and of DIP at PIP 45 and 90 deg.
+
+Data: the reference angles of the `flexion` trials (free flexion, the paper's condition); only where a finger
+has none, of the `pip_dip_fe` trials (MCP held; said in the provenance and a note); with neither, the paper's
+c (provenance "paper", and a note). `handcal.calibration.personalised.personalise.session_coupling` does this for a personalised model.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handcal.core.trial_kinds import COUPLING_SOURCES
+from handcal.hand_model.angles import DIP_COUPLING
+from handcal.hand_model.coupling import DipCoupling
+from handcal.hand_model.digits import FINGERS
+
+FORMAT_VERSION = 1
+MODELS = ("paper", "proportional", "affine", "monotone")
+N_KNOTS = 4
+MIN_FRAMES = 60
+MIN_PIP_RANGE_DEG = 30.0
+CHOICE_REL_TOL, CHOICE_ABS_TOL_DEG = 0.03, 0.05
+SINGLE_TRIAL_BLOCKS = 4
+
+
+def _fit_model(kind: str, finger: str, x, y) -> DipCoupling:
+    """One candidate fitted to PIP x (deg) and DIP y (deg)."""
+    if kind == "paper":
+        return DipCoupling.proportional(DIP_COUPLING[finger], "paper")
+    if kind == "proportional":
+        c = float(x @ y / max(x @ x, 1e-9))
+        return DipCoupling.proportional(float(np.clip(c, 0.0, 3.0)))
+    if kind == "affine":
+        xm, ym = x.mean(), y.mean()
+        b = float(np.clip(((x - xm) @ (y - ym)) / max((x - xm) @ (x - xm), 1e-9), 0.0, 3.0))
+        return DipCoupling.affine(np.deg2rad(ym - b * xm), b)
+    if kind == "monotone":
+        hi = max(float(np.percentile(x, 98.0)), 10.0)
+        t = np.deg2rad(np.linspace(0.0, hi, N_KNOTS))
+        xr = np.deg2rad(x)
+        B = np.stack([np.rad2deg(DipCoupling("monotone", t, np.eye(N_KNOTS)[k], 0.0)(xr))
+                      for k in range(N_KNOTS)], 1)            # (N, K): DIP (deg) per unit slope at knot k
+        return DipCoupling("monotone", t, np.clip(_nnls(B, y), 0.0, 3.0), 0.0)
+    raise ValueError(f"coupling model {kind!r} (expected one of {', '.join(MODELS)})")
+
+
+def _nnls(B, y) -> np.ndarray:
+    """argmin |B s - y| over s >= 0 for a few columns (B (N, K), K <= 6): the least-squares solution on every
+    support, the best non-negative one (the optimum is the unconstrained fit on its own support). Numpy only:
+    scipy.optimize would cost half a second of import on `process`'s path."""
+    k = B.shape[1]
+    G, h, yy = B.T @ B, B.T @ y, float(y @ y)
+    best, out = np.inf, np.zeros(k)
+    for mask in range(1, 2 ** k):
+        idx = [j for j in range(k) if mask >> j & 1]
+        try:
+            sol = np.linalg.solve(G[np.ix_(idx, idx)], h[idx])
+        except np.linalg.LinAlgError:
+            continue
+        if np.all(sol >= 0):
+            sse = yy - 2 * h[idx] @ sol + sol @ G[np.ix_(idx, idx)] @ sol
+            if sse < best:
+                best, out = sse, np.zeros(k)
+                out[idx] = sol
+    return out
+
+
+def _params(curve: DipCoupling) -> dict:
+    """Readable parameters (degrees where they are angles)."""
+    if curve.kind in ("paper", "proportional"):
+        return {"c": float(curve.slopes[0])}
+    if curve.kind == "affine":
+        return {"a_deg": float(np.rad2deg(curve.offset)), "b": float(curve.slopes[0])}
+    return {"knots_deg": np.rad2deg(curve.knots).tolist(), "slopes": curve.slopes.tolist(),
+            "offset_deg": float(np.rad2deg(curve.offset))}
+
+
+def _folds(sizes) -> tuple[list[np.ndarray], str]:
+    """Held-out index sets over the concatenated trials, and how they were made."""
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    if len(sizes) >= 2:
+        return [np.arange(a, b) for a, b in zip(starts[:-1], starts[1:])], f"leave-one-trial-out ({len(sizes)} trials)"
+    n = int(starts[-1])
+    edges = np.linspace(0, n, SINGLE_TRIAL_BLOCKS + 1).astype(int)
+    return ([np.arange(a, b) for a, b in zip(edges[:-1], edges[1:])],
+            f"{SINGLE_TRIAL_BLOCKS} contiguous blocks of one trial")
+
+
+@dataclass
+class CouplingFit:
+    """The coupling of one finger (see the module doc). Learned attributes end in `_`:
+    model_ (chosen kind), curve_ (DipCoupling), params_ / params_sd_ (readable; jackknife SD), dip_sd_deg_
+    {"45": sd, "90": sd} (jackknife SD of DIP at those PIPs), cv_rms_deg_ (the chosen model's), candidates_
+    {kind: CV RMS deg}, cv_method_, n_frames_, trials_, pip_range_deg_ (2%, 98% of the PIP seen), provenance_,
+    notes_ (plain words)."""
+
+    finger: str
+    models: tuple = MODELS
+    model_: str = field(default="paper", init=False)
+    curve_: DipCoupling | None = field(default=None, init=False)
+    params_: dict = field(default_factory=dict, init=False)
+    params_sd_: dict = field(default_factory=dict, init=False)
+    dip_sd_deg_: dict = field(default_factory=dict, init=False)
+    cv_rms_deg_: float | None = field(default=None, init=False)
+    candidates_: dict = field(default_factory=dict, init=False)
+    cv_method_: str = field(default="", init=False)
+    n_frames_: int = field(default=0, init=False)
+    trials_: tuple = field(default=(), init=False)
+    pip_range_deg_: tuple | None = field(default=None, init=False)
+    provenance_: str = field(default="paper", init=False)
+    notes_: tuple = field(default=(), init=False)
+
+    def __post_init__(self):
+        if self.finger not in FINGERS:
+            raise ValueError(f"finger {self.finger!r} (expected one of {', '.join(FINGERS)})")
+        bad = [m for m in self.models if m not in MODELS]
+        if bad or not self.models:
+            raise ValueError(f"models: {bad or '()'} (expected some of {', '.join(MODELS)})")
+
+    # ---- fitting
+    @staticmethod
+    def usable(pip_deg, dip_deg) -> tuple[np.ndarray, np.ndarray]:
+        """The frames where both angles are finite."""
+        x, y = np.asarray(pip_deg, float).ravel(), np.asarray(dip_deg, float).ravel()
+        ok = np.isfinite(x) & np.isfinite(y)
+        return x[ok], y[ok]
+
+    def enough(self, pips, dips) -> str | None:
+        """None if these trials can carry a fit, else why not (plain words)."""
+        xs = [self.usable(p, d)[0] for p, d in zip(pips, dips)]
+        n = sum(x.size for x in xs)
+        if n < MIN_FRAMES:
+            return f"{n} frames with both PIP and DIP (expected at least {MIN_FRAMES})"
+        x = np.concatenate(xs)
+        span = float(np.subtract(*np.percentile(x, [98.0, 2.0])))
+        if span < MIN_PIP_RANGE_DEG:
+            return f"PIP spans only {span:.0f} deg (expected at least {MIN_PIP_RANGE_DEG:.0f})"
+        return None
+
+    def fit(self, pips, dips, trials=(), source: str = "flexion", anchor=None) -> "CouplingFit":
+        """pips, dips: per trial (N_i,) reference angles in degrees; trials: their names; source: their kind;
+        anchor: (pip (M,), dip (M,)) reference angles of trials the protocol holds extended (mcp_fe, abad),
+        scored as one more held-out fold (a curve must also put DIP where it is when PIP is at its zero)."""
+        why = self.enough(pips, dips)
+        if why is not None:
+            raise ValueError(f"{self.finger} coupling: {why}")
+        pairs = [self.usable(p, d) for p, d in zip(pips, dips)]
+        pairs = [(x, y) for x, y in pairs if x.size]
+        x = np.concatenate([p[0] for p in pairs])
+        y = np.concatenate([p[1] for p in pairs])
+        folds, how = _folds([p[0].size for p in pairs])
+        ax, ay = self.usable(*anchor) if anchor is not None else (np.zeros(0), np.zeros(0))
+        if ax.size >= 10:
+            how += f", and the extended trials ({ax.size} frames) as one more fold"
+        cv, fold_fits = {}, {}
+        for kind in self.models:
+            mse, fits = [], []
+            for held in folds:
+                keep = np.ones(x.size, bool)
+                keep[held] = False
+                if keep.sum() < 10:
+                    continue
+                c = _fit_model(kind, self.finger, x[keep], y[keep])
+                fits.append(c)
+                mse.append(np.mean((y[held] - np.rad2deg(c(np.deg2rad(x[held])))) ** 2))
+            if ax.size >= 10 and mse:
+                c = _fit_model(kind, self.finger, x, y)
+                mse.append(np.mean((ay - np.rad2deg(c(np.deg2rad(ax)))) ** 2))
+            cv[kind] = float(np.sqrt(np.mean(mse))) if mse else float("nan")
+            fold_fits[kind] = fits
+        best = min(v for v in cv.values() if np.isfinite(v))
+        chosen = next(k for k in self.models if np.isfinite(cv[k]) and
+                      cv[k] <= best * (1 + CHOICE_REL_TOL) + CHOICE_ABS_TOL_DEG)
+        self.model_ = chosen
+        self.curve_ = _fit_model(chosen, self.finger, x, y)
+        self.params_ = _params(self.curve_)
+        self.params_sd_, self.dip_sd_deg_ = _jackknife(fold_fits[chosen], chosen)
+        self.cv_rms_deg_ = cv[chosen]
+        self.candidates_ = cv
+        self.cv_method_ = how
+        self.n_frames_ = int(x.size)
+        self.trials_ = tuple(trials)
+        self.pip_range_deg_ = tuple(float(v) for v in np.percentile(x, [2.0, 98.0]))
+        names = ", ".join(trials) if trials else source
+        if source == "flexion":
+            self.provenance_ = f"reference angles (flexion: {names})"
+            self.notes_ = ()
+        else:
+            self.provenance_ = f"reference angles ({source}: {names}; no free flexion)"
+            self.notes_ = (f"{self.finger} DIP-PIP coupling fitted to {source} (MCP held), as no flexion trial "
+                           "showed it; free flexion may couple DIP differently",)
+        return self
+
+    def fallback(self, why: str) -> "CouplingFit":
+        """The paper's c, with provenance "paper" and a note saying why."""
+        c = DIP_COUPLING[self.finger]
+        self.model_, self.curve_ = "paper", DipCoupling.proportional(c, "paper")
+        self.params_, self.params_sd_, self.dip_sd_deg_ = {"c": c}, {}, {}
+        self.cv_rms_deg_, self.candidates_, self.cv_method_ = None, {}, ""
+        self.n_frames_, self.trials_, self.pip_range_deg_ = 0, (), None
+        self.provenance_ = "paper"
+        self.notes_ = (f"{self.finger} DIP-PIP coupling not measured ({why}): the paper's c = {c:.2f} used",)
+        return self
+
+    def predict(self, pip_deg) -> np.ndarray:
+        """DIP (deg) from PIP (deg)."""
+        if self.curve_ is None:
+            raise RuntimeError("CouplingFit: fit() or fallback() first")
+        return np.rad2deg(self.curve_(np.deg2rad(np.asarray(pip_deg, float))))
+
+    # ---- JSON
+    def to_dict(self) -> dict:
+        nan = lambda v: None if v is None or not np.isfinite(v) else float(v)
+        return {"format": "handcal-dip-coupling", "version": FORMAT_VERSION, "finger": self.finger,
+                "model": self.model_, "params": self.params_, "params_sd": self.params_sd_,
+                "curve": self.curve_.to_dict() if self.curve_ is not None else None,
+                "dip_sd_deg": self.dip_sd_deg_, "cv_rms_deg": nan(self.cv_rms_deg_),
+                "candidates": {k: nan(v) for k, v in self.candidates_.items()}, "cv_method": self.cv_method_,
+                "n_frames": self.n_frames_, "trials": list(self.trials_),
+                "pip_range_deg": list(self.pip_range_deg_) if self.pip_range_deg_ else None,
+                "provenance": self.provenance_, "notes": list(self.notes_)}
+
+    @classmethod
+    def from_dict(cls, d) -> "CouplingFit":
+        if d.get("version") != FORMAT_VERSION:
+            raise ValueError(f"dip coupling: version {d.get('version')!r} (expected {FORMAT_VERSION})")
+        f = cls(d["finger"])
+        f.model_ = d["model"]
+        f.curve_ = DipCoupling.from_dict(d["curve"]) if d.get("curve") else None
+        f.params_, f.params_sd_ = dict(d.get("params", {})), dict(d.get("params_sd", {}))
+        f.dip_sd_deg_ = dict(d.get("dip_sd_deg", {}))
+        f.cv_rms_deg_ = d.get("cv_rms_deg")
+        f.candidates_ = {k: (np.nan if v is None else v) for k, v in d.get("candidates", {}).items()}
+        f.cv_method_, f.n_frames_ = d.get("cv_method", ""), int(d.get("n_frames", 0))
+        f.trials_ = tuple(d.get("trials", ()))
+        f.pip_range_deg_ = tuple(d["pip_range_deg"]) if d.get("pip_range_deg") else None
+        f.provenance_, f.notes_ = d.get("provenance", "paper"), tuple(d.get("notes", ()))
+        return f
+
+
+def _jackknife(fits, kind) -> tuple[dict, dict]:
+    """Jackknife SDs over the fold fits: of the readable parameters and of DIP at PIP 45 and 90 deg."""
+    k = len(fits)
+    if k < 2:
+        return {}, {}
+    scale = np.sqrt((k - 1) / k)
+
+    def sd(v):
+        v = np.asarray(v, float)
+        return scale * np.sqrt(np.sum((v - v.mean(0)) ** 2, axis=0))
+
+    dips = np.array([[float(np.rad2deg(c(np.deg2rad(p)))) for p in (45.0, 90.0)] for c in fits])
+    dsd = sd(dips)
+    out = {}
+    if kind in ("proportional", "affine"):
+        ps = [_params(c) for c in fits]
+        out = {key: float(sd([p[key] for p in ps])) for key in ps[0] if key != "knots_deg"}
+    return out, {"45": float(dsd[0]), "90": float(dsd[1])}
+
+
+def fit_finger(finger: str, by_source: dict, anchor=None) -> CouplingFit:
+    """by_source: {"flexion" | "pip_dip_fe": ([pip (N,)], [dip (N,)], [trial names])} (degrees).
+    flexion if it can carry a fit, else pip_dip_fe, else the paper's value (see the module doc); anchor:
+    (pip, dip) of the extended trials (CouplingFit.fit)."""
+    fit = CouplingFit(finger)
+    whys = []
+    for src in COUPLING_SOURCES:
+        if src not in by_source:
+            whys.append(f"no {src} trial")
+            continue
+        pips, dips, names = by_source[src]
+        why = fit.enough(pips, dips)
+        if why is None:
+            fit.fit(pips, dips, names, src, anchor)
+            if whys:
+                fit.notes_ = fit.notes_ + (f"{finger}: {'; '.join(whys)}",)
+            return fit
+        whys.append(f"{src}: {why}")
+    return fit.fallback("; ".join(whys))
+
+
+__all__ = ["CouplingFit", "fit_finger", "MODELS"]

@@ -1,0 +1,394 @@
+"""The personalised hand model: centres of rotation from the calibration trials, marker offsets from the
+static trial, anthropometry for whatever could not be measured (each quantity says where it came from).
+
+    personalise(source, hand_length_mm=None, palm_width_mm=None, side=None) -> PersonalisedModel
+
+`source`: a `Session` (its non-validation trials are loaded) or {kind: MarkerData | [MarkerData, ...]}.
+Kinds used: static (required), mcp_fe (MCP centres), abad (where on its flexion axis each MCP centre lies,
+for fingers that spread at least 10 deg; else the static MCP marker decides), pip_dip_fe (PIP/DIP centres,
+phalanx lengths), thumb_circumduction (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths);
+static, mcp_fe, pip_dip_fe, abad and flexion together: the finger planes (MCP centres' sideways position,
+the markers' lateral offsets, `joint_centres.fit_finger_plane`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from handcal.calibration.cor.invariant_point import InvariantPointFit
+from handcal.calibration.cor.planar import PlanarJointFit
+from handcal.calibration.cor.sphere import SphereFit
+from handcal.calibration.personalised.coupling_fit import fit_finger
+from handcal.calibration.personalised.hand_frame import DorsumFrame, to_hand
+from handcal.calibration.personalised.joint_centres import CentreSet, finger_axis, fit_finger_plane, lateral_offsets
+from handcal.calibration.personalised.personalised_model import (FINGER_DEPTHS, IK_FINGER_LIMITS_DEG, MCP_MARKER_DEPTH, THUMB_DEPTHS,
+                                           PersonalisedModel, build_model, default_planar)
+from handcal.core.progress import check_cancel
+from handcal.core.errors import InputError
+from handcal.devices.markers import MarkerData
+from handcal.core.trial_kinds import COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FIT_KINDS, PLANE_KINDS, ZERO_KINDS
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.geometry import normalise
+from handcal.hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
+
+
+
+def _concat(items) -> MarkerData | None:
+    items = [m for m in (items if isinstance(items, (list, tuple)) else [items]) if m is not None]
+    if not items:
+        return None
+    if len(items) == 1:
+        return items[0]
+    labels = items[0].labels
+    pts = np.concatenate([np.stack([m.get(lab) for lab in labels], 1) for m in items])
+    return MarkerData(labels, pts, items[0].rate_hz, source="+".join(m.source for m in items))
+
+
+def _names(items) -> str:
+    items = items if isinstance(items, (list, tuple)) else [items]
+    return ", ".join(m.source or "?" for m in items if m is not None)
+
+
+def _load(source, hand_length_mm, palm_width_mm, side, markers=None):
+    """-> ({kind: MarkerData}, {kind: 'trial names'}, hl, pw, side, per_trial (`_per_trial`)). markers: see personalise."""
+    from handcal.core.records import Session
+
+    if isinstance(source, Session):
+        from handcal.devices.files.session_io import load_trial_markers
+
+        sub = source.subject
+        hl = sub.hand_length_mm if hand_length_mm is None else hand_length_mm
+        pw = sub.palm_width_mm if palm_width_mm is None else palm_width_mm
+        side = sub.side if side is None else side
+        data, names, trial_names = {}, {}, {}
+        for kind in FIT_KINDS:
+            trials = [t for t in source.of_kind(kind, validation=False) if t.markers]
+            if not trials:
+                continue
+            data[kind] = [markers[t.name] if markers is not None and t.name in markers else
+                          load_trial_markers(source, t) for t in trials]
+            names[kind] = ", ".join(t.name for t in trials)
+            trial_names[kind] = [t.name for t in trials]
+        if "static" not in data:
+            raise InputError(f"{source.path / 'session.json' if source.path else 'session.json'}: trials",
+                             "no trial of kind 'static' with markers (expected one, for the hand frame and the zero pose)")
+    else:
+        data = {k: v for k, v in dict(source).items()}
+        names = {k: _names(v) for k, v in data.items()}
+        trial_names = {}
+        hl, pw, side = hand_length_mm, palm_width_mm, side or "right"
+        if hl is None or pw is None:
+            raise ValueError("personalise: hand_length_mm and palm_width_mm are needed without a Session")
+        if data.get("static") is None:
+            raise InputError("session.json: trials", "no trial of kind 'static' (expected one, for the hand frame)")
+    merged = {k: _concat(v) for k, v in data.items()}
+    if side == "left":
+        merged = {k: (m.mirrored() if m is not None else None) for k, m in merged.items()}
+    return merged, names, float(hl), float(pw), side, _per_trial(data, trial_names, side)
+
+
+def _per_trial(data, trial_names, side) -> dict:
+    """{kind: [(trial name, MarkerData right-hand)]} of the kinds the coupling fit reads (COUPLING_KINDS)."""
+    out = {}
+    for kind in COUPLING_KINDS:
+        items = data.get(kind)
+        items = [m for m in (items if isinstance(items, (list, tuple)) else [items]) if m is not None]
+        given = trial_names.get(kind, [])
+        out[kind] = [(given[i] if i < len(given) else (m.source.rsplit(".", 1)[0] or f"{kind} {i + 1}"),
+                      m.mirrored() if side == "left" else m) for i, m in enumerate(items)]
+    return out
+
+
+def _hand_points(frame: DorsumFrame, markers: MarkerData, labels) -> dict:
+    r, t = frame.poses(markers)
+    pts = to_hand(np.stack([markers.get(lab) for lab in labels], 1), r, t)
+    return {lab: pts[:, i] for i, lab in enumerate(labels)}
+
+
+def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, progress=None,
+                cancel=None, markers_are: str | None = None, *, markers=None) -> PersonalisedModel:
+    """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc).
+    markers_are "joint_centres" (default: the session's tracker.markers_are, else skin): the points are the
+    joint centres themselves (`handcal.calibration.angles.chain_angles.personalise_joint_centres`).
+    markers: with a Session, optional {trial name: MarkerData} already read, used instead of the files."""
+    from handcal.hand_model import HandModel
+
+    say = progress or (lambda f, m: None)
+    data, names, hl, pw, side, per_trial = _load(source, hand_length_mm, palm_width_mm, side, markers)
+    if markers_are is None:
+        markers_are = getattr(getattr(source, "tracker", None), "markers_are", None) or "skin"
+    if markers_are == "joint_centres":
+        from handcal.calibration.angles.chain_angles import personalise_joint_centres
+
+        return _with_coupling(personalise_joint_centres(data, names, hl, pw, side), per_trial, "joint_centres")
+    model = HandModel.anthropometric(hl, pw, "right")
+    static = data["static"]
+    frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)
+    all_labels = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
+    st_hand = dict(zip(all_labels, frame.static_points(static, all_labels)))
+    quality, prov, notes = {}, {}, []
+    centres = CentreSet(mcp={f: model.fingers[f].mcp.copy() for f in FINGERS})
+    for f in FINGERS:
+        prov[f"{f}.mcp"] = "anthropometric"
+    src = lambda kind: f"centre-of-rotation ({names.get(kind, kind)})"
+
+    def stop():
+        check_cancel(cancel)
+
+    # ---- MCP centres (mcp_fe)
+    say(0.05, "MCP centres")
+    mcp_trial = data.get("mcp_fe")
+    if mcp_trial is None:
+        notes.append("skipped MCP centres: no mcp_fe trial; anthropometric MCP centres used")
+    else:
+        pts = _hand_points(frame, mcp_trial, all_labels)
+        # the ab-ad trial (extended fingers turning about the dorsal axis) shows where along the flexion axis
+        # the centre lies, which flexion alone leaves to the prior
+        abad_trial = data.get("abad")
+        more = _hand_points(frame, abad_trial, all_labels) if abad_trial is not None else None
+        for f in FINGERS:
+            mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
+            prior = st_hand[mcp_l] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
+            if not np.isfinite(prior).all():
+                prior = model.fingers[f].mcp
+            fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior)
+            if more is not None and fit.refine_along(more[pip_l], more[dip_l], more[tip_l], (0.0, 1.0, 0.0)):
+                prov[f"{f}.mcp_lateral"] = src("abad")
+            quality[f"{f}.mcp"] = fit.quality_
+            if np.isfinite(fit.centre_).all() and fit.quality_.n_frames >= 10:
+                centres.mcp[f] = fit.centre_
+                prov[f"{f}.mcp"] = src("mcp_fe")
+                if not fit.quality_.ok:
+                    notes.append(f"{f} MCP centre is uncertain: {fit.quality_.reason}")
+            else:
+                notes.append(f"skipped {f} MCP centre: its markers were not seen in mcp_fe; anthropometric used")
+    stop()
+    for f in FINGERS:
+        st3 = np.stack([st_hand[lab] for lab in FINGER_LABELS[f][1:]])
+        centres.lateral[f] = lateral_offsets(centres.mcp[f], st3) if np.isfinite(st3).all() else np.zeros(3)
+    # the finger planes over every trial: where across the hand each MCP centre lies and the markers' lateral
+    # offsets from the plane (the static pose alone cannot tell them from the plane's azimuth)
+    plane_kinds = [k for k in PLANE_KINDS if data.get(k) is not None]
+    plane_pts = [_hand_points(frame, data[k], all_labels) for k in plane_kinds]
+    for f in FINGERS:
+        m = np.concatenate([np.stack([p[lab] for lab in FINGER_LABELS[f][1:]], 1) for p in plane_pts])
+        base, lat = fit_finger_plane(centres.mcp[f], centres.lateral[f], m)
+        moved = not (np.allclose(base, centres.mcp[f]) and np.allclose(lat, centres.lateral[f]))
+        if np.isfinite(base).all() and np.isfinite(lat).all() and moved:
+            centres.mcp[f], centres.lateral[f] = base, lat
+            prov[f"{f}.mcp_lateral"] = f"finger planes ({', '.join(names.get(k, k) for k in plane_kinds)})"
+    # ---- PIP / DIP (pip_dip_fe)
+    say(0.3, "PIP and DIP centres")
+    pd_trial = data.get("pip_dip_fe")
+    pd_pts = _hand_points(frame, pd_trial, all_labels) if pd_trial is not None else None
+    if pd_trial is None:
+        notes.append("skipped PIP/DIP centres: no pip_dip_fe trial; anthropometric phalanx lengths used")
+    for f in FINGERS:
+        if pd_pts is None:
+            break
+        _, pip_l, dip_l, tip_l = FINGER_LABELS[f]
+        base = centres.mcp[f]
+        m1, m2, m3 = pd_pts[pip_l], pd_pts[dip_l], pd_pts[tip_l]
+        g = model.fingers[f]
+        fit = PlanarJointFit(l_init=g.lengths, d_init=FINGER_DEPTHS)
+        st3 = np.stack([st_hand[pip_l], st_hand[dip_l], st_hand[tip_l]])
+        lat = centres.lateral.get(f)
+        fit.fit(base, m1, m2, m3, axis=finger_axis(base, m1, m2, m3, lat), ref=np.array([1.0, 0.0, 0.0]),
+                static=st3 if np.isfinite(st3).all() else None)
+        quality[f"{f}.pip_dip"] = fit.quality_
+        if fit.quality_.n_frames >= 10 and np.isfinite(fit.params_).all():
+            centres.finger_fits[f] = fit
+            prov[f"{f}.pip_dip"] = src("pip_dip_fe")
+            if not fit.quality_.ok:
+                notes.append(f"{f} PIP/DIP centres are uncertain: {fit.quality_.reason}")
+        else:
+            notes.append(f"skipped {f} PIP/DIP centres: its markers were not seen in pip_dip_fe")
+        stop()
+    # fingers without a fit still get a default planar model (anthropometric lengths, default depths)
+    for f in FINGERS:
+        if f not in centres.finger_fits:
+            centres.finger_fits[f] = default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+            prov.setdefault(f"{f}.pip_dip", "anthropometric")
+    # ---- CMC (thumb_circumduction)
+    say(0.6, "thumb CMC centre")
+    centres.cmc = model.thumb.cmc.copy()
+    prov["thumb.cmc"] = "anthropometric"
+    circ = data.get("thumb_circumduction")
+    if circ is None:
+        notes.append("skipped thumb CMC centre: no thumb_circumduction trial; anthropometric CMC used")
+    else:
+        pts = _hand_points(frame, circ, THUMB_LABELS)
+        sf = SphereFit().fit(np.stack([pts[lab] for lab in THUMB_LABELS], 1))
+        quality["thumb.cmc"] = sf.quality_
+        if np.isfinite(sf.centre_).all():
+            centres.cmc = sf.centre_
+            prov["thumb.cmc"] = src("thumb_circumduction")
+            if not sf.quality_.ok:
+                notes.append(f"thumb CMC centre is uncertain: {sf.quality_.reason}")
+        else:
+            notes.append("skipped thumb CMC centre: thumb markers not seen in thumb_circumduction")
+    stop()
+    # ---- thumb MCP / IP (thumb_mcp_ip_fe)
+    say(0.75, "thumb MCP and IP centres")
+    tl = model.thumb.lengths
+    st_t = np.stack([st_hand[lab] for lab in THUMB_LABELS[1:]])
+    if np.isfinite(st_t[0]).all():
+        centres.thumb_dir_static = normalise(st_t[0] - centres.cmc)
+    else:
+        centres.thumb_dir_static = model.thumb.u0.copy()
+    tfe = data.get("thumb_mcp_ip_fe")
+    tfit = None
+    if tfe is None:
+        notes.append("skipped thumb MCP/IP centres: no thumb_mcp_ip_fe trial; anthropometric thumb lengths used")
+    else:
+        pts = _hand_points(frame, tfe, THUMB_LABELS)
+        tfit = PlanarJointFit(l_init=tl, d_init=THUMB_DEPTHS).fit(
+            centres.cmc, pts["MCP1"], pts["IP1"], pts["TIP1"], static=st_t if np.isfinite(st_t).all() else None)
+        quality["thumb.mcp_ip"] = tfit.quality_
+        if tfit.quality_.n_frames >= 10 and np.isfinite(tfit.params_).all() and np.isfinite(tfit.axis_).all():
+            prov["thumb.mcp_ip"] = src("thumb_mcp_ip_fe")
+            if not tfit.quality_.ok:
+                notes.append(f"thumb MCP/IP centres are uncertain: {tfit.quality_.reason}")
+        else:
+            notes.append("skipped thumb MCP/IP centres: thumb markers not seen in thumb_mcp_ip_fe")
+            tfit = None
+    if tfit is None:
+        w_guess = normalise(np.cross(centres.thumb_dir_static, -np.array([0.0, 0.0, 1.0])))
+        tfit = default_planar(tl, THUMB_DEPTHS, w_guess)
+        prov.setdefault("thumb.mcp_ip", "anthropometric")
+    centres.thumb_fit = tfit
+    stop()
+    # ---- the model: centres, lengths, static marker offsets
+    say(0.9, "personalised model")
+    model, mprov, lengths_table = build_model(model, centres, st_hand, prov)
+    # angles are relative to the static pose, which may itself be slightly flexed: let the IK reach a little
+    # hyperextension instead of clamping at 0 and jumping to the other elbow branch
+    from handcal.hand_model import JointLimits
+
+    model = model.with_limits(JointLimits.from_degrees(finger=IK_FINGER_LIMITS_DEG))
+    prov.update(mprov)
+    say(0.95, "DIP-PIP coupling")
+    pers = PersonalisedModel(model, centres, frame, quality, prov, tuple(notes), lengths_table)
+    pers = _with_coupling(pers, per_trial)
+    pers = _with_averaged_marker_reach(pers, per_trial)
+    say(1.0, "done")
+    if side == "left":
+        pers.model = pers.model.with_side("left")
+    return pers
+
+
+def _with_averaged_marker_reach(pers: "PersonalisedModel", per_trial: dict) -> "PersonalisedModel":
+    """Each DIP marker's static offset moved along the line from the MCP centre so that its distance from the
+    centre is the mean of the per-trial medians over the static, mcp_fe and abad trials (PIP and DIP extended:
+    the distance does not depend on the MCP or ab-ad angle), not the static trial's alone: the marker drifts
+    by about half a millimetre between trials, and near extension the one-marker IK reads PIP from that
+    distance (as the reference method averages its PIP/DIP zero over the same trials)."""
+    from handcal.hand_model.marker_labels import DIP_LABELS
+    from handcal.calibration.angles.reference import hand_points
+
+    trials = [m for k in ZERO_KINDS for _, m in per_trial.get(k, [])]
+    if len(trials) < 2:
+        return pers
+    model = pers.model
+    meds = {f: [] for f in FINGERS}
+    for m in trials:
+        pts = hand_points(m, pers.frame, tuple(DIP_LABELS.values()))
+        for f in FINGERS:
+            r = np.linalg.norm(pts[DIP_LABELS[f]] - model.fingers[f].mcp, axis=1)
+            r = r[np.isfinite(r)]
+            if r.size >= 30:
+                meds[f].append(float(np.median(r)))
+    for f in FINGERS:
+        g = model.fingers[f]
+        if len(meds[f]) < 2 or not str(pers.provenance.get(f"{f}.dip_marker_offset", "")).startswith("static markers"):
+            continue
+        B, L1 = g.base_rotation, g.lengths[0]
+        v = B @ (np.array([L1, 0.0, 0.0]) + g.dip_marker_offset)       # MCP centre -> marker at q = 0
+        moved = v * (float(np.mean(meds[f])) / float(np.linalg.norm(v)))
+        model = model.with_finger(f, provenance="static markers, distance averaged over static, mcp_fe, abad",
+                                  dip_marker_offset=B.T @ moved - np.array([L1, 0.0, 0.0]))
+        pers.provenance[f"{f}.dip_marker_offset"] = "static markers, distance averaged over static, mcp_fe, abad"
+    pers.model = model
+    return pers
+
+
+def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str = "skin") -> "PersonalisedModel":
+    """The DIP-PIP coupling of every finger fitted to the reference angles of the flexion trials (else
+    pip_dip_fe, else the paper's; `handcal.calibration.personalised.coupling_fit`; on joint centres the chain's angles), written into
+    the model, provenance and notes."""
+    static = per_trial["static"][0][1] if per_trial.get("static") else None
+    sources = {k: per_trial.get(k, []) for k in COUPLING_SOURCES}
+    if static is None:
+        sources = {}
+    ext = [item for k in EXTENDED_KINDS for item in per_trial.get(k, [])]
+    fits, held, points = session_coupling(pers, static, ext, sources, markers_are)
+    model, notes = pers.model, list(pers.notes)
+    for f, fit in fits.items():
+        model = model.with_finger(f, provenance=fit.provenance_, coupling=fit.curve_.ratio, coupling_curve=fit.curve_)
+        pers.provenance[f"{f}.coupling"] = fit.provenance_
+        notes += list(fit.notes_)
+    pers.model, pers.notes = model, tuple(notes)
+    pers.coupling, pers.coupling_held, pers.coupling_points = fits, held, points
+    return pers
+
+
+def session_coupling(personalised, static, extended=(), sources=None, markers_are: str = "skin"
+                     ) -> tuple[dict, dict, dict]:
+    """({finger: CouplingFit}, {finger: CouplingFit of pip_dip_fe alone (MCP held), where there is one},
+    {finger: (pip_deg, dip_deg, source)} the points of the first) from the reference
+    angles (`handcal.calibration.angles.reference`; on joint centres the chain's geometry, `handcal.calibration.angles.chain_angles`) of
+    the trials in `sources` {"flexion" | "pip_dip_fe": [(name, MarkerData)]} (right-hand MarkerData), zeroed
+    as `trial_angles` zeroes them (static plus the extended trials `extended` [(name, MarkerData)], mcp_fe
+    and abad, which also score every curve at PIP's zero), on the digits the static trial shows
+    (`handcal.calibration.angles.determinacy.digit_modes`).
+    On skin markers the zero and the tables are left on `personalised` (`reference_zero`,
+    `reference_tables` {name: AngleTable}) so that `trial_angles` does not compute them again."""
+    from handcal.calibration.angles.determinacy import digit_modes
+    from handcal.calibration.checks.plausibility import without_flagged
+
+    sources = {k: v for k, v in dict(sources or {}).items() if v}
+    data = {}
+    personalised.reference_tables = {}
+    ext_tabs = []
+    if sources:
+        modes = digit_modes(static, markers_are)
+        if markers_are == "joint_centres":
+            from handcal.calibration.angles.chain_angles import chain_static, chain_trial
+
+            zero = chain_static(static, personalised, modes)
+            angles_of = lambda m: chain_trial(m, personalised, zero, modes)
+        else:
+            from handcal.calibration.angles.reference import reference_trial, static_reference
+
+            zero = static_reference(static, personalised, [m for _, m in extended], modes)
+            personalised.reference_zero = zero
+            angles_of = lambda m: reference_trial(m, personalised, zero, modes)
+        for src, trials in sources.items():
+            tabs = [(name, angles_of(m)) for name, m in trials]
+            data[src] = [(name, without_flagged(t)[0]) for name, t in tabs]     # no fit sees a flagged sample
+            if markers_are != "joint_centres":
+                personalised.reference_tables.update(dict(tabs))
+        ext_tabs = [(name, angles_of(m)) for name, m in extended]
+        if markers_are != "joint_centres":
+            personalised.reference_tables.update(dict(ext_tabs))
+        ext_tabs = [(name, without_flagged(t)[0]) for name, t in ext_tabs]
+    fits, held, points = {}, {}, {}
+    for f in FINGERS:
+        by = {}
+        for src, tabs in data.items():
+            by[src] = ([t.column(f"{f}_pip_fe") for _, t in tabs], [t.column(f"{f}_dip_fe") for _, t in tabs],
+                       [n for n, _ in tabs])
+        anchor = ((np.concatenate([t.column(f"{f}_pip_fe") for _, t in ext_tabs]),
+                   np.concatenate([t.column(f"{f}_dip_fe") for _, t in ext_tabs])) if ext_tabs else None)
+        fit = fit_finger(f, by, anchor)
+        fits[f] = fit
+        if "pip_dip_fe" in by:
+            h = fit if fit.provenance_.startswith("reference angles (pip_dip_fe") else \
+                fit_finger(f, {"pip_dip_fe": by["pip_dip_fe"]}, anchor)
+            if h.provenance_ != "paper":
+                held[f] = h
+        if fit.provenance_ != "paper":
+            src = "flexion" if fit.provenance_.startswith("reference angles (flexion") else "pip_dip_fe"
+            x = np.concatenate(by[src][0])
+            y = np.concatenate(by[src][1])
+            points[f] = (x, y, src)
+    return fits, held, points
