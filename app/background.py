@@ -4,7 +4,7 @@
     ... in the page's timer:  if job.done(): value = job.result()     (raises what the call raised)
 
 Only plain Python crosses the thread: the call gets no Qt object and the page reads its result on
-the GUI thread, from its own timer (house rule 5).
+the GUI thread, from its own timer (house rule 5, `docs/house-rules.md`).
 """
 from __future__ import annotations
 
