@@ -6,6 +6,7 @@
 - every path in backticks under one of the checkout's folders (`calibration/glove/apply.py`, `core/`) exists;
 - every test named in backticks (`test_...`) is defined in tests/;
 - every package of the tree (a folder with an __init__.py) is named in design.md;
+- design.md shows docs/data-flow.svg, and every file or folder the picture names exists;
 - docs/house-rules.md has the rules 1 to 9, and every citation of a house rule anywhere in the checkout
   gives a number among them and points at docs/house-rules.md.
 
@@ -22,6 +23,7 @@ import dataclasses
 import importlib
 import inspect
 import re
+import xml.etree.ElementTree as ET
 from functools import lru_cache
 from pathlib import Path
 
@@ -211,6 +213,17 @@ def test_every_package_is_named_in_design_md():
     missing = [p for p in packages if f"`{p}/`" not in text]
     assert not missing, ("packages design.md does not name (as `path/`, with a line on what each holds): "
                          + ", ".join(missing))
+
+
+def test_the_data_flow_picture_is_shown_and_names_what_exists():
+    design = (DOCS / "design.md").read_text(encoding="utf-8")
+    assert "](data-flow.svg)" in design, "docs/design.md does not show docs/data-flow.svg"
+    svg = ET.parse(DOCS / "data-flow.svg").getroot()
+    text = " ".join(t.text or "" for t in svg.iter("{http://www.w3.org/2000/svg}text"))
+    named = set(re.findall(rf"\b(?:{'|'.join(PACKAGES)})/[\w./]*[\w/]", text))
+    assert len(named) > 10, f"docs/data-flow.svg names only {sorted(named)}"
+    missing = sorted(p for p in named if not (ROOT / p).exists())
+    assert not missing, "docs/data-flow.svg names files or folders that do not exist: " + ", ".join(missing)
 
 
 def test_house_rules_are_numbered_one_to_nine():
