@@ -9,6 +9,6 @@ One module per estimator family, each with its own tests (`tests/test_cor_*.py`)
 - `cor.sphere.SphereFit`: thumb CMC, Chang & Pollard constrained least squares (Eq. 4), Gamage & Lasenby
   as fallback (also the invariant point's sphere solver).
 - `cor.weights`: every fit is weighted by inverse relative frequencies of its movement angle, so pauses do
-  not bias it; `cor.quality.FitQuality` is what each fit reports (and `judge` how it is decided).
+  not bias it; `cor.fit_quality.FitQuality` is what each fit reports (and `judge` how it is decided).
 See docs/reference-method.md.
 """
