@@ -24,7 +24,7 @@ import importlib
 import inspect
 import re
 import xml.etree.ElementTree as ET
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +45,7 @@ RULE_CITE = re.compile(r"[Hh]ouse rules?\s+(\d+(?:(?:\s*,\s*|\s+and\s+|\s*-\s*|\
 TEXT_SUFFIXES = (".py", ".md", ".toml", ".cfg", ".txt", ".sh", ".html", ".json")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _modules() -> dict[str, Path]:
     """Dotted module name (without the namespace) -> file, for every module of the five packages."""
     mods = {}
@@ -58,7 +58,7 @@ def _modules() -> dict[str, Path]:
     return mods
 
 
-@lru_cache(maxsize=None)
+@cache
 def _top_level_names() -> dict[str, tuple[str, ...]]:
     """Name defined at a module's top level (def, class, assignment) -> the modules that define it."""
     found: dict[str, list[str]] = {}
