@@ -87,7 +87,7 @@ def _platform_play(name: str, path: Path) -> None:
     exe = next((shutil.which(p) for p in players if shutil.which(p)), None)
     if exe is not None:
         from PySide6 import QtCore
-        args = [str(path)] if not exe.endswith("aplay") else ["-q", str(path)]
+        args = ["-q", str(path)] if Path(exe).stem == "aplay" else [str(path)]   # not paplay: it has no -q
         if QtCore.QProcess.startDetached(exe, args)[0]:
             return
     from PySide6 import QtWidgets

@@ -2,6 +2,12 @@
 
 On any failure the temp file is removed and an existing target stays untouched. A full disk
 (OSError ENOSPC) is re-raised as an OSError whose message names the target file.
+
+Windows (the lab PC beside the tracker): a folder cannot be opened there, so its fsync is skipped (NTFS
+journals the rename itself); `os.fsync` needs a handle open for writing, so a file is opened read-write
+for it; a target another program holds open (or marks read-only) cannot be replaced, so the rename is
+tried a few times (virus scanners and indexers hold new files for a moment) and then fails with a
+PermissionError naming the target. tests/test_windows_paths.py runs these branches on Linux.
 `publish_files` does the same for a set of files in one folder (all of them or none).
 Every file the back-end writes goes through this module.
 """
@@ -12,11 +18,18 @@ import errno
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 from typing import Callable, Mapping
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+REPLACE_TRIES = 10          # Windows: attempts of os.replace while another program holds the target
+REPLACE_WAIT_S = 0.05       # between them (0.45 s in all)
+
+
+def _on_windows() -> bool:
+    return os.name == "nt"
 
 
 def fsync_dir(folder: Path) -> None:
@@ -34,7 +47,8 @@ def fsync_dir(folder: Path) -> None:
 
 
 def _fsync_file(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
+    # Windows' fsync (_commit) fails with EBADF on a read-only handle
+    fd = os.open(path, os.O_RDWR if _on_windows() else os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
@@ -45,6 +59,23 @@ def _reraise(path: Path, exc: OSError):
     if exc.errno == errno.ENOSPC:
         raise OSError(errno.ENOSPC, f"{path}: disk full while writing; the previous file (if any) is unchanged") from exc
     raise exc
+
+
+def replace(src: Path, dst: Path) -> None:
+    """os.replace(src, dst); on Windows a target held open by another program (or read-only) is retried
+    REPLACE_TRIES times, then a PermissionError names `dst` (src is left for the caller to remove)."""
+    if not _on_windows():
+        os.replace(src, dst)
+        return
+    for attempt in range(REPLACE_TRIES):
+        try:
+            os.replace(src, dst)
+            return
+        except PermissionError as exc:
+            if attempt == REPLACE_TRIES - 1:
+                raise PermissionError(errno.EACCES, f"{dst}: cannot be replaced (open in another program, or "
+                                                    "read-only?); the previous file is unchanged") from exc
+            time.sleep(REPLACE_WAIT_S)
 
 
 @contextlib.contextmanager
@@ -63,7 +94,7 @@ def atomic_path(path):
         yield tmp
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
         _fsync_file(tmp)
-        os.replace(tmp, path)
+        replace(tmp, path)
         fsync_dir(folder)
     except OSError as exc:
         with contextlib.suppress(OSError):
@@ -102,7 +133,7 @@ def publish_files(out_dir, writers: Mapping[str, Callable[[Path], None]]) -> lis
         out_dir.mkdir(exist_ok=True)
         written = []
         for name in writers:
-            os.replace(tmp / name, out_dir / name)
+            replace(tmp / name, out_dir / name)
             written.append(out_dir / name)
         fsync_dir(out_dir)
         return written

@@ -16,14 +16,44 @@ MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
 SESSION_FORMAT = "handcal-session"
 SESSION_VERSION = 1
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+# names Windows keeps for devices, whatever the case and with any extension ("nul.txt" too)
+WINDOWS_RESERVED = frozenset({"CON", "PRN", "AUX", "NUL", "CONIN$", "CONOUT$"}
+                             | {f"{dev}{i}" for dev in ("COM", "LPT") for i in range(10)})
+_WINDOWS_FORBIDDEN = set('<>:"/\\|?*') | {chr(i) for i in range(32)}
+
+
+def windows_name_problem(name: str) -> str | None:
+    """Why `name` cannot be one file or folder name on Windows (the lab PC beside the tracker), or None.
+
+    -> the words that follow the quoted name in a message, e.g. "is a device name on Windows (...)"."""
+    bad = sorted(set(name) & _WINDOWS_FORBIDDEN)
+    if bad:
+        shown = " ".join(repr(c) for c in bad)
+        return f"has {shown} (expected none of < > : \" / \\ | ? * or control characters: Windows forbids them)"
+    if name.endswith((".", " ")):
+        return ("ends with a dot or a space, which Windows drops (expected a name ending in a letter, a digit, "
+                "'_' or '-')")
+    if name.split(".")[0].rstrip(" ").upper() in WINDOWS_RESERVED:
+        return ("is a device name on Windows (CON, PRN, AUX, NUL, COM0-9, LPT0-9, in any case and with any "
+                "extension; expected another name)")
+    return None
+
+
+def check_safe_name(name: str, where: str, what: str = "folder name") -> str:
+    """Return `name` if it is a safe file or folder name on every platform (letters, digits, '_', '-', '.', at
+    most 64, not starting with '.', and no name Windows refuses), else raise InputError naming `where`."""
+    if not isinstance(name, str) or not _SAFE_ID.match(name) or name in (".", ".."):
+        raise InputError(where, f"{name!r} is not a safe {what} "
+                                "(letters, digits, '_', '-', '.', at most 64, not starting with '.')")
+    problem = windows_name_problem(name)
+    if problem is not None:
+        raise InputError(where, f"{name!r} {problem}")
+    return name
 
 
 def check_subject_id(subject_id: str, where: str = "subject.id") -> str:
-    """Return `subject_id` if it is a safe folder name, else raise InputError."""
-    if not isinstance(subject_id, str) or not _SAFE_ID.match(subject_id) or subject_id in (".", ".."):
-        raise InputError(where, f"{subject_id!r} is not a safe folder name "
-                                "(letters, digits, '_', '-', '.', at most 64, not starting with '.')")
-    return subject_id
+    """Return `subject_id` if it is a safe folder name, else raise InputError (`check_safe_name`)."""
+    return check_safe_name(subject_id, where, "folder name")
 
 
 def check_started(value, where: str) -> str | None:

@@ -111,7 +111,8 @@ def stream_command(calibration_path, glove_spec: str, name: str | None, anonymou
 
 def _rezero_triggers(streamer) -> None:
     """Re-zero at the operator's request (the subject holds the static pose): Enter on the terminal, or SIGUSR1
-    (`kill -USR1 <pid>`, for a stream run from a script). The outcome is one line on stdout. -> restore()."""
+    (`kill -USR1 <pid>`, for a stream run from a script; Windows has no SIGUSR1: Enter only, and the line
+    printed says so). The outcome is one line on stdout. -> restore()."""
     streamer.on_rezero = lambda text: print(f"handcal: {text}", flush=True)
     how = []
     restore = lambda: None      # noqa: E731
@@ -127,6 +128,9 @@ def _rezero_triggers(streamer) -> None:
         how.insert(0, "press Enter")
     if how:
         print("re-zero on the static pose: " + " or ".join(how) + " while the subject holds it still", flush=True)
+    elif not hasattr(signal, "SIGUSR1"):         # Windows, run from a script: Enter is the only trigger there
+        print("re-zero on the static pose: not available (it needs Enter on a terminal; this platform has no "
+              "SIGUSR1)", flush=True)
     return restore
 
 

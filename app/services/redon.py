@@ -62,7 +62,7 @@ class RedonRun:
         self.steps = tuple(RedonStep(k, k, max(REDON_MIN_S[k] + 2.0, REDON_MIN_S[k] * 1.3), _TEXT[k]) for k in kinds)
         try:
             rel = Path(self.calibration_path.resolve()).relative_to(self.folder.resolve().parent)
-            ref = str(Path("..") / rel)
+            ref = (Path("..") / rel).as_posix()      # session.json keeps "/" on every platform
         except ValueError:
             ref = str(self.calibration_path.resolve())
         session = Session(subject=Subject(sub["id"], sub["side"], sub["hand_length_mm"], sub["palm_width_mm"]),

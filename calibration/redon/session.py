@@ -36,7 +36,7 @@ def redon_session(calibration_path, session_folder) -> RedonResult:
     check_session(cal, session, where)
     notes = []
     if session.calibration:
-        named = Path(session.calibration)
+        named = Path(session.calibration.replace("\\", "/"))     # written on Windows or not: either separator
         named = named if named.is_absolute() else Path(session_folder) / named
         try:
             same = named.resolve() == Path(calibration_path).resolve()

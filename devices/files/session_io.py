@@ -24,7 +24,7 @@ from handcal.devices.glove import GloveData
 from handcal.devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
                             check_labels, resolve_labels)
 from handcal.devices.markers import MarkerData
-from handcal.core.records import (check_started, GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
+from handcal.core.records import (check_safe_name, check_started, GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
                              Trial)
 from handcal.core.trial_kinds import TRIAL_KINDS
 from handcal.core.input_ranges import RATE_HZ, UNITS, UNIT_TO_MM
@@ -34,7 +34,6 @@ MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
 _KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials", "operator", "notes",
               "calibration"}
 _KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s", "started", "object_mm"}
-_SAFE_TRIAL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
 
@@ -160,9 +159,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         tw = f"{w}: trials[{i}]"
         e = _obj(entry, tw)
         name = _str(e, "name", tw)
-        if not _SAFE_TRIAL.match(name):
-            raise InputError(f"{tw}.name", f"{name!r} is not a safe file name (letters, digits, '_', '-', '.', "
-                                           "at most 64, not starting with '.')")
+        check_safe_name(name, f"{tw}.name", "file name")
         if name.lower() in seen:
             raise InputError(f"{tw}.name", f"{name!r} is already the name of trials[{seen[name.lower()]}]")
         seen[name.lower()] = i
@@ -431,7 +428,7 @@ def _trial_file(session: Session, trial, key: str) -> Path:
         raise InputError(where, f"trial {t.name!r} has no {'marker' if key == 'markers' else 'glove'} file")
     folder = Path(session.path) if session.path is not None else Path(".")
     check_file_name(name, folder, where)
-    path = folder / name
+    path = folder / name.replace("\\", "/")        # "sub\\x.c3d" written on Windows reads on Linux too
     if not path.is_file():
         raise InputError(path, f"not found (named by {where})")
     return path
