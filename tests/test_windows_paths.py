@@ -366,3 +366,23 @@ def test_with_sigusr1_both_triggers_are_offered(monkeypatch, capsys):
     restore()
     assert signal.getsignal(signal.SIGUSR1) == before and s.rezeros >= 1
     assert f"press Enter or kill -USR1 {os.getpid()} while" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ handcal batch --jobs without fork
+@pytest.mark.slow
+def test_batch_jobs_run_with_spawned_workers_as_on_windows(tmp_path, monkeypatch):
+    """Windows starts pool workers by spawning (no fork): what a worker gets must pickle and re-import."""
+    import functools
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from handcal.app.cli.main import main
+    from handcal.calibration import batch
+    study = tmp_path / "study"
+    for rel, seed in (("S01/visit1", 21), ("S02/visit1", 22)):
+        assert main(["simulate", str(study / rel), "--seed", str(seed), "--duration-scale", "0.25"]) == 0
+    monkeypatch.setattr(batch, "ProcessPoolExecutor",
+                        functools.partial(ProcessPoolExecutor, mp_context=multiprocessing.get_context("spawn")))
+    rows = batch.run_batch(study, tmp_path / "out", jobs=2)
+    assert [r.session for r in rows] == ["S01/visit1", "S02/visit1"]
+    assert all(r.status == "ok" for r in rows), [r.status for r in rows]
+    assert (tmp_path / "out" / "S02" / "visit1" / "calibration.json").is_file()
