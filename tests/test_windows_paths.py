@@ -386,3 +386,41 @@ def test_batch_jobs_run_with_spawned_workers_as_on_windows(tmp_path, monkeypatch
     assert [r.session for r in rows] == ["S01/visit1", "S02/visit1"]
     assert all(r.status == "ok" for r in rows), [r.status for r in rows]
     assert (tmp_path / "out" / "S02" / "visit1" / "calibration.json").is_file()
+
+
+# ----------------------------------------------------------------- a journal's recording process, on Windows
+class _FakeKernel32:
+    """The kernel32 calls `_pid_alive_windows` makes; `exit_codes`: pid -> exit code (259: still running)."""
+
+    def __init__(self, exit_codes):
+        self.exit_codes, self.closed = exit_codes, []
+
+    def OpenProcess(self, access, inherit, pid):
+        self.last_error = 0 if pid in self.exit_codes else (5 if pid == 1 else 87)   # 1: another user's process
+        return 1000 + pid if pid in self.exit_codes else 0
+
+    def GetLastError(self):
+        return self.last_error
+
+    def GetExitCodeProcess(self, handle, ref):
+        ref._obj.value = self.exit_codes[handle - 1000]
+        return 1
+
+    def CloseHandle(self, handle):
+        self.closed.append(handle)
+
+
+def test_a_running_process_keeps_its_journal_on_windows(monkeypatch):
+    from handcal.devices.live import recorder
+
+    k = _FakeKernel32({4242: 259, 4343: 0})
+    assert recorder._pid_alive_windows(4242, kernel32=k) is True          # still active
+    assert recorder._pid_alive_windows(4343, kernel32=k) is False         # exited
+    assert recorder._pid_alive_windows(4444, kernel32=k) is False         # no such process
+    assert recorder._pid_alive_windows(1, kernel32=k) is True             # runs, but not ours to open
+    assert k.closed == [5242, 5343]
+    calls = []
+    monkeypatch.setattr(recorder.os, "name", "nt")
+    monkeypatch.setattr(recorder, "_pid_alive_windows", lambda pid: calls.append(pid) or True)
+    monkeypatch.setattr(recorder.os, "kill", lambda *a: pytest.fail("os.kill ends a process on Windows"))
+    assert recorder._pid_alive(4242) is True and calls == [4242]

@@ -619,8 +619,11 @@ def _safe_float(x) -> float | None:
 
 # ---------------------------------------------------------------- recovery
 def _pid_alive(pid) -> bool:
-    if os.name != "posix" or not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
+    """Whether process `pid` (not this one) is running: a journal it holds is still being recorded."""
+    if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
         return False
+    if os.name == "nt":
+        return _pid_alive_windows(pid)
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -634,6 +637,23 @@ def _pid_alive(pid) -> bool:
             return f.read().rsplit(")", 1)[-1].split()[0] != "Z"
     except OSError:
         return True
+
+
+def _pid_alive_windows(pid: int, kernel32=None) -> bool:
+    """Windows: os.kill(pid, 0) would end the process there, so ask the kernel for its exit code instead."""
+    import ctypes
+
+    k = kernel32 if kernel32 is not None else ctypes.WinDLL("kernel32")
+    process_query_limited_information, still_active = 0x1000, 259
+    handle = k.OpenProcess(process_query_limited_information, False, pid)
+    if not handle:
+        return k.GetLastError() == 5              # ERROR_ACCESS_DENIED: it runs, as another user
+    try:
+        code = ctypes.c_ulong()
+        return bool(k.GetExitCodeProcess(handle, ctypes.byref(code))) and code.value == still_active
+    finally:
+        k.CloseHandle(handle)
+
 
 
 def list_journals(session_folder) -> list[Path]:
