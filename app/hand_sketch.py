@@ -24,7 +24,7 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.drawings import FAN, HB, HL, MCP, SEG, SKIN, SKIN_EDGE, THUMB_CMC, THUMB_DIR, THUMB_SEG
-from handcal.app.live_plot import DIGIT_COLOURS
+from handcal.app.live_plots.style import DIGIT_COLOURS
 
 FINGER_DIGIT = {"index": 2, "middle": 3, "ring": 4, "little": 5}
 GREEN, AMBER, RED = QtGui.QColor(30, 140, 60), QtGui.QColor(215, 140, 0), QtGui.QColor(190, 30, 30)

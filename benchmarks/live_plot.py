@@ -68,7 +68,7 @@ def _estimator(side="right"):
 
 def bench_updates(n_updates: int, window_s: float = 10.0):
     from PySide6 import QtWidgets
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.vocabulary import MOVEMENT_ANGLES
     from handcal.devices.simulator.live import simulated_devices
 
@@ -166,7 +166,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
 def bench_drops(minutes: float, speed: float):
     """Simulated recording of `minutes` at `speed` x; GUI timer at 30 Hz polls the plots."""
     from PySide6 import QtCore, QtWidgets
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.vocabulary import MOVEMENT_ANGLES
     from handcal.devices.files.c3d_io import read_c3d
     from handcal.devices.files.glove_csv import read_glove_csv

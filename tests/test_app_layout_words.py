@@ -246,7 +246,7 @@ def test_every_page_fits_after_resizes(processed, wizard, qtbot, qapp, tmp_path)
 def test_a_time_axis_serves_only_the_plots_above_it_of_its_own_width(qtbot):
     """Rows of different spans (the abad page: MCP ab-ad | spread, then the little finger's one plot across)
     each get their own time values where the row below does not share their width."""
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.vocabulary import MOVEMENT_ANGLES
     plots = JointPlots(MOVEMENT_ANGLES["abad"])
     qtbot.addWidget(plots)

@@ -10,7 +10,7 @@ from handcal.devices.live.ringbuffer import RingBuffer  # noqa: E402
 
 
 def test_rolling_keeps_the_newest_samples_in_order():
-    from handcal.app.live_plot import Rolling
+    from handcal.app.live_plots.rolling import Rolling
     r = Rolling(10, 2)
     r.append(np.arange(4.0), np.arange(8.0).reshape(4, 2))
     assert r.n == 4 and np.array_equal(r.t[-4:], np.arange(4.0)) and np.isnan(r.t[:6]).all()
@@ -21,7 +21,7 @@ def test_rolling_keeps_the_newest_samples_in_order():
 
 
 def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot):
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from tests.test_app_fakes import FakeStream
 
     class Est:                                      # angle columns as the live estimator gives them
@@ -66,7 +66,7 @@ def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot)
 
 
 def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_point(qtbot):
-    from handcal.app.live_plot import SCATTER_POINTS, JointPlots
+    from handcal.app.live_plots.page import SCATTER_POINTS, JointPlots
     from tests.test_app_fakes import FakeStream
 
     class CountingEstimator:
@@ -108,7 +108,7 @@ def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_
 
 
 def test_wide_line_is_hairline_copies_one_pixel_apart_and_nan_breaks_it(qtbot):
-    from handcal.app.live_plot import PathCurve
+    from handcal.app.live_plots.items import PathCurve
     import pyqtgraph as pg
     c = PathCurve(pg.mkPen("r", width=2))
     assert c.pen().width() == 0 and len(c.passes) == 3              # a hairline, drawn three times
@@ -131,7 +131,7 @@ def test_wide_line_is_hairline_copies_one_pixel_apart_and_nan_breaks_it(qtbot):
 
 
 def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from tests.test_app_fakes import FakeStream
 
     class Est:
@@ -180,7 +180,7 @@ def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
 
 
 def test_joint_plots_lay_out_by_digit_and_shorten_titles_to_fit(qtbot):
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.vocabulary import MOVEMENT_ANGLES, angle_name, angle_short
     plots = JointPlots(MOVEMENT_ANGLES["pip_dip_fe"])
     qtbot.addWidget(plots)
@@ -251,14 +251,14 @@ def test_pose_from_angles_maps_columns_to_model_dofs():
 def test_small_plot_axis_labels_do_not_crowd(qapp):
     """A 40-px joint plot over 0-90 deg gets round ticks at least 14 px apart (pyqtgraph's own choice put
     five labels there), and still two or more of them; a tall one gets finer ticks."""
-    from handcal.app.live_plot import _UncrowdedAxis
+    from handcal.app.live_plots.small_plot import UncrowdedAxis
 
-    axis = _UncrowdedAxis("left")
+    axis = UncrowdedAxis("left")
     for lo, hi, size in [(-5.0, 90.0, 40.0), (-12.0, 105.0, 35.0), (400.0, 2300.0, 40.0), (0.0, 1.0, 30.0),
                          (-5.0, 90.0, 200.0)]:
         (step, offset), = axis.tickSpacing(lo, hi, size)
         ticks = np.arange(np.ceil(lo / step), np.floor(hi / step) + 1) * step
-        assert step * size / (hi - lo) >= _UncrowdedAxis.LABEL_PX and ticks.size >= 2, (lo, hi, size, step)
+        assert step * size / (hi - lo) >= UncrowdedAxis.LABEL_PX and ticks.size >= 2, (lo, hi, size, step)
         assert step / 10 ** np.floor(np.log10(step)) in (1.0, 2.0, 5.0) and offset == 0.0
     assert axis.tickSpacing(-5.0, 90.0, 200.0)[0][0] < axis.tickSpacing(-5.0, 90.0, 40.0)[0][0]
     assert axis.tickSpacing(3.0, 3.0, 40.0) == []

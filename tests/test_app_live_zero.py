@@ -28,7 +28,7 @@ def _push(tracker, markers, t0, lo, hi):
 def test_new_zero_redraws_the_window_without_a_step(qtbot, sim):
     from dataclasses import replace
 
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.angles.angle_table import AngleTable
     from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry
     from handcal.devices.files.session_io import load_trial_markers
@@ -69,7 +69,7 @@ def test_new_zero_redraws_the_window_without_a_step(qtbot, sim):
 
 
 def test_joint_plot_says_when_its_angle_is_not_shown(qtbot, sim):
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.live.live_angles import LiveAngleEstimator, LiveGeometry
     from dataclasses import replace
     from handcal.devices.files.session_io import load_trial_markers

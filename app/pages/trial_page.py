@@ -5,7 +5,7 @@ and after Stop the quality gate's words (they scroll if long); under it the take
 page (how much of the step's duration the take lasted), and under it a strip of the markers the take needs,
 green while the tracker sees them, red while missing (`handcal.app.marker_strip`). Below, joint by joint, the angles from
 the markers with the glove sensor that measures each joint, and each sensor's calibration curve forming
-(`handcal.app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
+(`handcal.app.live_plots.page.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
 A short sound marks the start and the end of a take (`handcal.app.sound`).
 
 With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
@@ -25,7 +25,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app import sound
 from handcal.app.drawings import paint_movement
-from handcal.app.live_plot import JointPlots
+from handcal.app.live_plots.page import JointPlots
 from handcal.app.pages.base import BasePage
 from handcal.app.style import FitScrollArea, PictureWidget, set_state_label, text_label
 from handcal.calibration.vocabulary import MOVEMENT_ANGLES
