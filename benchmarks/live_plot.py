@@ -15,7 +15,7 @@
 
 Run: `python benchmarks/live_plot.py [--updates 600] [--minutes 10] [--speed 20]`.
 Side by side with another checkout (e.g. main's worktree), the same benchmark code driving each tree's
-`handcal.app.live_plot` and estimator in turn, in fresh processes, best of `--rounds`:
+`handcal.app.live_plots` and estimator in turn, in fresh processes, best of `--rounds`:
 `python benchmarks/live_plot.py --compare /path/to/other/checkout [--rounds 4] [--updates 600]`.
 Wall times include waiting for a busy CPU; the GUI thread's CPU time per update (`thread_time`) is printed
 beside them and moves less with the machine's load (printed too).
