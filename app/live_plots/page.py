@@ -2,6 +2,8 @@
 live sources' ring buffers by `poll()`."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
@@ -235,7 +237,6 @@ class JointPlots(QtWidgets.QWidget):
 
     def _cells(self, plots, width, height, min_cell, min_digit_row):
         """([(row, col, colspan)] of each plot, the grid's number of columns)."""
-        import math
         digits = list(dict.fromkeys(digit_of(p.column) for p in plots))
         per = [sum(1 for p in plots if digit_of(p.column) == d) for d in digits]
         if len(digits) > 1 and len(digits) * min_digit_row <= height and max(per) * min_cell <= width:

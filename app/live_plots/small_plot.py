@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtWidgets
+from PySide6 import QtGui, QtWidgets
 
 from handcal.app.live_plots.style import TITLE_PT, TITLE_ROW_PX
 
@@ -39,7 +39,6 @@ class SteadyRange:
 
 def small_axis(axis, width: int | None = None, values: bool = True) -> None:
     """Compact axis for small plots: 8-pt ticks inward, few labels (they must not crowd), fixed width."""
-    from PySide6 import QtGui
     font = QtGui.QFont()
     font.setPointSize(8)
     axis.setStyle(tickLength=3, tickFont=font, maxTextLevel=0, showValues=values,
