@@ -15,7 +15,7 @@
 
 Run: `python benchmarks/live_plot.py [--updates 600] [--minutes 10] [--speed 20]`.
 Side by side with another checkout (e.g. main's worktree), the same benchmark code driving each tree's
-`handcal.app.live_plot` and estimator in turn, in fresh processes, best of `--rounds`:
+`handcal.app.live_plots` and estimator in turn, in fresh processes, best of `--rounds`:
 `python benchmarks/live_plot.py --compare /path/to/other/checkout [--rounds 4] [--updates 600]`.
 Wall times include waiting for a busy CPU; the GUI thread's CPU time per update (`thread_time`) is printed
 beside them and moves less with the machine's load (printed too).
@@ -68,7 +68,7 @@ def _estimator(side="right"):
 
 def bench_updates(n_updates: int, window_s: float = 10.0):
     from PySide6 import QtWidgets
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.vocabulary import MOVEMENT_ANGLES
     from handcal.devices.simulator.live import simulated_devices
 
@@ -166,7 +166,7 @@ def bench_updates(n_updates: int, window_s: float = 10.0):
 def bench_drops(minutes: float, speed: float):
     """Simulated recording of `minutes` at `speed` x; GUI timer at 30 Hz polls the plots."""
     from PySide6 import QtCore, QtWidgets
-    from handcal.app.live_plot import JointPlots
+    from handcal.app.live_plots.page import JointPlots
     from handcal.calibration.vocabulary import MOVEMENT_ANGLES
     from handcal.devices.files.c3d_io import read_c3d
     from handcal.devices.files.glove_csv import read_glove_csv
