@@ -170,7 +170,7 @@ def _gap_table(session, angles_ref, markers=None) -> dict:
         if tab is None:
             continue
         finite = np.isfinite(tab.values)
-        flagged = float(tab.flags.mean()) if getattr(tab, "flags", None) is not None else 0.0
+        flagged = float(tab.flags.mean()) if tab.flags is not None else 0.0
         rows.append([t.name, t.kind, "yes" if t.validation else "", tab.n_frames,
                      f"{100 * (1 - finite.mean()):.1f}", f"{100 * float(np.mean(tab.filled_fraction)):.1f}",
                      f"{100 * flagged:.2f}", _swaps_cell(swaps.get(t.name))])

@@ -61,7 +61,7 @@ def use_calibration_order(source, calibration_glove: Mapping | None) -> bool:
     """A live glove that reads the hardware's order (`StreamSource.reads_hardware_order`, the 5DT over USB)
     takes the order a calibration was made in (its `glove.sensor_map`), so its models see the columns they
     were fitted on; a replay or a simulated glove is left as it is. True if the source's order changed."""
-    if not getattr(source, "reads_hardware_order", False):
+    if not source.reads_hardware_order:
         return False
     wanted = check_sensor_map((calibration_glove or {}).get("sensor_map") or {}, source.names)
     if wanted == source.sensor_map:

@@ -36,9 +36,9 @@ DEFAULT_ROLL, DEFAULT_SLIDE = 0.5, 0.0     # DIP marker roll (fraction of DIP) a
 def marker_model(personalised, finger: str) -> tuple[float, float]:
     """(roll, slide) of the finger's DIP marker: the personalised PIP/DIP fit's b_2 and s_2 (cor.planar.PlanarJointFit
     models the marker the same way), else (0.5, 0)."""
-    fit = getattr(personalised.centres, "finger_fits", {}).get(finger)
-    params = getattr(fit, "params_", None)
-    if params is not None and len(params) == 12 and np.isfinite(params[[7, 11]]).all():
+    fit = personalised.centres.finger_fits.get(finger)      # PlanarJointFit | None
+    params = None if fit is None else fit.params_
+    if params is not None and np.isfinite(params[[7, 11]]).all():
         return float(params[7]), float(params[11])
     return DEFAULT_ROLL, DEFAULT_SLIDE
 
@@ -53,9 +53,9 @@ def thumb_marker_model(personalised) -> tuple[tuple[float, float], tuple[float, 
     """((roll MCP1, roll IP1), (slide MCP1, slide IP1)) of the thumb's joint markers: the personalised thumb
     MCP/IP fit's b_1, b_2 and s_1, s_2 (cor.planar.PlanarJointFit models the markers the same way: turned by
     b x the joint angle from the proximal segment, slid by s mm per rad), else (0.5, 0.5), (0, 0)."""
-    fit = getattr(personalised.centres, "thumb_fit", None)
-    p = getattr(fit, "params_", None)
-    if p is not None and len(p) == 12 and np.isfinite(p[[4, 7, 10, 11]]).all():
+    fit = personalised.centres.thumb_fit                    # PlanarJointFit | None
+    p = None if fit is None else fit.params_
+    if p is not None and np.isfinite(p[[4, 7, 10, 11]]).all():
         return (float(p[4]), float(p[7])), (float(p[10]), float(p[11]))
     return (DEFAULT_ROLL, DEFAULT_ROLL), (DEFAULT_SLIDE, DEFAULT_SLIDE)
 
@@ -64,9 +64,8 @@ def model_for_kind(personalised, kind: str | None = None):
     """The right-hand model the finger IK of a trial of `kind` uses: with the MCP held (`pip_dip_fe`) the DIP-PIP
     coupling fitted to those trials (`personalised.coupling_held`), else the model's (free flexion)."""
     model = _right(personalised.model)
-    held = getattr(personalised, "coupling_held", None) or {}
     if kind == "pip_dip_fe":
-        for f, fit in held.items():
+        for f, fit in personalised.coupling_held.items():
             model = model.with_finger(f, provenance=fit.provenance_, coupling=fit.curve_.ratio,
                                       coupling_curve=fit.curve_)
     return model

@@ -55,8 +55,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         raise InputError(f"{where}: trials", "no trial of kind 'static' with markers (expected one: it is "
                                              "the zero pose every angle is measured from)")
     if markers_are is None:
-        markers_are = getattr(personalised, "provenance", {}).get("markers_are") if personalised is not None \
-            else None
+        markers_are = personalised.provenance.get("markers_are") if personalised is not None else None
         if not markers_are:
             from handcal.calibration.checks.plausibility import preflight
 
@@ -83,13 +82,13 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         from handcal.calibration.angles.reference import reference_trial, static_reference
 
         # PIP/DIP zero: static plus the trials the protocol holds extended (docs/session-files.md)
-        zero = getattr(personalised, "reference_zero", None)      # the coupling fit made it already
+        zero = personalised.reference_zero      # the coupling fit made it already (None: not yet)
         if zero is None:
             ext = [_prepare(load(t), side, fill) for t in session.trials
                    if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
             zero = static_reference(static, personalised, ext, modes)
         run = lambda m, kind: reference_trial(m, personalised, zero, modes)
-        done = dict(getattr(personalised, "reference_tables", None) or {})    # made by the coupling fit
+        done = dict(personalised.reference_tables)    # made by the coupling fit
     else:
         from handcal.calibration.angles.ik_angles import ik_static, ik_trial
 

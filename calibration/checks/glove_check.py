@@ -131,7 +131,7 @@ class GloveCheckReport:
 def glove_side(source) -> str | None:
     """'right' | 'left' | None: the side a live glove source says it is (5DT: USB product ID; simulated
     glove: its `side`); None when it cannot tell (replay, unknown)."""
-    side = getattr(source, "side", None)
+    side = source.side                      # StreamSource.side
     return side if side in ("right", "left") else None
 
 

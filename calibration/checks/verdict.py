@@ -390,4 +390,4 @@ def review_verdict(result) -> ReviewVerdict:
         summary += (f" {join_names(x.name for x in left_out)} {LEFT_OUT_WORDS}; "
                     f"{'its angle is' if one else 'their angles are'} not measured (NaN).")
     return ReviewVerdict(tuple(verdicts), colour, redo, review_tables(result), summary,
-                         tuple(getattr(result, "skipped", ()) or ()), left_out)
+                         tuple(result.skipped), left_out)

@@ -31,7 +31,8 @@ class InvariantPointFit:
     guessed); method "score": a point fixed in the hand frame and in the finger's frame (SCoRE),
     min sum_k w_k |R_k c_f + t_k - c_d|^2. Both add a small pull toward `prior` (the static MCP marker
     11 mm deep), which only decides the position along a pure hinge axis.
-    Learned: centre_ (3,) hand frame, centre_finger_ (3,) finger frame (score only), quality_.
+    Learned (set by every `fit`, NaN centres with too few frames): centre_ (3,) hand frame, centre_finger_
+    (3,) finger frame (score only), quality_, refined_ (True once `refine_along` moved the centre).
     """
 
     def __init__(self, weighted: bool = True, min_rom_deg: float = 30.0, min_frames: int = 30,
@@ -60,6 +61,7 @@ class InvariantPointFit:
         r, t = finger_frames(pip, dip, tip)
         good = np.isfinite(r).all(axis=(1, 2)) & np.isfinite(t).all(axis=1)
         r, t = r[good], t[good]
+        self.refined_ = False
         n = int(good.sum())
         prior = np.asarray(prior, float)
         elev = np.arctan2(-r[:, 2, 0], r[:, 0, 0])       # flexion of the finger's long axis
@@ -124,7 +126,8 @@ class InvariantPointFit:
     def to_dict(self):
         return {"type": "InvariantPointFit", "version": FORMAT_VERSION, "method": self.method,
                 "centre_mm": _arr(self.centre_),
-                "centre_finger_mm": _arr(self.centre_finger_), "quality": self.quality_.to_dict()}
+                "centre_finger_mm": _arr(self.centre_finger_), "quality": self.quality_.to_dict(),
+                "refined": bool(self.refined_)}
 
     @classmethod
     def from_dict(cls, d):
@@ -132,4 +135,5 @@ class InvariantPointFit:
         obj.centre_ = np.array(d["centre_mm"], float)
         obj.centre_finger_ = np.array(d["centre_finger_mm"], float)
         obj.quality_ = FitQuality.from_dict(d["quality"])
+        obj.refined_ = bool(d.get("refined", False))
         return obj

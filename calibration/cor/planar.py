@@ -234,8 +234,9 @@ class PlanarJointFit:
     b in [0, 1]. The bundle runs on at most `max_frames` frames drawn in proportion to those weights
     (`balanced_subset`, so its cost does not grow with the trial), by Levenberg-Marquardt with analytic
     Jacobians and the frames' angle blocks eliminated (Schur complement); every frame's angles are then
-    solved with the final parameters. Learned: params_ (12,), axis_ (3,) flexion axis, ref_ (3,) in-plane
-    reference direction, lengths_ dict, quality_.
+    solved with the final parameters. Learned (set by every `fit`, also when too few frames: then the
+    starting parameters, NaN axis, ref and SDs): params_ (12,), params_sd_ (12,) bootstrap SDs (NaN without
+    a bootstrap), axis_ (3,) flexion axis, ref_ (3,) in-plane reference direction, lengths_ dict, quality_.
     """
 
     PARAMS = ("L_prox", "L_mid", "a_1", "D_1", "b_1", "a_2", "D_2", "b_2", "a_3", "h_3", "s_1", "s_2")
@@ -398,6 +399,7 @@ class PlanarJointFit:
                                lo + 1e-6, hi - 1e-6)
         self.axis_ = np.full(3, np.nan)
         self.ref_ = np.full(3, np.nan)
+        self.params_sd_ = np.full(N_PARAMS, np.nan)         # not fitted: NaN (set again below)
         self.lengths_ = {}
         n = int(good.sum())
         if n < 10 or not np.isfinite(base).all():
@@ -427,7 +429,6 @@ class PlanarJointFit:
         xs = None if static is None else self.to_plane(base, np.asarray(static, float)[None], self.axis_, self.ref_)[0]
         if xs is not None and not np.isfinite(xs).all():
             xs = None
-        self.static_plane_ = xs
         g, phi_sel, r = self._fit_bundle(x[sel], wsel, self.params_, phi0[sel], xs)
         # refine the frame angles of every frame with the final parameters
         phi = solve_angles(g, x, phi0=phi0)
@@ -473,7 +474,8 @@ class PlanarJointFit:
     def to_dict(self):
         return {"type": "PlanarJointFit", "version": FORMAT_VERSION,
                 "params_mm": dict(zip(self.PARAMS, map(float, self.params_))), "axis": _arr(self.axis_),
-                "ref": _arr(self.ref_), "lengths": self.lengths_, "quality": self.quality_.to_dict()}
+                "ref": _arr(self.ref_), "lengths": self.lengths_, "quality": self.quality_.to_dict(),
+                "params_sd_mm": [None if not np.isfinite(v) else float(v) for v in self.params_sd_]}
 
     @classmethod
     def from_dict(cls, d):
@@ -483,4 +485,6 @@ class PlanarJointFit:
         obj.ref_ = np.array(d["ref"], float)
         obj.lengths_ = dict(d.get("lengths", {}))
         obj.quality_ = FitQuality.from_dict(d["quality"])
+        sd = d.get("params_sd_mm") or [None] * N_PARAMS      # a dict written before it was saved: not known
+        obj.params_sd_ = np.array([np.nan if v is None else v for v in sd], float)
         return obj

@@ -21,6 +21,7 @@ from typing import Mapping
 
 import numpy as np
 
+from handcal.calibration.output.calibration_file import calibration_source
 from handcal.core.errors import InputError
 from handcal.hand_model.angles import DIP_COUPLING
 
@@ -45,7 +46,7 @@ def dip_coupling(calibration: Mapping, finger: str):
         if "coupling" in g:
             return DipCoupling.proportional(float(g["coupling"])), tuple(lim)
     except ValueError as exc:
-        where = getattr(calibration, "source", "calibration")
+        where = calibration_source(calibration)
         raise InputError(where, f"$.dip_coupling.{finger}: {exc}") from None
     return DipCoupling.proportional(DIP_COUPLING[finger], "paper"), tuple(lim)
 
@@ -64,7 +65,7 @@ def broken_sensors(calibration: Mapping) -> dict:
 
 
 def _check_sensors(calibration, sensors, source):
-    cal_source = getattr(calibration, "source", "calibration")
+    cal_source = calibration_source(calibration)
     cal = set(calibration["sensors"])
     skipped = set(calibration.get("skipped_sensors") or {})      # no model: their columns are not read
     for s in sensors:

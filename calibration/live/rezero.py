@@ -72,7 +72,9 @@ def rezero_calibration(base: dict, current: dict, t, raw, sensors, window_s: flo
                                    "hold the static pose still and ask again")
     glove = GloveData(t, tuple(sensors), raw, "re-zero window")
     est = RedonEstimator(free=("offset",)).fit(base, [("static", glove)])
-    new = est.calibration(base, source_file=str(getattr(base, "source", "calibration")), session="live glove",
+    from handcal.calibration.output.calibration_file import calibration_source
+
+    new = est.calibration(base, source_file=str(calibration_source(base)), session="live glove",
                           trials=[f"static pose held {t[-1] - t[0]:.1f} s"])
     off = [c.offset_counts for c in est.changes_.values()]
     return RezeroOutcome(new, f"re-zeroed on the static pose: offsets {min(off):+.0f} to {max(off):+.0f} counts "

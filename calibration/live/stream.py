@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from handcal.calibration.output.calibration_file import calibration_id  # noqa: F401  (its home; the stream's description uses it)
+from handcal.calibration.output.calibration_file import calibration_source
 
 STREAM_TYPE = "JointAngles"
 
@@ -64,7 +65,7 @@ def stream_meta(calibration: dict, glove_description: str = "", anonymous: bool 
     return {
         "subject": {"side": subject.get("side")} if anonymous else {"id": subject.get("id"), "side": subject.get("side")},
         "calibration": {"id": calibration_id(calibration),
-                        "file": None if anonymous else getattr(calibration, "source", None),
+                        "file": None if anonymous else calibration_source(calibration, None),
                         "created": calibration.get("created"),
                         "program": (calibration.get("program") or {}).get("version"),
                         "lag_s": calibration.get("lag_s"),
@@ -113,8 +114,8 @@ class GloveLslTime:
         from handcal.devices.live.lsl_clock import clock_map
 
         self.map = clock_map()
-        self.speed = float(getattr(source, "speed", 1.0) or 1.0)
-        self.exact = getattr(source, "clock", None) is time.monotonic and self.speed == 1.0
+        self.speed = float(source.speed or 1.0)          # StreamSource.speed, clock
+        self.exact = source.clock is time.monotonic and self.speed == 1.0
         self._anchor: tuple[float, float] | None = None
 
     def __call__(self, t, arrival_monotonic: float) -> np.ndarray:

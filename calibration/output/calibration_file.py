@@ -29,6 +29,11 @@ class CalibrationDict(dict):
     source: str = "calibration"
 
 
+def calibration_source(calibration: Mapping, default: str | None = "calibration") -> str | None:
+    """The file a calibration was loaded from (`CalibrationDict.source`), else `default` (a dict built in memory)."""
+    return calibration.source if isinstance(calibration, CalibrationDict) else default
+
+
 @lru_cache(maxsize=1)
 def schema() -> dict:
     with open(SCHEMA_PATH, encoding="utf-8") as f:
@@ -214,7 +219,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
-    smap = glove.get("sensor_map") if isinstance(glove, Mapping) else getattr(glove, "sensor_map", None)
+    smap = glove.get("sensor_map") if isinstance(glove, Mapping) else glove.sensor_map     # GloveInfo
     if smap:
         g["sensor_map"] = dict(smap)         # the glove check's order: a live glove applies it (stream)
     if lag is None:

@@ -113,9 +113,9 @@ def _coupling_cards(result) -> str:
     curve and the paper's line (Eq. 5)."""
     from handcal.hand_model.angles import DIP_COUPLING
 
-    pers = getattr(result, "personalised", None)
-    fits = getattr(pers, "coupling", None) or {}
-    points = getattr(pers, "coupling_points", None) or {}
+    pers = result.personalised                  # PersonalisedModel | None
+    fits = pers.coupling if pers is not None else {}
+    points = pers.coupling_points if pers is not None else {}
     cards = []
     for f, fit in fits.items():
         x, y, src = points.get(f, (np.zeros(0), np.zeros(0), ""))
@@ -160,7 +160,7 @@ def render_report(result) -> str:
     parts.append(f"<h2>Glove-to-tracker lag</h2><p>{_fmt(1000 * float(cal.get('lag_s', float('nan'))))} ms "
                  f"({html.escape('; '.join(d for d in detail if d))}). Calibrated angles are written on the "
                  "tracker's clock: glove time minus this lag.</p>")
-    parts.append(_warnings_html(getattr(result, "warnings", None)))
+    parts.append(_warnings_html(result.warnings))
     parts.append("<h2>Data quality</h2>")
     parts.append(_table_html(result.tables["gaps"]) if "gaps" in result.tables else "")
     if result.skipped:

@@ -115,7 +115,10 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     say = progress or (lambda f, m: None)
     data, names, hl, pw, side, per_trial = _load(source, hand_length_mm, palm_width_mm, side, markers)
     if markers_are is None:
-        markers_are = getattr(getattr(source, "tracker", None), "markers_are", None) or "skin"
+        from handcal.core.records import Session
+
+        stated = source.tracker.markers_are if isinstance(source, Session) else None   # a {kind: markers} dict states none
+        markers_are = stated or "skin"
     if markers_are == "joint_centres":
         from handcal.calibration.angles.chain_angles import personalise_joint_centres
 

@@ -120,7 +120,7 @@ def build_model(model, centres: CentreSet, st_hand: dict, prov):
         model = model.with_finger(f, provenance=prov.get(f"{f}.pip_dip", "anthropometric"), **fields)
         st = [st_hand[lab] for lab in FINGER_LABELS[f]]
         seg = lambda a, b: float(np.linalg.norm(b - a)) if np.isfinite(a).all() and np.isfinite(b).all() else None
-        sd = getattr(fit, "params_sd_", np.full(12, np.nan))
+        sd = fit.params_sd_
         table[f] = {
             "proximal": {"cor": [float(L[0]), float(sd[0])] if fitted else None, "markers": seg(st[0], st[1]),
                          "anthropometric": float(g.lengths[0])},
@@ -157,7 +157,7 @@ def build_model(model, centres: CentreSet, st_hand: dict, prov):
     model = model.with_thumb(provenance=prov.get("thumb.mcp_ip", "anthropometric"), **fields)
     st = [st_hand[lab] for lab in THUMB_LABELS]
     seg = lambda a, b: float(np.linalg.norm(b - a)) if np.isfinite(a).all() and np.isfinite(b).all() else None
-    sd = getattr(tfit, "params_sd_", np.full(12, np.nan))
+    sd = tfit.params_sd_
     table["thumb"] = {
         "metacarpal": {"cor": [float(L[0]), float(sd[0])] if fitted else None, "markers": seg(st[0], st[1]),
                        "anthropometric": float(th.lengths[0])},

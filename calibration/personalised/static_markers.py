@@ -74,9 +74,9 @@ def _skin(personalised) -> dict:
     fits = [(personalised.centres.finger_fits.get(f), FINGER_LABELS[f][1:3]) for f in FINGERS]
     fits.append((personalised.centres.thumb_fit, ("MCP1", "IP1")))
     for fit, (first, second) in fits:
-        p = getattr(fit, "params_", None)
-        if p is None or len(p) != 12:
+        if fit is None:                 # CentreSet: a digit without a PIP/DIP (MCP/IP) fit
             continue
+        p = fit.params_
         for lab, roll, slide in ((first, p[4], p[10]), (second, p[7], p[11])):
             if np.isfinite(roll) and np.isfinite(slide):
                 out[lab] = {"roll": round(float(roll), 5), "slide_mm_per_rad": round(float(slide), 5)}

@@ -40,6 +40,8 @@ class StreamSource:
 
     clock = staticmethod(time.monotonic)
     reads_hardware_order = False     # a glove whose values come in the hardware's order (the 5DT over USB)
+    speed = 1.0                      # source seconds per real second (a replay or the simulator may run faster)
+    side: str | None = None          # glove: the hand it is made for, 'right' | 'left'; None: cannot tell (replay)
 
     def __init__(self, kind: str, names, rate_hz: float, *, simulated: bool = False,
                  description: str = "", buffer_seconds: float = 120.0, capacity: int | None = None,

@@ -24,6 +24,9 @@ NEIGHBOURS = {"index": ("middle",), "middle": ("index", "ring"), "ring": ("middl
 class GloveModel:
     """`GloveModel(seed=0, donning_seed=0)`: sensor physics of one glove and one donning."""
 
+    donning = 1                     # which donning of the glove this is (`donning.redon_glove`: 2, 3, ...)
+    changes: dict | None = None     # what that later donning changed (`donning.redon_glove`); None: the first
+
     def __init__(self, seed: int = 0, donning_seed: int = 0, rate_hz: float = RATE_HZ, warmup=None):
         self.warmup = warmup
         self.seed, self.donning_seed, self.rate_hz = int(seed), int(donning_seed), float(rate_hz)

@@ -20,7 +20,7 @@ CONVERGE_FIST = {"index": -4.0, "middle": 0.0, "ring": 3.0, "little": 6.0}   # f
 
 
 def _subject_pose(subject, kind: str, object_mm: float) -> np.ndarray:
-    seed = int(getattr(subject, "seed", 0))
+    seed = int(subject.seed) if subject is not None else 0       # VirtualSubject | None
     rng = np.random.default_rng([seed, 1904, 0 if kind == "fist" else 1])
     deg = np.zeros(N_DOF)
     if kind == "fist":

@@ -48,8 +48,11 @@ class Movement:
         self._rng = rng
         paper = {f: {"ratio": c, "shape": 0.0, "curvature": 0.0} for f, c in DIP_COUPLING.items()}
         held = kind == "pip_dip_fe"
-        coupling = getattr(subject, "held_coupling" if held else "free_coupling", None) or paper
-        opposition = getattr(subject, "opposition", None) or {"per_abad": 0.3, "per_fe": 0.2}
+        if subject is not None:                 # VirtualSubject | None (None: the paper's coupling)
+            coupling = (subject.held_coupling if held else subject.free_coupling) or paper
+            opposition = subject.opposition or {"per_abad": 0.3, "per_fe": 0.2}
+        else:
+            coupling, opposition = paper, {"per_abad": 0.3, "per_fe": 0.2}
         self.coupling, self.opposition = coupling, opposition
         n = int(np.ceil(self.duration_s * GRID_HZ)) + 1
         self.grid = np.linspace(0.0, self.duration_s, n)

@@ -243,7 +243,7 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
     skin_clock = np.concatenate([[0.0], np.cumsum([d + TRIAL_GAP_S for *_, d in plan][:-1])])
     for k, (name, kind, validation, duration) in enumerate(plan):
         t_session = float(starts[k])
-        donning = int(getattr(glove, "donning", 1))       # a later donning (`donning.redon_glove`): other takes
+        donning = int(glove.donning)       # a later donning (`donning.redon_glove`): other takes
         rng = np.random.default_rng([int(seed), k, 3301] + ([donning] if donning > 1 else []))
         move_seed = int(seed) * 1000 + k + (100 * donning if donning > 1 else 0)
         tr = simulate_trial(subject, glove, kind, duration, move_seed, rng, occlusion, float(skin_clock[k]), name,
@@ -275,7 +275,7 @@ def simulate_session(folder, seed: int = 0, subject: VirtualSubject | None = Non
                 "duration_scale": duration_scale, "validation_repeats": int(validation_repeats),
                 "markers_are": "joint_centres" if joint_centres else "skin", "label_swaps": float(label_swaps),
                 "skin": skin_motion.to_json(), "glove_only": bool(glove_only)}
-    if getattr(glove, "changes", None):
+    if glove.changes:
         settings["donning_changes"] = glove.changes
     atomic_write_text(truth / "geometry.json",
                        json.dumps(geometry_json(subject, glove, truth_trials, settings), indent=1))
