@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import sys
 import threading
@@ -20,6 +21,8 @@ import time
 from pathlib import Path
 
 from handcal.core.errors import InputError
+
+log = logging.getLogger(__name__)
 
 MAX_SECONDS = 3600.0
 FIRST_SAMPLE_TIMEOUT_S = 10.0     # a source that sends nothing this long after it is opened is not there
@@ -201,7 +204,8 @@ def _angles(session, trial, markers):
         if session.subject.side == "left":
             static, markers = static.mirrored(), markers.mirrored()
         return marker_chain_angles(static, markers, session.subject.hand_length_mm)
-    except Exception:                        # a reduced marker set: the gap check still runs
+    except (ValueError, KeyError) as exc:    # InputError (a reduced marker set: no hand frame): the gap check still runs
+        log.info("%s: no marker-chain angles, only gaps are judged (%s)", trial.name, exc)
         return None
 
 

@@ -9,6 +9,7 @@ The `hidapi` PyPI package (module `hid` with `hid.device`) is imported lazily.
 from __future__ import annotations
 
 import json
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -18,6 +19,8 @@ import numpy as np
 
 from handcal.devices.glove_5dt import COUNTS_MAX, SENSORS_5DT14, VENDOR_ID
 from handcal.devices.live.sources import DeviceDisconnected, StreamSource
+
+log = logging.getLogger(__name__)
 
 REPORT_SIZE = 64
 N_VALUES = 16
@@ -317,8 +320,8 @@ class Glove5DT(StreamSource):
         if self.serial is None:
             try:
                 self.serial = dev.get_serial_number_string() or None
-            except Exception:                         # optional; some devices have no serial
-                pass
+            except (OSError, ValueError) as exc:      # hidapi's errors; optional: some devices have no serial
+                log.info("%s: no serial number (%s)", path, exc)
         self._last_report_t = self.clock()
 
     def _running_status(self) -> str:
@@ -331,7 +334,8 @@ class Glove5DT(StreamSource):
         try:
             return any(g.path == self.path or (self.descriptor and g.path == self.descriptor.path)
                        for g in enumerate_gloves(self._hid_module))
-        except Exception:
+        except OSError as exc:                        # hidapi could not enumerate now: the read decides
+            log.debug("%s: enumerating HID devices failed (%s)", self.description, exc)
             return True
 
     def _read_block(self):
@@ -396,8 +400,8 @@ class Glove5DT(StreamSource):
         if dev is not None:
             try:
                 dev.close()
-            except Exception:
-                pass
+            except (OSError, ValueError) as exc:      # hidapi: an unplugged or already closed device
+                log.debug("%s: closing the device: %s", self.description, exc)
 
 
 class RawReportLog:

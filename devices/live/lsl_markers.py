@@ -22,6 +22,7 @@ onto the sources' clock (`handcal.devices.live.lsl_clock`): the glove and the tr
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
 import threading
 import time
@@ -36,6 +37,8 @@ from handcal.core.errors import InputError
 from handcal.core.input_ranges import UNIT_TO_MM, UNITS
 from handcal.devices.live.lsl_clock import clock_map, import_pylsl, lsl_errors
 from handcal.devices.live.sources import DeviceDisconnected, StreamSource
+
+log = logging.getLogger(__name__)
 
 # the unit words bridges write in a stream's description -> handcal.core.input_ranges.UNITS (none given: mm)
 UNIT_WORDS = {"": "mm", **{u: u for u in UNITS},
@@ -440,8 +443,8 @@ def probe_samples(pylsl, info, seconds: float, timeout: float):
         finally:
             inlet.close_stream()
             del inlet
-    except Exception:                       # TimeoutError, LostError: what came so far is the answer
-        pass
+    except RuntimeError as exc:             # pylsl's TimeoutError, LostError (RuntimeError): what came so far is the answer
+        log.debug("LSL stream %r: listening stopped (%s: %s)", info.name(), type(exc).__name__, exc)
     values = np.asarray(rows, dtype=np.float64).reshape(-1, n) if rows else np.zeros((0, n))
     return np.asarray(stamps, dtype=np.float64)[: len(values)], values
 
@@ -482,7 +485,8 @@ def _full_xml(pylsl, info, timeout: float) -> str | None:
         finally:
             inlet.close_stream()
             del inlet
-    except Exception:                       # TimeoutError, LostError: the stream is not usable now
+    except RuntimeError as exc:             # pylsl's TimeoutError, LostError (RuntimeError): not usable now
+        log.debug("LSL stream %r: description not read (%s: %s)", info.name(), type(exc).__name__, exc)
         return None
 
 
@@ -729,8 +733,8 @@ class LslMarkerSource(StreamSource):
         if inlet is not None:
             try:
                 inlet.close_stream()
-            except Exception:
-                pass
+            except RuntimeError as exc:     # pylsl's errors (RuntimeError): a lost stream may not close cleanly
+                log.debug("%s: closing the inlet: %s", self.description, exc)
 
     def _read_block(self):
         try:
