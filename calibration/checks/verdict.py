@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from handcal.calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, join_names, movement_name, sensor_name
+from handcal.core.errors import InputError
 from handcal.devices.glove_5dt import SENSOR_TARGET
 from handcal.hand_model.angles import ANGLE_COLUMNS
 
@@ -193,7 +194,7 @@ def _own_curve(entry, raw_range, n: int = 400):
         model = model_from_dict({**entry["model"], "raw_range": entry["raw_range"]})
         raw = np.linspace(raw_range[0], raw_range[1], n)
         return (model.base_ if isinstance(model, CrossTalk) else model).predict(raw)[0]
-    except Exception:                       # an unknown model: the report's curve instead
+    except (KeyError, ValueError):          # model_from_dict: an unknown or bad model: the report's curve instead
         return None
 
 
@@ -312,11 +313,13 @@ def _redo(verdicts, result) -> RedoProposal | None:
 
 def _take_of(result, kind) -> str | None:
     """The current take of a calibration movement in the processed session (its trial name)."""
-    try:
-        from handcal.devices.files.session_io import load_session
+    from handcal.devices.files.session_io import load_session
 
+    if result.session_path is None:
+        return None
+    try:
         session = load_session(result.session_path)
-    except Exception:                        # the folder moved: the wizard's step name is the kind
+    except InputError:                       # the folder moved: the wizard's step name is the kind
         return None
     takes = [t.name for t in session.of_kind(kind, validation=False)]
     return takes[-1] if takes else None

@@ -19,7 +19,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from handcal.calibration.glove.models import CrossTalk, LogLinear, MonotoneSpline, SensorModel
+from handcal.calibration.glove.models import FIT_ERRORS, CrossTalk, LogLinear, MonotoneSpline, SensorModel
 from handcal.core.progress import check_cancel
 from handcal.devices.glove_5dt import SENSOR_TARGET
 
@@ -255,7 +255,7 @@ def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, to
                 models[i], pred[te] = _fit_predict(kind, nb, Xc[tr], yc[tr], wc[tr], Xc[te], start, base0)
             score = _wrms(pred - yc, wc)
             scores[kind] = score if np.isfinite(score) else None
-        except Exception:            # a candidate that cannot be scored just loses
+        except FIT_ERRORS:           # a candidate that cannot be fitted to a fold's data just loses (a bug raises)
             scores[kind] = None
     scored = {k: v for k, v in scores.items() if v is not None}
     if scored:

@@ -27,6 +27,10 @@ MIN_DISTINCT_LOGLINEAR = 5      # fewer distinct raw values: Eq. 10 is not ident
 _S_GRID = np.linspace(math.log(1e-3), math.log(1e2), 36)   # d = (Rmin - k4)/span on a log grid
 _S_BOUNDS = (math.log(1e-4), math.log(1e3))
 GRID_MAX_SAMPLES = 2000   # the linear grid search runs on at most this many (evenly decimated) samples
+# what the fits raise on data they cannot fit (and only that: anything else is a bug, and raises):
+# ArithmeticError (FloatingPointError "no finite Eq. 10 fit", OverflowError, ZeroDivisionError from `math`),
+# ValueError (`_clean`'s "no finite pairs", a math domain error) and np.linalg.LinAlgError (a singular system)
+FIT_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
 def _clean(raw, angle, weights, ncols=None):
@@ -242,7 +246,7 @@ class LogLinear(SensorModel):
                 else:
                     _, k, sign = best
                     self.k_, self.sign_, self.fallback_ = k, sign, None
-            except Exception as exc:   # never fail on real data: say so and fall back
+            except FIT_ERRORS as exc:   # never fail on real data: say so and fall back
                 self._set_linear(a, b, "linear")
                 notes.append(f"Eq. 10 fit failed ({type(exc).__name__}): linear fit")
         self.notes_ = tuple(notes)
@@ -376,7 +380,7 @@ class LogLinear(SensorModel):
             self.k_, self.sign_, self.fallback_ = best[1], sign, None
             self.notes_ = ()
             return self
-        except Exception:
+        except FIT_ERRORS:             # the warm start failed on these data: fit() from scratch
             return self.fit(raw, angle, weights, grid_cache)
 
     def refit_fallback(self, raw, angle, weights=None) -> "LogLinear":
@@ -411,7 +415,7 @@ class LogLinear(SensorModel):
             a, b = _wlinear(r, y, w)
             if best is None or not best[0] < self._robust_cost(y - (a + b * r), w, f):
                 return self.fit(raw, angle, weights)
-        except Exception:
+        except FIT_ERRORS:             # the warm start failed on these data: fit() from scratch
             return self.fit(raw, angle, weights)
         self.k_, self.sign_, self.fallback_, self.f_ = best[1], best[2], None, f
         self.notes_ = ()

@@ -41,10 +41,11 @@ def schema() -> dict:
 
 
 def program_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
     try:
-        from importlib.metadata import version
         return version("handcal")
-    except Exception:
+    except PackageNotFoundError:             # run from a checkout that is not installed
         return "unknown"
 
 

@@ -6,6 +6,7 @@ import html
 import numpy as np
 
 from handcal.calibration.output.svg_plot import plot_svg
+from handcal.core.errors import InputError
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words, model_name,
                                     plain_words, sensor_name, sensor_short)
@@ -194,11 +195,11 @@ def device_facts(result) -> dict:
              "tracker": None, "tracker_rate_hz": None,
              "software": f"handcal {cal.get('program', {}).get('version', '?')}",
              "glove_simulated": None, "tracker_simulated": None, "operator": None, "notes": None}
-    try:
-        from handcal.devices.files.session_io import load_session
+    from handcal.devices.files.session_io import load_session
 
-        session = load_session(result.session_path)
-    except Exception:                      # the session folder moved: what the calibration file says
+    try:
+        session = load_session(result.session_path) if result.session_path is not None else None
+    except InputError:                     # the session folder moved: what the calibration file says
         session = None
     if session is not None:
         facts["tracker"] = session.tracker.model
@@ -251,7 +252,7 @@ def _verdict_html(result) -> str:
 
     try:
         v = review_verdict(result)
-    except Exception as exc:               # the report must still be written
+    except (KeyError, ValueError) as exc:  # a calibration the verdict cannot read: the report must still be written
         return f"<h2>Verdict per sensor</h2><p class='warn'>Verdict not available: {html.escape(str(exc))}</p>"
     head = ("<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°)</th>"
             f"<th>mean error (°, {ERROR_AXIS})</th><th>SD (°)</th>"
