@@ -61,8 +61,11 @@ class InvariantPointFit:
         r, t = finger_frames(pip, dip, tip)
         good = np.isfinite(r).all(axis=(1, 2)) & np.isfinite(t).all(axis=1)
         r, t = r[good], t[good]
-        self.refined_ = False
         n = int(good.sum())
+        # not fitted (NaN): what a fit that returns early, or raises, leaves
+        self.centre_, self.centre_finger_ = np.full(3, np.nan), np.full(3, np.nan)
+        self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
+        self.refined_ = False
         prior = np.asarray(prior, float)
         elev = np.arctan2(-r[:, 2, 0], r[:, 0, 0])       # flexion of the finger's long axis
         if weights is not None:
@@ -70,8 +73,6 @@ class InvariantPointFit:
         else:
             w = inverse_frequency_weights(elev) if self.weighted else np.ones(n)
         if n < 3:
-            self.centre_, self.centre_finger_ = np.full(3, np.nan), np.full(3, np.nan)
-            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
             return self
         rng = _rng(self.seed)
         if self.method == "score":

@@ -402,8 +402,8 @@ class PlanarJointFit:
         self.params_sd_ = np.full(N_PARAMS, np.nan)         # not fitted: NaN (set again below)
         self.lengths_ = {}
         n = int(good.sum())
+        self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)     # not fitted (yet)
         if n < 10 or not np.isfinite(base).all():
-            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
             return self
         mk = mk[good]
         if axis is None:

@@ -167,9 +167,10 @@ class SphereFit:
         good = np.isfinite(pts).all(axis=2).sum(axis=1) >= 1
         pts = pts[good]
         n = pts.shape[0]
+        # not fitted (NaN, "none"): what a fit that returns early, or raises, leaves
+        self.centre_, self.radii_, self.method_ = np.full(3, np.nan), np.full(pts.shape[1], np.nan), "none"
+        self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
         if n < 5:
-            self.centre_, self.radii_, self.method_ = np.full(3, np.nan), np.full(pts.shape[1], np.nan), "none"
-            self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
             return self
         c0 = gamage_lasenby(pts)
         ang = direction_angles(pts, c0)
