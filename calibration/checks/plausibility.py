@@ -105,7 +105,7 @@ def resolve_marker_kind(session, warnings=None, markers=None) -> str:
     was found rather than stated."""
     from handcal.devices.files.session_io import load_trial_markers
 
-    stated = getattr(session.tracker, "markers_are", None)
+    stated = session.tracker.markers_are
     trials = [t for t in session.trials if t.markers and t.kind != "static"][:4]
     try:
         found, evidence = marker_kind([markers[t.name] if markers is not None and t.name in markers
@@ -447,7 +447,7 @@ def preflight(session, warnings=None, markers=None) -> str:
     w = sink(warnings)
     statics = [t for t in session.of_kind("static") if t.markers]
     if not statics:
-        return getattr(session.tracker, "markers_are", None) or "skin"
+        return session.tracker.markers_are or "skin"
     loaded = {}
     for t in session.trials:
         if t.markers:

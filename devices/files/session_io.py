@@ -279,10 +279,10 @@ def session_to_dict(session: Session) -> dict:
         out["glove"]["sensor_map"] = dict(g.sensor_map)
     tr = session.tracker
     out["tracker"] = {"model": tr.model, "rate_hz": tr.rate_hz}
-    for key in ("markers_are", "units"):
-        if getattr(tr, key, None) is not None:
-            out["tracker"][key] = getattr(tr, key)
-    preset = getattr(session, "labels_preset", None)
+    for key, value in (("markers_are", tr.markers_are), ("units", tr.units)):
+        if value is not None:
+            out["tracker"][key] = value
+    preset = session.labels_preset
     if preset is not None and check_label_map(PRESETS.get(preset), "preset") == check_label_map(session.labels, "labels"):
         out["labels"] = preset
     else:
@@ -295,20 +295,20 @@ def session_to_dict(session: Session) -> dict:
         if t.glove is not None:
             d["glove"] = t.glove
         d["validation"] = bool(t.validation)
-        if getattr(t, "window_s", None) is not None:
+        if t.window_s is not None:
             d["window_s"] = [float(t.window_s[0]), float(t.window_s[1])]
         if t.started is not None:
             d["started"] = t.started
         if t.object_mm is not None:
             d["object_mm"] = float(t.object_mm)
-        for k, v in (getattr(t, "extra", None) or {}).items():
+        for k, v in (t.extra or {}).items():
             if k not in d:
                 d[k] = _plain(v)
         trials.append(d)
     out["trials"] = trials
-    for key in ("operator", "notes", "calibration"):
-        if getattr(session, key) is not None:
-            out[key] = getattr(session, key)
+    for key, value in (("operator", session.operator), ("notes", session.notes), ("calibration", session.calibration)):
+        if value is not None:
+            out[key] = value
     for k, v in (session.extra or {}).items():
         if k not in out:
             out[k] = _plain(v)
@@ -446,7 +446,7 @@ def load_trial_markers(session: Session, trial, warnings=None) -> MarkerData:
     path = _trial_file(session, t, "markers")
     scale = UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"]
     m = read_markers(path, session.labels, scale, session.tracker.rate_hz)
-    window = getattr(t, "window_s", None)
+    window = t.window_s
     if window is not None:
         m = _cut_markers(m, window, f"{_session_file(session)}: trials[{i}].window_s")
     if warnings is not None:
@@ -473,7 +473,7 @@ def window_start_s(session: Session, trial) -> float:
     """Seconds between the start of the trial's files and its first frame (0 without window_s): the time
     of the first tracker frame inside the window (the glove is shifted by the same amount)."""
     _, t = _trial(session, trial)
-    window = getattr(t, "window_s", None)
+    window = t.window_s
     if window is None:
         return 0.0
     rate = None
@@ -496,7 +496,7 @@ def load_trial_glove(session: Session, trial) -> GloveData:
     from handcal.devices.files.glove_csv import read_glove_csv
     i, t = _trial(session, trial)
     g = read_glove_csv(_trial_file(session, t, "glove"), sensors=session.glove.sensors or None)
-    window = getattr(t, "window_s", None)
+    window = t.window_s
     if window is None:
         return g
     t0 = window_start_s(session, t)
