@@ -1206,5 +1206,6 @@ def write_live_angle_tables(session_folder, out_dir, trials=None, block: int = L
 
 def fitted_coupling(personalised) -> dict:
     """{finger: hand_model.DipCoupling} of a personalised model (handcal.calibration.personalised.personalise), for `coupling`."""
-    model = getattr(personalised, "model", None)
-    return {f: g.dip_coupling for f, g in model.fingers.items()} if model is not None else {}
+    if personalised is None:                    # PersonalisedModel | None (nothing processed yet)
+        return {}
+    return {f: g.dip_coupling for f, g in personalised.model.fingers.items()}
