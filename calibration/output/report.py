@@ -6,6 +6,7 @@ import html
 import numpy as np
 
 from handcal.calibration.output.svg_plot import plot_svg
+from handcal.core.errors import InputError
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words, model_name,
                                     plain_words, sensor_name, sensor_short)
@@ -113,9 +114,9 @@ def _coupling_cards(result) -> str:
     curve and the paper's line (Eq. 5)."""
     from handcal.hand_model.angles import DIP_COUPLING
 
-    pers = getattr(result, "personalised", None)
-    fits = getattr(pers, "coupling", None) or {}
-    points = getattr(pers, "coupling_points", None) or {}
+    pers = result.personalised                  # PersonalisedModel | None
+    fits = pers.coupling if pers is not None else {}
+    points = pers.coupling_points if pers is not None else {}
     cards = []
     for f, fit in fits.items():
         x, y, src = points.get(f, (np.zeros(0), np.zeros(0), ""))
@@ -160,7 +161,7 @@ def render_report(result) -> str:
     parts.append(f"<h2>Glove-to-tracker lag</h2><p>{_fmt(1000 * float(cal.get('lag_s', float('nan'))))} ms "
                  f"({html.escape('; '.join(d for d in detail if d))}). Calibrated angles are written on the "
                  "tracker's clock: glove time minus this lag.</p>")
-    parts.append(_warnings_html(getattr(result, "warnings", None)))
+    parts.append(_warnings_html(result.warnings))
     parts.append("<h2>Data quality</h2>")
     parts.append(_table_html(result.tables["gaps"]) if "gaps" in result.tables else "")
     if result.skipped:
@@ -194,11 +195,11 @@ def device_facts(result) -> dict:
              "tracker": None, "tracker_rate_hz": None,
              "software": f"handcal {cal.get('program', {}).get('version', '?')}",
              "glove_simulated": None, "tracker_simulated": None, "operator": None, "notes": None}
-    try:
-        from handcal.devices.files.session_io import load_session
+    from handcal.devices.files.session_io import load_session
 
-        session = load_session(result.session_path)
-    except Exception:                      # the session folder moved: what the calibration file says
+    try:
+        session = load_session(result.session_path) if result.session_path is not None else None
+    except InputError:                     # the session folder moved: what the calibration file says
         session = None
     if session is not None:
         facts["tracker"] = session.tracker.model
@@ -251,7 +252,7 @@ def _verdict_html(result) -> str:
 
     try:
         v = review_verdict(result)
-    except Exception as exc:               # the report must still be written
+    except (KeyError, ValueError) as exc:  # a calibration the verdict cannot read: the report must still be written
         return f"<h2>Verdict per sensor</h2><p class='warn'>Verdict not available: {html.escape(str(exc))}</p>"
     head = ("<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°)</th>"
             f"<th>mean error (°, {ERROR_AXIS})</th><th>SD (°)</th>"
