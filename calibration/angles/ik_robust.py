@@ -260,15 +260,12 @@ def solve_pentadiagonal(d0, d1, d2, b):
     return _block_cr(D, B, b.reshape(k, 2)).ravel()[:m]
 
 
-def _smooth(y, var, fin, accel_sd):
-    """Series y (..., N) with per-frame variances var (..., N) smoothed by a second-difference prior of SD
-    accel_sd per frame^2: argmin sum (p - y)^2 / var + sum (p[t+1] - 2 p[t] + p[t-1])^2 / accel_sd^2 for each
-    series, all in one pentadiagonal system (the series uncoupled; `solve_pentadiagonal`). Missing frames (not
-    fin) carry no weight and stay NaN."""
+def smoothing_system(y, var, fin, accel_sd):
+    """The pentadiagonal system of `_smooth`: (d0 (M,), d1 (M-1,), d2 (M-2,), b (M,)), M = the series' count k x
+    frames N (the series one after the other, uncoupled), A = diag(w) + lam D2'D2 per series (w = 1 / var in
+    rad^-2 on finite frames, 0 elsewhere; lam = 1 / accel_sd^2, accel_sd in rad per frame^2), b = w y."""
     shape = y.shape
     n = shape[-1]
-    if n < 5:
-        return y
     k = int(np.prod(shape[:-1], dtype=int))
     w = np.where(fin, 1.0 / np.maximum(var, 1e-10), 0.0).reshape(k, n)
     lam = 1.0 / accel_sd ** 2
@@ -280,8 +277,18 @@ def _smooth(y, var, fin, accel_sd):
     d1[-1] = 0.0
     d2 = np.ones(n)                                     # A[t, t+2]; none across a series' end
     d2[-2:] = 0.0
-    out = solve_pentadiagonal((w + lam * d0).ravel(), np.tile(lam * d1, k)[:-1], np.tile(lam * d2, k)[:-2],
-                              (w * np.where(fin, y, 0.0).reshape(k, n)).ravel()).reshape(shape)
+    return ((w + lam * d0).ravel(), np.tile(lam * d1, k)[:-1], np.tile(lam * d2, k)[:-2],
+            (w * np.where(fin, y, 0.0).reshape(k, n)).ravel())
+
+
+def _smooth(y, var, fin, accel_sd):
+    """Series y (..., N) with per-frame variances var (..., N) smoothed by a second-difference prior of SD
+    accel_sd per frame^2: argmin sum (p - y)^2 / var + sum (p[t+1] - 2 p[t] + p[t-1])^2 / accel_sd^2 for each
+    series, all in one pentadiagonal system (the series uncoupled; `smoothing_system`, `solve_pentadiagonal`).
+    Missing frames (not fin) carry no weight and stay NaN."""
+    if y.shape[-1] < 5:
+        return y
+    out = solve_pentadiagonal(*smoothing_system(y, var, fin, accel_sd)).reshape(y.shape)
     return np.where(fin, out, np.nan)
 
 
