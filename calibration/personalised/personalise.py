@@ -12,6 +12,8 @@ the markers' lateral offsets, `joint_centres.fit_finger_plane`).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from handcal.calibration.cor.invariant_point import InvariantPointFit
@@ -109,9 +111,12 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
     """Fit every centre of rotation the trials allow and build the personalised HandModel (see module doc).
     markers_are "joint_centres" (default: the session's tracker.markers_are, else skin): the points are the
     joint centres themselves (`handcal.calibration.angles.chain_angles.personalise_joint_centres`).
-    markers: with a Session, optional {trial name: MarkerData} already read, used instead of the files."""
-    from handcal.hand_model import HandModel
+    markers: with a Session, optional {trial name: MarkerData} already read, used instead of the files.
 
+    The steps, in order (each a function below, filling one `_Fitting`): `_fitting` (hand frame, static
+    markers, anthropometric start), `_mcp_centres` (mcp_fe, abad), `_finger_planes` (static lateral offsets,
+    then every plane trial), `_pip_dip_centres` (pip_dip_fe), `_cmc_centre` (thumb_circumduction),
+    `_thumb_mcp_ip_centres` (thumb_mcp_ip_fe), `_personalised_model` (the model, its coupling and marker reach)."""
     say = progress or (lambda f, m: None)
     data, names, hl, pw, side, per_trial = _load(source, hand_length_mm, palm_width_mm, side, markers)
     if markers_are is None:
@@ -120,66 +125,130 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
         from handcal.calibration.angles.chain_angles import personalise_joint_centres
 
         return _with_coupling(personalise_joint_centres(data, names, hl, pw, side), per_trial, "joint_centres")
-    model = HandModel.anthropometric(hl, pw, "right")
-    static = data["static"]
-    frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)
-    all_labels = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
-    st_hand = dict(zip(all_labels, frame.static_points(static, all_labels)))
-    quality, prov, notes = {}, {}, []
-    centres = CentreSet(mcp={f: model.fingers[f].mcp.copy() for f in FINGERS})
-    for f in FINGERS:
-        prov[f"{f}.mcp"] = "anthropometric"
-    src = lambda kind: f"centre-of-rotation ({names.get(kind, kind)})"
 
     def stop():
         check_cancel(cancel)
 
-    # ---- MCP centres (mcp_fe)
+    fitting = _fitting(data, names, hl, pw)
     say(0.05, "MCP centres")
+    _mcp_centres(fitting, data)
+    stop()
+    _finger_planes(fitting, data)
+    say(0.3, "PIP and DIP centres")
+    _pip_dip_centres(fitting, data, stop)
+    say(0.6, "thumb CMC centre")
+    _cmc_centre(fitting, data)
+    stop()
+    say(0.75, "thumb MCP and IP centres")
+    _thumb_mcp_ip_centres(fitting, data)
+    stop()
+    pers = _personalised_model(fitting, per_trial, say)
+    say(1.0, "done")
+    if side == "left":
+        pers.model = pers.model.with_side("left")
+    return pers
+
+
+@dataclass
+class _Fitting:
+    """What `personalise`'s steps fill, right-hand hand frame (mm): model, the anthropometric HandModel (the
+    start, and what stays where a trial is missing); frame, the static trial's DorsumFrame; st_hand {label:
+    (3,)} the static markers' median positions; names {kind: 'trial names'} (for provenance); centres, the
+    CentreSet being fitted; quality {quantity: FitQuality}; prov {quantity: where it came from}; notes
+    [skipped or uncertain steps, plain words]."""
+    model: object
+    frame: DorsumFrame
+    st_hand: dict
+    names: dict
+    centres: CentreSet
+    quality: dict = field(default_factory=dict)
+    prov: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+    def src(self, kind: str) -> str:
+        """Provenance of a quantity fitted to the trials of `kind`."""
+        return f"centre-of-rotation ({self.names.get(kind, kind)})"
+
+
+_ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
+
+
+def _fitting(data: dict, names: dict, hl: float, pw: float) -> _Fitting:
+    """The start: the anthropometric right hand of hand length hl and palm width pw (mm), the static trial's
+    hand frame and median markers in it, anthropometric MCP centres."""
+    from handcal.hand_model import HandModel
+
+    model = HandModel.anthropometric(hl, pw, "right")
+    static = data["static"]
+    frame = DorsumFrame.fit(static, hl, MCP_MARKER_DEPTH)
+    st_hand = dict(zip(_ALL_LABELS, frame.static_points(static, _ALL_LABELS)))
+    fitting = _Fitting(model, frame, st_hand, names, CentreSet(mcp={f: model.fingers[f].mcp.copy() for f in FINGERS}))
+    for f in FINGERS:
+        fitting.prov[f"{f}.mcp"] = "anthropometric"
+    return fitting
+
+
+def _mcp_centres(fitting: _Fitting, data: dict) -> None:
+    """Each finger's MCP centre (3,) mm from the mcp_fe trial (`InvariantPointFit` of its PIP, DIP, TIP
+    markers, prior 11 mm below the static MCP marker), placed along its flexion axis by the abad trial where
+    there is one; kept anthropometric where the fit saw fewer than 10 frames."""
+    centres, prov, notes = fitting.centres, fitting.prov, fitting.notes
     mcp_trial = data.get("mcp_fe")
     if mcp_trial is None:
         notes.append("skipped MCP centres: no mcp_fe trial; anthropometric MCP centres used")
-    else:
-        pts = _hand_points(frame, mcp_trial, all_labels)
-        # the ab-ad trial (extended fingers turning about the dorsal axis) shows where along the flexion axis
-        # the centre lies, which flexion alone leaves to the prior
-        abad_trial = data.get("abad")
-        more = _hand_points(frame, abad_trial, all_labels) if abad_trial is not None else None
-        for f in FINGERS:
-            mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
-            prior = st_hand[mcp_l] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
-            if not np.isfinite(prior).all():
-                prior = model.fingers[f].mcp
-            fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior)
-            if more is not None and fit.refine_along(more[pip_l], more[dip_l], more[tip_l], (0.0, 1.0, 0.0)):
-                prov[f"{f}.mcp_lateral"] = src("abad")
-            quality[f"{f}.mcp"] = fit.quality_
-            if np.isfinite(fit.centre_).all() and fit.quality_.n_frames >= 10:
-                centres.mcp[f] = fit.centre_
-                prov[f"{f}.mcp"] = src("mcp_fe")
-                if not fit.quality_.ok:
-                    notes.append(f"{f} MCP centre is uncertain: {fit.quality_.reason}")
-            else:
-                notes.append(f"skipped {f} MCP centre: its markers were not seen in mcp_fe; anthropometric used")
-    stop()
+        return
+    pts = _hand_points(fitting.frame, mcp_trial, _ALL_LABELS)
+    # the ab-ad trial (extended fingers turning about the dorsal axis) shows where along the flexion axis
+    # the centre lies, which flexion alone leaves to the prior
+    abad_trial = data.get("abad")
+    more = _hand_points(fitting.frame, abad_trial, _ALL_LABELS) if abad_trial is not None else None
+    for f in FINGERS:
+        mcp_l, pip_l, dip_l, tip_l = FINGER_LABELS[f]
+        prior = fitting.st_hand[mcp_l] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
+        if not np.isfinite(prior).all():
+            prior = fitting.model.fingers[f].mcp
+        fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior)
+        if more is not None and fit.refine_along(more[pip_l], more[dip_l], more[tip_l], (0.0, 1.0, 0.0)):
+            prov[f"{f}.mcp_lateral"] = fitting.src("abad")
+        fitting.quality[f"{f}.mcp"] = fit.quality_
+        if np.isfinite(fit.centre_).all() and fit.quality_.n_frames >= 10:
+            centres.mcp[f] = fit.centre_
+            prov[f"{f}.mcp"] = fitting.src("mcp_fe")
+            if not fit.quality_.ok:
+                notes.append(f"{f} MCP centre is uncertain: {fit.quality_.reason}")
+        else:
+            notes.append(f"skipped {f} MCP centre: its markers were not seen in mcp_fe; anthropometric used")
+
+
+def _finger_planes(fitting: _Fitting, data: dict) -> None:
+    """Each finger's lateral marker offsets (3,) mm (PIP, DIP, TIP) from the static markers, then the finger
+    planes over every plane trial (static, mcp_fe, pip_dip_fe, abad, flexion): where across the hand each MCP
+    centre lies and the markers' lateral offsets from the plane (the static pose alone cannot tell them from
+    the plane's azimuth; `fit_finger_plane`)."""
+    centres, st_hand = fitting.centres, fitting.st_hand
     for f in FINGERS:
         st3 = np.stack([st_hand[lab] for lab in FINGER_LABELS[f][1:]])
         centres.lateral[f] = lateral_offsets(centres.mcp[f], st3) if np.isfinite(st3).all() else np.zeros(3)
-    # the finger planes over every trial: where across the hand each MCP centre lies and the markers' lateral
-    # offsets from the plane (the static pose alone cannot tell them from the plane's azimuth)
     plane_kinds = [k for k in PLANE_KINDS if data.get(k) is not None]
-    plane_pts = [_hand_points(frame, data[k], all_labels) for k in plane_kinds]
+    plane_pts = [_hand_points(fitting.frame, data[k], _ALL_LABELS) for k in plane_kinds]
     for f in FINGERS:
         m = np.concatenate([np.stack([p[lab] for lab in FINGER_LABELS[f][1:]], 1) for p in plane_pts])
         base, lat = fit_finger_plane(centres.mcp[f], centres.lateral[f], m)
         moved = not (np.allclose(base, centres.mcp[f]) and np.allclose(lat, centres.lateral[f]))
         if np.isfinite(base).all() and np.isfinite(lat).all() and moved:
             centres.mcp[f], centres.lateral[f] = base, lat
-            prov[f"{f}.mcp_lateral"] = f"finger planes ({', '.join(names.get(k, k) for k in plane_kinds)})"
-    # ---- PIP / DIP (pip_dip_fe)
-    say(0.3, "PIP and DIP centres")
+            fitting.prov[f"{f}.mcp_lateral"] = \
+                f"finger planes ({', '.join(fitting.names.get(k, k) for k in plane_kinds)})"
+
+
+def _pip_dip_centres(fitting: _Fitting, data: dict, stop) -> None:
+    """Each finger's PIP/DIP fit (`PlanarJointFit`: phalanx lengths mm, marker depths, the flexion axis) from
+    the pip_dip_fe trial, about the MCP centre found so far; `stop()` (cancel) after each finger. A finger
+    without a fit (no trial, fewer than 10 frames) gets a default planar model (anthropometric lengths,
+    default depths)."""
+    centres, st_hand, prov, notes = fitting.centres, fitting.st_hand, fitting.prov, fitting.notes
     pd_trial = data.get("pip_dip_fe")
-    pd_pts = _hand_points(frame, pd_trial, all_labels) if pd_trial is not None else None
+    pd_pts = _hand_points(fitting.frame, pd_trial, _ALL_LABELS) if pd_trial is not None else None
     if pd_trial is None:
         notes.append("skipped PIP/DIP centres: no pip_dip_fe trial; anthropometric phalanx lengths used")
     for f in FINGERS:
@@ -188,64 +257,72 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
         _, pip_l, dip_l, tip_l = FINGER_LABELS[f]
         base = centres.mcp[f]
         m1, m2, m3 = pd_pts[pip_l], pd_pts[dip_l], pd_pts[tip_l]
-        g = model.fingers[f]
+        g = fitting.model.fingers[f]
         fit = PlanarJointFit(l_init=g.lengths, d_init=FINGER_DEPTHS)
         st3 = np.stack([st_hand[pip_l], st_hand[dip_l], st_hand[tip_l]])
         lat = centres.lateral.get(f)
         fit.fit(base, m1, m2, m3, axis=finger_axis(base, m1, m2, m3, lat), ref=np.array([1.0, 0.0, 0.0]),
                 static=st3 if np.isfinite(st3).all() else None)
-        quality[f"{f}.pip_dip"] = fit.quality_
+        fitting.quality[f"{f}.pip_dip"] = fit.quality_
         if fit.quality_.n_frames >= 10 and np.isfinite(fit.params_).all():
             centres.finger_fits[f] = fit
-            prov[f"{f}.pip_dip"] = src("pip_dip_fe")
+            prov[f"{f}.pip_dip"] = fitting.src("pip_dip_fe")
             if not fit.quality_.ok:
                 notes.append(f"{f} PIP/DIP centres are uncertain: {fit.quality_.reason}")
         else:
             notes.append(f"skipped {f} PIP/DIP centres: its markers were not seen in pip_dip_fe")
         stop()
-    # fingers without a fit still get a default planar model (anthropometric lengths, default depths)
     for f in FINGERS:
         if f not in centres.finger_fits:
-            centres.finger_fits[f] = default_planar(model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
+            centres.finger_fits[f] = default_planar(fitting.model.fingers[f].lengths, FINGER_DEPTHS, (0.0, 1.0, 0.0))
             prov.setdefault(f"{f}.pip_dip", "anthropometric")
-    # ---- CMC (thumb_circumduction)
-    say(0.6, "thumb CMC centre")
-    centres.cmc = model.thumb.cmc.copy()
-    prov["thumb.cmc"] = "anthropometric"
+
+
+def _cmc_centre(fitting: _Fitting, data: dict) -> None:
+    """The thumb's CMC centre (3,) mm: a sphere fit (`SphereFit`) to the thumb markers of the
+    thumb_circumduction trial, else anthropometric."""
+    centres, notes = fitting.centres, fitting.notes
+    centres.cmc = fitting.model.thumb.cmc.copy()
+    fitting.prov["thumb.cmc"] = "anthropometric"
     circ = data.get("thumb_circumduction")
     if circ is None:
         notes.append("skipped thumb CMC centre: no thumb_circumduction trial; anthropometric CMC used")
+        return
+    pts = _hand_points(fitting.frame, circ, THUMB_LABELS)
+    sf = SphereFit().fit(np.stack([pts[lab] for lab in THUMB_LABELS], 1))
+    fitting.quality["thumb.cmc"] = sf.quality_
+    if np.isfinite(sf.centre_).all():
+        centres.cmc = sf.centre_
+        fitting.prov["thumb.cmc"] = fitting.src("thumb_circumduction")
+        if not sf.quality_.ok:
+            notes.append(f"thumb CMC centre is uncertain: {sf.quality_.reason}")
     else:
-        pts = _hand_points(frame, circ, THUMB_LABELS)
-        sf = SphereFit().fit(np.stack([pts[lab] for lab in THUMB_LABELS], 1))
-        quality["thumb.cmc"] = sf.quality_
-        if np.isfinite(sf.centre_).all():
-            centres.cmc = sf.centre_
-            prov["thumb.cmc"] = src("thumb_circumduction")
-            if not sf.quality_.ok:
-                notes.append(f"thumb CMC centre is uncertain: {sf.quality_.reason}")
-        else:
-            notes.append("skipped thumb CMC centre: thumb markers not seen in thumb_circumduction")
-    stop()
-    # ---- thumb MCP / IP (thumb_mcp_ip_fe)
-    say(0.75, "thumb MCP and IP centres")
-    tl = model.thumb.lengths
+        notes.append("skipped thumb CMC centre: thumb markers not seen in thumb_circumduction")
+
+
+def _thumb_mcp_ip_centres(fitting: _Fitting, data: dict) -> None:
+    """The thumb's static direction (unit (3,), CMC centre -> static MCP1 marker, else the model's) and its
+    MCP/IP fit (`PlanarJointFit` about the CMC centre: lengths mm, depths, axis) from the thumb_mcp_ip_fe
+    trial; without one (or fewer than 10 frames) a default planar model whose axis is across the static
+    direction."""
+    centres, st_hand, prov, notes = fitting.centres, fitting.st_hand, fitting.prov, fitting.notes
+    tl = fitting.model.thumb.lengths
     st_t = np.stack([st_hand[lab] for lab in THUMB_LABELS[1:]])
     if np.isfinite(st_t[0]).all():
         centres.thumb_dir_static = normalise(st_t[0] - centres.cmc)
     else:
-        centres.thumb_dir_static = model.thumb.u0.copy()
+        centres.thumb_dir_static = fitting.model.thumb.u0.copy()
     tfe = data.get("thumb_mcp_ip_fe")
     tfit = None
     if tfe is None:
         notes.append("skipped thumb MCP/IP centres: no thumb_mcp_ip_fe trial; anthropometric thumb lengths used")
     else:
-        pts = _hand_points(frame, tfe, THUMB_LABELS)
+        pts = _hand_points(fitting.frame, tfe, THUMB_LABELS)
         tfit = PlanarJointFit(l_init=tl, d_init=THUMB_DEPTHS).fit(
             centres.cmc, pts["MCP1"], pts["IP1"], pts["TIP1"], static=st_t if np.isfinite(st_t).all() else None)
-        quality["thumb.mcp_ip"] = tfit.quality_
+        fitting.quality["thumb.mcp_ip"] = tfit.quality_
         if tfit.quality_.n_frames >= 10 and np.isfinite(tfit.params_).all() and np.isfinite(tfit.axis_).all():
-            prov["thumb.mcp_ip"] = src("thumb_mcp_ip_fe")
+            prov["thumb.mcp_ip"] = fitting.src("thumb_mcp_ip_fe")
             if not tfit.quality_.ok:
                 notes.append(f"thumb MCP/IP centres are uncertain: {tfit.quality_.reason}")
         else:
@@ -256,24 +333,25 @@ def personalise(source, hand_length_mm=None, palm_width_mm=None, side=None, prog
         tfit = default_planar(tl, THUMB_DEPTHS, w_guess)
         prov.setdefault("thumb.mcp_ip", "anthropometric")
     centres.thumb_fit = tfit
-    stop()
-    # ---- the model: centres, lengths, static marker offsets
-    say(0.9, "personalised model")
-    model, mprov, lengths_table = build_model(model, centres, st_hand, prov)
-    # angles are relative to the static pose, which may itself be slightly flexed: let the IK reach a little
-    # hyperextension instead of clamping at 0 and jumping to the other elbow branch
+
+
+def _personalised_model(fitting: _Fitting, per_trial: dict, say) -> PersonalisedModel:
+    """The right-hand PersonalisedModel from the fitted centres: `build_model` (centres, lengths, static marker
+    offsets), the IK's finger limits (IK_FINGER_LIMITS_DEG), the DIP-PIP coupling (`_with_coupling`) and the DIP
+    markers' averaged reach (`_with_averaged_marker_reach`)."""
     from handcal.hand_model import JointLimits
 
+    say(0.9, "personalised model")
+    model, mprov, lengths_table = build_model(fitting.model, fitting.centres, fitting.st_hand, fitting.prov)
+    # angles are relative to the static pose, which may itself be slightly flexed: let the IK reach a little
+    # hyperextension instead of clamping at 0 and jumping to the other elbow branch
     model = model.with_limits(JointLimits.from_degrees(finger=IK_FINGER_LIMITS_DEG))
-    prov.update(mprov)
+    fitting.prov.update(mprov)
     say(0.95, "DIP-PIP coupling")
-    pers = PersonalisedModel(model, centres, frame, quality, prov, tuple(notes), lengths_table)
+    pers = PersonalisedModel(model, fitting.centres, fitting.frame, fitting.quality, fitting.prov,
+                             tuple(fitting.notes), lengths_table)
     pers = _with_coupling(pers, per_trial)
-    pers = _with_averaged_marker_reach(pers, per_trial)
-    say(1.0, "done")
-    if side == "left":
-        pers.model = pers.model.with_side("left")
-    return pers
+    return _with_averaged_marker_reach(pers, per_trial)
 
 
 def _with_averaged_marker_reach(pers: "PersonalisedModel", per_trial: dict) -> "PersonalisedModel":
