@@ -1,5 +1,8 @@
 """Numpy-only monotone cubic interpolation (PCHIP, Fritsch–Carlson): the same curve as scipy's
-PchipInterpolator, without importing scipy.interpolate (0.3 s) on the processing path."""
+PchipInterpolator, without importing scipy.interpolate on the processing path. Its one caller,
+`MonotoneSpline.predict`, builds the curve on every call; benchmarks/pchip_interp.py measures it against
+PchipInterpolator on the calls `handcal process` makes (faster than building a PchipInterpolator each call,
+and the import, 0.4-0.8 s, outweighs anything a cached one would save; docs/benchmarks.md)."""
 from __future__ import annotations
 
 import numpy as np
