@@ -246,9 +246,9 @@ def _block_cr(D, B, b):
 def solve_pentadiagonal(d0, d1, d2, b):
     """x (M,) with A x = b for the symmetric positive definite pentadiagonal A: main diagonal d0 (M,),
     A[i, i+1] = d1[i] (M-1,), A[i, i+2] = d2[i] (M-2,). Numpy only (block cyclic reduction of 2x2 blocks).
-    What scipy.linalg.solveh_banded solves (to ~1e-12), and 1.0-10x slower per system, but the processing path
-    imports no scipy module, and `import scipy.linalg` (~0.17-0.25 s) costs a process more than all of a
-    session's solves save (~8 ms): benchmarks/banded_solve.py, docs/benchmarks.md."""
+    What scipy.linalg.solveh_banded solves (to ~1e-12 rad), 1-20x slower per system than it, but the processing
+    path imports no scipy module, and `import scipy.linalg` (0.17-0.4 s) costs a process 20x what all of a
+    session's solves save (8-20 ms): benchmarks/banded_solve.py, docs/benchmarks.md."""
     m = d0.size
     if m % 2:                                           # pad with one unknown that stands alone
         d0, d1, d2, b = np.r_[d0, 1.0], np.r_[d1, 0.0], np.r_[d2, 0.0], np.r_[b, 0.0]
