@@ -83,13 +83,9 @@ def test_sphere_fit(case):
 @pytest.mark.parametrize("case", DEGENERATE)
 def test_invariant_point_fit(case):
     x = DEGENERATE[case]
-    fit = InvariantPointFit()
-    try:
-        fit.fit(x, x + [20.0, 0.0, 0.0], x + [40.0, 0.0, 0.0], np.zeros(3))
-    except np.linalg.LinAlgError:   # a finger that only translates (few, constant): the normal matrix is singular
-        assert_all_set(fit)         # a fit that raised leaves the not-fitted values
-        assert np.isnan(fit.centre_).all()
-        fit.fit(x[:2], x[:2] + [20.0, 0.0, 0.0], x[:2] + [40.0, 0.0, 0.0], np.zeros(3))    # too few: returns early
+    fit = InvariantPointFit().fit(x, x + [20.0, 0.0, 0.0], x + [40.0, 0.0, 0.0], np.zeros(3))
+    assert_all_set(fit)
+    fit.fit(x[:2], x[:2] + [20.0, 0.0, 0.0], x[:2] + [40.0, 0.0, 0.0], np.zeros(3))    # too few: returns early
     assert_all_set(fit)
     back = roundtrip(fit, InvariantPointFit.from_dict)
     assert back.refined_ is False
@@ -158,3 +154,12 @@ def test_redon_estimator():
     est.fit(calibration, [("static", static)])
     assert_all_set(est)
     assert est.usable_ is True and est.maps_ == {}
+
+
+def test_a_finger_that_only_translates_has_no_invariant_point():
+    """Singular normal equations (the finger moved without rotating) are a fit with no centre, not an error."""
+    t = np.linspace(0.0, 30.0, 50)[:, None] * np.array([1.0, 0.5, 0.0])
+    pip = t + [0.0, 0.0, 0.0]
+    fit = InvariantPointFit().fit(pip, pip + [20.0, 0.0, 0.0], pip + [40.0, 0.0, 0.0], np.zeros(3))
+    assert np.isnan(fit.centre_).all() and not fit.quality_.ok
+    assert "no fit" in fit.quality_.reason and fit.quality_.n_frames == 50

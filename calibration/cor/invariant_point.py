@@ -74,6 +74,16 @@ class InvariantPointFit:
             w = inverse_frequency_weights(elev) if self.weighted else np.ones(n)
         if n < 3:
             return self
+        try:
+            self._fit_centre(pip, dip, tip, r, t, w, good, n, prior, elev)
+        except np.linalg.LinAlgError:       # the finger only translated: no point is invariant to its motion
+            self.centre_, self.centre_finger_ = np.full(3, np.nan), np.full(3, np.nan)
+            rom = float(np.rad2deg(np.ptp(elev))) if n else 0.0
+            self.quality_ = judge(np.nan, np.nan, rom, n, self.min_rom_deg, self.min_frames)
+        return self
+
+    def _fit_centre(self, pip, dip, tip, r, t, w, good, n, prior, elev) -> None:
+        """The fit proper (sets centre_, centre_finger_, quality_); np.linalg.LinAlgError where it is singular."""
         rng = _rng(self.seed)
         if self.method == "score":
             self.centre_finger_, self.centre_ = self._solve(r, t, w, prior, self.reg)
@@ -96,7 +106,6 @@ class InvariantPointFit:
         spread = float(np.sqrt(((np.array(boots) - self.centre_) ** 2).sum(1).mean()))
         rom = float(np.rad2deg(np.ptp(elev)))
         self.quality_ = judge(rms, spread, rom, n, self.min_rom_deg, self.min_frames)
-        return self
 
     def refine_along(self, pip, dip, tip, axis, min_rom_deg: float = 10.0) -> bool:
         """Move the fitted centre along `axis` (3,) (the flexion axis, which flexion leaves unobserved) to
