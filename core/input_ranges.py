@@ -9,15 +9,14 @@ because the hand model checks the measurements too; it imports nothing.
     hand length   100-300 mm   wrist crease (palm side) to the tip of the middle finger (adults: ~150-230)
     palm width     50-150 mm   across the palm at the knuckles (adults: ~70-100), smaller than the length
     rates         > 0 Hz       a tracker's or glove's sample rate
-    units         mm, cm, m    of a marker file that does not state them
+
+The length units a marker file may be in (and their scale to mm) are `handcal.core.units`.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-UNITS = ("mm", "cm", "m")                        # tracker.units, `handcal labels --units`
-UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 UNIT_WORDS = {"mm": "millimetres", "Hz": "hertz"}
 
 

@@ -9,7 +9,8 @@ from types import MappingProxyType
 from typing import Mapping
 
 from handcal.core.errors import InputError
-from handcal.core.input_ranges import UNIT_TO_MM, UNITS, hand_problems
+from handcal.core.input_ranges import hand_problems
+from handcal.core.units import UNITS, unit_scale
 
 SIDES = ("right", "left")
 MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
@@ -87,7 +88,7 @@ class TrackerInfo:
     @property
     def unit_scale(self) -> float:
         """mm per file unit for marker files that do not state units (1 unless tracker.units says cm or m)."""
-        return UNIT_TO_MM[self.units or "mm"]
+        return unit_scale(self.units)
 
 
 @dataclass(frozen=True)

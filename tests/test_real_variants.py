@@ -177,7 +177,7 @@ def test_prefixed_labels_give_the_same_angles_and_the_mapping_is_reported(root, 
 @pytest.mark.parametrize("units", ["mm", "cm", "m"])
 def test_plain_csv_without_times_in_any_unit(root, skin, skin_ref, units):
     from handcal.devices.files.marker_csv import write_marker_csv
-    from handcal.core.input_ranges import UNIT_TO_MM
+    from handcal.core.units import UNIT_TO_MM
 
     folder = _copy(skin, root / f"csv_{units}")
     meta = json.loads((folder / "session.json").read_text())

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from handcal.calibration.angles.methods import ANGLE_METHODS, LIVE, METHODS, REFERENCE
-from handcal.core.input_ranges import UNITS
+from handcal.core.units import UNITS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 
@@ -403,7 +403,8 @@ def _cmd_labels(args, progress) -> int:
     from handcal.core.atomic import atomic_write_text
     from handcal.devices.labels import PRESETS
     from handcal.devices.files.marker_survey import survey_marker_file
-    from handcal.core.input_ranges import RATE_HZ, UNIT_TO_MM
+    from handcal.core.input_ranges import RATE_HZ
+    from handcal.core.units import unit_scale
 
     given = args.labels
     if given is not None and (given.lower().endswith(".json") or Path(given).is_file()):
@@ -418,7 +419,7 @@ def _cmd_labels(args, progress) -> int:
         from handcal.core.errors import InputError
         raise InputError("--rate", RATE_HZ.problem(args.rate))
     window = _window(args.window, "--window") if args.window else None
-    sv = survey_marker_file(args.marker_file, given, UNIT_TO_MM[args.units or "mm"], args.rate, window)
+    sv = survey_marker_file(args.marker_file, given, unit_scale(args.units), args.rate, window)
     sug = sv.suggestion
     units = sv.units + ("" if sv.units_stated else " (the file does not say; --units to change)")
     print(f"{sv.path}: {sv.format}, {sv.rate_hz:g} Hz, {sv.n_frames} frames ({sv.duration_s:.2f} s), "

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from handcal.core.errors import InputError
+from handcal.core.units import UNIT_TO_MM
 from handcal.devices.glove_5dt import MODEL_14, SENSORS_5DT14
 from handcal.core.records import GloveInfo, TrackerInfo
 
@@ -38,7 +39,7 @@ class DeviceManager:
     glove_enumerator: stands in for `handcal.devices.live.hid_5dt.enumerate_gloves`; hid_module: stands in for
     hidapi's `hid` module (e.g. handcal.devices.live.fake_hid.FakeHidModule in tests); None = the real hidapi."""
 
-    FILE_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+    FILE_UNITS = UNIT_TO_MM
 
     def __init__(self, speed: float = 1.0, glove_enumerator=None, hid_module=None,
                  subject: Callable = lambda: None, recording: Callable[[], bool] = lambda: False,

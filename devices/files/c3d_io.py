@@ -18,10 +18,9 @@ import numpy as np
 
 from handcal.core.atomic import atomic_path
 from handcal.core.errors import InputError
+from handcal.core.units import C3D_UNIT_NAMES, UNIT_TO_MM
 from handcal.devices.markers import MarkerData
 
-_UNIT_TO_MM = {"mm": 1.0, "millimeter": 1.0, "millimeters": 1.0, "cm": 10.0, "m": 1000.0, "meter": 1000.0,
-               "meters": 1000.0, "": 1.0}
 _PROCESSORS = {84: "intel", 85: "dec", 86: "mips"}
 
 
@@ -235,7 +234,7 @@ def read_c3d(path, unit_scale: float = 1.0) -> MarkerData:
         raise InputError(path, f"label {dup[0]!r} appears more than once in POINT:LABELS")
     units_v = prm["UNITS"]["value"] if "UNITS" in prm else []
     unit = (str(units_v[0]) if len(units_v) else "").strip().lower()
-    if unit not in _UNIT_TO_MM:
+    if unit and unit not in C3D_UNIT_NAMES:
         raise InputError(path, f"POINT:UNITS {unit!r} (expected mm, cm or m)")
     rate = float(np.asarray(prm["RATE"]["value"]).ravel()[0])
     data = c3d["data"]["points"]  # (4, n, frames)
@@ -244,7 +243,7 @@ def read_c3d(path, unit_scale: float = 1.0) -> MarkerData:
     if resid is not None and resid.size:
         points[np.transpose(resid[0], (1, 0)) < 0] = np.nan
     points[~np.isfinite(points).all(axis=2)] = np.nan
-    points *= _UNIT_TO_MM[unit] if unit else float(unit_scale)
+    points *= UNIT_TO_MM[C3D_UNIT_NAMES[unit]] if unit else float(unit_scale)
     return MarkerData(tuple(labels), points, rate, source=str(path), extra={"units_stated": bool(unit)})
 
 

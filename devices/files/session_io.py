@@ -27,7 +27,8 @@ from handcal.devices.markers import MarkerData
 from handcal.core.records import (check_started, GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
                              Trial)
 from handcal.core.trial_kinds import TRIAL_KINDS
-from handcal.core.input_ranges import RATE_HZ, UNITS, UNIT_TO_MM
+from handcal.core.input_ranges import RATE_HZ
+from handcal.core.units import UNITS
 
 SESSION_FILE = "session.json"
 MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
@@ -444,8 +445,7 @@ def load_trial_markers(session: Session, trial, warnings=None) -> MarkerData:
     matched other than by their exact names."""
     i, t = _trial(session, trial)
     path = _trial_file(session, t, "markers")
-    scale = UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"]
-    m = read_markers(path, session.labels, scale, session.tracker.rate_hz)
+    m = read_markers(path, session.labels, session.tracker.unit_scale, session.tracker.rate_hz)
     window = getattr(t, "window_s", None)
     if window is not None:
         m = _cut_markers(m, window, f"{_session_file(session)}: trials[{i}].window_s")
@@ -479,8 +479,8 @@ def window_start_s(session: Session, trial) -> float:
     rate = None
     if t.markers is not None:
         try:
-            m = read_markers(_trial_file(session, t, "markers"), session.labels,
-                             UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"], session.tracker.rate_hz)
+            m = read_markers(_trial_file(session, t, "markers"), session.labels, session.tracker.unit_scale,
+                             session.tracker.rate_hz)
             rate = m.rate_hz
         except InputError:
             rate = None

@@ -17,7 +17,7 @@ import numpy as np
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
 from handcal.devices.markers import MarkerData
-from handcal.core.input_ranges import UNIT_TO_MM
+from handcal.core.units import UNIT_TO_MM
 
 _KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate", "OrigDataStartFrame",
          "OrigNumFrames")

@@ -53,7 +53,7 @@ def main(argv=None) -> int:
         return _bridge_main(args)
 
     from handcal.devices.live.lsl_clock import clock_map
-    from handcal.devices.live.lsl_markers import UNIT_TO_MM
+    from handcal.core.units import UNIT_TO_MM
     from handcal.devices.live.lsl_outlets import MarkerOutlet
     from handcal.devices.simulator.live import SimulatedHand, SimulatedTracker
 

@@ -33,13 +33,10 @@ from typing import Mapping
 import numpy as np
 
 from handcal.core.errors import InputError
-from handcal.core.input_ranges import UNIT_TO_MM, UNITS
+from handcal.core.units import STREAM_UNIT_NAMES, UNIT_TO_MM, UNITS
 from handcal.devices.live.lsl_clock import clock_map, import_pylsl, lsl_errors
 from handcal.devices.live.sources import DeviceDisconnected, StreamSource
 
-# the unit words bridges write in a stream's description -> handcal.core.input_ranges.UNITS (none given: mm)
-UNIT_WORDS = {"": "mm", **{u: u for u in UNITS},
-              **{w + e: u for u, w in (("mm", "millimet"), ("cm", "centimet"), ("m", "met")) for e in ("er", "ers", "re", "res")}}
 NUMERIC_FORMATS = {1: "float32", 2: "double64", 4: "int32", 5: "int16", 6: "int8", 7: "int64"}
 _AXIS_LABEL = re.compile(r"^(.*?\S)[\s_.:/-]+(?:pos(?:ition)?[\s_.-]*)?([xyz])$", re.IGNORECASE)
 _AXIS_TYPE = re.compile(r"^pos(?:ition)?[\s_.-]*([xyz])$", re.IGNORECASE)
@@ -171,9 +168,9 @@ class MarkerChannelLayout:
 
 def _unit_scale(unit: str, where: str) -> float:
     key = unit.strip().lower()
-    if key not in UNIT_WORDS:
+    if key not in STREAM_UNIT_NAMES:
         raise InputError(where, f"unit {unit!r} (expected {', '.join(UNITS[:-1])} or {UNITS[-1]})")
-    return UNIT_TO_MM[UNIT_WORDS[key]]
+    return UNIT_TO_MM[STREAM_UNIT_NAMES[key]]
 
 
 def _few(names, k: int = 4) -> str:

@@ -16,7 +16,7 @@ from typing import Mapping
 import numpy as np
 
 from handcal.devices.live.lsl_clock import clock_map, import_pylsl
-from handcal.core.input_ranges import UNIT_TO_MM
+from handcal.core.units import UNIT_TO_MM
 
 JOINT_ANGLES_TYPE = "JointAngles"
 MOCAP_TYPE = "MoCap"
