@@ -72,7 +72,7 @@ def main():
             ok = "OK" if t <= TARGETS[name] else "MISSED"
             print(f"  {name:<24} {t:6.3f} s   (target <= {TARGETS[name]} s)  {ok}")
         if args.profile:
-            hot = {"_fit_bundle", "chain_jacobian", "_chain_rows", "solve_angles", "digit_tracks", "gamage_lasenby",
+            hot = {"_fit_bundle", "chain_jacobian", "chain_rows", "solve_angles", "digit_tracks", "gamage_lasenby",
                    "chang_pollard", "kabsch", "fit"}
             print("  call counts, personalise:", profile_counts(lambda: personalise(session), hot))
             print("  call counts, trial_angles:",

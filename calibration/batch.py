@@ -185,7 +185,7 @@ def process_one(study: str, rel: str, out_root: str, settings: Mapping, digest: 
     """Process one session as `handcal process` does and write its outputs and stamp (runs in a worker).
     Never raises for the session's own faults: they become the row's `error: ...` status."""
     from handcal.calibration.pipeline import ProcessOptions, process_session, write_outputs
-    from handcal.calibration.output.report import _VERDICT_WORD
+    from handcal.calibration.output.report import VERDICT_WORD
     from handcal.calibration.checks.verdict import review_verdict
     from handcal.core.atomic import atomic_write_text
 
@@ -198,7 +198,7 @@ def process_one(study: str, rel: str, out_root: str, settings: Mapping, digest: 
         result = process_session(folder, options)
         verdict = review_verdict(result)
         write_outputs(result, out)
-        row = BatchRow(rel, subject, date, _VERDICT_WORD[verdict.colour],
+        row = BatchRow(rel, subject, date, VERDICT_WORD[verdict.colour],
                        {s.sensor: float(s.rms_deg) for s in verdict.sensors}, len(result.warnings.warnings), OK)
         stamp = {"format": STAMP_FORMAT, "version": STAMP_VERSION, "digest": digest, "settings": dict(settings),
                  "row": row.to_dict()}

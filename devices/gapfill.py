@@ -35,7 +35,7 @@ class GapStats:
     n_gaps: int              # number of NaN runs
 
 
-def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def true_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start (inclusive) and end (exclusive) indices of the True runs of a 1-D bool array."""
     d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
@@ -80,7 +80,7 @@ def _fill_rigid(points: np.ndarray, present: np.ndarray, min_rigid: int):
 def _fill_interp(y: np.ndarray, missing: np.ndarray, max_frames: int, method: str):
     """Interpolate the interior gaps of one marker (F,3) no longer than max_frames; returns the mask filled."""
     n = y.shape[0]
-    starts, ends = _runs(missing)
+    starts, ends = true_runs(missing)
     ok = (starts > 0) & (ends < n) & (ends - starts <= max_frames)
     filled = np.zeros(n, bool)
     if not ok.any():
@@ -163,7 +163,7 @@ def gap_report(markers: MarkerData) -> dict[str, GapStats]:
     n = max(markers.n_frames, 1)
     out = {}
     for i, lab in enumerate(markers.labels):
-        starts, ends = _runs(missing[:, i])
+        starts, ends = true_runs(missing[:, i])
         longest = int((ends - starts).max()) if starts.size else 0
         out[lab] = GapStats(float(missing[:, i].sum() / n), float(markers.filled[:, i].sum() / n),
                             longest / markers.rate_hz, int(starts.size))

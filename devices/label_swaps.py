@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handcal.devices.gapfill import true_runs
 from handcal.devices.markers import MarkerData
 from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.marker_labels import FINGER_LABELS
@@ -157,11 +158,6 @@ def _chain_costs(pa, pb, na, nb):
     return np.where(seen, as_is, np.nan), np.where(seen, swapped, np.nan)
 
 
-def _runs(mask):
-    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-
-
 def pair_state(pa, pb, na, nb, rate_hz: float = 60.0):
     """(swapped (F,) bool, missing (F,) bool) for one pair: frames to swap back, frames to set NaN."""
     F = pa.shape[0]
@@ -250,8 +246,8 @@ def unswap_labels(markers: MarkerData) -> tuple[MarkerData, SwapFindings]:
             pts[sel[:, None], [i, j]] = pts[sel[:, None], [j, i]]
             filled[sel[:, None], [i, j]] = filled[sel[:, None], [j, i]]
             pts[np.flatnonzero(missing)[:, None], [i, j]] = np.nan
-            runs += [SwapRun(a, b, int(s), int(e), "undone") for s, e in zip(*_runs(swapped))]
-            runs += [SwapRun(a, b, int(s), int(e), "missing") for s, e in zip(*_runs(missing))]
+            runs += [SwapRun(a, b, int(s), int(e), "undone") for s, e in zip(*true_runs(swapped))]
+            runs += [SwapRun(a, b, int(s), int(e), "missing") for s, e in zip(*true_runs(missing))]
     runs.sort(key=lambda r: (r.start, r.a))
     return markers.with_points(pts, filled), SwapFindings(tuple(runs), float(markers.rate_hz))
 

@@ -308,12 +308,12 @@ def hand_frame_problem(markers: MarkerData, where: str | None = None) -> "Labels
     if len(rigid) >= 3:
         return None
     missing = [lab for lab in DORSUM_LABELS if not markers.has(lab)]
-    return LabelsProblem(where or markers.source or "markers", missing, _file_labels(markers),
+    return LabelsProblem(where or markers.source or "markers", missing, file_labels(markers),
                          "the hand frame needs three markers rigid with the dorsum: CAP, MCP2-MCP5 or a "
                          "dorsum cluster")
 
 
-def _file_labels(markers: MarkerData) -> tuple:
+def file_labels(markers: MarkerData) -> tuple:
     """The labels as the file wrote them (before mapping), where the match is known."""
     match = markers.extra.get("labels") if isinstance(markers.extra, dict) else None
     if isinstance(match, LabelMatch) and match.file_labels:
@@ -479,5 +479,5 @@ def labels_problem(markers: MarkerData, required=(), where: str | None = None) -
         return frame
     missing = [lab for lab in dict.fromkeys(required) if not markers.has(lab)]     # each label once
     if missing:
-        return LabelsProblem(where or markers.source or "markers", missing, _file_labels(markers))
+        return LabelsProblem(where or markers.source or "markers", missing, file_labels(markers))
     return None

@@ -75,7 +75,7 @@ def dip_marker_local(g, d, roll=0.0, slide=0.0):
     return L2 + u * ct + o[2] * st, o[2] * ct - u * st
 
 
-def _finger_marker_right(g, a, m, p, d=None, roll=0.0, slide=0.0):
+def finger_marker_right(g, a, m, p, d=None, roll=0.0, slide=0.0):
     """(N,3) DIP marker position, right-hand frame; depends on abad, mcp, pip (and, unless rigid, dip)."""
     o = g.dip_marker_offset
     if roll == 0.0 and slide == 0.0:
@@ -98,7 +98,7 @@ def finger_marker(model, finger: str, q, roll: float = 0.0, slide: float = 0.0):
     dip_marker_offset. roll (fraction of the DIP angle q[:, 3]) and slide (mm per rad of DIP): the
     skin-aware marker of `dip_marker_local` (the marker rolls and slides over the DIP joint)."""
     q = _q(q, 4, "finger q")
-    return mirror_y(_finger_marker_right(model.fingers[finger], q[:, 0], q[:, 1], q[:, 2], q[:, 3],
+    return mirror_y(finger_marker_right(model.fingers[finger], q[:, 0], q[:, 1], q[:, 2], q[:, 3],
                                          float(roll), float(slide)), model.mirror)
 
 
@@ -130,7 +130,7 @@ def thumb_fk(model, q):
     return mirror_y(_thumb_joints_right(model, F), model.mirror), mirror_rot(F, model.mirror)
 
 
-def _thumb_markers_right(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0), parts: bool = False):
+def thumb_markers_right(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0), parts: bool = False):
     """Marker positions, right-hand frame, from frame vectors only (no 3x3 matrices: faster).
 
     roll (MCP1, IP1): fraction of the joint angle (m, i) the marker turns with, relative to the joint's
@@ -182,7 +182,7 @@ def thumb_markers(model, q, roll=(1.0, 1.0), slide=(0.0, 0.0)) -> dict:
     1 = fixed to the distal segment), slide = (MCP1, IP1) mm per rad of that angle along the bone; at q = 0
     every model puts the markers at their offsets. TIP1 (nail) is always fixed to the distal phalanx."""
     q = _q(q, 5, "thumb q")
-    return {k: mirror_y(v, model.mirror) for k, v in _thumb_markers_right(model, q, roll, slide).items()}
+    return {k: mirror_y(v, model.mirror) for k, v in thumb_markers_right(model, q, roll, slide).items()}
 
 
 def to_spec_columns(finger_q: dict | None, thumb_q=None) -> dict:

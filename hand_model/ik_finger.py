@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handcal.hand_model.fk import _finger_marker_right, dip_marker_local
+from handcal.hand_model.fk import finger_marker_right, dip_marker_local
 from handcal.hand_model.ik_result import REACH_TOL_MM, IKResult, clamp_to
 from handcal.hand_model.geometry import apply, dot
 
@@ -55,7 +55,9 @@ def finger_plane(model, finger: str, marker):
     return abad, X, -lz, reach
 
 
-def _links(g):
+def finger_links(g):
+    """(L1, l2, delta) of a finger's geometry `g`: the planar 2-link arm of the flexion plane (module
+    docstring): L1 mm (MCP -> PIP), l2 mm (PIP -> DIP marker) and its angle offset delta rad."""
     L1 = g.lengths[0]
     ox, oz = g.dip_marker_offset[0], g.dip_marker_offset[2]
     return L1, np.hypot(ox, oz), np.arctan2(oz, ox)
@@ -277,7 +279,7 @@ def _finish(model, g, marker, abad, mcp, pip, flag, f_pip, roll, slide):
     m = np.asarray(marker, float)
     if model.mirror != 1.0:
         m = m * np.array([1.0, -1.0, 1.0])
-    dm = _finger_marker_right(g, abad, mcp, pip, dip, roll, slide) - m
+    dm = finger_marker_right(g, abad, mcp, pip, dip, roll, slide) - m
     resid = np.sqrt(dot(dm, dm))
     clamped = (flag | f_pip | f_mcp | f_ab | f_dip) & np.all(np.isfinite(m), axis=1)
     return IKResult(q, clamped, resid)
@@ -304,7 +306,7 @@ def _finger_ik_1d(model, finger, marker, branch, touch_tol_mm, ext_tol_mm, roll,
 def _finger_ik_closed(model, finger, marker, branch, touch_tol_mm, ext_tol_mm) -> IKResult:
     g = model.fingers[finger]
     lim = model.limits.finger
-    L1, l2, delta = _links(g)
+    L1, l2, delta = finger_links(g)
     abad, X, Y, flag = finger_plane(model, finger, marker)
     r = np.hypot(X, Y)
     t_abs, reach = _elbow(L1, l2, r)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handcal.hand_model.fk import _thumb_markers_right
+from handcal.hand_model.fk import thumb_markers_right
 from handcal.hand_model.ik_result import REACH_TOL_MM, IKResult, clamp_to, LIMIT_TOL_RAD
 from handcal.hand_model.geometry import cross, dot, unit
 from handcal.hand_model.marker_labels import THUMB_CHAIN
@@ -119,7 +119,7 @@ def thumb_refine(model, mcp1, ip1, tip1, q0, roll=(1.0, 1.0), slide=(0.0, 0.0),
     eye = np.eye(5)
 
     def evaluate(q):
-        P, parts = _thumb_markers_right(model, q, roll, slide, parts=True)
+        P, parts = thumb_markers_right(model, q, roll, slide, parts=True)
         r = np.stack([P["MCP1"], P["IP1"], P["TIP1"]], axis=1) - X
         return P, parts, r, (r * r).sum(axis=(1, 2))
 
@@ -260,7 +260,7 @@ def _thumb_closed(model, mcp1, ip1, tip1, reject_unnatural: bool = True, hinge: 
         cols.append(c)
         flags |= f
     q = np.column_stack(cols)
-    pred = _thumb_markers_right(model, q)
+    pred = thumb_markers_right(model, q)
     with np.errstate(invalid="ignore"):
         resid = np.sqrt(sum(dot(pred[k] - x, pred[k] - x) for k, x in
                             (("MCP1", M1), ("IP1", I1), ("TIP1", T1))) / 3.0)

@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from handcal.hand_model import HandModel, finger_ik, finger_marker
 from handcal.hand_model.digits import FINGERS
-from handcal.hand_model.ik_finger import _links
+from handcal.hand_model.ik_finger import finger_links
 from handcal.hand_model.sampling import personalised_model, random_finger_q
 
 N = 10_000
@@ -22,7 +22,7 @@ def _regular(model, finger, q):
     ~1e-6 deg there) and, with a lateral marker offset dy, the azimuth twin that the documented rule
     (smaller |abad|) prefers over the truth (marker within ~|dy| of the MCP's z axis)."""
     g = model.fingers[finger]
-    L1, _, delta = _links(g)
+    L1, _, delta = finger_links(g)
     ox, dy, oz = g.dip_marker_offset
     X = L1 * np.cos(q[:, 1]) + ox * np.cos(q[:, 1] + q[:, 2]) + oz * np.sin(q[:, 1] + q[:, 2])
     alt = _wrap(q[:, 0] + np.arctan2(dy, X) - np.arctan2(dy, -X))
@@ -37,7 +37,7 @@ def test_fk_ik_round_trip_known_branch(seed, hl, hb, side, personalise):
     model = personalised_model(rng, hl, hb, side) if personalise else HandModel.anthropometric(hl, hb, side)
     for f in FINGERS:
         q = random_finger_q(model, f, rng, N)
-        _, _, delta = _links(model.fingers[f])
+        _, _, delta = finger_links(model.fingers[f])
         res = finger_ik(model, f, finger_marker(model, f, q), branch=q[:, 2] >= delta)
         ok = _regular(model, f, q)
         assert ok.mean() > 0.97
@@ -49,7 +49,7 @@ def test_fk_ik_round_trip_known_branch(seed, hl, hb, side, personalise):
 
 def test_default_model_has_the_twin_and_branches_pick_it():
     m = HandModel.anthropometric(204, 90)
-    _, _, delta = _links(m.fingers["index"])
+    _, _, delta = finger_links(m.fingers["index"])
     assert np.rad2deg(delta) > 5            # h = 7 mm above a ~29 mm middle phalanx
     q = np.array([[0.1, 0.3, 0.5 * delta, 0.32 * 0.5 * delta]])
     mk = finger_marker(m, "index", q)
@@ -90,7 +90,7 @@ def test_auto_branch_fails_without_the_rule():
 
 def test_auto_branch_small_flexion_stays_lower_and_gaps_split_runs():
     m = HandModel.anthropometric(204, 90)
-    _, _, delta = _links(m.fingers["middle"])
+    _, _, delta = finger_links(m.fingers["middle"])
     t = np.linspace(0, 1, 200)
     pip = 0.8 * delta * np.sin(np.pi * t) ** 2          # never reaches the singular pose
     big = np.deg2rad(80) * np.sin(np.pi * t) ** 2       # a full flexion after an occlusion gap
@@ -134,7 +134,7 @@ def test_left_hand_ik_reads_like_the_right():
     q = random_finger_q(r, "index", np.random.default_rng(3), 500)
     mk_l = finger_marker(l, "index", q)
     np.testing.assert_allclose(mk_l * [1, -1, 1], finger_marker(r, "index", q), atol=1e-12)
-    np.testing.assert_allclose(finger_ik(l, "index", mk_l, branch=q[:, 2] >= _links(l.fingers["index"])[2]).q, q,
+    np.testing.assert_allclose(finger_ik(l, "index", mk_l, branch=q[:, 2] >= finger_links(l.fingers["index"])[2]).q, q,
                                atol=1e-9)
 
 
@@ -201,7 +201,7 @@ def test_newton_solver_matches_the_closed_form_for_the_rigid_marker():
             a = finger_ik(m, f, mk, branch=br, solver="closed")
             b = finger_ik(m, f, mk, branch=br, solver="newton")
             np.testing.assert_array_equal(a.clamped, b.clamped)     # same unreachable frames, same clamped pose
-            ok = np.abs(q[:, 2] - _links(m.fingers[f])[2]) > np.deg2rad(1e-4)
+            ok = np.abs(q[:, 2] - finger_links(m.fingers[f])[2]) > np.deg2rad(1e-4)
             assert np.rad2deg(np.abs(a.q - b.q))[ok].max() < 1e-6
 
 

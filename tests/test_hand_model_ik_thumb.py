@@ -143,20 +143,20 @@ def test_roll_model_defaults_and_zero_pose():
 
 
 def test_analytic_jacobian_matches_finite_differences():
-    from handcal.hand_model.fk import _thumb_markers_right
+    from handcal.hand_model.fk import thumb_markers_right
     from handcal.hand_model.ik_thumb import _jacobian
 
     rng = np.random.default_rng(5)
     model = _offsets(HandModel.anthropometric(190, 85), rng)
     q = random_thumb_q(model, rng, 50)
     roll, slide = (0.45, 0.55), (1.7, 0.6)
-    P, parts = _thumb_markers_right(model, q, roll, slide, parts=True)
+    P, parts = thumb_markers_right(model, q, roll, slide, parts=True)
     J = _jacobian(model, P, parts, q, roll, slide)
     h = 1e-6
     for j in range(5):
         dq = np.zeros(5)
         dq[j] = h
-        hi, lo = _thumb_markers_right(model, q + dq, roll, slide), _thumb_markers_right(model, q - dq, roll, slide)
+        hi, lo = thumb_markers_right(model, q + dq, roll, slide), thumb_markers_right(model, q - dq, roll, slide)
         num = np.stack([(hi[k] - lo[k]) / (2 * h) for k in ("MCP1", "IP1", "TIP1")], axis=1)
         np.testing.assert_allclose(J[..., j], num, atol=1e-6)
 

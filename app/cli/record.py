@@ -232,7 +232,7 @@ def _judge(folder: Path, trial, kind: str, seconds: float) -> None:
 
 
 def record_command(opts: RecordOptions, progress=None) -> int:
-    from handcal.app.cli.stream import _catch_signals
+    from handcal.app.cli.stream import catch_signals
     from handcal.devices.live.recorder import TrialRecorder, note_lsl_clock
     from handcal.core.records import check_subject_id
     from handcal.core.trial_kinds import TRIAL_KINDS
@@ -251,7 +251,7 @@ def record_command(opts: RecordOptions, progress=None) -> int:
     markers, glove = _open_sources(opts, subject, labels_map)
     sources = [s for s in (markers, glove) if s is not None]
     stop = threading.Event()
-    restore = _catch_signals(stop)
+    restore = catch_signals(stop)
     try:
         for src in sources:
             src.start()

@@ -89,7 +89,7 @@ def stream_command(calibration_path, glove_spec: str, name: str | None, anonymou
           flush=True)
     stop = threading.Event()
     restore_usr1 = _rezero_triggers(streamer)
-    restore = _catch_signals(stop)
+    restore = catch_signals(stop)
     try:
         why = run_stream(streamer, stop, outlet=outlet, wait_for_consumer=replay,
                          say=lambda m: print(m, flush=True))
@@ -130,7 +130,7 @@ def _rezero_triggers(streamer) -> None:
     return restore
 
 
-def _catch_signals(stop: threading.Event):
+def catch_signals(stop: threading.Event):
     """SIGINT and SIGTERM set `stop` (main thread only); returns a function restoring the handlers."""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None

@@ -19,7 +19,7 @@ import numpy as np
 
 from handcal.calibration.angles.angle_table import AngleTable
 from handcal.calibration.angles.methods import METHODS
-from handcal.devices.gapfill import DEFAULT_MAX_GAP_S, _runs
+from handcal.devices.gapfill import DEFAULT_MAX_GAP_S, true_runs
 from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
 from handcal.hand_model.digits import FINGERS, FINGER_NUMBER
 from handcal.hand_model.marker_labels import THUMB_CHAIN
@@ -128,7 +128,7 @@ def availability(markers, labels, gap_frames: int) -> dict:
         meas = np.isfinite(markers.get(lab)).all(axis=1)
         meas_raw = meas & ~markers.filled[:, markers.index(lab)]
         avail = meas_raw.copy()
-        starts, ends = _runs(~meas_raw)
+        starts, ends = true_runs(~meas_raw)
         ok = (starts > 0) & (ends < n) & (ends - starts <= gap_frames)
         for s, e in zip(starts[ok], ends[ok]):
             avail[s:e] = True

@@ -71,13 +71,13 @@ def raw_angles(tracks: dict, ring_mcp, cmc=None, u0=None) -> dict:
 
 def _bridge(v, max_gap: int):
     """(N,) or (N,3) values linearly interpolated across interior NaN gaps of at most max_gap frames."""
-    from handcal.devices.gapfill import _runs
+    from handcal.devices.gapfill import true_runs
 
     v = np.array(v, float)
     bad = ~np.isfinite(v).reshape(v.shape[0], -1).all(axis=1)
     if not bad.any() or bad.all():
         return v
-    starts, ends = _runs(bad)
+    starts, ends = true_runs(bad)
     ok = (starts > 0) & (ends < bad.size) & (ends - starts <= max_gap)
     if not ok.any():
         return v

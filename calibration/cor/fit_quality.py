@@ -1,5 +1,5 @@
 """`FitQuality`: what every centre-of-rotation fit reports (residual, spread, range of motion, frames, ok and
-why not), `judge` deciding it, and the fits' shared serialisation helpers (`FORMAT_VERSION`, `_arr`)."""
+why not), `judge` deciding it, and the fits' shared serialisation helpers (`FORMAT_VERSION`, `as_list`)."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -45,5 +45,6 @@ def judge(rms, spread, rom_deg, n, min_rom_deg, min_frames, max_spread_mm=3.0, m
     return FitQuality(float(rms), float(spread), float(rom_deg), int(n), not reasons, "; ".join(reasons))
 
 
-def _arr(v):
+def as_list(v):
+    """An array as a JSON list of floats (None stays None)."""
     return None if v is None else np.asarray(v, float).tolist()

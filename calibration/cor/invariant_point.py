@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, _arr, judge
+from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, as_list, judge
 from handcal.calibration.cor.sphere import gamage_lasenby, gl_normal
-from handcal.calibration.cor.weights import _rng, _wmean, inverse_frequency_weights
+from handcal.calibration.cor.weights import weighted_mean, inverse_frequency_weights
 from handcal.hand_model.geometry import normalise
 
 
@@ -71,7 +71,7 @@ class InvariantPointFit:
             self.centre_, self.centre_finger_ = np.full(3, np.nan), np.full(3, np.nan)
             self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
             return self
-        rng = _rng(self.seed)
+        rng = np.random.default_rng(self.seed)
         if self.method == "score":
             self.centre_finger_, self.centre_ = self._solve(r, t, w, prior, self.reg)
             res = np.einsum("nij,j->ni", r, self.centre_finger_) + t - self.centre_
@@ -84,7 +84,7 @@ class InvariantPointFit:
             self.centre_finger_ = np.full(3, np.nan)
             dist = np.linalg.norm(pts - self.centre_, axis=2)
             seen = np.isfinite(dist)
-            mean = np.array([_wmean(dist[seen[:, p], p], w[seen[:, p]]) if seen[:, p].any() else np.nan
+            mean = np.array([weighted_mean(dist[seen[:, p], p], w[seen[:, p]]) if seen[:, p].any() else np.nan
                              for p in range(dist.shape[1])])
             dev = np.where(seen, dist - mean[None], 0.0)
             rms = float(np.sqrt((w[:, None] * dev ** 2).sum() / (3 * w.sum())))
@@ -123,8 +123,8 @@ class InvariantPointFit:
 
     def to_dict(self):
         return {"type": "InvariantPointFit", "version": FORMAT_VERSION, "method": self.method,
-                "centre_mm": _arr(self.centre_),
-                "centre_finger_mm": _arr(self.centre_finger_), "quality": self.quality_.to_dict()}
+                "centre_mm": as_list(self.centre_),
+                "centre_finger_mm": as_list(self.centre_finger_), "quality": self.quality_.to_dict()}
 
     @classmethod
     def from_dict(cls, d):

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, _arr, judge
-from handcal.calibration.cor.weights import _rng, balanced_subset, inverse_frequency_weights
+from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, as_list, judge
+from handcal.calibration.cor.weights import balanced_subset, inverse_frequency_weights
 from handcal.hand_model.geometry import normalise
 
 
@@ -106,7 +106,7 @@ def model_initial_phi(g, x):
     return np.stack([wrap(p0), wrap(q1 - p0), wrap(r3 - q1)], axis=1)
 
 
-def _chain_rows(gc, p0, t1, t2):
+def chain_rows(gc, p0, t1, t2):
     """The chain's six marker coordinates (6, N) (rows m1x, m1y, m2x, m2y, m3x, m3y) and their derivatives
     by (p0, t1, t2), each (6, N) (t2 does not move m1: zero rows). gc: the 12 parameters as scalars or (N,)
     arrays. Same model as `chain_jacobian`, laid out for speed (stacked: few numpy calls per iteration)."""
@@ -187,7 +187,7 @@ def solve_angles(g, x, vis=None, phi0=None, iters: int = 12, prior=None, prior_w
     for _ in range(iters):
         if idx.size == 0:
             break
-        rows, J0, J1, J2 = _chain_rows(gc, ph[0], ph[1], ph[2])
+        rows, J0, J1, J2 = chain_rows(gc, ph[0], ph[1], ph[2])
         res = rows - X
         if W is not None:
             res, J0, J1, J2 = res * W, J0 * W, J1 * W, J2 * W
@@ -422,7 +422,7 @@ class PlanarJointFit:
              inverse_frequency_weights(ang) if self.weighted else np.ones(n))
         # a posture-balanced subset of frames keeps the bundle small (and its cost independent of the trial's
         # length): frames drawn in proportion to their weights, each then counting as often as it was drawn
-        rng = _rng(self.seed)
+        rng = np.random.default_rng(self.seed)
         sel, wsel = balanced_subset(w, self.max_frames)
         xs = None if static is None else self.to_plane(base, np.asarray(static, float)[None], self.axis_, self.ref_)[0]
         if xs is not None and not np.isfinite(xs).all():
@@ -472,8 +472,8 @@ class PlanarJointFit:
 
     def to_dict(self):
         return {"type": "PlanarJointFit", "version": FORMAT_VERSION,
-                "params_mm": dict(zip(self.PARAMS, map(float, self.params_))), "axis": _arr(self.axis_),
-                "ref": _arr(self.ref_), "lengths": self.lengths_, "quality": self.quality_.to_dict()}
+                "params_mm": dict(zip(self.PARAMS, map(float, self.params_))), "axis": as_list(self.axis_),
+                "ref": as_list(self.ref_), "lengths": self.lengths_, "quality": self.quality_.to_dict()}
 
     @classmethod
     def from_dict(cls, d):

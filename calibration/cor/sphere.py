@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, _arr, judge
-from handcal.calibration.cor.weights import _rng, _wmean, inverse_frequency_weights
+from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, as_list, judge
+from handcal.calibration.cor.weights import weighted_mean, inverse_frequency_weights
 from handcal.hand_model.geometry import normalise
 
 
@@ -24,10 +24,10 @@ def gl_normal(points, w=None):
         if ok.sum() < 4:
             continue
         vv, ww = v[ok], w[ok]
-        vbar = _wmean(vv, ww)
+        vbar = weighted_mean(vv, ww)
         s2 = (vv ** 2).sum(axis=1)
-        a += 2 * (_wmean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
-        b += _wmean(s2[:, None] * vv, ww) - _wmean(s2, ww) * vbar
+        a += 2 * (weighted_mean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
+        b += weighted_mean(s2[:, None] * vv, ww) - weighted_mean(s2, ww) * vbar
     return a, b
 
 
@@ -152,7 +152,7 @@ class SphereFit:
     def _solve(self, pts, w):
         c_cp, r_cp = chang_pollard(pts, w)
         c_gl = gamage_lasenby(pts, w)
-        r_gl = np.array([np.sqrt(_wmean(((pts[:, p] - c_gl) ** 2).sum(1)[np.isfinite(pts[:, p, 0])],
+        r_gl = np.array([np.sqrt(weighted_mean(((pts[:, p] - c_gl) ** 2).sum(1)[np.isfinite(pts[:, p, 0])],
                                         w[np.isfinite(pts[:, p, 0])])) if np.isfinite(pts[:, p, 0]).sum() else np.nan
                          for p in range(pts.shape[1])])
         if c_cp is None:
@@ -182,7 +182,7 @@ class SphereFit:
         self.centre_, self.radii_, self.method_ = self._solve(pts, w)
         rms = self._residual(pts, self.centre_, self.radii_, w)
         rom = float(np.rad2deg(np.linalg.norm(np.nanmax(ang, 0) - np.nanmin(ang, 0))))
-        rng = _rng(self.seed)
+        rng = np.random.default_rng(self.seed)
         boots = []
         for _ in range(self.n_boot):
             k = rng.integers(0, n, n)
@@ -196,8 +196,8 @@ class SphereFit:
         return np.broadcast_to(self.centre_, (n_frames, 3)).copy()
 
     def to_dict(self):
-        return {"type": "SphereFit", "version": FORMAT_VERSION, "centre_mm": _arr(self.centre_),
-                "radii_mm": _arr(self.radii_), "method": self.method_, "quality": self.quality_.to_dict()}
+        return {"type": "SphereFit", "version": FORMAT_VERSION, "centre_mm": as_list(self.centre_),
+                "radii_mm": as_list(self.radii_), "method": self.method_, "quality": self.quality_.to_dict()}
 
     @classmethod
     def from_dict(cls, d):

@@ -40,9 +40,6 @@ def balanced_subset(w, m: int):
     return pos[idx], counts.astype(float)
 
 
-def _wmean(x, w, axis=0):
+def weighted_mean(x, w, axis=0):
+    """The mean of `x` along `axis` weighted by `w` (the length of that axis)."""
     return np.tensordot(w, x, axes=(0, axis)) / w.sum()
-
-
-def _rng(seed):
-    return np.random.default_rng(seed)

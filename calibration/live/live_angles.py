@@ -889,7 +889,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     otherwise (and with no marker at all). Same equations as handcal.calibration.angles.reference / joint_centres, the
     four fingers in one batch."""
     from handcal.calibration.cor.planar import N_PARAMS
-    from handcal.calibration.personalised.joint_centres import _azimuth_terms
+    from handcal.calibration.personalised.joint_centres import azimuth_terms
     from handcal.calibration.angles.reference import thumb_cmc_angles
 
     c = g.centres
@@ -902,7 +902,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     # offsets (joint_centres.finger_axis), then the planar chain in it
     m = hand[:, :12].reshape(k, 4, 3, 3).transpose(1, 0, 2, 3).reshape(4 * k, 3, 3)
     base = np.repeat(fa["base"], k, axis=0)
-    psi, w = _azimuth_terms(base[:, None, :], m, np.repeat(fa["lateral"], k, axis=0))
+    psi, w = azimuth_terms(base[:, None, :], m, np.repeat(fa["lateral"], k, axis=0))
     ang = np.arctan2((w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1))
     ang[w.sum(1) <= 0] = np.nan
     axis = np.stack([-np.sin(ang), np.cos(ang), np.zeros_like(ang)], axis=1)
@@ -1023,7 +1023,7 @@ def _chain_sd(gg, x, phi, prior_w):
     """(N, 3) rad: the SD of each chain angle (proximal segment, joint 1, joint 2) that a skin-marker error
     of SKIN_SD_MM per coordinate gives, from the chain's Jacobian at the solution (the markers seen, and the
     prior of a frame solved across a gap); inf where the markers seen do not determine an angle."""
-    from handcal.calibration.cor.planar import N_PARAMS, _chain_rows
+    from handcal.calibration.cor.planar import N_PARAMS, chain_rows
 
     n = x.shape[0]
     out = np.full((n, 3), np.inf)
@@ -1032,7 +1032,7 @@ def _chain_sd(gg, x, phi, prior_w):
         return out
     i = np.flatnonzero(ok)
     gc = tuple(gg[i, c] for c in range(N_PARAMS))
-    _, j0, j1, j2 = _chain_rows(gc, phi[i, 0], phi[i, 1], phi[i, 2])
+    _, j0, j1, j2 = chain_rows(gc, phi[i, 0], phi[i, 1], phi[i, 2])
     vis = np.repeat(np.isfinite(x[i]).all(-1), 2, axis=1).T.astype(float)       # (6, m)
     J = np.stack([j0, j1, j2]) * vis                                               # (3, 6, m)
     A = np.einsum("arm,brm->mab", J, J) + (prior_w[i] ** 2)[:, None, None] * np.eye(3)
@@ -1058,7 +1058,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     lower branch cannot reach, to the upper one; every other frame keeps the last one (carried across
     blocks), so a finger that opens from a fist does not stay on the flexed twin."""
     from handcal.hand_model import finger_ik
-    from handcal.hand_model.ik_finger import _links, finger_plane
+    from handcal.hand_model.ik_finger import finger_links, finger_plane
 
     model = g.model
     zf = g.zero.get("_finger", {})
@@ -1068,7 +1068,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
         up = finger_ik(model, f, m, branch="upper")
         lo = finger_ik(model, f, m, branch="lower")
         ru, rl = (np.nan_to_num(r.residual_mm, nan=np.inf) for r in (up, lo))
-        L1, l2, delta = _links(model.fingers[f])
+        L1, l2, delta = finger_links(model.fingers[f])
         _, X, Y, _ = finger_plane(model, f, m)
         r = np.hypot(X, Y)
         r_ext = np.sqrt(L1 * L1 + l2 * l2 + 2 * L1 * l2 * np.cos(lim[2, 0] - delta))

@@ -41,7 +41,7 @@ def summary_csv(rows: Sequence[BatchRow]) -> str:
 
 def summary_html(rows: Sequence[BatchRow], study) -> str:
     """One page: the sessions' table with plain sensor names, each session linked to its report."""
-    from handcal.calibration.output.report import _CSS
+    from handcal.calibration.output.report import REPORT_CSS
     from handcal.calibration.vocabulary import plain_words, sensor_short
 
     sensors = sensors_of(rows)
@@ -64,7 +64,7 @@ def summary_html(rows: Sequence[BatchRow], study) -> str:
     line = (f"{len(rows)} sessions: {n_ok} processed, {len(rows) - n_ok} failed; verdicts "
             + ", ".join(f"{k} {v}" for k, v in verdicts.items()) + ".")
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>handcal study summary</title>"
-            f"<style>{_CSS}td.status,th.status{{text-align:left;max-width:420px}}</style></head><body><h1>Study {html.escape(Path(study).name)}</h1>"
+            f"<style>{REPORT_CSS}td.status,th.status{{text-align:left;max-width:420px}}</style></head><body><h1>Study {html.escape(Path(study).name)}</h1>"
             f"<p>{html.escape(line)}</p><table>{head}{''.join(body)}</table>"
             "<p class='note'>Verdict per session: PASS when every sensor is within the paper's accuracy and nothing "
             "needs a look, CHECK when one needs a look, FAIL when one failed (the session's report says which and "

@@ -10,7 +10,7 @@ from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words, model_name,
                                     plain_words, sensor_name, sensor_short)
 
-_CSS = """
+REPORT_CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
 h1{font-size:22px}h2{font-size:17px;margin-top:28px;border-bottom:1px solid #ccc}
 table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
@@ -138,7 +138,7 @@ def render_report(result) -> str:
     cal = result.calibration
     subj = cal.get("subject", {})
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>handcal report {html.escape(str(subj.get('id', '')))}"
-             f"</title><style>{_CSS}</style></head><body>",
+             f"</title><style>{REPORT_CSS}</style></head><body>",
              f"<h1>Glove calibration: subject {html.escape(str(subj.get('id', '')))} ({html.escape(str(subj.get('side', '')))} hand, "
              f"{_fmt(subj.get('hand_length_mm'))} × {_fmt(subj.get('palm_width_mm'))} mm)</h1>",
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
@@ -243,7 +243,7 @@ def _devices_html(f: dict) -> str:
     return f"<h2>Devices</h2>{banner}<table>{body}</table>{notes}"
 
 
-_VERDICT_WORD = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
+VERDICT_WORD = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
 
 
 def _verdict_html(result) -> str:
@@ -262,7 +262,7 @@ def _verdict_html(result) -> str:
         crange = "–" if not np.isfinite(lo) else f"{lo:.0f}–{hi:.0f}"
         vrange = "–" if s.validation_range is None else f"{s.validation_range[0]:.0f}–{s.validation_range[1]:.0f}"
         rows.append(f"<tr class='{s.colour}'><td>{html.escape(s.name)}</td><td>{html.escape(s.angle_name)}</td>"
-                    f"<td>{_VERDICT_WORD[s.colour]}</td><td>{_fmt(s.rms_deg)}</td>"
+                    f"<td>{VERDICT_WORD[s.colour]}</td><td>{_fmt(s.rms_deg)}</td>"
                     f"<td>{_mean_cell(s.mean_deg)}</td><td>{_sd_cell(s.sd_deg, s.n)}</td>"
                     f"<td>{crange}</td><td>{vrange}</td><td style='text-align:left'>"
                     f"{_text('; '.join(s.reasons))}</td></tr>")

@@ -100,9 +100,9 @@ class DorsumFrame:
         never = [lab for lab, s in zip(rigid_all, seen) if not s]
         absent = [lab for lab in DORSUM_LABELS if not static.has(lab)]
         if len(rigid) < 3:
-            from handcal.devices.labels import LabelsProblem, _file_labels
+            from handcal.devices.labels import LabelsProblem, file_labels
 
-            raise LabelsProblem(where, absent, _file_labels(static),
+            raise LabelsProblem(where, absent, file_labels(static),
                                 "the hand frame needs three markers rigid with the dorsum: CAP, MCP2-MCP5 or a "
                                 "dorsum cluster named in the label map", never_seen=never)
         pts = np.stack([static.get(lab) for lab in rigid], axis=1)

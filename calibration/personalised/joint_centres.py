@@ -31,7 +31,7 @@ def finger_axis(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0) -> np.
     centre in the palm plane count most (weights |p|^2); a marker projecting behind the MCP centre (curled
     finger) is read as such (fingers point within 90 deg of `ref_azimuth`, rad, about z from x).
     NaN where no marker is seen."""
-    psi, w = _azimuth_terms(base, np.stack([m1, m2, m3], axis=1), lateral, ref_azimuth)
+    psi, w = azimuth_terms(base, np.stack([m1, m2, m3], axis=1), lateral, ref_azimuth)
     ang = np.arctan2((w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1))
     ax = np.stack([-np.sin(ang), np.cos(ang), np.zeros_like(ang)], axis=1)
     ax[w.sum(1) <= 0] = np.nan
@@ -150,7 +150,7 @@ def _interp(values, valid):
     return out
 
 
-def _azimuth_terms(base, m, lateral, ref_azimuth=0.0):
+def azimuth_terms(base, m, lateral, ref_azimuth=0.0):
     """Per marker: the azimuth psi (N,3) of the finger plane it implies and its weight (N,3) (|p|^2, 0 if
     missing), see `finger_axis`."""
     p = (m - base)[..., :2]
@@ -173,7 +173,7 @@ def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0,
     markers (see `finger_axis`); where markers are missing, pulled toward psi interpolated from the frames
     that show all three (a gap of <= MAX_GAP_FRAMES without any marker is interpolated); NaN otherwise."""
     m = np.stack([m1, m2, m3], axis=1)
-    psi, w = _azimuth_terms(base, m, lateral, ref_azimuth)
+    psi, w = azimuth_terms(base, m, lateral, ref_azimuth)
     sx, cx = (w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1)
     full = (w > 0).all(1)
     ang = np.arctan2(sx, cx)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handcal.devices.gapfill import _runs
+from handcal.devices.gapfill import true_runs
 from handcal.devices.labels import LabelSuggestion, suggest_label_map
 
 FORMATS = {".c3d": "C3D", ".tsv": "Qualisys TSV", ".trc": "OpenSim TRC", ".csv": "plain marker CSV"}
@@ -76,7 +76,7 @@ def survey_marker_file(path, labels=None, unit_scale: float = 1.0, rate_hz: floa
     stats = []
     n = max(m.n_frames, 1)
     for i, lab in enumerate(m.labels):
-        starts, ends = _runs(~seen[:, i])
+        starts, ends = true_runs(~seen[:, i])
         longest = int((ends - starts).max()) if starts.size else 0
         stats.append(LabelStats(lab, float(seen[:, i].sum() / n), int(starts.size), longest / m.rate_hz))
     sug = suggest_label_map(m.labels, labels)

@@ -45,7 +45,7 @@ from handcal.core.atomic import atomic_write_text, fsync_dir
 
 from handcal.core.errors import InputError
 from handcal.core.records import Trial, check_started, check_subject_id
-from handcal.devices.live.replay import TimingMonitor, _order_mask, check_stream_timing
+from handcal.devices.live.replay import TimingMonitor, in_order_mask, check_stream_timing
 from handcal.core.trial_kinds import TRIAL_KINDS
 
 log = logging.getLogger(__name__)
@@ -160,7 +160,7 @@ class _JournalStream:
 # ------------------------------------------------------------- rows -> data
 def _clean(t: np.ndarray, rate_hz: float, name: str):
     """Mask of samples kept (strictly increasing, finite time) and the warnings."""
-    keep = _order_mask(t, -np.inf)
+    keep = in_order_mask(t, -np.inf)
     return keep, check_stream_timing(t, rate_hz, name)
 
 

@@ -27,7 +27,7 @@ MAX_LISTED = 5
 
 
 # ------------------------------------------------------------------ timing checks
-def _order_mask(t: np.ndarray, last_t: float) -> np.ndarray:
+def in_order_mask(t: np.ndarray, last_t: float) -> np.ndarray:
     """Keep sample i iff t_i is finite and later than every earlier time stamp (and last_t)."""
     t = np.asarray(t, dtype=float)
     safe = np.where(np.isfinite(t), t, -np.inf)
@@ -57,7 +57,7 @@ def check_stream_timing(t, rate_hz: float, name: str = "stream", last_t: float =
     Returns a list of one-line strings (empty when all is well). Never raises on bad stamps.
     """
     t = np.asarray(t, dtype=float).reshape(-1)
-    keep = _order_mask(t, last_t)
+    keep = in_order_mask(t, last_t)
     out = []
     n_bad = int(t.size - keep.sum())
     if n_bad:
@@ -83,7 +83,7 @@ class TimingMonitor:
 
     def check(self, t) -> tuple[np.ndarray, list[str]]:
         t = np.asarray(t, dtype=float).reshape(-1)
-        keep = _order_mask(t, self.last_t)
+        keep = in_order_mask(t, self.last_t)
         warns = check_stream_timing(t, self.rate_hz, self.name, self.last_t)
         self.n_seen += t.size
         self.n_dropped += int(t.size - keep.sum())
@@ -192,7 +192,7 @@ class ReplayGlove(_Replay):
     def __init__(self, glove: GloveData, speed: float = 1.0, loop: bool = False, clock: ReplayClock | None = None,
                  description: str = ""):
         t = glove.time_s
-        keep = _order_mask(t, -np.inf)                 # a replay emits only increasing time stamps
+        keep = in_order_mask(t, -np.inf)                 # a replay emits only increasing time stamps
         t, raw = t[keep], glove.raw[keep]
         if t.size >= 2:
             dt = float(np.median(np.diff(t)))
