@@ -210,10 +210,11 @@ def _walk_parameters(path: Path, section: bytes, processor: str) -> dict:
     return params
 
 
-def read_c3d(path, unit_scale: float = 1.0) -> MarkerData:
+def read_c3d(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
     """Markers of a C3D file: labels as in the file, (frames, n, 3) mm, NaN where the residual is negative.
     POINT:UNITS mm / cm / m are converted; a file with empty POINT:UNITS is scaled by unit_scale (mm per
-    file unit, `tracker.units`)."""
+    file unit, `tracker.units`). rate_hz: not used (POINT:RATE; the arguments of every marker reader,
+    `handcal.devices.files.marker_files`)."""
     path = Path(path)
     check_c3d_structure(path)
     import ezc3d

@@ -33,7 +33,7 @@ def _split(line: str, sep: str) -> list[str]:
     return [c.strip().strip('"') for c in line.split(sep)]
 
 
-def read_marker_csv(path, rate_hz: float | None = None, unit_scale: float = 1.0) -> MarkerData:
+def read_marker_csv(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
     """Markers of a plain CSV file. rate_hz: the tracker's rate (needed without a time column; with one it
     must agree within 1 %). unit_scale: mm per file unit. InputError names the file, row and column."""
     path = Path(path)

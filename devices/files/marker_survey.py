@@ -14,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from handcal.core.units import UNIT_TO_MM
+from handcal.devices.files.marker_files import MARKER_FORMATS, read_marker_file
 from handcal.devices.gapfill import true_runs
 from handcal.devices.labels import LabelSuggestion, suggest_label_map
 
-FORMATS = {".c3d": "C3D", ".tsv": "Qualisys TSV", ".trc": "OpenSim TRC", ".csv": "plain marker CSV"}
+FORMATS = {ext: fmt.name for ext, fmt in MARKER_FORMATS.items()}
 
 
 @dataclass(frozen=True)
@@ -66,10 +68,8 @@ def survey_marker_file(path, labels=None, unit_scale: float = 1.0, rate_hz: floa
                        window_s=None) -> MarkerSurvey:
     """Read `path` as it is (no map), measure it and suggest a map (`labels`: a map or preset to start
     from). unit_scale, rate_hz: as `read_markers`; window_s (start, end): only that part."""
-    from handcal.devices.files.session_io import read_raw_markers
-
     path = Path(path)
-    m = read_raw_markers(path, unit_scale, rate_hz)
+    m = read_marker_file(path, unit_scale=unit_scale, rate_hz=rate_hz)
     if window_s is not None:
         m = m.window(*window_s)
     seen = np.isfinite(m.points).all(axis=2)
@@ -82,6 +82,7 @@ def survey_marker_file(path, labels=None, unit_scale: float = 1.0, rate_hz: floa
     sug = suggest_label_map(m.labels, labels)
     frame = sug.hand_frame_labels
     stated = bool(m.extra.get("units_stated"))
-    unit = "mm" if stated or unit_scale == 1.0 else {10.0: "cm", 1000.0: "m"}.get(float(unit_scale), f"x{unit_scale:g}")
+    named = {scale: u for u, scale in UNIT_TO_MM.items()}
+    unit = "mm" if stated or unit_scale == 1.0 else named.get(float(unit_scale), f"x{unit_scale:g}")
     return MarkerSurvey(path, FORMATS.get(path.suffix.lower(), path.suffix), float(m.rate_hz), m.n_frames,
                         m.n_frames / m.rate_hz, unit, stated, tuple(stats), sug, frame if len(frame) >= 3 else ())

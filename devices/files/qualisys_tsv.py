@@ -9,7 +9,6 @@ convention for an unlabelled/occluded marker); all three become NaN.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -17,9 +16,10 @@ from handcal.core.errors import InputError
 from handcal.devices.markers import MarkerData
 
 
-def read_qualisys_tsv(path, labels_map: Mapping | None = None, unit_scale: float = 1.0) -> MarkerData:
-    """Markers of a QTM TSV export; with `labels_map` (spec -> file label) spec labels come first.
-    The export states no units (QTM writes mm): unit_scale (mm per file unit, `tracker.units`) converts."""
+def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
+    """Markers of a QTM TSV export, labels as in the file (mapping them: `session_io.read_markers`).
+    The export states no units (QTM writes mm): unit_scale (mm per file unit, `tracker.units`) converts.
+    rate_hz: not used (FREQUENCY; the arguments of every marker reader, `handcal.devices.files.marker_files`)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig", errors="strict")
@@ -112,13 +112,9 @@ def read_qualisys_tsv(path, labels_map: Mapping | None = None, unit_scale: float
             declared = None
         if declared is not None and declared != len(data_idx):
             raise InputError(path, f"NO_OF_FRAMES {declared} but {len(data_idx)} data rows (truncated file?)")
-    markers = MarkerData(tuple(names), points, rate, source=str(path),
-                         extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"},
-                                "units_stated": False})
-    if labels_map is not None:
-        from handcal.devices.labels import apply_label_map
-        markers = apply_label_map(markers, labels_map, where=str(path))
-    return markers
+    return MarkerData(tuple(names), points, rate, source=str(path),
+                      extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"},
+                             "units_stated": False})
 
 
 def _slow_parse(path: Path, lines, data_idx, first_col: int, need: int, names) -> np.ndarray:

@@ -6,7 +6,9 @@ load_trial_markers(session, trial, warnings=None) -> MarkerData   spec labels fi
                                             insensitive), only the trial's window_s, tracker.units applied
 load_trial_glove(session, trial) -> GloveData   only the trial's window_s
 read_markers(path, labels_map=None, unit_scale=1.0, rate_hz=None) -> MarkerData
-                                            .c3d / .tsv (Qualisys) / .trc / .csv (plain) by extension
+                                            spec labels first; any file of `marker_files.MARKER_FORMATS`
+                                            (.c3d / .tsv / .trc / .csv, by extension), read through
+                                            `marker_files.read_marker_file`
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from typing import Mapping
 
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
+from handcal.devices.files.marker_files import MARKER_EXTENSIONS, read_marker_file
 from handcal.devices.glove import GloveData
 from handcal.devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
                             check_labels, resolve_labels)
@@ -31,7 +34,6 @@ from handcal.core.input_ranges import RATE_HZ
 from handcal.core.units import UNITS
 
 SESSION_FILE = "session.json"
-MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
 _KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials", "operator", "notes",
               "calibration"}
 _KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s", "started", "object_mm"}
@@ -388,28 +390,7 @@ def _copy(m: MarkerData) -> MarkerData:
 
 def _read_markers(path: Path, labels_map: Mapping | None, unit_scale: float = 1.0,
                   rate_hz: float | None = None) -> MarkerData:
-    return apply_label_map(read_raw_markers(path, unit_scale, rate_hz), labels_map, where=str(path))
-
-
-def read_raw_markers(path, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
-    """A marker file's points under the labels as the file writes them (no map, no renaming)."""
-    path = Path(path)
-    ext = path.suffix.lower()
-    if ext == ".c3d":
-        from handcal.devices.files.c3d_io import read_c3d
-        markers = read_c3d(path, unit_scale)
-    elif ext == ".tsv":
-        from handcal.devices.files.qualisys_tsv import read_qualisys_tsv
-        markers = read_qualisys_tsv(path, unit_scale=unit_scale)
-    elif ext == ".trc":
-        from handcal.devices.files.trc import read_trc
-        markers = read_trc(path)
-    elif ext == ".csv":
-        from handcal.devices.files.marker_csv import read_marker_csv
-        markers = read_marker_csv(path, rate_hz=rate_hz, unit_scale=unit_scale)
-    else:
-        raise InputError(path, f"unknown marker file type {ext or '(none)'!r} (expected {', '.join(MARKER_EXTENSIONS)})")
-    return markers
+    return apply_label_map(read_marker_file(path, unit_scale=unit_scale, rate_hz=rate_hz), labels_map, where=str(path))
 
 
 def _trial(session: Session, trial) -> tuple[int, Trial]:

@@ -47,8 +47,10 @@ def write_trc(path, markers: MarkerData) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def read_trc(path) -> MarkerData:
-    """Markers of a TRC file; InputError naming the file and row on a malformed header or cell."""
+def read_trc(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
+    """Markers of a TRC file; InputError naming the file and row on a malformed header or cell. unit_scale,
+    rate_hz: not used (the file states Units and DataRate; the arguments of every marker reader,
+    `handcal.devices.files.marker_files`)."""
     path = Path(path)
     try:
         lines = path.read_text(encoding="utf-8-sig").splitlines()
