@@ -409,12 +409,12 @@ def _cmd_labels(args, progress) -> int:
     given = args.labels
     if given is not None and (given.lower().endswith(".json") or Path(given).is_file()):
         from handcal.core.errors import InputError
+        from handcal.core.reading import parse_json
         try:
-            given = json.loads(Path(given).read_text(encoding="utf-8-sig"))
+            text = Path(given).read_text(encoding="utf-8-sig")
         except FileNotFoundError:
             raise InputError(args.labels, f"not found (expected a MAP.json or a preset: {', '.join(PRESETS)})") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(args.labels, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+        given = parse_json(text, args.labels)
     if args.rate is not None and RATE_HZ.problem(args.rate):
         from handcal.core.errors import InputError
         raise InputError("--rate", RATE_HZ.problem(args.rate))

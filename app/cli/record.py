@@ -12,7 +12,6 @@ duplicates, a reconnect), the quality gate's findings and a marker set too small
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 import threading
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 from handcal.core.errors import InputError
+from handcal.core.reading import parse_json
 
 MAX_SECONDS = 3600.0
 FIRST_SAMPLE_TIMEOUT_S = 10.0     # a source that sends nothing this long after it is opened is not there
@@ -56,11 +56,10 @@ def _label_map(value: str | None, session) -> dict:
         return dict(session.labels) if session is not None else {}
     if value.lower().endswith(".json") or Path(value).is_file():
         try:
-            value = json.loads(Path(value).read_text(encoding="utf-8-sig"))
+            text = Path(value).read_text(encoding="utf-8-sig")
         except FileNotFoundError:
             raise InputError(value, "not found (expected a MAP.json or a preset name)") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(value, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+        value = parse_json(text, value)
     mapping, _ = resolve_labels(value, "--labels")
     return mapping
 

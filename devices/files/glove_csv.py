@@ -14,6 +14,7 @@ import numpy as np
 
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
+from handcal.core.reading import decode_text, fast_float_table, parse_float, read_bytes
 from handcal.devices.glove import GloveData
 
 
@@ -46,22 +47,12 @@ def read_glove_csv(path, sensors=None) -> GloveData:
     non-numeric cell, time_s not increasing, no data rows.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(path, "not found") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    return parse_glove_csv(data, path, sensors)
+    return parse_glove_csv(read_bytes(path), path, sensors)
 
 
 def parse_glove_csv(data: bytes, path, sensors=None) -> GloveData:
     """The bytes of a glove CSV -> GloveData; `path` only names the source in errors (see read_glove_csv)."""
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
-    lines = text.splitlines()
+    lines = decode_text(data, path).splitlines()
     rows = [i for i, line in enumerate(lines) if line.strip()]
     if not rows:
         raise InputError(path, "empty file (expected a header time_s,<sensor>,... and one row per sample)")
@@ -87,17 +78,7 @@ def parse_glove_csv(data: bytes, path, sensors=None) -> GloveData:
     if not data_rows:
         raise InputError(path, "no data rows after the header")
     ncol = len(header)
-    body = "\n".join(lines[i] for i in data_rows)
-    values = None
-    try:
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            values = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, comments=None, ndmin=2)
-        if values.shape != (len(data_rows), ncol):
-            values = None
-    except (ValueError, UserWarning):
-        values = None
+    values = fast_float_table(lines, data_rows, ",", shape=(len(data_rows), ncol))
     if values is None:
         _diagnose(path, lines, data_rows, header)  # raises with row and column
         raise InputError(path, "cannot be parsed as CSV numbers")  # pragma: no cover - _diagnose raises
@@ -138,8 +119,4 @@ def _diagnose(path: Path, lines, data_rows, header) -> None:
             cell_s = cell.strip()
             if not cell_s:
                 raise InputError(f"{path}: row {i + 1}, column {header[c]!r}", "empty cell (expected a number)")
-            try:
-                float(cell_s)
-            except ValueError:
-                raise InputError(f"{path}: row {i + 1}, column {header[c]!r}",
-                                 f"{cell_s[:30]!r} is not a number") from None
+            parse_float(cell_s, f"{path}: row {i + 1}, column {header[c]!r}")

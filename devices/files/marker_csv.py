@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import io
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from handcal.core.errors import InputError
+from handcal.core.reading import fast_float_table, float_cells, read_text
 from handcal.devices.markers import MarkerData
 
 _COORD = re.compile(r"^(?P<label>.+?)(?:-|_|\.| )(?P<axis>[xyzXYZ])$")
@@ -37,15 +37,7 @@ def read_marker_csv(path, *, unit_scale: float = 1.0, rate_hz: float | None = No
     """Markers of a plain CSV file. rate_hz: the tracker's rate (needed without a time column; with one it
     must agree within 1 %). unit_scale: mm per file unit. InputError names the file, row and column."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(path, "not found") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    lines = text.splitlines()
+    lines = read_text(path).splitlines()
     head_row = next((k for k, line in enumerate(lines) if line.strip()), None)
     if head_row is None:
         raise InputError(path, "empty file (expected a header row of <label>-X, <label>-Y, <label>-Z columns)")
@@ -89,16 +81,8 @@ def read_marker_csv(path, *, unit_scale: float = 1.0, rate_hz: float | None = No
     data_rows = [k for k in range(head_row + 1, len(lines)) if lines[k].strip()]
     if not data_rows:
         raise InputError(path, "no data rows")
-    values = None
-    try:  # fast path: numpy's C parser (fails on empty cells; then the cell-by-cell one)
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            values = np.loadtxt(io.StringIO("\n".join(lines[k] for k in data_rows)), delimiter=sep,
-                                usecols=use, dtype=float, comments=None, ndmin=2)
-        if values.shape != (len(data_rows), len(use)):
-            values = None
-    except (ValueError, UserWarning, IndexError):
-        values = None
+    # fast path: numpy's C parser (fails on empty cells; then the cell-by-cell one)
+    values = fast_float_table(lines, data_rows, sep, use, (len(data_rows), len(use)))
     if values is None:
         values = _slow_parse(path, lines, data_rows, sep, use, header)
     if time_col is not None:
@@ -174,18 +158,7 @@ def _slow_parse(path, lines, data_rows, sep, use, header) -> np.ndarray:
         raise InputError(f"{path}: row {k + 1}", f"{len(rows[short[0]])} fields (expected {len(header)})")
     cells = np.array([[cells[c] for c in use] for cells in rows], dtype=str)
     cells[np.isin(np.char.lower(cells), ("", "nan", "-nan", "na", "null"))] = "nan"
-    try:
-        return cells.astype(float)
-    except ValueError:
-        pass
-    for r in range(cells.shape[0]):
-        for j, c in enumerate(use):
-            try:
-                float(cells[r, j])
-            except ValueError:
-                raise InputError(f"{path}: row {data_rows[r] + 1}, column {header[c]!r}",
-                                 f"{cells[r, j][:30]!r} is not a number") from None
-    raise InputError(path, "cannot be parsed as numbers")  # pragma: no cover
+    return float_cells(cells, path, lambda r, j: f"{path}: row {data_rows[r] + 1}, column {header[use[j]]!r}")
 
 
 def write_marker_csv(path, markers: MarkerData, time_column: bool = True, style: str = "-X",

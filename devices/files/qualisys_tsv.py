@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from handcal.core.errors import InputError
+from handcal.core.reading import fast_float_table, float_cells, read_text
 from handcal.devices.markers import MarkerData
 
 
@@ -21,18 +22,7 @@ def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = 
     The export states no units (QTM writes mm): unit_scale (mm per file unit, `tracker.units`) converts.
     rate_hz: not used (FREQUENCY; the arguments of every marker reader, `handcal.devices.files.marker_files`)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="strict")
-    except FileNotFoundError:
-        raise InputError(path, "not found") from None
-    except UnicodeDecodeError:
-        try:
-            text = path.read_text(encoding="latin-1")
-        except OSError as exc:  # pragma: no cover
-            raise InputError(path, f"cannot be read ({exc})") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    lines = text.splitlines()
+    lines = read_text(path, fallback_encoding="latin-1").splitlines()
     meta: dict[str, list[str]] = {}
     i = 0
     while i < len(lines):
@@ -88,18 +78,8 @@ def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = 
         width = len(row0) - (row0[-1].strip() == "")
         first_col = 2 if width >= 3 * n + 2 else 0
     need = first_col + 3 * n
-    values = None
-    try:  # fast path: numpy's C parser (only the X, Y, Z columns; 'nan' parses)
-        import io
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            values = np.loadtxt(io.StringIO("\n".join(lines[k] for k in data_idx)), delimiter="\t",
-                                usecols=range(first_col, need), dtype=float, comments=None, ndmin=2)
-        if values.shape != (len(data_idx), 3 * n):
-            values = None
-    except (ValueError, UserWarning):
-        values = None
+    # fast path: numpy's C parser (only the X, Y, Z columns; 'nan' parses)
+    values = fast_float_table(lines, data_idx, "\t", range(first_col, need), (len(data_idx), 3 * n))
     if values is None:
         values = _slow_parse(path, lines, data_idx, first_col, need, names)
     points = values.reshape(len(data_idx), n, 3) * float(unit_scale)
@@ -130,15 +110,4 @@ def _slow_parse(path: Path, lines, data_idx, first_col: int, need: int, names) -
     cells = np.array([r[first_col:need] for r in rows], dtype=str)
     cells = np.char.strip(cells)
     cells[np.isin(np.char.lower(cells), ("", "nan", "-nan", "null"))] = "nan"
-    try:
-        return cells.astype(float)
-    except ValueError:
-        pass
-    for r in range(cells.shape[0]):
-        for c in range(cells.shape[1]):
-            try:
-                float(cells[r, c])
-            except ValueError:
-                raise InputError(f"{path}: row {data_idx[r] + 1}, column '{names[c // 3]} {'XYZ'[c % 3]}'",
-                                 f"{cells[r, c][:30]!r} is not a number") from None
-    raise InputError(path, "cannot be parsed as numbers")  # pragma: no cover
+    return float_cells(cells, path, lambda r, c: f"{path}: row {data_idx[r] + 1}, column '{names[c // 3]} {'XYZ'[c % 3]}'")

@@ -22,6 +22,7 @@ from typing import Mapping
 
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
+from handcal.core.reading import parse_json, read_text
 from handcal.devices.files.marker_files import MARKER_EXTENSIONS, read_marker_file
 from handcal.devices.glove import GloveData
 from handcal.devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
@@ -323,19 +324,8 @@ def load_session(folder) -> Session:
     """Read and validate `<folder>/session.json`; InputError names the file and the field at fault."""
     folder = Path(folder)
     path = folder / SESSION_FILE
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(path, "not found (expected a session folder holding session.json)") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
-    return session_from_dict(data, folder=folder, where=path)
+    text = read_text(path, not_found="not found (expected a session folder holding session.json)")
+    return session_from_dict(parse_json(text, path), folder=folder, where=path)
 
 
 def save_session(folder, session: Session) -> Path:
@@ -498,15 +488,9 @@ def override_session(session: Session, labels=None, windows: Mapping | None = No
         value = labels
         if isinstance(labels, (str, Path)) and (str(labels).lower().endswith(".json") or Path(str(labels)).is_file()):
             path = Path(labels)
-            try:
-                value = json.loads(path.read_text(encoding="utf-8-sig"))
-            except FileNotFoundError:
-                raise InputError(path, "not found (expected a label map MAP.json or a preset name: "
-                                       f"{', '.join(PRESETS)})") from None
-            except (OSError, UnicodeDecodeError) as exc:
-                raise InputError(path, f"cannot be read ({exc})") from None
-            except json.JSONDecodeError as exc:
-                raise InputError(path, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+            text = read_text(path, not_found="not found (expected a label map MAP.json or a preset name: "
+                                             f"{', '.join(PRESETS)})", unreadable="cannot be read ({exc})")
+            value = parse_json(text, path)
             if isinstance(value, dict) and "labels" in value and len(value) == 1:
                 value = value["labels"]
             lmap, preset = resolve_labels(value, str(path))

@@ -9,13 +9,13 @@ Units m / cm / mm are converted to mm.
 from __future__ import annotations
 
 import io
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
+from handcal.core.reading import fast_float_table, not_a_number, read_text
 from handcal.devices.markers import MarkerData
 from handcal.core.units import UNIT_TO_MM
 
@@ -52,12 +52,7 @@ def read_trc(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> 
     rate_hz: not used (the file states Units and DataRate; the arguments of every marker reader,
     `handcal.devices.files.marker_files`)."""
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except FileNotFoundError:
-        raise InputError(path, "not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot be read as text ({exc})") from None
+    lines = read_text(path, unreadable="cannot be read as text ({exc})").splitlines()
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise InputError(f"{path}: row 1", "expected 'PathFileType 4 ...' (an OpenSim TRC file)")
     keys = [k.strip() for k in lines[1].split("\t")]
@@ -84,15 +79,7 @@ def read_trc(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> 
     need = 2 + 3 * n
     values = None
     if data_idx:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("error")
-                values = np.loadtxt(io.StringIO("\n".join(lines[k] for k in data_idx)), delimiter="\t",
-                                    usecols=range(2, need), dtype=float, comments=None, ndmin=2)
-            if values.shape != (len(data_idx), 3 * n):
-                values = None
-        except (ValueError, UserWarning):
-            values = None
+        values = fast_float_table(lines, data_idx, "\t", range(2, need), (len(data_idx), 3 * n))
         if values is None:
             values = _slow_parse(path, lines, data_idx, need, labels)
     else:
@@ -117,6 +104,6 @@ def _slow_parse(path, lines, data_idx, need, labels) -> np.ndarray:
             try:
                 out[r, c - 2] = float(cell)
             except ValueError:
-                raise InputError(f"{path}: row {k + 1}, column '{labels[(c - 2) // 3]} {'XYZ'[(c - 2) % 3]}'",
-                                 f"{cell[:30]!r} is not a number") from None
+                raise not_a_number(f"{path}: row {k + 1}, column '{labels[(c - 2) // 3]} {'XYZ'[(c - 2) % 3]}'",
+                                   cell) from None
     return out
