@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from handcal.core.options import check_choice
+
 log = logging.getLogger(__name__)
 
 RATE_HZ = 22050
@@ -96,8 +98,7 @@ def _platform_play(name: str, path: Path) -> None:
 
 def play(name: str) -> None:
     """Play a named sound (see TONES) without waiting; never raises."""
-    if name not in TONES:
-        raise ValueError(f"sound {name!r} (expected one of {', '.join(TONES)})")
+    check_choice(name, TONES, what="sound ")
     played.append(name)
     del played[:-100]
     if _player is None and not enabled():

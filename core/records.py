@@ -10,6 +10,7 @@ from typing import Mapping
 
 from handcal.core.errors import InputError
 from handcal.core.input_ranges import hand_problems
+from handcal.core.options import check_choice
 from handcal.core.units import UNITS, unit_scale
 
 SIDES = ("right", "left")
@@ -80,10 +81,8 @@ class TrackerInfo:
     units: str | None = None
 
     def __post_init__(self):
-        if self.markers_are is not None and self.markers_are not in MARKER_KINDS:
-            raise InputError("tracker.markers_are", f"{self.markers_are!r} (expected one of {', '.join(MARKER_KINDS)})")
-        if self.units is not None and self.units not in UNITS:
-            raise InputError("tracker.units", f"{self.units!r} (expected one of {', '.join(UNITS)})")
+        check_choice(self.markers_are, MARKER_KINDS, "tracker.markers_are", optional=True)
+        check_choice(self.units, UNITS, "tracker.units", optional=True)
 
     @property
     def unit_scale(self) -> float:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handcal.core.options import check_choice
 from handcal.hand_model.angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
 from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.geometry import apply, cross
@@ -191,8 +192,7 @@ def to_spec_columns(finger_q: dict | None, thumb_q=None) -> dict:
     out = {}
     finger_q = dict(finger_q or {})
     for f, q in finger_q.items():
-        if f not in FINGERS:
-            raise ValueError(f"finger: unknown finger {f!r} (expected one of {', '.join(FINGERS)})")
+        check_choice(f, FINGERS, what="finger: unknown finger ")
         q = np.rad2deg(_q(q, 4, f"{f} q"))
         for j, col in enumerate(finger_columns(f)):
             out[col] = q[:, j]

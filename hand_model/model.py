@@ -11,6 +11,7 @@ from typing import Mapping
 
 import numpy as np
 
+from handcal.core.options import check_choice, expected_one_of
 from handcal.hand_model import anthropometry as anth
 from handcal.hand_model.angles import DIP_COUPLING
 from handcal.hand_model.digits import FINGERS
@@ -48,8 +49,7 @@ def _unit_direction(v, name) -> np.ndarray:
 def _provenance(p, names, default) -> Mapping[str, str]:
     out = {k: default for k in names}
     for k, v in dict(p or {}).items():
-        if k not in names:
-            raise ValueError(f"provenance: unknown field {k!r} (expected one of {', '.join(names)})")
+        check_choice(k, names, what="provenance: unknown field ")
         out[k] = str(v)
     return MappingProxyType(out)
 
@@ -191,7 +191,7 @@ class JointLimits:
         for given, rows, nm in ((finger, FINGER_LIMIT_ROWS, "finger"), (thumb, THUMB_LIMIT_ROWS, "thumb")):
             bad = set(dict(given or {})) - set(rows)
             if bad:
-                raise ValueError(f"limits.{nm}: unknown joint {sorted(bad)[0]!r} (expected one of {', '.join(rows)})")
+                raise ValueError(expected_one_of(sorted(bad)[0], rows, f"limits.{nm}: unknown joint "))
         return cls(np.deg2rad([f[k] for k in FINGER_LIMIT_ROWS]), np.deg2rad([t[k] for k in THUMB_LIMIT_ROWS]))
 
     @classmethod
@@ -266,10 +266,10 @@ class HandModel:
         """A new model with fields of one finger replaced (names of FINGER_FIELDS, or `coupling_curve`), marked
         `provenance`. A `coupling` given without a `coupling_curve` replaces any fitted curve too (DIP = c PIP)."""
         if name not in self.fingers:
-            raise ValueError(f"finger: unknown finger {name!r} (expected one of {', '.join(FINGERS)})")
+            raise ValueError(expected_one_of(name, FINGERS, "finger: unknown finger "))
         bad = set(fields) - set(FINGER_FIELDS) - {"coupling_curve"}
         if bad:
-            raise ValueError(f"with_finger: unknown field {sorted(bad)[0]!r} (expected one of {', '.join(FINGER_FIELDS)})")
+            raise ValueError(expected_one_of(sorted(bad)[0], FINGER_FIELDS, "with_finger: unknown field "))
         if "coupling" in fields and "coupling_curve" not in fields:
             fields["coupling_curve"] = None
         old = self.fingers[name]
@@ -281,7 +281,7 @@ class HandModel:
         """A new model with thumb fields replaced (names of THUMB_FIELDS), marked `provenance`."""
         bad = set(fields) - set(THUMB_FIELDS)
         if bad:
-            raise ValueError(f"with_thumb: unknown field {sorted(bad)[0]!r} (expected one of {', '.join(THUMB_FIELDS)})")
+            raise ValueError(expected_one_of(sorted(bad)[0], THUMB_FIELDS, "with_thumb: unknown field "))
         prov = {**self.thumb.provenance, **{k: provenance for k in fields}}
         return replace(self, thumb=replace(self.thumb, **fields, provenance=prov))
 

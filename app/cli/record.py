@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from handcal.core.errors import InputError
+from handcal.core.options import check_choice
 from handcal.core.reading import parse_json
 
 MAX_SECONDS = 3600.0
@@ -237,8 +238,7 @@ def record_command(opts: RecordOptions, progress=None) -> int:
     from handcal.core.trial_kinds import TRIAL_KINDS
 
     check_subject_id(opts.trial, where="--trial")
-    if opts.kind not in TRIAL_KINDS:
-        raise InputError("--kind", f"{opts.kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+    check_choice(opts.kind, TRIAL_KINDS, "--kind")
     if not (math.isfinite(opts.seconds) and 0 < opts.seconds <= MAX_SECONDS):
         raise InputError("--seconds", f"{opts.seconds:g} (expected seconds in (0, {MAX_SECONDS:g}])")
     if opts.session.exists() and not opts.session.is_dir():

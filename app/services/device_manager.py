@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from handcal.core.errors import InputError
+from handcal.core.options import check_choice
 from handcal.core.units import UNIT_TO_MM
 from handcal.devices.glove_5dt import MODEL_14, SENSORS_5DT14
 from handcal.core.records import GloveInfo, TrackerInfo
@@ -107,8 +108,7 @@ class DeviceManager:
         """Choose the glove source: 'simulated', '5dt' (the n-th glove found) or 'replay' (a session).
 
         Replay drives both streams from one recorded session (one clock), so it sets the tracker too."""
-        if choice not in GLOVE_CHOICES:
-            raise InputError("glove", f"{choice!r} (expected one of {', '.join(GLOVE_CHOICES)})")
+        check_choice(choice, GLOVE_CHOICES, "glove")
         if choice == "replay":
             self._start_replay(replay_folder)
             return
@@ -134,8 +134,7 @@ class DeviceManager:
         after the glove take, see `import_marker_file`; labels_preset: a handcal.devices.labels.PRESETS key) or
         'lsl' (a marker stream of the lab's LSL bridge: lsl_source from `open_lsl_source`, started here;
         None = no stream chosen yet, the tracker is then none)."""
-        if choice not in TRACKER_CHOICES:
-            raise InputError("tracker", f"{choice!r} (expected one of {', '.join(TRACKER_CHOICES)})")
+        check_choice(choice, TRACKER_CHOICES, "tracker")
         if choice == "replay":
             self._start_replay(replay_folder)
             return
@@ -190,8 +189,7 @@ class DeviceManager:
         """Files mode: how the lab's files are read where they do not say: their units ('mm', 'cm', 'm':
         Qualisys TSV, plain CSV) and the rate of a CSV without a time column (Hz; None: none given).
         InputError naming the field. Kept in session.json `wizard.files_units` / `files_csv_rate_hz`."""
-        if units not in self.FILE_UNITS:
-            raise InputError("units", f"{units!r} (expected one of {', '.join(self.FILE_UNITS)})")
+        check_choice(units, self.FILE_UNITS, "units")
         if csv_rate_hz is not None:
             try:
                 csv_rate_hz = float(csv_rate_hz)

@@ -21,6 +21,7 @@ from typing import Callable
 import numpy as np
 
 from handcal.core.errors import InputError
+from handcal.core.options import check_choice
 
 PHASES = ("bend", "spread", "order", "done")
 
@@ -270,8 +271,7 @@ class GloveCheckState:
         """Ask the subject again for the movement of a step ('bend': fists and an open hand, 'spread': the
         fingers apart and together, 'order': the single movement asked for now, 'done': fists); the
         simulator (and a replay) perform it."""
-        if phase not in PHASES:
-            raise ValueError(f"phase {phase!r} (expected one of {', '.join(PHASES)})")
+        check_choice(phase, PHASES, what="phase ")
         if phase == "order":
             self._move_to_prompt()
         else:

@@ -17,6 +17,7 @@ import numpy as np
 
 from handcal.calibration.angles.angle_table import AngleTable
 from handcal.calibration.angles.reference import filled_fractions, hand_points
+from handcal.core.options import check_choice
 from handcal.hand_model.angles import ANGLE_COLUMNS
 from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.marker_labels import DIP_LABELS, THUMB_CHAIN
@@ -79,10 +80,8 @@ def ik_raw(markers, personalised, finger_method: str = "robust", static: dict | 
     kind (its DIP-PIP coupling, `model_for_kind`)."""
     from handcal.hand_model import finger_ik, thumb_ik
 
-    if finger_method not in FINGER_METHODS:
-        raise ValueError(f"finger_method {finger_method!r} (expected one of {', '.join(FINGER_METHODS)})")
-    if thumb_method not in THUMB_METHODS:
-        raise ValueError(f"thumb_method {thumb_method!r} (expected one of {', '.join(THUMB_METHODS)})")
+    check_choice(finger_method, FINGER_METHODS, what="finger_method ")
+    check_choice(thumb_method, THUMB_METHODS, what="thumb_method ")
     model = model_for_kind(personalised, kind)
     pts = hand_points(markers, personalised.frame, tuple(DIP_LABELS.values()) + THUMB_CHAIN)
     if finger_method == "closed":

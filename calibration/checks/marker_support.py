@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 from handcal.calibration.angles.determinacy import coverage
+from handcal.core.options import check_choice
 from handcal.hand_model.angles import RELATIVE_ABAD, THUMB_COLUMNS, finger_columns
 from handcal.hand_model.digits import FINGER_NUMBER, FINGERS
 from handcal.hand_model.marker_labels import DORSUM_LABELS, REDUCED_LABELS, SPEC_LABELS
@@ -149,8 +150,7 @@ class MarkerSupport:
 def marker_support(present, method: str, dorsum=(), markers_are: str = "skin") -> MarkerSupport:
     """What `method` ('reference' or 'ik') can compute from the spec labels `present` (any case; labels that
     are no spec label are ignored) and a dorsum cluster `dorsum` (its labels)."""
-    if method not in METHOD_LABELS:
-        raise ValueError(f"method {method!r} (expected one of {', '.join(METHOD_LABELS)})")
+    check_choice(method, METHOD_LABELS, what="method ")
     upper = {str(lab).upper() for lab in present}
     have = tuple(lab for lab in SPEC_LABELS if lab.upper() in upper)
     frame = tuple(lab for lab in DORSUM_LABELS if lab in have) + tuple(dorsum)

@@ -18,6 +18,7 @@ import numpy as np
 
 from handcal.calibration.vocabulary import (ANGLE_SENSOR, MOVEMENT_ANGLES, angle_name, join_names, movement_name,
                                     sensor_name)
+from handcal.core.options import check_choice
 from handcal.devices.glove_5dt import COUNTS_MAX
 from handcal.core.trial_kinds import MIN_DURATION_S
 from handcal.hand_model.digits import FINGERS
@@ -213,8 +214,7 @@ def check_trial(kind: str, markers, angles=None, glove=None, expected_duration_s
     kind needs. live: the take's live angles as the operator saw them (AngleTable), live_untrusted {column:
     why not shown}: judged by `check_live_angles` into report.live (they do not fail the take: its files
     hold what is needed; they say what the view got wrong)."""
-    if kind not in RULES:
-        raise ValueError(f"kind {kind!r} (expected one of {', '.join(RULES)})")
+    check_choice(kind, RULES, what="kind ")
     needed, ranges, still = RULES[kind]
     if labels is not None:
         needed = tuple(lab for lab in needed if lab in set(labels))

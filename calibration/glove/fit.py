@@ -20,6 +20,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from handcal.calibration.glove.models import CrossTalk, LogLinear, MonotoneSpline, SensorModel
+from handcal.core.options import expected_one_of
 from handcal.core.progress import check_cancel
 from handcal.devices.glove_5dt import SENSOR_TARGET
 
@@ -178,7 +179,7 @@ def _make(kind, neighbours):
         return MonotoneSpline()
     if kind == "crosstalk":
         return CrossTalk(neighbours=neighbours)
-    raise ValueError(f"unknown candidate model {kind!r} (expected one of {', '.join(CANDIDATES)})")
+    raise ValueError(expected_one_of(kind, CANDIDATES, "unknown candidate model "))
 
 
 def _fit(kind, neighbours, X, y, w, start=None, base0=None):

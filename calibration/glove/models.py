@@ -22,6 +22,8 @@ import math
 
 import numpy as np
 
+from handcal.core.options import expected_one_of
+
 MIRROR_ADVANTAGE = 0.8       # the mirrored Eq. 10 (sign -1) must cut the robust cost by 20 %
 MIN_DISTINCT_LOGLINEAR = 5      # fewer distinct raw values: Eq. 10 is not identifiable -> linear
 _S_GRID = np.linspace(math.log(1e-3), math.log(1e2), 36)   # d = (Rmin - k4)/span on a log grid
@@ -707,5 +709,5 @@ def model_from_dict(d: dict) -> SensorModel:
     """Rebuild a fitted model from ``to_dict()`` output (ValueError/KeyError on a bad dict)."""
     cls = MODEL_TYPES.get(d.get("type"))
     if cls is None:
-        raise ValueError(f"unknown model type {d.get('type')!r} (expected one of {', '.join(MODEL_TYPES)})")
+        raise ValueError(expected_one_of(d.get("type"), MODEL_TYPES, "unknown model type "))
     return cls.from_dict(d)

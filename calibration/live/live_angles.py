@@ -41,6 +41,7 @@ import numpy as np
 
 from handcal.calibration.personalised.hand_frame import DorsumFrame
 from handcal.calibration.angles.methods import MARKER_SETS
+from handcal.core.options import check_choice
 from handcal.devices.markers import MarkerData
 from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, finger_columns
 from handcal.hand_model.digits import FINGERS
@@ -163,8 +164,7 @@ class LiveGeometry:
             given = {IN_PROGRESS: m}
         load = (lambda sess, t: given[t.name] if t.name in given else load_trial_markers(sess, t))
         marker_set = marker_set or marker_set_of(session)
-        if marker_set not in MARKER_SETS:
-            raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
+        check_choice(marker_set, MARKER_SETS, what="marker_set ")
         statics = [t for t in session.of_kind("static") if t.markers]
         sub = session.subject
         if not statics:
@@ -506,8 +506,7 @@ class LiveAngleEstimator:
         has every finger's PIP and TIP marker, else 'ik'. coupling {finger: hand_model.DipCoupling or a ratio}:
         the DIP-PIP coupling the reduced set infers DIP through (`fitted_coupling` of a processed session),
         in place of the geometry's."""
-        if marker_set is not None and marker_set not in MARKER_SETS:
-            raise ValueError(f"marker_set {marker_set!r} (expected one of {', '.join(MARKER_SETS)})")
+        check_choice(marker_set, MARKER_SETS, what="marker_set ", optional=True)
         self._auto = marker_set is None and geometry is None and static is None
         if marker_set is None:
             marker_set = "reference" if static is None or _has_full_set(static) else "ik"

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handcal.core.options import check_choice, expected_one_of
 from handcal.core.trial_kinds import COUPLING_SOURCES
 from handcal.hand_model.angles import DIP_COUPLING
 from handcal.hand_model.coupling import DipCoupling
@@ -57,7 +58,7 @@ def _fit_model(kind: str, finger: str, x, y) -> DipCoupling:
         B = np.stack([np.rad2deg(DipCoupling("monotone", t, np.eye(N_KNOTS)[k], 0.0)(xr))
                       for k in range(N_KNOTS)], 1)            # (N, K): DIP (deg) per unit slope at knot k
         return DipCoupling("monotone", t, np.clip(_nnls(B, y), 0.0, 3.0), 0.0)
-    raise ValueError(f"coupling model {kind!r} (expected one of {', '.join(MODELS)})")
+    raise ValueError(expected_one_of(kind, MODELS, "coupling model "))
 
 
 def _nnls(B, y) -> np.ndarray:
@@ -127,8 +128,7 @@ class CouplingFit:
     notes_: tuple = field(default=(), init=False)
 
     def __post_init__(self):
-        if self.finger not in FINGERS:
-            raise ValueError(f"finger {self.finger!r} (expected one of {', '.join(FINGERS)})")
+        check_choice(self.finger, FINGERS, what="finger ")
         bad = [m for m in self.models if m not in MODELS]
         if bad or not self.models:
             raise ValueError(f"models: {bad or '()'} (expected some of {', '.join(MODELS)})")

@@ -22,6 +22,7 @@ from typing import Mapping
 
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
+from handcal.core.options import check_choice
 from handcal.core.reading import parse_json, read_text
 from handcal.devices.files.marker_files import MARKER_EXTENSIONS, read_marker_file
 from handcal.devices.glove import GloveData
@@ -147,9 +148,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
     kinds = {}
     for key, allowed in (("markers_are", MARKER_KINDS), ("units", UNITS)):
         v = t.get(key)
-        if v is not None and v not in allowed:
-            raise InputError(f"{w}: tracker.{key}", f"{_short(v)} (expected one of {', '.join(allowed)})")
-        kinds[key] = v
+        kinds[key] = check_choice(v, allowed, f"{w}: tracker.{key}", shown=_short(v), optional=True)
     tracker = TrackerInfo(model=_str(t, "model", f"{w}: tracker", required=False),
                           rate_hz=None if rate is None else float(rate), **kinds)
     # labels: a map or a preset name
@@ -171,8 +170,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
             raise InputError(f"{tw}.name", f"{name!r} is already the name of trials[{seen[name.lower()]}]")
         seen[name.lower()] = i
         kind = _str(e, "kind", tw)
-        if kind not in TRIAL_KINDS:
-            raise InputError(f"{tw}.kind", f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        check_choice(kind, TRIAL_KINDS, f"{tw}.kind", what="unknown trial kind ")
         files = {}
         for key in ("markers", "glove"):
             v = e.get(key)

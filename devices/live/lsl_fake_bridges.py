@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handcal.core.options import check_choice
 from handcal.devices.live.lsl_clock import import_pylsl
 
 BRIDGES = ("qualisys", "optitrack", "phasespace", "vicon")
@@ -53,8 +54,7 @@ class FakeBridge:
     def __init__(self, bridge: str, labels, rate_hz: float, source_id: str, *, nominal_rate_hz: float | None = None,
                  all_set: bool = True, default_names: bool = False, subject: str = "Hand01",
                  name: str | None = None, set_prefix: bool = False):
-        if bridge not in BRIDGES:
-            raise ValueError(f"bridge {bridge!r} (expected one of {', '.join(BRIDGES)})")
+        check_choice(bridge, BRIDGES, what="bridge ")
         self.bridge = bridge
         self.labels = tuple(f"Marker{i}" for i in range(len(labels))) if default_names else tuple(labels)
         self.rate_hz = float(rate_hz)

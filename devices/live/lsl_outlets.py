@@ -15,6 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
+from handcal.core.options import check_choice
 from handcal.devices.live.lsl_clock import clock_map, import_pylsl
 from handcal.core.units import UNIT_TO_MM
 
@@ -74,8 +75,7 @@ def marker_stream_info(name: str, labels, rate_hz: float, source_id: str, unit: 
     """A `MoCap` StreamInfo of 3·n float32 channels laid out as the bridges do: per marker channels
     `<label>_X`, `_Y`, `_Z` with `marker`, `type` (PositionX...) and `unit`."""
     pylsl = import_pylsl()
-    if unit not in UNIT_NAMES:
-        raise ValueError(f"unit {unit!r} (expected one of {', '.join(UNIT_NAMES)})")
+    check_choice(unit, UNIT_NAMES, what="unit ")
     info = pylsl.StreamInfo(name, MOCAP_TYPE, 3 * len(labels), float(rate_hz), pylsl.cf_float32, source_id)
     chans = info.desc().append_child("channels")
     for lab in labels:

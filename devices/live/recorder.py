@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from handcal.core.atomic import atomic_write_text, fsync_dir
+from handcal.core.options import check_choice
 
 from handcal.core.errors import InputError
 from handcal.core.records import Trial, check_started, check_subject_id
@@ -372,9 +373,7 @@ class TrialRecorder:
                  buffering: int = JOURNAL_BUFFER):
         self.folder = Path(session_folder)
         check_subject_id(trial_name, where=f"{self.folder}: trial name")
-        if kind not in TRIAL_KINDS:
-            raise InputError(f"{self.folder}: trial {trial_name!r}: kind",
-                             f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        check_choice(kind, TRIAL_KINDS, f"{self.folder}: trial {trial_name!r}: kind", what="unknown trial kind ")
         if marker_source is None and glove_source is None:
             raise ValueError("TrialRecorder needs a marker source, a glove source or both")
         if marker_source is not None and marker_source.kind != "markers":

@@ -25,6 +25,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from handcal.core.options import check_choice
 from handcal.devices.glove_5dt import SENSORS_5DT14
 from handcal.devices.simulator import kinematics as kin
 from handcal.devices.simulator.glove_model import GloveModel
@@ -265,8 +266,8 @@ class SimulatedHand:
         into it over 0.5 s (or "check:<sensor>", the glove check's single movement of that sensor's
         joint, `movements.CheckMovement`). Returns t_sim. The whole schedule is kept: a block emitted late still shows
         the movement of its own time. A switch before the last one scheduled is moved to it."""
-        if kind not in TRIAL_KINDS and not is_check_kind(kind):
-            raise ValueError(f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        if not is_check_kind(kind):
+            check_choice(kind, TRIAL_KINDS, what="unknown trial kind ")
         t = self.now() if t_sim is None else float(t_sim)
         with self._lock:
             move = self._make(kind)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handcal.core.options import check_choice
 from handcal.devices.simulator.kinematics import N_DOF, THUMB0
 from handcal.devices.simulator.rotations import rot_axis, rotvec_to_matrix
 from handcal.devices.simulator.signals import SmoothNoise, smoothstep
@@ -38,8 +39,7 @@ class Movement:
     """One trial's movement: `kind` (a TRIAL_KINDS name), `duration_s`, `seed`, the subject's habits."""
 
     def __init__(self, kind: str, duration_s: float, seed: int = 0, subject=None, *, lab_seed: int | None = None):
-        if kind not in TRIAL_KINDS:
-            raise ValueError(f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        check_choice(kind, TRIAL_KINDS, what="unknown trial kind ")
         self.kind = kind
         self.subject = subject
         self.duration_s = float(max(duration_s, 2.0))
