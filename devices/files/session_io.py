@@ -32,7 +32,7 @@ from handcal.devices.markers import MarkerData
 from handcal.core.records import (check_started, GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
                              Trial)
 from handcal.core.trial_kinds import TRIAL_KINDS
-from handcal.core.input_ranges import RATE_HZ
+from handcal.core.input_ranges import RATE_HZ, is_number
 from handcal.core.units import UNITS
 
 SESSION_FILE = "session.json"
@@ -44,10 +44,6 @@ _DRIVE = re.compile(r"^[A-Za-z]:")
 
 
 # ----------------------------------------------------------------------------- validation helpers
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def _obj(value, where: str, required: bool = True) -> dict:
     if value is None and not required:
         return {}
@@ -183,7 +179,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         window = check_window(e.get("window_s"), f"{tw}.window_s")
         started = check_started(e.get("started"), f"{tw}.started")
         object_mm = e.get("object_mm")
-        if object_mm is not None and not (_is_number(object_mm) and 0 < float(object_mm) <= 500):
+        if object_mm is not None and not (is_number(object_mm) and 0 < float(object_mm) <= 500):
             raise InputError(f"{tw}.object_mm", f"{_short(object_mm)} (expected the object's diameter in mm, "
                                                 "0-500, or null)")
         extra = {k: v for k, v in e.items() if k not in _KNOWN_TRIAL}
@@ -252,7 +248,7 @@ def check_window(value, where: str) -> tuple[float, float] | None:
     """`window_s`: null or [start, end] seconds, 0 <= start < end; -> (start, end) or None."""
     if value is None:
         return None
-    if (not isinstance(value, (list, tuple)) or len(value) != 2 or not all(_is_number(v) for v in value)
+    if (not isinstance(value, (list, tuple)) or len(value) != 2 or not all(is_number(v) for v in value)
             or not (0 <= value[0] < value[1])):
         raise InputError(where, f"{_short(list(value) if isinstance(value, tuple) else value)} "
                                 "(expected [start, end] in seconds, 0 <= start < end)")
