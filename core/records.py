@@ -9,7 +9,9 @@ from types import MappingProxyType
 from typing import Mapping
 
 from handcal.core.errors import InputError
-from handcal.core.input_ranges import UNIT_TO_MM, UNITS, hand_problems
+from handcal.core.input_ranges import hand_problems
+from handcal.core.options import check_choice
+from handcal.core.units import UNITS, unit_scale
 
 SIDES = ("right", "left")
 MARKER_KINDS = ("skin", "joint_centres")      # tracker.markers_are
@@ -109,15 +111,13 @@ class TrackerInfo:
     units: str | None = None
 
     def __post_init__(self):
-        if self.markers_are is not None and self.markers_are not in MARKER_KINDS:
-            raise InputError("tracker.markers_are", f"{self.markers_are!r} (expected one of {', '.join(MARKER_KINDS)})")
-        if self.units is not None and self.units not in UNITS:
-            raise InputError("tracker.units", f"{self.units!r} (expected one of {', '.join(UNITS)})")
+        check_choice(self.markers_are, MARKER_KINDS, "tracker.markers_are", optional=True)
+        check_choice(self.units, UNITS, "tracker.units", optional=True)
 
     @property
     def unit_scale(self) -> float:
         """mm per file unit for marker files that do not state units (1 unless tracker.units says cm or m)."""
-        return UNIT_TO_MM[self.units or "mm"]
+        return unit_scale(self.units)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,6 @@ duplicates, a reconnect), the quality gate's findings and a marker set too small
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 import sys
@@ -21,6 +20,8 @@ import time
 from pathlib import Path
 
 from handcal.core.errors import InputError
+from handcal.core.options import check_choice
+from handcal.core.reading import parse_json
 
 log = logging.getLogger(__name__)
 
@@ -59,11 +60,10 @@ def _label_map(value: str | None, session) -> dict:
         return dict(session.labels) if session is not None else {}
     if value.lower().endswith(".json") or Path(value).is_file():
         try:
-            value = json.loads(Path(value).read_text(encoding="utf-8-sig"))
+            text = Path(value).read_text(encoding="utf-8-sig")
         except FileNotFoundError:
             raise InputError(value, "not found (expected a MAP.json or a preset name)") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(value, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+        value = parse_json(text, value)
     mapping, _ = resolve_labels(value, "--labels")
     return mapping
 
@@ -236,14 +236,13 @@ def _judge(folder: Path, trial, kind: str, seconds: float) -> None:
 
 
 def record_command(opts: RecordOptions, progress=None) -> int:
-    from handcal.app.cli.stream import _catch_signals
+    from handcal.app.cli.stream import catch_signals
     from handcal.devices.live.recorder import TrialRecorder, note_lsl_clock
     from handcal.core.records import check_subject_id
     from handcal.core.trial_kinds import TRIAL_KINDS
 
     check_subject_id(opts.trial, where="--trial")
-    if opts.kind not in TRIAL_KINDS:
-        raise InputError("--kind", f"{opts.kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+    check_choice(opts.kind, TRIAL_KINDS, "--kind")
     if not (math.isfinite(opts.seconds) and 0 < opts.seconds <= MAX_SECONDS):
         raise InputError("--seconds", f"{opts.seconds:g} (expected seconds in (0, {MAX_SECONDS:g}])")
     if opts.session.exists() and not opts.session.is_dir():
@@ -255,7 +254,7 @@ def record_command(opts: RecordOptions, progress=None) -> int:
     markers, glove = _open_sources(opts, subject, labels_map)
     sources = [s for s in (markers, glove) if s is not None]
     stop = threading.Event()
-    restore = _catch_signals(stop)
+    restore = catch_signals(stop)
     try:
         for src in sources:
             src.start()

@@ -9,30 +9,20 @@ convention for an unlabelled/occluded marker); all three become NaN.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
 from handcal.core.errors import InputError
+from handcal.core.reading import fast_float_table, float_cells, read_text
 from handcal.devices.markers import MarkerData
 
 
-def read_qualisys_tsv(path, labels_map: Mapping | None = None, unit_scale: float = 1.0) -> MarkerData:
-    """Markers of a QTM TSV export; with `labels_map` (spec -> file label) spec labels come first.
-    The export states no units (QTM writes mm): unit_scale (mm per file unit, `tracker.units`) converts."""
+def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
+    """Markers of a QTM TSV export, labels as in the file (mapping them: `session_io.read_markers`).
+    The export states no units (QTM writes mm): unit_scale (mm per file unit, `tracker.units`) converts.
+    rate_hz: not used (FREQUENCY; the arguments of every marker reader, `handcal.devices.files.marker_files`)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="strict")
-    except FileNotFoundError:
-        raise InputError(path, "not found") from None
-    except UnicodeDecodeError:
-        try:
-            text = path.read_text(encoding="latin-1")
-        except OSError as exc:  # pragma: no cover
-            raise InputError(path, f"cannot be read ({exc})") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    lines = text.splitlines()
+    lines = read_text(path, fallback_encoding="latin-1").splitlines()
     meta: dict[str, list[str]] = {}
     i = 0
     while i < len(lines):
@@ -88,18 +78,8 @@ def read_qualisys_tsv(path, labels_map: Mapping | None = None, unit_scale: float
         width = len(row0) - (row0[-1].strip() == "")
         first_col = 2 if width >= 3 * n + 2 else 0
     need = first_col + 3 * n
-    values = None
-    try:  # fast path: numpy's C parser (only the X, Y, Z columns; 'nan' parses)
-        import io
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            values = np.loadtxt(io.StringIO("\n".join(lines[k] for k in data_idx)), delimiter="\t",
-                                usecols=range(first_col, need), dtype=float, comments=None, ndmin=2)
-        if values.shape != (len(data_idx), 3 * n):
-            values = None
-    except (ValueError, UserWarning):
-        values = None
+    # fast path: numpy's C parser (only the X, Y, Z columns; 'nan' parses)
+    values = fast_float_table(lines, data_idx, "\t", range(first_col, need), (len(data_idx), 3 * n))
     if values is None:
         values = _slow_parse(path, lines, data_idx, first_col, need, names)
     points = values.reshape(len(data_idx), n, 3) * float(unit_scale)
@@ -112,13 +92,9 @@ def read_qualisys_tsv(path, labels_map: Mapping | None = None, unit_scale: float
             declared = None
         if declared is not None and declared != len(data_idx):
             raise InputError(path, f"NO_OF_FRAMES {declared} but {len(data_idx)} data rows (truncated file?)")
-    markers = MarkerData(tuple(names), points, rate, source=str(path),
-                         extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"},
-                                "units_stated": False})
-    if labels_map is not None:
-        from handcal.devices.labels import apply_label_map
-        markers = apply_label_map(markers, labels_map, where=str(path))
-    return markers
+    return MarkerData(tuple(names), points, rate, source=str(path),
+                      extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"},
+                             "units_stated": False})
 
 
 def _slow_parse(path: Path, lines, data_idx, first_col: int, need: int, names) -> np.ndarray:
@@ -134,15 +110,4 @@ def _slow_parse(path: Path, lines, data_idx, first_col: int, need: int, names) -
     cells = np.array([r[first_col:need] for r in rows], dtype=str)
     cells = np.char.strip(cells)
     cells[np.isin(np.char.lower(cells), ("", "nan", "-nan", "null"))] = "nan"
-    try:
-        return cells.astype(float)
-    except ValueError:
-        pass
-    for r in range(cells.shape[0]):
-        for c in range(cells.shape[1]):
-            try:
-                float(cells[r, c])
-            except ValueError:
-                raise InputError(f"{path}: row {data_idx[r] + 1}, column '{names[c // 3]} {'XYZ'[c % 3]}'",
-                                 f"{cells[r, c][:30]!r} is not a number") from None
-    raise InputError(path, "cannot be parsed as numbers")  # pragma: no cover
+    return float_cells(cells, path, lambda r, c: f"{path}: row {data_idx[r] + 1}, column '{names[c // 3]} {'XYZ'[c % 3]}'")

@@ -6,7 +6,9 @@ load_trial_markers(session, trial, warnings=None) -> MarkerData   spec labels fi
                                             insensitive), only the trial's window_s, tracker.units applied
 load_trial_glove(session, trial) -> GloveData   only the trial's window_s
 read_markers(path, labels_map=None, unit_scale=1.0, rate_hz=None) -> MarkerData
-                                            .c3d / .tsv (Qualisys) / .trc / .csv (plain) by extension
+                                            spec labels first; any file of `marker_files.MARKER_FORMATS`
+                                            (.c3d / .tsv / .trc / .csv, by extension), read through
+                                            `marker_files.read_marker_file`
 """
 from __future__ import annotations
 
@@ -20,6 +22,9 @@ from typing import Mapping
 
 from handcal.core.atomic import atomic_write_text
 from handcal.core.errors import InputError
+from handcal.core.options import check_choice
+from handcal.core.reading import parse_json, read_text
+from handcal.devices.files.marker_files import MARKER_EXTENSIONS, read_marker_file
 from handcal.devices.glove import GloveData
 from handcal.devices.labels import (CLUSTER_KEY, PRESETS, apply_label_map, check_label_map,  # noqa: F401  (re-exported)
                             check_labels, resolve_labels)
@@ -27,10 +32,10 @@ from handcal.devices.markers import MarkerData
 from handcal.core.records import (check_safe_name, check_started, GloveInfo, MARKER_KINDS, SESSION_FORMAT, SESSION_VERSION, Session, Subject, TrackerInfo,
                              Trial)
 from handcal.core.trial_kinds import TRIAL_KINDS
-from handcal.core.input_ranges import RATE_HZ, UNITS, UNIT_TO_MM
+from handcal.core.input_ranges import RATE_HZ, is_number
+from handcal.core.units import UNITS
 
 SESSION_FILE = "session.json"
-MARKER_EXTENSIONS = (".c3d", ".tsv", ".trc", ".csv")
 _KNOWN_TOP = {"format", "version", "subject", "glove", "tracker", "labels", "trials", "operator", "notes",
               "calibration"}
 _KNOWN_TRIAL = {"name", "kind", "markers", "glove", "validation", "window_s", "started", "object_mm"}
@@ -38,10 +43,6 @@ _DRIVE = re.compile(r"^[A-Za-z]:")
 
 
 # ----------------------------------------------------------------------------- validation helpers
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def _obj(value, where: str, required: bool = True) -> dict:
     if value is None and not required:
         return {}
@@ -142,9 +143,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
     kinds = {}
     for key, allowed in (("markers_are", MARKER_KINDS), ("units", UNITS)):
         v = t.get(key)
-        if v is not None and v not in allowed:
-            raise InputError(f"{w}: tracker.{key}", f"{_short(v)} (expected one of {', '.join(allowed)})")
-        kinds[key] = v
+        kinds[key] = check_choice(v, allowed, f"{w}: tracker.{key}", shown=_short(v), optional=True)
     tracker = TrackerInfo(model=_str(t, "model", f"{w}: tracker", required=False),
                           rate_hz=None if rate is None else float(rate), **kinds)
     # labels: a map or a preset name
@@ -164,8 +163,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
             raise InputError(f"{tw}.name", f"{name!r} is already the name of trials[{seen[name.lower()]}]")
         seen[name.lower()] = i
         kind = _str(e, "kind", tw)
-        if kind not in TRIAL_KINDS:
-            raise InputError(f"{tw}.kind", f"unknown trial kind {kind!r} (expected one of {', '.join(TRIAL_KINDS)})")
+        check_choice(kind, TRIAL_KINDS, f"{tw}.kind", what="unknown trial kind ")
         files = {}
         for key in ("markers", "glove"):
             v = e.get(key)
@@ -178,7 +176,7 @@ def session_from_dict(data, folder=None, where: str = SESSION_FILE) -> Session:
         window = check_window(e.get("window_s"), f"{tw}.window_s")
         started = check_started(e.get("started"), f"{tw}.started")
         object_mm = e.get("object_mm")
-        if object_mm is not None and not (_is_number(object_mm) and 0 < float(object_mm) <= 500):
+        if object_mm is not None and not (is_number(object_mm) and 0 < float(object_mm) <= 500):
             raise InputError(f"{tw}.object_mm", f"{_short(object_mm)} (expected the object's diameter in mm, "
                                                 "0-500, or null)")
         extra = {k: v for k, v in e.items() if k not in _KNOWN_TRIAL}
@@ -247,7 +245,7 @@ def check_window(value, where: str) -> tuple[float, float] | None:
     """`window_s`: null or [start, end] seconds, 0 <= start < end; -> (start, end) or None."""
     if value is None:
         return None
-    if (not isinstance(value, (list, tuple)) or len(value) != 2 or not all(_is_number(v) for v in value)
+    if (not isinstance(value, (list, tuple)) or len(value) != 2 or not all(is_number(v) for v in value)
             or not (0 <= value[0] < value[1])):
         raise InputError(where, f"{_short(list(value) if isinstance(value, tuple) else value)} "
                                 "(expected [start, end] in seconds, 0 <= start < end)")
@@ -317,19 +315,8 @@ def load_session(folder) -> Session:
     """Read and validate `<folder>/session.json`; InputError names the file and the field at fault."""
     folder = Path(folder)
     path = folder / SESSION_FILE
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(path, "not found (expected a session folder holding session.json)") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
-    return session_from_dict(data, folder=folder, where=path)
+    text = read_text(path, not_found="not found (expected a session folder holding session.json)")
+    return session_from_dict(parse_json(text, path), folder=folder, where=path)
 
 
 def save_session(folder, session: Session) -> Path:
@@ -384,28 +371,7 @@ def _copy(m: MarkerData) -> MarkerData:
 
 def _read_markers(path: Path, labels_map: Mapping | None, unit_scale: float = 1.0,
                   rate_hz: float | None = None) -> MarkerData:
-    return apply_label_map(read_raw_markers(path, unit_scale, rate_hz), labels_map, where=str(path))
-
-
-def read_raw_markers(path, unit_scale: float = 1.0, rate_hz: float | None = None) -> MarkerData:
-    """A marker file's points under the labels as the file writes them (no map, no renaming)."""
-    path = Path(path)
-    ext = path.suffix.lower()
-    if ext == ".c3d":
-        from handcal.devices.files.c3d_io import read_c3d
-        markers = read_c3d(path, unit_scale)
-    elif ext == ".tsv":
-        from handcal.devices.files.qualisys_tsv import read_qualisys_tsv
-        markers = read_qualisys_tsv(path, unit_scale=unit_scale)
-    elif ext == ".trc":
-        from handcal.devices.files.trc import read_trc
-        markers = read_trc(path)
-    elif ext == ".csv":
-        from handcal.devices.files.marker_csv import read_marker_csv
-        markers = read_marker_csv(path, rate_hz=rate_hz, unit_scale=unit_scale)
-    else:
-        raise InputError(path, f"unknown marker file type {ext or '(none)'!r} (expected {', '.join(MARKER_EXTENSIONS)})")
-    return markers
+    return apply_label_map(read_marker_file(path, unit_scale=unit_scale, rate_hz=rate_hz), labels_map, where=str(path))
 
 
 def _trial(session: Session, trial) -> tuple[int, Trial]:
@@ -441,8 +407,7 @@ def load_trial_markers(session: Session, trial, warnings=None) -> MarkerData:
     matched other than by their exact names."""
     i, t = _trial(session, trial)
     path = _trial_file(session, t, "markers")
-    scale = UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"]
-    m = read_markers(path, session.labels, scale, session.tracker.rate_hz)
+    m = read_markers(path, session.labels, session.tracker.unit_scale, session.tracker.rate_hz)
     window = t.window_s
     if window is not None:
         m = _cut_markers(m, window, f"{_session_file(session)}: trials[{i}].window_s")
@@ -476,8 +441,8 @@ def window_start_s(session: Session, trial) -> float:
     rate = None
     if t.markers is not None:
         try:
-            m = read_markers(_trial_file(session, t, "markers"), session.labels,
-                             UNIT_TO_MM[getattr(session.tracker, "units", None) or "mm"], session.tracker.rate_hz)
+            m = read_markers(_trial_file(session, t, "markers"), session.labels, session.tracker.unit_scale,
+                             session.tracker.rate_hz)
             rate = m.rate_hz
         except InputError:
             rate = None
@@ -514,15 +479,9 @@ def override_session(session: Session, labels=None, windows: Mapping | None = No
         value = labels
         if isinstance(labels, (str, Path)) and (str(labels).lower().endswith(".json") or Path(str(labels)).is_file()):
             path = Path(labels)
-            try:
-                value = json.loads(path.read_text(encoding="utf-8-sig"))
-            except FileNotFoundError:
-                raise InputError(path, "not found (expected a label map MAP.json or a preset name: "
-                                       f"{', '.join(PRESETS)})") from None
-            except (OSError, UnicodeDecodeError) as exc:
-                raise InputError(path, f"cannot be read ({exc})") from None
-            except json.JSONDecodeError as exc:
-                raise InputError(path, f"line {exc.lineno}, column {exc.colno}: invalid JSON ({exc.msg})") from None
+            text = read_text(path, not_found="not found (expected a label map MAP.json or a preset name: "
+                                             f"{', '.join(PRESETS)})", unreadable="cannot be read ({exc})")
+            value = parse_json(text, path)
             if isinstance(value, dict) and "labels" in value and len(value) == 1:
                 value = value["labels"]
             lmap, preset = resolve_labels(value, str(path))
