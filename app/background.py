@@ -1,6 +1,6 @@
 """Blocking back-end calls (an LSL stream search, opening a stream, building a geometry) off the GUI thread.
 
-    job = Background(controller.find_lsl_streams, 1.0)
+    job = Background(controller.devices.find_lsl_streams, 1.0)
     ... in the page's timer:  if job.done(): value = job.result()     (raises what the call raised)
 
 Only plain Python crosses the thread: the call gets no Qt object and the page reads its result on

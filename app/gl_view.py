@@ -159,7 +159,7 @@ class HandView3D(QtWidgets.QWidget):
     def _hand_model(self):
         if self._model is None:
             from handcal.hand_model.model import HandModel
-            s = self.controller.subject
+            s = self.controller.sessions.subject
             self._model = HandModel.anthropometric(s.hand_length_mm, s.palm_width_mm, side=s.side)
             self._place_camera_and_table(self._model)
         return self._model

@@ -2,13 +2,13 @@
 
     dlg = LabelMapDialog(controller, labels, seen={label: "98 %"}, current=map, where="static.tsv")
     dlg.accepted -> dlg.result_map()   spec label -> file label (+ "dorsum": [labels]), for
-                                       controller.set_files_label_map / set_lsl_label_map
+                                       controller.devices.set_files_label_map / set_lsl_label_map
 
 One row per label of the file, in its order (a row that renames is tinted): how much of the take it
 was seen, the handcal label it is taken as (or "not used", or "dorsum cluster": a marker rigid with the back of the hand that helps carry
 the hand frame), and how that was found. "Start from" fills the table with the map in use, the
-suggestions (`controller.suggest_labels`: presets, same names, words such as `R_Index_PIP`), a preset,
-or no map. Every edit is checked by the back end (`controller.check_label_map_for`): a label chosen
+suggestions (`controller.devices.suggest_labels`: presets, same names, words such as `R_Index_PIP`), a preset,
+or no map. Every edit is checked by the back end (`controller.devices.check_label_map_for`): a label chosen
 twice, or a map the labels do not fit, is said under the table and the map cannot be used. Under the table:
 what the chosen method can compute with the map (`controller.marker_support_for`); a map that allows no
 angle at all (no hand frame) cannot be used either.
@@ -61,7 +61,7 @@ class LabelMapDialog(QtWidgets.QDialog):
         if self.current:
             self.start.addItem("the map in use", "current")
         self.start.addItem("suggestions from the labels", "suggest")
-        for name in controller.label_presets():
+        for name in controller.devices.label_presets():
             self.start.addItem(f"preset {name}", f"preset:{name}")
         self.start.addItem("no map (the labels as they are)", "none")
         srow = QtWidgets.QHBoxLayout()
@@ -115,12 +115,12 @@ class LabelMapDialog(QtWidgets.QDialog):
         key = self.start.currentData()
         c = self.controller
         if key == "none":
-            match = c.check_label_map_for(self.labels, {})
+            match = c.devices.check_label_map_for(self.labels, {})
             rows = {f: s for s, f in match.mapping.items()}
             how = {f: match.how[s] for s, f in match.mapping.items()}
         else:
             given = self.current if key == "current" else key.split(":", 1)[1] if key.startswith("preset:") else None
-            sug = c.suggest_labels(self.labels, given)
+            sug = c.devices.suggest_labels(self.labels, given)
             rows = {f: s for s, f in sug.mapping.items()}
             rows.update({f: DORSUM for f in sug.dorsum})
             how = {f: sug.how.get(s, "") for s, f in sug.mapping.items()}
@@ -185,7 +185,7 @@ class LabelMapDialog(QtWidgets.QDialog):
         match = None
         if not problems:
             try:
-                match = self.controller.check_label_map_for(self.labels, self.result_map())
+                match = self.controller.devices.check_label_map_for(self.labels, self.result_map())
             except Exception as exc:            # InputError: the map does not fit these labels
                 problems.append(str(exc))
         self.problem.setText("\n".join(problems))
@@ -239,20 +239,20 @@ def open_file_label_map(controller, path, parent, on_done=None):
     on_done(error or None) then. Returns (dialog, None), or (None, the one-line reason the file cannot be read)."""
     from handcal.core.errors import InputError
     try:
-        survey = controller.survey_marker_file(path)
+        survey = controller.devices.survey_marker_file(path)
     except (InputError, OSError) as exc:
         return None, str(exc)
     seen = {s.label: seen_text(s.seen_fraction, s.n_gaps, s.longest_gap_s) for s in survey.labels}
     where = f"{survey.path.name} ({survey.format}, {survey.n_frames} frames at {survey.rate_hz:g} Hz)"
     labels = [s.label for s in survey.labels]
-    dlg = LabelMapDialog(controller, labels, seen, controller.files_label_map() or None, where,
+    dlg = LabelMapDialog(controller, labels, seen, controller.devices.files_label_map() or None, where,
                          controller.required_markers(), parent=parent)
 
     def used():
         error = None
         try:
-            controller.set_files_label_map(dlg.result_map())
-            controller.note_checked_marker_file(labels, survey.path.name)
+            controller.devices.set_files_label_map(dlg.result_map())
+            controller.marker_check.note_checked_file(labels, survey.path.name)
         except InputError as exc:
             error = str(exc)
         if on_done is not None:

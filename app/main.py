@@ -58,7 +58,7 @@ def run_wizard(simulate: bool | None = None, data_root=None, held_poses: bool = 
     c = wizard.controller
     if c.default_glove == "simulated":
         print("handcal: no 5DT glove found or --simulate given: running on SIMULATED devices", file=sys.stderr)
-    for r in c.recoveries:
+    for r in c.sessions.recoveries:
         print(f"handcal: {r.session}: " + (f"recovery failed: {r.error}" if r.error else
                                            f"recovered unfinished recording(s) {', '.join(r.trials)}"),
               file=sys.stderr)

@@ -81,9 +81,9 @@ class CalibrationWizard(QtWidgets.QWizard):
 
     def refresh_banner(self):
         c = self.controller
-        glove_sim = c.glove.simulated if c.glove is not None else c.default_glove == "simulated"
-        files = getattr(c, "files_mode", False)       # markers from the lab's tracker: never simulated
-        tracker_sim = (not files and (c.tracker.simulated if c.tracker is not None
+        glove_sim = c.devices.glove.simulated if c.devices.glove is not None else c.default_glove == "simulated"
+        files = c.devices.files_mode      # markers from the lab's tracker: never simulated
+        tracker_sim = (not files and (c.devices.tracker.simulated if c.devices.tracker is not None
                                       else c.default_tracker == "simulated"))
         sim = glove_sim or tracker_sim
         detail = ("no real glove or tracker" if glove_sim and tracker_sim else
@@ -110,18 +110,18 @@ class CalibrationWizard(QtWidgets.QWizard):
         """A step is done when its page's work is (a take recorded and passed or kept, the glove check
         passed, ...); the marker check counts once its page was left forward."""
         c = self.controller
-        if key in c.trials:
-            st = c.trials[key]
-            return st.trial is not None and st.accepted and not c.needs_marker_file(key)
+        if key in c.takes.trials:
+            st = c.takes.trials[key]
+            return st.trial is not None and st.accepted and not c.takes.needs_marker_file(key)
         if key == "subject":
-            return c.subject is not None
+            return c.sessions.subject is not None
         if key == "markers":
             ids = self.visitedIds()
             return self.page_ids["markers"] in ids and ids[-1] != self.page_ids["markers"]
         if key == "export":
-            return bool(c.process.exported)
+            return bool(c.processing.state.exported)
         if key == "review":
-            return c.process.result is not None and not c.process.stale
+            return c.processing.state.result is not None and not c.processing.state.stale
         if key == "try_live":                 # optional, nothing to finish there: never ticked
             return False
         page = self.page(self.page_ids[key])
@@ -133,7 +133,7 @@ class CalibrationWizard(QtWidgets.QWizard):
         c = self.controller
         if self.step_done(key):
             return "done"
-        if key in c.trials and c.recorded(key):
+        if key in c.takes.trials and c.takes.recorded(key):
             return "recorded"
         return ""
 
@@ -206,7 +206,7 @@ class CalibrationWizard(QtWidgets.QWizard):
     def confirm_leave_take(self) -> bool:
         """True to leave the page. During a take asks first (Stop and go back / Keep recording, Keep recording
         the default): leaving stops the recording, and the samples so far become this step's take."""
-        if not self.controller.recording:
+        if not self.controller.takes.recording:
             return True
         return self._ask("back_box", "Stop the recording?", "Stop the recording and go back?",
                          "Going back stops the take now. The samples recorded so far are saved as this "
@@ -266,7 +266,7 @@ class CalibrationWizard(QtWidgets.QWizard):
         if warning is None:
             return True
         return self._ask("quit_box", "Quit handcal?",
-                         "Stop the recording and quit?" if self.controller.recording else "Quit the calibration?",
+                         "Stop the recording and quit?" if self.controller.takes.recording else "Quit the calibration?",
                          warning, "Quit", "Keep working")
 
     def done(self, result):

@@ -53,7 +53,7 @@ class WornFakeGlove(FakeGlove):
 def worn_on(controller):
     """movement() for a WornFakeGlove: the wizard's simulated hand's movement (its tracker is simulated)."""
     def movement():
-        hand = controller.simulated_hand
+        hand = controller.devices.simulated_hand
         return hand.movement_kind if hand is not None else "static"
     return movement
 

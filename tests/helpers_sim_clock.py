@@ -13,42 +13,42 @@ WAIT_MS = 120_000          # a guard against a hang, not a speed requirement
 
 def pause(c):
     """Stop the controller's simulated hand where it is; returns its clock."""
-    hand = c.simulated_hand
+    hand = c.devices.simulated_hand
     hand.clock.pause_at(hand.now())
     return hand.clock
 
 
 def step(c, seconds: float) -> None:
     """Let the simulated sources emit `seconds` more subject time, then pause again."""
-    c.simulated_hand.clock.step(seconds)
+    c.devices.simulated_hand.clock.step(seconds)
 
 
 def record_take(page, c, qtbot, during=None):
     """Press Record (or Redo) on a trial page and run the clock through the countdown and the step's
     duration; returns once the take is saved and checked. during(): called half-way (a screenshot)."""
     name, duration = page.step.name, page.step.duration_s
-    before = c.trials[name].trial
+    before = c.takes.trials[name].trial
     (page.record_btn if not page.record_btn.isHidden() else page.redo_btn).click()
     step(c, trial_page.COUNTDOWN_S + 0.05)
-    qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
     done = 0.0
     if during is not None:
         done = 0.5 * duration
         step(c, done)
-        qtbot.waitUntil(lambda: page.countdown.text().startswith("REC") and c.recording_elapsed_s() >= done - 0.1,
+        qtbot.waitUntil(lambda: page.countdown.text().startswith("REC") and c.takes.recording_elapsed_s() >= done - 0.1,
                         timeout=WAIT_MS)
         during()
     step(c, duration - done + 0.05)
-    qtbot.waitUntil(lambda: c.trials[name].trial is not before and not c.recording, timeout=WAIT_MS)
-    return c.trials[name]
+    qtbot.waitUntil(lambda: c.takes.trials[name].trial is not before and not c.takes.recording, timeout=WAIT_MS)
+    return c.takes.trials[name]
 
 
 def take_window(c, name):
     """The take's recording window (session.json) as simulated times (start, stop)."""
     from handcal.devices.files.session_io import load_session
-    take = c.trials[name].trial.name
-    window = load_session(c.session_folder).extra["recordings"][take]["window"]
-    hand = c.simulated_hand
+    take = c.takes.trials[name].trial.name
+    window = load_session(c.sessions.folder).extra["recordings"][take]["window"]
+    hand = c.devices.simulated_hand
     return float(hand.sim_time(window["start_s"])), float(hand.sim_time(window["stop_s"]))
 
 
@@ -59,7 +59,7 @@ class hurried:
     def __init__(self, c, speed: float = 12.0):
         live = [s for s in (c.devices.glove, c.devices.tracker) if s is not None]
         every = all(s.simulated for s in live)           # a real source's clock cannot be hurried along
-        self.clock = c.simulated_hand.clock if c.simulated_hand is not None and every else None
+        self.clock = c.devices.simulated_hand.clock if c.devices.simulated_hand is not None and every else None
         self.speed = speed
 
     def __enter__(self):
@@ -85,7 +85,7 @@ def pass_glove_check(w, qtbot, stepped: bool = True, max_s: float = 200.0):
         return
     t = 0.0
     while not page.isComplete():
-        assert t < max_s, f"glove check not passed after {t:g} s: {c.glove_check_report.messages}"
+        assert t < max_s, f"glove check not passed after {t:g} s: {c.glove_checks.report.messages}"
         step(c, 0.5)
         t += 0.5
         page.poll()

@@ -81,7 +81,7 @@ def run_paused(w, qtbot, seconds: float = 1.0):
     """Once the simulated sources exist: pause their clock and let `seconds` of subject time stream
     (unpaced wizards, speed=inf); returns the clock."""
     c = w.controller
-    qtbot.waitUntil(lambda: c.simulated_hand is not None, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: c.devices.simulated_hand is not None, timeout=WAIT_MS)
     clock = pause(c)
     step(c, seconds)
     return clock

@@ -58,10 +58,10 @@ def main(data_root: str, prefix: str) -> None:
     page = w.trial_pages["static"]
     until(lambda: w.currentPage() is page)
     dump = emission_dump(prefix)
-    c.tracker.add_sink(dump("markers"))               # before the recorder's sinks
-    c.glove.add_sink(dump("glove"))
+    c.devices.tracker.add_sink(dump("markers"))               # before the recorder's sinks
+    c.devices.glove.add_sink(dump("glove"))
     page.record_btn.click()
-    until(lambda: c.recording)
+    until(lambda: c.takes.recording)
     while True:                                       # the GUI keeps running until SIGKILL
         qapp.processEvents()
         time.sleep(0.01)

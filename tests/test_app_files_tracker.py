@@ -47,7 +47,7 @@ def _lab_export(src: Path, dst: Path, seconds: float) -> Path:
 
 def _glove_seconds(c, name) -> float:
     from handcal.devices.files.session_io import load_session, load_trial_glove
-    g = load_trial_glove(load_session(c.session_folder), c.trials[name].trial.name)
+    g = load_trial_glove(load_session(c.sessions.folder), c.takes.trials[name].trial.name)
     return float(g.time_s[-1] - g.time_s[0])
 
 
@@ -62,7 +62,7 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
     c = w.controller
     try:
         dp = to_devices(w, qtbot, tracker="files")    # from the lab's tracker: only the glove must run
-        assert c.files_mode and c.tracker is None and c.files_label_map() == {}
+        assert c.devices.files_mode and c.devices.tracker is None and c.devices.files_label_map() == {}
         assert dp.preset.isEnabled()
         run_paused(w, qtbot)
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
@@ -90,11 +90,11 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         assert "same take" in page.files_note.text() and "\u00b10.5 s" in page.files_note.text()
         assert not page.choose_btn.isEnabled()                      # nothing recorded yet
         _record(page, c, qtbot, "static")
-        st = c.trials["static"]
-        assert c.needs_marker_file("static") and st.trial.markers is None and st.trial.glove
+        st = c.takes.trials["static"]
+        assert c.takes.needs_marker_file("static") and st.trial.markers is None and st.trial.glove
         assert page.choose_btn.isEnabled() and not page.isComplete()
         assert "choose this take's marker file" in page.quality.text()
-        glove_csv = c.session_folder / st.trial.glove
+        glove_csv = c.sessions.folder / st.trial.glove
         glove_bytes = glove_csv.read_bytes()
 
         bad = tmp_path / "bad.c3d"
@@ -102,11 +102,11 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         page.choose_marker_file(bad)
         msg = page.marker_msg.text()
         assert page.marker_msg.isVisible() and str(bad) in msg and "\n" not in msg
-        assert c.needs_marker_file("static") and not page.isComplete()
+        assert c.takes.needs_marker_file("static") and not page.isComplete()
         assert glove_csv.read_bytes() == glove_bytes                 # the glove take stays
-        saved = load_session(c.session_folder).trial(st.trial.name)
+        saved = load_session(c.sessions.folder).trial(st.trial.name)
         assert saved.glove == st.trial.glove and saved.markers is None
-        assert not (c.session_folder / f"{st.trial.name}.c3d").exists()
+        assert not (c.sessions.folder / f"{st.trial.name}.c3d").exists()
         save_shot(w, "files_04_static_bad_file", tmp_path)
 
         static_file = _lab_export(lab_session / "static.c3d", tmp_path / "lab_export" / "static.c3d",
@@ -114,10 +114,10 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         page.choose_marker_file(static_file)
         assert not page.marker_msg.isVisible() and not page.marker_warn.isVisible()
         assert st.trial.markers == f"{st.trial.name}.c3d"
-        saved = load_session(c.session_folder).trial(st.trial.name)
+        saved = load_session(c.sessions.folder).trial(st.trial.name)
         assert saved.markers == st.trial.markers and saved.glove == st.trial.glove
         assert saved.extra["markers_imported_from"] == str(static_file.resolve())
-        imported = read_markers(c.session_folder / saved.markers)
+        imported = read_markers(c.sessions.folder / saved.markers)
         lab = read_markers(static_file)
         assert imported.labels == lab.labels and _same(imported.points, lab.points)
         assert st.report is not None and st.report.ok, (st.error, st.report and st.report.messages)
@@ -131,19 +131,19 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         _record(page, c, qtbot, "mcp_fe")
         trc = _lab_export(lab_session / "mcp_fe.c3d", tmp_path / "lab_export" / "mcp_fe.trc",
                           _glove_seconds(c, "mcp_fe"))
-        state = c.import_marker_file("mcp_fe", trc)
+        state = c.markers.import_file("mcp_fe", trc)
         assert state.marker_error is None and state.trial.markers == f"{state.trial.name}.c3d"
         assert state.report is not None and state.report.ok, (state.error, state.report and state.report.messages)
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)   # page polls
         assert page.isComplete() and page.marker_path.text() == str(trc.resolve())
         assert not page.marker_warn.isVisible() and "No marker angles live" in page.angles_note.text()
         save_shot(w, "files_05_mcp_fe", tmp_path)
-        session = load_session(c.session_folder)
+        session = load_session(c.sessions.folder)
         assert [(t.kind, t.markers is not None, t.glove is not None) for t in session.trials] == [
             ("static", True, True), ("mcp_fe", True, True)]
         assert session.tracker.model.startswith("lab tracker") and session.tracker.rate_hz == lab.rate_hz
         assert session.extra["wizard"]["tracker_source"] == "files"
-        assert not (c.session_folder / ".recording").exists() or not any((c.session_folder / ".recording").iterdir())
+        assert not (c.sessions.folder / ".recording").exists() or not any((c.sessions.folder / ".recording").iterdir())
     finally:
         c.shutdown()
 
@@ -161,12 +161,12 @@ def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_sessi
                          glove_enumerator=lambda: [], recover=False)
     try:
         c.set_subject("S02", "right", 190, 85)
-        c.set_glove("simulated")
+        c.devices.set_glove("simulated")
         clock = pause(c)
         with pytest.raises(Exception, match="unknown preset"):
-            c.set_tracker("files", labels_preset="no-such-preset")
-        c.set_tracker("files", labels_preset="qualisys-dfki-glove")
-        assert c.files_mode and c.source_problems() == []
+            c.devices.set_tracker("files", labels_preset="no-such-preset")
+        c.devices.set_tracker("files", labels_preset="qualisys-dfki-glove")
+        assert c.devices.files_mode and c.devices.source_problems() == []
         preset = PRESETS["qualisys-dfki-glove"]
         # the lab's static file with the DFKI glove's labels for the mapped markers
         lab = read_markers(lab_session / "static.c3d")
@@ -174,42 +174,42 @@ def test_import_applies_the_label_preset_and_checks_the_take(tmp_path, lab_sessi
         exported = tmp_path / "static_dfki.c3d"
         write_c3d(exported, MarkerData(file_labels, lab.points, lab.rate_hz))
 
-        before = c.import_marker_file("static", exported)           # no glove take yet
+        before = c.markers.import_file("static", exported)           # no glove take yet
         assert before.marker_error and before.trial is None
 
         clock.step(0.5)
         c.start_recording("static")
         clock.step(7.0)                                              # 7 s of subject time
         c.stop_recording()
-        assert c.needs_marker_file("static") and c.trials["static"].report is None
-        st = c.import_marker_file("static", exported)
-        assert st.marker_error is None and not c.needs_marker_file("static")
-        imported = read_markers(c.session_folder / st.trial.markers)
+        assert c.takes.needs_marker_file("static") and c.takes.trials["static"].report is None
+        st = c.markers.import_file("static", exported)
+        assert st.marker_error is None and not c.takes.needs_marker_file("static")
+        imported = read_markers(c.sessions.folder / st.trial.markers)
         assert "CAP" in imported.labels and "hand_top" not in imported.labels   # preset applied
         assert _same(imported.get("CAP"), lab.get("CAP"))
-        assert load_session(c.session_folder).extra["wizard"]["labels_preset"] == "qualisys-dfki-glove"
+        assert load_session(c.sessions.folder).extra["wizard"]["labels_preset"] == "qualisys-dfki-glove"
 
         # a 0.5-s piece of the take: not the same take, said plainly (but imported)
         short = tmp_path / "short.c3d"
         n = int(0.5 * lab.rate_hz)
         write_c3d(short, MarkerData(file_labels, lab.points[:n], lab.rate_hz))
-        st = c.import_marker_file("static", short)
+        st = c.markers.import_file("static", short)
         assert st.marker_error is None and st.marker_warning and "same take" in st.marker_warning
 
         # unknown extension: one line naming the file, the take keeps its markers
         other = tmp_path / "markers.xyz"
         other.write_text("1 2 3\n")
         kept = st.trial
-        st = c.import_marker_file("static", other)
+        st = c.markers.import_file("static", other)
         assert str(other) in st.marker_error and "\n" not in st.marker_error and st.trial == kept
 
         # a redo is a new glove take that needs its own marker file; the first stays on disk
         c.start_recording("static")
         clock.step(5.0)
         c.stop_recording()
-        assert c.trials["static"].trial.name == "static_2" and c.needs_marker_file("static")
-        assert (c.session_folder / "static.c3d").is_file()
-        assert c.trials["static"].marker_error is None and c.trials["static"].marker_warning is None
+        assert c.takes.trials["static"].trial.name == "static_2" and c.takes.needs_marker_file("static")
+        assert (c.sessions.folder / "static.c3d").is_file()
+        assert c.takes.trials["static"].marker_error is None and c.takes.trials["static"].marker_warning is None
     finally:
         c.shutdown()
 
@@ -245,20 +245,20 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
     true = {}
     try:
         c.set_subject("S03", "right", 190, 85)
-        c.set_glove("simulated")
-        c.set_tracker("files")
+        c.devices.set_glove("simulated")
+        c.devices.set_tracker("files")
         clock = pause(c)
-        lab_tracker = c._simulation_pair()[0]        # the lab's own tracker: not the wizard's
+        lab_tracker = c.devices._simulation_pair()[0]        # the lab's own tracker: not the wizard's
         lab_tracker.add_sink(capture)
         lab_tracker.start()
-        for k, (name, state) in enumerate(c.trials.items()):
-            c.set_movement(state.step.kind)
+        for k, (name, state) in enumerate(c.takes.trials.items()):
+            c.devices.set_movement(state.step.kind)
             clock.step(0.6)                           # the 0.5-s blend into the movement
             c.start_recording(name)
             clock.step(state.step.duration_s)
             take = c.stop_recording().trial.name
             clock.step(0.3)                           # the lab file may run on a little after the take
-            session = load_session(c.session_folder)
+            session = load_session(c.sessions.folder)
             origin = session.extra["recordings"][take]["origin_source_clock_s"]
             glove = load_trial_glove(session, session.trial(take))
             with lock:
@@ -268,22 +268,22 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
             lab_file = tmp_path / "lab" / f"{name}.c3d"
             lab_file.parent.mkdir(exist_ok=True)
             write_c3d(lab_file, MarkerData(tuple(lab_tracker.names), pts[sel], lab_tracker.rate_hz))
-            true[name] = c.glove.lag_s + (t[sel][0] - origin)     # glove t shows the file's t - this
-            st = c.import_marker_file(name, lab_file)
+            true[name] = c.devices.glove.lag_s + (t[sel][0] - origin)     # glove t shows the file's t - this
+            st = c.markers.import_file(name, lab_file)
             assert st.marker_error is None and st.marker_warning is None, (name, st.marker_error, st.marker_warning)
             if not (st.report and st.report.ok):
-                c.accept_anyway(name)
-        assert c.all_recorded() and not any(c.needs_marker_file(n) for n in c.trials)
+                c.takes.accept_anyway(name)
+        assert c.takes.all_recorded() and not any(c.takes.needs_marker_file(n) for n in c.takes.trials)
         lab_tracker.stop()
-        result = c.run_processing()
-        cal_path, report_path = c.export()
+        result = c.processing.run()
+        cal_path, report_path = c.processing.export()
         cal = json.loads(Path(cal_path).read_text())
         jsonschema.validate(cal, schema())
         assert report_path.is_file() and "per-take offsets" in report_path.read_text()
         # every take its own offset (a take where nothing moved would get the median, and say so)
         offsets = cal["lag"]["take_offsets_s"]
-        assert set(offsets) == set(c.trials) and cal["lag_s"] == 0.0
-        errors_ms = {n: 1000 * (offsets[n] - true[n]) for n in offsets if c.trials[n].step.kind != "static"}
+        assert set(offsets) == set(c.takes.trials) and cal["lag_s"] == 0.0
+        errors_ms = {n: 1000 * (offsets[n] - true[n]) for n in offsets if c.takes.trials[n].step.kind != "static"}
         # the bounds of the offline test (measured through the wizard: flexing 13 ms, ab-ad 23, thumb 45)
         assert all(abs(e) < BOUND_MS[n.split("_v")[0]] for n, e in errors_ms.items()), \
             " ".join(f"{n}={e:.0f}" for n, e in errors_ms.items())
@@ -291,8 +291,8 @@ def test_a_files_session_processes_to_a_calibration(tmp_path):
         rms = {k: s["validation"]["rms_deg"] for k, s in cal["sensors"].items()}
         assert max(rms.values()) < 5.0 and float(np.median(list(rms.values()))) < 2.5, rms
         # one lag for every take instead (the median offset) calibrates the same session worse
-        one_lag = process_session(c.session_folder, ProcessOptions(
-            calibrate_against=c.process_options().calibrate_against, lag=float(np.median(list(offsets.values())))))
+        one_lag = process_session(c.sessions.folder, ProcessOptions(
+            calibrate_against=c.processing.options().calibrate_against, lag=float(np.median(list(offsets.values())))))
         rms_one = {k: s["validation"]["rms_deg"] for k, s in one_lag.calibration["sensors"].items()}
         assert float(np.median(list(rms_one.values()))) > 1.3 * float(np.median(list(rms.values()))), (rms, rms_one)
     finally:

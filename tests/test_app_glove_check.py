@@ -52,25 +52,25 @@ def test_the_check_waits_for_three_fists_shows_min_max_and_judges_moves_against_
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
     try:
         page, c = _to_glove_check(w, qtbot)
-        hand = c.simulated_hand
+        hand = c.devices.simulated_hand
         weak = SENSORS_5DT14.index("ring_far")
         hand.glove.gain[weak] *= 0.05                 # a fibre half out of its pocket: a small fraction of its span
         _run(w, 2.75)
-        assert c.glove_check_step == "bend" and not page.isComplete()      # 2.75 s: not three fists yet
+        assert c.glove_checks.phase == "bend" and not page.isComplete()      # 2.75 s: not three fists yet
         assert "seen" in page.step_labels["bend"].text() and f"of {REPS_RANGE}" in page.step_labels["bend"].text()
         rows = {r[0]: r for r in page.bars.rows}
         name, lo, hi = rows["Index knuckle sensor"][:3]
         assert np.isfinite(lo) and np.isfinite(hi) and hi > lo             # min / max shown per sensor
         save_shot(w, "glove_check_bend_1280x800", tmp_path)
         t = 2.75
-        while c.glove_check_step == "bend":
+        while c.glove_checks.phase == "bend":
             assert t < 40, "three fists not seen in 40 s"
             _run(w, 0.5)
             t += 0.5
         from handcal.devices.simulator.movements import CYCLE_S
         assert t >= 2 * CYCLE_S            # three slow fists take at least about two cycles of the movement
         _run(w, 140)
-        r = c.glove_check_report
+        r = c.glove_checks.report
         s = {x.sensor: x for x in r.sensors}
         assert s["ring_far"].state == "stuck", s["ring_far"]
         need = MOVES_SHARE * usual_span("ring_far")
@@ -89,7 +89,7 @@ def test_the_check_waits_for_three_fists_shows_min_max_and_judges_moves_against_
         c.ensure_session_folder()
         c._save_session()
         from handcal.devices.files.session_io import load_session
-        broken = load_session(c.session_folder).glove.broken_sensors
+        broken = load_session(c.sessions.folder).glove.broken_sensors
         assert set(broken) == {"ring_far"}
         assert broken["ring_far"].startswith("hardly moves (") and broken["ring_far"].endswith(
             "accepted at the glove check")
@@ -101,20 +101,20 @@ def test_a_flat_sensor_accepted_as_broken_is_written_to_glove_broken_sensors(qtb
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
     try:
         page, c = _to_glove_check(w, qtbot)
-        g = c.simulated_hand.glove
+        g = c.devices.simulated_hand.glove
         i = SENSORS_5DT14.index("ring_far")
         g.gain[i], g.offset[i], g.noise_counts[i], g.step[i] = 0.0, 1234.0, 0.0, 1.0   # flat at 1234 counts
         _run(w, 20)
-        s = {x.sensor: x for x in c.glove_check_report.sensors}
+        s = {x.sensor: x for x in c.glove_checks.report.sensors}
         assert s["ring_far"].state == "dead"
         page.accept_sensor("ring_far")
         pass_glove_check(w, qtbot)
-        assert c.glove_order_result().confirmed               # its movement was not asked for
-        assert "ring_far" not in c.glove_order_result().answers
+        assert c.glove_checks.order_result().confirmed               # its movement was not asked for
+        assert "ring_far" not in c.glove_checks.order_result().answers
         c.ensure_session_folder()
         c._save_session()
         from handcal.devices.files.session_io import load_session
-        session = load_session(c.session_folder)
+        session = load_session(c.sessions.folder)
         assert dict(session.glove.broken_sensors) == {"ring_far": "flat at 1234 counts, accepted at the glove check"}
         assert session.extra["wizard"]["glove_check"]["accepted_broken"][0]["sensor"] == "ring_far"
     finally:
@@ -131,11 +131,11 @@ def test_a_drawn_glove_order_is_named_corrected_and_reaches_the_recordings(qtbot
         c.devices.glove.set_wiring(wiring)
         nxt = w.button(QtWidgets.QWizard.NextButton)
         t = 0.0
-        while c.glove_check_step != "done":
-            assert t < 200, f"check not through in 200 s: step {c.glove_check_step}"
+        while c.glove_checks.phase != "done":
+            assert t < 200, f"check not through in 200 s: step {c.glove_checks.phase}"
             _run(w, 0.5)
             t += 0.5
-        res = c.glove_order_result()
+        res = c.glove_checks.order_result()
         assert res.complete and not res.confirmed
         assert res.sensor_map == wiring                           # the simulator's hardware order, found
         text = page.order_text.text()
@@ -154,23 +154,23 @@ def test_a_drawn_glove_order_is_named_corrected_and_reaches_the_recordings(qtbot
         w.resize(1280, 800)
         page.use_order()
         assert c.devices.glove.sensor_map == wiring
-        assert page.isComplete(), c.glove_check_report.messages
+        assert page.isComplete(), c.glove_checks.report.messages
         assert "corrected order" in page.status.text()
         save_shot(w, f"glove_check_corrected_{seed}_1280x800", tmp_path)
         # every later block holds the corrected columns: each matches its real sensor's ground truth
         src = c.devices.glove
         seq = src.buffer.seq
-        c.glove_check_movement("bend")
+        c.glove_checks.ask_movement("bend")
         step(c, 6.0)
         _, ts, raw, _ = src.buffer.read_since(seq)
-        truth = _true_counts(c.simulated_hand, src, ts)
+        truth = _true_counts(c.devices.simulated_hand, src, ts)
         for j, s in enumerate(SENSORS_5DT14):
             if np.std(truth[:, j]) > 20:
                 assert np.corrcoef(raw[:, j], truth[:, j])[0, 1] > 0.98, s
         c.ensure_session_folder()
         c._save_session()
         from handcal.devices.files.session_io import load_session
-        session = load_session(c.session_folder)
+        session = load_session(c.sessions.folder)
         assert dict(session.glove.sensor_map) == wiring
         assert session.extra["wizard"]["glove_check"]["order"]["corrected"] == wiring
     finally:
@@ -192,7 +192,7 @@ def test_a_glove_in_the_sdk_order_is_confirmed_without_a_question(qtbot, qapp, t
     try:
         page, c = _to_glove_check(w, qtbot)
         t = pass_glove_check(w, qtbot)
-        res = c.glove_order_result()
+        res = c.glove_checks.order_result()
         assert res.confirmed and res.sensor_map == {} and all(k == v for k, v in res.answers.items())
         assert t > 60          # three fists, three spreads and 14 single movements twice each were made
         assert page.use_order_btn.isHidden() and "answers to its own" in page.order_text.text()
@@ -215,22 +215,22 @@ def test_ask_again_forgets_a_movement_and_asks_it_anew(qtbot, qapp, tmp_path):
     w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
     try:
         page, c = _to_glove_check(w, qtbot)
-        while c.glove_check_step != "order":
+        while c.glove_checks.phase != "order":
             _run(w, 0.5)
         _run(w, 1.0)
-        first = c.glove_order_progress().prompt.sensor
+        first = c.glove_checks.order_progress().prompt.sensor
         assert not page.again_btn.isHidden() and "Movement 1 of 14" in page.prompt.text()
         save_shot(w, "glove_check_single_movement_1280x800", tmp_path)
         w.resize(1024, 700)
-        while c.glove_order_progress().reps < 1:
+        while c.glove_checks.order_progress().reps < 1:
             _run(w, 0.5)
         assert "Answering most: Index knuckle sensor" in page.prompt.text(), page.prompt.text()
         save_shot(w, "glove_check_single_movement_answering_1024x700", tmp_path)
-        while c.glove_order_progress().prompt.sensor == first:
+        while c.glove_checks.order_progress().prompt.sensor == first:
             _run(w, 0.5)
         page.redo_movement(first)
-        assert c.glove_order_progress().prompt.sensor == first and c.glove_order_progress().reps == 0
-        assert c.simulated_hand.movement_kind == f"check:{first}"
+        assert c.glove_checks.order_progress().prompt.sensor == first and c.glove_checks.order_progress().reps == 0
+        assert c.devices.simulated_hand.movement_kind == f"check:{first}"
     finally:
         w.controller.shutdown()
 
@@ -249,16 +249,16 @@ def test_a_5dt_glove_writes_its_raw_reports_from_the_glove_check(qtbot, qapp, tm
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
         next_page(w, qtbot)
         page = w.glove_check_page
-        qtbot.waitUntil(lambda: c.glove_check_report is not None and c.glove_check_report.n_samples > 30,
+        qtbot.waitUntil(lambda: c.glove_checks.report is not None and c.glove_checks.report.n_samples > 30,
                         timeout=WAIT_MS)
         page.poll()
-        assert page.raw_btn.isEnabled() and c.glove_can_write_raw
+        assert page.raw_btn.isEnabled() and c.glove_checks.can_write_raw
         path = tmp_path / "lab" / "our_glove.txt"
         page.start_raw_log(path)
         assert "Stop writing" in page.raw_btn.text() and str(path) in page.raw_label.text()
         save_shot(w, "glove_check_raw_reports_1280x800", tmp_path)
-        n0 = c.glove.reports_read
-        qtbot.waitUntil(lambda: c.glove.reports_read > n0 + 100, timeout=WAIT_MS)
+        n0 = c.devices.glove.reports_read
+        qtbot.waitUntil(lambda: c.devices.glove.reports_read > n0 + 100, timeout=WAIT_MS)
         n = page.stop_raw_log()
         assert f"{n} raw reports written." == page.raw_label.text() and n > 100
         head, rows = read_raw_log(path)
@@ -281,11 +281,11 @@ def test_a_replay_skips_the_order_step(tmp_path):
         c.set_subject("S01", "right", 190, 85)
         c.devices.set_glove("replay", folder)
         end = time.monotonic() + 120
-        while not c.glove_check_passed():
-            assert time.monotonic() < end, (c.glove_check_step, c.glove_check_report.messages)
-            c.poll_glove_check()
+        while not c.glove_checks.passed():
+            assert time.monotonic() < end, (c.glove_checks.phase, c.glove_checks.report.messages)
+            c.glove_checks.poll()
             time.sleep(0.05)
-        assert c.glove_check_step == "done" and c.glove_order_result() is None and c.glove.sensor_map == {}
+        assert c.glove_checks.phase == "done" and c.glove_checks.order_result() is None and c.devices.glove.sensor_map == {}
         assert c.devices.source_message is None                 # no single movement asked of the replay
     finally:
         c.shutdown()

@@ -35,7 +35,7 @@ def test_wizard_goes_on_without_the_held_poses(qtbot, qapp, tmp_path):
     qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())
     page = w.trial_pages["fist"]
     assert page.isComplete() and not w.trial_pages["static"].isComplete()
-    assert not c.all_recorded()             # the movements are still to record; the held poses never block
+    assert not c.takes.all_recorded()             # the movements are still to record; the held poses never block
     w.resize(1280, 800)
     w.setStartId(w.page_ids["fist"])
     w.show()

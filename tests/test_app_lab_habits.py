@@ -38,15 +38,15 @@ def test_operator_and_notes_go_to_session_json_and_the_report(qtbot, qapp, tmp_p
         _shots(w, "habits_subject", tmp_path)
         walk_to_trials(w, qtbot)                       # Next from the subject page, on to the first take
         record_take(w.trial_pages["static"], c, qtbot)
-        meta = json.loads((c.session_folder / "session.json").read_text(encoding="utf-8"))
+        meta = json.loads((c.sessions.folder / "session.json").read_text(encoding="utf-8"))
         assert meta["operator"] == "A. Kovač" and meta["notes"] == "Room 21 °C.\nGlove size M, <new> velcro."
-        facts = device_facts(SimpleNamespace(calibration={}, session_path=c.session_folder))
+        facts = device_facts(SimpleNamespace(calibration={}, session_path=c.sessions.folder))
         html = _devices_html(facts)
         assert "<td>Operator</td>" in html and "A. Kovač" in html
         assert "Room 21 °C.<br>Glove size M, &lt;new&gt; velcro." in html      # escaped, line breaks kept
         # a continued session keeps them (nothing typed on the later start)
         later = SessionStore(tmp_path / "data", recover=False)
-        later.open_for_resume(c.session_folder)
+        later.open_for_resume(c.sessions.folder)
         assert (later.operator, later.notes) == ("A. Kovač", meta["notes"])
     finally:
         c.shutdown()
@@ -60,24 +60,24 @@ def test_marker_strip_shows_what_the_tracker_sees_during_a_take(qtbot, qapp, tmp
         page = w.trial_pages["static"]
         page.record_btn.click()
         step(c, trial_page.COUNTDOWN_S + 0.05)
-        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
         step(c, 1.0)
         page.poll()
         strip = page.marker_strip
         assert not strip.isHidden() and list(strip.seen) == list(c.expected_markers())
         # the strip is what the newest frames in the tracker's buffer hold, marker by marker
-        _, pts = c.tracker.buffer.latest(int(trial_page.MARKER_STRIP_WINDOW_S * c.tracker.rate_hz))
+        _, pts = c.devices.tracker.buffer.latest(int(trial_page.MARKER_STRIP_WINDOW_S * c.devices.tracker.rate_hz))
         seen_now = np.isfinite(pts).all(axis=2).mean(axis=0) >= 0.8
-        names = list(c.tracker.names)
+        names = list(c.devices.tracker.names)
         assert strip.seen == {lab: bool(seen_now[names.index(lab)]) for lab in strip.seen}
         assert strip.summary().endswith(f"of {len(strip.seen)} markers seen")
         painted = strip.repaints
         page.poll()
         assert strip.repaints == painted            # nothing changed: no repaint
-        c.tracker.occlusion = 0.9                   # the cameras lose most markers
+        c.devices.tracker.occlusion = 0.9                   # the cameras lose most markers
         step(c, 0.5)
         page.poll()
-        _, pts = c.tracker.buffer.latest(int(trial_page.MARKER_STRIP_WINDOW_S * c.tracker.rate_hz))
+        _, pts = c.devices.tracker.buffer.latest(int(trial_page.MARKER_STRIP_WINDOW_S * c.devices.tracker.rate_hz))
         seen_now = np.isfinite(pts).all(axis=2).mean(axis=0) >= 0.8
         assert strip.seen == {lab: bool(seen_now[names.index(lab)]) for lab in strip.seen}
         assert not all(strip.seen.values()) and strip.repaints > painted

@@ -82,7 +82,7 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         dp.units.setCurrentIndex(dp.units.findData("m"))
         dp.csv_rate.setText("60")
         dp.csv_rate.editingFinished.emit()
-        assert (c.files_units, c.files_csv_rate_hz) == ("m", 60.0)
+        assert (c.devices.files_units, c.devices.files_csv_rate_hz) == ("m", 60.0)
         assert "none - the files must use handcal's labels" in dp.map_text.text()
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
         next_page(w, qtbot)
@@ -98,9 +98,9 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         page.window_start.setText(f"{window[0]:g}")
         page.window_end.setText(f"{window[1]:.4f}")
         page.choose_marker_file(csv)
-        st = c.trials["static"]
+        st = c.takes.trials["static"]
         # labels that do not map: a labels problem, shown with its fix, never "redo the movement"
-        assert st.labels_problem and st.report is None and st.marker_error is None and c.needs_marker_file("static")
+        assert st.labels_problem and st.report is None and st.marker_error is None and c.takes.needs_marker_file("static")
         assert page.labels_msg.isVisible() and page.fix_labels_btn.isVisible()
         assert "CAP, MCP2, MCP3, MCP4, MCP5 not in the file" in page.labels_msg.text()
         assert "R_Index_PIP" in page.labels_msg.toolTip()
@@ -127,19 +127,19 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         expected = {spec: lab for spec, lab in LAB_NAMES.items()}
         assert dlg.result_map() == expected
         dlg.use_btn.click()                                      # saved, and the same file imported again
-        assert c.files_label_map() == expected
-        st = c.trials["static"]
+        assert c.devices.files_label_map() == expected
+        st = c.takes.trials["static"]
         assert st.labels_problem is None and st.marker_error is None, (st.labels_problem, st.marker_error)
         assert st.report is not None and st.report.ok, st.report and st.report.messages
         assert not page.labels_msg.isVisible() and page.isComplete()
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)
         assert not page.marker_warn.isVisible()                  # the window is as long as the glove take
         _shot(w, "labelmap_04_static_imported", tmp_path, small=True)
-        imported = read_markers(c.session_folder / st.trial.markers)
+        imported = read_markers(c.sessions.folder / st.trial.markers)
         assert imported.labels[:21] == SPEC_LABELS and "pillow" in imported.labels
         assert imported.n_frames == static.n_frames            # only the window: the static pose itself
         np.testing.assert_allclose(imported.points[:, :21], static.points, rtol=0, atol=1e-3)
-        session = load_session(c.session_folder)
+        session = load_session(c.sessions.folder)
         saved = session.trial(st.trial.name)
         assert saved.extra["markers_window_s"] == pytest.approx([window[0], round(window[1], 4)])
         wiz = session.extra["wizard"]
@@ -153,7 +153,7 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         mirrored = tmp_path / "lab" / "take02.c3d"
         write_c3d(mirrored, MarkerData(tuple(LAB_NAMES[lab] for lab in move.labels), move.points[:n], move.rate_hz))
         page.choose_marker_file(mirrored)
-        st = c.trials["mcp_fe"]
+        st = c.takes.trials["mcp_fe"]
         assert st.marker_error is None and st.labels_problem is None and st.trial.markers
         assert page.marker_notes.isVisible() and "left hand" in page.marker_notes.text()
         assert page.marker_notes.text().startswith("Checked at import:")
@@ -172,8 +172,8 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         dp.preset.setCurrentIndex(dp.preset.findData("qualisys-dfki-glove"))
         dp.poll()
         from handcal.devices.labels import PRESETS
-        assert c.files_labels_map is None and c.files_labels_preset == "qualisys-dfki-glove"
-        assert c.files_label_map() == dict(PRESETS["qualisys-dfki-glove"])
+        assert c.devices.files_labels_map is None and c.devices.files_labels_preset == "qualisys-dfki-glove"
+        assert c.devices.files_label_map() == dict(PRESETS["qualisys-dfki-glove"])
         assert dp.preset.findData("__edited__") < 0 and "CAP \u2190 hand_top" in dp.map_text.text()
     finally:
         c.shutdown()
@@ -192,40 +192,40 @@ def test_import_checks_units_and_side_and_a_labels_problem_is_not_a_redo(tmp_pat
                          glove_enumerator=lambda: [], recover=False, duration_scale=0.6)
     try:
         c.set_subject("S04", "right", 190, 85)
-        c.set_glove("simulated")
-        c.set_tracker("files")
+        c.devices.set_glove("simulated")
+        c.devices.set_tracker("files")
         clock = pause(c)
         clock.step(0.5)
         for name in ("static", "mcp_fe"):
-            c.set_movement(c.trials[name].step.kind)
+            c.devices.set_movement(c.takes.trials[name].step.kind)
             c.start_recording(name)
-            clock.step(c.trials[name].step.duration_s)
+            clock.step(c.takes.trials[name].step.duration_s)
             c.stop_recording()
         static = read_markers(lab_session / "static.c3d")
         metres = tmp_path / "static_m.csv"
         write_marker_csv(metres, static, unit_scale=1000.0, decimals=7)
-        st = c.import_marker_file("static", metres)                 # read as mm: 1000 times too small
+        st = c.markers.import_file("static", metres)                 # read as mm: 1000 times too small
         assert st.marker_error and "metres" in st.marker_error and "choose its units" in st.marker_error
-        assert "\n" not in st.marker_error and c.needs_marker_file("static")
-        c.set_files_reading("m")
-        st = c.import_marker_file("static", metres)
+        assert "\n" not in st.marker_error and c.takes.needs_marker_file("static")
+        c.devices.set_files_reading("m")
+        st = c.markers.import_file("static", metres)
         assert st.marker_error is None and st.report is not None and st.report.ok, (st.marker_error, st.report)
         assert st.marker_notes == ()                                 # the right size, labels in order
         # a mirrored hand (the file of the other side): said at import, not blamed on the movement
         move = read_markers(lab_session / "mcp_fe.c3d")
         mirrored = tmp_path / "mcp_fe_mirrored.c3d"
         write_c3d(mirrored, move.mirrored())
-        st = c.import_marker_file("mcp_fe", mirrored)
+        st = c.markers.import_file("mcp_fe", mirrored)
         assert st.marker_error is None and any("left hand" in n for n in st.marker_notes), st.marker_notes
         # only finger markers: no hand frame for lack of labels -> a labels problem, no quality report
         fingers = tmp_path / "fingers_only.c3d"
         keep = [i for i, lab in enumerate(move.labels) if lab.startswith(("PIP", "DIP", "TIP"))]
         write_c3d(fingers, MarkerData(tuple(move.labels[i] for i in keep), move.points[:, keep], move.rate_hz))
-        before = c.trials["mcp_fe"].trial
-        st = c.import_marker_file("mcp_fe", fingers)
+        before = c.takes.trials["mcp_fe"].trial
+        st = c.markers.import_file("mcp_fe", fingers)
         assert st.labels_problem and "not in the file" in st.labels_problem and st.marker_error is None
         assert st.trial == before                                   # the earlier import stays
         with pytest.raises(Exception, match="CSV rate"):
-            c.set_files_reading("m", "fast")
+            c.devices.set_files_reading("m", "fast")
     finally:
         c.shutdown()

@@ -38,8 +38,8 @@ def wizard(qtbot, qapp, tmp_path):
     w = open_wizard(qtbot, qapp, tmp_path)
     c = w.controller
     c.set_subject("S01", "right", 190, 85)
-    c.set_glove("simulated")
-    c.set_tracker("simulated")
+    c.devices.set_glove("simulated")
+    c.devices.set_tracker("simulated")
     yield w
     c.shutdown()
 
@@ -133,8 +133,8 @@ def test_files_mode_shows_every_sensor_plot_after_resizes(wizard, qtbot, qapp, t
     sensor (DIP) has nothing to show and is left out, no sensor's plot is lost, at any window size."""
     from handcal.calibration.vocabulary import ANGLE_SENSOR, MOVEMENT_ANGLES
     c = wizard.controller
-    c.set_tracker("files")
-    assert c.files_mode
+    c.devices.set_tracker("files")
+    assert c.devices.files_mode
     page = _on_page(wizard, qtbot, qapp, key)
     plots = page.plots
     qtbot.waitUntil(lambda: plots.glove is not None and plots.glove.n > 30, timeout=WAIT_MS)
@@ -166,7 +166,7 @@ def processed(tmp_path_factory):
 
 def _review(w, result):
     c = w.controller
-    c.process.result, c.process.stale = result, False
+    c.processing.state.result, c.processing.state.stale = result, False
     w.setStartId(w.page_ids["review"])
     w.restart()
     assert w.currentPage() is w.review_page
@@ -226,9 +226,9 @@ def test_every_page_fits_after_resizes(processed, wizard, qtbot, qapp, tmp_path)
     at 1280 x 800 nor at 1024 x 700, whichever size the page was laid out at before."""
     from tests.test_app_ui import clipped
     c = wizard.controller
-    c.process.result, c.process.stale = processed, False
+    c.processing.state.result, c.processing.state.stale = processed, False
     problems = {}
-    keys = ["subject", "devices", "glove_check", "markers"] + list(c.trials) + ["processing", "review", "export"]
+    keys = ["subject", "devices", "glove_check", "markers"] + list(c.takes.trials) + ["processing", "review", "export"]
     for key in keys:
         page = _on_page(wizard, qtbot, qapp, key)
         for size in ((1400, 900), (1024, 700), (1280, 800), (1100, 760), (1024, 700)):

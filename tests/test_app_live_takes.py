@@ -17,7 +17,7 @@ def _shown_vs_truth(page, c):
     angles in the page's plot window (every frame the plot read)."""
     from handcal.devices.simulator.kinematics import spec_angles
 
-    plots, hand = page.plots, c.simulated_hand
+    plots, hand = page.plots, c.devices.simulated_hand
     A = plots.angles
     t = A.t[A.capacity - A.n:]
     y = A.y[A.capacity - A.n:]
@@ -41,7 +41,7 @@ def test_first_takes_live_plots_follow_the_hand(qtbot, qapp, tmp_path):
     try:
         walk_to_trials(w, qtbot, side="right")
         record_take(w.trial_pages["static"], c, qtbot)
-        assert c.wait_live_geometry(60)
+        assert c.live.wait(60)
         for name in ("mcp_fe", "pip_dip_fe"):
             next_page(w, qtbot)
             page = w.trial_pages[name]
@@ -61,16 +61,16 @@ def test_first_takes_live_plots_follow_the_hand(qtbot, qapp, tmp_path):
                 w.resize(1280, 800)
 
             record_take(page, c, qtbot, during=during)
-            assert c.wait_live_geometry(60)
+            assert c.live.wait(60)
             for _ in range(2 * page.plots.angle_every):        # the angles read, then drawn
                 page.poll()
             save_shot(w, f"live_{name}_after_1280x800", tmp_path)
             A = page.plots.angles
             for jp in page.plots.joint_plots:                  # a joint not shown any more: gone from the window
-                if jp.column in c.live_estimator().untrusted:
+                if jp.column in c.live.estimator().untrusted:
                     assert np.isnan(A.y[A.capacity - A.n:, page.plots._angle_idx[jp.column]]).all()
                     assert np.isnan(jp.angle_curve.getData()[1]).all()
-            rep = c.trials[name].report
+            rep = c.takes.trials[name].report
             assert not [m for m in rep.live if "jumped" in m or "beyond" in m], rep.live
     finally:
         c.shutdown()

@@ -55,7 +55,7 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)                    # the simulator first
         # the LSL tracker: the search runs in a worker and lists the bridge
         dp.tracker_box.buttons["lsl"].setChecked(True)
-        assert c.lsl_mode and c.tracker is None and not dp.isComplete() and dp.lsl.isVisible()
+        assert c.devices.lsl_mode and c.devices.tracker is None and not dp.isComplete() and dp.lsl.isVisible()
         qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
         assert dp.select_stream(sid), [s.source_id for s in dp.streams]
         rec = dp.selected_stream()
@@ -64,8 +64,8 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         assert [dp.lsl.table.item(row, k).text() for k in range(5)] == [
             "lab hand markers", "MoCap", "21 (63 ch)", "60 Hz", rec.host]
         dp.use_selected_stream()
-        qtbot.waitUntil(lambda: c.tracker is not None and c.tracker.state == "running", timeout=WAIT_MS)
-        assert "hand_top" in c.tracker.names and "CAP" not in c.tracker.names
+        qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running", timeout=WAIT_MS)
+        assert "hand_top" in c.devices.tracker.names and "CAP" not in c.devices.tracker.names
         qtbot.waitUntil(lambda: "CAP, PIP2" in dp.lsl.labels.text(), timeout=WAIT_MS)
         # the mapping table on the stream's labels: the words suggest PIP2, CAP is chosen by hand
         dlg = dp.open_lsl_label_map()
@@ -75,9 +75,9 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         assert dlg.use_btn.isEnabled() and "21 of handcal's 21" in dlg.summary.text()
         save_shot(dlg, "lsl_label_map", tmp_path)
         dlg.use_btn.click()
-        assert c.lsl_label_map() == {"CAP": "hand_top", "PIP2": "R_Index_PIP"}
-        qtbot.waitUntil(lambda: c.tracker is not None and c.tracker.names == SPEC_LABELS
-                        and c.tracker.state == "running", timeout=WAIT_MS)  # reopened with the map
+        assert c.devices.lsl_label_map() == {"CAP": "hand_top", "PIP2": "R_Index_PIP"}
+        qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.names == SPEC_LABELS
+                        and c.devices.tracker.state == "running", timeout=WAIT_MS)  # reopened with the map
         qtbot.waitUntil(lambda: "all 21" in dp.lsl.labels.text() and " ms (jitter " in dp.lsl.clock.text()
                         and "Hz measured" in dp.tracker_box.rate.text(), timeout=WAIT_MS)
         assert "same clock" in dp.lsl.clock.text() and "running" in dp.tracker_box.status.text()
@@ -101,20 +101,20 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
         page = w.trial_pages["static"]
         assert w.currentPage() is page
         page.record_btn.click()
-        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
-        qtbot.waitUntil(lambda: not c.recording and c.trials["static"].trial is not None, timeout=WAIT_MS)
-        st = c.trials["static"]
+        qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: not c.takes.recording and c.takes.trials["static"].trial is not None, timeout=WAIT_MS)
+        st = c.takes.trials["static"]
         assert st.report is not None and st.problems == (), (st.error, st.problems)
         # the live marker-angle plot ran on the stream's frames, as with the simulator
         a = page.plots.angles                              # the joint plots' rolling angles
         assert a is not None and a.n > 30 and np.isfinite(a.y[-a.n:]).any()
-        tc = c.tracker.clock_offset_s
+        tc = c.devices.tracker.clock_offset_s
         QtWidgets.QApplication.processEvents()
         save_shot(w, "lsl_04_static", tmp_path)
     finally:
         c.shutdown()
 
-    session = load_session(c.session_folder)
+    session = load_session(c.sessions.folder)
     info = session.extra["recordings"][st.trial.name]
     wiz = session.extra["wizard"]
     assert wiz["tracker_source"] == "lsl" and wiz["lsl_stream"]["source_id"] == sid
@@ -128,8 +128,8 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
     assert lsl["lsl_time_origin_s"] == pytest.approx(info["origin_source_clock_s"] + info["lsl_minus_source_s"])
     assert abs(lsl["clock_offset_s"]) < 0.05
 
-    m = read_c3d(c.session_folder / st.trial.markers)
-    g = read_glove_csv(c.session_folder / st.trial.glove)
+    m = read_c3d(c.sessions.folder / st.trial.markers)
+    g = read_glove_csv(c.sessions.folder / st.trial.glove)
     assert m.labels == SPEC_LABELS and m.rate_hz == 60.0 and m.n_frames >= 60
     rows = np.frombuffer(log.read_bytes(), dtype="<f8")
     rows = rows[: rows.size // 64 * 64].reshape(-1, 64)
@@ -175,7 +175,7 @@ def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tm
             qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
             assert dp.select_stream(sid), [s.source_id for s in dp.streams]
             dp.use_selected_stream()
-            qtbot.waitUntil(lambda: c.tracker is not None and c.tracker.state == "running", timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running", timeout=WAIT_MS)
             qtbot.waitUntil(lambda: "default names (Marker0, Marker1" in dp.lsl.notes.text(), timeout=WAIT_MS)
             assert "Map labels" in dp.lsl.notes.text() and "not in the stream" in dp.lsl.labels.text()
             assert "9 channels that are not marker positions are set aside" in dp.lsl.notes.text()

@@ -107,10 +107,10 @@ def test_files_without_mcp_and_dip_markers_block_and_without_dip_ask_first(qtbot
         seconds = 0.6 * 5.0
         page.choose_marker_file(_export_without(lab_session / "static.c3d", tmp_path / "lab" / "take1.c3d",
                                                 ("DIP",), seconds))
-        st = c.trials["static"]
+        st = c.takes.trials["static"]
         assert st.labels_problem is None and st.marker_error is None and st.report is not None
         assert not any("DIP" in m for m in st.report.messages), st.report.messages
-        meta = json.loads((c.session_folder / "session.json").read_text())
+        meta = json.loads((c.sessions.folder / "session.json").read_text())
         check = meta["wizard"]["marker_check"]
         assert check["level"] == "reduced" and check["reduced_accepted"] is True
         assert check["checked_file"] == "no_dip.c3d" and "DIP2" in check["missing"]
@@ -132,7 +132,7 @@ def test_a_take_file_a_map_cannot_fix_says_so_once(qtbot, qapp, tmp_path, lab_se
         # this take's export lost the MCP and DIP markers: the file has no other label to map from
         page.choose_marker_file(_export_without(lab_session / "static.c3d", tmp_path / "lab" / "t.c3d",
                                                 ("MCP", "DIP"), 3.0))
-        st = c.trials["static"]
+        st = c.takes.trials["static"]
         assert st.labels_problem and not st.labels_fixable
         shown = page.labels_msg.text()
         named = [lab for lab in shown.replace(",", " ").replace(".", " ").split() if lab[:3] in ("MCP", "DIP")]
@@ -166,7 +166,7 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
             qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
             assert dp.select_stream(sid)
             dp.use_selected_stream()
-            qtbot.waitUntil(lambda: c.tracker is not None and c.tracker.state == "running", timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running", timeout=WAIT_MS)
             qtbot.waitUntil(lambda: "CAP, PIP2" in dp.lsl.labels.text(), timeout=WAIT_MS)
             assert "no PIP2, so index: spread only" in dp.lsl.labels.text(), dp.lsl.labels.text()
             _shots(w, "check_lsl_devices", tmp_path)
@@ -184,9 +184,9 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
             next_page(w, qtbot)
             page = w.trial_pages["static"]
             page.record_btn.click()
-            qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
-            qtbot.waitUntil(lambda: not c.recording and c.trials["static"].trial is not None, timeout=WAIT_MS)
-            st = c.trials["static"]
+            qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: not c.takes.recording and c.takes.trials["static"].trial is not None, timeout=WAIT_MS)
+            st = c.takes.trials["static"]
             assert st.report is not None
             assert not any("CAP" in m or "PIP2" in m for m in st.report.messages), st.report.messages
         finally:

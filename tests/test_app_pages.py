@@ -26,7 +26,7 @@ def wizard(qtbot, tmp_path, qapp):
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
     markers, glove = FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0, speed=8.0)
     markers.partner = glove                  # one hand: the glove does what the tracker's subject is asked
-    w.controller._simulation = (markers, glove)
+    w.controller.devices._simulation = (markers, glove)
     qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())   # closing then asks nothing
     w.show()
     yield w
@@ -55,14 +55,14 @@ def test_subject_page_refuses_bad_input_beside_the_field(wizard, sid, length, wi
     assert wizard.currentPage() is wizard.subject_page
     errors = wizard.subject_page.errors_text()
     assert list(errors) == [field] and words in errors[field]
-    assert wizard.controller.subject is None
-    assert not (tmp_path / "data").exists() or not wizard.controller.known_subjects()
+    assert wizard.controller.sessions.subject is None
+    assert not (tmp_path / "data").exists() or not wizard.controller.sessions.known_subjects()
     if field == "hand_length_mm" and words == "number":
         save_shot(wizard, "subject_bad_input", tmp_path)
 
 
 def test_existing_subject_loads_and_devices_show_simulated(wizard, qtbot, tmp_path):
-    wizard.controller.data.save_subject(__import__("handcal.core.records", fromlist=["Subject"]).Subject(
+    wizard.controller.sessions.data.save_subject(__import__("handcal.core.records", fromlist=["Subject"]).Subject(
         "P7", "left", 201.0, 88.0))
     wizard.subject_page.on_enter()
     wizard.subject_page.id_edit.setEditText("P7")
@@ -83,7 +83,7 @@ def test_existing_subject_loads_and_devices_show_simulated(wizard, qtbot, tmp_pa
 
 def test_markers_page_gates_on_every_required_marker(wizard, qtbot, tmp_path):
     c = wizard.controller
-    tracker = c._simulation[0]
+    tracker = c.devices._simulation[0]
     tracker.hidden = {"TIP1", "PIP3"}
     _fill_subject(wizard)
     wizard.next()
@@ -187,9 +187,9 @@ def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path,
         for i in range(5):
             progress(i / 5, f"stage {i}")
             time.sleep(0.02)
-        c.process.result, c.process.stale = res, False
+        c.processing.state.result, c.processing.state.stale = res, False
         return res
-    monkeypatch.setattr(c, "run_processing", fake_run)
+    monkeypatch.setattr(c.processing, "run", fake_run)
     page = wizard.processing_page
     page.on_enter()
     qtbot.waitUntil(page.isComplete, timeout=WAIT_MS)
@@ -209,7 +209,7 @@ def test_processing_and_review_pages_with_a_fake_result(wizard, qtbot, tmp_path,
     # marker files imported: the page shows the range of the per-take offsets, not the session lag
     res = replace(res, calibration={"format": "x", "lag": {"take_offsets_s": {"static": 0.04, "mcp_fe": 0.21,
                                                                            "abad": -0.05}}})
-    c.process.result = res
+    c.processing.state.result = res
     review.on_enter()
     assert "offset per take" in review.lag.text() and "-50 to 210 ms" in review.lag.text()
 
@@ -234,14 +234,14 @@ def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_pat
     box.folder.setText(str(rec))
     box.buttons["replay"].setChecked(True)
     qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
-    assert c.glove_choice == c.tracker_choice == "replay"
+    assert c.devices.glove_choice == c.devices.tracker_choice == "replay"
     assert wizard.devices_page.tracker_box.buttons["replay"].isChecked()
-    assert "replay of static" in c.tracker.description
-    c.set_movement("abad")                               # the replay follows the page's trial kind
-    assert "replay of abad" in c.tracker.description and "replay of abad" in c.glove.description
+    assert "replay of static" in c.devices.tracker.description
+    c.devices.set_movement("abad")                               # the replay follows the page's trial kind
+    assert "replay of abad" in c.devices.tracker.description and "replay of abad" in c.devices.glove.description
     qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     wizard.devices_page.tracker_box.buttons["simulated"].setChecked(True)   # back to the simulator
-    qtbot.waitUntil(lambda: c.tracker_choice == "simulated" and c.glove_choice == "simulated", timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: c.devices.tracker_choice == "simulated" and c.devices.glove_choice == "simulated", timeout=WAIT_MS)
     box.folder.setText(str(tmp_path / "nothing-here"))
     box.buttons["replay"].setChecked(True)
     assert "session.json" in box.message.text()          # a bad folder is said beside the choice
@@ -255,7 +255,7 @@ def test_data_folder_can_be_changed_on_the_subject_page(wizard, tmp_path):
     DataFolder(other).save_subject(Subject("Q9", "right", 195.0, 86.0))
     page = wizard.subject_page
     page.on_enter()
-    assert "Q9" not in wizard.controller.known_subjects()
+    assert "Q9" not in wizard.controller.sessions.known_subjects()
     page.set_data_folder(other)
     assert str(other) in page.folder_label.text()
     assert [page.id_edit.itemText(i) for i in range(page.id_edit.count())] == ["Q9"]

@@ -47,7 +47,7 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
     page.redon_btn.click()
     dlg = page.redon
     assert dlg.pick.count() == 1
-    c.set_glove("simulated")
+    c.devices.set_glove("simulated")
     pause(c)
     step(c, 0.3)
     dlg.begin()
@@ -72,7 +72,7 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
     assert text.startswith(("Usable", "Recalibrate")), text
     assert (dlg.run.folder / "calibration.json").is_file() and (dlg.run.folder / "report.html").is_file()
     assert len(data.calibrations("SIM000")) == 2              # the subject's history lists both donnings
-    what = [w for _, w in c.donnings("SIM000")]
+    what = [w for _, w in c.sessions.donnings("SIM000")]
     assert what[0] == "markers" and what[1].startswith("re-donned, ")
     page.id_edit.setEditText("")
     page.id_edit.setEditText("SIM000")

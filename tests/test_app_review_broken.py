@@ -22,7 +22,7 @@ def wizard(qtbot, tmp_path, qapp):
     from handcal.app.main import build_wizard
     apply_style(qapp)
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
-    w.controller._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    w.controller.devices._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
     qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())
     w.show()
     yield w
@@ -39,7 +39,7 @@ def test_review_lists_the_broken_sensor_as_left_out(wizard, tmp_path):
     res = process_session(folder)
     c = wizard.controller
     c.set_subject("S01", "right", 190, 85)
-    c.process.result, c.process.stale = res, False
+    c.processing.state.result, c.processing.state.stale = res, False
     wizard.setStartId(wizard.page_ids["review"])
     wizard.restart()                                   # enters the review page (its on_enter fills it)
     review = wizard.review_page

@@ -18,7 +18,7 @@ def wizard(qtbot, tmp_path, qapp):
     from handcal.app.main import build_wizard
     apply_style(qapp)
     w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
-    w.controller._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    w.controller.devices._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
     qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())
     w.show()
     yield w
@@ -28,7 +28,7 @@ def wizard(qtbot, tmp_path, qapp):
 def _review(wizard, res):
     c = wizard.controller
     c.set_subject("S01", "right", 190, 85)
-    c.process.result, c.process.stale = res, False
+    c.processing.state.result, c.processing.state.stale = res, False
     wizard.setStartId(wizard.page_ids["review"])
     wizard.restart()
     assert wizard.currentPage() is wizard.review_page

@@ -59,7 +59,7 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
     w = open_wizard(qtbot, qapp, tmp_path, data_root=data)
     c = w.controller
     try:
-        assert [(r.session, r.trials, r.error) for r in c.recoveries] == [(session_folder, ("static",), None)]
+        assert [(r.session, r.trials, r.error) for r in c.sessions.recoveries] == [(session_folder, ("static",), None)]
         notice = w.subject_page.recovered
         assert not notice.isHidden()
         assert "Recovered" in notice.text() and "S01" in notice.text() and "static" in notice.text()
@@ -99,8 +99,8 @@ def test_sigkill_while_recording_then_the_wizard_recovers_it_at_start(qtbot, qap
         assert "Static pose (recovered)" in w.subject_page.resume_detail.text()
         save_shot(w, "robust_resume_offered", tmp_path)
         next_page(w, qtbot)
-        assert c.session_folder == session_folder and c.recorded("static")
-        assert c.trials["static"].trial.name == "static"
+        assert c.sessions.folder == session_folder and c.takes.recorded("static")
+        assert c.takes.trials["static"].trial.name == "static"
         assert w.step_mark("static") in ("done", "recorded") and "Static pose" in w.steps.text()
         print(f"on disk before the kill {on_disk}, recovered {m.n_frames} frames / {g.n_samples} glove samples, "
               f"newest {lost_s:.3f} s lost")
@@ -120,10 +120,10 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
     w = open_wizard(qtbot, qapp, tmp_path, simulate=None, hid_module=FakeHidModule([fake]), duration_scale=10.0)
     c = box["c"] = w.controller
     try:
-        assert c.default_glove == "5dt" and len(c.gloves_found) == 1
+        assert c.default_glove == "5dt" and len(c.devices.gloves_found) == 1
         dev = to_devices(w, qtbot, tracker="simulated")              # no live tracker here: the simulator
         qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
-        assert c.glove_choice == "5dt" and not c.glove.simulated
+        assert c.devices.glove_choice == "5dt" and not c.devices.glove.simulated
         fake.unplug()                                                 # on the Devices page
         qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in dev.glove_box.status.text(), timeout=WAIT_MS)
         assert not dev.isComplete() and not w.button(QtWidgets.QWizard.NextButton).isEnabled()
@@ -136,23 +136,23 @@ def test_glove_unplugged_while_recording_is_said_and_reconnects(qtbot, qapp, tmp
         next_page(w, qtbot)                                               # markers
         page = w.trial_pages["static"]
         page.record_btn.click()
-        qtbot.waitUntil(lambda: c.recording and c.recording_counts()[1] >= 40, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording and c.takes.recording_counts()[1] >= 40, timeout=WAIT_MS)
         fake.unplug()                                                 # in the middle of the take
         qtbot.waitUntil(lambda: "Glove disconnected - plug it back in" in page.device_alert.text(), timeout=WAIT_MS)
         assert not page.device_alert.isHidden() and not page.reconnect_btn.isHidden()
-        assert "samples so far are kept" in page.device_alert.text() and c.recording
-        n_before = c.recording_counts()[1]
+        assert "samples so far are kept" in page.device_alert.text() and c.takes.recording
+        n_before = c.takes.recording_counts()[1]
         qtbot.wait(400)
-        assert c.recording_counts()[1] == n_before
+        assert c.takes.recording_counts()[1] == n_before
         save_shot(w, "robust_recording_glove_unplugged", tmp_path)
         fake.replug()
         page.reconnect_btn.click()
-        qtbot.waitUntil(lambda: c.glove.state == "running" and c.recording_counts()[1] >= n_before + 40,
+        qtbot.waitUntil(lambda: c.devices.glove.state == "running" and c.takes.recording_counts()[1] >= n_before + 40,
                         timeout=WAIT_MS)
         qtbot.waitUntil(lambda: page.device_alert.isHidden(), timeout=WAIT_MS)
         page.stop_btn.click()
-        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
-        session = load_session(c.session_folder)
+        qtbot.waitUntil(lambda: c.takes.recorded("static") and not c.takes.recording, timeout=WAIT_MS)
+        session = load_session(c.sessions.folder)
         g = load_trial_glove(session, session.trial("static"))
         assert g.n_samples >= n_before + 40
         assert np.diff(g.time_s).max() > 0.3                          # the unplugged gap, both sides kept
@@ -225,19 +225,19 @@ def test_replay_of_a_bad_session_folder_gives_a_message(case, recorded, qtbot, q
             msg = box.message.text()
             assert all(word in msg for word in words), msg
             assert "\n" not in msg and "Traceback" not in msg
-            assert c.glove_choice == c.tracker_choice == "simulated"       # the running sources stay
+            assert c.devices.glove_choice == c.devices.tracker_choice == "simulated"       # the running sources stay
             qtbot.waitUntil(lambda: box.buttons["simulated"].isChecked(), timeout=WAIT_MS)
             qtbot.waitUntil(dev.isComplete, timeout=WAIT_MS)
             if case == "truncated C3D":
                 save_shot(w, "robust_replay_bad_c3d", tmp_path)
         else:
-            assert box.message.text() == "" and c.glove_choice == "replay"
+            assert box.message.text() == "" and c.devices.glove_choice == "replay"
             page = w.trial_pages[where]
             page.on_enter()                                                # its page asks for that trial
             page.poll()
             text = page.device_text()
             assert "Cannot replay the mcp_fe trial" in text and all(word in text for word in words), text
-            assert "replay of static" in c.tracker.description             # the streams go on
+            assert "replay of static" in c.devices.tracker.description             # the streams go on
             page.leave()
     finally:
         c.shutdown()
@@ -268,8 +268,8 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
         assert not w.subject_page.resume.isHidden()
         w.subject_page.resume.setChecked(True)
         next_page(w, qtbot)
-        assert c.session_folder == session and c.all_recorded()
-        for st in c.trials.values():                  # the gate's verdict is not what this test is about
+        assert c.sessions.folder == session and c.takes.all_recorded()
+        for st in c.takes.trials.values():                  # the gate's verdict is not what this test is about
             st.accepted = True
         next_page(w, qtbot)                               # devices
         with hurried(c):                                  # glove check: fists, spreads, single movements
@@ -290,7 +290,7 @@ def test_processing_a_session_with_a_bad_glove_csv_says_so_and_back_and_redo_wor
         qtbot.waitUntil(lambda: not page.running and "failed" in page.message.text(), timeout=60000)
         page.redo_btn.click()                         # Redo: back to the trial the message names
         assert w.currentPage() is w.trial_pages["flexion"]
-        assert c.recorded("flexion")                  # its take is kept until a new one replaces it
+        assert c.takes.recorded("flexion")                  # its take is kept until a new one replaces it
         next_page(w, qtbot)
         w.back()                                      # Back from a later page works too
         assert w.currentPage() is w.trial_pages["flexion"]
@@ -308,16 +308,16 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
 
         def take(page, name):
             record_take(page, c, qtbot)
-            assert c.trials[name].report is not None, c.trials[name].error
+            assert c.takes.trials[name].report is not None, c.takes.trials[name].error
 
         take(w.trial_pages["static"], "static")
-        assert c.trials["static"].report.ok
+        assert c.takes.trials["static"].report.ok
         next_page(w, qtbot)
         page = w.trial_pages["mcp_fe"]
-        assert w.currentPage() is page and c.tracker.hand.movement_kind == "mcp_fe"
-        c.tracker.set_movement("static")              # the subject does not do what the page asks
+        assert w.currentPage() is page and c.devices.tracker.hand.movement_kind == "mcp_fe"
+        c.devices.tracker.set_movement("static")              # the subject does not do what the page asks
         take(page, "mcp_fe")
-        st = c.trials["mcp_fe"]
+        st = c.takes.trials["mcp_fe"]
         assert not st.report.ok and not st.accepted
         text = page.quality.text()
         assert text.startswith("Please redo this recording:") and "knuckles" in text.lower(), text
@@ -332,13 +332,13 @@ def test_failed_quality_gate_offers_redo_and_keep_and_blocks_next(qtbot, qapp, t
         page.keep.setChecked(False)                  # changed one's mind: blocked again
         qtbot.waitUntil(lambda: not nxt.isEnabled(), timeout=WAIT_MS)
         first = st.trial.name
-        c.tracker.set_movement("mcp_fe")             # redo, properly this time
+        c.devices.tracker.set_movement("mcp_fe")             # redo, properly this time
         take(page, "mcp_fe")
         assert st.report.ok and st.accepted and st.trial.name != first
         assert page.keep.isHidden() and page.gate_hint.isHidden()
         qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
         from handcal.devices.files.session_io import load_session
-        session = load_session(c.session_folder)
+        session = load_session(c.sessions.folder)
         assert first in {d["name"] for d in session.extra["discarded_takes"]}    # the failed take is kept
     finally:
         c.shutdown()
@@ -353,22 +353,22 @@ def test_a_tracker_silent_at_the_start_of_a_take_is_said_as_such(qtbot, qapp, tm
     try:
         walk_to_trials(w, qtbot)
         page = w.trial_pages["static"]
-        c.tracker.stop()                              # the lab's tracker is not streaming yet
+        c.devices.tracker.stop()                              # the lab's tracker is not streaming yet
         page.record_btn.click()
         step(c, trial_page.COUNTDOWN_S + 0.05)
-        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
         step(c, 2.25)                                 # the take began 0.05 s before this pause (minus
-        c.tracker.start()                             # a glove period): the tracker starts 2.30-2.32 s in
+        c.devices.tracker.start()                             # a glove period): the tracker starts 2.30-2.32 s in
         step(c, page.step.duration_s - 2.25 + 0.05)
-        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
-        st = c.trials["static"]
+        qtbot.waitUntil(lambda: c.takes.recorded("static") and not c.takes.recording, timeout=WAIT_MS)
+        st = c.takes.trials["static"]
         assert st.problems[0] == "the tracker sent nothing for the first 2.3 s of the take"
         assert st.problems[1].startswith("the take was cut to the 7.") and not st.accepted
         assert st.report is not None and st.report.ok, st.report.messages   # no marker was hidden
         text = page.quality.text()
         assert text.startswith("Please redo this recording:\n- The tracker sent nothing for the first 2.3 s of the take.\n")
         assert "hidden" not in text and not page.keep.isHidden() and not page.isComplete()
-        info = load_session(c.session_folder).extra["recordings"][st.trial.name]
+        info = load_session(c.sessions.folder).extra["recordings"][st.trial.name]
         assert info["missing_frames"] == 0 and info["window"]["problems"] == list(st.problems)
         assert 2.29 < info["window"]["kept_s"][0] - info["window"]["start_s"] < 2.33
         save_shot(w, "robust_tracker_silent_at_start", tmp_path)

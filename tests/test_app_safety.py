@@ -36,9 +36,9 @@ def _answer(w, attr, text, shot=None):
 def _start_take(page, c, qtbot, seconds):
     page.record_btn.click() if not page.record_btn.isHidden() else page.redo_btn.click()
     step(c, trial_page.COUNTDOWN_S + 0.05)
-    qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
     step(c, seconds)
-    qtbot.waitUntil(lambda: c.recording_elapsed_s() >= seconds - 0.05, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: c.takes.recording_elapsed_s() >= seconds - 0.05, timeout=WAIT_MS)
 
 
 def _shots(w, name, tmp_path):
@@ -60,16 +60,16 @@ def test_back_during_a_take_asks_first(qtbot, qapp, tmp_path):
         seen = _answer(w, "back_box", "Keep recording", ("safety_back_question", tmp_path))
         back.click()                                   # one click: a question, not a stopped take
         assert "Stop the recording and go back?" in seen["text"] and "saved as this step's take" in seen["text"]
-        assert w.currentPage() is page and c.recording and not c.recorded("static")
+        assert w.currentPage() is page and c.takes.recording and not c.takes.recorded("static")
         seen = _answer(w, "back_box", "Keep recording")
         w.go_to_done_step("markers")                   # the step list's link asks too
-        assert "Stop the recording" in seen["text"] and w.currentPage() is page and c.recording
+        assert "Stop the recording" in seen["text"] and w.currentPage() is page and c.takes.recording
         step(c, 0.5)
         seen = _answer(w, "back_box", "Stop and go back")
         back.click()
-        assert w.currentPage() is w.markers_page and not c.recording
-        assert c.recorded("static")                    # the samples so far are this step's take
-        assert c.trials["static"].report is not None   # and the quality gate judged them
+        assert w.currentPage() is w.markers_page and not c.takes.recording
+        assert c.takes.recorded("static")                    # the samples so far are this step's take
+        assert c.takes.trials["static"].report is not None   # and the quality gate judged them
         seen = {}
         back.click()                                   # no take running: Back asks nothing
         assert w.currentPage() is w.glove_check_page and w.back_box is None
@@ -88,7 +88,7 @@ def test_quit_during_a_take_keeps_it_and_the_next_start_continues_the_session(qt
         next_page(w, qtbot)
         page = w.trial_pages["mcp_fe"]
         _start_take(page, c, qtbot, 2.0)
-        folder = c.session_folder
+        folder = c.sessions.folder
         seen = _answer(w, "quit_box", "Quit", ("safety_quit_question", tmp_path))
         w.button(QtWidgets.QWizard.CancelButton).click()
         qtbot.waitUntil(lambda: not w.isVisible(), timeout=WAIT_MS)
@@ -115,8 +115,8 @@ def test_quit_during_a_take_keeps_it_and_the_next_start_continues_the_session(qt
         assert "mcp_fe" not in words and "static," not in words and folder.name not in p.resume.text(), words
         _shots(w2, "safety_subject_resume", tmp_path)
         next_page(w2, qtbot)
-        assert c2.session_folder == folder
-        assert c2.recorded("static") and c2.trials["mcp_fe"].trial.name == "mcp_fe"
+        assert c2.sessions.folder == folder
+        assert c2.takes.recorded("static") and c2.takes.trials["mcp_fe"].trial.name == "mcp_fe"
         mp = w2.trial_pages["mcp_fe"]
         mp._show_state()
         assert "cut short after 2.0 s of 9 s" in mp.quality.text(), mp.quality.text()
@@ -133,7 +133,7 @@ def test_start_new_session_instead(qtbot, qapp, tmp_path):
     try:
         walk_to_trials(w, qtbot)
         record_take(w.trial_pages["static"], c, qtbot)
-        first = c.session_folder
+        first = c.sessions.folder
     finally:
         c.shutdown()
     w.close()
@@ -145,7 +145,7 @@ def test_start_new_session_instead(qtbot, qapp, tmp_path):
         assert p.resume.isChecked() and "1 recording kept: Static pose" in p.resume_detail.text()
         p.start_new.setChecked(True)
         next_page(w2, qtbot)
-        assert c2.session_folder is None and not c2.recorded("static")
+        assert c2.sessions.folder is None and not c2.takes.recorded("static")
         assert (first / "static.c3d").is_file()
     finally:
         c2.shutdown()

@@ -29,7 +29,7 @@ HANG_S = 60.0
 @pytest.fixture(scope="module")
 def simulated_session(tmp_path_factory):
     from handcal.devices.simulator.subject import VirtualSubject
-    # the wizard's simulated subject: seed 0 with the entered size and side (WizardController._simulation_pair);
+    # the wizard's simulated subject: seed 0 with the entered size and side (DeviceManager._simulation_pair);
     # no warm-up drift: the live simulated glove does not warm, so a calibration of a warming glove would read
     # it a drift's worth off (docs/drift.md, what the simulator does not model yet)
     return simulator_session(tmp_path_factory, "session", seed=0, subject=VirtualSubject(0, 190.0, 85.0, "right"),
@@ -46,13 +46,13 @@ def calibrated(qtbot, qapp, tmp_path, simulated_session):
     c = WizardController(tmp_path / "data", simulate=True, speed=float("inf"), validation_repeats=1,
                          glove_enumerator=lambda: [], recover=False)
     c.set_subject("SIM000", "right", 190.0, 85.0)
-    c.set_glove("simulated")
-    c.set_tracker("simulated")
+    c.devices.set_glove("simulated")
+    c.devices.set_tracker("simulated")
     pause(c)
     step(c, 0.5)
     assert len(c.resume_session(simulated_session)) == 10     # 7 movements, 2 validation takes, static_end
-    c.run_processing()
-    c.export()
+    c.processing.run()
+    c.processing.export()
     w = CalibrationWizard(c)
     w.setStartId(w.page_ids["try_live"])
     qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())   # closing then asks nothing
@@ -75,7 +75,7 @@ def test_try_it_live_draws_the_calibrated_glove_beside_the_markers(calibrated, q
     qtbot.waitUntil(lambda: page.live is not None or "Cannot" in page.status.text(), timeout=WAIT_MS)
     assert page.live is not None, page.status.text()
     assert "calibration.json" in page.status.text() and "glove and markers" in page.status.text()
-    assert c.simulated_hand.movement_kind == "flexion"
+    assert c.devices.simulated_hand.movement_kind == "flexion"
     if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
         assert page.hands3d is None and page.tabs.count() == 2      # no OpenGL: the 2-D drawing, the degrees
     _run(c, page, qtbot, 1.0)
@@ -114,7 +114,7 @@ def test_stream_button_publishes_the_calibrated_glove(calibrated, qtbot, tmp_pat
     name = f"handcal try-live test {os.getpid()}"
     page.stream_name.setText(name)
     page.stream_btn.click()
-    assert c.angle_stream is not None, page.stream_status.text()
+    assert c.outputs.angle_stream is not None, page.stream_status.text()
     assert page.stream_btn.text() == "Stop stream" and not page.stream_name.isEnabled()
     found = pylsl.resolve_byprop("name", name, 1, HANG_S)
     assert found, "hang guard: the stream was not found"
@@ -153,16 +153,16 @@ def test_stream_button_publishes_the_calibrated_glove(calibrated, qtbot, tmp_pat
     save_shot(w, "try_live_streaming", tmp_path)
     assert "can read this stream's name and description, which hold the subject's id" in page.stream_network.text()
     page.stream_btn.click()
-    assert c.angle_stream is None and page.stream_btn.text() == "Start stream"
+    assert c.outputs.angle_stream is None and page.stream_btn.text() == "Start stream"
     assert page.stream_status.text() == "Not streaming."
     del inlet
     # the same choice as `handcal stream --anonymous`: no subject id in the name, source id or description
-    subject = c.subject.id
+    subject = c.sessions.subject.id
     page.stream_name.setText(f"handcal {subject}")
     page.stream_anonymous.setChecked(True)
     assert page.stream_name.text() == "handcal"
     page.stream_btn.click()
-    assert c.angle_stream is not None and c.angle_stream.anonymous, page.stream_status.text()
+    assert c.outputs.angle_stream is not None and c.outputs.angle_stream.anonymous, page.stream_status.text()
     assert "the subject's id is left out" in page.stream_network.text()
     found = [i for i in pylsl.resolve_byprop("type", "JointAngles", 2, 5.0) if i.name() == "handcal"]
     assert found, "hang guard: the anonymous stream was not found"
@@ -239,7 +239,7 @@ def test_try_it_live_rezero_on_this_pose(calibrated, qtbot, tmp_path):
     _run(c, page, qtbot, 3.0)                       # flexion: the hand moves
     page.rezero_btn.click()
     assert page.rezero_status.text().startswith("Not re-zeroed") and "moved" in page.rezero_status.text()
-    c.set_movement("static")
+    c.devices.set_movement("static")
     _run(c, page, qtbot, 3.0)
     page.rezero_btn.click()
     assert page.rezero_status.text().startswith("Re-zeroed on the static pose"), page.rezero_status.text()

@@ -34,7 +34,7 @@ def _fake_glove(dead=None, product_id=0x0000, monkeypatch=None):
 
     def movement():
         c = box.get("c")
-        hand = c.simulated_hand if c is not None else None
+        hand = c.devices.simulated_hand if c is not None else None
         return hand.movement_kind if hand is not None else "static"
     glove = WornFakeGlove(movement, dead=dead, product_id=product_id, rate_hz=300.0)
     glove.box = box
@@ -45,7 +45,7 @@ def _through_devices_with_5dt(w, qtbot):
     c = w.controller
     dp = to_devices(w, qtbot, tracker="simulated", side="right")
     qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
-    assert c.glove_choice == "5dt"
+    assert c.devices.glove_choice == "5dt"
     next_page(w, qtbot)
     assert w.currentPage() is w.glove_check_page
 
@@ -61,10 +61,10 @@ def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accep
     try:
         _through_devices_with_5dt(w, qtbot)
         page = w.glove_check_page
-        qtbot.waitUntil(lambda: c.glove_check_report is not None and any(
-            s.state == "dead" for s in c.glove_check_report.sensors), timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.glove_checks.report is not None and any(
+            s.state == "dead" for s in c.glove_checks.report.sensors), timeout=WAIT_MS)
         page.poll()
-        dead = [s for s in c.glove_check_report.sensors if s.state == "dead"]
+        dead = [s for s in c.glove_checks.report.sensors if s.state == "dead"]
         assert [s.sensor for s in dead] == ["middle_far"]
         text = page.status.text()
         assert "Middle finger middle-joint sensor: no response" in text, text
@@ -75,10 +75,10 @@ def test_glove_check_names_a_dead_sensor_and_passes_only_when_the_operator_accep
         save_shot(w, "ui_glove_check_dead_sensor", tmp_path)
         item = page.accept_list.item(0)                              # the operator accepts it as broken
         item.setCheckState(QtCore.Qt.Checked)
-        assert c.glove_accepted_broken.keys() == {"middle_far"}
+        assert c.glove_checks.accepted_broken.keys() == {"middle_far"}
         qtbot.waitUntil(nxt.isEnabled, timeout=WAIT_MS)
         assert "1 accepted as broken" in page.status.text()
-        record = c.glove_check_record()
+        record = c.glove_checks.record()
         assert record["passed"] and record["sensors"]["middle_far"]["state"] == "dead"
         assert record["accepted_broken"][0]["sensor"] == "middle_far"
         item = next(page.accept_list.item(i) for i in range(page.accept_list.count())   # the list may have been
@@ -100,9 +100,9 @@ def test_glove_check_refuses_a_glove_for_the_other_hand(qtbot, qapp, tmp_path, m
     try:
         _through_devices_with_5dt(w, qtbot)
         page = w.glove_check_page
-        qtbot.waitUntil(lambda: c.glove_check_report is not None and c.glove_check_report.all_moved, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.glove_checks.report is not None and c.glove_checks.report.all_moved, timeout=WAIT_MS)
         page.poll()
-        r = c.glove_check_report
+        r = c.glove_checks.report
         assert r.side_ok is False and all(s.ok for s in r.sensors)   # every sensor fine, the hand wrong
         assert "This is a left glove, but the subject's right hand" in page.side.text()
         assert "left glove" in page.status.text() and page.accept_box.isHidden()   # nothing to accept
@@ -128,19 +128,19 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         _space(qtbot, w)
         assert page._countdown_end is not None
         step(c, trial_page.COUNTDOWN_S + 0.05)
-        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
         step(c, page.step.duration_s + 0.05)
-        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recorded("static") and not c.takes.recording, timeout=WAIT_MS)
         assert sound.played == ["start", "stop"]
-        assert c.trials["static"].report.ok and page.progress.value() >= 990
+        assert c.takes.trials["static"].report.ok and page.progress.value() >= 990
         for _ in range(page.plots.angle_every):              # the frames not read yet (angles every 2nd poll)
             page.poll()
         raw, _ = page.plots.scatter_points("index_near")     # this take's frames only, not the 10-s window
-        rate, dur = c.tracker.rate_hz, page.step.duration_s
+        rate, dur = c.devices.tracker.rate_hz, page.step.duration_s
         assert 0.8 * rate * dur <= raw.size <= rate * (dur + 0.3), (raw.size, rate, dur)
         # the live angles rest on the static take now (worker thread, then one swap)
-        assert c.wait_live_geometry(60)
-        est = c.live_estimator()
+        assert c.live.wait(60)
+        est = c.live.estimator()
         assert est.marker_set == "reference" and est.geometry.has_static
         page.poll()
         assert page.angles_note.text().startswith("Live angles: Zero: the static pose (take static)")
@@ -159,15 +159,15 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         # a take stopped after 1 s: too short, not "bend further", and the bar is not full
         _space(qtbot, w)
         step(c, trial_page.COUNTDOWN_S + 0.05)
-        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
         step(c, 1.0)
-        qtbot.waitUntil(lambda: c.recording_elapsed_s() >= 0.95, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording_elapsed_s() >= 0.95, timeout=WAIT_MS)
         page.poll()
         raw, ang = plots.scatter_points("index_near")                 # the curve forming, from this take
         assert raw.size >= 30 and np.isfinite(raw).all() and np.isfinite(ang).all()
         _space(qtbot, w)                                              # Space stops
-        qtbot.waitUntil(lambda: c.recorded("mcp_fe") and not c.recording, timeout=WAIT_MS)
-        st = c.trials["mcp_fe"]
+        qtbot.waitUntil(lambda: c.takes.recorded("mcp_fe") and not c.takes.recording, timeout=WAIT_MS)
+        st = c.takes.trials["mcp_fe"]
         text = page.quality.text()
         assert not st.report.ok and re.search(r"Too short: 1\.[01] s of the 9 s this movement needs", text), text
         assert "further" not in text and "bend" not in text.lower()
@@ -215,25 +215,25 @@ def test_esc_and_quit_ask_first_once_something_is_recorded_and_say_nothing_is_lo
         page = w.trial_pages["static"]
         page.record_btn.click()
         step(c, trial_page.COUNTDOWN_S + 0.05)
-        qtbot.waitUntil(lambda: c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
         step(c, 1.0)
         seen = _answer(w, qtbot, "Keep working")                      # Esc during the recording
         QtWidgets.QApplication.sendEvent(w, esc)
-        assert w.isVisible() and c.recording
+        assert w.isVisible() and c.takes.recording
         assert "Stop the recording and quit?" in seen["text"] and "samples recorded so far are saved" in seen["text"]
         seen = _answer(w, qtbot, "Keep working")                      # the window's close button
         w.close()
-        assert w.isVisible() and c.recording and "Stop the recording" in seen["text"]
+        assert w.isVisible() and c.takes.recording and "Stop the recording" in seen["text"]
         step(c, page.step.duration_s)
-        qtbot.waitUntil(lambda: c.recorded("static") and not c.recording, timeout=WAIT_MS)
+        qtbot.waitUntil(lambda: c.takes.recorded("static") and not c.takes.recording, timeout=WAIT_MS)
         seen = _answer(w, qtbot, "Keep working")                      # Quit after the take
         w.button(QtWidgets.QWizard.CancelButton).click()
-        assert w.isVisible() and "Nothing is lost" in seen["text"] and str(c.session_folder) in seen["text"]
+        assert w.isVisible() and "Nothing is lost" in seen["text"] and str(c.sessions.folder) in seen["text"]
         seen = _answer(w, qtbot, "Quit")
         QtWidgets.QApplication.sendEvent(w, esc)
         qtbot.waitUntil(lambda: not w.isVisible(), timeout=WAIT_MS)
         from handcal.devices.files.session_io import load_session
-        assert [t.name for t in load_session(c.session_folder).trials] == ["static"]   # the take is on disk
+        assert [t.name for t in load_session(c.sessions.folder).trials] == ["static"]   # the take is on disk
     finally:
         c.shutdown()
 
@@ -251,7 +251,7 @@ def processed(tmp_path_factory):
 def _review(w, result):
     c = w.controller
     c.set_subject("S01", "right", 190, 85)
-    c.process.result, c.process.stale = result, False
+    c.processing.state.result, c.processing.state.stale = result, False
     w.setStartId(w.page_ids["review"])
     w.restart()
     assert w.currentPage() is w.review_page
@@ -284,7 +284,7 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
         assert page.verdict.text().startswith(words[v.colour])
         # the redo proposal: the take that feeds the worst sensor, as a step of this wizard
         assert v.redo is not None and v.redo.kind != "static"
-        assert page.redo_btn.text() == f"Redo: {c.step(v.redo.kind).title}"
+        assert page.redo_btn.text() == f"Redo: {c.takes.step(v.redo.kind).title}"
         # the per-sensor plot: the calibrated range shaded, the extrapolation said
         page.open_sensor_row([s.sensor for s in v.sensors].index("index_near"))
         assert page.main_tabs.currentIndex() == 1 and page.sensor.currentData() == "index_near"
@@ -411,10 +411,10 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
     folder, result = processed
     w = open_wizard(qtbot, qapp, tmp_path)
     c = w.controller
-    c._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    c.devices._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
     c.set_subject("S01", "right", 190, 85)
-    c.set_glove("simulated")
-    c.set_tracker("simulated")
+    c.devices.set_glove("simulated")
+    c.devices.set_tracker("simulated")
     w.resize(1024, 700)
     qtbot.waitUntil(lambda: w.size() == QtCore.QSize(1024, 700), timeout=WAIT_MS)   # not forced larger
     problems = {}
@@ -439,7 +439,7 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
 
     def failed_take(name, files=False):
         def prepare():
-            st = c.trials[name]
+            st = c.takes.trials[name]
             st.trial = Trial(f"{name}_2", st.step.kind, None if files else f"{name}_2.c3d", f"{name}_2.glove.csv")
             st.report = QualityReport(False, (
                 "Redo: too short: 1.0 s of the 15 s this movement needs. Record until the progress bar is full "
@@ -448,12 +448,12 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
             st.problems = ("the tracker sent nothing for the first 2.3 s of the take",)
             w.currentPage()._show_state()
         return prepare
-    for name in c.trials:
+    for name in c.takes.trials:
         check(name)
     check("flexion", failed_take("flexion"))
 
     def labels_problem():                  # files mode: a take whose marker file's labels do not map
-        st = c.trials["static"]
+        st = c.takes.trials["static"]
         st.trial = Trial("static", "static", None, "static.glove.csv")
         st.marker_path = str(tmp_path / "lab" / "a lab export with a long name, take 01.csv")
         st.labels_problem = (f"{st.marker_path}: marker labels CAP, MCP2, MCP3, MCP4, MCP5 not in the file "
@@ -461,15 +461,15 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
         st.marker_notes = ("the file's markers look like a left hand (the subject's is right): a mirrored "
                            "export? Check the side in the lab's software.",)
         w.currentPage()._show_state()
-    c.set_tracker("files")
-    assert c.files_mode and c.trials["static"].trial is None
+    c.devices.set_tracker("files")
+    assert c.devices.files_mode and c.takes.trials["static"].trial is None
     check("static", lambda: w.currentPage()._show_state(), name="files static before")
     assert not w.trial_pages["static"].files_note.isHidden()
     check("static", labels_problem, name="files static")
     assert not w.trial_pages["static"].fix_labels_btn.isHidden()
-    c.set_tracker("simulated")
-    c.process.result, c.process.stale = result, False
-    c.session_folder = folder
+    c.devices.set_tracker("simulated")
+    c.processing.state.result, c.processing.state.stale = result, False
+    c.sessions.folder = folder
     check("processing")
     check("review")
     for i in range(w.review_page.main_tabs.count()):
@@ -478,7 +478,7 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
         found = clipped(w)
         if found:
             problems[f"review tab {i}"] = found
-    c.process.exported = (folder / "calibration.json", folder / "report.html")
+    c.processing.state.exported = (folder / "calibration.json", folder / "report.html")
     check("export")
     c.shutdown()
     assert not problems, "\n".join(f"{k}: {v}" for k, v in problems.items())

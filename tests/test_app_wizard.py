@@ -41,14 +41,14 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         run_paused(w, qtbot)
         qtbot.waitUntil(w.devices_page.isComplete, timeout=WAIT_MS)
         qtbot.waitUntil(lambda: "Hz measured" in w.devices_page.tracker_box.rate.text(), timeout=WAIT_MS)
-        assert c.simulated and w.banner.isVisible() and "SIMULATED" in w.windowTitle()
+        assert c.devices.simulated and w.banner.isVisible() and "SIMULATED" in w.windowTitle()
         save_shot(w, "02_devices", tmp_path)
         next_page(w, qtbot)
         # 3 glove check: fists, then spreading (the page asks the simulated subject for both)
-        assert c.simulated_hand.movement_kind == "flexion"
+        assert c.devices.simulated_hand.movement_kind == "flexion"
         pass_glove_check(w, qtbot)
-        assert w.glove_check_page.phase == "done" and c.glove_order_result().confirmed
-        assert all(s.ok for s in c.glove_check_report.sensors) and c.glove_check_report.side_ok
+        assert w.glove_check_page.phase == "done" and c.glove_checks.order_result().confirmed
+        assert all(s.ok for s in c.glove_checks.report.sensors) and c.glove_checks.report.side_ok
         save_shot(w, "03_glove_check", tmp_path)
         next_page(w, qtbot)
         # 4 markers
@@ -58,7 +58,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         next_page(w, qtbot)
         # 5 recordings
         from handcal.devices.simulator.live import BLEND_S
-        hand = c.simulated_hand
+        hand = c.devices.simulated_hand
         for i, st_ in enumerate(c.steps):
             page = w.trial_pages[st_.name]
             assert w.currentPage() is page
@@ -75,14 +75,14 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
             save_shot(w, f"05_{i:02d}_{st_.name}", tmp_path)
             assert w.step_mark(st_.name) == "done"                      # ticked in the step list
             next_page(w, qtbot)
-        session = load_session(c.session_folder)
+        session = load_session(c.sessions.folder)
         assert [t.kind for t in session.trials] == [s.kind for s in c.steps]
         assert sum(t.validation for t in session.trials) == 2
         check = session.extra["wizard"]["glove_check"]                 # the glove check is on record
         assert check["passed"] and check["glove_side"] == "right" and check["accepted_broken"] == []
         # 6 processing, in a worker thread; the GUI keeps running meanwhile
         page = w.processing_page
-        assert page.running or c.process.result is not None
+        assert page.running or c.processing.state.result is not None
         ticks = []
         timer_id = page.startTimer(20)
         page.timerEvent = lambda ev: ticks.append(1)
@@ -106,13 +106,13 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         export = w.export_page
         assert not w.button(QtWidgets.QWizard.FinishButton).isEnabled()
         export.save_btn.click()
-        cal_path, report_path = c.process.exported
-        assert cal_path.parent == c.session_folder and cal_path.is_file() and report_path.is_file()
+        cal_path, report_path = c.processing.state.exported
+        assert cal_path.parent == c.sessions.folder and cal_path.is_file() and report_path.is_file()
         cal = load_calibration(cal_path)                          # schema-validated
         assert cal["subject"]["id"] == "S01" if isinstance(cal, dict) else True
         json.loads(cal_path.read_text())
         export.open_btn.click()
-        assert opened and opened[0].toLocalFile() == str(c.session_folder)
+        assert opened and opened[0].toLocalFile() == str(c.sessions.folder)
         export.report_btn.click()
         assert opened[1].toLocalFile() == str(report_path)
         save_shot(w, "08_export", tmp_path)
@@ -122,7 +122,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         w.review_page.redo_choice.setCurrentIndex(1)
         w.review_page.redo_other_btn.click()
         assert w.currentPage() is w.trial_pages[c.steps[1].name]
-        assert c.process.result is not None
+        assert c.processing.state.result is not None
     finally:
         c.shutdown()
 

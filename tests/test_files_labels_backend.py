@@ -43,35 +43,35 @@ def test_mapping_table_back_end(tmp_path, lab_static):
                          glove_enumerator=lambda: [], recover=False)
     try:
         c.set_subject("S03", "right", 190, 85)
-        c.set_glove("simulated")
-        c.set_tracker("files")
+        c.devices.set_glove("simulated")
+        c.devices.set_tracker("files")
         c.start_recording("static")
         time.sleep(0.3)
         c.stop_recording()
         # without a map only the prefixed dorsum labels match: a labels problem, not a quality failure
-        st = c.import_marker_file("static", exported)
+        st = c.markers.import_file("static", exported)
         assert st.labels_problem and st.marker_error is None and st.report is None and not st.accepted
         assert "not in the file" in st.labels_problem and "R_Index_Pip" in st.labels_problem
-        assert st.trial.markers is None and c.needs_marker_file("static")
+        assert st.trial.markers is None and c.takes.needs_marker_file("static")
         # the table: the file's labels beside ours, suggestions filled in
-        sv = c.survey_marker_file(exported)
+        sv = c.devices.survey_marker_file(exported)
         assert sv.n_frames == 2 * lab.n_frames and len(sv.labels) == 21
         assert dict(sv.suggestion.mapping) == dict(zip(SPEC_LABELS, names))
         assert sv.spec_of("R_Thumb_Ip") == "IP1" and sv.hand_frame[:4] == ("CAP", "MCP2", "MCP3", "MCP4")
-        kept = c.set_files_label_map(sv.suggestion.to_map())
+        kept = c.devices.set_files_label_map(sv.suggestion.to_map())
         assert kept["PIP2"] == "R_Index_Pip"
-        meta = json.loads((c.session_folder / "session.json").read_text())
+        meta = json.loads((c.sessions.folder / "session.json").read_text())
         assert meta["wizard"]["files_label_map"]["IP1"] == "R_Thumb_Ip"
         with pytest.raises(Exception, match="label map.NOPE"):
-            c.set_files_label_map({"NOPE": "x"})
+            c.devices.set_files_label_map({"NOPE": "x"})
         # with the map, and only the second half of the lab's file (the static pose of this take)
         half = lab.n_frames / lab.rate_hz
-        st = c.import_marker_file("static", exported, window_s=(half, 2 * half))
+        st = c.markers.import_file("static", exported, window_s=(half, 2 * half))
         assert st.labels_problem is None and st.marker_error is None and st.report is not None
-        imported = read_markers(c.session_folder / st.trial.markers)
+        imported = read_markers(c.sessions.folder / st.trial.markers)
         assert imported.labels[:21] == SPEC_LABELS and imported.n_frames in (lab.n_frames, lab.n_frames - 1)
         assert st.trial.extra["markers_window_s"] == [half, 2 * half]
-        c.set_files_label_map(None)
-        assert c.files_label_map() == {}
+        c.devices.set_files_label_map(None)
+        assert c.devices.files_label_map() == {}
     finally:
         c.shutdown()

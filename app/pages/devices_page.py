@@ -255,7 +255,7 @@ class DevicesPage(BasePage):
         self._search: Background | None = None
         self._opening: Background | None = None
         self.label_dialog: LabelMapDialog | None = None
-        found = c.gloves_found
+        found = c.devices.gloves_found
         self.found = text_label("Gloves found on USB: " + (", ".join(g.label for g in found) if found else
                                                             "none (the simulated glove is used)"))
         if not found:
@@ -283,9 +283,9 @@ class DevicesPage(BasePage):
                 setter(key, replay_folder=box.folder.text().strip() or None)
             elif key == "files":
                 preset = self.preset.currentData()
-                setter(key, labels_preset=self.controller.files_labels_preset if preset == EDITED else preset)
+                setter(key, labels_preset=self.controller.devices.files_labels_preset if preset == EDITED else preset)
             elif key == "lsl":
-                if self.controller.tracker_choice != "lsl":
+                if self.controller.devices.tracker_choice != "lsl":
                     setter(key, lsl_source=None)      # no stream until one is chosen
                 if not self.streams and self._search is None:
                     self.refresh_streams()
@@ -300,27 +300,27 @@ class DevicesPage(BasePage):
             w.refresh_banner()
 
     def _reconnect(self, which):
-        self.controller.reconnect(which)
+        self.controller.devices.reconnect(which)
         self.poll()
         self.refresh_complete()
 
     def _choose_glove(self, key):
-        self._choose(self.glove_box, self.controller.set_glove, key)
+        self._choose(self.glove_box, self.controller.devices.set_glove, key)
 
     def _choose_tracker(self, key):
-        self._choose(self.tracker_box, self.controller.set_tracker, key)
+        self._choose(self.tracker_box, self.controller.devices.set_tracker, key)
 
     # ------------------------------------------------------------ files: labels, units, rate
     def _preset_changed(self, _index):
-        if self.preset.currentData() == EDITED or not self.controller.files_mode:
+        if self.preset.currentData() == EDITED or not self.controller.devices.files_mode:
             return
-        self.controller.set_files_label_map(None)         # a preset replaces an edited map
+        self.controller.devices.set_files_label_map(None)         # a preset replaces an edited map
         self._choose_tracker("files")
 
     def _reading_changed(self):
         text = self.csv_rate.text().strip()
         try:
-            self.controller.set_files_reading(self.units.currentData(), text or None)
+            self.controller.devices.set_files_reading(self.units.currentData(), text or None)
             self.csv_rate.setProperty("invalid", False)
             self.tracker_box.message.setText("")
         except InputError as exc:
@@ -355,18 +355,18 @@ class DevicesPage(BasePage):
     def _show_files_map(self):
         c = self.controller
         i = self.preset.findData(EDITED)
-        if c.files_labels_map is not None and i < 0:
+        if c.devices.files_labels_map is not None and i < 0:
             self.preset.addItem("edited map (from the mapping table)", EDITED)
             i = self.preset.count() - 1
-        elif c.files_labels_map is None and i >= 0:
+        elif c.devices.files_labels_map is None and i >= 0:
             self.preset.removeItem(i)
             i = -1
-        want = i if c.files_labels_map is not None else self.preset.findData(c.files_labels_preset)
+        want = i if c.devices.files_labels_map is not None else self.preset.findData(c.devices.files_labels_preset)
         if want >= 0 and want != self.preset.currentIndex():
             self.preset.blockSignals(True)
             self.preset.setCurrentIndex(want)
             self.preset.blockSignals(False)
-        lmap = c.files_label_map()
+        lmap = c.devices.files_label_map()
         items = [f"{k} \u2190 {v}" for k, v in lmap.items() if k != "dorsum"]
         if "dorsum" in lmap:
             items.append(f"dorsum \u2190 {', '.join(lmap['dorsum'])}")
@@ -374,13 +374,13 @@ class DevicesPage(BasePage):
                                  if items else "none - the files must use handcal's labels (CAP, MCP2, ...)"))
         if self.map_text.text() != text:
             self.map_text.setText(text)
-        support = c.marker_support()
+        support = c.marker_check.support()
         check = (f"Checked with {c.marker_check.checked_file}: {support.headline()}" if support is not None else "")
         if self.files_support.text() != check:
             set_state_label(self.files_support, check, {"full": "ok", "reduced": "warn"}.get(
                 support.level if support is not None else "", "bad"))
         self.files_support.setVisible(bool(check))
-        u = self.units.findData(c.files_units)
+        u = self.units.findData(c.devices.files_units)
         if u >= 0 and u != self.units.currentIndex():
             self.units.blockSignals(True)
             self.units.setCurrentIndex(u)
@@ -393,7 +393,7 @@ class DevicesPage(BasePage):
             return
         c = self.controller
         timeout = self.lsl_find_timeout_s
-        self._search = Background(c.find_lsl_streams, *(() if timeout is None else (timeout,)))
+        self._search = Background(c.devices.find_lsl_streams, *(() if timeout is None else (timeout,)))
         self.lsl.refresh_btn.setEnabled(False)
         self.lsl.found.setText("Looking for marker streams on the network...")
 
@@ -406,7 +406,7 @@ class DevicesPage(BasePage):
             self.streams = []
             set_state_label(self.lsl.found, f"Cannot search for LSL streams: {exc}", "bad")
             return
-        current = self.controller.lsl_stream
+        current = self.controller.devices.lsl_stream
         self.lsl.show_streams(self.streams, current.uid if current is not None else None)
         if self.streams:
             n = len(self.streams)
@@ -437,7 +437,7 @@ class DevicesPage(BasePage):
 
     def _open(self, rec) -> None:
         self.tracker_box.message.setText("")
-        self._opening = Background(self.controller.open_lsl_source, rec)
+        self._opening = Background(self.controller.devices.open_lsl_source, rec)
         self.lsl.use_btn.setEnabled(False)
         set_state_label(self.tracker_box.status, f"Opening LSL stream {rec.name!r}...", "warn")
 
@@ -449,10 +449,10 @@ class DevicesPage(BasePage):
         except Exception as exc:                      # gone, ambiguous, no markers: one line beside it
             self.tracker_box.message.setText(str(exc))
             return
-        if not self.controller.lsl_mode:              # the operator chose another tracker meanwhile
+        if not self.controller.devices.lsl_mode:              # the operator chose another tracker meanwhile
             src.stop()
             return
-        self.controller.set_tracker("lsl", lsl_source=src)
+        self.controller.devices.set_tracker("lsl", lsl_source=src)
         w = self.wizard()
         if w is not None and hasattr(w, "refresh_banner"):
             w.refresh_banner()
@@ -466,13 +466,13 @@ class DevicesPage(BasePage):
         """The mapping table on the chosen stream's labels (seen: the newest 2 s); using the map reopens
         the stream with it."""
         c = self.controller
-        labels = c.lsl_labels()
+        labels = c.devices.lsl_labels()
         if not labels:
             self.tracker_box.message.setText("Choose a marker stream first (Use this stream).")
             return None
-        seen = {lab: seen_text(f) for lab, f in c.lsl_label_seen().items()}
-        name = c.lsl_stream.name if c.lsl_stream is not None else "LSL stream"
-        dlg = LabelMapDialog(c, labels, seen, c.lsl_label_map() or None, f"LSL stream {name!r}",
+        seen = {lab: seen_text(f) for lab, f in c.devices.lsl_label_seen().items()}
+        name = c.devices.lsl_stream.name if c.devices.lsl_stream is not None else "LSL stream"
+        dlg = LabelMapDialog(c, labels, seen, c.devices.lsl_label_map() or None, f"LSL stream {name!r}",
                              c.required_markers(), accept_text="Use this map (reopens the stream)", parent=self)
         dlg.accepted.connect(lambda: self._lsl_map_chosen(dlg))
         self.label_dialog = dlg
@@ -482,21 +482,21 @@ class DevicesPage(BasePage):
     def _lsl_map_chosen(self, dlg):
         c = self.controller
         try:
-            c.set_lsl_label_map(dlg.result_map())
+            c.devices.set_lsl_label_map(dlg.result_map())
         except InputError as exc:
             self.tracker_box.message.setText(str(exc))
             return
-        if c.lsl_stream is not None:
-            self._open(c.lsl_stream)
+        if c.devices.lsl_stream is not None:
+            self._open(c.devices.lsl_stream)
 
     def _show_lsl(self):
         c = self.controller
-        src = c.tracker
+        src = c.devices.tracker
         if src is None:
             self.lsl.labels.setText("")
             self.lsl.clock.setText("")
             self.lsl.notes.setText("")
-            self.lsl.map_btn.setEnabled(bool(c.lsl_labels()))
+            self.lsl.map_btn.setEnabled(bool(c.devices.lsl_labels()))
             return
         self.lsl.map_btn.setEnabled(True)
         need = c.required_markers()
@@ -508,23 +508,23 @@ class DevicesPage(BasePage):
                 "press Map labels if the stream names them otherwise")
         if renamed:
             text += f" ({renamed} renamed by the map)"
-        support = c.marker_support()
+        support = c.marker_check.support()
         if missing and support is not None:          # what that means, before anything is recorded
             text += f".\n{support.headline()}"
         if self.lsl.labels.text() != text:
             set_state_label(self.lsl.labels, text, "ok" if not missing else "warn")
-        clock = clock_text(c.tracker_clock_info())
+        clock = clock_text(c.devices.tracker_clock_info())
         if self.lsl.clock.text() != clock:
             self.lsl.clock.setText(clock)
-        notes = "\n".join(n[0].upper() + n[1:] + "." for n in c.lsl_notes())
+        notes = "\n".join(n[0].upper() + n[1:] + "." for n in c.devices.lsl_notes())
         if self.lsl.notes.text() != notes:
             self.lsl.notes.setText(notes)
 
     # ------------------------------------------------------------ page
     def on_enter(self):
         c = self.controller
-        for box, current, default, setter in ((self.glove_box, c.glove_choice, c.default_glove, self._choose_glove),
-                                              (self.tracker_box, c.tracker_choice, c.default_tracker,
+        for box, current, default, setter in ((self.glove_box, c.devices.glove_choice, c.default_glove, self._choose_glove),
+                                              (self.tracker_box, c.devices.tracker_choice, c.default_tracker,
                                                self._choose_tracker)):
             key = current or default
             if not box.buttons[key].isChecked():
@@ -539,7 +539,7 @@ class DevicesPage(BasePage):
             self._search_done()
         if self._opening is not None and self._opening.done():
             self._opening_done()
-        for box, choice in ((self.glove_box, c.glove_choice), (self.tracker_box, c.tracker_choice)):
+        for box, choice in ((self.glove_box, c.devices.glove_choice), (self.tracker_box, c.devices.tracker_choice)):
             b = box.buttons.get(choice)
             if b is not None and not b.isChecked():      # replay drives both: show it on both
                 for x in box.buttons.values():
@@ -547,11 +547,11 @@ class DevicesPage(BasePage):
                 b.setChecked(True)
                 for x in box.buttons.values():
                     x.blockSignals(False)
-        if c.replay_folder is not None and c.glove_choice == "replay":
+        if c.devices.replay_folder is not None and c.devices.glove_choice == "replay":
             for box in (self.glove_box, self.tracker_box):
                 if not box.folder.text():
-                    box.folder.setText(str(c.replay_folder))
-        files, lsl = c.files_mode, c.lsl_mode
+                    box.folder.setText(str(c.devices.replay_folder))
+        files, lsl = c.devices.files_mode, c.devices.lsl_mode
         self.files_panel.setVisible(files)
         self.files_hint.setVisible(files)
         if files:
@@ -567,21 +567,21 @@ class DevicesPage(BasePage):
         self.tracker_box.folder.setVisible(live_folder)
         self.tracker_box.browse.setVisible(live_folder)
         self.tracker_box.reconnect.setEnabled(not files)
-        self.glove_box.show_source(self.controller.glove)
+        self.glove_box.show_source(self.controller.devices.glove)
         if files:
             self.tracker_box.show_files()
-        elif lsl and c.tracker is None:
+        elif lsl and c.devices.tracker is None:
             if self._opening is None:
                 set_state_label(self.tracker_box.status, "No stream chosen yet.", "warn")
             self.tracker_box.rate.setText("")
         else:
-            self.tracker_box.show_source(self.controller.tracker)
-            src = c.tracker
+            self.tracker_box.show_source(self.controller.devices.tracker)
+            src = c.devices.tracker
             if lsl and src.state == "running" and self._opening is None:   # the clock has its own line
                 set_state_label(self.tracker_box.status, f"LSL stream {src.stream.name!r} on "
                                                          f"{src.stream.host or '?'}: running", "ok")
 
     def isComplete(self) -> bool:
         c = self.controller
-        sources = (c.glove,) if c.files_mode else (c.glove, c.tracker)
+        sources = (c.devices.glove,) if c.devices.files_mode else (c.devices.glove, c.devices.tracker)
         return all(s is not None and s.state == "running" for s in sources)

@@ -36,12 +36,12 @@ class ExportPage(BasePage):
 
     def on_enter(self):
         c = self.controller
-        n_old = len([p for p in c.previous_calibrations() if p.parent != c.session_folder])
-        self.where.setText(f"Folder: {c.session_folder}"
-                           + (f"\n{n_old} earlier calibration(s) of {c.subject.id} stay in their own folders."
+        n_old = len([p for p in c.sessions.previous_calibrations() if p.parent != c.sessions.folder])
+        self.where.setText(f"Folder: {c.sessions.folder}"
+                           + (f"\n{n_old} earlier calibration(s) of {c.sessions.subject.id} stay in their own folders."
                               if n_old else ""))
         try:
-            v = c.review_verdict()
+            v = c.processing.review_verdict()
         except Exception:                      # the review page already said why
             v = None
         if v is not None:
@@ -52,28 +52,28 @@ class ExportPage(BasePage):
         self._show()
 
     def _show(self):
-        paths = self.controller.process.exported
+        paths = self.controller.processing.state.exported
         self.open_btn.setEnabled(bool(paths))
-        self.report_btn.setEnabled(self.controller.report_path is not None)
+        self.report_btn.setEnabled(self.controller.processing.report_path is not None)
         if paths:
             set_state_label(self.result, "Saved:\n" + "\n".join(str(p) for p in paths), "ok")
         self.refresh_complete()
 
     def save(self):
         try:
-            self.controller.export()
+            self.controller.processing.export()
         except Exception as exc:
             set_state_label(self.result, f"Could not save: {exc}", "bad")
             return
         self._show()
 
     def open_folder(self):
-        QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(self.controller.session_folder)))
+        QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(self.controller.sessions.folder)))
 
     def open_report(self):
-        path = self.controller.report_path
+        path = self.controller.processing.report_path
         if path is not None:
             QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(path)))
 
     def isComplete(self) -> bool:
-        return bool(self.controller.process.exported)
+        return bool(self.controller.processing.state.exported)

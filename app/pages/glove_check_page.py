@@ -243,22 +243,22 @@ class GloveCheckPage(BasePage):
     # ------------------------------------------------------------ lifecycle
     def on_enter(self):
         c = self.controller
-        if c.glove_check() is not None and not c.glove_check_passed():
-            c.glove_check_movement(c.glove_check_step)      # back on this page: the movement asked for again
+        if c.glove_checks.check() is not None and not c.glove_checks.passed():
+            c.glove_checks.ask_movement(c.glove_checks.phase)      # back on this page: the movement asked for again
         self.poll()
 
     def restart(self):
-        self.controller.restart_glove_check()
+        self.controller.glove_checks.restart()
         self.poll()
 
     def ask_again(self):
-        pr = self.controller.glove_order_progress()
+        pr = self.controller.glove_checks.order_progress()
         if pr is not None:
             self.redo_movement(pr.prompt.sensor)
 
     def redo_movement(self, sensor) -> None:
         if sensor:
-            self.controller.redo_glove_movement(sensor)
+            self.controller.glove_checks.redo_movement(sensor)
             self.poll()
 
     def use_order(self) -> None:
@@ -267,20 +267,20 @@ class GloveCheckPage(BasePage):
         self.poll()
 
     def start_raw_log(self, path) -> None:
-        self.controller.start_glove_raw_log(path)
+        self.controller.glove_checks.start_raw_log(path)
         self._show_raw()
 
     def stop_raw_log(self) -> int:
-        n = self.controller.stop_glove_raw_log()
+        n = self.controller.glove_checks.stop_raw_log()
         self._show_raw(n)
         return n
 
     def _raw_clicked(self):
         c = self.controller
-        if c.glove_raw_log_path is not None:
+        if c.glove_checks.raw_log_path is not None:
             self.stop_raw_log()
             return
-        default = str(Path(c.data_root) / "glove_raw_reports.txt")
+        default = str(Path(c.sessions.data_root) / "glove_raw_reports.txt")
         path, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Write the glove's raw reports to", default,
                                                         "Text (*.txt)")
         if path:
@@ -288,10 +288,10 @@ class GloveCheckPage(BasePage):
 
     def _show_raw(self, n_written=None):
         c = self.controller
-        can = c.glove_can_write_raw
+        can = c.glove_checks.can_write_raw
         self.raw_btn.setEnabled(bool(can))
         self.raw_btn.setToolTip("" if can else "Only a 5DT glove over USB has raw reports to write")
-        path = c.glove_raw_log_path
+        path = c.glove_checks.raw_log_path
         self.raw_btn.setText("Stop writing the raw reports" if path else "Write the raw reports to a file...")
         if path:
             self.raw_label.setText(f"Writing every raw report to {path}")
@@ -302,24 +302,24 @@ class GloveCheckPage(BasePage):
     # ------------------------------------------------------------ updates
     def poll(self):
         c = self.controller
-        report = c.poll_glove_check()
+        report = c.glove_checks.poll()
         if report is None:
             set_state_label(self.status, "No glove: go back to Devices and choose one.", "bad")
             self.refresh_complete()
             return
-        passed = c.glove_check_passed()
-        self.phase = c.glove_check_step
-        progress = c.glove_order_progress()
+        passed = c.glove_checks.passed()
+        self.phase = c.glove_checks.phase
+        progress = c.glove_checks.order_progress()
         self._show_picture(progress)
         self._show_steps(passed, progress)
         self._show_side(report)
-        acc = c.glove_accepted_broken
-        latest = c.glove_latest_counts()
+        acc = c.glove_checks.accepted_broken
+        latest = c.glove_checks.latest_counts()
         self.bars.set_rows((s.name, s.minimum, s.maximum, latest.get(s.sensor), shown_state(s, self.phase, acc, report))
                            for s in report.sensors)
         self._show_status(report, passed)
         self.status.setVisible(bool(self.status.text().strip()))
-        self._show_order(c.glove_order_result())
+        self._show_order(c.glove_checks.order_result())
         self._show_accept(report)
         self._show_raw()
         self.again_btn.setVisible(progress is not None)
@@ -344,7 +344,7 @@ class GloveCheckPage(BasePage):
             mark = "\u2713 " if done else ("\u25b6 " if current else "")
             html = f"{mark}{i}. {text}"
             if current and k in ("bend", "spread"):
-                html += f" (seen {min(c.glove_check_reps, REPS_RANGE)} of {REPS_RANGE})"
+                html += f" (seen {min(c.glove_checks.reps, REPS_RANGE)} of {REPS_RANGE})"
             self.step_labels[k].setText(f"<b>{html}</b>" if current else html)
             self.step_labels[k].setObjectName("ok" if done else "pageText")
             self.step_labels[k].style().polish(self.step_labels[k])
@@ -359,7 +359,7 @@ class GloveCheckPage(BasePage):
 
     def _show_side(self, report):
         c = self.controller
-        check = c.glove_check()
+        check = c.glove_checks.check()
         subject = check.subject_side if check is not None else None
         glove = check.glove_side if check is not None else None
         if report.side_ok is False:
@@ -373,11 +373,11 @@ class GloveCheckPage(BasePage):
     def _order_pending(self) -> bool:
         """A sensor order other than the driver's was found and not yet used: the sensors' names are then
         not yet theirs, so 'hardly moves' waits for the order (a dead, noisy or saturated one is said)."""
-        r = self.controller.glove_order_result()
+        r = self.controller.glove_checks.order_result()
         return bool(r is not None and r.sensor_map)
 
     def _show_status(self, report, passed: bool):
-        acc = self.controller.glove_accepted_broken
+        acc = self.controller.glove_checks.accepted_broken
         pending = self._order_pending()
         problems = [s for s in report.problems() if shown_state(s, self.phase, acc, report) == s.state
                     and not (pending and s.state == "stuck")]
@@ -387,7 +387,7 @@ class GloveCheckPage(BasePage):
                             "found, then every sensor is judged under its real name.")
         if passed:
             extra = f" ({len(acc)} accepted as broken)" if acc else ""
-            fixed = " in the corrected order" if self.controller.glove_order_corrected else ""
+            fixed = " in the corrected order" if self.controller.glove_checks.order_corrected else ""
             set_state_label(self.status, f"Glove check passed: every sensor responds{extra} and answers to its own "
                                          f"joint{fixed}. Press Next.", "ok")
             return
@@ -412,7 +412,7 @@ class GloveCheckPage(BasePage):
 
     def _show_order(self, result):
         c = self.controller
-        corrected = c.glove_order_corrected
+        corrected = c.glove_checks.order_corrected
         if result is None:
             self.order_box.setVisible(False)
             return
@@ -453,7 +453,7 @@ class GloveCheckPage(BasePage):
         self.order_box.setVisible(self.phase in ("order", "done"))
 
     def _show_accept(self, report):
-        acc = self.controller.glove_accepted_broken
+        acc = self.controller.glove_checks.accepted_broken
         pending = self._order_pending()
         offer = [s for s in report.problems() if shown_state(s, self.phase, {}, report) == s.state
                  and not (pending and s.state == "stuck")]
@@ -483,4 +483,4 @@ class GloveCheckPage(BasePage):
         self.poll()
 
     def isComplete(self) -> bool:
-        return self.controller.glove_check_passed()
+        return self.controller.glove_checks.passed()

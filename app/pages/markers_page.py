@@ -148,8 +148,8 @@ class MarkersPage(BasePage):
         """What the markers allow for the chosen method (MarkerSupport), the consent tick for a reduced
         calibration; in files mode the button that checks a lab file."""
         c = self.controller
-        s = c.marker_support()
-        files = c.files_mode
+        s = c.marker_check.support()
+        files = c.devices.files_mode
         self.check_btn.setVisible(files)
         if s is None:
             text = ("Check a lab file's labels first (a short export from the lab's tracker with the markers on): "
@@ -183,15 +183,15 @@ class MarkersPage(BasePage):
     def on_enter(self):
         self.full.setChecked(self.controller.marker_set == "reference")
         self.reduced.setChecked(self.controller.marker_set != "reference")
-        self.controller.set_movement("static")
-        side = self.controller.subject.side if self.controller.subject else "right"
+        self.controller.devices.set_movement("static")
+        side = self.controller.sessions.subject.side if self.controller.sessions.subject else "right"
         self.picture.set_args(side=side)
         self.poll()
 
     def poll(self):
         c = self.controller
         self.show_support()
-        files = c.files_mode
+        files = c.devices.files_mode
         self.files_note.setVisible(files)
         self.view.setVisible(not files)
         sub = SUBTITLE_FILES if files else SUBTITLE
@@ -204,19 +204,19 @@ class MarkersPage(BasePage):
         seen = c.markers_seen()
         self.picture.set_args(marker_colors={lab: (SEEN if ok else MISSING) for lab, ok in seen.items()})
         missing = [lab for lab, ok in seen.items() if not ok]
-        if c.tracker is None:
+        if c.devices.tracker is None:
             set_state_label(self.status, "No tracker: go back and choose one.", "bad")
         elif missing:
             set_state_label(self.status, f"Not seen ({len(missing)}): {', '.join(missing)}", "bad")
         else:
             set_state_label(self.status, f"All {len(seen)} markers seen.", "ok")
-        if c.tracker is None:
+        if c.devices.tracker is None:
             return
-        _, pts = c.tracker.buffer.latest(1)
+        _, pts = c.devices.tracker.buffer.latest(1)
         if pts.shape[0] == 0:
             return
-        labels = c.tracker.names
-        xy = project_2d(pts[0], labels, c.subject.side if c.subject else "right")
+        labels = c.devices.tracker.names
+        xy = project_2d(pts[0], labels, c.sessions.subject.side if c.sessions.subject else "right")
         need = set(c.required_markers())
         ok = np.isfinite(xy).all(axis=1)
         spots = [{"pos": xy[i], "brush": pg.mkBrush(SEEN if labels[i] in need else NEUTRAL)}
@@ -286,4 +286,4 @@ class MarkersPage(BasePage):
 
     def isComplete(self) -> bool:
         c = self.controller
-        return c.markers_ready() and (c.files_mode or c.all_markers_seen())
+        return c.marker_check.ready() and (c.devices.files_mode or c.all_markers_seen())

@@ -47,10 +47,10 @@ class ProcessingPage(BasePage):
         return self.worker is not None and self.worker.isRunning()
 
     def on_enter(self):
-        if self.controller.process.stale and not self.running:
+        if self.controller.processing.state.stale and not self.running:
             self.start()
-        elif self.controller.process.result is not None:
-            self._show_result(self.controller.process.result)
+        elif self.controller.processing.state.result is not None:
+            self._show_result(self.controller.processing.state.result)
 
     def start(self):
         if self.running:
@@ -60,7 +60,7 @@ class ProcessingPage(BasePage):
         self._set_redo(None)
         set_state_label(self.message, "Starting...", "pageText")
         c = self.controller
-        self.worker = ProcessWorker(lambda progress, cancel: c.run_processing(progress, cancel), self)
+        self.worker = ProcessWorker(lambda progress, cancel: c.processing.run(progress, cancel), self)
         self.worker.progressed.connect(self._progress)
         self.worker.succeeded.connect(self._done)
         self.worker.failed.connect(self._failed)
@@ -93,7 +93,7 @@ class ProcessingPage(BasePage):
         self._redo_step = step_name
         self.redo_btn.setVisible(step_name is not None)
         if step_name is not None:
-            self.redo_btn.setText(f"Redo: {self.controller.step(step_name).title.lower()}")
+            self.redo_btn.setText(f"Redo: {self.controller.takes.step(step_name).title.lower()}")
 
     def _redo(self):
         w = self.wizard()
@@ -102,7 +102,7 @@ class ProcessingPage(BasePage):
 
     def _failed(self, message):
         message = " ".join(str(message).split())           # one line, whatever the back-end said
-        step = self.controller.failed_trial(message)
+        step = self.controller.takes.failed_trial(message)
         self._set_redo(step)
         advice = "Redo that recording, or run again." if step else "Go back to fix it, or run again."
         set_state_label(self.message, f"Processing failed: {message}. {advice}", "bad")
@@ -121,5 +121,5 @@ class ProcessingPage(BasePage):
             self.worker.wait(10000)
 
     def isComplete(self) -> bool:
-        p = self.controller.process
+        p = self.controller.processing.state
         return not self.running and p.result is not None and not p.stale

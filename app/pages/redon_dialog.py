@@ -93,7 +93,7 @@ class RedonDialog(QtWidgets.QDialog):
             self.table.setItem(r, 1, QtWidgets.QTableWidgetItem("\u2013"))
         self.timer.start(self.poll_ms)
         self._show_step()
-        if not self.controller.glove_check_passed():     # the check lives on its own page (not repeated here)
+        if not self.controller.glove_checks.passed():     # the check lives on its own page (not repeated here)
             set_state_label(self.verdict, "The glove check has not passed for this glove: its sensors' order is not "
                             "confirmed (Glove check page). The takes can be recorded; check the glove when in doubt.",
                             "warn")
@@ -111,7 +111,7 @@ class RedonDialog(QtWidgets.QDialog):
         i = [s.name for s in self.run.steps].index(step.name) + 1
         self.step_text.setText(f"Take {i} of {len(self.run.steps)}: {step.text} About {step.seconds:.0f} s.")
         self.record_btn.setEnabled(True)
-        self.controller.set_movement(step.kind)            # the simulator: the hand does it
+        self.controller.devices.set_movement(step.kind)            # the simulator: the hand does it
 
     def toggle(self) -> None:
         try:

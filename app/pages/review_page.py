@@ -216,14 +216,14 @@ class ReviewPage(BasePage):
     # ------------------------------------------------------------ filling in
     def on_enter(self):
         c = self.controller
-        r = c.process.result
+        r = c.processing.state.result
         self.redo_choice.clear()
-        for st in c.trials.values():
+        for st in c.takes.trials.values():
             self.redo_choice.addItem(st.step.title, st.step.name)
         if r is None:
             return
         try:
-            self._verdict = c.review_verdict()
+            self._verdict = c.processing.review_verdict()
         except Exception as exc:                 # the evidence still shows; say why the verdict does not
             log.exception("review verdict")
             self._verdict = None
@@ -348,7 +348,7 @@ class ReviewPage(BasePage):
         self.main_tabs.setCurrentIndex(1)
 
     def show_sensor(self, code):
-        r = self.controller.process.result
+        r = self.controller.processing.state.result
         for p in (self.fit_plot, self.err_time, self.err_raw):
             p.clear()
         self.flags.setText("")
@@ -473,14 +473,14 @@ class ReviewPage(BasePage):
         """The data-quality table with each take named by its wizard step ("Validation 1: open and close the
         hand", "... (take 2)") in place of its file name; the movement column is then redundant."""
         c = self.controller
-        by_take = {st.trial.name: st.step for st in c.trials.values() if st.trial is not None}
+        by_take = {st.trial.name: st.step for st in c.takes.trials.values() if st.trial is not None}
         drop = 1 if len(columns) > 1 and columns[1] == "movement" else 0
 
         def title(name):
-            step = by_take.get(name) or (c.trials[name].step if name in c.trials else None)
+            step = by_take.get(name) or (c.takes.trials[name].step if name in c.takes.trials else None)
             if step is None:
                 base, _, n = name.rpartition("_")
-                step = c.trials[base].step if n.isdigit() and base in c.trials else None
+                step = c.takes.trials[base].step if n.isdigit() and base in c.takes.trials else None
                 return f"{step.title} (take {n})" if step is not None else name
             n = name[len(step.name) + 1:] if name != step.name else ""
             return step.title + (f" (take {n})" if n.isdigit() else "")
@@ -516,7 +516,7 @@ class ReviewPage(BasePage):
 
     def _fill_warnings(self):
         self.warnings.clear()
-        notices = self.controller.run_warnings()
+        notices = self.controller.processing.run_warnings()
         for n in notices:
             item = QtWidgets.QListWidgetItem(("Warning: " if n.kind == "warning" else "Note: ") + plain_words(n.message))
             item.setToolTip(n.message)                  # the code names, as in the files and the log
@@ -539,9 +539,9 @@ class ReviewPage(BasePage):
         if proposal is not None and step is not None:
             s = proposal.sensor
             who = next((x.name for x in v.sensors if x.sensor == s), s)
-            self.redo_text.setText(f"Suggested: redo \u201c{c.step(step).title}\u201d for the {who}.")
+            self.redo_text.setText(f"Suggested: redo \u201c{c.takes.step(step).title}\u201d for the {who}.")
             self.redo_text.setToolTip(proposal.reason)
-            self.redo_btn.setText(f"Redo: {c.step(step).title}")
+            self.redo_btn.setText(f"Redo: {c.takes.step(step).title}")
             self.redo_btn.setVisible(True)
             i = self.redo_choice.findData(step)
             if i >= 0:
@@ -561,8 +561,8 @@ class ReviewPage(BasePage):
             self.wizard().go_to_step(name)
 
     def _rerun(self):
-        self.controller.process.stale = True
+        self.controller.processing.state.stale = True
         self.wizard().go_to_processing()
 
     def isComplete(self) -> bool:
-        return self.controller.process.result is not None
+        return self.controller.processing.state.result is not None

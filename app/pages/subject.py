@@ -122,7 +122,7 @@ class SubjectPage(BasePage):
     def recovery_text(self) -> str:
         """The notice of recordings recovered at start-up ('' if none)."""
         lines = []
-        for r in self.controller.recoveries:
+        for r in self.controller.sessions.recoveries:
             where = f"{r.subject_id}, session {r.session.name}"
             if r.error:
                 lines.append(f"Unfinished recording(s) of {where} could not be recovered: {r.error}")
@@ -134,29 +134,29 @@ class SubjectPage(BasePage):
 
     def _choose_folder(self):
         folder = QtWidgets.QFileDialog.getExistingDirectory(self, "Data folder for subjects and sessions",
-                                                            str(self.controller.data_root))
+                                                            str(self.controller.sessions.data_root))
         if folder:
             self.set_data_folder(folder)
 
     def set_data_folder(self, folder) -> None:
         """Switch the data folder (the button's dialog calls this) and refresh the subject list."""
         try:
-            self.controller.set_data_root(folder)
+            self.controller.sessions.set_data_root(folder)
         except RuntimeError as exc:
             self.info.setText(f"The data folder cannot change now: {exc}")
             return
         self.on_enter()
 
     def on_enter(self):
-        self.folder_label.setText(f"Data folder: {self.controller.data_root}")
-        self.folder_btn.setEnabled(self.controller.session_folder is None)
+        self.folder_label.setText(f"Data folder: {self.controller.sessions.data_root}")
+        self.folder_btn.setEnabled(self.controller.sessions.folder is None)
         text = self.recovery_text()
         self.recovered.setText(text)
         self.recovered.setVisible(bool(text))
         current = self.id_edit.currentText()
         self.id_edit.blockSignals(True)
         self.id_edit.clear()
-        self.id_edit.addItems(self.controller.known_subjects())
+        self.id_edit.addItems(self.controller.sessions.known_subjects())
         self.id_edit.setEditText(current)
         self.id_edit.blockSignals(False)
 
@@ -168,15 +168,15 @@ class SubjectPage(BasePage):
 
     def _show_resume(self, subject_id: str | None):
         c = self.controller
-        folder = c.resumable_session(subject_id) if subject_id else None
-        if folder is not None and c.session_folder is not None and folder == c.session_folder:
+        folder = c.sessions.resumable_session(subject_id) if subject_id else None
+        if folder is not None and c.sessions.folder is not None and folder == c.sessions.folder:
             folder = None                          # already the current session
         self._resume_folder = folder
         self._resume_visible(folder is not None)
         if folder is None:
             return
         try:
-            titles = c.session_take_titles(folder)
+            titles = c.takes.session_take_titles(folder)
         except Exception as exc:                   # InputError: say it, do not offer to continue
             self._resume_visible(False)
             self._resume_folder = None
@@ -202,7 +202,7 @@ class SubjectPage(BasePage):
         self.redon_btn.setVisible(False)
         try:
             check_subject_id(text)
-            subject = self.controller.load_subject(text)
+            subject = self.controller.sessions.load_subject(text)
         except InputError as exc:
             self.info.setText("" if not text else str(exc))
             return
@@ -213,11 +213,11 @@ class SubjectPage(BasePage):
         self.left.setChecked(subject.side == "left")
         self.length_edit.setText(f"{subject.hand_length_mm:g}")
         self.width_edit.setText(f"{subject.palm_width_mm:g}")
-        n, unfinished = self.controller.subject_history(subject.id)
+        n, unfinished = self.controller.sessions.subject_history(subject.id)
         extra = f" {n} earlier calibration(s) are kept." if n else ""
         if unfinished:
             extra += f" {unfinished} unfinished recording(s) can be recovered."
-        donnings = self.controller.donnings(subject.id)
+        donnings = self.controller.sessions.donnings(subject.id)
         if donnings:                               # the subject's history: every donning with a calibration
             extra += " Donnings: " + "; ".join(f"{session_when(p.parent.name)} ({what})" for p, what in donnings) + "."
         self.info.setText(f"Existing subject: details loaded.{extra}")
@@ -229,7 +229,7 @@ class SubjectPage(BasePage):
         from handcal.app.pages.redon_dialog import RedonDialog
         if not self._store_subject():
             return
-        self.redon = RedonDialog(self.controller, self.controller.previous_calibrations(), self)
+        self.redon = RedonDialog(self.controller, self.controller.sessions.previous_calibrations(), self)
         self.redon.open()
 
     def _set_error(self, key: str, message: str):
@@ -291,10 +291,10 @@ class SubjectPage(BasePage):
             self.info.setText(f"Continuing the session of {session_when(self._resume_folder.name)}: "
                               f"{len(found)} recording(s) kept.")
             c = self.controller                       # the session's own operator and notes where none typed
-            if not self.operator_edit.text().strip() and c.operator:
-                self.operator_edit.setText(c.operator)
-            if not self.notes_edit.toPlainText().strip() and c.notes:
-                self.notes_edit.setPlainText(c.notes)
+            if not self.operator_edit.text().strip() and c.sessions.operator:
+                self.operator_edit.setText(c.sessions.operator)
+            if not self.notes_edit.toPlainText().strip() and c.sessions.notes:
+                self.notes_edit.setPlainText(c.sessions.notes)
             self._show_resume(sid)
             w = self.wizard()
             if w is not None and hasattr(w, "refresh_steps"):

@@ -5,10 +5,10 @@ and after Stop the quality gate's words (they scroll if long); under it the take
 page (how much of the step's duration the take lasted), and under it a strip of the markers the take needs,
 green while the tracker sees them, red while missing (`handcal.app.marker_strip`). Below, joint by joint, the angles from
 the markers with the glove sensor that measures each joint, and each sensor's calibration curve forming
-(`handcal.app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live_angles_text()`).
+(`handcal.app.live_plot.JointPlots`); under them, what the live angles rest on (`controller.live.text()`).
 A short sound marks the start and the end of a take (`handcal.app.sound`).
 
-With marker files from the lab's tracker (controller.files_mode) the glove take is recorded here and
+With marker files from the lab's tracker (controller.devices.files_mode) the glove take is recorded here and
 the page then asks for that take's marker file (a box across the page under the header: the file, the
 seconds of it to use, Re-import or Fix labels, what the import found), which the controller imports before
 the quality gate.
@@ -290,24 +290,24 @@ class TrialPage(BasePage):
     # ------------------------------------------------------------ lifecycle
     def on_enter(self):
         c = self.controller
-        c.set_movement(self.step.kind)
+        c.devices.set_movement(self.step.kind)
         self.space.setEnabled(True)
         self._attach()
         self._show_state()
         self._show_devices()
 
     def _reconnect(self):
-        self.controller.reconnect("both")
+        self.controller.devices.reconnect("both")
         self._show_devices()
 
     def device_text(self) -> str:
         """What is wrong with the live sources right now, plainly ('' if nothing)."""
         c = self.controller
-        lines = c.source_problems()
-        if lines and c.recording:
+        lines = c.devices.source_problems()
+        if lines and c.takes.recording:
             lines.append("The recording goes on; the samples so far are kept.")
-        if c.source_message:
-            lines.append(c.source_message)
+        if c.devices.source_message:
+            lines.append(c.devices.source_message)
         return "\n".join(lines)
 
     def _show_devices(self):
@@ -315,32 +315,32 @@ class TrialPage(BasePage):
         if text != self.device_alert.text():
             self.device_alert.setText(text)
         self.device_alert.setVisible(bool(text))
-        self.reconnect_btn.setVisible(bool(self.controller.source_problems()))
+        self.reconnect_btn.setVisible(bool(self.controller.devices.source_problems()))
 
     def _attach(self):
         c = self.controller
         try:
-            self._estimator = c.live_estimator() if not c.files_mode else None
+            self._estimator = c.live.estimator() if not c.devices.files_mode else None
         except Exception as exc:                  # live angles are a view; recording works without them
             log.warning("no live angles: %s", exc)
             self._estimator = None
         if self.plots is None:
             self.plots = JointPlots(plot_columns(self.step.kind))
             self._plot_tab.layout().insertWidget(0, self.plots, 1)
-        self.plots.attach(c.glove, c.tracker, self._estimator)
-        if c.recording:                   # re-attached during a take (the first take makes the session): its
+        self.plots.attach(c.devices.glove, c.devices.tracker, self._estimator)
+        if c.takes.recording:                   # re-attached during a take (the first take makes the session): its
             self.plots.clear_scatter(since=self._take_since)           # scatter still starts with the take
-        self._sources = (c.glove, c.tracker, self._estimator)
+        self._sources = (c.devices.glove, c.devices.tracker, self._estimator)
         self._show_angles_note()
 
     def _show_angles_note(self):
         c = self.controller
-        if c.files_mode:
+        if c.devices.files_mode:
             text = "No marker angles live: the markers come from the lab's file after the take."
         elif self._estimator is None:
             text = "Marker angles: not available."
         else:
-            text = "Live angles: " + c.live_angles_text()
+            text = "Live angles: " + c.live.text()
         if text != self.angles_note.text():
             self.angles_note.setText(text)
         w = self.angles_note.width()
@@ -356,7 +356,7 @@ class TrialPage(BasePage):
         self.space.setEnabled(False)
         if self._countdown_end is not None:
             self._countdown_end = None
-        if self.controller.recording:
+        if self.controller.takes.recording:
             self._finish()
         if self.hand3d is not None:
             self.hand3d.pause()
@@ -370,19 +370,19 @@ class TrialPage(BasePage):
     # ------------------------------------------------------------ recording
     def toggle_recording(self):
         """Space: Record (or Redo) when idle, Stop during the countdown or the take."""
-        if self.controller.recording or self._countdown_end is not None:
+        if self.controller.takes.recording or self._countdown_end is not None:
             self.stop()
         elif any(not b.isHidden() and b.isEnabled() for b in (self.record_btn, self.redo_btn)):
             self.record()
 
     def record(self):
-        if self.controller.recording or self._countdown_end is not None:
+        if self.controller.takes.recording or self._countdown_end is not None:
             return
         self.keep.setVisible(False)
         self.keep.setChecked(False)
         self.gate_hint.setVisible(False)
         self.progress.setValue(0)
-        self._countdown_end = (self.controller.source_time(), time.monotonic())
+        self._countdown_end = (self.controller.devices.source_time(), time.monotonic())
         set_state_label(self.quality, "Get ready...", "pageText")
         self._update_buttons()
 
@@ -392,7 +392,7 @@ class TrialPage(BasePage):
             self.countdown.setText("")
             set_state_label(self.quality, "Cancelled before recording.", "warn")
             self._show_progress()
-        elif self.controller.recording:
+        elif self.controller.takes.recording:
             self._finish()
         self._update_buttons()
 
@@ -414,12 +414,12 @@ class TrialPage(BasePage):
         self._show_state()
 
     def _shown_key(self):
-        st = self.controller.trials[self.step.name]
+        st = self.controller.takes.trials[self.step.name]
         return (st.trial, st.marker_error, st.accepted, st.labels_problem, st.marker_notes)
 
     def _show_marker_strip(self) -> None:
         c = self.controller
-        live = not c.files_mode and c.tracker is not None
+        live = not c.devices.files_mode and c.devices.tracker is not None
         if live:
             self.marker_strip.set_seen(c.markers_seen(MARKER_STRIP_WINDOW_S))
         if self.marker_strip.isHidden() == live:
@@ -429,15 +429,15 @@ class TrialPage(BasePage):
         c = self.controller
         self._show_devices()
         self._show_marker_strip()
-        if c.files_mode and not c.recording and self._shown_key() != self._shown:
+        if c.devices.files_mode and not c.takes.recording and self._shown_key() != self._shown:
             self._show_state()                    # a marker file imported through the controller
-        estimator = c.live_estimator() if not c.files_mode and c.subject is not None else None
-        if self.plots is None or (c.glove, c.tracker, estimator) != self._sources:
+        estimator = c.live.estimator() if not c.devices.files_mode and c.sessions.subject is not None else None
+        if self.plots is None or (c.devices.glove, c.devices.tracker, estimator) != self._sources:
             self._attach()
         if self.plots is not None:
             self.plots.poll()
-        if c.recording:
-            c.live_tick()
+        if c.takes.recording:
+            c.live.tick()
         self._show_angles_note()
         latest = self.plots.latest_angles() if self.plots is not None else None
         if self.hand3d is not None and self.tabs.currentWidget() is self._gl_tab and latest is not None:
@@ -459,8 +459,8 @@ class TrialPage(BasePage):
                     log.exception("starting the recording")
                     set_state_label(self.quality, f"Could not start recording: {exc}", "bad")
                 self._update_buttons()
-        elif c.recording:
-            el = c.recording_elapsed_s()
+        elif c.takes.recording:
+            el = c.takes.recording_elapsed_s()
             self.countdown.setText(f"REC {el:.1f} / {self.step.duration_s:g} s")
             self.progress.setValue(int(1000 * min(1.0, el / self.step.duration_s)))
             if el >= self.step.duration_s:
@@ -470,10 +470,10 @@ class TrialPage(BasePage):
     def _countdown_left(self):
         """(subject seconds left of the countdown, the take's start on the source clock or None)."""
         t0, wall0 = self._countdown_end
-        now = self.controller.source_time()
+        now = self.controller.devices.source_time()
         if t0 is not None and now is not None:
             return COUNTDOWN_S - (now - t0), t0 + COUNTDOWN_S
-        return COUNTDOWN_S - (time.monotonic() - wall0) * self.controller.speed, None
+        return COUNTDOWN_S - (time.monotonic() - wall0) * self.controller.devices.speed, None
 
     # ------------------------------------------------------------ marker file (files mode)
     def _browse_marker_file(self):
@@ -500,7 +500,7 @@ class TrialPage(BasePage):
     def _window_edited(self):
         try:
             self.window_s()
-            self.marker_msg.setVisible(bool(self.controller.trials[self.step.name].marker_error))
+            self.marker_msg.setVisible(bool(self.controller.takes.trials[self.step.name].marker_error))
         except ValueError as exc:
             self.marker_msg.setText(str(exc))
             self.marker_msg.setVisible(True)
@@ -514,12 +514,12 @@ class TrialPage(BasePage):
             self.marker_msg.setText(str(exc))
             self.marker_msg.setVisible(True)
             return
-        self.controller.import_marker_file(self.step.name, path, window_s=window)
+        self.controller.markers.import_file(self.step.name, path, window_s=window)
         self._show_state()
 
     def reimport_marker_file(self) -> None:
         """The last chosen file again (another window, or after a new label map)."""
-        path = self.controller.trials[self.step.name].marker_path
+        path = self.controller.takes.trials[self.step.name].marker_path
         if path:
             self.choose_marker_file(path)
 
@@ -527,19 +527,19 @@ class TrialPage(BasePage):
         """Open the mapping table on the chosen file's labels; using the map imports the file again."""
         from handcal.app.label_map_dialog import LabelMapDialog, seen_text
         c = self.controller
-        st = c.trials[self.step.name]
+        st = c.takes.trials[self.step.name]
         if not st.marker_path:
             return None
         try:
             window = self.window_s()
-            survey = c.survey_marker_file(st.marker_path, window_s=window)
+            survey = c.devices.survey_marker_file(st.marker_path, window_s=window)
         except (ValueError, OSError) as exc:
             self.marker_msg.setText(str(exc))
             self.marker_msg.setVisible(True)
             return None
         seen = {s.label: seen_text(s.seen_fraction, s.n_gaps, s.longest_gap_s) for s in survey.labels}
         where = f"{survey.path.name} ({survey.format}, {survey.n_frames} frames at {survey.rate_hz:g} Hz)"
-        dlg = LabelMapDialog(c, [s.label for s in survey.labels], seen, c.files_label_map() or None, where,
+        dlg = LabelMapDialog(c, [s.label for s in survey.labels], seen, c.devices.files_label_map() or None, where,
                              c.required_markers(), accept_text="Use this map and import the file", parent=self)
         dlg.accepted.connect(lambda: self._label_map_chosen(dlg))
         self.label_dialog = dlg
@@ -549,7 +549,7 @@ class TrialPage(BasePage):
     def _label_map_chosen(self, dlg):
         from handcal.core.errors import InputError
         try:
-            self.controller.set_files_label_map(dlg.result_map())
+            self.controller.devices.set_files_label_map(dlg.result_map())
         except InputError as exc:
             self.marker_msg.setText(str(exc))
             self.marker_msg.setVisible(True)
@@ -559,8 +559,8 @@ class TrialPage(BasePage):
     def _show_files(self, st) -> bool:
         """Show the marker-file box (files mode); True if the take still waits for its marker file."""
         c = self.controller
-        self.files_box.setVisible(c.files_mode)
-        if not c.files_mode:
+        self.files_box.setVisible(c.devices.files_mode)
+        if not c.devices.files_mode:
             self.files_note.setVisible(False)
             return False
         t = st.trial
@@ -586,15 +586,15 @@ class TrialPage(BasePage):
         self.marker_notes.setToolTip("\n".join(st.marker_notes))
         self._files_scroll.updateGeometry()
         self.marker_notes.setVisible(bool(notes))
-        return c.needs_marker_file(self.step.name)
+        return c.takes.needs_marker_file(self.step.name)
 
     def _show_progress(self):
         """The bar shows how much of its suggested duration the current take lasted (a take stopped after
         1 s of 15 does not read 100 %)."""
-        self.progress.setValue(int(round(1000 * self.controller.take_fraction(self.step.name))))
+        self.progress.setValue(int(round(1000 * self.controller.takes.take_fraction(self.step.name))))
 
     def _show_state(self):
-        st = self.controller.trials[self.step.name]
+        st = self.controller.takes.trials[self.step.name]
         self._shown = self._shown_key()
         self._update_buttons()
         waiting = self._show_files(st)
@@ -645,15 +645,15 @@ class TrialPage(BasePage):
         self.refresh_complete()
 
     def _show_gate_hint(self):
-        st = self.controller.trials[self.step.name]
+        st = self.controller.takes.trials[self.step.name]
         show = not self.keep.isHidden() and not st.accepted
         self.gate_hint.setText("Press Redo, or tick \"Keep this recording anyway\", to go on." if show else "")
         self.gate_hint.setVisible(show)
 
     def _keep_toggled(self, checked):
-        st = self.controller.trials[self.step.name]
+        st = self.controller.takes.trials[self.step.name]
         if checked:
-            self.controller.accept_anyway(self.step.name)
+            self.controller.takes.accept_anyway(self.step.name)
         elif st.error or (st.report is not None and not st.report.ok):
             st.accepted = False
         self._show_gate_hint()
@@ -661,14 +661,14 @@ class TrialPage(BasePage):
 
     def _update_buttons(self):
         c = self.controller
-        busy = c.recording or self._countdown_end is not None
-        recorded = c.recorded(self.step.name)
+        busy = c.takes.recording or self._countdown_end is not None
+        recorded = c.takes.recorded(self.step.name)
         self.record_btn.setVisible(not recorded)
         self.redo_btn.setVisible(recorded)
         self.record_btn.setEnabled(not busy)
         self.redo_btn.setEnabled(not busy)
         self.stop_btn.setEnabled(busy)
-        st = c.trials[self.step.name]
+        st = c.takes.trials[self.step.name]
         t = st.trial
         self.choose_btn.setEnabled(t is not None and t.glove is not None and not busy)
         self.reimport_btn.setEnabled(bool(st.marker_path) and t is not None and t.glove is not None and not busy)
@@ -676,8 +676,8 @@ class TrialPage(BasePage):
 
     def isComplete(self) -> bool:
         c = self.controller
-        st = c.trials[self.step.name]
+        st = c.takes.trials[self.step.name]
         if self.step.optional and st.trial is None:          # a held pose: the wizard goes on without it
-            return not c.recording and self._countdown_end is None
-        return (st.trial is not None and st.accepted and not c.needs_marker_file(self.step.name)
-                and not c.recording and self._countdown_end is None)
+            return not c.takes.recording and self._countdown_end is None
+        return (st.trial is not None and st.accepted and not c.takes.needs_marker_file(self.step.name)
+                and not c.takes.recording and self._countdown_end is None)

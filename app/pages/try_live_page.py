@@ -147,27 +147,27 @@ class TryLivePage(BasePage):
     # ------------------------------------------------------------ lifecycle
     def on_enter(self):
         c = self.controller
-        side = c.subject.side if c.subject is not None else "right"
+        side = c.sessions.subject.side if c.sessions.subject is not None else "right"
         for sk in (self.glove_sketch, self.mocap_sketch):
             sk.side = side
-        if not self.stream_name.text() and c.subject is not None:
-            self.stream_name.setText(f"handcal {c.subject.id}")
-        c.set_movement("flexion")                   # the simulator: open and close the hand
+        if not self.stream_name.text() and c.sessions.subject is not None:
+            self.stream_name.setText(f"handcal {c.sessions.subject.id}")
+        c.devices.set_movement("flexion")                   # the simulator: open and close the hand
         self.live = None
         set_state_label(self.status, "Preparing: the session's hand geometry and the calibration...", "warn")
-        self._preparing = Background(c.prepare_try_live)
+        self._preparing = Background(c.outputs.prepare_try_live)
         self._tab_changed(self.tabs.currentIndex())       # the 3-D tab comes first where OpenGL works
         self._show_stream()
 
     def on_leave(self):
-        self.controller.stop_try_live()
+        self.controller.outputs.stop_try_live()
         self.live = None
 
     def _started(self) -> None:
         job, self._preparing = self._preparing, None
         c = self.controller
         try:
-            self.live = c.start_try_live(job.result())
+            self.live = c.outputs.start_try_live(job.result())
         except Exception as exc:                     # no calibration, a glove that does not match it
             log.warning("try it live: %s", exc)
             set_state_label(self.status, f"Cannot try the calibration live: {exc}", "bad")
@@ -187,7 +187,7 @@ class TryLivePage(BasePage):
             set_state_label(self.rezero_status, "Nothing to re-zero: Try it live is not running.", "warn")
             return
         try:
-            text = self.controller.rezero_try_live()
+            text = self.controller.outputs.rezero_try_live()
         except Exception as exc:                     # the wizard goes on; the operator reads why
             log.warning("re-zero: %s", exc)
             set_state_label(self.rezero_status, f"Not re-zeroed: {exc}", "bad")
@@ -263,9 +263,9 @@ class TryLivePage(BasePage):
     # ------------------------------------------------------------ LSL stream
     def _anonymous_toggled(self, anonymous: bool) -> None:
         c = self.controller
-        if c.subject is None:
+        if c.sessions.subject is None:
             return
-        named, plain = f"handcal {c.subject.id}", "handcal"
+        named, plain = f"handcal {c.sessions.subject.id}", "handcal"
         text = self.stream_name.text().strip()
         if anonymous and text == named:
             self.stream_name.setText(plain)
@@ -274,11 +274,11 @@ class TryLivePage(BasePage):
 
     def toggle_stream(self):
         c = self.controller
-        if c.angle_stream is not None:
-            c.stop_angle_stream()
+        if c.outputs.angle_stream is not None:
+            c.outputs.stop_angle_stream()
         else:
             try:
-                name = c.start_angle_stream(self.stream_name.text().strip() or None,
+                name = c.outputs.start_angle_stream(self.stream_name.text().strip() or None,
                                             anonymous=self.stream_anonymous.isChecked())
                 self.stream_name.setText(name)
             except Exception as exc:                  # a bad name, no liblsl, a glove that does not match
@@ -287,7 +287,7 @@ class TryLivePage(BasePage):
         self._show_stream()
 
     def _show_stream(self):
-        s = self.controller.angle_stream
+        s = self.controller.outputs.angle_stream
         self.stream_btn.setText("Stop stream" if s is not None else "Start stream")
         self.stream_name.setEnabled(s is None)
         self.stream_anonymous.setEnabled(s is None)
@@ -299,7 +299,7 @@ class TryLivePage(BasePage):
         else:
             self.stream_network.setText("Every computer on the lab's network can read this stream's name and "
                                         "description, which hold the subject's id.")
-        self.stream_btn.setEnabled(s is not None or self.controller.calibration_path() is not None)
+        self.stream_btn.setEnabled(s is not None or self.controller.processing.calibration_path is not None)
         if s is None:
             if not self.stream_status.text().startswith("Cannot"):
                 set_state_label(self.stream_status, "Not streaming.", "pageText")

@@ -95,6 +95,18 @@ class TakeRecorder:
                 out[step.name] = takes[-1]              # session.json lists the newest take last
         return out
 
+    def session_take_titles(self, folder) -> list[str]:
+        """The steps an interrupted session folder has a take of, by the titles the wizard shows, in protocol
+        order ('Knuckles (MCP) (interrupted)' for a take cut short by quitting); InputError if unreadable."""
+        from handcal.devices.files.session_io import load_session
+        out = []
+        for name, trial in self.latest_takes(load_session(folder)).items():
+            step = self.step(name)
+            note = (" (interrupted)" if trial.extra.get("interrupted") else
+                    " (recovered)" if trial.extra.get("recovered") else "")
+            out.append((step.short or step.title) + note)
+        return out
+
     def adopt(self, session: Session) -> list[str]:
         """Each step gets `session`'s latest take of it (`latest_takes`), quality-checked again. Returns the
         step names that have a take."""
