@@ -87,21 +87,21 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         # static: glove take, then a bad marker file, then the lab's C3D
         page = w.trial_pages["static"]
         assert w.currentPage() is page and page.files_box.isVisible()
-        assert "same take" in page.files_note.text() and "\u00b10.5 s" in page.files_note.text()
-        assert not page.choose_btn.isEnabled()                      # nothing recorded yet
+        assert "same take" in page.files_box.note.text() and "\u00b10.5 s" in page.files_box.note.text()
+        assert not page.files_box.choose_btn.isEnabled()                      # nothing recorded yet
         _record(page, c, qtbot, "static")
         st = c.takes.trials["static"]
         assert c.takes.needs_marker_file("static") and st.trial.markers is None and st.trial.glove
-        assert page.choose_btn.isEnabled() and not page.isComplete()
+        assert page.files_box.choose_btn.isEnabled() and not page.isComplete()
         assert "choose this take's marker file" in page.quality.text()
         glove_csv = c.sessions.folder / st.trial.glove
         glove_bytes = glove_csv.read_bytes()
 
         bad = tmp_path / "bad.c3d"
         bad.write_text("this is not a C3D file\n")
-        page.choose_marker_file(bad)
-        msg = page.marker_msg.text()
-        assert page.marker_msg.isVisible() and str(bad) in msg and "\n" not in msg
+        page.files_box.choose_marker_file(bad)
+        msg = page.files_box.marker_msg.text()
+        assert page.files_box.marker_msg.isVisible() and str(bad) in msg and "\n" not in msg
         assert c.takes.needs_marker_file("static") and not page.isComplete()
         assert glove_csv.read_bytes() == glove_bytes                 # the glove take stays
         saved = load_session(c.sessions.folder).trial(st.trial.name)
@@ -111,8 +111,8 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
 
         static_file = _lab_export(lab_session / "static.c3d", tmp_path / "lab_export" / "static.c3d",
                                   _glove_seconds(c, "static"))
-        page.choose_marker_file(static_file)
-        assert not page.marker_msg.isVisible() and not page.marker_warn.isVisible()
+        page.files_box.choose_marker_file(static_file)
+        assert not page.files_box.marker_msg.isVisible() and not page.files_box.marker_warn.isVisible()
         assert st.trial.markers == f"{st.trial.name}.c3d"
         saved = load_session(c.sessions.folder).trial(st.trial.name)
         assert saved.markers == st.trial.markers and saved.glove == st.trial.glove
@@ -121,7 +121,7 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         lab = read_markers(static_file)
         assert imported.labels == lab.labels and _same(imported.points, lab.points)
         assert st.report is not None and st.report.ok, (st.error, st.report and st.report.messages)
-        assert page.marker_path.text().endswith("static.c3d") and page.isComplete()
+        assert page.files_box.marker_path.text().endswith("static.c3d") and page.isComplete()
         save_shot(w, "files_04_static", tmp_path)
         next_page(w, qtbot)
 
@@ -135,8 +135,8 @@ def test_files_tracker_end_to_end(qtbot, qapp, tmp_path, lab_session):
         assert state.marker_error is None and state.trial.markers == f"{state.trial.name}.c3d"
         assert state.report is not None and state.report.ok, (state.error, state.report and state.report.messages)
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)   # page polls
-        assert page.isComplete() and page.marker_path.text() == str(trc.resolve())
-        assert not page.marker_warn.isVisible() and "No marker angles live" in page.angles_note.text()
+        assert page.isComplete() and page.files_box.marker_path.text() == str(trc.resolve())
+        assert not page.files_box.marker_warn.isVisible() and "No marker angles live" in page.angles_note.text()
         save_shot(w, "files_05_mcp_fe", tmp_path)
         session = load_session(c.sessions.folder)
         assert [(t.kind, t.markers is not None, t.glove is not None) for t in session.trials] == [

@@ -95,19 +95,19 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         assert w.currentPage() is page
         record_take(page, c, qtbot)
         # the static pose is a part of the lab's longer take
-        page.window_start.setText(f"{window[0]:g}")
-        page.window_end.setText(f"{window[1]:.4f}")
-        page.choose_marker_file(csv)
+        page.files_box.window_start.setText(f"{window[0]:g}")
+        page.files_box.window_end.setText(f"{window[1]:.4f}")
+        page.files_box.choose_marker_file(csv)
         st = c.takes.trials["static"]
         # labels that do not map: a labels problem, shown with its fix, never "redo the movement"
         assert st.labels_problem and st.report is None and st.marker_error is None and c.takes.needs_marker_file("static")
-        assert page.labels_msg.isVisible() and page.fix_labels_btn.isVisible()
-        assert "CAP, MCP2, MCP3, MCP4, MCP5 not in the file" in page.labels_msg.text()
-        assert "R_Index_PIP" in page.labels_msg.toolTip()
+        assert page.files_box.labels_msg.isVisible() and page.files_box.fix_labels_btn.isVisible()
+        assert "CAP, MCP2, MCP3, MCP4, MCP5 not in the file" in page.files_box.labels_msg.text()
+        assert "R_Index_PIP" in page.files_box.labels_msg.toolTip()
         assert "no need to redo" in page.quality.text() and "redo this recording" not in page.quality.text()
-        assert page.keep.isHidden() and not page.isComplete() and page.reimport_btn.isHidden()
+        assert page.keep.isHidden() and not page.isComplete() and page.files_box.reimport_btn.isHidden()
         _shot(w, "labelmap_04_static_labels_problem", tmp_path, small=True)
-        dlg = page.fix_label_map()
+        dlg = page.files_box.fix_label_map()
         assert dlg is not None and dlg.isVisible()
         # suggestions filled in from the words of the labels; the capitate marker's name says nothing
         assert dlg.choice("R_Index_PIP") == "PIP2" and dlg.choice("R_Little_Tip") == "TIP5"
@@ -131,9 +131,9 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         st = c.takes.trials["static"]
         assert st.labels_problem is None and st.marker_error is None, (st.labels_problem, st.marker_error)
         assert st.report is not None and st.report.ok, st.report and st.report.messages
-        assert not page.labels_msg.isVisible() and page.isComplete()
+        assert not page.files_box.labels_msg.isVisible() and page.isComplete()
         qtbot.waitUntil(lambda: "Recording looks good" in page.quality.text(), timeout=WAIT_MS)
-        assert not page.marker_warn.isVisible()                  # the window is as long as the glove take
+        assert not page.files_box.marker_warn.isVisible()                  # the window is as long as the glove take
         _shot(w, "labelmap_04_static_imported", tmp_path, small=True)
         imported = read_markers(c.sessions.folder / st.trial.markers)
         assert imported.labels[:21] == SPEC_LABELS and "pillow" in imported.labels
@@ -152,11 +152,11 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         n = int(round(page.step.duration_s * move.rate_hz)) + 1
         mirrored = tmp_path / "lab" / "take02.c3d"
         write_c3d(mirrored, MarkerData(tuple(LAB_NAMES[lab] for lab in move.labels), move.points[:n], move.rate_hz))
-        page.choose_marker_file(mirrored)
+        page.files_box.choose_marker_file(mirrored)
         st = c.takes.trials["mcp_fe"]
         assert st.marker_error is None and st.labels_problem is None and st.trial.markers
-        assert page.marker_notes.isVisible() and "left hand" in page.marker_notes.text()
-        assert page.marker_notes.text().startswith("Checked at import:")
+        assert page.files_box.marker_notes.isVisible() and "left hand" in page.files_box.marker_notes.text()
+        assert page.files_box.marker_notes.text().startswith("Checked at import:")
         _shot(w, "labelmap_05_mcp_fe_import_notes", tmp_path, small=True)
         # the Devices page shows the edited map
         w.go_to("devices")

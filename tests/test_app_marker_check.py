@@ -105,7 +105,7 @@ def test_files_without_mcp_and_dip_markers_block_and_without_dip_ask_first(qtbot
         page = w.trial_pages["static"]
         record_take(page, c, qtbot)
         seconds = 0.6 * 5.0
-        page.choose_marker_file(_export_without(lab_session / "static.c3d", tmp_path / "lab" / "take1.c3d",
+        page.files_box.choose_marker_file(_export_without(lab_session / "static.c3d", tmp_path / "lab" / "take1.c3d",
                                                 ("DIP",), seconds))
         st = c.takes.trials["static"]
         assert st.labels_problem is None and st.marker_error is None and st.report is not None
@@ -130,14 +130,14 @@ def test_a_take_file_a_map_cannot_fix_says_so_once(qtbot, qapp, tmp_path, lab_se
         page = w.trial_pages["static"]
         record_take(page, c, qtbot)
         # this take's export lost the MCP and DIP markers: the file has no other label to map from
-        page.choose_marker_file(_export_without(lab_session / "static.c3d", tmp_path / "lab" / "t.c3d",
+        page.files_box.choose_marker_file(_export_without(lab_session / "static.c3d", tmp_path / "lab" / "t.c3d",
                                                 ("MCP", "DIP"), 3.0))
         st = c.takes.trials["static"]
         assert st.labels_problem and not st.labels_fixable
-        shown = page.labels_msg.text()
+        shown = page.files_box.labels_msg.text()
         named = [lab for lab in shown.replace(",", " ").replace(".", " ").split() if lab[:3] in ("MCP", "DIP")]
         assert named and len(named) == len(set(named)), shown                 # each label once
-        assert page.fix_labels_btn.isHidden() and page.choose_btn.isEnabled()
+        assert page.files_box.fix_labels_btn.isHidden() and page.files_box.choose_btn.isEnabled()
         assert "no other labels to take them from" in page.quality.text() and "Fix labels" not in page.quality.text()
         _shots(w, "check_take_labels_unfixable", tmp_path)
     finally:

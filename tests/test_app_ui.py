@@ -464,9 +464,9 @@ def test_every_page_fits_1024_by_700_with_no_widget_clipped(processed, qtbot, qa
     c.devices.set_tracker("files")
     assert c.devices.files_mode and c.takes.trials["static"].trial is None
     check("static", lambda: w.currentPage()._show_state(), name="files static before")
-    assert not w.trial_pages["static"].files_note.isHidden()
+    assert not w.trial_pages["static"].files_box.note.isHidden()
     check("static", labels_problem, name="files static")
-    assert not w.trial_pages["static"].fix_labels_btn.isHidden()
+    assert not w.trial_pages["static"].files_box.fix_labels_btn.isHidden()
     c.devices.set_tracker("simulated")
     c.processing.state.result, c.processing.state.stale = result, False
     c.sessions.folder = folder

@@ -123,7 +123,7 @@ class MarkersPage(BasePage):
         self.refresh_complete()
 
     def _browse_check_file(self):
-        from handcal.app.pages.trial_page import MARKER_FILE_FILTER
+        from handcal.app.pages.file_import_panel import MARKER_FILE_FILTER
         path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "A marker file of the lab's tracker", "",
                                                         MARKER_FILE_FILTER)
         if path:

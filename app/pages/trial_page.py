@@ -9,12 +9,11 @@ the markers with the glove sensor that measures each joint, and each sensor's ca
 A short sound marks the start and the end of a take (`handcal.app.sound`).
 
 With marker files from the lab's tracker (controller.devices.files_mode) the glove take is recorded here and
-the page then asks for that take's marker file (a box across the page under the header: the file, the
-seconds of it to use, Re-import or Fix labels, what the import found), which the controller imports before
-the quality gate.
+the page then asks for that take's marker file: `handcal.app.pages.file_import_panel.FileImportPanel`, a box
+across the page under the header, imports it before the quality gate.
 
 The countdown, the elapsed time shown and the auto-stop run on the sources' clock (the controller's
-`source_time()`, their newest time stamps), so they show and cut the subject's own seconds whatever
+`devices.source_time()`, their newest time stamps), so they show and cut the subject's own seconds whatever
 the wall clock does; the wall clock stands in only while no source has sent a sample yet."""
 from __future__ import annotations
 
@@ -27,15 +26,13 @@ from handcal.app import sound
 from handcal.app.drawings import paint_movement
 from handcal.app.live_plot import JointPlots
 from handcal.app.pages.base import BasePage
+from handcal.app.pages.file_import_panel import FileImportPanel
 from handcal.app.style import FitScrollArea, PictureWidget, set_state_label, text_label
 from handcal.calibration.vocabulary import MOVEMENT_ANGLES
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
 MARKER_STRIP_WINDOW_S = 0.25        # a marker counts as seen in the strip if in >= 80 % of this newest stretch
-MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc *.csv);;All files (*)"
-FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
-              "(processing finds each take's start offset, up to \u00b10.5 s). After Stop, choose it here.")
 # the static pose exercises no joint: its page shows the open-and-close joints, which must stay still at zero
 STATIC_COLUMNS = MOVEMENT_ANGLES["flexion"]
 
@@ -43,28 +40,6 @@ STATIC_COLUMNS = MOVEMENT_ANGLES["flexion"]
 def plot_columns(kind: str) -> tuple:
     """The angle columns a recording page of this movement plots, joint by joint."""
     return MOVEMENT_ANGLES.get(kind) or STATIC_COLUMNS
-
-
-LABELS_PROBLEM = "Labels problem:"
-WINDOW_TIP = ("Only this part of the lab's file is the take, in seconds from the file's start (a static pose held "
-              "inside a longer take, say). Empty: all of it.")
-
-
-class _FitScroll(QtWidgets.QScrollArea):
-    """A scroll area that asks for the height its (word-wrapped) content needs at its width, up to MAX_PX
-    (more scrolls: the live plots below keep their room)."""
-
-    MAX_PX = 170
-
-    def sizeHint(self):
-        hint = super().sizeHint()
-        w = self.widget()
-        lay = w.layout() if w is not None else None
-        if lay is None:
-            return hint
-        width = max(self.viewport().width(), 200)
-        h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
-        return QtCore.QSize(hint.width(), min(h + 6, self.MAX_PX))
 
 
 class _ThinProgress(QtWidgets.QProgressBar):
@@ -82,17 +57,6 @@ class _ThinProgress(QtWidgets.QProgressBar):
 
     def sizeHint(self):
         return QtCore.QSize(super().sizeHint().width(), self.HEIGHT_PX)
-
-
-def short_labels_problem(problem: str, path: str | None = None) -> str:
-    """A labels problem's first finding without the file's name or the explanation in brackets, e.g.
-    'CAP, MCP2, MCP3, MCP5 not in the file.' (the whole message is the tooltip)."""
-    import re
-    text = problem or ""
-    if path and text.startswith(f"{path}: "):
-        text = text[len(path) + 2:]
-    first = re.sub(r"\s*\([^)]*\)", "", text.split(";", 1)[0]).strip()
-    return re.sub(r"^marker labels? ", "", first) + "."
 
 
 def interrupted_text(mark: dict) -> str:
@@ -140,78 +104,7 @@ class TrialPage(BasePage):
         self.reconnect_btn.setVisible(False)
         self.reconnect_btn.clicked.connect(self._reconnect)
         # files mode: the lab tracker's marker file of this take, chosen after Stop
-        self.files_box = QtWidgets.QGroupBox("Marker file of this take")
-        self.files_box.setToolTip(FILES_NOTE)
-        box_lay = QtWidgets.QVBoxLayout(self.files_box)
-        box_lay.setContentsMargins(4, 4, 4, 4)
-        files_content = QtWidgets.QWidget()
-        fl = QtWidgets.QVBoxLayout(files_content)
-        fl.setContentsMargins(4, 0, 4, 0)
-        files_scroll = _FitScroll()                   # a small window scrolls the findings, never clips them
-        files_scroll.setWidgetResizable(True)
-        files_scroll.setFrameShape(QtWidgets.QFrame.NoFrame)
-        files_scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
-        files_scroll.setWidget(files_content)
-        files_scroll.setMinimumHeight(40)
-        box_lay.addWidget(files_scroll)
-        self._files_scroll = files_scroll
-        self.files_note = text_label(FILES_NOTE)
-        self.marker_path = QtWidgets.QLineEdit()
-        self.marker_path.setReadOnly(True)
-        self.marker_path.setPlaceholderText("no marker file yet")
-        self.choose_btn = QtWidgets.QPushButton("Choose marker file...")
-        self.choose_btn.clicked.connect(self._browse_marker_file)
-        prow = QtWidgets.QHBoxLayout()
-        prow.addWidget(self.choose_btn)
-        prow.addWidget(self.marker_path, 1)
-        # a take whose labels do not map: a labels problem with its fix here, never "redo the movement"
-        self.labels_msg = text_label("", "bad")
-        self.labels_msg.setVisible(False)
-        self.fix_labels_btn = QtWidgets.QPushButton("Fix labels...")
-        self.fix_labels_btn.setStyleSheet("font-weight: bold; color: #b00020;")
-        self.fix_labels_btn.setToolTip("Open the label mapping table on this file; using the map imports it again")
-        self.fix_labels_btn.setVisible(False)
-        self.fix_labels_btn.clicked.connect(self.fix_label_map)
-        # a static pose cut from a longer take: only [start, end] s of the lab's file (empty: all of it)
-        self.window_start = QtWidgets.QLineEdit()
-        self.window_end = QtWidgets.QLineEdit()
-        for edit, hint in ((self.window_start, "start"), (self.window_end, "end")):
-            edit.setPlaceholderText(hint)
-            edit.setFixedWidth(62)
-            edit.setToolTip(WINDOW_TIP)
-            edit.editingFinished.connect(self._window_edited)
-        self.reimport_btn = QtWidgets.QPushButton("Re-import")
-        self.reimport_btn.setToolTip("Import the chosen file again (another part of it, or after changing the map)")
-        self.reimport_btn.clicked.connect(self.reimport_marker_file)
-        self._window_row = QtWidgets.QWidget()        # the seconds to use and Re-import: once there is a take
-        wrow = QtWidgets.QHBoxLayout(self._window_row)
-        wrow.setContentsMargins(0, 0, 0, 0)
-        seconds = QtWidgets.QLabel("Only s")
-        seconds.setToolTip(WINDOW_TIP)
-        wrow.addWidget(seconds)
-        wrow.addWidget(self.window_start)
-        wrow.addWidget(QtWidgets.QLabel("\u2013"))
-        wrow.addWidget(self.window_end)
-        wrow.addStretch(1)
-        wrow.addWidget(self.reimport_btn)
-        wrow.addWidget(self.fix_labels_btn)
-        self.marker_msg = text_label("", "fieldError")
-        self.marker_msg.setVisible(False)
-        self.marker_warn = text_label("", "warn")
-        self.marker_warn.setVisible(False)
-        self.label_dialog = None
-        self.marker_notes = text_label("", "warn")
-        self.marker_notes.setVisible(False)
-        self.files_note.setVisible(False)
-        fl.addLayout(prow)
-        fl.addWidget(self._window_row)
-        fl.addWidget(self.marker_msg)
-        fl.addWidget(self.labels_msg)
-        fl.addWidget(self.marker_warn)
-        fl.addWidget(self.marker_notes)
-        fl.addStretch(1)
-        self.files_box.setVisible(False)
-        self.files_box.setSizePolicy(QtWidgets.QSizePolicy.Preferred, QtWidgets.QSizePolicy.Fixed)  # its hint
+        self.files_box = FileImportPanel(controller, step, imported=self._show_state)
         # header: picture | what to do, buttons, countdown | the take's result (scrolls if long)
         btns = QtWidgets.QHBoxLayout()
         for b in (self.record_btn, self.redo_btn, self.stop_btn):
@@ -231,7 +124,7 @@ class TrialPage(BasePage):
         col_b = QtWidgets.QVBoxLayout(result)
         col_b.setContentsMargins(0, 0, 4, 0)
         col_b.addLayout(alert)
-        col_b.addWidget(self.files_note)              # files mode, before Record: start the lab's tracker too
+        col_b.addWidget(self.files_box.note)          # files mode, before Record: start the lab's tracker too
         col_b.addWidget(self.quality)
         col_b.addWidget(self.keep)
         col_b.addWidget(self.gate_hint)
@@ -475,119 +368,6 @@ class TrialPage(BasePage):
             return COUNTDOWN_S - (now - t0), t0 + COUNTDOWN_S
         return COUNTDOWN_S - (time.monotonic() - wall0) * self.controller.devices.speed, None
 
-    # ------------------------------------------------------------ marker file (files mode)
-    def _browse_marker_file(self):
-        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, f"Marker file of the {self.step.title} take",
-                                                        "", MARKER_FILE_FILTER)
-        if path:
-            self.choose_marker_file(path)
-
-    def window_s(self):
-        """The part of the lab's file to import, (start, end) s, from the two fields (end None: to the end of
-        the file); None = all of it.
-        ValueError (said beside the fields) for text that is not a number."""
-        a, b = self.window_start.text().strip(), self.window_end.text().strip()
-        if not a and not b:
-            return None
-        try:
-            start = float(a) if a else 0.0
-            end = float(b) if b else None
-        except ValueError:
-            raise ValueError(f"Only seconds {a or '0'} to {b or 'end'}: not a number (expected seconds, "
-                             "e.g. 2.5 to 7.5)") from None
-        return start, end
-
-    def _window_edited(self):
-        try:
-            self.window_s()
-            self.marker_msg.setVisible(bool(self.controller.takes.trials[self.step.name].marker_error))
-        except ValueError as exc:
-            self.marker_msg.setText(str(exc))
-            self.marker_msg.setVisible(True)
-
-    def choose_marker_file(self, path) -> None:
-        """Import `path` as the current take's markers (controller), then show the quality gate. Only the
-        seconds in the window fields are kept, if given."""
-        try:
-            window = self.window_s()
-        except ValueError as exc:
-            self.marker_msg.setText(str(exc))
-            self.marker_msg.setVisible(True)
-            return
-        self.controller.markers.import_file(self.step.name, path, window_s=window)
-        self._show_state()
-
-    def reimport_marker_file(self) -> None:
-        """The last chosen file again (another window, or after a new label map)."""
-        path = self.controller.takes.trials[self.step.name].marker_path
-        if path:
-            self.choose_marker_file(path)
-
-    def fix_label_map(self):
-        """Open the mapping table on the chosen file's labels; using the map imports the file again."""
-        from handcal.app.label_map_dialog import LabelMapDialog, seen_text
-        c = self.controller
-        st = c.takes.trials[self.step.name]
-        if not st.marker_path:
-            return None
-        try:
-            window = self.window_s()
-            survey = c.devices.survey_marker_file(st.marker_path, window_s=window)
-        except (ValueError, OSError) as exc:
-            self.marker_msg.setText(str(exc))
-            self.marker_msg.setVisible(True)
-            return None
-        seen = {s.label: seen_text(s.seen_fraction, s.n_gaps, s.longest_gap_s) for s in survey.labels}
-        where = f"{survey.path.name} ({survey.format}, {survey.n_frames} frames at {survey.rate_hz:g} Hz)"
-        dlg = LabelMapDialog(c, [s.label for s in survey.labels], seen, c.devices.files_label_map() or None, where,
-                             c.required_markers(), accept_text="Use this map and import the file", parent=self)
-        dlg.accepted.connect(lambda: self._label_map_chosen(dlg))
-        self.label_dialog = dlg
-        dlg.open()
-        return dlg
-
-    def _label_map_chosen(self, dlg):
-        from handcal.core.errors import InputError
-        try:
-            self.controller.devices.set_files_label_map(dlg.result_map())
-        except InputError as exc:
-            self.marker_msg.setText(str(exc))
-            self.marker_msg.setVisible(True)
-            return
-        self.reimport_marker_file()
-
-    def _show_files(self, st) -> bool:
-        """Show the marker-file box (files mode); True if the take still waits for its marker file."""
-        c = self.controller
-        self.files_box.setVisible(c.devices.files_mode)
-        if not c.devices.files_mode:
-            self.files_note.setVisible(False)
-            return False
-        t = st.trial
-        path = str(t.extra.get("markers_imported_from", t.markers)) if t is not None and t.markers else ""
-        path = path or (st.marker_path or "" if t is not None and t.markers is None else "")
-        if path != self.marker_path.text():
-            self.marker_path.setText(path)
-            self.marker_path.setToolTip(path)
-            self.marker_path.setCursorPosition(len(path))      # the file name end is the telling part
-        for label, text in ((self.marker_msg, st.marker_error), (self.marker_warn, st.marker_warning)):
-            label.setText(text or "")
-            label.setVisible(bool(text))
-        problem = st.labels_problem
-        self.labels_msg.setText(f"{LABELS_PROBLEM} {short_labels_problem(problem, st.marker_path)}" if problem else "")
-        self.labels_msg.setToolTip(problem or "")
-        self.labels_msg.setVisible(bool(problem))
-        self.fix_labels_btn.setVisible(bool(problem) and st.labels_fixable)   # in the re-import button's place
-        self.reimport_btn.setVisible(not problem)
-        self.files_note.setVisible(t is None)          # before Record; afterwards the box's tooltip says it
-        self._window_row.setVisible(t is not None)
-        notes = "\n".join(f"- {n if len(n) <= 150 else n[:147] + '...'}" for n in st.marker_notes)
-        self.marker_notes.setText(f"Checked at import:\n{notes}" if notes else "")
-        self.marker_notes.setToolTip("\n".join(st.marker_notes))
-        self._files_scroll.updateGeometry()
-        self.marker_notes.setVisible(bool(notes))
-        return c.takes.needs_marker_file(self.step.name)
-
     def _show_progress(self):
         """The bar shows how much of its suggested duration the current take lasted (a take stopped after
         1 s of 15 does not read 100 %)."""
@@ -597,7 +377,7 @@ class TrialPage(BasePage):
         st = self.controller.takes.trials[self.step.name]
         self._shown = self._shown_key()
         self._update_buttons()
-        waiting = self._show_files(st)
+        waiting = self.files_box.show_take(st)
         self._show_progress()
         if st.trial is None:
             self.keep.setVisible(False)
@@ -668,10 +448,7 @@ class TrialPage(BasePage):
         self.record_btn.setEnabled(not busy)
         self.redo_btn.setEnabled(not busy)
         self.stop_btn.setEnabled(busy)
-        st = c.takes.trials[self.step.name]
-        t = st.trial
-        self.choose_btn.setEnabled(t is not None and t.glove is not None and not busy)
-        self.reimport_btn.setEnabled(bool(st.marker_path) and t is not None and t.glove is not None and not busy)
+        self.files_box.update_buttons(c.takes.trials[self.step.name], busy)
         self.refresh_complete()
 
     def isComplete(self) -> bool:
