@@ -21,6 +21,7 @@ from __future__ import annotations
 from PySide6 import QtGui, QtWidgets
 
 from handcal.app.style import set_state_label, text_label
+from handcal.core.errors import InputError
 from handcal.hand_model.marker_labels import SPEC_LABELS
 
 NOT_USED = "(not used)"
@@ -186,7 +187,7 @@ class LabelMapDialog(QtWidgets.QDialog):
         if not problems:
             try:
                 match = self.controller.devices.check_label_map_for(self.labels, self.result_map())
-            except Exception as exc:            # InputError: the map does not fit these labels
+            except InputError as exc:           # the map does not fit these labels
                 problems.append(str(exc))
         self.problem.setText("\n".join(problems))
         self.problem.setVisible(bool(problems))
@@ -237,7 +238,6 @@ def open_file_label_map(controller, path, parent, on_done=None):
     """Read a lab file's labels and open the mapping table on them. Using the map sets it as the files map
     and notes the file as checked (what the markers allow is judged from it before the first take);
     on_done(error or None) then. Returns (dialog, None), or (None, the one-line reason the file cannot be read)."""
-    from handcal.core.errors import InputError
     try:
         survey = controller.devices.survey_marker_file(path)
     except (InputError, OSError) as exc:

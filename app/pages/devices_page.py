@@ -19,6 +19,7 @@ from handcal.app.label_map_dialog import LabelMapDialog, seen_text
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
 from handcal.core.errors import InputError
+from handcal.devices.live.lsl_clock import LslUnavailable
 
 FILES_TEXT = "Marker files from the lab's tracker (no live view)."
 FILES_HINT = ("Record each take in the lab's own tracker software at the same time as the glove, then choose "
@@ -402,7 +403,7 @@ class DevicesPage(BasePage):
         self.lsl.refresh_btn.setEnabled(True)
         try:
             self.streams = list(job.result())
-        except Exception as exc:                      # LslUnavailable: no pylsl / liblsl
+        except LslUnavailable as exc:                 # no pylsl / liblsl
             self.streams = []
             set_state_label(self.lsl.found, f"Cannot search for LSL streams: {exc}", "bad")
             return

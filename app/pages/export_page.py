@@ -1,10 +1,14 @@
 """Export: calibration.json and report.html into the subject's session folder; open the folder or the report."""
 from __future__ import annotations
 
+import logging
+
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
+
+log = logging.getLogger(__name__)
 
 
 class ExportPage(BasePage):
@@ -42,7 +46,8 @@ class ExportPage(BasePage):
                               if n_old else ""))
         try:
             v = c.processing.review_verdict()
-        except Exception:                      # the review page already said why
+        except Exception as exc:               # the review page already said why, to the operator and the log
+            log.info("export page: no verdict (%s)", exc)
             v = None
         if v is not None:
             word = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}[v.colour]

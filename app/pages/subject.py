@@ -177,7 +177,7 @@ class SubjectPage(BasePage):
             return
         try:
             titles = c.takes.session_take_titles(folder)
-        except Exception as exc:                   # InputError: say it, do not offer to continue
+        except InputError as exc:                  # unreadable session.json: say it, do not offer to continue
             self._resume_visible(False)
             self._resume_folder = None
             self.info.setText(self.info.text() + f" The last session cannot be continued: {exc}")
