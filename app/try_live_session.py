@@ -1,8 +1,8 @@
 """The "Try it live" page's state (no Qt): the calibrated glove beside the mocap angles, and their difference.
 
-    parts = controller.outputs.prepare_try_live()          # slow (geometry of the session): in a worker
-    live = controller.outputs.start_try_live(parts)        # -> TryLiveSession on the running glove and tracker
-    view = live.poll()                             # the page's timer: TryLiveView (degrees)
+    parts = controller.outputs.prepare_try_live()  # slow (geometry of the session): in a worker
+    live = controller.outputs.start_try_live(parts)  # -> TryLiveSession on the running glove and tracker
+    view = live.poll()                               # the page's timer: TryLiveView (degrees)
 
 The glove side is `handcal.app.services.try_live_compare.LiveCalibratedGlove` (apply's numbers, on the tracker's clock);
 the mocap side is the session's `LiveAngleEstimator` fed from the tracker's ring buffer on the same

@@ -1,1 +1,2 @@
-"""The wizard's pages: thin views that call `handcal.app.controller.WizardController` only."""
+"""The wizard's pages: thin views over the services of `handcal.app.controller.WizardController`
+(`controller.devices`, `controller.takes`, ...); they never touch a device, a file or another page."""

@@ -450,10 +450,8 @@ class DevicesPage(BasePage):
         except Exception as exc:                      # gone, ambiguous, no markers: one line beside it
             self.tracker_box.message.setText(str(exc))
             return
-        if not self.controller.devices.lsl_mode:              # the operator chose another tracker meanwhile
-            src.stop()
+        if not self.controller.devices.take_lsl_source(src):  # the operator chose another tracker meanwhile
             return
-        self.controller.devices.set_tracker("lsl", lsl_source=src)
         w = self.wizard()
         if w is not None and hasattr(w, "refresh_banner"):
             w.refresh_banner()

@@ -12,5 +12,6 @@
 - `processing.Processing`: the pipeline run (progress, cancel), export, verdict, warnings, report path.
 - `try_live.LiveOutputs`: "Try it live" and the LSL angle stream on the exported calibration.
 
-`handcal.app.controller.WizardController` owns one of each and is the only object the pages talk to.
+`handcal.app.controller.WizardController` builds one of each and wires them together; the pages call them as
+its attributes (`controller.devices`, `controller.takes`, ...), and it for the few steps that change two or more.
 """

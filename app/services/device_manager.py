@@ -244,6 +244,15 @@ class DeviceManager:
         lmap = self.lsl_label_map() if labels_map is None else dict(labels_map)
         return LslMarkerSource(stream=stream, labels_map=lmap or None, timeout=timeout)
 
+    def take_lsl_source(self, source) -> bool:
+        """The LslMarkerSource `open_lsl_source` made in a worker becomes the tracker if the LSL tracker is
+        still the choice (True); else (the operator chose another tracker meanwhile) it is stopped unused (False)."""
+        if not self.lsl_mode:
+            source.stop()
+            return False
+        self.set_tracker("lsl", lsl_source=source)
+        return True
+
     def _use_lsl_tracker(self, source) -> None:
         self._leave_replay()
         old, self.tracker = self.tracker, source
