@@ -285,7 +285,8 @@ def test_a_replay_skips_the_order_step(tmp_path):
             assert time.monotonic() < end, (c.glove_checks.phase, c.glove_checks.report.messages)
             c.glove_checks.poll()
             time.sleep(0.05)
-        assert c.glove_checks.phase == "done" and c.glove_checks.order_result() is None and c.devices.glove.sensor_map == {}
+        assert c.glove_checks.phase == "done" and c.glove_checks.order_result() is None
+        assert c.devices.glove.sensor_map == {}
         assert c.devices.source_message is None                 # no single movement asked of the replay
     finally:
         c.shutdown()

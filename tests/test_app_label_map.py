@@ -100,7 +100,8 @@ def test_mapping_table_fixes_a_take_whose_labels_do_not_map(qtbot, qapp, tmp_pat
         page.files_box.choose_marker_file(csv)
         st = c.takes.trials["static"]
         # labels that do not map: a labels problem, shown with its fix, never "redo the movement"
-        assert st.labels_problem and st.report is None and st.marker_error is None and c.takes.needs_marker_file("static")
+        assert st.labels_problem and st.report is None and st.marker_error is None
+        assert c.takes.needs_marker_file("static")
         assert page.files_box.labels_msg.isVisible() and page.files_box.fix_labels_btn.isVisible()
         assert "CAP, MCP2, MCP3, MCP4, MCP5 not in the file" in page.files_box.labels_msg.text()
         assert "R_Index_PIP" in page.files_box.labels_msg.toolTip()

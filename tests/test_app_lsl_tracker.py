@@ -175,7 +175,8 @@ def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tm
             qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
             assert dp.select_stream(sid), [s.source_id for s in dp.streams]
             dp.use_selected_stream()
-            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running", timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running",
+                            timeout=WAIT_MS)
             qtbot.waitUntil(lambda: "default names (Marker0, Marker1" in dp.lsl.notes.text(), timeout=WAIT_MS)
             assert "Map labels" in dp.lsl.notes.text() and "not in the stream" in dp.lsl.labels.text()
             assert "9 channels that are not marker positions are set aside" in dp.lsl.notes.text()

@@ -166,7 +166,8 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
             qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
             assert dp.select_stream(sid)
             dp.use_selected_stream()
-            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running", timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running",
+                            timeout=WAIT_MS)
             qtbot.waitUntil(lambda: "CAP, PIP2" in dp.lsl.labels.text(), timeout=WAIT_MS)
             assert "no PIP2, so index: spread only" in dp.lsl.labels.text(), dp.lsl.labels.text()
             _shots(w, "check_lsl_devices", tmp_path)
@@ -185,7 +186,8 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
             page = w.trial_pages["static"]
             page.record_btn.click()
             qtbot.waitUntil(lambda: c.takes.recording, timeout=WAIT_MS)
-            qtbot.waitUntil(lambda: not c.takes.recording and c.takes.trials["static"].trial is not None, timeout=WAIT_MS)
+            qtbot.waitUntil(lambda: not c.takes.recording and c.takes.trials["static"].trial is not None,
+                            timeout=WAIT_MS)
             st = c.takes.trials["static"]
             assert st.report is not None
             assert not any("CAP" in m or "PIP2" in m for m in st.report.messages), st.report.messages

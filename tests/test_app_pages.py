@@ -241,7 +241,8 @@ def test_replay_of_a_recorded_session_drives_both_streams(wizard, qtbot, tmp_pat
     assert "replay of abad" in c.devices.tracker.description and "replay of abad" in c.devices.glove.description
     qtbot.waitUntil(wizard.devices_page.isComplete, timeout=WAIT_MS)
     wizard.devices_page.tracker_box.buttons["simulated"].setChecked(True)   # back to the simulator
-    qtbot.waitUntil(lambda: c.devices.tracker_choice == "simulated" and c.devices.glove_choice == "simulated", timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: c.devices.tracker_choice == "simulated" and c.devices.glove_choice == "simulated",
+                    timeout=WAIT_MS)
     box.folder.setText(str(tmp_path / "nothing-here"))
     box.buttons["replay"].setChecked(True)
     assert "session.json" in box.message.text()          # a bad folder is said beside the choice

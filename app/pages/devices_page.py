@@ -522,7 +522,8 @@ class DevicesPage(BasePage):
     # ------------------------------------------------------------ page
     def on_enter(self):
         c = self.controller
-        for box, current, default, setter in ((self.glove_box, c.devices.glove_choice, c.default_glove, self._choose_glove),
+        for box, current, default, setter in ((self.glove_box, c.devices.glove_choice, c.default_glove,
+                                               self._choose_glove),
                                               (self.tracker_box, c.devices.tracker_choice, c.default_tracker,
                                                self._choose_tracker)):
             key = current or default
