@@ -134,6 +134,8 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
 def test_3d_hand_view_with_a_real_display(qtbot, qapp, tmp_path):
     """The shaded hand is lit (not dark), skin-coloured, fills a fair part of the view and is
     wholly inside it, for both sides, flat and as a fist."""
+    from types import SimpleNamespace
+
     import numpy as np
     from PySide6 import QtGui
 
@@ -151,9 +153,8 @@ def test_3d_hand_view_with_a_real_display(qtbot, qapp, tmp_path):
     qtbot.addWidget(window)
     views = {}
     for side in ("right", "left"):
-        class C:
-            subject = Subject("S1", side, 190.0, 85.0)
-        views[side] = HandView3D(C())
+        controller = SimpleNamespace(sessions=SimpleNamespace(subject=Subject("S1", side, 190.0, 85.0)))
+        views[side] = HandView3D(controller)
         views[side].setFixedSize(500, 400)
         lay.addWidget(views[side])
     window.show()
