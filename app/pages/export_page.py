@@ -1,10 +1,14 @@
 """Export: calibration.json and report.html into the subject's session folder; open the folder or the report."""
 from __future__ import annotations
 
+import logging
+
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
+
+log = logging.getLogger(__name__)
 
 
 class ExportPage(BasePage):
@@ -36,13 +40,14 @@ class ExportPage(BasePage):
 
     def on_enter(self):
         c = self.controller
-        n_old = len([p for p in c.previous_calibrations() if p.parent != c.session_folder])
-        self.where.setText(f"Folder: {c.session_folder}"
-                           + (f"\n{n_old} earlier calibration(s) of {c.subject.id} stay in their own folders."
+        n_old = len([p for p in c.sessions.previous_calibrations() if p.parent != c.sessions.folder])
+        self.where.setText(f"Folder: {c.sessions.folder}"
+                           + (f"\n{n_old} earlier calibration(s) of {c.sessions.subject.id} stay in their own folders."
                               if n_old else ""))
         try:
-            v = c.review_verdict()
-        except Exception:                      # the review page already said why
+            v = c.processing.review_verdict()
+        except Exception as exc:               # the review page already said why, to the operator and the log
+            log.info("export page: no verdict (%s)", exc)
             v = None
         if v is not None:
             word = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}[v.colour]
@@ -52,28 +57,28 @@ class ExportPage(BasePage):
         self._show()
 
     def _show(self):
-        paths = self.controller.process.exported
+        paths = self.controller.processing.state.exported
         self.open_btn.setEnabled(bool(paths))
-        self.report_btn.setEnabled(self.controller.report_path is not None)
+        self.report_btn.setEnabled(self.controller.processing.report_path is not None)
         if paths:
             set_state_label(self.result, "Saved:\n" + "\n".join(str(p) for p in paths), "ok")
         self.refresh_complete()
 
     def save(self):
         try:
-            self.controller.export()
+            self.controller.processing.export()
         except Exception as exc:
             set_state_label(self.result, f"Could not save: {exc}", "bad")
             return
         self._show()
 
     def open_folder(self):
-        QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(self.controller.session_folder)))
+        QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(self.controller.sessions.folder)))
 
     def open_report(self):
-        path = self.controller.report_path
+        path = self.controller.processing.report_path
         if path is not None:
             QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(str(path)))
 
     def isComplete(self) -> bool:
-        return bool(self.controller.process.exported)
+        return bool(self.controller.processing.state.exported)
