@@ -222,7 +222,7 @@ def main():
                     base["live_static"])
         per = subject_rows(results)
         print("\nTargets (pooled over the subjects; worst = the worst column of any one subject):")
-        for i, (label, m, digits, suf, target) in enumerate(SUMMARY):
+        for label, m, digits, suf, target in SUMMARY:
             v = group_rms(base[m], digits, suf)
             print(f"  {label:<24} {v:6.2f} deg  (target <= {target})  {'OK' if v <= target else 'MISSED'}")
         for label, m in (("IK", "ik"), ("IK full fists", "ik_fist")):

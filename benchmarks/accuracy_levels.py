@@ -99,7 +99,7 @@ def figure(cols: dict, digits, suffix) -> tuple[float, str]:
 
 def pool(results, tag, skin, swaps):
     merged = {m: defaultdict(list) for m in METHODS}
-    for (seed, hand, sk, sw), by_tag in results:
+    for (_seed, _hand, sk, sw), by_tag in results:
         if sk == skin and sw == swaps:
             for m, cols in by_tag[tag].items():
                 for k, d in cols.items():

@@ -94,9 +94,9 @@ def main(argv=None):
             true_lag = json.loads((Path(str(s) + ".truth") / "geometry.json").read_text())["lag_s"]
             pairs = capture_pairs(s)
             n_glove = sum(g.n_samples for _, g, _ in pairs)
-            lag_fn = lambda: estimate_lag(pairs)          # noqa: E731
+            lag_fn = lambda: estimate_lag(pairs)          # noqa: E731, B023  (called at once, in this iteration)
             t_lag, (lag_s, est) = best_of(args.repeat, lag_fn)
-            fit_fn = lambda: fit_glove(pairs, lag_s)      # noqa: E731
+            fit_fn = lambda: fit_glove(pairs, lag_s)      # noqa: E731, B023  (called at once, in this iteration)
             t_fit, gc = best_of(args.repeat, fit_fn)
             print(f"seed {seed}: {len(pairs)} trials, {n_glove} glove samples; "
                   f"estimate_lag {t_lag:.3f} s ({CPU[lag_fn]:.3f} s CPU), fit_glove {t_fit:.3f} s "
@@ -104,7 +104,7 @@ def main(argv=None):
                   f"lag {1000 * lag_s:.1f} ms (true {1000 * true_lag:.1f}, error {1000 * (lag_s - true_lag):+.1f}); "
                   f"{len(gc.sensors)} sensors fitted")
             if args.cold_cv:
-                cold_fn = lambda: fit_glove(pairs, lag_s, warm_cv=False)      # noqa: E731
+                cold_fn = lambda: fit_glove(pairs, lag_s, warm_cv=False)      # noqa: E731, B023  (called at once, in this iteration)
                 t_cold, gcold = best_of(args.repeat, cold_fn)
                 same = all(gcold.sensors[k].model_type == v.model_type for k, v in gc.sensors.items())
                 print(f"  fit_glove with every CV fold from scratch {t_cold:.3f} s ({CPU[cold_fn]:.3f} s CPU); "

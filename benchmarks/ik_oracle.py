@@ -23,7 +23,6 @@ fists), and the PIP and DIP error (mean and RMS) binned by the true depth of fle
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 from pathlib import Path
 
@@ -170,7 +169,7 @@ def summarise(results, variants):
     for v in variants:
         allc, fist = [], []
         for kind, err in results[v]:
-            for f, (e, _) in err.items():
+            for _f, (e, _) in err.items():
                 allc.append(e)
                 if kind == "flexion":
                     fist.append(e)
@@ -194,7 +193,7 @@ def summarise(results, variants):
         for kind, err in results[v]:
             if kind != "flexion":
                 continue
-            for f, (e, t) in err.items():
+            for _f, (e, t) in err.items():
                 E.append(e)
                 T.append(t)
         E, T = np.concatenate(E), np.concatenate(T)

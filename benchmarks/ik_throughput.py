@@ -14,7 +14,6 @@ Best of a few repeats. Run: .venv/bin/python benchmarks/ik_throughput.py [--fram
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path

@@ -12,7 +12,6 @@ calls each (the machine is shared: the best run is the least disturbed); the CPU
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from dataclasses import replace

@@ -257,7 +257,7 @@ def compare(other: Path, rounds: int, n_updates: int) -> None:
                   f"load {f['load']:.1f}", flush=True)
     print(f"best of {rounds} ({n_updates} updates each; this = {here.parents[1]}, other = {trees['other']}):")
     for name, fs in rows.items():
-        best = lambda k: min(f[k] for f in fs)
+        best = lambda k: min(f[k] for f in fs)  # noqa: B023  (called at once, in this iteration)
         print(f"  {name:5s}: poll+paint mean {best('mean'):.2f} ms, p99 {best('p99'):.2f} ms; CPU mean "
               f"{best('cpu_mean'):.2f}, p99 {best('cpu_p99'):.2f} ms; per update: estimator {best('estimator_ms'):.2f}, "
               f"joints paint {best('joints_ms'):.2f}, scatter paint {best('scatter_ms'):.2f} ms; "

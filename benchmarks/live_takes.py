@@ -150,7 +150,7 @@ def print_tables(runs: dict, show_all: bool) -> None:
             nr = ns = hid = 0
             wr = ws = 0.0
             for subj in runs[n].values():
-                for rms, step, tstep, nan in subj.get(take, {}).values():
+                for rms, step, tstep, _nan in subj.get(take, {}).values():
                     if rms is None:
                         hid += 1
                         continue

@@ -21,8 +21,6 @@ same columns as accuracy.py's "reference fingers RMS" (target 1.5 deg).
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -76,7 +74,7 @@ def seed_errors(seed: int, drift_scale: float, hand_mm: float = 190.0, level: st
         skin.drift = None
     t_session = 0.0
     est, truth, kinds = [], [], []
-    for k, (name, kind, validation, duration) in enumerate(session_plan()):
+    for k, (_name, kind, validation, duration) in enumerate(session_plan()):
         t = frame_times(duration)
         q = Movement(kind, duration, seed * 1000 + k, subject).angles(t)
         hand = skin.apply(kin.markers_hand(subject, q, t_session + t), q, t_session + t)

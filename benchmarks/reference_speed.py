@@ -35,7 +35,7 @@ def profile_counts(fn, names):
     pr.disable()
     st = pstats.Stats(pr).stats
     counts = {}
-    for (file, _, func), (cc, nc, *_rest) in st.items():
+    for (file, _, func), (_cc, nc, *_rest) in st.items():
         if func in names and "calibration" in file:
             counts[func] = counts.get(func, 0) + nc
     return counts

@@ -125,13 +125,21 @@ def _segments(model, finger_q, thumb_q):
         q = np.zeros(4) if finger_q is None or f not in finger_q else np.asarray(finger_q[f], float)
         joints, R = finger_fk(model, f, q.reshape(1, 4))
         r0 = FINGER_RADIUS_COEF[f] * hb
-        Rs.append(R[0]); Os.append(joints[0, :3]); Ls.append(model.fingers[f].lengths)
-        rs.append(r0 * np.array(TAPER)); J.append(joints[0]); jr.append(r0 * bulge)
+        Rs.append(R[0])
+        Os.append(joints[0, :3])
+        Ls.append(model.fingers[f].lengths)
+        rs.append(r0 * np.array(TAPER))
+        J.append(joints[0])
+        jr.append(r0 * bulge)
     q = np.zeros(5) if thumb_q is None else np.asarray(thumb_q, float)
     joints, R = thumb_fk(model, q.reshape(1, 5))
     r0 = THUMB_RADIUS_COEF * hb
-    Rs.append(R[0]); Os.append(joints[0, :3]); Ls.append(model.thumb.lengths)
-    rs.append(r0 * np.array(TAPER)); J.append(joints[0]); jr.append(r0 * bulge)
+    Rs.append(R[0])
+    Os.append(joints[0, :3])
+    Ls.append(model.thumb.lengths)
+    rs.append(r0 * np.array(TAPER))
+    J.append(joints[0])
+    jr.append(r0 * bulge)
     return (np.concatenate(Rs), np.concatenate(Os), np.concatenate(Ls), np.concatenate(rs),
             np.concatenate(J), np.concatenate(jr))
 

@@ -14,7 +14,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
-from tests.helpers_wizard import enter_subject, next_page, open_wizard, save_shot, walk_to_trials  # noqa: E402
+from tests.helpers_wizard import enter_subject, open_wizard, save_shot, walk_to_trials  # noqa: E402
 
 
 def _shots(w, name, tmp_path):

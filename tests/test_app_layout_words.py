@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("pytestqt")
 
-from PySide6 import QtCore, QtWidgets  # noqa: E402
+from PySide6 import QtCore  # noqa: E402
 
 from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
 from handcal.core.notices import Warnings  # noqa: E402

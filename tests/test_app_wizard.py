@@ -63,7 +63,7 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
             page = w.trial_pages[st_.name]
             assert w.currentPage() is page
             assert hand.movement_kind == st_.kind                     # the simulator follows the page
-            during = (lambda: save_shot(w, f"05_{i:02d}_{st_.name}_recording", tmp_path)) if i == 1 else None
+            during = (lambda: save_shot(w, f"05_{i:02d}_{st_.name}_recording", tmp_path)) if i == 1 else None  # noqa: B023  (called at once, in this iteration)
             st = record_take(page, c, qtbot, during)
             assert st.report is not None, st.error
             # the take is this page's movement and lasts the step's duration, on the subject's clock

@@ -63,7 +63,7 @@ def make_trial(rng, curves, lag_s=0.035, duration=20.0, tracker_hz=60.0, glove_h
     cols = tuple(SENSOR_TARGET.get(s, s) for s in sensors)
     fine = np.arange(-1.0, duration + 1.0, 0.001)
     vals, raws = [], []
-    for s, c in zip(sensors, cols):
+    for s, _c in zip(sensors, cols):
         lo, hi = (angle_ranges or {}).get(s, (0.0, 80.0))
         a_fine = movement(fine, lo, hi, rng, period=period * rng.uniform(0.8, 1.2))
         vals.append(np.interp(tt, fine, a_fine))

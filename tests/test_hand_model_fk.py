@@ -68,7 +68,7 @@ def test_finger_fk_matches_geometric_definitions(side):
         lat = np.column_stack([-np.sin(az), np.cos(az), np.zeros_like(az)])  # flexion axis
 
         def between(a, b):
-            return np.arctan2(np.einsum("ni,ni->n", np.cross(a, b), lat), np.einsum("ni,ni->n", a, b))
+            return np.arctan2(np.einsum("ni,ni->n", np.cross(a, b), lat), np.einsum("ni,ni->n", a, b))  # noqa: B023  (called at once, in this iteration)
 
         np.testing.assert_allclose(az, q[:, 0], atol=1e-12)
         np.testing.assert_allclose(el, q[:, 1], atol=1e-12)

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from handcal.devices.label_swaps import SwapFindings, unswap_labels, unswap_session
-from handcal.devices.markers import MarkerData
 from handcal.core.notices import Warnings
 from handcal.devices.simulator.glove_model import GloveModel
 from handcal.devices.simulator.label_swaps import DURATION_S, SWAP_PAIRS, apply_swaps, draw_swaps, LabelSwap

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -169,7 +168,7 @@ def test_rezero_restores_the_static_pose(first, tmp_path):
     before = cal["redon_anchors"]["poses"]["static"]["angles_deg"]
     tab0, _ = apply_calibration(cal, static)
     tab, _ = apply_calibration(zero, static)
-    for s, e in cal["sensors"].items():
+    for _s, e in cal["sensors"].items():
         a = e["angle"]
         assert abs(np.median(tab.column(a)) - before[a]) < 1.0, a
     assert max(abs(np.median(tab0.column(e["angle"])) - before[e["angle"]]) for e in cal["sensors"].values()) > 3
@@ -252,7 +251,7 @@ def test_session_calibration_and_object_mm_round_trip(tmp_path):
     again = load_session(tmp_path / "r")
     assert again.calibration == "../d1.cal/calibration.json" and again.trial("grasp_cylinder").object_mm == 50.0
     for key, bad in (("calibration", 3), ("calibration", "")):
-        _edit(tmp_path / "r", lambda m: m.update({key: bad}))
+        _edit(tmp_path / "r", lambda m: m.update({key: bad}))  # noqa: B023  (called at once, in this iteration)
         with pytest.raises(InputError, match="calibration"):
             load_session(tmp_path / "r")
     _edit(tmp_path / "r", lambda m: (m.pop("calibration"), m["trials"][5].update(object_mm=-4)))

@@ -1,5 +1,6 @@
 """Processing on its own (no Qt, no controller): a small simulated session through the pipeline, cancel,
 export, the verdict and the typed ProcessResult."""
+import dataclasses
 import pytest
 
 from handcal.app.services.processing import Processing
@@ -46,7 +47,7 @@ def test_run_export_verdict(session):
     assert r.sensor_plots and all("angle" in d for d in r.sensor_plots.values())
     assert {"gaps", "table2", "table3", "table4"} <= set(r.tables)
     assert set(p.fitted_coupling()) == {"index", "middle", "ring", "little"}
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         r.lag_s = 0.0                            # a frozen record
     v = p.review_verdict()
     assert v is not None and p.review_verdict() is v          # once per result

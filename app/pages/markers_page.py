@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from handcal.app.drawings import MISSING, NEUTRAL, SEEN, marker_label_layout, paint_hand
 from handcal.app.pages.base import BasePage

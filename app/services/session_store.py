@@ -8,7 +8,6 @@ markers and glove samples back.
 """
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 

@@ -247,7 +247,7 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
     who = method_name(method)
     trials = [t for t in causes_by_trial]
     everywhere: dict[tuple, int] = {}
-    for t, causes in causes_by_trial.items():
+    for causes in causes_by_trial.values():
         for c in causes:
             if c.frames == c.n_frames:
                 key = (c.columns, c.labels, c.reason)

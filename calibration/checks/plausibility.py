@@ -267,7 +267,7 @@ def knuckle_order(frame, static, where: str, warnings=None) -> None:
     if not every:
         return
     y = dict(zip(every, frame.static_points(static, every)[:, 1]))        # one alignment of the static
-    for j, labs in rows.items():
+    for _j, labs in rows.items():
         labs = [lab for lab in labs if np.isfinite(y[lab])]
         for a, b in zip(labs[:-1], labs[1:]):
             if y[a] < y[b] - 2.0:

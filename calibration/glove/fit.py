@@ -166,7 +166,10 @@ def paired_samples(pairs, sensor, angle, lag_s, inputs, cache=None):
         ok = np.isfinite(y) & np.isfinite(X).all(axis=1)
         if ok.sum() == 0:
             continue
-        Xs.append(X[ok]); ys.append(y[ok]); gs.append(np.full(ok.sum(), len(names))); names.append(name)
+        Xs.append(X[ok])
+        ys.append(y[ok])
+        gs.append(np.full(ok.sum(), len(names)))
+        names.append(name)
     if not names:
         return np.zeros((0, len(inputs))), np.zeros(0), np.zeros(0, int), ()
     return np.concatenate(Xs), np.concatenate(ys), np.concatenate(gs), tuple(names)

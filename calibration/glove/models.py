@@ -485,11 +485,16 @@ def _pava(y, w):
     """Weighted isotonic (non-decreasing) regression; returns block (start, stop, value) lists."""
     starts, stops, vals, wts = [], [], [], []
     for i in range(y.size):
-        starts.append(i); stops.append(i + 1); vals.append(float(y[i])); wts.append(float(w[i]))
+        starts.append(i)
+        stops.append(i + 1)
+        vals.append(float(y[i]))
+        wts.append(float(w[i]))
         while len(vals) > 1 and vals[-2] > vals[-1]:
             wv = wts[-2] + wts[-1]
             v = (vals[-2] * wts[-2] + vals[-1] * wts[-1]) / wv
-            stops[-2] = stops[-1]; vals[-2] = v; wts[-2] = wv
+            stops[-2] = stops[-1]
+            vals[-2] = v
+            wts[-2] = wv
             del starts[-1], stops[-1], vals[-1], wts[-1]
     return starts, stops, vals
 

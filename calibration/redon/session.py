@@ -46,7 +46,7 @@ def redon_session(calibration_path, session_folder) -> RedonResult:
             notes.append(f"session.json's calibration names {session.calibration}; re-donned from {calibration_path} "
                          "as asked")
     takes = tuple((t.name, t.kind, load_trial_glove(session, t)) for t in session.trials if not t.validation)
-    for name, kind, g in takes:
+    for name, _kind, g in takes:
         if g.n_samples < 2:
             raise InputError(f"{where}: trials {name!r}", f"{g.n_samples} glove sample(s) (expected a take)")
         for sensor in cal["sensors"]:
