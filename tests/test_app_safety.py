@@ -119,7 +119,7 @@ def test_quit_during_a_take_keeps_it_and_the_next_start_continues_the_session(qt
         assert c2.takes.recorded("static") and c2.takes.trials["mcp_fe"].trial.name == "mcp_fe"
         mp = w2.trial_pages["mcp_fe"]
         mp._show_state()
-        assert "cut short after 2.0 s of 9 s" in mp.quality.text(), mp.quality.text()
+        assert f"cut short after {cut['recorded_s']:.1f} s of 9 s" in mp.quality.text(), mp.quality.text()   # as recorded: 2.0 s give or take a poll
         assert "Too short" in mp.quality.text()        # the gate judges it: 2 s of a 9-s movement
         assert w2.step_mark("static") == "done" and w2.step_mark("mcp_fe") == "recorded"
     finally:
