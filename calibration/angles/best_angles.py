@@ -1,0 +1,69 @@
+"""The best angles the session supports: the reference method's chains, with each marker's slow skin drift
+estimated over the take (issue 24, point 2).
+
+    best_trial(markers, personalised, static, modes=None, digits=DIGITS, fit=None) -> AngleTable (degrees)
+    best_tracks(markers, personalised, digits=DIGITS, fit=None) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
+
+Every frame is read as `handcal.calibration.angles.reference` reads it (markers in the hand frame, each digit's
+flexion plane from its markers, the personalised planar chain of `handcal.calibration.personalised.joint_centres`:
+centres, segment lengths, each marker's depth, along-offset, roll and slide), and then each digit's chain is
+refitted over the whole take by `handcal.calibration.angles.drift_fit.DriftChainFit`: the angles of every
+frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allowed a slow in-plane drift
+over its segment (a cubic B-spline, a knot every 2 s, prior 1 mm). The ab-ad (the flexion plane's azimuth),
+the static zero and the thumb's CMC angles follow as in the reference method, from the refitted chain.
+The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
+the refit never gives an angle to a frame the reference method had none for.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.angles.drift_fit import DriftChainFit
+from handcal.calibration.angles.reference import (_gap_frames, assemble, hand_points, proximal_angles, raw_angles,
+                                                  thumb_cmc_angles)
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
+
+DIGITS = tuple(FINGERS) + ("thumb",)
+
+
+def best_tracks(markers, personalised, digits=DIGITS, fit=None):
+    """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
+    fit: a DriftChainFit to copy the settings of (default DriftChainFit())."""
+    from handcal.calibration.cor.planar import PlanarJointFit
+    from handcal.calibration.personalised.joint_centres import _digit_inputs, _track, digit_tracks
+
+    c = personalised.centres
+    gap = _gap_frames(markers)
+    pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
+    tracks = digit_tracks(c, pts, markers.n_frames, gap)
+    inputs = _digit_inputs(c, pts, markers.n_frames, gap)
+    proto = fit or DriftChainFit()
+    fits = {}
+    for d in digits:
+        if d not in inputs:
+            continue
+        base, m, axis, ref, pfit = inputs[d]
+        x = PlanarJointFit.to_plane(base, m, axis, ref)
+        tr = tracks[d]
+        f = DriftChainFit(proto.knot_s, proto.drift_sd_mm, proto.noise_mm, proto.max_iter, proto.tol,
+                          proto.max_step_rad).fit(pfit.params_, x, markers.time_s, tr.phi)
+        fits[d] = f
+        labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
+        est = tr.estimated if tr.estimated is not None else np.zeros(markers.n_frames, bool)
+        tracks[d] = _track(base, pfit.params_, f.phi_, axis, ref, labs, est)
+    return tracks, fits, pts
+
+
+def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None) -> AngleTable:
+    """AngleTable of one trial (right-hand MarkerData), relative to `static`
+    (`handcal.calibration.angles.reference.static_reference`)."""
+    c = personalised.centres
+    tracks, _, pts = best_tracks(markers, personalised, digits, fit)
+    raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
+    raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))
+    if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
+        raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
+                                                                      c.mcp["ring"])
+    return assemble(raw, static, markers.time_s, markers)
