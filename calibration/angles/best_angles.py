@@ -28,9 +28,10 @@ from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_
 DIGITS = tuple(FINGERS) + ("thumb",)
 
 
-def best_tracks(markers, personalised, digits=DIGITS, fit=None):
+def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2)):
     """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
-    fit: a DriftChainFit to copy the settings of (default DriftChainFit())."""
+    fit: a DriftChainFit to copy the settings of (default DriftChainFit()); refit: which of the chain's angles
+    (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the others the per-frame fit's."""
     from handcal.calibration.cor.planar import PlanarJointFit
     from handcal.calibration.personalised.joint_centres import _digit_inputs, _track, digit_tracks
 
@@ -47,23 +48,60 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None):
         base, m, axis, ref, pfit = inputs[d]
         x = PlanarJointFit.to_plane(base, m, axis, ref)
         tr = tracks[d]
-        f = DriftChainFit(proto.knot_s, proto.drift_sd_mm, proto.noise_mm, proto.max_iter, proto.tol,
-                          proto.max_step_rad).fit(pfit.params_, x, markers.time_s, tr.phi)
+        f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi)
         fits[d] = f
         labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
         est = tr.estimated if tr.estimated is not None else np.zeros(markers.n_frames, bool)
-        tracks[d] = _track(base, pfit.params_, f.phi_, axis, ref, labs, est)
+        phi = tr.phi.copy()
+        phi[:, list(refit)] = f.phi_[:, list(refit)]
+        tracks[d] = _track(base, pfit.params_, phi, axis, ref, labs, est)
     return tracks, fits, pts
 
 
-def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None) -> AngleTable:
+def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None,
+               refit=(0, 1, 2)) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData), relative to `static`
     (`handcal.calibration.angles.reference.static_reference`)."""
     c = personalised.centres
-    tracks, _, pts = best_tracks(markers, personalised, digits, fit)
+    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit)
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
     raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))
     if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
         raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
                                                                       c.mcp["ring"])
     return assemble(raw, static, markers.time_s, markers)
+
+
+def session_best_angles(session, personalised, reference: dict, markers: dict | None = None, digits=DIGITS,
+                        fit=None, refit=(0, 1, 2), warnings=None) -> dict:
+    """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
+    `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
+    applied). Each column is NaN exactly where the reference table's is (the same markers determine it), and
+    keeps its filled mask and flags; on joint centres (no skin) the reference tables are returned as they are.
+    markers: optional {trial name: MarkerData} already read (right or left hand, as the files hold them)."""
+    import dataclasses
+
+    from handcal.calibration.angles.determinacy import digit_modes
+    from handcal.calibration.angles.reference import static_reference
+    from handcal.core.trial_kinds import EXTENDED_KINDS
+    from handcal.devices.files.session_io import load_trial_markers
+
+    if personalised.provenance.get("markers_are") == "joint_centres":
+        return dict(reference)
+    side = session.subject.side
+    load = lambda t: (markers[t.name] if markers is not None and t.name in markers
+                      else load_trial_markers(session, t, warnings))
+    right = lambda m: m.mirrored() if side == "left" else m
+    static = right(load([t for t in session.of_kind("static") if t.markers][0]))
+    modes = digit_modes(static, "skin")
+    zero = personalised.reference_zero
+    if zero is None:
+        ext = [right(load(t)) for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+        zero = static_reference(static, personalised, ext, modes)
+    out = {}
+    for name, ref in reference.items():
+        tr = session.trial(name)
+        table = best_trial(right(load(tr)), personalised, zero, modes, digits, fit, refit)
+        values = np.where(np.isfinite(ref.values), table.values, np.nan)
+        out[name] = dataclasses.replace(ref, values=values)
+    return out

@@ -58,86 +58,140 @@ def _offset_jacobian(gc, phi):
     return jd
 
 
+GLOBAL_INDEX = (0, 1, 4, 7, 10, 11)     # L1, L2, b1, b2, s1, s2: constants of the take, refitted
+GLOBAL_SD = (2.0, 2.0, 0.2, 0.2, 2.0, 2.0)   # their priors' SD about the personalised fit (mm, mm, -, -, mm/rad)
+DRIFT_FRAMES = ("segment", "hand")
+
+
 class DriftChainFit:
-    """Joint fit of a planar chain's angles (every frame) and its markers' slow drift (see the module)."""
+    """Joint fit of a planar chain's angles (every frame), its markers' slow drift and the take's chain
+    constants (lengths, rolls, slides) (see the module). frames: where the drift is slow, "segment" (each
+    marker's offset (a, h) in its segment's frame: skin over the bone), "hand" (the marker's in-plane
+    position in the hand frame) or both (12 drift components, each with the prior drift_sd_mm)."""
 
-    def __init__(self, knot_s: float = 2.0, drift_sd_mm: float = 1.0, noise_mm: float = 0.3,
-                 max_iter: int = 12, tol: float = 1e-4, max_step_rad: float = 0.3):
-        self.knot_s, self.drift_sd_mm, self.noise_mm = float(knot_s), float(drift_sd_mm), float(noise_mm)
+    def __init__(self, knot_s: float = 4.0, drift_sd_mm=0.5, noise_mm: float = 0.3,
+                 max_iter: int = 15, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
+                 gauge_sd_mm: float | None = 0.01, frames=("segment",)):
+        self.knot_s, self.noise_mm = float(knot_s), float(noise_mm)
+        self.drift_sd_mm = drift_sd_mm
         self.max_iter, self.tol, self.max_step_rad = int(max_iter), float(tol), float(max_step_rad)
+        self.global_sd = global_sd
+        self.gauge_sd_mm = gauge_sd_mm
+        self.frames = tuple(frames)
+        bad = [f for f in self.frames if f not in DRIFT_FRAMES]
+        if bad or not self.frames:
+            raise ValueError(f"frames {frames!r} (expected one or both of {', '.join(DRIFT_FRAMES)})")
 
-    def _rows(self, g, phi, drift):
-        gc = [np.full(phi.shape[0], v) for v in np.asarray(g, float)]
-        for j, idx in enumerate(OFFSET_INDEX):
-            gc[idx] = gc[idx] + drift[:, j]
-        rows, j0, j1, j2 = _chain_rows(tuple(gc), phi[:, 0], phi[:, 1], phi[:, 2])
-        return rows.T, np.stack([j0.T, j1.T, j2.T], -1), _offset_jacobian(gc, phi)   # (n,6), (n,6,3), (n,6,6)
+    def settings(self) -> dict:
+        return {"knot_s": self.knot_s, "drift_sd_mm": self.drift_sd_mm, "noise_mm": self.noise_mm,
+                "max_iter": self.max_iter, "tol": self.tol, "max_step_rad": self.max_step_rad,
+                "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames}
 
     def fit(self, g, x, time_s, phi0):
+        """g (12,) the personalised chain, x (N,3,2) the markers in its plane (mm, relative to the base),
+        time_s (N,), phi0 (N,3) rad the per-frame angles to start from (and to keep where x is incomplete)."""
+        from handcal.calibration.cor.planar import chain_jacobian
+
         g = np.asarray(g, float)
         x = np.asarray(x, float)
         t = np.asarray(time_s, float)
         phi0 = np.asarray(phi0, float)
         n = x.shape[0]
+        seg, hand = "segment" in self.frames, "hand" in self.frames
+        nd = 6 * (seg + hand)
         use = np.isfinite(x).all(axis=(1, 2)) & np.isfinite(phi0).all(1)
         self.frames_ = use
         self.phi_ = phi0.copy()
-        self.drift_ = np.zeros((n, 6))
+        self.params_ = g.copy()
         self.iterations_ = 0
         self.cost_ = float("nan")
+        self.knots_ = _knots(float(t[use][0]) if use.any() else 0.0, float(t[use][-1]) if use.any() else 1.0,
+                             self.knot_s)
+        self.coef_ = np.zeros((self.knots_.size - 4, nd))
+        self.drift_ = np.zeros((n, nd))
         if use.sum() < 10:
-            self.knots_ = _knots(float(t[0]) if n else 0.0, float(t[-1]) if n else 1.0, self.knot_s)
-            self.coef_ = np.zeros((self.knots_.size - 4, 6))
             return self
-        tu = t[use]
-        self.knots_ = _knots(float(tu[0]), float(tu[-1]), self.knot_s)
-        B = _design(self.knots_, tu)                          # (m, K)
+        B = _design(self.knots_, t[use])                      # (m, K)
         K = B.shape[1]
         xs = x[use].reshape(-1, 6)
         phi = phi0[use].copy()
-        coef = np.zeros((K, 6))
+        coef = np.zeros((K, nd))
+        gl = g[list(GLOBAL_INDEX)].copy()
         w = 1.0 / self.noise_mm ** 2
-        prior = 1.0 / self.drift_sd_mm ** 2
-        cost = np.inf
+        prior = np.broadcast_to(1.0 / np.asarray(self.drift_sd_mm, float) ** 2, (nd,))
+        gprior = np.broadcast_to(1.0 / np.asarray(self.global_sd, float) ** 2, (6,))
+        cols = (list(OFFSET_INDEX) if seg else []) + list(GLOBAL_INDEX)
+        # the distal joint's gauge: turning the distal segment by d and its two markers back about the joint
+        # by d is the same data; the segment drift is held out of that direction (as the per-frame fit holds it)
+        gp = np.zeros((nd, nd))
+        if self.gauge_sd_mm is not None and seg:
+            gv = np.array([0.0, 0.0, -g[7] * g[6], g[7] * g[5], -g[9], g[8]])
+            gv /= np.linalg.norm(gv)
+            gp[:6, :6] = np.outer(gv, gv) / self.gauge_sd_mm ** 2
+        nz = nd * K + 6
+        eye = np.broadcast_to(np.eye(6), (B.shape[0], 6, 6))
+
+        def rows_of(phi, coef, gl):
+            gg = np.tile(g, (phi.shape[0], 1))
+            d = B @ coef
+            if seg:
+                gg[:, list(OFFSET_INDEX)] += d[:, :6]
+            gg[:, list(GLOBAL_INDEX)] = gl
+            m, jp, jg, _, _ = chain_jacobian(gg, phi, params=True)
+            rows = m.reshape(-1, 6)
+            jz = jg[:, :, cols]
+            if hand:
+                rows = rows + d[:, -6:]
+                jz = np.concatenate([jz[:, :, :6], eye, jz[:, :, -6:]] if seg else [eye, jz], axis=2)
+            return rows, jp, jz
+
         for it in range(self.max_iter):
-            drift = B @ coef
-            rows, jp, jd = self._rows(g, phi, drift)
+            rows, jp, jz = rows_of(phi, coef, gl)
             res = rows - xs                                   # (m,6)
-            cost = 0.5 * (w * (res ** 2).sum() + prior * (coef ** 2).sum())
             app = w * np.einsum("nra,nrb->nab", jp, jp) + 1e-9 * np.eye(3)
-            apd = w * np.einsum("nra,nrb->nab", jp, jd)       # (m,3,6)
-            add = w * np.einsum("nra,nrb->nab", jd, jd)       # (m,6,6)
+            apz = w * np.einsum("nra,nrb->nab", jp, jz)       # (m,3,nd+6)
+            azz = w * np.einsum("nra,nrb->nab", jz, jz)
             bp = w * np.einsum("nra,nr->na", jp, res)
-            bd = w * np.einsum("nra,nr->na", jd, res)
+            bz = w * np.einsum("nra,nr->na", jz, res)
             inv = np.linalg.inv(app)
-            ta = np.einsum("nab,nac->nbc", apd, inv)          # (m,6,3) = A_dp A_pp^-1
-            M = add - np.einsum("nbc,ncd->nbd", ta, apd)      # (m,6,6)
-            rhs = bd - np.einsum("nbc,nc->nb", ta, bp)        # (m,6)
-            S = np.tensordot(B, B[:, :, None] * M.reshape(-1, 1, 36), axes=(0, 0))   # (K,K,36)
-            S = S.reshape(K, K, 6, 6).transpose(0, 2, 1, 3).reshape(6 * K, 6 * K)
-            S[np.diag_indices_from(S)] += prior
-            r = (B.T @ rhs).reshape(-1) + prior * coef.reshape(-1)
-            dc = np.linalg.solve(S, r).reshape(K, 6)
-            dd = B @ dc                                       # (m,6)
-            dphi = np.einsum("nab,nb->na", inv, bp - np.einsum("nab,nb->na", apd, dd))
+            ta = np.einsum("nab,nac->nbc", apz, inv)
+            M = azz - np.einsum("nbc,ncd->nbd", ta, apz)      # (m,nd+6,nd+6): the angles eliminated
+            rz = bz - np.einsum("nbc,nc->nb", ta, bp)
+            S = np.zeros((nz, nz))
+            oo = np.tensordot(B, B[:, :, None] * M[:, :nd, :nd].reshape(-1, 1, nd * nd), axes=(0, 0))
+            S[:nd * K, :nd * K] = oo.reshape(K, K, nd, nd).transpose(0, 2, 1, 3).reshape(nd * K, nd * K)
+            og = np.tensordot(B, M[:, :nd, nd:], axes=(0, 0)).reshape(nd * K, 6)
+            S[:nd * K, nd * K:] = og
+            S[nd * K:, :nd * K] = og.T
+            S[nd * K:, nd * K:] = M[:, nd:, nd:].sum(0)
+            S[np.diag_indices(nz)] += np.concatenate([np.tile(prior, K), gprior])
+            for k in range(K):
+                S[nd * k:nd * (k + 1), nd * k:nd * (k + 1)] += gp
+            r = np.concatenate([(B.T @ rz[:, :nd] + prior * coef + coef @ gp).reshape(-1),
+                                rz[:, nd:].sum(0) + gprior * (gl - g[list(GLOBAL_INDEX)])])
+            dz = np.linalg.solve(S, r)
+            dc, dg = dz[:nd * K].reshape(K, nd), dz[nd * K:]
+            dzf = np.concatenate([B @ dc, np.broadcast_to(dg, (B.shape[0], 6))], 1)
+            dphi = np.einsum("nab,nb->na", inv, bp - np.einsum("nab,nb->na", apz, dzf))
             np.clip(dphi, -self.max_step_rad, self.max_step_rad, out=dphi)
-            coef = coef - dc
-            phi = phi - dphi
+            coef, gl, phi = coef - dc, gl - dg, phi - dphi
             self.iterations_ = it + 1
-            if np.abs(dphi).max() < self.tol and np.abs(dc).max() < self.tol * 10:
+            if np.abs(dphi).max() < self.tol and np.abs(dz).max() < self.tol * 10:
                 break
-        drift = B @ coef
-        rows, _, _ = self._rows(g, phi, drift)
-        self.cost_ = float(0.5 * (w * ((rows - xs) ** 2).sum() + prior * (coef ** 2).sum()))
+        rows, _, _ = rows_of(phi, coef, gl)
+        self.cost_ = float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
+                                  + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum()))
         self.coef_ = coef
+        self.params_[list(GLOBAL_INDEX)] = gl
         self.phi_[use] = phi
         self.drift_ = self.predict(t)
         return self
 
     def predict(self, time_s) -> np.ndarray:
-        """(N,6) mm the fitted drift of (a1, h1, a2, h2, a3, h3) at time_s (0 outside the fitted take)."""
+        """(N, 6 per drift frame) mm the fitted drift at time_s (0 outside the fitted take): per frame in
+        `frames` order, segment (a1, h1, a2, h2, a3, h3) and/or hand (m1x, m1y, m2x, m2y, m3x, m3y)."""
         t = np.asarray(time_s, float)
-        out = np.zeros((t.size, 6))
+        out = np.zeros((t.size, self.coef_.shape[1]))
         k = self.knots_
         inside = (t >= k[3]) & (t <= k[-4])
         if inside.any() and np.any(self.coef_):

@@ -1,0 +1,127 @@
+"""The joint fit over time (`handcal.calibration.angles.best_angles`) against the reference method, both levels.
+
+The subjects of `accuracy_levels.py` (a child's 140 mm to a large adult's 230 mm), each simulated at the
+nominal and the noisy level without label swaps; every session is personalised once, its reference angles
+computed by `trial_angles` (the NaN contract applied) and the same trials by the joint fit (each variant of
+--variants: "full" every chain angle from the joint fit, "proximal" only the MCP and PIP f-e / thumb CMC and
+MCP chain angles, the distal joint's from the per-frame fit). RMS of estimate − truth (degrees) over every
+non-static take, pooled over the subjects, per column; the time of each method.
+
+    .venv/bin/python benchmarks/best_angles_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
+                                                      [--levels nominal noisy] [--variants full proximal] [--jobs 1]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import errors, read_angle_csv  # noqa: E402
+from accuracy_levels import DEFAULT_SUBJECTS, rms, simulate  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
+
+VARIANTS = {"full": (0, 1, 2), "proximal": (0, 1)}
+
+
+def _errors(tables: dict, session: Path) -> dict:
+    truth = Path(str(session) + ".truth")
+    out = defaultdict(list)
+    for name, t in tables.items():
+        if name.startswith("static"):
+            continue
+        tt, tr = read_angle_csv(truth / f"{name}.angles.csv")
+        est = {c: t.values[:, i] for i, c in enumerate(t.columns)}
+        for k, d in errors(t.time_s, est, tt, tr).items():
+            out[k].append(d)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def _one(job):
+    seed, hand, level, work, variants = job
+    from handcal.calibration.angles.best_angles import session_best_angles
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.files.session_io import load_session
+
+    session = simulate(seed, hand, level, 0.0, Path(work))
+    s = load_session(session)
+    t0 = time.perf_counter()
+    pers = personalise(s)
+    t1 = time.perf_counter()
+    ref = trial_angles(s, "reference", personalised=pers)
+    t2 = time.perf_counter()
+    res = {"reference": (_errors(ref, session), t2 - t0)}
+    for v in variants:
+        t3 = time.perf_counter()
+        best = session_best_angles(s, pers, ref, refit=VARIANTS[v])
+        res[v] = (_errors(best, session), time.perf_counter() - t3)
+    return (seed, hand, level), res, t1 - t0
+
+
+def pooled(results, level, method):
+    cols = defaultdict(list)
+    for (seed, hand, lv), res, _ in results:
+        if lv == level:
+            for k, d in res[method][0].items():
+                cols[k].append(d)
+    return {k: np.concatenate(v) for k, v in cols.items()}
+
+
+def group(cols, digits):
+    ds = [d for k, d in cols.items() if k.split("_")[0] in digits]
+    return rms(np.concatenate(ds)) if ds else float("nan")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), metavar="SEED:HAND_MM")
+    ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=tuple(VARIANTS))
+    ap.add_argument("--jobs", type=int, default=1)
+    args = ap.parse_args()
+    subjects = [(int(s.split(":")[0]), float(s.split(":")[1])) for s in args.subjects]
+    t0, load0 = time.time(), os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = [(s, h, lv, tmp, args.variants) for lv in args.levels for s, h in subjects]
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as ex:
+                results = list(ex.map(_one, jobs))
+        else:
+            results = [_one(j) for j in jobs]
+    print(f"subjects (seed:hand mm) {' '.join(args.subjects)}, no label swaps; {len(jobs)} sessions in "
+          f"{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    methods = ["reference"] + list(args.variants)
+    print("\n### Pooled (RMS deg) and time (s per session: reference = personalise + trial_angles; "
+          "joint fit = its own time on top)\n")
+    print("| level | " + " | ".join(f"{m} fingers | {m} thumb | {m} s" for m in methods) + " |")
+    print("|" + "---|" * (1 + 3 * len(methods)))
+    for lv in args.levels:
+        cells = []
+        for m in methods:
+            p = pooled(results, lv, m)
+            secs = np.mean([res[m][1] for (_, _, l), res, _ in results if l == lv])
+            cells += [f"{group(p, FINGERS):.2f}", f"{group(p, ('thumb',)):.2f}", f"{secs:.1f}"]
+        print(f"| {lv} | " + " | ".join(cells) + " |")
+    print("\n### Per column (RMS deg): " + " / ".join(methods) + "\n")
+    print("| column | " + " | ".join(args.levels) + " |")
+    print("|" + "---|" * (1 + len(args.levels)))
+    pools = {(lv, m): pooled(results, lv, m) for lv in args.levels for m in methods}
+    for k in sorted(pools[(args.levels[0], "reference")]):
+        print(f"| {k} | " + " | ".join(" / ".join(f"{rms(pools[(lv, m)][k]):.2f}" for m in methods)
+                                     for lv in args.levels) + " |")
+    print("\n### Per subject (fingers / thumb, RMS deg): " + ", ".join(methods) + "\n")
+    for (seed, hand, lv), res, _ in results:
+        print(f"- seed {seed}, {hand:.0f} mm, {lv}: " + ", ".join(
+            f"{group(res[m][0], FINGERS):.2f} / {group(res[m][0], ('thumb',)):.2f}" for m in methods))
+
+
+if __name__ == "__main__":
+    main()
