@@ -1,0 +1,124 @@
+"""The joint fit over time (calibration/angles/drift_fit.py, best_angles.py): known answers on a synthetic
+planar chain with a known constant marker offset and a known slow drift, and the NaN contract on a
+simulated session."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handcal.calibration.angles.drift_fit import DriftChainFit, OFFSET_INDEX
+from handcal.calibration.cor.planar import chain_points, solve_angles
+
+G = np.array([45.0, 26.0, 0.0, 9.0, 0.5, 0.0, 7.0, 0.5, 16.0, 6.0, 0.0, 0.0])     # a finger's planar chain
+RATE, SECONDS = 100.0, 30.0
+
+
+def _take(seed=0, drift_mm=1.0, noise_mm=0.1, h1_offset_mm=0.0):
+    """A flexing finger (MCP, PIP, DIP in motion at 0.4-0.55 Hz) whose markers drift slowly (0.01-0.12 Hz,
+    `drift_mm` RMS per component, in each marker's segment frame) and whose PIP marker sits `h1_offset_mm`
+    higher than the model says all take long (a constant offset). -> (t, x, true angles, true drift)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(RATE * SECONDS)) / RATE
+    phi = np.stack([0.6 * np.sin(2 * np.pi * 0.4 * t) + 0.5, 0.7 * (1 - np.cos(2 * np.pi * 0.55 * t)),
+                    0.5 * (1 - np.cos(2 * np.pi * 0.55 * t + 0.3))], 1)
+    drift = np.zeros((t.size, 6))
+    for j in range(6):
+        for f in rng.uniform(0.01, 0.12, 3):
+            drift[:, j] += drift_mm * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    drift[:, 1] += h1_offset_mm
+    g = np.tile(G, (t.size, 1))
+    g[:, list(OFFSET_INDEX)] += drift
+    _, _, m1, m2, m3 = chain_points(g, phi)
+    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, noise_mm, (t.size, 3, 2))
+    return t, x, phi, drift
+
+
+def _rms_deg(a, b):
+    return np.rad2deg(np.sqrt(np.mean((a - b) ** 2, axis=0)))
+
+
+def test_recovers_the_angles_better_than_the_per_frame_fit_and_the_drift():
+    t, x, phi, drift = _take(h1_offset_mm=1.0)
+    ref = solve_angles(G, x)
+    fit = DriftChainFit().fit(G, x, t, ref)
+    e_ref, e_fit = _rms_deg(ref, phi), _rms_deg(fit.phi_, phi)
+    # measured: per-frame 1.54 / 4.98 / 7.10 deg (MCP / PIP / DIP); the joint fit 0.21 / 1.29 / 2.96
+    # (seeds 5 and 9: PIP 2.37 -> 0.58, 4.86 -> 1.10)
+    assert e_ref[0] > 1.0 and e_ref[1] > 3.0
+    assert e_fit[0] < 0.4 * e_ref[0] and e_fit[1] < 0.5 * e_ref[1]
+    assert e_fit[2] < 0.7 * e_ref[2]
+    # the PIP marker's drift (with its constant 1 mm offset) and the DIP marker's along the bone, recovered
+    # (measured RMS error 0.38, 0.10, 0.29 of the drift's RMS; the constant offset within 0.15 mm)
+    err = np.sqrt(np.mean((fit.drift_ - drift) ** 2, axis=0))
+    size = np.sqrt(np.mean(drift ** 2, axis=0))
+    assert (err[:3] < 0.55 * size[:3]).all()
+    assert abs(np.mean(fit.drift_[:, 1]) - np.mean(drift[:, 1])) < 0.3
+    assert fit.frames_.all() and fit.iterations_ >= 1 and np.isfinite(fit.cost_)
+
+
+def test_without_drift_the_joint_fit_reads_what_the_per_frame_fit_reads():
+    t, x, phi, _ = _take(seed=1, drift_mm=0.0)
+    ref = solve_angles(G, x)
+    fit = DriftChainFit().fit(G, x, t, ref)
+    # measured: both 0.10 / 0.33 / 0.63 deg, the largest drift read 0.07 mm
+    assert _rms_deg(ref, phi).max() < 0.8
+    assert (np.abs(_rms_deg(fit.phi_, phi) - _rms_deg(ref, phi)) < 0.1).all()
+    assert np.abs(fit.drift_).max() < 0.2
+
+
+def test_a_wrong_roll_in_the_model_is_refitted_per_take():
+    t, x, phi, _ = _take(seed=2)
+    g = G.copy()
+    g[4] += 0.15                       # the PIP marker's roll off by 0.15 of the joint angle
+    ref = solve_angles(g, x)
+    fit = DriftChainFit().fit(g, x, t, ref)
+    # measured: PIP 4.63 -> 0.56 deg, the roll refitted to 0.54 (truth 0.5, the model said 0.65)
+    assert _rms_deg(fit.phi_, phi)[1] < 0.25 * _rms_deg(ref, phi)[1]
+    assert abs(fit.params_[4] - G[4]) < 0.08
+
+
+def test_frames_without_all_markers_keep_the_start_and_every_attribute_is_set():
+    t, x, phi, _ = _take(seed=3)
+    x[100:130, 1] = np.nan
+    ref = solve_angles(G, x)
+    ref[100:130] = 0.25                 # whatever the per-frame method carried across the gap
+    fit = DriftChainFit().fit(G, x, t, ref)
+    assert not fit.frames_[100:130].any()
+    np.testing.assert_array_equal(fit.phi_[100:130], ref[100:130])
+    few = DriftChainFit().fit(G, x[:5], t[:5], ref[:5])
+    for name in ("phi_", "drift_", "coef_", "knots_", "frames_", "params_", "iterations_", "cost_"):
+        assert hasattr(few, name)
+    assert few.iterations_ == 0 and not np.any(few.drift_)
+    assert not np.any(fit.predict(np.array([-5.0, SECONDS + 5])))
+
+
+def test_bad_drift_frame_is_refused():
+    with pytest.raises(ValueError):
+        DriftChainFit(frames=("world",))
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.files.session_io import load_session
+    from handcal.devices.simulator import simulate_session
+
+    folder = tmp_path_factory.mktemp("bestsim") / "S"
+    simulate_session(folder, seed=0, duration_scale=0.35, occlusion=0.02, validation_repeats=1)
+    session = load_session(folder)
+    return session, personalise(session)
+
+
+def test_session_best_angles_keep_the_reference_nan_contract(sim):
+    from handcal.calibration.angles.best_angles import session_best_angles
+    from handcal.calibration.angles.session_angles import trial_angles
+
+    session, pers = sim
+    ref = trial_angles(session, "reference", personalised=pers)
+    best = session_best_angles(session, pers, ref)
+    assert set(best) == set(ref)
+    for name, tab in best.items():
+        np.testing.assert_array_equal(np.isfinite(tab.values), np.isfinite(ref[name].values))
+        assert tab.columns == ref[name].columns
+        if not name.startswith("static"):
+            assert np.nanmax(np.abs(tab.values - ref[name].values)) > 0.0     # it did refit
