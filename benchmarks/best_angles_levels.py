@@ -3,12 +3,14 @@
 The subjects of `accuracy_levels.py` (a child's 140 mm to a large adult's 230 mm), each simulated at the
 nominal and the noisy level without label swaps; every session is personalised once, its reference angles
 computed by `trial_angles` (the NaN contract applied) and the same trials by the joint fit (each variant of
---variants: "full" every chain angle from the joint fit, "proximal" only the MCP and PIP f-e / thumb CMC and
-MCP chain angles, the distal joint's from the per-frame fit). RMS of estimate − truth (degrees) over every
+--variants). RMS of estimate − truth (degrees) over every
 non-static take, pooled over the subjects, per column; the time of each method.
+Variants: "best" the method (the joint fit with the DIP-PIP coupling prior, every digit), "nocoupling" the
+joint fit alone, "couplingonly" the coupling prior on the per-frame chain (no drift, the chain's constants
+fixed): what each part brings.
 
     .venv/bin/python benchmarks/best_angles_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
-                                                      [--levels nominal noisy] [--variants full proximal] [--jobs 1]
+                                                      [--levels nominal noisy] [--variants best nocoupling couplingonly] [--jobs 1]
 """
 from __future__ import annotations
 
@@ -28,7 +30,22 @@ from _common import errors, read_angle_csv  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, rms, simulate  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
-VARIANTS = {"full": (0, 1, 2), "proximal": (0, 1)}
+# name: (session_best_angles keywords); "best": the method (joint fit + the coupling prior, thumb too);
+# "nocoupling": the joint fit alone; "couplingonly": the coupling prior on the per-frame angles (no drift, the
+# chain constants fixed): what each part brings
+VARIANTS = {"best": {},
+            "nocoupling": {"use_coupling": False},
+            "couplingonly": {"fit": ("drift_sd_mm", 1e-4, "global_sd", (1e-4,) * 6)}}
+
+
+def _kw(v):
+    from handcal.calibration.angles.drift_fit import DriftChainFit
+
+    kw = dict(VARIANTS[v])
+    if "fit" in kw:
+        a = kw["fit"]
+        kw["fit"] = DriftChainFit(**dict(zip(a[::2], a[1::2])))
+    return kw
 
 
 def _errors(tables: dict, session: Path) -> dict:
@@ -61,7 +78,7 @@ def _one(job):
     res = {"reference": (_errors(ref, session), t2 - t0)}
     for v in variants:
         t3 = time.perf_counter()
-        best = session_best_angles(s, pers, ref, refit=VARIANTS[v])
+        best = session_best_angles(s, pers, ref, **_kw(v))
         res[v] = (_errors(best, session), time.perf_counter() - t3)
     return (seed, hand, level), res, t1 - t0
 
@@ -84,7 +101,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), metavar="SEED:HAND_MM")
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
-    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=tuple(VARIANTS))
+    ap.add_argument("--variants", nargs="+", default=["best", "couplingonly"], choices=tuple(VARIANTS))
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
     subjects = [(int(s.split(":")[0]), float(s.split(":")[1])) for s in args.subjects]

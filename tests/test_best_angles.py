@@ -122,3 +122,23 @@ def test_session_best_angles_keep_the_reference_nan_contract(sim):
         assert tab.columns == ref[name].columns
         if not name.startswith("static"):
             assert np.nanmax(np.abs(tab.values - ref[name].values)) > 0.0     # it did refit
+
+
+def test_the_coupling_prior_carries_dip_where_the_distal_markers_drift():
+    from handcal.hand_model.coupling import DipCoupling
+
+    t, _, phi, drift = _take(seed=4, drift_mm=1.5)
+    # DIP follows the coupling 0.7 x PIP (+ 1.5 deg of its own), the drift as before
+    rng = np.random.default_rng(40)
+    phi[:, 2] = 0.7 * phi[:, 1] + np.deg2rad(1.5) * np.sin(2 * np.pi * 0.3 * t + rng.uniform(0, 6))
+    g = np.tile(G, (t.size, 1))
+    g[:, list(OFFSET_INDEX)] += drift
+    _, _, m1, m2, m3 = chain_points(g, phi)
+    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.1, (t.size, 3, 2))
+    ref = solve_angles(G, x)
+    free = DriftChainFit().fit(G, x, t, ref)
+    coupled = DriftChainFit().fit(G, x, t, ref, coupling=(DipCoupling.proportional(0.7), 0.0, 0.0, np.deg2rad(2.0)))
+    e_ref, e_free, e_c = (_rms_deg(p, phi)[2] for p in (ref, free.phi_, coupled.phi_))
+    # measured: DIP per-frame 7.69, joint fit 5.70, with the coupling 1.86 deg; PIP 5.54, 1.64, 2.35
+    assert e_c < 0.5 * min(e_ref, e_free)
+    assert _rms_deg(coupled.phi_, phi)[1] < 0.6 * _rms_deg(ref, phi)[1]

@@ -28,10 +28,32 @@ from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_
 DIGITS = tuple(FINGERS) + ("thumb",)
 
 
-def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2)):
+COUPLING_SD_FLOOR_DEG = 1.0     # the coupling prior's SD is the coupling's cross-validated RMS, at least this
+
+
+def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | None = None):
+    """(curve, pip zero, dip zero, sd rad) of the finger's fitted DIP-PIP coupling (with the MCP held in
+    `pip_dip_fe` takes), weighted by how well it fitted (its cross-validated RMS); None without a fit or zero."""
+    from handcal.hand_model.angles import finger_columns
+
+    held = personalised.coupling_held if kind == "pip_dip_fe" else {}
+    fit = held.get(finger) or personalised.coupling.get(finger)
+    if fit is None or fit.curve_ is None or zero is None or fit.model_ == "paper":
+        return None
+    cols = finger_columns(finger)
+    z1, z2 = zero.get(cols[2], np.nan), zero.get(cols[3], np.nan)
+    cv = fit.cv_rms_deg_
+    if not (np.isfinite(z1) and np.isfinite(z2) and cv is not None and np.isfinite(cv)):
+        return None
+    return fit.curve_, float(z1), float(z2), float(np.deg2rad(max(cv, COUPLING_SD_FLOOR_DEG)))
+
+
+def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2), zero=None, kind=None,
+                use_coupling: bool = False):
     """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
     fit: a DriftChainFit to copy the settings of (default DriftChainFit()); refit: which of the chain's angles
-    (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the others the per-frame fit's."""
+    (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the others the per-frame fit's;
+    use_coupling: the fingers' DIP-PIP coupling as a prior (`coupling_prior`; needs `zero`, and the trial's kind)."""
     from handcal.calibration.cor.planar import PlanarJointFit
     from handcal.calibration.personalised.joint_centres import _digit_inputs, _track, digit_tracks
 
@@ -48,7 +70,8 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2))
         base, m, axis, ref, pfit = inputs[d]
         x = PlanarJointFit.to_plane(base, m, axis, ref)
         tr = tracks[d]
-        f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi)
+        cp = coupling_prior(personalised, d, zero, kind) if use_coupling and d != "thumb" else None
+        f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi, coupling=cp)
         fits[d] = f
         labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
         est = tr.estimated if tr.estimated is not None else np.zeros(markers.n_frames, bool)
@@ -59,11 +82,11 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2))
 
 
 def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None,
-               refit=(0, 1, 2)) -> AngleTable:
+               refit=(0, 1, 2), kind=None, use_coupling: bool = False) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData), relative to `static`
     (`handcal.calibration.angles.reference.static_reference`)."""
     c = personalised.centres
-    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit)
+    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling)
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
     raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))
     if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
@@ -73,7 +96,7 @@ def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, f
 
 
 def session_best_angles(session, personalised, reference: dict, markers: dict | None = None, digits=DIGITS,
-                        fit=None, refit=(0, 1, 2), warnings=None) -> dict:
+                        fit=None, refit=(0, 1, 2), warnings=None, use_coupling: bool = True) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
     applied). Each column is NaN exactly where the reference table's is (the same markers determine it), and
@@ -101,7 +124,7 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     out = {}
     for name, ref in reference.items():
         tr = session.trial(name)
-        table = best_trial(right(load(tr)), personalised, zero, modes, digits, fit, refit)
+        table = best_trial(right(load(tr)), personalised, zero, modes, digits, fit, refit, tr.kind, use_coupling)
         values = np.where(np.isfinite(ref.values), table.values, np.nan)
         out[name] = dataclasses.replace(ref, values=values)
     return out

@@ -87,9 +87,12 @@ class DriftChainFit:
                 "max_iter": self.max_iter, "tol": self.tol, "max_step_rad": self.max_step_rad,
                 "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames}
 
-    def fit(self, g, x, time_s, phi0):
+    def fit(self, g, x, time_s, phi0, coupling=None):
         """g (12,) the personalised chain, x (N,3,2) the markers in its plane (mm, relative to the base),
-        time_s (N,), phi0 (N,3) rad the per-frame angles to start from (and to keep where x is incomplete)."""
+        time_s (N,), phi0 (N,3) rad the per-frame angles to start from (and to keep where x is incomplete).
+        coupling: None, or (curve, zero1, zero2, sd_rad): a prior joint2 - zero2 ~ N(curve(joint1 - zero1),
+        sd_rad) in every frame (the subject's DIP-PIP coupling, `hand_model.coupling.DipCoupling`, with the
+        chain's zero and the SD it fitted with)."""
         from handcal.calibration.cor.planar import chain_jacobian
 
         g = np.asarray(g, float)
@@ -145,13 +148,28 @@ class DriftChainFit:
                 jz = np.concatenate([jz[:, :, :6], eye, jz[:, :, -6:]] if seg else [eye, jz], axis=2)
             return rows, jp, jz
 
+        def coupling_terms(phi):
+            """the coupling prior's residual (m,) and its gradient (m,3), weighted (sqrt of the weight)."""
+            curve, z1, z2, sd = coupling
+            p = phi[:, 1] - z1
+            rc = (phi[:, 2] - z2 - curve(p)) / sd
+            jc = np.zeros((phi.shape[0], 3))
+            jc[:, 1] = -curve.slope(p) / sd
+            jc[:, 2] = 1.0 / sd
+            return rc, jc
+
         for it in range(self.max_iter):
             rows, jp, jz = rows_of(phi, coef, gl)
             res = rows - xs                                   # (m,6)
             app = w * np.einsum("nra,nrb->nab", jp, jp) + 1e-9 * np.eye(3)
+            cbp = 0.0
+            if coupling is not None:
+                rc, jc = coupling_terms(phi)
+                app = app + jc[:, :, None] * jc[:, None, :]
+                cbp = jc * rc[:, None]
             apz = w * np.einsum("nra,nrb->nab", jp, jz)       # (m,3,nd+6)
             azz = w * np.einsum("nra,nrb->nab", jz, jz)
-            bp = w * np.einsum("nra,nr->na", jp, res)
+            bp = w * np.einsum("nra,nr->na", jp, res) + cbp
             bz = w * np.einsum("nra,nr->na", jz, res)
             inv = np.linalg.inv(app)
             ta = np.einsum("nab,nac->nbc", apz, inv)
@@ -179,8 +197,9 @@ class DriftChainFit:
             if np.abs(dphi).max() < self.tol and np.abs(dz).max() < self.tol * 10:
                 break
         rows, _, _ = rows_of(phi, coef, gl)
+        cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
         self.cost_ = float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
-                                  + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum()))
+                                  + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc))
         self.coef_ = coef
         self.params_[list(GLOBAL_INDEX)] = gl
         self.phi_[use] = phi
