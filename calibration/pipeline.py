@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
-from handcal.calibration.angles.methods import GROUPS, METHODS
+from handcal.calibration.angles.methods import CALIBRATION_METHODS, GROUPS
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
 from handcal.core.errors import InputError
@@ -41,8 +41,8 @@ class ProcessOptions:
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
-            if g not in GROUPS or m not in METHODS:
-                raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = reference or ik)")
+            if g not in GROUPS or m not in CALIBRATION_METHODS:
+                raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = reference, ik or best)")
         if self.lag != "auto" and not (isinstance(self.lag, (int, float)) and abs(self.lag) < 1.0):
             raise InputError("lag", f"{self.lag!r} (expected 'auto' or seconds below 1)")
 
@@ -85,7 +85,7 @@ def _group_of(column: str) -> str:
     return "thumb" if column.startswith("thumb") else "fingers"
 
 
-def _target_table(ref, ik, calibrate_against, left_out=None):
+def _target_table(ref, ik, calibrate_against, left_out=None, best=None):
     """One AngleTable whose columns come from the method chosen for their digit group, the samples flagged
     implausible NaN (no fit uses them); left_out {column: count} gets how many that were."""
     from handcal.calibration.angles.angle_table import AngleTable
@@ -93,12 +93,14 @@ def _target_table(ref, ik, calibrate_against, left_out=None):
 
     ref, n_ref = without_flagged(ref)
     ik, n_ik = without_flagged(ik) if ik is not None else (None, None)
+    best, n_best = without_flagged(best) if best is not None else (None, None)
     cols = ref.columns
     vals = np.empty_like(ref.values)
     filled = np.empty(len(cols))
     for j, c in enumerate(cols):
         use_ik = calibrate_against.get(_group_of(c), "reference") == "ik" and ik is not None and c in ik.columns
-        src, n = (ik, n_ik) if use_ik else (ref, n_ref)
+        use_best = calibrate_against.get(_group_of(c)) == "best" and best is not None and c in best.columns
+        src, n = (ik, n_ik) if use_ik else (best, n_best) if use_best else (ref, n_ref)
         k = src.columns.index(c)
         vals[:, j] = src.values[:, k]
         filled[j] = src.filled_fraction[k]
@@ -328,8 +330,15 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     if gloves and not valid_trials:
         skipped.append("validation: no trial is marked validation; the glove's accuracy is not reported")
     against = dict(options.calibrate_against)
+    if "best" in against.values():      # the reference angles refitted over each take (best_angles)
+        from handcal.calibration.angles.best_angles import session_best_angles
+
+        steps.stage(0.58, "best angles")
+        angles["best"] = session_best_angles(session, pers, {n: angles["reference"][n] for n in calib_trials},
+                                             markers=markers, warnings=warnings)
     left_out: dict = {}
-    pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against, left_out))
+    pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against, left_out,
+                                          angles.get("best", {}).get(n)))
              for n in calib_trials]
     if _left_out_line(left_out, pairs):
         skipped.append(_left_out_line(left_out, pairs))

@@ -99,12 +99,14 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
                         fit=None, refit=(0, 1, 2), warnings=None, use_coupling: bool = True) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
-    applied). Each column is NaN exactly where the reference table's is (the same markers determine it), and
-    keeps its filled mask and flags; on joint centres (no skin) the reference tables are returned as they are.
+    applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
+    keeps its filled mask; its samples are flagged again (`plausibility.flag_angles`, lines in `warnings`
+    named "best"); on joint centres (no skin) the reference tables are returned as they are.
     markers: optional {trial name: MarkerData} already read (right or left hand, as the files hold them)."""
     import dataclasses
 
     from handcal.calibration.angles.determinacy import digit_modes
+    from handcal.calibration.checks.plausibility import flag_angles
     from handcal.calibration.angles.reference import static_reference
     from handcal.core.trial_kinds import EXTENDED_KINDS
     from handcal.devices.files.session_io import load_trial_markers
@@ -126,5 +128,5 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
         tr = session.trial(name)
         table = best_trial(right(load(tr)), personalised, zero, modes, digits, fit, refit, tr.kind, use_coupling)
         values = np.where(np.isfinite(ref.values), table.values, np.nan)
-        out[name] = dataclasses.replace(ref, values=values)
+        out[name] = flag_angles(dataclasses.replace(ref, values=values, flags=None), name, warnings, "best")
     return out

@@ -1,6 +1,8 @@
 """The angle methods and marker sets: the one home of their names.
 
     reference  angles from every marker of a digit and the centres of rotation (the full marker set)
+    best       the reference method's chains refitted over each take with every marker's slow drift and the
+               subject's DIP-PIP coupling (`handcal.calibration.angles.best_angles`; the reference marker set)
     ik         angles by inverse kinematics of the personalised model from the reduced set (one DIP
                marker per finger, the thumb's chain)
     live       what the wizard's live plot shows: either of the two, computed block by block as the
@@ -11,8 +13,9 @@ A marker set is named after the method it serves: "reference" (`SPEC_LABELS`) or
 """
 from __future__ import annotations
 
-REFERENCE, IK, LIVE = "reference", "ik", "live"
-METHODS = (REFERENCE, IK)                  # the offline methods: what `process` calibrates against
-ANGLE_METHODS = (REFERENCE, IK, LIVE)      # what `handcal angles --method` computes
+REFERENCE, IK, LIVE, BEST = "reference", "ik", "live", "best"
+METHODS = (REFERENCE, IK)                  # the offline methods with a marker set of their own
+CALIBRATION_METHODS = (REFERENCE, IK, BEST)   # what `process` calibrates against (best: the reference set)
+ANGLE_METHODS = (REFERENCE, IK, BEST, LIVE)   # what `handcal angles --method` computes
 MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
 GROUPS = ("fingers", "thumb")              # the digit groups each calibrated against one method

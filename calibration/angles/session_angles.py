@@ -1,6 +1,6 @@
 """Joint angles of a session's trials by either method, as AngleTables (degrees).
 
-    trial_angles(session, method="reference" | "ik", trials=None, personalised=None, progress=None,
+    trial_angles(session, method="reference" | "ik" | "best", trials=None, personalised=None, progress=None,
                  cancel=None, warnings=None, markers_are=None) -> {trial name: AngleTable}
 
 Left hands are mirrored into right hands first. For IK gaps are filled (handcal.devices.gapfill); the reference
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handcal.calibration.angles.methods import METHODS
+from handcal.calibration.angles.methods import CALIBRATION_METHODS
 from handcal.core.progress import check_cancel
 from handcal.core.errors import InputError
 from handcal.core.trial_kinds import EXTENDED_KINDS
@@ -46,8 +46,18 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     def load(t):
         return markers[t.name] if markers is not None and t.name in markers else load_trial_markers(session, t, warnings)
 
-    if method not in METHODS:
-        raise ValueError(f"method {method!r} (expected 'reference' or 'ik')")
+    if method not in CALIBRATION_METHODS:
+        raise ValueError(f"method {method!r} (expected one of {', '.join(CALIBRATION_METHODS)})")
+    if method == "best":         # the reference tables, refitted over each take (best_angles)
+        from handcal.calibration.angles.best_angles import session_best_angles
+
+        if personalised is None:
+            from handcal.calibration.personalised.personalise import personalise
+
+            personalised = personalise(session, cancel=cancel, markers_are=markers_are, markers=markers)
+        ref = trial_angles(session, "reference", trials, personalised, progress, cancel, warnings, markers_are,
+                           markers=markers)
+        return session_best_angles(session, personalised, ref, markers=markers, warnings=warnings)
     say = progress or (lambda f, m: None)
     statics = [t for t in session.of_kind("static") if t.markers]
     if not statics:
