@@ -5,12 +5,13 @@ nominal and the noisy level without label swaps; every session is personalised o
 computed by `trial_angles` (the NaN contract applied) and the same trials by the joint fit (each variant of
 --variants). RMS of estimate − truth (degrees) over every
 non-static take, pooled over the subjects, per column; the time of each method.
-Variants: "best" the method (the joint fit with the DIP-PIP coupling prior, every digit), "nocoupling" the
-joint fit alone, "couplingonly" the coupling prior on the per-frame chain (no drift, the chain's constants
-fixed): what each part brings.
+Variants: "best" the method (the joint fit with the DIP-PIP coupling prior; the fingers' PIP and DIP from it),
+"alldigits" every chain angle of every digit from it (MCP f-e, the thumb), "nocoupling" the joint fit alone, "couplingonly" the coupling prior on the per-frame chain (no drift, the chain's constants
+fixed): what each part brings. --glove: also the glove calibrated by `handcal process` on the reference
+angles and with `--fingers best`, applied to the validation takes.
 
     .venv/bin/python benchmarks/best_angles_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
-                                                      [--levels nominal noisy] [--variants best nocoupling couplingonly] [--jobs 1]
+                                                      [--levels nominal noisy] [--variants best nocoupling couplingonly] [--jobs 1] [--glove]
 """
 from __future__ import annotations
 
@@ -26,14 +27,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import errors, read_angle_csv  # noqa: E402
+from _common import errors, read_angle_csv, run  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, rms, simulate  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
-# name: (session_best_angles keywords); "best": the method (joint fit + the coupling prior, thumb too);
+# name: (session_best_angles keywords); "best": the method (joint fit + the coupling prior: the fingers' PIP
+# and DIP); "alldigits": every chain angle of every digit (MCP f-e and the thumb too) from the joint fit;
 # "nocoupling": the joint fit alone; "couplingonly": the coupling prior on the per-frame angles (no drift, the
 # chain constants fixed): what each part brings
 VARIANTS = {"best": {},
+            "alldigits": {"digits": ("index", "middle", "ring", "little", "thumb"), "refit": (0, 1, 2)},
             "nocoupling": {"use_coupling": False},
             "couplingonly": {"fit": ("drift_sd_mm", 1e-4, "global_sd", (1e-4,) * 6)}}
 
@@ -61,8 +64,32 @@ def _errors(tables: dict, session: Path) -> dict:
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+GLOVE_RUNS = {"glove on reference": ("reference", "reference"), "glove on best": ("best", "reference")}
+
+
+def _glove(session: Path, fingers: str, thumb: str, tag: str) -> dict:
+    """{column: errors} of the glove calibrated by `handcal process --fingers F --thumb T`, on the validation takes."""
+    import json
+
+    truth = Path(str(session) + ".truth")
+    cal = session.with_name(session.name + f".{tag}.cal")
+    run("process", session, "-o", cal, "--fingers", fingers, "--thumb", thumb)
+    meta = json.loads((session / "session.json").read_text())
+    out = defaultdict(list)
+    for trial in meta["trials"]:
+        if not trial.get("validation") or not trial.get("glove"):
+            continue
+        csv = session.with_name(session.name + f".{tag}.{trial['name']}.glove.csv")
+        run("apply", cal / "calibration.json", session / trial["glove"], "-o", csv)
+        tt, tr = read_angle_csv(truth / f"{trial['name']}.angles.csv")
+        et, est = read_angle_csv(csv)
+        for k, d in errors(et, est, tt, tr).items():
+            out[k].append(d)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
 def _one(job):
-    seed, hand, level, work, variants = job
+    seed, hand, level, work, variants, glove = job
     from handcal.calibration.angles.best_angles import session_best_angles
     from handcal.calibration.angles.session_angles import trial_angles
     from handcal.calibration.personalised.personalise import personalise
@@ -80,6 +107,10 @@ def _one(job):
         t3 = time.perf_counter()
         best = session_best_angles(s, pers, ref, **_kw(v))
         res[v] = (_errors(best, session), time.perf_counter() - t3)
+    if glove:
+        for i, (name, (fingers, thumb)) in enumerate(GLOVE_RUNS.items()):
+            t3 = time.perf_counter()
+            res[name] = (_glove(session, fingers, thumb, f"g{i}"), time.perf_counter() - t3)
     return (seed, hand, level), res, t1 - t0
 
 
@@ -103,11 +134,12 @@ def main():
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
     ap.add_argument("--variants", nargs="+", default=["best", "couplingonly"], choices=tuple(VARIANTS))
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--glove", action="store_true", help="also the glove calibrated on each (handcal process)")
     args = ap.parse_args()
     subjects = [(int(s.split(":")[0]), float(s.split(":")[1])) for s in args.subjects]
     t0, load0 = time.time(), os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        jobs = [(s, h, lv, tmp, args.variants) for lv in args.levels for s, h in subjects]
+        jobs = [(s, h, lv, tmp, args.variants, args.glove) for lv in args.levels for s, h in subjects]
         if args.jobs > 1:
             with ProcessPoolExecutor(args.jobs) as ex:
                 results = list(ex.map(_one, jobs))
@@ -115,7 +147,7 @@ def main():
             results = [_one(j) for j in jobs]
     print(f"subjects (seed:hand mm) {' '.join(args.subjects)}, no label swaps; {len(jobs)} sessions in "
           f"{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    methods = ["reference"] + list(args.variants)
+    methods = ["reference"] + list(args.variants) + (list(GLOVE_RUNS) if args.glove else [])
     print("\n### Pooled (RMS deg) and time (s per session: reference = personalise + trial_angles; "
           "joint fit = its own time on top)\n")
     print("| level | " + " | ".join(f"{m} fingers | {m} thumb | {m} s" for m in methods) + " |")
@@ -131,8 +163,9 @@ def main():
     print("| column | " + " | ".join(args.levels) + " |")
     print("|" + "---|" * (1 + len(args.levels)))
     pools = {(lv, m): pooled(results, lv, m) for lv in args.levels for m in methods}
-    for k in sorted(pools[(args.levels[0], "reference")]):
-        print(f"| {k} | " + " | ".join(" / ".join(f"{rms(pools[(lv, m)][k]):.2f}" for m in methods)
+    for k in sorted({k for p in pools.values() for k in p}):
+        print(f"| {k} | " + " | ".join(" / ".join(f"{rms(pools[(lv, m)][k]):.2f}" if k in pools[(lv, m)] else "-"
+                                                  for m in methods)
                                      for lv in args.levels) + " |")
     print("\n### Per subject (fingers / thumb, RMS deg): " + ", ".join(methods) + "\n")
     for (seed, hand, lv), res, _ in results:

@@ -142,3 +142,23 @@ def test_the_coupling_prior_carries_dip_where_the_distal_markers_drift():
     # measured: DIP per-frame 7.69, joint fit 5.70, with the coupling 1.86 deg; PIP 5.54, 1.64, 2.35
     assert e_c < 0.5 * min(e_ref, e_free)
     assert _rms_deg(coupled.phi_, phi)[1] < 0.6 * _rms_deg(ref, phi)[1]
+
+
+def test_best_is_a_method_trial_angles_and_the_pipeline_know(sim):
+    from handcal.calibration.angles.methods import CALIBRATION_METHODS
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.pipeline import ProcessOptions, _target_table
+
+    session, pers = sim
+    assert "best" in CALIBRATION_METHODS
+    ProcessOptions(calibrate_against={"fingers": "best", "thumb": "reference"})      # accepted
+    names = [t.name for t in session.trials if t.markers][:3]
+    ref = trial_angles(session, "reference", trials=names, personalised=pers)
+    best = trial_angles(session, "best", trials=names, personalised=pers)
+    name = names[-1]
+    target = _target_table(ref[name], None, {"fingers": "best", "thumb": "reference"}, best=best[name])
+    for j, c in enumerate(target.columns):
+        src = best[name] if not c.startswith("thumb") else ref[name]
+        k = src.columns.index(c)
+        v = np.where(src.flags[:, k], np.nan, src.values[:, k]) if src.flags is not None else src.values[:, k]
+        np.testing.assert_array_equal(target.values[:, j], v)

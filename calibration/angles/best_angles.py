@@ -26,6 +26,11 @@ from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 DIGITS = tuple(FINGERS) + ("thumb",)
+# what the method refits by default (docs/benchmarks.md, "The joint fit over time"): the fingers' PIP and DIP;
+# their MCP f-e and the thumb keep the per-frame reading (refitted, the noisy level's MCP f-e read 0.2-0.4 deg
+# worse and the thumb chain far worse)
+DEFAULT_DIGITS = tuple(FINGERS)
+DEFAULT_REFIT = (1, 2)
 
 
 COUPLING_SD_FLOOR_DEG = 1.0     # the coupling prior's SD is the coupling's cross-validated RMS, at least this
@@ -95,8 +100,9 @@ def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, f
     return assemble(raw, static, markers.time_s, markers)
 
 
-def session_best_angles(session, personalised, reference: dict, markers: dict | None = None, digits=DIGITS,
-                        fit=None, refit=(0, 1, 2), warnings=None, use_coupling: bool = True) -> dict:
+def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,
+                        digits=DEFAULT_DIGITS, fit=None, refit=DEFAULT_REFIT, warnings=None,
+                        use_coupling: bool = True) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
     applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
