@@ -1,16 +1,21 @@
 """The best angles the session supports: the reference method's chains, with each marker's slow skin drift
 estimated over the take (issue 24, point 2).
 
-    best_trial(markers, personalised, static, modes=None, digits=DIGITS, fit=None) -> AngleTable (degrees)
-    best_tracks(markers, personalised, digits=DIGITS, fit=None) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
+    session_best_angles(session, personalised, reference {trial: AngleTable}, markers=None, ...) -> {trial: AngleTable}
+    best_trial(markers, personalised, static, modes=None, digits=DIGITS, fit=None, refit=(0, 1, 2), kind=None,
+               use_coupling=False) -> AngleTable (degrees)
+    best_tracks(markers, personalised, digits=DIGITS, fit=None, ...) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
 
 Every frame is read as `handcal.calibration.angles.reference` reads it (markers in the hand frame, each digit's
 flexion plane from its markers, the personalised planar chain of `handcal.calibration.personalised.joint_centres`:
 centres, segment lengths, each marker's depth, along-offset, roll and slide), and then each digit's chain is
 refitted over the whole take by `handcal.calibration.angles.drift_fit.DriftChainFit`: the angles of every
 frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allowed a slow in-plane drift
-over its segment (a cubic B-spline, a knot every 2 s, prior 1 mm). The ab-ad (the flexion plane's azimuth),
-the static zero and the thumb's CMC angles follow as in the reference method, from the refitted chain.
+over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's chain constants refitted, and
+for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
+(`coupling_prior`). The ab-ad (the flexion plane's azimuth), the static zero and the thumb's CMC angles
+follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
+refits the fingers' PIP and DIP only (`DEFAULT_DIGITS`, `DEFAULT_REFIT`: docs/benchmarks.md).
 The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
 the refit never gives an angle to a frame the reference method had none for.
 """

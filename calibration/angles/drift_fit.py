@@ -1,23 +1,28 @@
 """One digit's planar chain over a whole take: every frame's angles and each marker's slow drift, jointly.
 
-    DriftChainFit(knot_s=2.0, drift_sd_mm=1.0, noise_mm=0.3).fit(g (12,), x (N,3,2) mm, time_s (N,), phi0 (N,3))
-        phi_ (N,3) rad   the chain angles of every frame (proximal segment, joint 1, joint 2), NaN where unfit
+    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",))
+        .fit(g (12,), x (N,3,2) mm, time_s (N,), phi0 (N,3), coupling=None)
+        phi_ (N,3) rad   the chain angles of every frame (proximal segment, joint 1, joint 2)
         drift_ (N,6) mm  each marker's offset from the chain model's (a1, h1, a2, h2, a3, h3), smooth in time
+                         (frames ("hand",): the markers' in-plane positions; both: (N,12))
+        params_ (12,)    the chain with the take's refitted constants (L1, L2, b1, b2, s1, s2)
         coef_ (K,6), knots_ (K+4,), iterations_, cost_ (final, halved sum of squares), frames_ (N,) bool used
     .predict(time_s) -> (N,6) mm the drift at those times (0 outside the take)
 
 The model is `handcal.calibration.cor.planar`'s chain (lengths L1, L2; each marker at (a, h) from its joint in
 the proximal segment's frame turned by b x the joint angle and slid s mm per rad), with the markers' (a, h)
 no longer constants but a + Δa(t), h + Δh(t): a cubic B-spline over the take with a knot every `knot_s`
-seconds, each coefficient with a prior N(0, drift_sd_mm). The angles are free in every frame (no smoother:
+seconds, each coefficient with a prior N(0, drift_sd_mm); the chain's lengths, rolls and slides are refitted
+as constants of the take (prior `GLOBAL_SD` about the personalised values), the drift is held out of the
+distal joint's gauge (`gauge_sd_mm`), and `coupling` adds a prior on joint 2 given joint 1. The angles are free in every frame (no smoother:
 nothing can lag a real movement); only the drift is smooth. Skin drifting over the bone moves a marker in its
 segment's frame; a change of angle moves it along a circle about the joint: a take that moves its joints
 tells the two apart (the drift is what stays put in the segment frame while the segment turns), a take that
 holds still leaves the drift to the prior (and the angles as the per-frame fit reads them).
 
 Solved by Gauss-Newton on the marker residuals (sigma noise_mm) with the frames' 3x3 angle blocks eliminated
-(Schur complement: a 6K x 6K system, K the number of knots), steps limited to 0.3 rad, until the largest
-step is below `tol`. Frames without all three markers keep phi0 (the per-frame method's angles).
+(Schur complement: a (6K + 6)-square system, K the number of knots), angle steps limited to 0.3 rad, until
+the largest step is below `tol` or `max_iter`. Frames without all three markers keep phi0 (the per-frame method's angles).
 """
 from __future__ import annotations
 
