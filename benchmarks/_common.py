@@ -67,3 +67,19 @@ def stats(d: np.ndarray) -> tuple[float, float, float, int]:
     if d.size == 0:
         return (np.nan, np.nan, np.nan, 0)
     return float(d.mean()), float(d.std()), float(np.sqrt(np.mean(d ** 2))), int(d.size)
+
+
+def import_cost(module: str, preloaded: str, repeats: int) -> tuple[float, float]:
+    """(median, min) seconds `import MODULE` adds in a fresh interpreter that has already imported `preloaded`
+    (e.g. "numpy, handcal.calibration.glove.models"): the price a run pays the first time it needs the module."""
+    probe = f"import time, {preloaded}\nt = time.perf_counter()\n{{stmt}}\nprint(time.perf_counter() - t)"
+    out = []
+    for _ in range(repeats):
+        got = {}
+        for stmt in ("pass", f"import {module}"):
+            p = subprocess.run([sys.executable, "-c", probe.format(stmt=stmt)], capture_output=True, text=True,
+                               check=True)
+            got[stmt] = float(p.stdout)
+        out.append(got[f"import {module}"] - got["pass"])
+    return float(np.median(out)), float(np.min(out))
+

@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common  # noqa: E402  (benchmarks/_common.py, beside this script)
+
 SIZES = (200, 600, 1200, 2400, 4800, 9600, 19200)
 
 
@@ -102,23 +105,6 @@ def differences(system):
     return dx, dx / float(np.max(np.abs(ref)))
 
 
-IMPORT_PROBE = ("import time, numpy, handcal.calibration.angles.ik_robust\n"
-                "t = time.perf_counter()\n"
-                "{stmt}\n"
-                "print(time.perf_counter() - t)")
-
-
-def import_cost(repeats: int) -> tuple[float, float]:
-    """(median, min) seconds of `import scipy.linalg` in a fresh interpreter that already has numpy and the IK."""
-    out = []
-    for _ in range(repeats):
-        got = {}
-        for stmt in ("pass", "import scipy.linalg"):
-            p = subprocess.run([sys.executable, "-c", IMPORT_PROBE.format(stmt=stmt)], capture_output=True, text=True,
-                               check=True)
-            got[stmt] = float(p.stdout)
-        out.append(got["import scipy.linalg"] - got["pass"])
-    return float(np.median(out)), float(np.min(out))
 
 
 CLI_PROBE = ("import sys, time\n"
@@ -187,7 +173,7 @@ def main():
     systems = [smoothing_system(*c) for c in calls]
     best = time_all(systems, args.repeats)
     dx = max(differences(s)[0] for s in systems)
-    med, low = import_cost(args.repeats)
+    med, low = _common.import_cost("scipy.linalg", "numpy, handcal.calibration.angles.ik_robust", args.repeats)
     print(f"\nthe whole session ({len(systems)} trials, as `handcal angles --method ik` solves them), best of "
           f"{args.repeats}:")
     for k in names:

@@ -26,6 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common  # noqa: E402  (benchmarks/_common.py, beside this script)
+
 
 def captured_calls(session: Path, out: Path):
     """[(x, y, xq)] of every `pchip` call of `handcal process session` run in this process."""
@@ -80,11 +83,6 @@ def time_all(calls, repeats: int) -> dict:
     return best
 
 
-IMPORT_PROBE = ("import time, numpy, handcal.calibration.glove.models\n"
-                "t = time.perf_counter()\n"
-                "{stmt}\n"
-                "print(time.perf_counter() - t)")
-
 CLI_PROBE = ("import sys, time\n"
              "t, c = time.perf_counter(), time.process_time()\n"
              "if sys.argv[1] == 'scipy':\n"
@@ -101,18 +99,6 @@ CLI_PROBE = ("import sys, time\n"
              "except SystemExit:\n"
              "    pass\n"
              "print(time.perf_counter() - t, time.process_time() - c, file=sys.stderr)")
-
-
-def import_cost(repeats: int) -> tuple[float, float]:
-    out = []
-    for _ in range(repeats):
-        got = {}
-        for stmt in ("pass", "import scipy.interpolate"):
-            p = subprocess.run([sys.executable, "-c", IMPORT_PROBE.format(stmt=stmt)], capture_output=True, text=True,
-                               check=True)
-            got[stmt] = float(p.stdout)
-        out.append(got["import scipy.interpolate"] - got["pass"])
-    return float(np.median(out)), float(np.min(out))
 
 
 def cli_cost(session: Path, work: Path, repeats: int) -> dict:
@@ -157,7 +143,7 @@ def main():
             xq = np.linspace(x[0] - 50, x[-1] + 50, n)
             b = time_all([(x, y, xq)] * max(1, 20000 // n), args.repeats)
             print(f"  {n:>6} points: " + ", ".join(f"{k} {v / max(1, 20000 // n) * 1e3:.3f}" for k, v in b.items()))
-        med, low = import_cost(args.repeats)
+        med, low = _common.import_cost("scipy.interpolate", "numpy, handcal.calibration.glove.models", args.repeats)
         print(f"import scipy.interpolate in a fresh process (after numpy and the glove models): median {med * 1e3:.0f} ms, "
               f"min {low * 1e3:.0f} ms over {args.repeats}")
         r = max(3, args.repeats // 2)

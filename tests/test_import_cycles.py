@@ -181,3 +181,27 @@ def test_a_lazy_import_cycle_is_found(tmp_path):
     graph = import_graph(tmp_path, ("hand_model",))
     assert graph["hand_model.a"] == {"hand_model.b": 1}
     assert cycles(graph) == [["hand_model.a", "hand_model.b", "hand_model.sub.c"]]
+
+
+def private_imports(root: Path, folders) -> list[str]:
+    """`file:line module._name` of every import of another module's private (underscore) name."""
+    out = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+                if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == NAMESPACE:
+                    out += [f"{path.relative_to(root)}:{node.lineno} {node.module}.{a.name}" for a in node.names
+                            if a.name.startswith("_") and not a.name.startswith("__")]
+    return out
+
+
+def test_no_private_name_is_imported_across_modules():
+    """A helper another module needs is public in its home (tests may reach into the module they test)."""
+    found = private_imports(ROOT, PACKAGES + ("benchmarks",))
+    assert not found, "private names imported across modules: " + "; ".join(found)
+
+
+def test_a_private_import_is_found(tmp_path):
+    (tmp_path / "devices").mkdir()
+    (tmp_path / "devices" / "a.py").write_text("from handcal.core.errors import InputError, _hidden\n")
+    assert private_imports(tmp_path, ("devices",)) == [f"{Path('devices/a.py')}:1 handcal.core.errors._hidden"]

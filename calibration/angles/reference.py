@@ -126,7 +126,7 @@ def hand_points(markers, frame, labels) -> dict:
 EXTENDED_MIN_FRAMES = 30    # an extended-finger trial counts as a zero epoch with at least this many frames
 
 
-def _gap_frames(markers) -> int:
+def max_gap_frames_of(markers) -> int:
     from handcal.calibration.angles.determinacy import max_gap_frames
 
     return max_gap_frames(markers.rate_hz)
@@ -140,8 +140,8 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
-    tracks = digit_tracks(c, pts, static_markers.n_frames, _gap_frames(static_markers))
-    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, _gap_frames(static_markers))
+    tracks = digit_tracks(c, pts, static_markers.n_frames, max_gap_frames_of(static_markers))
+    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, max_gap_frames_of(static_markers))
     raw = _masked(raw, static_markers, modes)
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
@@ -151,8 +151,8 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
     for m in extended:
         p = hand_points(m, personalised.frame, DIGIT_LABELS)
-        tr = digit_tracks(c, p, m.n_frames, _gap_frames(m))
-        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, _gap_frames(m)), m, modes)
+        tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m))
+        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, max_gap_frames_of(m)), m, modes)
         for col in epochs:
             v = r[col][np.isfinite(r[col])]
             if v.size >= EXTENDED_MIN_FRAMES:
@@ -222,7 +222,7 @@ def _masked(raw: dict, markers, modes) -> dict:
     from handcal.calibration.angles.determinacy import availability, entry_avail, entry_labels, requirements
 
     reqs = requirements("reference", "skin", modes)
-    av = availability(markers, sorted({lab for v in reqs.values() for lab in entry_labels(v)}), _gap_frames(markers))
+    av = availability(markers, sorted({lab for v in reqs.values() for lab in entry_labels(v)}), max_gap_frames_of(markers))
     ok_of = lambda labs: (np.all([entry_avail(e, av)[0] for e in labs], axis=0) if labs
                           else np.ones(markers.n_frames, bool))
     out = dict(raw)
@@ -238,9 +238,9 @@ def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTab
     """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
     c = personalised.centres
     pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
-    tracks = digit_tracks(c, pts, markers.n_frames, _gap_frames(markers))
+    tracks = digit_tracks(c, pts, markers.n_frames, max_gap_frames_of(markers))
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
-    raw = proximal_angles(raw, pts, c, modes, _gap_frames(markers))
+    raw = proximal_angles(raw, pts, c, modes, max_gap_frames_of(markers))
     if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
         raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
                                                                       c.mcp["ring"])

@@ -239,7 +239,7 @@ class CentreSet:
                    arr(d.get("thumb_dir_static")), {f: arr(v) for f, v in d.get("lateral_mm", {}).items()})
 
 
-def _digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES):
+def digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES):
     """{digit: (base, m (N,3,3), axis (N,3), ref (N,3) or (3,), fit)} for the digits that can be tracked."""
     nan3 = np.full((n_frames, 3), np.nan)
     get = lambda lab: np.asarray(points.get(lab, nan3), float)
@@ -282,7 +282,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
     from handcal.calibration.cor.planar import N_PARAMS, solve_angles
 
     nan3 = np.full((n_frames, 3), np.nan)
-    inputs = _digit_inputs(centres, points, n_frames, max_gap_frames)
+    inputs = digit_inputs(centres, points, n_frames, max_gap_frames)
     names = list(inputs)
     xs, gs, full_l = [], [], []
     for d in names:
@@ -326,7 +326,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
             base, m, axis, ref, fit = inputs[d]
             labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
             ph = phi[sl]
-            out[d] = _track(base, fit.params_, ph, axis, ref, labs, ~full[sl] & np.isfinite(ph).all(1))
+            out[d] = digit_track(base, fit.params_, ph, axis, ref, labs, ~full[sl] & np.isfinite(ph).all(1))
     for d in tuple(FINGERS) + ("thumb",):
         if d not in out:
             labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
@@ -342,7 +342,7 @@ def _joints(g, phi):
     return j1, j1 + g[1] * np.stack([np.cos(q1), np.sin(q1)], 1)
 
 
-def _track(base, g, phi, axis, ref, labs, estimated):
+def digit_track(base, g, phi, axis, ref, labs, estimated):
     j1, j2 = _joints(g, np.nan_to_num(phi))
     e1, e2 = PlanarJointFit.basis(axis, ref)
     up = lambda j: base + j[:, :1] * e1 + j[:, 1:] * e2

@@ -1,0 +1,143 @@
+"""The best angles the session supports: the reference method's chains, with each marker's slow skin drift
+estimated over the take (issue 24, point 2).
+
+    session_best_angles(session, personalised, reference {trial: AngleTable}, markers=None, ...) -> {trial: AngleTable}
+    best_trial(markers, personalised, static, modes=None, digits=DIGITS, fit=None, refit=(0, 1, 2), kind=None,
+               use_coupling=False) -> AngleTable (degrees)
+    best_tracks(markers, personalised, digits=DIGITS, fit=None, ...) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
+
+Every frame is read as `handcal.calibration.angles.reference` reads it (markers in the hand frame, each digit's
+flexion plane from its markers, the personalised planar chain of `handcal.calibration.personalised.joint_centres`:
+centres, segment lengths, each marker's depth, along-offset, roll and slide), and then each digit's chain is
+refitted over the whole take by `handcal.calibration.angles.drift_fit.DriftChainFit`: the angles of every
+frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allowed a slow in-plane drift
+over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's chain constants refitted, and
+for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
+(`coupling_prior`). The ab-ad (the flexion plane's azimuth), the static zero and the thumb's CMC angles
+follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
+refits the fingers' PIP and DIP only (`DEFAULT_DIGITS`, `DEFAULT_REFIT`: docs/benchmarks.md).
+The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
+the refit never gives an angle to a frame the reference method had none for.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from handcal.calibration.angles.angle_table import AngleTable
+from handcal.calibration.angles.drift_fit import DriftChainFit
+from handcal.calibration.angles.reference import (max_gap_frames_of, assemble, hand_points, proximal_angles, raw_angles,
+                                                  thumb_cmc_angles)
+from handcal.hand_model.digits import FINGERS
+from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
+
+DIGITS = tuple(FINGERS) + ("thumb",)
+# what the method refits by default (docs/benchmarks.md, "The joint fit over time"): the fingers' PIP and DIP;
+# their MCP f-e and the thumb keep the per-frame reading (refitted, the noisy level's MCP f-e read 0.2-0.4 deg
+# worse and the thumb chain far worse)
+DEFAULT_DIGITS = tuple(FINGERS)
+DEFAULT_REFIT = (1, 2)
+
+
+COUPLING_SD_FLOOR_DEG = 1.0     # the coupling prior's SD is the coupling's cross-validated RMS, at least this
+
+
+def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | None = None):
+    """(curve, pip zero, dip zero, sd rad) of the finger's fitted DIP-PIP coupling (with the MCP held in
+    `pip_dip_fe` takes), weighted by how well it fitted (its cross-validated RMS); None without a fit or zero."""
+    from handcal.hand_model.angles import finger_columns
+
+    held = personalised.coupling_held if kind == "pip_dip_fe" else {}
+    fit = held.get(finger) or personalised.coupling.get(finger)
+    if fit is None or fit.curve_ is None or zero is None or fit.model_ == "paper":
+        return None
+    cols = finger_columns(finger)
+    z1, z2 = zero.get(cols[2], np.nan), zero.get(cols[3], np.nan)
+    cv = fit.cv_rms_deg_
+    if not (np.isfinite(z1) and np.isfinite(z2) and cv is not None and np.isfinite(cv)):
+        return None
+    return fit.curve_, float(z1), float(z2), float(np.deg2rad(max(cv, COUPLING_SD_FLOOR_DEG)))
+
+
+def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2), zero=None, kind=None,
+                use_coupling: bool = False):
+    """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
+    fit: a DriftChainFit to copy the settings of (default DriftChainFit()); refit: which of the chain's angles
+    (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the others the per-frame fit's;
+    use_coupling: the fingers' DIP-PIP coupling as a prior (`coupling_prior`; needs `zero`, and the trial's kind)."""
+    from handcal.calibration.cor.planar import PlanarJointFit
+    from handcal.calibration.personalised.joint_centres import digit_inputs, digit_track, digit_tracks
+
+    c = personalised.centres
+    gap = max_gap_frames_of(markers)
+    pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
+    tracks = digit_tracks(c, pts, markers.n_frames, gap)
+    inputs = digit_inputs(c, pts, markers.n_frames, gap)
+    proto = fit or DriftChainFit()
+    fits = {}
+    for d in digits:
+        if d not in inputs:
+            continue
+        base, m, axis, ref, pfit = inputs[d]
+        x = PlanarJointFit.to_plane(base, m, axis, ref)
+        tr = tracks[d]
+        cp = coupling_prior(personalised, d, zero, kind) if use_coupling and d != "thumb" else None
+        f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi, coupling=cp)
+        fits[d] = f
+        labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
+        est = tr.estimated if tr.estimated is not None else np.zeros(markers.n_frames, bool)
+        phi = tr.phi.copy()
+        phi[:, list(refit)] = f.phi_[:, list(refit)]
+        tracks[d] = digit_track(base, pfit.params_, phi, axis, ref, labs, est)
+    return tracks, fits, pts
+
+
+def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None,
+               refit=(0, 1, 2), kind=None, use_coupling: bool = False) -> AngleTable:
+    """AngleTable of one trial (right-hand MarkerData), relative to `static`
+    (`handcal.calibration.angles.reference.static_reference`)."""
+    c = personalised.centres
+    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling)
+    raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
+    raw = proximal_angles(raw, pts, c, modes, max_gap_frames_of(markers))
+    if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
+        raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
+                                                                      c.mcp["ring"])
+    return assemble(raw, static, markers.time_s, markers)
+
+
+def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,
+                        digits=DEFAULT_DIGITS, fit=None, refit=DEFAULT_REFIT, warnings=None,
+                        use_coupling: bool = True) -> dict:
+    """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
+    `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
+    applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
+    keeps its filled mask; its samples are flagged again (`plausibility.flag_angles`, lines in `warnings`
+    named "best"); on joint centres (no skin) the reference tables are returned as they are.
+    markers: optional {trial name: MarkerData} already read (right or left hand, as the files hold them)."""
+    import dataclasses
+
+    from handcal.calibration.angles.determinacy import digit_modes
+    from handcal.calibration.checks.plausibility import flag_angles
+    from handcal.calibration.angles.reference import static_reference
+    from handcal.core.trial_kinds import EXTENDED_KINDS
+    from handcal.devices.files.session_io import load_trial_markers
+
+    if personalised.provenance.get("markers_are") == "joint_centres":
+        return dict(reference)
+    side = session.subject.side
+    load = lambda t: (markers[t.name] if markers is not None and t.name in markers
+                      else load_trial_markers(session, t, warnings))
+    right = lambda m: m.mirrored() if side == "left" else m
+    static = right(load([t for t in session.of_kind("static") if t.markers][0]))
+    modes = digit_modes(static, "skin")
+    zero = personalised.reference_zero
+    if zero is None:
+        ext = [right(load(t)) for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+        zero = static_reference(static, personalised, ext, modes)
+    out = {}
+    for name, ref in reference.items():
+        tr = session.trial(name)
+        table = best_trial(right(load(tr)), personalised, zero, modes, digits, fit, refit, tr.kind, use_coupling)
+        values = np.where(np.isfinite(ref.values), table.values, np.nan)
+        out[name] = flag_angles(dataclasses.replace(ref, values=values, flags=None), name, warnings, "best")
+    return out

@@ -1,0 +1,222 @@
+"""One digit's planar chain over a whole take: every frame's angles and each marker's slow drift, jointly.
+
+    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",))
+        .fit(g (12,), x (N,3,2) mm, time_s (N,), phi0 (N,3), coupling=None)
+        phi_ (N,3) rad   the chain angles of every frame (proximal segment, joint 1, joint 2)
+        drift_ (N,6) mm  each marker's offset from the chain model's (a1, h1, a2, h2, a3, h3), smooth in time
+                         (frames ("hand",): the markers' in-plane positions; both: (N,12))
+        params_ (12,)    the chain with the take's refitted constants (L1, L2, b1, b2, s1, s2)
+        coef_ (K,6), knots_ (K+4,), iterations_, cost_ (final, halved sum of squares), frames_ (N,) bool used
+    .predict(time_s) -> (N,6) mm the drift at those times (0 outside the take)
+
+The model is `handcal.calibration.cor.planar`'s chain (lengths L1, L2; each marker at (a, h) from its joint in
+the proximal segment's frame turned by b x the joint angle and slid s mm per rad), with the markers' (a, h)
+no longer constants but a + Δa(t), h + Δh(t): a cubic B-spline over the take with a knot every `knot_s`
+seconds, each coefficient with a prior N(0, drift_sd_mm); the chain's lengths, rolls and slides are refitted
+as constants of the take (prior `GLOBAL_SD` about the personalised values), the drift is held out of the
+distal joint's gauge (`gauge_sd_mm`), and `coupling` adds a prior on joint 2 given joint 1. The angles are free in every frame (no smoother:
+nothing can lag a real movement); only the drift is smooth. Skin drifting over the bone moves a marker in its
+segment's frame; a change of angle moves it along a circle about the joint: a take that moves its joints
+tells the two apart (the drift is what stays put in the segment frame while the segment turns), a take that
+holds still leaves the drift to the prior (and the angles as the per-frame fit reads them).
+
+Solved by Gauss-Newton on the marker residuals (sigma noise_mm) with the frames' 3x3 angle blocks eliminated
+(Schur complement: a (6K + 6)-square system, K the number of knots), angle steps limited to 0.3 rad, until
+the largest step is below `tol` or `max_iter`. Frames without all three markers keep phi0 (the per-frame method's angles).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+OFFSET_INDEX = (2, 3, 5, 6, 8, 9)       # a1, h1, a2, h2, a3, h3 in the chain's 12 parameters
+
+
+def _knots(t0: float, t1: float, knot_s: float, degree: int = 3) -> np.ndarray:
+    """Clamped knot vector over [t0, t1] with interior knots about every knot_s seconds."""
+    span = max(t1 - t0, 1e-6)
+    n_int = max(int(np.floor(span / knot_s)), 0)
+    inner = np.linspace(t0, t1, n_int + 2)
+    return np.concatenate([[t0] * degree, inner, [t1] * degree])
+
+
+def _design(knots: np.ndarray, t: np.ndarray, degree: int = 3) -> np.ndarray:
+    """(N, K) dense B-spline design matrix (t clipped into the knots' span)."""
+    from scipy.interpolate import BSpline
+
+    tt = np.clip(np.asarray(t, float), knots[degree], knots[-degree - 1])
+    return BSpline.design_matrix(tt, knots, degree).toarray()
+
+
+def _offset_jacobian(gc, phi):
+    """(N,6,6) d(marker rows m1x, m1y, m2x, m2y, m3x, m3y) / d(a1, h1, a2, h2, a3, h3): marker k moves by
+    (cos r_k, sin r_k) per mm of a_k and (sin r_k, -cos r_k) per mm of h_k (r_k its frame's angle)."""
+    b1, b2 = gc[4], gc[7]
+    p0, t1, t2 = phi[:, 0], phi[:, 1], phi[:, 2]
+    r = np.stack([p0 + b1 * t1, p0 + t1 + b2 * t2, p0 + t1 + t2], 1)
+    c, s = np.cos(r), np.sin(r)
+    jd = np.zeros((phi.shape[0], 6, 6))
+    for k in range(3):
+        jd[:, 2 * k, 2 * k], jd[:, 2 * k + 1, 2 * k] = c[:, k], s[:, k]
+        jd[:, 2 * k, 2 * k + 1], jd[:, 2 * k + 1, 2 * k + 1] = s[:, k], -c[:, k]
+    return jd
+
+
+GLOBAL_INDEX = (0, 1, 4, 7, 10, 11)     # L1, L2, b1, b2, s1, s2: constants of the take, refitted
+GLOBAL_SD = (2.0, 2.0, 0.2, 0.2, 2.0, 2.0)   # their priors' SD about the personalised fit (mm, mm, -, -, mm/rad)
+DRIFT_FRAMES = ("segment", "hand")
+
+
+class DriftChainFit:
+    """Joint fit of a planar chain's angles (every frame), its markers' slow drift and the take's chain
+    constants (lengths, rolls, slides) (see the module). frames: where the drift is slow, "segment" (each
+    marker's offset (a, h) in its segment's frame: skin over the bone), "hand" (the marker's in-plane
+    position in the hand frame) or both (12 drift components, each with the prior drift_sd_mm)."""
+
+    def __init__(self, knot_s: float = 4.0, drift_sd_mm=0.5, noise_mm: float = 0.3,
+                 max_iter: int = 15, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
+                 gauge_sd_mm: float | None = 0.01, frames=("segment",)):
+        self.knot_s, self.noise_mm = float(knot_s), float(noise_mm)
+        self.drift_sd_mm = drift_sd_mm
+        self.max_iter, self.tol, self.max_step_rad = int(max_iter), float(tol), float(max_step_rad)
+        self.global_sd = global_sd
+        self.gauge_sd_mm = gauge_sd_mm
+        self.frames = tuple(frames)
+        bad = [f for f in self.frames if f not in DRIFT_FRAMES]
+        if bad or not self.frames:
+            raise ValueError(f"frames {frames!r} (expected one or both of {', '.join(DRIFT_FRAMES)})")
+
+    def settings(self) -> dict:
+        return {"knot_s": self.knot_s, "drift_sd_mm": self.drift_sd_mm, "noise_mm": self.noise_mm,
+                "max_iter": self.max_iter, "tol": self.tol, "max_step_rad": self.max_step_rad,
+                "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames}
+
+    def fit(self, g, x, time_s, phi0, coupling=None):
+        """g (12,) the personalised chain, x (N,3,2) the markers in its plane (mm, relative to the base),
+        time_s (N,), phi0 (N,3) rad the per-frame angles to start from (and to keep where x is incomplete).
+        coupling: None, or (curve, zero1, zero2, sd_rad): a prior joint2 - zero2 ~ N(curve(joint1 - zero1),
+        sd_rad) in every frame (the subject's DIP-PIP coupling, `hand_model.coupling.DipCoupling`, with the
+        chain's zero and the SD it fitted with)."""
+        from handcal.calibration.cor.planar import chain_jacobian
+
+        g = np.asarray(g, float)
+        x = np.asarray(x, float)
+        t = np.asarray(time_s, float)
+        phi0 = np.asarray(phi0, float)
+        n = x.shape[0]
+        seg, hand = "segment" in self.frames, "hand" in self.frames
+        nd = 6 * (seg + hand)
+        use = np.isfinite(x).all(axis=(1, 2)) & np.isfinite(phi0).all(1)
+        self.frames_ = use
+        self.phi_ = phi0.copy()
+        self.params_ = g.copy()
+        self.iterations_ = 0
+        self.cost_ = float("nan")
+        self.knots_ = _knots(float(t[use][0]) if use.any() else 0.0, float(t[use][-1]) if use.any() else 1.0,
+                             self.knot_s)
+        self.coef_ = np.zeros((self.knots_.size - 4, nd))
+        self.drift_ = np.zeros((n, nd))
+        if use.sum() < 10:
+            return self
+        B = _design(self.knots_, t[use])                      # (m, K)
+        K = B.shape[1]
+        xs = x[use].reshape(-1, 6)
+        phi = phi0[use].copy()
+        coef = np.zeros((K, nd))
+        gl = g[list(GLOBAL_INDEX)].copy()
+        w = 1.0 / self.noise_mm ** 2
+        prior = np.broadcast_to(1.0 / np.asarray(self.drift_sd_mm, float) ** 2, (nd,))
+        gprior = np.broadcast_to(1.0 / np.asarray(self.global_sd, float) ** 2, (6,))
+        cols = (list(OFFSET_INDEX) if seg else []) + list(GLOBAL_INDEX)
+        # the distal joint's gauge: turning the distal segment by d and its two markers back about the joint
+        # by d is the same data; the segment drift is held out of that direction (as the per-frame fit holds it)
+        gp = np.zeros((nd, nd))
+        if self.gauge_sd_mm is not None and seg:
+            gv = np.array([0.0, 0.0, -g[7] * g[6], g[7] * g[5], -g[9], g[8]])
+            gv /= np.linalg.norm(gv)
+            gp[:6, :6] = np.outer(gv, gv) / self.gauge_sd_mm ** 2
+        nz = nd * K + 6
+        eye = np.broadcast_to(np.eye(6), (B.shape[0], 6, 6))
+
+        def rows_of(phi, coef, gl):
+            gg = np.tile(g, (phi.shape[0], 1))
+            d = B @ coef
+            if seg:
+                gg[:, list(OFFSET_INDEX)] += d[:, :6]
+            gg[:, list(GLOBAL_INDEX)] = gl
+            m, jp, jg, _, _ = chain_jacobian(gg, phi, params=True)
+            rows = m.reshape(-1, 6)
+            jz = jg[:, :, cols]
+            if hand:
+                rows = rows + d[:, -6:]
+                jz = np.concatenate([jz[:, :, :6], eye, jz[:, :, -6:]] if seg else [eye, jz], axis=2)
+            return rows, jp, jz
+
+        def coupling_terms(phi):
+            """the coupling prior's residual (m,) and its gradient (m,3), weighted (sqrt of the weight)."""
+            curve, z1, z2, sd = coupling
+            p = phi[:, 1] - z1
+            rc = (phi[:, 2] - z2 - curve(p)) / sd
+            jc = np.zeros((phi.shape[0], 3))
+            jc[:, 1] = -curve.slope(p) / sd
+            jc[:, 2] = 1.0 / sd
+            return rc, jc
+
+        for it in range(self.max_iter):
+            rows, jp, jz = rows_of(phi, coef, gl)
+            res = rows - xs                                   # (m,6)
+            app = w * np.einsum("nra,nrb->nab", jp, jp) + 1e-9 * np.eye(3)
+            cbp = 0.0
+            if coupling is not None:
+                rc, jc = coupling_terms(phi)
+                app = app + jc[:, :, None] * jc[:, None, :]
+                cbp = jc * rc[:, None]
+            apz = w * np.einsum("nra,nrb->nab", jp, jz)       # (m,3,nd+6)
+            azz = w * np.einsum("nra,nrb->nab", jz, jz)
+            bp = w * np.einsum("nra,nr->na", jp, res) + cbp
+            bz = w * np.einsum("nra,nr->na", jz, res)
+            inv = np.linalg.inv(app)
+            ta = np.einsum("nab,nac->nbc", apz, inv)
+            M = azz - np.einsum("nbc,ncd->nbd", ta, apz)      # (m,nd+6,nd+6): the angles eliminated
+            rz = bz - np.einsum("nbc,nc->nb", ta, bp)
+            S = np.zeros((nz, nz))
+            oo = np.tensordot(B, B[:, :, None] * M[:, :nd, :nd].reshape(-1, 1, nd * nd), axes=(0, 0))
+            S[:nd * K, :nd * K] = oo.reshape(K, K, nd, nd).transpose(0, 2, 1, 3).reshape(nd * K, nd * K)
+            og = np.tensordot(B, M[:, :nd, nd:], axes=(0, 0)).reshape(nd * K, 6)
+            S[:nd * K, nd * K:] = og
+            S[nd * K:, :nd * K] = og.T
+            S[nd * K:, nd * K:] = M[:, nd:, nd:].sum(0)
+            S[np.diag_indices(nz)] += np.concatenate([np.tile(prior, K), gprior])
+            for k in range(K):
+                S[nd * k:nd * (k + 1), nd * k:nd * (k + 1)] += gp
+            r = np.concatenate([(B.T @ rz[:, :nd] + prior * coef + coef @ gp).reshape(-1),
+                                rz[:, nd:].sum(0) + gprior * (gl - g[list(GLOBAL_INDEX)])])
+            dz = np.linalg.solve(S, r)
+            dc, dg = dz[:nd * K].reshape(K, nd), dz[nd * K:]
+            dzf = np.concatenate([B @ dc, np.broadcast_to(dg, (B.shape[0], 6))], 1)
+            dphi = np.einsum("nab,nb->na", inv, bp - np.einsum("nab,nb->na", apz, dzf))
+            np.clip(dphi, -self.max_step_rad, self.max_step_rad, out=dphi)
+            coef, gl, phi = coef - dc, gl - dg, phi - dphi
+            self.iterations_ = it + 1
+            if np.abs(dphi).max() < self.tol and np.abs(dz).max() < self.tol * 10:
+                break
+        rows, _, _ = rows_of(phi, coef, gl)
+        cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
+        self.cost_ = float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
+                                  + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc))
+        self.coef_ = coef
+        self.params_[list(GLOBAL_INDEX)] = gl
+        self.phi_[use] = phi
+        self.drift_ = self.predict(t)
+        return self
+
+    def predict(self, time_s) -> np.ndarray:
+        """(N, 6 per drift frame) mm the fitted drift at time_s (0 outside the fitted take): per frame in
+        `frames` order, segment (a1, h1, a2, h2, a3, h3) and/or hand (m1x, m1y, m2x, m2y, m3x, m3y)."""
+        t = np.asarray(time_s, float)
+        out = np.zeros((t.size, self.coef_.shape[1]))
+        k = self.knots_
+        inside = (t >= k[3]) & (t <= k[-4])
+        if inside.any() and np.any(self.coef_):
+            out[inside] = _design(k, t[inside]) @ self.coef_
+        return out
