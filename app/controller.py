@@ -23,9 +23,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from handcal.core.errors import InputError
 from handcal.core.records import Subject
+from handcal.core.trial_kinds import HELD_KINDS
 
-from handcal.app.protocol import MARKER_SETS, make_protocol
+from handcal.app.protocol import MARKER_SETS, held_poses_chosen, make_protocol
 from handcal.app.services.device_manager import DeviceManager
 from handcal.app.services.glove_check import GloveCheckState
 from handcal.app.services.live_view import LiveView
@@ -46,9 +48,15 @@ class WizardController:
         """hid_module: stands in for hidapi's `hid` module (enumerate(), device()) for the 5DT glove,
         e.g. handcal.devices.live.fake_hid.FakeHidModule in tests; None = the real hidapi (imported lazily).
         recover: turn unfinished recordings of earlier runs into trials now (see `sessions.recoveries`).
-        held_poses: the protocol offers the two held poses (optional steps) for later re-donnings (`docs/redon.md`)."""
+        held_poses: the protocol offers the two held poses (optional steps) for later re-donnings (`docs/redon.md`);
+        the start-up flag `--held-poses`, which presets the Subject page's choice (`set_held_poses`)."""
         self.marker_set = "reference"
-        self.steps = make_protocol(validation_repeats, duration_scale, held_poses)
+        self.held_poses_preset = bool(held_poses)
+        self.held_poses = bool(held_poses)
+        # every step the protocol can have (the held poses too): the wizard makes a page for each; `steps` are
+        # those of the protocol chosen now, the same Step objects
+        self.all_steps = make_protocol(validation_repeats, duration_scale, held_poses=True)
+        self.steps = self._protocol_steps(self.held_poses)
         self.shut_down = False               # True once shutdown() ran: sources stopped, takes on disk
         self.sessions = SessionStore(data_root, recover=recover)
         self.devices = DeviceManager(speed, glove_enumerator, hid_module, subject=lambda: self.sessions.subject,
@@ -79,7 +87,7 @@ class WizardController:
     # ------------------------------------------------------------ wiring
     def _save_session(self) -> None:
         """session.json from the current takes, the devices and the wizard's settings (SessionStore.save)."""
-        wizard = {"marker_set": self.marker_set, **self.devices.wizard_record()}
+        wizard = {"marker_set": self.marker_set, "held_poses": self.held_poses, **self.devices.wizard_record()}
         glove_check = self.glove_checks.record()
         if glove_check is not None:
             wizard["glove_check"] = glove_check
@@ -121,15 +129,49 @@ class WizardController:
         self.takes.reset()
         self.processing.reset()
 
-    def resume_session(self, folder) -> list[str]:
+    def resume_session(self, folder, held_poses: bool | None = None) -> list[str]:
         """Continue an interrupted run: its session folder becomes the current one and each step gets
         that session's latest take of it (`TakeRecorder.adopt`), quality-checked again. Returns the step
-        names that have a take. InputError (one line) if session.json is unreadable or another subject's."""
+        names that have a take. InputError (one line) if session.json is unreadable or another subject's.
+        held_poses: the protocol's held poses (None: as the session chose them, `protocol.held_poses_chosen`);
+        a session with a take of a held pose keeps them either way."""
         session = self.sessions.open_for_resume(folder)
+        held = bool(held_poses) if held_poses is not None else bool(held_poses_chosen(session))
+        held = held or any(t.kind in HELD_KINDS for t in session.trials)
+        self.held_poses = held
+        self.steps = self._protocol_steps(held)
+        self.takes.set_steps(self.steps)
         self.processing.reset()
         found = self.takes.adopt(session)
         self.live.refresh()
         return found
+
+    # ------------------------------------------------------------ the protocol's steps (the held poses or not)
+    def _protocol_steps(self, held_poses: bool) -> tuple:
+        return tuple(s for s in self.all_steps if held_poses or s.kind not in HELD_KINDS)
+
+    def session_held_poses(self, folder) -> bool | None:
+        """Whether the session in `folder` chose the held poses (None: it does not say; InputError if unreadable)."""
+        from handcal.devices.files.session_io import load_session
+        return held_poses_chosen(load_session(folder))
+
+    def set_held_poses(self, on: bool) -> None:
+        """The operator's choice (Subject page): the protocol offers the two held poses (fist, bottle grasp), the
+        anchors of a later re-donning without markers, or not. The steps are rebuilt (a step kept keeps its take;
+        the wizard's side panel follows `steps`); session.json keeps the choice (extra.wizard.held_poses).
+        InputError when leaving them out would drop a recorded take of one, or during a take."""
+        on = bool(on)
+        if on == self.held_poses:
+            return
+        if self.takes.recording:
+            raise InputError("held poses", "a take is being recorded")
+        if not on and any(self.takes.recorded(s.name) for s in self.steps if s.kind in HELD_KINDS):
+            raise InputError("held poses", "a held pose is already recorded in this session, so they stay in it "
+                                           "(start a new session to leave them out)")
+        self.held_poses = on
+        self.steps = self._protocol_steps(on)
+        self.takes.set_steps(self.steps)
+        self._settings_changed()
 
     def ensure_session_folder(self) -> Path:
         """The current session folder, made (and session.json written) on first use."""
@@ -209,7 +251,6 @@ class WizardController:
         subject (listed with its donnings), on the running glove (the default glove is opened if none runs)."""
         from handcal.app.services.redon import RedonRun
         if self.sessions.subject is None:
-            from handcal.core.errors import InputError
             raise InputError("subject", "choose the subject first")
         if self.devices.glove is None:
             self.devices.set_glove(self.default_glove)

@@ -99,3 +99,15 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0,
                           " for the whole recording", ""),
                       dur * duration_scale, short="Static (end)"))
     return tuple(steps)
+
+
+def held_poses_chosen(session) -> bool | None:
+    """Whether a session's protocol had the held poses, as the wizard kept it (session.json
+    extra.wizard.held_poses), or True when it has a take of one; None when the session does not say."""
+    from collections.abc import Mapping
+    from handcal.core.trial_kinds import HELD_KINDS
+    if any(t.kind in HELD_KINDS for t in session.trials):
+        return True
+    wizard = session.extra.get("wizard") if isinstance(session.extra, Mapping) else None
+    value = wizard.get("held_poses") if isinstance(wizard, Mapping) else None
+    return value if isinstance(value, bool) else None

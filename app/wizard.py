@@ -36,18 +36,25 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.devices_page = DevicesPage(controller)
         self.glove_check_page = GloveCheckPage(controller)
         self.markers_page = MarkersPage(controller)
-        n = len(controller.steps)
-        self.trial_pages = {s.name: TrialPage(controller, s, i + 1, n) for i, s in enumerate(controller.steps)}
         self.processing_page = ProcessingPage(controller)
         self.review_page = ReviewPage(controller)
         self.export_page = ExportPage(controller)
         self.try_live_page = TryLivePage(controller)
+        # every page the protocol can have, in order, with an id 10 apart: a step left out of the protocol now
+        # (the held poses, a choice on the Subject page) has no page until it is chosen (`sync_steps`)
+        keys = (["subject", "devices", "glove_check", "markers"] + [s.name for s in controller.all_steps]
+                + ["processing", "review", "export", "try_live"])
+        self._slot = {k: 10 * i for i, k in enumerate(keys)}
+        fixed = {"subject": self.subject_page, "devices": self.devices_page, "glove_check": self.glove_check_page,
+                 "markers": self.markers_page, "processing": self.processing_page, "review": self.review_page,
+                 "export": self.export_page, "try_live": self.try_live_page}
         self.page_ids = {}
-        for key, page in ([("subject", self.subject_page), ("devices", self.devices_page),
-                           ("glove_check", self.glove_check_page), ("markers", self.markers_page)] + list(self.trial_pages.items())
-                          + [("processing", self.processing_page), ("review", self.review_page),
-                             ("export", self.export_page), ("try_live", self.try_live_page)]):
-            self.page_ids[key] = self.addPage(page)
+        self.trial_pages = {}
+        for key, page in fixed.items():
+            self.setPage(self._slot[key], page)
+            self.page_ids[key] = self._slot[key]
+        self._numbered = None
+        self.sync_steps()
         self._side()
         self._previous = None
         self.currentIdChanged.connect(self._page_changed)
@@ -96,6 +103,28 @@ class CalibrationWizard(QtWidgets.QWizard):
         self.banner.setVisible(bool(sim))
         title = "handcal: glove calibration"
         self.setWindowTitle(title + ("  [SIMULATED DEVICES]" if sim else ""))
+
+    def sync_steps(self) -> None:
+        """The trial pages follow the controller's steps (the held poses chosen or not, `set_held_poses`): a page
+        is made for a step chosen, removed for one left out; 'Recording i of n' counts the steps chosen."""
+        c = self.controller
+        steps = tuple(c.steps)
+        if steps == self._numbered:
+            return
+        self._numbered = steps
+        names = {s.name for s in steps}
+        for name in [n for n in self.trial_pages if n not in names]:
+            page = self.trial_pages.pop(name)
+            self.removePage(self.page_ids.pop(name))
+            page.deleteLater()
+        for i, s in enumerate(steps):
+            if s.name not in self.trial_pages:
+                self.trial_pages[s.name] = TrialPage(c, s, i + 1, len(steps))
+                self.setPage(self._slot[s.name], self.trial_pages[s.name])
+            self.trial_pages[s.name].setTitle(f"Recording {i + 1} of {len(steps)}: {s.title}")
+        ids = {**self.page_ids, **{n: self._slot[n] for n in self.trial_pages}}
+        self.page_ids = dict(sorted(ids.items(), key=lambda kv: kv[1]))
+        self.trial_pages = {s.name: self.trial_pages[s.name] for s in steps}
 
     def step_titles(self) -> list:
         c = self.controller
@@ -168,6 +197,7 @@ class CalibrationWizard(QtWidgets.QWizard):
 
     def refresh_steps(self):
         """Redraw the step list (ticks for recorded steps) for the current page."""
+        self.sync_steps()
         key = next((k for k, v in self.page_ids.items() if v == self.currentId()), None)
         self._step_list(key)
 

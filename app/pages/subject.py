@@ -7,11 +7,13 @@ from PySide6 import QtCore, QtWidgets
 
 from handcal.app.drawings import paint_measure_length, paint_measure_width
 from handcal.app.pages.base import BasePage
-from handcal.app.style import PictureWidget, text_label
+from handcal.app.style import FitScrollArea, PictureWidget, text_label
 from handcal.core.errors import InputError
 from handcal.core.records import check_subject_id
 
 _FIELDS = ("id", "side", "hand_length_mm", "palm_width_mm")
+HELD_WHY = ("Recommended when the subject will wear the glove again: the two poses let a later donning be "
+            "calibrated from about a minute of glove-only takes, without markers (Re-don without markers...).")
 
 
 def session_when(folder_name: str) -> str:
@@ -90,6 +92,17 @@ class SubjectPage(BasePage):
         self.resume_detail.setContentsMargins(22, 0, 0, 0)
         self.resume_detail.setVisible(False)
         self._resume_folder = None
+        # the protocol's two held poses: the operator's choice (docs/redon.md); preset by `--held-poses`, and on for
+        # a subject who already has a calibration (one who comes back is the one a lab re-dons)
+        self.held_box = QtWidgets.QCheckBox("Also record two held poses: a tight fist and a bottle grasp (10 s)")
+        self.held_box.setToolTip("Re-donning without markers (Re-don without markers..., handcal redon) anchors the "
+                                 "glove's gains on these two poses; without them a later re-donning cannot say its "
+                                 "angles are usable. Both steps stay optional.")
+        self.held_box.setChecked(controller.held_poses_preset)
+        self.held_box.toggled.connect(self._held_toggled)
+        self.held_hint = text_label(HELD_WHY, "hint")     # why, and why the box is ticked (wraps)
+        self.held_hint.setContentsMargins(22, 0, 0, 0)
+        self._held_for = (self.held_box.isChecked(), "")   # the default the box was last set to (on, why)
         # a subject with an earlier calibration can be re-donned without markers (docs/redon.md)
         self.redon_btn = QtWidgets.QPushButton("Re-don without markers...")
         self.redon_btn.setToolTip("The glove was put on again: make the subject's earlier calibration valid for this "
@@ -106,16 +119,23 @@ class SubjectPage(BasePage):
             col.addWidget(text_label(caption))
             pics.addLayout(col)
         self.pictures = pics
-        lay = QtWidgets.QVBoxLayout(self)
+        body = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(body)
+        lay.setContentsMargins(0, 0, 4, 0)
         lay.addWidget(self.recovered)
         lay.addLayout(folder_row)
         lay.addLayout(grid)
         lay.addWidget(self.info)
+        lay.addWidget(self.held_box)
+        lay.addWidget(self.held_hint)
         lay.addWidget(self.resume)
         lay.addWidget(self.resume_detail)
         lay.addWidget(self.start_new)
         lay.addWidget(self.redon_btn, 0, QtCore.Qt.AlignLeft)
         lay.addLayout(pics, 1)
+        outer = QtWidgets.QVBoxLayout(self)       # a low window scrolls (a subject to continue and re-don: 700 px)
+        outer.setContentsMargins(0, 0, 0, 0)
+        outer.addWidget(FitScrollArea(body))
         self.id_edit.currentTextChanged.connect(self._id_changed)
         self.right.toggled.connect(self._side_changed)
 
@@ -188,6 +208,9 @@ class SubjectPage(BasePage):
         self.resume_detail.setText(f"{n} recording{'s' if n != 1 else ''} kept: {', '.join(titles)}. "
                                    "Next goes on with it: the recorded steps are ticked, record the rest.")
         self.resume.setChecked(True)               # offered by default: Next continues it
+        chosen = c.session_held_poses(folder)      # readable: its take titles were read above
+        if chosen is not None:
+            self._preset_held(subject_id, False, chosen)
 
     def _resume_visible(self, show: bool) -> None:
         for b in (self.resume, self.resume_detail, self.start_new):
@@ -208,6 +231,7 @@ class SubjectPage(BasePage):
             return
         if subject is None:
             self.info.setText("New subject." if text else "")
+            self._preset_held(text, False)
             return
         self.right.setChecked(subject.side == "right")
         self.left.setChecked(subject.side == "left")
@@ -221,8 +245,53 @@ class SubjectPage(BasePage):
         if donnings:                               # the subject's history: every donning with a calibration
             extra += " Donnings: " + "; ".join(f"{session_when(p.parent.name)} ({what})" for p, what in donnings) + "."
         self.info.setText(f"Existing subject: details loaded.{extra}")
+        self._preset_held(subject.id, n > 0)
         self._show_resume(subject.id)
         self.redon_btn.setVisible(n > 0)
+
+    # ------------------------------------------------------------ the held poses (the protocol's steps follow the box)
+    def _preset_held(self, subject_id: str, calibrated: bool, session_choice: bool | None = None) -> None:
+        """The box's default for this subject: the session's own choice when it is continued, else on with
+        `--held-poses` or for a subject with a calibration, else off. Set only when that default changes (a
+        tick the operator made stays while the id is typed)."""
+        c = self.controller
+        if session_choice is not None:
+            on, why = session_choice, "as in the interrupted session"
+        elif c.held_poses_preset:
+            on, why = True, "handcal was started with --held-poses"
+        elif calibrated:
+            on, why = True, f"{subject_id} already has a calibration, so is likely to wear the glove again"
+        else:
+            on, why = False, ""
+        if (on, why) == self._held_for:
+            return
+        self._held_for = (on, why)
+        self.held_box.blockSignals(True)
+        self.held_box.setChecked(on)
+        self.held_box.blockSignals(False)
+        self.held_hint.setText(HELD_WHY + (f" Ticked: {why}." if on and why else ""))
+        self._store_held_poses()
+
+    def _held_toggled(self, on: bool) -> None:
+        """The operator's tick: the protocol's steps follow at once (the side panel lists them)."""
+        self.held_hint.setText(HELD_WHY)
+        self._store_held_poses()
+
+    def _store_held_poses(self) -> bool:
+        """The box's choice into the protocol (the controller rebuilds its steps); said beside the box if refused."""
+        try:
+            self.controller.set_held_poses(self.held_box.isChecked())
+        except InputError as exc:
+            self.held_box.blockSignals(True)
+            self.held_box.setChecked(self.controller.held_poses)
+            self.held_box.blockSignals(False)
+            why = str(exc).split(": ", 1)[-1]
+            self.held_hint.setText(HELD_WHY + " " + why[:1].upper() + why[1:] + ".")
+            return False
+        w = self.wizard()
+        if w is not None and hasattr(w, "refresh_steps"):
+            w.refresh_steps()
+        return True
 
     def open_redon(self) -> None:
         """The re-donning dialog for the subject entered (its details stored first, as Next would)."""
@@ -250,6 +319,9 @@ class SubjectPage(BasePage):
 
     def validatePage(self) -> bool:
         if not self._store_subject():
+            return False
+        resuming = not self.resume.isHidden() and self.resume.isChecked() and self._resume_folder is not None
+        if not resuming and not self._store_held_poses():
             return False
         return self._after_subject()
 
@@ -284,7 +356,7 @@ class SubjectPage(BasePage):
         sid = self.id_edit.currentText().strip()
         if not self.resume.isHidden() and self.resume.isChecked() and self._resume_folder is not None:
             try:
-                found = self.controller.resume_session(self._resume_folder)
+                found = self.controller.resume_session(self._resume_folder, held_poses=self.held_box.isChecked())
             except InputError as exc:
                 self.info.setText(f"Cannot continue that session: {exc}")
                 return False
@@ -295,6 +367,9 @@ class SubjectPage(BasePage):
                 self.operator_edit.setText(c.sessions.operator)
             if not self.notes_edit.toPlainText().strip() and c.sessions.notes:
                 self.notes_edit.setPlainText(c.sessions.notes)
+            self.held_box.blockSignals(True)
+            self.held_box.setChecked(c.held_poses)       # a session with a held pose recorded keeps them
+            self.held_box.blockSignals(False)
             self._show_resume(sid)
             w = self.wizard()
             if w is not None and hasattr(w, "refresh_steps"):

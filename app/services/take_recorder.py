@@ -75,6 +75,11 @@ class TakeRecorder:
         self._recording_step: Step | None = None
         self.reset()
 
+    def set_steps(self, steps: Sequence[Step]) -> None:
+        """The protocol changed (the held poses chosen or not): a step kept keeps its take, a new one has none."""
+        self.steps = list(steps)
+        self.trials = {s.name: self.trials.get(s.name) or TrialState(s) for s in self.steps}
+
     def reset(self) -> None:
         """Forget every step's take (they stay on disk)."""
         self.trials = {s.name: TrialState(s) for s in self.steps}
