@@ -248,14 +248,17 @@ class WizardController:
     # ------------------------------------------------------------ re-donning (handcal.app.services.redon)
     def start_redon(self, calibration_path):
         """A re-donning of the current subject from an earlier calibration: a new glove-only session folder of the
-        subject (listed with its donnings), on the running glove (the default glove is opened if none runs)."""
+        subject (listed with its donnings), on the running glove (the default glove is opened if none runs), with
+        the glove check's record, its accepted broken sensors and the order it applied (the dialog runs the check
+        first: `glove_checks`, the glove's order through `StreamSource.set_sensor_map`)."""
         from handcal.app.services.redon import RedonRun
         if self.sessions.subject is None:
             raise InputError("subject", "choose the subject first")
         if self.devices.glove is None:
             self.devices.set_glove(self.default_glove)
         folder = self.sessions.data.new_session_folder(self.sessions.subject.id)
-        return RedonRun(calibration_path, folder, self.devices.glove)
+        return RedonRun(calibration_path, folder, self.devices.glove, glove_check=self.glove_checks.record(),
+                        broken_sensors=self.glove_checks.accepted_broken)
 
     # ------------------------------------------------------------ shutdown
     def shutdown(self) -> None:

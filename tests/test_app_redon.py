@@ -1,6 +1,8 @@
 """The wizard's re-donning (Subject page, "Re-don without markers..."; docs/redon.md): a subject with a
-calibration, the glove-only takes recorded on the paused simulator with the calibrated angles live, the verdict
-and the export into a new session folder of the subject (then listed with its donnings)."""
+calibration; the glove check first, where a swapped sensor order on the simulated glove is found, said against the
+earlier calibration's and corrected before the takes; the glove-only takes recorded on the paused simulator with the
+calibrated angles live, the verdict, the export into a new session folder of the subject (then listed with its
+donnings, on the Subject page too), and Try it live."""
 from __future__ import annotations
 
 import json
@@ -50,10 +52,60 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
     c.devices.set_glove("simulated")
     pause(c)
     step(c, 0.3)
+    sizes = (((1024, 700), "1024"), ((1400, 900), "1400"))
+
+    def shots(name):
+        for size, tag in sizes:
+            dlg.resize(*size)
+            QtWidgets.QApplication.processEvents()
+            save_shot(dlg, f"redon_dialog_{name}_{tag}", tmp_path)
+    shots("start")
+    swap = {"index_near": "middle_near", "middle_near": "index_near"}
+    c.devices.glove.set_wiring(swap)                 # the glove's values come in another order than it was calibrated in
     dlg.begin()
-    assert dlg.run is not None, dlg.verdict.text()
-    assert "glove check has not passed" in dlg.verdict.text()
-    shots = 0
+    assert dlg.stage_index == 0 and dlg.stack.currentIndex() == 1, dlg.message.text()
+    assert "<b>\u25b6 1. Glove check</b>" in dlg.stages.text()
+    assert not dlg.to_takes_btn.isEnabled()
+    t = 0.0
+    while c.glove_checks.phase != "done":
+        assert t < 200, f"check not through in 200 s: {c.glove_checks.phase}"
+        step(c, 0.5)
+        t += 0.5
+        dlg.poll()
+        if t == 5.0:
+            shots("glove_check")
+    res = c.glove_checks.order_result()
+    assert res.sensor_map == swap
+    text = dlg.check.order_text.text()
+    assert ("In the earlier calibration this glove's values came in its driver's order: the order has changed "
+            "since") in text, text
+    from handcal.app.services.redon import order_note
+    names = c.devices.glove.names
+    earlier = {"index_near": "middle_near", "middle_near": "index_near", "ring_near": "little_near",
+               "little_near": "ring_near"}
+    lines, state = order_note(res, {}, earlier, names)        # another order than an earlier non-driver one
+    assert state == "bad" and lines[0] == "The glove's values come in another order than in the earlier calibration:"
+    assert lines[1:] == ["the value read as ring knuckle answered to the little finger's knuckle then, and answers "
+                         "to the ring finger's knuckle now.",
+                         "the value read as little knuckle answered to the ring finger's knuckle then, and answers "
+                         "to the little finger's knuckle now."]
+    assert order_note(res, {}, swap, names)[1] == "warn"       # the calibration's own order: use it
+    assert not dlg.check.use_order_btn.isHidden() and not dlg.to_takes_btn.isEnabled()
+    shots("order_found")
+    dlg.check.use_order()                            # the same button as on the Glove check page
+    dlg.poll()
+    assert c.devices.glove.sensor_map == swap and c.glove_checks.passed() and dlg.to_takes_btn.isEnabled()
+    assert "The order found is in use" in dlg.check.order_text.text()
+    assert dlg.check.status.text().endswith("Press 'Go on to the takes'.")
+    shots("order_corrected")
+    dlg.to_takes_btn.click()
+    assert dlg.run is not None, dlg.message.text()
+    assert dlg.stage_index == 1 and dlg.stack.currentIndex() == 2
+    from handcal.devices.files.session_io import load_session
+    redon_session = load_session(dlg.run.folder)
+    assert dict(redon_session.glove.sensor_map) == swap                      # the session keeps the order in use
+    assert redon_session.extra["wizard"]["glove_check"]["order"]["corrected"] == swap
+    shot = 0
     while dlg.next_step() is not None:
         s = dlg.next_step()
         step(c, 0.8)
@@ -62,28 +114,33 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
         dlg.record_btn.click()
         step(c, 0.3)
         dlg.poll()
-        if shots == 0:
+        if shot == 0:
             assert dlg.stage.text() == "Angles from: re-zeroed on the static take."
-            save_shot(dlg, "redon_dialog_after_static", tmp_path)
-            shots += 1
+            shots("after_static")
+            shot += 1
     assert dlg.finish_btn.isEnabled()
     dlg.finish_btn.click()
     text = dlg.verdict.text()
-    assert text.startswith(("Usable", "Recalibrate")), text
+    assert text.startswith("Usable"), text                    # the corrected order: the takes hold the right columns
     assert (dlg.run.folder / "calibration.json").is_file() and (dlg.run.folder / "report.html").is_file()
+    new = json.loads((dlg.run.folder / "calibration.json").read_text())
+    assert new["glove"]["sensor_map"] == swap                 # a live 5DT reads the new donning in the order found
+    assert dlg.stage_index == 3 and not dlg.rezero_btn.isHidden()
+    assert dlg.stage.text() == "Angles from: the re-donned calibration as exported."
+    step(c, 0.5)
+    dlg.poll()
+    assert any(dlg.table.item(r, 1).text() != "\u2013" for r in range(dlg.table.rowCount()))   # live
+    shots("try_live")
     assert len(data.calibrations("SIM000")) == 2              # the subject's history lists both donnings
     what = [w for _, w in c.sessions.donnings("SIM000")]
     assert what[0] == "markers" and what[1].startswith("re-donned, ")
     page.id_edit.setEditText("")
     page.id_edit.setEditText("SIM000")
-    assert "Donnings: " in page.info.text() and "(re-donned, " in page.info.text()
+    assert "Donnings: " in page.info.text() and "(re-donned, usable)" in page.info.text()
+    assert page.held_box.isChecked()                           # a subject with a calibration: held poses on
     for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024")):
         w.resize(*size)
         QtWidgets.QApplication.processEvents()
         save_shot(w, f"subject_donnings_{tag}", tmp_path)
-    for size, tag in (((760, 620), "760"), ((1024, 700), "1024")):
-        dlg.resize(*size)
-        QtWidgets.QApplication.processEvents()
-        save_shot(dlg, f"redon_dialog_verdict_{tag}", tmp_path)
     dlg.accept()
     c.shutdown()

@@ -157,12 +157,12 @@ class GloveCheckPanel(QtWidgets.QWidget):
     """The glove check of `state` (a GloveCheckState): the steps, the side, the bars, the order found, the
     sensors to accept as broken, the raw reports. apply_order(): take the order found (after it the panel
     redraws); accept_broken(sensor, accept); data_root(): where the raw-report file is offered; order_note(result)
-    -> (lines, state) or None: said under the order found; no_glove: what to say without a glove; changed():
-    after every redraw (the page's Next)."""
+    -> (lines, state) or None: said under the order found; no_glove: what to say without a glove; go_on: what to
+    press once it passed; changed(): after every redraw (the page's Next)."""
 
     def __init__(self, state, apply_order: Callable, accept_broken: Callable, data_root: Callable = Path.home,
                  order_note: Callable | None = None, no_glove: str = "No glove: go back to Devices and choose one.",
-                 changed: Callable = lambda: None, parent=None):
+                 changed: Callable = lambda: None, go_on: str = "Press Next.", parent=None):
         super().__init__(parent)
         self.state = state
         self._apply_order = apply_order
@@ -171,6 +171,7 @@ class GloveCheckPanel(QtWidgets.QWidget):
         self.order_note = order_note
         self._no_glove = no_glove
         self._changed = changed
+        self._go_on = go_on
         self.phase = "bend"
         self.picture = PictureWidget(paint_movement, min_size=(150, 110), kind="flexion")
         self.picture.setMaximumWidth(200)
@@ -394,7 +395,7 @@ class GloveCheckPanel(QtWidgets.QWidget):
             extra = f" ({len(acc)} accepted as broken)" if acc else ""
             fixed = " in the corrected order" if self.state.order_corrected else ""
             set_state_label(self.status, f"Glove check passed: every sensor responds{extra} and answers to its own "
-                                         f"joint{fixed}. Press Next.", "ok")
+                                         f"joint{fixed}. {self._go_on}", "ok")
             return
         if report.side_ok is False:
             set_state_label(self.status, "\n".join([report.messages[0]] + lines), "bad")

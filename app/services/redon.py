@@ -1,11 +1,15 @@
 """`RedonRun`: the wizard's re-donning of a subject with an earlier calibration (no Qt; `docs/redon.md`).
 
-    run = RedonRun(calibration_path, folder, glove_source)   # a new glove-only session folder (session.json)
+    earlier = calibration_sensor_map(calibration_path)       # the order the calibration read the glove in
+    order_note(result, applied, earlier, names)              # the glove check's order found against it, in words
+    run = RedonRun(calibration_path, folder, glove_source,   # a new glove-only session folder (session.json) with
+                   glove_check=record, broken_sensors=...)   # the glove check's record and the order in use
     run.steps                                                # the takes to record: [RedonStep]
     run.start(name); ...; run.stop()                         # records one glove take (crash-safe, handcal.devices.live.recorder)
     run.live.poll()                                          # the calibrated angles live (handcal.app.services.try_live_compare)
     result = run.finish()                                    # handcal redon on the takes: RedonResult (verdict)
     run.export()                                             # <folder>.redon/calibration.json + report.html
+    run.go_live()                                            # Try it live: run.live on the new calibration
 
 After each take the live angles use the best calibration the takes so far support: after the static, the
 offsets (re-zero); once the movements and held poses are in, the whole re-donning fit — so the subject's
@@ -40,7 +44,11 @@ class RedonStep:
 class RedonRun:
     """One re-donning in the wizard: the earlier calibration, a new glove-only session folder, the running glove."""
 
-    def __init__(self, calibration_path, folder, glove_source):
+    def __init__(self, calibration_path, folder, glove_source, glove_check: dict | None = None,
+                 broken_sensors=None):
+        """glove_check: the glove check's record (session.json extra.wizard.glove_check); broken_sensors: sensor ->
+        why, accepted at it. The glove's sensor order in use (`StreamSource.set_sensor_map`, applied by the glove
+        check) is kept as the session's glove.sensor_map."""
         from handcal.calibration.output.calibration_file import load_calibration
         from handcal.app.services.try_live_compare import LiveCalibratedGlove
         from handcal.core.records import GloveInfo, Session, Subject, TrackerInfo
@@ -65,10 +73,14 @@ class RedonRun:
             ref = (Path("..") / rel).as_posix()      # session.json keeps "/" on every platform
         except ValueError:
             ref = str(self.calibration_path.resolve())
+        from types import MappingProxyType
+        extra = {"wizard": {"glove_check": glove_check}} if glove_check is not None else {}
         session = Session(subject=Subject(sub["id"], sub["side"], sub["hand_length_mm"], sub["palm_width_mm"]),
                           glove=GloveInfo(model=gl.get("model") or GloveInfo.model, serial=gl.get("serial"),
-                                          sensors=tuple(glove_source.names)),
-                          tracker=TrackerInfo(), trials=(), calibration=ref)
+                                          sensors=tuple(glove_source.names),
+                                          broken_sensors=MappingProxyType(dict(broken_sensors or {})),
+                                          sensor_map=MappingProxyType(dict(glove_source.sensor_map or {}))),
+                          tracker=TrackerInfo(), trials=(), calibration=ref, extra=extra)
         self.folder.mkdir(parents=True, exist_ok=True)
         save_session(self.folder, session)
         self.live = LiveCalibratedGlove(self.calibration, glove_source)
@@ -126,7 +138,23 @@ class RedonRun:
         if self.missing:
             raise InputError("re-donning", "record " + ", ".join(self.missing) + " first")
         self.result = redon_session(self.calibration_path, self.folder)
+        # the new donning's file reads the glove in the order its glove check found (a live 5DT glove applies it:
+        # `use_calibration_order`), not necessarily the earlier calibration's
+        order = dict(self.glove.sensor_map or {})
+        glove = self.result.calibration["glove"]
+        if order:
+            glove["sensor_map"] = order
+        else:
+            glove.pop("sensor_map", None)
         return self.result
+
+    def go_live(self) -> None:
+        """Try it live: the live angles from the new calibration as exported (its re-zero starts from it)."""
+        from handcal.app.services.try_live_compare import LiveCalibratedGlove
+        if self.result is None:
+            raise InputError("re-donning", "no verdict yet")
+        self.live = LiveCalibratedGlove(self.result.calibration, self.glove)
+        self.stage = "the re-donned calibration as exported"
 
     def export(self, out_dir=None) -> tuple[Path, Path]:
         """Write calibration.json and report.html (default `<folder>.redon`)."""
@@ -136,3 +164,50 @@ class RedonRun:
             self.finish()
         out = Path(out_dir) if out_dir is not None else self.folder.with_name(self.folder.name + ".redon")
         return write_redon(self.result, out)
+
+
+def calibration_sensor_map(calibration_path) -> dict:
+    """The sensor order an earlier calibration read its glove in (calibration.json glove.sensor_map: read name ->
+    real sensor; {} for the driver's order). InputError (one line) if the file cannot be read."""
+    from handcal.calibration.output.calibration_file import load_calibration
+    return dict(load_calibration(calibration_path)["glove"].get("sensor_map") or {})
+
+
+def order_note(result, applied, earlier, names) -> tuple[list[str], str] | None:
+    """The glove check's order against the earlier calibration's, in plain words, for the re-donning dialog:
+    (lines, state: 'ok' / 'warn' / 'bad') once the one-movement-at-a-time step is through, None before.
+
+    result: the check's OrderResult (its sensor_map relative to what the glove reads now); applied: the glove
+    source's sensor map now (`StreamSource.sensor_map`); earlier: `calibration_sensor_map`; names: the sensors."""
+    from handcal.calibration.checks.glove_check import ORDER_PROMPTS
+    from handcal.calibration.vocabulary import sensor_name
+    from handcal.devices.sensor_map import compose
+
+    if result is None or not result.complete:
+        return None
+    found = compose(applied or {}, result.sensor_map, names)      # the glove's whole order as the check found it
+    if found == earlier:
+        if result.sensor_map:
+            return ["This is the order the earlier calibration read this glove in: use it."], "warn"
+        return ["\u2713 The same order as in the earlier calibration."], "ok"
+    words = {p.sensor: p.movement for p in ORDER_PROMPTS}
+
+    def plain(read):
+        name = sensor_name(read)
+        return (name[:-len(" sensor")] if name.endswith(" sensor") else name).lower()
+    changed = [n for n in names if found.get(n, n) != earlier.get(n, n)]
+    if not earlier:
+        lines = ["In the earlier calibration this glove's values came in its driver's order: the order has changed "
+                 "since (is it the same glove, or was it repaired?)."]
+    else:
+        lines = ["The glove's values come in another order than in the earlier calibration:"]
+        shown = changed if len(changed) <= 4 else changed[:3]
+        lines += [f"the value read as {plain(read)} answered to the {words.get(earlier.get(read, read), read)} then, "
+                  f"and answers to the {words.get(found.get(read, read), read)} now." for read in shown]
+        if len(shown) < len(changed):
+            lines.append(f"... {len(changed)} values in all.")
+    if result.sensor_map:
+        return lines, "bad"          # the panel says: press 'Use the order found'
+    lines.append("The order found is in use, and the new calibration keeps it: the earlier calibration follows each "
+                 "sensor by its real name.")
+    return lines, "warn"
