@@ -66,15 +66,18 @@ def test_subject_page_redons_a_subject_with_a_calibration(qtbot, qapp, tmp_path)
     assert dlg.stage_index == 0 and dlg.stack.currentIndex() == 1, dlg.message.text()
     assert "<b>\u25b6 1. Glove check</b>" in dlg.stages.text()
     assert not dlg.to_takes_btn.isEnabled()
-    t = 0.0
+    t, t_order = 0.0, None
     while c.glove_checks.phase != "done":
         assert t < 200, f"check not through in 200 s: {c.glove_checks.phase}"
         step(c, 0.5)
         t += 0.5
         dlg.poll()
+        if t_order is None and c.glove_checks.phase == "order":
+            t_order = t
         if t == 5.0:
             shots("glove_check")
     res = c.glove_checks.order_result()
+    assert t_order is not None and t > t_order    # measured: 96 s, the order step from 24.5 s (docs/wizard.md)
     assert res.sensor_map == swap
     text = dlg.check.order_text.text()
     assert ("In the earlier calibration this glove's values came in its driver's order: the order has changed "

@@ -270,7 +270,8 @@ class SubjectPage(BasePage):
         self.held_box.setChecked(on)
         self.held_box.blockSignals(False)
         self.held_hint.setText(HELD_WHY + (f" Ticked: {why}." if on and why else ""))
-        self._store_held_poses()
+        if self.controller.sessions.folder is None:     # else at Next (an open session is another subject's, maybe)
+            self._store_held_poses()
 
     def _held_toggled(self, on: bool) -> None:
         """The operator's tick: the protocol's steps follow at once (the side panel lists them)."""
