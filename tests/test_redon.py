@@ -213,6 +213,18 @@ def test_cli_redon_writes_a_calibration_apply_reads(first, redon_folder, tmp_pat
     assert (tmp_path / "a.csv").stat().st_size > 1000
 
 
+def test_cli_redon_carries_the_new_donnings_sensor_order(first, redon_folder, tmp_path):
+    """The re-donning session's glove check found another order: the new calibration reads the glove in it."""
+    a, b = list(first[2]["sensors"])[:2]
+    _edit(redon_folder, lambda m: m["glove"].update(sensor_map={a: b, b: a}))
+    out = tmp_path / "out"
+    assert main(["redon", str(first[1]), str(redon_folder), "-o", str(out)]) == 0
+    assert json.loads((out / "calibration.json").read_text())["glove"]["sensor_map"] == {a: b, b: a}
+    _edit(redon_folder, lambda m: m["glove"].pop("sensor_map"))
+    assert main(["redon", str(first[1]), str(redon_folder), "-o", str(tmp_path / "out2")]) == 0
+    assert "sensor_map" not in json.loads((tmp_path / "out2" / "calibration.json").read_text())["glove"]
+
+
 def _edit(folder: Path, fn):
     meta = json.loads((folder / "session.json").read_text())
     fn(meta)

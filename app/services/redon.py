@@ -137,16 +137,23 @@ class RedonRun:
 
         if self.missing:
             raise InputError("re-donning", "record " + ", ".join(self.missing) + " first")
+        self._keep_glove_order()
         self.result = redon_session(self.calibration_path, self.folder)
-        # the new donning's file reads the glove in the order its glove check found (a live 5DT glove applies it:
-        # `use_calibration_order`), not necessarily the earlier calibration's
-        order = dict(self.glove.sensor_map or {})
-        glove = self.result.calibration["glove"]
-        if order:
-            glove["sensor_map"] = order
-        else:
-            glove.pop("sensor_map", None)
         return self.result
+
+    def _keep_glove_order(self) -> None:
+        """session.json's glove.sensor_map as the glove reads now (the operator may have used the order found after
+        the session was written); `redon_session` carries it into the new calibration."""
+        import dataclasses
+        from types import MappingProxyType
+
+        from handcal.devices.files.session_io import load_session, save_session
+
+        order = dict(self.glove.sensor_map or {})
+        session = load_session(self.folder)
+        if dict(session.glove.sensor_map or {}) != order:
+            glove = dataclasses.replace(session.glove, sensor_map=MappingProxyType(order))
+            save_session(self.folder, dataclasses.replace(session, glove=glove))
 
     def go_live(self) -> None:
         """Try it live: the live angles from the new calibration as exported (its re-zero starts from it)."""

@@ -57,6 +57,12 @@ def redon_session(calibration_path, session_folder) -> RedonResult:
     est = RedonEstimator().fit(cal, [(k, g) for _, k, g in takes])
     new = est.calibration(cal, source_file=str(calibration_path), session=str(session_folder),
                           trials=[n for n, _, _ in takes], extra_reasons=short)
+    # the new donning reads the glove in the order its own glove check found (session.json glove.sensor_map; a
+    # live 5DT glove applies it), not necessarily in the earlier calibration's
+    if session.glove.sensor_map:
+        new["glove"]["sensor_map"] = dict(session.glove.sensor_map)
+    else:
+        new["glove"].pop("sensor_map", None)
     import json
     new = validate_calibration(json.loads(json.dumps(new, allow_nan=False)), "re-donned calibration")
     return RedonResult(new, est, Path(session_folder), Path(calibration_path), takes, tuple(notes))
