@@ -30,7 +30,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, read_angle_csv, run, stats  # noqa: E402
-from handcal.calibration.angles.methods import ANGLE_METHODS  # noqa: E402
+from handcal.calibration.angles.methods import IK, LIVE, REFERENCE  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 # The paper's Table 3 (IK vs reference, index finger / thumb) and Table 4 (glove vs reference, index,
@@ -56,7 +56,7 @@ def evaluate(seed: int, occlusion: float, work: Path, nominal: bool = True, coup
     run("process", session, "-o", session.with_name(session.name + ".cal"))
     meta = json.loads((session / "session.json").read_text())
     out: dict[str, dict[str, list]] = {m: defaultdict(list) for m in METHODS}
-    for method in ANGLE_METHODS:
+    for method in (REFERENCE, IK, LIVE):          # the joint fit over time (best): benchmarks/best_angles_levels.py
         adir = session.with_name(session.name + f".{method}")
         run("angles", session, "--method", method, "-o", adir)
         for trial in meta["trials"]:
