@@ -137,7 +137,9 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
 
     extended: MarkerData of trials in which the protocol keeps PIP and DIP extended (`mcp_fe`, `abad`,
     non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
-    of these), so the slow skin drift of several epochs averages instead of the static trial's alone."""
+    of these), so the slow skin drift of several epochs averages instead of the static trial's alone. The
+    thumb's zero (MCP, IP and the metacarpal direction '_thumb_u0') averages the same way over the epochs in
+    which the thumb was seen resting near the static pose (`_thumb_rest_zero`)."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, max_gap_frames_of(static_markers))
@@ -149,17 +151,71 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
     ref["_thumb_u0"] = normalise(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
     pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
+    extended_raw = []
     for m in extended:
         p = hand_points(m, personalised.frame, DIGIT_LABELS)
         tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m))
         r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, max_gap_frames_of(m)), m, modes)
+        extended_raw.append(r)
         for col in epochs:
             v = r[col][np.isfinite(r[col])]
             if v.size >= EXTENDED_MIN_FRAMES:
                 epochs[col].append(float(np.median(v)))
     for col, meds in epochs.items():
         ref[col] = float(np.mean(meds))
-    return ref
+    return ref | _thumb_rest_zero(ref, extended_raw)
+
+
+THUMB_REST_SPREAD_DEG = 12.0   # a thumb epoch rests if its MCP and IP (10th-90th percentile) move less than this
+THUMB_REST_NEAR_DEG = 12.0     # ... and their medians lie within this of the static's (else it was held elsewhere)
+THUMB_REST_U_SPREAD_DEG = 2.0  # the metacarpal rests if its direction strays less than this (90th percentile)
+THUMB_REST_U_NEAR_DEG = 8.0    # ... from a median within this of the static's
+
+
+def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
+    """The thumb's zero averaged over its resting epochs: {'thumb_mcp_fe', 'thumb_ip_fe': rad, '_thumb_u0':
+    (3,) unit} (only the keys that have at least one resting epoch besides the static; else {}).
+
+    Over a take the thumb's markers drift by about a millimetre each, independently and slowly, so the
+    static take's readings carry that take's drift: its MCP and IP zero is off by 1-3 deg (7 deg on a child's
+    hand, seed 0 of benchmarks/accuracy_levels.py), and every other take inherits it. Where the thumb rests in
+    a take that holds the fingers extended (mcp_fe, abad: still, straight, near the static pose), that take's
+    median is another sample of the same zero under another drift: the zero is the mean of the static's and
+    theirs, as for the fingers' PIP/DIP. MCP and IP count together (a drifting IP1 marker moves both, in
+    opposite senses); the metacarpal direction separately (abad moves the CMC but leaves MCP and IP
+    straight). extended_raw: the raw angles (`raw_angles`, masked) of each extended take."""
+    out = {}
+    cols = ("thumb_mcp_fe", "thumb_ip_fe")
+    if all(np.isfinite(ref.get(c, np.nan)) for c in cols):
+        meds = [[ref[c] for c in cols]]
+        for r in extended_raw:
+            v = np.stack([r[c] for c in cols], 1)
+            v = v[np.isfinite(v).all(1)]
+            if v.shape[0] < EXTENDED_MIN_FRAMES:
+                continue
+            spread = np.rad2deg(np.percentile(v, 90, axis=0) - np.percentile(v, 10, axis=0))
+            med = np.median(v, axis=0)
+            if (spread <= THUMB_REST_SPREAD_DEG).all() and \
+                    (np.rad2deg(np.abs(med - meds[0])) <= THUMB_REST_NEAR_DEG).all():
+                meds.append(list(med))
+        if len(meds) > 1:
+            out.update(zip(cols, map(float, np.mean(meds, axis=0))))
+    u0 = np.asarray(ref.get("_thumb_u0", np.full(3, np.nan)), float)
+    if np.isfinite(u0).all():
+        dirs = [u0]
+        for r in extended_raw:
+            u = r["_thumb_u"]
+            u = normalise(u[np.isfinite(u).all(1)])
+            if u.shape[0] < EXTENDED_MIN_FRAMES:
+                continue
+            med = normalise(np.median(u, axis=0))
+            stray = np.rad2deg(np.arccos(np.clip(u @ med, -1, 1)))
+            if np.percentile(stray, 90) <= THUMB_REST_U_SPREAD_DEG and \
+                    np.rad2deg(np.arccos(np.clip(med @ u0, -1, 1))) <= THUMB_REST_U_NEAR_DEG:
+                dirs.append(med)
+        if len(dirs) > 1:
+            out["_thumb_u0"] = normalise(np.mean(dirs, axis=0))
+    return out
 
 
 def input_labels(column: str) -> tuple:
