@@ -26,6 +26,7 @@ from handcal.core.options import expected_one_of
 
 MIRROR_ADVANTAGE = 0.8       # the mirrored Eq. 10 (sign -1) must cut the robust cost by 20 %
 MIN_DISTINCT_LOGLINEAR = 5      # fewer distinct raw values: Eq. 10 is not identifiable -> linear
+END_CHORD = 1.0 / 16.0     # beyond its range Eq. 10 goes on with its mean slope over this share of the range's end
 _S_GRID = np.linspace(math.log(1e-3), math.log(1e2), 36)   # d = (Rmin - k4)/span on a log grid
 _S_BOUNDS = (math.log(1e-4), math.log(1e3))
 GRID_MAX_SAMPLES = 2000   # the linear grid search runs on at most this many (evenly decimated) samples
@@ -452,12 +453,23 @@ class LogLinear(SensorModel):
         past = np.isfinite(end)
         if past.any():
             e = end[past]
-            k1, k2, k3, k4 = self.k_
             at_end, bad = self._eval(e, self.k_, self.sign_)
-            slope = k2 + (k3 / np.where(bad, np.inf, e - k4) if k3 != 0.0 else 0.0)
-            out[past] = at_end + slope * (r[past] - e)
+            out[past] = at_end + self._end_slopes(e) * (r[past] - e)
             clamped[past] = bad
         return out, _range_flags(r, *self.raw_range_) | clamped
+
+    def _end_slopes(self, e):
+        """deg/count at the range's ends e (n,) (each lo or hi): Eq. 10's mean slope over the outer
+        END_CHORD of the raw range (the chord from the end inwards), not its tangent at the end, which
+        near the singularity (Eq. 10 allows it 1e-4 of the range past the smallest count) is the
+        singularity's slope, not the sensor's: tens of degrees per count."""
+        lo, hi = self.raw_range_
+        span = hi - lo
+        k1, k2, k3, k4 = self.k_
+        if not span > 0 or k3 == 0.0:
+            return np.full(e.shape, k2)
+        inner = np.where(e <= lo, lo + END_CHORD * span, hi - END_CHORD * span)
+        return (self._eval(e, self.k_, self.sign_)[0] - self._eval(inner, self.k_, self.sign_)[0]) / (e - inner)
 
     def params(self):
         k1, k2, k3, k4 = self.k_
