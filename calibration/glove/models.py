@@ -442,8 +442,10 @@ class LogLinear(SensorModel):
     def predict(self, raw):
         """raw (n,) counts -> (angle (n,) deg, out_of_range (n,) bool); NaN raw -> NaN, not flagged.
 
-        Beyond the raw range seen while fitting, Eq. 10 goes on as a straight line with its slope at the
-        range's end (as the spline does): its singularity, a few counts past the range, is not evidence."""
+        Beyond the raw range seen while fitting, Eq. 10 goes on as a straight line from its value at the
+        range's end with its mean slope over the range's outer END_CHORD (``_end_slopes``; as the spline
+        goes on with its end segment's): its singularity, a few counts past the range or at its very edge,
+        is not evidence."""
         self._check_fitted()
         r = np.asarray(raw, dtype=float).reshape(-1)
         out, clamped = self._eval(r, self.k_, self.sign_)
