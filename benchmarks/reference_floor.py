@@ -77,7 +77,7 @@ def seed_errors(seed: int, drift_scale: float, hand_mm: float = 190.0, level: st
     for k, (_name, kind, validation, duration) in enumerate(session_plan()):
         t = frame_times(duration)
         q = Movement(kind, duration, seed * 1000 + k, subject).angles(t)
-        hand = skin.apply(kin.markers_hand(subject, q, t_session + t), q, t_session + t)
+        hand = skin.apply(kin.markers_hand(subject, q, t_session + t), q, t_session + t, subject)
         hand = hand + np.random.default_rng([seed, k, 5]).normal(0.0, skin.noise_mm, hand.shape)
         t_session += duration + TRIAL_GAP_S
         est.append(kin.spec_angles(oracle_angles(subject, q, hand)))

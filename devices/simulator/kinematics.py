@@ -87,10 +87,43 @@ def joint_centres(subject, q) -> dict:
     return {k: v[1] for k, v in _frames(subject, q).items()}
 
 
+def _marker_frame(subject, fr, mk, N):
+    """(frame (N, 3, 3), origin (N, 3), theta (N,) or None) of one non-dorsum marker: its offset (along, lateral,
+    height) and the soft-tissue drift are in `frame` about `origin`; theta the angle of the joint it slides with."""
+    frames, centres_d, angles = fr[mk.digit]
+    if mk.kind == "nail":
+        return frames[2], centres_d[:, 2], None
+    # a marker over a joint: rolls with beta x the joint angle (and slides along the bone by slide x theta)
+    if mk.digit == "thumb" and mk.joint == "cmc":
+        R_met = angles[0]
+        theta = np.linalg.norm(matrix_to_rotvec(R_met), axis=-1)
+        return partial_rotation(R_met, np.full(N, mk.beta)) @ subject.thumb["M0"], centres_d[:, 0], theta
+    j = {"mcp": 1, "ip": 2}[mk.joint] if mk.digit == "thumb" else {"pip": 1, "dip": 2}[mk.joint]
+    theta = np.asarray(angles[j], dtype=float) * np.ones(N)
+    return frames[j - 1] @ rot_y(mk.beta * theta), centres_d[:, j], theta
+
+
+def marker_frames(subject, q) -> np.ndarray:
+    """q (N, 21) rad -> (N, 21, 3, 3) each marker's local frame in the hand frame (columns: its axes), `SPEC_LABELS`
+    order: the frame its soft-tissue drift is drawn in. Nail markers: the distal segment's (x along the bone);
+    markers over a joint: the proximal segment's rolled by the marker's roll fraction x the joint angle (the
+    skin over the joint); dorsum markers (over the metacarpals): the hand frame (identity)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    N = q.shape[0]
+    fr = _frames(subject, q)
+    out = np.broadcast_to(np.eye(3), (N, len(SPEC_LABELS), 3, 3)).copy()
+    for k, lab in enumerate(SPEC_LABELS):
+        mk = subject.markers[lab]
+        if mk.kind != "dorsum":
+            out[:, k] = _marker_frame(subject, fr, mk, N)[0]
+    return out
+
+
 def markers_hand(subject, q, t_abs=None) -> np.ndarray:
     """True marker positions in the hand frame (N, 21, 3) mm, `SPEC_LABELS` order.
 
-    t_abs (N,) s on the session's clock drives the slow soft-tissue drift (None: no drift).
+    t_abs (N,) s on the session's clock drives the slow soft-tissue drift (None: no drift), in each marker's
+    local frame (`marker_frames`).
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     N = q.shape[0]
@@ -109,27 +142,10 @@ def markers_hand(subject, q, t_abs=None) -> np.ndarray:
             out[:, k] = np.asarray(mk.static) + dr
             out[:, k, 0] += mk.slide * bend
             continue
-        frames, centres_d, angles = fr[mk.digit]
-        if mk.kind == "nail":
-            off = np.stack([mk.along + dr[:, 0], mk.lateral + dr[:, 1], mk.height + dr[:, 2]], axis=1)
-            out[:, k] = centres_d[:, 2] + apply(frames[2], off)
-            continue
-        # a marker over a joint: rolls with beta x the joint angle and slides along the bone
-        if mk.digit == "thumb" and mk.joint == "cmc":
-            R_met = angles[0]
-            theta = np.linalg.norm(matrix_to_rotvec(R_met), axis=-1)
-            Fm = partial_rotation(R_met, np.full(N, mk.beta)) @ subject.thumb["M0"]
-            origin = centres_d[:, 0]
-        else:
-            if mk.digit == "thumb":
-                j = {"mcp": 1, "ip": 2}[mk.joint]
-            else:
-                j = {"pip": 1, "dip": 2}[mk.joint]
-            theta = np.asarray(angles[j], dtype=float) * np.ones(N)
-            Fm = frames[j - 1] @ rot_y(mk.beta * theta)
-            origin = centres_d[:, j]
-        off = np.stack([mk.along + mk.slide * theta + dr[:, 0], mk.lateral + dr[:, 1], mk.height + dr[:, 2]], axis=1)
-        out[:, k] = origin + apply(Fm, off)
+        F, origin, theta = _marker_frame(subject, fr, mk, N)
+        along = mk.along + dr[:, 0] if theta is None else mk.along + mk.slide * theta + dr[:, 0]
+        off = np.stack([along, mk.lateral + dr[:, 1], mk.height + dr[:, 2]], axis=1)
+        out[:, k] = origin + apply(F, off)
     return out
 
 

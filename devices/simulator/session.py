@@ -119,7 +119,7 @@ def simulate_trial(subject: VirtualSubject, glove: GloveModel, kind: str, durati
     q = move.angles(t)
     hand = joint_centre_points(subject, q) if joint_centres else kin.markers_hand(subject, q, t_session + t)
     if skin is not None and not joint_centres:
-        hand = skin.apply(hand, q, t_session + t)
+        hand = skin.apply(hand, q, t_session + t, subject)
     R, p = move.pose(t)
     lab = kin.to_lab(hand, R, p)
     if subject.side == "left":

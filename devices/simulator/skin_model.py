@@ -3,7 +3,8 @@
     SkinMotion(level, seed)          level 'nominal' (what the simulator always did: 0.1 mm noise, the
                                      subject's own small slide and drift) or 'noisy'
     .noise_mm                        the tracker's noise this session, mm (SD per coordinate)
-    .apply(points_hand, q, t_abs)    (N, 21, 3) hand-frame markers with the level's extra skin motion
+    .apply(points_hand, q, t_abs, subject)   (N, 21, 3) hand-frame markers with the level's extra skin motion
+    .drift_hand(subject, q, t_abs)   (N, 21, 3) the level's drift in the hand frame, mm (None at 'nominal')
 
 'noisy', drawn per session over what real recordings span:
 - tracker noise 0.1-0.3 mm;
@@ -11,7 +12,12 @@
   segment (toward the next marker of its chain), 0.5-1.5 mm at 90 deg of flexion, drawn per marker
   (nail markers sit on the nail and do not slide; the dorsum's MCP markers slide with their MCP joint);
 - every marker drifts slowly (0.01-0.12 Hz) and independently, 0.5-1.5 mm RMS (3-D), drawn per marker
-  (the dorsum markers a third of that: the skin over the metacarpals moves less).
+  (the dorsum markers a third of that: the skin over the metacarpals moves less). The drift is drawn in the
+  marker's own frame, as the subject's (`kinematics.marker_frames`): skin drifts over the bone beneath it, so
+  a finger or thumb marker's drift turns with its segment (nail markers: the distal segment's frame; markers
+  over a joint: the proximal segment's rolled by the marker's roll fraction x the joint angle); the dorsum
+  markers sit over the metacarpals, whose frame is the hand's. (Until 2026-12-24 every marker's drift was
+  added in the hand frame: the same size, but fixed to the hand's axes while the finger flexed.)
 These come on top of the subject's own (`subject.py`: roll, slide and drift). Drawn from a generator of
 their own, so a noisy take is the same movement, occlusion and glove as the nominal one.
 """
@@ -75,9 +81,21 @@ class SkinMotion:
     def moves(self) -> bool:
         return self.drift is not None or bool(np.any(self.slide_mm))
 
-    def apply(self, points_hand, q, t_abs) -> np.ndarray:
+    def drift_hand(self, subject, q, t_abs) -> np.ndarray | None:
+        """The level's slow drift of every marker in the hand frame, (N, 21, 3) mm (None when it has none):
+        drawn in each marker's frame (`kinematics.marker_frames` of the `subject`'s pose q (N, 21) rad), turned
+        into the hand frame, so its size per frame is what was drawn and it moves with the marker's segment."""
+        if self.drift is None:
+            return None
+        from handcal.devices.simulator.kinematics import marker_frames
+
+        local = self.drift(t_abs)                                     # (N, 21, 3) in each marker's frame
+        return np.einsum("nkij,nkj->nki", marker_frames(subject, q), local)
+
+    def apply(self, points_hand, q, t_abs, subject) -> np.ndarray:
         """points (N, 21, 3) hand frame mm, q (N, 21) rad (`kinematics.DOF_NAMES`), t_abs (N,) s on the
-        session clock -> the points with the extra slide and drift (a copy; unchanged at 'nominal')."""
+        session clock, subject the `VirtualSubject` whose markers they are (its segment frames carry the drift)
+        -> the points with the extra slide and drift (a copy; unchanged at 'nominal')."""
         pts = np.array(points_hand, dtype=float, copy=True)
         if not self.moves:
             return pts
@@ -88,7 +106,7 @@ class SkinMotion:
             d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
             pts[:, k] += (amp * q[:, j] / (np.pi / 2))[:, None] * d
         if self.drift is not None:
-            pts += self.drift(t_abs)
+            pts += self.drift_hand(subject, q, t_abs)
         return pts
 
     def to_json(self) -> dict:
