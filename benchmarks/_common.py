@@ -83,3 +83,17 @@ def import_cost(module: str, preloaded: str, repeats: int) -> tuple[float, float
         out.append(got[f"import {module}"] - got["pass"])
     return float(np.median(out)), float(np.min(out))
 
+
+def probe_cost(probe: str, variants: dict, session, work, repeats: int) -> dict:
+    """{variant: [best wall s, best CPU s]} of `python -c PROBE ARG SESSION OUT` in fresh processes, the variants
+    interleaved (their order reversed every other round); `variants`: name -> ARG. The probe prints
+    "wall cpu" as its last stderr line."""
+    best = {k: [np.inf, np.inf] for k in variants}
+    for r in range(repeats):
+        for k in (list(variants) if r % 2 == 0 else list(variants)[::-1]):
+            p = subprocess.run([sys.executable, "-c", probe, variants[k], str(session), str(Path(work) / f"out-{r}-{k[:5]}")],
+                               capture_output=True, text=True, check=True)
+            wall, cpu = map(float, p.stderr.strip().splitlines()[-1].split())
+            best[k] = [min(best[k][0], wall), min(best[k][1], cpu)]
+    return best
+

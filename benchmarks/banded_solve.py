@@ -22,7 +22,6 @@ Run: .venv/bin/python benchmarks/banded_solve.py [--seed 0] [--repeats 7]
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import tempfile
 import time
@@ -131,17 +130,10 @@ def cli_cost(seed: int, repeats: int) -> dict:
     the numpy solver or with solveh_banded patched in (its import included), interleaved."""
     from handcal.devices.simulator import simulate_session
 
-    best = {"numpy (ours)": [np.inf, np.inf], "solveh_banded": [np.inf, np.inf]}
     with tempfile.TemporaryDirectory() as tmp:
         simulate_session(Path(tmp) / "S", seed=seed)
-        for r in range(repeats):
-            for k in (list(best) if r % 2 == 0 else list(best)[::-1]):
-                p = subprocess.run([sys.executable, "-c", CLI_PROBE, "scipy" if k == "solveh_banded" else "ours",
-                                    str(Path(tmp) / "S"), str(Path(tmp) / f"out-{k[:5]}")],
-                                   capture_output=True, text=True, check=True)
-                wall, cpu = map(float, p.stderr.strip().splitlines()[-1].split())
-                best[k] = [min(best[k][0], wall), min(best[k][1], cpu)]
-    return best
+        return _common.probe_cost(CLI_PROBE, {"numpy (ours)": "ours", "solveh_banded": "scipy"}, Path(tmp) / "S",
+                                  tmp, repeats)
 
 
 def main():

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -102,14 +101,8 @@ CLI_PROBE = ("import sys, time\n"
 
 
 def cli_cost(session: Path, work: Path, repeats: int) -> dict:
-    best = {"numpy (ours)": [np.inf, np.inf], "PchipInterpolator": [np.inf, np.inf]}
-    for r in range(repeats):
-        for k in (list(best) if r % 2 == 0 else list(best)[::-1]):
-            p = subprocess.run([sys.executable, "-c", CLI_PROBE, "scipy" if k != "numpy (ours)" else "ours",
-                                str(session), str(work / f"out-{k[:5]}-{r}")], capture_output=True, text=True, check=True)
-            wall, cpu = map(float, p.stderr.strip().splitlines()[-1].split())
-            best[k] = [min(best[k][0], wall), min(best[k][1], cpu)]
-    return best
+    return _common.probe_cost(CLI_PROBE, {"numpy (ours)": "ours", "PchipInterpolator": "scipy"}, session, work,
+                              repeats)
 
 
 def main():
