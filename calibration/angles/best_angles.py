@@ -25,8 +25,7 @@ import numpy as np
 
 from handcal.calibration.angles.angle_table import AngleTable
 from handcal.calibration.angles.drift_fit import DriftChainFit
-from handcal.calibration.angles.reference import (max_gap_frames_of, assemble, hand_points, proximal_angles, raw_angles,
-                                                  thumb_cmc_angles)
+from handcal.calibration.angles.reference import (angles_of_tracks, hand_points, max_gap_frames_of)
 from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
@@ -95,14 +94,8 @@ def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, f
                refit=(0, 1, 2), kind=None, use_coupling: bool = False) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData), relative to `static`
     (`handcal.calibration.angles.reference.static_reference`)."""
-    c = personalised.centres
     tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling)
-    raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
-    raw = proximal_angles(raw, pts, c, modes, max_gap_frames_of(markers))
-    if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
-        raw["thumb_cmc_fe"], raw["thumb_cmc_abad"] = thumb_cmc_angles(raw["_thumb_u"], static["_thumb_u0"], c.cmc,
-                                                                      c.mcp["ring"])
-    return assemble(raw, static, markers.time_s, markers)
+    return angles_of_tracks(tracks, pts, markers, personalised, static, modes)
 
 
 def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,

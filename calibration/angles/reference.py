@@ -292,9 +292,15 @@ def _masked(raw: dict, markers, modes) -> dict:
 
 def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
-    c = personalised.centres
     pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
-    tracks = digit_tracks(c, pts, markers.n_frames, max_gap_frames_of(markers))
+    tracks = digit_tracks(personalised.centres, pts, markers.n_frames, max_gap_frames_of(markers))
+    return angles_of_tracks(tracks, pts, markers, personalised, static, modes)
+
+
+def angles_of_tracks(tracks: dict, pts: dict, markers, personalised, static: dict, modes=None) -> AngleTable:
+    """AngleTable of one trial from its digits' joint-centre tracks (`digit_tracks`, or the joint fit's) and its
+    hand-frame points `pts` (label -> (N, 3) mm), relative to `static` (`static_reference`)."""
+    c = personalised.centres
     raw = raw_angles(tracks, c.mcp["ring"], c.cmc, static.get("_thumb_u0"))
     raw = proximal_angles(raw, pts, c, modes, max_gap_frames_of(markers))
     if modes and modes.get("thumb") == "proximal" and static.get("_thumb_u0") is not None:
