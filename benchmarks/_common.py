@@ -97,3 +97,13 @@ def probe_cost(probe: str, variants: dict, session, work, repeats: int) -> dict:
             best[k] = [min(best[k][0], wall), min(best[k][1], cpu)]
     return best
 
+
+def map_jobs(fn, jobs: list, n_jobs: int) -> list:
+    """[fn(job) for job in jobs], in `n_jobs` worker processes when more than one (fn: a module-level function)."""
+    if n_jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(n_jobs) as ex:
+            return list(ex.map(fn, jobs))
+    return [fn(j) for j in jobs]
+

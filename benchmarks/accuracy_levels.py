@@ -19,13 +19,12 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import errors, read_angle_csv, run  # noqa: E402
+from _common import errors, map_jobs, read_angle_csv, run  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 METHODS = ("reference", "ik", "glove")
@@ -122,11 +121,7 @@ def main():
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [(s, h, lv, sw, tmp, trees) for lv in args.levels for sw in swaps for s, h in subjects]
-        if args.jobs > 1:
-            with ProcessPoolExecutor(args.jobs) as ex:
-                results = list(ex.map(_one, jobs))
-        else:
-            results = [_one(j) for j in jobs]
+        results = map_jobs(_one, jobs, args.jobs)
     print(f"subjects (seed:hand mm) {' '.join(args.subjects)}, nominal deviations, coupling wide, occlusion 2 %; "
           f"{len(jobs)} sessions in {time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")

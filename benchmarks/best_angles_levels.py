@@ -21,13 +21,12 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import errors, read_angle_csv, run  # noqa: E402
+from _common import errors, map_jobs, read_angle_csv, run  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, rms, simulate  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
@@ -140,11 +139,7 @@ def main():
     t0, load0 = time.time(), os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [(s, h, lv, tmp, args.variants, args.glove) for lv in args.levels for s, h in subjects]
-        if args.jobs > 1:
-            with ProcessPoolExecutor(args.jobs) as ex:
-                results = list(ex.map(_one, jobs))
-        else:
-            results = [_one(j) for j in jobs]
+        results = map_jobs(_one, jobs, args.jobs)
     print(f"subjects (seed:hand mm) {' '.join(args.subjects)}, no label swaps; {len(jobs)} sessions in "
           f"{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     methods = ["reference"] + list(args.variants) + (list(GLOVE_RUNS) if args.glove else [])
