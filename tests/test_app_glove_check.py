@@ -104,6 +104,7 @@ def test_a_flat_sensor_accepted_as_broken_is_written_to_glove_broken_sensors(qtb
         g = c.devices.simulated_hand.glove
         i = SENSORS_5DT14.index("ring_far")
         g.gain[i], g.offset[i], g.noise_counts[i], g.step[i] = 0.0, 1234.0, 0.0, 1.0   # flat at 1234 counts
+        g.warmup.d[i] = 0.0                                                             # a dead sensor does not warm
         _run(w, 20)
         s = {x.sensor: x for x in c.glove_checks.report.sensors}
         assert s["ring_far"].state == "dead"

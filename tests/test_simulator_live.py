@@ -171,3 +171,29 @@ def test_live_glove_lags_by_true_lag():
     assert glove.lag_s == g.lag_s
     tracker = SimulatedTracker(hand, occlusion=0.05)
     assert tracker.hand is hand and tracker.description.startswith("simulated")
+
+
+@pytest.mark.parametrize("drift", [40.0, 0.0])
+def test_live_glove_warms_to_the_skin_over_simulated_time(drift):
+    """The wizard's simulated glove drifts as a real one warming up does (warmup.WarmupDrift over the time
+    since the hand was created, the donning); 0: a glove that was warm already stays put at a held pose."""
+    hand = SimulatedHand(seed=2, speed=math.inf, kind="static", glove_drift=drift)
+    glove = SimulatedGlove(hand)
+    hand.clock.pause_at(0.0)
+    g = hand.glove
+    i = int(np.argmax(np.abs(g.warmup.d)))
+    glove.start()
+    try:
+        hand.clock.step(10.0)
+        tg, raw = glove.buffer.latest(100000)
+        early = raw[hand.sim_time(tg) < 10.0, i].mean()
+        hand.clock.step(290.0)
+    finally:
+        glove.stop()
+    tg, raw = glove.buffer.latest(100000)
+    late = raw[hand.sim_time(tg) > 290.0, i].mean()
+    expected = g.warmup.offset(np.array([295.0]))[0, i] - g.warmup.offset(np.array([5.0]))[0, i]
+    assert abs(g.warmup.d[i]) == drift
+    assert abs((late - early) - expected) < 2.0         # counts; the pose is held, so only the warm-up moves it
+    if drift:
+        assert abs(expected) > 10.0

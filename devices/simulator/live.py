@@ -32,6 +32,7 @@ from handcal.devices.simulator.glove_model import GloveModel
 from handcal.devices.simulator.movements import DEFAULT_DURATIONS, HELD_DURATIONS, CheckMovement, Movement, is_check_kind
 from handcal.devices.simulator.signals import smoothstep
 from handcal.devices.simulator.subject import VirtualSubject
+from handcal.devices.simulator.warmup import WarmupDrift
 from handcal.devices.simulator.tracker_model import NOISE_MM, RATE_HZ, occlusion_mask
 from handcal.devices.live.sources import StreamSource
 from handcal.core.trial_kinds import TRIAL_KINDS
@@ -205,14 +206,18 @@ class SimClock:
 class SimulatedHand:
     """The shared virtual hand: subject, glove model, movement schedule, clock.
 
-    `SimulatedHand(subject=None, seed=0, donning_seed=None, speed=1.0, kind="static")`.
+    `SimulatedHand(subject=None, seed=0, donning_seed=None, speed=1.0, kind="static", glove_drift=None)`.
+    The glove is put on when the hand is created and warms to the skin from then on, as a real one does
+    (`warmup.WarmupDrift` over simulated time): `glove_drift` is its largest sensor's move in counts
+    (None: drawn per glove and donning over the range gloves span; 0: a glove that was warm already).
     """
 
     def __init__(self, subject: VirtualSubject | None = None, seed: int = 0, donning_seed: int | None = None,
-                 speed: float = 1.0, kind: str = "static", wall=time.monotonic):
+                 speed: float = 1.0, kind: str = "static", wall=time.monotonic, glove_drift: float | None = None):
         self.subject = subject if subject is not None else VirtualSubject(seed)
         self.seed = int(seed)
-        self.glove = GloveModel(seed, seed if donning_seed is None else donning_seed)
+        don = seed if donning_seed is None else donning_seed
+        self.glove = GloveModel(seed, don, warmup=WarmupDrift(seed, don, glove_drift))
         self.clock = SimClock(speed, wall=wall)
         self._t0 = wall()
         self._lock = threading.Lock()
@@ -459,14 +464,15 @@ class SimulatedGlove(_SimulatedSource):
             times = glove.sample_times(t_end - t_next + 1e-9, self._rng, start=0.0) + t_next
             t_next = times[-1] + (1.0 / glove.rate_hz) * float(np.clip(1.0 + 0.1 * self._rng.standard_normal(), 0.5, 1.8))
             q = self.hand.angles(times - glove.lag_s)
-            counts, self._hyst = glove.raw(kin.spec_angles(q), self._rng, self._hyst)
+            counts, self._hyst = glove.raw(kin.spec_angles(q), self._rng, self._hyst, t_session=times)
             self._emit(self.hand.stamp(times), counts[:, self._hw].astype(float))
             if self._after_block(stop, times[-1], t_next):
                 return
 
 
 def simulated_devices(seed: int = 0, speed: float = 1.0, subject: VirtualSubject | None = None,
-                      donning_seed: int | None = None, occlusion: float = 0.0):
-    """(SimulatedTracker, SimulatedGlove) sharing one SimulatedHand (one subject, schedule and clock)."""
-    hand = SimulatedHand(subject, seed=seed, donning_seed=donning_seed, speed=speed)
+                      donning_seed: int | None = None, occlusion: float = 0.0, glove_drift: float | None = None):
+    """(SimulatedTracker, SimulatedGlove) sharing one SimulatedHand (one subject, schedule and clock;
+    glove_drift: the glove's warm-up, see SimulatedHand)."""
+    hand = SimulatedHand(subject, seed=seed, donning_seed=donning_seed, speed=speed, glove_drift=glove_drift)
     return SimulatedTracker(hand, occlusion=occlusion), SimulatedGlove(hand)
