@@ -35,3 +35,53 @@ def test_refine_along_finds_the_mcp_centre_on_the_hinge_axis():
     assert abs(f.centre_[1] - MCP[1]) < 0.3
     small = turn(ab / 4)                                     # +-2 deg: too little to tell
     assert not InvariantPointFit().fit(mp, md, mt, prior).refine_along(*small, axis=(0.0, 1.0, 0.0))
+
+
+def _drifting_finger(seed=0):
+    """20 s of MCP flexion (0-80 deg, a 4.5 s cycle) at 60 Hz whose markers slide slowly along the line from
+    the MCP centre, about 1 mm each (the skin drifting over the bone), 0.1 mm noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, 20.0, 1 / 60)
+    mp, md, mt, _, _ = finger(40 * (1 - np.cos(2 * np.pi * t / 4.5)), np.full_like(t, 2.0), np.full_like(t, 1.0))
+    out = []
+    for m in (mp, md, mt):
+        f, ph = rng.uniform(0.01, 0.08), rng.uniform(0, 2 * np.pi)
+        drift = 1.2 * np.sin(2 * np.pi * f * t + ph) + rng.uniform(-0.6, 0.6) * t / 20.0
+        u = (m - MCP) / np.linalg.norm(m - MCP, axis=1, keepdims=True)
+        out.append(m + drift[:, None] * u)
+    return t, out
+
+
+def test_mcp_centre_with_drifting_radii_is_recovered_when_the_radii_may_drift():
+    """Known answer: markers whose distances from the MCP centre drift by about a millimetre over the take move
+    the constant-radius sphere fit by over a millimetre; the fit whose radii may follow a slow drift
+    (time_s given) recovers the centre within a few tenths."""
+    prior = MCP + np.array([3.0, 1.5, 2.0])
+    worst_old, worst_new = 0.0, 0.0
+    for seed in range(4):
+        t, (mp, md, mt) = _drifting_finger(seed)
+        old = InvariantPointFit().fit(mp, md, mt, prior)
+        new = InvariantPointFit().fit(mp, md, mt, prior, time_s=t)
+        worst_old = max(worst_old, float(np.hypot(*(old.centre_ - MCP)[[0, 2]])))
+        worst_new = max(worst_new, float(np.hypot(*(new.centre_ - MCP)[[0, 2]])))
+        assert abs(new.centre_[1] - MCP[1] - 1.5) < 0.5        # along the hinge axis: still the prior's
+    assert worst_old > 1.0, worst_old
+    assert worst_new < 0.3, worst_new
+
+
+def test_radius_drift_basis_degree_follows_the_take_duration():
+    from handcal.calibration.cor.sphere import radius_drift_basis
+
+    assert radius_drift_basis(np.linspace(0, 20, 1200)).shape == (1200, 6)    # 2 x 20 s / 8 s -> degree 5
+    assert radius_drift_basis(np.linspace(0, 3, 180)).shape == (180, 1)       # shorter than half a period: constant
+    b = radius_drift_basis(np.linspace(5, 25, 100))
+    assert np.allclose(b[:, 0], 1.0) and np.isclose(b[0, 1], -1.0) and np.isclose(b[-1, 1], 1.0)
+
+
+def test_constant_radii_fit_the_same_with_or_without_time():
+    t = np.arange(0, 20.0, 1 / 60)
+    mp, md, mt, _, _ = finger(40 * (1 - np.cos(2 * np.pi * t / 4.5)), np.full_like(t, 2.0), np.full_like(t, 1.0))
+    prior = MCP + np.array([3.0, 1.5, 2.0])
+    a = InvariantPointFit().fit(mp, md, mt, prior).centre_
+    b = InvariantPointFit().fit(mp, md, mt, prior, time_s=t).centre_
+    assert np.abs(a - MCP)[[0, 2]].max() < 0.2 and np.abs(b - MCP)[[0, 2]].max() < 0.2

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from handcal.calibration.cor.fit_quality import FORMAT_VERSION, FitQuality, as_list, judge
-from handcal.calibration.cor.sphere import gamage_lasenby, gl_normal
+from handcal.calibration.cor.sphere import gamage_lasenby, gl_normal, radius_drift_basis
 from handcal.calibration.cor.weights import weighted_mean, inverse_frequency_weights
 from handcal.hand_model.geometry import normalise
 
@@ -57,7 +57,10 @@ class InvariantPointFit:
         u = np.linalg.solve(a, b)
         return u[:3], u[3:]
 
-    def fit(self, pip, dip, tip, prior, weights=None) -> "InvariantPointFit":
+    def fit(self, pip, dip, tip, prior, weights=None, time_s=None) -> "InvariantPointFit":
+        """time_s (N,) s, the frames' times: with it (method "sphere") each marker's distance from the centre
+        may drift slowly over the take (`sphere.radius_drift_basis`), as the skin under it does; without it
+        the distances are constant."""
         r, t = finger_frames(pip, dip, tip)
         good = np.isfinite(r).all(axis=(1, 2)) & np.isfinite(t).all(axis=1)
         r, t = r[good], t[good]
@@ -74,15 +77,16 @@ class InvariantPointFit:
             w = inverse_frequency_weights(elev) if self.weighted else np.ones(n)
         if n < 3:
             return self
+        basis = None if time_s is None else radius_drift_basis(np.asarray(time_s, float)[good])
         try:
-            self._fit_centre(pip, dip, tip, r, t, w, good, n, prior, elev)
+            self._fit_centre(pip, dip, tip, r, t, w, good, n, prior, elev, basis)
         except np.linalg.LinAlgError:       # the finger only translated: no point is invariant to its motion
             self.centre_, self.centre_finger_ = np.full(3, np.nan), np.full(3, np.nan)
             rom = float(np.rad2deg(np.ptp(elev))) if n else 0.0
             self.quality_ = judge(np.nan, np.nan, rom, n, self.min_rom_deg, self.min_frames)
         return self
 
-    def _fit_centre(self, pip, dip, tip, r, t, w, good, n, prior, elev) -> None:
+    def _fit_centre(self, pip, dip, tip, r, t, w, good, n, prior, elev, basis=None) -> None:
         """The fit proper (sets centre_, centre_finger_, quality_); np.linalg.LinAlgError where it is singular."""
         rng = np.random.default_rng(self.seed)
         if self.method == "score":
@@ -93,7 +97,7 @@ class InvariantPointFit:
                      for k in (rng.integers(0, n, n) for _ in range(self.n_boot))]
         else:
             pts = np.stack([pip, dip, tip], axis=1)[good]
-            self.centre_ = gamage_lasenby(pts, w, prior, self.reg)
+            self.centre_ = gamage_lasenby(pts, w, prior, self.reg, basis=basis)
             self.centre_finger_ = np.full(3, np.nan)
             dist = np.linalg.norm(pts - self.centre_, axis=2)
             seen = np.isfinite(dist)
@@ -101,7 +105,7 @@ class InvariantPointFit:
                              for p in range(dist.shape[1])])
             dev = np.where(seen, dist - mean[None], 0.0)
             rms = float(np.sqrt((w[:, None] * dev ** 2).sum() / (3 * w.sum())))
-            boots = [gamage_lasenby(pts[k], w[k], prior, self.reg)
+            boots = [gamage_lasenby(pts[k], w[k], prior, self.reg, basis=None if basis is None else basis[k])
                      for k in (rng.integers(0, n, n) for _ in range(self.n_boot))]
         spread = float(np.sqrt(((np.array(boots) - self.centre_) ** 2).sum(1).mean()))
         rom = float(np.rad2deg(np.ptp(elev)))

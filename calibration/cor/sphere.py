@@ -10,9 +10,29 @@ from handcal.calibration.cor.weights import weighted_mean, inverse_frequency_wei
 from handcal.hand_model.geometry import normalise
 
 
-def gl_normal(points, w=None):
+RADIUS_DRIFT_PERIOD_S = 8.0   # the shortest period a marker's radius may drift with (`radius_drift_basis`)
+RADIUS_DRIFT_MAX_DEGREE = 12
+
+
+def radius_drift_basis(time_s, period_s: float = RADIUS_DRIFT_PERIOD_S,
+                       max_degree: int = RADIUS_DRIFT_MAX_DEGREE) -> np.ndarray:
+    """(N, K) Legendre polynomials in time (s, (N,)) over the take, of the degree that follows a drift of
+    period `period_s` or slower: 2 x duration / period_s (at most max_degree; 0, a constant, for a take
+    shorter than half the period). The skin under a marker drifts over the bone by about a millimetre within
+    seconds to minutes (`docs/error-budget.md`), slower than the calibration movements cycle (about 4.5 s):
+    a radius that may follow such a basis takes the drift and leaves the movement to the centre."""
+    t = np.asarray(time_s, float)
+    span = float(np.nanmax(t) - np.nanmin(t)) if t.size else 0.0
+    deg = int(min(max_degree, max(0, np.floor(2.0 * span / period_s))))
+    tau = 2.0 * (t - np.nanmin(t)) / span - 1.0 if span > 0 else np.zeros_like(t)
+    return np.polynomial.legendre.legvander(tau, deg)
+
+
+def gl_normal(points, w=None, basis=None):
     """The Gamage-Lasenby normal equations A c = b (A (3,3), b (3,)) of points (N, P, 3), NaN dropped per
-    marker, weights (N,): each marker keeps its own radius."""
+    marker, weights (N,): each marker keeps its own radius. basis (N, K), e.g. `radius_drift_basis`: each
+    marker's squared radius may vary over the frames as a combination of its columns (a slow skin drift
+    along the bone) instead of staying constant; still linear (the radius terms are projected out)."""
     pts = np.asarray(points, float)
     n = pts.shape[0]
     w = np.ones(n) if w is None else np.asarray(w, float)
@@ -21,22 +41,33 @@ def gl_normal(points, w=None):
     for p in range(pts.shape[1]):
         v = pts[:, p]
         ok = np.isfinite(v).all(axis=1) & (w > 0)
-        if ok.sum() < 4:
+        k = 1 if basis is None else basis.shape[1]
+        if ok.sum() < 3 + k:
             continue
         vv, ww = v[ok], w[ok]
-        vbar = weighted_mean(vv, ww)
         s2 = (vv ** 2).sum(axis=1)
-        a += 2 * (weighted_mean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
-        b += weighted_mean(s2[:, None] * vv, ww) - weighted_mean(s2, ww) * vbar
+        if basis is None:
+            vbar = weighted_mean(vv, ww)
+            a += 2 * (weighted_mean(vv[:, :, None] * vv[:, None, :], ww) - np.outer(vbar, vbar))
+            b += weighted_mean(s2[:, None] * vv, ww) - weighted_mean(s2, ww) * vbar
+            continue
+        # the weighted residuals of v and |v|^2 once the basis is regressed out of them
+        bb, sw = basis[ok], np.sqrt(ww)[:, None]
+        x = np.column_stack([vv, s2])
+        coef = np.linalg.lstsq(bb * sw, x * sw, rcond=None)[0]
+        r = x - bb @ coef
+        a += 2 * np.einsum("n,ni,nj->ij", ww, r[:, :3], r[:, :3]) / ww.sum()
+        b += np.einsum("n,n,ni->i", ww, r[:, 3], r[:, :3]) / ww.sum()
     return a, b
 
 
-def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: float = 0.05) -> np.ndarray:
+def gamage_lasenby(points, w=None, prior=None, reg: float = 1e-3, weak_ratio: float = 0.05,
+                   basis=None) -> np.ndarray:
     """Closed-form sphere centre (3,) of P markers: points (N, P, 3), NaN dropped per marker, weights (N,).
     prior (3,): decides what the motion leaves undetermined: when the weakest direction of A has less
     than `weak_ratio` of the strongest (a hinge), the centre's component along it is the prior's; otherwise
-    a small Tikhonov pull (reg x trace) toward it."""
-    a, b = gl_normal(points, w)
+    a small Tikhonov pull (reg x trace) toward it. basis (N, K): the radii may drift (`gl_normal`)."""
+    a, b = gl_normal(points, w, basis)
     if prior is not None:
         prior = np.asarray(prior, float)
         ev, vec = np.linalg.eigh(a)

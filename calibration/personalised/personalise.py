@@ -193,8 +193,8 @@ def _fitting(data: dict, names: dict, hl: float, pw: float) -> _Fitting:
 
 def _mcp_centres(fitting: _Fitting, data: dict) -> None:
     """Each finger's MCP centre (3,) mm from the mcp_fe trial (`InvariantPointFit` of its PIP, DIP, TIP
-    markers, prior 11 mm below the static MCP marker), placed along its flexion axis by the abad trial where
-    there is one; kept anthropometric where the fit saw fewer than 10 frames."""
+    markers, each at a distance that may drift slowly over the take, prior 11 mm below the static MCP
+    marker), placed along its flexion axis by the abad trial where there is one; kept anthropometric where the fit saw fewer than 10 frames."""
     centres, prov, notes = fitting.centres, fitting.prov, fitting.notes
     mcp_trial = data.get("mcp_fe")
     if mcp_trial is None:
@@ -210,7 +210,8 @@ def _mcp_centres(fitting: _Fitting, data: dict) -> None:
         prior = fitting.st_hand[mcp_l] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0])
         if not np.isfinite(prior).all():
             prior = fitting.model.fingers[f].mcp
-        fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior)
+        # the markers' distances from the centre may drift over the take, as the skin under them does
+        fit = InvariantPointFit().fit(pts[pip_l], pts[dip_l], pts[tip_l], prior, time_s=mcp_trial.time_s)
         if more is not None and fit.refine_along(more[pip_l], more[dip_l], more[tip_l], (0.0, 1.0, 0.0)):
             prov[f"{f}.mcp_lateral"] = fitting.src("abad")
         fitting.quality[f"{f}.mcp"] = fit.quality_

@@ -1,0 +1,170 @@
+"""The structure of the reference method's finger MCP f-e error (issue 24): per finger and session, how much is a
+constant offset over the session, a gain (slope of estimate against truth - 1), per-take offsets, and what is
+left within the takes. RMS in degrees over every non-static take's frames (each part's RMS over the same frames;
+the four are orthogonal by construction: offset, then gain, then take means of what is left, then the rest).
+
+    .venv/bin/python benchmarks/mcp_fe_structure.py [--subjects 0:140 2:190] [--levels nominal noisy]
+                                                    [--columns mcp_fe] [--diag]
+
+--diag adds the diagnostics (the simulator's truth substituted for one quantity at a time, never in the
+shipped estimator): 'static zero' (each column's zero the value that makes the static take's error vanish) and
+'true frame' (the markers put in the hand frame by the simulator's true pose instead of the dorsum fit).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import read_angle_csv, run  # noqa: E402
+from handcal.hand_model.digits import FINGERS  # noqa: E402
+
+
+def decompose(errs, truth) -> dict:
+    """errs, truth: [per-take (N,) deg] of one column -> {part: RMS deg} over all their frames."""
+    e = np.concatenate(errs)
+    t = np.concatenate(truth)
+    n = e.size
+    off = e.mean()
+    tc = t - t.mean()
+    g = float((tc @ (e - off)) / (tc @ tc)) if (tc @ tc) > 0 else 0.0
+    gain_part = g * tc
+    r = e - off - gain_part
+    take = np.concatenate([np.full(x.size, 0.0) for x in errs])
+    i = 0
+    for x in errs:
+        take[i:i + x.size] = r[i:i + x.size].mean()
+        i += x.size
+    rest = r - take
+    q = lambda v: float(np.sqrt(np.mean(v ** 2))) if n else float("nan")
+    return {"total": q(e), "offset": abs(float(off)), "gain": q(gain_part), "take": q(take), "within": q(rest),
+            "slope": g}
+
+
+def session_errors(session: Path, columns, subst: str | None = None) -> dict:
+    """{column: ([per-take errors], [per-take truth])} of the reference angles of one simulated session."""
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.devices.files.session_io import load_session
+
+    s = load_session(session)
+    truth_dir = Path(str(session) + ".truth")
+    tabs = trial_angles(s, "reference")
+    out = {c: ([], []) for c in columns}
+    for tr in s.trials:
+        if tr.kind == "static" or tr.name not in tabs:
+            continue
+        tab = tabs[tr.name]
+        tt, truth = read_angle_csv(truth_dir / f"{tr.name}.angles.csv")
+        for c in columns:
+            est = tab.values[:, tab.columns.index(c)]
+            ref = np.interp(tab.time_s, tt, truth[c], left=np.nan, right=np.nan)
+            ok = np.isfinite(est) & np.isfinite(ref)
+            out[c][0].append(est[ok] - ref[ok])
+            out[c][1].append(ref[ok])
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--subjects", nargs="+", default=["0:140", "1:170", "2:190", "3:210", "4:230"])
+    ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
+    ap.add_argument("--suffix", default="mcp_fe", help="columns <finger>_<suffix>")
+    ap.add_argument("--keep", default=None, help="keep the simulated sessions in this folder")
+    args = ap.parse_args()
+    cols = [f"{f}_{args.suffix}" for f in FINGERS]
+    t0, load0 = time.time(), os.getloadavg()[0]
+    tmp = tempfile.TemporaryDirectory()
+    work = Path(args.keep or tmp.name)
+    work.mkdir(parents=True, exist_ok=True)
+    pooled = {lv: {p: [] for p in ("total", "offset", "gain", "take", "within")} for lv in args.levels}
+    print("| level | subject | column | total | session offset | gain (slope-1) | per-take offsets | within takes |")
+    print("|---|---|---|---|---|---|---|---|")
+    for lv in args.levels:
+        for sub in args.subjects:
+            seed, hand = int(sub.split(":")[0]), float(sub.split(":")[1])
+            session = work / f"s{seed}_{int(hand)}_{lv}"
+            if not (session / "session.json").exists():
+                run("simulate", session, "--seed", seed, "--nominal", "--hand-length", hand, "--skin", lv,
+                    "--label-swaps", 0)
+            per = session_errors(session, cols)
+            for c in cols:
+                d = decompose(*per[c])
+                for p in pooled[lv]:
+                    pooled[lv][p].append(d[p])
+                print(f"| {lv} | {sub} | {c} | {d['total']:.2f} | {d['offset']:.2f} | {d['gain']:.2f} "
+                      f"({d['slope']:+.3f}) | {d['take']:.2f} | {d['within']:.2f} |", flush=True)
+    print("\nRMS over subjects and fingers of each part (deg):")
+    for lv, parts in pooled.items():
+        print(f"- {lv}: " + ", ".join(f"{p} {np.sqrt(np.mean(np.square(v))):.2f}" for p, v in parts.items()))
+    print(f"\n{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()
+
+
+# ----------------------------------------------------------------------------- diagnostics (truth substituted)
+def _true_to_est(frame, geometry) -> tuple:
+    """(R, t) taking the simulator's true hand frame onto the estimator's (Kabsch of the static dorsum markers)."""
+    from handcal.hand_model.geometry import kabsch
+    from handcal.hand_model.marker_labels import DORSUM_LABELS
+
+    true = np.array([geometry["static_markers_hand_frame"][lab] for lab in DORSUM_LABELS])
+    r, t = kabsch(frame.template_, true[None])
+    return r[0], t[0]
+
+
+def diag_session(session: Path, cols) -> dict:
+    """{variant: {column: ([errors], [truth])}} of the reference MCP f-e with one quantity at a time from the truth."""
+    import copy
+    import json
+
+    from handcal.calibration.angles.determinacy import digit_modes
+    from handcal.calibration.angles.reference import reference_trial, static_reference
+    from handcal.calibration.angles.session_angles import _prepare
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.core.trial_kinds import EXTENDED_KINDS
+    from handcal.devices.files.session_io import load_session, load_trial_markers
+
+    s = load_session(session)
+    truth_dir = Path(str(session) + ".truth")
+    geo = json.loads((truth_dir / "geometry.json").read_text())
+    pers = personalise(s)
+    mk = {t.name: _prepare(load_trial_markers(s, t), s.subject.side, False) for t in s.trials if t.markers}
+    static = mk["static"]
+    modes = digit_modes(static, "skin")
+    ext = [mk[t.name] for t in s.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
+    zero = static_reference(static, pers, ext, modes)
+    r, t = _true_to_est(pers.frame, geo)
+    true_mcp = {f: r @ np.asarray(geo["joint_centres"][f]["mcp"]) + t for f in FINGERS}
+    cen_err = {f: true_mcp[f] - pers.centres.mcp[f] for f in FINGERS}
+    variants = {"shipped": (pers, zero)}
+    p2 = copy.copy(pers)
+    p2.centres = copy.copy(pers.centres)
+    p2.centres.mcp = dict(true_mcp)
+    variants["true MCP centre"] = (p2, static_reference(static, p2, ext, modes))
+    truth = {n: read_angle_csv(truth_dir / f"{n}.angles.csv") for n in mk}
+    out = {}
+    for name, (p, z) in variants.items():
+        tabs = {n: reference_trial(m, p, z, modes) for n, m in mk.items()}
+        res = {c: ([], [], []) for c in cols}
+        for tr in s.trials:
+            if tr.name not in tabs:
+                continue
+            tab = tabs[tr.name]
+            tt, tv = truth[tr.name]
+            for c in cols:
+                est = tab.values[:, tab.columns.index(c)]
+                ref = np.interp(tab.time_s, tt, tv[c], left=np.nan, right=np.nan)
+                ok = np.isfinite(est) & np.isfinite(ref)
+                res[c][0].append(est[ok] - ref[ok])
+                res[c][1].append(ref[ok])
+                res[c][2].append(tr.name)
+        out[name] = res
+    return out, cen_err
