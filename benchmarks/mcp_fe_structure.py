@@ -6,9 +6,8 @@ the four are orthogonal by construction: offset, then gain, then take means of w
     .venv/bin/python benchmarks/mcp_fe_structure.py [--subjects 0:140 2:190] [--levels nominal noisy]
                                                     [--columns mcp_fe] [--diag]
 
---diag adds the diagnostics (the simulator's truth substituted for one quantity at a time, never in the
-shipped estimator): 'static zero' (each column's zero the value that makes the static take's error vanish) and
-'true frame' (the markers put in the hand frame by the simulator's true pose instead of the dorsum fit).
+--diag adds the diagnostic (the simulator's truth substituted, never in the shipped estimator): the same
+decomposition with the MCP centres the simulator's instead of the mcp_fe fit, and the fitted centres' error.
 """
 from __future__ import annotations
 
@@ -44,7 +43,7 @@ def decompose(errs, truth) -> dict:
     rest = r - take
     q = lambda v: float(np.sqrt(np.mean(v ** 2))) if n else float("nan")
     return {"total": q(e), "offset": abs(float(off)), "gain": q(gain_part), "take": q(take), "within": q(rest),
-            "slope": g}
+            "slope": g, "at_rest": float(off - g * t.mean())}
 
 
 def session_errors(session: Path, columns, subst: str | None = None) -> dict:
@@ -76,6 +75,7 @@ def main():
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
     ap.add_argument("--suffix", default="mcp_fe", help="columns <finger>_<suffix>")
     ap.add_argument("--keep", default=None, help="keep the simulated sessions in this folder")
+    ap.add_argument("--diag", action="store_true", help="also with the true MCP centres (a diagnostic)")
     args = ap.parse_args()
     cols = [f"{f}_{args.suffix}" for f in FINGERS]
     t0, load0 = time.time(), os.getloadavg()[0]
@@ -83,8 +83,9 @@ def main():
     work = Path(args.keep or tmp.name)
     work.mkdir(parents=True, exist_ok=True)
     pooled = {lv: {p: [] for p in ("total", "offset", "gain", "take", "within")} for lv in args.levels}
-    print("| level | subject | column | total | session offset | gain (slope-1) | per-take offsets | within takes |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| level | subject | column | total | session offset | gain (slope-1) | per-take offsets | within takes "
+          "| error at rest (e = a + g truth: a) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for lv in args.levels:
         for sub in args.subjects:
             seed, hand = int(sub.split(":")[0]), float(sub.split(":")[1])
@@ -98,10 +99,29 @@ def main():
                 for p in pooled[lv]:
                     pooled[lv][p].append(d[p])
                 print(f"| {lv} | {sub} | {c} | {d['total']:.2f} | {d['offset']:.2f} | {d['gain']:.2f} "
-                      f"({d['slope']:+.3f}) | {d['take']:.2f} | {d['within']:.2f} |", flush=True)
+                      f"({d['slope']:+.3f}) | {d['take']:.2f} | {d['within']:.2f} | {d['at_rest']:+.2f} |", flush=True)
     print("\nRMS over subjects and fingers of each part (deg):")
     for lv, parts in pooled.items():
         print(f"- {lv}: " + ", ".join(f"{p} {np.sqrt(np.mean(np.square(v))):.2f}" for p, v in parts.items()))
+    if args.diag:
+        print("\nDiagnostic, reference_trial directly (no NaN contract): as shipped / with the true MCP centres; "
+              "fitted MCP centre error (true - fitted, mm, RMS over fingers and subjects, x y z):")
+        for lv in args.levels:
+            got = {v: {p: [] for p in ("total", "offset", "gain", "take", "within")} for v in (False, True)}
+            cerr = []
+            for sub in args.subjects:
+                seed, hand = int(sub.split(":")[0]), float(sub.split(":")[1])
+                for v in (False, True):
+                    res, fitted = diag_session(work / f"s{seed}_{int(hand)}_{lv}", cols, v)
+                    if not v:
+                        cerr += list(fitted.values())
+                    for c in cols:
+                        d = decompose(res[c][0], res[c][1])
+                        for p in got[v]:
+                            got[v][p].append(d[p])
+            cells = [", ".join(f"{p} {np.sqrt(np.mean(np.square(got[v][p]))):.2f}" for p in got[v]) for v in (False, True)]
+            print(f"- {lv}: shipped: {cells[0]}; true MCP centres: {cells[1]}; centre error "
+                  + " ".join(f"{x:.2f}" for x in np.sqrt(np.mean(np.square(cerr), axis=0))) + " mm")
     print(f"\n{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
@@ -120,51 +140,57 @@ def _true_to_est(frame, geometry) -> tuple:
     return r[0], t[0]
 
 
-def diag_session(session: Path, cols) -> dict:
-    """{variant: {column: ([errors], [truth])}} of the reference MCP f-e with one quantity at a time from the truth."""
-    import copy
+def diag_session(session: Path, cols, true_centre: bool = False) -> tuple:
+    """({column: ([errors], [truth], [take names])}, {finger: true - fitted MCP centre (3,) mm}) of the reference
+    angles of one session, computed as the shipped estimator does; true_centre: with the MCP centres the
+    simulator's (`_true_to_est`) put in place of the mcp_fe fit before the rest of the personalisation (a
+    diagnostic: the shipped estimator never sees the truth)."""
     import json
 
     from handcal.calibration.angles.determinacy import digit_modes
     from handcal.calibration.angles.reference import reference_trial, static_reference
-    from handcal.calibration.angles.session_angles import _prepare
-    from handcal.calibration.personalised.personalise import personalise
-    from handcal.core.trial_kinds import EXTENDED_KINDS
+    from handcal.calibration.personalised import personalise as per
+    from handcal.core.trial_kinds import EXTENDED_KINDS, FINGER_REST_KINDS
     from handcal.devices.files.session_io import load_session, load_trial_markers
 
     s = load_session(session)
     truth_dir = Path(str(session) + ".truth")
     geo = json.loads((truth_dir / "geometry.json").read_text())
-    pers = personalise(s)
-    mk = {t.name: _prepare(load_trial_markers(s, t), s.subject.side, False) for t in s.trials if t.markers}
-    static = mk["static"]
-    modes = digit_modes(static, "skin")
+    fitted = {}
+    shipped = per._mcp_centres
+
+    def mcp_centres(fitting, data):
+        shipped(fitting, data)
+        r, t = _true_to_est(fitting.frame, geo)
+        for f in FINGERS:
+            true = r @ np.asarray(geo["joint_centres"][f]["mcp"]) + t
+            fitted[f] = true - fitting.centres.mcp[f]
+            if true_centre:
+                fitting.centres.mcp[f] = true
+    per._mcp_centres = mcp_centres
+    try:
+        pers = per.personalise(s)
+    finally:
+        per._mcp_centres = shipped
+    right = (lambda m: m.mirrored()) if s.subject.side == "left" else (lambda m: m)
+    mk = {t.name: right(load_trial_markers(s, t)) for t in s.trials if t.markers}
+    first = [t for t in s.of_kind("static") if t.markers][0].name
+    modes = digit_modes(mk[first], "skin")
     ext = [mk[t.name] for t in s.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-    zero = static_reference(static, pers, ext, modes)
-    r, t = _true_to_est(pers.frame, geo)
-    true_mcp = {f: r @ np.asarray(geo["joint_centres"][f]["mcp"]) + t for f in FINGERS}
-    cen_err = {f: true_mcp[f] - pers.centres.mcp[f] for f in FINGERS}
-    variants = {"shipped": (pers, zero)}
-    p2 = copy.copy(pers)
-    p2.centres = copy.copy(pers.centres)
-    p2.centres.mcp = dict(true_mcp)
-    variants["true MCP centre"] = (p2, static_reference(static, p2, ext, modes))
-    truth = {n: read_angle_csv(truth_dir / f"{n}.angles.csv") for n in mk}
-    out = {}
-    for name, (p, z) in variants.items():
-        tabs = {n: reference_trial(m, p, z, modes) for n, m in mk.items()}
-        res = {c: ([], [], []) for c in cols}
-        for tr in s.trials:
-            if tr.name not in tabs:
-                continue
-            tab = tabs[tr.name]
-            tt, tv = truth[tr.name]
-            for c in cols:
-                est = tab.values[:, tab.columns.index(c)]
-                ref = np.interp(tab.time_s, tt, tv[c], left=np.nan, right=np.nan)
-                ok = np.isfinite(est) & np.isfinite(ref)
-                res[c][0].append(est[ok] - ref[ok])
-                res[c][1].append(ref[ok])
-                res[c][2].append(tr.name)
-        out[name] = res
-    return out, cen_err
+    rest = [mk[t.name] for t in s.trials if t.markers and t.kind in FINGER_REST_KINDS and not t.validation
+            and t.name != first]
+    zero = static_reference(mk[first], pers, ext, modes, rest)
+    res = {c: ([], [], []) for c in cols}
+    for tr in s.trials:
+        if tr.name not in mk or tr.kind == "static" and tr.name == first:
+            continue
+        tab = reference_trial(mk[tr.name], pers, zero, modes)
+        tt, tv = read_angle_csv(truth_dir / f"{tr.name}.angles.csv")
+        for c in cols:
+            est = tab.values[:, tab.columns.index(c)]
+            ref = np.interp(tab.time_s, tt, tv[c], left=np.nan, right=np.nan)
+            ok = np.isfinite(est) & np.isfinite(ref)
+            res[c][0].append(est[ok] - ref[ok])
+            res[c][1].append(ref[ok])
+            res[c][2].append(tr.name)
+    return res, fitted

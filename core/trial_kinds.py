@@ -23,6 +23,7 @@ HELD_KINDS = ("fist", "grasp_cylinder")          # held poses the subject repeat
 TRIAL_KINDS = MOVEMENT_KINDS + HELD_KINDS
 EXTENDED_KINDS = ("mcp_fe", "abad")              # PIP and DIP held extended by the protocol
 ZERO_KINDS = ("static",) + EXTENDED_KINDS        # PIP and DIP at their zero: the static pose and the extended kinds
+FINGER_REST_KINDS = ("static", "thumb_mcp_ip_fe", "thumb_circumduction")   # the protocol leaves the fingers alone
 
 # the kinds each fit reads
 FIT_KINDS = MOVEMENT_KINDS                                            # the personalised model reads every movement

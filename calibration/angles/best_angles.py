@@ -112,7 +112,7 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     from handcal.calibration.angles.determinacy import digit_modes
     from handcal.calibration.checks.plausibility import flag_angles
     from handcal.calibration.angles.reference import static_reference
-    from handcal.core.trial_kinds import EXTENDED_KINDS
+    from handcal.core.trial_kinds import EXTENDED_KINDS, FINGER_REST_KINDS
     from handcal.devices.files.session_io import load_trial_markers
 
     if personalised.provenance.get("markers_are") == "joint_centres":
@@ -121,12 +121,15 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     load = lambda t: (markers[t.name] if markers is not None and t.name in markers
                       else load_trial_markers(session, t, warnings))
     right = lambda m: m.mirrored() if side == "left" else m
-    static = right(load([t for t in session.of_kind("static") if t.markers][0]))
+    first = [t for t in session.of_kind("static") if t.markers][0]
+    static = right(load(first))
     modes = digit_modes(static, "skin")
     zero = personalised.reference_zero
     if zero is None:
         ext = [right(load(t)) for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-        zero = static_reference(static, personalised, ext, modes)
+        rest = [right(load(t)) for t in session.trials
+                if t.markers and t.kind in FINGER_REST_KINDS and not t.validation and t.name != first.name]
+        zero = static_reference(static, personalised, ext, modes, rest)
     out = {}
     for name, ref in reference.items():
         tr = session.trial(name)

@@ -132,14 +132,18 @@ def max_gap_frames_of(markers) -> int:
     return max_gap_frames(markers.rate_hz)
 
 
-def static_reference(static_markers, personalised, extended=(), modes=None) -> dict:
+def static_reference(static_markers, personalised, extended=(), modes=None, rest=()) -> dict:
     """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'.
 
     extended: MarkerData of trials in which the protocol keeps PIP and DIP extended (`mcp_fe`, `abad`,
     non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
     of these), so the slow skin drift of several epochs averages instead of the static trial's alone. The
     thumb's zero (MCP, IP and the metacarpal direction '_thumb_u0') averages the same way over the epochs in
-    which the thumb was seen resting near the static pose (`_thumb_rest_zero`)."""
+    which the thumb was seen resting near the static pose (`_thumb_rest_zero`).
+
+    rest: MarkerData of takes in which the protocol leaves the fingers alone (`FINGER_REST_KINDS`: a closing
+    static take, the thumb's takes): each finger's MCP f-e zero is the mean of the static's median and those
+    of the takes in which that finger was seen resting near the static pose (`_finger_rest_zero`)."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, max_gap_frames_of(static_markers))
@@ -163,7 +167,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None) -> d
                 epochs[col].append(float(np.median(v)))
     for col, meds in epochs.items():
         ref[col] = float(np.mean(meds))
-    return ref | _thumb_rest_zero(ref, extended_raw)
+    return ref | _thumb_rest_zero(ref, extended_raw) | _finger_rest_zero(ref, _rest_raw(rest, personalised, modes))
 
 
 THUMB_REST_SPREAD_DEG = 12.0   # a thumb epoch rests if its MCP and IP (10th-90th percentile) move less than this
@@ -215,6 +219,54 @@ def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
                 dirs.append(med)
         if len(dirs) > 1:
             out["_thumb_u0"] = normalise(np.mean(dirs, axis=0))
+    return out
+
+
+FINGER_REST_SPREAD_DEG = 5.0   # a finger rests in a take if its MCP f-e (10th-90th percentile) moves less than this,
+FINGER_REST_NEAR_DEG = 5.0     # ... its median lies within this of the static's (else it was held elsewhere)
+FINGER_REST_PIP_NEAR_DEG = 12.0  # ... and its PIP's median within this of the static's (not curled; PIP reads noisier)
+
+
+def _rest_raw(rest, personalised, modes) -> list:
+    """The raw angles (`raw_angles`, masked) of each take in `rest` (MarkerData)."""
+    c = personalised.centres
+    out = []
+    for m in rest:
+        p = hand_points(m, personalised.frame, DIGIT_LABELS)
+        tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m))
+        out.append(_masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, max_gap_frames_of(m)), m, modes))
+    return out
+
+
+def _finger_rest_zero(ref: dict, rest_raw: list) -> dict:
+    """Each finger's MCP f-e zero averaged over its resting takes: {'<finger>_mcp_fe': rad} (only the fingers
+    seen resting in at least one take besides the static; else {}).
+
+    The MCP f-e is the elevation of the proximal phalanx, read from the PIP marker 30-50 mm from the MCP
+    centre: a millimetre of drift of that marker over the bone turns it by 1-2 deg, and the static take's
+    drift is inherited by every take through the zero (`docs/error-budget.md`, "MCP f-e traced"). Where the
+    finger rests in a take that leaves it alone (a closing static, the thumb's takes: still, near the static
+    pose: its MCP f-e still, its PIP near the static's), that take's median is another sample of the same zero under another
+    drift: the zero is the mean of the static's and theirs. rest_raw: the raw angles of each such take."""
+    out = {}
+    for f in FINGERS:
+        cols = finger_columns(f)
+        mcp, pip = cols[1], cols[2]
+        if not (np.isfinite(ref.get(mcp, np.nan)) and np.isfinite(ref.get(pip, np.nan))):
+            continue
+        meds = [ref[mcp]]
+        for r in rest_raw:
+            v = np.stack([r[mcp], r[pip]], 1)
+            v = v[np.isfinite(v).all(1)]
+            if v.shape[0] < EXTENDED_MIN_FRAMES:
+                continue
+            spread = np.rad2deg(np.percentile(v[:, 0], 90) - np.percentile(v[:, 0], 10))
+            near = np.rad2deg(np.abs(np.median(v, axis=0) - [ref[mcp], ref[pip]]))
+            if spread <= FINGER_REST_SPREAD_DEG and near[0] <= FINGER_REST_NEAR_DEG and \
+                    near[1] <= FINGER_REST_PIP_NEAR_DEG:
+                meds.append(float(np.median(v[:, 0])))
+        if len(meds) > 1:
+            out[mcp] = float(np.mean(meds))
     return out
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from handcal.calibration.angles.methods import CALIBRATION_METHODS
 from handcal.core.progress import check_cancel
 from handcal.core.errors import InputError
-from handcal.core.trial_kinds import EXTENDED_KINDS
+from handcal.core.trial_kinds import EXTENDED_KINDS, FINGER_REST_KINDS
 
 
 
@@ -96,7 +96,9 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
         if zero is None:
             ext = [_prepare(load(t), side, fill) for t in session.trials
                    if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
-            zero = static_reference(static, personalised, ext, modes)
+            rest = [_prepare(load(t), side, fill) for t in session.trials
+                    if t.markers and t.kind in FINGER_REST_KINDS and not t.validation and t.name != statics[0].name]
+            zero = static_reference(static, personalised, ext, modes, rest)
         run = lambda m, kind: reference_trial(m, personalised, zero, modes)
         done = dict(personalised.reference_tables)    # made by the coupling fit
     else:

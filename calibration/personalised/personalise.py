@@ -27,7 +27,8 @@ from handcal.calibration.personalised.personalised_model import (FINGER_DEPTHS, 
 from handcal.core.progress import check_cancel
 from handcal.core.errors import InputError
 from handcal.devices.markers import MarkerData
-from handcal.core.trial_kinds import COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FIT_KINDS, PLANE_KINDS, ZERO_KINDS
+from handcal.core.trial_kinds import (COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FINGER_REST_KINDS, FIT_KINDS,
+                                      PLANE_KINDS, ZERO_KINDS)
 from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.geometry import normalise
 from handcal.hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
@@ -89,9 +90,10 @@ def _load(source, hand_length_mm, palm_width_mm, side, markers=None):
 
 
 def _per_trial(data, trial_names, side) -> dict:
-    """{kind: [(trial name, MarkerData right-hand)]} of the kinds the coupling fit reads (COUPLING_KINDS)."""
+    """{kind: [(trial name, MarkerData right-hand)]} of the kinds the coupling fit reads (COUPLING_KINDS) and
+    of those its zero reads (FINGER_REST_KINDS)."""
     out = {}
-    for kind in COUPLING_KINDS:
+    for kind in dict.fromkeys(COUPLING_KINDS + FINGER_REST_KINDS):
         items = data.get(kind)
         items = [m for m in (items if isinstance(items, (list, tuple)) else [items]) if m is not None]
         given = trial_names.get(kind, [])
@@ -402,7 +404,8 @@ def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str 
     if static is None:
         sources = {}
     ext = [item for k in EXTENDED_KINDS for item in per_trial.get(k, [])]
-    fits, held, points = session_coupling(pers, static, ext, sources, markers_are)
+    rest = [m for k in FINGER_REST_KINDS for _, m in per_trial.get(k, [])[1 if k == "static" else 0:]]
+    fits, held, points = session_coupling(pers, static, ext, sources, markers_are, rest)
     model, notes = pers.model, list(pers.notes)
     for f, fit in fits.items():
         model = model.with_finger(f, provenance=fit.provenance_, coupling=fit.curve_.ratio, coupling_curve=fit.curve_)
@@ -413,14 +416,15 @@ def _with_coupling(pers: "PersonalisedModel", per_trial: dict, markers_are: str 
     return pers
 
 
-def session_coupling(personalised, static, extended=(), sources=None, markers_are: str = "skin"
+def session_coupling(personalised, static, extended=(), sources=None, markers_are: str = "skin", rest=()
                      ) -> tuple[dict, dict, dict]:
     """({finger: CouplingFit}, {finger: CouplingFit of pip_dip_fe alone (MCP held), where there is one},
     {finger: (pip_deg, dip_deg, source)} the points of the first) from the reference
     angles (`handcal.calibration.angles.reference`; on joint centres the chain's geometry, `handcal.calibration.angles.chain_angles`) of
     the trials in `sources` {"flexion" | "pip_dip_fe": [(name, MarkerData)]} (right-hand MarkerData), zeroed
     as `trial_angles` zeroes them (static plus the extended trials `extended` [(name, MarkerData)], mcp_fe
-    and abad, which also score every curve at PIP's zero), on the digits the static trial shows
+    and abad, which also score every curve at PIP's zero; the fingers' MCP f-e also over `rest` [MarkerData], the
+    takes of FINGER_REST_KINDS besides the static), on the digits the static trial shows
     (`handcal.calibration.angles.determinacy.digit_modes`).
     On skin markers the zero and the tables are left on `personalised` (`reference_zero`,
     `reference_tables` {name: AngleTable}) so that `trial_angles` does not compute them again."""
@@ -441,7 +445,7 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
         else:
             from handcal.calibration.angles.reference import reference_trial, static_reference
 
-            zero = static_reference(static, personalised, [m for _, m in extended], modes)
+            zero = static_reference(static, personalised, [m for _, m in extended], modes, rest)
             personalised.reference_zero = zero
             angles_of = lambda m: reference_trial(m, personalised, zero, modes)
         for src, trials in sources.items():

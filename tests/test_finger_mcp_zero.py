@@ -1,0 +1,86 @@
+"""Known answers for the reference fingers' MCP f-e zero (issue 24, docs/error-budget.md "MCP f-e traced").
+
+The simulator's own subject and movements without noise or skin drift; only the static take's middle PIP marker
+PIP3 sits 1 mm dorsal of where it belongs (what a millimetre of slow skin drift does to one take). The static
+alone then sets the middle MCP f-e zero about 1 deg off and every take inherits it; averaged over the static
+and the three takes that leave the fingers alone (a closing static, the thumb's two takes), a quarter is left."""
+import numpy as np
+import pytest
+
+from handcal.hand_model.angles import ANGLE_COLUMNS
+
+SHIFT_MM = 1.0
+DURATIONS = {"static": 6.0, "mcp_fe": 12.0, "abad": 12.0, "pip_dip_fe": 12.0, "thumb_mcp_ip_fe": 12.0,
+             "thumb_circumduction": 14.0, "flexion": 12.0, "static_end": 6.0}
+# measured on this data: the middle MCP f-e in flexion 1.04 deg off on average with the static alone, 0.21 with
+# the resting takes; the other fingers 0.13-0.22 either way
+OFF_TOL_DEG = 0.4
+
+
+@pytest.fixture(scope="module")
+def takes():
+    from handcal.calibration.personalised.personalise import personalise
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.simulator import kinematics as kin
+    from handcal.devices.simulator.movements import Movement
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.devices.simulator.tracker_model import frame_times
+    from handcal.hand_model.marker_labels import SPEC_LABELS
+
+    sub = VirtualSubject(3, 190.0, 85.0, nominal=True)
+    data, truth = {}, {}
+    for i, (name, dur) in enumerate(DURATIONS.items()):
+        kind = "static" if name == "static_end" else name
+        q = Movement(kind, dur, 100 + i, sub).angles(frame_times(dur))
+        m = kin.markers_hand(sub, q, None)                  # no drift, no noise
+        if name == "static":
+            m[:, SPEC_LABELS.index("PIP3"), 2] += SHIFT_MM      # dorsal (the static finger lies along x)
+        data[name] = MarkerData(SPEC_LABELS, m, 60.0)
+        truth[name] = kin.spec_angles(q)
+    fit = {k: v for k, v in data.items() if k != "static_end"}
+    return data, truth, personalise(fit, hand_length_mm=190.0, palm_width_mm=85.0)
+
+
+def _mean_error(data, truth, pers, zero, name, col="middle_mcp_fe"):
+    from handcal.calibration.angles.reference import reference_trial
+
+    e = reference_trial(data[name], pers, zero).column(col) - truth[name][:, ANGLE_COLUMNS.index(col)]
+    return float(np.nanmean(e))
+
+
+def test_mcp_zero_averages_the_takes_that_leave_the_fingers_alone(takes):
+    """A static take whose PIP3 marker sits off: the middle MCP f-e read within tolerance with the resting
+    takes, outside it with the static alone (the method before); the other fingers barely move."""
+    from handcal.calibration.angles.reference import static_reference
+
+    data, truth, pers = takes
+    ext = [data["mcp_fe"], data["abad"]]
+    rest = [data["static_end"], data["thumb_mcp_ip_fe"], data["thumb_circumduction"]]
+    alone = static_reference(data["static"], pers, ext)
+    zero = static_reference(data["static"], pers, ext, rest=rest)
+    before = _mean_error(data, truth, pers, alone, "flexion")
+    after = _mean_error(data, truth, pers, zero, "flexion")
+    assert abs(before) > 2 * OFF_TOL_DEG, before
+    assert abs(after) < OFF_TOL_DEG and abs(after) < abs(before) / 2, (before, after)
+    for f in ("index", "ring", "little"):
+        assert abs(np.rad2deg(zero[f"{f}_mcp_fe"] - alone[f"{f}_mcp_fe"])) < 0.3
+
+
+def test_mcp_zero_ignores_takes_where_the_finger_moves_or_is_held_bent(takes):
+    """A take in which the MCP flexes, or is held still but bent, is no sample of the zero; neither is one too
+    short to count."""
+    from handcal.calibration.angles.reference import static_reference
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.digits import FINGERS
+
+    data, _, pers = takes
+    alone = static_reference(data["static"], pers)
+    m = data["mcp_fe"]
+    tip = m.index("TIP3")
+    bent_frame = int(np.argmax(np.linalg.norm(m.points[:, tip] - data["static"].points[0, tip], axis=1)))
+    held = MarkerData(m.labels, np.repeat(m.points[bent_frame:bent_frame + 1], 300, axis=0), m.rate_hz)
+    few = MarkerData(m.labels, data["static_end"].points[:10], 60.0)
+    for rest in ([data["mcp_fe"]], [data["flexion"]], [held], [few]):
+        z = static_reference(data["static"], pers, rest=rest)
+        for f in FINGERS:
+            assert z[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]
