@@ -125,9 +125,6 @@ def main():
     print(f"\n{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
-if __name__ == "__main__":
-    main()
-
 
 # ----------------------------------------------------------------------------- diagnostics (truth substituted)
 def _true_to_est(frame, geometry) -> tuple:
@@ -194,3 +191,7 @@ def diag_session(session: Path, cols, true_centre: bool = False) -> tuple:
             res[c][1].append(ref[ok])
             res[c][2].append(tr.name)
     return res, fitted
+
+
+if __name__ == "__main__":
+    main()
