@@ -62,6 +62,8 @@ def test_every_take_brings_it_to_the_reference_method(sim):
     offline = trial_angles(session, "reference", trials=["flexion_v1"], personalised=pers)["flexion_v1"]
     d = np.abs(live.values - offline.values)
     assert np.nanmedian(d) < 0.01                   # complete frames: the same solve
+    seen = np.isfinite(d).any(axis=0)
+    assert seen.sum() >= 20 and np.all(np.nanmedian(d[:, seen], axis=0) < 0.01)   # every column: the same zero
     assert np.nanpercentile(d, 99) < 2.0             # gaps: the last complete frame, not both sides
     err = (live.values - _truth(truth, "flexion_v1"))[:, FINGER_COLS]
     assert np.sqrt(np.nanmean(err ** 2)) < 3.0

@@ -4,7 +4,8 @@ Full marker set: the reference method (`handcal.calibration.angles.reference`, `
 the hand frame and zero pose of the static take and the finger planes and centres of rotation of whichever
 calibration takes are already recorded (until `mcp_fe` is in, each MCP centre lies under its static MCP
 marker; until `pip_dip_fe` is, each finger's chain is measured on the static pose, `_chains_on_static`).
-The PIP/DIP zero is averaged with the recorded `mcp_fe`/`abad` takes as offline. The thumb's MCP and IP are
+The PIP/DIP zero is averaged with the recorded `mcp_fe`/`abad` takes, the MCP f-e zero with the takes that leave
+the fingers resting (a closing static, the thumb's takes), as offline. The thumb's MCP and IP are
 the bends of its marker chain relative to the static pose until its joints and base are fitted, then the
 planar chain's. Reduced set (`handcal.hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP
 markers (closed form), with the model zeroed on the static take; DIP from PIP by the personalised model's
@@ -142,12 +143,13 @@ class LiveGeometry:
         """From the takes recorded so far in a session (a Session or its folder): its first static take and
         every non-validation calibration take (centres of rotation, finger planes, PIP/DIP zero). Without a
         static take: the default geometry (hand frame from the first frame seen). zero 'averaged': the
-        reference method's PIP/DIP zero (static and the recorded mcp_fe/abad takes), 'static': the static
+        reference method's zero (PIP/DIP averaged with the recorded mcp_fe/abad takes, MCP f-e with the takes that
+        leave the fingers resting, `FINGER_REST_KINDS`), 'static': the static
         take's alone. personalised: a PersonalisedModel of the same takes, if already made. Slow
         (personalise): 0.15-0.4 s with the static take alone, 1-2 s with every take; call it in a worker.
         partial: (kind, MarkerData as recorded) of a take in progress, used as if it were recorded; None is
         returned if the centres it fits do not pass their quality check yet (too little of the movement)."""
-        from handcal.core.trial_kinds import EXTENDED_KINDS
+        from handcal.core.trial_kinds import EXTENDED_KINDS, FINGER_REST_KINDS
         from handcal.calibration.personalised.personalise import personalise
         from handcal.devices.files.session_io import load_trial_markers
 
@@ -183,10 +185,14 @@ class LiveGeometry:
             ext_trials = [] if zero == "static" else [
                 t for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation
                 and t.name != IN_PROGRESS]                # the zero changes only when a take is saved
+            rest_trials = [] if zero == "static" else [
+                t for t in session.trials if t.markers and t.kind in FINGER_REST_KINDS and not t.validation
+                and t.name not in (IN_PROGRESS, statics[0].name)]
             ext = [mirror(load(session, t)) for t in ext_trials]
-            z = _with_thumb_zero(static_reference(static, pers, ext), pers, static)
+            rest = [mirror(load(session, t)) for t in rest_trials]
+            z = _with_thumb_zero(static_reference(static, pers, ext, rest=rest), pers, static)
             return cls("reference", pers.frame, pers.centres, z, None, used, _describe(pers, used),
-                       zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials),
+                       zero_from=(statics[0].name,) + tuple(t.name for t in ext_trials + rest_trials),
                        cmc_measured=str(pers.provenance.get("thumb.cmc", "")).startswith("centre"),
                        thumb_joints_measured=str(pers.provenance.get("thumb.mcp_ip", "")).startswith("centre"),
                        thumb_planar_ok=partial is not None and partial[0] == "thumb_mcp_ip_fe")
