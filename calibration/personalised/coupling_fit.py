@@ -38,27 +38,60 @@ MIN_FRAMES = 60
 MIN_PIP_RANGE_DEG = 30.0
 CHOICE_REL_TOL, CHOICE_ABS_TOL_DEG = 0.03, 0.05
 SINGLE_TRIAL_BLOCKS = 4
+CHANGE_LAG_S = 0.5      # fitted on the angles' changes over this lag (when the frames' rate is known)
+CHANGE_MODELS = ("paper", "proportional", "monotone")    # an intercept is not seen in changes
 
 
-def _fit_model(kind: str, finger: str, x, y) -> DipCoupling:
-    """One candidate fitted to PIP x (deg) and DIP y (deg)."""
+def _basis(t_rad, x) -> np.ndarray:
+    """(N, K) DIP (deg) at PIP x (deg) of the monotone curve with a unit slope at knot k, knots t_rad."""
+    xr = np.deg2rad(x)
+    return np.stack([np.rad2deg(DipCoupling("monotone", t_rad, np.eye(t_rad.size)[k], 0.0)(xr))
+                     for k in range(t_rad.size)], 1)
+
+
+def _deg(curve: DipCoupling, pip_deg) -> np.ndarray:
+    return np.rad2deg(curve(np.deg2rad(pip_deg)))
+
+
+def _fit_model(kind: str, finger: str, x, y, ch=None) -> DipCoupling:
+    """One candidate fitted to PIP x (deg) and DIP y (deg); ch: None (fitted to the levels), or the changes
+    (PIP at the pair's first frame (M,), at its second (M,), DIP's change (M,)) the slopes are fitted to
+    (the affine's intercept, a level, from x and y)."""
     if kind == "paper":
         return DipCoupling.proportional(DIP_COUPLING[finger], "paper")
     if kind == "proportional":
-        c = float(x @ y / max(x @ x, 1e-9))
+        u, v = (x, y) if ch is None else (ch[1] - ch[0], ch[2])
+        c = float(u @ v / max(u @ u, 1e-9))
         return DipCoupling.proportional(float(np.clip(c, 0.0, 3.0)))
     if kind == "affine":
         xm, ym = x.mean(), y.mean()
-        b = float(np.clip(((x - xm) @ (y - ym)) / max((x - xm) @ (x - xm), 1e-9), 0.0, 3.0))
+        if ch is None:
+            b = ((x - xm) @ (y - ym)) / max((x - xm) @ (x - xm), 1e-9)
+        else:
+            u = ch[1] - ch[0]
+            b = u @ ch[2] / max(u @ u, 1e-9)
+        b = float(np.clip(b, 0.0, 3.0))
         return DipCoupling.affine(np.deg2rad(ym - b * xm), b)
     if kind == "monotone":
         hi = max(float(np.percentile(x, 98.0)), 10.0)
         t = np.deg2rad(np.linspace(0.0, hi, N_KNOTS))
-        xr = np.deg2rad(x)
-        B = np.stack([np.rad2deg(DipCoupling("monotone", t, np.eye(N_KNOTS)[k], 0.0)(xr))
-                      for k in range(N_KNOTS)], 1)            # (N, K): DIP (deg) per unit slope at knot k
-        return DipCoupling("monotone", t, np.clip(_nnls(B, y), 0.0, 3.0), 0.0)
+        if ch is None:
+            B, v = _basis(t, x), y
+        else:
+            B, v = _basis(t, ch[1]) - _basis(t, ch[0]), ch[2]
+        return DipCoupling("monotone", t, np.clip(_nnls(B, v), 0.0, 3.0), 0.0)
     raise ValueError(expected_one_of(kind, MODELS, "coupling model "))
+
+
+def _changes(x, y, starts, lag: int):
+    """(PIP at a (M,), PIP at b (M,), DIP(b) - DIP(a) (M,)) over every pair of frames `lag` apart within one
+    trial (trial i: x[starts[i]:starts[i + 1]]), both angles finite at both."""
+    a = np.concatenate([np.arange(s, e - lag) for s, e in zip(starts[:-1], starts[1:]) if e - s > lag] or
+                       [np.zeros(0, int)]).astype(int)
+    b = a + lag
+    ok = np.isfinite(x[a]) & np.isfinite(x[b]) & np.isfinite(y[a]) & np.isfinite(y[b])
+    a, b = a[ok], b[ok]
+    return x[a], x[b], y[b] - y[a]
 
 
 def _nnls(B, y) -> np.ndarray:
@@ -80,6 +113,21 @@ def _nnls(B, y) -> np.ndarray:
                 best, out = sse, np.zeros(k)
                 out[idx] = sol
     return out
+
+
+def _change_folds(pips, dips, lag: int):
+    """The changes over `lag` frames of every trial ((M,) x3, `_changes`) and their held-out index sets, made
+    as `_folds` makes them for the frames: per trial, or 4 contiguous blocks of a single one."""
+    raw = [(np.asarray(p, float).ravel(), np.asarray(d, float).ravel()) for p, d in zip(pips, dips)]
+    raw = [(p, d) for p, d in raw if (np.isfinite(p) & np.isfinite(d)).any()]
+    if len(raw) < 2:
+        p, d = raw[0]
+        edges = np.linspace(0, p.size, SINGLE_TRIAL_BLOCKS + 1).astype(int)
+        raw = [(p[a:b], d[a:b]) for a, b in zip(edges[:-1], edges[1:])]
+    parts = [_changes(p, d, np.array([0, p.size]), lag) for p, d in raw]
+    starts = np.concatenate([[0], np.cumsum([q[0].size for q in parts])])
+    ch = tuple(np.concatenate([q[k] for q in parts]) for k in range(3))
+    return ch, [np.arange(a, b) for a, b in zip(starts[:-1], starts[1:])]
 
 
 def _params(curve: DipCoupling) -> dict:
@@ -153,10 +201,15 @@ class CouplingFit:
             return f"PIP spans only {span:.0f} deg (expected at least {MIN_PIP_RANGE_DEG:.0f})"
         return None
 
-    def fit(self, pips, dips, trials=(), source: str = "flexion", anchor=None) -> "CouplingFit":
+    def fit(self, pips, dips, trials=(), source: str = "flexion", anchor=None,
+            rate_hz: float | None = None) -> "CouplingFit":
         """pips, dips: per trial (N_i,) reference angles in degrees; trials: their names; source: their kind;
         anchor: (pip (M,), dip (M,)) reference angles of trials the protocol holds extended (mcp_fe, abad),
-        scored as one more held-out fold (a curve must also put DIP where it is when PIP is at its zero)."""
+        scored as one more held-out fold (a curve must also put DIP where it is when PIP is at its zero);
+        rate_hz: the trials' frame rate. Given, each trial is a series of frames and the curve is fitted to the
+        angles' *changes* over CHANGE_LAG_S (pairs of frames that far apart within a trial), which the markers'
+        slow drift over the bones barely touches, and the candidates are CHANGE_MODELS scored on the held-out
+        changes (RMS deg); None: the frames are points, fitted and scored as they are (levels)."""
         why = self.enough(pips, dips)
         if why is not None:
             raise ValueError(f"{self.finger} coupling: {why}")
@@ -166,32 +219,51 @@ class CouplingFit:
         y = np.concatenate([p[1] for p in pairs])
         folds, how = _folds([p[0].size for p in pairs])
         ax, ay = self.usable(*anchor) if anchor is not None else (np.zeros(0), np.zeros(0))
+        ch, ch_folds, models = None, None, self.models
+        if rate_hz is not None:
+            lag = max(1, int(round(CHANGE_LAG_S * float(rate_hz))))
+            ch, ch_folds = _change_folds(pips, dips, lag)
+            models = tuple(m for m in self.models if m in CHANGE_MODELS) or ("proportional",)
+            how += f", scored on the DIP's changes over {CHANGE_LAG_S:g} s"
         if ax.size >= 10:
             how += f", and the extended trials ({ax.size} frames) as one more fold"
-        cv, fold_fits = {}, {}
-        for kind in self.models:
-            mse, fits = [], []
-            for held in folds:
+        cv, cv_levels, fold_fits = {}, {}, {}
+        for kind in models:
+            mse, mse_lv, fits = [], [], []
+            for i, held in enumerate(folds):
                 keep = np.ones(x.size, bool)
                 keep[held] = False
                 if keep.sum() < 10:
                     continue
-                c = _fit_model(kind, self.finger, x[keep], y[keep])
+                if ch is None:
+                    c = _fit_model(kind, self.finger, x[keep], y[keep])
+                else:
+                    ck = np.ones(ch[0].size, bool)
+                    ck[ch_folds[i]] = False
+                    if ck.sum() < 10 or ch_folds[i].size == 0:
+                        continue
+                    c = _fit_model(kind, self.finger, x[keep], y[keep], tuple(v[ck] for v in ch))
+                    h = ch_folds[i]
+                    mse.append(np.mean((ch[2][h] - _deg(c, ch[1][h]) + _deg(c, ch[0][h])) ** 2))
                 fits.append(c)
-                mse.append(np.mean((y[held] - np.rad2deg(c(np.deg2rad(x[held])))) ** 2))
+                mse_lv.append(np.mean((y[held] - _deg(c, x[held])) ** 2))
+            if ch is None:
+                mse = list(mse_lv)
             if ax.size >= 10 and mse:
-                c = _fit_model(kind, self.finger, x, y)
-                mse.append(np.mean((ay - np.rad2deg(c(np.deg2rad(ax)))) ** 2))
+                c = _fit_model(kind, self.finger, x, y, ch)
+                mse.append(np.mean((ay - _deg(c, ax)) ** 2))
+                mse_lv.append(mse[-1])
             cv[kind] = float(np.sqrt(np.mean(mse))) if mse else float("nan")
+            cv_levels[kind] = float(np.sqrt(np.mean(mse_lv))) if mse_lv else float("nan")
             fold_fits[kind] = fits
         best = min(v for v in cv.values() if np.isfinite(v))
-        chosen = next(k for k in self.models if np.isfinite(cv[k]) and
+        chosen = next(k for k in models if np.isfinite(cv[k]) and
                       cv[k] <= best * (1 + CHOICE_REL_TOL) + CHOICE_ABS_TOL_DEG)
         self.model_ = chosen
-        self.curve_ = _fit_model(chosen, self.finger, x, y)
+        self.curve_ = _fit_model(chosen, self.finger, x, y, ch)
         self.params_ = _params(self.curve_)
         self.params_sd_, self.dip_sd_deg_ = _jackknife(fold_fits[chosen], chosen)
-        self.cv_rms_deg_ = cv[chosen]
+        self.cv_rms_deg_ = cv_levels[chosen]
         self.candidates_ = cv
         self.cv_method_ = how
         self.n_frames_ = int(x.size)
@@ -274,10 +346,10 @@ def _jackknife(fits, kind) -> tuple[dict, dict]:
     return out, {"45": float(dsd[0]), "90": float(dsd[1])}
 
 
-def fit_finger(finger: str, by_source: dict, anchor=None) -> CouplingFit:
+def fit_finger(finger: str, by_source: dict, anchor=None, rate_hz: float | None = None) -> CouplingFit:
     """by_source: {"flexion" | "pip_dip_fe": ([pip (N,)], [dip (N,)], [trial names])} (degrees).
     flexion if it can carry a fit, else pip_dip_fe, else the paper's value (see the module doc); anchor:
-    (pip, dip) of the extended trials (CouplingFit.fit)."""
+    (pip, dip) of the extended trials; rate_hz: the trials' frame rate (fitted on the changes; CouplingFit.fit)."""
     fit = CouplingFit(finger)
     whys = []
     for src in COUPLING_SOURCES:
@@ -287,7 +359,7 @@ def fit_finger(finger: str, by_source: dict, anchor=None) -> CouplingFit:
         pips, dips, names = by_source[src]
         why = fit.enough(pips, dips)
         if why is None:
-            fit.fit(pips, dips, names, src, anchor)
+            fit.fit(pips, dips, names, src, anchor, rate_hz)
             if whys:
                 fit.notes_ = fit.notes_ + (f"{finger}: {'; '.join(whys)}",)
             return fit

@@ -453,6 +453,7 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
             personalised.reference_tables.update(dict(ext_tabs))
         ext_tabs = [(name, without_flagged(t)[0]) for name, t in ext_tabs]
     fits, held, points = {}, {}, {}
+    rate = next((float(m.rate_hz) for trials in sources.values() for _, m in trials), None)   # fitted on changes
     for f in FINGERS:
         by = {}
         for src, tabs in data.items():
@@ -460,11 +461,11 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
                        [n for n, _ in tabs])
         anchor = ((np.concatenate([t.column(f"{f}_pip_fe") for _, t in ext_tabs]),
                    np.concatenate([t.column(f"{f}_dip_fe") for _, t in ext_tabs])) if ext_tabs else None)
-        fit = fit_finger(f, by, anchor)
+        fit = fit_finger(f, by, anchor, rate)
         fits[f] = fit
         if "pip_dip_fe" in by:
             h = fit if fit.provenance_.startswith("reference angles (pip_dip_fe") else \
-                fit_finger(f, {"pip_dip_fe": by["pip_dip_fe"]}, anchor)
+                fit_finger(f, {"pip_dip_fe": by["pip_dip_fe"]}, anchor, rate)
             if h.provenance_ != "paper":
                 held[f] = h
         if fit.provenance_ != "paper":
