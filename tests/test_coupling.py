@@ -231,3 +231,42 @@ def test_numpy_solvers_match_scipy():
         ab = np.zeros((3, m))
         ab[2], ab[1, 1:], ab[0, 2:] = d0, d1, d2
         assert np.allclose(solve_pentadiagonal(d0, d1, d2, b), solveh_banded(ab, b), rtol=1e-9, atol=1e-9), m
+
+
+def _drifting_takes(curve, n_trials=3, rate=60.0, seconds=20.0, drift_deg=8.0, rng=RNG):
+    """Flexion cycles of 4.5 s growing over each take, PIP (deg) and DIP = curve(PIP) + a slow drift that grows
+    with it (a marker sliding off over the take: -drift_deg ... +drift_deg) + tracker noise, as the reference
+    angles read them at the noisy skin level."""
+    pips, dips = [], []
+    for _ in range(n_trials):
+        t = np.arange(0.0, seconds, 1.0 / rate)
+        pip = 95.0 * (0.4 + 0.6 * t / seconds) * 0.5 * (1 - np.cos(2 * np.pi * t / 4.5))
+        drift = drift_deg * (2 * t / seconds - 1) * rng.uniform(0.8, 1.2)
+        pips.append(pip + rng.normal(0, 0.5, t.size))
+        dips.append(curve(pip) + drift + rng.normal(0, 0.8, t.size))
+    return pips, dips
+
+
+def test_fit_on_changes_is_not_biased_by_a_slow_drift():
+    """Known answer: DIP = 0.6 PIP plus a drift over the take that grows as the flexion does. The levels
+    read the drift as coupling (DIP at PIP 90 about 0.68 x 90 here); the changes over 0.5 s give 0.6."""
+    pips, dips = _drifting_takes(lambda p: 0.6 * p)
+    levels = CouplingFit("ring").fit(pips, dips, trials=("a", "b", "c"))
+    changes = CouplingFit("ring").fit(pips, dips, trials=("a", "b", "c"), rate_hz=60.0)
+    assert levels.predict([90.0])[0] / 90.0 > 0.64          # what the fit on the levels did
+    assert changes.model_ == "proportional", changes.candidates_
+    assert abs(changes.params_["c"] - 0.6) < 0.015
+    assert "changes over 0.5 s" in changes.cv_method_ and set(changes.candidates_) == {"paper", "proportional",
+                                                                                       "monotone"}
+    assert changes.cv_rms_deg_ > changes.candidates_["proportional"]   # the levels' RMS keeps the drift
+    back = CouplingFit.from_dict(json.loads(json.dumps(changes.to_dict())))
+    assert np.allclose(back.predict([10, 80]), changes.predict([10, 80]))
+
+
+def test_fit_on_changes_finds_a_curve_in_one_take():
+    curve = lambda p: 90.0 * (np.clip(p, 0, None) / 100.0) ** 1.8
+    pips, dips = _drifting_takes(curve, n_trials=1, rate=120.0, seconds=30.0)
+    fit = fit_finger("little", {"flexion": (pips, dips, ["flexion"])}, rate_hz=120.0)
+    assert fit.model_ == "monotone" and fit.cv_method_.startswith("4 contiguous blocks"), fit.candidates_
+    grid = np.linspace(5, 85, 9)
+    assert np.sqrt(np.mean((fit.predict(grid) - curve(grid)) ** 2)) < 1.5
