@@ -11,7 +11,9 @@ here only, never by an estimator):
 - `glove on true PIP`: the glove's sensors fitted on the reference angles with every `<finger>_pip_fe`
   replaced by the truth (`pipeline.compute_angles` patched), the coupling as processed;
 - `glove on true angles`: every angle the glove is fitted on replaced by the truth, the coupling as
-  processed (the oracle glove of `glove_oracle.py`, whose coupling is also the session's);
+  processed (the oracle glove of `glove_oracle.py`, whose coupling is also the session's: `personalise`
+  fits it on its own reference angles, not through the patched `compute_angles`);
+- `glove and coupling on true angles`: both (the glove's own floor);
 - `lag`: the estimated lag against the simulator's.
 It also prints, per finger, the reference angles of the coupling's takes against the truth (gain, offset,
 RMS) and the fitted coupling's DIP at PIP 45 and 90 deg, session against truth.
@@ -134,6 +136,10 @@ def trace(session: Path) -> dict:
     out["glove on true PIP"], _ = _validation(session, r_pip.calibration, truth)
     r_all = _process(session, None, truth, all_truth=True)
     out["glove on true angles"], _ = _validation(session, r_all.calibration, truth)
+    cal3 = json.loads(json.dumps(r_all.calibration))
+    for f in FINGERS:
+        cal3["dip_coupling"][f] = tfits[f].to_dict()
+    out["glove and coupling on true angles"], _ = _validation(session, cal3, truth)
     geo = json.loads((Path(str(session) + ".truth") / "geometry.json").read_text())
     lines = [f"{session.name}: lag {1000 * res.lag_s:.1f} ms (truth {1000 * geo['lag_s']:.1f}); on true angles "
              f"{1000 * r_all.lag_s:.1f} ms"]

@@ -4,7 +4,8 @@ One marker per finger (the IK) and the glove (no DIP sensor) both infer DIP from
 DIP = c PIP with its published c (Eq. 5, "valid for unconstrained finger movement"); people differ much more
 than that, and a PIP/DIP movement with the MCP held differs from a free fist. So, per finger:
 
-    fit = CouplingFit(finger).fit([pip_deg (N_i,), ...], [dip_deg (N_i,), ...], trials=names, source="flexion")
+    fit = CouplingFit(finger).fit([pip_deg (N_i,), ...], [dip_deg (N_i,), ...], trials=names, source="flexion",
+                                  rate_hz=60.0)
     fit.curve_            -> hand_model.DipCoupling (radians), used by the IK, `apply` and the live angles
     fit.predict(pip_deg)  -> DIP (deg)
 
@@ -14,6 +15,18 @@ from 0 to the PIP range seen, every slope >= 0: a smooth non-decreasing curve, n
 trials (leave one trial out; one trial: 4 contiguous blocks of it, about one movement cycle each), RMS of the
 held-out DIP in degrees; the simplest whose CV RMS is within 3 % + 0.05 deg of the best is chosen. Its
 uncertainty: the jackknife SD over the same folds of its parameters and of DIP at PIP 45 and 90 deg.
+
+On a session's trials (`rate_hz` given, as `personalise` does) the curve is fitted to the angles' *changes*
+over CHANGE_LAG_S (0.5 s: pairs of frames that far apart within a trial; slopes by least squares on DIP(b) - DIP(a)
+against curve(PIP(b)) - curve(PIP(a))), and scored on the held-out changes (the extended trials still one fold
+of DIP levels, where PIP rests at its zero). The markers drift slowly over the
+bones (0.01-0.12 Hz, a few degrees of DIP over a take), and fitted to the levels that drift reads as coupling
+whenever it happens to follow the flexion: at the noisy skin level a finger's c came out 0.1-0.15 off, or the
+CV, its scores all drowned in the drift, fell back to the paper's c (`docs/benchmarks.md`, 2026-12-24, "The
+coupling fitted on changes"). Over 0.5 s the drift moves DIP by a fraction of a degree while a flexion moves it
+by tens. An intercept is a level, which the changes do not see: the candidates are then CHANGE_MODELS.
+`cv_rms_deg_` stays the held-out RMS of the DIP itself (levels, with the extended fold): how far the session's
+reference DIP lies from the curve, the weight `best_angles` gives the coupling.
 
 Data: the reference angles of the `flexion` trials (free flexion, the paper's condition); only where a finger
 has none, of the `pip_dip_fe` trials (MCP held; said in the provenance and a note); with neither, the paper's
@@ -155,8 +168,8 @@ def _folds(sizes) -> tuple[list[np.ndarray], str]:
 class CouplingFit:
     """The coupling of one finger (see the module doc). Learned attributes end in `_`:
     model_ (chosen kind), curve_ (DipCoupling), params_ / params_sd_ (readable; jackknife SD), dip_sd_deg_
-    {"45": sd, "90": sd} (jackknife SD of DIP at those PIPs), cv_rms_deg_ (the chosen model's), candidates_
-    {kind: CV RMS deg}, cv_method_, n_frames_, trials_, pip_range_deg_ (2%, 98% of the PIP seen), provenance_,
+    {"45": sd, "90": sd} (jackknife SD of DIP at those PIPs), cv_rms_deg_ (the chosen model's, of the held-out
+    DIP), candidates_ {kind: CV RMS deg, of the held-out DIP or, fitted on changes, of its changes}, cv_method_, n_frames_, trials_, pip_range_deg_ (2%, 98% of the PIP seen), provenance_,
     notes_ (plain words)."""
 
     finger: str
