@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, run  # noqa: E402
-from glove_oracle import truth_tables  # noqa: E402
+from glove_oracle import truth_coupling, truth_tables  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 
@@ -89,23 +89,6 @@ def _validation(session, cal, truth):
     return {k: np.concatenate(v) for k, v in out.items()}, tabs
 
 
-def _truth_coupling(session, truth, pers):
-    """{finger: CouplingFit} refitted on the true angles of the takes the session's coupling was fitted on."""
-    from handcal.calibration.personalised.coupling_fit import fit_finger
-
-    fits = {}
-    meta = json.loads((Path(session) / "session.json").read_text())
-    ext = [t["name"] for t in meta["trials"] if t["kind"] in ("mcp_fe", "abad") and not t.get("validation")]
-    for f in FINGERS:
-        names = pers.coupling[f].trials_
-        by = {"flexion": ([truth[n].column(f"{f}_pip_fe") for n in names],
-                          [truth[n].column(f"{f}_dip_fe") for n in names], list(names))}
-        anchor = (np.concatenate([truth[n].column(f"{f}_pip_fe") for n in ext]),
-                  np.concatenate([truth[n].column(f"{f}_dip_fe") for n in ext]))
-        fits[f] = fit_finger(f, by, anchor)
-    return fits
-
-
 def trace(session: Path) -> dict:
     """{variant: {column: errors (N,)}} and the per-finger lines of one session."""
     from handcal.calibration.glove.apply import dip_coupling
@@ -115,7 +98,7 @@ def trace(session: Path) -> dict:
     cal, pers = res.calibration, res.personalised
     out = {}
     out["as processed"], tabs = _validation(session, cal, truth)
-    tfits = _truth_coupling(session, truth, pers)
+    tfits = truth_coupling(session, truth, pers)
     cal2 = json.loads(json.dumps(cal))
     for f in FINGERS:
         cal2["dip_coupling"][f] = tfits[f].to_dict()

@@ -2,7 +2,7 @@
 
 For simulated subjects the session is processed as usual except that every angle table the pipeline would
 compute from the markers is replaced by the simulator's truth (`handcal.calibration.pipeline.compute_angles`
-patched), so the glove's fits, lag and DIP coupling see perfect angles. The calibrated glove is then applied
+patched), so the glove's fits and lag see perfect angles, and the DIP coupling is refitted on them (`truth_coupling`). The calibrated glove is then applied
 to the validation takes and compared with the truth. What is left is the glove's own error (its sensors'
 noise, non-linearity, cross-talk, drift, the lag, and the DIP the coupling infers): the floor of any glove
 calibrated on this session, however good its marker angles. `accuracy_levels.py` gives the real glove.
@@ -37,8 +37,32 @@ def truth_tables(session: Path) -> dict:
     return out
 
 
+def truth_coupling(session: Path, truth: dict, personalised) -> dict:
+    """{finger: CouplingFit} refitted (`coupling_fit.fit_finger`) on the *true* PIP and DIP of the takes the
+    session's coupling was fitted on (`personalised.coupling`), the extended takes as its anchor."""
+    from handcal.calibration.personalised.coupling_fit import fit_finger
+
+    meta = json.loads((Path(session) / "session.json").read_text())
+    ext = [t["name"] for t in meta["trials"] if t["kind"] in ("mcp_fe", "abad") and not t.get("validation")]
+    fits = {}
+    for f in FINGERS:
+        names = personalised.coupling[f].trials_
+        if not names:           # the paper's c (nothing measured): left as it is
+            fits[f] = personalised.coupling[f]
+            continue
+        by = {"flexion": ([truth[n].column(f"{f}_pip_fe") for n in names],
+                          [truth[n].column(f"{f}_dip_fe") for n in names], list(names))}
+        anchor = (np.concatenate([truth[n].column(f"{f}_pip_fe") for n in ext]),
+                  np.concatenate([truth[n].column(f"{f}_dip_fe") for n in ext]))
+        fits[f] = fit_finger(f, by, anchor)
+    return fits
+
+
 def oracle_glove(session: Path, out_dir: Path) -> dict:
-    """{column: errors (N,) deg} of the glove calibrated on the true angles, on the validation takes."""
+    """{column: errors (N,) deg} of the glove calibrated on the true angles, on the validation takes. The DIP
+    coupling is refitted on the true angles too (`truth_coupling`): `personalise` fits it on its own reference
+    angles, which the patched `compute_angles` does not reach (until 2026-12-24 the oracle's DIP went through
+    that coupling)."""
     import handcal.calibration.pipeline as pipeline
     from handcal.calibration.glove.apply import apply_calibration
     from handcal.devices.files.session_io import load_session, load_trial_glove
@@ -51,12 +75,15 @@ def oracle_glove(session: Path, out_dir: Path) -> dict:
         res = pipeline.process_session(session)
     finally:
         pipeline.compute_angles = real
+    cal = json.loads(json.dumps(res.calibration))
+    for f, fit in truth_coupling(session, truth, res.personalised).items():
+        cal["dip_coupling"][f] = fit.to_dict()
     s = load_session(session)
     out = defaultdict(list)
     for t in s.trials:
         if not t.validation or not t.glove:
             continue
-        tab, _ = apply_calibration(res.calibration, load_trial_glove(s, t))
+        tab, _ = apply_calibration(cal, load_trial_glove(s, t))
         est = {c: tab.values[:, j] for j, c in enumerate(tab.columns)}
         for k, d in errors(tab.time_s, est, truth[t.name].time_s,
                            {c: truth[t.name].column(c) for c in truth[t.name].columns}).items():
