@@ -169,8 +169,8 @@ class CouplingFit:
     """The coupling of one finger (see the module doc). Learned attributes end in `_`:
     model_ (chosen kind), curve_ (DipCoupling), params_ / params_sd_ (readable; jackknife SD), dip_sd_deg_
     {"45": sd, "90": sd} (jackknife SD of DIP at those PIPs), cv_rms_deg_ (the chosen model's, of the held-out
-    DIP), candidates_ {kind: CV RMS deg, of the held-out DIP or, fitted on changes, of its changes}, cv_method_, n_frames_, trials_, pip_range_deg_ (2%, 98% of the PIP seen), provenance_,
-    notes_ (plain words)."""
+    DIP), candidates_ {kind: CV RMS deg, of the held-out DIP or, fitted on changes, of its changes},
+    cv_method_, n_frames_, trials_, pip_range_deg_ (2%, 98% of the PIP seen), provenance_, notes_ (plain words)."""
 
     finger: str
     models: tuple = MODELS
