@@ -245,7 +245,8 @@ def table2(lengths: Mapping[tuple, Mapping[str, object]]) -> Table:
 
 def coupling_table(fits: Mapping, validation: Mapping | None = None) -> Table:
     """The DIP-PIP coupling of every finger (handcal.calibration.personalised.coupling_fit.CouplingFit): the model chosen, its
-    parameters and jackknife SD, the cross-validated RMS of every candidate, the source, and the glove's DIP
+    parameters and jackknife SD, the cross-validated RMS of the held-out DIP, that of every candidate (of the DIP's
+    changes where they were fitted on changes, `CouplingFit.fit`), the source, and the glove's DIP
     error on the validation trials (reference - the DIP `apply` infers from the calibrated PIP)."""
     from handcal.calibration.personalised.coupling_fit import MODELS
 
@@ -271,8 +272,8 @@ def coupling_table(fits: Mapping, validation: Mapping | None = None) -> Table:
                      "" if v is None else f"{v.rms_deg:.1f}", fit.provenance_))
         vals.append((fit.model_, p, fit.cv_rms_deg_, None if v is None else v.rms_deg))
     return Table("DIP-PIP coupling (DIP inferred from PIP: the IK and the glove)",
-                 ("finger", "model", "parameters", "DIP at PIP 45/90° (°)", "± (jackknife, °)", "CV RMS (°)",
-                  "candidates CV RMS (°)", "glove DIP RMS (°)", "source"), tuple(rows), tuple(vals))
+                 ("finger", "model", "parameters", "DIP at PIP 45/90° (°)", "± (jackknife, °)", "CV RMS of DIP (°)",
+                  "candidates CV RMS (°; fitted on changes: of DIP's changes)", "glove DIP RMS (°)", "source"), tuple(rows), tuple(vals))
 
 
 def render_text(table: Table) -> str:
