@@ -387,3 +387,45 @@ def test_add_sink_since_hands_over_the_buffered_samples_once_in_order():
     src.push(1.1, 1.5)
     t = np.concatenate(got)
     np.testing.assert_allclose(t, np.r_[np.arange(5, 11), np.arange(11, 16)] / 10.0)
+
+
+# ------------------------------------------------------------ trials[].started: on the sources' clock
+def test_started_is_the_take_start_on_the_sources_clock_not_the_wall(tmp_path):
+    """The simulator unpaced: two takes 120 simulated seconds apart, recorded within a second of wall time.
+    `started` is each window's start on the sources' clock (the glove warms along it, docs/drift.md), so the
+    takes lie 120 s apart; a replay (data time, no wall clock behind it) gets the wall time of Record."""
+    import datetime as dt
+    import math
+    from handcal.devices.simulator.live import simulated_devices
+    from handcal.devices.files.session_io import load_session
+
+    folder = make_session(tmp_path / "sess")
+    before = dt.datetime.now(dt.timezone.utc)
+    tracker, glove = simulated_devices(seed=1, speed=math.inf, glove_drift=0.0)
+    after = dt.datetime.now(dt.timezone.utc)
+    hand = tracker.hand
+    hand.clock.pause_at(0.0)
+    tracker.start()
+    glove.start()
+    windows = {}
+    try:
+        hand.clock.step(1.0)
+        for name, rest in (("a", 0.0), ("b", 120.0)):
+            hand.clock.step(rest)
+            rec = TrialRecorder(folder, name, "flexion", marker_source=tracker, glove_source=glove)
+            t0 = rec.start()
+            hand.clock.step(2.0)
+            rec.stop()
+            windows[name] = float(hand.sim_time(t0))
+    finally:
+        tracker.stop()
+        glove.stop()
+    session = load_session(folder)
+    started = {n: dt.datetime.fromisoformat(session.trial(n).started) for n in "ab"}
+    assert (started["b"] - started["a"]).total_seconds() == pytest.approx(windows["b"] - windows["a"], abs=2e-3)
+    assert windows["b"] - windows["a"] == pytest.approx(122.0, abs=0.05)
+    born = started["a"] - dt.timedelta(seconds=windows["a"])                 # the hand's creation on its clock
+    assert before - dt.timedelta(milliseconds=2) <= born <= after + dt.timedelta(milliseconds=2)
+    _, trial = _record_replay(folder, "c", _markers(), _glove())
+    now = dt.datetime.now(dt.timezone.utc)
+    assert abs((dt.datetime.fromisoformat(trial.started) - now).total_seconds()) < 5.0

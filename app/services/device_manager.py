@@ -4,7 +4,8 @@ Glove: 'simulated', '5dt' (a 5DT Data Glove 14 Ultra over hidapi) or 'replay'. T
 'replay' (both streams from one recorded session, on one clock), 'files' (no live tracker: each take's
 marker file comes from the lab's own software, read with the label map, units and rate kept here) or
 'lsl' (a marker stream of the lab's Lab Streaming Layer bridge, through its label map). The simulated
-glove and tracker share one virtual subject (created once, sized as the subject). Also: reconnecting,
+glove and tracker share one virtual subject (created once, sized as the subject; its glove warms as
+`glove_drift` says, `SimulatedHand`). Also: reconnecting,
 the sources' problems in plain words, the movement the simulator (or a replay) performs, and which
 markers the tracker sees.
 """
@@ -65,6 +66,7 @@ class DeviceManager:
         self.lsl_labels_map: dict | None = None       # tracker 'lsl': the map the operator settled on
         self.source_message: str | None = None        # the latest problem switching a source (replay), one line
         self._simulation = None                       # (tracker, glove) of the shared virtual subject
+        self.glove_drift: float | None = None         # the simulated glove's warm-up, counts (None: drawn; 0: warm)
         self._replay_session = None
         self._replay_kind = None
         self.gloves_found = self.find_gloves()
@@ -101,7 +103,8 @@ class DeviceManager:
             subject = self._subject()
             if subject is not None:            # the virtual hand has the entered size and side
                 virtual = VirtualSubject(0, subject.hand_length_mm, subject.palm_width_mm, subject.side)
-            self._simulation = simulated_devices(seed=0, speed=self.speed, subject=virtual, occlusion=0.0)
+            self._simulation = simulated_devices(seed=0, speed=self.speed, subject=virtual, occlusion=0.0,
+                                                 glove_drift=self.glove_drift)
         return self._simulation
 
     def set_glove(self, choice: str, replay_folder=None, glove_index: int = 0) -> None:

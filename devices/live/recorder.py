@@ -25,6 +25,11 @@ sample has a negative time); frame k is at k / rate_hz. Marker frames are placed
 their time stamps (a missing frame is a NaN row, never a dropped row). Glove samples keep their
 own time stamps, relative to the same origin. Non-increasing time stamps are dropped and counted.
 Both sources must stamp on one clock (time.monotonic() for live devices).
+
+The take's `started` (session.json) is the wall time of its window's start on that clock
+(`StreamSource.utc_of`), not the wall clock when Record was pressed: the simulator's clock, which
+may run faster than the wall's, places the takes where its glove warmed (`docs/drift.md`); a source
+without a wall clock behind its stamps (a replay) gives the header's `created`.
 """
 from __future__ import annotations
 
@@ -328,7 +333,8 @@ def _finalise(folder: Path, header: dict, marker_rows, glove_rows, journal: Path
             written.append(folder / gfile)
         trial = Trial(name=name, kind=header["kind"], markers=mfile, glove=gfile,
                       validation=bool(header.get("validation", False)),
-                      started=check_started(header.get("created"), "journal header.created"))
+                      started=check_started(header.get("started") or header.get("created"),
+                                            "journal header.started"))
         if recovered and "extra" in {f.name for f in dataclasses.fields(Trial)}:
             trial = dataclasses.replace(trial, extra={**dict(trial.extra), "recovered": True})
         extra = dict(session.extra)
@@ -472,7 +478,8 @@ class TrialRecorder:
         self.header = {
             "format": JOURNAL_FORMAT, "version": JOURNAL_VERSION, "trial": self.trial_name, "kind": self.kind,
             "validation": self.validation, "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "pid": os.getpid(), "t_start_source_clock": self.t_start, "row_dtype": ROW_DTYPE,
+            "pid": os.getpid(), "t_start_source_clock": self.t_start, "started": self._started(self.t_start),
+            "row_dtype": ROW_DTYPE,
             "marker_source": ms.description if ms else None, "glove_source": gs.description if gs else None,
             "markers": None if ms is None else {"file": MARKERS_FILE, "labels": list(self.labels),
                                                 "rate_hz": float(ms.rate_hz), "n_columns": 1 + 3 * len(self.labels),
@@ -510,6 +517,15 @@ class TrialRecorder:
                 self._sinks[kind] = sink
                 source.add_sink(sink, since_t=None if self.t_start is None else self.t_start - WINDOW_EPS_S)
         return self.t_start
+
+    def _started(self, t: float | None) -> str | None:
+        """`trials[].started` of a take starting at source time t: ISO 8601 UTC of the glove's clock there (the
+        glove drifts along it, `drift.md`), else the tracker's; None if neither clock has a wall time."""
+        for src in (self.glove_source, self.marker_source):
+            utc = src.utc_of(t) if src is not None and t is not None else None
+            if utc is not None and math.isfinite(utc):
+                return datetime.fromtimestamp(utc, timezone.utc).isoformat(timespec="milliseconds")
+        return None
 
     def _flush_loop(self) -> None:
         while not self._stop_flush.wait(self.flush_interval_s):
@@ -574,6 +590,8 @@ class TrialRecorder:
                                                    {k: v for k, v in late.items() if LATE_S < v < math.inf})
         errors = [str(s.write_error) for s in self._streams.values() if s.write_error is not None]
         extra = {"window": window}
+        if self.header.get("started") is None and window["kept_s"]:     # the window opened at the first sample
+            self.header["started"] = self._started(window["kept_s"][0])
         if self.marker_source is not None:
             self.tracker_notes = list(self.marker_source.notes_between(self.t_start, self.t_stop))
             if self.tracker_notes:

@@ -131,6 +131,9 @@ class _Replay(StreamSource):
     block_wall_s = 0.01
     fast_block = 2000
 
+    def utc_of(self, t: float) -> float | None:
+        return None                       # data time: the take's own, no wall clock behind it
+
     def __init__(self, kind, names, rate_hz, times, values, period_s, *, speed, loop, clock, description):
         super().__init__(kind, names, rate_hz, simulated=True, description=description,
                          buffer_seconds=max(120.0, (times[-1] - times[0]) + 10.0 if times.size else 120.0))

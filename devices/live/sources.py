@@ -137,6 +137,12 @@ class StreamSource:
         """Time stamp (s, source clock) of the newest sample emitted, None before the first."""
         return self.buffer.newest_t
 
+    def utc_of(self, t: float) -> float | None:
+        """UTC (s since the epoch) when the sample stamped t (source clock) was taken: stamps on
+        `time.monotonic()` (live devices; the simulator's: the hand's creation plus simulated time) map by
+        the wall clock's offset from it. None where the stamps are no such clock (a replay's data time)."""
+        return time.time() - time.monotonic() + float(t)
+
     # ---------------------------------------------------------------- sinks
     def add_sink(self, sink, since_t: float | None = None) -> None:
         """sink(t (k,), data (k, ...)) is called on the device thread for every block; must not block.
