@@ -6,6 +6,7 @@ folder, and $HANDCAL_SCREENSHOTS if set). A 3-D view test runs only with a real 
 """
 from __future__ import annotations
 
+import datetime as dt
 import json
 import os
 
@@ -78,6 +79,11 @@ def test_whole_wizard_on_the_simulator(qtbot, qapp, tmp_path, monkeypatch):
         session = load_session(c.sessions.folder)
         assert [t.kind for t in session.trials] == [s.kind for s in c.steps]
         assert sum(t.validation for t in session.trials) == 2
+        # each take's start on the subject's clock, the one its glove warms on (drift.md), not the wall's
+        started = [dt.datetime.fromisoformat(t.started) for t in session.trials]
+        windows = [take_window(c, s.name)[0] for s in c.steps]
+        assert [(t - started[0]).total_seconds() for t in started] == pytest.approx(
+            [t - windows[0] for t in windows], abs=2e-3)
         check = session.extra["wizard"]["glove_check"]                 # the glove check is on record
         assert check["passed"] and check["glove_side"] == "right" and check["accepted_broken"] == []
         # 6 processing, in a worker thread; the GUI keeps running meanwhile
