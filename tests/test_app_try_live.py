@@ -97,13 +97,15 @@ def test_try_it_live_draws_the_calibrated_glove_beside_the_markers(calibrated, q
     # glove - markers over the last 5 s of flexing: the calibration works (measured: median 2.0, max 7.4 deg)
     assert len(finite) >= 15 and np.median(finite) < 4.0 and finite.max() < 12.0, rms
     assert set(page.bars.order) == set(rms) and page.bars.order[0] == "thumb_cmc_fe"
-    assert "Median over the joints" in page.diff_note.text()
+    assert "markers: median" in page.diff_note.text() and "glove samples" in page.diff_note.toolTip()
     QtWidgets.QApplication.processEvents()
     save_shot(w, "try_live_1280", tmp_path)
     w.resize(1024, 700)
     QtWidgets.QApplication.processEvents()
     assert (w.width(), w.height()) == (1024, 700)
     save_shot(w, "try_live_1024", tmp_path)
+    from tests.test_app_ui import clipped
+    assert not clipped(w)                        # the difference bars, their note and the stream box all fit
 
 
 def test_stream_button_publishes_the_calibrated_glove(calibrated, qtbot, tmp_path):

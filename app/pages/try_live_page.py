@@ -29,7 +29,7 @@ NETWORK_NOTE = ("Every computer on the lab's network can read the stream's name 
 SUBTITLE = ("The calibrated glove beside the markers, live. Ask the subject to open and close the hand and "
             "spread the fingers: the two hands should move alike, the differences stay small.")
 NO_TRACKER = "No live markers (marker files from the lab's tracker): the glove alone."
-DIFF_TITLE = "Glove \u2212 markers, RMS of the last {:g} s"
+DIFF_TITLE = "Glove \u2212 markers, RMS over {:g} s"
 # the order of the difference rows: thumb, then finger by finger, then the spreads
 ORDER = ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe") + tuple(
     f"{f}_{j}" for f in ("index", "middle", "ring", "little") for j in ("mcp_fe", "pip_fe", "dip_fe")) + (
@@ -117,13 +117,16 @@ class TryLivePage(BasePage):
         right.setContentsMargins(0, 0, 0, 0)
         right.addWidget(self.diff_title)
         right.addWidget(self.bars)
-        right.addWidget(self.diff_note)
         right.addStretch(1)
         right_w = QtWidgets.QWidget()
         right_w.setLayout(right)
         right_w.setFixedWidth(280)
+        left = QtWidgets.QVBoxLayout()            # the bars' summary under the hands: the bars fill the column
+        left.setContentsMargins(0, 0, 0, 0)       # at 1024 x 700
+        left.addWidget(self.tabs, 1)
+        left.addWidget(self.diff_note)
         body = QtWidgets.QHBoxLayout()
-        body.addWidget(self.tabs, 1)
+        body.addLayout(left, 1)
         body.addWidget(right_w)
         # re-zero on a static pose (the glove crept, or was put on again): offsets only; beside the status line,
         # which then says what it did (no room to spare below at 1024 x 700)
@@ -227,10 +230,11 @@ class TryLivePage(BasePage):
                 order = [c for c in ORDER if c in view.rms] + [c for c in view.rms if c not in ORDER]
                 self.bars.set_values(view.rms, order)
                 vals = np.array([v for v in view.rms.values() if np.isfinite(v)])
-                counts = f"({view.n_glove} glove samples, {view.n_mocap} marker frames)"
-                self.diff_note.setText(f"Median over the joints {np.median(vals):.1f}\u00b0, largest "
-                                       f"{vals.max():.1f}\u00b0 {counts}" if vals.size else
-                                       f"Waiting for glove and markers... {counts}")
+                self.diff_note.setText(f"Glove \u2212 markers: median {np.median(vals):.1f}\u00b0, "
+                                       f"largest {vals.max():.1f}\u00b0" if vals.size else
+                                       "Waiting for glove and markers...")
+                self.diff_note.setToolTip(f"The RMS differences over the joints, the newest {DIFF_WINDOW_S:g} s: "
+                                          f"{view.n_glove} glove samples, {view.n_mocap} marker frames")
             if self.hands3d is not None and self.tabs.currentWidget() is self._gl_tab:
                 for hv, values in zip(self.hands3d, (view.glove, view.mocap)):
                     if values:                    # ab-ad from the spreads on both hands, as in the drawing
