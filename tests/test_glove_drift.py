@@ -257,3 +257,12 @@ def test_simulate_takes_the_drift_and_refuses_a_bad_one(tmp_path, capsys):
                  "0.1", "--seed", "7"]) == 0
     w = json.loads((tmp_path / "ok.truth" / "geometry.json").read_text())["warmup"]
     assert w["amplitude_counts"] == 30.0 and w["tau_glove_s"] == 200.0
+
+
+def test_one_sensor_found_is_named_once():
+    rng = np.random.default_rng(3)
+    b = np.array([60.0, 0.0, 0.0, 0.0, 0.0])
+    drift = fit_drift(_points(b, np.zeros(5), 240.0, rng, sd_open=1.0, sd_static=0.5), dict(zip(TAKES, TIMES)), None)
+    assert drift.said == ("index_near",)
+    first = drift.lines()[0]
+    assert first.count("Index") == 1 and "the most" not in first, first

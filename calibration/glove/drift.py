@@ -260,8 +260,9 @@ class GloveDrift:
         d = self.sensors[worst]
         mins = self.settle_minutes()
         who = join_names(sensor_name(s) for s in said) if len(said) <= 3 else f"{len(said)} of {len(self.sensors)} sensors"
+        most = "" if len(said) == 1 else f"the most: {sensor_name(worst)}, "
         first = (f"The glove's readings moved as it warmed: {who} over "
-                 f"{(self.span_s[1] - self.span_s[0]) / 60:.0f} min (the most: {sensor_name(worst)}, "
+                 f"{(self.span_s[1] - self.span_s[0]) / 60:.0f} min ({most}"
                  f"{abs(d.moved_counts):.0f} counts, worth about {d.moved_deg:.0f}° at the open hand); ")
         if not self.modelled:
             first += "only reported, not modelled: the calibration refers to the glove as it was recorded."
