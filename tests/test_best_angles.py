@@ -162,3 +162,49 @@ def test_best_is_a_method_trial_angles_and_the_pipeline_know(sim):
         k = src.columns.index(c)
         v = np.where(src.flags[:, k], np.nan, src.values[:, k]) if src.flags is not None else src.values[:, k]
         np.testing.assert_array_equal(target.values[:, j], v)
+
+
+def test_the_band_sums_are_the_dense_design_matrix_sums():
+    from handcal.calibration.angles.drift_fit import _Band, _design, _knots
+
+    rng = np.random.default_rng(7)
+    for span, n in ((30.0, 500), (3.0, 40), (61.3, 900)):
+        t = np.sort(rng.uniform(0.0, span, n))
+        t[-1] = span                                  # the end knot (only the last basis function non-zero)
+        B = _design(_knots(0.0, span, 4.0), t)
+        X = rng.normal(size=(n, 5))
+        dense = np.tensordot(B, B[:, :, None] * X[:, None, :], axes=(0, 0))
+        np.testing.assert_allclose(_Band(B).gram(X), dense, rtol=1e-12, atol=1e-12)
+
+
+def test_a_finger_without_a_measured_coupling_keeps_the_reference_angles(sim):
+    """A finger whose DIP-PIP coupling is the paper's c (not measured, or not told from it by the
+    cross-validation) has no prior; refitted without one the drift takes its DIP (the child's index: 12.6
+    against the reference's 8.7 deg), so `best` gives it the reference method's PIP and DIP, and says so."""
+    import copy
+
+    from handcal.calibration.angles.best_angles import session_best_angles, unrefitted
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.personalised.coupling_fit import CouplingFit
+    from handcal.core.notices import Warnings
+
+    session, pers = sim
+    names = [t.name for t in session.trials if t.markers and t.kind in ("flexion", "pip_dip_fe", "static")]
+    ref = trial_angles(session, "reference", trials=names, personalised=pers)
+    p = copy.copy(pers)
+    p.coupling = {**pers.coupling, "index": CouplingFit("index").fallback("a test")}
+    p.coupling_held = {k: v for k, v in pers.coupling_held.items() if k != "index"}
+    assert set(unrefitted(p, p.reference_zero, ("flexion", "pip_dip_fe"))) == {"index"}
+    w = Warnings()
+    best = session_best_angles(session, p, ref, warnings=w)
+    assert any(n.message.startswith("best: index DIP-PIP coupling") for n in w.warnings)
+    for name, tab in best.items():
+        if name.startswith("static"):
+            continue
+        for c in tab.columns:
+            k = tab.columns.index(c)
+            same = np.array_equal(tab.values[:, k], ref[name].values[:, k], equal_nan=True)
+            if c in ("index_pip_fe", "index_dip_fe"):
+                assert same, (name, c)          # the old code refitted these without a prior
+            elif c in ("middle_dip_fe", "ring_dip_fe"):
+                assert not same, (name, c)      # the others with their prior still refitted

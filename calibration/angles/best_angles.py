@@ -57,6 +57,29 @@ def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | Non
     return fit.curve_, float(z1), float(z2), float(np.deg2rad(max(cv, COUPLING_SD_FLOOR_DEG)))
 
 
+def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> dict:
+    """{finger: why} of the fingers `best` keeps the reference method's angles for, in trials of these kinds:
+    those without a measured DIP-PIP coupling prior (`coupling_prior` None: no fit, the paper's c as a fallback,
+    or the paper's c chosen because the cross-validation could not tell the subject's curve from it). Refitted
+    without the prior, the distal joint's gauge is free and the drift takes the DIP (docs/benchmarks.md: the
+    joint fit alone reads DIP 2-3x the reference's error; the child's index, 12.6 against 8.7 deg)."""
+    out = {}
+    for d in digits:
+        if d == "thumb":
+            continue
+        for k in kinds:
+            if coupling_prior(personalised, d, zero, k) is not None:
+                continue
+            held = personalised.coupling_held.get(d) if k == "pip_dip_fe" else None
+            fit = held or personalised.coupling.get(d)
+            what = ("not fitted" if fit is None or fit.cv_rms_deg_ is None
+                    else f"not told from the paper's c by its cross-validation ({fit.cv_rms_deg_:.1f} deg)"
+                    if fit.model_ == "paper" else "without a cross-validated RMS")
+            src = "pip_dip_fe" if held is not None else "flexion"
+            out.setdefault(d, f"{d} DIP-PIP coupling ({src}) {what}")
+    return out
+
+
 def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2), zero=None, kind=None,
                 use_coupling: bool = False):
     """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
@@ -80,6 +103,8 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
         x = PlanarJointFit.to_plane(base, m, axis, ref)
         tr = tracks[d]
         cp = coupling_prior(personalised, d, zero, kind) if use_coupling and d != "thumb" else None
+        if use_coupling and d != "thumb" and cp is None:
+            continue                    # no measured coupling: the per-frame chain's angles (`unrefitted`)
         f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi, coupling=cp)
         fits[d] = f
         labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
@@ -112,6 +137,7 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     from handcal.calibration.angles.determinacy import digit_modes
     from handcal.calibration.checks.plausibility import flag_angles
     from handcal.calibration.angles.reference import static_reference
+    from handcal.core.notices import sink
     from handcal.core.trial_kinds import EXTENDED_KINDS
     from handcal.devices.files.session_io import load_trial_markers
 
@@ -127,6 +153,10 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     if zero is None:
         ext = [right(load(t)) for t in session.trials if t.markers and t.kind in EXTENDED_KINDS and not t.validation]
         zero = static_reference(static, personalised, ext, modes)
+    kinds = sorted({session.trial(n).kind for n in reference})
+    why = unrefitted(personalised, zero, kinds, digits) if use_coupling else {}
+    for w in why.values():
+        sink(warnings).warn(f"best: {w}: its PIP and DIP are the reference method's")
     out = {}
     for name, ref in reference.items():
         tr = session.trial(name)

@@ -62,6 +62,35 @@ def _offset_jacobian(gc, phi):
     return jd
 
 
+class _Band:
+    """A cubic B-spline design matrix B (m, K) by its 4 non-zero columns per row, for sums over the rows
+    of B[n, i] B[n, j] X[n] without the (m, K, K) product."""
+
+    def __init__(self, B: np.ndarray, degree: int = 3):
+        m, K = B.shape
+        w = degree + 1
+        first = np.clip(np.argmax(B > 0, axis=1), 0, max(K - w, 0))
+        self.order = np.argsort(first, kind="stable")
+        j = first[self.order]
+        self.starts = np.flatnonzero(np.r_[True, j[1:] != j[:-1]])
+        self.j = j[self.starts]
+        cols = np.minimum(first[:, None] + np.arange(w), K - 1)
+        bv = np.take_along_axis(B, cols, 1)
+        bv[first[:, None] + np.arange(w) > K - 1] = 0.0
+        self.pairs = (bv[:, :, None] * bv[:, None, :]).reshape(m, w * w)[self.order]     # (m, 16)
+        self.K, self.w = K, w
+
+    def gram(self, X: np.ndarray) -> np.ndarray:
+        """(K, K, c) sum over n of B[n, i] B[n, j] X[n] for X (m, c)."""
+        K, w = self.K, self.w
+        sums = np.add.reduceat(self.pairs[:, :, None] * X[self.order][:, None, :], self.starts, axis=0)
+        out = np.zeros((K + w, K + w, X.shape[1]))
+        for p in range(w):
+            for q in range(w):
+                out[self.j + p, self.j + q] += sums[:, p * w + q]
+        return out[:K, :K]
+
+
 GLOBAL_INDEX = (0, 1, 4, 7, 10, 11)     # L1, L2, b1, b2, s1, s2: constants of the take, refitted
 GLOBAL_SD = (2.0, 2.0, 0.2, 0.2, 2.0, 2.0)   # their priors' SD about the personalised fit (mm, mm, -, -, mm/rad)
 DRIFT_FRAMES = ("segment", "hand")
@@ -120,6 +149,7 @@ class DriftChainFit:
             return self
         B = _design(self.knots_, t[use])                      # (m, K)
         K = B.shape[1]
+        band = _Band(B)
         xs = x[use].reshape(-1, 6)
         phi = phi0[use].copy()
         coef = np.zeros((K, nd))
@@ -165,24 +195,25 @@ class DriftChainFit:
         for it in range(self.max_iter):
             rows, jp, jz = rows_of(phi, coef, gl)
             res = rows - xs                                   # (m,6)
-            app = w * np.einsum("nra,nrb->nab", jp, jp) + 1e-9 * np.eye(3)
+            jpt, jzt = jp.transpose(0, 2, 1), jz.transpose(0, 2, 1)
+            app = w * (jpt @ jp) + 1e-9 * np.eye(3)
             cbp = 0.0
             if coupling is not None:
                 rc, jc = coupling_terms(phi)
                 app = app + jc[:, :, None] * jc[:, None, :]
                 cbp = jc * rc[:, None]
-            apz = w * np.einsum("nra,nrb->nab", jp, jz)       # (m,3,nd+6)
-            azz = w * np.einsum("nra,nrb->nab", jz, jz)
-            bp = w * np.einsum("nra,nr->na", jp, res) + cbp
-            bz = w * np.einsum("nra,nr->na", jz, res)
+            apz = w * (jpt @ jz)                              # (m,3,nd+6)
+            azz = w * (jzt @ jz)
+            bp = w * (jpt @ res[:, :, None])[:, :, 0] + cbp
+            bz = w * (jzt @ res[:, :, None])[:, :, 0]
             inv = np.linalg.inv(app)
-            ta = np.einsum("nab,nac->nbc", apz, inv)
-            M = azz - np.einsum("nbc,ncd->nbd", ta, apz)      # (m,nd+6,nd+6): the angles eliminated
-            rz = bz - np.einsum("nbc,nc->nb", ta, bp)
+            ta = apz.transpose(0, 2, 1) @ inv
+            M = azz - ta @ apz                                # (m,nd+6,nd+6): the angles eliminated
+            rz = bz - (ta @ bp[:, :, None])[:, :, 0]
             S = np.zeros((nz, nz))
-            oo = np.tensordot(B, B[:, :, None] * M[:, :nd, :nd].reshape(-1, 1, nd * nd), axes=(0, 0))
+            oo = band.gram(M[:, :nd, :nd].reshape(-1, nd * nd))
             S[:nd * K, :nd * K] = oo.reshape(K, K, nd, nd).transpose(0, 2, 1, 3).reshape(nd * K, nd * K)
-            og = np.tensordot(B, M[:, :nd, nd:], axes=(0, 0)).reshape(nd * K, 6)
+            og = (B.T @ M[:, :nd, nd:].reshape(-1, nd * 6)).reshape(nd * K, 6)
             S[:nd * K, nd * K:] = og
             S[nd * K:, :nd * K] = og.T
             S[nd * K:, nd * K:] = M[:, nd:, nd:].sum(0)
