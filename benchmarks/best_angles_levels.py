@@ -12,6 +12,9 @@ angles and with `--fingers best`, applied to the validation takes.
 
     .venv/bin/python benchmarks/best_angles_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
                                                       [--levels nominal noisy] [--variants best nocoupling couplingonly] [--jobs 1] [--glove]
+                                                      [--before DIR]
+--before DIR: also the method `best` of the source tree DIR (`git archive COMMIT | tar -x -C DIR`), run in a
+process of its own on the same simulated sessions ("best (before)"; its time is its session_best_angles alone).
 """
 from __future__ import annotations
 
@@ -87,8 +90,54 @@ def _glove(session: Path, fingers: str, thumb: str, tag: str) -> dict:
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+# `best` by an earlier source tree (--before): the same session, personalised and read as `_one` does here
+BEFORE_SCRIPT = """
+import json, sys, time
+from pathlib import Path
+import numpy as np
+from handcal.calibration.angles.best_angles import session_best_angles
+from handcal.calibration.angles.session_angles import trial_angles
+from handcal.calibration.personalised.personalise import personalise
+from handcal.devices.files.session_io import load_session
+s = load_session(Path(sys.argv[1]))
+pers = personalise(s)
+ref = trial_angles(s, "reference", personalised=pers)
+t0 = time.perf_counter()
+best = session_best_angles(s, pers, ref)
+dt = time.perf_counter() - t0
+out = Path(sys.argv[2])
+out.mkdir(parents=True, exist_ok=True)
+for name, t in best.items():
+    np.savez(out / (name + ".npz"), time_s=t.time_s, values=t.values, columns=np.array(t.columns))
+print(json.dumps({"seconds": dt}))
+"""
+
+
+class _Table:
+    def __init__(self, path):
+        d = np.load(path)
+        self.time_s, self.values, self.columns = d["time_s"], d["values"], [str(c) for c in d["columns"]]
+
+
+def _before(session: Path, tree: str) -> tuple[dict, float]:
+    """({column: errors}, seconds of session_best_angles) of the method `best` of the source tree `tree`."""
+    import json
+    import subprocess
+
+    from _common import source_tree
+
+    path, _ = source_tree(tree)
+    out = session.with_name(session.name + ".before_best")
+    proc = subprocess.run([sys.executable, "-c", BEFORE_SCRIPT, str(session), str(out)], capture_output=True,
+                          text=True, cwd=tree, env={**os.environ, "PYTHONPATH": path})
+    if proc.returncode != 0:
+        raise RuntimeError(f"best of {tree} failed: {proc.stderr.strip()[-2000:]}")
+    secs = json.loads(proc.stdout.strip().splitlines()[-1])["seconds"]
+    return _errors({p.stem: _Table(p) for p in sorted(out.glob("*.npz"))}, session), secs
+
+
 def _one(job):
-    seed, hand, level, work, variants, glove = job
+    seed, hand, level, work, variants, glove, before = job
     from handcal.calibration.angles.best_angles import session_best_angles
     from handcal.calibration.angles.session_angles import trial_angles
     from handcal.calibration.personalised.personalise import personalise
@@ -106,6 +155,8 @@ def _one(job):
         t3 = time.perf_counter()
         best = session_best_angles(s, pers, ref, **_kw(v))
         res[v] = (_errors(best, session), time.perf_counter() - t3)
+    if before:
+        res["best (before)"] = _before(session, before)
     if glove:
         for i, (name, (fingers, thumb)) in enumerate(GLOVE_RUNS.items()):
             t3 = time.perf_counter()
@@ -134,15 +185,19 @@ def main():
     ap.add_argument("--variants", nargs="+", default=["best", "couplingonly"], choices=tuple(VARIANTS))
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--glove", action="store_true", help="also the glove calibrated on each (handcal process)")
+    ap.add_argument("--before", default=None, metavar="DIR",
+                    help="also `best` by this source tree (an export of an earlier commit), on the same sessions")
     args = ap.parse_args()
     subjects = [(int(s.split(":")[0]), float(s.split(":")[1])) for s in args.subjects]
     t0, load0 = time.time(), os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        jobs = [(s, h, lv, tmp, args.variants, args.glove) for lv in args.levels for s, h in subjects]
+        before = str(Path(args.before).resolve()) if args.before else None
+        jobs = [(s, h, lv, tmp, args.variants, args.glove, before) for lv in args.levels for s, h in subjects]
         results = map_jobs(_one, jobs, args.jobs)
     print(f"subjects (seed:hand mm) {' '.join(args.subjects)}, no label swaps; {len(jobs)} sessions in "
           f"{time.time() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    methods = ["reference"] + list(args.variants) + (list(GLOVE_RUNS) if args.glove else [])
+    methods = (["reference"] + list(args.variants) + (["best (before)"] if args.before else [])
+               + (list(GLOVE_RUNS) if args.glove else []))
     print("\n### Pooled (RMS deg) and time (s per session: reference = personalise + trial_angles; "
           "joint fit = its own time on top)\n")
     print("| level | " + " | ".join(f"{m} fingers | {m} thumb | {m} s" for m in methods) + " |")
