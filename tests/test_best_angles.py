@@ -208,3 +208,24 @@ def test_a_finger_without_a_measured_coupling_keeps_the_reference_angles(sim):
                 assert same, (name, c)          # the old code refitted these without a prior
             elif c in ("middle_dip_fe", "ring_dip_fe"):
                 assert not same, (name, c)      # the others with their prior still refitted
+
+
+def test_more_iterations_never_raise_the_objective(sim):
+    """The Gauss-Newton step is halved until the objective goes down: more iterations never end higher
+    (undamped, on this simulated session the pip_dip_fe middle fit went 136.18 -> 137.10 from 5 to 10
+    iterations and the thumb_circumduction little fit 125.39 -> 130.16 from 20 to 40)."""
+    from handcal.calibration.angles.best_angles import best_tracks
+    from handcal.devices.files.session_io import load_trial_markers
+
+    session, pers = sim
+    for name, fingers in (("pip_dip_fe", ("middle", "little")), ("thumb_circumduction", ("little",))):
+        trial = session.trial(name)
+        markers = load_trial_markers(session, trial)
+        costs = []
+        for k in (5, 10, 20, 40):
+            _, fits, _ = best_tracks(markers, pers, fingers, DriftChainFit(max_iter=k), (1, 2),
+                                     pers.reference_zero, trial.kind, True)
+            costs.append([fits[f].cost_ for f in fingers])
+        costs = np.array(costs)
+        assert np.isfinite(costs).all()
+        assert (np.diff(costs, axis=0) <= 1e-6 * costs[0]).all(), (name, costs)

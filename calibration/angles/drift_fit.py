@@ -1,12 +1,13 @@
 """One digit's planar chain over a whole take: every frame's angles and each marker's slow drift, jointly.
 
-    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",))
+    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",), max_iter=40, line_search=True)
         .fit(g (12,), x (N,3,2) mm, time_s (N,), phi0 (N,3), coupling=None)
         phi_ (N,3) rad   the chain angles of every frame (proximal segment, joint 1, joint 2)
         drift_ (N,6) mm  each marker's offset from the chain model's (a1, h1, a2, h2, a3, h3), smooth in time
                          (frames ("hand",): the markers' in-plane positions; both: (N,12))
         params_ (12,)    the chain with the take's refitted constants (L1, L2, b1, b2, s1, s2)
-        coef_ (K,6), knots_ (K+4,), iterations_, cost_ (final, halved sum of squares), frames_ (N,) bool used
+        coef_ (K,6), knots_ (K+4,), iterations_, cost_ (the objective: halved sum of the weighted squares,
+        markers, priors, gauge and coupling), frames_ (N,) bool used
     .predict(time_s) -> (N,6) mm the drift at those times (0 outside the take)
 
 The model is `handcal.calibration.cor.planar`'s chain (lengths L1, L2; each marker at (a, h) from its joint in
@@ -21,8 +22,11 @@ tells the two apart (the drift is what stays put in the segment frame while the 
 holds still leaves the drift to the prior (and the angles as the per-frame fit reads them).
 
 Solved by Gauss-Newton on the marker residuals (sigma noise_mm) with the frames' 3x3 angle blocks eliminated
-(Schur complement: a (6K + 6)-square system, K the number of knots), angle steps limited to 0.3 rad, until
-the largest step is below `tol` or `max_iter`. Frames without all three markers keep phi0 (the per-frame method's angles).
+(Schur complement: a (6K + 6)-square system, K the number of knots, its B-spline sums taken over each row's
+4 non-zero basis functions), angle steps limited to 0.3 rad, each step halved until the objective goes down
+(`line_search`; undamped it cycled between basins and the answer depended on the iteration count), until the
+largest step is below `tol` or `max_iter` (40: the angles within 0.1 deg RMS of 150 iterations' on the noisy
+level). Frames without all three markers keep phi0 (the per-frame method's angles).
 """
 from __future__ import annotations
 
@@ -103,14 +107,15 @@ class DriftChainFit:
     position in the hand frame) or both (12 drift components, each with the prior drift_sd_mm)."""
 
     def __init__(self, knot_s: float = 4.0, drift_sd_mm=0.5, noise_mm: float = 0.3,
-                 max_iter: int = 15, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
-                 gauge_sd_mm: float | None = 0.01, frames=("segment",)):
+                 max_iter: int = 40, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
+                 gauge_sd_mm: float | None = 0.01, frames=("segment",), line_search: bool = True):
         self.knot_s, self.noise_mm = float(knot_s), float(noise_mm)
         self.drift_sd_mm = drift_sd_mm
         self.max_iter, self.tol, self.max_step_rad = int(max_iter), float(tol), float(max_step_rad)
         self.global_sd = global_sd
         self.gauge_sd_mm = gauge_sd_mm
         self.frames = tuple(frames)
+        self.line_search = bool(line_search)
         bad = [f for f in self.frames if f not in DRIFT_FRAMES]
         if bad or not self.frames:
             raise ValueError(f"frames {frames!r} (expected one or both of {', '.join(DRIFT_FRAMES)})")
@@ -118,7 +123,8 @@ class DriftChainFit:
     def settings(self) -> dict:
         return {"knot_s": self.knot_s, "drift_sd_mm": self.drift_sd_mm, "noise_mm": self.noise_mm,
                 "max_iter": self.max_iter, "tol": self.tol, "max_step_rad": self.max_step_rad,
-                "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames}
+                "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames,
+                "line_search": self.line_search}
 
     def fit(self, g, x, time_s, phi0, coupling=None):
         """g (12,) the personalised chain, x (N,3,2) the markers in its plane (mm, relative to the base),
@@ -192,6 +198,22 @@ class DriftChainFit:
             jc[:, 2] = 1.0 / sd
             return rc, jc
 
+        def cost_of(phi, coef, gl):
+            """the objective: halved sum of the weighted squares (markers, drift, constants, gauge, coupling)."""
+            gg = np.tile(g, (phi.shape[0], 1))
+            d = B @ coef
+            if seg:
+                gg[:, list(OFFSET_INDEX)] += d[:, :6]
+            gg[:, list(GLOBAL_INDEX)] = gl
+            rows = chain_jacobian(gg, phi, params=False)[0].reshape(-1, 6)
+            if hand:
+                rows = rows + d[:, -6:]
+            cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
+            return float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
+                                + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc
+                                + np.einsum("ka,ab,kb->", coef, gp, coef)))
+
+        cost = cost_of(phi, coef, gl)
         for it in range(self.max_iter):
             rows, jp, jz = rows_of(phi, coef, gl)
             res = rows - xs                                   # (m,6)
@@ -227,14 +249,24 @@ class DriftChainFit:
             dzf = np.concatenate([B @ dc, np.broadcast_to(dg, (B.shape[0], 6))], 1)
             dphi = np.einsum("nab,nb->na", inv, bp - np.einsum("nab,nb->na", apz, dzf))
             np.clip(dphi, -self.max_step_rad, self.max_step_rad, out=dphi)
-            coef, gl, phi = coef - dc, gl - dg, phi - dphi
-            self.iterations_ = it + 1
-            if np.abs(dphi).max() < self.tol and np.abs(dz).max() < self.tol * 10:
+            # the Gauss-Newton step, halved until the objective goes down (undamped, it cycles between
+            # basins and the answer depends on max_iter: docs/benchmarks.md, 2026-12-24 "best, traced")
+            a = 1.0
+            for _ in range(10 if self.line_search else 1):
+                new = (phi - a * dphi, coef - a * dc, gl - a * dg)
+                c_new = cost_of(*new)
+                if not self.line_search or c_new <= cost:
+                    break
+                a *= 0.5
+            else:
+                self.iterations_ = it + 1
                 break
-        rows, _, _ = rows_of(phi, coef, gl)
-        cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
-        self.cost_ = float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
-                                  + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc))
+            phi, coef, gl = new
+            cost = c_new
+            self.iterations_ = it + 1
+            if a * np.abs(dphi).max() < self.tol and a * np.abs(dz).max() < self.tol * 10:
+                break
+        self.cost_ = cost_of(phi, coef, gl)
         self.coef_ = coef
         self.params_[list(GLOBAL_INDEX)] = gl
         self.phi_[use] = phi
