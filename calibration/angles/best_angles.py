@@ -5,6 +5,7 @@ estimated over the take (issue 24, point 2).
     best_trial(markers, personalised, static, modes=None, digits=DIGITS, fit=None, refit=(0, 1, 2), kind=None,
                use_coupling=False) -> AngleTable (degrees)
     best_tracks(markers, personalised, digits=DIGITS, fit=None, ...) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
+    unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> {finger: why} the fingers without a prior
 
 Every frame is read as `handcal.calibration.angles.reference` reads it (markers in the hand frame, each digit's
 flexion plane from its markers, the personalised planar chain of `handcal.calibration.personalised.joint_centres`:
@@ -13,8 +14,9 @@ refitted over the whole take by `handcal.calibration.angles.drift_fit.DriftChain
 frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allowed a slow in-plane drift
 over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's chain constants refitted, and
 for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
-(`coupling_prior`). The ab-ad (the flexion plane's azimuth), the static zero and the thumb's CMC angles
-follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
+(`coupling_prior`); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
+reference method's PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
+the thumb's CMC angles follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
 refits the fingers' PIP and DIP only (`DEFAULT_DIGITS`, `DEFAULT_REFIT`: docs/benchmarks.md).
 The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
 the refit never gives an angle to a frame the reference method had none for.
