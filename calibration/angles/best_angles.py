@@ -5,6 +5,7 @@ estimated over the take (issue 24, point 2).
     best_trial(markers, personalised, static, modes=None, digits=DIGITS, fit=None, refit=(0, 1, 2), kind=None,
                use_coupling=False) -> AngleTable (degrees)
     best_tracks(markers, personalised, digits=DIGITS, fit=None, ...) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
+    unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> {finger: why} the fingers without a prior
 
 Every frame is read as `handcal.calibration.angles.reference` reads it (markers in the hand frame, each digit's
 flexion plane from its markers, the personalised planar chain of `handcal.calibration.personalised.joint_centres`:
@@ -13,8 +14,9 @@ refitted over the whole take by `handcal.calibration.angles.drift_fit.DriftChain
 frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allowed a slow in-plane drift
 over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's chain constants refitted, and
 for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
-(`coupling_prior`). The ab-ad (the flexion plane's azimuth), the static zero and the thumb's CMC angles
-follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
+(`coupling_prior`); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
+reference method's PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
+the thumb's CMC angles follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
 refits the fingers' PIP and DIP only (`DEFAULT_DIGITS`, `DEFAULT_REFIT`: docs/benchmarks.md).
 The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
 the refit never gives an angle to a frame the reference method had none for.
@@ -57,6 +59,29 @@ def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | Non
     return fit.curve_, float(z1), float(z2), float(np.deg2rad(max(cv, COUPLING_SD_FLOOR_DEG)))
 
 
+def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> dict:
+    """{finger: why} of the fingers `best` keeps the reference method's angles for, in trials of these kinds:
+    those without a measured DIP-PIP coupling prior (`coupling_prior` None: no fit, the paper's c as a fallback,
+    or the paper's c chosen because the cross-validation could not tell the subject's curve from it). Refitted
+    without the prior, the distal joint's gauge is free and the drift takes the DIP (docs/benchmarks.md: the
+    joint fit alone reads DIP 2-3x the reference's error; the child's index, 12.6 against 8.7 deg)."""
+    out = {}
+    for d in digits:
+        if d == "thumb":
+            continue
+        for k in kinds:
+            if coupling_prior(personalised, d, zero, k) is not None:
+                continue
+            held = personalised.coupling_held.get(d) if k == "pip_dip_fe" else None
+            fit = held or personalised.coupling.get(d)
+            what = ("not fitted" if fit is None or fit.cv_rms_deg_ is None
+                    else f"not told from the paper's c by its cross-validation ({fit.cv_rms_deg_:.1f} deg)"
+                    if fit.model_ == "paper" else "without a cross-validated RMS")
+            src = "pip_dip_fe" if held is not None else "flexion"
+            out.setdefault(d, f"{d} DIP-PIP coupling ({src}) {what}")
+    return out
+
+
 def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2), zero=None, kind=None,
                 use_coupling: bool = False):
     """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
@@ -80,6 +105,8 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
         x = PlanarJointFit.to_plane(base, m, axis, ref)
         tr = tracks[d]
         cp = coupling_prior(personalised, d, zero, kind) if use_coupling and d != "thumb" else None
+        if use_coupling and d != "thumb" and cp is None:
+            continue                    # no measured coupling: the per-frame chain's angles (`unrefitted`)
         f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi, coupling=cp)
         fits[d] = f
         labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
@@ -112,6 +139,7 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     from handcal.calibration.angles.determinacy import digit_modes
     from handcal.calibration.checks.plausibility import flag_angles
     from handcal.calibration.angles.reference import static_reference
+    from handcal.core.notices import sink
     from handcal.core.trial_kinds import EXTENDED_KINDS, FINGER_REST_KINDS
     from handcal.devices.files.session_io import load_trial_markers
 
@@ -130,6 +158,10 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
         rest = [right(load(t)) for t in session.trials
                 if t.markers and t.kind in FINGER_REST_KINDS and not t.validation and t.name != first.name]
         zero = static_reference(static, personalised, ext, modes, rest)
+    kinds = sorted({session.trial(n).kind for n in reference})
+    why = unrefitted(personalised, zero, kinds, digits) if use_coupling else {}
+    for w in why.values():
+        sink(warnings).warn(f"best: {w}: its PIP and DIP are the reference method's")
     out = {}
     for name, ref in reference.items():
         tr = session.trial(name)

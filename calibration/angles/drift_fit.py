@@ -1,12 +1,13 @@
 """One digit's planar chain over a whole take: every frame's angles and each marker's slow drift, jointly.
 
-    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",))
+    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",), max_iter=40, line_search=True)
         .fit(g (12,), x (N,3,2) mm, time_s (N,), phi0 (N,3), coupling=None)
         phi_ (N,3) rad   the chain angles of every frame (proximal segment, joint 1, joint 2)
         drift_ (N,6) mm  each marker's offset from the chain model's (a1, h1, a2, h2, a3, h3), smooth in time
                          (frames ("hand",): the markers' in-plane positions; both: (N,12))
         params_ (12,)    the chain with the take's refitted constants (L1, L2, b1, b2, s1, s2)
-        coef_ (K,6), knots_ (K+4,), iterations_, cost_ (final, halved sum of squares), frames_ (N,) bool used
+        coef_ (K,6), knots_ (K+4,), iterations_, cost_ (the objective: halved sum of the weighted squares,
+        markers, priors, gauge and coupling), frames_ (N,) bool used
     .predict(time_s) -> (N,6) mm the drift at those times (0 outside the take)
 
 The model is `handcal.calibration.cor.planar`'s chain (lengths L1, L2; each marker at (a, h) from its joint in
@@ -21,8 +22,11 @@ tells the two apart (the drift is what stays put in the segment frame while the 
 holds still leaves the drift to the prior (and the angles as the per-frame fit reads them).
 
 Solved by Gauss-Newton on the marker residuals (sigma noise_mm) with the frames' 3x3 angle blocks eliminated
-(Schur complement: a (6K + 6)-square system, K the number of knots), angle steps limited to 0.3 rad, until
-the largest step is below `tol` or `max_iter`. Frames without all three markers keep phi0 (the per-frame method's angles).
+(Schur complement: a (6K + 6)-square system, K the number of knots, its B-spline sums taken over each row's
+4 non-zero basis functions), angle steps limited to 0.3 rad, each step halved until the objective goes down
+(`line_search`; undamped it cycled between basins and the answer depended on the iteration count), until the
+largest step is below `tol` or `max_iter` (40: the angles within 0.1 deg RMS of 150 iterations' on the noisy
+level). Frames without all three markers keep phi0 (the per-frame method's angles).
 """
 from __future__ import annotations
 
@@ -62,6 +66,35 @@ def _offset_jacobian(gc, phi):
     return jd
 
 
+class _Band:
+    """A cubic B-spline design matrix B (m, K) by its 4 non-zero columns per row, for sums over the rows
+    of B[n, i] B[n, j] X[n] without the (m, K, K) product."""
+
+    def __init__(self, B: np.ndarray, degree: int = 3):
+        m, K = B.shape
+        w = degree + 1
+        first = np.clip(np.argmax(B > 0, axis=1), 0, max(K - w, 0))
+        self.order = np.argsort(first, kind="stable")
+        j = first[self.order]
+        self.starts = np.flatnonzero(np.r_[True, j[1:] != j[:-1]])
+        self.j = j[self.starts]
+        cols = np.minimum(first[:, None] + np.arange(w), K - 1)
+        bv = np.take_along_axis(B, cols, 1)
+        bv[first[:, None] + np.arange(w) > K - 1] = 0.0
+        self.pairs = (bv[:, :, None] * bv[:, None, :]).reshape(m, w * w)[self.order]     # (m, 16)
+        self.K, self.w = K, w
+
+    def gram(self, X: np.ndarray) -> np.ndarray:
+        """(K, K, c) sum over n of B[n, i] B[n, j] X[n] for X (m, c)."""
+        K, w = self.K, self.w
+        sums = np.add.reduceat(self.pairs[:, :, None] * X[self.order][:, None, :], self.starts, axis=0)
+        out = np.zeros((K + w, K + w, X.shape[1]))
+        for p in range(w):
+            for q in range(w):
+                out[self.j + p, self.j + q] += sums[:, p * w + q]
+        return out[:K, :K]
+
+
 GLOBAL_INDEX = (0, 1, 4, 7, 10, 11)     # L1, L2, b1, b2, s1, s2: constants of the take, refitted
 GLOBAL_SD = (2.0, 2.0, 0.2, 0.2, 2.0, 2.0)   # their priors' SD about the personalised fit (mm, mm, -, -, mm/rad)
 DRIFT_FRAMES = ("segment", "hand")
@@ -74,14 +107,15 @@ class DriftChainFit:
     position in the hand frame) or both (12 drift components, each with the prior drift_sd_mm)."""
 
     def __init__(self, knot_s: float = 4.0, drift_sd_mm=0.5, noise_mm: float = 0.3,
-                 max_iter: int = 15, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
-                 gauge_sd_mm: float | None = 0.01, frames=("segment",)):
+                 max_iter: int = 40, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
+                 gauge_sd_mm: float | None = 0.01, frames=("segment",), line_search: bool = True):
         self.knot_s, self.noise_mm = float(knot_s), float(noise_mm)
         self.drift_sd_mm = drift_sd_mm
         self.max_iter, self.tol, self.max_step_rad = int(max_iter), float(tol), float(max_step_rad)
         self.global_sd = global_sd
         self.gauge_sd_mm = gauge_sd_mm
         self.frames = tuple(frames)
+        self.line_search = bool(line_search)
         bad = [f for f in self.frames if f not in DRIFT_FRAMES]
         if bad or not self.frames:
             raise ValueError(f"frames {frames!r} (expected one or both of {', '.join(DRIFT_FRAMES)})")
@@ -89,7 +123,8 @@ class DriftChainFit:
     def settings(self) -> dict:
         return {"knot_s": self.knot_s, "drift_sd_mm": self.drift_sd_mm, "noise_mm": self.noise_mm,
                 "max_iter": self.max_iter, "tol": self.tol, "max_step_rad": self.max_step_rad,
-                "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames}
+                "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames,
+                "line_search": self.line_search}
 
     def fit(self, g, x, time_s, phi0, coupling=None):
         """g (12,) the personalised chain, x (N,3,2) the markers in its plane (mm, relative to the base),
@@ -120,6 +155,7 @@ class DriftChainFit:
             return self
         B = _design(self.knots_, t[use])                      # (m, K)
         K = B.shape[1]
+        band = _Band(B)
         xs = x[use].reshape(-1, 6)
         phi = phi0[use].copy()
         coef = np.zeros((K, nd))
@@ -162,27 +198,44 @@ class DriftChainFit:
             jc[:, 2] = 1.0 / sd
             return rc, jc
 
+        def cost_of(phi, coef, gl):
+            """the objective: halved sum of the weighted squares (markers, drift, constants, gauge, coupling)."""
+            gg = np.tile(g, (phi.shape[0], 1))
+            d = B @ coef
+            if seg:
+                gg[:, list(OFFSET_INDEX)] += d[:, :6]
+            gg[:, list(GLOBAL_INDEX)] = gl
+            rows = chain_jacobian(gg, phi, params=False)[0].reshape(-1, 6)
+            if hand:
+                rows = rows + d[:, -6:]
+            cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
+            return float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
+                                + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc
+                                + np.einsum("ka,ab,kb->", coef, gp, coef)))
+
+        cost = cost_of(phi, coef, gl)
         for it in range(self.max_iter):
             rows, jp, jz = rows_of(phi, coef, gl)
             res = rows - xs                                   # (m,6)
-            app = w * np.einsum("nra,nrb->nab", jp, jp) + 1e-9 * np.eye(3)
+            jpt, jzt = jp.transpose(0, 2, 1), jz.transpose(0, 2, 1)
+            app = w * (jpt @ jp) + 1e-9 * np.eye(3)
             cbp = 0.0
             if coupling is not None:
                 rc, jc = coupling_terms(phi)
                 app = app + jc[:, :, None] * jc[:, None, :]
                 cbp = jc * rc[:, None]
-            apz = w * np.einsum("nra,nrb->nab", jp, jz)       # (m,3,nd+6)
-            azz = w * np.einsum("nra,nrb->nab", jz, jz)
-            bp = w * np.einsum("nra,nr->na", jp, res) + cbp
-            bz = w * np.einsum("nra,nr->na", jz, res)
+            apz = w * (jpt @ jz)                              # (m,3,nd+6)
+            azz = w * (jzt @ jz)
+            bp = w * (jpt @ res[:, :, None])[:, :, 0] + cbp
+            bz = w * (jzt @ res[:, :, None])[:, :, 0]
             inv = np.linalg.inv(app)
-            ta = np.einsum("nab,nac->nbc", apz, inv)
-            M = azz - np.einsum("nbc,ncd->nbd", ta, apz)      # (m,nd+6,nd+6): the angles eliminated
-            rz = bz - np.einsum("nbc,nc->nb", ta, bp)
+            ta = apz.transpose(0, 2, 1) @ inv
+            M = azz - ta @ apz                                # (m,nd+6,nd+6): the angles eliminated
+            rz = bz - (ta @ bp[:, :, None])[:, :, 0]
             S = np.zeros((nz, nz))
-            oo = np.tensordot(B, B[:, :, None] * M[:, :nd, :nd].reshape(-1, 1, nd * nd), axes=(0, 0))
+            oo = band.gram(M[:, :nd, :nd].reshape(-1, nd * nd))
             S[:nd * K, :nd * K] = oo.reshape(K, K, nd, nd).transpose(0, 2, 1, 3).reshape(nd * K, nd * K)
-            og = np.tensordot(B, M[:, :nd, nd:], axes=(0, 0)).reshape(nd * K, 6)
+            og = (B.T @ M[:, :nd, nd:].reshape(-1, nd * 6)).reshape(nd * K, 6)
             S[:nd * K, nd * K:] = og
             S[nd * K:, :nd * K] = og.T
             S[nd * K:, nd * K:] = M[:, nd:, nd:].sum(0)
@@ -196,14 +249,24 @@ class DriftChainFit:
             dzf = np.concatenate([B @ dc, np.broadcast_to(dg, (B.shape[0], 6))], 1)
             dphi = np.einsum("nab,nb->na", inv, bp - np.einsum("nab,nb->na", apz, dzf))
             np.clip(dphi, -self.max_step_rad, self.max_step_rad, out=dphi)
-            coef, gl, phi = coef - dc, gl - dg, phi - dphi
-            self.iterations_ = it + 1
-            if np.abs(dphi).max() < self.tol and np.abs(dz).max() < self.tol * 10:
+            # the Gauss-Newton step, halved until the objective goes down (undamped, it cycles between
+            # basins and the answer depends on max_iter: docs/benchmarks.md, 2026-12-24 "best, traced")
+            a = 1.0
+            for _ in range(10 if self.line_search else 1):
+                new = (phi - a * dphi, coef - a * dc, gl - a * dg)
+                c_new = cost_of(*new)
+                if not self.line_search or c_new <= cost:
+                    break
+                a *= 0.5
+            else:
+                self.iterations_ = it + 1
                 break
-        rows, _, _ = rows_of(phi, coef, gl)
-        cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
-        self.cost_ = float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
-                                  + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc))
+            phi, coef, gl = new
+            cost = c_new
+            self.iterations_ = it + 1
+            if a * np.abs(dphi).max() < self.tol and a * np.abs(dz).max() < self.tol * 10:
+                break
+        self.cost_ = cost_of(phi, coef, gl)
         self.coef_ = coef
         self.params_[list(GLOBAL_INDEX)] = gl
         self.phi_[use] = phi
