@@ -1,6 +1,8 @@
 """Sphere fits: the thumb CMC centre from markers on the thumb during circumduction (`SphereFit`: Chang &
-Pollard's constrained least squares, Eq. 4, with Gamage & Lasenby's closed form as fallback and cross-check).
-`gl_normal`/`gamage_lasenby` are also the invariant point's solver."""
+Pollard's constrained least squares, Eq. 4, with Gamage & Lasenby's closed form as fallback and cross-check;
+frames that lie far off the fitted spheres left out and the fit redone). `takes_as_markers` pools several
+takes, each marker of each take on a sphere of its own radius. `gl_normal`/`gamage_lasenby` are also the
+invariant point's solver."""
 from __future__ import annotations
 
 import numpy as np
@@ -120,6 +122,20 @@ def chang_pollard(points, w=None):
     return centre_n * scale + mu, radii
 
 
+def takes_as_markers(takes) -> np.ndarray:
+    """(sum N_t, sum P_t, 3): the takes (each (N_t, P_t, 3)) one after the other, each take's markers columns
+    of their own (NaN in the other takes' frames), so a sphere fit gives each marker of each take its own
+    radius: a thumb held straight in two takes turns rigidly about the same centre in both, but its skin
+    markers' distances from it differ between takes by their drift."""
+    takes = [np.asarray(t, float) for t in takes]
+    out = np.full((sum(t.shape[0] for t in takes), sum(t.shape[1] for t in takes), 3), np.nan)
+    i = j = 0
+    for t in takes:
+        out[i:i + t.shape[0], j:j + t.shape[1]] = t
+        i, j = i + t.shape[0], j + t.shape[1]
+    return out
+
+
 def direction_angles(points, centre) -> np.ndarray:
     """(N, 2) rad: azimuth/elevation of the mean-marker direction from `centre` about its mean direction."""
     v = normalise(np.nanmean(points, axis=1) - centre)
@@ -129,18 +145,28 @@ def direction_angles(points, centre) -> np.ndarray:
     return np.stack([np.arctan2(v @ a, v @ mean), np.arctan2(v @ b, v @ mean)], axis=1)
 
 
+OUTLIER_ROUNDS = 5      # a fit pulled toward its outliers shows them only partly: leave out and refit, a few times
+
+
 class SphereFit:
     """Thumb CMC centre from markers on the thumb (points (N, P, 3) in the hand frame) during circumduction.
 
     Learned: centre_ (3,) mm, radii_ (P,) mm, method_ ("chang_pollard" | "gamage_lasenby"), quality_.
     Cross-check: if Chang & Pollard fails or lies > `max_disagreement_mm` from Gamage-Lasenby while having
     the larger residual, the closed form is kept.
+    Outliers: a frame whose worst marker lies further from its sphere than `outlier_k` robust deviations
+    (1.4826 MAD) above the frames' median, and at least `outlier_floor_mm`, is left out and the fit redone, up
+    to OUTLIER_ROUNDS times (n_outliers_ frames in all; e.g. a frame whose hand pose rests on three nearly
+    collinear dorsum markers puts the thumb 10-20 mm off, and a few such frames at rare directions, weighted
+    up, move the centre by centimetres).
     """
 
     def __init__(self, weighted: bool = True, min_rom_deg: float = 20.0, min_frames: int = 30,
-                 n_boot: int = 8, max_disagreement_mm: float = 5.0, seed: int = 0):
+                 n_boot: int = 8, max_disagreement_mm: float = 5.0, seed: int = 0, outlier_k: float = 5.0,
+                 outlier_floor_mm: float = 5.0):
         self.weighted, self.min_rom_deg, self.min_frames = weighted, min_rom_deg, min_frames
         self.n_boot, self.max_disagreement_mm, self.seed = n_boot, max_disagreement_mm, seed
+        self.outlier_k, self.outlier_floor_mm = outlier_k, outlier_floor_mm
 
     @staticmethod
     def _residual(points, centre, radii, w):
@@ -162,24 +188,46 @@ class SphereFit:
                 return c_gl, r_gl, "gamage_lasenby"
         return c_cp, r_cp, "chang_pollard"
 
+    def _outliers(self, pts, centre, radii) -> np.ndarray:
+        """(N,) bool: frames whose worst marker lies off its sphere by more than the limit (class doc)."""
+        d = np.abs(np.linalg.norm(pts - centre, axis=2) - radii[None])
+        worst = np.max(np.where(np.isfinite(d), d, -1.0), axis=1)
+        seen = worst >= 0
+        if not seen.any() or not np.isfinite(centre).all():
+            return np.zeros(worst.shape, bool)
+        med = np.median(worst[seen])
+        lim = max(self.outlier_floor_mm, med + self.outlier_k * 1.4826 * np.median(np.abs(worst[seen] - med)))
+        return worst > lim
+
+    def _weights(self, pts, weights):
+        ang = direction_angles(pts, gamage_lasenby(pts))
+        if weights is not None:
+            return np.asarray(weights, float), ang
+        return (inverse_frequency_weights(ang) if self.weighted else np.ones(pts.shape[0])), ang
+
     def fit(self, points, weights=None) -> "SphereFit":
         pts = np.asarray(points, float)
         good = np.isfinite(pts).all(axis=2).sum(axis=1) >= 1
         pts = pts[good]
+        weights = None if weights is None else np.asarray(weights, float)[good]
         n = pts.shape[0]
         # not fitted (NaN, "none"): what a fit that returns early, or raises, leaves
         self.centre_, self.radii_, self.method_ = np.full(3, np.nan), np.full(pts.shape[1], np.nan), "none"
+        self.n_outliers_ = 0
         self.quality_ = judge(np.nan, np.nan, 0.0, n, self.min_rom_deg, self.min_frames)
         if n < 5:
             return self
-        c0 = gamage_lasenby(pts)
-        ang = direction_angles(pts, c0)
-        if weights is not None:
-            w = np.asarray(weights, float)[good]
-        elif self.weighted:
-            w = inverse_frequency_weights(ang)
-        else:
-            w = np.ones(n)
+        for _ in range(OUTLIER_ROUNDS):
+            # the outliers judged against an unweighted fit: weighted up at their rare directions they could
+            # pull the fit onto themselves
+            pilot = self._solve(pts, np.ones(n))
+            out = self._outliers(pts, pilot[0], pilot[1])
+            if not out.any() or (~out).sum() < 5:
+                break
+            self.n_outliers_ += int(out.sum())
+            pts, n = pts[~out], int((~out).sum())
+            weights = None if weights is None else weights[~out]
+        w, ang = self._weights(pts, weights)
         self.centre_, self.radii_, self.method_ = self._solve(pts, w)
         rms = self._residual(pts, self.centre_, self.radii_, w)
         rom = float(np.rad2deg(np.linalg.norm(np.nanmax(ang, 0) - np.nanmin(ang, 0))))
@@ -198,7 +246,8 @@ class SphereFit:
 
     def to_dict(self):
         return {"type": "SphereFit", "version": FORMAT_VERSION, "centre_mm": as_list(self.centre_),
-                "radii_mm": as_list(self.radii_), "method": self.method_, "quality": self.quality_.to_dict()}
+                "radii_mm": as_list(self.radii_), "method": self.method_, "quality": self.quality_.to_dict(),
+                "n_outliers": self.n_outliers_}
 
     @classmethod
     def from_dict(cls, d):
@@ -207,4 +256,5 @@ class SphereFit:
         obj.radii_ = np.array(d["radii_mm"], float)
         obj.method_ = d["method"]
         obj.quality_ = FitQuality.from_dict(d["quality"])
+        obj.n_outliers_ = int(d.get("n_outliers", 0))
         return obj

@@ -6,7 +6,7 @@ static trial, anthropometry for whatever could not be measured (each quantity sa
 `source`: a `Session` (its non-validation trials are loaded) or {kind: MarkerData | [MarkerData, ...]}.
 Kinds used: static (required), mcp_fe (MCP centres), abad (where on its flexion axis each MCP centre lies,
 for fingers that spread at least 10 deg; else the static MCP marker decides), pip_dip_fe (PIP/DIP centres,
-phalanx lengths), thumb_circumduction (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths);
+phalanx lengths), thumb_circumduction and abad (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths);
 static, mcp_fe, pip_dip_fe, abad and flexion together: the finger planes (MCP centres' sideways position,
 the markers' lateral offsets, `joint_centres.fit_finger_plane`).
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 from handcal.calibration.cor.invariant_point import InvariantPointFit
 from handcal.calibration.cor.planar import PlanarJointFit
-from handcal.calibration.cor.sphere import SphereFit
+from handcal.calibration.cor.sphere import SphereFit, takes_as_markers
 from handcal.calibration.personalised.coupling_fit import fit_finger
 from handcal.calibration.personalised.hand_frame import DorsumFrame, to_hand
 from handcal.calibration.personalised.joint_centres import CentreSet, finger_axis, fit_finger_plane, lateral_offsets
@@ -281,22 +281,41 @@ def _pip_dip_centres(fitting: _Fitting, data: dict, stop) -> None:
             prov.setdefault(f"{f}.pip_dip", "anthropometric")
 
 
+CMC_TAKES = ("thumb_circumduction", "abad")    # the takes in which the straight thumb turns about its CMC
+# one direction histogram over two takes of different shapes weights up the circumduction's rare directions
+# and their drift: unweighted, the pooled centre was closer to the truth on 7 of 10 simulated sessions
+# (1.34 against 1.59 mm RMS; five subjects x two levels)
+CMC_WEIGHTED = False
+
+
 def _cmc_centre(fitting: _Fitting, data: dict) -> None:
     """The thumb's CMC centre (3,) mm: a sphere fit (`SphereFit`) to the thumb markers of the
-    thumb_circumduction trial, else anthropometric."""
+    thumb_circumduction trial pooled with those of the abad trial (CMC_TAKES; each take's markers their own
+    radii, `takes_as_markers`), else anthropometric.
+
+    The circumduction alone circles the straight thumb on a cone of 20-25 deg: a centre moved along the cone's
+    axis changes every marker's distance by nearly the same amount, which a marker's own radius absorbs, so
+    the markers' slow skin drift sets the centre 0.3-4 mm off, mostly along the metacarpal (and the CMC
+    angles' gain some 5-10 % off; `docs/error-budget.md`, "The thumb, traced"). The abad take swings the
+    same straight thumb 40-48 deg in the plane that holds the metacarpal: its arc's curvature fixes the
+    distance along it. Measured (five subjects x two levels): 2.68 -> 1.34 mm RMS from the true centre, worse
+    on 2 of the 10 sessions (0.64 -> 1.77, 0.33 -> 0.50 mm)."""
     centres, notes = fitting.centres, fitting.notes
     centres.cmc = fitting.model.thumb.cmc.copy()
     fitting.prov["thumb.cmc"] = "anthropometric"
-    circ = data.get("thumb_circumduction")
-    if circ is None:
+    if data.get(CMC_TAKES[0]) is None:
         notes.append("skipped thumb CMC centre: no thumb_circumduction trial; anthropometric CMC used")
         return
-    pts = _hand_points(fitting.frame, circ, THUMB_LABELS)
-    sf = SphereFit().fit(np.stack([pts[lab] for lab in THUMB_LABELS], 1))
+    kinds = [k for k in CMC_TAKES if data.get(k) is not None]
+    takes = []
+    for kind in kinds:
+        pts = _hand_points(fitting.frame, data[kind], THUMB_LABELS)
+        takes.append(np.stack([pts[lab] for lab in THUMB_LABELS], 1))
+    sf = SphereFit(weighted=CMC_WEIGHTED).fit(takes_as_markers(takes))
     fitting.quality["thumb.cmc"] = sf.quality_
     if np.isfinite(sf.centre_).all():
         centres.cmc = sf.centre_
-        fitting.prov["thumb.cmc"] = fitting.src("thumb_circumduction")
+        fitting.prov["thumb.cmc"] = "centre-of-rotation (" + ", ".join(fitting.names.get(k, k) for k in kinds) + ")"
         if not sf.quality_.ok:
             notes.append(f"thumb CMC centre is uncertain: {sf.quality_.reason}")
     else:
