@@ -11,7 +11,7 @@ import numpy as np
 from cor_synthetic import C0, OFFS, cone_points, rot
 from handcal.calibration.cor.sphere import SphereFit, takes_as_markers
 
-# measured on these draws: RMS 0.54 mm from the circumduction alone, 0.32 mm pooled (worse on 2 of 10)
+# measured on these draws: RMS 0.54 mm from the circumduction alone (weighted, as before), 0.27 mm pooled
 POOLED_SHARE = 0.75
 PERSONALISED_SHARE = 0.7     # the simulator's subjects below: 0.59
 
@@ -47,7 +47,7 @@ def test_pooled_takes_fix_the_centre_along_the_cone_axis():
     for s in range(10):
         c, a = _drifting(_circumduction(), 2 * s), _drifting(_swing(), 2 * s + 1)
         alone.append(SphereFit().fit(c).centre_ - C0)
-        pooled.append(SphereFit().fit(takes_as_markers([c, a])).centre_ - C0)
+        pooled.append(SphereFit(weighted=False).fit(takes_as_markers([c, a])).centre_ - C0)   # as personalise
     rms = lambda e: float(np.sqrt((np.array(e) ** 2).sum(1).mean()))
     assert rms(pooled) < POOLED_SHARE * rms(alone)
 

@@ -298,8 +298,8 @@ def _cmc_centre(fitting: _Fitting, data: dict) -> None:
     the markers' slow skin drift sets the centre 0.3-4 mm off, mostly along the metacarpal (and the CMC
     angles' gain some 5-10 % off; `docs/error-budget.md`, "The thumb, traced"). The abad take swings the
     same straight thumb 40-48 deg in the plane that holds the metacarpal: its arc's curvature fixes the
-    distance along it. Measured (five subjects x two levels): 2.68 -> 1.34 mm RMS from the true centre, worse
-    on 2 of the 10 sessions (0.64 -> 1.77, 0.33 -> 0.50 mm)."""
+    distance along it. Measured (five subjects x two levels): 2.66 -> 1.34 mm RMS from the true centre, worse
+    on 3 of the 10 sessions (0.66 -> 1.77, 1.42 -> 1.71, 0.32 -> 0.50 mm)."""
     centres, notes = fitting.centres, fitting.notes
     centres.cmc = fitting.model.thumb.cmc.copy()
     fitting.prov["thumb.cmc"] = "anthropometric"
