@@ -270,3 +270,12 @@ def test_fit_on_changes_finds_a_curve_in_one_take():
     assert fit.model_ == "monotone" and fit.cv_method_.startswith("4 contiguous blocks"), fit.candidates_
     grid = np.linspace(5, 85, 9)
     assert np.sqrt(np.mean((fit.predict(grid) - curve(grid)) ** 2)) < 1.5
+
+
+def test_a_take_too_short_for_its_changes_is_fitted_on_its_levels():
+    """One 1.5-s flexion take at 60 Hz: its four blocks are shorter than the 0.5-s lag of the changes, so no
+    change can be held out; the curve is fitted and scored on the levels, and says so."""
+    pips, dips = _drifting_takes(lambda p: 0.6 * p, n_trials=1, rate=60.0, seconds=1.5, drift_deg=0.5)
+    fit = fit_finger("index", {"flexion": (pips, dips, ["flexion"])}, rate_hz=60.0)
+    assert fit.model_ != "paper" and "too few frame pairs" in fit.cv_method_, fit.cv_method_
+    assert abs(fit.predict([60.0])[0] / 60.0 - 0.6) < 0.1

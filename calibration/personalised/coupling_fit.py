@@ -269,6 +269,11 @@ class CouplingFit:
             cv[kind] = float(np.sqrt(np.mean(mse))) if mse else float("nan")
             cv_levels[kind] = float(np.sqrt(np.mean(mse_lv))) if mse_lv else float("nan")
             fold_fits[kind] = fits
+        if ch is not None and not any(np.isfinite(v) for v in cv.values()):
+            # trials too short for changes over CHANGE_LAG_S in every fold: fit and score the levels instead
+            self.fit(pips, dips, trials, source, anchor, rate_hz=None)
+            self.cv_method_ += f" (too few frame pairs {CHANGE_LAG_S:g} s apart to score the changes)"
+            return self
         best = min(v for v in cv.values() if np.isfinite(v))
         chosen = next(k for k in models if np.isfinite(cv[k]) and
                       cv[k] <= best * (1 + CHOICE_REL_TOL) + CHOICE_ABS_TOL_DEG)
