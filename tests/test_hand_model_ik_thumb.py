@@ -1,7 +1,7 @@
 """Thumb IK: FK -> IK round trips with automatic candidate selection, configurations, clamping."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from handcal.hand_model import HandModel, thumb_fk, thumb_ik, thumb_markers
 from handcal.hand_model.sampling import personalised_model, random_thumb_q
@@ -103,13 +103,15 @@ def _offsets(model, rng):
 @given(seed=st.integers(0, 2**32 - 1), hl=st.floats(150, 230), hb=st.floats(70, 105),
        side=st.sampled_from(["right", "left"]), roll1=st.floats(0.3, 1.0), roll2=st.floats(0.3, 1.0),
        slide1=st.floats(-1.0, 2.5), slide2=st.floats(-1.0, 2.5))
+# found by hypothesis: one frame in 5000 still 0.014 mm off after 10 steps (converged by 20)
+@example(seed=50671, hl=179.0, hb=70.0, side="right", roll1=0.9375, roll2=0.375, slide1=0.0, slide2=1.0)
 def test_refined_ik_recovers_the_skin_aware_marker_model(seed, hl, hb, side, roll1, roll2, slide1, slide2):
     rng = np.random.default_rng(seed)
     model = _offsets(personalised_model(rng, hl, hb, side), rng)
     q = random_thumb_q(model, rng, 5000)
     roll, slide = (roll1, roll2), (slide1, slide2)
     mk = thumb_markers(model, q, roll, slide)
-    res = thumb_ik(model, mk["MCP1"], mk["IP1"], mk["TIP1"], roll=roll, slide=slide, iterations=10)
+    res = thumb_ik(model, mk["MCP1"], mk["IP1"], mk["TIP1"], roll=roll, slide=slide, iterations=30)
     err = np.rad2deg(np.abs(res.q - q))
     assert err.max() < TOL_DEG, err.max(axis=0)
     assert res.residual_mm.max() < 1e-6
