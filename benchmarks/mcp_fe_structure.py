@@ -1,13 +1,17 @@
-"""The structure of the reference method's finger MCP f-e error (issue 24): per finger and session, how much is a
+"""The structure of the reference method's finger angle errors (issue 24; first the MCP f-e, then any column): per finger and session, how much is a
 constant offset over the session, a gain (slope of estimate against truth - 1), per-take offsets, and what is
 left within the takes. RMS in degrees over every non-static take's frames (each part's RMS over the same frames;
 the four are orthogonal by construction: offset, then gain, then take means of what is left, then the rest).
 
     .venv/bin/python benchmarks/mcp_fe_structure.py [--subjects 0:140 2:190] [--levels nominal noisy]
-                                                    [--columns mcp_fe] [--diag]
+                                                    [--columns mcp_fe pip_fe dip_fe] [--diag]
+                                                    [--no-slide {level,all}]
 
 --diag adds the diagnostic (the simulator's truth substituted, never in the shipped estimator): the same
 decomposition with the MCP centres the simulator's instead of the mcp_fe fit, and the fitted centres' error.
+--no-slide (a diagnostic too): the same sessions simulated with the markers' systematic slide across their
+joints switched off, everything else drawn alike (the same seeds: noise, drift, movements): 'level' the noisy
+level's extra slide (`skin_model.LEVELS`), 'all' that and the subject's own (`MarkerAttachment.slide`).
 """
 from __future__ import annotations
 
@@ -73,11 +77,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subjects", nargs="+", default=["0:140", "1:170", "2:190", "3:210", "4:230"])
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
-    ap.add_argument("--suffix", default="mcp_fe", help="columns <finger>_<suffix>")
+    ap.add_argument("--columns", "--suffix", nargs="+", default=["mcp_fe"], help="columns <finger>_<suffix>")
+    ap.add_argument("--no-slide", choices=("level", "all"), default=None,
+                    help="simulate with the markers' slide switched off (a diagnostic)")
     ap.add_argument("--keep", default=None, help="keep the simulated sessions in this folder")
     ap.add_argument("--diag", action="store_true", help="also with the true MCP centres (a diagnostic)")
     args = ap.parse_args()
-    cols = [f"{f}_{args.suffix}" for f in FINGERS]
+    cols = [f"{f}_{c}" for c in args.columns for f in FINGERS]
     t0, load0 = time.time(), os.getloadavg()[0]
     tmp = tempfile.TemporaryDirectory()
     work = Path(args.keep or tmp.name)
@@ -89,10 +95,13 @@ def main():
     for lv in args.levels:
         for sub in args.subjects:
             seed, hand = int(sub.split(":")[0]), float(sub.split(":")[1])
-            session = work / f"s{seed}_{int(hand)}_{lv}"
+            session = work / f"s{seed}_{int(hand)}_{lv}{'_noslide_' + args.no_slide if args.no_slide else ''}"
             if not (session / "session.json").exists():
-                run("simulate", session, "--seed", seed, "--nominal", "--hand-length", hand, "--skin", lv,
-                    "--label-swaps", 0)
+                if args.no_slide:
+                    simulate_without_slide(session, seed, hand, lv, args.no_slide)
+                else:
+                    run("simulate", session, "--seed", seed, "--nominal", "--hand-length", hand, "--skin", lv,
+                        "--label-swaps", 0)
             per = session_errors(session, cols)
             for c in cols:
                 d = decompose(*per[c])
@@ -127,6 +136,27 @@ def main():
 
 
 # ----------------------------------------------------------------------------- diagnostics (truth substituted)
+def simulate_without_slide(session: Path, seed: int, hand: float, level: str, which: str) -> None:
+    """`handcal simulate --nominal --seed --hand-length --skin level` in-process with the markers' systematic
+    slide across their joints zero: the level's extra slide ('level'), and the subject's own too ('all'). The
+    random draws are the same (a slide range (0, 0) still draws), so the rest of the session is alike."""
+    import dataclasses
+
+    from handcal.devices.simulator import skin_model
+    from handcal.devices.simulator.session import simulate_session
+    from handcal.devices.simulator.subject import VirtualSubject
+
+    subject = VirtualSubject(seed, hand, 85.0 * hand / 190.0, side="right", nominal=True)
+    if which == "all":
+        subject.markers = {k: dataclasses.replace(m, slide=0.0) for k, m in subject.markers.items()}
+    saved = skin_model.LEVELS[level]
+    skin_model.LEVELS[level] = dataclasses.replace(saved, slide_mm=(0.0, 0.0))
+    try:
+        simulate_session(session, seed=seed, subject=subject, skin=level)
+    finally:
+        skin_model.LEVELS[level] = saved
+
+
 def _true_to_est(frame, geometry) -> tuple:
     """(R, t) taking the simulator's true hand frame onto the estimator's (Kabsch of the static dorsum markers)."""
     from handcal.hand_model.geometry import kabsch

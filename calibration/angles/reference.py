@@ -136,14 +136,18 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
     """{column: rad} the static pose's absolute angles (medians over its frames), plus '_thumb_u0'.
 
     extended: MarkerData of trials in which the protocol keeps PIP and DIP extended (`mcp_fe`, `abad`,
-    non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static and each
-    of these), so the slow skin drift of several epochs averages instead of the static trial's alone. The
-    thumb's zero (MCP, IP and the metacarpal direction '_thumb_u0') averages the same way over the epochs in
-    which the thumb was seen resting near the static pose (`_thumb_rest_zero`).
+    non-validation). Each finger's PIP/DIP zero is then the mean of the per-trial medians (static, each of
+    these and each resting take below), so the slow skin drift of several epochs averages instead of the
+    static trial's alone. The thumb's zero (MCP, IP and the metacarpal direction '_thumb_u0') averages the
+    same way over the epochs in which the thumb was seen resting near the static pose (`_thumb_rest_zero`).
 
     rest: MarkerData of takes in which the protocol leaves the fingers alone (`FINGER_REST_KINDS`: a closing
     static take, the thumb's takes): each finger's MCP f-e zero is the mean of the static's median and those
-    of the takes in which that finger was seen resting near the static pose (`_finger_rest_zero`)."""
+    of the takes in which that finger was seen resting near the static pose (`_finger_rest_zero`); their PIP
+    and DIP medians (`_finger_rest_medians`) join the PIP/DIP zero's epochs. "Extended" while the MCP flexes or spreads is
+    a few degrees of PIP flexion (0-3 deg in the simulator), which the zero takes for the straight finger:
+    with the static and the two extended takes alone the reference PIP read 1.0-1.1 deg low at rest; the
+    resting takes dilute that and average more drift (`docs/error-budget.md`, "PIP/DIP zero traced")."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, max_gap_frames_of(static_markers))
@@ -165,9 +169,14 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
             v = r[col][np.isfinite(r[col])]
             if v.size >= EXTENDED_MIN_FRAMES:
                 epochs[col].append(float(np.median(v)))
+    rest_raw = _rest_raw(rest, personalised, modes)
+    mcp = _finger_rest_zero(ref, rest_raw)
+    for col, meds in _finger_rest_medians(ref, rest_raw).items():
+        if col in epochs:
+            epochs[col] += meds
     for col, meds in epochs.items():
         ref[col] = float(np.mean(meds))
-    return ref | _thumb_rest_zero(ref, extended_raw) | _finger_rest_zero(ref, _rest_raw(rest, personalised, modes))
+    return ref | _thumb_rest_zero(ref, extended_raw) | mcp
 
 
 THUMB_REST_SPREAD_DEG = 12.0   # a thumb epoch rests if its MCP and IP (10th-90th percentile) move less than this
@@ -240,7 +249,15 @@ def _rest_raw(rest, personalised, modes) -> list:
 
 def _finger_rest_zero(ref: dict, rest_raw: list) -> dict:
     """Each finger's MCP f-e zero averaged over its resting takes: {'<finger>_mcp_fe': rad} (only the fingers
-    seen resting in at least one take besides the static; else {}).
+    seen resting in at least one take besides the static; else {}); see `_finger_rest_medians`."""
+    return {col: float(np.mean([ref[col]] + meds)) for col, meds in _finger_rest_medians(ref, rest_raw).items()
+            if col.endswith("_mcp_fe") and meds}
+
+
+def _finger_rest_medians(ref: dict, rest_raw: list) -> dict:
+    """{'<finger>_mcp_fe' | '_pip_fe' | '_dip_fe': [rad]} each finger's medians over the takes in which it
+    rests (each column over the frames that have it, at least EXTENDED_MIN_FRAMES; the static's not among
+    them; only the fingers whose static MCP f-e and PIP are finite).
 
     The MCP f-e is the elevation of the proximal phalanx, read from the PIP marker 30-50 mm from the MCP
     centre: a millimetre of drift of that marker over the bone turns it by 1-2 deg, and the static take's
@@ -251,10 +268,10 @@ def _finger_rest_zero(ref: dict, rest_raw: list) -> dict:
     out = {}
     for f in FINGERS:
         cols = finger_columns(f)
-        mcp, pip = cols[1], cols[2]
+        mcp, pip, dip = cols[1], cols[2], cols[3]
         if not (np.isfinite(ref.get(mcp, np.nan)) and np.isfinite(ref.get(pip, np.nan))):
             continue
-        meds = [ref[mcp]]
+        meds = {mcp: [], pip: [], dip: []}
         for r in rest_raw:
             v = np.stack([r[mcp], r[pip]], 1)
             v = v[np.isfinite(v).all(1)]
@@ -264,9 +281,12 @@ def _finger_rest_zero(ref: dict, rest_raw: list) -> dict:
             near = np.rad2deg(np.abs(np.median(v, axis=0) - [ref[mcp], ref[pip]]))
             if spread <= FINGER_REST_SPREAD_DEG and near[0] <= FINGER_REST_NEAR_DEG and \
                     near[1] <= FINGER_REST_PIP_NEAR_DEG:
-                meds.append(float(np.median(v[:, 0])))
-        if len(meds) > 1:
-            out[mcp] = float(np.mean(meds))
+                meds[mcp].append(float(np.median(v[:, 0])))
+                for col in (pip, dip):
+                    x = r[col][np.isfinite(r[col])]
+                    if x.size >= EXTENDED_MIN_FRAMES:
+                        meds[col].append(float(np.median(x)))
+        out.update(meds)
     return out
 
 
