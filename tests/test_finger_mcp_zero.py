@@ -84,3 +84,26 @@ def test_mcp_zero_ignores_takes_where_the_finger_moves_or_is_held_bent(takes):
         z = static_reference(data["static"], pers, rest=rest)
         for f in FINGERS:
             assert z[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]
+
+
+def test_pip_zero_is_not_the_extended_takes_flexion(takes):
+    """The extended takes hold PIP a few degrees flexed (the simulator's mcp_fe 0-3 deg, abad 0-2 deg); without
+    noise or drift the static's own median is the exact PIP zero. With the static and the two extended takes
+    alone (the old zero) a finger's zero is off by a third of their true flexion; with the three resting takes
+    joining them by a sixth (known answer from the truth), the resting takes (PIP at the static's) diluting it."""
+    from handcal.calibration.angles.reference import static_reference
+
+    data, truth, pers = takes
+    ext = [data["mcp_fe"], data["abad"]]
+    rest = [data["static_end"], data["thumb_mcp_ip_fe"], data["thumb_circumduction"]]
+    alone = static_reference(data["static"], pers)
+    old = static_reference(data["static"], pers, ext)
+    zero = static_reference(data["static"], pers, ext, rest=rest)
+    for f in ("index", "ring", "little"):                  # the middle's static PIP3 marker is shifted (above)
+        col = f"{f}_pip_fe"
+        flex = sum(float(np.median(truth[k][:, ANGLE_COLUMNS.index(col)])) for k in ("mcp_fe", "abad"))
+        assert flex > 1.0, (f, flex)                      # the data can tell a third from a sixth
+        got_old = np.rad2deg(old[col] - alone[col])
+        got = np.rad2deg(zero[col] - alone[col])
+        assert got_old == pytest.approx(flex / 3.0, abs=0.15), (f, got_old, flex)
+        assert got == pytest.approx(flex / 6.0, abs=0.1), (f, got, flex)

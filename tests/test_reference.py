@@ -189,7 +189,8 @@ def test_mcp_abad_stays_defined_when_the_finger_points_down(sim):
 
 def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     """The PIP/DIP zero is the mean of the static's and each extended-finger trial's medians; other columns
-    keep the static alone (a trial too short to count is ignored)."""
+    keep the static alone (a trial too short to count is ignored). A resting take joins them
+    (`test_pip_dip_zero_counts_the_resting_takes`)."""
     from handcal.devices.files.session_io import load_trial_markers
     from handcal.calibration.angles.reference import raw_angles, static_reference, hand_points
     from handcal.hand_model.marker_labels import DIGIT_LABELS
@@ -213,6 +214,33 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     few = MarkerData(ab.labels, ab.points[:10], ab.rate_hz, ab.filled[:10], ab.source)
     short = static_reference(st, pm, [few])
     assert all(short[f"{f}_dip_fe"] == alone[f"{f}_dip_fe"] for f in FINGERS)
+
+
+def test_pip_dip_zero_counts_the_resting_takes(sim):
+    """A take that leaves the fingers alone is one more epoch of the PIP/DIP zero: the zero is the mean of the
+    static's, the extended trial's and the resting take's medians for each finger that rests in it (on the
+    old code the resting take set the MCP f-e zero only)."""
+    from handcal.devices.files.session_io import load_trial_markers
+    from handcal.calibration.angles.reference import _masked, raw_angles, static_reference, hand_points
+    from handcal.hand_model.marker_labels import DIGIT_LABELS
+    from handcal.calibration.personalised.joint_centres import digit_tracks
+
+    session, _, pm = sim
+    st = load_trial_markers(session, session.of_kind("static")[0])
+    ab = load_trial_markers(session, session.of_kind("abad", validation=False)[0])
+    th = load_trial_markers(session, session.of_kind("thumb_mcp_ip_fe")[0])
+    alone, ext, both = static_reference(st, pm), static_reference(st, pm, [ab]), static_reference(st, pm, [ab], rest=[th])
+    med = lambda m, col: np.nanmedian(_masked(raw_angles(digit_tracks(pm.centres, hand_points(m, pm.frame, DIGIT_LABELS),
+                                                                      m.n_frames), pm.centres.mcp["ring"]), m, None)[col])
+    rested = 0
+    for f in FINGERS:
+        if both[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]:
+            continue                                      # not seen resting in the thumb's take
+        rested += 1
+        for col in (f"{f}_pip_fe", f"{f}_dip_fe"):
+            assert both[col] == pytest.approx((alone[col] + med(ab, col) + med(th, col)) / 3.0, abs=1e-9)
+            assert both[col] != pytest.approx(ext[col], abs=1e-6)
+    assert rested >= 3
 
 
 def _finger_plane_frames(rng, n, centre, lateral, psi):
