@@ -3,7 +3,9 @@
 The simulator's own subject and movements without noise or skin drift; only the static take's middle PIP marker
 PIP3 sits 1 mm dorsal of where it belongs (what a millimetre of slow skin drift does to one take). The static
 alone then sets the middle MCP f-e zero about 1 deg off and every take inherits it; averaged over the static
-and the three takes that leave the fingers alone (a closing static, the thumb's two takes), a quarter is left."""
+and the three takes that leave the fingers alone (a closing static, the thumb's two takes), a quarter is left.
+The same takes join the PIP/DIP zero, which the extended takes' slight PIP flexion biased
+(`test_pip_zero_is_not_the_extended_takes_flexion`)."""
 import numpy as np
 import pytest
 

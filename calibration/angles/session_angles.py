@@ -91,7 +91,7 @@ def trial_angles(session, method: str = "reference", trials=None, personalised=N
     elif method == "reference":
         from handcal.calibration.angles.reference import reference_trial, static_reference
 
-        # PIP/DIP zero: static plus the trials the protocol holds extended (docs/session-files.md)
+        # PIP/DIP zero: static, the trials the protocol holds extended and the resting takes (docs/reference-method.md)
         zero = personalised.reference_zero      # the coupling fit made it already (None: not yet)
         if zero is None:
             ext = [_prepare(load(t), side, fill) for t in session.trials
