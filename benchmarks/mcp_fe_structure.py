@@ -73,6 +73,10 @@ def session_errors(session: Path, columns, subst: str | None = None) -> dict:
     return out
 
 
+def session_dir(work: Path, seed: int, hand: float, level: str, no_slide: str | None) -> Path:
+    return work / f"s{seed}_{int(hand)}_{level}{'_noslide_' + no_slide if no_slide else ''}"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subjects", nargs="+", default=["0:140", "1:170", "2:190", "3:210", "4:230"])
@@ -95,7 +99,7 @@ def main():
     for lv in args.levels:
         for sub in args.subjects:
             seed, hand = int(sub.split(":")[0]), float(sub.split(":")[1])
-            session = work / f"s{seed}_{int(hand)}_{lv}{'_noslide_' + args.no_slide if args.no_slide else ''}"
+            session = session_dir(work, seed, hand, lv, args.no_slide)
             if not (session / "session.json").exists():
                 if args.no_slide:
                     simulate_without_slide(session, seed, hand, lv, args.no_slide)
@@ -121,7 +125,7 @@ def main():
             for sub in args.subjects:
                 seed, hand = int(sub.split(":")[0]), float(sub.split(":")[1])
                 for v in (False, True):
-                    res, fitted = diag_session(work / f"s{seed}_{int(hand)}_{lv}", cols, v)
+                    res, fitted = diag_session(session_dir(work, seed, hand, lv, args.no_slide), cols, v)
                     if not v:
                         cerr += list(fitted.values())
                     for c in cols:

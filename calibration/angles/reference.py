@@ -144,10 +144,11 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
     rest: MarkerData of takes in which the protocol leaves the fingers alone (`FINGER_REST_KINDS`: a closing
     static take, the thumb's takes): each finger's MCP f-e zero is the mean of the static's median and those
     of the takes in which that finger was seen resting near the static pose (`_finger_rest_zero`); their PIP
-    and DIP medians (`_finger_rest_medians`) join the PIP/DIP zero's epochs. "Extended" while the MCP flexes or spreads is
-    a few degrees of PIP flexion (0-3 deg in the simulator), which the zero takes for the straight finger:
-    with the static and the two extended takes alone the reference PIP read 1.0-1.1 deg low at rest; the
-    resting takes dilute that and average more drift (`docs/error-budget.md`, "PIP/DIP zero traced")."""
+    and DIP medians (`_finger_rest_medians`) join the PIP/DIP zero's epochs. "Extended" while the MCP flexes
+    or spreads is a few degrees of PIP flexion (0-3 deg in the simulator), which the zero takes for the
+    straight finger: with the static and the two extended takes alone the reference PIP read 1.0-1.1 deg low
+    at rest; the resting takes dilute that and average more drift (`docs/error-budget.md`, "The PIP/DIP zero
+    traced")."""
     c = personalised.centres
     pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, static_markers.n_frames, max_gap_frames_of(static_markers))
