@@ -16,7 +16,11 @@ here only, never by an estimator):
 - `glove and coupling on true angles`: both (the glove's own floor);
 - `lag`: the estimated lag against the simulator's.
 It also prints, per finger, the reference angles of the coupling's takes against the truth (gain, offset,
-RMS) and the fitted coupling's DIP at PIP 45 and 90 deg, session against truth.
+RMS) and the fitted coupling's DIP at PIP 45 and 90 deg, session against truth; the candidates' CV scores
+(session and truth fits), the PIP range the coupling was fitted on against the validation takes' true and glove
+PIP (how far it is applied past it); the reference angles' changes over 0.5 s against the truth's (the gain the
+coupling fitted on changes inherits) and the reference DIP's missing share; and per subject every variant's
+RMS per column (in the table's order).
 
     .venv/bin/python benchmarks/glove_dip_trace.py [--subjects 0:140 2:190 4:230] [--skin noisy]
 """
@@ -140,6 +144,31 @@ def trace(session: Path) -> dict:
         p = np.array([45.0, 90.0])
         lines.append(f"  {f} coupling {c.model_} {c.params_}: DIP(45, 90) {np.round(c.predict(p), 1)} truth-fit "
                      f"{tfits[f].model_} {np.round(tfits[f].predict(p), 1)}")
+        cand = ", ".join(f"{k} {v:.2f}" for k, v in c.candidates_.items())
+        tcand = ", ".join(f"{k} {v:.2f}" for k, v in tfits[f].candidates_.items())
+        vpip = np.concatenate([truth[n].column(f"{f}_pip_fe") for n in tabs])
+        gpip = np.concatenate([tabs[n].column(f"{f}_pip_fe") for n in tabs])
+        hi = c.pip_range_deg_[1] if c.pip_range_deg_ else np.nan
+        lines.append(f"  {f} CV {cand} | truth-fit CV {tcand} | fitted PIP {np.round(c.pip_range_deg_, 1)}; "
+                     f"validation true PIP 98% {np.nanpercentile(vpip, 98):.1f}, beyond fitted "
+                     f"{100 * np.nanmean(vpip > hi):.0f}%, glove PIP 98% {np.nanpercentile(gpip, 98):.1f}")
+        # the reference DIP's changes over 0.5 s against the truth's (what the coupling is fitted on)
+        gx, gy, tx, ty = [], [], [], []
+        for n in c.trials_:
+            tt = ref[n].time_s
+            lag = max(1, int(round(0.5 / np.median(np.diff(tt)))))
+            for col, acc_r, acc_t in ((f"{f}_pip_fe", gx, tx), (f"{f}_dip_fe", gy, ty)):
+                r, t = ref[n].column(col), _on(truth[n], tt, col)
+                acc_r.append(r[lag:] - r[:-lag])
+                acc_t.append(t[lag:] - t[:-lag])
+        gx, gy, tx, ty = map(np.concatenate, (gx, gy, tx, ty))
+        ok = np.isfinite(gx) & np.isfinite(gy) & np.isfinite(tx) & np.isfinite(ty)
+        g = lambda a, b, ok=ok: float(a[ok] @ b[ok] / (b[ok] @ b[ok]))
+        miss = [float(np.mean(~np.isfinite(ref[n].column(f"{f}_dip_fe")))) for n in c.trials_]
+        lines.append(f"  {f} changes over 0.5 s on {', '.join(c.trials_)}: ref/true PIP {g(gx, tx):.3f}, "
+                     f"ref/true DIP {g(gy, ty):.3f}, true dDIP/dPIP {g(ty, tx):.3f}, ref dDIP/dPIP {g(gy, gx):.3f}; "
+                     f"true PIP range {np.nanpercentile(_on(truth[c.trials_[0]], ref[c.trials_[0]].time_s, f'{f}_pip_fe'), [2, 98]).round(1)}, "
+                     f"ref DIP missing {np.round(miss, 2)}")
     return out, lines
 
 
@@ -160,6 +189,11 @@ def main():
                     "--label-swaps", 0)
             res, lines = trace(session)
             print("\n".join(lines), flush=True)
+            print(f"  {session.name} RMS: " + "; ".join(
+                f"{k.split('_')[0]} {k.split('_')[1]} " + " / ".join(
+                    f"{np.sqrt(np.mean(res[v][k] ** 2)):.2f}" for v in res if k in res[v])
+                for k in sorted(res["as processed"]) if k.split("_")[0] in FINGERS and k.endswith(("pip_fe", "dip_fe"))),
+                flush=True)
             for v, cols in res.items():
                 for k, d in cols.items():
                     pooled[v][k].append(d)

@@ -145,6 +145,27 @@ def test_spline_monotone_with_linear_extrapolation():
     assert far[3] - far[2] == pytest.approx(100 * m.slopes_[1])
 
 
+def test_spline_goes_on_past_its_top_with_the_sensors_plateau():
+    """A 5DT-like sensor (counts per degree rising to a plateau of 16, i.e. 1/16 deg/count at a high bend),
+    fitted on noisy angles (SD 3 deg, as a reference angle) up to 85 deg: at 95-105 deg, past the fitted
+    range, the spline reads the angle within its noise; going on with the chord of its last two knots it
+    read it 2.6 deg RMS off (max 6), the top bin's median noise times the extrapolated counts."""
+    def raw_of(phi, g=16.0, th=12.0, w=7.0):
+        return 600 + g * w * np.logaddexp(0, (phi - th) / w)
+
+    far = np.array([95.0, 100.0, 105.0])
+    errs = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        phi = 85 * rng.beta(0.8, 1.3, 4000)                 # fewer samples at the top, as in a take
+        m = MonotoneSpline().fit(raw_of(phi), phi + rng.normal(0, 3.0, phi.size))
+        errs.append(m.predict(raw_of(far))[0] - far)
+        assert m.slopes_[1] > 0
+    errs = np.array(errs)
+    assert np.sqrt(np.mean(errs[:, 1] ** 2)) < 1.8            # chord of the last two knots: 2.6
+    assert np.abs(errs).max() < 4.0                            # chord: 7.5
+
+
 def test_crosstalk_learns_the_neighbour():
     rng = np.random.default_rng(4)
     R = rng.uniform(1500, 3000, 3000)

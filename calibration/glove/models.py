@@ -11,7 +11,8 @@ Models:
 - ``LogLinear``: the paper's Eq. 10, phi = k1 + k2 R + k3 ln(sign (R - k4)) (sign +1 is the paper's
   form, k4 strictly below the smallest raw value seen; sign -1 mirrors it for sensors whose counts
   fall as they bend, k4 above the largest). Robust (soft-L1) fit; linear/constant fallback.
-- ``MonotoneSpline``: monotone PCHIP through isotonic bin medians, linear beyond the end knots.
+- ``MonotoneSpline``: monotone PCHIP through isotonic bin medians, linear beyond the end knots (above the last
+  with the knots' slope over their top quarter).
 - ``CrossTalk``: a LogLinear of the sensor's own counts plus a ridge-regularised linear correction
   from the neighbouring sensors' counts.
 """
@@ -27,6 +28,7 @@ from handcal.core.options import expected_one_of
 MIRROR_ADVANTAGE = 0.8       # the mirrored Eq. 10 (sign -1) must cut the robust cost by 20 %
 MIN_DISTINCT_LOGLINEAR = 5      # fewer distinct raw values: Eq. 10 is not identifiable -> linear
 END_CHORD = 1.0 / 16.0     # beyond its range Eq. 10 goes on with its mean slope over this share of the range's end
+SPLINE_TOP_SHARE = 0.25    # above its last knot the spline goes on with its knots' slope over this share of their span
 _S_GRID = np.linspace(math.log(1e-3), math.log(1e2), 36)   # d = (Rmin - k4)/span on a log grid
 _S_BOUNDS = (math.log(1e-4), math.log(1e3))
 GRID_MAX_SAMPLES = 2000   # the linear grid search runs on at most this many (evenly decimated) samples
@@ -559,8 +561,17 @@ class MonotoneSpline(SensorModel):
             notes.append("a single knot: constant angle")
             self.slopes_ = (0.0, 0.0)
         else:
-            self.slopes_ = (float((ky[1] - ky[0]) / (kx[1] - kx[0])),
-                            float((ky[-1] - ky[-2]) / (kx[-1] - kx[-2])))
+            # Above the last knot: the knots' weighted straight line over the top SPLINE_TOP_SHARE of their span,
+            # not the chord of the last two, whose medians (few samples at the top of a take, each reference
+            # angle's noise) gave 0.10 deg/count where the sensor's plateau was 0.06 (a little PIP 7 deg high
+            # past the fitted range, docs/benchmarks.md 2026-12-24 "The little finger's glove DIP"). At a high
+            # bend a 5DT sensor's counts per degree have reached their plateau (Fig. 5), so the top is a line;
+            # the low end (the dead zone below the threshold, deg/count steep) keeps its chord.
+            kw = np.array([cs[a:b].sum() for a, b in zip(starts, stops)])
+            top = kx >= kx[-1] - SPLINE_TOP_SHARE * (kx[-1] - kx[0])
+            top[-2:] = True
+            high = _wlinear(kx[top], ky[top], kw[top])[1]
+            self.slopes_ = (float((ky[1] - ky[0]) / (kx[1] - kx[0])), float(direction * max(direction * high, 0.0)))
         self.knots_raw_, self.knots_angle_ = kx, ky
         self.notes_ = tuple(notes)
         return self
