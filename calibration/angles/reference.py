@@ -170,7 +170,9 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
     return ref | _thumb_rest_zero(ref, extended_raw) | _finger_rest_zero(ref, _rest_raw(rest, personalised, modes))
 
 
-THUMB_REST_SPREAD_DEG = 12.0   # a thumb epoch rests if its MCP and IP (10th-90th percentile) move less than this
+THUMB_REST_STEP_FRAMES = 30    # a thumb epoch rests if its MCP and IP change little over this many frames:
+THUMB_REST_STEP_RATIO = 3.0    # ... by at most this times their frame-to-frame change (90th percentiles of |change|)
+THUMB_REST_STEP_DEG = 4.0      # ... or at most this
 THUMB_REST_NEAR_DEG = 12.0     # ... and their medians lie within this of the static's (else it was held elsewhere)
 THUMB_REST_U_SPREAD_DEG = 2.0  # the metacarpal rests if its direction strays less than this (90th percentile)
 THUMB_REST_U_NEAR_DEG = 8.0    # ... from a median within this of the static's
@@ -187,7 +189,15 @@ def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
     median is another sample of the same zero under another drift: the zero is the mean of the static's and
     theirs, as for the fingers' PIP/DIP. MCP and IP count together (a drifting IP1 marker moves both, in
     opposite senses); the metacarpal direction separately (abad moves the CMC but leaves MCP and IP
-    straight). extended_raw: the raw angles (`raw_angles`, masked) of each extended take."""
+    straight). extended_raw: the raw angles (`raw_angles`, masked) of each extended take.
+
+    Resting is told from the readings' speed, not their spread: the drift (0.01-0.1 Hz) spreads a resting
+    thumb's IP by 4-20 deg over a take (more at the noisy level, and more than any fixed bound that still
+    refuses a moving thumb), yet moves it by about the tracker's frame-to-frame jitter within
+    THUMB_REST_STEP_FRAMES (0.5 s at 60 Hz); a flexing thumb moves 20-60 deg in that time. So a take rests if
+    its MCP and IP change within that many frames by no more than THUMB_REST_STEP_RATIO times their own
+    frame-to-frame change (the take's jitter, whatever the level), or THUMB_REST_STEP_DEG (a noise-free
+    reading), and their medians lie near the static's (a thumb held still but bent is no sample of the zero)."""
     out = {}
     cols = ("thumb_mcp_fe", "thumb_ip_fe")
     if all(np.isfinite(ref.get(c, np.nan)) for c in cols):
@@ -197,9 +207,11 @@ def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
             v = v[np.isfinite(v).all(1)]
             if v.shape[0] < EXTENDED_MIN_FRAMES:
                 continue
-            spread = np.rad2deg(np.percentile(v, 90, axis=0) - np.percentile(v, 10, axis=0))
+            w = min(THUMB_REST_STEP_FRAMES, v.shape[0] - 1)
+            step = np.rad2deg(np.percentile(np.abs(v[w:] - v[:-w]), 90, axis=0))
+            jitter = np.rad2deg(np.percentile(np.abs(np.diff(v, axis=0)), 90, axis=0))
             med = np.median(v, axis=0)
-            if (spread <= THUMB_REST_SPREAD_DEG).all() and \
+            if (step <= np.maximum(THUMB_REST_STEP_RATIO * jitter, THUMB_REST_STEP_DEG)).all() and \
                     (np.rad2deg(np.abs(med - meds[0])) <= THUMB_REST_NEAR_DEG).all():
                 meds.append(list(med))
         if len(meds) > 1:
