@@ -90,3 +90,62 @@ def test_thumb_zero_ignores_takes_where_the_thumb_moves_or_is_held_bent(takes):
     for z in (circling, short):
         assert np.array_equal(z["_thumb_u0"], alone["_thumb_u0"])
     assert not np.array_equal(moving["_thumb_u0"], alone["_thumb_u0"])
+
+
+DRIFT_MM = 3.5        # peak of the extended takes' slow nail-marker drift: one period over the 12 s take (0.08 Hz)
+JITTER_MM = 0.2       # the tracker's noise on the thumb's markers in those takes, SD per coordinate
+# measured on this data: IP spread 14.4 and 14.9 deg (10th-90th percentile) in the two takes; IP at rest 1.03
+# deg off with them (as with drift-free takes, 1.04), 3.09 with the static alone (the spread test before)
+
+
+def test_thumb_zero_counts_resting_takes_whose_markers_drift(takes):
+    """Extended takes in which the thumb rests while its nail marker drifts slowly (3.5 mm, 0.08 Hz) under
+    the tracker's jitter: the IP reading spreads by more than 12 deg over each take (the spread test before
+    2026-12-24 refused them and left the static's 3 deg offset), yet changes little within half a second;
+    they count, and the zero is read as with drift-free takes."""
+    from handcal.calibration.angles.reference import (
+        DIGIT_LABELS, _masked, digit_tracks, hand_points, max_gap_frames_of, raw_angles, static_reference)
+    from handcal.devices.markers import MarkerData
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.hand_model.marker_labels import SPEC_LABELS, THUMB_LABELS
+
+    data, truth, pers = takes
+    dorsal = VirtualSubject(3, 190.0, 85.0, nominal=True).thumb["M0"][:, 2]    # as the fixture's static shift
+    rng = np.random.default_rng(7)
+    c = pers.centres
+    drifting = []
+    for kind in ("mcp_fe", "abad"):
+        m = data[kind]
+        pts = m.points.copy()
+        n = pts.shape[0]
+        pts[:, SPEC_LABELS.index("TIP1")] += DRIFT_MM * np.sin(2 * np.pi * np.arange(n) / n)[:, None] * dorsal
+        for lab in THUMB_LABELS:
+            pts[:, SPEC_LABELS.index(lab)] += rng.normal(0.0, JITTER_MM, (n, 3))
+        m = MarkerData(m.labels, pts, m.rate_hz)
+        p = hand_points(m, pers.frame, DIGIT_LABELS)
+        ip = _masked(raw_angles(digit_tracks(c, p, m.n_frames, max_gap_frames_of(m)), c.mcp["ring"]),
+                     m, None)["thumb_ip_fe"]
+        assert np.rad2deg(np.nanpercentile(ip, 90) - np.nanpercentile(ip, 10)) > 12.0   # beyond the old bound
+        drifting.append(m)
+    zero = static_reference(data["static"], pers, drifting)
+    rest_mean, _ = _ip_error(data, truth, pers, zero, "pip_dip_fe")
+    assert abs(rest_mean) < REST_IP_TOL_DEG
+
+
+def test_thumb_zero_ignores_a_moving_thumb_under_jitter(takes):
+    """The thumb's own flexion take under the same jitter: its frame-to-frame noise does not raise the
+    resting test's bound to the flexion's speed; no sample of the MCP/IP zero."""
+    from handcal.calibration.angles.reference import static_reference
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.marker_labels import SPEC_LABELS, THUMB_LABELS
+
+    data, _, pers = takes
+    m = data["thumb_mcp_ip_fe"]
+    pts = m.points.copy()
+    rng = np.random.default_rng(8)
+    for lab in THUMB_LABELS:
+        pts[:, SPEC_LABELS.index(lab)] += rng.normal(0.0, JITTER_MM, (pts.shape[0], 3))
+    alone = static_reference(data["static"], pers)
+    moving = static_reference(data["static"], pers, [MarkerData(m.labels, pts, m.rate_hz)])
+    for col in ("thumb_mcp_fe", "thumb_ip_fe"):
+        assert moving[col] == alone[col]
