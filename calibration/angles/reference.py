@@ -191,7 +191,7 @@ def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
     opposite senses); the metacarpal direction separately (abad moves the CMC but leaves MCP and IP
     straight). extended_raw: the raw angles (`raw_angles`, masked) of each extended take.
 
-    Resting is told from the readings' speed, not their spread: the drift (0.01-0.1 Hz) spreads a resting
+    Resting is told from the readings' speed, not their spread: the drift (0.01-0.12 Hz) spreads a resting
     thumb's IP by 4-20 deg over a take (more at the noisy level, and more than any fixed bound that still
     refuses a moving thumb), yet moves it by about the tracker's frame-to-frame jitter within
     THUMB_REST_STEP_FRAMES (0.5 s at 60 Hz); a flexing thumb moves 20-60 deg in that time. So a take rests if
