@@ -1,7 +1,7 @@
 """Why the reference thumb's resting test failed at the noisy level (issue 24 point 4): per take, the thumb's
 raw MCP and IP readings (`reference.raw_angles`, masked, as `static_reference` reads them) against the
 simulator's truth (diagnostic only): their spread over the take (10th-90th percentile, the old test's figure),
-their change within `THUMB_REST_STEP_FRAMES` frames and from frame to frame (90th percentiles of |change|, the
+their change within `THUMB_REST_STEP_S` and from frame to frame (90th percentiles of |change|, the
 new test's figures), and whether `reference._thumb_rest_zero`'s test takes the take as resting. Deg.
 
     .venv/bin/python benchmarks/thumb_rest.py [--subjects 0:140 2:190 4:230] [--levels nominal noisy]
@@ -42,7 +42,6 @@ def main():
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
     args = ap.parse_args()
     t0, load0 = time.time(), os.getloadavg()[0]
-    w = ref.THUMB_REST_STEP_FRAMES
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for lv in args.levels:
@@ -54,11 +53,12 @@ def main():
                 c = pers.centres
                 static = [t for t in s.trials if t.kind == "static"][0]
                 modes = digit_modes(load_trial_markers(s, static), "skin")
-                raws = {}
+                raws, rates = {}, {}
                 for t in s.trials:
                     if not t.markers or t.validation:
                         continue
                     m = load_trial_markers(s, t)
+                    rates[t.name] = m.rate_hz
                     p = ref.hand_points(m, pers.frame, ref.DIGIT_LABELS)
                     gap = ref.max_gap_frames_of(m)
                     raws[t.name] = ref._masked(ref.proximal_angles(ref.raw_angles(
@@ -69,7 +69,8 @@ def main():
                         continue
                     r = raws[t.name]
                     _, truth = read_angle_csv(Path(str(path) + ".truth") / f"{t.name}.angles.csv")
-                    rests = t.name != static.name and bool(ref._thumb_rest_zero(dict(zero), [r]))
+                    rests = t.name != static.name and bool(ref._thumb_rest_zero(dict(zero), [r], [rates[t.name]]))
+                    w = int(round(ref.THUMB_REST_STEP_S * rates[t.name]))
                     cells = []
                     for col in COLS:
                         sp, step, jit = figures(np.rad2deg(r[col]), w)

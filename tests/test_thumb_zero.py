@@ -59,7 +59,7 @@ def test_thumb_zero_averages_resting_epochs(takes, monkeypatch):
     _, moving_rms = _ip_error(data, truth, pers, zero, "thumb_mcp_ip_fe")
     assert abs(rest_mean) < REST_IP_TOL_DEG and moving_rms < MOVING_IP_TOL_DEG
 
-    monkeypatch.setattr(reference, "_thumb_rest_zero", lambda ref, extended_raw: {})
+    monkeypatch.setattr(reference, "_thumb_rest_zero", lambda ref, extended_raw, rates_hz=None: {})
     alone = reference.static_reference(data["static"], pers, ext)
     before_mean, _ = _ip_error(data, truth, pers, alone, "pip_dip_fe")
     _, before_rms = _ip_error(data, truth, pers, alone, "thumb_mcp_ip_fe")
@@ -149,3 +149,21 @@ def test_thumb_zero_ignores_a_moving_thumb_under_jitter(takes):
     moving = static_reference(data["static"], pers, [MarkerData(m.labels, pts, m.rate_hz)])
     for col in ("thumb_mcp_fe", "thumb_ip_fe"):
         assert moving[col] == alone[col]
+
+
+@pytest.mark.parametrize("rate", [60.0, 240.0])
+def test_thumb_rest_is_judged_over_half_a_second_at_any_frame_rate(rate):
+    """A thumb flexing slowly (IP +-10 deg at 0.3 Hz, up to 19 deg/s) is no resting epoch at 60 or 240 Hz: over
+    half a second it moves 9 deg (over 30 frames at 240 Hz, an eighth of a second, only 2.3); a thumb whose
+    reading drifts 3 deg at 0.05 Hz rests at both rates."""
+    from handcal.calibration.angles.reference import _thumb_rest_zero
+
+    t = np.arange(0.0, 12.0, 1.0 / rate)
+    ref = {"thumb_mcp_fe": 0.0, "thumb_ip_fe": 0.0, "_thumb_u0": np.full(3, np.nan)}
+    def take(ip_deg):
+        return {"thumb_mcp_fe": np.zeros(t.size), "thumb_ip_fe": np.deg2rad(ip_deg), "_thumb_u": np.full((t.size, 3), np.nan)}
+    moving = take(10.0 * np.sin(2 * np.pi * 0.3 * t))
+    resting = take(2.0 + 3.0 * np.sin(2 * np.pi * 0.05 * t))
+    assert _thumb_rest_zero(ref, [moving], [rate]) == {}
+    z = _thumb_rest_zero(ref, [resting], [rate])
+    assert np.rad2deg(z["thumb_ip_fe"]) == pytest.approx(np.rad2deg(np.median(resting["thumb_ip_fe"])) / 2, abs=0.01)

@@ -177,10 +177,10 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
             epochs[col] += meds
     for col, meds in epochs.items():
         ref[col] = float(np.mean(meds))
-    return ref | _thumb_rest_zero(ref, extended_raw) | mcp
+    return ref | _thumb_rest_zero(ref, extended_raw, [m.rate_hz for m in extended]) | mcp
 
 
-THUMB_REST_STEP_FRAMES = 30    # a thumb epoch rests if its MCP and IP change little over this many frames:
+THUMB_REST_STEP_S = 0.5        # a thumb epoch rests if its MCP and IP change little over this time (s):
 THUMB_REST_STEP_RATIO = 3.0    # ... by at most this times their frame-to-frame change (90th percentiles of |change|)
 THUMB_REST_STEP_DEG = 4.0      # ... or at most this
 THUMB_REST_NEAR_DEG = 12.0     # ... and their medians lie within this of the static's (else it was held elsewhere)
@@ -188,7 +188,7 @@ THUMB_REST_U_SPREAD_DEG = 2.0  # the metacarpal rests if its direction strays le
 THUMB_REST_U_NEAR_DEG = 8.0    # ... from a median within this of the static's
 
 
-def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
+def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
     """The thumb's zero averaged over its resting epochs: {'thumb_mcp_fe', 'thumb_ip_fe': rad, '_thumb_u0':
     (3,) unit} (only the keys that have at least one resting epoch besides the static; else {}).
 
@@ -199,28 +199,34 @@ def _thumb_rest_zero(ref: dict, extended_raw: list) -> dict:
     median is another sample of the same zero under another drift: the zero is the mean of the static's and
     theirs, as for the fingers' PIP/DIP. MCP and IP count together (a drifting IP1 marker moves both, in
     opposite senses); the metacarpal direction separately (abad moves the CMC but leaves MCP and IP
-    straight). extended_raw: the raw angles (`raw_angles`, masked) of each extended take.
+    straight). extended_raw: the raw angles (`raw_angles`, masked) of each extended take; rates_hz: their frame
+    rates (None: 60 Hz each).
 
     Resting is told from the readings' speed, not their spread: the drift (0.01-0.12 Hz) spreads a resting
     thumb's IP by 4-20 deg over a take (more at the noisy level, and more than any fixed bound that still
     refuses a moving thumb), yet moves it by about the tracker's frame-to-frame jitter within
-    THUMB_REST_STEP_FRAMES (0.5 s at 60 Hz); a flexing thumb moves 20-60 deg in that time. So a take rests if
-    its MCP and IP change within that many frames by no more than THUMB_REST_STEP_RATIO times their own
+    THUMB_REST_STEP_S (0.5 s); a flexing thumb moves 20-60 deg in that time. So a take rests if
+    its MCP and IP change within that time by no more than THUMB_REST_STEP_RATIO times their own
     frame-to-frame change (the take's jitter, whatever the level), or THUMB_REST_STEP_DEG (a noise-free
     reading), and their medians lie near the static's (a thumb held still but bent is no sample of the zero)."""
     out = {}
     cols = ("thumb_mcp_fe", "thumb_ip_fe")
     if all(np.isfinite(ref.get(c, np.nan)) for c in cols):
         meds = [[ref[c] for c in cols]]
-        for r in extended_raw:
-            v = np.stack([r[c] for c in cols], 1)
-            v = v[np.isfinite(v).all(1)]
-            if v.shape[0] < EXTENDED_MIN_FRAMES:
+        rates = [60.0] * len(extended_raw) if rates_hz is None else rates_hz
+        for r, rate in zip(extended_raw, rates):
+            v = np.stack([r[c] for c in cols], 1)                # (frames, 2), NaN where unseen: gaps keep their time
+            seen = np.isfinite(v).all(1)
+            if seen.sum() < EXTENDED_MIN_FRAMES:
                 continue
-            w = min(THUMB_REST_STEP_FRAMES, v.shape[0] - 1)
-            step = np.rad2deg(np.percentile(np.abs(v[w:] - v[:-w]), 90, axis=0))
-            jitter = np.rad2deg(np.percentile(np.abs(np.diff(v, axis=0)), 90, axis=0))
-            med = np.median(v, axis=0)
+            w = int(min(max(1, round(THUMB_REST_STEP_S * float(rate))), v.shape[0] - 1))
+            steps, diffs = np.abs(v[w:] - v[:-w]), np.abs(np.diff(v, axis=0))
+            steps, diffs = steps[np.isfinite(steps).all(1)], diffs[np.isfinite(diffs).all(1)]
+            if steps.shape[0] < 2 or diffs.shape[0] < 2:
+                continue
+            step = np.rad2deg(np.percentile(steps, 90, axis=0))
+            jitter = np.rad2deg(np.percentile(diffs, 90, axis=0))
+            med = np.median(v[seen], axis=0)
             if (step <= np.maximum(THUMB_REST_STEP_RATIO * jitter, THUMB_REST_STEP_DEG)).all() and \
                     (np.rad2deg(np.abs(med - meds[0])) <= THUMB_REST_NEAR_DEG).all():
                 meds.append(list(med))
