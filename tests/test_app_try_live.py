@@ -192,7 +192,11 @@ def test_try_it_live_3d_hands_with_a_real_display(calibrated, qtbot, tmp_path):
     page.tabs.setCurrentIndex(0)
     assert page.hands3d is not None
     _run(c, page, qtbot, 1.0)
-    assert all(v.mesh is not None for v in page.hands3d)
+
+    def both_drawn():                    # the markers' angles may come a poll later on a busy machine
+        _run(c, page, qtbot, 0.25)
+        return all(v.mesh is not None for v in page.hands3d)
+    qtbot.waitUntil(both_drawn, timeout=WAIT_MS)
     qtbot.wait(100)
     save_shot(w, "try_live_3d", tmp_path)
 
