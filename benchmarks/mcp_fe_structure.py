@@ -62,14 +62,21 @@ def session_errors(session: Path, columns, subst: str | None = None) -> dict:
     for tr in s.trials:
         if tr.kind == "static" or tr.name not in tabs:
             continue
-        tab = tabs[tr.name]
-        tt, truth = read_angle_csv(truth_dir / f"{tr.name}.angles.csv")
-        for c in columns:
-            est = tab.values[:, tab.columns.index(c)]
-            ref = np.interp(tab.time_s, tt, truth[c], left=np.nan, right=np.nan)
-            ok = np.isfinite(est) & np.isfinite(ref)
-            out[c][0].append(est[ok] - ref[ok])
-            out[c][1].append(ref[ok])
+        for c, (err, ref) in _against_truth(tabs[tr.name], truth_dir, tr.name, columns).items():
+            out[c][0].append(err)
+            out[c][1].append(ref)
+    return out
+
+
+def _against_truth(tab, truth_dir, name, columns) -> dict:
+    """{column: (estimate - truth (n,), truth (n,))} deg over one take's frames where both are finite."""
+    tt, truth = read_angle_csv(truth_dir / f"{name}.angles.csv")
+    out = {}
+    for c in columns:
+        est = tab.values[:, tab.columns.index(c)]
+        ref = np.interp(tab.time_s, tt, truth[c], left=np.nan, right=np.nan)
+        ok = np.isfinite(est) & np.isfinite(ref)
+        out[c] = (est[ok] - ref[ok], ref[ok])
     return out
 
 
@@ -216,13 +223,9 @@ def diag_session(session: Path, cols, true_centre: bool = False) -> tuple:
         if tr.name not in mk or tr.kind == "static" and tr.name == first:
             continue
         tab = reference_trial(mk[tr.name], pers, zero, modes)
-        tt, tv = read_angle_csv(truth_dir / f"{tr.name}.angles.csv")
-        for c in cols:
-            est = tab.values[:, tab.columns.index(c)]
-            ref = np.interp(tab.time_s, tt, tv[c], left=np.nan, right=np.nan)
-            ok = np.isfinite(est) & np.isfinite(ref)
-            res[c][0].append(est[ok] - ref[ok])
-            res[c][1].append(ref[ok])
+        for c, (err, ref) in _against_truth(tab, truth_dir, tr.name, cols).items():
+            res[c][0].append(err)
+            res[c][1].append(ref)
             res[c][2].append(tr.name)
     return res, fitted
 
