@@ -167,3 +167,26 @@ def test_thumb_rest_is_judged_over_half_a_second_at_any_frame_rate(rate):
     assert _thumb_rest_zero(ref, [moving], [rate]) == {}
     z = _thumb_rest_zero(ref, [resting], [rate])
     assert np.rad2deg(z["thumb_ip_fe"]) == pytest.approx(np.rad2deg(np.median(resting["thumb_ip_fe"])) / 2, abs=0.01)
+
+
+def test_the_metacarpal_rests_when_its_direction_turns_slowly():
+    """The metacarpal's rest direction (u0) by the same speed test: a direction drifting 3 deg at 0.05 Hz (its
+    90th-percentile stray from the median over 2 deg: the spread test before refused it) is a resting epoch; one
+    swinging +-20 deg at 0.3 Hz, as in the abad take, is not."""
+    from handcal.calibration.angles.reference import _thumb_rest_zero
+
+    rate = 60.0
+    t = np.arange(0.0, 12.0, 1.0 / rate)
+    u0 = np.array([1.0, 0.0, 0.0])
+    ref = {"thumb_mcp_fe": np.nan, "thumb_ip_fe": np.nan, "_thumb_u0": u0}
+
+    def take(angle_deg):
+        a = np.deg2rad(angle_deg)
+        return {"thumb_mcp_fe": np.full(t.size, np.nan), "thumb_ip_fe": np.full(t.size, np.nan),
+                "_thumb_u": np.stack([np.cos(a), np.sin(a), np.zeros(t.size)], axis=1)}
+    drifting = take(2.0 + 3.0 * np.sin(2 * np.pi * 0.05 * t))
+    swinging = take(20.0 * np.sin(2 * np.pi * 0.3 * t))
+    assert "_thumb_u0" not in _thumb_rest_zero(ref, [swinging], [rate])
+    u = _thumb_rest_zero(ref, [drifting], [rate])["_thumb_u0"]
+    med = np.median(np.deg2rad(2.0 + 3.0 * np.sin(2 * np.pi * 0.05 * t)))
+    assert np.rad2deg(np.arctan2(u[1], u[0])) == pytest.approx(np.rad2deg(med) / 2, abs=0.05)

@@ -184,8 +184,8 @@ THUMB_REST_STEP_S = 0.5        # a thumb epoch rests if its MCP and IP change li
 THUMB_REST_STEP_RATIO = 3.0    # ... by at most this times their frame-to-frame change (90th percentiles of |change|)
 THUMB_REST_STEP_DEG = 4.0      # ... or at most this
 THUMB_REST_NEAR_DEG = 12.0     # ... and their medians lie within this of the static's (else it was held elsewhere)
-THUMB_REST_U_SPREAD_DEG = 2.0  # the metacarpal rests if its direction strays less than this (90th percentile)
-THUMB_REST_U_NEAR_DEG = 8.0    # ... from a median within this of the static's
+THUMB_REST_U_NEAR_DEG = 8.0    # the metacarpal rests if its direction turns as slowly as MCP and IP must change, from a
+                               # median within this of the static's
 
 
 def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
@@ -235,15 +235,22 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
     u0 = np.asarray(ref.get("_thumb_u0", np.full(3, np.nan)), float)
     if np.isfinite(u0).all():
         dirs = [u0]
-        for r in extended_raw:
-            u = r["_thumb_u"]
-            u = normalise(u[np.isfinite(u).all(1)])
-            if u.shape[0] < EXTENDED_MIN_FRAMES:
+        rates = [60.0] * len(extended_raw) if rates_hz is None else rates_hz
+        for r, rate in zip(extended_raw, rates):
+            u = np.asarray(r["_thumb_u"], float)                 # (frames, 3), NaN where unseen: gaps keep their time
+            seen = np.isfinite(u).all(1)
+            if seen.sum() < EXTENDED_MIN_FRAMES:
                 continue
-            med = normalise(np.median(u, axis=0))
-            stray = np.rad2deg(np.arccos(np.clip(u @ med, -1, 1)))
-            if np.percentile(stray, 90) <= THUMB_REST_U_SPREAD_DEG and \
-                    np.rad2deg(np.arccos(np.clip(med @ u0, -1, 1))) <= THUMB_REST_U_NEAR_DEG:
+            u = u / np.linalg.norm(u, axis=1, keepdims=True)
+            w = int(min(max(1, round(THUMB_REST_STEP_S * float(rate))), u.shape[0] - 1))
+            turn = lambda a, b: np.rad2deg(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+            steps, diffs = turn(u[w:], u[:-w]), turn(u[1:], u[:-1])
+            steps, diffs = steps[np.isfinite(steps)], diffs[np.isfinite(diffs)]
+            if steps.size < 2 or diffs.size < 2:
+                continue
+            med = normalise(np.median(u[seen], axis=0))
+            if np.percentile(steps, 90) <= max(THUMB_REST_STEP_RATIO * np.percentile(diffs, 90), THUMB_REST_STEP_DEG) \
+                    and np.rad2deg(np.arccos(np.clip(med @ u0, -1, 1))) <= THUMB_REST_U_NEAR_DEG:
                 dirs.append(med)
         if len(dirs) > 1:
             out["_thumb_u0"] = normalise(np.mean(dirs, axis=0))
