@@ -74,7 +74,7 @@ def oracle_angles(subject, q_true, measured_hand, iterations: int = 6) -> np.nda
 
 # the criteria of handcal's reference (calibration/angles/reference.py, `_thumb_rest_zero`) as they were when the
 # oracle was written (d70f09e), deg; copied, so that the oracle does not move when the estimator does (the
-# reference has told rest by speed since; the oracle's zero epochs are the same on the nominal level)
+# reference has told rest by speed since: the oracle's zero is the older, stricter one)
 THUMB_REST_SPREAD_DEG = 12.0    # MCP and IP move less than this (10th-90th percentile) over the take
 THUMB_REST_NEAR_DEG = 12.0      # ... and their medians lie within this of the static's
 THUMB_REST_U_SPREAD_DEG = 2.0   # the metacarpal's direction strays less than this (90th percentile)
