@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from handcal.hand_model.angles import ANGLE_COLUMNS
+from helpers_clean_takes import clean_takes
 
 SHIFT_MM = 1.0
 DURATIONS = {"static": 6.0, "mcp_fe": 12.0, "abad": 12.0, "pip_dip_fe": 12.0, "thumb_mcp_ip_fe": 12.0,
@@ -21,26 +22,8 @@ OFF_TOL_DEG = 0.4
 
 @pytest.fixture(scope="module")
 def takes():
-    from handcal.calibration.personalised.personalise import personalise
-    from handcal.devices.markers import MarkerData
-    from handcal.devices.simulator import kinematics as kin
-    from handcal.devices.simulator.movements import Movement
-    from handcal.devices.simulator.subject import VirtualSubject
-    from handcal.devices.simulator.tracker_model import frame_times
-    from handcal.hand_model.marker_labels import SPEC_LABELS
-
-    sub = VirtualSubject(3, 190.0, 85.0, nominal=True)
-    data, truth = {}, {}
-    for i, (name, dur) in enumerate(DURATIONS.items()):
-        kind = "static" if name == "static_end" else name
-        q = Movement(kind, dur, 100 + i, sub).angles(frame_times(dur))
-        m = kin.markers_hand(sub, q, None)                  # no drift, no noise
-        if name == "static":
-            m[:, SPEC_LABELS.index("PIP3"), 2] += SHIFT_MM      # dorsal (the static finger lies along x)
-        data[name] = MarkerData(SPEC_LABELS, m, 60.0)
-        truth[name] = kin.spec_angles(q)
-    fit = {k: v for k, v in data.items() if k != "static_end"}
-    return data, truth, personalise(fit, hand_length_mm=190.0, palm_width_mm=85.0)
+    # PIP3 dorsal (the static finger lies along x)
+    return clean_takes(DURATIONS, "PIP3", lambda sub: np.array([0.0, 0.0, SHIFT_MM]))
 
 
 def _mean_error(data, truth, pers, zero, name, col="middle_mcp_fe"):

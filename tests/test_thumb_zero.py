@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from handcal.hand_model.angles import ANGLE_COLUMNS
+from helpers_clean_takes import clean_takes
 
 SHIFT_MM = 1.5
 DURATIONS = {"static": 6.0, "mcp_fe": 12.0, "abad": 12.0, "pip_dip_fe": 12.0, "thumb_mcp_ip_fe": 12.0,
@@ -20,24 +21,7 @@ MOVING_IP_TOL_DEG = 1.2
 
 @pytest.fixture(scope="module")
 def takes():
-    from handcal.calibration.personalised.personalise import personalise
-    from handcal.devices.markers import MarkerData
-    from handcal.devices.simulator import kinematics as kin
-    from handcal.devices.simulator.movements import Movement
-    from handcal.devices.simulator.subject import VirtualSubject
-    from handcal.devices.simulator.tracker_model import frame_times
-    from handcal.hand_model.marker_labels import SPEC_LABELS
-
-    sub = VirtualSubject(3, 190.0, 85.0, nominal=True)
-    data, truth = {}, {}
-    for i, (kind, dur) in enumerate(DURATIONS.items()):
-        q = Movement(kind, dur, 100 + i, sub).angles(frame_times(dur))
-        m = kin.markers_hand(sub, q, None)                  # no drift, no noise
-        if kind == "static":
-            m[:, SPEC_LABELS.index("TIP1")] += SHIFT_MM * sub.thumb["M0"][:, 2]     # dorsal of the straight thumb
-        data[kind] = MarkerData(SPEC_LABELS, m, 60.0)
-        truth[kind] = kin.spec_angles(q)
-    return data, truth, personalise(data, hand_length_mm=190.0, palm_width_mm=85.0)
+    return clean_takes(DURATIONS, "TIP1", lambda sub: SHIFT_MM * sub.thumb["M0"][:, 2])   # dorsal of the straight thumb
 
 
 def _ip_error(data, truth, pers, zero, kind):
