@@ -174,12 +174,17 @@ class DriftChainFit:
         nz = nd * K + 6
         eye = np.broadcast_to(np.eye(6), (B.shape[0], 6, 6))
 
-        def rows_of(phi, coef, gl):
+        def params_of(phi, coef, gl):
+            """the chain's constants per frame (n, len(g)) and the drift's values there (n, nd)."""
             gg = np.tile(g, (phi.shape[0], 1))
             d = B @ coef
             if seg:
                 gg[:, list(OFFSET_INDEX)] += d[:, :6]
             gg[:, list(GLOBAL_INDEX)] = gl
+            return gg, d
+
+        def rows_of(phi, coef, gl):
+            gg, d = params_of(phi, coef, gl)
             m, jp, jg, _, _ = chain_jacobian(gg, phi, params=True)
             rows = m.reshape(-1, 6)
             jz = jg[:, :, cols]
@@ -200,11 +205,7 @@ class DriftChainFit:
 
         def cost_of(phi, coef, gl):
             """the objective: halved sum of the weighted squares (markers, drift, constants, gauge, coupling)."""
-            gg = np.tile(g, (phi.shape[0], 1))
-            d = B @ coef
-            if seg:
-                gg[:, list(OFFSET_INDEX)] += d[:, :6]
-            gg[:, list(GLOBAL_INDEX)] = gl
+            gg, d = params_of(phi, coef, gl)
             rows = chain_jacobian(gg, phi, params=False)[0].reshape(-1, 6)
             if hand:
                 rows = rows + d[:, -6:]
