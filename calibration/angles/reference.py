@@ -211,23 +211,16 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
     reading), and their medians lie near the static's (a thumb held still but bent is no sample of the zero)."""
     out = {}
     cols = ("thumb_mcp_fe", "thumb_ip_fe")
+    rates = [60.0] * len(extended_raw) if rates_hz is None else rates_hz
     if all(np.isfinite(ref.get(c, np.nan)) for c in cols):
         meds = [[ref[c] for c in cols]]
-        rates = [60.0] * len(extended_raw) if rates_hz is None else rates_hz
         for r, rate in zip(extended_raw, rates):
             v = np.stack([r[c] for c in cols], 1)                # (frames, 2), NaN where unseen: gaps keep their time
             seen = np.isfinite(v).all(1)
             if seen.sum() < EXTENDED_MIN_FRAMES:
                 continue
-            w = int(min(max(1, round(THUMB_REST_STEP_S * float(rate))), v.shape[0] - 1))
-            steps, diffs = np.abs(v[w:] - v[:-w]), np.abs(np.diff(v, axis=0))
-            steps, diffs = steps[np.isfinite(steps).all(1)], diffs[np.isfinite(diffs).all(1)]
-            if steps.shape[0] < 2 or diffs.shape[0] < 2:
-                continue
-            step = np.rad2deg(np.percentile(steps, 90, axis=0))
-            jitter = np.rad2deg(np.percentile(diffs, 90, axis=0))
             med = np.median(v[seen], axis=0)
-            if (step <= np.maximum(THUMB_REST_STEP_RATIO * jitter, THUMB_REST_STEP_DEG)).all() and \
+            if _changes_slowly(v, rate, lambda a, b: np.rad2deg(np.abs(a - b))) and \
                     (np.rad2deg(np.abs(med - meds[0])) <= THUMB_REST_NEAR_DEG).all():
                 meds.append(list(med))
         if len(meds) > 1:
@@ -235,26 +228,33 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
     u0 = np.asarray(ref.get("_thumb_u0", np.full(3, np.nan)), float)
     if np.isfinite(u0).all():
         dirs = [u0]
-        rates = [60.0] * len(extended_raw) if rates_hz is None else rates_hz
+        turn = lambda a, b: np.rad2deg(np.arccos(np.clip(np.sum(a * b, axis=1, keepdims=True), -1.0, 1.0)))
         for r, rate in zip(extended_raw, rates):
             u = np.asarray(r["_thumb_u"], float)                 # (frames, 3), NaN where unseen: gaps keep their time
             seen = np.isfinite(u).all(1)
             if seen.sum() < EXTENDED_MIN_FRAMES:
                 continue
             u = u / np.linalg.norm(u, axis=1, keepdims=True)
-            w = int(min(max(1, round(THUMB_REST_STEP_S * float(rate))), u.shape[0] - 1))
-            turn = lambda a, b: np.rad2deg(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
-            steps, diffs = turn(u[w:], u[:-w]), turn(u[1:], u[:-1])
-            steps, diffs = steps[np.isfinite(steps)], diffs[np.isfinite(diffs)]
-            if steps.size < 2 or diffs.size < 2:
-                continue
             med = normalise(np.median(u[seen], axis=0))
-            if np.percentile(steps, 90) <= max(THUMB_REST_STEP_RATIO * np.percentile(diffs, 90), THUMB_REST_STEP_DEG) \
-                    and np.rad2deg(np.arccos(np.clip(med @ u0, -1, 1))) <= THUMB_REST_U_NEAR_DEG:
+            if _changes_slowly(u, rate, turn) and np.rad2deg(np.arccos(np.clip(med @ u0, -1, 1))) <= THUMB_REST_U_NEAR_DEG:
                 dirs.append(med)
         if len(dirs) > 1:
             out["_thumb_u0"] = normalise(np.mean(dirs, axis=0))
     return out
+
+
+def _changes_slowly(x, rate_hz: float, change) -> bool:
+    """Whether a reading x (frames, k) moves over THUMB_REST_STEP_S by no more than THUMB_REST_STEP_RATIO times
+    its own frame-to-frame change or THUMB_REST_STEP_DEG (90th percentiles, per column of `change`); change(a, b)
+    -> (n, m) deg between rows a and b. NaN rows are unseen frames, so a gap keeps its time; False with fewer
+    than two changes of either kind."""
+    w = int(min(max(1, round(THUMB_REST_STEP_S * float(rate_hz))), x.shape[0] - 1))
+    steps, diffs = change(x[w:], x[:-w]), change(x[1:], x[:-1])
+    steps, diffs = steps[np.isfinite(steps).all(1)], diffs[np.isfinite(diffs).all(1)]
+    if steps.shape[0] < 2 or diffs.shape[0] < 2:
+        return False
+    step, jitter = np.percentile(steps, 90, axis=0), np.percentile(diffs, 90, axis=0)
+    return bool((step <= np.maximum(THUMB_REST_STEP_RATIO * jitter, THUMB_REST_STEP_DEG)).all())
 
 
 FINGER_REST_SPREAD_DEG = 5.0   # a finger rests in a take if its MCP f-e (10th-90th percentile) moves less than this,
