@@ -149,28 +149,20 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
     straight finger: with the static and the two extended takes alone the reference PIP read 1.0-1.1 deg low
     at rest; the resting takes dilute that and average more drift (`docs/error-budget.md`, "The PIP/DIP zero
     traced")."""
-    c = personalised.centres
-    pts = hand_points(static_markers, personalised.frame, DIGIT_LABELS)
-    tracks = digit_tracks(c, pts, static_markers.n_frames, max_gap_frames_of(static_markers))
-    raw = proximal_angles(raw_angles(tracks, c.mcp["ring"]), pts, c, modes, max_gap_frames_of(static_markers))
-    raw = _masked(raw, static_markers, modes)
+    raw = _raw_of_takes([static_markers], personalised, modes)[0]
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
     u = raw["_thumb_u"]
     ref["_thumb_u0"] = normalise(np.nanmedian(u, axis=0)) if np.isfinite(u).all(1).any() else np.full(3, np.nan)
     pipdip = [col for f in FINGERS for col in finger_columns(f)[2:4]]
     epochs = {col: [ref[col]] for col in pipdip if np.isfinite(ref[col])}
-    extended_raw = []
-    for m in extended:
-        p = hand_points(m, personalised.frame, DIGIT_LABELS)
-        tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m))
-        r = _masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, max_gap_frames_of(m)), m, modes)
-        extended_raw.append(r)
+    extended_raw = _raw_of_takes(extended, personalised, modes)
+    for r in extended_raw:
         for col in epochs:
             v = r[col][np.isfinite(r[col])]
             if v.size >= EXTENDED_MIN_FRAMES:
                 epochs[col].append(float(np.median(v)))
-    rest_raw = _rest_raw(rest, personalised, modes)
+    rest_raw = _raw_of_takes(rest, personalised, modes)
     mcp = _finger_rest_zero(ref, rest_raw)
     for col, meds in _finger_rest_medians(ref, rest_raw).items():
         if col in epochs:
@@ -262,11 +254,11 @@ FINGER_REST_NEAR_DEG = 5.0     # ... its median lies within this of the static's
 FINGER_REST_PIP_NEAR_DEG = 12.0  # ... and its PIP's median within this of the static's (not curled; PIP reads noisier)
 
 
-def _rest_raw(rest, personalised, modes) -> list:
-    """The raw angles (`raw_angles`, masked) of each take in `rest` (MarkerData)."""
+def _raw_of_takes(takes, personalised, modes) -> list:
+    """The raw angles (`raw_angles` with the proximal ones, masked) of each take in `takes` (MarkerData)."""
     c = personalised.centres
     out = []
-    for m in rest:
+    for m in takes:
         p = hand_points(m, personalised.frame, DIGIT_LABELS)
         tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m))
         out.append(_masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, max_gap_frames_of(m)), m, modes))
