@@ -442,21 +442,31 @@ def _mcp_aware_branches(tab, curve, r, X, Y, w, fin, floor, iters):
     return np.stack(p_b, 1), np.stack(m_b, 1), np.stack(lev_b, 1), np.stack(v_b, 1)
 
 
-def _coordination_line(p_b, m_b, r, fin, r_clear, prior, pip0: float = 0.0):
-    """(a, b, sd) rad of the trial's own MCP-PIP line PIP = a + b MCP through the static pose (a = pip0 at
-    MCP 0: a whole-hand flexion starts and ends there), b fitted to the frames flexed past the twin zone, used
-    only when they show it (correlation and MCP SD as in _coordination_cost), or None. Through the static pose
-    because the line is extrapolated into the twin zone, where a free intercept fitted to deep frames alone
-    (PIP saturating while the MCP still flexes) can put PIP 40 deg at an extended MCP."""
+def _coordinated_frames(p_b, m_b, r, fin, r_clear, prior):
+    """(MCP (n,), PIP (n,)) rad of branch 1 on the frames whose branch is certain (r below r_clear: flexed past
+    the twin zone), or None unless they show a coordination: at least 30 frames, MCP SD >= coord_min_mcp_sd_deg,
+    correlation >= coord_min_corr."""
     clear = fin & (r < r_clear)
     if clear.sum() < 30:
         return None
     x, y = m_b[clear, 1], p_b[clear, 1]
     if not (np.isfinite(x).all() and np.std(x) >= np.deg2rad(prior.coord_min_mcp_sd_deg)):
         return None
-    c = np.corrcoef(x, y)[0, 1]
-    if not c >= prior.coord_min_corr:
+    if not np.corrcoef(x, y)[0, 1] >= prior.coord_min_corr:
         return None
+    return x, y
+
+
+def _coordination_line(p_b, m_b, r, fin, r_clear, prior, pip0: float = 0.0):
+    """(a, b, sd) rad of the trial's own MCP-PIP line PIP = a + b MCP through the static pose (a = pip0 at
+    MCP 0: a whole-hand flexion starts and ends there), b fitted to the frames flexed past the twin zone, used
+    only when they show it (`_coordinated_frames`), or None. Through the static pose
+    because the line is extrapolated into the twin zone, where a free intercept fitted to deep frames alone
+    (PIP saturating while the MCP still flexes) can put PIP 40 deg at an extended MCP."""
+    xy = _coordinated_frames(p_b, m_b, r, fin, r_clear, prior)
+    if xy is None:
+        return None
+    x, y = xy
     b = float(x @ (y - pip0) / max(x @ x, 1e-12))
     if not b > 0:
         return None
@@ -496,16 +506,10 @@ def _coordination_cost(p_b, m_b, r, fin, r_clear, prior):
     b MCP fitted to the frames whose branch is certain (r well below the extended reach: flexed past the twin
     zone), used only when those frames show it (correlation >= coord_min_corr over an MCP SD >= coord_min_mcp_sd_deg;
     a trial that flexes PIP alone or MCP alone gets 0)."""
-    clear = fin & (r < r_clear)
-    zero = np.zeros_like(p_b)
-    if clear.sum() < 30:
-        return zero
-    x, y = m_b[clear, 1], p_b[clear, 1]
-    if not (np.isfinite(x).all() and np.std(x) >= np.deg2rad(prior.coord_min_mcp_sd_deg)):
-        return zero
-    c = np.corrcoef(x, y)[0, 1]
-    if not c >= prior.coord_min_corr:
-        return zero
+    xy = _coordinated_frames(p_b, m_b, r, fin, r_clear, prior)
+    if xy is None:
+        return np.zeros_like(p_b)
+    x, y = xy
     b, a = np.polyfit(x, y, 1)
     sd = max(float(np.std(y - (a + b * x))), np.deg2rad(prior.coord_sd_floor_deg))
     cost = 0.5 * ((p_b - (a + b * m_b)) / sd) ** 2
