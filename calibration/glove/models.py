@@ -104,13 +104,18 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
     x = np.asarray(x0, dtype=float).copy()
     x[3] = min(max(x[3], lo_s), hi_s)
     ff = f * f
-    d = math.exp(x[3])
-    ud = u + d
-    L = np.log(ud)
-    res = x[0] + x[1] * u + x[2] * L - y
-    z = w * res * res / ff
-    sq = np.sqrt(1.0 + z)
-    cost = float(np.sum(2.0 * (sq - 1.0)))
+
+    def state(x):
+        """(e^s, u + e^s, ln(u + e^s), residuals, sqrt(1 + z), cost) at x, z = w res^2 / f^2."""
+        d = math.exp(x[3])
+        ud = u + d
+        L = np.log(ud)
+        res = x[0] + x[1] * u + x[2] * L - y
+        z = w * res * res / ff
+        sq = np.sqrt(1.0 + z)
+        return d, ud, L, res, sq, float(np.sum(2.0 * (sq - 1.0)))
+
+    d, ud, L, res, sq, cost = state(x)
     lam, nu = 1e-3, 2.0
     J = np.empty((4, u.size))
     J[0] = 1.0
@@ -139,13 +144,7 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
             xn = x + step
             xn[3] = min(max(xn[3], lo_s), hi_s)
             step = xn - x
-            dn = math.exp(xn[3])
-            udn = u + dn
-            Ln = np.log(udn)
-            rn = xn[0] + xn[1] * u + xn[2] * Ln - y
-            zn = w * rn * rn / ff
-            sqn = np.sqrt(1.0 + zn)
-            cn = float(np.sum(2.0 * (sqn - 1.0)))
+            dn, udn, Ln, rn, sqn, cn = state(xn)
             predicted = -(2.0 / ff) * float(g @ step + 0.5 * step @ H @ step)
             if math.isfinite(cn) and cn <= cost:
                 improved = True
@@ -156,7 +155,7 @@ def _robust_lm(u, y, w, x0, f, max_iter=60, tol=1e-6):
         if not improved:
             break
         drop = cost - cn
-        x, d, ud, L, res, z, sq, cost = xn, dn, udn, Ln, rn, zn, sqn, cn
+        x, d, ud, L, res, sq, cost = xn, dn, udn, Ln, rn, sqn, cn
         if drop <= tol * max(cost, 1e-300):
             break
     return x
