@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
-from handcal.calibration.angles.methods import CALIBRATION_METHODS, GROUPS
+from handcal.calibration.angles.methods import BEST, CALIBRATION_METHODS, GROUPS, REFERENCE, VALIDATION_METHODS
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
 from handcal.core.errors import InputError
@@ -29,7 +29,10 @@ if TYPE_CHECKING:
 class ProcessOptions:
     """calibrate_against: digit group ('fingers', 'thumb') -> 'reference' | 'ik';
     lag: 'auto' or seconds (glove time − lag = tracker time); compare_methods: also report the glove
-    calibrated against the other finger angles (the paper's Table 4 compares both; costs one more fit)."""
+    calibrated against the other finger angles (the paper's Table 4 compares both; costs one more fit);
+    validate_against: the angles the verdict judges the glove by on the validation takes, 'best' (the best
+    angles the session supports, `best_angles`, computed on the validation takes; the reference's figures
+    beside them) or 'reference' (the paper's reference method only; no best angles computed)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
@@ -38,11 +41,15 @@ class ProcessOptions:
     labels: object = None               # a label map, preset name or MAP.json path in place of session.json's
     windows: Mapping | None = None      # {trial: (start, end) s} in place of session.json's window_s
     model_drift: bool = True            # refer the counts to the settled glove when they drifted (False: only report)
+    validate_against: str = BEST        # what the verdict's validation figures are against (VALIDATION_METHODS)
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
             if g not in GROUPS or m not in CALIBRATION_METHODS:
                 raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = reference, ik or best)")
+        if self.validate_against not in VALIDATION_METHODS:
+            raise InputError("validate_against", f"{self.validate_against!r} (expected "
+                             f"{' or '.join(VALIDATION_METHODS)})")
         if self.lag != "auto" and not (isinstance(self.lag, (int, float)) and abs(self.lag) < 1.0):
             raise InputError("lag", f"{self.lag!r} (expected 'auto' or seconds below 1)")
 
@@ -51,7 +58,8 @@ SensorPlot = Mapping[str, object]
 """One sensor's review plot data (`_sensor_plots`): 'angle' (its angle name) and arrays 'calib_raw',
 'calib_angle', 'curve_raw', 'curve_angle' (counts, degrees), 'valid_time', 'valid_raw', 'valid_ref',
 'valid_error' (s, counts, degrees; the error is reference - glove, the sign of the paper's tables and of
-`handcal.calibration.vocabulary.SIGN_CONVENTION`); the validation arrays only with validation trials."""
+`handcal.calibration.vocabulary.SIGN_CONVENTION`); the validation arrays only with validation trials, and
+'valid_best_error' (best - glove, degrees, on 'valid_time') when the glove was validated against the best angles."""
 
 Table = Mapping[str, object]
 """A summary table as `handcal.calibration.checks.validation` tables' `to_dict()`: 'columns' and 'rows' (and a title)."""
@@ -74,6 +82,10 @@ class ProcessResult:
     # method -> trial -> AngleTable ("ik": only the trials the pipeline uses it for)
     personalised: PersonalisedModel | None = None
     warnings: Warnings = field(default_factory=Warnings)   # what the run found (printed by the CLI, in the report)
+    validation: Mapping[str, Mapping[str, object]] = field(default_factory=dict)
+    # validator ("reference", "best") -> {sensor or "<finger>_dip_fe": DiffStats} of validator - glove on the
+    # validation takes; the calibration file carries the reference's (the contract's)
+    validated_against: str = REFERENCE      # the validator the verdict judges by (a key of `validation`)
 
     @property
     def take_offsets_s(self) -> Mapping[str, float]:
@@ -190,12 +202,13 @@ def _swaps_cell(found) -> str:
                      if runs)
 
 
-def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
+def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s, best_pairs=()) -> dict:
     from handcal.calibration.glove.apply import glove_angles
     from handcal.calibration.glove.fit import sample_at
 
     plots = {}
     val_angles = {name: glove_angles(cal_dict, glove, source=name) for name, glove, _ in val_pairs}
+    best = {name: table for name, _, table in best_pairs}
     for sensor, sc in gcal.sensors.items():
         angle = sc.angle
         craw, cang = [], []
@@ -212,7 +225,7 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
             med = [np.nanmedian(np.concatenate([g.column(s) for _, g, _ in pairs if s in g.sensors])) for s in sc.inputs[1:]]
             X = np.column_stack([curve_raw] + [np.full_like(curve_raw, m) for m in med])
             curve_angle = sc.model.predict(X)[0]
-        vt, vraw, vref, verr, t0 = [], [], [], [], 0.0
+        vt, vraw, vref, verr, berr, t0 = [], [], [], [], [], 0.0
         for name, glove, ref in val_pairs:
             if angle not in ref.columns or sensor not in glove.sensors:
                 continue
@@ -224,10 +237,15 @@ def _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s) -> dict:
             vraw.append(np.append(glove.column(sensor), np.nan))
             vref.append(np.append(r, np.nan))
             verr.append(np.append(r - ang[sensor], np.nan))      # reference - glove, as the tables
+            b = best.get(name)
+            if b is not None:
+                berr.append(np.append(sample_at(b.time_s, b.column(angle), t) - ang[sensor], np.nan))
         cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)
         plots[sensor] = {"angle": angle, "model": sc.model_type, "calib_raw": cat(craw), "calib_angle": cat(cang),
                          "curve_raw": curve_raw, "curve_angle": curve_angle, "valid_time": cat(vt),
                          "valid_raw": cat(vraw), "valid_ref": cat(vref), "valid_error": cat(verr)}
+        if berr and len(berr) == len(verr):
+            plots[sensor]["valid_best_error"] = cat(berr)        # best - glove, on the same time axis
     return plots
 
 
@@ -286,7 +304,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     from handcal.calibration.personalised.static_markers import static_markers
     from handcal.calibration.glove.take_alignment import imported_takes
     from handcal.calibration.checks.validation import (compare, coupling_table, glove_dip_validation, glove_validation,
-                                        render_text, table2, table3, table4)
+                                        render_text, table2, table3, table4, validators_table)
     from handcal.devices.files.session_io import load_trial_glove
 
     from handcal.calibration.checks.plausibility import glove_checks
@@ -330,12 +348,16 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     if gloves and not valid_trials:
         skipped.append("validation: no trial is marked validation; the glove's accuracy is not reported")
     against = dict(options.calibrate_against)
-    if "best" in against.values():      # the reference angles refitted over each take (best_angles)
+    # the reference angles refitted over each take (best_angles), only where used: the calibration takes of a
+    # digit group calibrated against them, the validation takes when the glove is validated against them
+    best_trials = [n for n in calib_trials if BEST in against.values()] + \
+        [n for n in valid_trials if options.validate_against == BEST]
+    if best_trials:
         from handcal.calibration.angles.best_angles import session_best_angles
 
         steps.stage(0.58, "best angles")
-        angles["best"] = session_best_angles(session, pers, {n: angles["reference"][n] for n in calib_trials},
-                                             markers=markers, warnings=warnings)
+        angles[BEST] = session_best_angles(session, pers, {n: angles["reference"][n] for n in best_trials},
+                                           markers=markers, warnings=warnings)
     left_out: dict = {}
     pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against, left_out,
                                           angles.get("best", {}).get(n)))
@@ -394,7 +416,13 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
-    full = build_calibration(**common, validation={**gval, **dval})
+    validation = {REFERENCE: {**gval, **dval}}
+    # the same glove on the same (aligned, drift-referred) validation takes, against the best angles
+    best_pairs = [(n, g, angles[BEST][n]) for n, g, _ in val_pairs if n in angles.get(BEST, {})]
+    if options.validate_against == BEST and best_pairs:
+        validation[BEST] = {**glove_validation(draft, best_pairs), **glove_dip_validation(draft, best_pairs)}
+    validated_against = BEST if BEST in validation else REFERENCE
+    full = build_calibration(**common, validation=validation[REFERENCE])     # the file: against the reference
     from handcal.calibration.redon.anchors import redon_anchors     # what a later re-donning needs (`docs/redon.md`)
     anchors = redon_anchors(session, gloves, angles["reference"], {s: c.angle for s, c in gcal.sensors.items()})
     if anchors:
@@ -411,6 +439,11 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     by_angle = {**{gcal.sensors[s].angle: st for s, st in gval.items()}, **dval}
     t4 = table4(by_angle, against.get("fingers", "reference"))
     shown = [("table2", t2), ("table3", t3), ("table4", t4), ("coupling", coupling_table(pers.coupling, dval))]
+    if validated_against != REFERENCE:
+        shown.append(("validators", validators_table(
+            {m: {**{gcal.sensors[s].angle: st for s, st in v.items() if s in gcal.sensors},
+                 **{c: st for c, st in v.items() if c.endswith("_dip_fe")}} for m, v in validation.items()},
+            validated_against)))
     if options.compare_methods and val_pairs:
         # the paper's Table 4 side: the same glove calibrated against the other finger angles
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
@@ -423,18 +456,30 @@ def process_session(session_folder, options: ProcessOptions | None = None,
                                              other["fingers"])))
     for key, t in shown:
         tables[key] = t.to_dict()
-    lines = [x for _, t in shown for x in (render_text(t), "")] + [f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
+    lines = [x for _, t in shown for x in (render_text(t), "")] + [validated_line(validated_against),
+                                                                    f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
     if imported:
         lines.append("per-take offsets (imported marker files): " + ", ".join(
             f"{n} {1000 * o:.0f} ms" for n, o in cal_dict["lag"]["take_offsets_s"].items()))
     if skipped:
         lines += ["", "skipped:"] + [f"  - {s}" for s in skipped]
-    plots = _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s)
+    plots = _sensor_plots(cal_dict, gcal, pairs, val_pairs, lag_s, best_pairs if BEST in validation else ())
     steps.stage(1.0, "done")
     steps(1.0, "done")
     return ProcessResult(session_path=Path(session_folder), calibration=cal_dict, summary_text="\n".join(lines),
                          tables=tables, lag_s=lag_s, skipped=tuple(skipped), sensor_plots=plots, angles=angles,
-                         personalised=pers, warnings=warnings)
+                         personalised=pers, warnings=warnings, validation=validation,
+                         validated_against=validated_against)
+
+
+def validated_line(validated_against: str) -> str:
+    """The CLI's line saying what the verdict's validation figures are against."""
+    from handcal.calibration.vocabulary import method_name
+
+    if validated_against == REFERENCE:
+        return "validation: the verdict judges the glove against the reference angles (Table 4, calibration.json)"
+    return (f"validation: the verdict judges the glove against the {method_name(validated_against)} (the validation "
+            "table above); Table 4 and calibration.json: against the reference angles")
 
 
 def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:

@@ -95,7 +95,11 @@ MOVEMENT_ANGLES = {
 }
 
 
-METHOD_NAMES = {"reference": "reference angles", "ik": "IK angles", "live": "live angles"}
+METHOD_NAMES = {"reference": "reference angles", "ik": "IK angles", "live": "live angles", "best": "best angles"}
+# what the glove was validated against, in the words the report, the CLI and Review use
+VALIDATOR_WORDS = {"reference": "the reference angles (the paper's method, three markers per joint)",
+                   "best": "the best angles the session supports (the reference chains refitted over each take "
+                           "with the markers' skin drift and the subject's DIP-PIP coupling)"}
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
 # The sign of every validation error the operator reads (report, Review, the paper's Tables 3 and 4): one
@@ -111,6 +115,16 @@ def bias_words(mean_error_deg: float) -> str:
     if mean_error_deg is None or not math.isfinite(mean_error_deg):
         return ""
     return f"reads {abs(mean_error_deg):.1f}\u00b0 {'low' if mean_error_deg > 0 else 'high'}"
+
+
+def validator_words(method: str) -> str:
+    """What validation figures are against, in words ("best" -> "the best angles the session supports (...)")."""
+    return VALIDATOR_WORDS.get(method, METHOD_NAMES.get(method, method))
+
+
+def error_axis(method: str) -> str:
+    """The error's sign in words for a validator: ERROR_AXIS for the reference, "best − glove" for best."""
+    return ERROR_AXIS if method == "reference" else f"{method} − glove"
 
 
 def model_name(kind: str) -> str:

@@ -16,6 +16,7 @@ from __future__ import annotations
 REFERENCE, IK, LIVE, BEST = "reference", "ik", "live", "best"
 METHODS = (REFERENCE, IK)                  # the offline methods with a marker set of their own
 CALIBRATION_METHODS = (REFERENCE, IK, BEST)   # what `process` calibrates against (best: the reference set)
+VALIDATION_METHODS = (BEST, REFERENCE)     # what `process` validates the glove against (the verdict's first)
 ANGLE_METHODS = (REFERENCE, IK, BEST, LIVE)   # what `handcal angles --method` computes
 MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
 GROUPS = ("fingers", "thumb")              # the digit groups each calibrated against one method

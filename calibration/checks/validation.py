@@ -215,6 +215,27 @@ def table4(glove_vs_reference: Mapping[str, DiffStats], calibrated_against: str 
                             glove_vs_reference, paper, columns)
 
 
+def validators_table(by_validator: Mapping[str, Mapping[str, DiffStats]], used: str) -> Table:
+    """The glove against each validator on the same validation takes: per angle (keys: angle columns, the
+    sensors' and the DIPs the glove infers), validator - glove mean ± SD and RMS, `used` (the verdict's) first."""
+    order = [used] + [m for m in by_validator if m != used]
+    cols: list = []
+    for m in order:
+        cols += [c for c in by_validator[m] if c not in cols]
+    rows, vals = [], []
+    for c in cols:
+        cells, v = (angle_label(c),), ()
+        for m in order:
+            (pm, rms, n), nums = _stat_cells(by_validator[m].get(c))
+            cells, v = cells + (pm, rms), v + nums[:2]
+        rows.append(cells + (n,))
+        vals.append(v)
+    heads = tuple(h for m in order for h in (f"{m} - glove mean ± SD (°)" + (" (verdict)" if m == used else ""),
+                                             f"{m} RMS (°)"))
+    return Table(f"Validation: the glove against {' and '.join(order)} angles on the validation trials",
+                 ("angle",) + heads + ("n",), tuple(rows), tuple(vals))
+
+
 def table2(lengths: Mapping[tuple, Mapping[str, object]]) -> Table:
     """The paper's Table 2: segment lengths (mm) from CoR (I), markers (II), anthropometry (III).
 

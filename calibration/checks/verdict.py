@@ -6,7 +6,10 @@
     v.tables -> (ReviewTable, ...)        data quality, the paper's Tables 2, 3, 4, titled as in the paper
     v.summary                             one line for the operator
 
-Per sensor (degrees; validation differences are reference - glove over the validation takes, as Table 4):
+Per sensor (degrees; validation differences are validator - glove over the validation takes, as Table 4; the
+validator is the result's `validated_against`: the best angles the session supports by default, whose own
+error is a fraction of the reference's (docs/glove-calibration.md, "Validation"), else the reference as the
+calibration file carries it):
 - green: validation RMS <= GREEN_RMS_DEG (the paper's glove reached +-5 deg, Figs. 7-9) and |mean| <=
   MAX_BIAS_DEG, and no warning below;
 - amber: RMS <= AMBER_RMS_DEG, or green figures with a warning: |mean| > MAX_BIAS_DEG (a constant offset),
@@ -78,6 +81,7 @@ class SensorVerdict:
     extrapolated_by_counts: float
     hook_deg: float
     feeds_from: str
+    validated_against: str = "reference"      # what rms/mean/sd are against (`validated_against`)
 
     @property
     def extrapolated(self) -> bool:
@@ -148,6 +152,14 @@ class ReviewVerdict:
     summary: str
     skipped: tuple = ()
     left_out: tuple = ()
+    validated_against: str = "reference"      # the validator of every sensor's figures (`validated_against`)
+
+    @property
+    def validated_words(self) -> str:
+        """'Validated against the best angles the session supports (...)': what the figures are against."""
+        from handcal.calibration.vocabulary import validator_words
+
+        return f"Validated against {validator_words(self.validated_against)}."
 
     def sensor(self, name: str) -> SensorVerdict:
         for s in self.sensors:
@@ -260,7 +272,7 @@ def _sensor_verdicts(result) -> list:
                                      None, 0.0, 0.0, 0.0, feeding_movement(angle)))
             continue
         angle = entry["angle"]
-        val = entry.get("validation") or {}
+        val = _validation_of(result, s, entry)
         rms, mean = float(val.get("rms_deg", np.nan)), float(val.get("mean_deg", np.nan))
         sd, n = float(val.get("sd_deg", np.nan)), int(val.get("n", 0))
         lo, hi = (float(x) for x in entry["raw_range"])
@@ -275,8 +287,24 @@ def _sensor_verdicts(result) -> list:
             colour, reasons = max(colour, "amber", key=COLOURS.index), reasons + (moved,)
         out.append(SensorVerdict(s, sensor_name(s), angle, angle_name(angle), colour, reasons, rms, mean, sd, n,
                                  entry["model"]["type"], (lo, hi), vrange, share, by, hook,
-                                 feeding_movement(angle)))
+                                 feeding_movement(angle), validated_against(result)))
     return out
+
+
+def validated_against(result) -> str:
+    """The validator the verdict judges by: the result's `validated_against` when it holds figures for it,
+    else "reference" (the calibration file's `validation`)."""
+    v = getattr(result, "validated_against", "reference")
+    return v if (getattr(result, "validation", None) or {}).get(v) else "reference"
+
+
+def _validation_of(result, sensor, entry) -> dict:
+    """{mean_deg, sd_deg, rms_deg, n} of the sensor against the verdict's validator ({} when not validated)."""
+    by = validated_against(result)
+    if by == "reference":
+        return entry.get("validation") or {}
+    st = result.validation[by].get(sensor)
+    return {} if st is None else st.to_dict()
 
 
 def drift_lines(cal) -> tuple:
@@ -337,7 +365,7 @@ PAPER_TITLES = {
 }
 TABS = {"gaps": "Data quality", "table2": "Table 2: segment lengths", "table3": "Table 3: IK vs reference",
         "table4": "Table 4: glove accuracy", "table4_other": "Table 4: glove (other method)",
-        "coupling": "DIP\u2013PIP coupling"}
+        "coupling": "DIP\u2013PIP coupling", "validators": "Validation: best and reference"}
 _METHOD_WORDS = {"reference": "reference", "ik": "inverse-kinematics"}
 _SEGMENTS = {"proximal": "proximal phalanx", "middle": "middle phalanx", "distal": "distal phalanx",
              "metacarpal": "metacarpal"}
@@ -347,7 +375,7 @@ def _plain_row_label(key: str, label: str) -> str:
     if key == "table2":
         digit, _, seg = label.partition(" ")
         return f"{DIGIT_NAMES.get(digit, digit)} {_SEGMENTS.get(seg, seg)}"
-    if key.startswith("table3") or key.startswith("table4"):
+    if key.startswith(("table3", "table4")) or key == "validators":
         from handcal.calibration.checks.validation import angle_label
 
         back = {angle_label(c): c for c in ANGLE_COLUMNS}
@@ -393,4 +421,4 @@ def review_verdict(result) -> ReviewVerdict:
         summary += (f" {join_names(x.name for x in left_out)} {LEFT_OUT_WORDS}; "
                     f"{'its angle is' if one else 'their angles are'} not measured (NaN).")
     return ReviewVerdict(tuple(verdicts), colour, redo, review_tables(result), summary,
-                         tuple(result.skipped), left_out)
+                         tuple(result.skipped), left_out, validated_against(result))
