@@ -98,8 +98,9 @@ MOVEMENT_ANGLES = {
 METHOD_NAMES = {"reference": "reference angles", "ik": "IK angles", "live": "live angles", "best": "best angles"}
 # what the glove was validated against, in the words the report, the CLI and Review use
 VALIDATOR_WORDS = {"reference": "the reference angles (the paper's method, three markers per joint)",
-                   "best": "the best angles the session supports (the reference chains refitted over each take "
-                           "with the markers' skin drift and the subject's DIP-PIP coupling)"}
+                   "best": "the best angles the session supports (the fingers' PIP and DIP refitted over each "
+                           "take with the markers' skin drift and the subject's DIP-PIP coupling; every other "
+                           "angle the reference method's)"}
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
 # The sign of every validation error the operator reads (report, Review, the paper's Tables 3 and 4): one
@@ -125,6 +126,14 @@ def validator_words(method: str) -> str:
 def error_axis(method: str) -> str:
     """The error's sign in words for a validator: ERROR_AXIS for the reference, "best − glove" for best."""
     return ERROR_AXIS if method == "reference" else f"{method} − glove"
+
+
+def sign_convention(method: str) -> str:
+    """SIGN_CONVENTION for the reference; for another validator the same sign with its name."""
+    if method == "reference":
+        return SIGN_CONVENTION
+    return (f"Error = {method} \u2212 glove (the sign of the paper's \u0394 = reference \u2212 glove in Tables 3 "
+            "and 4): negative where the glove reads high, positive where it reads low.")
 
 
 def model_name(kind: str) -> str:

@@ -21,7 +21,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
-from handcal.calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION, bias_words, plain_words
+from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, error_axis, method_name,
+                                            plain_words, sign_convention, validator_words)
 
 log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
@@ -231,7 +232,9 @@ class ReviewPage(BasePage):
         self._show_lag(r)
         if self._verdict is not None:
             v = self._verdict
-            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.summary}", f"verdict_{v.colour}")
+            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.summary} (validated against the "
+                            f"{method_name(v.validated_against)})", f"verdict_{v.colour}")
+            self.verdict.setToolTip(v.validated_words)
         self._fill_overview()
         self._fill_sensors(r)
         self._fill_tables(r)
@@ -250,6 +253,16 @@ class ReviewPage(BasePage):
     def _fill_overview(self):
         v = self._verdict
         rows = v.sensors if v is not None else ()
+        by = v.validated_against if v is not None else "reference"
+        self.overview.horizontalHeaderItem(2).setText(f"RMS (\u00b0)\nvs {by}")
+        self.overview.horizontalHeaderItem(3).setToolTip(
+            f"mean \u00b1 SD of the validation error ({error_axis(by)}) on a scale of \u2212{BAND_DEG:g} to "
+            f"+{BAND_DEG:g}\u00b0; shaded: the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0. {sign_convention(by)}")
+        self.overview_hint.setText(f"Validation error of each sensor against {validator_words(by)}: RMS, and mean "
+                                   f"\u00b1 SD on a scale of \u2212{BAND_DEG:g} to +{BAND_DEG:g}\u00b0 over the "
+                                   f"paper's \u00b1{GREEN_RMS_DEG:g}\u00b0 (shaded). Error = {error_axis(by)}: "
+                                   "negative where the glove reads high. The reference's figures: the Accuracy "
+                                   "tables. Double-click a sensor to see its curve and errors.")
         self.overview.setRowCount(len(rows))
         for i, s in enumerate(rows):
             colour = VERDICT_COLOURS[s.colour]
@@ -269,7 +282,7 @@ class ReviewPage(BasePage):
                     item.setTextAlignment(QtCore.Qt.AlignCenter)
                 if j == 3:
                     item.setData(QtCore.Qt.UserRole, (s.mean_deg, s.sd_deg if s.n > 1 else None, s.colour))
-                    item.setToolTip(f"{ERROR_AXIS}: {_error_words(s)} (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
+                    item.setToolTip(f"{error_axis(by)}: {_error_words(s)} (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
                 self.overview.setItem(i, j, item)
         self._fill_left_out(len(rows))
         self.overview.resizeRowsToContents()
@@ -303,7 +316,8 @@ class ReviewPage(BasePage):
         s = v.sensors[row]
         why = "; ".join(s.reasons) or f"within the paper's \u00b1{GREEN_RMS_DEG:g}\u00b0"
         self.details.setText(f"<b>{s.name}</b> \u2192 {s.angle_name}: {VERDICT_WORDS[s.colour]}. Validation RMS "
-                             f"{_num(s.rms_deg)}\u00b0, {_error_words(s)}. {why[:1].upper() + why[1:]}.")
+                             f"{_num(s.rms_deg)}\u00b0 against the {method_name(s.validated_against)}, "
+                             f"{_error_words(s)}. {why[:1].upper() + why[1:]}.")
 
     def overview_why(self) -> list:
         """[(Why text, cell rect, text rect needed)] of the overview (tests: the reasons are readable in full)."""
@@ -371,7 +385,8 @@ class ReviewPage(BasePage):
         self.fit_legend.clear()
         if sv is not None:
             set_state_label(self.sensor_verdict,
-                            f"{VERDICT_WORDS[sv.colour]}: validation RMS {_num(sv.rms_deg)}\u00b0, {_error_words(sv)}",
+                            f"{VERDICT_WORDS[sv.colour]}: validation RMS {_num(sv.rms_deg)}\u00b0 against the "
+                            f"{method_name(sv.validated_against)}, {_error_words(sv)}",
                             {"green": "ok", "amber": "warn", "red": "bad"}[sv.colour])
             self.sensor_verdict.setToolTip(SIGN_CONVENTION)
         flags = []
@@ -413,12 +428,21 @@ class ReviewPage(BasePage):
         self.flags.setText("\n".join(flags))
         self.flags.setVisible(bool(flags))
         t, e = _arr(d, "valid_time"), _arr(d, "valid_error")           # reference - glove
+        b = _arr(d, "valid_best_error")                                 # best - glove (validated against best)
+        both = f"; {error_axis('best')} in blue" if b.size else ""
+        self.err_time.setTitle(f"Error ({ERROR_AXIS}{both}) vs time")
+        self.err_raw.setTitle(f"Error ({ERROR_AXIS}{both}) vs raw")
         for p in (self.err_time, self.err_raw):
             for y in (-GREEN_RMS_DEG, GREEN_RMS_DEG):
                 p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=QtCore.Qt.DashLine))
-        self.err_time.plot(t, e, pen=pg.mkPen(_BLACK, width=1), connect="finite")
+        grey = _GREY if b.size else _BLACK
+        self.err_time.plot(t, e, pen=pg.mkPen(grey, width=1), connect="finite")
         self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=3, symbolPen=None,
-                          symbolBrush=pg.mkBrush(*_BLACK, 150))
+                          symbolBrush=pg.mkBrush(*grey, 150))
+        if b.size:
+            self.err_time.plot(t, b, pen=pg.mkPen(_BLUE, width=1), connect="finite")
+            self.err_raw.plot(vr, b, pen=None, symbol="o", symbolSize=3, symbolPen=None,
+                              symbolBrush=pg.mkBrush(*_BLUE, 150))
 
     def _plot_fit(self, x, y, name, **kw):
         item = self.fit_plot.plot(x, y, **kw)

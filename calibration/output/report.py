@@ -8,8 +8,9 @@ import numpy as np
 from handcal.calibration.output.svg_plot import plot_svg
 from handcal.core.errors import InputError
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
-from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words, model_name,
-                                    plain_words, sensor_name, sensor_short)
+from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words,
+                                            error_axis, model_name, plain_words, sensor_name, sensor_short,
+                                            sign_convention, validator_words)
 
 REPORT_CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
@@ -76,11 +77,21 @@ def _sensor_cards(sensor_plots: dict) -> str:
              "colour": "#d62728"},
         ], title=f"{sensor_short(sensor)} \u2192 {angle_short(angle)}", xlabel="raw (counts)",
             ylabel=f"{angle_short(angle)} (deg)", width=_CARD_PLOT_W)
-        err_t = plot_svg([{"x": p.get("valid_time", []), "y": p.get("valid_error", []), "kind": "line"}],
-                         title="validation error over time", xlabel="time (s)", ylabel=f"{ERROR_AXIS} (deg)",
+        # against the best angles (the verdict's) where the glove was validated against them, the reference beside
+        both = "valid_best_error" in p
+        over_t = [{"x": p.get("valid_time", []), "y": p.get("valid_error", []), "kind": "line",
+                   **({"label": ERROR_AXIS, "colour": "#999"} if both else {})}]
+        over_r = [{"x": p.get("valid_raw", []), "y": p.get("valid_error", []), "kind": "points",
+                   **({"label": ERROR_AXIS, "colour": "#999"} if both else {})}]
+        if both:
+            over_t.append({"x": p["valid_time"], "y": p["valid_best_error"], "kind": "line",
+                           "label": error_axis("best"), "colour": "#1f77b4"})
+            over_r.append({"x": p["valid_raw"], "y": p["valid_best_error"], "kind": "points",
+                           "label": error_axis("best"), "colour": "#1f77b4"})
+        axis = "validator − glove" if both else ERROR_AXIS
+        err_t = plot_svg(over_t, title="validation error over time", xlabel="time (s)", ylabel=f"{axis} (deg)",
                          hlines=(0,), band=GREEN_RMS_DEG, band_label=band, width=_CARD_PLOT_W)
-        err_r = plot_svg([{"x": p.get("valid_raw", []), "y": p.get("valid_error", []), "kind": "points"}],
-                         title="validation error against raw", xlabel="raw (counts)", ylabel=f"{ERROR_AXIS} (deg)",
+        err_r = plot_svg(over_r, title="validation error against raw", xlabel="raw (counts)", ylabel=f"{axis} (deg)",
                          hlines=(0,), band=GREEN_RMS_DEG, band_label=band, width=_CARD_PLOT_W)
         model = html.escape(model_name(str(p.get("model", ""))))
         cards.append(f"<div class='card'><div class='note'><b>{html.escape(sensor_name(sensor))}</b> \u2192 "
@@ -134,6 +145,17 @@ def _coupling_cards(result) -> str:
     return f"<div class='grid'>{''.join(cards)}</div>" if cards else ""
 
 
+def _validated_sentence(result) -> str:
+    """Against what the glove was validated: the verdict's validator, and the reference beside it."""
+    from handcal.calibration.checks.verdict import validated_against
+
+    by = validated_against(result)
+    if by == "reference":
+        return (f"Validated against {validator_words('reference')}: the verdict, Table 4 and calibration.json.")
+    return (f"Validated against {validator_words(by)}: the verdict and the validation table; against "
+            f"{validator_words('reference')} beside it: Table 4 and calibration.json.")
+
+
 def render_report(result) -> str:
     """HTML text of the report for a `handcal.calibration.pipeline.ProcessResult`."""
     cal = result.calibration
@@ -144,7 +166,8 @@ def render_report(result) -> str:
              f"{_fmt(subj.get('hand_length_mm'))} × {_fmt(subj.get('palm_width_mm'))} mm)</h1>",
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
-             f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}.</p>"]
+             f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}. "
+             f"{html.escape(_validated_sentence(result))}</p>"]
     parts.append(_devices_html(device_facts(result)))
     parts.append(_verdict_html(result))
     lag = cal.get("lag", {})
@@ -254,8 +277,9 @@ def _verdict_html(result) -> str:
         v = review_verdict(result)
     except (KeyError, ValueError) as exc:  # a calibration the verdict cannot read: the report must still be written
         return f"<h2>Verdict per sensor</h2><p class='warn'>Verdict not available: {html.escape(str(exc))}</p>"
-    head = ("<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°)</th>"
-            f"<th>mean error (°, {ERROR_AXIS})</th><th>SD (°)</th>"
+    by = v.validated_against
+    head = (f"<tr><th>sensor</th><th>angle</th><th>verdict</th><th>validation RMS (°, against {by})</th>"
+            f"<th>mean error (°, {error_axis(by)})</th><th>SD (°)</th>"
             "<th>calibrated range (counts)</th><th>validation range (counts)</th><th>notes</th></tr>")
     rows = []
     for s in v.sensors:
@@ -279,7 +303,8 @@ def _verdict_html(result) -> str:
         redo = (f"<p>Suggested redo: <b>{_text(v.redo.movement)}</b>{take}: "
                 f"{_text(v.redo.reason)}.</p>")
     return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{_text(v.summary)}</p>{redo}"
-            f"<p class='note sign'>{html.escape(SIGN_CONVENTION)}</p>"
+            f"<p class='note validated'>{html.escape(v.validated_words)}</p>"
+            f"<p class='note sign'>{html.escape(sign_convention(v.validated_against))}</p>"
             f"<table>{head}{''.join(rows)}</table><p class='note'>PASS: validation RMS within the paper's "
             f"±{GREEN_RMS_DEG:g}° and no warning; CHECK: usable, look at the note; FAIL: redo. The calibrated "
             "range is the span of raw counts the curve was fitted on; beyond it the curve is extrapolated.</p>")
