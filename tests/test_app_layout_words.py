@@ -178,18 +178,24 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     from dataclasses import replace
 
     from handcal.calibration.checks.verdict import review_verdict
-    from handcal.calibration.vocabulary import ERROR_AXIS, SIGN_CONVENTION
+    from handcal.calibration.vocabulary import ERROR_AXIS, sign_convention
     cal = copy.deepcopy(processed.calibration)
     lo, hi = cal["sensors"]["index_near"]["raw_range"]
     cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.4 * (hi - lo)]        # a long reason
     cal["sensors"]["thumb_far"]["validation"].update(n=1, sd_deg=0.0)              # no SD to give
+    by = {k: {**v, "thumb_far": replace(v["thumb_far"], n=1, sd_deg=0.0)} for k, v in processed.validation.items()}
     w_ = Warnings()
     for t in ("static", "mcp_fe", "flexion_v1"):
         w_.warn(f"{t}, reference angles: index_mcp_fe: NaN in 2.0 s (8 % of the trial)", topic="angle",
                 fraction=0.08, cause="the hand frame lost (fewer than three dorsum markers seen)")
-    result = replace(processed, calibration=cal, warnings=w_)
+    result = replace(processed, calibration=cal, warnings=w_, validation=by)
     page = _review(wizard, result)
     v = review_verdict(result)
+    # what the glove was validated against, said on the page (the verdict's validator: best by default)
+    assert v.validated_against == "best"
+    assert "(validated against the best angles)" in page.verdict.text()
+    assert page.overview.horizontalHeaderItem(2).text().endswith("vs best")
+    assert "against the best angles the session supports" in page.overview_hint.text()
     for size in SIZES + ((1100, 760), (1024, 700)):
         _resize(wizard, qtbot, qapp, size)
         page.main_tabs.setCurrentIndex(0)
@@ -204,7 +210,7 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     assert "; ".join(long.reasons)[1:] in page.details.text()              # and in full below the table
     header = page.overview.horizontalHeaderItem(3)
     assert "\u221210\u00b0" in header.text() and "+10\u00b0" in header.text()   # the glyph's scale
-    assert SIGN_CONVENTION in header.toolTip()
+    assert sign_convention("best") in header.toolTip() and "best \u2212 glove" in header.toolTip()
     mean, sd, _ = page.overview.item(row, 3).data(QtCore.Qt.UserRole)
     assert mean == long.mean_deg                                          # drawn in the convention it is said in
     thumb = [s.sensor for s in v.sensors].index("thumb_far")
@@ -214,6 +220,8 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     page.open_sensor_row(row)
     assert "mean error" in page.sensor_verdict.text() and "reads" in page.sensor_verdict.text()
     assert ERROR_AXIS in page.err_time.titleLabel.text and ERROR_AXIS in page.err_raw.titleLabel.text
+    assert "against the best angles" in page.sensor_verdict.text()
+    assert "best \u2212 glove blue" in page.err_time.titleLabel.text and len(page.err_time.listDataItems()) == 2
     save_shot(wizard, "review_sensor_1024x700", tmp_path)
     items = [page.warnings.item(i).text() for i in range(page.warnings.count())]
     assert len(items) == 1 and "in 3 places" in items[0] and "index_mcp_fe" not in items[0]

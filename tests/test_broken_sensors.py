@@ -108,7 +108,8 @@ def test_the_verdict_judges_the_rest_and_never_proposes_the_broken_sensor(result
     cal = json.loads(json.dumps(r.calibration))
     cal["sensors"]["index_far"]["validation"]["rms_deg"] = 12.0
     from dataclasses import replace
-    worse = review_verdict(replace(r, calibration=cal))
+    by = {k: {**v, "index_far": replace(v["index_far"], rms_deg=12.0)} for k, v in r.validation.items()}
+    worse = review_verdict(replace(r, calibration=cal, validation=by))      # whichever validator it judges by
     assert worse.colour == "red" and worse.sensor("index_far").colour == "red"
     assert worse.redo is not None and worse.redo.sensor == "index_far"
 

@@ -58,7 +58,9 @@ def test_error_plots_carry_the_band_the_sign_convention_and_legends_below_the_ax
     assert page.count('class="band"') == 2 * with_validation           # over time and against raw
     assert page.count(html.escape(f"paper's \u00b1{GREEN_RMS_DEG:g}\u00b0") + "</text>") == 2 * with_validation
     assert page.count(html.escape(SIGN_CONVENTION)) >= 2
-    assert f"{ERROR_AXIS} (deg)" in page and "glove \u2212 ref" not in page
+    assert "glove \u2212 ref" not in page
+    # validated against best: both errors plotted, each named with its sign (validator - glove)
+    assert "validator \u2212 glove (deg)" in page and f">{ERROR_AXIS}<" in page and ">best \u2212 glove<" in page
     # a sensor's plotted error is the sign of its table's mean (reference - glove)
     import numpy as np
     for s, p in result.sensor_plots.items():
@@ -82,7 +84,7 @@ def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
     cal = copy.deepcopy(result.calibration)
     val = cal["sensors"]["index_near"]["validation"]
     val.update(n=1, sd_deg=0.0, mean_deg=-11.74, rms_deg=11.74)
-    page = render_report(replace(result, calibration=cal))
+    page = render_report(replace(result, calibration=cal, validated_against="reference"))    # the file's figures
     row = re.search(r"<tr class='\w+'><td>Index knuckle sensor</td>.*?</tr>", page).group(0)
     assert "\u221211.74" in html.unescape(row) or "-11.74" in row
     assert "reads 11.7\u00b0 high" in html.unescape(row)

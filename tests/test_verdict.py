@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from handcal.calibration.checks.validation import DiffStats
 from handcal.calibration.checks.verdict import (AMBER_RMS_DEG, GREEN_RMS_DEG, PAPER_TITLES, hook_deg, review_verdict)
 from handcal.devices.glove_5dt import SENSORS_5DT14
 
@@ -27,27 +28,31 @@ def _with(result, sensor, **changes):
     """A copy of the result with one sensor's calibration entry / plots changed."""
     cal = copy.deepcopy(result.calibration)
     plots = {k: dict(v) for k, v in result.sensor_plots.items()}
+    by = dict(result.validation)
     for key, value in changes.items():
         if key in ("valid_raw", "curve_angle"):
             plots[sensor][key] = value
-        elif key == "validation":
+        elif key == "validation":       # the file's (reference) and every validator's figures alike
             if value is None:
                 cal["sensors"][sensor].pop("validation", None)
+                by = {k: {s: st for s, st in v.items() if s != sensor} for k, v in by.items()}
             else:
                 cal["sensors"][sensor]["validation"] = value
+                by = {k: {**v, sensor: DiffStats(**value)} for k, v in by.items()}
         elif key == "raw_range":
             cal["sensors"][sensor]["raw_range"] = value
         elif key == "skip":
             cal["sensors"].pop(sensor)
             cal["skipped_sensors"] = {sensor: value}
-    return replace(result, calibration=cal, sensor_plots=plots)
+    return replace(result, calibration=cal, sensor_plots=plots, validation=by)
 
 
 def test_every_sensor_gets_a_verdict_in_plain_words(result):
     v = review_verdict(result)
     assert [s.sensor for s in v.sensors] == list(SENSORS_5DT14)
+    assert v.validated_against == result.validated_against == "best"
     for s in v.sensors:
-        val = result.calibration["sensors"][s.sensor]["validation"]
+        val = result.validation[v.validated_against][s.sensor].to_dict()       # the verdict's validator
         assert s.rms_deg == pytest.approx(val["rms_deg"]) and s.mean_deg == pytest.approx(val["mean_deg"])
         assert s.colour in ("green", "amber", "red")
         assert s.calibrated_range == tuple(result.calibration["sensors"][s.sensor]["raw_range"])

@@ -9,7 +9,8 @@ import os
 import sys
 from pathlib import Path
 
-from handcal.calibration.angles.methods import ANGLE_METHODS, CALIBRATION_METHODS, LIVE, REFERENCE
+from handcal.calibration.angles.methods import (ANGLE_METHODS, BEST, CALIBRATION_METHODS, LIVE, REFERENCE,
+                                               VALIDATION_METHODS)
 from handcal.core.units import UNITS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
@@ -71,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")
     pr.add_argument("--compare", action="store_true",
                     help="also calibrate the finger sensors against the other method and report both (Table 4)")
+    pr.add_argument("--validate-against", choices=VALIDATION_METHODS, default=BEST,
+                    help="angles the verdict judges the glove by on the validation takes: best (default; the "
+                         "reference's figures beside them) or reference (the paper's only; no best angles computed)")
     _session_options(pr)
 
     lb = sub.add_parser("labels", help="a marker file's labels, rate, frames and gaps, and a suggested label map")
@@ -269,7 +273,8 @@ def _cmd_process(args, progress) -> int:
         except ValueError:
             raise InputError("--lag", f"{args.lag!r} (expected milliseconds or 'auto')") from None
     options = ProcessOptions(calibrate_against={"fingers": args.fingers, "thumb": args.thumb}, lag=lag,
-                             compare_methods=args.compare, labels=args.labels, windows=_windows(args.window))
+                             compare_methods=args.compare, labels=args.labels, windows=_windows(args.window),
+                             validate_against=args.validate_against)
     result = process_session(args.session, options, progress=progress)
     out = args.output or _default_output(args.session, ".calibration")
     cal_path, report_path = write_outputs(result, out)

@@ -429,9 +429,12 @@ class ReviewPage(BasePage):
         self.flags.setVisible(bool(flags))
         t, e = _arr(d, "valid_time"), _arr(d, "valid_error")           # reference - glove
         b = _arr(d, "valid_best_error")                                 # best - glove (validated against best)
-        both = f"; {error_axis('best')} in blue" if b.size else ""
-        self.err_time.setTitle(f"Error ({ERROR_AXIS}{both}) vs time")
-        self.err_raw.setTitle(f"Error ({ERROR_AXIS}{both}) vs raw")
+        if b.size:                     # two lines of title: the plots are narrow at 1024 x 700
+            for p, what in ((self.err_time, "time"), (self.err_raw, "raw")):
+                p.setTitle(f"Error vs {what}<br>{ERROR_AXIS} grey, {error_axis('best')} blue", size="8pt")
+        else:
+            self.err_time.setTitle(f"Error ({ERROR_AXIS}) vs time")
+            self.err_raw.setTitle(f"Error ({ERROR_AXIS}) vs raw")
         for p in (self.err_time, self.err_raw):
             for y in (-GREEN_RMS_DEG, GREEN_RMS_DEG):
                 p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=QtCore.Qt.DashLine))
