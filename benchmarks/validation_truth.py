@@ -5,14 +5,15 @@ reference angles (the paper's method) and the best angles the session supports (
 it reports is RMS(validator - glove); what the operator wants to know is RMS(truth - glove), which only the
 simulator knows. On the subjects of `accuracy_levels.py` (a child's 140 mm to a large adult's 230 mm), each
 simulated at the nominal and the noisy level without label swaps, every session is processed in this process
-(`process_session`, the default options: calibrated against the reference, validated against both) and the
+(`process_session`, the default options: calibrated against the reference (--fingers best: the fingers against
+the best angles), validated against both) and the
 calibration applied to the validation takes' raw glove files as `handcal apply` does; its error against the
 simulator's truth is the glove's true error. Per sensor (and the DIPs the glove infers): the true RMS, the
 reported RMS with each validator, and the gap |reported - true|, pooled over the subjects; per level the mean
 and worst gap, and the verdict's colours with each validator. Degrees.
 
     .venv/bin/python benchmarks/validation_truth.py [--subjects 0:140 1:170 2:190 3:210 4:230]
-                                                    [--levels nominal noisy] [--jobs 1]
+                                                    [--levels nominal noisy] [--jobs 1] [--fingers best]
 """
 from __future__ import annotations
 
@@ -37,15 +38,15 @@ VALIDATORS = ("reference", "best")
 
 def evaluate(job) -> dict:
     """{"rows": {column: {"truth": rms, "reference": rms, "best": rms}}, "verdict": {validator: colours}, "s": t}."""
-    seed, hand, skin, work = job
+    seed, hand, skin, work, fingers = job
     from handcal.calibration.checks.verdict import review_verdict
     from handcal.calibration.glove.apply import apply_calibration
-    from handcal.calibration.pipeline import process_session
+    from handcal.calibration.pipeline import ProcessOptions, process_session
     from handcal.devices.files.session_io import load_session, load_trial_glove
 
     session_dir = simulate(seed, hand, skin, 0.0, Path(work))
     t0 = time.perf_counter()
-    result = process_session(session_dir)
+    result = process_session(session_dir, ProcessOptions(calibrate_against={"fingers": fingers, "thumb": "reference"}))
     dt = time.perf_counter() - t0
     cal = result.calibration
     session = load_session(session_dir)
@@ -81,12 +82,14 @@ def main():
     ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), metavar="SEED:HAND_MM")
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--fingers", choices=("reference", "best"), default="reference",
+                    help="the angles the finger sensors are calibrated against (default: reference, as process)")
     args = ap.parse_args()
     subjects = [(int(a), float(b)) for a, b in (s.split(":") for s in args.subjects)]
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.2f} "
-          f"{os.getloadavg()[1]:.2f}; subjects {' '.join(args.subjects)}")
+          f"{os.getloadavg()[1]:.2f}; subjects {' '.join(args.subjects)}; fingers calibrated against {args.fingers}")
     with tempfile.TemporaryDirectory(prefix="valtruth_") as work:
-        jobs = [(seed, hand, skin, work) for skin in args.levels for seed, hand in subjects]
+        jobs = [(seed, hand, skin, work, args.fingers) for skin in args.levels for seed, hand in subjects]
         results = map_jobs(evaluate, jobs, args.jobs)
     for skin in args.levels:
         res = [r for r, j in zip(results, jobs) if j[2] == skin]

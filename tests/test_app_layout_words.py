@@ -220,7 +220,7 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     page.open_sensor_row(row)
     assert "mean error" in page.sensor_verdict.text() and "reads" in page.sensor_verdict.text()
     assert ERROR_AXIS in page.err_time.titleLabel.text and ERROR_AXIS in page.err_raw.titleLabel.text
-    assert "against the best angles" in page.sensor_verdict.text()
+    assert "\u00b0 vs best, mean error" in page.sensor_verdict.text()
     assert "best \u2212 glove blue" in page.err_time.titleLabel.text and len(page.err_time.listDataItems()) == 2
     save_shot(wizard, "review_sensor_1024x700", tmp_path)
     items = [page.warnings.item(i).text() for i in range(page.warnings.count())]

@@ -127,3 +127,16 @@ def test_a_sensor_broken_after_calibration_fails_against_best(results):
     # the same glove judged by the reference fails too: best does not hide a broken sensor
     ref = review_verdict(dataclasses.replace(results["broken"], validated_against="reference"))
     assert ref.sensor("ring_far").colour == "red"
+
+
+def test_the_validators_table_puts_the_verdicts_first_and_the_reference_beside_it():
+    from handcal.calibration.checks.validation import diff_stats, validators_table
+
+    by = {"reference": {"index_pip_fe": diff_stats(np.array([3.0, -3.0, 4.0]))},
+          "best": {"index_pip_fe": diff_stats(np.array([1.0, -1.0, 1.0])), "index_dip_fe": diff_stats(np.ones(2))}}
+    t = validators_table(by, "best")
+    assert t.columns[1:5] == ("best: Δ mean ± SD (°)", "best: RMS (°)", "reference: Δ mean ± SD (°)",
+                              "reference: RMS (°)")
+    assert t.rows[0][0] == "index PIP f-e" and t.rows[0][2] == "1.0" and t.rows[0][4] == f"{np.sqrt(34 / 3):.1f}"
+    assert t.rows[1][0] == "index DIP f-e" and t.rows[1][3:5] == ("", "")      # no reference figure: blank
+    assert "best angles (the verdict's)" in t.title

@@ -385,8 +385,8 @@ class ReviewPage(BasePage):
         self.fit_legend.clear()
         if sv is not None:
             set_state_label(self.sensor_verdict,
-                            f"{VERDICT_WORDS[sv.colour]}: validation RMS {_num(sv.rms_deg)}\u00b0 against the "
-                            f"{method_name(sv.validated_against)}, {_error_words(sv)}",
+                            f"{VERDICT_WORDS[sv.colour]}: RMS {_num(sv.rms_deg)}\u00b0 vs {sv.validated_against}, "
+                            f"{_error_words(sv)}",
                             {"green": "ok", "amber": "warn", "red": "bad"}[sv.colour])
             self.sensor_verdict.setToolTip(SIGN_CONVENTION)
         flags = []
@@ -429,9 +429,9 @@ class ReviewPage(BasePage):
         self.flags.setVisible(bool(flags))
         t, e = _arr(d, "valid_time"), _arr(d, "valid_error")           # reference - glove
         b = _arr(d, "valid_best_error")                                 # best - glove (validated against best)
-        if b.size:                     # two lines of title: the plots are narrow at 1024 x 700
-            for p, what in ((self.err_time, "time"), (self.err_raw, "raw")):
-                p.setTitle(f"Error vs {what}<br>{ERROR_AXIS} grey, {error_axis('best')} blue", size="8pt")
+        if b.size:                     # both errors: the title is their legend (the x axis says time / raw)
+            for p in (self.err_time, self.err_raw):
+                p.setTitle(f"{ERROR_AXIS} grey, {error_axis('best')} blue", size="8pt")
         else:
             self.err_time.setTitle(f"Error ({ERROR_AXIS}) vs time")
             self.err_raw.setTitle(f"Error ({ERROR_AXIS}) vs raw")

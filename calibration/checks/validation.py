@@ -230,9 +230,9 @@ def validators_table(by_validator: Mapping[str, Mapping[str, DiffStats]], used: 
             cells, v = cells + (pm, rms), v + nums[:2]
         rows.append(cells + (n,))
         vals.append(v)
-    heads = tuple(h for m in order for h in (f"{m} - glove mean ± SD (°)" + (" (verdict)" if m == used else ""),
-                                             f"{m} RMS (°)"))
-    return Table(f"Validation: the glove against {' and '.join(order)} angles on the validation trials",
+    heads = tuple(h for m in order for h in (f"{m}: Δ mean ± SD (°)", f"{m}: RMS (°)"))
+    return Table(f"Validation: the glove against the {used} angles (the verdict's) and the "
+                 f"{', '.join(m for m in order if m != used)} angles on the validation trials (Δ = validator - glove)",
                  ("angle",) + heads + ("n",), tuple(rows), tuple(vals))
 
 
