@@ -156,6 +156,13 @@ def _validated_sentence(result) -> str:
             f"{validator_words('reference')} beside it: Table 4 and calibration.json.")
 
 
+def _both_errors_note(result) -> str:
+    """' The error plots: reference − glove (grey) and best − glove (blue, the verdict's).' or ''."""
+    if not any("valid_best_error" in p for p in result.sensor_plots.values()):
+        return ""
+    return html.escape(f" The error plots: {ERROR_AXIS} (grey) and {error_axis('best')} (blue, the verdict's).")
+
+
 def render_report(result) -> str:
     """HTML text of the report for a `handcal.calibration.pipeline.ProcessResult`."""
     cal = result.calibration
@@ -200,7 +207,8 @@ def render_report(result) -> str:
                      "its cross-validated error and the glove's DIP error on the validation trials).</p>")
         parts.append(coupling)
     parts.append("<h2>Sensors: fit and validation error (cf. the paper's Figs. 7–9)</h2>"
-                 f"<p class='note sign'>{html.escape(SIGN_CONVENTION)} Shaded: the paper's ±{GREEN_RMS_DEG:g}°.</p>")
+                 f"<p class='note sign'>{html.escape(SIGN_CONVENTION)} Shaded: the paper's ±{GREEN_RMS_DEG:g}°."
+                 f"{_both_errors_note(result)}</p>")
     parts.append(_sensor_cards(result.sensor_plots))
     parts.append("</body></html>")
     return "\n".join(parts)
