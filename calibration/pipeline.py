@@ -2,7 +2,8 @@
 
 process_session(folder) -> ProcessResult: centres of rotation and the personalised model, reference and
 IK angles of every trial, the glove-to-tracker lag, per-sensor glove fits against the chosen angles,
-validation on the trials marked `validation`, the calibration dict and everything the report plots.
+validation on the trials marked `validation` (against the reference angles, the calibration file's, and the best
+angles, the verdict's: `ProcessOptions.validate_against`), the calibration dict and everything the report plots.
 """
 from __future__ import annotations
 

@@ -294,8 +294,8 @@ def _sensor_verdicts(result) -> list:
 def validated_against(result) -> str:
     """The validator the verdict judges by: the result's `validated_against` when it holds figures for it,
     else "reference" (the calibration file's `validation`)."""
-    v = getattr(result, "validated_against", "reference")
-    return v if (getattr(result, "validation", None) or {}).get(v) else "reference"
+    v = result.validated_against
+    return v if result.validation.get(v) else "reference"
 
 
 def _validation_of(result, sensor, entry) -> dict:
