@@ -92,3 +92,69 @@ def test_pip_zero_is_not_the_extended_takes_flexion(takes):
         got = np.rad2deg(zero[col] - alone[col])
         assert got_old == pytest.approx(flex / 3.0, abs=0.15), (f, got_old, flex)
         assert got == pytest.approx(flex / 6.0, abs=0.1), (f, got, flex)
+
+
+def _finger_take(t, mcp_deg, pip_deg):
+    """Raw angles of one take with every finger's MCP f-e and PIP (deg) given, their other columns 0."""
+    from handcal.hand_model.angles import finger_columns
+    from handcal.hand_model.digits import FINGERS
+
+    r = {}
+    for f in FINGERS:
+        cols = finger_columns(f)
+        r[cols[0]] = r[cols[3]] = np.zeros(t.size)
+        r[cols[1]], r[cols[2]] = np.deg2rad(mcp_deg), np.deg2rad(pip_deg)
+    return r
+
+
+@pytest.mark.parametrize("rate", [60.0, 240.0])
+def test_finger_rest_is_told_by_speed_not_spread(rate):
+    """A resting finger whose reading drifts slowly (MCP f-e 4 deg and PIP 3 deg at 0.06 Hz over 20 s, under
+    0.3 deg jitter: the MCP spreads by more than the old test's 5 deg, yet moves about 1 deg in half a
+    second) is a resting take at 60 and 240 Hz: the zero is the mean of the static's and its median. A
+    finger flexing slowly (MCP +-10 deg and PIP +-15 deg at 0.3 Hz, up to 19 deg/s: 9 deg in half a
+    second, its median at the static's) is not, at either rate."""
+    from handcal.calibration.angles.reference import _finger_rest_medians, _finger_rest_zero
+    from handcal.hand_model.digits import FINGERS
+
+    t = np.arange(0.0, 20.0, 1.0 / rate)
+    rng = np.random.default_rng(3)
+    jitter = lambda: rng.normal(0.0, 0.3, t.size)
+    ref = {f"{f}_{j}": 0.0 for f in FINGERS for j in ("mcp_fe", "pip_fe", "dip_fe")}
+    drift = np.sin(2 * np.pi * 0.06 * t)
+    resting = _finger_take(t, 1.0 + 4.0 * drift + jitter(), 3.0 * drift + jitter())
+    moving = _finger_take(t, 10.0 * np.sin(2 * np.pi * 0.3 * t) + jitter(), 15.0 * np.sin(2 * np.pi * 0.3 * t) + jitter())
+    mcp = np.rad2deg(resting["index_mcp_fe"])
+    assert np.percentile(mcp, 90) - np.percentile(mcp, 10) > 5.0          # beyond the old spread bound
+    assert _finger_rest_zero(ref, [moving], [rate]) == {}
+    assert all(v == [] for v in _finger_rest_medians(ref, [moving], [rate]).values())
+    z = _finger_rest_zero(ref, [resting], [rate])
+    for f in FINGERS:
+        assert np.rad2deg(z[f"{f}_mcp_fe"]) == pytest.approx(float(np.median(mcp)) / 2, abs=1e-9)
+    meds = _finger_rest_medians(ref, [resting, moving], [rate, rate])
+    assert len(meds["index_pip_fe"]) == 1 and len(meds["index_dip_fe"]) == 1
+
+
+@pytest.mark.parametrize("rate", [60.0, 240.0])
+def test_mcp_zero_takes_a_drifting_resting_take_at_its_own_rate(takes, rate):
+    """The closing static take, 20 s at 60 or 240 Hz, its PIP3 marker drifting 2.5 mm dorsal and back
+    (0.06 Hz) while the hand rests: the middle MCP f-e spreads by more than 5 deg (the old test refused the
+    take), yet the take rests, and the middle finger's zero is the mean of the static's and the take's median
+    (its frame rate read from the take)."""
+    from handcal.calibration.angles.reference import _raw_of_takes, static_reference
+    from handcal.devices.markers import MarkerData
+    from handcal.hand_model.marker_labels import SPEC_LABELS
+
+    data, _, pers = takes
+    still = data["static_end"].points[0]
+    n = int(20.0 * rate)
+    pts = np.repeat(still[None], n, axis=0)
+    pts[:, SPEC_LABELS.index("PIP3"), 2] += 2.5 * np.sin(2 * np.pi * 0.06 * np.arange(n) / rate)
+    m = MarkerData(SPEC_LABELS, pts, rate)
+    raw = _raw_of_takes([m], pers, None)[0]["middle_mcp_fe"]
+    assert np.rad2deg(np.nanpercentile(raw, 90) - np.nanpercentile(raw, 10)) > 5.0
+    alone = static_reference(data["static"], pers)
+    zero = static_reference(data["static"], pers, rest=[m])
+    assert zero["middle_mcp_fe"] == pytest.approx((alone["middle_mcp_fe"] + float(np.nanmedian(raw))) / 2, abs=1e-12)
+    for f in ("index", "ring", "little"):                     # resting, undisturbed: their own still median
+        assert abs(np.rad2deg(zero[f"{f}_mcp_fe"] - alone[f"{f}_mcp_fe"])) < 0.3
