@@ -163,9 +163,8 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
             if v.size >= EXTENDED_MIN_FRAMES:
                 epochs[col].append(float(np.median(v)))
     rest_raw = _raw_of_takes(rest, personalised, modes)
-    rest_rates = [m.rate_hz for m in rest]
-    mcp = _finger_rest_zero(ref, rest_raw, rest_rates)
-    for col, meds in _finger_rest_medians(ref, rest_raw, rest_rates).items():
+    mcp = _finger_rest_zero(ref, rest_raw)
+    for col, meds in _finger_rest_medians(ref, rest_raw).items():
         if col in epochs:
             epochs[col] += meds
     for col, meds in epochs.items():
@@ -236,25 +235,21 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
     return out
 
 
-def _changes_slowly(x, rate_hz: float, change, step_s: float = THUMB_REST_STEP_S,
-                    ratio: float = THUMB_REST_STEP_RATIO, floor_deg: float = THUMB_REST_STEP_DEG) -> bool:
-    """Whether a reading x (frames, k) moves over step_s (s) by no more than `ratio` times its own frame-to-frame
-    change or floor_deg (90th percentiles, per column of `change`; the thumb's bounds by default); change(a, b)
+def _changes_slowly(x, rate_hz: float, change) -> bool:
+    """Whether a reading x (frames, k) moves over THUMB_REST_STEP_S by no more than THUMB_REST_STEP_RATIO times
+    its own frame-to-frame change or THUMB_REST_STEP_DEG (90th percentiles, per column of `change`); change(a, b)
     -> (n, m) deg between rows a and b. NaN rows are unseen frames, so a gap keeps its time; False with fewer
     than two changes of either kind."""
-    w = int(min(max(1, round(step_s * float(rate_hz))), x.shape[0] - 1))
+    w = int(min(max(1, round(THUMB_REST_STEP_S * float(rate_hz))), x.shape[0] - 1))
     steps, diffs = change(x[w:], x[:-w]), change(x[1:], x[:-1])
     steps, diffs = steps[np.isfinite(steps).all(1)], diffs[np.isfinite(diffs).all(1)]
     if steps.shape[0] < 2 or diffs.shape[0] < 2:
         return False
     step, jitter = np.percentile(steps, 90, axis=0), np.percentile(diffs, 90, axis=0)
-    return bool((step <= np.maximum(ratio * jitter, floor_deg)).all())
+    return bool((step <= np.maximum(THUMB_REST_STEP_RATIO * jitter, THUMB_REST_STEP_DEG)).all())
 
 
-FINGER_REST_STEP_S = 0.5       # a finger rests in a take if its MCP f-e and PIP change little over this time (s):
-FINGER_REST_STEP_RATIO = 3.0   # ... by at most this times their frame-to-frame change (90th percentiles of |change|)
-FINGER_REST_STEP_DEG = 3.0     # ... or at most this (6 deg/s: skin drift moves a resting finger's reading by up to 3 deg/s,
-                               # a finger moving on purpose by more than 10 deg/s)
+FINGER_REST_SPREAD_DEG = 5.0   # a finger rests in a take if its MCP f-e (10th-90th percentile) moves less than this,
 FINGER_REST_NEAR_DEG = 5.0     # ... its median lies within this of the static's (else it was held elsewhere)
 FINGER_REST_PIP_NEAR_DEG = 12.0  # ... and its PIP's median within this of the static's (not curled; PIP reads noisier)
 
@@ -270,53 +265,41 @@ def _raw_of_takes(takes, personalised, modes) -> list:
     return out
 
 
-def _finger_rest_zero(ref: dict, rest_raw: list, rates_hz=None) -> dict:
+def _finger_rest_zero(ref: dict, rest_raw: list) -> dict:
     """Each finger's MCP f-e zero averaged over its resting takes: {'<finger>_mcp_fe': rad} (only the fingers
     seen resting in at least one take besides the static; else {}); see `_finger_rest_medians`."""
-    return {col: float(np.mean([ref[col]] + meds)) for col, meds in _finger_rest_medians(ref, rest_raw, rates_hz).items()
+    return {col: float(np.mean([ref[col]] + meds)) for col, meds in _finger_rest_medians(ref, rest_raw).items()
             if col.endswith("_mcp_fe") and meds}
 
 
-def _finger_rest_medians(ref: dict, rest_raw: list, rates_hz=None) -> dict:
+def _finger_rest_medians(ref: dict, rest_raw: list) -> dict:
     """{'<finger>_mcp_fe' | '_pip_fe' | '_dip_fe': [rad]} each finger's medians over the takes in which it
     rests (each column over the frames that have it, at least EXTENDED_MIN_FRAMES; the static's not among
-    them; only the fingers whose static MCP f-e and PIP are finite). rest_raw: the raw angles of each such
-    take; rates_hz: their frame rates (None: 60 Hz each).
+    them; only the fingers whose static MCP f-e and PIP are finite).
 
     The MCP f-e is the elevation of the proximal phalanx, read from the PIP marker 30-50 mm from the MCP
     centre: a millimetre of drift of that marker over the bone turns it by 1-2 deg, and the static take's
     drift is inherited by every take through the zero (`docs/error-budget.md`, "MCP f-e traced"). Where the
     finger rests in a take that leaves it alone (a closing static, the thumb's takes: still, near the static
-    pose), that take's median is another sample of the same zero under another drift: the zero is the mean
-    of the static's and theirs.
-
-    Resting is told from the readings' speed, not their spread (as the thumb's, `_changes_slowly`): the skin
-    drift (0.5-1.5 mm at 0.01-0.12 Hz over phalanges of 20-50 mm) spreads a resting finger's MCP f-e and PIP by
-    several degrees over a take yet moves them by at most 1-3 deg/s, about 1.5 deg in half a second;
-    the protocol's finger movements sweep 60-90 deg at 0.2-1 Hz (> 30 deg in half a second) and even a slow
-    deliberate flexion exceeds 10 deg/s. So a finger rests if its MCP f-e and PIP (whose medians join the
-    PIP/DIP zero) change within FINGER_REST_STEP_S (0.5 s, at the take's rate) by at most
-    FINGER_REST_STEP_RATIO times their own frame-to-frame change (the take's jitter, whatever the level) or
-    FINGER_REST_STEP_DEG (a noise-free reading), and their medians lie near the static's (FINGER_REST_NEAR_DEG,
-    FINGER_REST_PIP_NEAR_DEG: a finger held still but bent is no sample of the zero)."""
+    pose: its MCP f-e still, its PIP near the static's), that take's median is another sample of the same zero under another
+    drift: the zero is the mean of the static's and theirs. rest_raw: the raw angles of each such take."""
     out = {}
-    rates = [60.0] * len(rest_raw) if rates_hz is None else rates_hz
-    change = lambda a, b: np.rad2deg(np.abs(a - b))
     for f in FINGERS:
         cols = finger_columns(f)
         mcp, pip, dip = cols[1], cols[2], cols[3]
         if not (np.isfinite(ref.get(mcp, np.nan)) and np.isfinite(ref.get(pip, np.nan))):
             continue
         meds = {mcp: [], pip: [], dip: []}
-        for r, rate in zip(rest_raw, rates):
-            v = np.stack([r[mcp], r[pip]], 1)              # (frames, 2), NaN where unseen: gaps keep their time
-            seen = np.isfinite(v).all(1)
-            if seen.sum() < EXTENDED_MIN_FRAMES:
+        for r in rest_raw:
+            v = np.stack([r[mcp], r[pip]], 1)
+            v = v[np.isfinite(v).all(1)]
+            if v.shape[0] < EXTENDED_MIN_FRAMES:
                 continue
-            near = np.rad2deg(np.abs(np.median(v[seen], axis=0) - [ref[mcp], ref[pip]]))
-            if near[0] <= FINGER_REST_NEAR_DEG and near[1] <= FINGER_REST_PIP_NEAR_DEG and \
-                    _changes_slowly(v, rate, change, FINGER_REST_STEP_S, FINGER_REST_STEP_RATIO, FINGER_REST_STEP_DEG):
-                meds[mcp].append(float(np.median(v[seen, 0])))
+            spread = np.rad2deg(np.percentile(v[:, 0], 90) - np.percentile(v[:, 0], 10))
+            near = np.rad2deg(np.abs(np.median(v, axis=0) - [ref[mcp], ref[pip]]))
+            if spread <= FINGER_REST_SPREAD_DEG and near[0] <= FINGER_REST_NEAR_DEG and \
+                    near[1] <= FINGER_REST_PIP_NEAR_DEG:
+                meds[mcp].append(float(np.median(v[:, 0])))
                 for col in (pip, dip):
                     x = r[col][np.isfinite(r[col])]
                     if x.size >= EXTENDED_MIN_FRAMES:
