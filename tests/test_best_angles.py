@@ -229,3 +229,52 @@ def test_more_iterations_never_raise_the_objective(sim):
         costs = np.array(costs)
         assert np.isfinite(costs).all()
         assert (np.diff(costs, axis=0) <= 1e-6 * costs[0]).all(), (name, costs)
+
+
+def test_a_coupling_curve_off_by_its_gain_is_refitted_from_the_dips_fast_changes():
+    from handcal.hand_model.coupling import DipCoupling
+
+    t, _, phi, drift = _take(seed=5, drift_mm=1.5)
+    rng = np.random.default_rng(45)
+    phi[:, 2] = 0.7 * phi[:, 1] + np.deg2rad(1.5) * np.sin(2 * np.pi * 0.3 * t + rng.uniform(0, 6))
+    g = np.tile(G, (t.size, 1))
+    g[:, list(OFFSET_INDEX)] += drift
+    _, _, m1, m2, m3 = chain_points(g, phi)
+    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.1, (t.size, 3, 2))
+    ref = solve_angles(G, x)
+    # the session's curve reads the DIP at 0.55 x PIP where it is 0.7 x PIP (a reference DIP whose changes read
+    # 0.79 of the truth's): with its gain fixed the prior pulls DIP off; refitted, the fast changes set it
+    low = (DipCoupling.proportional(0.55), 0.0, 0.0, np.deg2rad(2.0))
+    fixed = DriftChainFit().fit(G, x, t, ref, coupling=low)
+    refit = DriftChainFit(coupling_gain_sd=0.2).fit(G, x, t, ref, coupling=low)
+    e_fixed, e_refit = _rms_deg(fixed.phi_, phi)[2], _rms_deg(refit.phi_, phi)[2]
+    # measured: DIP 6.23 deg with the gain fixed, 1.82 refitted (the curve's gain 1.238: 0.681 x PIP)
+    assert fixed.coupling_gain_ == 1.0
+    assert abs(refit.coupling_gain_ * 0.55 - 0.7) < 0.04
+    assert e_refit < 0.4 * e_fixed and e_refit < 2.5
+    # with the right curve the gain stays near 1 and DIP reads as with it fixed (measured 1.49 / 1.81 deg: the
+    # gain's prior is weak, the drift takes a little more of the DIP)
+    right = (DipCoupling.proportional(0.7), 0.0, 0.0, np.deg2rad(2.0))
+    a = DriftChainFit().fit(G, x, t, ref, coupling=right)
+    b = DriftChainFit(coupling_gain_sd=0.2).fit(G, x, t, ref, coupling=right)
+    assert abs(b.coupling_gain_ - 1.0) < 0.04
+    assert _rms_deg(b.phi_, phi)[2] < 2.5 and _rms_deg(a.phi_, phi)[2] < 2.5
+    # without a coupling there is no gain to fit
+    assert DriftChainFit(coupling_gain_sd=0.2).fit(G, x, t, ref).coupling_gain_ == 1.0
+
+
+def test_the_session_gain_combines_the_takes_by_what_each_saw():
+    from handcal.calibration.angles.best_angles import _ScaledCurve, session_gains
+    from handcal.hand_model.coupling import DipCoupling
+
+    a, h = ("index", "free"), ("index", "held")
+    # a take that saw the finger flex (posterior SD 0.05 against the prior's 0.2) sets the gain; one that did
+    # not (its posterior the prior) adds nothing; two alike agree, a little nearer their data than either
+    assert session_gains([(a, 1.2, 0.05), (a, 1.0, 0.2)], 0.2)[a] == pytest.approx(1.2)
+    data = (400 * 1.2 - 25) / 375
+    assert session_gains([(a, 1.2, 0.05), (a, 1.2, 0.05)], 0.2)[a] == pytest.approx((25 + 2 * 375 * data) / 775)
+    # curves apart (free flexion, MCP held) apart; a take without a finite posterior is left out
+    g = session_gains([(a, 1.1, 0.05), (h, 0.9, 0.05), (h, 2.0, float("inf"))], 0.2)
+    assert g[a] == pytest.approx(1.1) and g[h] == pytest.approx(0.9)
+    c = _ScaledCurve(DipCoupling.proportional(0.5), 1.2)
+    assert c(np.array([1.0]))[0] == pytest.approx(0.6) and c.slope(np.array([0.3]))[0] == pytest.approx(0.6)

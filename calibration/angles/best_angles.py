@@ -40,6 +40,10 @@ DEFAULT_REFIT = (1, 2)
 
 
 COUPLING_SD_FLOOR_DEG = 1.0     # the coupling prior's SD is the coupling's cross-validated RMS, at least this
+# the coupling curve's gain, refitted per take (prior SD): the curve is fitted to the reference DIP, whose changes
+# read 0.76-1.05 of the true DIP's (docs/error-budget.md), and the markers see the DIP's fast changes, which
+# the slow drift cannot take (docs/benchmarks.md, "best's error budget")
+COUPLING_GAIN_SD = 0.2
 
 
 def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | None = None):
@@ -57,6 +61,35 @@ def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | Non
     if not (np.isfinite(z1) and np.isfinite(z2) and cv is not None and np.isfinite(cv)):
         return None
     return fit.curve_, float(z1), float(z2), float(np.deg2rad(max(cv, COUPLING_SD_FLOOR_DEG)))
+
+
+class _ScaledCurve:
+    """A coupling curve times a gain k: DIP = k curve(PIP) (radians), its slope k curve.slope."""
+
+    def __init__(self, curve, k: float):
+        self.curve, self.k = curve, float(k)
+
+    def __call__(self, p):
+        return self.k * self.curve(p)
+
+    def slope(self, p):
+        return self.k * self.curve.slope(p)
+
+
+def session_gains(takes, prior_sd: float = COUPLING_GAIN_SD) -> dict:
+    """{key: k} the session's gain of each coupling curve from the takes' refitted gains [(key, k_i, posterior
+    SD_i)], each take's Gaussian posterior about its prior N(1, prior_sd) combined: the product of the takes'
+    data terms and one prior (precision P_i = 1/SD_i^2, p0 = 1/prior_sd^2: k = (p0 + sum(P_i k_i - p0)) /
+    (p0 + sum(P_i - p0))). A take that moves the finger little adds nearly nothing."""
+    p0 = 1.0 / prior_sd ** 2
+    num, den = {}, {}
+    for key, k, sd in takes:
+        if not (np.isfinite(k) and np.isfinite(sd) and sd > 0):
+            continue
+        P = max(1.0 / sd ** 2, p0)
+        num[key] = num.get(key, p0) + P * k - p0
+        den[key] = den.get(key, p0) + P - p0
+    return {key: num[key] / den[key] for key in num}
 
 
 def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> dict:
@@ -82,12 +115,21 @@ def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> dict:
     return out
 
 
+def gain_key(personalised, finger: str, kind: str | None) -> tuple:
+    """(finger, which curve) of the coupling `coupling_prior` gives a take of this kind: "held" (pip_dip_fe,
+    MCP held, where the finger has such a fit) or "free"."""
+    held = kind == "pip_dip_fe" and personalised.coupling_held.get(finger) is not None
+    return (finger, "held" if held else "free")
+
+
 def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2), zero=None, kind=None,
-                use_coupling: bool = False):
+                use_coupling: bool = False, gains: dict | None = None):
     """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
-    fit: a DriftChainFit to copy the settings of (default DriftChainFit()); refit: which of the chain's angles
-    (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the others the per-frame fit's;
-    use_coupling: the fingers' DIP-PIP coupling as a prior (`coupling_prior`; needs `zero`, and the trial's kind)."""
+    fit: a DriftChainFit to copy the settings of (default DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD));
+    refit: which of the chain's angles (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the
+    others the per-frame fit's; use_coupling: the fingers' DIP-PIP coupling as a prior (`coupling_prior`;
+    needs `zero`, and the trial's kind); gains: {gain_key: k} the coupling curves' gains, fixed (not refitted
+    in the take: `session_gains`)."""
     from handcal.calibration.cor.planar import PlanarJointFit
     from handcal.calibration.personalised.joint_centres import digit_inputs, digit_track, digit_tracks
 
@@ -96,7 +138,7 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
     pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
     tracks = digit_tracks(c, pts, markers.n_frames, gap)
     inputs = digit_inputs(c, pts, markers.n_frames, gap)
-    proto = fit or DriftChainFit()
+    proto = fit or DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD)
     fits = {}
     for d in digits:
         if d not in inputs:
@@ -107,7 +149,11 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
         cp = coupling_prior(personalised, d, zero, kind) if use_coupling and d != "thumb" else None
         if use_coupling and d != "thumb" and cp is None:
             continue                    # no measured coupling: the per-frame chain's angles (`unrefitted`)
-        f = DriftChainFit(**proto.settings()).fit(pfit.params_, x, markers.time_s, tr.phi, coupling=cp)
+        settings = proto.settings()
+        if cp is not None and gains is not None and gain_key(personalised, d, kind) in gains:
+            cp = (_ScaledCurve(cp[0], gains[gain_key(personalised, d, kind)]),) + cp[1:]
+            settings["coupling_gain_sd"] = None
+        f = DriftChainFit(**settings).fit(pfit.params_, x, markers.time_s, tr.phi, coupling=cp)
         fits[d] = f
         labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
         est = tr.estimated if tr.estimated is not None else np.zeros(markers.n_frames, bool)
@@ -118,22 +164,24 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
 
 
 def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None,
-               refit=(0, 1, 2), kind=None, use_coupling: bool = False) -> AngleTable:
+               refit=(0, 1, 2), kind=None, use_coupling: bool = False, gains: dict | None = None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData), relative to `static`
-    (`handcal.calibration.angles.reference.static_reference`)."""
-    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling)
+    (`handcal.calibration.angles.reference.static_reference`); gains: as `best_tracks`."""
+    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling, gains)
     return angles_of_tracks(tracks, pts, markers, personalised, static, modes)
 
 
 def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,
                         digits=DEFAULT_DIGITS, fit=None, refit=DEFAULT_REFIT, warnings=None,
-                        use_coupling: bool = True) -> dict:
+                        use_coupling: bool = True, session_gain: bool = True) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
     applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
     keeps its filled mask; its samples are flagged again (`plausibility.flag_angles`, lines in `warnings`
     named "best"); on joint centres (no skin) the reference tables are returned as they are.
-    markers: optional {trial name: MarkerData} already read (right or left hand, as the files hold them)."""
+    markers: optional {trial name: MarkerData} already read (right or left hand, as the files hold them).
+    session_gain: the coupling curves' gains are the session's (`session_gains` of a first pass over the
+    trials, each refitting its own), each trial then fitted with them fixed; False: each trial's own."""
     import dataclasses
 
     from handcal.calibration.angles.determinacy import digit_modes
@@ -162,10 +210,21 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     why = unrefitted(personalised, zero, kinds, digits) if use_coupling else {}
     for w in why.values():
         sink(warnings).warn(f"best: {w}: its PIP and DIP are the reference method's")
+    gains = None
+    proto = fit or DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD)
+    if use_coupling and session_gain and proto.coupling_gain_sd is not None:
+        takes = []
+        for name in reference:
+            tr = session.trial(name)
+            _, fits, _ = best_tracks(right(load(tr)), personalised, digits, proto, refit, zero, tr.kind, True)
+            takes += [(gain_key(personalised, d, tr.kind), f.coupling_gain_, f.coupling_gain_post_sd_)
+                      for d, f in fits.items() if d != "thumb"]
+        gains = session_gains(takes, proto.coupling_gain_sd)
     out = {}
     for name, ref in reference.items():
         tr = session.trial(name)
-        table = best_trial(right(load(tr)), personalised, zero, modes, digits, fit, refit, tr.kind, use_coupling)
+        table = best_trial(right(load(tr)), personalised, zero, modes, digits, proto, refit, tr.kind, use_coupling,
+                           gains)
         values = np.where(np.isfinite(ref.values), table.values, np.nan)
         out[name] = flag_angles(dataclasses.replace(ref, values=values, flags=None), name, warnings, "best")
     return out

@@ -1,6 +1,7 @@
 """One digit's planar chain over a whole take: every frame's angles and each marker's slow drift, jointly.
 
-    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",), max_iter=40, line_search=True)
+    DriftChainFit(knot_s=4.0, drift_sd_mm=0.5, noise_mm=0.3, frames=("segment",), max_iter=40, line_search=True,
+                  coupling_gain_sd=None)
         .fit(g (12,), x (N,3,2) mm, time_s (N,), phi0 (N,3), coupling=None)
         phi_ (N,3) rad   the chain angles of every frame (proximal segment, joint 1, joint 2)
         drift_ (N,6) mm  each marker's offset from the chain model's (a1, h1, a2, h2, a3, h3), smooth in time
@@ -8,6 +9,8 @@
         params_ (12,)    the chain with the take's refitted constants (L1, L2, b1, b2, s1, s2)
         coef_ (K,6), knots_ (K+4,), iterations_, cost_ (the objective: halved sum of the weighted squares,
         markers, priors, gauge and coupling), frames_ (N,) bool used
+        coupling_gain_   the take's gain k of the coupling curve (1.0 when not refitted), coupling_gain_post_sd_
+                         its posterior SD (prior and data; inf when not refitted)
     .predict(time_s) -> (N,6) mm the drift at those times (0 outside the take)
 
 The model is `handcal.calibration.cor.planar`'s chain (lengths L1, L2; each marker at (a, h) from its joint in
@@ -15,7 +18,10 @@ the proximal segment's frame turned by b x the joint angle and slid s mm per rad
 no longer constants but a + Δa(t), h + Δh(t): a cubic B-spline over the take with a knot every `knot_s`
 seconds, each coefficient with a prior N(0, drift_sd_mm); the chain's lengths, rolls and slides are refitted
 as constants of the take (prior `GLOBAL_SD` about the personalised values), the drift is held out of the
-distal joint's gauge (`gauge_sd_mm`), and `coupling` adds a prior on joint 2 given joint 1. The angles are free in every frame (no smoother:
+distal joint's gauge (`gauge_sd_mm`), and `coupling` adds a prior on joint 2 given joint 1: joint 2 ~ k x the
+curve of joint 1, k 1 or (`coupling_gain_sd`) a constant of the take with the prior N(1, coupling_gain_sd). The
+drift, slow, takes the distal joint's level but not its fast changes, which the markers see: they set k where the
+curve's gain is off (fitted to a reference DIP that reads its changes low), the curve the level. The angles are free in every frame (no smoother:
 nothing can lag a real movement); only the drift is smooth. Skin drifting over the bone moves a marker in its
 segment's frame; a change of angle moves it along a circle about the joint: a take that moves its joints
 tells the two apart (the drift is what stays put in the segment frame while the segment turns), a take that
@@ -108,7 +114,8 @@ class DriftChainFit:
 
     def __init__(self, knot_s: float = 4.0, drift_sd_mm=0.5, noise_mm: float = 0.3,
                  max_iter: int = 40, tol: float = 1e-4, max_step_rad: float = 0.3, global_sd=GLOBAL_SD,
-                 gauge_sd_mm: float | None = 0.01, frames=("segment",), line_search: bool = True):
+                 gauge_sd_mm: float | None = 0.01, frames=("segment",), line_search: bool = True,
+                 coupling_gain_sd: float | None = None):
         self.knot_s, self.noise_mm = float(knot_s), float(noise_mm)
         self.drift_sd_mm = drift_sd_mm
         self.max_iter, self.tol, self.max_step_rad = int(max_iter), float(tol), float(max_step_rad)
@@ -116,6 +123,7 @@ class DriftChainFit:
         self.gauge_sd_mm = gauge_sd_mm
         self.frames = tuple(frames)
         self.line_search = bool(line_search)
+        self.coupling_gain_sd = None if coupling_gain_sd is None else float(coupling_gain_sd)
         bad = [f for f in self.frames if f not in DRIFT_FRAMES]
         if bad or not self.frames:
             raise ValueError(f"frames {frames!r} (expected one or both of {', '.join(DRIFT_FRAMES)})")
@@ -124,7 +132,7 @@ class DriftChainFit:
         return {"knot_s": self.knot_s, "drift_sd_mm": self.drift_sd_mm, "noise_mm": self.noise_mm,
                 "max_iter": self.max_iter, "tol": self.tol, "max_step_rad": self.max_step_rad,
                 "global_sd": self.global_sd, "gauge_sd_mm": self.gauge_sd_mm, "frames": self.frames,
-                "line_search": self.line_search}
+                "line_search": self.line_search, "coupling_gain_sd": self.coupling_gain_sd}
 
     def fit(self, g, x, time_s, phi0, coupling=None):
         """g (12,) the personalised chain, x (N,3,2) the markers in its plane (mm, relative to the base),
@@ -147,6 +155,7 @@ class DriftChainFit:
         self.params_ = g.copy()
         self.iterations_ = 0
         self.cost_ = float("nan")
+        self.coupling_gain_, self.coupling_gain_post_sd_ = 1.0, float("inf")
         self.knots_ = _knots(float(t[use][0]) if use.any() else 0.0, float(t[use][-1]) if use.any() else 1.0,
                              self.knot_s)
         self.coef_ = np.zeros((self.knots_.size - 4, nd))
@@ -159,10 +168,15 @@ class DriftChainFit:
         xs = x[use].reshape(-1, 6)
         phi = phi0[use].copy()
         coef = np.zeros((K, nd))
-        gl = g[list(GLOBAL_INDEX)].copy()
+        # the take's constants: the chain's six, and (coupling_gain_sd) the coupling curve's gain k
+        gain = coupling is not None and self.coupling_gain_sd is not None
+        ng = 6 + gain
+        g0 = np.concatenate([g[list(GLOBAL_INDEX)], [1.0] if gain else []])
+        gl = g0.copy()
         w = 1.0 / self.noise_mm ** 2
         prior = np.broadcast_to(1.0 / np.asarray(self.drift_sd_mm, float) ** 2, (nd,))
-        gprior = np.broadcast_to(1.0 / np.asarray(self.global_sd, float) ** 2, (6,))
+        gprior = np.concatenate([np.broadcast_to(1.0 / np.asarray(self.global_sd, float) ** 2, (6,)),
+                                 [1.0 / self.coupling_gain_sd ** 2] if gain else []])
         cols = (list(OFFSET_INDEX) if seg else []) + list(GLOBAL_INDEX)
         # the distal joint's gauge: turning the distal segment by d and its two markers back about the joint
         # by d is the same data; the segment drift is held out of that direction (as the per-frame fit holds it)
@@ -171,7 +185,7 @@ class DriftChainFit:
             gv = np.array([0.0, 0.0, -g[7] * g[6], g[7] * g[5], -g[9], g[8]])
             gv /= np.linalg.norm(gv)
             gp[:6, :6] = np.outer(gv, gv) / self.gauge_sd_mm ** 2
-        nz = nd * K + 6
+        nz = nd * K + ng
         eye = np.broadcast_to(np.eye(6), (B.shape[0], 6, 6))
 
         def params_of(phi, coef, gl):
@@ -180,7 +194,7 @@ class DriftChainFit:
             d = B @ coef
             if seg:
                 gg[:, list(OFFSET_INDEX)] += d[:, :6]
-            gg[:, list(GLOBAL_INDEX)] = gl
+            gg[:, list(GLOBAL_INDEX)] = gl[:6]
             return gg, d
 
         def rows_of(phi, coef, gl):
@@ -191,17 +205,21 @@ class DriftChainFit:
             if hand:
                 rows = rows + d[:, -6:]
                 jz = np.concatenate([jz[:, :, :6], eye, jz[:, :, -6:]] if seg else [eye, jz], axis=2)
+            if gain:                                          # the markers do not see the coupling's gain
+                jz = np.concatenate([jz, np.zeros(jz.shape[:2] + (1,))], axis=2)
             return rows, jp, jz
 
-        def coupling_terms(phi):
-            """the coupling prior's residual (m,) and its gradient (m,3), weighted (sqrt of the weight)."""
+        def coupling_terms(phi, k=1.0):
+            """the coupling prior's residual (m,), its gradient in the angles (m,3) and in the gain k (m,),
+            weighted (sqrt of the weight): joint2 - zero2 ~ N(k curve(joint1 - zero1), sd)."""
             curve, z1, z2, sd = coupling
             p = phi[:, 1] - z1
-            rc = (phi[:, 2] - z2 - curve(p)) / sd
+            cp = curve(p)
+            rc = (phi[:, 2] - z2 - k * cp) / sd
             jc = np.zeros((phi.shape[0], 3))
-            jc[:, 1] = -curve.slope(p) / sd
+            jc[:, 1] = -k * curve.slope(p) / sd
             jc[:, 2] = 1.0 / sd
-            return rc, jc
+            return rc, jc, -cp / sd
 
         def cost_of(phi, coef, gl):
             """the objective: halved sum of the weighted squares (markers, drift, constants, gauge, coupling)."""
@@ -209,9 +227,9 @@ class DriftChainFit:
             rows = chain_jacobian(gg, phi, params=False)[0].reshape(-1, 6)
             if hand:
                 rows = rows + d[:, -6:]
-            cc = 0.0 if coupling is None else float((coupling_terms(phi)[0] ** 2).sum())
+            cc = 0.0 if coupling is None else float((coupling_terms(phi, gl[6] if gain else 1.0)[0] ** 2).sum())
             return float(0.5 * (w * ((rows - xs) ** 2).sum() + (prior * coef ** 2).sum()
-                                + (gprior * (gl - g[list(GLOBAL_INDEX)]) ** 2).sum() + cc
+                                + (gprior * (gl - g0) ** 2).sum() + cc
                                 + np.einsum("ka,ab,kb->", coef, gp, coef)))
 
         cost = cost_of(phi, coef, gl)
@@ -220,15 +238,18 @@ class DriftChainFit:
             res = rows - xs                                   # (m,6)
             jpt, jzt = jp.transpose(0, 2, 1), jz.transpose(0, 2, 1)
             app = w * (jpt @ jp) + 1e-9 * np.eye(3)
-            cbp = 0.0
-            if coupling is not None:
-                rc, jc = coupling_terms(phi)
-                app = app + jc[:, :, None] * jc[:, None, :]
-                cbp = jc * rc[:, None]
-            apz = w * (jpt @ jz)                              # (m,3,nd+6)
+            apz = w * (jpt @ jz)                              # (m,3,nd+ng)
             azz = w * (jzt @ jz)
-            bp = w * (jpt @ res[:, :, None])[:, :, 0] + cbp
+            bp = w * (jpt @ res[:, :, None])[:, :, 0]
             bz = w * (jzt @ res[:, :, None])[:, :, 0]
+            if coupling is not None:
+                rc, jc, jk = coupling_terms(phi, gl[6] if gain else 1.0)
+                app = app + jc[:, :, None] * jc[:, None, :]
+                bp = bp + jc * rc[:, None]
+                if gain:
+                    apz[:, :, -1] += jc * jk[:, None]
+                    azz[:, -1, -1] += jk * jk
+                    bz[:, -1] += jk * rc
             inv = np.linalg.inv(app)
             ta = apz.transpose(0, 2, 1) @ inv
             M = azz - ta @ apz                                # (m,nd+6,nd+6): the angles eliminated
@@ -236,7 +257,7 @@ class DriftChainFit:
             S = np.zeros((nz, nz))
             oo = band.gram(M[:, :nd, :nd].reshape(-1, nd * nd))
             S[:nd * K, :nd * K] = oo.reshape(K, K, nd, nd).transpose(0, 2, 1, 3).reshape(nd * K, nd * K)
-            og = (B.T @ M[:, :nd, nd:].reshape(-1, nd * 6)).reshape(nd * K, 6)
+            og = (B.T @ M[:, :nd, nd:].reshape(-1, nd * ng)).reshape(nd * K, ng)
             S[:nd * K, nd * K:] = og
             S[nd * K:, :nd * K] = og.T
             S[nd * K:, nd * K:] = M[:, nd:, nd:].sum(0)
@@ -244,10 +265,10 @@ class DriftChainFit:
             for k in range(K):
                 S[nd * k:nd * (k + 1), nd * k:nd * (k + 1)] += gp
             r = np.concatenate([(B.T @ rz[:, :nd] + prior * coef + coef @ gp).reshape(-1),
-                                rz[:, nd:].sum(0) + gprior * (gl - g[list(GLOBAL_INDEX)])])
+                                rz[:, nd:].sum(0) + gprior * (gl - g0)])
             dz = np.linalg.solve(S, r)
             dc, dg = dz[:nd * K].reshape(K, nd), dz[nd * K:]
-            dzf = np.concatenate([B @ dc, np.broadcast_to(dg, (B.shape[0], 6))], 1)
+            dzf = np.concatenate([B @ dc, np.broadcast_to(dg, (B.shape[0], ng))], 1)
             dphi = np.einsum("nab,nb->na", inv, bp - np.einsum("nab,nb->na", apz, dzf))
             np.clip(dphi, -self.max_step_rad, self.max_step_rad, out=dphi)
             # the Gauss-Newton step, halved until the objective goes down (undamped, it cycles between
@@ -269,7 +290,12 @@ class DriftChainFit:
                 break
         self.cost_ = cost_of(phi, coef, gl)
         self.coef_ = coef
-        self.params_[list(GLOBAL_INDEX)] = gl
+        self.params_[list(GLOBAL_INDEX)] = gl[:6]
+        self.coupling_gain_ = float(gl[6]) if gain else 1.0
+        if gain:                                              # the last step's system: the gain's posterior SD
+            e = np.zeros(nz)
+            e[-1] = 1.0
+            self.coupling_gain_post_sd_ = float(np.sqrt(max(np.linalg.solve(S, e)[-1], 0.0)))
         self.phi_[use] = phi
         self.drift_ = self.predict(t)
         return self
