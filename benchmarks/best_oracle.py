@@ -20,6 +20,12 @@ has to estimate or put up with replaced by the simulator's truth, then several t
     noise     ... without tracker noise
     all       model, coupling, and markers without drift, slide and noise: the method's own floor (its
               smoother-free angles, the drift spline's freedom, its priors, the solver, the planar chain)
+    all+noise, all+noise+drift   the floor with the noise, then the drift too, back (cumulative: ... + slide is
+              model+coupling, + the session's model and coupling is shipped)
+Diagnostics (--stages): "true curve" the true curves at the session's fits' SD, "sd 1" the session's curves at SD
+1 deg (the coupling's curve apart from its weight); "MCP refitted", "model+coupling, MCP refitted" the MCP f-e
+refitted by the joint fit too (`refit=(0, 1, 2)`). "slide" one at a time reads the slide-free markers with the
+session's model, which fitted the slide into its per-radian slides: read the cumulative stages for the slide.
 The zero (`static_reference`) is always recomputed from the markers read, with the model read. RMS of estimate −
 truth (degrees) over every non-static take, per column, per subject, and pooled; what each piece costs is read in
 quadrature against `shipped` (sqrt(shipped² − stage²), 0 where the stage reads worse).
