@@ -14,7 +14,8 @@ refitted over the whole take by `handcal.calibration.angles.drift_fit.DriftChain
 frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allowed a slow in-plane drift
 over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's chain constants refitted, and
 for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
-(`coupling_prior`); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
+(`coupling_prior`), its curve's gain refitted from the markers once for the session (`session_gains`: a first
+pass, then every take again with it); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
 reference method's PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
 the thumb's CMC angles follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
 refits the fingers' PIP and DIP only (`DEFAULT_DIGITS`, `DEFAULT_REFIT`: docs/benchmarks.md).

@@ -28,7 +28,7 @@ tells the two apart (the drift is what stays put in the segment frame while the 
 holds still leaves the drift to the prior (and the angles as the per-frame fit reads them).
 
 Solved by Gauss-Newton on the marker residuals (sigma noise_mm) with the frames' 3x3 angle blocks eliminated
-(Schur complement: a (6K + 6)-square system, K the number of knots, its B-spline sums taken over each row's
+(Schur complement: a (6K + 6)-square system, + 1 with the coupling's gain, K the number of knots, its B-spline sums taken over each row's
 4 non-zero basis functions), angle steps limited to 0.3 rad, each step halved until the objective goes down
 (`line_search`; undamped it cycled between basins and the answer depended on the iteration count), until the
 largest step is below `tol` or `max_iter` (40: the angles within 0.1 deg RMS of 150 iterations' on the noisy
