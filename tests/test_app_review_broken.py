@@ -50,7 +50,7 @@ def test_review_lists_the_broken_sensor_as_left_out(wizard, tmp_path):
     assert "Ring middle-joint sensor" not in [r[0] for r in rows[:-1]]
     why = review.overview.item(13, 4).text()
     assert why.startswith("Left out: broken (accepted at the glove check): flat at 1234 counts")
-    assert "left out: broken (accepted at the glove check)" in review.verdict.text()
+    assert "left out: broken (accepted at the glove check)" in review.verdict_text()
     assert "Ring middle-joint" not in review.redo_text.text()
     for size in ((1280, 800), (1024, 700)):
         wizard.resize(*size)

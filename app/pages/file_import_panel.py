@@ -12,9 +12,9 @@ from __future__ import annotations
 import re
 from typing import Callable
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtWidgets
 
-from handcal.app.style import text_label
+from handcal.app.style import BoundedScrollArea, text_label
 
 MARKER_FILE_FILTER = "Marker files (*.c3d *.tsv *.trc *.csv);;All files (*)"
 FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover this same take "
@@ -22,23 +22,6 @@ FILES_NOTE = ("Start the lab's tracker together with Record: the file must cover
 LABELS_PROBLEM = "Labels problem:"
 WINDOW_TIP = ("Only this part of the lab's file is the take, in seconds from the file's start (a static pose held "
               "inside a longer take, say). Empty: all of it.")
-
-
-class _FitScroll(QtWidgets.QScrollArea):
-    """A scroll area that asks for the height its (word-wrapped) content needs at its width, up to MAX_PX
-    (more scrolls: the live plots below keep their room)."""
-
-    MAX_PX = 170
-
-    def sizeHint(self):
-        hint = super().sizeHint()
-        w = self.widget()
-        lay = w.layout() if w is not None else None
-        if lay is None:
-            return hint
-        width = max(self.viewport().width(), 200)
-        h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
-        return QtCore.QSize(hint.width(), min(h + 6, self.MAX_PX))
 
 
 def short_labels_problem(problem: str, path: str | None = None) -> str:
@@ -65,11 +48,7 @@ class FileImportPanel(QtWidgets.QGroupBox):
         files_content = QtWidgets.QWidget()
         fl = QtWidgets.QVBoxLayout(files_content)
         fl.setContentsMargins(4, 0, 4, 0)
-        files_scroll = _FitScroll()                   # a small window scrolls the findings, never clips them
-        files_scroll.setWidgetResizable(True)
-        files_scroll.setFrameShape(QtWidgets.QFrame.NoFrame)
-        files_scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
-        files_scroll.setWidget(files_content)
+        files_scroll = BoundedScrollArea(files_content, max_px=170)   # a small window scrolls the findings
         files_scroll.setMinimumHeight(40)
         box_lay.addWidget(files_scroll)
         self._files_scroll = files_scroll

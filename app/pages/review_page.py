@@ -19,7 +19,7 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.pages.base import BasePage
-from handcal.app.style import set_state_label, text_label
+from handcal.app.style import BoundedScrollArea, set_state_label, text_label
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, error_axis, method_name,
                                             plain_words, sign_convention, validator_words)
@@ -31,6 +31,8 @@ VERDICT_COLOURS = {"green": QtGui.QColor(30, 122, 60), "amber": QtGui.QColor(199
                    "red": QtGui.QColor(176, 0, 32)}
 BAND_DEG = 10.0             # the overview's mean +- SD bars run over -10..+10 deg (the +-5 deg band shaded)
 SCALE_TEXT = f"\u2212{BAND_DEG:g}\u00b0     0     +{BAND_DEG:g}\u00b0"     # the glyph's scale, under its header
+PLOT_MIN_PX = 120           # each plot's data area at least this high: a lower page scrolls the plots
+NOTES_MAX_LINES = 5         # the verdict's notes (drift, left out) up to this many lines; more scrolls
 
 
 def _arr(d, key):
@@ -91,8 +93,14 @@ class ReviewPage(BasePage):
     def __init__(self, controller):
         super().__init__(controller, "Review", "The verdict of this calibration, sensor by sensor, and the evidence "
                                                "behind it, before you export.")
-        self.verdict = text_label("", "pageText")
+        self.verdict = text_label("", "pageText")          # the headline, coloured: the counts
         self.lag = text_label("", "hint")
+        self.verdict_notes = text_label("", "pageText")    # the verdict's other sentences in full: drift, left out
+        notes = QtWidgets.QWidget()
+        QtWidgets.QVBoxLayout(notes).setContentsMargins(0, 0, 0, 0)
+        notes.layout().addWidget(self.verdict_notes)
+        self.notes_area = BoundedScrollArea(notes)
+        self.notes_area.setSizePolicy(QtWidgets.QSizePolicy.Preferred, QtWidgets.QSizePolicy.Fixed)
         # overview: every sensor at once
         self.overview = QtWidgets.QTableWidget(0, 5)
         self.overview.setHorizontalHeaderLabels(["Sensor", "Verdict", "RMS (\u00b0)",
@@ -116,6 +124,7 @@ class ReviewPage(BasePage):
         hh = self.overview.horizontalHeader()
         hh.setFont(font)
         hh.setSectionResizeMode(QtWidgets.QHeaderView.ResizeToContents)
+        hh.setSectionResizeMode(0, QtWidgets.QHeaderView.Interactive)      # the names: see _fill_overview
         hh.setSectionResizeMode(3, QtWidgets.QHeaderView.Fixed)
         hh.setSectionResizeMode(4, QtWidgets.QHeaderView.Stretch)
         bold = QtGui.QFont(font)
@@ -134,8 +143,14 @@ class ReviewPage(BasePage):
         ol = QtWidgets.QVBoxLayout(overview_tab)
         ol.setContentsMargins(4, 4, 4, 4)
         ol.addWidget(self.overview, 1)
-        ol.addWidget(self.details)
-        ol.addWidget(self.overview_hint)
+        about = QtWidgets.QWidget()                         # the selected sensor and the key: bounded, scrolls
+        al = QtWidgets.QVBoxLayout(about)
+        al.setContentsMargins(0, 0, 0, 0)
+        al.addWidget(self.details)
+        al.addWidget(self.overview_hint)
+        self.about_area = BoundedScrollArea(about)
+        self.about_area.setSizePolicy(QtWidgets.QSizePolicy.Preferred, QtWidgets.QSizePolicy.Maximum)
+        ol.addWidget(self.about_area)
         # one sensor: Figs. 7-9
         self.sensor = QtWidgets.QComboBox()
         self.sensor.setSizeAdjustPolicy(QtWidgets.QComboBox.AdjustToMinimumContentsLengthWithIcon)
@@ -160,7 +175,13 @@ class ReviewPage(BasePage):
         for p in (self.fit_plot, self.err_time, self.err_raw):
             p.showGrid(x=True, y=True, alpha=0.25)
             p.setMenuEnabled(False)
-        self.plots.setMinimumHeight(200)
+            p.vb.setMinimumHeight(PLOT_MIN_PX)
+        self.plots_area = QtWidgets.QScrollArea()           # a low page scrolls the plots, never flattens them
+        self.plots_area.setWidgetResizable(True)
+        self.plots_area.setFrameShape(QtWidgets.QFrame.NoFrame)
+        self.plots_area.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        self.plots_area.setWidget(self.plots)
+        self._fit_plots_height()
         srow = QtWidgets.QHBoxLayout()
         srow.addWidget(QtWidgets.QLabel("Sensor"))
         srow.addWidget(self.sensor)
@@ -171,10 +192,11 @@ class ReviewPage(BasePage):
         sl.setSpacing(2)
         sl.addLayout(srow)
         sl.addWidget(self.flags)
-        sl.addWidget(self.plots, 1)
+        sl.addWidget(self.plots_area, 1)
         # tables, warnings
         self.tables = QtWidgets.QTabWidget()
         self.tables.setUsesScrollButtons(True)
+        self.tables.installEventFilter(self)
         self.warnings = QtWidgets.QListWidget()
         self.warnings.setWordWrap(True)
         self.main_tabs = QtWidgets.QTabWidget()
@@ -205,6 +227,7 @@ class ReviewPage(BasePage):
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addLayout(top)
+        lay.addWidget(self.notes_area)
         lay.addWidget(self.main_tabs, 1)
         lay.addLayout(suggest)
         lay.addLayout(other)
@@ -230,16 +253,38 @@ class ReviewPage(BasePage):
             self._verdict = None
             set_state_label(self.verdict, f"No verdict: {exc}", "bad")
         self._show_lag(r)
+        self.verdict_notes.setText("")
         if self._verdict is not None:
             v = self._verdict
-            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.summary} (validated against the "
-                            f"{method_name(v.validated_against)})", f"verdict_{v.colour}")
+            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.headline or v.summary} (validated "
+                            f"against the {method_name(v.validated_against)})", f"verdict_{v.colour}")
             self.verdict.setToolTip(v.validated_words)
+            self.verdict_notes.setText(" ".join(v.notes) if v.headline else "")
+        self.notes_area.setVisible(bool(self.verdict_notes.text()))
+        self._bound_text_areas()
         self._fill_overview()
         self._fill_sensors(r)
         self._fill_tables(r)
         self._fill_warnings()
         self._show_redo()
+
+    def verdict_text(self) -> str:
+        """The verdict as shown: the coloured headline and its notes (tests)."""
+        return " ".join(t for t in (self.verdict.text(), self.verdict_notes.text()) if t)
+
+    def _bound_text_areas(self) -> None:
+        """The verdict's notes up to NOTES_MAX_LINES lines, the overview's details and key up to 4 (the
+        style sheet's font, known once polished)."""
+        self.notes_area.max_px = NOTES_MAX_LINES * QtGui.QFontMetrics(self.verdict_notes.font()).lineSpacing() + 6
+        self.about_area.max_px = 4 * QtGui.QFontMetrics(self.details.font()).lineSpacing() + 6
+        self.notes_area.updateGeometry()
+        self.about_area.updateGeometry()
+
+    def _fit_plots_height(self) -> None:
+        """The plots' widget at least as high as its grid needs (each data area PLOT_MIN_PX, the titles, axes
+        and legend): the scroll area around it scrolls instead of squeezing the grid."""
+        need = self.plots.ci.layout.effectiveSizeHint(QtCore.Qt.MinimumSize).height()
+        self.plots.setMinimumHeight(int(np.ceil(need)) + 2 * self.plots.frameWidth() + 2)
 
     def _show_lag(self, r):
         lag, skipped, offsets = r.lag_s, list(r.skipped), r.take_offsets_s
@@ -285,6 +330,9 @@ class ReviewPage(BasePage):
                     item.setToolTip(f"{error_axis(by)}: {_error_words(s)} (shaded: \u00b1{GREEN_RMS_DEG:g}\u00b0)")
                 self.overview.setItem(i, j, item)
         self._fill_left_out(len(rows))
+        self.overview.resizeColumnToContents(0)         # the longest names wrap after two words: "Why" gets the room
+        cap = QtGui.QFontMetrics(self.overview.font()).horizontalAdvance("Index\u2013middle spread") + 16
+        self.overview.setColumnWidth(0, min(self.overview.columnWidth(0), cap))
         self.overview.resizeRowsToContents()
         if rows:
             first = next((i for i, s in enumerate(rows) if s.colour != "green"), 0)
@@ -446,6 +494,7 @@ class ReviewPage(BasePage):
             self.err_time.plot(t, b, pen=pg.mkPen(_BLUE, width=1), connect="finite")
             self.err_raw.plot(vr, b, pen=None, symbol="o", symbolSize=3, symbolPen=None,
                               symbolBrush=pg.mkBrush(*_BLUE, 150))
+        self._fit_plots_height()                  # the titles and the legend's rows change with the sensor
 
     def _plot_fit(self, x, y, name, **kw):
         item = self.fit_plot.plot(x, y, **kw)
@@ -528,9 +577,10 @@ class ReviewPage(BasePage):
             for i, (_, short) in enumerate(titles):
                 self.tables.setTabText(i, short)
 
-    def resizeEvent(self, event):
-        super().resizeEvent(event)
-        self._fit_tab_titles()
+    def eventFilter(self, obj, event):
+        if obj is self.tables and event.type() == QtCore.QEvent.Type.Resize:
+            self._fit_tab_titles()          # its own width: a hidden tab's is not the page's
+        return super().eventFilter(obj, event)
 
     def table_titles(self) -> list:
         """[(tab title, caption)] of the accuracy tables (tests)."""

@@ -4,7 +4,7 @@
     v.sensors -> (SensorVerdict, ...)     in the glove's sensor order; v.colour: the worst of them
     v.redo -> RedoProposal | None         the take that feeds the worst sensor (its movement, in words)
     v.tables -> (ReviewTable, ...)        data quality, the paper's Tables 2, 3, 4, titled as in the paper
-    v.summary                             one line for the operator
+    v.summary                             one line for the operator: v.headline (the counts) and v.notes
 
 Per sensor (degrees; validation differences are validator - glove over the validation takes, as Table 4; the
 validator is the result's `validated_against`: the best angles the session supports by default, whose own
@@ -153,6 +153,8 @@ class ReviewVerdict:
     skipped: tuple = ()
     left_out: tuple = ()
     validated_against: str = "reference"      # the validator of every sensor's figures (`validated_against`)
+    headline: str = ""                        # the summary's first sentence: the counts
+    notes: tuple = ()                         # the summary's other sentences: the drift's lines, the left out
 
     @property
     def validated_words(self) -> str:
@@ -414,11 +416,10 @@ def review_verdict(result) -> ReviewVerdict:
     else:
         summary = (f"{counts['green']} of {len(verdicts)} sensors good, {counts['amber']} to look at, "
                    f"{counts['red']} failed.")
-    if drift_lines(result.calibration):
-        summary += " " + " ".join(drift_lines(result.calibration))
+    notes = drift_lines(result.calibration)
     if left_out:
         one = len(left_out) == 1
-        summary += (f" {join_names(x.name for x in left_out)} {LEFT_OUT_WORDS}; "
-                    f"{'its angle is' if one else 'their angles are'} not measured (NaN).")
-    return ReviewVerdict(tuple(verdicts), colour, redo, review_tables(result), summary,
-                         tuple(result.skipped), left_out, validated_against(result))
+        notes += (f"{join_names(x.name for x in left_out)} {LEFT_OUT_WORDS}; "
+                  f"{'its angle is' if one else 'their angles are'} not measured (NaN).",)
+    return ReviewVerdict(tuple(verdicts), colour, redo, review_tables(result), " ".join((summary,) + notes),
+                         tuple(result.skipped), left_out, validated_against(result), summary, notes)
