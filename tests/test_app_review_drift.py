@@ -11,7 +11,7 @@ pytest.importorskip("pytestqt")
 from handcal.app.style import apply_style  # noqa: E402
 from handcal.calibration.pipeline import process_session  # noqa: E402
 from handcal.devices.simulator import VirtualSubject, simulate_session  # noqa: E402
-from PySide6 import QtCore  # noqa: E402
+from PySide6 import QtCore, QtGui, QtWidgets  # noqa: E402
 
 from handcal.app.pages.review_page import PLOT_MIN_PX  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS  # noqa: E402
@@ -86,3 +86,13 @@ def test_review_of_a_drifting_glove_is_readable_at_1024_by_700_and_after_a_resiz
             if found:
                 problems[f"{size} tab {tab}"] = found
     assert not problems, "\n".join(f"{k}: {v}" for k, v in problems.items())
+    review.main_tabs.setCurrentIndex(1)             # 1280 x 800: the plots scroll; the wheel scrolls, not zooms
+    qapp.processEvents()
+    bar, view = review.plots_area.verticalScrollBar(), review.plots.viewport()
+    assert bar.isVisible() and bar.value() == 0
+    before = review.fit_plot.vb.viewRange()
+    pos = QtCore.QPointF(view.rect().center())
+    wheel = QtGui.QWheelEvent(pos, view.mapToGlobal(pos), QtCore.QPoint(), QtCore.QPoint(0, -120), QtCore.Qt.NoButton,
+                              QtCore.Qt.NoModifier, QtCore.Qt.NoScrollPhase, False)
+    QtWidgets.QApplication.sendEvent(view, wheel)
+    assert bar.value() > 0 and review.fit_plot.vb.viewRange() == before

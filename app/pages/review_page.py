@@ -1,11 +1,13 @@
 """Review: the verdict first, then the evidence.
 
-- The verdict line (`handcal.calibration.checks.verdict.review_verdict` through the controller): green / amber / red.
+- The verdict (`handcal.calibration.checks.verdict.review_verdict` through the controller): its headline coloured
+  green / amber / red, its notes (drift, sensors left out) in full below, bounded (more scrolls).
 - Overview: every sensor at once in plain names: PASS / CHECK / FAIL, the validation RMS, the mean and SD
   drawn against the paper's +-5 deg band, the calibrated range, and why it is not green.
 - Sensor fits and errors (the paper's Figs. 7-9): the fitted curve over its calibration points with the
   validation reference (angle vs raw), the calibrated range shaded, validation readings beyond it in red
-  (extrapolation flagged), a curve that turns back flagged; the validation error vs time and vs raw.
+  (extrapolation flagged), a curve that turns back flagged; the validation error vs time and vs raw. Each
+  plot's data area at least PLOT_MIN_PX high: a low window scrolls the plots (1024 x 700 is the smallest).
 - Accuracy tables, titled as in the paper, and the summary text.
 - Warnings: what processing found (angles the markers could not determine, out-of-range values, ...).
 - Redo: the take that feeds the worst sensor (`verdict.redo`), or any other; run processing again.
@@ -181,6 +183,7 @@ class ReviewPage(BasePage):
         self.plots_area.setFrameShape(QtWidgets.QFrame.NoFrame)
         self.plots_area.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
         self.plots_area.setWidget(self.plots)
+        self.plots.viewport().installEventFilter(self)     # the wheel scrolls them; Ctrl+wheel zooms
         self._fit_plots_height()
         srow = QtWidgets.QHBoxLayout()
         srow.addWidget(QtWidgets.QLabel("Sensor"))
@@ -578,8 +581,13 @@ class ReviewPage(BasePage):
                 self.tables.setTabText(i, short)
 
     def eventFilter(self, obj, event):
-        if obj is self.tables and event.type() == QtCore.QEvent.Type.Resize:
+        if event.type() == QtCore.QEvent.Type.Resize and obj is getattr(self, "tables", None):
             self._fit_tab_titles()          # its own width: a hidden tab's is not the page's
+        if obj is self.plots.viewport() and event.type() == QtCore.QEvent.Type.Wheel:
+            bar = self.plots_area.verticalScrollBar()
+            if bar.isVisible() and not event.modifiers() & QtCore.Qt.ControlModifier:
+                QtWidgets.QApplication.sendEvent(bar, event)     # scroll the plots, do not zoom one
+                return True
         return super().eventFilter(obj, event)
 
     def table_titles(self) -> list:
