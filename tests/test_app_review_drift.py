@@ -43,7 +43,7 @@ def _review(wizard, res):
 
 
 @pytest.mark.parametrize("drift", [45.0, 0.0])
-def test_review_says_the_drift_and_nothing_for_a_steady_glove(wizard, tmp_path, drift):
+def test_review_says_the_drift_and_nothing_for_a_steady_glove(wizard, tmp_path, qapp, drift):
     folder = tmp_path / "s"
     simulate_session(folder, seed=4, subject=VirtualSubject(4, nominal=True), duration_scale=0.4, drift=drift,
                      drift_tau_s=240.0)
@@ -54,6 +54,8 @@ def test_review_says_the_drift_and_nothing_for_a_steady_glove(wizard, tmp_path, 
         assert "warm" not in review.verdict.text() and "warm" in review.verdict_notes.text()   # under the headline
         for size in ((1280, 800), (1024, 700)):
             wizard.resize(*size)
+            for _ in range(3):
+                qapp.processEvents()
             save_shot(wizard, f"review_drift_{size[0]}", tmp_path)
     else:
         assert "warm" not in text and review.notes_area.isHidden()
