@@ -72,45 +72,6 @@ class PictureWidget(QtWidgets.QWidget):
         p.end()
 
 
-class BoundedScrollArea(QtWidgets.QScrollArea):
-    """A vertical scroll area that asks for the height its (word-wrapped) content needs at its width, up to
-    `max_px`; more scrolls (what sits below keeps its room). Never scrolls sideways. The content has a
-    layout (its labels' new text asks again)."""
-
-    def __init__(self, content: QtWidgets.QWidget | None = None, max_px: int = 170, parent=None):
-        super().__init__(parent)
-        self.max_px = max_px
-        self.setWidgetResizable(True)
-        self.setFrameShape(QtWidgets.QFrame.NoFrame)
-        self.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
-        if content is not None:
-            self.setWidget(content)
-
-    def setWidget(self, content: QtWidgets.QWidget) -> None:
-        super().setWidget(content)
-        content.installEventFilter(self)
-
-    def sizeHint(self):
-        hint = super().sizeHint()
-        w = self.widget()
-        lay = w.layout() if w is not None else None
-        if lay is None:
-            return hint
-        width = max(self.viewport().width(), 200)
-        h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
-        return QtCore.QSize(hint.width(), min(h + 6, self.max_px))
-
-    def eventFilter(self, obj, event):
-        if obj is self.widget() and event.type() == QtCore.QEvent.Type.LayoutRequest:
-            self.updateGeometry()             # new text: ask again for its height
-        return super().eventFilter(obj, event)
-
-    def resizeEvent(self, event):
-        super().resizeEvent(event)
-        if event.size().width() != event.oldSize().width():
-            self.updateGeometry()             # another width wraps the text to another height
-
-
 class FitScrollArea(QtWidgets.QScrollArea):
     """A vertical scroll area whose content is never squeezed: the content widget gets at least the height
     its layout wants at the viewport's width (heightForWidth: wrapped labels, the glove check's bars), and
@@ -143,3 +104,26 @@ class FitScrollArea(QtWidgets.QScrollArea):
     def resizeEvent(self, event):
         super().resizeEvent(event)
         self.fit()
+
+
+class BoundedScrollArea(FitScrollArea):
+    """A FitScrollArea (its content never squeezed: it scrolls) that asks for the height its (word-wrapped)
+    content needs at its width, up to `max_px`: more scrolls, what sits below keeps its room."""
+
+    def __init__(self, content: QtWidgets.QWidget, max_px: int = 170, parent=None):
+        self.max_px = max_px
+        super().__init__(content, parent)
+
+    def sizeHint(self):
+        hint = super().sizeHint()
+        w = self.widget()
+        lay = w.layout() if w is not None else None
+        if lay is None:
+            return hint
+        width = max(self.viewport().width(), 200)
+        h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
+        return QtCore.QSize(hint.width(), min(h + 6, self.max_px))
+
+    def fit(self) -> None:
+        super().fit()
+        self.updateGeometry()                 # new text or another width: ask again for its height

@@ -14,6 +14,7 @@ from handcal.calibration.pipeline import process_session  # noqa: E402
 from handcal.devices.simulator import VirtualSubject, simulate_session  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
 from tests.test_app_fakes import FakeStream  # noqa: E402
+from tests.test_app_ui import clipped  # noqa: E402
 from tests.test_broken_sensors import REASON, _flatten_ring_far  # noqa: E402
 
 
@@ -29,7 +30,7 @@ def wizard(qtbot, tmp_path, qapp):
     w.controller.shutdown()
 
 
-def test_review_lists_the_broken_sensor_as_left_out(wizard, tmp_path):
+def test_review_lists_the_broken_sensor_as_left_out(wizard, tmp_path, qapp):
     folder = tmp_path / "s"
     simulate_session(folder, seed=4, subject=VirtualSubject(4, nominal=True), duration_scale=0.4)
     _flatten_ring_far(folder)
@@ -55,5 +56,10 @@ def test_review_lists_the_broken_sensor_as_left_out(wizard, tmp_path):
     for size in ((1280, 800), (1024, 700)):
         wizard.resize(*size)
         review.overview.scrollToBottom()
+        for _ in range(3):
+            qapp.processEvents()
         save_shot(wizard, f"review_broken_{size[0]}", tmp_path)
+        assert not clipped(wizard), size          # the long notes (drift, left out) scroll in their area
+    notes = review.verdict_notes
+    assert review.notes_area.verticalScrollBar().isVisible() and notes.height() >= notes.heightForWidth(notes.width())
     shutil.rmtree(folder)

@@ -1,7 +1,8 @@
 """Review: the verdict first, then the evidence.
 
 - The verdict (`handcal.calibration.checks.verdict.review_verdict` through the controller): its headline coloured
-  green / amber / red, its notes (drift, sensors left out) in full below, bounded (more scrolls).
+  green / amber / red, its notes (drift, sensors left out) and what processing skipped in full below, bounded
+  (more scrolls).
 - Overview: every sensor at once in plain names: PASS / CHECK / FAIL, the validation RMS, the mean and SD
   drawn against the paper's +-5 deg band, the calibrated range, and why it is not green.
 - Sensor fits and errors (the paper's Figs. 7-9): the fitted curve over its calibration points with the
@@ -97,7 +98,7 @@ class ReviewPage(BasePage):
                                                "behind it, before you export.")
         self.verdict = text_label("", "pageText")          # the headline, coloured: the counts
         self.lag = text_label("", "hint")
-        self.verdict_notes = text_label("", "pageText")    # the verdict's other sentences in full: drift, left out
+        self.verdict_notes = text_label("", "pageText")    # the verdict's other sentences, what was skipped
         notes = QtWidgets.QWidget()
         QtWidgets.QVBoxLayout(notes).setContentsMargins(0, 0, 0, 0)
         notes.layout().addWidget(self.verdict_notes)
@@ -255,14 +256,14 @@ class ReviewPage(BasePage):
             log.exception("review verdict")
             self._verdict = None
             set_state_label(self.verdict, f"No verdict: {exc}", "bad")
-        self._show_lag(r)
-        self.verdict_notes.setText("")
+        notes = [self._show_lag(r)]
         if self._verdict is not None:
             v = self._verdict
             set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.headline or v.summary} (validated "
                             f"against the {method_name(v.validated_against)})", f"verdict_{v.colour}")
             self.verdict.setToolTip(v.validated_words)
-            self.verdict_notes.setText(" ".join(v.notes) if v.headline else "")
+            notes.insert(0, " ".join(v.notes) if v.headline else "")
+        self.verdict_notes.setText("\n".join(n for n in notes if n))
         self.notes_area.setVisible(bool(self.verdict_notes.text()))
         self._bound_text_areas()
         self._fill_overview()
@@ -289,14 +290,16 @@ class ReviewPage(BasePage):
         need = self.plots.ci.layout.effectiveSizeHint(QtCore.Qt.MinimumSize).height()
         self.plots.setMinimumHeight(int(np.ceil(need)) + 2 * self.plots.frameWidth() + 2)
 
-    def _show_lag(self, r):
+    def _show_lag(self, r) -> str:
+        """The lag beside the headline; returns what processing skipped, for the notes ('' if nothing)."""
         lag, skipped, offsets = r.lag_s, list(r.skipped), r.take_offsets_s
         if offsets:                       # marker files imported: every take has its own offset
             ms = [1000 * float(v) for v in offsets.values()]
             text = f"Glove-to-tracker offset per take (imported marker files): {min(ms):.0f} to {max(ms):.0f} ms"
         else:
             text = f"Glove-to-tracker lag: {1000 * lag:.0f} ms"
-        self.lag.setText(text + (f"   Skipped: {plain_words('; '.join(skipped))}" if skipped else ""))
+        self.lag.setText(text)
+        return f"Skipped: {plain_words('; '.join(skipped))}" if skipped else ""
 
     def _fill_overview(self):
         v = self._verdict
