@@ -104,3 +104,26 @@ class FitScrollArea(QtWidgets.QScrollArea):
     def resizeEvent(self, event):
         super().resizeEvent(event)
         self.fit()
+
+
+class BoundedScrollArea(FitScrollArea):
+    """A FitScrollArea (its content never squeezed: it scrolls) that asks for the height its (word-wrapped)
+    content needs at its width, up to `max_px`: more scrolls, what sits below keeps its room."""
+
+    def __init__(self, content: QtWidgets.QWidget, max_px: int = 170, parent=None):
+        self.max_px = max_px
+        super().__init__(content, parent)
+
+    def sizeHint(self):
+        hint = super().sizeHint()
+        w = self.widget()
+        lay = w.layout() if w is not None else None
+        if lay is None:
+            return hint
+        width = max(self.viewport().width(), 200)
+        h = lay.heightForWidth(width) if lay.hasHeightForWidth() else w.sizeHint().height()
+        return QtCore.QSize(hint.width(), min(h + 6, self.max_px))
+
+    def fit(self) -> None:
+        super().fit()
+        self.updateGeometry()                 # new text or another width: ask again for its height
