@@ -22,7 +22,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtWidgets  # noqa: E402
 
 import handcal.app.pages.trial_page as trial_page  # noqa: E402
-from tests.helpers_lsl import lsl_bridge  # noqa: E402
+from tests.helpers_lsl import fake_tracker, lsl_bridge  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, to_devices  # noqa: E402
 from tests.helpers_wizard import save_shot  # noqa: E402
@@ -155,17 +155,8 @@ def test_lsl_stream_drives_the_wizard_through_a_recorded_take(qtbot, qapp, tmp_p
 
 def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tmp_path):
     # PhaseSpace with no names typed into its bridge: Marker0, Marker1, ... (and its _Conf, rigid body, TriggerTTL)
-    import subprocess
-    import sys
-
-    from tests.helpers_lsl import ROOT
-
     sid = f"handcal-test-phasespace-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", "phasespace",
-                             "--default-names", "--source-id", sid], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout.readline().strip() == f"ready {sid}"
+    with fake_tracker(sid, "--bridge", "phasespace", "--default-names", ready_s=HANG_S):
         w = open_wizard(qtbot, qapp, tmp_path, speed=1.0, duration_scale=0.3)
         c = w.controller
         try:
@@ -188,6 +179,3 @@ def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tm
             save_shot(w, "lsl_default_names_1024", tmp_path)
         finally:
             c.shutdown()
-    finally:
-        proc.terminate()
-        proc.wait(HANG_S)

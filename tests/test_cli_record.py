@@ -5,8 +5,6 @@ and leaves nothing behind."""
 import json
 import os
 import re
-import subprocess
-import sys
 import uuid
 
 import numpy as np
@@ -20,7 +18,7 @@ from handcal.devices.files.c3d_io import read_c3d  # noqa: E402
 from handcal.devices.files.glove_csv import read_glove_csv  # noqa: E402
 from handcal.devices.files.session_io import load_session  # noqa: E402
 from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
-from tests.helpers_lsl import ROOT  # noqa: E402
+from tests.helpers_lsl import FakeTracker  # noqa: E402
 
 HANG = 60.0
 LIBLSL_LOG = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d+ \(")     # liblsl's own log lines
@@ -31,18 +29,16 @@ def _ours(err):
 NEW = ["--subject", "S01", "--side", "right", "--hand-length", "190", "--palm-width", "85"]
 
 
-class Bridge:
-    """A fake vendor bridge (handcal.devices.live.lsl_fake_tracker --bridge) in a child process, logging what it meant."""
+class Bridge(FakeTracker):
+    """A fake vendor bridge (handcal.devices.live.lsl_fake_tracker --bridge) in a child process, logging what it
+    meant; ended for certain by `close()` (tests/helpers_lsl.py)."""
 
     def __init__(self, tmp_path, bridge, *args):
         self.sid = f"handcal-test-{bridge}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.name = f"handcal test {bridge} {uuid.uuid4().hex[:6]}"
         self.log = tmp_path / f"{bridge}.bin"
-        self.proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", bridge,
-                                      "--source-id", self.sid, "--name", self.name, "--log", str(self.log), *args],
-                                     cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.proc.stdout.readline()
-        assert line.strip() == f"ready {self.sid}", self.proc.stderr.read() if self.proc.poll() is not None else line
+        super().__init__(self.sid, "--bridge", bridge, "--name", self.name, "--log", str(self.log), *args,
+                         ready_s=HANG)
 
     def sent(self):
         rows = np.frombuffer(self.log.read_bytes(), dtype="<f8")
@@ -50,8 +46,7 @@ class Bridge:
         return rows[:, 0], rows[:, 1:].reshape(-1, 21, 3)
 
     def close(self):
-        self.proc.terminate()
-        self.proc.wait(HANG)
+        self.stop()
 
 
 @pytest.fixture

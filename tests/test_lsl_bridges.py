@@ -4,8 +4,6 @@ wherever the bridge said a marker was lost (NaN, 0/0/0, _Conf -1 with the last p
 Valid 0); non-position channels and repeated names set aside and said; the rate the samples arrive at;
 a dropped and re-made outlet found again with the gap said."""
 import os
-import subprocess
-import sys
 import time
 import uuid
 
@@ -16,7 +14,7 @@ pylsl = pytest.importorskip("pylsl")
 
 from handcal.devices.live.lsl_markers import DEFAULT_NAMES_NOTE, LslMarkerSource, list_marker_streams  # noqa: E402
 from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
-from tests.helpers_lsl import ROOT  # noqa: E402
+from tests.helpers_lsl import FakeTracker  # noqa: E402
 
 HANG = 60.0
 
@@ -29,15 +27,13 @@ def _wait(cond, what, timeout=HANG):
         time.sleep(0.01)
 
 
-class Bridge:
+class Bridge(FakeTracker):
+    """A fake vendor bridge in a child process, logging what it meant; ended for certain by `close()`."""
+
     def __init__(self, tmp_path, bridge, *args):
         self.sid = f"handcal-test-{bridge}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.log = tmp_path / f"{bridge}.bin"
-        self.proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", bridge,
-                                      "--source-id", self.sid, "--log", str(self.log), *args],
-                                     cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.proc.stdout.readline()
-        assert line.strip() == f"ready {self.sid}", self.proc.stderr.read() if self.proc.poll() is not None else line
+        super().__init__(self.sid, "--bridge", bridge, "--log", str(self.log), *args, ready_s=HANG)
 
     def sent(self, n_markers=21):
         rows = np.frombuffer(self.log.read_bytes(), dtype="<f8")
@@ -46,8 +42,7 @@ class Bridge:
         return rows[:, 0], rows[:, 1:].reshape(-1, n_markers, 3)
 
     def close(self):
-        self.proc.terminate()
-        self.proc.wait(HANG)
+        self.stop()
 
 
 @pytest.fixture
@@ -144,8 +139,8 @@ def test_a_dropped_outlet_is_found_again_and_the_gap_is_said(bridges):
     src.start()
     try:
         assert src.wait_connected(HANG)
-        assert b.proc.stdout.readline().strip() == "dropped"
-        recreated = float(b.proc.stdout.readline().split()[1])
+        assert b.readline(HANG).strip() == "dropped"
+        recreated = float(b.readline(HANG).split()[1])
         _wait(lambda: src.newest_time is not None and src.newest_time > recreated + 0.5, "samples from the new outlet")
         t, pts = src.buffer.latest(src.buffer.seq)
     finally:

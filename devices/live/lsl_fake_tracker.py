@@ -8,7 +8,10 @@
 Publishes `SimulatedTracker` (60 Hz, the 21 spec markers, real time) as a `MoCap` stream laid out
 like the Qualisys / Vicon bridges (`<label>_X/_Y/_Z`, unit in the description); `--rename` publishes
 a marker under another label (what a lab's marker set does), to exercise label maps. Prints
-`ready <source_id>` once the outlet exists, runs until SIGINT / SIGTERM (or `--frames` published).
+`ready <source_id>` once the outlet exists, runs until SIGINT / SIGTERM (or `--frames` published, or
+its parent process ends: a test run killed leaves no publisher behind). Once told to stop it ends
+within STOP_GRACE_S whatever closing the outlets does (liblsl may wait on a consumer that no longer
+reads), and a second SIGINT / SIGTERM ends it at once.
 `--log FILE` appends every published block as float64 rows [t_lsl, channel values as sent]
 (unbuffered), so a test can compare what arrived with what was sent.
 
@@ -22,11 +25,38 @@ between captures): prints `dropped` and `recreated <lsl time>`; frames in betwee
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
 
 import numpy as np
+
+STOP_GRACE_S = 5.0          # from the stop request to the process's end, at most
+PARENT_POLL_S = 0.5
+
+
+def _stop_on_signal_or_orphan(stop: threading.Event) -> None:
+    """SIGINT / SIGTERM and the parent's end set `stop`; from then on the process ends within
+    STOP_GRACE_S (exit code 3 if it had to be cut short). A second signal takes the default action."""
+    def on_signal(signum, _frame):
+        signal.signal(signum, signal.SIG_DFL)
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    parent = os.getppid()
+
+    def watch():                  # its own thread: runs while the main thread waits in liblsl
+        while not stop.wait(PARENT_POLL_S):
+            if os.getppid() != parent:
+                stop.set()
+        threading.Event().wait(STOP_GRACE_S)
+        print(f"lsl_fake_tracker: not ended {STOP_GRACE_S:g} s after the stop request: exiting now",
+              file=sys.stderr, flush=True)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="stop-watch", daemon=True).start()
 
 
 def main(argv=None) -> int:
@@ -82,14 +112,15 @@ def main(argv=None) -> int:
         if args.frames and outlet.pushed >= args.frames:
             stop.set()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    _stop_on_signal_or_orphan(stop)
     tracker.add_sink(sink)
     tracker.start()
     print(f"ready {args.source_id}", flush=True)
     while not stop.wait(0.1):
         pass
     tracker.stop()
+    tracker.remove_sink(sink)
+    outlet.close()                # here, while the stop watch still runs
     if log is not None:
         log.close()
     print(f"published {outlet.pushed} frames", flush=True)
@@ -139,8 +170,7 @@ def _bridge_main(args) -> int:
         if args.frames and sent[0] >= args.frames:
             stop.set()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    _stop_on_signal_or_orphan(stop)
     tracker.add_sink(sink)
     tracker.start()
     print(f"ready {args.source_id}", flush=True)
@@ -158,8 +188,12 @@ def _bridge_main(args) -> int:
             fresh = [pylsl.StreamOutlet(info) for info in FakeBridge.infos(bridge)]
             with lock:
                 outlets.extend(fresh)
+            del fresh
             print(f"recreated {pylsl.local_clock():.6f}", flush=True)
     tracker.stop()
+    tracker.remove_sink(sink)
+    with lock:
+        outlets.clear()           # the outlets close here, while the stop watch still runs
     if log is not None:
         log.close()
     print(f"published {sent[0]} frames", flush=True)

@@ -108,6 +108,10 @@ class MarkerOutlet:
         self._outlet.push_chunk(values.astype(np.float32), self._map.to_lsl(t).tolist())
         self.pushed += k
 
+    def close(self) -> None:
+        """Take the outlet off the network now (liblsl destroys it), not whenever it is collected."""
+        self._outlet = None
+
     def have_consumers(self) -> bool:
         return bool(self._outlet.have_consumers())
 
