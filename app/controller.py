@@ -21,6 +21,7 @@ session.json keeps, a re-donning, quitting). Everything else is called on the se
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 from handcal.core.errors import InputError
@@ -37,6 +38,9 @@ from handcal.app.services.processing import Processing
 from handcal.app.services.session_store import SessionStore
 from handcal.app.services.take_recorder import TakeRecorder, TrialState
 from handcal.app.services.try_live import LiveOutputs
+
+log = logging.getLogger(__name__)
+SHUTDOWN_WAIT_S = 30.0          # a guard: the live geometry's worker takes 0.15-2 s
 
 
 class WizardController:
@@ -263,7 +267,8 @@ class WizardController:
     # ------------------------------------------------------------ shutdown
     def shutdown(self) -> None:
         """Finish a running recording (files are written; the take is kept as its step's take, marked
-        interrupted), stop the angle stream and both sources."""
+        interrupted), stop the angle stream and both sources (their threads joined), and wait for the live
+        geometry's worker (no thread of this wizard outlives it)."""
         self.shut_down = True                   # quitting asks nothing any more (quit_warning: None)
         try:
             if self.takes.recording:
@@ -271,4 +276,8 @@ class WizardController:
             self.outputs.stop_try_live()
             self.outputs.stop_angle_stream()
         finally:
-            self.devices.stop_all()
+            try:
+                self.devices.stop_all()
+            finally:
+                if not self.live.wait(SHUTDOWN_WAIT_S):
+                    log.warning("the live geometry's worker still runs after %g s", SHUTDOWN_WAIT_S)

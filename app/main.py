@@ -46,6 +46,7 @@ def _quit_after_ms() -> int | None:
 def run_wizard(simulate: bool | None = None, data_root=None, held_poses: bool = False) -> int:
     """Open the calibration wizard; returns 0 when it finished or was quit normally."""
     from PySide6 import QtCore, QtWidgets
+    from handcal.app.gui_gc import collect_on_gui_thread
     from handcal.app.style import apply_style
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if QtWidgets.QApplication.instance() is None:
@@ -53,6 +54,7 @@ def run_wizard(simulate: bool | None = None, data_root=None, held_poses: bool = 
         QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("handcal")
+    collect_on_gui_thread()              # Qt objects in reference cycles die on the GUI thread, between events
     apply_style(app)
     wizard = build_wizard(simulate, data_root, held_poses=held_poses)
     c = wizard.controller

@@ -300,5 +300,6 @@ class CalibrationWizard(QtWidgets.QWizard):
                          warning, "Quit", "Keep working")
 
     def done(self, result):
+        self.processing_page.stop_worker()
         self.controller.shutdown()
         super().done(result)

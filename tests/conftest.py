@@ -1,5 +1,9 @@
-"""Test set-up: Qt offscreen unless a real display is present (xvfb-run gives one)."""
+"""Test set-up: Qt offscreen unless a real display is present (xvfb-run gives one); LSL on 127.0.0.1; Qt
+objects of a test destroyed on the GUI thread at its end (`_qt_garbage_on_the_gui_thread`)."""
 import os
+import sys
+
+import pytest
 
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
@@ -8,3 +12,28 @@ if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
 # liblsl reads LSLAPICFG when it is first used. Forced, so a developer's own config cannot leak tests
 # onto the lab network (test_lsl_config checks that liblsl really read this file).
 os.environ["LSLAPICFG"] = os.path.join(os.path.dirname(os.path.abspath(__file__)), "lsl_loopback.cfg")
+
+
+@pytest.fixture(autouse=True)
+def _qt_garbage_on_the_gui_thread(request):
+    """Tests with a QApplication (qapp, qtbot): Python's cyclic collector runs on the GUI thread only
+    (handcal.app.gui_gc), never in a device or worker thread; after the test (its windows closed by
+    pytest-qt, its fixtures torn down) what it left is destroyed here, on this thread, with no thread of
+    its own left running: the windows' deferred deletes, then the reference cycles (pyqtgraph's menus,
+    3-D items, their OpenGL buffers and timers). Nothing of one test is destroyed during the next."""
+    if not {"qapp", "qtbot"} & set(request.fixturenames):
+        yield
+        gui_gc = sys.modules.get("handcal.app.gui_gc")
+        if gui_gc is not None:
+            gui_gc.collect_due()         # no event loop runs the collector's timer in a test without Qt
+        return
+    request.getfixturevalue("qapp")
+    from PySide6 import QtCore
+
+    from handcal.app.gui_gc import collect_now, collect_on_gui_thread
+    collect_on_gui_thread()
+    yield
+    QtCore.QCoreApplication.sendPostedEvents(None, QtCore.QEvent.Type.DeferredDelete)
+    QtCore.QCoreApplication.processEvents()
+    collect_now()
+

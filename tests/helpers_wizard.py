@@ -30,7 +30,8 @@ def simulator_session(tmp_path_factory, name: str, **kw) -> Path:
 
 def open_wizard(qtbot, qapp, tmp_path, **kw):
     """build_wizard, styled and shown at 1280 x 800, data in tmp_path/data. Defaults: simulated devices,
-    no glove on USB (unless a fake `hid_module` is given), one validation repeat; kw go to build_wizard."""
+    no glove on USB (unless a fake `hid_module` is given), one validation repeat; kw go to build_wizard.
+    Closed at the test's end after `controller.shutdown()`."""
     from handcal.app.main import build_wizard
     from handcal.app.style import apply_style
     apply_style(qapp)
@@ -39,7 +40,9 @@ def open_wizard(qtbot, qapp, tmp_path, **kw):
     kw.setdefault("validation_repeats", 1)
     kw.setdefault("data_root", tmp_path / "data")
     w = build_wizard(**kw)
-    qtbot.addWidget(w)
+    # at the test's end: closing asks nothing, and the devices' and the live geometry's threads are joined
+    # before the window goes (tests/conftest.py then destroys what is left on this thread)
+    qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())
     w.resize(1280, 800)
     w.show()
     return w

@@ -194,6 +194,8 @@ def test_try_it_live_3d_hands_with_a_real_display(calibrated, qtbot, tmp_path):
     _run(c, page, qtbot, 1.0)
 
     def both_drawn():                    # the markers' angles may come a poll later on a busy machine
+        if page.live is None:            # the live view stopped: say why now, not after the hang guard
+            pytest.fail(page.status.text())
         _run(c, page, qtbot, 0.25)
         return all(v.mesh is not None for v in page.hands3d)
     qtbot.waitUntil(both_drawn, timeout=WAIT_MS)

@@ -116,9 +116,15 @@ class ProcessingPage(BasePage):
         self.refresh_complete()
 
     def on_leave(self):
+        self.stop_worker(10000)
+
+    def stop_worker(self, timeout_ms: int = 60_000) -> bool:
+        """Cancel a processing that runs and wait for its thread to end (leaving the page; the wizard
+        closes: a QThread must not be destroyed while it runs); True if none runs any more."""
         if self.running:
             self.worker.cancel()
-            self.worker.wait(10000)
+            self.worker.wait(timeout_ms)
+        return not self.running
 
     def isComplete(self) -> bool:
         p = self.controller.processing.state
