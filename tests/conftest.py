@@ -37,3 +37,23 @@ def _qt_garbage_on_the_gui_thread(request):
     QtCore.QCoreApplication.processEvents()
     collect_now()
 
+
+_hang_watch = None
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """A test running 0.9 x `faulthandler_timeout` (pyproject.toml) gets its native stacks printed
+    (tests/helpers_hang_watch.py) before pytest's faulthandler prints the Python ones and ends the worker."""
+    global _hang_watch
+    if _hang_watch is None:
+        from tests.helpers_hang_watch import HangWatch
+        limit = float(item.config.getini("faulthandler_timeout") or 0.0)
+        _hang_watch = (HangWatch.start(0.9 * limit) if limit > 0 else None) or False
+    if _hang_watch:
+        _hang_watch.test_started(item.nodeid)
+    try:
+        return (yield)
+    finally:
+        if _hang_watch:
+            _hang_watch.test_ended()
