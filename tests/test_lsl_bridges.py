@@ -121,7 +121,13 @@ def test_a_stream_whose_nominal_rate_is_wrong_is_read_at_the_rate_it_arrives(bri
 def test_listing_says_which_streams_are_usable_and_why_not(bridges):
     v = bridges("vicon")
     p = bridges("phasespace", "--default-names")
-    recs = {r.source_id: r for r in list_marker_streams(timeout=1.0, include_unusable=True)}
+    wanted = {f"vicon_segments_{v.sid}", f"vicon_markers_{v.sid}", p.sid}
+    recs = {}
+
+    def all_listed():                    # a busy machine may answer a search late: searched again
+        recs.update({r.source_id: r for r in list_marker_streams(timeout=1.0, include_unusable=True)})
+        return wanted <= set(recs)
+    _wait(all_listed, "the bridges' streams listed")
     seg = recs[f"vicon_segments_{v.sid}"]
     assert seg.name == "ViconSegments" and seg.problem and not seg.marker_labels
     assert "no marker positions" in seg.problem and "rigid bodies or segments" in seg.problem
@@ -129,8 +135,13 @@ def test_listing_says_which_streams_are_usable_and_why_not(bridges):
     assert mk.problem == "" and mk.unit == "mm" and mk.channel_format == "double64" and len(mk.marker_labels) == 21
     ps = recs[p.sid]
     assert ps.default_names and ps.marker_labels[:2] == ("Marker0", "Marker1") and DEFAULT_NAMES_NOTE in ps.notes
-    usable = {r.source_id for r in list_marker_streams(timeout=1.0)}
-    assert f"vicon_segments_{v.sid}" not in usable and p.sid in usable
+    usable = set()
+
+    def phasespace_listed():
+        usable.update(r.source_id for r in list_marker_streams(timeout=1.0))
+        return p.sid in usable
+    _wait(phasespace_listed, "the PhaseSpace stream listed as usable")
+    assert f"vicon_segments_{v.sid}" not in usable
 
 
 def test_a_dropped_outlet_is_found_again_and_the_gap_is_said(bridges):

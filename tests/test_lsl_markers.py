@@ -46,19 +46,32 @@ def outlet_cm():
     del outlet
 
 
+def _listed(source_id, **kw):
+    """The records of `source_id` in list_marker_streams(**kw), once it lists any (a busy machine may
+    answer a search late: searched again until the hang guard)."""
+    found = []
+
+    def listed():
+        found[:] = [r for r in list_marker_streams(**kw) if r.source_id == source_id]
+        return bool(found)
+    _wait(listed, f"stream {source_id} listed")
+    return found
+
+
 def test_list_marker_streams_describes_the_stream_and_skips_event_streams(outlet_cm):
     sid, _ = outlet_cm
-    events = pylsl.StreamOutlet(pylsl.StreamInfo("handcal test events", "Markers", 1, 0, "string", _sid("ev")))
-    recs = [r for r in list_marker_streams(timeout=1.0) if r.source_id == sid]
+    ev_sid = _sid("ev")
+    events = pylsl.StreamOutlet(pylsl.StreamInfo("handcal test events", "Markers", 1, 0, "string", ev_sid))
+    recs = _listed(sid, timeout=1.0)
     assert len(recs) == 1
     r = recs[0]
     assert (r.name, r.type, r.channel_count, r.rate_hz, r.channel_format) == (f"handcal test markers {sid[-8:]}",
                                                                                "MoCap", 9, 100.0, "float32")
     assert r.host == socket.gethostname() and r.marker_labels == ("hand_top", "TIP2", "pillow")
     assert r.unit == "centimeters" and r.problem == "" and "3 markers / 9 channels, 100 Hz" in r.label
-    assert not [x for x in list_marker_streams(timeout=0.5) if x.name == "handcal test events"]
-    every = {x.name: x for x in list_marker_streams(timeout=0.5, include_unusable=True)}
-    assert "string channels" in every["handcal test events"].problem
+    (ev,) = _listed(ev_sid, timeout=0.5, include_unusable=True)
+    assert ev.name == "handcal test events" and "string channels" in ev.problem
+    assert not [x for x in list_marker_streams(timeout=0.5) if x.source_id == ev_sid]
     del events
 
 
@@ -224,7 +237,7 @@ def test_a_stream_without_nominal_rate_gets_its_rate_measured_from_the_stamps():
     th = threading.Thread(target=pusher, daemon=True)
     th.start()
     try:
-        rec = next(r for r in list_marker_streams(timeout=1.0) if r.source_id == sid)
+        (rec,) = _listed(sid, timeout=1.0)
         assert rec.rate_hz == 0.0 and "irregular rate" in rec.label
         src = LslMarkerSource(stream=rec, timeout=HANG)
         assert src.rate_hz == pytest.approx(120.0, rel=1e-6) and src.names == ("CAP",)
