@@ -4,8 +4,6 @@ wherever the bridge said a marker was lost (NaN, 0/0/0, _Conf -1 with the last p
 Valid 0); non-position channels and repeated names set aside and said; the rate the samples arrive at;
 a dropped and re-made outlet found again with the gap said."""
 import os
-import subprocess
-import sys
 import time
 import uuid
 
@@ -16,7 +14,7 @@ pylsl = pytest.importorskip("pylsl")
 
 from handcal.devices.live.lsl_markers import DEFAULT_NAMES_NOTE, LslMarkerSource, list_marker_streams  # noqa: E402
 from handcal.hand_model.marker_labels import SPEC_LABELS  # noqa: E402
-from tests.helpers_lsl import ROOT  # noqa: E402
+from tests.helpers_lsl import FakeTracker  # noqa: E402
 
 HANG = 60.0
 
@@ -29,15 +27,13 @@ def _wait(cond, what, timeout=HANG):
         time.sleep(0.01)
 
 
-class Bridge:
+class Bridge(FakeTracker):
+    """A fake vendor bridge in a child process, logging what it meant; ended for certain by `close()`."""
+
     def __init__(self, tmp_path, bridge, *args):
         self.sid = f"handcal-test-{bridge}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self.log = tmp_path / f"{bridge}.bin"
-        self.proc = subprocess.Popen([sys.executable, "-m", "handcal.devices.live.lsl_fake_tracker", "--bridge", bridge,
-                                      "--source-id", self.sid, "--log", str(self.log), *args],
-                                     cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.proc.stdout.readline()
-        assert line.strip() == f"ready {self.sid}", self.proc.stderr.read() if self.proc.poll() is not None else line
+        super().__init__(self.sid, "--bridge", bridge, "--log", str(self.log), *args, ready_s=HANG)
 
     def sent(self, n_markers=21):
         rows = np.frombuffer(self.log.read_bytes(), dtype="<f8")
@@ -46,8 +42,7 @@ class Bridge:
         return rows[:, 0], rows[:, 1:].reshape(-1, n_markers, 3)
 
     def close(self):
-        self.proc.terminate()
-        self.proc.wait(HANG)
+        self.stop()
 
 
 @pytest.fixture
@@ -126,7 +121,13 @@ def test_a_stream_whose_nominal_rate_is_wrong_is_read_at_the_rate_it_arrives(bri
 def test_listing_says_which_streams_are_usable_and_why_not(bridges):
     v = bridges("vicon")
     p = bridges("phasespace", "--default-names")
-    recs = {r.source_id: r for r in list_marker_streams(timeout=1.0, include_unusable=True)}
+    wanted = {f"vicon_segments_{v.sid}", f"vicon_markers_{v.sid}", p.sid}
+    recs = {}
+
+    def all_listed():                    # a busy machine may answer a search late: searched again
+        recs.update({r.source_id: r for r in list_marker_streams(timeout=1.0, include_unusable=True)})
+        return wanted <= set(recs)
+    _wait(all_listed, "the bridges' streams listed")
     seg = recs[f"vicon_segments_{v.sid}"]
     assert seg.name == "ViconSegments" and seg.problem and not seg.marker_labels
     assert "no marker positions" in seg.problem and "rigid bodies or segments" in seg.problem
@@ -134,8 +135,13 @@ def test_listing_says_which_streams_are_usable_and_why_not(bridges):
     assert mk.problem == "" and mk.unit == "mm" and mk.channel_format == "double64" and len(mk.marker_labels) == 21
     ps = recs[p.sid]
     assert ps.default_names and ps.marker_labels[:2] == ("Marker0", "Marker1") and DEFAULT_NAMES_NOTE in ps.notes
-    usable = {r.source_id for r in list_marker_streams(timeout=1.0)}
-    assert f"vicon_segments_{v.sid}" not in usable and p.sid in usable
+    usable = set()
+
+    def phasespace_listed():
+        usable.update(r.source_id for r in list_marker_streams(timeout=1.0))
+        return p.sid in usable
+    _wait(phasespace_listed, "the PhaseSpace stream listed as usable")
+    assert f"vicon_segments_{v.sid}" not in usable
 
 
 def test_a_dropped_outlet_is_found_again_and_the_gap_is_said(bridges):
@@ -144,8 +150,8 @@ def test_a_dropped_outlet_is_found_again_and_the_gap_is_said(bridges):
     src.start()
     try:
         assert src.wait_connected(HANG)
-        assert b.proc.stdout.readline().strip() == "dropped"
-        recreated = float(b.proc.stdout.readline().split()[1])
+        assert b.readline(HANG).strip() == "dropped"
+        recreated = float(b.readline(HANG).split()[1])
         _wait(lambda: src.newest_time is not None and src.newest_time > recreated + 0.5, "samples from the new outlet")
         t, pts = src.buffer.latest(src.buffer.seq)
     finally:
