@@ -1,6 +1,7 @@
 """Test set-up: Qt offscreen unless a real display is present (xvfb-run gives one); LSL on 127.0.0.1; the
 Qt objects a test left destroyed on the GUI thread after it (`_destroy_what_the_test_left`); the stacks
 of a hung test printed (`pytest_runtest_protocol`)."""
+import gc
 import os
 import sys
 
@@ -28,7 +29,18 @@ def _qt_garbage_on_the_gui_thread(request):
         request.getfixturevalue("qapp")
         from handcal.app.gui_gc import collect_on_gui_thread
         collect_on_gui_thread()
-    yield
+        yield
+    elif not gc.isenabled():
+        # a test without Qt after one with it: the Qt test's leftovers were destroyed after it, this one
+        # makes no Qt object, and no event loop would run the collector's timer: the automatic collector
+        # runs during it (a long numerical test's cycles are not kept until the end)
+        gc.enable()
+        try:
+            yield
+        finally:
+            gc.disable()
+    else:
+        yield
 
 
 def _destroy_what_the_test_left(item) -> None:
