@@ -124,18 +124,23 @@ def test_session_best_angles_keep_the_reference_nan_contract(sim):
             assert np.nanmax(np.abs(tab.values - ref[name].values)) > 0.0     # it did refit
 
 
-def test_the_coupling_prior_carries_dip_where_the_distal_markers_drift():
-    from handcal.hand_model.coupling import DipCoupling
-
-    t, _, phi, drift = _take(seed=4, drift_mm=1.5)
-    # DIP follows the coupling 0.7 x PIP (+ 1.5 deg of its own), the drift as before
-    rng = np.random.default_rng(40)
+def _coupled_take(seed: int, noise_seed: int):
+    """A take of `_take` (drift 1.5 mm) whose DIP follows the coupling 0.7 x PIP (+ 1.5 deg of its own), its
+    markers with 0.1 mm noise: (t (N,) s, true phi (N,3) rad, markers (N,3,2) mm, per-frame angles (N,3) rad)."""
+    t, _, phi, drift = _take(seed=seed, drift_mm=1.5)
+    rng = np.random.default_rng(noise_seed)
     phi[:, 2] = 0.7 * phi[:, 1] + np.deg2rad(1.5) * np.sin(2 * np.pi * 0.3 * t + rng.uniform(0, 6))
     g = np.tile(G, (t.size, 1))
     g[:, list(OFFSET_INDEX)] += drift
     _, _, m1, m2, m3 = chain_points(g, phi)
     x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.1, (t.size, 3, 2))
-    ref = solve_angles(G, x)
+    return t, phi, x, solve_angles(G, x)
+
+
+def test_the_coupling_prior_carries_dip_where_the_distal_markers_drift():
+    from handcal.hand_model.coupling import DipCoupling
+
+    t, phi, x, ref = _coupled_take(seed=4, noise_seed=40)
     free = DriftChainFit().fit(G, x, t, ref)
     coupled = DriftChainFit().fit(G, x, t, ref, coupling=(DipCoupling.proportional(0.7), 0.0, 0.0, np.deg2rad(2.0)))
     e_ref, e_free, e_c = (_rms_deg(p, phi)[2] for p in (ref, free.phi_, coupled.phi_))
@@ -234,14 +239,7 @@ def test_more_iterations_never_raise_the_objective(sim):
 def test_a_coupling_curve_off_by_its_gain_is_refitted_from_the_dips_fast_changes():
     from handcal.hand_model.coupling import DipCoupling
 
-    t, _, phi, drift = _take(seed=5, drift_mm=1.5)
-    rng = np.random.default_rng(45)
-    phi[:, 2] = 0.7 * phi[:, 1] + np.deg2rad(1.5) * np.sin(2 * np.pi * 0.3 * t + rng.uniform(0, 6))
-    g = np.tile(G, (t.size, 1))
-    g[:, list(OFFSET_INDEX)] += drift
-    _, _, m1, m2, m3 = chain_points(g, phi)
-    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.1, (t.size, 3, 2))
-    ref = solve_angles(G, x)
+    t, phi, x, ref = _coupled_take(seed=5, noise_seed=45)
     # the session's curve reads the DIP at 0.55 x PIP where it is 0.7 x PIP (a reference DIP whose changes read
     # 0.79 of the truth's): with its gain fixed the prior pulls DIP off; refitted, the fast changes set it
     low = (DipCoupling.proportional(0.55), 0.0, 0.0, np.deg2rad(2.0))
