@@ -437,14 +437,15 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     ik_vs_ref = compare([(angles["ik"][n], angles["reference"][n]) for n in valid_trials
                          if n in angles["ik"]]) if valid_trials else {}
     t3 = table3(ik_vs_ref)
-    by_angle = {**{gcal.sensors[s].angle: st for s, st in gval.items()}, **dval}
-    t4 = table4(by_angle, against.get("fingers", "reference"))
+    def by_angle(v):
+        """{angle column: DiffStats} of a validator's {sensor or inferred DIP column: DiffStats}."""
+        return {(gcal.sensors[k].angle if k in gcal.sensors else k): st for k, st in v.items()}
+
+    t4 = table4(by_angle(validation[REFERENCE]), against.get("fingers", "reference"))
     shown = [("table2", t2), ("table3", t3), ("table4", t4), ("coupling", coupling_table(pers.coupling, dval))]
     if validated_against != REFERENCE:
-        shown.append(("validators", validators_table(
-            {m: {**{gcal.sensors[s].angle: st for s, st in v.items() if s in gcal.sensors},
-                 **{c: st for c, st in v.items() if c.endswith("_dip_fe")}} for m, v in validation.items()},
-            validated_against)))
+        shown.append(("validators", validators_table({m: by_angle(v) for m, v in validation.items()},
+                                                     validated_against)))
     if options.compare_methods and val_pairs:
         # the paper's Table 4 side: the same glove calibrated against the other finger angles
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
