@@ -50,7 +50,30 @@ VARIANTS = {"ip": ((2,), {}),
             "ip, drift 0.3, level": ((2,), {"drift_sd_mm": 0.3}, "level"),
             "ip, drift 0.2, level": ((2,), {"drift_sd_mm": 0.2}, "level"),
             "mcp+ip, drift 0.2, level": ((1, 2), {"drift_sd_mm": 0.2}, "level"),
-            "mcp+ip, level": ((1, 2), {}, "level")}
+            "mcp+ip, level": ((1, 2), {}, "level"),
+            # oracles (the simulator's truth, here only): each take's level of the IP the truth's, the changes
+            # within the take the reference method's or the joint fit's: what is left once the level is known
+            "reference, true level": (None, {}, "true level"),
+            "ip, drift 0.1, true level": ((2,), {"drift_sd_mm": 0.1}, "true level"),
+            "ip, true level": ((2,), {}, "true level")}
+
+
+def _true_level(tables: dict, folder: Path) -> dict:
+    """tables with each take's thumb IP moved by its mean difference to the simulator's truth (an oracle)."""
+    import dataclasses
+
+    from _common import read_angle_csv
+
+    out = {}
+    for name, t in tables.items():
+        v = t.values.copy()
+        i = t.columns.index("thumb_ip_fe")
+        tt, tr = read_angle_csv(Path(str(folder) + ".truth") / f"{name}.angles.csv")
+        d = v[:, i] - np.interp(t.time_s, tt, tr["thumb_ip_fe"], left=np.nan, right=np.nan)
+        if np.isfinite(d).any():
+            v[:, i] -= np.nanmean(d)
+        out[name] = dataclasses.replace(t, values=v)
+    return out
 
 
 def _level(best: dict, ref: dict, refit) -> dict:
@@ -86,10 +109,13 @@ def _one(job):
     for v in variants:
         refit, kw = VARIANTS[v][:2]
         t0 = time.perf_counter()
-        best = session_best_angles(s, pers, ref, digits=("thumb",), refit=refit, fit=DriftChainFit(**kw),
-                                   session_gain=False)
+        best = ref if refit is None else session_best_angles(s, pers, ref, digits=("thumb",), refit=refit,
+                                                            fit=DriftChainFit(**kw), session_gain=False,
+                                                            thumb_refit=None)
         if VARIANTS[v][2:] == ("level",):
             best = _level(best, ref, refit)
+        if VARIANTS[v][2:] == ("true level",):
+            best = _true_level(best, folder)
         secs[v] = time.perf_counter() - t0
         res[v] = _errors(best, folder)
     return (seed, hand, level), res, secs

@@ -276,3 +276,76 @@ def test_the_session_gain_combines_the_takes_by_what_each_saw():
     assert g[a] == pytest.approx(1.1) and g[h] == pytest.approx(0.9)
     c = _ScaledCurve(DipCoupling.proportional(0.5), 1.2)
     assert c(np.array([1.0]))[0] == pytest.approx(0.6) and c.slope(np.array([0.3]))[0] == pytest.approx(0.6)
+
+
+GT = np.array([46.0, 32.0, 0.0, 8.0, 0.5, 0.0, 7.0, 0.5, 18.0, 6.0, 0.0, 0.0])     # a thumb's planar chain
+
+
+def _thumb_take(seed: int):
+    """A thumb flexing its MCP and IP (0.3, 0.45 Hz) whose MCP1, IP1 and TIP1 drift slowly (0.01-0.12 Hz, 0.5 mm
+    RMS per component, in each marker's segment frame), 0.2 mm noise: (t, true phi, markers, per-frame angles)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(RATE * SECONDS)) / RATE
+    phi = np.stack([0.2 * np.sin(2 * np.pi * 0.2 * t) + 0.3, 0.5 * (1 - np.cos(2 * np.pi * 0.3 * t)),
+                    0.6 * (1 - np.cos(2 * np.pi * 0.45 * t + 0.7))], 1)
+    drift = np.zeros((t.size, 6))
+    for j in range(6):
+        for f in rng.uniform(0.01, 0.12, 3):
+            drift[:, j] += 0.5 * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    g = np.tile(GT, (t.size, 1))
+    g[:, list(OFFSET_INDEX)] += drift
+    _, _, m1, m2, m3 = chain_points(g, phi)
+    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.2, (t.size, 3, 2))
+    return t, phi, x, solve_angles(GT, x)
+
+
+def test_the_thumbs_ip_refitted_over_the_take_keeps_the_per_frame_level():
+    """The thumb's IP refitted as `best` refits it (the drift's prior THUMB_DRIFT_SD_MM, the take's level the
+    per-frame reading's): the drift's changes within the take are taken out of the IP, its mean over the take
+    is the per-frame reading's, and the thumb's other angles are left as they were."""
+    from handcal.calibration.angles.best_angles import THUMB_REFIT, thumb_fit_of, thumb_level
+
+    for seed in range(4):
+        t, phi, x, ref = _thumb_take(seed)
+        f = thumb_fit_of(DriftChainFit()).fit(GT, x, t, ref)
+        ip = thumb_level(f.phi_, ref, f.frames_, THUMB_REFIT)
+        # measured: IP per-frame 3.40 / 2.47 / 3.12 / 3.14 deg, refitted 1.77 / 1.82 / 1.87 / 2.42
+        assert _rms_deg(ip, phi)[2] < 0.8 * _rms_deg(ref, phi)[2], seed
+        assert np.mean(ip[:, 2] - ref[:, 2]) == pytest.approx(0.0, abs=1e-12)
+        np.testing.assert_array_equal(ip[:, :2], f.phi_[:, :2])
+    # no complete frame: nothing moved
+    np.testing.assert_array_equal(thumb_level(f.phi_, ref, np.zeros(len(t), bool), THUMB_REFIT), f.phi_)
+
+
+def test_best_refits_the_thumbs_ip_only_and_says_where_it_cannot(sim):
+    """`best` gives the thumb's IP from the joint fit (before 2026-12-24 every thumb column was the reference
+    method's); its CMC and MCP stay the reference method's, and a take without the thumb's three markers keeps
+    the reference thumb, with a warning line."""
+    from handcal.calibration.angles.best_angles import session_best_angles
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.core.notices import Warnings
+
+    session, pers = sim
+    names = [t.name for t in session.trials if t.markers and t.kind in ("static", "thumb_mcp_ip_fe", "flexion")]
+    ref = trial_angles(session, "reference", trials=names, personalised=pers)
+    w = Warnings()
+    best = session_best_angles(session, pers, ref, warnings=w)
+    for name, tab in best.items():
+        k = {c: tab.columns.index(c) for c in ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe", "thumb_ip_fe")}
+        for c in ("thumb_cmc_fe", "thumb_cmc_abad", "thumb_mcp_fe"):
+            np.testing.assert_allclose(tab.values[:, k[c]], ref[name].values[:, k[c]], atol=1e-9, err_msg=c)
+        if not name.startswith("static"):
+            assert np.nanmax(np.abs(tab.values[:, k["thumb_ip_fe"]] - ref[name].values[:, k["thumb_ip_fe"]])) > 0.1
+    assert not any("thumb is not refitted" in n.message for n in w.warnings)
+    import dataclasses
+
+    from handcal.devices.files.session_io import load_trial_markers
+
+    name = [n for n in names if not n.startswith("static")][0]
+    m = load_trial_markers(session, session.trial(name))
+    pts = m.points.copy()
+    pts[:, m.index("TIP1")] = np.nan
+    w2 = Warnings()
+    session_best_angles(session, pers, {name: ref[name]}, markers={name: dataclasses.replace(m, points=pts)},
+                        warnings=w2)
+    assert any(n.message.startswith(f"best: the thumb is not refitted in {name}") for n in w2.warnings)

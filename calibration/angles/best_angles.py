@@ -6,6 +6,7 @@ estimated over the take (issue 24, point 2).
                use_coupling=False) -> AngleTable (degrees)
     best_tracks(markers, personalised, digits=DIGITS, fit=None, ...) -> ({digit: DigitTrack}, {digit: DriftChainFit}, pts)
     unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> {finger: why} the fingers without a prior
+    thumb_level(phi_fit, phi_frame, used, refit) -> (N,3) the thumb's refitted angles at the per-frame level
 
 Every frame is read as `handcal.calibration.angles.reference` reads it (markers in the hand frame, each digit's
 flexion plane from its markers, the personalised planar chain of `handcal.calibration.personalised.joint_centres`:
@@ -18,7 +19,8 @@ for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-
 pass, then every take again with it); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
 reference method's PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
 the thumb's CMC angles follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
-refits the fingers' PIP and DIP only (`DEFAULT_DIGITS`, `DEFAULT_REFIT`: docs/benchmarks.md).
+refits the fingers' PIP and DIP (`DEFAULT_REFIT`) and the thumb's IP (`THUMB_REFIT`: a tighter drift prior, and each
+take's level of the IP the per-frame reading's, `thumb_level`; docs/benchmarks.md).
 The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
 the refit never gives an angle to a frame the reference method had none for.
 """
@@ -34,10 +36,15 @@ from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_
 
 DIGITS = tuple(FINGERS) + ("thumb",)
 # what the method refits by default (docs/benchmarks.md, "The joint fit over time"): the fingers' PIP and DIP;
-# their MCP f-e and the thumb keep the per-frame reading (refitted, the noisy level's MCP f-e read 0.2-0.4 deg
-# worse and the thumb chain far worse)
-DEFAULT_DIGITS = tuple(FINGERS)
+# their MCP f-e keeps the per-frame reading (refitted, the noisy level's MCP f-e read 0.2-0.4 deg worse)
+DEFAULT_DIGITS = DIGITS
 DEFAULT_REFIT = (1, 2)
+# the thumb (docs/benchmarks.md, "The thumb in best"): its IP alone, the drift's prior THUMB_DRIFT_SD_MM, and each
+# take's level of the IP the per-frame reading's (`thumb_level`); its CMC and MCP stay the reference method's.
+# Refitted freely the take's level trades with the drift spline and the take's constants (no coupling fixes the
+# thumb's gauge): the IP read 4.4 -> 22.5 deg
+THUMB_REFIT = (2,)
+THUMB_DRIFT_SD_MM = 0.1
 
 
 COUPLING_SD_FLOOR_DEG = 1.0     # the coupling prior's SD is the coupling's cross-validated RMS, at least this
@@ -123,14 +130,28 @@ def gain_key(personalised, finger: str, kind: str | None) -> tuple:
     return (finger, "held" if held else "free")
 
 
+def thumb_level(phi_fit: np.ndarray, phi_frame: np.ndarray, used: np.ndarray, refit) -> np.ndarray:
+    """(N,3) rad the refitted thumb chain's angles with each refitted angle moved, over the take, by its mean
+    difference to the per-frame reading's (over the `used` frames): the take's level the per-frame reading's,
+    the changes within the take the joint fit's. Nothing in a thumb take fixes the level of the drift against
+    the angle's (the fingers' coupling does it for them)."""
+    out = phi_fit.copy()
+    if used.any():
+        for j in refit:
+            out[:, j] -= np.mean(phi_fit[used, j] - phi_frame[used, j])
+    return out
+
+
 def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2), zero=None, kind=None,
-                use_coupling: bool = False, gains: dict | None = None):
+                use_coupling: bool = False, gains: dict | None = None, thumb_refit=None, thumb_fit=None):
     """({digit: DigitTrack}, {digit: fitted DriftChainFit}, points) of one trial (right-hand MarkerData).
     fit: a DriftChainFit to copy the settings of (default DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD));
     refit: which of the chain's angles (0 proximal segment, 1 joint 1, 2 joint 2) the joint fit gives, the
     others the per-frame fit's; use_coupling: the fingers' DIP-PIP coupling as a prior (`coupling_prior`;
     needs `zero`, and the trial's kind); gains: {gain_key: k} the coupling curves' gains, fixed (not refitted
-    in the take: `session_gains`)."""
+    in the take: `session_gains`). thumb_refit, thumb_fit: the thumb's own (None: `refit`, `fit`, as the
+    fingers'); with thumb_refit given the thumb's refitted angles keep the per-frame reading's level over the
+    take (`thumb_level`)."""
     from handcal.calibration.cor.planar import PlanarJointFit
     from handcal.calibration.personalised.joint_centres import digit_inputs, digit_track, digit_tracks
 
@@ -150,7 +171,8 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
         cp = coupling_prior(personalised, d, zero, kind) if use_coupling and d != "thumb" else None
         if use_coupling and d != "thumb" and cp is None:
             continue                    # no measured coupling: the per-frame chain's angles (`unrefitted`)
-        settings = proto.settings()
+        own = d == "thumb" and thumb_refit is not None
+        settings = (thumb_fit or proto).settings() if d == "thumb" else proto.settings()
         if cp is not None and gains is not None and gain_key(personalised, d, kind) in gains:
             cp = (_ScaledCurve(cp[0], gains[gain_key(personalised, d, kind)]),) + cp[1:]
             settings["coupling_gain_sd"] = None
@@ -159,22 +181,42 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
         labs = FINGER_LABELS[d][1:] if d != "thumb" else THUMB_LABELS[1:]
         est = tr.estimated if tr.estimated is not None else np.zeros(markers.n_frames, bool)
         phi = tr.phi.copy()
-        phi[:, list(refit)] = f.phi_[:, list(refit)]
+        which = list(thumb_refit if own else refit)
+        fitted = thumb_level(f.phi_, tr.phi, f.frames_, which) if own else f.phi_
+        phi[:, which] = fitted[:, which]
         tracks[d] = digit_track(base, pfit.params_, phi, axis, ref, labs, est)
     return tracks, fits, pts
 
 
 def best_trial(markers, personalised, static: dict, modes=None, digits=DIGITS, fit=None,
-               refit=(0, 1, 2), kind=None, use_coupling: bool = False, gains: dict | None = None) -> AngleTable:
+               refit=(0, 1, 2), kind=None, use_coupling: bool = False, gains: dict | None = None,
+               thumb_refit=None, thumb_fit=None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData), relative to `static`
-    (`handcal.calibration.angles.reference.static_reference`); gains: as `best_tracks`."""
-    tracks, _, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling, gains)
-    return angles_of_tracks(tracks, pts, markers, personalised, static, modes)
+    (`handcal.calibration.angles.reference.static_reference`); gains, thumb_refit, thumb_fit: as `best_tracks`."""
+    return _best_trial(markers, personalised, static, modes, digits, fit, refit, kind, use_coupling, gains,
+                       thumb_refit, thumb_fit)[0]
+
+
+def _best_trial(markers, personalised, static, modes, digits, fit, refit, kind, use_coupling, gains,
+                thumb_refit, thumb_fit):
+    """(AngleTable, {digit: DriftChainFit}) of `best_trial`."""
+    tracks, fits, pts = best_tracks(markers, personalised, digits, fit, refit, static, kind, use_coupling, gains,
+                                    thumb_refit, thumb_fit)
+    return angles_of_tracks(tracks, pts, markers, personalised, static, modes), fits
+
+
+def thumb_fit_of(proto: DriftChainFit) -> DriftChainFit:
+    """The thumb's DriftChainFit: `proto`'s settings with the drift's prior THUMB_DRIFT_SD_MM and no coupling gain."""
+    return DriftChainFit(**{**proto.settings(), "drift_sd_mm": THUMB_DRIFT_SD_MM, "coupling_gain_sd": None})
+
+
+MIN_THUMB_FRAMES = 10       # DriftChainFit refits nothing with fewer complete frames
 
 
 def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,
                         digits=DEFAULT_DIGITS, fit=None, refit=DEFAULT_REFIT, warnings=None,
-                        use_coupling: bool = True, session_gain: bool = True) -> dict:
+                        use_coupling: bool = True, session_gain: bool = True, thumb_refit=THUMB_REFIT,
+                        thumb_fit=None) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
     applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
@@ -182,7 +224,10 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     named "best"); on joint centres (no skin) the reference tables are returned as they are.
     markers: optional {trial name: MarkerData} already read (right or left hand, as the files hold them).
     session_gain: the coupling curves' gains are the session's (`session_gains` of a first pass over the
-    trials, each refitting its own), each trial then fitted with them fixed; False: each trial's own."""
+    trials, each refitting its own), each trial then fitted with them fixed; False: each trial's own.
+    thumb_refit: the thumb's refitted chain angles (THUMB_REFIT, its IP; None: `refit`, and the thumb's level
+    refitted too), thumb_fit: its DriftChainFit (default `thumb_fit_of(fit)`); a take whose thumb has fewer than
+    MIN_THUMB_FRAMES complete frames keeps the reference method's thumb, with a warning line."""
     import dataclasses
 
     from handcal.calibration.angles.determinacy import digit_modes
@@ -215,17 +260,24 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     proto = fit or DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD)
     if use_coupling and session_gain and proto.coupling_gain_sd is not None:
         takes = []
+        fingers = tuple(d for d in digits if d != "thumb")
         for name in reference:
             tr = session.trial(name)
-            _, fits, _ = best_tracks(right(load(tr)), personalised, digits, proto, refit, zero, tr.kind, True)
+            _, fits, _ = best_tracks(right(load(tr)), personalised, fingers, proto, refit, zero, tr.kind, True)
             takes += [(gain_key(personalised, d, tr.kind), f.coupling_gain_, f.coupling_gain_post_sd_)
                       for d, f in fits.items() if d != "thumb"]
         gains = session_gains(takes, proto.coupling_gain_sd)
-    out = {}
+    tfit = thumb_fit or (thumb_fit_of(proto) if thumb_refit is not None else None)
+    out, thin = {}, []
     for name, ref in reference.items():
         tr = session.trial(name)
-        table = best_trial(right(load(tr)), personalised, zero, modes, digits, proto, refit, tr.kind, use_coupling,
-                           gains)
+        table, fits = _best_trial(right(load(tr)), personalised, zero, modes, digits, proto, refit, tr.kind,
+                                  use_coupling, gains, thumb_refit, tfit)
+        if "thumb" in digits and ("thumb" not in fits or fits["thumb"].frames_.sum() < MIN_THUMB_FRAMES):
+            thin.append(name)
         values = np.where(np.isfinite(ref.values), table.values, np.nan)
         out[name] = flag_angles(dataclasses.replace(ref, values=values, flags=None), name, warnings, "best")
+    if thin:
+        sink(warnings).warn(f"best: the thumb is not refitted in {', '.join(thin)} (fewer than {MIN_THUMB_FRAMES} "
+                            "frames with MCP1, IP1 and TIP1): its angles there are the reference method's")
     return out
