@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Callable, Mapping
 import numpy as np
 
 from handcal.calibration.angles.methods import BEST, CALIBRATION_METHODS, GROUPS, REFERENCE, VALIDATION_METHODS
+from handcal.calibration.checks.validator import validated_line
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
 from handcal.core.errors import InputError
@@ -472,16 +473,6 @@ def process_session(session_folder, options: ProcessOptions | None = None,
                          tables=tables, lag_s=lag_s, skipped=tuple(skipped), sensor_plots=plots, angles=angles,
                          personalised=pers, warnings=warnings, validation=validation,
                          validated_against=validated_against)
-
-
-def validated_line(validated_against: str) -> str:
-    """The CLI's line saying what the verdict's validation figures are against."""
-    from handcal.calibration.vocabulary import method_name
-
-    if validated_against == REFERENCE:
-        return "validation: the verdict judges the glove against the reference angles (Table 4, calibration.json)"
-    return (f"validation: the verdict judges the glove against the {method_name(validated_against)} (the validation "
-            "table above); Table 4 and calibration.json: against the reference angles")
 
 
 def write_outputs(result: ProcessResult, out_dir) -> tuple[Path, Path]:

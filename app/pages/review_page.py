@@ -23,6 +23,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.pages.base import BasePage
 from handcal.app.style import BoundedScrollArea, set_state_label, text_label
+from handcal.calibration.checks.validator import validated_short
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, error_axis, method_name,
                                             plain_words, sign_convention, validator_words)
@@ -259,8 +260,8 @@ class ReviewPage(BasePage):
         notes = [self._show_lag(r)]
         if self._verdict is not None:
             v = self._verdict
-            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.headline or v.summary} (validated "
-                            f"against the {method_name(v.validated_against)})", f"verdict_{v.colour}")
+            set_state_label(self.verdict, f"{VERDICT_WORDS[v.colour]}: {v.headline or v.summary} "
+                            f"({validated_short(v.validated_against)})", f"verdict_{v.colour}")
             self.verdict.setToolTip(v.validated_words)
             notes.insert(0, " ".join(v.notes) if v.headline else "")
         self.verdict_notes.setText("\n".join(n for n in notes if n))

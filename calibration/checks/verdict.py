@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handcal.calibration.checks.validator import validated_against
 from handcal.calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, join_names, movement_name, sensor_name
 from handcal.core.errors import InputError
 from handcal.devices.glove_5dt import SENSOR_TARGET
@@ -158,10 +159,10 @@ class ReviewVerdict:
 
     @property
     def validated_words(self) -> str:
-        """'Validated against the best angles the session supports (...)': what the figures are against."""
-        from handcal.calibration.vocabulary import validator_words
+        """'Validated against the best angles the session supports (...).': what the figures are against."""
+        from handcal.calibration.checks.validator import validated_words
 
-        return f"Validated against {validator_words(self.validated_against)}."
+        return validated_words(self.validated_against)
 
     def sensor(self, name: str) -> SensorVerdict:
         for s in self.sensors:
@@ -291,13 +292,6 @@ def _sensor_verdicts(result) -> list:
                                  entry["model"]["type"], (lo, hi), vrange, share, by, hook,
                                  feeding_movement(angle), validated_against(result)))
     return out
-
-
-def validated_against(result) -> str:
-    """The validator the verdict judges by: the result's `validated_against` when it holds figures for it,
-    else "reference" (the calibration file's `validation`)."""
-    v = result.validated_against
-    return v if result.validation.get(v) else "reference"
 
 
 def _validation_of(result, sensor, entry) -> dict:

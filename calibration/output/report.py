@@ -7,10 +7,11 @@ import numpy as np
 
 from handcal.calibration.output.svg_plot import plot_svg
 from handcal.core.errors import InputError
+from handcal.calibration.checks.validator import validated_against, validated_sentence
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words,
                                             error_axis, model_name, plain_words, sensor_name, sensor_short,
-                                            sign_convention, validator_words)
+                                            sign_convention)
 
 REPORT_CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
@@ -145,17 +146,6 @@ def _coupling_cards(result) -> str:
     return f"<div class='grid'>{''.join(cards)}</div>" if cards else ""
 
 
-def _validated_sentence(result) -> str:
-    """Against what the glove was validated: the verdict's validator, and the reference beside it."""
-    from handcal.calibration.checks.verdict import validated_against
-
-    by = validated_against(result)
-    if by == "reference":
-        return (f"Validated against {validator_words('reference')}: the verdict, Table 4 and calibration.json.")
-    return (f"Validated against {validator_words(by)}: the verdict and the validation table; against "
-            f"{validator_words('reference')} beside it: Table 4 and calibration.json.")
-
-
 def _both_errors_note(result) -> str:
     """' The error plots: reference − glove (grey) and best − glove (blue, the verdict's).' or ''."""
     if not any("valid_best_error" in p for p in result.sensor_plots.values()):
@@ -174,7 +164,7 @@ def render_report(result) -> str:
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}. "
-             f"{html.escape(_validated_sentence(result))}</p>"]
+             f"{html.escape(validated_sentence(validated_against(result)))}</p>"]
     parts.append(_devices_html(device_facts(result)))
     parts.append(_verdict_html(result))
     lag = cal.get("lag", {})
