@@ -28,6 +28,7 @@ from handcal.core.errors import InputError
 from handcal.core.records import Subject
 from handcal.core.trial_kinds import HELD_KINDS
 
+from handcal.app.background import SHUTDOWN_WAIT_S as BACKGROUND_WAIT_S, BackgroundPool
 from handcal.app.protocol import MARKER_SETS, held_poses_chosen, make_protocol
 from handcal.app.services.device_manager import DeviceManager
 from handcal.app.services.glove_check import GloveCheckState
@@ -83,6 +84,7 @@ class WizardController:
         self.live = LiveView(lambda: self.sessions.subject, lambda: self.marker_set, lambda: self.sessions.folder,
                              lambda: self.devices.files_mode, lambda: self.processing.state.result)
         self.outputs = LiveOutputs(self.sessions, self.devices, self.processing, lambda: self.marker_set)
+        self.background = BackgroundPool()  # the pages' blocking calls (a stream search, opening it, Try it live)
         if simulate is None:
             simulate = not self.devices.gloves_found
         self.default_glove = "simulated" if simulate else "5dt"
@@ -267,8 +269,10 @@ class WizardController:
     # ------------------------------------------------------------ shutdown
     def shutdown(self) -> None:
         """Finish a running recording (files are written; the take is kept as its step's take, marked
-        interrupted), stop the angle stream and both sources (their threads joined), and wait for the live
-        geometry's worker (no thread of this wizard outlives it)."""
+        interrupted), stop the angle stream and both sources (their threads joined), wait for the live
+        geometry's worker, and close the pages' background pool: its calls not started cancelled, the running
+        ones waited for (`app.background.SHUTDOWN_WAIT_S`), its threads joined (no thread of this wizard
+        outlives it)."""
         self.shut_down = True                   # quitting asks nothing any more (quit_warning: None)
         try:
             if self.takes.recording:
@@ -279,5 +283,9 @@ class WizardController:
             try:
                 self.devices.stop_all()
             finally:
-                if not self.live.wait(SHUTDOWN_WAIT_S):
-                    log.warning("the live geometry's worker still runs after %g s", SHUTDOWN_WAIT_S)
+                try:
+                    if not self.live.wait(SHUTDOWN_WAIT_S):
+                        log.warning("the live geometry's worker still runs after %g s", SHUTDOWN_WAIT_S)
+                finally:
+                    if not self.background.shutdown():
+                        log.warning("a background call still runs after %g s", BACKGROUND_WAIT_S)

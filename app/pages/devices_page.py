@@ -394,7 +394,7 @@ class DevicesPage(BasePage):
             return
         c = self.controller
         timeout = self.lsl_find_timeout_s
-        self._search = Background(c.devices.find_lsl_streams, *(() if timeout is None else (timeout,)))
+        self._search = c.background.run(c.devices.find_lsl_streams, *(() if timeout is None else (timeout,)))
         self.lsl.refresh_btn.setEnabled(False)
         self.lsl.found.setText("Looking for marker streams on the network...")
 
@@ -438,7 +438,7 @@ class DevicesPage(BasePage):
 
     def _open(self, rec) -> None:
         self.tracker_box.message.setText("")
-        self._opening = Background(self.controller.devices.open_lsl_source, rec)
+        self._opening = self.controller.background.run(self.controller.devices.open_lsl_source, rec)
         self.lsl.use_btn.setEnabled(False)
         set_state_label(self.tracker_box.status, f"Opening LSL stream {rec.name!r}...", "warn")
 

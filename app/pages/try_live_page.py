@@ -158,7 +158,7 @@ class TryLivePage(BasePage):
         c.devices.set_movement("flexion")                   # the simulator: open and close the hand
         self.live = None
         set_state_label(self.status, "Preparing: the session's hand geometry and the calibration...", "warn")
-        self._preparing = Background(c.outputs.prepare_try_live)
+        self._preparing = c.background.run(c.outputs.prepare_try_live)
         self._tab_changed(self.tabs.currentIndex())       # the 3-D tab comes first where OpenGL works
         self._show_stream()
 
