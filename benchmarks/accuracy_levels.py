@@ -46,6 +46,15 @@ def simulate(seed: int, hand: float, skin: str, swaps: float, work: Path) -> Pat
     return session
 
 
+def simulated_sessions(levels, subjects, work: Path, swaps: float = 0.0):
+    """(level, subject "SEED:HAND_MM", session folder) of every level x subject, levels outer, each simulated
+    into `work` (`simulate`) when its turn comes."""
+    for lv in levels:
+        for spec in subjects:
+            seed, hand = int(spec.split(":")[0]), float(spec.split(":")[1])
+            yield lv, spec, simulate(seed, hand, lv, swaps, work)
+
+
 def evaluate(session: Path, tree: str | None, tag: str) -> dict:
     """{method: {column: errors (N,) deg}} of one session processed by `tree` (None: this one)."""
     truth_dir = Path(str(session) + ".truth")

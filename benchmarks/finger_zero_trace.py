@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import read_angle_csv  # noqa: E402
-from accuracy_levels import simulate  # noqa: E402
+from accuracy_levels import simulated_sessions  # noqa: E402
 
 SPEED_STEP_S, SPEED_RATIO, SPEED_FLOOR_DEG = 0.5, 3.0, 3.0   # the candidate speed test (`speed_rests`)
 GAUGE = {"shipped": None, "gauge0": 0.0, "gauge5": 1.0}
@@ -144,63 +144,60 @@ def main():
     moving = defaultdict(list)        # (level, kind) -> [(MCP, PIP change within 0.5 s, taken by either test)]
     zero_err = defaultdict(list)      # (level, test, column kind) -> [deg] the zero less the session's mean offset
     with tempfile.TemporaryDirectory() as tmp:
-        for lv in args.levels:
-            for spec in args.subjects:
-                seed, hand = int(spec.split(":")[0]), float(spec.split(":")[1])
-                path = simulate(seed, hand, lv, 0.0, Path(tmp))
-                s = load_session(path)
-                trials = [t for t in s.trials if t.markers and not t.validation]
-                static = [t for t in trials if t.kind == "static"][0]
-                modes = digit_modes(load_trial_markers(s, static), "skin")
-                marks = {t.name: load_trial_markers(s, t) for t in trials}
-                truth = {t.name: read_angle_csv(Path(str(path) + ".truth") / f"{t.name}.angles.csv")[1]
-                         for t in trials}
-                zero_takes = [t for t in trials if t.kind in EXTENDED_KINDS + FINGER_REST_KINDS]
-                for variant in args.variants:
-                    pers = personalised(s, variant)
-                    raws = dict(zip(marks, ref._raw_of_takes(list(marks.values()), pers, modes)))
-                    zero = {k: float(np.nanmedian(v)) for k, v in raws[static.name].items()
-                            if not k.startswith("_") and np.isfinite(v).any()}
-                    for f in FINGERS:
-                        cols = finger_columns(f)[1:4]
-                        o = {t.name: [float(np.nanmedian(np.rad2deg(raws[t.name][c])) - np.median(truth[t.name][c]))
-                                      for c in cols] for t in zero_takes}
-                        mean = np.mean(list(o.values()), axis=0)
-                        for t in zero_takes:
-                            kind = f"static {t.name} (the session's)" if t.name == static.name else \
-                                   f"static {t.name} (resting)" if t.kind == "static" else t.kind
-                            for c, v in zip(("MCP", "PIP", "DIP"), np.array(o[t.name]) - mean):
-                                offs[(variant, lv, kind, c)].append((spec, v))
-                        others = [t.name for t in zero_takes if t.kind == "static" and t.name != static.name]
-                        for c, v in zip(("MCP", "PIP", "DIP"), np.array(o[static.name]) - np.mean([o[n] for n in others], axis=0)):
-                            offs[(variant, lv, "the session's static less the other static", c)].append((spec, v))
-                            per_subject.append(f"| {variant} | {lv} | {spec} | {f} | {c} | {v:+.2f} |")
-                        if variant != args.variants[0]:
+        for lv, spec, path in simulated_sessions(args.levels, args.subjects, Path(tmp)):
+            s = load_session(path)
+            trials = [t for t in s.trials if t.markers and not t.validation]
+            static = [t for t in trials if t.kind == "static"][0]
+            modes = digit_modes(load_trial_markers(s, static), "skin")
+            marks = {t.name: load_trial_markers(s, t) for t in trials}
+            truth = {t.name: read_angle_csv(Path(str(path) + ".truth") / f"{t.name}.angles.csv")[1]
+                     for t in trials}
+            zero_takes = [t for t in trials if t.kind in EXTENDED_KINDS + FINGER_REST_KINDS]
+            for variant in args.variants:
+                pers = personalised(s, variant)
+                raws = dict(zip(marks, ref._raw_of_takes(list(marks.values()), pers, modes)))
+                zero = {k: float(np.nanmedian(v)) for k, v in raws[static.name].items()
+                        if not k.startswith("_") and np.isfinite(v).any()}
+                for f in FINGERS:
+                    cols = finger_columns(f)[1:4]
+                    o = {t.name: [float(np.nanmedian(np.rad2deg(raws[t.name][c])) - np.median(truth[t.name][c]))
+                                  for c in cols] for t in zero_takes}
+                    mean = np.mean(list(o.values()), axis=0)
+                    for t in zero_takes:
+                        kind = f"static {t.name} (the session's)" if t.name == static.name else \
+                               f"static {t.name} (resting)" if t.kind == "static" else t.kind
+                        for c, v in zip(("MCP", "PIP", "DIP"), np.array(o[t.name]) - mean):
+                            offs[(variant, lv, kind, c)].append((spec, v))
+                    others = [t.name for t in zero_takes if t.kind == "static" and t.name != static.name]
+                    for c, v in zip(("MCP", "PIP", "DIP"), np.array(o[static.name]) - np.mean([o[n] for n in others], axis=0)):
+                        offs[(variant, lv, "the session's static less the other static", c)].append((spec, v))
+                        per_subject.append(f"| {variant} | {lv} | {spec} | {f} | {c} | {v:+.2f} |")
+                    if variant != args.variants[0]:
+                        continue
+                    for test, z in zero_by_test(ref, zero, raws, marks, trials, static, f).items():
+                        for c, col in zip(("MCP", "PIP", "DIP"), cols):
+                            e = np.concatenate([np.rad2deg(raws[t.name][col]) - truth[t.name][col]
+                                                for t in trials if t.kind != "static"])
+                            zero_err[(lv, test, c)].append(np.rad2deg(z[col]) - float(np.nanmean(e)))
+                    for t in trials:
+                        if t.name == static.name:
                             continue
-                        for test, z in zero_by_test(ref, zero, raws, marks, trials, static, f).items():
-                            for c, col in zip(("MCP", "PIP", "DIP"), cols):
-                                e = np.concatenate([np.rad2deg(raws[t.name][col]) - truth[t.name][col]
-                                                    for t in trials if t.kind != "static"])
-                                zero_err[(lv, test, c)].append(np.rad2deg(z[col]) - float(np.nanmean(e)))
-                        for t in trials:
-                            if t.name == static.name:
-                                continue
-                            r, rate = raws[t.name], marks[t.name].rate_hz
-                            w = int(round(SPEED_STEP_S * rate))
-                            mcp, pip = np.rad2deg(r[cols[0]]), np.rad2deg(r[cols[1]])
-                            if np.isfinite(mcp).sum() < ref.EXTENDED_MIN_FRAMES:
-                                continue
-                            fm, fp = figures(mcp, w), figures(pip, w)
-                            old = bool(ref._finger_rest_medians(zero, [r])[cols[0]])
-                            new = speed_rests(ref, zero, r, rate, cols[0], cols[1])
-                            tm, tp = (figures(truth[t.name][c], w)[0] for c in cols[:2])
-                            if t.kind not in FINGER_REST_KINDS:
-                                moving[(lv, t.kind)].append((fm[1], fp[1], old or new))
-                            if t.kind in FINGER_REST_KINDS or old or new:
-                                rest_rows.append(
-                                    f"| {lv} | {spec} | {t.name} ({t.kind}) | {f} | {fm[0]:.1f} / {fm[1]:.1f} / {fm[2]:.1f}"
-                                    f" / {tm:.1f} | {fp[0]:.1f} / {fp[1]:.1f} / {fp[2]:.1f} / {tp:.1f} | "
-                                    f"{'yes' if old else '-'} | {'yes' if new else '-'} |")
+                        r, rate = raws[t.name], marks[t.name].rate_hz
+                        w = int(round(SPEED_STEP_S * rate))
+                        mcp, pip = np.rad2deg(r[cols[0]]), np.rad2deg(r[cols[1]])
+                        if np.isfinite(mcp).sum() < ref.EXTENDED_MIN_FRAMES:
+                            continue
+                        fm, fp = figures(mcp, w), figures(pip, w)
+                        old = bool(ref._finger_rest_medians(zero, [r])[cols[0]])
+                        new = speed_rests(ref, zero, r, rate, cols[0], cols[1])
+                        tm, tp = (figures(truth[t.name][c], w)[0] for c in cols[:2])
+                        if t.kind not in FINGER_REST_KINDS:
+                            moving[(lv, t.kind)].append((fm[1], fp[1], old or new))
+                        if t.kind in FINGER_REST_KINDS or old or new:
+                            rest_rows.append(
+                                f"| {lv} | {spec} | {t.name} ({t.kind}) | {f} | {fm[0]:.1f} / {fm[1]:.1f} / {fm[2]:.1f}"
+                                f" / {tm:.1f} | {fp[0]:.1f} / {fp[1]:.1f} / {fp[2]:.1f} / {tp:.1f} | "
+                                f"{'yes' if old else '-'} | {'yes' if new else '-'} |")
     print(f"subjects {' '.join(args.subjects)}, no label swaps; {time.time() - t0:.0f} s, load average "
           f"{load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
     print("1. Per take that leaves the fingers alone (and any other either test takes): MCP f-e and PIP spread "

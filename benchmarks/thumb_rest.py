@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import read_angle_csv  # noqa: E402
-from accuracy_levels import simulate  # noqa: E402
+from accuracy_levels import simulated_sessions  # noqa: E402
 
 COLS = ("thumb_mcp_fe", "thumb_ip_fe")
 
@@ -44,40 +44,37 @@ def main():
     t0, load0 = time.time(), os.getloadavg()[0]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for lv in args.levels:
-            for spec in args.subjects:
-                seed, hand = int(spec.split(":")[0]), float(spec.split(":")[1])
-                path = simulate(seed, hand, lv, 0.0, Path(tmp))
-                s = load_session(path)
-                pers = personalise(s)
-                c = pers.centres
-                static = [t for t in s.trials if t.kind == "static"][0]
-                modes = digit_modes(load_trial_markers(s, static), "skin")
-                raws, rates = {}, {}
-                for t in s.trials:
-                    if not t.markers or t.validation:
-                        continue
-                    m = load_trial_markers(s, t)
-                    rates[t.name] = m.rate_hz
-                    p = ref.hand_points(m, pers.frame, ref.DIGIT_LABELS)
-                    gap = ref.max_gap_frames_of(m)
-                    raws[t.name] = ref._masked(ref.proximal_angles(ref.raw_angles(
-                        ref.digit_tracks(c, p, m.n_frames, gap), c.mcp["ring"]), p, c, modes, gap), m, modes)
-                zero = {k: float(np.nanmedian(raws[static.name][k])) for k in COLS}
-                for t in s.trials:
-                    if t.name not in raws:
-                        continue
-                    r = raws[t.name]
-                    _, truth = read_angle_csv(Path(str(path) + ".truth") / f"{t.name}.angles.csv")
-                    rests = t.name != static.name and bool(ref._thumb_rest_zero(dict(zero), [r], [rates[t.name]]))
-                    w = int(round(ref.THUMB_REST_STEP_S * rates[t.name]))
-                    cells = []
-                    for col in COLS:
-                        sp, step, jit = figures(np.rad2deg(r[col]), w)
-                        tsp = figures(truth[col], w)[0]
-                        cells.append(f"{sp:.1f} / {step:.1f} / {jit:.1f} / {tsp:.1f}")
-                    rows.append(f"| {lv} | {spec} | {t.name} ({t.kind}) | " + " | ".join(cells)
-                                + f" | {'yes' if rests else '-'} |")
+        for lv, spec, path in simulated_sessions(args.levels, args.subjects, Path(tmp)):
+            s = load_session(path)
+            pers = personalise(s)
+            c = pers.centres
+            static = [t for t in s.trials if t.kind == "static"][0]
+            modes = digit_modes(load_trial_markers(s, static), "skin")
+            raws, rates = {}, {}
+            for t in s.trials:
+                if not t.markers or t.validation:
+                    continue
+                m = load_trial_markers(s, t)
+                rates[t.name] = m.rate_hz
+                p = ref.hand_points(m, pers.frame, ref.DIGIT_LABELS)
+                gap = ref.max_gap_frames_of(m)
+                raws[t.name] = ref._masked(ref.proximal_angles(ref.raw_angles(
+                    ref.digit_tracks(c, p, m.n_frames, gap), c.mcp["ring"]), p, c, modes, gap), m, modes)
+            zero = {k: float(np.nanmedian(raws[static.name][k])) for k in COLS}
+            for t in s.trials:
+                if t.name not in raws:
+                    continue
+                r = raws[t.name]
+                _, truth = read_angle_csv(Path(str(path) + ".truth") / f"{t.name}.angles.csv")
+                rests = t.name != static.name and bool(ref._thumb_rest_zero(dict(zero), [r], [rates[t.name]]))
+                w = int(round(ref.THUMB_REST_STEP_S * rates[t.name]))
+                cells = []
+                for col in COLS:
+                    sp, step, jit = figures(np.rad2deg(r[col]), w)
+                    tsp = figures(truth[col], w)[0]
+                    cells.append(f"{sp:.1f} / {step:.1f} / {jit:.1f} / {tsp:.1f}")
+                rows.append(f"| {lv} | {spec} | {t.name} ({t.kind}) | " + " | ".join(cells)
+                            + f" | {'yes' if rests else '-'} |")
     print(f"subjects {' '.join(args.subjects)}, no label swaps; {time.time() - t0:.0f} s, load average "
           f"{load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
     print(f"MCP and IP per take: spread (10th-90th percentile) / change within {w} frames / frame-to-frame change "
