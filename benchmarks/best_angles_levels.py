@@ -9,7 +9,8 @@ Variants: "best" the method (the joint fit with the DIP-PIP coupling prior; the 
 "alldigits" every chain angle of every digit from it (MCP f-e, the thumb), "nocoupling" the joint fit alone, "couplingonly" the coupling prior on the per-frame chain (no drift, the chain's constants
 fixed): what each part brings, "undamped" the method's Gauss-Newton without its line search and at 15
 iterations (as before 2026-12-24), "nogain" the method with the coupling curve's gain fixed at 1 (before its refit;
-"couplingonly" and "undamped" fix it too). --glove: also the glove calibrated by `handcal process` on the reference
+"couplingonly" and "undamped" fix it too), "mcp" the method with the fingers' MCP f-e refitted too (refit
+(0, 1, 2)). --glove: also the glove calibrated by `handcal process` on the reference
 angles and with `--fingers best`, applied to the validation takes.
 
     .venv/bin/python benchmarks/best_angles_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
@@ -40,13 +41,15 @@ from handcal.hand_model.digits import FINGERS  # noqa: E402
 # "nocoupling": the joint fit alone; "couplingonly": the coupling prior on the per-frame angles (no drift, the
 # chain constants fixed): what each part brings; "undamped": the method with the Gauss-Newton of before
 # 2026-12-24 (no line search, 15 iterations); "nogain": the method with the coupling curve's gain fixed at 1 (as
-# before its refit, 2026-12-24; "couplingonly" and "undamped" fix it too)
+# before its refit, 2026-12-24; "couplingonly" and "undamped" fix it too); "mcp": the method with the fingers'
+# MCP f-e refitted too (refit (0, 1, 2))
 VARIANTS = {"best": {},
             "alldigits": {"digits": ("index", "middle", "ring", "little", "thumb"), "refit": (0, 1, 2)},
             "nocoupling": {"use_coupling": False},
             "couplingonly": {"fit": ("drift_sd_mm", 1e-4, "global_sd", (1e-4,) * 6)},
             "undamped": {"fit": ("line_search", False, "max_iter", 15)},
-            "nogain": {"fit": ()}}
+            "nogain": {"fit": ()},
+            "mcp": {"refit": (0, 1, 2)}}
 
 
 def _kw(v):
