@@ -9,8 +9,9 @@ Variants: "best" the method (the joint fit with the DIP-PIP coupling prior; the 
 "alldigits" every chain angle of every digit from it (MCP f-e, the thumb), "nocoupling" the joint fit alone, "couplingonly" the coupling prior on the per-frame chain (no drift, the chain's constants
 fixed): what each part brings, "undamped" the method's Gauss-Newton without its line search and at 15
 iterations (as before 2026-12-24), "nogain" the method with the coupling curve's gain fixed at 1 (before its refit;
-"couplingonly" and "undamped" fix it too), "mcp" the method with the fingers' MCP f-e refitted too (refit
-(0, 1, 2)). --glove: also the glove calibrated by `handcal process` on the reference
+"couplingonly" and "undamped" fix it too), "nomcp" the method with the fingers' PIP and DIP refitted only
+(refit (1, 2), the default until 2026-12-24), "mcpmoves" the fingers' MCP f-e refitted only in the takes that
+move it (mcp_fe, flexion). --glove: also the glove calibrated by `handcal process` on the reference
 angles and with `--fingers best`, applied to the validation takes.
 
     .venv/bin/python benchmarks/best_angles_levels.py [--subjects 0:140 1:170 2:190 3:210 4:230]
@@ -41,15 +42,19 @@ from handcal.hand_model.digits import FINGERS  # noqa: E402
 # "nocoupling": the joint fit alone; "couplingonly": the coupling prior on the per-frame angles (no drift, the
 # chain constants fixed): what each part brings; "undamped": the method with the Gauss-Newton of before
 # 2026-12-24 (no line search, 15 iterations); "nogain": the method with the coupling curve's gain fixed at 1 (as
-# before its refit, 2026-12-24; "couplingonly" and "undamped" fix it too); "mcp": the method with the fingers'
-# MCP f-e refitted too (refit (0, 1, 2))
+# before its refit, 2026-12-24; "couplingonly" and "undamped" fix it too); "nomcp": the method with the fingers'
+# PIP and DIP refitted only, their MCP f-e the reference's (refit (1, 2), the default until 2026-12-24)
 VARIANTS = {"best": {},
             "alldigits": {"digits": ("index", "middle", "ring", "little", "thumb"), "refit": (0, 1, 2)},
             "nocoupling": {"use_coupling": False},
             "couplingonly": {"fit": ("drift_sd_mm", 1e-4, "global_sd", (1e-4,) * 6)},
             "undamped": {"fit": ("line_search", False, "max_iter", 15)},
             "nogain": {"fit": ()},
-            "mcp": {"refit": (0, 1, 2)}}
+            "nomcp": {"refit": (1, 2)},
+            "mcpmoves": {}}
+# "mcpmoves": the fingers' MCP f-e refitted only in the takes that move it (MCP_MOVES), the others' PIP and DIP
+# alone; the fits are the same whichever angles a take keeps, so it is read from the "best" and "nomcp" tables
+MCP_MOVES = ("mcp_fe", "flexion")
 
 
 def _kw(v):
@@ -160,10 +165,16 @@ def _one(job):
     ref = trial_angles(s, "reference", personalised=pers)
     t2 = time.perf_counter()
     res = {"reference": (_errors(ref, session), t2 - t0)}
-    for v in variants:
+    tables = {}
+    for v in sorted(variants, key=lambda v: v == "mcpmoves"):
         t3 = time.perf_counter()
-        best = session_best_angles(s, pers, ref, **_kw(v))
-        res[v] = (_errors(best, session), time.perf_counter() - t3)
+        if v == "mcpmoves":
+            for w in ("best", "nomcp"):
+                tables[w] = tables[w] if w in tables else session_best_angles(s, pers, ref, **_kw(w))
+            tables[v] = {n: tables["best" if s.trial(n).kind in MCP_MOVES else "nomcp"][n] for n in ref}
+        else:
+            tables[v] = session_best_angles(s, pers, ref, **_kw(v))
+        res[v] = (_errors(tables[v], session), time.perf_counter() - t3)
     if before:
         res["best (before)"] = _before(session, before)
     if glove:

@@ -349,3 +349,38 @@ def test_best_refits_the_thumbs_ip_only_and_says_where_it_cannot(sim):
     session_best_angles(session, pers, {name: ref[name]}, markers={name: dataclasses.replace(m, points=pts)},
                         warnings=w2)
     assert any(n.message.startswith(f"best: the thumb is not refitted in {name}") for n in w2.warnings)
+
+
+def test_best_refits_the_fingers_mcp_fe_and_reads_it_nearer_the_truth(sim):
+    """`best` refits the fingers' MCP f-e too (DEFAULT_REFIT (0, 1, 2)): in the take that moves the MCP it
+    reads nearer the simulator's truth than the reference method; refitting it moves no other column (the fits
+    are the same; PIP, DIP and the thumb's IP are those of refit (1, 2)), and ab-ad and the thumb's CMC and MCP
+    stay the reference's."""
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.angles.best_angles import session_best_angles
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.devices.simulator.session import truth_folder
+    from handcal.hand_model.digits import FINGERS
+
+    session, pers = sim
+    names = ["static", "mcp_fe", "flexion"]
+    ref = trial_angles(session, "reference", trials=names, personalised=pers)
+    best = session_best_angles(session, pers, ref)
+    pipdip = session_best_angles(session, pers, ref, refit=(1, 2))
+    mcp = [f"{f}_mcp_fe" for f in FINGERS]
+    for name in names[1:]:
+        tab = best[name]
+        for k, c in enumerate(tab.columns):
+            same_ref = np.array_equal(tab.values[:, k], ref[name].values[:, k], equal_nan=True)
+            same_pipdip = np.array_equal(tab.values[:, k], pipdip[name].values[:, k], equal_nan=True)
+            if c in mcp:
+                assert not same_ref and not same_pipdip, (name, c)     # the old default kept these
+            elif c.endswith(("_pip_fe", "_dip_fe")) or c == "thumb_ip_fe":
+                assert same_pipdip, (name, c)
+            else:
+                assert same_ref, (name, c)
+    truth = AngleTable.read_csv(truth_folder(session.path) / "mcp_fe.angles.csv")
+    err = lambda t: np.sqrt(np.nanmean(np.concatenate([t.column(c) - truth.column(c) for c in mcp]) ** 2))
+    # measured: MCP f-e pooled over the fingers 0.55 deg reference, 0.46 refitted (the flexion take of this short
+    # session 0.68 / 0.71; five full sessions per column 0.94-1.09 -> 0.91-1.04 nominal, docs/benchmarks.md)
+    assert err(best["mcp_fe"]) < 0.9 * err(ref["mcp_fe"])

@@ -96,9 +96,12 @@ def test_the_verdict_judges_by_best_and_the_file_keeps_the_reference(results):
         ref, best = r.validation["reference"][s.sensor], r.validation["best"][s.sensor]
         assert r.calibration["sensors"][s.sensor]["validation"] == pytest.approx(ref.to_dict())   # the contract
         assert (s.rms_deg, s.mean_deg, s.n) == (best.rms_deg, best.mean_deg, best.n)
-    # the fingers' PIPs (refitted by best) differ between the validators; the MCPs (best = reference) do not
-    assert r.validation["best"]["index_far"].rms_deg != r.validation["reference"]["index_far"].rms_deg
-    assert r.validation["best"]["index_near"].rms_deg == r.validation["reference"]["index_near"].rms_deg
+    # the fingers' PIPs and MCPs (refitted by best) differ between the validators; the thumb's CMC and the
+    # spreads (best = reference) do not
+    for sensor in ("index_far", "index_near"):
+        assert r.validation["best"][sensor].rms_deg != r.validation["reference"][sensor].rms_deg, sensor
+    for sensor in ("thumb_near", "index_middle"):
+        assert r.validation["best"][sensor].rms_deg == r.validation["reference"][sensor].rms_deg, sensor
     assert "validators" in r.tables and "the verdict judges the glove against the best angles" in r.summary_text
     assert "valid_best_error" in r.sensor_plots["index_far"]
 

@@ -17,10 +17,10 @@ over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's 
 for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
 (`coupling_prior`), its curve's gain refitted from the markers once for the session (`session_gains`: a first
 pass, then every take again with it); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
-reference method's PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
+reference method's MCP f-e, PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
 the thumb's CMC angles follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
-refits the fingers' PIP and DIP (`DEFAULT_REFIT`) and the thumb's IP (`THUMB_REFIT`: a tighter drift prior, and each
-take's level of the IP the per-frame reading's, `thumb_level`; docs/benchmarks.md).
+refits the fingers' MCP f-e, PIP and DIP (`DEFAULT_REFIT`) and the thumb's IP (`THUMB_REFIT`: a tighter drift
+prior, and each take's level of the IP the per-frame reading's, `thumb_level`; docs/benchmarks.md).
 The NaN contract is the reference method's (`handcal.calibration.angles.determinacy`, applied by the caller):
 the refit never gives an angle to a frame the reference method had none for.
 """
@@ -35,10 +35,12 @@ from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
 
 DIGITS = tuple(FINGERS) + ("thumb",)
-# what the method refits by default (docs/benchmarks.md, "The joint fit over time"): the fingers' PIP and DIP;
-# their MCP f-e keeps the per-frame reading (refitted, the noisy level's MCP f-e read 0.2-0.4 deg worse)
+# what the method refits of the fingers by default: their MCP f-e, PIP and DIP (docs/benchmarks.md, "best with the
+# fingers' MCP f-e refitted", 2026-12-24: MCP f-e 0.94-1.09 -> 0.91-1.04 deg nominal, 1.47-1.86 -> 1.35-1.56
+# noisy, PIP and DIP the same; before the coupling gain, the damped solver and the MCP zero, refitting it read
+# 0.2-0.4 deg worse at the noisy level)
 DEFAULT_DIGITS = DIGITS
-DEFAULT_REFIT = (1, 2)
+DEFAULT_REFIT = (0, 1, 2)
 # the thumb (docs/benchmarks.md, "The thumb in best"): its IP alone, the drift's prior THUMB_DRIFT_SD_MM, and each
 # take's level of the IP the per-frame reading's (`thumb_level`); its CMC and MCP stay the reference method's.
 # Refitted freely the take's level trades with the drift spline and the take's constants (no coupling fixes the
@@ -255,7 +257,7 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     kinds = sorted({session.trial(n).kind for n in reference})
     why = unrefitted(personalised, zero, kinds, digits) if use_coupling else {}
     for w in why.values():
-        sink(warnings).warn(f"best: {w}: its PIP and DIP are the reference method's")
+        sink(warnings).warn(f"best: {w}: its MCP f-e, PIP and DIP are the reference method's")
     gains = None
     proto = fit or DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD)
     if use_coupling and session_gain and proto.coupling_gain_sd is not None:
