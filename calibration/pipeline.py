@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
-from handcal.calibration.angles.methods import BEST, CALIBRATION_METHODS, GROUPS, REFERENCE, VALIDATION_METHODS
+from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GROUPS, REFERENCE, REFERENCE_BEST,
+                                                VALIDATION_METHODS)
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
 from handcal.core.errors import InputError
@@ -28,7 +29,8 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class ProcessOptions:
-    """calibrate_against: digit group ('fingers', 'thumb') -> 'reference' | 'ik';
+    """calibrate_against: digit group ('fingers', 'thumb') -> 'reference' | 'ik' | 'best' | 'reference+best' (per
+    sample the mean of the reference and the best angles);
     lag: 'auto' or seconds (glove time − lag = tracker time); compare_methods: also report the glove
     calibrated against the other finger angles (the paper's Table 4 compares both; costs one more fit);
     validate_against: the angles the verdict judges the glove by on the validation takes, 'best' (the best
@@ -46,8 +48,9 @@ class ProcessOptions:
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
-            if g not in GROUPS or m not in CALIBRATION_METHODS:
-                raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = reference, ik or best)")
+            if g not in GROUPS or m not in CALIBRATION_TARGETS:
+                raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = "
+                                 f"{', '.join(CALIBRATION_TARGETS[:-1])} or {CALIBRATION_TARGETS[-1]})")
         if self.validate_against not in VALIDATION_METHODS:
             raise InputError("validate_against", f"{self.validate_against!r} (expected "
                              f"{' or '.join(VALIDATION_METHODS)})")
@@ -99,8 +102,9 @@ def _group_of(column: str) -> str:
 
 
 def _target_table(ref, ik, calibrate_against, left_out=None, best=None):
-    """One AngleTable whose columns come from the method chosen for their digit group, the samples flagged
-    implausible NaN (no fit uses them); left_out {column: count} gets how many that were."""
+    """One AngleTable whose columns come from the method chosen for their digit group ('reference+best': the
+    mean of the two, NaN where either is), the samples flagged implausible NaN (no fit uses them); left_out
+    {column: count} gets how many finite samples of the column's source that were."""
     from handcal.calibration.angles.angle_table import AngleTable
     from handcal.calibration.checks.plausibility import without_flagged
 
@@ -111,14 +115,20 @@ def _target_table(ref, ik, calibrate_against, left_out=None, best=None):
     vals = np.empty_like(ref.values)
     filled = np.empty(len(cols))
     for j, c in enumerate(cols):
-        use_ik = calibrate_against.get(_group_of(c), "reference") == "ik" and ik is not None and c in ik.columns
-        use_best = calibrate_against.get(_group_of(c)) == "best" and best is not None and c in best.columns
+        target = calibrate_against.get(_group_of(c), REFERENCE)
+        use_ik = target == "ik" and ik is not None and c in ik.columns
+        use_best = target in (BEST, REFERENCE_BEST) and best is not None and c in best.columns
         src, n = (ik, n_ik) if use_ik else (best, n_best) if use_best else (ref, n_ref)
         k = src.columns.index(c)
         vals[:, j] = src.values[:, k]
         filled[j] = src.filled_fraction[k]
+        lost = int(n[k])
+        if use_best and target == REFERENCE_BEST:
+            vals[:, j] = 0.5 * (vals[:, j] + ref.values[:, j])
+            filled[j] = max(filled[j], ref.filled_fraction[j])
+            lost = int(np.sum(ref.flags[:, j] | best.flags[:, k]))     # flagged by either
         if left_out is not None:
-            left_out[c] = left_out.get(c, 0) + int(n[k])
+            left_out[c] = left_out.get(c, 0) + lost
     return AngleTable(ref.time_s, cols, vals, filled)
 
 
@@ -351,7 +361,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     against = dict(options.calibrate_against)
     # the reference angles refitted over each take (best_angles), only where used: the calibration takes of a
     # digit group calibrated against them, the validation takes when the glove is validated against them
-    best_trials = [n for n in calib_trials if BEST in against.values()] + \
+    best_trials = [n for n in calib_trials if {BEST, REFERENCE_BEST} & set(against.values())] + \
         [n for n in valid_trials if options.validate_against == BEST]
     if best_trials:
         from handcal.calibration.angles.best_angles import session_best_angles

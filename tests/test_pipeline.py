@@ -119,3 +119,32 @@ def test_cli_angles_and_apply(session, tmp_path, capsys):
     assert data.shape[0] == glove.shape[0]                      # one row per glove sample
     np.testing.assert_allclose(data[:, 0], glove[:, 0] - cal["lag_s"], atol=1e-6)   # tracker clock
     assert "index_pip_fe" in header and "index_dip_fe" in header
+
+
+def test_reference_plus_best_calibrates_each_column_against_the_mean_of_the_two():
+    """Known answer: the fingers' target is the per-sample mean of the reference and the best angles, NaN where
+    either is flagged (and counted as left out); the thumb, against the reference, is the reference's."""
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.pipeline import _target_table
+
+    cols = ("index_mcp_fe", "index_pip_fe", "thumb_ip_fe")
+    t = np.arange(5) / 100.0
+    ref_v = np.column_stack([np.full(5, 3.0), np.linspace(10, 50, 5), np.full(5, 5.0)])
+    best_v = np.column_stack([np.full(5, 3.0), np.linspace(20, 40, 5), np.full(5, 7.0)])
+    flags = np.zeros((5, 3), bool)
+    best_flags = flags.copy()
+    best_flags[2, 1] = True                               # one implausible best PIP sample
+    ref = AngleTable(t, cols, ref_v, flags=flags)
+    best = AngleTable(t, cols, best_v, flags=best_flags)
+    against = {"fingers": "reference+best", "thumb": "reference"}
+    ProcessOptions(calibrate_against=against)             # accepted
+    left_out: dict = {}
+    target = _target_table(ref, None, against, left_out, best=best)
+    pip = 0.5 * (np.linspace(10, 50, 5) + np.linspace(20, 40, 5))
+    pip[2] = np.nan
+    np.testing.assert_allclose(target.values[:, 1], pip)
+    np.testing.assert_allclose(target.values[:, 0], 3.0)
+    np.testing.assert_allclose(target.values[:, 2], 5.0)
+    assert left_out == {"index_mcp_fe": 0, "index_pip_fe": 1, "thumb_ip_fe": 0}
+    with pytest.raises(Exception, match="reference\\+best"):
+        ProcessOptions(calibrate_against={"fingers": "mean", "thumb": "reference"})

@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from handcal.calibration.angles.methods import (ANGLE_METHODS, BEST, CALIBRATION_METHODS, LIVE, REFERENCE,
+from handcal.calibration.angles.methods import (ANGLE_METHODS, BEST, CALIBRATION_TARGETS, LIVE, REFERENCE,
                                                VALIDATION_METHODS)
 from handcal.core.units import UNITS
 
@@ -65,9 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("process", help="the whole pipeline: calibration.json and report.html")
     pr.add_argument("session", type=Path)
     pr.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.calibration)")
-    pr.add_argument("--fingers", choices=CALIBRATION_METHODS, default=REFERENCE,
-                    help="angles the finger sensors are calibrated against (default: reference)")
-    pr.add_argument("--thumb", choices=CALIBRATION_METHODS, default=REFERENCE,
+    pr.add_argument("--fingers", choices=CALIBRATION_TARGETS, default=REFERENCE,
+                    help="angles the finger sensors are calibrated against (default: reference; reference+best: "
+                         "the mean of the two)")
+    pr.add_argument("--thumb", choices=CALIBRATION_TARGETS, default=REFERENCE,
                     help="angles the thumb sensors are calibrated against (default: reference)")
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")
     pr.add_argument("--compare", action="store_true",

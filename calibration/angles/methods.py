@@ -8,6 +8,9 @@
     live       what the wizard's live plot shows: either of the two, computed block by block as the
                frames arrive, on the geometry of the takes recorded before (`handcal.calibration.live.live_angles`)
 
+The glove may also be calibrated against `reference+best` (`REFERENCE_BEST`): per sample the mean of the two
+methods' angles (they differ only where best refits, the fingers' PIP and DIP; `docs/glove-calibration.md`).
+
 A marker set is named after the method it serves: "reference" (`SPEC_LABELS`) or "ik" (`REDUCED_LABELS`,
 `handcal.hand_model.marker_labels`). The glove's sensors are calibrated against one offline method per digit group.
 """
@@ -16,6 +19,8 @@ from __future__ import annotations
 REFERENCE, IK, LIVE, BEST = "reference", "ik", "live", "best"
 METHODS = (REFERENCE, IK)                  # the offline methods with a marker set of their own
 CALIBRATION_METHODS = (REFERENCE, IK, BEST)   # what `process` calibrates against (best: the reference set)
+REFERENCE_BEST = "reference+best"          # the mean of the two, a calibration target only (not an angle method)
+CALIBRATION_TARGETS = CALIBRATION_METHODS + (REFERENCE_BEST,)   # what `process --fingers/--thumb` accepts
 VALIDATION_METHODS = (BEST, REFERENCE)     # what `process` validates the glove against (the verdict's first)
 ANGLE_METHODS = (REFERENCE, IK, BEST, LIVE)   # what `handcal angles --method` computes
 MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
