@@ -377,12 +377,23 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         skipped.append(_left_out_line(left_out, pairs))
     val_pairs = [(n, gloves[n], angles["reference"][n]) for n in valid_trials]
 
+    # the lag and the glove's drift are read on the reference angles when a digit group is calibrated against
+    # best (or reference+best): the drift's same-pose moments come from the targets, and a new PIP target would
+    # otherwise move every sensor's referred counts (docs/benchmarks.md, "The glove fingers' calibration target")
+    geo_against = {g: REFERENCE if m in (BEST, REFERENCE_BEST) else m for g, m in against.items()}
+
+    def geometry(ps):
+        """The pairs on the targets the lag and the drift are read from."""
+        if geo_against == against:
+            return ps
+        return [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), geo_against)) for n, g, _ in ps]
+
     steps.stage(0.62, "glove-to-tracker lag")
     imported = imported_takes(session) & set(gloves) if options.lag == "auto" else set()
     live = [p for p in pairs if p[0] not in imported]
     if options.lag == "auto" and (live or not imported):
         try:
-            lag_s, lag_est = estimate_lag(live)
+            lag_s, lag_est = estimate_lag(geometry(live))
             lag_info = lag_est
         except ValueError as exc:
             lag_s, lag_info = 0.0, {"method": "none", "note": f"not estimated: {exc}; 0 ms assumed"}
@@ -401,7 +412,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
 
     gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.80, "fitting glove sensors"), cancel=cancel,
                      broken=broken)
-    drift = follow_drift(session, pairs, gcal, lag_s, all_takes=valid_trials)
+    geo = geometry(pairs)
+    gcal_geo = gcal if geo is pairs else fit_glove(geo, lag_s, cancel=cancel, broken=broken)
+    drift = follow_drift(session, geo, gcal_geo, lag_s, all_takes=valid_trials)
     if not options.model_drift:
         drift = drift.reported_only()
     if drift.modelled:      # the counts referred to the settled glove (or the session's end), then fitted again
