@@ -152,8 +152,8 @@ def test_reference_plus_best_calibrates_each_column_against_the_mean_of_the_two(
 
 def test_a_new_finger_target_changes_only_the_sensors_fitted_to_it(session, processed):
     """The lag and the glove's drift are read on the reference angles whatever the fingers are calibrated
-    against: calibrated against reference+best, only the PIP sensors' fits (whose target is refitted) differ
-    from the reference's; the MCP, spread and thumb sensors' models are the same to the bit."""
+    against: calibrated against reference+best, only the fingers' MCP and PIP sensors' fits (whose targets `best`
+    refits) differ from the reference's; the spread and thumb sensors' models are the same to the bit."""
     reference = processed[0].calibration
     mixed = process_session(session, ProcessOptions(calibrate_against={"fingers": "reference+best",
                                                                        "thumb": "reference"},
@@ -163,8 +163,8 @@ def test_a_new_finger_target_changes_only_the_sensors_fitted_to_it(session, proc
     assert mixed["glove_drift"] == reference["glove_drift"]
     changed = set()
     for sensor, fit in reference["sensors"].items():
-        if fit["angle"].endswith("_pip_fe"):
+        if fit["angle"].endswith(("_pip_fe", "_mcp_fe")) and not fit["angle"].startswith("thumb"):
             changed.add(mixed["sensors"][sensor]["model"] != fit["model"])
         else:
             assert mixed["sensors"][sensor]["model"] == fit["model"], sensor
-    assert True in changed                                 # the PIP sensors' target did change
+    assert True in changed                                 # the MCP/PIP sensors' targets did change

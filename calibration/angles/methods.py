@@ -9,7 +9,8 @@
                frames arrive, on the geometry of the takes recorded before (`handcal.calibration.live.live_angles`)
 
 The glove may also be calibrated against `reference+best` (`REFERENCE_BEST`): per sample the mean of the two
-methods' angles (they differ only where best refits, the fingers' PIP and DIP; `docs/glove-calibration.md`).
+methods' angles (they differ only where best refits: the fingers' MCP f-e, PIP and DIP, the thumb's IP;
+`docs/glove-calibration.md`).
 
 A marker set is named after the method it serves: "reference" (`SPEC_LABELS`) or "ik" (`REDUCED_LABELS`,
 `handcal.hand_model.marker_labels`). The glove's sensors are calibrated against one offline method per digit group.
