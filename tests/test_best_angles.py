@@ -13,6 +13,15 @@ G = np.array([45.0, 26.0, 0.0, 9.0, 0.5, 0.0, 7.0, 0.5, 16.0, 6.0, 0.0, 0.0])   
 RATE, SECONDS = 100.0, 30.0
 
 
+def _drifting_markers(geometry, phi, drift, rng, noise_mm):
+    """Markers (N,3,2) mm of the planar chain `geometry` at the angles phi (N,3) rad, the markers' offsets moved
+    by drift (N,6) mm, with Gaussian noise of noise_mm drawn from rng."""
+    g = np.tile(geometry, (phi.shape[0], 1))
+    g[:, list(OFFSET_INDEX)] += drift
+    _, _, m1, m2, m3 = chain_points(g, phi)
+    return np.stack([m1, m2, m3], 1) + rng.normal(0.0, noise_mm, (phi.shape[0], 3, 2))
+
+
 def _take(seed=0, drift_mm=1.0, noise_mm=0.1, h1_offset_mm=0.0):
     """A flexing finger (MCP, PIP, DIP in motion at 0.4-0.55 Hz) whose markers drift slowly (0.01-0.12 Hz,
     `drift_mm` RMS per component, in each marker's segment frame) and whose PIP marker sits `h1_offset_mm`
@@ -26,10 +35,7 @@ def _take(seed=0, drift_mm=1.0, noise_mm=0.1, h1_offset_mm=0.0):
         for f in rng.uniform(0.01, 0.12, 3):
             drift[:, j] += drift_mm * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
     drift[:, 1] += h1_offset_mm
-    g = np.tile(G, (t.size, 1))
-    g[:, list(OFFSET_INDEX)] += drift
-    _, _, m1, m2, m3 = chain_points(g, phi)
-    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, noise_mm, (t.size, 3, 2))
+    x = _drifting_markers(G, phi, drift, rng, noise_mm)
     return t, x, phi, drift
 
 
@@ -130,10 +136,7 @@ def _coupled_take(seed: int, noise_seed: int):
     t, _, phi, drift = _take(seed=seed, drift_mm=1.5)
     rng = np.random.default_rng(noise_seed)
     phi[:, 2] = 0.7 * phi[:, 1] + np.deg2rad(1.5) * np.sin(2 * np.pi * 0.3 * t + rng.uniform(0, 6))
-    g = np.tile(G, (t.size, 1))
-    g[:, list(OFFSET_INDEX)] += drift
-    _, _, m1, m2, m3 = chain_points(g, phi)
-    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.1, (t.size, 3, 2))
+    x = _drifting_markers(G, phi, drift, rng, 0.1)
     return t, phi, x, solve_angles(G, x)
 
 
@@ -292,10 +295,7 @@ def _thumb_take(seed: int):
     for j in range(6):
         for f in rng.uniform(0.01, 0.12, 3):
             drift[:, j] += 0.5 * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
-    g = np.tile(GT, (t.size, 1))
-    g[:, list(OFFSET_INDEX)] += drift
-    _, _, m1, m2, m3 = chain_points(g, phi)
-    x = np.stack([m1, m2, m3], 1) + rng.normal(0.0, 0.2, (t.size, 3, 2))
+    x = _drifting_markers(GT, phi, drift, rng, 0.2)
     return t, phi, x, solve_angles(GT, x)
 
 
