@@ -11,6 +11,16 @@ it only reported (`ProcessOptions(model_drift=False)`). Glove RMS (deg) against 
 Found = `glove_drift.found`; said = a drift line among the run's warnings (and in the verdict).
 
     PYTHONPATH=. .venv/bin/python benchmarks/glove_drift.py [--seeds 0 1 2 3 4 5] [--jobs 1]
+
+--subjects SEED:HAND_MM ... [--levels nominal noisy]: instead, the benchmark subjects (`accuracy_levels.py`'s
+sessions, the warm-up drawn as `handcal simulate` draws it), each processed three times: the drift modelled
+(on), only reported (off), and modelled from same-pose points picked and carried to the zero pose with the
+simulator's true angles in place of the reference (truth; benchmark-side, what better same-pose moments
+could give). Glove RMS per column on the session's validation takes (`apply`, as `accuracy_levels.py`), and
+per session what the model made of the simulated warm-up: each sensor's move between its first and last
+point (true / estimated), how far `refer`'s correction over the calibration and the validation takes is
+from the true warm-up's (counts, a constant removed), the points' scatter about the true warm-up, and how
+far each point is from the one the truth's angles give (its pose error).
 """
 from __future__ import annotations
 
@@ -243,16 +253,17 @@ def columns_main(args):
                 _pool(pooled[m], r[m])
         pooled = {m: {k: np.concatenate(v) for k, v in c.items()} for m, c in pooled.items()}
         print(f"\n### {lv}: glove RMS (deg) against the truth, validation takes, drift modelled (on) / "
-              f"reported only (off); pooled also with the truth's angles picking the same-pose moments (truth)\n")
-        print("| column | " + " | ".join(f"{r['seed']}:{r['hand']:.0f} on / off" for r in rs)
+              f"reported only (off) / with the truth's angles picking the same-pose moments (truth)\n")
+        print("| column | " + " | ".join(f"{r['seed']}:{r['hand']:.0f} on / off / truth" for r in rs)
               + " | pooled on / off / truth |")
         print("|" + "---|" * (len(rs) + 2))
         for k in sorted(pooled["on"]):
-            cells = [f"{rms(r['on'][k]):.2f} / {rms(r['off'][k]):.2f}" for r in rs]
+            cells = [f"{rms(r['on'][k]):.2f} / {rms(r['off'][k]):.2f} / {rms(r['truthpose'][k]):.2f}" for r in rs]
             print(f"| {k} | " + " | ".join(cells) + f" | {rms(pooled['on'][k]):.2f} / {rms(pooled['off'][k]):.2f}"
                   f" / {rms(pooled['truthpose'][k]):.2f} |")
         for label, digits in (("fingers", FINGERS), ("thumb", ("thumb",))):
-            cells = [f"{_group_rms(r['on'], digits):.2f} / {_group_rms(r['off'], digits):.2f}" for r in rs]
+            cells = [f"{_group_rms(r['on'], digits):.2f} / {_group_rms(r['off'], digits):.2f} / "
+                     f"{_group_rms(r['truthpose'], digits):.2f}" for r in rs]
             print(f"| **{label}** | " + " | ".join(cells)
                   + f" | {_group_rms(pooled['on'], digits):.2f} / {_group_rms(pooled['off'], digits):.2f}"
                     f" / {_group_rms(pooled['truthpose'], digits):.2f} |")
