@@ -1,8 +1,8 @@
 """Which angles to calibrate the glove's fingers against: the glove's TRUE error per column for each target.
 
 `process --fingers reference|best|reference+best` fits the finger sensors to the reference method's angles, to the
-best angles the session supports (`best_angles`: the reference's PIP and DIP refitted over each take, every other
-column the reference's) or to their mean. Each subject of `accuracy_levels.py` is simulated once per level (no label
+best angles the session supports (`best_angles`: the reference's finger MCP f-e, PIP, DIP and thumb IP refitted over
+each take, every other column the reference's) or to their mean. Each subject of `accuracy_levels.py` is simulated once per level (no label
 swaps) and processed once per target in this process (`process_session`, the thumb against the reference, validated
 against the reference only, which changes no fit); the calibration is applied to the validation takes' raw glove
 files as `handcal apply` does and compared with the simulator's truth. Printed per level: RMS (deg) per glove column

@@ -98,9 +98,9 @@ MOVEMENT_ANGLES = {
 METHOD_NAMES = {"reference": "reference angles", "ik": "IK angles", "live": "live angles", "best": "best angles"}
 # what the glove was validated against, in the words the report, the CLI and Review use
 VALIDATOR_WORDS = {"reference": "the reference angles (the paper's method, three markers per joint)",
-                   "best": "the best angles the session supports (the fingers' PIP and DIP refitted over each "
-                           "take with the markers' skin drift and the subject's DIP-PIP coupling; every other "
-                           "angle the reference method's)"}
+                   "best": "the best angles the session supports (the fingers' MCP, PIP and DIP flexion and the "
+                           "thumb's IP refitted over each take with the markers' skin drift, the fingers' with the "
+                           "subject's DIP-PIP coupling; every other angle the reference method's)"}
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
 # The sign of every validation error the operator reads (report, Review, the paper's Tables 3 and 4): one
