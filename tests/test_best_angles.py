@@ -13,6 +13,16 @@ G = np.array([45.0, 26.0, 0.0, 9.0, 0.5, 0.0, 7.0, 0.5, 16.0, 6.0, 0.0, 0.0])   
 RATE, SECONDS = 100.0, 30.0
 
 
+def _slow_drift(rng, t, rms_mm):
+    """(N,6) mm the six marker offsets' slow drift: per offset three sines of 0.01-0.12 Hz with random phases,
+    rms_mm RMS in all."""
+    drift = np.zeros((t.size, 6))
+    for j in range(6):
+        for f in rng.uniform(0.01, 0.12, 3):
+            drift[:, j] += rms_mm * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    return drift
+
+
 def _drifting_markers(geometry, phi, drift, rng, noise_mm):
     """Markers (N,3,2) mm of the planar chain `geometry` at the angles phi (N,3) rad, the markers' offsets moved
     by drift (N,6) mm, with Gaussian noise of noise_mm drawn from rng."""
@@ -30,10 +40,7 @@ def _take(seed=0, drift_mm=1.0, noise_mm=0.1, h1_offset_mm=0.0):
     t = np.arange(int(RATE * SECONDS)) / RATE
     phi = np.stack([0.6 * np.sin(2 * np.pi * 0.4 * t) + 0.5, 0.7 * (1 - np.cos(2 * np.pi * 0.55 * t)),
                     0.5 * (1 - np.cos(2 * np.pi * 0.55 * t + 0.3))], 1)
-    drift = np.zeros((t.size, 6))
-    for j in range(6):
-        for f in rng.uniform(0.01, 0.12, 3):
-            drift[:, j] += drift_mm * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    drift = _slow_drift(rng, t, drift_mm)
     drift[:, 1] += h1_offset_mm
     x = _drifting_markers(G, phi, drift, rng, noise_mm)
     return t, x, phi, drift
@@ -291,10 +298,7 @@ def _thumb_take(seed: int):
     t = np.arange(int(RATE * SECONDS)) / RATE
     phi = np.stack([0.2 * np.sin(2 * np.pi * 0.2 * t) + 0.3, 0.5 * (1 - np.cos(2 * np.pi * 0.3 * t)),
                     0.6 * (1 - np.cos(2 * np.pi * 0.45 * t + 0.7))], 1)
-    drift = np.zeros((t.size, 6))
-    for j in range(6):
-        for f in rng.uniform(0.01, 0.12, 3):
-            drift[:, j] += 0.5 * np.sqrt(2 / 3) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    drift = _slow_drift(rng, t, 0.5)
     x = _drifting_markers(GT, phi, drift, rng, 0.2)
     return t, phi, x, solve_angles(GT, x)
 
