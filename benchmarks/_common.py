@@ -107,3 +107,14 @@ def map_jobs(fn, jobs: list, n_jobs: int) -> list:
             return list(ex.map(fn, jobs))
     return [fn(j) for j in jobs]
 
+
+def map_levels(fn, levels, subjects, extra: tuple, n_jobs: int, prefix: str) -> dict:
+    """{level: [fn((seed, hand, level, work, *extra)) for each subject "SEED:HAND_MM"]}, every job in one
+    `map_jobs` over a temporary work folder named `prefix`, levels outer."""
+    import tempfile
+
+    pairs = [(int(a), float(b)) for a, b in (s.split(":") for s in subjects)]
+    with tempfile.TemporaryDirectory(prefix=prefix) as work:
+        jobs = [(seed, hand, lv, work, *extra) for lv in levels for seed, hand in pairs]
+        results = map_jobs(fn, jobs, n_jobs)
+    return {lv: [r for r, j in zip(results, jobs) if j[2] == lv] for lv in levels}

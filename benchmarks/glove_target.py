@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -26,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import errors, map_jobs, read_angle_csv  # noqa: E402
+from _common import errors, map_levels, read_angle_csv  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 
 
@@ -74,15 +73,11 @@ def main():
                     choices=CALIBRATION_TARGETS)
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
-    subjects = [(int(a), float(b)) for a, b in (s.split(":") for s in args.subjects)]
     t0 = time.perf_counter()
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.2f}; subjects "
           f"{' '.join(args.subjects)}; finger targets {' '.join(args.targets)}")
-    with tempfile.TemporaryDirectory(prefix="glovetarget_") as work:
-        jobs = [(seed, hand, skin, work, args.targets) for skin in args.levels for seed, hand in subjects]
-        results = map_jobs(evaluate, jobs, args.jobs)
-    for skin in args.levels:
-        res = [r for r in results if r["skin"] == skin]
+    by_level = map_levels(evaluate, args.levels, args.subjects, (args.targets,), args.jobs, "glovetarget_")
+    for skin, res in by_level.items():
         cols = list(dict.fromkeys(c for r in res for c in r["targets"][args.targets[0]]["sq"]))
         fingers = [c for c in cols if not c.startswith("thumb")]
         thumb = [c for c in cols if c.startswith("thumb")]

@@ -22,7 +22,6 @@ import dataclasses
 import json
 import os
 import sys
-import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -30,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import errors, map_jobs, read_angle_csv  # noqa: E402
+from _common import errors, map_levels, read_angle_csv  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 
 VALIDATORS = ("reference", "best")
@@ -85,14 +84,10 @@ def main():
     ap.add_argument("--fingers", choices=("reference", "best"), default="reference",
                     help="the angles the finger sensors are calibrated against (default: reference, as process)")
     args = ap.parse_args()
-    subjects = [(int(a), float(b)) for a, b in (s.split(":") for s in args.subjects)]
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.2f} "
           f"{os.getloadavg()[1]:.2f}; subjects {' '.join(args.subjects)}; fingers calibrated against {args.fingers}")
-    with tempfile.TemporaryDirectory(prefix="valtruth_") as work:
-        jobs = [(seed, hand, skin, work, args.fingers) for skin in args.levels for seed, hand in subjects]
-        results = map_jobs(evaluate, jobs, args.jobs)
-    for skin in args.levels:
-        res = [r for r, j in zip(results, jobs) if j[2] == skin]
+    by_level = map_levels(evaluate, args.levels, args.subjects, (args.fingers,), args.jobs, "valtruth_")
+    for skin, res in by_level.items():
         cols = list(dict.fromkeys(c for r in res for c in r["rows"]))
         print(f"\n## {skin}: RMS (deg) pooled over {len(res)} subjects; gap = |reported - true| per subject, mean")
         print("| column | glove true | reported vs reference | gap | reported vs best | gap |")
