@@ -31,7 +31,7 @@ from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 
 def evaluate(job) -> dict:
     """{"label", "skin", "targets": {target: {"sq": {column: [sum of squared errors, n]}, "lag_s", "s"}}}."""
-    seed, hand, skin, work, targets = job
+    seed, hand, skin, work, targets, drifts = job
     from handcal.calibration.glove.apply import apply_calibration
     from handcal.calibration.pipeline import ProcessOptions, process_session
     from handcal.devices.files.session_io import load_session, load_trial_glove
@@ -40,10 +40,11 @@ def evaluate(job) -> dict:
     session = load_session(session_dir)
     truth_dir = Path(str(session_dir) + ".truth")
     out = {}
-    for target in targets:
+    for target, drift in ((t, d) for t in targets for d in drifts):
         t0 = time.perf_counter()
         result = process_session(session_dir, ProcessOptions(
-            calibrate_against={"fingers": target, "thumb": "reference"}, validate_against="reference"))
+            calibrate_against={"fingers": target, "thumb": "reference"}, validate_against="reference",
+            target_drift=drift == "on"))
         dt = time.perf_counter() - t0
         err: dict[str, list] = defaultdict(list)
         for t in session.trials:
@@ -52,9 +53,14 @@ def evaluate(job) -> dict:
                 tt, truth = read_angle_csv(truth_dir / f"{t.name}.angles.csv")
                 for c, d in errors(table.time_s, {c: table.column(c) for c in table.columns}, tt, truth).items():
                     err[c].append(d)
-        out[target] = {"sq": {c: [float(sum(np.sum(x * x) for x in v)), int(sum(x.size for x in v))]
+        out[label(target, drift)] = {"sq": {c: [float(sum(np.sum(x * x) for x in v)), int(sum(x.size for x in v))]
                               for c, v in err.items()}, "lag_s": result.lag_s, "s": dt}
     return {"label": f"{seed}:{hand:g}", "skin": skin, "targets": out}
+
+
+def label(target: str, drift: str) -> str:
+    """A run's column: the target, `/drift` when fitted with the target's slow drift per take (`--target-drift on`)."""
+    return target + ("/drift" if drift == "on" else "")
 
 
 def pooled(res, target, cols) -> float:
@@ -71,27 +77,32 @@ def main():
     ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=("nominal", "noisy"))
     ap.add_argument("--targets", nargs="+", default=["reference", "best", "reference+best"],
                     choices=CALIBRATION_TARGETS)
+    ap.add_argument("--target-drift", nargs="+", default=["off"], choices=("off", "on"),
+                    help="fit the glove without (off) and/or with (on) each target's slow drift per take "
+                         "(ProcessOptions.target_drift), every one on the same simulated sessions")
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
+    runs = [label(t, d) for t in args.targets for d in args.target_drift]
     t0 = time.perf_counter()
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.2f}; subjects "
           f"{' '.join(args.subjects)}; finger targets {' '.join(args.targets)}")
-    by_level = map_levels(evaluate, args.levels, args.subjects, (args.targets,), args.jobs, "glovetarget_")
+    by_level = map_levels(evaluate, args.levels, args.subjects, (args.targets, args.target_drift), args.jobs,
+                          "glovetarget_")
     for skin, res in by_level.items():
-        cols = list(dict.fromkeys(c for r in res for c in r["targets"][args.targets[0]]["sq"]))
+        cols = list(dict.fromkeys(c for r in res for c in r["targets"][runs[0]]["sq"]))
         fingers = [c for c in cols if not c.startswith("thumb")]
         thumb = [c for c in cols if c.startswith("thumb")]
         print(f"\n## {skin}: glove RMS against the truth (deg), pooled over {len(res)} subjects")
-        print("| column | " + " | ".join(args.targets) + " |")
-        print("|---" * (len(args.targets) + 1) + "|")
+        print("| column | " + " | ".join(runs) + " |")
+        print("|---" * (len(runs) + 1) + "|")
         for c in cols:
-            print(f"| {c} | " + " | ".join(f"{pooled(res, t, [c]):.2f}" for t in args.targets) + " |")
+            print(f"| {c} | " + " | ".join(f"{pooled(res, t, [c]):.2f}" for t in runs) + " |")
         for name, cs in (("glove fingers", fingers), ("glove thumb", thumb)):
-            print(f"| **{name}** | " + " | ".join(f"**{pooled(res, t, cs):.2f}**" for t in args.targets) + " |")
+            print(f"| **{name}** | " + " | ".join(f"**{pooled(res, t, cs):.2f}**" for t in runs) + " |")
         for r in res:
-            print(f"- {r['label']}: fingers " + ", ".join(f"{t} {pooled([r], t, fingers):.2f}" for t in args.targets)
-                  + "; lag ms " + " / ".join(f"{1000 * r['targets'][t]['lag_s']:.1f}" for t in args.targets)
-                  + "; s " + " / ".join(f"{r['targets'][t]['s']:.0f}" for t in args.targets))
+            print(f"- {r['label']}: fingers " + ", ".join(f"{t} {pooled([r], t, fingers):.2f}" for t in runs)
+                  + "; lag ms " + " / ".join(f"{1000 * r['targets'][t]['lag_s']:.1f}" for t in runs)
+                  + "; s " + " / ".join(f"{r['targets'][t]['s']:.0f}" for t in runs))
     print(f"\n# {time.perf_counter() - t0:.0f} s; load average at the end {os.getloadavg()[0]:.2f}")
     print(json.dumps({"load_end": os.getloadavg()}))
 

@@ -36,7 +36,9 @@ class ProcessOptions:
     calibrated against the other finger angles (the paper's Table 4 compares both; costs one more fit);
     validate_against: the angles the verdict judges the glove by on the validation takes, 'best' (the best
     angles the session supports, `best_angles`, computed on the validation takes; the reference's figures
-    beside them) or 'reference' (the paper's reference method only; no best angles computed)."""
+    beside them) or 'reference' (the paper's reference method only; no best angles computed);
+    target_drift: every glove fit models its target's slow drift per take and drops it (`fit_glove(target_drift=)`,
+    docs/glove-calibration.md)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
@@ -46,6 +48,7 @@ class ProcessOptions:
     windows: Mapping | None = None      # {trial: (start, end) s} in place of session.json's window_s
     model_drift: bool = True            # refer the counts to the settled glove when they drifted (False: only report)
     validate_against: str = BEST        # what the verdict's validation figures are against (VALIDATION_METHODS)
+    target_drift: bool = False          # fit each sensor with its target's slow drift per take as a nuisance
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
@@ -411,17 +414,18 @@ def process_session(session_folder, options: ProcessOptions | None = None,
             raise InputError(Path(session_folder) / "session.json", "no take's glove data agrees with its "
                              "imported marker file (nothing to calibrate)")
 
+    td = options.target_drift
     gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.80, "fitting glove sensors"), cancel=cancel,
-                     broken=broken)
+                     broken=broken, target_drift=td)
     geo = geometry(pairs)
-    gcal_geo = gcal if geo is pairs else fit_glove(geo, lag_s, cancel=cancel, broken=broken)
+    gcal_geo = gcal if geo is pairs else fit_glove(geo, lag_s, cancel=cancel, broken=broken, target_drift=td)
     drift = follow_drift(session, geo, gcal_geo, lag_s, all_takes=valid_trials)
     if not options.model_drift:
         drift = drift.reported_only()
     if drift.modelled:      # the counts referred to the settled glove (or the session's end), then fitted again
         pairs, val_pairs = drift.refer(pairs), drift.refer(val_pairs)
         gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors (drift modelled)"),
-                         cancel=cancel, broken=broken)
+                         cancel=cancel, broken=broken, target_drift=td)
     if drift.lines():
         warnings.warn("glove: " + " ".join(drift.lines()), topic="glove drift")
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
@@ -474,7 +478,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         # the paper's Table 4 side: the same glove calibrated against the other finger angles
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
         alt_pairs = [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), other)) for n, g, _ in pairs]
-        alt = fit_glove(alt_pairs, lag_s, cancel=cancel, broken=broken)
+        alt = fit_glove(alt_pairs, lag_s, cancel=cancel, broken=broken, target_drift=td)
         alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
         alt_val = glove_validation(alt_draft, val_pairs)
         alt_dip = glove_dip_validation(alt_draft, val_pairs)

@@ -45,6 +45,12 @@ CANDIDATES = ("loglinear", "spline", "crosstalk")     # in order of simplicity (
 MIN_SAMPLES = 10
 CV_MAX_SAMPLES = 2500      # cross-validate on at most this many (evenly decimated) samples
 WARM_KINDS = ("loglinear",)     # candidates whose CV folds start from a fit on all CV samples
+# The target's slow drift per take (``take_drift_basis``): knots no closer than this many of the take's movement
+# periods (the period: 1 / the frequency below which MOVEMENT_QUANTILE of the take's target variance lies), and
+# the backfitting rounds (refits of the curve on the target less the drift) after the first fit.
+DRIFT_PERIODS = 2.5
+MOVEMENT_QUANTILE = 0.5
+DRIFT_ROUNDS = 2
 
 
 @dataclass(frozen=True)
@@ -143,12 +149,13 @@ def sampled_targets(glove, table, lag_s):
     return sample_at(table.time_s, np.asarray(table.values, dtype=float), glove.time_s - lag_s)
 
 
-def paired_samples(pairs, sensor, angle, lag_s, inputs, cache=None):
-    """Raw (m, len(inputs)), angle (m,), trial index (m,), trial names with data, for one sensor.
+def paired_samples(pairs, sensor, angle, lag_s, inputs, cache=None, times=False):
+    """Raw (m, len(inputs)), angle (m,), trial index (m,), trial names with data, for one sensor
+    (times=True: and the glove time (m,) s of each sample, on its take's glove clock, last).
 
     cache: optional dict reused across sensors (same pairs and lag) holding each trial's targets
     sampled once for all columns (``sampled_targets``)."""
-    Xs, ys, gs, names = [], [], [], []
+    Xs, ys, gs, names, ts = [], [], [], [], []
     for name, glove, table in pairs:
         if sensor not in glove.sensors or any(s not in glove.sensors for s in inputs):
             continue
@@ -169,10 +176,13 @@ def paired_samples(pairs, sensor, angle, lag_s, inputs, cache=None):
         Xs.append(X[ok])
         ys.append(y[ok])
         gs.append(np.full(ok.sum(), len(names)))
+        ts.append(np.asarray(glove.time_s, dtype=float)[ok])
         names.append(name)
     if not names:
-        return np.zeros((0, len(inputs))), np.zeros(0), np.zeros(0, int), ()
-    return np.concatenate(Xs), np.concatenate(ys), np.concatenate(gs), tuple(names)
+        out = np.zeros((0, len(inputs))), np.zeros(0), np.zeros(0, int), ()
+        return out + (np.zeros(0),) if times else out
+    out = np.concatenate(Xs), np.concatenate(ys), np.concatenate(gs), tuple(names)
+    return out + (np.concatenate(ts),) if times else out
 
 
 def _make(kind, neighbours):
@@ -195,8 +205,9 @@ def _fit(kind, neighbours, X, y, w, start=None, base0=None):
     return m.fit(X, y, w, base0=base0) if kind == "crosstalk" else m.fit(X, y, w)
 
 
-def _fit_predict(kind, neighbours, Xtr, ytr, wtr, Xte, start=None, base0=None):
-    m = _fit(kind, neighbours, Xtr, ytr, wtr, start, base0)
+def _fit_predict(kind, neighbours, Xtr, ytr, wtr, Xte, start=None, base0=None, B=None):
+    """The candidate fitted (on the slow drift basis B when given, ``_fit_drifting``) and its prediction at Xte."""
+    m = _fit_drifting(kind, neighbours, Xtr, ytr, wtr, B, start, base0)[0]
     return m, m.predict(Xte if kind == "crosstalk" else Xte[:, 0])[0]
 
 
@@ -207,10 +218,7 @@ def _folds(groups, y, n_folds, informative=0.25):
     are left out one at a time; the others (static, trials that hold this angle) always train.
     With fewer than two such trials, contiguous blocks of them are left out instead.
     """
-    lo, hi = np.percentile(y, [2, 98])
-    span = max(hi - lo, 1e-9)
-    trials = np.unique(groups)
-    moving = [g for g in trials if np.ptp(np.percentile(y[groups == g], [2, 98])) >= informative * span]
+    moving = _moving_trials(groups, y, informative)
     if len(moving) >= 2:
         return [(groups != g, groups == g) for g in moving], "leave-one-trial-out"
     sel = np.isin(groups, moving) if moving else np.ones(groups.size, bool)
@@ -224,25 +232,114 @@ def _wrms(r, w):
     return float(np.sqrt(np.sum(w[ok] * r[ok] ** 2) / np.sum(w[ok]))) if ok.any() else float("nan")
 
 
+def _moving_trials(groups, y, informative=0.25):
+    """The trial indices whose angle y moves: a 2-98 % range of at least ``informative`` x the pooled one."""
+    lo, hi = np.percentile(y, [2, 98])
+    span = max(hi - lo, 1e-9)
+    return [g for g in np.unique(groups) if np.ptp(np.percentile(y[groups == g], [2, 98])) >= informative * span]
+
+
+def movement_frequency(t, y, quantile: float = MOVEMENT_QUANTILE) -> float:
+    """Hz: the frequency below which ``quantile`` of the variance of y (n,) lies (its mean removed), y at the
+    times t (n,) s resampled uniformly at their median step; NaN when fewer than 8 samples or y is constant."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if t.size < 8 or not np.ptp(t) > 0:
+        return float("nan")
+    dt = float(np.median(np.diff(np.sort(t))))
+    grid = np.arange(t.min(), t.max() + 0.5 * dt, dt) if dt > 0 else t
+    order = np.argsort(t)
+    v = np.interp(grid, t[order], y[order])
+    power = np.abs(np.fft.rfft(v - v.mean())) ** 2
+    power[0] = 0.0
+    if not power.sum() > 0:
+        return float("nan")
+    freq = np.fft.rfftfreq(v.size, dt)
+    return float(freq[np.searchsorted(np.cumsum(power) / power.sum(), quantile)])
+
+
+def take_drift_basis(t, groups, y, periods: float = DRIFT_PERIODS) -> np.ndarray:
+    """(m, K) the basis of the target's slow drift per take, in its glove time t (m,) s: for every take whose
+    angle moves (``_moving_trials``) piecewise-linear hat functions with 1 + floor(duration / L) knots spread
+    evenly over the take, L = ``periods`` / its movement frequency (``movement_frequency`` of its target y (m,)
+    deg); one knot is a constant, two a straight line. Zero rows: the takes that hold the angle get no drift
+    (their level is the curve's at the counts of rest, where a 5DT sensor's dead band lets a free constant
+    and the curve trade off: measured, such constants read up to 2 deg off their take's true mean error)."""
+    cols = []
+    for g in _moving_trials(groups, y):
+        sel = np.flatnonzero(groups == g)
+        tg = t[sel]
+        f = movement_frequency(tg, y[sel])
+        dur = float(np.ptp(tg))
+        n = 1 if not (np.isfinite(f) and f > 0 and dur > 0) else 1 + int(np.floor(dur * f / periods))
+        if n == 1:
+            B = np.ones((sel.size, 1))
+        else:
+            knots = np.linspace(tg.min(), tg.max(), n)
+            B = np.clip(1.0 - np.abs(tg[:, None] - knots[None, :]) / (knots[1] - knots[0]), 0.0, None)
+        full = np.zeros((t.size, B.shape[1]))
+        full[sel] = B
+        cols.append(full)
+    return np.hstack(cols) if cols else np.zeros((t.size, 0))
+
+
+def slow_drift(B, r, w) -> np.ndarray:
+    """d (m,) deg: the weighted least-squares fit of the residual r (m,) by the drift basis B (m, K)
+    (``take_drift_basis``), weights w (m,), 0 on the samples B does not cover. Gauge: the w-weighted mean of d
+    over the samples it covers is 0, so the curve keeps the level a fit without the drift gives it (that
+    level, the takes' mean drift, no session can tell from the curve's); what d takes out is the moving takes'
+    drifts relative to each other and within each take."""
+    d = np.zeros(r.size)
+    on = B.any(axis=1) if B.size else np.zeros(r.size, bool)
+    if not on.any():
+        return d
+    Bon = B[on][:, B[on].any(axis=0)]
+    sw = np.sqrt(w[on])
+    coef = np.linalg.lstsq(Bon * sw[:, None], r[on] * sw, rcond=None)[0]
+    d[on] = Bon @ coef
+    d[on] -= np.sum(w[on] * d[on]) / np.sum(w[on])
+    return d
+
+
+def _fit_drifting(kind, neighbours, X, y, w, B, start=None, base0=None):
+    """``_fit`` of the curve f in target = f(counts) + d(t) + noise, d the slow drift per take on the basis B
+    (m, K) (``slow_drift``), by backfitting: f fitted, d from its residual, f refitted to y - d, DRIFT_ROUNDS
+    times; -> (f, d (m,) deg). d is a nuisance of the fit: only f is kept. B with no column: the plain fit."""
+    m = _fit(kind, neighbours, X, y, w, start, base0)
+    d = np.zeros(y.size)
+    if B is None or B.shape[1] == 0:
+        return m, d
+    Xin = X if kind == "crosstalk" else X[:, 0]
+    for _ in range(DRIFT_ROUNDS):
+        d = slow_drift(B, y - m.predict(Xin)[0], w)
+        m = _fit(kind, neighbours, X, y - d, w, start=m if kind in WARM_KINDS else None)
+    return m, d
+
+
 def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, tolerance=0.03,
-               neighbours=None, cv_max_samples=CV_MAX_SAMPLES, cache=None, warm_cv=True) -> SensorCalibration | str:
+               neighbours=None, cv_max_samples=CV_MAX_SAMPLES, cache=None, warm_cv=True,
+               target_drift=False) -> SensorCalibration | str:
     """Calibrate one sensor; returns a SensorCalibration or a one-line reason it was skipped.
 
     cache: optional dict shared by the sensors of one fit_glove call (see ``paired_samples``).
     warm_cv: each candidate is first fitted on all the CV samples and every fold's fit starts from that
     fit (``SensorModel.fit_from``: a fold holds most of the same samples, so the refinement starts next
-    to its optimum); False: every fold fitted from scratch (the former way, about 3x slower)."""
+    to its optimum); False: every fold fitted from scratch (the former way, about 3x slower).
+    target_drift: every fit (the CV folds' and the last) is the curve of target = f(counts) + d(t), d the
+    target's slow drift per take (``take_drift_basis``, ``_fit_drifting``), and only f is kept; the CV scores
+    f alone against the left-out take's target, as the calibration is used."""
     nb = tuple(CROSSTALK_NEIGHBOURS.get(sensor, ()) if neighbours is None else neighbours)
-    X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,) + nb, cache)
+    X, y, g, names, t = paired_samples(pairs, sensor, angle, lag_s, (sensor,) + nb, cache, times=True)
     cands = [c for c in candidates if c != "crosstalk" or nb]
     if y.size < MIN_SAMPLES and nb:          # maybe a neighbour is missing: retry on the own sensor
-        X, y, g, names = paired_samples(pairs, sensor, angle, lag_s, (sensor,), cache)
+        X, y, g, names, t = paired_samples(pairs, sensor, angle, lag_s, (sensor,), cache, times=True)
         cands, nb = [c for c in cands if c != "crosstalk"], ()
     if y.size < MIN_SAMPLES:
         return f"only {y.size} glove samples paired with a finite {angle} (need {MIN_SAMPLES})"
     w = lingering_weights(y)
+    B = take_drift_basis(t, g, y) if target_drift else None
     step = int(np.ceil(y.size / cv_max_samples))          # CV on every step-th sample (75 Hz is smooth)
     Xc, yc, wc, gc = X[::step], y[::step], w[::step], g[::step]
+    Bc = None if B is None else B[::step]
     folds, cv_method = _folds(gc, yc, n_folds)
     scores, fold_models, anchors = {}, {}, {}
     for kind in cands:
@@ -255,8 +352,10 @@ def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, to
             for i, (tr, te) in enumerate(folds):
                 if tr.sum() < 2:
                     continue
-                base0 = fold_models.get("loglinear", {}).get(i) if kind == "crosstalk" else None
-                models[i], pred[te] = _fit_predict(kind, nb, Xc[tr], yc[tr], wc[tr], Xc[te], start, base0)
+                # a fold's LogLinear is the crosstalk's first Eq. 10 only when both fit the target itself
+                base0 = fold_models.get("loglinear", {}).get(i) if kind == "crosstalk" and Bc is None else None
+                models[i], pred[te] = _fit_predict(kind, nb, Xc[tr], yc[tr], wc[tr], Xc[te], start, base0,
+                                                   None if Bc is None else Bc[tr])
             score = _wrms(pred - yc, wc)
             scores[kind] = score if np.isfinite(score) else None
         except FIT_ERRORS:           # a candidate that cannot be fitted to a fold's data just loses (a bug raises)
@@ -267,7 +366,7 @@ def fit_sensor(pairs, sensor, angle, lag_s, candidates=CANDIDATES, n_folds=5, to
         chosen = next(k for k in cands if k in scored and scored[k] <= best * (1 + tolerance) + 1e-9)
     else:
         chosen = "loglinear"
-    model, pred = _fit_predict(chosen, nb, X, y, w, X)
+    model, pred = _fit_predict(chosen, nb, X, y, w, X, B=B)
     inputs = (sensor,) + (nb if chosen == "crosstalk" else ())
     notes = tuple(model.notes_)
     if not scored:
@@ -293,12 +392,12 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
               candidates: Sequence[str] = CANDIDATES, trials_for: Mapping[str, Sequence[str]] | None = None,
               n_folds: int = 5, progress: Callable[[float, str], None] | None = None,
               cancel: Callable[[], bool] | None = None, warm_cv: bool = True,
-              broken: Mapping[str, str] | None = None) -> GloveCalibration:
+              broken: Mapping[str, str] | None = None, target_drift: bool = False) -> GloveCalibration:
     """Calibrate every sensor of ``sensors`` (sensor -> angle column) that the pairs hold.
 
     pairs: [(trial_name, GloveData, AngleTable)]; lag_s: glove time - lag_s = tracker time;
     trials_for: optional sensor -> trial names to restrict that sensor to (default: all pairs).
-    warm_cv: see ``fit_sensor``. broken: sensor -> why (the session's `glove.broken_sensors`): nothing is
+    warm_cv, target_drift: see ``fit_sensor``. broken: sensor -> why (the session's `glove.broken_sensors`): nothing is
     fitted to them, they are skipped with that reason, and no other sensor's cross-talk model reads them
     (a broken sensor's counts are not a signal, so a neighbour term on them would add garbage).
     A cancelled run raises ``handcal.core.progress.Cancelled``.
@@ -321,7 +420,7 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
             [p for p in pairs if p[0] in set(trials_for[sensor])]
         nb = tuple(n for n in CROSSTALK_NEIGHBOURS.get(sensor, ()) if n not in broken)
         res = fit_sensor(use, sensor, sensors[sensor], lag_s, candidates=candidates, n_folds=n_folds,
-                         neighbours=nb, cache=cache, warm_cv=warm_cv)
+                         neighbours=nb, cache=cache, warm_cv=warm_cv, target_drift=target_drift)
         if isinstance(res, str):
             skipped[sensor] = res
         else:
