@@ -263,7 +263,7 @@ def take_drift_basis(t, groups, y, periods: float = DRIFT_PERIODS) -> np.ndarray
     evenly over the take, L = ``periods`` / its movement frequency (``movement_frequency`` of its target y (m,)
     deg); one knot is a constant, two a straight line. Zero rows: the takes that hold the angle get no drift
     (their level is the curve's at the counts of rest, where a 5DT sensor's dead band lets a free constant
-    and the curve trade off: measured, such constants read up to 2 deg off their take's true mean error)."""
+    and the curve trade off: measured, such constants read 2-3 deg off their take's true mean error)."""
     cols = []
     for g in _moving_trials(groups, y):
         sel = np.flatnonzero(groups == g)
