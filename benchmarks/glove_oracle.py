@@ -38,23 +38,36 @@ def truth_tables(session: Path) -> dict:
 
 
 def truth_coupling(session: Path, truth: dict, personalised) -> dict:
-    """{finger: CouplingFit} refitted (`coupling_fit.fit_finger`) on the *true* PIP and DIP of the takes the
-    session's coupling was fitted on (`personalised.coupling`), the extended takes as its anchor."""
+    """{finger: CouplingFit} refitted on the PIP and DIP of `truth` ({trial name: AngleTable}: the true angles,
+    or any tables standing for them) as `personalise.session_coupling` fits it on its reference angles
+    (`coupling_fit.fit_finger`: the non-validation takes of COUPLING_SOURCES, their flagged samples left out,
+    fitted on the changes at the takes' frame rate, the extended takes as its anchor); a finger whose session
+    coupling is the paper's (nothing measured) is left as it is. Until 2026-12-24 (`glove_inherit.py`) it read
+    only the takes of `personalised.coupling`, kept the flagged samples and fitted the levels (no rate): on the
+    reference angles themselves it then gave another DIP than the session's (ring 3.13 against 3.06°, little 1.21
+    against 2.27°, seed 0, 140 mm, nominal)."""
+    from handcal.calibration.checks.plausibility import without_flagged
     from handcal.calibration.personalised.coupling_fit import fit_finger
+    from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
 
     meta = json.loads((Path(session) / "session.json").read_text())
-    ext = [t["name"] for t in meta["trials"] if t["kind"] in ("mcp_fe", "abad") and not t.get("validation")]
+    takes = [t for t in meta["trials"] if not t.get("validation") and t["name"] in truth]
+    tabs = {t["name"]: without_flagged(truth[t["name"]])[0] for t in takes}
+    by_kind = {k: [t["name"] for t in takes if t["kind"] == k] for k in (*COUPLING_SOURCES, *EXTENDED_KINDS)}
+    dt = [np.median(np.diff(tabs[n].time_s)) for k in COUPLING_SOURCES for n in by_kind[k]]
+    rate = float(1.0 / np.median(dt)) if dt else None
     fits = {}
     for f in FINGERS:
-        names = personalised.coupling[f].trials_
-        if not names:           # the paper's c (nothing measured): left as it is
+        if not personalised.coupling[f].trials_:        # the paper's c (nothing measured): left as it is
             fits[f] = personalised.coupling[f]
             continue
-        by = {"flexion": ([truth[n].column(f"{f}_pip_fe") for n in names],
-                          [truth[n].column(f"{f}_dip_fe") for n in names], list(names))}
-        anchor = (np.concatenate([truth[n].column(f"{f}_pip_fe") for n in ext]),
-                  np.concatenate([truth[n].column(f"{f}_dip_fe") for n in ext]))
-        fits[f] = fit_finger(f, by, anchor)
+        col = lambda n, j, f=f: tabs[n].column(f"{f}_{j}_fe")
+        by = {k: ([col(n, "pip") for n in by_kind[k]], [col(n, "dip") for n in by_kind[k]], by_kind[k])
+              for k in COUPLING_SOURCES if by_kind[k]}
+        ext = [n for k in EXTENDED_KINDS for n in by_kind[k]]
+        anchor = (np.concatenate([col(n, "pip") for n in ext]), np.concatenate([col(n, "dip") for n in ext])) \
+            if ext else None
+        fits[f] = fit_finger(f, by, anchor, rate)
     return fits
 
 
@@ -63,27 +76,50 @@ def oracle_glove(session: Path, out_dir: Path) -> dict:
     coupling is refitted on the true angles too (`truth_coupling`): `personalise` fits it on its own reference
     angles, which the patched `compute_angles` does not reach (until 2026-12-24 the oracle's DIP went through
     that coupling)."""
+    truth = truth_tables(session)
+    return glove_calibrated_on(session, truth, truth)
+
+
+def glove_calibrated_on(session: Path, tables: dict, truth: dict, options=None, best: dict | None = None,
+                        refit_coupling: bool = True, coupling_on: dict | None = None) -> dict:
+    """{column: errors (N,) deg against `truth`} on the validation takes of the glove calibrated with every angle
+    table the pipeline computes from the markers replaced by `tables` ({trial name: AngleTable}; patched
+    `compute_angles`), the best angles by `best` when given (patched `session_best_angles`), `options` the
+    ProcessOptions (default ProcessOptions()); the DIP coupling refitted on `coupling_on` (default `tables`;
+    `truth_coupling`) unless refit_coupling is False (then the session's, fitted by `personalise` on its own
+    reference angles)."""
+    import handcal.calibration.angles.best_angles as best_angles
     import handcal.calibration.pipeline as pipeline
+
+    real, real_best = pipeline.compute_angles, best_angles.session_best_angles
+    pipeline.compute_angles = lambda s, method, *a, trials=None, **k: {
+        n: tab for n, tab in tables.items() if trials is None or n in set(trials)}
+    if best is not None:
+        best_angles.session_best_angles = lambda s, p, reference, *a, **k: {n: best[n] for n in reference}
+    try:
+        res = pipeline.process_session(session, options)
+    finally:
+        pipeline.compute_angles, best_angles.session_best_angles = real, real_best
+    cal = json.loads(json.dumps(res.calibration))
+    if refit_coupling:
+        for f, fit in truth_coupling(session, tables if coupling_on is None else coupling_on,
+                                     res.personalised).items():
+            cal["dip_coupling"][f] = fit.to_dict()
+    return glove_errors(session, cal, truth)
+
+
+def glove_errors(session: Path, calibration: dict, truth: dict) -> dict:
+    """{column: errors (N,) deg} of `calibration` applied to the validation takes' glove files (as `handcal
+    apply` does), against `truth` ({trial name: AngleTable})."""
     from handcal.calibration.glove.apply import apply_calibration
     from handcal.devices.files.session_io import load_session, load_trial_glove
 
-    truth = truth_tables(session)
-    real = pipeline.compute_angles
-    pipeline.compute_angles = lambda s, method, *a, trials=None, **k: {
-        n: tab for n, tab in truth.items() if trials is None or n in set(trials)}
-    try:
-        res = pipeline.process_session(session)
-    finally:
-        pipeline.compute_angles = real
-    cal = json.loads(json.dumps(res.calibration))
-    for f, fit in truth_coupling(session, truth, res.personalised).items():
-        cal["dip_coupling"][f] = fit.to_dict()
     s = load_session(session)
     out = defaultdict(list)
     for t in s.trials:
         if not t.validation or not t.glove:
             continue
-        tab, _ = apply_calibration(cal, load_trial_glove(s, t))
+        tab, _ = apply_calibration(calibration, load_trial_glove(s, t))
         est = {c: tab.values[:, j] for j, c in enumerate(tab.columns)}
         for k, d in errors(tab.time_s, est, truth[t.name].time_s,
                            {c: truth[t.name].column(c) for c in truth[t.name].columns}).items():
