@@ -204,12 +204,14 @@ def report(res, key: str, title: str, var: dict) -> None:
     print("|---" * (len(names) + 1) + "|")
     for c in cols:
         print(f"| {c} | " + " | ".join(f"{pooled(res, key, v, [c]):.2f}" for v in names) + " |")
-    groups = (("glove fingers", fingers), ("glove thumb", thumb))
+    sensors = [c for c in fingers if not c.endswith("_dip_fe")]      # the DIP: the coupling's, from the PIP
+    groups = (("glove fingers", fingers), ("glove thumb", thumb), ("finger sensors (no DIP)", sensors))
     for g, cs in groups:
         print(f"| **{g}** | " + " | ".join(f"**{pooled(res, key, v, cs):.2f}**" for v in names) + " |")
     print(f"\n{title}, pooled: excess over truth in quadrature, sqrt(RMS² − RMS_truth²) (deg, signed)")
-    print("| variant | fingers RMS | fingers excess | thumb RMS | thumb excess | per subject fingers |")
-    print("|---|---|---|---|---|---|")
+    print("| variant | fingers RMS | fingers excess | thumb RMS | thumb excess | no-DIP RMS | no-DIP excess | "
+          "per subject fingers |")
+    print("|---" * 8 + "|")
     for v in names:
         row = []
         for _, cs in groups:
