@@ -14,11 +14,14 @@ take mean regressed on the true angle minus its take mean: the slope's part), W 
 a centred NaN-aware moving mean over `--window` s, default 10 s: over two 4.5-s movement cycles), F the fast
 rest. S + T + G + W + F = e sample by sample. Variants: truth, truth + e, truth + each component, truth + e
 minus each component (its complement), and with `--pairs` the pairs S+T (the take's whole constant), T+G, G+W,
-W+F.
+W+F and e without T+W, T+G, T+G+W, S+T (what a per-take nuisance in the glove fit could absorb: the take's
+offset, slow drift, gain); `--only` computes only the variants named (truth and truth + e always).
 
 With `best` as the target (`--best`): the finger columns' target is `best` (patched `session_best_angles`,
 `--fingers best` as `glove_target.py` runs it: the lag, the glove drift, the thumb and the DIP coupling read on
-the real reference), e = best − truth on the calibration takes, decomposed alike.
+the real reference), e = best − truth on the calibration takes, decomposed alike. With `--best` the reference
+glove is also processed with its DIP coupling fitted on `best`'s PIP and DIP ("coupling on best", a proposal;
+`best` has the reference's NaN pattern, thinner than the tables `personalise` fits the coupling on).
 
 Printed per level: RMS (deg) per glove column pooled over the subjects for every variant, the fingers and the
 thumb pooled, the excess over truth in quadrature (sqrt(RMS² − RMS_truth²), signed), how the singles add up,
@@ -26,7 +29,7 @@ per subject the fingers, and the RMS of each component in the targets themselves
 
     .venv/bin/python benchmarks/glove_inherit.py [--subjects 0:140 1:170 2:190 3:210 4:230]
                                                  [--levels nominal noisy] [--window 10] [--pairs] [--best]
-                                                 [--jobs 1]
+                                                 [--only VARIANT ...] [--jobs 1]
 """
 from __future__ import annotations
 
@@ -48,6 +51,8 @@ COMPONENTS = ("S", "T", "G", "W", "F")
 NAMES = {"S": "session constant", "T": "per-take constant", "G": "per-take gain", "W": "slow within take",
          "F": "fast rest"}
 PAIRS = (("S", "T"), ("T", "G"), ("G", "W"), ("W", "F"))
+# e without what a per-take nuisance in the glove fit could absorb: the take's offset and slow drift, its gain
+NUISANCES = (("T", "W"), ("T", "G"), ("T", "G", "W"), ("S", "T"))
 
 
 def variants(pairs: bool) -> dict:
@@ -57,6 +62,7 @@ def variants(pairs: bool) -> dict:
     out.update({f"e-{c}": tuple(x for x in COMPONENTS if x != c) for c in COMPONENTS})
     if pairs:
         out.update({f"+{a}{b}": (a, b) for a, b in PAIRS})
+        out.update({"e-" + "".join(n): tuple(x for x in COMPONENTS if x not in n) for n in NUISANCES})
     return out
 
 
@@ -141,7 +147,7 @@ def _sizes(parts: dict, trials) -> dict:
 def evaluate(job) -> dict:
     """{"label", "skin", "s", "ref": {variant: sq}, "best": {variant: sq}, "size": {...}}; sq: {column: [sum of
     squared errors, n]} of the glove on the validation takes against the truth."""
-    seed, hand, skin, work, window_s, pairs, with_best = job
+    seed, hand, skin, work, window_s, pairs, with_best, only = job
     from handcal.calibration.angles.methods import BEST, REFERENCE
     from handcal.calibration.pipeline import ProcessOptions, process_session
     from handcal.devices.files.session_io import load_session
@@ -159,7 +165,8 @@ def evaluate(job) -> dict:
     assert all(wide[n].columns == ref[n].columns and wide[n].n_frames == ref[n].n_frames for n in wide)
     parts = decompose(ref, truth, window_s, wide)
     calib = [t.name for t in load_session(session).trials if not t.validation and t.glove and t.name in ref]
-    for name, add in variants(pairs).items():
+    var = {k: v for k, v in variants(pairs).items() if not only or k in (*only, "truth", "+e")}
+    for name, add in var.items():
         out["ref"][name] = _sq(glove_calibrated_on(session, modified(ref, truth, parts, add), truth, opt_ref,
                                                    coupling_on=modified(wide, truth, parts, add)))
     cols = list(next(iter(ref.values())).columns)
@@ -172,7 +179,9 @@ def evaluate(job) -> dict:
         best = real_b.angles[BEST]
         out["best"] = {"real": _sq(glove_errors(session, real_b.calibration, truth))}
         bparts = decompose(best, truth, window_s)
-        for name, add in variants(pairs).items():
+        # the proposal "the DIP coupling fitted on best's PIP and DIP" (the reference glove otherwise as it is)
+        out["ref"]["coupling on best"] = _sq(glove_calibrated_on(session, ref, truth, opt_ref, coupling_on=best))
+        for name, add in var.items():
             out["best"][name] = _sq(glove_calibrated_on(session, ref, truth, opt_best,
                                                         best=modified(best, truth, bparts, add),
                                                         refit_coupling=False))
@@ -195,7 +204,8 @@ def excess(x: float, base: float) -> float:
 
 
 def report(res, key: str, title: str, var: dict) -> None:
-    names = ["real", "oracle", *var] if key == "ref" else ["real", *var]
+    """Print the per-column table, the pooled excess table and how the components add up (`main`'s tables)."""
+    names = [v for v in ("real", "oracle", "coupling on best", *var) if v in res[0][key]]
     cols = list(dict.fromkeys(c for r in res for c in r[key]["truth"]))
     fingers = [c for c in cols if not c.startswith("thumb")]
     thumb = [c for c in cols if c.startswith("thumb")]
@@ -220,6 +230,8 @@ def report(res, key: str, title: str, var: dict) -> None:
         subj = ", ".join(f"{r['label']} {pooled([r], key, v, fingers):.2f}" for r in res)
         print(f"| {v} | " + " | ".join(row) + f" | {subj} |")
     for g, cs in groups:
+        if not all(f"+{c}" in var and f"e-{c}" in var for c in COMPONENTS):
+            break
         b, full = pooled(res, key, "truth", cs), pooled(res, key, "+e", cs)
         single = sum(pooled(res, key, f"+{c}", cs) ** 2 - b * b for c in COMPONENTS)
         compl = sum(full ** 2 - pooled(res, key, f"e-{c}", cs) ** 2 for c in COMPONENTS)
@@ -248,14 +260,17 @@ def main():
     ap.add_argument("--window", type=float, default=10.0, help="the slow part's moving-mean window (s)")
     ap.add_argument("--pairs", action="store_true", help="also the pairs S+T, T+G, G+W, W+F")
     ap.add_argument("--best", action="store_true", help="also the decomposition with best as the finger target")
+    ap.add_argument("--only", nargs="+", default=(), metavar="VARIANT",
+                    help="only these variants (truth and +e always), e.g. e-TW e-TGW")
     ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
     t0 = time.perf_counter()
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.2f}; subjects "
           f"{' '.join(args.subjects)}; slow window {args.window:g} s")
-    by_level = map_levels(evaluate, args.levels, args.subjects, (args.window, args.pairs, args.best), args.jobs,
+    by_level = map_levels(evaluate, args.levels, args.subjects, (args.window, args.pairs, args.best,
+                                                                     tuple(args.only)), args.jobs,
                           "gloveinherit_")
-    var = variants(args.pairs)
+    var = {k: v for k, v in variants(args.pairs).items() if not args.only or k in (*args.only, "truth", "+e")}
     for skin, res in by_level.items():
         print(f"\n## {skin}")
         report(res, "ref", f"{skin}, target the reference", var)
