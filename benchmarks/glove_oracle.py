@@ -40,35 +40,17 @@ def truth_tables(session: Path) -> dict:
 def truth_coupling(session: Path, truth: dict, personalised) -> dict:
     """{finger: CouplingFit} refitted on the PIP and DIP of `truth` ({trial name: AngleTable}: the true angles,
     or any tables standing for them) as `personalise.session_coupling` fits it on its reference angles
-    (`coupling_fit.fit_finger`: the non-validation takes of COUPLING_SOURCES, their flagged samples left out,
-    fitted on the changes at the takes' frame rate, the extended takes as its anchor); a finger whose session
+    (`personalise.coupling_on_tables`: the non-validation takes of COUPLING_SOURCES, their flagged samples left
+    out, fitted on the changes at the takes' frame rate, the extended takes as its anchor); a finger whose session
     coupling is the paper's (nothing measured) is left as it is. Until 2026-12-24 (`glove_inherit.py`) it read
     only the takes of `personalised.coupling`, kept the flagged samples and fitted the levels (no rate): on the
     reference angles themselves it then gave another DIP than the session's (ring 3.13 against 3.06°, little 1.21
     against 2.27°, seed 0, 140 mm, nominal)."""
-    from handcal.calibration.checks.plausibility import without_flagged
-    from handcal.calibration.personalised.coupling_fit import fit_finger
-    from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
+    from handcal.calibration.personalised.personalise import coupling_on_tables
 
     meta = json.loads((Path(session) / "session.json").read_text())
-    takes = [t for t in meta["trials"] if not t.get("validation") and t["name"] in truth]
-    tabs = {t["name"]: without_flagged(truth[t["name"]])[0] for t in takes}
-    by_kind = {k: [t["name"] for t in takes if t["kind"] == k] for k in (*COUPLING_SOURCES, *EXTENDED_KINDS)}
-    dt = [np.median(np.diff(tabs[n].time_s)) for k in COUPLING_SOURCES for n in by_kind[k]]
-    rate = float(1.0 / np.median(dt)) if dt else None
-    fits = {}
-    for f in FINGERS:
-        if not personalised.coupling[f].trials_:        # the paper's c (nothing measured): left as it is
-            fits[f] = personalised.coupling[f]
-            continue
-        col = lambda n, j, f=f: tabs[n].column(f"{f}_{j}_fe")
-        by = {k: ([col(n, "pip") for n in by_kind[k]], [col(n, "dip") for n in by_kind[k]], by_kind[k])
-              for k in COUPLING_SOURCES if by_kind[k]}
-        ext = [n for k in EXTENDED_KINDS for n in by_kind[k]]
-        anchor = (np.concatenate([col(n, "pip") for n in ext]), np.concatenate([col(n, "dip") for n in ext])) \
-            if ext else None
-        fits[f] = fit_finger(f, by, anchor, rate)
-    return fits
+    trials = [(t["name"], t["kind"]) for t in meta["trials"] if not t.get("validation") and t["name"] in truth]
+    return coupling_on_tables(trials, truth, personalised)
 
 
 def oracle_glove(session: Path, out_dir: Path) -> dict:

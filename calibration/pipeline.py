@@ -28,6 +28,9 @@ if TYPE_CHECKING:
 
 
 
+GLOVE_COUPLING_SOURCES = (REFERENCE_BEST, REFERENCE)
+
+
 @dataclass(frozen=True)
 class ProcessOptions:
     """calibrate_against: digit group ('fingers', 'thumb') -> 'reference' | 'ik' | 'best' | 'reference+best' (per
@@ -38,7 +41,10 @@ class ProcessOptions:
     angles the session supports, `best_angles`, computed on the validation takes; the reference's figures
     beside them) or 'reference' (the paper's reference method only; no best angles computed);
     target_drift: every glove fit models its target's slow drift per take and drops it (`fit_glove(target_drift=)`,
-    docs/glove-calibration.md)."""
+    docs/glove-calibration.md);
+    glove_coupling: the angles the glove's DIP-PIP coupling (`dip_coupling`, the glove's DIP from its PIP) is
+    fitted on: 'reference+best' (per sample the mean of the reference and the best angles of the coupling's takes,
+    `glove_coupling`) or 'reference' (the session's coupling, fitted by `personalise` on the reference angles)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
@@ -49,12 +55,16 @@ class ProcessOptions:
     model_drift: bool = True            # refer the counts to the settled glove when they drifted (False: only report)
     validate_against: str = BEST        # what the verdict's validation figures are against (VALIDATION_METHODS)
     target_drift: bool = False          # fit each sensor with its target's slow drift per take as a nuisance
+    glove_coupling: str = REFERENCE_BEST   # the glove's DIP-PIP coupling fitted on (GLOVE_COUPLING_SOURCES)
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
             if g not in GROUPS or m not in CALIBRATION_TARGETS:
                 raise InputError("calibrate_against", f"{g}={m!r} (expected fingers/thumb = "
                                  f"{', '.join(CALIBRATION_TARGETS[:-1])} or {CALIBRATION_TARGETS[-1]})")
+        if self.glove_coupling not in GLOVE_COUPLING_SOURCES:
+            raise InputError("glove_coupling", f"{self.glove_coupling!r} (expected "
+                             f"{' or '.join(GLOVE_COUPLING_SOURCES)})")
         if self.validate_against not in VALIDATION_METHODS:
             raise InputError("validate_against", f"{self.validate_against!r} (expected "
                              f"{' or '.join(VALIDATION_METHODS)})")
@@ -134,6 +144,35 @@ def _target_table(ref, ik, calibrate_against, left_out=None, best=None):
         if left_out is not None:
             left_out[c] = left_out.get(c, 0) + lost
     return AngleTable(ref.time_s, cols, vals, filled)
+
+
+def glove_coupling(session, personalised, reference: dict, best: dict, markers=None) -> dict:
+    """{finger: CouplingFit} of the glove's DIP from its PIP: the session's coupling refitted
+    (`personalise.coupling_on_tables`) on, per sample, the mean of the reference and the best angles of its
+    takes (COUPLING_SOURCES; flagged by either: left out), the extended takes' reference angles its anchor.
+    reference: {name: AngleTable} of every take (NaN contract applied); best: {name: AngleTable} already
+    computed (the rest of the coupling's takes are computed here). Measured against the simulator's truth
+    (`docs/benchmarks.md`, "The glove's DIP coupling on the mean of the reference and `best`"): the reference's
+    DIP reads its changes short on short distal bones, and `best`'s its own way; their mean is nearer."""
+    from handcal.calibration.personalised.personalise import coupling_on_tables
+    from handcal.core.trial_kinds import COUPLING_SOURCES
+
+    trials = [(t.name, t.kind) for t in session.trials if not t.validation and t.name in reference]
+    src = [n for n, kind in trials if kind in COUPLING_SOURCES]
+    todo = [n for n in src if n not in best]
+    if todo:
+        from handcal.calibration.angles.best_angles import session_best_angles
+
+        best = {**best, **session_best_angles(session, personalised, {n: reference[n] for n in todo},
+                                              markers=markers)}
+    mean = {"fingers": REFERENCE_BEST, "thumb": REFERENCE}
+    tables = {n: _target_table(reference[n], None, mean, best=best[n]) if n in src else reference[n]
+              for n, _ in trials}
+    fits = coupling_on_tables(trials, tables, personalised)
+    for fit in fits.values():
+        if fit.provenance_.startswith("reference angles"):
+            fit.provenance_ = "the mean of the reference and best angles" + fit.provenance_[len("reference angles"):]
+    return fits
 
 
 def _left_out_line(left_out: dict, pairs) -> str | None:
@@ -437,10 +476,14 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     # share of each calibration target resting on gap-filled marker samples (what the file reports)
     filled = {c: float(np.mean([t.filled_fraction[j] for _, _, t in pairs])) for j, c in
               enumerate(pairs[0][2].columns)} if pairs else {}
+    coupling = pers.coupling
+    if options.glove_coupling == REFERENCE_BEST and kind != "joint_centres":
+        steps.stage(0.96, "the glove's DIP coupling")
+        coupling = glove_coupling(session, pers, angles["reference"], angles.get(BEST, {}), markers)
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
-                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=pers.coupling,
+                  lag=lag_info, gap_filled_fraction=filled, dip_coupling=coupling,
                   static_markers=static_markers(session, pers, markers), glove_drift=drift.to_dict())
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
@@ -470,7 +513,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         return {(gcal.sensors[k].angle if k in gcal.sensors else k): st for k, st in v.items()}
 
     t4 = table4(by_angle(validation[REFERENCE]), against.get("fingers", "reference"))
-    shown = [("table2", t2), ("table3", t3), ("table4", t4), ("coupling", coupling_table(pers.coupling, dval))]
+    shown = [("table2", t2), ("table3", t3), ("table4", t4), ("coupling", coupling_table(coupling, dval))]
     if validated_against != REFERENCE:
         shown.append(("validators", validators_table({m: by_angle(v) for m, v in validation.items()},
                                                      validated_against)))

@@ -279,3 +279,48 @@ def test_a_take_too_short_for_its_changes_is_fitted_on_its_levels():
     fit = fit_finger("index", {"flexion": (pips, dips, ["flexion"])}, rate_hz=60.0)
     assert fit.model_ != "paper" and "too few frame pairs" in fit.cv_method_, fit.cv_method_
     assert abs(fit.predict([60.0])[0] / 60.0 - 0.6) < 0.1
+
+
+def test_coupling_on_tables_refits_every_measured_finger_on_the_tables_given():
+    """Known answer: `coupling_on_tables` fits each measured finger's curve on the tables it is given, as the
+    session's fit does (the flexion takes' changes, the extended take its anchor): the reference reading DIP = 0.45
+    PIP and `best` 0.75 PIP, their per-sample mean gives c = 0.6; a finger whose coupling is the paper's keeps
+    it. Flagged samples are left out (a DIP of 150 deg is outside its range)."""
+    from types import SimpleNamespace
+
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.personalised.personalise import coupling_on_tables
+    from handcal.hand_model.angles import ANGLE_COLUMNS
+
+    rng = np.random.default_rng(4)
+    rate = 60.0
+    cols = ANGLE_COLUMNS
+
+    def table(pip, dip_of):
+        v = np.zeros((pip.size, len(cols)))
+        for f in FINGERS:
+            v[:, cols.index(f"{f}_pip_fe")] = pip
+            v[:, cols.index(f"{f}_dip_fe")] = dip_of(pip)
+        return AngleTable(np.arange(pip.size) / rate, cols, v)
+
+    t = np.arange(0.0, 20.0, 1.0 / rate)
+    pip = 90.0 * 0.5 * (1 - np.cos(2 * np.pi * t / 4.5)) + rng.normal(0, 0.3, t.size)
+    ref = table(pip, lambda p: 0.45 * p + rng.normal(0, 0.5, p.size))
+    best = table(pip, lambda p: 0.75 * p + rng.normal(0, 0.5, p.size))
+    mean = AngleTable(ref.time_s, cols, 0.5 * (ref.values + best.values))
+    bad = mean.values.copy()
+    bad[100:400:3, cols.index("index_dip_fe")] = 150.0
+    mean = AngleTable(ref.time_s, cols, bad)
+    ext = table(np.abs(rng.normal(0, 1.0, 600)), lambda p: rng.normal(0, 1.0, p.size))
+    measured = fit_finger("index", {"flexion": ([pip], [0.45 * pip], ["flex"])}, None, rate)
+    paper = CouplingFit("little")
+    pers = SimpleNamespace(coupling={f: paper if f == "little" else measured for f in FINGERS})
+    trials = [("flex", "flexion"), ("knuckles", "mcp_fe"), ("fist", "fist")]
+    fits = coupling_on_tables(trials, {"flex": mean, "knuckles": ext, "fist": ref}, pers)
+    for f in ("index", "middle", "ring"):
+        assert fits[f].model_ == "proportional", (f, fits[f].candidates_)
+        assert abs(fits[f].params_["c"] - 0.6) < 0.004, (f, fits[f].params_)
+        assert fits[f].trials_ == ("flex",)
+    assert fits["little"] is paper
+    plain = coupling_on_tables(trials, {"flex": ref, "knuckles": ext}, pers)
+    assert abs(plain["index"].params_["c"] - 0.45) < 0.01          # the tables, not the session's fit, decide

@@ -168,3 +168,27 @@ def test_a_new_finger_target_changes_only_the_sensors_fitted_to_it(session, proc
         else:
             assert mixed["sensors"][sensor]["model"] == fit["model"], sensor
     assert True in changed                                 # the MCP/PIP sensors' targets did change
+
+
+def test_the_glove_dip_coupling_is_refitted_on_the_mean_of_the_reference_and_best(session, processed):
+    """By default the glove's DIP coupling (`dip_coupling`, what `apply` infers the DIP with) is the session's
+    refitted on the mean of the reference and best angles of its takes, and says so; `glove_coupling='reference'`
+    writes the session's coupling as `personalise` fitted it. The sensors' fits do not depend on it."""
+    from handcal.core.errors import InputError
+    from handcal.hand_model.digits import FINGERS
+
+    result = processed[0]
+    pers, cal = result.personalised, result.calibration
+    measured = [f for f in FINGERS if pers.coupling[f].trials_]
+    assert measured
+    for f in measured:
+        assert cal["dip_coupling"][f]["provenance"].startswith("the mean of the reference and best angles ("), f
+    plain = process_session(session, ProcessOptions(glove_coupling="reference")).calibration
+    for f in FINGERS:
+        want = pers.coupling[f].to_dict()
+        assert (plain["dip_coupling"][f]["model"], plain["dip_coupling"][f]["params"]) == \
+            (want["model"], want["params"]), f
+    assert any(plain["dip_coupling"][f]["params"] != cal["dip_coupling"][f]["params"] for f in measured)
+    assert plain["sensors"] == cal["sensors"]
+    with pytest.raises(InputError, match="glove_coupling"):
+        ProcessOptions(glove_coupling="best")

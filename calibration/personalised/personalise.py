@@ -498,3 +498,31 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
             y = np.concatenate(by[src][1])
             points[f] = (x, y, src)
     return fits, held, points
+
+
+def coupling_on_tables(trials, tables: dict, personalised) -> dict:
+    """{finger: CouplingFit} refitted as `session_coupling` fits it, on other angle tables of the same takes.
+
+    trials: [(name, kind)] of the session's non-validation takes; tables: {name: AngleTable} of those takes
+    (deg; the COUPLING_SOURCES takes the curve's points, the EXTENDED_KINDS takes its anchor at PIP's zero);
+    their flagged samples are left out (`without_flagged`) and the curve is fitted on the changes at the source
+    takes' frame rate. A finger whose session coupling is the paper's (nothing measured) keeps it."""
+    from handcal.calibration.checks.plausibility import without_flagged
+
+    names = {k: [n for n, kind in trials if kind == k and n in tables] for k in (*COUPLING_SOURCES, *EXTENDED_KINDS)}
+    tabs = {n: without_flagged(tables[n])[0] for k in names for n in names[k]}
+    dt = [np.median(np.diff(tabs[n].time_s)) for k in COUPLING_SOURCES for n in names[k] if tabs[n].n_frames > 1]
+    rate = float(1.0 / np.median(dt)) if dt else None
+    ext = [n for k in EXTENDED_KINDS for n in names[k]]
+    fits = {}
+    for f in FINGERS:
+        if not personalised.coupling[f].trials_:
+            fits[f] = personalised.coupling[f]
+            continue
+        col = lambda n, j, f=f: tabs[n].column(f"{f}_{j}_fe")
+        by = {k: ([col(n, "pip") for n in names[k]], [col(n, "dip") for n in names[k]], names[k])
+              for k in COUPLING_SOURCES if names[k]}
+        anchor = (np.concatenate([col(n, "pip") for n in ext]), np.concatenate([col(n, "dip") for n in ext])) \
+            if ext else None
+        fits[f] = fit_finger(f, by, anchor, rate) if by else personalised.coupling[f]
+    return fits
