@@ -71,6 +71,20 @@ def test_marker_labels_do_not_overlap_in_the_picture_or_the_tracker_view(wizard,
 
 
 
+def _drawn_tick_labels(axis) -> list:
+    """The tick labels an axis draws (pyqtgraph leaves out a label that would leave the axis' rectangle)."""
+    from PySide6 import QtGui
+    img = QtGui.QImage(8, 8, QtGui.QImage.Format.Format_ARGB32)
+    painter = QtGui.QPainter(img)
+    try:
+        if axis.style["tickFont"]:
+            painter.setFont(axis.style["tickFont"])
+        specs = axis.generateDrawSpecs(painter)
+    finally:
+        painter.end()
+    return [] if specs is None else [text for _, _, text in specs[2]]
+
+
 def _grid_problems(plots) -> list:
     """The plot grids of a JointPlots: wider or taller than their views, or a plot outside its view."""
     out = []
@@ -113,14 +127,12 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
                     if ax.isVisible() and ax.label.isVisible() and ax.labelText:
                         texts[(p.title, side)] = ax.label.sceneBoundingRect()
             assert not _overlaps(texts), (size, _overlaps(texts))
-            if view is plots.joints_view:                 # time values come with their unit
+            if view is plots.joints_view:                 # time values come with their unit, drawn
                 bottoms = [p for p in shown if p.plot.getAxis("bottom").style["showValues"]]
                 assert bottoms, size
                 for p in bottoms:
-                    ax = p.plot.getAxis("bottom")
-                    ticks = [t for level in ax.tickValues(*ax.range, ax.geometry().width()) for t in level[1]]
-                    strings = ax.tickStrings(ticks, 1.0, 1.0)
-                    assert "0 s" in strings and sum(x.endswith(" s") for x in strings) == 1, (size, strings)
+                    drawn = _drawn_tick_labels(p.plot.getAxis("bottom"))
+                    assert "0 s" in drawn and sum(x.endswith(" s") for x in drawn) == 1, (size, p.titles, drawn)
             else:                                         # the counts' unit under the grid's last row
                 labels = {p.plot.getAxis("bottom").labelText for p in shown}
                 assert labels <= {"raw (counts)", ""} and "raw (counts)" in labels, (size, labels)

@@ -74,6 +74,14 @@ class _TimeAxis(pg.AxisItem):
         strings = super().tickStrings(values, scale, spacing)
         return [f"{s} s" if abs(v) < 1e-9 else s for v, s in zip(values, strings)]
 
+    def boundingRect(self):
+        """The axis' rectangle and, at its right end, half of "0 s": that label is centred a few pixels from
+        the view's right edge, and pyqtgraph drops a label leaving the rectangle (a narrow plot lost its
+        unit). It runs into the corner under the right axis, which the plots always show and leave empty."""
+        font = self.style["tickFont"] or QtGui.QFont()
+        half = QtGui.QFontMetricsF(font).horizontalAdvance("0 s") / 2 + 2
+        return super().boundingRect().adjusted(0, 0, half, 0)
+
 
 def _set_title(plot, text: str) -> None:
     plot.setTitle(text, size=f"{TITLE_PT}pt", justify="left")
