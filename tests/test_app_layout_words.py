@@ -133,6 +133,12 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
                 for p in bottoms:
                     drawn = _drawn_tick_labels(p.plot.getAxis("bottom"))
                     assert "0 s" in drawn and sum(x.endswith(" s") for x in drawn) == 1, (size, p.titles, drawn)
+                for p in shown:                           # why an angle is not drawn: said inside its plot
+                    if p.note_text:
+                        inside = p.plot.vb.sceneBoundingRect().adjusted(-1, -1, 1, 1)
+                        assert inside.contains(p.note.sceneBoundingRect()), (size, p.titles, p.note_text)
+                hidden = [p.column for p in items if p.note_text and p not in shown]
+                assert not hidden, (size, "not shown, and not said why:", hidden)
             else:                                         # the counts' unit under the grid's last row
                 labels = {p.plot.getAxis("bottom").labelText for p in shown}
                 assert labels <= {"raw (counts)", ""} and "raw (counts)" in labels, (size, labels)

@@ -93,7 +93,13 @@ class JointPlot(SmallPlot):
             self.note = pg.TextItem("", color=(110, 110, 110), anchor=(0, 0))
             self.note.setParentItem(self.plot.vb)
             self.note.setPos(4, 2)
+            self.plot.vb.sigResized.connect(self._fit_note)
         self.note.setHtml(f"<span style='font-size:8pt; color:#6e6e6e'>{text}</span>" if text else "")
+        self._fit_note()
+
+    def _fit_note(self, *_) -> None:
+        """The note wrapped to its plot's width: it stays inside the plot, off its neighbour's axis."""
+        self.note.setTextWidth(max(self.plot.vb.width() - 8, 40))
 
     def set_bottom(self, values: bool) -> None:
         """Time values, the unit on the 0 s tick, on the bottom axis (where no row below has this width)."""
@@ -102,8 +108,9 @@ class JointPlot(SmallPlot):
         ax.setHeight(None if values else 4)
 
     def has_data(self) -> bool:
-        """Something to show: a sensor line, or an angle somewhere in the window."""
-        return self._has_sensor or self._has_angle
+        """Something to show: a sensor line, an angle somewhere in the window, or why the angle is not drawn
+        (a DIP its markers cannot give has no sensor either: left out, the page would not say why)."""
+        return self._has_sensor or self._has_angle or bool(self.note_text)
 
     def set_angle(self, x, y, span=None) -> None:
         """span: (min, max) of y if known (NaN: none)."""
