@@ -43,12 +43,19 @@ def _quit_after_ms() -> int | None:
         return None
 
 
+def configure_logging() -> None:
+    """Log lines on stderr: handcal's own from INFO, other libraries' from WARNING (PyOpenGL said at INFO, on
+    every start with a display, that it runs without its accelerator module)."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("handcal").setLevel(logging.INFO)
+
+
 def run_wizard(simulate: bool | None = None, data_root=None, held_poses: bool = False) -> int:
     """Open the calibration wizard; returns 0 when it finished or was quit normally."""
     from PySide6 import QtCore, QtWidgets
     from handcal.app.gui_gc import collect_on_gui_thread
     from handcal.app.style import apply_style
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging()
     if QtWidgets.QApplication.instance() is None:
         # GL views in different windows share one context group (pyqtgraph caches its shader programs)
         QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)

@@ -412,3 +412,17 @@ def test_handcal_without_arguments_opens_the_wizard_on_simulated_devices(tmp_pat
     assert probe_out["exit"] == 0, r.stderr[-2000:]
     assert "PySide6.QtWidgets" in probe_out["modules"]            # it did open the wizard
     assert "scipy.signal" not in probe_out["modules"], probe_out
+
+
+def test_the_wizard_logs_its_own_info_lines_and_no_other_librarys(tmp_path):
+    probe = ("import logging\n"
+             "from handcal.app.main import configure_logging\n"
+             "configure_logging()\n"
+             "logging.getLogger('OpenGL.acceleratesupport').info('No OpenGL_accelerate module loaded')\n"
+             "logging.getLogger('handcal.app.gl_view').info('no OpenGL: ours')\n"
+             "logging.getLogger('pyqtgraph').warning('a library warning')\n")
+    r = subprocess.run([sys.executable, "-c", probe], env=_cli_env(tmp_path), cwd=str(tmp_path),
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stderr.splitlines() == ["INFO handcal.app.gl_view: no OpenGL: ours",
+                                     "WARNING pyqtgraph: a library warning"], r.stderr
