@@ -88,6 +88,23 @@ def test_malformed_tsv(tmp_path, rows, kw, parts):
         assert part in msg, (part, msg)
 
 
+@pytest.mark.parametrize("key,line,message", [
+    ("MARKER_NAMES", "MARKER_NAMES\ta\t\tc", "row 5: marker 2 of MARKER_NAMES has no name (after 'a')"),
+    ("MARKER_NAMES", "MARKER_NAMES\ta\tb", "row 3: NO_OF_MARKERS '3' but MARKER_NAMES lists 2 names"),
+    ("NO_OF_MARKERS", "NO_OF_MARKERS\t", "row 3: NO_OF_MARKERS (no value) but MARKER_NAMES lists 3 names"),
+    ("FREQUENCY", "FREQUENCY\tfast", "row 4: FREQUENCY 'fast' (expected a rate in Hz)"),
+])
+def test_tsv_header_line_named_with_its_row_and_value(tmp_path, key, line, message):
+    """A bad header line: its row, its value as written (not a Python list), a marker without a name said so."""
+    p = _tsv(tmp_path, [["1"] * 9], names=("a", "b", "c"))
+    lines = p.read_text().split("\n")
+    lines[next(k for k, x in enumerate(lines) if x.startswith(key + "\t"))] = line
+    p.write_text("\n".join(lines))
+    with pytest.raises(InputError) as err:
+        read_qualisys_tsv(p)
+    assert str(err.value) == f"{p}: {message}"
+
+
 def test_tsv_wrong_column_header(tmp_path):
     p = _tsv(tmp_path, [["1", "2", "3", "4", "5", "6"]])
     text = p.read_text().replace("b Y", "c Y")

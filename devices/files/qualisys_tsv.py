@@ -24,6 +24,7 @@ def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = 
     path = Path(path)
     lines = read_text(path, fallback_encoding="latin-1").splitlines()
     meta: dict[str, list[str]] = {}
+    row: dict[str, str] = {}                             # key -> "<path>: row N", for the messages
     i = 0
     while i < len(lines):
         fields = lines[i].rstrip("\r\n").split("\t")
@@ -33,6 +34,7 @@ def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = 
             continue
         if key.replace("_", "").isalpha() and key.isupper():
             meta[key] = [f.strip() for f in fields[1:]]
+            row[key] = f"{path}: row {i + 1}"
             i += 1
             continue
         break
@@ -42,15 +44,22 @@ def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = 
     try:
         rate = float(meta["FREQUENCY"][0])
     except (ValueError, IndexError):
-        raise InputError(path, f"FREQUENCY {meta['FREQUENCY'][:1]} (expected a rate in Hz)") from None
+        raise InputError(row["FREQUENCY"], f"FREQUENCY {_first(meta['FREQUENCY'])} (expected a rate in Hz)") from None
     if not (np.isfinite(rate) and rate > 0):
-        raise InputError(path, f"FREQUENCY {rate} (expected a positive rate in Hz)")
-    names = [n for n in meta["MARKER_NAMES"] if n]
+        raise InputError(row["FREQUENCY"], f"FREQUENCY {rate} (expected a positive rate in Hz)")
+    names = list(meta["MARKER_NAMES"])
+    while names and not names[-1]:                       # a trailing tab
+        names.pop()
     if not names:
-        raise InputError(path, "MARKER_NAMES lists no markers")
+        raise InputError(row["MARKER_NAMES"], "MARKER_NAMES lists no markers")
+    if "" in names:
+        k = names.index("")
+        after = f" (after {names[k - 1]!r})" if k else ""
+        raise InputError(row["MARKER_NAMES"], f"marker {k + 1} of MARKER_NAMES has no name{after}")
     n = len(names)
     if "NO_OF_MARKERS" in meta and meta["NO_OF_MARKERS"][:1] != [str(n)]:
-        raise InputError(path, f"NO_OF_MARKERS {meta['NO_OF_MARKERS'][:1]} but MARKER_NAMES lists {n}")
+        raise InputError(row["NO_OF_MARKERS"], f"NO_OF_MARKERS {_first(meta['NO_OF_MARKERS'])} but MARKER_NAMES "
+                                               f"lists {n} names")
     first_col = 0
     col_line = i < len(lines) and (lines[i].split("\t")[0].strip().lower() == "frame"
                                    or any(c.strip().endswith(" X") for c in lines[i].split("\t")))
@@ -95,6 +104,11 @@ def read_qualisys_tsv(path, *, unit_scale: float = 1.0, rate_hz: float | None = 
     return MarkerData(tuple(names), points, rate, source=str(path),
                       extra={"qualisys": {k: v for k, v in meta.items() if k != "MARKER_NAMES"},
                              "units_stated": False})
+
+
+def _first(values: list) -> str:
+    """A header line's first value as said in a message: quoted, or '(no value)'."""
+    return repr(values[0]) if values and values[0] else "(no value)"
 
 
 def _slow_parse(path: Path, lines, data_idx, first_col: int, need: int, names) -> np.ndarray:
