@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from handcal.calibration.vocabulary import TAKE_NAMES
 # the paper's reduced set for inverse kinematics (section 2.4 and 4; docs/markers.md): dorsum, one marker
 # above each DIP joint, three on the thumb
 from handcal.hand_model.marker_labels import REDUCED_LABELS as IK_MARKERS
@@ -94,7 +95,7 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0,
                               "Validation recording, used only to measure the accuracy of the glove. " + text,
                               dur * duration_scale, validation=True, short=f"Valid. {i}: {_VALID_SHORT[kind]}"))
     title, text, dur = _TEXT["static"]
-    steps.append(Step("static_end", "static", "Static pose again (end of the session)",
+    steps.append(Step("static_end", "static", TAKE_NAMES["static_end"],
                       "The first pose again (has the glove moved as it warmed?). " + text.replace(
                           " for the whole recording", ""),
                       dur * duration_scale, short="Static (end)"))

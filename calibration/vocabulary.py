@@ -81,6 +81,8 @@ MOVEMENT_NAMES = {
     "fist": "Hold a tight fist",
     "grasp_cylinder": "Hold a cylinder (a bottle)",
 }
+# takes named otherwise than by their kind (the protocol's closing static take, `docs/drift.md`)
+TAKE_NAMES = {"static_end": "Static pose again (end of the session)"}
 MOVEMENT_ANGLES = {
     "static": (),
     "mcp_fe": tuple(f"{f}_mcp_fe" for f in FINGERS),
@@ -194,13 +196,14 @@ def plain_words(text: str) -> str:
             return ANGLE_SHORT[word]
         if word in SENSOR_SHORT:
             return SENSOR_SHORT[word]
-        if word in MOVEMENT_NAMES and "_" in word:
-            return MOVEMENT_NAMES[word]
+        names = {**MOVEMENT_NAMES, **TAKE_NAMES}
+        if word in names and "_" in word:
+            return names[word]
         take = re.fullmatch(r"([a-z_]+?)_(v?)(\d+)", word)
-        if take and take.group(1) in MOVEMENT_NAMES:
+        if take and take.group(1) in names:
             what = "validation" if take.group(2) else "take"
             sep = " (" if take.group(2) else ", "
-            return f"{MOVEMENT_NAMES[take.group(1)]}{sep}{what} {take.group(3)}{')' if take.group(2) else ''}"
+            return f"{names[take.group(1)]}{sep}{what} {take.group(3)}{')' if take.group(2) else ''}"
         return word
     text = re.sub(r"\b[a-z][a-z0-9]*(?:_[a-z0-9]+)+\b", repl, text)
     # a one-word take name where a message (or a grouped one's item) starts: "static, reference angles: ..."

@@ -16,7 +16,8 @@ from handcal.core.notices import Warnings
 from handcal.hand_model.angles import ANGLE_COLUMNS
 
 CODE_NAMES = set(ANGLE_COLUMNS) | set(SENSORS_5DT14) | {m.type_name for m in (CrossTalk, LogLinear)} \
-    | {"mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "flexion_v1", "abad_v1", "mcp_fe_2", "abad"}
+    | {"mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "flexion_v1", "abad_v1", "mcp_fe_2", "abad",
+       "static_end"}
 
 
 @pytest.fixture(scope="module")

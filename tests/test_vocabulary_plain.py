@@ -10,6 +10,8 @@ def test_plain_words_replaces_code_names_but_not_file_names():
     assert plain_words("flexion_v1: thumb_near at its limit.") == \
         "Open and close the hand (validation 1): Thumb CMC sensor at its limit."
     assert plain_words("mcp_fe_2 was too short") == "Knuckle bending (MCP), take 2 was too short"
+    assert plain_words("static_end: glove drift") == "Static pose again (end of the session): glove drift"
+    assert plain_words("static_end_2") == "Static pose again (end of the session), take 2"
     for kept in ("/data/S01/mcp_fe.c3d", "flexion_v1.glove.csv", "C:\\lab\\pip_dip_fe.tsv", "CAP, MCP2 missing",
                  "an unknown_code stays"):
         assert plain_words(kept) == kept
