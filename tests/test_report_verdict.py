@@ -33,6 +33,22 @@ def test_report_names_devices_software_and_a_verdict_per_sensor(result):
         assert {"green": "PASS", "amber": "CHECK", "red": "FAIL"}[s.colour] in row.group(0)
         assert f"{lo:.0f}–{hi:.0f}" in row.group(0)
     assert "Table 4. Accuracy of the instrumented glove" in text and "Index knuckle (MCP) flexion" in text
+    assert "(right hand, hand length 190 mm, palm width 85 mm)</h1>" in text       # as typed, not 190.00
+
+
+def test_the_verdict_tables_words_read_left_aligned_and_it_narrows_on_a_small_screen(result):
+    """Sensor, angle, verdict and notes are text (left-aligned; only the figures right-aligned), and below 900 px
+    the cells' padding shrinks: at 800 px wide the notes column was cut off (seen in Chromium)."""
+    from handcal.calibration.output.report import REPORT_CSS, render_report
+
+    text = render_report(result)
+    table = re.search(r"<table class='verdict'><tr>(.*?)</tr>", text)
+    assert table and re.findall(r"<th>([^<(]+)", table.group(1))[:3] == ["sensor", "angle", "verdict"]
+    assert table.group(1).endswith("<th>notes</th>")
+    css = REPORT_CSS.replace("\n", "")
+    assert "table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child" \
+           "{text-align:left}" in css
+    assert re.search(r"@media \(max-width:900px\)\{td,th\{padding:2px 4px\}\}", css)
 
 
 def test_real_devices_are_said_to_be_real(result, tmp_path):

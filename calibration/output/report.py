@@ -20,6 +20,8 @@ table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;pad
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.card{border:1px solid #ddd;padding:6px;border-radius:4px}
 .note{color:#555;font-size:13px}.warn{color:#a40}
+table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
+@media (max-width:900px){td,th{padding:2px 4px}}
 .green{background:#dff3df}.left{background:#eee;color:#555}.amber{background:#fdf0d0}.red{background:#f8d7d7}
 """
 
@@ -52,6 +54,11 @@ def _table_html(table: dict) -> str:
     title = f"<h3>{_text(table.get('title', ''))}</h3>" if table.get("title") else ""
     note = f"<p class='note'>{_text(table['note'])}</p>" if table.get("note") else ""
     return f"{title}<table><tr>{head}</tr>{body}</table>{note}"
+
+
+def _mm(v) -> str:
+    """A length typed in mm as it was typed: '190 mm', '85.5 mm' (not '190.00')."""
+    return "–" if v is None or not np.isfinite(float(v)) else f"{float(v):g} mm"
 
 
 def _fmt(v) -> str:
@@ -160,7 +167,7 @@ def render_report(result) -> str:
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>handcal report {html.escape(str(subj.get('id', '')))}"
              f"</title><style>{REPORT_CSS}</style></head><body>",
              f"<h1>Glove calibration: subject {html.escape(str(subj.get('id', '')))} ({html.escape(str(subj.get('side', '')))} hand, "
-             f"{_fmt(subj.get('hand_length_mm'))} × {_fmt(subj.get('palm_width_mm'))} mm)</h1>",
+             f"hand length {_mm(subj.get('hand_length_mm'))}, palm width {_mm(subj.get('palm_width_mm'))})</h1>",
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}. "
@@ -303,7 +310,7 @@ def _verdict_html(result) -> str:
     return (f"<h2>Verdict per sensor</h2><p class='{v.colour}'>{_text(v.summary)}</p>{redo}"
             f"<p class='note validated'>{html.escape(v.validated_words)}</p>"
             f"<p class='note sign'>{html.escape(sign_convention(v.validated_against))}</p>"
-            f"<table>{head}{''.join(rows)}</table><p class='note'>PASS: validation RMS within the paper's "
+            f"<table class='verdict'>{head}{''.join(rows)}</table><p class='note'>PASS: validation RMS within the paper's "
             f"±{GREEN_RMS_DEG:g}° and no warning; CHECK: usable, look at the note; FAIL: redo. The calibrated "
             "range is the span of raw counts the curve was fitted on; beyond it the curve is extrapolated.</p>")
 
