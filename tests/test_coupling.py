@@ -53,6 +53,20 @@ def test_fit_recovers_a_known_proportional_coupling():
     assert back.model_ == fit.model_ and np.allclose(back.predict([10, 80]), fit.predict([10, 80]))
 
 
+def test_the_coupling_table_names_each_candidate_in_full():
+    """The candidates' cell of the coupling table (CLI and report): whole model names, not 'pape 6.10 prop 2.87'."""
+    from handcal.calibration.checks.validation import coupling_table
+    from handcal.calibration.personalised.coupling_fit import MODELS
+
+    pips, dips = _trials(lambda p: 0.7 * p)
+    fit = CouplingFit("index").fit(pips, dips, trials=("f1", "f2", "f3"))
+    table = coupling_table({"index": fit})
+    k = next(i for i, c in enumerate(table.columns) if c.startswith("CV RMS of each candidate"))
+    cell = table.rows[0][k]
+    want = [m for m in MODELS if m in fit.candidates_]
+    assert cell == ", ".join(f"{m} {fit.candidates_[m]:.2f}" for m in want) and "paper" in want, cell
+
+
 @pytest.mark.parametrize("name, curve, expect", [
     ("paper's c", lambda p: 0.32 * p, "paper"),
     ("with an intercept", lambda p: 8.0 + 0.5 * p, "affine"),

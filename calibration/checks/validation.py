@@ -284,8 +284,8 @@ def coupling_table(fits: Mapping, validation: Mapping | None = None) -> Table:
                   " at PIP " + "/".join(f"{v:.0f}" for v in p["knots_deg"]) + "°"
         at = fit.dip_sd_deg_
         unc = f"{at['45']:.1f} / {at['90']:.1f}" if at else ""
-        cand = " ".join(f"{k[:4]} {fit.candidates_[k]:.2f}" for k in MODELS if k in fit.candidates_
-                        and np.isfinite(fit.candidates_[k]))
+        cand = ", ".join(f"{k} {fit.candidates_[k]:.2f}" for k in MODELS if k in fit.candidates_
+                         and np.isfinite(fit.candidates_[k]))
         v = (validation or {}).get(f"{f}_dip_fe")
         dip_at = fit.predict([45.0, 90.0])
         rows.append((f, fit.model_, par, f"{dip_at[0]:.0f} / {dip_at[1]:.0f}", unc,
@@ -294,7 +294,7 @@ def coupling_table(fits: Mapping, validation: Mapping | None = None) -> Table:
         vals.append((fit.model_, p, fit.cv_rms_deg_, None if v is None else v.rms_deg))
     return Table("DIP-PIP coupling (DIP inferred from PIP: the IK and the glove)",
                  ("finger", "model", "parameters", "DIP at PIP 45/90° (°)", "± (jackknife, °)", "CV RMS of DIP (°)",
-                  "candidates CV RMS (°; fitted on changes: of DIP's changes)", "glove DIP RMS (°)", "source"), tuple(rows), tuple(vals))
+                  "CV RMS of each candidate (°; of DIP's changes where fitted on them)", "glove DIP RMS (°)", "source"), tuple(rows), tuple(vals))
 
 
 def render_text(table: Table) -> str:
