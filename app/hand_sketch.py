@@ -162,6 +162,7 @@ class HandSketch(QtWidgets.QWidget):
         self.side = side
         self.angles: dict = {}
         self.note = ""
+        self.last_layout: dict = {}                     # layout_rects of the last paint (tests read it)
         self.setMinimumSize(150, 260)
         self.setSizePolicy(QtWidgets.QSizePolicy.Expanding, QtWidgets.QSizePolicy.Expanding)
 
@@ -191,20 +192,36 @@ class HandSketch(QtWidgets.QWidget):
             p.end()
             return
         pose = finger_pose(self.angles)
-        h = r.bottom() - top
-        paint_top_view(p, QtCore.QRectF(r.left(), top, r.width(), 0.56 * h), pose, self.side)
-        p.setPen(_pen((215, 215, 215), 1))
-        p.drawLine(QtCore.QPointF(r.left() + 8, top + 0.57 * h), QtCore.QPointF(r.right() - 8, top + 0.57 * h))
-        paint_side_view(p, QtCore.QRectF(r.left() + 6, top + 0.58 * h, r.width() - 12, 0.42 * h), pose)
         font.setBold(False)
+        small = QtGui.QFontMetricsF(font)
+        self.last_layout = lay = self.layout_rects(r, top, small)
+        paint_top_view(p, lay["top view"], pose, self.side)
+        p.setPen(_pen((215, 215, 215), 1))
+        rule = lay["from the thumb's side"].top() - 2
+        p.drawLine(QtCore.QPointF(r.left() + 8, rule), QtCore.QPointF(r.right() - 8, rule))
+        paint_side_view(p, lay["side view"], pose)
         p.setFont(font)
         p.setPen(QtGui.QColor(120, 120, 120))
-        small = QtGui.QFontMetricsF(font)
-        for text, y in (("from above", top + small.ascent()),
-                        ("from the thumb's side", top + 0.58 * h + small.ascent())):
-            if text:
-                p.drawText(QtCore.QPointF(r.right() - 8 - small.horizontalAdvance(text), y), text)
+        for text in ("from above", "from the thumb's side"):
+            p.drawText(lay[text], QtCore.Qt.AlignRight | QtCore.Qt.AlignTop, text)
         p.end()
+
+    @staticmethod
+    def layout_rects(r: QtCore.QRectF, top: float, small: QtGui.QFontMetricsF) -> dict:
+        """Where each part goes below the title (`top`, px): the captions "from above" and "from the thumb's
+        side", each on its own line at the right, and under each the view it names ("top view", "side view"),
+        so a caption never lies over the hand."""
+        h, line = r.bottom() - top, small.height()
+
+        def caption(text, y):
+            w = small.horizontalAdvance(text)
+            return QtCore.QRectF(r.right() - 8 - w, y, w, line)
+        side_top = top + 0.57 * h
+        return {"from above": caption("from above", top),
+                "top view": QtCore.QRectF(r.left(), top + line, r.width(), side_top - top - line),
+                "from the thumb's side": caption("from the thumb's side", side_top + 2),
+                "side view": QtCore.QRectF(r.left() + 6, side_top + 2 + line, r.width() - 12,
+                                           r.bottom() - side_top - 2 - line)}
 
 
 class DifferenceBars(QtWidgets.QWidget):

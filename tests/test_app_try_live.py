@@ -257,3 +257,25 @@ def test_try_it_live_rezero_on_this_pose(calibrated, qtbot, tmp_path):
         w.resize(*size)
         QtWidgets.QApplication.processEvents()
         save_shot(w, f"try_live_rezero_{tag}", tmp_path)
+
+
+@pytest.mark.parametrize("size", [(220, 275), (300, 300), (400, 480)])
+def test_the_hand_sketchs_captions_lie_over_no_part_of_the_hand(qtbot, size):
+    """'from above' and 'from the thumb's side' each on a line of their own: at 1024 x 700 (a sketch about
+    220 x 275 px) 'from above' was written over the middle finger."""
+    from PySide6 import QtGui
+
+    from handcal.app.hand_sketch import HandSketch
+    from handcal.hand_model.angles import ANGLE_COLUMNS
+
+    sketch = HandSketch("Markers")
+    qtbot.addWidget(sketch)
+    sketch.resize(*size)
+    sketch.set_angles({c: 0.0 for c in ANGLE_COLUMNS})             # a flat hand: the fingers reach highest
+    img = sketch.grab().toImage().convertToFormat(QtGui.QImage.Format.Format_RGB32)
+    assert set(sketch.last_layout) == {"from above", "top view", "from the thumb's side", "side view"}
+    for caption in ("from above", "from the thumb's side"):
+        r = sketch.last_layout[caption].toAlignedRect()
+        coloured = [(x, y) for y in range(r.top(), r.bottom() + 1) for x in range(r.left(), r.right() + 1)
+                    if QtGui.QColor(img.pixel(x, y)).hsvSaturation() > 40]   # text is grey, the hand is not
+        assert not coloured, (size, caption, len(coloured))
