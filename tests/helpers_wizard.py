@@ -6,6 +6,8 @@
 A test that checks something on the way uses the pieces instead: `to_devices` (`enter_subject`, then
 `next_page`), `run_paused` (the simulated clock paused, then stepped: tests/helpers_sim_clock.py).
 `simulator_session` records a whole simulated session folder (for replay, import and review tests).
+`review_wizard` and `open_review` show a ProcessResult on the Review page; `use_lsl_stream` opens an LSL tracker
+on the Devices page; `save_shot` and `shots_at_sizes` grab the window.
 The waits are hang guards (WAIT_MS), not speed requirements. `qtbot` is anything with pytest-qt's
 `waitUntil(condition, timeout=ms)` (the wizard crash test's child process brings its own).
 """
@@ -115,3 +117,53 @@ def save_shot(widget, name: str, tmp_path: Path) -> Path:
         Path(extra).mkdir(parents=True, exist_ok=True)
         img.save(str(Path(extra) / f"{name}.png"))
     return path
+
+
+def shots_at_sizes(w, name: str, tmp_path: Path) -> None:
+    """The window at 1280 x 800, 1024 x 700 and back (after a resize): <name>_1280, _1024, _resized."""
+    from PySide6 import QtWidgets
+    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024"), ((1280, 800), "resized")):
+        w.resize(*size)
+        QtWidgets.QApplication.processEvents()
+        save_shot(w, f"{name}_{tag}", tmp_path)
+
+
+def review_wizard(qtbot, qapp, tmp_path):
+    """build_wizard on simulated devices streaming synthetic samples (tests/test_app_fakes.FakeStream: no
+    simulated subject), styled and shown at its own size, data in tmp_path/data; for showing a ProcessResult
+    (`open_review`). Closed at the test's end after `controller.shutdown()`."""
+    from handcal.app.main import build_wizard
+    from handcal.app.style import apply_style
+    from tests.test_app_fakes import FakeStream
+    apply_style(qapp)
+    w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
+    w.controller.devices._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
+    qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())
+    w.show()
+    return w
+
+
+def open_review(w, result):
+    """Subject S01 (right, 190 x 85 mm), `result` as the current processing, the wizard restarted on the Review
+    page (its on_enter fills it); returns the page."""
+    c = w.controller
+    c.set_subject("S01", "right", 190, 85)
+    c.processing.state.result, c.processing.state.stale = result, False
+    w.setStartId(w.page_ids["review"])
+    w.restart()
+    assert w.currentPage() is w.review_page
+    return w.review_page
+
+
+def use_lsl_stream(w, qtbot, sid: str):
+    """Subject S01 -> Devices (its simulated sources running), then Tracker: Lab Streaming Layer, the stream of
+    source id `sid` selected and opened; returns the Devices page once that tracker runs."""
+    dp = to_devices(w, qtbot)
+    qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
+    dp.tracker_box.buttons["lsl"].setChecked(True)
+    qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
+    assert dp.select_stream(sid), [s.source_id for s in dp.streams]
+    dp.use_selected_stream()
+    devices = w.controller.devices
+    qtbot.waitUntil(lambda: devices.tracker is not None and devices.tracker.state == "running", timeout=WAIT_MS)
+    return dp

@@ -10,18 +10,11 @@ import numpy as np
 import pytest
 
 pytest.importorskip("pytestqt")
-from PySide6 import QtWidgets  # noqa: E402
 
 import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
-from tests.helpers_wizard import enter_subject, open_wizard, save_shot, walk_to_trials  # noqa: E402
+from tests.helpers_wizard import enter_subject, open_wizard, shots_at_sizes, walk_to_trials  # noqa: E402
 
-
-def _shots(w, name, tmp_path):
-    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024"), ((1280, 800), "resized")):
-        w.resize(*size)
-        QtWidgets.QApplication.processEvents()
-        save_shot(w, f"{name}_{tag}", tmp_path)
 
 
 def test_operator_and_notes_go_to_session_json_and_the_report(qtbot, qapp, tmp_path):
@@ -35,7 +28,7 @@ def test_operator_and_notes_go_to_session_json_and_the_report(qtbot, qapp, tmp_p
         p = w.subject_page
         p.operator_edit.setText("  A. Kovač ")
         p.notes_edit.setPlainText("Room 21 °C.\nGlove size M, <new> velcro.")
-        _shots(w, "habits_subject", tmp_path)
+        shots_at_sizes(w, "habits_subject", tmp_path)
         walk_to_trials(w, qtbot)                       # Next from the subject page, on to the first take
         record_take(w.trial_pages["static"], c, qtbot)
         meta = json.loads((c.sessions.folder / "session.json").read_text(encoding="utf-8"))
@@ -82,7 +75,7 @@ def test_marker_strip_shows_what_the_tracker_sees_during_a_take(qtbot, qapp, tmp
         assert strip.seen == {lab: bool(seen_now[names.index(lab)]) for lab in strip.seen}
         assert not all(strip.seen.values()) and strip.repaints > painted
         assert strip.toolTip().startswith("Missing now: ")
-        _shots(w, "habits_marker_strip", tmp_path)
+        shots_at_sizes(w, "habits_marker_strip", tmp_path)
     finally:
         c.shutdown()
 

@@ -25,7 +25,7 @@ import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_lsl import fake_tracker, lsl_bridge  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, to_devices  # noqa: E402
-from tests.helpers_wizard import save_shot  # noqa: E402
+from tests.helpers_wizard import save_shot, use_lsl_stream  # noqa: E402
 
 HANG_S = 60.0
 
@@ -160,14 +160,7 @@ def test_default_marker_names_send_the_operator_to_the_label_map(qtbot, qapp, tm
         w = open_wizard(qtbot, qapp, tmp_path, speed=1.0, duration_scale=0.3)
         c = w.controller
         try:
-            dp = to_devices(w, qtbot)
-            qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
-            dp.tracker_box.buttons["lsl"].setChecked(True)
-            qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
-            assert dp.select_stream(sid), [s.source_id for s in dp.streams]
-            dp.use_selected_stream()
-            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running",
-                            timeout=WAIT_MS)
+            dp = use_lsl_stream(w, qtbot, sid)
             qtbot.waitUntil(lambda: "default names (Marker0, Marker1" in dp.lsl.notes.text(), timeout=WAIT_MS)
             assert "Map labels" in dp.lsl.notes.text() and "not in the stream" in dp.lsl.labels.text()
             assert "9 channels that are not marker positions are set aside" in dp.lsl.notes.text()

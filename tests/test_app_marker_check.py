@@ -15,7 +15,7 @@ from PySide6 import QtWidgets  # noqa: E402
 
 from tests.helpers_sim_clock import WAIT_MS, pass_glove_check, record_take  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, run_paused, save_shot, simulator_session  # noqa: E402
-from tests.helpers_wizard import to_devices  # noqa: E402
+from tests.helpers_wizard import shots_at_sizes, to_devices, use_lsl_stream  # noqa: E402
 
 SPEED = float("inf")
 
@@ -37,12 +37,6 @@ def _export_without(src: Path, dst: Path, drop, seconds=None) -> Path:
     write_c3d(dst, MarkerData(tuple(m.labels[i] for i in keep), m.points[:n, keep], m.rate_hz))
     return dst
 
-
-def _shots(w, name, tmp_path):
-    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024"), ((1280, 800), "resized")):
-        w.resize(*size)
-        QtWidgets.QApplication.processEvents()
-        save_shot(w, f"{name}_{tag}", tmp_path)
 
 
 def _to_markers(w, qtbot, tracker="files"):
@@ -89,7 +83,7 @@ def test_files_without_mcp_and_dip_markers_block_and_without_dip_ask_first(qtbot
         assert w.devices_page.files_support.text().startswith("Checked with no_dip.c3d: Reduced calibration")
         w.refresh_steps()
         assert not mp.isComplete() and not nxt.isEnabled()
-        _shots(w, "check_markers_reduced", tmp_path)
+        shots_at_sizes(w, "check_markers_reduced", tmp_path)
         mp.agree.setChecked(True)
         assert mp.isComplete() and nxt.isEnabled()
         assert c.expected_markers() == tuple(lab for lab in c.required_markers() if not lab.startswith("DIP"))
@@ -139,7 +133,7 @@ def test_a_take_file_a_map_cannot_fix_says_so_once(qtbot, qapp, tmp_path, lab_se
         assert named and len(named) == len(set(named)), shown                 # each label once
         assert page.files_box.fix_labels_btn.isHidden() and page.files_box.choose_btn.isEnabled()
         assert "no other labels to take them from" in page.quality.text() and "Fix labels" not in page.quality.text()
-        _shots(w, "check_take_labels_unfixable", tmp_path)
+        shots_at_sizes(w, "check_take_labels_unfixable", tmp_path)
     finally:
         c.shutdown()
 
@@ -160,17 +154,10 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
         w = open_wizard(qtbot, qapp, tmp_path, speed=1.0, duration_scale=0.3)
         c = w.controller
         try:
-            dp = to_devices(w, qtbot)
-            qtbot.waitUntil(dp.isComplete, timeout=WAIT_MS)
-            dp.tracker_box.buttons["lsl"].setChecked(True)
-            qtbot.waitUntil(lambda: not dp.lsl_busy, timeout=WAIT_MS)
-            assert dp.select_stream(sid)
-            dp.use_selected_stream()
-            qtbot.waitUntil(lambda: c.devices.tracker is not None and c.devices.tracker.state == "running",
-                            timeout=WAIT_MS)
+            dp = use_lsl_stream(w, qtbot, sid)
             qtbot.waitUntil(lambda: "CAP, PIP2" in dp.lsl.labels.text(), timeout=WAIT_MS)
             assert "no PIP2, so index: spread only" in dp.lsl.labels.text(), dp.lsl.labels.text()
-            _shots(w, "check_lsl_devices", tmp_path)
+            shots_at_sizes(w, "check_lsl_devices", tmp_path)
             next_page(w, qtbot)
             pass_glove_check(w, qtbot, stepped=False)
             next_page(w, qtbot)
@@ -178,7 +165,7 @@ def test_lsl_stream_lacking_markers_is_said_and_asked_before_the_first_take(qtbo
             mp.poll()
             assert "Reduced calibration (20 of 23 angles)" in mp.support.text() and not mp.agree.isHidden()
             assert not mp.isComplete()
-            _shots(w, "check_lsl_markers", tmp_path)
+            shots_at_sizes(w, "check_lsl_markers", tmp_path)
             mp.agree.setChecked(True)
             qtbot.waitUntil(mp.isComplete, timeout=WAIT_MS)          # CAP and PIP2 are not waited for
             assert "CAP" not in c.markers_seen() and "PIP2" not in c.markers_seen()

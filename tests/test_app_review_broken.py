@@ -9,23 +9,16 @@ import pytest
 
 pytest.importorskip("pytestqt")
 
-from handcal.app.style import apply_style  # noqa: E402
 from handcal.calibration.pipeline import process_session  # noqa: E402
 from handcal.devices.simulator import VirtualSubject, simulate_session  # noqa: E402
-from tests.helpers_wizard import save_shot  # noqa: E402
-from tests.test_app_fakes import FakeStream  # noqa: E402
+from tests.helpers_wizard import open_review, review_wizard, save_shot  # noqa: E402
 from tests.test_app_ui import clipped  # noqa: E402
 from tests.test_broken_sensors import REASON, _flatten_ring_far  # noqa: E402
 
 
 @pytest.fixture
 def wizard(qtbot, tmp_path, qapp):
-    from handcal.app.main import build_wizard
-    apply_style(qapp)
-    w = build_wizard(simulate=True, data_root=tmp_path / "data", glove_enumerator=lambda: [])
-    w.controller.devices._simulation = (FakeStream("markers", speed=1.0), FakeStream("glove", rate_hz=75.0))
-    qtbot.addWidget(w, before_close_func=lambda w: w.controller.shutdown())
-    w.show()
+    w = review_wizard(qtbot, qapp, tmp_path)
     yield w
     w.controller.shutdown()
 
@@ -37,14 +30,7 @@ def test_review_lists_the_broken_sensor_as_left_out(wizard, tmp_path, qapp):
     meta = json.loads((folder / "session.json").read_text())
     meta["glove"]["broken_sensors"] = {"ring_far": REASON}
     (folder / "session.json").write_text(json.dumps(meta))
-    res = process_session(folder)
-    c = wizard.controller
-    c.set_subject("S01", "right", 190, 85)
-    c.processing.state.result, c.processing.state.stale = res, False
-    wizard.setStartId(wizard.page_ids["review"])
-    wizard.restart()                                   # enters the review page (its on_enter fills it)
-    review = wizard.review_page
-    assert wizard.currentPage() is review
+    review = open_review(wizard, process_session(folder))
     rows = review.overview_rows()
     assert len(rows) == 14
     assert rows[-1][:2] == ("Ring middle-joint sensor", "LEFT OUT")

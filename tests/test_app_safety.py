@@ -12,7 +12,8 @@ from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, record_take, step  # noqa: E402
-from tests.helpers_wizard import enter_subject, next_page, open_wizard, save_shot, walk_to_trials  # noqa: E402
+from tests.helpers_wizard import enter_subject, next_page, open_wizard, save_shot, shots_at_sizes  # noqa: E402
+from tests.helpers_wizard import walk_to_trials  # noqa: E402
 
 
 def _answer(w, attr, text, shot=None):
@@ -40,13 +41,6 @@ def _start_take(page, c, qtbot, seconds):
     step(c, seconds)
     qtbot.waitUntil(lambda: c.takes.recording_elapsed_s() >= seconds - 0.05, timeout=WAIT_MS)
 
-
-def _shots(w, name, tmp_path):
-    """The window at 1280 x 800, 1024 x 700 and back (after a resize)."""
-    for size, tag in (((1280, 800), "1280"), ((1024, 700), "1024"), ((1280, 800), "resized")):
-        w.resize(*size)
-        QtWidgets.QApplication.processEvents()
-        save_shot(w, f"{name}_{tag}", tmp_path)
 
 
 def test_back_during_a_take_asks_first(qtbot, qapp, tmp_path):
@@ -113,7 +107,7 @@ def test_quit_during_a_take_keeps_it_and_the_next_start_continues_the_session(qt
         words = p.resume.text() + " " + p.resume_detail.text()
         assert "Static pose" in words and "Knuckles (MCP) (interrupted)" in words, words
         assert "mcp_fe" not in words and "static," not in words and folder.name not in p.resume.text(), words
-        _shots(w2, "safety_subject_resume", tmp_path)
+        shots_at_sizes(w2, "safety_subject_resume", tmp_path)
         next_page(w2, qtbot)
         assert c2.sessions.folder == folder
         assert c2.takes.recorded("static") and c2.takes.trials["mcp_fe"].trial.name == "mcp_fe"

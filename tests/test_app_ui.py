@@ -21,7 +21,7 @@ import handcal.app.pages.trial_page as trial_page  # noqa: E402
 from handcal.app import sound  # noqa: E402
 from tests.helpers_sim_clock import WAIT_MS, step  # noqa: E402
 from tests.helpers_wizard import next_page, open_wizard, simulator_session, to_devices, walk_to_trials  # noqa: E402
-from tests.helpers_wizard import save_shot  # noqa: E402
+from tests.helpers_wizard import open_review, save_shot  # noqa: E402
 
 INTERNAL = ("_fe", "_abad", "_near", "_far", "thumb_index", "mcp_fe", "pip_dip")
 
@@ -248,16 +248,6 @@ def processed(tmp_path_factory):
     return folder, process_session(folder)
 
 
-def _review(w, result):
-    c = w.controller
-    c.set_subject("S01", "right", 190, 85)
-    c.processing.state.result, c.processing.state.stale = result, False
-    w.setStartId(w.page_ids["review"])
-    w.restart()
-    assert w.currentPage() is w.review_page
-    return w.review_page
-
-
 def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(processed, qtbot, qapp, tmp_path):
     from handcal.calibration.checks.verdict import PAPER_TITLES, review_verdict
     from handcal.core.notices import Warnings
@@ -272,7 +262,7 @@ def test_review_shows_every_sensor_at_once_with_a_verdict_flags_and_the_redo(pro
     w = open_wizard(qtbot, qapp, tmp_path)
     c = w.controller
     try:
-        page = _review(w, res)
+        page = open_review(w, res)
         v = review_verdict(res)
         rows = page.overview_rows()
         assert len(rows) == 14 == len(v.sensors)
@@ -327,7 +317,7 @@ def test_review_flags_a_curve_that_turns_back(processed, qtbot, qapp, tmp_path):
         hooked = [s for s in v.sensors if not s.monotonic]
     w = open_wizard(qtbot, qapp, tmp_path)
     try:
-        page = _review(w, result)
+        page = open_review(w, result)
         page.open_sensor_row([s.sensor for s in v.sensors].index(hooked[0].sensor))
         assert "turns back" in page.flags.text() and "not monotonic" in page.flags.text()
         row = [s.sensor for s in v.sensors].index(hooked[0].sensor)
