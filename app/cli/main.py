@@ -58,13 +58,13 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("session", type=Path)
     a.add_argument("--method", choices=ANGLE_METHODS, required=True,
                    help="live: what the wizard's live plot showed for each take (the takes before it as geometry)")
-    a.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.angles-METHOD)")
+    _output_option(a, "output folder (default: SESSION.angles-METHOD)")
     a.add_argument("--trial", action="append", default=None, metavar="NAME", help="a trial name (repeatable)")
     _session_options(a)
 
     pr = sub.add_parser("process", help="the whole pipeline: calibration.json and report.html")
     pr.add_argument("session", type=Path)
-    pr.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.calibration)")
+    _output_option(pr, "output folder (default: SESSION.calibration)")
     pr.add_argument("--fingers", choices=CALIBRATION_TARGETS, default=REFERENCE,
                     help="angles the finger sensors are calibrated against (default: reference; reference+best: "
                          "the mean of the two)")
@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     lb = sub.add_parser("labels", help="a marker file's labels, rate, frames and gaps, and a suggested label map")
     lb.add_argument("marker_file", type=Path)
-    lb.add_argument("-o", "--output", type=Path, default=None, help="write the suggested map as MAP.json")
+    _output_option(lb, "write the suggested map as MAP.json")
     lb.add_argument("--labels", default=None, metavar="MAP.json|PRESET", help="a map or preset to start from")
     lb.add_argument("--rate", type=float, default=None, help="the tracker's rate in Hz (a CSV without times)")
     lb.add_argument("--units", choices=UNITS, default=None, help="units of a file that does not state them")
@@ -89,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = sub.add_parser("apply", help="raw glove samples to angles with a calibration file")
     ap.add_argument("calibration", type=Path)
     ap.add_argument("glove_csv", type=Path)
-    ap.add_argument("-o", "--output", type=Path, default=None, help="output CSV (default: GLOVE.angles.csv)")
+    _output_option(ap, "output CSV (default: GLOVE.angles.csv)")
 
     s = sub.add_parser("simulate", help="write a complete simulated session (truth beside it)")
     s.add_argument("folder", type=Path)
@@ -132,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd = sub.add_parser("redon", help="re-donning: a calibration made valid for a new donning from a glove-only session")
     rd.add_argument("calibration", type=Path)
     rd.add_argument("session", type=Path)
-    rd.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: SESSION.redon)")
+    _output_option(rd, "output folder (default: SESSION.redon)")
 
     st = sub.add_parser("stream", help="calibrated joint angles, live, as a Lab Streaming Layer stream (JointAngles)")
     st.add_argument("calibration", type=Path)
@@ -171,7 +171,7 @@ def _study_parsers(sub) -> None:
     """`batch` and `export` (app/cli/batch.py, app/cli/export.py)."""
     b = sub.add_parser("batch", help="process every session folder under a study folder, and summarise them")
     b.add_argument("study", type=Path)
-    b.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: STUDY.batch)")
+    _output_option(b, "output folder (default: STUDY.batch)")
     b.add_argument("--jobs", type=int, default=None, metavar="N", help="processes (default: the cores available)")
     e = sub.add_parser("export", help="the subject's personalised hand model (and trials, angles) for OpenSim")
     e.add_argument("calibration", type=Path)
@@ -191,6 +191,11 @@ def _cmd_export(args, progress) -> int:
     from handcal.app.cli.export import export_command
 
     return export_command(args.calibration, args.opensim, args.session, list(args.angles))
+
+
+def _output_option(p, what: str) -> None:
+    """-o/--output PATH (default None: the command's own, which `what`, the help's words, says)."""
+    p.add_argument("-o", "--output", type=Path, default=None, help=what)
 
 
 def _session_options(p) -> None:
