@@ -171,6 +171,12 @@ def movement_name(kind: str) -> str:
     return MOVEMENT_NAMES.get(kind, kind)
 
 
+def take_name(name: str) -> str:
+    """A take's plain name: its movement's ('abad' -> 'Spread the fingers (ab-ad)'), a redo or a validation take
+    as `plain_words` says it ('mcp_fe_2' -> 'Knuckle bending (MCP), take 2'); a name it does not know as it is."""
+    return {**MOVEMENT_NAMES, **TAKE_NAMES}.get(name) or plain_words(name)
+
+
 def join_names(names) -> str:
     """'a', 'a and b', 'a, b and c'."""
     names = list(names)

@@ -52,7 +52,7 @@ def test_first_takes_live_plots_follow_the_hand(qtbot, qapp, tmp_path):
                     page.poll()
                 seen[name] = _shown_vs_truth(page, c)
                 note = page.angles_note.text()
-                assert "Zero: the static pose (take static)" in note, note
+                assert "Zero: the static pose" in note and "take static" not in note, note
                 for size in ((1280, 800), (1024, 700)):
                     w.resize(*size)
                     qapp.processEvents()

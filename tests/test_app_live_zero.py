@@ -103,4 +103,4 @@ def test_live_view_says_what_the_zero_is_and_when_it_changed(tmp_path, sim):
     assert view.text().startswith("No zero yet")
     est.set_geometry(LiveGeometry.from_session(replace(session, trials=(session.trial("static"),))))
     text = view.text()
-    assert text.startswith("Zero: the static pose (take static); changed at ") and "(lines redrawn on it). " in text
+    assert text.startswith("Zero: the static pose; changed at ") and "(lines redrawn on it). " in text

@@ -143,7 +143,7 @@ def test_recording_pages_joint_by_joint_space_sounds_and_a_too_short_take(qtbot,
         est = c.live.estimator()
         assert est.marker_set == "reference" and est.geometry.has_static
         page.poll()
-        assert page.angles_note.text().startswith("Live angles: Zero: the static pose (take static)")
+        assert page.angles_note.text().startswith("Live angles: Zero: the static pose")
         assert "Joints from 1 take so far" in page.angles_note.text()
         assert w.step_mark("static") == "done" and "href='static'" not in w.steps.text()
         next_page(w, qtbot)

@@ -157,9 +157,12 @@ def test_zero_is_said_in_words(small_hand):
     session, _ = small_hand
     only = lambda *names: replace(session, trials=tuple(session.trial(n) for n in names))
     assert "No zero yet" in LiveGeometry.from_session(only()).zero_text
-    assert LiveGeometry.from_session(only("static")).zero_text == "Zero: the static pose (take static)."
+    assert LiveGeometry.from_session(only("static")).zero_text == "Zero: the static pose."
     text = LiveGeometry.from_session(only("static", "mcp_fe", "pip_dip_fe")).zero_text
-    assert text == "Zero: the static pose (take static) (finger joints averaged with take mcp_fe)."
+    assert text == "Zero: the static pose, finger joints averaged with “Knuckle bending (MCP)”."     # the step's words
+    text = LiveGeometry.from_session(only("static", "mcp_fe", "abad")).zero_text
+    assert text == ("Zero: the static pose, finger joints averaged with “Knuckle bending (MCP)” and "
+                    "“Spread the fingers (ab-ad)”."), text
 
 
 def test_take_refits_its_own_centres_as_it_goes(adult_hand):

@@ -133,9 +133,12 @@ class LiveGeometry:
         if self.provisional:
             return (f"Zero: {self.trials[0]} (provisional: the static pose replaces it once it is "
                     "recorded).")
+        from handcal.calibration.vocabulary import join_names, take_name
+
         first, *extra = self.zero_from or self.trials[:1]
-        also = f" (finger joints averaged with take{'s' if len(extra) > 1 else ''} {', '.join(extra)})" if extra else ""
-        return f"Zero: the static pose (take {first}){also}."
+        which = "" if first == "static" else f" ({take_name(first)})"          # a redo: "Static pose, take 2"
+        also = f", finger joints averaged with {join_names(f'“{take_name(x)}”' for x in extra)}" if extra else ""
+        return f"Zero: the static pose{which}{also}."
 
     @classmethod
     def from_session(cls, source, marker_set: str | None = None, personalised=None,
