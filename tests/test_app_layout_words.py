@@ -113,6 +113,13 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
         qtbot.wait(250)
         _settle(qapp)
         assert not _grid_problems(plots), (size, _grid_problems(plots))
+        words = page.quality.mapToGlobal(QtCore.QPoint(0, 0)).x() - \
+            page.instructions.mapToGlobal(QtCore.QPoint(page.instructions.width(), 0)).x()
+        assert words >= 12, (size, "what to do runs into the take's result", words)     # read as one sentence
+        if plots.legend.isVisible() and plots.scatter_legend.isVisible():     # side by side: a gap between
+            gap = plots.scatter_legend.mapTo(plots, QtCore.QPoint(0, 0)).x() - \
+                plots.legend.mapTo(plots, QtCore.QPoint(plots.legend.width(), 0)).x()
+            assert gap >= 6, (size, gap)
         for view, items in ((plots.joints_view, plots.joint_plots), (plots.scatter_view, plots.scatters)):
             if not view.isVisible():
                 continue

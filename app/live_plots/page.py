@@ -80,6 +80,7 @@ class JointPlots(QtWidgets.QWidget):
         self.switch.currentChanged.connect(lambda _i: self._show_parts())
         row = QtWidgets.QHBoxLayout()
         row.setContentsMargins(0, 0, 0, 0)
+        row.setSpacing(self.COLUMN_GAP_PX)             # the two legends side by side did not run into each other
         self._left = QtWidgets.QWidget()
         self._left.setLayout(left)
         self._right = QtWidgets.QWidget()
@@ -233,7 +234,8 @@ class JointPlots(QtWidgets.QWidget):
             self._ncols[key] = None
             self._arrange()
 
-    MIN_DIGIT_ROW_PX = {"joints": 60, "scatter": 84}   # a scatter row has its own counts axis under it
+    MIN_DIGIT_ROW_PX = {"joints": 60, "scatter": 84}
+    COLUMN_GAP_PX = 10                                 # between the joint plots and the scatters   # a scatter row has its own counts axis under it
 
     def _cells(self, plots, width, height, min_cell, min_digit_row):
         """([(row, col, colspan)] of each plot, the grid's number of columns)."""

@@ -122,7 +122,7 @@ class TrialPage(BasePage):
         alert.addWidget(self.reconnect_btn)
         result = QtWidgets.QWidget()
         col_b = QtWidgets.QVBoxLayout(result)
-        col_b.setContentsMargins(0, 0, 4, 0)
+        col_b.setContentsMargins(10, 0, 4, 0)        # off what to do: the two read as two texts, not one
         col_b.addLayout(alert)
         col_b.addWidget(self.files_box.note)          # files mode, before Record: start the lab's tracker too
         col_b.addWidget(self.quality)
