@@ -86,7 +86,7 @@ def test_joint_plot_says_when_its_angle_is_not_shown(qtbot, sim):
     _push(tracker, m, 0.0, 0, 60)
     plots.poll()
     assert "thumb_cmc_fe" in est.untrusted
-    assert plots.joint_plots[0].note_text == "not shown until the thumb circle is recorded"
+    assert plots.joint_plots[0].note_text == "not shown before the thumb circles"
     assert "thumb circle" in plots.joint_plots[0].note.textItem.toPlainText()
     assert np.isnan(plots.joint_plots[0].angle_curve.getData()[1]).all()
 

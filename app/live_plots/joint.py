@@ -14,7 +14,7 @@ from handcal.calibration.vocabulary import angle_name, angle_short
 def short_reason(why: str) -> str:
     """A few words for a small plot from the estimator's reason an angle is not shown."""
     if "thumb circle" in why:
-        return "not shown until the thumb circle is recorded"
+        return "not shown before the thumb circles"       # the step list's words; short: a small plot
     if "too close" in why:
         return "not shown: markers too close to read it"
     return "not shown"
