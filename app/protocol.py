@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from handcal.calibration.vocabulary import TAKE_NAMES
+from handcal.calibration.vocabulary import MOVEMENT_SHORT, TAKE_NAMES, TAKE_SHORT
 # the paper's reduced set for inverse kinematics (section 2.4 and 4; docs/markers.md): dorsum, one marker
 # above each DIP joint, three on the thumb
 from handcal.hand_model.marker_labels import REDUCED_LABELS as IK_MARKERS
@@ -66,12 +66,6 @@ _TEXT = {
 }
 
 
-_SHORT = {"static": "Static pose", "mcp_fe": "Knuckles (MCP)", "pip_dip_fe": "PIP and DIP",
-          "thumb_mcp_ip_fe": "Thumb MCP and IP", "thumb_circumduction": "Thumb circles",
-          "abad": "Spread fingers", "flexion": "Open/close hand", "fist": "Fist (optional)",
-          "grasp_cylinder": "Bottle (optional)"}
-
-
 _VALID_SHORT = {"flexion": "open/close", "abad": "spread"}
 
 
@@ -86,7 +80,7 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0,
     kinds = ("static", "mcp_fe", "pip_dip_fe", "thumb_mcp_ip_fe", "thumb_circumduction", "abad", "flexion")
     for kind in kinds + (("fist", "grasp_cylinder") if held_poses else ()):
         title, text, dur = _TEXT[kind]
-        steps.append(Step(kind, kind, title, text, dur * duration_scale, short=_SHORT[kind],
+        steps.append(Step(kind, kind, title, text, dur * duration_scale, short=MOVEMENT_SHORT[kind],
                           optional=kind in ("fist", "grasp_cylinder")))
     for i in range(1, validation_repeats + 1):
         for kind in ("flexion", "abad"):
@@ -98,7 +92,7 @@ def make_protocol(validation_repeats: int = 2, duration_scale: float = 1.0,
     steps.append(Step("static_end", "static", TAKE_NAMES["static_end"],
                       "The first pose again (has the glove moved as it warmed?). " + text.replace(
                           " for the whole recording", ""),
-                      dur * duration_scale, short="Static (end)"))
+                      dur * duration_scale, short=TAKE_SHORT["static_end"]))
     return tuple(steps)
 
 

@@ -81,8 +81,14 @@ MOVEMENT_NAMES = {
     "fist": "Hold a tight fist",
     "grasp_cylinder": "Hold a cylinder (a bottle)",
 }
+# the wizard's step list: each movement's short name
+MOVEMENT_SHORT = {"static": "Static pose", "mcp_fe": "Knuckles (MCP)", "pip_dip_fe": "PIP and DIP",
+                  "thumb_mcp_ip_fe": "Thumb MCP and IP", "thumb_circumduction": "Thumb circles",
+                  "abad": "Spread fingers", "flexion": "Open/close hand", "fist": "Fist (optional)",
+                  "grasp_cylinder": "Bottle (optional)"}
 # takes named otherwise than by their kind (the protocol's closing static take, `docs/drift.md`)
 TAKE_NAMES = {"static_end": "Static pose again (end of the session)"}
+TAKE_SHORT = {"static_end": "Static (end)"}
 MOVEMENT_ANGLES = {
     "static": (),
     "mcp_fe": tuple(f"{f}_mcp_fe" for f in FINGERS),
@@ -171,10 +177,19 @@ def movement_name(kind: str) -> str:
     return MOVEMENT_NAMES.get(kind, kind)
 
 
-def take_name(name: str) -> str:
-    """A take's plain name: its movement's ('abad' -> 'Spread the fingers (ab-ad)'), a redo or a validation take
-    as `plain_words` says it ('mcp_fe_2' -> 'Knuckle bending (MCP), take 2'); a name it does not know as it is."""
-    return {**MOVEMENT_NAMES, **TAKE_NAMES}.get(name) or plain_words(name)
+def take_name(name: str, short: bool = False) -> str:
+    """A take's plain name: its movement's ('abad' -> 'Spread the fingers (ab-ad)'; short: the step list's,
+    'Spread fingers'), a redo with its number ('mcp_fe_2' -> 'Knuckle bending (MCP), take 2'), any other as
+    `plain_words` says it."""
+    import re
+
+    names = {**MOVEMENT_SHORT, **TAKE_SHORT} if short else {**MOVEMENT_NAMES, **TAKE_NAMES}
+    redo = re.fullmatch(r"([a-z_]+?)_(\d+)", name)
+    if name in names:
+        return names[name]
+    if redo and redo.group(1) in names:
+        return f"{names[redo.group(1)]}, take {redo.group(2)}"
+    return plain_words(name)
 
 
 def join_names(names) -> str:

@@ -159,10 +159,9 @@ def test_zero_is_said_in_words(small_hand):
     assert "No zero yet" in LiveGeometry.from_session(only()).zero_text
     assert LiveGeometry.from_session(only("static")).zero_text == "Zero: the static pose."
     text = LiveGeometry.from_session(only("static", "mcp_fe", "pip_dip_fe")).zero_text
-    assert text == "Zero: the static pose, finger joints averaged with “Knuckle bending (MCP)”."     # the step's words
+    assert text == "Zero: the static pose, finger joints averaged with “Knuckles (MCP)”."     # the step list's words
     text = LiveGeometry.from_session(only("static", "mcp_fe", "abad")).zero_text
-    assert text == ("Zero: the static pose, finger joints averaged with “Knuckle bending (MCP)” and "
-                    "“Spread the fingers (ab-ad)”."), text
+    assert text == "Zero: the static pose, finger joints averaged with “Knuckles (MCP)” and “Spread fingers”.", text
 
 
 def test_take_refits_its_own_centres_as_it_goes(adult_hand):

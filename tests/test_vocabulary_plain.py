@@ -12,6 +12,14 @@ def test_plain_words_replaces_code_names_but_not_file_names():
     assert plain_words("mcp_fe_2 was too short") == "Knuckle bending (MCP), take 2 was too short"
     assert plain_words("static_end: glove drift") == "Static pose again (end of the session): glove drift"
     assert plain_words("static_end_2") == "Static pose again (end of the session), take 2"
+
+
+def test_take_names_in_full_and_as_the_step_list_has_them():
+    from handcal.calibration.vocabulary import take_name
+    assert take_name("abad") == "Spread the fingers (ab-ad)" and take_name("abad", short=True) == "Spread fingers"
+    assert take_name("mcp_fe_2", short=True) == "Knuckles (MCP), take 2"
+    assert take_name("static_end", short=True) == "Static (end)"
+    assert take_name("flexion_v1") == "Open and close the hand (validation 1)" and take_name("odd") == "odd"
     for kept in ("/data/S01/mcp_fe.c3d", "flexion_v1.glove.csv", "C:\\lab\\pip_dip_fe.tsv", "CAP, MCP2 missing",
                  "an unknown_code stays"):
         assert plain_words(kept) == kept

@@ -136,8 +136,9 @@ class LiveGeometry:
         from handcal.calibration.vocabulary import join_names, take_name
 
         first, *extra = self.zero_from or self.trials[:1]
-        which = "" if first == "static" else f" ({take_name(first)})"          # a redo: "Static pose, take 2"
-        also = f", finger joints averaged with {join_names(f'“{take_name(x)}”' for x in extra)}" if extra else ""
+        which = "" if first == "static" else f" ({take_name(first, short=True)})"    # a redo: "Static pose, take 2"
+        also = (f", finger joints averaged with {join_names(f'“{take_name(x, short=True)}”' for x in extra)}"
+                if extra else "")                       # the takes as the step list names them
         return f"Zero: the static pose{which}{also}."
 
     @classmethod
