@@ -294,3 +294,16 @@ def test_a_time_axis_serves_only_the_plots_above_it_of_its_own_width(qtbot):
     assert cells["ring_mcp_abad"][2] != cells["little_mcp_abad"][2]
     assert plots.joint_plots[[p.column for p in plots.joint_plots].index("ring_mcp_abad")].plot.getAxis(
         "bottom").style["showValues"]
+
+
+def test_the_subject_pages_two_measuring_pictures_are_equally_high(wizard, qtbot, qapp, tmp_path):
+    """At 1400 x 900 the hand length's caption took two lines, the palm width's one: the two hands stood at
+    different heights. In one row, each caption under its picture, they line up at any size."""
+    page = _on_page(wizard, qtbot, qapp, "subject")
+    assert page is wizard.subject_page
+    for size in ((1400, 900), (1024, 700), (1600, 1000), (1280, 800)):
+        _resize(wizard, qtbot, qapp, size)
+        a, b = page.pictures
+        ga, gb = a.geometry(), b.geometry()
+        assert (ga.top(), ga.height()) == (gb.top(), gb.height()) and ga.height() >= 150, (size, ga, gb)
+        save_shot(wizard, f"subject_{size[0]}x{size[1]}", tmp_path)

@@ -109,16 +109,18 @@ class SubjectPage(BasePage):
                                   "donning from about a minute of glove-only takes, with a verdict")
         self.redon_btn.clicked.connect(self.open_redon)
         self.redon_btn.setVisible(False)
-        pics = QtWidgets.QHBoxLayout()
-        for fn, caption in ((paint_measure_length, "Hand length: from the wrist crease (palm side) to the tip "
-                                                   "of the middle finger."),
-                            (paint_measure_width, "Palm width: across the palm at the knuckles, fingers together.")):
-            col = QtWidgets.QVBoxLayout()
+        pics = QtWidgets.QGridLayout()                # pictures in one row, captions under them: equally high
+        self.pictures = []
+        for i, (fn, caption) in enumerate(((paint_measure_length, "Hand length: from the wrist crease (palm side) "
+                                                                  "to the tip of the middle finger."),
+                                           (paint_measure_width, "Palm width: across the palm at the knuckles, "
+                                                                 "fingers together."))):
             pic = PictureWidget(fn, min_size=(200, 150))
-            col.addWidget(pic, 1)
-            col.addWidget(text_label(caption))
-            pics.addLayout(col)
-        self.pictures = pics
+            pics.addWidget(pic, 0, i)
+            pics.addWidget(text_label(caption), 1, i, QtCore.Qt.AlignTop)
+            pics.setColumnStretch(i, 1)
+            self.pictures.append(pic)
+        pics.setRowStretch(0, 1)
         body = QtWidgets.QWidget()
         lay = QtWidgets.QVBoxLayout(body)
         lay.setContentsMargins(0, 0, 4, 0)
@@ -182,8 +184,7 @@ class SubjectPage(BasePage):
 
     def _side_changed(self):
         side = "right" if self.right.isChecked() else "left"
-        for i in range(self.pictures.count()):
-            pic = self.pictures.itemAt(i).layout().itemAt(0).widget()
+        for pic in self.pictures:
             pic.set_args(side=side)
 
     def _show_resume(self, subject_id: str | None):
