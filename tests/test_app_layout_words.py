@@ -71,6 +71,20 @@ def test_marker_labels_do_not_overlap_in_the_picture_or_the_tracker_view(wizard,
 
 
 
+def _drawn_tick_labels(axis) -> list:
+    """The tick labels an axis draws (pyqtgraph leaves out a label that would leave the axis' rectangle)."""
+    from PySide6 import QtGui
+    img = QtGui.QImage(8, 8, QtGui.QImage.Format.Format_ARGB32)
+    painter = QtGui.QPainter(img)
+    try:
+        if axis.style["tickFont"]:
+            painter.setFont(axis.style["tickFont"])
+        specs = axis.generateDrawSpecs(painter)
+    finally:
+        painter.end()
+    return [] if specs is None else [text for _, _, text in specs[2]]
+
+
 def _grid_problems(plots) -> list:
     """The plot grids of a JointPlots: wider or taller than their views, or a plot outside its view."""
     out = []
@@ -99,6 +113,13 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
         qtbot.wait(250)
         _settle(qapp)
         assert not _grid_problems(plots), (size, _grid_problems(plots))
+        words = page.quality.mapToGlobal(QtCore.QPoint(0, 0)).x() - \
+            page.instructions.mapToGlobal(QtCore.QPoint(page.instructions.width(), 0)).x()
+        assert words >= 12, (size, "what to do runs into the take's result", words)     # read as one sentence
+        if plots.legend.isVisible() and plots.scatter_legend.isVisible():     # side by side: a gap between
+            gap = plots.scatter_legend.mapTo(plots, QtCore.QPoint(0, 0)).x() - \
+                plots.legend.mapTo(plots, QtCore.QPoint(plots.legend.width(), 0)).x()
+            assert gap >= 6, (size, gap)
         for view, items in ((plots.joints_view, plots.joint_plots), (plots.scatter_view, plots.scatters)):
             if not view.isVisible():
                 continue
@@ -113,14 +134,18 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
                     if ax.isVisible() and ax.label.isVisible() and ax.labelText:
                         texts[(p.title, side)] = ax.label.sceneBoundingRect()
             assert not _overlaps(texts), (size, _overlaps(texts))
-            if view is plots.joints_view:                 # time values come with their unit
+            if view is plots.joints_view:                 # time values come with their unit, drawn
                 bottoms = [p for p in shown if p.plot.getAxis("bottom").style["showValues"]]
                 assert bottoms, size
                 for p in bottoms:
-                    ax = p.plot.getAxis("bottom")
-                    ticks = [t for level in ax.tickValues(*ax.range, ax.geometry().width()) for t in level[1]]
-                    strings = ax.tickStrings(ticks, 1.0, 1.0)
-                    assert "0 s" in strings and sum(x.endswith(" s") for x in strings) == 1, (size, strings)
+                    drawn = _drawn_tick_labels(p.plot.getAxis("bottom"))
+                    assert "0 s" in drawn and sum(x.endswith(" s") for x in drawn) == 1, (size, p.titles, drawn)
+                for p in shown:                           # why an angle is not drawn: said inside its plot
+                    if p.note_text:
+                        inside = p.plot.vb.sceneBoundingRect().adjusted(-1, -1, 1, 1)
+                        assert inside.contains(p.note.sceneBoundingRect()), (size, p.titles, p.note_text)
+                hidden = [p.column for p in items if p.note_text and p not in shown]
+                assert not hidden, (size, "not shown, and not said why:", hidden)
             else:                                         # the counts' unit under the grid's last row
                 labels = {p.plot.getAxis("bottom").labelText for p in shown}
                 assert labels <= {"raw (counts)", ""} and "raw (counts)" in labels, (size, labels)
@@ -269,3 +294,16 @@ def test_a_time_axis_serves_only_the_plots_above_it_of_its_own_width(qtbot):
     assert cells["ring_mcp_abad"][2] != cells["little_mcp_abad"][2]
     assert plots.joint_plots[[p.column for p in plots.joint_plots].index("ring_mcp_abad")].plot.getAxis(
         "bottom").style["showValues"]
+
+
+def test_the_subject_pages_two_measuring_pictures_are_equally_high(wizard, qtbot, qapp, tmp_path):
+    """At 1400 x 900 the hand length's caption took two lines, the palm width's one: the two hands stood at
+    different heights. In one row, each caption under its picture, they line up at any size."""
+    page = _on_page(wizard, qtbot, qapp, "subject")
+    assert page is wizard.subject_page
+    for size in ((1400, 900), (1024, 700), (1600, 1000), (1280, 800)):
+        _resize(wizard, qtbot, qapp, size)
+        a, b = page.pictures
+        ga, gb = a.geometry(), b.geometry()
+        assert (ga.top(), ga.height()) == (gb.top(), gb.height()) and ga.height() >= 150, (size, ga, gb)
+        save_shot(wizard, f"subject_{size[0]}x{size[1]}", tmp_path)
