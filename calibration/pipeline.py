@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
-from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GROUPS, REFERENCE, REFERENCE_BEST,
-                                                VALIDATION_METHODS)
+from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GLOVE_COUPLING_SOURCES, GROUPS, REFERENCE,
+                                                REFERENCE_BEST, VALIDATION_METHODS)
 from handcal.calibration.checks.validator import validated_line
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
@@ -26,9 +26,6 @@ if TYPE_CHECKING:
     from handcal.calibration.angles.angle_table import AngleTable
     from handcal.calibration.personalised.personalised_model import PersonalisedModel
 
-
-
-GLOVE_COUPLING_SOURCES = (REFERENCE_BEST, REFERENCE)
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,8 @@ import os
 import sys
 from pathlib import Path
 
-from handcal.calibration.angles.methods import (ANGLE_METHODS, BEST, CALIBRATION_TARGETS, LIVE, REFERENCE,
-                                               VALIDATION_METHODS)
+from handcal.calibration.angles.methods import (ANGLE_METHODS, BEST, CALIBRATION_TARGETS, GLOVE_COUPLING_SOURCES,
+                                               LIVE, REFERENCE, VALIDATION_METHODS)
 from handcal.core.units import UNITS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
@@ -76,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--validate-against", choices=VALIDATION_METHODS, default=BEST,
                     help="angles the verdict judges the glove by on the validation takes: best (default; the "
                          "reference's figures beside them) or reference (the paper's only; no best angles computed)")
+    pr.add_argument("--glove-coupling", choices=GLOVE_COUPLING_SOURCES, default=GLOVE_COUPLING_SOURCES[0],
+                    help="angles the glove's DIP-PIP coupling (its DIP from its PIP) is fitted on: reference+best "
+                         "(default; the mean of the reference and best angles of the coupling's takes) or reference "
+                         "(the session's coupling as the centres' fit measured it)")
     _session_options(pr)
 
     lb = sub.add_parser("labels", help="a marker file's labels, rate, frames and gaps, and a suggested label map")
@@ -280,7 +284,7 @@ def _cmd_process(args, progress) -> int:
             raise InputError("--lag", f"{args.lag!r} (expected milliseconds or 'auto')") from None
     options = ProcessOptions(calibrate_against={"fingers": args.fingers, "thumb": args.thumb}, lag=lag,
                              compare_methods=args.compare, labels=args.labels, windows=_windows(args.window),
-                             validate_against=args.validate_against)
+                             validate_against=args.validate_against, glove_coupling=args.glove_coupling)
     result = process_session(args.session, options, progress=progress)
     out = args.output or _default_output(args.session, ".calibration")
     cal_path, report_path = write_outputs(result, out)

@@ -23,6 +23,7 @@ CALIBRATION_METHODS = (REFERENCE, IK, BEST)   # what `process` calibrates agains
 REFERENCE_BEST = "reference+best"          # the mean of the two, a calibration target only (not an angle method)
 CALIBRATION_TARGETS = CALIBRATION_METHODS + (REFERENCE_BEST,)   # what `process --fingers/--thumb` accepts
 VALIDATION_METHODS = (BEST, REFERENCE)     # what `process` validates the glove against (the verdict's first)
+GLOVE_COUPLING_SOURCES = (REFERENCE_BEST, REFERENCE)   # what the glove's DIP coupling is fitted on (default first)
 ANGLE_METHODS = (REFERENCE, IK, BEST, LIVE)   # what `handcal angles --method` computes
 MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
 GROUPS = ("fingers", "thumb")              # the digit groups each calibrated against one method
