@@ -192,3 +192,20 @@ def test_the_glove_dip_coupling_is_refitted_on_the_mean_of_the_reference_and_bes
     assert plain["sensors"] == cal["sensors"]
     with pytest.raises(InputError, match="glove_coupling"):
         ProcessOptions(glove_coupling="best")
+
+
+def test_the_report_draws_the_glove_s_coupling_beside_the_session_s(processed):
+    """report.html's coupling cards: the glove's curve (its own legend entry, the provenance in the card's note)
+    where the calibration's `dip_coupling` is not the session's coupling; none where it is."""
+    import dataclasses
+
+    from handcal.calibration.output.report import render_report
+
+    result = processed[0]
+    page = render_report(result)
+    assert page.count("the glove&#x27;s (") + page.count("the glove's (") >= 1
+    assert "The glove&#x27;s: the mean of the reference and best angles" in page or \
+        "The glove's: the mean of the reference and best angles" in page
+    same = {f: c.to_dict() for f, c in result.personalised.coupling.items()}
+    plain = render_report(dataclasses.replace(result, calibration={**result.calibration, "dip_coupling": same}))
+    assert "The glove&#x27;s:" not in plain and "The glove's:" not in plain

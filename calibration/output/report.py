@@ -130,12 +130,15 @@ def _warnings_html(warnings) -> str:
 
 def _coupling_cards(result) -> str:
     """Per finger: the session's reference DIP against PIP (the frames the coupling was fitted to), the fitted
-    curve and the paper's line (Eq. 5)."""
+    curve, the glove's curve where the calibration's `dip_coupling` is another (refitted on the mean of the
+    reference and best angles), and the paper's line (Eq. 5)."""
+    from handcal.calibration.personalised.coupling_fit import CouplingFit
     from handcal.hand_model.angles import DIP_COUPLING
 
     pers = result.personalised                  # PersonalisedModel | None
     fits = pers.coupling if pers is not None else {}
     points = pers.coupling_points if pers is not None else {}
+    glove = (result.calibration or {}).get("dip_coupling") or {}
     cards = []
     for f, fit in fits.items():
         x, y, src = points.get(f, (np.zeros(0), np.zeros(0), ""))
@@ -146,9 +149,15 @@ def _coupling_cards(result) -> str:
                    "label": f"fitted ({fit.model_})"},
                   {"x": grid, "y": DIP_COUPLING[f] * grid, "kind": "line", "colour": "#2ca02c",
                    "label": f"paper c = {DIP_COUPLING[f]:.2f}"}]
+        g = CouplingFit.from_dict(glove[f]) if f in glove else None
+        if g is not None and g.provenance_ != fit.provenance_:
+            series.insert(2, {"x": grid, "y": g.predict(grid), "kind": "line", "colour": "#9467bd",
+                              "label": f"the glove's ({g.model_})"})
         plot = plot_svg(series, title=f"{angle_short(f + '_dip_fe')} against {angle_short(f + '_pip_fe')}",
                         xlabel=f"{angle_name(f + '_pip_fe')} (deg)", ylabel=f"{angle_short(f + '_dip_fe')} (deg)")
         note = _text(f"{fit.provenance_}; CV: {fit.cv_method_}" if fit.cv_method_ else fit.provenance_)
+        if g is not None and g.provenance_ != fit.provenance_:
+            note += _text(f". The glove's: {g.provenance_}")
         cards.append(f"<div class='card'>{plot}<div class='note' style='max-width:420px'>{note}</div></div>")
     return f"<div class='grid'>{''.join(cards)}</div>" if cards else ""
 
@@ -198,10 +207,13 @@ def render_report(result) -> str:
     parts.append(_paper_tables_html(result))
     coupling = _coupling_cards(result)
     if coupling:
-        parts.append("<h2>DIP–PIP coupling: reference DIP against PIP, the fitted curve and the paper's line</h2>"
+        parts.append("<h2>DIP–PIP coupling: reference DIP against PIP, the fitted curve, the glove's and the paper's line</h2>"
                      "<p class='note'>Neither the single DIP marker of the inverse kinematics nor the glove sees "
-                     "the DIP joint: both infer it from PIP through this curve (the coupling table above gives "
-                     "its cross-validated error and the glove's DIP error on the validation trials).</p>")
+                     "the DIP joint: both infer it from PIP through a curve, the inverse kinematics through the "
+                     "fitted one, the glove through its own (refitted on the mean of the reference and best angles "
+                     "of the same takes, unless the session was processed with --glove-coupling reference; the "
+                     "coupling table above gives the glove's curve, its cross-validated error and the glove's DIP "
+                     "error on the validation trials).</p>")
         parts.append(coupling)
     parts.append("<h2>Sensors: fit and validation error (cf. the paper's Figs. 7–9)</h2>"
                  f"<p class='note sign'>{html.escape(SIGN_CONVENTION)} Shaded: the paper's ±{GREEN_RMS_DEG:g}°."
