@@ -118,3 +118,17 @@ def map_levels(fn, levels, subjects, extra: tuple, n_jobs: int, prefix: str) -> 
         jobs = [(seed, hand, lv, work, *extra) for lv in levels for seed, hand in pairs]
         results = map_jobs(fn, jobs, n_jobs)
     return {lv: [r for r, j in zip(results, jobs) if j[2] == lv] for lv in levels}
+
+
+def print_glove_table(cols, names, rms, extra_groups=()) -> None:
+    """Print a markdown table of the glove's RMS (deg): a row per angle column of `cols`, a column per name of
+    `names`, the cell `rms(name, [column])`; then bold pooled rows for the glove fingers (every column not the
+    thumb's), the glove thumb and each (title, columns) of `extra_groups`."""
+    fingers = [c for c in cols if not c.startswith("thumb")]
+    thumb = [c for c in cols if c.startswith("thumb")]
+    print("| column | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for c in cols:
+        print(f"| {c} | " + " | ".join(f"{rms(v, [c]):.2f}" for v in names) + " |")
+    for g, cs in (("glove fingers", fingers), ("glove thumb", thumb), *extra_groups):
+        print(f"| **{g}** | " + " | ".join(f"**{rms(v, cs):.2f}**" for v in names) + " |")

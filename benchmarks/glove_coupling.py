@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import map_levels  # noqa: E402
+from _common import map_levels, print_glove_table  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
@@ -64,14 +64,8 @@ def main(argv=None) -> int:
     for level, rows in res.items():
         cols = list(rows[0]["sq"][VARIANTS[0]])
         fingers = [c for c in cols if not c.startswith("thumb")]
-        thumb = [c for c in cols if c.startswith("thumb")]
         print(f"\n## {level}: glove RMS against the truth (deg), pooled over {len(rows)} subjects\n")
-        print("| column | " + " | ".join(VARIANTS) + " |")
-        print("|---|" + "---|" * len(VARIANTS))
-        for c in cols:
-            print(f"| {c} | " + " | ".join(f"{_rms(rows, v, [c]):.2f}" for v in VARIANTS) + " |")
-        for name, cs in (("glove fingers", fingers), ("glove thumb", thumb)):
-            print(f"| **{name}** | " + " | ".join(f"**{_rms(rows, v, cs):.2f}**" for v in VARIANTS) + " |")
+        print_glove_table(cols, VARIANTS, lambda v, cs, rows=rows: _rms(rows, v, cs))
         print("\nper subject, glove fingers: " + ", ".join(
             f"{r['label']} " + " / ".join(f"{_rms([r], v, fingers):.2f}" for v in VARIANTS) for r in rows))
         print("process_session CPU s, mean: " + " / ".join(

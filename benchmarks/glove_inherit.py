@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import map_levels  # noqa: E402
+from _common import map_levels, print_glove_table  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_calibrated_on, glove_errors, truth_tables  # noqa: E402
 
@@ -155,7 +155,9 @@ def evaluate(job) -> dict:
     t0 = time.perf_counter()
     session = simulate(seed, hand, skin, 0.0, Path(work))
     truth = truth_tables(session)
-    opt_ref = ProcessOptions(validate_against=REFERENCE)
+    # the glove's coupling as the reference's (the decomposition refits it on each variant's tables; `real` is then
+    # what truth + e reproduces; glove_coupling.py measures the shipped default, reference+best)
+    opt_ref = ProcessOptions(validate_against=REFERENCE, glove_coupling=REFERENCE)
     real = process_session(session, opt_ref)
     ref = real.angles[REFERENCE]
     out = {"label": f"{seed}:{hand:g}", "skin": skin, "ref": {"real": _sq(glove_errors(session, real.calibration,
@@ -173,7 +175,7 @@ def evaluate(job) -> dict:
     out["size"] = {"ref": {"cols": cols, "sq": _sizes(parts, calib),
                            "n": int(sum(ref[n].n_frames for n in calib))}}
     if with_best:
-        opt_best = ProcessOptions(calibrate_against={"fingers": BEST, "thumb": REFERENCE},
+        opt_best = ProcessOptions(calibrate_against={"fingers": BEST, "thumb": REFERENCE}, glove_coupling=REFERENCE,
                                   validate_against=REFERENCE)
         real_b = process_session(session, opt_best)
         best = real_b.angles[BEST]
@@ -210,14 +212,9 @@ def report(res, key: str, title: str, var: dict) -> None:
     fingers = [c for c in cols if not c.startswith("thumb")]
     thumb = [c for c in cols if c.startswith("thumb")]
     print(f"\n### {title}: glove RMS against the truth (deg), pooled over {len(res)} subjects")
-    print("| column | " + " | ".join(names) + " |")
-    print("|---" * (len(names) + 1) + "|")
-    for c in cols:
-        print(f"| {c} | " + " | ".join(f"{pooled(res, key, v, [c]):.2f}" for v in names) + " |")
     sensors = [c for c in fingers if not c.endswith("_dip_fe")]      # the DIP: the coupling's, from the PIP
     groups = (("glove fingers", fingers), ("glove thumb", thumb), ("finger sensors (no DIP)", sensors))
-    for g, cs in groups:
-        print(f"| **{g}** | " + " | ".join(f"**{pooled(res, key, v, cs):.2f}**" for v in names) + " |")
+    print_glove_table(cols, names, lambda v, cs: pooled(res, key, v, cs), groups[2:])
     print(f"\n{title}, pooled: excess over truth in quadrature, sqrt(RMS² − RMS_truth²) (deg, signed)")
     print("| variant | fingers RMS | fingers excess | thumb RMS | thumb excess | no-DIP RMS | no-DIP excess | "
           "per subject fingers |")

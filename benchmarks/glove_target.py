@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import errors, map_levels, read_angle_csv  # noqa: E402
+from _common import errors, map_levels, print_glove_table, read_angle_csv  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 
 
@@ -91,14 +91,8 @@ def main():
     for skin, res in by_level.items():
         cols = list(dict.fromkeys(c for r in res for c in r["targets"][runs[0]]["sq"]))
         fingers = [c for c in cols if not c.startswith("thumb")]
-        thumb = [c for c in cols if c.startswith("thumb")]
         print(f"\n## {skin}: glove RMS against the truth (deg), pooled over {len(res)} subjects")
-        print("| column | " + " | ".join(runs) + " |")
-        print("|---" * (len(runs) + 1) + "|")
-        for c in cols:
-            print(f"| {c} | " + " | ".join(f"{pooled(res, t, [c]):.2f}" for t in runs) + " |")
-        for name, cs in (("glove fingers", fingers), ("glove thumb", thumb)):
-            print(f"| **{name}** | " + " | ".join(f"**{pooled(res, t, cs):.2f}**" for t in runs) + " |")
+        print_glove_table(cols, runs, lambda t, cs, res=res: pooled(res, t, cs))
         for r in res:
             print(f"- {r['label']}: fingers " + ", ".join(f"{t} {pooled([r], t, fingers):.2f}" for t in runs)
                   + "; lag ms " + " / ".join(f"{1000 * r['targets'][t]['lag_s']:.1f}" for t in runs)
