@@ -388,3 +388,42 @@ def test_best_refits_the_fingers_mcp_fe_and_reads_it_nearer_the_truth(sim):
     # measured: MCP f-e pooled over the fingers 0.55 deg reference, 0.46 refitted (the flexion take of this short
     # session 0.68 / 0.71; five full sessions per column 0.94-1.09 -> 0.91-1.04 nominal, docs/benchmarks.md)
     assert err(best["mcp_fe"]) < 0.9 * err(ref["mcp_fe"])
+
+
+def test_best_says_which_markers_are_not_in_the_file_when_a_coupling_or_the_thumb_cannot_be_fitted(sim):
+    """A finger whose coupling was not fitted because its DIP marker is not in the marker file, and a thumb
+    whose IP1 is not in it, are said by the missing labels ("DIP2 is not in the marker file"), not as a
+    coupling "not fitted" or "fewer than 10 frames" (the DFKI recording has no DIP or IP1 marker); with the
+    markers in the file the old reasons stay."""
+    import copy
+
+    from handcal.calibration.angles.best_angles import session_best_angles
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.calibration.personalised.coupling_fit import CouplingFit
+    from handcal.core.notices import Warnings
+    from handcal.devices.files.session_io import load_trial_markers
+
+    session, pers = sim
+    names = [t.name for t in session.trials if t.markers and t.kind in ("flexion", "static")][:2]
+    ref = trial_angles(session, "reference", trials=names, personalised=pers)
+    p = copy.copy(pers)
+    p.coupling = {**pers.coupling, "index": CouplingFit("index").fallback("a test")}
+    p.coupling_held = {k: v for k, v in pers.coupling_held.items() if k != "index"}
+    full = Warnings()
+    session_best_angles(session, p, ref, warnings=full)
+    said = [n.message for n in full.warnings]
+    assert any(m.startswith("best: index DIP-PIP coupling (flexion) not fitted;") for m in said), said
+    assert not any("not in the marker file" in m for m in said), said
+    reduced = {}
+    for t in session.trials:
+        if t.markers:
+            m = load_trial_markers(session, t)
+            reduced[t.name] = m.subset([lab for lab in m.labels if lab not in ("DIP2", "IP1")])
+    w = Warnings()
+    session_best_angles(session, p, ref, markers=reduced, warnings=w)
+    said = [n.message for n in w.warnings]
+    assert any(m.startswith("best: index DIP-PIP coupling not fitted: DIP2 is not in the marker file;")
+               for m in said), said
+    assert any(m.startswith(f"best: the thumb is not refitted in {', '.join(ref)}: IP1 is not in the marker file;")
+               for m in said), said
+    assert not any("fewer than" in m for m in said), said

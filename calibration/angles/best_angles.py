@@ -32,7 +32,8 @@ from handcal.calibration.angles.angle_table import AngleTable
 from handcal.calibration.angles.drift_fit import DriftChainFit
 from handcal.calibration.angles.reference import (angles_of_tracks, hand_points, max_gap_frames_of)
 from handcal.hand_model.digits import FINGERS
-from handcal.hand_model.marker_labels import DIGIT_LABELS, FINGER_LABELS, THUMB_LABELS
+from handcal.hand_model.marker_labels import (DIGIT_LABELS, FINGER_CHAIN, FINGER_LABELS, THUMB_CHAIN,
+                                             THUMB_LABELS)
 
 DIGITS = tuple(FINGERS) + ("thumb",)
 # what the method refits of the fingers by default: their MCP f-e, PIP and DIP (docs/benchmarks.md, "best with the
@@ -102,12 +103,15 @@ def session_gains(takes, prior_sd: float = COUPLING_GAIN_SD) -> dict:
     return {key: num[key] / den[key] for key in num}
 
 
-def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> dict:
+def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS, absent=None) -> dict:
     """{finger: why} of the fingers `best` keeps the reference method's angles for, in trials of these kinds:
     those without a measured DIP-PIP coupling prior (`coupling_prior` None: no fit, the paper's c as a fallback,
     or the paper's c chosen because the cross-validation could not tell the subject's curve from it). Refitted
     without the prior, the distal joint's gauge is free and the drift takes the DIP (docs/benchmarks.md: the
-    joint fit alone reads DIP 2-3x the reference's error; the child's index, 12.6 against 8.7 deg)."""
+    joint fit alone reads DIP 2-3x the reference's error; the child's index, 12.6 against 8.7 deg).
+    absent: optional {finger: marker labels its chain needs that no marker file holds}; an unfitted coupling
+    of such a finger is said by those labels ("DIP2 is not in the marker file")."""
+    absent = absent or {}
     out = {}
     for d in digits:
         if d == "thumb":
@@ -117,12 +121,29 @@ def unrefitted(personalised, zero, kinds, digits=DEFAULT_DIGITS) -> dict:
                 continue
             held = personalised.coupling_held.get(d) if k == "pip_dip_fe" else None
             fit = held or personalised.coupling.get(d)
-            what = ("not fitted" if fit is None or fit.cv_rms_deg_ is None
+            unfit = fit is None or fit.cv_rms_deg_ is None
+            if unfit and absent.get(d):
+                labs = absent[d]
+                out.setdefault(d, f"{d} DIP-PIP coupling not fitted: {_and(labs)} "
+                                  f"{'is' if len(labs) == 1 else 'are'} not in the marker file")
+                continue
+            what = ("not fitted" if unfit
                     else f"not told from the paper's c by its cross-validation ({fit.cv_rms_deg_:.1f} deg)"
                     if fit.model_ == "paper" else "without a cross-validated RMS")
             src = "pip_dip_fe" if held is not None else "flexion"
             out.setdefault(d, f"{d} DIP-PIP coupling ({src}) {what}")
     return out
+
+
+def _and(words) -> str:
+    """'A', 'A and B', 'A, B and C'."""
+    words = list(words)
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} and {words[-1]}"
+
+
+def absent_labels(files, labels) -> tuple:
+    """The `labels` no MarkerData of `files` holds (not in any marker file; seen or not)."""
+    return tuple(lab for lab in labels if not any(m.has(lab) for m in files))
 
 
 def gain_key(personalised, finger: str, kind: str | None) -> tuple:
@@ -242,8 +263,13 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     if personalised.provenance.get("markers_are") == "joint_centres":
         return dict(reference)
     side = session.subject.side
-    load = lambda t: (markers[t.name] if markers is not None and t.name in markers
-                      else load_trial_markers(session, t, warnings))
+    read: dict = {}
+
+    def load(t):
+        if t.name not in read:
+            read[t.name] = (markers[t.name] if markers is not None and t.name in markers
+                            else load_trial_markers(session, t, warnings))
+        return read[t.name]
     right = lambda m: m.mirrored() if side == "left" else m
     first = [t for t in session.of_kind("static") if t.markers][0]
     static = right(load(first))
@@ -255,9 +281,12 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
                 if t.markers and t.kind in FINGER_REST_KINDS and not t.validation and t.name != first.name]
         zero = static_reference(static, personalised, ext, modes, rest)
     kinds = sorted({session.trial(n).kind for n in reference})
-    why = unrefitted(personalised, zero, kinds, digits) if use_coupling else {}
+    files = [static] + [right(load(session.trial(n))) for n in reference]
+    absent = {f: absent_labels(files, FINGER_CHAIN[f]) for f in digits if f != "thumb"}
+    why = unrefitted(personalised, zero, kinds, digits, absent) if use_coupling else {}
     for w in why.values():
-        sink(warnings).warn(f"best: {w}: its MCP f-e, PIP and DIP are the reference method's")
+        sink(warnings).warn(f"best: {w}; its knuckle (MCP), middle-joint (PIP) and end-joint (DIP) flexion are "
+                            "the reference method's")
     gains = None
     proto = fit or DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD)
     if use_coupling and session_gain and proto.coupling_gain_sd is not None:
@@ -270,16 +299,25 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
                       for d, f in fits.items() if d != "thumb"]
         gains = session_gains(takes, proto.coupling_gain_sd)
     tfit = thumb_fit or (thumb_fit_of(proto) if thumb_refit is not None else None)
-    out, thin = {}, []
+    out, thin, missing = {}, [], {}
     for name, ref in reference.items():
         tr = session.trial(name)
-        table, fits = _best_trial(right(load(tr)), personalised, zero, modes, digits, proto, refit, tr.kind,
+        m = right(load(tr))
+        table, fits = _best_trial(m, personalised, zero, modes, digits, proto, refit, tr.kind,
                                   use_coupling, gains, thumb_refit, tfit)
         if "thumb" in digits and ("thumb" not in fits or fits["thumb"].frames_.sum() < MIN_THUMB_FRAMES):
-            thin.append(name)
+            labs = absent_labels([m], THUMB_CHAIN)
+            if labs:
+                missing.setdefault(labs, []).append(name)
+            else:
+                thin.append(name)
         values = np.where(np.isfinite(ref.values), table.values, np.nan)
         out[name] = flag_angles(dataclasses.replace(ref, values=values, flags=None), name, warnings, "best")
+    for labs, names in missing.items():
+        sink(warnings).warn(f"best: the thumb is not refitted in {', '.join(names)}: {_and(labs)} "
+                            f"{'is' if len(labs) == 1 else 'are'} not in the marker file; its angles there are "
+                            "the reference method's")
     if thin:
         sink(warnings).warn(f"best: the thumb is not refitted in {', '.join(thin)} (fewer than {MIN_THUMB_FRAMES} "
-                            "frames with MCP1, IP1 and TIP1): its angles there are the reference method's")
+                            "frames with MCP1, IP1 and TIP1 all seen): its angles there are the reference method's")
     return out
