@@ -25,7 +25,25 @@ def test_a_short_loss_goes_into_the_summary_with_its_seconds_and_a_long_one_is_s
     long = next(m for m in lines if "20 % of the trial" in m)
     assert "mcp_fe, reference angles" in long and "the hand frame lost" in long
     short = next(m for m in lines if "short NaN stretches" in m)
-    assert short.startswith("reference angles: (hand frame lost) 0.3 s in all: ") and "0 %" not in short
+    assert short.startswith("reference angles: the hand frame lost (0.3 s): short NaN stretches") and "0 %" not in short
+
+
+def test_the_short_stretches_line_names_the_longest_markers_and_the_angles_with_no_solution():
+    """The summary of short stretches says what each is in words: markers missing (the three longest, then
+    how many more and their longest), angles the markers seen could not give (named, with their seconds; not
+    "(no solution)"), the hand frame lost."""
+    gaps = [Cause(("index_dip_fe",), (lab,), "gaps", fr, 3000, 100.0)
+            for lab, fr in (("TIP2", 40), ("DIP2", 30), ("TIP3", 20), ("PIP4", 12), ("TIP5", 11))]
+    nosol = Cause(("thumb_ip_fe",), ("MCP1", "IP1", "TIP1"), "method", 22, 3000, 100.0)
+    w = Warnings()
+    report({"flexion": gaps + [nosol, _frame_lost(10)], "abad": [Cause(("thumb_ip_fe",), ("IP1",), "method", 15,
+                                                                        3000, 100.0)]}, w, "reference")
+    (line,) = [n.message for n in w.grouped()]
+    assert line == ("reference angles: markers missing longer than the 0.2 s fill limit (TIP2 0.4 s, DIP2 0.3 s, "
+                    "TIP3 0.2 s and 2 other markers, each 0.1 s or less), angles the markers seen could not give "
+                    "(Thumb IP 0.4 s), the hand frame lost (0.1 s): short NaN stretches (each under 5 % of its "
+                    "trial; seconds summed over the trials)"), line
+    assert "no solution" not in line
 
 
 def test_the_same_cause_in_several_takes_and_methods_is_one_grouped_line():

@@ -242,7 +242,7 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
     their trial they go into one summary line with their seconds, never as "0 % of the trial"."""
     if warnings is None:
         return
-    from handcal.calibration.vocabulary import method_name
+    from handcal.calibration.vocabulary import angle_short, method_name
 
     who = method_name(method)
     trials = [t for t in causes_by_trial]
@@ -269,18 +269,38 @@ def report(causes_by_trial: dict, warnings, method: str, max_gap_s: float = DEFA
             why = _WHY[c.reason].format(labs=", ".join(c.labels), limit=max_gap_s)
             share = c.frames / max(c.n_frames, 1)
             if stretch and share < SMALL_SHARE:
-                what = {"gaps": ", ".join(c.labels), "method": "(no solution)", "frame": "(hand frame lost)"}
-                small.setdefault(what[c.reason], []).append(c.frames / c.rate_hz)
+                for what in ((", ".join(c.labels),) if c.reason == "gaps" else c.columns if c.reason == "method"
+                             else ("",)):
+                    per = small.setdefault(c.reason, {})
+                    per[what] = per.get(what, 0.0) + c.frames / c.rate_hz
                 continue
             how = ("NaN throughout" if c.frames == c.n_frames else
                    f"NaN in {c.frames / c.rate_hz:.1f} s ({100 * share:.0f} % of the trial)")
             warnings.warn(f"{t}, {who}: {_cols_text(c.columns)}: {how}", topic="angle", fraction=share, cause=why)
     if small:
-        items = ", ".join(f"{lab} {sum(v):.1f} s" for lab, v in sorted(small.items(), key=lambda kv: -sum(kv[1])))
-        warnings.warn(f"{who}: {items} in all", topic="angle",
-                      cause=f"short NaN stretches (each under {100 * SMALL_SHARE:.0f} % of its trial) wherever "
-                            f"a marker was missing longer than the {max_gap_s:g} s fill limit or the hand frame "
-                            "was lost")
+        parts = []
+        if "gaps" in small:
+            parts.append(f"markers missing longer than the {max_gap_s:g} s fill limit "
+                         f"({_seconds_text(small['gaps'], 'marker')})")
+        if "method" in small:
+            short = {angle_short(col): t for col, t in small["method"].items()}
+            parts.append(f"angles the markers seen could not give ({_seconds_text(short, 'angle')})")
+        if "frame" in small:
+            parts.append(f"the hand frame lost ({small['frame']['']:.1f} s)")
+        warnings.warn(f"{who}: {', '.join(parts)}", topic="angle",
+                      cause=f"short NaN stretches (each under {100 * SMALL_SHARE:.0f} % of its trial; seconds "
+                            "summed over the trials)")
+
+
+def _seconds_text(seconds: dict, noun: str, top: int = 3) -> str:
+    """'TIP3 4.1 s, DIP2 3.4 s, MCP1 2.8 s and 13 other markers, each 2.7 s or less' of {name: seconds},
+    the longest first."""
+    items = sorted(seconds.items(), key=lambda kv: -kv[1])
+    head = ", ".join(f"{k} {v:.1f} s" for k, v in items[:top])
+    rest = items[top:]
+    if not rest:
+        return head
+    return f"{head} and {len(rest)} other {noun}{'s' if len(rest) > 1 else ''}, each {rest[0][1]:.1f} s or less"
 
 
 def coverage(present, markers_are: str = "skin") -> dict:
