@@ -47,7 +47,7 @@ def test_fit_recovers_a_known_proportional_coupling():
     assert abs(fit.params_["c"] - 0.7) < 0.02 and 0 < fit.params_sd_["c"] < 0.02
     assert fit.cv_method_.startswith("leave-one-trial-out (3 trials)")
     assert 0.5 < fit.cv_rms_deg_ < 3.0 and fit.candidates_["paper"] > 10 * fit.cv_rms_deg_
-    assert fit.provenance_ == "reference angles (flexion: f1, f2, f3)" and fit.notes_ == ()
+    assert fit.provenance_ == "reference angles of the flexion takes f1, f2 and f3" and fit.notes_ == ()
     assert np.allclose(fit.predict([50.0, 100.0]), [35.0, 70.0], atol=1.5)
     back = CouplingFit.from_dict(json.loads(json.dumps(fit.to_dict())))
     assert back.model_ == fit.model_ and np.allclose(back.predict([10, 80]), fit.predict([10, 80]))
@@ -102,12 +102,12 @@ def test_extended_trials_score_a_curve_at_the_static_pose():
 def test_fallbacks_say_where_the_coupling_came_from():
     pips, dips = _trials(lambda p: 0.8 * p, n_trials=2)
     held = fit_finger("little", {"pip_dip_fe": (pips, dips, ["pip_dip_fe"])})
-    assert held.provenance_ == "reference angles (pip_dip_fe: pip_dip_fe; no free flexion)"
+    assert held.provenance_ == "reference angles of the pip_dip_fe take (MCP held; no free flexion)"
     assert any("pip_dip_fe" in n and "free flexion" in n for n in held.notes_)
     assert abs(held.predict([90.0])[0] - 72.0) < 3.0
     flat = ([np.full(300, 5.0)], [np.full(300, 2.0)], ["flexion"])     # PIP never moved
     both = fit_finger("little", {"flexion": flat, "pip_dip_fe": (pips, dips, ["pd"])})
-    assert both.provenance_.startswith("reference angles (pip_dip_fe") and "PIP spans only" in " ".join(both.notes_)
+    assert both.provenance_.startswith("reference angles of the pip_dip_fe take pd (MCP held") and "PIP spans only" in " ".join(both.notes_)
     none = fit_finger("ring", {})
     assert none.provenance_ == "paper" and none.model_ == "paper" and none.params_ == {"c": 0.16}
     assert "not measured" in none.notes_[0] and "0.16" in none.notes_[0]
@@ -178,14 +178,14 @@ def test_session_coupling_is_measured_from_the_flexion_trial(fixed_coupling_sess
     pers = personalise(fixed_coupling_session)
     for f in FINGERS:
         fit = pers.coupling[f]
-        assert fit.provenance_ == "reference angles (flexion: flexion)", f
+        assert fit.provenance_ == "reference angles of the flexion take", f
         ratio = fit.predict([80.0])[0] / 80.0
         assert 0.65 < ratio < 0.95, (f, fit.model_, fit.params_)           # the reference DIP's own error ~10 %
         assert pers.provenance[f"{f}.coupling"] == fit.provenance_
         assert np.isclose(np.rad2deg(pers.model.fingers[f].dip(np.deg2rad(80.0))), fit.predict([80.0])[0])
         # the pip_dip_fe trial (MCP held) has its own coupling, and the IK of such a trial uses it
         held = pers.coupling_held[f]
-        assert held.provenance_.startswith("reference angles (pip_dip_fe")
+        assert held.provenance_.startswith("reference angles of the pip_dip_fe take")
         m = model_for_kind(pers, "pip_dip_fe")
         assert np.isclose(np.rad2deg(m.fingers[f].dip(np.deg2rad(80.0))), held.predict([80.0])[0])
     back = PersonalisedModel.from_dict(json.loads(json.dumps(pers.to_dict())))
@@ -199,7 +199,7 @@ def test_no_flexion_trial_falls_back_to_pip_dip_fe_then_to_the_paper(fixed_coupl
     s = fixed_coupling_session
     data = {t.kind: load_trial_markers(s, t) for t in s.trials if not t.validation and t.kind != "flexion"}
     pers = personalise(data, s.subject.hand_length_mm, s.subject.palm_width_mm)
-    assert all(pers.coupling[f].provenance_.startswith("reference angles (pip_dip_fe") for f in FINGERS)
+    assert all(pers.coupling[f].provenance_.startswith("reference angles of the pip_dip_fe take") for f in FINGERS)
     assert any("no free flexion" in n or "free flexion may" in n for n in pers.notes)
     del data["pip_dip_fe"]
     pers = personalise(data, s.subject.hand_length_mm, s.subject.palm_width_mm)
@@ -338,3 +338,18 @@ def test_coupling_on_tables_refits_every_measured_finger_on_the_tables_given():
     assert fits["little"] is paper
     plain = coupling_on_tables(trials, {"flex": ref, "knuckles": ext}, pers)
     assert abs(plain["index"].params_["c"] - 0.45) < 0.01          # the tables, not the session's fit, decide
+
+
+def test_fitted_on_reads_the_kind_a_coupling_was_fitted_on_from_its_provenance():
+    """`personalise` tells a held (pip_dip_fe) fit from a free-flexion one by `fitted_on`: this module's
+    wording, the one before it ("reference angles (flexion: ...)", older files) and the pipeline's glove prefix."""
+    from handcal.calibration.personalised.coupling_fit import fitted_on
+
+    pips, dips = _trials(lambda p: 0.7 * p)
+    free = CouplingFit("index").fit(pips, dips, trials=("f1", "f2", "f3"))
+    held = fit_finger("index", {"pip_dip_fe": (pips, dips, ["pd"])})
+    assert (fitted_on(free.provenance_), fitted_on(held.provenance_)) == ("flexion", "pip_dip_fe")
+    assert fitted_on("the mean of the reference and best angles of the flexion take") == "flexion"
+    assert fitted_on("reference angles (flexion: flexion)") == "flexion"
+    assert fitted_on("reference angles (pip_dip_fe: pip_dip_fe; no free flexion)") == "pip_dip_fe"
+    assert fitted_on("paper") is None and fitted_on(CouplingFit("ring").fallback("x").provenance_) is None

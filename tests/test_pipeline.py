@@ -182,7 +182,7 @@ def test_the_glove_dip_coupling_is_refitted_on_the_mean_of_the_reference_and_bes
     measured = [f for f in FINGERS if pers.coupling[f].trials_]
     assert measured
     for f in measured:
-        assert cal["dip_coupling"][f]["provenance"].startswith("the mean of the reference and best angles ("), f
+        assert cal["dip_coupling"][f]["provenance"].startswith("the mean of the reference and best angles of the "), f
     plain = process_session(session, ProcessOptions(glove_coupling="reference")).calibration
     for f in FINGERS:
         want = pers.coupling[f].to_dict()

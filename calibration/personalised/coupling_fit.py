@@ -55,6 +55,28 @@ CHANGE_LAG_S = 0.5      # fitted on the angles' changes over this lag (when the 
 CHANGE_MODELS = ("paper", "proportional", "monotone")    # an intercept is not seen in changes
 
 
+def _takes_text(kind: str, trials) -> str:
+    """'the flexion take', 'the flexion take flexion_2', 'the flexion takes f1, f2 and f3': the takes a
+    coupling was fitted on, a take named as its kind said once."""
+    trials = tuple(trials)
+    if not trials or trials == (kind,):
+        return f"the {kind} take"
+    if len(trials) == 1:
+        return f"the {kind} take {trials[0]}"
+    return f"the {kind} takes {', '.join(trials[:-1])} and {trials[-1]}"
+
+
+def fitted_on(provenance: str) -> str | None:
+    """The trial kind a CouplingFit's `provenance_` says it was fitted on: "flexion", "pip_dip_fe" (MCP held) or
+    None ("paper", nothing fitted). Reads this module's wording, and the one before 2026-12-24
+    ("reference angles (flexion: ...)"), behind any prefix (the pipeline's "the mean of the reference and best
+    angles ...")."""
+    for kind in COUPLING_SOURCES:
+        if f"of the {kind} take" in provenance or f"angles ({kind}:" in provenance:
+            return kind
+    return None
+
+
 def _basis(t_rad, x) -> np.ndarray:
     """(N, K) DIP (deg) at PIP x (deg) of the monotone curve with a unit slope at knot k, knots t_rad."""
     xr = np.deg2rad(x)
@@ -287,12 +309,11 @@ class CouplingFit:
         self.n_frames_ = int(x.size)
         self.trials_ = tuple(trials)
         self.pip_range_deg_ = tuple(float(v) for v in np.percentile(x, [2.0, 98.0]))
-        names = ", ".join(trials) if trials else source
         if source == "flexion":
-            self.provenance_ = f"reference angles (flexion: {names})"
+            self.provenance_ = f"reference angles of {_takes_text(source, trials)}"
             self.notes_ = ()
         else:
-            self.provenance_ = f"reference angles ({source}: {names}; no free flexion)"
+            self.provenance_ = f"reference angles of {_takes_text(source, trials)} (MCP held; no free flexion)"
             self.notes_ = (f"{self.finger} DIP-PIP coupling fitted to {source} (MCP held), as no flexion trial "
                            "showed it; free flexion may couple DIP differently",)
         return self

@@ -19,7 +19,7 @@ import numpy as np
 from handcal.calibration.cor.invariant_point import InvariantPointFit
 from handcal.calibration.cor.planar import PlanarJointFit
 from handcal.calibration.cor.sphere import SphereFit, takes_as_markers
-from handcal.calibration.personalised.coupling_fit import fit_finger
+from handcal.calibration.personalised.coupling_fit import fit_finger, fitted_on
 from handcal.calibration.personalised.hand_frame import DorsumFrame, to_hand
 from handcal.calibration.personalised.joint_centres import CentreSet, finger_axis, fit_finger_plane, lateral_offsets
 from handcal.calibration.personalised.personalised_model import (FINGER_DEPTHS, IK_FINGER_LIMITS_DEG, MCP_MARKER_DEPTH, THUMB_DEPTHS,
@@ -488,12 +488,12 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
         fit = fit_finger(f, by, anchor, rate)
         fits[f] = fit
         if "pip_dip_fe" in by:
-            h = fit if fit.provenance_.startswith("reference angles (pip_dip_fe") else \
+            h = fit if fitted_on(fit.provenance_) == "pip_dip_fe" else \
                 fit_finger(f, {"pip_dip_fe": by["pip_dip_fe"]}, anchor, rate)
             if h.provenance_ != "paper":
                 held[f] = h
         if fit.provenance_ != "paper":
-            src = "flexion" if fit.provenance_.startswith("reference angles (flexion") else "pip_dip_fe"
+            src = "flexion" if fitted_on(fit.provenance_) == "flexion" else "pip_dip_fe"
             x = np.concatenate(by[src][0])
             y = np.concatenate(by[src][1])
             points[f] = (x, y, src)
