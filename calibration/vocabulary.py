@@ -119,9 +119,10 @@ SIGN_CONVENTION = ("Error = reference \u2212 glove, as the paper's \u0394 in Tab
 
 
 def bias_words(mean_error_deg: float) -> str:
-    """'reads 11.7° high' for a mean error (reference - glove) of -11.7°; '' when not finite."""
+    """'reads 11.7° high' for a mean error (reference - glove) of -11.7°; '' when not finite or when it
+    rounds to 0.0° (no "reads 0.0° high")."""
     import math
-    if mean_error_deg is None or not math.isfinite(mean_error_deg):
+    if mean_error_deg is None or not math.isfinite(mean_error_deg) or f"{abs(mean_error_deg):.1f}" == "0.0":
         return ""
     return f"reads {abs(mean_error_deg):.1f}\u00b0 {'low' if mean_error_deg > 0 else 'high'}"
 

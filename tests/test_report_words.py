@@ -107,3 +107,15 @@ def test_warnings_of_one_cause_are_one_line_and_none_is_for_0_percent(result):
     text = visible_text(section)
     assert "in 6 places" in text and "Knuckle bending (MCP), IK angles: Index MCP, Middle MCP" in text
     assert "0 % of the trial" not in visible_text(page)
+
+
+def test_a_mean_error_that_rounds_to_zero_says_no_direction():
+    """A mean error of ±0.03° is not "reads 0.0° high": the words are left out where the rounded bias is 0.0,
+    in the report's cells and the wizard's sentence alike (`bias_words`)."""
+    from handcal.calibration.output.report import _mean_cell
+    from handcal.calibration.vocabulary import bias_words
+
+    assert bias_words(-0.03) == "" and bias_words(0.04) == "" and bias_words(0.0) == ""
+    assert bias_words(-0.05) == "reads 0.1\u00b0 high" and bias_words(11.74) == "reads 11.7\u00b0 low"
+    assert _mean_cell(-0.03) == "-0.03" and _mean_cell(0.0) == "+0.00"
+    assert _mean_cell(-11.74) == "-11.74 (reads 11.7\u00b0 high)"

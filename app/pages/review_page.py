@@ -56,7 +56,8 @@ def _error_words(s) -> str:
     if s.mean_deg is None or not np.isfinite(s.mean_deg):
         return "no validation error to show"
     sd = sd_text(s.sd_deg if s.n > 1 else None)
-    return (f"mean error {s.mean_deg:+.1f}\u00b0 ({bias_words(s.mean_deg)}), "
+    words = bias_words(s.mean_deg)
+    return (f"mean error {s.mean_deg:+.1f}\u00b0" + (f" ({words}), " if words else ", ")
             + (f"SD: {NO_SD}" if sd == NO_SD else f"SD {sd}\u00b0"))
 
 

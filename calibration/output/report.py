@@ -331,7 +331,8 @@ def _mean_cell(mean) -> str:
     """'−11.74 (reads 11.7° high)': the mean error with what it means, in the one sign convention."""
     if mean is None or not np.isfinite(mean):
         return "–"
-    return html.escape(f"{mean:+.2f} ({bias_words(mean)})")
+    words = bias_words(mean)
+    return html.escape(f"{mean:+.2f} ({words})" if words else f"{mean:+.2f}")
 
 
 def _sd_cell(sd, n) -> str:
