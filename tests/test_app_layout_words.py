@@ -247,6 +247,11 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     assert ERROR_AXIS in page.err_time.titleLabel.text and ERROR_AXIS in page.err_raw.titleLabel.text
     assert "\u00b0 vs best, mean error" in page.sensor_verdict.text()
     assert "best \u2212 glove blue" in page.err_time.titleLabel.text and len(page.err_time.listDataItems()) == 2
+    for plot in (page.err_time, page.err_raw):      # reference − glove drawn over best − glove, thinner: both seen
+        best, ref = plot.listDataItems()
+        assert ref.zValue() > best.zValue(), plot
+    best, ref = page.err_time.listDataItems()
+    assert ref.opts["pen"].widthF() < best.opts["pen"].widthF() and ref.opts["pen"].style() == QtCore.Qt.DashLine
     save_shot(wizard, "review_sensor_1024x700", tmp_path)
     items = [page.warnings.item(i).text() for i in range(page.warnings.count())]
     assert len(items) == 1 and "in 3 places" in items[0] and "index_mcp_fe" not in items[0]

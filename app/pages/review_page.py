@@ -30,6 +30,7 @@ from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_wo
 
 log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
+_DARK_GREY = (90, 90, 90)       # the reference error drawn over the blue best error
 VERDICT_WORDS = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
 VERDICT_COLOURS = {"green": QtGui.QColor(30, 122, 60), "amber": QtGui.QColor(199, 120, 0),
                    "red": QtGui.QColor(176, 0, 32)}
@@ -494,14 +495,20 @@ class ReviewPage(BasePage):
         for p in (self.err_time, self.err_raw):
             for y in (-GREEN_RMS_DEG, GREEN_RMS_DEG):
                 p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=QtCore.Qt.DashLine))
-        grey = _GREY if b.size else _BLACK
-        self.err_time.plot(t, e, pen=pg.mkPen(grey, width=1), connect="finite")
-        self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=3, symbolPen=None,
-                          symbolBrush=pg.mkBrush(*grey, 150))
-        if b.size:
-            self.err_time.plot(t, b, pen=pg.mkPen(_BLUE, width=1), connect="finite")
-            self.err_raw.plot(vr, b, pen=None, symbol="o", symbolSize=3, symbolPen=None,
-                              symbolBrush=pg.mkBrush(*_BLUE, 150))
+        if b.size:     # best - glove under, wider; reference - glove over it, thin and dashed: both seen
+            self.err_time.plot(t, b, pen=pg.mkPen(_BLUE, width=2.5), connect="finite")
+            self.err_raw.plot(vr, b, pen=None, symbol="o", symbolSize=5, symbolPen=None,
+                              symbolBrush=pg.mkBrush(*_BLUE, 110))
+            ref_t = self.err_time.plot(t, e, pen=pg.mkPen(_DARK_GREY, width=1, style=QtCore.Qt.DashLine),
+                                       connect="finite")
+            ref_r = self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=2.5, symbolPen=None,
+                                      symbolBrush=pg.mkBrush(*_DARK_GREY, 220))
+            for item in (ref_t, ref_r):
+                item.setZValue(1)
+        else:
+            self.err_time.plot(t, e, pen=pg.mkPen(_BLACK, width=1), connect="finite")
+            self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=3, symbolPen=None,
+                              symbolBrush=pg.mkBrush(*_BLACK, 150))
         self._fit_plots_height()                  # the titles and the legend's rows change with the sensor
 
     def _plot_fit(self, x, y, name, **kw):
