@@ -1,11 +1,18 @@
-"""Processing: the pipeline in a worker thread, with a progress bar and Cancel."""
+"""Processing: the pipeline in a worker thread, with a progress bar and Cancel; when done, the result's tables
+(as the Review page's accuracy tables, fitted to the page's width: `handcal.app.fit_table`) and the summary text."""
 from __future__ import annotations
 
-from PySide6 import QtGui, QtWidgets
+import logging
 
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
 from handcal.app.worker import ProcessWorker
+
+
+log = logging.getLogger(__name__)
 
 
 class ProcessingPage(BasePage):
@@ -22,6 +29,9 @@ class ProcessingPage(BasePage):
         self.redo_btn.setVisible(False)
         self.redo_btn.clicked.connect(self._redo)
         self._redo_step = None
+        self.tables = QtWidgets.QTabWidget()        # the result's tables, then the summary text
+        self._tab_titles = [("Summary", "Summary")]
+        self.tables.installEventFilter(self)
         self.summary = QtWidgets.QPlainTextEdit()
         self.summary.setReadOnly(True)
         self.summary.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)     # a table: scroll sideways, never wrap
@@ -36,7 +46,8 @@ class ProcessingPage(BasePage):
         lay = QtWidgets.QVBoxLayout(self)
         lay.addLayout(row)
         lay.addWidget(self.message)
-        lay.addWidget(self.summary, 1)
+        self.tables.addTab(self.summary, "Summary")
+        lay.addWidget(self.tables, 1)
         self.cancel_btn.clicked.connect(self.cancel)
         self.rerun_btn.clicked.connect(self.start)
         self.worker: ProcessWorker | None = None
@@ -56,6 +67,7 @@ class ProcessingPage(BasePage):
         if self.running:
             return
         self.summary.clear()
+        self._clear_tables()
         self.bar.setValue(0)
         self._set_redo(None)
         set_state_label(self.message, "Starting...", "pageText")
@@ -88,6 +100,38 @@ class ProcessingPage(BasePage):
         text = "Done." + (f" Skipped: {'; '.join(skipped)}" if skipped else "")
         set_state_label(self.message, text, "warn" if skipped else "ok")
         self.summary.setPlainText(result.summary_text)
+        self._fill_tables(result)
+
+    def _fill_tables(self, result):
+        """The tables of `result` as tabs before the summary text's (the verdict's captions and plain names; the
+        result's own tables where the verdict cannot be made: the Review page says why)."""
+        self._clear_tables()
+        try:
+            verdict = self.controller.processing.review_verdict()
+        except Exception:                       # the Review page shows why; the tables still show here
+            log.exception("review verdict")
+            verdict = None
+        self.tables.removeTab(0)
+        self._tab_titles = fill_table_tabs(self.tables, page_tables(self.controller, result, verdict), self.font())
+        self.tables.addTab(self.summary, "Summary")
+        self._tab_titles.append(("Summary", "Summary"))
+        self.tables.setCurrentIndex(0)
+        fit_tab_titles(self.tables, self._tab_titles)
+
+    def eventFilter(self, obj, event):
+        if obj is self.tables and event.type() == QtCore.QEvent.Type.Resize:
+            fit_tab_titles(self.tables, self._tab_titles)     # its own width
+        return super().eventFilter(obj, event)
+
+    def _clear_tables(self):
+        """Only the summary's tab left (emptied by the caller)."""
+        while self.tables.count():
+            w = self.tables.widget(0)
+            self.tables.removeTab(0)
+            if w is not self.summary:
+                w.deleteLater()
+        self.tables.addTab(self.summary, "Summary")
+        self._tab_titles = [("Summary", "Summary")]
 
     def _set_redo(self, step_name):
         self._redo_step = step_name

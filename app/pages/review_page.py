@@ -21,6 +21,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables
 from handcal.app.pages.base import BasePage
 from handcal.app.style import BoundedScrollArea, set_state_label, text_label
 from handcal.calibration.checks.validator import validated_short
@@ -518,38 +519,8 @@ class ReviewPage(BasePage):
 
     def _fill_tables(self, r):
         self.tables.clear()
-        tables = self._verdict.tables if self._verdict is not None else ()
-        if not tables:                            # no verdict: the result's own tables, as they are
-            from handcal.calibration.checks.verdict import ReviewTable
-            tables = [ReviewTable(k, k, t.get("title", k), tuple(t.get("columns", [])),
-                                  tuple(tuple(row) for row in t.get("rows", [])))
-                      for k, t in r.tables.items()]
-        self._tab_titles = []
-        for t in tables:
-            columns, rows = t.columns, t.rows
-            if t.key == "gaps" and columns and columns[0] == "trial":
-                columns, rows = self._plain_takes(columns, rows)
-            t = type(t)(t.key, t.tab, t.title, columns, rows) if (columns, rows) != (t.columns, t.rows) else t
-            w = QtWidgets.QWidget()
-            lay = QtWidgets.QVBoxLayout(w)
-            lay.setContentsMargins(2, 2, 2, 2)
-            lay.addWidget(text_label(t.title, "hint"))
-            tw = QtWidgets.QTableWidget(len(t.rows), len(t.columns))
-            tw.setHorizontalHeaderLabels([str(c) for c in t.columns])
-            for i, row in enumerate(t.rows):
-                for j, v in enumerate(row):
-                    text = f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))
-                    tw.setItem(i, j, QtWidgets.QTableWidgetItem(text))
-            tw.setFont(self.overview.font())              # compact, as the overview
-            tw.horizontalHeader().setFont(self.overview.font())
-            tw.verticalHeader().setVisible(False)
-            tw.verticalHeader().setDefaultSectionSize(21)
-            tw.resizeColumnsToContents()
-            tw.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
-            lay.addWidget(tw, 1)
-            self.tables.addTab(w, t.tab)
-            self.tables.setTabToolTip(self.tables.count() - 1, t.title)
-            self._tab_titles.append((t.tab, t.tab.split(":")[0]))
+        tables = page_tables(self.controller, r, self._verdict)
+        self._tab_titles = fill_table_tabs(self.tables, tables, self.overview.font())   # compact, as the overview
         text = QtWidgets.QPlainTextEdit(r.summary_text)
         text.setReadOnly(True)
         text.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)
@@ -560,37 +531,8 @@ class ReviewPage(BasePage):
         self._tab_titles.append(("Summary", "Summary"))
         self._fit_tab_titles()
 
-    def _plain_takes(self, columns, rows):
-        """The data-quality table with each take named by its wizard step ("Validation 1: open and close the
-        hand", "... (take 2)") in place of its file name; the movement column is then redundant."""
-        c = self.controller
-        by_take = {st.trial.name: st.step for st in c.takes.trials.values() if st.trial is not None}
-        drop = 1 if len(columns) > 1 and columns[1] == "movement" else 0
-
-        def title(name):
-            step = by_take.get(name) or (c.takes.trials[name].step if name in c.takes.trials else None)
-            if step is None:
-                base, _, n = name.rpartition("_")
-                step = c.takes.trials[base].step if n.isdigit() and base in c.takes.trials else None
-                return f"{step.title} (take {n})" if step is not None else name
-            n = name[len(step.name) + 1:] if name != step.name else ""
-            return step.title + (f" (take {n})" if n.isdigit() else "")
-        columns = ("recording",) + tuple(columns[1 + drop:])
-        rows = tuple((title(str(r[0])),) + tuple(r[1 + drop:]) for r in rows)
-        return columns, rows
-
     def _fit_tab_titles(self):
-        """The paper's table names as tab titles ("Table 4: glove accuracy"), shortened to "Table 4" when the
-        tabs would not fit (the caption above each table and the tab's tooltip keep the full title)."""
-        titles = getattr(self, "_tab_titles", [])
-        if len(titles) != self.tables.count():
-            return
-        bar = self.tables.tabBar()
-        for i, (full, _) in enumerate(titles):
-            self.tables.setTabText(i, full)
-        if bar.sizeHint().width() > self.tables.width() - 4:
-            for i, (_, short) in enumerate(titles):
-                self.tables.setTabText(i, short)
+        fit_tab_titles(self.tables, getattr(self, "_tab_titles", []))
 
     def eventFilter(self, obj, event):
         if event.type() == QtCore.QEvent.Type.Resize and obj is getattr(self, "tables", None):

@@ -1,0 +1,89 @@
+"""Tables that fit their width (app/fit_table.py): the column widths with known answers, and at 1024 x 700 the
+Processing page's and Review page's tables without a sideways scroll and with nothing cut."""
+from __future__ import annotations
+
+import pytest
+
+from handcal.app.fit_table import column_widths
+
+
+def test_column_widths_keep_one_line_where_all_fit():
+    assert column_widths([50, 40], [60, 30], [30, 30], [20, 10], 200) == [60, 40]
+
+
+def test_headers_wrap_first_and_share_the_spare_room():
+    # one line: 50 + 200 = 250 > 150; wrapped headers need 50 + 80 = 130: the 20 px spare all to column 2's
+    assert column_widths([50, 40], [50, 200], [30, 80], [20, 10], 150) == [50, 100]
+    # shared in proportion to what each header still lacks (10 and 120 px of 20 spare: 1 and 18)
+    assert column_widths([50, 40], [60, 200], [30, 80], [20, 10], 150) == [51, 98]
+
+
+def test_the_widest_columns_narrow_together_down_to_their_widest_word():
+    # needs 30, 300, 200 (530) in 330: the cap falls to 150 for both long texts (30 + 150 + 150)
+    assert column_widths([30, 300, 200], [20, 20, 20], [20, 20, 20], [25, 60, 60], 330) == [30, 150, 150]
+    # no cap fits: every column at its floor (its widest word), the table then scrolls
+    assert column_widths([30, 300, 200], [20, 20, 20], [20, 20, 20], [25, 90, 90], 100) == [25, 90, 90]
+
+
+pytest.importorskip("pytestqt")
+
+
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory):
+    from handcal.calibration.pipeline import process_session
+    from tests.helpers_wizard import simulator_session
+    folder = simulator_session(tmp_path_factory, "fit_table", seed=1, duration_scale=0.3, occlusion=0.02,
+                               validation_repeats=1)
+    return process_session(folder)
+
+
+def _check_tables(tabs, qapp, where, size):
+    from PySide6 import QtGui, QtWidgets
+
+    seen = 0
+    for i in range(tabs.count()):
+        tabs.setCurrentIndex(i)
+        for _ in range(3):
+            qapp.processEvents()
+        tw = tabs.widget(i).findChild(QtWidgets.QTableWidget)
+        if tw is None:
+            continue                                  # the summary text
+        seen += 1
+        assert tw.horizontalScrollBar().maximum() == 0, (where, size, tabs.tabText(i))
+        fm = QtGui.QFontMetrics(tw.font())
+        for j in range(tw.columnCount()):
+            for r in range(tw.rowCount()):
+                text = tw.item(r, j).text()
+                for word in text.split():                 # a figure may wrap, never be cut
+                    assert fm.horizontalAdvance(word) <= tw.columnWidth(j), (where, size, tabs.tabText(i), text)
+                rect = tw.visualItemRect(tw.item(r, j))
+                need = fm.boundingRect(0, 0, rect.width() - 6, 10000, 0x1000, text).height()    # Qt.TextWordWrap
+                assert need <= rect.height(), (where, size, tabs.tabText(i), text, need, rect.height())
+    return seen
+
+
+def test_the_processing_and_review_tables_fit_at_1024_by_700(processed, qtbot, qapp, tmp_path):
+    from tests.helpers_wizard import open_review, review_wizard, save_shot
+
+    w = review_wizard(qtbot, qapp, tmp_path)
+    review = open_review(w, processed)
+    review.main_tabs.setCurrentIndex(2)
+    for size in ((1024, 700), (1400, 900)):
+        w.resize(*size)
+        for _ in range(5):
+            qapp.processEvents()
+        assert _check_tables(review.tables, qapp, "review", size) >= 5
+        save_shot(w, f"review_tables_{size[0]}", tmp_path)
+    w.setStartId(w.page_ids["processing"])
+    w.restart()
+    page = w.currentPage()
+    page._show_result(processed)
+    for size in ((1024, 700), (1400, 900)):
+        w.resize(*size)
+        for _ in range(5):
+            qapp.processEvents()
+        assert _check_tables(page.tables, qapp, "processing", size) >= 5
+        assert page.tables.tabText(page.tables.count() - 1) == "Summary"
+        page.tables.setCurrentIndex(0)
+        save_shot(w, f"processing_tables_{size[0]}", tmp_path)
+    assert "index" in page.summary.toPlainText()
