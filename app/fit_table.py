@@ -122,10 +122,6 @@ class FitTable(QtWidgets.QTableWidget):
         super().resizeEvent(event)
         self.fit_columns()
 
-    def header_texts(self) -> list:
-        """The headers as given (unwrapped; tests)."""
-        return list(self._headers)
-
 
 def fill_table_tabs(tabs: QtWidgets.QTabWidget, tables, font: QtGui.QFont | None = None) -> list:
     """A tab per table (handcal.calibration.checks.verdict.ReviewTable: the paper's caption above a FitTable),
