@@ -21,6 +21,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables
 from handcal.app.pages.base import BasePage
 from handcal.app.style import BoundedScrollArea, set_state_label, text_label
 from handcal.calibration.checks.validator import validated_short
@@ -30,6 +31,7 @@ from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_wo
 
 log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
+_DARK_GREY = (90, 90, 90)       # the reference error drawn over the blue best error
 VERDICT_WORDS = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
 VERDICT_COLOURS = {"green": QtGui.QColor(30, 122, 60), "amber": QtGui.QColor(199, 120, 0),
                    "red": QtGui.QColor(176, 0, 32)}
@@ -56,7 +58,8 @@ def _error_words(s) -> str:
     if s.mean_deg is None or not np.isfinite(s.mean_deg):
         return "no validation error to show"
     sd = sd_text(s.sd_deg if s.n > 1 else None)
-    return (f"mean error {s.mean_deg:+.1f}\u00b0 ({bias_words(s.mean_deg)}), "
+    words = bias_words(s.mean_deg)
+    return (f"mean error {s.mean_deg:+.1f}\u00b0" + (f" ({words}), " if words else ", ")
             + (f"SD: {NO_SD}" if sd == NO_SD else f"SD {sd}\u00b0"))
 
 
@@ -493,14 +496,20 @@ class ReviewPage(BasePage):
         for p in (self.err_time, self.err_raw):
             for y in (-GREEN_RMS_DEG, GREEN_RMS_DEG):
                 p.addLine(y=y, pen=pg.mkPen((200, 60, 60), width=1, style=QtCore.Qt.DashLine))
-        grey = _GREY if b.size else _BLACK
-        self.err_time.plot(t, e, pen=pg.mkPen(grey, width=1), connect="finite")
-        self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=3, symbolPen=None,
-                          symbolBrush=pg.mkBrush(*grey, 150))
-        if b.size:
-            self.err_time.plot(t, b, pen=pg.mkPen(_BLUE, width=1), connect="finite")
-            self.err_raw.plot(vr, b, pen=None, symbol="o", symbolSize=3, symbolPen=None,
-                              symbolBrush=pg.mkBrush(*_BLUE, 150))
+        if b.size:     # best - glove under, wider; reference - glove over it, thin and dashed: both seen
+            self.err_time.plot(t, b, pen=pg.mkPen(_BLUE, width=2.5), connect="finite")
+            self.err_raw.plot(vr, b, pen=None, symbol="o", symbolSize=5, symbolPen=None,
+                              symbolBrush=pg.mkBrush(*_BLUE, 110))
+            ref_t = self.err_time.plot(t, e, pen=pg.mkPen(_DARK_GREY, width=1, style=QtCore.Qt.DashLine),
+                                       connect="finite")
+            ref_r = self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=2.5, symbolPen=None,
+                                      symbolBrush=pg.mkBrush(*_DARK_GREY, 220))
+            for item in (ref_t, ref_r):
+                item.setZValue(1)
+        else:
+            self.err_time.plot(t, e, pen=pg.mkPen(_BLACK, width=1), connect="finite")
+            self.err_raw.plot(vr, e, pen=None, symbol="o", symbolSize=3, symbolPen=None,
+                              symbolBrush=pg.mkBrush(*_BLACK, 150))
         self._fit_plots_height()                  # the titles and the legend's rows change with the sensor
 
     def _plot_fit(self, x, y, name, **kw):
@@ -510,38 +519,8 @@ class ReviewPage(BasePage):
 
     def _fill_tables(self, r):
         self.tables.clear()
-        tables = self._verdict.tables if self._verdict is not None else ()
-        if not tables:                            # no verdict: the result's own tables, as they are
-            from handcal.calibration.checks.verdict import ReviewTable
-            tables = [ReviewTable(k, k, t.get("title", k), tuple(t.get("columns", [])),
-                                  tuple(tuple(row) for row in t.get("rows", [])))
-                      for k, t in r.tables.items()]
-        self._tab_titles = []
-        for t in tables:
-            columns, rows = t.columns, t.rows
-            if t.key == "gaps" and columns and columns[0] == "trial":
-                columns, rows = self._plain_takes(columns, rows)
-            t = type(t)(t.key, t.tab, t.title, columns, rows) if (columns, rows) != (t.columns, t.rows) else t
-            w = QtWidgets.QWidget()
-            lay = QtWidgets.QVBoxLayout(w)
-            lay.setContentsMargins(2, 2, 2, 2)
-            lay.addWidget(text_label(t.title, "hint"))
-            tw = QtWidgets.QTableWidget(len(t.rows), len(t.columns))
-            tw.setHorizontalHeaderLabels([str(c) for c in t.columns])
-            for i, row in enumerate(t.rows):
-                for j, v in enumerate(row):
-                    text = f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))
-                    tw.setItem(i, j, QtWidgets.QTableWidgetItem(text))
-            tw.setFont(self.overview.font())              # compact, as the overview
-            tw.horizontalHeader().setFont(self.overview.font())
-            tw.verticalHeader().setVisible(False)
-            tw.verticalHeader().setDefaultSectionSize(21)
-            tw.resizeColumnsToContents()
-            tw.setEditTriggers(QtWidgets.QAbstractItemView.NoEditTriggers)
-            lay.addWidget(tw, 1)
-            self.tables.addTab(w, t.tab)
-            self.tables.setTabToolTip(self.tables.count() - 1, t.title)
-            self._tab_titles.append((t.tab, t.tab.split(":")[0]))
+        tables = page_tables(self.controller, r, self._verdict)
+        self._tab_titles = fill_table_tabs(self.tables, tables, self.overview.font())   # compact, as the overview
         text = QtWidgets.QPlainTextEdit(r.summary_text)
         text.setReadOnly(True)
         text.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)
@@ -552,37 +531,8 @@ class ReviewPage(BasePage):
         self._tab_titles.append(("Summary", "Summary"))
         self._fit_tab_titles()
 
-    def _plain_takes(self, columns, rows):
-        """The data-quality table with each take named by its wizard step ("Validation 1: open and close the
-        hand", "... (take 2)") in place of its file name; the movement column is then redundant."""
-        c = self.controller
-        by_take = {st.trial.name: st.step for st in c.takes.trials.values() if st.trial is not None}
-        drop = 1 if len(columns) > 1 and columns[1] == "movement" else 0
-
-        def title(name):
-            step = by_take.get(name) or (c.takes.trials[name].step if name in c.takes.trials else None)
-            if step is None:
-                base, _, n = name.rpartition("_")
-                step = c.takes.trials[base].step if n.isdigit() and base in c.takes.trials else None
-                return f"{step.title} (take {n})" if step is not None else name
-            n = name[len(step.name) + 1:] if name != step.name else ""
-            return step.title + (f" (take {n})" if n.isdigit() else "")
-        columns = ("recording",) + tuple(columns[1 + drop:])
-        rows = tuple((title(str(r[0])),) + tuple(r[1 + drop:]) for r in rows)
-        return columns, rows
-
     def _fit_tab_titles(self):
-        """The paper's table names as tab titles ("Table 4: glove accuracy"), shortened to "Table 4" when the
-        tabs would not fit (the caption above each table and the tab's tooltip keep the full title)."""
-        titles = getattr(self, "_tab_titles", [])
-        if len(titles) != self.tables.count():
-            return
-        bar = self.tables.tabBar()
-        for i, (full, _) in enumerate(titles):
-            self.tables.setTabText(i, full)
-        if bar.sizeHint().width() > self.tables.width() - 4:
-            for i, (_, short) in enumerate(titles):
-                self.tables.setTabText(i, short)
+        fit_tab_titles(self.tables, getattr(self, "_tab_titles", []))
 
     def eventFilter(self, obj, event):
         if event.type() == QtCore.QEvent.Type.Resize and obj is getattr(self, "tables", None):
