@@ -165,11 +165,7 @@ def glove_coupling(session, personalised, reference: dict, best: dict, markers=N
     mean = {"fingers": REFERENCE_BEST, "thumb": REFERENCE}
     tables = {n: _target_table(reference[n], None, mean, best=best[n]) if n in src else reference[n]
               for n, _ in trials}
-    fits = coupling_on_tables(trials, tables, personalised)
-    for fit in fits.values():
-        if fit.provenance_.startswith("reference angles"):
-            fit.provenance_ = "the mean of the reference and best angles" + fit.provenance_[len("reference angles"):]
-    return fits
+    return coupling_on_tables(trials, tables, personalised, "the mean of the reference and best angles")
 
 
 def _left_out_line(left_out: dict, pairs) -> str | None:

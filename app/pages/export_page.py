@@ -1,14 +1,10 @@
 """Export: calibration.json and report.html into the subject's session folder; open the folder or the report."""
 from __future__ import annotations
 
-import logging
-
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
-
-log = logging.getLogger(__name__)
 
 
 class ExportPage(BasePage):
@@ -44,11 +40,7 @@ class ExportPage(BasePage):
         self.where.setText(f"Folder: {c.sessions.folder}"
                            + (f"\n{n_old} earlier calibration(s) of {c.sessions.subject.id} stay in their own folders."
                               if n_old else ""))
-        try:
-            v = c.processing.review_verdict()
-        except Exception as exc:               # the review page already said why, to the operator and the log
-            log.info("export page: no verdict (%s)", exc)
-            v = None
+        v = c.processing.review_verdict()        # None: the review page already said why
         if v is not None:
             word = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}[v.colour]
             set_state_label(self.verdict, f"Verdict: {word}. {v.summary} The report lists every sensor.",

@@ -2,17 +2,12 @@
 (as the Review page's accuracy tables, fitted to the page's width: `handcal.app.fit_table`) and the summary text."""
 from __future__ import annotations
 
-import logging
-
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
 from handcal.app.worker import ProcessWorker
-
-
-log = logging.getLogger(__name__)
 
 
 class ProcessingPage(BasePage):
@@ -106,11 +101,7 @@ class ProcessingPage(BasePage):
         """The tables of `result` as tabs before the summary text's (the verdict's captions and plain names; the
         result's own tables where the verdict cannot be made: the Review page says why)."""
         self._clear_tables()
-        try:
-            verdict = self.controller.processing.review_verdict()
-        except Exception:                       # the Review page shows why; the tables still show here
-            log.exception("review verdict")
-            verdict = None
+        verdict = self.controller.processing.review_verdict()     # None: the Review page says why
         self.tables.removeTab(0)
         self._tab_titles = fill_table_tabs(self.tables, page_tables(self.controller, result, verdict), self.font())
         self.tables.addTab(self.summary, "Summary")

@@ -15,8 +15,6 @@
 """
 from __future__ import annotations
 
-import logging
-
 import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
@@ -29,7 +27,6 @@ from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, error_axis, method_name,
                                             plain_words, sign_convention, validator_words)
 
-log = logging.getLogger(__name__)
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
 _DARK_GREY = (90, 90, 90)       # the reference error drawn over the blue best error
 VERDICT_WORDS = {"green": "PASS", "amber": "CHECK", "red": "FAIL"}
@@ -254,12 +251,9 @@ class ReviewPage(BasePage):
             self.redo_choice.addItem(st.step.title, st.step.name)
         if r is None:
             return
-        try:
-            self._verdict = c.processing.review_verdict()
-        except Exception as exc:                 # the evidence still shows; say why the verdict does not
-            log.exception("review verdict")
-            self._verdict = None
-            set_state_label(self.verdict, f"No verdict: {exc}", "bad")
+        self._verdict = c.processing.review_verdict()
+        if self._verdict is None:                # the evidence still shows; say why the verdict does not
+            set_state_label(self.verdict, f"No verdict: {c.processing.verdict_error()}", "bad")
         notes = [self._show_lag(r)]
         if self._verdict is not None:
             v = self._verdict

@@ -8,6 +8,7 @@ the exported files' paths, the processed DIP-PIP coupling the live angles follow
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
@@ -23,6 +24,9 @@ class ProcessState:
     exported: tuple = field(default_factory=tuple)   # (calibration_path, report_path)
 
 
+log = logging.getLogger(__name__)
+
+
 class Processing:
     """folder() -> the session folder; marker_set() -> 'reference' | 'ik' (the angles the glove is calibrated
     against); simulated_hand() -> the simulated sources' hand (held still while processing) or None."""
@@ -33,7 +37,7 @@ class Processing:
         self._marker_set = marker_set
         self._simulated_hand = simulated_hand
         self.state = ProcessState()
-        self._verdict = (None, None)         # (ProcessResult, its ReviewVerdict)
+        self._verdict = (None, None, None)   # (ProcessResult, its ReviewVerdict or None, why there is none)
 
     def reset(self) -> None:
         """Forget the result (a new or resumed session)."""
@@ -70,14 +74,24 @@ class Processing:
         return paths
 
     def review_verdict(self):
-        """handcal.calibration.checks.verdict.review_verdict of the last processing result (once per result), or None."""
+        """handcal.calibration.checks.verdict.review_verdict of the last processing result (once per result), or
+        None: no result, or its verdict could not be made (`verdict_error` says why; logged once)."""
         r = self.state.result
         if r is None:
             return None
         if self._verdict[0] is not r:
             from handcal.calibration.checks.verdict import review_verdict
-            self._verdict = (r, review_verdict(r))
+            try:
+                self._verdict = (r, review_verdict(r), None)
+            except Exception as exc:        # the pages' boundary: the evidence still shows, they say why
+                log.exception("review verdict")
+                self._verdict = (r, None, str(exc))
         return self._verdict[1]
+
+    def verdict_error(self) -> str | None:
+        """Why the last result has no verdict (the exception's text), else None."""
+        self.review_verdict()
+        return self._verdict[2] if self._verdict[0] is self.state.result else None
 
     def run_warnings(self) -> list:
         """What the last processing run found (handcal.core.notices.Notice: warnings, then notes), those of one

@@ -237,8 +237,9 @@ class CouplingFit:
         return None
 
     def fit(self, pips, dips, trials=(), source: str = "flexion", anchor=None,
-            rate_hz: float | None = None) -> "CouplingFit":
+            rate_hz: float | None = None, angles: str = "reference angles") -> "CouplingFit":
         """pips, dips: per trial (N_i,) reference angles in degrees; trials: their names; source: their kind;
+        angles: what the angles are, in the provenance's words ("reference angles of the flexion take");
         anchor: (pip (M,), dip (M,)) reference angles of trials the protocol holds extended (mcp_fe, abad),
         scored as one more held-out fold (a curve must also put DIP where it is when PIP is at its zero);
         rate_hz: the trials' frame rate. Given, each trial is a series of frames and the curve is fitted to the
@@ -310,10 +311,10 @@ class CouplingFit:
         self.trials_ = tuple(trials)
         self.pip_range_deg_ = tuple(float(v) for v in np.percentile(x, [2.0, 98.0]))
         if source == "flexion":
-            self.provenance_ = f"reference angles of {_takes_text(source, trials)}"
+            self.provenance_ = f"{angles} of {_takes_text(source, trials)}"
             self.notes_ = ()
         else:
-            self.provenance_ = f"reference angles of {_takes_text(source, trials)} (MCP held; no free flexion)"
+            self.provenance_ = f"{angles} of {_takes_text(source, trials)} (MCP held; no free flexion)"
             self.notes_ = (f"{self.finger} DIP-PIP coupling fitted to {source} (MCP held), as no flexion trial "
                            "showed it; free flexion may couple DIP differently",)
         return self
@@ -385,10 +386,12 @@ def _jackknife(fits, kind) -> tuple[dict, dict]:
     return out, {"45": float(dsd[0]), "90": float(dsd[1])}
 
 
-def fit_finger(finger: str, by_source: dict, anchor=None, rate_hz: float | None = None) -> CouplingFit:
+def fit_finger(finger: str, by_source: dict, anchor=None, rate_hz: float | None = None,
+               angles: str = "reference angles") -> CouplingFit:
     """by_source: {"flexion" | "pip_dip_fe": ([pip (N,)], [dip (N,)], [trial names])} (degrees).
     flexion if it can carry a fit, else pip_dip_fe, else the paper's value (see the module doc); anchor:
-    (pip, dip) of the extended trials; rate_hz: the trials' frame rate (fitted on the changes; CouplingFit.fit)."""
+    (pip, dip) of the extended trials; rate_hz: the trials' frame rate (fitted on the changes; CouplingFit.fit);
+    angles: what the angles are, in the provenance's words."""
     fit = CouplingFit(finger)
     whys = []
     for src in COUPLING_SOURCES:
@@ -398,7 +401,7 @@ def fit_finger(finger: str, by_source: dict, anchor=None, rate_hz: float | None 
         pips, dips, names = by_source[src]
         why = fit.enough(pips, dips)
         if why is None:
-            fit.fit(pips, dips, names, src, anchor, rate_hz)
+            fit.fit(pips, dips, names, src, anchor, rate_hz, angles)
             if whys:
                 fit.notes_ = fit.notes_ + (f"{finger}: {'; '.join(whys)}",)
             return fit

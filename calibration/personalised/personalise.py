@@ -500,13 +500,14 @@ def session_coupling(personalised, static, extended=(), sources=None, markers_ar
     return fits, held, points
 
 
-def coupling_on_tables(trials, tables: dict, personalised) -> dict:
+def coupling_on_tables(trials, tables: dict, personalised, angles: str = "reference angles") -> dict:
     """{finger: CouplingFit} refitted as `session_coupling` fits it, on other angle tables of the same takes.
 
     trials: [(name, kind)] of the session's non-validation takes; tables: {name: AngleTable} of those takes
     (deg; the COUPLING_SOURCES takes the curve's points, the EXTENDED_KINDS takes its anchor at PIP's zero);
     their flagged samples are left out (`without_flagged`) and the curve is fitted on the changes at the source
-    takes' frame rate. A finger whose session coupling is the paper's (nothing measured) keeps it."""
+    takes' frame rate. A finger whose session coupling is the paper's (nothing measured) keeps it. angles: what
+    the tables are, in the fits' provenance ("reference angles of the flexion take")."""
     from handcal.calibration.checks.plausibility import without_flagged
 
     names = {k: [n for n, kind in trials if kind == k and n in tables] for k in (*COUPLING_SOURCES, *EXTENDED_KINDS)}
@@ -524,5 +525,5 @@ def coupling_on_tables(trials, tables: dict, personalised) -> dict:
               for k in COUPLING_SOURCES if names[k]}
         anchor = (np.concatenate([col(n, "pip") for n in ext]), np.concatenate([col(n, "dip") for n in ext])) \
             if ext else None
-        fits[f] = fit_finger(f, by, anchor, rate) if by else personalised.coupling[f]
+        fits[f] = fit_finger(f, by, anchor, rate, angles) if by else personalised.coupling[f]
     return fits
