@@ -119,3 +119,14 @@ def test_a_mean_error_that_rounds_to_zero_says_no_direction():
     assert bias_words(-0.05) == "reads 0.1\u00b0 high" and bias_words(11.74) == "reads 11.7\u00b0 low"
     assert _mean_cell(-0.03) == "-0.03" and _mean_cell(0.0) == "+0.00"
     assert _mean_cell(-11.74) == "-11.74 (reads 11.7\u00b0 high)"
+
+
+def test_the_review_sentence_gives_no_sign_to_a_bias_that_rounds_to_zero():
+    """The Review page's 'mean error …' reads 0.0°, not -0.0°, where the bias rounds to nothing."""
+    from types import SimpleNamespace
+
+    from handcal.app.pages.review_page import _error_words
+
+    assert _error_words(SimpleNamespace(mean_deg=-0.03, sd_deg=0.8, n=50)).startswith("mean error 0.0\u00b0, SD")
+    assert _error_words(SimpleNamespace(mean_deg=-0.4, sd_deg=1.3, n=50)).startswith(
+        "mean error -0.4\u00b0 (reads 0.4\u00b0 high), SD")

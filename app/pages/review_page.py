@@ -56,7 +56,8 @@ def _error_words(s) -> str:
         return "no validation error to show"
     sd = sd_text(s.sd_deg if s.n > 1 else None)
     words = bias_words(s.mean_deg)
-    return (f"mean error {s.mean_deg:+.1f}\u00b0" + (f" ({words}), " if words else ", ")
+    mean = f"{s.mean_deg:+.1f}" if words else "0.0"          # no '-0.0' for a bias that rounds to nothing
+    return (f"mean error {mean}\u00b0" + (f" ({words}), " if words else ", ")
             + (f"SD: {NO_SD}" if sd == NO_SD else f"SD {sd}\u00b0"))
 
 
