@@ -417,12 +417,16 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     # best (or reference+best): the drift's same-pose moments come from the targets, and a new PIP target would
     # otherwise move every sensor's referred counts (docs/benchmarks.md, "The glove fingers' calibration target")
     geo_against = {g: REFERENCE if m in (BEST, REFERENCE_BEST) else m for g, m in against.items()}
+    geo_tables: dict = {}           # {take: its table on geo_against}: built once, read by the lag and the drift
 
     def geometry(ps):
         """The pairs on the targets the lag and the drift are read from."""
         if geo_against == against:
             return ps
-        return [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), geo_against)) for n, g, _ in ps]
+        for n, _, _ in ps:
+            if n not in geo_tables:
+                geo_tables[n] = _target_table(angles["reference"][n], angles["ik"].get(n), geo_against)
+        return [(n, g, geo_tables[n]) for n, g, _ in ps]
 
     steps.stage(0.62, "glove-to-tracker lag")
     imported = imported_takes(session) & set(gloves) if options.lag == "auto" else set()

@@ -209,3 +209,24 @@ def test_the_report_draws_the_glove_s_coupling_beside_the_session_s(processed):
     same = {f: c.to_dict() for f, c in result.personalised.coupling.items()}
     plain = render_report(dataclasses.replace(result, calibration={**result.calibration, "dip_coupling": same}))
     assert "The glove&#x27;s:" not in plain and "The glove's:" not in plain
+
+
+def test_the_geometry_targets_are_built_once_per_take_when_calibrating_against_best(session, monkeypatch):
+    """Calibrated against `best`, the lag's and the drift's targets (the reference angles) are built once per
+    calibration take: not once for the lag and again for the drift. Counted at `_target_table`: one table per
+    take for the fit, one per take for the lag and drift."""
+    from handcal.calibration import pipeline
+
+    calls = []
+    real = pipeline._target_table
+
+    def counting(ref, ik, against, *args, **kw):
+        calls.append(dict(against)["fingers"])
+        return real(ref, ik, against, *args, **kw)
+
+    monkeypatch.setattr(pipeline, "_target_table", counting)
+    result = process_session(session, ProcessOptions(calibrate_against={"fingers": "best", "thumb": "reference"},
+                                                     validate_against="reference", glove_coupling="reference"))
+    takes = len(result.calibration["trials"]["calibration"])
+    assert calls.count("best") == takes
+    assert calls.count("reference") == takes
