@@ -260,14 +260,29 @@ def paint_measure_width(painter: QtGui.QPainter, rect, side: str = "right"):
     painter.restore()
 
 
-def _side_finger(painter, origin: QtCore.QPointF, scale: float, angles_deg, color, width):
-    """A finger from the side: 3 segments from `origin` (pointing right), flexed by angles (deg)."""
+FINGER_MM = (45.0, 27.0, 19.0)     # the side views' phalanges (proximal, middle, distal), in drawing units
+FINGER_W, PALM_L, PALM_T = 15.0, 62.0, 24.0     # a finger's thickness, the palm's length and thickness (units)
+_SIDE = {   # kind: (the finger's resting pose, its moved pose: MCP, PIP, DIP flexion in deg), arc about which joint
+    "mcp_fe": ((0, 0, 0), (70, 0, 0), 0), "pip_dip_fe": ((45, 0, 0), (45, 85, 55), 1),
+    "flexion": ((0, 0, 0), (70, 90, 50), 0), "fist": (None, (80, 100, 60), None),
+    "grasp_cylinder": (None, (45, 55, 35), None)}
+_ARC = {0: 55.0, 1: 40.0}          # the arc's radius about the MCP (0) or the PIP (1), units
+
+
+def _finger_points(origin, scale: float, angles_deg) -> list:
+    """The joint points (QPointF) of a side-view finger from `origin` (pointing right), flexed by angles (deg)."""
     x, y, a = origin.x(), origin.y(), 0.0
     pts = [QtCore.QPointF(x, y)]
-    for L, q in zip((45.0, 27.0, 19.0), angles_deg):
+    for L, q in zip(FINGER_MM, angles_deg):
         a += math.radians(q)
         x, y = x + L * scale * math.cos(a), y + L * scale * math.sin(a)
         pts.append(QtCore.QPointF(x, y))
+    return pts
+
+
+def _side_finger(painter, origin: QtCore.QPointF, scale: float, angles_deg, color, width):
+    """A finger from the side: 3 segments from `origin` (pointing right), flexed by angles (deg)."""
+    pts = _finger_points(origin, scale, angles_deg)
     path = QtGui.QPainterPath(pts[0])
     for p in pts[1:]:
         path.lineTo(p)
@@ -275,44 +290,54 @@ def _side_finger(painter, origin: QtCore.QPointF, scale: float, angles_deg, colo
     return pts
 
 
+def _side_view_bounds(kind: str) -> QtCore.QRectF:
+    """What a side view of `kind` covers, in drawing units about the MCP (scale 1): palm, fingers, arc, cylinder."""
+    base, bent, about = _SIDE[kind]
+    o = QtCore.QPointF(0.0, 0.0)
+    box = QtCore.QRectF(-PALM_L, -FINGER_W / 2, PALM_L + 2, PALM_T)
+    for pose in (base, bent):
+        if pose is not None:
+            for p in _finger_points(o, 1.0, pose):
+                box = box.united(QtCore.QRectF(p.x() - FINGER_W / 2, p.y() - FINGER_W / 2, FINGER_W, FINGER_W))
+    if about is not None:
+        c, r = _finger_points(o, 1.0, base)[about], _ARC[about]
+        for t in (math.radians(d) for d in range(10, 71, 10)):
+            box = box.united(QtCore.QRectF(c.x() + r * math.cos(t) - 2, c.y() + r * math.sin(t) - 2, 4, 4))
+    if kind == "grasp_cylinder":
+        box = box.united(QtCore.QRectF(28 - 24, 26 - 24, 48, 48))
+    return box
+
+
 def paint_movement(painter: QtGui.QPainter, rect, kind: str, side: str = "right"):
-    """What the subject does in a trial of `kind` (static, mcp_fe, ..., flexion)."""
+    """What the subject does in a trial of `kind` (static, mcp_fe, ..., flexion); the side views (a finger's
+    movement, the held poses) fitted whole, palm included, into rect."""
     rect = QtCore.QRectF(rect)
     painter.save()
     painter.setRenderHint(QtGui.QPainter.Antialiasing, True)
-    if kind in ("mcp_fe", "pip_dip_fe", "flexion"):
-        scale = min(rect.width() / 150.0, rect.height() / 110.0)
-        o = QtCore.QPointF(rect.left() + 0.2 * rect.width(), rect.top() + 0.32 * rect.height())
-        w = 15 * scale
-        # palm block
+    if kind in _SIDE:
+        base, bent, about = _SIDE[kind]
+        box = _side_view_bounds(kind)
+        pad = 4.0 + 0.04 * min(rect.width(), rect.height())      # the pens' widths and a margin
+        scale = min((rect.width() - 2 * pad) / box.width(), (rect.height() - 2 * pad) / box.height())
+        o = rect.center() - box.center() * scale                 # the MCP: the drawing centred in rect
+        w = FINGER_W * scale
         painter.setPen(QtGui.QPen(SKIN_EDGE, 2))
         painter.setBrush(SKIN)
-        painter.drawRoundedRect(QtCore.QRectF(o.x() - 40 * scale, o.y() - w / 2, 42 * scale, w * 1.2), w / 3, w / 3)
-        base = {"mcp_fe": (0, 0, 0), "pip_dip_fe": (45, 0, 0), "flexion": (0, 0, 0)}[kind]
-        bent = {"mcp_fe": (70, 0, 0), "pip_dip_fe": (45, 85, 55), "flexion": (70, 90, 50)}[kind]
-        _side_finger(painter, o, scale, base, SKIN_EDGE.lighter(150), w)
-        _side_finger(painter, o, scale, bent, SKIN_EDGE, w)
-        _side_finger(painter, o, scale, bent, SKIN, w - 4)
-        painter.setPen(QtGui.QPen(ACCENT, 3))
-        painter.setBrush(QtCore.Qt.NoBrush)
-        r = 55 * scale if kind != "pip_dip_fe" else 40 * scale
-        c = o if kind != "pip_dip_fe" else _side_finger(painter, o, scale, base, QtCore.Qt.transparent, 0)[1]
-        painter.drawArc(QtCore.QRectF(c.x() - r, c.y() - r, 2 * r, 2 * r), -10 * 16, -60 * 16)
-    elif kind in ("fist", "grasp_cylinder"):          # a held pose, from the side (the bottle as a circle)
-        scale = min(rect.width() / 150.0, rect.height() / 110.0)
-        o = QtCore.QPointF(rect.left() + 0.3 * rect.width(), rect.top() + 0.32 * rect.height())
-        w = 15 * scale
-        painter.setPen(QtGui.QPen(SKIN_EDGE, 2))
-        painter.setBrush(SKIN)
-        painter.drawRoundedRect(QtCore.QRectF(o.x() - 40 * scale, o.y() - w / 2, 42 * scale, w * 1.2), w / 3, w / 3)
-        if kind == "grasp_cylinder":
-            r = 22 * scale
+        painter.drawRoundedRect(QtCore.QRectF(o.x() - PALM_L * scale, o.y() - w / 2, (PALM_L + 2) * scale,
+                                              PALM_T * scale), w / 2, w / 2)
+        if kind == "grasp_cylinder":               # the bottle, end on
             painter.setPen(QtGui.QPen(ACCENT, 3))
             painter.setBrush(QtCore.Qt.NoBrush)
-            painter.drawEllipse(QtCore.QPointF(o.x() + 28 * scale, o.y() + 26 * scale), r, r)
-        bent = (80, 100, 60) if kind == "fist" else (45, 55, 35)
+            painter.drawEllipse(QtCore.QPointF(o.x() + 28 * scale, o.y() + 26 * scale), 22 * scale, 22 * scale)
+        if base is not None:
+            _side_finger(painter, o, scale, base, SKIN_EDGE.lighter(150), w)
         _side_finger(painter, o, scale, bent, SKIN_EDGE, w)
-        _side_finger(painter, o, scale, bent, SKIN, w - 4)
+        _side_finger(painter, o, scale, bent, SKIN, max(w - 4, 1.0))
+        if about is not None:
+            painter.setPen(QtGui.QPen(ACCENT, 3))
+            painter.setBrush(QtCore.Qt.NoBrush)
+            c, r = _finger_points(o, scale, base)[about], _ARC[about] * scale
+            painter.drawArc(QtCore.QRectF(c.x() - r, c.y() - r, 2 * r, 2 * r), -10 * 16, -60 * 16)
     elif kind in ("abad", "static", "thumb_circumduction", "thumb_mcp_ip_fe"):
         if kind == "abad":
             paint_hand(painter, rect, side, spread=12.0, thumb_dir=THUMB_DIR + 15, ghost=True)
