@@ -2,12 +2,15 @@
 
     tw = FitTable(columns, rows, font)      # a read-only QTableWidget, its columns fitted again on every resize
     fill_table_tabs(tab_widget, page_tables(controller, result), font)   # a tab per table: caption + FitTable
+    view = summary_view(); view.setPlainText(summary_notes(result))     # the Summary tab: the rest, wrapped
 
 At 1024 x 700 the tables scrolled sideways (the headers set the widths: "angles NaN (%)", "paper Δ mean ±
 SD (°)"). A FitTable sizes each column to its figures; a header wider than its figures wraps at its words onto
 more lines; where that is still too wide, the widest columns (the long texts: a take's name, the coupling's
 candidates and source) are narrowed together and their cells wrap at their words. Nothing is cut: only when
-even that does not fit does the table scroll sideways.
+even that does not fit does the table scroll sideways. A fitted table leaves MARGIN_PX beside its columns.
+The Summary tab scrolled sideways too (the command line's text, its coupling table 240 characters wide): it
+shows what the summary says besides the tables (`summary_notes`), wrapped at its width.
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from handcal.app.style import text_label
 
 PAD_PX = 9           # a column's room around its text (the cell's margins, 3 px a side, and the grid)
+MARGIN_PX = 12       # room left beside the fitted columns: a font a little wider than the one measured still fits
 
 
 def wrap_words(text: str, width: int, metrics: QtGui.QFontMetrics) -> str:
@@ -105,8 +109,9 @@ class FitTable(QtWidgets.QTableWidget):
             words = [_widest_word(h, hfm) + PAD_PX for h in self._headers]
             cell_words = [max((_widest_word(self.item(i, j).text(), fm) for i in range(self.rowCount())
                                if self.item(i, j) is not None), default=0) + PAD_PX for j in range(n)]
-            # room for a vertical scroll bar kept: the wrapped rows may need one once fitted
-            available = self.width() - 2 * self.frameWidth() - self.verticalScrollBar().sizeHint().width() - 2
+            # room for a vertical scroll bar kept (the wrapped rows may need one once fitted), and a margin
+            available = (self.width() - 2 * self.frameWidth() - self.verticalScrollBar().sizeHint().width() - 2
+                         - MARGIN_PX)
             widths = column_widths(figures, headers, words, cell_words, available)
             for j, (w, h) in enumerate(zip(widths, self._headers)):
                 self.setColumnWidth(j, w)
@@ -191,3 +196,30 @@ def fit_tab_titles(tabs: QtWidgets.QTabWidget, titles: list) -> None:
     if tabs.tabBar().sizeHint().width() > tabs.width() - 4:
         for i, (_, short) in enumerate(titles):
             tabs.setTabText(i, short)
+
+
+SUMMARY_HINT = "The tables are in the tabs before this one."
+
+
+def summary_notes(result) -> str:
+    """The result's summary text (what `handcal process` prints) less the tables the tabs show, each as
+    `render_text` printed it: what the verdict judges against, the lag, the takes' offsets, what was skipped;
+    then SUMMARY_HINT. A table not found in the text (an older result's) leaves the text as it is."""
+    from handcal.calibration.checks.validation import Table, render_text
+
+    text = result.summary_text
+    for t in result.tables.values():
+        block = render_text(Table(t.get("title", ""), tuple(t.get("columns", ())),
+                                  tuple(tuple(str(c) for c in r) for r in t.get("rows", ()))))
+        text = text.replace(block + "\n", "", 1)
+    rest = "\n".join(line.rstrip() for line in text.strip().splitlines())
+    return f"{rest}\n\n{SUMMARY_HINT}" if rest else SUMMARY_HINT
+
+
+def summary_view() -> QtWidgets.QPlainTextEdit:
+    """The Summary tab's read-only text, wrapped at its width: it never scrolls sideways."""
+    view = QtWidgets.QPlainTextEdit()
+    view.setReadOnly(True)
+    view.setLineWrapMode(QtWidgets.QPlainTextEdit.WidgetWidth)
+    view.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+    return view

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from handcal.app.fit_table import column_widths
+from handcal.app.fit_table import SUMMARY_HINT, column_widths
 
 
 def test_column_widths_keep_one_line_where_all_fit():
@@ -27,6 +27,9 @@ def test_the_widest_columns_narrow_together_down_to_their_widest_word():
 
 pytest.importorskip("pytestqt")
 
+MARGIN_PX = 12        # the least room a fitted table leaves beside its columns
+HEADER_LINES = 4      # a header wrapped onto at most this many lines at 1024 x 700 (the coupling's was 7)
+
 
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory):
@@ -46,10 +49,19 @@ def _check_tables(tabs, qapp, where, size):
         for _ in range(3):
             qapp.processEvents()
         tw = tabs.widget(i).findChild(QtWidgets.QTableWidget)
-        if tw is None:
-            continue                                  # the summary text
+        if tw is None:                                # the summary text: the rest, wrapped, never sideways
+            text = tabs.widget(i)
+            assert tabs.tabText(i) == "Summary" and text.horizontalScrollBar().maximum() == 0, (where, size)
+            assert "glove-to-tracker lag" in text.toPlainText() and "-----" not in text.toPlainText()
+            continue
         seen += 1
         assert tw.horizontalScrollBar().maximum() == 0, (where, size, tabs.tabText(i))
+        # a margin: a font a little wider than this one's still fits (the coupling table had 2 px to spare)
+        spare = tw.viewport().width() - sum(tw.columnWidth(j) for j in range(tw.columnCount()))
+        assert spare >= MARGIN_PX, (where, size, tabs.tabText(i), spare)
+        head = tw.horizontalHeader()
+        lines = head.height() / QtGui.QFontMetrics(head.font()).lineSpacing()
+        assert lines <= HEADER_LINES + 0.7, (where, size, tabs.tabText(i), lines)       # + the header's padding
         fm = QtGui.QFontMetrics(tw.font())
         for j in range(tw.columnCount()):
             for r in range(tw.rowCount()):
@@ -68,7 +80,7 @@ def test_the_processing_and_review_tables_fit_at_1024_by_700(processed, qtbot, q
     w = review_wizard(qtbot, qapp, tmp_path)
     review = open_review(w, processed)
     review.main_tabs.setCurrentIndex(2)
-    for size in ((1024, 700), (1400, 900)):
+    for size in ((1024, 700), (1400, 900), (1024, 700)):          # and back: after a resize
         w.resize(*size)
         for _ in range(5):
             qapp.processEvents()
@@ -78,7 +90,7 @@ def test_the_processing_and_review_tables_fit_at_1024_by_700(processed, qtbot, q
     w.restart()
     page = w.currentPage()
     page._show_result(processed)
-    for size in ((1024, 700), (1400, 900)):
+    for size in ((1024, 700), (1400, 900), (1024, 700)):          # and back: after a resize
         w.resize(*size)
         for _ in range(5):
             qapp.processEvents()
@@ -86,4 +98,14 @@ def test_the_processing_and_review_tables_fit_at_1024_by_700(processed, qtbot, q
         assert page.tables.tabText(page.tables.count() - 1) == "Summary"
         page.tables.setCurrentIndex(0)
         save_shot(w, f"processing_tables_{size[0]}", tmp_path)
-    assert "index" in page.summary.toPlainText()
+    assert page.summary.toPlainText().endswith(SUMMARY_HINT)
+
+
+def test_the_summary_tab_keeps_what_the_tables_do_not_say(processed):
+    """summary_notes: the summary text less every table the tabs show; the lines besides them kept as printed."""
+    from handcal.app.fit_table import summary_notes
+
+    notes = summary_notes(processed)
+    rest = processed.summary_text.splitlines()[-2:]          # the validator's line and the lag, as printed
+    assert notes.splitlines()[:2] == rest, notes
+    assert "Table 2" not in notes and "DIP-PIP coupling" not in notes and notes.endswith(SUMMARY_HINT)

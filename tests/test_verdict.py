@@ -77,6 +77,18 @@ def test_tables_carry_the_papers_titles_and_plain_labels(result):
     assert tables["gaps"].tab == "Data quality" and tables["gaps"].rows[0][1] == "Static pose"
 
 
+def test_the_coupling_table_is_headed_in_plain_words_and_says_a_common_source_once(result):
+    """The CLI's coupling headers ("CV RMS of each candidate (°; of DIP's changes where fitted on them)") read
+    plainly on the Review page and in the report; the source every finger shares is said once, in the caption."""
+    cli = result.tables["coupling"]
+    t = {t.key: t for t in review_verdict(result).tables}["coupling"]
+    assert not any("CV RMS" in c or "jackknife" in c for c in t.columns), t.columns
+    assert "each model's held-out error (°)" in t.columns and "uncertainty (°)" in t.columns
+    sources = {r[-1] for r in cli["rows"]}
+    assert len(sources) == 1 and "fitted on" not in t.columns and t.title.endswith(f"fitted on {sources.pop()}")
+    assert [r[1:] for r in t.rows] == [tuple(r[1:-1]) for r in cli["rows"]]     # the same figures
+
+
 @pytest.mark.parametrize("rms,colour", [(GREEN_RMS_DEG - 0.1, "green"), (GREEN_RMS_DEG + 0.1, "amber"),
                                         (AMBER_RMS_DEG + 0.1, "red")])
 def test_thresholds(result, rms, colour):

@@ -1,10 +1,11 @@
 """Processing: the pipeline in a worker thread, with a progress bar and Cancel; when done, the result's tables
-(as the Review page's accuracy tables, fitted to the page's width: `handcal.app.fit_table`) and the summary text."""
+(as the Review page's accuracy tables, fitted to the page's width: `handcal.app.fit_table`) and the summary text
+besides them."""
 from __future__ import annotations
 
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtWidgets
 
-from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables
+from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables, summary_notes, summary_view
 from handcal.app.pages.base import BasePage
 from handcal.app.style import set_state_label, text_label
 from handcal.app.worker import ProcessWorker
@@ -27,12 +28,7 @@ class ProcessingPage(BasePage):
         self.tables = QtWidgets.QTabWidget()        # the result's tables, then the summary text
         self._tab_titles = [("Summary", "Summary")]
         self.tables.installEventFilter(self)
-        self.summary = QtWidgets.QPlainTextEdit()
-        self.summary.setReadOnly(True)
-        self.summary.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)     # a table: scroll sideways, never wrap
-        font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
-        font.setPointSize(10)
-        self.summary.setFont(font)
+        self.summary = summary_view()               # what the summary says besides the tables, wrapped
         row = QtWidgets.QHBoxLayout()
         row.addWidget(self.bar, 1)
         row.addWidget(self.cancel_btn)
@@ -94,7 +90,7 @@ class ProcessingPage(BasePage):
         skipped = list(result.skipped)
         text = "Done." + (f" Skipped: {'; '.join(skipped)}" if skipped else "")
         set_state_label(self.message, text, "warn" if skipped else "ok")
-        self.summary.setPlainText(result.summary_text)
+        self.summary.setPlainText(summary_notes(result))
         self._fill_tables(result)
 
     def _fill_tables(self, result):

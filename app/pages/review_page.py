@@ -19,7 +19,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables
+from handcal.app.fit_table import fill_table_tabs, fit_tab_titles, page_tables, summary_notes, summary_view
 from handcal.app.pages.base import BasePage
 from handcal.app.style import BoundedScrollArea, set_state_label, text_label
 from handcal.calibration.checks.validator import validated_short
@@ -516,12 +516,8 @@ class ReviewPage(BasePage):
         self.tables.clear()
         tables = page_tables(self.controller, r, self._verdict)
         self._tab_titles = fill_table_tabs(self.tables, tables, self.overview.font())   # compact, as the overview
-        text = QtWidgets.QPlainTextEdit(r.summary_text)
-        text.setReadOnly(True)
-        text.setLineWrapMode(QtWidgets.QPlainTextEdit.NoWrap)
-        font = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.FixedFont)
-        font.setPointSize(10)
-        text.setFont(font)
+        text = summary_view()                   # what the summary says besides the tables, wrapped
+        text.setPlainText(summary_notes(r))
         self.tables.addTab(text, "Summary")
         self._tab_titles.append(("Summary", "Summary"))
         self._fit_tab_titles()

@@ -363,6 +363,15 @@ TABS = {"gaps": "Data quality", "table2": "Table 2: segment lengths", "table3": 
         "table4": "Table 4: glove accuracy", "table4_other": "Table 4: glove (other method)",
         "coupling": "DIP\u2013PIP coupling", "validators": "Validation: best and reference"}
 _METHOD_WORDS = {"reference": "reference", "ik": "inverse-kinematics"}
+# column headers said plainly where the CLI's are long (validation.coupling_table's: "CV RMS of each candidate
+# (°; of DIP's changes where fitted on them)"): the header a clinician reads, the same figures below it
+PLAIN_COLUMNS = {"coupling": {"DIP at PIP 45/90° (°)": "DIP at PIP 45° / 90° (°)",
+                              "± (jackknife, °)": "uncertainty (°)",
+                              "CV RMS of DIP (°)": "DIP error on held-out data (°)",
+                              "CV RMS of each candidate (°; of DIP's changes where fitted on them)":
+                                  "each model's held-out error (°)",
+                              "glove DIP RMS (°)": "glove's DIP error (°)",
+                              "source": "fitted on"}}
 _SEGMENTS = {"proximal": "proximal phalanx", "middle": "middle phalanx", "distal": "distal phalanx",
              "metacarpal": "metacarpal"}
 
@@ -389,7 +398,11 @@ def review_tables(result) -> tuple:
         else:
             title = PAPER_TITLES.get(key, t.get("title", key))
         rows = tuple((_plain_row_label(key, str(r[0])),) + tuple(str(c) for c in r[1:]) for r in t["rows"])
-        columns = tuple("movement" if key == "gaps" and c == "kind" else c for c in t["columns"])
+        plain = PLAIN_COLUMNS.get(key, {})
+        columns = tuple("movement" if key == "gaps" and c == "kind" else plain.get(c, c) for c in t["columns"])
+        if key == "coupling" and columns and columns[-1] == "fitted on" and len({r[-1] for r in rows}) == 1:
+            title = f"{title}; fitted on {rows[0][-1]}"         # the same for every finger: said once
+            columns, rows = columns[:-1], tuple(r[:-1] for r in rows)
         if key == "gaps":
             from handcal.calibration.vocabulary import movement_name as mv
 
