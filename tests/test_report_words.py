@@ -130,3 +130,17 @@ def test_the_review_sentence_gives_no_sign_to_a_bias_that_rounds_to_zero():
     assert _error_words(SimpleNamespace(mean_deg=-0.03, sd_deg=0.8, n=50)).startswith("mean error 0.0\u00b0, SD")
     assert _error_words(SimpleNamespace(mean_deg=-0.4, sd_deg=1.3, n=50)).startswith(
         "mean error -0.4\u00b0 (reads 0.4\u00b0 high), SD")
+
+
+def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
+    """At 1200 px the three plots of a sensor wrapped two and one (three 390-px SVGs in 1138 px): they sit in a
+    three-column grid (.plots) and scale to it (every SVG has its viewBox); below 1000 px they stack."""
+    from handcal.calibration.output.report import REPORT_CSS, render_report
+
+    page = render_report(result)
+    svgs = re.findall(r"<svg [^>]*>", page)
+    assert svgs and all(re.search(r'width="(\d+)" height="(\d+)" viewBox="0 0 \1 \2"', s) for s in svgs), svgs[:2]
+    cards = re.findall(r"<div class='plots'>(.*?)</div></div>", page, re.S)
+    assert len(cards) == len(result.sensor_plots) and all(c.count("<svg ") == 3 for c in cards)
+    assert ".plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr))" in REPORT_CSS
+    assert re.search(r"@media \(max-width:1000px\)\{\.plots\{grid-template-columns:minmax\(0,\d+px\)\}\}", REPORT_CSS)

@@ -19,6 +19,9 @@ h1{font-size:22px}h2{font-size:17px;margin-top:28px;border-bottom:1px solid #ccc
 table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.card{border:1px solid #ddd;padding:6px;border-radius:4px}
+.plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr));gap:8px}
+.plots svg{display:block;width:100%;max-width:480px;height:auto}
+@media (max-width:1000px){.plots{grid-template-columns:minmax(0,480px)}}
 .note{color:#555;font-size:13px}.warn{color:#a40}
 table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
 @media (max-width:900px){td,th{padding:2px 4px}}
@@ -67,7 +70,9 @@ def _fmt(v) -> str:
     return "–" if v is None else str(v)
 
 
-_CARD_PLOT_W = 390          # three plots side by side in a 1280 px window
+# a sensor's three plots side by side, each scaled to a third of the page (.plots, its viewBox) where the page is
+# wider than 1000 px, one under another below that: never two and one
+_CARD_PLOT_W = 390
 
 
 def _sensor_cards(sensor_plots: dict) -> str:
@@ -104,7 +109,7 @@ def _sensor_cards(sensor_plots: dict) -> str:
         model = html.escape(model_name(str(p.get("model", ""))))
         cards.append(f"<div class='card'><div class='note'><b>{html.escape(sensor_name(sensor))}</b> \u2192 "
                      f"{html.escape(angle_name(angle))}: fitted with {model}</div>"
-                     f"<div class='grid'>{fit}{err_t}{err_r}</div></div>")
+                     f"<div class='plots'>{fit}{err_t}{err_r}</div></div>")
     return "".join(cards)
 
 

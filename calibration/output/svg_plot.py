@@ -72,7 +72,8 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
     ys = np.concatenate([p[1] for p in prepared] + [np.asarray(list(hlines), float)] or [np.zeros(0)])
     xs, ys = xs[np.isfinite(xs)], ys[np.isfinite(ys)]
     if xs.size == 0 or ys.size == 0:
-        return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}">'
+        return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+                f'viewBox="0 0 {width} {height}">'
                 f'<text x="10" y="20" font-size="12">{html.escape(title)}: no data</text></svg>')
     x0, x1 = float(xs.min()), float(xs.max())
     y0, y1 = float(ys.min()), float(ys.max())
@@ -94,8 +95,8 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
         labels.append((-1, band_label))
     legend = _legend_rows(labels, width, left)
     total = height + LEGEND_ROW * len(legend)
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" font-family="sans-serif" '
-           'font-size="10">',
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" viewBox="0 0 {width} {total}" '
+           'font-family="sans-serif" font-size="10">',
            f'<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="#fff" stroke="#999"/>',
            f'<text x="{left}" y="15" font-size="12" font-weight="bold">{html.escape(title)}</text>']
     for t in _nice_ticks(x0, x1):
