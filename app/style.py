@@ -97,8 +97,15 @@ class FitScrollArea(QtWidgets.QScrollArea):
             w.setMinimumHeight(need)
 
     def eventFilter(self, obj, event):
-        if obj is self.widget() and event.type() == QtCore.QEvent.Type.LayoutRequest:
-            self.fit()
+        if obj is self.widget():
+            if event.type() == QtCore.QEvent.Type.LayoutRequest:
+                self.fit()
+            elif event.type() == QtCore.QEvent.Type.Show:
+                # resized while it was being shown (the page entered after a window resize): no Resize reached
+                # its layout, which kept the former height (the glove check's bars 11 px short until a resize)
+                lay = obj.layout()
+                if lay is not None and lay.geometry() != obj.rect():
+                    lay.setGeometry(obj.rect())
         return super().eventFilter(obj, event)
 
     def resizeEvent(self, event):

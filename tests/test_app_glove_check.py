@@ -40,6 +40,34 @@ def _run(w, seconds, dt=0.5):
         page.poll()
 
 
+def test_the_bars_get_their_height_after_any_resize(qtbot, qapp, tmp_path):
+    """The window made 1024 x 700 on the Devices page, then the Glove check: the bars were 11 px short (the page's
+    scroll bar appeared after its height was worked out at the wider width, the labels then wrapped onto one more
+    line and nothing asked again), until the next resize. After each resize the bars get the height they need."""
+    from handcal.app.style import FitScrollArea
+
+    w = open_wizard(qtbot, qapp, tmp_path, speed=float("inf"))
+    try:
+        to_devices(w, qtbot)
+        run_paused(w, qtbot)
+        w.resize(1024, 700)
+        qapp.processEvents()
+        next_page(w, qtbot)
+        page = w.glove_check_page
+        area = page.findChild(FitScrollArea)
+        for size in (None, (1400, 900), (1024, 700), (1180, 760), (1024, 700)):
+            if size is not None:
+                w.resize(*size)
+            for _ in range(3):                 # the layout settled (before, the bars stayed short until a resize)
+                qapp.processEvents()
+            bars = page.bars
+            assert bars.height() >= bars.heightForWidth(bars.width()), (size, bars.height())
+            assert bars.width() >= area.viewport().width() - 4, size        # the panel's right margin only
+            save_shot(w, f"glove_check_bars_after_resize_{size[0] if size else 'entered_1024'}", tmp_path)
+    finally:
+        w.controller.shutdown()
+
+
 def _true_counts(hand, glove_src, t_stamp):
     """The simulator's noise-free counts (n, 14) of each real sensor at these glove stamps (ground truth)."""
     from handcal.devices.simulator import kinematics as kin
