@@ -144,6 +144,8 @@ def test_live_plots_fit_after_resizes_have_units_and_show_no_empty_plot(wizard, 
                     if p.note_text:
                         inside = p.plot.vb.sceneBoundingRect().adjusted(-1, -1, 1, 1)
                         assert inside.contains(p.note.sceneBoundingRect()), (size, p.titles, p.note_text)
+                        # drawn over the lines, on a ground of its own (it was written over the sensor's line)
+                        assert p.note.parentItem() is p.top_view() and p.note.fill.color().alpha() > 0, p.titles
                 hidden = [p.column for p in items if p.note_text and p not in shown]
                 assert not hidden, (size, "not shown, and not said why:", hidden)
             else:                                         # the counts' unit under the grid's last row

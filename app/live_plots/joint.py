@@ -90,12 +90,17 @@ class JointPlot(SmallPlot):
             return
         self.note_text = text
         if self.note is None:
-            self.note = pg.TextItem("", color=(110, 110, 110), anchor=(0, 0))
-            self.note.setParentItem(self.plot.vb)
+            # over the sensor's view (drawn over the angle's) on a light ground: readable over the grey line
+            self.note = pg.TextItem("", color=(110, 110, 110), anchor=(0, 0), fill=pg.mkBrush(255, 255, 255, 215))
+            self.note.setParentItem(self.top_view())
             self.note.setPos(4, 2)
             self.plot.vb.sigResized.connect(self._fit_note)
         self.note.setHtml(f"<span style='font-size:8pt; color:#6e6e6e'>{text}</span>" if text else "")
         self._fit_note()
+
+    def top_view(self):
+        """The view drawn last over this plot: the sensor's if the glove measures the joint, else the angle's."""
+        return self.vb2 if self.vb2 is not None else self.plot.vb
 
     def _fit_note(self, *_) -> None:
         """The note wrapped to its plot's width: it stays inside the plot, off its neighbour's axis."""
