@@ -197,9 +197,10 @@ def _one(job):
         p = personalised(exact if model_exact else ())
         p = dataclasses.replace(personalised(()), model=p.model, centres=p.centres, frame=p.frame,
                                 reference_zero=None, reference_tables={})
-        if coupling is not None:
+        if coupling is not None:       # given, not refitted on the method's own angles (COUPLING_REFIT)
             free, held = _couplings(seed, hand, personalised(()), coupling)
             p = dataclasses.replace(p, coupling=free, coupling_held=held)
+            kw = {**kw, "coupling_refit": False}
         key = tuple(sorted(without))
         if key not in refs:
             refs[key] = trial_angles(s, "reference", personalised=personalised(key))

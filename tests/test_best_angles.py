@@ -427,3 +427,69 @@ def test_best_says_which_markers_are_not_in_the_file_when_a_coupling_or_the_thum
     assert any(m.startswith(f"best: the thumb is not refitted in {', '.join(ref)}: IP1 is not in the marker file;")
                for m in said), said
     assert not any("fewer than" in m for m in said), said
+
+
+def test_the_coupling_prior_is_refitted_on_the_angles_it_is_given(sim):
+    """`refitted_coupling` refits the coupling and the held coupling (`coupling_on_tables`) on the tables given:
+    the coupling's takes' DIP set to exactly 0.5 x PIP (plus 0.3 deg of noise), the extended takes' DIP 0, the
+    refitted curves read DIP 30 deg at PIP 60 and their cross-validated RMS (the prior's SD) falls to the noise's
+    order; the session's fits (on the reference angles) are left as they were."""
+    import dataclasses
+
+    from handcal.calibration.angles.best_angles import refitted_coupling
+    from handcal.calibration.angles.session_angles import trial_angles
+    from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
+    from handcal.hand_model.digits import FINGERS
+
+    session, pers = sim
+    names = [t.name for t in session.trials if t.markers and not t.validation
+             and t.kind in (*COUPLING_SOURCES, *EXTENDED_KINDS)]
+    ref = trial_angles(session, "reference", trials=names, personalised=pers)
+    rng = np.random.default_rng(3)
+    tables = {}
+    for n, t in ref.items():
+        v = t.values.copy()
+        for f in FINGERS:
+            p, d = t.columns.index(f"{f}_pip_fe"), t.columns.index(f"{f}_dip_fe")
+            if session.trial(n).kind in EXTENDED_KINDS:
+                v[:, p], v[:, d] = 0.0, 0.0
+            else:
+                v[:, d] = 0.5 * v[:, p] + rng.normal(0.0, 0.3, len(v))
+        tables[n] = dataclasses.replace(t, values=v)
+    before = {f: (pers.coupling[f].predict([60.0])[0], pers.coupling[f].cv_rms_deg_) for f in FINGERS}
+    p = refitted_coupling(session, pers, tables)
+    assert pers.coupling_held, "the simulated session has a pip_dip_fe take"
+    for f in FINGERS:
+        for fit in (p.coupling[f], p.coupling_held.get(f)):
+            if fit is None:
+                continue
+            assert fit.provenance_.startswith("the best angles"), fit.provenance_
+            assert abs(fit.predict([60.0])[0] - 30.0) < 1.0, (f, fit.predict([60.0]))
+            assert fit.cv_rms_deg_ < 1.0, (f, fit.cv_rms_deg_)
+        assert (pers.coupling[f].predict([60.0])[0], pers.coupling[f].cv_rms_deg_) == before[f]
+        assert pers.coupling[f].cv_rms_deg_ > 1.0       # the reference's: the refit's SD is not the session's
+
+
+def test_best_reads_its_trials_again_with_the_coupling_refitted_on_its_own_angles(sim):
+    """The method (COUPLING_REFIT): the coupling's takes read with the session's coupling, the coupling
+    refitted on those `best` angles (`refitted_coupling`), the trials read again with it; asked for the pip_dip_fe
+    take alone, the flexion take (the coupling's) is read first all the same."""
+    from handcal.calibration.angles.best_angles import COUPLING_REFIT, refitted_coupling, session_best_angles
+    from handcal.calibration.angles.session_angles import trial_angles
+
+    assert COUPLING_REFIT
+    session, pers = sim
+    ref = trial_angles(session, "reference", personalised=pers)
+    names = [t.name for t in session.trials if t.markers and not t.validation]
+    ref = {n: ref[n] for n in names}
+    want = {"pip_dip_fe": ref["pip_dip_fe"]}
+    own = [t.name for t in session.trials if t.markers and not t.validation and t.kind in ("flexion", "pip_dip_fe")]
+    assert sorted(own) == ["flexion", "pip_dip_fe"]
+    one = session_best_angles(session, pers, {"pip_dip_fe": ref["pip_dip_fe"], "flexion": ref["flexion"]},
+                              coupling_refit=False)
+    p = refitted_coupling(session, pers, {**ref, **one})
+    two = session_best_angles(session, p, want, coupling_refit=False)
+    got = session_best_angles(session, pers, want)
+    old = session_best_angles(session, pers, want, coupling_refit=False)
+    np.testing.assert_array_equal(got["pip_dip_fe"].values, two["pip_dip_fe"].values)
+    assert not np.array_equal(got["pip_dip_fe"].values, old["pip_dip_fe"].values, equal_nan=True)

@@ -55,6 +55,10 @@ COUPLING_SD_FLOOR_DEG = 1.0     # the coupling prior's SD is the coupling's cros
 # read 0.76-1.05 of the true DIP's (docs/error-budget.md), and the markers see the DIP's fast changes, which
 # the slow drift cannot take (docs/benchmarks.md, "best's error budget")
 COUPLING_GAIN_SD = 0.2
+# the coupling prior refitted once on `best`'s own PIP and DIP of the coupling's takes, then every take read again
+# (docs/benchmarks.md, "`best`'s coupling prior refitted on `best`", 2026-12-24: held-out subjects fingers 1.08 ->
+# 1.05 deg nominal, 1.85 -> 1.74 noisy; the gain is the refit's tighter SD, its curve alone brings nothing)
+COUPLING_REFIT = True
 
 
 def coupling_prior(personalised, finger: str, zero: dict | None, kind: str | None = None):
@@ -236,10 +240,33 @@ def thumb_fit_of(proto: DriftChainFit) -> DriftChainFit:
 MIN_THUMB_FRAMES = 10       # DriftChainFit refits nothing with fewer complete frames
 
 
+def refitted_coupling(session, personalised, tables: dict):
+    """`personalised` (a copy) with its DIP-PIP coupling and held coupling (`coupling_held`) refitted
+    (`personalise.coupling_on_tables`) on `tables` {name: AngleTable}: the coupling's takes' angles to fit
+    (`best`'s), the extended takes' the anchor; the held coupling on the pip_dip_fe takes alone, as
+    `personalise.session_coupling` fits it. A finger whose refit falls back to the paper's keeps its fit."""
+    import dataclasses
+
+    from handcal.calibration.personalised.coupling_fit import fitted_on
+    from handcal.calibration.personalised.personalise import coupling_on_tables
+    from handcal.core.trial_kinds import EXTENDED_KINDS
+
+    words = "the best angles"
+    trials = [(t.name, t.kind) for t in session.trials if not t.validation and t.name in tables]
+    free = coupling_on_tables(trials, tables, personalised, words)
+    free = {f: c if c.provenance_ != "paper" else personalised.coupling[f] for f, c in free.items()}
+    held = dict(personalised.coupling_held)
+    if held:
+        on = coupling_on_tables([(n, k) for n, k in trials if k in ("pip_dip_fe", *EXTENDED_KINDS)], tables,
+                                personalised, words)
+        held.update({f: on[f] for f in held if fitted_on(on[f].provenance_) == "pip_dip_fe"})
+    return dataclasses.replace(personalised, coupling=free, coupling_held=held)
+
+
 def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,
                         digits=DEFAULT_DIGITS, fit=None, refit=DEFAULT_REFIT, warnings=None,
                         use_coupling: bool = True, session_gain: bool = True, thumb_refit=THUMB_REFIT,
-                        thumb_fit=None) -> dict:
+                        thumb_fit=None, coupling_refit: bool = COUPLING_REFIT) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
     applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
@@ -250,7 +277,31 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     trials, each refitting its own), each trial then fitted with them fixed; False: each trial's own.
     thumb_refit: the thumb's refitted chain angles (THUMB_REFIT, its IP; None: `refit`, and the thumb's level
     refitted too), thumb_fit: its DriftChainFit (default `thumb_fit_of(fit)`); a take whose thumb has fewer than
-    MIN_THUMB_FRAMES complete frames keeps the reference method's thumb, with a warning line."""
+    MIN_THUMB_FRAMES complete frames keeps the reference method's thumb, with a warning line.
+    coupling_refit: the coupling prior refitted once on the method's own angles (`refitted_coupling`: the
+    trials and the coupling's takes read with the session's coupling, its fits refitted on their PIP and DIP,
+    then the trials read again with it); False: the session's coupling as `personalise` fitted it."""
+    if coupling_refit and use_coupling and personalised.provenance.get("markers_are") != "joint_centres":
+        from handcal.calibration.angles.session_angles import trial_angles
+        from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
+
+        kw = dict(digits=digits, fit=fit, refit=refit, use_coupling=True, session_gain=session_gain,
+                  thumb_refit=thumb_refit, thumb_fit=thumb_fit, coupling_refit=False)
+        own = [t for t in session.trials if t.markers and not t.validation and t.kind in COUPLING_SOURCES]
+        anchors = [t for t in session.trials if t.markers and not t.validation and t.kind in EXTENDED_KINDS]
+        todo = [t.name for t in own + anchors if t.name not in reference]
+        from handcal.devices.files.session_io import load_trial_markers
+
+        given = markers or {}      # every file read once, its warnings said once
+        markers = {t.name: given[t.name] if t.name in given else load_trial_markers(session, t, warnings)
+                   for t in session.trials if t.markers and (t.name in reference or t in own + anchors
+                                                             or t.kind == "static")}
+        tables = {**reference, **(trial_angles(session, "reference", todo, personalised, markers=markers)
+                                  if todo else {})}
+        first = session_best_angles(session, personalised, {**reference, **{t.name: tables[t.name] for t in own}},
+                                    markers, **kw)        # its warnings are the second pass's: not said twice
+        pers = refitted_coupling(session, personalised, {**tables, **{t.name: first[t.name] for t in own}})
+        return session_best_angles(session, pers, reference, markers, warnings=warnings, **kw)
     import dataclasses
 
     from handcal.calibration.angles.determinacy import digit_modes
