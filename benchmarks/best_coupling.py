@@ -6,11 +6,12 @@ pip_dip_fe take, `coupling_held`) is the prior of `best` (`best_angles.session_b
 and level the session is simulated (`handcal simulate --nominal --hand-length H --skin LEVEL`), personalised,
 its reference angles computed (`trial_angles`), and `best` read three ways on every non-static take:
 
-    reference   the coupling as `personalise` fits it (as shipped)
+    reference   the coupling as `personalise` fits it (`coupling_refit=False`; as shipped until 2026-12-24)
     mean        `best` of the above, then both couplings refitted (`personalise.coupling_on_tables`, as the
                 glove's `pipeline.glove_coupling` is) on, per sample, the mean of the reference and `best` angles
                 of the coupling's takes (the extended takes' reference angles the anchor), then `best` again
-    best        ... refitted on `best`'s angles of the coupling's takes, then `best` again
+    best        ... refitted on `best`'s angles of the coupling's takes, then `best` again (the method since
+                2026-12-24, `best_angles.COUPLING_REFIT`, which refits as `best_angles.refitted_coupling` does)
     mean, ref sd / best, ref sd   (diagnostic) the curve refitted so, its weight (the cross-validated RMS, the
                 prior's SD) the reference's: the refitted curve's shape apart from its tighter SD
 
@@ -86,14 +87,14 @@ def _job(job) -> dict:
     ref = trial_angles(s, "reference", personalised=pers)
     out = {"label": f"{seed}:{hand:g}", "err": {}, "secs": {}, "sd": {}}
     t0 = time.process_time()
-    best = session_best_angles(s, pers, ref)
+    best = session_best_angles(s, pers, ref, coupling_refit=False)
     out["secs"]["reference"] = time.process_time() - t0
     out["err"]["reference"] = _errors(best, folder)
     out["sd"]["reference"] = {f: pers.coupling[f].cv_rms_deg_ for f in FINGERS}
     for v in variants:
         t0 = time.process_time()
         p = refitted(s, pers, ref, best, v.split(",")[0], keep_sd=v.endswith("ref sd"))
-        b = session_best_angles(s, p, ref)
+        b = session_best_angles(s, p, ref, coupling_refit=False)
         out["secs"][v] = time.process_time() - t0
         out["err"][v] = _errors(b, folder)
         out["sd"][v] = {f: p.coupling[f].cv_rms_deg_ for f in FINGERS}
