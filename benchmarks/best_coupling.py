@@ -50,20 +50,17 @@ def refitted(session, pers, ref: dict, best: dict, on: str, keep_sd: bool = Fals
     keep_sd: each refitted fit's cross-validated RMS (the prior's SD) set back to the reference fit's."""
     import copy
 
-    from handcal.calibration.personalised.personalise import coupling_on_tables
+    from handcal.calibration.angles.best_angles import refitted_coupling
     from handcal.calibration.pipeline import REFERENCE, REFERENCE_BEST, _target_table
-    from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
+    from handcal.core.trial_kinds import COUPLING_SOURCES
 
     trials = [(t.name, t.kind) for t in session.trials if not t.validation and t.name in ref]
     src = {n for n, k in trials if k in COUPLING_SOURCES}
     mean = {"fingers": REFERENCE_BEST, "thumb": REFERENCE}
     tables = {n: (_target_table(ref[n], None, mean, best=best[n]) if on == "mean" else best[n])
               if n in src else ref[n] for n, _ in trials}
-    words = "the mean of the reference and best angles" if on == "mean" else "the best angles"
-    free = coupling_on_tables(trials, tables, pers, words)
-    held_trials = [(n, k) for n, k in trials if k in ("pip_dip_fe", *EXTENDED_KINDS)]
-    held_all = coupling_on_tables(held_trials, tables, pers, words) if pers.coupling_held else {}
-    held = {f: held_all[f] for f in pers.coupling_held if f in held_all and held_all[f].provenance_ != "paper"}
+    p = refitted_coupling(session, pers, tables)
+    free, held = p.coupling, {f: c for f, c in p.coupling_held.items() if c is not pers.coupling_held[f]}
     if keep_sd:
         def sd_of(fit, old):
             fit = copy.copy(fit)
