@@ -51,14 +51,14 @@ def refitted(session, pers, ref: dict, best: dict, on: str, keep_sd: bool = Fals
     import copy
 
     from handcal.calibration.angles.best_angles import refitted_coupling
-    from handcal.calibration.pipeline import REFERENCE, REFERENCE_BEST, _target_table
     from handcal.core.trial_kinds import COUPLING_SOURCES
+
+    def mean(r, b):         # per sample, flagged by either: flagged (as the glove's coupling fit reads them)
+        return dataclasses.replace(r, values=0.5 * (r.values + b.values), flags=r.flags | b.flags)
 
     trials = [(t.name, t.kind) for t in session.trials if not t.validation and t.name in ref]
     src = {n for n, k in trials if k in COUPLING_SOURCES}
-    mean = {"fingers": REFERENCE_BEST, "thumb": REFERENCE}
-    tables = {n: (_target_table(ref[n], None, mean, best=best[n]) if on == "mean" else best[n])
-              if n in src else ref[n] for n, _ in trials}
+    tables = {n: (mean(ref[n], best[n]) if on == "mean" else best[n]) if n in src else ref[n] for n, _ in trials}
     p = refitted_coupling(session, pers, tables)
     free, held = p.coupling, {f: c for f, c in p.coupling_held.items() if c is not pers.coupling_held[f]}
     if keep_sd:

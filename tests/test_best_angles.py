@@ -485,9 +485,13 @@ def test_best_reads_its_trials_again_with_the_coupling_refitted_on_its_own_angle
     want = {"pip_dip_fe": ref["pip_dip_fe"]}
     own = [t.name for t in session.trials if t.markers and not t.validation and t.kind in ("flexion", "pip_dip_fe")]
     assert sorted(own) == ["flexion", "pip_dip_fe"]
-    one = session_best_angles(session, pers, {"pip_dip_fe": ref["pip_dip_fe"], "flexion": ref["flexion"]},
-                              coupling_refit=False)
-    p = refitted_coupling(session, pers, {**ref, **one})
+    # the coupling's takes not asked for, and the anchors, on the reference tables the coupling was fitted on
+    one = session_best_angles(session, pers, {"pip_dip_fe": ref["pip_dip_fe"],
+                                              "flexion": pers.reference_tables["flexion"]}, coupling_refit=False)
+    anchors = {t.name: pers.reference_tables[t.name] for t in session.trials
+               if t.kind in ("mcp_fe", "abad") and not t.validation and t.markers}
+    assert anchors
+    p = refitted_coupling(session, pers, {**anchors, **one})
     two = session_best_angles(session, p, want, coupling_refit=False)
     got = session_best_angles(session, pers, want)
     old = session_best_angles(session, pers, want, coupling_refit=False)

@@ -282,26 +282,25 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     trials and the coupling's takes read with the session's coupling, its fits refitted on their PIP and DIP,
     then the trials read again with it); False: the session's coupling as `personalise` fitted it."""
     if coupling_refit and use_coupling and personalised.provenance.get("markers_are") != "joint_centres":
-        from handcal.calibration.angles.session_angles import trial_angles
         from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
-
-        kw = dict(digits=digits, fit=fit, refit=refit, use_coupling=True, session_gain=session_gain,
-                  thumb_refit=thumb_refit, thumb_fit=thumb_fit, coupling_refit=False)
-        own = [t for t in session.trials if t.markers and not t.validation and t.kind in COUPLING_SOURCES]
-        anchors = [t for t in session.trials if t.markers and not t.validation and t.kind in EXTENDED_KINDS]
-        todo = [t.name for t in own + anchors if t.name not in reference]
         from handcal.devices.files.session_io import load_trial_markers
 
-        given = markers or {}      # every file read once, its warnings said once
-        markers = {t.name: given[t.name] if t.name in given else load_trial_markers(session, t, warnings)
-                   for t in session.trials if t.markers and (t.name in reference or t in own + anchors
-                                                             or t.kind == "static")}
-        tables = {**reference, **(trial_angles(session, "reference", todo, personalised, markers=markers)
-                                  if todo else {})}
-        first = session_best_angles(session, personalised, {**reference, **{t.name: tables[t.name] for t in own}},
-                                    markers, **kw)        # its warnings are the second pass's: not said twice
-        pers = refitted_coupling(session, personalised, {**tables, **{t.name: first[t.name] for t in own}})
-        return session_best_angles(session, pers, reference, markers, warnings=warnings, **kw)
+        have = {**personalised.reference_tables, **reference}   # the coupling fit's reference tables
+        takes = lambda kinds: [t for t in session.trials if t.markers and not t.validation and t.kind in kinds
+                               and t.name in have]
+        own, anchors = takes(COUPLING_SOURCES), takes(EXTENDED_KINDS)
+        if own:
+            kw = dict(digits=digits, fit=fit, refit=refit, use_coupling=True, session_gain=session_gain,
+                      thumb_refit=thumb_refit, thumb_fit=thumb_fit, coupling_refit=False)
+            given = markers or {}      # every file read once, its warnings said once
+            markers = {t.name: given[t.name] if t.name in given else load_trial_markers(session, t, warnings)
+                       for t in session.trials if t.markers and (t.name in reference or t in own
+                                                                 or t.kind == "static")}
+            first = session_best_angles(session, personalised, {**reference, **{t.name: have[t.name] for t in own}},
+                                        markers, **kw)    # its warnings are the second pass's: not said twice
+            tables = {**{t.name: have[t.name] for t in anchors}, **{t.name: first[t.name] for t in own}}
+            pers = refitted_coupling(session, personalised, tables)
+            return session_best_angles(session, pers, reference, markers, warnings=warnings, **kw)
     import dataclasses
 
     from handcal.calibration.angles.determinacy import digit_modes
