@@ -150,7 +150,10 @@ def glove_coupling(session, personalised, reference: dict, best: dict, markers=N
     reference: {name: AngleTable} of every take (NaN contract applied); best: {name: AngleTable} already
     computed (the rest of the coupling's takes are computed here). Measured against the simulator's truth
     (`docs/benchmarks.md`, "The glove's DIP coupling on the mean of the reference and `best`"): the reference's
-    DIP reads its changes short on short distal bones, and `best`'s its own way; their mean is nearer."""
+    DIP reads its changes short on short distal bones, and `best`'s its own way; their mean is nearer. The
+    coupling's takes' `best` is read with the session's coupling prior, not refitted on itself
+    (`coupling_refit=False`: refitted, the glove read 1.20 -> 1.21 / 1.71 -> 1.73 deg, its middle DIP noisy
+    1.93 -> 2.11, docs/benchmarks.md, "`best`'s coupling prior refitted on `best`")."""
     from handcal.calibration.personalised.personalise import coupling_on_tables
     from handcal.core.trial_kinds import COUPLING_SOURCES
 
@@ -161,7 +164,7 @@ def glove_coupling(session, personalised, reference: dict, best: dict, markers=N
         from handcal.calibration.angles.best_angles import session_best_angles
 
         best = {**best, **session_best_angles(session, personalised, {n: reference[n] for n in todo},
-                                              markers=markers)}
+                                              markers=markers, coupling_refit=False)}
     mean = {"fingers": REFERENCE_BEST, "thumb": REFERENCE}
     tables = {n: _target_table(reference[n], None, mean, best=best[n]) if n in src else reference[n]
               for n, _ in trials}
