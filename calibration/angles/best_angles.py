@@ -16,7 +16,8 @@ frame free, each of the PIP, DIP and nail markers (thumb: MCP1, IP1, TIP1) allow
 over its segment (a cubic B-spline, a knot every 4 s, prior 0.5 mm), the take's chain constants refitted, and
 for the fingers the subject's DIP-PIP coupling as a prior weighted by its cross-validated RMS
 (`coupling_prior`), its curve's gain refitted from the markers once for the session (`session_gains`: a first
-pass, then every take again with it); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
+pass, then every take again with it; then the prior refitted once on the coupling's takes' `best` angles and every
+take read again, `refitted_coupling`); a finger without a measured coupling is not refitted (`unrefitted`: it keeps the
 reference method's MCP f-e, PIP and DIP, with a warning). The ab-ad (the flexion plane's azimuth), the static zero and
 the thumb's CMC angles follow as in the reference method, from the refitted chain. The method `best` (`session_best_angles`)
 refits the fingers' MCP f-e, PIP and DIP (`DEFAULT_REFIT`) and the thumb's IP (`THUMB_REFIT`: a tighter drift
