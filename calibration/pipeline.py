@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
-from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GLOVE_COUPLING_SOURCES, GROUPS, REFERENCE,
-                                                REFERENCE_BEST, VALIDATION_METHODS)
+from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GLOVE_COUPLING_SOURCES, GLOVE_ZERO_SOURCES,
+                                                GROUPS, REFERENCE, REFERENCE_BEST, STATIC, VALIDATION_METHODS)
 from handcal.calibration.checks.validator import validated_line
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
@@ -41,7 +41,10 @@ class ProcessOptions:
     docs/glove-calibration.md);
     glove_coupling: the angles the glove's DIP-PIP coupling (`dip_coupling`, the glove's DIP from its PIP) is
     fitted on: 'reference+best' (per sample the mean of the reference and the best angles of the coupling's takes,
-    `glove_coupling`) or 'reference' (the session's coupling, fitted by `personalise` on the reference angles)."""
+    `glove_coupling`) or 'reference' (the session's coupling, fitted by `personalise` on the reference angles);
+    glove_zero: 'static' (every sensor's curve but the finger spread sensors' moved to read 0 at the glove's counts in
+    the static takes, the static pose being every angle's zero: `fit.pinned_to_zero`, docs/glove-calibration.md,
+    "The zero") or 'target' (the level the target angles give the curve, carrying their zero error)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
@@ -53,6 +56,7 @@ class ProcessOptions:
     validate_against: str = BEST        # what the verdict's validation figures are against (VALIDATION_METHODS)
     target_drift: bool = False          # fit each sensor with its target's slow drift per take as a nuisance
     glove_coupling: str = REFERENCE_BEST   # the glove's DIP-PIP coupling fitted on (GLOVE_COUPLING_SOURCES)
+    glove_zero: str = GLOVE_ZERO_SOURCES[0]   # where the sensors' curves take their zero from (GLOVE_ZERO_SOURCES)
 
     def __post_init__(self):
         for g, m in self.calibrate_against.items():
@@ -62,6 +66,8 @@ class ProcessOptions:
         if self.glove_coupling not in GLOVE_COUPLING_SOURCES:
             raise InputError("glove_coupling", f"{self.glove_coupling!r} (expected "
                              f"{' or '.join(GLOVE_COUPLING_SOURCES)})")
+        if self.glove_zero not in GLOVE_ZERO_SOURCES:
+            raise InputError("glove_zero", f"{self.glove_zero!r} (expected {' or '.join(GLOVE_ZERO_SOURCES)})")
         if self.validate_against not in VALIDATION_METHODS:
             raise InputError("validate_against", f"{self.validate_against!r} (expected "
                              f"{' or '.join(VALIDATION_METHODS)})")
@@ -345,7 +351,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     """Run the whole pipeline on a session folder (see module docstring). InputError for bad input."""
     from handcal.calibration.output.calibration_file import build_calibration, validate_calibration
     from handcal.calibration.glove.drift import follow_drift
-    from handcal.calibration.glove.fit import fit_glove
+    from handcal.calibration.glove.fit import fit_glove, pinned_to_zero
     from handcal.calibration.glove.lag import estimate_lag
     from handcal.calibration.personalised.personalise import personalise
     from handcal.calibration.personalised.static_markers import static_markers
@@ -458,6 +464,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         pairs, val_pairs = drift.refer(pairs), drift.refer(val_pairs)
         gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors (drift modelled)"),
                          cancel=cancel, broken=broken, target_drift=td)
+    static_takes = [n for n in calib_trials if session.trial(n).kind == "static"]
+    if options.glove_zero == STATIC:     # the zero from the glove's static counts, not the target's (`pinned_to_zero`)
+        gcal = pinned_to_zero(gcal, pairs, static_takes)
     if drift.lines():
         warnings.warn("glove: " + " ".join(drift.lines()), topic="glove drift")
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
@@ -515,6 +524,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
         alt_pairs = [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), other)) for n, g, _ in pairs]
         alt = fit_glove(alt_pairs, lag_s, cancel=cancel, broken=broken, target_drift=td)
+        alt = pinned_to_zero(alt, alt_pairs, static_takes) if options.glove_zero == STATIC else alt
         alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
         alt_val = glove_validation(alt_draft, val_pairs)
         alt_dip = glove_dip_validation(alt_draft, val_pairs)

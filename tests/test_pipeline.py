@@ -194,6 +194,41 @@ def test_the_glove_dip_coupling_is_refitted_on_the_mean_of_the_reference_and_bes
         ProcessOptions(glove_coupling="best")
 
 
+def test_the_glove_zero_is_the_glove_s_reading_in_the_static_takes(session):
+    """By default (`glove_zero='static'`) every sensor's curve but the finger spread sensors' reads 0 on the
+    glove's counts in the static takes, as `apply` reads them (the drift not modelled: `apply` reads a file as
+    recorded, the fit the counts referred to the settled glove); `glove_zero='target'` leaves the level its target
+    gave it, and the two curves differ by a constant only."""
+    from handcal.calibration.glove.apply import apply_calibration
+    from handcal.calibration.glove.fit import ZERO_KEEPS_TARGET
+    from handcal.core.errors import InputError
+    from handcal.devices.files.session_io import load_session, load_trial_glove
+
+    pinned = process_session(session, ProcessOptions(model_drift=False)).calibration
+    plain = process_session(session, ProcessOptions(model_drift=False, glove_zero="target")).calibration
+    s = load_session(session)
+    static = [t for t in s.trials if t.kind == "static" and t.glove]
+    assert len(static) == 2                                   # `static` and the closing `static_end`
+    read = {}
+    for name, cal in (("pinned", pinned), ("plain", plain)):
+        tabs = [apply_calibration(cal, load_trial_glove(s, t))[0] for t in static]
+        read[name] = {c: [t.column(c) for t in tabs] for c in tabs[0].columns}
+    moved = 0
+    for sensor, entry in pinned["sensors"].items():
+        angle = entry["angle"]
+        if sensor in ZERO_KEEPS_TARGET:
+            assert entry == plain["sensors"][sensor], sensor
+            continue
+        assert entry["model"]["notes"][-1].startswith("zero pinned to the static pose"), sensor
+        assert np.mean([np.nanmean(a) for a in read["pinned"][angle]]) == pytest.approx(0.0, abs=0.05), sensor
+        d = np.concatenate(read["pinned"][angle]) - np.concatenate(read["plain"][angle])
+        assert np.nanstd(d) < 1e-6, sensor                 # the same curve, moved
+        moved += abs(np.nanmean(d)) > 0.05
+    assert moved >= 5                                      # the target's zero was off on most sensors
+    with pytest.raises(InputError, match="glove_zero"):
+        ProcessOptions(glove_zero="best")
+
+
 def test_the_report_draws_the_glove_s_coupling_beside_the_session_s(processed):
     """report.html's coupling cards: the glove's curve (its own legend entry, the provenance in the card's note)
     where the calibration's `dip_coupling` is not the session's coupling; none where it is."""

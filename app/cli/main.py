@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from handcal.calibration.angles.methods import (ANGLE_METHODS, BEST, CALIBRATION_TARGETS, GLOVE_COUPLING_SOURCES,
-                                               LIVE, REFERENCE, VALIDATION_METHODS)
+                                               GLOVE_ZERO_SOURCES, LIVE, REFERENCE, VALIDATION_METHODS)
 from handcal.core.units import UNITS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
@@ -80,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="angles the glove's DIP-PIP coupling (its DIP from its PIP) is fitted on: reference+best "
                          "(default; the mean of the reference and best angles of the coupling's takes) or reference "
                          "(the session's coupling as the centres' fit measured it)")
+    pr.add_argument("--glove-zero", choices=GLOVE_ZERO_SOURCES, default=GLOVE_ZERO_SOURCES[0],
+                    help="where each sensor's curve takes its zero from: static (default; it reads 0 at the glove's "
+                         "counts in the static takes, the finger spread sensors excepted) or target (the level the "
+                         "target angles give it, carrying their zero error)")
     _session_options(pr)
 
     lb = sub.add_parser("labels", help="a marker file's labels, rate, frames and gaps, and a suggested label map")
@@ -284,7 +288,8 @@ def _cmd_process(args, progress) -> int:
             raise InputError("--lag", f"{args.lag!r} (expected milliseconds or 'auto')") from None
     options = ProcessOptions(calibrate_against={"fingers": args.fingers, "thumb": args.thumb}, lag=lag,
                              compare_methods=args.compare, labels=args.labels, windows=_windows(args.window),
-                             validate_against=args.validate_against, glove_coupling=args.glove_coupling)
+                             validate_against=args.validate_against, glove_coupling=args.glove_coupling,
+                             glove_zero=args.glove_zero)
     result = process_session(args.session, options, progress=progress)
     out = args.output or _default_output(args.session, ".calibration")
     cal_path, report_path = write_outputs(result, out)

@@ -24,6 +24,10 @@ REFERENCE_BEST = "reference+best"          # the mean of the two, a calibration 
 CALIBRATION_TARGETS = CALIBRATION_METHODS + (REFERENCE_BEST,)   # what `process --fingers/--thumb` accepts
 VALIDATION_METHODS = (BEST, REFERENCE)     # what `process` validates the glove against (the verdict's first)
 GLOVE_COUPLING_SOURCES = (REFERENCE_BEST, REFERENCE)   # what the glove's DIP coupling is fitted on (default first)
+STATIC, TARGET = "static", "target"
+# where the glove sensors' curves take their zero from (default first): the glove's counts in the static takes
+# (`glove.fit.pinned_to_zero`) or the level their target angles give them
+GLOVE_ZERO_SOURCES = (STATIC, TARGET)
 ANGLE_METHODS = (REFERENCE, IK, BEST, LIVE)   # what `handcal angles --method` computes
 MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
 GROUPS = ("fingers", "thumb")              # the digit groups each calibrated against one method

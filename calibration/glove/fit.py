@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import re
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -430,3 +430,51 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
     return GloveCalibration(sensors=out, lag_s=float(lag_s), trials=tuple(p[0] for p in pairs), skipped=skipped,
                             broken={s: {"angle": sensors[s], "reason": str(why)} for s, why in broken.items()
                                     if s in sensors})
+
+
+def static_reading(sc: SensorCalibration, pairs, takes) -> float:
+    """deg: what the sensor's calibration reads in the static pose, the mean over ``takes`` (names of pairs
+    [(name, GloveData, AngleTable)] whose hand is in the static pose) of each take's mean reading over its
+    glove samples with finite counts (the markers not needed); NaN when no such take holds its inputs."""
+    means = []
+    for name, glove, _ in pairs:
+        if name not in takes or any(s not in glove.sensors for s in sc.inputs):
+            continue
+        a = sc.predict_glove(glove)[0]
+        if np.isfinite(a).any():
+            means.append(float(np.nanmean(a)))
+    return float(np.mean(means)) if means else float("nan")
+
+
+# The finger spread sensors keep their target's level under `pinned_to_zero`: in the static pose the fingers lie
+# together, at the closed end of the sensor's range where a 5DT spread sensor barely responds, and pinned there
+# they read 0.1-0.2 deg worse (RMS) on four held-out simulated subjects (`docs/benchmarks.md`, "The glove's zero
+# from its own counts in the static pose").
+ZERO_KEEPS_TARGET = ("index_middle", "middle_ring", "ring_little")
+
+
+def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
+                   keep: Sequence[str] = ZERO_KEEPS_TARGET) -> GloveCalibration:
+    """The calibration with every sensor's curve moved so that it reads 0 in the static pose (every angle's
+    zero by definition), at the counts the glove gave in ``takes`` (the static takes: `static_reading`),
+    in place of the level its target gave it, which carries the target's zero error (the reference's zero
+    averaged under the markers' skin drift; `docs/glove-calibration.md`, "The zero"). pairs: the pairs the
+    calibration was fitted on (counts referred as they were); the fit RMS is against their targets again, the
+    CV score is the model choice's, unchanged. A sensor no static take holds, and those of ``keep``, keep
+    their curves."""
+    takes = set(takes)
+    out = {}
+    for s, sc in cal.sensors.items():
+        c = static_reading(sc, pairs, takes) if s not in keep else float("nan")
+        if not np.isfinite(c):
+            out[s] = sc
+            continue
+        note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg"
+        model = sc.model.shifted(-c)
+        model.notes_ = tuple(model.notes_) + (note,)
+        use = [p for p in pairs if p[0] in set(sc.trials)]
+        X, y, _, _ = paired_samples(use, s, sc.angle, cal.lag_s, sc.inputs)
+        pred = model.predict(X if len(sc.inputs) > 1 else X[:, 0])[0]
+        out[s] = replace(sc, model=model, fit_rms_deg=_wrms(pred - y, lingering_weights(y)),
+                         notes=sc.notes + (note,))
+    return replace(cal, sensors=out)

@@ -183,6 +183,17 @@ class SensorModel:
         it), started from ``start``; models without a warm start just fit."""
         return self.fit(raw, angle, weights)
 
+    def shifted(self, deg: float) -> "SensorModel":
+        """A copy of the fitted model whose every angle is ``deg`` degrees more (its curve moved up; the zero
+        pinned to the static pose, `fit.pinned_to_zero`); nothing else changes."""
+        self._check_fitted()
+        m = copy.deepcopy(self)
+        m._shift(float(deg))
+        return m
+
+    def _shift(self, deg: float) -> None:
+        raise NotImplementedError
+
     def params(self) -> dict:
         raise NotImplementedError
 
@@ -461,6 +472,10 @@ class LogLinear(SensorModel):
             clamped[past] = bad
         return out, _range_flags(r, *self.raw_range_) | clamped
 
+    def _shift(self, deg):
+        k1, k2, k3, k4 = self.k_
+        self.k_ = (k1 + deg, k2, k3, k4)
+
     def _end_slopes(self, e):
         """deg/count at the range's ends e (n,) (each lo or hi): Eq. 10's mean slope over the outer
         END_CHORD of the raw range (the chord from the end inwards), not its tangent at the end, which
@@ -592,6 +607,9 @@ class MonotoneSpline(SensorModel):
             out = np.where(np.isfinite(r), out, np.nan)
         return out, _range_flags(r, *self.raw_range_)
 
+    def _shift(self, deg):
+        self.knots_angle_ = self.knots_angle_ + deg
+
     def params(self):
         return {"knots_raw": [float(v) for v in self.knots_raw_],
                 "knots_angle": [float(v) for v in self.knots_angle_],
@@ -705,6 +723,9 @@ class CrossTalk(SensorModel):
             ang = ang + term
             flag = flag | out
         return ang, flag
+
+    def _shift(self, deg):
+        self.base_ = self.base_.shifted(deg)
 
     def neighbour_term(self, j: int, counts):
         """The j-th neighbour's share of the angle: counts (n,) -> (deg (n,), out of its range (n,) bool).

@@ -1,0 +1,100 @@
+"""The glove's zero from its own counts in the static pose, against the zero its target angles give it.
+
+Every angle is 0 in the static pose by definition; the glove is calibrated sensor by sensor on the reference
+angles, whose zero is averaged over the static, extended and rest moments under the markers' skin drift, and the
+curves inherit that zero's error (`docs/error-budget.md`, "What the glove inherits"). `ProcessOptions(glove_zero=
+"static")` (the default since 2026-12-24 night) moves every sensor's curve but the finger spread sensors' to read
+0 at the counts the glove gave in the session's static takes (`fit.pinned_to_zero`). This processes each simulated
+session (`accuracy_levels.py`'s, no label swaps) once per variant on the same files, applies each calibration to
+the validation takes' glove files (as `handcal apply` does) and prints the glove's RMS against the simulator's
+truth per column, pooled, per subject, the columns worse than the first variant by more than 0.1 deg, and the CPU
+time of `process_session`. Variants: `target` (`glove_zero="target"`, as before: the level from the target),
+`static` (pinned at the static takes, `static` and the closing `static_end`: the default), and benchmark only:
+`all` (the finger spread sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first static take
+alone), `last` (at `static_end` alone).
+
+    .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
+        [--levels nominal noisy] [--variants target static all first last] [--jobs 2]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import map_levels, print_glove_table  # noqa: E402
+from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
+from glove_oracle import glove_errors, truth_tables  # noqa: E402
+
+VARIANTS = ("target", "static", "all", "first", "last")
+WORSE_DEG = 0.1
+
+
+def _job(job) -> dict:
+    seed, hand, level, work, variants = job
+    import handcal.calibration.glove.fit as fit
+    from handcal.calibration.pipeline import ProcessOptions, process_session
+
+    session = simulate(seed, hand, level, 0.0, Path(work))
+    truth = truth_tables(session)
+    out = {"label": f"{seed}:{hand:g}", "sq": {}, "cpu_s": {}}
+    pin = fit.pinned_to_zero
+    for v in variants:
+        use = {"first": lambda n: n != "static_end", "last": lambda n: n == "static_end"}.get(v, lambda n: True)
+        spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
+        fit.pinned_to_zero = lambda cal, pairs, takes, use=use, spread=spread: pin(
+            cal, pairs, [n for n in takes if use(n)], keep=spread)
+        t0 = time.process_time()
+        try:
+            res = process_session(session, ProcessOptions(glove_zero="target" if v == "target" else "static"))
+        finally:
+            fit.pinned_to_zero = pin
+        out["cpu_s"][v] = time.process_time() - t0
+        out["sq"][v] = {c: (float(np.sum(d * d)), int(d.size)) for c, d in
+                        glove_errors(session, res.calibration, truth).items()}
+    return out
+
+
+def _rms(rows, variant, cols) -> float:
+    s = sum(r["sq"][variant][c][0] for r in rows for c in cols if c in r["sq"][variant])
+    n = sum(r["sq"][variant][c][1] for r in rows for c in cols if c in r["sq"][variant])
+    return float(np.sqrt(s / n)) if n else float("nan")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), metavar="SEED:HAND_MM")
+    ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=["nominal", "noisy"])
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS[:2]), choices=VARIANTS)
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    import os
+
+    variants = tuple(dict.fromkeys(["target", *args.variants]))
+    t0 = time.perf_counter()
+    print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.1f}; "
+          f"subjects {' '.join(args.subjects)}")
+    res = map_levels(_job, args.levels, args.subjects, (variants,), args.jobs, "glove_zero_")
+    for level, rows in res.items():
+        cols = list(rows[0]["sq"][variants[0]])
+        fingers = [c for c in cols if not c.startswith("thumb")]
+        print(f"\n## {level}: glove RMS against the truth (deg), pooled over {len(rows)} subjects\n")
+        print_glove_table(cols, variants, lambda v, cs, rows=rows: _rms(rows, v, cs))
+        for v in variants[1:]:
+            worse = [f"{c} {_rms(rows, 'target', [c]):.2f} -> {_rms(rows, v, [c]):.2f}" for c in cols
+                     if _rms(rows, v, [c]) > _rms(rows, "target", [c]) + WORSE_DEG]
+            print(f"\n{v}: columns worse than target by more than {WORSE_DEG} deg: {', '.join(worse) or 'none'}")
+        print("\nper subject, glove fingers: " + ", ".join(
+            f"{r['label']} " + " / ".join(f"{_rms([r], v, fingers):.2f}" for v in variants) for r in rows))
+        print("process_session CPU s, mean: " + " / ".join(
+            f"{np.mean([r['cpu_s'][v] for r in rows]):.1f}" for v in variants))
+    print(f"\n# {time.perf_counter() - t0:.0f} s; load average {os.getloadavg()[0]:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
