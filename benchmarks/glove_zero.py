@@ -9,12 +9,13 @@ session (`accuracy_levels.py`'s, no label swaps) once per variant on the same fi
 the validation takes' glove files (as `handcal apply` does) and prints the glove's RMS against the simulator's
 truth per column, pooled, per subject, the columns worse than the first variant by more than 0.1 deg, and the CPU
 time of `process_session`. Variants: `target` (`glove_zero="target"`, as before: the level from the target),
-`static` (pinned at the static takes, `static` and the closing `static_end`: the default), and benchmark only:
-`all` (the finger spread sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first static take
-alone), `last` (at `static_end` alone).
+`static` (pinned at the static takes, `static` and the closing `static_end`, weighted by how far the drift model
+moved them: the default), and benchmark only: `unweighted` (the takes' plain mean), `all` (the finger spread
+sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first static take alone), `last` (at
+`static_end` alone).
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
-        [--levels nominal noisy] [--variants target static all first last] [--jobs 2]
+        [--levels nominal noisy] [--variants target static unweighted all first last] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ from _common import map_levels, print_glove_table  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
-VARIANTS = ("target", "static", "all", "first", "last")
+VARIANTS = ("target", "static", "unweighted", "all", "first", "last")
 WORSE_DEG = 0.1
 
 
@@ -46,8 +47,8 @@ def _job(job) -> dict:
     for v in variants:
         use = {"first": lambda n: n != "static_end", "last": lambda n: n == "static_end"}.get(v, lambda n: True)
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
-        fit.pinned_to_zero = lambda cal, pairs, takes, use=use, spread=spread: pin(
-            cal, pairs, [n for n in takes if use(n)], keep=spread)
+        fit.pinned_to_zero = lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v: pin(
+            cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded)
         t0 = time.process_time()
         try:
             res = process_session(session, ProcessOptions(glove_zero="target" if v == "target" else "static"))

@@ -460,13 +460,15 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     drift = follow_drift(session, geo, gcal_geo, lag_s, all_takes=valid_trials)
     if not options.model_drift:
         drift = drift.reported_only()
+    recorded = None
     if drift.modelled:      # the counts referred to the settled glove (or the session's end), then fitted again
+        recorded = pairs
         pairs, val_pairs = drift.refer(pairs), drift.refer(val_pairs)
         gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors (drift modelled)"),
                          cancel=cancel, broken=broken, target_drift=td)
     static_takes = [n for n in calib_trials if session.trial(n).kind == "static"]
     if options.glove_zero == STATIC:     # the zero from the glove's static counts, not the target's (`pinned_to_zero`)
-        gcal = pinned_to_zero(gcal, pairs, static_takes)
+        gcal = pinned_to_zero(gcal, pairs, static_takes, recorded=recorded)
     if drift.lines():
         warnings.warn("glove: " + " ".join(drift.lines()), topic="glove drift")
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
@@ -524,7 +526,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
         alt_pairs = [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), other)) for n, g, _ in pairs]
         alt = fit_glove(alt_pairs, lag_s, cancel=cancel, broken=broken, target_drift=td)
-        alt = pinned_to_zero(alt, alt_pairs, static_takes) if options.glove_zero == STATIC else alt
+        alt = pinned_to_zero(alt, alt_pairs, static_takes, recorded=recorded) if options.glove_zero == STATIC else alt
         alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
         alt_val = glove_validation(alt_draft, val_pairs)
         alt_dip = glove_dip_validation(alt_draft, val_pairs)

@@ -83,3 +83,28 @@ def test_shifted_model_reads_every_angle_that_much_more_and_survives_json(model)
     assert np.allclose(s.predict(past)[0], m.predict(past)[0] + 2.75)        # the extrapolation too
     assert np.allclose(model_from_dict(s.to_dict()).predict(probe)[0], s.predict(probe)[0])
     assert np.allclose(m.predict(probe)[0], model_from_dict(m.to_dict()).predict(probe)[0])   # m unchanged
+
+
+def test_a_static_take_the_drift_model_moved_counts_less():
+    """Two static takes; the first's counts were moved by the warm-up drift model (its referral, here 60 counts off
+    what the settled glove reads): the reading leans on the take the model left alone, in proportion."""
+    import dataclasses
+
+    pairs, _ = _session(22)
+    rng = np.random.default_rng(23)
+    glove, table = make_trial(rng, CURVES, lag_s=LAG, duration=6, angle_ranges={s: (0.0, 0.0) for s in CURVES})
+    pairs.append(("static_end", glove, table))
+    cal = fit_glove(pairs, LAG, sensors=SENSORS, candidates=("loglinear",))
+    first = pairs[0][1]
+    referred = [(pairs[0][0], dataclasses.replace(first, raw=first.raw + 60), pairs[0][2]), *pairs[1:]]
+    recorded = [(n, first if n == "static" else g, t) for n, g, t in referred]
+    takes = {"static", "static_end"}
+    for s in SENSORS:
+        sc = cal.sensors[s]
+        one = {n: static_reading(sc, referred, {n}) for n in takes}
+        moved = abs(one["static"] - static_reading(sc, recorded, {"static"}))
+        assert moved > 1.0, s                                          # the referral moved the first by degrees
+        w = 1.0 / (1.0 + moved ** 2)                                   # the weight of DRIFT_SCALE_DEG = 1
+        want = (w * one["static"] + one["static_end"]) / (w + 1.0)
+        assert static_reading(sc, referred, takes, recorded) == pytest.approx(want, abs=1e-9), s
+        assert static_reading(sc, referred, takes) == pytest.approx(0.5 * (one["static"] + one["static_end"])), s

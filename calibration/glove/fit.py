@@ -51,6 +51,9 @@ WARM_KINDS = ("loglinear",)     # candidates whose CV folds start from a fit on 
 DRIFT_PERIODS = 2.5
 MOVEMENT_QUANTILE = 0.5
 DRIFT_ROUNDS = 2
+# `static_reading`: a static take whose reading the warm-up drift model moved by this much (deg) counts half; the
+# drift module's ABSORB_DEG (what a calibration cannot absorb), not tuned
+DRIFT_SCALE_DEG = 1.0
 
 
 @dataclass(frozen=True)
@@ -432,18 +435,35 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
                                     if s in sensors})
 
 
-def static_reading(sc: SensorCalibration, pairs, takes) -> float:
-    """deg: what the sensor's calibration reads in the static pose, the mean over ``takes`` (names of pairs
-    [(name, GloveData, AngleTable)] whose hand is in the static pose) of each take's mean reading over its
-    glove samples with finite counts (the markers not needed); NaN when no such take holds its inputs."""
-    means = []
+def _take_reading(sc: SensorCalibration, glove) -> float:
+    """deg: the take's mean reading over its glove samples with finite counts; NaN when it has none."""
+    if any(s not in glove.sensors for s in sc.inputs):
+        return float("nan")
+    a = sc.predict_glove(glove)[0]
+    return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
+
+
+def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg: float = DRIFT_SCALE_DEG) -> float:
+    """deg: what the sensor's calibration reads in the static pose, over ``takes`` (names of pairs
+    [(name, GloveData, AngleTable)] whose hand is in the static pose) each take's mean reading over its glove
+    samples with finite counts (the markers not needed), averaged with the weight 1 / (1 + (m / scale_deg)^2), m
+    (deg) how far the warm-up drift model moved the take's reading: its reading on ``recorded`` (the same pairs'
+    counts as recorded, before `GloveDrift.refer`; None: every weight 1) against on ``pairs``. A static take early
+    in the warm-up leans on the drift model's referral, whose error the reading takes whole (on the simulator the
+    first static take's referred counts 7 counts off, 4 deg on a PIP sensor's steep low end). NaN when no take
+    holds the sensor's inputs."""
+    before = {n: g for n, g, _ in recorded or ()}
+    vals, weights = [], []
     for name, glove, _ in pairs:
-        if name not in takes or any(s not in glove.sensors for s in sc.inputs):
+        if name not in takes:
             continue
-        a = sc.predict_glove(glove)[0]
-        if np.isfinite(a).any():
-            means.append(float(np.nanmean(a)))
-    return float(np.mean(means)) if means else float("nan")
+        a = _take_reading(sc, glove)
+        if not np.isfinite(a):
+            continue
+        m = abs(a - _take_reading(sc, before[name])) if name in before else 0.0
+        vals.append(a)
+        weights.append(1.0 / (1.0 + (m / scale_deg) ** 2) if np.isfinite(m) else 1.0)
+    return float(np.average(vals, weights=weights)) if vals else float("nan")
 
 
 # The finger spread sensors keep their target's level under `pinned_to_zero`: in the static pose the fingers lie
@@ -454,18 +474,19 @@ ZERO_KEEPS_TARGET = ("index_middle", "middle_ring", "ring_little")
 
 
 def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
-                   keep: Sequence[str] = ZERO_KEEPS_TARGET) -> GloveCalibration:
+                   keep: Sequence[str] = ZERO_KEEPS_TARGET, recorded: Sequence | None = None) -> GloveCalibration:
     """The calibration with every sensor's curve moved so that it reads 0 in the static pose (every angle's
     zero by definition), at the counts the glove gave in ``takes`` (the static takes: `static_reading`),
     in place of the level its target gave it, which carries the target's zero error (the reference's zero
     averaged under the markers' skin drift; `docs/glove-calibration.md`, "The zero"). pairs: the pairs the
     calibration was fitted on (counts referred as they were); the fit RMS is against their targets again, the
-    CV score is the model choice's, unchanged. A sensor no static take holds, and those of ``keep``, keep
-    their curves."""
+    CV score is the model choice's, unchanged. recorded: the pairs' counts as recorded when ``pairs`` were referred
+    to the settled glove (`static_reading` weighs the static takes by how far that moved them). A sensor no static
+    take holds, and those of ``keep``, keep their curves."""
     takes = set(takes)
     out = {}
     for s, sc in cal.sensors.items():
-        c = static_reading(sc, pairs, takes) if s not in keep else float("nan")
+        c = static_reading(sc, pairs, takes, recorded) if s not in keep else float("nan")
         if not np.isfinite(c):
             out[s] = sc
             continue
