@@ -449,9 +449,9 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
     samples with finite counts (the markers not needed), averaged with the weight 1 / (1 + (m / scale_deg)^2), m
     (deg) how far the warm-up drift model moved the take's reading: its reading on ``recorded`` (the same pairs'
     counts as recorded, before `GloveDrift.refer`; None: every weight 1) against on ``pairs``. A static take early
-    in the warm-up leans on the drift model's referral, whose error the reading takes whole (on the simulator the
-    first static take's referred counts 7 counts off, 4 deg on a PIP sensor's steep low end). NaN when no take
-    holds the sensor's inputs."""
+    in the warm-up leans on the drift model's referral, whose error the reading takes whole (a drift the model did
+    not model it cannot weigh: `docs/benchmarks.md`, "The glove's zero from its own counts in the static pose").
+    NaN when no take holds the sensor's inputs."""
     before = {n: g for n, g, _ in recorded or ()}
     vals, weights = [], []
     for name, glove, _ in pairs:
