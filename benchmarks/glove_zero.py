@@ -15,11 +15,12 @@ sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first stati
 `static_end` alone).
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
-        [--levels nominal noisy] [--variants target static unweighted all first last] [--jobs 2]
+        [--levels nominal noisy] [--variants target static unweighted all first last settled] [--jobs 2]
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -31,7 +32,8 @@ from _common import map_levels, print_glove_table  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
-VARIANTS = ("target", "static", "unweighted", "all", "first", "last")
+VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled")
+DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
 
 
@@ -44,11 +46,23 @@ def _job(job) -> dict:
     truth = truth_tables(session)
     out = {"label": f"{seed}:{hand:g}", "sq": {}, "cpu_s": {}}
     pin = fit.pinned_to_zero
+
+    def settled(cal, pairs, takes, recorded=None, **kw):
+        """Per sensor: `static_end` alone where the two static takes' readings disagree by more than DISAGREE_DEG
+        (a warm-up the drift model left in the early take), else as the default."""
+        both, end = pin(cal, pairs, takes, recorded=recorded), pin(cal, pairs, ["static_end"], recorded=recorded)
+        pick = {}
+        for s, sc in cal.sensors.items():
+            r = [fit.static_reading(sc, pairs, {n}) for n in ("static", "static_end")]
+            pick[s] = end.sensors[s] if "static_end" in takes and abs(r[0] - r[1]) > DISAGREE_DEG else both.sensors[s]
+        return dataclasses.replace(both, sensors=pick)
+
     for v in variants:
         use = {"first": lambda n: n != "static_end", "last": lambda n: n == "static_end"}.get(v, lambda n: True)
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
-        fit.pinned_to_zero = lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v: pin(
-            cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded)
+        fit.pinned_to_zero = settled if v == "settled" else (
+            lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v: pin(
+                cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded))
         t0 = time.process_time()
         try:
             res = process_session(session, ProcessOptions(glove_zero="target" if v == "target" else "static"))
