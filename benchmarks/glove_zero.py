@@ -12,10 +12,11 @@ time of `process_session`. Variants: `target` (`glove_zero="target"`, as before:
 `static` (pinned at the static takes, `static` and the closing `static_end`, weighted by how far the drift model
 moved them: the default), and benchmark only: `unweighted` (the takes' plain mean), `all` (the finger spread
 sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first static take alone), `last` (at
-`static_end` alone).
+`static_end` alone), `weighted` (`glove_zero="weighted"`: each curve moved by a share of the pin's shift,
+weighed by the session's own uncertainties of the static takes' reading and of the reference zero, `fit.pin_weight`).
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
-        [--levels nominal noisy] [--variants target static unweighted all first last settled] [--jobs 2]
+        [--levels nominal noisy] [--variants target static unweighted all first last settled weighted] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ from _common import map_levels, print_glove_table  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
-VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled")
+VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted")
 DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
 
@@ -60,12 +61,12 @@ def _job(job) -> dict:
     for v in variants:
         use = {"first": lambda n: n != "static_end", "last": lambda n: n == "static_end"}.get(v, lambda n: True)
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
-        fit.pinned_to_zero = settled if v == "settled" else (
-            lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v: pin(
+        fit.pinned_to_zero = settled if v == "settled" else pin if v == "weighted" else (
+            lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v, **kw: pin(
                 cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded))
         t0 = time.process_time()
         try:
-            res = process_session(session, ProcessOptions(glove_zero="target" if v == "target" else "static"))
+            res = process_session(session, ProcessOptions(glove_zero=v if v in ("target", "weighted") else "static"))
         finally:
             fit.pinned_to_zero = pin
         out["cpu_s"][v] = time.process_time() - t0

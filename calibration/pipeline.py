@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING, Callable, Mapping
 import numpy as np
 
 from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GLOVE_COUPLING_SOURCES, GLOVE_ZERO_SOURCES,
-                                                GROUPS, REFERENCE, REFERENCE_BEST, STATIC, VALIDATION_METHODS)
+                                                GROUPS, REFERENCE, REFERENCE_BEST, STATIC, VALIDATION_METHODS,
+                                                WEIGHTED)
 from handcal.calibration.checks.validator import validated_line
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
@@ -44,7 +45,9 @@ class ProcessOptions:
     `glove_coupling`) or 'reference' (the session's coupling, fitted by `personalise` on the reference angles);
     glove_zero: 'static' (every sensor's curve but the finger spread sensors' moved to read 0 at the glove's counts in
     the static takes, the static pose being every angle's zero: `fit.pinned_to_zero`, docs/glove-calibration.md,
-    "The zero") or 'target' (the level the target angles give the curve, carrying their zero error)."""
+    "The zero"), 'target' (the level the target angles give the curve, carrying their zero error) or 'weighted'
+    (each curve moved by a share of the pin's shift, weighed by the uncertainties of the static takes' reading and
+    of the reference zero the session measures: `fit.pin_weight`)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
@@ -116,6 +119,14 @@ class ProcessResult:
 
 def _group_of(column: str) -> str:
     return "thumb" if column.startswith("thumb") else "fingers"
+
+
+def _target_zero_se(pers, calibrate_against) -> dict:
+    """{angle column: deg} the standard error of the reference zero (`reference.static_reference`'s '_zero_se')
+    of the columns whose digit group is calibrated against the reference ({} without a reference zero: joint
+    centres); the glove's zero weighs its target's level by it (`glove.fit.pinned_to_zero`)."""
+    se = (pers.reference_zero or {}).get("_zero_se", {})
+    return {c: float(np.rad2deg(v)) for c, v in se.items() if calibrate_against.get(_group_of(c), REFERENCE) == REFERENCE}
 
 
 def _target_table(ref, ik, calibrate_against, left_out=None, best=None):
@@ -474,8 +485,10 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         gcal = fit_glove(pairs, lag_s, progress=steps.stage(0.88, "fitting glove sensors (drift modelled)"),
                          cancel=cancel, broken=broken, target_drift=td)
     static_takes = [n for n in calib_trials if session.trial(n).kind == "static"]
-    if options.glove_zero == STATIC:     # the zero from the glove's static counts, not the target's (`pinned_to_zero`)
-        gcal = pinned_to_zero(gcal, pairs, static_takes, recorded=recorded)
+    # the zero from the glove's static counts, not the target's (`pinned_to_zero`); 'weighted': between the two
+    target_se = _target_zero_se(pers, against) if options.glove_zero == WEIGHTED else None
+    if options.glove_zero in (STATIC, WEIGHTED):
+        gcal = pinned_to_zero(gcal, pairs, static_takes, recorded=recorded, target_se=target_se)
     if drift.lines():
         warnings.warn("glove: " + " ".join(drift.lines()), topic="glove drift")
     skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
@@ -533,7 +546,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         other = {**against, "fingers": "ik" if against.get("fingers") == "reference" else "reference"}
         alt_pairs = [(n, g, _target_table(angles["reference"][n], angles["ik"].get(n), other)) for n, g, _ in pairs]
         alt = fit_glove(alt_pairs, lag_s, cancel=cancel, broken=broken, target_drift=td)
-        alt = pinned_to_zero(alt, alt_pairs, static_takes, recorded=recorded) if options.glove_zero == STATIC else alt
+        alt = pinned_to_zero(alt, alt_pairs, static_takes, recorded=recorded,
+                             target_se=_target_zero_se(pers, other) if options.glove_zero == WEIGHTED else None) \
+            if options.glove_zero in (STATIC, WEIGHTED) else alt
         alt_draft = build_calibration(**{**common, "glove_calibration": alt, "calibrated_against": other})
         alt_val = glove_validation(alt_draft, val_pairs)
         alt_dip = glove_dip_validation(alt_draft, val_pairs)

@@ -148,7 +148,11 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
     or spreads is a few degrees of PIP flexion (0-3 deg in the simulator), which the zero takes for the
     straight finger: with the static and the two extended takes alone the reference PIP read 1.0-1.1 deg low
     at rest; the resting takes dilute that and average more drift (`docs/error-budget.md`, "The PIP/DIP zero
-    traced")."""
+    traced").
+
+    '_zero_se': {column: rad} each averaged zero's standard error, the spread (sd) of the epochs' medians it
+    averages over sqrt(their number) (the thumb CMC's: of its epochs' metacarpal directions as CMC angles); NaN
+    with one epoch (what the glove's zero weighs the target's level by: `glove.fit.pinned_to_zero`)."""
     raw = _raw_of_takes([static_markers], personalised, modes)[0]
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
@@ -164,12 +168,26 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
                 epochs[col].append(float(np.median(v)))
     rest_raw = _raw_of_takes(rest, personalised, modes)
     mcp = _finger_rest_zero(ref, rest_raw)
-    for col, meds in _finger_rest_medians(ref, rest_raw).items():
+    rest_meds = _finger_rest_medians(ref, rest_raw)
+    for col, meds in rest_meds.items():
         if col in epochs:
             epochs[col] += meds
     for col, meds in epochs.items():
         ref[col] = float(np.mean(meds))
-    return ref | _thumb_rest_zero(ref, extended_raw, [m.rate_hz for m in extended]) | mcp
+    rates = [m.rate_hz for m in extended]
+    spread = dict(epochs)
+    spread.update({col: [ref[col]] + meds for col, meds in rest_meds.items() if col.endswith("_mcp_fe")})
+    thumb_meds, dirs = _thumb_rest_epochs(ref, extended_raw, rates)
+    spread.update(thumb_meds)
+    if len(dirs) > 1:           # each resting epoch's metacarpal direction as CMC angles from their mean
+        c, u0 = personalised.centres, normalise(np.mean(dirs, axis=0))
+        ab = np.stack(thumb_cmc_angles(np.asarray(dirs), u0, c.cmc, c.mcp["ring"]), 1)    # (epochs, 2)
+        ab -= np.stack(thumb_cmc_angles(u0[None], u0, c.cmc, c.mcp["ring"]), 1)
+        ab = np.angle(np.exp(1j * ab))
+        spread["thumb_cmc_fe"], spread["thumb_cmc_abad"] = list(ab[:, 0]), list(ab[:, 1])
+    ref["_zero_se"] = {col: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
+                       for col, v in spread.items()}
+    return ref | _thumb_rest_zero(ref, extended_raw, rates) | mcp
 
 
 THUMB_REST_STEP_S = 0.5        # a thumb epoch rests if its MCP and IP change little over this time (s):
@@ -201,6 +219,19 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
     its MCP and IP change within that time by no more than THUMB_REST_STEP_RATIO times their own
     frame-to-frame change (the take's jitter, whatever the level), or THUMB_REST_STEP_DEG (a noise-free
     reading), and their medians lie near the static's (a thumb held still but bent is no sample of the zero)."""
+    meds, dirs = _thumb_rest_epochs(ref, extended_raw, rates_hz)
+    out = {}
+    if len(meds.get("thumb_mcp_fe", ())) > 1:
+        out.update({c: float(np.mean(v)) for c, v in meds.items()})
+    if len(dirs) > 1:
+        out["_thumb_u0"] = normalise(np.mean(dirs, axis=0))
+    return out
+
+
+def _thumb_rest_epochs(ref: dict, extended_raw: list, rates_hz=None) -> tuple:
+    """The thumb's zero epochs (`_thumb_rest_zero`): ({'thumb_mcp_fe', 'thumb_ip_fe': [rad]} the static's medians
+    and those of the resting takes ({} when the static's are not finite), [(3,) unit] the static's metacarpal
+    direction and the resting takes' ([] when the static's is not finite))."""
     out = {}
     cols = ("thumb_mcp_fe", "thumb_ip_fe")
     rates = [60.0] * len(extended_raw) if rates_hz is None else rates_hz
@@ -215,8 +246,7 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
             if _changes_slowly(v, rate, lambda a, b: np.rad2deg(np.abs(a - b))) and \
                     (np.rad2deg(np.abs(med - meds[0])) <= THUMB_REST_NEAR_DEG).all():
                 meds.append(list(med))
-        if len(meds) > 1:
-            out.update(zip(cols, map(float, np.mean(meds, axis=0))))
+        out = {c: [float(m[k]) for m in meds] for k, c in enumerate(cols)}
     u0 = np.asarray(ref.get("_thumb_u0", np.full(3, np.nan)), float)
     if np.isfinite(u0).all():
         dirs = [u0]
@@ -230,9 +260,9 @@ def _thumb_rest_zero(ref: dict, extended_raw: list, rates_hz=None) -> dict:
             med = normalise(np.median(u[seen], axis=0))
             if _changes_slowly(u, rate, turn) and np.rad2deg(np.arccos(np.clip(med @ u0, -1, 1))) <= THUMB_REST_U_NEAR_DEG:
                 dirs.append(med)
-        if len(dirs) > 1:
-            out["_thumb_u0"] = normalise(np.mean(dirs, axis=0))
-    return out
+    else:
+        dirs = []
+    return out, dirs
 
 
 def _changes_slowly(x, rate_hz: float, change) -> bool:

@@ -435,12 +435,31 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
                                     if s in sensors})
 
 
-def _take_reading(sc: SensorCalibration, glove) -> float:
-    """deg: the take's mean reading over its glove samples with finite counts; NaN when it has none."""
+def _take_reading(sc: SensorCalibration, glove) -> tuple:
+    """(mean, sd) deg: the take's reading over its glove samples with finite counts; NaN when it has none."""
     if any(s not in glove.sensors for s in sc.inputs):
-        return float("nan")
+        return float("nan"), float("nan")
     a = sc.predict_glove(glove)[0]
-    return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
+    a = a[np.isfinite(a)]
+    return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
+
+
+def _static_takes(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg: float = DRIFT_SCALE_DEG) -> tuple:
+    """(readings, weights, sds) (takes,) each static take's mean reading (deg), its weight 1 / (1 + (m /
+    scale_deg)^2) and its within-take sd (deg), the takes without a finite reading left out (`static_reading`)."""
+    before = {n: g for n, g, _ in recorded or ()}
+    vals, weights, sds = [], [], []
+    for name, glove, _ in pairs:
+        if name not in takes:
+            continue
+        a, sd = _take_reading(sc, glove)
+        if not np.isfinite(a):
+            continue
+        m = abs(a - _take_reading(sc, before[name])[0]) if name in before else 0.0
+        vals.append(a)
+        sds.append(sd)
+        weights.append(1.0 / (1.0 + (m / scale_deg) ** 2) if np.isfinite(m) else 1.0)
+    return np.asarray(vals), np.asarray(weights), np.asarray(sds)
 
 
 def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg: float = DRIFT_SCALE_DEG) -> float:
@@ -452,18 +471,29 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
     in the warm-up leans on the drift model's referral, whose error the reading takes whole (a drift the model did
     not model it cannot weigh: `docs/benchmarks.md`, "The glove's zero from its own counts in the static pose").
     NaN when no take holds the sensor's inputs."""
-    before = {n: g for n, g, _ in recorded or ()}
-    vals, weights = [], []
-    for name, glove, _ in pairs:
-        if name not in takes:
-            continue
-        a = _take_reading(sc, glove)
-        if not np.isfinite(a):
-            continue
-        m = abs(a - _take_reading(sc, before[name])) if name in before else 0.0
-        vals.append(a)
-        weights.append(1.0 / (1.0 + (m / scale_deg) ** 2) if np.isfinite(m) else 1.0)
-    return float(np.average(vals, weights=weights)) if vals else float("nan")
+    vals, weights, _ = _static_takes(sc, pairs, takes, recorded, scale_deg)
+    return float(np.average(vals, weights=weights)) if vals.size else float("nan")
+
+
+# `pin_weight`: with one static take the pin's take-to-take error is not measured; it counts as this (deg), the
+# drift module's ABSORB_DEG (a move a calibration cannot absorb), not tuned
+ONE_TAKE_DEG = DRIFT_SCALE_DEG
+
+
+def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG) -> float:
+    """The share w in [0, 1] of the pin's shift a sensor's curve takes (`pinned_to_zero`): w = sT^2 / (sT^2 +
+    sP^2), sT (deg) the target level's standard error (its zero's, `reference.static_reference`'s '_zero_se'), sP
+    the pin's, both as the session measures them. readings, sds: (takes,) deg each static take's mean reading
+    and within-take sd; with two takes or more sP^2 = var(readings) / n + mean(sds^2) / n (two takes: half their
+    difference, squared, plus the glove's own noise as one sample per take); with one, sds^2 + one_take_deg^2.
+    1 (the pin whole) when sT is not finite or no take reads."""
+    r, sd = np.asarray(readings, float), np.asarray(sds, float)
+    if not np.isfinite(target_se_deg) or r.size == 0:
+        return 1.0
+    n = r.size
+    sp2 = float(np.var(r, ddof=1) / n + np.mean(sd ** 2) / n) if n > 1 else float(sd[0] ** 2 + one_take_deg ** 2)
+    st2 = float(target_se_deg) ** 2
+    return st2 / (st2 + sp2) if st2 + sp2 > 0 else 1.0
 
 
 # The finger spread sensors keep their target's level under `pinned_to_zero`: in the static pose the fingers lie
@@ -474,7 +504,8 @@ ZERO_KEEPS_TARGET = ("index_middle", "middle_ring", "ring_little")
 
 
 def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
-                   keep: Sequence[str] = ZERO_KEEPS_TARGET, recorded: Sequence | None = None) -> GloveCalibration:
+                   keep: Sequence[str] = ZERO_KEEPS_TARGET, recorded: Sequence | None = None,
+                   target_se: Mapping[str, float] | None = None) -> GloveCalibration:
     """The calibration with every sensor's curve moved so that it reads 0 in the static pose (every angle's
     zero by definition), at the counts the glove gave in ``takes`` (the static takes: `static_reading`),
     in place of the level its target gave it, which carries the target's zero error (the reference's zero
@@ -482,15 +513,21 @@ def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
     calibration was fitted on (counts referred as they were); the fit RMS is against their targets again, the
     CV score is the model choice's, unchanged. recorded: the pairs' counts as recorded when ``pairs`` were referred
     to the settled glove (`static_reading` weighs the static takes by how far that moved them). A sensor no static
-    take holds, and those of ``keep``, keep their curves."""
+    take holds, and those of ``keep``, keep their curves. target_se: {angle column: deg} the target level's
+    standard error (the reference zero's, `reference.static_reference`'s '_zero_se'); given, each curve moves by
+    w times the pin's shift, w = `pin_weight` (toward the target's level as the static takes disagree, toward the
+    pin as the target's zero epochs do); None, or a column it has no finite value for: the pin whole."""
     takes = set(takes)
     out = {}
     for s, sc in cal.sensors.items():
-        c = static_reading(sc, pairs, takes, recorded) if s not in keep else float("nan")
-        if not np.isfinite(c):
+        vals, weights, sds = _static_takes(sc, pairs, takes, recorded) if s not in keep else (np.empty(0),) * 3
+        if not vals.size:
             out[s] = sc
             continue
-        note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg"
+        w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")))
+        c = w * float(np.average(vals, weights=weights))
+        note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg" + \
+            (f" ({w:.2f} of the pin, weighed against the target's zero)" if w < 1.0 else "")
         model = sc.model.shifted(-c)
         model.notes_ = tuple(model.notes_) + (note,)
         use = [p for p in pairs if p[0] in set(sc.trials)]
