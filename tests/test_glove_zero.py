@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from handcal.calibration.glove.fit import fit_glove, pinned_to_zero, static_reading
+from handcal.calibration.glove.fit import ONE_TAKE_DEG, fit_glove, pin_weight, pinned_to_zero, static_reading
 from handcal.calibration.glove.models import CrossTalk, LogLinear, MonotoneSpline, model_from_dict
 from test_glove_synthetic import K_TRUE, eq10, make_table, make_trial
 
@@ -63,6 +63,55 @@ def test_kept_sensors_and_takes_without_the_sensor_keep_the_curve():
     assert kept.sensors["index_middle"] is cal.sensors["index_middle"]
     assert kept.sensors["index_near"] is not cal.sensors["index_near"]
     assert pinned_to_zero(cal, pairs, ["no such take"]).sensors == cal.sensors
+
+
+def test_pin_weight_known_answers():
+    # two static readings 4 deg apart, a target zero known to 0.5 deg: sP^2 = (4 / 2)^2, the target's level wins
+    assert pin_weight([0.0, 4.0], [0.0, 0.0], 0.5) == pytest.approx(0.25 / (0.25 + 4.0))
+    # agreeing readings, the glove's noise 0.1 deg per take, a noisy target zero (2 deg): the pin wins
+    assert pin_weight([1.0, 1.0], [0.1, 0.1], 2.0) == pytest.approx(4.0 / (4.0 + 0.01 / 2))
+    # one take: its spread plus ONE_TAKE_DEG; the target's error not measured: the pin whole
+    assert pin_weight([1.0], [0.5], 1.0) == pytest.approx(1.0 / (1.0 + 0.25 + ONE_TAKE_DEG ** 2))
+    assert pin_weight([0.0, 4.0], [0.0, 0.0], float("nan")) == 1.0
+
+
+def _with_static_end(pairs, seed, counts):
+    """pairs and a closing static take (every angle 0, the targets carrying OFFSET) whose counts are ``counts``
+    off the static pose's (a warm-up the drift model did not model: its reading disagrees with `static`'s)."""
+    from handcal.devices.glove import GloveData
+
+    rng = np.random.default_rng(seed)
+    glove, table = make_trial(rng, CURVES, lag_s=LAG, duration=6, angle_ranges={s: (0.0, 0.0) for s in CURVES})
+    glove = GloveData(time_s=glove.time_s, sensors=glove.sensors, raw=glove.raw + counts, source=glove.source)
+    shift = np.array([OFFSET[c] for c in table.columns])
+    return pairs + [("static_end", glove, make_table(table.time_s, table.columns, table.values + shift))]
+
+
+def test_weighted_pin_leans_on_the_target_where_the_static_takes_disagree():
+    pairs, truth = _session(22)
+    cal = fit_glove(pairs, LAG, sensors=SENSORS, candidates=("loglinear",))
+    both = _with_static_end(pairs, 5, counts=-300.0)
+    se = {a: 0.3 for a in SENSORS.values()}
+    weighted = pinned_to_zero(cal, both, ["static", "static_end"], keep=(), target_se=se)
+    for s, angle in SENSORS.items():
+        r = [static_reading(cal.sensors[s], both, {n}) for n in ("static", "static_end")]
+        assert abs(r[0] - r[1]) > 3.0                                  # the takes disagree
+        moved = static_reading(cal.sensors[s], both, {"static"}) - static_reading(weighted.sensors[s], both, {"static"})
+        full = static_reading(cal.sensors[s], both, {"static", "static_end"})
+        assert abs(moved) < 0.05 * abs(full)                          # a sliver of the pin's shift
+        assert _mean_error(weighted, truth, s) == pytest.approx(OFFSET[angle], abs=0.5)   # the target's level
+
+
+def test_weighted_pin_is_the_pin_where_the_static_takes_agree_and_the_target_zero_is_noisy():
+    pairs, truth = _session(23)
+    cal = fit_glove(pairs, LAG, sensors=SENSORS, candidates=("loglinear",))
+    both = _with_static_end(pairs, 6, counts=0.0)
+    weighted = pinned_to_zero(cal, both, ["static", "static_end"], keep=(),
+                              target_se={a: 3.0 for a in SENSORS.values()})
+    for s in SENSORS:
+        assert _mean_error(weighted, truth, s) == pytest.approx(0.0, abs=0.4)       # the glove's own zero
+        assert abs(static_reading(weighted.sensors[s], both, {"static", "static_end"})) < 0.1
+        assert "of the pin" in weighted.sensors[s].model.notes_[-1]
 
 
 @pytest.mark.parametrize("model", ["loglinear", "spline", "crosstalk"])

@@ -208,6 +208,9 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     for f in FINGERS:
         for col in (f"{f}_pip_fe", f"{f}_dip_fe"):
             assert both[col] == pytest.approx(0.5 * (alone[col] + np.nanmedian(r[col])), abs=1e-9)
+            # the zero's standard error over two epochs: half their difference; one epoch: not measured
+            assert both["_zero_se"][col] == pytest.approx(0.5 * abs(alone[col] - np.nanmedian(r[col])), abs=1e-9)
+            assert np.isnan(alone["_zero_se"][col])
         assert both[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]
     from handcal.devices.markers import MarkerData
 
