@@ -13,10 +13,12 @@ time of `process_session`. Variants: `target` (`glove_zero="target"`, as before:
 moved them: the default), and benchmark only: `unweighted` (the takes' plain mean), `all` (the finger spread
 sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first static take alone), `last` (at
 `static_end` alone), `weighted` (`glove_zero="weighted"`: each curve moved by a share of the pin's shift,
-weighed by the session's own uncertainties of the static takes' reading and of the reference zero, `fit.pin_weight`).
+weighed by the session's own uncertainties of the static takes' reading and of the reference zero, `fit.pin_weight`),
+`weighted_nofloor` (as `weighted`, the pin's error its static takes' disagreement alone, without the floor for the
+glove's noise).
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
-        [--levels nominal noisy] [--variants target static unweighted all first last settled weighted] [--jobs 2]
+        [--levels nominal noisy] [--variants target static unweighted all first last settled weighted weighted_nofloor] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ from _common import map_levels, print_glove_table  # noqa: E402
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
-VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted")
+VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted", "weighted_nofloor")
 DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
 
@@ -46,7 +48,7 @@ def _job(job) -> dict:
     session = simulate(seed, hand, level, 0.0, Path(work))
     truth = truth_tables(session)
     out = {"label": f"{seed}:{hand:g}", "sq": {}, "cpu_s": {}}
-    pin = fit.pinned_to_zero
+    pin, weigh = fit.pinned_to_zero, fit.pin_weight
 
     def settled(cal, pairs, takes, recorded=None, **kw):
         """Per sensor: `static_end` alone where the two static takes' readings disagree by more than DISAGREE_DEG
@@ -61,14 +63,16 @@ def _job(job) -> dict:
     for v in variants:
         use = {"first": lambda n: n != "static_end", "last": lambda n: n == "static_end"}.get(v, lambda n: True)
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
-        fit.pinned_to_zero = settled if v == "settled" else pin if v == "weighted" else (
+        if v == "weighted_nofloor":      # the pin's error its takes' disagreement alone, no floor for the noise
+            fit.pin_weight = lambda r, sds, se, weigh=weigh, **kw: weigh(r, np.zeros_like(sds), se, **kw)
+        fit.pinned_to_zero = settled if v == "settled" else pin if v.startswith("weighted") else (
             lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v, **kw: pin(
                 cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded))
         t0 = time.process_time()
         try:
-            res = process_session(session, ProcessOptions(glove_zero=v if v in ("target", "weighted") else "static"))
+            res = process_session(session, ProcessOptions(glove_zero="weighted" if v.startswith("weighted") else v if v == "target" else "static"))
         finally:
-            fit.pinned_to_zero = pin
+            fit.pinned_to_zero, fit.pin_weight = pin, weigh
         out["cpu_s"][v] = time.process_time() - t0
         out["sq"][v] = {c: (float(np.sum(d * d)), int(d.size)) for c, d in
                         glove_errors(session, res.calibration, truth).items()}
