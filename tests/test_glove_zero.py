@@ -157,3 +157,17 @@ def test_a_static_take_the_drift_model_moved_counts_less():
         want = (w * one["static"] + one["static_end"]) / (w + 1.0)
         assert static_reading(sc, referred, takes, recorded) == pytest.approx(want, abs=1e-9), s
         assert static_reading(sc, referred, takes) == pytest.approx(0.5 * (one["static"] + one["static_end"])), s
+
+
+def test_target_zero_se_is_the_reference_zero_s_in_degrees_for_the_groups_calibrated_against_it():
+    from types import SimpleNamespace
+
+    from handcal.calibration.pipeline import ProcessOptions, _target_zero_se
+
+    pers = SimpleNamespace(reference_zero={"index_pip_fe": 0.1, "_zero_se": {"index_pip_fe": np.deg2rad(0.7),
+                                                                            "thumb_ip_fe": np.deg2rad(1.2)}})
+    assert _target_zero_se(pers, {"fingers": "reference", "thumb": "reference"}) == pytest.approx(
+        {"index_pip_fe": 0.7, "thumb_ip_fe": 1.2})
+    assert _target_zero_se(pers, {"fingers": "reference", "thumb": "ik"}) == pytest.approx({"index_pip_fe": 0.7})
+    assert _target_zero_se(SimpleNamespace(reference_zero=None), {}) == {}      # joint centres: no reference zero
+    assert ProcessOptions(glove_zero="weighted").glove_zero == "weighted"
