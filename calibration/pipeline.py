@@ -43,11 +43,11 @@ class ProcessOptions:
     glove_coupling: the angles the glove's DIP-PIP coupling (`dip_coupling`, the glove's DIP from its PIP) is
     fitted on: 'reference+best' (per sample the mean of the reference and the best angles of the coupling's takes,
     `glove_coupling`) or 'reference' (the session's coupling, fitted by `personalise` on the reference angles);
-    glove_zero: 'static' (every sensor's curve but the finger spread sensors' moved to read 0 at the glove's counts in
-    the static takes, the static pose being every angle's zero: `fit.pinned_to_zero`, docs/glove-calibration.md,
-    "The zero"), 'target' (the level the target angles give the curve, carrying their zero error) or 'weighted'
-    (each curve moved by a share of the pin's shift, weighed by the uncertainties of the static takes' reading and
-    of the reference zero the session measures: `fit.pin_weight`)."""
+    glove_zero: 'weighted' (each curve moved by a share of the pin's shift, weighed by the uncertainties of the static
+    takes' reading and of the reference zero the session measures: `fit.pin_weight`), 'static' (every sensor's curve
+    but the finger spread sensors' moved to read 0 at the glove's counts in the static takes, the static pose being
+    every angle's zero: `fit.pinned_to_zero`, docs/glove-calibration.md, "The zero") or 'target' (the level the
+    target angles give the curve, carrying their zero error)."""
 
     calibrate_against: Mapping[str, str] = field(
         default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))

@@ -195,7 +195,7 @@ def test_the_glove_dip_coupling_is_refitted_on_the_mean_of_the_reference_and_bes
 
 
 def test_the_glove_zero_is_the_glove_s_reading_in_the_static_takes(session):
-    """By default (`glove_zero='static'`) every sensor's curve but the finger spread sensors' reads 0 on the
+    """With `glove_zero='static'` every sensor's curve but the finger spread sensors' reads 0 on the
     glove's counts in the static takes, as `apply` reads them (the drift not modelled: `apply` reads a file as
     recorded, the fit the counts referred to the settled glove); `glove_zero='target'` leaves the level its target
     gave it, and the two curves differ by a constant only."""
@@ -204,7 +204,7 @@ def test_the_glove_zero_is_the_glove_s_reading_in_the_static_takes(session):
     from handcal.core.errors import InputError
     from handcal.devices.files.session_io import load_session, load_trial_glove
 
-    pinned = process_session(session, ProcessOptions(model_drift=False)).calibration
+    pinned = process_session(session, ProcessOptions(model_drift=False, glove_zero="static")).calibration
     plain = process_session(session, ProcessOptions(model_drift=False, glove_zero="target")).calibration
     s = load_session(session)
     static = [t for t in s.trials if t.kind == "static" and t.glove]

@@ -81,10 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default; the mean of the reference and best angles of the coupling's takes) or reference "
                          "(the session's coupling as the centres' fit measured it)")
     pr.add_argument("--glove-zero", choices=GLOVE_ZERO_SOURCES, default=GLOVE_ZERO_SOURCES[0],
-                    help="where each sensor's curve takes its zero from: static (default; it reads 0 at the glove's "
-                         "counts in the static takes, the finger spread sensors excepted), target (the level the "
-                         "target angles give it, carrying their zero error) or weighted (a share of the static "
-                         "pin, weighed by how much the static takes disagree against the reference zero's error)")
+                    help="where each sensor's curve takes its zero from: weighted (default; a share of the static "
+                         "pin, weighed by how much the static takes disagree against the reference zero's error), "
+                         "static (it reads 0 at the glove's counts in the static takes, the finger spread sensors "
+                         "excepted) or target (the level the target angles give it, carrying their zero error)")
     _session_options(pr)
 
     lb = sub.add_parser("labels", help="a marker file's labels, rate, frames and gaps, and a suggested label map")

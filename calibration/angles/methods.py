@@ -25,10 +25,10 @@ CALIBRATION_TARGETS = CALIBRATION_METHODS + (REFERENCE_BEST,)   # what `process 
 VALIDATION_METHODS = (BEST, REFERENCE)     # what `process` validates the glove against (the verdict's first)
 GLOVE_COUPLING_SOURCES = (REFERENCE_BEST, REFERENCE)   # what the glove's DIP coupling is fitted on (default first)
 STATIC, TARGET, WEIGHTED = "static", "target", "weighted"
-# where the glove sensors' curves take their zero from (default first): the glove's counts in the static takes
-# (`glove.fit.pinned_to_zero`), the level their target angles give them, or between the two by the uncertainties
-# the session measures of each (`glove.fit.pin_weight`)
-GLOVE_ZERO_SOURCES = (STATIC, TARGET, WEIGHTED)
+# where the glove sensors' curves take their zero from (default first): between the glove's counts in the static
+# takes and the level their target angles give them, by the uncertainties the session measures of each
+# (`glove.fit.pin_weight`); the static takes' counts alone (`glove.fit.pinned_to_zero`); the target's level alone
+GLOVE_ZERO_SOURCES = (WEIGHTED, STATIC, TARGET)
 ANGLE_METHODS = (REFERENCE, IK, BEST, LIVE)   # what `handcal angles --method` computes
 MARKER_SETS = (REFERENCE, IK)              # the full and the reduced marker set
 GROUPS = ("fingers", "thumb")              # the digit groups each calibrated against one method
