@@ -132,3 +132,51 @@ def print_glove_table(cols, names, rms, extra_groups=()) -> None:
         print(f"| {c} | " + " | ".join(f"{rms(v, [c]):.2f}" for v in names) + " |")
     for g, cs in (("glove fingers", fingers), ("glove thumb", thumb), *extra_groups):
         print(f"| **{g}** | " + " | ".join(f"**{rms(v, cs):.2f}**" for v in names) + " |")
+
+
+def squared_errors(errors: dict) -> dict:
+    """{column: (sum of squared errors deg^2, count)} of {column: errors (n,) deg}: what `pooled_rms` pools."""
+    return {c: (float(np.sum(d * d)), int(d.size)) for c, d in errors.items()}
+
+
+def pooled_rms(rows, variant, cols) -> float:
+    """deg: the RMS over `rows` (each {'sq': {variant: squared_errors(...)}}) of the columns `cols`; NaN: none."""
+    s = sum(r["sq"][variant][c][0] for r in rows for c in cols if c in r["sq"][variant])
+    n = sum(r["sq"][variant][c][1] for r in rows for c in cols if c in r["sq"][variant])
+    return float(np.sqrt(s / n)) if n else float("nan")
+
+
+def glove_parser(doc: str, default_subjects):
+    """An argparse parser described by `doc`'s first line, with the glove benchmarks' --subjects, --levels, --jobs."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--subjects", nargs="+", default=list(default_subjects), metavar="SEED:HAND_MM")
+    ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=["nominal", "noisy"])
+    ap.add_argument("--jobs", type=int, default=2)
+    return ap
+
+
+def print_run_header(subjects) -> float:
+    """Print the run's date, load average and subjects (the first line of a glove benchmark's output); returns
+    `time.perf_counter()` for the run's time."""
+    import os
+
+    print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.1f}; subjects {' '.join(subjects)}")
+    return time.perf_counter()
+
+
+def print_per_subject(rows, variants, fingers) -> None:
+    """Each subject's glove fingers per variant, and each variant's mean `process_session` CPU time (rows as
+    `pooled_rms` reads them, each with 'label' and 'cpu_s': {variant: s})."""
+    print("\nper subject, glove fingers: " + ", ".join(
+        f"{r['label']} " + " / ".join(f"{pooled_rms([r], v, fingers):.2f}" for v in variants) for r in rows))
+    print("process_session CPU s, mean: " + " / ".join(
+        f"{np.mean([r['cpu_s'][v] for r in rows]):.1f}" for v in variants))
+
+
+def print_run_footer(t0: float) -> None:
+    """The run's time since `t0` (`print_run_header`'s) and the load average at its end."""
+    import os
+
+    print(f"\n# {time.perf_counter() - t0:.0f} s; load average {os.getloadavg()[0]:.1f}")

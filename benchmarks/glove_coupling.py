@@ -12,15 +12,14 @@ against the simulator's truth per column, pooled, per subject, and the CPU time 
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import map_levels, print_glove_table  # noqa: E402
+from _common import (map_levels, pooled_rms, print_glove_table, print_per_subject, print_run_footer,  # noqa: E402
+                     print_run_header, squared_errors, glove_parser)
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
@@ -38,39 +37,23 @@ def _job(job) -> dict:
         t0 = time.process_time()
         res = process_session(session, ProcessOptions(glove_coupling=v))
         out["cpu_s"][v] = time.process_time() - t0
-        out["sq"][v] = {c: (float(np.sum(d * d)), int(d.size)) for c, d in
-                        glove_errors(session, res.calibration, truth).items()}
+        out["sq"][v] = squared_errors(glove_errors(session, res.calibration, truth))
     return out
 
 
-def _rms(rows, variant, cols) -> float:
-    s = sum(r["sq"][variant][c][0] for r in rows for c in cols if c in r["sq"][variant])
-    n = sum(r["sq"][variant][c][1] for r in rows for c in cols if c in r["sq"][variant])
-    return float(np.sqrt(s / n)) if n else float("nan")
-
-
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), metavar="SEED:HAND_MM")
-    ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=["nominal", "noisy"])
-    ap.add_argument("--jobs", type=int, default=2)
+    ap = glove_parser(__doc__, DEFAULT_SUBJECTS)
     args = ap.parse_args(argv)
-    import os
 
-    t0 = time.perf_counter()
-    print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.1f}; "
-          f"subjects {' '.join(args.subjects)}")
+    t0 = print_run_header(args.subjects)
     res = map_levels(_job, args.levels, args.subjects, (), args.jobs, "glove_coupling_")
     for level, rows in res.items():
         cols = list(rows[0]["sq"][VARIANTS[0]])
         fingers = [c for c in cols if not c.startswith("thumb")]
         print(f"\n## {level}: glove RMS against the truth (deg), pooled over {len(rows)} subjects\n")
-        print_glove_table(cols, VARIANTS, lambda v, cs, rows=rows: _rms(rows, v, cs))
-        print("\nper subject, glove fingers: " + ", ".join(
-            f"{r['label']} " + " / ".join(f"{_rms([r], v, fingers):.2f}" for v in VARIANTS) for r in rows))
-        print("process_session CPU s, mean: " + " / ".join(
-            f"{np.mean([r['cpu_s'][v] for r in rows]):.1f}" for v in VARIANTS))
-    print(f"\n# {time.perf_counter() - t0:.0f} s; load average {os.getloadavg()[0]:.1f}")
+        print_glove_table(cols, VARIANTS, lambda v, cs, rows=rows: pooled_rms(rows, v, cs))
+        print_per_subject(rows, VARIANTS, fingers)
+    print_run_footer(t0)
     return 0
 
 

@@ -22,7 +22,6 @@ glove's noise).
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
@@ -31,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import map_levels, print_glove_table  # noqa: E402
+from _common import (map_levels, pooled_rms, print_glove_table, print_per_subject, print_run_footer,  # noqa: E402
+                     print_run_header, squared_errors, glove_parser)
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
@@ -74,45 +74,29 @@ def _job(job) -> dict:
         finally:
             fit.pinned_to_zero, fit.pin_weight = pin, weigh
         out["cpu_s"][v] = time.process_time() - t0
-        out["sq"][v] = {c: (float(np.sum(d * d)), int(d.size)) for c, d in
-                        glove_errors(session, res.calibration, truth).items()}
+        out["sq"][v] = squared_errors(glove_errors(session, res.calibration, truth))
     return out
 
 
-def _rms(rows, variant, cols) -> float:
-    s = sum(r["sq"][variant][c][0] for r in rows for c in cols if c in r["sq"][variant])
-    n = sum(r["sq"][variant][c][1] for r in rows for c in cols if c in r["sq"][variant])
-    return float(np.sqrt(s / n)) if n else float("nan")
-
-
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), metavar="SEED:HAND_MM")
-    ap.add_argument("--levels", nargs="+", default=["nominal", "noisy"], choices=["nominal", "noisy"])
+    ap = glove_parser(__doc__, DEFAULT_SUBJECTS)
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS[:2]), choices=VARIANTS)
-    ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args(argv)
-    import os
 
     variants = tuple(dict.fromkeys(["target", *args.variants]))
-    t0 = time.perf_counter()
-    print(f"# {time.strftime('%Y-%m-%d %H:%M')} load average {os.getloadavg()[0]:.1f}; "
-          f"subjects {' '.join(args.subjects)}")
+    t0 = print_run_header(args.subjects)
     res = map_levels(_job, args.levels, args.subjects, (variants,), args.jobs, "glove_zero_")
     for level, rows in res.items():
         cols = list(rows[0]["sq"][variants[0]])
         fingers = [c for c in cols if not c.startswith("thumb")]
         print(f"\n## {level}: glove RMS against the truth (deg), pooled over {len(rows)} subjects\n")
-        print_glove_table(cols, variants, lambda v, cs, rows=rows: _rms(rows, v, cs))
+        print_glove_table(cols, variants, lambda v, cs, rows=rows: pooled_rms(rows, v, cs))
         for v in variants[1:]:
-            worse = [f"{c} {_rms(rows, 'target', [c]):.2f} -> {_rms(rows, v, [c]):.2f}" for c in cols
-                     if _rms(rows, v, [c]) > _rms(rows, "target", [c]) + WORSE_DEG]
+            worse = [f"{c} {pooled_rms(rows, 'target', [c]):.2f} -> {pooled_rms(rows, v, [c]):.2f}" for c in cols
+                     if pooled_rms(rows, v, [c]) > pooled_rms(rows, "target", [c]) + WORSE_DEG]
             print(f"\n{v}: columns worse than target by more than {WORSE_DEG} deg: {', '.join(worse) or 'none'}")
-        print("\nper subject, glove fingers: " + ", ".join(
-            f"{r['label']} " + " / ".join(f"{_rms([r], v, fingers):.2f}" for v in variants) for r in rows))
-        print("process_session CPU s, mean: " + " / ".join(
-            f"{np.mean([r['cpu_s'][v] for r in rows]):.1f}" for v in variants))
-    print(f"\n# {time.perf_counter() - t0:.0f} s; load average {os.getloadavg()[0]:.1f}")
+        print_per_subject(rows, variants, fingers)
+    print_run_footer(t0)
     return 0
 
 
