@@ -72,7 +72,10 @@ def test_the_issue_scenario_before_the_acceptance_is_known(results):
     r = results["undeclared"]
     assert "ring_far" in r.calibration["sensors"] and r.calibration["skipped_sensors"] == {}
     v = review_verdict(r)
-    assert v.sensor("ring_far").colour != "green" and v.left_out == ()
+    flat = v.sensor("ring_far")
+    # red whatever its validation figures (its neighbours' terms and a right zero gave it 5.1 deg, under the paper's 5)
+    assert flat.colour == "red" and v.left_out == ()
+    assert any("never moved" in why and "broken at the glove check" in why for why in flat.reasons), flat.reasons
     assert any("ring_far" in n.message and "never moved" in n.message for n in r.warnings)
 
 

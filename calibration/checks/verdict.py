@@ -17,7 +17,8 @@ calibration file carries it):
   beyond it by more than EXTRAPOLATED_RANGE of the range's width), a non-monotonic fit (the curve turns back
   by more than HOOK_DEG over the raw range the calibration and the validation used), or no validation take
   (accuracy unknown);
-- red: RMS > AMBER_RMS_DEG, or the sensor could not be calibrated.
+- red: RMS > AMBER_RMS_DEG, the sensor could not be calibrated, or its counts never moved in the calibration takes
+  (a raw range under `plausibility.STILL_COUNTS`: its reading is its curve's constant and its neighbours' terms).
 A glove whose readings moved as it warmed (the calibration's `glove_drift`, `handcal.calibration.glove.drift`) adds
 its lines to the summary; a sensor that moved more than the calibration can absorb is amber at least.
 Why these numbers: see docs/wizard.md, "Review verdict".
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handcal.calibration.checks.plausibility import STILL_COUNTS
 from handcal.calibration.checks.validator import validated_against
 from handcal.calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, join_names, movement_name, sensor_name
 from handcal.core.errors import InputError
@@ -217,14 +219,19 @@ def _judge(rms, mean, n, share, by, width, hook, validated):
     reasons = []
     colour = "green"
     bump = lambda c: max(colour, c, key=COLOURS.index)
+    if width < STILL_COUNTS:
+        # its reading is its curve's constant and its neighbours' terms: a fit's figures cannot make it good
+        colour = "red"
+        reasons.append(f"its counts never moved in the calibration takes ({width:.0f} counts): it measures nothing; "
+                       "check it, or accept it as broken at the glove check")
     if not validated:
-        colour = "amber"
+        colour = bump("amber")
         reasons.append("no validation take: its accuracy is not known")
     elif rms > AMBER_RMS_DEG:
         colour = "red"
         reasons.append(f"validation error {rms:.1f}° RMS, beyond {AMBER_RMS_DEG:g}°")
     elif rms > GREEN_RMS_DEG:
-        colour = "amber"
+        colour = bump("amber")
         reasons.append(f"validation error {rms:.1f}° RMS, beyond the paper's ±{GREEN_RMS_DEG:g}°")
     if validated and abs(mean) > MAX_BIAS_DEG:
         colour = bump("amber")
