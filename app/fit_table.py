@@ -199,13 +199,16 @@ def fit_tab_titles(tabs: QtWidgets.QTabWidget, titles: list) -> None:
 
 
 SUMMARY_HINT = "The tables are in the tabs before this one."
+PRINTED_PLACE = "the validation table above"        # `validator.validated_line`'s words, printed under the table
 
 
 def summary_notes(result) -> str:
     """The result's summary text (what `handcal process` prints) less the tables the tabs show, each as
     `render_text` printed it: what the verdict judges against, the lag, the takes' offsets, what was skipped;
-    then SUMMARY_HINT. A table not found in the text (an older result's) leaves the text as it is."""
+    then SUMMARY_HINT; where the printed text points at the validation table "above", it names its tab. A table
+    not found in the text (an older result's) leaves the text as it is."""
     from handcal.calibration.checks.validation import Table, render_text
+    from handcal.calibration.checks.verdict import TABS
 
     text = result.summary_text
     for t in result.tables.values():
@@ -213,6 +216,7 @@ def summary_notes(result) -> str:
                                   tuple(tuple(str(c) for c in r) for r in t.get("rows", ()))))
         text = text.replace(block + "\n", "", 1)
     rest = "\n".join(line.rstrip() for line in text.strip().splitlines())
+    rest = rest.replace(PRINTED_PLACE, f"the {TABS['validators'].split(':')[0]} tab")   # here a tab before this one
     return f"{rest}\n\n{SUMMARY_HINT}" if rest else SUMMARY_HINT
 
 

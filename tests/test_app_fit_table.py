@@ -107,5 +107,6 @@ def test_the_summary_tab_keeps_what_the_tables_do_not_say(processed):
 
     notes = summary_notes(processed)
     rest = processed.summary_text.splitlines()[-2:]          # the validator's line and the lag, as printed
-    assert notes.splitlines()[:2] == rest, notes
+    assert "the validation table above" in rest[0]
+    assert notes.splitlines()[:2] == [rest[0].replace("the validation table above", "the Validation tab"), rest[1]]
     assert "Table 2" not in notes and "DIP-PIP coupling" not in notes and notes.endswith(SUMMARY_HINT)
