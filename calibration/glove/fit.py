@@ -530,7 +530,8 @@ def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
             (f" ({w:.2f} of the pin, weighed against the target's zero)" if w < 1.0 else "")
         model = sc.model.shifted(-c)
         model.notes_ = tuple(model.notes_) + (note,)
-        use = [p for p in pairs if p[0] in set(sc.trials)]
+        trials = set(sc.trials)
+        use = [p for p in pairs if p[0] in trials]
         X, y, _, _ = paired_samples(use, s, sc.angle, cal.lag_s, sc.inputs)
         pred = model.predict(X if len(sc.inputs) > 1 else X[:, 0])[0]
         out[s] = replace(sc, model=model, fit_rms_deg=_wrms(pred - y, lingering_weights(y)),
