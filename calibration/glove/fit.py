@@ -462,6 +462,11 @@ def _static_takes(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg:
     return np.asarray(vals), np.asarray(weights), np.asarray(sds)
 
 
+def _weighted_reading(vals, weights) -> float:
+    """deg: the static takes' readings (takes,) averaged with their weights (`_static_takes`); NaN for none."""
+    return float(np.average(vals, weights=weights)) if vals.size else float("nan")
+
+
 def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg: float = DRIFT_SCALE_DEG) -> float:
     """deg: what the sensor's calibration reads in the static pose, over ``takes`` (names of pairs
     [(name, GloveData, AngleTable)] whose hand is in the static pose) each take's mean reading over its glove
@@ -472,7 +477,7 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
     not model it cannot weigh: `docs/benchmarks.md`, "The glove's zero from its own counts in the static pose").
     NaN when no take holds the sensor's inputs."""
     vals, weights, _ = _static_takes(sc, pairs, takes, recorded, scale_deg)
-    return float(np.average(vals, weights=weights)) if vals.size else float("nan")
+    return _weighted_reading(vals, weights)
 
 
 # `pin_weight`: with one static take the pin's take-to-take error is not measured; it counts as this (deg), the
@@ -525,7 +530,7 @@ def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
             out[s] = sc
             continue
         w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")))
-        c = w * float(np.average(vals, weights=weights))
+        c = w * _weighted_reading(vals, weights)
         note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg" + \
             (f" ({w:.2f} of the pin, weighed against the target's zero)" if w < 1.0 else "")
         model = sc.model.shifted(-c)
