@@ -30,7 +30,7 @@ def _with(result, sensor, **changes):
     plots = {k: dict(v) for k, v in result.sensor_plots.items()}
     by = dict(result.validation)
     for key, value in changes.items():
-        if key in ("valid_raw", "curve_angle"):
+        if key in ("valid_raw", "curve_angle", "calib_raw"):
             plots[sensor][key] = value
         elif key == "validation":       # the file's (reference) and every validator's figures alike
             if value is None:
@@ -153,3 +153,22 @@ def test_unvalidated_and_skipped_sensors(result):
     s = review_verdict(r).sensor("ring_little")
     assert s.colour == "red" and s.reasons == ("not calibrated: no sample where its angle moved",)
     assert review_verdict(r).redo.sensor == "ring_little" and review_verdict(r).redo.kind == "abad"
+
+
+def test_a_flat_sensor_with_one_spike_never_moved_and_an_honest_one_still_did(result):
+    # 2000 counts +- one quantisation step over the calibration takes, one sample of a glitch at 2300: the fit's
+    # min-max raw range is 300 counts wide, the counts' 1-99 % span (`plausibility.moved_span`) under 8
+    good = {"mean_deg": 0.0, "sd_deg": 2.0, "rms_deg": 2.0, "n": 1000}
+    flat = 2000.0 + np.tile([0.0, 1.0, -1.0, 0.0], 500)
+    flat[700] = 2300.0
+    r = _with(result, "ring_far", calib_raw=flat, raw_range=[1999.0, 2300.0], valid_raw=np.array([]),
+              curve_angle=np.linspace(0, 90, 50), validation=good)
+    s = review_verdict(r).sensor("ring_far")
+    assert s.colour == "red" and any("never moved" in why for why in s.reasons), s.reasons
+    assert s.calibrated_range == (1999.0, 2300.0)         # the curve's range is still the fit's
+    # a sensor that moved, with the same spike: judged by its figures, as without it
+    moving = np.concatenate([np.linspace(1500.0, 2100.0, 1999), [2300.0]])
+    r = _with(result, "ring_far", calib_raw=moving, raw_range=[1500.0, 2300.0], valid_raw=np.array([]),
+              curve_angle=np.linspace(0, 90, 50), validation=good)
+    s = review_verdict(r).sensor("ring_far")
+    assert s.colour == "green" and s.reasons == (), s.reasons

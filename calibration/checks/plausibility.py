@@ -335,8 +335,24 @@ def take_durations(session, trials: dict, warnings=None) -> None:
 
 # ---- glove
 GLOVE_LIMITS = (0.0, 4095.0)   # 12-bit counts (docs/glove-5dt.md)
-STILL_COUNTS = 8.0             # a sensor whose 1-99 % range is below this never moved
+# a sensor whose counts' `moved_span` (1-99 %) over the calibration takes is narrower than this never moved: a
+# step or two of the A/D's usable resolution (`glove_check.DEAD_RANGE_COUNTS` is 12 on a live check); the warning
+# below and the verdict's red (`verdict._judge`) read it alike
+STILL_COUNTS = 8.0
 AT_LIMIT_SHARE = 0.05
+MOVED_PERCENTILES = (1.0, 99.0)
+
+
+def moved_span(counts) -> tuple[float, float]:
+    """(lo, hi) counts: how far a sensor's counts moved, the MOVED_PERCENTILES of its finite counts (any
+    shape), so that a spike or a few glitched samples do not make a flat sensor look moved as min-max would;
+    (nan, nan) when none is finite."""
+    x = np.asarray(counts, float).ravel()
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return float("nan"), float("nan")
+    lo, hi = np.percentile(x, MOVED_PERCENTILES)
+    return float(lo), float(hi)
 
 
 def glove_checks(gloves: dict, warnings=None, limits=GLOVE_LIMITS, skip=()) -> None:
@@ -352,7 +368,7 @@ def glove_checks(gloves: dict, warnings=None, limits=GLOVE_LIMITS, skip=()) -> N
         x = x[np.isfinite(x)]
         if x.size < 10:
             continue
-        lo, hi = np.percentile(x, [1, 99])
+        lo, hi = moved_span(x)
         if hi - lo < STILL_COUNTS:
             w.warn(f"glove sensor {s}: never moved in {', '.join(gloves)} (raw {lo:.0f}-{hi:.0f}): is it "
                    "connected, and did that joint move?", topic="glove")

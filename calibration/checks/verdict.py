@@ -18,7 +18,8 @@ calibration file carries it):
   by more than HOOK_DEG over the raw range the calibration and the validation used), or no validation take
   (accuracy unknown);
 - red: RMS > AMBER_RMS_DEG, the sensor could not be calibrated, or its counts never moved in the calibration takes
-  (a raw range under `plausibility.STILL_COUNTS`: its reading is its curve's constant and its neighbours' terms).
+  (their 1-99 % span, `plausibility.moved_span`, under `plausibility.STILL_COUNTS`, as the run's "never moved"
+  warning: its reading is its curve's constant and its neighbours' terms; a spike does not make it move).
 A glove whose readings moved as it warmed (the calibration's `glove_drift`, `handcal.calibration.glove.drift`) adds
 its lines to the summary; a sensor that moved more than the calibration can absorb is amber at least.
 Why these numbers: see docs/wizard.md, "Review verdict".
@@ -29,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handcal.calibration.checks.plausibility import STILL_COUNTS
+from handcal.calibration.checks.plausibility import STILL_COUNTS, moved_span
 from handcal.calibration.checks.validator import validated_against
 from handcal.calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, join_names, movement_name, sensor_name
 from handcal.core.errors import InputError
@@ -215,14 +216,22 @@ def _own_curve(entry, raw_range, n: int = 400):
         return None
 
 
-def _judge(rms, mean, n, share, by, width, hook, validated):
+def _moved_counts(plot, raw_range) -> float:
+    """counts: how far the sensor's counts moved in the calibration takes, the width of `moved_span` of its
+    plot's calibration points; the width of its fitted raw range (min-max) for a result without them."""
+    lo, hi = moved_span(plot.get("calib_raw", ()))
+    return hi - lo if np.isfinite(hi - lo) else raw_range[1] - raw_range[0]
+
+
+def _judge(rms, mean, n, share, by, width, hook, validated, moved):
+    """(colour, reasons); width: the calibrated raw range's (counts), moved: `_moved_counts`."""
     reasons = []
     colour = "green"
     bump = lambda c: max(colour, c, key=COLOURS.index)
-    if width < STILL_COUNTS:
+    if moved < STILL_COUNTS:
         # its reading is its curve's constant and its neighbours' terms: a fit's figures cannot make it good
         colour = "red"
-        reasons.append(f"its counts never moved in the calibration takes ({width:.0f} counts): it measures nothing; "
+        reasons.append(f"its counts never moved in the calibration takes ({moved:.0f} counts): it measures nothing; "
                        "check it, or accept it as broken at the glove check")
     if not validated:
         colour = bump("amber")
@@ -291,7 +300,8 @@ def _sensor_verdicts(result) -> list:
         used = (lo, hi) if vrange is None else (min(lo, vrange[0]), max(hi, vrange[1]))
         curve = _own_curve(entry, used)
         hook = hook_deg(p.get("curve_angle", ()) if curve is None else curve)
-        colour, reasons = _judge(rms, mean, n, share, by, hi - lo, hook, bool(val) and np.isfinite(rms))
+        colour, reasons = _judge(rms, mean, n, share, by, hi - lo, hook, bool(val) and np.isfinite(rms),
+                                 _moved_counts(p, (lo, hi)))
         moved = _unabsorbed_drift(cal, s)
         if moved:
             colour, reasons = max(colour, "amber", key=COLOURS.index), reasons + (moved,)
