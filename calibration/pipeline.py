@@ -18,6 +18,7 @@ from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GLOVE
                                                 GROUPS, REFERENCE, REFERENCE_BEST, STATIC, VALIDATION_METHODS,
                                                 WEIGHTED)
 from handcal.calibration.checks.validator import validated_line
+from handcal.calibration.vocabulary import glove_zero_words
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
 from handcal.core.errors import InputError
@@ -508,7 +509,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,
                   lag=lag_info, gap_filled_fraction=filled, dip_coupling=coupling,
-                  static_markers=static_markers(session, pers, markers), glove_drift=drift.to_dict())
+                  static_markers=static_markers(session, pers, markers), glove_drift=drift.to_dict(),
+                  glove_zero=options.glove_zero)
     draft = build_calibration(**common)
     gval = glove_validation(draft, val_pairs) if val_pairs else {}
     dval = glove_dip_validation(draft, val_pairs) if val_pairs else {}
@@ -556,8 +558,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
                                              other["fingers"])))
     for key, t in shown:
         tables[key] = t.to_dict()
-    lines = [x for _, t in shown for x in (render_text(t), "")] + [validated_line(validated_against),
-                                                                    f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
+    lines = [x for _, t in shown for x in (render_text(t), "")] + [
+        f"glove zero: {glove_zero_words(options.glove_zero)}", validated_line(validated_against),
+        f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
     if imported:
         lines.append("per-take offsets (imported marker files): " + ", ".join(
             f"{n} {1000 * o:.0f} ms" for n, o in cal_dict["lag"]["take_offsets_s"].items()))

@@ -109,6 +109,14 @@ VALIDATOR_WORDS = {"reference": "the reference angles (the paper's method, three
                    "best": "the best angles the session supports (the fingers' MCP, PIP and DIP flexion and the "
                            "thumb's IP refitted over each take with the markers' skin drift, the fingers' with the "
                            "subject's DIP-PIP coupling; every other angle the reference method's)"}
+# where the glove sensors' curves took their zero from (`ProcessOptions.glove_zero`, the calibration file's
+# `glove_zero`; `glove.fit.pinned_to_zero`), in the words the report and the CLI's summary use
+GLOVE_ZERO_WORDS = {"weighted": "weighed between the glove's own counts in the static takes and the target angles' "
+                                "zero, by the uncertainty the session measures of each; the finger spread sensors "
+                                "keep the target's",
+                    "static": "the glove's own counts in the static takes; the finger spread sensors keep the "
+                              "target's",
+                    "target": "the target angles' zero, as the curves were fitted to them"}
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
 # The sign of every validation error the operator reads (report, Review, the paper's Tables 3 and 4): one
@@ -148,6 +156,14 @@ def sign_convention(method: str) -> str:
 def model_name(kind: str) -> str:
     """Plain name of a glove model type ("loglinear" -> "the paper's log-linear curve (Eq. 10)")."""
     return MODEL_NAMES.get(kind, kind)
+
+
+def glove_zero_words(source: str | None) -> str:
+    """Where the glove's zero came from, with the option that chose it: "the glove's own counts in the static
+    takes; ... (--glove-zero static)"; None (a calibration file made before it was recorded): "not recorded"."""
+    if source is None:
+        return "not recorded (a calibration file made before handcal recorded it)"
+    return f"{GLOVE_ZERO_WORDS.get(source, source)} (--glove-zero {source})"
 
 
 def method_name(method: str) -> str:

@@ -106,7 +106,8 @@ def test_the_summary_tab_keeps_what_the_tables_do_not_say(processed):
     from handcal.app.fit_table import summary_notes
 
     notes = summary_notes(processed)
-    rest = processed.summary_text.splitlines()[-2:]          # the validator's line and the lag, as printed
-    assert "the validation table above" in rest[0]
-    assert notes.splitlines()[:2] == [rest[0].replace("the validation table above", "the Validation tab"), rest[1]]
+    rest = processed.summary_text.splitlines()[-3:]          # the glove's zero, the validator's line, the lag
+    assert rest[0].startswith("glove zero: ") and "the validation table above" in rest[1]
+    assert notes.splitlines()[:3] == [rest[0], rest[1].replace("the validation table above", "the Validation tab"),
+                                      rest[2]]
     assert "Table 2" not in notes and "DIP-PIP coupling" not in notes and notes.endswith(SUMMARY_HINT)

@@ -206,6 +206,7 @@ def test_the_glove_zero_is_the_glove_s_reading_in_the_static_takes(session):
 
     pinned = process_session(session, ProcessOptions(model_drift=False, glove_zero="static")).calibration
     plain = process_session(session, ProcessOptions(model_drift=False, glove_zero="target")).calibration
+    assert (pinned["glove_zero"], plain["glove_zero"]) == ("static", "target")     # the file says which
     s = load_session(session)
     static = [t for t in s.trials if t.kind == "static" and t.glove]
     assert len(static) == 2                                   # `static` and the closing `static_end`

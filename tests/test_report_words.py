@@ -144,3 +144,27 @@ def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
     assert len(cards) == len(result.sensor_plots) and all(c.count("<svg ") == 3 for c in cards)
     assert ".plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr))" in REPORT_CSS
     assert re.search(r"@media \(max-width:1000px\)\{\.plots\{grid-template-columns:minmax\(0,\d+px\)\}\}", REPORT_CSS)
+
+
+@pytest.mark.parametrize("source,words", [
+    ("weighted", ("weighed between", "the glove's own counts in the static takes", "the target angles' zero")),
+    ("static", ("the glove's own counts in the static takes",)),
+    ("target", ("the target angles' zero",))])
+def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words):
+    """The header says the zero source the calibration file records (`glove_zero`), in words and as the option;
+    the CLI's summary (and so the Summary tab) the same; a file without it says it is not recorded."""
+    from handcal.calibration.output.report import render_report
+
+    assert result.calibration["glove_zero"] == "weighted"                 # the default, recorded
+    cal = {**result.calibration, "glove_zero": source}
+    text = " ".join(visible_text(render_report(replace(result, calibration=cal))).split())
+    line = re.search(r"Glove zero: [^.]*\.", text)
+    assert line and all(w in line.group(0) for w in words) and f"(--glove-zero {source})" in line.group(0), \
+        line and line.group(0)
+    if source != "weighted":
+        assert "weighed" not in line.group(0)
+    if source == "target":
+        assert "static takes" not in line.group(0)
+    old = {k: v for k, v in result.calibration.items() if k != "glove_zero"}
+    assert "Glove zero: not recorded" in visible_text(render_report(replace(result, calibration=old)))
+    assert any(x.startswith("glove zero: weighed between") for x in result.summary_text.splitlines())

@@ -207,7 +207,8 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
                       lag=None, validation: Mapping | None = None,
                       gap_filled_fraction: Mapping | None = None, created: str | None = None,
                       notes: Sequence[str] = (), dip_coupling: Mapping | None = None,
-                      static_markers: Mapping | None = None, glove_drift: Mapping | None = None) -> dict:
+                      static_markers: Mapping | None = None, glove_drift: Mapping | None = None,
+                      glove_zero: str | None = None) -> dict:
     """The calibration-file dict (not yet validated; ``save_calibration`` validates).
 
     subject: handcal.core.records.Subject or dict; glove: GloveInfo or dict; glove_calibration:
@@ -217,6 +218,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
     dip_coupling: finger -> handcal.calibration.personalised.coupling_fit.CouplingFit (or its dict): the DIP-PIP coupling `apply` uses.
     static_markers: `handcal.calibration.personalised.static_markers.static_markers` (where the markers sat; the OpenSim export's).
     glove_drift: handcal.calibration.glove.drift.GloveDrift.to_dict(): the glove's drift over the session.
+    glove_zero: where the sensors' curves took their zero from (`ProcessOptions.glove_zero`; None: not said).
     """
     g = _record_dict(glove, ("model", "serial", "sensors"))
     g["sensors"] = list(g["sensors"])
@@ -245,6 +247,7 @@ def build_calibration(*, subject, glove, glove_calibration, hand_model: Mapping,
         **({"broken_sensors": {s: dict(b) for s, b in glove_calibration.broken.items()}}
            if glove_calibration.broken else {}),
         "calibrated_against": dict(calibrated_against),
+        **({"glove_zero": str(glove_zero)} if glove_zero is not None else {}),
         "trials": {"calibration": list(calibration_trials), "validation": list(validation_trials)},
         "lag_s": float(glove_calibration.lag_s),
         "lag": lag_info,

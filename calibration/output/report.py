@@ -10,8 +10,8 @@ from handcal.core.errors import InputError
 from handcal.calibration.checks.validator import validated_against, validated_sentence
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words,
-                                            error_axis, model_name, plain_words, sensor_name, sensor_short,
-                                            sign_convention)
+                                            error_axis, glove_zero_words, model_name, plain_words, sensor_name,
+                                            sensor_short, sign_convention)
 
 REPORT_CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
@@ -185,6 +185,7 @@ def render_report(result) -> str:
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}. "
+             f"Glove zero: {html.escape(glove_zero_words(cal.get('glove_zero')))}. "
              f"{html.escape(validated_sentence(validated_against(result)))}</p>"]
     parts.append(_devices_html(device_facts(result)))
     parts.append(_verdict_html(result))
