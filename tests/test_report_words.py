@@ -134,7 +134,8 @@ def test_the_review_sentence_gives_no_sign_to_a_bias_that_rounds_to_zero():
 
 def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
     """At 1200 px the three plots of a sensor wrapped two and one (three 390-px SVGs in 1138 px): they sit in a
-    three-column grid (.plots) and scale to it (every SVG has its viewBox); below 1000 px they stack."""
+    three-column grid (.plots) and scale to it (every SVG has its viewBox); below 1000 px they stack, each the
+    card's whole width (at 800 px they stopped at 480 px, the card's right third empty)."""
     from handcal.calibration.output.report import REPORT_CSS, render_report
 
     page = render_report(result)
@@ -143,7 +144,11 @@ def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
     cards = re.findall(r"<div class='plots'>(.*?)</div></div>", page, re.S)
     assert len(cards) == len(result.sensor_plots) and all(c.count("<svg ") == 3 for c in cards)
     assert ".plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr))" in REPORT_CSS
-    assert re.search(r"@media \(max-width:1000px\)\{\.plots\{grid-template-columns:minmax\(0,\d+px\)\}\}", REPORT_CSS)
+    stacked = re.search(r"@media \(max-width:1000px\)\{(\.plots\{[^}]*\})(\.plots svg\{[^}]*\})?\}", REPORT_CSS)
+    assert stacked and "grid-template-columns:minmax(0,1fr)" in stacked.group(1), stacked
+    cap = lambda rule: re.search(r"max-width:([^;}]+)", rule or "")
+    own = cap(stacked.group(2)) or cap(re.search(r"\.plots svg\{[^}]*\}", REPORT_CSS).group(0))   # stacked, or every width's
+    assert own is None or own.group(1) == "none", own.group(0)           # no cap narrower than the card
 
 
 @pytest.mark.parametrize("source,words", [

@@ -20,8 +20,8 @@ table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;pad
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.card{border:1px solid #ddd;padding:6px;border-radius:4px}
 .plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr));gap:8px}
-.plots svg{display:block;width:100%;max-width:480px;height:auto}
-@media (max-width:1000px){.plots{grid-template-columns:minmax(0,480px)}}
+.plots svg{display:block;width:100%;height:auto}
+@media (max-width:1000px){.plots{grid-template-columns:minmax(0,1fr)}}
 .note{color:#555;font-size:13px}.warn{color:#a40}
 table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
 @media (max-width:900px){td,th{padding:2px 4px}}
@@ -71,7 +71,7 @@ def _fmt(v) -> str:
 
 
 # a sensor's three plots side by side, each scaled to a third of the page (.plots, its viewBox) where the page is
-# wider than 1000 px, one under another below that: never two and one
+# wider than 1000 px, one under another below that, each the card's width: never two and one
 _CARD_PLOT_W = 390
 
 
