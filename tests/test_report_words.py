@@ -134,7 +134,8 @@ def test_the_review_sentence_gives_no_sign_to_a_bias_that_rounds_to_zero():
 
 def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
     """At 1200 px the three plots of a sensor wrapped two and one (three 390-px SVGs in 1138 px): they sit in a
-    three-column grid (.plots) and scale to it (every SVG has its viewBox); below 1000 px they stack."""
+    three-column grid (.plots) and scale to it (every SVG has its viewBox); below 1000 px they stack, each the
+    card's whole width (at 800 px they stopped at 480 px, the card's right third empty)."""
     from handcal.calibration.output.report import REPORT_CSS, render_report
 
     page = render_report(result)
@@ -143,4 +144,32 @@ def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
     cards = re.findall(r"<div class='plots'>(.*?)</div></div>", page, re.S)
     assert len(cards) == len(result.sensor_plots) and all(c.count("<svg ") == 3 for c in cards)
     assert ".plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr))" in REPORT_CSS
-    assert re.search(r"@media \(max-width:1000px\)\{\.plots\{grid-template-columns:minmax\(0,\d+px\)\}\}", REPORT_CSS)
+    stacked = re.search(r"@media \(max-width:1000px\)\{(\.plots\{[^}]*\})(\.plots svg\{[^}]*\})?\}", REPORT_CSS)
+    assert stacked and "grid-template-columns:minmax(0,1fr)" in stacked.group(1), stacked
+    cap = lambda rule: re.search(r"max-width:([^;}]+)", rule or "")
+    own = cap(stacked.group(2)) or cap(re.search(r"\.plots svg\{[^}]*\}", REPORT_CSS).group(0))   # stacked, or every width's
+    assert own is None or own.group(1) == "none", own.group(0)           # no cap narrower than the card
+
+
+@pytest.mark.parametrize("source,words", [
+    ("weighted", ("weighed between", "the glove's own counts in the static takes", "the target angles' zero")),
+    ("static", ("the glove's own counts in the static takes",)),
+    ("target", ("the target angles' zero",))])
+def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words):
+    """The header says the zero source the calibration file records (`glove_zero`), in words and as the option;
+    the CLI's summary (and so the Summary tab) the same; a file without it says it is not recorded."""
+    from handcal.calibration.output.report import render_report
+
+    assert result.calibration["glove_zero"] == "weighted"                 # the default, recorded
+    cal = {**result.calibration, "glove_zero": source}
+    text = " ".join(visible_text(render_report(replace(result, calibration=cal))).split())
+    line = re.search(r"Glove zero: [^.]*\.", text)
+    assert line and all(w in line.group(0) for w in words) and f"(--glove-zero {source})" in line.group(0), \
+        line and line.group(0)
+    if source != "weighted":
+        assert "weighed" not in line.group(0)
+    if source == "target":
+        assert "static takes" not in line.group(0)
+    old = {k: v for k, v in result.calibration.items() if k != "glove_zero"}
+    assert "Glove zero: not recorded" in visible_text(render_report(replace(result, calibration=old)))
+    assert any(x.startswith("glove zero: weighed between") for x in result.summary_text.splitlines())
