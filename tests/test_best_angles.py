@@ -433,7 +433,8 @@ def test_the_coupling_prior_is_refitted_on_the_angles_it_is_given(sim):
     """`refitted_coupling` refits the coupling and the held coupling (`coupling_on_tables`) on the tables given:
     the coupling's takes' DIP set to exactly 0.5 x PIP (plus 0.3 deg of noise), the extended takes' DIP 0, the
     refitted curves read DIP 30 deg at PIP 60 and their cross-validated RMS (the prior's SD) falls to the noise's
-    order; the session's fits (on the reference angles) are left as they were."""
+    order; the session's fits (on the reference angles) are left as they were, and so are the model's own curves
+    (the IK's and the live angles' DIP: not refitted, docs/benchmarks.md 2026-12-25)."""
     import dataclasses
 
     from handcal.calibration.angles.best_angles import refitted_coupling
@@ -468,6 +469,8 @@ def test_the_coupling_prior_is_refitted_on_the_angles_it_is_given(sim):
             assert fit.cv_rms_deg_ < 1.0, (f, fit.cv_rms_deg_)
         assert (pers.coupling[f].predict([60.0])[0], pers.coupling[f].cv_rms_deg_) == before[f]
         assert pers.coupling[f].cv_rms_deg_ > 1.0       # the reference's: the refit's SD is not the session's
+        model_dip = float(np.rad2deg(p.model.fingers[f].dip(np.deg2rad(60.0))))
+        assert abs(model_dip - before[f][0]) < 1e-9, (f, model_dip, before[f][0])
 
 
 def test_best_reads_its_trials_again_with_the_coupling_refitted_on_its_own_angles(sim):

@@ -245,7 +245,9 @@ def refitted_coupling(session, personalised, tables: dict):
     """`personalised` (a copy) with its DIP-PIP coupling and held coupling (`coupling_held`) refitted
     (`personalise.coupling_on_tables`) on `tables` {name: AngleTable}: the coupling's takes' angles to fit
     (`best`'s), the extended takes' the anchor; the held coupling on the pip_dip_fe takes alone, as
-    `personalise.session_coupling` fits it. A finger whose refit falls back to the paper's keeps its fit."""
+    `personalise.session_coupling` fits it. A finger whose refit falls back to the paper's keeps its fit. The
+    model's own curves (`personalised.model`: the IK's and the live angles' DIP) are left the reference fit's
+    (refitted so, the IK gained on some subject sets and lost on others: docs/benchmarks.md, 2026-12-25)."""
     import dataclasses
 
     from handcal.calibration.personalised.coupling_fit import fitted_on
