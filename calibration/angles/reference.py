@@ -152,7 +152,8 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
 
     '_zero_se': {column: rad} each averaged zero's standard error, the spread (sd) of the epochs' medians it
     averages over sqrt(their number) (the thumb CMC's: of its epochs' metacarpal directions as CMC angles); NaN
-    with one epoch (what the glove's zero weighs the target's level by: `glove.fit.pinned_to_zero`)."""
+    with one epoch (what the glove's zero weighs the target's level by: `glove.fit.pinned_to_zero`);
+    '_zero_epochs': {column: [rad]} the epochs' values that spread is of (the static's first)."""
     raw = _raw_of_takes([static_markers], personalised, modes)[0]
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
@@ -185,6 +186,7 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
         ab -= np.stack(thumb_cmc_angles(u0[None], u0, c.cmc, c.mcp["ring"]), 1)
         ab = np.angle(np.exp(1j * ab))
         spread["thumb_cmc_fe"], spread["thumb_cmc_abad"] = list(ab[:, 0]), list(ab[:, 1])
+    ref["_zero_epochs"] = {col: [float(x) for x in v] for col, v in spread.items()}
     ref["_zero_se"] = {col: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
                        for col, v in spread.items()}
     return ref | _thumb_rest_zero(ref, extended_raw, rates) | mcp

@@ -480,6 +480,15 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
 ONE_TAKE_DEG = DRIFT_SCALE_DEG
 
 
+def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG) -> float:
+    """sP (deg), the pin's standard error as `pin_weight` states it (see there); NaN when no take reads."""
+    r, sd = np.asarray(readings, float), np.asarray(sds, float)
+    n = r.size
+    if n == 0:
+        return float("nan")
+    return float(np.sqrt(np.var(r, ddof=1) / n + np.mean(sd ** 2) / n if n > 1 else sd[0] ** 2 + one_take_deg ** 2))
+
+
 def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG) -> float:
     """The share w in [0, 1] of the pin's shift a sensor's curve takes (`pinned_to_zero`): w = sT^2 / (sT^2 +
     sP^2), sT (deg) the target level's standard error (its zero's, `reference.static_reference`'s '_zero_se'), sP
@@ -487,11 +496,10 @@ def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TA
     and within-take sd; with two takes or more sP^2 = var(readings) / n + mean(sds^2) / n (two takes: half their
     difference, squared, plus the glove's own noise as one sample per take); with one, sds^2 + one_take_deg^2.
     1 (the pin whole) when sT is not finite or no take reads."""
-    r, sd = np.asarray(readings, float), np.asarray(sds, float)
+    r = np.asarray(readings, float)
     if not np.isfinite(target_se_deg) or r.size == 0:
         return 1.0
-    n = r.size
-    sp2 = float(np.var(r, ddof=1) / n + np.mean(sd ** 2) / n) if n > 1 else float(sd[0] ** 2 + one_take_deg ** 2)
+    sp2 = pin_se(r, sds, one_take_deg) ** 2
     st2 = float(target_se_deg) ** 2
     return st2 / (st2 + sp2) if st2 + sp2 > 0 else 1.0
 
