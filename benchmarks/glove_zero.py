@@ -15,10 +15,13 @@ sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first stati
 `static_end` alone), `weighted` (`glove_zero="weighted"`: each curve moved by a share of the pin's shift,
 weighed by the session's own uncertainties of the static takes' reading and of the reference zero, `fit.pin_weight`),
 `weighted_nofloor` (as `weighted`, the pin's error its static takes' disagreement alone, without the floor for the
-glove's noise).
+glove's noise), and as `weighted` before 2026-12-25 03:00 (`docs/benchmarks.md`, "The glove zero weight's
+uncertainties checked"): `weighted_old` (each take's sd standing for its mean's error, each finger column's zero SE
+from its own epochs), `weighted_sd` (the former alone), `weighted_unpooled` (the latter alone).
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
-        [--levels nominal noisy] [--variants target static unweighted all first last settled weighted weighted_nofloor] [--jobs 2]
+        [--levels nominal noisy] [--variants target static unweighted all first last settled weighted weighted_nofloor weighted_old
+         weighted_unpooled weighted_sd] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ from _common import (map_levels, pooled_rms, print_glove_table, print_per_subjec
 from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
-VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted", "weighted_nofloor")
+VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted", "weighted_nofloor",
+            "weighted_old", "weighted_unpooled", "weighted_sd")
 DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
 
@@ -48,7 +52,25 @@ def _job(job) -> dict:
     session = simulate(seed, hand, level, 0.0, Path(work))
     truth = truth_tables(session)
     out = {"label": f"{seed}:{hand:g}", "sq": {}, "cpu_s": {}}
-    pin, weigh = fit.pinned_to_zero, fit.pin_weight
+    import handcal.calibration.pipeline as pipeline
+    from handcal.calibration.angles.reference import zero_standard_errors
+
+    pin, weigh, reading, target_se = fit.pinned_to_zero, fit.pin_weight, fit._take_reading, pipeline._target_zero_se
+
+    def take_sd(sc, glove):
+        """`weighted_sd`, `weighted_old`: a take's (mean reading, sd), the sd standing for its mean's error."""
+        if any(s not in glove.sensors for s in sc.inputs):
+            return float("nan"), float("nan")
+        a = sc.predict_glove(glove)[0]
+        a = a[np.isfinite(a)]
+        return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
+
+    def unpooled(pers, against):
+        """`weighted_unpooled`, `weighted_old`: each column's zero SE from its own epochs alone."""
+        zero = pers.reference_zero or {}
+        se = zero_standard_errors(zero.get("_zero_epochs", {}), pool=False)
+        got = target_se(pers, against)
+        return {c: float(np.rad2deg(se[c])) if c in se else v for c, v in got.items()}
 
     def settled(cal, pairs, takes, recorded=None, **kw):
         """Per sensor: `static_end` alone where the two static takes' readings disagree by more than DISAGREE_DEG
@@ -65,6 +87,10 @@ def _job(job) -> dict:
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
         if v == "weighted_nofloor":      # the pin's error its takes' disagreement alone, no floor for the noise
             fit.pin_weight = lambda r, sds, se, weigh=weigh, **kw: weigh(r, np.zeros_like(sds), se, **kw)
+        if v in ("weighted_sd", "weighted_old"):
+            fit._take_reading = take_sd
+        if v in ("weighted_unpooled", "weighted_old"):
+            pipeline._target_zero_se = unpooled
         fit.pinned_to_zero = settled if v == "settled" else pin if v.startswith("weighted") else (
             lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v, **kw: pin(
                 cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded))
@@ -72,7 +98,7 @@ def _job(job) -> dict:
         try:
             res = process_session(session, ProcessOptions(glove_zero="weighted" if v.startswith("weighted") else v if v == "target" else "static"))
         finally:
-            fit.pinned_to_zero, fit.pin_weight = pin, weigh
+            fit.pinned_to_zero, fit.pin_weight, fit._take_reading, pipeline._target_zero_se = pin, weigh, reading, target_se
         out["cpu_s"][v] = time.process_time() - t0
         out["sq"][v] = squared_errors(glove_errors(session, res.calibration, truth))
     return out

@@ -15,10 +15,9 @@ its first `pinned_to_zero` call recorded: every sensor's static readings, sT, sP
 
 printed per column group (MCP f-e, PIP, thumb MCP/IP, thumb CMC) and level: the RMS of the stated sT and of the
 actual e_T, the z RMS (actual / stated; 1 if honest), the same for sP and e_P, the z of the shift itself
-(c / sqrt(sT^2 + sP^2), which needs no truth), the epochs each sT had, and the share w the actual errors would give
-(rms(e_T)^2 / (rms(e_T)^2 + rms(e_P)^2)) against the stated w's mean. e_T and e_P share the glove's own constant
-error on the validation takes (its curve's shape, its drift there), which neither sigma describes; their
-covariance is printed as 'shared'.
+(c / sqrt(sT^2 + sP^2), which needs no truth), the epochs each sT had, and the share w* the actual errors call for
+against the stated w's mean (`summary`). e_T and e_P share the glove's own constant error on the validation takes
+(its curve's shape and hysteresis at the takes' angles, its drift there), which neither sigma describes.
 
     .venv/bin/python benchmarks/zero_se_check.py [--subjects 5:150 6:200 7:170 8:220] [--levels nominal noisy] [--jobs 2]
 """
@@ -99,22 +98,32 @@ def _rms(x) -> float:
     return float(np.sqrt(np.mean(x ** 2))) if x.size else float("nan")
 
 
+def _signed_root(x: float) -> float:
+    return float(np.sign(x) * np.sqrt(abs(x)))
+
+
 def summary(rows: list) -> None:
-    print("| group | n | epochs (min-max, median) | sT stated | e_T actual | z_T | e_R actual | z_R | sP stated | "
-          "e_P actual | z_P | z_c | shared | w stated (mean) | w from actual |")
-    print("|---" * 15 + "|")
+    """Per column group: the stated sigmas against the actual errors (`__doc__`). e_T = s + a and e_P = s + b share
+    s, so their RMS overstate what the weight can act on; c = a - b does not hold s, and w* = E[e_T c] / E[c^2] is
+    the share that minimises the group's mean squared constant error, E[e_T c] and -E[e_P c] the parts of a and b
+    the shift sees (var a - cov(a, b), var b - cov(a, b); printed as signed roots: 'sT eff', 'sP eff')."""
+    print("| group | n | epochs (min-max, median) | sT stated | e_T actual | z_T | e_R actual | z_R | sT eff | "
+          "sP stated | e_P actual | z_P | sP eff | c | z_c | w stated (mean) | w* | const. error: w stated / w* / pin |")
+    print("|---" * 18 + "|")
     for g, f in GROUPS.items():
         rs = [r for r in rows if f(r["column"]) and np.isfinite(r["sT"])]
         if not rs:
             continue
         a = {k: np.array([r[k] for r in rs], float) for k in ("sT", "sP", "eT", "eP", "eR", "c", "w", "n_epochs")}
-        wt = _rms(a["eT"]) ** 2 / (_rms(a["eT"]) ** 2 + _rms(a["eP"]) ** 2)
+        eT, c = a["eT"], a["c"]
+        w_star = float(np.mean(eT * c) / np.mean(c * c))
         print(f"| {g} | {len(rs)} | {a['n_epochs'].min():.0f}-{a['n_epochs'].max():.0f}, "
-              f"{np.median(a['n_epochs']):.0f} | {_rms(a['sT']):.2f} | {_rms(a['eT']):.2f} | "
-              f"{_rms(a['eT'] / a['sT']):.1f} | {_rms(a['eR']):.2f} | {_rms(a['eR'] / a['sT']):.1f} | "
-              f"{_rms(a['sP']):.2f} | {_rms(a['eP']):.2f} | {_rms(a['eP'] / a['sP']):.1f} | "
-              f"{_rms(a['c'] / np.hypot(a['sT'], a['sP'])):.1f} | {np.mean(a['eT'] * a['eP']):+.2f} | "
-              f"{np.mean(a['w']):.2f} | {wt:.2f} |")
+              f"{np.median(a['n_epochs']):.0f} | {_rms(a['sT']):.2f} | {_rms(eT):.2f} | "
+              f"{_rms(eT / a['sT']):.1f} | {_rms(a['eR']):.2f} | {_rms(a['eR'] / a['sT']):.1f} | "
+              f"{_signed_root(np.mean(eT * c)):.2f} | {_rms(a['sP']):.2f} | {_rms(a['eP']):.2f} | "
+              f"{_rms(a['eP'] / a['sP']):.1f} | {_signed_root(-np.mean(a['eP'] * c)):.2f} | {_rms(c):.2f} | "
+              f"{_rms(c / np.hypot(a['sT'], a['sP'])):.1f} | {np.mean(a['w']):.2f} | {w_star:.2f} | "
+              f"{_rms(eT - a['w'] * c):.2f} / {_rms(eT - w_star * c):.2f} / {_rms(eT - c):.2f} |")
 
 
 def main(argv=None) -> int:

@@ -150,10 +150,11 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
     at rest; the resting takes dilute that and average more drift (`docs/error-budget.md`, "The PIP/DIP zero
     traced").
 
-    '_zero_se': {column: rad} each averaged zero's standard error, the spread (sd) of the epochs' medians it
-    averages over sqrt(their number) (the thumb CMC's: of its epochs' metacarpal directions as CMC angles); NaN
-    with one epoch (what the glove's zero weighs the target's level by: `glove.fit.pinned_to_zero`);
-    '_zero_epochs': {column: [rad]} the epochs' values that spread is of (the static's first)."""
+    '_zero_se': {column: rad} each averaged zero's standard error (`zero_standard_errors`: the spread of the
+    epochs' medians it averages, pooled over the four fingers for a finger column, over sqrt(their number); the
+    thumb CMC's of its epochs' metacarpal directions as CMC angles), what the glove's zero weighs the target's
+    level by (`glove.fit.pinned_to_zero`); '_zero_epochs': {column: [rad]} those epochs' values (the static's
+    first)."""
     raw = _raw_of_takes([static_markers], personalised, modes)[0]
     ref = {k: float(np.nanmedian(v)) if np.isfinite(v).any() else np.nan
            for k, v in raw.items() if not k.startswith("_")}
@@ -187,9 +188,31 @@ def static_reference(static_markers, personalised, extended=(), modes=None, rest
         ab = np.angle(np.exp(1j * ab))
         spread["thumb_cmc_fe"], spread["thumb_cmc_abad"] = list(ab[:, 0]), list(ab[:, 1])
     ref["_zero_epochs"] = {col: [float(x) for x in v] for col, v in spread.items()}
-    ref["_zero_se"] = {col: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
-                       for col, v in spread.items()}
+    ref["_zero_se"] = zero_standard_errors(ref["_zero_epochs"])
     return ref | _thumb_rest_zero(ref, extended_raw, rates) | mcp
+
+
+def zero_standard_errors(epochs: dict, pool: bool = True) -> dict:
+    """{column: rad} the standard error of each zero averaged over its epochs ({column: [rad]} `static_reference`'s
+    '_zero_epochs'): s / sqrt(n), s the sd of the column's n epoch values; NaN when s is not measured.
+
+    pool: a finger column's s is pooled over the four fingers' columns of its kind (MCP f-e, PIP, DIP: the sum of
+    their squared deviations from their own means over the sum of their n - 1), so a finger with one epoch gets
+    one too. The epochs' spread is their markers' skin drift, the same mechanism on every finger: from 2-4 epochs a
+    finger's own s has 1-3 degrees of freedom and comes out near 0 often enough to make its zero look exact (on
+    the MCP f-e, four epochs, four held-out simulated subjects: 0.06-0.08 deg in 6 of 32 columns; `docs/
+    benchmarks.md`, "The glove zero weight's uncertainties checked"). The thumb's columns keep their own s."""
+    out = {col: float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
+           for col, v in epochs.items()}
+    if not pool:
+        return out
+    for kind in ("_mcp_fe", "_pip_fe", "_dip_fe"):
+        cols = [f + kind for f in FINGERS if len(epochs.get(f + kind, ())) > 0]
+        ss = sum(float(np.sum((np.asarray(epochs[c]) - np.mean(epochs[c])) ** 2)) for c in cols)
+        dof = sum(len(epochs[c]) - 1 for c in cols)
+        if dof > 0:
+            out.update({c: float(np.sqrt(ss / dof / len(epochs[c]))) for c in cols})
+    return out
 
 
 THUMB_REST_STEP_S = 0.5        # a thumb epoch rests if its MCP and IP change little over this time (s):
