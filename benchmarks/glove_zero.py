@@ -15,13 +15,14 @@ sensors pinned too, `fit.ZERO_KEEPS_TARGET`), `first` (pinned at the first stati
 `static_end` alone), `weighted` (`glove_zero="weighted"`: each curve moved by a share of the pin's shift,
 weighed by the session's own uncertainties of the static takes' reading and of the reference zero, `fit.pin_weight`),
 `weighted_nofloor` (as `weighted`, the pin's error its static takes' disagreement alone, without the floor for the
-glove's noise), and as `weighted` before 2026-12-25 03:00 (`docs/benchmarks.md`, "The glove zero weight's
-uncertainties checked"): `weighted_old` (each take's sd standing for its mean's error, each finger column's zero SE
-from its own epochs), `weighted_sd` (the former alone), `weighted_unpooled` (the latter alone).
+glove's noise), `weighted_old` (`weighted` before 2026-12-25: each finger column's zero SE from its own epochs
+alone, not pooled over the four fingers) and `weighted_se` (as `weighted`, each static take's mean's standard
+error by batch means in place of its sd in sP; tried, not adopted: `docs/benchmarks.md`, "The glove zero weight's
+uncertainties checked").
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
         [--levels nominal noisy] [--variants target static unweighted all first last settled weighted weighted_nofloor weighted_old
-         weighted_unpooled weighted_sd] [--jobs 2]
+         weighted_se] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -39,7 +40,8 @@ from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
 VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted", "weighted_nofloor",
-            "weighted_old", "weighted_unpooled", "weighted_sd")
+            "weighted_old", "weighted_se")
+READING_BLOCKS = 10    # `weighted_se`: a static take's mean reading's standard error from this many blocks' means
 DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
 
@@ -57,16 +59,20 @@ def _job(job) -> dict:
 
     pin, weigh, reading, target_se = fit.pinned_to_zero, fit.pin_weight, fit._take_reading, pipeline._target_zero_se
 
-    def take_sd(sc, glove):
-        """`weighted_sd`, `weighted_old`: a take's (mean reading, sd), the sd standing for its mean's error."""
+    def take_se(sc, glove):
+        """`weighted_se`: a take's (mean reading, that mean's standard error by batch means: the sd of READING_BLOCKS
+        consecutive blocks' means over sqrt(READING_BLOCKS)) in place of (mean, sd)."""
         if any(s not in glove.sensors for s in sc.inputs):
             return float("nan"), float("nan")
         a = sc.predict_glove(glove)[0]
         a = a[np.isfinite(a)]
-        return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
+        if a.size < READING_BLOCKS:
+            return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
+        means = np.array([b.mean() for b in np.array_split(a, READING_BLOCKS)])
+        return float(np.mean(a)), float(np.std(means, ddof=1) / np.sqrt(READING_BLOCKS))
 
     def unpooled(pers, against):
-        """`weighted_unpooled`, `weighted_old`: each column's zero SE from its own epochs alone."""
+        """`weighted_old`: each column's zero SE from its own epochs alone (`reference.zero_standard_errors`)."""
         zero = pers.reference_zero or {}
         se = zero_standard_errors(zero.get("_zero_epochs", {}), pool=False)
         got = target_se(pers, against)
@@ -87,9 +93,9 @@ def _job(job) -> dict:
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
         if v == "weighted_nofloor":      # the pin's error its takes' disagreement alone, no floor for the noise
             fit.pin_weight = lambda r, sds, se, weigh=weigh, **kw: weigh(r, np.zeros_like(sds), se, **kw)
-        if v in ("weighted_sd", "weighted_old"):
-            fit._take_reading = take_sd
-        if v in ("weighted_unpooled", "weighted_old"):
+        if v == "weighted_se":
+            fit._take_reading = take_se
+        if v == "weighted_old":
             pipeline._target_zero_se = unpooled
         fit.pinned_to_zero = settled if v == "settled" else pin if v.startswith("weighted") else (
             lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v, **kw: pin(

@@ -205,12 +205,17 @@ def test_pip_dip_zero_averages_static_and_extended_trials(sim):
     tr = digit_tracks(pm.centres, hand_points(ab, pm.frame, DIGIT_LABELS), ab.n_frames)
     # the medians over the frames whose markers determine the angle (gaps beyond the fill limit left out)
     r = _masked(raw_angles(tr, pm.centres.mcp["ring"]), ab, None)
+    for kind in ("_pip_fe", "_dip_fe"):
+        # the zero's standard error over two epochs, the epochs' variance pooled over the four fingers (each
+        # finger's half their difference squared, one degree of freedom each); one epoch: not measured
+        half = [0.5 * abs(alone[f + kind] - np.nanmedian(r[f + kind])) for f in FINGERS]
+        for f in FINGERS:
+            assert both["_zero_se"][f + kind] == pytest.approx(np.sqrt(np.mean(np.square(half))), abs=1e-9)
+            assert both["_zero_epochs"][f + kind] == pytest.approx([alone[f + kind], np.nanmedian(r[f + kind])])
+            assert np.isnan(alone["_zero_se"][f + kind])
     for f in FINGERS:
         for col in (f"{f}_pip_fe", f"{f}_dip_fe"):
             assert both[col] == pytest.approx(0.5 * (alone[col] + np.nanmedian(r[col])), abs=1e-9)
-            # the zero's standard error over two epochs: half their difference; one epoch: not measured
-            assert both["_zero_se"][col] == pytest.approx(0.5 * abs(alone[col] - np.nanmedian(r[col])), abs=1e-9)
-            assert np.isnan(alone["_zero_se"][col])
         assert both[f"{f}_mcp_fe"] == alone[f"{f}_mcp_fe"]
     from handcal.devices.markers import MarkerData
 
@@ -302,3 +307,23 @@ def test_finger_plane_fit_keeps_the_start_without_enough_frames():
     still = np.repeat(m[:1], 200, axis=0) + rng.normal(0, 0.3, (200, 3, 3))
     c2, lat2 = fit_finger_plane(centre, np.zeros(3), still)
     assert np.all(np.isfinite(c2)) and np.all(np.isfinite(lat2))
+
+
+def test_zero_standard_errors_pool_each_kind_over_the_fingers():
+    """Known answers: a finger column's epoch variance pooled over the four fingers' columns of its kind (sum of
+    squared deviations over the sum of n - 1), over its own n; unpooled, its own sd over sqrt(n); the thumb alone."""
+    from handcal.calibration.angles.reference import zero_standard_errors
+
+    ep = {"index_mcp_fe": [0.0, 2.0], "middle_mcp_fe": [1.0, 1.0, 1.0, 1.0], "ring_mcp_fe": [5.0],
+          "little_mcp_fe": [0.0, 1.0, 2.0], "index_pip_fe": [3.0, 3.0], "thumb_ip_fe": [0.0, 0.0, 3.0]}
+    pooled = (2.0 + 0.0 + 2.0) / (1 + 3 + 2)             # squared deviations 2, 0, (ring: none), 2 over 6 dof
+    se = zero_standard_errors(ep)
+    assert se["index_mcp_fe"] == pytest.approx(np.sqrt(pooled / 2))
+    assert se["middle_mcp_fe"] == pytest.approx(np.sqrt(pooled / 4))     # its own epochs agree exactly: not 0
+    assert se["ring_mcp_fe"] == pytest.approx(np.sqrt(pooled / 1))       # one epoch: the pooled spread's
+    assert se["little_mcp_fe"] == pytest.approx(np.sqrt(pooled / 3))
+    assert se["index_pip_fe"] == 0.0                                     # PIPs pool with PIPs only
+    assert se["thumb_ip_fe"] == pytest.approx(np.std([0.0, 0.0, 3.0], ddof=1) / np.sqrt(3))
+    alone = zero_standard_errors(ep, pool=False)
+    assert alone["index_mcp_fe"] == pytest.approx(1.0) and alone["middle_mcp_fe"] == 0.0
+    assert np.isnan(alone["ring_mcp_fe"])

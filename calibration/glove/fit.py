@@ -435,34 +435,20 @@ def fit_glove(pairs: Sequence, lag_s: float, sensors: Mapping[str, str] = SENSOR
                                     if s in sensors})
 
 
-# `_take_reading`: a take's mean reading's standard error from this many consecutive blocks of its samples (batch
-# means): the glove's sample noise is white, so the take's sd over-counts it by sqrt(samples), while a slow wander
-# within the take (its warm-up) spreads the blocks' means and stays in
-READING_BLOCKS = 10
-
-
 def _take_reading(sc: SensorCalibration, glove) -> tuple:
-    """(mean, se) deg: the take's reading over its glove samples with finite counts and that mean's standard
-    error, the sd of READING_BLOCKS consecutive blocks' means over sqrt(READING_BLOCKS) (with fewer samples than
-    blocks: their sd, as one sample); both NaN when it has none."""
+    """(mean, sd) deg: the take's reading over its glove samples with finite counts; NaN when it has none."""
     if any(s not in glove.sensors for s in sc.inputs):
         return float("nan"), float("nan")
     a = sc.predict_glove(glove)[0]
     a = a[np.isfinite(a)]
-    if not a.size:
-        return float("nan"), float("nan")
-    if a.size < READING_BLOCKS:
-        return float(np.mean(a)), float(np.std(a))
-    blocks = np.array([b.mean() for b in np.array_split(a, READING_BLOCKS)])
-    return float(np.mean(a)), float(np.std(blocks, ddof=1) / np.sqrt(READING_BLOCKS))
+    return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
 
 
 def _static_takes(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg: float = DRIFT_SCALE_DEG) -> tuple:
-    """(readings, weights, ses) (takes,) each static take's mean reading (deg), its weight 1 / (1 + (m /
-    scale_deg)^2) and that mean's standard error (deg, `_take_reading`), the takes without a finite reading left
-    out (`static_reading`)."""
+    """(readings, weights, sds) (takes,) each static take's mean reading (deg), its weight 1 / (1 + (m /
+    scale_deg)^2) and its within-take sd (deg), the takes without a finite reading left out (`static_reading`)."""
     before = {n: g for n, g, _ in recorded or ()}
-    vals, weights, ses = [], [], []
+    vals, weights, sds = [], [], []
     for name, glove, _ in pairs:
         if name not in takes:
             continue
@@ -471,9 +457,9 @@ def _static_takes(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg:
             continue
         m = abs(a - _take_reading(sc, before[name])[0]) if name in before else 0.0
         vals.append(a)
-        ses.append(sd)
+        sds.append(sd)
         weights.append(1.0 / (1.0 + (m / scale_deg) ** 2) if np.isfinite(m) else 1.0)
-    return np.asarray(vals), np.asarray(weights), np.asarray(ses)
+    return np.asarray(vals), np.asarray(weights), np.asarray(sds)
 
 
 def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg: float = DRIFT_SCALE_DEG) -> float:
@@ -494,29 +480,26 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
 ONE_TAKE_DEG = DRIFT_SCALE_DEG
 
 
-def pin_se(readings, ses, one_take_deg: float = ONE_TAKE_DEG) -> float:
+def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG) -> float:
     """sP (deg), the pin's standard error as `pin_weight` states it (see there); NaN when no take reads."""
-    r, sd = np.asarray(readings, float), np.asarray(ses, float)
+    r, sd = np.asarray(readings, float), np.asarray(sds, float)
     n = r.size
     if n == 0:
         return float("nan")
     return float(np.sqrt(np.var(r, ddof=1) / n + np.mean(sd ** 2) / n if n > 1 else sd[0] ** 2 + one_take_deg ** 2))
 
 
-def pin_weight(readings, ses, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG) -> float:
+def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG) -> float:
     """The share w in [0, 1] of the pin's shift a sensor's curve takes (`pinned_to_zero`): w = sT^2 / (sT^2 +
     sP^2), sT (deg) the target level's standard error (its zero's, `reference.static_reference`'s '_zero_se'), sP
-    the pin's, both as the session measures them. readings, ses: (takes,) deg each static take's mean reading
-    and that mean's standard error (`_take_reading`); with two takes or more sP^2 = var(readings) / n +
-    mean(ses^2) / n (two takes: half their difference, squared, plus the error of the takes' own means); with one,
-    ses^2 + one_take_deg^2. 1 (the pin whole) when sT is not finite or no take reads. Until 2026-12-25 ses were
-    the takes' sds, the glove's white sample noise counted as one sample per take: sP 0.7-1.7 deg on the noisy MCP
-    f-e sensors where their means' errors are about 0.1 (`docs/benchmarks.md`, "The glove zero weight's
-    uncertainties checked")."""
+    the pin's, both as the session measures them. readings, sds: (takes,) deg each static take's mean reading
+    and within-take sd; with two takes or more sP^2 = var(readings) / n + mean(sds^2) / n (two takes: half their
+    difference, squared, plus the glove's own noise as one sample per take); with one, sds^2 + one_take_deg^2.
+    1 (the pin whole) when sT is not finite or no take reads."""
     r = np.asarray(readings, float)
     if not np.isfinite(target_se_deg) or r.size == 0:
         return 1.0
-    sp2 = pin_se(r, ses, one_take_deg) ** 2
+    sp2 = pin_se(r, sds, one_take_deg) ** 2
     st2 = float(target_se_deg) ** 2
     return st2 / (st2 + sp2) if st2 + sp2 > 0 else 1.0
 
@@ -545,11 +528,11 @@ def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
     takes = set(takes)
     out = {}
     for s, sc in cal.sensors.items():
-        vals, weights, ses = _static_takes(sc, pairs, takes, recorded) if s not in keep else (np.empty(0),) * 3
+        vals, weights, sds = _static_takes(sc, pairs, takes, recorded) if s not in keep else (np.empty(0),) * 3
         if not vals.size:
             out[s] = sc
             continue
-        w = pin_weight(vals, ses, (target_se or {}).get(sc.angle, float("nan")))
+        w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")))
         c = w * float(np.average(vals, weights=weights))
         note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg" + \
             (f" ({w:.2f} of the pin, weighed against the target's zero)" if w < 1.0 else "")
