@@ -46,6 +46,19 @@ DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than th
 WORSE_DEG = 0.1
 
 
+def take_se(sc, glove) -> tuple:
+    """`weighted_se`: a take's (mean reading, that mean's standard error by batch means: the sd of READING_BLOCKS
+    consecutive blocks' means over sqrt(READING_BLOCKS)) deg, in place of `fit._take_reading`'s (mean, sd)."""
+    if any(s not in glove.sensors for s in sc.inputs):
+        return float("nan"), float("nan")
+    a = sc.predict_glove(glove)[0]
+    a = a[np.isfinite(a)]
+    if a.size < READING_BLOCKS:
+        return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
+    means = np.array([b.mean() for b in np.array_split(a, READING_BLOCKS)])
+    return float(np.mean(a)), float(np.std(means, ddof=1) / np.sqrt(READING_BLOCKS))
+
+
 def _job(job) -> dict:
     seed, hand, level, work, variants = job
     import handcal.calibration.glove.fit as fit
@@ -58,18 +71,6 @@ def _job(job) -> dict:
     from handcal.calibration.angles.reference import zero_standard_errors
 
     pin, weigh, reading, target_se = fit.pinned_to_zero, fit.pin_weight, fit._take_reading, pipeline._target_zero_se
-
-    def take_se(sc, glove):
-        """`weighted_se`: a take's (mean reading, that mean's standard error by batch means: the sd of READING_BLOCKS
-        consecutive blocks' means over sqrt(READING_BLOCKS)) in place of (mean, sd)."""
-        if any(s not in glove.sensors for s in sc.inputs):
-            return float("nan"), float("nan")
-        a = sc.predict_glove(glove)[0]
-        a = a[np.isfinite(a)]
-        if a.size < READING_BLOCKS:
-            return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
-        means = np.array([b.mean() for b in np.array_split(a, READING_BLOCKS)])
-        return float(np.mean(a)), float(np.std(means, ddof=1) / np.sqrt(READING_BLOCKS))
 
     def unpooled(pers, against):
         """`weighted_old`: each column's zero SE from its own epochs alone (`reference.zero_standard_errors`)."""

@@ -19,7 +19,8 @@ actual e_T, the z RMS (actual / stated; 1 if honest), the same for sP and e_P, t
 against the stated w's mean (`summary`). e_T and e_P share the glove's own constant error on the validation takes
 (its curve's shape and hysteresis at the takes' angles, its drift there), which neither sigma describes.
 
-    .venv/bin/python benchmarks/zero_se_check.py [--subjects 5:150 6:200 7:170 8:220] [--levels nominal noisy] [--jobs 2]
+    .venv/bin/python benchmarks/zero_se_check.py [--subjects 5:150 6:200 7:170 8:220] [--levels nominal noisy] [--jobs 2] \\
+        [--variant weighted weighted_se] [--rows]
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import errors, glove_parser, map_levels, print_run_footer, print_run_header  # noqa: E402
 from accuracy_levels import simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
+from glove_zero import take_se  # noqa: E402
 
 HELD_OUT = ("5:150", "6:200", "7:170", "8:220")
 GROUPS = {"MCP f-e": lambda c: c.endswith("_mcp_fe") and not c.startswith("thumb"),
@@ -42,7 +44,7 @@ GROUPS = {"MCP f-e": lambda c: c.endswith("_mcp_fe") and not c.startswith("thumb
 
 
 def _job(job) -> list:
-    seed, hand, level, work = job
+    seed, hand, level, work, variant = job
     import handcal.calibration.glove.fit as fit
     from handcal.calibration.pipeline import ProcessOptions, process_session
 
@@ -64,11 +66,14 @@ def _job(job) -> list:
                                       c=float(np.average(vals, weights=weights)), takes=int(vals.size))
         return pin(cal, pairs, takes, keep=keep, recorded=recorded, target_se=target_se)
 
+    reading = fit._take_reading
     fit.pinned_to_zero = recording
+    if variant == "weighted_se":
+        fit._take_reading = take_se
     try:
         res = process_session(session, ProcessOptions(glove_zero="weighted"))
     finally:
-        fit.pinned_to_zero = pin
+        fit.pinned_to_zero, fit._take_reading = pin, reading
     eg = {c: float(np.mean(d)) for c, d in glove_errors(session, res.calibration, truth).items() if d.size}
     meta = json.loads((session / "session.json").read_text())
     er: dict = {}
@@ -129,9 +134,11 @@ def summary(rows: list) -> None:
 def main(argv=None) -> int:
     ap = glove_parser(__doc__, HELD_OUT)
     ap.add_argument("--rows", action="store_true", help="print every sensor's row too")
+    ap.add_argument("--variant", default="weighted", choices=["weighted", "weighted_se"],
+                    help="weighted_se: each static take's mean's SE by batch means in sP (glove_zero.py's)")
     args = ap.parse_args(argv)
     t0 = print_run_header(args.subjects)
-    res = map_levels(_job, args.levels, args.subjects, (), args.jobs, "zero_se_")
+    res = map_levels(_job, args.levels, args.subjects, (args.variant,), args.jobs, "zero_se_")
     for level, per in res.items():
         rows = [r for rs in per for r in rs]
         print(f"\n## {level}: stated against actual (deg), {len(per)} subjects\n")
