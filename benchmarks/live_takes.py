@@ -9,7 +9,18 @@ moved), and the share of frames not shown (NaN: not seen, or judged untrustworth
 same subjects through the code of a git revision (exported to a temporary folder, run in a subprocess) in the
 same run, so before and after are measured on the same machine and subjects.
 
-    .venv/bin/python benchmarks/live_takes.py [--subjects 6] [--seed 100] [--compare 4a2b7a8] [--all]
+    .venv/bin/python benchmarks/live_takes.py [--subjects 6 | --subjects 0:140 1:170 ...] [--seed 100]
+        [--compare 4a2b7a8] [--all] [--marker-set ik] [--skin noisy] [--offline]
+
+--subjects N draws N subjects (`draw_subjects`, the simulator's drawn deviations); SEED:HAND_MM specs simulate
+the nominal subject of that hand length (palm 85/190 of it), as `handcal simulate --nominal` and the other
+benchmarks do. --marker-set ik reads every session as the reduced set (`live_trial_angles(..., marker_set="ik")`:
+the dorsum, one DIP marker per finger, the thumb chain; the other markers are ignored). --skin: the simulator's
+skin and tracker level. Every run also prints the pooled RMS per column over the non-static takes (and the share
+shown); --offline adds, on the same sessions and takes, the offline one-marker IK (`ik_angles.ik_trial`, the
+whole session's personalised model) with finger_method "closed" and "robust", and the live estimator on the
+whole session's geometry ("live, all takes"): rigid marker vs skin-aware, per frame vs the whole series,
+the takes before vs all.
 
 Targets (issue 21): every take, every angle shown: RMS <= 5 deg, no step above what the hand moved plus a few
 degrees (STEP_MARGIN_DEG).
@@ -40,41 +51,81 @@ def draw_subjects(n: int, seed: int) -> list[tuple[int, float, float]]:
     return [(seed + i, float(h), float(p)) for i, (h, p) in enumerate(zip(hl, pw))]
 
 
-def measure(work: Path, subjects) -> dict:
-    """{subject key: {take: {column: [rms, max step, truth max step, share NaN]}}}."""
-    sys.path.insert(0, str(ROOT))
-    from handcal.calibration.angles.angle_table import AngleTable
-    from handcal.calibration.live.live_angles import live_trial_angles
-    from handcal.devices.files.session_io import load_session
-    from handcal.devices.simulator import VirtualSubject, simulate_session
-
-    out = {}
-    for seed, hl, pw in subjects:
-        folder = work / f"s{seed}_{hl:.0f}"
-        if not (folder / "session.json").exists():
-            simulate_session(folder, seed=seed, subject=VirtualSubject(seed, hand_length_mm=hl, palm_width_mm=pw))
-        s = load_session(folder)
-        truth = Path(str(folder) + ".truth")
-        res = {}
-        for tr in s.trials:
-            tab = live_trial_angles(s, tr)
-            tv = AngleTable.read_csv(truth / f"{tr.name}.angles.csv")
-            cols = {}
-            for j, c in enumerate(tab.columns):
-                v = tab.values[:, j]
-                ref = tv.values[:, tv.columns.index(c)]
-                d = v - ref
-                ok = np.isfinite(d)
-                dv = np.abs(np.diff(v))
-                cols[c] = [float(np.sqrt(np.mean(d[ok] ** 2))) if ok.any() else None,
-                           float(np.nanmax(dv)) if np.isfinite(dv).any() else None,
-                           float(np.nanmax(np.abs(np.diff(ref)))), float(1.0 - ok.mean())]
-            res[tr.name] = cols
-        out[f"{seed} ({hl:.0f} mm)"] = res
+def parse_subjects(specs: list[str], seed: int) -> list[tuple[int, float, float, bool]]:
+    """[(seed, hand length mm, palm width mm, nominal)] from ["N"] (drawn, `draw_subjects`) or SEED:HAND_MM specs
+    (the nominal subject, palm 85/190 of the hand length)."""
+    if len(specs) == 1 and ":" not in specs[0]:
+        return [(s, h, p, False) for s, h, p in draw_subjects(int(specs[0]), seed)]
+    out = []
+    for spec in specs:
+        sd, hand = spec.split(":")
+        out.append((int(sd), float(hand), 85.0 * float(hand) / 190.0, True))
     return out
 
 
-def run_revision(rev: str, work: Path, subjects) -> dict:
+def _cells(tab, tv) -> dict:
+    """{column: [rms, max step, truth max step, share NaN, sum of squared errors, frames shown]}."""
+    cols = {}
+    for j, c in enumerate(tab.columns):
+        v = tab.values[:, j]
+        ref = tv.values[:, tv.columns.index(c)]
+        d = v - ref
+        ok = np.isfinite(d)
+        dv = np.abs(np.diff(v))
+        cols[c] = [float(np.sqrt(np.mean(d[ok] ** 2))) if ok.any() else None,
+                   float(np.nanmax(dv)) if np.isfinite(dv).any() else None,
+                   float(np.nanmax(np.abs(np.diff(ref)))), float(1.0 - ok.mean()),
+                   float(np.sum(d[ok] ** 2)), int(ok.sum()), int(ok.size)]
+    return cols
+
+
+def measure(work: Path, subjects, marker_set: str | None = None, skin: str = "nominal",
+            offline: bool = False) -> dict:
+    """{method: {subject key: {take: {column: [rms, max step, truth max step, share NaN, sse, shown, frames]}}}};
+    method "live" (`live_trial_angles`), with offline also "live, all takes", "ik closed", "ik robust"."""
+    sys.path.insert(0, str(ROOT))
+    from handcal.calibration.angles.angle_table import AngleTable
+    from handcal.calibration.live.live_angles import live_trial_angles
+    from handcal.devices.files.session_io import load_session, load_trial_markers
+    from handcal.devices.simulator import VirtualSubject, simulate_session
+
+    out = {}
+    for sub in subjects:
+        seed, hl, pw, nominal = (tuple(sub) + (False,))[:4]
+        folder = work / f"s{seed}_{hl:.0f}{'n' if nominal else ''}_{skin}"
+        if not (folder / "session.json").exists():
+            simulate_session(folder, seed=seed, skin=skin, subject=VirtualSubject(
+                seed, hand_length_mm=hl, palm_width_mm=pw, nominal=nominal))
+        s = load_session(folder)
+        truth = Path(str(folder) + ".truth")
+        key = f"{seed} ({hl:.0f} mm)"
+        truths = {tr.name: AngleTable.read_csv(truth / f"{tr.name}.angles.csv") for tr in s.trials}
+        res = {}
+        for tr in s.trials:
+            kw = {"marker_set": marker_set} if marker_set else {}
+            res[tr.name] = _cells(live_trial_angles(s, tr, **kw), truths[tr.name])
+        out.setdefault("live", {})[key] = res
+        if not offline:
+            continue
+        from handcal.calibration.angles.ik_angles import ik_static, ik_trial
+        from handcal.calibration.live.live_angles import LiveGeometry, live_angles_of
+        from handcal.calibration.personalised.personalise import personalise
+
+        pers = personalise(s)
+        st = ik_static(load_trial_markers(s, s.of_kind("static")[0]), pers)
+        geo = LiveGeometry.from_session(s, marker_set or "ik", personalised=pers)
+        su = s.subject
+        for tr in s.trials:
+            m = load_trial_markers(s, tr)
+            out.setdefault("live, all takes", {}).setdefault(key, {})[tr.name] = _cells(
+                live_angles_of(m, su.hand_length_mm, su.palm_width_mm, su.side, geo), truths[tr.name])
+            for fm in ("closed", "robust"):
+                out.setdefault(f"ik {fm}", {}).setdefault(key, {})[tr.name] = _cells(
+                    ik_trial(m, pers, st, finger_method=fm, kind=tr.kind), truths[tr.name])
+    return out
+
+
+def run_revision(rev: str, work: Path, subjects, **kw) -> dict:
     """measure() on the code of git revision `rev` (exported with git archive), in a subprocess."""
     tree = Path(tempfile.mkdtemp(prefix="live_takes_rev_"))
     arch = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True).stdout
@@ -84,7 +135,7 @@ def run_revision(rev: str, work: Path, subjects) -> dict:
     path, _ = source_tree(tree)
     code = (f"import sys, json; sys.path.insert(0, {path!r}); sys.path.insert(0, {str(ROOT / 'benchmarks')!r});"
             f"import live_takes as lt; lt.ROOT = __import__('pathlib').Path({str(tree)!r});"
-            f"print(json.dumps(lt.measure(__import__('pathlib').Path({str(work)!r}), {subjects!r})))")
+            f"print(json.dumps(lt.measure(__import__('pathlib').Path({str(work)!r}), {subjects!r}, **{kw!r})))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tree,
                           env={"PYTHONPATH": path, "PATH": "/usr/bin:/bin", "QT_QPA_PLATFORM": "offscreen"})
     if proc.returncode != 0:
@@ -98,7 +149,7 @@ def summary(res: dict) -> dict:
     for subj in res.values():
         for take, cols in subj.items():
             t = out.setdefault(take, {})
-            for c, (rms, step, tstep, nan) in cols.items():
+            for c, (rms, step, tstep, nan, *_) in cols.items():
                 w = t.setdefault(c, [np.nan, np.nan, 0.0])
                 if rms is not None:
                     w[0] = np.nanmax([w[0], rms])
@@ -113,7 +164,7 @@ def count_misses(res: dict) -> tuple[int, int, int]:
     n_rms = n_step = n = 0
     for subj in res.values():
         for cols in subj.values():
-            for rms, step, tstep, _ in cols.values():
+            for rms, step, tstep, *_ in cols.values():
                 if rms is None:
                     continue
                 n += 1
@@ -150,7 +201,7 @@ def print_tables(runs: dict, show_all: bool) -> None:
             nr = ns = hid = 0
             wr = ws = 0.0
             for subj in runs[n].values():
-                for rms, step, tstep, _nan in subj.get(take, {}).values():
+                for rms, step, tstep, *_ in subj.get(take, {}).values():
                     if rms is None:
                         hid += 1
                         continue
@@ -169,25 +220,71 @@ def print_tables(runs: dict, show_all: bool) -> None:
               f"{s} of {tot};  worst RMS {worst_rms:.1f} deg, worst step beyond the truth {worst_step:.1f} deg")
 
 
+def print_pooled(runs: dict) -> None:
+    """Per column, pooled over the subjects and the non-static takes: RMS (deg) of the frames shown / share shown."""
+    from handcal.hand_model.angles import ANGLE_COLUMNS
+    from handcal.hand_model.digits import FINGERS
+
+    names = list(runs)
+    print("\npooled over the subjects and the non-static takes: RMS deg (frames shown) / share of frames shown")
+    print(f"  {'angle':<22} " + "  ".join(f"{n[:22]:>22}" for n in names))
+
+    def pool(res, pick):
+        sse = n = tot = 0
+        for subj in res.values():
+            for take, cols in subj.items():
+                if take.startswith("static"):
+                    continue
+                for c, v in cols.items():
+                    if pick(c):
+                        sse, n, tot = sse + v[4], n + v[5], tot + v[6]
+        return (np.sqrt(sse / n) if n else np.nan), (n / tot if tot else np.nan)
+
+    rows = [(c, lambda x, c=c: x == c) for c in ANGLE_COLUMNS]
+    rows += [("FINGERS POOLED", lambda x: x.split("_")[0] in FINGERS and not x.endswith("_rel")),
+             ("PIP pooled", lambda x: x.endswith("_pip_fe") and x.split("_")[0] in FINGERS),
+             ("DIP pooled", lambda x: x.endswith("_dip_fe") and x.split("_")[0] in FINGERS),
+             ("MCP f-e pooled", lambda x: x.endswith("_mcp_fe") and x.split("_")[0] in FINGERS)]
+    for label, pick in rows:
+        cells = []
+        for n in names:
+            r, sh = pool(runs[n], pick)
+            cells.append(f"{r:6.2f} / {100 * sh:5.1f}%")
+        print(f"  {label:<22} " + "  ".join(f"{x:>22}" for x in cells))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--subjects", type=int, default=6)
+    ap.add_argument("--subjects", nargs="+", default=["6"], help="N (drawn) or SEED:HAND_MM specs (nominal subject)")
+    ap.add_argument("--marker-set", choices=("reference", "ik"), help="read every session as this marker set")
+    ap.add_argument("--skin", choices=("nominal", "noisy"), default="nominal")
+    ap.add_argument("--offline", action="store_true", help="also the offline IK (closed, robust) and the live "
+                    "estimator on the whole session's geometry")
     ap.add_argument("--seed", type=int, default=100)
     ap.add_argument("--compare", help="a git revision to measure beside this tree (e.g. the branch's base)")
     ap.add_argument("--all", action="store_true", help="every angle, not only those off target")
     ap.add_argument("--work", type=Path, help="keep the simulated sessions here (default: a temporary folder)")
     args = ap.parse_args()
-    subjects = draw_subjects(args.subjects, args.seed)
+    import os
+    import time
+
+    subjects = parse_subjects(args.subjects, args.seed)
+    t0, load0 = time.perf_counter(), os.getloadavg()[0]
     print("subjects (seed, hand length mm, palm width mm):",
-          ", ".join(f"{s} {h:.0f}/{p:.0f}" for s, h, p in subjects))
+          ", ".join(f"{s} {h:.0f}/{p:.0f}{' nominal' if n else ''}" for s, h, p, n in subjects),
+          f"; skin {args.skin}; marker set {args.marker_set or 'as recorded'}")
+    kw = {"marker_set": args.marker_set, "skin": args.skin}
     with tempfile.TemporaryDirectory() as tmp:
         work = args.work or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
         runs = {}
         if args.compare:
-            runs[f"before {args.compare}"] = run_revision(args.compare, work, subjects)
-        runs["this tree"] = measure(work, subjects)
+            runs[f"before {args.compare}"] = run_revision(args.compare, work, subjects, **kw)["live"]
+        here = measure(work, subjects, offline=args.offline, **kw)
+        runs["this tree"] = here.pop("live")
         print_tables(runs, args.all)
+        print_pooled({**runs, **here})
+    print(f"\n{time.perf_counter() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
