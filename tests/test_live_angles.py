@@ -245,3 +245,41 @@ def test_cli_angles_method_live_gives_what_the_plot_showed(sim, tmp_path, capsys
     assert got.values.shape == shown.shape
     assert np.allclose(got.values, shown, atol=1e-3, equal_nan=True)      # the CSV keeps 4 decimals
     assert sorted(p.name for p in out.iterdir()) == ["abad.csv", "static.csv"]
+
+
+def test_reduced_set_abad_in_a_fist_is_not_thrown_by_a_millimetre_of_skin():
+    """Known answer: one DIP marker placed by the model's own kinematics (rigid marker, so PIP/MCP are the
+    closed form's exact answer) with ab-ad 0 in a fist, moved 0.6 mm sideways (a skin marker's play): the raw
+    azimuth turns by ~4-10 deg there (the marker is nearly over the MCP axis); the live ab-ad is shrunk by
+    its precision, as offline, and reads within 1.5 deg. An extended finger at 8 deg ab-ad, the same 0.6 mm:
+    its azimuth is precise, read within 1.5 deg of 8. The same whatever the block size."""
+    from handcal.calibration.live.live_angles import _ik_block
+    from handcal.hand_model.fk import finger_marker
+
+    geo = LiveGeometry.default(190.0, 85.0, "ik")
+    model = geo.model
+    k = 12
+    qs = {"fist": np.tile(np.deg2rad([0.0, 75.0, 95.0, 0.0]), (k, 1)),
+          "open": np.tile(np.deg2rad([8.0, 5.0, 40.0, 0.0]), (k, 1))}
+    for name, q in qs.items():
+        hand = np.full((k, 7, 3), np.nan)
+        for i, f in enumerate(FINGERS):
+            g = model.fingers[f]
+            qq = q.copy()
+            qq[:, 3] = g.dip(qq[:, 2])
+            lat = g.base_rotation[:, 1]
+            hand[:, i] = finger_marker(model, f, qq) + 0.6 * lat * np.sign(np.arange(k) % 2 - 0.5)[:, None]
+        outs = []
+        for block in (1, 4, k):
+            out = np.full((k, len(ANGLE_COLUMNS)), np.nan)
+            for s in range(0, k, block):
+                part = np.full((min(block, k - s), len(ANGLE_COLUMNS)), np.nan)
+                _ik_block(geo, hand[s:s + block], part, {f: name == "fist" for f in FINGERS})
+                out[s:s + block] = part
+            outs.append(out)
+        for o in outs[1:]:
+            np.testing.assert_allclose(o, outs[0], atol=1e-9, equal_nan=True)
+        for f in FINGERS:
+            ab = outs[0][:, ANGLE_COLUMNS.index(f"{f}_mcp_abad")]
+            want = np.rad2deg(q[0, 0])
+            assert np.abs(ab - want).max() < 1.5, (name, f, ab)

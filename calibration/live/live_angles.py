@@ -1054,6 +1054,20 @@ def _chain_sd(gg, x, phi, prior_w):
     return out
 
 
+def _shrunk_abad(abad, X, Y, lim):
+    """(N,) rad: a finger's azimuth from one marker, shrunk toward the static pose's (0) by its precision, as
+    the offline IK does (`ik_robust.estimate_fingers`, FingerPrior's lateral_sd_mm, plane_tilt_sd_deg,
+    abad_sd_deg): the marker's lateral error over its horizontal distance X from the MCP axis (small in a
+    fist: there a millimetre of skin play turns the raw azimuth by 5-10 degrees). X, Y (N,) mm: the marker
+    in the flexion plane (`finger_plane`); lim: the model's finger limits (abad row 0)."""
+    from handcal.calibration.angles.ik_robust import FingerPrior
+
+    pr = FingerPrior()
+    var_meas = (pr.lateral_sd_mm ** 2 + (np.deg2rad(pr.plane_tilt_sd_deg) * Y) ** 2) / np.maximum(np.abs(X), 1e-3) ** 2
+    var_pri = np.deg2rad(pr.abad_sd_deg) ** 2
+    return np.clip(abad * var_pri / (var_pri + var_meas), lim[0, 0], lim[0, 1])
+
+
 def _relative(out) -> None:
     for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
         out[:, _COL[col]] = out[:, _COL[f"{f1}_mcp_abad"]] - out[:, _COL[f"{f2}_mcp_abad"]]
@@ -1090,7 +1104,9 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
         use_up = np.where(last >= 0, to_up[np.maximum(last, 0)], branch[f])
         if decided.any():
             branch[f] = bool(to_up[np.flatnonzero(decided)[-1]])
-        q = np.where(use_up[:, None], up.q, lo.q) - np.asarray(zf.get(f, np.zeros(4)))
+        q = np.where(use_up[:, None], up.q, lo.q)
+        q[:, 0] = _shrunk_abad(q[:, 0], X, Y, lim)
+        q = q - np.asarray(zf.get(f, np.zeros(4)))
         for col, v in zip(finger_columns(f), q.T):
             out[:, _COL[col]] = np.rad2deg(v)
     from handcal.calibration.angles.reference import thumb_cmc_angles
