@@ -57,7 +57,7 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 #                                the little DIP of a flat hand 0.8 deg off its converged value, 4 left 1.8 deg)
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
-BRANCH_TOL_MM = 0.5            # reduced set: a frame decides its elbow branch when one fits better by this
+LIVE_SPIKE_WEIGHT = 0.5        # reduced set: the PIP prior's weight on the static (straight) pose (offline: EM per take)
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
 HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
@@ -533,7 +533,7 @@ class LiveAngleEstimator:
         self._lock = threading.Lock()
         self._labels = None
         self._idx = None
-        self._branch = {f: False for f in FINGERS}      # reduced set: last decided branch (True = upper)
+        self._branch = {}                                # reduced set: last decided branch (True = upper)
         self._carry = {}                                 # full set: per digit, last complete frame's angles
         self._cache = {}                                 # the geometry's stacked finger arrays
         self._carry_for = None                           # the geometry (its centres) the carry belongs to
@@ -651,7 +651,7 @@ class LiveAngleEstimator:
         if self._carry_for is not g.centres:               # a new geometry: nothing carried over
             self._carry, self._carry_for = {}, g.centres
             self.untrusted, self._judged = {}, set()
-            self._branch = {f: False for f in FINGERS}
+            self._branch = {}
         r, t = self._dorsum_pose(g, sel[:, :nd])
         hand = np.einsum("kij,knj->kni", r, sel[:, nd:]) + t[:, None, :]
         if g.marker_set == "reference":
@@ -1068,47 +1068,74 @@ def _shrunk_abad(abad, X, Y, lim):
     return np.clip(abad * var_pri / (var_pri + var_meas), lim[0, 0], lim[0, 1])
 
 
+def _marker_model(g: LiveGeometry, finger: str) -> tuple[float, float]:
+    """(roll, slide) of the finger's DIP marker in geometry g: its PIP/DIP fit's b_2, s_2, as
+    `ik_angles.marker_model` reads them from the personalised model; that module's defaults without a fit."""
+    from handcal.calibration.angles.ik_angles import DEFAULT_ROLL, DEFAULT_SLIDE
+
+    fit = g.centres.finger_fits.get(finger) if g.centres is not None else None
+    p = None if fit is None else getattr(fit, "params_", None)
+    if p is not None and np.isfinite(np.asarray(p, float)[[7, 11]]).all():
+        return float(p[7]), float(p[11])
+    return DEFAULT_ROLL, DEFAULT_SLIDE
+
+
 def _relative(out) -> None:
     for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
         out[:, _COL[col]] = out[:, _COL[f"{f1}_mcp_abad"]] - out[:, _COL[f"{f2}_mcp_abad"]]
 
 
 def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
-    """Reduced set: closed-form finger IK of the DIP markers, relative to the static pose; degrees into out.
-    The elbow branch (one marker cannot tell PIP p from 2 delta - p near extension) changes only where the
-    twins meet: a frame whose marker comes within TOUCH_TOL_MM of its farthest reach (PIP = delta) turns it
-    to the lower (extended) one; a frame closer than the extended finger's reach by EXT_TOL_MM, or one the
-    lower branch cannot reach, to the upper one; every other frame keeps the last one (carried across
-    blocks), so a finger that opens from a fist does not stay on the flexed twin."""
-    from handcal.hand_model import finger_ik
-    from handcal.hand_model.ik_finger import finger_links, finger_plane
+    """Reduced set: finger angles from each DIP marker alone, relative to the static pose; degrees into out.
+
+    The marker as the skin moves it (it rolls and slides with DIP: the PIP/DIP fit's b_2, s_2, `_marker_model`),
+    and on each elbow branch PIP as the posterior mean given the marker's reach r from the MCP centre,
+    r ~ N(r(PIP), SKIN_SD_MM), under the offline IK's prior (`ik_robust.PipTables`: a peak at the static pose,
+    weight LIVE_SPIKE_WEIGHT, over a uniform PIP): a straight finger reads straight, not the PIP of the
+    farthest reach (near extension r is stationary in PIP). This is the offline estimator's per-frame step;
+    what needs the whole take (the weight's EM, the MCP priors, the MCP-PIP line, the branch chain, the
+    smoother) is left out. The elbow branch changes only where the twins meet: a frame whose marker comes
+    within TOUCH_TOL_MM of its farthest reach turns it to the lower (extended) one; a frame closer than the
+    extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; every other
+    frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
+    the model's coupling of PIP, ab-ad the azimuth shrunk by its precision (`_shrunk_abad`)."""
+    from handcal.calibration.angles.ik_robust import FingerPrior, cached_reach_curve, pip_tables
+    from handcal.hand_model.ik_finger import finger_plane
 
     model = g.model
     zf = g.zero.get("_finger", {})
     lim = model.limits.finger
+    spike_sd = np.deg2rad(FingerPrior().spike_sd_deg)
     for i, f in enumerate(FINGERS):
         m = hand[:, i]
-        up = finger_ik(model, f, m, branch="upper")
-        lo = finger_ik(model, f, m, branch="lower")
-        ru, rl = (np.nan_to_num(r.residual_mm, nan=np.inf) for r in (up, lo))
-        L1, l2, delta = finger_links(model.fingers[f])
-        _, X, Y, _ = finger_plane(model, f, m)
+        curve = cached_reach_curve(model, f, *_marker_model(g, f))
+        tab = pip_tables(curve, SKIN_SD_MM, spike_sd, 0.0)
+        abad, X, Y, _ = finger_plane(model, f, m)
         r = np.hypot(X, Y)
-        r_ext = np.sqrt(L1 * L1 + l2 * l2 + 2 * L1 * l2 * np.cos(lim[2, 0] - delta))
+        fin = np.isfinite(r)
+        parts = tab.lookup_parts(np.where(fin, r, curve.r_max), LIVE_SPIKE_WEIGHT)
+        mean = []
+        for b in ("lower", "upper"):
+            (ms, ls, _), (mb, lb, _) = parts[(b, "spike")], parts[(b, "slab")]
+            with np.errstate(invalid="ignore"):
+                tot = np.logaddexp(ls, lb)
+                ws = np.exp(ls - np.where(np.isfinite(tot), tot, 0.0))
+            mean.append(np.where(np.isfinite(tot), ws * ms + (1.0 - ws) * mb, mb))
         with np.errstate(invalid="ignore"):
-            to_up = (ru + BRANCH_TOL_MM < rl) | (r < r_ext - EXT_TOL_MM)
-            to_lo = ((rl + BRANCH_TOL_MM < ru) | (r > L1 + l2 - TOUCH_TOL_MM)) & ~to_up
+            to_up = fin & (r < curve.r_ext - EXT_TOL_MM)
+            to_lo = fin & (r > curve.r_max - TOUCH_TOL_MM) & ~to_up
         decided = to_up | to_lo
         idx = np.where(decided, np.arange(m.shape[0]), -1)
         last = np.maximum.accumulate(idx)
-        use_up = np.where(last >= 0, to_up[np.maximum(last, 0)], branch[f])
+        use_up = np.where(last >= 0, to_up[np.maximum(last, 0)], branch.get(f, False))
         if decided.any():
             branch[f] = bool(to_up[np.flatnonzero(decided)[-1]])
-        q = np.where(use_up[:, None], up.q, lo.q)
-        q[:, 0] = _shrunk_abad(q[:, 0], X, Y, lim)
-        q = q - np.asarray(zf.get(f, np.zeros(4)))
-        for col, v in zip(finger_columns(f), q.T):
-            out[:, _COL[col]] = np.rad2deg(v)
+        pip = np.clip(np.where(use_up, mean[1], mean[0]), lim[2, 0], lim[2, 1])
+        mcp = np.clip(curve.mcp(X, Y, pip), lim[1, 0], lim[1, 1])
+        dip = np.clip(model.fingers[f].dip(pip), lim[3, 0], lim[3, 1])
+        q = np.column_stack([_shrunk_abad(abad, X, Y, lim), mcp, pip, dip]) - np.asarray(zf.get(f, np.zeros(4)))
+        q[~fin] = np.nan
+        out[:, [_COL[c] for c in finger_columns(f)]] = np.rad2deg(q)
     from handcal.calibration.angles.reference import thumb_cmc_angles
 
     c = g.centres
