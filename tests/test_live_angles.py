@@ -272,9 +272,10 @@ def test_reduced_set_abad_in_a_fist_is_not_thrown_by_a_millimetre_of_skin():
         outs = []
         for block in (1, 4, k):
             out = np.full((k, len(ANGLE_COLUMNS)), np.nan)
+            state = {f: name == "fist" for f in FINGERS}           # the branch, carried across the blocks
             for s in range(0, k, block):
                 part = np.full((min(block, k - s), len(ANGLE_COLUMNS)), np.nan)
-                _ik_block(geo, hand[s:s + block], part, {f: name == "fist" for f in FINGERS})
+                _ik_block(geo, hand[s:s + block], part, state)
                 out[s:s + block] = part
             outs.append(out)
         for o in outs[1:]:
@@ -283,3 +284,46 @@ def test_reduced_set_abad_in_a_fist_is_not_thrown_by_a_millimetre_of_skin():
             ab = outs[0][:, ANGLE_COLUMNS.index(f"{f}_mcp_abad")]
             want = np.rad2deg(q[0, 0])
             assert np.abs(ab - want).max() < 1.5, (name, f, ab)
+
+
+def test_reduced_set_reads_a_straight_finger_straight_then_follows_it_flexing():
+    """Known answer: each DIP marker placed by the model's kinematics with the skin-aware marker the
+    estimator assumes (its roll/slide, `_marker_model`), first the finger straight with the marker jittering
+    0.3 mm along it (skin play: the reach r is stationary in PIP there, so the former closed form read
+    PIP 5-25 deg), then the finger flexed well past the twin zone (PIP 70 deg, MCP 30 deg): PIP within
+    4 deg of 0, then within 2 deg of 70 (and MCP within 2 deg of 30). The same whatever the block size."""
+    from handcal.calibration.live.live_angles import _ik_block, _marker_model
+    from handcal.hand_model.fk import finger_marker
+
+    geo = LiveGeometry.default(190.0, 85.0, "ik")
+    model = geo.model
+    n_flat, n_flex = 40, 20
+    q = np.zeros((n_flat + n_flex, 4))
+    q[n_flat:, 1:3] = np.deg2rad([30.0, 70.0])
+    hand = np.full((q.shape[0], 7, 3), np.nan)
+    for i, f in enumerate(FINGERS):
+        g = model.fingers[f]
+        qq = q.copy()
+        qq[:, 3] = g.dip(qq[:, 2])
+        m = finger_marker(model, f, qq, *_marker_model(geo, f))
+        along = (m - g.mcp) / np.linalg.norm(m - g.mcp, axis=1, keepdims=True)
+        jitter = 0.3 * np.sin(np.arange(q.shape[0]) * 1.7)[:, None]
+        hand[:, i] = m + np.where(np.arange(q.shape[0])[:, None] < n_flat, jitter, 0.0) * along
+    outs = []
+    for block in (1, 4, q.shape[0]):
+        out = np.full((q.shape[0], len(ANGLE_COLUMNS)), np.nan)
+        state = {}
+        for s in range(0, q.shape[0], block):
+            part = np.full((min(block, q.shape[0] - s), len(ANGLE_COLUMNS)), np.nan)
+            _ik_block(geo, hand[s:s + block], part, state)
+            out[s:s + block] = part
+        outs.append(out)
+    for o in outs[1:]:
+        np.testing.assert_allclose(o, outs[0], atol=1e-9, equal_nan=True)
+    out = outs[0]
+    for f in FINGERS:
+        pip = out[:, ANGLE_COLUMNS.index(f"{f}_pip_fe")]
+        mcp = out[:, ANGLE_COLUMNS.index(f"{f}_mcp_fe")]
+        assert np.abs(pip[:n_flat]).max() < 4.0, (f, pip[:n_flat].round(1))
+        assert np.abs(pip[n_flat:] - 70.0).max() < 2.0, (f, pip[n_flat:].round(1))
+        assert np.abs(mcp[n_flat:] - 30.0).max() < 2.0, (f, mcp[n_flat:].round(1))

@@ -56,9 +56,9 @@ _FULL_ONLY = tuple(lab for f in FINGERS for lab in (FINGER_CHAIN[f][0], FINGER_C
 LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a straight finger converges slowly: 6 left
 #                                the little DIP of a flat hand 0.8 deg off its converged value, 4 left 1.8 deg)
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
-EXT_TOL_MM = 0.2               # reduced set: nearer than the extended finger reaches by this: flexed twin
-LIVE_SPIKE_WEIGHT = 0.5        # reduced set: the PIP prior's weight on the static (straight) pose (offline: EM per take)
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
+EXT_TOL_MM = SKIN_SD_MM        # reduced set: nearer than the extended finger reaches by this (a skin SD): flexed twin
+LIVE_SPIKE_WEIGHT = 0.5        # reduced set: the PIP prior's weight on the static (straight) pose (offline: EM per take)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
 HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
 REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
