@@ -312,7 +312,7 @@ def test_reduced_set_reads_a_straight_finger_straight_then_follows_it_flexing():
     outs = []
     for block in (1, 4, q.shape[0]):
         out = np.full((q.shape[0], len(ANGLE_COLUMNS)), np.nan)
-        state = {}
+        state = {f: False for f in FINGERS}                    # the branch, carried across the blocks
         for s in range(0, q.shape[0], block):
             part = np.full((min(block, q.shape[0] - s), len(ANGLE_COLUMNS)), np.nan)
             _ik_block(geo, hand[s:s + block], part, state)
