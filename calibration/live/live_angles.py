@@ -7,9 +7,10 @@ marker; until `pip_dip_fe` is, each finger's chain is measured on the static pos
 The PIP/DIP zero is averaged with the recorded `mcp_fe`/`abad` takes, the MCP f-e zero with the takes that leave
 the fingers resting (a closing static, the thumb's takes), as offline. The thumb's MCP and IP are
 the bends of its marker chain relative to the static pose until its joints and base are fitted, then the
-planar chain's. Reduced set (`handcal.hand_model.marker_labels.REDUCED_LABELS`): the model-based IK of the DIP
-markers (closed form), with the model zeroed on the static take; DIP from PIP by the personalised model's
-coupling when it has one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
+planar chain's. Reduced set (`handcal.hand_model.marker_labels.REDUCED_LABELS`): each DIP marker on the model
+zeroed on the static take, PIP per elbow branch as the offline IK's per-frame posterior (skin-aware marker,
+a prior peak at the static pose: `_ik_block`); DIP from PIP by the personalised model's coupling when it has
+one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direction.
 
     geometry = LiveGeometry.from_session(session_or_folder, marker_set=None, partial=None)   # slow: a worker
     est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
