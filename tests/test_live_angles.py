@@ -185,6 +185,11 @@ def test_reduced_marker_set_uses_the_ik_zeroed_on_the_static(sim):
     # one marker per finger: fine while PIP stays extended, rough in a fist (the elbow twins); the former
     # live IK, without a zero: 15.0, 14.0 and 10.2 deg
     assert rms["mcp_fe"] < 6.0 and rms["abad_v1"] < 6.0 and rms["flexion_v1"] < 11.0
+    # what the plot cannot tell yet is said under it, for the reduced set only
+    assert "Reduced marker set" in est.description and "(PIP)" in est.description
+    full = LiveAngleEstimator(session.subject.hand_length_mm, session.subject.palm_width_mm, "right", st,
+                              marker_set="reference")
+    assert "Reduced marker set" not in full.description
 
 
 def test_the_marker_set_follows_the_markers_when_not_given(sim):
