@@ -66,7 +66,7 @@ REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new ze
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
-# reduced set: what the live plot cannot tell yet (docs/wizard.md, "Not flagged yet: the reduced set's twin zone")
+# reduced set: what the live plot cannot tell yet (docs/wizard.md, "Said under the plot, not flagged per frame: the reduced set's twin zone")
 TWIN_ZONE_WORDS = ("Reduced marker set: with one marker per finger, a finger starting to bend from straight can read "
                    "straight in its middle joint (PIP) and then jump; the angles computed after the take resolve it.")
 
