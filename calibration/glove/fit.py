@@ -485,16 +485,69 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
 ONE_TAKE_DEG = DRIFT_SCALE_DEG
 
 
-def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG) -> float:
+# `sensor_play`: the counts smoothed over this many samples before their derivative gives the direction of motion;
+# the samples moving faster than this quantile of |derivative| and below this quantile of the angle count
+PLAY_SMOOTH = 9
+PLAY_MOVING_Q = 0.5
+PLAY_LOW_Q = 0.5
+PLAY_MIN_SAMPLES = 50
+
+
+def sensor_play(counts, residuals, groups, angle, smooth: int = PLAY_SMOOTH, moving_q: float = PLAY_MOVING_Q,
+                low_q: float = PLAY_LOW_Q, min_samples: int = PLAY_MIN_SAMPLES) -> float:
+    """h (deg): a sensor's play (backlash) as its calibration's fit residuals show it. counts (m,) the sensor's
+    own raw counts, residuals (m,) deg the curve's reading minus its target, groups (m,) the take of each sample
+    (samples in time order within a take), angle (m,) deg the target. A play of +/- h makes the reading lag the
+    motion: rising, the curve reads h short of the angle, falling h over (in the angle's degrees), whichever way
+    the counts run with the angle. So h = |median residual where the counts rise - where they fall| / 2, the
+    direction the sign of the counts' derivative after a moving average over ``smooth`` samples in each take, over
+    the samples moving faster than the ``moving_q`` quantile of |derivative| (the dead band after a reversal,
+    where the counts stand, left out) in the lower ``low_q`` of the angle's range (the static pose's end). NaN when
+    either direction has fewer than ``min_samples`` samples."""
+    x, r, g, y = (np.asarray(a, float) for a in (counts, residuals, groups, angle))
+    d = np.full(x.size, np.nan)
+    k = np.ones(smooth) / smooth
+    for take in np.unique(g):
+        i = np.flatnonzero(g == take)
+        if i.size > 2 * smooth:
+            xs = np.convolve(x[i], k, mode="same")
+            dd = np.gradient(xs)
+            dd[:smooth // 2 + 1], dd[-(smooth // 2 + 1):] = np.nan, np.nan     # the edges' smoothing is partial
+            d[i] = dd
+    ok = np.isfinite(d) & np.isfinite(r) & np.isfinite(y)
+    if ok.sum() < 2 * min_samples:
+        return float("nan")
+    sel = ok & (np.abs(d) > np.quantile(np.abs(d[ok]), moving_q)) & (y <= np.quantile(y[ok], low_q))
+    up, down = sel & (d > 0), sel & (d < 0)
+    if up.sum() < min_samples or down.sum() < min_samples:
+        return float("nan")
+    return float(abs(np.median(r[up]) - np.median(r[down])) / 2.0)
+
+
+def calibration_play(sc: SensorCalibration, pairs, lag_s: float) -> float:
+    """h (deg): `sensor_play` of one sensor's calibration on its own fitted takes (of pairs [(name, GloveData,
+    AngleTable)]); NaN where not measured."""
+    use = [p for p in pairs if p[0] in set(sc.trials)]
+    X, y, g, _ = paired_samples(use, sc.sensor, sc.angle, lag_s, sc.inputs)
+    if not y.size:
+        return float("nan")
+    pred = sc.model.predict(X if len(sc.inputs) > 1 else X[:, 0])[0]
+    return sensor_play(X[:, 0], pred - y, g, y)
+
+
+def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG, play_deg: float = 0.0) -> float:
     """sP (deg), the pin's standard error as `pin_weight` states it (see there); NaN when no take reads."""
     r, sd = np.asarray(readings, float), np.asarray(sds, float)
     n = r.size
     if n == 0:
         return float("nan")
-    return float(np.sqrt(np.var(r, ddof=1) / n + np.mean(sd ** 2) / n if n > 1 else sd[0] ** 2 + one_take_deg ** 2))
+    h2 = float(play_deg) ** 2 if np.isfinite(play_deg) else 0.0
+    return float(np.sqrt((np.var(r, ddof=1) / n + np.mean(sd ** 2) / n if n > 1 else sd[0] ** 2 + one_take_deg ** 2)
+                         + h2))
 
 
-def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG) -> float:
+def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG,
+               play_deg: float = 0.0) -> float:
     """The share w in [0, 1] of the pin's shift a sensor's curve takes (`pinned_to_zero`): w = sT^2 / (sT^2 +
     sP^2), sT (deg) the target level's standard error (its zero's, `reference.static_reference`'s '_zero_se'), sP
     the pin's, both as the session measures them. readings, sds: (takes,) deg each static take's mean reading
@@ -504,7 +557,7 @@ def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TA
     r = np.asarray(readings, float)
     if not np.isfinite(target_se_deg) or r.size == 0:
         return 1.0
-    sp2 = pin_se(r, sds, one_take_deg) ** 2
+    sp2 = pin_se(r, sds, one_take_deg, play_deg) ** 2
     st2 = float(target_se_deg) ** 2
     return st2 / (st2 + sp2) if st2 + sp2 > 0 else 1.0
 
@@ -518,7 +571,7 @@ ZERO_KEEPS_TARGET = ("index_middle", "middle_ring", "ring_little")
 
 def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
                    keep: Sequence[str] = ZERO_KEEPS_TARGET, recorded: Sequence | None = None,
-                   target_se: Mapping[str, float] | None = None) -> GloveCalibration:
+                   target_se: Mapping[str, float] | None = None, play: bool = False) -> GloveCalibration:
     """The calibration with every sensor's curve moved so that it reads 0 in the static pose (every angle's
     zero by definition), at the counts the glove gave in ``takes`` (the static takes: `static_reading`),
     in place of the level its target gave it, which carries the target's zero error (the reference's zero
@@ -537,7 +590,8 @@ def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
         if not vals.size:
             out[s] = sc
             continue
-        w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")))
+        h = calibration_play(sc, pairs, cal.lag_s) if play else 0.0
+        w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")), play_deg=h)
         c = w * _weighted_reading(vals, weights)
         note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg" + \
             (f" ({w:.2f} of the pin, weighed against the target's zero)" if w < 1.0 else "")
