@@ -187,13 +187,15 @@ def _play(bend, h):
 def test_sensor_play_reads_a_known_backlash_from_the_fit_residuals(h, slope):
     rng = np.random.default_rng(3)
     t = np.arange(0.0, 40.0, 0.01)
-    angle = 30.0 - 30.0 * np.cos(2 * np.pi * t / 5.0) + rng.normal(0.0, 0.5, t.size)   # 0-60 deg, marker noise
-    counts = 100.0 + slope * _play(30.0 - 30.0 * np.cos(2 * np.pi * t / 5.0), h) + rng.normal(0.0, 2.0, t.size)
+    true = 30.0 - 30.0 * np.cos(2 * np.pi * t / 5.0)                   # 0-60 deg
+    angle = true + rng.normal(0.0, 0.5, t.size)                          # the target: marker noise
+    counts = 100.0 + slope * _play(true, h) + rng.normal(0.0, 2.0, t.size)
     groups = (t >= 20.0).astype(int)
-    a, b = np.polyfit(counts, angle, 1)            # the curve through both directions
-    got = sensor_play(counts, a * counts + b - angle, groups, angle)
+    a, b = np.polyfit(counts, angle, 1)                                  # the curve through both directions
+    got = sensor_play(t, angle, a * counts + b - angle, groups)
     assert got == pytest.approx(h, abs=0.1)
-    assert np.isnan(sensor_play(counts[:60], (a * counts + b - angle)[:60], groups[:60], angle[:60]))
+    held = np.full(t.size, 30.0) + rng.normal(0.0, 0.5, t.size)          # a held angle: no motion, not measured
+    assert np.isnan(sensor_play(t, held, rng.normal(0.0, 1.0, t.size), groups))
 
 
 def test_pin_se_adds_the_play_in_quadrature():

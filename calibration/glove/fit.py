@@ -485,54 +485,56 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
 ONE_TAKE_DEG = DRIFT_SCALE_DEG
 
 
-# `sensor_play`: the counts smoothed over this many samples before their derivative gives the direction of motion;
-# the samples moving faster than this quantile of |derivative| and below this quantile of the angle count
-PLAY_SMOOTH = 9
-PLAY_MOVING_Q = 0.5
-PLAY_LOW_Q = 0.5
-PLAY_MIN_SAMPLES = 50
+# `sensor_play`: the target angle smoothed over this window (s) before its derivative gives the direction of motion;
+# a sample moves when that derivative is at least this fast (deg/s: a motion, not the markers' noise); a take counts
+# with at least this many moving samples each way in the lower half of the angle's range
+PLAY_SMOOTH_S = 0.2
+PLAY_SPEED_DEG_S = 10.0
+PLAY_MIN_SAMPLES = 30
 
 
-def sensor_play(counts, residuals, groups, angle, smooth: int = PLAY_SMOOTH, moving_q: float = PLAY_MOVING_Q,
-                low_q: float = PLAY_LOW_Q, min_samples: int = PLAY_MIN_SAMPLES) -> float:
-    """h (deg): a sensor's play (backlash) as its calibration's fit residuals show it. counts (m,) the sensor's
-    own raw counts, residuals (m,) deg the curve's reading minus its target, groups (m,) the take of each sample
-    (samples in time order within a take), angle (m,) deg the target. A play of +/- h makes the reading lag the
-    motion: rising, the curve reads h short of the angle, falling h over (in the angle's degrees), whichever way
-    the counts run with the angle. So h = |median residual where the counts rise - where they fall| / 2, the
-    direction the sign of the counts' derivative after a moving average over ``smooth`` samples in each take, over
-    the samples moving faster than the ``moving_q`` quantile of |derivative| (the dead band after a reversal,
-    where the counts stand, left out) in the lower ``low_q`` of the angle's range (the static pose's end). NaN when
-    either direction has fewer than ``min_samples`` samples."""
-    x, r, g, y = (np.asarray(a, float) for a in (counts, residuals, groups, angle))
-    d = np.full(x.size, np.nan)
-    k = np.ones(smooth) / smooth
-    for take in np.unique(g):
-        i = np.flatnonzero(g == take)
-        if i.size > 2 * smooth:
-            xs = np.convolve(x[i], k, mode="same")
-            dd = np.gradient(xs)
-            dd[:smooth // 2 + 1], dd[-(smooth // 2 + 1):] = np.nan, np.nan     # the edges' smoothing is partial
-            d[i] = dd
-    ok = np.isfinite(d) & np.isfinite(r) & np.isfinite(y)
+def sensor_play(time_s, angle, residuals, groups, smooth_s: float = PLAY_SMOOTH_S,
+                speed_deg_s: float = PLAY_SPEED_DEG_S, min_samples: int = PLAY_MIN_SAMPLES) -> float:
+    """h (deg): a sensor's play (backlash) as its calibration's fit residuals show it. time_s (m,) s each sample's
+    time on its take's clock, angle (m,) deg the target, residuals (m,) deg the curve's reading minus the target,
+    groups (m,) the take of each sample. Over the takes that move the angle (`_moving_trials`): a play of +/- h makes the reading lag the motion: while the angle rises
+    the curve (fitted through both directions) reads h short, while it falls h over, whichever way the counts run.
+    Per take, over the samples moving (the angle's derivative after a moving average over ``smooth_s``, at least
+    ``speed_deg_s``: the dead band after a reversal mostly left out) in the lower half of the angle's 2-98 % range
+    (the static pose's end), d = median residual falling - median rising; h = the takes' d averaged (weighed by
+    the fewer of their two directions' samples) / 2, at least 0. NaN when no take has ``min_samples`` each way."""
+    t, y, r, g = (np.asarray(a, float) for a in (time_s, angle, residuals, groups))
+    ok = np.isfinite(t) & np.isfinite(y) & np.isfinite(r)
     if ok.sum() < 2 * min_samples:
         return float("nan")
-    sel = ok & (np.abs(d) > np.quantile(np.abs(d[ok]), moving_q)) & (y <= np.quantile(y[ok], low_q))
-    up, down = sel & (d > 0), sel & (d < 0)
-    if up.sum() < min_samples or down.sum() < min_samples:
+    lo, hi = np.percentile(y[ok], [2, 98])
+    low = ok & (y <= lo + 0.5 * (hi - lo))
+    diffs, weights = [], []
+    for take in _moving_trials(g[ok], y[ok]):
+        i = np.flatnonzero(ok & (g == take))
+        if i.size < 2 * min_samples or not np.ptp(t[i]) > 0:
+            continue
+        n = max(3, int(round(smooth_s / np.median(np.diff(t[i])))) | 1)
+        v = np.gradient(np.convolve(y[i], np.ones(n) / n, mode="same"), t[i])
+        v[:n // 2 + 1], v[-(n // 2 + 1):] = 0.0, 0.0                      # the edges' smoothing is partial
+        up, down = low[i] & (v >= speed_deg_s), low[i] & (v <= -speed_deg_s)
+        if min(up.sum(), down.sum()) >= min_samples:
+            diffs.append(np.median(r[i][down]) - np.median(r[i][up]))
+            weights.append(min(up.sum(), down.sum()))
+    if not diffs:
         return float("nan")
-    return float(abs(np.median(r[up]) - np.median(r[down])) / 2.0)
+    return float(max(np.average(diffs, weights=weights), 0.0) / 2.0)
 
 
 def calibration_play(sc: SensorCalibration, pairs, lag_s: float) -> float:
     """h (deg): `sensor_play` of one sensor's calibration on its own fitted takes (of pairs [(name, GloveData,
-    AngleTable)]); NaN where not measured."""
+    AngleTable)]) at the calibration's lag; NaN where not measured."""
     use = [p for p in pairs if p[0] in set(sc.trials)]
-    X, y, g, _ = paired_samples(use, sc.sensor, sc.angle, lag_s, sc.inputs)
+    X, y, g, _, t = paired_samples(use, sc.sensor, sc.angle, lag_s, sc.inputs, times=True)
     if not y.size:
         return float("nan")
     pred = sc.model.predict(X if len(sc.inputs) > 1 else X[:, 0])[0]
-    return sensor_play(X[:, 0], pred - y, g, y)
+    return sensor_play(t, y, pred - y, g)
 
 
 def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG, play_deg: float = 0.0) -> float:
