@@ -18,13 +18,11 @@ weighed by the session's own uncertainties of the static takes' reading and of t
 glove's noise), `weighted_old` (`weighted` before 2026-12-25: each finger column's zero SE from its own epochs
 alone, not pooled over the four fingers) and `weighted_se` (as `weighted`, each static take's mean's standard
 error by batch means in place of its sd in sP; tried, not adopted: `docs/benchmarks.md`, "The glove zero weight's
-uncertainties checked") and `weighted_play` (as `weighted_se`, sP^2 plus the sensor's play h^2 as the session
-measures it from its calibration takes' fit residuals, `fit.sensor_play`: `docs/benchmarks.md`, "The glove zero pin's
-play").
+uncertainties checked").
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
         [--levels nominal noisy] [--variants target static unweighted all first last settled weighted weighted_nofloor weighted_old
-         weighted_se weighted_play] [--jobs 2]
+         weighted_se] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -42,7 +40,7 @@ from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
 VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted", "weighted_nofloor",
-            "weighted_old", "weighted_se", "weighted_play")
+            "weighted_old", "weighted_se")
 READING_BLOCKS = 10    # `weighted_se`: a static take's mean reading's standard error from this many blocks' means
 DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
@@ -96,12 +94,11 @@ def _job(job) -> dict:
         spread = () if v == "all" else fit.ZERO_KEEPS_TARGET
         if v == "weighted_nofloor":      # the pin's error its takes' disagreement alone, no floor for the noise
             fit.pin_weight = lambda r, sds, se, weigh=weigh, **kw: weigh(r, np.zeros_like(sds), se, **kw)
-        if v in ("weighted_se", "weighted_play"):
+        if v == "weighted_se":
             fit._take_reading = take_se
         if v == "weighted_old":
             pipeline._target_zero_se = unpooled
-        fit.pinned_to_zero = settled if v == "settled" else (
-            lambda *a, **kw: pin(*a, play=True, **kw)) if v == "weighted_play" else pin if v.startswith("weighted") else (
+        fit.pinned_to_zero = settled if v == "settled" else pin if v.startswith("weighted") else (
             lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v, **kw: pin(
                 cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded))
         t0 = time.process_time()

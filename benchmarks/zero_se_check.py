@@ -20,7 +20,7 @@ against the stated w's mean (`summary`). e_T and e_P share the glove's own const
 (its curve's shape and hysteresis at the takes' angles, its drift there), which neither sigma describes.
 
     .venv/bin/python benchmarks/zero_se_check.py [--subjects 5:150 6:200 7:170 8:220] [--levels nominal noisy] [--jobs 2] \\
-        [--variant weighted weighted_se weighted_play] [--rows]
+        [--variant weighted weighted_se] [--rows]
 """
 from __future__ import annotations
 
@@ -62,16 +62,13 @@ def _job(job) -> list:
                 if not vals.size:
                     continue
                 st = (target_se or {}).get(sc.angle, float("nan"))
-                h = fit.calibration_play(sc, pairs, cal.lag_s) if variant == "weighted_play" else 0.0
-                seen[sc.angle] = dict(sensor=s, sT=st, sP=fit.pin_se(vals, sds, play_deg=h),
-                                      w=fit.pin_weight(vals, sds, st, play_deg=h), h=h,
+                seen[sc.angle] = dict(sensor=s, sT=st, sP=fit.pin_se(vals, sds), w=fit.pin_weight(vals, sds, st),
                                       c=float(np.average(vals, weights=weights)), takes=int(vals.size))
-        return pin(cal, pairs, takes, keep=keep, recorded=recorded, target_se=target_se,
-                   play=variant == "weighted_play")
+        return pin(cal, pairs, takes, keep=keep, recorded=recorded, target_se=target_se)
 
     reading = fit._take_reading
     fit.pinned_to_zero = recording
-    if variant in ("weighted_se", "weighted_play"):
+    if variant == "weighted_se":
         fit._take_reading = take_se
     try:
         res = process_session(session, ProcessOptions(glove_zero="weighted"))
@@ -137,9 +134,8 @@ def summary(rows: list) -> None:
 def main(argv=None) -> int:
     ap = glove_parser(__doc__, HELD_OUT)
     ap.add_argument("--rows", action="store_true", help="print every sensor's row too")
-    ap.add_argument("--variant", default="weighted", choices=["weighted", "weighted_se", "weighted_play"],
-                    help="weighted_se: each static take's mean's SE by batch means in sP (glove_zero.py's); "
-                         "weighted_play: that and the sensor's play as the session measures it (fit.sensor_play)")
+    ap.add_argument("--variant", default="weighted", choices=["weighted", "weighted_se"],
+                    help="weighted_se: each static take's mean's SE by batch means in sP (glove_zero.py's)")
     args = ap.parse_args(argv)
     t0 = print_run_header(args.subjects)
     res = map_levels(_job, args.levels, args.subjects, (args.variant,), args.jobs, "zero_se_")
@@ -147,15 +143,13 @@ def main(argv=None) -> int:
         rows = [r for rs in per for r in rs]
         print(f"\n## {level}: stated against actual (deg), {len(per)} subjects\n")
         summary(rows)
-        hs = {g: _rms([r.get("h", 0.0) for r in rows if f(r["column"])]) for g, f in GROUPS.items()}
-        print("\nplay h (RMS, deg) per group: " + ", ".join(f"{g} {v:.2f}" for g, v in hs.items()))
         if args.rows:
-            print("\n| subject | column | epochs | takes | sT | e_T | e_R | sP | e_P | c | w | h |")
-            print("|---" * 12 + "|")
+            print("\n| subject | column | epochs | takes | sT | e_T | e_R | sP | e_P | c | w |")
+            print("|---" * 11 + "|")
             for r in rows:
                 print(f"| {r['subject']} | {r['column']} | {r['n_epochs']} | {r['takes']} | {r['sT']:.2f} | "
                       f"{r['eT']:+.2f} | {r['eR']:+.2f} | {r['sP']:.2f} | {r['eP']:+.2f} | {r['c']:+.2f} | "
-                      f"{r['w']:.2f} | {r['h']:.2f} |")
+                      f"{r['w']:.2f} |")
     print_run_footer(t0)
     return 0
 

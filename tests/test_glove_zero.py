@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from handcal.calibration.glove.fit import (ONE_TAKE_DEG, fit_glove, pin_se, pin_weight, pinned_to_zero, sensor_play,
-                                          static_reading)
+from handcal.calibration.glove.fit import ONE_TAKE_DEG, fit_glove, pin_weight, pinned_to_zero, static_reading
 from handcal.calibration.glove.models import CrossTalk, LogLinear, MonotoneSpline, model_from_dict
 from test_glove_synthetic import K_TRUE, eq10, make_table, make_trial
 
@@ -172,35 +171,3 @@ def test_target_zero_se_is_the_reference_zero_s_in_degrees_for_the_groups_calibr
     assert _target_zero_se(pers, {"fingers": "reference", "thumb": "ik"}) == pytest.approx({"index_pip_fe": 0.7})
     assert _target_zero_se(SimpleNamespace(reference_zero=None), {}) == {}      # joint centres: no reference zero
     assert ProcessOptions(glove_zero="weighted").glove_zero == "weighted"
-
-
-def _play(bend, h):
-    """The play operator (the output follows the input inside a dead band of +/- h), sample by sample (test only)."""
-    out, y = np.empty_like(bend), bend[0]
-    for k, b in enumerate(bend):
-        y = min(max(y, b - h), b + h)
-        out[k] = y
-    return out
-
-
-@pytest.mark.parametrize("h, slope", [(0.0, 8.0), (0.8, 8.0), (1.2, -5.0)])
-def test_sensor_play_reads_a_known_backlash_from_the_fit_residuals(h, slope):
-    rng = np.random.default_rng(3)
-    t = np.arange(0.0, 40.0, 0.01)
-    true = 30.0 - 30.0 * np.cos(2 * np.pi * t / 5.0)                   # 0-60 deg
-    angle = true + rng.normal(0.0, 0.5, t.size)                          # the target: marker noise
-    counts = 100.0 + slope * _play(true, h) + rng.normal(0.0, 2.0, t.size)
-    groups = (t >= 20.0).astype(int)
-    a, b = np.polyfit(counts, angle, 1)                                  # the curve through both directions
-    got = sensor_play(t, angle, a * counts + b - angle, groups)
-    assert got == pytest.approx(h, abs=0.1)
-    held = np.full(t.size, 30.0) + rng.normal(0.0, 0.5, t.size)          # a held angle: no motion, not measured
-    assert np.isnan(sensor_play(t, held, rng.normal(0.0, 1.0, t.size), groups))
-
-
-def test_pin_se_adds_the_play_in_quadrature():
-    r, sd = [1.0, 2.0], [0.2, 0.2]
-    base = pin_se(r, sd)
-    assert pin_se(r, sd, play_deg=0.9) == pytest.approx(np.hypot(base, 0.9))
-    assert pin_se(r, sd, play_deg=float("nan")) == pytest.approx(base)
-    assert pin_weight(r, sd, 0.5, play_deg=0.9) < pin_weight(r, sd, 0.5)

@@ -485,71 +485,16 @@ def static_reading(sc: SensorCalibration, pairs, takes, recorded=None, scale_deg
 ONE_TAKE_DEG = DRIFT_SCALE_DEG
 
 
-# `sensor_play`: the target angle smoothed over this window (s) before its derivative gives the direction of motion;
-# a sample moves when that derivative is at least this fast (deg/s: a motion, not the markers' noise); a take counts
-# with at least this many moving samples each way in the lower half of the angle's range
-PLAY_SMOOTH_S = 0.2
-PLAY_SPEED_DEG_S = 10.0
-PLAY_MIN_SAMPLES = 30
-
-
-def sensor_play(time_s, angle, residuals, groups, smooth_s: float = PLAY_SMOOTH_S,
-                speed_deg_s: float = PLAY_SPEED_DEG_S, min_samples: int = PLAY_MIN_SAMPLES) -> float:
-    """h (deg): a sensor's play (backlash) as its calibration's fit residuals show it. time_s (m,) s each sample's
-    time on its take's clock, angle (m,) deg the target, residuals (m,) deg the curve's reading minus the target,
-    groups (m,) the take of each sample. Over the takes that move the angle (`_moving_trials`): a play of +/- h makes the reading lag the motion: while the angle rises
-    the curve (fitted through both directions) reads h short, while it falls h over, whichever way the counts run.
-    Per take, over the samples moving (the angle's derivative after a moving average over ``smooth_s``, at least
-    ``speed_deg_s``: the dead band after a reversal mostly left out) in the lower half of the angle's 2-98 % range
-    (the static pose's end), d = median residual falling - median rising; h = the takes' d averaged (weighed by
-    the fewer of their two directions' samples) / 2, at least 0. NaN when no take has ``min_samples`` each way."""
-    t, y, r, g = (np.asarray(a, float) for a in (time_s, angle, residuals, groups))
-    ok = np.isfinite(t) & np.isfinite(y) & np.isfinite(r)
-    if ok.sum() < 2 * min_samples:
-        return float("nan")
-    lo, hi = np.percentile(y[ok], [2, 98])
-    low = ok & (y <= lo + 0.5 * (hi - lo))
-    diffs, weights = [], []
-    for take in _moving_trials(g[ok], y[ok]):
-        i = np.flatnonzero(ok & (g == take))
-        if i.size < 2 * min_samples or not np.ptp(t[i]) > 0:
-            continue
-        n = max(3, int(round(smooth_s / np.median(np.diff(t[i])))) | 1)
-        v = np.gradient(np.convolve(y[i], np.ones(n) / n, mode="same"), t[i])
-        v[:n // 2 + 1], v[-(n // 2 + 1):] = 0.0, 0.0                      # the edges' smoothing is partial
-        up, down = low[i] & (v >= speed_deg_s), low[i] & (v <= -speed_deg_s)
-        if min(up.sum(), down.sum()) >= min_samples:
-            diffs.append(np.median(r[i][down]) - np.median(r[i][up]))
-            weights.append(min(up.sum(), down.sum()))
-    if not diffs:
-        return float("nan")
-    return float(max(np.average(diffs, weights=weights), 0.0) / 2.0)
-
-
-def calibration_play(sc: SensorCalibration, pairs, lag_s: float) -> float:
-    """h (deg): `sensor_play` of one sensor's calibration on its own fitted takes (of pairs [(name, GloveData,
-    AngleTable)]) at the calibration's lag; NaN where not measured."""
-    use = [p for p in pairs if p[0] in set(sc.trials)]
-    X, y, g, _, t = paired_samples(use, sc.sensor, sc.angle, lag_s, sc.inputs, times=True)
-    if not y.size:
-        return float("nan")
-    pred = sc.model.predict(X if len(sc.inputs) > 1 else X[:, 0])[0]
-    return sensor_play(t, y, pred - y, g)
-
-
-def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG, play_deg: float = 0.0) -> float:
+def pin_se(readings, sds, one_take_deg: float = ONE_TAKE_DEG) -> float:
     """sP (deg), the pin's standard error as `pin_weight` states it (see there); NaN when no take reads."""
     r, sd = np.asarray(readings, float), np.asarray(sds, float)
     n = r.size
     if n == 0:
         return float("nan")
-    h2 = float(play_deg) ** 2 if np.isfinite(play_deg) else 0.0
-    return float(np.sqrt((np.var(r, ddof=1) / n + np.mean(sd ** 2) / n if n > 1 else sd[0] ** 2 + one_take_deg ** 2)
-                         + h2))
+    return float(np.sqrt(np.var(r, ddof=1) / n + np.mean(sd ** 2) / n if n > 1 else sd[0] ** 2 + one_take_deg ** 2))
 
 
-def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG,
-               play_deg: float = 0.0) -> float:
+def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TAKE_DEG) -> float:
     """The share w in [0, 1] of the pin's shift a sensor's curve takes (`pinned_to_zero`): w = sT^2 / (sT^2 +
     sP^2), sT (deg) the target level's standard error (its zero's, `reference.static_reference`'s '_zero_se'), sP
     the pin's, both as the session measures them. readings, sds: (takes,) deg each static take's mean reading
@@ -559,7 +504,7 @@ def pin_weight(readings, sds, target_se_deg: float, one_take_deg: float = ONE_TA
     r = np.asarray(readings, float)
     if not np.isfinite(target_se_deg) or r.size == 0:
         return 1.0
-    sp2 = pin_se(r, sds, one_take_deg, play_deg) ** 2
+    sp2 = pin_se(r, sds, one_take_deg) ** 2
     st2 = float(target_se_deg) ** 2
     return st2 / (st2 + sp2) if st2 + sp2 > 0 else 1.0
 
@@ -573,7 +518,7 @@ ZERO_KEEPS_TARGET = ("index_middle", "middle_ring", "ring_little")
 
 def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
                    keep: Sequence[str] = ZERO_KEEPS_TARGET, recorded: Sequence | None = None,
-                   target_se: Mapping[str, float] | None = None, play: bool = False) -> GloveCalibration:
+                   target_se: Mapping[str, float] | None = None) -> GloveCalibration:
     """The calibration with every sensor's curve moved so that it reads 0 in the static pose (every angle's
     zero by definition), at the counts the glove gave in ``takes`` (the static takes: `static_reading`),
     in place of the level its target gave it, which carries the target's zero error (the reference's zero
@@ -592,8 +537,7 @@ def pinned_to_zero(cal: GloveCalibration, pairs: Sequence, takes: Sequence[str],
         if not vals.size:
             out[s] = sc
             continue
-        h = calibration_play(sc, pairs, cal.lag_s) if play else 0.0
-        w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")), play_deg=h)
+        w = pin_weight(vals, sds, (target_se or {}).get(sc.angle, float("nan")))
         c = w * _weighted_reading(vals, weights)
         note = f"zero pinned to the static pose: the curve moved by {-c:+.2f} deg" + \
             (f" ({w:.2f} of the pin, weighed against the target's zero)" if w < 1.0 else "")
