@@ -314,3 +314,29 @@ def test_the_subject_pages_two_measuring_pictures_are_equally_high(wizard, qtbot
         ga, gb = a.geometry(), b.geometry()
         assert (ga.top(), ga.height()) == (gb.top(), gb.height()) and ga.height() >= 150, (size, ga, gb)
         save_shot(wizard, f"subject_{size[0]}x{size[1]}", tmp_path)
+
+
+@pytest.mark.parametrize("key", ["flexion", "static"])
+def test_reduced_set_live_words_under_the_plots_read_in_full(wizard, qtbot, qapp, tmp_path, key):
+    """The reduced marker set's words under the live plots are longer (TWIN_ZONE_WORDS): at 1024 x 700 and
+    1400 x 900, during a take on the simulator, they wrap, every line shown, and the plots above keep their room."""
+    wizard.controller.marker_set = "ik"
+    page = _on_page(wizard, qtbot, qapp, key)
+    plots, note = page.plots, page.angles_note
+    qtbot.waitUntil(lambda: plots.glove is not None and plots.glove.n > 30, timeout=WAIT_MS)
+    qtbot.waitUntil(lambda: "Reduced marker set" in note.text(), timeout=WAIT_MS)
+    page.record()                                 # during a live take: the countdown, then the take
+    qtbot.waitUntil(lambda: wizard.controller.takes.recording, timeout=WAIT_MS)
+    qtbot.wait(1500)
+    for size in ((1400, 900), (1024, 700), (1400, 900), (1024, 700)):
+        _resize(wizard, qtbot, qapp, size)
+        qtbot.wait(250)
+        _settle(qapp)
+        assert note.wordWrap()
+        assert note.heightForWidth(note.width()) <= note.height(), (size, note.width(), note.height())
+        assert note.visibleRegion().boundingRect().height() >= note.height() - 1, size   # not cut by the tab
+        assert plots.height() >= 250, (size, plots.height())
+        assert not _grid_problems(plots), (size, _grid_problems(plots))
+        save_shot(wizard, f"live_reduced_{key}_{size[0]}x{size[1]}", tmp_path)
+    assert wizard.controller.takes.recording
+    page.stop()
