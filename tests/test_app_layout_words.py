@@ -327,7 +327,10 @@ def test_reduced_set_live_words_under_the_plots_read_in_full(wizard, qtbot, qapp
     qtbot.waitUntil(lambda: "Reduced marker set" in note.text(), timeout=WAIT_MS)
     page.record()                                 # during a live take: the countdown, then the take
     qtbot.waitUntil(lambda: wizard.controller.takes.recording, timeout=WAIT_MS)
-    qtbot.wait(1500)
+    qtbot.wait(500)
+    # what the subject does now: the static pose is held still (it said "moves" there too)
+    assert page.quality.text() == {"static": "Recording: the subject holds still now.",
+                                   "flexion": "Recording: the subject moves now."}[key]
     for size in ((1400, 900), (1024, 700), (1400, 900), (1024, 700)):
         _resize(wizard, qtbot, qapp, size)
         qtbot.wait(250)
@@ -338,5 +341,5 @@ def test_reduced_set_live_words_under_the_plots_read_in_full(wizard, qtbot, qapp
         assert plots.height() >= 250, (size, plots.height())
         assert not _grid_problems(plots), (size, _grid_problems(plots))
         save_shot(wizard, f"live_reduced_{key}_{size[0]}x{size[1]}", tmp_path)
-    assert wizard.controller.takes.recording
-    page.stop()
+    if wizard.controller.takes.recording:         # the static take (5 s) may be over already
+        page.stop()

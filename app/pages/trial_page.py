@@ -29,6 +29,7 @@ from handcal.app.pages.base import BasePage
 from handcal.app.pages.file_import_panel import FileImportPanel
 from handcal.app.style import FitScrollArea, PictureWidget, set_state_label, text_label
 from handcal.calibration.vocabulary import MOVEMENT_ANGLES
+from handcal.core.trial_kinds import HELD_KINDS
 
 log = logging.getLogger(__name__)
 COUNTDOWN_S = 3.0
@@ -343,7 +344,9 @@ class TrialPage(BasePage):
                 self._countdown_end = None
                 try:
                     c.start_recording(self.step.name, t_start)
-                    set_state_label(self.quality, "Recording: the subject moves now.", "pageText")
+                    still = self.step.kind in ("static",) + HELD_KINDS      # held still: "moves" misread there
+                    set_state_label(self.quality, "Recording: the subject "
+                                    f"{'holds still' if still else 'moves'} now.", "pageText")
                     sound.play("start")
                     self._take_since = t_start            # the take's start on the sources' clock (or None)
                     if self.plots is not None:
