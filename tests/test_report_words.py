@@ -173,3 +173,13 @@ def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words)
     old = {k: v for k, v in result.calibration.items() if k != "glove_zero"}
     assert "Glove zero: not recorded" in visible_text(render_report(replace(result, calibration=old)))
     assert any(x.startswith("glove zero: weighed between") for x in result.summary_text.splitlines())
+
+
+def test_a_figure_and_its_sd_stay_on_one_line_in_the_tables(result):
+    """At 800 px Table 2's "45.7 ± 0.02" wrapped as "45.7 ±" over "0.02": the spaces around ± do not break."""
+    from handcal.calibration.output.report import render_report
+
+    page = render_report(result)
+    cells = re.findall(r"<td>([^<]*±[^<]*)</td>", page)
+    assert cells, "no table cell with an SD"
+    assert not [c for c in cells if re.search(r"\s±|±\s", html.unescape(c).replace("\u00a0", ""))], cells[:3]

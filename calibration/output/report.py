@@ -34,6 +34,11 @@ def _text(v) -> str:
     return html.escape(plain_words(str(v)))
 
 
+def _keep(cell: str) -> str:
+    """A figure and its SD on one line: "45.7 ± 0.02" wrapped as "45.7 ±" over "0.02" in a narrow column."""
+    return cell.replace(" ± ", "\u00a0±\u00a0")
+
+
 def _table_html(table: dict) -> str:
     from handcal.calibration.vocabulary import movement_name
 
@@ -52,7 +57,7 @@ def _table_html(table: dict) -> str:
         return _fmt(v)
     head = "".join(f"<th>{_text('movement' if j in kinds else 'take' if j in takes else c)}</th>"
                    for j, c in enumerate(cols))
-    body = "".join("<tr>" + "".join(f"<td>{_text(cell(j, v))}</td>" for j, v in enumerate(row)) + "</tr>"
+    body = "".join("<tr>" + "".join(f"<td>{_keep(_text(cell(j, v)))}</td>" for j, v in enumerate(row)) + "</tr>"
                    for row in rows)
     title = f"<h3>{_text(table.get('title', ''))}</h3>" if table.get("title") else ""
     note = f"<p class='note'>{_text(table['note'])}</p>" if table.get("note") else ""
