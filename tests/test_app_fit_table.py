@@ -108,6 +108,8 @@ def test_the_summary_tab_keeps_what_the_tables_do_not_say(processed):
     notes = summary_notes(processed)
     rest = processed.summary_text.splitlines()[-3:]          # the glove's zero, the validator's line, the lag
     assert rest[0].startswith("glove zero: ") and "the validation table above" in rest[1]
-    assert notes.splitlines()[:3] == [rest[0], rest[1].replace("the validation table above", "the Validation tab"),
-                                      rest[2]]
+    # the command line's option is not the wizard's: it has no glove-zero choice (it uses the default)
+    assert rest[0].endswith(" (--glove-zero weighted)") and "--glove-zero" not in notes
+    assert notes.splitlines()[:3] == [rest[0].removesuffix(" (--glove-zero weighted)"),
+                                      rest[1].replace("the validation table above", "the Validation tab"), rest[2]]
     assert "Table 2" not in notes and "DIP-PIP coupling" not in notes and notes.endswith(SUMMARY_HINT)
