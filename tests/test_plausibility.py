@@ -85,6 +85,9 @@ def test_take_shorter_than_its_movement_and_glove_checks(sim):
     glove_checks({"flexion": GloveData(t, ("moving", "still", "saturated"), raw)}, w)
     text = " | ".join(_msgs(w, "glove"))
     assert "still: never moved" in text and "saturated: sits at its upper limit (4095)" in text
+    # the takes it read are the calibration takes: said so, not listed (the report showed eight names, some
+    # code names: "never moved in static, Knuckle bending (MCP), ..., abad, flexion, ...")
+    assert "still: never moved in the calibration takes (raw 1500-1500)" in text, text
     assert "moving" not in text
 
 

@@ -165,6 +165,8 @@ def test_a_flat_sensor_with_one_spike_never_moved_and_an_honest_one_still_did(re
               curve_angle=np.linspace(0, 90, 50), validation=good)
     s = review_verdict(r).sensor("ring_far")
     assert s.colour == "red" and any("never moved" in why for why in s.reasons), s.reasons
+    # the span in words that read right for any number ("(1 counts)" before)
+    assert any("(a span of 2 counts)" in why for why in s.reasons), s.reasons
     assert s.calibrated_range == (1999.0, 2300.0)         # the curve's range is still the fit's
     # a sensor that moved, with the same spike: judged by its figures, as without it
     moving = np.concatenate([np.linspace(1500.0, 2100.0, 1999), [2300.0]])

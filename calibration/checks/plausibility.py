@@ -370,7 +370,7 @@ def glove_checks(gloves: dict, warnings=None, limits=GLOVE_LIMITS, skip=()) -> N
             continue
         lo, hi = moved_span(x)
         if hi - lo < STILL_COUNTS:
-            w.warn(f"glove sensor {s}: never moved in {', '.join(gloves)} (raw {lo:.0f}-{hi:.0f}): is it "
+            w.warn(f"glove sensor {s}: never moved in the calibration takes (raw {lo:.0f}-{hi:.0f}): is it "
                    "connected, and did that joint move?", topic="glove")
         for lim, what in ((limits[0], "lower"), (limits[1], "upper")):
             share = float(np.mean(np.abs(x - lim) < 0.5))

@@ -231,7 +231,8 @@ def _judge(rms, mean, n, share, by, width, hook, validated, moved):
     if moved < STILL_COUNTS:
         # its reading is its curve's constant and its neighbours' terms: a fit's figures cannot make it good
         colour = "red"
-        reasons.append(f"its counts never moved in the calibration takes ({moved:.0f} counts): it measures nothing; "
+        span = f"{moved:.0f} count" + ("" if f"{moved:.0f}" == "1" else "s")
+        reasons.append(f"its counts never moved in the calibration takes (a span of {span}): it measures nothing; "
                        "check it, or accept it as broken at the glove check")
     if not validated:
         colour = bump("amber")
