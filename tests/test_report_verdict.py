@@ -38,7 +38,8 @@ def test_report_names_devices_software_and_a_verdict_per_sensor(result):
 
 def test_the_verdict_tables_words_read_left_aligned_and_it_narrows_on_a_small_screen(result):
     """Sensor, angle, verdict and notes are text (left-aligned; only the figures right-aligned), and below 900 px
-    the cells' padding shrinks: at 800 px wide the notes column was cut off (seen in Chromium)."""
+    the cells' padding shrinks and the table's text a size: at 800 px wide the notes column was cut off (seen in
+    Chromium)."""
     from handcal.calibration.output.report import REPORT_CSS, render_report
 
     text = render_report(result)
@@ -48,7 +49,10 @@ def test_the_verdict_tables_words_read_left_aligned_and_it_narrows_on_a_small_sc
     css = REPORT_CSS.replace("\n", "")
     assert "table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child" \
            "{text-align:left}" in css
-    assert re.search(r"@media \(max-width:900px\)\{td,th\{padding:2px 4px\}\}", css)
+    # and the verdict table's text a size smaller: with the padding alone the table still ran 17 px past the page's
+    # width at 800 px, 34 px (its notes cut at the window's edge) with a 'never moved' sensor's longer reason
+    # (Chromium, measured: the table's right 778 / 795 px, the page's 761; 761 for both at 15 px)
+    assert re.search(r"@media \(max-width:900px\)\{td,th\{padding:2px 4px\}table\.verdict\{font-size:15px\}\}", css)
 
 
 def test_real_devices_are_said_to_be_real(result, tmp_path):

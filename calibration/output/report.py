@@ -24,7 +24,7 @@ th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 @media (max-width:1000px){.plots{grid-template-columns:minmax(0,1fr)}}
 .note{color:#555;font-size:13px}.warn{color:#a40}
 table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
-@media (max-width:900px){td,th{padding:2px 4px}}
+@media (max-width:900px){td,th{padding:2px 4px}table.verdict{font-size:15px}}
 .green{background:#dff3df}.left{background:#eee;color:#555}.amber{background:#fdf0d0}.red{background:#f8d7d7}
 """
 
