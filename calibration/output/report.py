@@ -24,7 +24,7 @@ th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 @media (max-width:1000px){.plots{grid-template-columns:minmax(0,1fr)}}
 .note{color:#555;font-size:13px}.warn{color:#a40}
 table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
-@media (max-width:900px){td,th{padding:2px 4px}}
+@media (max-width:900px){td,th{padding:2px 4px}table.verdict{font-size:15px}}
 .green{background:#dff3df}.left{background:#eee;color:#555}.amber{background:#fdf0d0}.red{background:#f8d7d7}
 """
 
@@ -32,6 +32,11 @@ table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict 
 def _text(v) -> str:
     """Visible text: code names (angles, sensors, takes) in the wizard's plain words, HTML-escaped."""
     return html.escape(plain_words(str(v)))
+
+
+def _keep(cell: str) -> str:
+    """A figure and its SD on one line: "45.7 ± 0.02" wrapped as "45.7 ±" over "0.02" in a narrow column."""
+    return cell.replace(" ± ", "\u00a0±\u00a0")
 
 
 def _table_html(table: dict) -> str:
@@ -52,7 +57,7 @@ def _table_html(table: dict) -> str:
         return _fmt(v)
     head = "".join(f"<th>{_text('movement' if j in kinds else 'take' if j in takes else c)}</th>"
                    for j, c in enumerate(cols))
-    body = "".join("<tr>" + "".join(f"<td>{_text(cell(j, v))}</td>" for j, v in enumerate(row)) + "</tr>"
+    body = "".join("<tr>" + "".join(f"<td>{_keep(_text(cell(j, v)))}</td>" for j, v in enumerate(row)) + "</tr>"
                    for row in rows)
     title = f"<h3>{_text(table.get('title', ''))}</h3>" if table.get("title") else ""
     note = f"<p class='note'>{_text(table['note'])}</p>" if table.get("note") else ""
