@@ -111,8 +111,8 @@ VALIDATOR_WORDS = {"reference": "the reference angles (the paper's method, three
                            "subject's DIP-PIP coupling; every other angle the reference method's)"}
 # where the glove sensors' curves took their zero from (`ProcessOptions.glove_zero`, the calibration file's
 # `glove_zero`; `glove.fit.pinned_to_zero`), in the words the report and the CLI's summary use
-GLOVE_ZERO_WORDS = {"weighted": "weighed between the glove's own counts in the static takes and the target angles' "
-                                "zero, by the uncertainty the session measures of each; the finger spread sensors "
+GLOVE_ZERO_WORDS = {"weighted": "a weighted mean of the glove's own counts in the static takes and the target angles' "
+                                "zero, each weighted by how well the session measures it; the finger spread sensors "
                                 "keep the target's",
                     "static": "the glove's own counts in the static takes; the finger spread sensors keep the "
                               "target's",

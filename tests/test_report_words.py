@@ -152,7 +152,7 @@ def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
 
 
 @pytest.mark.parametrize("source,words", [
-    ("weighted", ("weighed between", "the glove's own counts in the static takes", "the target angles' zero")),
+    ("weighted", ("a weighted mean of", "the glove's own counts in the static takes", "the target angles' zero")),
     ("static", ("the glove's own counts in the static takes",)),
     ("target", ("the target angles' zero",))])
 def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words):
@@ -172,7 +172,7 @@ def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words)
         assert "static takes" not in line.group(0)
     old = {k: v for k, v in result.calibration.items() if k != "glove_zero"}
     assert "Glove zero: not recorded" in visible_text(render_report(replace(result, calibration=old)))
-    assert any(x.startswith("glove zero: weighed between") for x in result.summary_text.splitlines())
+    assert any(x.startswith("glove zero: a weighted mean of") for x in result.summary_text.splitlines())
 
 
 def test_a_figure_and_its_sd_stay_on_one_line_in_the_tables(result):
