@@ -157,6 +157,26 @@ def glove_parser(doc: str, default_subjects):
     return ap
 
 
+def pool_errors(rows, keys) -> dict:
+    """{key: {column: (samples,) deg}} each row's r["err"][key][column] error samples joined over the rows."""
+    from collections import defaultdict
+
+    pools = {k: defaultdict(list) for k in keys}
+    for r in rows:
+        for k in keys:
+            for c, d in r["err"][k].items():
+                pools[k][c].append(d)
+    return {k: {c: np.concatenate(d) for c, d in p.items()} for k, p in pools.items()}
+
+
+def print_timed_header(t0: float, load0: float, subjects) -> None:
+    """Print the run's date, subjects, time since t0 (`time.perf_counter()`) and load average from load0 to now."""
+    import os
+
+    print(f"# {time.strftime('%Y-%m-%d %H:%M')} subjects {' '.join(subjects)}; "
+          f"{time.perf_counter() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
+
+
 def print_run_header(subjects) -> float:
     """Print the run's date, load average and subjects (the first line of a glove benchmark's output); returns
     `time.perf_counter()` for the run's time."""

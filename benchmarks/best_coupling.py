@@ -29,13 +29,12 @@ import dataclasses
 import os
 import sys
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import map_levels  # noqa: E402
+from _common import map_levels, pool_errors, print_timed_header  # noqa: E402
 from accuracy_levels import rms, simulate  # noqa: E402
 from best_angles_levels import _errors, group  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
@@ -109,15 +108,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
     res = map_levels(_job, args.levels, args.subjects, (args.variants,), args.jobs, "best_coupling_")
-    print(f"# {time.strftime('%Y-%m-%d %H:%M')} subjects {' '.join(args.subjects)}; "
-          f"{time.perf_counter() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
+    print_timed_header(t0, load0, args.subjects)
     for level, rows in res.items():
-        pools = {v: defaultdict(list) for v in variants}
-        for r in rows:
-            for v in variants:
-                for k, d in r["err"][v].items():
-                    pools[v][k].append(d)
-        pools = {v: {k: np.concatenate(d) for k, d in p.items()} for v, p in pools.items()}
+        pools = pool_errors(rows, variants)
         print(f"\n## {level}: `best` RMS against the truth (deg), pooled over {len(rows)} subjects\n")
         print("| column | " + " | ".join(variants) + " |")
         print("|---" * (len(variants) + 1) + "|")

@@ -30,13 +30,12 @@ import dataclasses
 import os
 import sys
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import map_levels  # noqa: E402
+from _common import map_levels, pool_errors, print_timed_header  # noqa: E402
 from accuracy_levels import rms, simulate  # noqa: E402
 from best_angles_levels import _errors, group  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
@@ -131,16 +130,10 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
     res = map_levels(_job, args.levels, args.subjects, (), args.jobs, "model_coupling_")
-    print(f"# {time.strftime('%Y-%m-%d %H:%M')} subjects {' '.join(args.subjects)}; "
-          f"{time.perf_counter() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
+    print_timed_header(t0, load0, args.subjects)
     keys = [(m, v) for m in METHODS for v in VARIANTS]
     for level, rows in res.items():
-        pools = {k: defaultdict(list) for k in keys}
-        for r in rows:
-            for k in keys:
-                for c, d in r["err"][k].items():
-                    pools[k][c].append(d)
-        pools = {k: {c: np.concatenate(d) for c, d in p.items()} for k, p in pools.items()}
+        pools = pool_errors(rows, keys)
         print(f"\n## {level}: RMS against the truth (deg), pooled over {len(rows)} subjects\n")
         print("| | " + " | ".join(f"{m} {v}" for m, v in keys) + " |")
         print("|---" * (len(keys) + 1) + "|")
