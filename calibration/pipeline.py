@@ -420,12 +420,13 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     # digit group calibrated against them, the validation takes when the glove is validated against them
     best_trials = [n for n in calib_trials if {BEST, REFERENCE_BEST} & set(against.values())] + \
         [n for n in valid_trials if options.validate_against == BEST]
+    coupling_best: dict = {}   # best's first pass on the coupling's takes (coupling_refit=False): glove_coupling's
     if best_trials:
         from handcal.calibration.angles.best_angles import session_best_angles
 
         steps.stage(0.58, "best angles")
         angles[BEST] = session_best_angles(session, pers, {n: angles["reference"][n] for n in best_trials},
-                                           markers=markers, warnings=warnings)
+                                           markers=markers, warnings=warnings, first_pass=coupling_best)
     left_out: dict = {}
     pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against, left_out,
                                           angles.get("best", {}).get(n)))
@@ -504,7 +505,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     coupling = pers.coupling
     if options.glove_coupling == REFERENCE_BEST and kind != "joint_centres":
         steps.stage(0.96, "the glove's DIP coupling")
-        coupling = glove_coupling(session, pers, angles["reference"], angles.get(BEST, {}), markers)
+        coupling = glove_coupling(session, pers, angles["reference"], {**coupling_best, **angles.get(BEST, {})},
+                                  markers)
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),
                   calibrated_against=against, calibration_trials=calib_trials, validation_trials=valid_trials,

@@ -266,3 +266,32 @@ def test_the_geometry_targets_are_built_once_per_take_when_calibrating_against_b
     takes = len(result.calibration["trials"]["calibration"])
     assert calls.count("best") == takes
     assert calls.count("reference") == takes
+
+
+def test_best_is_computed_once_on_the_coupling_s_takes(session, monkeypatch):
+    """By default (`best` on the validation takes, its coupling prior refitted, the glove's coupling on the mean
+    of the reference and `best`) each coupling take's `best` is computed once: the refit's first pass reads them
+    and `glove_coupling` is handed those tables, not computing them again. Counted at `session_best_angles`, the
+    passes that compute (`coupling_refit=False`), per take."""
+    from collections import Counter
+
+    from handcal.calibration.angles import best_angles
+    from handcal.core.trial_kinds import COUPLING_SOURCES
+
+    computed, coupling_takes = Counter(), set()
+    real = best_angles.session_best_angles
+
+    def counting(sess, pers, reference, *args, **kw):
+        if not kw.get("coupling_refit", best_angles.COUPLING_REFIT):
+            computed.update(list(reference))
+        coupling_takes.update(t.name for t in sess.trials if t.kind in COUPLING_SOURCES and not t.validation)
+        return real(sess, pers, reference, *args, **kw)
+
+    monkeypatch.setattr(best_angles, "session_best_angles", counting)
+    result = process_session(session)
+    assert coupling_takes and coupling_takes <= set(computed)
+    assert {n: computed[n] for n in coupling_takes} == {n: 1 for n in coupling_takes}
+    assert {n: computed[n] for n in result.calibration["trials"]["validation"]} == \
+        {n: 2 for n in result.calibration["trials"]["validation"]}    # the first pass and the refitted one
+    assert all(result.calibration["dip_coupling"][f]["provenance"].startswith("the mean of the reference and best")
+               for f in result.personalised.coupling if result.personalised.coupling[f].trials_)

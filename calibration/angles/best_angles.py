@@ -269,7 +269,7 @@ def refitted_coupling(session, personalised, tables: dict):
 def session_best_angles(session, personalised, reference: dict, markers: dict | None = None,
                         digits=DEFAULT_DIGITS, fit=None, refit=DEFAULT_REFIT, warnings=None,
                         use_coupling: bool = True, session_gain: bool = True, thumb_refit=THUMB_REFIT,
-                        thumb_fit=None, coupling_refit: bool = COUPLING_REFIT) -> dict:
+                        thumb_fit=None, coupling_refit: bool = COUPLING_REFIT, first_pass: dict | None = None) -> dict:
     """{trial name: AngleTable} by the joint fit for the trials of `reference` ({name: AngleTable} as
     `handcal.calibration.angles.session_angles.trial_angles(session, "reference", ...)` gives them, NaN contract
     applied). Each column is NaN exactly where the reference table's is (the same markers determine it) and
@@ -283,7 +283,10 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     MIN_THUMB_FRAMES complete frames keeps the reference method's thumb, with a warning line.
     coupling_refit: the coupling prior refitted once on the method's own angles (`refitted_coupling`: the
     trials and the coupling's takes read with the session's coupling, its fits refitted on their PIP and DIP,
-    then the trials read again with it); False: the session's coupling as `personalise` fitted it."""
+    then the trials read again with it); False: the session's coupling as `personalise` fitted it.
+    first_pass: a dict filled, when the coupling prior is refitted, with the first pass's {name: AngleTable} of
+    the coupling's takes (read with the session's coupling, `coupling_refit=False`; `pipeline.glove_coupling`
+    reads them rather than computing them again); left empty otherwise."""
     if coupling_refit and use_coupling and personalised.provenance.get("markers_are") != "joint_centres":
         from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
         from handcal.devices.files.session_io import load_trial_markers
@@ -302,6 +305,8 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
             first = session_best_angles(session, personalised, {**reference, **{t.name: have[t.name] for t in own}},
                                         markers, **kw)    # its warnings are the second pass's: not said twice
             tables = {**{t.name: have[t.name] for t in anchors}, **{t.name: first[t.name] for t in own}}
+            if first_pass is not None:
+                first_pass.update({t.name: first[t.name] for t in own})
             pers = refitted_coupling(session, personalised, tables)
             return session_best_angles(session, pers, reference, markers, warnings=warnings, **kw)
     import dataclasses
