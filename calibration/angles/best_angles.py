@@ -282,8 +282,8 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     refitted too), thumb_fit: its DriftChainFit (default `thumb_fit_of(fit)`); a take whose thumb has fewer than
     MIN_THUMB_FRAMES complete frames keeps the reference method's thumb, with a warning line.
     coupling_refit: the coupling prior refitted once on the method's own angles (`refitted_coupling`: the
-    trials and the coupling's takes read with the session's coupling, its fits refitted on their PIP and DIP,
-    then the trials read again with it); False: the session's coupling as `personalise` fitted it.
+    coupling's takes read with the session's coupling, their session gains their own, its fits refitted on their
+    PIP and DIP, then the trials read with it); False: the session's coupling as `personalise` fitted it.
     first_pass: a dict filled, when the coupling prior is refitted, with the first pass's {name: AngleTable} of
     the coupling's takes (read with the session's coupling, `coupling_refit=False`; `pipeline.glove_coupling`
     reads them rather than computing them again); left empty otherwise."""
@@ -302,7 +302,7 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
             markers = {t.name: given[t.name] if t.name in given else load_trial_markers(session, t, warnings)
                        for t in session.trials if t.markers and (t.name in reference or t in own
                                                                  or t.kind == "static")}
-            first = session_best_angles(session, personalised, {**reference, **{t.name: have[t.name] for t in own}},
+            first = session_best_angles(session, personalised, {t.name: have[t.name] for t in own},
                                         markers, **kw)    # its warnings are the second pass's: not said twice
             tables = {**{t.name: have[t.name] for t in anchors}, **{t.name: first[t.name] for t in own}}
             if first_pass is not None:
