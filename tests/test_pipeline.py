@@ -270,8 +270,8 @@ def test_the_geometry_targets_are_built_once_per_take_when_calibrating_against_b
 
 def test_best_is_computed_once_on_the_coupling_s_takes(session, monkeypatch):
     """By default (`best` on the validation takes, its coupling prior refitted, the glove's coupling on the mean
-    of the reference and `best`) each coupling take's `best` is computed once: the refit's first pass reads them
-    and `glove_coupling` is handed those tables, not computing them again. Counted at `session_best_angles`, the
+    of the reference and `best`) each take's `best` is computed once: the refit's first pass reads the coupling's
+    takes alone, `glove_coupling` is handed those tables, and the validation takes are read with the refitted prior. Counted at `session_best_angles`, the
     passes that compute (`coupling_refit=False`), per take."""
     from collections import Counter
 
@@ -292,6 +292,6 @@ def test_best_is_computed_once_on_the_coupling_s_takes(session, monkeypatch):
     assert coupling_takes and coupling_takes <= set(computed)
     assert {n: computed[n] for n in coupling_takes} == {n: 1 for n in coupling_takes}
     assert {n: computed[n] for n in result.calibration["trials"]["validation"]} == \
-        {n: 2 for n in result.calibration["trials"]["validation"]}    # the first pass and the refitted one
+        {n: 1 for n in result.calibration["trials"]["validation"]}    # read with the refitted prior alone
     assert all(result.calibration["dip_coupling"][f]["provenance"].startswith("the mean of the reference and best")
                for f in result.personalised.coupling if result.personalised.coupling[f].trials_)
