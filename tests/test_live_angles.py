@@ -293,11 +293,12 @@ def test_reduced_set_abad_in_a_fist_is_not_thrown_by_a_millimetre_of_skin():
 
 def test_reduced_set_reads_a_straight_finger_straight_then_follows_it_flexing():
     """Known answer: each DIP marker placed by the model's kinematics with the skin-aware marker the
-    estimator assumes (its roll/slide, `_marker_model`), first the finger straight with the marker jittering
+    estimator assumes (its roll/slide, `ik_angles.centres_marker_model`), first the finger straight with the marker jittering
     0.3 mm along it (skin play: the reach r is stationary in PIP there, so the former closed form read
     PIP 5-25 deg), then the finger flexed well past the twin zone (PIP 70 deg, MCP 30 deg): PIP within
     4 deg of 0, then within 2 deg of 70 (and MCP within 2 deg of 30). The same whatever the block size."""
-    from handcal.calibration.live.live_angles import _ik_block, _marker_model
+    from handcal.calibration.angles.ik_angles import centres_marker_model
+    from handcal.calibration.live.live_angles import _ik_block
     from handcal.hand_model.fk import finger_marker
 
     geo = LiveGeometry.default(190.0, 85.0, "ik")
@@ -310,7 +311,7 @@ def test_reduced_set_reads_a_straight_finger_straight_then_follows_it_flexing():
         g = model.fingers[f]
         qq = q.copy()
         qq[:, 3] = g.dip(qq[:, 2])
-        m = finger_marker(model, f, qq, *_marker_model(geo, f))
+        m = finger_marker(model, f, qq, *centres_marker_model(geo.centres, f))
         along = (m - g.mcp) / np.linalg.norm(m - g.mcp, axis=1, keepdims=True)
         jitter = 0.3 * np.sin(np.arange(q.shape[0]) * 1.7)[:, None]
         hand[:, i] = m + np.where(np.arange(q.shape[0])[:, None] < n_flat, jitter, 0.0) * along

@@ -37,7 +37,12 @@ DEFAULT_ROLL, DEFAULT_SLIDE = 0.5, 0.0     # DIP marker roll (fraction of DIP) a
 def marker_model(personalised, finger: str) -> tuple[float, float]:
     """(roll, slide) of the finger's DIP marker: the personalised PIP/DIP fit's b_2 and s_2 (cor.planar.PlanarJointFit
     models the marker the same way), else (0.5, 0)."""
-    fit = personalised.centres.finger_fits.get(finger)      # PlanarJointFit | None
+    return centres_marker_model(personalised.centres, finger)
+
+
+def centres_marker_model(centres, finger: str) -> tuple[float, float]:
+    """`marker_model` from a CentreSet (None: no fit, the defaults)."""
+    fit = centres.finger_fits.get(finger) if centres is not None else None      # PlanarJointFit | None
     params = None if fit is None else fit.params_
     if params is not None and np.isfinite(params[[7, 11]]).all():
         return float(params[7]), float(params[11])

@@ -1074,18 +1074,6 @@ def _shrunk_abad(abad, X, Y, lim):
     return np.clip(abad * var_pri / (var_pri + var_meas), lim[0, 0], lim[0, 1])
 
 
-def _marker_model(g: LiveGeometry, finger: str) -> tuple[float, float]:
-    """(roll, slide) of the finger's DIP marker in geometry g: its PIP/DIP fit's b_2, s_2, as
-    `ik_angles.marker_model` reads them from the personalised model; that module's defaults without a fit."""
-    from handcal.calibration.angles.ik_angles import DEFAULT_ROLL, DEFAULT_SLIDE
-
-    fit = g.centres.finger_fits.get(finger) if g.centres is not None else None
-    p = None if fit is None else getattr(fit, "params_", None)
-    if p is not None and np.isfinite(np.asarray(p, float)[[7, 11]]).all():
-        return float(p[7]), float(p[11])
-    return DEFAULT_ROLL, DEFAULT_SLIDE
-
-
 def _relative(out) -> None:
     for col, (f1, f2) in zip(RELATIVE_ABAD, zip(FINGERS[:-1], FINGERS[1:])):
         out[:, _COL[col]] = out[:, _COL[f"{f1}_mcp_abad"]] - out[:, _COL[f"{f2}_mcp_abad"]]
@@ -1094,7 +1082,7 @@ def _relative(out) -> None:
 def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     """Reduced set: finger angles from each DIP marker alone, relative to the static pose; degrees into out.
 
-    The marker as the skin moves it (it rolls and slides with DIP: the PIP/DIP fit's b_2, s_2, `_marker_model`),
+    The marker as the skin moves it (it rolls and slides with DIP: the PIP/DIP fit's b_2, s_2, `ik_angles.centres_marker_model`),
     and on each elbow branch PIP as the posterior mean given the marker's reach r from the MCP centre,
     r ~ N(r(PIP), SKIN_SD_MM), under the offline IK's prior (`ik_robust.PipTables`: a peak at the static pose,
     weight LIVE_SPIKE_WEIGHT, over a uniform PIP): a straight finger reads straight, not the PIP of the
@@ -1105,6 +1093,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; every other
     frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
     the model's coupling of PIP, ab-ad the azimuth shrunk by its precision (`_shrunk_abad`)."""
+    from handcal.calibration.angles.ik_angles import centres_marker_model
     from handcal.calibration.angles.ik_robust import FingerPrior, cached_reach_curve, pip_tables
     from handcal.hand_model.ik_finger import finger_plane
 
@@ -1114,7 +1103,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     spike_sd = np.deg2rad(FingerPrior().spike_sd_deg)
     for i, f in enumerate(FINGERS):
         m = hand[:, i]
-        curve = cached_reach_curve(model, f, *_marker_model(g, f))
+        curve = cached_reach_curve(model, f, *centres_marker_model(g.centres, f))
         tab = pip_tables(curve, SKIN_SD_MM, spike_sd, 0.0)
         abad, X, Y, _ = finger_plane(model, f, m)
         r = np.hypot(X, Y)
