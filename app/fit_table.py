@@ -14,8 +14,6 @@ shows what the summary says besides the tables (`summary_notes`), wrapped at its
 """
 from __future__ import annotations
 
-import re
-
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from handcal.app.style import text_label
@@ -208,10 +206,12 @@ def summary_notes(result) -> str:
     """The result's summary text (what `handcal process` prints) less the tables the tabs show, each as
     `render_text` printed it: what the verdict judges against, the lag, the takes' offsets, what was skipped;
     then SUMMARY_HINT; where the printed text points at the validation table "above", it names its tab; the
-    glove zero's words leave out the command line's option ("(--glove-zero weighted)": no choice in the wizard).
+    glove zero's line says where the calibration's zero came from (`glove_zero_words`) without the command
+    line's option ("(--glove-zero weighted)": no choice in the wizard), a calibration without it "not recorded".
     A table not found in the text (an older result's) leaves the text as it is."""
     from handcal.calibration.checks.validation import Table, render_text
     from handcal.calibration.checks.verdict import TABS
+    from handcal.calibration.vocabulary import GLOVE_ZERO_LINE, glove_zero_words
 
     text = result.summary_text
     for t in result.tables.values():
@@ -220,7 +220,9 @@ def summary_notes(result) -> str:
         text = text.replace(block + "\n", "", 1)
     rest = "\n".join(line.rstrip() for line in text.strip().splitlines())
     rest = rest.replace(PRINTED_PLACE, f"the {TABS['validators'].split(':')[0]} tab")   # here a tab before this one
-    rest = re.sub(r" \(--glove-zero [a-z]+\)", "", rest)    # the command line's option: the wizard has no such choice
+    if rest:        # the printed glove zero line (with the command line's option) left out, the wizard's first
+        zero = f"{GLOVE_ZERO_LINE}{glove_zero_words(result.calibration.get('glove_zero'), option=False)}"
+        rest = "\n".join([zero, *(x for x in rest.splitlines() if not x.startswith(GLOVE_ZERO_LINE))])
     return f"{rest}\n\n{SUMMARY_HINT}" if rest else SUMMARY_HINT
 
 

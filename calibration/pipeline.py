@@ -18,7 +18,7 @@ from handcal.calibration.angles.methods import (BEST, CALIBRATION_TARGETS, GLOVE
                                                 GROUPS, REFERENCE, REFERENCE_BEST, STATIC, VALIDATION_METHODS,
                                                 WEIGHTED)
 from handcal.calibration.checks.validator import validated_line
-from handcal.calibration.vocabulary import glove_zero_words
+from handcal.calibration.vocabulary import GLOVE_ZERO_LINE, glove_zero_words
 from handcal.core.progress import Steps
 from handcal.core.atomic import publish_files
 from handcal.core.errors import InputError
@@ -561,7 +561,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     for key, t in shown:
         tables[key] = t.to_dict()
     lines = [x for _, t in shown for x in (render_text(t), "")] + [
-        f"glove zero: {glove_zero_words(options.glove_zero)}", validated_line(validated_against),
+        f"{GLOVE_ZERO_LINE}{glove_zero_words(options.glove_zero)}", validated_line(validated_against),
         f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
     if imported:
         lines.append("per-take offsets (imported marker files): " + ", ".join(

@@ -117,6 +117,7 @@ GLOVE_ZERO_WORDS = {"weighted": "a weighted mean of the glove's own counts in th
                     "static": "the glove's own counts in the static takes; the finger spread sensors keep the "
                               "target's",
                     "target": "the target angles' zero, as the curves were fitted to them"}
+GLOVE_ZERO_LINE = "glove zero: "     # how the summary's line on the glove's zero begins (`handcal process`, the wizard)
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
 # The sign of every validation error the operator reads (report, Review, the paper's Tables 3 and 4): one
@@ -158,12 +159,14 @@ def model_name(kind: str) -> str:
     return MODEL_NAMES.get(kind, kind)
 
 
-def glove_zero_words(source: str | None) -> str:
-    """Where the glove's zero came from, with the option that chose it: "the glove's own counts in the static
-    takes; ... (--glove-zero static)"; None (a calibration file made before it was recorded): "not recorded"."""
+def glove_zero_words(source: str | None, option: bool = True) -> str:
+    """Where the glove's zero came from, with the command line's option that chose it: "the glove's own counts
+    in the static takes; ... (--glove-zero static)"; `option=False` (the wizard: it has no such choice) the words
+    alone; None (a calibration file made before it was recorded): "not recorded"."""
     if source is None:
         return "not recorded (a calibration file made before handcal recorded it)"
-    return f"{GLOVE_ZERO_WORDS.get(source, source)} (--glove-zero {source})"
+    words = GLOVE_ZERO_WORDS.get(source, source)
+    return f"{words} (--glove-zero {source})" if option else words
 
 
 def method_name(method: str) -> str:

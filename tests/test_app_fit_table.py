@@ -113,3 +113,29 @@ def test_the_summary_tab_keeps_what_the_tables_do_not_say(processed):
     assert notes.splitlines()[:3] == [rest[0].removesuffix(" (--glove-zero weighted)"),
                                       rest[1].replace("the validation table above", "the Validation tab"), rest[2]]
     assert "Table 2" not in notes and "DIP-PIP coupling" not in notes and notes.endswith(SUMMARY_HINT)
+
+
+@pytest.mark.parametrize("source", ["weighted", "static", "target", None])
+@pytest.mark.parametrize("printed", [True, False])
+def test_the_summary_tab_says_where_the_glove_s_zero_came_from_without_the_cli_s_option(processed, source, printed):
+    """The Summary tab's glove zero line: where the zero came from, read from the calibration's `glove_zero`, in
+    the vocabulary's words, and never the command line's option (the wizard has none); a calibration without
+    `glove_zero` (a file made before it was recorded) says it is not recorded, whether or not the summary printed
+    a glove zero line."""
+    from dataclasses import replace
+
+    from handcal.app.fit_table import summary_notes
+    from handcal.calibration.vocabulary import GLOVE_ZERO_WORDS, glove_zero_words
+
+    cli_line = next(x for x in processed.summary_text.splitlines() if x.startswith("glove zero: "))
+    assert "(--glove-zero weighted)" in cli_line                 # the CLI's summary keeps its option
+    cal = {k: v for k, v in processed.calibration.items() if k != "glove_zero"}
+    if source is not None:
+        cal["glove_zero"] = source
+    own = f"glove zero: {glove_zero_words(source)}" if printed else None      # what `handcal process` prints
+    text = "\n".join(x for x in (own if x == cli_line else x for x in processed.summary_text.splitlines()) if x)
+    notes = summary_notes(replace(processed, calibration=cal, summary_text=text))
+    said = [x for x in notes.splitlines() if x.startswith("glove zero: ")]
+    assert said == [f"glove zero: {GLOVE_ZERO_WORDS[source]}" if source else
+                    "glove zero: not recorded (a calibration file made before handcal recorded it)"], said
+    assert "--glove-zero" not in notes and "(--" not in notes, notes
