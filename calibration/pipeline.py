@@ -493,7 +493,7 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         gcal = pinned_to_zero(gcal, pairs, static_takes, recorded=recorded, target_se=target_se)
     if drift.lines():
         warnings.warn("glove: " + " ".join(drift.lines()), topic="glove drift")
-    skipped += [f"sensor {s}: {why}" for s, why in gcal.skipped.items()]
+    skipped += [f"glove {s}: {why}" for s, why in gcal.skipped.items()]
     if not gcal.sensors:
         raise InputError(Path(session_folder) / "session.json", "no glove sensor could be calibrated ("
                          + "; ".join(f"{s}: {why}" for s, why in gcal.skipped.items()) + ")")

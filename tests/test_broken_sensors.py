@@ -18,8 +18,10 @@ from handcal.app.cli.main import main
 from handcal.calibration.pipeline import process_session
 from handcal.calibration.live.stream import BlockCalibrator
 from handcal.calibration.checks.verdict import review_verdict
+from handcal.calibration.vocabulary import plain_words, sensor_name, sensor_short
 from handcal.core.errors import InputError
 from handcal.devices.glove import GloveData
+from handcal.devices.glove_5dt import SENSORS_5DT14
 from handcal.devices.files.session_io import load_session, load_trial_glove
 from handcal.devices.simulator import VirtualSubject, simulate_session
 
@@ -90,6 +92,10 @@ def test_processing_leaves_the_broken_sensor_out(results, name):
     assert "ring_far" not in results[name].sensor_plots
     assert not any("ring_far" in n.message and "never moved" in n.message for n in results[name].warnings)
     assert any("ring_far" in s and "broken" in s for s in results[name].skipped)
+    # where the operator reads it (Review, the report) the sensor's plain name, "sensor" said once
+    plain = [plain_words(s) for s in results[name].skipped]
+    assert any(p.startswith(f"glove {sensor_short('ring_far')}: broken") for p in plain), plain
+    assert not any(f"sensor {n}" in p for p in plain for x in SENSORS_5DT14 for n in (sensor_short(x), sensor_name(x))), plain
     # the other sensors are still calibrated, and as well as before
     assert len(cal["sensors"]) == 13
     und = results["undeclared"].calibration["sensors"]

@@ -91,6 +91,27 @@ def test_take_shorter_than_its_movement_and_glove_checks(sim):
     assert "moving" not in text
 
 
+def test_the_glove_warnings_name_every_sensor_once():
+    """Every 5DT sensor still and saturated: each warning names its sensor (the code name, for the command line;
+    its plain name where the operator reads it) and, in plain words, says "sensor" once ("glove sensor Ring MCP
+    sensor: never moved" said it twice: the plain name holds it)."""
+    from handcal.calibration.vocabulary import plain_words, sensor_short
+    from handcal.devices.glove_5dt import SENSORS_5DT14
+
+    t = np.arange(200) / 75.0
+    w = Warnings()
+    glove_checks({"flexion": GloveData(t, SENSORS_5DT14, np.full((t.size, len(SENSORS_5DT14)), 4095.0))}, w)
+    msgs = _msgs(w, "glove")
+    assert len(msgs) == 2 * len(SENSORS_5DT14), msgs                     # never moved, and at its upper limit
+    for s in SENSORS_5DT14:
+        said = [m for m in msgs if m.split(":")[0].split()[-1] == s]
+        assert len(said) == 2 and any("never moved" in m for m in said) and any("upper limit" in m for m in said), \
+            (s, msgs)
+        for m in said:
+            plain = plain_words(m)
+            assert plain.startswith(f"glove {sensor_short(s)}: ") and plain.count("sensor") == 1, plain
+
+
 def test_out_of_range_and_too_fast_angles_are_flagged_not_smoothed():
     n = 120
     t = np.arange(n) / 60.0

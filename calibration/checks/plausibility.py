@@ -369,13 +369,13 @@ def glove_checks(gloves: dict, warnings=None, limits=GLOVE_LIMITS, skip=()) -> N
         if x.size < 10:
             continue
         lo, hi = moved_span(x)
-        if hi - lo < STILL_COUNTS:
-            w.warn(f"glove sensor {s}: never moved in the calibration takes (raw {lo:.0f}-{hi:.0f}): is it "
+        if hi - lo < STILL_COUNTS:     # "glove ring_near": its plain name ("Ring MCP sensor") says "sensor"
+            w.warn(f"glove {s}: never moved in the calibration takes (raw {lo:.0f}-{hi:.0f}): is it "
                    "connected, and did that joint move?", topic="glove")
         for lim, what in ((limits[0], "lower"), (limits[1], "upper")):
             share = float(np.mean(np.abs(x - lim) < 0.5))
             if share > AT_LIMIT_SHARE:
-                w.warn(f"glove sensor {s}: sits at its {what} limit ({lim:.0f}) in {100 * share:.0f} % of the "
+                w.warn(f"glove {s}: sits at its {what} limit ({lim:.0f}) in {100 * share:.0f} % of the "
                        "samples (saturated: the angles there are unknown)", topic="glove", fraction=share)
 
 
