@@ -151,6 +151,47 @@ def test_a_sensor_s_three_plots_share_a_row_or_stack_never_two_and_one(result):
     assert own is None or own.group(1) == "none", own.group(0)           # no cap narrower than the card
 
 
+def _plot_title_px(page: str, css: str, viewport_px: int) -> float:
+    """The rendered size (px) of a sensor plot's title at a window `viewport_px` wide, as a browser computes it:
+    the SVG's font size (its `.plots svg` rule for that width: a length, or `min(Apx, Bpx - Ccqw)` of the plot's
+    own width, the `.plots` container's in the stacked layout; else the SVG's attribute), the title's
+    (in em of it, or its own), scaled by the plot's width over its viewBox's. The layout: 24-px body margins,
+    the body at most 1400 px, a card's 6-px padding and 1-px border, three columns 8 px apart above 1000 px."""
+    inner = min(viewport_px - 48, 1400) - 14
+    stacked = viewport_px <= 1000
+    plot_px = inner if stacked else (inner - 16) / 3
+    svg = re.search(r'<div class=\'plots\'><svg [^>]*viewBox="0 0 (\d+) \d+"[^>]*font-size="([\d.]+)"[^>]*>\s*<rect [^>]*/>\s*'
+                    r'<text [^>]*font-size="([\d.]+)(em)?"', page)
+    view_w, base, title, em = float(svg.group(1)), float(svg.group(2)), float(svg.group(3)), svg.group(4)
+    rules = [m.group(1) for m in re.finditer(r"\.plots svg\{([^}]*)\}", css.split("@media (max-width:1000px)")[0])]
+    if stacked:
+        rules += re.findall(r"@media \(max-width:1000px\)\{[^@]*?\.plots svg\{([^}]*)\}", css)
+    for rule in rules:
+        size = re.search(r"font-size:([^;}]+)", rule)
+        if size is None:
+            continue
+        v = size.group(1).strip()
+        fixed = re.fullmatch(r"([\d.]+)px", v)
+        cq = re.fullmatch(r"min\(([\d.]+)px, *([\d.]+)px *- *([\d.]+)cqw\)", v)
+        assert fixed or cq, f"a font-size this test cannot evaluate: {v}"
+        container_px = inner              # `.plots`: the card's inner width
+        base = float(fixed.group(1)) if fixed else min(float(cq.group(1)),
+                                                         float(cq.group(2)) - float(cq.group(3)) * container_px / 100)
+    return (title * base if em else title) * plot_px / view_w
+
+
+@pytest.mark.parametrize("viewport_px", [500, 800, 1000, 1400])
+def test_the_plots_titles_are_no_larger_than_the_headings_and_readable(result, viewport_px):
+    """At 800 px the stacked plots' titles rendered 22 px, larger than the section headings (17 px): the plots'
+    SVG (390 user units wide) took the card's 738 px and its text scaled with it. Between 500 and 1400 px the
+    titles stay between 11 px and the headings' size."""
+    from handcal.calibration.output.report import REPORT_CSS, render_report
+
+    h2 = float(re.search(r"h2\{font-size:(\d+)px", REPORT_CSS).group(1))
+    title = _plot_title_px(render_report(result), REPORT_CSS, viewport_px)
+    assert 11 <= title <= h2, (viewport_px, round(title, 1), h2)
+
+
 @pytest.mark.parametrize("source,words", [
     ("weighted", ("a weighted mean of", "the glove's own counts in the static takes", "the target angles' zero")),
     ("static", ("the glove's own counts in the static takes",)),

@@ -13,15 +13,19 @@ from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_n
                                             error_axis, glove_zero_words, model_name, plain_words, sensor_name,
                                             sensor_short, sign_convention)
 
+# Stacked (below 1000 px) a sensor's plot takes the card's width, 450-940 px, and its SVG's text (10 and 12
+# user units in 390) scaled with it: the titles 22 px at 800 px, above the headings. There its font size falls
+# as the plot (the `.plots` container, 100cqw) widens, from 10 at 450 px to 4 at 1000: text 10-13 px, titles
+# 12-16 px; three abreast (300-440 px) it keeps its 10.
 REPORT_CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
 h1{font-size:22px}h2{font-size:17px;margin-top:28px;border-bottom:1px solid #ccc}
 table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}
 th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.card{border:1px solid #ddd;padding:6px;border-radius:4px}
-.plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr));gap:8px}
+.plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr));gap:8px;container-type:inline-size}
 .plots svg{display:block;width:100%;height:auto}
-@media (max-width:1000px){.plots{grid-template-columns:minmax(0,1fr)}}
+@media (max-width:1000px){.plots{grid-template-columns:minmax(0,1fr)}.plots svg{font-size:min(10px,14.9px - 1.09cqw)}}
 .note{color:#555;font-size:13px}.warn{color:#a40}
 table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
 @media (max-width:900px){td,th{padding:2px 4px}table.verdict{font-size:15px}}

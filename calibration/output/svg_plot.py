@@ -98,7 +98,7 @@ def plot_svg(series, title: str = "", xlabel: str = "", ylabel: str = "", width:
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" viewBox="0 0 {width} {total}" '
            'font-family="sans-serif" font-size="10">',
            f'<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="#fff" stroke="#999"/>',
-           f'<text x="{left}" y="15" font-size="12" font-weight="bold">{html.escape(title)}</text>']
+           f'<text x="{left}" y="15" font-size="1.2em" font-weight="bold">{html.escape(title)}</text>']
     for t in _nice_ticks(x0, x1):
         out.append(f'<line x1="{sx(t):.1f}" y1="{top + ph}" x2="{sx(t):.1f}" y2="{top + ph + 4}" stroke="#666"/>'
                    f'<text x="{sx(t):.1f}" y="{top + ph + 14}" text-anchor="middle">{t + 0.0:g}</text>')
