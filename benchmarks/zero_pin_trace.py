@@ -21,12 +21,17 @@ and warm-up rebuilt from the truth folder's `geometry.json`, the true angles thr
 
 the sums are the take's reading - truth (the truth at the static takes is the pose's, 0 by the definition of the
 angles' zero but for the tremor; printed). On the validation takes (true lag, the counts as recorded, as `apply`
-reads them) the same split of the constant error e_T. The reference's own error (reference - truth, the take's median) per take: the static takes, the fingers' resting takes (thumb, mcp_fe), the extended (abad), the
-validation takes' mean (e_R). Printed per column kind and level: each part's RMS at the static takes (the two
-takes' mean), its unshared part (half their difference), at validation, and its covariance with e_T as a share of
-E[c^2] (the parts of w*: they add to w*).
+reads them) the same split of the constant error e_T. The reference's own error (reference - truth, the take's
+median) per take: the static takes, the fingers' resting takes (thumb, mcp_fe), the extended (abad), the validation
+takes' mean (e_R). Printed per column kind and level (`summary`): each part's RMS at the static takes
+(the two takes' weighted mean), its unshared part (half their difference), what the two takes' pin errors share, its
+RMS at validation and static - validation, and the parts of 1 - w*; then (`candidates`) the constant error a shift
+leaves under the stated w and under weights from what the session measures, and (`ceilings`) what any share of the
+pin could gain on the glove fingers, the truth's w* included (`docs/benchmarks.md`, "What the glove zero's pin
+shares, traced").
 
-    .venv/bin/python benchmarks/zero_pin_trace.py [--subjects 0:140 2:190 4:230] [--levels nominal noisy] [--jobs 2] [--rows]
+    .venv/bin/python benchmarks/zero_pin_trace.py [--subjects 0:140 2:190 4:230] [--levels nominal noisy] [--jobs 2] \\
+        [--rows] [--json rows.json]
 """
 from __future__ import annotations
 
@@ -107,8 +112,6 @@ def _readings(sc, glove, variants: dict) -> dict:
 
 def _split(sc, sc0, glove_fit, glove_rec, q, model, warm, t0_s, truth_mean) -> dict:
     """The parts (`__doc__`) of one take's mean reading - truth for curve sc (sc0: the truth-fitted curve)."""
-    from handcal.calibration.glove.fit import SensorCalibration  # noqa: F401  (the type sc is)
-
     t = glove_rec.time_s
     b = model.bend(q)
     ideal = model.counts_of_bend(b)
@@ -138,6 +141,8 @@ def _job(job) -> list:
     meta = json.loads((session / "session.json").read_text())
     valid = [t["name"] for t in meta["trials"] if t.get("validation")]
     eg = {c: float(np.mean(d)) for c, d in glove_errors(session, res.calibration, truth).items() if d.size}
+    import handcal.calibration.glove.fit as fit
+    from handcal.calibration.glove.fit import pin_se, pin_weight
     from handcal.devices.files.session_io import load_session, load_trial_glove
 
     s = load_session(session)
@@ -153,9 +158,7 @@ def _job(job) -> list:
         sc0 = seen0["cal"].sensors.get(sensor)
         col = sc.angle
         st = seen["target_se"].get(col, float("nan"))
-        from handcal.calibration.glove.fit import _static_takes, pin_se, pin_weight
-
-        vals, weights, sds = _static_takes(sc, seen["pairs"], set(seen["takes"]), seen["recorded"])
+        vals, weights, sds = fit._static_takes(sc, seen["pairs"], set(seen["takes"]), seen["recorded"])
         c = float(np.average(vals, weights=weights))
         w = pin_weight(vals, sds, st)
         row = dict(subject=f"{seed}:{hand:g}", level=level, column=col, sensor=sensor, c=c, w=w, sT=st,
@@ -304,6 +307,32 @@ def candidates(rows: list) -> None:
             cells.append(f"{_rms(eT - w * c):.2f} ({np.mean(w):.2f})")
         print(f"| {kind} | {_rms(eT):.2f} | {_rms(eT - c):.2f} | " + " | ".join(cells) +
               f" | {_rms(eT - (c - nz)):.2f} / {_rms(eT - ws * (c - nz)):.2f} |")
+    ceilings(rows)
+
+
+FINGER_COLUMNS = 15     # the glove fingers pooled: 4 MCP f-e, 4 PIP, 4 DIP, 3 spreads
+
+
+def ceilings(rows: list) -> None:
+    """What any share of the pin could gain: the change of the glove fingers' mean squared error (deg^2; the
+    FINGER_COLUMNS columns of equal weight per subject, the shift's change of each MCP f-e and PIP column's
+    constant error alone, the DIP's following of its PIP not counted) against the stated w, for the MCP f-e pinned
+    whole (the PIP as stated), and with the truth: the truth's w* per kind, and each sensor shifted by its own
+    constant error (e_T: no constant error left)."""
+    n_subjects = len({r["subject"] for r in rows})
+    kinds = {k: [r for r in rows if r["sensor"].endswith(s)] for k, s in KINDS.items()}
+    w_star = {k: float(np.mean([r["eT"] * r["c"] for r in rs]) / np.mean([r["c"] ** 2 for r in rs]))
+              for k, rs in kinds.items() if rs}
+
+    def change(share) -> float:
+        tot = sum((r["eT"] - share(k, r) * r["c"]) ** 2 - (r["eT"] - r["w"] * r["c"]) ** 2
+                  for k, rs in kinds.items() for r in rs)
+        return tot / (FINGER_COLUMNS * n_subjects)
+
+    print("\nthe fingers' mean squared error's change against the stated w (deg^2): MCP f-e pinned whole "
+          f"{change(lambda k, r: 1.0 if k == 'MCP f-e' else r['w']):+.3f}; the truth's w* per kind "
+          f"{change(lambda k, r: w_star[k]):+.3f}; each sensor's own constant error removed "
+          f"{change(lambda k, r: r['eT'] / r['c'] if r['c'] else 0.0):+.3f}")
 
 
 def _rms(x) -> float:
