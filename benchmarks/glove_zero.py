@@ -18,11 +18,13 @@ weighed by the session's own uncertainties of the static takes' reading and of t
 glove's noise), `weighted_old` (`weighted` before 2026-12-25: each finger column's zero SE from its own epochs
 alone, not pooled over the four fingers) and `weighted_se` (as `weighted`, each static take's mean's standard
 error by batch means in place of its sd in sP; tried, not adopted: `docs/benchmarks.md`, "The glove zero weight's
-uncertainties checked").
+uncertainties checked"), `weighted_mcp_whole` (the finger MCP f-e sensors pinned whole, the rest as `weighted`) and
+`weighted_wstar` (a bound: the finger MCP f-e and PIP sensors moved by the share the truth called for on the held-out
+four, `W_STAR`; `docs/benchmarks.md`, "What the glove zero's pin shares, traced").
 
     .venv/bin/python benchmarks/glove_zero.py [--subjects 0:140 1:170 2:190 3:210 4:230] \\
         [--levels nominal noisy] [--variants target static unweighted all first last settled weighted weighted_nofloor weighted_old
-         weighted_se] [--jobs 2]
+         weighted_se weighted_mcp_whole weighted_wstar] [--jobs 2]
 """
 from __future__ import annotations
 
@@ -40,7 +42,11 @@ from accuracy_levels import DEFAULT_SUBJECTS, simulate  # noqa: E402
 from glove_oracle import glove_errors, truth_tables  # noqa: E402
 
 VARIANTS = ("target", "static", "unweighted", "all", "first", "last", "settled", "weighted", "weighted_nofloor",
-            "weighted_old", "weighted_se")
+            "weighted_old", "weighted_se", "weighted_mcp_whole", "weighted_wstar")
+# `weighted_wstar`, a bound read from the truth: the share w* = E[e_T c] / E[c^2] per finger column kind and level
+# that `zero_pin_trace.py` measured on the held-out four (5:150 6:200 7:170 8:220) themselves (in-sample)
+W_STAR = {"nominal": {"_mcp_fe": 1.55, "_pip_fe": 0.66}, "noisy": {"_mcp_fe": 1.15, "_pip_fe": 0.69}}
+W_STAR_CODES = {"_mcp_fe": -1.0, "_pip_fe": -2.0}     # carried to `fit.pin_weight` in sT's place
 READING_BLOCKS = 10    # `weighted_se`: a static take's mean reading's standard error from this many blocks' means
 DISAGREE_DEG = 1.0     # `settled`: the static takes disagreeing by more than this, `static_end` alone
 WORSE_DEG = 0.1
@@ -57,6 +63,13 @@ def take_se(sc, glove) -> tuple:
         return (float(np.mean(a)), float(np.std(a))) if a.size else (float("nan"), float("nan"))
     means = np.array([b.mean() for b in np.array_split(a, READING_BLOCKS)])
     return float(np.mean(a)), float(np.std(means, ddof=1) / np.sqrt(READING_BLOCKS))
+
+
+def _finger_kind(column: str) -> str:
+    """'_mcp_fe' or '_pip_fe' for a finger's MCP f-e or PIP column, else ''."""
+    if column.startswith("thumb"):
+        return ""
+    return next((k for k in ("_mcp_fe", "_pip_fe") if column.endswith(k)), "")
 
 
 def _job(job) -> dict:
@@ -98,6 +111,15 @@ def _job(job) -> dict:
             fit._take_reading = take_se
         if v == "weighted_old":
             pipeline._target_zero_se = unpooled
+        if v == "weighted_mcp_whole":    # the finger MCP f-e columns' sT not stated: their pin whole
+            pipeline._target_zero_se = lambda pers, against: {
+                c: x for c, x in target_se(pers, against).items() if not _finger_kind(c) == "_mcp_fe"}
+        if v == "weighted_wstar":        # the finger MCP f-e and PIP columns at W_STAR (a truth bound), coded in sT
+            pipeline._target_zero_se = lambda pers, against: {
+                c: W_STAR_CODES.get(_finger_kind(c), x) for c, x in target_se(pers, against).items()}
+            fit.pin_weight = lambda r, sds, se, weigh=weigh, **kw: (
+                W_STAR[level]["_mcp_fe"] if se == -1.0 else W_STAR[level]["_pip_fe"] if se == -2.0
+                else weigh(r, sds, se, **kw))
         fit.pinned_to_zero = settled if v == "settled" else pin if v.startswith("weighted") else (
             lambda cal, pairs, takes, recorded=None, use=use, spread=spread, v=v, **kw: pin(
                 cal, pairs, [n for n in takes if use(n)], keep=spread, recorded=None if v == "unweighted" else recorded))
