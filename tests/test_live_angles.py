@@ -333,3 +333,37 @@ def test_reduced_set_reads_a_straight_finger_straight_then_follows_it_flexing():
         assert np.abs(pip[:n_flat]).max() < 4.0, (f, pip[:n_flat].round(1))
         assert np.abs(pip[n_flat:] - 70.0).max() < 2.0, (f, pip[n_flat:].round(1))
         assert np.abs(mcp[n_flat:] - 30.0).max() < 2.0, (f, mcp[n_flat:].round(1))
+
+
+def test_reduced_set_takes_no_provisional_zero_from_a_fist():
+    """Known answer (the simulator's hand, reduced marker set, before any static take): a fist held still is
+    not taken as the zero (the reduced set's zero is the model's straight finger: a fist read as straight gave
+    PIP -6..+16 deg in that fist): the fingers are NaN with the reason in `untrusted`; once the hand is held
+    still with the fingers straight, that is the provisional zero and the fist read again follows the truth
+    (PIP within 12 deg: 95-110 deg flexed)."""
+    from handcal.calibration.live.live_angles import ZERO_FRAMES
+    from handcal.devices.simulator import VirtualSubject
+    from handcal.devices.simulator.kinematics import spec_angles
+    from handcal.devices.simulator.live import SimulatedHand
+    from handcal.hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
+
+    sub = VirtualSubject(0, hand_length_mm=190.0, palm_width_mm=85.0, nominal=True)
+    hand = SimulatedHand(sub, seed=0, kind="fist")
+    hand.set_movement("static", 3.0)
+    hand.set_movement("fist", 5.0)
+    t = np.arange(0.0, 7.0, 1.0 / 60.0)
+    pts = hand.markers_lab(t)[:, [SPEC_LABELS.index(lab) for lab in REDUCED_LABELS]]
+    truth = spec_angles(hand.angles(t))
+    est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, "right", marker_set="ik")
+    pip = [ANGLE_COLUMNS.index(f"{f}_pip_fe") for f in FINGERS]
+    n = int(3.0 * 60)
+    first = np.concatenate([est.update(pts[i:i + 4], REDUCED_LABELS) for i in range(0, n, 4)])
+    assert first.shape[0] > 3 * ZERO_FRAMES and np.isnan(first[:, pip]).all()
+    assert not est.geometry.has_static
+    assert {f"{f}_pip_fe" for f in FINGERS} <= set(est.untrusted)
+    assert "bent" in est.untrusted["index_pip_fe"]
+    later = np.concatenate([est.update(pts[i:i + 4], REDUCED_LABELS) for i in range(n, t.size, 4)])
+    assert est.geometry.provisional and not est.untrusted
+    fist = slice(int(6.0 * 60) - n, None)
+    d = later[fist][:, pip] - truth[n:][fist][:, pip]
+    assert np.isfinite(d).all() and np.abs(d).max() < 12.0, np.abs(d).max(0)

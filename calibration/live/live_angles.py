@@ -65,6 +65,12 @@ HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand f
 REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
+# reduced set: the provisional zero is the model's straight finger, so the still pose must hold every finger straight
+# out of the palm: its DIP marker, seen from the MCP centre, within STRAIGHT_FLEX_DEG of the palm's plane (a flat
+# static pose on the simulator: -11..0 deg; a cylinder grasp 46-75, a fist 93-126) and at least STRAIGHT_REACH_FRAC
+# of a straight finger of the hand's size away (static 0.86-1.20 of it; a fist 0.60-0.94)
+STRAIGHT_FLEX_DEG = 30.0
+STRAIGHT_REACH_FRAC = 0.75
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 # reduced set: what the live plot cannot tell yet (docs/wizard.md, "Said under the plot, not flagged per frame: the reduced set's twin zone")
 TWIN_ZONE_WORDS = ("Reduced marker set: with one marker per finger, a finger starting to bend from straight can read "
@@ -132,7 +138,8 @@ class LiveGeometry:
     def zero_text(self) -> str:
         """Plain words: what the angles are measured from (the zero), for the live view."""
         if not self.has_static:
-            return ("No zero yet: the angles appear once the hand has been held still for half a second "
+            held = "held still, fingers straight," if self.marker_set == "ik" else "held still"
+            return (f"No zero yet: the angles appear once the hand has been {held} for half a second "
                     "(they are measured from that pose until the static pose is recorded).")
         if self.provisional:
             return (f"Zero: {self.trials[0]} (provisional: the static pose replaces it once it is "
@@ -835,6 +842,13 @@ class LiveAngleEstimator:
         if np.linalg.norm(nail - mcp, axis=-1).std(axis=0).max() > ZERO_STILL_MM:
             return None
         m = MarkerData(tuple(labels), frames.copy(), 60.0, source="provisional zero")
+        if g.marker_set == "ik":
+            bent = _bent_fingers(m.mirrored() if self.side == "left" else m, self.hand_length_mm,
+                                 self.palm_width_mm)
+            if bent:                      # the model's straight finger would be this bent one: no zero from it
+                self.untrusted = _bent_words(bent)
+                return None
+            self.untrusted = {}
         geo = LiveGeometry.from_static(m, self.hand_length_mm, self.palm_width_mm, self.side, g.marker_set)
         from dataclasses import replace
 
@@ -862,6 +876,46 @@ class LiveAngleEstimator:
 
 
 _REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHAIN
+
+
+def _bent_fingers(still: MarkerData, hand_length_mm: float, palm_width_mm: float) -> dict:
+    """Reduced set, a pose held still before any static take (MarkerData, right-handed): {finger: (flexion deg,
+    reach share)} of the fingers it does not hold straight out of the palm: the DIP marker seen from the MCP
+    centre (under the MCP marker at the default marker depth) more than STRAIGHT_FLEX_DEG out of the palm's
+    plane, or nearer than STRAIGHT_REACH_FRAC of the straight finger of an anthropometric hand of that size
+    (`HandModel.anthropometric`); a finger whose markers are not seen is not judged."""
+    from handcal.calibration.personalised.personalised_model import MCP_MARKER_DEPTH
+    from handcal.hand_model import HandModel
+
+    still = MarkerData(still.labels, np.nanmedian(still.points, axis=0)[None], still.rate_hz)   # held still: one frame
+    frame = DorsumFrame.fit(still.subset(DORSUM_LABELS), hand_length_mm)
+    model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
+    pts = frame.static_points(still, tuple(DIP_LABELS[f] for f in FINGERS) + tuple(FINGER_LABELS[f][0] for f in FINGERS))
+    out = {}
+    for i, f in enumerate(FINGERS):
+        d = pts[i] - (pts[4 + i] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0]))
+        if not np.isfinite(d).all():
+            continue
+        g = model.fingers[f]
+        straight = float(np.linalg.norm(g.dip_marker_offset + np.array([g.lengths[0], 0.0, 0.0])))
+        flex = float(np.rad2deg(np.arctan2(-d[2], d[0])))      # hand frame: x distal, z dorsal
+        share = float(np.linalg.norm(d)) / straight
+        if abs(flex) > STRAIGHT_FLEX_DEG or share < STRAIGHT_REACH_FRAC:
+            out[f] = (flex, share)
+    return out
+
+
+def _bent_words(bent: dict) -> dict:
+    """{column: plain words} of the fingers `_bent_fingers` found bent (no provisional zero from that pose)."""
+    from handcal.calibration.vocabulary import angle_name
+
+    out = {}
+    for f, (flex, _) in bent.items():
+        for col in finger_columns(f):
+            out[col] = (f"{angle_name(col)}: not shown yet, the hand was held still with this finger bent (its "
+                        f"tip about {flex:.0f} degrees out of the palm's plane); with one marker per finger the "
+                        "angles are measured from a pose held with the fingers straight (the static pose)")
+    return out
 _IK_LABELS = tuple(DIP_LABELS.values()) + THUMB_CHAIN
 
 
