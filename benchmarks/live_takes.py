@@ -253,6 +253,32 @@ def print_pooled(runs: dict) -> None:
         print(f"  {label:<22} " + "  ".join(f"{x:>22}" for x in cells))
 
 
+FLEXION_TAKES = ("flexion", "flexion_v1", "flexion_v2", "pip_dip_fe")
+STILL_TAKES = ("abad", "abad_v1", "abad_v2", "static_end", "mcp_fe")      # the fingers straight (or still)
+
+
+def print_groups(runs: dict) -> None:
+    """Fingers pooled (RMS deg over the frames shown, every subject) and the worst cell (take x angle x subject
+    RMS) of the flexion takes and of the takes that hold the fingers straight or still."""
+    from handcal.hand_model.digits import FINGERS
+
+    print("\nfingers pooled / worst cell RMS deg, by takes")
+    for label, group in (("flexion takes", FLEXION_TAKES), ("straight/still takes", STILL_TAKES)):
+        cells = []
+        for n, res in runs.items():
+            sse = cnt = 0
+            worst = 0.0
+            for subj in res.values():
+                for take, cols in subj.items():
+                    if take not in group:
+                        continue
+                    for c, v in cols.items():
+                        if c.split("_")[0] in FINGERS and not c.endswith("_rel") and v[5]:
+                            sse, cnt, worst = sse + v[4], cnt + v[5], max(worst, v[0])
+            cells.append(f"{n[:16]}: {np.sqrt(sse / cnt) if cnt else np.nan:6.2f} / {worst:5.1f}")
+        print(f"  {label:<22} " + "   ".join(cells))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subjects", nargs="+", default=["6"], help="N (drawn) or SEED:HAND_MM specs (nominal subject)")
@@ -284,6 +310,7 @@ def main():
         runs["this tree"] = here.pop("live")
         print_tables(runs, args.all)
         print_pooled({**runs, **here})
+        print_groups(runs)
     print(f"\n{time.perf_counter() - t0:.0f} s, load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
 
 

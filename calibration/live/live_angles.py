@@ -59,6 +59,13 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 EXT_TOL_MM = SKIN_SD_MM        # reduced set: nearer than the extended finger reaches by this (a skin SD): flexed twin
+PASS_WINDOW_FRAMES = 18       # reduced set, the twin zone's direction cue (`_reach_passage`): 0.3 s of a 60 Hz tracker
+PASS_BEYOND_MM = 0.5           # ... the marker came beyond the model's farthest reach by this (a straight finger's skin
+#                                play at its farthest reach does not: 0 or 0.5 mm short of it turned noisy knuckle takes
+#                                to the flexed twin; tuned on 10:160 11:200, neither the decision nor the held-out subjects)
+PASS_BACK_MM = 2.0             # ... unbending: within this of the farthest reach
+PASS_DROP_MM = 1.0             # ... and has come nearer by this since (0.5: a straight finger's skin play did)
+PASS_TURN_DEG = 3.0            # ... turning about the MCP centre by this, palmward (on) or dorsally (back)
 LIVE_SPIKE_WEIGHT = 0.5        # reduced set: the PIP prior's weight on the static (straight) pose (offline: EM per take)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
 HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
@@ -1172,7 +1179,11 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
             mean.append(np.where(np.isfinite(tot), ws * ms + (1.0 - ws) * mb, mb))
         with np.errstate(invalid="ignore"):
             to_up = fin & (r < curve.r_ext - EXT_TOL_MM)
-            to_lo = fin & (r > curve.r_max - TOUCH_TOL_MM) & ~to_up
+        on, back = _reach_passage(curve, r, np.arctan2(Y, X), fin, branch, f)
+        back &= ~to_up
+        to_up |= on & ~back
+        with np.errstate(invalid="ignore"):
+            to_lo = ((fin & (r > curve.r_max - TOUCH_TOL_MM)) | back) & ~to_up
         decided = to_up | to_lo
         idx = np.where(decided, np.arange(m.shape[0]), -1)
         last = np.maximum.accumulate(idx)
@@ -1195,6 +1206,35 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(b)
     _thumb_chain_angles(g, hand[:, 4:7], out)
     _relative(out)
+
+
+def _reach_passage(curve, r, phi, fin, state: dict, f: str):
+    """Reduced set, the direction cue of the twin zone: (on (k,), back (k,)) bool of one finger's k frames.
+
+    on: within the last PASS_WINDOW_FRAMES the marker came beyond the model's farthest reach by PASS_BEYOND_MM
+    (only the PIP at the twins' meeting reaches so far: the finger passed it), has since come nearer by
+    PASS_DROP_MM and turned palmward about the MCP centre by PASS_TURN_DEG (its in-plane angle phi): the
+    finger bent on through its farthest reach, onto the flexed twin (the straight twin would have it unbend
+    while the knuckle flexes faster). back: the same within PASS_BACK_MM of the farthest reach, turned dorsally
+    (unbending through it: the straight twin). r, phi (k,) mm, rad: the marker in the flexion plane; fin (k,):
+    seen. state[("reach", f)]: the last PASS_WINDOW_FRAMES - 1 frames' r and phi, read and updated (causal, the
+    same in blocks of any size)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    n = PASS_WINDOW_FRAMES
+    k = r.shape[0]
+    hr, hp = state.get(("reach", f), (np.full(n - 1, np.nan), np.full(n - 1, np.nan)))
+    rr, pp = np.concatenate([hr, r]), np.concatenate([hp, phi])
+    state[("reach", f)] = (rr[-(n - 1):].copy(), pp[-(n - 1):].copy())
+    win = sliding_window_view(np.where(np.isfinite(rr), rr, -np.inf), n)            # (k, n): the last is the frame
+    j = np.argmax(win, axis=1)                                                      # the farthest frame in it
+    far = win[np.arange(k), j]
+    turn = phi - sliding_window_view(pp, n)[np.arange(k), j]
+    with np.errstate(invalid="ignore"):
+        came_back = fin & (r <= far - PASS_DROP_MM)
+        on = came_back & (far >= curve.r_max + PASS_BEYOND_MM) & (turn >= np.deg2rad(PASS_TURN_DEG))
+        back = came_back & (far >= curve.r_max - PASS_BACK_MM) & (turn <= -np.deg2rad(PASS_TURN_DEG))
+    return on, back
 
 
 # ---------------------------------------------------------------------------------------- offline (CLI)
