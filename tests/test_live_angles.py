@@ -367,3 +367,40 @@ def test_reduced_set_takes_no_provisional_zero_from_a_fist():
     fist = slice(int(6.0 * 60) - n, None)
     d = later[fist][:, pip] - truth[n:][fist][:, pip]
     assert np.isfinite(d).all() and np.abs(d).max() < 12.0, np.abs(d).max(0)
+
+
+def test_reduced_set_follows_a_finger_bending_on_through_its_farthest_reach():
+    """Known answer (the simulator's hand, reduced marker set, its own truth): held still straight (the
+    provisional zero), then whole-hand flexions. A finger bending from straight passes PIP values whose
+    straight twin fits the one marker as well; the marker coming back nearer after its farthest reach while
+    turning palmward takes the flexed twin (`_reach_passage`). Without it (the branch by the reach alone) the
+    PIP read 17.7 deg RMS over the flexions, 37.5 on the frames bending through 30-60 deg; with it 10.1 and
+    18.4. The same in blocks of 1, 4 or 7 frames."""
+    from handcal.devices.simulator import VirtualSubject
+    from handcal.devices.simulator.kinematics import spec_angles
+    from handcal.devices.simulator.live import SimulatedHand
+    from handcal.hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
+
+    sub = VirtualSubject(4, hand_length_mm=220.0, palm_width_mm=85.0 * 220.0 / 190.0, nominal=True)
+    hand = SimulatedHand(sub, seed=4, kind="static")
+    hand.set_movement("flexion", 2.0)
+    t = np.arange(0.0, 14.0, 1.0 / 60.0)
+    pts = hand.markers_lab(t)[:, [SPEC_LABELS.index(lab) for lab in REDUCED_LABELS]]
+    truth = spec_angles(hand.angles(t))
+    pip = [ANGLE_COLUMNS.index(f"{f}_pip_fe") for f in FINGERS]
+    est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, "right", marker_set="ik")
+    n = 120                                                         # 2 s held still: the provisional zero
+    for i in range(0, n, 4):
+        est.update(pts[i:i + 4], REDUCED_LABELS)
+    assert est.geometry.provisional
+    outs = []
+    for block in (4, 1, 7):
+        other = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, "right", geometry=est.geometry)
+        outs.append(np.concatenate([other.update(pts[i:i + block], REDUCED_LABELS) for i in range(n, t.size, block)]))
+    for o in outs[1:]:
+        np.testing.assert_allclose(o, outs[0], atol=1e-9, equal_nan=True)
+    d = outs[0][:, pip] - truth[n:, pip]
+    bending = (np.gradient(truth[n:, pip], axis=0) > 0) & (truth[n:, pip] > 30.0) & (truth[n:, pip] < 60.0)
+    assert np.isfinite(d).mean() > 0.9
+    assert np.sqrt(np.nanmean(d ** 2)) < 12.0
+    assert np.sqrt(np.nanmean(d[bending] ** 2)) < 25.0
