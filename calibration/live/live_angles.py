@@ -25,9 +25,10 @@ one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direct
 
 A frame with all of a digit's markers is solved from them alone; one with a marker missing is pulled toward
 the digit's last complete frame (at most MAX_GAP_FRAMES back), the reduced set's elbow branch is the last
-decided one: all causal and carried across blocks, so a take fed in blocks of any size gives the same
+decided one (by the marker's reach, or the direction it moved through its farthest reach): all causal and carried across blocks, so a take fed in blocks of any size gives the same
 angles (to the solver's tolerance) as the live plot. Before any static take there is no zero: nothing is
-drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero. An angle the
+drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero (the reduced set:
+only with the fingers straight, `_bent_fingers`; NaN and the reason in `untrusted` otherwise). An angle the
 markers cannot give within TRUST_SD_DEG (or the thumb's base before its centre is measured) is NaN, the
 reason in `untrusted` (docs/wizard.md, "Live angles: zero and trust"). Left hands are mirrored first.
 """
@@ -1151,8 +1152,9 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     what needs the whole take (the weight's EM, the MCP priors, the MCP-PIP line, the branch chain, the
     smoother) is left out. The elbow branch changes only where the twins meet: a frame whose marker comes
     within TOUCH_TOL_MM of its farthest reach turns it to the lower (extended) one; a frame closer than the
-    extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; every other
-    frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
+    extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; so does the
+    direction the marker moved through its farthest reach over the last PASS_WINDOW_FRAMES (`_reach_passage`:
+    on bending, upper; back unbending, lower); every other frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
     the model's coupling of PIP, ab-ad the azimuth shrunk by its precision (`_shrunk_abad`)."""
     from handcal.calibration.angles.ik_angles import centres_marker_model
     from handcal.calibration.angles.ik_robust import FingerPrior, cached_reach_curve, pip_tables
@@ -1212,7 +1214,7 @@ def _reach_passage(curve, r, phi, fin, state: dict, f: str):
     """Reduced set, the direction cue of the twin zone: (on (k,), back (k,)) bool of one finger's k frames.
 
     on: within the last PASS_WINDOW_FRAMES the marker came beyond the model's farthest reach by PASS_BEYOND_MM
-    (only the PIP at the twins' meeting reaches so far: the finger passed it), has since come nearer by
+    (farther than the model reaches at any PIP: the finger is at the twins' meeting), has since come nearer by
     PASS_DROP_MM and turned palmward about the MCP centre by PASS_TURN_DEG (its in-plane angle phi): the
     finger bent on through its farthest reach, onto the flexed twin (the straight twin would have it unbend
     while the knuckle flexes faster). back: the same within PASS_BACK_MM of the farthest reach, turned dorsally
