@@ -25,9 +25,10 @@ one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direct
 
 A frame with all of a digit's markers is solved from them alone; one with a marker missing is pulled toward
 the digit's last complete frame (at most MAX_GAP_FRAMES back), the reduced set's elbow branch is the last
-decided one: all causal and carried across blocks, so a take fed in blocks of any size gives the same
+decided one (by the marker's reach, or the direction it moved through its farthest reach): all causal and carried across blocks, so a take fed in blocks of any size gives the same
 angles (to the solver's tolerance) as the live plot. Before any static take there is no zero: nothing is
-drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero. An angle the
+drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero (the reduced set:
+only with the fingers straight, `_bent_fingers`; NaN and the reason in `untrusted` otherwise). An angle the
 markers cannot give within TRUST_SD_DEG (or the thumb's base before its centre is measured) is NaN, the
 reason in `untrusted` (docs/wizard.md, "Live angles: zero and trust"). Left hands are mirrored first.
 """
@@ -59,12 +60,25 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 EXT_TOL_MM = SKIN_SD_MM        # reduced set: nearer than the extended finger reaches by this (a skin SD): flexed twin
+PASS_WINDOW_FRAMES = 18       # reduced set, the twin zone's direction cue (`_reach_passage`): 0.3 s of a 60 Hz tracker
+PASS_BEYOND_MM = 0.5           # ... the marker came beyond the model's farthest reach by this (a straight finger's skin
+#                                play at its farthest reach does not: 0 or 0.5 mm short of it turned noisy knuckle takes
+#                                to the flexed twin; tuned on 10:160 11:200, neither the decision nor the held-out subjects)
+PASS_BACK_MM = 2.0             # ... unbending: within this of the farthest reach
+PASS_DROP_MM = 1.0             # ... and has come nearer by this since (0.5: a straight finger's skin play did)
+PASS_TURN_DEG = 3.0            # ... turning about the MCP centre by this, palmward (on) or dorsally (back)
 LIVE_SPIKE_WEIGHT = 0.5        # reduced set: the PIP prior's weight on the static (straight) pose (offline: EM per take)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
 HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
 REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
 ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
+# reduced set: the provisional zero is the model's straight finger, so the still pose must hold every finger straight
+# out of the palm: its DIP marker, seen from the MCP centre, within STRAIGHT_FLEX_DEG of the palm's plane (a flat
+# static pose on the simulator: -11..0 deg; a cylinder grasp 46-75, a fist 93-126) and at least STRAIGHT_REACH_FRAC
+# of a straight finger of the hand's size away (static 0.86-1.20 of it; a fist 0.60-0.94)
+STRAIGHT_FLEX_DEG = 30.0
+STRAIGHT_REACH_FRAC = 0.75
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
 # reduced set: what the live plot cannot tell yet (docs/wizard.md, "Said under the plot, not flagged per frame: the reduced set's twin zone")
 TWIN_ZONE_WORDS = ("Reduced marker set: with one marker per finger, a finger starting to bend from straight can read "
@@ -132,7 +146,8 @@ class LiveGeometry:
     def zero_text(self) -> str:
         """Plain words: what the angles are measured from (the zero), for the live view."""
         if not self.has_static:
-            return ("No zero yet: the angles appear once the hand has been held still for half a second "
+            held = "held still, fingers straight," if self.marker_set == "ik" else "held still"
+            return (f"No zero yet: the angles appear once the hand has been {held} for half a second "
                     "(they are measured from that pose until the static pose is recorded).")
         if self.provisional:
             return (f"Zero: {self.trials[0]} (provisional: the static pose replaces it once it is "
@@ -835,6 +850,13 @@ class LiveAngleEstimator:
         if np.linalg.norm(nail - mcp, axis=-1).std(axis=0).max() > ZERO_STILL_MM:
             return None
         m = MarkerData(tuple(labels), frames.copy(), 60.0, source="provisional zero")
+        if g.marker_set == "ik":
+            bent = _bent_fingers(m.mirrored() if self.side == "left" else m, self.hand_length_mm,
+                                 self.palm_width_mm)
+            if bent:                      # the model's straight finger would be this bent one: no zero from it
+                self.untrusted = _bent_words(bent)
+                return None
+            self.untrusted = {}
         geo = LiveGeometry.from_static(m, self.hand_length_mm, self.palm_width_mm, self.side, g.marker_set)
         from dataclasses import replace
 
@@ -862,6 +884,46 @@ class LiveAngleEstimator:
 
 
 _REF_LABELS = tuple(lab for f in FINGERS for lab in FINGER_CHAIN[f]) + THUMB_CHAIN
+
+
+def _bent_fingers(still: MarkerData, hand_length_mm: float, palm_width_mm: float) -> dict:
+    """Reduced set, a pose held still before any static take (MarkerData, right-handed): {finger: (flexion deg,
+    reach share)} of the fingers it does not hold straight out of the palm: the DIP marker seen from the MCP
+    centre (under the MCP marker at the default marker depth) more than STRAIGHT_FLEX_DEG out of the palm's
+    plane, or nearer than STRAIGHT_REACH_FRAC of the straight finger of an anthropometric hand of that size
+    (`HandModel.anthropometric`); a finger whose markers are not seen is not judged."""
+    from handcal.calibration.personalised.personalised_model import MCP_MARKER_DEPTH
+    from handcal.hand_model import HandModel
+
+    still = MarkerData(still.labels, np.nanmedian(still.points, axis=0)[None], still.rate_hz)   # held still: one frame
+    frame = DorsumFrame.fit(still.subset(DORSUM_LABELS), hand_length_mm)
+    model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
+    pts = frame.static_points(still, tuple(DIP_LABELS[f] for f in FINGERS) + tuple(FINGER_LABELS[f][0] for f in FINGERS))
+    out = {}
+    for i, f in enumerate(FINGERS):
+        d = pts[i] - (pts[4 + i] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0]))
+        if not np.isfinite(d).all():
+            continue
+        g = model.fingers[f]
+        straight = float(np.linalg.norm(g.dip_marker_offset + np.array([g.lengths[0], 0.0, 0.0])))
+        flex = float(np.rad2deg(np.arctan2(-d[2], d[0])))      # hand frame: x distal, z dorsal
+        share = float(np.linalg.norm(d)) / straight
+        if abs(flex) > STRAIGHT_FLEX_DEG or share < STRAIGHT_REACH_FRAC:
+            out[f] = (flex, share)
+    return out
+
+
+def _bent_words(bent: dict) -> dict:
+    """{column: plain words} of the fingers `_bent_fingers` found bent (no provisional zero from that pose)."""
+    from handcal.calibration.vocabulary import angle_name
+
+    out = {}
+    for f, (flex, _) in bent.items():
+        for col in finger_columns(f):
+            out[col] = (f"{angle_name(col)}: not shown yet, the hand was held still with this finger bent (its "
+                        f"tip about {flex:.0f} degrees out of the palm's plane); with one marker per finger the "
+                        "angles are measured from a pose held with the fingers straight (the static pose)")
+    return out
 _IK_LABELS = tuple(DIP_LABELS.values()) + THUMB_CHAIN
 
 
@@ -1090,8 +1152,9 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     what needs the whole take (the weight's EM, the MCP priors, the MCP-PIP line, the branch chain, the
     smoother) is left out. The elbow branch changes only where the twins meet: a frame whose marker comes
     within TOUCH_TOL_MM of its farthest reach turns it to the lower (extended) one; a frame closer than the
-    extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; every other
-    frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
+    extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; so does the
+    direction the marker moved through its farthest reach over the last PASS_WINDOW_FRAMES (`_reach_passage`:
+    on bending, upper; back unbending, lower); every other frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
     the model's coupling of PIP, ab-ad the azimuth shrunk by its precision (`_shrunk_abad`)."""
     from handcal.calibration.angles.ik_angles import centres_marker_model
     from handcal.calibration.angles.ik_robust import FingerPrior, cached_reach_curve, pip_tables
@@ -1118,7 +1181,11 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
             mean.append(np.where(np.isfinite(tot), ws * ms + (1.0 - ws) * mb, mb))
         with np.errstate(invalid="ignore"):
             to_up = fin & (r < curve.r_ext - EXT_TOL_MM)
-            to_lo = fin & (r > curve.r_max - TOUCH_TOL_MM) & ~to_up
+        on, back = _reach_passage(curve, r, np.arctan2(Y, X), fin, branch, f)
+        back &= ~to_up
+        to_up |= on & ~back
+        with np.errstate(invalid="ignore"):
+            to_lo = ((fin & (r > curve.r_max - TOUCH_TOL_MM)) | back) & ~to_up
         decided = to_up | to_lo
         idx = np.where(decided, np.arange(m.shape[0]), -1)
         last = np.maximum.accumulate(idx)
@@ -1141,6 +1208,35 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
         out[:, _COL["thumb_cmc_abad"]] = np.rad2deg(b)
     _thumb_chain_angles(g, hand[:, 4:7], out)
     _relative(out)
+
+
+def _reach_passage(curve, r, phi, fin, state: dict, f: str):
+    """Reduced set, the direction cue of the twin zone: (on (k,), back (k,)) bool of one finger's k frames.
+
+    on: within the last PASS_WINDOW_FRAMES the marker came beyond the model's farthest reach by PASS_BEYOND_MM
+    (farther than the model reaches at any PIP: the finger is at the twins' meeting), has since come nearer by
+    PASS_DROP_MM and turned palmward about the MCP centre by PASS_TURN_DEG (its in-plane angle phi): the
+    finger bent on through its farthest reach, onto the flexed twin (the straight twin would have it unbend
+    while the knuckle flexes faster). back: the same within PASS_BACK_MM of the farthest reach, turned dorsally
+    (unbending through it: the straight twin). r, phi (k,) mm, rad: the marker in the flexion plane; fin (k,):
+    seen. state[("reach", f)]: the last PASS_WINDOW_FRAMES - 1 frames' r and phi, read and updated (causal, the
+    same in blocks of any size)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    n = PASS_WINDOW_FRAMES
+    k = r.shape[0]
+    hr, hp = state.get(("reach", f), (np.full(n - 1, np.nan), np.full(n - 1, np.nan)))
+    rr, pp = np.concatenate([hr, r]), np.concatenate([hp, phi])
+    state[("reach", f)] = (rr[-(n - 1):].copy(), pp[-(n - 1):].copy())
+    win = sliding_window_view(np.where(np.isfinite(rr), rr, -np.inf), n)            # (k, n): the last is the frame
+    j = np.argmax(win, axis=1)                                                      # the farthest frame in it
+    far = win[np.arange(k), j]
+    turn = phi - sliding_window_view(pp, n)[np.arange(k), j]
+    with np.errstate(invalid="ignore"):
+        came_back = fin & (r <= far - PASS_DROP_MM)
+        on = came_back & (far >= curve.r_max + PASS_BEYOND_MM) & (turn >= np.deg2rad(PASS_TURN_DEG))
+        back = came_back & (far >= curve.r_max - PASS_BACK_MM) & (turn <= -np.deg2rad(PASS_TURN_DEG))
+    return on, back
 
 
 # ---------------------------------------------------------------------------------------- offline (CLI)
