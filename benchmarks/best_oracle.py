@@ -149,6 +149,20 @@ def _couplings(seed: int, hand: float, pers, which: str) -> tuple[dict, dict]:
     return ({f: v for f, v in free.items() if v is not None}, {f: v for f, v in held.items() if v is not None})
 
 
+def stage_personalised(seed: int, hand: float, session_pers, model_pers, coupling: str | None):
+    """(PersonalisedModel, `session_best_angles` keywords) a stage reads the session with: the session's
+    personalised model (`session_pers`) with the model, centres and dorsum frame of `model_pers` (the session's
+    own, or personalised on the exact markers), no reference zero (recomputed from the markers read); coupling
+    None: the session's coupling prior, else `_couplings(..., coupling)` given, not refitted on the method's own
+    angles (COUPLING_REFIT off)."""
+    p = dataclasses.replace(session_pers, model=model_pers.model, centres=model_pers.centres, frame=model_pers.frame,
+                            reference_zero=None, reference_tables={})
+    if coupling is None:
+        return p, {}
+    free, held = _couplings(seed, hand, session_pers, coupling)
+    return dataclasses.replace(p, coupling=free, coupling_held=held), {"coupling_refit": False}
+
+
 def _lengths(pers, seed: int, hand: float) -> dict:
     """{finger: (L1 - true proximal, L2 - true middle) mm} of the personalised chain."""
     from handcal.devices.simulator.subject import VirtualSubject
@@ -194,13 +208,9 @@ def _one(job):
         if level == "nominal" and st in ("slide", "all+noise+drift"):
             continue                                        # the nominal level has no systematic slide
         folder, s = data(without)
-        p = personalised(exact if model_exact else ())
-        p = dataclasses.replace(personalised(()), model=p.model, centres=p.centres, frame=p.frame,
-                                reference_zero=None, reference_tables={})
-        if coupling is not None:       # given, not refitted on the method's own angles (COUPLING_REFIT)
-            free, held = _couplings(seed, hand, personalised(()), coupling)
-            p = dataclasses.replace(p, coupling=free, coupling_held=held)
-            kw = {**kw, "coupling_refit": False}
+        p, given = stage_personalised(seed, hand, personalised(()), personalised(exact if model_exact else ()),
+                                      coupling)
+        kw = {**kw, **given}
         key = tuple(sorted(without))
         if key not in refs:
             refs[key] = trial_angles(s, "reference", personalised=personalised(key))
