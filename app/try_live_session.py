@@ -85,7 +85,7 @@ class TryLiveSession:
     def _poll_mocap(self) -> None:
         self._seq, t, pts, _ = self.tracker.buffer.read_since(self._seq)
         if t.size:
-            self.mocap.append(t, self.estimator.update(pts, self.tracker.names))
+            self.mocap.append(t, self.estimator.update(pts, self.tracker.names, t))
             self.n_mocap += int(t.size)
 
     def poll(self) -> TryLiveView:

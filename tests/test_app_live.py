@@ -27,7 +27,7 @@ def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot)
     class Est:                                      # angle columns as the live estimator gives them
         columns = ("index_mcp_fe", "middle_mcp_fe", "ring_mcp_fe", "little_mcp_fe")
 
-        def update(self, pts, labels):
+        def update(self, pts, labels, times_s=None):
             return np.column_stack([pts[:, 0, 0], pts[:, 0, 0] * 2, pts[:, 0, 0] * 3, np.full(len(pts), np.nan)])
 
     glove, tracker = FakeStream("glove", rate_hz=10.0), FakeStream("markers", rate_hz=10.0)
@@ -75,7 +75,7 @@ def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_
         def __init__(self):
             self.calls, self.frames = 0, 0
 
-        def update(self, pts, labels):
+        def update(self, pts, labels, times_s=None):
             self.calls += 1
             self.frames += pts.shape[0]
             return np.column_stack([pts[:, 0, 0], pts[:, 1, 0]])
@@ -137,7 +137,7 @@ def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
     class Est:
         columns = ("index_mcp_fe",)
 
-        def update(self, pts, labels):
+        def update(self, pts, labels, times_s=None):
             return pts[:, 0, :1]
 
     glove, tracker = FakeStream("glove", rate_hz=10.0), FakeStream("markers", rate_hz=10.0)

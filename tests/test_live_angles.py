@@ -117,8 +117,10 @@ def test_left_hand_reads_like_right(sim):
 def test_before_the_static_pose(sim):
     """No zero yet: nothing is drawn until the hand is held still for half a second, then the angles are
     measured from that pose (the truth's zero is the static pose, which that still hand is)."""
-    from handcal.calibration.live.live_angles import ZERO_FRAMES
+    from handcal.calibration.live.live_angles import ZERO_S
     from handcal.devices.files.session_io import load_trial_markers
+
+    ZERO_FRAMES = round(ZERO_S * 60)                    # at the 60 Hz counted without the frames' times
 
     session, truth = sim
     est = LiveAngleEstimator.from_session(_only(session))        # nothing recorded yet
@@ -341,11 +343,13 @@ def test_reduced_set_takes_no_provisional_zero_from_a_fist():
     PIP -6..+16 deg in that fist): the fingers are NaN with the reason in `untrusted`; once the hand is held
     still with the fingers straight, that is the provisional zero and the fist read again follows the truth
     (PIP within 12 deg: 95-110 deg flexed)."""
-    from handcal.calibration.live.live_angles import ZERO_FRAMES
+    from handcal.calibration.live.live_angles import ZERO_S
     from handcal.devices.simulator import VirtualSubject
     from handcal.devices.simulator.kinematics import spec_angles
     from handcal.devices.simulator.live import SimulatedHand
     from handcal.hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
+
+    ZERO_FRAMES = round(ZERO_S * 60)                    # at the 60 Hz counted without the frames' times
 
     sub = VirtualSubject(0, hand_length_mm=190.0, palm_width_mm=85.0, nominal=True)
     hand = SimulatedHand(sub, seed=0, kind="fist")
@@ -404,3 +408,88 @@ def test_reduced_set_follows_a_finger_bending_on_through_its_farthest_reach():
     assert np.isfinite(d).mean() > 0.9
     assert np.sqrt(np.nanmean(d ** 2)) < 12.0
     assert np.sqrt(np.nanmean(d[bending] ** 2)) < 25.0
+
+
+def test_block_size_does_not_change_the_angles_with_times(sim):
+    """The frame rate measured from the times (after RATE_INTERVALS frames) switches at the same frame
+    whatever the block size: the angles are the same in blocks of 1, 4 or 13 frames, and at the take's
+    own 60 Hz the same as without times."""
+    from handcal.devices.files.session_io import load_trial_markers
+
+    session, _ = sim
+    geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
+    m = load_trial_markers(session, session.trial("flexion"))
+    t = m.time_s * 60.0 / 240.0                                  # the same frames read as a 240 Hz stream
+    outs = []
+    for block in (1, 4, 13):
+        est = LiveAngleEstimator(190, 85, geometry=geo)
+        outs.append(np.concatenate([est.update(m.points[i:i + block], m.labels, t[i:i + block])
+                                    for i in range(0, m.n_frames, block)]))
+        assert est.rate_hz_ == pytest.approx(240.0)
+    for o in outs[1:]:
+        assert np.array_equal(np.isnan(outs[0]), np.isnan(o)) and np.nanmax(np.abs(outs[0] - o)) < 0.05
+    at60 = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 4)
+    est = LiveAngleEstimator(190, 85, geometry=geo)
+    own = np.concatenate([est.update(m.points[i:i + 4], m.labels, m.time_s[i:i + 4]) for i in range(0, m.n_frames, 4)])
+    assert est.rate_hz_ == pytest.approx(60.0) and np.array_equal(own, at60, equal_nan=True)
+
+
+def _still_hand_at(rate_hz, seconds):
+    from handcal.devices.simulator import VirtualSubject
+    from handcal.devices.simulator.live import SimulatedHand
+    from handcal.hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
+
+    hand = SimulatedHand(VirtualSubject(0, hand_length_mm=190.0, palm_width_mm=85.0, nominal=True), seed=0,
+                         kind="static")
+    t = np.arange(0.0, seconds, 1.0 / rate_hz)
+    return t, hand.markers_lab(t)[:, [SPEC_LABELS.index(lab) for lab in REDUCED_LABELS]], REDUCED_LABELS
+
+
+@pytest.mark.parametrize("rate_hz", [60.0, 240.0])
+def test_provisional_zero_waits_half_a_second_at_any_frame_rate(rate_hz):
+    """Known answer: a hand held still (straight) streamed at 60 or 240 Hz with its times gets its
+    provisional zero after half a second of frames (30 or 120); counted in 60 Hz frames (main's code) the
+    240 Hz one took it after 30 frames, 0.125 s."""
+    t, pts, labels = _still_hand_at(rate_hz, 1.0)
+    est = LiveAngleEstimator(190.0, 85.0, "right", marker_set="ik")
+    first = None
+    for i in range(0, t.size, 2):
+        est.update(pts[i:i + 2], labels, t[i:i + 2])
+        if est.geometry.provisional and first is None:
+            first = i + 2
+    assert est.rate_hz_ == pytest.approx(rate_hz)
+    assert first == round(0.5 * rate_hz), first
+
+
+def test_reduced_set_direction_cue_at_240_hz_reads_as_at_60():
+    """Known answer: the movement of `test_reduced_set_follows_a_finger_bending_on_through_its_farthest_reach`
+    streamed at 60 and 240 Hz (with its times): the direction cue looks back PASS_WINDOW_S at either rate,
+    so the PIP RMS against the truth is within 1 deg of the 60 Hz one (10.1 / 10.1 deg; bending through 30-60:
+    18.4 / 18.5). Counted in 60 Hz frames (main's code) the 240 Hz stream's cue looked back 0.075 s and the
+    PIP read 17.7 deg RMS, 37.5 bending: as without the cue."""
+    from handcal.devices.simulator import VirtualSubject
+    from handcal.devices.simulator.kinematics import spec_angles
+    from handcal.devices.simulator.live import SimulatedHand
+    from handcal.hand_model.marker_labels import REDUCED_LABELS, SPEC_LABELS
+
+    sub = VirtualSubject(4, hand_length_mm=220.0, palm_width_mm=85.0 * 220.0 / 190.0, nominal=True)
+    pip = [ANGLE_COLUMNS.index(f"{f}_pip_fe") for f in FINGERS]
+    rms = {}
+    for rate in (60.0, 240.0):
+        hand = SimulatedHand(sub, seed=4, kind="static")
+        hand.set_movement("flexion", 2.0)
+        t = np.arange(0.0, 14.0, 1.0 / rate)
+        pts = hand.markers_lab(t)[:, [SPEC_LABELS.index(lab) for lab in REDUCED_LABELS]]
+        truth = spec_angles(hand.angles(t))
+        est = LiveAngleEstimator(sub.hand_length_mm, sub.palm_width_mm, "right", marker_set="ik")
+        step = int(rate / 15)
+        out = np.concatenate([est.update(pts[i:i + step], REDUCED_LABELS, t[i:i + step])
+                              for i in range(0, t.size, step)])
+        assert est.geometry.provisional
+        moving = t >= 2.0
+        d = out[moving][:, pip] - truth[moving][:, pip]
+        bending = (np.gradient(truth[moving][:, pip], axis=0) > 0) & (truth[moving][:, pip] > 30.0) & (
+            truth[moving][:, pip] < 60.0)
+        rms[rate] = (np.sqrt(np.nanmean(d ** 2)), np.sqrt(np.nanmean(d[bending] ** 2)))
+    print("PIP RMS (all, bending 30-60) at 60 / 240 Hz:", rms)
+    assert abs(rms[240.0][0] - rms[60.0][0]) < 1.0 and abs(rms[240.0][1] - rms[60.0][1]) < 2.0

@@ -227,12 +227,13 @@ def test_live_view_refits_during_a_take(adult_hand, tmp_path):
 def test_a_take_takes_its_own_provisional_zero(small_hand):
     """Before any static take a still pose held between takes is a provisional zero; Record drops it, and the
     take's own first still half second (the static take's pose) is the zero."""
-    from handcal.calibration.live.live_angles import ZERO_FRAMES, LiveAngleEstimator
+    from handcal.calibration.live.live_angles import ZERO_S, LiveAngleEstimator
     from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = small_hand
     est = LiveAngleEstimator(145.0, 65.0, "right", marker_set="reference")
     st = load_trial_markers(session, session.trial("static"))
+    ZERO_FRAMES = round(ZERO_S * 60)        # at the 60 Hz counted without the frames' times
     est.update(st.points[:2 * ZERO_FRAMES], st.labels)
     assert est.geometry.provisional and "last held still" in est.geometry.zero_text
     est.begin_take()

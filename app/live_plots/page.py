@@ -338,7 +338,7 @@ class JointPlots(QtWidgets.QWidget):
         if t.size == 0:
             return 0
         labels = tuple(self._tracker_src.names)
-        a = np.asarray(self._est.update(pts, labels), dtype=float)
+        a = np.asarray(self._est.update(pts, labels, t), dtype=float)
         self.angles.append(t, a)
         if self._raw is not None:
             self._raw.append(t, pts.reshape(t.size, -1))

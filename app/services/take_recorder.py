@@ -297,7 +297,7 @@ class TakeRecorder:
             log.info("marker-chain angles of %s not available (%s); using the live estimator", name, exc)
         try:
             est = self.gate_estimator() if name != "static" else self._estimator_from(markers)
-            values = est.update(markers.points, markers.labels)
+            values = est.update(markers.points, markers.labels, markers.time_s)
         except Exception as exc:                  # the gap check still runs
             log.warning("angles of %s not available for the quality check: %s", name, exc)
             return None

@@ -15,7 +15,7 @@ one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direct
     geometry = LiveGeometry.from_session(session_or_folder, marker_set=None, partial=None)   # slow: a worker
     est = LiveAngleEstimator.from_session(session_or_folder, subject=None, marker_set=None)
     est = LiveAngleEstimator(hl, pw, side, static=None, marker_set=None, geometry=None, coupling=None)
-    est.update(points (k, n_labels, 3) mm, labels) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen/not shown
+    est.update(points (k, n_labels, 3) mm, labels, times_s=None) -> (k, len(ANGLE_COLUMNS)) degrees, NaN = not seen/not shown
     est.untrusted                                   # {column: plain words}: why an angle is not shown
     est.redraw(points, labels)                      # frames seen before, on the current geometry (a new zero)
     est.begin_take() / take_markers() / take_angles() / end_take()     # the take in progress
@@ -24,10 +24,11 @@ one (the paper's values otherwise); thumb CMC from the CMC -> MCP1 marker direct
     live_trial_angles(session, trial, block=LIVE_BLOCK_FRAMES, geometry=None, why=None)  (`--method live`)
 
 A frame with all of a digit's markers is solved from them alone; one with a marker missing is pulled toward
-the digit's last complete frame (at most MAX_GAP_FRAMES back), the reduced set's elbow branch is the last
+the digit's last complete frame (at most 0.2 s back, `handcal.devices.gapfill.DEFAULT_MAX_GAP_S`), the reduced set's elbow branch is the last
 decided one (by the marker's reach, or the direction it moved through its farthest reach): all causal and carried across blocks, so a take fed in blocks of any size gives the same
-angles (to the solver's tolerance) as the live plot. Before any static take there is no zero: nothing is
-drawn until the hand is held still for ZERO_FRAMES, whose pose is then the provisional zero (the reduced set:
+angles (to the solver's tolerance) as the live plot. Windows are in seconds, counted in frames at the
+tracker's rate as measured from the frames' times (`update(..., times_s)`; 60 Hz without them). Before any static take there is no zero: nothing is
+drawn until the hand is held still for ZERO_S, whose pose is then the provisional zero (the reduced set:
 only with the fingers straight, `_bent_fingers`; NaN and the reason in `untrusted` otherwise). An angle the
 markers cannot give within TRUST_SD_DEG (or the thumb's base before its centre is measured) is NaN, the
 reason in `untrusted` (docs/wizard.md, "Live angles: zero and trust"). Left hands are mirrored first.
@@ -45,6 +46,8 @@ import numpy as np
 from handcal.calibration.personalised.hand_frame import DorsumFrame
 from handcal.calibration.angles.methods import MARKER_SETS
 from handcal.core.options import check_choice
+from handcal.core.errors import InputError
+from handcal.devices.gapfill import DEFAULT_MAX_GAP_S
 from handcal.devices.markers import MarkerData
 from handcal.hand_model.angles import ANGLE_COLUMNS, RELATIVE_ABAD, finger_columns
 from handcal.hand_model.digits import FINGERS
@@ -60,7 +63,7 @@ LIVE_ITERATIONS = 12           # Gauss-Newton steps per frame, as offline (a str
 TOUCH_TOL_MM = 0.2             # reduced set: the marker this near its farthest reach: the elbow twins meet
 SKIN_SD_MM = 0.6               # a marker's error on the skin, per coordinate (soft tissue: ~0.5 mm drift + noise)
 EXT_TOL_MM = SKIN_SD_MM        # reduced set: nearer than the extended finger reaches by this (a skin SD): flexed twin
-PASS_WINDOW_FRAMES = 18       # reduced set, the twin zone's direction cue (`_reach_passage`): 0.3 s of a 60 Hz tracker
+PASS_WINDOW_S = 0.3            # reduced set, the twin zone's direction cue (`_reach_passage`): its look-back
 PASS_BEYOND_MM = 0.5           # ... the marker came beyond the model's farthest reach by this (a straight finger's skin
 #                                play at its farthest reach does not: 0 or 0.5 mm short of it turned noisy knuckle takes
 #                                to the flexed twin; tuned on 10:160 11:200, neither the decision nor the held-out subjects)
@@ -70,8 +73,11 @@ PASS_TURN_DEG = 3.0            # ... turning about the MCP centre by this, palmw
 LIVE_SPIKE_WEIGHT = 0.5        # reduced set: the PIP prior's weight on the static (straight) pose (offline: EM per take)
 TRUST_SD_DEG = 4.0             # an angle whose SD from that error is above this is not shown (NaN, said why)
 HIDDEN_DORSUM_WEIGHT = 0.1     # a hidden dorsum marker's stand-in in the hand frame fit (see _dorsum_pose)
+DEFAULT_RATE_HZ = 60.0         # the frame rate until it is measured (or without the frames' times)
+RATE_INTERVALS = 20            # ... measured as the median frame interval of the first this many, then held
+RATE_RANGE_HZ = (10.0, 2000.0)  # ... a measured rate outside this is taken for broken times (60 Hz kept, said)
 REDRAW_WINDOW_S = 10.0         # the live plot's window, drawn again on a new zero
-ZERO_FRAMES = 30               # before any static take: frames held still (0.5 s at 60 Hz) that make a provisional zero
+ZERO_S = 0.5                   # before any static take: held still this long makes a provisional zero
 ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker distance varies less than this (SD)
 # reduced set: the provisional zero is the model's straight finger, so the still pose must hold every finger straight
 # out of the palm: its DIP marker, seen from the MCP centre, within STRAIGHT_FLEX_DEG of the palm's plane (a flat
@@ -80,6 +86,11 @@ ZERO_STILL_MM = 1.0            # ... still: every finger's MCP-to-nail marker di
 STRAIGHT_FLEX_DEG = 30.0
 STRAIGHT_REACH_FRAC = 0.75
 _COL = {c: i for i, c in enumerate(ANGLE_COLUMNS)}
+
+
+def _frames(seconds: float, rate_hz: float) -> int:
+    """The number of frames (>= 1) that span `seconds` at `rate_hz`."""
+    return max(1, int(round(seconds * rate_hz)))
 # reduced set: what the live plot cannot tell yet (docs/wizard.md, "Said under the plot, not flagged per frame: the reduced set's twin zone")
 TWIN_ZONE_WORDS = ("Reduced marker set: with one marker per finger, a finger starting to bend from straight can read "
                    "straight in its middle joint (PIP) and then jump; the angles computed after the take resolve it.")
@@ -565,6 +576,9 @@ class LiveAngleEstimator:
         self._take_out = []                              # ... and the angles given for them
         self._take_geo = None
         self.last_sd = None                              # (k, C) degrees: the last block's angle SDs (reference set)
+        self.rate_hz_ = DEFAULT_RATE_HZ                  # the tracker's frame rate (Hz), measured from the times
+        self._rate_t = np.zeros(0)                       # ... the first frames' times while measuring, None once held
+        self._rate_for = None                            # ... the stream's labels it was measured on
 
     @classmethod
     def from_session(cls, source, subject=None, marker_set: str | None = None) -> "LiveAngleEstimator":
@@ -618,9 +632,49 @@ class LiveAngleEstimator:
             out[..., 0] *= -1.0
         return out
 
-    def update(self, points, labels) -> np.ndarray:
-        """(k, C) degrees for a block of k frames (points (k, n, 3) mm in the lab, labels (n,))."""
-        out = self._update(points, labels)
+    def update(self, points, labels, times_s=None) -> np.ndarray:
+        """(k, C) degrees for a block of k frames (points (k, n, 3) mm in the lab, labels (n,), times_s (k,) s
+        or None). The frame rate the windows (ZERO_S, PASS_WINDOW_S, the gap carry) are counted in is measured
+        from the times: the median interval of the first RATE_INTERVALS, then held (measured again when the
+        stream's labels change); DEFAULT_RATE_HZ until then or without times. The block is split where the
+        rate is measured, so a take fed in blocks of any size gives the same angles."""
+        pts = np.asarray(points, float)
+        if pts.ndim == 2:
+            pts = pts[None]
+        if times_s is None:
+            return self._update_block(pts, labels)
+        t = np.asarray(times_s, float).reshape(-1)
+        if t.shape[0] != pts.shape[0]:
+            raise InputError(f"live angles: {t.shape[0]} frame times for {pts.shape[0]} frames")
+        labs = tuple(str(lab).upper() for lab in labels)
+        if labs != self._rate_for:                       # a new stream: its rate measured anew
+            self._rate_for, self._rate_t = labs, np.zeros(0)
+        if self._rate_t is None:
+            return self._update_block(pts, labels)
+        need = RATE_INTERVALS + 1 - self._rate_t.shape[0]
+        if t.shape[0] < need:
+            self._rate_t = np.concatenate([self._rate_t, t])
+            return self._update_block(pts, labels)
+        head = self._update_block(pts[:need], labels)
+        self._measure_rate(np.concatenate([self._rate_t, t[:need]]))
+        if t.shape[0] == need:
+            return head
+        return np.concatenate([head, self._update_block(pts[need:], labels)])
+
+    def _measure_rate(self, t) -> None:
+        """Hold the frame rate of the times t (RATE_INTERVALS + 1,) s: 1 / their median positive interval."""
+        dt = np.diff(t)
+        dt = dt[np.isfinite(dt) & (dt > 0)]
+        self._rate_t = None
+        rate = 1.0 / float(np.median(dt)) if dt.size >= RATE_INTERVALS // 2 else np.nan
+        if not RATE_RANGE_HZ[0] <= rate <= RATE_RANGE_HZ[1]:
+            log.warning("live angles: the frames' times give no frame rate (%s Hz); counting %g Hz", rate,
+                        self.rate_hz_)
+            return
+        self.rate_hz_ = rate
+
+    def _update_block(self, pts, labels) -> np.ndarray:
+        out = self._update(pts, labels)
         if self._in_take is not None and out.shape[0]:
             self._take_out.append(out.copy())
             if self._geometry is not self._take_geo:         # a new zero or new centres: the plot's window anew
@@ -628,16 +682,13 @@ class LiveAngleEstimator:
                 labs, blocks = self._in_take
                 pts = np.concatenate(blocks)
                 done = np.concatenate(self._take_out)
-                n = min(done.shape[0], pts.shape[0], int(REDRAW_WINDOW_S * 60.0))
+                n = min(done.shape[0], pts.shape[0], _frames(REDRAW_WINDOW_S, self.rate_hz_))
                 if n:
                     done[-n:] = self.redraw(pts[-n:], labs)
                 self._take_out = [done]
         return out
 
-    def _update(self, points, labels) -> np.ndarray:
-        pts = np.asarray(points, float)
-        if pts.ndim == 2:
-            pts = pts[None]
+    def _update(self, pts, labels) -> np.ndarray:
         if self._auto:                    # no static and no marker set given: the stream's labels decide
             self._auto = False
             up = {str(lab).upper() for lab in labels}
@@ -678,11 +729,11 @@ class LiveAngleEstimator:
         if g.marker_set == "reference":
             sd = np.zeros_like(out)
             self._gap_frames = np.zeros(out.shape, bool)
-            _reference_block(g, hand, out, self._carry, self._cache, sd, self._gap_frames)
+            _reference_block(g, hand, out, self._carry, self._cache, sd, self._gap_frames, self.rate_hz_)
             self.last_sd = sd
             self._judge(g, out, sd)
         else:
-            _ik_block(g, hand, out, self._branch)
+            _ik_block(g, hand, out, self._branch, self.rate_hz_)
         return out
 
     def _judge(self, g, out, sd) -> None:
@@ -763,12 +814,13 @@ class LiveAngleEstimator:
             return None
         return np.concatenate(self._take_out) if self._take_out else np.zeros((0, len(ANGLE_COLUMNS)))
 
-    def take_markers(self, rate_hz: float = 60.0) -> MarkerData | None:
-        """The frames seen since `begin_take` (MarkerData as given, lab mm), None if none or not in a take."""
+    def take_markers(self, rate_hz: float | None = None) -> MarkerData | None:
+        """The frames seen since `begin_take` (MarkerData as given, lab mm; rate_hz None: the measured
+        `rate_hz_`), None if none or not in a take."""
         take = self._in_take
         if take is None or not take[1]:
             return None
-        return MarkerData(take[0], np.concatenate(take[1]), rate_hz, source=IN_PROGRESS)
+        return MarkerData(take[0], np.concatenate(take[1]), rate_hz or self.rate_hz_, source=IN_PROGRESS)
 
     def _dorsum_pose(self, g, dorsum):
         """Hand-frame pose (R (k,3,3), t (k,3): hand = R lab + t) of each frame from its dorsum markers. A frame
@@ -821,6 +873,7 @@ class LiveAngleEstimator:
         g = self._geometry
         other = LiveAngleEstimator(self.hand_length_mm, self.palm_width_mm, self.side, geometry=g)
         other._coupling = self._coupling
+        other.rate_hz_, other._rate_t = self.rate_hz_, None          # this one's rate, held
         out = other.update(np.asarray(points, float), labels)
         if self.untrusted:
             out[:, [_COL[c] for c in self.untrusted]] = np.nan
@@ -828,8 +881,8 @@ class LiveAngleEstimator:
         return out
 
     def _provisional_zero(self, g, pts, labels):
-        """Before any static take: the geometry of a provisional static pose once the last ZERO_FRAMES frames
-        that show the whole marker set were held still (swapped in, as set_geometry would); None until then."""
+        """Before any static take: the geometry of a provisional static pose once the last ZERO_S of frames
+        (at the measured rate) that show the whole marker set were held still (swapped in, as set_geometry would); None until then."""
         need = DORSUM_LABELS + (_REF_LABELS if g.marker_set == "reference" else _IK_LABELS)
         up = tuple(str(lab).upper() for lab in labels)
         if not set(need) <= set(up):
@@ -838,9 +891,10 @@ class LiveAngleEstimator:
         full = np.isfinite(pts[:, idx]).all(axis=(1, 2))
         keep = self._still is not None and self._still[0] == up
         buf = np.concatenate([self._still[1], pts[full]]) if keep else pts[full]
-        self._still = (up, buf[-ZERO_FRAMES:])
+        n_zero = _frames(ZERO_S, self.rate_hz_)
+        self._still = (up, buf[-n_zero:])
         frames = self._still[1]
-        if frames.shape[0] < ZERO_FRAMES:
+        if frames.shape[0] < n_zero:
             return None
         nd = len(DORSUM_LABELS)
         chain = 3 if g.marker_set == "reference" else 1
@@ -849,7 +903,7 @@ class LiveAngleEstimator:
         nail = sel[:, nd:nd + 4 * chain].reshape(-1, 4, chain, 3)[:, :, -1]
         if np.linalg.norm(nail - mcp, axis=-1).std(axis=0).max() > ZERO_STILL_MM:
             return None
-        m = MarkerData(tuple(labels), frames.copy(), 60.0, source="provisional zero")
+        m = MarkerData(tuple(labels), frames.copy(), self.rate_hz_, source="provisional zero")
         if g.marker_set == "ik":
             bent = _bent_fingers(m.mirrored() if self.side == "left" else m, self.hand_length_mm,
                                  self.palm_width_mm)
@@ -958,11 +1012,12 @@ def _finger_arrays(g: LiveGeometry) -> dict:
             "out": np.array([[_COL[col] for col in cc] for cc in cols])}
 
 
-def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_out=None, gap_out=None) -> None:
+def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_out=None, gap_out=None,
+                     rate_hz: float = DEFAULT_RATE_HZ) -> None:
     """Reference angles of k frames (hand (k, 15, 3): PIP/DIP/TIP of each finger, then MCP1, IP1, TIP1) into
     out (k, C) degrees. A frame with all three markers of a digit is solved from them alone; one with a
     marker missing is pulled toward the angles of the digit's last complete frame (carried across blocks in
-    `carry`), as the reference method does across gaps, but only up to MAX_GAP_FRAMES after it; NaN
+    `carry`), as the reference method does across gaps, but only up to DEFAULT_MAX_GAP_S (0.2 s, at rate_hz Hz) after it; NaN
     otherwise (and with no marker at all). Same equations as handcal.calibration.angles.reference / joint_centres, the
     four fingers in one batch."""
     from handcal.calibration.cor.planar import N_PARAMS
@@ -990,7 +1045,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     xt, taxis, d = _thumb_plane(c, mt)
     x = np.concatenate([xf, xt])
     gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
-    phi, pw = _solve_causal(gg, x, k, carry)
+    phi, pw = _solve_causal(gg, x, k, carry, _frames(DEFAULT_MAX_GAP_S, rate_hz))
     sd = _chain_sd(gg, x, phi, pw)
     if gap_out is not None:
         gp = (pw > 0).reshape(5, k)
@@ -1056,11 +1111,12 @@ def _thumb_plane(c, mt):
     return _to_plane(tb, mt, taxis, np.nan_to_num(d)), taxis, d
 
 
-def _solve_causal(gg, x, k, carry):
+def _solve_causal(gg, x, k, carry, max_gap_frames: int):
     """Chain angles (5k, 3) of the five digits' k frames (stacked digit-major), see `_reference_block`.
-    carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame)."""
+    carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame); a frame
+    is pulled toward it up to max_gap_frames after it."""
     from handcal.calibration.cor.planar import solve_angles
-    from handcal.calibration.personalised.joint_centres import MARKER_SD_MM, MAX_GAP_FRAMES, PRIOR_SD_RAD
+    from handcal.calibration.personalised.joint_centres import MARKER_SD_MM, PRIOR_SD_RAD
 
     vis = np.isfinite(x).all(-1)
     nvis = vis.sum(1)
@@ -1085,7 +1141,7 @@ def _solve_causal(gg, x, k, carry):
             carry[d] = (phi[sl][j].copy(), float(k - 1 - j))
         else:
             carry[d] = (start, since + k)
-    use = ~full & (nvis >= 1) & (dist <= MAX_GAP_FRAMES) & np.isfinite(prior).all(1)
+    use = ~full & (nvis >= 1) & (dist <= max_gap_frames) & np.isfinite(prior).all(1)
     pi = np.flatnonzero(use)
     if pi.size:
         pw = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist[pi])
@@ -1141,7 +1197,7 @@ def _relative(out) -> None:
         out[:, _COL[col]] = out[:, _COL[f"{f1}_mcp_abad"]] - out[:, _COL[f"{f2}_mcp_abad"]]
 
 
-def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
+def _ik_block(g: LiveGeometry, hand, out, branch: dict, rate_hz: float = DEFAULT_RATE_HZ) -> None:
     """Reduced set: finger angles from each DIP marker alone, relative to the static pose; degrees into out.
 
     The marker as the skin moves it (it rolls and slides with DIP: the PIP/DIP fit's b_2, s_2, `ik_angles.centres_marker_model`),
@@ -1153,7 +1209,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     smoother) is left out. The elbow branch changes only where the twins meet: a frame whose marker comes
     within TOUCH_TOL_MM of its farthest reach turns it to the lower (extended) one; a frame closer than the
     extended finger's reach by EXT_TOL_MM (the lower branch cannot reach it) to the upper one; so does the
-    direction the marker moved through its farthest reach over the last PASS_WINDOW_FRAMES (`_reach_passage`:
+    direction the marker moved through its farthest reach over the last PASS_WINDOW_S (at rate_hz Hz; `_reach_passage`:
     on bending, upper; back unbending, lower); every other frame keeps the last one (carried across blocks). MCP turns the chain at that PIP onto the marker, DIP is
     the model's coupling of PIP, ab-ad the azimuth shrunk by its precision (`_shrunk_abad`)."""
     from handcal.calibration.angles.ik_angles import centres_marker_model
@@ -1181,7 +1237,7 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
             mean.append(np.where(np.isfinite(tot), ws * ms + (1.0 - ws) * mb, mb))
         with np.errstate(invalid="ignore"):
             to_up = fin & (r < curve.r_ext - EXT_TOL_MM)
-        on, back = _reach_passage(curve, r, np.arctan2(Y, X), fin, branch, f)
+        on, back = _reach_passage(curve, r, np.arctan2(Y, X), fin, branch, f, _frames(PASS_WINDOW_S, rate_hz))
         back &= ~to_up
         to_up |= on & ~back
         with np.errstate(invalid="ignore"):
@@ -1210,22 +1266,27 @@ def _ik_block(g: LiveGeometry, hand, out, branch: dict) -> None:
     _relative(out)
 
 
-def _reach_passage(curve, r, phi, fin, state: dict, f: str):
+def _last(a, n: int):
+    """The last n values of a (m,), NaN-padded in front when m < n."""
+    return np.concatenate([np.full(max(0, n - a.shape[0]), np.nan), a])[a.shape[0] + max(0, n - a.shape[0]) - n:]
+
+
+def _reach_passage(curve, r, phi, fin, state: dict, f: str, n: int):
     """Reduced set, the direction cue of the twin zone: (on (k,), back (k,)) bool of one finger's k frames.
 
-    on: within the last PASS_WINDOW_FRAMES the marker came beyond the model's farthest reach by PASS_BEYOND_MM
+    on: within the last n frames (PASS_WINDOW_S) the marker came beyond the model's farthest reach by PASS_BEYOND_MM
     (farther than the model reaches at any PIP: the finger is at the twins' meeting), has since come nearer by
     PASS_DROP_MM and turned palmward about the MCP centre by PASS_TURN_DEG (its in-plane angle phi): the
     finger bent on through its farthest reach, onto the flexed twin (the straight twin would have it unbend
     while the knuckle flexes faster). back: the same within PASS_BACK_MM of the farthest reach, turned dorsally
     (unbending through it: the straight twin). r, phi (k,) mm, rad: the marker in the flexion plane; fin (k,):
-    seen. state[("reach", f)]: the last PASS_WINDOW_FRAMES - 1 frames' r and phi, read and updated (causal, the
-    same in blocks of any size)."""
+    seen. state[("reach", f)]: the last n - 1 frames' r and phi, read and updated (causal, the
+    same in blocks of any size; a history of another length, from another rate, NaN-padded or cut)."""
     from numpy.lib.stride_tricks import sliding_window_view
 
-    n = PASS_WINDOW_FRAMES
     k = r.shape[0]
-    hr, hp = state.get(("reach", f), (np.full(n - 1, np.nan), np.full(n - 1, np.nan)))
+    hr, hp = state.get(("reach", f), (np.zeros(0), np.zeros(0)))
+    hr, hp = _last(hr, n - 1), _last(hp, n - 1)
     rr, pp = np.concatenate([hr, r]), np.concatenate([hp, phi])
     state[("reach", f)] = (rr[-(n - 1):].copy(), pp[-(n - 1):].copy())
     win = sliding_window_view(np.where(np.isfinite(rr), rr, -np.inf), n)            # (k, n): the last is the frame
@@ -1292,7 +1353,7 @@ def live_angles_of(m: MarkerData, hand_length_mm: float, palm_width_mm: float, s
                 pending.append((t[i - 1] + REFIT_LATENCY_S, geo))
         if pending and t[i] >= pending[0][0]:
             est.set_geometry(pending.pop(0)[1])
-        values[i:i + step] = est.update(m.points[i:i + step], m.labels)
+        values[i:i + step] = est.update(m.points[i:i + step], m.labels, t[i:i + step])
         if est.geometry is not before:                  # a new zero: the plot's window drawn again on it
             lo = max(0, int(np.searchsorted(m.time_s, m.time_s[i] - window_s)))
             values[lo:i + step] = est.redraw(m.points[lo:i + step], m.labels)
