@@ -53,7 +53,7 @@ def main():
                         for i in range(args.updates):
                             j = (i * k) % (m.n_frames - k)
                             t0, c0 = time.perf_counter(), time.thread_time()
-                            est.update(m.points[j:j + k], m.labels)
+                            est.update(m.points[j:j + k], m.labels, m.time_s[j:j + k])
                             times.append(time.perf_counter() - t0)
                             cpu.append(time.thread_time() - c0)
                         times = np.array(times) * 1e3
