@@ -8,7 +8,11 @@ has to estimate or put up with replaced by the simulator's truth, then several t
     shipped   the method on the session, as `benchmarks/best_angles_levels.py` runs it
     model     the personalised model (joint centres, segment lengths, marker depths, along-offsets, rolls,
               slides, the dorsum frame) personalised on the same subject's *exact* markers (the same takes with
-              no tracker noise, no skin drift, no slide) instead of on the session's own
+              no tracker noise and no skin drift) instead of on the session's own; the markers' systematic slide
+              across the joints (noisy level) is the model's to know, as its per-radian slides: the exact markers
+              keep the slide of the markers read (`model_without`). Until 2026-12-25 they had none, and the MCP
+              f-e refit read the slide-free model on the slid markers: index MCP -3.9 deg in subject 0:140's
+              mcp_fe take (stage "model+coupling, slide-free model"; docs/benchmarks.md, 2026-12-25)
     coupling  the DIP-PIP coupling prior is the simulator's true curve of each finger (free flexion; MCP held in
               pip_dip_fe), SD 1 deg (the method's floor; the simulator's DIP scatters about its curve by at most
               1.5 deg RMS, growing with PIP), for every finger (none kept on the reference's angles)
@@ -24,7 +28,9 @@ has to estimate or put up with replaced by the simulator's truth, then several t
               model+coupling, + the session's model and coupling is shipped)
 Diagnostics (--stages): "true curve" the true curves at the session's fits' SD, "sd 1" the session's curves at SD
 1 deg (the coupling's curve apart from its weight); "MCP refitted", "model+coupling, MCP refitted" the MCP f-e
-refitted by the joint fit too (`refit=(0, 1, 2)`). "slide" one at a time reads the slide-free markers with the
+refitted by the joint fit too (`refit=(0, 1, 2)`); "model, no MCP refit", "model+coupling, no MCP refit" the
+fingers' MCP f-e not refitted (`refit=(1, 2)`, the per-frame chain's); "model, slide-free model", "model+coupling,
+slide-free model" the model personalised on markers without the slide too (the stages before 2026-12-25). "slide" one at a time reads the slide-free markers with the
 session's model, which fitted the slide into its per-radian slides: read the cumulative stages for the slide.
 The zero (`static_reference`) is always recomputed from the markers read, with the model read. RMS of estimate −
 truth (degrees) over every non-static take, per column, per subject, and pooled; what each piece costs is read in
@@ -54,7 +60,8 @@ from best_angles_levels import _errors, group  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 # stage: (personalised on exact markers, coupling prior, markers without: drift, slide, noise, and
-# session_best_angles keywords); coupling None: the session's, "true": the simulator's curve at SD 1 deg,
+# session_best_angles keywords); exact True: on the markers read without their drift and noise (`model_without`),
+# "slide-free": without their slide too; coupling None: the session's, "true": the simulator's curve at SD 1 deg,
 # "true curve": the simulator's curve at the session's SD, "sd 1": the session's curve at SD 1 deg
 STAGES = {"shipped": (False, None, (), {}),
           "model": (True, None, (), {}),
@@ -71,10 +78,25 @@ STAGES = {"shipped": (False, None, (), {}),
           "true curve": (False, "true curve", (), {}),
           "sd 1": (False, "sd 1", (), {}),
           "model+coupling, MCP refitted": (True, "true", (), {"refit": (0, 1, 2)}),
-          "MCP refitted": (False, None, (), {"refit": (0, 1, 2)})}
+          "MCP refitted": (False, None, (), {"refit": (0, 1, 2)}),
+          "model, no MCP refit": (True, None, (), {"refit": (1, 2)}),
+          "model+coupling, no MCP refit": (True, "true", (), {"refit": (1, 2)}),
+          "model, slide-free model": ("slide-free", None, (), {}),
+          "model+coupling, slide-free model": ("slide-free", "true", (), {})}
 DEFAULT_STAGES = ("shipped", "model", "coupling", "model+coupling", "drift", "slide", "noise", "all", "all+noise",
                   "all+noise+drift")
 TRUE_COUPLING_SD_DEG = 1.0
+
+
+def model_without(without=(), exact=True) -> tuple:
+    """What the markers a stage's model is personalised on leave out (sorted, `simulate`'s `without`), given the
+    markers read leave out `without`: their drift and noise (exact), and the slide only where the markers read have
+    none (or exact "slide-free"); () when the model is the session's (exact False). The slide is the model's (its
+    per-radian slides take it), the drift and noise not."""
+    if not exact:
+        return ()
+    extra = {"drift", "noise"} | ({"slide"} if exact == "slide-free" else set())
+    return tuple(sorted(set(without) | extra))
 
 
 def simulate(seed: int, hand: float, level: str, folder: Path, without=()) -> Path:
@@ -201,15 +223,16 @@ def _one(job):
             pers[key] = personalise(data(key)[1])
         return pers[key]
 
-    exact = ("drift", "noise", "slide")
     res, secs = {}, {}
     for st in stages:
         model_exact, coupling, without, kw = STAGES[st]
-        if level == "nominal" and st in ("slide", "all+noise+drift"):
+        if level == "nominal" and (st in ("slide", "all+noise+drift") or model_exact == "slide-free"):
             continue                                        # the nominal level has no systematic slide
         folder, s = data(without)
-        p, given = stage_personalised(seed, hand, personalised(()), personalised(exact if model_exact else ()),
-                                      coupling)
+        mw = model_without(without, model_exact)
+        if level == "nominal" and mw:
+            mw = tuple(sorted(set(mw) | {"slide"}))         # the same markers: one personalisation
+        p, given = stage_personalised(seed, hand, personalised(()), personalised(mw), coupling)
         kw = {**kw, **given}
         key = tuple(sorted(without))
         if key not in refs:
@@ -218,7 +241,9 @@ def _one(job):
         best = session_best_angles(s, p, refs[key], **kw)
         secs[st] = time.perf_counter() - t0
         res[st] = _errors(best, folder)
-    lengths = {"session": _lengths(personalised(()), seed, hand), "exact": _lengths(personalised(exact), seed, hand)}
+    exact = model_without() if level == "noisy" else ("drift", "noise", "slide")
+    lengths = {"session": _lengths(personalised(()), seed, hand),
+               "exact (slide kept)": _lengths(personalised(exact), seed, hand)}
     return (seed, hand, level), res, secs, lengths
 
 
