@@ -6,12 +6,13 @@ glove calibrated three ways, each scored on the validation takes against the sim
 
     shipped   `process_session` as shipped (ProcessOptions())
     oracle    the finger columns' target replaced by `best_oracle`'s stage `model+coupling` `best` (the joint fit
-              with the model personalised on the subject's exact markers and the true DIP-PIP coupling, on the
+              with the model personalised on the subject's exact markers (no drift or noise, the slide kept:
+              `best_oracle.model_without`) and the true DIP-PIP coupling, on the
               session's recorded markers: everything a session could in principle measure given as truth), on
               every calibration take the glove fit reads (the static ones too) and on the DIP coupling's points;
               the thumb's columns as shipped
-    oracle PIP/DIP  the same with only the PIP and DIP f-e columns from the oracle (its MCP f-e, refitted with the
-              exact model, reads worse than the session's in this tree; the MCP f-e and ab-ad targets as shipped)
+    oracle PIP/DIP  the same with only the PIP and DIP f-e columns from the oracle (the MCP f-e and ab-ad targets
+              as shipped; until 2026-12-25 the oracle's exact model had no slide and its MCP f-e read worse)
     truth     the same with the simulator's truth in place of the oracle's `best` (the glove alone)
 
 Each patched table keeps the shipped table's time, columns, NaN pattern, filled fraction, mask and flags (`patched`):
@@ -40,7 +41,7 @@ from _common import (glove_parser, map_levels, pooled_rms, print_glove_table, pr
                      print_run_header, squared_errors)
 from accuracy_levels import DEFAULT_SUBJECTS  # noqa: E402
 from best_angles_levels import _errors  # noqa: E402
-from best_oracle import simulate, stage_personalised  # noqa: E402
+from best_oracle import model_without, simulate, stage_personalised  # noqa: E402
 from glove_oracle import glove_calibrated_on, glove_errors, truth_tables  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
@@ -92,7 +93,7 @@ def evaluate(job) -> dict:
     t0 = time.perf_counter()
     work = Path(work)
     folder = simulate(seed, hand, level, work / f"s{seed}_{int(hand)}_{level}")
-    exact = simulate(seed, hand, level, work / f"s{seed}_{int(hand)}_{level}_exact", ("drift", "noise", "slide"))
+    exact = simulate(seed, hand, level, work / f"s{seed}_{int(hand)}_{level}_exact", model_without())
     truth = truth_tables(folder)
 
     # (a) as shipped, the tables the glove's DIP coupling is fitted on captured (pipeline.glove_coupling's call)
