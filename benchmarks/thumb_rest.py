@@ -59,7 +59,7 @@ def main():
                 p = ref.hand_points(m, pers.frame, ref.DIGIT_LABELS)
                 gap = ref.max_gap_frames_of(m)
                 raws[t.name] = ref._masked(ref.proximal_angles(ref.raw_angles(
-                    ref.digit_tracks(c, p, m.n_frames, gap), c.mcp["ring"]), p, c, modes, gap), m, modes)
+                    ref.digit_tracks(c, p, m.n_frames, gap, m.rate_hz), c.mcp["ring"]), p, c, modes, gap), m, modes)
             zero = {k: float(np.nanmedian(raws[static.name][k])) for k in COLS}
             for t in s.trials:
                 if t.name not in raws:

@@ -186,8 +186,8 @@ def best_tracks(markers, personalised, digits=DIGITS, fit=None, refit=(0, 1, 2),
     c = personalised.centres
     gap = max_gap_frames_of(markers)
     pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
-    tracks = digit_tracks(c, pts, markers.n_frames, gap)
-    inputs = digit_inputs(c, pts, markers.n_frames, gap)
+    tracks = digit_tracks(c, pts, markers.n_frames, gap, markers.rate_hz)
+    inputs = digit_inputs(c, pts, markers.n_frames, gap, markers.rate_hz)
     proto = fit or DriftChainFit(coupling_gain_sd=COUPLING_GAIN_SD)
     fits = {}
     for d in digits:

@@ -315,7 +315,7 @@ def _raw_of_takes(takes, personalised, modes) -> list:
     out = []
     for m in takes:
         p = hand_points(m, personalised.frame, DIGIT_LABELS)
-        tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m))
+        tr = digit_tracks(c, p, m.n_frames, max_gap_frames_of(m), m.rate_hz)
         out.append(_masked(proximal_angles(raw_angles(tr, c.mcp["ring"]), p, c, modes, max_gap_frames_of(m)), m, modes))
     return out
 
@@ -438,7 +438,7 @@ def _masked(raw: dict, markers, modes) -> dict:
 def reference_trial(markers, personalised, static: dict, modes=None) -> AngleTable:
     """AngleTable of one trial (right-hand MarkerData, mirrored already for a left hand)."""
     pts = hand_points(markers, personalised.frame, DIGIT_LABELS)
-    tracks = digit_tracks(personalised.centres, pts, markers.n_frames, max_gap_frames_of(markers))
+    tracks = digit_tracks(personalised.centres, pts, markers.n_frames, max_gap_frames_of(markers), markers.rate_hz)
     return angles_of_tracks(tracks, pts, markers, personalised, static, modes)
 
 

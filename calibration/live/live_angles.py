@@ -1045,7 +1045,7 @@ def _reference_block(g: LiveGeometry, hand, out, carry: dict, cache: dict, sd_ou
     xt, taxis, d = _thumb_plane(c, mt)
     x = np.concatenate([xf, xt])
     gg = np.concatenate([np.repeat(fa["params"], k, axis=0), np.broadcast_to(fit.params_, (k, N_PARAMS))])
-    phi, pw = _solve_causal(gg, x, k, carry, _frames(DEFAULT_MAX_GAP_S, rate_hz))
+    phi, pw = _solve_causal(gg, x, k, carry, _frames(DEFAULT_MAX_GAP_S, rate_hz), rate_hz)
     sd = _chain_sd(gg, x, phi, pw)
     if gap_out is not None:
         gp = (pw > 0).reshape(5, k)
@@ -1111,12 +1111,13 @@ def _thumb_plane(c, mt):
     return _to_plane(tb, mt, taxis, np.nan_to_num(d)), taxis, d
 
 
-def _solve_causal(gg, x, k, carry, max_gap_frames: int):
+def _solve_causal(gg, x, k, carry, max_gap_frames: int, rate_hz: float = DEFAULT_RATE_HZ):
     """Chain angles (5k, 3) of the five digits' k frames (stacked digit-major), see `_reference_block`.
     carry {digit index: (angles (3,), frames since)} is read and updated (the last complete frame); a frame
-    is pulled toward it up to max_gap_frames after it."""
+    is pulled toward it up to max_gap_frames after it, the pull weakening with the time since it (frames at
+    rate_hz Hz; joint_centres.gap_prior_weight)."""
     from handcal.calibration.cor.planar import solve_angles
-    from handcal.calibration.personalised.joint_centres import MARKER_SD_MM, PRIOR_SD_RAD
+    from handcal.calibration.personalised.joint_centres import gap_prior_weight
 
     vis = np.isfinite(x).all(-1)
     nvis = vis.sum(1)
@@ -1144,7 +1145,7 @@ def _solve_causal(gg, x, k, carry, max_gap_frames: int):
     use = ~full & (nvis >= 1) & (dist <= max_gap_frames) & np.isfinite(prior).all(1)
     pi = np.flatnonzero(use)
     if pi.size:
-        pw = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist[pi])
+        pw = gap_prior_weight(dist[pi], rate_hz)
         phi[pi] = solve_angles(gg[pi], x[pi], prior=prior[pi], prior_w=pw, iters=LIVE_ITERATIONS)
     prior_w = np.zeros(x.shape[0])
     if pi.size:

@@ -118,8 +118,18 @@ def thumb_axis(base, m1, m2, m3, axis_static, dir_static, prior_mm2: float = THU
 
 
 MAX_GAP_FRAMES = 12          # a frame with < 2 markers is estimated only inside a gap this short (0.2 s at 60 Hz)
-PRIOR_SD_RAD = (0.02, 0.01)  # sd of an angle interpolated across a gap: a + b x (frames to the nearest full frame)
+PRIOR_SD_RAD = (0.02, 0.6)   # sd of a chain angle interpolated across a gap: a rad + b rad/s x (time to the nearest full frame)
+AZIMUTH_PRIOR_SD_RAD = (0.005, 0.18)   # ... of a finger's flexion-plane azimuth, likewise (rad, rad/s)
 MARKER_SD_MM = 0.5
+DEFAULT_RATE_HZ = 60.0       # the frame rate a gap's frames are counted at when none is given
+
+
+def gap_prior_weight(dist_frames, rate_hz: float = DEFAULT_RATE_HZ, sd=PRIOR_SD_RAD) -> np.ndarray:
+    """Weight (mm/rad, shape of dist_frames) of the prior on an angle interpolated across a gap, at
+    dist_frames frames (array) from the nearest full frame at rate_hz Hz: MARKER_SD_MM / (a + b t), its sd
+    a + b t growing with the time t = dist_frames / rate_hz s (sd = (a rad, b rad/s)), so a gap is bridged
+    alike whatever the tracker's rate."""
+    return MARKER_SD_MM / (sd[0] + sd[1] / float(rate_hz) * np.asarray(dist_frames, float))
 
 
 def _gap_info(valid):
@@ -168,10 +178,11 @@ def azimuth_terms(base, m, lateral, ref_azimuth=0.0):
 
 
 def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0,
-                   max_gap_frames: int = MAX_GAP_FRAMES) -> np.ndarray:
+                   max_gap_frames: int = MAX_GAP_FRAMES, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
     """(N,) rad the azimuth psi of the finger's flexion plane (its axis is (-sin psi, cos psi, 0)), from the
     markers (see `finger_axis`); where markers are missing, pulled toward psi interpolated from the frames
-    that show all three (a gap of <= MAX_GAP_FRAMES without any marker is interpolated); NaN otherwise."""
+    that show all three (`gap_prior_weight` at rate_hz Hz; a gap of <= max_gap_frames without any marker is
+    interpolated); NaN otherwise."""
     m = np.stack([m1, m2, m3], axis=1)
     psi, w = azimuth_terms(base, m, lateral, ref_azimuth)
     sx, cx = (w * np.sin(psi)).sum(1), (w * np.cos(psi)).sum(1)
@@ -182,8 +193,7 @@ def finger_azimuth(base, m1, m2, m3, lateral=None, ref_azimuth: float = 0.0,
         return ang
     dist, interior, gap = _gap_info(full)
     pri = _interp(np.column_stack([np.cos(ang), np.sin(ang)]), full)
-    psd = 0.005 + 0.003 * dist
-    wp = np.where(full, 0.0, (MARKER_SD_MM / psd) ** 2)
+    wp = np.where(full, 0.0, gap_prior_weight(dist, rate_hz, AZIMUTH_PRIOR_SD_RAD) ** 2)
     ang2 = np.arctan2(sx + wp * pri[:, 1], cx + wp * pri[:, 0])
     none = w.sum(1) <= 0
     ang2[none & ~(interior & (gap <= max_gap_frames))] = np.nan
@@ -239,8 +249,10 @@ class CentreSet:
                    arr(d.get("thumb_dir_static")), {f: arr(v) for f, v in d.get("lateral_mm", {}).items()})
 
 
-def digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES):
-    """{digit: (base, m (N,3,3), axis (N,3), ref (N,3) or (3,), fit)} for the digits that can be tracked."""
+def digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES,
+                 rate_hz: float = DEFAULT_RATE_HZ):
+    """{digit: (base, m (N,3,3), axis (N,3), ref (N,3) or (3,), fit)} for the digits that can be tracked
+    (rate_hz: the frames' rate, Hz, for the gaps' priors)."""
     nan3 = np.full((n_frames, 3), np.nan)
     get = lambda lab: np.asarray(points.get(lab, nan3), float)
     out = {}
@@ -250,7 +262,7 @@ def digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
             continue
         m = np.stack([get(lab) for lab in FINGER_LABELS[f][1:]], axis=1)
         psi = finger_azimuth(base, m[:, 0], m[:, 1], m[:, 2], centres.lateral.get(f),
-                             max_gap_frames=max_gap_frames)
+                             max_gap_frames=max_gap_frames, rate_hz=rate_hz)
         axis = np.stack([-np.sin(psi), np.cos(psi), np.zeros_like(psi)], axis=1)
         out[f] = (np.asarray(base, float), m, axis, np.array([1.0, 0.0, 0.0]), fit)
     fit = centres.thumb_fit
@@ -273,16 +285,18 @@ def digit_inputs(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
     return out
 
 
-def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES) -> dict:
-    """{digit: DigitTrack} from `points` {label: (N,3) hand frame}. A digit whose fit or markers are
-    missing gets all-NaN arrays. All digits are solved together (one vectorised Gauss-Newton); a frame with
-    markers missing is pulled toward the angles interpolated from the nearest complete frames, so a lost
-    marker cannot flip the chain onto its other branch; frames with fewer than two markers are estimated
-    only inside short gaps (MAX_GAP_FRAMES)."""
+def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames: int = MAX_GAP_FRAMES,
+                 rate_hz: float = DEFAULT_RATE_HZ) -> dict:
+    """{digit: DigitTrack} from `points` {label: (N,3) hand frame} of frames at rate_hz Hz. A digit whose fit
+    or markers are missing gets all-NaN arrays. All digits are solved together (one vectorised Gauss-Newton);
+    a frame with markers missing is pulled toward the angles interpolated from the nearest complete frames
+    (`gap_prior_weight`: the pull weakening with the time to them), so a lost marker cannot flip the chain
+    onto its other branch; frames with fewer than two markers are estimated only inside short gaps
+    (max_gap_frames)."""
     from handcal.calibration.cor.planar import N_PARAMS, solve_angles
 
     nan3 = np.full((n_frames, 3), np.nan)
-    inputs = digit_inputs(centres, points, n_frames, max_gap_frames)
+    inputs = digit_inputs(centres, points, n_frames, max_gap_frames, rate_hz)
     names = list(inputs)
     xs, gs, full_l = [], [], []
     for d in names:
@@ -312,7 +326,7 @@ def digit_tracks(centres: CentreSet, points: dict, n_frames: int, max_gap_frames
                 continue
             dist, interior, gap = _gap_info(ok)
             prior[sl] = _interp(phi[sl], ok)
-            pw[sl] = MARKER_SD_MM / (PRIOR_SD_RAD[0] + PRIOR_SD_RAD[1] * dist)
+            pw[sl] = gap_prior_weight(dist, rate_hz)
             short = interior & (gap <= max_gap_frames)
             allow[sl] = (nvis[sl] >= 2) | ((nvis[sl] == 1) & short)
             # no marker at all: the interpolated angles, inside a short gap only
