@@ -413,7 +413,7 @@ def test_reduced_set_follows_a_finger_bending_on_through_its_farthest_reach():
 def test_block_size_does_not_change_the_angles_with_times(sim):
     """The frame rate measured from the times (after RATE_INTERVALS frames) switches at the same frame
     whatever the block size: the angles are the same in blocks of 1, 4 or 13 frames, and at the take's
-    own 60 Hz the same as without times."""
+    own 60 Hz the same as without times (to 1e-9 deg: the measured rate's last bit reaches the gap prior)."""
     from handcal.devices.files.session_io import load_trial_markers
 
     session, _ = sim
@@ -431,7 +431,42 @@ def test_block_size_does_not_change_the_angles_with_times(sim):
     at60 = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 4)
     est = LiveAngleEstimator(190, 85, geometry=geo)
     own = np.concatenate([est.update(m.points[i:i + 4], m.labels, m.time_s[i:i + 4]) for i in range(0, m.n_frames, 4)])
-    assert est.rate_hz_ == pytest.approx(60.0) and np.array_equal(own, at60, equal_nan=True)
+    assert est.rate_hz_ == pytest.approx(60.0)       # 60.000000000000014 from the times: the gap prior's last bit
+    assert np.array_equal(np.isnan(own), np.isnan(at60)) and np.nanmax(np.abs(own - at60)) < 1e-9
+
+
+def test_a_gap_at_240_hz_is_bridged_as_the_same_gap_at_60_hz(sim):
+    """Known answer: the middle PIP marker hidden for the same 0.18 s (11 frames at 60 Hz, 47 at 240) of the
+    same movement (a fully seen second of the flexion take around its most curled PIP, resampled to 240 Hz so
+    every fourth frame is a 60 Hz one), streamed with its times: the prior toward the last complete frame
+    weakens per second, so the middle finger's angles at the shared frames are the 60 Hz ones (0.000 deg
+    apart). Counted per frame (main's code) the 240 Hz pull weakened 4x faster: 0.85 deg apart."""
+    from handcal.devices.files.session_io import load_trial_markers
+
+    session, _ = sim
+    geo = LiveGeometry.from_session(_only(session, "static", "mcp_fe"), "reference")
+    m = load_trial_markers(session, session.trial("flexion"))
+    cols = [ANGLE_COLUMNS.index(f"middle_{j}") for j in ("mcp_fe", "pip_fe", "dip_fe")]
+    pip = _feed(LiveAngleEstimator(190, 85, geometry=geo), m, 4)[:, cols[1]]
+    seen = np.isfinite(m.points).all(axis=(1, 2))
+    ks = [k for k in np.argsort(-np.nan_to_num(pip, nan=-np.inf)) if 40 <= k <= m.n_frames - 21 and seen[k - 40:k + 21].all()]
+    assert ks, "no fully seen second around a curl"
+    p60 = m.points[ks[0] - 40:ks[0] + 21].copy()
+    t60, t240 = np.arange(61) / 60.0, np.arange(241) / 240.0
+    p240 = np.stack([np.interp(t240, t60, p60[:, i, j]) for i in range(p60.shape[1]) for j in range(3)], 1)
+    p240 = p240.reshape(241, p60.shape[1], 3)
+    gap60, gap240 = slice(35, 46), slice(4 * 35 - 3, 4 * 45 + 4)   # the same last complete frame in time
+    p60[gap60, m.index("PIP3")] = np.nan
+    p240[gap240, m.index("PIP3")] = np.nan
+    out = {}
+    for rate, pts, t in ((60.0, p60, t60), (240.0, p240, t240)):
+        est = LiveAngleEstimator(190, 85, geometry=geo)
+        step = int(rate / 15)
+        out[rate] = np.concatenate([est.update(pts[i:i + step], m.labels, t[i:i + step])
+                                    for i in range(0, t.size, step)])[:, cols]
+        assert est.rate_hz_ == pytest.approx(rate)
+    d = np.abs(out[60.0] - out[240.0][::4])
+    assert np.isfinite(d[gap60]).all() and np.nanmax(d) < 0.02, np.nanmax(d)
 
 
 def _still_hand_at(rate_hz, seconds):

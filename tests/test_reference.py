@@ -172,6 +172,44 @@ def test_lost_marker_on_a_curled_finger_is_bridged(sim):
     assert tab.filled_fraction[tab.columns.index("index_pip_fe")] < tab.filled_fraction[tab.columns.index("middle_pip_fe")]
 
 
+def _resampled(p, t_from, t_to):
+    """{label: (M,3)} the points p {label: (N,3)} at times t_from (N,) s linearly resampled to t_to (M,) s."""
+    return {lab: np.stack([np.interp(t_to, t_from, v[:, j]) for j in range(3)], 1) for lab, v in p.items()}
+
+
+def test_a_gap_at_240_hz_is_bridged_as_the_same_gap_at_60_hz(sim):
+    """Known answer: the curled middle finger's PIP marker hidden for the same 0.18 s (11 frames at 60 Hz,
+    47 at 240) of the same movement (its 60 Hz frames resampled to 240 Hz, so every fourth frame is a 60 Hz
+    one): the prior's sd grows per second, so the bridged angles at the shared frames are the 60 Hz ones
+    (0.000 deg apart). Counted per frame (main's code) the 240 Hz prior weakened 4x faster: 0.40 deg apart."""
+    from handcal.calibration.angles.reference import hand_points
+    from handcal.calibration.personalised.joint_centres import digit_tracks
+    from handcal.devices.files.session_io import load_trial_markers
+    from handcal.hand_model.marker_labels import FINGER_LABELS
+
+    session, _, pm = sim
+    m = load_trial_markers(session, session.trial("flexion_v1"))
+    labs = FINGER_LABELS["middle"][1:]
+    p = hand_points(m, pm.frame, labs)
+    seen = np.all([np.isfinite(p[lab]).all(1) for lab in labs], axis=0)
+    curl = digit_tracks(pm.centres, p, m.n_frames)["middle"].phi[:, 1]
+    ks = [k for k in np.argsort(-np.nan_to_num(curl, nan=-np.inf)) if 30 <= k < m.n_frames - 30 and seen[k - 30:k + 31].all()]
+    assert ks, "no fully seen second around a curl"
+    w = slice(ks[0] - 30, ks[0] + 31)
+    t60 = np.arange(61) / 60.0
+    t240 = np.arange(241) / 240.0
+    p60 = {lab: p[lab][w].copy() for lab in labs}
+    p240 = _resampled(p60, t60, t240)
+    gap60, gap240 = slice(25, 36), slice(4 * 25 - 3, 4 * 35 + 4)    # the same last / next seen frame in time
+    p60["PIP3"][gap60] = np.nan
+    p240["PIP3"][gap240] = np.nan
+    a = digit_tracks(pm.centres, p60, 61, 12, 60.0)["middle"]
+    b = digit_tracks(pm.centres, p240, 241, 48, 240.0)["middle"]
+    assert a.estimated[gap60].all() and b.estimated[gap240].all()
+    d = np.rad2deg(np.abs(a.phi - b.phi[::4]))
+    assert np.isfinite(d).all() and d.max() < 0.02, d.max()
+
+
 def test_mcp_abad_stays_defined_when_the_finger_points_down(sim):
     """At high MCP flexion the proximal phalanx's projection on the palm is short; ab-ad is read from the
     finger's flexion plane, so it does not jump there."""
