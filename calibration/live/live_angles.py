@@ -35,6 +35,7 @@ reason in `untrusted` (docs/wizard.md, "Live angles: zero and trust"). Left hand
 """
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 from dataclasses import dataclass, field
@@ -947,24 +948,33 @@ def _bent_fingers(still: MarkerData, hand_length_mm: float, palm_width_mm: float
     plane, or nearer than STRAIGHT_REACH_FRAC of the straight finger of an anthropometric hand of that size
     (`HandModel.anthropometric`); a finger whose markers are not seen is not judged."""
     from handcal.calibration.personalised.personalised_model import MCP_MARKER_DEPTH
-    from handcal.hand_model import HandModel
 
     still = MarkerData(still.labels, np.nanmedian(still.points, axis=0)[None], still.rate_hz)   # held still: one frame
     frame = DorsumFrame.fit(still.subset(DORSUM_LABELS), hand_length_mm)
-    model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
+    reach = _straight_reach_mm(float(hand_length_mm), float(palm_width_mm))
     pts = frame.static_points(still, tuple(DIP_LABELS[f] for f in FINGERS) + tuple(FINGER_LABELS[f][0] for f in FINGERS))
     out = {}
     for i, f in enumerate(FINGERS):
         d = pts[i] - (pts[4 + i] - MCP_MARKER_DEPTH * np.array([0.0, 0.0, 1.0]))
         if not np.isfinite(d).all():
             continue
-        g = model.fingers[f]
-        straight = float(np.linalg.norm(g.dip_marker_offset + np.array([g.lengths[0], 0.0, 0.0])))
         flex = float(np.rad2deg(np.arctan2(-d[2], d[0])))      # hand frame: x distal, z dorsal
-        share = float(np.linalg.norm(d)) / straight
+        share = float(np.linalg.norm(d)) / reach[f]
         if abs(flex) > STRAIGHT_FLEX_DEG or share < STRAIGHT_REACH_FRAC:
             out[f] = (flex, share)
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _straight_reach_mm(hand_length_mm: float, palm_width_mm: float) -> dict:
+    """{finger: mm} from the MCP centre to the DIP marker of the straight finger of an anthropometric hand of
+    that size (`HandModel.anthropometric`): built once per hand size, not on every update a bent pose is held."""
+    from handcal.hand_model import HandModel
+
+    model = HandModel.anthropometric(hand_length_mm, palm_width_mm, "right")
+    fingers = model.fingers
+    return {f: float(np.linalg.norm(fingers[f].dip_marker_offset + np.array([fingers[f].lengths[0], 0.0, 0.0])))
+            for f in FINGERS}
 
 
 def _bent_words(bent: dict) -> dict:
