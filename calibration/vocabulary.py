@@ -154,6 +154,12 @@ def sign_convention(method: str) -> str:
             "and 4): negative where the glove reads high, positive where it reads low.")
 
 
+def counts_words(n: float) -> str:
+    """"1 count", "4 counts": a number of glove counts, rounded to a whole count, in words."""
+    whole = f"{n:.0f}"
+    return f"{whole} count" + ("" if whole in ("1", "-1") else "s")
+
+
 def model_name(kind: str) -> str:
     """Plain name of a glove model type ("loglinear" -> "the paper's log-linear curve (Eq. 10)")."""
     return MODEL_NAMES.get(kind, kind)

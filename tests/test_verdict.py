@@ -126,6 +126,14 @@ def test_extrapolation_is_flagged_with_its_size(result):
     assert "used beyond its calibrated range" in s.reasons[0] and "100 counts past it" in s.reasons[0]
 
 
+def test_one_count_past_the_range_is_said_in_the_singular(result):
+    valid = np.concatenate([np.linspace(700, 1140, 990), np.linspace(1140, 1141, 10)])
+    r = _with(result, "index_far", raw_range=[700.0, 1140.0], valid_raw=valid,
+              validation={"mean_deg": 0.0, "sd_deg": 2.0, "rms_deg": 2.0, "n": 1000})
+    s = review_verdict(r).sensor("index_far")
+    assert any("validation went 1 count past the calibrated range" in why for why in s.reasons), s.reasons
+
+
 def test_a_hook_in_the_fit_is_flagged(result):
     curve = np.concatenate([np.linspace(0, 60, 150), np.linspace(60, 52, 50)])   # turns back by 8 deg
     assert hook_deg(curve) == pytest.approx(8.0) and hook_deg(np.linspace(50, 0, 30)) == 0.0

@@ -24,8 +24,8 @@ from handcal.app.pages.base import BasePage
 from handcal.app.style import BoundedScrollArea, set_state_label, text_label
 from handcal.calibration.checks.validator import validated_short
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
-from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, error_axis, method_name,
-                                            plain_words, sign_convention, validator_words)
+from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, counts_words, error_axis,
+                                            method_name, plain_words, sign_convention, validator_words)
 
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
 _DARK_GREY = (90, 90, 90)       # the reference error drawn over the blue best error
@@ -470,10 +470,10 @@ class ReviewPage(BasePage):
         if sv is not None:
             if sv.extrapolated:
                 flags.append(f"Used beyond its calibrated range: {100 * sv.extrapolated_share:.0f}% of the "
-                             f"validation readings, up to {sv.extrapolated_by_counts:.0f} counts past it (red "
+                             f"validation readings, up to {counts_words(sv.extrapolated_by_counts)} past it (red "
                              "points). Bend that joint further in its calibration movement.")
             elif sv.extrapolated_by_counts > 0:
-                flags.append(f"The validation went {sv.extrapolated_by_counts:.0f} counts past the calibrated "
+                flags.append(f"The validation went {counts_words(sv.extrapolated_by_counts)} past the calibrated "
                              f"range ({100 * sv.extrapolated_share:.0f}% of its readings): within tolerance.")
             if hook:
                 flags.append(f"The fitted curve turns back by {sv.hook_deg:.1f}\u00b0 within the range used: "

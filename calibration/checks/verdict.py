@@ -32,7 +32,8 @@ import numpy as np
 
 from handcal.calibration.checks.plausibility import STILL_COUNTS, moved_span
 from handcal.calibration.checks.validator import validated_against
-from handcal.calibration.vocabulary import ANGLE_NAMES, DIGIT_NAMES, angle_name, join_names, movement_name, sensor_name
+from handcal.calibration.vocabulary import (ANGLE_NAMES, DIGIT_NAMES, angle_name, counts_words, join_names, movement_name,
+                                            sensor_name)
 from handcal.core.errors import InputError
 from handcal.devices.glove_5dt import SENSOR_TARGET
 from handcal.hand_model.angles import ANGLE_COLUMNS
@@ -231,8 +232,8 @@ def _judge(rms, mean, n, share, by, width, hook, validated, moved):
     if moved < STILL_COUNTS:
         # its reading is its curve's constant and its neighbours' terms: a fit's figures cannot make it good
         colour = "red"
-        span = f"{moved:.0f} count" + ("" if f"{moved:.0f}" == "1" else "s")
-        reasons.append(f"its counts never moved in the calibration takes (a span of {span}): it measures nothing; "
+        reasons.append(f"its counts never moved in the calibration takes (a span of {counts_words(moved)}): it "
+                       "measures nothing; "
                        "check it, or accept it as broken at the glove check")
     if not validated:
         colour = bump("amber")
@@ -249,9 +250,9 @@ def _judge(rms, mean, n, share, by, width, hook, validated, moved):
     if share > EXTRAPOLATED_SHARE and by > EXTRAPOLATED_RANGE * width:
         colour = bump("amber")
         reasons.append(f"used beyond its calibrated range: {100 * share:.0f}% of the validation readings, up "
-                       f"to {by:.0f} counts past it; bend that joint further in its calibration movement")
+                       f"to {counts_words(by)} past it; bend that joint further in its calibration movement")
     elif by > 0:
-        reasons.append(f"validation went {by:.0f} counts past the calibrated range ({100 * share:.0f}% of "
+        reasons.append(f"validation went {counts_words(by)} past the calibrated range ({100 * share:.0f}% of "
                        "its readings): within tolerance")
     if hook > HOOK_DEG:
         colour = bump("amber")
