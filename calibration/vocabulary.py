@@ -165,14 +165,21 @@ def model_name(kind: str) -> str:
     return MODEL_NAMES.get(kind, kind)
 
 
+def glove_zero_option(source: str | None) -> str:
+    """The command line's option that chose a zero source, as the words give it: "(--glove-zero static)"; ''
+    for None (not recorded)."""
+    return "" if source is None else f"(--glove-zero {source})"
+
+
 def glove_zero_words(source: str | None, option: bool = True) -> str:
     """Where the glove's zero came from, with the command line's option that chose it: "the glove's own counts
-    in the static takes; ... (--glove-zero static)"; `option=False` (the wizard: it has no such choice) the words
-    alone; None (a calibration file made before it was recorded): "not recorded"."""
+    in the static takes; ... (--glove-zero static)"; `option=False` (the wizard: it has no such choice; the report,
+    which sets the option apart so it does not wrap) the words alone; None (a calibration file made before it was
+    recorded): "not recorded"."""
     if source is None:
         return "not recorded (a calibration file made before handcal recorded it)"
     words = GLOVE_ZERO_WORDS.get(source, source)
-    return f"{words} (--glove-zero {source})" if option else words
+    return f"{words} {glove_zero_option(source)}" if option else words
 
 
 def method_name(method: str) -> str:

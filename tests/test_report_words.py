@@ -216,6 +216,18 @@ def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words)
     assert any(x.startswith("glove zero: a weighted mean of") for x in result.summary_text.splitlines())
 
 
+def test_the_glove_zero_s_option_does_not_break_inside(result):
+    """At 820 px the header's "(--glove-zero weighted)" wrapped as "(--glove-" over "zero weighted)" (the
+    browser breaks after a hyphen): the option, its parentheses with it, sits in an element that does not wrap."""
+    from handcal.calibration.output.report import render_report
+
+    page = render_report(result)
+    kept = re.search(r"<span class='opt'>([^<]*)</span>", page)
+    assert kept and kept.group(1) == "(--glove-zero weighted)", kept
+    assert re.search(r"\.opt\{white-space:nowrap\}", page)
+    assert page.count("--glove-zero") == 1                                  # nowhere else, free to break
+
+
 def test_a_figure_and_its_sd_stay_on_one_line_in_the_tables(result):
     """At 800 px Table 2's "45.7 ± 0.02" wrapped as "45.7 ±" over "0.02": the spaces around ± do not break."""
     from handcal.calibration.output.report import render_report

@@ -10,8 +10,8 @@ from handcal.core.errors import InputError
 from handcal.calibration.checks.validator import validated_against, validated_sentence
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
 from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, angle_name, angle_short, bias_words,
-                                            error_axis, glove_zero_words, model_name, plain_words, sensor_name,
-                                            sensor_short, sign_convention)
+                                            error_axis, glove_zero_option, glove_zero_words, model_name,
+                                            plain_words, sensor_name, sensor_short, sign_convention)
 
 # Stacked (below 1000 px) a sensor's plot takes the card's width, 450-940 px, and its SVG's text (10 and 12
 # user units in 390) scaled with it: the titles 22 px at 800 px, above the headings. There its font size falls
@@ -26,7 +26,7 @@ th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
 .plots{display:grid;grid-template-columns:repeat(3,minmax(0,1fr));gap:8px;container-type:inline-size}
 .plots svg{display:block;width:100%;height:auto}
 @media (max-width:1000px){.plots{grid-template-columns:minmax(0,1fr)}.plots svg{font-size:min(10px,14.9px - 1.09cqw)}}
-.note{color:#555;font-size:13px}.warn{color:#a40}
+.note{color:#555;font-size:13px}.warn{color:#a40}.opt{white-space:nowrap}
 table.verdict td:nth-child(-n+3),table.verdict th:nth-child(-n+3),table.verdict th:last-child{text-align:left}
 @media (max-width:900px){td,th{padding:2px 4px}table.verdict{font-size:15px}}
 .green{background:#dff3df}.left{background:#eee;color:#555}.amber{background:#fdf0d0}.red{background:#f8d7d7}
@@ -183,6 +183,14 @@ def _both_errors_note(result) -> str:
     return html.escape(f" The error plots: {ERROR_AXIS} (grey) and {error_axis('best')} (blue, the verdict's).")
 
 
+def _glove_zero_html(source) -> str:
+    """The glove zero's words, its command-line option kept on one line: at 800 px "(--glove-zero weighted)"
+    wrapped after "(--" (the browser breaks after a hyphen)."""
+    option = glove_zero_option(source)
+    words = html.escape(glove_zero_words(source, option=False))
+    return words + (f" <span class='opt'>{html.escape(option)}</span>" if option else "")
+
+
 def render_report(result) -> str:
     """HTML text of the report for a `handcal.calibration.pipeline.ProcessResult`."""
     cal = result.calibration
@@ -194,7 +202,7 @@ def render_report(result) -> str:
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}. "
-             f"Glove zero: {html.escape(glove_zero_words(cal.get('glove_zero')))}. "
+             f"Glove zero: {_glove_zero_html(cal.get('glove_zero'))}. "
              f"{html.escape(validated_sentence(validated_against(result)))}</p>"]
     parts.append(_devices_html(device_facts(result)))
     parts.append(_verdict_html(result))
