@@ -117,6 +117,10 @@ GLOVE_ZERO_WORDS = {"weighted": "a weighted mean of the glove's own counts in th
                     "static": "the glove's own counts in the static takes; the finger spread sensors keep the "
                               "target's",
                     "target": "the target angles' zero, as the curves were fitted to them"}
+# where a standard deviation could not be computed: NO_SD in a table's cell (its n, or the table, says why),
+# NO_SD_ONE where the reason is not beside it (the report's verdict, Review's detail): n = 1, one value
+NO_SD = "no SD"
+NO_SD_ONE = "no SD (one validation sample)"
 GLOVE_ZERO_LINE = "glove zero: "     # how the summary's line on the glove's zero begins (`handcal process`, the wizard)
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}

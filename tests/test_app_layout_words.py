@@ -202,10 +202,11 @@ def _review(w, result):
 
 def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wizard, qtbot, qapp, tmp_path):
     import copy
+    import re
     from dataclasses import replace
 
     from handcal.calibration.checks.verdict import review_verdict
-    from handcal.calibration.vocabulary import ERROR_AXIS, sign_convention
+    from handcal.calibration.vocabulary import ERROR_AXIS, NO_SD_ONE, sign_convention
     cal = copy.deepcopy(processed.calibration)
     lo, hi = cal["sensors"]["index_near"]["raw_range"]
     cal["sensors"]["index_near"]["raw_range"] = [lo, lo + 0.4 * (hi - lo)]        # a long reason
@@ -243,7 +244,9 @@ def test_review_reasons_readable_in_full_with_a_scale_and_one_sign(processed, wi
     thumb = [s.sensor for s in v.sensors].index("thumb_far")
     assert page.overview.item(thumb, 3).data(QtCore.Qt.UserRole)[1] is None   # no bar for an SD not computed
     page.overview.setCurrentCell(thumb, 0)
-    assert "SD: no SD" in page.details.text() and "SD 0.0" not in page.details.text()
+    assert re.search(r"mean error [^,]*, " + re.escape(NO_SD_ONE), page.details.text())   # why, said once
+    assert "SD: no SD" not in page.details.text() and "SD 0.0" not in page.details.text()
+    save_shot(wizard, "review_no_sd_1024x700", tmp_path)
     page.open_sensor_row(row)
     assert "mean error" in page.sensor_verdict.text() and "reads" in page.sensor_verdict.text()
     assert ERROR_AXIS in page.err_time.titleLabel.text and ERROR_AXIS in page.err_raw.titleLabel.text

@@ -80,7 +80,9 @@ def test_error_plots_carry_the_band_the_sign_convention_and_legends_below_the_ax
 
 
 def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
+    """An SD of one value is none: the cell says so and why ('no SD (one validation sample)'), not '± 0.0'."""
     from handcal.calibration.output.report import render_report
+    from handcal.calibration.vocabulary import NO_SD_ONE
 
     cal = copy.deepcopy(result.calibration)
     val = cal["sensors"]["index_near"]["validation"]
@@ -89,7 +91,7 @@ def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
     row = re.search(r"<tr class='\w+'><td>Index knuckle sensor</td>.*?</tr>", page).group(0)
     assert "\u221211.74" in html.unescape(row) or "-11.74" in row
     assert "reads 11.7\u00b0 high" in html.unescape(row)
-    assert "<td>no SD</td>" in row and "\u00b1 0.0" not in row
+    assert f"<td>{NO_SD_ONE}</td>" in row and "\u00b1 0.0" not in row
     assert "mean error (\u00b0, reference \u2212 glove)" in html.unescape(page)
 
 

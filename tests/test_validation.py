@@ -45,3 +45,15 @@ def test_tables_put_the_paper_beside_ours():
     assert t2.rows[0][:4] == ("index proximal", "46.0 ± 0.8", "", "45.1")
     assert t2.rows[0][4] == "47.4 ± 0.7"
     assert t2.to_dict()["columns"][0] == "segment"
+
+
+def test_an_sd_as_shown_says_why_there_is_none():
+    """sd_text: one decimal, two below 0.05, '<0.01' below that; none from one value (n 1) or NaN: 'no SD',
+    and where the count is given the reason with it (the report's SD column, Review's detail)."""
+    from handcal.calibration.checks.validation import sd_text
+    from handcal.calibration.vocabulary import NO_SD, NO_SD_ONE
+
+    assert [sd_text(x) for x in (1.26, 0.02, 0.001)] == ["1.3", "0.02", "<0.01"]
+    assert sd_text(None) == sd_text(np.nan) == NO_SD == "no SD"
+    assert sd_text(0.0, n=1) == NO_SD_ONE == "no SD (one validation sample)"    # a computed 0.0 of one value
+    assert sd_text(1.26, n=2) == "1.3" and sd_text(np.nan, n=5) == NO_SD

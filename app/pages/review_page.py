@@ -24,8 +24,8 @@ from handcal.app.pages.base import BasePage
 from handcal.app.style import BoundedScrollArea, set_state_label, text_label
 from handcal.calibration.checks.validator import validated_short
 from handcal.calibration.checks.verdict import GREEN_RMS_DEG
-from handcal.calibration.vocabulary import (ERROR_AXIS, SIGN_CONVENTION, bias_words, counts_words, error_axis,
-                                            method_name, plain_words, sign_convention, validator_words)
+from handcal.calibration.vocabulary import (ERROR_AXIS, NO_SD, SIGN_CONVENTION, bias_words, counts_words,
+                                            error_axis, method_name, plain_words, sign_convention, validator_words)
 
 _GREY, _BLACK, _BLUE, _RED = (150, 150, 150), (20, 20, 20), (30, 90, 200), (200, 30, 40)
 _DARK_GREY = (90, 90, 90)       # the reference error drawn over the blue best error
@@ -50,15 +50,15 @@ def _num(x, fmt="{:.1f}"):
 def _error_words(s) -> str:
     """'mean error −11.7° (reads 11.7° high), SD 1.1°' of a SensorVerdict (reference − glove); an SD that
     could not be computed said as such."""
-    from handcal.calibration.checks.validation import NO_SD, sd_text
+    from handcal.calibration.checks.validation import sd_text
 
     if s.mean_deg is None or not np.isfinite(s.mean_deg):
         return "no validation error to show"
-    sd = sd_text(s.sd_deg if s.n > 1 else None)
+    sd = sd_text(s.sd_deg, s.n)
     words = bias_words(s.mean_deg)
     mean = f"{s.mean_deg:+.1f}" if words else "0.0"          # no '-0.0' for a bias that rounds to nothing
     return (f"mean error {mean}\u00b0" + (f" ({words}), " if words else ", ")
-            + (f"SD: {NO_SD}" if sd == NO_SD else f"SD {sd}\u00b0"))
+            + (sd if sd.startswith(NO_SD) else f"SD {sd}\u00b0"))
 
 
 class BandDelegate(QtWidgets.QStyledItemDelegate):

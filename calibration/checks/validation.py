@@ -12,6 +12,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from handcal.calibration.glove.fit import sample_at
+from handcal.calibration.vocabulary import NO_SD, NO_SD_ONE
 
 # The paper's figures (degrees; lengths mm). Keys use the angle vocabulary of docs/angles.md.
 PAPER_TABLE3 = {   # reference - inverse kinematics
@@ -154,12 +155,12 @@ class Table:
         return render_text(self)
 
 
-NO_SD = "no SD"          # shown where a standard deviation could not be computed (one value, none measured)
-
-
-def sd_text(sd) -> str:
+def sd_text(sd, n: int | None = None) -> str:
     """A standard deviation as shown: one decimal, two below 0.05 ('0.02', never a computed '0.0'), '<0.01'
-    below that, and NO_SD when it could not be computed (None or NaN)."""
+    below that, and NO_SD when it could not be computed (None or NaN); given the count n of the values it is of,
+    NO_SD_ONE ('no SD (one validation sample)') for n <= 1 (a computed 0.0 of one value is no SD either)."""
+    if n is not None and n <= 1:
+        return NO_SD_ONE
     if sd is None or not np.isfinite(sd):
         return NO_SD
     return f"{sd:.1f}" if sd >= 0.05 else f"{sd:.2f}" if sd >= 0.005 else "<0.01"

@@ -361,7 +361,7 @@ def _mean_cell(mean) -> str:
 def _sd_cell(sd, n) -> str:
     from handcal.calibration.checks.validation import sd_text
 
-    return sd_text(sd if n > 1 else None)
+    return sd_text(sd, n)
 
 
 def _paper_tables_html(result) -> str:
