@@ -55,6 +55,24 @@ class FakeStream(StreamSource):
             stop.wait(0.03)                 # a block every 30 ms, like the simulator
 
 
+class FakeEstimator:
+    """A stand-in for handcal.calibration.live.live_angles.LiveAngleEstimator with the interface the live plot
+    reads (columns, geometry, untrusted, update, redraw): a geometry that never changes (so the window is never
+    redrawn) and nothing untrusted unless a test says so. Subclasses give `columns` and `update`."""
+
+    columns: tuple = ()
+    geometry = None
+
+    def __init__(self):
+        self.untrusted: dict = {}
+
+    def update(self, points, labels, times_s=None):
+        raise NotImplementedError
+
+    def redraw(self, points, labels):
+        return self.update(points, labels)
+
+
 def fake_result(sensors=SENSORS_5DT14[:3]):
     rng = np.random.default_rng(0)
     plots = {}

@@ -22,9 +22,9 @@ def test_rolling_keeps_the_newest_samples_in_order():
 
 def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot):
     from handcal.app.live_plots.page import JointPlots
-    from tests.test_app_fakes import FakeStream
+    from tests.test_app_fakes import FakeEstimator, FakeStream
 
-    class Est:                                      # angle columns as the live estimator gives them
+    class Est(FakeEstimator):                       # angle columns as the live estimator gives them
         columns = ("index_mcp_fe", "middle_mcp_fe", "ring_mcp_fe", "little_mcp_fe")
 
         def update(self, pts, labels, times_s=None):
@@ -65,14 +65,62 @@ def test_joint_plots_read_the_ring_buffers_joint_by_joint_and_count_drops(qtbot)
     assert x.min() >= -10.0 and x.size <= plots.max_points        # only the window, subsampled
 
 
+def test_joint_plots_read_the_estimator_s_interface_as_its_fields(qtbot):
+    """The plot reads LiveAngleEstimator's interface (columns, geometry, untrusted, update, redraw) by its
+    fields: a stand-in without `untrusted` or `geometry` is an AttributeError at once, not a plot that silently
+    says nothing is hidden; the tests' stand-in has only names a real estimator has, which sets `untrusted` and
+    `geometry` from construction."""
+    from handcal.app.live_plots.page import JointPlots
+    from handcal.calibration.live.live_angles import LiveAngleEstimator
+    from tests.test_app_fakes import FakeEstimator, FakeStream
+
+    real = LiveAngleEstimator(190.0, 85.0, "right")
+    assert real.untrusted == {} and real.geometry is not None
+    own = {n for n in vars(FakeEstimator) if not n.startswith("_")} | set(vars(FakeEstimator()))
+    assert own == {"columns", "geometry", "untrusted", "update", "redraw"} and all(hasattr(real, n) for n in own)
+
+    class Est(FakeEstimator):
+        columns = ("index_mcp_fe", "middle_mcp_fe")
+
+        def update(self, pts, labels, times_s=None):
+            return pts[:, 0, :2]
+
+    def plots_of(est):
+        tracker = FakeStream("markers", rate_hz=10.0)
+        plots = JointPlots(Est.columns, angle_every=1)
+        qtbot.addWidget(plots)
+        plots.attach(None, tracker, est)
+        t = np.arange(10) / 10.0
+        tracker.buffer.append(t, np.repeat(t[:, None, None], len(tracker.names), 1).repeat(3, 2))
+        return plots
+
+    est = Est()
+    est.untrusted = {"middle_mcp_fe": "Middle finger knuckle flexion: not shown, its markers are too close ..."}
+    plots = plots_of(est)
+    plots.poll()
+    assert [jp.note_text for jp in plots.joint_plots] == ["", "not shown: markers too close to read it"]
+    no_trust = Est()
+    del no_trust.untrusted
+    plots = plots_of(no_trust)
+    with pytest.raises(AttributeError, match="untrusted"):
+        plots.poll()
+
+    class NoGeometry:                                   # the rest of the interface, no geometry
+        columns, untrusted, update, redraw = Est.columns, {}, Est.update, Est.redraw
+
+    with pytest.raises(AttributeError, match="geometry"):
+        plots_of(NoGeometry())
+
+
 def test_joint_plots_run_the_estimator_every_second_poll_and_keep_every_scatter_point(qtbot):
     from handcal.app.live_plots.page import SCATTER_POINTS, JointPlots
-    from tests.test_app_fakes import FakeStream
+    from tests.test_app_fakes import FakeEstimator, FakeStream
 
-    class CountingEstimator:
+    class CountingEstimator(FakeEstimator):
         columns = ("index_mcp_fe", "thumb_ip_fe")
 
         def __init__(self):
+            super().__init__()
             self.calls, self.frames = 0, 0
 
         def update(self, pts, labels, times_s=None):
@@ -132,9 +180,9 @@ def test_wide_line_is_hairline_copies_one_pixel_apart_and_nan_breaks_it(qtbot):
 
 def test_scatter_dots_land_where_the_axes_say_and_the_hidden_tab_waits(qtbot):
     from handcal.app.live_plots.page import JointPlots
-    from tests.test_app_fakes import FakeStream
+    from tests.test_app_fakes import FakeEstimator, FakeStream
 
-    class Est:
+    class Est(FakeEstimator):
         columns = ("index_mcp_fe",)
 
         def update(self, pts, labels, times_s=None):

@@ -267,14 +267,13 @@ class JointPlots(QtWidgets.QWidget):
                                  len(glove_source.names))
             self._glove_idx = {s: i for i, s in enumerate(glove_source.names)}
             self._glove_seq = max(0, glove_source.buffer.seq - int(self.window_s * glove_source.rate_hz))
-        self._raw = None
-        self._geo_seen = getattr(estimator, "geometry", None)      # a test's stand-in may have none
+        self._raw = self._geo_seen = None
         self.zero_changes = []                                     # source times the zero changed at
         if tracker_source is not None and estimator is not None:
             self.angles = Rolling(int(np.ceil(self.window_s * max(tracker_source.rate_hz, 1.0) * 1.5)) + 16,
                                   len(estimator.columns))
-            if hasattr(estimator, "redraw"):                       # the markers of the window, to redraw it
-                self._raw = Rolling(self.angles.capacity, 3 * len(tracker_source.names))
+            self._raw = Rolling(self.angles.capacity, 3 * len(tracker_source.names))   # to redraw the window
+            self._geo_seen = estimator.geometry                    # the zero the window is drawn on
             self._angle_idx = {c: i for i, c in enumerate(estimator.columns)}
             self._angle_seq = max(0, tracker_source.buffer.seq - int(self.window_s * tracker_source.rate_hz))
         self._has_angles = self.angles is not None
@@ -340,11 +339,10 @@ class JointPlots(QtWidgets.QWidget):
         labels = tuple(self._tracker_src.names)
         a = np.asarray(self._est.update(pts, labels, t), dtype=float)
         self.angles.append(t, a)
-        if self._raw is not None:
-            self._raw.append(t, pts.reshape(t.size, -1))
-            if self._est.geometry is not self._geo_seen:
-                self._geo_seen = self._est.geometry
-                self._redraw_window(labels)
+        self._raw.append(t, pts.reshape(t.size, -1))
+        if self._est.geometry is not self._geo_seen:
+            self._geo_seen = self._est.geometry
+            self._redraw_window(labels)
         self._show_trust()
         if self.sensors and self.glove is not None:
             self._add_pairs()
@@ -363,7 +361,7 @@ class JointPlots(QtWidgets.QWidget):
 
     def _show_trust(self) -> None:
         """Each joint plot says when its angle is not shown, and why in short (the estimator's `untrusted`)."""
-        why = getattr(self._est, "untrusted", None) or {}
+        why = self._est.untrusted
         for jp in self.joint_plots:
             jp.set_note(short_reason(why[jp.column]) if jp.column in why else "")
 

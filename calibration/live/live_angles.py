@@ -536,7 +536,11 @@ def _thumb_chain_angles(g, hand_thumb, out, sd_out=None) -> None:
 # ----------------------------------------------------------------------------------------- the estimator
 class LiveAngleEstimator:
     """Stateful live angles: the geometry (swapped whole by `set_geometry`), the label lookup, and for the
-    reduced set the last decided elbow branch of each finger."""
+    reduced set the last decided elbow branch of each finger.
+
+    What the live plot reads (handcal.app.live_plots.page.JointPlots), set from construction on: `columns`,
+    `geometry` (a new object whenever the zero changes), `untrusted` {column: plain words} of the angles not
+    shown ({} until one is judged), `update` and `redraw`."""
 
     columns = ANGLE_COLUMNS
 
