@@ -117,6 +117,10 @@ GLOVE_ZERO_WORDS = {"weighted": "a weighted mean of the glove's own counts in th
                     "static": "the glove's own counts in the static takes; the finger spread sensors keep the "
                               "target's",
                     "target": "the target angles' zero, as the curves were fitted to them"}
+# where a standard deviation could not be computed: NO_SD in a table's cell (its n, or the table, says why),
+# NO_SD_ONE where the reason is not beside it (the report's verdict, Review's detail): n = 1, one value
+NO_SD = "no SD"
+NO_SD_ONE = "no SD (one validation sample)"
 GLOVE_ZERO_LINE = "glove zero: "     # how the summary's line on the glove's zero begins (`handcal process`, the wizard)
 MODEL_NAMES = {"loglinear": "the paper's log-linear curve (Eq. 10)", "spline": "a monotone spline",
                "crosstalk": "the paper's curve with a correction from the neighbouring sensors"}
@@ -165,14 +169,21 @@ def model_name(kind: str) -> str:
     return MODEL_NAMES.get(kind, kind)
 
 
+def glove_zero_option(source: str | None) -> str:
+    """The command line's option that chose a zero source, as the words give it: "(--glove-zero static)"; ''
+    for None (not recorded)."""
+    return "" if source is None else f"(--glove-zero {source})"
+
+
 def glove_zero_words(source: str | None, option: bool = True) -> str:
     """Where the glove's zero came from, with the command line's option that chose it: "the glove's own counts
-    in the static takes; ... (--glove-zero static)"; `option=False` (the wizard: it has no such choice) the words
-    alone; None (a calibration file made before it was recorded): "not recorded"."""
+    in the static takes; ... (--glove-zero static)"; `option=False` (the wizard: it has no such choice; the report,
+    which sets the option apart so it does not wrap) the words alone; None (a calibration file made before it was
+    recorded): "not recorded"."""
     if source is None:
         return "not recorded (a calibration file made before handcal recorded it)"
     words = GLOVE_ZERO_WORDS.get(source, source)
-    return f"{words} (--glove-zero {source})" if option else words
+    return f"{words} {glove_zero_option(source)}" if option else words
 
 
 def method_name(method: str) -> str:

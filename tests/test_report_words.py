@@ -80,7 +80,9 @@ def test_error_plots_carry_the_band_the_sign_convention_and_legends_below_the_ax
 
 
 def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
+    """An SD of one value is none: the cell says so and why ('no SD (one validation sample)'), not '± 0.0'."""
     from handcal.calibration.output.report import render_report
+    from handcal.calibration.vocabulary import NO_SD_ONE
 
     cal = copy.deepcopy(result.calibration)
     val = cal["sensors"]["index_near"]["validation"]
@@ -89,7 +91,7 @@ def test_mean_error_says_what_it_means_and_an_sd_of_one_sample_is_no_sd(result):
     row = re.search(r"<tr class='\w+'><td>Index knuckle sensor</td>.*?</tr>", page).group(0)
     assert "\u221211.74" in html.unescape(row) or "-11.74" in row
     assert "reads 11.7\u00b0 high" in html.unescape(row)
-    assert "<td>no SD</td>" in row and "\u00b1 0.0" not in row
+    assert f"<td>{NO_SD_ONE}</td>" in row and "\u00b1 0.0" not in row
     assert "mean error (\u00b0, reference \u2212 glove)" in html.unescape(page)
 
 
@@ -214,6 +216,18 @@ def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words)
     old = {k: v for k, v in result.calibration.items() if k != "glove_zero"}
     assert "Glove zero: not recorded" in visible_text(render_report(replace(result, calibration=old)))
     assert any(x.startswith("glove zero: a weighted mean of") for x in result.summary_text.splitlines())
+
+
+def test_the_glove_zero_s_option_does_not_break_inside(result):
+    """At 820 px the header's "(--glove-zero weighted)" wrapped as "(--glove-" over "zero weighted)" (the
+    browser breaks after a hyphen): the option, its parentheses with it, sits in an element that does not wrap."""
+    from handcal.calibration.output.report import render_report
+
+    page = render_report(result)
+    kept = re.search(r"<span class='opt'>([^<]*)</span>", page)
+    assert kept and kept.group(1) == "(--glove-zero weighted)", kept
+    assert re.search(r"\.opt\{white-space:nowrap\}", page)
+    assert page.count("--glove-zero") == 1                                  # nowhere else, free to break
 
 
 def test_a_figure_and_its_sd_stay_on_one_line_in_the_tables(result):
