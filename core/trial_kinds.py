@@ -28,6 +28,10 @@ FINGER_REST_KINDS = ("static", "thumb_mcp_ip_fe", "thumb_circumduction")   # the
 # the kinds each fit reads
 FIT_KINDS = MOVEMENT_KINDS                                            # the personalised model reads every movement
 PLANE_KINDS = ("static", "mcp_fe", "pip_dip_fe", "abad", "flexion")   # the finger-plane fit
+# the fingers' PIP/DIP chain (phalanx lengths, marker depths, slides) is fitted on these takes joined, the first
+# required: the other takes' markers sit at other states of their slow drift, which one take's fit reads as
+# geometry (docs/benchmarks.md, "The fingers' PIP/DIP chain on more takes", 2026-12-25)
+CHAIN_KINDS = ("pip_dip_fe", "flexion")
 COUPLING_KINDS = ("static", "mcp_fe", "abad", "flexion", "pip_dip_fe")  # the DIP-PIP coupling fit's reference angles
 COUPLING_SOURCES = ("flexion", "pip_dip_fe")     # the coupling is fitted on the first of these a finger has
 

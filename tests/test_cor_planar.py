@@ -20,6 +20,28 @@ def test_planar_fit_recovers_pip_dip_centres_and_lengths():
     assert np.allclose(g.predict(MCP, mp, md, mt)[0], j1, equal_nan=True)
 
 
+def _drifted(mp, md, mt, pip, dip, mm):
+    """The DIP marker moved `mm` along the middle phalanx (a skin drift's state over one take)."""
+    return mp, md + mm * (dip - pip) / np.linalg.norm(dip - pip, axis=1, keepdims=True), mt
+
+
+def test_planar_fit_on_two_takes_reads_less_of_one_take_s_drift_as_length():
+    """One take's DIP marker 1.5 mm distal, another's 1.5 mm proximal (the drift at two times): fitted on the
+    first alone the middle phalanx reads the drift as length; on both joined (what `personalise` fits the chain on,
+    CHAIN_KINDS) the drifts partly cancel."""
+    t = np.linspace(0, 1, 600)
+    mcp = 35 * (1 - np.cos(2 * np.pi * 2 * t))
+    pip = 0.9 * mcp + 5 * np.sin(2 * np.pi * 3 * t)
+    a = _drifted(*pip_dip_data(n=600, seed=1), 1.5)
+    b = _drifted(*finger(mcp, pip, 0.6 * pip, seed=2), -1.5)
+    st = np.concatenate(finger(np.zeros(1), np.zeros(1), np.zeros(1), noise=0.0)[:3])
+    fit = lambda m: PlanarJointFit(l_init=(46.0, 27.0, 18.0)).fit(MCP, *m, axis_hint=(0, 1, 0), static=st)
+    alone = fit(a).params_[1] - L[1]
+    joined = fit([np.concatenate([x, y]) for x, y in zip(a, b)]).params_[1] - L[1]
+    assert alone > 0.6                                 # the drift read as a longer middle phalanx
+    assert abs(joined) < 0.6 * abs(alone)
+
+
 def test_planar_fit_respects_bounds_and_handles_gaps():
     mp, md, mt, pip, _ = pip_dip_data(n=400, seed=3)
     mp[50:80] = np.nan                                 # an occluded stretch

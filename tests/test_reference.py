@@ -41,6 +41,8 @@ def test_personalised_lengths_match_geometry(sim):
     for k, seg in enumerate(("metacarpal", "proximal")):
         assert abs(pm.model.thumb.lengths[k] - geo["thumb"][seg]) < 5.0, seg
     assert pm.provenance["index.mcp"].startswith("centre-of-rotation (mcp_fe")
+    # the PIP/DIP chain on pip_dip_fe joined with the other takes of CHAIN_KINDS
+    assert pm.provenance["index.pip_dip"] == "centre-of-rotation (pip_dip_fe, flexion)"
     assert pm.provenance["index.dip_marker_offset"].startswith("static markers")
 
 

@@ -5,8 +5,8 @@ static trial, anthropometry for whatever could not be measured (each quantity sa
 
 `source`: a `Session` (its non-validation trials are loaded) or {kind: MarkerData | [MarkerData, ...]}.
 Kinds used: static (required), mcp_fe (MCP centres), abad (where on its flexion axis each MCP centre lies,
-for fingers that spread at least 10 deg; else the static MCP marker decides), pip_dip_fe (PIP/DIP centres,
-phalanx lengths), thumb_circumduction and abad (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths);
+for fingers that spread at least 10 deg; else the static MCP marker decides), pip_dip_fe joined with flexion
+(PIP/DIP centres, phalanx lengths: `CHAIN_KINDS`), thumb_circumduction and abad (CMC centre), thumb_mcp_ip_fe (thumb MCP/IP centres and lengths);
 static, mcp_fe, pip_dip_fe, abad and flexion together: the finger planes (MCP centres' sideways position,
 the markers' lateral offsets, `joint_centres.fit_finger_plane`).
 """
@@ -27,8 +27,8 @@ from handcal.calibration.personalised.personalised_model import (FINGER_DEPTHS, 
 from handcal.core.progress import check_cancel
 from handcal.core.errors import InputError
 from handcal.devices.markers import MarkerData
-from handcal.core.trial_kinds import (COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FINGER_REST_KINDS, FIT_KINDS,
-                                      PLANE_KINDS, ZERO_KINDS)
+from handcal.core.trial_kinds import (CHAIN_KINDS, COUPLING_KINDS, COUPLING_SOURCES, EXTENDED_KINDS, FINGER_REST_KINDS,
+                                      FIT_KINDS, PLANE_KINDS, ZERO_KINDS)
 from handcal.hand_model.digits import FINGERS
 from handcal.hand_model.geometry import normalise
 from handcal.hand_model.marker_labels import FINGER_LABELS, THUMB_LABELS
@@ -249,12 +249,14 @@ def _finger_planes(fitting: _Fitting, data: dict) -> None:
 
 def _pip_dip_centres(fitting: _Fitting, data: dict, stop) -> None:
     """Each finger's PIP/DIP fit (`PlanarJointFit`: phalanx lengths mm, marker depths, the flexion axis) from
-    the pip_dip_fe trial, about the MCP centre found so far; `stop()` (cancel) after each finger. A finger
-    without a fit (no trial, fewer than 10 frames) gets a default planar model (anthropometric lengths,
-    default depths)."""
+    the pip_dip_fe trial joined with the other CHAIN_KINDS takes the session has (flexion), about the
+    MCP centre found so far; `stop()` (cancel) after each finger. A finger without a fit (no pip_dip_fe trial,
+    fewer than 10 frames) gets a default planar model (anthropometric lengths, default depths)."""
     centres, st_hand, prov, notes = fitting.centres, fitting.st_hand, fitting.prov, fitting.notes
-    pd_trial = data.get("pip_dip_fe")
+    kinds = [k for k in CHAIN_KINDS if data.get(k) is not None] if data.get(CHAIN_KINDS[0]) is not None else []
+    pd_trial = _concat([data[k] for k in kinds]) if kinds else None
     pd_pts = _hand_points(fitting.frame, pd_trial, _ALL_LABELS) if pd_trial is not None else None
+    source = f"centre-of-rotation ({', '.join(fitting.names.get(k, k) for k in kinds)})"
     if pd_trial is None:
         notes.append("skipped PIP/DIP centres: no pip_dip_fe trial; anthropometric phalanx lengths used")
     for f in FINGERS:
@@ -272,11 +274,11 @@ def _pip_dip_centres(fitting: _Fitting, data: dict, stop) -> None:
         fitting.quality[f"{f}.pip_dip"] = fit.quality_
         if fit.quality_.n_frames >= 10 and np.isfinite(fit.params_).all():
             centres.finger_fits[f] = fit
-            prov[f"{f}.pip_dip"] = fitting.src("pip_dip_fe")
+            prov[f"{f}.pip_dip"] = source
             if not fit.quality_.ok:
                 notes.append(f"{f} PIP/DIP centres are uncertain: {fit.quality_.reason}")
         else:
-            notes.append(f"skipped {f} PIP/DIP centres: its markers were not seen in pip_dip_fe")
+            notes.append(f"skipped {f} PIP/DIP centres: its markers were not seen in {', '.join(kinds)}")
         stop()
     for f in FINGERS:
         if f not in centres.finger_fits:
