@@ -13,6 +13,15 @@ glove calibrated three ways, each scored on the validation takes against the sim
               the thumb's columns as shipped
     oracle PIP/DIP  the same with only the PIP and DIP f-e columns from the oracle (the MCP f-e and ab-ad targets
               as shipped; until 2026-12-25 the oracle's exact model had no slide and its MCP f-e read worse)
+    oracle model  the target from `best_oracle`'s stage `model` instead: the model personalised on the exact
+              markers, the session's own coupling prior (refitted on `best` as shipped): what a session that knew
+              its hand model would measure, coupling included
+    coupling on truth, coupling on oracle model  the glove fit's targets as shipped, only the DIP coupling's
+              points from the truth or from the oracle model's `best`
+    model: finger fits, model: MCP centres, model: frame  `best` with one part of the session's personalised model
+              (its fingers' PIP/DIP chains, its MCP centres, its hand frame) from the exact markers' personalisation,
+              the rest the session's (a diagnostic: the parts are fitted in their own hand frames, so a mixed model
+              is slightly inconsistent; ring_little_abad reads worse in each), target and coupling points both
     truth     the same with the simulator's truth in place of the oracle's `best` (the glove alone)
 
 Each patched table keeps the shipped table's time, columns, NaN pattern, filled fraction, mask and flags (`patched`):
@@ -45,7 +54,8 @@ from best_oracle import model_without, simulate, stage_personalised  # noqa: E40
 from glove_oracle import glove_calibrated_on, glove_errors, truth_tables  # noqa: E402
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
-VARIANTS = ("shipped", "reference (check)", "oracle best", "oracle PIP/DIP", "truth")
+VARIANTS = ("shipped", "reference (check)", "oracle best", "oracle PIP/DIP", "oracle model", "coupling on truth",
+            "coupling on oracle model", "model: finger fits", "model: MCP centres", "model: frame", "truth")
 FLEXION = ("_pip_fe", "_dip_fe")          # "oracle PIP/DIP": only these finger columns from the oracle
 
 
@@ -117,13 +127,28 @@ def evaluate(job) -> dict:
     pers = personalise_mod.personalise(s)
     p, kw = stage_personalised(seed, hand, pers, personalise_mod.personalise(load_session(exact)), "true")
     best = session_best_angles(s, p, trial_angles(s, "reference", personalised=pers), **kw)
+    exact_pers = personalise_mod.personalise(load_session(exact))
+    pm, kwm = stage_personalised(seed, hand, pers, exact_pers, None)
+    model = session_best_angles(s, pm, trial_angles(s, "reference", personalised=pers), **kwm)
+    import dataclasses
+    parts = {}
+    for part, mixed in (("model: finger fits", dataclasses.replace(pers, centres=dataclasses.replace(
+                             pers.centres, finger_fits=exact_pers.centres.finger_fits))),
+                        ("model: MCP centres", dataclasses.replace(pers, centres=dataclasses.replace(
+                             pers.centres, mcp=exact_pers.centres.mcp))),
+                        ("model: frame", dataclasses.replace(pers, frame=exact_pers.frame))):
+        mixed = dataclasses.replace(mixed, reference_zero=None, reference_tables={})
+        parts[part] = session_best_angles(s, mixed, trial_angles(s, "reference", personalised=pers))
 
     cheap = ProcessOptions(validate_against=REFERENCE, glove_coupling=REFERENCE)
     nan = {}
-    for name, source, only in (("reference (check)", None, ()), ("oracle best", best, ()),
-                               ("oracle PIP/DIP", best, FLEXION), ("truth", truth, ())):
+    for name, source, only, csource in (("reference (check)", None, (), None), ("oracle best", best, (), best),
+                                        ("oracle PIP/DIP", best, FLEXION, best), ("oracle model", model, (), model),
+                                        ("coupling on truth", None, (), truth),
+                                        ("coupling on oracle model", None, (), model),
+                                        *((k, v, (), v) for k, v in parts.items()), ("truth", truth, (), truth)):
         tabs = patched(reference, reference if source is None else source, only)
-        coup = patched(coupling_tables, coupling_tables if source is None else source)
+        coup = patched(coupling_tables, coupling_tables if csource is None else csource)
         nan[name] = _nan_added(reference, tabs)
         sq[name] = squared_errors(glove_calibrated_on(folder, tabs, truth, cheap, coupling_on=coup))
     own = {c: d for c, d in _errors(best, folder).items() if c.split("_")[0] in FINGERS}
