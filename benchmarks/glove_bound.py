@@ -55,7 +55,9 @@ from glove_oracle import glove_calibrated_on, glove_errors, truth_tables  # noqa
 from handcal.hand_model.digits import FINGERS  # noqa: E402
 
 VARIANTS = ("shipped", "reference (check)", "oracle best", "oracle PIP/DIP", "oracle model", "coupling on truth",
-            "coupling on oracle model", "model: finger fits", "model: MCP centres", "model: frame", "truth")
+            "coupling on oracle model", "session best (control)", "process: fingers on best", "model: finger fits",
+            "model: MCP centres", "model: frame", "truth")
+DEFAULT_VARIANTS = ("shipped", "reference (check)", "oracle best", "oracle PIP/DIP", "truth")
 FLEXION = ("_pip_fe", "_dip_fe")          # "oracle PIP/DIP": only these finger columns from the oracle
 
 
@@ -92,7 +94,7 @@ def _nan_added(tables: dict, new: dict) -> int:
 def evaluate(job) -> dict:
     """{"label", "sq": {variant: squared_errors}, "best": oracle best's fingers RMS (non-static takes), "nan": ...,
     "s"}: one subject at one level."""
-    seed, hand, level, work = job
+    seed, hand, level, work, variants = job
     import handcal.calibration.personalised.personalise as personalise_mod
     from handcal.calibration.angles.best_angles import session_best_angles
     from handcal.calibration.angles.methods import REFERENCE
@@ -122,35 +124,56 @@ def evaluate(job) -> dict:
     reference = dict(res.angles[REFERENCE])
     sq = {"shipped": squared_errors(glove_errors(folder, res.calibration, truth))}
 
-    # the oracle: best_oracle's stage model+coupling
+    # the targets, each computed only when a variant asks for it
+    import dataclasses
+    from functools import cache
+
     s = load_session(folder)
     pers = personalise_mod.personalise(s)
-    p, kw = stage_personalised(seed, hand, pers, personalise_mod.personalise(load_session(exact)), "true")
-    best = session_best_angles(s, p, trial_angles(s, "reference", personalised=pers), **kw)
-    exact_pers = personalise_mod.personalise(load_session(exact))
-    pm, kwm = stage_personalised(seed, hand, pers, exact_pers, None)
-    model = session_best_angles(s, pm, trial_angles(s, "reference", personalised=pers), **kwm)
-    import dataclasses
-    parts = {}
-    for part, mixed in (("model: finger fits", dataclasses.replace(pers, centres=dataclasses.replace(
-                             pers.centres, finger_fits=exact_pers.centres.finger_fits))),
-                        ("model: MCP centres", dataclasses.replace(pers, centres=dataclasses.replace(
-                             pers.centres, mcp=exact_pers.centres.mcp))),
-                        ("model: frame", dataclasses.replace(pers, frame=exact_pers.frame))):
-        mixed = dataclasses.replace(mixed, reference_zero=None, reference_tables={})
-        parts[part] = session_best_angles(s, mixed, trial_angles(s, "reference", personalised=pers))
+    exact_pers = cache(lambda: personalise_mod.personalise(load_session(exact)))
 
+    def best_on(p, kw=None):
+        return session_best_angles(s, p, trial_angles(s, "reference", personalised=pers), **(kw or {}))
+
+    def mixed(**parts):
+        """`best` with the session's model, parts of its centres from the exact markers' personalisation."""
+        c = dataclasses.replace(pers.centres, **{k: getattr(exact_pers().centres, k) for k in parts})
+        return best_on(dataclasses.replace(pers, centres=c, reference_zero=None, reference_tables={}))
+
+    sources = {"oracle best": cache(lambda: best_on(*stage_personalised(seed, hand, pers, exact_pers(), "true"))),
+               "oracle model": cache(lambda: best_on(*stage_personalised(seed, hand, pers, exact_pers(), None))),
+               "session best (control)": cache(lambda: best_on(dataclasses.replace(pers, reference_zero=None,
+                                                                                   reference_tables={}))),
+               "model: finger fits": cache(lambda: mixed(finger_fits=True)),
+               "model: MCP centres": cache(lambda: mixed(mcp=True)),
+               "model: frame": cache(lambda: best_on(dataclasses.replace(pers, frame=exact_pers().frame,
+                                                                         reference_zero=None, reference_tables={}))),
+               "truth": lambda: truth}
+    # variant: (the glove fit's finger target, only these columns, the DIP coupling's points); None: as shipped
+    plan = {"reference (check)": (None, (), None), "oracle best": ("oracle best", (), "oracle best"),
+            "oracle PIP/DIP": ("oracle best", FLEXION, "oracle best"),
+            "oracle model": ("oracle model", (), "oracle model"),
+            "coupling on truth": (None, (), "truth"), "coupling on oracle model": (None, (), "oracle model"),
+            "session best (control)": ("session best (control)", (), "session best (control)"),
+            "model: finger fits": ("model: finger fits", (), "model: finger fits"),
+            "model: MCP centres": ("model: MCP centres", (), "model: MCP centres"),
+            "model: frame": ("model: frame", (), "model: frame"), "truth": ("truth", (), "truth")}
     cheap = ProcessOptions(validate_against=REFERENCE, glove_coupling=REFERENCE)
     nan = {}
-    for name, source, only, csource in (("reference (check)", None, (), None), ("oracle best", best, (), best),
-                                        ("oracle PIP/DIP", best, FLEXION, best), ("oracle model", model, (), model),
-                                        ("coupling on truth", None, (), truth),
-                                        ("coupling on oracle model", None, (), model),
-                                        *((k, v, (), v) for k, v in parts.items()), ("truth", truth, (), truth)):
-        tabs = patched(reference, reference if source is None else source, only)
-        coup = patched(coupling_tables, coupling_tables if csource is None else csource)
+    for name in variants:
+        if name == "shipped":
+            continue
+        if name == "process: fingers on best":
+            on_best = process_session(folder, ProcessOptions(calibrate_against={"fingers": "best",
+                                                                                "thumb": "reference"}))
+            sq[name] = squared_errors(glove_errors(folder, on_best.calibration, truth))
+            continue
+        src, only, csrc = plan[name]
+        tabs = patched(reference, reference if src is None else sources[src](), only)
+        coup = patched(coupling_tables, coupling_tables if csrc is None else sources[csrc]())
         nan[name] = _nan_added(reference, tabs)
         sq[name] = squared_errors(glove_calibrated_on(folder, tabs, truth, cheap, coupling_on=coup))
+    best = sources["oracle best"]()
     own = {c: d for c, d in _errors(best, folder).items() if c.split("_")[0] in FINGERS}
     return {"label": f"{seed}:{hand:g}", "sq": sq, "best": squared_errors(own), "nan": nan,
             "s": time.perf_counter() - t0}
@@ -164,25 +187,29 @@ def _gap_shares(rows, cols, a: str, b: str) -> dict:
 
 def main():
     ap = glove_parser(__doc__, DEFAULT_SUBJECTS)
+    ap.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS), choices=VARIANTS)
     ap.set_defaults(levels=["noisy"], jobs=1)
     args = ap.parse_args()
+    variants = ["shipped", "reference (check)", "oracle best",
+                *(v for v in args.variants if v not in ("shipped", "reference (check)", "oracle best"))]
     t0 = print_run_header(args.subjects)
-    by_level = map_levels(evaluate, args.levels, args.subjects, (), args.jobs, "glovebound_")
+    by_level = map_levels(evaluate, args.levels, args.subjects, (tuple(variants),), args.jobs,
+                          "glovebound_")
     for level, rows in by_level.items():
         cols = list(rows[0]["sq"]["shipped"])
         fingers = [c for c in cols if not c.startswith("thumb")]
         thumb = [c for c in cols if c.startswith("thumb")]
         print(f"\n## {level}: glove RMS against the truth (deg), validation takes, pooled over {len(rows)} subjects")
-        print_glove_table(cols, list(VARIANTS), lambda v, cs, rows=rows: pooled_rms(rows, v, cs))
+        print_glove_table(cols, variants, lambda v, cs, rows=rows: pooled_rms(rows, v, cs))
         print("\nper subject (fingers / thumb): " + "; ".join(
             f"{r['label']} " + ", ".join(f"{v} {pooled_rms([r], v, fingers):.2f} / {pooled_rms([r], v, thumb):.2f}"
-                                         for v in VARIANTS) for r in rows))
+                                         for v in variants) for r in rows))
         gap = max(abs(pooled_rms([r], "reference (check)", [c]) - pooled_rms([r], "shipped", [c]))
                   for r in rows for c in cols)
         print(f"check: the patch with the shipped tables as its source reproduces shipped: largest per-column "
               f"difference {gap:.2e} deg ({'to the digit' if gap < 5e-3 else 'NOT REPRODUCED'})")
         print("glove fingers pooled, 3 digits: " + ", ".join(f"{v} {pooled_rms(rows, v, fingers):.3f}"
-                                                           for v in VARIANTS))
+                                                           for v in variants))
         shares = _gap_shares(rows, fingers, "shipped", "oracle best")
         print(f"shipped² − oracle best² of the glove fingers {sum(shares.values()):+.3f} deg², per column: " + ", ".join(
             f"{c} {v:+.3f}" for c, v in sorted(shares.items(), key=lambda kv: -kv[1])))
