@@ -211,7 +211,7 @@ def process_one(study: str, rel: str, out_root: str, settings: Mapping, digest: 
                     True, time.perf_counter() - t0)
 
 
-DEFAULT_SETTINGS = {"command": "process", "fingers": "reference", "thumb": "reference", "lag": "auto",
+DEFAULT_SETTINGS = {"command": "process", "fingers": "best", "thumb": "reference", "lag": "auto",
                     "compare": False}
 
 

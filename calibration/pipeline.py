@@ -51,7 +51,7 @@ class ProcessOptions:
     target angles give the curve, carrying their zero error)."""
 
     calibrate_against: Mapping[str, str] = field(
-        default_factory=lambda: MappingProxyType({"fingers": "reference", "thumb": "reference"}))
+        default_factory=lambda: MappingProxyType({"fingers": BEST, "thumb": REFERENCE}))
     lag: str | float = "auto"
     compare_methods: bool = False       # also calibrate the fingers against the other method (Table 4)
     labels: object = None               # a label map, preset name or MAP.json path in place of session.json's
@@ -425,8 +425,13 @@ def process_session(session_folder, options: ProcessOptions | None = None,
         from handcal.calibration.angles.best_angles import session_best_angles
 
         steps.stage(0.58, "best angles")
-        angles[BEST] = session_best_angles(session, pers, {n: angles["reference"][n] for n in best_trials},
-                                           markers=markers, warnings=warnings, first_pass=coupling_best)
+        # the calibration takes and the validation takes apart: the session's coupling gains come from the takes
+        # of one call, and no validation take may move a calibration target
+        angles[BEST] = {}
+        for names in ([n for n in best_trials if n in calib_trials], [n for n in best_trials if n in valid_trials]):
+            if names:
+                angles[BEST].update(session_best_angles(session, pers, {n: angles["reference"][n] for n in names},
+                                                        markers=markers, warnings=warnings, first_pass=coupling_best))
     left_out: dict = {}
     pairs = [(n, gloves[n], _target_table(angles["reference"][n], angles["ik"].get(n), against, left_out,
                                           angles.get("best", {}).get(n)))
@@ -505,7 +510,9 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     coupling = pers.coupling
     if options.glove_coupling == REFERENCE_BEST and kind != "joint_centres":
         steps.stage(0.96, "the glove's DIP coupling")
-        coupling = glove_coupling(session, pers, angles["reference"], {**coupling_best, **angles.get(BEST, {})},
+        # the coupling's takes as the refit's first pass read them (the session's coupling), also when the fingers'
+        # targets are their refitted reading
+        coupling = glove_coupling(session, pers, angles["reference"], {**angles.get(BEST, {}), **coupling_best},
                                   markers)
     common = dict(subject=session.subject, glove=session.glove, glove_calibration=gcal,
                   hand_model=pers.model.to_dict(), hand_model_provenance=dict(pers.provenance),

@@ -35,11 +35,13 @@ def _name(tag):
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
-    from handcal.calibration.pipeline import process_session, write_outputs
+    from handcal.calibration.pipeline import ProcessOptions, process_session, write_outputs
 
     folder = tmp_path_factory.mktemp("lslcal") / "s"
     assert main(["simulate", str(folder), "--seed", "7", "--duration-scale", "0.3"]) == 0
-    cal_path, _ = write_outputs(process_session(folder), folder.parent / "cal")
+    # on the paper's target this session's fits use every kind of model (the lookup test below needs each)
+    paper = ProcessOptions(calibrate_against={"fingers": "reference", "thumb": "reference"})
+    cal_path, _ = write_outputs(process_session(folder, paper), folder.parent / "cal")
     return load_calibration(cal_path), cal_path, folder
 
 

@@ -268,11 +268,12 @@ def test_the_geometry_targets_are_built_once_per_take_when_calibrating_against_b
     assert calls.count("reference") == takes
 
 
-def test_best_is_computed_once_on_the_coupling_s_takes(session, monkeypatch):
-    """By default (`best` on the validation takes, its coupling prior refitted, the glove's coupling on the mean
-    of the reference and `best`) each take's `best` is computed once: the refit's first pass reads the coupling's
-    takes alone, `glove_coupling` is handed those tables, and the validation takes are read with the refitted prior. Counted at `session_best_angles`, the
-    passes that compute (`coupling_refit=False`), per take."""
+def test_best_is_computed_no_more_than_needed(session, monkeypatch):
+    """By default (the fingers calibrated against `best`, the glove validated against it, its coupling prior
+    refitted, the glove's coupling on the mean of the reference and `best`): the refit's first pass reads the
+    coupling's takes alone and `glove_coupling` is handed those tables; then every calibration and validation take
+    is read once with the refitted prior. Counted at `session_best_angles`, the passes that compute
+    (`coupling_refit=False`), per take."""
     from collections import Counter
 
     from handcal.calibration.angles import best_angles
@@ -290,7 +291,11 @@ def test_best_is_computed_once_on_the_coupling_s_takes(session, monkeypatch):
     monkeypatch.setattr(best_angles, "session_best_angles", counting)
     result = process_session(session)
     assert coupling_takes and coupling_takes <= set(computed)
-    assert {n: computed[n] for n in coupling_takes} == {n: 1 for n in coupling_takes}
+    # the coupling's takes twice: the refit's first pass (the session's coupling: the prior's refit and the glove's
+    # coupling) and, as the fingers' targets, with the refitted prior; every other take once
+    assert {n: computed[n] for n in coupling_takes} == {n: 2 for n in coupling_takes}
+    others = set(result.calibration["trials"]["calibration"]) - coupling_takes
+    assert others and {n: computed[n] for n in others} == {n: 1 for n in others}
     assert {n: computed[n] for n in result.calibration["trials"]["validation"]} == \
         {n: 1 for n in result.calibration["trials"]["validation"]}    # read with the refitted prior alone
     assert all(result.calibration["dip_coupling"][f]["provenance"].startswith("the mean of the reference and best")

@@ -89,7 +89,8 @@ def test_the_verdict_judges_by_best_and_the_file_keeps_the_reference(results):
 
     r = results["good"]
     assert r.validated_against == "best" and set(r.validation) == {"reference", "best"}
-    assert set(r.angles["best"]) == set(r.calibration["trials"]["validation"])      # best on held-out takes only
+    # best on the held-out takes, and on the calibration takes the fingers are calibrated against
+    assert set(r.angles["best"]) == set(r.calibration["trials"]["validation"]) | set(r.calibration["trials"]["calibration"])
     v = review_verdict(r)
     assert v.validated_against == "best" and "best angles" in v.validated_words
     for s in v.sensors:
@@ -111,7 +112,8 @@ def test_validated_against_reference_computes_no_best(sessions, results):
     from handcal.calibration.pipeline import ProcessOptions, process_session
 
     r = process_session(sessions["good"], ProcessOptions(validate_against="reference"))
-    assert "best" not in r.angles and set(r.validation) == {"reference"} and r.validated_against == "reference"
+    assert not set(r.angles["best"]) & set(r.calibration["trials"]["validation"])   # none on the held-out takes
+    assert set(r.validation) == {"reference"} and r.validated_against == "reference"
     v = review_verdict(r)
     assert v.validated_against == "reference"
     assert v.sensor("index_far").rms_deg == r.calibration["sensors"]["index_far"]["validation"]["rms_deg"]

@@ -65,9 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("process", help="the whole pipeline: calibration.json and report.html")
     pr.add_argument("session", type=Path)
     _output_option(pr, "output folder (default: SESSION.calibration)")
-    pr.add_argument("--fingers", choices=CALIBRATION_TARGETS, default=REFERENCE,
-                    help="angles the finger sensors are calibrated against (default: reference; reference+best: "
-                         "the mean of the two)")
+    pr.add_argument("--fingers", choices=CALIBRATION_TARGETS, default=BEST,
+                    help="angles the finger sensors are calibrated against (default: best, the reference angles "
+                         "refitted over each take; reference: the paper's; reference+best: the mean of the two)")
     pr.add_argument("--thumb", choices=CALIBRATION_TARGETS, default=REFERENCE,
                     help="angles the thumb sensors are calibrated against (default: reference)")
     pr.add_argument("--lag", default="auto", help="glove-to-tracker lag in ms, or 'auto' (default)")

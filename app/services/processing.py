@@ -48,8 +48,9 @@ class Processing:
 
     def options(self):
         from handcal.calibration.pipeline import ProcessOptions
-        method = "reference" if self._marker_set() == "reference" else "ik"
-        return ProcessOptions(calibrate_against={"fingers": method, "thumb": method})
+        if self._marker_set() == "reference":
+            return ProcessOptions()             # `handcal process`'s defaults: the fingers on best, the thumb on the reference
+        return ProcessOptions(calibrate_against={"fingers": "ik", "thumb": "ik"})
 
     def run(self, progress=None, cancel=None) -> ProcessResult:
         """The pipeline on the session folder (call from a worker thread). Stores and returns the result;

@@ -286,7 +286,8 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
     PIP and DIP, then the trials read with it); False: the session's coupling as `personalise` fitted it.
     first_pass: a dict filled, when the coupling prior is refitted, with the first pass's {name: AngleTable} of
     the coupling's takes (read with the session's coupling, `coupling_refit=False`; `pipeline.glove_coupling`
-    reads them rather than computing them again); left empty otherwise."""
+    reads them rather than computing them again); left empty otherwise. Already holding every coupling take (an
+    earlier call's on the same session and personalised model), it is read rather than computed again."""
     if coupling_refit and use_coupling and personalised.provenance.get("markers_are") != "joint_centres":
         from handcal.core.trial_kinds import COUPLING_SOURCES, EXTENDED_KINDS
         from handcal.devices.files.session_io import load_trial_markers
@@ -302,8 +303,11 @@ def session_best_angles(session, personalised, reference: dict, markers: dict | 
             markers = {t.name: given[t.name] if t.name in given else load_trial_markers(session, t, warnings)
                        for t in session.trials if t.markers and (t.name in reference or t in own
                                                                  or t.kind == "static")}
-            first = session_best_angles(session, personalised, {t.name: have[t.name] for t in own},
-                                        markers, **kw)    # its warnings are the second pass's: not said twice
+            if first_pass and all(t.name in first_pass for t in own):
+                first = first_pass        # an earlier call's on the same session, personalised model and takes
+            else:
+                first = session_best_angles(session, personalised, {t.name: have[t.name] for t in own},
+                                            markers, **kw)    # its warnings are the second pass's: not said twice
             tables = {**{t.name: have[t.name] for t in anchors}, **{t.name: first[t.name] for t in own}}
             if first_pass is not None:
                 first_pass.update({t.name: first[t.name] for t in own})
