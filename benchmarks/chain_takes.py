@@ -45,18 +45,36 @@ VARIANTS = {"pip_dip_fe alone": (("pip_dip_fe",), None, None),          # before
             "every take": (("pip_dip_fe", "flexion", "mcp_fe", "abad", "thumb_mcp_ip_fe", "thumb_circumduction"),
                            None, None),
             "every take, 300 frames": (("pip_dip_fe", "flexion", "mcp_fe", "abad", "thumb_mcp_ip_fe",
-                                        "thumb_circumduction"), 300, None)}
+                                        "thumb_circumduction"), 300, None),
+            # the hand frame's template (the dorsum markers' shape) from every non-validation take, not the static
+            # alone; the static pose still read with it (st_hand); the chain as shipped
+            "template every take": (None, None, None, "every"),
+            # ... from the takes whose MCP joints rest (the dorsum's MCP markers slide with their MCP joint)
+            "template rest takes": (None, None, None, ("static", "thumb_mcp_ip_fe", "thumb_circumduction", "abad"))}
 
 
-def _process(folder: Path, kinds, max_frames, static_weight):
+def _process(folder: Path, kinds, max_frames, static_weight, template_takes=None):
     """process_session(folder) with the fingers' PIP/DIP chain fitted on the `kinds` takes joined (None: as shipped),
-    the bundle's frame budget and static weight as given (None: as shipped; they reach the thumb's MCP/IP chain too)."""
+    the bundle's frame budget and static weight as given (None: as shipped; they reach the thumb's MCP/IP chain too);
+    template_takes ("every" or kinds): the DorsumFrame's shape fitted on those non-validation takes' frames joined
+    (the static markers, st_hand, still read from the static takes with it; None: the static takes, as shipped)."""
     import handcal.calibration.cor.planar as planar_mod
     import handcal.calibration.personalised.personalise as personalise_mod
     from handcal.calibration.pipeline import process_session
 
     real_kinds, real_init = personalise_mod.CHAIN_KINDS, planar_mod.PlanarJointFit.__init__
     real_bundle = planar_mod.PlanarJointFit._fit_bundle
+    real_fitting = personalise_mod._fitting
+
+    def fitting_more_takes(data, names, hl, pw):
+        fitting = real_fitting(data, names, hl, pw)
+        takes = list(data) if template_takes == "every" else template_takes
+        joined = personalise_mod._concat([data[k] for k in takes if data.get(k) is not None])
+        frame = personalise_mod.DorsumFrame.fit(joined, hl, personalise_mod.MCP_MARKER_DEPTH)
+        fitting.frame = frame
+        fitting.st_hand = dict(zip(personalise_mod._ALL_LABELS,
+                                   frame.static_points(data["static"], personalise_mod._ALL_LABELS)))
+        return fitting
 
     def init(self, *a, **kw):
         real_init(self, *a, **kw)
@@ -71,12 +89,31 @@ def _process(folder: Path, kinds, max_frames, static_weight):
         planar_mod.PlanarJointFit.__init__ = init
     if static_weight is not None:
         planar_mod.PlanarJointFit._fit_bundle = bundle
+    if template_takes is not None:
+        personalise_mod._fitting = fitting_more_takes
     try:
         return process_session(folder)
     finally:
         personalise_mod.CHAIN_KINDS = real_kinds
         planar_mod.PlanarJointFit.__init__ = real_init
         planar_mod.PlanarJointFit._fit_bundle = real_bundle
+        personalise_mod._fitting = real_fitting
+
+
+def _template_error(res, seed: int, hand: float) -> float:
+    """RMS (mm) of the personalised hand frame's template (CAP, MCP2..MCP5) against the simulator's true static
+    dorsum markers, after the rigid fit of one onto the other (the shape's error, not the frame's placement)."""
+    import numpy as np
+
+    from handcal.devices.simulator.subject import VirtualSubject
+    from handcal.hand_model.geometry import kabsch
+    from handcal.hand_model.marker_labels import DORSUM_LABELS
+
+    subject = VirtualSubject(seed, hand, 85.0 * hand / 190.0, nominal=True)     # as best_oracle.simulate draws it
+    true = np.array([subject.markers[lab].static for lab in DORSUM_LABELS], float)
+    tpl = res.personalised.frame.template_
+    r, t = kabsch(true, tpl[None])
+    return float(np.sqrt(np.mean(np.sum((tpl @ r[0].T + t[0] - true) ** 2, axis=1))))
 
 
 def evaluate(job) -> dict:
@@ -86,14 +123,15 @@ def evaluate(job) -> dict:
     t0 = time.perf_counter()
     folder = simulate(seed, hand, level, Path(work) / f"s{seed}_{int(hand)}_{level}")
     truth = truth_tables(folder)
-    sq, ang = {}, {}
+    sq, ang, tpl = {}, {}, {}
     for v in variants:
         res = _process(folder, *VARIANTS[v])
+        tpl[v] = _template_error(res, seed, hand)
         sq[v] = squared_errors(glove_errors(folder, res.calibration, truth))
         for m in (REFERENCE, BEST):
             own = {c: d for c, d in _errors(res.angles[m], folder).items() if c.split("_")[0] in FINGERS}
             ang[f"{v} {m}"] = squared_errors(own)
-    return {"label": f"{seed}:{hand:g}", "sq": sq, "ang": ang, "s": time.perf_counter() - t0}
+    return {"label": f"{seed}:{hand:g}", "sq": sq, "ang": ang, "tpl": tpl, "s": time.perf_counter() - t0}
 
 
 def main():
@@ -121,6 +159,8 @@ def main():
             print(f"  {kind}: " + "; ".join(
                 f"{v} {pooled_rms(arows, f'{v} reference', cs):.2f} / {pooled_rms(arows, f'{v} best', cs):.2f}"
                 for v in args.variants))
+        print("hand frame template's shape against the truth, RMS mm over subjects: " + "; ".join(
+            f"{v} {(sum(r['tpl'][v] ** 2 for r in rows) / len(rows)) ** 0.5:.3f}" for v in args.variants))
         print("s per subject: " + ", ".join(f"{r['label']} {r['s']:.0f}" for r in rows))
     print_run_footer(t0)
 
