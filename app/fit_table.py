@@ -221,7 +221,9 @@ def summary_notes(result) -> str:
     rest = "\n".join(line.rstrip() for line in text.strip().splitlines())
     rest = rest.replace(PRINTED_PLACE, f"the {TABS['validators'].split(':')[0]} tab")   # here a tab before this one
     if rest:        # the printed glove zero line (with the command line's option) left out, the wizard's first
-        zero = f"{GLOVE_ZERO_LINE}{glove_zero_words(result.calibration.get('glove_zero'), option=False)}"
+        cal = result.calibration
+        zero = f"{GLOVE_ZERO_LINE}" + glove_zero_words(cal.get("glove_zero"), option=False,
+                                                       calibrated_against=cal.get("calibrated_against"))
         rest = "\n".join([zero, *(x for x in rest.splitlines() if not x.startswith(GLOVE_ZERO_LINE))])
     return f"{rest}\n\n{SUMMARY_HINT}" if rest else SUMMARY_HINT
 

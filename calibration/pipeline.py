@@ -568,7 +568,8 @@ def process_session(session_folder, options: ProcessOptions | None = None,
     for key, t in shown:
         tables[key] = t.to_dict()
     lines = [x for _, t in shown for x in (render_text(t), "")] + [
-        f"{GLOVE_ZERO_LINE}{glove_zero_words(options.glove_zero)}", validated_line(validated_against),
+        f"{GLOVE_ZERO_LINE}{glove_zero_words(options.glove_zero, calibrated_against=against)}",
+        validated_line(validated_against),
         f"glove-to-tracker lag: {1000 * lag_s:.1f} ms"]
     if imported:
         lines.append("per-take offsets (imported marker files): " + ", ".join(

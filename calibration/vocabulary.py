@@ -111,9 +111,9 @@ VALIDATOR_WORDS = {"reference": "the reference angles (the paper's method, three
                            "subject's DIP-PIP coupling; every other angle the reference method's)"}
 # where the glove sensors' curves took their zero from (`ProcessOptions.glove_zero`, the calibration file's
 # `glove_zero`; `glove.fit.pinned_to_zero`), in the words the report and the CLI's summary use
-GLOVE_ZERO_WORDS = {"weighted": "a weighted mean of the glove's own counts in the static takes and the target angles' "
-                                "zero, each weighted by how well the session measures it; the finger spread sensors "
-                                "keep the target's",
+WEIGHTED_MEAN_WORDS = ("a weighted mean of the glove's own counts in the static takes and the target angles' zero, "
+                       "each weighted by how well the session measures it")
+GLOVE_ZERO_WORDS = {"weighted": f"{WEIGHTED_MEAN_WORDS}; the finger spread sensors keep the target's",
                     "static": "the glove's own counts in the static takes; the finger spread sensors keep the "
                               "target's",
                     "target": "the target angles' zero, as the curves were fitted to them"}
@@ -175,14 +175,24 @@ def glove_zero_option(source: str | None) -> str:
     return "" if source is None else f"(--glove-zero {source})"
 
 
-def glove_zero_words(source: str | None, option: bool = True) -> str:
+def glove_zero_words(source: str | None, option: bool = True, calibrated_against: dict | None = None) -> str:
     """Where the glove's zero came from, with the command line's option that chose it: "the glove's own counts
     in the static takes; ... (--glove-zero static)"; `option=False` (the wizard: it has no such choice; the report,
     which sets the option apart so it does not wrap) the words alone; None (a calibration file made before it was
-    recorded): "not recorded"."""
+    recorded): "not recorded". calibrated_against ({digit group: angle method}, the calibration's): under
+    "weighted" a group calibrated against other angles than the reference has no measured zero error to weigh, so
+    its sensors take the glove's own counts whole (`pipeline._target_zero_se`); the words say so per group."""
     if source is None:
         return "not recorded (a calibration file made before handcal recorded it)"
     words = GLOVE_ZERO_WORDS.get(source, source)
+    other = {g: m for g, m in (calibrated_against or {}).items() if m != "reference"}
+    if source == "weighted" and other:
+        parts = [f"the {'finger' if g == 'fingers' else g} sensors (calibrated against the {method_name(m)}, whose "
+                 "zero's error the session does not measure): the glove's own counts in the static takes"
+                 if m != "reference" else
+                 f"the {'finger' if g == 'fingers' else g} sensors: {WEIGHTED_MEAN_WORDS}"
+                 for g, m in calibrated_against.items()]
+        words = "; ".join(parts) + "; the finger spread sensors keep the target's"
     return f"{words} {glove_zero_option(source)}" if option else words
 
 

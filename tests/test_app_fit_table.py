@@ -125,17 +125,18 @@ def test_the_summary_tab_says_where_the_glove_s_zero_came_from_without_the_cli_s
     from dataclasses import replace
 
     from handcal.app.fit_table import summary_notes
-    from handcal.calibration.vocabulary import GLOVE_ZERO_WORDS, glove_zero_words
+    from handcal.calibration.vocabulary import glove_zero_words
 
     cli_line = next(x for x in processed.summary_text.splitlines() if x.startswith("glove zero: "))
     assert "(--glove-zero weighted)" in cli_line                 # the CLI's summary keeps its option
     cal = {k: v for k, v in processed.calibration.items() if k != "glove_zero"}
     if source is not None:
         cal["glove_zero"] = source
-    own = f"glove zero: {glove_zero_words(source)}" if printed else None      # what `handcal process` prints
+    against = cal["calibrated_against"]
+    own = f"glove zero: {glove_zero_words(source, calibrated_against=against)}" if printed else None  # `process`'s
     text = "\n".join(x for x in (own if x == cli_line else x for x in processed.summary_text.splitlines()) if x)
     notes = summary_notes(replace(processed, calibration=cal, summary_text=text))
     said = [x for x in notes.splitlines() if x.startswith("glove zero: ")]
-    assert said == [f"glove zero: {GLOVE_ZERO_WORDS[source]}" if source else
+    assert said == [f"glove zero: {glove_zero_words(source, option=False, calibrated_against=against)}" if source else
                     "glove zero: not recorded (a calibration file made before handcal recorded it)"], said
     assert "--glove-zero" not in notes and "(--" not in notes, notes

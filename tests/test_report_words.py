@@ -215,7 +215,11 @@ def test_the_report_says_where_the_glove_s_zero_came_from(result, source, words)
         assert "static takes" not in line.group(0)
     old = {k: v for k, v in result.calibration.items() if k != "glove_zero"}
     assert "Glove zero: not recorded" in visible_text(render_report(replace(result, calibration=old)))
-    assert any(x.startswith("glove zero: a weighted mean of") for x in result.summary_text.splitlines())
+    from handcal.calibration.vocabulary import glove_zero_words
+
+    said = glove_zero_words("weighted", calibrated_against=result.calibration["calibrated_against"])
+    assert said.startswith("the finger sensors (calibrated against the best angles")     # the fingers' default
+    assert f"glove zero: {said}" in result.summary_text.splitlines()
 
 
 def test_the_glove_zero_s_option_does_not_break_inside(result):

@@ -30,3 +30,20 @@ def test_plain_words_names_a_one_word_take_where_a_message_starts():
         "Static pose, reference angles: Index MCP: NaN in 2.0 s; Spread the fingers (ab-ad), IK angles: x"
     for kept in ("the static pose is flat", "static.c3d: labels", "flexion of the thumb"):
         assert plain_words(kept) == kept
+
+
+def test_the_glove_zero_words_say_which_sensors_took_the_glove_s_counts_whole():
+    """Under the weighted zero a digit group calibrated against other angles than the reference has no measured
+    zero error to weigh (its sensors take the glove's counts in the static takes whole): the words say so per group."""
+    from handcal.calibration.vocabulary import GLOVE_ZERO_WORDS, glove_zero_words
+
+    reference = {"fingers": "reference", "thumb": "reference"}
+    assert glove_zero_words("weighted", option=False, calibrated_against=reference) == GLOVE_ZERO_WORDS["weighted"]
+    words = glove_zero_words("weighted", calibrated_against={"fingers": "best", "thumb": "reference"})
+    assert words == ("the finger sensors (calibrated against the best angles, whose zero's error the session does "
+                     "not measure): the glove's own counts in the static takes; the thumb sensors: a weighted mean of "
+                     "the glove's own counts in the static takes and the target angles' zero, each weighted by how "
+                     "well the session measures it; the finger spread sensors keep the target's "
+                     "(--glove-zero weighted)")
+    assert glove_zero_words("static", calibrated_against={"fingers": "best"}) == \
+        f"{GLOVE_ZERO_WORDS['static']} (--glove-zero static)"

@@ -183,11 +183,11 @@ def _both_errors_note(result) -> str:
     return html.escape(f" The error plots: {ERROR_AXIS} (grey) and {error_axis('best')} (blue, the verdict's).")
 
 
-def _glove_zero_html(source) -> str:
+def _glove_zero_html(source, calibrated_against=None) -> str:
     """The glove zero's words, its command-line option kept on one line: at 800 px "(--glove-zero weighted)"
     wrapped after "(--" (the browser breaks after a hyphen)."""
     option = glove_zero_option(source)
-    words = html.escape(glove_zero_words(source, option=False))
+    words = html.escape(glove_zero_words(source, option=False, calibrated_against=calibrated_against))
     return words + (f" <span class='opt'>{html.escape(option)}</span>" if option else "")
 
 
@@ -202,7 +202,7 @@ def render_report(result) -> str:
              f"<p class='note'>Made {html.escape(str(cal.get('created', '')))} by handcal {html.escape(str(cal.get('program', {}).get('version', '')))} "
              f"from {html.escape(str(result.session_path))}. Calibrated against: "
              f"{html.escape(', '.join(f'{k}: {v}' for k, v in cal.get('calibrated_against', {}).items()))}. "
-             f"Glove zero: {_glove_zero_html(cal.get('glove_zero'))}. "
+             f"Glove zero: {_glove_zero_html(cal.get('glove_zero'), cal.get('calibrated_against'))}. "
              f"{html.escape(validated_sentence(validated_against(result)))}</p>"]
     parts.append(_devices_html(device_facts(result)))
     parts.append(_verdict_html(result))
