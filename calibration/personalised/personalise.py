@@ -170,9 +170,9 @@ class _Fitting:
     prov: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
-    def src(self, kind: str) -> str:
-        """Provenance of a quantity fitted to the trials of `kind`."""
-        return f"centre-of-rotation ({self.names.get(kind, kind)})"
+    def src(self, *kinds: str) -> str:
+        """Provenance of a quantity fitted to the trials of `kinds`."""
+        return f"centre-of-rotation ({', '.join(self.names.get(k, k) for k in kinds)})"
 
 
 _ALL_LABELS = tuple(lab for f in FINGERS for lab in FINGER_LABELS[f]) + THUMB_LABELS
@@ -256,7 +256,7 @@ def _pip_dip_centres(fitting: _Fitting, data: dict, stop) -> None:
     kinds = [k for k in CHAIN_KINDS if data.get(k) is not None] if data.get(CHAIN_KINDS[0]) is not None else []
     pd_trial = _concat([data[k] for k in kinds]) if kinds else None
     pd_pts = _hand_points(fitting.frame, pd_trial, _ALL_LABELS) if pd_trial is not None else None
-    source = f"centre-of-rotation ({', '.join(fitting.names.get(k, k) for k in kinds)})"
+    source = fitting.src(*kinds)
     if pd_trial is None:
         notes.append("skipped PIP/DIP centres: no pip_dip_fe trial; anthropometric phalanx lengths used")
     for f in FINGERS:
